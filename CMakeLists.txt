@@ -1,0 +1,48 @@
+cmake_minimum_required(VERSION 3.25)
+project(calibd VERSION 0.1.0 DESCRIPTION "Camera-calibration daemon for camera rigs" LANGUAGES C CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE RelWithDebInfo CACHE STRING "" FORCE)
+endif()
+
+option(CALIBD_BUILD_TESTS "Build the test suite" ON)
+option(CALIBD_BUILD_BENCH "Build the benchmarks" ON)
+option(CALIBD_WITH_LIBCAMERA "Build the libcamera driver when libcamera is found" ON)
+set(CALIBD_SANITIZE "" CACHE STRING "Sanitizers to build with: address,undefined | thread | empty")
+
+include(GNUInstallDirs)
+include(cmake/Sanitizers.cmake)
+
+find_package(OpenCV REQUIRED core imgproc imgcodecs calib3d videoio)
+find_package(Ceres REQUIRED)
+find_package(Eigen3 REQUIRED)
+find_package(spdlog REQUIRED)
+find_package(yaml-cpp REQUIRED)
+find_package(nlohmann_json REQUIRED)
+find_package(CLI11 REQUIRED)
+find_package(Threads REQUIRED)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(SYSTEMD REQUIRED IMPORTED_TARGET libsystemd)
+pkg_check_modules(TURBOJPEG REQUIRED IMPORTED_TARGET libturbojpeg)
+if(CALIBD_WITH_LIBCAMERA)
+  pkg_check_modules(LIBCAMERA IMPORTED_TARGET libcamera)
+endif()
+
+# Our own code is warning-free; third-party headers come in as SYSTEM through their targets.
+add_compile_options(-Wall -Wextra -Werror)
+
+configure_file(cmake/version.h.in ${CMAKE_BINARY_DIR}/generated/calibd_version.h @ONLY)
+
+add_subdirectory(core)
+add_subdirectory(drivers)
+add_subdirectory(daemon)
+
+if(CALIBD_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()

@@ -1,0 +1,7 @@
+# core: pure calibration logic. Never V4L2, libcamera, sockets or systemd.
+file(GLOB CALIBD_CORE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
+add_library(calibd_core STATIC ${CALIBD_CORE_SOURCES})
+target_include_directories(calibd_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR} ${CMAKE_BINARY_DIR}/generated)
+target_include_directories(calibd_core SYSTEM PUBLIC ${OpenCV_INCLUDE_DIRS})
+target_link_libraries(calibd_core PUBLIC ${OpenCV_LIBS} Ceres::ceres Eigen3::Eigen spdlog::spdlog yaml-cpp
+                      nlohmann_json::nlohmann_json Threads::Threads)

@@ -1,0 +1,14 @@
+#pragma once
+
+#include <string>
+#include <string_view>
+
+namespace calibd {
+
+// Writes `data` to `path` so that readers see either the old or the new complete
+// file: a temporary file in the same directory, write, fsync, rename over the
+// target, fsync the directory. Returns 0 or -errno; the message (naming the
+// path and the step that failed) goes to *error.
+int writeFileAtomic(const std::string &path, std::string_view data, std::string *error);
+
+} // namespace calibd

@@ -1,0 +1,65 @@
+#pragma once
+
+#include <array>
+#include <map>
+#include <string>
+#include <vector>
+
+#include <opencv2/core/types.hpp>
+
+#include "camera_model.h"
+#include "pattern.h"
+
+namespace calibd {
+
+// Pose of the board in the camera frame: X_cam = R(rvec) C + t (rt_cam_board).
+struct BoardPose {
+	cv::Vec3d rvec; // angle-axis
+	cv::Vec3d tvec; // metres
+};
+
+// The corners of one view, in board order (k = q*cols + p).
+struct ViewObservation {
+	std::string name;                      // source frame name
+	std::vector<cv::Point2f> imagePoints;  // pattern.cornerCount() entries
+};
+
+// What the solver did. Defaults mean "not run yet".
+struct SolverSummary {
+	bool run = false;
+	bool converged = false;   // Ceres reported convergence
+	bool usable = false;      // converged AND the result passed our sanity checks
+	int iterations = 0;
+	double initialCost = 0.0;
+	double finalCost = 0.0;
+	double timeMs = 0.0;
+	std::string termination;  // Ceres' termination type, or our reason
+	bool warmStarted = false;
+
+	std::string brief() const;
+};
+
+// A calibration result.
+struct Calibration {
+	CameraModel model;
+	// Standard deviations of the intrinsics, indexed like CameraModel::params
+	// (fixed parameters have 0). Covariance of the intrinsics block with the poses
+	// marginalized, scaled by the residual variance.
+	std::array<double, CameraModel::kIntrinsicCount> stddev{};
+	// Covariance of the intrinsics, row-major kIntrinsicCount^2 (0 rows/cols for fixed ones).
+	std::vector<double> covariance;
+
+	double rms = 0.0;                   // over all inlier corners, px
+	std::vector<double> perViewRms;     // one per view used, px
+	std::vector<std::string> viewNames; // the views used, in order
+	std::vector<BoardPose> poses;       // one per view used
+	int cornersUsed = 0;
+	int outliersDropped = 0;            // corners dropped by the outlier pass
+
+	PatternSpec pattern;
+	SolverSummary summary;
+	// Free-form provenance written into the YAML (source, controls, software, ...).
+	std::map<std::string, std::string> provenance;
+};
+
+} // namespace calibd

@@ -1,0 +1,65 @@
+#pragma once
+
+#include <atomic>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "calibration.h"
+
+namespace calibd {
+
+struct CalibratorOptions {
+	// Keep the skew fixed at 0 (OpenCV and ROS do; their YAML has no skew).
+	bool fixSkew = true;
+	// Keep k3 at 0; useful with few or central views where k2/k3 trade off.
+	bool fixK3 = false;
+	// Keep the tangential terms p1 p2 at 0.
+	bool fixTangential = false;
+	// Ceres iteration limit for one solve.
+	int maxIterations = 100;
+	// Ceres threads. 1 keeps results bit-reproducible.
+	int numThreads = 1;
+	// Compute the covariance / standard deviations (costs a few ms).
+	bool computeCovariance = true;
+	// Outlier pass: after the first solve, drop corners whose residual norm
+	// exceeds outlierSigma * RMS and solve again. 0 disables it.
+	double outlierSigma = 0.0;
+	// Minimum number of views for a calibration.
+	int minViews = 3;
+
+	bool isValid(std::string *error) const;
+};
+
+// Why a calibration could not be made.
+struct CalibrationError {
+	enum class Code { None, BadInput, TooFewViews, Degenerate, SolveFailed, Cancelled };
+	Code code = Code::None;
+	std::string message;
+};
+const char *calibrationErrorCodeName(CalibrationError::Code c);
+
+// Zhang's closed form + Ceres refinement of the seed's eq. 10.
+class Calibrator {
+public:
+	explicit Calibrator(CalibratorOptions options = {});
+
+	// Full solve: closed-form start from homographies, then refinement. When
+	// warmStart is given (a previous result of the same camera and pattern), the
+	// refinement starts from its intrinsics and poses (views it did not have get
+	// their pose from their homography) instead of the closed form.
+	// `cancel`, when set to true by another thread, makes the solve stop early
+	// and return Code::Cancelled.
+	std::optional<Calibration> calibrate(const PatternSpec &pattern, cv::Size imageSize,
+					     const std::vector<ViewObservation> &views,
+					     CalibrationError *error,
+					     const Calibration *warmStart = nullptr,
+					     const std::atomic<bool> *cancel = nullptr) const;
+
+	const CalibratorOptions &options() const { return options_; }
+
+private:
+	CalibratorOptions options_;
+};
+
+} // namespace calibd

@@ -1,0 +1,31 @@
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include <opencv2/core/types.hpp>
+
+namespace calibd {
+
+// The result of looking for the board in one frame. Not finding it is a normal
+// result (found == false, failure says why), not an error.
+struct Detection {
+	enum class Failure { None, NoBoard, Partial, Timeout };
+
+	bool found = false;
+	Failure failure = Failure::NoBoard;
+	std::vector<cv::Point2f> corners; // board order, k = q*cols + p; empty unless found
+	cv::Size imageSize;
+	double sharpness = 0.0;   // mean gradient measure at the corners (see Detector)
+	double cornerSpacing = 0.0; // median distance between neighbouring corners, px
+	double timeMs = 0.0;
+
+	uint64_t sequence = 0;
+	int64_t timestampNs = 0;
+	std::string frameName;
+};
+
+const char *detectionFailureName(Detection::Failure f);
+
+} // namespace calibd

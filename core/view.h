@@ -1,0 +1,29 @@
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include <opencv2/core/types.hpp>
+
+#include "calibration.h"
+
+namespace calibd {
+
+// An accepted detection: what the view store keeps and the journal persists.
+struct View {
+	uint64_t id = 0;                  // unique per camera, increasing, never reused
+	std::string frameName;            // source frame name
+	uint64_t sequence = 0;
+	int64_t timestampNs = 0;          // CLOCK_MONOTONIC at capture
+	int64_t acceptedUnixMs = 0;       // wall clock at acceptance
+	cv::Size imageSize;
+	std::vector<cv::Point2f> corners; // board order
+	std::string reason;               // why it was accepted ("coverage", "gain", "forced", "all")
+	double gain = 0.0;                // information gain at acceptance, where computed
+	bool heldOut = false;             // kept out of the fit for the held-out check
+
+	ViewObservation observation() const { return { frameName, corners }; }
+};
+
+} // namespace calibd

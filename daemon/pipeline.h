@@ -1,0 +1,104 @@
+#pragma once
+
+#include <atomic>
+#include <condition_variable>
+#include <cstdint>
+#include <functional>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "calibrator.h"
+#include "detector.h"
+#include "intrinsics_io.h"
+#include "pose_gate.h"
+#include "view.h"
+
+namespace calibd {
+
+class FrameSource;
+class ViewJournal;
+
+// Everything one camera's pipeline needs. Filled from the config file or the command line.
+struct PipelineConfig {
+	std::string name = "camera";        // operator-facing camera name
+	std::string sourceUri;              // replay:..., v4l2:..., libcamera:...
+	PatternSpec pattern;
+	std::string outputPath;             // where the intrinsics YAML goes ("" = nowhere)
+	OutputFormat outputFormat = OutputFormat::OpenCv;
+	DetectorOptions detector;
+	GateOptions gate;
+	CalibratorOptions calibrator;
+	std::string stateDir;               // "" = no persistence (one-shot runs)
+	bool autoStart = true;              // start capturing when the daemon starts
+	bool saveWhenDone = true;           // write outputPath when the stopping rule is met
+	std::map<std::string, std::string> controls; // device control locks (name -> value)
+};
+
+// One camera: source -> latest-frame slot -> detector -> gate -> view store ->
+// solver -> results. Owns its threads. All public methods are thread-safe.
+// Events (JSON objects with a "event" key) are delivered to the sink from the
+// pipeline's threads; the sink must not block (the daemon queues them for its loop).
+class Pipeline {
+public:
+	enum class State { Idle, Opening, Capturing, Reconnecting, Finished, Done, Failed };
+	using EventSink = std::function<void(nlohmann::json event)>;
+
+	Pipeline(PipelineConfig config, EventSink sink);
+	Pipeline(const Pipeline &) = delete;
+	Pipeline &operator=(const Pipeline &) = delete;
+	~Pipeline();
+
+	// Loads the journal (if stateDir is set), then opens the source and starts
+	// capture unless `capture` is false. Returns 0 or -errno (message in *error);
+	// a source that cannot be opened leaves the pipeline Failed and retrying.
+	int start(bool capture, std::string *error);
+	void stopCapture();            // the operator's `stop`
+	int startCapture(std::string *error); // the operator's `start`
+	void shutdown();               // stops everything, joins threads; idempotent
+
+	// Blocks until a finite source has ended and the last solve has finished.
+	void waitFinished();
+
+	void requestCapture();         // accept the next good detection regardless of gain
+	// Solves now on the solver thread; blocks until that solve is done when wait is true.
+	std::optional<Calibration> calibrateNow(bool wait, CalibrationError *error);
+	// Writes the current calibration (to `path`, or the configured output). Refuses
+	// (returns -EINVAL, says why) when there is no usable calibration.
+	int save(const std::string &path, std::string *written, std::string *error);
+	void reset();
+	bool discard(uint64_t viewId);
+
+	State state() const;
+	std::vector<View> views() const;
+	std::optional<Calibration> calibration() const;
+	std::optional<CalibrationError> lastError() const;
+	nlohmann::json status() const;          // the object under "cameras" in `status`
+	// PNG of the latest frame with the detected corners and coverage overlay.
+	std::optional<std::vector<uint8_t>> snapshotPng() const;
+
+	const PipelineConfig &config() const { return config_; }
+	// Counters of frames and of gate decisions by reason.
+	std::map<std::string, uint64_t> counters() const;
+	// Median detection time so far, ms.
+	double detectMedianMs() const;
+	double lastSolveMs() const;
+
+	// True while the pipeline is making progress or deliberately idle (for the watchdog).
+	bool healthy() const;
+
+private:
+	struct Impl;
+	std::unique_ptr<Impl> impl_;
+	PipelineConfig config_;
+};
+
+const char *pipelineStateName(Pipeline::State s);
+
+} // namespace calibd
