@@ -2,8 +2,10 @@
 
 #include <cstdint>
 #include <memory>
+#include <mutex>
 #include <optional>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "view.h"
@@ -26,7 +28,13 @@ public:
 		size_t records = 0;     // good records read
 		bool tornTail = false;  // a partial/corrupt last record was dropped
 		std::string warning;    // what was dropped and where, if anything
+		bool corrupt = false;   // a bad record before the last one stopped the replay
+		size_t goodBytes = 0;   // length of the valid prefix (header + good records)
+		uint64_t lastViewId = 0; // highest view id ever recorded (ids are never reused)
 	};
+
+	// Records larger than this are treated as corrupt.
+	static constexpr size_t kMaxRecordBytes = 1 << 20;
 
 	// Opens (creating if needed) the journal at `path`, replays it into *views.
 	static std::unique_ptr<ViewJournal> open(const std::string &path, std::vector<View> *views,
@@ -41,11 +49,20 @@ public:
 	const std::string &path() const { return path_; }
 
 private:
-	ViewJournal(std::string path, int fd);
+	struct Key {
+		explicit Key() = default;
+	};
+
+public:
+	// Use open(); public only so that open() can use std::make_unique.
+	ViewJournal(Key, std::string path, int fd);
+
+private:
 	int appendRecord(const std::string &payload, std::string *error);
 
 	std::string path_;
 	int fd_ = -1;
+	std::mutex mutex_; // appends may come from several pipeline threads
 };
 
 } // namespace calibd
