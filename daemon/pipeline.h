@@ -39,6 +39,12 @@ struct PipelineConfig {
 	bool autoStart = true;              // start capturing when the daemon starts
 	bool saveWhenDone = true;           // write outputPath when the stopping rule is met
 	std::map<std::string, std::string> controls; // device control locks (name -> value)
+	// One-shot run (calibd --once): no retry when the source cannot be opened, no
+	// reconnection, the pipeline finishes when the source ends.
+	bool oneShot = false;
+	// Every this many solves, solve from the closed form instead of warm-starting,
+	// so the incremental estimate cannot drift.
+	int fullSolveEvery = 8;
 };
 
 // One camera: source -> latest-frame slot -> detector -> gate -> view store ->

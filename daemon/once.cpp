@@ -1,0 +1,98 @@
+#include "once.h"
+
+#include <cstdio>
+
+#include <nlohmann/json.hpp>
+#include <spdlog/spdlog.h>
+
+#include "calibration_json.h"
+
+namespace calibd {
+
+namespace {
+
+void printHuman(const Calibration &c, const nlohmann::json &frames, const std::string &written)
+{
+	const CameraModel &m = c.model;
+	const auto d = m.distortion();
+	const auto &sd = c.stddev;
+	printf("calibration of %dx%d from %zu views (%d corners), RMS %.4f px\n", m.imageSize.width,
+	       m.imageSize.height, c.viewNames.size(), c.cornersUsed, c.rms);
+	printf("  fx %.4f ± %.4f   fy %.4f ± %.4f\n", m.fx(), sd[CameraModel::Fx], m.fy(), sd[CameraModel::Fy]);
+	printf("  cx %.4f ± %.4f   cy %.4f ± %.4f\n", m.cx(), sd[CameraModel::Cx], m.cy(), sd[CameraModel::Cy]);
+	printf("  k1 %.6f k2 %.6f p1 %.6f p2 %.6f k3 %.6f\n", d[0], d[1], d[2], d[3], d[4]);
+	printf("  frames: %s total, %s detected, %s accepted\n", frames.value("total", nlohmann::json(0)).dump().c_str(),
+	       frames.value("detected", nlohmann::json(0)).dump().c_str(),
+	       frames.value("accepted", nlohmann::json(0)).dump().c_str());
+	printf("  solver: %s\n", c.summary.brief().c_str());
+	if (!written.empty())
+		printf("  written to %s\n", written.c_str());
+}
+
+} // namespace
+
+int runOnce(OnceRequest request)
+{
+	request.pipeline.oneShot = true;
+	request.pipeline.stateDir.clear();
+	request.pipeline.saveWhenDone = false;
+
+	std::string error;
+	if (!request.pipeline.calibrator.isValid(&error) || !request.pipeline.detector.isValid(&error) ||
+	    !request.pipeline.gate.isValid(&error)) {
+		fprintf(stderr, "calibd: %s\n", error.c_str());
+		return kExitUsage;
+	}
+
+	Pipeline pipeline(request.pipeline, nullptr);
+	if (pipeline.start(true, &error) < 0) {
+		fprintf(stderr, "calibd: %s\n", error.c_str());
+		return kExitUsage;
+	}
+	pipeline.waitFinished();
+
+	CalibrationError calErr;
+	// The result is always a solve from the closed form over every kept view.
+	auto calib = pipeline.calibrateNow(true, &calErr);
+	const nlohmann::json status = pipeline.status();
+	pipeline.shutdown();
+
+	if (!calib) {
+		fprintf(stderr, "calibd: calibration impossible (%s): %s\n", calibrationErrorCodeName(calErr.code),
+			calErr.message.c_str());
+		return kExitCalibration;
+	}
+	if (!calib->summary.usable) {
+		fprintf(stderr, "calibd: calibration impossible: the solve is not usable (%s); nothing written\n",
+			calib->summary.termination.c_str());
+		return kExitCalibration;
+	}
+
+	std::string written;
+	if (!request.pipeline.outputPath.empty()) {
+		if (pipeline.save("", &written, &error) < 0) {
+			fprintf(stderr, "calibd: cannot write the result: %s\n", error.c_str());
+			return kExitFailure;
+		}
+	}
+
+	const nlohmann::json frames = status.value("frames", nlohmann::json::object());
+	if (request.json) {
+		nlohmann::json out = calibrationToJson(*calib);
+		out["frames"] = { { "total", frames.value("total", 0) },
+				  { "detected", frames.value("detected", 0) },
+				  { "accepted", calib->viewNames.size() },
+				  { "skipped", frames.value("skipped", 0) } };
+		out["accepted_views"] = calib->viewNames;
+		out["decisions"] = status.value("decisions", nlohmann::json::object());
+		out["timing_ms"] = { { "detect_median", pipeline.detectMedianMs() }, { "solve", calib->summary.timeMs } };
+		out["output"] = written.empty() ? nlohmann::json(nullptr) : nlohmann::json(written);
+		out["provenance"] = calib->provenance;
+		printf("%s\n", out.dump(2).c_str());
+	} else {
+		printHuman(*calib, frames, written);
+	}
+	return kExitOk;
+}
+
+} // namespace calibd

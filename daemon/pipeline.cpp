@@ -1,0 +1,946 @@
+#include "pipeline.h"
+
+#include <algorithm>
+#include <cerrno>
+#include <chrono>
+#include <cstring>
+#include <filesystem>
+
+#include <spdlog/spdlog.h>
+
+#include "calibd_version.h"
+#include "calibration_json.h"
+#include "frame_source.h"
+#include "pipeline_impl.h"
+#include "view_journal.h"
+
+namespace calibd {
+
+namespace {
+
+int64_t unixMs()
+{
+	using namespace std::chrono;
+	return duration_cast<milliseconds>(system_clock::now().time_since_epoch()).count();
+}
+
+const char *rejectionReason(Detection::Failure f)
+{
+	switch (f) {
+	case Detection::Failure::Partial:
+		return "partial";
+	case Detection::Failure::Timeout:
+		return "timeout";
+	case Detection::Failure::None:
+	case Detection::Failure::NoBoard:
+		break;
+	}
+	return "no_board";
+}
+
+} // namespace
+
+const char *pipelineStateName(Pipeline::State s)
+{
+	switch (s) {
+	case Pipeline::State::Idle:
+		return "idle";
+	case Pipeline::State::Opening:
+		return "opening";
+	case Pipeline::State::Capturing:
+		return "capturing";
+	case Pipeline::State::Reconnecting:
+		return "reconnecting";
+	case Pipeline::State::Finished:
+		return "finished";
+	case Pipeline::State::Done:
+		return "done";
+	case Pipeline::State::Failed:
+		return "failed";
+	}
+	return "unknown";
+}
+
+Pipeline::Impl::Impl(const PipelineConfig &c, EventSink s)
+	: cfg(c), sink(std::move(s)), detector(c.pattern, c.detector), gate(c.pattern, c.gate),
+	  calibrator(c.calibrator), views(std::make_shared<const std::vector<View>>())
+{
+}
+
+void Pipeline::Impl::emit(nlohmann::json event)
+{
+	if (!sink)
+		return;
+	event["camera"] = cfg.name;
+	event["v"] = 1;
+	sink(std::move(event));
+}
+
+void Pipeline::Impl::setState(State s, const std::string &message)
+{
+	{
+		std::lock_guard lock(mutex);
+		if (state == s && stateMessage == message)
+			return;
+		state = s;
+		stateMessage = message;
+	}
+	if (s == State::Failed) {
+		spdlog::error("[{}] {}", cfg.name, message);
+		std::lock_guard lock(finishMutex); // wakes waitFinished()
+		finishCv.notify_all();
+	}
+	else
+		spdlog::info("[{}] state {}{}{}", cfg.name, pipelineStateName(s), message.empty() ? "" : ": ", message);
+	emit({ { "event", "state" }, { "state", pipelineStateName(s) }, { "message", message } });
+}
+
+/* -------------------------------------------------------------------------- */
+/* Source: open, start, reconnect                                              */
+
+int Pipeline::Impl::openSource(std::string *error)
+{
+	setState(State::Opening, cfg.sourceUri);
+	std::string err;
+	auto src = createFrameSource(cfg.sourceUri, &err);
+	if (!src) {
+		*error = err;
+		return -EINVAL;
+	}
+	int rc = src->open();
+	if (rc < 0) {
+		*error = src->lastError().empty() ? cfg.sourceUri + ": " + std::strerror(-rc) : src->lastError();
+		return rc;
+	}
+
+	const SourceIdentity id = src->identity();
+	if (haveIdentity && !identity.sameCamera(id)) {
+		*error = "source " + cfg.sourceUri + " is now another camera (" + id.key() + ", expected " +
+			 identity.key() + "); not resuming on it";
+		src->close();
+		return -ENODEV;
+	}
+	if (!haveIdentity) {
+		identity = id;
+		haveIdentity = true;
+		loadJournal();
+	}
+
+	{
+		std::lock_guard lock(slotMutex);
+		sourceEnded = false;
+		drained = false;
+		isVideo = src->isVideo();
+		isLossless = src->isLossless();
+		previousDetection.reset();
+	}
+	sourceProvenance = src->provenance();
+	sourceDescription = src->describe();
+
+	rc = src->start([this](const Frame &f) { onFrame(f); },
+			[this](FrameSource::Event e, const std::string &m) { onSourceEvent(e, m); });
+	if (rc < 0) {
+		*error = src->lastError().empty() ? cfg.sourceUri + ": cannot start: " + std::strerror(-rc)
+						  : src->lastError();
+		src->close();
+		return rc;
+	}
+	{
+		std::lock_guard lock(sourceMutex);
+		source = std::move(src);
+	}
+	setState(State::Capturing, sourceDescription);
+	return 0;
+}
+
+void Pipeline::Impl::closeSource()
+{
+	std::unique_ptr<FrameSource> src;
+	{
+		std::lock_guard lock(sourceMutex);
+		src = std::move(source);
+	}
+	if (src) {
+		src->stop();
+		src->close();
+	}
+}
+
+void Pipeline::Impl::onSourceEvent(FrameSource::Event e, const std::string &message)
+{
+	switch (e) {
+	case FrameSource::Event::EndOfStream: {
+		std::lock_guard lock(slotMutex);
+		sourceEnded = true;
+		slotCv.notify_all();
+		break;
+	}
+	case FrameSource::Event::Disconnected: {
+		spdlog::warn("[{}] source disconnected: {}", cfg.name, message);
+		std::lock_guard lock(supervisorMutex);
+		disconnected = true;
+		supervisorCv.notify_all();
+		break;
+	}
+	case FrameSource::Event::Stall:
+		spdlog::warn("[{}] source stalled: {}", cfg.name, message);
+		emit({ { "event", "source" }, { "kind", "stall" }, { "message", message } });
+		break;
+	case FrameSource::Event::Error:
+		spdlog::warn("[{}] source error: {}", cfg.name, message);
+		emit({ { "event", "source" }, { "kind", "error" }, { "message", message } });
+		break;
+	}
+}
+
+// The supervisor keeps the source open while capture is wanted: retries a
+// source that cannot be opened and reconnects one that went away, with
+// back-off. Never runs in one-shot mode.
+void Pipeline::Impl::supervisorLoop()
+{
+	using namespace std::chrono;
+	auto backoff = milliseconds(500);
+	std::unique_lock lock(supervisorMutex);
+	while (!supervisorStop) {
+		if (disconnected) {
+			disconnected = false;
+			lock.unlock();
+			closeSource();
+			setState(State::Reconnecting, "device went away; waiting for it to come back");
+			lock.lock();
+			backoff = milliseconds(200);
+		}
+		bool needOpen = false;
+		{
+			std::lock_guard sl(sourceMutex);
+			needOpen = captureWanted && !source;
+		}
+		if (needOpen) {
+			lock.unlock();
+			std::string err;
+			int rc = openSource(&err);
+			lock.lock();
+			if (rc < 0) {
+				setState(haveIdentity ? State::Reconnecting : State::Failed,
+					 err + " (retrying in " + std::to_string(backoff.count()) + " ms)");
+				supervisorCv.wait_for(lock, backoff, [this] { return supervisorStop; });
+				backoff = std::min(backoff * 2, milliseconds(10000));
+				continue;
+			}
+			backoff = milliseconds(500);
+		}
+		supervisorCv.wait_for(lock, seconds(1), [this] { return supervisorStop || disconnected; });
+	}
+}
+
+/* -------------------------------------------------------------------------- */
+/* Capture side: the latest-frame slot                                         */
+
+// Runs on the driver's thread. Copies into a preallocated slot (no allocation
+// once the size is known) and wakes the detection worker. A frame that arrives
+// while the previous one still waits replaces it and is counted as skipped —
+// except for lossless sources, which wait (back-pressure).
+void Pipeline::Impl::onFrame(const Frame &f)
+{
+	std::unique_lock lock(slotMutex);
+	framesDelivered++;
+	lastFrameAt = std::chrono::steady_clock::now();
+	if (isLossless)
+		slotCv.wait(lock, [this] { return !slotFull || stopping; });
+	if (stopping)
+		return;
+	if (slotFull)
+		framesSkipped++;
+	f.grey.copyTo(slotImage);
+	slotSequence = f.sequence;
+	slotTimestampNs = f.timestampNs;
+	slotName.assign(f.name);
+	slotFull = true;
+	slotCv.notify_all();
+}
+
+/* -------------------------------------------------------------------------- */
+/* Detection worker                                                            */
+
+void Pipeline::Impl::workerLoop()
+{
+	std::string name;
+	name.reserve(256);
+	for (;;) {
+		uint64_t sequence = 0;
+		int64_t timestampNs = 0;
+		{
+			std::unique_lock lock(slotMutex);
+			workerHeartbeat = std::chrono::steady_clock::now();
+			slotCv.wait_for(lock, std::chrono::milliseconds(500),
+					[this] { return slotFull || stopping || (sourceEnded && !drained); });
+			workerHeartbeat = std::chrono::steady_clock::now();
+			if (stopping)
+				return;
+			if (!slotFull) {
+				if (sourceEnded && !drained) {
+					drained = true;
+					lock.unlock();
+					onSourceDrained();
+				}
+				continue;
+			}
+			std::swap(slotImage, workImage);
+			sequence = slotSequence;
+			timestampNs = slotTimestampNs;
+			name.assign(slotName);
+			slotFull = false;
+			slotCv.notify_all();
+		}
+		processFrame(workImage, sequence, timestampNs, name);
+	}
+}
+
+void Pipeline::Impl::processFrame(const cv::Mat &grey, uint64_t sequence, int64_t timestampNs,
+				  const std::string &name)
+{
+	Detection det = detector.detect(grey);
+	det.sequence = sequence;
+	det.timestampNs = timestampNs;
+	det.frameName = name;
+
+	std::shared_ptr<const std::vector<View>> kept;
+	std::shared_ptr<const Calibration> current;
+	bool force = false;
+	{
+		std::lock_guard lock(mutex);
+		framesProcessed++;
+		if (det.found)
+			framesDetected++;
+		detectTimes.push_back(static_cast<float>(det.timeMs));
+		if (detectTimes.size() > kMaxTimes)
+			detectTimes.erase(detectTimes.begin(), detectTimes.begin() + kMaxTimes / 2);
+		kept = views;
+		current = calibration;
+		force = forceNext;
+	}
+
+	GateDecision decision;
+	if (!det.found) {
+		decision.reason = rejectionReason(det.failure);
+	} else {
+		const Detection *prev = (isVideo && previousDetection) ? &*previousDetection : nullptr;
+		decision = gate.evaluate(det, prev, *kept, current.get(), force);
+	}
+	if (isVideo) {
+		if (det.found)
+			previousDetection = det;
+		else
+			previousDetection.reset();
+	}
+
+	if (!cfg.oneShot)
+		updateSnapshot(grey, det);
+
+	uint64_t solveTarget = 0;
+	{
+		std::lock_guard lock(mutex);
+		decisions[decision.reason]++;
+		if (decision.accept) {
+			if (force)
+				forceNext = false;
+			View v;
+			v.id = nextViewId++;
+			v.frameName = det.frameName;
+			v.sequence = det.sequence;
+			v.timestampNs = det.timestampNs;
+			v.acceptedUnixMs = unixMs();
+			v.imageSize = det.imageSize;
+			v.corners = det.corners;
+			v.reason = decision.reason;
+			v.gain = decision.gain;
+			journalView(v);
+			auto next = std::make_shared<std::vector<View>>(*views);
+			next->push_back(v);
+			views = std::move(next);
+			solveTarget = requestSolveLocked(false);
+			acceptedEvent = { { "event", "view_accepted" }, { "id", v.id }, { "frame", v.frameName },
+					  { "reason", v.reason }, { "gain", v.gain }, { "views", views->size() } };
+		}
+	}
+	if (solveTarget) {
+		emit(std::move(acceptedEvent));
+		// An offline replay waits for each solve, so the gate always sees the
+		// calibration of every view before it: the run is reproducible.
+		if (isLossless)
+			waitSolve(solveTarget);
+	}
+	maybeEmitCounters();
+}
+
+void Pipeline::Impl::onSourceDrained()
+{
+	spdlog::info("[{}] source ended after {} frames", cfg.name, framesDeliveredSnapshot());
+	{
+		std::lock_guard lock(mutex);
+		if (state != State::Done)
+			finishedPending = true;
+	}
+	std::unique_lock lock(solveMutex);
+	solveCv.wait(lock, [this] { return solveCompleted >= solveRequested || solverStop; });
+	lock.unlock();
+	bool finished = false;
+	{
+		std::lock_guard l(mutex);
+		finished = finishedPending;
+		finishedPending = false;
+	}
+	if (finished && state_() != State::Done)
+		setState(State::Finished, "source ended");
+	std::lock_guard l(finishMutex);
+	sourceFinished = true;
+	finishCv.notify_all();
+}
+
+uint64_t Pipeline::Impl::framesDeliveredSnapshot()
+{
+	std::lock_guard lock(slotMutex);
+	return framesDelivered;
+}
+
+Pipeline::State Pipeline::Impl::state_()
+{
+	std::lock_guard lock(mutex);
+	return state;
+}
+
+void Pipeline::Impl::maybeEmitCounters()
+{
+	const auto now = std::chrono::steady_clock::now();
+	if (now - lastCountersEvent < std::chrono::seconds(1))
+		return;
+	lastCountersEvent = now;
+	if (!sink)
+		return;
+	nlohmann::json frames = countersJson();
+	emit({ { "event", "frames" }, { "frames", frames } });
+}
+
+/* -------------------------------------------------------------------------- */
+/* Persistence                                                                 */
+
+std::string Pipeline::Impl::stateDirForCamera() const
+{
+	if (cfg.stateDir.empty() || !haveIdentity)
+		return {};
+	return cfg.stateDir + "/" + identity.key();
+}
+
+void Pipeline::Impl::loadJournal()
+{
+	const std::string dir = stateDirForCamera();
+	if (dir.empty())
+		return;
+	std::error_code ec;
+	std::filesystem::create_directories(dir, ec);
+	if (ec) {
+		persistError = "cannot create state directory " + dir + ": " + ec.message();
+		spdlog::error("[{}] {}", cfg.name, persistError);
+		return;
+	}
+	std::vector<View> loaded;
+	ViewJournal::LoadReport report;
+	std::string err;
+	journal = ViewJournal::open(dir + "/views.journal", &loaded, &report, &err);
+	if (!journal) {
+		persistError = err;
+		spdlog::error("[{}] view journal: {}; views will not survive a restart", cfg.name, err);
+	}
+	if (!report.warning.empty())
+		spdlog::warn("[{}] view journal: {}", cfg.name, report.warning);
+	if (loaded.empty())
+		return;
+
+	std::lock_guard lock(mutex);
+	for (const View &v : loaded)
+		nextViewId = std::max(nextViewId, v.id + 1);
+	views = std::make_shared<const std::vector<View>>(std::move(loaded));
+	spdlog::info("[{}] restored {} views from {}", cfg.name, views->size(), dir);
+	requestSolveLocked(true);
+}
+
+// Called with `mutex` held.
+void Pipeline::Impl::journalView(const View &v)
+{
+	if (!journal)
+		return;
+	std::string err;
+	if (journal->appendView(v, &err) < 0) {
+		persistError = err;
+		spdlog::error("[{}] cannot journal view {}: {}", cfg.name, v.id, err);
+	} else {
+		persistError.clear();
+	}
+}
+
+/* -------------------------------------------------------------------------- */
+/* Solver                                                                      */
+
+// Called with `mutex` held. Returns the request's number.
+uint64_t Pipeline::Impl::requestSolveLocked(bool full)
+{
+	std::lock_guard lock(solveMutex);
+	solveRequested++;
+	if (full)
+		fullSolveRequested = true;
+	// A newer request makes a running incremental solve stale; cancel it unless
+	// that has happened several times in a row (views arriving faster than we
+	// solve must not starve the solver).
+	if (solveStarted > solveCompleted && !currentSolveFull && consecutiveCancels < 3)
+		cancelSolve = true;
+	solveCv.notify_all();
+	return solveRequested;
+}
+
+void Pipeline::Impl::waitSolve(uint64_t target)
+{
+	std::unique_lock lock(solveMutex);
+	solveCv.wait(lock, [&] { return solveCompleted >= target || solverStop; });
+}
+
+void Pipeline::Impl::solverLoop()
+{
+	for (;;) {
+		uint64_t target;
+		bool full;
+		{
+			std::unique_lock lock(solveMutex);
+			solveCv.wait(lock, [this] { return solveRequested > solveStarted || solverStop; });
+			if (solverStop)
+				return;
+			target = solveRequested;
+			full = fullSolveRequested;
+			fullSolveRequested = false;
+			solveStarted = target;
+			cancelSolve = false;
+		}
+
+		std::shared_ptr<const std::vector<View>> snapshot;
+		std::shared_ptr<const Calibration> warm;
+		{
+			std::lock_guard lock(mutex);
+			snapshot = views;
+			warm = calibration;
+		}
+		full = full || !warm || solvesSinceFull + 1 >= cfg.fullSolveEvery;
+		{
+			std::lock_guard lock(solveMutex);
+			currentSolveFull = full;
+			solveStartedAt = std::chrono::steady_clock::now();
+		}
+
+		const auto result = solve(*snapshot, full ? nullptr : warm.get());
+
+		std::lock_guard lock(solveMutex);
+		currentSolveFull = false;
+		if (result == SolveResult::Cancelled) {
+			consecutiveCancels++;
+			// A newer request is pending; it also covers this one.
+			solveCompleted = std::max(solveCompleted, target - 1);
+		} else {
+			consecutiveCancels = 0;
+			solveCompleted = std::max(solveCompleted, target);
+		}
+		solveCv.notify_all();
+	}
+}
+
+// Solves on `views` (held-out ones excluded). Publishes the result.
+Pipeline::Impl::SolveResult Pipeline::Impl::solve(const std::vector<View> &all, const Calibration *warm)
+{
+	std::vector<ViewObservation> obs;
+	obs.reserve(all.size());
+	cv::Size size;
+	for (const View &v : all) {
+		if (v.heldOut)
+			continue;
+		if (size.empty())
+			size = v.imageSize;
+		if (v.imageSize != size) {
+			spdlog::warn("[{}] view {} is {}x{}, others {}x{}: left out of the solve", cfg.name, v.id,
+				     v.imageSize.width, v.imageSize.height, size.width, size.height);
+			continue;
+		}
+		obs.push_back(v.observation());
+	}
+
+	CalibrationError err;
+	if (static_cast<int>(obs.size()) < cfg.calibrator.minViews) {
+		err.code = CalibrationError::Code::TooFewViews;
+		err.message = std::to_string(obs.size()) + " usable view(s), at least " +
+			      std::to_string(cfg.calibrator.minViews) + " needed";
+		std::lock_guard lock(mutex);
+		lastError = err;
+		return SolveResult::Failed;
+	}
+
+	const auto t0 = std::chrono::steady_clock::now();
+	auto result = calibrator.calibrate(cfg.pattern, size, obs, &err, warm, &cancelSolve);
+	const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+
+	if (!result) {
+		if (err.code == CalibrationError::Code::Cancelled)
+			return SolveResult::Cancelled;
+		spdlog::warn("[{}] calibration failed ({}): {}", cfg.name, calibrationErrorCodeName(err.code),
+			     err.message);
+		std::lock_guard lock(mutex);
+		lastError = err;
+		lastSolveMs = ms;
+		return SolveResult::Failed;
+	}
+
+	fillProvenance(*result, all.size());
+	auto published = std::make_shared<const Calibration>(std::move(*result));
+	{
+		std::lock_guard lock(mutex);
+		calibration = published;
+		lastError.reset();
+		lastSolveMs = ms;
+		solveTimes.push_back(static_cast<float>(ms));
+		if (solveTimes.size() > kMaxTimes)
+			solveTimes.erase(solveTimes.begin(), solveTimes.begin() + kMaxTimes / 2);
+		solvesSinceFull = warm ? solvesSinceFull + 1 : 0;
+		solveCount++;
+	}
+	onNewCalibration(*published);
+	return SolveResult::Ok;
+}
+
+void Pipeline::Impl::fillProvenance(Calibration &c, size_t viewCount) const
+{
+	auto &p = c.provenance;
+	p["camera_name"] = cfg.name;
+	p["source"] = cfg.sourceUri;
+	p["source_description"] = sourceDescription;
+	p["source_identity"] = identity.key();
+	if (!identity.card.empty())
+		p["source_card"] = identity.card;
+	if (!identity.busInfo.empty())
+		p["source_bus_info"] = identity.busInfo;
+	for (const auto &[k, v] : sourceProvenance)
+		p["source_" + k] = v;
+	p["gate"] = cfg.gate.mode == GateOptions::Mode::None ? "none" : "information";
+	p["detector"] = cfg.detector.method == DetectorOptions::Method::Classic ? "classic" : "sector_based";
+	p["views_kept"] = std::to_string(viewCount);
+	p["software"] = std::string("calibd ") + CALIBD_VERSION;
+}
+
+void Pipeline::Impl::onNewCalibration(const Calibration &c)
+{
+	nlohmann::json ev = { { "event", "calibration" },
+			      { "views", c.viewNames.size() },
+			      { "rms", c.rms },
+			      { "fx", c.model.fx() },
+			      { "fy", c.model.fy() },
+			      { "cx", c.model.cx() },
+			      { "cy", c.model.cy() },
+			      { "usable", c.summary.usable },
+			      { "solve_ms", c.summary.timeMs } };
+	emit(std::move(ev));
+
+	// The last calibration survives a restart next to the journal.
+	const std::string dir = stateDirForCamera();
+	if (!dir.empty() && c.summary.usable) {
+		std::string err;
+		if (writeIntrinsics(dir + "/calibration.yaml", c, OutputFormat::OpenCv, cfg.name, &err) < 0) {
+			std::lock_guard lock(mutex);
+			persistError = err;
+			spdlog::error("[{}] {}", cfg.name, err);
+		}
+	}
+}
+
+/* -------------------------------------------------------------------------- */
+/* Pipeline                                                                    */
+
+Pipeline::Pipeline(PipelineConfig config, EventSink sink)
+	: config_(std::move(config))
+{
+	impl_ = std::make_unique<Impl>(config_, std::move(sink));
+}
+
+Pipeline::~Pipeline()
+{
+	shutdown();
+}
+
+int Pipeline::start(bool capture, std::string *error)
+{
+	Impl &d = *impl_;
+	if (d.started)
+		return 0;
+	d.started = true;
+	d.worker = std::thread([&d] { d.workerLoop(); });
+	d.solverThread = std::thread([&d] { d.solverLoop(); });
+
+	int rc = 0;
+	std::string err;
+	if (capture) {
+		{
+			std::lock_guard lock(d.supervisorMutex);
+			d.captureWanted = true;
+		}
+		rc = d.openSource(&err);
+		if (rc < 0) {
+			d.setState(State::Failed, err);
+			if (error)
+				*error = err;
+		}
+	}
+	if (!config_.oneShot)
+		d.supervisor = std::thread([&d] { d.supervisorLoop(); });
+	return rc;
+}
+
+void Pipeline::stopCapture()
+{
+	Impl &d = *impl_;
+	{
+		std::lock_guard lock(d.supervisorMutex);
+		d.captureWanted = false;
+	}
+	d.closeSource();
+	d.setState(State::Idle, "capture stopped");
+}
+
+int Pipeline::startCapture(std::string *error)
+{
+	Impl &d = *impl_;
+	{
+		std::lock_guard lock(d.supervisorMutex);
+		d.captureWanted = true;
+	}
+	{
+		std::lock_guard lock(d.sourceMutex);
+		if (d.source)
+			return 0;
+	}
+	std::string err;
+	int rc = d.openSource(&err);
+	if (rc < 0) {
+		d.setState(State::Failed, err);
+		if (error)
+			*error = err;
+	}
+	return rc;
+}
+
+void Pipeline::shutdown()
+{
+	Impl &d = *impl_;
+	if (!d.started || d.shutDown)
+		return;
+	d.shutDown = true;
+	{
+		std::lock_guard lock(d.supervisorMutex);
+		d.supervisorStop = true;
+		d.captureWanted = false;
+		d.supervisorCv.notify_all();
+	}
+	if (d.supervisor.joinable())
+		d.supervisor.join();
+	{
+		// Unblock a lossless source waiting on the slot before stopping it.
+		std::lock_guard lock(d.slotMutex);
+		d.stopping = true;
+		d.slotCv.notify_all();
+	}
+	d.closeSource();
+	{
+		std::lock_guard lock(d.solveMutex);
+		d.solverStop = true;
+		d.cancelSolve = true;
+		d.solveCv.notify_all();
+	}
+	if (d.worker.joinable())
+		d.worker.join();
+	if (d.solverThread.joinable())
+		d.solverThread.join();
+	std::lock_guard lock(d.finishMutex);
+	d.sourceFinished = true;
+	d.finishCv.notify_all();
+}
+
+void Pipeline::waitFinished()
+{
+	Impl &d = *impl_;
+	std::unique_lock lock(d.finishMutex);
+	d.finishCv.wait(lock, [&d] {
+		std::lock_guard l(d.mutex);
+		return d.sourceFinished || d.state == State::Failed;
+	});
+}
+
+void Pipeline::requestCapture()
+{
+	std::lock_guard lock(impl_->mutex);
+	impl_->forceNext = true;
+}
+
+std::optional<Calibration> Pipeline::calibrateNow(bool wait, CalibrationError *error)
+{
+	Impl &d = *impl_;
+	uint64_t target;
+	{
+		std::lock_guard lock(d.mutex);
+		target = d.requestSolveLocked(true);
+	}
+	if (!wait)
+		return std::nullopt;
+	d.waitSolve(target);
+	std::lock_guard lock(d.mutex);
+	if (d.lastError) {
+		if (error)
+			*error = *d.lastError;
+		return std::nullopt;
+	}
+	if (!d.calibration) {
+		if (error)
+			*error = { CalibrationError::Code::TooFewViews, "no calibration yet" };
+		return std::nullopt;
+	}
+	return *d.calibration;
+}
+
+int Pipeline::save(const std::string &path, std::string *written, std::string *error)
+{
+	Impl &d = *impl_;
+	std::shared_ptr<const Calibration> c;
+	std::optional<CalibrationError> lastErr;
+	{
+		std::lock_guard lock(d.mutex);
+		c = d.calibration;
+		lastErr = d.lastError;
+	}
+	const std::string target = path.empty() ? config_.outputPath : path;
+	auto fail = [&](int rc, const std::string &why) {
+		if (error)
+			*error = why;
+		return rc;
+	};
+	if (target.empty())
+		return fail(-EINVAL, "no output path: give one or configure the camera's output");
+	if (!c)
+		return fail(-ENODATA, "no calibration to save" +
+					      (lastErr ? ": " + lastErr->message : std::string(" yet")));
+	if (!c->summary.usable)
+		return fail(-EINVAL, "refusing to write an unusable calibration: " + c->summary.termination);
+
+	std::string err;
+	int rc = writeIntrinsics(target, *c, config_.outputFormat, config_.name, &err);
+	if (rc < 0)
+		return fail(rc, err);
+	if (written)
+		*written = target;
+	d.emit({ { "event", "saved" }, { "path", target } });
+	return 0;
+}
+
+void Pipeline::reset()
+{
+	Impl &d = *impl_;
+	std::lock_guard lock(d.mutex);
+	d.views = std::make_shared<const std::vector<View>>();
+	d.calibration.reset();
+	d.lastError.reset();
+	d.decisions.clear();
+	if (d.journal) {
+		std::string err;
+		if (d.journal->appendReset(&err) < 0) {
+			d.persistError = err;
+			spdlog::error("[{}] {}", config_.name, err);
+		}
+	}
+	if (d.state == State::Done)
+		d.state = State::Capturing;
+}
+
+bool Pipeline::discard(uint64_t viewId)
+{
+	Impl &d = *impl_;
+	std::lock_guard lock(d.mutex);
+	auto next = std::make_shared<std::vector<View>>();
+	for (const View &v : *d.views)
+		if (v.id != viewId)
+			next->push_back(v);
+	if (next->size() == d.views->size())
+		return false;
+	d.views = std::move(next);
+	if (d.journal) {
+		std::string err;
+		if (d.journal->appendDiscard(viewId, &err) < 0) {
+			d.persistError = err;
+			spdlog::error("[{}] {}", config_.name, err);
+		}
+	}
+	if (d.views->empty())
+		d.calibration.reset();
+	d.requestSolveLocked(true);
+	return true;
+}
+
+Pipeline::State Pipeline::state() const
+{
+	std::lock_guard lock(impl_->mutex);
+	return impl_->state;
+}
+
+std::vector<View> Pipeline::views() const
+{
+	std::lock_guard lock(impl_->mutex);
+	return *impl_->views;
+}
+
+std::optional<Calibration> Pipeline::calibration() const
+{
+	std::lock_guard lock(impl_->mutex);
+	if (!impl_->calibration)
+		return std::nullopt;
+	return *impl_->calibration;
+}
+
+std::optional<CalibrationError> Pipeline::lastError() const
+{
+	std::lock_guard lock(impl_->mutex);
+	return impl_->lastError;
+}
+
+std::map<std::string, uint64_t> Pipeline::counters() const
+{
+	return impl_->counters();
+}
+
+double Pipeline::detectMedianMs() const
+{
+	std::lock_guard lock(impl_->mutex);
+	return Impl::median(impl_->detectTimes);
+}
+
+double Pipeline::lastSolveMs() const
+{
+	std::lock_guard lock(impl_->mutex);
+	return impl_->lastSolveMs;
+}
+
+bool Pipeline::healthy() const
+{
+	using namespace std::chrono;
+	Impl &d = *impl_;
+	const auto now = steady_clock::now();
+	{
+		std::lock_guard lock(d.solveMutex);
+		// A solve that runs for minutes is a hung solver.
+		if (d.solveStarted > d.solveCompleted && now - d.solveStartedAt > seconds(120))
+			return false;
+	}
+	std::lock_guard lock(d.slotMutex);
+	// The worker wakes at least every 500 ms; a frame it has not taken for 10 s means it hangs.
+	return !(d.slotFull && now - d.workerHeartbeat > seconds(10));
+}
+
+} // namespace calibd

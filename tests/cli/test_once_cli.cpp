@@ -1,0 +1,264 @@
+// calibd --once end to end: the real binary on the bundled images and on bad input.
+#include <algorithm>
+#include <array>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <string>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+#include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <yaml-cpp/yaml.h>
+
+namespace fs = std::filesystem;
+
+namespace {
+
+const std::string kData = std::string(CALIBD_TEST_DATA) + "/opencv-left";
+const std::string kPattern = "chessboard:9x6:0.025";
+
+struct Run {
+	int exitCode = -1;
+	std::string out;
+	std::string err;
+};
+
+std::string readFile(const fs::path &p)
+{
+	std::ifstream in(p, std::ios::binary);
+	return { std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>() };
+}
+
+// Runs calibd with the given arguments (shell-quoted by the caller where needed).
+Run calibd(const std::string &args, const fs::path &tmp)
+{
+	const fs::path out = tmp / "stdout", err = tmp / "stderr";
+	const std::string cmd = std::string(CALIBD_BINARY) + " " + args + " >" + out.string() + " 2>" + err.string();
+	const int status = std::system(cmd.c_str());
+	Run r;
+	r.exitCode = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+	r.out = readFile(out);
+	r.err = readFile(err);
+	return r;
+}
+
+std::string lastLine(const std::string &s)
+{
+	std::string t = s;
+	while (!t.empty() && t.back() == '\n')
+		t.pop_back();
+	const auto nl = t.rfind('\n');
+	return nl == std::string::npos ? t : t.substr(nl + 1);
+}
+
+class OnceCli : public ::testing::Test {
+protected:
+	void SetUp() override
+	{
+		tmp_ = fs::temp_directory_path() /
+		       ("calibd-cli-" + std::to_string(::getpid()) + "-" +
+			::testing::UnitTest::GetInstance()->current_test_info()->name());
+		fs::remove_all(tmp_);
+		fs::create_directories(tmp_);
+	}
+	void TearDown() override { fs::remove_all(tmp_); }
+
+	// A directory with copies of some bundled images.
+	fs::path imageDir(const std::string &name, const std::vector<std::string> &files)
+	{
+		fs::path d = tmp_ / name;
+		fs::create_directories(d);
+		for (const auto &f : files)
+			fs::copy_file(fs::path(kData) / f, d / f);
+		return d;
+	}
+
+	fs::path tmp_;
+};
+
+const std::vector<std::string> kAll = { "left01.jpg", "left02.jpg", "left03.jpg", "left04.jpg", "left05.jpg",
+					"left06.jpg", "left07.jpg", "left08.jpg", "left09.jpg", "left11.jpg",
+					"left12.jpg", "left13.jpg", "left14.jpg" };
+
+TEST_F(OnceCli, BundledImagesCalibrateAndJsonHasEveryField)
+{
+	const fs::path yaml = tmp_ / "cam.yaml";
+	Run r = calibd("--once --source replay:" + kData + " --pattern " + kPattern + " --output " + yaml.string() +
+			       " --json --gate none",
+		       tmp_);
+	ASSERT_EQ(r.exitCode, 0) << r.err;
+
+	const auto j = nlohmann::json::parse(r.out);
+	ASSERT_EQ(j["camera_matrix"].size(), 3u);
+	for (const auto &row : j["camera_matrix"])
+		ASSERT_EQ(row.size(), 3u);
+	ASSERT_EQ(j["distortion"].size(), 5u);
+	EXPECT_EQ(j["image_width"], 640);
+	EXPECT_EQ(j["image_height"], 480);
+	for (const char *k : { "fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3" }) {
+		ASSERT_TRUE(j["stddev"].contains(k)) << k;
+		ASSERT_TRUE(j["stddev"][k].is_number()) << k;
+		EXPECT_GT(j["stddev"][k].get<double>(), 0.0) << k;
+	}
+	EXPECT_EQ(j["frames"]["total"], 13);
+	EXPECT_EQ(j["frames"]["detected"], 13);
+	EXPECT_EQ(j["frames"]["accepted"], 13);
+	std::vector<std::string> names = j["accepted_views"];
+	EXPECT_EQ(names, kAll);
+	EXPECT_TRUE(j["timing_ms"]["detect_median"].is_number());
+	EXPECT_TRUE(j["timing_ms"]["solve"].is_number());
+
+	// The acceptance figure of the bundled set: a window fitted to the squares gets 0.23 px.
+	const double rms = j["rms"];
+	EXPECT_LE(rms, 0.24);
+	const double fx = j["camera_matrix"][0][0], fy = j["camera_matrix"][1][1];
+	const double cx = j["camera_matrix"][0][2], cy = j["camera_matrix"][1][2];
+	// Near OpenCV's fitted-window run (533.8, 533.9, 342.7, 234.1) and Bouguet's (533.0, 533.2, 341.6, 234.3).
+	EXPECT_NEAR(fx, 533.8, 2.0);
+	EXPECT_NEAR(fy, 533.9, 2.0);
+	EXPECT_NEAR(cx, 342.6, 2.0);
+	EXPECT_NEAR(cy, 234.1, 2.0);
+
+	// cv::FileStorage reads the YAML back with the same numbers.
+	cv::FileStorage fsr(yaml.string(), cv::FileStorage::READ);
+	ASSERT_TRUE(fsr.isOpened());
+	cv::Mat K, D;
+	fsr["camera_matrix"] >> K;
+	fsr["distortion_coefficients"] >> D;
+	ASSERT_EQ(K.rows, 3);
+	ASSERT_EQ(K.cols, 3);
+	ASSERT_EQ(D.total(), 5u);
+	EXPECT_DOUBLE_EQ(K.at<double>(0, 0), fx);
+	EXPECT_DOUBLE_EQ(K.at<double>(1, 2), cy);
+	EXPECT_DOUBLE_EQ(D.at<double>(0), j["distortion"][0].get<double>());
+	EXPECT_EQ(static_cast<int>(fsr["image_width"]), 640);
+	EXPECT_EQ(static_cast<int>(fsr["image_height"]), 480);
+	EXPECT_NEAR(static_cast<double>(fsr["avg_reprojection_error"]), rms, 1e-12);
+}
+
+TEST_F(OnceCli, RosFormatIsCameraInfo)
+{
+	const fs::path yaml = tmp_ / "ros.yaml";
+	Run r = calibd("--once --source replay:" + kData + " --pattern " + kPattern + " --output " + yaml.string() +
+			       " --format ros --name left --gate none",
+		       tmp_);
+	ASSERT_EQ(r.exitCode, 0) << r.err;
+	YAML::Node n = YAML::LoadFile(yaml.string());
+	EXPECT_EQ(n["camera_name"].as<std::string>(), "left");
+	EXPECT_EQ(n["distortion_model"].as<std::string>(), "plumb_bob");
+	EXPECT_EQ(n["image_width"].as<int>(), 640);
+	EXPECT_EQ(n["camera_matrix"]["data"].size(), 9u);
+	EXPECT_EQ(n["distortion_coefficients"]["data"].size(), 5u);
+	EXPECT_EQ(n["rectification_matrix"]["data"].size(), 9u);
+	ASSERT_EQ(n["projection_matrix"]["data"].size(), 12u);
+	// P = [K | 0]
+	EXPECT_DOUBLE_EQ(n["projection_matrix"]["data"][0].as<double>(), n["camera_matrix"]["data"][0].as<double>());
+	EXPECT_DOUBLE_EQ(n["projection_matrix"]["data"][3].as<double>(), 0.0);
+}
+
+TEST_F(OnceCli, HumanOutputWithoutJson)
+{
+	Run r = calibd("--once --source replay:" + kData + " --pattern " + kPattern + " --gate none", tmp_);
+	ASSERT_EQ(r.exitCode, 0) << r.err;
+	EXPECT_NE(r.out.find("RMS"), std::string::npos) << r.out;
+	EXPECT_NE(r.out.find("fx"), std::string::npos) << r.out;
+}
+
+// Exit 3 with one reason line, and an existing output left as it was.
+void expectRefused(const Run &r, const fs::path &output, const std::string &before, const std::string &word)
+{
+	EXPECT_EQ(r.exitCode, 3) << r.err;
+	const std::string line = lastLine(r.err);
+	EXPECT_EQ(line.rfind("calibd: ", 0), 0u) << line;
+	EXPECT_NE(line.find(word), std::string::npos) << line;
+	EXPECT_EQ(readFile(output), before);
+}
+
+TEST_F(OnceCli, DirectoryWithoutBoardIsRefused)
+{
+	fs::path d = tmp_ / "blank";
+	fs::create_directories(d);
+	for (int i = 0; i < 4; ++i) {
+		cv::Mat img(480, 640, CV_8UC1, cv::Scalar(90 + 20 * i));
+		cv::randn(img, 120, 10);
+		cv::imwrite((d / ("blank" + std::to_string(i) + ".png")).string(), img);
+	}
+	const fs::path out = tmp_ / "keep.yaml";
+	std::ofstream(out) << "previous result\n";
+	Run r = calibd("--once --source replay:" + d.string() + " --pattern " + kPattern + " --output " + out.string() +
+			       " --gate none",
+		       tmp_);
+	expectRefused(r, out, "previous result\n", "view");
+}
+
+TEST_F(OnceCli, FewerThanThreeViewsIsRefused)
+{
+	fs::path d = imageDir("two", { "left01.jpg", "left03.jpg" });
+	const fs::path out = tmp_ / "keep.yaml";
+	std::ofstream(out) << "old\n";
+	Run r = calibd("--once --source replay:" + d.string() + " --pattern " + kPattern + " --output " + out.string() +
+			       " --gate none",
+		       tmp_);
+	expectRefused(r, out, "old\n", "3");
+}
+
+TEST_F(OnceCli, CorruptImageIsSkippedAndTheRunGoesOn)
+{
+	fs::path d = imageDir("corrupt", kAll);
+	{
+		std::ofstream bad(d / "left05.jpg", std::ios::binary | std::ios::trunc);
+		bad << "\xff\xd8\xff\xe0 this is not a jpeg at all";
+	}
+	Run r = calibd("--once --source replay:" + d.string() + " --pattern " + kPattern + " --json --gate none", tmp_);
+	ASSERT_EQ(r.exitCode, 0) << r.err;
+	const auto j = nlohmann::json::parse(r.out);
+	EXPECT_EQ(j["frames"]["detected"], 12);
+	std::vector<std::string> names = j["accepted_views"];
+	EXPECT_EQ(std::count(names.begin(), names.end(), "left05.jpg"), 0);
+	EXPECT_NE(r.err.find("left05.jpg"), std::string::npos) << "the skipped file is named in a warning: " << r.err;
+}
+
+TEST_F(OnceCli, WrongPatternSizeIsRefused)
+{
+	const fs::path out = tmp_ / "keep.yaml";
+	std::ofstream(out) << "x\n";
+	Run r = calibd("--once --source replay:" + kData + " --pattern chessboard:7x5:0.025 --output " + out.string() +
+			       " --gate none",
+		       tmp_);
+	expectRefused(r, out, "x\n", "view");
+}
+
+TEST_F(OnceCli, NonexistentPathIsAUsageError)
+{
+	Run r = calibd("--once --source replay:" + (tmp_ / "nope").string() + " --pattern " + kPattern, tmp_);
+	EXPECT_EQ(r.exitCode, 2);
+	const std::string line = lastLine(r.err);
+	EXPECT_EQ(line.rfind("calibd: ", 0), 0u) << line;
+	EXPECT_NE(line.find("nope"), std::string::npos) << line;
+}
+
+TEST_F(OnceCli, BadPatternAndFlagsAreUsageErrors)
+{
+	EXPECT_EQ(calibd("--once --source replay:" + kData + " --pattern chessboard:9by6", tmp_).exitCode, 2);
+	EXPECT_EQ(calibd("--once --source replay:" + kData + " --pattern circles:9x6:0.02", tmp_).exitCode, 2);
+	EXPECT_EQ(calibd("--once --pattern " + kPattern, tmp_).exitCode, 2);
+	EXPECT_EQ(calibd("--once --source replay:" + kData + " --pattern " + kPattern + " --format xml", tmp_).exitCode, 2);
+	EXPECT_EQ(calibd("--frobnicate", tmp_).exitCode, 2);
+	EXPECT_EQ(calibd("--once --source nosuchscheme:/x --pattern " + kPattern, tmp_).exitCode, 2);
+}
+
+TEST_F(OnceCli, UnwritableOutputFailsWithoutPartialFile)
+{
+	const fs::path out = tmp_ / "missing-dir" / "cam.yaml";
+	Run r = calibd("--once --source replay:" + kData + " --pattern " + kPattern + " --output " + out.string() +
+			       " --gate none",
+		       tmp_);
+	EXPECT_EQ(r.exitCode, 1) << r.err;
+	EXPECT_FALSE(fs::exists(out.parent_path()));
+}
+
+} // namespace
