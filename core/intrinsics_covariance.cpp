@@ -1,0 +1,96 @@
+#include "intrinsics_covariance.h"
+
+#include <cmath>
+#include <limits>
+
+#include <Eigen/Dense>
+#include <ceres/cost_function.h>
+
+namespace calibd {
+
+CovarianceResult intrinsicsCovariance(const std::vector<const ceres::CostFunction *> &costs,
+				      const std::array<double, CameraModel::kIntrinsicCount> &intrinsics,
+				      const std::vector<std::array<double, 6>> &poses,
+				      const std::vector<bool> &isFree, double sumSquaredResiduals)
+{
+	constexpr int n = CameraModel::kIntrinsicCount;
+	using RowMajor = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+
+	CovarianceResult out;
+	out.covariance.assign(n * n, 0.0);
+	auto fail = [&](const std::string &why) {
+		out.ok = false;
+		out.message = why;
+		for (int i = 0; i < n; ++i)
+			out.stddev[i] = isFree[i] ? std::numeric_limits<double>::quiet_NaN() : 0.0;
+		for (int i = 0; i < n; ++i)
+			for (int j = 0; j < n; ++j)
+				if (isFree[i] && isFree[j])
+					out.covariance[i * n + j] = std::numeric_limits<double>::quiet_NaN();
+		return out;
+	};
+
+	std::vector<int> freeIdx;
+	for (int i = 0; i < n; ++i)
+		if (isFree[i])
+			freeIdx.push_back(i);
+	const int nf = static_cast<int>(freeIdx.size());
+	if (nf == 0 || costs.size() != poses.size())
+		return fail("nothing to estimate");
+
+	Eigen::MatrixXd S = Eigen::MatrixXd::Zero(nf, nf);
+	long residuals = 0;
+	for (size_t v = 0; v < costs.size(); ++v) {
+		const int m = costs[v]->num_residuals();
+		residuals += m;
+		std::vector<double> r(m);
+		RowMajor Ja(m, n), Jp(m, 6);
+		double *jac[2] = { Ja.data(), Jp.data() };
+		const double *params[2] = { intrinsics.data(), poses[v].data() };
+		if (!costs[v]->Evaluate(params, r.data(), jac) || !Ja.allFinite() || !Jp.allFinite())
+			return fail("Jacobian could not be evaluated");
+
+		Eigen::MatrixXd A(m, nf);
+		for (int j = 0; j < nf; ++j)
+			A.col(j) = Ja.col(freeIdx[j]);
+		const Eigen::Matrix<double, 6, 6> PtP = Jp.transpose() * Jp;
+		const Eigen::MatrixXd PtA = Jp.transpose() * A;
+		Eigen::LDLT<Eigen::Matrix<double, 6, 6>> ldlt(PtP);
+		if (ldlt.info() != Eigen::Success || !(ldlt.vectorD().minCoeff() > 1e-12 * ldlt.vectorD().maxCoeff()))
+			return fail("a board pose is not determined by its corners");
+		S += A.transpose() * A - PtA.transpose() * ldlt.solve(PtA);
+	}
+
+	const long dof = residuals - nf - 6 * static_cast<long>(costs.size());
+	if (dof <= 0)
+		return fail("no redundancy (residuals <= parameters)");
+	const double sigma2 = sumSquaredResiduals / dof;
+
+	// Rank test on the scaled matrix, so units (pixels vs. unitless distortion)
+	// do not decide it.
+	const Eigen::VectorXd d = S.diagonal();
+	if (!(d.minCoeff() > 0.0))
+		return fail("rank-deficient: a free intrinsic does not change the residuals");
+	const Eigen::VectorXd dInv = d.cwiseSqrt().cwiseInverse();
+	const Eigen::MatrixXd Sn = dInv.asDiagonal() * S * dInv.asDiagonal();
+	Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(Sn);
+	if (es.info() != Eigen::Success || !(es.eigenvalues()(0) > 1e-12 * es.eigenvalues()(nf - 1)))
+		return fail("rank-deficient: the views do not determine all free intrinsics");
+
+	const Eigen::MatrixXd Cn = es.eigenvectors() * es.eigenvalues().cwiseInverse().asDiagonal() *
+				   es.eigenvectors().transpose();
+	const Eigen::MatrixXd C = sigma2 * (dInv.asDiagonal() * Cn * dInv.asDiagonal());
+	if (!C.allFinite())
+		return fail("covariance is not finite");
+
+	out.ok = true;
+	out.stddev.fill(0.0);
+	for (int i = 0; i < nf; ++i) {
+		out.stddev[freeIdx[i]] = std::sqrt(std::max(0.0, C(i, i)));
+		for (int j = 0; j < nf; ++j)
+			out.covariance[freeIdx[i] * n + freeIdx[j]] = C(i, j);
+	}
+	return out;
+}
+
+} // namespace calibd

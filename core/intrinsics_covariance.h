@@ -1,0 +1,34 @@
+#pragma once
+
+#include <array>
+#include <string>
+#include <vector>
+
+#include "camera_model.h"
+
+namespace ceres {
+class CostFunction;
+}
+
+namespace calibd {
+
+struct CovarianceResult {
+	bool ok = false;                 // false: rank-deficient or too few residuals
+	std::string message;             // why not ok
+	std::vector<double> covariance;  // kIntrinsicCount^2, row-major, 0 for fixed parameters
+	// Standard deviations; 0 for fixed parameters, NaN for all when !ok.
+	std::array<double, CameraModel::kIntrinsicCount> stddev{};
+};
+
+// Covariance of the intrinsics with the board poses marginalized: the Schur
+// complement S = sum_v (A_v^T A_v - A_v^T P_v (P_v^T P_v)^-1 P_v^T A_v) of the
+// Gauss-Newton normal equations (A_v, P_v the Jacobians of view v's residuals
+// w.r.t. the free intrinsics and its pose), inverted and scaled by the residual
+// variance sigma^2 = sum r^2 / (residuals - free parameters).
+// costs[v] takes (intrinsics[kIntrinsicCount], pose[6]).
+CovarianceResult intrinsicsCovariance(const std::vector<const ceres::CostFunction *> &costs,
+				      const std::array<double, CameraModel::kIntrinsicCount> &intrinsics,
+				      const std::vector<std::array<double, 6>> &poses,
+				      const std::vector<bool> &isFree, double sumSquaredResiduals);
+
+} // namespace calibd

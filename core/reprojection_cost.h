@@ -1,0 +1,75 @@
+#pragma once
+
+#include <memory>
+#include <utility>
+#include <vector>
+
+#include <ceres/autodiff_cost_function.h>
+#include <ceres/rotation.h>
+
+#include "camera_model.h"
+
+namespace calibd {
+
+// Reprojection residuals of one view (the seed's eq. 9): measured - predicted,
+// two per corner, for the corners of the view that take part in the fit.
+// One residual block per view keeps Ceres' per-block overhead low; every
+// corner still contributes its own two residuals to the cost of eq. 10.
+//
+// Parameter blocks:
+//   intrinsics [CameraModel::kIntrinsicCount]: fx fy cx cy s k1 k2 p1 p2 k3
+//              (the layout of CameraModel::params)
+//   pose       [6]: angle-axis rotation (3), translation (3) of T_cam_board,
+//              X_cam = R C + t
+struct ReprojectionCost {
+	struct Corner {
+		double X, Y;  // board coordinates (Z = 0), metres
+		double u, v;  // measured pixel
+	};
+
+	explicit ReprojectionCost(std::vector<Corner> corners)
+		: corners_(std::move(corners))
+	{
+	}
+
+	template<typename T>
+	bool operator()(const T *intr, const T *pose, T *residuals) const
+	{
+		for (size_t i = 0; i < corners_.size(); ++i) {
+			const Corner &c = corners_[i];
+			const T board[3] = { T(c.X), T(c.Y), T(0.0) };
+			T pCam[3];
+			ceres::AngleAxisRotatePoint(pose, board, pCam);
+			pCam[0] += pose[3];
+			pCam[1] += pose[4];
+			pCam[2] += pose[5];
+			// A corner at or behind the camera plane: tell Ceres the step is invalid.
+			if (!(pCam[2] > T(1e-9)))
+				return false;
+			T u, v;
+			CameraModel::projectCamera(intr, pCam, &u, &v);
+			residuals[2 * i] = T(c.u) - u;
+			residuals[2 * i + 1] = T(c.v) - v;
+		}
+		return true;
+	}
+
+	using AutoDiff = ceres::AutoDiffCostFunction<ReprojectionCost, ceres::DYNAMIC, CameraModel::kIntrinsicCount, 6>;
+
+	// The autodiff cost function of one view; corners must not be empty. The
+	// cost function owns the functor; the caller owns the cost function (the
+	// problem is built with DO_NOT_TAKE_OWNERSHIP).
+	static std::unique_ptr<ceres::CostFunction> create(std::vector<Corner> corners)
+	{
+		const int residuals = 2 * static_cast<int>(corners.size());
+		auto functor = std::make_unique<ReprojectionCost>(std::move(corners));
+		return std::make_unique<AutoDiff>(functor.release(), residuals);
+	}
+
+	const std::vector<Corner> &corners() const { return corners_; }
+
+private:
+	std::vector<Corner> corners_;
+};
+
+} // namespace calibd
