@@ -13,6 +13,8 @@ endif()
 option(CALIBD_BUILD_TESTS "Build the test suite" ON)
 option(CALIBD_BUILD_BENCH "Build the benchmarks" ON)
 option(CALIBD_WITH_LIBCAMERA "Build the libcamera driver when libcamera is found" ON)
+option(CALIBD_WERROR "Treat warnings as errors" ON)
+option(CALIBD_FUZZ "Build the libFuzzer targets (needs clang)" OFF)
 set(CALIBD_SANITIZE "" CACHE STRING "Sanitizers to build with: address,undefined | thread | empty")
 
 include(GNUInstallDirs)
@@ -34,7 +36,14 @@ if(CALIBD_WITH_LIBCAMERA)
 endif()
 
 # Our own code is warning-free; third-party headers come in as SYSTEM through their targets.
-add_compile_options(-Wall -Wextra -Werror)
+add_compile_options(-Wall -Wextra)
+if(CALIBD_WERROR)
+  add_compile_options(-Werror)
+endif()
+if(CALIBD_FUZZ)
+  # Instrument everything for coverage; the fuzz targets add the libFuzzer main.
+  add_compile_options(-fsanitize=fuzzer-no-link)
+endif()
 
 configure_file(cmake/version.h.in ${CMAKE_BINARY_DIR}/generated/calibd_version.h @ONLY)
 

@@ -1,0 +1,38 @@
+#!/usr/bin/env bash
+# Builds the fuzz targets with clang (libFuzzer + ASan + UBSan) and runs each one
+# for SECONDS (default 60). Fails on the first crash, leak or timeout; the input
+# that caused it is left in build-fuzz/artifacts/ — add it to
+# tests/fuzz/regressions/<target>/ with the fix.
+#   scripts/fuzz.sh [SECONDS] [TARGET...]     targets: journal intrinsics config protocol image
+set -euo pipefail
+cd "$(dirname "$0")/.."
+secs=${1:-60}
+shift || true
+targets=("$@")
+[ ${#targets[@]} -gt 0 ] || targets=(journal intrinsics config protocol image)
+
+scripts/setup.sh
+CC=clang-14 CXX=clang++-14 cmake -S . -B build-fuzz -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+  -DCALIBD_FUZZ=ON -DCALIBD_SANITIZE=address,undefined -DCALIBD_WERROR=OFF -DCALIBD_BUILD_BENCH=OFF >/dev/null
+cmake --build build-fuzz -j2 --target "${targets[@]/#/fuzz_}"
+
+mkdir -p build-fuzz/artifacts
+status=0
+for t in "${targets[@]}"; do
+  work=build-fuzz/corpus/$t
+  mkdir -p "$work"
+  cp -n tests/fuzz/corpus/$t/* "$work/" 2>/dev/null || true
+  log=build-fuzz/fuzz_$t.log
+  echo "fuzz_$t: ${secs}s"
+  if ASAN_OPTIONS=detect_leaks=1 ./build-fuzz/tests/fuzz/fuzz_$t -max_total_time="$secs" -timeout=10 \
+       -rss_limit_mb=2048 -max_len=65536 -print_final_stats=1 \
+       -artifact_prefix="build-fuzz/artifacts/$t-" "$work" >"$log" 2>&1; then
+    execs=$(grep -m1 'stat::number_of_executed_units' "$log" | awk '{print $2}')
+    echo "fuzz_$t: ok, ${execs:-?} executions, 0 crashes"
+  else
+    echo "fuzz_$t: FAILED — see $log and build-fuzz/artifacts/"
+    tail -n 40 "$log"
+    status=1
+  fi
+done
+exit $status
