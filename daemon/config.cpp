@@ -1,0 +1,423 @@
+#include "config.h"
+
+#include <cerrno>
+#include <cmath>
+#include <cstring>
+#include <fstream>
+#include <set>
+#include <sstream>
+
+#include <yaml-cpp/yaml.h>
+
+namespace calibd {
+
+namespace {
+
+// Collects problems with where they are: "file:line: key: message".
+class Checker {
+public:
+	explicit Checker(std::string file) : file_(std::move(file)) {}
+
+	void fail(const YAML::Node &node, const std::string &key, const std::string &message)
+	{
+		std::string where = file_;
+		if (node.IsDefined() && node.Mark().line >= 0)
+			where += ":" + std::to_string(node.Mark().line + 1);
+		errors_.push_back(where + ": " + (key.empty() ? "" : key + ": ") + message);
+	}
+	void failAt(const YAML::Mark &mark, const std::string &message)
+	{
+		errors_.push_back(file_ + ":" + std::to_string(mark.line + 1) + ": " + message);
+	}
+
+	// Every key of `map` must be in `known`.
+	bool checkKeys(const YAML::Node &map, const std::string &path, std::initializer_list<const char *> known)
+	{
+		if (!map.IsMap()) {
+			fail(map, path, "must be a mapping");
+			return false;
+		}
+		for (const auto &kv : map) {
+			const std::string key = kv.first.Scalar();
+			bool ok = false;
+			for (const char *k : known)
+				ok = ok || key == k;
+			if (!ok) {
+				std::string list;
+				for (const char *k : known)
+					list += (list.empty() ? "" : ", ") + std::string(k);
+				fail(kv.first, join(path, key), "unknown key (known here: " + list + ")");
+			}
+		}
+		return true;
+	}
+
+	static std::string join(const std::string &path, const std::string &key)
+	{
+		return path.empty() ? key : path + "." + key;
+	}
+
+	bool getString(const YAML::Node &map, const std::string &path, const char *key, std::string *out)
+	{
+		const YAML::Node n = map[key];
+		if (!n.IsDefined() || n.IsNull())
+			return false;
+		if (!n.IsScalar()) {
+			fail(n, join(path, key), "must be a string");
+			return false;
+		}
+		*out = n.Scalar();
+		return true;
+	}
+	void getBool(const YAML::Node &map, const std::string &path, const char *key, bool *out)
+	{
+		const YAML::Node n = map[key];
+		if (!n.IsDefined() || n.IsNull())
+			return;
+		bool v = false;
+		if (!n.IsScalar() || !YAML::convert<bool>::decode(n, v)) {
+			fail(n, join(path, key), "must be true or false");
+			return;
+		}
+		*out = v;
+	}
+	void getInt(const YAML::Node &map, const std::string &path, const char *key, int *out, long lo, long hi)
+	{
+		const YAML::Node n = map[key];
+		if (!n.IsDefined() || n.IsNull())
+			return;
+		long v = 0;
+		if (!n.IsScalar() || !YAML::convert<long>::decode(n, v)) {
+			fail(n, join(path, key), "must be an integer");
+			return;
+		}
+		if (v < lo || v > hi) {
+			fail(n, join(path, key), "must be between " + std::to_string(lo) + " and " + std::to_string(hi));
+			return;
+		}
+		*out = int(v);
+	}
+	void getDouble(const YAML::Node &map, const std::string &path, const char *key, double *out, double lo,
+		       double hi)
+	{
+		const YAML::Node n = map[key];
+		if (!n.IsDefined() || n.IsNull())
+			return;
+		double v = 0;
+		if (!n.IsScalar() || !YAML::convert<double>::decode(n, v) || !std::isfinite(v)) {
+			fail(n, join(path, key), "must be a number");
+			return;
+		}
+		if (v < lo || v > hi) {
+			std::ostringstream s;
+			s << "must be between " << lo << " and " << hi;
+			fail(n, join(path, key), s.str());
+			return;
+		}
+		*out = v;
+	}
+	// A string that must be one of `choices`; returns its index or -1.
+	int getChoice(const YAML::Node &map, const std::string &path, const char *key,
+		      std::initializer_list<const char *> choices)
+	{
+		std::string s;
+		if (!getString(map, path, key, &s))
+			return -1;
+		int i = 0;
+		std::string list;
+		for (const char *c : choices) {
+			if (s == c)
+				return i;
+			list += (list.empty() ? "" : "|") + std::string(c);
+			i++;
+		}
+		fail(map[key], join(path, key), "unknown value '" + s + "' (expected " + list + ")");
+		return -1;
+	}
+
+	bool ok() const { return errors_.empty(); }
+	std::string message() const
+	{
+		std::string m;
+		for (const auto &e : errors_)
+			m += (m.empty() ? "" : "\n") + e;
+		return m;
+	}
+
+private:
+	std::string file_;
+	std::vector<std::string> errors_;
+};
+
+bool validName(const std::string &s)
+{
+	if (s.empty() || s.size() > 64)
+		return false;
+	for (char c : s)
+		if (!(std::isalnum(static_cast<unsigned char>(c)) || c == '-' || c == '_' || c == '.'))
+			return false;
+	return s[0] != '.';
+}
+
+const std::set<std::string> kLogLevels = { "trace", "debug", "info", "warn", "error", "critical", "off" };
+
+void parseDetector(Checker &c, const YAML::Node &n, const std::string &path, DetectorOptions *d)
+{
+	if (!c.checkKeys(n, path,
+			 { "method", "fallback_sb", "max_search_width", "time_budget_ms", "border_margin_squares" }))
+		return;
+	const int m = c.getChoice(n, path, "method", { "classic", "sb" });
+	if (m >= 0)
+		d->method = m == 0 ? DetectorOptions::Method::Classic : DetectorOptions::Method::SectorBased;
+	c.getBool(n, path, "fallback_sb", &d->fallbackToSB);
+	c.getInt(n, path, "max_search_width", &d->maxSearchWidth, 0, 16384);
+	c.getDouble(n, path, "time_budget_ms", &d->timeBudgetMs, 1.0, 10000.0);
+	c.getDouble(n, path, "border_margin_squares", &d->borderMarginSquares, 0.0, 10.0);
+}
+
+void parseSolver(Checker &c, const YAML::Node &n, const std::string &path, CalibratorOptions *o, int *fullEvery)
+{
+	if (!c.checkKeys(n, path,
+			 { "fix_skew", "fix_k3", "fix_tangential", "max_iterations", "threads", "covariance",
+			   "outlier_sigma", "min_views", "full_solve_every" }))
+		return;
+	c.getBool(n, path, "fix_skew", &o->fixSkew);
+	c.getBool(n, path, "fix_k3", &o->fixK3);
+	c.getBool(n, path, "fix_tangential", &o->fixTangential);
+	c.getInt(n, path, "max_iterations", &o->maxIterations, 1, 10000);
+	c.getInt(n, path, "threads", &o->numThreads, 1, 64);
+	c.getBool(n, path, "covariance", &o->computeCovariance);
+	c.getDouble(n, path, "outlier_sigma", &o->outlierSigma, 0.0, 100.0);
+	c.getInt(n, path, "min_views", &o->minViews, 2, 10000);
+	c.getInt(n, path, "full_solve_every", fullEvery, 1, 100000);
+}
+
+void parseCamera(Checker &c, const YAML::Node &n, const std::string &path, CameraConfig *cam)
+{
+	PipelineConfig &p = cam->pipeline;
+	if (!c.checkKeys(n, path,
+			 { "name", "source", "pattern", "output", "format", "autostart", "gate", "stop", "detector",
+			   "solver", "controls" }))
+		return;
+	if (!c.getString(n, path, "name", &p.name))
+		c.fail(n, path, "\"name\" is required");
+	else if (!validName(p.name))
+		c.fail(n["name"], Checker::join(path, "name"),
+		       "'" + p.name + "' is not a valid camera name (letters, digits, '-', '_', '.'; at most 64)");
+	if (!c.getString(n, path, "source", &p.sourceUri) || p.sourceUri.empty())
+		c.fail(n, path, "\"source\" is required (replay:..., v4l2:..., libcamera:...)");
+
+	std::string spec;
+	if (!c.getString(n, path, "pattern", &spec)) {
+		c.fail(n, path, "\"pattern\" is required (e.g. chessboard:9x6:0.025)");
+	} else {
+		std::string why;
+		auto pattern = PatternSpec::parse(spec, &why);
+		if (!pattern)
+			c.fail(n["pattern"], Checker::join(path, "pattern"), why);
+		else
+			p.pattern = *pattern;
+	}
+	c.getString(n, path, "output", &p.outputPath);
+	const int f = c.getChoice(n, path, "format", { "opencv", "ros" });
+	if (f >= 0)
+		p.outputFormat = f == 0 ? OutputFormat::OpenCv : OutputFormat::Ros;
+	c.getBool(n, path, "autostart", &p.autoStart);
+
+	if (const YAML::Node g = n["gate"]; g.IsDefined() && !g.IsNull()) {
+		const std::string gp = Checker::join(path, "gate");
+		if (c.checkKeys(g, gp, { "mode" })) {
+			const int m = c.getChoice(g, gp, "mode", { "information", "none" });
+			if (m >= 0)
+				p.gate.mode = m == 0 ? GateOptions::Mode::Information : GateOptions::Mode::None;
+		}
+	}
+	if (const YAML::Node s = n["stop"]; s.IsDefined() && !s.IsNull()) {
+		const std::string sp = Checker::join(path, "stop");
+		if (c.checkKeys(s, sp, { "save_when_done" }))
+			c.getBool(s, sp, "save_when_done", &p.saveWhenDone);
+	}
+	if (const YAML::Node d = n["detector"]; d.IsDefined() && !d.IsNull())
+		parseDetector(c, d, Checker::join(path, "detector"), &p.detector);
+	if (const YAML::Node s = n["solver"]; s.IsDefined() && !s.IsNull())
+		parseSolver(c, s, Checker::join(path, "solver"), &p.calibrator, &p.fullSolveEvery);
+	if (const YAML::Node ctl = n["controls"]; ctl.IsDefined() && !ctl.IsNull()) {
+		const std::string cp = Checker::join(path, "controls");
+		if (!ctl.IsMap()) {
+			c.fail(ctl, cp, "must be a mapping of control name to value");
+		} else {
+			for (const auto &kv : ctl) {
+				if (!kv.second.IsScalar()) {
+					c.fail(kv.second, Checker::join(cp, kv.first.Scalar()), "must be a scalar value");
+					continue;
+				}
+				p.controls[kv.first.Scalar()] = kv.second.Scalar();
+			}
+		}
+	}
+
+	std::string why;
+	if (!p.detector.isValid(&why))
+		c.fail(n, Checker::join(path, "detector"), why);
+	if (!p.calibrator.isValid(&why))
+		c.fail(n, Checker::join(path, "solver"), why);
+	if (!p.gate.isValid(&why))
+		c.fail(n, Checker::join(path, "gate"), why);
+	cam->fingerprint = YAML::Dump(n);
+}
+
+} // namespace
+
+const CameraConfig *DaemonConfig::camera(const std::string &name) const
+{
+	for (const auto &c : cameras)
+		if (c.pipeline.name == name)
+			return &c;
+	return nullptr;
+}
+
+void finalizeConfig(DaemonConfig *config)
+{
+	for (auto &cam : config->cameras) {
+		PipelineConfig &p = cam.pipeline;
+		p.stateDir = config->stateDir;
+		if (!p.outputPath.empty() && p.outputPath[0] != '/' && !config->stateDir.empty())
+			p.outputPath = config->stateDir + "/" + p.outputPath;
+		// What a camera's behaviour depends on besides its own section.
+		const std::string extra = "\nstate_dir: " + config->stateDir + "\noutput: " + p.outputPath + "\n";
+		if (cam.fingerprint.find("\n#resolved\n") == std::string::npos)
+			cam.fingerprint += "\n#resolved\n" + extra;
+		else
+			cam.fingerprint = cam.fingerprint.substr(0, cam.fingerprint.find("\n#resolved\n")) +
+					  "\n#resolved\n" + extra;
+	}
+}
+
+int parseConfig(const std::string &text, const std::string &fileName, DaemonConfig *config, std::string *error)
+{
+	Checker c(fileName);
+	YAML::Node root;
+	try {
+		root = YAML::Load(text);
+	} catch (const YAML::Exception &e) {
+		c.failAt(e.mark, e.msg);
+		*error = c.message();
+		return -EINVAL;
+	}
+
+	DaemonConfig out;
+	out.path = fileName;
+	if (root.IsNull() || !root.IsDefined()) {
+		*error = fileName + ": the file is empty";
+		return -EINVAL;
+	}
+	try {
+		if (c.checkKeys(root, "",
+				{ "socket", "socket_group", "state_dir", "log_level", "max_clients", "idle_timeout_s",
+				  "cameras" })) {
+			c.getString(root, "", "socket", &out.socketPath);
+			if (out.socketPath.empty() || out.socketPath[0] != '/' || out.socketPath.size() >= 108)
+				c.fail(root["socket"], "socket", "must be an absolute path shorter than 108 bytes");
+			c.getString(root, "", "socket_group", &out.socketGroup);
+			c.getString(root, "", "state_dir", &out.stateDir);
+			if (!out.stateDir.empty() && out.stateDir[0] != '/')
+				c.fail(root["state_dir"], "state_dir", "must be an absolute path");
+			if (c.getString(root, "", "log_level", &out.logLevel) && !kLogLevels.count(out.logLevel))
+				c.fail(root["log_level"], "log_level",
+				       "unknown level '" + out.logLevel + "' (trace|debug|info|warn|error|critical|off)");
+			c.getInt(root, "", "max_clients", &out.maxClients, 1, 1024);
+			c.getInt(root, "", "idle_timeout_s", &out.idleTimeoutSec, 1, 86400);
+
+			const YAML::Node cams = root["cameras"];
+			if (!cams.IsDefined() || cams.IsNull() || !cams.IsSequence() || cams.size() == 0) {
+				c.fail(cams.IsDefined() ? cams : root, "cameras", "a non-empty list of cameras is required");
+			} else {
+				std::set<std::string> names, outputs;
+				for (size_t i = 0; i < cams.size(); ++i) {
+					const std::string path = "cameras[" + std::to_string(i) + "]";
+					CameraConfig cam;
+					parseCamera(c, cams[i], path, &cam);
+					const std::string &name = cam.pipeline.name;
+					if (!name.empty() && !names.insert(name).second)
+						c.fail(cams[i]["name"], path + ".name", "duplicate camera name '" + name + "'");
+					out.cameras.push_back(std::move(cam));
+				}
+				finalizeConfig(&out);
+				for (size_t i = 0; i < out.cameras.size(); ++i) {
+					const std::string &o = out.cameras[i].pipeline.outputPath;
+					if (!o.empty() && !outputs.insert(o).second)
+						c.fail(cams[i]["output"], "cameras[" + std::to_string(i) + "].output",
+						       "another camera writes '" + o + "' already");
+				}
+			}
+		}
+	} catch (const YAML::Exception &e) {
+		c.failAt(e.mark, e.msg);
+	}
+	if (!c.ok()) {
+		*error = c.message();
+		return -EINVAL;
+	}
+	*config = std::move(out);
+	return 0;
+}
+
+int loadConfigFile(const std::string &path, DaemonConfig *config, std::string *error)
+{
+	std::ifstream f(path, std::ios::binary);
+	if (!f) {
+		const int err = errno ? errno : ENOENT;
+		*error = "cannot read config '" + path + "': " + std::strerror(err);
+		return -err;
+	}
+	std::stringstream ss;
+	ss << f.rdbuf();
+	if (ss.str().size() > (1u << 20)) {
+		*error = "config '" + path + "' is larger than 1 MiB";
+		return -EINVAL;
+	}
+	return parseConfig(ss.str(), path, config, error);
+}
+
+int addCommandLineCamera(const CommandLineCamera &cl, DaemonConfig *config, std::string *error)
+{
+	CameraConfig cam;
+	PipelineConfig &p = cam.pipeline;
+	p.name = cl.name;
+	if (!validName(p.name)) {
+		*error = "--name '" + p.name + "' is not a valid camera name";
+		return -EINVAL;
+	}
+	if (cl.source.empty() || cl.pattern.empty()) {
+		*error = "a camera on the command line needs --source and --pattern";
+		return -EINVAL;
+	}
+	p.sourceUri = cl.source;
+	auto pattern = PatternSpec::parse(cl.pattern, error);
+	if (!pattern)
+		return -EINVAL;
+	p.pattern = *pattern;
+	p.outputPath = cl.output;
+	auto format = parseOutputFormat(cl.format);
+	if (!format) {
+		*error = "--format must be opencv or ros";
+		return -EINVAL;
+	}
+	p.outputFormat = *format;
+	if (cl.gate != "information" && cl.gate != "none") {
+		*error = "--gate must be information or none";
+		return -EINVAL;
+	}
+	p.gate.mode = cl.gate == "none" ? GateOptions::Mode::None : GateOptions::Mode::Information;
+	cam.fingerprint = "name: " + cl.name + "\nsource: " + cl.source + "\npattern: " + cl.pattern +
+			  "\noutput: " + cl.output + "\nformat: " + cl.format + "\ngate: " + cl.gate + "\n";
+	if (config->camera(p.name)) {
+		*error = "camera '" + p.name + "' is configured twice";
+		return -EINVAL;
+	}
+	config->cameras.push_back(std::move(cam));
+	finalizeConfig(config);
+	return 0;
+}
+
+} // namespace calibd

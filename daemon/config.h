@@ -1,0 +1,58 @@
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "pipeline.h"
+
+namespace calibd {
+
+// One camera from the config file (or the command line).
+struct CameraConfig {
+	PipelineConfig pipeline;
+	// Canonical text of everything that configures this camera: two cameras with
+	// the same fingerprint need no restart on reload.
+	std::string fingerprint;
+};
+
+// The daemon's configuration: /etc/calibd/calibd.yaml by default. See
+// config/calibd.yaml for every key with its meaning.
+struct DaemonConfig {
+	std::string path;                                  // file it came from ("" = command line)
+	std::string socketPath = "/run/calibd/control.sock";
+	std::string socketGroup;                           // may use the socket besides root and our uid
+	std::string stateDir = "/var/lib/calibd";
+	std::string logLevel = "info";                     // trace|debug|info|warn|error|critical|off
+	int maxClients = 32;                               // control connections at once
+	int idleTimeoutSec = 60;                           // idle control connections are closed (watchers exempt)
+	std::vector<CameraConfig> cameras;
+
+	const CameraConfig *camera(const std::string &name) const;
+};
+
+inline constexpr const char *kDefaultConfigPath = "/etc/calibd/calibd.yaml";
+
+// Parses and validates a config document. `fileName` is used in messages, which
+// name the file, the line and the key ("calibd.yaml:12: cameras[0].gate.mode: ...");
+// all problems found are reported, one per line. Returns 0 or -EINVAL.
+int parseConfig(const std::string &text, const std::string &fileName, DaemonConfig *config, std::string *error);
+// Reads `path` and parses it. Returns 0, -errno (unreadable) or -EINVAL (invalid).
+int loadConfigFile(const std::string &path, DaemonConfig *config, std::string *error);
+
+// One camera given on the command line (calibd --source ... --pattern ...).
+struct CommandLineCamera {
+	std::string name = "camera";
+	std::string source;
+	std::string pattern;
+	std::string output;
+	std::string format = "opencv";
+	std::string gate = "information";
+};
+// Builds the camera from command-line values into config->cameras; returns 0 or -EINVAL.
+int addCommandLineCamera(const CommandLineCamera &cam, DaemonConfig *config, std::string *error);
+
+// Fills in what depends on other settings (per-camera state dir, relative outputs)
+// and recomputes fingerprints. parseConfig and addCommandLineCamera call it.
+void finalizeConfig(DaemonConfig *config);
+
+} // namespace calibd

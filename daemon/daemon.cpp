@@ -1,0 +1,664 @@
+#include "daemon.h"
+
+#include <cerrno>
+#include <csignal>
+#include <cstring>
+#include <grp.h>
+#include <sys/epoll.h>
+#include <sys/eventfd.h>
+#include <sys/signalfd.h>
+#include <sys/timerfd.h>
+#include <unistd.h>
+
+#include <spdlog/spdlog.h>
+
+#include "atomic_file.h"
+#include "calibd_version.h"
+#include "calibration_json.h"
+#include "logging.h"
+
+namespace calibd {
+
+namespace {
+
+enum LoopSource : uint32_t { kSignal = 1, kTimer, kMessages, kServer };
+constexpr size_t kMaxQueuedEvents = 10000;
+constexpr auto kTick = std::chrono::milliseconds(500);
+
+using protocol::errorReply;
+using protocol::okReply;
+namespace code = protocol::code;
+
+ControlServer::Outcome replyOk(nlohmann::json extra = nlohmann::json::object())
+{
+	nlohmann::json r = okReply();
+	r.update(extra);
+	ControlServer::Outcome out;
+	out.reply = std::move(r);
+	return out;
+}
+
+ControlServer::Outcome replyError(const char *c, const std::string &message)
+{
+	ControlServer::Outcome out;
+	out.reply = errorReply(c, message);
+	return out;
+}
+
+int addToEpoll(int epfd, int fd, uint32_t tag)
+{
+	epoll_event ev{};
+	ev.events = EPOLLIN;
+	ev.data.u32 = tag;
+	return epoll_ctl(epfd, EPOLL_CTL_ADD, fd, &ev) < 0 ? -errno : 0;
+}
+
+std::optional<gid_t> lookupGroup(const std::string &name, std::string *error)
+{
+	if (name.empty())
+		return std::nullopt;
+	std::vector<char> buf(16384);
+	group gr{};
+	group *result = nullptr;
+	const int ret = getgrnam_r(name.c_str(), &gr, buf.data(), buf.size(), &result);
+	if (ret != 0 || !result) {
+		*error = "socket group '" + name + "' does not exist" + (ret ? std::string(": ") + std::strerror(ret) : "");
+		return std::nullopt;
+	}
+	return result->gr_gid;
+}
+
+} // namespace
+
+Daemon::Daemon(DaemonConfig config)
+	: config_(std::move(config))
+{
+}
+
+Daemon::~Daemon()
+{
+	shutdownAll();
+}
+
+void Daemon::post(Message m)
+{
+	{
+		std::lock_guard lock(queueMutex_);
+		if (m.client == 0 && queue_.size() >= kMaxQueuedEvents) {
+			droppedEvents_++;
+			return;
+		}
+		queue_.push_back(std::move(m));
+	}
+	const uint64_t one = 1;
+	[[maybe_unused]] ssize_t n = ::write(eventFd_.get(), &one, sizeof(one));
+}
+
+int Daemon::setup(std::string *error)
+{
+	// Signals arrive through the signalfd only: block them before any thread exists
+	// so that every pipeline thread inherits the mask.
+	sigset_t mask;
+	sigemptyset(&mask);
+	sigaddset(&mask, SIGTERM);
+	sigaddset(&mask, SIGINT);
+	sigaddset(&mask, SIGHUP);
+	pthread_sigmask(SIG_BLOCK, &mask, nullptr);
+	std::signal(SIGPIPE, SIG_IGN);
+
+	signalFd_.reset(signalfd(-1, &mask, SFD_NONBLOCK | SFD_CLOEXEC));
+	eventFd_.reset(eventfd(0, EFD_NONBLOCK | EFD_CLOEXEC));
+	timerFd_.reset(timerfd_create(CLOCK_MONOTONIC, TFD_NONBLOCK | TFD_CLOEXEC));
+	epoll_.reset(epoll_create1(EPOLL_CLOEXEC));
+	if (!signalFd_.isValid() || !eventFd_.isValid() || !timerFd_.isValid() || !epoll_.isValid()) {
+		*error = std::string("cannot create the event loop: ") + std::strerror(errno);
+		return -errno;
+	}
+
+	// Housekeeping every 500 ms; the watchdog is fed at half its interval.
+	auto tick = std::chrono::duration_cast<std::chrono::microseconds>(kTick);
+	watchdogInterval_ = std::chrono::microseconds(notifier_.watchdogUsec() / 2);
+	if (watchdogInterval_.count() > 0 && watchdogInterval_ < tick)
+		tick = watchdogInterval_;
+	itimerspec its{};
+	its.it_interval.tv_sec = tick.count() / 1000000;
+	its.it_interval.tv_nsec = (tick.count() % 1000000) * 1000;
+	its.it_value = its.it_interval;
+	timerfd_settime(timerFd_.get(), 0, &its, nullptr);
+
+	std::string why;
+	const std::optional<gid_t> group = lookupGroup(config_.socketGroup, &why);
+	if (!config_.socketGroup.empty() && !group) {
+		*error = why;
+		return -EINVAL;
+	}
+	ControlServer::Options opts;
+	opts.socketPath = config_.socketPath;
+	opts.group = group;
+	opts.maxClients = size_t(config_.maxClients);
+	opts.idleTimeout = std::chrono::seconds(config_.idleTimeoutSec);
+	server_ = std::make_unique<ControlServer>(
+		opts, [this](uint64_t client, const PeerInfo &peer, const protocol::Request &req) {
+			return handle(client, peer, req);
+		});
+	int inherited = Notifier::listenFd(&why);
+	if (inherited < 0 && inherited != -ENOENT) {
+		*error = why;
+		return inherited;
+	}
+	int ret = server_->listen(inherited >= 0 ? inherited : -1, error);
+	if (ret < 0)
+		return ret;
+	if (inherited >= 0)
+		spdlog::info("control socket from socket activation (fd {})", inherited);
+	else
+		spdlog::info("control socket {}", config_.socketPath);
+
+	if (addToEpoll(epoll_.get(), signalFd_.get(), kSignal) < 0 ||
+	    addToEpoll(epoll_.get(), timerFd_.get(), kTimer) < 0 ||
+	    addToEpoll(epoll_.get(), eventFd_.get(), kMessages) < 0 ||
+	    addToEpoll(epoll_.get(), server_->fd(), kServer) < 0) {
+		*error = std::string("epoll_ctl: ") + std::strerror(errno);
+		return -errno;
+	}
+	return 0;
+}
+
+int Daemon::run()
+{
+	started_ = std::chrono::steady_clock::now();
+	lastWatchdog_ = started_;
+	std::string error;
+	if (setup(&error) < 0) {
+		spdlog::critical("{}", error);
+		return 1;
+	}
+	for (const CameraConfig &c : config_.cameras)
+		startCamera(c);
+	notifier_.ready(summary());
+	if (watchdogInterval_.count() > 0 && std::all_of(cameras_.begin(), cameras_.end(), [](const Camera &c) {
+		    return c.pipeline->healthy();
+	    }))
+		notifier_.watchdog();
+	spdlog::info("calibd {} running with {} camera(s)", CALIBD_VERSION, cameras_.size());
+
+	loop();
+
+	const auto t0 = std::chrono::steady_clock::now();
+	notifier_.stopping();
+	shutdownAll();
+	spdlog::info("stopped in {} ms",
+		     std::chrono::duration_cast<std::chrono::milliseconds>(std::chrono::steady_clock::now() - t0).count());
+	return 0;
+}
+
+void Daemon::loop()
+{
+	while (!stopping_) {
+		epoll_event evs[8];
+		const int n = epoll_wait(epoll_.get(), evs, 8, -1);
+		if (n < 0) {
+			if (errno == EINTR)
+				continue;
+			spdlog::critical("epoll_wait: {}", std::strerror(errno));
+			return;
+		}
+		for (int i = 0; i < n && !stopping_; ++i) {
+			switch (evs[i].data.u32) {
+			case kSignal: onSignal(); break;
+			case kTimer: onTimer(); break;
+			case kMessages: onMessages(); break;
+			case kServer: server_->dispatch(); break;
+			}
+		}
+	}
+}
+
+void Daemon::onSignal()
+{
+	signalfd_siginfo si{};
+	while (::read(signalFd_.get(), &si, sizeof(si)) == ssize_t(sizeof(si))) {
+		if (si.ssi_signo == SIGHUP) {
+			reload();
+		} else {
+			spdlog::info("{}: stopping", strsignal(int(si.ssi_signo)));
+			stopping_ = true;
+		}
+	}
+}
+
+void Daemon::onTimer()
+{
+	uint64_t expirations = 0;
+	[[maybe_unused]] ssize_t n = ::read(timerFd_.get(), &expirations, sizeof(expirations));
+	const auto now = std::chrono::steady_clock::now();
+	server_->tick(now);
+	reapWorkers(false);
+
+	if (watchdogInterval_.count() > 0 && now - lastWatchdog_ >= watchdogInterval_) {
+		std::string sick;
+		for (const Camera &c : cameras_)
+			if (!c.pipeline->healthy())
+				sick += (sick.empty() ? "" : ", ") + c.config.pipeline.name;
+		if (sick.empty()) {
+			notifier_.watchdog();
+			lastWatchdog_ = now;
+			watchdogWarned_ = false;
+		} else if (!watchdogWarned_) {
+			spdlog::error("not feeding the watchdog: pipeline(s) {} are stuck", sick);
+			watchdogWarned_ = true;
+		}
+	}
+	notifier_.status(summary());
+}
+
+void Daemon::onMessages()
+{
+	uint64_t count = 0;
+	[[maybe_unused]] ssize_t n = ::read(eventFd_.get(), &count, sizeof(count));
+	std::deque<Message> batch;
+	uint64_t dropped = 0;
+	{
+		std::lock_guard lock(queueMutex_);
+		batch.swap(queue_);
+		std::swap(dropped, droppedEvents_);
+	}
+	if (dropped)
+		spdlog::warn("{} pipeline events dropped (the loop fell behind)", dropped);
+	for (Message &m : batch) {
+		if (m.client) {
+			server_->reply(m.client, std::move(m.payload));
+			continue;
+		}
+		nlohmann::json &e = m.payload;
+		e["v"] = protocol::kVersion;
+		const std::string event = e.value("event", "");
+		if (event == "state" || event == "view_accepted" || event == "calibration")
+			spdlog::debug("event {}", e.dump());
+		server_->broadcast(e);
+	}
+}
+
+void Daemon::startCamera(const CameraConfig &config)
+{
+	Camera cam;
+	cam.config = config;
+	const std::string name = config.pipeline.name;
+	cam.pipeline = std::make_shared<Pipeline>(config.pipeline, [this](nlohmann::json e) {
+		post(Message{ 0, std::move(e) });
+	});
+	std::string error;
+	if (cam.pipeline->start(config.pipeline.autoStart, &error) < 0)
+		spdlog::error("[{}] {} (the pipeline keeps retrying)", name, error);
+	cameras_.push_back(std::move(cam));
+}
+
+void Daemon::stopCamera(Camera &cam)
+{
+	spdlog::info("[{}] stopping", cam.config.pipeline.name);
+	cam.pipeline->shutdown();
+}
+
+void Daemon::shutdownAll()
+{
+	for (Camera &c : cameras_)
+		c.pipeline->stopCapture();
+	// Pipelines stop in parallel: each cancels its solve and joins its threads.
+	std::vector<std::future<void>> stops;
+	for (Camera &c : cameras_)
+		stops.push_back(std::async(std::launch::async, [p = c.pipeline] { p->shutdown(); }));
+	for (auto &f : stops)
+		f.wait();
+	reapWorkers(true);
+	cameras_.clear();
+	server_.reset();
+}
+
+void Daemon::reapWorkers(bool all)
+{
+	for (auto it = workers_.begin(); it != workers_.end();) {
+		if (all || it->wait_for(std::chrono::seconds(0)) == std::future_status::ready) {
+			it->wait();
+			it = workers_.erase(it);
+		} else {
+			++it;
+		}
+	}
+}
+
+void Daemon::reload()
+{
+	if (config_.path.empty()) {
+		spdlog::warn("SIGHUP: cameras come from the command line; nothing to reload");
+		return;
+	}
+	notifier_.reloading();
+	DaemonConfig next;
+	std::string error;
+	if (loadConfigFile(config_.path, &next, &error) < 0) {
+		spdlog::error("reload failed, keeping the running configuration:\n{}", error);
+		notifier_.reloaded(summary());
+		return;
+	}
+	applyConfig(std::move(next));
+	notifier_.reloaded(summary());
+}
+
+void Daemon::applyConfig(DaemonConfig next)
+{
+	if (next.socketPath != config_.socketPath)
+		spdlog::warn("reload: the socket path changes only on restart (keeping {})", config_.socketPath);
+	std::string why;
+	const std::optional<gid_t> group = lookupGroup(next.socketGroup, &why);
+	if (!next.socketGroup.empty() && !group) {
+		spdlog::error("reload failed, keeping the running configuration: {}", why);
+		return;
+	}
+	server_->setGroup(group);
+	server_->setLimits(size_t(next.maxClients), std::chrono::seconds(next.idleTimeoutSec));
+	setLogLevel(next.logLevel);
+
+	std::vector<Camera> kept;
+	for (Camera &c : cameras_) {
+		const CameraConfig *n = next.camera(c.config.pipeline.name);
+		if (n && n->fingerprint == c.config.fingerprint) {
+			kept.push_back(std::move(c));
+		} else {
+			spdlog::info("reload: camera '{}' {}", c.config.pipeline.name, n ? "changed" : "removed");
+			stopCamera(c);
+		}
+	}
+	cameras_ = std::move(kept);
+	std::vector<Camera> ordered;
+	for (const CameraConfig &n : next.cameras) {
+		auto it = std::find_if(cameras_.begin(), cameras_.end(),
+				       [&](const Camera &c) { return c.config.pipeline.name == n.pipeline.name; });
+		if (it != cameras_.end()) {
+			ordered.push_back(std::move(*it));
+			continue;
+		}
+		spdlog::info("reload: starting camera '{}'", n.pipeline.name);
+		startCamera(n);
+		ordered.push_back(std::move(cameras_.back()));
+		cameras_.pop_back();
+	}
+	cameras_ = std::move(ordered);
+	const std::string socketPath = config_.socketPath;
+	config_ = std::move(next);
+	config_.socketPath = socketPath;
+	spdlog::info("configuration reloaded: {}", summary());
+}
+
+std::string Daemon::summary() const
+{
+	std::string s = std::to_string(cameras_.size()) + (cameras_.size() == 1 ? " camera" : " cameras");
+	for (size_t i = 0; i < cameras_.size(); ++i) {
+		const auto &p = *cameras_[i].pipeline;
+		s += (i ? ", " : ": ") + cameras_[i].config.pipeline.name + " " + pipelineStateName(p.state());
+		s += " " + std::to_string(p.views().size()) + " views";
+		if (auto c = p.calibration())
+			s += " rms " + std::to_string(c->rms).substr(0, 5);
+	}
+	return s;
+}
+
+/* -------------------------------------------------------------------------- */
+/* Commands: one handler each                                                  */
+
+Daemon::Outcome Daemon::handle(uint64_t client, const PeerInfo &peer, const protocol::Request &req)
+{
+	spdlog::debug("control: pid {} uid {}: {}", peer.pid, peer.uid, req.cmd);
+	if (stopping_)
+		return replyError(code::kShuttingDown, "calibd is stopping");
+	if (req.cmd == "status")
+		return cmdStatus(req);
+	if (req.cmd == "watch")
+		return cmdWatch(req);
+
+	nlohmann::json error;
+	Camera *cam = selectCamera(req, &error);
+	if (!cam) {
+		Outcome out;
+		out.reply = std::move(error);
+		return out;
+	}
+	if (req.cmd == "start")
+		return cmdStart(*cam, req);
+	if (req.cmd == "stop")
+		return cmdStop(*cam, req);
+	if (req.cmd == "capture")
+		return cmdCapture(*cam, req);
+	if (req.cmd == "calibrate")
+		return cmdCalibrate(client, *cam, req);
+	if (req.cmd == "save")
+		return cmdSave(*cam, req);
+	if (req.cmd == "reset")
+		return cmdReset(*cam, req);
+	if (req.cmd == "views")
+		return cmdViews(*cam, req);
+	if (req.cmd == "discard")
+		return cmdDiscard(*cam, req);
+	if (req.cmd == "snapshot")
+		return cmdSnapshot(*cam, req);
+	return replyError(code::kUnknownCommand, "command '" + req.cmd + "' is not handled by this daemon");
+}
+
+Daemon::Camera *Daemon::selectCamera(const protocol::Request &req, nlohmann::json *error)
+{
+	if (req.camera.empty()) {
+		if (cameras_.size() == 1)
+			return &cameras_[0];
+		std::string names;
+		for (const Camera &c : cameras_)
+			names += (names.empty() ? "" : ", ") + c.config.pipeline.name;
+		*error = errorReply(cameras_.empty() ? code::kNotReady : code::kBadRequest,
+				    cameras_.empty() ? "no cameras are configured"
+						     : "several cameras run here; name one with \"camera\" (" + names + ")");
+		return nullptr;
+	}
+	for (Camera &c : cameras_)
+		if (c.config.pipeline.name == req.camera)
+			return &c;
+	*error = errorReply(code::kUnknownCamera, "no camera named '" + req.camera.substr(0, 64) + "'");
+	return nullptr;
+}
+
+Daemon::Outcome Daemon::cmdStatus(const protocol::Request &req)
+{
+	nlohmann::json cams = nlohmann::json::array();
+	for (const Camera &c : cameras_) {
+		if (!req.camera.empty() && c.config.pipeline.name != req.camera)
+			continue;
+		cams.push_back(c.pipeline->status());
+	}
+	if (!req.camera.empty() && cams.empty())
+		return replyError(code::kUnknownCamera, "no camera named '" + req.camera.substr(0, 64) + "'");
+	const auto uptime =
+		std::chrono::duration_cast<std::chrono::seconds>(std::chrono::steady_clock::now() - started_).count();
+	nlohmann::json daemon = { { "version", CALIBD_VERSION },
+				  { "pid", ::getpid() },
+				  { "uptime_s", uptime },
+				  { "config", config_.path },
+				  { "clients", server_->clientCount() },
+				  { "watchers", server_->watcherCount() },
+				  { "control", server_->counters() } };
+	return replyOk({ { "cameras", cams }, { "daemon", daemon } });
+}
+
+Daemon::Outcome Daemon::cmdStart(Camera &cam, const protocol::Request &)
+{
+	std::string error;
+	if (cam.pipeline->startCapture(&error) < 0)
+		return replyError(code::kNotReady, error);
+	return replyOk({ { "state", pipelineStateName(cam.pipeline->state()) } });
+}
+
+Daemon::Outcome Daemon::cmdStop(Camera &cam, const protocol::Request &)
+{
+	cam.pipeline->stopCapture();
+	return replyOk({ { "state", pipelineStateName(cam.pipeline->state()) } });
+}
+
+Daemon::Outcome Daemon::cmdCapture(Camera &cam, const protocol::Request &)
+{
+	cam.pipeline->requestCapture();
+	return replyOk({ { "armed", true } });
+}
+
+Daemon::Outcome Daemon::cmdCalibrate(uint64_t client, Camera &cam, const protocol::Request &req)
+{
+	const auto wait = req.body.find("wait");
+	if (wait != req.body.end() && !wait->is_boolean())
+		return replyError(code::kBadRequest, "\"wait\" must be true or false");
+	if (wait != req.body.end() && !wait->get<bool>()) {
+		CalibrationError err;
+		cam.pipeline->calibrateNow(false, &err);
+		return replyOk({ { "queued", true } });
+	}
+	// The solve runs on the pipeline's solver thread; this worker only waits for it
+	// so that the loop stays free. The reply comes back through the message queue.
+	workers_.push_back(std::async(std::launch::async, [this, client, id = req.id, p = cam.pipeline] {
+		CalibrationError err;
+		std::optional<Calibration> calib = p->calibrateNow(true, &err);
+		nlohmann::json r;
+		if (calib) {
+			r = okReply(id);
+			r["calibration"] = calibrationToJson(*calib);
+		} else {
+			r = errorReply(code::kNotReady,
+				       err.message.empty() ? "no calibration could be made" : err.message, id);
+			r["error"]["reason"] = calibrationErrorCodeName(err.code);
+		}
+		post(Message{ client, std::move(r) });
+	}));
+	Outcome out;
+	out.deferred = true;
+	return out;
+}
+
+namespace {
+
+// An optional absolute "path" argument. Returns false (with the reply) when malformed.
+bool pathArgument(const protocol::Request &req, std::string *path, ControlServer::Outcome *bad)
+{
+	const auto p = req.body.find("path");
+	if (p == req.body.end() || p->is_null())
+		return true;
+	if (!p->is_string() || p->get_ref<const std::string &>().empty() || p->get_ref<const std::string &>()[0] != '/' ||
+	    p->get_ref<const std::string &>().size() > 4096) {
+		*bad = replyError(code::kBadRequest, "\"path\" must be an absolute path");
+		return false;
+	}
+	*path = p->get<std::string>();
+	return true;
+}
+
+} // namespace
+
+Daemon::Outcome Daemon::cmdSave(Camera &cam, const protocol::Request &req)
+{
+	std::string path, written, error;
+	Outcome bad;
+	if (!pathArgument(req, &path, &bad))
+		return bad;
+	if (path.empty() && cam.config.pipeline.outputPath.empty())
+		return replyError(code::kBadRequest, "camera '" + cam.config.pipeline.name +
+							     "' has no output configured; give a \"path\"");
+	const int ret = cam.pipeline->save(path, &written, &error);
+	if (ret == -EINVAL)
+		return replyError(code::kNotReady, error);
+	if (ret < 0)
+		return replyError(code::kIoError, error);
+	return replyOk({ { "written", written } });
+}
+
+Daemon::Outcome Daemon::cmdReset(Camera &cam, const protocol::Request &)
+{
+	cam.pipeline->reset();
+	return replyOk();
+}
+
+Daemon::Outcome Daemon::cmdViews(Camera &cam, const protocol::Request &req)
+{
+	const bool withCorners = req.body.value("corners", false) == true;
+	const std::vector<View> views = cam.pipeline->views();
+	const std::optional<Calibration> calib = cam.pipeline->calibration();
+	nlohmann::json list = nlohmann::json::array();
+	for (const View &v : views) {
+		nlohmann::json j = { { "id", v.id },
+				     { "frame", v.frameName },
+				     { "sequence", v.sequence },
+				     { "reason", v.reason },
+				     { "gain", std::isfinite(v.gain) ? nlohmann::json(v.gain) : nlohmann::json(nullptr) },
+				     { "held_out", v.heldOut },
+				     { "accepted_unix_ms", v.acceptedUnixMs },
+				     { "image_size", { v.imageSize.width, v.imageSize.height } },
+				     { "corners", v.corners.size() } };
+		if (calib) {
+			for (size_t i = 0; i < calib->viewNames.size() && i < calib->perViewRms.size(); ++i) {
+				if (calib->viewNames[i] == v.frameName) {
+					j["rms"] = calib->perViewRms[i];
+					break;
+				}
+			}
+		}
+		if (withCorners) {
+			nlohmann::json pts = nlohmann::json::array();
+			for (const auto &p : v.corners)
+				pts.push_back({ p.x, p.y });
+			j["points"] = std::move(pts);
+		}
+		list.push_back(std::move(j));
+	}
+	return replyOk({ { "views", list } });
+}
+
+Daemon::Outcome Daemon::cmdDiscard(Camera &cam, const protocol::Request &req)
+{
+	auto it = req.body.find("view");
+	if (it == req.body.end())
+		it = req.body.find("view_id");
+	if (it == req.body.end() || !it->is_number_unsigned())
+		return replyError(code::kBadRequest, "discard needs \"view\": the id of a view (see `views`)");
+	const uint64_t id = it->get<uint64_t>();
+	if (!cam.pipeline->discard(id))
+		return replyError(code::kBadRequest, "camera '" + cam.config.pipeline.name + "' has no view " +
+							     std::to_string(id));
+	return replyOk({ { "discarded", id } });
+}
+
+Daemon::Outcome Daemon::cmdSnapshot(Camera &cam, const protocol::Request &req)
+{
+	std::string path;
+	Outcome bad;
+	if (!pathArgument(req, &path, &bad))
+		return bad;
+	const auto png = cam.pipeline->snapshotPng();
+	if (!png)
+		return replyError(code::kNotReady, "no frame has been seen yet");
+	if (!path.empty()) {
+		std::string error;
+		if (writeFileAtomic(path, std::string_view(reinterpret_cast<const char *>(png->data()), png->size()),
+				    &error) < 0)
+			return replyError(code::kIoError, error);
+		return replyOk({ { "written", path }, { "bytes", png->size() } });
+	}
+	return replyOk({ { "format", "png" },
+			 { "bytes", png->size() },
+			 { "png", protocol::base64Encode(png->data(), png->size()) } });
+}
+
+Daemon::Outcome Daemon::cmdWatch(const protocol::Request &req)
+{
+	nlohmann::json names = nlohmann::json::array();
+	for (const Camera &c : cameras_)
+		names.push_back(c.config.pipeline.name);
+	if (!req.camera.empty() && std::find(names.begin(), names.end(), req.camera) == names.end())
+		return replyError(code::kUnknownCamera, "no camera named '" + req.camera.substr(0, 64) + "'");
+	Outcome out = replyOk({ { "watching", true }, { "cameras", names } });
+	out.watch = true;
+	out.watchCamera = req.camera;
+	return out;
+}
+
+} // namespace calibd
