@@ -1,8 +1,10 @@
 #include "calibrator.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <memory>
+#include <numbers>
 #include <unordered_map>
 
 #include <ceres/ceres.h>
@@ -116,6 +118,24 @@ std::optional<Pose> poseWithModel(const CameraModel &model, const ViewData &v)
 	return pose;
 }
 
+constexpr double kMinNormalSpreadDeg = 2.0;
+
+// Largest angle between the board normals of any two views, degrees.
+double maxNormalAngleDeg(const std::vector<Pose> &poses)
+{
+	std::vector<cv::Vec3d> normals;
+	for (const Pose &p : poses) {
+		cv::Matx33d R;
+		cv::Rodrigues(cv::Vec3d(p[0], p[1], p[2]), R);
+		normals.emplace_back(R(0, 2), R(1, 2), R(2, 2));
+	}
+	double minCos = 1.0;
+	for (size_t i = 0; i < normals.size(); ++i)
+		for (size_t j = i + 1; j < normals.size(); ++j)
+			minCos = std::min(minCos, normals[i].dot(normals[j]));
+	return std::acos(std::clamp(minCos, -1.0, 1.0)) * 180.0 / std::numbers::pi;
+}
+
 struct SolveResult {
 	ceres::Solver::Summary summary;
 	bool cancelled = false;
@@ -161,7 +181,7 @@ SolveResult refine(const CalibratorOptions &opt, const std::vector<ViewData> &vi
 
 	SolveResult r;
 	ceres::Solve(so, &problem, &r.summary);
-	r.cancelled = cancel && cancel->load();
+	r.cancelled = r.summary.termination_type == ceres::USER_FAILURE || (cancel && cancel->load());
 	return r;
 }
 
@@ -415,6 +435,14 @@ std::optional<Calibration> Calibrator::calibrate(const PatternSpec &pattern, cv:
 				return failWith(error, Code::SolveFailed, "solver failed: " + sr.summary.message);
 		}
 	}
+
+	// Boards parallel to each other (in particular all parallel to the image
+	// plane) leave the focal length and principal point undetermined, even
+	// when distortion makes the closed form look solvable.
+	if (maxNormalAngleDeg(poses) < kMinNormalSpreadDeg)
+		return failWith(error, Code::Degenerate,
+				"degenerate: all boards are (nearly) parallel to each other (normals within " +
+					std::to_string(kMinNormalSpreadDeg) + " degrees); tilt the board between views");
 
 	// Result and statistics.
 	Calibration calib;

@@ -129,10 +129,20 @@ bool CameraModel::undistort(const cv::Point2d &pixel, cv::Point2d *xy) const
 
 	if (!(err <= tol * 1e3) || !std::isfinite(x) || !std::isfinite(y))
 		return false;
-	// Beyond the fold of the radial curve Newton can land on a second
-	// preimage; the physical one has a Jacobian with positive determinant.
+	// Beyond the fold of the radial curve Newton can land on another preimage
+	// (e.g. on the far side of the centre). The physical one lies on the first
+	// increasing branch of r -> r (1 + k1 r^2 + k2 r^4 + k3 r^6): its derivative
+	// 1 + 3 k1 r^2 + 5 k2 r^4 + 7 k3 r^6 stays positive from 0 to the solution.
 	if (J[0] * J[3] - J[1] * J[2] <= 0.0)
 		return false;
+	const double r2 = x * x + y * y;
+	constexpr int kSamples = 16;
+	for (int i = 1; i <= kSamples; ++i) {
+		const double s = r2 * i / kSamples;
+		const double slope = 1.0 + s * (3.0 * intr[K1] + s * (5.0 * intr[K2] + s * 7.0 * intr[K3]));
+		if (!(slope > 0.0))
+			return false;
+	}
 
 	*xy = { x, y };
 	return true;

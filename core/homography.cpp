@@ -1,5 +1,6 @@
 #include "homography.h"
 
+#include <algorithm>
 #include <cmath>
 
 #include <Eigen/Dense>
@@ -67,7 +68,9 @@ std::optional<cv::Matx33d> estimateHomography(const std::vector<cv::Point2d> &bo
 		return std::nullopt;
 
 	// Two rows per correspondence (seed eqs. 16-18) on normalized points.
-	Eigen::Matrix<double, Eigen::Dynamic, 9> L(2 * n, 9);
+	// At least 9 rows so the SVD yields all 9 singular values (4 points give 8
+	// equations; the zero rows change nothing).
+	Eigen::Matrix<double, Eigen::Dynamic, 9> L = Eigen::Matrix<double, Eigen::Dynamic, 9>::Zero(std::max<size_t>(2 * n, 9), 9);
 	for (size_t i = 0; i < n; ++i) {
 		const Eigen::Vector3d b = Tb * Eigen::Vector3d(board[i].x, board[i].y, 1.0);
 		const Eigen::Vector3d m = Ti * Eigen::Vector3d(image[i].x, image[i].y, 1.0);

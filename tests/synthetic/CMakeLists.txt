@@ -1,0 +1,21 @@
+# Synthetic images and corners with known truth: the renderer library (also
+# used by other test folders and the benchmarks) and the acceptance tests on it.
+add_library(calibd_renderer STATIC renderer.cpp)
+target_include_directories(calibd_renderer PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(calibd_renderer PUBLIC calibd_core)
+
+file(GLOB SYNTHETIC_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/test_*.cpp)
+foreach(src ${SYNTHETIC_SOURCES})
+  get_filename_component(name ${src} NAME_WE)
+  add_executable(${name} ${src})
+  target_link_libraries(${name} PRIVATE calibd_renderer GTest::gtest_main)
+  gtest_discover_tests(${name} PROPERTIES LABELS synthetic DISCOVERY_TIMEOUT 60)
+endforeach()
+
+# The unit tests of the calibration math draw their poses and corners from
+# the same generator (tests/unit is added before this folder).
+foreach(t test_calibrator test_zhang)
+  if(TARGET ${t})
+    target_link_libraries(${t} PRIVATE calibd_renderer)
+  endif()
+endforeach()

@@ -1,0 +1,282 @@
+#include "renderer.h"
+
+#include <algorithm>
+#include <cmath>
+#include <random>
+
+#include <opencv2/calib3d.hpp>
+#include <opencv2/core.hpp>
+#include <opencv2/imgproc.hpp>
+
+namespace calibd {
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+cv::Matx33d rotation(const cv::Vec3d &rvec)
+{
+	cv::Matx33d R;
+	cv::Rodrigues(rvec, R);
+	return R;
+}
+
+cv::Point3d toCamera(const BoardPose &pose, const cv::Matx33d &R, const cv::Point3d &C)
+{
+	const cv::Vec3d p = R * cv::Vec3d(C.x, C.y, C.z) + pose.tvec;
+	return { p[0], p[1], p[2] };
+}
+
+// The four outer corners of the board including its margin, board coordinates.
+std::vector<cv::Point3d> outline(const PatternSpec &pattern, double marginSquares)
+{
+	const double a = pattern.squareSize;
+	const double m = a * (1.0 + marginSquares);
+	const double x0 = -m, y0 = -m;
+	const double x1 = (pattern.cols - 1) * a + m, y1 = (pattern.rows - 1) * a + m;
+	return { { x0, y0, 0 }, { x1, y0, 0 }, { x1, y1, 0 }, { x0, y1, 0 } };
+}
+
+} // namespace
+
+Renderer::Renderer(const CameraModel &camera, RenderOptions options)
+	: camera_(camera), options_(options)
+{
+	options_.supersample = std::clamp(options_.supersample, 1, 16);
+	options_.motionSteps = std::clamp(options_.motionSteps, 1, 256);
+	gridW_ = camera_.imageSize.width + 1;
+	gridH_ = camera_.imageSize.height + 1;
+	rays_.assign(2 * static_cast<size_t>(gridW_) * gridH_, 0.0);
+	rayOk_.assign(static_cast<size_t>(gridW_) * gridH_, 0);
+
+	// Pixel (i, j) covers [i - 0.5, i + 0.5] x [j - 0.5, j + 0.5]; grid point
+	// (gi, gj) is the pixel corner (gi - 0.5, gj - 0.5).
+	cv::parallel_for_(cv::Range(0, gridH_), [&](const cv::Range &range) {
+		for (int gj = range.start; gj < range.end; ++gj) {
+			for (int gi = 0; gi < gridW_; ++gi) {
+				const size_t k = static_cast<size_t>(gj) * gridW_ + gi;
+				cv::Point2d xy;
+				if (camera_.undistort({ gi - 0.5, gj - 0.5 }, &xy)) {
+					rays_[2 * k] = xy.x;
+					rays_[2 * k + 1] = xy.y;
+					rayOk_[k] = 1;
+				}
+			}
+		}
+	});
+}
+
+RenderedView Renderer::render(const PatternSpec &pattern, const BoardPose &pose, uint64_t seed,
+			      const BoardPose *poseEnd) const
+{
+	const int W = camera_.imageSize.width, H = camera_.imageSize.height;
+	const int ss = options_.supersample;
+	const int steps = poseEnd ? options_.motionSteps : 1;
+	const double a = pattern.squareSize;
+	const double margin = a * options_.marginSquares;
+	// Squares span [-a, cols * a] x [-a, rows * a]; the margin extends that.
+	const double bx0 = -a, by0 = -a, bx1 = pattern.cols * a, by1 = pattern.rows * a;
+
+	// Per sub-pose: R^T and R^T t, so a ray d meets the board at
+	// C = s R^T d - R^T t with s = (R^T t)_z / (R^T d)_z.
+	struct SubPose {
+		cv::Matx33d Rt;
+		cv::Vec3d b;
+	};
+	std::vector<SubPose> subs;
+	for (int k = 0; k < steps; ++k) {
+		BoardPose p = pose;
+		if (poseEnd) {
+			const double f = (k + 0.5) / steps;
+			p.rvec = pose.rvec * (1.0 - f) + poseEnd->rvec * f;
+			p.tvec = pose.tvec * (1.0 - f) + poseEnd->tvec * f;
+		}
+		const cv::Matx33d Rt = rotation(p.rvec).t();
+		subs.push_back({ Rt, Rt * p.tvec });
+	}
+
+	const double black = options_.black, white = options_.white, bg = options_.background;
+	auto shade = [&](const SubPose &sp, double x, double y) {
+		const cv::Matx33d &M = sp.Rt;
+		const double az = M(2, 0) * x + M(2, 1) * y + M(2, 2);
+		if (std::abs(az) < 1e-12)
+			return bg;
+		const double s = sp.b[2] / az;
+		if (!(s > 0.0))
+			return bg;
+		const double X = s * (M(0, 0) * x + M(0, 1) * y + M(0, 2)) - sp.b[0];
+		const double Y = s * (M(1, 0) * x + M(1, 1) * y + M(1, 2)) - sp.b[1];
+		if (X >= bx0 && X < bx1 && Y >= by0 && Y < by1) {
+			const int ix = static_cast<int>(std::floor(X / a)) + 1;
+			const int iy = static_cast<int>(std::floor(Y / a)) + 1;
+			return ((ix + iy) & 1) ? white : black;
+		}
+		if (X >= bx0 - margin && X < bx1 + margin && Y >= by0 - margin && Y < by1 + margin)
+			return white;
+		return bg;
+	};
+
+	cv::Mat acc(H, W, CV_32FC1);
+	const double norm = 1.0 / (ss * ss * steps);
+	cv::parallel_for_(cv::Range(0, H), [&](const cv::Range &range) {
+		for (int j = range.start; j < range.end; ++j) {
+			float *row = acc.ptr<float>(j);
+			for (int i = 0; i < W; ++i) {
+				const size_t k00 = static_cast<size_t>(j) * gridW_ + i;
+				const size_t k10 = k00 + 1, k01 = k00 + gridW_, k11 = k01 + 1;
+				if (!rayOk_[k00] || !rayOk_[k10] || !rayOk_[k01] || !rayOk_[k11]) {
+					row[i] = static_cast<float>(bg);
+					continue;
+				}
+				const double *r00 = &rays_[2 * k00], *r10 = &rays_[2 * k10];
+				const double *r01 = &rays_[2 * k01], *r11 = &rays_[2 * k11];
+				double sum = 0.0;
+				for (int sy = 0; sy < ss; ++sy) {
+					const double fy = (sy + 0.5) / ss;
+					// Bilinear interpolation of the rays inside the pixel.
+					const double lx0 = r00[0] + (r01[0] - r00[0]) * fy;
+					const double ly0 = r00[1] + (r01[1] - r00[1]) * fy;
+					const double lx1 = r10[0] + (r11[0] - r10[0]) * fy;
+					const double ly1 = r10[1] + (r11[1] - r10[1]) * fy;
+					for (int sx = 0; sx < ss; ++sx) {
+						const double fx = (sx + 0.5) / ss;
+						const double x = lx0 + (lx1 - lx0) * fx;
+						const double y = ly0 + (ly1 - ly0) * fx;
+						for (const SubPose &sp : subs)
+							sum += shade(sp, x, y);
+					}
+				}
+				row[i] = static_cast<float>(sum * norm);
+			}
+		}
+	});
+
+	if (options_.blurSigma > 0.0)
+		cv::GaussianBlur(acc, acc, cv::Size(0, 0), options_.blurSigma, options_.blurSigma, cv::BORDER_REPLICATE);
+	if (options_.noiseSigma > 0.0) {
+		cv::Mat noise(H, W, CV_32FC1);
+		cv::RNG rng(seed ? seed : 0x9e3779b97f4a7c15ULL);
+		rng.fill(noise, cv::RNG::NORMAL, 0.0, options_.noiseSigma);
+		acc += noise;
+	}
+
+	RenderedView out;
+	acc.convertTo(out.image, CV_8UC1); // rounds and saturates
+	out.pose = pose;
+	if (poseEnd) {
+		out.pose.rvec = (pose.rvec + poseEnd->rvec) * 0.5;
+		out.pose.tvec = (pose.tvec + poseEnd->tvec) * 0.5;
+	}
+	out.corners = projectBoard(camera_, pattern, out.pose);
+	out.cornersInside = std::all_of(out.corners.begin(), out.corners.end(), [&](const cv::Point2f &p) {
+		return p.x >= 0.0f && p.y >= 0.0f && p.x <= W - 1.0f && p.y <= H - 1.0f;
+	});
+	return out;
+}
+
+std::vector<cv::Point2f> projectBoard(const CameraModel &camera, const PatternSpec &pattern, const BoardPose &pose)
+{
+	const cv::Matx33d R = rotation(pose.rvec);
+	std::vector<cv::Point2f> pts;
+	for (const cv::Point3d &C : pattern.boardPoints()) {
+		const cv::Point2d uv = camera.project(toCamera(pose, R, C));
+		pts.emplace_back(static_cast<float>(uv.x), static_cast<float>(uv.y));
+	}
+	return pts;
+}
+
+std::vector<BoardPose> generatePoses(const CameraModel &camera, const PatternSpec &pattern, int count,
+				     uint32_t seed, const PoseSetOptions &o)
+{
+	std::mt19937 rng(seed);
+	auto uniform = [&](double lo, double hi) { return std::uniform_real_distribution<double>(lo, hi)(rng); };
+	const double W = camera.imageSize.width, H = camera.imageSize.height;
+	const double a = pattern.squareSize;
+	const double boardArea = (pattern.cols + 1) * a * (pattern.rows + 1) * a;
+	const cv::Point3d centre((pattern.cols - 1) * a / 2.0, (pattern.rows - 1) * a / 2.0, 0.0);
+	const std::vector<cv::Point3d> corners = outline(pattern, o.marginSquares);
+	const double f = 0.5 * (camera.fx() + camera.fy());
+
+	// Where the board centre goes, in turn: centre, the four corners, the four edges.
+	const double regions[9][2] = { { 0.5, 0.5 }, { 0.0, 0.0 }, { 1.0, 0.0 }, { 0.0, 1.0 }, { 1.0, 1.0 },
+				       { 0.5, 0.0 }, { 0.0, 0.5 }, { 1.0, 0.5 }, { 0.5, 1.0 } };
+
+	std::vector<BoardPose> poses;
+	for (int n = 0; n < count; ++n) {
+		const double *target = regions[n % 9];
+		BoardPose best{};
+		bool found = false;
+		for (int attempt = 0; attempt < 400 && !found; ++attempt) {
+			// Pull the target inwards as attempts fail, so a pose is always found.
+			const double pull = std::min(1.0, attempt / 200.0);
+			const double coverage = uniform(o.minCoverage, o.maxCoverage) * (1.0 - 0.5 * pull);
+			const double tilt = uniform(o.minTiltDeg, o.maxTiltDeg) * kPi / 180.0 * (1.0 - 0.5 * pull);
+			const double axis = uniform(0.0, 2.0 * kPi);
+			const double roll = uniform(-o.maxRollDeg, o.maxRollDeg) * kPi / 180.0;
+
+			const double tx = target[0] + (0.5 - target[0]) * (0.45 + 0.55 * pull) + uniform(-0.05, 0.05);
+			const double ty = target[1] + (0.5 - target[1]) * (0.45 + 0.55 * pull) + uniform(-0.05, 0.05);
+			cv::Point2d xy;
+			if (!camera.undistort({ tx * (W - 1), ty * (H - 1) }, &xy))
+				continue;
+
+			const cv::Matx33d Rtilt = rotation(cv::Vec3d(std::cos(axis), std::sin(axis), 0.0) * tilt);
+			const cv::Matx33d Rroll = rotation(cv::Vec3d(0.0, 0.0, roll));
+			const cv::Matx33d R = Rtilt * Rroll;
+			const double Z = f * std::sqrt(boardArea * std::cos(tilt) / (coverage * W * H));
+			const cv::Vec3d pc(xy.x * Z, xy.y * Z, Z);
+			BoardPose pose;
+			cv::Rodrigues(R, pose.rvec);
+			pose.tvec = pc - R * cv::Vec3d(centre.x, centre.y, centre.z);
+
+			bool inside = true;
+			for (const cv::Point3d &C : corners) {
+				const cv::Point3d P = toCamera(pose, R, C);
+				if (!(P.z > 0.05 * Z)) {
+					inside = false;
+					break;
+				}
+				// Stay inside the region where the model is monotonic.
+				const double r = std::hypot(P.x / P.z, P.y / P.z);
+				const double rc = std::hypot(0.5 * W / f, 0.5 * H / f) * 1.5;
+				const cv::Point2d uv = camera.project(P);
+				if (r > rc || uv.x < o.borderPx || uv.y < o.borderPx || uv.x > W - 1 - o.borderPx ||
+				    uv.y > H - 1 - o.borderPx) {
+					inside = false;
+					break;
+				}
+			}
+			if (inside) {
+				best = pose;
+				found = true;
+			}
+		}
+		if (found)
+			poses.push_back(best);
+	}
+	return poses;
+}
+
+std::vector<ViewObservation> syntheticObservations(const CameraModel &camera, const PatternSpec &pattern,
+						   const std::vector<BoardPose> &poses, double noiseSigma,
+						   uint32_t seed)
+{
+	std::mt19937 rng(seed);
+	std::normal_distribution<double> noise(0.0, noiseSigma > 0.0 ? noiseSigma : 1.0);
+	std::vector<ViewObservation> out;
+	for (size_t i = 0; i < poses.size(); ++i) {
+		ViewObservation v;
+		v.name = "view" + std::to_string(i);
+		v.imagePoints = projectBoard(camera, pattern, poses[i]);
+		if (noiseSigma > 0.0) {
+			for (auto &p : v.imagePoints) {
+				p.x += static_cast<float>(noise(rng));
+				p.y += static_cast<float>(noise(rng));
+			}
+		}
+		out.push_back(std::move(v));
+	}
+	return out;
+}
+
+} // namespace calibd

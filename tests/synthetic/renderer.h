@@ -1,0 +1,87 @@
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include <opencv2/core/mat.hpp>
+
+#include "calibration.h"
+#include "camera_model.h"
+#include "pattern.h"
+
+namespace calibd {
+
+// Synthetic chessboard images and poses with known truth, for tests and benchmarks.
+
+struct RenderOptions {
+	// Samples per pixel along each axis (anti-aliasing); 2..4 is typical.
+	int supersample = 4;
+	// White border around the outer squares, in squares (detectors need a quiet zone).
+	double marginSquares = 1.0;
+	// Grey levels: board squares, margin, everything off the board.
+	int black = 25;
+	int white = 230;
+	int background = 128;
+	// Gaussian blur after rendering (optics), sigma in px; 0 = none.
+	double blurSigma = 0.0;
+	// Sub-poses averaged over the exposure when a moving board is rendered.
+	int motionSteps = 8;
+	// Additive Gaussian noise, sigma in grey levels; 0 = none.
+	double noiseSigma = 0.0;
+};
+
+struct RenderedView {
+	cv::Mat image;                    // CV_8UC1, the camera's image size
+	std::vector<cv::Point2f> corners; // true inner corners, board order (mid-exposure pose)
+	BoardPose pose;                   // the mid-exposure pose
+	bool cornersInside = false;       // every true corner lies inside the image
+};
+
+// Renders boards seen by one camera. The rays of all pixel corners are
+// computed once (undistortion is the costly part), so reuse one Renderer per camera.
+class Renderer {
+public:
+	explicit Renderer(const CameraModel &camera, RenderOptions options = {});
+
+	// The board at `pose`; with `poseEnd`, the board moves linearly from pose to
+	// poseEnd during the exposure (motion blur). `seed` drives the noise.
+	RenderedView render(const PatternSpec &pattern, const BoardPose &pose, uint64_t seed = 0,
+			    const BoardPose *poseEnd = nullptr) const;
+
+	const CameraModel &camera() const { return camera_; }
+	const RenderOptions &options() const { return options_; }
+
+private:
+	CameraModel camera_;
+	RenderOptions options_;
+	int gridW_ = 0, gridH_ = 0;    // (width + 1) x (height + 1) pixel corners
+	std::vector<double> rays_;     // normalized (x, y) per pixel corner
+	std::vector<uint8_t> rayOk_;   // undistortion converged
+};
+
+// Projects the board's inner corners through a camera (board order).
+std::vector<cv::Point2f> projectBoard(const CameraModel &camera, const PatternSpec &pattern, const BoardPose &pose);
+
+struct PoseSetOptions {
+	double minTiltDeg = 5.0;     // tilt of the board normal away from the optical axis
+	double maxTiltDeg = 50.0;
+	double maxRollDeg = 25.0;    // in-plane rotation
+	double minCoverage = 0.15;   // board area (outer squares) / image area
+	double maxCoverage = 0.45;
+	double marginSquares = 1.0;  // the white border must stay in the image too
+	double borderPx = 4.0;       // keep the board this far from the image edge
+};
+
+// A varied, well-conditioned set of poses: boards spread over the image
+// (centre, edges and corners in turn), tilted in varying directions, all of
+// the board (with its margin) inside the image. Deterministic for a seed.
+std::vector<BoardPose> generatePoses(const CameraModel &camera, const PatternSpec &pattern, int count,
+				     uint32_t seed, const PoseSetOptions &options = {});
+
+// Corners of the given poses with Gaussian pixel noise (sigma px), one
+// observation per pose named "view<N>".
+std::vector<ViewObservation> syntheticObservations(const CameraModel &camera, const PatternSpec &pattern,
+						   const std::vector<BoardPose> &poses, double noiseSigma,
+						   uint32_t seed);
+
+} // namespace calibd

@@ -1,0 +1,414 @@
+#include <cmath>
+#include <random>
+#include <thread>
+
+#include <ceres/autodiff_cost_function.h>
+#include <gtest/gtest.h>
+#include <opencv2/calib3d.hpp>
+
+#include "calibrator.h"
+#include "intrinsics_covariance.h"
+#include "renderer.h"
+
+using namespace calibd;
+
+namespace {
+
+PatternSpec board96()
+{
+	PatternSpec p;
+	p.cols = 9;
+	p.rows = 6;
+	p.squareSize = 0.025;
+	return p;
+}
+
+CameraModel trueCamera()
+{
+	return CameraModel::fromOpenCv(cv::Matx33d(900.0, 0.0, 642.3, 0.0, 903.5, 358.7, 0.0, 0.0, 1.0),
+				       { -0.25, 0.08, 0.0012, -0.0007, -0.01 }, { 1280, 720 });
+}
+
+struct Scene {
+	CameraModel camera = trueCamera();
+	PatternSpec pattern = board96();
+	std::vector<BoardPose> poses;
+	std::vector<ViewObservation> views;
+};
+
+Scene makeScene(int nViews, double noise, uint32_t seed, uint32_t noiseSeed = 100)
+{
+	Scene s;
+	s.poses = generatePoses(s.camera, s.pattern, nViews, seed);
+	s.views = syntheticObservations(s.camera, s.pattern, s.poses, noise, noiseSeed);
+	return s;
+}
+
+struct OpenCvResult {
+	double rms;
+	std::array<double, CameraModel::kIntrinsicCount> params;
+};
+
+OpenCvResult openCvCalibrate(const Scene &s)
+{
+	std::vector<std::vector<cv::Point3f>> obj;
+	std::vector<std::vector<cv::Point2f>> img;
+	std::vector<cv::Point3f> board;
+	for (const auto &p : s.pattern.boardPoints())
+		board.emplace_back(p.x, p.y, p.z);
+	for (const auto &v : s.views) {
+		obj.push_back(board);
+		img.push_back(v.imagePoints);
+	}
+	cv::Mat K, dist;
+	std::vector<cv::Mat> rvecs, tvecs;
+	const double rms = cv::calibrateCamera(obj, img, s.camera.imageSize, K, dist, rvecs, tvecs, 0,
+					       cv::TermCriteria(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 500,
+								1e-16));
+	std::array<double, 5> d{};
+	for (int i = 0; i < 5; ++i)
+		d[i] = dist.at<double>(i);
+	return { rms, CameraModel::fromOpenCv(cv::Matx33d(K), d, s.camera.imageSize).params };
+}
+
+// Tolerance scale per parameter: relative to the value, with a floor for the
+// small distortion terms.
+double scaleOf(int i, double value)
+{
+	const double floor = (i == CameraModel::P1 || i == CameraModel::P2) ? 1e-3 : 1e-2;
+	return std::max(std::abs(value), floor);
+}
+
+} // namespace
+
+TEST(Calibrator, MatchesOpenCvOnTheSameCorners)
+{
+	const Scene s = makeScene(15, 0.3, 11);
+	ASSERT_EQ(s.views.size(), 15u);
+	CalibrationError err;
+	auto calib = Calibrator().calibrate(s.pattern, s.camera.imageSize, s.views, &err);
+	ASSERT_TRUE(calib) << err.message;
+	EXPECT_TRUE(calib->summary.usable) << calib->summary.brief();
+	EXPECT_TRUE(calib->summary.converged) << calib->summary.brief();
+
+	const OpenCvResult cv = openCvCalibrate(s);
+	EXPECT_LE(calib->rms, cv.rms * (1.0 + 1e-6)) << "ours " << calib->rms << " OpenCV " << cv.rms;
+	for (int i = 0; i < CameraModel::kIntrinsicCount; ++i) {
+		if (i == CameraModel::Skew)
+			continue;
+		EXPECT_NEAR(calib->model.params[i], cv.params[i], 1e-4 * scaleOf(i, cv.params[i])) << "param " << i;
+	}
+	EXPECT_EQ(calib->cornersUsed, 15 * 54);
+	ASSERT_EQ(calib->perViewRms.size(), 15u);
+	ASSERT_EQ(calib->poses.size(), 15u);
+	EXPECT_EQ(calib->viewNames[3], "view3");
+	// Residual RMS close to the injected noise (2D noise of 0.3 px per axis).
+	EXPECT_NEAR(calib->rms, 0.3 * std::sqrt(2.0), 0.1);
+	for (int i = 0; i < CameraModel::kIntrinsicCount; ++i) {
+		if (i == CameraModel::Skew)
+			EXPECT_EQ(calib->stddev[i], 0.0);
+		else
+			EXPECT_GT(calib->stddev[i], 0.0) << "param " << i;
+	}
+}
+
+TEST(Calibrator, NoiselessCornersRecoverTheTruth)
+{
+	const Scene s = makeScene(15, 0.0, 12);
+	CalibrationError err;
+	auto calib = Calibrator().calibrate(s.pattern, s.camera.imageSize, s.views, &err);
+	ASSERT_TRUE(calib) << err.message;
+	EXPECT_TRUE(calib->summary.usable) << calib->summary.brief();
+	// Corners are floats (rounding up to 3e-5 px at 1280 px): K to 1e-6
+	// relative, distortion to the 1e-5 that this rounding allows.
+	for (int i = 0; i < CameraModel::kIntrinsicCount; ++i) {
+		const bool isK = i <= CameraModel::Skew;
+		EXPECT_NEAR(calib->model.params[i], s.camera.params[i],
+			    isK ? 1e-6 * std::max(1.0, std::abs(s.camera.params[i])) : 1e-5)
+			<< "param " << i;
+	}
+	EXPECT_LT(calib->rms, 1e-4);
+	// The estimated model projects like the true one to far below a pixel.
+	double worst = 0.0;
+	for (double y = -0.4; y <= 0.4; y += 0.05)
+		for (double x = -0.7; x <= 0.7; x += 0.05)
+			worst = std::max(worst, cv::norm(calib->model.projectNormalized({ x, y }) -
+							 s.camera.projectNormalized({ x, y })));
+	EXPECT_LT(worst, 1e-3);
+	for (size_t i = 0; i < s.poses.size(); ++i) {
+		EXPECT_LT(cv::norm(calib->poses[i].rvec - s.poses[i].rvec), 1e-6);
+		EXPECT_LT(cv::norm(calib->poses[i].tvec - s.poses[i].tvec), 1e-6);
+	}
+}
+
+TEST(Calibrator, WarmStartGivesTheColdAnswer)
+{
+	const Scene s = makeScene(16, 0.3, 13);
+	std::vector<ViewObservation> first(s.views.begin(), s.views.end() - 1);
+	Calibrator calibrator;
+	CalibrationError err;
+	auto prev = calibrator.calibrate(s.pattern, s.camera.imageSize, first, &err);
+	ASSERT_TRUE(prev) << err.message;
+
+	auto cold = calibrator.calibrate(s.pattern, s.camera.imageSize, s.views, &err);
+	ASSERT_TRUE(cold) << err.message;
+	auto warm = calibrator.calibrate(s.pattern, s.camera.imageSize, s.views, &err, &*prev);
+	ASSERT_TRUE(warm) << err.message;
+	EXPECT_TRUE(warm->summary.warmStarted);
+	EXPECT_FALSE(cold->summary.warmStarted);
+	EXPECT_TRUE(warm->summary.usable) << warm->summary.brief();
+	EXPECT_LE(warm->summary.iterations, cold->summary.iterations);
+	for (int i = 0; i < CameraModel::kIntrinsicCount; ++i)
+		EXPECT_NEAR(warm->model.params[i], cold->model.params[i], 1e-7 * scaleOf(i, cold->model.params[i]))
+			<< "param " << i;
+	EXPECT_NEAR(warm->rms, cold->rms, 1e-9 * cold->rms);
+
+	// A warm start from another pattern is ignored (cold start, same answer).
+	Calibration other = *prev;
+	other.pattern.squareSize = 0.03;
+	auto ignored = calibrator.calibrate(s.pattern, s.camera.imageSize, s.views, &err, &other);
+	ASSERT_TRUE(ignored);
+	EXPECT_FALSE(ignored->summary.warmStarted);
+}
+
+TEST(Calibrator, CancelledBeforeStart)
+{
+	const Scene s = makeScene(10, 0.3, 14);
+	std::atomic<bool> cancel{ true };
+	CalibrationError err;
+	auto calib = Calibrator().calibrate(s.pattern, s.camera.imageSize, s.views, &err, nullptr, &cancel);
+	EXPECT_FALSE(calib);
+	EXPECT_EQ(err.code, CalibrationError::Code::Cancelled);
+}
+
+TEST(Calibrator, CancelledDuringTheSolve)
+{
+	// A big problem started from a poor warm start takes far longer than the delay.
+	const Scene s = makeScene(400, 1.0, 15);
+	CalibratorOptions o;
+	o.maxIterations = 10000;
+	Calibration poor;
+	poor.model = CameraModel::fromOpenCv(cv::Matx33d(600, 0, 500, 0, 1300, 300, 0, 0, 1), { 0.3, 0, 0, 0, 0 },
+					     s.camera.imageSize);
+	poor.pattern = s.pattern;
+	std::atomic<bool> cancel{ false };
+	std::thread stopper([&] {
+		std::this_thread::sleep_for(std::chrono::milliseconds(5));
+		cancel = true;
+	});
+	CalibrationError err;
+	const auto t0 = std::chrono::steady_clock::now();
+	auto calib = Calibrator(o).calibrate(s.pattern, s.camera.imageSize, s.views, &err, &poor, &cancel);
+	const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+	stopper.join();
+	EXPECT_FALSE(calib) << "finished in " << ms << " ms before the cancel";
+	EXPECT_EQ(err.code, CalibrationError::Code::Cancelled);
+}
+
+TEST(Calibrator, StddevMatchesTheSpreadOverNoise)
+{
+	const CameraModel cam = trueCamera();
+	const PatternSpec pattern = board96();
+	const auto poses = generatePoses(cam, pattern, 15, 16);
+	constexpr int kRuns = 40;
+	std::vector<std::array<double, CameraModel::kIntrinsicCount>> est;
+	std::array<double, CameraModel::kIntrinsicCount> meanStd{};
+	Calibrator calibrator;
+	for (int run = 0; run < kRuns; ++run) {
+		const auto views = syntheticObservations(cam, pattern, poses, 0.3, 1000 + run);
+		CalibrationError err;
+		auto c = calibrator.calibrate(pattern, cam.imageSize, views, &err);
+		ASSERT_TRUE(c) << err.message;
+		est.push_back(c->model.params);
+		for (int i = 0; i < CameraModel::kIntrinsicCount; ++i)
+			meanStd[i] += c->stddev[i] / kRuns;
+	}
+	for (int i = 0; i < CameraModel::kIntrinsicCount; ++i) {
+		if (i == CameraModel::Skew)
+			continue;
+		double mean = 0.0, var = 0.0;
+		for (const auto &e : est)
+			mean += e[i] / kRuns;
+		for (const auto &e : est)
+			var += (e[i] - mean) * (e[i] - mean) / (kRuns - 1);
+		const double spread = std::sqrt(var);
+		EXPECT_GT(meanStd[i], 0.5 * spread) << "param " << i << " stddev " << meanStd[i] << " spread " << spread;
+		EXPECT_LT(meanStd[i], 2.0 * spread) << "param " << i << " stddev " << meanStd[i] << " spread " << spread;
+	}
+}
+
+TEST(Calibrator, OutlierPassDropsGrossErrors)
+{
+	Scene s = makeScene(15, 0.2, 17);
+	const int bad[][2] = { { 0, 3 }, { 2, 17 }, { 5, 40 }, { 9, 0 }, { 12, 53 } };
+	for (const auto &b : bad)
+		s.views[b[0]].imagePoints[b[1]].x += 15.0f;
+	CalibratorOptions o;
+	o.outlierSigma = 4.0;
+	CalibrationError err;
+	auto calib = Calibrator(o).calibrate(s.pattern, s.camera.imageSize, s.views, &err);
+	ASSERT_TRUE(calib) << err.message;
+	EXPECT_GE(calib->outliersDropped, 5);
+	EXPECT_LE(calib->outliersDropped, 10);
+	EXPECT_EQ(calib->cornersUsed, 15 * 54 - calib->outliersDropped);
+	EXPECT_LT(calib->rms, 0.2 * std::sqrt(2.0) * 1.3);
+	EXPECT_NEAR(calib->model.fx(), s.camera.fx(), 0.005 * s.camera.fx());
+
+	// Without the pass the outliers stay in and inflate the RMS.
+	auto plain = Calibrator().calibrate(s.pattern, s.camera.imageSize, s.views, &err);
+	ASSERT_TRUE(plain);
+	EXPECT_EQ(plain->outliersDropped, 0);
+	EXPECT_GT(plain->rms, calib->rms * 1.5);
+}
+
+TEST(Calibrator, FixedParametersStayAtZero)
+{
+	const Scene s = makeScene(12, 0.3, 18);
+	CalibratorOptions o;
+	o.fixK3 = true;
+	o.fixTangential = true;
+	CalibrationError err;
+	auto calib = Calibrator(o).calibrate(s.pattern, s.camera.imageSize, s.views, &err);
+	ASSERT_TRUE(calib) << err.message;
+	for (int i : { CameraModel::Skew, CameraModel::P1, CameraModel::P2, CameraModel::K3 }) {
+		EXPECT_EQ(calib->model.params[i], 0.0);
+		EXPECT_EQ(calib->stddev[i], 0.0);
+	}
+	EXPECT_GT(calib->stddev[CameraModel::K1], 0.0);
+}
+
+TEST(Calibrator, RejectsBadInput)
+{
+	const Scene s = makeScene(10, 0.3, 19);
+	Calibrator calibrator;
+	CalibrationError err;
+	using Code = CalibrationError::Code;
+
+	auto views = s.views;
+	views[4].imagePoints.pop_back();
+	EXPECT_FALSE(calibrator.calibrate(s.pattern, s.camera.imageSize, views, &err));
+	EXPECT_EQ(err.code, Code::BadInput);
+
+	views = s.views;
+	views[2].imagePoints[7].y = NAN;
+	EXPECT_FALSE(calibrator.calibrate(s.pattern, s.camera.imageSize, views, &err));
+	EXPECT_EQ(err.code, Code::BadInput);
+
+	views = s.views;
+	views[1].imagePoints[0].x = INFINITY;
+	EXPECT_FALSE(calibrator.calibrate(s.pattern, s.camera.imageSize, views, &err));
+	EXPECT_EQ(err.code, Code::BadInput);
+
+	views = s.views;
+	views[1].imagePoints[0].x = 1e12f;
+	EXPECT_FALSE(calibrator.calibrate(s.pattern, s.camera.imageSize, views, &err));
+	EXPECT_EQ(err.code, Code::BadInput);
+
+	EXPECT_FALSE(calibrator.calibrate(s.pattern, { 0, 720 }, s.views, &err));
+	EXPECT_EQ(err.code, Code::BadInput);
+
+	EXPECT_FALSE(calibrator.calibrate(s.pattern, s.camera.imageSize, { s.views.begin(), s.views.begin() + 2 }, &err));
+	EXPECT_EQ(err.code, Code::TooFewViews);
+
+	PatternSpec broken = s.pattern;
+	broken.squareSize = NAN;
+	EXPECT_FALSE(calibrator.calibrate(broken, s.camera.imageSize, s.views, &err));
+	EXPECT_EQ(err.code, Code::BadInput);
+
+	CalibratorOptions o;
+	o.maxIterations = 0;
+	EXPECT_FALSE(Calibrator(o).calibrate(s.pattern, s.camera.imageSize, s.views, &err));
+	EXPECT_EQ(err.code, Code::BadInput);
+	std::string why;
+	EXPECT_FALSE(o.isValid(&why));
+	EXPECT_FALSE(why.empty());
+	EXPECT_TRUE(CalibratorOptions().isValid(&why));
+}
+
+TEST(Calibrator, RefusesDegenerateViews)
+{
+	const Scene s = makeScene(1, 0.0, 20);
+	Calibrator calibrator;
+	CalibrationError err;
+	// The same view five times.
+	const std::vector<ViewObservation> same(5, s.views[0]);
+	EXPECT_FALSE(calibrator.calibrate(s.pattern, s.camera.imageSize, same, &err));
+	EXPECT_EQ(err.code, CalibrationError::Code::Degenerate);
+	EXPECT_NE(err.message.find("degenerate"), std::string::npos) << err.message;
+
+	// Boards parallel to the image plane.
+	std::vector<BoardPose> flat;
+	for (int i = 0; i < 6; ++i)
+		flat.push_back({ { 0.0, 0.0, 0.2 * i }, { -0.12 + 0.02 * i, -0.06 + 0.01 * i, 0.5 + 0.03 * i } });
+	const auto flatViews = syntheticObservations(s.camera, s.pattern, flat, 0.0, 1);
+	EXPECT_FALSE(calibrator.calibrate(s.pattern, s.camera.imageSize, flatViews, &err));
+	EXPECT_EQ(err.code, CalibrationError::Code::Degenerate);
+
+	// All corners of a view on one line.
+	auto views = makeScene(6, 0.3, 21).views;
+	for (size_t k = 0; k < views[3].imagePoints.size(); ++k)
+		views[3].imagePoints[k] = cv::Point2f(100.0f + k, 200.0f + 2.0f * k);
+	EXPECT_FALSE(calibrator.calibrate(s.pattern, s.camera.imageSize, views, &err));
+	EXPECT_EQ(err.code, CalibrationError::Code::Degenerate);
+	EXPECT_STREQ(calibrationErrorCodeName(err.code), "degenerate");
+}
+
+namespace {
+
+// Linear residuals with random coefficients that ignore k3 entirely: the
+// intrinsics block is rank-deficient in k3 and well determined otherwise.
+struct NoK3Cost {
+	explicit NoK3Cost(uint32_t seed)
+	{
+		std::mt19937 rng(seed);
+		std::normal_distribution<double> n(0.0, 1.0);
+		for (auto &row : a)
+			for (auto &x : row)
+				x = n(rng);
+		for (auto &row : a)
+			row[CameraModel::K3] = 0.0;
+	}
+	template<typename T>
+	bool operator()(const T *intr, const T *pose, T *r) const
+	{
+		for (int i = 0; i < 20; ++i) {
+			T acc = pose[i % 6] * T(1.0 + i);
+			for (int j = 0; j < CameraModel::kIntrinsicCount; ++j)
+				acc += intr[j] * T(a[i][j]);
+			r[i] = acc;
+		}
+		return true;
+	}
+	double a[20][CameraModel::kIntrinsicCount];
+};
+
+} // namespace
+
+TEST(IntrinsicsCovariance, RankDeficiencyIsReportedNotFatal)
+{
+	using Cost = ceres::AutoDiffCostFunction<NoK3Cost, 20, CameraModel::kIntrinsicCount, 6>;
+	std::vector<std::unique_ptr<ceres::CostFunction>> owned;
+	std::vector<const ceres::CostFunction *> costs;
+	for (int v = 0; v < 5; ++v) {
+		owned.push_back(std::make_unique<Cost>(std::make_unique<NoK3Cost>(v + 1).release()));
+		costs.push_back(owned.back().get());
+	}
+	std::array<double, CameraModel::kIntrinsicCount> intr{};
+	intr.fill(0.5);
+	const std::vector<std::array<double, 6>> poses(5, { 0.1, 0.2, 0.3, 0.4, 0.5, 0.6 });
+	std::vector<bool> isFree(CameraModel::kIntrinsicCount, true);
+	isFree[CameraModel::Skew] = false;
+
+	const CovarianceResult all = intrinsicsCovariance(costs, intr, poses, isFree, 1.0);
+	EXPECT_FALSE(all.ok);
+	EXPECT_NE(all.message.find("rank"), std::string::npos) << all.message;
+	EXPECT_TRUE(std::isnan(all.stddev[CameraModel::Fx]));
+	EXPECT_EQ(all.stddev[CameraModel::Skew], 0.0);
+
+	// With k3 fixed the rest is determined.
+	isFree[CameraModel::K3] = false;
+	const CovarianceResult rest = intrinsicsCovariance(costs, intr, poses, isFree, 1.0);
+	EXPECT_TRUE(rest.ok) << rest.message;
+	EXPECT_GT(rest.stddev[CameraModel::Fx], 0.0);
+	EXPECT_EQ(rest.stddev[CameraModel::K3], 0.0);
+}
