@@ -1,8 +1,12 @@
 #pragma once
 
+#include <memory>
+#include <string>
+
 #include <opencv2/core/mat.hpp>
 
 #include "detection.h"
+#include "frame.h"
 #include "pattern.h"
 
 namespace calibd {
@@ -13,7 +17,8 @@ struct DetectorOptions {
 		SectorBased, // findChessboardCornersSB only
 	};
 	Method method = Method::Classic;
-	// Try findChessboardCornersSB when the classic detector finds nothing.
+	// Try findChessboardCornersSB when the classic detector finds nothing but the
+	// quick check says a board is likely there (board-less frames never pay for it).
 	bool fallbackToSB = true;
 	// Frames wider than this are searched on a downscaled copy (the corners are
 	// then refined at full resolution). 0 disables downscaling.
@@ -24,22 +29,79 @@ struct DetectorOptions {
 	// A board whose corners come closer to the image border than this margin
 	// (in multiples of the corner spacing) counts as partial.
 	double borderMarginSquares = 0.5;
+	// cornerSubPix half-window as a fraction of the distance from a corner to its
+	// nearest neighbouring corner, clamped to [minHalfWindow, maxHalfWindow] px.
+	// A window that reaches the next corner drags corners towards it; the window
+	// is square, so on a board turned 45° its corners reach sqrt(2) x the
+	// half-window: 0.35 keeps them off the neighbours (opencv-left with
+	// cv::calibrateCamera: RMS 0.176 px at 0.35, 0.201 at 0.40, 0.257 at 0.45,
+	// 0.41 with OpenCV's usual fixed 11x11).
+	double halfWindowFraction = 0.35;
+	int minHalfWindow = 2;
+	int maxHalfWindow = 11;
 
 	bool isValid(std::string *error) const;
 };
 
+// Finds a chessboard in 8-bit grey images.
+//
+// Search: the frame is downscaled to maxSearchWidth; findChessboardCorners runs
+// with ADAPTIVE_THRESH | NORMALIZE_IMAGE | FAST_CHECK (the fast check rejects
+// board-less frames in a few ms); when it fails and a board looks likely,
+// findChessboardCornersSB is tried. The search runs on the detector's own worker
+// thread under a deadline of timeBudgetMs from the start of detect(): a search
+// that overruns is abandoned (its result is discarded) and reported as
+// Failure::Timeout; while an abandoned search is still running, later frames are
+// reported as Timeout at once, so at most one search is ever outstanding.
+//
+// Refinement: cornerSubPix at full resolution, each corner with a half-window of
+// halfWindowFraction x the distance to its nearest neighbouring corner.
+//
+// Corner order (canonical): row-major k = q*cols + p, rows of `cols` corners.
+// Of the four orderings of the grid OpenCV may return, the detector keeps the
+// two where the board is seen from its front: the image-plane cross product of
+// the row direction p (corner 0 -> cols-1) and the column direction q (corner
+// 0 -> (rows-1)*cols) is positive with y down, i.e. the board's z axis points
+// away from the camera and poses of all views have the same handedness. Of these
+// two (the 180° ambiguity of a cols != rows board) it keeps the one whose row
+// direction has an angle in (-135°, 45°] (image axes, y down): rows run to the
+// right (a landscape board: corner 0 top-left, q downwards) or upwards (a
+// portrait board: corner 0 bottom-left, q to the right). The switch between the
+// two lies on a diagonal, as far as possible from the usual landscape and
+// portrait poses, so a board held either way keeps its order across frames.
+//
+// Sharpness: at each corner, the mean of the strongest 10% gradient magnitudes
+// (Sobel, scaled to grey levels per pixel) in its refinement window divided by
+// the local contrast (the grey level range of that window), averaged over the
+// corners. About 1 for an ideal step edge, about 0.4/sigma for a Gaussian blur
+// of sigma px; independent of exposure.
+//
+// Thread-safety: detect() may be called from any thread; concurrent calls on one
+// Detector share the one search worker (a call made while another is searching
+// gets Timeout). A copy gets its own worker.
 class Detector {
 public:
 	Detector(const PatternSpec &pattern, DetectorOptions options = {});
+	Detector(const Detector &other);
+	Detector &operator=(const Detector &other);
+	Detector(Detector &&) noexcept;
+	Detector &operator=(Detector &&) noexcept;
+	~Detector();
 
-	// grey: CV_8UC1. Never throws on image content.
+	// grey: CV_8UC1 (CV_8UC3/CV_8UC4 are converted as BGR/BGRA). Never throws on image content.
 	Detection detect(const cv::Mat &grey) const;
+	// Same, and copies the frame's sequence, timestamp and name into the result.
+	Detection detect(const Frame &frame) const;
 
 	const PatternSpec &pattern() const { return pattern_; }
+	const DetectorOptions &options() const { return options_; }
 
 private:
+	class SearchWorker;
+
 	PatternSpec pattern_;
 	DetectorOptions options_;
+	std::unique_ptr<SearchWorker> worker_;
 };
 
 } // namespace calibd

@@ -1,0 +1,503 @@
+#include "detector.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <condition_variable>
+#include <mutex>
+#include <thread>
+
+#include <opencv2/calib3d.hpp>
+#include <opencv2/imgproc.hpp>
+
+namespace calibd {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+double msSince(Clock::time_point t0)
+{
+	return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+}
+
+// What the search stage found, in search-image pixels.
+struct SearchResult {
+	bool found = false;
+	std::vector<cv::Point2f> corners;
+};
+
+struct SearchJob {
+	cv::Mat image; // owned by the job (the caller's frame may be gone when an abandoned search ends)
+	cv::Size pattern;
+	DetectorOptions::Method method = DetectorOptions::Method::Classic;
+	bool fallbackToSB = true;
+};
+
+SearchResult runSearch(const SearchJob &job)
+{
+	SearchResult r;
+	try {
+		if (job.method == DetectorOptions::Method::SectorBased) {
+			r.found = cv::findChessboardCornersSB(job.image, job.pattern, r.corners,
+							      cv::CALIB_CB_NORMALIZE_IMAGE);
+		} else {
+			r.found = cv::findChessboardCorners(job.image, job.pattern, r.corners,
+							    cv::CALIB_CB_ADAPTIVE_THRESH |
+								    cv::CALIB_CB_NORMALIZE_IMAGE |
+								    cv::CALIB_CB_FAST_CHECK);
+			// The sector-based detector is slower; only try it when the
+			// quick check sees chessboard-like structure.
+			if (!r.found && job.fallbackToSB && cv::checkChessboard(job.image, job.pattern))
+				r.found = cv::findChessboardCornersSB(job.image, job.pattern, r.corners,
+								      cv::CALIB_CB_NORMALIZE_IMAGE);
+		}
+	} catch (const cv::Exception &) {
+		r.found = false;
+	}
+	if (!r.found || r.corners.size() != static_cast<size_t>(job.pattern.area()))
+		return {};
+	return r;
+}
+
+} // namespace
+
+// One worker thread that runs searches under a deadline. A search that overruns
+// its deadline keeps running, but its result is dropped and the worker refuses
+// new work until it is done: at most one search is outstanding.
+class Detector::SearchWorker {
+public:
+	enum class Outcome { Done, Timeout };
+
+	SearchWorker() = default;
+	SearchWorker(const SearchWorker &) = delete;
+	SearchWorker &operator=(const SearchWorker &) = delete;
+
+	~SearchWorker()
+	{
+		{
+			std::lock_guard<std::mutex> lock(mutex_);
+			quit_ = true;
+		}
+		cv_.notify_all();
+		if (thread_.joinable())
+			thread_.join();
+	}
+
+	Outcome run(SearchJob job, Clock::time_point deadline, SearchResult *out)
+	{
+		std::unique_lock<std::mutex> lock(mutex_);
+		if (busy_)
+			return Outcome::Timeout; // an abandoned (or concurrent) search is still running
+		if (!thread_.joinable())
+			thread_ = std::thread([this] { loop(); });
+
+		job_ = std::move(job);
+		busy_ = true;
+		pending_ = true;
+		const uint64_t id = ++submitted_;
+		cv_.notify_all();
+
+		if (!cv_.wait_until(lock, deadline, [&] { return completed_ == id; }))
+			return Outcome::Timeout;
+		*out = std::move(result_);
+		return Outcome::Done;
+	}
+
+private:
+	void loop()
+	{
+		std::unique_lock<std::mutex> lock(mutex_);
+		for (;;) {
+			cv_.wait(lock, [&] { return quit_ || pending_; });
+			if (quit_)
+				return;
+			pending_ = false;
+			const uint64_t id = submitted_;
+			SearchJob job = std::move(job_);
+			lock.unlock();
+
+			SearchResult r = runSearch(job);
+			job.image.release();
+
+			lock.lock();
+			result_ = std::move(r);
+			completed_ = id;
+			busy_ = false;
+			cv_.notify_all();
+		}
+	}
+
+	std::mutex mutex_;
+	std::condition_variable cv_;
+	std::thread thread_;
+	bool quit_ = false;
+	bool busy_ = false;
+	bool pending_ = false;
+	uint64_t submitted_ = 0;
+	uint64_t completed_ = 0;
+	SearchJob job_;
+	SearchResult result_;
+};
+
+namespace {
+
+// Distance from each corner to its nearest neighbour along the grid.
+std::vector<double> nearestNeighbourDistances(const std::vector<cv::Point2f> &c, int cols, int rows)
+{
+	std::vector<double> d(c.size(), 0.0);
+	for (int q = 0; q < rows; ++q) {
+		for (int p = 0; p < cols; ++p) {
+			const int k = q * cols + p;
+			double best = HUGE_VAL;
+			auto consider = [&](int pp, int qq) {
+				if (pp < 0 || qq < 0 || pp >= cols || qq >= rows)
+					return;
+				best = std::min(best, cv::norm(c[k] - c[qq * cols + pp]));
+			};
+			consider(p - 1, q);
+			consider(p + 1, q);
+			consider(p, q - 1);
+			consider(p, q + 1);
+			d[k] = best;
+		}
+	}
+	return d;
+}
+
+double medianSpacing(const std::vector<cv::Point2f> &c, int cols, int rows)
+{
+	std::vector<double> d;
+	d.reserve(2 * c.size());
+	for (int q = 0; q < rows; ++q) {
+		for (int p = 0; p < cols; ++p) {
+			const int k = q * cols + p;
+			if (p + 1 < cols)
+				d.push_back(cv::norm(c[k] - c[k + 1]));
+			if (q + 1 < rows)
+				d.push_back(cv::norm(c[k] - c[k + cols]));
+		}
+	}
+	if (d.empty())
+		return 0.0;
+	std::nth_element(d.begin(), d.begin() + d.size() / 2, d.end());
+	return d[d.size() / 2];
+}
+
+// Brings the corners into the canonical order described in detector.h.
+void canonicalize(std::vector<cv::Point2f> *corners, int cols, int rows)
+{
+	auto &c = *corners;
+	auto directions = [&](cv::Point2d *pdir, cv::Point2d *qdir) {
+		*pdir = {};
+		*qdir = {};
+		for (int q = 0; q < rows; ++q)
+			*pdir += cv::Point2d(c[q * cols + cols - 1] - c[q * cols]);
+		for (int p = 0; p < cols; ++p)
+			*qdir += cv::Point2d(c[(rows - 1) * cols + p] - c[p]);
+	};
+
+	cv::Point2d pdir, qdir;
+	directions(&pdir, &qdir);
+	if (pdir.x * qdir.y - pdir.y * qdir.x < 0.0) {
+		// Mirrored order (board seen from behind): reverse each row.
+		for (int q = 0; q < rows; ++q)
+			std::reverse(c.begin() + q * cols, c.begin() + (q + 1) * cols);
+		pdir = -pdir;
+	}
+	// Of the two orderings left (180° apart), keep the one whose row direction
+	// has its angle (y down) in (-135°, 45°]: rows run rightwards or upwards.
+	const double angle = std::atan2(pdir.y, pdir.x);
+	if (angle > CV_PI / 4.0 || angle <= -3.0 * CV_PI / 4.0)
+		std::reverse(c.begin(), c.end()); // 180°: keeps the handedness
+}
+
+// Mean grey level of a small patch (3x3 bilinear samples `step` apart); false
+// when it reaches outside the image.
+bool patchMean(const cv::Mat &grey, cv::Point2d at, double step, double *mean)
+{
+	if (at.x - step < 0.0 || at.y - step < 0.0 || at.x + step > grey.cols - 1.0 || at.y + step > grey.rows - 1.0)
+		return false;
+	double sum = 0.0;
+	for (int j = -1; j <= 1; ++j)
+		for (int i = -1; i <= 1; ++i) {
+			const double x = at.x + i * step, y = at.y + j * step;
+			const int x0 = static_cast<int>(x), y0 = static_cast<int>(y);
+			const int x1 = std::min(x0 + 1, grey.cols - 1), y1 = std::min(y0 + 1, grey.rows - 1);
+			const double fx = x - x0, fy = y - y0;
+			sum += (1 - fx) * (1 - fy) * grey.at<uint8_t>(y0, x0) + fx * (1 - fy) * grey.at<uint8_t>(y0, x1) +
+			       (1 - fx) * fy * grey.at<uint8_t>(y1, x0) + fx * fy * grey.at<uint8_t>(y1, x1);
+		}
+	*mean = sum / 9.0;
+	return true;
+}
+
+// How much the point `at` looks like an inner chessboard corner (X junction),
+// from the four squares around it (sampled at +- dp/4 +- dq/4: outer squares of
+// printed boards are often cut narrow): 1 for an X
+// junction (diagonal squares alike, neighbours opposite), 0.5 for the T junction
+// at the edge of a board, -1 when it cannot be told (outside the image, no contrast).
+double xJunctionScore(const cv::Mat &grey, cv::Point2d at, cv::Point2d dp, cv::Point2d dq)
+{
+	const double step = 0.06 * std::min(cv::norm(dp), cv::norm(dq));
+	double a, b, c, d;
+	if (!patchMean(grey, at + 0.25 * (-dp + dq), step, &a) || !patchMean(grey, at + 0.25 * (dp + dq), step, &b) ||
+	    !patchMean(grey, at + 0.25 * (dp - dq), step, &c) || !patchMean(grey, at + 0.25 * (-dp - dq), step, &d))
+		return -1.0;
+	const double range = std::max({ a, b, c, d }) - std::min({ a, b, c, d });
+	if (range < 10.0)
+		return -1.0;
+	return std::abs((a + c) - (b + d)) / (2.0 * range);
+}
+
+// True when the grid seems to go on beyond one of its sides: the pattern found
+// is part of a larger board (findChessboardCorners returns an 8x6 part of a 9x6
+// board when asked for 8x6).
+bool gridContinues(const cv::Mat &grey, const std::vector<cv::Point2f> &c, int cols, int rows)
+{
+	auto at = [&](int p, int q) { return cv::Point2d(c[q * cols + p]); };
+	// side: 0 p = -1, 1 p = cols, 2 q = -1, 3 q = rows.
+	for (int side = 0; side < 4; ++side) {
+		const bool alongP = side < 2; // stepping off the grid in p
+		const int n = alongP ? rows : cols;
+		std::vector<double> scores;
+		for (int i = 0; i < n; ++i) {
+			cv::Point2d edge, inner, other;
+			if (alongP) {
+				const int p = side == 0 ? 0 : cols - 1, pin = side == 0 ? 1 : cols - 2;
+				edge = at(p, i);
+				inner = at(pin, i);
+				other = i + 1 < rows ? at(p, i + 1) - edge : edge - at(p, i - 1);
+			} else {
+				const int q = side == 2 ? 0 : rows - 1, qin = side == 2 ? 1 : rows - 2;
+				edge = at(i, q);
+				inner = at(i, qin);
+				other = i + 1 < cols ? at(i + 1, q) - edge : edge - at(i - 1, q);
+			}
+			const cv::Point2d out = edge - inner;
+			const double s = xJunctionScore(grey, edge + out, out, other);
+			if (s >= 0.0)
+				scores.push_back(s);
+		}
+		if (scores.size() * 2 < static_cast<size_t>(n))
+			continue;
+		std::nth_element(scores.begin(), scores.begin() + scores.size() / 2, scores.end());
+		if (scores[scores.size() / 2] > 0.75)
+			return true;
+	}
+	return false;
+}
+
+// Mean over the corners of (strongest 10% gradient magnitudes / contrast) in a
+// window around each corner.
+double cornerSharpness(const cv::Mat &grey, const std::vector<cv::Point2f> &corners,
+		       const std::vector<int> &halfWindows)
+{
+	double sum = 0.0;
+	int n = 0;
+	std::vector<float> mags;
+	for (size_t k = 0; k < corners.size(); ++k) {
+		const int hw = std::max(halfWindows[k], 2);
+		const int x0 = static_cast<int>(std::lround(corners[k].x)) - hw;
+		const int y0 = static_cast<int>(std::lround(corners[k].y)) - hw;
+		const cv::Rect roi = cv::Rect(x0 - 1, y0 - 1, 2 * hw + 3, 2 * hw + 3) &
+				     cv::Rect(0, 0, grey.cols, grey.rows);
+		if (roi.width < 5 || roi.height < 5)
+			continue;
+		const cv::Mat patch = grey(roi);
+		double lo = 0.0, hi = 0.0;
+		cv::minMaxLoc(patch, &lo, &hi);
+		const double contrast = hi - lo;
+		if (contrast < 8.0)
+			continue;
+		cv::Mat gx, gy;
+		cv::Sobel(patch, gx, CV_32F, 1, 0, 3, 1.0 / 8.0);
+		cv::Sobel(patch, gy, CV_32F, 0, 1, 3, 1.0 / 8.0);
+		mags.clear();
+		for (int y = 1; y < patch.rows - 1; ++y)
+			for (int x = 1; x < patch.cols - 1; ++x) {
+				const float a = gx.at<float>(y, x), b = gy.at<float>(y, x);
+				mags.push_back(std::sqrt(a * a + b * b));
+			}
+		const size_t top = std::max<size_t>(1, mags.size() / 10);
+		std::nth_element(mags.begin(), mags.begin() + (mags.size() - top), mags.end());
+		double s = 0.0;
+		for (size_t i = mags.size() - top; i < mags.size(); ++i)
+			s += mags[i];
+		sum += s / static_cast<double>(top) / contrast;
+		++n;
+	}
+	return n ? sum / n : 0.0;
+}
+
+} // namespace
+
+bool DetectorOptions::isValid(std::string *error) const
+{
+	auto fail = [&](const std::string &why) {
+		if (error)
+			*error = "detector options: " + why;
+		return false;
+	};
+	if (maxSearchWidth != 0 && (maxSearchWidth < 160 || maxSearchWidth > 8192))
+		return fail("maxSearchWidth must be 0 (no downscaling) or between 160 and 8192");
+	if (!std::isfinite(timeBudgetMs) || timeBudgetMs <= 0.0 || timeBudgetMs > 60000.0)
+		return fail("timeBudgetMs must be > 0 and <= 60000");
+	if (!std::isfinite(borderMarginSquares) || borderMarginSquares < 0.0 || borderMarginSquares > 5.0)
+		return fail("borderMarginSquares must be between 0 and 5");
+	if (!std::isfinite(halfWindowFraction) || halfWindowFraction <= 0.0 || halfWindowFraction > 1.0)
+		return fail("halfWindowFraction must be > 0 and <= 1");
+	if (minHalfWindow < 1 || maxHalfWindow < minHalfWindow || maxHalfWindow > 50)
+		return fail("need 1 <= minHalfWindow <= maxHalfWindow <= 50");
+	return true;
+}
+
+Detector::Detector(const PatternSpec &pattern, DetectorOptions options)
+	: pattern_(pattern), options_(options), worker_(std::make_unique<SearchWorker>())
+{
+}
+
+Detector::Detector(const Detector &other)
+	: pattern_(other.pattern_), options_(other.options_), worker_(std::make_unique<SearchWorker>())
+{
+}
+
+Detector &Detector::operator=(const Detector &other)
+{
+	if (this != &other) {
+		pattern_ = other.pattern_;
+		options_ = other.options_;
+		worker_ = std::make_unique<SearchWorker>();
+	}
+	return *this;
+}
+
+Detector::Detector(Detector &&) noexcept = default;
+Detector &Detector::operator=(Detector &&) noexcept = default;
+Detector::~Detector() = default;
+
+Detection Detector::detect(const Frame &frame) const
+{
+	Detection d = detect(frame.grey);
+	d.sequence = frame.sequence;
+	d.timestampNs = frame.timestampNs;
+	d.frameName = frame.name;
+	return d;
+}
+
+Detection Detector::detect(const cv::Mat &input) const
+{
+	const auto t0 = Clock::now();
+	const auto deadline = t0 + std::chrono::duration_cast<Clock::duration>(
+					   std::chrono::duration<double, std::milli>(options_.timeBudgetMs));
+	Detection d;
+	d.imageSize = input.size();
+	d.failure = Detection::Failure::NoBoard;
+	auto finish = [&](Detection::Failure f) {
+		d.failure = f;
+		d.found = f == Detection::Failure::None;
+		if (!d.found)
+			d.corners.clear();
+		d.timeMs = msSince(t0);
+		return d;
+	};
+
+	const int cols = pattern_.cols, rows = pattern_.rows;
+	if (cols < 3 || rows < 3 || !worker_ || !options_.isValid(nullptr))
+		return finish(Detection::Failure::NoBoard);
+	if (input.empty() || input.dims != 2 || input.depth() != CV_8U || input.cols < 16 || input.rows < 16)
+		return finish(Detection::Failure::NoBoard);
+
+	try {
+		cv::Mat grey;
+		if (input.channels() == 1)
+			grey = input;
+		else if (input.channels() == 3)
+			cv::cvtColor(input, grey, cv::COLOR_BGR2GRAY);
+		else if (input.channels() == 4)
+			cv::cvtColor(input, grey, cv::COLOR_BGRA2GRAY);
+		else
+			return finish(Detection::Failure::NoBoard);
+
+		// Search on a private (downscaled) copy: an abandoned search may outlive the frame.
+		SearchJob job;
+		double scale = 1.0;
+		if (options_.maxSearchWidth > 0 && grey.cols > options_.maxSearchWidth) {
+			scale = static_cast<double>(options_.maxSearchWidth) / grey.cols;
+			const cv::Size small(options_.maxSearchWidth,
+					     std::max(1, static_cast<int>(std::lround(grey.rows * scale))));
+			cv::resize(grey, job.image, small, 0, 0, cv::INTER_AREA);
+			scale = static_cast<double>(small.width) / grey.cols;
+		} else {
+			job.image = grey.clone();
+		}
+		job.pattern = cv::Size(cols, rows);
+		job.method = options_.method;
+		job.fallbackToSB = options_.fallbackToSB;
+
+		SearchResult found;
+		if (worker_->run(std::move(job), deadline, &found) == SearchWorker::Outcome::Timeout)
+			return finish(Detection::Failure::Timeout);
+		if (!found.found)
+			return finish(Detection::Failure::NoBoard);
+
+		// Back to full-resolution pixels (pixel centres at integer coordinates).
+		std::vector<cv::Point2f> corners = std::move(found.corners);
+		if (scale != 1.0)
+			for (auto &c : corners)
+				c = cv::Point2f(static_cast<float>((c.x + 0.5) / scale - 0.5),
+						static_cast<float>((c.y + 0.5) / scale - 0.5));
+		for (const auto &c : corners)
+			if (!std::isfinite(c.x) || !std::isfinite(c.y))
+				return finish(Detection::Failure::NoBoard);
+
+		canonicalize(&corners, cols, rows);
+
+		// Sub-pixel refinement, windows fitted to the local corner spacing;
+		// corners sharing a window size are refined together.
+		const std::vector<double> nn = nearestNeighbourDistances(corners, cols, rows);
+		std::vector<int> halfWindows(corners.size());
+		for (size_t k = 0; k < corners.size(); ++k)
+			halfWindows[k] = std::clamp(static_cast<int>(std::floor(options_.halfWindowFraction * nn[k])),
+						    options_.minHalfWindow, options_.maxHalfWindow);
+		const cv::TermCriteria criteria(cv::TermCriteria::EPS | cv::TermCriteria::COUNT, 30, 0.001);
+		for (int hw = options_.minHalfWindow; hw <= options_.maxHalfWindow; ++hw) {
+			std::vector<cv::Point2f> pts;
+			std::vector<size_t> idx;
+			for (size_t k = 0; k < corners.size(); ++k)
+				if (halfWindows[k] == hw) {
+					pts.push_back(corners[k]);
+					idx.push_back(k);
+				}
+			if (pts.empty())
+				continue;
+			cv::cornerSubPix(grey, pts, cv::Size(hw, hw), cv::Size(-1, -1), criteria);
+			for (size_t i = 0; i < idx.size(); ++i) {
+				// A corner that wandered out of its window did not converge; keep the estimate.
+				if (std::isfinite(pts[i].x) && std::isfinite(pts[i].y) &&
+				    cv::norm(pts[i] - corners[idx[i]]) <= hw)
+					corners[idx[i]] = pts[i];
+			}
+		}
+
+		if (gridContinues(grey, corners, cols, rows))
+			return finish(Detection::Failure::NoBoard); // part of a larger board: wrong pattern size
+
+		d.cornerSpacing = medianSpacing(corners, cols, rows);
+		d.corners = corners;
+		d.sharpness = cornerSharpness(grey, corners, halfWindows);
+
+		const double margin = options_.borderMarginSquares * d.cornerSpacing;
+		for (const auto &c : corners)
+			if (c.x < margin || c.y < margin || c.x > grey.cols - 1 - margin || c.y > grey.rows - 1 - margin)
+				return finish(Detection::Failure::Partial);
+
+		return finish(Detection::Failure::None);
+	} catch (const cv::Exception &) {
+		return finish(Detection::Failure::NoBoard);
+	} catch (const std::bad_alloc &) {
+		return finish(Detection::Failure::NoBoard);
+	}
+}
+
+} // namespace calibd

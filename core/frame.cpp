@@ -1,0 +1,24 @@
+#include "frame.h"
+
+namespace calibd {
+
+const char *pixelFormatName(PixelFormat f)
+{
+	switch (f) {
+	case PixelFormat::Grey:
+		return "GREY";
+	case PixelFormat::YUYV:
+		return "YUYV";
+	case PixelFormat::NV12:
+		return "NV12";
+	case PixelFormat::MJPEG:
+		return "MJPEG";
+	case PixelFormat::BGR888:
+		return "BGR888";
+	case PixelFormat::RGB888:
+		return "RGB888";
+	}
+	return "unknown";
+}
+
+} // namespace calibd
