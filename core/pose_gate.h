@@ -1,13 +1,16 @@
 #pragma once
 
+#include <array>
 #include <optional>
 #include <string>
 #include <vector>
 
 #include "calibration.h"
+#include "coverage.h"
 #include "detection.h"
 #include "pattern.h"
 #include "view.h"
+#include "view_quality.h"
 
 namespace calibd {
 
@@ -18,16 +21,71 @@ struct GateOptions {
 	};
 	Mode mode = Mode::Information;
 
+	// Stillness, sharpness, duplicate and border checks (Information mode).
+	QualityOptions quality;
+
+	// Which scalar the gain is the relative drop of: the worst or the mean
+	// 1-sigma projection uncertainty over the gate's image grid. Worst follows
+	// the stopping rule (which targets the worst); Mean favours the bulk of
+	// the image.
+	enum class Metric { Worst, Mean };
+	Metric metric = Metric::Worst;
+	// Accept a view when it lowers the metric by at least this fraction
+	// (0.02: 2 %). Lower it to keep more views, raise it for fewer.
+	double minGain = 0.02;
+	// Below this many kept views, or without a usable calibration, views are
+	// accepted on coverage novelty instead of gain.
+	int minViewsForGain = 4;
+	// Grid the gain is evaluated on (points over the image, corners included).
+	int gainGridCols = 8;
+	int gainGridRows = 6;
+
+	// Coverage novelty (before there is an estimate): a view is novel when its
+	// corners reach at least minNewCells cells of the coverage grid that no
+	// kept view reached, or when its tilt falls in a tilt bin (tiltBinDeg wide,
+	// about each board axis) or its size in a size bin no kept view has.
+	CoverageOptions coverage;
+	int minNewCells = 3;
+	double tiltBinDeg = 15.0;
+	// Bins of ROS's size parameter (sqrt of the board's area over the image's).
+	double sizeBin = 0.15;
+
 	bool isValid(std::string *error) const;
 };
+
+// The fixed vocabulary of gate decisions (counted by the pipeline).
+enum class GateReason {
+	All,       // accepted: mode None
+	Coverage,  // accepted: new coverage before there is an estimate
+	Gain,      // accepted: lowers the projection uncertainty enough
+	Forced,    // accepted: the operator asked (capture)
+	NoBoard,   // rejected: no board in the frame
+	Timeout,   // rejected: the detector ran out of time
+	Partial,   // rejected: the board is not fully inside the image
+	Moving,    // rejected: the board moved since the previous frame (video), or stillness unknown
+	Blurry,    // rejected: not sharp enough
+	Duplicate, // rejected: nearly the same as a kept view
+	LowGain,   // rejected: adds too little (no novelty / too small a gain)
+};
+constexpr int kGateReasonCount = 11;
+const char *gateReasonName(GateReason r);
+// All names, in enum order: "all", "coverage", "gain", "forced", "no_board",
+// "timeout", "partial", "moving", "blurry", "duplicate", "low_gain".
+const std::array<const char *, kGateReasonCount> &gateReasonNames();
+bool gateReasonAccepts(GateReason r);
 
 // The decision for one detection. `reason` is one of a fixed vocabulary so it
 // can be counted: accepted: "all", "coverage", "gain", "forced";
 // rejected: "no_board", "timeout", "partial", "moving", "blurry", "duplicate", "low_gain".
 struct GateDecision {
 	bool accept = false;
-	std::string reason;
-	double gain = 0.0;
+	std::string reason;       // gateReasonName(code)
+	double gain = 0.0;        // relative drop of the metric, where computed
+	GateReason code = GateReason::NoBoard;
+	std::string detail;       // for logs: the measured value behind the decision
+	// The pose the gate estimated for the view (under the current model, or a
+	// nominal one before there is an estimate), where it computed one.
+	std::optional<BoardPose> pose;
 };
 
 // Decides which detections become views. Pure: no I/O, no threads.
@@ -45,8 +103,19 @@ public:
 	const GateOptions &options() const { return options_; }
 
 private:
+	GateDecision decide(GateReason code, double gain, std::string detail) const;
+	GateDecision novelty(const Detection &det, const std::vector<View> &kept) const;
+	std::optional<GateDecision> information(const Detection &det, const std::vector<View> &kept,
+						const Calibration &current) const;
+
 	PatternSpec pattern_;
 	GateOptions options_;
+	std::vector<cv::Point3d> board_;
 };
+
+// A plausible camera for an image size when there is no estimate yet (focal
+// length = image width, principal point at the centre, no distortion). Used
+// only to bin tilts before the first calibration.
+CameraModel nominalModel(cv::Size imageSize);
 
 } // namespace calibd

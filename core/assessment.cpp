@@ -1,0 +1,291 @@
+#include "assessment.h"
+
+#include <algorithm>
+#include <cmath>
+#include <map>
+
+#include <opencv2/calib3d.hpp>
+
+namespace calibd {
+
+namespace {
+
+std::string fmt(const char *f, double a, double b = 0.0, double c = 0.0, double d = 0.0)
+{
+	char buf[256];
+	snprintf(buf, sizeof(buf), f, a, b, c, d);
+	return buf;
+}
+
+struct Region {
+	const char *name;
+	double fx; // target, fraction of the image width
+	double fy;
+};
+
+constexpr Region kRegions[] = {
+	{ "top-left corner", 0.15, 0.15 },    { "top edge", 0.5, 0.15 },       { "top-right corner", 0.85, 0.15 },
+	{ "left edge", 0.15, 0.5 },           { "centre", 0.5, 0.5 },          { "right edge", 0.85, 0.5 },
+	{ "bottom-left corner", 0.15, 0.85 }, { "bottom edge", 0.5, 0.85 },    { "bottom-right corner", 0.85, 0.85 },
+};
+
+std::string tiltText(double aboutX, double aboutY)
+{
+	if (std::abs(aboutY) > 0.5)
+		return fmt("tilted ~%.0f\xC2\xB0 about its vertical axis, ", std::abs(aboutY)) +
+		       (aboutY > 0 ? "left edge away" : "right edge away");
+	if (std::abs(aboutX) > 0.5)
+		return fmt("tilted ~%.0f\xC2\xB0 about its horizontal axis, ", std::abs(aboutX)) +
+		       (aboutX > 0 ? "bottom edge away" : "top edge away");
+	return "facing the camera";
+}
+
+// Board pose with its centre on the ray through `pixel` at depth `distance`,
+// tilted about its own x then y axes.
+std::optional<BoardPose> hypotheticalPose(const CameraModel &model, const PatternSpec &pattern,
+					  const cv::Point2d &pixel, double distance, double aboutXDeg,
+					  double aboutYDeg)
+{
+	cv::Point2d xy;
+	if (!undistortPixel(model, pixel, &xy))
+		return std::nullopt;
+	const cv::Vec3d centre(xy.x * distance, xy.y * distance, distance);
+	const double ax = aboutXDeg * M_PI / 180.0, ay = aboutYDeg * M_PI / 180.0;
+	const cv::Matx33d Rx(1, 0, 0, 0, std::cos(ax), -std::sin(ax), 0, std::sin(ax), std::cos(ax));
+	const cv::Matx33d Ry(std::cos(ay), 0, std::sin(ay), 0, 1, 0, -std::sin(ay), 0, std::cos(ay));
+	const cv::Matx33d R = Ry * Rx;
+	const cv::Vec3d cb((pattern.cols - 1) * pattern.squareSize / 2.0, (pattern.rows - 1) * pattern.squareSize / 2.0,
+			   0.0);
+	BoardPose pose;
+	cv::Rodrigues(R, pose.rvec);
+	pose.tvec = centre - R * cb;
+	return pose;
+}
+
+bool insideImage(const std::vector<cv::Point2d> &px, cv::Size size, double margin)
+{
+	for (const auto &p : px)
+		if (!(p.x >= margin && p.y >= margin && p.x <= size.width - 1 - margin &&
+		      p.y <= size.height - 1 - margin))
+			return false;
+	return true;
+}
+
+} // namespace
+
+bool StopOptions::isValid(std::string *error) const
+{
+	auto fail = [&](const std::string &why) {
+		if (error)
+			*error = "stop rule: " + why;
+		return false;
+	};
+	std::string why;
+	if (!std::isfinite(targetUncertaintyPx) || targetUncertaintyPx < 0.0)
+		return fail("target uncertainty must be >= 0 px (0 disables it)");
+	if (!std::isfinite(maxRelativeFocalSigma) || maxRelativeFocalSigma < 0.0 || maxRelativeFocalSigma >= 1.0)
+		return fail("relative focal sigma must be in [0, 1) (0 disables it)");
+	if (maxViews < 0)
+		return fail("view budget must be >= 0 (0: none)");
+	if (minViews < 3)
+		return fail("minimum views must be >= 3");
+	if (maxViews > 0 && maxViews < minViews)
+		return fail("view budget must not be below the minimum views");
+	if (targetUncertaintyPx == 0.0 && maxRelativeFocalSigma == 0.0 && maxViews == 0)
+		return fail("no criterion enabled: set a target uncertainty, a focal sigma or a view budget");
+	if (!uncertainty.isValid(&why) || !coverage.isValid(&why))
+		return fail(why);
+	if (!std::isfinite(guidanceDistance))
+		return fail("guidance distance must be finite");
+	if (!std::isfinite(guidanceTiltDeg) || guidanceTiltDeg < 0.0 || guidanceTiltDeg > 70.0)
+		return fail("guidance tilt must be between 0 and 70 degrees");
+	return true;
+}
+
+nlohmann::json Guidance::toJson() const
+{
+	if (!valid)
+		return nullptr;
+	return { { "region", region },
+		 { "target_px", { target.x, target.y } },
+		 { "tilt_deg", { { "about_x", tiltAboutXDeg }, { "about_y", tiltAboutYDeg } } },
+		 { "distance_m", distance },
+		 { "predicted_worst_px", predictedWorstPx },
+		 { "gain", gain },
+		 { "text", text } };
+}
+
+Guidance guideNextView(const PatternSpec &pattern, const Calibration &calib, const std::vector<View> &kept,
+		       const StopOptions &options)
+{
+	Guidance best;
+	const CameraModel &model = calib.model;
+	if (!(model.fx() > 0.0) || model.imageSize.width <= 0 || pattern.cornerCount() < 4)
+		return best;
+	const IntrinsicMask mask = freeIntrinsics(calib);
+	IntrinsicMatrix info, covNow;
+	if (!currentInformation(calib, pattern, kept, mask, &info) || !covarianceFromInformation(info, mask, &covNow))
+		return best;
+	const ProjectionGrid grid(model, options.uncertainty.gridCols, options.uncertainty.gridRows);
+	double worstNow, meanNow;
+	grid.summary(covNow, &worstNow, &meanNow);
+	if (!(worstNow > 0.0))
+		return best;
+
+	double distance = options.guidanceDistance > 0.0 ? options.guidanceDistance : medianBoardDistance(calib);
+	if (!(distance > 0.0)) // the board a third of the image wide
+		distance = model.fx() * (pattern.cols + 1) * pattern.squareSize / (model.imageSize.width / 3.0);
+
+	const std::vector<cv::Point3d> board = pattern.boardPoints();
+	const double noise = pixelNoiseVariance(calib);
+	const double T = options.guidanceTiltDeg;
+	const std::pair<double, double> tilts[] = { { 0, 0 }, { 0, T }, { 0, -T }, { T, 0 }, { -T, 0 } };
+	const cv::Point2d centre((model.imageSize.width - 1) / 2.0, (model.imageSize.height - 1) / 2.0);
+	std::vector<cv::Point2d> px;
+	IntrinsicMatrix v, cov;
+	for (const Region &region : kRegions) {
+		const cv::Point2d target(region.fx * (model.imageSize.width - 1), region.fy * (model.imageSize.height - 1));
+		for (const auto &[tx, ty] : tilts) {
+			// Slide towards the centre until the whole board is in the image.
+			std::optional<BoardPose> pose;
+			cv::Point2d at;
+			for (int step = 0; step <= 10 && !pose; step++) {
+				const double s = 1.0 - step / 10.0;
+				at = centre + (target - centre) * s;
+				auto p = hypotheticalPose(model, pattern, at, distance, tx, ty);
+				if (p && projectBoard(model, *p, board, &px) && insideImage(px, model.imageSize, 2.0))
+					pose = p;
+			}
+			if (!pose || !viewInformation(model, *pose, board, &v) ||
+			    !covarianceFromInformation(info + v / noise, mask, &cov))
+				continue;
+			double worst, mean;
+			grid.summary(cov, &worst, &mean);
+			const double gain = 1.0 - worst / worstNow;
+			if (!best.valid || gain > best.gain) {
+				best.valid = true;
+				best.region = region.name;
+				best.target = at;
+				best.tiltAboutXDeg = tx;
+				best.tiltAboutYDeg = ty;
+				best.distance = distance;
+				best.predictedWorstPx = worst;
+				best.gain = gain;
+			}
+		}
+	}
+	if (best.valid)
+		best.text = "hold the board in the " + best.region + " of the image, " +
+			    tiltText(best.tiltAboutXDeg, best.tiltAboutYDeg) + fmt(", at about %.2f m", best.distance) +
+			    fmt(" (worst uncertainty %.3f -> %.3f px)", worstNow, best.predictedWorstPx);
+	return best;
+}
+
+Assessment assessCalibration(const PatternSpec &pattern, const Calibration &calib, const std::vector<View> &kept,
+			     const StopOptions &options)
+{
+	Assessment a(Coverage(pattern, calib.model.imageSize, options.coverage));
+	std::string why;
+	if (!options.isValid(&why)) {
+		a.missing.push_back(why);
+		return a;
+	}
+
+	std::map<std::string, const BoardPose *> poses;
+	for (size_t i = 0; i < calib.viewNames.size() && i < calib.poses.size(); i++)
+		poses[calib.viewNames[i]] = &calib.poses[i];
+	for (const auto &v : kept) {
+		if (v.imageSize != calib.model.imageSize)
+			continue;
+		const auto it = poses.find(v.frameName);
+		a.coverage.add(v.corners, it != poses.end() ? it->second : nullptr);
+	}
+	a.views = static_cast<int>(kept.size());
+	a.uncertainty = projectionUncertainty(calib, options.uncertainty);
+	if (calib.model.fx() > 0.0 && calib.model.fy() > 0.0)
+		a.maxRelativeFocalSigma = std::max(calib.stddev[CameraModel::Fx] / calib.model.fx(),
+						   calib.stddev[CameraModel::Fy] / calib.model.fy());
+
+	const bool usable = calib.summary.usable;
+	if (!usable)
+		a.missing.push_back("no usable calibration yet");
+	if (options.maxViews > 0 && a.views >= options.maxViews) {
+		a.done = true;
+		a.stopReason = "view_budget";
+		return a;
+	}
+	if (a.views < options.minViews)
+		a.missing.push_back("at least " + std::to_string(options.minViews) + " views needed, " +
+				    std::to_string(a.views) + " kept");
+	const bool enough = usable && a.views >= options.minViews;
+
+	if (options.targetUncertaintyPx > 0.0) {
+		bool met = enough;
+		if (!a.uncertainty.valid) {
+			a.missing.push_back("no projection uncertainty (no covariance)");
+			met = false;
+		} else if (!(a.uncertainty.worstPx < options.targetUncertaintyPx)) {
+			a.missing.push_back(fmt("worst uncertainty %.3f px > %.3f px at (%.0f, %.0f)",
+						a.uncertainty.worstPx, options.targetUncertaintyPx,
+						a.uncertainty.worstAt.x, a.uncertainty.worstAt.y));
+			met = false;
+		}
+		if (options.requireImageCorners) {
+			for (const auto &c : a.coverage.missingImageCorners()) {
+				a.missing.push_back("no corners in the " + c + " of the image");
+				met = false;
+			}
+		}
+		if (met) {
+			a.done = true;
+			a.stopReason = "uncertainty";
+		}
+	}
+	if (!a.done && options.maxRelativeFocalSigma > 0.0 && enough && a.maxRelativeFocalSigma > 0.0) {
+		if (a.maxRelativeFocalSigma < options.maxRelativeFocalSigma) {
+			a.done = true;
+			a.stopReason = "focal_sigma";
+		} else {
+			a.missing.push_back(fmt("focal sigma %.4f > %.4f of f", a.maxRelativeFocalSigma,
+						options.maxRelativeFocalSigma));
+		}
+	}
+	if (a.done)
+		a.missing.clear();
+	else if (usable)
+		a.guidance = guideNextView(pattern, calib, kept, options);
+	return a;
+}
+
+std::string Assessment::brief() const
+{
+	std::string s;
+	if (done)
+		s = "done (" + stopReason + ")";
+	else
+		s = "collecting";
+	s += ", " + std::to_string(views) + " views";
+	if (uncertainty.valid)
+		s += fmt(", worst %.3f px, mean %.3f px", uncertainty.worstPx, uncertainty.meanPx);
+	if (!done && !missing.empty())
+		s += "; " + missing.front();
+	if (!done && guidance.valid)
+		s += "; next: " + guidance.text;
+	return s;
+}
+
+nlohmann::json Assessment::toJson() const
+{
+	nlohmann::json j;
+	j["done"] = done;
+	j["stop_reason"] = stopReason.empty() ? nlohmann::json(nullptr) : nlohmann::json(stopReason);
+	j["missing"] = missing;
+	j["views"] = views;
+	j["focal_rel_sigma"] = maxRelativeFocalSigma;
+	j["uncertainty"] = uncertainty.toJson();
+	j["coverage"] = coverage.toJson();
+	j["guidance"] = guidance.toJson();
+	return j;
+}
+
+} // namespace calibd

@@ -1,0 +1,99 @@
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "calibration.h"
+#include "coverage.h"
+#include "pattern.h"
+#include "uncertainty.h"
+#include "view.h"
+
+namespace calibd {
+
+// When a calibration is good enough to stop collecting views. The criteria are
+// alternatives: the first one met ends the collection.
+struct StopOptions {
+	// Main criterion: the worst 1-sigma projection uncertainty over the image
+	// (see projectionUncertainty()) below this, px. 0.1 px is a careful
+	// calibration; 0.2-0.3 px is enough for most robotics. 0 disables it.
+	double targetUncertaintyPx = 0.1;
+	// With the target above, also require the four corner cells of the coverage
+	// grid to hold corners: a model fitted without the image corners says
+	// little about them, whatever its covariance claims.
+	bool requireImageCorners = true;
+	// Alternative: the largest relative standard deviation of fx and fy
+	// (sigma_f / f) below this. 0 disables it. 0.002 is OpenCV's interactive
+	// calibration's kind of figure.
+	double maxRelativeFocalSigma = 0.0;
+	// View budget: stop at this many views whatever the uncertainty. 0: no budget.
+	int maxViews = 0;
+	// Never stop with fewer views than this (k1..k3 need spread; a handful
+	// of views can look certain and still be wrong).
+	int minViews = 8;
+	// Grid and distance of the projection uncertainty.
+	UncertaintyOptions uncertainty;
+	// The coverage grid (its corner cells are the ones checked).
+	CoverageOptions coverage;
+	// Guidance: the distance of the hypothetical views, metres; <= 0 uses the
+	// median board distance of the calibration.
+	double guidanceDistance = 0.0;
+	// Guidance: the tilt of the hypothetical views, degrees.
+	double guidanceTiltDeg = 40.0;
+
+	bool isValid(std::string *error) const;
+};
+
+// What would help most: the hypothetical view (image region, tilt, distance)
+// that lowers the worst projection uncertainty the most.
+struct Guidance {
+	bool valid = false;
+	std::string region;     // "top-left corner", "centre", "right edge", ...
+	cv::Point2d target;     // pixel the board's centre should be at
+	double tiltAboutXDeg = 0.0; // positive: bottom edge away
+	double tiltAboutYDeg = 0.0; // positive: left edge away
+	double distance = 0.0;  // metres
+	double predictedWorstPx = 0.0; // worst uncertainty with that view added
+	double gain = 0.0;      // relative drop of the worst uncertainty
+	std::string text;       // the sentence for the operator
+
+	nlohmann::json toJson() const;
+};
+
+// The assessment of one calibration, made after each solve.
+struct Assessment {
+	bool done = false;
+	// Which criterion ended it: "uncertainty", "focal_sigma", "view_budget";
+	// empty while not done.
+	std::string stopReason;
+	// Why not done yet, for the operator ("worst uncertainty 0.21 px > 0.10 px
+	// at (0, 479)", "no corners in the bottom-left corner", ...).
+	std::vector<std::string> missing;
+	int views = 0;
+	double maxRelativeFocalSigma = 0.0;
+	ProjectionUncertainty uncertainty;
+	Coverage coverage;
+	Guidance guidance;      // valid only while not done
+
+	explicit Assessment(Coverage c) : coverage(std::move(c)) {}
+
+	std::string brief() const;
+	// {"done", "stop_reason", "missing", "views", "focal_rel_sigma",
+	//  "uncertainty": {...}, "coverage": {...}, "guidance": {...}}
+	nlohmann::json toJson() const;
+};
+
+// Assesses `calib` (the latest solve) with the views kept so far. `kept` may
+// hold views the calibration has not used yet; they count for coverage.
+Assessment assessCalibration(const PatternSpec &pattern, const Calibration &calib, const std::vector<View> &kept,
+			     const StopOptions &options);
+
+// The best next view for `calib` among a fixed set of hypotheses (9 image
+// regions x 5 tilts at one distance). Exposed for tests; assessCalibration()
+// calls it while not done.
+Guidance guideNextView(const PatternSpec &pattern, const Calibration &calib, const std::vector<View> &kept,
+		       const StopOptions &options);
+
+} // namespace calibd

@@ -1,0 +1,198 @@
+#include "cross_validation.h"
+
+#include <cmath>
+
+#include <ceres/jet.h>
+#include <ceres/rotation.h>
+#include <Eigen/Dense>
+#include <opencv2/calib3d.hpp>
+
+#include "uncertainty.h"
+
+namespace calibd {
+
+nlohmann::json CrossValidation::toJson() const
+{
+	nlohmann::json j;
+	j["valid"] = valid;
+	if (!valid) {
+		j["error"] = error;
+		return j;
+	}
+	j["views"] = { { "even", evenViews }, { "odd", oddViews } };
+	j["model_diff_px"] = { { "mean", meanDiffPx }, { "worst", worstDiffPx }, { "worst_at", { worstAt.x, worstAt.y } } };
+	j["held_out_rms_px"] = { { "even_under_odd", rmsEvenUnderOdd }, { "odd_under_even", rmsOddUnderEven } };
+	j["fit_rms_px"] = { { "even", rmsEven }, { "odd", rmsOdd } };
+	return j;
+}
+
+double heldOutRms(const CameraModel &model, const PatternSpec &pattern, const std::vector<ViewObservation> &views)
+{
+	const std::vector<cv::Point3d> board = pattern.boardPoints();
+	std::vector<cv::Point3f> obj(board.begin(), board.end());
+	const cv::Matx33d K(model.fx(), model.skew(), model.cx(), 0.0, model.fy(), model.cy(), 0.0, 0.0, 1.0);
+	const auto dist = model.distortion();
+	const cv::Mat distMat(1, 5, CV_64F, const_cast<double *>(dist.data()));
+	double sum = 0.0;
+	long n = 0;
+	std::vector<cv::Point2d> px;
+	for (const auto &v : views) {
+		auto pose = estimatePose(model, board, v.imagePoints);
+		if (!pose)
+			continue;
+		// Least-squares pose under this model (IPPE only starts it).
+		cv::Mat rvec(pose->rvec), tvec(pose->tvec);
+		try {
+			cv::solvePnPRefineLM(obj, v.imagePoints, K, distMat, rvec, tvec);
+		} catch (const cv::Exception &) {
+			continue;
+		}
+		BoardPose refined{ cv::Vec3d(rvec), cv::Vec3d(tvec) };
+		if (!projectBoard(model, refined, board, &px))
+			continue;
+		for (size_t i = 0; i < px.size(); i++) {
+			const double dx = px[i].x - v.imagePoints[i].x, dy = px[i].y - v.imagePoints[i].y;
+			sum += dx * dx + dy * dy;
+			n++;
+		}
+	}
+	return n > 0 ? std::sqrt(sum / n) : -1.0;
+}
+
+bool projectionDifferences(const CameraModel &a, const CameraModel &b, int cols, int rows, bool alignRotation,
+			   std::vector<cv::Point2d> *pixels, std::vector<cv::Point2d> *diffs)
+{
+	cols = std::max(cols, 2);
+	rows = std::max(rows, 2);
+	const double w = a.imageSize.width - 1.0, h = a.imageSize.height - 1.0;
+	std::vector<cv::Point2d> px, rays;
+	for (int r = 0; r < rows; r++) {
+		for (int c = 0; c < cols; c++) {
+			const cv::Point2d u(w * c / (cols - 1), h * r / (rows - 1));
+			cv::Point2d xy;
+			if (undistortPixel(a, u, &xy)) {
+				px.push_back(u);
+				rays.push_back(xy);
+			}
+		}
+	}
+	if (px.empty())
+		return false;
+
+	// Gauss-Newton on the rotation (angle-axis) of the rays.
+	using Jet3 = ceres::Jet<double, 3>;
+	Jet3 intr[CameraModel::kIntrinsicCount];
+	for (int i = 0; i < CameraModel::kIntrinsicCount; i++)
+		intr[i] = Jet3(b.params[i]);
+	double omega[3] = { 0.0, 0.0, 0.0 };
+	auto residuals = [&](bool withJacobian, Eigen::Matrix3d *JtJ, Eigen::Vector3d *Jtr) {
+		JtJ->setZero();
+		Jtr->setZero();
+		diffs->assign(px.size(), { 0.0, 0.0 });
+		const Jet3 w[3] = { Jet3(omega[0], 0), Jet3(omega[1], 1), Jet3(omega[2], 2) };
+		for (size_t i = 0; i < px.size(); i++) {
+			const Jet3 p[3] = { Jet3(rays[i].x), Jet3(rays[i].y), Jet3(1.0) };
+			Jet3 q[3];
+			ceres::AngleAxisRotatePoint(w, p, q);
+			Jet3 u, v;
+			CameraModel::projectCamera(intr, q, &u, &v);
+			(*diffs)[i] = { u.a - px[i].x, v.a - px[i].y };
+			if (!withJacobian)
+				continue;
+			Eigen::Matrix<double, 2, 3> J;
+			J.row(0) = u.v.transpose();
+			J.row(1) = v.v.transpose();
+			*JtJ += J.transpose() * J;
+			*Jtr += J.transpose() * Eigen::Vector2d((*diffs)[i].x, (*diffs)[i].y);
+		}
+	};
+	Eigen::Matrix3d JtJ;
+	Eigen::Vector3d Jtr;
+	for (int it = 0; alignRotation && it < 8; it++) {
+		residuals(true, &JtJ, &Jtr);
+		Eigen::LDLT<Eigen::Matrix3d> ldlt(JtJ);
+		if (ldlt.info() != Eigen::Success || !(ldlt.vectorD().minCoeff() > 0.0))
+			break;
+		const Eigen::Vector3d step = ldlt.solve(Jtr);
+		if (!step.allFinite())
+			break;
+		for (int k = 0; k < 3; k++)
+			omega[k] -= step[k];
+		if (step.norm() < 1e-12)
+			break;
+	}
+	residuals(false, &JtJ, &Jtr);
+	*pixels = std::move(px);
+	for (const auto &d : *diffs)
+		if (!std::isfinite(d.x) || !std::isfinite(d.y))
+			return false;
+	return true;
+}
+
+bool modelDifference(const CameraModel &a, const CameraModel &b, int cols, int rows, bool alignRotation,
+		     double *mean, double *worst, cv::Point2d *worstAt)
+{
+	std::vector<cv::Point2d> px, d;
+	if (!projectionDifferences(a, b, cols, rows, alignRotation, &px, &d))
+		return false;
+	double sum = 0.0;
+	*worst = 0.0;
+	for (size_t i = 0; i < d.size(); i++) {
+		const double n = std::hypot(d[i].x, d[i].y);
+		sum += n;
+		if (n >= *worst) {
+			*worst = n;
+			*worstAt = px[i];
+		}
+	}
+	*mean = sum / d.size();
+	return true;
+}
+
+CrossValidation crossValidate(const Calibrator &calibrator, const PatternSpec &pattern, cv::Size imageSize,
+			      const std::vector<ViewObservation> &views, const CrossValidationOptions &options,
+			      const std::atomic<bool> *cancel)
+{
+	CrossValidation out;
+	std::vector<ViewObservation> even, odd;
+	for (size_t i = 0; i < views.size(); i++)
+		(i % 2 ? odd : even).push_back(views[i]);
+	out.evenViews = static_cast<int>(even.size());
+	out.oddViews = static_cast<int>(odd.size());
+	const int need = std::max({ options.minViewsPerHalf, calibrator.options().minViews, 3 });
+	if (out.evenViews < need || out.oddViews < need) {
+		out.error = "needs at least " + std::to_string(2 * need) + " views, have " + std::to_string(views.size());
+		return out;
+	}
+
+	CalibrationError err;
+	const auto a = calibrator.calibrate(pattern, imageSize, even, &err, nullptr, cancel);
+	if (!a) {
+		out.error = "even half: " + err.message;
+		return out;
+	}
+	const auto b = calibrator.calibrate(pattern, imageSize, odd, &err, nullptr, cancel);
+	if (!b) {
+		out.error = "odd half: " + err.message;
+		return out;
+	}
+	out.rmsEven = a->rms;
+	out.rmsOdd = b->rms;
+	CameraModel ma = a->model, mb = b->model;
+	ma.imageSize = mb.imageSize = imageSize;
+	if (!modelDifference(ma, mb, options.gridCols, options.gridRows, options.alignRotation, &out.meanDiffPx,
+			     &out.worstDiffPx, &out.worstAt)) {
+		out.error = "the two models do not map the image grid";
+		return out;
+	}
+	out.rmsEvenUnderOdd = heldOutRms(mb, pattern, even);
+	out.rmsOddUnderEven = heldOutRms(ma, pattern, odd);
+	if (out.rmsEvenUnderOdd < 0.0 || out.rmsOddUnderEven < 0.0) {
+		out.error = "no pose for the held-out views";
+		return out;
+	}
+	out.valid = true;
+	return out;
+}
+
+} // namespace calibd

@@ -1,0 +1,72 @@
+#pragma once
+
+#include <atomic>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+#include <opencv2/core/types.hpp>
+
+#include "calibrator.h"
+
+namespace calibd {
+
+struct CrossValidationOptions {
+	// Image grid the two models are compared on (corners included).
+	int gridCols = 16;
+	int gridRows = 12;
+	// Fit the rotation between the two camera frames before comparing.
+	bool alignRotation = true;
+	// Fewest views in each half.
+	int minViewsPerHalf = 4;
+};
+
+// The held-out check, mrcal style: calibrate on the even and on the odd views
+// separately and compare. When the model fits and the views constrain it, the
+// two halves agree to within their uncertainty; a difference much larger than
+// the projection uncertainty means a model that does not fit (wrong distortion
+// model, a moved lens, a bad board) or too few informative views.
+struct CrossValidation {
+	bool valid = false;
+	std::string error;            // why not valid
+	int evenViews = 0;
+	int oddViews = 0;
+	// |project_odd(rot(ray_even(u))) - u| over the image grid, px, with the
+	// rotation that best aligns the two camera frames (as mrcal's projection
+	// diff fits one): a principal point that moves with a common rotation of
+	// the boards is no disagreement.
+	double meanDiffPx = 0.0;
+	double worstDiffPx = 0.0;
+	cv::Point2d worstAt;
+	// Reprojection RMS of each half's views under the other half's intrinsics
+	// (each view's pose re-fitted under those intrinsics), px per corner.
+	double rmsEvenUnderOdd = 0.0;
+	double rmsOddUnderEven = 0.0;
+	// Each half's own RMS, for comparison.
+	double rmsEven = 0.0;
+	double rmsOdd = 0.0;
+
+	nlohmann::json toJson() const;
+};
+
+// Runs the two solves (with `calibrator`'s options) and compares them.
+CrossValidation crossValidate(const Calibrator &calibrator, const PatternSpec &pattern, cv::Size imageSize,
+			      const std::vector<ViewObservation> &views, const CrossValidationOptions &options = {},
+			      const std::atomic<bool> *cancel = nullptr);
+
+// Reprojection RMS of `views` under `model`, each view's pose fitted under it.
+// Negative when no view gives a pose.
+double heldOutRms(const CameraModel &model, const PatternSpec &pattern, const std::vector<ViewObservation> &views);
+
+// project_b(rot(ray_a(u))) - u over a grid of pixels u (corners included), with
+// `rot` the rotation that minimizes the differences when alignRotation (a
+// rotation of the camera frame is no error of the projection), identity
+// otherwise. False when no grid point maps.
+bool projectionDifferences(const CameraModel &a, const CameraModel &b, int cols, int rows, bool alignRotation,
+			   std::vector<cv::Point2d> *pixels, std::vector<cv::Point2d> *diffs);
+
+// Mean and worst norm of projectionDifferences(), px.
+bool modelDifference(const CameraModel &a, const CameraModel &b, int cols, int rows, bool alignRotation,
+		     double *mean, double *worst, cv::Point2d *worstAt);
+
+} // namespace calibd

@@ -1,0 +1,225 @@
+#include "pose_gate.h"
+
+#include <algorithm>
+#include <cmath>
+#include <set>
+
+#include "uncertainty.h"
+
+namespace calibd {
+
+namespace {
+
+constexpr std::array<const char *, kGateReasonCount> kReasonNames = {
+	"all", "coverage", "gain", "forced", "no_board", "timeout",
+	"partial", "moving", "blurry", "duplicate", "low_gain",
+};
+
+std::string fmt(const char *what, double v)
+{
+	char buf[96];
+	snprintf(buf, sizeof(buf), "%s %.3g", what, v);
+	return buf;
+}
+
+} // namespace
+
+const char *gateReasonName(GateReason r)
+{
+	const int i = static_cast<int>(r);
+	return i >= 0 && i < kGateReasonCount ? kReasonNames[i] : "unknown";
+}
+
+const std::array<const char *, kGateReasonCount> &gateReasonNames()
+{
+	return kReasonNames;
+}
+
+bool gateReasonAccepts(GateReason r)
+{
+	return r == GateReason::All || r == GateReason::Coverage || r == GateReason::Gain ||
+	       r == GateReason::Forced;
+}
+
+bool GateOptions::isValid(std::string *error) const
+{
+	auto fail = [&](const std::string &why) {
+		if (error)
+			*error = "gate: " + why;
+		return false;
+	};
+	std::string why;
+	if (!quality.isValid(&why))
+		return fail(why);
+	if (!coverage.isValid(&why))
+		return fail(why);
+	if (!std::isfinite(minGain) || minGain < 0.0 || minGain >= 1.0)
+		return fail("minimum gain must be in [0, 1)");
+	if (minViewsForGain < 3 || minViewsForGain > 1000)
+		return fail("views before gating on gain must be between 3 and 1000");
+	if (gainGridCols < 2 || gainGridRows < 2 || gainGridCols > 64 || gainGridRows > 64)
+		return fail("gain grid must be between 2x2 and 64x64 points");
+	if (minNewCells < 1)
+		return fail("new cells for coverage novelty must be >= 1");
+	if (!std::isfinite(tiltBinDeg) || tiltBinDeg < 1.0 || tiltBinDeg > 90.0)
+		return fail("tilt bin must be between 1 and 90 degrees");
+	if (!std::isfinite(sizeBin) || sizeBin <= 0.0 || sizeBin > 1.0)
+		return fail("size bin must be in (0, 1]");
+	return true;
+}
+
+CameraModel nominalModel(cv::Size imageSize)
+{
+	CameraModel m;
+	m.imageSize = imageSize;
+	m.params[CameraModel::Fx] = imageSize.width;
+	m.params[CameraModel::Fy] = imageSize.width;
+	m.params[CameraModel::Cx] = (imageSize.width - 1) / 2.0;
+	m.params[CameraModel::Cy] = (imageSize.height - 1) / 2.0;
+	return m;
+}
+
+PoseGate::PoseGate(const PatternSpec &pattern, GateOptions options)
+	: pattern_(pattern), options_(options), board_(pattern.boardPoints())
+{
+}
+
+GateDecision PoseGate::decide(GateReason code, double gain, std::string detail) const
+{
+	GateDecision d;
+	d.code = code;
+	d.reason = gateReasonName(code);
+	d.accept = gateReasonAccepts(code);
+	d.gain = gain;
+	d.detail = std::move(detail);
+	return d;
+}
+
+GateDecision PoseGate::evaluate(const Detection &det, const Detection *previous, const std::vector<View> &kept,
+				const Calibration *current, bool force) const
+{
+	if (!det.found) {
+		switch (det.failure) {
+		case Detection::Failure::Timeout:
+			return decide(GateReason::Timeout, 0.0, "");
+		case Detection::Failure::Partial:
+			return decide(GateReason::Partial, 0.0, "");
+		default:
+			return decide(GateReason::NoBoard, 0.0, "");
+		}
+	}
+	if (static_cast<int>(det.corners.size()) != pattern_.cornerCount())
+		return decide(GateReason::Partial, 0.0, fmt("corners", det.corners.size()));
+	const QualityOptions &q = options_.quality;
+	if (!cornersInsideImage(det.corners, det.imageSize, options_.mode == GateOptions::Mode::None ? 0.0 : q.borderPx))
+		return decide(GateReason::Partial, 0.0, "corners outside the image");
+	if (options_.mode == GateOptions::Mode::None)
+		return decide(GateReason::All, 0.0, "");
+
+	if (previous) {
+		const double motion = cornerMotionPxPerFrame(det, *previous);
+		if (motion < 0.0)
+			return decide(GateReason::Moving, 0.0, "no board in the previous frame");
+		if (motion > q.maxMotionPxPerFrame)
+			return decide(GateReason::Moving, 0.0, fmt("px/frame", motion));
+	}
+	if (q.minSharpness > 0.0 && !(det.sharpness >= q.minSharpness))
+		return decide(GateReason::Blurry, 0.0, fmt("sharpness", det.sharpness));
+	if (force)
+		return decide(GateReason::Forced, 0.0, "");
+
+	const int dup = findDuplicate(det.corners, kept, q.duplicatePx);
+	if (dup >= 0)
+		return decide(GateReason::Duplicate, 0.0, "view " + std::to_string(kept[dup].id));
+
+	const bool estimate = current && current->summary.usable && current->model.fx() > 0.0 &&
+			      current->model.imageSize == det.imageSize;
+	if (estimate && static_cast<int>(kept.size()) >= options_.minViewsForGain) {
+		if (auto d = information(det, kept, *current))
+			return *d;
+	}
+	return novelty(det, kept);
+}
+
+std::optional<GateDecision> PoseGate::information(const Detection &det, const std::vector<View> &kept,
+						  const Calibration &current) const
+{
+	const IntrinsicMask mask = freeIntrinsics(current);
+	IntrinsicMatrix infoNow;
+	if (!currentInformation(current, pattern_, kept, mask, &infoNow))
+		return std::nullopt;
+	const auto pose = estimatePose(current.model, board_, det.corners);
+	if (!pose)
+		return std::nullopt;
+	IntrinsicMatrix infoView;
+	if (!viewInformation(current.model, *pose, board_, &infoView))
+		return std::nullopt;
+
+	IntrinsicMatrix covNow, covNext;
+	if (!covarianceFromInformation(infoNow, mask, &covNow) ||
+	    !covarianceFromInformation(infoNow + infoView / pixelNoiseVariance(current), mask, &covNext))
+		return std::nullopt;
+
+	const ProjectionGrid grid(current.model, options_.gainGridCols, options_.gainGridRows);
+	if (grid.validPoints() == 0)
+		return std::nullopt;
+	double worstNow, meanNow, worstNext, meanNext;
+	grid.summary(covNow, &worstNow, &meanNow);
+	grid.summary(covNext, &worstNext, &meanNext);
+	const bool worst = options_.metric == GateOptions::Metric::Worst;
+	const double before = worst ? worstNow : meanNow;
+	const double after = worst ? worstNext : meanNext;
+	if (!(before > 0.0) || !std::isfinite(after))
+		return std::nullopt;
+	const double gain = 1.0 - after / before;
+
+	char buf[128];
+	snprintf(buf, sizeof(buf), "%s %.4f -> %.4f px", worst ? "worst" : "mean", before, after);
+	GateDecision d = decide(gain >= options_.minGain ? GateReason::Gain : GateReason::LowGain, gain, buf);
+	d.pose = pose;
+	return d;
+}
+
+GateDecision PoseGate::novelty(const Detection &det, const std::vector<View> &kept) const
+{
+	Coverage cov(pattern_, det.imageSize, options_.coverage);
+	const CameraModel nominal = nominalModel(det.imageSize);
+	auto tiltBin = [&](const BoardPose &p) {
+		const Tilt t = boardTilt(p);
+		return std::make_pair(static_cast<int>(std::lround(t.aboutX / options_.tiltBinDeg)),
+				      static_cast<int>(std::lround(t.aboutY / options_.tiltBinDeg)));
+	};
+	auto sizeBin = [&](const std::vector<cv::Point2f> &corners) {
+		const auto r = rosParams(pattern_, corners, det.imageSize);
+		return r ? static_cast<int>(std::floor(r->size / options_.sizeBin)) : -1;
+	};
+
+	std::set<std::pair<int, int>> tilts;
+	std::set<int> sizes;
+	for (const auto &v : kept) {
+		if (v.imageSize != det.imageSize)
+			continue;
+		cov.add(v.corners);
+		if (auto p = estimatePose(nominal, board_, v.corners))
+			tilts.insert(tiltBin(*p));
+		sizes.insert(sizeBin(v.corners));
+	}
+
+	const int cells = cov.newCells(det.corners);
+	const auto pose = estimatePose(nominal, board_, det.corners);
+	const bool newTilt = pose && !tilts.count(tiltBin(*pose));
+	const int size = sizeBin(det.corners);
+	const bool newSize = size >= 0 && !sizes.count(size);
+
+	std::string detail = std::to_string(cells) + " new cells";
+	if (newTilt)
+		detail += ", new tilt";
+	if (newSize)
+		detail += ", new size";
+	const bool novel = kept.empty() || cells >= options_.minNewCells || newTilt || newSize;
+	GateDecision d = decide(novel ? GateReason::Coverage : GateReason::LowGain, 0.0, detail);
+	d.pose = pose;
+	return d;
+}
+
+} // namespace calibd

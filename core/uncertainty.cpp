@@ -1,0 +1,479 @@
+#include "uncertainty.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include <ceres/jet.h>
+#include <ceres/rotation.h>
+#include <Eigen/Dense>
+#include <opencv2/calib3d.hpp>
+
+namespace calibd {
+
+namespace {
+
+constexpr int kPose = 6;
+constexpr int kAll = kIntrinsics + kPose;
+using Jet = ceres::Jet<double, kAll>;
+
+bool finite(double v)
+{
+	return std::isfinite(v);
+}
+
+// Jacobian rows of one corner: d(u,v)/d(intrinsics, rvec, tvec).
+bool cornerJacobian(const std::array<double, kIntrinsics> &params, const BoardPose &pose, const cv::Point3d &c,
+		    Eigen::Matrix<double, 2, kAll> *jac)
+{
+	Jet intr[kIntrinsics];
+	for (int i = 0; i < kIntrinsics; i++)
+		intr[i] = Jet(params[i], i);
+	Jet r[3], t[3];
+	for (int i = 0; i < 3; i++) {
+		r[i] = Jet(pose.rvec[i], kIntrinsics + i);
+		t[i] = Jet(pose.tvec[i], kIntrinsics + 3 + i);
+	}
+	const Jet pb[3] = { Jet(c.x), Jet(c.y), Jet(c.z) };
+	Jet pc[3];
+	ceres::AngleAxisRotatePoint(r, pb, pc);
+	for (int i = 0; i < 3; i++)
+		pc[i] += t[i];
+	if (!(pc[2].a > 1e-9))
+		return false;
+	Jet u, v;
+	CameraModel::projectCamera(intr, pc, &u, &v);
+	if (!finite(u.a) || !finite(v.a))
+		return false;
+	jac->row(0) = u.v.transpose();
+	jac->row(1) = v.v.transpose();
+	return jac->allFinite();
+}
+
+std::vector<int> freeIndices(const IntrinsicMask &mask)
+{
+	std::vector<int> idx;
+	for (int i = 0; i < kIntrinsics; i++)
+		if (mask[i])
+			idx.push_back(i);
+	return idx;
+}
+
+// Inverts the free block of a symmetric positive definite matrix.
+bool invertFree(const IntrinsicMatrix &m, const IntrinsicMask &mask, IntrinsicMatrix *out)
+{
+	const std::vector<int> idx = freeIndices(mask);
+	const int n = static_cast<int>(idx.size());
+	out->setZero();
+	if (n == 0)
+		return false;
+	if (!m.allFinite())
+		return false;
+	Eigen::MatrixXd sub(n, n);
+	for (int i = 0; i < n; i++)
+		for (int j = 0; j < n; j++)
+			sub(i, j) = 0.5 * (m(idx[i], idx[j]) + m(idx[j], idx[i]));
+	// Scale to unit diagonal first: fx (~1e3 px) and k3 (~1) differ by many
+	// orders of magnitude and an unscaled LDLT loses the small ones.
+	Eigen::VectorXd d(n);
+	for (int i = 0; i < n; i++) {
+		if (!(sub(i, i) > 0.0))
+			return false;
+		d(i) = 1.0 / std::sqrt(sub(i, i));
+	}
+	const Eigen::MatrixXd scaled = d.asDiagonal() * sub * d.asDiagonal();
+	Eigen::LLT<Eigen::MatrixXd> llt(scaled);
+	if (llt.info() != Eigen::Success)
+		return false;
+	const Eigen::MatrixXd inv = d.asDiagonal() * llt.solve(Eigen::MatrixXd::Identity(n, n)) * d.asDiagonal();
+	if (!inv.allFinite())
+		return false;
+	for (int i = 0; i < n; i++)
+		for (int j = 0; j < n; j++)
+			(*out)(idx[i], idx[j]) = inv(i, j);
+	return true;
+}
+
+} // namespace
+
+IntrinsicMask freeIntrinsics(const Calibration &calib)
+{
+	IntrinsicMask mask{};
+	bool any = false;
+	if (calib.covariance.size() == static_cast<size_t>(kIntrinsics * kIntrinsics)) {
+		for (int i = 0; i < kIntrinsics; i++) {
+			const double d = calib.covariance[i * kIntrinsics + i];
+			mask[i] = finite(d) && d > 0.0;
+			any = any || mask[i];
+		}
+		if (any)
+			return mask;
+	}
+	for (int i = 0; i < kIntrinsics; i++) {
+		mask[i] = finite(calib.stddev[i]) && calib.stddev[i] > 0.0;
+		any = any || mask[i];
+	}
+	if (any)
+		return mask;
+	mask.fill(true);
+	mask[CameraModel::Skew] = false;
+	return mask;
+}
+
+double pixelNoiseVariance(const Calibration &calib)
+{
+	constexpr double kFloor = 0.02 * 0.02;
+	if (!finite(calib.rms) || calib.rms <= 0.0)
+		return kFloor;
+	return std::max(kFloor, calib.rms * calib.rms / 2.0);
+}
+
+std::optional<BoardPose> estimatePose(const CameraModel &model, const std::vector<cv::Point3d> &board,
+				      const std::vector<cv::Point2f> &corners)
+{
+	if (board.size() != corners.size() || board.size() < 4)
+		return std::nullopt;
+	for (const auto &c : corners)
+		if (!finite(c.x) || !finite(c.y))
+			return std::nullopt;
+	for (double p : model.params)
+		if (!finite(p))
+			return std::nullopt;
+	if (!(model.fx() > 0.0) || !(model.fy() > 0.0))
+		return std::nullopt;
+
+	std::vector<cv::Point3f> obj(board.size());
+	for (size_t i = 0; i < board.size(); i++)
+		obj[i] = cv::Point3f(static_cast<float>(board[i].x), static_cast<float>(board[i].y),
+				     static_cast<float>(board[i].z));
+	const cv::Matx33d K(model.fx(), model.skew(), model.cx(), 0.0, model.fy(), model.cy(), 0.0, 0.0, 1.0);
+	const auto dist = model.distortion();
+	const cv::Mat distMat(1, 5, CV_64F, const_cast<double *>(dist.data()));
+	cv::Mat rvec, tvec;
+	try {
+		if (!cv::solvePnP(obj, corners, K, distMat, rvec, tvec, false, cv::SOLVEPNP_IPPE))
+			return std::nullopt;
+	} catch (const cv::Exception &) {
+		return std::nullopt;
+	}
+	BoardPose pose;
+	for (int i = 0; i < 3; i++) {
+		pose.rvec[i] = rvec.at<double>(i);
+		pose.tvec[i] = tvec.at<double>(i);
+	}
+	if (!(pose.tvec[2] > 0.0))
+		return std::nullopt;
+	for (int i = 0; i < 3; i++)
+		if (!finite(pose.rvec[i]) || !finite(pose.tvec[i]))
+			return std::nullopt;
+	return pose;
+}
+
+bool viewInformation(const CameraModel &model, const BoardPose &pose, const std::vector<cv::Point3d> &board,
+		     IntrinsicMatrix *info)
+{
+	if (board.empty())
+		return false;
+	Eigen::Matrix<double, kAll, kAll> jtj = Eigen::Matrix<double, kAll, kAll>::Zero();
+	Eigen::Matrix<double, 2, kAll> jac;
+	for (const auto &c : board) {
+		if (!cornerJacobian(model.params, pose, c, &jac))
+			return false;
+		jtj.noalias() += jac.transpose() * jac;
+	}
+	const auto A = jtj.topLeftCorner<kIntrinsics, kIntrinsics>();
+	const auto B = jtj.topRightCorner<kIntrinsics, kPose>();
+	const Eigen::Matrix<double, kPose, kPose> C = jtj.bottomRightCorner<kPose, kPose>();
+	Eigen::LDLT<Eigen::Matrix<double, kPose, kPose>> ldlt(C);
+	if (ldlt.info() != Eigen::Success || !(ldlt.vectorD().minCoeff() > 0.0))
+		return false;
+	*info = A - B * ldlt.solve(B.transpose());
+	*info = 0.5 * (*info + info->transpose());
+	return info->allFinite();
+}
+
+bool projectBoard(const CameraModel &model, const BoardPose &pose, const std::vector<cv::Point3d> &board,
+		  std::vector<cv::Point2d> *pixels)
+{
+	pixels->resize(board.size());
+	const double r[3] = { pose.rvec[0], pose.rvec[1], pose.rvec[2] };
+	for (size_t i = 0; i < board.size(); i++) {
+		const double pb[3] = { board[i].x, board[i].y, board[i].z };
+		double pc[3];
+		ceres::AngleAxisRotatePoint(r, pb, pc);
+		for (int k = 0; k < 3; k++)
+			pc[k] += pose.tvec[k];
+		if (!(pc[2] > 1e-9))
+			return false;
+		double u, v;
+		CameraModel::projectCamera(model.params.data(), pc, &u, &v);
+		if (!finite(u) || !finite(v))
+			return false;
+		(*pixels)[i] = { u, v };
+	}
+	return true;
+}
+
+bool covarianceFromInformation(const IntrinsicMatrix &info, const IntrinsicMask &mask, IntrinsicMatrix *cov)
+{
+	return invertFree(info, mask, cov);
+}
+
+bool informationFromCovariance(const IntrinsicMatrix &cov, const IntrinsicMask &mask, IntrinsicMatrix *info)
+{
+	return invertFree(cov, mask, info);
+}
+
+bool calibrationCovariance(const Calibration &calib, IntrinsicMatrix *cov)
+{
+	if (calib.covariance.size() != static_cast<size_t>(kIntrinsics * kIntrinsics))
+		return false;
+	for (int i = 0; i < kIntrinsics; i++)
+		for (int j = 0; j < kIntrinsics; j++)
+			(*cov)(i, j) = calib.covariance[i * kIntrinsics + j];
+	if (!cov->allFinite())
+		return false;
+	for (int i = 0; i < kIntrinsics; i++)
+		if ((*cov)(i, i) < 0.0)
+			return false;
+	return true;
+}
+
+bool undistortPixel(const CameraModel &model, const cv::Point2d &pixel, cv::Point2d *xy)
+{
+	using Jet2 = ceres::Jet<double, 2>;
+	const auto &p = model.params;
+	if (!(p[CameraModel::Fx] > 0.0) || !(p[CameraModel::Fy] > 0.0))
+		return false;
+	double y = (pixel.y - p[CameraModel::Cy]) / p[CameraModel::Fy];
+	double x = (pixel.x - p[CameraModel::Cx] - p[CameraModel::Skew] * y) / p[CameraModel::Fx];
+	Jet2 intr[kIntrinsics];
+	for (int i = 0; i < kIntrinsics; i++)
+		intr[i] = Jet2(p[i]);
+	for (int it = 0; it < 30; it++) {
+		Jet2 u, v;
+		CameraModel::projectNormalized(intr, Jet2(x, 0), Jet2(y, 1), &u, &v);
+		const double ru = u.a - pixel.x;
+		const double rv = v.a - pixel.y;
+		if (!finite(ru) || !finite(rv))
+			return false;
+		if (std::hypot(ru, rv) < 1e-7) {
+			*xy = { x, y };
+			return true;
+		}
+		Eigen::Matrix2d J;
+		J << u.v[0], u.v[1], v.v[0], v.v[1];
+		const double det = J.determinant();
+		if (!(std::abs(det) > 1e-12))
+			return false;
+		const Eigen::Vector2d step = J.inverse() * Eigen::Vector2d(ru, rv);
+		x -= step[0];
+		y -= step[1];
+		if (std::abs(x) > 10.0 || std::abs(y) > 10.0)
+			return false;
+	}
+	return false;
+}
+
+bool UncertaintyOptions::isValid(std::string *error) const
+{
+	if (gridCols < 2 || gridRows < 2 || gridCols > 200 || gridRows > 200) {
+		if (error)
+			*error = "uncertainty grid must be between 2x2 and 200x200 points";
+		return false;
+	}
+	if (!finite(workingDistance)) {
+		if (error)
+			*error = "working distance must be finite";
+		return false;
+	}
+	return true;
+}
+
+nlohmann::json ProjectionUncertainty::toJson() const
+{
+	nlohmann::json j;
+	j["valid"] = valid;
+	if (!valid)
+		return j;
+	j["worst_px"] = worstPx;
+	j["mean_px"] = meanPx;
+	j["worst_at"] = { worstAt.x, worstAt.y };
+	j["distance_m"] = distance;
+	j["grid"] = { gridCols, gridRows };
+	j["rotation_aligned"] = rotationAligned;
+	return j;
+}
+
+ProjectionGrid::ProjectionGrid(const CameraModel &model, int cols, int rows, bool alignRotation)
+	: cols_(std::max(cols, 2)), rows_(std::max(rows, 2))
+{
+	const double w = model.imageSize.width > 1 ? model.imageSize.width - 1.0 : 1.0;
+	const double h = model.imageSize.height > 1 ? model.imageSize.height - 1.0 : 1.0;
+	jacobians_.reserve(cols_ * rows_);
+	// Derivatives w.r.t. the intrinsics [0, 10) and a small rotation w of the
+	// ray, [10, 13): P' = P + w x P.
+	using Jet13 = ceres::Jet<double, kIntrinsics + 3>;
+	Jet13 intr[kIntrinsics];
+	for (int i = 0; i < kIntrinsics; i++)
+		intr[i] = Jet13(model.params[i], i);
+	const Jet13 wx(0.0, kIntrinsics), wy(0.0, kIntrinsics + 1), wz(0.0, kIntrinsics + 2);
+	std::vector<Eigen::Matrix<double, 2, 3>> rot;
+	for (int r = 0; r < rows_; r++) {
+		for (int c = 0; c < cols_; c++) {
+			const cv::Point2d px(w * c / (cols_ - 1), h * r / (rows_ - 1));
+			cv::Point2d xy;
+			if (!undistortPixel(model, px, &xy))
+				continue;
+			const Jet13 X(xy.x), Y(xy.y), Z(1.0);
+			const Jet13 Xr = X + wy * Z - wz * Y;
+			const Jet13 Yr = Y + wz * X - wx * Z;
+			const Jet13 Zr = Z + wx * Y - wy * X;
+			Jet13 u, v;
+			CameraModel::projectNormalized(intr, Xr / Zr, Yr / Zr, &u, &v);
+			Eigen::Matrix<double, 2, kIntrinsics> J;
+			Eigen::Matrix<double, 2, 3> R;
+			J.row(0) = u.v.head<kIntrinsics>().transpose();
+			J.row(1) = v.v.head<kIntrinsics>().transpose();
+			R.row(0) = u.v.tail<3>().transpose();
+			R.row(1) = v.v.tail<3>().transpose();
+			if (!J.allFinite() || !R.allFinite())
+				continue;
+			index_.push_back(r * cols_ + c);
+			pixels_.push_back(px);
+			jacobians_.push_back(J);
+			rot.push_back(R);
+		}
+	}
+	if (!alignRotation || jacobians_.size() < 3)
+		return;
+	// The rotation that best absorbs a perturbation d of the intrinsics over
+	// the grid is w = -M d, M = (sum R^T R)^-1 sum R^T J; what is left at each
+	// point is (J - R M) d.
+	Eigen::Matrix3d RtR = Eigen::Matrix3d::Zero();
+	Eigen::Matrix<double, 3, kIntrinsics> RtJ = Eigen::Matrix<double, 3, kIntrinsics>::Zero();
+	for (size_t i = 0; i < jacobians_.size(); i++) {
+		RtR += rot[i].transpose() * rot[i];
+		RtJ += rot[i].transpose() * jacobians_[i];
+	}
+	Eigen::LDLT<Eigen::Matrix3d> ldlt(RtR);
+	if (ldlt.info() != Eigen::Success || !(ldlt.vectorD().minCoeff() > 0.0))
+		return;
+	const Eigen::Matrix<double, 3, kIntrinsics> M = ldlt.solve(RtJ);
+	for (size_t i = 0; i < jacobians_.size(); i++)
+		jacobians_[i] -= rot[i] * M;
+	aligned_ = true;
+}
+
+namespace {
+
+double worstDirectionSigma(const Eigen::Matrix2d &c)
+{
+	const double a = c(0, 0), b = 0.5 * (c(0, 1) + c(1, 0)), d = c(1, 1);
+	const double half = 0.5 * (a + d);
+	const double rad = std::sqrt(0.25 * (a - d) * (a - d) + b * b);
+	return std::sqrt(std::max(0.0, half + rad));
+}
+
+} // namespace
+
+void ProjectionGrid::summary(const IntrinsicMatrix &cov, double *worst, double *mean) const
+{
+	double w = 0.0, sum = 0.0;
+	for (const auto &J : jacobians_) {
+		const Eigen::Matrix2d c = J * cov * J.transpose();
+		const double s = worstDirectionSigma(c);
+		w = std::max(w, s);
+		sum += s;
+	}
+	*worst = w;
+	*mean = jacobians_.empty() ? 0.0 : sum / jacobians_.size();
+}
+
+ProjectionUncertainty ProjectionGrid::evaluate(const IntrinsicMatrix &cov) const
+{
+	ProjectionUncertainty out;
+	out.gridCols = cols_;
+	out.gridRows = rows_;
+	out.rotationAligned = aligned_;
+	out.grid.assign(cols_ * rows_, std::numeric_limits<double>::quiet_NaN());
+	if (jacobians_.empty() || !cov.allFinite())
+		return out;
+	double sum = 0.0;
+	for (size_t i = 0; i < jacobians_.size(); i++) {
+		const Eigen::Matrix2d c = jacobians_[i] * cov * jacobians_[i].transpose();
+		const double s = worstDirectionSigma(c);
+		out.grid[index_[i]] = s;
+		sum += s;
+		if (s > out.worstPx) {
+			out.worstPx = s;
+			out.worstAt = pixels_[i];
+		}
+	}
+	out.meanPx = sum / jacobians_.size();
+	out.valid = true;
+	return out;
+}
+
+double medianBoardDistance(const Calibration &calib)
+{
+	std::vector<double> d;
+	for (const auto &p : calib.poses) {
+		const double n = cv::norm(p.tvec);
+		if (finite(n) && n > 0.0)
+			d.push_back(n);
+	}
+	if (d.empty())
+		return 0.0;
+	std::nth_element(d.begin(), d.begin() + d.size() / 2, d.end());
+	return d[d.size() / 2];
+}
+
+ProjectionUncertainty projectionUncertainty(const Calibration &calib, const UncertaintyOptions &options)
+{
+	ProjectionUncertainty out;
+	std::string why;
+	IntrinsicMatrix cov;
+	if (!options.isValid(&why) || !calibrationCovariance(calib, &cov))
+		return out;
+	CameraModel model = calib.model;
+	ProjectionGrid grid(model, options.gridCols, options.gridRows, options.alignRotation);
+	out = grid.evaluate(cov);
+	out.distance = options.workingDistance > 0.0 ? options.workingDistance : medianBoardDistance(calib);
+	return out;
+}
+
+bool currentInformation(const Calibration &calib, const PatternSpec &pattern, const std::vector<View> &kept,
+			const IntrinsicMask &mask, IntrinsicMatrix *info)
+{
+	const double noise = pixelNoiseVariance(calib);
+	const std::vector<cv::Point3d> board = pattern.boardPoints();
+	IntrinsicMatrix cov;
+	bool have = calibrationCovariance(calib, &cov) && informationFromCovariance(cov, mask, info);
+	if (!have && calib.poses.size() == calib.viewNames.size() && !calib.poses.empty()) {
+		info->setZero();
+		int used = 0;
+		IntrinsicMatrix v;
+		for (const auto &pose : calib.poses) {
+			if (viewInformation(calib.model, pose, board, &v)) {
+				*info += v / noise;
+				used++;
+			}
+		}
+		have = used > 0;
+	}
+	if (!have)
+		return false;
+
+	IntrinsicMatrix v;
+	for (const auto &view : kept) {
+		if (std::find(calib.viewNames.begin(), calib.viewNames.end(), view.frameName) != calib.viewNames.end())
+			continue;
+		const auto pose = estimatePose(calib.model, board, view.corners);
+		if (pose && viewInformation(calib.model, *pose, board, &v))
+			*info += v / noise;
+	}
+	return info->allFinite();
+}
+
+} // namespace calibd

@@ -1,0 +1,81 @@
+#include "view_quality.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+namespace calibd {
+
+bool QualityOptions::isValid(std::string *error) const
+{
+	auto fail = [&](const char *why) {
+		if (error)
+			*error = why;
+		return false;
+	};
+	if (!std::isfinite(maxMotionPxPerFrame) || maxMotionPxPerFrame <= 0.0)
+		return fail("maximum corner motion must be > 0 px/frame");
+	if (!std::isfinite(minSharpness) || minSharpness < 0.0)
+		return fail("minimum sharpness must be >= 0");
+	if (!std::isfinite(duplicatePx) || duplicatePx < 0.0)
+		return fail("duplicate distance must be >= 0 px");
+	if (!std::isfinite(borderPx) || borderPx < 0.0)
+		return fail("border margin must be >= 0 px");
+	return true;
+}
+
+bool cornersInsideImage(const std::vector<cv::Point2f> &corners, cv::Size imageSize, double borderPx)
+{
+	if (corners.empty() || imageSize.width <= 0 || imageSize.height <= 0)
+		return false;
+	// Pixel centres are integers: the image spans [-0.5, size - 0.5].
+	const double lo = -0.5 + borderPx;
+	const double hiX = imageSize.width - 0.5 - borderPx;
+	const double hiY = imageSize.height - 0.5 - borderPx;
+	for (const auto &p : corners) {
+		if (!std::isfinite(p.x) || !std::isfinite(p.y))
+			return false;
+		if (p.x < lo || p.y < lo || p.x > hiX || p.y > hiY)
+			return false;
+	}
+	return true;
+}
+
+double cornerMotionPxPerFrame(const Detection &det, const Detection &previous)
+{
+	if (!det.found || !previous.found || det.corners.empty() || det.corners.size() != previous.corners.size())
+		return -1.0;
+	double worst = 0.0;
+	for (size_t i = 0; i < det.corners.size(); i++) {
+		const double d = std::hypot(det.corners[i].x - previous.corners[i].x,
+					    det.corners[i].y - previous.corners[i].y);
+		if (!std::isfinite(d))
+			return -1.0;
+		worst = std::max(worst, d);
+	}
+	double gap = 1.0;
+	if (det.sequence > previous.sequence && det.sequence - previous.sequence < 1000000)
+		gap = static_cast<double>(det.sequence - previous.sequence);
+	return worst / gap;
+}
+
+double meanCornerDistance(const std::vector<cv::Point2f> &a, const std::vector<cv::Point2f> &b)
+{
+	if (a.empty() || a.size() != b.size())
+		return std::numeric_limits<double>::infinity();
+	double sum = 0.0;
+	for (size_t i = 0; i < a.size(); i++)
+		sum += std::hypot(a[i].x - b[i].x, a[i].y - b[i].y);
+	const double m = sum / a.size();
+	return std::isfinite(m) ? m : std::numeric_limits<double>::infinity();
+}
+
+int findDuplicate(const std::vector<cv::Point2f> &corners, const std::vector<View> &kept, double thresholdPx)
+{
+	for (size_t i = 0; i < kept.size(); i++)
+		if (meanCornerDistance(corners, kept[i].corners) < thresholdPx)
+			return static_cast<int>(i);
+	return -1;
+}
+
+} // namespace calibd

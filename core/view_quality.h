@@ -1,0 +1,51 @@
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include <opencv2/core/types.hpp>
+
+#include "detection.h"
+#include "view.h"
+
+namespace calibd {
+
+// The checks a detection must pass before it can count as a view, whatever the
+// gate then thinks of its information: fully inside the image, still (video
+// only), sharp, not a copy of a view already kept.
+struct QualityOptions {
+	// Largest corner motion between consecutive frames of a video, px/frame
+	// (the largest over the corners, divided by the frame gap). Above it the
+	// board is moving: motion blur and rolling shutter bias the corners.
+	double maxMotionPxPerFrame = 1.0;
+	// Smallest Detection::sharpness. The detector normalizes it by the local
+	// contrast (see Detector: ~1 for a step edge, ~0.4/sigma for a Gaussian
+	// blur of sigma px), so the threshold does not depend on the lighting.
+	// 0.2 rejects blur wider than ~2 px. 0 disables the check.
+	double minSharpness = 0.2;
+	// A view whose mean corner distance to a kept view is below this is a
+	// duplicate of it, px.
+	double duplicatePx = 3.0;
+	// Corners must lie at least this far inside the image, px.
+	double borderPx = 0.0;
+
+	bool isValid(std::string *error) const;
+};
+
+// True when every corner is finite and inside the image (by borderPx).
+bool cornersInsideImage(const std::vector<cv::Point2f> &corners, cv::Size imageSize, double borderPx = 0.0);
+
+// Corner motion from `previous` to `det`, px/frame: the largest corner
+// displacement divided by the number of frames between them (from the sequence
+// numbers; 1 when they do not say). Negative when it cannot be measured
+// (previous has no board, or other corners).
+double cornerMotionPxPerFrame(const Detection &det, const Detection &previous);
+
+// Mean distance between corresponding corners, px; +inf when the counts differ.
+double meanCornerDistance(const std::vector<cv::Point2f> &a, const std::vector<cv::Point2f> &b);
+
+// The kept view `corners` duplicates, or -1: the first whose mean corner distance
+// is below `thresholdPx`.
+int findDuplicate(const std::vector<cv::Point2f> &corners, const std::vector<View> &kept, double thresholdPx);
+
+} // namespace calibd

@@ -1,0 +1,347 @@
+// The information machinery, the projection uncertainty, the stopping rule and
+// the guidance, checked against OpenCV's calibrateCamera and against the spread
+// of repeated noisy calibrations.
+
+#include <gtest/gtest.h>
+
+#include <random>
+
+#include <opencv2/calib3d.hpp>
+
+#include "../gate/synthetic_views.h"
+#include "assessment.h"
+#include "cross_validation.h"
+#include "uncertainty.h"
+
+using namespace calibd;
+using namespace calibd::testing;
+
+namespace {
+
+// 13 views, fully inside the image, reaching its corners and edges, tilted.
+std::vector<BoardPose> spreadPoses(const CameraModel &m, const PatternSpec &p)
+{
+	const int dirs[][2] = { { 0, 0 }, { -1, -1 }, { 1, -1 }, { -1, 1 }, { 1, 1 }, { 0, -1 }, { 0, 1 },
+				{ -1, 0 }, { 1, 0 }, { -1, -1 }, { 1, 1 }, { 1, -1 }, { -1, 1 } };
+	const double tilts[][2] = { { 0, 0 }, { 30, 0 }, { -30, 0 }, { 0, 35 }, { 0, -35 }, { 20, 25 }, { -25, 20 },
+				    { 15, -30 }, { -20, -20 }, { 35, 10 }, { -10, 35 }, { 25, -25 }, { -30, -15 } };
+	std::vector<BoardPose> poses;
+	for (int i = 0; i < 13; i++)
+		poses.push_back(poseReaching(m, p, dirs[i][0], dirs[i][1], 0.36, tilts[i][0], tilts[i][1],
+					     (i % 3 - 1) * 10.0));
+	return poses;
+}
+
+struct OpenCvCalib {
+	cv::Matx33d K;
+	cv::Mat dist;
+	std::vector<cv::Mat> rvecs, tvecs;
+	cv::Mat stddev;
+	double rms;
+};
+
+OpenCvCalib opencvCalibrate(const CameraModel &m, const PatternSpec &p, const std::vector<BoardPose> &poses,
+			    double noise, std::mt19937 *rng)
+{
+	std::vector<std::vector<cv::Point3f>> obj;
+	std::vector<std::vector<cv::Point2f>> img;
+	const auto bp = p.boardPoints();
+	for (const auto &pose : poses) {
+		obj.emplace_back(bp.begin(), bp.end());
+		img.push_back(cornersAt(m, p, pose, noise, rng));
+	}
+	OpenCvCalib c;
+	cv::Mat K = cv::initCameraMatrix2D(obj, img, m.imageSize);
+	cv::Mat ext, perView;
+	c.rms = cv::calibrateCamera(obj, img, m.imageSize, K, c.dist, c.rvecs, c.tvecs, c.stddev, ext, perView, 0,
+				    cv::TermCriteria(cv::TermCriteria::COUNT + cv::TermCriteria::EPS, 100, 1e-12));
+	c.K = K;
+	return c;
+}
+
+CameraModel modelOf(const OpenCvCalib &c, cv::Size size)
+{
+	CameraModel m;
+	m.imageSize = size;
+	m.params = { c.K(0, 0), c.K(1, 1), c.K(0, 2), c.K(1, 2), 0.0,
+		     c.dist.at<double>(0), c.dist.at<double>(1), c.dist.at<double>(2), c.dist.at<double>(3),
+		     c.dist.at<double>(4) };
+	return m;
+}
+
+} // namespace
+
+TEST(Uncertainty, UndistortInvertsTheModel)
+{
+	const CameraModel m = trueCamera();
+	for (double x = -0.6; x <= 0.6; x += 0.15)
+		for (double y = -0.45; y <= 0.45; y += 0.15) {
+			double u, v;
+			CameraModel::projectNormalized(m.params.data(), x, y, &u, &v);
+			cv::Point2d xy;
+			ASSERT_TRUE(undistortPixel(m, { u, v }, &xy)) << x << "," << y;
+			EXPECT_NEAR(xy.x, x, 1e-7);
+			EXPECT_NEAR(xy.y, y, 1e-7);
+		}
+}
+
+TEST(Uncertainty, EstimatePoseRecoversTheTruePose)
+{
+	const CameraModel m = trueCamera();
+	const PatternSpec p = board9x6();
+	const BoardPose truth = poseAt(m, p, { 200, 150 }, 0.35, 25, -30, 10);
+	const auto pose = estimatePose(m, p.boardPoints(), cornersAt(m, p, truth));
+	ASSERT_TRUE(pose);
+	EXPECT_LT(cv::norm(pose->tvec - truth.tvec), 1e-4);
+	EXPECT_LT(cv::norm(pose->rvec - truth.rvec), 1e-4);
+}
+
+// The Schur-complement information of the views, scaled by OpenCV's residual
+// variance, gives the standard deviations calibrateCamera reports.
+TEST(Uncertainty, ViewInformationMatchesOpenCvStandardDeviations)
+{
+	const CameraModel truth = trueCamera();
+	const PatternSpec p = board9x6();
+	const auto poses = spreadPoses(truth, p);
+	std::mt19937 rng(7);
+	const OpenCvCalib cv = opencvCalibrate(truth, p, poses, 0.2, &rng);
+	const CameraModel est = modelOf(cv, truth.imageSize);
+
+	IntrinsicMatrix info = IntrinsicMatrix::Zero(), v;
+	for (size_t i = 0; i < poses.size(); i++) {
+		BoardPose pose{ cv::Vec3d(cv.rvecs[i]), cv::Vec3d(cv.tvecs[i]) };
+		ASSERT_TRUE(viewInformation(est, pose, p.boardPoints(), &v));
+		info += v;
+	}
+	IntrinsicMask mask{};
+	mask.fill(true);
+	mask[CameraModel::Skew] = false;
+	IntrinsicMatrix cov;
+	ASSERT_TRUE(covarianceFromInformation(info, mask, &cov));
+	// OpenCV scales by sigma^2 = sum r^2 / (N - free parameters) with N the
+	// number of corners, not of residuals (twice as many), so its sigmas are
+	// ~1.46x those of the per-coordinate noise; use its scale to compare the
+	// J^T J structure (the Monte-Carlo test below checks our own scale).
+	const int N = static_cast<int>(poses.size()) * p.cornerCount();
+	const int params = 9 + 6 * static_cast<int>(poses.size());
+	const double sigma2 = cv.rms * cv.rms * N / (N - params);
+	// calibrateCamera's order: fx fy cx cy k1 k2 p1 p2 k3 ...
+	const int ours[] = { CameraModel::Fx, CameraModel::Fy, CameraModel::Cx, CameraModel::Cy, CameraModel::K1,
+			     CameraModel::K2, CameraModel::P1, CameraModel::P2, CameraModel::K3 };
+	for (int i = 0; i < 9; i++) {
+		const double theirs = cv.stddev.at<double>(i);
+		const double mine = std::sqrt(sigma2 * cov(ours[i], ours[i]));
+		EXPECT_NEAR(mine / theirs, 1.0, 0.05) << "parameter " << i << ": " << mine << " vs " << theirs;
+	}
+	EXPECT_EQ(cov(CameraModel::Skew, CameraModel::Skew), 0.0);
+}
+
+// The predicted projection uncertainty matches the spread of the projections
+// of fixed rays over repeated noisy calibrations.
+TEST(Uncertainty, ProjectionUncertaintyMatchesMonteCarloSpread)
+{
+	const CameraModel truth = trueCamera();
+	const PatternSpec p = board9x6();
+	const auto poses = spreadPoses(truth, p);
+	const double noise = 0.3;
+	const Calibration predicted = calibrationFrom(truth, p, poses, noise);
+	UncertaintyOptions opt;
+	opt.gridCols = 5;
+	opt.gridRows = 4;
+	const ProjectionUncertainty u = projectionUncertainty(predicted, opt);
+	ASSERT_TRUE(u.valid);
+	ASSERT_GT(u.worstPx, 0.0);
+
+	// The spread of the projection differences of re-calibrations from noisy
+	// corners against the truth, each after the rotation that best aligns the
+	// two camera frames (which is what the predicted figure leaves out).
+	std::mt19937 rng(11);
+	const int trials = 60;
+	std::vector<std::vector<cv::Point2d>> diff;
+	for (int t = 0; t < trials; t++) {
+		const CameraModel est = modelOf(opencvCalibrate(truth, p, poses, noise, &rng), truth.imageSize);
+		std::vector<cv::Point2d> px, d;
+		ASSERT_TRUE(projectionDifferences(truth, est, opt.gridCols, opt.gridRows, true, &px, &d));
+		ASSERT_EQ(d.size(), u.grid.size());
+		diff.resize(d.size());
+		for (size_t i = 0; i < d.size(); i++)
+			diff[i].push_back(d[i]);
+	}
+	double worstMc = 0.0;
+	for (size_t i = 0; i < diff.size(); i++) {
+		cv::Point2d mean(0, 0);
+		for (const auto &q : diff[i])
+			mean += q;
+		mean *= 1.0 / trials;
+		double a = 0, b = 0, d = 0;
+		for (const auto &q : diff[i]) {
+			a += (q.x - mean.x) * (q.x - mean.x);
+			b += (q.x - mean.x) * (q.y - mean.y);
+			d += (q.y - mean.y) * (q.y - mean.y);
+		}
+		a /= trials - 1;
+		b /= trials - 1;
+		d /= trials - 1;
+		const double s = std::sqrt(0.5 * (a + d) + std::sqrt(0.25 * (a - d) * (a - d) + b * b));
+		worstMc = std::max(worstMc, s);
+		EXPECT_NEAR(s / u.grid[i], 1.0, 0.35) << "grid point " << i << ": " << s << " vs " << u.grid[i];
+	}
+	// Without the alignment the raw figure is much larger (cx, cy trade
+	// against a rotation of all boards): the alignment matters.
+	opt.alignRotation = false;
+	EXPECT_GT(projectionUncertainty(predicted, opt).worstPx, 1.3 * u.worstPx);
+	EXPECT_NEAR(worstMc / u.worstPx, 1.0, 0.25) << worstMc << " vs predicted " << u.worstPx;
+}
+
+TEST(Uncertainty, MoreAndBetterViewsLowerTheUncertainty)
+{
+	const CameraModel m = trueCamera();
+	const PatternSpec p = board9x6();
+	auto poses = spreadPoses(m, p);
+	const std::vector<BoardPose> six(poses.begin(), poses.begin() + 6);
+	ASSERT_EQ(poses.size(), 13u);
+	const double w6 = projectionUncertainty(calibrationFrom(m, p, six, 0.1)).worstPx;
+	const double w13 = projectionUncertainty(calibrationFrom(m, p, poses, 0.1)).worstPx;
+	EXPECT_LT(w13, w6);
+	// Noise scales the uncertainty linearly.
+	const double w13n = projectionUncertainty(calibrationFrom(m, p, poses, 0.2)).worstPx;
+	EXPECT_NEAR(w13n / w13, 2.0, 1e-6);
+	// A view reaching the worst corner tells more there than a second one in the centre.
+	const ProjectionUncertainty u6 = projectionUncertainty(calibrationFrom(m, p, six, 0.1));
+	const int sx = u6.worstAt.x < 320 ? -1 : 1, sy = u6.worstAt.y < 240 ? -1 : 1;
+	auto withCentre = six, withCorner = six;
+	withCentre.push_back(poseAt(m, p, { 320, 240 }, 0.36, 0, 0));
+	withCorner.push_back(poseReaching(m, p, sx, sy, 0.36, 0, 0));
+	EXPECT_LT(projectionUncertainty(calibrationFrom(m, p, withCorner, 0.1)).worstPx,
+		  projectionUncertainty(calibrationFrom(m, p, withCentre, 0.1)).worstPx);
+}
+
+TEST(Uncertainty, FixedParametersAndBadCovariances)
+{
+	IntrinsicMatrix info = IntrinsicMatrix::Identity() * 4.0, cov;
+	IntrinsicMask mask{};
+	mask.fill(true);
+	mask[CameraModel::K3] = false;
+	ASSERT_TRUE(covarianceFromInformation(info, mask, &cov));
+	EXPECT_DOUBLE_EQ(cov(CameraModel::Fx, CameraModel::Fx), 0.25);
+	EXPECT_EQ(cov(CameraModel::K3, CameraModel::K3), 0.0);
+	info(CameraModel::K1, CameraModel::K1) = -1.0;
+	EXPECT_FALSE(covarianceFromInformation(info, mask, &cov));
+
+	Calibration c;
+	c.model = trueCamera();
+	EXPECT_FALSE(projectionUncertainty(c).valid); // no covariance
+	c.covariance.assign(kIntrinsics * kIntrinsics, 0.0);
+	c.covariance[0] = std::nan("");
+	EXPECT_FALSE(projectionUncertainty(c).valid);
+	c.covariance.assign(7, 1.0);
+	EXPECT_FALSE(projectionUncertainty(c).valid);
+	UncertaintyOptions bad;
+	bad.gridCols = 1;
+	EXPECT_FALSE(bad.isValid(nullptr));
+}
+
+TEST(StopRule, OptionsAreValidated)
+{
+	StopOptions o;
+	std::string why;
+	EXPECT_TRUE(o.isValid(&why)) << why;
+	o.targetUncertaintyPx = -1;
+	EXPECT_FALSE(o.isValid(&why));
+	o = {};
+	o.targetUncertaintyPx = 0;
+	EXPECT_FALSE(o.isValid(&why)); // no criterion left
+	o.maxViews = 30;
+	EXPECT_TRUE(o.isValid(&why)) << why;
+	o.maxViews = 2;
+	EXPECT_FALSE(o.isValid(&why));
+	o = {};
+	o.guidanceTiltDeg = NAN;
+	EXPECT_FALSE(o.isValid(&why));
+}
+
+std::vector<View> keptViews(const CameraModel &m, const PatternSpec &p, const std::vector<BoardPose> &poses)
+{
+	std::vector<View> kept;
+	for (size_t i = 0; i < poses.size(); i++)
+		kept.push_back(viewOf(cornersAt(m, p, poses[i]), m.imageSize, i, "v" + std::to_string(i)));
+	return kept;
+}
+
+TEST(StopRule, DoneOnlyWhenUncertainAndCornersAreMet)
+{
+	const CameraModel m = trueCamera();
+	const PatternSpec p = board9x6();
+	const auto poses = spreadPoses(m, p);
+	const auto kept = keptViews(m, p, poses);
+	StopOptions o;
+
+	// Plenty of precision, and the spread poses reach the four corner cells.
+	Calibration good = calibrationFrom(m, p, poses, 0.02);
+	Assessment a = assessCalibration(p, good, kept, o);
+	ASSERT_TRUE(a.uncertainty.valid);
+	EXPECT_LT(a.uncertainty.worstPx, o.targetUncertaintyPx);
+	EXPECT_TRUE(a.coverage.imageCornersCovered()) << a.toJson().dump();
+	EXPECT_TRUE(a.done) << a.brief();
+	EXPECT_EQ(a.stopReason, "uncertainty");
+	EXPECT_TRUE(a.toJson()["done"].get<bool>());
+
+	// Same views, noisier corners: not done, and says why and what to do.
+	Calibration noisy = calibrationFrom(m, p, poses, 0.2);
+	a = assessCalibration(p, noisy, kept, o);
+	EXPECT_FALSE(a.done);
+	ASSERT_FALSE(a.missing.empty());
+	EXPECT_NE(a.missing.front().find("worst uncertainty"), std::string::npos) << a.missing.front();
+	EXPECT_TRUE(a.guidance.valid);
+	EXPECT_FALSE(a.guidance.text.empty());
+	EXPECT_GT(a.guidance.gain, 0.0);
+
+	// A view budget ends it anyway.
+	o.maxViews = 13;
+	a = assessCalibration(p, noisy, kept, o);
+	EXPECT_TRUE(a.done);
+	EXPECT_EQ(a.stopReason, "view_budget");
+
+	// Precise but only in the centre: the image corners are missing.
+	std::vector<BoardPose> central;
+	for (int i = 0; i < 10; i++)
+		central.push_back(poseAt(m, p, { 320, 240 }, 0.45, (i % 2 ? 30 : -30), (i % 3 - 1) * 30.0));
+	o = {};
+	a = assessCalibration(p, calibrationFrom(m, p, central, 0.01), keptViews(m, p, central), o);
+	EXPECT_FALSE(a.done);
+	EXPECT_EQ(a.coverage.missingImageCorners().size(), 4u);
+	// The focal-sigma alternative can still end a central collection.
+	o.maxRelativeFocalSigma = 0.01;
+	a = assessCalibration(p, calibrationFrom(m, p, central, 0.01), keptViews(m, p, central), o);
+	EXPECT_TRUE(a.done);
+	EXPECT_EQ(a.stopReason, "focal_sigma");
+}
+
+TEST(Guidance, PointsAtWhatIsMissing)
+{
+	const CameraModel m = trueCamera();
+	const PatternSpec p = board9x6();
+	// Every view on the left half of the image.
+	std::vector<BoardPose> left;
+	const double tilts[][2] = { { 0, 0 }, { 30, 0 }, { -30, 0 }, { 0, 35 }, { 0, -35 }, { 20, 20 }, { -20, -20 } };
+	for (int i = 0; i < 7; i++)
+		left.push_back(poseAt(m, p, { 170, 100.0 + 45 * i }, 0.3, tilts[i][0], tilts[i][1]));
+	const Calibration c = calibrationFrom(m, p, left, 0.2);
+	const Guidance g = guideNextView(p, c, keptViews(m, p, left), StopOptions{});
+	ASSERT_TRUE(g.valid);
+	EXPECT_NE(g.region.find("right"), std::string::npos) << g.text;
+	EXPECT_GT(g.target.x, 320.0);
+	EXPECT_GT(g.gain, 0.0);
+	EXPECT_LT(g.predictedWorstPx, projectionUncertainty(c).worstPx);
+	EXPECT_EQ(g.toJson()["region"], g.region);
+
+	// The suggested view, actually added, does better than a view in the centre.
+	const BoardPose suggested = poseAt(m, p, g.target, g.distance, g.tiltAboutXDeg, g.tiltAboutYDeg);
+	auto withSuggested = left, withCentre = left;
+	withSuggested.push_back(suggested);
+	withCentre.push_back(poseAt(m, p, { 320, 240 }, g.distance, 0, 0));
+	const double ws = projectionUncertainty(calibrationFrom(m, p, withSuggested, 0.2)).worstPx;
+	const double wc = projectionUncertainty(calibrationFrom(m, p, withCentre, 0.2)).worstPx;
+	EXPECT_LT(ws, wc);
+	EXPECT_NEAR(ws, g.predictedWorstPx, 0.02 * ws);
+}
