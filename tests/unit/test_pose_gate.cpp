@@ -1,0 +1,216 @@
+// The pose gate: quality checks, the reason vocabulary, coverage novelty before
+// an estimate and information gain after.
+
+#include <gtest/gtest.h>
+
+#include <set>
+
+#include "../gate/synthetic_views.h"
+#include "pose_gate.h"
+
+using namespace calibd;
+using namespace calibd::testing;
+
+namespace {
+
+struct Fixture : ::testing::Test {
+	CameraModel m = trueCamera();
+	PatternSpec p = board9x6();
+	PoseGate gate{ p, GateOptions{} };
+
+	Detection at(const BoardPose &pose, uint64_t seq = 1) const
+	{
+		return detectionOf(cornersAt(m, p, pose), m.imageSize, seq);
+	}
+	static Detection shifted(Detection d, double dx, double dy, uint64_t seq)
+	{
+		for (auto &c : d.corners) {
+			c.x += static_cast<float>(dx);
+			c.y += static_cast<float>(dy);
+		}
+		d.sequence = seq;
+		d.frameName = "f" + std::to_string(seq);
+		return d;
+	}
+};
+
+using PoseGateTest = Fixture;
+
+} // namespace
+
+TEST(GateReasons, FixedVocabulary)
+{
+	const std::vector<std::string> expected = { "all",     "coverage", "gain",   "forced",    "no_board", "timeout",
+						    "partial", "moving",   "blurry", "duplicate", "low_gain" };
+	const auto &names = gateReasonNames();
+	ASSERT_EQ(names.size(), expected.size());
+	std::set<std::string> unique;
+	for (int i = 0; i < kGateReasonCount; i++) {
+		EXPECT_EQ(names[i], expected[i]);
+		EXPECT_STREQ(gateReasonName(static_cast<GateReason>(i)), expected[i].c_str());
+		unique.insert(names[i]);
+	}
+	EXPECT_EQ(unique.size(), expected.size());
+	EXPECT_TRUE(gateReasonAccepts(GateReason::Gain));
+	EXPECT_FALSE(gateReasonAccepts(GateReason::Duplicate));
+}
+
+TEST(GateOptionsTest, Validation)
+{
+	GateOptions o;
+	std::string why;
+	EXPECT_TRUE(o.isValid(&why)) << why;
+	o.minGain = 1.5;
+	EXPECT_FALSE(o.isValid(&why));
+	o = {};
+	o.quality.maxMotionPxPerFrame = 0;
+	EXPECT_FALSE(o.isValid(&why));
+	EXPECT_NE(why.find("motion"), std::string::npos);
+	o = {};
+	o.minViewsForGain = 1;
+	EXPECT_FALSE(o.isValid(&why));
+}
+
+TEST_F(PoseGateTest, DetectorFailuresMapToReasons)
+{
+	Detection d;
+	d.failure = Detection::Failure::NoBoard;
+	EXPECT_EQ(gate.evaluate(d, nullptr, {}, nullptr, false).reason, "no_board");
+	d.failure = Detection::Failure::Timeout;
+	EXPECT_EQ(gate.evaluate(d, nullptr, {}, nullptr, false).reason, "timeout");
+	d.failure = Detection::Failure::Partial;
+	const GateDecision g = gate.evaluate(d, nullptr, {}, nullptr, true); // force does not rescue it
+	EXPECT_EQ(g.reason, "partial");
+	EXPECT_FALSE(g.accept);
+
+	// Found, but a corner outside the image, or the wrong count.
+	Detection out = at(poseAt(m, p, { 320, 240 }, 0.4, 0, 0));
+	out.corners[5].x = 641;
+	EXPECT_EQ(gate.evaluate(out, nullptr, {}, nullptr, false).reason, "partial");
+	out.corners[5].x = std::nanf("");
+	EXPECT_EQ(gate.evaluate(out, nullptr, {}, nullptr, false).reason, "partial");
+	Detection few = at(poseAt(m, p, { 320, 240 }, 0.4, 0, 0));
+	few.corners.resize(20);
+	EXPECT_EQ(gate.evaluate(few, nullptr, {}, nullptr, false).reason, "partial");
+}
+
+TEST_F(PoseGateTest, StillnessOnVideoOnly)
+{
+	const Detection d = at(poseAt(m, p, { 320, 240 }, 0.4, 10, 10), 10);
+	const Detection still = shifted(d, 0.3, -0.2, 9);
+	const Detection moving = shifted(d, 2.0, 0.0, 9);
+	EXPECT_TRUE(gate.evaluate(d, &still, {}, nullptr, false).accept);
+	GateDecision g = gate.evaluate(d, &moving, {}, nullptr, false);
+	EXPECT_EQ(g.reason, "moving");
+	EXPECT_NE(g.detail.find("px/frame"), std::string::npos);
+	// Forcing does not accept a moving board.
+	EXPECT_EQ(gate.evaluate(d, &moving, {}, nullptr, true).reason, "moving");
+	// 3 px over 4 frames (frames dropped in between) is 0.75 px/frame: still.
+	const Detection slow = shifted(d, 3.0, 0.0, 6);
+	EXPECT_TRUE(gate.evaluate(d, &slow, {}, nullptr, false).accept);
+	// No board in the previous video frame: stillness unknown, not accepted.
+	Detection lost;
+	lost.sequence = 9;
+	EXPECT_EQ(gate.evaluate(d, &lost, {}, nullptr, false).reason, "moving");
+	// Stills (no previous): no stillness check.
+	EXPECT_TRUE(gate.evaluate(d, nullptr, {}, nullptr, false).accept);
+}
+
+TEST_F(PoseGateTest, BlurryAndDuplicate)
+{
+	Detection d = at(poseAt(m, p, { 320, 240 }, 0.4, 10, 10));
+	d.sharpness = 0.1;
+	EXPECT_EQ(gate.evaluate(d, nullptr, {}, nullptr, false).reason, "blurry");
+	d.sharpness = 0.8;
+
+	std::vector<View> kept = { viewOf(d.corners, m.imageSize, 7) };
+	const Detection near = shifted(d, 1.5, 1.0, 2);
+	GateDecision g = gate.evaluate(near, nullptr, kept, nullptr, false);
+	EXPECT_EQ(g.reason, "duplicate");
+	EXPECT_NE(g.detail.find("7"), std::string::npos);
+	// The operator's capture overrides duplicate and gain checks.
+	g = gate.evaluate(near, nullptr, kept, nullptr, true);
+	EXPECT_TRUE(g.accept);
+	EXPECT_EQ(g.reason, "forced");
+	// Mode None accepts any complete board.
+	GateOptions none;
+	none.mode = GateOptions::Mode::None;
+	PoseGate all(p, none);
+	Detection blurry = near;
+	blurry.sharpness = 0.01;
+	g = all.evaluate(blurry, nullptr, kept, nullptr, false);
+	EXPECT_TRUE(g.accept);
+	EXPECT_EQ(g.reason, "all");
+}
+
+TEST_F(PoseGateTest, CoverageNoveltyBeforeAnEstimate)
+{
+	const Detection first = at(poseAt(m, p, { 320, 240 }, 0.45, 0, 0));
+	GateDecision g = gate.evaluate(first, nullptr, {}, nullptr, false);
+	EXPECT_TRUE(g.accept);
+	EXPECT_EQ(g.reason, "coverage");
+	std::vector<View> kept = { viewOf(first.corners, m.imageSize, 0) };
+
+	// Same place and tilt, 5 px to the side: no new cells, no new tilt or size.
+	const Detection same = shifted(first, 5, 0, 2);
+	g = gate.evaluate(same, nullptr, kept, nullptr, false);
+	EXPECT_FALSE(g.accept);
+	EXPECT_EQ(g.reason, "low_gain");
+	// Tilted by 40 degrees in the same place: a new tilt.
+	g = gate.evaluate(at(poseAt(m, p, { 320, 240 }, 0.45, 0, 40)), nullptr, kept, nullptr, false);
+	EXPECT_TRUE(g.accept) << g.detail;
+	EXPECT_NE(g.detail.find("new tilt"), std::string::npos) << g.detail;
+	// Moved to a corner: new cells.
+	g = gate.evaluate(at(poseReaching(m, p, -1, -1, 0.45, 0, 0)), nullptr, kept, nullptr, false);
+	EXPECT_TRUE(g.accept) << g.detail;
+}
+
+TEST_F(PoseGateTest, GainAfterAnEstimate)
+{
+	// Nine views: centre, edges and three of the four image corners.
+	std::vector<BoardPose> poses;
+	std::vector<View> kept;
+	const int dirs[][2] = { { 0, 0 }, { -1, -1 }, { 1, -1 }, { -1, 1 }, { 0, -1 }, { 0, 1 }, { -1, 0 }, { 1, 0 }, { 0, 0 } };
+	const double tilts[][2] = { { 0, 0 }, { 30, 0 }, { -30, 0 }, { 0, 35 }, { 0, -35 }, { 20, 20 }, { -20, 25 },
+				    { 25, -20 }, { -30, -30 } };
+	for (int i = 0; i < 9; i++) {
+		poses.push_back(poseReaching(m, p, dirs[i][0], dirs[i][1], 0.4, tilts[i][0], tilts[i][1]));
+		kept.push_back(viewOf(cornersAt(m, p, poses.back()), m.imageSize, i, "v" + std::to_string(i)));
+	}
+	const Calibration calib = calibrationFrom(m, p, poses, 0.1);
+
+	// A view reaching the missing image corner lowers the worst uncertainty a lot.
+	const GateDecision corner = gate.evaluate(at(poseReaching(m, p, 1, 1, 0.4, 0, -30)), nullptr, kept, &calib, false);
+	EXPECT_TRUE(corner.accept) << corner.detail;
+	EXPECT_EQ(corner.reason, "gain");
+	EXPECT_GT(corner.gain, 0.03);
+	ASSERT_TRUE(corner.pose);
+
+	// Another centred view a little apart from the first (not a duplicate) adds little.
+	const GateDecision centre =
+		gate.evaluate(at(poseReaching(m, p, 0, 0, 0.42, 3, -3)), nullptr, kept, &calib, false);
+	EXPECT_LT(centre.gain, corner.gain);
+	EXPECT_LT(centre.gain, 0.02) << centre.detail;
+	EXPECT_EQ(centre.reason, "low_gain");
+
+	// A kept view the calibration has not used yet counts: the corner view
+	// gains less once a nearly identical one (4 px apart) is waiting for the solver.
+	auto withPending = kept;
+	withPending.push_back(viewOf(shifted(at(poseReaching(m, p, 1, 1, 0.4, 0, -30)), -4, -1, 5).corners, m.imageSize,
+				     99, "pending"));
+	const GateDecision again = gate.evaluate(at(poseReaching(m, p, 1, 1, 0.4, 0, -30)), nullptr, withPending, &calib, false);
+	EXPECT_LT(again.gain, 0.75 * corner.gain) << again.detail;
+	EXPECT_EQ(again.reason == "gain", again.gain >= GateOptions{}.minGain);
+
+	// The threshold is what decides.
+	GateOptions strict;
+	strict.minGain = 0.95;
+	EXPECT_EQ(PoseGate(p, strict).evaluate(at(poseReaching(m, p, 1, 1, 0.4, 0, -30)), nullptr, kept, &calib, false).reason,
+		  "low_gain");
+
+	// An unusable calibration falls back to coverage novelty.
+	Calibration unusable = calib;
+	unusable.summary.usable = false;
+	EXPECT_EQ(gate.evaluate(at(poseReaching(m, p, 1, 1, 0.4, 0, -30)), nullptr, kept, &unusable, false).reason,
+		  "coverage");
+}
