@@ -112,11 +112,11 @@ void matrix(std::ostringstream &o, const char *name, int rows, int cols, const s
 	o << ind << "rows: " << rows << "\n" << ind << "cols: " << cols << "\n";
 	if (opencv)
 		o << ind << "dt: d\n";
-	o << ind << "data: [";
+	o << ind << "data: [ ";
 	for (size_t i = 0; i < data.size(); ++i) {
-		o << (i ? ", " : " ") << num(data[i]);
-		if (i + 1 < data.size() && i % 4 == 3)
-			o << "\n" << ind << "   ";
+		if (i)
+			o << (i % 4 == 0 ? std::string(",\n") + ind + "     " : std::string(", "));
+		o << num(data[i]);
 	}
 	o << " ]\n";
 }

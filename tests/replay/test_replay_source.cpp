@@ -1,0 +1,340 @@
+#include "replay_source.h"
+
+#include <unistd.h>
+
+#include <atomic>
+#include <chrono>
+#include <condition_variable>
+#include <filesystem>
+#include <fstream>
+#include <mutex>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include <gtest/gtest.h>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+#include <opencv2/videoio.hpp>
+
+using namespace calibd;
+namespace fs = std::filesystem;
+
+namespace {
+
+const std::string kData = std::string(CALIBD_TEST_DATA) + "/opencv-left";
+
+// Collects what a source delivers, and waits for the end of the stream.
+struct Sink {
+	std::mutex mutex;
+	std::condition_variable cv;
+	std::vector<std::string> names;
+	std::vector<uint64_t> sequences;
+	std::vector<int64_t> timestamps;
+	std::vector<cv::Size> sizes;
+	bool allGrey = true;
+	int ends = 0;
+	std::string endMessage;
+
+	FrameSource::FrameCallback frames()
+	{
+		return [this](const Frame &f) {
+			std::lock_guard<std::mutex> lock(mutex);
+			names.push_back(f.name);
+			sequences.push_back(f.sequence);
+			timestamps.push_back(f.timestampNs);
+			sizes.push_back(f.grey.size());
+			allGrey = allGrey && f.grey.type() == CV_8UC1 && f.format == PixelFormat::Grey;
+			cv.notify_all();
+		};
+	}
+	FrameSource::EventCallback events()
+	{
+		return [this](FrameSource::Event e, const std::string &m) {
+			std::lock_guard<std::mutex> lock(mutex);
+			if (e == FrameSource::Event::EndOfStream) {
+				++ends;
+				endMessage = m;
+			}
+			cv.notify_all();
+		};
+	}
+	bool waitEnd(std::chrono::seconds t = std::chrono::seconds(30))
+	{
+		std::unique_lock<std::mutex> lock(mutex);
+		return cv.wait_for(lock, t, [&] { return ends > 0; });
+	}
+	bool waitFrames(size_t n, std::chrono::seconds t = std::chrono::seconds(30))
+	{
+		std::unique_lock<std::mutex> lock(mutex);
+		return cv.wait_for(lock, t, [&] { return names.size() >= n; });
+	}
+};
+
+std::unique_ptr<FrameSource> make(const std::string &rest)
+{
+	std::string err;
+	auto s = ReplaySource::create(rest, &err);
+	EXPECT_TRUE(s) << rest << ": " << err;
+	return s;
+}
+
+struct TempDir {
+	std::string path;
+	TempDir()
+	{
+		char tmpl[] = "/tmp/calibd-replay-XXXXXX";
+		path = mkdtemp(tmpl);
+	}
+	~TempDir() { fs::remove_all(path); }
+};
+
+} // namespace
+
+TEST(ReplaySource, DirectoryInNaturalOrderAsStills)
+{
+	// Names that sort differently as text and as numbers.
+	TempDir t;
+	const cv::Mat img = cv::imread(kData + "/left01.jpg", cv::IMREAD_GRAYSCALE);
+	for (const char *n : { "img10.png", "img2.png", "img1.png", "img02b.png", "IMG3.png" })
+		ASSERT_TRUE(cv::imwrite(t.path + "/" + n, img));
+	std::ofstream(t.path + "/notes.txt") << "not an image";
+	fs::create_directory(t.path + "/sub.png"); // a directory with an image name is not a file
+
+	auto src = make(t.path);
+	ASSERT_TRUE(src);
+	EXPECT_FALSE(src->isVideo());
+	EXPECT_TRUE(src->isLossless());
+	ASSERT_EQ(src->open(), 0);
+	Sink sink;
+	ASSERT_EQ(src->start(sink.frames(), sink.events()), 0);
+	ASSERT_TRUE(sink.waitEnd());
+	src->stop();
+	EXPECT_EQ(sink.names, (std::vector<std::string>{ "img1.png", "img2.png", "img02b.png", "IMG3.png", "img10.png" }));
+	EXPECT_EQ(sink.sequences, (std::vector<uint64_t>{ 0, 1, 2, 3, 4 }));
+	EXPECT_TRUE(sink.allGrey);
+	for (size_t i = 1; i < sink.timestamps.size(); ++i)
+		EXPECT_GE(sink.timestamps[i], sink.timestamps[i - 1]);
+	EXPECT_EQ(sink.ends, 1);
+}
+
+TEST(ReplaySource, BundledSetInOrderWithIdentityAndProvenance)
+{
+	auto src = make(kData);
+	ASSERT_TRUE(src);
+	ASSERT_EQ(src->open(), 0);
+	Sink sink;
+	ASSERT_EQ(src->start(sink.frames(), sink.events()), 0);
+	ASSERT_TRUE(sink.waitEnd());
+	src->close();
+	ASSERT_EQ(sink.names.size(), 13u);
+	EXPECT_EQ(sink.names.front(), "left01.jpg");
+	EXPECT_EQ(sink.names[9], "left11.jpg");
+	EXPECT_EQ(sink.names.back(), "left14.jpg");
+	for (const auto &s : sink.sizes)
+		EXPECT_EQ(s, cv::Size(640, 480));
+	const SourceIdentity id = src->identity();
+	EXPECT_EQ(id.driver, "replay");
+	EXPECT_EQ(id.busInfo, fs::canonical(kData).string());
+	const auto prov = src->provenance();
+	EXPECT_EQ(prov.at("path"), fs::canonical(kData).string());
+	EXPECT_EQ(prov.at("frames_delivered"), "13");
+	EXPECT_EQ(prov.at("skipped_unreadable"), "0");
+	EXPECT_EQ(prov.at("skipped_size"), "0");
+	EXPECT_NE(src->describe().find("13 image files"), std::string::npos);
+}
+
+TEST(ReplaySource, SkipsCorruptAndOtherSizedFilesAndCountsThem)
+{
+	TempDir t;
+	for (const auto &e : fs::directory_iterator(kData))
+		if (e.path().extension() == ".jpg")
+			fs::copy_file(e.path(), t.path + "/" + e.path().filename().string());
+	// Garbage bytes under an image name, a truncated JPEG, an image of another size (in colour).
+	std::ofstream(t.path + "/left05.jpg", std::ios::binary | std::ios::trunc) << "\x01\x02garbage\xff\xd8\xff";
+	{
+		std::ifstream in(kData + "/left06.jpg", std::ios::binary);
+		std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+		std::ofstream(t.path + "/left06.jpg", std::ios::binary | std::ios::trunc) << bytes.substr(0, 200);
+	}
+	cv::Mat big(600, 800, CV_8UC3, cv::Scalar(10, 200, 30));
+	ASSERT_TRUE(cv::imwrite(t.path + "/left07.png", big));
+	fs::remove(t.path + "/left07.jpg");
+
+	std::string err;
+	auto created = ReplaySource::create(t.path, &err);
+	ASSERT_TRUE(created) << err;
+	auto *src = static_cast<ReplaySource *>(created.get());
+	ASSERT_EQ(src->open(), 0);
+	Sink sink;
+	ASSERT_EQ(src->start(sink.frames(), sink.events()), 0);
+	ASSERT_TRUE(sink.waitEnd());
+	src->stop();
+	EXPECT_EQ(sink.names.size(), 10u);
+	for (const auto &n : sink.names) {
+		EXPECT_NE(n, "left05.jpg");
+		EXPECT_NE(n, "left07.png");
+	}
+	EXPECT_EQ(src->skippedSize(), 1u);
+	// The truncated JPEG may decode partially (libjpeg pads it) or not at all.
+	EXPECT_GE(src->skippedFiles(), 1u);
+	EXPECT_EQ(src->skippedFiles() + sink.names.size() + src->skippedSize(), 13u);
+	EXPECT_EQ(src->provenance().at("skipped_size"), "1");
+	EXPECT_EQ(src->provenance().at("skipped_unreadable"), std::to_string(src->skippedFiles()));
+	EXPECT_NE(sink.endMessage.find("skipped"), std::string::npos);
+}
+
+TEST(ReplaySource, GlobPattern)
+{
+	auto src = make(kData + "/left1*.jpg");
+	ASSERT_TRUE(src);
+	ASSERT_EQ(src->open(), 0);
+	Sink sink;
+	ASSERT_EQ(src->start(sink.frames(), sink.events()), 0);
+	ASSERT_TRUE(sink.waitEnd());
+	src->stop();
+	EXPECT_EQ(sink.names, (std::vector<std::string>{ "left11.jpg", "left12.jpg", "left13.jpg", "left14.jpg" }));
+
+	// A '?' wildcard is not taken for the query.
+	auto one = make(kData + "/left0?.jpg?fps=1000");
+	ASSERT_TRUE(one);
+	EXPECT_EQ(static_cast<ReplaySource *>(one.get())->files().size(), 9u); // left01 .. left09
+	EXPECT_TRUE(one->isVideo());
+}
+
+TEST(ReplaySource, PacedReplayIsAVideoStreamAtTheRequestedRate)
+{
+	auto src = make(kData + "?fps=20");
+	ASSERT_TRUE(src);
+	EXPECT_TRUE(src->isVideo());
+	EXPECT_FALSE(src->isLossless());
+	ASSERT_EQ(src->open(), 0);
+	Sink sink;
+	const auto t0 = std::chrono::steady_clock::now();
+	ASSERT_EQ(src->start(sink.frames(), sink.events()), 0);
+	ASSERT_TRUE(sink.waitEnd());
+	const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+	src->stop();
+	ASSERT_EQ(sink.timestamps.size(), 13u);
+	// 12 intervals of 50 ms. Loose bounds: the machine is shared.
+	const double span = (sink.timestamps.back() - sink.timestamps.front()) * 1e-9;
+	EXPECT_GT(span, 12 * 0.050 * 0.9);
+	EXPECT_LT(span, 12 * 0.050 * 2.0);
+	EXPECT_GT(elapsed, 0.5);
+	int inRange = 0;
+	for (size_t i = 1; i < sink.timestamps.size(); ++i) {
+		const double dt = (sink.timestamps[i] - sink.timestamps[i - 1]) * 1e-9;
+		EXPECT_GT(dt, 0.030);
+		inRange += dt > 0.040 && dt < 0.065;
+	}
+	EXPECT_GE(inRange, 8);
+}
+
+TEST(ReplaySource, StopInterruptsPacingPromptly)
+{
+	auto src = make(kData + "?fps=0.5&loop=1");
+	ASSERT_TRUE(src);
+	ASSERT_EQ(src->open(), 0);
+	Sink sink;
+	ASSERT_EQ(src->start(sink.frames(), sink.events()), 0);
+	ASSERT_TRUE(sink.waitFrames(1));
+	// The next frame is 2 s away; stop() must not wait for it.
+	const auto t0 = std::chrono::steady_clock::now();
+	src->stop();
+	const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+	EXPECT_LT(ms, 500.0);
+	EXPECT_EQ(sink.names.size(), 1u);
+	EXPECT_EQ(sink.ends, 0); // stopped, not ended
+	src->close();
+}
+
+TEST(ReplaySource, LoopRepeatsAndRestartResumes)
+{
+	auto src = make(kData + "/left0[12].jpg?loop=1");
+	ASSERT_TRUE(src);
+	ASSERT_EQ(src->open(), 0);
+	Sink sink;
+	ASSERT_EQ(src->start(sink.frames(), sink.events()), 0);
+	ASSERT_TRUE(sink.waitFrames(7));
+	src->stop();
+	const size_t n = sink.names.size();
+	ASSERT_GE(n, 7u);
+	for (size_t i = 0; i < n; ++i)
+		EXPECT_EQ(sink.names[i], i % 2 ? "left02.jpg" : "left01.jpg");
+	EXPECT_EQ(sink.ends, 0);
+	// Sequence numbers keep increasing over a stop/start.
+	ASSERT_EQ(src->start(sink.frames(), sink.events()), 0);
+	ASSERT_TRUE(sink.waitFrames(n + 2));
+	src->stop();
+	for (size_t i = 1; i < sink.sequences.size(); ++i)
+		EXPECT_EQ(sink.sequences[i], sink.sequences[i - 1] + 1);
+}
+
+TEST(ReplaySource, VideoFile)
+{
+	TempDir t;
+	const std::string path = t.path + "/clip.avi";
+	cv::VideoWriter w(path, cv::VideoWriter::fourcc('M', 'J', 'P', 'G'), 10.0, cv::Size(640, 480), true);
+	if (!w.isOpened())
+		GTEST_SKIP() << "this OpenCV build cannot write MJPG/AVI";
+	cv::Mat img = cv::imread(kData + "/left01.jpg"), colour;
+	for (int i = 0; i < 5; ++i)
+		w.write(img);
+	w.release();
+
+	auto src = make(path);
+	ASSERT_TRUE(src);
+	EXPECT_TRUE(src->isVideo());
+	EXPECT_TRUE(src->isLossless());
+	ASSERT_EQ(src->open(), 0);
+	Sink sink;
+	ASSERT_EQ(src->start(sink.frames(), sink.events()), 0);
+	ASSERT_TRUE(sink.waitEnd());
+	src->close();
+	EXPECT_EQ(sink.names, (std::vector<std::string>{ "clip.avi#0", "clip.avi#1", "clip.avi#2", "clip.avi#3", "clip.avi#4" }));
+	EXPECT_TRUE(sink.allGrey);
+}
+
+TEST(ReplaySource, BadUrisFailWithAMessage)
+{
+	TempDir t;
+	std::ofstream(t.path + "/readme.txt") << "text";
+	fs::create_directory(t.path + "/empty");
+	const std::pair<std::string, std::string> cases[] = {
+		{ "/no/such/path", "cannot access" },
+		{ t.path + "/empty", "no image files" },
+		{ t.path, "no image files" },
+		{ kData + "?fps=abc", "fps" },
+		{ kData + "?fps=0", "fps" },
+		{ kData + "?fps=-5", "fps" },
+		{ kData + "?speed=2", "unknown option 'speed'" },
+		{ kData + "?loop=maybe", "loop" },
+		{ kData + "/nothing*.png", "matches no files" },
+		{ "", "no path" },
+		{ t.path + "/readme.txt", "video" },
+	};
+	for (const auto &[uri, what] : cases) {
+		std::string err;
+		EXPECT_FALSE(ReplaySource::create(uri, &err)) << uri;
+		EXPECT_NE(err.find(what), std::string::npos) << uri << " -> " << err;
+	}
+	// Through the factory too.
+	std::string err;
+	EXPECT_FALSE(createFrameSource("replay:/no/such/path", &err));
+	EXPECT_NE(err.find("/no/such/path"), std::string::npos) << err;
+	EXPECT_TRUE(createFrameSource("replay:" + kData, &err)) << err;
+}
+
+TEST(ReplaySource, StartTwiceIsRefusedAndStopIsIdempotent)
+{
+	auto src = make(kData + "?fps=2");
+	ASSERT_TRUE(src);
+	ASSERT_EQ(src->open(), 0);
+	Sink sink;
+	ASSERT_EQ(src->start(sink.frames(), sink.events()), 0);
+	EXPECT_EQ(src->start(sink.frames(), sink.events()), -EBUSY);
+	EXPECT_FALSE(src->lastError().empty());
+	src->stop();
+	src->stop();
+	src->close();
+}
