@@ -194,65 +194,95 @@ std::vector<BoardPose> generatePoses(const CameraModel &camera, const PatternSpe
 	const double a = pattern.squareSize;
 	const double boardArea = (pattern.cols + 1) * a * (pattern.rows + 1) * a;
 	const cv::Point3d centre((pattern.cols - 1) * a / 2.0, (pattern.rows - 1) * a / 2.0, 0.0);
-	const std::vector<cv::Point3d> corners = outline(pattern, o.marginSquares);
 	const double f = 0.5 * (camera.fx() + camera.fy());
+	// Radius (normalized) beyond which the lens model is not trusted to be monotonic.
+	const double maxR = std::hypot(0.5 * W / f, 0.5 * H / f) * 1.5;
 
-	// Where the board centre goes, in turn: centre, the four corners, the four edges.
-	const double regions[9][2] = { { 0.5, 0.5 }, { 0.0, 0.0 }, { 1.0, 0.0 }, { 0.0, 1.0 }, { 1.0, 1.0 },
-				       { 0.5, 0.0 }, { 0.0, 0.5 }, { 1.0, 0.5 }, { 0.5, 1.0 } };
+	// The board outline with its margin, sampled along the edges (distortion bows them).
+	std::vector<cv::Point3d> edge;
+	{
+		const std::vector<cv::Point3d> c = outline(pattern, o.marginSquares);
+		for (int side = 0; side < 4; ++side)
+			for (int k = 0; k < 8; ++k)
+				edge.push_back(c[side] + (c[(side + 1) % 4] - c[side]) * (k / 8.0));
+	}
+
+	// Where the board goes, in turn: centre, the four corners, the four edges
+	// (0 = touching the left/top border, 1 = right/bottom, 0.5 = centred).
+	const double regions[9][2] = { { 0.5, 0.5 }, { 0.0, 0.0 }, { 1.0, 1.0 }, { 1.0, 0.0 }, { 0.0, 1.0 },
+				       { 0.5, 0.0 }, { 1.0, 0.5 }, { 0.5, 1.0 }, { 0.0, 0.5 } };
 
 	std::vector<BoardPose> poses;
 	for (int n = 0; n < count; ++n) {
 		const double *target = regions[n % 9];
-		BoardPose best{};
 		bool found = false;
 		for (int attempt = 0; attempt < 400 && !found; ++attempt) {
-			// Pull the target inwards as attempts fail, so a pose is always found.
-			const double pull = std::min(1.0, attempt / 200.0);
-			const double coverage = uniform(o.minCoverage, o.maxCoverage) * (1.0 - 0.5 * pull);
-			const double tilt = uniform(o.minTiltDeg, o.maxTiltDeg) * kPi / 180.0 * (1.0 - 0.5 * pull);
+			// Strong tilts determine the focal length; keep them and shrink the
+			// board first as attempts fail, the tilt only late, so a pose is always found.
+			const double shrink = 1.0 - 0.5 * std::min(1.0, attempt / 100.0);
+			const double ease = 1.0 - 0.5 * std::clamp((attempt - 200) / 200.0, 0.0, 1.0);
+			const double coverage = o.minCoverage + (o.maxCoverage - o.minCoverage) * uniform(0.0, 1.0) * shrink;
+			const double tilt = uniform(o.minTiltDeg, o.maxTiltDeg) * kPi / 180.0 * ease;
 			const double axis = uniform(0.0, 2.0 * kPi);
 			const double roll = uniform(-o.maxRollDeg, o.maxRollDeg) * kPi / 180.0;
 
-			const double tx = target[0] + (0.5 - target[0]) * (0.45 + 0.55 * pull) + uniform(-0.05, 0.05);
-			const double ty = target[1] + (0.5 - target[1]) * (0.45 + 0.55 * pull) + uniform(-0.05, 0.05);
-			cv::Point2d xy;
-			if (!camera.undistort({ tx * (W - 1), ty * (H - 1) }, &xy))
-				continue;
-
-			const cv::Matx33d Rtilt = rotation(cv::Vec3d(std::cos(axis), std::sin(axis), 0.0) * tilt);
-			const cv::Matx33d Rroll = rotation(cv::Vec3d(0.0, 0.0, roll));
-			const cv::Matx33d R = Rtilt * Rroll;
+			const cv::Matx33d R = rotation(cv::Vec3d(std::cos(axis), std::sin(axis), 0.0) * tilt) *
+					      rotation(cv::Vec3d(0.0, 0.0, roll));
 			const double Z = f * std::sqrt(boardArea * std::cos(tilt) / (coverage * W * H));
-			const cv::Vec3d pc(xy.x * Z, xy.y * Z, Z);
 			BoardPose pose;
 			cv::Rodrigues(R, pose.rvec);
-			pose.tvec = pc - R * cv::Vec3d(centre.x, centre.y, centre.z);
+			pose.tvec = cv::Vec3d(0.0, 0.0, Z) - R * cv::Vec3d(centre.x, centre.y, centre.z);
+
+			// Slide the board (parallel to the image plane) until its bounding box
+			// sits where the region wants it, a few pixels from the border.
+			const double gap = o.borderPx + uniform(0.0, 0.03) * W;
+			bool ok = true;
+			for (int it = 0; it < 8 && ok; ++it) {
+				double u0 = 1e300, u1 = -1e300, v0 = 1e300, v1 = -1e300;
+				for (const cv::Point3d &C : edge) {
+					const cv::Point3d P = toCamera(pose, R, C);
+					if (!(P.z > 0.05 * Z) || std::hypot(P.x / P.z, P.y / P.z) > maxR) {
+						ok = false;
+						break;
+					}
+					const cv::Point2d uv = camera.project(P);
+					u0 = std::min(u0, uv.x);
+					u1 = std::max(u1, uv.x);
+					v0 = std::min(v0, uv.y);
+					v1 = std::max(v1, uv.y);
+				}
+				if (!ok)
+					break;
+				auto shift = [&](double t, double lo, double hi, double size) {
+					if (t == 0.0)
+						return gap - lo;
+					if (t == 1.0)
+						return (size - 1.0 - gap) - hi;
+					return 0.5 * (size - 1.0) + uniform(-0.05, 0.05) * size - 0.5 * (lo + hi);
+				};
+				const double du = shift(target[0], u0, u1, W);
+				const double dv = shift(target[1], v0, v1, H);
+				pose.tvec[0] += du / f * Z;
+				pose.tvec[1] += dv / f * Z;
+			}
+			if (!ok)
+				continue;
 
 			bool inside = true;
-			for (const cv::Point3d &C : corners) {
+			for (const cv::Point3d &C : edge) {
 				const cv::Point3d P = toCamera(pose, R, C);
-				if (!(P.z > 0.05 * Z)) {
-					inside = false;
-					break;
-				}
-				// Stay inside the region where the model is monotonic.
-				const double r = std::hypot(P.x / P.z, P.y / P.z);
-				const double rc = std::hypot(0.5 * W / f, 0.5 * H / f) * 1.5;
-				const cv::Point2d uv = camera.project(P);
-				if (r > rc || uv.x < o.borderPx || uv.y < o.borderPx || uv.x > W - 1 - o.borderPx ||
-				    uv.y > H - 1 - o.borderPx) {
+				const cv::Point2d uv = P.z > 0.0 ? camera.project(P) : cv::Point2d(-1, -1);
+				if (!(P.z > 0.05 * Z) || std::hypot(P.x / P.z, P.y / P.z) > maxR || uv.x < o.borderPx ||
+				    uv.y < o.borderPx || uv.x > W - 1 - o.borderPx || uv.y > H - 1 - o.borderPx) {
 					inside = false;
 					break;
 				}
 			}
 			if (inside) {
-				best = pose;
+				poses.push_back(pose);
 				found = true;
 			}
 		}
-		if (found)
-			poses.push_back(best);
 	}
 	return poses;
 }

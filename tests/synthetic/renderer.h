@@ -63,7 +63,7 @@ private:
 std::vector<cv::Point2f> projectBoard(const CameraModel &camera, const PatternSpec &pattern, const BoardPose &pose);
 
 struct PoseSetOptions {
-	double minTiltDeg = 5.0;     // tilt of the board normal away from the optical axis
+	double minTiltDeg = 15.0;    // tilt of the board normal away from the optical axis
 	double maxTiltDeg = 50.0;
 	double maxRollDeg = 25.0;    // in-plane rotation
 	double minCoverage = 0.15;   // board area (outer squares) / image area
