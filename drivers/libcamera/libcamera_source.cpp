@@ -168,18 +168,21 @@ int LibcameraSource::open()
 	if (!manager_)
 		return fail(-ENODEV, why);
 
-	const auto cams = manager_->cameras();
 	std::shared_ptr<libcamera::Camera> cam = manager_->get(options_.camera);
-	unsigned index = 0;
-	if (!cam && parseUnsigned(options_.camera, 1000, &index) && index < cams.size())
-		cam = cams[index];
 	if (!cam) {
-		const int r = fail(-ENODEV, "libcamera: no camera '" + options_.camera +
-						    "'; cameras there are: " + listText(cams));
-		manager_.reset();
-		return r;
+		// Camera references must be gone before the manager can stop.
+		std::vector<std::shared_ptr<libcamera::Camera>> cams = manager_->cameras();
+		unsigned index = 0;
+		if (parseUnsigned(options_.camera, 1000, &index) && index < cams.size())
+			cam = cams[index];
+		if (!cam) {
+			const std::string known = listText(cams);
+			cams.clear();
+			manager_.reset();
+			return fail(-ENODEV, "libcamera: no camera '" + options_.camera + "'; cameras there are: " + known);
+		}
 	}
-	camera_ = cam;
+	camera_ = std::move(cam);
 	auto bail = [&](int r) {
 		close();
 		return r;

@@ -14,6 +14,14 @@ MjpegDecoder::~MjpegDecoder()
 		tjDestroy(static_cast<tjhandle>(handle_));
 }
 
+void MjpegDecoder::resetHandle()
+{
+	// A handle that failed mid-stream can keep libjpeg's state; only corrupt frames pay for this.
+	if (handle_)
+		tjDestroy(static_cast<tjhandle>(handle_));
+	handle_ = tjInitDecompress();
+}
+
 int MjpegDecoder::decodeToGrey(const uint8_t *data, size_t size, uint32_t width, uint32_t height, uint8_t *dst,
 			       size_t dstStride)
 {
@@ -30,6 +38,7 @@ int MjpegDecoder::decodeToGrey(const uint8_t *data, size_t size, uint32_t width,
 	int w = 0, hgt = 0, subsamp = 0, colorspace = 0;
 	if (tjDecompressHeader3(h, data, static_cast<unsigned long>(size), &w, &hgt, &subsamp, &colorspace) != 0) {
 		lastError_ = std::string("corrupt JPEG header: ") + tjGetErrorStr2(h);
+		resetHandle();
 		return -EINVAL;
 	}
 	if (w != static_cast<int>(width) || hgt != static_cast<int>(height)) {
@@ -41,6 +50,7 @@ int MjpegDecoder::decodeToGrey(const uint8_t *data, size_t size, uint32_t width,
 	if (tjDecompress2(h, data, static_cast<unsigned long>(size), dst, w, static_cast<int>(dstStride), hgt,
 			  TJPF_GRAY, TJFLAG_STOPONWARNING | TJFLAG_NOREALLOC) != 0) {
 		lastError_ = std::string("corrupt JPEG data: ") + tjGetErrorStr2(h);
+		resetHandle();
 		return -EINVAL;
 	}
 	return 0;

@@ -26,6 +26,8 @@ public:
 	const std::string &lastError() const { return lastError_; }
 
 private:
+	void resetHandle();
+
 	void *handle_ = nullptr; // tjhandle
 	std::string lastError_;
 };

@@ -5,6 +5,8 @@
 #include <cmath>
 #include <cstdio>
 
+#include <opencv2/imgproc.hpp>
+
 namespace calibd {
 
 std::string fourccToString(uint32_t fourcc)
@@ -110,35 +112,51 @@ bool largestWithin(const FrameSizeDesc &d, uint32_t boundW, uint32_t boundH, uin
 
 } // namespace
 
-std::string describeOffered(const std::vector<FormatDesc> &offered)
+namespace {
+
+std::string describeSizes(const std::vector<FrameSizeDesc> &sizes)
 {
 	std::string out;
-	for (const FormatDesc &f : offered) {
-		if (!out.empty())
-			out += "; ";
-		out += fourccToString(f.fourcc);
-		if (!isSupportedFourcc(f.fourcc))
-			out += " (not supported)";
-		if (f.sizes.empty())
-			continue;
-		out += ":";
-		bool first = true;
-		for (const FrameSizeDesc &s : f.sizes) {
-			out += first ? " " : ",";
-			first = false;
-			if (s.isDiscrete()) {
-				out += std::to_string(s.maxWidth) + "x" + std::to_string(s.maxHeight);
-			} else {
-				out += std::to_string(s.minWidth) + "x" + std::to_string(s.minHeight) + "-" +
-				       std::to_string(s.maxWidth) + "x" + std::to_string(s.maxHeight);
-			}
-			if (!s.fps.empty()) {
-				out += "@";
-				for (size_t i = 0; i < s.fps.size(); ++i)
-					out += (i ? "/" : "") + formatFps(s.fps[i]);
-			}
+	for (const FrameSizeDesc &s : sizes) {
+		out += out.empty() ? "" : ",";
+		if (s.isDiscrete())
+			out += std::to_string(s.maxWidth) + "x" + std::to_string(s.maxHeight);
+		else
+			out += std::to_string(s.minWidth) + "x" + std::to_string(s.minHeight) + "-" +
+			       std::to_string(s.maxWidth) + "x" + std::to_string(s.maxHeight);
+		if (!s.fps.empty()) {
+			out += "@";
+			for (size_t i = 0; i < s.fps.size(); ++i)
+				out += (i ? "/" : "") + formatFps(s.fps[i]);
 		}
 	}
+	return out;
+}
+
+} // namespace
+
+std::string describeOffered(const std::vector<FormatDesc> &offered)
+{
+	// Formats we convert, grouped when their sizes are the same; the rest by name only.
+	std::vector<std::pair<std::string, std::string>> groups; // names, sizes
+	std::string others;
+	for (const FormatDesc &f : offered) {
+		if (!isSupportedFourcc(f.fourcc)) {
+			others += (others.empty() ? "" : ",") + fourccToString(f.fourcc);
+			continue;
+		}
+		const std::string sizes = describeSizes(f.sizes);
+		auto it = std::find_if(groups.begin(), groups.end(), [&](const auto &g) { return g.second == sizes; });
+		if (it == groups.end())
+			groups.emplace_back(fourccToString(f.fourcc), sizes);
+		else
+			it->first += "/" + fourccToString(f.fourcc);
+	}
+	std::string out;
+	for (const auto &[names, sizes] : groups)
+		out += (out.empty() ? "" : "; ") + names + (sizes.empty() ? "" : " " + sizes);
+	if (!others.empty())
+		out += (out.empty() ? "" : "; ") + std::string("not convertible: ") + others;
 	return out.empty() ? "nothing" : out;
 }
 
@@ -236,12 +254,11 @@ std::optional<FormatChoice> selectFormat(const std::vector<FormatDesc> &offered,
 
 void yuyvToGrey(const uint8_t *src, size_t srcStride, uint32_t width, uint32_t height, uint8_t *dst)
 {
-	for (uint32_t y = 0; y < height; ++y) {
-		const uint8_t *s = src + y * srcStride;
-		uint8_t *d = dst + size_t(y) * width;
-		for (uint32_t x = 0; x < width; ++x)
-			d[x] = s[2 * x];
-	}
+	// OpenCV's vectorised Y extraction; writes into dst (no allocation: dst matches).
+	const cv::Mat in(static_cast<int>(height), static_cast<int>(width), CV_8UC2, const_cast<uint8_t *>(src),
+			 srcStride);
+	cv::Mat out(static_cast<int>(height), static_cast<int>(width), CV_8UC1, dst, width);
+	cv::cvtColor(in, out, cv::COLOR_YUV2GRAY_YUYV);
 }
 
 size_t minimumFrameBytes(uint32_t fourcc, uint32_t bytesPerLine, uint32_t height)

@@ -381,6 +381,7 @@ int V4l2Source::start(FrameCallback onFrame, EventCallback onEvent)
 		return fail(r, "v4l2 device " + device_.path() + ": STREAMON failed: " + errnoText(r));
 	}
 	frames_ = errorFrames_ = corruptFrames_ = gaps_ = stalls_ = 0;
+	handlingNsTotal_ = handlingNsMax_ = handled_ = 0;
 	onFrame_ = std::move(onFrame);
 	onEvent_ = std::move(onEvent);
 	running_ = true;
@@ -524,7 +525,8 @@ void V4l2Source::captureLoop()
 			emit(Event::Error, device_.path() + ": driver returned buffer " + std::to_string(buf.index));
 			break;
 		}
-		lastFrameNs = monotonicNs();
+		const int64_t dequeuedNs = monotonicNs();
+		lastFrameNs = dequeuedNs;
 		stalled = false;
 
 		if (first) {
@@ -547,6 +549,11 @@ void V4l2Source::captureLoop()
 				emit(Event::Error, device_.path() + ": QBUF failed: " + errnoText(q));
 			break;
 		}
+		const uint64_t spent = static_cast<uint64_t>(monotonicNs() - dequeuedNs);
+		handlingNsTotal_.fetch_add(spent);
+		if (spent > handlingNsMax_)
+			handlingNsMax_ = spent;
+		handled_.fetch_add(1);
 	}
 	running_ = false;
 }
@@ -608,6 +615,9 @@ V4l2Counters V4l2Source::counters() const
 	c.corruptFrames = corruptFrames_;
 	c.sequenceGaps = gaps_;
 	c.stalls = stalls_;
+	c.handlingNsTotal = handlingNsTotal_;
+	c.handlingNsMax = handlingNsMax_;
+	c.handled = handled_;
 	return c;
 }
 

@@ -24,6 +24,10 @@ struct V4l2Counters {
 	uint64_t corruptFrames = 0; // MJPEG that did not decode; skipped
 	uint64_t sequenceGaps = 0;  // frames the driver dropped (holes in the sequence)
 	uint64_t stalls = 0;        // Event::Stall reported
+	// Time from a dequeued buffer to it being queued again (wrap, convert, callback), ns.
+	uint64_t handlingNsTotal = 0;
+	uint64_t handlingNsMax = 0;
+	uint64_t handled = 0;       // buffers the two figures above cover
 };
 
 // A V4L2 capture device through direct ioctls and mmap streaming.
@@ -103,6 +107,7 @@ private:
 	EventCallback onEvent_;
 
 	std::atomic<uint64_t> frames_{ 0 }, errorFrames_{ 0 }, corruptFrames_{ 0 }, gaps_{ 0 }, stalls_{ 0 };
+	std::atomic<uint64_t> handlingNsTotal_{ 0 }, handlingNsMax_{ 0 }, handled_{ 0 };
 };
 
 } // namespace calibd

@@ -1,0 +1,68 @@
+#!/bin/busybox sh
+# /init of the kernel-test initramfs: load vivid (and vimc), fake the udev data
+# libcamera needs, run each test under a timeout, print one result line per test
+# on the serial console, power off.
+/bin/busybox --install -s /bin
+export PATH=/bin:/sbin
+mkdir -p /proc /sys /dev /run /tmp
+mount -t proc proc /proc
+mount -t sysfs sysfs /sys
+mount -t devtmpfs devtmpfs /dev
+mount -t tmpfs tmpfs /run
+mount -t tmpfs tmpfs /tmp
+echo "CALIBD-KTEST-BOOT $(uname -r)"
+
+load() { # $1: order file
+	[ -f "$1" ] || return 1
+	for m in $(cat "$1"); do
+		insmod "/lib/modules/$m" >/tmp/insmod.log 2>&1 ||
+			grep -q "File exists" /tmp/insmod.log || { echo "CALIBD-KTEST-NOTE insmod $m: $(cat /tmp/insmod.log)"; return 1; }
+	done
+}
+load /lib/modules/order-vivid || echo "CALIBD-KTEST-NOTE vivid did not load"
+VIMC_REASON=""
+if [ -f /lib/modules/order-vimc ]; then
+	load /lib/modules/order-vimc || VIMC_REASON="vimc did not load"
+else
+	VIMC_REASON="$(cat /lib/modules/vimc-missing 2>/dev/null || echo 'vimc not built')"
+fi
+sleep 1
+
+# libcamera only considers devices udev has recorded; there is no udevd here.
+mkdir -p /run/udev/data
+for d in /sys/dev/char/*; do echo "I:1" > "/run/udev/data/c${d##*/}"; done
+
+export LD_LIBRARY_PATH=/lib/x86_64-linux-gnu
+export LIBCAMERA_LOG_LEVELS='*:WARN'
+export HOME=/tmp
+TIMEOUT=$(cat /test-timeout 2>/dev/null || echo 120)
+
+for t in $(cat /tests.txt); do
+	case "$t" in
+	libcamera_*)
+		if [ -n "$VIMC_REASON" ]; then
+			echo "CALIBD-KTEST $t SKIP $VIMC_REASON"
+			continue
+		fi ;;
+	esac
+	start=$(date +%s)
+	case "$t" in
+	bench_capture_replay) timeout -s KILL "$TIMEOUT" /bin/bench_capture --benchmark_min_time=0.2 >/tmp/$t.log 2>&1 ;;
+	*) timeout -s KILL "$TIMEOUT" /bin/calibd_ktest "$t" /data/opencv-left >/tmp/$t.log 2>&1 ;;
+	esac
+	rc=$?
+	secs=$(( $(date +%s) - start ))
+	sed 's/^/  | /' /tmp/$t.log | tail -n 60
+	detail=$(grep '^DETAIL: ' /tmp/$t.log | tail -n 1 | cut -c9-)
+	case $rc in
+	0) status=PASS ;;
+	77) status=SKIP ;;
+	137) status=FAIL; detail="killed after ${TIMEOUT}s; $detail" ;;
+	*) status=FAIL; detail="exit $rc; $detail" ;;
+	esac
+	[ -n "$detail" ] || detail="$(tail -n 1 /tmp/$t.log)"
+	echo "CALIBD-KTEST $t $status ${secs}s $detail"
+done
+echo "CALIBD-KTEST-DONE"
+sync
+poweroff -f

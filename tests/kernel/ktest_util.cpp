@@ -1,0 +1,110 @@
+#include "ktest_util.h"
+
+#include <fcntl.h>
+#include <linux/v4l2-dv-timings.h>
+#include <linux/videodev2.h>
+#include <sys/ioctl.h>
+#include <time.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cstdio>
+
+#include "unique_fd.h"
+#include "v4l2_device.h"
+#include "v4l2_options.h"
+
+namespace calibd::ktest {
+
+int result(int code, const std::string &detail)
+{
+	std::printf("DETAIL: %s\n", detail.c_str());
+	std::fflush(stdout);
+	return code;
+}
+
+void note(const std::string &line)
+{
+	std::printf("  %s\n", line.c_str());
+	std::fflush(stdout);
+}
+
+bool findVivid(VividNodes *nodes)
+{
+	*nodes = {};
+	for (int i = 0; i < 64; ++i) {
+		const std::string node = "/dev/video" + std::to_string(i);
+		V4l2Device dev;
+		V4l2Caps caps;
+		if (dev.open(node) < 0 || dev.queryCaps(&caps) < 0 || caps.driver != "vivid")
+			continue;
+		if ((caps.deviceCaps & V4L2_CAP_VIDEO_CAPTURE) && nodes->capture.empty())
+			nodes->capture = node;
+		if ((caps.deviceCaps & V4L2_CAP_VIDEO_OUTPUT) && nodes->output.empty())
+			nodes->output = node;
+	}
+	return !nodes->capture.empty() && !nodes->output.empty();
+}
+
+namespace {
+
+int rawIoctl(const std::string &node, unsigned long req, void *arg)
+{
+	UniqueFd fd(::open(node.c_str(), O_RDWR | O_NONBLOCK | O_CLOEXEC));
+	if (!fd)
+		return -errno;
+	int r;
+	do {
+		r = ::ioctl(fd.get(), req, arg);
+	} while (r < 0 && errno == EINTR);
+	return r < 0 ? -errno : 0;
+}
+
+} // namespace
+
+int setInput(const std::string &node, unsigned input)
+{
+	int i = static_cast<int>(input);
+	return rawIoctl(node, VIDIOC_S_INPUT, &i);
+}
+
+int setOutput(const std::string &node, unsigned output)
+{
+	int o = static_cast<int>(output);
+	return rawIoctl(node, VIDIOC_S_OUTPUT, &o);
+}
+
+int setDvTimings640x480(const std::string &node, bool output)
+{
+	(void)output;
+	v4l2_dv_timings t = V4L2_DV_BT_CEA_640X480P59_94;
+	return rawIoctl(node, VIDIOC_S_DV_TIMINGS, &t);
+}
+
+int setControlByName(const std::string &node, const std::string &name, int32_t value)
+{
+	V4l2Device dev;
+	if (int r = dev.open(node); r < 0)
+		return r;
+	std::vector<V4l2Control> controls;
+	dev.queryControls(&controls);
+	for (const V4l2Control &c : controls)
+		if (c.name == name)
+			return dev.setControl(c.id, value);
+	return -ENOENT;
+}
+
+void resetVivid(const VividNodes &nodes)
+{
+	setControlByName(nodes.capture, "loop_video", 0);
+	setInput(nodes.capture, 0);
+}
+
+double monotonicSeconds()
+{
+	timespec ts {};
+	clock_gettime(CLOCK_MONOTONIC, &ts);
+	return ts.tv_sec + ts.tv_nsec * 1e-9;
+}
+
+} // namespace calibd::ktest
