@@ -50,6 +50,7 @@ configure_file(cmake/version.h.in ${CMAKE_BINARY_DIR}/generated/calibd_version.h
 add_subdirectory(core)
 add_subdirectory(drivers)
 add_subdirectory(daemon)
+include(cmake/Install.cmake)
 
 if(CALIBD_BUILD_TESTS)
   enable_testing()

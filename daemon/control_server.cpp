@@ -177,6 +177,8 @@ void ControlServer::dispatch()
 		if (it == clients_.end())
 			continue;
 		Client &c = *it->second;
+		if (!c.fd.isValid())
+			continue;
 		if (events[i].events & (EPOLLIN | EPOLLHUP | EPOLLERR | EPOLLRDHUP))
 			readClient(c);
 		if (clients_.count(id) && (events[i].events & EPOLLOUT))
@@ -313,7 +315,6 @@ void ControlServer::readClient(Client &c)
 	}
 	if (c.eof) {
 		// Stop polling for input; finish what was asked, then close.
-		c.closing = true;
 		if (c.pendingOut() == 0 && !c.deferred)
 			drop(c.id, nullptr);
 		else
@@ -435,7 +436,7 @@ void ControlServer::flush(Client &c)
 	if (c.pendingOut() == 0) {
 		c.out.clear();
 		c.outStart = 0;
-		if (c.closing && !c.deferred) {
+		if ((c.closing || c.eof) && !c.deferred) {
 			drop(c.id, nullptr);
 			return;
 		}
@@ -473,7 +474,7 @@ void ControlServer::tick(std::chrono::steady_clock::time_point now)
 	for (auto &[id, c] : clients_) {
 		if (!c->fd.isValid())
 			continue;
-		if (c->closing && now - c->lastActive > kClosingGrace) {
+		if ((c->closing || c->eof) && now - c->lastActive > kClosingGrace) {
 			drop(id, "did not read its last reply");
 			continue;
 		}

@@ -115,11 +115,13 @@ int Daemon::setup(std::string *error)
 		return -errno;
 	}
 
-	// Housekeeping every 500 ms; the watchdog is fed at half its interval.
-	auto tick = std::chrono::duration_cast<std::chrono::microseconds>(kTick);
+	// Housekeeping every 500 ms; the watchdog is fed at about half its interval,
+	// checked four times per interval so that timer jitter cannot stretch a period.
+	tick_ = std::chrono::duration_cast<std::chrono::microseconds>(kTick);
 	watchdogInterval_ = std::chrono::microseconds(notifier_.watchdogUsec() / 2);
-	if (watchdogInterval_.count() > 0 && watchdogInterval_ < tick)
-		tick = watchdogInterval_;
+	if (watchdogInterval_.count() > 0 && watchdogInterval_ / 2 < tick_)
+		tick_ = watchdogInterval_ / 2;
+	const auto tick = tick_;
 	itimerspec its{};
 	its.it_interval.tv_sec = tick.count() / 1000000;
 	its.it_interval.tv_nsec = (tick.count() % 1000000) * 1000;
@@ -235,7 +237,7 @@ void Daemon::onTimer()
 	server_->tick(now);
 	reapWorkers(false);
 
-	if (watchdogInterval_.count() > 0 && now - lastWatchdog_ >= watchdogInterval_) {
+	if (watchdogInterval_.count() > 0 && now - lastWatchdog_ + tick_ / 2 >= watchdogInterval_) {
 		std::string sick;
 		for (const Camera &c : cameras_)
 			if (!c.pipeline->healthy())

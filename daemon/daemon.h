@@ -96,7 +96,8 @@ private:
 	bool stopping_ = false;
 	std::chrono::steady_clock::time_point started_;
 	std::chrono::steady_clock::time_point lastWatchdog_;
-	std::chrono::microseconds watchdogInterval_{ 0 };
+	std::chrono::microseconds watchdogInterval_{ 0 }; // half of WATCHDOG_USEC
+	std::chrono::microseconds tick_{ 0 };
 	bool watchdogWarned_ = false;
 };
 

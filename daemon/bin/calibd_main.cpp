@@ -5,28 +5,105 @@
 #include <CLI/CLI.hpp>
 
 #include "calibd_version.h"
+#include "config.h"
+#include "daemon.h"
+#include "logging.h"
 #include "once.h"
 
 using namespace calibd;
+
+namespace {
+
+struct Args {
+	bool once = false;
+	bool json = false;
+	bool checkConfig = false;
+	std::string config;
+	std::string socket, stateDir, socketGroup, logLevel;
+	CommandLineCamera camera;
+};
+
+int runOnceMode(const Args &a)
+{
+	const CommandLineCamera &c = a.camera;
+	if (c.source.empty() || c.pattern.empty()) {
+		fprintf(stderr, "calibd: --once needs --source and --pattern\n");
+		return kExitUsage;
+	}
+	std::string error;
+	auto pattern = PatternSpec::parse(c.pattern, &error);
+	if (!pattern) {
+		fprintf(stderr, "calibd: %s\n", error.c_str());
+		return kExitUsage;
+	}
+	OnceRequest req;
+	req.json = a.json;
+	req.pipeline.name = c.name;
+	req.pipeline.sourceUri = c.source;
+	req.pipeline.pattern = *pattern;
+	req.pipeline.outputPath = c.output;
+	req.pipeline.outputFormat = *parseOutputFormat(c.format);
+	req.pipeline.gate.mode = c.gate == "none" ? GateOptions::Mode::None : GateOptions::Mode::Information;
+	return runOnce(std::move(req));
+}
+
+// The daemon's configuration: the file, or one camera from the command line;
+// --socket/--state-dir/--socket-group/--log-level override either.
+int loadDaemonConfig(const Args &a, DaemonConfig *config)
+{
+	std::string error;
+	const bool cameraOnCommandLine = !a.camera.source.empty();
+	if (cameraOnCommandLine && !a.config.empty()) {
+		fprintf(stderr, "calibd: give either --config or a camera (--source ...), not both\n");
+		return kExitUsage;
+	}
+	if (!cameraOnCommandLine && loadConfigFile(a.config.empty() ? kDefaultConfigPath : a.config, config, &error) < 0) {
+		fprintf(stderr, "calibd: %s\n", error.c_str());
+		return kExitUsage;
+	}
+	if (!a.socket.empty())
+		config->socketPath = a.socket;
+	if (!a.stateDir.empty())
+		config->stateDir = a.stateDir;
+	if (!a.socketGroup.empty())
+		config->socketGroup = a.socketGroup;
+	if (!a.logLevel.empty())
+		config->logLevel = a.logLevel;
+	if (cameraOnCommandLine && addCommandLineCamera(a.camera, config, &error) < 0) {
+		fprintf(stderr, "calibd: %s\n", error.c_str());
+		return kExitUsage;
+	}
+	finalizeConfig(config);
+	return kExitOk;
+}
+
+} // namespace
 
 int main(int argc, char **argv)
 {
 	CLI::App app{ "calibd " CALIBD_VERSION " - camera calibration daemon" };
 	app.set_version_flag("--version", CALIBD_VERSION);
+	app.footer("Exit codes: 0 ok, 1 runtime failure, 2 usage or config error, 3 calibration impossible (--once).");
 
-	bool once = false;
-	bool json = false;
-	std::string source, patternSpec, output, format = "opencv", gate = "information", name = "camera";
-	app.add_flag("--once", once, "Run the pipeline once over a finite source, solve, write the YAML, exit");
-	app.add_option("--source", source, "Source URI: replay:DIR|GLOB|VIDEO[?fps=N], v4l2:/dev/videoN[?...], libcamera:ID");
-	app.add_option("--pattern", patternSpec, "Board: chessboard:COLSxROWS:SQUARE_METRES (inner corners)");
-	app.add_option("--output", output, "Where to write the intrinsics YAML");
-	app.add_option("--format", format, "Output layout: opencv (FileStorage) or ros (camera_info)")
+	Args a;
+	CommandLineCamera &c = a.camera;
+	app.add_flag("--once", a.once, "Run the pipeline once over a finite source, solve, write the YAML, exit");
+	app.add_option("--source", c.source, "Source URI: replay:DIR|GLOB|VIDEO[?fps=N], v4l2:/dev/videoN[?...], libcamera:ID");
+	app.add_option("--pattern", c.pattern, "Board: chessboard:COLSxROWS:SQUARE_METRES (inner corners)");
+	app.add_option("--output", c.output, "Where to write the intrinsics YAML");
+	app.add_option("--format", c.format, "Output layout: opencv (FileStorage) or ros (camera_info)")
 		->check(CLI::IsMember({ "opencv", "ros" }));
-	app.add_option("--gate", gate, "View gate: information (default) or none (every detected view)")
+	app.add_option("--gate", c.gate, "View gate: information (default) or none (every detected view)")
 		->check(CLI::IsMember({ "information", "none" }));
-	app.add_option("--name", name, "Camera name (ROS camera_name, status)");
-	app.add_flag("--json", json, "Print the result as one JSON object on stdout");
+	app.add_option("--name", c.name, "Camera name (ROS camera_name, status)");
+	app.add_flag("--json", a.json, "Print the result as one JSON object on stdout");
+
+	app.add_option("--config", a.config, std::string("Daemon config file (default ") + kDefaultConfigPath + ")");
+	app.add_flag("--check-config", a.checkConfig, "Validate the configuration and exit (0 valid, 2 invalid)");
+	app.add_option("--socket", a.socket, "Control socket path (overrides the config)");
+	app.add_option("--state-dir", a.stateDir, "State directory for view journals (overrides the config)");
+	app.add_option("--socket-group", a.socketGroup, "Group allowed on the control socket (overrides the config)");
+	app.add_option("--log-level", a.logLevel, "trace|debug|info|warn|error|critical|off (overrides the config)");
 
 	try {
 		app.parse(argc, argv);
@@ -35,29 +112,21 @@ int main(int argc, char **argv)
 		return rc == 0 ? kExitOk : kExitUsage;
 	}
 
-	if (!once) {
-		fprintf(stderr, "calibd: daemon mode is not available in this build; use --once\n");
-		return kExitUsage;
-	}
-	if (source.empty() || patternSpec.empty()) {
-		fprintf(stderr, "calibd: --once needs --source and --pattern\n");
-		return kExitUsage;
-	}
+	if (a.once)
+		return runOnceMode(a);
 
-	std::string error;
-	auto pattern = PatternSpec::parse(patternSpec, &error);
-	if (!pattern) {
-		fprintf(stderr, "calibd: %s\n", error.c_str());
+	DaemonConfig config;
+	if (const int rc = loadDaemonConfig(a, &config); rc != kExitOk)
+		return rc;
+	if (a.checkConfig) {
+		printf("%s: ok (%zu camera%s)\n", config.path.empty() ? "command line" : config.path.c_str(),
+		       config.cameras.size(), config.cameras.size() == 1 ? "" : "s");
+		return kExitOk;
+	}
+	if (!setupLogging(config.logLevel)) {
+		fprintf(stderr, "calibd: unknown log level '%s'\n", config.logLevel.c_str());
 		return kExitUsage;
 	}
-
-	OnceRequest req;
-	req.json = json;
-	req.pipeline.name = name;
-	req.pipeline.sourceUri = source;
-	req.pipeline.pattern = *pattern;
-	req.pipeline.outputPath = output;
-	req.pipeline.outputFormat = *parseOutputFormat(format);
-	req.pipeline.gate.mode = gate == "none" ? GateOptions::Mode::None : GateOptions::Mode::Information;
-	return runOnce(std::move(req));
+	Daemon daemon(std::move(config));
+	return daemon.run();
 }

@@ -1,0 +1,38 @@
+# Daemon tests. gtest binaries for the daemon's parts (config, protocol, control
+# server) and the system tests that run calibd for real (label `system`).
+set(CALIBD_DAEMON_GTESTS test_config test_protocol test_control_server)
+foreach(name ${CALIBD_DAEMON_GTESTS})
+  add_executable(${name} ${name}.cpp)
+  target_link_libraries(${name} PRIVATE calibd_daemon GTest::gtest_main)
+  target_compile_definitions(${name} PRIVATE CALIBD_TEST_DATA="${CALIBD_TEST_DATA}"
+                             CALIBD_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  gtest_discover_tests(${name} PROPERTIES LABELS "unit;daemon" DISCOVERY_TIMEOUT 60)
+endforeach()
+
+find_package(Python3 COMPONENTS Interpreter)
+if(Python3_FOUND)
+  set(SYSTEM_TESTS
+    AllCommands KillAndRestart BadClients Unauthorized TwoCameras Notify Sigterm Reload CheckConfig)
+  foreach(t ${SYSTEM_TESTS})
+    add_test(NAME system_${t}
+             COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/test_daemon.py
+                     --calibd $<TARGET_FILE:calibd> --calibctl $<TARGET_FILE:calibctl>
+                     --data ${CALIBD_TEST_DATA} Test${t})
+    set_tests_properties(system_${t} PROPERTIES LABELS system TIMEOUT 300)
+  endforeach()
+endif()
+
+find_program(SYSTEMD_ANALYZE systemd-analyze)
+if(SYSTEMD_ANALYZE)
+  add_test(NAME system_units_verify
+           COMMAND ${SYSTEMD_ANALYZE} verify ${PROJECT_BINARY_DIR}/systemd-verify/calibd.service
+                   ${PROJECT_BINARY_DIR}/systemd-verify/calibd.socket)
+  set_tests_properties(system_units_verify PROPERTIES LABELS system)
+endif()
+
+find_program(DPKG_DEB dpkg-deb)
+if(DPKG_DEB)
+  add_test(NAME system_package
+           COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/check_package.sh ${PROJECT_BINARY_DIR} ${CMAKE_INSTALL_PREFIX})
+  set_tests_properties(system_package PROPERTIES LABELS system TIMEOUT 600)
+endif()

@@ -1,0 +1,227 @@
+#include <fstream>
+#include <unistd.h>
+
+#include <gtest/gtest.h>
+
+#include "config.h"
+
+using namespace calibd;
+
+namespace {
+
+const char *kGood = R"(socket: /tmp/calibd-test.sock
+socket_group: ""
+state_dir: /var/lib/calibd-test
+log_level: debug
+max_clients: 8
+idle_timeout_s: 5
+cameras:
+  - name: left
+    source: "replay:/data/left?fps=30"
+    pattern: "chessboard:9x6:0.025"
+    output: left.yaml
+    format: ros
+    autostart: false
+    gate: { mode: none }
+    stop: { save_when_done: false }
+    detector: { method: sb, max_search_width: 0, time_budget_ms: 80 }
+    solver: { fix_k3: true, min_views: 5, full_solve_every: 4 }
+    controls: { exposure_time_absolute: 200, auto_exposure: "1" }
+  - name: right
+    source: "v4l2:/dev/video2"
+    pattern: "chessboard:7x5:0.03"
+    output: /srv/right.yaml
+)";
+
+int parse(const std::string &text, DaemonConfig *c, std::string *err)
+{
+	return parseConfig(text, "calibd.yaml", c, err);
+}
+
+// Replaces the first occurrence of `from` in kGood.
+std::string edit(const std::string &from, const std::string &to)
+{
+	std::string s = kGood;
+	const auto pos = s.find(from);
+	EXPECT_NE(pos, std::string::npos) << from;
+	if (pos != std::string::npos)
+		s.replace(pos, from.size(), to);
+	return s;
+}
+
+} // namespace
+
+TEST(Config, ParsesEveryKey)
+{
+	DaemonConfig c;
+	std::string err;
+	ASSERT_EQ(parse(kGood, &c, &err), 0) << err;
+	EXPECT_EQ(c.socketPath, "/tmp/calibd-test.sock");
+	EXPECT_EQ(c.stateDir, "/var/lib/calibd-test");
+	EXPECT_EQ(c.logLevel, "debug");
+	EXPECT_EQ(c.maxClients, 8);
+	EXPECT_EQ(c.idleTimeoutSec, 5);
+	ASSERT_EQ(c.cameras.size(), 2u);
+	const PipelineConfig &l = c.cameras[0].pipeline;
+	EXPECT_EQ(l.name, "left");
+	EXPECT_EQ(l.sourceUri, "replay:/data/left?fps=30");
+	EXPECT_EQ(l.pattern.cols, 9);
+	EXPECT_EQ(l.pattern.rows, 6);
+	EXPECT_DOUBLE_EQ(l.pattern.squareSize, 0.025);
+	EXPECT_EQ(l.outputPath, "/var/lib/calibd-test/left.yaml"); // relative: under state_dir
+	EXPECT_EQ(l.outputFormat, OutputFormat::Ros);
+	EXPECT_FALSE(l.autoStart);
+	EXPECT_FALSE(l.saveWhenDone);
+	EXPECT_EQ(l.gate.mode, GateOptions::Mode::None);
+	EXPECT_EQ(l.detector.method, DetectorOptions::Method::SectorBased);
+	EXPECT_EQ(l.detector.maxSearchWidth, 0);
+	EXPECT_DOUBLE_EQ(l.detector.timeBudgetMs, 80.0);
+	EXPECT_TRUE(l.calibrator.fixK3);
+	EXPECT_EQ(l.calibrator.minViews, 5);
+	EXPECT_EQ(l.fullSolveEvery, 4);
+	EXPECT_EQ(l.stateDir, "/var/lib/calibd-test");
+	ASSERT_EQ(l.controls.size(), 2u);
+	EXPECT_EQ(l.controls.at("exposure_time_absolute"), "200");
+	const PipelineConfig &r = c.cameras[1].pipeline;
+	EXPECT_EQ(r.outputPath, "/srv/right.yaml");
+	EXPECT_EQ(r.outputFormat, OutputFormat::OpenCv);
+	EXPECT_TRUE(r.autoStart);
+	EXPECT_EQ(r.gate.mode, GateOptions::Mode::Information);
+}
+
+TEST(Config, UnknownKeyNamesFileLineAndKey)
+{
+	DaemonConfig c;
+	std::string err;
+	EXPECT_EQ(parse(edit("    gate: { mode: none }", "    gate: { mode: none, colour: red }"), &c, &err), -EINVAL);
+	EXPECT_NE(err.find("calibd.yaml:14:"), std::string::npos) << err;
+	EXPECT_NE(err.find("cameras[0].gate.colour"), std::string::npos) << err;
+	EXPECT_NE(err.find("unknown key"), std::string::npos) << err;
+
+	EXPECT_EQ(parse(edit("log_level: debug", "log_level: debug\nsokcet: /x"), &c, &err), -EINVAL);
+	EXPECT_NE(err.find("calibd.yaml:5: sokcet: unknown key"), std::string::npos) << err;
+}
+
+TEST(Config, BadValuesAreErrorsWithTheirLine)
+{
+	struct Case {
+		const char *from, *to, *line, *key;
+	};
+	const Case cases[] = {
+		{ "format: ros", "format: png", "calibd.yaml:12:", "cameras[0].format" },
+		{ "gate: { mode: none }", "gate: { mode: maybe }", "calibd.yaml:14:", "cameras[0].gate.mode" },
+		{ "max_clients: 8", "max_clients: lots", "calibd.yaml:5:", "max_clients" },
+		{ "max_clients: 8", "max_clients: 0", "calibd.yaml:5:", "max_clients" },
+		{ "autostart: false", "autostart: perhaps", "calibd.yaml:13:", "cameras[0].autostart" },
+		{ "\"chessboard:7x5:0.03\"", "\"chessboard:7y5:0.03\"", "calibd.yaml:21:", "cameras[1].pattern" },
+		{ "time_budget_ms: 80", "time_budget_ms: -3", "calibd.yaml:16:", "cameras[0].detector.time_budget_ms" },
+		{ "log_level: debug", "log_level: chatty", "calibd.yaml:4:", "log_level" },
+		{ "socket: /tmp/calibd-test.sock", "socket: relative.sock", "calibd.yaml:1:", "socket" },
+		{ "name: right", "name: left", "calibd.yaml:19:", "cameras[1].name" },
+		{ "name: right", "name: \"bad name/\"", "calibd.yaml:19:", "cameras[1].name" },
+		{ "output: /srv/right.yaml", "output: /var/lib/calibd-test/left.yaml", "calibd.yaml:22:", "cameras[1].output" },
+		{ "controls: { exposure_time_absolute: 200", "controls: { exposure_time_absolute: [1, 2]", "calibd.yaml:18:",
+		  "cameras[0].controls.exposure_time_absolute" },
+	};
+	for (const Case &k : cases) {
+		DaemonConfig c;
+		c.socketPath = "/untouched";
+		std::string err;
+		EXPECT_EQ(parse(edit(k.from, k.to), &c, &err), -EINVAL) << k.to;
+		EXPECT_NE(err.find(std::string(k.line) + " " + k.key), std::string::npos) << k.to << " -> " << err;
+		EXPECT_EQ(c.socketPath, "/untouched") << "a failed parse must leave the config alone";
+	}
+}
+
+TEST(Config, MissingRequiredKeysAndSyntaxErrors)
+{
+	DaemonConfig c;
+	std::string err;
+	EXPECT_EQ(parse(edit("    source: \"v4l2:/dev/video2\"\n", ""), &c, &err), -EINVAL);
+	EXPECT_NE(err.find("cameras[1]: \"source\" is required"), std::string::npos) << err;
+
+	EXPECT_EQ(parse("cameras: []\n", &c, &err), -EINVAL);
+	EXPECT_NE(err.find("cameras"), std::string::npos) << err;
+
+	EXPECT_EQ(parse("socket: [unclosed\n", &c, &err), -EINVAL);
+	EXPECT_EQ(err.rfind("calibd.yaml:", 0), 0u) << err;
+
+	EXPECT_EQ(parse("", &c, &err), -EINVAL);
+	EXPECT_NE(err.find("calibd.yaml"), std::string::npos);
+	EXPECT_EQ(parse("- just\n- a list\n", &c, &err), -EINVAL);
+	EXPECT_NE(err.find("calibd.yaml"), std::string::npos);
+}
+
+TEST(Config, SeveralProblemsAreAllReported)
+{
+	DaemonConfig c;
+	std::string err;
+	std::string text = edit("format: ros", "format: png");
+	text.replace(text.find("mode: none"), 10, "mode: maybe");
+	EXPECT_EQ(parse(text, &c, &err), -EINVAL);
+	EXPECT_NE(err.find("cameras[0].format"), std::string::npos) << err;
+	EXPECT_NE(err.find("cameras[0].gate.mode"), std::string::npos) << err;
+}
+
+TEST(Config, FingerprintsSeparateChangedFromUnchangedCameras)
+{
+	DaemonConfig a, b, c;
+	std::string err;
+	ASSERT_EQ(parse(kGood, &a, &err), 0);
+	ASSERT_EQ(parse(edit("source: \"v4l2:/dev/video2\"", "source: \"v4l2:/dev/video3\""), &b, &err), 0);
+	EXPECT_EQ(a.cameras[0].fingerprint, b.cameras[0].fingerprint);
+	EXPECT_NE(a.cameras[1].fingerprint, b.cameras[1].fingerprint);
+	// A change outside the camera's section that affects it (state_dir) changes it too.
+	ASSERT_EQ(parse(edit("state_dir: /var/lib/calibd-test", "state_dir: /var/lib/other"), &c, &err), 0);
+	EXPECT_NE(a.cameras[0].fingerprint, c.cameras[0].fingerprint);
+}
+
+TEST(Config, LoadFileReportsUnreadableFiles)
+{
+	DaemonConfig c;
+	std::string err;
+	EXPECT_LT(loadConfigFile("/nonexistent/calibd.yaml", &c, &err), 0);
+	EXPECT_NE(err.find("/nonexistent/calibd.yaml"), std::string::npos);
+
+	char path[] = "/tmp/calibd-config-XXXXXX";
+	const int fd = mkstemp(path);
+	ASSERT_GE(fd, 0);
+	close(fd);
+	std::ofstream(path) << kGood;
+	EXPECT_EQ(loadConfigFile(path, &c, &err), 0) << err;
+	EXPECT_EQ(c.path, path);
+	unlink(path);
+}
+
+TEST(Config, CommandLineCamera)
+{
+	DaemonConfig c;
+	c.stateDir = "/tmp/state";
+	std::string err;
+	CommandLineCamera cl;
+	cl.source = "replay:/data?fps=30";
+	cl.pattern = "chessboard:9x6:0.025";
+	cl.output = "out.yaml";
+	ASSERT_EQ(addCommandLineCamera(cl, &c, &err), 0) << err;
+	ASSERT_EQ(c.cameras.size(), 1u);
+	EXPECT_EQ(c.cameras[0].pipeline.name, "camera");
+	EXPECT_EQ(c.cameras[0].pipeline.outputPath, "/tmp/state/out.yaml");
+	EXPECT_EQ(c.cameras[0].pipeline.stateDir, "/tmp/state");
+
+	cl.pattern = "chessboard:nope";
+	DaemonConfig d;
+	EXPECT_EQ(addCommandLineCamera(cl, &d, &err), -EINVAL);
+	EXPECT_NE(err.find("pattern"), std::string::npos) << err;
+	cl.pattern = "chessboard:9x6:0.025";
+	cl.source.clear();
+	EXPECT_EQ(addCommandLineCamera(cl, &d, &err), -EINVAL);
+}
+
+TEST(Config, ShippedExampleIsValid)
+{
+	DaemonConfig c;
+	std::string err;
+	ASSERT_EQ(loadConfigFile(CALIBD_SOURCE_DIR "/config/calibd.yaml", &c, &err), 0) << err;
+	EXPECT_EQ(c.socketPath, "/run/calibd/control.sock");
+	EXPECT_FALSE(c.cameras.empty());
+}
