@@ -174,9 +174,13 @@ SolveResult refine(const CalibratorOptions &opt, const std::vector<ViewData> &vi
 	so.max_num_iterations = opt.maxIterations;
 	so.minimizer_progress_to_stdout = false;
 	so.logging_type = ceres::SILENT;
-	so.function_tolerance = 1e-15;
-	so.gradient_tolerance = 1e-15;
-	so.parameter_tolerance = 1e-12;
+	// Tight enough that the result matches a fully converged solver to far
+	// below its uncertainty, loose enough to stop once steps are in the noise.
+	// (1e-10 relative cost change is ~1e-3 standard deviations of the
+	// parameters for any realistic residual level.)
+	so.function_tolerance = 1e-10;
+	so.gradient_tolerance = 1e-10;
+	so.parameter_tolerance = 1e-8;
 	so.callbacks.push_back(&callback);
 
 	SolveResult r;

@@ -35,14 +35,16 @@ struct ReprojectionCost {
 	template<typename T>
 	bool operator()(const T *intr, const T *pose, T *residuals) const
 	{
+		// The rotation once per view (column-major R); the board has Z = 0, so
+		// only its first two columns are needed.
+		T R[9];
+		ceres::AngleAxisToRotationMatrix(pose, R);
 		for (size_t i = 0; i < corners_.size(); ++i) {
 			const Corner &c = corners_[i];
-			const T board[3] = { T(c.X), T(c.Y), T(0.0) };
 			T pCam[3];
-			ceres::AngleAxisRotatePoint(pose, board, pCam);
-			pCam[0] += pose[3];
-			pCam[1] += pose[4];
-			pCam[2] += pose[5];
+			pCam[0] = R[0] * c.X + R[3] * c.Y + pose[3];
+			pCam[1] = R[1] * c.X + R[4] * c.Y + pose[4];
+			pCam[2] = R[2] * c.X + R[5] * c.Y + pose[5];
 			// A corner at or behind the camera plane: tell Ceres the step is invalid.
 			if (!(pCam[2] > T(1e-9)))
 				return false;

@@ -8,6 +8,7 @@
 #include <chrono>
 #include <cstdio>
 #include <cstring>
+#include <ctime>
 #include <functional>
 #include <vector>
 
@@ -27,11 +28,23 @@ double median(std::vector<double> v)
 	return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
 }
 
-double timeMs(const std::function<void()> &f)
+double threadCpuMs()
 {
+	timespec ts{};
+	clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+	return ts.tv_sec * 1e3 + ts.tv_nsec * 1e-6;
+}
+
+// Wall-clock ms; the calling thread's CPU ms go to *cpu (on a shared, busy
+// machine CPU time is the steadier figure; everything here is single-threaded).
+double timeMs(const std::function<void()> &f, std::vector<double> *cpu)
+{
+	const double c0 = threadCpuMs();
 	const auto t0 = std::chrono::steady_clock::now();
 	f();
-	return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+	const double wall = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+	cpu->push_back(threadCpuMs() - c0);
+	return wall;
 }
 
 } // namespace
@@ -50,8 +63,9 @@ int main(int argc, char **argv)
 	for (const auto &p : pattern.boardPoints())
 		board.emplace_back(p.x, p.y, p.z);
 
-	std::printf("%6s %12s %12s %8s %10s %10s %14s\n", "views", "ours ms", "opencv ms", "ratio", "ours rms",
-		    "opencv rms", "incremental ms");
+	std::printf("medians; wall ms (thread CPU ms)\n");
+	std::printf("%6s %20s %22s %8s %10s %10s %20s\n", "views", "ours", "calibrateCamera", "ratio", "ours rms",
+		    "opencv rms", "incremental");
 	for (int n : { 10, 40, 200 }) {
 		const auto poses = generatePoses(cam, pattern, n + 1, 1234 + n);
 		if (static_cast<int>(poses.size()) != n + 1) {
@@ -62,13 +76,14 @@ int main(int argc, char **argv)
 		const std::vector<ViewObservation> views(all.begin(), all.begin() + n);
 
 		const int runsOurs = quick ? 3 : 9;
-		const int runsCv = quick ? 1 : (n >= 200 ? 3 : 5);
+		const int runsCv = quick || n >= 200 ? 1 : 5; // calibrateCamera takes ~1.5 min at 200 views
 		Calibrator calibrator;
 		CalibrationError err;
 		std::optional<Calibration> ours;
-		std::vector<double> tOurs;
+		std::vector<double> tOurs, cOurs;
 		for (int r = 0; r < runsOurs; ++r)
-			tOurs.push_back(timeMs([&] { ours = calibrator.calibrate(pattern, cam.imageSize, views, &err); }));
+			tOurs.push_back(timeMs([&] { ours = calibrator.calibrate(pattern, cam.imageSize, views, &err); },
+					       &cOurs));
 		if (!ours) {
 			std::fprintf(stderr, "calibration failed: %s\n", err.message.c_str());
 			return 1;
@@ -79,34 +94,41 @@ int main(int argc, char **argv)
 		for (const auto &v : views)
 			img.push_back(v.imagePoints);
 		double cvRms = 0.0;
-		std::vector<double> tCv;
+		std::vector<double> tCv, cCv;
 		for (int r = 0; r < runsCv; ++r) {
-			tCv.push_back(timeMs([&] {
-				cv::Mat K, dist;
-				std::vector<cv::Mat> rv, tv;
-				cvRms = cv::calibrateCamera(obj, img, cam.imageSize, K, dist, rv, tv);
-			}));
+			tCv.push_back(timeMs(
+				[&] {
+					cv::Mat K, dist;
+					std::vector<cv::Mat> rv, tv;
+					cvRms = cv::calibrateCamera(obj, img, cam.imageSize, K, dist, rv, tv);
+				},
+				&cCv));
 		}
 
 		// Incremental: the previous result on n views, re-solved with one more.
-		std::vector<double> tInc;
+		std::vector<double> tInc, cInc;
+		std::optional<Calibration> next;
 		if (n >= 40) {
-			std::optional<Calibration> next;
 			for (int r = 0; r < runsOurs; ++r)
-				tInc.push_back(timeMs([&] {
-					next = calibrator.calibrate(pattern, cam.imageSize, all, &err, &*ours);
-				}));
+				tInc.push_back(timeMs(
+					[&] { next = calibrator.calibrate(pattern, cam.imageSize, all, &err, &*ours); }, &cInc));
 			if (!next || !next->summary.warmStarted) {
 				std::fprintf(stderr, "warm re-solve failed: %s\n", err.message.c_str());
 				return 1;
 			}
 		}
 		const double mo = median(tOurs), mc = median(tCv);
-		char inc[32] = "-";
+		char inc[48] = "-";
 		if (!tInc.empty())
-			std::snprintf(inc, sizeof(inc), "%.2f", median(tInc));
-		std::printf("%6d %12.2f %12.2f %8.4f %10.6f %10.6f %14s   (%s)\n", n, mo, mc, mo / mc, ours->rms, cvRms, inc,
-			    ours->summary.brief().c_str());
+			std::snprintf(inc, sizeof(inc), "%.2f (%.2f)", median(tInc), median(cInc));
+		char a[48], b[48];
+		std::snprintf(a, sizeof(a), "%.2f (%.2f)", mo, median(cOurs));
+		std::snprintf(b, sizeof(b), "%.1f (%.1f)", mc, median(cCv));
+		std::printf("%6d %20s %22s %8.4f %10.6f %10.6f %20s\n", n, a, b, median(cOurs) / median(cCv), ours->rms,
+			    cvRms, inc);
+		std::printf("       full: %s\n", ours->summary.brief().c_str());
+		if (next)
+			std::printf("       incremental: %s\n", next->summary.brief().c_str());
 		std::fflush(stdout);
 	}
 	return 0;

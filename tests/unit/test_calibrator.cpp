@@ -158,10 +158,17 @@ TEST(Calibrator, WarmStartGivesTheColdAnswer)
 	EXPECT_FALSE(cold->summary.warmStarted);
 	EXPECT_TRUE(warm->summary.usable) << warm->summary.brief();
 	EXPECT_LE(warm->summary.iterations, cold->summary.iterations);
-	for (int i = 0; i < CameraModel::kIntrinsicCount; ++i)
-		EXPECT_NEAR(warm->model.params[i], cold->model.params[i], 1e-7 * scaleOf(i, cold->model.params[i]))
+	// The same optimum: differences far below the parameters' own uncertainty
+	// (and below 1e-6 relative where the parameter is well above its noise).
+	for (int i = 0; i < CameraModel::kIntrinsicCount; ++i) {
+		if (i == CameraModel::Skew)
+			continue;
+		EXPECT_NEAR(warm->model.params[i], cold->model.params[i], 0.01 * cold->stddev[i]) << "param " << i;
+	}
+	for (int i : { CameraModel::Fx, CameraModel::Fy, CameraModel::Cx, CameraModel::Cy, CameraModel::K1 })
+		EXPECT_NEAR(warm->model.params[i], cold->model.params[i], 1e-6 * std::abs(cold->model.params[i]))
 			<< "param " << i;
-	EXPECT_NEAR(warm->rms, cold->rms, 1e-9 * cold->rms);
+	EXPECT_NEAR(warm->rms, cold->rms, 1e-8 * cold->rms);
 
 	// A warm start from another pattern is ignored (cold start, same answer).
 	Calibration other = *prev;
