@@ -61,6 +61,9 @@ public:
 	virtual std::string describe() const = 0;
 	// Settings worth recording in the output's provenance (format, size, fps, controls).
 	virtual std::map<std::string, std::string> provenance() const { return {}; }
+	// Device control locks from the configuration (name -> value, e.g. "focus",
+	// "exposure", "wb"); drivers without controls ignore them.
+	virtual void setControls(const std::map<std::string, std::string> &controls) { (void)controls; }
 
 	const std::string &lastError() const { return lastError_; }
 

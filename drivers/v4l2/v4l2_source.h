@@ -52,7 +52,7 @@ public:
 	// Control locks from the configuration ("focus", "exposure", "wb", "gain" or a
 	// device control name), merged over the URI's; applied on start(), and at once
 	// when the device is open.
-	void setControls(const std::map<std::string, std::string> &controls);
+	void setControls(const std::map<std::string, std::string> &controls) override;
 	// Find this camera again by identity on open() (what the pipeline knew before a replug).
 	void setExpectedIdentity(const SourceIdentity &identity);
 

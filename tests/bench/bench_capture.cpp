@@ -6,6 +6,7 @@
 
 #include <benchmark/benchmark.h>
 
+#include <cstdlib>
 #include <filesystem>
 #include <functional>
 
@@ -26,7 +27,9 @@ constexpr int kW = 1280, kH = 720;
 // A 720p grey frame from the bundled chessboard images (resized), or a synthetic board.
 cv::Mat sourceGrey()
 {
-	cv::Mat g = cv::imread(std::string(CALIBD_TEST_DATA) + "/opencv-left/left01.jpg", cv::IMREAD_GRAYSCALE);
+	const char *env = std::getenv("CALIBD_TEST_DATA"); // the kernel guest has its own copy
+	const std::string dir = env ? env : CALIBD_TEST_DATA;
+	cv::Mat g = cv::imread(dir + "/opencv-left/left01.jpg", cv::IMREAD_GRAYSCALE);
 	if (g.empty()) {
 		g.create(kH, kW, CV_8UC1);
 		for (int y = 0; y < kH; ++y)

@@ -35,6 +35,7 @@ for d in /sys/dev/char/*; do echo "I:1" > "/run/udev/data/c${d##*/}"; done
 export LD_LIBRARY_PATH=/lib/x86_64-linux-gnu
 export LIBCAMERA_LOG_LEVELS='*:WARN'
 export HOME=/tmp
+export CALIBD_TEST_DATA=/data
 TIMEOUT=$(cat /test-timeout 2>/dev/null || echo 120)
 
 for t in $(cat /tests.txt); do
@@ -54,6 +55,9 @@ for t in $(cat /tests.txt); do
 	secs=$(( $(date +%s) - start ))
 	sed 's/^/  | /' /tmp/$t.log | tail -n 60
 	detail=$(grep '^DETAIL: ' /tmp/$t.log | tail -n 1 | cut -c9-)
+	if [ "$t" = bench_capture_replay ]; then # "name real cpu iterations" per benchmark
+		detail="guest (TCG) per frame: $(awk '/^BM_/{printf "%s %s %s cpu; ", $1, $4, $5}' /tmp/$t.log)"
+	fi
 	case $rc in
 	0) status=PASS ;;
 	77) status=SKIP ;;

@@ -110,9 +110,17 @@ int testLibcamera()
 	if (defFormat != "BGR888" && defFormat != "RGB888")
 		return result(kFail, "vimc default format is " + defFormat + ", expected BGR888/RGB888");
 
-	Run small = capture(std::to_string(index) + "?width=640&height=480", want);
-	if (std::string bad = checkRun(small, want, 640, 480); !bad.empty())
-		return result(kFail, "640x480 by index: " + bad);
+	// vimc's scaler wants widths in steps of 12 (640 becomes 636): a size it cannot
+	// do must be refused with what it would do; one it can must come out as asked.
+	Run odd = capture(std::to_string(index) + "?width=640&height=480", 1);
+	if (odd.error.empty() && odd.size != cv::Size(640, 480))
+		return result(kFail, "640x480 opened but delivered other frames");
+	if (!odd.error.empty() && odd.error.find("640x480") == std::string::npos)
+		return result(kFail, "640x480 refused without saying so: " + odd.error);
+	note("640x480 -> " + (odd.error.empty() ? std::string("accepted") : odd.error));
+	Run small = capture(std::to_string(index) + "?width=960&height=540", want);
+	if (std::string bad = checkRun(small, want, 960, 540); !bad.empty())
+		return result(kFail, "960x540 by index: " + bad);
 
 	std::unique_ptr<FrameSource> none = LibcameraSource::create("no-such-camera", &error);
 	if (!none || none->open() == 0)
@@ -125,7 +133,8 @@ int testLibcamera()
 	return result(kPass, std::to_string(def.frames) + " frames " + defFormat + " " +
 				     std::to_string(def.size.width) + "x" + std::to_string(def.size.height) + " and " +
 				     std::to_string(small.frames) + " frames " + small.provenance.at("format") +
-				     " 640x480 from '" + ids[index] + "'; unknown id lists the cameras");
+				     " 960x540 from '" + ids[index] + "'; 640x480 " + (odd.error.empty() ? "accepted" : "refused clearly") +
+				     "; unknown id lists the cameras");
 }
 
 } // namespace calibd::ktest

@@ -36,6 +36,7 @@ HERE="$(cd "$(dirname "$0")" && pwd)"
 CACHE="$BUILD/kernel-cache"
 mkdir -p "$CACHE/debs" "$(dirname "$RESULTS")"
 rm -f "$RESULTS"
+QEMU="${CALIBD_KTEST_QEMU:-qemu-system-x86_64}"
 QEMU_TIMEOUT="${CALIBD_KTEST_QEMU_TIMEOUT:-900}"
 TEST_TIMEOUT="${CALIBD_KTEST_TEST_TIMEOUT:-150}"
 
@@ -52,7 +53,7 @@ as_root() {
 
 # 1. Tools (installed through the project's setup script when missing).
 have_tools() {
-	command -v qemu-system-x86_64 >/dev/null && [ -x /bin/busybox ] && command -v cpio >/dev/null &&
+	command -v "$QEMU" >/dev/null && [ -x /bin/busybox ] && command -v cpio >/dev/null &&
 		command -v depmod >/dev/null && command -v modprobe >/dev/null && command -v xz >/dev/null &&
 		command -v apt-get >/dev/null && command -v dpkg-deb >/dev/null &&
 		! ldd /bin/busybox >/dev/null 2>&1
@@ -189,7 +190,7 @@ log "initramfs $(du -h "$INITRD" | cut -f1)"
 LOG="$BUILD/kernel-console.log"
 log "booting under qemu (console log: $LOG)"
 started=$(date +%s)
-timeout --kill-after=10 "$QEMU_TIMEOUT" qemu-system-x86_64 -accel tcg -m 3072 -smp 1 -nographic -no-reboot \
+timeout --kill-after=10 "$QEMU_TIMEOUT" "$QEMU" -accel tcg -m 3072 -smp 1 -nographic -no-reboot \
 	-kernel "$VMLINUZ" -initrd "$INITRD" \
 	-append "console=ttyS0 panic=-1 quiet loglevel=3 rdinit=/init" </dev/null >"$LOG" 2>&1
 qrc=$?
