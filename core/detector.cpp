@@ -32,6 +32,7 @@ struct SearchJob {
 	cv::Size pattern;
 	DetectorOptions::Method method = DetectorOptions::Method::Classic;
 	bool fallbackToSB = true;
+	Clock::time_point fallbackLatestStart; // start SB only before this
 };
 
 SearchResult runSearch(const SearchJob &job)
@@ -48,7 +49,8 @@ SearchResult runSearch(const SearchJob &job)
 								    cv::CALIB_CB_FAST_CHECK);
 			// The sector-based detector is slower; only try it when the
 			// quick check sees chessboard-like structure.
-			if (!r.found && job.fallbackToSB && cv::checkChessboard(job.image, job.pattern))
+			if (!r.found && job.fallbackToSB && Clock::now() < job.fallbackLatestStart &&
+			    cv::checkChessboard(job.image, job.pattern))
 				r.found = cv::findChessboardCornersSB(job.image, job.pattern, r.corners,
 								      cv::CALIB_CB_NORMALIZE_IMAGE);
 		}
@@ -347,6 +349,8 @@ bool DetectorOptions::isValid(std::string *error) const
 		return fail("borderMarginSquares must be between 0 and 5");
 	if (!std::isfinite(halfWindowFraction) || halfWindowFraction <= 0.0 || halfWindowFraction > 1.0)
 		return fail("halfWindowFraction must be > 0 and <= 1");
+	if (!std::isfinite(fallbackMinBudgetMs) || fallbackMinBudgetMs < 0.0)
+		return fail("fallbackMinBudgetMs must be >= 0");
 	if (minHalfWindow < 1 || maxHalfWindow < minHalfWindow || maxHalfWindow > 50)
 		return fail("need 1 <= minHalfWindow <= maxHalfWindow <= 50");
 	return true;
@@ -388,8 +392,11 @@ Detection Detector::detect(const Frame &frame) const
 Detection Detector::detect(const cv::Mat &input) const
 {
 	const auto t0 = Clock::now();
-	const auto deadline = t0 + std::chrono::duration_cast<Clock::duration>(
-					   std::chrono::duration<double, std::milli>(options_.timeBudgetMs));
+	auto ms = [](double v) {
+		return std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double, std::milli>(v));
+	};
+	// The search ends early enough to leave the refinement (and a late wake-up) its share.
+	const auto deadline = t0 + ms(options_.timeBudgetMs - std::min(5.0, 0.2 * options_.timeBudgetMs));
 	Detection d;
 	d.imageSize = input.size();
 	d.failure = Detection::Failure::NoBoard;
@@ -434,6 +441,7 @@ Detection Detector::detect(const cv::Mat &input) const
 		job.pattern = cv::Size(cols, rows);
 		job.method = options_.method;
 		job.fallbackToSB = options_.fallbackToSB;
+		job.fallbackLatestStart = deadline - ms(options_.fallbackMinBudgetMs);
 
 		SearchResult found;
 		if (worker_->run(std::move(job), deadline, &found) == SearchWorker::Outcome::Timeout)

@@ -20,11 +20,17 @@ struct DetectorOptions {
 	// Try findChessboardCornersSB when the classic detector finds nothing but the
 	// quick check says a board is likely there (board-less frames never pay for it).
 	bool fallbackToSB = true;
+	// The SB fallback takes 100-300 ms on a 640-wide frame; it is only started when
+	// at least this much of the time budget is left (so with the default 40 ms
+	// budget a live stream never pays for it; an offline run with a budget of a
+	// second or more gets it).
+	double fallbackMinBudgetMs = 150.0;
 	// Frames wider than this are searched on a downscaled copy (the corners are
 	// then refined at full resolution). 0 disables downscaling.
 	int maxSearchWidth = 640;
-	// Time budget per frame in ms for the search stage; a frame that would take
-	// longer is given up as Failure::Timeout.
+	// Time budget per frame in ms, from the call to detect() to its return; the
+	// search is given up (Failure::Timeout) early enough to leave the refinement
+	// its share (20% of the budget, at most 5 ms).
 	double timeBudgetMs = 40.0;
 	// A board whose corners come closer to the image border than this margin
 	// (in multiples of the corner spacing) counts as partial.

@@ -1,0 +1,188 @@
+// Detection time per 1280x720 frame: our Detector (default options: search on a
+// 640-wide copy, FAST_CHECK first, 40 ms deadline) beside plain
+// cv::findChessboardCorners (default flags, full resolution) on the same frames:
+//   board   — the 13 opencv-left images upscaled to 1280x720;
+//   blank   — board-less frames: flat grey, sensor noise, a smooth gradient;
+//   clutter — board-less scenes of random rectangles, lines, text and circles,
+//             plus blurred boards (sigma 6 px), the frames that make the classic
+//             detector slow.
+// Prints median and max per class, and how often each found a board / timed out.
+// Plain OpenCV is timed on all board frames but only a few cluttered ones (it
+// takes seconds each; on noise frames minutes) and none of the blank ones.
+// Targets: <= 8 ms median with a board, <= 10 ms median and <= 40 ms max without.
+//
+//   bench_detect [--quick]
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <cstring>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include <opencv2/calib3d.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "detector.h"
+
+using namespace calibd;
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+struct Stats {
+	std::vector<double> ms;
+	int found = 0;
+	int timeouts = 0;
+
+	double median() const
+	{
+		std::vector<double> v = ms;
+		std::sort(v.begin(), v.end());
+		const size_t n = v.size();
+		return n == 0 ? 0.0 : (n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]));
+	}
+	double max() const { return ms.empty() ? 0.0 : *std::max_element(ms.begin(), ms.end()); }
+};
+
+cv::Mat clutter(cv::RNG &rng, cv::Size size)
+{
+	cv::Mat img(size, CV_8UC1, cv::Scalar(rng.uniform(60, 200)));
+	for (int i = 0; i < 60; ++i) {
+		const cv::Point a(rng.uniform(0, size.width), rng.uniform(0, size.height));
+		const cv::Point b(rng.uniform(0, size.width), rng.uniform(0, size.height));
+		const cv::Scalar c(rng.uniform(0, 256));
+		switch (rng.uniform(0, 4)) {
+		case 0:
+			cv::rectangle(img, a, a + cv::Point(rng.uniform(10, 200), rng.uniform(10, 200)), c, cv::FILLED);
+			break;
+		case 1:
+			cv::line(img, a, b, c, rng.uniform(1, 6), cv::LINE_AA);
+			break;
+		case 2:
+			cv::putText(img, "calibd 0123 ABC", a, cv::FONT_HERSHEY_SIMPLEX, rng.uniform(0.5, 3.0), c,
+				    rng.uniform(1, 4), cv::LINE_AA);
+			break;
+		default:
+			cv::circle(img, a, rng.uniform(5, 80), c, rng.uniform(-1, 5), cv::LINE_AA);
+		}
+	}
+	// Small checker-like patches: square blobs that pass a quick look.
+	for (int i = 0; i < 6; ++i) {
+		const cv::Point o(rng.uniform(0, size.width - 120), rng.uniform(0, size.height - 120));
+		const int s = rng.uniform(12, 30);
+		for (int y = 0; y < 3; ++y)
+			for (int x = 0; x < 3; ++x)
+				if ((x + y) % 2 == 0)
+					cv::rectangle(img, o + cv::Point(x * s, y * s), o + cv::Point((x + 1) * s, (y + 1) * s),
+						      cv::Scalar(20), cv::FILLED);
+	}
+	cv::Mat noise(size, CV_8UC1);
+	rng.fill(noise, cv::RNG::NORMAL, 0, 6);
+	cv::add(img, noise, img);
+	return img;
+}
+
+double runMs(const std::function<void()> &f)
+{
+	const auto t0 = Clock::now();
+	f();
+	return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+}
+
+void report(const char *what, const Stats &ours, const Stats &plain)
+{
+	std::printf("%-8s %6zu | %8.2f %8.2f %6d %6d | %6zu %8.2f %8.2f %6d\n", what, ours.ms.size(), ours.median(),
+		    ours.max(), ours.found, ours.timeouts, plain.ms.size(), plain.median(), plain.max(), plain.found);
+}
+
+} // namespace
+
+int main(int argc, char **argv)
+{
+	const bool quick = argc > 1 && std::strcmp(argv[1], "--quick") == 0;
+	const int reps = quick ? 1 : 3;
+	const cv::Size size(1280, 720);
+	const char *names[] = { "left01.jpg", "left02.jpg", "left03.jpg", "left04.jpg", "left05.jpg",
+				"left06.jpg", "left07.jpg", "left08.jpg", "left09.jpg", "left11.jpg",
+				"left12.jpg", "left13.jpg", "left14.jpg" };
+
+	std::vector<cv::Mat> board, blank, cluttered;
+	for (const char *n : names) {
+		const cv::Mat img = cv::imread(std::string(CALIBD_TEST_DATA) + "/opencv-left/" + n, cv::IMREAD_GRAYSCALE);
+		if (img.empty()) {
+			std::fprintf(stderr, "cannot read %s\n", n);
+			return 1;
+		}
+		cv::Mat up;
+		cv::resize(img, up, size, 0, 0, cv::INTER_CUBIC);
+		board.push_back(up);
+	}
+	cv::RNG rng(2024);
+	for (int i = 0; i < 4; ++i) {
+		blank.emplace_back(size, CV_8UC1, cv::Scalar(40 + 50 * i));
+		cv::Mat noise(size, CV_8UC1);
+		rng.fill(noise, cv::RNG::NORMAL, 128, 10 + 10 * i);
+		blank.push_back(noise);
+		cv::Mat grad(size, CV_8UC1);
+		for (int y = 0; y < size.height; ++y)
+			for (int x = 0; x < size.width; ++x)
+				grad.at<uint8_t>(y, x) = static_cast<uint8_t>((x * (i + 1) / 7 + y / 5) & 0xff);
+		cv::GaussianBlur(grad, grad, cv::Size(0, 0), 3.0);
+		blank.push_back(grad);
+	}
+	const int nClutter = quick ? 10 : 30;
+	for (int i = 0; i < nClutter; ++i)
+		cluttered.push_back(clutter(rng, size));
+	for (int i = 0; i < 13; i += 2) {
+		cv::Mat b;
+		cv::GaussianBlur(board[i], b, cv::Size(0, 0), 6.0);
+		cluttered.push_back(b);
+	}
+
+	std::string err;
+	const PatternSpec pattern = *PatternSpec::parse("chessboard:9x6:0.025", &err);
+	const Detector det(pattern);
+
+	auto bench = [&](const std::vector<cv::Mat> &frames, Stats *ours, Stats *plain, size_t plainLimit) {
+		for (int r = 0; r < reps; ++r)
+			for (const auto &f : frames) {
+				Detection d;
+				ours->ms.push_back(runMs([&] { d = det.detect(f); }));
+				ours->found += d.found;
+				ours->timeouts += d.failure == Detection::Failure::Timeout;
+			}
+		// Plain OpenCV takes seconds (up to minutes on noise) per board-less
+		// frame: time it on a few of them only.
+		for (size_t i = 0; i < frames.size() && i < plainLimit; ++i) {
+			const cv::Mat &f = frames[i];
+			std::vector<cv::Point2f> corners;
+			bool found = false;
+			plain->ms.push_back(runMs([&] { found = cv::findChessboardCorners(f, pattern.size(), corners); }));
+			plain->found += found;
+		}
+	};
+
+	Stats ob, pb, on, pn, oc, pc;
+	bench(board, &ob, &pb, board.size());
+	bench(blank, &on, &pn, 0);
+	bench(cluttered, &oc, &pc, quick ? 2 : 6);
+
+	std::printf("1280x720 frames, detection time per frame in ms (ours: %d runs per frame; "
+		    "plain: cv::findChessboardCorners, default flags, full resolution, 1 run)\n",
+		    reps);
+	std::printf("%-8s %6s | %8s %8s %6s %6s | %6s %8s %8s %6s\n", "class", "runs", "median", "max", "found",
+		    "t/out", "plain", "median", "max", "found");
+	report("board", ob, pb);
+	report("blank", on, pn);
+	report("clutter", oc, pc);
+	Stats none = on;
+	none.ms.insert(none.ms.end(), oc.ms.begin(), oc.ms.end());
+	std::printf("targets: board median %.2f <= 8 ms %s; no board median %.2f <= 10 ms %s, max %.2f <= 40 ms %s\n",
+		    ob.median(), ob.median() <= 8.0 ? "ok" : "MISSED", none.median(),
+		    none.median() <= 10.0 ? "ok" : "MISSED", none.max(), none.max() <= 40.0 ? "ok" : "MISSED");
+	return 0;
+}
