@@ -1,11 +1,13 @@
 #include "once.h"
 
 #include <cstdio>
+#include <cstdlib>
 
 #include <nlohmann/json.hpp>
 #include <spdlog/spdlog.h>
 
 #include "calibration_json.h"
+#include "logging.h"
 
 namespace calibd {
 
@@ -33,6 +35,11 @@ void printHuman(const Calibration &c, const nlohmann::json &frames, const std::s
 
 int runOnce(OnceRequest request)
 {
+	// Logs go to stderr (stdout carries the result); a one-shot run reports
+	// warnings (skipped files, ...) unless CALIBD_LOG_LEVEL asks for more.
+	const char *level = getenv("CALIBD_LOG_LEVEL");
+	setupLogging(level ? level : "warn");
+
 	request.pipeline.oneShot = true;
 	request.pipeline.stateDir.clear();
 	request.pipeline.saveWhenDone = false;

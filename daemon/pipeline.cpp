@@ -126,6 +126,7 @@ int Pipeline::Impl::openSource(std::string *error)
 		loadJournal();
 	}
 
+	const bool firstOpen = !sourceDescriptionSet;
 	{
 		std::lock_guard lock(slotMutex);
 		sourceEnded = false;
@@ -134,6 +135,15 @@ int Pipeline::Impl::openSource(std::string *error)
 		isLossless = src->isLossless();
 		previousDetection.reset();
 	}
+	// Recorded stills are each looked at: their search gets seconds, not the
+	// live budget (a live stream must keep up; a directory of images must not
+	// lose a view to a busy machine). Set before the first frame flows.
+	if (firstOpen && isLossless && cfg.detector.timeBudgetMs < kStillsBudgetMs) {
+		DetectorOptions opts = cfg.detector;
+		opts.timeBudgetMs = kStillsBudgetMs;
+		detector = Detector(cfg.pattern, opts);
+	}
+	sourceDescriptionSet = true;
 	sourceProvenance = src->provenance();
 	sourceDescription = src->describe();
 

@@ -21,6 +21,7 @@ namespace calibd {
 struct Pipeline::Impl {
 	using Clock = std::chrono::steady_clock;
 	static constexpr size_t kMaxTimes = 100000;
+	static constexpr double kStillsBudgetMs = 10000.0;
 
 	Impl(const PipelineConfig &c, EventSink s);
 
@@ -91,6 +92,7 @@ struct Pipeline::Impl {
 	bool haveIdentity = false;
 	std::map<std::string, std::string> sourceProvenance;
 	std::string sourceDescription;
+	bool sourceDescriptionSet = false;
 	std::unique_ptr<ViewJournal> journal;
 
 	// The latest-frame slot, guarded by `slotMutex`.
