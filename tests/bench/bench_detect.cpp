@@ -17,6 +17,7 @@
 #include <chrono>
 #include <cstdio>
 #include <cstring>
+#include <ctime>
 #include <functional>
 #include <string>
 #include <vector>
@@ -33,8 +34,16 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
+double cpuMs()
+{
+	timespec ts{};
+	clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+	return ts.tv_sec * 1e3 + ts.tv_nsec * 1e-6;
+}
+
 struct Stats {
 	std::vector<double> ms;
+	std::vector<double> cpu; // process CPU time (all threads): what the frame cost, load aside
 	int found = 0;
 	int timeouts = 0;
 
@@ -46,6 +55,12 @@ struct Stats {
 		return n == 0 ? 0.0 : (n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]));
 	}
 	double max() const { return ms.empty() ? 0.0 : *std::max_element(ms.begin(), ms.end()); }
+	double cpuMedian() const
+	{
+		std::vector<double> v = cpu;
+		std::sort(v.begin(), v.end());
+		return v.empty() ? 0.0 : v[v.size() / 2];
+	}
 };
 
 cv::Mat clutter(cv::RNG &rng, cv::Size size)
@@ -95,8 +110,9 @@ double runMs(const std::function<void()> &f)
 
 void report(const char *what, const Stats &ours, const Stats &plain)
 {
-	std::printf("%-8s %6zu | %8.2f %8.2f %6d %6d | %6zu %8.2f %8.2f %6d\n", what, ours.ms.size(), ours.median(),
-		    ours.max(), ours.found, ours.timeouts, plain.ms.size(), plain.median(), plain.max(), plain.found);
+	std::printf("%-8s %6zu | %8.2f %8.2f %8.2f %6d %6d | %6zu %8.2f %8.2f %6d\n", what, ours.ms.size(),
+		    ours.median(), ours.max(), ours.cpuMedian(), ours.found, ours.timeouts, plain.ms.size(),
+		    plain.median(), plain.max(), plain.found);
 }
 
 } // namespace
@@ -151,7 +167,9 @@ int main(int argc, char **argv)
 		for (int r = 0; r < reps; ++r)
 			for (const auto &f : frames) {
 				Detection d;
+				const double c0 = cpuMs();
 				ours->ms.push_back(runMs([&] { d = det.detect(f); }));
+				ours->cpu.push_back(cpuMs() - c0);
 				ours->found += d.found;
 				ours->timeouts += d.failure == Detection::Failure::Timeout;
 			}
@@ -174,8 +192,8 @@ int main(int argc, char **argv)
 	std::printf("1280x720 frames, detection time per frame in ms (ours: %d runs per frame; "
 		    "plain: cv::findChessboardCorners, default flags, full resolution, 1 run)\n",
 		    reps);
-	std::printf("%-8s %6s | %8s %8s %6s %6s | %6s %8s %8s %6s\n", "class", "runs", "median", "max", "found",
-		    "t/out", "plain", "median", "max", "found");
+	std::printf("%-8s %6s | %8s %8s %8s %6s %6s | %6s %8s %8s %6s\n", "class", "runs", "median", "max",
+		    "cpu med", "found", "t/out", "plain", "median", "max", "found");
 	report("board", ob, pb);
 	report("blank", on, pn);
 	report("clutter", oc, pc);
