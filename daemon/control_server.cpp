@@ -43,6 +43,10 @@ constexpr uint64_t kListenerId = 0;
 constexpr size_t kReadChunk = 16 * 1024;
 constexpr size_t kMaxReadPerDispatch = 256 * 1024;
 constexpr auto kClosingGrace = std::chrono::seconds(5);
+// A refused client is kept this long (or until it hangs up) so that it can send its
+// request and read why it was refused; at most kMaxLingering of them at once.
+constexpr auto kLingerTime = std::chrono::seconds(1);
+constexpr size_t kMaxLingering = 64;
 
 int fail(std::string *error, const std::string &what, int err)
 {
@@ -64,6 +68,7 @@ struct ControlServer::Client {
 	bool deferred = false;
 	bool eof = false;      // the peer will send nothing more
 	bool closing = false;  // close once `out` is flushed
+	bool linger = false;   // refused: kept until it hangs up or kLingerTime passes
 	bool wantWrite = false;
 	std::chrono::steady_clock::time_point lastActive;
 
@@ -94,7 +99,7 @@ size_t ControlServer::watcherCount() const
 {
 	size_t n = 0;
 	for (const auto &[id, c] : clients_)
-		n += c->watch ? 1 : 0;
+		n += c->watch && c->fd.isValid() ? 1 : 0;
 	return n;
 }
 
@@ -150,7 +155,7 @@ int ControlServer::listen(int inheritedFd, std::string *error)
 			return fail(error, "chmod '" + path + "'", errno);
 		if (options_.group && ::chown(path.c_str(), uid_t(-1), *options_.group) < 0)
 			return fail(error, "chown '" + path + "' to the socket group", errno);
-		if (::listen(s.get(), 64) < 0)
+		if (::listen(s.get(), 256) < 0)
 			return fail(error, "listen '" + path + "'", errno);
 		listen_ = std::move(s);
 	}
@@ -230,12 +235,36 @@ bool ControlServer::authorized(int fd, const PeerInfo &peer) const
 	return false;
 }
 
-void ControlServer::refuse(int fd, const char *code, const std::string &message)
+void ControlServer::refuse(UniqueFd fd, const PeerInfo &peer, const char *code, const std::string &message)
 {
-	const std::string line = protocol::encodeLine(protocol::errorReply(code, message));
-	// A fresh socket's buffer takes one short line; if not, the client loses only the reason.
-	[[maybe_unused]] ssize_t n = ::send(fd, line.data(), line.size(), MSG_NOSIGNAL | MSG_DONTWAIT);
 	counters_[code]++;
+	const std::string line = protocol::encodeLine(protocol::errorReply(code, message));
+	if (lingering_ >= kMaxLingering) {
+		// A fresh socket's buffer takes one short line; the client may miss it if it
+		// writes first, but a flood of refused clients costs nothing.
+		[[maybe_unused]] ssize_t n = ::send(fd.get(), line.data(), line.size(), MSG_NOSIGNAL | MSG_DONTWAIT);
+		return;
+	}
+	// Keep the connection for a moment, reading and discarding, so that a client
+	// that writes its request first does not get EPIPE instead of the reason.
+	auto c = std::make_unique<Client>(options_.maxLineBytes);
+	c->id = nextId_++;
+	c->peer = peer;
+	c->closing = true;
+	c->linger = true;
+	c->lastActive = std::chrono::steady_clock::now();
+	epoll_event ev{};
+	ev.events = EPOLLIN | EPOLLRDHUP;
+	ev.data.u64 = c->id;
+	if (epoll_ctl(epoll_.get(), EPOLL_CTL_ADD, fd.get(), &ev) < 0) {
+		[[maybe_unused]] ssize_t n = ::send(fd.get(), line.data(), line.size(), MSG_NOSIGNAL | MSG_DONTWAIT);
+		return;
+	}
+	c->fd = std::move(fd);
+	lingering_++;
+	Client &ref = *c;
+	clients_.emplace(c->id, std::move(c));
+	sendLine(ref, line);
 }
 
 void ControlServer::acceptClients()
@@ -259,13 +288,13 @@ void ControlServer::acceptClients()
 		if (!authorized(fd.get(), peer)) {
 			spdlog::warn("control socket: refused uid {} gid {} pid {}: not root, not our user, not in the socket group",
 				     peer.uid, peer.gid, peer.pid);
-			refuse(fd.get(), protocol::code::kUnauthorized,
+			refuse(std::move(fd), peer, protocol::code::kUnauthorized,
 			       "uid " + std::to_string(peer.uid) + " may not use this socket");
 			continue;
 		}
-		if (clients_.size() >= options_.maxClients) {
-			spdlog::warn("control socket: refused pid {}: {} clients already", peer.pid, clients_.size());
-			refuse(fd.get(), protocol::code::kTooManyClients,
+		if (clients_.size() - lingering_ >= options_.maxClients) {
+			spdlog::warn("control socket: refused pid {}: {} clients already", peer.pid, clients_.size() - lingering_);
+			refuse(std::move(fd), peer, protocol::code::kTooManyClients,
 			       "too many clients (" + std::to_string(options_.maxClients) + ")");
 			continue;
 		}
@@ -305,9 +334,9 @@ void ControlServer::readClient(Client &c)
 			break;
 		}
 		total += size_t(n);
-		c.lastActive = std::chrono::steady_clock::now();
 		if (c.watch || c.closing)
 			continue; // a watcher's input is ignored; a closing client's is moot
+		c.lastActive = std::chrono::steady_clock::now();
 		c.reader.append(std::string_view(buf, size_t(n)));
 		processLines(c);
 		if (!clients_.count(c.id) || std::find(doomed_.begin(), doomed_.end(), c.id) != doomed_.end())
@@ -436,7 +465,7 @@ void ControlServer::flush(Client &c)
 	if (c.pendingOut() == 0) {
 		c.out.clear();
 		c.outStart = 0;
-		if ((c.closing || c.eof) && !c.deferred) {
+		if ((c.closing || c.eof) && !c.deferred && !c.linger) {
 			drop(c.id, nullptr);
 			return;
 		}
@@ -466,6 +495,8 @@ void ControlServer::drop(uint64_t id, const char *why)
 	}
 	epoll_ctl(epoll_.get(), EPOLL_CTL_DEL, it->second->fd.get(), nullptr);
 	it->second->fd.reset();
+	if (it->second->linger)
+		lingering_--;
 	doomed_.push_back(id);
 }
 
@@ -474,6 +505,10 @@ void ControlServer::tick(std::chrono::steady_clock::time_point now)
 	for (auto &[id, c] : clients_) {
 		if (!c->fd.isValid())
 			continue;
+		if (c->linger && now - c->lastActive > kLingerTime) {
+			drop(id, nullptr);
+			continue;
+		}
 		if ((c->closing || c->eof) && now - c->lastActive > kClosingGrace) {
 			drop(id, "did not read its last reply");
 			continue;

@@ -87,7 +87,7 @@ public:
 
 	void setGroup(std::optional<gid_t> group) { options_.group = group; }
 	void setLimits(size_t maxClients, std::chrono::milliseconds idleTimeout);
-	size_t clientCount() const { return clients_.size(); }
+	size_t clientCount() const { return clients_.size() - lingering_; }
 	size_t watcherCount() const;
 	const std::string &boundPath() const { return boundPath_; }
 	// Counters for status: accepted, refused (unauthorized, too many), dropped.
@@ -98,7 +98,7 @@ private:
 
 	void acceptClients();
 	bool authorized(int fd, const PeerInfo &peer) const;
-	void refuse(int fd, const char *code, const std::string &message);
+	void refuse(UniqueFd fd, const PeerInfo &peer, const char *code, const std::string &message);
 	void readClient(Client &c);
 	void processLines(Client &c);
 	void handleLine(Client &c, const std::string &line);
@@ -116,6 +116,7 @@ private:
 	std::map<uint64_t, std::unique_ptr<Client>> clients_;
 	std::vector<uint64_t> doomed_;        // dropped during dispatch, erased after it
 	uint64_t nextId_ = 1;
+	size_t lingering_ = 0;                // refused clients kept briefly (see refuse())
 	std::map<std::string, uint64_t> counters_;
 };
 

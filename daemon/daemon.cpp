@@ -567,7 +567,7 @@ Daemon::Outcome Daemon::cmdSave(Camera &cam, const protocol::Request &req)
 		return replyError(code::kBadRequest, "camera '" + cam.config.pipeline.name +
 							     "' has no output configured; give a \"path\"");
 	const int ret = cam.pipeline->save(path, &written, &error);
-	if (ret == -EINVAL)
+	if (ret == -EINVAL || ret == -ENODATA)
 		return replyError(code::kNotReady, error);
 	if (ret < 0)
 		return replyError(code::kIoError, error);

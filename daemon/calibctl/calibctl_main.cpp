@@ -114,7 +114,7 @@ int watch(const Options &o, long count, double seconds)
 		std::string error;
 		auto e = client.receive(wait, &error);
 		if (!e) {
-			if (seconds > 0 && std::chrono::steady_clock::now() >= end)
+			if (seconds > 0 && client.timedOut())
 				return kOk;
 			return fail(error, kNoDaemon);
 		}

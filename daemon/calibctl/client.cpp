@@ -62,6 +62,7 @@ std::optional<nlohmann::json> Client::receive(std::chrono::milliseconds timeout,
 {
 	// Replies may be large (a snapshot), so the client accepts long lines.
 	const auto deadline = std::chrono::steady_clock::now() + timeout;
+	timedOut_ = false;
 	for (;;) {
 		std::string line;
 		const auto r = reader_.next(&line);
@@ -86,6 +87,7 @@ std::optional<nlohmann::json> Client::receive(std::chrono::milliseconds timeout,
 			const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(
 				deadline - std::chrono::steady_clock::now());
 			if (left.count() <= 0) {
+				timedOut_ = true;
 				*error = "no reply from the daemon within " + std::to_string(timeout.count() / 1000) + " s";
 				return std::nullopt;
 			}

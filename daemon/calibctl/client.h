@@ -24,9 +24,12 @@ public:
 	// Reads the next message. nullopt on timeout, hang-up or garbage (*error says which).
 	// A negative timeout waits forever.
 	std::optional<nlohmann::json> receive(std::chrono::milliseconds timeout, std::string *error);
+	// True when the last receive() gave up because the timeout passed.
+	bool timedOut() const { return timedOut_; }
 
 private:
 	int fd_ = -1;
+	bool timedOut_ = false;
 	protocol::LineReader reader_{ size_t(64) << 20 }; // snapshots come as one long line
 };
 

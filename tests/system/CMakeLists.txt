@@ -24,8 +24,10 @@ endif()
 
 find_program(SYSTEMD_ANALYZE systemd-analyze)
 if(SYSTEMD_ANALYZE)
+  # verify only warns about unknown keys; any message at all fails the test.
   add_test(NAME system_units_verify
-           COMMAND ${SYSTEMD_ANALYZE} verify ${PROJECT_BINARY_DIR}/systemd-verify/calibd.service
+           COMMAND sh -c "out=$(\"$0\" verify \"$1\" \"$2\" 2>&1); rc=$?; echo \"$out\"; [ $rc = 0 ] && [ -z \"$out\" ]"
+                   ${SYSTEMD_ANALYZE} ${PROJECT_BINARY_DIR}/systemd-verify/calibd.service
                    ${PROJECT_BINARY_DIR}/systemd-verify/calibd.socket)
   set_tests_properties(system_units_verify PROPERTIES LABELS system)
 endif()

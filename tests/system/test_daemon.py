@@ -86,13 +86,12 @@ class Daemon:
     def connectable(self):
         if self.proc.poll() is not None:
             raise AssertionError(f"calibd exited with {self.proc.returncode}:\n{self.tail()}")
-        try:
-            s = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
-            s.connect(self.socket)
-            s.close()
-            return True
-        except OSError:
-            return False
+        with socket.socket(socket.AF_UNIX, socket.SOCK_STREAM) as s:
+            try:
+                s.connect(self.socket)
+                return True
+            except OSError:
+                return False
 
     def tail(self, n=40):
         try:
@@ -306,19 +305,29 @@ class TestAllCommands(Base):
 
 
 class TestKillAndRestart(Base):
-    def cameras(self, src, autostart):
+    def cameras(self, src):
         return [{"name": "left", "source": "replay:" + src, "pattern": PATTERN, "output": "left.yaml",
-                 "autostart": "true" if autostart else "false", "gate": "{ mode: none }"}]
+                 "gate": "{ mode: none }"}]
+
+    @staticmethod
+    def blank_out(src):
+        """Leaves the camera (same directory, so the same identity) with one board-less
+        frame, so that after the restart only the journal can bring views back."""
+        for f in os.listdir(src):
+            os.unlink(os.path.join(src, f))
+        with open(os.path.join(src, "blank.pgm"), "wb") as f:
+            f.write(b"P5\n640 480\n255\n" + bytes([128]) * (640 * 480))
 
     def test_finished_session_survives_kill9(self):
         src = self.data_copy("left")
-        d = self.daemon(self.cameras(src, True))
+        d = self.daemon(self.cameras(src))
         before = self.wait_finished(d)
         _, [v1], _ = d.ctl("views", "--corners")
         _, [c1], _ = d.ctl("calibrate")
         d.stop(signal.SIGKILL)
 
-        d2 = self.daemon(self.cameras(src, False))
+        self.blank_out(src)
+        d2 = self.daemon(self.cameras(src))
         wait_until(lambda: d2.camera()["views"] == before["views"], 30, what="the views to be restored")
         _, [v2], _ = d2.ctl("views", "--corners")
         strip = lambda vs: [(v["id"], v["frame"], v["points"]) for v in vs["views"]]
@@ -334,8 +343,7 @@ class TestKillAndRestart(Base):
 
     def test_kill9_mid_session_keeps_every_reported_view(self):
         src = self.data_copy("left")
-        cams = self.cameras(src + "?fps=4", True)
-        d = self.daemon(cams)
+        d = self.daemon(self.cameras(src + "?fps=4"))
         seen = []
         watcher = subprocess.Popen([ARGS.calibctl, "--socket", d.socket, "--json", "watch"],
                                    stdout=subprocess.PIPE, text=True)
@@ -353,7 +361,8 @@ class TestKillAndRestart(Base):
         watcher.kill()
         watcher.wait()
 
-        d2 = self.daemon(self.cameras(src + "?fps=4", False))
+        self.blank_out(src)
+        d2 = self.daemon(self.cameras(src + "?fps=4"))
         def restored():
             _, [v], _ = d2.ctl("views")
             return [x["id"] for x in v["views"]] or None
@@ -418,8 +427,12 @@ class TestBadClients(Base):
         held, refused = [], 0
         for _ in range(60):
             s = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
-            s.settimeout(2)
-            s.connect(path)
+            for attempt in range(100):
+                try:
+                    s.connect(path)
+                    break
+                except BlockingIOError:  # backlog full for a moment on a loaded machine
+                    time.sleep(0.01)
             held.append(s)
         t0 = time.monotonic()
         for s in held:
@@ -442,7 +455,6 @@ class TestBadClients(Base):
                 pass
         self.assertGreaterEqual(refused, 60 - 32 - 1)
         # ...while others are still served promptly
-        rep = raw_request(path, {"v": 1, "cmd": "status"}) if False else None
         for s in held:
             s.close()
         t0 = time.monotonic()
