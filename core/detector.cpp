@@ -106,6 +106,12 @@ public:
 		return Outcome::Done;
 	}
 
+	bool busy()
+	{
+		std::lock_guard<std::mutex> lock(mutex_);
+		return busy_;
+	}
+
 private:
 	void loop()
 	{
@@ -379,6 +385,11 @@ Detector &Detector::operator=(const Detector &other)
 Detector::Detector(Detector &&) noexcept = default;
 Detector &Detector::operator=(Detector &&) noexcept = default;
 Detector::~Detector() = default;
+
+bool Detector::searching() const
+{
+	return worker_ && worker_->busy();
+}
 
 Detection Detector::detect(const Frame &frame) const
 {

@@ -99,6 +99,10 @@ public:
 	// Same, and copies the frame's sequence, timestamp and name into the result.
 	Detection detect(const Frame &frame) const;
 
+	// True while a search (possibly an abandoned one) is still running: a
+	// detect() call now would report Timeout at once.
+	bool searching() const;
+
 	const PatternSpec &pattern() const { return pattern_; }
 	const DetectorOptions &options() const { return options_; }
 

@@ -20,6 +20,7 @@
 #include <ctime>
 #include <functional>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include <opencv2/calib3d.hpp>
@@ -163,9 +164,17 @@ int main(int argc, char **argv)
 	const PatternSpec pattern = *PatternSpec::parse("chessboard:9x6:0.025", &err);
 	const Detector det(pattern);
 
+	std::vector<double> idleWaitMs;
 	auto bench = [&](const std::vector<cv::Mat> &frames, Stats *ours, Stats *plain, size_t plainLimit) {
 		for (int r = 0; r < reps; ++r)
 			for (const auto &f : frames) {
+				// Time each frame from an idle detector: frames that arrive while
+				// an abandoned search still runs get Timeout at once (counted in
+				// the unit tests), which would hide what a frame costs.
+				idleWaitMs.push_back(runMs([&] {
+					for (int i = 0; i < 20000 && det.searching(); ++i)
+						std::this_thread::sleep_for(std::chrono::milliseconds(1));
+				}));
 				Detection d;
 				const double c0 = cpuMs();
 				ours->ms.push_back(runMs([&] { d = det.detect(f); }));
@@ -199,6 +208,8 @@ int main(int argc, char **argv)
 	report("clutter", oc, pc);
 	Stats none = on;
 	none.ms.insert(none.ms.end(), oc.ms.begin(), oc.ms.end());
+	std::printf("longest wait for an abandoned search to end before the next frame: %.0f ms\n",
+		    *std::max_element(idleWaitMs.begin(), idleWaitMs.end()));
 	std::printf("targets: board median %.2f <= 8 ms %s; no board median %.2f <= 10 ms %s, max %.2f <= 40 ms %s\n",
 		    ob.median(), ob.median() <= 8.0 ? "ok" : "MISSED", none.median(),
 		    none.median() <= 10.0 ? "ok" : "MISSED", none.max(), none.max() <= 40.0 ? "ok" : "MISSED");
