@@ -376,7 +376,7 @@ class TestKillAndRestart(Base):
 class TestBadClients(Base):
     def test_misbehaving_clients_do_not_stall_the_daemon(self):
         src = self.data_copy("left")
-        d = self.daemon(cli=["--source", "replay:" + src + "?fps=30&loop=1", "--pattern", PATTERN])
+        d = self.daemon([{"name": "c", "source": "replay:" + src + "?fps=30&loop=1", "pattern": PATTERN}])
         path = d.socket
 
         # garbage and invalid JSON: error replies, the connection stays usable
@@ -458,16 +458,22 @@ class TestBadClients(Base):
         for s in held:
             s.close()
         t0 = time.monotonic()
-        rep = wait_until(lambda: raw_request(path, {"v": 1, "cmd": "status"}), 5, what="a status reply")
+        def served():
+            r = raw_request(path, {"v": 1, "cmd": "status"})
+            return r if r and r.get("ok") else None
+        rep = wait_until(served, 5, what="a status reply once the flood is gone")
         self.assertTrue(rep["ok"])
         self.assertLess(time.monotonic() - t0, 5)
 
-        # a silent client is closed after idle_timeout_s (5 s here; the command line keeps 60 s)
+        # a silent client is closed after idle_timeout_s (5 s in these configs)
+        s = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+        s.connect(path)
+        s.settimeout(15)
+        t0 = time.monotonic()
+        self.assertEqual(s.recv(1), b"")
+        self.assertGreater(time.monotonic() - t0, 3)
+        s.close()
         self.assertEqual(d.stop(), 0)
-
-
-class TestIdle(Base):
-    pass
 
 
 class TestUnauthorized(Base):
@@ -611,7 +617,9 @@ class TestNotify(Base):
         d.socket = path  # the daemon's own --socket path stays unused
         d.argv = ["sh", "-c", 'LISTEN_PID=$$ LISTEN_FDS=1 exec "$@"', "sh"] + d.argv
         self.daemons.append(d)
-        d.start(preexec_fn=lambda: os.dup2(fd, 3), pass_fds=(3,) if fd == 3 else ())
+        # fd 3 in the child is the listening socket (preexec runs before the fds
+        # not in pass_fds are closed).
+        d.start(preexec_fn=lambda: os.dup2(fd, 3), pass_fds=(3,))
         self.assertTrue(d.status()["ok"])
         self.assertFalse(os.path.exists(os.path.join(self.tmp, "control.sock")))
         self.assertEqual(d.stop(), 0)
