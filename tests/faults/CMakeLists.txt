@@ -1,0 +1,30 @@
+# Reliability tests: kill -9 during journal appends and saves, a full and a
+# read-only state directory (label `faults`), and a short soak (label `soak`).
+# They run calibd for real; the mount tests skip (77) where mounting is not permitted.
+
+# The bad-numerical-input unit test draws its views from the synthetic renderer
+# (tests/unit and tests/synthetic are added before this folder).
+if(TARGET test_bad_numerical_input AND TARGET calibd_renderer)
+  target_link_libraries(test_bad_numerical_input PRIVATE calibd_renderer)
+endif()
+
+find_package(Python3 COMPONENTS Interpreter)
+if(Python3_FOUND AND TARGET calibd)
+  set(FAULTS_PY ${CMAKE_CURRENT_SOURCE_DIR}/faults.py)
+  set(FAULTS_ARGS --calibd $<TARGET_FILE:calibd> --data ${CALIBD_TEST_DATA}/opencv-left)
+  set(CALIBD_FAULT_ROUNDS 30 CACHE STRING "kill -9 rounds of the faults_kill9 test")
+
+  add_test(NAME faults_kill9 COMMAND ${Python3_EXECUTABLE} ${FAULTS_PY} ${FAULTS_ARGS}
+                                     kill9 --rounds ${CALIBD_FAULT_ROUNDS})
+  set_tests_properties(faults_kill9 PROPERTIES LABELS faults TIMEOUT 900)
+
+  foreach(t disk-full read-only)
+    string(REPLACE "-" "_" name ${t})
+    add_test(NAME faults_${name} COMMAND ${Python3_EXECUTABLE} ${FAULTS_PY} ${FAULTS_ARGS} ${t})
+    set_tests_properties(faults_${name} PROPERTIES LABELS faults TIMEOUT 300 SKIP_RETURN_CODE 77)
+  endforeach()
+
+  add_test(NAME soak_short COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/soak.py ${FAULTS_ARGS}
+                                   --seconds 60 --sample 3)
+  set_tests_properties(soak_short PROPERTIES LABELS soak TIMEOUT 300)
+endif()
