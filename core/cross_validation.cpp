@@ -64,11 +64,10 @@ bool projectionDifferences(const CameraModel &a, const CameraModel &b, int cols,
 {
 	cols = std::max(cols, 2);
 	rows = std::max(rows, 2);
-	const double w = a.imageSize.width - 1.0, h = a.imageSize.height - 1.0;
 	std::vector<cv::Point2d> px, rays;
 	for (int r = 0; r < rows; r++) {
 		for (int c = 0; c < cols; c++) {
-			const cv::Point2d u(w * c / (cols - 1), h * r / (rows - 1));
+			const cv::Point2d u = gridPixel(a.imageSize, cols, rows, c, r);
 			cv::Point2d xy;
 			if (undistortPixel(a, u, &xy)) {
 				px.push_back(u);

@@ -12,7 +12,7 @@
 namespace calibd {
 
 struct CrossValidationOptions {
-	// Image grid the two models are compared on (corners included).
+	// Image grid the two models are compared on (see gridPixel()).
 	int gridCols = 16;
 	int gridRows = 12;
 	// Fit the rotation between the two camera frames before comparing.
@@ -58,7 +58,7 @@ CrossValidation crossValidate(const Calibrator &calibrator, const PatternSpec &p
 // Negative when no view gives a pose.
 double heldOutRms(const CameraModel &model, const PatternSpec &pattern, const std::vector<ViewObservation> &views);
 
-// project_b(rot(ray_a(u))) - u over a grid of pixels u (corners included), with
+// project_b(rot(ray_a(u))) - u over a grid of pixels u (see gridPixel()), with
 // `rot` the rotation that minimizes the differences when alignRotation (a
 // rotation of the camera frame is no error of the projection), identity
 // otherwise. False when no grid point maps.

@@ -166,15 +166,19 @@ std::optional<GateDecision> PoseGate::information(const Detection &det, const st
 	double worstNow, meanNow, worstNext, meanNext;
 	grid.summary(covNow, &worstNow, &meanNow);
 	grid.summary(covNext, &worstNext, &meanNext);
-	const bool worst = options_.metric == GateOptions::Metric::Worst;
-	const double before = worst ? worstNow : meanNow;
-	const double after = worst ? worstNext : meanNext;
-	if (!(before > 0.0) || !std::isfinite(after))
+	if (!(worstNow > 0.0) || !(meanNow > 0.0) || !std::isfinite(worstNext) || !std::isfinite(meanNext))
 		return std::nullopt;
-	const double gain = 1.0 - after / before;
+	const double gainWorst = 1.0 - worstNext / worstNow;
+	const double gainMean = 1.0 - meanNext / meanNow;
+	double gain = gainWorst;
+	if (options_.metric == GateOptions::Metric::Mean)
+		gain = gainMean;
+	else if (options_.metric == GateOptions::Metric::Either)
+		gain = std::max(gainWorst, gainMean);
 
-	char buf[128];
-	snprintf(buf, sizeof(buf), "%s %.4f -> %.4f px", worst ? "worst" : "mean", before, after);
+	char buf[160];
+	snprintf(buf, sizeof(buf), "worst %.4f -> %.4f px, mean %.4f -> %.4f px", worstNow, worstNext, meanNow,
+		 meanNext);
 	GateDecision d = decide(gain >= options_.minGain ? GateReason::Gain : GateReason::LowGain, gain, buf);
 	d.pose = pose;
 	return d;

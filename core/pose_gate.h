@@ -25,18 +25,19 @@ struct GateOptions {
 	QualityOptions quality;
 
 	// Which scalar the gain is the relative drop of: the worst or the mean
-	// 1-sigma projection uncertainty over the gate's image grid. Worst follows
-	// the stopping rule (which targets the worst); Mean favours the bulk of
-	// the image.
-	enum class Metric { Worst, Mean };
-	Metric metric = Metric::Worst;
+	// 1-sigma projection uncertainty over the gate's image grid, or Either,
+	// the larger of the two drops (a view that helps the bulk of the image
+	// counts as much as one that helps its worst part). Worst alone follows
+	// the stopping rule but turns down views that make the centre better.
+	enum class Metric { Worst, Mean, Either };
+	Metric metric = Metric::Either;
 	// Accept a view when it lowers the metric by at least this fraction
-	// (0.02: 2 %). Lower it to keep more views, raise it for fewer.
-	double minGain = 0.02;
+	// (0.01: 1 %). Lower it to keep more views, raise it for fewer.
+	double minGain = 0.01;
 	// Below this many kept views, or without a usable calibration, views are
 	// accepted on coverage novelty instead of gain.
 	int minViewsForGain = 4;
-	// Grid the gain is evaluated on (points over the image, corners included).
+	// Grid the gain is evaluated on (see gridPixel()).
 	int gainGridCols = 8;
 	int gainGridRows = 6;
 

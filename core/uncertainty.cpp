@@ -275,6 +275,12 @@ bool undistortPixel(const CameraModel &model, const cv::Point2d &pixel, cv::Poin
 	return false;
 }
 
+cv::Point2d gridPixel(cv::Size imageSize, int cols, int rows, int c, int r)
+{
+	return { (c + 0.5) * imageSize.width / std::max(cols, 1) - 0.5,
+		 (r + 0.5) * imageSize.height / std::max(rows, 1) - 0.5 };
+}
+
 bool UncertaintyOptions::isValid(std::string *error) const
 {
 	if (gridCols < 2 || gridRows < 2 || gridCols > 200 || gridRows > 200) {
@@ -308,8 +314,6 @@ nlohmann::json ProjectionUncertainty::toJson() const
 ProjectionGrid::ProjectionGrid(const CameraModel &model, int cols, int rows, bool alignRotation)
 	: cols_(std::max(cols, 2)), rows_(std::max(rows, 2))
 {
-	const double w = model.imageSize.width > 1 ? model.imageSize.width - 1.0 : 1.0;
-	const double h = model.imageSize.height > 1 ? model.imageSize.height - 1.0 : 1.0;
 	jacobians_.reserve(cols_ * rows_);
 	// Derivatives w.r.t. the intrinsics [0, 10) and a small rotation w of the
 	// ray, [10, 13): P' = P + w x P.
@@ -321,7 +325,7 @@ ProjectionGrid::ProjectionGrid(const CameraModel &model, int cols, int rows, boo
 	std::vector<Eigen::Matrix<double, 2, 3>> rot;
 	for (int r = 0; r < rows_; r++) {
 		for (int c = 0; c < cols_; c++) {
-			const cv::Point2d px(w * c / (cols_ - 1), h * r / (rows_ - 1));
+			const cv::Point2d px = gridPixel(model.imageSize, cols_, rows_, c, r);
 			cv::Point2d xy;
 			if (!undistortPixel(model, px, &xy))
 				continue;

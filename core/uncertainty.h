@@ -64,13 +64,17 @@ bool informationFromCovariance(const IntrinsicMatrix &cov, const IntrinsicMask &
 // malformed (wrong size, non-finite, negative diagonal).
 bool calibrationCovariance(const Calibration &calib, IntrinsicMatrix *cov);
 
+// The pixel of grid point (c, r) of a cols x rows grid over the image: the
+// centres of cols x rows equal cells (the outermost points half a cell in from
+// the edges, where boards can still reach).
+cv::Point2d gridPixel(cv::Size imageSize, int cols, int rows, int c, int r);
+
 // Inverts the model's distortion: pixel -> normalized (x, y) of its ray, by
 // Gauss-Newton on CameraModel::projectNormalized. False when it does not converge.
 bool undistortPixel(const CameraModel &model, const cv::Point2d &pixel, cv::Point2d *xy);
 
 struct UncertaintyOptions {
-	// Points of the image grid the uncertainty is evaluated at (corners of the
-	// image included). 16x12 resolves the corners well; smaller grids are for
+	// Points of the image grid the uncertainty is evaluated at (see gridPixel()). 16x12 resolves the corners well; smaller grids are for
 	// the gate, which evaluates this for every candidate.
 	int gridCols = 16;
 	int gridRows = 12;

@@ -183,14 +183,14 @@ TEST_F(PoseGateTest, GainAfterAnEstimate)
 	const GateDecision corner = gate.evaluate(at(poseReaching(m, p, 1, 1, 0.4, 0, -30)), nullptr, kept, &calib, false);
 	EXPECT_TRUE(corner.accept) << corner.detail;
 	EXPECT_EQ(corner.reason, "gain");
-	EXPECT_GT(corner.gain, 0.03);
+	EXPECT_GT(corner.gain, GateOptions{}.minGain);
 	ASSERT_TRUE(corner.pose);
 
 	// Another centred view a little apart from the first (not a duplicate) adds little.
 	const GateDecision centre =
 		gate.evaluate(at(poseReaching(m, p, 0, 0, 0.42, 3, -3)), nullptr, kept, &calib, false);
-	EXPECT_LT(centre.gain, corner.gain);
-	EXPECT_LT(centre.gain, 0.02) << centre.detail;
+	EXPECT_LT(2.0 * centre.gain, corner.gain) << centre.detail;
+	EXPECT_LT(centre.gain, GateOptions{}.minGain) << centre.detail;
 	EXPECT_EQ(centre.reason, "low_gain");
 
 	// A kept view the calibration has not used yet counts: the corner view

@@ -1,0 +1,208 @@
+#include "sequence.h"
+
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <random>
+
+#include <nlohmann/json.hpp>
+#include <opencv2/calib3d.hpp>
+#include <opencv2/imgcodecs.hpp>
+
+#include "renderer.h"
+#include "synthetic_views.h"
+
+namespace calibd::testing {
+
+namespace {
+
+struct Hold {
+	int sx, sy;        // which image edges it reaches (see poseReaching)
+	double z;          // depth, m
+	double tiltX, tiltY, roll;
+};
+
+// Informative holds: corners and edges of the image, tilted 30-45 degrees in
+// every direction, near and far.
+const Hold kHolds[] = {
+	{ 0, 0, 0.45, 0, 0, 0 },      { -1, -1, 0.40, 0, 40, 5 },    { 1, -1, 0.40, 0, -40, -5 },
+	{ 1, 1, 0.40, 35, 0, 5 },     { -1, 1, 0.40, -35, 0, -5 },   { 0, 0, 0.36, 40, 0, 0 },
+	{ 0, 0, 0.36, 0, 45, 0 },     { 0, -1, 0.38, -30, 20, 8 },   { 0, 1, 0.38, 30, -20, -8 },
+	{ -1, 0, 0.34, 0, 40, 0 },    { 1, 0, 0.34, 0, -40, 0 },     { -1, -1, 0.50, 30, -20, 0 },
+	{ 1, 1, 0.50, -30, 20, 0 },   { 1, -1, 0.36, 20, 30, 10 },   { -1, 1, 0.36, -20, -30, -10 },
+	{ 0, 0, 0.30, 15, 15, 15 },   { 0, 0, 0.60, -20, 30, -10 },  { -1, 0, 0.40, 30, 30, 0 },
+	{ 1, 0, 0.40, -30, -30, 0 },  { 0, -1, 0.32, 0, 0, 0 },
+};
+
+BoardPose lerp(const BoardPose &a, const BoardPose &b, double s)
+{
+	BoardPose p;
+	p.rvec = a.rvec * (1.0 - s) + b.rvec * s;
+	p.tvec = a.tvec * (1.0 - s) + b.tvec * s;
+	return p;
+}
+
+double smooth(double s)
+{
+	return s * s * (3.0 - 2.0 * s);
+}
+
+BoardPose jittered(const BoardPose &p, double z, double jitterPx, double f, std::mt19937 *rng)
+{
+	std::normal_distribution<double> n(0.0, 1.0);
+	BoardPose q = p;
+	const double dt = jitterPx * z / f / 2.0; // metres that move the image by ~jitterPx / 2
+	const double dr = jitterPx / f / 2.0;
+	for (int i = 0; i < 3; i++) {
+		q.tvec[i] += dt * n(*rng);
+		q.rvec[i] += dr * n(*rng);
+	}
+	return q;
+}
+
+} // namespace
+
+Sequence renderSequence(const std::string &dir, const SequenceOptions &o)
+{
+	Sequence seq;
+	seq.camera = trueCamera();
+	seq.pattern = board9x6();
+	const CameraModel &m = seq.camera;
+	const PatternSpec &p = seq.pattern;
+	std::filesystem::create_directories(dir);
+
+	RenderOptions ro;
+	ro.supersample = o.supersample;
+	ro.blurSigma = o.blurSigma;
+	ro.noiseSigma = o.noiseSigma;
+	ro.motionSteps = 8;
+	const Renderer renderer(m, ro);
+	std::mt19937 rng(2024);
+
+	// The board's outer squares and white margin must stay in the image for
+	// the detector: keep its corners ~1.8 squares from the edges.
+	auto holdPose = [&](const Hold &h) {
+		const double spacing = m.fx() * p.squareSize / h.z;
+		return poseReaching(m, p, h.sx, h.sy, h.z, h.tiltX, h.tiltY, h.roll, 1.8 * spacing);
+	};
+	// Partly out of view: a hold pushed over the right and the top edge.
+	const BoardPose partialRight = poseAt(m, p, { 600, 240 }, 0.40, 0, -20);
+	const BoardPose partialTop = poseAt(m, p, { 320, 10 }, 0.40, 25, 0);
+	// Out of view altogether.
+	BoardPose away = poseAt(m, p, { 320, 240 }, 0.40, 0, 0);
+	away.tvec[0] += 3.0;
+
+	struct Segment {
+		SequenceFrame::Kind kind;
+		BoardPose pose;
+		int hold;
+	};
+	std::vector<Segment> plan;
+	for (int i = 0; i < static_cast<int>(std::size(kHolds)); i++) {
+		seq.holdPoses.push_back(holdPose(kHolds[i]));
+		plan.push_back({ SequenceFrame::Kind::Hold, seq.holdPoses.back(), i });
+		if (i == 6)
+			plan.push_back({ SequenceFrame::Kind::Partial, partialRight, -1 });
+		if (i == 9)
+			plan.push_back({ SequenceFrame::Kind::Empty, away, -1 });
+		if (i == 13)
+			plan.push_back({ SequenceFrame::Kind::Partial, partialTop, -1 });
+	}
+
+	nlohmann::json truth = nlohmann::json::array();
+	std::vector<cv::Point2f> last;
+	auto emit = [&](SequenceFrame::Kind kind, int hold, const BoardPose &from, const BoardPose *to) {
+		SequenceFrame f;
+		char name[32];
+		snprintf(name, sizeof(name), "frame_%04zu.png", seq.frames.size());
+		f.name = name;
+		f.kind = kind;
+		f.hold = hold;
+		const RenderedView rv = renderer.render(p, from, 1000 + seq.frames.size(), to);
+		if (kind != SequenceFrame::Kind::Empty) {
+			f.corners = rv.corners;
+			f.cornersInside = rv.cornersInside;
+		}
+		if (!f.corners.empty() && last.size() == f.corners.size()) {
+			for (size_t k = 0; k < f.corners.size(); k++)
+				f.motionPx = std::max<double>(f.motionPx, cv::norm(f.corners[k] - last[k]));
+		}
+		if (to && !f.corners.empty()) {
+			// The motion during the exposure (one frame), also when the frame
+			// before showed no board.
+			const auto a = cornersAt(m, p, from), b = cornersAt(m, p, *to);
+			for (size_t k = 0; k < a.size() && k < b.size(); k++)
+				f.motionPx = std::max<double>(f.motionPx, cv::norm(a[k] - b[k]));
+		}
+		last = f.corners;
+		cv::imwrite(dir + "/" + f.name, rv.image);
+		nlohmann::json c = nlohmann::json::array();
+		for (const auto &q : f.corners)
+			c.push_back({ q.x, q.y });
+		truth.push_back({ { "name", f.name },
+				  { "kind", static_cast<int>(kind) },
+				  { "hold", hold },
+				  { "inside", f.cornersInside },
+				  { "motion_px", f.motionPx },
+				  { "corners", c } });
+		seq.frames.push_back(std::move(f));
+	};
+
+	BoardPose current = plan.front().pose;
+	for (size_t s = 0; s < plan.size(); s++) {
+		const Segment &seg = plan[s];
+		if (s > 0 && seg.kind != SequenceFrame::Kind::Empty) {
+			// A fast move from where the board is, slowing down at both ends;
+			// each frame's exposure spans half a frame either side.
+			for (int i = 0; i < o.framesPerMove; i++) {
+				const double a = smooth((i + 0.0) / o.framesPerMove);
+				const double b = smooth((i + 1.0) / o.framesPerMove);
+				const BoardPose from = lerp(current, seg.pose, a), to = lerp(current, seg.pose, b);
+				emit(SequenceFrame::Kind::Move, -1, from, &to);
+			}
+		}
+		const int n = seg.kind == SequenceFrame::Kind::Empty ? o.emptyFrames : o.framesPerHold;
+		const double z = seg.pose.tvec[2];
+		for (int i = 0; i < n; i++) {
+			const BoardPose j = seg.kind == SequenceFrame::Kind::Empty
+						    ? seg.pose
+						    : jittered(seg.pose, z, o.jitterPx, m.fx(), &rng);
+			emit(seg.kind, seg.hold, j, nullptr);
+		}
+		current = seg.pose;
+	}
+
+	std::ofstream(dir + "/truth.json") << nlohmann::json{ { "fps", 30 },
+							    { "camera", m.params },
+							    { "size", { m.imageSize.width, m.imageSize.height } },
+							    { "pattern", p.toString() },
+							    { "frames", truth } }
+						       .dump();
+	return seq;
+}
+
+void writeStills(const Sequence &seq, const std::string &fromDir, const std::string &toDir,
+		 std::vector<std::string> *names)
+{
+	std::filesystem::create_directories(toDir);
+	names->clear();
+	int lastHold = -1;
+	std::vector<size_t> firstOfHold;
+	for (size_t i = 0; i < seq.frames.size(); i++) {
+		const auto &f = seq.frames[i];
+		if (f.kind == SequenceFrame::Kind::Hold && f.hold != lastHold) {
+			lastHold = f.hold;
+			firstOfHold.push_back(i);
+		}
+	}
+	for (size_t i : firstOfHold) {
+		const size_t mid = i + 9 < seq.frames.size() ? i + 9 : i;
+		const auto &f = seq.frames[mid];
+		std::filesystem::copy_file(fromDir + "/" + f.name, toDir + "/" + f.name,
+					   std::filesystem::copy_options::overwrite_existing);
+		names->push_back(f.name);
+	}
+}
+
+} // namespace calibd::testing

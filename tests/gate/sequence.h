@@ -1,0 +1,54 @@
+#pragma once
+
+// A synthetic hand-held calibration session at 30 fps: the board held still at
+// informative poses (with sub-pixel hand jitter), fast moves between them with
+// motion blur, holds with the board partly out of view and a stretch with no
+// board at all. Rendered with the project's Renderer; the truth of every frame
+// (its corners and how far they moved since the frame before) is kept.
+
+#include <string>
+#include <vector>
+
+#include <opencv2/core/mat.hpp>
+
+#include "calibration.h"
+#include "camera_model.h"
+#include "pattern.h"
+
+namespace calibd::testing {
+
+struct SequenceFrame {
+	std::string name;                 // file name in the directory
+	enum class Kind { Hold, Move, Partial, Empty } kind = Kind::Hold;
+	int hold = -1;                    // index of the informative hold, -1 otherwise
+	std::vector<cv::Point2f> corners; // true corners at mid-exposure (empty: none rendered)
+	bool cornersInside = false;       // every true corner inside the image
+	double motionPx = 0.0;            // largest true corner motion since the previous frame, px
+};
+
+struct SequenceOptions {
+	int framesPerHold = 18;
+	int framesPerMove = 10;
+	int emptyFrames = 30;
+	double jitterPx = 0.15;           // hand jitter during holds, ~px per frame
+	double noiseSigma = 2.0;          // grey levels
+	double blurSigma = 0.5;           // optics, px
+	int supersample = 2;
+};
+
+struct Sequence {
+	CameraModel camera;
+	PatternSpec pattern;
+	std::vector<SequenceFrame> frames;
+	std::vector<BoardPose> holdPoses; // the informative holds
+};
+
+// Builds the session's poses and renders every frame into `dir` as PNG
+// (frame_0000.png, ...), plus truth.json. Returns the truth.
+Sequence renderSequence(const std::string &dir, const SequenceOptions &options = {});
+
+// One still per informative hold (its middle frame), for the stills replay.
+void writeStills(const Sequence &seq, const std::string &fromDir, const std::string &toDir,
+		 std::vector<std::string> *names);
+
+} // namespace calibd::testing

@@ -1,0 +1,410 @@
+// Acceptance tests of the pose gate on a rendered hand-held session (see
+// sequence.h): what it accepts, that it stops by itself, how accurate the
+// result is against calibrating on every still frame, and how it compares with
+// ROS camera_calibration's sample selection. Driven in-process (Detector +
+// PoseGate + Calibrator + assessment, as the pipeline does), and through the
+// calibd binary when it is built.
+
+#include <gtest/gtest.h>
+
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <memory>
+#include <optional>
+#include <set>
+
+#include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
+
+#include "assessment.h"
+#include "calibrator.h"
+#include "cross_validation.h"
+#include "detector.h"
+#include "pose_gate.h"
+#include "ros_gate.h"
+#include "sequence.h"
+#include "synthetic_views.h"
+#include "uncertainty.h"
+
+using namespace calibd;
+using namespace calibd::testing;
+
+namespace {
+
+double seconds(std::chrono::steady_clock::time_point t0)
+{
+	return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+struct World {
+	std::string dir;
+	std::string stillsDir;
+	Sequence seq;
+	std::vector<Detection> detections; // one per frame
+	std::vector<std::string> stills;
+};
+
+World makeWorld()
+{
+	World w;
+	const auto base = std::filesystem::temp_directory_path() / ("calibd-gate-" + std::to_string(getpid()));
+	w.dir = (base / "video").string();
+	w.stillsDir = (base / "stills").string();
+	auto t0 = std::chrono::steady_clock::now();
+	w.seq = renderSequence(w.dir);
+	printf("rendered %zu frames in %.1f s into %s\n", w.seq.frames.size(), seconds(t0), w.dir.c_str());
+	writeStills(w.seq, w.dir, w.stillsDir, &w.stills);
+
+	// Accuracy, not speed, is under test (the machine is shared): a generous
+	// budget, and the classic detector only (the sector-based fallback can
+	// spend seconds on a motion-blurred frame and finds nothing there).
+	DetectorOptions dopt;
+	dopt.timeBudgetMs = 3000.0;
+	dopt.fallbackToSB = false;
+	// A search that runs out of time keeps the detector's worker busy; give
+	// the next frames a fresh detector (the busy one finishes at the end).
+	std::vector<std::unique_ptr<Detector>> busy;
+	auto detector = std::make_unique<Detector>(w.seq.pattern, dopt);
+	t0 = std::chrono::steady_clock::now();
+	int found = 0, timeouts = 0;
+	for (size_t i = 0; i < w.seq.frames.size(); i++) {
+		const cv::Mat img = cv::imread(w.dir + "/" + w.seq.frames[i].name, cv::IMREAD_GRAYSCALE);
+		Detection d = detector->detect(img);
+		if (d.failure == Detection::Failure::Timeout) {
+			timeouts++;
+			busy.push_back(std::move(detector));
+			detector = std::make_unique<Detector>(w.seq.pattern, dopt);
+		}
+		d.sequence = i;
+		d.timestampNs = static_cast<int64_t>(i) * 33333333;
+		d.frameName = w.seq.frames[i].name;
+		found += d.found;
+		w.detections.push_back(std::move(d));
+	}
+	printf("%d detector timeouts\n", timeouts);
+	printf("detected the board in %d of %zu frames in %.1f s\n", found, w.seq.frames.size(), seconds(t0));
+	return w;
+}
+
+World &world()
+{
+	static World w = makeWorld();
+	return w;
+}
+
+// Projection error against the truth over the image (rotation of the camera
+// frame taken out), px: mean over a 16x12 grid.
+double modelError(const CameraModel &truth, const CameraModel &est)
+{
+	double mean = 0, worst = 0;
+	cv::Point2d at;
+	if (!modelDifference(truth, est, 16, 12, true, &mean, &worst, &at))
+		return INFINITY;
+	return mean;
+}
+
+struct GateRun {
+	std::vector<size_t> accepted;             // frame indices
+	std::map<std::string, int> reasons;
+	std::optional<Calibration> calib;
+	bool done = false;
+	size_t framesSeen = 0;
+	std::vector<std::pair<int, double>> worstByViews; // (views, worst uncertainty) after each solve
+	nlohmann::json assessment;
+};
+
+// What the pipeline does: detect -> gate -> keep -> solve (warm) -> assess.
+GateRun runGate(const World &w, const std::vector<size_t> &frames, bool video, GateOptions gopt,
+	    const StopOptions &sopt, bool stopWhenDone)
+{
+	GateRun r;
+	const PoseGate gate(w.seq.pattern, gopt);
+	const Calibrator calibrator;
+	std::vector<View> kept;
+	const Detection *previous = nullptr;
+	for (size_t idx : frames) {
+		const Detection &det = w.detections[idx];
+		r.framesSeen++;
+		const GateDecision d = gate.evaluate(det, video ? previous : nullptr, kept,
+						     r.calib ? &*r.calib : nullptr, false);
+		previous = &det;
+		r.reasons[d.reason]++;
+		if (!d.accept)
+			continue;
+		r.accepted.push_back(idx);
+		View v = viewOf(det.corners, det.imageSize, kept.size(), det.frameName);
+		v.reason = d.reason;
+		v.gain = d.gain;
+		kept.push_back(v);
+		if (kept.size() < 3)
+			continue;
+		std::vector<ViewObservation> obs;
+		for (const auto &k : kept)
+			obs.push_back(k.observation());
+		CalibrationError err;
+		auto c = calibrator.calibrate(w.seq.pattern, w.seq.camera.imageSize, obs, &err,
+					      r.calib ? &*r.calib : nullptr);
+		if (!c || !c->summary.usable)
+			continue;
+		r.calib = std::move(c);
+		const Assessment a = assessCalibration(w.seq.pattern, *r.calib, kept, sopt);
+		r.worstByViews.push_back({ static_cast<int>(kept.size()), a.uncertainty.worstPx });
+		r.assessment = a.toJson();
+		if (a.done) {
+			r.done = true;
+			if (stopWhenDone)
+				break;
+		}
+	}
+	return r;
+}
+
+Calibration calibrateFrames(const World &w, const std::vector<size_t> &frames)
+{
+	std::vector<ViewObservation> obs;
+	for (size_t i : frames)
+		obs.push_back({ w.detections[i].frameName, w.detections[i].corners });
+	CalibrationError err;
+	auto c = Calibrator().calibrate(w.seq.pattern, w.seq.camera.imageSize, obs, &err);
+	EXPECT_TRUE(c) << err.message;
+	return c ? *c : Calibration{};
+}
+
+std::vector<size_t> allFrames(const World &w)
+{
+	std::vector<size_t> f(w.seq.frames.size());
+	for (size_t i = 0; i < f.size(); i++)
+		f[i] = i;
+	return f;
+}
+
+// Every frame held still, fully in view, with the board detected.
+std::vector<size_t> stillFrames(const World &w, double maxMotion)
+{
+	std::vector<size_t> f;
+	for (size_t i = 0; i < w.seq.frames.size(); i++) {
+		const auto &t = w.seq.frames[i];
+		if (t.kind == SequenceFrame::Kind::Hold && t.cornersInside && t.motionPx <= maxMotion &&
+		    w.detections[i].found)
+			f.push_back(i);
+	}
+	return f;
+}
+
+std::string reasonsText(const std::map<std::string, int> &reasons)
+{
+	std::string s;
+	for (const auto &[k, v] : reasons)
+		s += k + "=" + std::to_string(v) + " ";
+	return s;
+}
+
+} // namespace
+
+TEST(GateSequence, TruthIsWhatTheSequenceClaims)
+{
+	const World &w = world();
+	ASSERT_GE(w.seq.frames.size(), 600u);
+	int moving = 0, empty = 0, partial = 0, holds = 0;
+	SequenceFrame::Kind prevKind = SequenceFrame::Kind::Move;
+	for (const auto &f : w.seq.frames) {
+		moving += f.motionPx > 1.0;
+		empty += f.kind == SequenceFrame::Kind::Empty;
+		partial += f.kind == SequenceFrame::Kind::Partial && !f.cornersInside;
+		holds += f.kind == SequenceFrame::Kind::Hold;
+		// A hold is still from its second frame on (the first one still
+		// differs from the last, blurred frame of the move).
+		if (f.kind == SequenceFrame::Kind::Hold && prevKind == SequenceFrame::Kind::Hold) {
+			EXPECT_LT(f.motionPx, 1.0) << f.name;
+		}
+		prevKind = f.kind;
+	}
+	printf("frames: %zu (%d in holds, %d moving > 1 px/frame, %d partial, %d empty)\n", w.seq.frames.size(), holds,
+	       moving, partial, empty);
+	EXPECT_GT(moving, 150);
+	EXPECT_GT(partial, 20);
+	EXPECT_EQ(empty, 30);
+	EXPECT_TRUE(std::filesystem::exists(w.dir + "/truth.json"));
+}
+
+TEST(GateSequence, InformationGateOnTheVideo)
+{
+	const World &w = world();
+	const GateOptions gopt;
+	const StopOptions sopt;
+	const auto t0 = std::chrono::steady_clock::now();
+	const GateRun ours = runGate(w, allFrames(w), true, gopt, sopt, true);
+	printf("information gate: %zu of %zu frames accepted, done=%d after %zu frames (%.1f s); %s\n",
+	       ours.accepted.size(), w.seq.frames.size(), ours.done, ours.framesSeen, seconds(t0),
+	       reasonsText(ours.reasons).c_str());
+	printf("assessment: %s\n", ours.assessment.dump().c_str());
+
+	// Few frames, never a moving one.
+	EXPECT_LE(ours.accepted.size(), w.seq.frames.size() / 10);
+	for (size_t i : ours.accepted) {
+		const auto &t = w.seq.frames[i];
+		EXPECT_LE(t.motionPx, gopt.quality.maxMotionPxPerFrame) << t.name << " moved " << t.motionPx << " px";
+		EXPECT_TRUE(t.cornersInside) << t.name;
+	}
+	EXPECT_GT(ours.reasons.count("moving"), 0u);
+	EXPECT_GT(ours.reasons.count("duplicate"), 0u);
+	// It stops by itself.
+	EXPECT_TRUE(ours.done);
+	ASSERT_TRUE(ours.calib);
+
+	// As accurate as calibrating on every still, fully visible frame.
+	const auto stills = stillFrames(w, gopt.quality.maxMotionPxPerFrame);
+	const auto t1 = std::chrono::steady_clock::now();
+	const Calibration all = calibrateFrames(w, stills);
+	const double eOurs = modelError(w.seq.camera, ours.calib->model);
+	const double eAll = modelError(w.seq.camera, all.model);
+	printf("model error vs truth (mean over the image): gated %.4f px with %zu views, every still %.4f px with %zu "
+	       "views (%.1f s); ratio %.2f\n",
+	       eOurs, ours.calib->viewNames.size(), eAll, stills.size(), seconds(t1), eOurs / eAll);
+	EXPECT_LE(eOurs, 1.2 * eAll);
+
+	// The held-out check on the gated views agrees with itself.
+	std::vector<ViewObservation> obs;
+	for (size_t i : ours.accepted)
+		obs.push_back({ w.detections[i].frameName, w.detections[i].corners });
+	const CrossValidation cv = crossValidate(Calibrator(), w.seq.pattern, w.seq.camera.imageSize, obs);
+	printf("held-out check: %s\n", cv.toJson().dump().c_str());
+	EXPECT_TRUE(cv.valid) << cv.error;
+}
+
+TEST(GateSequence, FewerViewsThanRosForTheSameUncertainty)
+{
+	const World &w = world();
+	// ROS's rule on the same detections, with the same stillness check (ROS's
+	// own default has none and would keep blurred frames).
+	RosGateOptions ro;
+	ro.maxMotionPxPerFrame = 1.0;
+	RosGate ros(w.seq.pattern, ro);
+	const Detection *previous = nullptr;
+	for (const auto &d : w.detections) {
+		ros.consider(d, previous);
+		previous = &d;
+		if (ros.done())
+			break;
+	}
+	ASSERT_GE(ros.samples().size(), 3u);
+	std::vector<ViewObservation> obs;
+	for (size_t i = 0; i < ros.samples().size(); i++)
+		obs.push_back({ ros.names()[i], ros.samples()[i] });
+	CalibrationError err;
+	const auto rosCalib = Calibrator().calibrate(w.seq.pattern, w.seq.camera.imageSize, obs, &err);
+	ASSERT_TRUE(rosCalib) << err.message;
+	const ProjectionUncertainty uRos = projectionUncertainty(*rosCalib);
+	ASSERT_TRUE(uRos.valid);
+
+	// Ours, without stopping, to see where it reaches the same figure.
+	const GateRun ours = runGate(w, allFrames(w), true, GateOptions{}, StopOptions{}, false);
+	int needed = -1;
+	for (const auto &[views, worst] : ours.worstByViews)
+		if (worst <= uRos.worstPx) {
+			needed = views;
+			break;
+		}
+	printf("ROS-style gate: %zu views (done=%d, bars %.2f %.2f %.2f %.2f), worst uncertainty %.4f px, model error "
+	       "%.4f px\n",
+	       ros.samples().size(), ros.done(), ros.progress()[0], ros.progress()[1], ros.progress()[2],
+	       ros.progress()[3], uRos.worstPx, modelError(w.seq.camera, rosCalib->model));
+	printf("information gate: reaches %.4f px with %d views (%zu accepted in all, final worst %.4f px)\n",
+	       uRos.worstPx, needed, ours.accepted.size(),
+	       ours.worstByViews.empty() ? -1.0 : ours.worstByViews.back().second);
+	ASSERT_GT(needed, 0) << "the information gate never reached the ROS gate's uncertainty";
+	EXPECT_LT(needed, static_cast<int>(ros.samples().size()));
+}
+
+TEST(GateSequence, IndependentStillsAreNeverMoving)
+{
+	const World &w = world();
+	std::vector<size_t> frames;
+	for (const auto &name : w.stills)
+		for (size_t i = 0; i < w.seq.frames.size(); i++)
+			if (w.seq.frames[i].name == name)
+				frames.push_back(i);
+	ASSERT_EQ(frames.size(), w.stills.size());
+	const GateRun r = runGate(w, frames, false, GateOptions{}, StopOptions{}, false);
+	printf("stills: %zu of %zu accepted; %s\n", r.accepted.size(), frames.size(), reasonsText(r.reasons).c_str());
+	EXPECT_EQ(r.reasons.count("moving"), 0u);
+	int detected = 0;
+	for (size_t i : frames)
+		detected += w.detections[i].found;
+	// Every still is an informative hold: each detected one is used.
+	EXPECT_EQ(static_cast<int>(r.accepted.size()), detected) << reasonsText(r.reasons);
+}
+
+#ifdef CALIBD_BINARY
+namespace {
+
+nlohmann::json runCalibd(const std::string &source, const std::string &extra, const std::string &out)
+{
+	const std::string cmd = std::string(CALIBD_BINARY) + " --once --json --source '" + source +
+				"' --pattern chessboard:9x6:0.025 --output " + out + " " + extra + " 2>/dev/null";
+	FILE *f = popen(cmd.c_str(), "r");
+	if (!f)
+		return nullptr;
+	std::string text;
+	char buf[4096];
+	size_t n;
+	while ((n = fread(buf, 1, sizeof(buf), f)) > 0)
+		text.append(buf, n);
+	const int rc = pclose(f);
+	EXPECT_EQ(rc, 0) << cmd;
+	return nlohmann::json::parse(text, nullptr, false);
+}
+
+} // namespace
+
+TEST(GateSequence, CalibdOnTheVideoReplay)
+{
+	const World &w = world();
+	const std::string out = w.dir + "/../calibd-video.yaml";
+	const nlohmann::json j = runCalibd("replay:" + w.dir + "?fps=30", "", out);
+	ASSERT_TRUE(j.is_object()) << "calibd printed no JSON";
+	printf("calibd decisions: %s\n", j.value("decisions", nlohmann::json()).dump().c_str());
+	const auto names = j.value("accepted_views", std::vector<std::string>{});
+	EXPECT_LE(names.size(), w.seq.frames.size() / 10);
+	for (const auto &name : names)
+		for (const auto &f : w.seq.frames) {
+			if (f.name == name) {
+				EXPECT_LE(f.motionPx, 1.0) << name;
+			}
+		}
+	ASSERT_TRUE(j.contains("assessment")) << "calibd's JSON has no assessment (stop rule)";
+	EXPECT_TRUE(j["assessment"].value("done", false)) << j["assessment"].dump();
+
+	// Accuracy against --gate none on a directory of every still, fully visible frame.
+	const std::string allDir = w.dir + "/../all-stills";
+	std::filesystem::create_directories(allDir);
+	for (size_t i : stillFrames(w, 1.0))
+		std::filesystem::copy_file(w.dir + "/" + w.seq.frames[i].name, allDir + "/" + w.seq.frames[i].name,
+					   std::filesystem::copy_options::overwrite_existing);
+	const nlohmann::json ref = runCalibd("replay:" + allDir, "--gate none", allDir + "/../calibd-all.yaml");
+	ASSERT_TRUE(ref.is_object());
+	auto modelOf = [&](const nlohmann::json &r) {
+		CameraModel m = w.seq.camera;
+		const auto K = r.at("camera_matrix");
+		const auto d = r.at("distortion");
+		m.params = { K[0][0], K[1][1], K[0][2], K[1][2], K[0][1], d[0], d[1], d[2], d[3], d[4] };
+		return m;
+	};
+	const double e = modelError(w.seq.camera, modelOf(j)), eRef = modelError(w.seq.camera, modelOf(ref));
+	printf("calibd: gated model error %.4f px, every still %.4f px\n", e, eRef);
+	EXPECT_LE(e, 1.2 * eRef);
+}
+
+TEST(GateSequence, CalibdOnIndependentStills)
+{
+	const World &w = world();
+	const nlohmann::json j = runCalibd("replay:" + w.stillsDir, "", w.stillsDir + "/../calibd-stills.yaml");
+	ASSERT_TRUE(j.is_object());
+	const auto decisions = j.value("decisions", nlohmann::json::object());
+	printf("calibd stills decisions: %s\n", decisions.dump().c_str());
+	EXPECT_FALSE(decisions.contains("moving"));
+}
+#endif
