@@ -114,7 +114,8 @@ def kill9(args):
     expected = set()        # every id seen in a view_accepted event, not discarded since
     discarded = set()
     maybe = set()
-    counts = dict(rounds=0, views_checked=0, kills_during_save=0, kills_during_discard=0, saves_ok=0,
+    every_view = set()
+    counts = dict(rounds=0, distinct_views=0, views_checked=0, kills_during_save=0, kills_during_discard=0, saves_ok=0,
                   discards=0, resets=0, yaml_checked=0, yaml_absent=0, stray_tmp=0, torn_tails=0)
     calib_state = None
     try:
@@ -174,6 +175,8 @@ def kill9(args):
             counts["saves_ok"] += saver.saves_ok
             counts["discards"] += len(saver.discarded)
             expected |= set(w.seen())
+            every_view |= set(w.seen())
+            counts["distinct_views"] = len(every_view)
             expected -= saver.discarded
             discarded |= saver.discarded
             maybe = (maybe | saver.maybe_discarded) - saver.discarded
