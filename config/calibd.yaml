@@ -30,6 +30,17 @@ cameras:
       # information: keep views that add coverage or information; none: keep every detection
       mode: information
     stop:
+      # Done when the worst 1-sigma projection uncertainty over the image is below
+      # this (px) and the four image corners have been covered; 0 turns it off.
+      target_uncertainty_px: 0.1
+      require_image_corners: true
+      # Alternatives: relative sigma of fx/fy (0 = off), a view budget (0 = none).
+      max_relative_focal_sigma: 0
+      max_views: 0
+      # Never done with fewer views than this.
+      min_views: 8
+      # Distance the uncertainty is quoted at, metres (0: the median board distance).
+      working_distance_m: 0
       # Write the output when the stopping rule is met.
       save_when_done: true
     detector:

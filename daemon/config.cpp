@@ -234,8 +234,21 @@ void parseCamera(Checker &c, const YAML::Node &n, const std::string &path, Camer
 	}
 	if (const YAML::Node s = n["stop"]; s.IsDefined() && !s.IsNull()) {
 		const std::string sp = Checker::join(path, "stop");
-		if (c.checkKeys(s, sp, { "save_when_done" }))
+		if (c.checkKeys(s, sp,
+				{ "save_when_done", "target_uncertainty_px", "require_image_corners",
+				  "max_relative_focal_sigma", "max_views", "min_views", "working_distance_m" })) {
+			StopOptions &st = p.stop;
 			c.getBool(s, sp, "save_when_done", &p.saveWhenDone);
+			c.getDouble(s, sp, "target_uncertainty_px", &st.targetUncertaintyPx, 0.0, 100.0);
+			c.getBool(s, sp, "require_image_corners", &st.requireImageCorners);
+			c.getDouble(s, sp, "max_relative_focal_sigma", &st.maxRelativeFocalSigma, 0.0, 1.0);
+			c.getInt(s, sp, "max_views", &st.maxViews, 0, 100000);
+			c.getInt(s, sp, "min_views", &st.minViews, 0, 100000);
+			c.getDouble(s, sp, "working_distance_m", &st.uncertainty.workingDistance, 0.0, 1000.0);
+			std::string why;
+			if (!st.isValid(&why))
+				c.fail(s, sp, why);
+		}
 	}
 	if (const YAML::Node d = n["detector"]; d.IsDefined() && !d.IsNull())
 		parseDetector(c, d, Checker::join(path, "detector"), &p.detector);

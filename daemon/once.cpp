@@ -7,6 +7,7 @@
 #include <spdlog/spdlog.h>
 
 #include "calibration_json.h"
+#include "cross_validation.h"
 #include "logging.h"
 
 namespace calibd {
@@ -29,6 +30,16 @@ void printHuman(const Calibration &c, const nlohmann::json &frames, const std::s
 	printf("  solver: %s\n", c.summary.brief().c_str());
 	if (!written.empty())
 		printf("  written to %s\n", written.c_str());
+}
+
+// The held-out check: the even and the odd views calibrated apart and compared.
+CrossValidation heldOutCheck(const PipelineConfig &cfg, const std::vector<View> &views)
+{
+	std::vector<ViewObservation> obs;
+	for (const View &v : views)
+		obs.push_back(v.observation());
+	const cv::Size size = views.empty() ? cv::Size() : views.front().imageSize;
+	return crossValidate(Calibrator(cfg.calibrator), cfg.pattern, size, obs);
 }
 
 } // namespace
@@ -62,6 +73,7 @@ int runOnce(OnceRequest request)
 	// The result is always a solve from the closed form over every kept view.
 	auto calib = pipeline.calibrateNow(true, &calErr);
 	const nlohmann::json status = pipeline.status();
+	const std::vector<View> views = pipeline.views();
 	pipeline.shutdown();
 
 	if (!calib) {
@@ -94,6 +106,12 @@ int runOnce(OnceRequest request)
 		out["decisions"] = status.value("decisions", nlohmann::json::object());
 		out["timing_ms"] = { { "detect_median", pipeline.detectMedianMs() }, { "solve", calib->summary.timeMs } };
 		out["output"] = written.empty() ? nlohmann::json(nullptr) : nlohmann::json(written);
+		const nlohmann::json assessment = status.value("assessment", nlohmann::json());
+		out["done"] = status.value("done", false);
+		out["assessment"] = assessment;
+		out["uncertainty"] = assessment.is_object() ? assessment.value("uncertainty", nlohmann::json()) : nullptr;
+		out["guidance"] = assessment.is_object() ? assessment.value("guidance", nlohmann::json()) : nullptr;
+		out["held_out"] = heldOutCheck(request.pipeline, views).toJson();
 		out["provenance"] = calib->provenance;
 		printf("%s\n", out.dump(2).c_str());
 	} else {

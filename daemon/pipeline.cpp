@@ -302,7 +302,17 @@ void Pipeline::Impl::workerLoop()
 			slotFull = false;
 			slotCv.notify_all();
 		}
+		if (finishedEarly)
+			continue; // a one-shot run that is done drops the rest
 		processFrame(workImage, sequence, timestampNs, name);
+		if (cfg.oneShot) {
+			std::unique_lock lock(mutex);
+			if (doneReached) {
+				lock.unlock();
+				finishedEarly = true;
+				onSourceDrained();
+			}
+		}
 	}
 }
 
@@ -330,9 +340,17 @@ void Pipeline::Impl::processFrame(const cv::Mat &grey, uint64_t sequence, int64_
 		force = forceNext;
 	}
 
+	bool done = false;
+	{
+		std::lock_guard lock(mutex);
+		done = doneReached;
+	}
 	GateDecision decision;
 	if (!det.found) {
 		decision.reason = rejectionReason(det.failure);
+	} else if (done && !force) {
+		// Collecting is over; the operator's `capture` still adds a view.
+		decision.reason = "done";
 	} else {
 		const Detection *prev = (isVideo && previousDetection) ? &*previousDetection : nullptr;
 		decision = gate.evaluate(det, prev, *kept, current.get(), force);
@@ -467,6 +485,8 @@ void Pipeline::Impl::loadJournal()
 		return;
 
 	std::lock_guard lock(mutex);
+	// Ids of discarded views are never handed out again.
+	nextViewId = std::max(nextViewId, report.lastViewId + 1);
 	for (const View &v : loaded)
 		nextViewId = std::max(nextViewId, v.id + 1);
 	views = std::make_shared<const std::vector<View>>(std::move(loaded));
@@ -618,6 +638,7 @@ Pipeline::Impl::SolveResult Pipeline::Impl::solve(const std::vector<View> &all, 
 		solveCount++;
 	}
 	onNewCalibration(*published);
+	assess(*published, all);
 	return SolveResult::Ok;
 }
 
@@ -658,6 +679,47 @@ void Pipeline::Impl::onNewCalibration(const Calibration &c)
 	if (!dir.empty() && c.summary.usable) {
 		std::string err;
 		if (writeIntrinsics(dir + "/calibration.yaml", c, OutputFormat::OpenCv, cfg.name, &err) < 0) {
+			std::lock_guard lock(mutex);
+			persistError = err;
+			spdlog::error("[{}] {}", cfg.name, err);
+		}
+	}
+}
+
+// Runs the stop rule on a new calibration: uncertainty, coverage, guidance.
+void Pipeline::Impl::assess(const Calibration &c, const std::vector<View> &kept)
+{
+	auto a = std::make_shared<const Assessment>(assessCalibration(cfg.pattern, c, kept, cfg.stop));
+	bool newlyDone = false;
+	{
+		std::lock_guard lock(mutex);
+		assessment = a;
+		if (a->done && c.summary.usable && !doneReached) {
+			doneReached = true;
+			newlyDone = true;
+		}
+	}
+	nlohmann::json ev = { { "event", "assessment" }, { "assessment", a->toJson() } };
+	emit(std::move(ev));
+	if (!a->done && a->guidance.valid)
+		emit({ { "event", "guidance" }, { "guidance", a->guidance.toJson() } });
+	if (newlyDone)
+		onDone(*a);
+}
+
+void Pipeline::Impl::onDone(const Assessment &a)
+{
+	setState(State::Done, a.brief());
+	if (cfg.saveWhenDone && !cfg.outputPath.empty()) {
+		std::shared_ptr<const Calibration> c;
+		{
+			std::lock_guard lock(mutex);
+			c = calibration;
+		}
+		std::string err;
+		if (c && writeIntrinsics(cfg.outputPath, *c, cfg.outputFormat, cfg.name, &err) == 0)
+			emit({ { "event", "saved" }, { "path", cfg.outputPath } });
+		else if (c) {
 			std::lock_guard lock(mutex);
 			persistError = err;
 			spdlog::error("[{}] {}", cfg.name, err);
@@ -857,6 +919,8 @@ void Pipeline::reset()
 	std::lock_guard lock(d.mutex);
 	d.views = std::make_shared<const std::vector<View>>();
 	d.calibration.reset();
+	d.assessment.reset();
+	d.doneReached = false;
 	d.lastError.reset();
 	d.decisions.clear();
 	if (d.journal) {
@@ -866,8 +930,10 @@ void Pipeline::reset()
 			spdlog::error("[{}] {}", config_.name, err);
 		}
 	}
-	if (d.state == State::Done)
-		d.state = State::Capturing;
+	if (d.state == State::Done) {
+		std::lock_guard sl(d.sourceMutex);
+		d.state = d.source ? State::Capturing : State::Idle;
+	}
 }
 
 bool Pipeline::discard(uint64_t viewId)
@@ -918,6 +984,18 @@ std::optional<CalibrationError> Pipeline::lastError() const
 {
 	std::lock_guard lock(impl_->mutex);
 	return impl_->lastError;
+}
+
+nlohmann::json Pipeline::assessment() const
+{
+	std::lock_guard lock(impl_->mutex);
+	return impl_->assessment ? impl_->assessment->toJson() : nlohmann::json(nullptr);
+}
+
+bool Pipeline::done() const
+{
+	std::lock_guard lock(impl_->mutex);
+	return impl_->doneReached;
 }
 
 std::map<std::string, uint64_t> Pipeline::counters() const

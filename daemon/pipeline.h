@@ -14,6 +14,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "assessment.h"
 #include "calibrator.h"
 #include "detector.h"
 #include "intrinsics_io.h"
@@ -34,6 +35,7 @@ struct PipelineConfig {
 	OutputFormat outputFormat = OutputFormat::OpenCv;
 	DetectorOptions detector;
 	GateOptions gate;
+	StopOptions stop;                   // when collecting views is done
 	CalibratorOptions calibrator;
 	std::string stateDir;               // "" = no persistence (one-shot runs)
 	bool autoStart = true;              // start capturing when the daemon starts
@@ -86,6 +88,10 @@ public:
 	std::optional<Calibration> calibration() const;
 	std::optional<CalibrationError> lastError() const;
 	nlohmann::json status() const;          // the object under "cameras" in `status`
+	// The assessment of the latest calibration (stop rule, uncertainty, coverage,
+	// guidance) as JSON; null before the first calibration.
+	nlohmann::json assessment() const;
+	bool done() const;                      // the stop rule was met
 	// PNG of the latest frame with the detected corners and coverage overlay.
 	std::optional<std::vector<uint8_t>> snapshotPng() const;
 

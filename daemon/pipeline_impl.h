@@ -49,6 +49,8 @@ struct Pipeline::Impl {
 	SolveResult solve(const std::vector<View> &views, const Calibration *warm);
 	void fillProvenance(Calibration &c, size_t viewCount) const;
 	void onNewCalibration(const Calibration &c);
+	void assess(const Calibration &c, const std::vector<View> &kept);
+	void onDone(const Assessment &a);
 
 	// pipeline_report.cpp
 	std::map<std::string, uint64_t> counters() const;
@@ -71,6 +73,8 @@ struct Pipeline::Impl {
 	std::shared_ptr<const std::vector<View>> views; // copy-on-write
 	uint64_t nextViewId = 1;
 	std::shared_ptr<const Calibration> calibration;
+	std::shared_ptr<const Assessment> assessment; // of `calibration`
+	bool doneReached = false;  // the stop rule was met (cleared by reset/start)
 	std::optional<CalibrationError> lastError;
 	std::string persistError;
 	std::map<std::string, uint64_t> decisions;
@@ -117,6 +121,7 @@ struct Pipeline::Impl {
 	std::thread worker;
 	cv::Mat workImage;
 	std::optional<Detection> previousDetection;
+	bool finishedEarly = false; // one-shot: the stop rule was met
 	Clock::time_point lastCountersEvent{};
 
 	// Latest frame for `snapshot`, guarded by `snapshotMutex`.

@@ -59,6 +59,45 @@ void Pipeline::Impl::updateSnapshot(const cv::Mat &grey, const Detection &det)
 	snapshotDetection = det;
 }
 
+namespace {
+
+// The figures an operator reads off `calibctl status`, flat in the camera object:
+// ROS-style bars (fractions) and an image-grid map of where corners were seen,
+// the projection uncertainty, what is missing and what to do next.
+void addOperatorView(const Assessment &a, nlohmann::json *j)
+{
+	const Coverage &cov = a.coverage;
+	const auto p = cov.progress();
+	nlohmann::json c;
+	c["x"] = p[0];
+	c["y"] = p[1];
+	c["size"] = p[2];
+	c["skew"] = p[3];
+	const int cols = cov.options().gridCols, rows = cov.options().gridRows;
+	const auto &cells = cov.cells();
+	nlohmann::json regions = nlohmann::json::array();
+	for (int r = 0; r < rows; ++r) {
+		nlohmann::json row = nlohmann::json::array();
+		for (int col = 0; col < cols; ++col) {
+			const size_t i = static_cast<size_t>(r * cols + col);
+			// A cell counts as full from 3 views' worth of corners on.
+			row.push_back(i < cells.size() ? std::min(1.0, cells[i] / 3.0) : 0.0);
+		}
+		regions.push_back(row);
+	}
+	c["regions"] = regions;
+	Tilt lo, hi;
+	if (cov.tiltRange(&lo, &hi))
+		c["tilt_deg"] = { { "about_x", { lo.aboutX, hi.aboutX } }, { "about_y", { lo.aboutY, hi.aboutY } } };
+	(*j)["coverage"] = c;
+	(*j)["uncertainty"] = a.uncertainty.toJson();
+	(*j)["missing"] = a.missing;
+	if (!a.done && a.guidance.valid)
+		(*j)["guidance"] = a.guidance.text;
+}
+
+} // namespace
+
 nlohmann::json Pipeline::status() const
 {
 	const Impl &d = *impl_;
@@ -79,6 +118,10 @@ nlohmann::json Pipeline::status() const
 			   { "solve_median", Impl::median(d.solveTimes) },
 			   { "solve_last", d.lastSolveMs } };
 	j["calibration"] = d.calibration ? calibrationToJson(*d.calibration) : nlohmann::json(nullptr);
+	j["done"] = d.doneReached;
+	j["assessment"] = d.assessment ? d.assessment->toJson() : nlohmann::json(nullptr);
+	if (d.assessment)
+		addOperatorView(*d.assessment, &j);
 	if (d.lastError)
 		j["calibration_error"] = { { "code", calibrationErrorCodeName(d.lastError->code) },
 					   { "message", d.lastError->message } };

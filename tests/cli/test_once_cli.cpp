@@ -21,7 +21,7 @@ namespace {
 const std::string kData = std::string(CALIBD_TEST_DATA) + "/opencv-left";
 const std::string kPattern = "chessboard:9x6:0.025";
 
-struct Run {
+struct RunResult {
 	int exitCode = -1;
 	std::string out;
 	std::string err;
@@ -34,12 +34,12 @@ std::string readFile(const fs::path &p)
 }
 
 // Runs calibd with the given arguments (shell-quoted by the caller where needed).
-Run calibd(const std::string &args, const fs::path &tmp)
+RunResult calibd(const std::string &args, const fs::path &tmp)
 {
 	const fs::path out = tmp / "stdout", err = tmp / "stderr";
 	const std::string cmd = std::string(CALIBD_BINARY) + " " + args + " >" + out.string() + " 2>" + err.string();
 	const int status = std::system(cmd.c_str());
-	Run r;
+	RunResult r;
 	r.exitCode = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
 	r.out = readFile(out);
 	r.err = readFile(err);
@@ -87,7 +87,7 @@ const std::vector<std::string> kAll = { "left01.jpg", "left02.jpg", "left03.jpg"
 TEST_F(OnceCli, BundledImagesCalibrateAndJsonHasEveryField)
 {
 	const fs::path yaml = tmp_ / "cam.yaml";
-	Run r = calibd("--once --source replay:" + kData + " --pattern " + kPattern + " --output " + yaml.string() +
+	RunResult r = calibd("--once --source replay:" + kData + " --pattern " + kPattern + " --output " + yaml.string() +
 			       " --json --gate none",
 		       tmp_);
 	ASSERT_EQ(r.exitCode, 0) << r.err;
@@ -143,7 +143,7 @@ TEST_F(OnceCli, BundledImagesCalibrateAndJsonHasEveryField)
 TEST_F(OnceCli, RosFormatIsCameraInfo)
 {
 	const fs::path yaml = tmp_ / "ros.yaml";
-	Run r = calibd("--once --source replay:" + kData + " --pattern " + kPattern + " --output " + yaml.string() +
+	RunResult r = calibd("--once --source replay:" + kData + " --pattern " + kPattern + " --output " + yaml.string() +
 			       " --format ros --name left --gate none",
 		       tmp_);
 	ASSERT_EQ(r.exitCode, 0) << r.err;
@@ -162,14 +162,14 @@ TEST_F(OnceCli, RosFormatIsCameraInfo)
 
 TEST_F(OnceCli, HumanOutputWithoutJson)
 {
-	Run r = calibd("--once --source replay:" + kData + " --pattern " + kPattern + " --gate none", tmp_);
+	RunResult r = calibd("--once --source replay:" + kData + " --pattern " + kPattern + " --gate none", tmp_);
 	ASSERT_EQ(r.exitCode, 0) << r.err;
 	EXPECT_NE(r.out.find("RMS"), std::string::npos) << r.out;
 	EXPECT_NE(r.out.find("fx"), std::string::npos) << r.out;
 }
 
 // Exit 3 with one reason line, and an existing output left as it was.
-void expectRefused(const Run &r, const fs::path &output, const std::string &before, const std::string &word)
+void expectRefused(const RunResult &r, const fs::path &output, const std::string &before, const std::string &word)
 {
 	EXPECT_EQ(r.exitCode, 3) << r.err;
 	const std::string line = lastLine(r.err);
@@ -189,7 +189,7 @@ TEST_F(OnceCli, DirectoryWithoutBoardIsRefused)
 	}
 	const fs::path out = tmp_ / "keep.yaml";
 	std::ofstream(out) << "previous result\n";
-	Run r = calibd("--once --source replay:" + d.string() + " --pattern " + kPattern + " --output " + out.string() +
+	RunResult r = calibd("--once --source replay:" + d.string() + " --pattern " + kPattern + " --output " + out.string() +
 			       " --gate none",
 		       tmp_);
 	expectRefused(r, out, "previous result\n", "view");
@@ -200,7 +200,7 @@ TEST_F(OnceCli, FewerThanThreeViewsIsRefused)
 	fs::path d = imageDir("two", { "left01.jpg", "left03.jpg" });
 	const fs::path out = tmp_ / "keep.yaml";
 	std::ofstream(out) << "old\n";
-	Run r = calibd("--once --source replay:" + d.string() + " --pattern " + kPattern + " --output " + out.string() +
+	RunResult r = calibd("--once --source replay:" + d.string() + " --pattern " + kPattern + " --output " + out.string() +
 			       " --gate none",
 		       tmp_);
 	expectRefused(r, out, "old\n", "3");
@@ -213,7 +213,7 @@ TEST_F(OnceCli, CorruptImageIsSkippedAndTheRunGoesOn)
 		std::ofstream bad(d / "left05.jpg", std::ios::binary | std::ios::trunc);
 		bad << "\xff\xd8\xff\xe0 this is not a jpeg at all";
 	}
-	Run r = calibd("--once --source replay:" + d.string() + " --pattern " + kPattern + " --json --gate none", tmp_);
+	RunResult r = calibd("--once --source replay:" + d.string() + " --pattern " + kPattern + " --json --gate none", tmp_);
 	ASSERT_EQ(r.exitCode, 0) << r.err;
 	const auto j = nlohmann::json::parse(r.out);
 	EXPECT_EQ(j["frames"]["detected"], 12);
@@ -226,7 +226,7 @@ TEST_F(OnceCli, WrongPatternSizeIsRefused)
 {
 	const fs::path out = tmp_ / "keep.yaml";
 	std::ofstream(out) << "x\n";
-	Run r = calibd("--once --source replay:" + kData + " --pattern chessboard:7x5:0.025 --output " + out.string() +
+	RunResult r = calibd("--once --source replay:" + kData + " --pattern chessboard:7x5:0.025 --output " + out.string() +
 			       " --gate none",
 		       tmp_);
 	expectRefused(r, out, "x\n", "view");
@@ -234,7 +234,7 @@ TEST_F(OnceCli, WrongPatternSizeIsRefused)
 
 TEST_F(OnceCli, NonexistentPathIsAUsageError)
 {
-	Run r = calibd("--once --source replay:" + (tmp_ / "nope").string() + " --pattern " + kPattern, tmp_);
+	RunResult r = calibd("--once --source replay:" + (tmp_ / "nope").string() + " --pattern " + kPattern, tmp_);
 	EXPECT_EQ(r.exitCode, 2);
 	const std::string line = lastLine(r.err);
 	EXPECT_EQ(line.rfind("calibd: ", 0), 0u) << line;
@@ -254,7 +254,7 @@ TEST_F(OnceCli, BadPatternAndFlagsAreUsageErrors)
 TEST_F(OnceCli, UnwritableOutputFailsWithoutPartialFile)
 {
 	const fs::path out = tmp_ / "missing-dir" / "cam.yaml";
-	Run r = calibd("--once --source replay:" + kData + " --pattern " + kPattern + " --output " + out.string() +
+	RunResult r = calibd("--once --source replay:" + kData + " --pattern " + kPattern + " --output " + out.string() +
 			       " --gate none",
 		       tmp_);
 	EXPECT_EQ(r.exitCode, 1) << r.err;
