@@ -1,0 +1,66 @@
+# calibd configuration (/etc/calibd/calibd.yaml). Reload with `systemctl reload calibd`
+# (SIGHUP): cameras added, removed or changed are started or stopped, the others keep
+# running; a file with errors is refused and the running configuration stays.
+# Check a file with `calibd --check-config --config FILE` (exit 0 valid, 2 invalid).
+
+# Control socket (ignored under socket activation, where calibd.socket decides).
+socket: /run/calibd/control.sock
+# Besides root and calibd's own user, members of this group may use calibctl.
+socket_group: calibd
+# View journals and last calibrations, one directory per camera identity.
+state_dir: /var/lib/calibd
+# trace | debug | info | warn | error | critical | off
+log_level: info
+# Control connections at once; idle ones (not watching) are closed after idle_timeout_s.
+max_clients: 32
+idle_timeout_s: 60
+
+cameras:
+  - name: front
+    # v4l2:/dev/videoN or v4l2:by-id path, libcamera:<id or index>, replay:<dir|glob|video>?fps=N
+    source: "v4l2:/dev/video0?width=1280&height=720&fps=30&format=YUYV"
+    # chessboard:COLSxROWS:SQUARE_METRES, inner corners (a 10x7-square board is 9x6)
+    pattern: "chessboard:9x6:0.025"
+    # Relative paths are under state_dir. format: opencv (FileStorage) | ros (camera_info)
+    output: front.yaml
+    format: opencv
+    # Start capturing when calibd starts (else wait for `calibctl start`).
+    autostart: true
+    gate:
+      # information: keep views that add coverage or information; none: keep every detection
+      mode: information
+    stop:
+      # Done when the worst 1-sigma projection uncertainty over the image is below
+      # this (px) and the four image corners have been covered; 0 turns it off.
+      target_uncertainty_px: 0.1
+      require_image_corners: true
+      # Alternatives: relative sigma of fx/fy (0 = off), a view budget (0 = none).
+      max_relative_focal_sigma: 0
+      max_views: 0
+      # Never done with fewer views than this.
+      min_views: 8
+      # Distance the uncertainty is quoted at, metres (0: the median board distance).
+      working_distance_m: 0
+      # Write the output when the stopping rule is met.
+      save_when_done: true
+    detector:
+      method: classic          # classic | sb
+      fallback_sb: true
+      max_search_width: 640    # search a downscaled copy of wider frames; 0 = never
+      time_budget_ms: 40
+      border_margin_squares: 0.5
+    solver:
+      fix_skew: true
+      fix_k3: false
+      fix_tangential: false
+      max_iterations: 100
+      threads: 1
+      covariance: true
+      outlier_sigma: 0         # > 0: drop corners beyond this many RMS and solve again
+      min_views: 3
+      full_solve_every: 8      # every Nth solve starts from the closed form
+    # Device controls locked for the whole session (names as the driver reports them).
+    controls:
+      auto_exposure: "1"
+      exposure_time_absolute: "200"
+      focus_automatic_continuous: "0"
