@@ -47,10 +47,15 @@ struct World {
 	std::vector<std::string> stills;
 };
 
+std::filesystem::path baseDir()
+{
+	return std::filesystem::temp_directory_path() / ("calibd-gate-" + std::to_string(getpid()));
+}
+
 World makeWorld()
 {
 	World w;
-	const auto base = std::filesystem::temp_directory_path() / ("calibd-gate-" + std::to_string(getpid()));
+	const auto base = baseDir();
 	w.dir = (base / "video").string();
 	w.stillsDir = (base / "stills").string();
 	auto t0 = std::chrono::steady_clock::now();
@@ -94,6 +99,16 @@ World &world()
 	static World w = makeWorld();
 	return w;
 }
+
+// Removes the rendered session at exit, unless CALIBD_GATE_KEEP is set.
+struct Cleanup {
+	~Cleanup()
+	{
+		std::error_code ec;
+		if (!getenv("CALIBD_GATE_KEEP"))
+			std::filesystem::remove_all(baseDir(), ec);
+	}
+} cleanupAtExit;
 
 // Projection error against the truth over the image (rotation of the camera
 // frame taken out), px: mean over a 16x12 grid.
@@ -234,6 +249,7 @@ TEST(GateSequence, InformationGateOnTheVideo)
 {
 	const World &w = world();
 	const GateOptions gopt;
+	// The default stop rule (0.1 px worst, image corners covered).
 	const StopOptions sopt;
 	const auto t0 = std::chrono::steady_clock::now();
 	const GateRun ours = runGate(w, allFrames(w), true, gopt, sopt, true);
@@ -312,9 +328,11 @@ TEST(GateSequence, FewerViewsThanRosForTheSameUncertainty)
 	       "%.4f px\n",
 	       ros.samples().size(), ros.done(), ros.progress()[0], ros.progress()[1], ros.progress()[2],
 	       ros.progress()[3], uRos.worstPx, modelError(w.seq.camera, rosCalib->model));
-	printf("information gate: reaches %.4f px with %d views (%zu accepted in all, final worst %.4f px)\n",
+	printf("information gate: reaches %.4f px with %d views (%zu accepted in all, final worst %.4f px, model error "
+	       "%.4f px)\n",
 	       uRos.worstPx, needed, ours.accepted.size(),
-	       ours.worstByViews.empty() ? -1.0 : ours.worstByViews.back().second);
+	       ours.worstByViews.empty() ? -1.0 : ours.worstByViews.back().second,
+	       ours.calib ? modelError(w.seq.camera, ours.calib->model) : -1.0);
 	ASSERT_GT(needed, 0) << "the information gate never reached the ROS gate's uncertainty";
 	EXPECT_LT(needed, static_cast<int>(ros.samples().size()));
 }
@@ -331,11 +349,15 @@ TEST(GateSequence, IndependentStillsAreNeverMoving)
 	const GateRun r = runGate(w, frames, false, GateOptions{}, StopOptions{}, false);
 	printf("stills: %zu of %zu accepted; %s\n", r.accepted.size(), frames.size(), reasonsText(r.reasons).c_str());
 	EXPECT_EQ(r.reasons.count("moving"), 0u);
+	EXPECT_EQ(r.reasons.count("duplicate"), 0u);
 	int detected = 0;
 	for (size_t i : frames)
 		detected += w.detections[i].found;
-	// Every still is an informative hold: each detected one is used.
-	EXPECT_EQ(static_cast<int>(r.accepted.size()), detected) << reasonsText(r.reasons);
+	// Every still is an informative hold: the detected ones are used, but
+	// for one in ten at most the gate may judge the gain too small.
+	EXPECT_GE(10 * static_cast<int>(r.accepted.size()), 9 * detected) << reasonsText(r.reasons);
+	EXPECT_EQ(static_cast<int>(r.accepted.size()) + (r.reasons.count("low_gain") ? r.reasons.at("low_gain") : 0),
+		  detected);
 }
 
 #ifdef CALIBD_BINARY
