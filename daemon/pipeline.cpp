@@ -355,12 +355,6 @@ void Pipeline::Impl::processFrame(const cv::Mat &grey, uint64_t sequence, int64_
 		const Detection *prev = (isVideo && previousDetection) ? &*previousDetection : nullptr;
 		decision = gate.evaluate(det, prev, *kept, current.get(), force);
 	}
-	if (isVideo) {
-		if (det.found)
-			previousDetection = det;
-		else
-			previousDetection.reset();
-	}
 
 	if (!cfg.oneShot)
 		updateSnapshot(grey, det);
@@ -398,6 +392,10 @@ void Pipeline::Impl::processFrame(const cv::Mat &grey, uint64_t sequence, int64_
 		if (isLossless)
 			waitSolve(solveTarget);
 	}
+	// The previous frame, found or not: a board right after a frame where it
+	// could not be found (motion blur) has not been shown to be still.
+	if (isVideo)
+		previousDetection = std::move(det);
 	maybeEmitCounters();
 }
 
