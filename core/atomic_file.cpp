@@ -2,6 +2,7 @@
 
 #include <cerrno>
 #include <cstring>
+#include <dirent.h>
 #include <fcntl.h>
 #include <string>
 #include <sys/stat.h>
@@ -65,6 +66,26 @@ int writeFileAtomic(const std::string &path, std::string_view data, std::string 
 		::close(dfd);
 	}
 	return 0;
+}
+
+int removeStaleTemporaries(const std::string &path)
+{
+	const auto slash = path.rfind('/');
+	const std::string dir = slash == std::string::npos ? "." : (slash == 0 ? "/" : path.substr(0, slash));
+	const std::string prefix = (slash == std::string::npos ? path : path.substr(slash + 1)) + ".tmp.";
+	DIR *d = ::opendir(dir.c_str());
+	if (!d)
+		return 0;
+	int removed = 0;
+	while (const dirent *e = ::readdir(d)) {
+		const std::string name = e->d_name;
+		// mkostemp's suffix: exactly six characters after the prefix.
+		if (name.size() == prefix.size() + 6 && name.compare(0, prefix.size(), prefix) == 0 &&
+		    ::unlinkat(::dirfd(d), name.c_str(), 0) == 0)
+			removed++;
+	}
+	::closedir(d);
+	return removed;
 }
 
 } // namespace calibd

@@ -11,4 +11,8 @@ namespace calibd {
 // path and the step that failed) goes to *error.
 int writeFileAtomic(const std::string &path, std::string_view data, std::string *error);
 
+// Removes the temporary files writeFileAtomic() leaves beside `path` when the
+// process is killed mid-write (`<name>.tmp.XXXXXX`). Returns how many it removed.
+int removeStaleTemporaries(const std::string &path);
+
 } // namespace calibd

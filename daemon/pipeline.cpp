@@ -8,6 +8,7 @@
 
 #include <spdlog/spdlog.h>
 
+#include "atomic_file.h"
 #include "calibd_version.h"
 #include "calibration_json.h"
 #include "frame_source.h"
@@ -465,16 +466,19 @@ void Pipeline::Impl::loadJournal()
 	std::error_code ec;
 	std::filesystem::create_directories(dir, ec);
 	if (ec) {
-		persistError = "cannot create state directory " + dir + ": " + ec.message();
-		spdlog::error("[{}] {}", cfg.name, persistError);
+		journalError = "cannot create state directory " + dir + ": " + ec.message();
+		spdlog::error("[{}] {}", cfg.name, journalError);
 		return;
 	}
+	// Temporaries of writes a crash interrupted (the files themselves are intact).
+	removeStaleTemporaries(dir + "/calibration.yaml");
+
 	std::vector<View> loaded;
 	ViewJournal::LoadReport report;
 	std::string err;
 	journal = ViewJournal::open(dir + "/views.journal", &loaded, &report, &err);
 	if (!journal) {
-		persistError = err;
+		journalError = err;
 		spdlog::error("[{}] view journal: {}; views will not survive a restart", cfg.name, err);
 	}
 	if (!report.warning.empty())
@@ -499,10 +503,10 @@ void Pipeline::Impl::journalView(const View &v)
 		return;
 	std::string err;
 	if (journal->appendView(v, &err) < 0) {
-		persistError = err;
+		journalError = err;
 		spdlog::error("[{}] cannot journal view {}: {}", cfg.name, v.id, err);
 	} else {
-		persistError.clear();
+		journalError.clear();
 	}
 }
 
@@ -676,10 +680,13 @@ void Pipeline::Impl::onNewCalibration(const Calibration &c)
 	const std::string dir = stateDirForCamera();
 	if (!dir.empty() && c.summary.usable) {
 		std::string err;
-		if (writeIntrinsics(dir + "/calibration.yaml", c, OutputFormat::OpenCv, cfg.name, &err) < 0) {
-			std::lock_guard lock(mutex);
-			persistError = err;
+		const int rc = writeIntrinsics(dir + "/calibration.yaml", c, OutputFormat::OpenCv, cfg.name, &err);
+		std::lock_guard lock(mutex);
+		if (rc < 0) {
+			writeError = err;
 			spdlog::error("[{}] {}", cfg.name, err);
+		} else {
+			writeError.clear();
 		}
 	}
 }
@@ -719,7 +726,7 @@ void Pipeline::Impl::onDone(const Assessment &a)
 			emit({ { "event", "saved" }, { "path", cfg.outputPath } });
 		else if (c) {
 			std::lock_guard lock(mutex);
-			persistError = err;
+			writeError = err;
 			spdlog::error("[{}] {}", cfg.name, err);
 		}
 	}
@@ -745,6 +752,8 @@ int Pipeline::start(bool capture, std::string *error)
 	if (d.started)
 		return 0;
 	d.started = true;
+	if (!config_.outputPath.empty())
+		removeStaleTemporaries(config_.outputPath);
 	d.worker = std::thread([&d] { d.workerLoop(); });
 	d.solverThread = std::thread([&d] { d.solverLoop(); });
 
@@ -924,7 +933,7 @@ void Pipeline::reset()
 	if (d.journal) {
 		std::string err;
 		if (d.journal->appendReset(&err) < 0) {
-			d.persistError = err;
+			d.journalError = err;
 			spdlog::error("[{}] {}", config_.name, err);
 		}
 	}
@@ -948,7 +957,7 @@ bool Pipeline::discard(uint64_t viewId)
 	if (d.journal) {
 		std::string err;
 		if (d.journal->appendDiscard(viewId, &err) < 0) {
-			d.persistError = err;
+			d.journalError = err;
 			spdlog::error("[{}] {}", config_.name, err);
 		}
 	}

@@ -76,7 +76,8 @@ struct Pipeline::Impl {
 	std::shared_ptr<const Assessment> assessment; // of `calibration`
 	bool doneReached = false;  // the stop rule was met (cleared by reset/start)
 	std::optional<CalibrationError> lastError;
-	std::string persistError;
+	std::string journalError; // the view journal cannot be opened or appended to
+	std::string writeError;   // the state calibration or the output cannot be written
 	std::map<std::string, uint64_t> decisions;
 	uint64_t framesProcessed = 0;
 	uint64_t framesDetected = 0;

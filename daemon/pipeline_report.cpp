@@ -125,8 +125,10 @@ nlohmann::json Pipeline::status() const
 	if (d.lastError)
 		j["calibration_error"] = { { "code", calibrationErrorCodeName(d.lastError->code) },
 					   { "message", d.lastError->message } };
-	if (!d.persistError.empty())
-		j["persist_error"] = d.persistError;
+	if (!d.journalError.empty() || !d.writeError.empty())
+		j["persist_error"] = d.journalError.empty()  ? d.writeError
+				     : d.writeError.empty() ? d.journalError
+							    : d.journalError + "; " + d.writeError;
 	return j;
 }
 
