@@ -455,6 +455,9 @@ bool ReplaySource::runVideo(const FrameCallback &onFrame, bool firstPass)
 void ReplaySource::run(FrameCallback onFrame, EventCallback onEvent)
 {
 	bool firstPass = true;
+	// A looping replay stopped right at the end of a pass resumes with the next pass.
+	if (loop_ && !isVideoFile_ && position_ >= files_.size())
+		position_ = 0;
 	for (;;) {
 		const bool any = isVideoFile_ ? runVideo(onFrame, firstPass) : runFiles(onFrame, firstPass);
 		if (stopping())

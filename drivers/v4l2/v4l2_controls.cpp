@@ -73,10 +73,11 @@ std::vector<ControlStep> planControls(const std::map<std::string, std::string> &
 		steps.push_back({ l.autoId, cidName(l.autoId), it->first, std::to_string(l.manualValue) });
 		steps.push_back({ l.valueId, cidName(l.valueId), it->first, it->second });
 	}
-	for (const auto &[key, value] : locks) {
+	for (const auto &kv : locks) {
+		const std::string &key = kv.first;
 		if (std::any_of(std::begin(kLocks), std::end(kLocks), [&](const Lock &l) { return key == l.key; }))
 			continue;
-		steps.push_back({ 0, key, key, value });
+		steps.push_back({ 0, key, key, kv.second });
 	}
 	return steps;
 }
