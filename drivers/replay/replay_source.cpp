@@ -216,7 +216,7 @@ std::unique_ptr<FrameSource> ReplaySource::create(const std::string &rest, std::
 			src->video_ = std::make_unique<cv::VideoCapture>();
 			bool opened = false;
 			try {
-				opened = src->video_->open(path);
+				opened = src->video_->open(path, cv::CAP_FFMPEG);
 			} catch (const cv::Exception &) {
 				opened = false;
 			}
@@ -264,7 +264,7 @@ int ReplaySource::open()
 		video_ = std::make_unique<cv::VideoCapture>();
 		bool opened = false;
 		try {
-			opened = video_->open(path);
+			opened = video_->open(path, cv::CAP_FFMPEG);
 		} catch (const cv::Exception &) {
 			opened = false;
 		}

@@ -413,6 +413,11 @@ TEST(Detector, TimeoutDoesNotPileUpSearches)
 	options.timeBudgetMs = 0.01; // far less than any search takes
 	const Detector det(board9x6(), options);
 	const cv::Mat img = loadLeft("left01.jpg");
+	// The first search starts the detector's worker and OpenCV's own thread pool;
+	// count from when that search is over.
+	EXPECT_EQ(det.detect(img).failure, Detection::Failure::Timeout);
+	for (int i = 0; i < 1000 && det.searching(); ++i)
+		std::this_thread::sleep_for(std::chrono::milliseconds(10));
 	const size_t before = threadCount();
 	for (int i = 0; i < 30; ++i) {
 		const Detection d = det.detect(img);
