@@ -1,5 +1,7 @@
 #include "libcamera_source.h"
 
+#include "uri_query.h"
+
 #include <sys/mman.h>
 
 #include <algorithm>
@@ -84,20 +86,11 @@ std::optional<LibcameraOptions> LibcameraOptions::parse(const std::string &rest,
 	o.camera = rest.substr(0, q);
 	if (o.camera.empty())
 		return fail("no camera (want an id or an index, e.g. libcamera:0)");
-	const std::string query = q == std::string::npos ? "" : rest.substr(q + 1);
-	size_t pos = 0;
-	while (pos < query.size()) {
-		size_t amp = query.find('&', pos);
-		if (amp == std::string::npos)
-			amp = query.size();
-		const std::string item = query.substr(pos, amp - pos);
-		pos = amp + 1;
-		if (item.empty())
-			continue;
-		const size_t eq = item.find('=');
-		if (eq == std::string::npos)
-			return fail("query item '" + item + "' is not key=value");
-		const std::string key = item.substr(0, eq), value = item.substr(eq + 1);
+	std::vector<std::pair<std::string, std::string>> items;
+	std::string why;
+	if (!parseUriQuery(q == std::string::npos ? "" : rest.substr(q + 1), &items, &why))
+		return fail(why);
+	for (const auto &[key, value] : items) {
 		if (key == "width") {
 			if (!parseUnsigned(value, 16384, &o.width) || !o.width)
 				return fail("width '" + value + "' is not a size in 1..16384");

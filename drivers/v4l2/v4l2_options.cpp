@@ -1,5 +1,7 @@
 #include "v4l2_options.h"
 
+#include "uri_query.h"
+
 #include <cctype>
 #include <charconv>
 #include <cstdlib>
@@ -28,21 +30,6 @@ bool parsePositiveDouble(const std::string &s, double max, double *out)
 		return false;
 	*out = v;
 	return true;
-}
-
-std::string percentDecode(const std::string &s)
-{
-	std::string out;
-	for (size_t i = 0; i < s.size(); ++i) {
-		if (s[i] == '%' && i + 2 < s.size() && std::isxdigit(static_cast<unsigned char>(s[i + 1])) &&
-		    std::isxdigit(static_cast<unsigned char>(s[i + 2]))) {
-			out += static_cast<char>(std::strtol(s.substr(i + 1, 2).c_str(), nullptr, 16));
-			i += 2;
-		} else {
-			out += s[i];
-		}
-	}
-	return out;
 }
 
 } // namespace
@@ -81,22 +68,11 @@ std::optional<V4l2Options> V4l2Options::parse(const std::string &rest, std::stri
 	if (!o.device.empty() && o.device[0] != '/')
 		return fail("device must be an absolute path like /dev/video0");
 
-	const std::string query = q == std::string::npos ? "" : rest.substr(q + 1);
-	size_t pos = 0;
-	while (pos < query.size()) {
-		size_t amp = query.find('&', pos);
-		if (amp == std::string::npos)
-			amp = query.size();
-		const std::string item = query.substr(pos, amp - pos);
-		pos = amp + 1;
-		if (item.empty())
-			continue;
-		const size_t eq = item.find('=');
-		if (eq == std::string::npos || eq == 0)
-			return fail("query item '" + item + "' is not key=value");
-		const std::string key = percentDecode(item.substr(0, eq));
-		const std::string value = percentDecode(item.substr(eq + 1));
-
+	std::vector<std::pair<std::string, std::string>> items;
+	std::string why;
+	if (!parseUriQuery(q == std::string::npos ? "" : rest.substr(q + 1), &items, &why))
+		return fail(why);
+	for (const auto &[key, value] : items) {
 		if (key == "width") {
 			if (!parseUnsigned(value, 16384, &o.format.width) || !o.format.width)
 				return fail("width '" + value + "' is not a size in 1..16384");
