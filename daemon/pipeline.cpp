@@ -361,6 +361,7 @@ void Pipeline::Impl::processFrame(const cv::Mat &grey, uint64_t sequence, int64_
 		updateSnapshot(grey, det);
 
 	uint64_t solveTarget = 0;
+	nlohmann::json acceptedEvent;
 	{
 		std::lock_guard lock(mutex);
 		decisions[decision.reason]++;

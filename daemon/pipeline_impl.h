@@ -88,7 +88,6 @@ struct Pipeline::Impl {
 	uint64_t solveCount = 0;
 	bool forceNext = false;
 	bool finishedPending = false;
-	nlohmann::json acceptedEvent;
 
 	// The source; set and reset by openSource/closeSource.
 	mutable std::mutex sourceMutex;
