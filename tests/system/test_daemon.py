@@ -368,9 +368,13 @@ class TestKillAndRestart(Base):
             return [x["id"] for x in v["views"]] or None
         ids = wait_until(restored, 30, what="restored views")
         # Every view reported to the operator was journaled first; at most one more
-        # (journaled, then killed before its event went out) may be there.
-        self.assertEqual(ids[:len(seen)], seen)
-        self.assertLessEqual(len(ids) - len(seen), 1)
+        # (journaled, then killed before its event went out) may be there. The
+        # watcher may have connected after the first views were accepted, so the
+        # reported ones are compared from the first one it saw.
+        self.assertIn(seen[0], ids)
+        first = ids.index(seen[0])
+        self.assertEqual(ids[first:first + len(seen)], seen)
+        self.assertLessEqual(len(ids) - first - len(seen), 1)
 
 
 class TestBadClients(Base):
