@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Set-up, configure, build and run every test.
 #   scripts/test.sh            the default build (RelWithDebInfo, -Werror) and the whole suite
-#   scripts/test.sh --asan     the ASan+UBSan build and the suite but the kernel and gate-sequence tests
+#   scripts/test.sh --asan     the ASan+UBSan build and the suite but the kernel, gate-sequence and soak tests
 #   scripts/test.sh --tsan     the TSan build and the threaded tests
 # Extra arguments after -- go to ctest (e.g. -- -L unit).
 set -euo pipefail
@@ -22,8 +22,11 @@ ctest_args=(--preset "$preset" --output-on-failure -LE pending)
 echo "test.sh: not run: tests labelled 'pending' (acceptance criteria known not to be met yet): run them with ctest -L pending" >&2
 case "$preset" in
   # The kernel tests boot qemu with the default build's binaries; the rendered
-  # 600-frame gate sequences are too slow instrumented. Both run in the default build.
-  asan) ctest_args=(--preset "$preset" --output-on-failure -LE "kernel|gate|pending") ;;
+  # 600-frame gate sequences are too slow instrumented; the soak's flat-RSS check
+  # means nothing under ASan (its quarantine and shadow memory grow the RSS by
+  # design; LeakSanitizer checks leaks at every exit instead). All three run in
+  # the default build.
+  asan) ctest_args=(--preset "$preset" --output-on-failure -LE "kernel|gate|soak|pending") ;;
   tsan) ctest_args+=(-L "unit|system|cli") ;;
 esac
 ctest "${ctest_args[@]}" "$@"
