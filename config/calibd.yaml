@@ -39,6 +39,9 @@ cameras:
       max_views: 0
       # Never done with fewer views than this.
       min_views: 8
+      # Never done, and the result carries a warning, while the reprojection RMS
+      # is above this (px): a bent board, a wrong square size, blur (0 = off).
+      max_rms_px: 1.0
       # Distance the uncertainty is quoted at, metres (0: the median board distance).
       working_distance_m: 0
       # Write the output when the stopping rule is met.

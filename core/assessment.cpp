@@ -89,6 +89,8 @@ bool StopOptions::isValid(std::string *error) const
 		return fail("view budget must be >= 0 (0: none)");
 	if (minViews < 3)
 		return fail("minimum views must be >= 3");
+	if (!std::isfinite(maxRmsPx) || maxRmsPx < 0.0)
+		return fail("maximum RMS must be >= 0 px (0 disables it)");
 	if (maxViews > 0 && maxViews < minViews)
 		return fail("view budget must not be below the minimum views");
 	if (targetUncertaintyPx == 0.0 && maxRelativeFocalSigma == 0.0 && maxViews == 0)
@@ -115,6 +117,47 @@ nlohmann::json Guidance::toJson() const
 		 { "text", text } };
 }
 
+std::vector<HypotheticalView> hypotheticalViews(const PatternSpec &pattern, const CameraModel &model, double distance,
+						double tiltDeg)
+{
+	std::vector<HypotheticalView> out;
+	if (!(model.fx() > 0.0) || model.imageSize.width <= 0 || !(distance > 0.0))
+		return out;
+	const std::vector<cv::Point3d> board = pattern.boardPoints();
+	// A view a detector can find: the outer squares and a little of the
+	// white border in the image, i.e. the corners ~1.5 squares in from the edges.
+	const double margin = 1.5 * model.fx() * pattern.squareSize / distance;
+	const double T = tiltDeg;
+	const std::pair<double, double> tilts[] = { { 0, 0 }, { 0, T }, { 0, -T }, { T, 0 }, { -T, 0 } };
+	const cv::Point2d centre((model.imageSize.width - 1) / 2.0, (model.imageSize.height - 1) / 2.0);
+	std::vector<cv::Point2d> px;
+	for (const Region &region : kRegions) {
+		const cv::Point2d target(region.fx * (model.imageSize.width - 1), region.fy * (model.imageSize.height - 1));
+		for (const auto &[tx, ty] : tilts) {
+			// Slide towards the centre until the whole board is in the image.
+			for (int step = 0; step <= 10; step++) {
+				const double s = 1.0 - step / 10.0;
+				const cv::Point2d at = centre + (target - centre) * s;
+				auto p = hypotheticalPose(model, pattern, at, distance, tx, ty);
+				if (p && projectBoard(model, *p, board, &px) && insideImage(px, model.imageSize, margin)) {
+					out.push_back({ region.name, at, tx, ty, *p });
+					break;
+				}
+			}
+		}
+	}
+	return out;
+}
+
+double guidanceDistance(const PatternSpec &pattern, const Calibration &calib, double requested)
+{
+	double distance = requested > 0.0 ? requested : medianBoardDistance(calib);
+	if (!(distance > 0.0) && calib.model.imageSize.width > 0) // the board a third of the image wide
+		distance = calib.model.fx() * (pattern.cols + 1) * pattern.squareSize /
+			   (calib.model.imageSize.width / 3.0);
+	return distance;
+}
+
 Guidance guideNextView(const PatternSpec &pattern, const Calibration &calib, const std::vector<View> &kept,
 		       const StopOptions &options)
 {
@@ -132,46 +175,25 @@ Guidance guideNextView(const PatternSpec &pattern, const Calibration &calib, con
 	if (!(worstNow > 0.0))
 		return best;
 
-	double distance = options.guidanceDistance > 0.0 ? options.guidanceDistance : medianBoardDistance(calib);
-	if (!(distance > 0.0)) // the board a third of the image wide
-		distance = model.fx() * (pattern.cols + 1) * pattern.squareSize / (model.imageSize.width / 3.0);
-
+	const double distance = guidanceDistance(pattern, calib, options.guidanceDistance);
 	const std::vector<cv::Point3d> board = pattern.boardPoints();
 	const double noise = pixelNoiseVariance(calib);
-	const double T = options.guidanceTiltDeg;
-	const std::pair<double, double> tilts[] = { { 0, 0 }, { 0, T }, { 0, -T }, { T, 0 }, { -T, 0 } };
-	const cv::Point2d centre((model.imageSize.width - 1) / 2.0, (model.imageSize.height - 1) / 2.0);
-	std::vector<cv::Point2d> px;
 	IntrinsicMatrix v, cov;
-	for (const Region &region : kRegions) {
-		const cv::Point2d target(region.fx * (model.imageSize.width - 1), region.fy * (model.imageSize.height - 1));
-		for (const auto &[tx, ty] : tilts) {
-			// Slide towards the centre until the whole board is in the image.
-			std::optional<BoardPose> pose;
-			cv::Point2d at;
-			for (int step = 0; step <= 10 && !pose; step++) {
-				const double s = 1.0 - step / 10.0;
-				at = centre + (target - centre) * s;
-				auto p = hypotheticalPose(model, pattern, at, distance, tx, ty);
-				if (p && projectBoard(model, *p, board, &px) && insideImage(px, model.imageSize, 2.0))
-					pose = p;
-			}
-			if (!pose || !viewInformation(model, *pose, board, &v) ||
-			    !covarianceFromInformation(info + v / noise, mask, &cov))
-				continue;
-			double worst, mean;
-			grid.summary(cov, &worst, &mean);
-			const double gain = 1.0 - worst / worstNow;
-			if (!best.valid || gain > best.gain) {
-				best.valid = true;
-				best.region = region.name;
-				best.target = at;
-				best.tiltAboutXDeg = tx;
-				best.tiltAboutYDeg = ty;
-				best.distance = distance;
-				best.predictedWorstPx = worst;
-				best.gain = gain;
-			}
+	for (const HypotheticalView &h : hypotheticalViews(pattern, model, distance, options.guidanceTiltDeg)) {
+		if (!viewInformation(model, h.pose, board, &v) || !covarianceFromInformation(info + v / noise, mask, &cov))
+			continue;
+		double worst, mean;
+		grid.summary(cov, &worst, &mean);
+		const double gain = 1.0 - worst / worstNow;
+		if (!best.valid || gain > best.gain) {
+			best.valid = true;
+			best.region = h.region;
+			best.target = h.target;
+			best.tiltAboutXDeg = h.tiltAboutXDeg;
+			best.tiltAboutYDeg = h.tiltAboutYDeg;
+			best.distance = distance;
+			best.predictedWorstPx = worst;
+			best.gain = gain;
 		}
 	}
 	if (best.valid)
@@ -209,6 +231,13 @@ Assessment assessCalibration(const PatternSpec &pattern, const Calibration &cali
 	const bool usable = calib.summary.usable;
 	if (!usable)
 		a.missing.push_back("no usable calibration yet");
+	// A fit this poor is wrong in a way its covariance cannot show.
+	const bool rmsOk = !(options.maxRmsPx > 0.0) || calib.rms <= options.maxRmsPx;
+	if (usable && !rmsOk)
+		a.warnings.push_back(fmt("reprojection RMS %.2f px > %.2f px: the board may be bent or not flat, the "
+					 "pattern or square size may be wrong, corners may be blurred, or the lens "
+					 "needs another model",
+					 calib.rms, options.maxRmsPx));
 	if (options.maxViews > 0 && a.views >= options.maxViews) {
 		a.done = true;
 		a.stopReason = "view_budget";
@@ -217,7 +246,9 @@ Assessment assessCalibration(const PatternSpec &pattern, const Calibration &cali
 	if (a.views < options.minViews)
 		a.missing.push_back("at least " + std::to_string(options.minViews) + " views needed, " +
 				    std::to_string(a.views) + " kept");
-	const bool enough = usable && a.views >= options.minViews;
+	const bool enough = usable && rmsOk && a.views >= options.minViews;
+	if (!a.warnings.empty())
+		a.missing.push_back(a.warnings.front());
 
 	if (options.targetUncertaintyPx > 0.0) {
 		bool met = enough;
@@ -269,6 +300,8 @@ std::string Assessment::brief() const
 		s += fmt(", worst %.3f px, mean %.3f px", uncertainty.worstPx, uncertainty.meanPx);
 	if (!done && !missing.empty())
 		s += "; " + missing.front();
+	if (done && !warnings.empty())
+		s += "; warning: " + warnings.front();
 	if (!done && guidance.valid)
 		s += "; next: " + guidance.text;
 	return s;
@@ -280,6 +313,7 @@ nlohmann::json Assessment::toJson() const
 	j["done"] = done;
 	j["stop_reason"] = stopReason.empty() ? nlohmann::json(nullptr) : nlohmann::json(stopReason);
 	j["missing"] = missing;
+	j["warnings"] = warnings;
 	j["views"] = views;
 	j["focal_rel_sigma"] = maxRelativeFocalSigma;
 	j["uncertainty"] = uncertainty.toJson();

@@ -33,6 +33,12 @@ struct StopOptions {
 	// Never stop with fewer views than this (k1..k3 need spread; a handful
 	// of views can look certain and still be wrong).
 	int minViews = 8;
+	// Never stop (and flag the result) while the reprojection RMS is above
+	// this, px: a sharp, flat board gives 0.1-0.5 px; more means the board is
+	// bent, the pattern or square size is wrong, corners are blurred, or the
+	// lens needs another model, and the covariance behind the uncertainty
+	// no longer means anything. 0 disables the check.
+	double maxRmsPx = 1.0;
 	// Grid and distance of the projection uncertainty.
 	UncertaintyOptions uncertainty;
 	// The coverage grid (its corner cells are the ones checked).
@@ -71,6 +77,9 @@ struct Assessment {
 	// Why not done yet, for the operator ("worst uncertainty 0.21 px > 0.10 px
 	// at (0, 479)", "no corners in the bottom-left corner", ...).
 	std::vector<std::string> missing;
+	// What is wrong with the calibration itself, done or not ("reprojection
+	// RMS 1.52 px > 1.00 px: ..."). Written with the result.
+	std::vector<std::string> warnings;
 	int views = 0;
 	double maxRelativeFocalSigma = 0.0;
 	ProjectionUncertainty uncertainty;
@@ -80,7 +89,7 @@ struct Assessment {
 	explicit Assessment(Coverage c) : coverage(std::move(c)) {}
 
 	std::string brief() const;
-	// {"done", "stop_reason", "missing", "views", "focal_rel_sigma",
+	// {"done", "stop_reason", "missing", "warnings", "views", "focal_rel_sigma",
 	//  "uncertainty": {...}, "coverage": {...}, "guidance": {...}}
 	nlohmann::json toJson() const;
 };
@@ -89,6 +98,27 @@ struct Assessment {
 // hold views the calibration has not used yet; they count for coverage.
 Assessment assessCalibration(const PatternSpec &pattern, const Calibration &calib, const std::vector<View> &kept,
 			     const StopOptions &options);
+
+// A view the guidance can ask for: the board centred on one of 9 image regions
+// (slid towards the centre until all of it is in the image), facing the camera
+// or tilted about one of its axes.
+struct HypotheticalView {
+	const char *region;     // "top-left corner", ...
+	cv::Point2d target;     // pixel the board's centre is on
+	double tiltAboutXDeg;
+	double tiltAboutYDeg;
+	BoardPose pose;
+};
+
+// The 9 regions x 5 tilts (none, +-tiltDeg about each axis) at `distance`;
+// those that cannot be fitted into the image are left out.
+std::vector<HypotheticalView> hypotheticalViews(const PatternSpec &pattern, const CameraModel &model, double distance,
+						double tiltDeg);
+
+// The distance the guidance's views are at: `requested` if > 0, else the
+// calibration's median board distance, else one where the board is a third
+// of the image wide.
+double guidanceDistance(const PatternSpec &pattern, const Calibration &calib, double requested);
 
 // The best next view for `calib` among a fixed set of hypotheses (9 image
 // regions x 5 tilts at one distance). Exposed for tests; assessCalibration()

@@ -236,7 +236,8 @@ void parseCamera(Checker &c, const YAML::Node &n, const std::string &path, Camer
 		const std::string sp = Checker::join(path, "stop");
 		if (c.checkKeys(s, sp,
 				{ "save_when_done", "target_uncertainty_px", "require_image_corners",
-				  "max_relative_focal_sigma", "max_views", "min_views", "working_distance_m" })) {
+				  "max_relative_focal_sigma", "max_views", "min_views", "max_rms_px",
+				  "working_distance_m" })) {
 			StopOptions &st = p.stop;
 			c.getBool(s, sp, "save_when_done", &p.saveWhenDone);
 			c.getDouble(s, sp, "target_uncertainty_px", &st.targetUncertaintyPx, 0.0, 100.0);
@@ -244,6 +245,7 @@ void parseCamera(Checker &c, const YAML::Node &n, const std::string &path, Camer
 			c.getDouble(s, sp, "max_relative_focal_sigma", &st.maxRelativeFocalSigma, 0.0, 1.0);
 			c.getInt(s, sp, "max_views", &st.maxViews, 0, 100000);
 			c.getInt(s, sp, "min_views", &st.minViews, 0, 100000);
+			c.getDouble(s, sp, "max_rms_px", &st.maxRmsPx, 0.0, 1000.0);
 			c.getDouble(s, sp, "working_distance_m", &st.uncertainty.workingDistance, 0.0, 1000.0);
 			std::string why;
 			if (!st.isValid(&why))

@@ -14,7 +14,8 @@ namespace calibd {
 
 namespace {
 
-void printHuman(const Calibration &c, const nlohmann::json &frames, const std::string &written)
+void printHuman(const Calibration &c, const nlohmann::json &frames, const nlohmann::json &assessment,
+		const std::string &written)
 {
 	const CameraModel &m = c.model;
 	const auto d = m.distortion();
@@ -28,6 +29,15 @@ void printHuman(const Calibration &c, const nlohmann::json &frames, const std::s
 	       frames.value("detected", nlohmann::json(0)).dump().c_str(),
 	       frames.value("accepted", nlohmann::json(0)).dump().c_str());
 	printf("  solver: %s\n", c.summary.brief().c_str());
+	if (assessment.is_object()) {
+		const nlohmann::json u = assessment.value("uncertainty", nlohmann::json());
+		if (u.is_object() && u.value("valid", false))
+			printf("  projection uncertainty (1 sigma): worst %.3f px, mean %.3f px\n", u.value("worst_px", 0.0),
+			       u.value("mean_px", 0.0));
+		printf("  %s\n", assessment.value("done", false) ? "done: the stop rule is met" : "not done");
+		for (const auto &w : assessment.value("warnings", std::vector<std::string>{}))
+			printf("  warning: %s\n", w.c_str());
+	}
 	if (!written.empty())
 		printf("  written to %s\n", written.c_str());
 }
@@ -115,7 +125,7 @@ int runOnce(OnceRequest request)
 		out["provenance"] = calib->provenance;
 		printf("%s\n", out.dump(2).c_str());
 	} else {
-		printHuman(*calib, frames, written);
+		printHuman(*calib, frames, status.value("assessment", nlohmann::json()), written);
 	}
 	return kExitOk;
 }

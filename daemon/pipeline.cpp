@@ -697,14 +697,18 @@ void Pipeline::Impl::assess(const Calibration &c, const std::vector<View> &kept)
 {
 	auto a = std::make_shared<const Assessment>(assessCalibration(cfg.pattern, c, kept, cfg.stop));
 	bool newlyDone = false;
+	bool newWarning = false;
 	{
 		std::lock_guard lock(mutex);
+		newWarning = !a->warnings.empty() && (!assessment || assessment->warnings.empty());
 		assessment = a;
 		if (a->done && c.summary.usable && !doneReached) {
 			doneReached = true;
 			newlyDone = true;
 		}
 	}
+	if (newWarning)
+		spdlog::warn("[{}] {}", cfg.name, a->warnings.front());
 	nlohmann::json ev = { { "event", "assessment" }, { "assessment", a->toJson() } };
 	emit(std::move(ev));
 	if (!a->done && a->guidance.valid)

@@ -165,10 +165,12 @@ int Pipeline::save(const std::string &path, std::string *written, std::string *e
 {
 	Impl &d = *impl_;
 	std::shared_ptr<const Calibration> c;
+	std::shared_ptr<const Assessment> a;
 	std::optional<CalibrationError> lastErr;
 	{
 		std::lock_guard lock(d.mutex);
 		c = d.calibration;
+		a = d.assessment;
 		lastErr = d.lastError;
 	}
 	const std::string target = path.empty() ? config_.outputPath : path;
@@ -185,8 +187,20 @@ int Pipeline::save(const std::string &path, std::string *written, std::string *e
 	if (!c->summary.usable)
 		return fail(-EINVAL, "refusing to write an unusable calibration: " + c->summary.termination);
 
+	// The file says how good it is: the stop rule's verdict and any warning.
+	Calibration out = *c;
+	if (a) {
+		out.provenance["assessment"] = a->brief();
+		for (size_t i = 0; i < a->warnings.size(); i++)
+			out.provenance["warning" + (i ? std::to_string(i + 1) : std::string())] = a->warnings[i];
+		if (a->uncertainty.valid) {
+			char buf[64];
+			snprintf(buf, sizeof(buf), "%.4f", a->uncertainty.worstPx);
+			out.provenance["projection_uncertainty_worst_px"] = buf;
+		}
+	}
 	std::string err;
-	int rc = writeIntrinsics(target, *c, config_.outputFormat, config_.name, &err);
+	int rc = writeIntrinsics(target, out, config_.outputFormat, config_.name, &err);
 	if (rc < 0)
 		return fail(rc, err);
 	if (written)

@@ -138,6 +138,16 @@ TEST_F(OnceCli, BundledImagesCalibrateAndJsonHasEveryField)
 	EXPECT_EQ(static_cast<int>(fsr["image_width"]), 640);
 	EXPECT_EQ(static_cast<int>(fsr["image_height"]), 480);
 	EXPECT_NEAR(static_cast<double>(fsr["avg_reprojection_error"]), rms, 1e-12);
+
+	// The file says how good it is: the stop rule's verdict and the worst
+	// projection uncertainty, the same figure as the JSON's.
+	const std::string text = readFile(yaml);
+	EXPECT_NE(text.find("assessment: "), std::string::npos) << text;
+	const auto at = text.find("projection_uncertainty_worst_px: ");
+	ASSERT_NE(at, std::string::npos) << text;
+	const double worst = std::stod(text.substr(at + 33, 20).substr(text.substr(at + 33, 1) == "\"" ? 1 : 0));
+	EXPECT_NEAR(worst, j["uncertainty"]["worst_px"].get<double>(), 1e-4);
+	EXPECT_TRUE(j["assessment"]["warnings"].empty()) << j["assessment"].dump();
 }
 
 TEST_F(OnceCli, RosFormatIsCameraInfo)
@@ -166,6 +176,8 @@ TEST_F(OnceCli, HumanOutputWithoutJson)
 	ASSERT_EQ(r.exitCode, 0) << r.err;
 	EXPECT_NE(r.out.find("RMS"), std::string::npos) << r.out;
 	EXPECT_NE(r.out.find("fx"), std::string::npos) << r.out;
+	EXPECT_NE(r.out.find("projection uncertainty (1 sigma): worst"), std::string::npos) << r.out;
+	EXPECT_NE(r.out.find("not done"), std::string::npos) << r.out; // 13 views never reach the corners
 }
 
 // Exit 3 with one reason line, and an existing output left as it was.

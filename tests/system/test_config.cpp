@@ -23,7 +23,7 @@ cameras:
     format: ros
     autostart: false
     gate: { mode: none }
-    stop: { save_when_done: false }
+    stop: { save_when_done: false, max_rms_px: 0.8 }
     detector: { method: sb, max_search_width: 0, time_budget_ms: 80 }
     solver: { fix_k3: true, min_views: 5, full_solve_every: 4 }
     controls: { exposure_time_absolute: 200, auto_exposure: "1" }
@@ -72,6 +72,8 @@ TEST(Config, ParsesEveryKey)
 	EXPECT_EQ(l.outputFormat, OutputFormat::Ros);
 	EXPECT_FALSE(l.autoStart);
 	EXPECT_FALSE(l.saveWhenDone);
+	EXPECT_DOUBLE_EQ(l.stop.maxRmsPx, 0.8);
+	EXPECT_DOUBLE_EQ(c.cameras[1].pipeline.stop.maxRmsPx, StopOptions{}.maxRmsPx);
 	EXPECT_EQ(l.gate.mode, GateOptions::Mode::None);
 	EXPECT_EQ(l.detector.method, DetectorOptions::Method::SectorBased);
 	EXPECT_EQ(l.detector.maxSearchWidth, 0);
@@ -97,6 +99,8 @@ TEST(Config, UnknownKeyNamesFileLineAndKey)
 	EXPECT_NE(err.find("calibd.yaml:14:"), std::string::npos) << err;
 	EXPECT_NE(err.find("cameras[0].gate.colour"), std::string::npos) << err;
 	EXPECT_NE(err.find("unknown key"), std::string::npos) << err;
+	EXPECT_EQ(parse(edit("max_rms_px: 0.8", "max_rms_px: -1"), &c, &err), -EINVAL);
+	EXPECT_NE(err.find("cameras[0].stop.max_rms_px"), std::string::npos) << err;
 
 	EXPECT_EQ(parse(edit("log_level: debug", "log_level: debug\nsokcet: /x"), &c, &err), -EINVAL);
 	EXPECT_NE(err.find("calibd.yaml:5: sokcet: unknown key"), std::string::npos) << err;

@@ -12,6 +12,7 @@
 #include <gtest/gtest.h>
 #include <opencv2/calib3d.hpp>
 
+#include "assessment.h"
 #include "calibrator.h"
 #include "renderer.h"
 
@@ -419,6 +420,37 @@ TEST(BadNumericalInput, DistortedPrintMixedInRaisesRms)
 	goodMean /= 10.0;
 	badMean /= double(views.size() - 10);
 	EXPECT_GT(badMean, 1.5 * goodMean) << describe(bad);
+
+	// The stop rule flags it: a warning naming the RMS and never "done"; a
+	// view budget ends the collection, but the result carries the warning.
+	auto kept = [&](const std::vector<ViewObservation> &obs) {
+		std::vector<View> out;
+		for (const auto &o : obs) {
+			View v;
+			v.id = out.size();
+			v.frameName = o.name;
+			v.imageSize = cam.imageSize;
+			v.corners = o.imagePoints;
+			out.push_back(v);
+		}
+		return out;
+	};
+	StopOptions stop;
+	stop.maxRmsPx = 3.0 * ref.calib->rms;
+	stop.targetUncertaintyPx = 10.0; // loose: only the RMS can keep it from being done
+	stop.requireImageCorners = false;
+	const Assessment aRef = assessCalibration(pattern, *ref.calib, kept(clean), stop);
+	EXPECT_TRUE(aRef.warnings.empty()) << aRef.brief();
+	EXPECT_TRUE(aRef.done) << aRef.brief();
+	const Assessment aBad = assessCalibration(pattern, *bad.calib, kept(views), stop);
+	ASSERT_EQ(aBad.warnings.size(), 1u) << aBad.brief();
+	EXPECT_NE(aBad.warnings[0].find("reprojection RMS"), std::string::npos) << aBad.warnings[0];
+	EXPECT_FALSE(aBad.done) << aBad.brief();
+	EXPECT_EQ(aBad.toJson()["warnings"].size(), 1u);
+	stop.maxViews = 10;
+	const Assessment aBudget = assessCalibration(pattern, *bad.calib, kept(views), stop);
+	EXPECT_TRUE(aBudget.done);
+	EXPECT_EQ(aBudget.warnings.size(), 1u) << aBudget.brief();
 }
 
 // Random junk in every view must come back as a refusal or a result that owns up.
