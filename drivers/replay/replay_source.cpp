@@ -164,7 +164,7 @@ std::unique_ptr<FrameSource> ReplaySource::create(const std::string &rest, std::
 	std::string path, query;
 	splitQuery(rest, &path, &query);
 	if (path.empty())
-		return fail("no path given (expected replay:<directory | glob | video file>[?fps=N][&loop=1])");
+		return fail("no path given (expected replay:<directory | glob | video file>[?fps=N][&loop=1][&realtime=0])");
 
 	size_t start = 0;
 	while (!query.empty() && start <= query.size()) {
@@ -186,8 +186,15 @@ std::unique_ptr<FrameSource> ReplaySource::create(const std::string &rest, std::
 				src->loop_ = false;
 			else
 				return fail("loop '" + value + "' must be 0 or 1");
+		} else if (key == "realtime") {
+			if (value == "1" || value == "true" || value == "yes")
+				src->realtime_ = true;
+			else if (value == "0" || value == "false" || value == "no")
+				src->realtime_ = false;
+			else
+				return fail("realtime '" + value + "' must be 0 or 1");
 		} else {
-			return fail("unknown option '" + key + "' (known: fps, loop)");
+			return fail("unknown option '" + key + "' (known: fps, loop, realtime)");
 		}
 		if (amp == std::string::npos)
 			break;
@@ -244,6 +251,8 @@ std::unique_ptr<FrameSource> ReplaySource::create(const std::string &rest, std::
 		return fail(std::string("cannot access path: ") + std::strerror(errno));
 	}
 
+	if (!src->realtime_ && !(src->fps_ > 0.0))
+		return fail("realtime=0 needs fps=N (the frame rate the timestamps are made at)");
 	sortNatural(&src->files_);
 	return src;
 }
@@ -371,7 +380,14 @@ bool ReplaySource::deliver(const cv::Mat &grey, const std::string &name, const F
 	}
 	Frame f;
 	f.sequence = sequence_++;
-	f.timestampNs = monotonicNs();
+	if (realtime_) {
+		f.timestampNs = monotonicNs();
+	} else {
+		// The recording's own clock: frame N is N periods after the first.
+		if (firstTimestampNs_ == 0)
+			firstTimestampNs_ = monotonicNs() - static_cast<int64_t>(std::llround(f.sequence * 1e9 / fps_));
+		f.timestampNs = firstTimestampNs_ + static_cast<int64_t>(std::llround(f.sequence * 1e9 / fps_));
+	}
 	f.format = PixelFormat::Grey;
 	f.grey = grey;
 	f.name = name;
@@ -403,7 +419,7 @@ bool ReplaySource::runFiles(const FrameCallback &onFrame, bool firstPass)
 				spdlog::warn("replay: skipping '{}': cannot read or decode it", path);
 			continue;
 		}
-		if (fps_ > 0.0 && !pace(&next))
+		if (paced() && !pace(&next))
 			return any;
 		any |= deliver(grey, name, onFrame);
 	}
@@ -446,7 +462,7 @@ bool ReplaySource::runVideo(const FrameCallback &onFrame, bool firstPass)
 				spdlog::warn("replay: skipping '{}': cannot convert the frame to grey", name);
 			continue;
 		}
-		if (fps_ > 0.0 && !pace(&next))
+		if (paced() && !pace(&next))
 			return any;
 		any |= deliver(grey, name, onFrame);
 	}
@@ -503,6 +519,8 @@ std::string ReplaySource::describe() const
 		char buf[32];
 		snprintf(buf, sizeof(buf), ", %g fps", fps_);
 		s += buf;
+		if (!realtime_)
+			s += " timestamps, not paced";
 	}
 	if (loop_)
 		s += ", looping";
@@ -518,6 +536,7 @@ std::map<std::string, std::string> ReplaySource::provenance() const
 	snprintf(buf, sizeof(buf), "%g", fps_);
 	p["fps"] = fps_ > 0.0 ? buf : "unpaced";
 	p["loop"] = loop_ ? "1" : "0";
+	p["realtime"] = realtime_ ? "1" : "0";
 	if (!isVideoFile_)
 		p["files"] = std::to_string(files_.size());
 	p["frames_delivered"] = std::to_string(delivered_.load());

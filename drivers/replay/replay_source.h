@@ -23,7 +23,7 @@ namespace calibd {
 
 // Replays recorded images or a video file as a FrameSource.
 //
-// URI (after "replay:"): PATH[?fps=N][&loop=1] where PATH is
+// URI (after "replay:"): PATH[?fps=N][&loop=1][&realtime=0] where PATH is
 //   - a directory: its files with an image extension, in natural order (left2 < left10);
 //   - a glob pattern (*, ?, [...]) expanded with glob(3), natural order;
 //   - a single image file;
@@ -33,6 +33,10 @@ namespace calibd {
 // fps=N frames are paced at N per second on the steady clock and the source acts
 // as a live video stream (isVideo() true, isLossless() false). A video file is
 // always isVideo(); unpaced it is lossless. loop=1 repeats the sequence forever.
+// realtime=0 (with fps=N) replays a recorded video session deterministically:
+// the frames are a video stream (isVideo(), timestamps N per second apart) but
+// are delivered as fast as the consumer takes them (isLossless()), so the
+// result does not depend on how busy the machine is.
 //
 // Frames are 8-bit grey (colour files are converted). A frame whose size differs
 // from the first one, and a file that cannot be read or decoded, is skipped with
@@ -61,7 +65,7 @@ public:
 
 	SourceIdentity identity() const override;
 	bool isVideo() const override { return fps_ > 0.0 || isVideoFile_; }
-	bool isLossless() const override { return fps_ <= 0.0; }
+	bool isLossless() const override { return !paced(); }
 	std::string describe() const override;
 	std::map<std::string, std::string> provenance() const override;
 
@@ -89,6 +93,10 @@ private:
 	std::string canonical_;          // canonical path (for a glob: canonical directory + pattern)
 	std::vector<std::string> files_; // full paths, natural order
 	bool isVideoFile_ = false;
+	bool realtime_ = true;         // with fps_: pace on the steady clock
+	int64_t firstTimestampNs_ = 0; // realtime=0: the first frame's timestamp
+
+	bool paced() const { return fps_ > 0.0 && realtime_; }
 	double fps_ = 0.0;
 	bool loop_ = false;
 

@@ -295,6 +295,28 @@ TEST(ReplaySource, VideoFile)
 	EXPECT_TRUE(sink.allGrey);
 }
 
+TEST(ReplaySource, UnpacedVideoSessionIsLosslessWithVideoTimestamps)
+{
+	// fps=2 paced would take 6 s; not paced it takes what reading the files takes.
+	auto src = make(kData + "?fps=2&realtime=0");
+	ASSERT_TRUE(src);
+	EXPECT_TRUE(src->isVideo());
+	EXPECT_TRUE(src->isLossless());
+	EXPECT_EQ(src->provenance().at("realtime"), "0");
+	ASSERT_EQ(src->open(), 0);
+	Sink sink;
+	const auto t0 = std::chrono::steady_clock::now();
+	ASSERT_EQ(src->start(sink.frames(), sink.events()), 0);
+	ASSERT_TRUE(sink.waitEnd());
+	const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+	src->stop();
+	ASSERT_EQ(sink.timestamps.size(), 13u);
+	EXPECT_LT(elapsed, 5.0);
+	// Exactly half a second apart, whatever the delivery took.
+	for (size_t i = 1; i < sink.timestamps.size(); ++i)
+		EXPECT_NEAR((sink.timestamps[i] - sink.timestamps[i - 1]) * 1e-9, 0.5, 1e-6) << i;
+}
+
 TEST(ReplaySource, BadUrisFailWithAMessage)
 {
 	TempDir t;
@@ -309,6 +331,8 @@ TEST(ReplaySource, BadUrisFailWithAMessage)
 		{ kData + "?fps=-5", "fps" },
 		{ kData + "?speed=2", "unknown option 'speed'" },
 		{ kData + "?loop=maybe", "loop" },
+		{ kData + "?fps=30&realtime=sometimes", "realtime" },
+		{ kData + "?realtime=0", "needs fps" },
 		{ kData + "/nothing*.png", "matches no files" },
 		{ "", "no path" },
 		{ t.path + "/readme.txt", "video" },
