@@ -4,6 +4,7 @@
 #include <cmath>
 #include <set>
 
+#include "assessment.h"
 #include "uncertainty.h"
 
 namespace calibd {
@@ -55,6 +56,10 @@ bool GateOptions::isValid(std::string *error) const
 		return fail(why);
 	if (!std::isfinite(minGain) || minGain < 0.0 || minGain >= 1.0)
 		return fail("minimum gain must be in [0, 1)");
+	if (!(minGainOfBest >= 0.0 && minGainOfBest <= 1.0))
+		return fail("minimum fraction of the best gain must be in [0, 1]");
+	if (!(hypothesisTiltDeg >= 0.0 && hypothesisTiltDeg <= 70.0))
+		return fail("hypothesis tilt must be between 0 and 70 degrees");
 	if (minViewsForGain < 3 || minViewsForGain > 1000)
 		return fail("views before gating on gain must be between 3 and 1000");
 	if (gainGridCols < 2 || gainGridRows < 2 || gainGridCols > 64 || gainGridRows > 64)
@@ -135,14 +140,60 @@ GateDecision PoseGate::evaluate(const Detection &det, const Detection *previous,
 	const bool estimate = current && current->summary.usable && current->model.fx() > 0.0 &&
 			      current->model.imageSize == det.imageSize;
 	if (estimate && static_cast<int>(kept.size()) >= options_.minViewsForGain) {
-		if (auto d = information(det, kept, *current))
+		if (auto d = information(det, kept, *current, previous != nullptr))
 			return *d;
 	}
 	return novelty(det, kept);
 }
 
+namespace {
+
+double metricGain(GateOptions::Metric metric, double worstNow, double meanNow, double worstNext, double meanNext)
+{
+	const double gainWorst = 1.0 - worstNext / worstNow;
+	const double gainMean = 1.0 - meanNext / meanNow;
+	if (metric == GateOptions::Metric::Mean)
+		return gainMean;
+	if (metric == GateOptions::Metric::Either)
+		return std::max(gainWorst, gainMean);
+	return gainWorst;
+}
+
+} // namespace
+
+double PoseGate::bestHypothesisGain(const Calibration &current, const std::vector<View> &kept,
+				    const IntrinsicMatrix &infoNow, const IntrinsicMask &mask,
+				    const ProjectionGrid &grid, double worstNow, double meanNow) const
+{
+	const uint64_t lastId = kept.empty() ? 0 : kept.back().id;
+	{
+		std::lock_guard lock(cacheMutex_);
+		if (cache_.calib == &current && cache_.rms == current.rms &&
+		    cache_.calibViews == current.viewNames.size() && cache_.kept == kept.size() &&
+		    cache_.lastKeptId == lastId)
+			return cache_.gain;
+	}
+	double best = 0.0;
+	const double distance = guidanceDistance(pattern_, current, 0.0);
+	const double noise = pixelNoiseVariance(current);
+	IntrinsicMatrix v, cov;
+	for (const HypotheticalView &h :
+	     hypotheticalViews(pattern_, current.model, distance, options_.hypothesisTiltDeg)) {
+		if (!viewInformation(current.model, h.pose, board_, &v) ||
+		    !covarianceFromInformation(infoNow + v / noise, mask, &cov))
+			continue;
+		double worst, mean;
+		grid.summary(cov, &worst, &mean);
+		if (std::isfinite(worst) && std::isfinite(mean))
+			best = std::max(best, metricGain(options_.metric, worstNow, meanNow, worst, mean));
+	}
+	std::lock_guard lock(cacheMutex_);
+	cache_ = { &current, current.rms, current.viewNames.size(), kept.size(), lastId, best };
+	return best;
+}
+
 std::optional<GateDecision> PoseGate::information(const Detection &det, const std::vector<View> &kept,
-						  const Calibration &current) const
+						  const Calibration &current, bool stream) const
 {
 	const IntrinsicMask mask = freeIntrinsics(current);
 	IntrinsicMatrix infoNow;
@@ -168,18 +219,18 @@ std::optional<GateDecision> PoseGate::information(const Detection &det, const st
 	grid.summary(covNext, &worstNext, &meanNext);
 	if (!(worstNow > 0.0) || !(meanNow > 0.0) || !std::isfinite(worstNext) || !std::isfinite(meanNext))
 		return std::nullopt;
-	const double gainWorst = 1.0 - worstNext / worstNow;
-	const double gainMean = 1.0 - meanNext / meanNow;
-	double gain = gainWorst;
-	if (options_.metric == GateOptions::Metric::Mean)
-		gain = gainMean;
-	else if (options_.metric == GateOptions::Metric::Either)
-		gain = std::max(gainWorst, gainMean);
+	const double gain = metricGain(options_.metric, worstNow, meanNow, worstNext, meanNext);
+	double threshold = options_.minGain;
+	double best = -1.0;
+	if (stream && options_.minGainOfBest > 0.0) {
+		best = bestHypothesisGain(current, kept, infoNow, mask, grid, worstNow, meanNow);
+		threshold = std::max(threshold, options_.minGainOfBest * best);
+	}
 
-	char buf[160];
-	snprintf(buf, sizeof(buf), "worst %.4f -> %.4f px, mean %.4f -> %.4f px", worstNow, worstNext, meanNow,
-		 meanNext);
-	GateDecision d = decide(gain >= options_.minGain ? GateReason::Gain : GateReason::LowGain, gain, buf);
+	char buf[200];
+	snprintf(buf, sizeof(buf), "worst %.4f -> %.4f px, mean %.4f -> %.4f px, gain %.4f (needed %.4f)", worstNow,
+		 worstNext, meanNow, meanNext, gain, threshold);
+	GateDecision d = decide(gain >= threshold ? GateReason::Gain : GateReason::LowGain, gain, buf);
 	d.pose = pose;
 	return d;
 }

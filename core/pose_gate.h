@@ -1,6 +1,7 @@
 #pragma once
 
 #include <array>
+#include <mutex>
 #include <optional>
 #include <string>
 #include <vector>
@@ -9,6 +10,7 @@
 #include "coverage.h"
 #include "detection.h"
 #include "pattern.h"
+#include "uncertainty.h"
 #include "view.h"
 #include "view_quality.h"
 
@@ -34,12 +36,22 @@ struct GateOptions {
 	// Accept a view when it lowers the metric by at least this fraction
 	// (0.01: 1 %). Lower it to keep more views, raise it for fewer.
 	double minGain = 0.01;
+	// On a video stream, also require at least this fraction of the gain of
+	// the best view one could ask for now (the guidance's 45 hypothetical
+	// views, tilted by hypothesisTiltDeg): early on, when a good view halves
+	// the uncertainty, a view that takes 5 % off is not kept; late, when
+	// the best takes 5 % off, 1 % is. A stream offers many candidates, so the
+	// gate can wait for the good ones (and the guidance says where they
+	// are); a directory of stills is a deliberate set, judged by minGain
+	// alone. 0 disables it.
+	double minGainOfBest = 0.15;
+	double hypothesisTiltDeg = 40.0;
 	// Below this many kept views, or without a usable calibration, views are
 	// accepted on coverage novelty instead of gain.
 	int minViewsForGain = 4;
 	// Grid the gain is evaluated on (see gridPixel()).
-	int gainGridCols = 8;
-	int gainGridRows = 6;
+	int gainGridCols = 16;
+	int gainGridRows = 12;
 
 	// Coverage novelty (before there is an estimate): a view is novel when its
 	// corners reach at least minNewCells cells of the coverage grid that no
@@ -107,11 +119,27 @@ private:
 	GateDecision decide(GateReason code, double gain, std::string detail) const;
 	GateDecision novelty(const Detection &det, const std::vector<View> &kept) const;
 	std::optional<GateDecision> information(const Detection &det, const std::vector<View> &kept,
-						const Calibration &current) const;
+						const Calibration &current, bool stream) const;
+	// The gain of the best hypothetical view under `current`; cached, as
+	// it changes only with the calibration and the kept views.
+	double bestHypothesisGain(const Calibration &current, const std::vector<View> &kept,
+				  const IntrinsicMatrix &infoNow, const IntrinsicMask &mask, const ProjectionGrid &grid,
+				  double worstNow, double meanNow) const;
 
 	PatternSpec pattern_;
 	GateOptions options_;
 	std::vector<cv::Point3d> board_;
+
+	struct BestCache {
+		const Calibration *calib = nullptr;
+		double rms = 0.0;
+		size_t calibViews = 0;
+		size_t kept = 0;
+		uint64_t lastKeptId = 0;
+		double gain = 0.0;
+	};
+	mutable std::mutex cacheMutex_;
+	mutable BestCache cache_;
 };
 
 // A plausible camera for an image size when there is no estimate yet (focal

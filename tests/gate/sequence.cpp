@@ -24,8 +24,10 @@ struct Hold {
 };
 
 // Informative holds: corners and edges of the image, tilted 30-45 degrees in
-// every direction, near and far.
-const Hold kHolds[] = {
+// every direction, near and far, and each image corner reached by a smaller,
+// nearly flat board. Between them, the holds an operator makes that add little:
+// the board near the centre again, a little nearer or farther, a little tilted.
+const Hold kInformative[] = {
 	{ 0, 0, 0.45, 0, 0, 0 },      { -1, -1, 0.40, 0, 40, 5 },    { 1, -1, 0.40, 0, -40, -5 },
 	{ 1, 1, 0.40, 35, 0, 5 },     { -1, 1, 0.40, -35, 0, -5 },   { 0, 0, 0.36, 40, 0, 0 },
 	{ 0, 0, 0.36, 0, 45, 0 },     { 0, -1, 0.38, -30, 20, 8 },   { 0, 1, 0.38, 30, -20, -8 },
@@ -33,7 +35,27 @@ const Hold kHolds[] = {
 	{ 1, 1, 0.50, -30, 20, 0 },   { 1, -1, 0.36, 20, 30, 10 },   { -1, 1, 0.36, -20, -30, -10 },
 	{ 0, 0, 0.30, 15, 15, 15 },   { 0, 0, 0.60, -20, 30, -10 },  { -1, 0, 0.40, 30, 30, 0 },
 	{ 1, 0, 0.40, -30, -30, 0 },  { 0, -1, 0.32, 0, 0, 0 },
+	{ -1, -1, 0.55, -10, 10, 0 }, { 1, -1, 0.55, -10, -10, 0 },  { 1, 1, 0.55, 10, -10, 0 },
+	{ -1, 1, 0.55, 10, 10, 0 },   { -1, -1, 0.45, -35, 0, 0 },   { 1, 1, 0.45, 35, 0, 0 },
+	{ 1, -1, 0.45, 0, -35, 0 },   { -1, 1, 0.45, 0, 35, 0 },
 };
+const Hold kRedundant[] = {
+	{ 0, 0, 0.42, 5, -5, 0 },  { 0, 0, 0.50, -5, 5, 3 },   { 0, 0, 0.38, 0, 10, -3 }, { 0, 0, 0.46, 8, 0, 0 },
+	{ 0, 0, 0.55, -8, -8, 5 }, { 0, 0, 0.40, 10, 10, 0 },  { 0, 0, 0.48, 0, -10, -5 }, { 0, 0, 0.44, -10, 0, 2 },
+};
+
+// The session's order: after every second informative hold, a redundant one.
+std::vector<std::pair<Hold, bool>> sessionHolds()
+{
+	std::vector<std::pair<Hold, bool>> out;
+	size_t r = 0;
+	for (size_t i = 0; i < std::size(kInformative); i++) {
+		out.push_back({ kInformative[i], true });
+		if (i % 2 == 1 && r < std::size(kRedundant))
+			out.push_back({ kRedundant[r++], false });
+	}
+	return out;
+}
 
 BoardPose lerp(const BoardPose &a, const BoardPose &b, double s)
 {
@@ -78,13 +100,17 @@ Sequence renderSequence(const std::string &dir, const SequenceOptions &o)
 	ro.noiseSigma = o.noiseSigma;
 	ro.motionSteps = 8;
 	const Renderer renderer(m, ro);
+	// Moving frames are smeared anyway; they get fewer samples per pixel.
+	RenderOptions rm = ro;
+	rm.supersample = std::min(o.supersample, o.supersampleMoving);
+	const Renderer movingRenderer(m, rm);
 	std::mt19937 rng(2024);
 
 	// The board's outer squares and white margin must stay in the image for
 	// the detector: keep its corners ~1.8 squares from the edges.
 	auto holdPose = [&](const Hold &h) {
 		const double spacing = m.fx() * p.squareSize / h.z;
-		return poseReaching(m, p, h.sx, h.sy, h.z, h.tiltX, h.tiltY, h.roll, 1.8 * spacing);
+		return poseReaching(m, p, h.sx, h.sy, h.z, h.tiltX, h.tiltY, h.roll, o.edgeMarginSquares * spacing);
 	};
 	// Partly out of view: a hold pushed over the right and the top edge.
 	const BoardPose partialRight = poseAt(m, p, { 600, 240 }, 0.40, 0, -20);
@@ -99,8 +125,10 @@ Sequence renderSequence(const std::string &dir, const SequenceOptions &o)
 		int hold;
 	};
 	std::vector<Segment> plan;
-	for (int i = 0; i < static_cast<int>(std::size(kHolds)); i++) {
-		seq.holdPoses.push_back(holdPose(kHolds[i]));
+	const auto holds = sessionHolds();
+	for (int i = 0; i < static_cast<int>(holds.size()); i++) {
+		seq.holdPoses.push_back(holdPose(holds[i].first));
+		seq.holdInformative.push_back(holds[i].second);
 		plan.push_back({ SequenceFrame::Kind::Hold, seq.holdPoses.back(), i });
 		if (i == 6)
 			plan.push_back({ SequenceFrame::Kind::Partial, partialRight, -1 });
@@ -119,7 +147,7 @@ Sequence renderSequence(const std::string &dir, const SequenceOptions &o)
 		f.name = name;
 		f.kind = kind;
 		f.hold = hold;
-		const RenderedView rv = renderer.render(p, from, 1000 + seq.frames.size(), to);
+		const RenderedView rv = (to ? movingRenderer : renderer).render(p, from, 1000 + seq.frames.size(), to);
 		if (kind != SequenceFrame::Kind::Empty) {
 			f.corners = rv.corners;
 			f.cornersInside = rv.cornersInside;
@@ -197,7 +225,7 @@ void writeStills(const Sequence &seq, const std::string &fromDir, const std::str
 		}
 	}
 	for (size_t i : firstOfHold) {
-		const size_t mid = i + 9 < seq.frames.size() ? i + 9 : i;
+		const size_t mid = i + 6 < seq.frames.size() ? i + 6 : i;
 		const auto &f = seq.frames[mid];
 		std::filesystem::copy_file(fromDir + "/" + f.name, toDir + "/" + f.name,
 					   std::filesystem::copy_options::overwrite_existing);

@@ -27,20 +27,29 @@ struct SequenceFrame {
 };
 
 struct SequenceOptions {
-	int framesPerHold = 18;
+	int framesPerHold = 12;
 	int framesPerMove = 10;
 	int emptyFrames = 30;
 	double jitterPx = 0.15;           // hand jitter during holds, ~px per frame
 	double noiseSigma = 2.0;          // grey levels
 	double blurSigma = 0.5;           // optics, px
-	int supersample = 2;
+	// Samples per pixel along each axis: 8 for still frames (at 2 the area
+	// quantization of edge pixels moves the detected corners by ~0.1 px, more
+	// than the noise), fewer for moving ones.
+	int supersample = 8;
+	int supersampleMoving = 2;
+	// How far the board's outer corners stay from the image edges when a hold
+	// reaches them, in squares (the outer squares and a little white border
+	// must stay in view for the detector).
+	double edgeMarginSquares = 1.4;
 };
 
 struct Sequence {
 	CameraModel camera;
 	PatternSpec pattern;
 	std::vector<SequenceFrame> frames;
-	std::vector<BoardPose> holdPoses; // the informative holds
+	std::vector<BoardPose> holdPoses; // every hold, in order
+	std::vector<bool> holdInformative; // false: a hold that adds little (the centre again)
 };
 
 // Builds the session's poses and renders every frame into `dir` as PNG

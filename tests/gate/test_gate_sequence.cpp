@@ -7,6 +7,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
@@ -348,16 +349,26 @@ TEST(GateSequence, IndependentStillsAreNeverMoving)
 	ASSERT_EQ(frames.size(), w.stills.size());
 	const GateRun r = runGate(w, frames, false, GateOptions{}, StopOptions{}, false);
 	printf("stills: %zu of %zu accepted; %s\n", r.accepted.size(), frames.size(), reasonsText(r.reasons).c_str());
+	// Never "moving"; a redundant hold may be a duplicate of another.
 	EXPECT_EQ(r.reasons.count("moving"), 0u);
-	EXPECT_EQ(r.reasons.count("duplicate"), 0u);
 	int detected = 0;
 	for (size_t i : frames)
 		detected += w.detections[i].found;
-	// Every still is an informative hold: the detected ones are used, but
-	// for one in ten at most the gate may judge the gain too small.
-	EXPECT_GE(10 * static_cast<int>(r.accepted.size()), 9 * detected) << reasonsText(r.reasons);
-	EXPECT_EQ(static_cast<int>(r.accepted.size()) + (r.reasons.count("low_gain") ? r.reasons.at("low_gain") : 0),
-		  detected);
+	// The detected informative stills are used, but for one in ten at most
+	// the gate may judge the gain too small; the others are turned down for
+	// low gain only.
+	int informative = 0, informativeAccepted = 0;
+	for (size_t i : frames) {
+		const auto &t = w.seq.frames[i];
+		if (!w.detections[i].found || t.hold < 0 || !w.seq.holdInformative[t.hold])
+			continue;
+		informative++;
+		informativeAccepted += std::count(r.accepted.begin(), r.accepted.end(), i) > 0;
+	}
+	printf("stills: %d of %d detected informative stills accepted\n", informativeAccepted, informative);
+	EXPECT_GE(10 * informativeAccepted, 9 * informative) << reasonsText(r.reasons);
+	auto count = [&](const char *k) { return r.reasons.count(k) ? r.reasons.at(k) : 0; };
+	EXPECT_EQ(static_cast<int>(r.accepted.size()) + count("low_gain") + count("duplicate"), detected);
 }
 
 #ifdef CALIBD_BINARY
@@ -385,8 +396,25 @@ nlohmann::json runCalibd(const std::string &source, const std::string &extra, co
 TEST(GateSequence, CalibdOnTheVideoReplay)
 {
 	const World &w = world();
+	// Paced at 30 fps, as a live camera: what it keeps depends on how busy the
+	// machine is, never a moving frame.
+	{
+		const nlohmann::json live = runCalibd("replay:" + w.dir + "?fps=30", "", w.dir + "/../calibd-live.yaml");
+		ASSERT_TRUE(live.is_object()) << "calibd printed no JSON";
+		printf("calibd paced at 30 fps: decisions %s, done %d\n",
+		       live.value("decisions", nlohmann::json()).dump().c_str(), live.value("done", false));
+		const auto names = live.value("accepted_views", std::vector<std::string>{});
+		EXPECT_LE(names.size(), w.seq.frames.size() / 10);
+		for (const auto &name : names)
+			for (const auto &f : w.seq.frames)
+				if (f.name == name) {
+					EXPECT_LE(f.motionPx, 1.0) << name;
+				}
+	}
+	// The same session with its 30 fps timestamps but every frame looked at:
+	// the result no longer depends on the machine.
 	const std::string out = w.dir + "/../calibd-video.yaml";
-	const nlohmann::json j = runCalibd("replay:" + w.dir + "?fps=30", "", out);
+	const nlohmann::json j = runCalibd("replay:" + w.dir + "?fps=30&realtime=0", "", out);
 	ASSERT_TRUE(j.is_object()) << "calibd printed no JSON";
 	printf("calibd decisions: %s\n", j.value("decisions", nlohmann::json()).dump().c_str());
 	const auto names = j.value("accepted_views", std::vector<std::string>{});

@@ -130,6 +130,27 @@ RenderedView Renderer::render(const PatternSpec &pattern, const BoardPose &pose,
 				}
 				const double *r00 = &rays_[2 * k00], *r10 = &rays_[2 * k10];
 				const double *r01 = &rays_[2 * k01], *r11 = &rays_[2 * k11];
+				if (options_.adaptive) {
+					// A pixel whose four corners and centre see one shade
+					// under every sub-pose holds no edge (a straight edge
+					// through a pixel separates its corners): one value.
+					const double cx = 0.25 * (r00[0] + r10[0] + r01[0] + r11[0]);
+					const double cy = 0.25 * (r00[1] + r10[1] + r01[1] + r11[1]);
+					const double first = shade(subs.front(), cx, cy);
+					bool uniform = true;
+					for (const SubPose &sp : subs) {
+						if (shade(sp, r00[0], r00[1]) != first || shade(sp, r10[0], r10[1]) != first ||
+						    shade(sp, r01[0], r01[1]) != first || shade(sp, r11[0], r11[1]) != first ||
+						    shade(sp, cx, cy) != first) {
+							uniform = false;
+							break;
+						}
+					}
+					if (uniform) {
+						row[i] = static_cast<float>(first);
+						continue;
+					}
+				}
 				double sum = 0.0;
 				for (int sy = 0; sy < ss; ++sy) {
 					const double fy = (sy + 0.5) / ss;

@@ -14,8 +14,13 @@ namespace calibd {
 // Synthetic chessboard images and poses with known truth, for tests and benchmarks.
 
 struct RenderOptions {
-	// Samples per pixel along each axis (anti-aliasing); 2..4 is typical.
+	// Samples per pixel along each axis (anti-aliasing). Area coverage of an
+	// edge pixel is quantized to 1/supersample^2: at 2 the corners the
+	// detector finds are off by ~0.1 px, at 8 by ~0.01 px.
 	int supersample = 4;
+	// Supersample only pixels an edge crosses (the others have one shade);
+	// the same image, several times faster at high supersampling.
+	bool adaptive = true;
 	// White border around the outer squares, in squares (detectors need a quiet zone).
 	double marginSquares = 1.0;
 	// Grey levels: board squares, margin, everything off the board.

@@ -214,3 +214,41 @@ TEST_F(PoseGateTest, GainAfterAnEstimate)
 	EXPECT_EQ(gate.evaluate(at(poseReaching(m, p, 1, 1, 0.4, 0, -30)), nullptr, kept, &unusable, false).reason,
 		  "coverage");
 }
+
+TEST_F(PoseGateTest, OnAStreamAViewMustComeNearTheBestOneCouldAskFor)
+{
+	// Five views, all in the middle of the image: the image corners are
+	// what is missing, and the best hypothetical view takes a lot off.
+	std::vector<BoardPose> poses;
+	std::vector<View> kept;
+	const double tilts[][2] = { { 0, 0 }, { 30, 0 }, { -30, 0 }, { 0, 35 }, { 0, -35 } };
+	for (int i = 0; i < 5; i++) {
+		poses.push_back(poseReaching(m, p, 0, 0, 0.4, tilts[i][0], tilts[i][1]));
+		kept.push_back(viewOf(cornersAt(m, p, poses.back()), m.imageSize, i, "v" + std::to_string(i)));
+	}
+	const Calibration calib = calibrationFrom(m, p, poses, 0.1);
+
+	// A further view in the middle, tilted a new way, gains more than minGain...
+	const Detection middle = at(poseReaching(m, p, 0, 0, 0.45, 20, 20), 10);
+	Detection before = middle;
+	before.sequence = 9; // the frame before, the board as still
+	const GateDecision still = gate.evaluate(middle, nullptr, kept, &calib, false);
+	ASSERT_GT(still.gain, GateOptions{}.minGain) << still.detail;
+	EXPECT_EQ(still.reason, "gain") << still.detail;
+	// ...but on a stream it is far from what a view in a corner would give.
+	const GateDecision streamed = gate.evaluate(middle, &before, kept, &calib, false);
+	EXPECT_EQ(streamed.reason, "low_gain") << streamed.detail;
+	EXPECT_DOUBLE_EQ(streamed.gain, still.gain);
+
+	// A view reaching an image corner is what the stream waits for.
+	const Detection corner = at(poseReaching(m, p, -1, 1, 0.4, 0, 35, 0.0, 45.0), 20);
+	Detection cornerBefore = corner;
+	cornerBefore.sequence = 19;
+	const GateDecision good = gate.evaluate(corner, &cornerBefore, kept, &calib, false);
+	EXPECT_EQ(good.reason, "gain") << good.detail;
+
+	// 0 turns the rule off.
+	GateOptions off;
+	off.minGainOfBest = 0.0;
+	EXPECT_EQ(PoseGate(p, off).evaluate(middle, &before, kept, &calib, false).reason, "gain");
+}
