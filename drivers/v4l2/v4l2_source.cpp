@@ -26,6 +26,13 @@ int64_t monotonicNs()
 	return int64_t(ts.tv_sec) * 1000000000 + ts.tv_nsec;
 }
 
+int64_t timestampNs(const v4l2_buffer &buf)
+{
+	if ((buf.flags & V4L2_BUF_FLAG_TIMESTAMP_MASK) == V4L2_BUF_FLAG_TIMESTAMP_MONOTONIC)
+		return int64_t(buf.timestamp.tv_sec) * 1000000000 + int64_t(buf.timestamp.tv_usec) * 1000;
+	return monotonicNs();
+}
+
 std::string errnoText(int err)
 {
 	return std::strerror(err < 0 ? -err : err);
@@ -274,8 +281,9 @@ int V4l2Source::configureFormat()
 	}
 	device_.getFrameRate(&fps_);
 
-	// Conversion target, allocated once per configuration (never per frame).
-	if (fourcc_ == kFourccYuyv || fourcc_ == kFourccMjpeg || fourcc_ == kFourccJpeg)
+	// Conversion target, allocated once per configuration (never per frame); the
+	// MJPEG decode thread has its own.
+	if (fourcc_ == kFourccYuyv)
 		grey_.assign(size_t(width_) * height_, 0);
 	else
 		grey_.clear();
@@ -380,10 +388,25 @@ int V4l2Source::start(FrameCallback onFrame, EventCallback onEvent)
 			return fail(r, "v4l2 device " + device_.path() + " is busy: another process is streaming");
 		return fail(r, "v4l2 device " + device_.path() + ": STREAMON failed: " + errnoText(r));
 	}
-	frames_ = errorFrames_ = corruptFrames_ = gaps_ = stalls_ = 0;
+	frames_ = errorFrames_ = gaps_ = stalls_ = 0;
 	handlingNsTotal_ = handlingNsMax_ = handled_ = 0;
-	onFrame_ = std::move(onFrame);
 	onEvent_ = std::move(onEvent);
+	if (isMjpeg()) {
+		// Slots as large as the largest V4L2 buffer: any frame the driver fills fits.
+		size_t capacity = 0;
+		for (const Buffer &b : buffers_)
+			capacity = std::max(capacity, b.length);
+		if (int r = mjpeg_.start(width_, height_, capacity, std::move(onFrame), device_.path()); r < 0) {
+			device_.streamOff();
+			releaseBuffers();
+			wakeFd_.reset();
+			return fail(r, "v4l2 device " + device_.path() + ": cannot start the MJPEG decode thread: " +
+					       errnoText(r));
+		}
+		onFrame_ = nullptr;
+	} else {
+		onFrame_ = std::move(onFrame);
+	}
 	running_ = true;
 	thread_ = std::thread([this] { captureLoop(); });
 	return 0;
@@ -397,9 +420,16 @@ void V4l2Source::stop()
 		if (::write(wakeFd_.get(), &one, sizeof(one)) < 0)
 			spdlog::debug("v4l2: waking the capture thread failed: {}", errnoText(errno));
 		thread_.join();
+		// After the capture thread: nothing pushes any more. The decode thread owns
+		// its copies, so it may finish a callback while the buffers go.
+		mjpeg_.stop();
 		device_.streamOff(); // ENODEV after an unplug
 		releaseBuffers();
 		wakeFd_.reset();
+		const V4l2Counters c = counters();
+		spdlog::info("v4l2: {} stopped: {} frames delivered, {} sequence gaps, {} error, {} corrupt, "
+			     "{} replaced before decoding",
+			     device_.path(), c.frames, c.sequenceGaps, c.errorFrames, c.corruptFrames, c.replacedFrames);
 	}
 	running_ = false;
 }
@@ -416,6 +446,11 @@ void V4l2Source::emit(Event e, const std::string &message)
 		spdlog::warn("v4l2: {}", message);
 	if (onEvent_)
 		onEvent_(e, message);
+}
+
+bool V4l2Source::isMjpeg() const
+{
+	return fourcc_ == kFourccMjpeg || fourcc_ == kFourccJpeg;
 }
 
 bool V4l2Source::deliver(const v4l2_buffer &buf)
@@ -441,23 +476,15 @@ bool V4l2Source::deliver(const v4l2_buffer &buf)
 		break;
 	case kFourccMjpeg:
 	case kFourccJpeg:
-		if (decoder_.decodeToGrey(data, used, width_, height_, grey_.data(), width_) < 0) {
-			const uint64_t n = corruptFrames_.fetch_add(1);
-			if (n < 3 || n % 100 == 0)
-				spdlog::warn("v4l2: {}: frame {} skipped: {} ({} so far)", device_.path(),
-					     buf.sequence, decoder_.lastError(), n + 1);
-			return false;
-		}
-		frame_.grey = cv::Mat(h, w, CV_8UC1, grey_.data(), width_);
-		break;
+		// Copy and hand over; the decode thread decodes, counts corrupt frames and
+		// calls the callback.
+		mjpeg_.push(data, used, buf.sequence, timestampNs(buf));
+		return true;
 	default:
 		return false;
 	}
 	frame_.sequence = buf.sequence;
-	if ((buf.flags & V4L2_BUF_FLAG_TIMESTAMP_MASK) == V4L2_BUF_FLAG_TIMESTAMP_MONOTONIC)
-		frame_.timestampNs = int64_t(buf.timestamp.tv_sec) * 1000000000 + int64_t(buf.timestamp.tv_usec) * 1000;
-	else
-		frame_.timestampNs = monotonicNs();
+	frame_.timestampNs = timestampNs(buf);
 	frame_.format = *pixelFormatFor(fourcc_);
 	char name[32] = "seq:";
 	const auto res = std::to_chars(name + 4, name + sizeof(name), buf.sequence);
@@ -610,14 +637,20 @@ std::map<std::string, std::string> V4l2Source::provenance() const
 V4l2Counters V4l2Source::counters() const
 {
 	V4l2Counters c;
-	c.frames = frames_;
+	// The decode thread's figures are those of the last MJPEG session.
+	const MjpegDecodeThread::Stats m = isMjpeg() ? mjpeg_.stats() : MjpegDecodeThread::Stats {};
+	c.frames = frames_ + m.delivered;
 	c.errorFrames = errorFrames_;
-	c.corruptFrames = corruptFrames_;
+	c.corruptFrames = m.corrupt;
+	c.replacedFrames = m.replaced;
 	c.sequenceGaps = gaps_;
 	c.stalls = stalls_;
 	c.handlingNsTotal = handlingNsTotal_;
 	c.handlingNsMax = handlingNsMax_;
 	c.handled = handled_;
+	c.decodeNsTotal = m.decodeNsTotal;
+	c.decodeNsMax = m.decodeNsMax;
+	c.decoded = m.decoded;
 	return c;
 }
 

@@ -10,7 +10,7 @@
 #include <vector>
 
 #include "frame_source.h"
-#include "mjpeg_decoder.h"
+#include "mjpeg_decode_thread.h"
 #include "unique_fd.h"
 #include "v4l2_device.h"
 #include "v4l2_options.h"
@@ -19,15 +19,21 @@ namespace calibd {
 
 // Frame counters of one capture session (reset by start()).
 struct V4l2Counters {
-	uint64_t frames = 0;        // delivered to the callback
-	uint64_t errorFrames = 0;   // V4L2_BUF_FLAG_ERROR or too short; skipped
-	uint64_t corruptFrames = 0; // MJPEG that did not decode; skipped
-	uint64_t sequenceGaps = 0;  // frames the driver dropped (holes in the sequence)
-	uint64_t stalls = 0;        // Event::Stall reported
-	// Time from a dequeued buffer to it being queued again (wrap, convert, callback), ns.
+	uint64_t frames = 0;         // delivered to the callback
+	uint64_t errorFrames = 0;    // V4L2_BUF_FLAG_ERROR or too short; skipped
+	uint64_t corruptFrames = 0;  // MJPEG that did not decode; skipped
+	uint64_t replacedFrames = 0; // MJPEG replaced by a newer frame before it was decoded (not a driver drop)
+	uint64_t sequenceGaps = 0;   // frames the driver dropped (holes in the sequence)
+	uint64_t stalls = 0;         // Event::Stall reported
+	// Time from a dequeued buffer to it being queued again, ns: wrap, convert and
+	// callback; for MJPEG the copy into the decode slot only.
 	uint64_t handlingNsTotal = 0;
 	uint64_t handlingNsMax = 0;
-	uint64_t handled = 0;       // buffers the two figures above cover
+	uint64_t handled = 0;        // buffers the two figures above cover
+	// MJPEG on the decode thread: decode and callback per frame taken, ns.
+	uint64_t decodeNsTotal = 0;
+	uint64_t decodeNsMax = 0;
+	uint64_t decoded = 0;        // frames the two figures above cover
 };
 
 // A V4L2 capture device through direct ioctls and mmap streaming.
@@ -74,8 +80,10 @@ private:
 	int allocateBuffers();
 	void releaseBuffers();
 	void captureLoop();
-	// Converts buffer `index` (bytesused bytes) and calls the callback; false when skipped.
+	// Converts buffer `index` (bytesused bytes) and calls the callback, or for MJPEG
+	// hands a copy to the decode thread; false when skipped.
 	bool deliver(const v4l2_buffer &buf);
+	bool isMjpeg() const;
 	void emit(Event e, const std::string &message);
 	int fail(int err, const std::string &message);
 
@@ -93,9 +101,10 @@ private:
 	double fps_ = 0.0;
 
 	std::vector<Buffer> buffers_;
-	std::vector<uint8_t> grey_; // YUYV / MJPEG conversion target
-	MjpegDecoder decoder_;
+	std::vector<uint8_t> grey_; // YUYV conversion target
 	Frame frame_;
+	// MJPEG is decoded on its own thread so the capture thread re-queues at once.
+	MjpegDecodeThread mjpeg_;
 
 	mutable std::mutex mutex_; // controls_, controlValues_, counters snapshot
 	std::map<std::string, std::string> controlValues_; // final values, for provenance
@@ -106,7 +115,7 @@ private:
 	FrameCallback onFrame_;
 	EventCallback onEvent_;
 
-	std::atomic<uint64_t> frames_{ 0 }, errorFrames_{ 0 }, corruptFrames_{ 0 }, gaps_{ 0 }, stalls_{ 0 };
+	std::atomic<uint64_t> frames_{ 0 }, errorFrames_{ 0 }, gaps_{ 0 }, stalls_{ 0 };
 	std::atomic<uint64_t> handlingNsTotal_{ 0 }, handlingNsMax_{ 0 }, handled_{ 0 };
 };
 
