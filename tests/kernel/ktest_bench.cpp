@@ -50,9 +50,9 @@ int benchLiveCapture()
 	char line[256];
 	std::snprintf(line, sizeof(line),
 		      "calibd v4l2 YUYV 1280x720 (%s fps, vivid's highest at 720p): %llu frames in %.1f s, handling mean %.0f us max %.0f us, "
-		      "sequence gaps %llu",
+		      "sequence gaps %llu, replaced %llu",
 		      fps.c_str(), static_cast<unsigned long long>(k.frames), seconds, meanUs, k.handlingNsMax / 1e3,
-		      static_cast<unsigned long long>(k.sequenceGaps));
+		      static_cast<unsigned long long>(k.sequenceGaps), static_cast<unsigned long long>(k.replacedFrames));
 	note(line);
 	std::string detail = line;
 
@@ -86,7 +86,7 @@ int benchLiveCapture()
 	note(line);
 	detail += "; ";
 	detail += line;
-	detail += "; MJPEG: vivid offers none (see bench_capture on replayed buffers)";
+	detail += "; MJPEG: vivid offers none (bench_capture measures its capture and decode sides on replayed buffers)";
 	if (k.frames < 10)
 		return result(kFail, detail);
 	return result(kPass, detail);

@@ -159,9 +159,11 @@ int testCapture(const std::string &format, int width, int height)
 	const auto seq = c.sequences();
 	char detail[256];
 	std::snprintf(detail, sizeof(detail),
-		      "%zu frames %s %dx%d @%s fps, seq %llu..%llu, gaps 0, errors 0, handling mean %.0f us max %.0f us",
+		      "%zu frames %s %dx%d @%s fps, seq %llu..%llu, gaps 0, errors 0, corrupt %llu, replaced %llu, "
+		      "handling mean %.0f us max %.0f us",
 		      seq.size(), format.c_str(), width, height, prov.at("fps").c_str(),
 		      static_cast<unsigned long long>(seq.front()), static_cast<unsigned long long>(seq.back()),
+		      static_cast<unsigned long long>(k.corruptFrames), static_cast<unsigned long long>(k.replacedFrames),
 		      k.handled ? k.handlingNsTotal / 1e3 / k.handled : 0.0, k.handlingNsMax / 1e3);
 	return result(kPass, detail);
 }
