@@ -56,6 +56,8 @@ bool GateOptions::isValid(std::string *error) const
 		return fail(why);
 	if (!std::isfinite(minGain) || minGain < 0.0 || minGain >= 1.0)
 		return fail("minimum gain must be in [0, 1)");
+	if (!std::isfinite(minGainStill) || minGainStill < 0.0 || minGainStill >= 1.0)
+		return fail("minimum gain of a still must be in [0, 1)");
 	if (!(minGainOfBest >= 0.0 && minGainOfBest <= 1.0))
 		return fail("minimum fraction of the best gain must be in [0, 1]");
 	if (!(hypothesisTiltDeg >= 0.0 && hypothesisTiltDeg <= 70.0))
@@ -220,7 +222,7 @@ std::optional<GateDecision> PoseGate::information(const Detection &det, const st
 	if (!(worstNow > 0.0) || !(meanNow > 0.0) || !std::isfinite(worstNext) || !std::isfinite(meanNext))
 		return std::nullopt;
 	const double gain = metricGain(options_.metric, worstNow, meanNow, worstNext, meanNext);
-	double threshold = options_.minGain;
+	double threshold = stream ? options_.minGain : options_.minGainStill;
 	double best = -1.0;
 	if (stream && options_.minGainOfBest > 0.0) {
 		best = bestHypothesisGain(current, kept, infoNow, mask, grid, worstNow, meanNow);

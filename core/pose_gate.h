@@ -42,9 +42,13 @@ struct GateOptions {
 	// the uncertainty, a view that takes 5 % off is not kept; late, when
 	// the best takes 5 % off, 1 % is. A stream offers many candidates, so the
 	// gate can wait for the good ones (and the guidance says where they
-	// are); a directory of stills is a deliberate set, judged by minGain
-	// alone. 0 disables it.
+	// are); a directory of stills is a deliberate set (see minGainStill).
+	// 0 disables it.
 	double minGainOfBest = 0.15;
+	// For stills, the gain a view needs instead of minGain: a directory of
+	// stills was chosen image by image, so each sharp, distinct one that
+	// adds anything measurable is used.
+	double minGainStill = 0.002;
 	double hypothesisTiltDeg = 40.0;
 	// Below this many kept views, or without a usable calibration, views are
 	// accepted on coverage novelty instead of gain.

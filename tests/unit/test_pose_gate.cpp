@@ -183,15 +183,19 @@ TEST_F(PoseGateTest, GainAfterAnEstimate)
 	const GateDecision corner = gate.evaluate(at(poseReaching(m, p, 1, 1, 0.4, 0, -30)), nullptr, kept, &calib, false);
 	EXPECT_TRUE(corner.accept) << corner.detail;
 	EXPECT_EQ(corner.reason, "gain");
-	EXPECT_GT(corner.gain, GateOptions{}.minGain);
+	EXPECT_GT(corner.gain, GateOptions{}.minGainStill);
 	ASSERT_TRUE(corner.pose);
 
 	// Another centred view a little apart from the first (not a duplicate) adds little.
 	const GateDecision centre =
 		gate.evaluate(at(poseReaching(m, p, 0, 0, 0.42, 3, -3)), nullptr, kept, &calib, false);
 	EXPECT_LT(2.0 * centre.gain, corner.gain) << centre.detail;
-	EXPECT_LT(centre.gain, GateOptions{}.minGain) << centre.detail;
-	EXPECT_EQ(centre.reason, "low_gain");
+	// As a still it still adds something measurable; on a stream, where a
+	// better view can be waited for, it is not kept.
+	EXPECT_EQ(centre.reason, centre.gain >= GateOptions{}.minGainStill ? "gain" : "low_gain") << centre.detail;
+	Detection centreFrame = at(poseReaching(m, p, 0, 0, 0.42, 3, -3), 7), before = centreFrame;
+	before.sequence = 6;
+	EXPECT_EQ(gate.evaluate(centreFrame, &before, kept, &calib, false).reason, "low_gain");
 
 	// A kept view the calibration has not used yet counts: the corner view
 	// gains less once a nearly identical one (4 px apart) is waiting for the solver.
@@ -200,11 +204,11 @@ TEST_F(PoseGateTest, GainAfterAnEstimate)
 				     99, "pending"));
 	const GateDecision again = gate.evaluate(at(poseReaching(m, p, 1, 1, 0.4, 0, -30)), nullptr, withPending, &calib, false);
 	EXPECT_LT(again.gain, 0.75 * corner.gain) << again.detail;
-	EXPECT_EQ(again.reason == "gain", again.gain >= GateOptions{}.minGain);
+	EXPECT_EQ(again.reason == "gain", again.gain >= GateOptions{}.minGainStill);
 
 	// The threshold is what decides.
 	GateOptions strict;
-	strict.minGain = 0.95;
+	strict.minGainStill = 0.95;
 	EXPECT_EQ(PoseGate(p, strict).evaluate(at(poseReaching(m, p, 1, 1, 0.4, 0, -30)), nullptr, kept, &calib, false).reason,
 		  "low_gain");
 
