@@ -5,6 +5,7 @@
 #include <vector>
 
 #include <ceres/autodiff_cost_function.h>
+#include <ceres/cost_function.h>
 #include <ceres/rotation.h>
 
 #include "camera_model.h"
@@ -21,13 +22,18 @@ namespace calibd {
 //              (the layout of CameraModel::params)
 //   pose       [6]: angle-axis rotation (3), translation (3) of T_cam_board,
 //              X_cam = R C + t
-struct ReprojectionCost {
-	struct Corner {
-		double X, Y;  // board coordinates (Z = 0), metres
-		double u, v;  // measured pixel
-	};
+//
+// The solver uses the analytic Jacobian (ReprojectionCost); the templated
+// functor (ReprojectionFunctor) runs the same model through Ceres' automatic
+// differentiation, the reference that the analytic derivatives are tested
+// against.
+struct ReprojectionCorner {
+	double X, Y;  // board coordinates (Z = 0), metres
+	double u, v;  // measured pixel
+};
 
-	explicit ReprojectionCost(std::vector<Corner> corners)
+struct ReprojectionFunctor {
+	explicit ReprojectionFunctor(std::vector<ReprojectionCorner> corners)
 		: corners_(std::move(corners))
 	{
 	}
@@ -40,7 +46,7 @@ struct ReprojectionCost {
 		T R[9];
 		ceres::AngleAxisToRotationMatrix(pose, R);
 		for (size_t i = 0; i < corners_.size(); ++i) {
-			const Corner &c = corners_[i];
+			const ReprojectionCorner &c = corners_[i];
 			T pCam[3];
 			pCam[0] = R[0] * c.X + R[3] * c.Y + pose[3];
 			pCam[1] = R[1] * c.X + R[4] * c.Y + pose[4];
@@ -56,16 +62,39 @@ struct ReprojectionCost {
 		return true;
 	}
 
-	using AutoDiff = ceres::AutoDiffCostFunction<ReprojectionCost, ceres::DYNAMIC, CameraModel::kIntrinsicCount, 6>;
+	using AutoDiff =
+		ceres::AutoDiffCostFunction<ReprojectionFunctor, ceres::DYNAMIC, CameraModel::kIntrinsicCount, 6>;
 
-	// The autodiff cost function of one view; corners must not be empty. The
-	// cost function owns the functor; the caller owns the cost function (the
-	// problem is built with DO_NOT_TAKE_OWNERSHIP).
-	static std::unique_ptr<ceres::CostFunction> create(std::vector<Corner> corners)
+	// The autodiff cost function of one view; corners must not be empty.
+	static std::unique_ptr<ceres::CostFunction> create(std::vector<ReprojectionCorner> corners)
 	{
 		const int residuals = 2 * static_cast<int>(corners.size());
-		auto functor = std::make_unique<ReprojectionCost>(std::move(corners));
+		auto functor = std::make_unique<ReprojectionFunctor>(std::move(corners));
 		return std::make_unique<AutoDiff>(functor.release(), residuals);
+	}
+
+private:
+	std::vector<ReprojectionCorner> corners_;
+};
+
+// The same residuals with the Jacobian in closed form: the chain rule through
+// the rotation (the derivative of the exponential map), the perspective
+// division, the distortion polynomial and K. The residuals are computed by
+// exactly the arithmetic of ReprojectionFunctor, so both agree bit for bit.
+class ReprojectionCost final : public ceres::CostFunction {
+public:
+	using Corner = ReprojectionCorner;
+
+	// corners must not be empty.
+	explicit ReprojectionCost(std::vector<Corner> corners);
+
+	bool Evaluate(double const *const *parameters, double *residuals, double **jacobians) const override;
+
+	// The caller owns the cost function (the problem is built with
+	// DO_NOT_TAKE_OWNERSHIP).
+	static std::unique_ptr<ceres::CostFunction> create(std::vector<Corner> corners)
+	{
+		return std::make_unique<ReprojectionCost>(std::move(corners));
 	}
 
 	const std::vector<Corner> &corners() const { return corners_; }

@@ -1,0 +1,205 @@
+// The analytic Jacobian of the reprojection cost against Ceres' automatic
+// differentiation of the templated camera model (ReprojectionFunctor).
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <random>
+
+#include <gtest/gtest.h>
+
+#include "reprojection_cost.h"
+
+using namespace calibd;
+
+namespace {
+
+constexpr int kI = CameraModel::kIntrinsicCount;
+
+using Intrinsics = std::array<double, kI>;
+using Pose = std::array<double, 6>;
+
+Intrinsics randomIntrinsics(std::mt19937 &rng)
+{
+	auto u = [&](double lo, double hi) { return std::uniform_real_distribution<double>(lo, hi)(rng); };
+	Intrinsics p{};
+	p[CameraModel::Fx] = u(300.0, 2000.0);
+	p[CameraModel::Fy] = p[CameraModel::Fx] * u(0.9, 1.1);
+	p[CameraModel::Cx] = u(300.0, 900.0);
+	p[CameraModel::Cy] = u(200.0, 500.0);
+	p[CameraModel::Skew] = u(-3.0, 3.0);
+	p[CameraModel::K1] = u(-0.5, 0.5);
+	p[CameraModel::K2] = u(-0.3, 0.3);
+	p[CameraModel::P1] = u(-0.01, 0.01);
+	p[CameraModel::P2] = u(-0.01, 0.01);
+	p[CameraModel::K3] = u(-0.1, 0.1);
+	return p;
+}
+
+// A rotation of the given angle about a random axis; the board (within 0.15 m
+// of its origin) stays in front of the camera at any rotation.
+Pose randomPose(std::mt19937 &rng, double angle)
+{
+	auto u = [&](double lo, double hi) { return std::uniform_real_distribution<double>(lo, hi)(rng); };
+	std::normal_distribution<double> n(0.0, 1.0);
+	double axis[3] = { n(rng), n(rng), n(rng) };
+	const double norm = std::sqrt(axis[0] * axis[0] + axis[1] * axis[1] + axis[2] * axis[2]);
+	const double z = u(0.4, 2.0);
+	return { angle * axis[0] / norm, angle * axis[1] / norm, angle * axis[2] / norm,
+		 u(-0.3, 0.3) * z, u(-0.3, 0.3) * z, z };
+}
+
+std::vector<ReprojectionCorner> randomCorners(std::mt19937 &rng, int count)
+{
+	auto u = [&](double lo, double hi) { return std::uniform_real_distribution<double>(lo, hi)(rng); };
+	std::vector<ReprojectionCorner> corners;
+	for (int i = 0; i < count; ++i)
+		corners.push_back({ u(-0.1, 0.1), u(-0.1, 0.1), u(0.0, 1280.0), u(0.0, 720.0) });
+	return corners;
+}
+
+struct Evaluation {
+	bool ok = false;
+	std::vector<double> residuals, jIntr, jPose;
+};
+
+Evaluation evaluate(const ceres::CostFunction &cost, const Intrinsics &intr, const Pose &pose, bool wantIntr,
+		    bool wantPose)
+{
+	Evaluation e;
+	const int m = cost.num_residuals();
+	e.residuals.assign(m, NAN);
+	e.jIntr.assign(static_cast<size_t>(m) * kI, NAN);
+	e.jPose.assign(static_cast<size_t>(m) * 6, NAN);
+	const double *params[2] = { intr.data(), pose.data() };
+	double *jac[2] = { wantIntr ? e.jIntr.data() : nullptr, wantPose ? e.jPose.data() : nullptr };
+	e.ok = cost.Evaluate(params, e.residuals.data(), wantIntr || wantPose ? jac : nullptr);
+	return e;
+}
+
+// Each entry to relTol of its own size, plus rowTol (at least 1e-13) of the
+// largest entry of its row (entries that cancel to ~0 carry only rounding
+// noise of the larger ones).
+void expectJacobianNear(const std::vector<double> &analytic, const std::vector<double> &autodiff, int cols,
+			const char *what, int trial, double relTol, double rowTol)
+{
+	ASSERT_EQ(analytic.size(), autodiff.size());
+	const size_t rows = analytic.size() / cols;
+	for (size_t r = 0; r < rows; ++r) {
+		double rowMax = 0.0;
+		for (int c = 0; c < cols; ++c)
+			rowMax = std::max(rowMax, std::abs(autodiff[r * cols + c]));
+		for (int c = 0; c < cols; ++c) {
+			const double a = analytic[r * cols + c], d = autodiff[r * cols + c];
+			ASSERT_TRUE(std::isfinite(a)) << what << " trial " << trial << " row " << r << " col " << c;
+			ASSERT_LE(std::abs(a - d), relTol * std::abs(d) + std::max(rowTol, 1e-13) * rowMax)
+				<< what << " trial " << trial << " row " << r << " col " << c << ": analytic " << a
+				<< " autodiff " << d;
+		}
+	}
+}
+
+// Analytic and autodiff agree on residuals and both Jacobians at (intr, pose),
+// the Jacobians to 1e-9 relative; the pose's rows also to poseTol of their
+// largest entry.
+void expectSame(const std::vector<ReprojectionCorner> &corners, const Intrinsics &intr, const Pose &pose, int trial,
+		double poseTol = 0.0)
+{
+	const auto analytic = ReprojectionCost::create(corners);
+	const auto autodiff = ReprojectionFunctor::create(corners);
+	ASSERT_EQ(analytic->num_residuals(), autodiff->num_residuals());
+	ASSERT_EQ(analytic->parameter_block_sizes(), autodiff->parameter_block_sizes());
+
+	const Evaluation a = evaluate(*analytic, intr, pose, true, true);
+	const Evaluation d = evaluate(*autodiff, intr, pose, true, true);
+	ASSERT_TRUE(a.ok) << "trial " << trial;
+	ASSERT_TRUE(d.ok) << "trial " << trial;
+	expectJacobianNear(a.jIntr, d.jIntr, kI, "intrinsics", trial, 1e-9, 0.0);
+	expectJacobianNear(a.jPose, d.jPose, 6, "pose", trial, 1e-9, poseTol);
+
+	// Residuals: bit for bit the templated model's at T = double (what Ceres
+	// evaluates for a trial step), and with or without Jacobians.
+	const Evaluation aPlain = evaluate(*analytic, intr, pose, false, false);
+	const Evaluation dPlain = evaluate(*autodiff, intr, pose, false, false);
+	ASSERT_TRUE(aPlain.ok && dPlain.ok);
+	for (size_t i = 0; i < a.residuals.size(); ++i) {
+		ASSERT_EQ(aPlain.residuals[i], dPlain.residuals[i]) << "trial " << trial << " residual " << i;
+		ASSERT_EQ(a.residuals[i], aPlain.residuals[i]) << "trial " << trial << " residual " << i;
+		// Jets divide by multiplying with the reciprocal: the last bit may differ.
+		ASSERT_NEAR(a.residuals[i], d.residuals[i], 1e-12 * std::max(1.0, std::abs(d.residuals[i])));
+	}
+}
+
+} // namespace
+
+TEST(ReprojectionCost, AnalyticJacobianMatchesAutoDiff)
+{
+	std::mt19937 rng(42);
+	for (int trial = 0; trial < 400; ++trial) {
+		const double angle = std::uniform_real_distribution<double>(0.0, 3.1)(rng);
+		const Pose pose = randomPose(rng, angle);
+		const Intrinsics intr = randomIntrinsics(rng);
+		const auto corners = randomCorners(rng, 1 + trial % 60);
+		expectSame(corners, intr, pose, trial);
+		if (::testing::Test::HasFatalFailure())
+			return;
+	}
+}
+
+// Small rotations take other branches: Ceres' first-order R below its
+// threshold (sqrt(epsilon) = 1.49e-8 rad), the series of the rotation
+// derivative above it, and the closed form beyond. Just above the threshold
+// the autodiff reference itself is off by ~epsilon / angle of the rotation
+// derivative: Ceres' R goes through 1 - cos(angle), whose rounding the chain
+// rule multiplies by d(w / angle)/dw ~ 1 / angle. (Against Jets in long
+// double the analytic derivative stays within 1e-11 there.)
+TEST(ReprojectionCost, AnalyticJacobianAtSmallRotations)
+{
+	std::mt19937 rng(7);
+	int trial = 0;
+	for (double angle : { 0.0, 1e-12, 1e-9, 1.4e-8, 1.6e-8, 1e-7, 1e-5, 1e-3, 0.0099, 0.0101, 0.05, 0.3 }) {
+		const double eps = std::numeric_limits<double>::epsilon();
+		const double poseTol = angle * angle > eps ? 4.0 * eps / angle : 0.0;
+		for (int rep = 0; rep < 5; ++rep, ++trial) {
+			const Pose pose = randomPose(rng, angle);
+			const Intrinsics intr = randomIntrinsics(rng);
+			expectSame(randomCorners(rng, 20), intr, pose, trial, poseTol);
+			if (::testing::Test::HasFatalFailure())
+				return;
+		}
+	}
+}
+
+TEST(ReprojectionCost, OneJacobianAtATime)
+{
+	std::mt19937 rng(3);
+	const Pose pose = randomPose(rng, 0.7);
+	const Intrinsics intr = randomIntrinsics(rng);
+	const auto cost = ReprojectionCost::create(randomCorners(rng, 30));
+	const Evaluation both = evaluate(*cost, intr, pose, true, true);
+	const Evaluation onlyIntr = evaluate(*cost, intr, pose, true, false);
+	const Evaluation onlyPose = evaluate(*cost, intr, pose, false, true);
+	ASSERT_TRUE(both.ok && onlyIntr.ok && onlyPose.ok);
+	EXPECT_EQ(onlyIntr.jIntr, both.jIntr);
+	EXPECT_EQ(onlyPose.jPose, both.jPose);
+	EXPECT_EQ(onlyIntr.residuals, both.residuals);
+	// The block not asked for is left alone.
+	EXPECT_TRUE(std::all_of(onlyIntr.jPose.begin(), onlyIntr.jPose.end(), [](double x) { return std::isnan(x); }));
+	EXPECT_TRUE(std::all_of(onlyPose.jIntr.begin(), onlyPose.jIntr.end(), [](double x) { return std::isnan(x); }));
+}
+
+TEST(ReprojectionCost, CornerBehindTheCameraIsAnInvalidStep)
+{
+	std::mt19937 rng(5);
+	const Intrinsics intr = randomIntrinsics(rng);
+	auto corners = randomCorners(rng, 10);
+	// Board turned by 90 degrees about y at z = 0.05: X maps to -Z, so the
+	// corner at X = 0.1 lies behind the camera.
+	corners[4].X = 0.1;
+	const Pose pose = { 0.0, std::acos(0.0), 0.0, 0.0, 0.0, 0.05 };
+	const auto analytic = ReprojectionCost::create(corners);
+	const auto autodiff = ReprojectionFunctor::create(corners);
+	EXPECT_FALSE(evaluate(*analytic, intr, pose, true, true).ok);
+	EXPECT_FALSE(evaluate(*analytic, intr, pose, false, false).ok);
+	EXPECT_FALSE(evaluate(*autodiff, intr, pose, true, true).ok);
+}
