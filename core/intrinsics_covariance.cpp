@@ -14,7 +14,6 @@ CovarianceResult intrinsicsCovariance(const std::vector<const ceres::CostFunctio
 				      const std::vector<bool> &isFree, double sumSquaredResiduals)
 {
 	constexpr int n = CameraModel::kIntrinsicCount;
-	using RowMajor = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
 
 	CovarianceResult out;
 	out.covariance.assign(n * n, 0.0);
@@ -38,28 +37,42 @@ CovarianceResult intrinsicsCovariance(const std::vector<const ceres::CostFunctio
 	if (nf == 0 || costs.size() != poses.size())
 		return fail("nothing to estimate");
 
-	Eigen::MatrixXd S = Eigen::MatrixXd::Zero(nf, nf);
+	// The Schur complement over all intrinsics; the free ones' block of it is
+	// the complement of the free columns alone (eliminating the pose does not
+	// mix columns of A). Fixed-size blocks, one pass per view, buffers reused.
+	using Mat10 = Eigen::Matrix<double, n, n>;
+	Mat10 Sfull = Mat10::Zero();
 	long residuals = 0;
+	std::vector<double> r, ja, jp;
 	for (size_t v = 0; v < costs.size(); ++v) {
 		const int m = costs[v]->num_residuals();
 		residuals += m;
-		std::vector<double> r(m);
-		RowMajor Ja(m, n), Jp(m, 6);
-		double *jac[2] = { Ja.data(), Jp.data() };
+		r.resize(m);
+		ja.resize(static_cast<size_t>(m) * n);
+		jp.resize(static_cast<size_t>(m) * 6);
+		double *jac[2] = { ja.data(), jp.data() };
 		const double *params[2] = { intrinsics.data(), poses[v].data() };
-		if (!costs[v]->Evaluate(params, r.data(), jac) || !Ja.allFinite() || !Jp.allFinite())
+		const Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, n, Eigen::RowMajor>> A(ja.data(), m, n);
+		const Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, 6, Eigen::RowMajor>> P(jp.data(), m, 6);
+		if (!costs[v]->Evaluate(params, r.data(), jac) || !A.allFinite() || !P.allFinite())
 			return fail("Jacobian could not be evaluated");
 
-		Eigen::MatrixXd A(m, nf);
-		for (int j = 0; j < nf; ++j)
-			A.col(j) = Ja.col(freeIdx[j]);
-		const Eigen::Matrix<double, 6, 6> PtP = Jp.transpose() * Jp;
-		const Eigen::MatrixXd PtA = Jp.transpose() * A;
+		Mat10 AtA;
+		AtA.noalias() = A.transpose() * A;
+		Eigen::Matrix<double, 6, 6> PtP;
+		PtP.noalias() = P.transpose() * P;
+		Eigen::Matrix<double, 6, n> PtA;
+		PtA.noalias() = P.transpose() * A;
 		Eigen::LDLT<Eigen::Matrix<double, 6, 6>> ldlt(PtP);
 		if (ldlt.info() != Eigen::Success || !(ldlt.vectorD().minCoeff() > 1e-12 * ldlt.vectorD().maxCoeff()))
 			return fail("a board pose is not determined by its corners");
-		S += A.transpose() * A - PtA.transpose() * ldlt.solve(PtA);
+		Sfull += AtA;
+		Sfull.noalias() -= PtA.transpose() * ldlt.solve(PtA);
 	}
+	Eigen::MatrixXd S(nf, nf);
+	for (int i = 0; i < nf; ++i)
+		for (int j = 0; j < nf; ++j)
+			S(i, j) = Sfull(freeIdx[i], freeIdx[j]);
 
 	const long dof = residuals - nf - 6 * static_cast<long>(costs.size());
 	if (dof <= 0)
