@@ -82,18 +82,17 @@ BoardPose toBoardPose(const Pose &p)
 	return { { p[0], p[1], p[2] }, { p[3], p[4], p[5] } };
 }
 
-// True when every corner of the board lies in front of the camera.
+// True when every corner of the board lies in front of the camera: the test
+// of ReprojectionCost, with its arithmetic (one rotation matrix per view).
 bool inFront(const Pose &pose, const std::vector<Corner> &corners)
 {
 	if (!finite(pose.data(), pose.size()))
 		return false;
-	for (const Corner &c : corners) {
-		const double board[3] = { c.X, c.Y, 0.0 };
-		double cam[3];
-		ceres::AngleAxisRotatePoint(pose.data(), board, cam);
-		if (!(cam[2] + pose[5] > 1e-9))
+	double R[9];
+	ceres::AngleAxisToRotationMatrix(pose.data(), R);
+	for (const Corner &c : corners)
+		if (!(R[2] * c.X + R[5] * c.Y + pose[5] > 1e-9))
 			return false;
-	}
 	return true;
 }
 
