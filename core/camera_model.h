@@ -39,7 +39,8 @@ struct CameraModel {
 	cv::Matx33d cameraMatrix() const;
 
 	// Distorts normalized coordinates (x, y) and applies K. Templated so the
-	// Ceres autodiff functors run exactly this code.
+	// Ceres autodiff functors run exactly this code (ReprojectionCost repeats
+	// its arithmetic next to the closed-form Jacobian and is tested against it).
 	template<typename T>
 	static void projectNormalized(const T *intr, const T &x, const T &y, T *u, T *v)
 	{

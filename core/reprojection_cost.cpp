@@ -33,7 +33,7 @@ bool ReprojectionCost::Evaluate(double const *const *parameters, double *residua
 	// come from their series, which avoids the cancellation in 1 - cos(t).
 	// Below Ceres' own small-angle threshold R is I + [w]x, whose derivative is
 	// d(q)/dw_k = e_k x p (p the board point): J = I, applied to p.
-	double C[3][3]; // C[k] = c_k = column k of J
+	double C[3][3] = {}; // C[k] = c_k = column k of J
 	const double *w = pose;
 	const double theta2 = w[0] * w[0] + w[1] * w[1] + w[2] * w[2];
 	const bool smallAngle = !(theta2 > std::numeric_limits<double>::epsilon());
