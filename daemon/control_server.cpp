@@ -465,7 +465,11 @@ void ControlServer::flush(Client &c)
 	if (c.pendingOut() == 0) {
 		c.out.clear();
 		c.outStart = 0;
-		if ((c.closing || c.eof) && !c.deferred && !c.linger) {
+		// A client that has half-closed is done once every request it sent has
+		// been answered: requests that queued up behind a deferred one are still
+		// to be handled when that one's reply goes out.
+		const bool answered = !c.deferred && (c.watch || !c.reader.hasLine());
+		if ((c.closing || (c.eof && answered)) && !c.deferred && !c.linger) {
 			drop(c.id, nullptr);
 			return;
 		}
@@ -509,7 +513,9 @@ void ControlServer::tick(std::chrono::steady_clock::time_point now)
 			drop(id, nullptr);
 			continue;
 		}
-		if ((c->closing || c->eof) && now - c->lastActive > kClosingGrace) {
+		// The grace counts from the last reply; one still being worked on
+		// (a deferred calibrate) is not the client's fault.
+		if ((c->closing || c->eof) && !c->deferred && now - c->lastActive > kClosingGrace) {
 			drop(id, "did not read its last reply");
 			continue;
 		}

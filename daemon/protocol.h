@@ -97,6 +97,8 @@ public:
 	// Takes the next complete line (without '\n' or a trailing '\r') into *line.
 	Result next(std::string *line);
 	size_t pending() const { return buffer_.size() - start_; }
+	// True when a complete line is waiting to be taken.
+	bool hasLine() const { return buffer_.find('\n', start_) != std::string::npos; }
 
 private:
 	std::string buffer_;

@@ -182,6 +182,13 @@ nlohmann::json request(int fd, const nlohmann::json &req)
 	return nlohmann::json::parse(readLine(fd), nullptr, false);
 }
 
+// The "id" of a reply line (null when it is not a JSON object).
+nlohmann::json idOf(const std::string &line)
+{
+	const auto j = nlohmann::json::parse(line, nullptr, false);
+	return j.is_object() && j.contains("id") ? j["id"] : nlohmann::json();
+}
+
 std::string code(const nlohmann::json &r)
 {
 	return r.is_object() && r.contains("error") ? r["error"].value("code", "") : "";
@@ -385,6 +392,41 @@ TEST(ControlServer, DeferredReplyKeepsRequestOrder)
 	EXPECT_EQ(h.sync([&] { return h.server().clientCount(); }), 0u);
 	EXPECT_FALSE(h.sync([&] { return h.server().reply(gone, protocol::okReply()); }));
 	EXPECT_FALSE(h.sync([&] { return h.server().reply(987654, protocol::okReply()); }));
+}
+
+TEST(ControlServer, HalfClosedClientGetsEveryReplyAfterADeferredOne)
+{
+	ServerHarness h({});
+	int fd = connectTo(h.path());
+	sendAll(fd, protocol::encodeLine({ { "v", 1 }, { "cmd", "calibrate" }, { "id", 1 } }) +
+			    protocol::encodeLine({ { "v", 1 }, { "cmd", "status" }, { "id", 2 } }) +
+			    protocol::encodeLine({ { "v", 1 }, { "cmd", "status" }, { "id", 3 } }));
+	shutdown(fd, SHUT_WR);
+	EXPECT_EQ(readLine(fd, 300ms), "");
+	ASSERT_NE(h.lastDeferred.load(), 0u);
+	const uint64_t client = h.lastDeferred;
+	EXPECT_TRUE(h.sync([&] { return h.server().reply(client, protocol::okReply(1)); }));
+	EXPECT_EQ(idOf(readLine(fd)), 1);
+	EXPECT_EQ(idOf(readLine(fd)), 2);
+	EXPECT_EQ(idOf(readLine(fd)), 3);
+	EXPECT_TRUE(closedByPeer(fd));
+	close(fd);
+}
+
+TEST(ControlServer, HalfClosedClientWaitingForADeferredReplyIsNotDropped)
+{
+	ServerHarness h({});
+	int fd = connectTo(h.path());
+	sendAll(fd, protocol::encodeLine({ { "v", 1 }, { "cmd", "calibrate" }, { "id", "slow" } }));
+	shutdown(fd, SHUT_WR);
+	// Longer than the grace a half-closed client gets to read its last reply.
+	std::this_thread::sleep_for(6s);
+	const uint64_t client = h.lastDeferred;
+	ASSERT_NE(client, 0u);
+	EXPECT_TRUE(h.sync([&] { return h.server().reply(client, protocol::okReply("slow")); }));
+	EXPECT_EQ(idOf(readLine(fd)), "slow");
+	EXPECT_TRUE(closedByPeer(fd));
+	close(fd);
 }
 
 TEST(ControlServer, LargeReplyIsDeliveredWhole)
