@@ -582,7 +582,10 @@ Daemon::Outcome Daemon::cmdReset(Camera &cam, const protocol::Request &)
 
 Daemon::Outcome Daemon::cmdViews(Camera &cam, const protocol::Request &req)
 {
-	const bool withCorners = req.body.value("corners", false) == true;
+	const auto corners = req.body.find("corners");
+	if (corners != req.body.end() && !corners->is_boolean())
+		return replyError(code::kBadRequest, "\"corners\" must be true or false");
+	const bool withCorners = corners != req.body.end() && corners->get<bool>();
 	const std::vector<View> views = cam.pipeline->views();
 	const std::optional<Calibration> calib = cam.pipeline->calibration();
 	nlohmann::json list = nlohmann::json::array();

@@ -22,7 +22,7 @@
 //   calibrate                   -> solve now; reply carries "calibration"
 //   save     ["path": abs path] -> "written": path
 //   reset                       -> drop all views
-//   views                       -> "views": [ {id, frame, reason, gain, ...} ]
+//   views    ["corners": bool]  -> "views": [ {id, frame, reason, gain, ...} ] (with "points" when corners)
 //   discard  "view": id         -> drop one view ("view_id" is accepted too)
 //   snapshot ["path": abs path] -> PNG written by the daemon to path, or "png": base64
 //   watch                       -> reply, then the connection carries events only

@@ -3,13 +3,13 @@
 # for SECONDS (default 60). Fails on the first crash, leak or timeout; the input
 # that caused it is left in build-fuzz/artifacts/ — add it to
 # tests/fuzz/regressions/<target>/ with the fix.
-#   scripts/fuzz.sh [SECONDS] [TARGET...]     targets: journal intrinsics config protocol image
+#   scripts/fuzz.sh [SECONDS] [TARGET...]     targets: journal intrinsics config protocol dispatch image
 set -euo pipefail
 cd "$(dirname "$0")/.."
 secs=${1:-60}
 shift || true
 targets=("$@")
-[ ${#targets[@]} -gt 0 ] || targets=(journal intrinsics config protocol image)
+[ ${#targets[@]} -gt 0 ] || targets=(journal intrinsics config protocol dispatch image)
 
 scripts/setup.sh
 CC=clang-14 CXX=clang++-14 cmake -S . -B build-fuzz -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \

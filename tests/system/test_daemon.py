@@ -301,6 +301,9 @@ class TestAllCommands(Base):
         self.assertEqual(rep["id"], "abc")
         rep = raw_request(d.socket, {"cmd": "status"})
         self.assertEqual(rep["error"]["code"], "bad_version")
+        # a wrongly typed argument is the client's mistake, not an internal error
+        rep = raw_request(d.socket, {"v": 1, "cmd": "views", "corners": 1})
+        self.assertEqual(rep["error"]["code"], "bad_request")
         self.assertEqual(d.stop(), 0)
 
 
