@@ -5,6 +5,7 @@
 #include <chrono>
 #include <cstring>
 #include <filesystem>
+#include <utility>
 
 #include <spdlog/spdlog.h>
 
@@ -101,6 +102,19 @@ void Pipeline::Impl::setState(State s, const std::string &message)
 
 int Pipeline::Impl::openSource(std::string *error)
 {
+	std::lock_guard openLock(openMutex);
+	{
+		// The operator's stop may have come between the caller's decision to
+		// open and here; stop wins.
+		std::lock_guard lock(supervisorMutex);
+		if (!captureWanted)
+			return 0;
+	}
+	{
+		std::lock_guard lock(sourceMutex);
+		if (source)
+			return 0; // opened meanwhile (by the supervisor, or the operator's start)
+	}
 	setState(State::Opening, cfg.sourceUri);
 	std::string err;
 	auto src = createFrameSource(cfg.sourceUri, &err);
@@ -114,6 +128,7 @@ int Pipeline::Impl::openSource(std::string *error)
 		return rc;
 	}
 
+	// Only this function writes the identity, under openMutex: it reads it unlocked.
 	const SourceIdentity id = src->identity();
 	if (haveIdentity && !identity.sameCamera(id)) {
 		*error = "source " + cfg.sourceUri + " is now another camera (" + id.key() + ", expected " +
@@ -122,31 +137,41 @@ int Pipeline::Impl::openSource(std::string *error)
 		return -ENODEV;
 	}
 	if (!haveIdentity) {
-		identity = id;
-		haveIdentity = true;
+		{
+			std::lock_guard lock(mutex);
+			identity = id;
+			haveIdentity = true;
+		}
 		loadJournal();
 	}
 
 	const bool firstOpen = !sourceDescriptionSet;
+	const bool lossless = src->isLossless();
 	{
 		std::lock_guard lock(slotMutex);
 		sourceEnded = false;
 		drained = false;
 		isVideo = src->isVideo();
-		isLossless = src->isLossless();
-		previousDetection.reset();
+		isLossless = lossless;
+		// The worker owns previousDetection; it drops it with the next frame.
+		forgetPrevious = true;
 	}
 	// Recorded stills are each looked at: their search gets seconds, not the
 	// live budget (a live stream must keep up; a directory of images must not
 	// lose a view to a busy machine). Set before the first frame flows.
-	if (firstOpen && isLossless && cfg.detector.timeBudgetMs < kStillsBudgetMs) {
+	if (firstOpen && lossless && cfg.detector.timeBudgetMs < kStillsBudgetMs) {
 		DetectorOptions opts = cfg.detector;
 		opts.timeBudgetMs = kStillsBudgetMs;
 		detector = Detector(cfg.pattern, opts);
 	}
 	sourceDescriptionSet = true;
-	sourceProvenance = src->provenance();
-	sourceDescription = src->describe();
+	const std::string description = src->describe();
+	{
+		// The solver reads these for a calibration's provenance.
+		std::lock_guard lock(mutex);
+		sourceProvenance = src->provenance();
+		sourceDescription = description;
+	}
 
 	rc = src->start([this](const Frame &f) { onFrame(f); },
 			[this](FrameSource::Event e, const std::string &m) { onSourceEvent(e, m); });
@@ -160,12 +185,14 @@ int Pipeline::Impl::openSource(std::string *error)
 		std::lock_guard lock(sourceMutex);
 		source = std::move(src);
 	}
-	setState(State::Capturing, sourceDescription);
+	setState(State::Capturing, description);
 	return 0;
 }
 
 void Pipeline::Impl::closeSource()
 {
+	// Waits for an open in progress, so that a `stop` cannot miss the source it makes.
+	std::lock_guard openLock(openMutex);
 	std::unique_ptr<FrameSource> src;
 	{
 		std::lock_guard lock(sourceMutex);
@@ -232,7 +259,12 @@ void Pipeline::Impl::supervisorLoop()
 			int rc = openSource(&err);
 			lock.lock();
 			if (rc < 0) {
-				setState(haveIdentity ? State::Reconnecting : State::Failed,
+				bool known;
+				{
+					std::lock_guard l(mutex);
+					known = haveIdentity;
+				}
+				setState(known ? State::Reconnecting : State::Failed,
 					 err + " (retrying in " + std::to_string(backoff.count()) + " ms)");
 				supervisorCv.wait_for(lock, backoff, [this] { return supervisorStop; });
 				backoff = std::min(backoff * 2, milliseconds(10000));
@@ -278,8 +310,8 @@ void Pipeline::Impl::workerLoop()
 	std::string name;
 	name.reserve(256);
 	for (;;) {
-		uint64_t sequence = 0;
-		int64_t timestampNs = 0;
+		FrameContext ctx;
+		bool forget = false;
 		{
 			std::unique_lock lock(slotMutex);
 			workerHeartbeat = std::chrono::steady_clock::now();
@@ -297,15 +329,20 @@ void Pipeline::Impl::workerLoop()
 				continue;
 			}
 			std::swap(slotImage, workImage);
-			sequence = slotSequence;
-			timestampNs = slotTimestampNs;
+			ctx.sequence = slotSequence;
+			ctx.timestampNs = slotTimestampNs;
+			ctx.isVideo = isVideo;
+			ctx.isLossless = isLossless;
+			forget = std::exchange(forgetPrevious, false);
 			name.assign(slotName);
 			slotFull = false;
 			slotCv.notify_all();
 		}
+		if (forget)
+			previousDetection.reset();
 		if (finishedEarly)
 			continue; // a one-shot run that is done drops the rest
-		processFrame(workImage, sequence, timestampNs, name);
+		processFrame(workImage, ctx, name);
 		if (cfg.oneShot) {
 			std::unique_lock lock(mutex);
 			if (doneReached) {
@@ -317,12 +354,11 @@ void Pipeline::Impl::workerLoop()
 	}
 }
 
-void Pipeline::Impl::processFrame(const cv::Mat &grey, uint64_t sequence, int64_t timestampNs,
-				  const std::string &name)
+void Pipeline::Impl::processFrame(const cv::Mat &grey, const FrameContext &ctx, const std::string &name)
 {
 	Detection det = detector.detect(grey);
-	det.sequence = sequence;
-	det.timestampNs = timestampNs;
+	det.sequence = ctx.sequence;
+	det.timestampNs = ctx.timestampNs;
 	det.frameName = name;
 
 	std::shared_ptr<const std::vector<View>> kept;
@@ -353,7 +389,7 @@ void Pipeline::Impl::processFrame(const cv::Mat &grey, uint64_t sequence, int64_
 		// Collecting is over; the operator's `capture` still adds a view.
 		decision.reason = "done";
 	} else {
-		const Detection *prev = (isVideo && previousDetection) ? &*previousDetection : nullptr;
+		const Detection *prev = (ctx.isVideo && previousDetection) ? &*previousDetection : nullptr;
 		decision = gate.evaluate(det, prev, *kept, current.get(), force);
 	}
 
@@ -391,12 +427,12 @@ void Pipeline::Impl::processFrame(const cv::Mat &grey, uint64_t sequence, int64_
 		emit(std::move(acceptedEvent));
 		// An offline replay waits for each solve, so the gate always sees the
 		// calibration of every view before it: the run is reproducible.
-		if (isLossless)
+		if (ctx.isLossless)
 			waitSolve(solveTarget);
 	}
 	// The previous frame, found or not: a board right after a frame where it
 	// could not be found (motion blur) has not been shown to be still.
-	if (isVideo)
+	if (ctx.isVideo)
 		previousDetection = std::move(det);
 	maybeEmitCounters();
 }
@@ -454,6 +490,7 @@ void Pipeline::Impl::maybeEmitCounters()
 
 std::string Pipeline::Impl::stateDirForCamera() const
 {
+	std::lock_guard lock(mutex);
 	if (cfg.stateDir.empty() || !haveIdentity)
 		return {};
 	return cfg.stateDir + "/" + identity.key();
@@ -467,8 +504,10 @@ void Pipeline::Impl::loadJournal()
 	std::error_code ec;
 	std::filesystem::create_directories(dir, ec);
 	if (ec) {
-		journalError = "cannot create state directory " + dir + ": " + ec.message();
-		spdlog::error("[{}] {}", cfg.name, journalError);
+		const std::string why = "cannot create state directory " + dir + ": " + ec.message();
+		spdlog::error("[{}] {}", cfg.name, why);
+		std::lock_guard lock(mutex);
+		journalError = why;
 		return;
 	}
 	// Temporaries of writes a crash interrupted (the files themselves are intact).
@@ -477,17 +516,19 @@ void Pipeline::Impl::loadJournal()
 	std::vector<View> loaded;
 	ViewJournal::LoadReport report;
 	std::string err;
-	journal = ViewJournal::open(dir + "/views.journal", &loaded, &report, &err);
-	if (!journal) {
-		journalError = err;
+	std::unique_ptr<ViewJournal> opened = ViewJournal::open(dir + "/views.journal", &loaded, &report, &err);
+	if (!opened)
 		spdlog::error("[{}] view journal: {}; views will not survive a restart", cfg.name, err);
-	}
 	if (!report.warning.empty())
 		spdlog::warn("[{}] view journal: {}", cfg.name, report.warning);
+
+	// reset and discard (the operator's thread) append to the journal under `mutex`.
+	std::lock_guard lock(mutex);
+	journal = std::move(opened);
+	if (!journal)
+		journalError = err;
 	if (loaded.empty())
 		return;
-
-	std::lock_guard lock(mutex);
 	// Ids of discarded views are never handed out again.
 	nextViewId = std::max(nextViewId, report.lastViewId + 1);
 	for (const View &v : loaded)
@@ -647,16 +688,25 @@ Pipeline::Impl::SolveResult Pipeline::Impl::solve(const std::vector<View> &all, 
 
 void Pipeline::Impl::fillProvenance(Calibration &c, size_t viewCount) const
 {
+	SourceIdentity id;
+	std::string description;
+	std::map<std::string, std::string> fromSource;
+	{
+		std::lock_guard lock(mutex);
+		id = identity;
+		description = sourceDescription;
+		fromSource = sourceProvenance;
+	}
 	auto &p = c.provenance;
 	p["camera_name"] = cfg.name;
 	p["source"] = cfg.sourceUri;
-	p["source_description"] = sourceDescription;
-	p["source_identity"] = identity.key();
-	if (!identity.card.empty())
-		p["source_card"] = identity.card;
-	if (!identity.busInfo.empty())
-		p["source_bus_info"] = identity.busInfo;
-	for (const auto &[k, v] : sourceProvenance)
+	p["source_description"] = description;
+	p["source_identity"] = id.key();
+	if (!id.card.empty())
+		p["source_card"] = id.card;
+	if (!id.busInfo.empty())
+		p["source_bus_info"] = id.busInfo;
+	for (const auto &[k, v] : fromSource)
 		p["source_" + k] = v;
 	p["gate"] = cfg.gate.mode == GateOptions::Mode::None ? "none" : "information";
 	p["detector"] = cfg.detector.method == DetectorOptions::Method::Classic ? "classic" : "sector_based";

@@ -34,7 +34,15 @@ struct Pipeline::Impl {
 	void supervisorLoop();
 	void onFrame(const Frame &f);
 	void workerLoop();
-	void processFrame(const cv::Mat &grey, uint64_t sequence, int64_t timestampNs, const std::string &name);
+	// What the worker takes from the slot with a frame: the source's kind as it was
+	// when the frame was delivered (a reconnect may change it meanwhile).
+	struct FrameContext {
+		uint64_t sequence = 0;
+		int64_t timestampNs = 0;
+		bool isVideo = false;
+		bool isLossless = false;
+	};
+	void processFrame(const cv::Mat &grey, const FrameContext &ctx, const std::string &name);
 	void onSourceDrained();
 	uint64_t framesDeliveredSnapshot();
 	State state_();
@@ -66,7 +74,9 @@ struct Pipeline::Impl {
 	bool started = false;
 	bool shutDown = false;
 
-	// Guarded by `mutex`: state, views, results, counters of decisions.
+	// Guarded by `mutex`: state, views, results, counters of decisions, and what
+	// openSource() learns about the source that other threads read (identity,
+	// description, provenance, the journal).
 	mutable std::mutex mutex;
 	State state = State::Idle;
 	std::string stateMessage;
@@ -89,14 +99,20 @@ struct Pipeline::Impl {
 	bool forceNext = false;
 	bool finishedPending = false;
 
+	// Serializes openSource() and closeSource(): the supervisor and the operator's
+	// start/stop may both open or close, and only one source may exist at a time.
+	std::mutex openMutex;
+	bool sourceDescriptionSet = false; // guarded by openMutex
+
 	// The source; set and reset by openSource/closeSource.
 	mutable std::mutex sourceMutex;
 	std::unique_ptr<FrameSource> source;
+
+	// Written by openSource() under `mutex` (and openMutex), read under `mutex`.
 	SourceIdentity identity; // of the first camera opened; later opens must match it
 	bool haveIdentity = false;
 	std::map<std::string, std::string> sourceProvenance;
 	std::string sourceDescription;
-	bool sourceDescriptionSet = false;
 	std::unique_ptr<ViewJournal> journal;
 
 	// The latest-frame slot, guarded by `slotMutex`.
@@ -112,6 +128,7 @@ struct Pipeline::Impl {
 	bool drained = false;
 	bool isVideo = false;
 	bool isLossless = false;
+	bool forgetPrevious = false; // a new source: the worker drops previousDetection
 	uint64_t framesDelivered = 0;
 	uint64_t framesSkipped = 0;
 	Clock::time_point lastFrameAt{};

@@ -1,0 +1,212 @@
+// Pipeline in-process, with all its threads (driver, detection worker, solver,
+// supervisor) on replays of the bundled images, while other threads use it the way
+// the daemon's loop and its calibrate workers do. Under TSan (scripts/test.sh --tsan)
+// these are the tests that look at the pipeline's locking.
+#include <atomic>
+#include <chrono>
+#include <filesystem>
+#include <mutex>
+#include <set>
+#include <thread>
+#include <unistd.h>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+#include "pipeline.h"
+
+using namespace calibd;
+using namespace std::chrono_literals;
+namespace fs = std::filesystem;
+
+namespace {
+
+class PipelineThreads : public ::testing::Test {
+protected:
+	void SetUp() override
+	{
+		char tmpl[] = "/tmp/calibd-pipeline-XXXXXX";
+		ASSERT_NE(mkdtemp(tmpl), nullptr);
+		dir_ = tmpl;
+		// A private copy of the images: a replay camera's identity is its directory.
+		fs::create_directories(dir_ / "images");
+		for (const auto &e : fs::directory_iterator(CALIBD_TEST_DATA "/opencv-left"))
+			if (e.path().extension() == ".jpg")
+				fs::copy_file(e.path(), dir_ / "images" / e.path().filename());
+	}
+	void TearDown() override
+	{
+		std::error_code ec;
+		fs::remove_all(dir_, ec);
+	}
+
+	PipelineConfig config(const std::string &query = "") const
+	{
+		PipelineConfig c;
+		c.name = "cam";
+		c.sourceUri = "replay:" + (dir_ / "images").string() + query;
+		std::string error;
+		c.pattern = *PatternSpec::parse("chessboard:9x6:0.025", &error);
+		c.outputPath = (dir_ / "out.yaml").string();
+		c.stateDir = (dir_ / "state").string();
+		// Loaded and instrumented machines: give the detector room.
+		c.detector.timeBudgetMs = 5000;
+		return c;
+	}
+
+	// Pipeline events arrive on the pipeline's threads.
+	Pipeline::EventSink sink()
+	{
+		return [this](nlohmann::json e) {
+			std::lock_guard lock(eventsMutex_);
+			events_.insert(e.value("event", ""));
+		};
+	}
+	bool sawEvent(const std::string &name)
+	{
+		std::lock_guard lock(eventsMutex_);
+		return events_.count(name) > 0;
+	}
+
+	fs::path dir_;
+	std::mutex eventsMutex_;
+	std::set<std::string> events_;
+};
+
+// Everything the control server asks of a pipeline, in a loop.
+void readEverything(Pipeline &p)
+{
+	(void)p.state();
+	(void)p.status().dump();
+	(void)p.views();
+	(void)p.calibration();
+	(void)p.lastError();
+	(void)p.assessment();
+	(void)p.counters();
+	(void)p.detectMedianMs();
+	(void)p.lastSolveMs();
+	(void)p.healthy();
+	(void)p.done();
+	(void)p.snapshotPng();
+}
+
+uint64_t framesDelivered(const Pipeline &p)
+{
+	return p.counters().at("frames_delivered");
+}
+
+} // namespace
+
+TEST_F(PipelineThreads, ReplayFinishesWhileStatusIsPolled)
+{
+	Pipeline p(config(), sink());
+	std::atomic<bool> stop{ false };
+	std::atomic<int> polls{ 0 };
+	std::thread reader([&] {
+		while (!stop) {
+			readEverything(p);
+			polls++;
+			std::this_thread::sleep_for(5ms);
+		}
+	});
+	std::string error;
+	ASSERT_EQ(p.start(true, &error), 0) << error;
+	p.waitFinished();
+	stop = true;
+	reader.join();
+
+	const Pipeline::State s = p.state();
+	EXPECT_TRUE(s == Pipeline::State::Finished || s == Pipeline::State::Done) << pipelineStateName(s);
+	EXPECT_GE(p.views().size(), 3u);
+	const auto calib = p.calibration();
+	ASSERT_TRUE(calib.has_value());
+	EXPECT_LT(calib->rms, 1.0);
+	EXPECT_GT(polls.load(), 0);
+	for (const char *e : { "state", "view_accepted", "calibration", "assessment" })
+		EXPECT_TRUE(sawEvent(e)) << e;
+	p.shutdown();
+}
+
+TEST_F(PipelineThreads, OperatorCommandsRaceTheSupervisorAndStopWins)
+{
+	// A paced, looping replay: a live-like source the supervisor keeps open.
+	Pipeline p(config("?fps=30&loop=1"), sink());
+	std::string error;
+	ASSERT_EQ(p.start(true, &error), 0) << error;
+
+	std::atomic<bool> stop{ false };
+	std::thread reader([&] {
+		while (!stop) {
+			readEverything(p);
+			std::this_thread::sleep_for(2ms);
+		}
+	});
+	std::thread commands([&] {
+		uint64_t n = 0;
+		while (!stop) {
+			p.requestCapture();
+			p.calibrateNow(false, nullptr);
+			if (++n % 7 == 0)
+				p.discard(n / 7);
+			if (n % 23 == 0)
+				p.reset();
+			std::this_thread::sleep_for(3ms);
+		}
+	});
+	// The operator's start and stop from two clients at once, against the supervisor.
+	auto toggle = [&](int rounds, std::chrono::milliseconds pause) {
+		for (int i = 0; i < rounds; ++i) {
+			std::string err;
+			p.startCapture(&err);
+			std::this_thread::sleep_for(pause);
+			p.stopCapture();
+		}
+	};
+	std::thread other([&] { toggle(15, 7ms); });
+	toggle(20, 5ms);
+	other.join();
+	stop = true;
+	reader.join();
+	commands.join();
+
+	// The last word was stop: nothing reopens the source, no frame arrives.
+	p.stopCapture();
+	EXPECT_EQ(p.state(), Pipeline::State::Idle);
+	const uint64_t before = framesDelivered(p);
+	std::this_thread::sleep_for(1500ms); // longer than the supervisor's wait
+	EXPECT_EQ(framesDelivered(p), before);
+	EXPECT_EQ(p.state(), Pipeline::State::Idle);
+
+	// And start still works afterwards.
+	ASSERT_EQ(p.startCapture(&error), 0) << error;
+	const auto deadline = std::chrono::steady_clock::now() + 20s;
+	while (framesDelivered(p) == before && std::chrono::steady_clock::now() < deadline)
+		std::this_thread::sleep_for(20ms);
+	EXPECT_GT(framesDelivered(p), before);
+	EXPECT_EQ(p.state(), Pipeline::State::Capturing);
+	p.shutdown();
+}
+
+TEST_F(PipelineThreads, ShutdownReleasesAWaitingCalibrate)
+{
+	Pipeline p(config("?fps=30&loop=1"), sink());
+	std::string error;
+	ASSERT_EQ(p.start(true, &error), 0) << error;
+	// Calibrate workers wait on the solver, as the daemon's do, while it shuts down.
+	std::atomic<int> returned{ 0 };
+	std::vector<std::thread> waiters;
+	for (int i = 0; i < 3; ++i)
+		waiters.emplace_back([&] {
+			CalibrationError err;
+			p.calibrateNow(true, &err);
+			returned++;
+		});
+	std::this_thread::sleep_for(300ms);
+	p.shutdown();
+	const auto deadline = std::chrono::steady_clock::now() + 30s;
+	while (returned < 3 && std::chrono::steady_clock::now() < deadline)
+		std::this_thread::sleep_for(10ms);
+	EXPECT_EQ(returned.load(), 3);
+	for (auto &t : waiters)
+		t.join();
+}
