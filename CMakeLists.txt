@@ -35,6 +35,14 @@ if(CALIBD_WITH_LIBCAMERA)
   pkg_check_modules(LIBCAMERA IMPORTED_TARGET libcamera)
 endif()
 
+# A TSan build turns OpenCV's thread pool off in every binary (cmake/tsan_setup.cpp says why).
+if(CALIBD_SANITIZE MATCHES "thread")
+  add_library(calibd_tsan_setup OBJECT cmake/tsan_setup.cpp)
+  target_include_directories(calibd_tsan_setup SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})
+  target_link_libraries(calibd_tsan_setup PUBLIC opencv_core)
+  link_libraries(calibd_tsan_setup)
+endif()
+
 # Our own code is warning-free; third-party headers come in as SYSTEM through their targets.
 add_compile_options(-Wall -Wextra)
 if(CALIBD_WERROR)

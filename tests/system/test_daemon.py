@@ -93,6 +93,23 @@ class Daemon:
             except OSError:
                 return False
 
+    # What a sanitizer build writes when it finds a race, a leak or undefined
+    # behaviour (a TSan report alone does not stop the daemon).
+    SANITIZER_MARKERS = (b"WARNING: ThreadSanitizer:", b"ERROR: AddressSanitizer:", b"ERROR: LeakSanitizer:",
+                         b": runtime error: ")
+
+    def sanitizer_report(self, lines=60):
+        """The first sanitizer report in the log (its first `lines` lines), or None."""
+        try:
+            with open(self.log_path, "rb") as f:
+                log = f.read().splitlines()
+        except OSError:
+            return None
+        for i, line in enumerate(log):
+            if any(m in line for m in self.SANITIZER_MARKERS):
+                return b"\n".join(log[i:i + lines]).decode(errors="replace")
+        return None
+
     def tail(self, n=40):
         try:
             with open(self.log_path, "rb") as f:
@@ -159,11 +176,18 @@ class Base(unittest.TestCase):
     def tearDown(self):
         for d in self.daemons:
             d.stop(signal.SIGKILL)
-        if self._outcome_ok():
+        # A report fails the test even when the daemon was killed before it could exit with one.
+        reports = [(d.log_path, r) for d in self.daemons for r in [d.sanitizer_report()] if r]
+        if self._outcome_ok() and not reports:
             shutil.rmtree(self.tmp, ignore_errors=True)
         else:
             for d in self.daemons:
                 sys.stderr.write(f"--- {d.log_path}\n{d.tail(80)}\n")
+        for path, report in reports:
+            sys.stderr.write(f"--- sanitizer report in {path}\n{report}\n")
+        if reports:
+            self.fail("sanitizer report in the daemon's log: " +
+                      "; ".join(f"{path}: {report.splitlines()[0]}" for path, report in reports))
 
     def _outcome_ok(self):
         res = getattr(self, "_outcome", None)
