@@ -35,14 +35,6 @@ if(CALIBD_WITH_LIBCAMERA)
   pkg_check_modules(LIBCAMERA IMPORTED_TARGET libcamera)
 endif()
 
-# A TSan build turns OpenCV's thread pool off in every binary (cmake/tsan_setup.cpp says why).
-if(CALIBD_SANITIZE MATCHES "thread")
-  add_library(calibd_tsan_setup OBJECT cmake/tsan_setup.cpp)
-  target_include_directories(calibd_tsan_setup SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})
-  target_link_libraries(calibd_tsan_setup PUBLIC opencv_core)
-  link_libraries(calibd_tsan_setup)
-endif()
-
 # Our own code is warning-free; third-party headers come in as SYSTEM through their targets.
 add_compile_options(-Wall -Wextra)
 if(CALIBD_WERROR)
@@ -56,6 +48,13 @@ endif()
 configure_file(cmake/version.h.in ${CMAKE_BINARY_DIR}/generated/calibd_version.h @ONLY)
 
 add_subdirectory(core)
+# A TSan build prepares OpenCV in every binary that uses it before any thread starts
+# (cmake/tsan_setup.cpp says why). calibctl does not use OpenCV and stays without.
+if(CALIBD_SANITIZE MATCHES "thread")
+  file(CONFIGURE OUTPUT ${CMAKE_BINARY_DIR}/generated/calibd_tsan.h
+       CONTENT "#pragma once\n#define CALIBD_TSAN_SUPPRESSIONS \"@PROJECT_SOURCE_DIR@/tests/tsan.supp\"\n")
+  target_sources(calibd_core INTERFACE ${PROJECT_SOURCE_DIR}/cmake/tsan_setup.cpp)
+endif()
 add_subdirectory(drivers)
 add_subdirectory(daemon)
 include(cmake/Install.cmake)

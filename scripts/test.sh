@@ -2,7 +2,9 @@
 # Set-up, configure, build and run every test.
 #   scripts/test.sh            the default build (RelWithDebInfo, -Werror) and the whole suite
 #   scripts/test.sh --asan     the ASan+UBSan build and the suite but the kernel, gate-sequence and soak tests
-#   scripts/test.sh --tsan     the TSan build and the threaded tests
+#   scripts/test.sh --tsan     the TSan build and the threaded tests (unit, system, cli: the pipeline's
+#                              threads in-process and in calibd, the control server, the daemon);
+#                              reports that are not calibd's are suppressed in tests/tsan.supp
 # Extra arguments after -- go to ctest (e.g. -- -L unit).
 set -euo pipefail
 cd "$(dirname "$0")/.."
