@@ -179,20 +179,14 @@ std::unique_ptr<FrameSource> ReplaySource::create(const std::string &rest, std::
 			if (value.empty() || errno || *end || !std::isfinite(v) || v <= 0.0 || v > 1000.0)
 				return fail("fps '" + value + "' must be a number > 0 and <= 1000");
 			src->fps_ = v;
-		} else if (key == "loop") {
+		} else if (key == "loop" || key == "realtime") {
+			bool *flag = key == "loop" ? &src->loop_ : &src->realtime_;
 			if (value == "1" || value == "true" || value == "yes")
-				src->loop_ = true;
+				*flag = true;
 			else if (value == "0" || value == "false" || value == "no")
-				src->loop_ = false;
+				*flag = false;
 			else
-				return fail("loop '" + value + "' must be 0 or 1");
-		} else if (key == "realtime") {
-			if (value == "1" || value == "true" || value == "yes")
-				src->realtime_ = true;
-			else if (value == "0" || value == "false" || value == "no")
-				src->realtime_ = false;
-			else
-				return fail("realtime '" + value + "' must be 0 or 1");
+				return fail(key + " '" + value + "' must be 0 or 1");
 		} else {
 			return fail("unknown option '" + key + "' (known: fps, loop, realtime)");
 		}
