@@ -1,5 +1,7 @@
 #include "frame.h"
 
+#include <time.h>
+
 namespace calibd {
 
 const char *pixelFormatName(PixelFormat f)
@@ -19,6 +21,13 @@ const char *pixelFormatName(PixelFormat f)
 		return "RGB888";
 	}
 	return "unknown";
+}
+
+int64_t monotonicNs()
+{
+	timespec ts{};
+	clock_gettime(CLOCK_MONOTONIC, &ts);
+	return static_cast<int64_t>(ts.tv_sec) * 1000000000 + ts.tv_nsec;
 }
 
 } // namespace calibd

@@ -11,6 +11,10 @@ enum class PixelFormat { Grey, YUYV, NV12, MJPEG, BGR888, RGB888 };
 
 const char *pixelFormatName(PixelFormat f);
 
+// CLOCK_MONOTONIC now, ns: the clock of Frame::timestampNs (and of V4L2's
+// buffer timestamps).
+int64_t monotonicNs();
+
 // One captured frame as the capture side hands it over. `grey` is a *borrowed*
 // 8-bit single-channel view that is valid only during the callback that
 // delivers the frame; a stage that keeps it longer copies it.

@@ -1,5 +1,6 @@
 #pragma once
 
+#include <cstdint>
 #include <functional>
 #include <map>
 #include <memory>
@@ -61,6 +62,10 @@ public:
 	virtual std::string describe() const = 0;
 	// Settings worth recording in the output's provenance (format, size, fps, controls).
 	virtual std::map<std::string, std::string> provenance() const { return {}; }
+	// The driver's own counters of this capture session (frames it delivered,
+	// dropped, could not decode...), by name; safe to call from any thread
+	// while capturing. In `calibctl status` as "source_counters".
+	virtual std::map<std::string, uint64_t> counters() const { return {}; }
 	// Device control locks from the configuration (name -> value, e.g. "focus",
 	// "exposure", "wb"); drivers without controls ignore them.
 	virtual void setControls(const std::map<std::string, std::string> &controls) { (void)controls; }

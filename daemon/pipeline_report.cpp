@@ -107,6 +107,10 @@ nlohmann::json Pipeline::status() const
 	j["pattern"] = config_.pattern.toString();
 	j["output"] = config_.outputPath;
 	j["frames"] = d.countersJson();
+	{
+		std::lock_guard sourceLock(d.sourceMutex);
+		j["source_counters"] = d.source ? nlohmann::json(d.source->counters()) : nlohmann::json(nullptr);
+	}
 
 	std::lock_guard lock(d.mutex);
 	j["state"] = pipelineStateName(d.state);

@@ -194,6 +194,8 @@ void renderCamera(const json &cam, std::ostream &out)
 		out << "  views    " << scalar(cam["views"]) << "\n";
 	if (cam.contains("frames"))
 		out << "  frames   " << counters(cam["frames"]) << "\n";
+	if (cam.contains("source_counters") && cam["source_counters"].is_object() && !cam["source_counters"].empty())
+		out << "  driver   " << counters(cam["source_counters"]) << "\n";
 	if (cam.contains("decisions") && !counters(cam["decisions"]).empty())
 		out << "  gate     " << counters(cam["decisions"]) << "\n";
 	if (cam.contains("timing_ms"))

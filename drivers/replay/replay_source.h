@@ -74,6 +74,10 @@ public:
 	// Frames skipped because their size differs from the first frame's.
 	uint64_t skippedSize() const { return skippedSize_.load(); }
 	uint64_t delivered() const { return delivered_.load(); }
+	std::map<std::string, uint64_t> counters() const override
+	{
+		return { { "frames", delivered() }, { "skipped_files", skippedFiles() }, { "skipped_size", skippedSize() } };
+	}
 	// The image files to replay, in order (empty for a video file).
 	const std::vector<std::string> &files() const { return files_; }
 	double fps() const { return fps_; }

@@ -1,6 +1,5 @@
 #include "mjpeg_decode_thread.h"
 
-#include <time.h>
 
 #include <cerrno>
 #include <charconv>
@@ -9,17 +8,6 @@
 #include <spdlog/spdlog.h>
 
 namespace calibd {
-
-namespace {
-
-int64_t monotonicNs()
-{
-	timespec ts {};
-	clock_gettime(CLOCK_MONOTONIC, &ts);
-	return int64_t(ts.tv_sec) * 1000000000 + ts.tv_nsec;
-}
-
-} // namespace
 
 MjpegDecodeThread::~MjpegDecodeThread()
 {

@@ -19,13 +19,6 @@ namespace calibd {
 
 namespace {
 
-int64_t monotonicNs()
-{
-	timespec ts {};
-	clock_gettime(CLOCK_MONOTONIC, &ts);
-	return int64_t(ts.tv_sec) * 1000000000 + ts.tv_nsec;
-}
-
 int64_t timestampNs(const v4l2_buffer &buf)
 {
 	if ((buf.flags & V4L2_BUF_FLAG_TIMESTAMP_MASK) == V4L2_BUF_FLAG_TIMESTAMP_MONOTONIC)
@@ -426,7 +419,7 @@ void V4l2Source::stop()
 		device_.streamOff(); // ENODEV after an unplug
 		releaseBuffers();
 		wakeFd_.reset();
-		const V4l2Counters c = counters();
+		const V4l2Counters c = v4l2Counters();
 		spdlog::info("v4l2: {} stopped: {} frames delivered, {} sequence gaps, {} error, {} corrupt, "
 			     "{} replaced before decoding",
 			     device_.path(), c.frames, c.sequenceGaps, c.errorFrames, c.corruptFrames, c.replacedFrames);
@@ -634,7 +627,7 @@ std::map<std::string, std::string> V4l2Source::provenance() const
 	return p;
 }
 
-V4l2Counters V4l2Source::counters() const
+V4l2Counters V4l2Source::v4l2Counters() const
 {
 	V4l2Counters c;
 	// The decode thread's figures are those of the last MJPEG session.
@@ -652,6 +645,26 @@ V4l2Counters V4l2Source::counters() const
 	c.decodeNsMax = m.decodeNsMax;
 	c.decoded = m.decoded;
 	return c;
+}
+
+std::map<std::string, uint64_t> V4l2Source::counters() const
+{
+	const V4l2Counters c = v4l2Counters();
+	std::map<std::string, uint64_t> m = {
+		{ "frames", c.frames },
+		{ "error_frames", c.errorFrames },
+		{ "sequence_gaps", c.sequenceGaps },
+		{ "stalls", c.stalls },
+		{ "handling_us_max", c.handlingNsMax / 1000 },
+		{ "handling_us_mean", c.handled ? c.handlingNsTotal / c.handled / 1000 : 0 },
+	};
+	if (isMjpeg()) {
+		m["corrupt_frames"] = c.corruptFrames;
+		m["replaced_frames"] = c.replacedFrames;
+		m["decode_us_max"] = c.decodeNsMax / 1000;
+		m["decode_us_mean"] = c.decoded ? c.decodeNsTotal / c.decoded / 1000 : 0;
+	}
+	return m;
 }
 
 } // namespace calibd

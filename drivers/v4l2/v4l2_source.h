@@ -62,7 +62,8 @@ public:
 	// Find this camera again by identity on open() (what the pipeline knew before a replug).
 	void setExpectedIdentity(const SourceIdentity &identity);
 
-	V4l2Counters counters() const;
+	V4l2Counters v4l2Counters() const;
+	std::map<std::string, uint64_t> counters() const override;
 	// The node actually opened (after identity matching).
 	std::string devicePath() const;
 	const V4l2Options &options() const { return options_; }

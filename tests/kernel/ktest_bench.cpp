@@ -43,7 +43,7 @@ int benchLiveCapture()
 	}
 	const double seconds = monotonicSeconds() - t0;
 	src->stop();
-	const V4l2Counters k = static_cast<V4l2Source *>(src.get())->counters();
+	const V4l2Counters k = static_cast<V4l2Source *>(src.get())->v4l2Counters();
 	const std::string fps = src->provenance().at("fps");
 	src->close();
 	const double meanUs = k.handled ? k.handlingNsTotal / 1e3 / k.handled : 0.0;

@@ -260,7 +260,7 @@ int testLoopback(const std::string &dataDir)
 	}
 	const double loopS = monotonicSeconds() - t0;
 	src->stop();
-	const V4l2Counters counters = static_cast<V4l2Source *>(src.get())->counters();
+	const V4l2Counters counters = static_cast<V4l2Source *>(src.get())->v4l2Counters();
 	src->close();
 	xioctl(out.get(), VIDIOC_STREAMOFF, &type);
 	for (OutBuffer &b : outBufs)

@@ -142,7 +142,7 @@ int testCapture(const std::string &format, int width, int height)
 	const size_t want = 12;
 	const bool got = c.waitFrames(want, 30.0);
 	src->stop();
-	const V4l2Counters k = src->counters();
+	const V4l2Counters k = src->v4l2Counters();
 	const auto prov = src->provenance();
 	src->close();
 	if (!got)

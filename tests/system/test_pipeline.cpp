@@ -102,9 +102,18 @@ TEST_F(PipelineThreads, ReplayFinishesWhileStatusIsPolled)
 	Pipeline p(config(), sink());
 	std::atomic<bool> stop{ false };
 	std::atomic<int> polls{ 0 };
+	// The driver's own counters while it captures (none once it is closed).
+	std::atomic<uint64_t> driverFrames{ 0 };
+	std::atomic<bool> driverCountersComplete{ true };
 	std::thread reader([&] {
 		while (!stop) {
 			readEverything(p);
+			const nlohmann::json c = p.status().value("source_counters", nlohmann::json());
+			if (c.is_object()) {
+				if (!c.contains("frames") || !c.contains("skipped_files") || !c.contains("skipped_size"))
+					driverCountersComplete = false;
+				driverFrames = std::max<uint64_t>(driverFrames, c.value("frames", uint64_t{ 0 }));
+			}
 			polls++;
 			std::this_thread::sleep_for(5ms);
 		}
@@ -114,6 +123,13 @@ TEST_F(PipelineThreads, ReplayFinishesWhileStatusIsPolled)
 	p.waitFinished();
 	stop = true;
 	reader.join();
+	EXPECT_GT(driverFrames.load(), 0u) << "status never showed the replay driver's frame counter";
+	EXPECT_TRUE(driverCountersComplete.load());
+	// The finished source keeps its final figures: every frame it read reached the pipeline.
+	const nlohmann::json final = p.status()["source_counters"];
+	ASSERT_TRUE(final.is_object()) << final.dump();
+	EXPECT_EQ(final.value("frames", uint64_t{ 0 }), framesDelivered(p));
+	EXPECT_EQ(final.value("skipped_files", uint64_t{ 1 }), 0u);
 
 	const Pipeline::State s = p.state();
 	EXPECT_TRUE(s == Pipeline::State::Finished || s == Pipeline::State::Done) << pipelineStateName(s);
