@@ -29,6 +29,10 @@ cameras:
     gate:
       # information: keep views that add coverage or information; none: keep every detection
       mode: information
+      # On a video stream, the still frames that follow an accepted view are
+      # averaged into it (up to this many, the accepted one included): its
+      # corners' noise falls as 1/sqrt(frames). 1 turns it off.
+      average_frames: 8
     stop:
       # Done when the worst 1-sigma projection uncertainty over the image is below
       # this (px) and the four image corners have been covered; 0 turns it off.

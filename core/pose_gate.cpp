@@ -66,6 +66,10 @@ bool GateOptions::isValid(std::string *error) const
 		return fail("views before gating on gain must be between 3 and 1000");
 	if (gainGridCols < 2 || gainGridRows < 2 || gainGridCols > 64 || gainGridRows > 64)
 		return fail("gain grid must be between 2x2 and 64x64 points");
+	if (average.maxFrames < 1 || average.maxFrames > 300)
+		return fail("frames averaged into a view must be between 1 and 300");
+	if (!(average.maxDeviationPx > 0.0 && average.maxDeviationPx <= 10.0))
+		return fail("deviation of an averaged frame must be in (0, 10] px");
 	if (minNewCells < 1)
 		return fail("new cells for coverage novelty must be >= 1");
 	if (!std::isfinite(tiltBinDeg) || tiltBinDeg < 1.0 || tiltBinDeg > 90.0)

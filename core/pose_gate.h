@@ -9,6 +9,7 @@
 #include "calibration.h"
 #include "coverage.h"
 #include "detection.h"
+#include "hold_average.h"
 #include "pattern.h"
 #include "uncertainty.h"
 #include "view.h"
@@ -44,7 +45,7 @@ struct GateOptions {
 	// gate can wait for the good ones (and the guidance says where they
 	// are); a directory of stills is a deliberate set (see minGainStill).
 	// 0 disables it.
-	double minGainOfBest = 0.15;
+	double minGainOfBest = 0.35;
 	// For stills, the gain a view needs instead of minGain: a directory of
 	// stills was chosen image by image, so each sharp, distinct one that
 	// adds anything measurable is used.
@@ -57,13 +58,18 @@ struct GateOptions {
 	int gainGridCols = 16;
 	int gainGridRows = 12;
 
+	// On a video stream, the still frames that follow an accepted view are
+	// averaged into it (its corners' noise falls as 1/sqrt(frames)); applied
+	// by the caller (the pipeline), see HoldAverager.
+	HoldAverageOptions average;
+
 	// Coverage novelty (before there is an estimate): a view is novel when its
 	// corners reach at least minNewCells cells of the coverage grid that no
 	// kept view reached, or when its tilt falls in a tilt bin (tiltBinDeg wide,
 	// about each board axis) or its size in a size bin no kept view has.
 	CoverageOptions coverage;
 	int minNewCells = 3;
-	double tiltBinDeg = 15.0;
+	double tiltBinDeg = 25.0;
 	// Bins of ROS's size parameter (sqrt of the board's area over the image's).
 	double sizeBin = 0.15;
 

@@ -22,6 +22,7 @@ struct View {
 	std::string reason;               // why it was accepted ("coverage", "gain", "forced", "all")
 	double gain = 0.0;                // information gain at acceptance, where computed
 	bool heldOut = false;             // kept out of the fit for the held-out check
+	int frames = 1;                   // still frames averaged into the corners (see HoldAverager)
 
 	ViewObservation observation() const { return { frameName, corners }; }
 };

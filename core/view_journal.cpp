@@ -143,6 +143,13 @@ bool parseView(const nlohmann::json &j, View *v)
 		v->heldOut = held->get<bool>();
 	}
 
+	auto frames = j.find("n");
+	if (frames != j.end()) {
+		if (!frames->is_number_integer() || frames->get<int64_t>() < 1 || frames->get<int64_t>() > 1000000)
+			return false;
+		v->frames = static_cast<int>(frames->get<int64_t>());
+	}
+
 	auto c = j.find("c");
 	if (c == j.end() || !c->is_array() || c->size() % 2 != 0 || c->empty() || c->size() > 2 * kMaxCorners)
 		return false;
@@ -173,6 +180,8 @@ std::string viewPayload(const View &v)
 		{ "ts", v.timestampNs }, { "at", v.acceptedUnixMs }, { "w", v.imageSize.width },
 		{ "h", v.imageSize.height }, { "reason", v.reason }, { "held", v.heldOut }, { "c", std::move(c) },
 	};
+	if (v.frames > 1)
+		j["n"] = v.frames;
 	if (std::isfinite(v.gain))
 		j["gain"] = v.gain;
 	else

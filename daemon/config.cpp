@@ -226,10 +226,11 @@ void parseCamera(Checker &c, const YAML::Node &n, const std::string &path, Camer
 
 	if (const YAML::Node g = n["gate"]; g.IsDefined() && !g.IsNull()) {
 		const std::string gp = Checker::join(path, "gate");
-		if (c.checkKeys(g, gp, { "mode" })) {
+		if (c.checkKeys(g, gp, { "mode", "average_frames" })) {
 			const int m = c.getChoice(g, gp, "mode", { "information", "none" });
 			if (m >= 0)
 				p.gate.mode = m == 0 ? GateOptions::Mode::Information : GateOptions::Mode::None;
+			c.getInt(g, gp, "average_frames", &p.gate.average.maxFrames, 1, 300);
 		}
 	}
 	if (const YAML::Node s = n["stop"]; s.IsDefined() && !s.IsNull()) {

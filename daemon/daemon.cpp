@@ -596,6 +596,7 @@ Daemon::Outcome Daemon::cmdViews(Camera &cam, const protocol::Request &req)
 				     { "reason", v.reason },
 				     { "gain", std::isfinite(v.gain) ? nlohmann::json(v.gain) : nlohmann::json(nullptr) },
 				     { "held_out", v.heldOut },
+				     { "frames", v.frames },
 				     { "accepted_unix_ms", v.acceptedUnixMs },
 				     { "image_size", { v.imageSize.width, v.imageSize.height } },
 				     { "corners", v.corners.size() } };

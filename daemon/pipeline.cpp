@@ -65,7 +65,7 @@ const char *pipelineStateName(Pipeline::State s)
 
 Pipeline::Impl::Impl(const PipelineConfig &c, EventSink s)
 	: cfg(c), sink(std::move(s)), detector(c.pattern, c.detector), gate(c.pattern, c.gate),
-	  calibrator(c.calibrator), views(std::make_shared<const std::vector<View>>())
+	  calibrator(c.calibrator), views(std::make_shared<const std::vector<View>>()), average(c.gate.average)
 {
 }
 
@@ -338,8 +338,12 @@ void Pipeline::Impl::workerLoop()
 			slotFull = false;
 			slotCv.notify_all();
 		}
-		if (forget)
+		if (forget) {
 			previousDetection.reset();
+			nlohmann::json ev;
+			if (finishAverage(&ev))
+				emit(std::move(ev));
+		}
 		if (finishedEarly)
 			continue; // a one-shot run that is done drops the rest
 		processFrame(workImage, ctx, name);
@@ -397,7 +401,22 @@ void Pipeline::Impl::processFrame(const cv::Mat &grey, const FrameContext &ctx, 
 		updateSnapshot(grey, det);
 
 	uint64_t solveTarget = 0;
-	nlohmann::json acceptedEvent;
+	nlohmann::json acceptedEvent, averagedEvent;
+	// The frames after an accepted one in a video, while the board is held
+	// still, are averaged into it (see HoldAverager).
+	if (average.active() && !decision.accept) {
+		if (average.offer(det)) {
+			decision.reason = "averaged";
+			if (average.complete())
+				solveTarget = finishAverage(&averagedEvent);
+		} else {
+			solveTarget = finishAverage(&averagedEvent);
+		}
+	} else if (decision.accept) {
+		solveTarget = finishAverage(&averagedEvent);
+	}
+	if (!averagedEvent.is_null())
+		emit(std::move(averagedEvent));
 	{
 		std::lock_guard lock(mutex);
 		decisions[decision.reason]++;
@@ -419,12 +438,15 @@ void Pipeline::Impl::processFrame(const cv::Mat &grey, const FrameContext &ctx, 
 			next->push_back(v);
 			views = std::move(next);
 			solveTarget = requestSolveLocked(false);
+			if (ctx.isVideo)
+				average.begin(v.id, v.corners);
 			acceptedEvent = { { "event", "view_accepted" }, { "id", v.id }, { "frame", v.frameName },
 					  { "reason", v.reason }, { "gain", v.gain }, { "views", views->size() } };
 		}
 	}
-	if (solveTarget) {
+	if (!acceptedEvent.is_null())
 		emit(std::move(acceptedEvent));
+	if (solveTarget) {
 		// An offline replay waits for each solve, so the gate always sees the
 		// calibration of every view before it: the run is reproducible.
 		if (ctx.isLossless)
@@ -437,8 +459,41 @@ void Pipeline::Impl::processFrame(const cv::Mat &grey, const FrameContext &ctx, 
 	maybeEmitCounters();
 }
 
+uint64_t Pipeline::Impl::finishAverage(nlohmann::json *event)
+{
+	if (average.frames() < 2) {
+		average.end();
+		return 0;
+	}
+	const uint64_t id = average.viewId();
+	const int frames = average.frames();
+	std::vector<cv::Point2f> mean = average.mean();
+	average.end();
+	std::lock_guard lock(mutex);
+	// The operator may have discarded the view, or reset them all, meanwhile.
+	const auto it = std::find_if(views->begin(), views->end(), [&](const View &v) { return v.id == id; });
+	if (it == views->end())
+		return 0;
+	auto next = std::make_shared<std::vector<View>>(*views);
+	View &v = (*next)[it - views->begin()];
+	v.corners = std::move(mean);
+	v.frames = frames;
+	journalView(v);
+	views = std::move(next);
+	*event = { { "event", "view_averaged" }, { "id", id }, { "frames", frames } };
+	return requestSolveLocked(false);
+}
+
 void Pipeline::Impl::onSourceDrained()
 {
+	{
+		nlohmann::json ev;
+		const uint64_t target = finishAverage(&ev);
+		if (target) {
+			emit(std::move(ev));
+			waitSolve(target);
+		}
+	}
 	spdlog::info("[{}] source ended after {} frames", cfg.name, framesDeliveredSnapshot());
 	{
 		std::lock_guard lock(mutex);

@@ -13,6 +13,7 @@
 #include <opencv2/core/mat.hpp>
 
 #include "frame_source.h"
+#include "hold_average.h"
 #include "pipeline.h"
 #include "view_journal.h"
 
@@ -50,6 +51,10 @@ struct Pipeline::Impl {
 	std::string stateDirForCamera() const;
 	void loadJournal();
 	void journalView(const View &v);
+	// Ends the average of the view being held (HoldAverager): a view averaged
+	// over more than one frame replaces the accepted one (store, journal) and
+	// is solved again. Returns the solve to wait for, or 0.
+	uint64_t finishAverage(nlohmann::json *event);
 	uint64_t requestSolveLocked(bool full);
 	void waitSolve(uint64_t target);
 	void solverLoop();
@@ -138,6 +143,7 @@ struct Pipeline::Impl {
 	std::thread worker;
 	cv::Mat workImage;
 	std::optional<Detection> previousDetection;
+	HoldAverager average;
 	bool finishedEarly = false; // one-shot: the stop rule was met
 	Clock::time_point lastCountersEvent{};
 

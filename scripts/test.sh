@@ -20,15 +20,14 @@ scripts/setup.sh
 cmake --preset "$preset" >/dev/null
 cmake --build --preset "$preset"
 
-ctest_args=(--preset "$preset" --output-on-failure -LE pending)
-echo "test.sh: not run: tests labelled 'pending' (acceptance criteria known not to be met yet): run them with ctest -L pending" >&2
+ctest_args=(--preset "$preset" --output-on-failure)
 case "$preset" in
   # The kernel tests boot qemu with the default build's binaries; the rendered
   # 600-frame gate sequences are too slow instrumented; the soak's flat-RSS check
   # means nothing under ASan (its quarantine and shadow memory grow the RSS by
   # design; LeakSanitizer checks leaks at every exit instead). All three run in
   # the default build.
-  asan) ctest_args=(--preset "$preset" --output-on-failure -LE "kernel|gate|soak|pending") ;;
+  asan) ctest_args=(--preset "$preset" --output-on-failure -LE "kernel|gate|soak") ;;
   tsan) ctest_args+=(-L "unit|system|cli") ;;
 esac
 ctest "${ctest_args[@]}" "$@"

@@ -16,10 +16,7 @@ if(TARGET calibd)
   add_dependencies(test_gate_sequence calibd)
 endif()
 add_test(NAME gate_sequence COMMAND test_gate_sequence)
-# Label `pending`: the issue's acceptance criteria this session does not meet yet
-# (stopping by itself at 0.1 px on the rendered session, fewer views than the
-# ROS gate). The test asserts them; scripts/test.sh reports it as not run.
-set_tests_properties(gate_sequence PROPERTIES LABELS "gate;pending" TIMEOUT 1200)
+set_tests_properties(gate_sequence PROPERTIES LABELS gate TIMEOUT 1200)
 
 add_executable(test_gate_cross_validation test_gate_cross_validation.cpp)
 target_link_libraries(test_gate_cross_validation PRIVATE calibd_core GTest::gtest_main)

@@ -24,6 +24,7 @@
 #include "calibrator.h"
 #include "cross_validation.h"
 #include "detector.h"
+#include "hold_average.h"
 #include "pose_gate.h"
 #include "ros_gate.h"
 #include "sequence.h"
@@ -53,6 +54,48 @@ std::filesystem::path baseDir()
 	return std::filesystem::temp_directory_path() / ("calibd-gate-" + std::to_string(getpid()));
 }
 
+void saveDetections(const std::string &path, const std::vector<Detection> &detections)
+{
+	nlohmann::json all = nlohmann::json::array();
+	for (const auto &d : detections) {
+		nlohmann::json c = nlohmann::json::array();
+		for (const auto &q : d.corners)
+			c.push_back({ q.x, q.y });
+		all.push_back({ { "found", d.found },
+				{ "failure", static_cast<int>(d.failure) },
+				{ "size", { d.imageSize.width, d.imageSize.height } },
+				{ "sharpness", d.sharpness },
+				{ "spacing", d.cornerSpacing },
+				{ "corners", c } });
+	}
+	std::ofstream(path) << all.dump();
+}
+
+bool loadDetections(const std::string &path, const Sequence &seq, std::vector<Detection> *out)
+{
+	std::ifstream in(path);
+	const nlohmann::json all = nlohmann::json::parse(in, nullptr, false);
+	if (!all.is_array() || all.size() != seq.frames.size())
+		return false;
+	out->clear();
+	for (size_t i = 0; i < all.size(); i++) {
+		const auto &j = all[i];
+		Detection d;
+		d.found = j.at("found");
+		d.failure = static_cast<Detection::Failure>(j.at("failure").get<int>());
+		d.imageSize = { j.at("size")[0], j.at("size")[1] };
+		d.sharpness = j.at("sharpness");
+		d.cornerSpacing = j.at("spacing");
+		for (const auto &q : j.at("corners"))
+			d.corners.emplace_back(q[0].get<float>(), q[1].get<float>());
+		d.sequence = i;
+		d.timestampNs = static_cast<int64_t>(i) * 33333333;
+		d.frameName = seq.frames[i].name;
+		out->push_back(std::move(d));
+	}
+	return true;
+}
+
 World makeWorld()
 {
 	World w;
@@ -63,6 +106,14 @@ World makeWorld()
 	w.seq = renderSequence(w.dir);
 	printf("rendered %zu frames in %.1f s into %s\n", w.seq.frames.size(), seconds(t0), w.dir.c_str());
 	writeStills(w.seq, w.dir, w.stillsDir, &w.stills);
+
+	// CALIBD_GATE_CACHE=FILE keeps the detections of a run (the rendering is
+	// deterministic) for the next one: for working on the gate, not used by ctest.
+	const char *cache = getenv("CALIBD_GATE_CACHE");
+	if (cache && loadDetections(cache, w.seq, &w.detections)) {
+		printf("detections read from %s\n", cache);
+		return w;
+	}
 
 	// Accuracy, not speed, is under test (the machine is shared): a generous
 	// budget, and the classic detector only (the sector-based fallback can
@@ -92,6 +143,8 @@ World makeWorld()
 	}
 	printf("%d detector timeouts\n", timeouts);
 	printf("detected the board in %d of %zu frames in %.1f s\n", found, w.seq.frames.size(), seconds(t0));
+	if (cache)
+		saveDetections(cache, w.detections);
 	return w;
 }
 
@@ -140,21 +193,47 @@ GateRun runGate(const World &w, const std::vector<size_t> &frames, bool video, G
 	const PoseGate gate(w.seq.pattern, gopt);
 	const Calibrator calibrator;
 	std::vector<View> kept;
+	HoldAverager average(gopt.average);
 	const Detection *previous = nullptr;
 	for (size_t idx : frames) {
 		const Detection &det = w.detections[idx];
 		r.framesSeen++;
-		const GateDecision d = gate.evaluate(det, video ? previous : nullptr, kept,
-						     r.calib ? &*r.calib : nullptr, false);
+		GateDecision d = gate.evaluate(det, video ? previous : nullptr, kept, r.calib ? &*r.calib : nullptr,
+					       false);
 		previous = &det;
+		// As the pipeline does: the still frames after an accepted one are
+		// averaged into it, and the view is solved again when that ends.
+		bool averaged = false;
+		if (average.active() && !d.accept) {
+			const bool merged = average.offer(det);
+			if (merged)
+				d.reason = "averaged";
+			if ((!merged || average.complete()) && average.frames() > 1) {
+				kept.back().corners = average.mean();
+				kept.back().frames = average.frames();
+				average.end();
+				averaged = true;
+			}
+		}
 		r.reasons[d.reason]++;
-		if (!d.accept)
+		if (getenv("CALIBD_GATE_TRACE") && (d.accept || d.reason == "low_gain"))
+			printf("  frame %zu hold %d: %s %s\n", idx, w.seq.frames[idx].hold, d.reason.c_str(),
+			       d.detail.c_str());
+		if (!d.accept && !averaged)
 			continue;
-		r.accepted.push_back(idx);
-		View v = viewOf(det.corners, det.imageSize, kept.size(), det.frameName);
-		v.reason = d.reason;
-		v.gain = d.gain;
-		kept.push_back(v);
+		if (d.accept) {
+			if (average.frames() > 1 && average.active()) {
+				kept.back().corners = average.mean();
+				kept.back().frames = average.frames();
+			}
+			r.accepted.push_back(idx);
+			View v = viewOf(det.corners, det.imageSize, kept.size(), det.frameName);
+			v.reason = d.reason;
+			v.gain = d.gain;
+			kept.push_back(v);
+			if (video)
+				average.begin(v.id, v.corners);
+		}
 		if (kept.size() < 3)
 			continue;
 		std::vector<ViewObservation> obs;
@@ -281,6 +360,9 @@ TEST(GateSequence, InformationGateOnTheVideo)
 	printf("model error vs truth (mean over the image): gated %.4f px with %zu views, every still %.4f px with %zu "
 	       "views (%.1f s); ratio %.2f\n",
 	       eOurs, ours.calib->viewNames.size(), eAll, stills.size(), seconds(t1), eOurs / eAll);
+	const ProjectionUncertainty uAll = projectionUncertainty(all);
+	printf("worst uncertainty: gated %.4f px, every still %.4f px\n",
+	       ours.worstByViews.empty() ? -1.0 : ours.worstByViews.back().second, uAll.valid ? uAll.worstPx : -1.0);
 	EXPECT_LE(eOurs, 1.2 * eAll);
 
 	// The held-out check on the gated views agrees with itself.
@@ -308,23 +390,56 @@ TEST(GateSequence, FewerViewsThanRosForTheSameUncertainty)
 			break;
 	}
 	ASSERT_GE(ros.samples().size(), 3u);
+	// ROS's curve: the uncertainty after each of its views, as ours is.
 	std::vector<ViewObservation> obs;
-	for (size_t i = 0; i < ros.samples().size(); i++)
+	std::optional<Calibration> rosCalib;
+	std::string rosCurve;
+	for (size_t i = 0; i < ros.samples().size(); i++) {
 		obs.push_back({ ros.names()[i], ros.samples()[i] });
-	CalibrationError err;
-	const auto rosCalib = Calibrator().calibrate(w.seq.pattern, w.seq.camera.imageSize, obs, &err);
-	ASSERT_TRUE(rosCalib) << err.message;
+		if (obs.size() < 3)
+			continue;
+		CalibrationError err;
+		auto c = Calibrator().calibrate(w.seq.pattern, w.seq.camera.imageSize, obs, &err,
+						rosCalib ? &*rosCalib : nullptr);
+		if (!c)
+			continue;
+		rosCalib = std::move(c);
+		const ProjectionUncertainty u = projectionUncertainty(*rosCalib);
+		char buf[48];
+		snprintf(buf, sizeof(buf), " %zu:%.3f", obs.size(), u.valid ? u.worstPx : -1.0);
+		rosCurve += buf;
+	}
+	ASSERT_TRUE(rosCalib && rosCalib->viewNames.size() == ros.samples().size());
 	const ProjectionUncertainty uRos = projectionUncertainty(*rosCalib);
 	ASSERT_TRUE(uRos.valid);
+	auto holdsOf = [&](const std::vector<std::string> &names) {
+		std::string s;
+		for (const auto &n : names)
+			for (const auto &f : w.seq.frames)
+				if (f.name == n)
+					s += " " + std::to_string(f.hold) +
+					     (f.hold >= 0 && !w.seq.holdInformative[f.hold] ? "r" : "");
+		return s;
+	};
+	printf("ROS-style gate: holds%s\n  worst uncertainty by views:%s\n", holdsOf(ros.names()).c_str(),
+	       rosCurve.c_str());
 
 	// Ours, without stopping, to see where it reaches the same figure.
 	const GateRun ours = runGate(w, allFrames(w), true, GateOptions{}, StopOptions{}, false);
 	int needed = -1;
-	for (const auto &[views, worst] : ours.worstByViews)
-		if (worst <= uRos.worstPx) {
+	std::string oursCurve;
+	for (const auto &[views, worst] : ours.worstByViews) {
+		char buf[48];
+		snprintf(buf, sizeof(buf), " %d:%.3f", views, worst);
+		oursCurve += buf;
+		if (needed < 0 && worst <= uRos.worstPx)
 			needed = views;
-			break;
-		}
+	}
+	std::vector<std::string> oursNames;
+	for (size_t i : ours.accepted)
+		oursNames.push_back(w.seq.frames[i].name);
+	printf("information gate: holds%s\n  worst uncertainty by views:%s\n", holdsOf(oursNames).c_str(),
+	       oursCurve.c_str());
 	printf("ROS-style gate: %zu views (done=%d, bars %.2f %.2f %.2f %.2f), worst uncertainty %.4f px, model error "
 	       "%.4f px\n",
 	       ros.samples().size(), ros.done(), ros.progress()[0], ros.progress()[1], ros.progress()[2],

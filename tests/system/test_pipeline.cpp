@@ -2,9 +2,11 @@
 // supervisor) on replays of the bundled images, while other threads use it the way
 // the daemon's loop and its calibrate workers do. Under TSan (scripts/test.sh --tsan)
 // these are the tests that look at the pipeline's locking.
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <filesystem>
+#include <fstream>
 #include <mutex>
 #include <set>
 #include <thread>
@@ -14,6 +16,7 @@
 #include <gtest/gtest.h>
 
 #include "pipeline.h"
+#include "view_journal.h"
 
 using namespace calibd;
 using namespace std::chrono_literals;
@@ -225,4 +228,60 @@ TEST_F(PipelineThreads, ShutdownReleasesAWaitingCalibrate)
 	EXPECT_EQ(returned.load(), 3);
 	for (auto &t : waiters)
 		t.join();
+}
+
+// A video whose board is held still for three frames at each pose (each image
+// three times over, 30 fps timestamps, every frame looked at): the gate takes
+// a pose's view on its second frame (the first moved from the pose before; the
+// video's very first frame has no frame before it to say so), and the frames
+// after it are averaged in; the store, the journal and status say so.
+TEST_F(PipelineThreads, StillFramesOfAHoldAreAveragedIntoItsView)
+{
+	const fs::path held = dir_ / "held";
+	fs::create_directories(held);
+	std::vector<fs::path> images;
+	for (const auto &e : fs::directory_iterator(dir_ / "images"))
+		images.push_back(e.path());
+	std::sort(images.begin(), images.end());
+	int n = 0;
+	for (const auto &img : images)
+		for (int k = 0; k < 3; k++) {
+			char name[32];
+			snprintf(name, sizeof(name), "f%03d.jpg", n++);
+			fs::copy_file(img, held / name);
+		}
+	PipelineConfig c = config();
+	c.sourceUri = "replay:" + held.string() + "?fps=30&realtime=0";
+	c.gate.average.maxFrames = 8;
+	c.saveWhenDone = false;
+	Pipeline p(c, sink());
+	std::string error;
+	ASSERT_EQ(p.start(true, &error), 0) << error;
+	p.waitFinished();
+	const auto views = p.views();
+	ASSERT_GE(views.size(), 3u);
+	int merged = 0;
+	for (const auto &v : views) {
+		EXPECT_EQ(v.frames, v.frameName == "f000.jpg" ? 3 : 2) << v.frameName;
+		merged += v.frames - 1;
+	}
+	const nlohmann::json decisions = p.status()["decisions"];
+	EXPECT_EQ(decisions.value("averaged", 0), merged) << decisions.dump();
+	EXPECT_TRUE(sawEvent("view_averaged"));
+	p.shutdown();
+
+	// The journal holds the averaged views.
+	std::vector<View> journaled;
+	for (const auto &e : fs::recursive_directory_iterator(dir_ / "state"))
+		if (e.path().filename() == "views.journal") {
+			std::ifstream in(e.path(), std::ios::binary);
+			const std::string data((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+			ViewJournal::LoadReport rep;
+			journaled = ViewJournal::replay(data, &rep);
+		}
+	ASSERT_EQ(journaled.size(), views.size());
+	for (size_t i = 0; i < views.size(); i++) {
+		EXPECT_EQ(journaled[i].frames, views[i].frames);
+		EXPECT_EQ(journaled[i].corners, views[i].corners);
+	}
 }

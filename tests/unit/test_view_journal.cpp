@@ -65,7 +65,26 @@ View makeView(uint64_t id, std::mt19937 &rng)
 	v.reason = id % 2 ? "coverage" : "gain";
 	v.gain = 0.123456789012345678;
 	v.heldOut = id == 3;
+	v.frames = id == 2 ? 8 : 1;
 	return v;
+}
+
+// A journal image holding one record with this payload (see view_journal.cpp's layout).
+std::string journalOf(const std::string &payload)
+{
+	uint32_t crc = 0xFFFFFFFFu;
+	for (unsigned char ch : payload) {
+		crc ^= ch;
+		for (int k = 0; k < 8; k++)
+			crc = (crc >> 1) ^ (0xEDB88320u & (0u - (crc & 1u)));
+	}
+	crc ^= 0xFFFFFFFFu;
+	std::string out = "CALIBDJ1";
+	const uint32_t len = static_cast<uint32_t>(payload.size());
+	for (uint32_t v : { len, crc })
+		for (int b = 0; b < 4; b++)
+			out.push_back(static_cast<char>((v >> (8 * b)) & 0xFF));
+	return out + payload;
 }
 
 void expectSame(const View &a, const View &b)
@@ -85,6 +104,7 @@ void expectSame(const View &a, const View &b)
 	EXPECT_EQ(a.reason, b.reason);
 	EXPECT_EQ(a.gain, b.gain);
 	EXPECT_EQ(a.heldOut, b.heldOut);
+	EXPECT_EQ(a.frames, b.frames);
 }
 
 } // namespace
@@ -144,6 +164,54 @@ TEST_F(JournalTest, DiscardAndResetReplayInOrder)
 	EXPECT_EQ(views[1].id, 6u);
 	EXPECT_EQ(rep.lastViewId, 7u); // discarded ids are still never reused
 	EXPECT_EQ(rep.records, 11u);
+}
+
+// A view averaged over its hold is appended again with the same id: the
+// replay keeps the later record, in the view's place.
+TEST_F(JournalTest, AveragedViewReplacesTheAcceptedOne)
+{
+	std::mt19937 rng(3);
+	std::string err;
+	View averaged;
+	{
+		auto j = ViewJournal::open(path_, nullptr, nullptr, &err);
+		ASSERT_TRUE(j) << err;
+		for (uint64_t id = 1; id <= 3; ++id)
+			ASSERT_EQ(j->appendView(makeView(id, rng), &err), 0);
+		averaged = makeView(2, rng);
+		averaged.frames = 6;
+		averaged.corners[5] = { 12.25f, 34.5f };
+		ASSERT_EQ(j->appendView(averaged, &err), 0);
+	}
+	std::vector<View> views;
+	ViewJournal::LoadReport rep;
+	auto j = ViewJournal::open(path_, &views, &rep, &err);
+	ASSERT_TRUE(j) << err;
+	ASSERT_EQ(views.size(), 3u);
+	EXPECT_EQ(views[0].id, 1u);
+	expectSame(views[1], averaged);
+	EXPECT_EQ(views[2].id, 3u);
+}
+
+TEST_F(JournalTest, BadFrameCountIsARejectedRecord)
+{
+	{
+		// The same record with a good count is read: the helper is right.
+		ViewJournal::LoadReport rep;
+		const auto views = ViewJournal::replay(
+			journalOf(R"({"t":"view","id":1,"frame":"a","seq":0,"ts":0,"at":0,"w":640,"h":480,"reason":"gain",)"
+				  R"("held":false,"n":5,"c":[1,2,3,4]})"),
+			&rep);
+		ASSERT_EQ(views.size(), 1u) << rep.warning;
+		EXPECT_EQ(views[0].frames, 5);
+	}
+	for (const char *n : { "0", "-3", "1.5", "\"8\"", "10000001" }) {
+		const std::string rec = std::string(R"({"t":"view","id":1,"frame":"a","seq":0,"ts":0,"at":0,"w":640,"h":480,)") +
+					R"("reason":"gain","held":false,"n":)" + n + R"(,"c":[1,2,3,4]})";
+		ViewJournal::LoadReport rep;
+		const std::vector<View> views = ViewJournal::replay(journalOf(rec), &rep);
+		EXPECT_TRUE(views.empty()) << n;
+	}
 }
 
 TEST_F(JournalTest, TornTailIsDroppedAndTruncatedAtEveryCutPoint)
