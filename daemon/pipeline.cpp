@@ -393,7 +393,11 @@ void Pipeline::Impl::processFrame(const cv::Mat &grey, const FrameContext &ctx, 
 		// Collecting is over; the operator's `capture` still adds a view.
 		decision.reason = "done";
 	} else {
-		const Detection *prev = (ctx.isVideo && previousDetection) ? &*previousDetection : nullptr;
+		// A video's first frame has no frame before it to show the board still:
+		// it counts as one after a frame without the board.
+		static const Detection kNoFrameBefore;
+		const Detection *prev =
+			!ctx.isVideo ? nullptr : previousDetection ? &*previousDetection : &kNoFrameBefore;
 		decision = gate.evaluate(det, prev, *kept, current.get(), force);
 	}
 

@@ -194,7 +194,9 @@ GateRun runGate(const World &w, const std::vector<size_t> &frames, bool video, G
 	const Calibrator calibrator;
 	std::vector<View> kept;
 	HoldAverager average(gopt.average);
-	const Detection *previous = nullptr;
+	// As the pipeline: a video's first frame comes after "no frame".
+	const Detection noFrameBefore;
+	const Detection *previous = &noFrameBefore;
 	for (size_t idx : frames) {
 		const Detection &det = w.detections[idx];
 		r.framesSeen++;

@@ -232,9 +232,9 @@ TEST_F(PipelineThreads, ShutdownReleasesAWaitingCalibrate)
 
 // A video whose board is held still for three frames at each pose (each image
 // three times over, 30 fps timestamps, every frame looked at): the gate takes
-// a pose's view on its second frame (the first moved from the pose before; the
-// video's very first frame has no frame before it to say so), and the frames
-// after it are averaged in; the store, the journal and status say so.
+// a pose's view on its second frame (the first moved from the pose before, or
+// has no frame before it), and the frame after it is averaged in; the store,
+// the journal and status say so.
 TEST_F(PipelineThreads, StillFramesOfAHoldAreAveragedIntoItsView)
 {
 	const fs::path held = dir_ / "held";
@@ -262,7 +262,8 @@ TEST_F(PipelineThreads, StillFramesOfAHoldAreAveragedIntoItsView)
 	ASSERT_GE(views.size(), 3u);
 	int merged = 0;
 	for (const auto &v : views) {
-		EXPECT_EQ(v.frames, v.frameName == "f000.jpg" ? 3 : 2) << v.frameName;
+		EXPECT_EQ(v.frames, 2) << v.frameName;
+		EXPECT_NE(v.frameName, "f000.jpg") << "a video's first frame has not been shown to be still";
 		merged += v.frames - 1;
 	}
 	const nlohmann::json decisions = p.status()["decisions"];
