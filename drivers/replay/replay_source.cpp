@@ -1,5 +1,7 @@
 #include "replay_source.h"
 
+#include "image_file.h"
+
 #include <algorithm>
 #include <cctype>
 #include <cerrno>
@@ -393,17 +395,13 @@ bool ReplaySource::runFiles(const FrameCallback &onFrame, bool firstPass)
 			return any;
 		const std::string &path = files_[position_];
 		const std::string name = fs::path(path).filename().string();
-		cv::Mat grey;
-		try {
-			grey = cv::imread(path, cv::IMREAD_GRAYSCALE);
-		} catch (const cv::Exception &) {
-			grey.release();
-		}
+		std::string why;
+		const cv::Mat grey = readGreyImage(path, &why);
 		++position_;
-		if (grey.empty() || grey.type() != CV_8UC1) {
+		if (grey.empty()) {
 			++skippedFiles_;
 			if (firstPass)
-				spdlog::warn("replay: skipping '{}': cannot read or decode it", path);
+				spdlog::warn("replay: skipping '{}': {}", path, why);
 			continue;
 		}
 		if (paced() && !pace(&next))

@@ -1,4 +1,5 @@
 #include "replay_source.h"
+#include "image_file.h"
 
 #include <unistd.h>
 
@@ -160,6 +161,10 @@ TEST(ReplaySource, SkipsCorruptAndOtherSizedFilesAndCountsThem)
 	cv::Mat big(600, 800, CV_8UC3, cv::Scalar(10, 200, 30));
 	ASSERT_TRUE(cv::imwrite(t.path + "/left07.png", big));
 	fs::remove(t.path + "/left07.jpg");
+	// A malformed DICOM file under an image name (the fuzzer's find): OpenCV
+	// would give it to GDCM, whose reader aborts the process.
+	fs::copy_file(std::string(CALIBD_SOURCE_DIR) + "/tests/fuzz/regressions/image/gdcm_assert_dicm_signature",
+		      t.path + "/left08.jpg", fs::copy_options::overwrite_existing);
 
 	std::string err;
 	auto created = ReplaySource::create(t.path, &err);
@@ -170,14 +175,15 @@ TEST(ReplaySource, SkipsCorruptAndOtherSizedFilesAndCountsThem)
 	ASSERT_EQ(src->start(sink.frames(), sink.events()), 0);
 	ASSERT_TRUE(sink.waitEnd());
 	src->stop();
-	EXPECT_EQ(sink.names.size(), 10u);
+	EXPECT_EQ(sink.names.size(), 9u);
 	for (const auto &n : sink.names) {
 		EXPECT_NE(n, "left05.jpg");
 		EXPECT_NE(n, "left07.png");
+		EXPECT_NE(n, "left08.jpg");
 	}
 	EXPECT_EQ(src->skippedSize(), 1u);
 	// The truncated JPEG may decode partially (libjpeg pads it) or not at all.
-	EXPECT_GE(src->skippedFiles(), 1u);
+	EXPECT_GE(src->skippedFiles(), 2u);
 	EXPECT_EQ(src->skippedFiles() + sink.names.size() + src->skippedSize(), 13u);
 	EXPECT_EQ(src->provenance().at("skipped_size"), "1");
 	EXPECT_EQ(src->provenance().at("skipped_unreadable"), std::to_string(src->skippedFiles()));
@@ -361,4 +367,45 @@ TEST(ReplaySource, StartTwiceIsRefusedAndStopIsIdempotent)
 	src->stop();
 	src->stop();
 	src->close();
+}
+
+TEST(ImageFile, OnlyCameraFormatsReachOpenCv)
+{
+	std::vector<uint8_t> png, jpg;
+	const cv::Mat img(48, 64, CV_8UC1, cv::Scalar(128));
+	ASSERT_TRUE(cv::imencode(".png", img, png));
+	ASSERT_TRUE(cv::imencode(".jpg", img, jpg));
+	EXPECT_STREQ(imageFormatOf(png.data(), png.size()), "png");
+	EXPECT_STREQ(imageFormatOf(jpg.data(), jpg.size()), "jpeg");
+	std::string err;
+	for (const auto *bytes : { &png, &jpg }) {
+		const cv::Mat g = decodeGreyImage(bytes->data(), bytes->size(), &err);
+		ASSERT_FALSE(g.empty()) << err;
+		EXPECT_EQ(g.size(), img.size());
+		EXPECT_EQ(g.type(), CV_8UC1);
+	}
+
+	// DICOM (a 128-byte preamble, then "DICM"), HDR, EXR, Sun raster: refused by signature.
+	std::string dicom(128, '\0');
+	dicom += "DICM";
+	dicom += std::string(64, '\x01');
+	for (const std::string &bytes : { dicom, std::string("#?RADIANCE\nFORMAT=32-bit_rle_rgbe\n"),
+					  std::string("\x76\x2f\x31\x01\x02\x00\x00\x00", 8),
+					  std::string("\x59\xa6\x6a\x95\x00\x00\x00\x10", 8) }) {
+		const auto *p = reinterpret_cast<const uint8_t *>(bytes.data());
+		EXPECT_EQ(imageFormatOf(p, bytes.size()), nullptr);
+		err.clear();
+		EXPECT_TRUE(decodeGreyImage(p, bytes.size(), &err).empty());
+		EXPECT_NE(err.find("not a JPEG"), std::string::npos) << err;
+	}
+
+	// A PNG signature on garbage: OpenCV's own decoder says no.
+	std::vector<uint8_t> bad(png.begin(), png.begin() + 8);
+	bad.resize(64, 0xAB);
+	err.clear();
+	EXPECT_TRUE(decodeGreyImage(bad.data(), bad.size(), &err).empty());
+	EXPECT_NE(err.find("corrupt png"), std::string::npos) << err;
+	err.clear();
+	EXPECT_TRUE(readGreyImage("/nonexistent/x.png", &err).empty());
+	EXPECT_NE(err.find("cannot open"), std::string::npos) << err;
 }
