@@ -33,6 +33,10 @@ cameras:
       # averaged into it (up to this many, the accepted one included): its
       # corners' noise falls as 1/sqrt(frames). 1 turns it off.
       average_frames: 8
+      # On a video stream a view is kept only when it brings at least this
+      # fraction of what the best view the guidance could ask for would bring
+      # (0.35); lower it to keep more views, 0 keeps every one that adds 1 %.
+      min_gain_of_best: 0.35
     stop:
       # Done when the worst 1-sigma projection uncertainty over the image is below
       # this (px) and the four image corners have been covered; 0 turns it off.

@@ -226,11 +226,12 @@ void parseCamera(Checker &c, const YAML::Node &n, const std::string &path, Camer
 
 	if (const YAML::Node g = n["gate"]; g.IsDefined() && !g.IsNull()) {
 		const std::string gp = Checker::join(path, "gate");
-		if (c.checkKeys(g, gp, { "mode", "average_frames" })) {
+		if (c.checkKeys(g, gp, { "mode", "average_frames", "min_gain_of_best" })) {
 			const int m = c.getChoice(g, gp, "mode", { "information", "none" });
 			if (m >= 0)
 				p.gate.mode = m == 0 ? GateOptions::Mode::Information : GateOptions::Mode::None;
 			c.getInt(g, gp, "average_frames", &p.gate.average.maxFrames, 1, 300);
+			c.getDouble(g, gp, "min_gain_of_best", &p.gate.minGainOfBest, 0.0, 1.0);
 		}
 	}
 	if (const YAML::Node s = n["stop"]; s.IsDefined() && !s.IsNull()) {

@@ -22,7 +22,7 @@ cameras:
     output: left.yaml
     format: ros
     autostart: false
-    gate: { mode: none, average_frames: 5 }
+    gate: { mode: none, average_frames: 5, min_gain_of_best: 0.2 }
     stop: { save_when_done: false, max_rms_px: 0.8 }
     detector: { method: sb, max_search_width: 0, time_budget_ms: 80 }
     solver: { fix_k3: true, min_views: 5, full_solve_every: 4 }
@@ -76,6 +76,7 @@ TEST(Config, ParsesEveryKey)
 	EXPECT_DOUBLE_EQ(c.cameras[1].pipeline.stop.maxRmsPx, StopOptions{}.maxRmsPx);
 	EXPECT_EQ(l.gate.mode, GateOptions::Mode::None);
 	EXPECT_EQ(l.gate.average.maxFrames, 5);
+	EXPECT_DOUBLE_EQ(l.gate.minGainOfBest, 0.2);
 	EXPECT_EQ(l.detector.method, DetectorOptions::Method::SectorBased);
 	EXPECT_EQ(l.detector.maxSearchWidth, 0);
 	EXPECT_DOUBLE_EQ(l.detector.timeBudgetMs, 80.0);
@@ -97,7 +98,7 @@ TEST(Config, UnknownKeyNamesFileLineAndKey)
 {
 	DaemonConfig c;
 	std::string err;
-	EXPECT_EQ(parse(edit("    gate: { mode: none, average_frames: 5 }", "    gate: { mode: none, colour: red }"), &c, &err), -EINVAL);
+	EXPECT_EQ(parse(edit("    gate: { mode: none, average_frames: 5, min_gain_of_best: 0.2 }", "    gate: { mode: none, colour: red }"), &c, &err), -EINVAL);
 	EXPECT_NE(err.find("calibd.yaml:14:"), std::string::npos) << err;
 	EXPECT_NE(err.find("cameras[0].gate.colour"), std::string::npos) << err;
 	EXPECT_NE(err.find("unknown key"), std::string::npos) << err;
@@ -118,6 +119,7 @@ TEST(Config, BadValuesAreErrorsWithTheirLine)
 		{ "gate: { mode: none,", "gate: { mode: maybe,", "calibd.yaml:14:", "cameras[0].gate.mode" },
 		{ "average_frames: 5", "average_frames: 0", "calibd.yaml:14:", "cameras[0].gate.average_frames" },
 		{ "average_frames: 5", "average_frames: many", "calibd.yaml:14:", "cameras[0].gate.average_frames" },
+		{ "min_gain_of_best: 0.2", "min_gain_of_best: 1.5", "calibd.yaml:14:", "cameras[0].gate.min_gain_of_best" },
 		{ "max_clients: 8", "max_clients: lots", "calibd.yaml:5:", "max_clients" },
 		{ "max_clients: 8", "max_clients: 0", "calibd.yaml:5:", "max_clients" },
 		{ "autostart: false", "autostart: perhaps", "calibd.yaml:13:", "cameras[0].autostart" },
