@@ -32,8 +32,14 @@ public:
 	// Offers the next frame's detection. True when it was merged into the
 	// average (mean() changed); false ends the hold.
 	bool offer(const Detection &det);
-	// Stops averaging (the view was discarded, the views reset, the stream ended).
-	void end() { active_ = false; }
+	// Forgets the average (it was applied to the view, or the view is gone):
+	// frames() is 0 until the next begin().
+	void end()
+	{
+		active_ = false;
+		count_ = 0;
+		sum_.clear();
+	}
 
 	bool active() const { return active_; }
 	// True once maxFrames are in: nothing more will be merged.
