@@ -45,6 +45,13 @@ double cornerMotionPxPerFrame(const Detection &det, const Detection &previous)
 {
 	if (!det.found || !previous.found || det.corners.empty() || det.corners.size() != previous.corners.size())
 		return -1.0;
+	// Frames skipped in between (a busy detector on a paced stream): the
+	// displacement over the gap is not spread over its frames — a board
+	// speeding up moves most in the last one — but charged to the last frame
+	// whole, which bounds its motion while the board moves one way. Too long a
+	// gap says nothing of the frame itself.
+	if (det.sequence > previous.sequence && det.sequence - previous.sequence > kMaxStillnessGapFrames)
+		return -1.0;
 	double worst = 0.0;
 	for (size_t i = 0; i < det.corners.size(); i++) {
 		const double d = std::hypot(det.corners[i].x - previous.corners[i].x,
@@ -53,10 +60,7 @@ double cornerMotionPxPerFrame(const Detection &det, const Detection &previous)
 			return -1.0;
 		worst = std::max(worst, d);
 	}
-	double gap = 1.0;
-	if (det.sequence > previous.sequence && det.sequence - previous.sequence < 1000000)
-		gap = static_cast<double>(det.sequence - previous.sequence);
-	return worst / gap;
+	return worst;
 }
 
 double meanCornerDistance(const std::vector<cv::Point2f> &a, const std::vector<cv::Point2f> &b)

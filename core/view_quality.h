@@ -1,5 +1,6 @@
 #pragma once
 
+#include <cstdint>
 #include <string>
 #include <vector>
 
@@ -35,10 +36,17 @@ struct QualityOptions {
 // True when every corner is finite and inside the image (by borderPx).
 bool cornersInsideImage(const std::vector<cv::Point2f> &corners, cv::Size imageSize, double borderPx = 0.0);
 
-// Corner motion from `previous` to `det`, px/frame: the largest corner
-// displacement divided by the number of frames between them (from the sequence
-// numbers; 1 when they do not say). Negative when it cannot be measured
-// (previous has no board, or other corners).
+// Frames between two detections beyond which the earlier one says nothing
+// of the later one's motion.
+constexpr uint64_t kMaxStillnessGapFrames = 8;
+
+// Corner motion of `det`, px/frame: the largest corner displacement from
+// `previous`. When frames were skipped in between (sequence numbers more than
+// one apart) the whole displacement over the gap is charged to the last frame,
+// an upper bound of its motion while the board moves one way; dividing it by
+// the gap would let a board speeding up pass as still. Negative when it cannot
+// be measured: previous has no board, or other corners, or is more than
+// kMaxStillnessGapFrames frames before.
 double cornerMotionPxPerFrame(const Detection &det, const Detection &previous);
 
 // Mean distance between corresponding corners, px; +inf when the counts differ.

@@ -105,9 +105,22 @@ TEST_F(PoseGateTest, StillnessOnVideoOnly)
 	EXPECT_NE(g.detail.find("px/frame"), std::string::npos);
 	// Forcing does not accept a moving board.
 	EXPECT_EQ(gate.evaluate(d, &moving, {}, nullptr, true).reason, "moving");
-	// 3 px over 4 frames (frames dropped in between) is 0.75 px/frame: still.
+	// Frames skipped in between: the displacement over the gap is the last
+	// frame's, as a board speeding up moves most in it. 3 px over 4 frames is
+	// moving (it would be 0.75 px/frame spread evenly); 0.6 px over 3 is still.
 	const Detection slow = shifted(d, 3.0, 0.0, 6);
-	EXPECT_TRUE(gate.evaluate(d, &slow, {}, nullptr, false).accept);
+	g = gate.evaluate(d, &slow, {}, nullptr, false);
+	EXPECT_EQ(g.reason, "moving");
+	EXPECT_NE(g.detail.find("over the 4 frames"), std::string::npos) << g.detail;
+	const Detection slower = shifted(d, 0.6, 0.0, 7);
+	EXPECT_TRUE(gate.evaluate(d, &slower, {}, nullptr, false).accept);
+	// A frame looked at too long before says nothing of this one's motion.
+	const Detection old = shifted(d, 0.1, 0.0, 10 - kMaxStillnessGapFrames - 1);
+	g = gate.evaluate(d, &old, {}, nullptr, false);
+	EXPECT_EQ(g.reason, "moving");
+	EXPECT_NE(g.detail.find("frames ago"), std::string::npos) << g.detail;
+	const Detection recent = shifted(d, 0.1, 0.0, 10 - kMaxStillnessGapFrames);
+	EXPECT_TRUE(gate.evaluate(d, &recent, {}, nullptr, false).accept);
 	// No board in the previous video frame: stillness unknown, not accepted.
 	Detection lost;
 	lost.sequence = 9;
