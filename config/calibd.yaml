@@ -56,6 +56,10 @@ cameras:
       save_when_done: true
     detector:
       method: classic          # classic | sb
+      # When the fast search (a global threshold) misses a likely board: adaptive
+      # thresholds (uneven light), then the sector-based detector; on a worker of
+      # their own, so a slow one never holds up the next frame's fast search.
+      adaptive_threshold: true
       fallback_sb: true
       max_search_width: 640    # search a downscaled copy of wider frames; 0 = never
       time_budget_ms: 40

@@ -21,16 +21,23 @@ double msSince(Clock::time_point t0)
 	return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
 }
 
-// What the search stage found, in search-image pixels.
+// What a search stage found, in search-image pixels.
 struct SearchResult {
 	bool found = false;
+	bool likely = false; // the quick check saw chessboard-like structure
 	std::vector<cv::Point2f> corners;
 };
 
 struct SearchJob {
-	cv::Mat image; // owned by the job (the caller's frame may be gone when an abandoned search ends)
+	enum class Stage {
+		Fast,     // quick check, then findChessboardCorners with a global threshold
+		Fallback, // findChessboardCorners with adaptive thresholds, then SB
+		SBOnly,   // Method::SectorBased
+	};
+	Stage stage = Stage::Fast;
+	cv::Mat image; // shared by the stages, never written (the caller's frame may be gone when an abandoned search ends)
 	cv::Size pattern;
-	DetectorOptions::Method method = DetectorOptions::Method::Classic;
+	bool adaptive = true;
 	bool fallbackToSB = true;
 	Clock::time_point fallbackLatestStart; // start SB only before this
 };
@@ -39,26 +46,52 @@ SearchResult runSearch(const SearchJob &job)
 {
 	SearchResult r;
 	try {
-		if (job.method == DetectorOptions::Method::SectorBased) {
+		switch (job.stage) {
+		case SearchJob::Stage::SBOnly:
+			r.likely = true;
 			r.found = cv::findChessboardCornersSB(job.image, job.pattern, r.corners,
 							      cv::CALIB_CB_NORMALIZE_IMAGE);
-		} else {
+			break;
+		case SearchJob::Stage::Fast: {
+			// Sensor noise on a background near the threshold between the
+			// board's squares breaks into thousands of contours, which is
+			// most of what findChessboardCorners spends: a light blur
+			// first makes it 2.5x faster on a noisy (sigma 2) 640x480 view
+			// and misses 1 in 40 of them, left to the fallback.
+			// FAST_CHECK ends a frame without the board in about a millisecond.
+			cv::Mat smooth;
+			cv::GaussianBlur(job.image, smooth, cv::Size(0, 0), 0.8);
+			r.found = cv::findChessboardCorners(smooth, job.pattern, r.corners,
+							    cv::CALIB_CB_NORMALIZE_IMAGE | cv::CALIB_CB_FAST_CHECK);
+			if (!r.found) {
+				// The check FAST_CHECK makes with adaptive thresholds (on
+				// the equalized image, as NORMALIZE_IMAGE has it).
+				cv::Mat equalized;
+				cv::equalizeHist(job.image, equalized);
+				r.likely = cv::checkChessboard(equalized, job.pattern);
+			}
+			break;
+		}
+		case SearchJob::Stage::Fallback:
+			r.likely = true;
 			r.found = cv::findChessboardCorners(job.image, job.pattern, r.corners,
-							    cv::CALIB_CB_ADAPTIVE_THRESH |
-								    cv::CALIB_CB_NORMALIZE_IMAGE |
-								    cv::CALIB_CB_FAST_CHECK);
-			// The sector-based detector is slower; only try it when the
-			// quick check sees chessboard-like structure.
-			if (!r.found && job.fallbackToSB && Clock::now() < job.fallbackLatestStart &&
-			    cv::checkChessboard(job.image, job.pattern))
+							    cv::CALIB_CB_NORMALIZE_IMAGE | cv::CALIB_CB_FAST_CHECK);
+			if (!r.found && job.adaptive)
+				r.found = cv::findChessboardCorners(job.image, job.pattern, r.corners,
+								    cv::CALIB_CB_ADAPTIVE_THRESH |
+									    cv::CALIB_CB_NORMALIZE_IMAGE);
+			if (!r.found && job.fallbackToSB && Clock::now() < job.fallbackLatestStart)
 				r.found = cv::findChessboardCornersSB(job.image, job.pattern, r.corners,
 								      cv::CALIB_CB_NORMALIZE_IMAGE);
+			break;
 		}
 	} catch (const cv::Exception &) {
 		r.found = false;
 	}
-	if (!r.found || r.corners.size() != static_cast<size_t>(job.pattern.area()))
-		return {};
+	if (!r.found || r.corners.size() != static_cast<size_t>(job.pattern.area())) {
+		r.found = false;
+		r.corners.clear();
+	}
 	return r;
 }
 
@@ -66,7 +99,7 @@ SearchResult runSearch(const SearchJob &job)
 
 // One worker thread that runs searches under a deadline. A search that overruns
 // its deadline keeps running, but its result is dropped and the worker refuses
-// new work until it is done: at most one search is outstanding.
+// new work until it is done: at most one search per worker is outstanding.
 class Detector::SearchWorker {
 public:
 	enum class Outcome { Done, Timeout };
@@ -363,12 +396,14 @@ bool DetectorOptions::isValid(std::string *error) const
 }
 
 Detector::Detector(const PatternSpec &pattern, DetectorOptions options)
-	: pattern_(pattern), options_(options), worker_(std::make_unique<SearchWorker>())
+	: pattern_(pattern), options_(options), worker_(std::make_unique<SearchWorker>()),
+	  fallbackWorker_(std::make_unique<SearchWorker>())
 {
 }
 
 Detector::Detector(const Detector &other)
-	: pattern_(other.pattern_), options_(other.options_), worker_(std::make_unique<SearchWorker>())
+	: pattern_(other.pattern_), options_(other.options_), worker_(std::make_unique<SearchWorker>()),
+	  fallbackWorker_(std::make_unique<SearchWorker>())
 {
 }
 
@@ -378,6 +413,7 @@ Detector &Detector::operator=(const Detector &other)
 		pattern_ = other.pattern_;
 		options_ = other.options_;
 		worker_ = std::make_unique<SearchWorker>();
+		fallbackWorker_ = std::make_unique<SearchWorker>();
 	}
 	return *this;
 }
@@ -389,6 +425,11 @@ Detector::~Detector() = default;
 bool Detector::searching() const
 {
 	return worker_ && worker_->busy();
+}
+
+bool Detector::fallbackSearching() const
+{
+	return fallbackWorker_ && fallbackWorker_->busy();
 }
 
 Detection Detector::detect(const Frame &frame) const
@@ -421,7 +462,7 @@ Detection Detector::detect(const cv::Mat &input) const
 	};
 
 	const int cols = pattern_.cols, rows = pattern_.rows;
-	if (cols < 3 || rows < 3 || !worker_ || !options_.isValid(nullptr))
+	if (cols < 3 || rows < 3 || !worker_ || !fallbackWorker_ || !options_.isValid(nullptr))
 		return finish(Detection::Failure::NoBoard);
 	if (input.empty() || input.dims != 2 || input.depth() != CV_8U || input.cols < 16 || input.rows < 16)
 		return finish(Detection::Failure::NoBoard);
@@ -450,13 +491,24 @@ Detection Detector::detect(const cv::Mat &input) const
 			job.image = grey.clone();
 		}
 		job.pattern = cv::Size(cols, rows);
-		job.method = options_.method;
+		job.stage = options_.method == DetectorOptions::Method::SectorBased ? SearchJob::Stage::SBOnly
+										    : SearchJob::Stage::Fast;
+		job.adaptive = options_.adaptiveThreshold;
 		job.fallbackToSB = options_.fallbackToSB;
 		job.fallbackLatestStart = deadline - ms(options_.fallbackMinBudgetMs);
 
 		SearchResult found;
-		if (worker_->run(std::move(job), deadline, &found) == SearchWorker::Outcome::Timeout)
+		if (worker_->run(job, deadline, &found) == SearchWorker::Outcome::Timeout)
 			return finish(Detection::Failure::Timeout);
+		if (!found.found && found.likely && job.stage == SearchJob::Stage::Fast) {
+			// The slower searches run on their own worker: one of them that
+			// overruns (adaptive thresholds can take seconds on a board partly
+			// out of view) holds up only the fallback of later frames, never
+			// their fast search.
+			job.stage = SearchJob::Stage::Fallback;
+			if (fallbackWorker_->run(std::move(job), deadline, &found) == SearchWorker::Outcome::Timeout)
+				return finish(Detection::Failure::Timeout);
+		}
 		if (!found.found)
 			return finish(Detection::Failure::NoBoard);
 
@@ -473,30 +525,51 @@ Detection Detector::detect(const cv::Mat &input) const
 		canonicalize(&corners, cols, rows);
 
 		// Sub-pixel refinement, windows fitted to the local corner spacing;
-		// corners sharing a window size are refined together.
-		const std::vector<double> nn = nearestNeighbourDistances(corners, cols, rows);
-		std::vector<int> halfWindows(corners.size());
-		for (size_t k = 0; k < corners.size(); ++k)
-			halfWindows[k] = std::clamp(static_cast<int>(std::floor(options_.halfWindowFraction * nn[k])),
-						    options_.minHalfWindow, options_.maxHalfWindow);
+		// corners sharing a window size are refined together. The windows
+		// are fitted again to the refined corners and the refinement
+		// repeated where one changed: the search's estimate (from a blurred,
+		// downscaled copy) can be a pixel off, and a window one pixel larger
+		// converges to a point up to 0.1 px away.
 		const cv::TermCriteria criteria(cv::TermCriteria::EPS | cv::TermCriteria::COUNT, 30, 0.001);
-		for (int hw = options_.minHalfWindow; hw <= options_.maxHalfWindow; ++hw) {
-			std::vector<cv::Point2f> pts;
-			std::vector<size_t> idx;
+		auto fitWindows = [&] {
+			const std::vector<double> nn = nearestNeighbourDistances(corners, cols, rows);
+			std::vector<int> w(corners.size());
 			for (size_t k = 0; k < corners.size(); ++k)
-				if (halfWindows[k] == hw) {
-					pts.push_back(corners[k]);
-					idx.push_back(k);
+				w[k] = std::clamp(static_cast<int>(std::floor(options_.halfWindowFraction * nn[k])),
+						  options_.minHalfWindow, options_.maxHalfWindow);
+			return w;
+		};
+		const std::vector<cv::Point2f> start = corners;
+		auto refine = [&](const std::vector<int> &windows, const std::vector<bool> &which) {
+			for (int hw = options_.minHalfWindow; hw <= options_.maxHalfWindow; ++hw) {
+				std::vector<cv::Point2f> pts;
+				std::vector<size_t> idx;
+				for (size_t k = 0; k < corners.size(); ++k)
+					if (which[k] && windows[k] == hw) {
+						pts.push_back(corners[k]);
+						idx.push_back(k);
+					}
+				if (pts.empty())
+					continue;
+				cv::cornerSubPix(grey, pts, cv::Size(hw, hw), cv::Size(-1, -1), criteria);
+				for (size_t i = 0; i < idx.size(); ++i) {
+					// A corner that wandered out of its window did not converge; keep the estimate.
+					if (std::isfinite(pts[i].x) && std::isfinite(pts[i].y) &&
+					    cv::norm(pts[i] - start[idx[i]]) <= hw)
+						corners[idx[i]] = pts[i];
 				}
-			if (pts.empty())
-				continue;
-			cv::cornerSubPix(grey, pts, cv::Size(hw, hw), cv::Size(-1, -1), criteria);
-			for (size_t i = 0; i < idx.size(); ++i) {
-				// A corner that wandered out of its window did not converge; keep the estimate.
-				if (std::isfinite(pts[i].x) && std::isfinite(pts[i].y) &&
-				    cv::norm(pts[i] - corners[idx[i]]) <= hw)
-					corners[idx[i]] = pts[i];
 			}
+		};
+		std::vector<int> halfWindows = fitWindows();
+		refine(halfWindows, std::vector<bool>(corners.size(), true));
+		const std::vector<int> refitted = fitWindows();
+		std::vector<bool> changed(corners.size());
+		bool any = false;
+		for (size_t k = 0; k < corners.size(); ++k)
+			any |= changed[k] = refitted[k] != halfWindows[k];
+		if (any) {
+			refine(refitted, changed);
+			halfWindows = refitted;
 		}
 
 		if (gridContinues(grey, corners, cols, rows))

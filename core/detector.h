@@ -17,8 +17,14 @@ struct DetectorOptions {
 		SectorBased, // findChessboardCornersSB only
 	};
 	Method method = Method::Classic;
-	// Try findChessboardCornersSB when the classic detector finds nothing but the
-	// quick check says a board is likely there (board-less frames never pay for it).
+	// When the fast search (a global threshold) finds nothing but the quick
+	// check says a board is likely there, try findChessboardCorners with
+	// adaptive thresholds (boards under uneven light: lit 4x brighter on one
+	// side than the other, the fast search finds 8 of the 13 opencv-left
+	// views, this finds all 13). It can take seconds on a board partly out of
+	// view, so it runs on a second worker (see Detector).
+	bool adaptiveThreshold = true;
+	// Then try findChessboardCornersSB (board-less frames never pay for it).
 	bool fallbackToSB = true;
 	// The SB fallback takes 100-300 ms on a 640-wide frame; it is only started when
 	// at least this much of the time budget is left (so with the default 40 ms
@@ -51,14 +57,19 @@ struct DetectorOptions {
 
 // Finds a chessboard in 8-bit grey images.
 //
-// Search: the frame is downscaled to maxSearchWidth; findChessboardCorners runs
-// with ADAPTIVE_THRESH | NORMALIZE_IMAGE | FAST_CHECK (the fast check rejects
-// board-less frames in a few ms); when it fails and a board looks likely,
-// findChessboardCornersSB is tried. The search runs on the detector's own worker
-// thread under a deadline of timeBudgetMs from the start of detect(): a search
-// that overruns is abandoned (its result is discarded) and reported as
-// Failure::Timeout; while an abandoned search is still running, later frames are
-// reported as Timeout at once, so at most one search is ever outstanding.
+// Search: the frame is downscaled to maxSearchWidth. The fast stage runs
+// checkChessboard (a frame without a board ends there, in about a millisecond)
+// and then findChessboardCorners with a global threshold (NORMALIZE_IMAGE |
+// FAST_CHECK). When that finds nothing on a frame that looked like a board, the
+// fallback stage tries adaptive thresholds and then findChessboardCornersSB.
+// Each stage runs on its own worker thread under one deadline, timeBudgetMs
+// from the start of detect(): a search that overruns is abandoned (its result
+// is discarded) and reported as Failure::Timeout; while an abandoned search is
+// still running, a later frame that needs its worker is reported as Timeout at
+// once, so at most one search per stage is ever outstanding. Adaptive
+// thresholds take seconds on some frames with a board partly out of view
+// (3-5 s at 640x480 where the global threshold gives up in 100 ms): on their
+// own worker they cost later frames their fallback, not their fast search.
 //
 // Refinement: cornerSubPix at full resolution, each corner with a half-window of
 // halfWindowFraction x the distance to its nearest neighbouring corner.
@@ -83,8 +94,8 @@ struct DetectorOptions {
 // of sigma px; independent of exposure.
 //
 // Thread-safety: detect() may be called from any thread; concurrent calls on one
-// Detector share the one search worker (a call made while another is searching
-// gets Timeout). A copy gets its own worker.
+// Detector share its two search workers (a call that needs one while another
+// call's search runs on it gets Timeout). A copy gets its own workers.
 class Detector {
 public:
 	Detector(const PatternSpec &pattern, DetectorOptions options = {});
@@ -99,9 +110,12 @@ public:
 	// Same, and copies the frame's sequence, timestamp and name into the result.
 	Detection detect(const Frame &frame) const;
 
-	// True while a search (possibly an abandoned one) is still running: a
+	// True while a fast search (possibly an abandoned one) is still running: a
 	// detect() call now would report Timeout at once.
 	bool searching() const;
+	// True while a fallback search (possibly an abandoned one) is still
+	// running: a frame the fast search finds nothing in would report Timeout.
+	bool fallbackSearching() const;
 
 	const PatternSpec &pattern() const { return pattern_; }
 	const DetectorOptions &options() const { return options_; }
@@ -111,7 +125,8 @@ private:
 
 	PatternSpec pattern_;
 	DetectorOptions options_;
-	std::unique_ptr<SearchWorker> worker_;
+	std::unique_ptr<SearchWorker> worker_;         // the fast stage
+	std::unique_ptr<SearchWorker> fallbackWorker_; // adaptive thresholds, SB
 };
 
 } // namespace calibd

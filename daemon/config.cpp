@@ -164,11 +164,13 @@ const std::set<std::string> kLogLevels = { "trace", "debug", "info", "warn", "er
 void parseDetector(Checker &c, const YAML::Node &n, const std::string &path, DetectorOptions *d)
 {
 	if (!c.checkKeys(n, path,
-			 { "method", "fallback_sb", "max_search_width", "time_budget_ms", "border_margin_squares" }))
+			 { "method", "adaptive_threshold", "fallback_sb", "max_search_width", "time_budget_ms",
+			   "border_margin_squares" }))
 		return;
 	const int m = c.getChoice(n, path, "method", { "classic", "sb" });
 	if (m >= 0)
 		d->method = m == 0 ? DetectorOptions::Method::Classic : DetectorOptions::Method::SectorBased;
+	c.getBool(n, path, "adaptive_threshold", &d->adaptiveThreshold);
 	c.getBool(n, path, "fallback_sb", &d->fallbackToSB);
 	c.getInt(n, path, "max_search_width", &d->maxSearchWidth, 0, 16384);
 	c.getDouble(n, path, "time_budget_ms", &d->timeBudgetMs, 1.0, 10000.0);

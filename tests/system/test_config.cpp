@@ -24,7 +24,7 @@ cameras:
     autostart: false
     gate: { mode: none, average_frames: 5, min_gain_of_best: 0.2 }
     stop: { save_when_done: false, max_rms_px: 0.8 }
-    detector: { method: sb, max_search_width: 0, time_budget_ms: 80 }
+    detector: { method: sb, adaptive_threshold: false, max_search_width: 0, time_budget_ms: 80 }
     solver: { fix_k3: true, min_views: 5, full_solve_every: 4 }
     controls: { exposure_time_absolute: 200, auto_exposure: "1" }
   - name: right
@@ -79,6 +79,7 @@ TEST(Config, ParsesEveryKey)
 	EXPECT_DOUBLE_EQ(l.gate.minGainOfBest, 0.2);
 	EXPECT_EQ(l.detector.method, DetectorOptions::Method::SectorBased);
 	EXPECT_EQ(l.detector.maxSearchWidth, 0);
+	EXPECT_FALSE(l.detector.adaptiveThreshold);
 	EXPECT_DOUBLE_EQ(l.detector.timeBudgetMs, 80.0);
 	EXPECT_TRUE(l.calibrator.fixK3);
 	EXPECT_EQ(l.calibrator.minViews, 5);
@@ -125,6 +126,8 @@ TEST(Config, BadValuesAreErrorsWithTheirLine)
 		{ "autostart: false", "autostart: perhaps", "calibd.yaml:13:", "cameras[0].autostart" },
 		{ "\"chessboard:7x5:0.03\"", "\"chessboard:7y5:0.03\"", "calibd.yaml:21:", "cameras[1].pattern" },
 		{ "time_budget_ms: 80", "time_budget_ms: -3", "calibd.yaml:16:", "cameras[0].detector.time_budget_ms" },
+		{ "adaptive_threshold: false", "adaptive_threshold: sometimes", "calibd.yaml:16:",
+		  "cameras[0].detector.adaptive_threshold" },
 		{ "log_level: debug", "log_level: chatty", "calibd.yaml:4:", "log_level" },
 		{ "socket: /tmp/calibd-test.sock", "socket: relative.sock", "calibd.yaml:1:", "socket" },
 		{ "name: right", "name: left", "calibd.yaml:19:", "cameras[1].name" },

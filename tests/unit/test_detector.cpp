@@ -429,6 +429,65 @@ TEST(Detector, TimeoutDoesNotPileUpSearches)
 	EXPECT_LE(threadCount(), before + 1);
 }
 
+TEST(Detector, ASlowFallbackHoldsUpNoFastSearch)
+{
+	// A board partly out of view: the fast search gives up on it in a few
+	// tens of ms, adaptive thresholds take seconds (3-4 s measured here).
+	const cv::Mat partial = cv::imread(std::string(CALIBD_TEST_DATA) + "/rendered/board_partly_out_of_view.png",
+					   cv::IMREAD_GRAYSCALE);
+	ASSERT_FALSE(partial.empty());
+	const cv::Mat board = loadLeft("left01.jpg");
+	DetectorOptions options;
+	options.timeBudgetMs = 400.0;
+	options.fallbackToSB = false;
+	const Detector det(board9x6(), options);
+
+	const Detection first = det.detect(partial);
+	EXPECT_EQ(first.failure, Detection::Failure::Timeout) << detectionFailureName(first.failure);
+	ASSERT_TRUE(det.fallbackSearching()) << "the adaptive search ended within the budget";
+	EXPECT_FALSE(det.searching());
+	// The next frame with a whole board is found by the fast search meanwhile...
+	const Detection next = det.detect(board);
+	EXPECT_TRUE(next.found) << detectionFailureName(next.failure);
+	EXPECT_EQ(next.corners.size(), 54u);
+	// ...and one that would need the busy fallback is skipped, not queued.
+	if (det.fallbackSearching()) {
+		const Detection again = det.detect(partial);
+		EXPECT_EQ(again.failure, Detection::Failure::Timeout);
+	}
+	for (int i = 0; i < 3000 && det.fallbackSearching(); ++i)
+		std::this_thread::sleep_for(std::chrono::milliseconds(10));
+	EXPECT_FALSE(det.fallbackSearching());
+}
+
+TEST(Detector, AdaptiveThresholdsFindBoardsUnderUnevenLight)
+{
+	// Light falling to a fifth from the left edge to the right one.
+	auto darken = [](const cv::Mat &img) {
+		cv::Mat f;
+		img.convertTo(f, CV_32F);
+		for (int y = 0; y < f.rows; ++y)
+			for (int x = 0; x < f.cols; ++x)
+				f.at<float>(y, x) *= static_cast<float>(1.0 - 0.8 * x / f.cols);
+		cv::Mat out;
+		f.convertTo(out, CV_8U);
+		return out;
+	};
+	DetectorOptions fastOnly = roomy(), adaptive = roomy();
+	fastOnly.adaptiveThreshold = false;
+	fastOnly.fallbackToSB = false;
+	adaptive.fallbackToSB = false;
+	const Detector a(board9x6(), fastOnly), b(board9x6(), adaptive);
+	int foundFast = 0, foundAdaptive = 0;
+	for (const char *name : kLeft) {
+		const cv::Mat img = darken(loadLeft(name));
+		foundFast += a.detect(img).found;
+		foundAdaptive += b.detect(img).found;
+	}
+	EXPECT_EQ(foundAdaptive, 13);
+	EXPECT_LT(foundFast, foundAdaptive);
+}
+
 TEST(Detector, FrameOverloadCarriesFrameIdentity)
 {
 	const Detector det(board9x6(), roomy());
