@@ -30,8 +30,8 @@ struct SearchResult {
 
 struct SearchJob {
 	enum class Stage {
-		Fast,     // quick check, then findChessboardCorners with a global threshold
-		Fallback, // findChessboardCorners with adaptive thresholds, then SB
+		Fast,     // findChessboardCorners, global threshold, on a blurred copy; else the quick check
+		Fallback, // the same unblurred, then adaptive thresholds, then SB
 		SBOnly,   // Method::SectorBased
 	};
 	Stage stage = Stage::Fast;
@@ -57,8 +57,8 @@ SearchResult runSearch(const SearchJob &job)
 			// board's squares breaks into thousands of contours, which is
 			// most of what findChessboardCorners spends: a light blur
 			// first makes it 2.5x faster on a noisy (sigma 2) 640x480 view
-			// and misses 1 in 40 of them, left to the fallback.
-			// FAST_CHECK ends a frame without the board in about a millisecond.
+			// and misses 1 in 40 of them, left to the fallback. FAST_CHECK
+			// ends a frame without the board in about a millisecond.
 			cv::Mat smooth;
 			cv::GaussianBlur(job.image, smooth, cv::Size(0, 0), 0.8);
 			r.found = cv::findChessboardCorners(smooth, job.pattern, r.corners,

@@ -19,9 +19,9 @@ struct DetectorOptions {
 	Method method = Method::Classic;
 	// When the fast search (a global threshold) finds nothing but the quick
 	// check says a board is likely there, try findChessboardCorners with
-	// adaptive thresholds (boards under uneven light: lit 4x brighter on one
-	// side than the other, the fast search finds 8 of the 13 opencv-left
-	// views, this finds all 13). It can take seconds on a board partly out of
+	// adaptive thresholds (boards under uneven light: lit 5x brighter on one
+	// side than on the other, the global threshold finds 8 of the 13
+	// opencv-left views, this finds all 13). It can take seconds on a board partly out of
 	// view, so it runs on a second worker (see Detector).
 	bool adaptiveThreshold = true;
 	// Then try findChessboardCornersSB (board-less frames never pay for it).
@@ -58,10 +58,12 @@ struct DetectorOptions {
 // Finds a chessboard in 8-bit grey images.
 //
 // Search: the frame is downscaled to maxSearchWidth. The fast stage runs
-// checkChessboard (a frame without a board ends there, in about a millisecond)
-// and then findChessboardCorners with a global threshold (NORMALIZE_IMAGE |
-// FAST_CHECK). When that finds nothing on a frame that looked like a board, the
-// fallback stage tries adaptive thresholds and then findChessboardCornersSB.
+// findChessboardCorners with a global threshold (NORMALIZE_IMAGE | FAST_CHECK:
+// a frame without a board ends there, in about a millisecond) on a copy blurred
+// by sigma 0.8 px; when it finds nothing, checkChessboard on the equalized image
+// says whether a board is likely. For a likely one, the fallback stage tries the
+// global threshold on the unblurred copy, then adaptive thresholds
+// (adaptiveThreshold), then findChessboardCornersSB (fallbackToSB).
 // Each stage runs on its own worker thread under one deadline, timeBudgetMs
 // from the start of detect(): a search that overruns is abandoned (its result
 // is discarded) and reported as Failure::Timeout; while an abandoned search is
@@ -72,7 +74,8 @@ struct DetectorOptions {
 // own worker they cost later frames their fallback, not their fast search.
 //
 // Refinement: cornerSubPix at full resolution, each corner with a half-window of
-// halfWindowFraction x the distance to its nearest neighbouring corner.
+// halfWindowFraction x the distance to its nearest neighbouring corner; corners
+// whose window changes when fitted to the refined corners are refined again.
 //
 // Corner order (canonical): row-major k = q*cols + p, rows of `cols` corners.
 // Of the four orderings of the grid OpenCV may return, the detector keeps the
@@ -126,7 +129,7 @@ private:
 	PatternSpec pattern_;
 	DetectorOptions options_;
 	std::unique_ptr<SearchWorker> worker_;         // the fast stage
-	std::unique_ptr<SearchWorker> fallbackWorker_; // adaptive thresholds, SB
+	std::unique_ptr<SearchWorker> fallbackWorker_; // unblurred, adaptive thresholds, SB
 };
 
 } // namespace calibd

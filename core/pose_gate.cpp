@@ -129,17 +129,15 @@ GateDecision PoseGate::evaluate(const Detection &det, const Detection *previous,
 
 	if (previous) {
 		const double motion = cornerMotionPxPerFrame(det, *previous);
-		if (motion < 0.0) {
-			const uint64_t gap = det.sequence > previous->sequence ? det.sequence - previous->sequence : 1;
+		const uint64_t gap = det.sequence > previous->sequence ? det.sequence - previous->sequence : 1;
+		if (motion < 0.0)
 			return decide(GateReason::Moving, 0.0,
 				      gap > kMaxStillnessGapFrames
 					      ? "the frame before was looked at " + std::to_string(gap) + " frames ago"
 					      : "no board in the previous frame");
-		}
+		if (motion > q.maxMotionPxPerFrame && gap == 1)
+			return decide(GateReason::Moving, 0.0, fmt("px/frame", motion));
 		if (motion > q.maxMotionPxPerFrame) {
-			const uint64_t gap = det.sequence > previous->sequence ? det.sequence - previous->sequence : 1;
-			if (gap == 1)
-				return decide(GateReason::Moving, 0.0, fmt("px/frame", motion));
 			char buf[96];
 			snprintf(buf, sizeof(buf), "%.3g px over the %llu frames since the one before was looked at", motion,
 				 static_cast<unsigned long long>(gap));

@@ -4,6 +4,7 @@
 
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <random>
 #include <string>
 #include <thread>
@@ -484,6 +485,8 @@ TEST(Detector, AdaptiveThresholdsFindBoardsUnderUnevenLight)
 		foundFast += a.detect(img).found;
 		foundAdaptive += b.detect(img).found;
 	}
+	printf("light falling to a fifth: %d of 13 found by the fast stages, %d with adaptive thresholds\n", foundFast,
+	       foundAdaptive);
 	EXPECT_EQ(foundAdaptive, 13);
 	EXPECT_LT(foundFast, foundAdaptive);
 }
