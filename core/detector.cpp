@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdint>
 #include <condition_variable>
 #include <mutex>
 #include <thread>
@@ -21,6 +22,29 @@ double msSince(Clock::time_point t0)
 	return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
 }
 
+// Standard deviation of the image noise, grey levels (Immerkaer, "Fast noise
+// variance estimation", 1996: the mean absolute response to a Laplacian
+// difference that cancels planes and lines), from every 4th row: 0.1 ms for a
+// 640x360 search image. Edges raise it a little: the opencv-left views, searched
+// at 640x360, read 0.7-1.1; the rendered session with sigma 2 noise reads 2.0-2.2.
+double noiseSigma(const cv::Mat &grey)
+{
+	long long sum = 0, n = 0;
+	for (int y = 1; y + 1 < grey.rows; y += 4) {
+		const uint8_t *a = grey.ptr<uint8_t>(y - 1), *b = grey.ptr<uint8_t>(y), *c = grey.ptr<uint8_t>(y + 1);
+		for (int x = 1; x + 1 < grey.cols; ++x) {
+			const int v = (a[x - 1] - 2 * a[x] + a[x + 1]) - 2 * (b[x - 1] - 2 * b[x] + b[x + 1]) +
+				      (c[x - 1] - 2 * c[x] + c[x + 1]);
+			sum += v < 0 ? -v : v;
+		}
+		n += grey.cols - 2;
+	}
+	return n > 0 ? static_cast<double>(sum) * std::sqrt(CV_PI / 2.0) / (6.0 * static_cast<double>(n)) : 0.0;
+}
+
+// Noise from which the fast search runs on a blurred copy (see Stage::Fast).
+constexpr double kBlurFromNoiseSigma = 1.5;
+
 // What a search stage found, in search-image pixels.
 struct SearchResult {
 	bool found = false;
@@ -30,8 +54,8 @@ struct SearchResult {
 
 struct SearchJob {
 	enum class Stage {
-		Fast,     // findChessboardCorners, global threshold, on a blurred copy; else the quick check
-		Fallback, // the same unblurred, then adaptive thresholds, then SB
+		Fast,     // the quick check, then findChessboardCorners, global threshold (blurred copy if noisy)
+		Fallback, // adaptive thresholds, then SB
 		SBOnly,   // Method::SectorBased
 	};
 	Stage stage = Stage::Fast;
@@ -53,30 +77,35 @@ SearchResult runSearch(const SearchJob &job)
 							      cv::CALIB_CB_NORMALIZE_IMAGE);
 			break;
 		case SearchJob::Stage::Fast: {
+			// The quick check first: checkChessboard on the image stretched
+			// to the full grey range (a board of low contrast passes) ends a
+			// frame without a board in a few ms. (On an equalized image half
+			// the cluttered board-less frames of bench_detect passed, and it
+			// took 4-17 ms there.)
+			cv::Mat stretched;
+			cv::normalize(job.image, stretched, 0, 255, cv::NORM_MINMAX);
+			r.likely = cv::checkChessboard(stretched, job.pattern);
+			if (!r.likely)
+				break;
 			// Sensor noise on a background near the threshold between the
 			// board's squares breaks into thousands of contours, which is
 			// most of what findChessboardCorners spends: a light blur
 			// first makes it 2.5x faster on a noisy (sigma 2) 640x480 view
-			// and misses 1 in 40 of them, left to the fallback. FAST_CHECK
-			// ends a frame without the board in about a millisecond.
-			cv::Mat smooth;
-			cv::GaussianBlur(job.image, smooth, cv::Size(0, 0), 0.8);
-			r.found = cv::findChessboardCorners(smooth, job.pattern, r.corners,
-							    cv::CALIB_CB_NORMALIZE_IMAGE | cv::CALIB_CB_FAST_CHECK);
-			if (!r.found) {
-				// The check FAST_CHECK makes with adaptive thresholds (on
-				// the equalized image, as NORMALIZE_IMAGE has it).
-				cv::Mat equalized;
-				cv::equalizeHist(job.image, equalized);
-				r.likely = cv::checkChessboard(equalized, job.pattern);
-			}
+			// and misses 1 in 40 of them, left to the fallback (adaptive
+			// thresholds on the unblurred copy found all 160). On a clean
+			// image it only costs (it missed 3 of the 13 opencv-left views
+			// at 640x360), so it is kept for noisy ones.
+			cv::Mat search; // a new buffer: job.image is shared with the fallback
+			if (noiseSigma(job.image) >= kBlurFromNoiseSigma)
+				cv::GaussianBlur(job.image, search, cv::Size(0, 0), 0.8);
+			else
+				search = job.image;
+			r.found = cv::findChessboardCorners(search, job.pattern, r.corners, cv::CALIB_CB_NORMALIZE_IMAGE);
 			break;
 		}
 		case SearchJob::Stage::Fallback:
 			r.likely = true;
-			r.found = cv::findChessboardCorners(job.image, job.pattern, r.corners,
-							    cv::CALIB_CB_NORMALIZE_IMAGE | cv::CALIB_CB_FAST_CHECK);
-			if (!r.found && job.adaptive)
+			if (job.adaptive)
 				r.found = cv::findChessboardCorners(job.image, job.pattern, r.corners,
 								    cv::CALIB_CB_ADAPTIVE_THRESH |
 									    cv::CALIB_CB_NORMALIZE_IMAGE);
@@ -506,8 +535,12 @@ Detection Detector::detect(const cv::Mat &input) const
 			// out of view) holds up only the fallback of later frames, never
 			// their fast search.
 			job.stage = SearchJob::Stage::Fallback;
-			if (fallbackWorker_->run(std::move(job), deadline, &found) == SearchWorker::Outcome::Timeout)
-				return finish(Detection::Failure::Timeout);
+			if (job.adaptive || job.fallbackToSB) {
+				// Past the deadline it would run for nobody.
+				if (Clock::now() >= deadline ||
+				    fallbackWorker_->run(std::move(job), deadline, &found) == SearchWorker::Outcome::Timeout)
+					return finish(Detection::Failure::Timeout);
+			}
 		}
 		if (!found.found)
 			return finish(Detection::Failure::NoBoard);

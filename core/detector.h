@@ -58,12 +58,12 @@ struct DetectorOptions {
 // Finds a chessboard in 8-bit grey images.
 //
 // Search: the frame is downscaled to maxSearchWidth. The fast stage runs
-// findChessboardCorners with a global threshold (NORMALIZE_IMAGE | FAST_CHECK:
-// a frame without a board ends there, in about a millisecond) on a copy blurred
-// by sigma 0.8 px; when it finds nothing, checkChessboard on the equalized image
-// says whether a board is likely. For a likely one, the fallback stage tries the
-// global threshold on the unblurred copy, then adaptive thresholds
-// (adaptiveThreshold), then findChessboardCornersSB (fallbackToSB).
+// checkChessboard on the image stretched to the full grey range (a frame
+// without a board ends there, in a few ms), then findChessboardCorners with a
+// global threshold (NORMALIZE_IMAGE), on a copy blurred by sigma 0.8 px when the
+// image noise reads 1.5 grey levels or more (noise makes the search slow). When
+// that finds nothing, the fallback stage tries adaptive thresholds on the
+// unblurred copy (adaptiveThreshold), then findChessboardCornersSB (fallbackToSB).
 // Each stage runs on its own worker thread under one deadline, timeBudgetMs
 // from the start of detect(): a search that overruns is abandoned (its result
 // is discarded) and reported as Failure::Timeout; while an abandoned search is
@@ -129,7 +129,7 @@ private:
 	PatternSpec pattern_;
 	DetectorOptions options_;
 	std::unique_ptr<SearchWorker> worker_;         // the fast stage
-	std::unique_ptr<SearchWorker> fallbackWorker_; // unblurred, adaptive thresholds, SB
+	std::unique_ptr<SearchWorker> fallbackWorker_; // adaptive thresholds, SB
 };
 
 } // namespace calibd

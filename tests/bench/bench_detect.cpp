@@ -1,5 +1,5 @@
 // Detection time per 1280x720 frame: our Detector (default options: search on a
-// 640-wide copy, FAST_CHECK first, 40 ms deadline) beside plain
+// 640-wide copy, a quick check first, 40 ms deadline) beside plain
 // cv::findChessboardCorners (default flags, full resolution) on the same frames:
 //   board   — the 13 opencv-left images upscaled to 1280x720;
 //   blank   — board-less frames: flat grey, sensor noise, a smooth gradient;
@@ -170,9 +170,10 @@ int main(int argc, char **argv)
 			for (const auto &f : frames) {
 				// Time each frame from an idle detector: frames that arrive while
 				// an abandoned search still runs get Timeout at once (counted in
-				// the unit tests), which would hide what a frame costs.
+				// the unit tests), which would hide what a frame costs, and an
+				// abandoned fallback search would take CPU from the frame timed.
 				idleWaitMs.push_back(runMs([&] {
-					for (int i = 0; i < 20000 && det.searching(); ++i)
+					for (int i = 0; i < 20000 && (det.searching() || det.fallbackSearching()); ++i)
 						std::this_thread::sleep_for(std::chrono::milliseconds(1));
 				}));
 				Detection d;
