@@ -343,7 +343,7 @@ bool ReplaySource::stopping()
 	return stop_;
 }
 
-bool ReplaySource::pace(Clock::time_point *next)
+bool ReplaySource::pace(Clock::time_point *next, int64_t *dueNs)
 {
 	const auto period = std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(1.0 / fps_));
 	const auto now = Clock::now();
@@ -352,11 +352,14 @@ bool ReplaySource::pace(Clock::time_point *next)
 	std::unique_lock<std::mutex> lock(mutex_);
 	wake_.wait_until(lock, *next, [&] { return stop_; });
 	const bool stopped = stop_;
+	// The frame's time is when it was due, as a camera stamps a frame when it
+	// is exposed: a late wake-up (a loaded machine) is delivery jitter.
+	*dueNs = monotonicNs() + std::chrono::duration_cast<std::chrono::nanoseconds>(*next - Clock::now()).count();
 	*next += period;
 	return !stopped;
 }
 
-bool ReplaySource::deliver(const cv::Mat &grey, const std::string &name, const FrameCallback &onFrame)
+bool ReplaySource::deliver(const cv::Mat &grey, const std::string &name, const FrameCallback &onFrame, int64_t dueNs)
 {
 	if (firstSize_.empty()) {
 		firstSize_ = grey.size();
@@ -370,7 +373,7 @@ bool ReplaySource::deliver(const cv::Mat &grey, const std::string &name, const F
 	Frame f;
 	f.sequence = sequence_++;
 	if (realtime_) {
-		f.timestampNs = monotonicNs();
+		f.timestampNs = dueNs > 0 ? dueNs : monotonicNs();
 	} else {
 		// The recording's own clock: frame N is N periods after the first.
 		if (firstTimestampNs_ == 0)
@@ -404,9 +407,10 @@ bool ReplaySource::runFiles(const FrameCallback &onFrame, bool firstPass)
 				spdlog::warn("replay: skipping '{}': {}", path, why);
 			continue;
 		}
-		if (paced() && !pace(&next))
+		int64_t dueNs = 0;
+		if (paced() && !pace(&next, &dueNs))
 			return any;
-		any |= deliver(grey, name, onFrame);
+		any |= deliver(grey, name, onFrame, dueNs);
 	}
 	return any;
 }
@@ -447,9 +451,10 @@ bool ReplaySource::runVideo(const FrameCallback &onFrame, bool firstPass)
 				spdlog::warn("replay: skipping '{}': cannot convert the frame to grey", name);
 			continue;
 		}
-		if (paced() && !pace(&next))
+		int64_t dueNs = 0;
+		if (paced() && !pace(&next, &dueNs))
 			return any;
-		any |= deliver(grey, name, onFrame);
+		any |= deliver(grey, name, onFrame, dueNs);
 	}
 }
 

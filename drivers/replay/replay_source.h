@@ -86,10 +86,11 @@ private:
 
 	void run(FrameCallback onFrame, EventCallback onEvent);
 	// Waits for the next paced slot; false when stopped meanwhile.
-	bool pace(std::chrono::steady_clock::time_point *next);
+	bool pace(std::chrono::steady_clock::time_point *next, int64_t *dueNs);
 	bool stopping();
 	// Checks size, builds the Frame and calls back; false when the frame was skipped.
-	bool deliver(const cv::Mat &grey, const std::string &name, const FrameCallback &onFrame);
+	// dueNs: when a paced frame was due (its timestamp); 0: now.
+	bool deliver(const cv::Mat &grey, const std::string &name, const FrameCallback &onFrame, int64_t dueNs = 0);
 	bool runFiles(const FrameCallback &onFrame, bool firstPass);
 	bool runVideo(const FrameCallback &onFrame, bool firstPass);
 
