@@ -13,6 +13,8 @@ const char *detectionFailureName(Detection::Failure f)
 		return "partial";
 	case Detection::Failure::Timeout:
 		return "timeout";
+	case Detection::Failure::OffGrid:
+		return "off-grid";
 	}
 	return "unknown";
 }

@@ -11,7 +11,9 @@ namespace calibd {
 // The result of looking for the board in one frame. Not finding it is a normal
 // result (found == false, failure says why), not an error.
 struct Detection {
-	enum class Failure { None, NoBoard, Partial, Timeout };
+	// OffGrid: a refined corner stayed off the grid its neighbours predict (it
+	// jumped to the next saddle or slid along an edge) and could not be refined again.
+	enum class Failure { None, NoBoard, Partial, Timeout, OffGrid };
 
 	bool found = false;
 	Failure failure = Failure::NoBoard;

@@ -11,6 +11,8 @@
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "corner_integrity.h"
+
 namespace calibd {
 
 namespace {
@@ -48,23 +50,62 @@ constexpr double kBlurFromNoiseSigma = 1.5;
 // What a search stage found, in search-image pixels.
 struct SearchResult {
 	bool found = false;
-	bool likely = false; // the quick check saw chessboard-like structure
+	bool likely = false; // the quick check saw chessboard-like structure (or was not asked)
 	std::vector<cv::Point2f> corners;
 };
 
 struct SearchJob {
 	enum class Stage {
-		Fast,     // the quick check, then findChessboardCorners, global threshold (blurred copy if noisy)
-		Fallback, // adaptive thresholds, then SB
-		SBOnly,   // Method::SectorBased
+		Fast,           // the quick check, then findChessboardCorners, global threshold (blurred copy if noisy)
+		Fallback,       // adaptive thresholds, then SB
+		FullResolution, // findChessboardCorners with its default flags, then SB (exhaustive searches)
+		SBOnly,         // Method::SectorBased
 	};
 	Stage stage = Stage::Fast;
 	cv::Mat image; // shared by the stages, never written (the caller's frame may be gone when an abandoned search ends)
 	cv::Size pattern;
+	bool quickCheck = true; // the quick check may end the fast stage
 	bool adaptive = true;
 	bool fallbackToSB = true;
 	Clock::time_point fallbackLatestStart; // start SB only before this
 };
+
+// The fast stage: the quick check first, checkChessboard on the image stretched
+// to the full grey range (a board of low contrast passes), ends a frame without
+// a board in a few ms. (On an equalized image half the cluttered board-less
+// frames of bench_detect passed, and it took 4-17 ms there.)
+//
+// Sensor noise on a background near the threshold between the board's squares
+// breaks into thousands of contours, which is most of what findChessboardCorners
+// spends: a light blur first makes it 2.5x faster on a noisy (sigma 2) 640x480
+// view and misses 1 in 40 of them, left to the fallback (adaptive thresholds on
+// the unblurred copy found all 160). On a clean image it only costs (it missed
+// 3 of the 13 opencv-left views at 640x360), so it is kept for noisy ones.
+void fastSearch(const SearchJob &job, SearchResult *r)
+{
+	cv::Mat stretched;
+	cv::normalize(job.image, stretched, 0, 255, cv::NORM_MINMAX);
+	r->likely = cv::checkChessboard(stretched, job.pattern) || !job.quickCheck;
+	if (!r->likely)
+		return;
+	cv::Mat search; // a new buffer: job.image is shared with the fallback
+	if (noiseSigma(job.image) >= kBlurFromNoiseSigma)
+		cv::GaussianBlur(job.image, search, cv::Size(0, 0), 0.8);
+	else
+		search = job.image;
+	r->found = cv::findChessboardCorners(search, job.pattern, r->corners, cv::CALIB_CB_NORMALIZE_IMAGE);
+}
+
+// Adaptive thresholds, then SB while there is time for it.
+void slowSearch(const SearchJob &job, SearchResult *r)
+{
+	r->likely = true;
+	if (job.adaptive)
+		r->found = cv::findChessboardCorners(job.image, job.pattern, r->corners,
+						     cv::CALIB_CB_ADAPTIVE_THRESH | cv::CALIB_CB_NORMALIZE_IMAGE);
+	if (!r->found && job.fallbackToSB && Clock::now() < job.fallbackLatestStart)
+		r->found = cv::findChessboardCornersSB(job.image, job.pattern, r->corners, cv::CALIB_CB_NORMALIZE_IMAGE);
+}
 
 SearchResult runSearch(const SearchJob &job)
 {
@@ -76,42 +117,13 @@ SearchResult runSearch(const SearchJob &job)
 			r.found = cv::findChessboardCornersSB(job.image, job.pattern, r.corners,
 							      cv::CALIB_CB_NORMALIZE_IMAGE);
 			break;
-		case SearchJob::Stage::Fast: {
-			// The quick check first: checkChessboard on the image stretched
-			// to the full grey range (a board of low contrast passes) ends a
-			// frame without a board in a few ms. (On an equalized image half
-			// the cluttered board-less frames of bench_detect passed, and it
-			// took 4-17 ms there.)
-			cv::Mat stretched;
-			cv::normalize(job.image, stretched, 0, 255, cv::NORM_MINMAX);
-			r.likely = cv::checkChessboard(stretched, job.pattern);
-			if (!r.likely)
-				break;
-			// Sensor noise on a background near the threshold between the
-			// board's squares breaks into thousands of contours, which is
-			// most of what findChessboardCorners spends: a light blur
-			// first makes it 2.5x faster on a noisy (sigma 2) 640x480 view
-			// and misses 1 in 40 of them, left to the fallback (adaptive
-			// thresholds on the unblurred copy found all 160). On a clean
-			// image it only costs (it missed 3 of the 13 opencv-left views
-			// at 640x360), so it is kept for noisy ones.
-			cv::Mat search; // a new buffer: job.image is shared with the fallback
-			if (noiseSigma(job.image) >= kBlurFromNoiseSigma)
-				cv::GaussianBlur(job.image, search, cv::Size(0, 0), 0.8);
-			else
-				search = job.image;
-			r.found = cv::findChessboardCorners(search, job.pattern, r.corners, cv::CALIB_CB_NORMALIZE_IMAGE);
+		case SearchJob::Stage::Fast:
+			fastSearch(job, &r);
 			break;
-		}
 		case SearchJob::Stage::Fallback:
-			r.likely = true;
-			if (job.adaptive)
-				r.found = cv::findChessboardCorners(job.image, job.pattern, r.corners,
-								    cv::CALIB_CB_ADAPTIVE_THRESH |
-									    cv::CALIB_CB_NORMALIZE_IMAGE);
-			if (!r.found && job.fallbackToSB && Clock::now() < job.fallbackLatestStart)
-				r.found = cv::findChessboardCornersSB(job.image, job.pattern, r.corners,
-								      cv::CALIB_CB_NORMALIZE_IMAGE);
+		case SearchJob::Stage::FullResolution:
+			// OpenCV's default flags: what users of plain OpenCV run.
+			slowSearch(job, &r);
 			break;
 		}
 	} catch (const cv::Exception &) {
@@ -211,29 +223,6 @@ private:
 };
 
 namespace {
-
-// Distance from each corner to its nearest neighbour along the grid.
-std::vector<double> nearestNeighbourDistances(const std::vector<cv::Point2f> &c, int cols, int rows)
-{
-	std::vector<double> d(c.size(), 0.0);
-	for (int q = 0; q < rows; ++q) {
-		for (int p = 0; p < cols; ++p) {
-			const int k = q * cols + p;
-			double best = HUGE_VAL;
-			auto consider = [&](int pp, int qq) {
-				if (pp < 0 || qq < 0 || pp >= cols || qq >= rows)
-					return;
-				best = std::min(best, cv::norm(c[k] - c[qq * cols + pp]));
-			};
-			consider(p - 1, q);
-			consider(p + 1, q);
-			consider(p, q - 1);
-			consider(p, q + 1);
-			d[k] = best;
-		}
-	}
-	return d;
-}
 
 double medianSpacing(const std::vector<cv::Point2f> &c, int cols, int rows)
 {
@@ -421,6 +410,14 @@ bool DetectorOptions::isValid(std::string *error) const
 		return fail("fallbackMinBudgetMs must be >= 0");
 	if (minHalfWindow < 1 || maxHalfWindow < minHalfWindow || maxHalfWindow > 50)
 		return fail("need 1 <= minHalfWindow <= maxHalfWindow <= 50");
+	if (!std::isfinite(exhaustiveFromBudgetMs) || exhaustiveFromBudgetMs < 0.0)
+		return fail("exhaustiveFromBudgetMs must be >= 0");
+	if (!std::isfinite(maxGridResidual) || maxGridResidual <= 0.0 || maxGridResidual > 0.5)
+		return fail("maxGridResidual must be > 0 and <= 0.5");
+	if (!std::isfinite(maxShiftFraction) || maxShiftFraction <= 0.0 || maxShiftFraction > 1.0)
+		return fail("maxShiftFraction must be > 0 and <= 1");
+	if (!std::isfinite(recheckWindowFraction) || recheckWindowFraction <= 0.0 || recheckWindowFraction > 0.5)
+		return fail("recheckWindowFraction must be > 0 and <= 0.5");
 	return true;
 }
 
@@ -428,23 +425,6 @@ Detector::Detector(const PatternSpec &pattern, DetectorOptions options)
 	: pattern_(pattern), options_(options), worker_(std::make_unique<SearchWorker>()),
 	  fallbackWorker_(std::make_unique<SearchWorker>())
 {
-}
-
-Detector::Detector(const Detector &other)
-	: pattern_(other.pattern_), options_(other.options_), worker_(std::make_unique<SearchWorker>()),
-	  fallbackWorker_(std::make_unique<SearchWorker>())
-{
-}
-
-Detector &Detector::operator=(const Detector &other)
-{
-	if (this != &other) {
-		pattern_ = other.pattern_;
-		options_ = other.options_;
-		worker_ = std::make_unique<SearchWorker>();
-		fallbackWorker_ = std::make_unique<SearchWorker>();
-	}
-	return *this;
 }
 
 Detector::Detector(Detector &&) noexcept = default;
@@ -470,159 +450,200 @@ Detection Detector::detect(const Frame &frame) const
 	return d;
 }
 
+struct Detector::Search {
+	Clock::time_point start;
+	Clock::time_point deadline; // the search ends by then, leaving the refinement its share
+	bool exhaustive = false;    // stills: the quick check ends nothing; full resolution next
+};
+
+namespace {
+
+Clock::duration msDuration(double v)
+{
+	return std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double, std::milli>(v));
+}
+
+bool toGrey(const cv::Mat &input, cv::Mat *grey)
+{
+	if (input.empty() || input.dims != 2 || input.depth() != CV_8U || input.cols < 16 || input.rows < 16)
+		return false;
+	if (input.channels() == 1)
+		*grey = input;
+	else if (input.channels() == 3)
+		cv::cvtColor(input, *grey, cv::COLOR_BGR2GRAY);
+	else if (input.channels() == 4)
+		cv::cvtColor(input, *grey, cv::COLOR_BGRA2GRAY);
+	else
+		return false;
+	return true;
+}
+
+// Search-image corners back to full-resolution pixels (pixel centres at integer coordinates).
+bool toFullResolution(double scale, std::vector<cv::Point2f> *corners)
+{
+	for (auto &c : *corners) {
+		if (scale != 1.0)
+			c = cv::Point2f(static_cast<float>((c.x + 0.5) / scale - 0.5),
+					static_cast<float>((c.y + 0.5) / scale - 0.5));
+		if (!std::isfinite(c.x) || !std::isfinite(c.y))
+			return false;
+	}
+	return true;
+}
+
+} // namespace
+
 Detection Detector::detect(const cv::Mat &input) const
 {
-	const auto t0 = Clock::now();
-	auto ms = [](double v) {
-		return std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double, std::milli>(v));
-	};
+	Search search;
+	search.start = Clock::now();
 	// The search ends early enough to leave the refinement (and a late wake-up) its share.
-	const auto deadline = t0 + ms(options_.timeBudgetMs - std::min(5.0, 0.2 * options_.timeBudgetMs));
+	search.deadline = search.start + msDuration(options_.timeBudgetMs - std::min(5.0, 0.2 * options_.timeBudgetMs));
+	search.exhaustive = options_.timeBudgetMs >= options_.exhaustiveFromBudgetMs;
 	Detection d;
 	d.imageSize = input.size();
-	d.failure = Detection::Failure::NoBoard;
-	auto finish = [&](Detection::Failure f) {
-		d.failure = f;
-		d.found = f == Detection::Failure::None;
-		if (!d.found)
-			d.corners.clear();
-		d.timeMs = msSince(t0);
-		return d;
-	};
-
-	const int cols = pattern_.cols, rows = pattern_.rows;
-	if (cols < 3 || rows < 3 || !worker_ || !fallbackWorker_ || !options_.isValid(nullptr))
-		return finish(Detection::Failure::NoBoard);
-	if (input.empty() || input.dims != 2 || input.depth() != CV_8U || input.cols < 16 || input.rows < 16)
-		return finish(Detection::Failure::NoBoard);
-
+	Detection::Failure f = Detection::Failure::NoBoard;
 	try {
-		cv::Mat grey;
-		if (input.channels() == 1)
-			grey = input;
-		else if (input.channels() == 3)
-			cv::cvtColor(input, grey, cv::COLOR_BGR2GRAY);
-		else if (input.channels() == 4)
-			cv::cvtColor(input, grey, cv::COLOR_BGRA2GRAY);
-		else
-			return finish(Detection::Failure::NoBoard);
-
-		// Search on a private (downscaled) copy: an abandoned search may outlive the frame.
-		SearchJob job;
-		double scale = 1.0;
-		if (options_.maxSearchWidth > 0 && grey.cols > options_.maxSearchWidth) {
-			scale = static_cast<double>(options_.maxSearchWidth) / grey.cols;
-			const cv::Size small(options_.maxSearchWidth,
-					     std::max(1, static_cast<int>(std::lround(grey.rows * scale))));
-			cv::resize(grey, job.image, small, 0, 0, cv::INTER_AREA);
-			scale = static_cast<double>(small.width) / grey.cols;
-		} else {
-			job.image = grey.clone();
-		}
-		job.pattern = cv::Size(cols, rows);
-		job.stage = options_.method == DetectorOptions::Method::SectorBased ? SearchJob::Stage::SBOnly
-										    : SearchJob::Stage::Fast;
-		job.adaptive = options_.adaptiveThreshold;
-		job.fallbackToSB = options_.fallbackToSB;
-		job.fallbackLatestStart = deadline - ms(options_.fallbackMinBudgetMs);
-
-		SearchResult found;
-		if (worker_->run(job, deadline, &found) == SearchWorker::Outcome::Timeout)
-			return finish(Detection::Failure::Timeout);
-		if (!found.found && found.likely && job.stage == SearchJob::Stage::Fast) {
-			// The slower searches run on their own worker: one of them that
-			// overruns (adaptive thresholds can take seconds on a board partly
-			// out of view) holds up only the fallback of later frames, never
-			// their fast search.
-			job.stage = SearchJob::Stage::Fallback;
-			if (job.adaptive || job.fallbackToSB) {
-				// Past the deadline it would run for nobody.
-				if (Clock::now() >= deadline ||
-				    fallbackWorker_->run(std::move(job), deadline, &found) == SearchWorker::Outcome::Timeout)
-					return finish(Detection::Failure::Timeout);
-			}
-		}
-		if (!found.found)
-			return finish(Detection::Failure::NoBoard);
-
-		// Back to full-resolution pixels (pixel centres at integer coordinates).
-		std::vector<cv::Point2f> corners = std::move(found.corners);
-		if (scale != 1.0)
-			for (auto &c : corners)
-				c = cv::Point2f(static_cast<float>((c.x + 0.5) / scale - 0.5),
-						static_cast<float>((c.y + 0.5) / scale - 0.5));
-		for (const auto &c : corners)
-			if (!std::isfinite(c.x) || !std::isfinite(c.y))
-				return finish(Detection::Failure::NoBoard);
-
-		canonicalize(&corners, cols, rows);
-
-		// Sub-pixel refinement, windows fitted to the local corner spacing;
-		// corners sharing a window size are refined together. The windows
-		// are fitted again to the refined corners and the refinement
-		// repeated where one changed: the search's estimate (from a blurred,
-		// downscaled copy) can be a pixel off, and a window one pixel larger
-		// converges to a point up to 0.1 px away.
-		const cv::TermCriteria criteria(cv::TermCriteria::EPS | cv::TermCriteria::COUNT, 30, 0.001);
-		auto fitWindows = [&] {
-			const std::vector<double> nn = nearestNeighbourDistances(corners, cols, rows);
-			std::vector<int> w(corners.size());
-			for (size_t k = 0; k < corners.size(); ++k)
-				w[k] = std::clamp(static_cast<int>(std::floor(options_.halfWindowFraction * nn[k])),
-						  options_.minHalfWindow, options_.maxHalfWindow);
-			return w;
-		};
-		const std::vector<cv::Point2f> start = corners;
-		auto refine = [&](const std::vector<int> &windows, const std::vector<bool> &which) {
-			for (int hw = options_.minHalfWindow; hw <= options_.maxHalfWindow; ++hw) {
-				std::vector<cv::Point2f> pts;
-				std::vector<size_t> idx;
-				for (size_t k = 0; k < corners.size(); ++k)
-					if (which[k] && windows[k] == hw) {
-						pts.push_back(corners[k]);
-						idx.push_back(k);
-					}
-				if (pts.empty())
-					continue;
-				cv::cornerSubPix(grey, pts, cv::Size(hw, hw), cv::Size(-1, -1), criteria);
-				for (size_t i = 0; i < idx.size(); ++i) {
-					// A corner that wandered out of its window did not converge; keep the estimate.
-					if (std::isfinite(pts[i].x) && std::isfinite(pts[i].y) &&
-					    cv::norm(pts[i] - start[idx[i]]) <= hw)
-						corners[idx[i]] = pts[i];
-				}
-			}
-		};
-		std::vector<int> halfWindows = fitWindows();
-		refine(halfWindows, std::vector<bool>(corners.size(), true));
-		const std::vector<int> refitted = fitWindows();
-		std::vector<bool> changed(corners.size());
-		bool any = false;
-		for (size_t k = 0; k < corners.size(); ++k)
-			any |= changed[k] = refitted[k] != halfWindows[k];
-		if (any) {
-			refine(refitted, changed);
-			halfWindows = refitted;
-		}
-
-		if (gridContinues(grey, corners, cols, rows))
-			return finish(Detection::Failure::NoBoard); // part of a larger board: wrong pattern size
-
-		d.cornerSpacing = medianSpacing(corners, cols, rows);
-		d.corners = corners;
-		d.sharpness = cornerSharpness(grey, corners, halfWindows);
-
-		const double margin = options_.borderMarginSquares * d.cornerSpacing;
-		for (const auto &c : corners)
-			if (c.x < margin || c.y < margin || c.x > grey.cols - 1 - margin || c.y > grey.rows - 1 - margin)
-				return finish(Detection::Failure::Partial);
-
-		return finish(Detection::Failure::None);
+		f = detectInto(input, search, &d);
 	} catch (const cv::Exception &) {
-		return finish(Detection::Failure::NoBoard);
+		f = Detection::Failure::NoBoard;
 	} catch (const std::bad_alloc &) {
-		return finish(Detection::Failure::NoBoard);
+		f = Detection::Failure::NoBoard;
 	}
+	d.failure = f;
+	d.found = f == Detection::Failure::None;
+	if (!d.found)
+		d.corners.clear();
+	d.timeMs = msSince(search.start);
+	return d;
+}
+
+Detection::Failure Detector::detectInto(const cv::Mat &input, const Search &search, Detection *d) const
+{
+	const int cols = pattern_.cols, rows = pattern_.rows;
+	cv::Mat grey;
+	if (cols < 3 || rows < 3 || !worker_ || !fallbackWorker_ || !options_.isValid(nullptr) || !toGrey(input, &grey))
+		return Detection::Failure::NoBoard;
+
+	std::vector<cv::Point2f> corners;
+	if (const auto f = this->search(grey, search, &corners); f != Detection::Failure::None)
+		return f;
+	canonicalize(&corners, cols, rows);
+
+	std::vector<int> halfWindows;
+	if (const auto f = refine(grey, &corners, &halfWindows); f != Detection::Failure::None)
+		return f;
+	if (gridContinues(grey, corners, cols, rows))
+		return Detection::Failure::NoBoard; // part of a larger board: wrong pattern size
+
+	d->cornerSpacing = medianSpacing(corners, cols, rows);
+	d->sharpness = cornerSharpness(grey, corners, halfWindows);
+	const double margin = options_.borderMarginSquares * d->cornerSpacing;
+	for (const auto &c : corners)
+		if (c.x < margin || c.y < margin || c.x > grey.cols - 1 - margin || c.y > grey.rows - 1 - margin)
+			return Detection::Failure::Partial;
+	d->corners = std::move(corners);
+	return Detection::Failure::None;
+}
+
+// The fast stage on the (downscaled) search copy, then on their own worker the
+// slower ones for a likely board (every board, searching exhaustively), then
+// for an exhaustive search full resolution. Corners in full-resolution pixels.
+Detection::Failure Detector::search(const cv::Mat &grey, const Search &search,
+				    std::vector<cv::Point2f> *corners) const
+{
+	// Search on a private (downscaled) copy: an abandoned search may outlive the frame.
+	SearchJob job;
+	double scale = 1.0;
+	if (options_.maxSearchWidth > 0 && grey.cols > options_.maxSearchWidth) {
+		scale = static_cast<double>(options_.maxSearchWidth) / grey.cols;
+		const cv::Size small(options_.maxSearchWidth, std::max(1, static_cast<int>(std::lround(grey.rows * scale))));
+		cv::resize(grey, job.image, small, 0, 0, cv::INTER_AREA);
+		scale = static_cast<double>(small.width) / grey.cols;
+	} else {
+		job.image = grey.clone();
+	}
+	job.pattern = cv::Size(pattern_.cols, pattern_.rows);
+	job.stage = options_.method == DetectorOptions::Method::SectorBased ? SearchJob::Stage::SBOnly
+									    : SearchJob::Stage::Fast;
+	job.quickCheck = !search.exhaustive;
+	job.adaptive = options_.adaptiveThreshold;
+	job.fallbackToSB = options_.fallbackToSB;
+	job.fallbackLatestStart = search.deadline - msDuration(options_.fallbackMinBudgetMs);
+
+	SearchResult found;
+	if (worker_->run(job, search.deadline, &found) == SearchWorker::Outcome::Timeout)
+		return Detection::Failure::Timeout;
+	if (!found.found && found.likely && job.stage == SearchJob::Stage::Fast && (job.adaptive || job.fallbackToSB)) {
+		// The slower searches run on their own worker: one of them that
+		// overruns (adaptive thresholds can take seconds on a board partly
+		// out of view) holds up only the fallback of later frames, never
+		// their fast search. Past the deadline it would run for nobody.
+		job.stage = SearchJob::Stage::Fallback;
+		if (Clock::now() >= search.deadline ||
+		    fallbackWorker_->run(job, search.deadline, &found) == SearchWorker::Outcome::Timeout)
+			return Detection::Failure::Timeout;
+	}
+	if (!found.found && search.exhaustive && scale != 1.0 && options_.method == DetectorOptions::Method::Classic) {
+		scale = 1.0;
+		job.image = grey.clone();
+		job.stage = SearchJob::Stage::FullResolution;
+		job.adaptive = true;
+		if (Clock::now() >= search.deadline ||
+		    fallbackWorker_->run(std::move(job), search.deadline, &found) == SearchWorker::Outcome::Timeout)
+			return Detection::Failure::Timeout;
+	}
+	if (!found.found)
+		return Detection::Failure::NoBoard;
+	*corners = std::move(found.corners);
+	return toFullResolution(scale, corners) ? Detection::Failure::None : Detection::Failure::NoBoard;
+}
+
+CornerRefineOptions Detector::refineOptions() const
+{
+	CornerRefineOptions r;
+	r.halfWindowFraction = options_.halfWindowFraction;
+	r.minHalfWindow = options_.minHalfWindow;
+	r.maxHalfWindow = options_.maxHalfWindow;
+	r.saddleFit = options_.saddleFit;
+	return r;
+}
+
+// Sub-pixel refinement at full resolution, windows fitted to the local corner
+// spacing and to the image; then the windows are fitted again to the refined
+// corners and the refinement repeated where one changed (the search's estimate,
+// from a blurred, downscaled copy, can be a pixel off, and a window one pixel
+// larger converges to a point up to 0.1 px away); then the grid check.
+Detection::Failure Detector::refine(const cv::Mat &grey, std::vector<cv::Point2f> *corners,
+				    std::vector<int> *halfWindows) const
+{
+	const int cols = pattern_.cols, rows = pattern_.rows;
+	const CornerRefineOptions ro = refineOptions();
+	const std::vector<cv::Point2f> estimates = *corners;
+	*halfWindows = fitHalfWindows(*corners, cols, rows, grey.size(), ro);
+	auto cannotFit = [](const std::vector<int> &w) { return std::find(w.begin(), w.end(), 0) != w.end(); };
+	if (cannotFit(*halfWindows))
+		return Detection::Failure::Partial; // a corner too close to the border to refine
+	refineCorners(grey, cols, rows, *halfWindows, ro, corners);
+
+	const std::vector<int> refitted = fitHalfWindows(*corners, cols, rows, grey.size(), ro);
+	if (cannotFit(refitted))
+		return Detection::Failure::Partial;
+	std::vector<bool> changed(corners->size());
+	bool any = false;
+	for (size_t k = 0; k < corners->size(); ++k)
+		any |= changed[k] = refitted[k] != (*halfWindows)[k];
+	if (any) {
+		refineCorners(grey, cols, rows, refitted, ro, corners, changed);
+		*halfWindows = refitted;
+	}
+
+	GridCheckOptions check;
+	check.maxResidual = options_.maxGridResidual;
+	check.maxShiftFraction = options_.maxShiftFraction;
+	check.recheckWindowFraction = options_.recheckWindowFraction;
+	const GridCheck g = enforceGrid(grey, cols, rows, estimates, ro, check, halfWindows, corners);
+	return g.ok ? Detection::Failure::None : Detection::Failure::OffGrid;
 }
 
 } // namespace calibd

@@ -5,6 +5,7 @@
 
 #include <opencv2/core/mat.hpp>
 
+#include "corner_refine.h"
 #include "detection.h"
 #include "frame.h"
 #include "pattern.h"
@@ -38,19 +39,36 @@ struct DetectorOptions {
 	// search is given up (Failure::Timeout) early enough to leave the refinement
 	// its share (20% of the budget, at most 5 ms).
 	double timeBudgetMs = 40.0;
-	// A board whose corners come closer to the image border than this margin
-	// (in multiples of the corner spacing) counts as partial.
-	double borderMarginSquares = 0.5;
-	// cornerSubPix half-window as a fraction of the distance from a corner to its
-	// nearest neighbouring corner, clamped to [minHalfWindow, maxHalfWindow] px.
-	// A window that reaches the next corner drags corners towards it; the window
-	// is square, so on a board turned 45° its corners reach sqrt(2) x the
-	// half-window: 0.35 keeps them off the neighbours (opencv-left with
-	// cv::calibrateCamera: RMS 0.176 px at 0.35, 0.201 at 0.40, 0.257 at 0.45,
-	// 0.41 with OpenCV's usual fixed 11x11).
+	// A budget of at least this much (the pipeline gives recorded stills
+	// seconds) searches exhaustively: the quick check no longer ends the search
+	// (checkChessboard says "no board" on 15 of the 24 GoPro fisheye views, where
+	// adaptive thresholds find 22), and a search that finds nothing on the
+	// downscaled copy is repeated at full resolution (findChessboardCorners with
+	// its default flags, then SB) before the frame counts as no board. A live
+	// budget never reaches it.
+	double exhaustiveFromBudgetMs = 1000.0;
+	// Corners closer to the image border than this margin (in multiples of the
+	// corner spacing) make the board partial. At 0 only the refinement window
+	// decides: it shrinks to fit inside the image, down to minHalfWindow; a
+	// corner whose window cannot fit refuses the view as partial.
+	double borderMarginSquares = 0.0;
+	// Refinement window: see CornerRefineOptions (corner_refine.h). 0.35 of the
+	// nearest-neighbour distance: opencv-left with cv::calibrateCamera gives RMS
+	// 0.176 px at 0.35, 0.201 at 0.40, 0.257 at 0.45, 0.41 with a fixed 11x11.
 	double halfWindowFraction = 0.35;
 	int minHalfWindow = 2;
 	int maxHalfWindow = 11;
+	// Fit a blurred X-junction model after cornerSubPix (fitSaddle).
+	bool saddleFit = true;
+	// Corner integrity (corner_integrity.h): a refined corner farther than
+	// maxGridResidual x the local spacing from where its neighbours put it, or
+	// farther than maxShiftFraction x the spacing from the search's estimate,
+	// is refined again from the prediction with a window of at most
+	// recheckWindowFraction x the spacing (it cannot reach the next saddle);
+	// if it is still off the grid the view is refused (Failure::OffGrid).
+	double maxGridResidual = 0.15;
+	double maxShiftFraction = 0.25;
+	double recheckWindowFraction = 0.25;
 
 	bool isValid(std::string *error) const;
 };
@@ -73,9 +91,18 @@ struct DetectorOptions {
 // (3-5 s at 640x480 where the global threshold gives up in 100 ms): on their
 // own worker they cost later frames their fallback, not their fast search.
 //
-// Refinement: cornerSubPix at full resolution, each corner with a half-window of
-// halfWindowFraction x the distance to its nearest neighbouring corner; corners
-// whose window changes when fitted to the refined corners are refined again.
+// With a budget of exhaustiveFromBudgetMs or more (stills) the quick check does
+// not end the search, and a search that fails on the downscaled copy is repeated
+// at full resolution.
+//
+// Refinement: at full resolution, each corner with a half-window of
+// halfWindowFraction x the distance to its nearest neighbouring corner, shrunk
+// to fit inside the image (a corner whose window cannot fit makes the board
+// Partial): cornerSubPix, then a least-squares fit of a blurred X junction
+// (saddleFit); corners whose window changes when fitted to the refined corners
+// are refined again. Then every corner is checked against the grid (see
+// DetectorOptions::maxGridResidual): a corner that jumped is refined again from
+// where its neighbours put it, or the view is refused as OffGrid.
 //
 // Corner order (canonical): row-major k = q*cols + p, rows of `cols` corners.
 // Of the four orderings of the grid OpenCV may return, the detector keeps the
@@ -98,12 +125,13 @@ struct DetectorOptions {
 //
 // Thread-safety: detect() may be called from any thread; concurrent calls on one
 // Detector share its two search workers (a call that needs one while another
-// call's search runs on it gets Timeout). A copy gets its own workers.
+// call's search runs on it gets Timeout). A Detector owns its search threads:
+// it can be moved, not copied.
 class Detector {
 public:
 	Detector(const PatternSpec &pattern, DetectorOptions options = {});
-	Detector(const Detector &other);
-	Detector &operator=(const Detector &other);
+	Detector(const Detector &) = delete;
+	Detector &operator=(const Detector &) = delete;
 	Detector(Detector &&) noexcept;
 	Detector &operator=(Detector &&) noexcept;
 	~Detector();
@@ -125,6 +153,13 @@ public:
 
 private:
 	class SearchWorker;
+	struct Search;
+
+	Detection::Failure detectInto(const cv::Mat &input, const Search &search, Detection *d) const;
+	Detection::Failure search(const cv::Mat &grey, const Search &search, std::vector<cv::Point2f> *corners) const;
+	Detection::Failure refine(const cv::Mat &grey, std::vector<cv::Point2f> *corners,
+				  std::vector<int> *halfWindows) const;
+	CornerRefineOptions refineOptions() const;
 
 	PatternSpec pattern_;
 	DetectorOptions options_;

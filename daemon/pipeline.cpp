@@ -30,6 +30,8 @@ const char *rejectionReason(Detection::Failure f)
 		return "partial";
 	case Detection::Failure::Timeout:
 		return "timeout";
+	case Detection::Failure::OffGrid:
+		return "off_grid";
 	case Detection::Failure::None:
 	case Detection::Failure::NoBoard:
 		break;

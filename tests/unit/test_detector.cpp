@@ -258,7 +258,11 @@ TEST(Detector, DownscaledSearchRefinesAtFullResolution)
 
 TEST(Detector, BlankAndNoiseImagesHaveNoBoard)
 {
-	const Detector det(board9x6(), roomy());
+	// A live budget: the quick check ends the search (adaptive thresholds take
+	// seconds on uniform noise, and an exhaustive search would try them).
+	DetectorOptions live = roomy();
+	live.exhaustiveFromBudgetMs = 1e9;
+	const Detector det(board9x6(), live);
 	const cv::Mat blank(480, 640, CV_8UC1, cv::Scalar(128));
 	Detection d = det.detect(blank);
 	EXPECT_FALSE(d.found);
@@ -270,6 +274,11 @@ TEST(Detector, BlankAndNoiseImagesHaveNoBoard)
 	rng.fill(noise, cv::RNG::UNIFORM, 0, 256);
 	d = det.detect(noise);
 	EXPECT_FALSE(d.found);
+	EXPECT_EQ(d.failure, Detection::Failure::NoBoard);
+
+	// An exhaustive (stills) search of a blank frame ends as no board too.
+	const Detector stills(board9x6(), roomy());
+	d = stills.detect(blank);
 	EXPECT_EQ(d.failure, Detection::Failure::NoBoard);
 }
 
@@ -291,24 +300,29 @@ TEST(Detector, BadInputIsNoBoardNotACrash)
 	EXPECT_EQ(Detector(bad, roomy()).detect(loadLeft("left01.jpg")).failure, Detection::Failure::NoBoard);
 }
 
-TEST(Detector, BoardAtTheBorderIsPartial)
+TEST(Detector, BoardAtTheBorderIsUsedWithWindowsThatFit)
 {
 	const PatternSpec pattern = board9x6();
 	const Detector det(pattern, roomy());
 	// Outer squares cut off by the left edge; the leftmost inner corners lie
-	// 0.3 squares from it (inside the default 0.5-square margin).
+	// 0.3 squares (12 px) from it: their windows shrink to fit, the board is used.
 	const double spacing = 40.0;
 	const cv::Matx33d H = boardHomography({ 12.0, 150.0 }, spacing, 0.0, 0.0);
 	const Detection d = det.detect(renderBoard({ 640, 480 }, H, 9, 6, 4));
-	EXPECT_FALSE(d.found);
-	EXPECT_EQ(d.failure, Detection::Failure::Partial);
-	EXPECT_TRUE(d.corners.empty());
+	ASSERT_TRUE(d.found) << detectionFailureName(d.failure);
+	const auto truth = trueCorners(H, 9, 6);
+	for (size_t k = 0; k < truth.size(); ++k)
+		EXPECT_LT(cv::norm(d.corners[k] - truth[k]), 0.1) << k;
 
-	// The same board well inside the frame is found.
-	const cv::Matx33d H2 = boardHomography({ 100.0, 150.0 }, spacing, 0.0, 0.0);
-	EXPECT_TRUE(det.detect(renderBoard({ 640, 480 }, H2, 9, 6, 4)).found);
+	// With a margin asked for, the same board is partial.
+	DetectorOptions margin = roomy();
+	margin.borderMarginSquares = 0.5;
+	const Detection dm = Detector(pattern, margin).detect(renderBoard({ 640, 480 }, H, 9, 6, 4));
+	EXPECT_FALSE(dm.found);
+	EXPECT_EQ(dm.failure, Detection::Failure::Partial);
+	EXPECT_TRUE(dm.corners.empty());
 
-	// A real image cropped so that the board touches the edge.
+	// A real image cropped so that the board touches the edge: the same corners.
 	const cv::Mat left01 = loadLeft("left01.jpg");
 	const Detection full = det.detect(left01);
 	ASSERT_TRUE(full.found);
@@ -319,8 +333,18 @@ TEST(Detector, BoardAtTheBorderIsPartial)
 	ASSERT_GT(cut, 0);
 	const cv::Mat cropped = left01(cv::Rect(cut, 0, left01.cols - cut, left01.rows)).clone();
 	const Detection dc = det.detect(cropped);
-	EXPECT_FALSE(dc.found);
-	EXPECT_NE(dc.failure, Detection::Failure::None);
+	ASSERT_TRUE(dc.found) << detectionFailureName(dc.failure);
+	double maxDiff = 0.0;
+	for (size_t k = 0; k < full.corners.size(); ++k)
+		maxDiff = std::max(maxDiff, cv::norm(dc.corners[k] + cv::Point2f(static_cast<float>(cut), 0.0f) -
+						     full.corners[k]));
+	std::printf("left01 cropped 0.3 squares from the board: corners within %.3f px of the uncropped ones\n", maxDiff);
+	EXPECT_LT(maxDiff, 0.3);
+
+	// Cropped through the outer column of corners: the board is cut off.
+	const int through = static_cast<int>(minX + 1.0);
+	const Detection cut2 = det.detect(left01(cv::Rect(through, 0, left01.cols - through, left01.rows)).clone());
+	EXPECT_FALSE(cut2.found);
 }
 
 TEST(Detector, WrongPatternSizeIsNotFound)

@@ -1,0 +1,253 @@
+#include "corner_refine.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include <Eigen/Dense>
+#include <opencv2/imgproc.hpp>
+
+namespace calibd {
+
+namespace {
+
+// Distance from each corner to its nearest neighbour along the grid.
+std::vector<double> nearestNeighbourDistances(const std::vector<cv::Point2f> &c, int cols, int rows)
+{
+	std::vector<double> d(c.size(), 0.0);
+	for (int q = 0; q < rows; ++q) {
+		for (int p = 0; p < cols; ++p) {
+			const int k = q * cols + p;
+			double best = HUGE_VAL;
+			auto consider = [&](int pp, int qq) {
+				if (pp < 0 || qq < 0 || pp >= cols || qq >= rows)
+					return;
+				best = std::min(best, cv::norm(c[k] - c[qq * cols + pp]));
+			};
+			consider(p - 1, q);
+			consider(p + 1, q);
+			consider(p, q - 1);
+			consider(p, q + 1);
+			d[k] = best;
+		}
+	}
+	return d;
+}
+
+// Grid directions at corner k: towards the next corner along the row (p) and
+// along the column (q), central differences where both neighbours exist.
+void gridDirections(const std::vector<cv::Point2f> &c, int cols, int rows, int k, cv::Point2d *dp, cv::Point2d *dq)
+{
+	const int p = k % cols, q = k / cols;
+	const int pa = std::max(p - 1, 0), pb = std::min(p + 1, cols - 1);
+	const int qa = std::max(q - 1, 0), qb = std::min(q + 1, rows - 1);
+	*dp = cv::Point2d(c[q * cols + pb] - c[q * cols + pa]);
+	*dq = cv::Point2d(c[qb * cols + p] - c[qa * cols + p]);
+}
+
+// The pixels of a fit window: offsets from its centre pixel and grey levels.
+struct Patch {
+	int cx = 0, cy = 0;
+	std::vector<double> dx, dy, value;
+};
+
+bool extractPatch(const cv::Mat &grey, cv::Point2f at, int h, Patch *patch)
+{
+	patch->cx = static_cast<int>(std::lround(at.x));
+	patch->cy = static_cast<int>(std::lround(at.y));
+	if (patch->cx - h < 0 || patch->cy - h < 0 || patch->cx + h >= grey.cols || patch->cy + h >= grey.rows)
+		return false;
+	patch->dx.clear();
+	patch->dy.clear();
+	patch->value.clear();
+	for (int y = -h; y <= h; ++y) {
+		const uint8_t *row = grey.ptr<uint8_t>(patch->cy + y);
+		for (int x = -h; x <= h; ++x) {
+			patch->dx.push_back(x);
+			patch->dy.push_back(y);
+			patch->value.push_back(row[patch->cx + x]);
+		}
+	}
+	return true;
+}
+
+using Vec7 = Eigen::Matrix<double, 7, 1>;
+using Mat7 = Eigen::Matrix<double, 7, 7>;
+enum SaddleParam { Px = 0, Py, Theta1, Theta2, Blur, Mean, Amp };
+
+// Sum of squared residuals of the saddle model with parameters x (corner
+// relative to the patch centre), and optionally its normal equations.
+double saddleCost(const Patch &patch, const Vec7 &x, Mat7 *JtJ, Vec7 *Jtr)
+{
+	const double s1 = std::sin(x[Theta1]), c1 = std::cos(x[Theta1]);
+	const double s2 = std::sin(x[Theta2]), c2 = std::cos(x[Theta2]);
+	const double inv = 1.0 / x[Blur];
+	double cost = 0.0;
+	if (JtJ) {
+		JtJ->setZero();
+		Jtr->setZero();
+	}
+	Vec7 J;
+	for (size_t i = 0; i < patch.value.size(); ++i) {
+		const double ex = patch.dx[i] - x[Px], ey = patch.dy[i] - x[Py];
+		const double d1 = -s1 * ex + c1 * ey, d2 = -s2 * ex + c2 * ey;
+		const double t1 = std::tanh(d1 * inv), t2 = std::tanh(d2 * inv);
+		const double r = x[Mean] + x[Amp] * t1 * t2 - patch.value[i];
+		cost += r * r;
+		if (!JtJ)
+			continue;
+		const double g1 = x[Amp] * (1.0 - t1 * t1) * inv * t2; // df/dd1
+		const double g2 = x[Amp] * t1 * (1.0 - t2 * t2) * inv; // df/dd2
+		J[Px] = g1 * s1 + g2 * s2;
+		J[Py] = -g1 * c1 - g2 * c2;
+		J[Theta1] = g1 * (-c1 * ex - s1 * ey);
+		J[Theta2] = g2 * (-c2 * ex - s2 * ey);
+		J[Blur] = -(g1 * d1 + g2 * d2) * inv;
+		J[Mean] = 1.0;
+		J[Amp] = t1 * t2;
+		JtJ->selfadjointView<Eigen::Lower>().rankUpdate(J);
+		*Jtr += J * r;
+	}
+	if (JtJ)
+		*JtJ = JtJ->selfadjointView<Eigen::Lower>();
+	return cost;
+}
+
+// Mean and amplitude by linear least squares for the other parameters of x.
+bool fitShades(const Patch &patch, Vec7 *x)
+{
+	const double s1 = std::sin((*x)[Theta1]), c1 = std::cos((*x)[Theta1]);
+	const double s2 = std::sin((*x)[Theta2]), c2 = std::cos((*x)[Theta2]);
+	double n = 0, st = 0, stt = 0, sv = 0, stv = 0;
+	for (size_t i = 0; i < patch.value.size(); ++i) {
+		const double ex = patch.dx[i] - (*x)[Px], ey = patch.dy[i] - (*x)[Py];
+		const double t = std::tanh((-s1 * ex + c1 * ey) / (*x)[Blur]) * std::tanh((-s2 * ex + c2 * ey) / (*x)[Blur]);
+		n += 1;
+		st += t;
+		stt += t * t;
+		sv += patch.value[i];
+		stv += t * patch.value[i];
+	}
+	const double det = n * stt - st * st;
+	if (!(std::abs(det) > 1e-9))
+		return false;
+	(*x)[Amp] = (n * stv - st * sv) / det;
+	(*x)[Mean] = (sv - (*x)[Amp] * st) / n;
+	return true;
+}
+
+} // namespace
+
+bool fitSaddle(const cv::Mat &grey, int halfWindow, cv::Point2d dirP, cv::Point2d dirQ, cv::Point2f *corner)
+{
+	Patch patch;
+	if (halfWindow < 2 || !extractPatch(grey, *corner, halfWindow, &patch))
+		return false;
+	Vec7 x;
+	x[Px] = corner->x - patch.cx;
+	x[Py] = corner->y - patch.cy;
+	x[Theta1] = std::atan2(dirP.y, dirP.x);
+	x[Theta2] = std::atan2(dirQ.y, dirQ.x);
+	x[Blur] = 1.0;
+	if (!fitShades(patch, &x))
+		return false;
+
+	Mat7 JtJ;
+	Vec7 Jtr;
+	double cost = saddleCost(patch, x, &JtJ, &Jtr);
+	double lambda = 1e-3;
+	bool converged = false;
+	for (int it = 0; it < 30 && !converged; ++it) {
+		Mat7 A = JtJ;
+		A.diagonal() *= 1.0 + lambda;
+		const Vec7 step = A.ldlt().solve(-Jtr);
+		if (!step.allFinite())
+			return false;
+		Vec7 trial = x + step;
+		trial[Blur] = std::clamp(trial[Blur], 0.2, static_cast<double>(halfWindow));
+		Mat7 JtJ2;
+		Vec7 Jtr2;
+		const double c2 = saddleCost(patch, trial, &JtJ2, &Jtr2);
+		if (c2 <= cost) {
+			converged = std::hypot(step[Px], step[Py]) < 1e-4;
+			x = trial;
+			cost = c2;
+			JtJ = JtJ2;
+			Jtr = Jtr2;
+			lambda = std::max(lambda * 0.1, 1e-9);
+		} else {
+			lambda *= 10.0;
+			converged = lambda > 1e6;
+		}
+	}
+	// The model must describe an X junction inside the window: two distinct
+	// edges, contrast, a blur narrower than the window.
+	const double crossing = std::abs(std::sin(x[Theta1] - x[Theta2]));
+	if (!converged || crossing < 0.2 || std::abs(x[Amp]) < 4.0 || x[Blur] >= 0.75 * halfWindow ||
+	    std::hypot(x[Px] - (corner->x - patch.cx), x[Py] - (corner->y - patch.cy)) > 0.5 * halfWindow)
+		return false;
+	*corner = cv::Point2f(static_cast<float>(patch.cx + x[Px]), static_cast<float>(patch.cy + x[Py]));
+	return true;
+}
+
+std::vector<int> fitHalfWindows(const std::vector<cv::Point2f> &corners, int cols, int rows, cv::Size image,
+				const CornerRefineOptions &options)
+{
+	const std::vector<double> nn = nearestNeighbourDistances(corners, cols, rows);
+	std::vector<int> w(corners.size(), 0);
+	for (size_t k = 0; k < corners.size(); ++k) {
+		int hw = std::clamp(static_cast<int>(std::floor(options.halfWindowFraction * nn[k])),
+				    options.minHalfWindow, options.maxHalfWindow);
+		// cornerSubPix reads one pixel beyond the window (its gradients), and
+		// the corner may move by a pixel while it converges.
+		const double room = std::min({ static_cast<double>(corners[k].x), static_cast<double>(corners[k].y),
+					       image.width - 1.0 - corners[k].x, image.height - 1.0 - corners[k].y }) -
+				    2.0;
+		if (!(room >= 0.0))
+			continue;
+		hw = std::min(hw, static_cast<int>(std::floor(room)));
+		w[k] = hw >= options.minHalfWindow ? hw : 0;
+	}
+	return w;
+}
+
+void refineCorners(const cv::Mat &grey, int cols, int rows, const std::vector<int> &halfWindows,
+		   const CornerRefineOptions &options, std::vector<cv::Point2f> *corners, const std::vector<bool> &which)
+{
+	auto &c = *corners;
+	const std::vector<cv::Point2f> start = c;
+	const cv::TermCriteria criteria(cv::TermCriteria::EPS | cv::TermCriteria::COUNT, 30, 0.001);
+	const int maxHw = *std::max_element(halfWindows.begin(), halfWindows.end());
+	std::vector<cv::Point2f> pts;
+	std::vector<size_t> idx;
+	for (int hw = 1; hw <= maxHw; ++hw) {
+		pts.clear();
+		idx.clear();
+		for (size_t k = 0; k < c.size(); ++k)
+			if ((which.empty() || which[k]) && halfWindows[k] == hw) {
+				pts.push_back(c[k]);
+				idx.push_back(k);
+			}
+		if (pts.empty())
+			continue;
+		cv::cornerSubPix(grey, pts, cv::Size(hw, hw), cv::Size(-1, -1), criteria);
+		for (size_t i = 0; i < idx.size(); ++i)
+			if (std::isfinite(pts[i].x) && std::isfinite(pts[i].y) && cv::norm(pts[i] - start[idx[i]]) <= hw)
+				c[idx[i]] = pts[i];
+	}
+	if (!options.saddleFit)
+		return;
+	// The grid directions from the estimates (cornerSubPix results), taken
+	// before any corner moves again.
+	const std::vector<cv::Point2f> afterSubPix = c;
+	for (size_t k = 0; k < c.size(); ++k) {
+		if ((!which.empty() && !which[k]) || halfWindows[k] < 2)
+			continue;
+		cv::Point2d dp, dq;
+		gridDirections(afterSubPix, cols, rows, static_cast<int>(k), &dp, &dq);
+		cv::Point2f p = c[k];
+		if (fitSaddle(grey, halfWindows[k], dp, dq, &p) && cv::norm(p - start[k]) <= halfWindows[k])
+			c[k] = p;
+	}
+}
+
+} // namespace calibd
