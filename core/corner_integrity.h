@@ -13,8 +13,8 @@ namespace calibd {
 // from its neighbours: a homography fitted to the other corners of the 5x5
 // block of the grid around it (the corner itself left out). A homography holds
 // for the whole board only without lens distortion; over a few squares it holds
-// under strong distortion too (the GoPro fisheye set: median residual 0.01 of
-// the spacing, the largest 0.05).
+// under strong distortion too (true corners lie within 0.03 of the spacing of
+// their prediction on opencv-left, within 0.07 on the GoPro fisheye set).
 struct GridPrediction {
 	bool ok = false;          // enough neighbours (at least 6) in general position
 	cv::Point2d position;     // predicted corner, px
@@ -41,7 +41,7 @@ std::vector<int> offGridCorners(const std::vector<cv::Point2f> &corners, int col
 
 struct GridCheckOptions {
 	// A corner farther than this x the local spacing from its prediction is
-	// off the grid. True corners on the real sets stay below 0.05 (GoPro
+	// off the grid. True corners on the real sets stay below 0.07 (GoPro
 	// fisheye, 14-52 px spacing); a corner on the next saddle is 1 off, one
 	// slid along an edge 0.3-0.5.
 	double maxResidual = 0.15;

@@ -17,6 +17,11 @@ struct CornerRefineOptions {
 	int maxHalfWindow = 11;
 	// After cornerSubPix, fit a model of the blurred X junction (see fitSaddle).
 	bool saddleFit = true;
+	// The saddle fit's half-window is at most this (px). Larger is a little
+	// more accurate on renders (640x480, blur 0.6, noise 2: 0.0245 px RMS at 4,
+	// 0.0198 at 6, 0.0165 at 8, 0.0148 at 11) and slower (the cost grows with
+	// the window's area).
+	int saddleMaxHalfWindow = 6;
 };
 
 // Half-window of each corner: the fraction of its nearest-neighbour distance,

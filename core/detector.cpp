@@ -67,6 +67,7 @@ struct SearchJob {
 	bool quickCheck = true; // the quick check may end the fast stage
 	bool adaptive = true;
 	bool fallbackToSB = true;
+	bool sbFirst = false; // SB before adaptive thresholds (exhaustive searches)
 	Clock::time_point fallbackLatestStart; // start SB only before this
 };
 
@@ -96,15 +97,25 @@ void fastSearch(const SearchJob &job, SearchResult *r)
 	r->found = cv::findChessboardCorners(search, job.pattern, r->corners, cv::CALIB_CB_NORMALIZE_IMAGE);
 }
 
-// Adaptive thresholds, then SB while there is time for it.
+// Adaptive thresholds, then SB while there is time for it. With sbFirst (an
+// exhaustive search, which has the time for both) SB goes first: adaptive
+// thresholds can take many seconds on a board whose outer squares the border
+// cuts, where SB takes 0.1-0.3 s.
 void slowSearch(const SearchJob &job, SearchResult *r)
 {
 	r->likely = true;
-	if (job.adaptive)
+	auto sb = [&] {
+		if (!r->found && job.fallbackToSB && Clock::now() < job.fallbackLatestStart)
+			r->found = cv::findChessboardCornersSB(job.image, job.pattern, r->corners,
+							       cv::CALIB_CB_NORMALIZE_IMAGE);
+	};
+	if (job.sbFirst)
+		sb();
+	if (!r->found && job.adaptive)
 		r->found = cv::findChessboardCorners(job.image, job.pattern, r->corners,
 						     cv::CALIB_CB_ADAPTIVE_THRESH | cv::CALIB_CB_NORMALIZE_IMAGE);
-	if (!r->found && job.fallbackToSB && Clock::now() < job.fallbackLatestStart)
-		r->found = cv::findChessboardCornersSB(job.image, job.pattern, r->corners, cv::CALIB_CB_NORMALIZE_IMAGE);
+	if (!job.sbFirst)
+		sb();
 }
 
 SearchResult runSearch(const SearchJob &job)
@@ -567,6 +578,7 @@ Detection::Failure Detector::search(const cv::Mat &grey, const Search &search,
 	job.stage = options_.method == DetectorOptions::Method::SectorBased ? SearchJob::Stage::SBOnly
 									    : SearchJob::Stage::Fast;
 	job.quickCheck = !search.exhaustive;
+	job.sbFirst = search.exhaustive;
 	job.adaptive = options_.adaptiveThreshold;
 	job.fallbackToSB = options_.fallbackToSB;
 	job.fallbackLatestStart = search.deadline - msDuration(options_.fallbackMinBudgetMs);

@@ -9,7 +9,12 @@
 // Prints median and max per class, and how often each found a board / timed out.
 // Plain OpenCV is timed on all board frames but only a few cluttered ones (it
 // takes seconds each; on noise frames minutes) and none of the blank ones.
-// Targets: <= 8 ms median with a board, <= 10 ms median and <= 40 ms max without.
+//   gopro   — the 24 real GoPro HERO3+ fisheye frames (1000x750, 15x9 board),
+//             live options: detection, refinement and the grid check per frame.
+// Then the refinement alone (cornerSubPix, the saddle fit and the grid check)
+// of the 54 corners of each 1280x720 board frame.
+// Targets: <= 8 ms median with a board, <= 10 ms median and <= 40 ms max without;
+// refinement of 54 corners <= 2 ms.
 //
 //   bench_detect [--quick]
 
@@ -17,6 +22,7 @@
 #include <chrono>
 #include <cstdio>
 #include <cstring>
+#include <dirent.h>
 #include <ctime>
 #include <functional>
 #include <string>
@@ -27,6 +33,8 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "corner_integrity.h"
+#include "corner_refine.h"
 #include "detector.h"
 
 using namespace calibd;
@@ -100,6 +108,17 @@ cv::Mat clutter(cv::RNG &rng, cv::Size size)
 	rng.fill(noise, cv::RNG::NORMAL, 0, 6);
 	cv::add(img, noise, img);
 	return img;
+}
+
+// CPU time of the calling thread: what a single-threaded step costs, however
+// busy the machine is.
+double threadCpuMs(const std::function<void()> &f)
+{
+	timespec a{}, b{};
+	clock_gettime(CLOCK_THREAD_CPUTIME_ID, &a);
+	f();
+	clock_gettime(CLOCK_THREAD_CPUTIME_ID, &b);
+	return (b.tv_sec - a.tv_sec) * 1e3 + (b.tv_nsec - a.tv_nsec) * 1e-6;
 }
 
 double runMs(const std::function<void()> &f)
@@ -199,6 +218,74 @@ int main(int argc, char **argv)
 	bench(blank, &on, &pn, 0);
 	bench(cluttered, &oc, &pc, quick ? 2 : 6);
 
+	// The real fisheye frames, through a detector for their 15x9 board.
+	std::vector<cv::Mat> gopro;
+	const std::string goproDir = std::string(CALIBD_TEST_DATA) + "/gopro-hero3plus-fisheye";
+	if (DIR *dir = opendir(goproDir.c_str())) {
+		std::vector<std::string> files;
+		while (dirent *e = readdir(dir))
+			if (std::strstr(e->d_name, ".JPG"))
+				files.push_back(goproDir + "/" + e->d_name);
+		closedir(dir);
+		std::sort(files.begin(), files.end());
+		for (const auto &f : files)
+			gopro.push_back(cv::imread(f, cv::IMREAD_GRAYSCALE));
+	}
+	Stats og, pg;
+	{
+		const PatternSpec p15 = *PatternSpec::parse("chessboard:15x9:0.026", &err);
+		const Detector det15(p15);
+		for (int r = 0; r < reps; ++r)
+			for (const auto &f : gopro) {
+				for (int i = 0; i < 20000 && (det15.searching() || det15.fallbackSearching()); ++i)
+					std::this_thread::sleep_for(std::chrono::milliseconds(1));
+				Detection d;
+				const double c0 = cpuMs();
+				og.ms.push_back(runMs([&] { d = det15.detect(f); }));
+				og.cpu.push_back(cpuMs() - c0);
+				og.found += d.found;
+				og.timeouts += d.failure == Detection::Failure::Timeout;
+			}
+		for (const auto &f : gopro) {
+			std::vector<cv::Point2f> corners;
+			bool found = false;
+			pg.ms.push_back(runMs([&] {
+				found = cv::findChessboardCorners(f, p15.size(), corners);
+				if (found)
+					cv::cornerSubPix(f, corners, cv::Size(11, 11), cv::Size(-1, -1),
+							 cv::TermCriteria(cv::TermCriteria::EPS | cv::TermCriteria::COUNT, 30, 0.001));
+			}));
+			pg.found += found;
+		}
+	}
+
+	// Refinement alone: from the corners found, moved by up to a pixel (an
+	// estimate from the downscaled search), with and without the saddle fit.
+	Stats refineFit, refineSubPix, gridCheck;
+	{
+		cv::RNG jitter(5);
+		for (const auto &f : board) {
+			const Detection d = det.detect(f);
+			if (!d.found)
+				continue;
+			for (int r = 0; r < 5 * reps; ++r) {
+				std::vector<cv::Point2f> start = d.corners;
+				for (auto &c : start)
+					c += cv::Point2f(jitter.uniform(-1.f, 1.f), jitter.uniform(-1.f, 1.f));
+				CornerRefineOptions ro;
+				std::vector<int> w = fitHalfWindows(start, 9, 6, f.size(), ro);
+				std::vector<cv::Point2f> c = start;
+				refineFit.ms.push_back(threadCpuMs([&] { refineCorners(f, 9, 6, w, ro, &c); }));
+				gridCheck.ms.push_back(threadCpuMs([&] {
+					enforceGrid(f, 9, 6, start, ro, GridCheckOptions{}, &w, &c);
+				}));
+				ro.saddleFit = false;
+				c = start;
+				refineSubPix.ms.push_back(threadCpuMs([&] { refineCorners(f, 9, 6, w, ro, &c); }));
+			}
+		}
+	}
+
 	std::printf("1280x720 frames, detection time per frame in ms (ours: %d runs per frame; "
 		    "plain: cv::findChessboardCorners, default flags, full resolution, 1 run)\n",
 		    reps);
@@ -207,6 +294,12 @@ int main(int argc, char **argv)
 	report("board", ob, pb);
 	report("blank", on, pn);
 	report("clutter", oc, pc);
+	std::printf("1000x750 real fisheye frames (15x9 board); plain: findChessboardCorners + cornerSubPix 11x11\n");
+	report("gopro", og, pg);
+	std::printf("refinement of 54 corners at 1280x720 (thread CPU time): cornerSubPix + saddle fit median %.3f ms (max %.3f), "
+		    "cornerSubPix alone %.3f ms, grid check %.3f ms (max %.3f); target <= 2 ms %s\n",
+		    refineFit.median(), refineFit.max(), refineSubPix.median(), gridCheck.median(), gridCheck.max(),
+		    refineFit.median() <= 2.0 ? "ok" : "MISSED");
 	Stats none = on;
 	none.ms.insert(none.ms.end(), oc.ms.begin(), oc.ms.end());
 	std::printf("longest wait for an abandoned search to end before the next frame: %.0f ms\n",
