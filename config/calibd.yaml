@@ -63,7 +63,9 @@ cameras:
       fallback_sb: true
       max_search_width: 640    # search a downscaled copy of wider frames; 0 = never
       time_budget_ms: 40
-      border_margin_squares: 0.5
+      # Corners closer to the border than this (in squares) make a board partial;
+      # at 0 only the refinement window decides (it shrinks to fit in the image).
+      border_margin_squares: 0
     solver:
       fix_skew: true
       fix_k3: false

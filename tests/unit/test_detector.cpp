@@ -556,3 +556,22 @@ TEST(Detection, FailureNames)
 	EXPECT_STREQ(detectionFailureName(Detection::Failure::Partial), "partial");
 	EXPECT_STREQ(detectionFailureName(Detection::Failure::Timeout), "timeout");
 }
+
+TEST(Detector, StillsAreSearchedAtFullResolutionWhenTheDownscaledCopyFails)
+{
+	// A small board in a 1280x960 frame: 11 px squares, 5.5 px on the 640-wide
+	// search copy, too small there.
+	const cv::Matx33d H = boardHomography({ 500.3, 400.6 }, 11.0, 3.0, 0.0);
+	const cv::Mat img = renderBoard({ 1280, 960 }, H, 9, 6, 2);
+	const auto truth = trueCorners(H, 9, 6);
+	DetectorOptions live = roomy();
+	live.exhaustiveFromBudgetMs = 1e9; // the same budget, searched as a live frame
+	const Detection a = Detector(board9x6(), live).detect(img);
+	const Detection b = Detector(board9x6(), roomy()).detect(img);
+	EXPECT_FALSE(a.found) << "the downscaled search found the board: the case tests nothing";
+	ASSERT_TRUE(b.found) << detectionFailureName(b.failure);
+	double maxErr = 0.0;
+	for (size_t k = 0; k < truth.size(); ++k)
+		maxErr = std::max(maxErr, cv::norm(b.corners[k] - truth[k]));
+	EXPECT_LT(maxErr, 0.15);
+}
