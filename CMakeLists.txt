@@ -13,7 +13,9 @@ endif()
 option(CALIBD_BUILD_TESTS "Build the test suite" ON)
 option(CALIBD_BUILD_BENCH "Build the benchmarks" ON)
 option(CALIBD_WITH_LIBCAMERA "Build the libcamera driver when libcamera is found" ON)
-option(CALIBD_WERROR "Treat warnings as errors" ON)
+# Off for anyone else's build (a packager's compiler may warn where ours does not); the
+# project's presets and CI turn it on.
+option(CALIBD_WERROR "Treat warnings as errors" OFF)
 option(CALIBD_FUZZ "Build the libFuzzer targets (needs clang)" OFF)
 set(CALIBD_SANITIZE "" CACHE STRING "Sanitizers to build with: address,undefined | thread | empty")
 

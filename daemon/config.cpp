@@ -128,7 +128,7 @@ public:
 		for (const char *c : choices) {
 			if (s == c)
 				return i;
-			list += (list.empty() ? "" : "|") + std::string(c);
+			list.append(list.empty() ? "" : "|").append(c);
 			i++;
 		}
 		fail(map[key], join(path, key), "unknown value '" + s + "' (expected " + list + ")");

@@ -127,7 +127,7 @@ std::string describeSizes(const std::vector<FrameSizeDesc> &sizes)
 		if (!s.fps.empty()) {
 			out += "@";
 			for (size_t i = 0; i < s.fps.size(); ++i)
-				out += (i ? "/" : "") + formatFps(s.fps[i]);
+				out.append(i ? "/" : "").append(formatFps(s.fps[i]));
 		}
 	}
 	return out;
