@@ -1,0 +1,12 @@
+# Style checks on the source tree (label `style`): no function over 80 lines in
+# core/, drivers/, daemon/ and pipeline/ beyond those in function_length.allow.
+find_package(Python3 COMPONENTS Interpreter)
+if(NOT Python3_FOUND)
+  return()
+endif()
+add_test(NAME style_function_length
+         COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/scripts/check_function_length.py
+                 --root ${PROJECT_SOURCE_DIR} --allow ${CMAKE_CURRENT_SOURCE_DIR}/function_length.allow)
+add_test(NAME style_function_length_scanner
+         COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/test_function_length.py)
+set_tests_properties(style_function_length style_function_length_scanner PROPERTIES LABELS style TIMEOUT 60)
