@@ -13,8 +13,9 @@ braces, so multi-line signatures, constructor initializer lists, lambdas (counte
 the function around them) and member functions defined inside a class are handled.
 
 The allow-list has one line per excused function: `PATH QUALIFIED_NAME LINES`, `#`
-comments. An excused function fails again when it grows past the LINES it was
-listed with; a listed function now short enough is reported as one to remove.
+comments (a function moved to another file still matches its line by name). An
+excused function fails again when it grows past the LINES it was listed with; a
+listed function now short enough is reported as one to remove.
 """
 import argparse
 import os
@@ -338,6 +339,9 @@ def main():
     seen = set()
     for rel, name, first, length in long_ones:
         key = (rel, name)
+        if key not in allowed:  # moved to another file: the name alone, when it is listed once
+            moved = [k for k in allowed if k[1] == name and k not in seen]
+            key = moved[0] if len(moved) == 1 else key
         seen.add(key)
         limit = allowed.get(key)
         if limit is None:
