@@ -28,7 +28,7 @@ import time
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from harness import (SKIP, Daemon, Failure, Watcher, camera_yaml, check_opencv_yaml, data_copy,  # noqa: E402
-                     error_lines, request, wait_until)
+                     error_lines, request, scaled, wait_until)
 
 # Beyond this many views a round starts with a reset, so the solves stay short.
 MAX_VIEWS = 40
@@ -157,7 +157,7 @@ def kill9(args):
 
             w = Watcher(d.socket)
             w.start()
-            w.ready.wait(10)
+            w.ready.wait(scaled(10))
             saver = Saver(d, w, rng)
             saver.start()
             time.sleep(rng.uniform(args.min_delay, args.max_delay))
@@ -165,8 +165,8 @@ def kill9(args):
                 in_flight = saver.in_flight
                 d.kill9()
             saver.stop_flag.set()
-            w.join(10)
-            saver.join(40)
+            w.join(scaled(10))
+            saver.join(scaled(40))
             if saver.error:
                 raise Failure(f"round {rnd}: {saver.error}")
             counts["rounds"] += 1

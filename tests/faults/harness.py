@@ -9,7 +9,11 @@ import signal
 import socket
 import subprocess
 import threading
+import sys
 import time
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
+from timescale import scaled, time_scale  # noqa: E402,F401
 
 PATTERN = "chessboard:9x6:0.025"
 SKIP = 77
@@ -20,6 +24,8 @@ class Failure(Exception):
 
 
 def wait_until(pred, timeout, step=0.05, what="condition"):
+    """pred()'s first true value; fails after timeout seconds scaled to the machine's speed."""
+    timeout = scaled(timeout)
     end = time.monotonic() + timeout
     last = None
     while time.monotonic() < end:
@@ -27,7 +33,7 @@ def wait_until(pred, timeout, step=0.05, what="condition"):
         if last:
             return last
         time.sleep(step)
-    raise Failure(f"timed out after {timeout}s waiting for {what} (last: {last!r})")
+    raise Failure(f"timed out after {timeout:.0f}s (time x{time_scale():.1f}) waiting for {what} (last: {last!r})")
 
 
 def data_copy(src, dst):
@@ -100,7 +106,7 @@ class Daemon:
         if self.alive():
             self.proc.send_signal(signal.SIGTERM)
             try:
-                self.proc.wait(timeout)
+                self.proc.wait(scaled(timeout))
             except subprocess.TimeoutExpired:
                 self.proc.kill()
                 self.proc.wait()
@@ -122,7 +128,7 @@ class Daemon:
 def request(path, obj, timeout=30):
     """One request on a fresh connection; the parsed reply (None if the peer hung up)."""
     with socket.socket(socket.AF_UNIX, socket.SOCK_STREAM) as s:
-        s.settimeout(timeout)
+        s.settimeout(scaled(timeout))
         s.connect(path)
         s.sendall(json.dumps(obj).encode() + b"\n")
         data = b""

@@ -15,6 +15,8 @@
 
 #include <gtest/gtest.h>
 #include <opencv2/imgcodecs.hpp>
+
+#include "time_scale.h"
 #include <opencv2/imgproc.hpp>
 #include <opencv2/videoio.hpp>
 
@@ -248,7 +250,7 @@ TEST(ReplaySource, StopInterruptsPacingPromptly)
 	const auto t0 = std::chrono::steady_clock::now();
 	src->stop();
 	const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-	EXPECT_LT(ms, 500.0);
+	EXPECT_LT(ms, calibd::test::scaled(500.0));
 	EXPECT_EQ(sink.names.size(), 1u);
 	EXPECT_EQ(sink.ends, 0); // stopped, not ended
 	src->close();
@@ -317,7 +319,7 @@ TEST(ReplaySource, UnpacedVideoSessionIsLosslessWithVideoTimestamps)
 	const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 	src->stop();
 	ASSERT_EQ(sink.timestamps.size(), 13u);
-	EXPECT_LT(elapsed, 5.0);
+	EXPECT_LT(elapsed, calibd::test::scaled(5.0));
 	// Exactly half a second apart, whatever the delivery took.
 	for (size_t i = 1; i < sink.timestamps.size(); ++i)
 		EXPECT_NEAR((sink.timestamps[i] - sink.timestamps[i - 1]) * 1e-9, 0.5, 1e-6) << i;

@@ -383,9 +383,12 @@ TEST(ControlServer, DeferredReplyKeepsRequestOrder)
 	// A client that hangs up while its reply is pending is cleaned up once the
 	// reply comes; a reply for an unknown client is refused.
 	int fd2 = connectTo(h.path());
+	const uint64_t before = h.lastDeferred;
 	sendAll(fd2, protocol::encodeLine({ { "v", 1 }, { "cmd", "calibrate" } }));
-	std::this_thread::sleep_for(100ms);
+	for (int i = 0; i < 500 && h.lastDeferred == before; ++i) // until the server has taken the request
+		std::this_thread::sleep_for(10ms);
 	const uint64_t gone = h.lastDeferred;
+	ASSERT_NE(gone, before);
 	close(fd2);
 	std::this_thread::sleep_for(100ms);
 	h.sync([&] { return h.server().reply(gone, protocol::okReply()); });

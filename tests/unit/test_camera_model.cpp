@@ -5,6 +5,7 @@
 #include <opencv2/calib3d.hpp>
 
 #include "camera_model.h"
+#include "time_scale.h"
 
 using namespace calibd;
 
@@ -180,7 +181,7 @@ TEST(CameraModel, UndistortReportsFailureWithoutHanging)
 	}
 	const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
 	EXPECT_EQ(refused, total);
-	EXPECT_LT(ms, 5000.0); // bounded iterations: no hang
+	EXPECT_LT(ms, calibd::test::scaled(5000.0)); // bounded iterations: no hang
 	// Inside the invertible region it still works.
 	cv::Point2d xy;
 	EXPECT_TRUE(m.undistort({ 640 + 800 * 0.3, 360 }, &xy));
