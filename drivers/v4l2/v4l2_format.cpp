@@ -142,7 +142,7 @@ std::string describeOffered(const std::vector<FormatDesc> &offered)
 	std::string others;
 	for (const FormatDesc &f : offered) {
 		if (!isSupportedFourcc(f.fourcc)) {
-			others += (others.empty() ? "" : ",") + fourccToString(f.fourcc);
+			others.append(others.empty() ? "" : ",").append(fourccToString(f.fourcc));
 			continue;
 		}
 		const std::string sizes = describeSizes(f.sizes);
@@ -150,7 +150,7 @@ std::string describeOffered(const std::vector<FormatDesc> &offered)
 		if (it == groups.end())
 			groups.emplace_back(fourccToString(f.fourcc), sizes);
 		else
-			it->first += "/" + fourccToString(f.fourcc);
+			it->first.append("/").append(fourccToString(f.fourcc));
 	}
 	std::string out;
 	for (const auto &[names, sizes] : groups)
@@ -173,10 +173,10 @@ std::optional<FormatChoice> selectFormat(const std::vector<FormatDesc> &offered,
 	if (req.fourcc)
 		asked += fourccToString(req.fourcc);
 	if (req.width || req.height)
-		asked += (asked.empty() ? "" : " ") + (req.width ? std::to_string(req.width) : "*") + "x" +
-			 (req.height ? std::to_string(req.height) : "*");
+		asked.append(asked.empty() ? "" : " ").append(req.width ? std::to_string(req.width) : "*").append("x")
+			.append(req.height ? std::to_string(req.height) : "*");
 	if (req.fps > 0)
-		asked += (asked.empty() ? "" : " ") + std::string("@") + formatFps(req.fps) + "fps";
+		asked.append(asked.empty() ? "@" : " @").append(formatFps(req.fps)).append("fps");
 	if (asked.empty())
 		asked = "any format";
 
