@@ -16,7 +16,7 @@ if(Python3_FOUND AND TARGET calibd)
 
   add_test(NAME faults_kill9 COMMAND ${Python3_EXECUTABLE} ${FAULTS_PY} ${FAULTS_ARGS}
                                      kill9 --rounds ${CALIBD_FAULT_ROUNDS})
-  set_tests_properties(faults_kill9 PROPERTIES LABELS faults TIMEOUT 900)
+  set_tests_properties(faults_kill9 PROPERTIES LABELS faults TIMEOUT 900 COST 300) # long: started early
 
   foreach(t disk-full read-only)
     string(REPLACE "-" "_" name ${t})
@@ -26,5 +26,5 @@ if(Python3_FOUND AND TARGET calibd)
 
   add_test(NAME soak_short COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/soak.py ${FAULTS_ARGS}
                                    --seconds 60 --sample 3)
-  set_tests_properties(soak_short PROPERTIES LABELS soak TIMEOUT 300)
+  set_tests_properties(soak_short PROPERTIES LABELS soak TIMEOUT 300 COST 100)
 endif()

@@ -16,7 +16,7 @@ if(TARGET calibd)
   add_dependencies(test_gate_sequence calibd)
 endif()
 add_test(NAME gate_sequence COMMAND test_gate_sequence)
-set_tests_properties(gate_sequence PROPERTIES LABELS gate TIMEOUT 1200)
+set_tests_properties(gate_sequence PROPERTIES LABELS gate TIMEOUT 1200 COST 800) # long: started early
 
 add_executable(test_gate_cross_validation test_gate_cross_validation.cpp)
 target_link_libraries(test_gate_cross_validation PRIVATE calibd_core GTest::gtest_main)
