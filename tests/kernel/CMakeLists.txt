@@ -40,7 +40,10 @@ add_test(NAME kernel_suite
           --data ${CALIBD_TEST_DATA}/opencv-left
           --source-dir ${PROJECT_SOURCE_DIR}
           --tests "${KTEST_LIST}")
-set_tests_properties(kernel_suite PROPERTIES LABELS kernel FIXTURES_SETUP kernel_results TIMEOUT 1500)
+# The script stops a stuck guest itself (its limits grow with how slow the guest
+# runs); this is only the last guard.
+# COST: the longest test, started first so that the rest of a parallel run overlaps it.
+set_tests_properties(kernel_suite PROPERTIES LABELS kernel FIXTURES_SETUP kernel_results TIMEOUT 3600 COST 1000)
 foreach(name ${KTEST_NAMES})
   add_test(NAME kernel_${name}
     COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/check_result.sh ${KTEST_RESULTS} ${name})

@@ -1,7 +1,8 @@
 #!/bin/busybox sh
 # /init of the kernel-test initramfs: load vivid (and vimc), fake the udev data
-# libcamera needs, run each test under a timeout, print one result line per test
-# on the serial console, power off.
+# libcamera needs, run each test under a timeout scaled by how slow the guest runs
+# at that moment, print a start line (read by the host's watchdog) and one result
+# line per test on the serial console, power off.
 /bin/busybox --install -s /bin
 export PATH=/bin:/sbin
 mkdir -p /proc /sys /dev /run /tmp
@@ -46,10 +47,17 @@ for t in $(cat /tests.txt); do
 			continue
 		fi ;;
 	esac
+	# How starved this guest is right now (a fixed workload against an idle guest's
+	# time): the test's time limits, and this timeout, grow by that factor.
+	speed=$(/bin/calibd_ktest speed 2>/dev/null)
+	scale=$(echo "$speed" | awk '{ s = $2 } END { print (s >= 1) ? s : 1 }')
+	limit=$(awk -v t="$TIMEOUT" -v s="$scale" 'BEGIN {printf "%d", t * s + 0.5}')
+	export CALIBD_KTEST_TIME_SCALE="$scale"
+	echo "CALIBD-KTEST-START $t $limit workload ${speed%% *} ms, time x$scale"
 	start=$(date +%s)
 	case "$t" in
-	bench_capture_replay) timeout -s KILL "$TIMEOUT" /bin/bench_capture --benchmark_min_time=0.2 >/tmp/$t.log 2>&1 ;;
-	*) timeout -s KILL "$TIMEOUT" /bin/calibd_ktest "$t" /data/opencv-left >/tmp/$t.log 2>&1 ;;
+	bench_capture_replay) timeout -s KILL "$limit" /bin/bench_capture --benchmark_min_time=0.2 >/tmp/$t.log 2>&1 ;;
+	*) timeout -s KILL "$limit" /bin/calibd_ktest "$t" /data/opencv-left >/tmp/$t.log 2>&1 ;;
 	esac
 	rc=$?
 	secs=$(( $(date +%s) - start ))
@@ -61,11 +69,11 @@ for t in $(cat /tests.txt); do
 	case $rc in
 	0) status=PASS ;;
 	77) status=SKIP ;;
-	137) status=FAIL; detail="killed after ${TIMEOUT}s; $detail" ;;
+	137) status=FAIL; detail="killed after ${limit}s (${TIMEOUT}s x$scale); $detail" ;;
 	*) status=FAIL; detail="exit $rc; $detail" ;;
 	esac
 	[ -n "$detail" ] || detail="$(tail -n 1 /tmp/$t.log)"
-	echo "CALIBD-KTEST $t $status ${secs}s $detail"
+	echo "CALIBD-KTEST $t $status ${secs}s (time x$scale) $detail"
 done
 echo "CALIBD-KTEST-DONE"
 sync

@@ -39,7 +39,7 @@ int benchLiveCapture()
 		return result(kFail, "start: " + src->lastError());
 	{
 		std::unique_lock lock(m);
-		cv.wait_for(lock, std::chrono::seconds(30), [&] { return frames >= want; });
+		cv.wait_for(lock, std::chrono::duration<double>(scaled(30.0)), [&] { return frames >= want; });
 	}
 	const double seconds = monotonicSeconds() - t0;
 	src->stop();
@@ -68,7 +68,7 @@ int benchLiveCapture()
 		double convUs = 0.0;
 		int n = 0;
 		const double v0 = monotonicSeconds();
-		for (int i = 0; i < 20 && monotonicSeconds() - v0 < 30.0; ++i) {
+		for (int i = 0; i < 20 && monotonicSeconds() - v0 < scaled(30.0); ++i) {
 			if (!vc.grab())
 				break;
 			const auto a = std::chrono::steady_clock::now();

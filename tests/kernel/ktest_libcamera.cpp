@@ -61,7 +61,7 @@ Run capture(const std::string &uri, int want)
 	}
 	{
 		std::unique_lock lock(m);
-		cv.wait_for(lock, std::chrono::seconds(40), [&] { return run.frames >= want; });
+		cv.wait_for(lock, std::chrono::duration<double>(scaled(40.0)), [&] { return run.frames >= want; });
 	}
 	src->stop();
 	run.provenance = src->provenance();

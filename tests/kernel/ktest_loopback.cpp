@@ -234,7 +234,7 @@ int testLoopback(const std::string &dataDir)
 	const double t0 = monotonicSeconds();
 	for (size_t i = 0; i < images.size() && failure.empty(); ++i) {
 		current = static_cast<int>(i);
-		const double deadline = monotonicSeconds() + 20.0;
+		const double deadline = monotonicSeconds() + scaled(20.0);
 		for (;;) {
 			{
 				std::unique_lock lock(mutex);
@@ -288,9 +288,9 @@ int testLoopback(const std::string &dataDir)
 	}
 	char detail[512];
 	std::snprintf(detail, sizeof(detail),
-		      "%zu images looped in %.1f s (%llu frames, %llu unmatched, gaps %llu); %d views; live fx %.6f fy %.6f "
-		      "cx %.6f cy %.6f rms %.4f; offline fx %.6f; worst relative difference %.2e",
-		      images.size(), loopS, static_cast<unsigned long long>(framesSeen),
+		      "%zu images looped in %.1f s (time x%.1f; %llu frames, %llu unmatched, gaps %llu); %d views; live fx "
+		      "%.6f fy %.6f cx %.6f cy %.6f rms %.4f; offline fx %.6f; worst relative difference %.2e",
+		      images.size(), loopS, timeScale(), static_cast<unsigned long long>(framesSeen),
 		      static_cast<unsigned long long>(framesMatchingNothing),
 		      static_cast<unsigned long long>(counters.sequenceGaps), live.found, live.calibration->model.fx(),
 		      live.calibration->model.fy(), live.calibration->model.cx(), live.calibration->model.cy(),

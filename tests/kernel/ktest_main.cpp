@@ -1,6 +1,7 @@
 // calibd_ktest: the driver tests that run inside the qemu guest (see run_kernel_tests.sh).
 // Usage: calibd_ktest <test> [data dir]; exit 0 pass, 1 fail, 77 skip; the last
-// "DETAIL:" line is the result's detail.
+// "DETAIL:" line is the result's detail. `calibd_ktest speed` prints the time of a
+// fixed workload (ms) and how many times slower than an idle guest that is.
 
 #include <cstdio>
 #include <cstring>
@@ -40,6 +41,13 @@ int main(int argc, char **argv)
 #endif
 		{ "bench_live_capture", [] { return benchLiveCapture(); } },
 	};
+	if (argc >= 2 && std::strcmp(argv[1], "speed") == 0) {
+		// "<workload ms> <time scale>": the guest init scales each test's timeout by it.
+		double ms = 0.0;
+		const double scale = measuredTimeScale(&ms);
+		std::printf("%.1f %.2f\n", ms, scale);
+		return 0;
+	}
 	if (argc < 2 || std::strcmp(argv[1], "list") == 0) {
 		for (const auto &[name, fn] : tests)
 			std::printf("%s\n", name.c_str());

@@ -7,8 +7,14 @@
 #include <time.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <cstdio>
+#include <cstdlib>
+#include <vector>
+
+#include <opencv2/core.hpp>
+#include <opencv2/imgproc.hpp>
 
 #include "unique_fd.h"
 #include "v4l2_device.h"
@@ -105,6 +111,61 @@ double monotonicSeconds()
 	timespec ts {};
 	clock_gettime(CLOCK_MONOTONIC, &ts);
 	return ts.tv_sec + ts.tv_nsec * 1e-9;
+}
+
+namespace {
+
+// A fixed blur-and-sum workload, the kind of work the tests do (image filtering in
+// OpenCV, integer loops), and its time in an idle TCG guest on CI's kind of machine.
+constexpr double kIdleWorkloadMs = 30.0;
+
+double timeWorkloadOnce(const cv::Mat &src, cv::Mat *dst)
+{
+	const double t0 = monotonicSeconds();
+	uint64_t sum = 0;
+	for (int i = 0; i < 8; ++i) {
+		cv::GaussianBlur(src, *dst, cv::Size(5, 5), 1.2);
+		sum += static_cast<uint64_t>(cv::sum(*dst)[0]);
+	}
+	volatile uint64_t sink = sum;
+	(void)sink;
+	return (monotonicSeconds() - t0) * 1e3;
+}
+
+// The median of five runs, after a warm-up.
+double workloadMs()
+{
+	cv::Mat src(480, 640, CV_8UC1), dst;
+	cv::randu(src, 0, 255);
+	timeWorkloadOnce(src, &dst); // OpenCV's first calls set up its tables and threads
+	std::vector<double> runs;
+	for (int i = 0; i < 5; ++i)
+		runs.push_back(timeWorkloadOnce(src, &dst));
+	std::sort(runs.begin(), runs.end());
+	return runs[runs.size() / 2];
+}
+
+} // namespace
+
+double measuredTimeScale(double *workload)
+{
+	const double ms = workloadMs();
+	if (workload)
+		*workload = ms;
+	return std::max(1.0, ms / kIdleWorkloadMs);
+}
+
+double timeScale()
+{
+	static const double scale = [] {
+		if (const char *env = std::getenv("CALIBD_KTEST_TIME_SCALE")) {
+			const double v = std::atof(env);
+			if (v >= 1.0)
+				return v;
+		}
+		return measuredTimeScale();
+	}();
+	return scale;
 }
 
 } // namespace calibd::ktest

@@ -39,6 +39,17 @@ void resetVivid(const VividNodes &nodes);
 
 double monotonicSeconds();
 
+// How many times slower this machine runs now than an idle guest on CI's kind of
+// machine (at least 1): a fixed CPU workload timed against kIdleWorkloadMs, or
+// CALIBD_KTEST_TIME_SCALE when set (the guest init measures once per test and
+// passes it down). Every time limit is multiplied by it: a starved emulator must
+// not fail a test, only report slower figures.
+double timeScale();
+inline double scaled(double seconds) { return seconds * timeScale(); }
+// The scale measured now, ignoring CALIBD_KTEST_TIME_SCALE; *workload gets the
+// workload's median time, ms (the "speed" command prints both).
+double measuredTimeScale(double *workload = nullptr);
+
 // A FrameSource callback sink that records sequences, sizes and events.
 struct CaptureLog {
 	std::vector<uint64_t> sequences;

@@ -114,6 +114,29 @@ private:
 	double firstStddev_ = 0.0;
 };
 
+// Every buffer the driver handed over is accounted for: the first one after
+// STREAMON (dropped on purpose), then delivered or skipped as an error frame; and
+// every sequence number missing between two delivered frames is a counted driver
+// drop or error frame, never a frame calibd lost. "" when it holds.
+std::string checkAccounting(const V4l2Counters &k, size_t delivered, const std::vector<uint64_t> &seq)
+{
+	if (k.frames != delivered)
+		return "the source counted " + std::to_string(k.frames) + " frames, the callback saw " +
+		       std::to_string(delivered);
+	if (k.handled != k.frames + k.errorFrames + 1)
+		return "dequeued " + std::to_string(k.handled) + " buffers, accounted for " +
+		       std::to_string(k.frames + k.errorFrames + 1) + " (delivered " + std::to_string(k.frames) +
+		       ", error " + std::to_string(k.errorFrames) + ", first after STREAMON 1)";
+	uint64_t missing = 0;
+	for (size_t i = 1; i < seq.size(); ++i)
+		missing += seq[i] - seq[i - 1] - 1;
+	if (missing > k.sequenceGaps + k.errorFrames)
+		return std::to_string(missing) + " sequence numbers missing between delivered frames, only " +
+		       std::to_string(k.sequenceGaps) + " driver drops and " + std::to_string(k.errorFrames) +
+		       " error frames counted";
+	return "";
+}
+
 std::unique_ptr<V4l2Source> makeSource(const std::string &uri, std::string *error)
 {
 	std::unique_ptr<FrameSource> s = V4l2Source::create(uri, error);
@@ -140,18 +163,22 @@ int testCapture(const std::string &format, int width, int height)
 	if (src->start(c.frameCallback(), c.eventCallback()) < 0)
 		return result(kFail, "start: " + src->lastError());
 	const size_t want = 12;
-	const bool got = c.waitFrames(want, 30.0);
+	const double limitS = scaled(30.0);
+	const double t0 = monotonicSeconds();
+	const bool got = c.waitFrames(want, limitS);
 	src->stop();
+	const double seconds = monotonicSeconds() - t0;
 	const V4l2Counters k = src->v4l2Counters();
 	const auto prov = src->provenance();
 	src->close();
 	if (!got)
-		return result(kFail, "only " + std::to_string(c.count()) + " frames in 30 s");
+		return result(kFail, "only " + std::to_string(c.count()) + " frames in " + std::to_string(limitS) + " s");
 	if (std::string bad = c.check(width, height); !bad.empty())
 		return result(kFail, bad);
-	if (k.sequenceGaps != 0 || k.errorFrames != 0)
-		return result(kFail, "sequence gaps " + std::to_string(k.sequenceGaps) + ", error frames " +
-					     std::to_string(k.errorFrames));
+	// Drops inside an emulator are the guest's, not calibd's: they are reported, not
+	// asserted. What calibd controls is that every buffer is accounted for.
+	if (std::string bad = checkAccounting(k, c.count(), c.sequences()); !bad.empty())
+		return result(kFail, bad);
 	if (prov.at("format") != format || prov.at("width") != std::to_string(width))
 		return result(kFail, "provenance says " + prov.at("format") + " " + prov.at("width"));
 	if (c.firstStddev() < 1.0)
@@ -159,10 +186,11 @@ int testCapture(const std::string &format, int width, int height)
 	const auto seq = c.sequences();
 	char detail[256];
 	std::snprintf(detail, sizeof(detail),
-		      "%zu frames %s %dx%d @%s fps, seq %llu..%llu, gaps 0, errors 0, corrupt %llu, replaced %llu, "
-		      "handling mean %.0f us max %.0f us",
-		      seq.size(), format.c_str(), width, height, prov.at("fps").c_str(),
+		      "%zu frames %s %dx%d @%s fps in %.1f s (time x%.1f), seq %llu..%llu, all accounted for; "
+		      "benchmark: driver drops %llu, errors %llu, corrupt %llu, replaced %llu, handling mean %.0f us max %.0f us",
+		      seq.size(), format.c_str(), width, height, prov.at("fps").c_str(), seconds, timeScale(),
 		      static_cast<unsigned long long>(seq.front()), static_cast<unsigned long long>(seq.back()),
+		      static_cast<unsigned long long>(k.sequenceGaps), static_cast<unsigned long long>(k.errorFrames),
 		      static_cast<unsigned long long>(k.corruptFrames), static_cast<unsigned long long>(k.replacedFrames),
 		      k.handled ? k.handlingNsTotal / 1e3 / k.handled : 0.0, k.handlingNsMax / 1e3);
 	return result(kPass, detail);
@@ -180,13 +208,13 @@ int testDisconnect()
 		return result(kFail, "open: " + (src ? src->lastError() : error));
 	const SourceIdentity before = src->identity();
 	Collector c;
-	if (src->start(c.frameCallback(), c.eventCallback()) < 0 || !c.waitFrames(3, 20.0))
+	if (src->start(c.frameCallback(), c.eventCallback()) < 0 || !c.waitFrames(3, scaled(20.0)))
 		return result(kFail, "no frames before the disconnect: " + src->lastError());
 	if (int r = setControlByName(nodes.capture, "disconnect", 1); r < 0)
 		return result(kFail, "setting vivid's disconnect control failed: " + std::to_string(r));
 	const double t0 = monotonicSeconds();
-	if (!c.waitEvent(FrameSource::Event::Disconnected, 10.0))
-		return result(kFail, "no Disconnected event within 10 s of the unplug");
+	if (!c.waitEvent(FrameSource::Event::Disconnected, scaled(10.0)))
+		return result(kFail, "no Disconnected event within " + std::to_string(scaled(10.0)) + " s of the unplug");
 	const double reportS = monotonicSeconds() - t0;
 	src->stop();
 	src->close();
@@ -207,7 +235,7 @@ int testDisconnect()
 	c.clear();
 	if (src->start(c.frameCallback(), c.eventCallback()) < 0)
 		return result(kFail, "start after reconnect: " + src->lastError());
-	const bool again = c.waitFrames(5, 20.0);
+	const bool again = c.waitFrames(5, scaled(20.0));
 	src->stop();
 	src->close();
 	if (!again)

@@ -37,7 +37,11 @@ CACHE="$BUILD/kernel-cache"
 mkdir -p "$CACHE/debs" "$(dirname "$RESULTS")"
 rm -f "$RESULTS"
 QEMU="${CALIBD_KTEST_QEMU:-qemu-system-x86_64}"
-QEMU_TIMEOUT="${CALIBD_KTEST_QEMU_TIMEOUT:-900}"
+# Time limits: the guest scales each test's TEST_TIMEOUT by how slow it runs at
+# that moment and says so on a start line; the host stops qemu only when the guest
+# does not reach /init within BOOT_TIMEOUT or a test outlives its announced limit
+# by a minute, so a starved emulator takes longer instead of failing.
+BOOT_TIMEOUT="${CALIBD_KTEST_BOOT_TIMEOUT:-300}"
 TEST_TIMEOUT="${CALIBD_KTEST_TEST_TIMEOUT:-150}"
 
 log() { echo "kernel-tests: $*" >&2; }
@@ -161,7 +165,8 @@ fi
 LIBDIR=/usr/lib/x86_64-linux-gnu
 bins=("$KTEST")
 [ -n "$BENCH" ] && [ -x "$BENCH" ] && bins+=("$BENCH")
-for b in "${bins[@]}"; do cp "$b" "$STAGE/bin/"; done
+# Without their debug info: the initramfs is packed, loaded and unpacked on every run.
+for b in "${bins[@]}"; do strip --strip-debug -o "$STAGE/bin/$(basename "$b")" "$b" 2>/dev/null || cp "$b" "$STAGE/bin/"; done
 closure=("${bins[@]}")
 if [ -d "$LIBDIR/libcamera" ]; then
 	mkdir -p "$STAGE$LIBDIR"
@@ -186,13 +191,43 @@ INITRD="$BUILD/kernel-initramfs.cpio"
 	skip_all "cannot pack the initramfs"
 log "initramfs $(du -h "$INITRD" | cut -f1)"
 
+# Stops qemu (pid $1, started at $2) when the guest is stuck: no /init within
+# BOOT_TIMEOUT, or a test running past the limit its start line announced (+60 s).
+watch_guest() {
+	local pid="$1" deadline=$(( $2 + BOOT_TIMEOUT )) seen="" line now limit
+	while kill -0 "$pid" 2>/dev/null; do
+		sleep 1
+		now=$(date +%s)
+		line=$(tr -d '\r' < "$LOG" | grep -a -o -E 'CALIBD-KTEST-(BOOT|START|DONE).*' | tail -n 1)
+		if [ -n "$line" ] && [ "$line" != "$seen" ]; then
+			seen="$line"
+			log "+$(( now - $2 )) s: ${line#CALIBD-KTEST-}"
+			case "$line" in
+			CALIBD-KTEST-START*) limit=$(echo "$line" | awk '{ print $3 }'); deadline=$(( now + ${limit:-0} + 60 )) ;;
+			CALIBD-KTEST-DONE*) deadline=$(( now + 60 )) ;;
+			esac
+		fi
+		if [ "$now" -gt "$deadline" ]; then
+			log "guest stuck (last: ${seen:-no start line}); stopping qemu"
+			kill "$pid" 2>/dev/null
+			sleep 5
+			kill -9 "$pid" 2>/dev/null
+			return
+		fi
+	done
+}
+
 # 6. Boot. TCG only: KVM is not usable on these machines.
 LOG="$BUILD/kernel-console.log"
 log "booting under qemu (console log: $LOG)"
 started=$(date +%s)
-timeout --kill-after=10 "$QEMU_TIMEOUT" "$QEMU" -accel tcg -m 3072 -smp 1 -nographic -no-reboot \
+"$QEMU" -accel tcg -m 3072 -smp 1 -nographic -no-reboot \
 	-kernel "$VMLINUZ" -initrd "$INITRD" \
-	-append "console=ttyS0 panic=-1 quiet loglevel=3 rdinit=/init" </dev/null >"$LOG" 2>&1
+	-append "console=ttyS0 panic=-1 quiet loglevel=3 rdinit=/init" </dev/null >"$LOG" 2>&1 &
+qpid=$!
+trap 'kill "$qpid" 2>/dev/null' EXIT
+watch_guest "$qpid" "$started"
+wait "$qpid"
 qrc=$?
 log "qemu exited $qrc after $(( $(date +%s) - started )) s"
 
