@@ -104,19 +104,6 @@ bool StopOptions::isValid(std::string *error) const
 	return true;
 }
 
-nlohmann::json Guidance::toJson() const
-{
-	if (!valid)
-		return nullptr;
-	return { { "region", region },
-		 { "target_px", { target.x, target.y } },
-		 { "tilt_deg", { { "about_x", tiltAboutXDeg }, { "about_y", tiltAboutYDeg } } },
-		 { "distance_m", distance },
-		 { "predicted_worst_px", predictedWorstPx },
-		 { "gain", gain },
-		 { "text", text } };
-}
-
 std::vector<HypotheticalView> hypotheticalViews(const PatternSpec &pattern, const CameraModel &model, double distance,
 						double tiltDeg)
 {
@@ -305,21 +292,6 @@ std::string Assessment::brief() const
 	if (!done && guidance.valid)
 		s += "; next: " + guidance.text;
 	return s;
-}
-
-nlohmann::json Assessment::toJson() const
-{
-	nlohmann::json j;
-	j["done"] = done;
-	j["stop_reason"] = stopReason.empty() ? nlohmann::json(nullptr) : nlohmann::json(stopReason);
-	j["missing"] = missing;
-	j["warnings"] = warnings;
-	j["views"] = views;
-	j["focal_rel_sigma"] = maxRelativeFocalSigma;
-	j["uncertainty"] = uncertainty.toJson();
-	j["coverage"] = coverage.toJson();
-	j["guidance"] = guidance.toJson();
-	return j;
 }
 
 } // namespace calibd

@@ -3,8 +3,6 @@
 #include <string>
 #include <vector>
 
-#include <nlohmann/json.hpp>
-
 #include "calibration.h"
 #include "coverage.h"
 #include "pattern.h"
@@ -64,8 +62,6 @@ struct Guidance {
 	double predictedWorstPx = 0.0; // worst uncertainty with that view added
 	double gain = 0.0;      // relative drop of the worst uncertainty
 	std::string text;       // the sentence for the operator
-
-	nlohmann::json toJson() const;
 };
 
 // The assessment of one calibration, made after each solve.
@@ -89,9 +85,6 @@ struct Assessment {
 	explicit Assessment(Coverage c) : coverage(std::move(c)) {}
 
 	std::string brief() const;
-	// {"done", "stop_reason", "missing", "warnings", "views", "focal_rel_sigma",
-	//  "uncertainty": {...}, "coverage": {...}, "guidance": {...}}
-	nlohmann::json toJson() const;
 };
 
 // Assesses `calib` (the latest solve) with the views kept so far. `kept` may

@@ -210,22 +210,4 @@ bool Coverage::tiltRange(Tilt *min, Tilt *max) const
 	return true;
 }
 
-nlohmann::json Coverage::toJson() const
-{
-	nlohmann::json j;
-	j["views"] = views_;
-	j["grid"] = { { "cols", options_.gridCols }, { "rows", options_.gridRows }, { "counts", cells_ } };
-	j["occupied"] = occupiedCells();
-	j["corners_covered"] = imageCornersCovered();
-	j["missing_corners"] = missingImageCorners();
-	const auto p = progress();
-	j["progress"] = { { "x", p[0] }, { "y", p[1] }, { "size", p[2] }, { "skew", p[3] } };
-	Tilt lo, hi;
-	if (tiltRange(&lo, &hi))
-		j["tilt_deg"] = { { "about_x", { lo.aboutX, hi.aboutX } }, { "about_y", { lo.aboutY, hi.aboutY } } };
-	else
-		j["tilt_deg"] = nullptr;
-	return j;
-}
-
 } // namespace calibd

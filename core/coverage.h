@@ -5,7 +5,6 @@
 #include <string>
 #include <vector>
 
-#include <nlohmann/json.hpp>
 #include <opencv2/core/types.hpp>
 
 #include "calibration.h"
@@ -81,10 +80,6 @@ public:
 
 	const CoverageOptions &options() const { return options_; }
 	cv::Size imageSize() const { return imageSize_; }
-
-	// {"views", "grid": {"cols","rows","counts"}, "occupied", "corners_covered",
-	//  "missing_corners", "progress": {"x","y","size","skew"}, "tilt_deg": {...}}
-	nlohmann::json toJson() const;
 
 private:
 	PatternSpec pattern_;

@@ -11,21 +11,6 @@
 
 namespace calibd {
 
-nlohmann::json CrossValidation::toJson() const
-{
-	nlohmann::json j;
-	j["valid"] = valid;
-	if (!valid) {
-		j["error"] = error;
-		return j;
-	}
-	j["views"] = { { "even", evenViews }, { "odd", oddViews } };
-	j["model_diff_px"] = { { "mean", meanDiffPx }, { "worst", worstDiffPx }, { "worst_at", { worstAt.x, worstAt.y } } };
-	j["held_out_rms_px"] = { { "even_under_odd", rmsEvenUnderOdd }, { "odd_under_even", rmsOddUnderEven } };
-	j["fit_rms_px"] = { { "even", rmsEven }, { "odd", rmsOdd } };
-	return j;
-}
-
 double heldOutRms(const CameraModel &model, const PatternSpec &pattern, const std::vector<ViewObservation> &views)
 {
 	const std::vector<cv::Point3d> board = pattern.boardPoints();

@@ -4,7 +4,6 @@
 #include <string>
 #include <vector>
 
-#include <nlohmann/json.hpp>
 #include <opencv2/core/types.hpp>
 
 #include "calibrator.h"
@@ -45,8 +44,6 @@ struct CrossValidation {
 	// Each half's own RMS, for comparison.
 	double rmsEven = 0.0;
 	double rmsOdd = 0.0;
-
-	nlohmann::json toJson() const;
 };
 
 // Runs the two solves (with `calibrator`'s options) and compares them.

@@ -296,21 +296,6 @@ bool UncertaintyOptions::isValid(std::string *error) const
 	return true;
 }
 
-nlohmann::json ProjectionUncertainty::toJson() const
-{
-	nlohmann::json j;
-	j["valid"] = valid;
-	if (!valid)
-		return j;
-	j["worst_px"] = worstPx;
-	j["mean_px"] = meanPx;
-	j["worst_at"] = { worstAt.x, worstAt.y };
-	j["distance_m"] = distance;
-	j["grid"] = { gridCols, gridRows };
-	j["rotation_aligned"] = rotationAligned;
-	return j;
-}
-
 ProjectionGrid::ProjectionGrid(const CameraModel &model, int cols, int rows, bool alignRotation)
 	: cols_(std::max(cols, 2)), rows_(std::max(rows, 2))
 {

@@ -6,7 +6,6 @@
 #include <vector>
 
 #include <Eigen/Core>
-#include <nlohmann/json.hpp>
 #include <opencv2/core/types.hpp>
 
 #include "calibration.h"
@@ -101,8 +100,6 @@ struct ProjectionUncertainty {
 	int gridCols = 0;
 	int gridRows = 0;
 	std::vector<double> grid; // row-major gridRows x gridCols, px (NaN where the ray is undefined)
-
-	nlohmann::json toJson() const;
 };
 
 // Precomputed d(u,v)/d(intrinsics) at the rays through an image grid, so the

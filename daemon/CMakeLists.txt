@@ -3,7 +3,8 @@
 file(GLOB CALIBD_DAEMON_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
 add_library(calibd_daemon STATIC ${CALIBD_DAEMON_SOURCES})
 target_include_directories(calibd_daemon PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(calibd_daemon PUBLIC calibd_core calibd_drivers CLI11::CLI11 PkgConfig::SYSTEMD)
+target_link_libraries(calibd_daemon PUBLIC calibd_core calibd_drivers nlohmann_json::nlohmann_json CLI11::CLI11
+                      PkgConfig::SYSTEMD)
 
 add_executable(calibd bin/calibd_main.cpp)
 target_link_libraries(calibd PRIVATE calibd_daemon)

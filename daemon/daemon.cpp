@@ -1,5 +1,7 @@
 #include "daemon.h"
 
+#include <algorithm>
+#include <array>
 #include <cerrno>
 #include <csignal>
 #include <cstring>
@@ -14,8 +16,8 @@
 
 #include "atomic_file.h"
 #include "calibd_version.h"
-#include "calibration_json.h"
 #include "logging.h"
+#include "protocol_payloads.h"
 
 namespace calibd {
 
@@ -275,7 +277,8 @@ void Daemon::onMessages()
 		nlohmann::json &e = m.payload;
 		e["v"] = protocol::kVersion;
 		const std::string event = e.value("event", "");
-		if (event == "state" || event == "view_accepted" || event == "calibration")
+		if (event == protocol::event::kState || event == protocol::event::kViewAccepted ||
+		    event == protocol::event::kCalibration)
 			spdlog::debug("event {}", e.dump());
 		server_->broadcast(e);
 	}
@@ -409,40 +412,42 @@ std::string Daemon::summary() const
 
 Daemon::Outcome Daemon::handle(uint64_t client, const PeerInfo &peer, const protocol::Request &req)
 {
+	// The one dispatch table: protocol::kCommands names each command and says
+	// whether it acts on a camera; this binds its handler, entry for entry.
+	static constexpr std::array<Binding, protocol::kCommands.size()> kHandlers = { {
+		{ protocol::Command::Status, &Daemon::cmdStatus },
+		{ protocol::Command::Start, &Daemon::cmdStart },
+		{ protocol::Command::Stop, &Daemon::cmdStop },
+		{ protocol::Command::Capture, &Daemon::cmdCapture },
+		{ protocol::Command::Calibrate, &Daemon::cmdCalibrate },
+		{ protocol::Command::Save, &Daemon::cmdSave },
+		{ protocol::Command::Reset, &Daemon::cmdReset },
+		{ protocol::Command::Views, &Daemon::cmdViews },
+		{ protocol::Command::Discard, &Daemon::cmdDiscard },
+		{ protocol::Command::Snapshot, &Daemon::cmdSnapshot },
+		{ protocol::Command::Watch, &Daemon::cmdWatch },
+	} };
+	static_assert(std::equal(kHandlers.begin(), kHandlers.end(), protocol::kCommands.begin(),
+				 [](const Binding &b, const protocol::CommandSpec &c) { return b.command == c.command; }),
+		      "every command of protocol::kCommands needs its handler, in the same order");
+
 	spdlog::debug("control: pid {} uid {}: {}", peer.pid, peer.uid, req.cmd);
 	if (stopping_)
 		return replyError(code::kShuttingDown, "calibd is stopping");
-	if (req.cmd == "status")
-		return cmdStatus(req);
-	if (req.cmd == "watch")
-		return cmdWatch(req);
-
-	nlohmann::json error;
-	Camera *cam = selectCamera(req, &error);
-	if (!cam) {
-		Outcome out;
-		out.reply = std::move(error);
-		return out;
+	const size_t index = size_t(req.command);
+	if (index >= kHandlers.size())
+		return replyError(code::kUnknownCommand, "command '" + req.cmd + "' is not handled by this daemon");
+	Call call{ client, nullptr, req };
+	if (protocol::commandSpec(req.command).needsCamera) {
+		nlohmann::json error;
+		call.camera = selectCamera(req, &error);
+		if (!call.camera) {
+			Outcome out;
+			out.reply = std::move(error);
+			return out;
+		}
 	}
-	if (req.cmd == "start")
-		return cmdStart(*cam, req);
-	if (req.cmd == "stop")
-		return cmdStop(*cam, req);
-	if (req.cmd == "capture")
-		return cmdCapture(*cam, req);
-	if (req.cmd == "calibrate")
-		return cmdCalibrate(client, *cam, req);
-	if (req.cmd == "save")
-		return cmdSave(*cam, req);
-	if (req.cmd == "reset")
-		return cmdReset(*cam, req);
-	if (req.cmd == "views")
-		return cmdViews(*cam, req);
-	if (req.cmd == "discard")
-		return cmdDiscard(*cam, req);
-	if (req.cmd == "snapshot")
-		return cmdSnapshot(*cam, req);
-	return replyError(code::kUnknownCommand, "command '" + req.cmd + "' is not handled by this daemon");
+	return (this->*kHandlers[index].handler)(call);
 }
 
 Daemon::Camera *Daemon::selectCamera(const protocol::Request &req, nlohmann::json *error)
@@ -465,8 +470,9 @@ Daemon::Camera *Daemon::selectCamera(const protocol::Request &req, nlohmann::jso
 	return nullptr;
 }
 
-Daemon::Outcome Daemon::cmdStatus(const protocol::Request &req)
+Daemon::Outcome Daemon::cmdStatus(const Call &call)
 {
+	const protocol::Request &req = call.req;
 	nlohmann::json cams = nlohmann::json::array();
 	for (const Camera &c : cameras_) {
 		if (!req.camera.empty() && c.config.pipeline.name != req.camera)
@@ -475,63 +481,56 @@ Daemon::Outcome Daemon::cmdStatus(const protocol::Request &req)
 	}
 	if (!req.camera.empty() && cams.empty())
 		return replyError(code::kUnknownCamera, "no camera named '" + req.camera.substr(0, 64) + "'");
-	const auto uptime =
+	protocol::DaemonStatus daemon;
+	daemon.version = CALIBD_VERSION;
+	daemon.pid = ::getpid();
+	daemon.uptimeSec =
 		std::chrono::duration_cast<std::chrono::seconds>(std::chrono::steady_clock::now() - started_).count();
-	nlohmann::json daemon = { { "version", CALIBD_VERSION },
-				  { "pid", ::getpid() },
-				  { "uptime_s", uptime },
-				  { "config", config_.path },
-				  { "clients", server_->clientCount() },
-				  { "watchers", server_->watcherCount() },
-				  { "control", server_->counters() } };
-	return replyOk({ { "cameras", cams }, { "daemon", daemon } });
+	daemon.configPath = config_.path;
+	daemon.clients = server_->clientCount();
+	daemon.watchers = server_->watcherCount();
+	daemon.control = server_->counters();
+	return replyOk({ { "cameras", cams }, { "daemon", protocol::toJson(daemon) } });
 }
 
-Daemon::Outcome Daemon::cmdStart(Camera &cam, const protocol::Request &)
+Daemon::Outcome Daemon::cmdStart(const Call &call)
 {
 	std::string error;
-	if (cam.pipeline->startCapture(&error) < 0)
+	if (call.camera->pipeline->startCapture(&error) < 0)
 		return replyError(code::kNotReady, error);
-	return replyOk({ { "state", pipelineStateName(cam.pipeline->state()) } });
+	return replyOk({ { "state", pipelineStateName(call.camera->pipeline->state()) } });
 }
 
-Daemon::Outcome Daemon::cmdStop(Camera &cam, const protocol::Request &)
+Daemon::Outcome Daemon::cmdStop(const Call &call)
 {
-	cam.pipeline->stopCapture();
-	return replyOk({ { "state", pipelineStateName(cam.pipeline->state()) } });
+	call.camera->pipeline->stopCapture();
+	return replyOk({ { "state", pipelineStateName(call.camera->pipeline->state()) } });
 }
 
-Daemon::Outcome Daemon::cmdCapture(Camera &cam, const protocol::Request &)
+Daemon::Outcome Daemon::cmdCapture(const Call &call)
 {
-	cam.pipeline->requestCapture();
+	call.camera->pipeline->requestCapture();
 	return replyOk({ { "armed", true } });
 }
 
-Daemon::Outcome Daemon::cmdCalibrate(uint64_t client, Camera &cam, const protocol::Request &req)
+Daemon::Outcome Daemon::cmdCalibrate(const Call &call)
 {
+	const protocol::Request &req = call.req;
 	const auto wait = req.body.find("wait");
 	if (wait != req.body.end() && !wait->is_boolean())
 		return replyError(code::kBadRequest, "\"wait\" must be true or false");
 	if (wait != req.body.end() && !wait->get<bool>()) {
 		CalibrationError err;
-		cam.pipeline->calibrateNow(false, &err);
+		call.camera->pipeline->calibrateNow(false, &err);
 		return replyOk({ { "queued", true } });
 	}
 	// The solve runs on the pipeline's solver thread; this worker only waits for it
 	// so that the loop stays free. The reply comes back through the message queue.
-	workers_.push_back(std::async(std::launch::async, [this, client, id = req.id, p = cam.pipeline] {
+	workers_.push_back(std::async(std::launch::async, [this, client = call.client, id = req.id,
+							   p = call.camera->pipeline] {
 		CalibrationError err;
-		std::optional<Calibration> calib = p->calibrateNow(true, &err);
-		nlohmann::json r;
-		if (calib) {
-			r = okReply(id);
-			r["calibration"] = calibrationToJson(*calib);
-		} else {
-			r = errorReply(code::kNotReady,
-				       err.message.empty() ? "no calibration could be made" : err.message, id);
-			r["error"]["reason"] = calibrationErrorCodeName(err.code);
-		}
-		post(Message{ client, std::move(r) });
+		const std::optional<Calibration> calib = p->calibrateNow(true, &err);
+		post(Message{ client, protocol::calibrateReply(calib, err, id) });
 	}));
 	Outcome out;
 	out.deferred = true;
@@ -557,11 +556,12 @@ bool pathArgument(const protocol::Request &req, std::string *path, ControlServer
 
 } // namespace
 
-Daemon::Outcome Daemon::cmdSave(Camera &cam, const protocol::Request &req)
+Daemon::Outcome Daemon::cmdSave(const Call &call)
 {
+	Camera &cam = *call.camera;
 	std::string path, written, error;
 	Outcome bad;
-	if (!pathArgument(req, &path, &bad))
+	if (!pathArgument(call.req, &path, &bad))
 		return bad;
 	if (path.empty() && cam.config.pipeline.outputPath.empty())
 		return replyError(code::kBadRequest, "camera '" + cam.config.pipeline.name +
@@ -574,72 +574,46 @@ Daemon::Outcome Daemon::cmdSave(Camera &cam, const protocol::Request &req)
 	return replyOk({ { "written", written } });
 }
 
-Daemon::Outcome Daemon::cmdReset(Camera &cam, const protocol::Request &)
+Daemon::Outcome Daemon::cmdReset(const Call &call)
 {
-	cam.pipeline->reset();
+	call.camera->pipeline->reset();
 	return replyOk();
 }
 
-Daemon::Outcome Daemon::cmdViews(Camera &cam, const protocol::Request &req)
+Daemon::Outcome Daemon::cmdViews(const Call &call)
 {
+	const protocol::Request &req = call.req;
 	const auto corners = req.body.find("corners");
 	if (corners != req.body.end() && !corners->is_boolean())
 		return replyError(code::kBadRequest, "\"corners\" must be true or false");
 	const bool withCorners = corners != req.body.end() && corners->get<bool>();
-	const std::vector<View> views = cam.pipeline->views();
-	const std::optional<Calibration> calib = cam.pipeline->calibration();
-	nlohmann::json list = nlohmann::json::array();
-	for (const View &v : views) {
-		nlohmann::json j = { { "id", v.id },
-				     { "frame", v.frameName },
-				     { "sequence", v.sequence },
-				     { "reason", v.reason },
-				     { "gain", std::isfinite(v.gain) ? nlohmann::json(v.gain) : nlohmann::json(nullptr) },
-				     { "held_out", v.heldOut },
-				     { "frames", v.frames },
-				     { "accepted_unix_ms", v.acceptedUnixMs },
-				     { "image_size", { v.imageSize.width, v.imageSize.height } },
-				     { "corners", v.corners.size() } };
-		if (calib) {
-			for (size_t i = 0; i < calib->viewNames.size() && i < calib->perViewRms.size(); ++i) {
-				if (calib->viewNames[i] == v.frameName) {
-					j["rms"] = calib->perViewRms[i];
-					break;
-				}
-			}
-		}
-		if (withCorners) {
-			nlohmann::json pts = nlohmann::json::array();
-			for (const auto &p : v.corners)
-				pts.push_back({ p.x, p.y });
-			j["points"] = std::move(pts);
-		}
-		list.push_back(std::move(j));
-	}
-	return replyOk({ { "views", list } });
+	const std::vector<View> views = call.camera->pipeline->views();
+	const std::optional<Calibration> calib = call.camera->pipeline->calibration();
+	return replyOk({ { "views", protocol::viewList(views, calib ? &*calib : nullptr, withCorners) } });
 }
 
-Daemon::Outcome Daemon::cmdDiscard(Camera &cam, const protocol::Request &req)
+Daemon::Outcome Daemon::cmdDiscard(const Call &call)
 {
+	const protocol::Request &req = call.req;
 	auto it = req.body.find("view");
 	if (it == req.body.end())
 		it = req.body.find("view_id");
 	if (it == req.body.end() || !it->is_number_unsigned())
 		return replyError(code::kBadRequest, "discard needs \"view\": the id of a view (see `views`)");
 	const uint64_t id = it->get<uint64_t>();
-	if (!cam.pipeline->discard(id))
-		return replyError(code::kBadRequest, "camera '" + cam.config.pipeline.name + "' has no view " +
+	if (!call.camera->pipeline->discard(id))
+		return replyError(code::kBadRequest, "camera '" + call.camera->config.pipeline.name + "' has no view " +
 							     std::to_string(id));
 	return replyOk({ { "discarded", id } });
 }
 
-Daemon::Outcome Daemon::cmdSnapshot(Camera &cam, const protocol::Request &req)
+Daemon::Outcome Daemon::cmdSnapshot(const Call &call)
 {
 	std::string path;
 	Outcome bad;
-	if (!pathArgument(req, &path, &bad))
+	if (!pathArgument(call.req, &path, &bad))
 		return bad;
-	const auto png = cam.pipeline->snapshotPng();
+	const auto png = call.camera->pipeline->snapshotPng();
 	if (!png)
 		return replyError(code::kNotReady, "no frame has been seen yet");
 	if (!path.empty()) {
@@ -654,8 +628,9 @@ Daemon::Outcome Daemon::cmdSnapshot(Camera &cam, const protocol::Request &req)
 			 { "png", protocol::base64Encode(png->data(), png->size()) } });
 }
 
-Daemon::Outcome Daemon::cmdWatch(const protocol::Request &req)
+Daemon::Outcome Daemon::cmdWatch(const Call &call)
 {
+	const protocol::Request &req = call.req;
 	nlohmann::json names = nlohmann::json::array();
 	for (const Camera &c : cameras_)
 		names.push_back(c.config.pipeline.name);

@@ -63,20 +63,33 @@ private:
 	std::string summary() const;
 	void reapWorkers(bool all);
 
+	// One request being handled: who asked, and the camera it acts on (set when
+	// the command needs one, see protocol::CommandSpec::needsCamera).
+	struct Call {
+		uint64_t client;
+		Camera *camera;
+		const protocol::Request &req;
+	};
 	using Outcome = ControlServer::Outcome;
+	using Handler = Outcome (Daemon::*)(const Call &);
+	// A handler for each of protocol::kCommands, in its order.
+	struct Binding {
+		protocol::Command command;
+		Handler handler;
+	};
 	Outcome handle(uint64_t client, const PeerInfo &peer, const protocol::Request &req);
 	Camera *selectCamera(const protocol::Request &req, nlohmann::json *error);
-	Outcome cmdStatus(const protocol::Request &req);
-	Outcome cmdStart(Camera &cam, const protocol::Request &req);
-	Outcome cmdStop(Camera &cam, const protocol::Request &req);
-	Outcome cmdCapture(Camera &cam, const protocol::Request &req);
-	Outcome cmdCalibrate(uint64_t client, Camera &cam, const protocol::Request &req);
-	Outcome cmdSave(Camera &cam, const protocol::Request &req);
-	Outcome cmdReset(Camera &cam, const protocol::Request &req);
-	Outcome cmdViews(Camera &cam, const protocol::Request &req);
-	Outcome cmdDiscard(Camera &cam, const protocol::Request &req);
-	Outcome cmdSnapshot(Camera &cam, const protocol::Request &req);
-	Outcome cmdWatch(const protocol::Request &req);
+	Outcome cmdStatus(const Call &call);
+	Outcome cmdStart(const Call &call);
+	Outcome cmdStop(const Call &call);
+	Outcome cmdCapture(const Call &call);
+	Outcome cmdCalibrate(const Call &call);
+	Outcome cmdSave(const Call &call);
+	Outcome cmdReset(const Call &call);
+	Outcome cmdViews(const Call &call);
+	Outcome cmdDiscard(const Call &call);
+	Outcome cmdSnapshot(const Call &call);
+	Outcome cmdWatch(const Call &call);
 
 	DaemonConfig config_;
 	Notifier notifier_;

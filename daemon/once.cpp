@@ -6,9 +6,9 @@
 #include <nlohmann/json.hpp>
 #include <spdlog/spdlog.h>
 
-#include "calibration_json.h"
 #include "cross_validation.h"
 #include "logging.h"
+#include "protocol_payloads.h"
 
 namespace calibd {
 
@@ -107,7 +107,7 @@ int runOnce(OnceRequest request)
 
 	const nlohmann::json frames = status.value("frames", nlohmann::json::object());
 	if (request.json) {
-		nlohmann::json out = calibrationToJson(*calib);
+		nlohmann::json out = protocol::toJson(*calib);
 		out["frames"] = { { "total", frames.value("total", 0) },
 				  { "detected", frames.value("detected", 0) },
 				  { "accepted", calib->viewNames.size() },
@@ -121,7 +121,7 @@ int runOnce(OnceRequest request)
 		out["assessment"] = assessment;
 		out["uncertainty"] = assessment.is_object() ? assessment.value("uncertainty", nlohmann::json()) : nullptr;
 		out["guidance"] = assessment.is_object() ? assessment.value("guidance", nlohmann::json()) : nullptr;
-		out["held_out"] = heldOutCheck(request.pipeline, views).toJson();
+		out["held_out"] = protocol::toJson(heldOutCheck(request.pipeline, views));
 		out["provenance"] = calib->provenance;
 		printf("%s\n", out.dump(2).c_str());
 	} else {

@@ -9,9 +9,9 @@
 #include <spdlog/spdlog.h>
 
 #include "calibd_version.h"
-#include "calibration_json.h"
 #include "frame_source.h"
 #include "pipeline_impl.h"
+#include "protocol_payloads.h"
 
 namespace calibd {
 
@@ -719,10 +719,10 @@ void Pipeline::Impl::assess(const Calibration &c, const std::vector<View> &kept)
 	}
 	if (newWarning)
 		spdlog::warn("[{}] {}", cfg.name, a->warnings.front());
-	nlohmann::json ev = { { "event", "assessment" }, { "assessment", a->toJson() } };
+	nlohmann::json ev = { { "event", "assessment" }, { "assessment", protocol::toJson(*a) } };
 	emit(std::move(ev));
 	if (!a->done && a->guidance.valid)
-		emit({ { "event", "guidance" }, { "guidance", a->guidance.toJson() } });
+		emit({ { "event", "guidance" }, { "guidance", protocol::toJson(a->guidance) } });
 	if (newlyDone)
 		onDone(*a);
 }

@@ -7,6 +7,7 @@
 
 #include "atomic_file.h"
 #include "pipeline_impl.h"
+#include "protocol_payloads.h"
 
 namespace calibd {
 
@@ -285,7 +286,7 @@ std::optional<CalibrationError> Pipeline::lastError() const
 nlohmann::json Pipeline::assessment() const
 {
 	std::lock_guard lock(impl_->mutex);
-	return impl_->assessment ? impl_->assessment->toJson() : nlohmann::json(nullptr);
+	return impl_->assessment ? protocol::toJson(*impl_->assessment) : nlohmann::json(nullptr);
 }
 
 bool Pipeline::done() const

@@ -5,8 +5,8 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
-#include "calibration_json.h"
 #include "pipeline_impl.h"
+#include "protocol_payloads.h"
 
 namespace calibd {
 
@@ -90,7 +90,7 @@ void addOperatorView(const Assessment &a, nlohmann::json *j)
 	if (cov.tiltRange(&lo, &hi))
 		c["tilt_deg"] = { { "about_x", { lo.aboutX, hi.aboutX } }, { "about_y", { lo.aboutY, hi.aboutY } } };
 	(*j)["coverage"] = c;
-	(*j)["uncertainty"] = a.uncertainty.toJson();
+	(*j)["uncertainty"] = protocol::toJson(a.uncertainty);
 	(*j)["missing"] = a.missing;
 	if (!a.done && a.guidance.valid)
 		(*j)["guidance"] = a.guidance.text;
@@ -121,9 +121,9 @@ nlohmann::json Pipeline::status() const
 	j["timing_ms"] = { { "detect_median", Impl::median(d.detectTimes) },
 			   { "solve_median", Impl::median(d.solveTimes) },
 			   { "solve_last", d.lastSolveMs } };
-	j["calibration"] = d.calibration ? calibrationToJson(*d.calibration) : nlohmann::json(nullptr);
+	j["calibration"] = d.calibration ? protocol::toJson(*d.calibration) : nlohmann::json(nullptr);
 	j["done"] = d.doneReached;
-	j["assessment"] = d.assessment ? d.assessment->toJson() : nlohmann::json(nullptr);
+	j["assessment"] = d.assessment ? protocol::toJson(*d.assessment) : nlohmann::json(nullptr);
 	if (d.assessment)
 		addOperatorView(*d.assessment, &j);
 	if (d.lastError)

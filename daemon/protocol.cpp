@@ -4,9 +4,34 @@
 
 namespace calibd::protocol {
 
+namespace {
+
+constexpr bool tableInEnumOrder()
+{
+	for (size_t i = 0; i < kCommands.size(); ++i)
+		if (kCommands[i].command != Command(i))
+			return false;
+	return true;
+}
+static_assert(tableInEnumOrder(), "kCommands must list the commands in the order of enum Command");
+
+} // namespace
+
+const CommandSpec *findCommand(std::string_view name)
+{
+	const auto it = std::find_if(kCommands.begin(), kCommands.end(),
+				     [&](const CommandSpec &c) { return name == c.name; });
+	return it == kCommands.end() ? nullptr : &*it;
+}
+
+const CommandSpec &commandSpec(Command command)
+{
+	return kCommands[size_t(command)];
+}
+
 bool isKnownCommand(std::string_view cmd)
 {
-	return std::any_of(kCommands.begin(), kCommands.end(), [&](const char *c) { return cmd == c; });
+	return findCommand(cmd) != nullptr;
 }
 
 bool parseRequest(std::string_view line, Request *request, nlohmann::json *reply)
@@ -37,10 +62,11 @@ bool parseRequest(std::string_view line, Request *request, nlohmann::json *reply
 		return false;
 	}
 	const std::string &name = cmd->get_ref<const std::string &>();
-	if (!isKnownCommand(name)) {
+	const CommandSpec *spec = findCommand(name);
+	if (!spec) {
 		std::string known;
-		for (const char *c : kCommands)
-			known += (known.empty() ? "" : ", ") + std::string(c);
+		for (const CommandSpec &c : kCommands)
+			known += (known.empty() ? "" : ", ") + std::string(c.name);
 		*reply = errorReply(code::kUnknownCommand,
 					 "unknown command '" + name.substr(0, 64) + "' (known: " + known + ")", id);
 		return false;
@@ -53,6 +79,7 @@ bool parseRequest(std::string_view line, Request *request, nlohmann::json *reply
 		}
 		camera = it->get<std::string>();
 	}
+	request->command = spec->command;
 	request->cmd = name;
 	request->camera = std::move(camera);
 	request->id = std::move(id);
@@ -66,6 +93,11 @@ nlohmann::json makeRequest(const std::string &cmd, const std::string &camera)
 	if (!camera.empty())
 		j["camera"] = camera;
 	return j;
+}
+
+nlohmann::json makeRequest(Command command, const std::string &camera)
+{
+	return makeRequest(commandSpec(command).name, camera);
 }
 
 nlohmann::json okReply(const nlohmann::json &id)

@@ -1,8 +1,10 @@
 #pragma once
 
 // The calibd control protocol: the one place that defines what goes over the
-// control socket. Used by the daemon and by calibctl (which links nothing else of
-// calibd).
+// control socket — transport, requests, replies, error codes, commands and events.
+// The payloads' builders (status, views, calibration, events) are in
+// protocol_payloads.h, next to this. Used by the daemon and by calibctl (which links
+// this file's .cpp and nothing else of calibd).
 //
 // Transport: a Unix stream socket; one JSON object per line ('\n'-terminated,
 // UTF-8), at most kMaxLineBytes per line. Every message carries "v": 1.
@@ -14,18 +16,33 @@
 //           {"v":1, "ok":false, "id":7, "error":{"code":"unknown_camera","message":"..."}}
 // Event:    {"v":1, "event":"view_accepted", "camera":"left", ...}  (only after `watch`)
 //
-// Commands are append-only: a command keeps its meaning forever; a changed meaning
-// gets a new name. Arguments:
-//   status                      -> "cameras": [ {name, state, views, frames, calibration|null, ...} ]
-//   start, stop                 -> capture on/off
-//   capture                     -> accept the next good detection regardless of gain
-//   calibrate                   -> solve now; reply carries "calibration"
+// Commands (kCommands below) are append-only: a command keeps its meaning forever;
+// a changed meaning gets a new name. Arguments and results:
+//   status                      -> "cameras": [ {name, state, views, frames, calibration|null, ...} ],
+//                                  "daemon": {version, pid, uptime_s, config, clients, watchers, control}
+//   start, stop                 -> "state": capture on/off
+//   capture                     -> "armed": accept the next good detection regardless of gain
+//   calibrate ["wait": bool]    -> solve now; reply carries "calibration" ("queued" with wait false);
+//                                  a failure is "not_ready" with "error":{"reason": ...}
 //   save     ["path": abs path] -> "written": path
 //   reset                       -> drop all views
 //   views    ["corners": bool]  -> "views": [ {id, frame, reason, gain, ...} ] (with "points" when corners)
-//   discard  "view": id         -> drop one view ("view_id" is accepted too)
+//   discard  "view": id         -> "discarded": id, drop one view ("view_id" is accepted too)
 //   snapshot ["path": abs path] -> PNG written by the daemon to path, or "png": base64
-//   watch                       -> reply, then the connection carries events only
+//   watch                       -> "watching", "cameras"; then the connection carries events only
+//
+// Events (event:: below; "camera" is on every one), append-only like the commands:
+//   state          "state", "message"
+//   source         "kind" ("stall", "error"), "message"
+//   view_accepted  "id", "frame", "reason", "gain", "views" (how many are kept now)
+//   view_averaged  "id", "frames" (still frames averaged into the view)
+//   frames         "frames": {total, skipped, processed, detected, accepted}, at most 1/s
+//   calibration    "views", "rms", "fx", "fy", "cx", "cy", "usable", "solve_ms"
+//   assessment     "assessment": {done, stop_reason, missing, warnings, views, ...}
+//   guidance       "guidance": {region, target_px, tilt_deg, distance_m, ..., text}
+//   saved          "path"
+//
+// History: v1 is the only version.
 
 #include <array>
 #include <cstddef>
@@ -59,13 +76,66 @@ inline constexpr const char *kInternal = "internal";          // a bug; the daem
 inline constexpr const char *kShuttingDown = "shutting_down";
 } // namespace code
 
-inline constexpr std::array<const char *, 11> kCommands = {
-	"status", "start", "stop", "capture", "calibrate", "save", "reset", "views", "discard", "snapshot", "watch",
+// Event names (the "event" of an event message).
+namespace event {
+inline constexpr const char *kState = "state";
+inline constexpr const char *kSource = "source";
+inline constexpr const char *kViewAccepted = "view_accepted";
+inline constexpr const char *kViewAveraged = "view_averaged";
+inline constexpr const char *kFrames = "frames";
+inline constexpr const char *kCalibration = "calibration";
+inline constexpr const char *kAssessment = "assessment";
+inline constexpr const char *kGuidance = "guidance";
+inline constexpr const char *kSaved = "saved";
+} // namespace event
+
+enum class Command {
+	Status,
+	Start,
+	Stop,
+	Capture,
+	Calibrate,
+	Save,
+	Reset,
+	Views,
+	Discard,
+	Snapshot,
+	Watch,
 };
+
+// One command: its name on the wire, whether it acts on one camera (selected by
+// "camera", or the only one), and the one-line help calibctl shows. The daemon binds
+// a handler to each entry, in this order (daemon.cpp checks it at compile time).
+struct CommandSpec {
+	Command command;
+	const char *name;
+	bool needsCamera;
+	const char *help;
+};
+
+inline constexpr std::array<CommandSpec, 11> kCommands = { {
+	{ Command::Status, "status", false, "State, counters, coverage and calibration of the cameras" },
+	{ Command::Start, "start", true, "Start capturing" },
+	{ Command::Stop, "stop", true, "Stop capturing (views and calibration stay)" },
+	{ Command::Capture, "capture", true, "Accept the next good board detection regardless of gain" },
+	{ Command::Calibrate, "calibrate", true, "Solve now and show the result" },
+	{ Command::Save, "save", true, "Write the calibration (to the configured output, or PATH)" },
+	{ Command::Reset, "reset", true, "Drop all views and the calibration" },
+	{ Command::Views, "views", true, "List the kept views" },
+	{ Command::Discard, "discard", true, "Drop one view" },
+	{ Command::Snapshot, "snapshot", true, "Save a PNG of the latest frame with corners and coverage" },
+	{ Command::Watch, "watch", false, "Follow live progress: frames, accepted views, calibrations" },
+} };
+
+// The entry of a command name; nullptr when there is none.
+const CommandSpec *findCommand(std::string_view name);
+// The entry of a command.
+const CommandSpec &commandSpec(Command command);
 bool isKnownCommand(std::string_view cmd);
 
 struct Request {
-	std::string cmd;
+	Command command = Command::Status;
+	std::string cmd;      // its name
 	std::string camera;   // "" when not given
 	nlohmann::json id;    // null when not given
 	nlohmann::json body;  // the whole request object
@@ -76,6 +146,7 @@ struct Request {
 bool parseRequest(std::string_view line, Request *request, nlohmann::json *reply);
 
 nlohmann::json makeRequest(const std::string &cmd, const std::string &camera = {});
+nlohmann::json makeRequest(Command command, const std::string &camera = {});
 nlohmann::json okReply(const nlohmann::json &id = nullptr);
 nlohmann::json errorReply(const char *code, const std::string &message, const nlohmann::json &id = nullptr);
 nlohmann::json makeEvent(const std::string &event);

@@ -8,6 +8,8 @@
 #include <fstream>
 #include <iostream>
 #include <string>
+#include <utility>
+#include <vector>
 
 #include <CLI/CLI.hpp>
 
@@ -75,7 +77,7 @@ int roundTrip(const Options &o, Client &client, json request, json *reply)
 	return kOk;
 }
 
-int simple(const Options &o, const std::string &cmd, json args, void (*render)(const json &, std::ostream &))
+int simple(const Options &o, protocol::Command cmd, json args, void (*render)(const json &, std::ostream &))
 {
 	Client client;
 	json req = protocol::makeRequest(cmd);
@@ -95,7 +97,7 @@ int watch(const Options &o, long count, double seconds)
 {
 	Client client;
 	json reply;
-	const int rc = roundTrip(o, client, protocol::makeRequest("watch"), &reply);
+	const int rc = roundTrip(o, client, protocol::makeRequest(protocol::Command::Watch), &reply);
 	if (rc != kOk)
 		return rc;
 	if (o.json)
@@ -129,7 +131,7 @@ int watch(const Options &o, long count, double seconds)
 int snapshot(const Options &o, const std::string &file, bool daemonWrites)
 {
 	Client client;
-	json req = protocol::makeRequest("snapshot");
+	json req = protocol::makeRequest(protocol::Command::Snapshot);
 	if (daemonWrites)
 		req["path"] = absolute(file);
 	json reply;
@@ -178,6 +180,82 @@ void renderCalibrateReply(const json &reply, std::ostream &out)
 		renderOk(reply, out);
 }
 
+// The command-line arguments of the commands that take any.
+struct Arguments {
+	bool noWait = false;
+	std::string savePath;
+	bool corners = false;
+	uint64_t viewId = 0;
+	std::string snapFile = "snapshot.png";
+	bool daemonWrites = false;
+	long count = 0;
+	double seconds = 0;
+};
+
+void addArguments(protocol::Command command, CLI::App *sub, Arguments *a)
+{
+	using protocol::Command;
+	switch (command) {
+	case Command::Calibrate:
+		sub->add_flag("--no-wait", a->noWait, "Queue the solve and return at once");
+		break;
+	case Command::Save:
+		sub->add_option("path", a->savePath, "Where the daemon writes the YAML (absolute, or relative to here)");
+		break;
+	case Command::Views:
+		sub->add_flag("--corners", a->corners, "Include the corner coordinates (with --json)");
+		break;
+	case Command::Discard:
+		sub->add_option("id", a->viewId, "View id (see `calibctl views`)")->required();
+		break;
+	case Command::Snapshot:
+		sub->add_option("file", a->snapFile, "Output PNG (default snapshot.png)");
+		sub->add_flag("--daemon-writes", a->daemonWrites,
+			      "Let the daemon write the file (path as the daemon sees it)");
+		break;
+	case Command::Watch:
+		sub->add_option("--count,-n", a->count, "Stop after this many events");
+		sub->add_option("--seconds", a->seconds, "Stop after this many seconds");
+		break;
+	case Command::Status:
+	case Command::Start:
+	case Command::Stop:
+	case Command::Capture:
+	case Command::Reset:
+		break;
+	}
+}
+
+int run(protocol::Command command, Options o, const Arguments &a)
+{
+	using protocol::Command;
+	switch (command) {
+	case Command::Status:
+		return simple(o, command, json::object(), renderStatus);
+	case Command::Calibrate:
+		if (!a.noWait && o.timeoutSec < 300)
+			o.timeoutSec = std::max(o.timeoutSec, 120.0); // a full solve can take a while
+		return simple(o, command, a.noWait ? json{ { "wait", false } } : json::object(), renderCalibrateReply);
+	case Command::Save:
+		return simple(o, command, a.savePath.empty() ? json::object() : json{ { "path", absolute(a.savePath) } },
+			      renderOk);
+	case Command::Views:
+		return simple(o, command, a.corners ? json{ { "corners", true } } : json::object(), renderViews);
+	case Command::Discard:
+		return simple(o, command, json{ { "view", a.viewId } }, renderOk);
+	case Command::Snapshot:
+		return snapshot(o, a.snapFile, a.daemonWrites);
+	case Command::Watch:
+		return watch(o, a.count, a.seconds);
+	case Command::Start:
+	case Command::Stop:
+	case Command::Capture:
+	case Command::Reset:
+		return simple(o, command, json::object(), renderOk);
+	}
+	return kUsage;
+}
+
 } // namespace
 
 int main(int argc, char **argv)
@@ -196,33 +274,14 @@ int main(int argc, char **argv)
 	app.add_flag("--json,-j", o.json, "Print the daemon's replies as JSON, one per line");
 	app.add_option("--timeout", o.timeoutSec, "Seconds to wait for a reply")->check(CLI::PositiveNumber);
 
-	auto *status = app.add_subcommand("status", "State, counters, coverage and calibration of the cameras");
-	auto *start = app.add_subcommand("start", "Start capturing");
-	auto *stop = app.add_subcommand("stop", "Stop capturing (views and calibration stay)");
-	auto *capture = app.add_subcommand("capture", "Accept the next good board detection regardless of gain");
-	auto *calibrate = app.add_subcommand("calibrate", "Solve now and show the result");
-	bool noWait = false;
-	calibrate->add_flag("--no-wait", noWait, "Queue the solve and return at once");
-	auto *save = app.add_subcommand("save", "Write the calibration (to the configured output, or PATH)");
-	std::string savePath;
-	save->add_option("path", savePath, "Where the daemon writes the YAML (absolute, or relative to here)");
-	auto *reset = app.add_subcommand("reset", "Drop all views and the calibration");
-	auto *views = app.add_subcommand("views", "List the kept views");
-	bool corners = false;
-	views->add_flag("--corners", corners, "Include the corner coordinates (with --json)");
-	auto *discard = app.add_subcommand("discard", "Drop one view");
-	uint64_t viewId = 0;
-	discard->add_option("id", viewId, "View id (see `calibctl views`)")->required();
-	auto *snap = app.add_subcommand("snapshot", "Save a PNG of the latest frame with corners and coverage");
-	std::string snapFile = "snapshot.png";
-	bool daemonWrites = false;
-	snap->add_option("file", snapFile, "Output PNG (default snapshot.png)");
-	snap->add_flag("--daemon-writes", daemonWrites, "Let the daemon write the file (path as the daemon sees it)");
-	auto *watchCmd = app.add_subcommand("watch", "Follow live progress: frames, accepted views, calibrations");
-	long count = 0;
-	double seconds = 0;
-	watchCmd->add_option("--count,-n", count, "Stop after this many events");
-	watchCmd->add_option("--seconds", seconds, "Stop after this many seconds");
+	// One subcommand per protocol command, with the protocol's help.
+	Arguments args;
+	std::vector<std::pair<protocol::Command, CLI::App *>> subs;
+	for (const protocol::CommandSpec &c : protocol::kCommands) {
+		CLI::App *sub = app.add_subcommand(c.name, c.help);
+		addArguments(c.command, sub, &args);
+		subs.emplace_back(c.command, sub);
+	}
 
 	try {
 		app.parse(argc, argv);
@@ -230,32 +289,8 @@ int main(int argc, char **argv)
 		const int rc = app.exit(e);
 		return rc == 0 ? kOk : kUsage;
 	}
-
-	if (status->parsed())
-		return simple(o, "status", json::object(), renderStatus);
-	if (start->parsed())
-		return simple(o, "start", json::object(), renderOk);
-	if (stop->parsed())
-		return simple(o, "stop", json::object(), renderOk);
-	if (capture->parsed())
-		return simple(o, "capture", json::object(), renderOk);
-	if (calibrate->parsed()) {
-		if (!noWait && o.timeoutSec < 300)
-			o.timeoutSec = std::max(o.timeoutSec, 120.0); // a full solve can take a while
-		return simple(o, "calibrate", noWait ? json{ { "wait", false } } : json::object(), renderCalibrateReply);
-	}
-	if (save->parsed())
-		return simple(o, "save", savePath.empty() ? json::object() : json{ { "path", absolute(savePath) } },
-			      renderOk);
-	if (reset->parsed())
-		return simple(o, "reset", json::object(), renderOk);
-	if (views->parsed())
-		return simple(o, "views", corners ? json{ { "corners", true } } : json::object(), renderViews);
-	if (discard->parsed())
-		return simple(o, "discard", json{ { "view", viewId } }, renderOk);
-	if (snap->parsed())
-		return snapshot(o, snapFile, daemonWrites);
-	if (watchCmd->parsed())
-		return watch(o, count, seconds);
+	for (const auto &[command, sub] : subs)
+		if (sub->parsed())
+			return run(command, o, args);
 	return kUsage;
 }

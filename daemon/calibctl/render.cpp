@@ -5,6 +5,8 @@
 #include <iomanip>
 #include <sstream>
 
+#include "protocol.h"
+
 namespace calibd {
 
 namespace {
@@ -260,32 +262,60 @@ void renderViews(const json &reply, std::ostream &out)
 	out << views.size() << " view(s)\n";
 }
 
+namespace {
+
+// The calibration event carries the headline figures only (the whole calibration
+// is in `status` and `calibrate`).
+void renderCalibrationEvent(const json &e, std::ostream &out)
+{
+	out << "new calibration";
+	if (auto r = num(e, "rms"))
+		out << " rms " << fixed(*r, 3) << " px";
+	if (e.contains("views"))
+		out << ", " << str(e, "views") << " views";
+	for (const char *k : { "fx", "fy", "cx", "cy" })
+		if (auto v = num(e, k))
+			out << ", " << k << " " << fixed(*v, 2);
+	if (e.value("usable", true) == false)
+		out << " (not usable)";
+}
+
+void renderAssessmentEvent(const json &e, std::ostream &out)
+{
+	const json &a = e.value("assessment", json::object());
+	out << "assessment: " << (a.value("done", false) ? "done" : "not done");
+	const json &u = a.is_object() ? a.value("uncertainty", json()) : json();
+	if (auto w = num(u, "worst_px"))
+		out << ", worst uncertainty " << fixed(*w, 3) << " px";
+	const json &missing = a.is_object() ? a.value("missing", json::array()) : json::array();
+	if (missing.is_array() && !missing.empty())
+		out << "; " << scalar(missing[0]);
+}
+
+} // namespace
+
 void renderEvent(const json &e, std::ostream &out)
 {
+	namespace event = protocol::event;
 	const std::string ev = str(e, "event", "?");
 	out << clock(e) << " " << str(e, "camera", "-") << " ";
-	if (ev == "frames") {
+	if (ev == event::kFrames) {
 		out << "frames " << counters(e.value("frames", json::object()));
-	} else if (ev == "view_accepted") {
+	} else if (ev == event::kViewAccepted) {
 		out << "view " << str(e, "id") << " accepted: " << str(e, "frame") << " (" << str(e, "reason");
 		if (auto g = num(e, "gain"))
 			out << ", gain " << fixed(*g, 3);
 		out << ")";
-	} else if (ev == "calibration") {
-		std::ostringstream s;
-		renderCalibration(e.value("calibration", json()), s, "    ");
-		out << "new calibration";
-		if (auto r = num(e, "rms"))
-			out << " rms " << fixed(*r, 3);
-		out << "\n" << s.str();
-		out << std::flush;
-		return;
-	} else if (ev == "state") {
+	} else if (ev == event::kCalibration) {
+		renderCalibrationEvent(e, out);
+	} else if (ev == event::kAssessment) {
+		renderAssessmentEvent(e, out);
+	} else if (ev == event::kState) {
 		out << "state " << str(e, "state");
 		if (!str(e, "message").empty())
 			out << ": " << str(e, "message");
-	} else if (ev == "guidance") {
-		out << "guidance: " << str(e, "message", str(e, "text"));
+	} else if (ev == event::kGuidance) {
+		out << "guidance: " << str(e.value("guidance", json::object()), "text");
 	} else {
 		out << ev;
 		for (const auto &[k, v] : e.items())

@@ -1,6 +1,6 @@
 # End-to-end tests of the calibd command line (--once), running the real binary.
 add_executable(test_once_cli test_once_cli.cpp)
-target_link_libraries(test_once_cli PRIVATE calibd_core GTest::gtest_main)
+target_link_libraries(test_once_cli PRIVATE calibd_core nlohmann_json::nlohmann_json GTest::gtest_main)
 target_compile_definitions(test_once_cli PRIVATE CALIBD_TEST_DATA="${CALIBD_TEST_DATA}"
                            CALIBD_BINARY="$<TARGET_FILE:calibd>")
 add_dependencies(test_once_cli calibd)

@@ -6,10 +6,10 @@ endif()
 
 add_library(calibd_gate_sequence STATIC sequence.cpp)
 target_include_directories(calibd_gate_sequence PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(calibd_gate_sequence PUBLIC calibd_renderer)
+target_link_libraries(calibd_gate_sequence PUBLIC calibd_renderer nlohmann_json::nlohmann_json)
 
 add_executable(test_gate_sequence test_gate_sequence.cpp)
-target_link_libraries(test_gate_sequence PRIVATE calibd_gate_sequence GTest::gtest_main)
+target_link_libraries(test_gate_sequence PRIVATE calibd_gate_sequence calibd_daemon GTest::gtest_main)
 if(TARGET calibd)
   # Also drive the real binary when it is built.
   target_compile_definitions(test_gate_sequence PRIVATE CALIBD_BINARY="$<TARGET_FILE:calibd>")
@@ -19,7 +19,7 @@ add_test(NAME gate_sequence COMMAND test_gate_sequence)
 set_tests_properties(gate_sequence PROPERTIES LABELS gate TIMEOUT 1200)
 
 add_executable(test_gate_cross_validation test_gate_cross_validation.cpp)
-target_link_libraries(test_gate_cross_validation PRIVATE calibd_core GTest::gtest_main)
+target_link_libraries(test_gate_cross_validation PRIVATE calibd_daemon GTest::gtest_main)
 gtest_discover_tests(test_gate_cross_validation PROPERTIES LABELS gate DISCOVERY_TIMEOUT 60)
 
 if(CALIBD_BUILD_BENCH)

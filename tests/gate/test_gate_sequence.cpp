@@ -26,6 +26,7 @@
 #include "detector.h"
 #include "hold_average.h"
 #include "pose_gate.h"
+#include "protocol_payloads.h"
 #include "ros_gate.h"
 #include "sequence.h"
 #include "synthetic_views.h"
@@ -249,7 +250,7 @@ GateRun runGate(const World &w, const std::vector<size_t> &frames, bool video, G
 		r.calib = std::move(c);
 		const Assessment a = assessCalibration(w.seq.pattern, *r.calib, kept, sopt);
 		r.worstByViews.push_back({ static_cast<int>(kept.size()), a.uncertainty.worstPx });
-		r.assessment = a.toJson();
+		r.assessment = calibd::protocol::toJson(a);
 		if (a.done) {
 			r.done = true;
 			if (stopWhenDone)
@@ -372,7 +373,7 @@ TEST(GateSequence, InformationGateOnTheVideo)
 	for (size_t i : ours.accepted)
 		obs.push_back({ w.detections[i].frameName, w.detections[i].corners });
 	const CrossValidation cv = crossValidate(Calibrator(), w.seq.pattern, w.seq.camera.imageSize, obs);
-	printf("held-out check: %s\n", cv.toJson().dump().c_str());
+	printf("held-out check: %s\n", calibd::protocol::toJson(cv).dump().c_str());
 	EXPECT_TRUE(cv.valid) << cv.error;
 }
 

@@ -1,8 +1,14 @@
+#include <cmath>
+#include <map>
 #include <random>
+#include <set>
+#include <string>
+#include <vector>
 
 #include <gtest/gtest.h>
 
 #include "protocol.h"
+#include "protocol_payloads.h"
 
 using namespace calibd::protocol;
 
@@ -104,11 +110,499 @@ TEST(Protocol, Base64RoundTrip)
 
 TEST(Protocol, EveryCommandIsKnown)
 {
-	for (const char *c : kCommands) {
+	for (const CommandSpec &c : kCommands) {
 		Request req;
 		nlohmann::json reply;
-		EXPECT_TRUE(parseRequest(encodeLine(makeRequest(c, "x")).substr(0, encodeLine(makeRequest(c, "x")).size() - 1),
-					 &req, &reply))
-			<< c;
+		const std::string line = encodeLine(makeRequest(c.command, "x"));
+		ASSERT_TRUE(parseRequest(line.substr(0, line.size() - 1), &req, &reply)) << c.name;
+		EXPECT_EQ(req.command, c.command) << c.name;
+		EXPECT_EQ(req.cmd, c.name);
+		EXPECT_EQ(req.camera, "x");
 	}
+}
+
+TEST(Protocol, TheCommandTableIsComplete)
+{
+	// The wire names are the protocol: a renamed command is a new command.
+	const std::vector<std::string> names = { "status", "start", "stop",  "capture",  "calibrate", "save",
+						 "reset",  "views", "discard", "snapshot", "watch" };
+	ASSERT_EQ(kCommands.size(), names.size());
+	for (size_t i = 0; i < names.size(); ++i) {
+		const CommandSpec *c = findCommand(names[i]);
+		ASSERT_NE(c, nullptr) << names[i];
+		EXPECT_EQ(&commandSpec(c->command), c);
+		EXPECT_EQ(c->name, names[i]);
+		EXPECT_GT(std::string(c->help).size(), 5u) << names[i];
+		// Only status and watch serve every camera at once.
+		EXPECT_EQ(c->needsCamera, names[i] != "status" && names[i] != "watch") << names[i];
+	}
+	EXPECT_EQ(findCommand("Status"), nullptr);
+	EXPECT_EQ(findCommand(""), nullptr);
+	EXPECT_FALSE(isKnownCommand("explode"));
+	// The unknown-command error lists what is known.
+	const auto reply = refused(R"({"v":1,"cmd":"explode"})");
+	const std::string message = reply["error"].value("message", "");
+	for (const std::string &n : names)
+		EXPECT_NE(message.find(n), std::string::npos) << n;
+}
+
+/* -------------------------------------------------------------------------- */
+/* Payloads: every field, by name and by value                                 */
+
+namespace {
+
+using calibd::Assessment;
+using calibd::BoardPose;
+using calibd::Calibration;
+using calibd::CameraModel;
+using calibd::Coverage;
+using calibd::CrossValidation;
+using calibd::Guidance;
+using calibd::PatternSpec;
+using calibd::ProjectionUncertainty;
+using calibd::View;
+
+std::set<std::string> keysOf(const nlohmann::json &j)
+{
+	std::set<std::string> k;
+	for (const auto &[key, value] : j.items())
+		k.insert(key);
+	return k;
+}
+
+// The payload as a client reads it: sent, parsed back, unchanged.
+nlohmann::json overTheWire(const nlohmann::json &j)
+{
+	std::string line = encodeLine(j);
+	line.pop_back();
+	const nlohmann::json back = nlohmann::json::parse(line);
+	EXPECT_EQ(back, j);
+	return back;
+}
+
+PatternSpec board()
+{
+	std::string error;
+	const auto p = PatternSpec::parse("chessboard:9x6:0.025", &error);
+	EXPECT_TRUE(p) << error;
+	return p.value_or(PatternSpec{});
+}
+
+Calibration sampleCalibration()
+{
+	Calibration c;
+	c.model.imageSize = { 640, 480 };
+	for (int i = 0; i < CameraModel::kIntrinsicCount; ++i) {
+		c.model.params[i] = 100.0 + i; // a distinct value for each parameter
+		c.stddev[i] = 0.5 + i;
+	}
+	c.rms = 0.25;
+	c.viewNames = { "a.png", "b.png" };
+	c.perViewRms = { 0.2, 0.3 };
+	c.cornersUsed = 108;
+	c.outliersDropped = 2;
+	c.pattern = board();
+	c.summary.iterations = 7;
+	c.summary.termination = "CONVERGENCE";
+	c.summary.converged = true;
+	c.summary.usable = true;
+	c.summary.warmStarted = true;
+	c.summary.timeMs = 12.5;
+	c.summary.initialCost = 4.0;
+	c.summary.finalCost = 1.0;
+	return c;
+}
+
+ProjectionUncertainty sampleUncertainty()
+{
+	ProjectionUncertainty u;
+	u.valid = true;
+	u.worstPx = 0.3;
+	u.meanPx = 0.1;
+	u.worstAt = { 10.0, 470.0 };
+	u.distance = 0.6;
+	u.rotationAligned = true;
+	u.gridCols = 16;
+	u.gridRows = 12;
+	return u;
+}
+
+Guidance sampleGuidance()
+{
+	Guidance g;
+	g.valid = true;
+	g.region = "top-left corner";
+	g.target = { 100.0, 80.0 };
+	g.tiltAboutXDeg = 40.0;
+	g.tiltAboutYDeg = -20.0;
+	g.distance = 0.5;
+	g.predictedWorstPx = 0.2;
+	g.gain = 0.35;
+	g.text = "tilt the board";
+	return g;
+}
+
+// A 9x6 board's corners, 20 px apart, top-left at (x0, y0).
+std::vector<cv::Point2f> cornersAt(float x0, float y0)
+{
+	std::vector<cv::Point2f> c;
+	for (int q = 0; q < 6; ++q)
+		for (int p = 0; p < 9; ++p)
+			c.emplace_back(x0 + 20.0f * p, y0 + 20.0f * q);
+	return c;
+}
+
+Coverage sampleCoverage(bool withPose)
+{
+	Coverage cov(board(), { 640, 480 });
+	BoardPose pose;
+	pose.rvec = { 0.3, 0.0, 0.0 };
+	pose.tvec = { 0.0, 0.0, 0.5 };
+	cov.add(cornersAt(5, 5), withPose ? &pose : nullptr);
+	cov.add(cornersAt(460, 370));
+	return cov;
+}
+
+} // namespace
+
+TEST(ProtocolPayloads, Calibration)
+{
+	const Calibration c = sampleCalibration();
+	const auto j = overTheWire(toJson(c));
+	EXPECT_EQ(keysOf(j), (std::set<std::string>{ "camera_matrix", "distortion", "rms", "image_width", "image_height",
+						     "stddev", "per_view_rms", "views", "corners_used",
+						     "outliers_dropped", "pattern", "solver" }));
+	const auto &p = c.model.params;
+	EXPECT_EQ(j["camera_matrix"], (nlohmann::json{ { p[CameraModel::Fx], p[CameraModel::Skew], p[CameraModel::Cx] },
+						       { 0.0, p[CameraModel::Fy], p[CameraModel::Cy] },
+						       { 0.0, 0.0, 1.0 } }));
+	EXPECT_EQ(j["distortion"], (nlohmann::json{ p[CameraModel::K1], p[CameraModel::K2], p[CameraModel::P1],
+						    p[CameraModel::P2], p[CameraModel::K3] }));
+	EXPECT_EQ(j["rms"], 0.25);
+	EXPECT_EQ(j["image_width"], 640);
+	EXPECT_EQ(j["image_height"], 480);
+	const std::map<std::string, int> sd = { { "fx", CameraModel::Fx }, { "fy", CameraModel::Fy },
+						{ "cx", CameraModel::Cx }, { "cy", CameraModel::Cy },
+						{ "skew", CameraModel::Skew }, { "k1", CameraModel::K1 },
+						{ "k2", CameraModel::K2 }, { "p1", CameraModel::P1 },
+						{ "p2", CameraModel::P2 }, { "k3", CameraModel::K3 } };
+	EXPECT_EQ(j["stddev"].size(), sd.size());
+	for (const auto &[name, index] : sd)
+		EXPECT_EQ(j["stddev"][name], c.stddev[index]) << name;
+	EXPECT_EQ(j["per_view_rms"], nlohmann::json::parse(R"([{"view":"a.png","rms":0.2},{"view":"b.png","rms":0.3}])"));
+	EXPECT_EQ(j["views"], nlohmann::json({ "a.png", "b.png" }));
+	EXPECT_EQ(j["corners_used"], 108);
+	EXPECT_EQ(j["outliers_dropped"], 2);
+	EXPECT_EQ(j["pattern"], "chessboard:9x6:0.025");
+	EXPECT_EQ(j["solver"], nlohmann::json::parse(R"({"iterations":7,"termination":"CONVERGENCE","converged":true,
+		"usable":true,"warm_start":true,"time_ms":12.5,"initial_cost":4.0,"final_cost":1.0})"));
+
+	Calibration bad = c;
+	bad.rms = std::nan("");
+	bad.stddev[CameraModel::K3] = INFINITY;
+	const auto b = overTheWire(toJson(bad));
+	EXPECT_TRUE(b["rms"].is_null());
+	EXPECT_TRUE(b["stddev"]["k3"].is_null());
+}
+
+TEST(ProtocolPayloads, Uncertainty)
+{
+	EXPECT_EQ(toJson(ProjectionUncertainty{}), nlohmann::json({ { "valid", false } }));
+	const auto j = overTheWire(toJson(sampleUncertainty()));
+	EXPECT_EQ(j, nlohmann::json::parse(R"({"valid":true,"worst_px":0.3,"mean_px":0.1,"worst_at":[10.0,470.0],
+		"distance_m":0.6,"grid":[16,12],"rotation_aligned":true})"));
+}
+
+TEST(ProtocolPayloads, Coverage)
+{
+	const Coverage cov = sampleCoverage(false);
+	const auto j = overTheWire(toJson(cov));
+	EXPECT_EQ(keysOf(j), (std::set<std::string>{ "views", "grid", "occupied", "corners_covered", "missing_corners",
+						     "progress", "tilt_deg" }));
+	EXPECT_EQ(j["views"], 2);
+	EXPECT_EQ(j["grid"]["cols"], cov.options().gridCols);
+	EXPECT_EQ(j["grid"]["rows"], cov.options().gridRows);
+	EXPECT_EQ(j["grid"]["counts"], nlohmann::json(cov.cells()));
+	EXPECT_EQ(j["occupied"], cov.occupiedCells());
+	EXPECT_EQ(j["corners_covered"], false);
+	EXPECT_EQ(j["missing_corners"], nlohmann::json(cov.missingImageCorners()));
+	EXPECT_EQ(j["missing_corners"].size(), 2u); // top-right and bottom-left
+	const auto bars = cov.progress();
+	EXPECT_EQ(j["progress"], (nlohmann::json{ { "x", bars[0] }, { "y", bars[1] }, { "size", bars[2] },
+						  { "skew", bars[3] } }));
+	EXPECT_TRUE(j["tilt_deg"].is_null());
+
+	const auto posed = toJson(sampleCoverage(true));
+	ASSERT_TRUE(posed["tilt_deg"].is_object());
+	EXPECT_EQ(keysOf(posed["tilt_deg"]), (std::set<std::string>{ "about_x", "about_y" }));
+	EXPECT_EQ(posed["tilt_deg"]["about_x"].size(), 2u);
+}
+
+TEST(ProtocolPayloads, Guidance)
+{
+	EXPECT_TRUE(toJson(Guidance{}).is_null());
+	const auto j = overTheWire(toJson(sampleGuidance()));
+	EXPECT_EQ(j, nlohmann::json::parse(R"({"region":"top-left corner","target_px":[100.0,80.0],
+		"tilt_deg":{"about_x":40.0,"about_y":-20.0},"distance_m":0.5,"predicted_worst_px":0.2,"gain":0.35,
+		"text":"tilt the board"})"));
+}
+
+TEST(ProtocolPayloads, Assessment)
+{
+	Assessment a(sampleCoverage(false));
+	a.missing = { "no corners in the top-right corner" };
+	a.warnings = { "reprojection RMS 1.5 px > 1.0 px" };
+	a.views = 2;
+	a.maxRelativeFocalSigma = 0.004;
+	a.uncertainty = sampleUncertainty();
+	a.guidance = sampleGuidance();
+	const auto j = overTheWire(toJson(a));
+	EXPECT_EQ(keysOf(j), (std::set<std::string>{ "done", "stop_reason", "missing", "warnings", "views",
+						     "focal_rel_sigma", "uncertainty", "coverage", "guidance" }));
+	EXPECT_EQ(j["done"], false);
+	EXPECT_TRUE(j["stop_reason"].is_null());
+	EXPECT_EQ(j["missing"], nlohmann::json(a.missing));
+	EXPECT_EQ(j["warnings"], nlohmann::json(a.warnings));
+	EXPECT_EQ(j["views"], 2);
+	EXPECT_EQ(j["focal_rel_sigma"], 0.004);
+	EXPECT_EQ(j["uncertainty"], toJson(a.uncertainty));
+	EXPECT_EQ(j["coverage"], toJson(a.coverage));
+	EXPECT_EQ(j["guidance"], toJson(a.guidance));
+
+	a.done = true;
+	a.stopReason = "uncertainty";
+	EXPECT_EQ(toJson(a)["stop_reason"], "uncertainty");
+	EXPECT_EQ(toJson(a)["done"], true);
+}
+
+TEST(ProtocolPayloads, CrossValidation)
+{
+	CrossValidation cv;
+	cv.error = "too few views";
+	EXPECT_EQ(toJson(cv), nlohmann::json({ { "valid", false }, { "error", "too few views" } }));
+	cv.valid = true;
+	cv.evenViews = 5;
+	cv.oddViews = 4;
+	cv.meanDiffPx = 0.1;
+	cv.worstDiffPx = 0.4;
+	cv.worstAt = { 1.0, 2.0 };
+	cv.rmsEvenUnderOdd = 0.31;
+	cv.rmsOddUnderEven = 0.32;
+	cv.rmsEven = 0.21;
+	cv.rmsOdd = 0.22;
+	EXPECT_EQ(overTheWire(toJson(cv)), nlohmann::json::parse(R"({"valid":true,"views":{"even":5,"odd":4},
+		"model_diff_px":{"mean":0.1,"worst":0.4,"worst_at":[1.0,2.0]},
+		"held_out_rms_px":{"even_under_odd":0.31,"odd_under_even":0.32},"fit_rms_px":{"even":0.21,"odd":0.22}})"));
+}
+
+TEST(ProtocolPayloads, Views)
+{
+	View v;
+	v.id = 7;
+	v.frameName = "b.png";
+	v.sequence = 42;
+	v.acceptedUnixMs = 1700000000000;
+	v.imageSize = { 640, 480 };
+	v.corners = { { 1.5f, 2.5f }, { 3.0f, 4.0f } };
+	v.reason = "gain";
+	v.gain = 0.5;
+	v.heldOut = true;
+	v.frames = 3;
+	const auto plain = overTheWire(toJson(v, nullptr, false));
+	EXPECT_EQ(plain, nlohmann::json::parse(R"({"id":7,"frame":"b.png","sequence":42,"reason":"gain","gain":0.5,
+		"held_out":true,"frames":3,"accepted_unix_ms":1700000000000,"image_size":[640,480],"corners":2})"));
+
+	const Calibration c = sampleCalibration();
+	const auto full = overTheWire(toJson(v, &c, true));
+	EXPECT_EQ(full["rms"], 0.3); // b.png's in the calibration
+	EXPECT_EQ(full["points"], nlohmann::json::parse("[[1.5,2.5],[3.0,4.0]]"));
+	EXPECT_EQ(keysOf(full).size(), keysOf(plain).size() + 2);
+
+	View other = v;
+	other.frameName = "unused.png";
+	other.gain = std::nan("");
+	const auto list = viewList({ v, other }, &c, false);
+	ASSERT_EQ(list.size(), 2u);
+	EXPECT_EQ(list[0], toJson(v, &c, false));
+	EXPECT_FALSE(list[1].contains("rms")); // not in the calibration
+	EXPECT_TRUE(list[1]["gain"].is_null());
+}
+
+TEST(ProtocolPayloads, EventNamesAreTheWireNames)
+{
+	EXPECT_STREQ(event::kState, "state");
+	EXPECT_STREQ(event::kSource, "source");
+	EXPECT_STREQ(event::kViewAccepted, "view_accepted");
+	EXPECT_STREQ(event::kViewAveraged, "view_averaged");
+	EXPECT_STREQ(event::kFrames, "frames");
+	EXPECT_STREQ(event::kCalibration, "calibration");
+	EXPECT_STREQ(event::kAssessment, "assessment");
+	EXPECT_STREQ(event::kGuidance, "guidance");
+	EXPECT_STREQ(event::kSaved, "saved");
+}
+
+TEST(ProtocolPayloads, Events)
+{
+	auto check = [](const nlohmann::json &e, const char *name, const std::set<std::string> &fields) {
+		std::string error;
+		EXPECT_TRUE(validMessage(e, &error)) << error;
+		EXPECT_EQ(e.value("event", ""), name);
+		std::set<std::string> expected = fields;
+		expected.insert({ "v", "event" });
+		EXPECT_EQ(keysOf(overTheWire(e)), expected) << name;
+	};
+	const auto state = stateEvent("capturing", "opened");
+	check(state, event::kState, { "state", "message" });
+	EXPECT_EQ(state["state"], "capturing");
+	EXPECT_EQ(state["message"], "opened");
+
+	const auto source = sourceEvent("stall", "no frame for 2 s");
+	check(source, event::kSource, { "kind", "message" });
+	EXPECT_EQ(source["kind"], "stall");
+
+	View v;
+	v.id = 9;
+	v.frameName = "c.png";
+	v.reason = "coverage";
+	v.gain = 0.75;
+	const auto accepted = viewAcceptedEvent(v, 4);
+	check(accepted, event::kViewAccepted, { "id", "frame", "reason", "gain", "views" });
+	EXPECT_EQ(accepted, nlohmann::json::parse(R"({"v":1,"event":"view_accepted","id":9,"frame":"c.png",
+		"reason":"coverage","gain":0.75,"views":4})"));
+
+	const auto averaged = viewAveragedEvent(9, 6);
+	check(averaged, event::kViewAveraged, { "id", "frames" });
+	EXPECT_EQ(averaged["id"], 9);
+	EXPECT_EQ(averaged["frames"], 6);
+
+	const auto frames = framesEvent({ 10, 1, 9, 8, 3 });
+	check(frames, event::kFrames, { "frames" });
+	EXPECT_EQ(frames["frames"], nlohmann::json::parse(R"({"total":10,"skipped":1,"processed":9,"detected":8,
+		"accepted":3})"));
+
+	const Calibration c = sampleCalibration();
+	const auto calib = calibrationEvent(c);
+	check(calib, event::kCalibration, { "views", "rms", "fx", "fy", "cx", "cy", "usable", "solve_ms" });
+	EXPECT_EQ(calib["views"], 2);
+	EXPECT_EQ(calib["rms"], 0.25);
+	EXPECT_EQ(calib["fx"], c.model.fx());
+	EXPECT_EQ(calib["fy"], c.model.fy());
+	EXPECT_EQ(calib["cx"], c.model.cx());
+	EXPECT_EQ(calib["cy"], c.model.cy());
+	EXPECT_EQ(calib["usable"], true);
+	EXPECT_EQ(calib["solve_ms"], 12.5);
+
+	Assessment a(sampleCoverage(false));
+	a.guidance = sampleGuidance();
+	const auto assessed = assessmentEvent(a);
+	check(assessed, event::kAssessment, { "assessment" });
+	EXPECT_EQ(assessed["assessment"], toJson(a));
+
+	const auto guided = guidanceEvent(a.guidance);
+	check(guided, event::kGuidance, { "guidance" });
+	EXPECT_EQ(guided["guidance"]["text"], "tilt the board");
+
+	const auto saved = savedEvent("/var/lib/calibd/left.yaml");
+	check(saved, event::kSaved, { "path" });
+	EXPECT_EQ(saved["path"], "/var/lib/calibd/left.yaml");
+}
+
+TEST(ProtocolPayloads, CameraStatus)
+{
+	CameraStatus s;
+	s.name = "left";
+	s.source = "replay:/data";
+	s.pattern = "chessboard:9x6:0.025";
+	s.output = "/out/left.yaml";
+	s.frames = { 5, 0, 5, 4, 2 };
+	s.state = "capturing";
+	s.stateMessage = "";
+	s.views = 2;
+	s.decisions = { { "gain", 2 }, { "no_board", 1 } };
+	s.detectMedianMs = 4.5;
+	s.solveMedianMs = 30.0;
+	s.solveLastMs = 31.0;
+	const std::set<std::string> always = { "name",	     "source",	 "pattern",   "output",	     "frames",
+					       "source_counters", "state",	 "state_message", "views",   "identity",
+					       "decisions",	     "timing_ms", "calibration", "done",	     "assessment" };
+	const auto bare = overTheWire(toJson(s));
+	EXPECT_EQ(keysOf(bare), always);
+	EXPECT_EQ(bare["name"], "left");
+	EXPECT_EQ(bare["source"], "replay:/data");
+	EXPECT_EQ(bare["output"], "/out/left.yaml");
+	EXPECT_EQ(bare["frames"], toJson(s.frames));
+	EXPECT_TRUE(bare["source_counters"].is_null());
+	EXPECT_TRUE(bare["identity"].is_null());
+	EXPECT_TRUE(bare["calibration"].is_null());
+	EXPECT_TRUE(bare["assessment"].is_null());
+	EXPECT_EQ(bare["decisions"], nlohmann::json::parse(R"({"gain":2,"no_board":1})"));
+	EXPECT_EQ(bare["timing_ms"], nlohmann::json::parse(R"({"detect_median":4.5,"solve_median":30.0,"solve_last":31.0})"));
+
+	s.sourceCounters = std::map<std::string, uint64_t>{ { "dropped", 3 } };
+	s.identity = "usb-1.2:046d:0825";
+	s.calibration = sampleCalibration();
+	Assessment a(sampleCoverage(true));
+	a.uncertainty = sampleUncertainty();
+	a.missing = { "more views" };
+	a.guidance = sampleGuidance();
+	s.assessment = a;
+	s.calibrationError = calibd::CalibrationError{};
+	s.calibrationError->message = "too few views";
+	s.persistError = "disk full";
+	const auto full = overTheWire(toJson(s));
+	std::set<std::string> more = always;
+	more.insert({ "coverage", "uncertainty", "missing", "guidance", "calibration_error", "persist_error" });
+	EXPECT_EQ(keysOf(full), more);
+	EXPECT_EQ(full["source_counters"]["dropped"], 3);
+	EXPECT_EQ(full["identity"], "usb-1.2:046d:0825");
+	EXPECT_EQ(full["calibration"], toJson(*s.calibration));
+	EXPECT_EQ(full["assessment"], toJson(a));
+	EXPECT_EQ(full["uncertainty"], toJson(a.uncertainty));
+	EXPECT_EQ(full["missing"], nlohmann::json({ "more views" }));
+	EXPECT_EQ(full["guidance"], "tilt the board");
+	EXPECT_EQ(keysOf(full["coverage"]), (std::set<std::string>{ "x", "y", "size", "skew", "regions", "tilt_deg" }));
+	ASSERT_EQ(full["coverage"]["regions"].size(), size_t(a.coverage.options().gridRows));
+	EXPECT_EQ(full["coverage"]["regions"][0].size(), size_t(a.coverage.options().gridCols));
+	// 16 corners in the top-left cell fill it; none are in the top-right one.
+	EXPECT_EQ(full["coverage"]["regions"][0][0], 1.0);
+	EXPECT_EQ(full["coverage"]["regions"][0][a.coverage.options().gridCols - 1], 0.0);
+	EXPECT_EQ(full["calibration_error"]["message"], "too few views");
+	EXPECT_TRUE(full["calibration_error"]["code"].is_string());
+	EXPECT_EQ(full["persist_error"], "disk full");
+
+	// Done: no guidance sentence for the operator.
+	s.assessment->done = true;
+	EXPECT_FALSE(toJson(s).contains("guidance"));
+}
+
+TEST(ProtocolPayloads, DaemonStatusAndCalibrateReply)
+{
+	DaemonStatus d;
+	d.version = "1.2.3";
+	d.pid = 99;
+	d.uptimeSec = 5;
+	d.configPath = "/etc/calibd/calibd.yaml";
+	d.clients = 2;
+	d.watchers = 1;
+	d.control = { { "accepted", 4 } };
+	EXPECT_EQ(overTheWire(toJson(d)), nlohmann::json::parse(R"({"version":"1.2.3","pid":99,"uptime_s":5,
+		"config":"/etc/calibd/calibd.yaml","clients":2,"watchers":1,"control":{"accepted":4}})"));
+
+	const Calibration c = sampleCalibration();
+	calibd::CalibrationError none;
+	const auto ok = overTheWire(calibrateReply(c, none, 12));
+	EXPECT_EQ(ok["ok"], true);
+	EXPECT_EQ(ok["id"], 12);
+	EXPECT_EQ(ok["calibration"], toJson(c));
+
+	calibd::CalibrationError err;
+	err.code = calibd::CalibrationError::Code::TooFewViews;
+	err.message = "2 views, 3 needed";
+	const auto refusedReply = overTheWire(calibrateReply(std::nullopt, err));
+	EXPECT_EQ(codeOf(refusedReply), code::kNotReady);
+	EXPECT_EQ(refusedReply["error"]["message"], "2 views, 3 needed");
+	EXPECT_EQ(refusedReply["error"]["reason"], calibd::calibrationErrorCodeName(err.code));
+	EXPECT_FALSE(refusedReply.contains("id"));
+	err.message.clear();
+	EXPECT_EQ(calibrateReply(std::nullopt, err)["error"]["message"], "no calibration could be made");
 }

@@ -446,7 +446,6 @@ TEST(BadNumericalInput, DistortedPrintMixedInRaisesRms)
 	ASSERT_EQ(aBad.warnings.size(), 1u) << aBad.brief();
 	EXPECT_NE(aBad.warnings[0].find("reprojection RMS"), std::string::npos) << aBad.warnings[0];
 	EXPECT_FALSE(aBad.done) << aBad.brief();
-	EXPECT_EQ(aBad.toJson()["warnings"].size(), 1u);
 	stop.maxViews = 10;
 	const Assessment aBudget = assessCalibration(pattern, *bad.calib, kept(views), stop);
 	EXPECT_TRUE(aBudget.done);

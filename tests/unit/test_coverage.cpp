@@ -91,11 +91,9 @@ TEST(Coverage, GridCornersAndBars)
 	EXPECT_LT(bars[2], 1.0);
 	EXPECT_FALSE(cov.rosComplete());
 
-	const auto j = cov.toJson();
-	EXPECT_EQ(j["views"], 5);
-	EXPECT_EQ(j["grid"]["counts"].size(), 48u);
-	EXPECT_TRUE(j["corners_covered"].get<bool>());
-	EXPECT_TRUE(j["tilt_deg"].is_null()); // no poses given
+	EXPECT_EQ(cov.cells().size(), 48u);
+	Tilt lo, hi;
+	EXPECT_FALSE(cov.tiltRange(&lo, &hi)); // no poses given
 	EXPECT_EQ(cov.cellOf({ -3, 10 }), -1);
 	EXPECT_EQ(cov.cellOf({ 639.4f, 479.4f }), 47);
 }
@@ -128,7 +126,6 @@ TEST(Coverage, TiltsFromPoses)
 	EXPECT_NEAR(lo.aboutX, 0.0, 1e-6);
 	EXPECT_NEAR(hi.aboutX, 30.0, 1e-6);
 	EXPECT_NEAR(lo.aboutY, -25.0, 1e-6);
-	EXPECT_FALSE(cov.toJson()["tilt_deg"].is_null());
 }
 
 // Corners of an axis-aligned board whose ROS (x, y) are (nx, ny), squares of s px.

@@ -281,10 +281,9 @@ TEST(StopRule, DoneOnlyWhenUncertainAndCornersAreMet)
 	Assessment a = assessCalibration(p, good, kept, o);
 	ASSERT_TRUE(a.uncertainty.valid);
 	EXPECT_LT(a.uncertainty.worstPx, o.targetUncertaintyPx);
-	EXPECT_TRUE(a.coverage.imageCornersCovered()) << a.toJson().dump();
+	EXPECT_TRUE(a.coverage.imageCornersCovered()) << a.brief();
 	EXPECT_TRUE(a.done) << a.brief();
 	EXPECT_EQ(a.stopReason, "uncertainty");
-	EXPECT_TRUE(a.toJson()["done"].get<bool>());
 
 	// Same views, noisier corners: not done, and says why and what to do.
 	Calibration noisy = calibrationFrom(m, p, poses, 0.2);
@@ -333,7 +332,7 @@ TEST(Guidance, PointsAtWhatIsMissing)
 	EXPECT_GT(g.target.x, 320.0);
 	EXPECT_GT(g.gain, 0.0);
 	EXPECT_LT(g.predictedWorstPx, projectionUncertainty(c).worstPx);
-	EXPECT_EQ(g.toJson()["region"], g.region);
+	EXPECT_FALSE(g.region.empty());
 
 	// The suggested view, actually added, does better than a view in the centre.
 	const BoardPose suggested = poseAt(m, p, g.target, g.distance, g.tiltAboutXDeg, g.tiltAboutYDeg);

@@ -1,0 +1,355 @@
+#include "protocol_payloads.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "protocol.h"
+
+namespace calibd::protocol {
+
+using nlohmann::json;
+
+namespace {
+
+// JSON has no NaN/Inf: a non-finite figure is null.
+json number(double v)
+{
+	return std::isfinite(v) ? json(v) : json(nullptr);
+}
+
+json point(const cv::Point2d &p)
+{
+	return json::array({ number(p.x), number(p.y) });
+}
+
+json tiltRangeJson(const Coverage &coverage)
+{
+	Tilt lo, hi;
+	if (!coverage.tiltRange(&lo, &hi))
+		return nullptr;
+	return { { "about_x", { number(lo.aboutX), number(hi.aboutX) } },
+		 { "about_y", { number(lo.aboutY), number(hi.aboutY) } } };
+}
+
+json stddevJson(const Calibration &calib)
+{
+	const auto &sd = calib.stddev;
+	return { { "fx", number(sd[CameraModel::Fx]) }, { "fy", number(sd[CameraModel::Fy]) },
+		 { "cx", number(sd[CameraModel::Cx]) }, { "cy", number(sd[CameraModel::Cy]) },
+		 { "skew", number(sd[CameraModel::Skew]) }, { "k1", number(sd[CameraModel::K1]) },
+		 { "k2", number(sd[CameraModel::K2]) },   { "p1", number(sd[CameraModel::P1]) },
+		 { "p2", number(sd[CameraModel::P2]) },   { "k3", number(sd[CameraModel::K3]) } };
+}
+
+json solverJson(const SolverSummary &sum)
+{
+	return { { "iterations", sum.iterations },
+		 { "termination", sum.termination },
+		 { "converged", sum.converged },
+		 { "usable", sum.usable },
+		 { "warm_start", sum.warmStarted },
+		 { "time_ms", number(sum.timeMs) },
+		 { "initial_cost", number(sum.initialCost) },
+		 { "final_cost", number(sum.finalCost) } };
+}
+
+// This view's RMS in `calib`, when the calibration used it.
+std::optional<double> viewRms(const Calibration &calib, const std::string &frameName)
+{
+	for (size_t i = 0; i < calib.viewNames.size() && i < calib.perViewRms.size(); ++i)
+		if (calib.viewNames[i] == frameName)
+			return calib.perViewRms[i];
+	return std::nullopt;
+}
+
+} // namespace
+
+json toJson(const Calibration &calib)
+{
+	const CameraModel &m = calib.model;
+	const auto &p = m.params;
+	json j;
+	j["camera_matrix"] = json::array({ json::array({ p[CameraModel::Fx], p[CameraModel::Skew], p[CameraModel::Cx] }),
+					   json::array({ 0.0, p[CameraModel::Fy], p[CameraModel::Cy] }),
+					   json::array({ 0.0, 0.0, 1.0 }) });
+	j["distortion"] = json::array({ p[CameraModel::K1], p[CameraModel::K2], p[CameraModel::P1],
+					p[CameraModel::P2], p[CameraModel::K3] });
+	j["rms"] = number(calib.rms);
+	j["image_width"] = m.imageSize.width;
+	j["image_height"] = m.imageSize.height;
+	j["stddev"] = stddevJson(calib);
+	json perView = json::array();
+	for (size_t i = 0; i < calib.perViewRms.size(); ++i)
+		perView.push_back({ { "view", i < calib.viewNames.size() ? calib.viewNames[i] : "" },
+				    { "rms", number(calib.perViewRms[i]) } });
+	j["per_view_rms"] = std::move(perView);
+	j["views"] = calib.viewNames;
+	j["corners_used"] = calib.cornersUsed;
+	j["outliers_dropped"] = calib.outliersDropped;
+	j["pattern"] = calib.pattern.toString();
+	j["solver"] = solverJson(calib.summary);
+	return j;
+}
+
+json toJson(const ProjectionUncertainty &u)
+{
+	json j;
+	j["valid"] = u.valid;
+	if (!u.valid)
+		return j;
+	j["worst_px"] = number(u.worstPx);
+	j["mean_px"] = number(u.meanPx);
+	j["worst_at"] = point(u.worstAt);
+	j["distance_m"] = number(u.distance);
+	j["grid"] = { u.gridCols, u.gridRows };
+	j["rotation_aligned"] = u.rotationAligned;
+	return j;
+}
+
+json toJson(const Coverage &coverage)
+{
+	const CoverageOptions &o = coverage.options();
+	const auto p = coverage.progress();
+	json j;
+	j["views"] = coverage.views();
+	j["grid"] = { { "cols", o.gridCols }, { "rows", o.gridRows }, { "counts", coverage.cells() } };
+	j["occupied"] = coverage.occupiedCells();
+	j["corners_covered"] = coverage.imageCornersCovered();
+	j["missing_corners"] = coverage.missingImageCorners();
+	j["progress"] = { { "x", number(p[0]) }, { "y", number(p[1]) }, { "size", number(p[2]) }, { "skew", number(p[3]) } };
+	j["tilt_deg"] = tiltRangeJson(coverage);
+	return j;
+}
+
+json toJson(const Guidance &g)
+{
+	if (!g.valid)
+		return nullptr;
+	return { { "region", g.region },
+		 { "target_px", point(g.target) },
+		 { "tilt_deg", { { "about_x", number(g.tiltAboutXDeg) }, { "about_y", number(g.tiltAboutYDeg) } } },
+		 { "distance_m", number(g.distance) },
+		 { "predicted_worst_px", number(g.predictedWorstPx) },
+		 { "gain", number(g.gain) },
+		 { "text", g.text } };
+}
+
+json toJson(const Assessment &a)
+{
+	json j;
+	j["done"] = a.done;
+	j["stop_reason"] = a.stopReason.empty() ? json(nullptr) : json(a.stopReason);
+	j["missing"] = a.missing;
+	j["warnings"] = a.warnings;
+	j["views"] = a.views;
+	j["focal_rel_sigma"] = number(a.maxRelativeFocalSigma);
+	j["uncertainty"] = toJson(a.uncertainty);
+	j["coverage"] = toJson(a.coverage);
+	j["guidance"] = toJson(a.guidance);
+	return j;
+}
+
+json toJson(const CrossValidation &cv)
+{
+	json j;
+	j["valid"] = cv.valid;
+	if (!cv.valid) {
+		j["error"] = cv.error;
+		return j;
+	}
+	j["views"] = { { "even", cv.evenViews }, { "odd", cv.oddViews } };
+	j["model_diff_px"] = { { "mean", number(cv.meanDiffPx) },
+			       { "worst", number(cv.worstDiffPx) },
+			       { "worst_at", point(cv.worstAt) } };
+	j["held_out_rms_px"] = { { "even_under_odd", number(cv.rmsEvenUnderOdd) },
+				 { "odd_under_even", number(cv.rmsOddUnderEven) } };
+	j["fit_rms_px"] = { { "even", number(cv.rmsEven) }, { "odd", number(cv.rmsOdd) } };
+	return j;
+}
+
+json toJson(const View &v, const Calibration *calib, bool withCorners)
+{
+	json j = { { "id", v.id },
+		   { "frame", v.frameName },
+		   { "sequence", v.sequence },
+		   { "reason", v.reason },
+		   { "gain", number(v.gain) },
+		   { "held_out", v.heldOut },
+		   { "frames", v.frames },
+		   { "accepted_unix_ms", v.acceptedUnixMs },
+		   { "image_size", { v.imageSize.width, v.imageSize.height } },
+		   { "corners", v.corners.size() } };
+	if (calib) {
+		if (const auto rms = viewRms(*calib, v.frameName))
+			j["rms"] = number(*rms);
+	}
+	if (withCorners) {
+		json pts = json::array();
+		for (const auto &p : v.corners)
+			pts.push_back({ p.x, p.y });
+		j["points"] = std::move(pts);
+	}
+	return j;
+}
+
+json viewList(const std::vector<View> &views, const Calibration *calib, bool withCorners)
+{
+	json list = json::array();
+	for (const View &v : views)
+		list.push_back(toJson(v, calib, withCorners));
+	return list;
+}
+
+json toJson(const FrameCounts &f)
+{
+	return { { "total", f.total },
+		 { "skipped", f.skipped },
+		 { "processed", f.processed },
+		 { "detected", f.detected },
+		 { "accepted", f.accepted } };
+}
+
+void addOperatorView(const Assessment &a, json *j)
+{
+	const Coverage &cov = a.coverage;
+	const auto p = cov.progress();
+	json c = { { "x", number(p[0]) }, { "y", number(p[1]) }, { "size", number(p[2]) }, { "skew", number(p[3]) } };
+	const int cols = cov.options().gridCols, rows = cov.options().gridRows;
+	const auto &cells = cov.cells();
+	json regions = json::array();
+	for (int r = 0; r < rows; ++r) {
+		json row = json::array();
+		for (int col = 0; col < cols; ++col) {
+			const size_t i = static_cast<size_t>(r * cols + col);
+			// A cell counts as full from 3 views' worth of corners on.
+			row.push_back(i < cells.size() ? std::min(1.0, cells[i] / 3.0) : 0.0);
+		}
+		regions.push_back(std::move(row));
+	}
+	c["regions"] = std::move(regions);
+	if (json tilt = tiltRangeJson(cov); !tilt.is_null())
+		c["tilt_deg"] = std::move(tilt);
+	(*j)["coverage"] = std::move(c);
+	(*j)["uncertainty"] = toJson(a.uncertainty);
+	(*j)["missing"] = a.missing;
+	if (!a.done && a.guidance.valid)
+		(*j)["guidance"] = a.guidance.text;
+}
+
+json toJson(const CameraStatus &s)
+{
+	json j;
+	j["name"] = s.name;
+	j["source"] = s.source;
+	j["pattern"] = s.pattern;
+	j["output"] = s.output;
+	j["frames"] = toJson(s.frames);
+	j["source_counters"] = s.sourceCounters ? json(*s.sourceCounters) : json(nullptr);
+	j["state"] = s.state;
+	j["state_message"] = s.stateMessage;
+	j["views"] = s.views;
+	j["identity"] = s.identity ? json(*s.identity) : json(nullptr);
+	j["decisions"] = s.decisions;
+	j["timing_ms"] = { { "detect_median", number(s.detectMedianMs) },
+			   { "solve_median", number(s.solveMedianMs) },
+			   { "solve_last", number(s.solveLastMs) } };
+	j["calibration"] = s.calibration ? toJson(*s.calibration) : json(nullptr);
+	j["done"] = s.done;
+	j["assessment"] = s.assessment ? toJson(*s.assessment) : json(nullptr);
+	if (s.assessment)
+		addOperatorView(*s.assessment, &j);
+	if (s.calibrationError)
+		j["calibration_error"] = { { "code", calibrationErrorCodeName(s.calibrationError->code) },
+					   { "message", s.calibrationError->message } };
+	if (!s.persistError.empty())
+		j["persist_error"] = s.persistError;
+	return j;
+}
+
+json toJson(const DaemonStatus &d)
+{
+	return { { "version", d.version },   { "pid", d.pid },		 { "uptime_s", d.uptimeSec },
+		 { "config", d.configPath }, { "clients", d.clients },	 { "watchers", d.watchers },
+		 { "control", d.control } };
+}
+
+json calibrateReply(const std::optional<Calibration> &calib, const CalibrationError &error, const json &id)
+{
+	if (calib) {
+		json r = okReply(id);
+		r["calibration"] = toJson(*calib);
+		return r;
+	}
+	json r = errorReply(code::kNotReady, error.message.empty() ? "no calibration could be made" : error.message, id);
+	r["error"]["reason"] = calibrationErrorCodeName(error.code);
+	return r;
+}
+
+namespace {
+
+json eventWith(const char *name, const json &fields)
+{
+	json e = makeEvent(name);
+	e.update(fields);
+	return e;
+}
+
+} // namespace
+
+json stateEvent(const std::string &state, const std::string &message)
+{
+	return eventWith(event::kState, { { "state", state }, { "message", message } });
+}
+
+json sourceEvent(const std::string &kind, const std::string &message)
+{
+	return eventWith(event::kSource, { { "kind", kind }, { "message", message } });
+}
+
+json viewAcceptedEvent(const View &v, size_t viewsKept)
+{
+	return eventWith(event::kViewAccepted, { { "id", v.id },
+						 { "frame", v.frameName },
+						 { "reason", v.reason },
+						 { "gain", number(v.gain) },
+						 { "views", viewsKept } });
+}
+
+json viewAveragedEvent(uint64_t viewId, int frames)
+{
+	return eventWith(event::kViewAveraged, { { "id", viewId }, { "frames", frames } });
+}
+
+json framesEvent(const FrameCounts &frames)
+{
+	return eventWith(event::kFrames, { { "frames", toJson(frames) } });
+}
+
+json calibrationEvent(const Calibration &c)
+{
+	return eventWith(event::kCalibration, { { "views", c.viewNames.size() },
+						{ "rms", number(c.rms) },
+						{ "fx", number(c.model.fx()) },
+						{ "fy", number(c.model.fy()) },
+						{ "cx", number(c.model.cx()) },
+						{ "cy", number(c.model.cy()) },
+						{ "usable", c.summary.usable },
+						{ "solve_ms", number(c.summary.timeMs) } });
+}
+
+json assessmentEvent(const Assessment &a)
+{
+	return eventWith(event::kAssessment, { { "assessment", toJson(a) } });
+}
+
+json guidanceEvent(const Guidance &g)
+{
+	return eventWith(event::kGuidance, { { "guidance", toJson(g) } });
+}
+
+json savedEvent(const std::string &path)
+{
+	return eventWith(event::kSaved, { { "path", path } });
+}
+
+} // namespace calibd::protocol
