@@ -1,0 +1,421 @@
+#include "lens_model.h"
+
+#include <algorithm>
+#include <array>
+#include <limits>
+
+#include <ceres/jet.h>
+
+namespace calibd {
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+constexpr double kInf = std::numeric_limits<double>::infinity();
+
+struct KindInfo {
+	LensKind kind;
+	const char *name;
+	const char *ros;
+	std::array<const char *, 8> distortionNames;
+	int distortionCount;
+};
+
+constexpr KindInfo kKinds[] = {
+	{ LensKind::OpenCv5, "opencv5", "plumb_bob", { "k1", "k2", "p1", "p2", "k3" }, 5 },
+	{ LensKind::OpenCv8, "opencv8", "rational_polynomial", { "k1", "k2", "p1", "p2", "k3", "k4", "k5", "k6" }, 8 },
+	{ LensKind::Fisheye, "fisheye", "equidistant", { "k1", "k2", "k3", "k4" }, 4 },
+};
+
+const KindInfo &info(LensKind kind)
+{
+	for (const KindInfo &k : kKinds)
+		if (k.kind == kind)
+			return k;
+	return kKinds[0];
+}
+
+bool wellFormed(const LensModel &m)
+{
+	return static_cast<int>(m.params.size()) == m.parameterCount();
+}
+
+// The radial map of a model, r -> distorted radius (normalized r for the
+// OpenCV models, theta -> theta_d for the fisheye), and whether r is still
+// inside the region where the model is invertible.
+struct RadialMap {
+	LensKind kind;
+	const double *k; // the distortion coefficients
+
+	double value(double r) const
+	{
+		const double s = r * r;
+		if (kind == LensKind::Fisheye)
+			return r * (1.0 + s * (k[0] + s * (k[1] + s * (k[2] + s * k[3]))));
+		double radial = 1.0 + s * (k[0] + s * (k[1] + s * k[4]));
+		if (kind == LensKind::OpenCv8)
+			radial /= 1.0 + s * (k[5] + s * (k[6] + s * k[7]));
+		return r * radial;
+	}
+
+	// d(value)/dr; NaN where the map is undefined.
+	double slope(double r) const
+	{
+		const double s = r * r;
+		if (kind == LensKind::Fisheye)
+			return 1.0 + s * (3.0 * k[0] + s * (5.0 * k[1] + s * (7.0 * k[2] + s * 9.0 * k[3])));
+		const double a = 1.0 + s * (k[0] + s * (k[1] + s * k[4]));
+		const double da = k[0] + s * (2.0 * k[1] + s * 3.0 * k[4]);
+		double b = 1.0, db = 0.0;
+		if (kind == LensKind::OpenCv8) {
+			b = 1.0 + s * (k[5] + s * (k[6] + s * k[7]));
+			db = k[5] + s * (2.0 * k[6] + s * 3.0 * k[7]);
+		}
+		if (!(b > 0.0))
+			return std::numeric_limits<double>::quiet_NaN();
+		// d/dr [r a(s) / b(s)] with ds/dr = 2r
+		return a / b + 2.0 * s * (da * b - a * db) / (b * b);
+	}
+
+	// Inside the valid region: the radial map rises faster than the tangential
+	// terms can bend it. In the (radial, tangential) basis the radial part's
+	// Jacobian is diag(slope, value / r); the tangential terms' Jacobian has
+	// norm <= 6 (|p1| + |p2|) r, so where both exceed that the full Jacobian
+	// cannot become singular (Weyl). Without p1 p2: where the map is increasing.
+	bool increasing(double r) const
+	{
+		const double bend = kind == LensKind::Fisheye ? 0.0 : 6.0 * (std::abs(k[2]) + std::abs(k[3])) * r;
+		return slope(r) > bend && (r == 0.0 || value(r) / r > bend);
+	}
+};
+
+// The first radius where the model stops being invertible: sampled in equal steps of
+// the angle off the axis, then bisected. +inf when it never does.
+double foldRadius(const RadialMap &map)
+{
+	constexpr int kSamples = 512;
+	const bool fisheye = map.kind == LensKind::Fisheye;
+	std::vector<double> radii;
+	for (int i = 1; i <= kSamples; ++i) {
+		const double angle = (fisheye ? kPi : 0.5 * kPi) * i / kSamples;
+		if (fisheye || i < kSamples)
+			radii.push_back(fisheye ? angle : std::tan(angle));
+	}
+	if (!fisheye)
+		for (double r : { 1e3, 1e4, 1e5, 1e6 })
+			radii.push_back(r);
+
+	double lo = 0.0;
+	for (double r : radii) {
+		if (map.increasing(r)) {
+			lo = r;
+			continue;
+		}
+		double hi = r;
+		for (int it = 0; it < 100 && hi - lo > 1e-15 * hi; ++it) {
+			const double mid = 0.5 * (lo + hi);
+			(map.increasing(mid) ? lo : hi) = mid;
+		}
+		return lo;
+	}
+	return fisheye ? kPi : kInf;
+}
+
+// Solves map.value(r) = target for r in [0, rMax), where the map increases:
+// Newton steps kept inside a shrinking bracket (bisection when they leave it).
+bool solveRadius(const RadialMap &map, double target, double rMax, double *r)
+{
+	if (!(target > 0.0)) {
+		*r = 0.0;
+		return target == 0.0;
+	}
+	double lo = 0.0, hi;
+	if (std::isfinite(rMax)) {
+		hi = rMax;
+		if (!(map.value(hi) > target))
+			return false; // beyond the fold: no preimage in the valid region
+	} else {
+		hi = std::max(1.0, target);
+		for (int i = 0; i < 64 && !(map.value(hi) > target); ++i)
+			hi *= 2.0;
+		if (!(map.value(hi) > target))
+			return false;
+	}
+	double x = std::min(target, 0.5 * (lo + hi));
+	for (int it = 0; it < 200; ++it) {
+		const double f = map.value(x) - target;
+		if (f == 0.0)
+			break;
+		(f < 0.0 ? lo : hi) = x;
+		double next = x - f / map.slope(x);
+		if (!(next > lo && next < hi))
+			next = 0.5 * (lo + hi);
+		if (std::abs(next - x) <= 1e-16 * x) {
+			x = next;
+			break;
+		}
+		x = next;
+	}
+	*r = x;
+	return std::isfinite(x);
+}
+
+// Newton on the full Brown-Conrady model from (x0, y0): distort(x, y) =
+// (xdT, ydT), each step halved until the residual falls and the point stays
+// inside the valid radius. Returns false when it does not converge or lands
+// where the map is folded (non-positive Jacobian determinant).
+bool solveBrown(const LensModel &m, double xdT, double ydT, double x0, double y0, double rValid, cv::Point2d *xy)
+{
+	using J2 = ceres::Jet<double, 2>;
+	const bool rational = m.kind == LensKind::OpenCv8;
+	std::array<J2, 8> k;
+	for (int i = 0; i < lensDistortionCount(m.kind); ++i)
+		k[i] = J2(m.params[LensModel::Distortion + i]);
+	auto evaluate = [&](double x, double y, J2 *xd, J2 *yd) {
+		lens_detail::distortBrown(rational, k.data(), J2(x, 0), J2(y, 1), xd, yd);
+		return std::hypot(xdT - xd->a, ydT - yd->a);
+	};
+	const double scale = std::max(1.0, std::hypot(xdT, ydT));
+	double x = x0, y = y0;
+	J2 xd, yd;
+	double err = evaluate(x, y, &xd, &yd);
+	for (int it = 0; it < 100; ++it) {
+		const double det = xd.v[0] * yd.v[1] - xd.v[1] * yd.v[0];
+		if (!std::isfinite(det) || !(det > 0.0))
+			return false;
+		if (err <= 1e-15 * scale)
+			break;
+		const double ex = xdT - xd.a, ey = ydT - yd.a;
+		const double dx = (yd.v[1] * ex - xd.v[1] * ey) / det;
+		const double dy = (-yd.v[0] * ex + xd.v[0] * ey) / det;
+		// Converged to rounding: where the map is steep (near a pole) the
+		// residual cannot get below its slope times the last bit of x.
+		if (std::hypot(dx, dy) <= 1e-15 * std::hypot(x, y))
+			break;
+		bool improved = false;
+		for (double step = 1.0; step > 1e-9 && !improved; step *= 0.5) {
+			const double xn = x + step * dx, yn = y + step * dy;
+			if (!(std::hypot(xn, yn) < rValid))
+				continue;
+			J2 xdn, ydn;
+			const double errn = evaluate(xn, yn, &xdn, &ydn);
+			if (errn < err) {
+				x = xn;
+				y = yn;
+				xd = xdn;
+				yd = ydn;
+				err = errn;
+				improved = true;
+			}
+		}
+		if (!improved)
+			break;
+	}
+	if (!(err <= 1e-10 * scale) || !(xd.v[0] * yd.v[1] - xd.v[1] * yd.v[0] > 0.0))
+		return false;
+	*xy = { x, y };
+	return true;
+}
+
+template<int N>
+bool projectJet(const LensModel &m, const cv::Point3d &p, cv::Point2d *uv, double *dPoint, double *dParams)
+{
+	using J = ceres::Jet<double, N>;
+	const int n = m.parameterCount();
+	std::array<J, LensModel::kMaxParameters> intr;
+	for (int i = 0; i < n; ++i)
+		intr[i] = J(m.params[i], 3 + i);
+	const J pt[3] = { J(p.x, 0), J(p.y, 1), J(p.z, 2) };
+	J out[2];
+	if (!LensModel::projectPoint(m.kind, intr.data(), pt, out))
+		return false;
+	*uv = { out[0].a, out[1].a };
+	for (int r = 0; r < 2; ++r) {
+		if (dPoint)
+			for (int c = 0; c < 3; ++c)
+				dPoint[3 * r + c] = out[r].v[c];
+		if (dParams)
+			for (int c = 0; c < n; ++c)
+				dParams[n * r + c] = out[r].v[3 + c];
+	}
+	return true;
+}
+
+} // namespace
+
+const char *lensKindName(LensKind kind)
+{
+	return info(kind).name;
+}
+
+const char *rosDistortionModel(LensKind kind)
+{
+	return info(kind).ros;
+}
+
+int lensDistortionCount(LensKind kind)
+{
+	return info(kind).distortionCount;
+}
+
+std::optional<LensKind> parseLensKind(std::string_view text, std::string *error)
+{
+	for (const KindInfo &k : kKinds)
+		if (text == k.name || text == k.ros)
+			return k.kind;
+	if (error)
+		*error = "unknown lens model '" + std::string(text) +
+			 "' (expected opencv5, opencv8 or fisheye; or the distortion_model plumb_bob, "
+			 "rational_polynomial or equidistant)";
+	return std::nullopt;
+}
+
+std::optional<LensModel> LensModel::create(LensKind kind, const cv::Matx33d &K, const std::vector<double> &distortion,
+					   cv::Size imageSize, std::string *error)
+{
+	auto fail = [&](const std::string &why) -> std::optional<LensModel> {
+		if (error)
+			*error = std::string(lensKindName(kind)) + ": " + why;
+		return std::nullopt;
+	};
+	const int count = lensDistortionCount(kind);
+	if (static_cast<int>(distortion.size()) != count)
+		return fail("expected " + std::to_string(count) + " distortion coefficients, got " +
+			    std::to_string(distortion.size()));
+	for (double d : distortion)
+		if (!std::isfinite(d))
+			return fail("a distortion coefficient is not finite");
+	for (int i = 0; i < 9; ++i)
+		if (!std::isfinite(K.val[i]))
+			return fail("the camera matrix is not finite");
+	if (!(K(0, 0) > 0.0) || !(K(1, 1) > 0.0))
+		return fail("fx and fy must be positive");
+	if (K(0, 1) != 0.0)
+		return fail("skew is not supported (K(0,1) must be 0)");
+	if (K(1, 0) != 0.0 || K(2, 0) != 0.0 || K(2, 1) != 0.0 || K(2, 2) != 1.0)
+		return fail("the camera matrix must be [fx 0 cx; 0 fy cy; 0 0 1]");
+	if (imageSize.width <= 0 || imageSize.height <= 0)
+		return fail("the image size must be positive");
+	LensModel m;
+	m.kind = kind;
+	m.params = { K(0, 0), K(1, 1), K(0, 2), K(1, 2) };
+	m.params.insert(m.params.end(), distortion.begin(), distortion.end());
+	m.imageSize = imageSize;
+	return m;
+}
+
+LensModel LensModel::fromPinhole(LensKind kind, const cv::Matx33d &K, cv::Size imageSize)
+{
+	LensModel m;
+	m.kind = kind;
+	m.params.assign(m.parameterCount(), 0.0);
+	m.params[Fx] = K(0, 0);
+	m.params[Fy] = K(1, 1);
+	m.params[Cx] = K(0, 2);
+	m.params[Cy] = K(1, 2);
+	m.imageSize = imageSize;
+	return m;
+}
+
+std::vector<std::string> LensModel::parameterNames() const
+{
+	std::vector<std::string> names = { "fx", "fy", "cx", "cy" };
+	const KindInfo &k = info(kind);
+	for (int i = 0; i < k.distortionCount; ++i)
+		names.emplace_back(k.distortionNames[i]);
+	return names;
+}
+
+cv::Matx33d LensModel::cameraMatrix() const
+{
+	return { fx(), 0.0, cx(), 0.0, fy(), cy(), 0.0, 0.0, 1.0 };
+}
+
+bool LensModel::project(const cv::Point3d &pCam, cv::Point2d *uv) const
+{
+	if (!wellFormed(*this))
+		return false;
+	const double p[3] = { pCam.x, pCam.y, pCam.z };
+	double out[2];
+	if (!projectPoint(kind, params.data(), p, out))
+		return false;
+	*uv = { out[0], out[1] };
+	return true;
+}
+
+bool LensModel::projectNormalized(const cv::Point2d &xy, cv::Point2d *uv) const
+{
+	return project({ xy.x, xy.y, 1.0 }, uv);
+}
+
+bool LensModel::projectWithJacobian(const cv::Point3d &pCam, cv::Point2d *uv, double *dPixelDPoint,
+				    double *dPixelDParams) const
+{
+	if (!wellFormed(*this))
+		return false;
+	switch (kind) {
+	case LensKind::OpenCv5:
+		return projectJet<3 + 4 + 5>(*this, pCam, uv, dPixelDPoint, dPixelDParams);
+	case LensKind::OpenCv8:
+		return projectJet<3 + 4 + 8>(*this, pCam, uv, dPixelDPoint, dPixelDParams);
+	case LensKind::Fisheye:
+		return projectJet<3 + 4 + 4>(*this, pCam, uv, dPixelDPoint, dPixelDParams);
+	}
+	return false;
+}
+
+double LensModel::validRadius() const
+{
+	if (!wellFormed(*this))
+		return 0.0;
+	return foldRadius({ kind, params.data() + Distortion });
+}
+
+bool LensModel::unproject(const cv::Point2d &pixel, cv::Vec3d *ray) const
+{
+	return unproject(pixel, ray, validRadius());
+}
+
+bool LensModel::unproject(const cv::Point2d &pixel, cv::Vec3d *ray, double rValid) const
+{
+	if (!wellFormed(*this) || !(fx() > 0.0) || !(fy() > 0.0) || !std::isfinite(pixel.x) || !std::isfinite(pixel.y))
+		return false;
+	const double xd = (pixel.x - cx()) / fx();
+	const double yd = (pixel.y - cy()) / fy();
+	const double rd = std::hypot(xd, yd);
+	if (!std::isfinite(rd))
+		return false;
+	const RadialMap map{ kind, params.data() + Distortion };
+	double r;
+	const bool radialSolved = solveRadius(map, rd, rValid, &r);
+
+	if (kind == LensKind::Fisheye) {
+		if (!radialSolved)
+			return false;
+		if (rd == 0.0) {
+			*ray = { 0.0, 0.0, 1.0 };
+			return true;
+		}
+		const double s = std::sin(r) / rd;
+		*ray = { xd * s, yd * s, std::cos(r) };
+		return true;
+	}
+
+	// The radial solution, then the tangential terms by Newton on the full
+	// model. Tangential distortion can carry a pixel near the fold past the
+	// radial curve's peak: start just inside the fold then.
+	if (!radialSolved) {
+		if (!std::isfinite(rValid))
+			return false;
+		r = 0.999 * rValid;
+	}
+	const double scale = rd > 0.0 ? r / rd : 1.0;
+	cv::Point2d xy;
+	if (!solveBrown(*this, xd, yd, xd * scale, yd * scale, rValid, &xy))
+		return false;
+	const cv::Vec3d v(xy.x, xy.y, 1.0);
+	*ray = v / cv::norm(v);
+	return true;
+}
+
+} // namespace calibd
