@@ -42,12 +42,7 @@ std::vector<cv::Point3d> outline(const PatternSpec &pattern, double marginSquare
 Renderer::Renderer(const CameraModel &camera, RenderOptions options)
 	: camera_(camera), options_(options)
 {
-	options_.supersample = std::clamp(options_.supersample, 1, 16);
-	options_.motionSteps = std::clamp(options_.motionSteps, 1, 256);
-	gridW_ = camera_.imageSize.width + 1;
-	gridH_ = camera_.imageSize.height + 1;
-	rays_.assign(2 * static_cast<size_t>(gridW_) * gridH_, 0.0);
-	rayOk_.assign(static_cast<size_t>(gridW_) * gridH_, 0);
+	allocateRays(camera_.imageSize);
 
 	// Pixel (i, j) covers [i - 0.5, i + 0.5] x [j - 0.5, j + 0.5]; grid point
 	// (gi, gj) is the pixel corner (gi - 0.5, gj - 0.5).
@@ -57,13 +52,49 @@ Renderer::Renderer(const CameraModel &camera, RenderOptions options)
 				const size_t k = static_cast<size_t>(gj) * gridW_ + gi;
 				cv::Point2d xy;
 				if (camera_.undistort({ gi - 0.5, gj - 0.5 }, &xy)) {
-					rays_[2 * k] = xy.x;
-					rays_[2 * k + 1] = xy.y;
+					rays_[3 * k] = xy.x;
+					rays_[3 * k + 1] = xy.y;
+					rays_[3 * k + 2] = 1.0;
 					rayOk_[k] = 1;
 				}
 			}
 		}
 	});
+}
+
+Renderer::Renderer(const LensModel &lens, RenderOptions options)
+	: lens_(lens), options_(options)
+{
+	camera_.imageSize = lens.imageSize;
+	allocateRays(lens.imageSize);
+	const double rValid = lens.validRadius();
+	cv::parallel_for_(cv::Range(0, gridH_), [&](const cv::Range &range) {
+		for (int gj = range.start; gj < range.end; ++gj) {
+			for (int gi = 0; gi < gridW_; ++gi) {
+				const size_t k = static_cast<size_t>(gj) * gridW_ + gi;
+				cv::Vec3d ray;
+				if (lens.unproject({ gi - 0.5, gj - 0.5 }, &ray, rValid)) {
+					// The OpenCV models see only z > 0: their rays as (x, y, 1),
+					// interpolated as the 5-coefficient path does.
+					if (lens.kind != LensKind::Fisheye)
+						ray /= ray[2];
+					for (int c = 0; c < 3; ++c)
+						rays_[3 * k + c] = ray[c];
+					rayOk_[k] = 1;
+				}
+			}
+		}
+	});
+}
+
+void Renderer::allocateRays(cv::Size imageSize)
+{
+	options_.supersample = std::clamp(options_.supersample, 1, 16);
+	options_.motionSteps = std::clamp(options_.motionSteps, 1, 256);
+	gridW_ = imageSize.width + 1;
+	gridH_ = imageSize.height + 1;
+	rays_.assign(3 * static_cast<size_t>(gridW_) * gridH_, 0.0);
+	rayOk_.assign(static_cast<size_t>(gridW_) * gridH_, 0);
 }
 
 RenderedView Renderer::render(const PatternSpec &pattern, const BoardPose &pose, uint64_t seed,
@@ -96,16 +127,17 @@ RenderedView Renderer::render(const PatternSpec &pattern, const BoardPose &pose,
 	}
 
 	const double black = options_.black, white = options_.white, bg = options_.background;
-	auto shade = [&](const SubPose &sp, double x, double y) {
+	// The ray (x, y, z) of a sample: z = 1 for normalized coordinates.
+	auto shade = [&](const SubPose &sp, double x, double y, double z) {
 		const cv::Matx33d &M = sp.Rt;
-		const double az = M(2, 0) * x + M(2, 1) * y + M(2, 2);
+		const double az = M(2, 0) * x + M(2, 1) * y + M(2, 2) * z;
 		if (std::abs(az) < 1e-12)
 			return bg;
 		const double s = sp.b[2] / az;
 		if (!(s > 0.0))
 			return bg;
-		const double X = s * (M(0, 0) * x + M(0, 1) * y + M(0, 2)) - sp.b[0];
-		const double Y = s * (M(1, 0) * x + M(1, 1) * y + M(1, 2)) - sp.b[1];
+		const double X = s * (M(0, 0) * x + M(0, 1) * y + M(0, 2) * z) - sp.b[0];
+		const double Y = s * (M(1, 0) * x + M(1, 1) * y + M(1, 2) * z) - sp.b[1];
 		if (X >= bx0 && X < bx1 && Y >= by0 && Y < by1) {
 			const int ix = static_cast<int>(std::floor(X / a)) + 1;
 			const int iy = static_cast<int>(std::floor(Y / a)) + 1;
@@ -128,20 +160,22 @@ RenderedView Renderer::render(const PatternSpec &pattern, const BoardPose &pose,
 					row[i] = static_cast<float>(bg);
 					continue;
 				}
-				const double *r00 = &rays_[2 * k00], *r10 = &rays_[2 * k10];
-				const double *r01 = &rays_[2 * k01], *r11 = &rays_[2 * k11];
+				const double *r00 = &rays_[3 * k00], *r10 = &rays_[3 * k10];
+				const double *r01 = &rays_[3 * k01], *r11 = &rays_[3 * k11];
 				if (options_.adaptive) {
 					// A pixel whose four corners and centre see one shade
 					// under every sub-pose holds no edge (a straight edge
 					// through a pixel separates its corners): one value.
 					const double cx = 0.25 * (r00[0] + r10[0] + r01[0] + r11[0]);
 					const double cy = 0.25 * (r00[1] + r10[1] + r01[1] + r11[1]);
-					const double first = shade(subs.front(), cx, cy);
+					const double cz = 0.25 * (r00[2] + r10[2] + r01[2] + r11[2]);
+					const double first = shade(subs.front(), cx, cy, cz);
 					bool uniform = true;
 					for (const SubPose &sp : subs) {
-						if (shade(sp, r00[0], r00[1]) != first || shade(sp, r10[0], r10[1]) != first ||
-						    shade(sp, r01[0], r01[1]) != first || shade(sp, r11[0], r11[1]) != first ||
-						    shade(sp, cx, cy) != first) {
+						if (shade(sp, r00[0], r00[1], r00[2]) != first ||
+						    shade(sp, r10[0], r10[1], r10[2]) != first ||
+						    shade(sp, r01[0], r01[1], r01[2]) != first ||
+						    shade(sp, r11[0], r11[1], r11[2]) != first || shade(sp, cx, cy, cz) != first) {
 							uniform = false;
 							break;
 						}
@@ -157,14 +191,17 @@ RenderedView Renderer::render(const PatternSpec &pattern, const BoardPose &pose,
 					// Bilinear interpolation of the rays inside the pixel.
 					const double lx0 = r00[0] + (r01[0] - r00[0]) * fy;
 					const double ly0 = r00[1] + (r01[1] - r00[1]) * fy;
+					const double lz0 = r00[2] + (r01[2] - r00[2]) * fy;
 					const double lx1 = r10[0] + (r11[0] - r10[0]) * fy;
 					const double ly1 = r10[1] + (r11[1] - r10[1]) * fy;
+					const double lz1 = r10[2] + (r11[2] - r10[2]) * fy;
 					for (int sx = 0; sx < ss; ++sx) {
 						const double fx = (sx + 0.5) / ss;
 						const double x = lx0 + (lx1 - lx0) * fx;
 						const double y = ly0 + (ly1 - ly0) * fx;
+						const double z = lz0 + (lz1 - lz0) * fx;
 						for (const SubPose &sp : subs)
-							sum += shade(sp, x, y);
+							sum += shade(sp, x, y, z);
 					}
 				}
 				row[i] = static_cast<float>(sum * norm);
@@ -188,7 +225,7 @@ RenderedView Renderer::render(const PatternSpec &pattern, const BoardPose &pose,
 		out.pose.rvec = (pose.rvec + poseEnd->rvec) * 0.5;
 		out.pose.tvec = (pose.tvec + poseEnd->tvec) * 0.5;
 	}
-	out.corners = projectBoard(camera_, pattern, out.pose);
+	out.corners = lens_ ? projectBoard(*lens_, pattern, out.pose) : projectBoard(camera_, pattern, out.pose);
 	out.cornersInside = std::all_of(out.corners.begin(), out.corners.end(), [&](const cv::Point2f &p) {
 		return p.x >= 0.0f && p.y >= 0.0f && p.x <= W - 1.0f && p.y <= H - 1.0f;
 	});
@@ -201,6 +238,19 @@ std::vector<cv::Point2f> projectBoard(const CameraModel &camera, const PatternSp
 	std::vector<cv::Point2f> pts;
 	for (const cv::Point3d &C : pattern.boardPoints()) {
 		const cv::Point2d uv = camera.project(toCamera(pose, R, C));
+		pts.emplace_back(static_cast<float>(uv.x), static_cast<float>(uv.y));
+	}
+	return pts;
+}
+
+std::vector<cv::Point2f> projectBoard(const LensModel &lens, const PatternSpec &pattern, const BoardPose &pose)
+{
+	const cv::Matx33d R = rotation(pose.rvec);
+	std::vector<cv::Point2f> pts;
+	for (const cv::Point3d &C : pattern.boardPoints()) {
+		cv::Point2d uv;
+		if (!lens.project(toCamera(pose, R, C), &uv))
+			uv = { std::nan(""), std::nan("") };
 		pts.emplace_back(static_cast<float>(uv.x), static_cast<float>(uv.y));
 	}
 	return pts;

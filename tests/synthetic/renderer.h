@@ -1,12 +1,14 @@
 #pragma once
 
 #include <cstdint>
+#include <optional>
 #include <vector>
 
 #include <opencv2/core/mat.hpp>
 
 #include "calibration.h"
 #include "camera_model.h"
+#include "lens_model.h"
 #include "pattern.h"
 
 namespace calibd {
@@ -47,25 +49,38 @@ struct RenderedView {
 class Renderer {
 public:
 	explicit Renderer(const CameraModel &camera, RenderOptions options = {});
+	// The same through any lens model. A fisheye's rays beyond 90 degrees off
+	// the axis (z <= 0) render too, so boards can reach the corners of a
+	// 180-degree image; pixels outside the model's valid region show the background.
+	explicit Renderer(const LensModel &lens, RenderOptions options = {});
 
 	// The board at `pose`; with `poseEnd`, the board moves linearly from pose to
 	// poseEnd during the exposure (motion blur). `seed` drives the noise.
 	RenderedView render(const PatternSpec &pattern, const BoardPose &pose, uint64_t seed = 0,
 			    const BoardPose *poseEnd = nullptr) const;
 
+	// The 5-coefficient model; for a Renderer built from a LensModel only its
+	// imageSize is set (use lens()).
 	const CameraModel &camera() const { return camera_; }
+	// The lens model the Renderer was built from, or null.
+	const LensModel *lens() const { return lens_ ? &*lens_ : nullptr; }
 	const RenderOptions &options() const { return options_; }
 
 private:
 	CameraModel camera_;
+	std::optional<LensModel> lens_;
 	RenderOptions options_;
 	int gridW_ = 0, gridH_ = 0;    // (width + 1) x (height + 1) pixel corners
-	std::vector<double> rays_;     // normalized (x, y) per pixel corner
+	std::vector<double> rays_;     // ray (x, y, z) per pixel corner: (x, y, 1) normalized, or a unit ray
 	std::vector<uint8_t> rayOk_;   // undistortion converged
+
+	void allocateRays(cv::Size imageSize);
 };
 
 // Projects the board's inner corners through a camera (board order).
 std::vector<cv::Point2f> projectBoard(const CameraModel &camera, const PatternSpec &pattern, const BoardPose &pose);
+// The same through a lens model; a corner the model cannot project is NaN.
+std::vector<cv::Point2f> projectBoard(const LensModel &lens, const PatternSpec &pattern, const BoardPose &pose);
 
 struct PoseSetOptions {
 	double minTiltDeg = 15.0;    // tilt of the board normal away from the optical axis
