@@ -217,26 +217,130 @@ bool solveBrown(const LensModel &m, double xdT, double ydT, double x0, double y0
 	return true;
 }
 
-template<int N>
-bool projectJet(const LensModel &m, const cv::Point3d &p, cv::Point2d *uv, double *dPoint, double *dParams)
+// Brown-Conrady (opencv5, opencv8) projection and its Jacobians in closed
+// form: the perspective division, the radial factor R = A(s) / B(s) with
+// s = x^2 + y^2 (B = 1 for opencv5), the tangential terms and K.
+bool projectBrownJacobian(const LensModel &m, const cv::Point3d &p, cv::Point2d *uv, double *dPoint, double *dParams)
 {
-	using J = ceres::Jet<double, N>;
-	const int n = m.parameterCount();
-	std::array<J, LensModel::kMaxParameters> intr;
-	for (int i = 0; i < n; ++i)
-		intr[i] = J(m.params[i], 3 + i);
-	const J pt[3] = { J(p.x, 0), J(p.y, 1), J(p.z, 2) };
-	J out[2];
-	if (!LensModel::projectPoint(m.kind, intr.data(), pt, out))
+	if (!(p.z > 0.0))
 		return false;
-	*uv = { out[0].a, out[1].a };
-	for (int r = 0; r < 2; ++r) {
-		if (dPoint)
-			for (int c = 0; c < 3; ++c)
-				dPoint[3 * r + c] = out[r].v[c];
-		if (dParams)
-			for (int c = 0; c < n; ++c)
-				dParams[n * r + c] = out[r].v[3 + c];
+	const bool rational = m.kind == LensKind::OpenCv8;
+	const double *k = m.params.data() + LensModel::Distortion;
+	const double fx = m.fx(), fy = m.fy();
+	const double iz = 1.0 / p.z;
+	const double x = p.x * iz, y = p.y * iz;
+	const double s = x * x + y * y;
+	const double a = 1.0 + s * (k[0] + s * (k[1] + s * k[4]));
+	const double da = k[0] + s * (2.0 * k[1] + s * 3.0 * k[4]);
+	double b = 1.0, db = 0.0;
+	if (rational) {
+		b = 1.0 + s * (k[5] + s * (k[6] + s * k[7]));
+		db = k[5] + s * (2.0 * k[6] + s * 3.0 * k[7]);
+	}
+	const double R = a / b;
+	const double dR = (da - R * db) / b; // dR/ds
+	const double xy2 = 2.0 * x * y;
+	const double xd = x * R + k[2] * xy2 + k[3] * (s + 2.0 * x * x);
+	const double yd = y * R + k[2] * (s + 2.0 * y * y) + k[3] * xy2;
+	*uv = { fx * xd + m.cx(), fy * yd + m.cy() };
+
+	if (dPoint) {
+		// d(xd, yd)/d(x, y), then d(x, y)/d(X, Y, Z) = [1 0 -x; 0 1 -y] / Z.
+		const double dxx = R + 2.0 * x * x * dR + 2.0 * k[2] * y + 6.0 * k[3] * x;
+		const double dxy = 2.0 * x * y * dR + 2.0 * k[2] * x + 2.0 * k[3] * y;
+		const double dyy = R + 2.0 * y * y * dR + 6.0 * k[2] * y + 2.0 * k[3] * x;
+		const double g[2][2] = { { fx * dxx, fx * dxy }, { fy * dxy, fy * dyy } };
+		for (int r = 0; r < 2; ++r) {
+			dPoint[3 * r] = g[r][0] * iz;
+			dPoint[3 * r + 1] = g[r][1] * iz;
+			dPoint[3 * r + 2] = -(g[r][0] * x + g[r][1] * y) * iz;
+		}
+	}
+	if (dParams) {
+		const int n = m.parameterCount();
+		double *du = dParams, *dv = dParams + n;
+		std::fill(dParams, dParams + 2 * n, 0.0);
+		du[LensModel::Fx] = xd;
+		du[LensModel::Cx] = 1.0;
+		dv[LensModel::Fy] = yd;
+		dv[LensModel::Cy] = 1.0;
+		// d(R)/d(k1 k2 k3) = s^n / B; d(R)/d(k4 k5 k6) = -R s^n / B.
+		const double sn[3] = { s / b, s * s / b, s * s * s / b };
+		const int numerator[3] = { 0, 1, 4 };
+		for (int i = 0; i < 3; ++i) {
+			du[LensModel::Distortion + numerator[i]] = fx * x * sn[i];
+			dv[LensModel::Distortion + numerator[i]] = fy * y * sn[i];
+			if (rational) {
+				du[LensModel::Distortion + 5 + i] = -fx * x * R * sn[i];
+				dv[LensModel::Distortion + 5 + i] = -fy * y * R * sn[i];
+			}
+		}
+		du[LensModel::Distortion + 2] = fx * xy2;
+		dv[LensModel::Distortion + 2] = fy * (s + 2.0 * y * y);
+		du[LensModel::Distortion + 3] = fx * (s + 2.0 * x * x);
+		dv[LensModel::Distortion + 3] = fy * xy2;
+	}
+	return true;
+}
+
+// Kannala-Brandt projection and its Jacobians in closed form. With
+// rho = |(X, Y)|, theta = atan2(rho, Z) and g = theta_d / rho, (xd, yd) = g (X, Y):
+//   dg/dX = X h, dg/dY = Y h, h = (theta_d' Z / n^2 - g) / rho^2, n^2 = rho^2 + Z^2,
+//   dg/dZ = -theta_d' / n^2,
+// theta_d' = d(theta_d)/d(theta). On the axis h takes its limit 2 (k1 - 1/3) / Z^3
+// (it only ever multiplies X^2, XY or Y^2 there).
+bool projectFisheyeJacobian(const LensModel &m, const cv::Point3d &p, cv::Point2d *uv, double *dPoint,
+			    double *dParams)
+{
+	const double *k = m.params.data() + LensModel::Distortion;
+	const double rho2 = p.x * p.x + p.y * p.y;
+	const bool nearAxis = p.z > 0.0 && rho2 < 1e-10 * p.z * p.z;
+	if (!nearAxis && !(rho2 > 0.0))
+		return false;
+	double thetaOverRho, theta2;
+	if (nearAxis) {
+		const double t = rho2 / (p.z * p.z);
+		thetaOverRho = (1.0 - t * (1.0 / 3.0 - t / 5.0)) / p.z;
+		theta2 = t * (1.0 - t * (2.0 / 3.0 - t * 23.0 / 45.0));
+	} else {
+		const double rho = std::sqrt(rho2);
+		const double theta = std::atan2(rho, p.z);
+		thetaOverRho = theta / rho;
+		theta2 = theta * theta;
+	}
+	const double poly = 1.0 + theta2 * (k[0] + theta2 * (k[1] + theta2 * (k[2] + theta2 * k[3])));
+	const double g = thetaOverRho * poly;
+	const double xd = g * p.x, yd = g * p.y;
+	const double fx = m.fx(), fy = m.fy();
+	*uv = { fx * xd + m.cx(), fy * yd + m.cy() };
+
+	if (dPoint) {
+		const double slope =
+			1.0 + theta2 * (3.0 * k[0] + theta2 * (5.0 * k[1] + theta2 * (7.0 * k[2] + theta2 * 9.0 * k[3])));
+		const double n2 = rho2 + p.z * p.z;
+		const double h = nearAxis ? 2.0 * (k[0] - 1.0 / 3.0) / (p.z * p.z * p.z) : (slope * p.z / n2 - g) / rho2;
+		const double gz = -slope / n2;
+		dPoint[0] = fx * (g + p.x * p.x * h);
+		dPoint[1] = fx * p.x * p.y * h;
+		dPoint[2] = fx * p.x * gz;
+		dPoint[3] = fy * p.x * p.y * h;
+		dPoint[4] = fy * (g + p.y * p.y * h);
+		dPoint[5] = fy * p.y * gz;
+	}
+	if (dParams) {
+		double *du = dParams, *dv = dParams + 8;
+		std::fill(dParams, dParams + 16, 0.0);
+		du[LensModel::Fx] = xd;
+		du[LensModel::Cx] = 1.0;
+		dv[LensModel::Fy] = yd;
+		dv[LensModel::Cy] = 1.0;
+		// d(xd)/d(k_j) = (theta / rho) theta^(2j) X
+		double power = thetaOverRho;
+		for (int j = 0; j < 4; ++j) {
+			power *= theta2;
+			du[LensModel::Distortion + j] = fx * power * p.x;
+			dv[LensModel::Distortion + j] = fy * power * p.y;
+		}
 	}
 	return true;
 }
@@ -353,15 +457,9 @@ bool LensModel::projectWithJacobian(const cv::Point3d &pCam, cv::Point2d *uv, do
 {
 	if (!wellFormed(*this))
 		return false;
-	switch (kind) {
-	case LensKind::OpenCv5:
-		return projectJet<3 + 4 + 5>(*this, pCam, uv, dPixelDPoint, dPixelDParams);
-	case LensKind::OpenCv8:
-		return projectJet<3 + 4 + 8>(*this, pCam, uv, dPixelDPoint, dPixelDParams);
-	case LensKind::Fisheye:
-		return projectJet<3 + 4 + 4>(*this, pCam, uv, dPixelDPoint, dPixelDParams);
-	}
-	return false;
+	if (kind == LensKind::Fisheye)
+		return projectFisheyeJacobian(*this, pCam, uv, dPixelDPoint, dPixelDParams);
+	return projectBrownJacobian(*this, pCam, uv, dPixelDPoint, dPixelDParams);
 }
 
 double LensModel::validRadius() const

@@ -88,8 +88,9 @@ struct LensModel {
 	bool project(const cv::Point3d &pCam, cv::Point2d *uv) const;
 	// Normalized coordinates (X/Z, Y/Z) of a point in front of the camera -> pixel.
 	bool projectNormalized(const cv::Point2d &xy, cv::Point2d *uv) const;
-	// project() and its Jacobians, row-major: dPixelDPoint is 2 x 3 (u then v,
-	// by X Y Z), dPixelDParams 2 x parameterCount(); either may be null.
+	// project() and its Jacobians in closed form (tested against autodiff of
+	// projectPoint and central differences), row-major: dPixelDPoint is 2 x 3
+	// (u then v, by X Y Z), dPixelDParams 2 x parameterCount(); either may be null.
 	bool projectWithJacobian(const cv::Point3d &pCam, cv::Point2d *uv, double *dPixelDPoint,
 				 double *dPixelDParams) const;
 

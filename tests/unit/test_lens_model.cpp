@@ -1,6 +1,7 @@
 #include <cmath>
 #include <random>
 
+#include <ceres/jet.h>
 #include <gtest/gtest.h>
 #include <opencv2/calib3d.hpp>
 
@@ -294,6 +295,55 @@ TEST(LensModel, JacobiansMatchCentralDifferences)
 				EXPECT_NEAR(dI[c], num.x, tol) << p << " d/d" << m.parameterNames()[c];
 				EXPECT_NEAR(dI[n + c], num.y, tol) << p << " d/d" << m.parameterNames()[c];
 			}
+		}
+	}
+}
+
+// d(u, v)/d(point, params) by automatic differentiation of projectPoint.
+bool autodiffJacobian(const LensModel &m, const cv::Point3d &p, double dP[6], double *dI)
+{
+	using J = ceres::Jet<double, 3 + LensModel::kMaxParameters>;
+	const int n = m.parameterCount();
+	std::vector<J> intr;
+	for (int i = 0; i < n; ++i)
+		intr.emplace_back(m.params[i], 3 + i);
+	const J pt[3] = { J(p.x, 0), J(p.y, 1), J(p.z, 2) };
+	J uv[2];
+	if (!LensModel::projectPoint(m.kind, intr.data(), pt, uv))
+		return false;
+	for (int r = 0; r < 2; ++r) {
+		for (int c = 0; c < 3; ++c)
+			dP[3 * r + c] = uv[r].v[c];
+		for (int c = 0; c < n; ++c)
+			dI[n * r + c] = uv[r].v[3 + c];
+	}
+	return true;
+}
+
+TEST(LensModel, JacobiansMatchAutodiff)
+{
+	for (const LensModel &m : allModels()) {
+		SCOPED_TRACE(lensKindName(m.kind));
+		const int n = m.parameterCount();
+		const double maxTheta = m.kind == LensKind::Fisheye ? 150.0 * kPi / 180.0 : 60.0 * kPi / 180.0;
+		std::vector<cv::Point3d> pts = randomPoints(m, maxTheta, 500, 17);
+		pts.push_back({ 0.0, 0.0, 2.0 });
+		pts.push_back({ 3e-6, -2e-6, 1.5 });
+		pts.push_back({ 2e-5, 1e-5, 0.9 }); // just off the fisheye's series
+		for (const cv::Point3d &p : pts) {
+			cv::Point2d uv;
+			std::vector<double> dP(6), dI(2 * n), aP(6), aI(2 * n);
+			ASSERT_TRUE(m.projectWithJacobian(p, &uv, dP.data(), dI.data())) << p;
+			ASSERT_TRUE(autodiffJacobian(m, p, aP.data(), aI.data())) << p;
+			double scaleP = 1.0, scaleI = 1.0;
+			for (double v : aP)
+				scaleP = std::max(scaleP, std::abs(v));
+			for (double v : aI)
+				scaleI = std::max(scaleI, std::abs(v));
+			for (int i = 0; i < 6; ++i)
+				EXPECT_NEAR(dP[i], aP[i], 1e-12 * scaleP) << p << " point " << i;
+			for (int i = 0; i < 2 * n; ++i)
+				EXPECT_NEAR(dI[i], aI[i], 1e-12 * scaleI) << p << " " << m.parameterNames()[i % n];
 		}
 	}
 }
