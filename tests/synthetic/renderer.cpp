@@ -380,4 +380,84 @@ std::vector<ViewObservation> syntheticObservations(const CameraModel &camera, co
 	return out;
 }
 
+namespace {
+
+// The outline of the board with its margin, sampled along the edges.
+std::vector<cv::Point3d> sampledOutline(const PatternSpec &pattern, double marginSquares)
+{
+	const std::vector<cv::Point3d> c = outline(pattern, marginSquares);
+	std::vector<cv::Point3d> edge;
+	for (int side = 0; side < 4; ++side)
+		for (int k = 0; k < 8; ++k)
+			edge.push_back(c[side] + (c[(side + 1) % 4] - c[side]) * (k / 8.0));
+	return edge;
+}
+
+// A board whose centre lies on `ray` (unit) at `distance`, facing the
+// camera, then tilted about an in-plane axis and rolled.
+BoardPose poseOnRay(const PatternSpec &pattern, const cv::Vec3d &ray, double distance, double tilt, double axis,
+		    double roll)
+{
+	const cv::Vec3d e1 = cv::normalize(cv::Vec3d(0, 1, 0).cross(ray));
+	const cv::Vec3d e2 = ray.cross(e1);
+	const cv::Matx33d facing(e1[0], e2[0], ray[0], e1[1], e2[1], ray[1], e1[2], e2[2], ray[2]);
+	const cv::Matx33d R = facing * rotation(cv::Vec3d(std::cos(axis), std::sin(axis), 0.0) * tilt) *
+			      rotation(cv::Vec3d(0.0, 0.0, roll));
+	const double a = pattern.squareSize;
+	BoardPose pose;
+	cv::Rodrigues(R, pose.rvec);
+	pose.tvec = ray * distance - R * cv::Vec3d((pattern.cols - 1) * a / 2.0, (pattern.rows - 1) * a / 2.0, 0.0);
+	return pose;
+}
+
+} // namespace
+
+std::vector<BoardPose> generatePoses(const LensModel &lens, const PatternSpec &pattern, int count, uint32_t seed,
+				     const PoseSetOptions &o)
+{
+	std::mt19937 rng(seed);
+	auto uniform = [&](double lo, double hi) { return std::uniform_real_distribution<double>(lo, hi)(rng); };
+	const double W = lens.imageSize.width, H = lens.imageSize.height;
+	const double a = pattern.squareSize;
+	const double boardArea = (pattern.cols + 1) * a * (pattern.rows + 1) * a;
+	const double f = 0.5 * (lens.fx() + lens.fy());
+	const double rValid = lens.validRadius();
+	const std::vector<cv::Point3d> edge = sampledOutline(pattern, o.marginSquares);
+	// Where the board's centre goes, in turn (fractions of the image): the
+	// centre, the four corners, the four edges.
+	const double regions[9][2] = { { 0.5, 0.5 }, { 0.0, 0.0 }, { 1.0, 1.0 }, { 1.0, 0.0 }, { 0.0, 1.0 },
+				       { 0.5, 0.0 }, { 1.0, 0.5 }, { 0.5, 1.0 }, { 0.0, 0.5 } };
+
+	std::vector<BoardPose> poses;
+	for (int n = 0; n < count; ++n) {
+		const double *target = regions[n % 9];
+		for (int attempt = 0; attempt < 400; ++attempt) {
+			// Failed attempts shrink the board and pull its centre inwards.
+			const double shrink = 1.0 - 0.6 * attempt / 400.0;
+			const double coverage = o.minCoverage + (o.maxCoverage - o.minCoverage) * uniform(0.0, 1.0) * shrink;
+			const double tilt = uniform(o.minTiltDeg, o.maxTiltDeg) * kPi / 180.0;
+			const double inset = 0.12 + 0.25 * attempt / 400.0 + uniform(0.0, 0.05);
+			const cv::Point2d centre((target[0] + (0.5 - target[0]) * 2.0 * inset) * (W - 1.0),
+						 (target[1] + (0.5 - target[1]) * 2.0 * inset) * (H - 1.0));
+			cv::Vec3d ray;
+			if (!lens.unproject(centre, &ray, rValid))
+				continue;
+			const double distance = f * std::sqrt(boardArea * std::cos(tilt) / (coverage * W * H));
+			const BoardPose pose = poseOnRay(pattern, ray, distance, tilt, uniform(0.0, 2.0 * kPi),
+							 uniform(-o.maxRollDeg, o.maxRollDeg) * kPi / 180.0);
+			const cv::Matx33d R = rotation(pose.rvec);
+			const bool inside = std::all_of(edge.begin(), edge.end(), [&](const cv::Point3d &C) {
+				cv::Point2d uv;
+				return lens.project(toCamera(pose, R, C), &uv) && uv.x >= o.borderPx && uv.y >= o.borderPx &&
+				       uv.x <= W - 1 - o.borderPx && uv.y <= H - 1 - o.borderPx;
+			});
+			if (inside) {
+				poses.push_back(pose);
+				break;
+			}
+		}
+	}
+	return poses;
+}
+
 } // namespace calibd

@@ -98,6 +98,14 @@ struct PoseSetOptions {
 std::vector<BoardPose> generatePoses(const CameraModel &camera, const PatternSpec &pattern, int count,
 				     uint32_t seed, const PoseSetOptions &options = {});
 
+// The same for a lens model: each board's centre on the ray of a pixel in
+// the region's part of the image, the board facing the camera, then tilted
+// and rolled; kept when its outline (with margin) projects inside the image.
+// On a fisheye the corner boards sit far off the axis (65-74 degrees on a
+// 200-degree lens). May return fewer poses when a region cannot take one.
+std::vector<BoardPose> generatePoses(const LensModel &lens, const PatternSpec &pattern, int count, uint32_t seed,
+				     const PoseSetOptions &options = {});
+
 // Corners of the given poses with Gaussian pixel noise (sigma px), one
 // observation per pose named "view<N>".
 std::vector<ViewObservation> syntheticObservations(const CameraModel &camera, const PatternSpec &pattern,

@@ -202,3 +202,32 @@ TEST(LensRender, FisheyeRendersBeyondNinetyDegrees)
 	const cv::Mat flat = pinhole.render(pattern, pose).image(cv::Rect(0, 0, 24, 24));
 	EXPECT_EQ(cv::countNonZero(flat != options.background), 0);
 }
+
+TEST(LensRender, PosesForALensReachTheImageCorners)
+{
+	const LensModel lens = fisheye200();
+	const PatternSpec pattern = board(7, 5, 0.03);
+	const std::vector<BoardPose> poses = generatePoses(lens, pattern, 9, 3);
+	ASSERT_EQ(poses.size(), 9u);
+	const double W = lens.imageSize.width, H = lens.imageSize.height;
+	for (size_t n = 0; n < poses.size(); ++n) {
+		const std::vector<cv::Point2f> corners = projectBoard(lens, pattern, poses[n]);
+		double maxTheta = 0.0;
+		cv::Point2d mean(0, 0);
+		for (const cv::Point2f &c : corners) {
+			ASSERT_TRUE(c.x >= 0.0f && c.y >= 0.0f && c.x <= W - 1 && c.y <= H - 1) << n << " " << c;
+			cv::Vec3d ray;
+			ASSERT_TRUE(lens.unproject(c, &ray));
+			maxTheta = std::max(maxTheta, std::acos(ray[2]) * 180.0 / CV_PI);
+			mean += cv::Point2d(c) / double(corners.size());
+		}
+		std::cout << "pose " << n << ": centre " << mean << ", out to " << maxTheta << " degrees\n";
+		if (n >= 1 && n <= 4) {
+			// The corner regions: the board in that quadrant, far off the axis.
+			EXPECT_GT(maxTheta, 60.0) << n;
+			const bool left = n == 1 || n == 4, top = n == 1 || n == 3;
+			EXPECT_EQ(mean.x < W / 2, left) << n;
+			EXPECT_EQ(mean.y < H / 2, top) << n;
+		}
+	}
+}
