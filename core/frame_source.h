@@ -1,10 +1,13 @@
 #pragma once
 
+#include <algorithm>
+#include <array>
 #include <cstdint>
 #include <functional>
 #include <map>
 #include <memory>
 #include <string>
+#include <string_view>
 
 #include "frame.h"
 
@@ -23,6 +26,39 @@ struct SourceIdentity {
 	std::string key() const;
 	bool sameCamera(const SourceIdentity &o) const;
 };
+
+// The keys of FrameSource::provenance(): one set for every driver, each
+// leaving out what it does not know. The camera's identity (driver, card, bus,
+// vendor:product, serial) is not among them: whoever records provenance takes
+// it from identity(). The output's provenance has each as `source_<key>`.
+namespace provenance_key {
+inline constexpr const char *kDevice = "device";    // what was opened: /dev/videoN, a libcamera id, a replay path
+inline constexpr const char *kFormat = "format";    // pixel format delivered (YUYV, MJPG, NV12, ...)
+inline constexpr const char *kWidth = "width";      // pixels
+inline constexpr const char *kHeight = "height";    // pixels
+inline constexpr const char *kFps = "fps";          // frame rate asked of the device or of the replay ("unpaced")
+inline constexpr const char *kLoop = "loop";        // "1" when a replay starts over at its end
+inline constexpr const char *kRealtime = "realtime"; // "1" when a replay is paced in real time
+inline constexpr const char *kFiles = "files";      // image files in a replayed directory
+inline constexpr const char *kFramesDelivered = "frames_delivered";
+inline constexpr const char *kSkippedUnreadable = "skipped_unreadable"; // replay files that did not decode
+inline constexpr const char *kSkippedSize = "skipped_size"; // replay files of another image size
+inline constexpr const char *kLibraryVersion = "library_version"; // the camera stack's version (libcamera)
+// A device control's value when capture started: kControlPrefix + its name.
+inline constexpr std::string_view kControlPrefix = "control_";
+
+inline constexpr std::array<std::string_view, 12> kAll = {
+	kDevice, kFormat, kWidth, kHeight, kFps, kLoop, kRealtime, kFiles, kFramesDelivered, kSkippedUnreadable,
+	kSkippedSize, kLibraryVersion,
+};
+
+// True for a key of the list above or a control.
+inline bool isKnown(std::string_view key)
+{
+	return std::find(kAll.begin(), kAll.end(), key) != kAll.end() ||
+	       (key.size() > kControlPrefix.size() && key.substr(0, kControlPrefix.size()) == kControlPrefix);
+}
+} // namespace provenance_key
 
 // The seam every driver implements. Life cycle: open() -> start() -> stop() -> close(),
 // start/stop may repeat. Methods return 0 or -errno; the message is in lastError().
@@ -60,7 +96,8 @@ public:
 	// True when the source drops nothing and waits for the consumer (offline replay).
 	virtual bool isLossless() const { return false; }
 	virtual std::string describe() const = 0;
-	// Settings worth recording in the output's provenance (format, size, fps, controls).
+	// Settings worth recording in the output's provenance (format, size, fps,
+	// controls), under the keys of provenance_key only.
 	virtual std::map<std::string, std::string> provenance() const { return {}; }
 	// The driver's own counters of this capture session (frames it delivered,
 	// dropped, could not decode...), by name; safe to call from any thread

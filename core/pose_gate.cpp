@@ -106,19 +106,25 @@ GateDecision PoseGate::decide(GateReason code, double gain, std::string detail) 
 	return d;
 }
 
+GateReason gateReasonForFailure(Detection::Failure f)
+{
+	switch (f) {
+	case Detection::Failure::Timeout:
+		return GateReason::Timeout;
+	case Detection::Failure::Partial:
+		return GateReason::Partial;
+	case Detection::Failure::None:
+	case Detection::Failure::NoBoard:
+		break;
+	}
+	return GateReason::NoBoard;
+}
+
 GateDecision PoseGate::evaluate(const Detection &det, const Detection *previous, const std::vector<View> &kept,
 				const Calibration *current, bool force) const
 {
-	if (!det.found) {
-		switch (det.failure) {
-		case Detection::Failure::Timeout:
-			return decide(GateReason::Timeout, 0.0, "");
-		case Detection::Failure::Partial:
-			return decide(GateReason::Partial, 0.0, "");
-		default:
-			return decide(GateReason::NoBoard, 0.0, "");
-		}
-	}
+	if (!det.found)
+		return decide(gateReasonForFailure(det.failure), 0.0, "");
 	if (static_cast<int>(det.corners.size()) != pattern_.cornerCount())
 		return decide(GateReason::Partial, 0.0, fmt("corners", det.corners.size()));
 	const QualityOptions &q = options_.quality;

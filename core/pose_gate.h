@@ -96,6 +96,8 @@ const char *gateReasonName(GateReason r);
 // "timeout", "partial", "moving", "blurry", "duplicate", "low_gain".
 const std::array<const char *, kGateReasonCount> &gateReasonNames();
 bool gateReasonAccepts(GateReason r);
+// Why a detection that found no board is rejected (NoBoard, Timeout or Partial).
+GateReason gateReasonForFailure(Detection::Failure f);
 
 // The decision for one detection. `reason` is one of a fixed vocabulary so it
 // can be counted: accepted: "all", "coverage", "gain", "forced";

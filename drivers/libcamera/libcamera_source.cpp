@@ -497,13 +497,13 @@ std::string LibcameraSource::describe() const
 
 std::map<std::string, std::string> LibcameraSource::provenance() const
 {
+	namespace key = provenance_key;
 	std::map<std::string, std::string> p;
-	p["source.driver"] = "libcamera";
-	p["source.camera"] = camera_ ? camera_->id() : options_.camera;
-	p["format"] = formatName_;
-	p["width"] = std::to_string(width_);
-	p["height"] = std::to_string(height_);
-	p["libcamera.version"] = libcamera::CameraManager::version();
+	p[key::kDevice] = camera_ ? camera_->id() : options_.camera;
+	p[key::kFormat] = formatName_;
+	p[key::kWidth] = std::to_string(width_);
+	p[key::kHeight] = std::to_string(height_);
+	p[key::kLibraryVersion] = libcamera::CameraManager::version();
 	return p;
 }
 

@@ -519,19 +519,19 @@ std::string ReplaySource::describe() const
 
 std::map<std::string, std::string> ReplaySource::provenance() const
 {
+	namespace key = provenance_key;
 	std::map<std::string, std::string> p;
-	p["driver"] = "replay";
-	p["path"] = canonical_;
+	p[key::kDevice] = canonical_;
 	char buf[32];
 	snprintf(buf, sizeof(buf), "%g", fps_);
-	p["fps"] = fps_ > 0.0 ? buf : "unpaced";
-	p["loop"] = loop_ ? "1" : "0";
-	p["realtime"] = realtime_ ? "1" : "0";
+	p[key::kFps] = fps_ > 0.0 ? buf : "unpaced";
+	p[key::kLoop] = loop_ ? "1" : "0";
+	p[key::kRealtime] = realtime_ ? "1" : "0";
 	if (!isVideoFile_)
-		p["files"] = std::to_string(files_.size());
-	p["frames_delivered"] = std::to_string(delivered_.load());
-	p["skipped_unreadable"] = std::to_string(skippedFiles_.load());
-	p["skipped_size"] = std::to_string(skippedSize_.load());
+		p[key::kFiles] = std::to_string(files_.size());
+	p[key::kFramesDelivered] = std::to_string(delivered_.load());
+	p[key::kSkippedUnreadable] = std::to_string(skippedFiles_.load());
+	p[key::kSkippedSize] = std::to_string(skippedSize_.load());
 	return p;
 }
 

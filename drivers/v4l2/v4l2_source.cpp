@@ -606,24 +606,18 @@ std::string V4l2Source::describe() const
 
 std::map<std::string, std::string> V4l2Source::provenance() const
 {
+	namespace key = provenance_key;
 	std::map<std::string, std::string> p;
-	p["source.driver"] = identity_.driver;
-	p["source.card"] = identity_.card;
-	p["source.bus_info"] = identity_.busInfo;
-	if (!identity_.vendorProduct.empty())
-		p["source.vendor_product"] = identity_.vendorProduct;
-	if (!identity_.serial.empty())
-		p["source.serial"] = identity_.serial;
-	p["source.device"] = device_.path();
-	p["format"] = fourccToString(fourcc_);
-	p["width"] = std::to_string(width_);
-	p["height"] = std::to_string(height_);
+	p[key::kDevice] = device_.path();
+	p[key::kFormat] = fourccToString(fourcc_);
+	p[key::kWidth] = std::to_string(width_);
+	p[key::kHeight] = std::to_string(height_);
 	char buf[32];
 	std::snprintf(buf, sizeof(buf), "%.3f", fps_);
-	p["fps"] = buf;
+	p[key::kFps] = buf;
 	std::lock_guard lock(mutex_);
 	for (const auto &[k, v] : controlValues_)
-		p["control." + k] = v;
+		p[std::string(key::kControlPrefix) + k] = v;
 	return p;
 }
 
