@@ -455,7 +455,7 @@ int ViewJournal::appendRecord(const std::string &payload, std::string *error)
 		}
 		off += size_t(n);
 	}
-	if (fdatasync(fd_) < 0)
+	if ((sync_ ? sync_(fd_) : fdatasync(fd_)) < 0)
 		return errnoFail(error, "cannot sync view journal", path_);
 	return 0;
 }

@@ -1,11 +1,13 @@
 #pragma once
 
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <mutex>
 #include <optional>
 #include <string>
 #include <string_view>
+#include <utility>
 #include <vector>
 
 #include "view.h"
@@ -48,6 +50,12 @@ public:
 
 	const std::string &path() const { return path_; }
 
+	// How an append is made durable: fdatasync(fd) unless a test slows it down or
+	// makes it fail (the function returns 0, or -1 with errno set). Set it before
+	// the first append.
+	using SyncFunction = std::function<int(int fd)>;
+	void setSyncFunction(SyncFunction sync) { sync_ = std::move(sync); }
+
 private:
 	struct Key {
 		explicit Key() = default;
@@ -62,6 +70,7 @@ private:
 
 	std::string path_;
 	int fd_ = -1;
+	SyncFunction sync_;
 	std::mutex mutex_; // appends may come from several pipeline threads
 };
 
