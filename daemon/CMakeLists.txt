@@ -1,9 +1,14 @@
-# daemon: everything calibd runs besides the core: pipelines, config, control
-# server and protocol, systemd integration. calibctl is its own small target.
+# daemon: everything calibd runs besides the pipeline library: config, the event
+# loop, control server and protocol, systemd integration, `--once`. calibctl is
+# its own small target.
+add_subdirectory(${PROJECT_SOURCE_DIR}/pipeline ${CMAKE_BINARY_DIR}/pipeline)
+
 file(GLOB CALIBD_DAEMON_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
+# The calibration's JSON form is built into the pipeline library, which reports it.
+list(FILTER CALIBD_DAEMON_SOURCES EXCLUDE REGEX "/calibration_json\\.cpp$")
 add_library(calibd_daemon STATIC ${CALIBD_DAEMON_SOURCES})
 target_include_directories(calibd_daemon PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(calibd_daemon PUBLIC calibd_core calibd_drivers CLI11::CLI11 PkgConfig::SYSTEMD)
+target_link_libraries(calibd_daemon PUBLIC calibd_pipeline CLI11::CLI11 PkgConfig::SYSTEMD)
 
 add_executable(calibd bin/calibd_main.cpp)
 target_link_libraries(calibd PRIVATE calibd_daemon)

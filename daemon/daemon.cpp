@@ -395,11 +395,14 @@ std::string Daemon::summary() const
 {
 	std::string s = std::to_string(cameras_.size()) + (cameras_.size() == 1 ? " camera" : " cameras");
 	for (size_t i = 0; i < cameras_.size(); ++i) {
-		const auto &p = *cameras_[i].pipeline;
-		s += (i ? ", " : ": ") + cameras_[i].config.pipeline.name + " " + pipelineStateName(p.state());
-		s += " " + std::to_string(p.views().size()) + " views";
-		if (auto c = p.calibration())
-			s += " rms " + std::to_string(c->rms).substr(0, 5);
+		// Counts only: no view or calibration is copied, no pipeline lock is held for long.
+		const Pipeline::Summary p = cameras_[i].pipeline->summary();
+		s += (i ? ", " : ": ") + cameras_[i].config.pipeline.name + " " + pipelineStateName(p.state);
+		s += " " + std::to_string(p.views) + " views";
+		if (p.rms)
+			s += " rms " + std::to_string(*p.rms).substr(0, 5);
+		if (p.fromDisk)
+			s += " (from disk)";
 	}
 	return s;
 }

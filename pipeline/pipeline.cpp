@@ -1,7 +1,9 @@
-// Pipeline: the public face — life cycle and the operator's commands. The
-// threads and what they do are in pipeline.cpp, the reports in pipeline_report.cpp.
+// Pipeline: the public face — life cycle, the operator's commands, the wiring of
+// the parts. The worker is in pipeline_worker.cpp, the solver in pipeline_solve.cpp,
+// the state directory in pipeline_state.cpp, the reports in pipeline_report.cpp.
 #include <cerrno>
 #include <chrono>
+#include <cstdio>
 
 #include <spdlog/spdlog.h>
 
@@ -9,6 +11,94 @@
 #include "pipeline_impl.h"
 
 namespace calibd {
+
+const char *pipelineStateName(Pipeline::State s)
+{
+	switch (s) {
+	case Pipeline::State::Idle:
+		return "idle";
+	case Pipeline::State::Opening:
+		return "opening";
+	case Pipeline::State::Capturing:
+		return "capturing";
+	case Pipeline::State::Reconnecting:
+		return "reconnecting";
+	case Pipeline::State::Finished:
+		return "finished";
+	case Pipeline::State::Done:
+		return "done";
+	case Pipeline::State::Failed:
+		return "failed";
+	}
+	return "unknown";
+}
+
+SourceSupervisor::Hooks Pipeline::Impl::supervisorHooks(Impl *d)
+{
+	SourceSupervisor::Hooks h;
+	h.setState = [d](SourceSupervisor::State s, const std::string &m) { d->onSupervisorState(s, m); };
+	h.onFirstIdentity = [d](const SourceIdentity &id) { d->onFirstIdentity(id); };
+	h.onSourceReady = [d](bool isVideo, bool isLossless) { d->slot.beginSource(isVideo, isLossless); };
+	h.onFrame = [d](const Frame &f) { d->slot.put(f); };
+	h.onEndOfStream = [d] { d->slot.endOfStream(); };
+	h.onWarning = [d](const std::string &kind, const std::string &m) {
+		d->emit({ { "event", "source" }, { "kind", kind }, { "message", m } });
+	};
+	return h;
+}
+
+Pipeline::Impl::Impl(const PipelineConfig &c, EventSink s)
+	: cfg(c), sink(std::move(s)), gate(c.pattern, c.gate), calibrator(c.calibrator), scheduler(c.fullSolveEvery),
+	  supervisor(c.sourceUri, c.name, supervisorHooks(this)),
+	  detector(std::make_unique<Detector>(c.pattern, c.detector)), average(c.gate.average)
+{
+}
+
+void Pipeline::Impl::emit(nlohmann::json event)
+{
+	if (!sink)
+		return;
+	event["camera"] = cfg.name;
+	event["v"] = 1;
+	sink(std::move(event));
+}
+
+void Pipeline::Impl::setState(State s, const std::string &message)
+{
+	if (!results.setState(s, message))
+		return;
+	if (s == State::Failed)
+		spdlog::error("[{}] {}", cfg.name, message);
+	else
+		spdlog::info("[{}] state {}{}{}", cfg.name, pipelineStateName(s), message.empty() ? "" : ": ", message);
+	emit({ { "event", "state" }, { "state", pipelineStateName(s) }, { "message", message } });
+}
+
+void Pipeline::Impl::onSupervisorState(SourceSupervisor::State s, const std::string &message)
+{
+	switch (s) {
+	case SourceSupervisor::State::Opening:
+		return setState(State::Opening, message);
+	case SourceSupervisor::State::Capturing:
+		return setState(State::Capturing, message);
+	case SourceSupervisor::State::Reconnecting:
+		return setState(State::Reconnecting, message);
+	case SourceSupervisor::State::Failed:
+		return setState(State::Failed, message);
+	}
+}
+
+int Pipeline::Impl::openSource(std::string *error)
+{
+	std::string err;
+	const int rc = supervisor.open(&err);
+	if (rc < 0) {
+		setState(State::Failed, err);
+		if (error)
+			*error = err;
+	}
+	return rc;
+}
 
 Pipeline::Pipeline(PipelineConfig config, EventSink sink)
 	: config_(std::move(config))
@@ -31,57 +121,32 @@ int Pipeline::start(bool capture, std::string *error)
 		removeStaleTemporaries(config_.outputPath);
 	d.worker = std::thread([&d] { d.workerLoop(); });
 	d.solverThread = std::thread([&d] { d.solverLoop(); });
+	// What a previous run of this camera left is shown before the camera is back.
+	d.loadFromDisk();
 
 	int rc = 0;
-	std::string err;
 	if (capture) {
-		{
-			std::lock_guard lock(d.supervisorMutex);
-			d.captureWanted = true;
-		}
-		rc = d.openSource(&err);
-		if (rc < 0) {
-			d.setState(State::Failed, err);
-			if (error)
-				*error = err;
-		}
+		d.supervisor.setWanted(true);
+		rc = d.openSource(error);
 	}
 	if (!config_.oneShot)
-		d.supervisor = std::thread([&d] { d.supervisorLoop(); });
+		d.supervisor.startThread();
 	return rc;
 }
 
 void Pipeline::stopCapture()
 {
-	Impl &d = *impl_;
-	{
-		std::lock_guard lock(d.supervisorMutex);
-		d.captureWanted = false;
-	}
-	d.closeSource();
-	d.setState(State::Idle, "capture stopped");
+	impl_->supervisor.setWanted(false);
+	impl_->supervisor.close();
+	impl_->setState(State::Idle, "capture stopped");
 }
 
 int Pipeline::startCapture(std::string *error)
 {
-	Impl &d = *impl_;
-	{
-		std::lock_guard lock(d.supervisorMutex);
-		d.captureWanted = true;
-	}
-	{
-		std::lock_guard lock(d.sourceMutex);
-		if (d.source)
-			return 0;
-	}
-	std::string err;
-	int rc = d.openSource(&err);
-	if (rc < 0) {
-		d.setState(State::Failed, err);
-		if (error)
-			*error = err;
-	}
-	return rc;
+	impl_->supervisor.setWanted(true);
+	if (impl_->supervisor.isOpen())
+		return 0;
+	return impl_->openSource(error);
 }
 
 void Pipeline::shutdown()
@@ -90,89 +155,52 @@ void Pipeline::shutdown()
 	if (!d.started || d.shutDown)
 		return;
 	d.shutDown = true;
-	{
-		std::lock_guard lock(d.supervisorMutex);
-		d.supervisorStop = true;
-		d.captureWanted = false;
-		d.supervisorCv.notify_all();
-	}
-	if (d.supervisor.joinable())
-		d.supervisor.join();
-	{
-		// Unblock a lossless source waiting on the slot before stopping it.
-		std::lock_guard lock(d.slotMutex);
-		d.stopping = true;
-		d.slotCv.notify_all();
-	}
-	d.closeSource();
-	{
-		std::lock_guard lock(d.solveMutex);
-		d.solverStop = true;
-		d.cancelSolve = true;
-		d.solveCv.notify_all();
-	}
+	// Unblock a lossless source waiting on the slot before stopping it.
+	d.slot.stop();
+	d.supervisor.stop();
+	d.scheduler.stop();
 	if (d.worker.joinable())
 		d.worker.join();
 	if (d.solverThread.joinable())
 		d.solverThread.join();
-	std::lock_guard lock(d.finishMutex);
-	d.sourceFinished = true;
-	d.finishCv.notify_all();
+	d.results.markFinished();
 }
 
 void Pipeline::waitFinished()
 {
-	Impl &d = *impl_;
-	std::unique_lock lock(d.finishMutex);
-	d.finishCv.wait(lock, [&d] {
-		std::lock_guard l(d.mutex);
-		return d.sourceFinished || d.state == State::Failed;
-	});
+	impl_->results.waitFinished();
 }
 
 void Pipeline::requestCapture()
 {
-	std::lock_guard lock(impl_->mutex);
 	impl_->forceNext = true;
 }
 
 std::optional<Calibration> Pipeline::calibrateNow(bool wait, CalibrationError *error)
 {
 	Impl &d = *impl_;
-	uint64_t target;
-	{
-		std::lock_guard lock(d.mutex);
-		target = d.requestSolveLocked(true);
-	}
+	const uint64_t target = d.scheduler.request(true);
 	if (!wait)
 		return std::nullopt;
-	d.waitSolve(target);
-	std::lock_guard lock(d.mutex);
-	if (d.lastError) {
+	d.scheduler.wait(target);
+	const PipelineResults::Snapshot r = d.results.snapshot();
+	if (r.lastError) {
 		if (error)
-			*error = *d.lastError;
+			*error = *r.lastError;
 		return std::nullopt;
 	}
-	if (!d.calibration) {
+	if (!r.calibration) {
 		if (error)
 			*error = { CalibrationError::Code::TooFewViews, "no calibration yet" };
 		return std::nullopt;
 	}
-	return *d.calibration;
+	return *r.calibration;
 }
 
 int Pipeline::save(const std::string &path, std::string *written, std::string *error)
 {
 	Impl &d = *impl_;
-	std::shared_ptr<const Calibration> c;
-	std::shared_ptr<const Assessment> a;
-	std::optional<CalibrationError> lastErr;
-	{
-		std::lock_guard lock(d.mutex);
-		c = d.calibration;
-		a = d.assessment;
-		lastErr = d.lastError;
-	}
+	const PipelineResults::Snapshot r = d.results.snapshot();
 	const std::string target = path.empty() ? config_.outputPath : path;
 	auto fail = [&](int rc, const std::string &why) {
 		if (error)
@@ -181,21 +209,22 @@ int Pipeline::save(const std::string &path, std::string *written, std::string *e
 	};
 	if (target.empty())
 		return fail(-EINVAL, "no output path: give one or configure the camera's output");
-	if (!c)
+	if (!r.calibration)
 		return fail(-ENODATA, "no calibration to save" +
-					      (lastErr ? ": " + lastErr->message : std::string(" yet")));
-	if (!c->summary.usable)
-		return fail(-EINVAL, "refusing to write an unusable calibration: " + c->summary.termination);
+					      (r.lastError ? ": " + r.lastError->message : std::string(" yet")));
+	if (!r.calibration->summary.usable)
+		return fail(-EINVAL, "refusing to write an unusable calibration: " + r.calibration->summary.termination);
 
 	// The file says how good it is: the stop rule's verdict and any warning.
-	Calibration out = *c;
-	if (a) {
-		out.provenance["assessment"] = a->brief();
-		for (size_t i = 0; i < a->warnings.size(); i++)
-			out.provenance["warning" + (i ? std::to_string(i + 1) : std::string())] = a->warnings[i];
-		if (a->uncertainty.valid) {
+	Calibration out = *r.calibration;
+	if (r.assessment) {
+		const Assessment &a = *r.assessment;
+		out.provenance["assessment"] = a.brief();
+		for (size_t i = 0; i < a.warnings.size(); i++)
+			out.provenance["warning" + (i ? std::to_string(i + 1) : std::string())] = a.warnings[i];
+		if (a.uncertainty.valid) {
 			char buf[64];
-			snprintf(buf, sizeof(buf), "%.4f", a->uncertainty.worstPx);
+			snprintf(buf, sizeof(buf), "%.4f", a.uncertainty.worstPx);
 			out.provenance["projection_uncertainty_worst_px"] = buf;
 		}
 	}
@@ -212,119 +241,95 @@ int Pipeline::save(const std::string &path, std::string *written, std::string *e
 void Pipeline::reset()
 {
 	Impl &d = *impl_;
-	std::lock_guard lock(d.mutex);
-	d.views = std::make_shared<const std::vector<View>>();
-	d.calibration.reset();
-	d.assessment.reset();
-	d.doneReached = false;
-	d.lastError.reset();
-	d.decisions.clear();
-	if (d.journal) {
-		std::string err;
-		if (d.journal->appendReset(&err) < 0) {
-			d.journalError = err;
-			spdlog::error("[{}] {}", config_.name, err);
-		}
-	}
-	if (d.state == State::Done) {
-		std::lock_guard sl(d.sourceMutex);
-		d.state = d.source ? State::Capturing : State::Idle;
-	}
+	d.store.reset();
+	d.stats.clearDecisions();
+	d.results.reset(d.supervisor.isOpen());
 }
 
 bool Pipeline::discard(uint64_t viewId)
 {
 	Impl &d = *impl_;
-	std::lock_guard lock(d.mutex);
-	auto next = std::make_shared<std::vector<View>>();
-	for (const View &v : *d.views)
-		if (v.id != viewId)
-			next->push_back(v);
-	if (next->size() == d.views->size())
+	if (!d.store.discard(viewId))
 		return false;
-	d.views = std::move(next);
-	if (d.journal) {
-		std::string err;
-		if (d.journal->appendDiscard(viewId, &err) < 0) {
-			d.journalError = err;
-			spdlog::error("[{}] {}", config_.name, err);
-		}
-	}
-	if (d.views->empty())
-		d.calibration.reset();
-	d.requestSolveLocked(true);
+	if (d.store.size() == 0)
+		d.results.dropCalibration();
+	d.scheduler.request(true);
 	return true;
 }
 
 Pipeline::State Pipeline::state() const
 {
-	std::lock_guard lock(impl_->mutex);
-	return impl_->state;
+	return impl_->results.state();
+}
+
+Pipeline::Summary Pipeline::summary() const
+{
+	Summary s;
+	const PipelineResults::Snapshot r = impl_->results.snapshot();
+	s.state = r.state;
+	s.fromDisk = r.fromDisk;
+	if (r.calibration)
+		s.rms = r.calibration->rms;
+	s.views = impl_->store.size();
+	return s;
 }
 
 std::vector<View> Pipeline::views() const
 {
-	std::lock_guard lock(impl_->mutex);
-	return *impl_->views;
+	return *impl_->store.snapshot();
+}
+
+std::shared_ptr<const std::vector<View>> Pipeline::viewsSnapshot() const
+{
+	return impl_->store.snapshot();
 }
 
 std::optional<Calibration> Pipeline::calibration() const
 {
-	std::lock_guard lock(impl_->mutex);
-	if (!impl_->calibration)
+	const auto c = impl_->results.calibration();
+	if (!c)
 		return std::nullopt;
-	return *impl_->calibration;
+	return *c;
 }
 
 std::optional<CalibrationError> Pipeline::lastError() const
 {
-	std::lock_guard lock(impl_->mutex);
-	return impl_->lastError;
+	return impl_->results.lastError();
 }
 
 nlohmann::json Pipeline::assessment() const
 {
-	std::lock_guard lock(impl_->mutex);
-	return impl_->assessment ? impl_->assessment->toJson() : nlohmann::json(nullptr);
+	const auto a = impl_->results.assessment();
+	return a ? a->toJson() : nlohmann::json(nullptr);
 }
 
 bool Pipeline::done() const
 {
-	std::lock_guard lock(impl_->mutex);
-	return impl_->doneReached;
+	return impl_->results.done();
 }
 
-std::map<std::string, uint64_t> Pipeline::counters() const
+PipelineCounters Pipeline::counters() const
 {
 	return impl_->counters();
 }
 
 double Pipeline::detectMedianMs() const
 {
-	std::lock_guard lock(impl_->mutex);
-	return Impl::median(impl_->detectTimes);
+	return impl_->stats.detectMedianMs();
 }
 
 double Pipeline::lastSolveMs() const
 {
-	std::lock_guard lock(impl_->mutex);
-	return impl_->lastSolveMs;
+	return impl_->stats.lastSolveMs();
 }
 
 bool Pipeline::healthy() const
 {
 	using namespace std::chrono;
-	Impl &d = *impl_;
 	const auto now = steady_clock::now();
-	{
-		std::lock_guard lock(d.solveMutex);
-		// A solve that runs for minutes is a hung solver.
-		if (d.solveStarted > d.solveCompleted && now - d.solveStartedAt > seconds(120))
-			return false;
-	}
-	std::lock_guard lock(d.slotMutex);
-	// The worker wakes at least every 500 ms; a frame it has not taken for 10 s means it hangs.
-	return !(d.slotFull && now - d.workerHeartbeat > seconds(10));
+	// A solve that runs for minutes is a hung solver. The worker wakes at least
+	// every 500 ms; a frame it has not taken for 10 s means it hangs.
+	return !impl_->scheduler.hung(now, seconds(120)) && !impl_->slot.workerStuck(now, seconds(10));
 }
 
 } // namespace calibd

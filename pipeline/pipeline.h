@@ -1,15 +1,14 @@
 #pragma once
 
-#include <atomic>
-#include <condition_variable>
+// The calibration pipeline of one camera, as a library (calibd_pipeline): core
+// and drivers wired into threads, with no sockets and no systemd. `calibd --once`
+// and the daemon both run it. Its parts are in pipeline/ (see README.md there).
 #include <cstdint>
 #include <functional>
 #include <map>
 #include <memory>
-#include <mutex>
 #include <optional>
 #include <string>
-#include <thread>
 #include <vector>
 
 #include <nlohmann/json.hpp>
@@ -22,9 +21,6 @@
 #include "view.h"
 
 namespace calibd {
-
-class FrameSource;
-class ViewJournal;
 
 // Everything one camera's pipeline needs. Filled from the config file or the command line.
 struct PipelineConfig {
@@ -48,6 +44,21 @@ struct PipelineConfig {
 	// so the incremental estimate cannot drift.
 	int fullSolveEvery = 8;
 };
+
+// Counters of one pipeline's frames and gate decisions (`status` shows them as
+// "frames" and "decisions").
+struct PipelineCounters {
+	uint64_t framesDelivered = 0; // handed over by the source
+	uint64_t framesSkipped = 0;   // replaced in the latest-frame slot before the worker took them
+	uint64_t framesProcessed = 0; // looked at by the detector
+	uint64_t framesDetected = 0;  // with the board found
+	uint64_t viewsKept = 0;       // views in the store now
+	std::map<std::string, uint64_t> decisions; // gate decisions by reason
+};
+
+// The "frames" object of `status` and of the "frames" event: total, skipped,
+// processed, detected, accepted.
+nlohmann::json framesJson(const PipelineCounters &c);
 
 // One camera: source -> latest-frame slot -> detector -> gate -> view store ->
 // solver -> results. Owns its threads. All public methods are thread-safe.
@@ -83,8 +94,19 @@ public:
 	void reset();
 	bool discard(uint64_t viewId);
 
+	// What a one-line summary needs, without copying views or calibration.
+	struct Summary {
+		State state = State::Idle;
+		size_t views = 0;
+		std::optional<double> rms; // of the latest calibration
+		bool fromDisk = false;     // shown from the state directory; the source has not opened
+	};
+
 	State state() const;
+	Summary summary() const;
 	std::vector<View> views() const;
+	// The views as they are now: an immutable snapshot, no copy.
+	std::shared_ptr<const std::vector<View>> viewsSnapshot() const;
 	std::optional<Calibration> calibration() const;
 	std::optional<CalibrationError> lastError() const;
 	nlohmann::json status() const;          // the object under "cameras" in `status`
@@ -96,8 +118,7 @@ public:
 	std::optional<std::vector<uint8_t>> snapshotPng() const;
 
 	const PipelineConfig &config() const { return config_; }
-	// Counters of frames and of gate decisions by reason.
-	std::map<std::string, uint64_t> counters() const;
+	PipelineCounters counters() const;
 	// Median detection time so far, ms.
 	double detectMedianMs() const;
 	double lastSolveMs() const;

@@ -10,53 +10,25 @@
 
 namespace calibd {
 
-double Pipeline::Impl::median(std::vector<float> v)
+PipelineCounters Pipeline::Impl::counters() const
 {
-	if (v.empty())
-		return 0.0;
-	auto mid = v.begin() + v.size() / 2;
-	std::nth_element(v.begin(), mid, v.end());
-	return *mid;
-}
-
-std::map<std::string, uint64_t> Pipeline::Impl::counters() const
-{
-	std::map<std::string, uint64_t> c;
-	{
-		std::lock_guard lock(slotMutex);
-		c["frames_delivered"] = framesDelivered;
-		c["frames_skipped"] = framesSkipped;
-	}
-	std::lock_guard lock(mutex);
-	c["frames_processed"] = framesProcessed;
-	c["frames_detected"] = framesDetected;
-	c["views"] = views->size();
-	for (const auto &[reason, n] : decisions)
-		c["decision_" + reason] = n;
+	PipelineCounters c;
+	const FrameSlot::Counts slotCounts = slot.counts();
+	c.framesDelivered = slotCounts.delivered;
+	c.framesSkipped = slotCounts.skipped;
+	FrameStats::Snapshot s = stats.snapshot();
+	c.framesProcessed = s.processed;
+	c.framesDetected = s.detected;
+	c.decisions = std::move(s.decisions);
+	c.viewsKept = store.size();
 	return c;
 }
 
-nlohmann::json Pipeline::Impl::countersJson() const
+nlohmann::json framesJson(const PipelineCounters &c)
 {
-	nlohmann::json frames;
-	{
-		std::lock_guard lock(slotMutex);
-		frames["total"] = framesDelivered;
-		frames["skipped"] = framesSkipped;
-	}
-	std::lock_guard lock(mutex);
-	frames["processed"] = framesProcessed;
-	frames["detected"] = framesDetected;
-	frames["accepted"] = views->size();
-	return frames;
-}
-
-// Keeps a copy of the latest processed frame (buffers reused) for `snapshot`.
-void Pipeline::Impl::updateSnapshot(const cv::Mat &grey, const Detection &det)
-{
-	std::lock_guard lock(snapshotMutex);
-	grey.copyTo(snapshotImage);
-	snapshotDetection = det;
+	return { { "total", c.framesDelivered },     { "skipped", c.framesSkipped },
+		 { "processed", c.framesProcessed }, { "detected", c.framesDetected },
+		 { "accepted", c.viewsKept } };
 }
 
 namespace {
@@ -101,58 +73,53 @@ void addOperatorView(const Assessment &a, nlohmann::json *j)
 nlohmann::json Pipeline::status() const
 {
 	const Impl &d = *impl_;
+	const FrameStats::Snapshot stats = d.stats.snapshot();
+	const PipelineResults::Snapshot r = d.results.snapshot();
+	const SourceSupervisor::Info info = d.supervisor.info();
+	const auto sourceCounters = d.supervisor.sourceCounters();
+	const std::string journalError = d.store.journalError();
+	PipelineCounters counters = d.counters();
+
 	nlohmann::json j;
 	j["name"] = config_.name;
 	j["source"] = config_.sourceUri;
 	j["pattern"] = config_.pattern.toString();
 	j["output"] = config_.outputPath;
-	j["frames"] = d.countersJson();
-	{
-		std::lock_guard sourceLock(d.sourceMutex);
-		j["source_counters"] = d.source ? nlohmann::json(d.source->counters()) : nlohmann::json(nullptr);
-	}
-
-	std::lock_guard lock(d.mutex);
-	j["state"] = pipelineStateName(d.state);
-	j["state_message"] = d.stateMessage;
-	j["views"] = d.views->size();
-	j["identity"] = d.haveIdentity ? nlohmann::json(d.identity.key()) : nlohmann::json(nullptr);
-	j["decisions"] = d.decisions;
-	j["timing_ms"] = { { "detect_median", Impl::median(d.detectTimes) },
-			   { "solve_median", Impl::median(d.solveTimes) },
-			   { "solve_last", d.lastSolveMs } };
-	j["calibration"] = d.calibration ? calibrationToJson(*d.calibration) : nlohmann::json(nullptr);
-	j["done"] = d.doneReached;
-	j["assessment"] = d.assessment ? d.assessment->toJson() : nlohmann::json(nullptr);
-	if (d.assessment)
-		addOperatorView(*d.assessment, &j);
-	if (d.lastError)
-		j["calibration_error"] = { { "code", calibrationErrorCodeName(d.lastError->code) },
-					   { "message", d.lastError->message } };
-	if (!d.journalError.empty() || !d.writeError.empty())
-		j["persist_error"] = d.journalError.empty()  ? d.writeError
-				     : d.writeError.empty() ? d.journalError
-							    : d.journalError + "; " + d.writeError;
+	j["frames"] = framesJson(counters);
+	j["source_counters"] = sourceCounters ? nlohmann::json(*sourceCounters) : nlohmann::json(nullptr);
+	j["state"] = pipelineStateName(r.state);
+	j["state_message"] = r.stateMessage;
+	j["views"] = counters.viewsKept;
+	j["from_disk"] = r.fromDisk;
+	j["identity"] = info.haveIdentity ? nlohmann::json(info.identity.key()) : nlohmann::json(nullptr);
+	j["decisions"] = counters.decisions;
+	j["timing_ms"] = { { "detect_median", stats.detectMedianMs },
+			   { "solve_median", stats.solveMedianMs },
+			   { "solve_last", stats.lastSolveMs } };
+	j["calibration"] = r.calibration ? calibrationToJson(*r.calibration) : nlohmann::json(nullptr);
+	j["done"] = r.done;
+	j["assessment"] = r.assessment ? r.assessment->toJson() : nlohmann::json(nullptr);
+	if (r.assessment)
+		addOperatorView(*r.assessment, &j);
+	if (r.lastError)
+		j["calibration_error"] = { { "code", calibrationErrorCodeName(r.lastError->code) },
+					   { "message", r.lastError->message } };
+	if (!journalError.empty() || !r.writeError.empty())
+		j["persist_error"] = journalError.empty()    ? r.writeError
+				     : r.writeError.empty() ? journalError
+							    : journalError + "; " + r.writeError;
 	return j;
 }
 
 std::optional<std::vector<uint8_t>> Pipeline::snapshotPng() const
 {
 	const Impl &d = *impl_;
-	cv::Mat bgr;
+	cv::Mat grey, bgr;
 	Detection det;
-	{
-		std::lock_guard lock(d.snapshotMutex);
-		if (d.snapshotImage.empty())
-			return std::nullopt;
-		cv::cvtColor(d.snapshotImage, bgr, cv::COLOR_GRAY2BGR);
-		det = d.snapshotDetection;
-	}
-	std::shared_ptr<const std::vector<View>> kept;
-	{
-		std::lock_guard lock(d.mutex);
-		kept = d.views;
-	}
+	if (!d.latest.copy(&grey, &det))
+		return std::nullopt;
+	cv::cvtColor(grey, bgr, cv::COLOR_GRAY2BGR);
+	const auto kept = d.store.snapshot();
 
 	// Coverage overlay: every accepted corner as a small dot, tinted cells where boards were seen.
 	cv::Mat overlay = bgr.clone();

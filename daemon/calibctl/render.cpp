@@ -191,7 +191,8 @@ void renderCamera(const json &cam, std::ostream &out)
 	if (!str(cam, "output").empty())
 		out << "  output   " << str(cam, "output") << "\n";
 	if (cam.contains("views"))
-		out << "  views    " << scalar(cam["views"]) << "\n";
+		out << "  views    " << scalar(cam["views"])
+		    << (cam.value("from_disk", false) ? " (from disk: the camera has not opened in this run)" : "") << "\n";
 	if (cam.contains("frames"))
 		out << "  frames   " << counters(cam["frames"]) << "\n";
 	if (cam.contains("source_counters") && cam["source_counters"].is_object() && !cam["source_counters"].empty())

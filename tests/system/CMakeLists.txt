@@ -9,14 +9,20 @@ foreach(name ${CALIBD_DAEMON_GTESTS})
   gtest_discover_tests(${name} PROPERTIES LABELS "unit;daemon" DISCOVERY_TIMEOUT 60)
 endforeach()
 
+# A slow disk for the system tests: fdatasync sleeps first (LD_PRELOAD).
+add_library(calibd_slow_fdatasync MODULE slow_fdatasync.c)
+target_link_libraries(calibd_slow_fdatasync PRIVATE ${CMAKE_DL_LIBS})
+
 find_package(Python3 COMPONENTS Interpreter)
 if(Python3_FOUND)
   set(SYSTEM_TESTS
-    AllCommands KillAndRestart BadClients Unauthorized TwoCameras Notify Sigterm Reload CheckConfig)
+    AllCommands KillAndRestart BadClients Unauthorized TwoCameras Notify Sigterm Reload CheckConfig
+    SlowJournal FromDisk)
   foreach(t ${SYSTEM_TESTS})
     add_test(NAME system_${t}
              COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/test_daemon.py
                      --calibd $<TARGET_FILE:calibd> --calibctl $<TARGET_FILE:calibctl>
+                     --slow-sync-shim $<TARGET_FILE:calibd_slow_fdatasync>
                      --data ${CALIBD_TEST_DATA} Test${t})
     set_tests_properties(system_${t} PROPERTIES LABELS system TIMEOUT 300)
   endforeach()

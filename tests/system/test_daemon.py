@@ -716,12 +716,80 @@ class TestCheckConfig(Base):
         self.assertEqual(p.returncode, 2)
 
 
+class TestSlowJournal(Base):
+    """The event loop never waits on the disk: with every journal fdatasync slowed
+    to 2 s, `status` answers at once while views are being accepted."""
+
+    def test_status_answers_while_the_journal_syncs_slowly(self):
+        if not ARGS.slow_sync_shim or not os.path.exists(ARGS.slow_sync_shim):
+            self.skipTest("needs the slow-fdatasync shim (--slow-sync-shim)")
+        src = self.data_copy("left")
+        log = os.path.join(self.tmp, "syncs.log")
+        env = {"LD_PRELOAD": ARGS.slow_sync_shim, "CALIBD_SLOW_FDATASYNC_MS": "2000",
+               "CALIBD_SLOW_FDATASYNC_LOG": log,
+               # A sanitizer build accepts a preloaded library before its runtime.
+               "ASAN_OPTIONS": os.environ.get("ASAN_OPTIONS", "") + ":verify_asan_link_order=0"}
+        d = self.daemon([{"name": "left", "source": "replay:" + src + "?fps=10&loop=1", "pattern": PATTERN,
+                          "gate": "{ mode: none }"}], env=env)
+        wait_until(lambda: d.camera()["views"] >= 1, 60, what="a first view")
+        views_before = d.camera()["views"]
+        latencies = []
+        for _ in range(200):
+            t0 = time.monotonic()
+            rep = raw_request(d.socket, {"v": 1, "cmd": "status"})
+            latencies.append(time.monotonic() - t0)
+            self.assertTrue(rep["ok"])
+            time.sleep(0.03)
+        views_after = rep["cameras"][0]["views"]
+        with open(log) as f:
+            syncs = len(f.readlines())
+        latencies.sort()
+        p99 = latencies[int(len(latencies) * 0.99) - 1]
+        sys.stderr.write(f"status over 200 requests: median {latencies[100] * 1000:.1f} ms, "
+                         f"p99 {p99 * 1000:.1f} ms, max {latencies[-1] * 1000:.1f} ms; views "
+                         f"{views_before} -> {views_after}, {syncs} slow syncs\n")
+        self.assertGreaterEqual(syncs, 2, "the journal's syncs did not go through the shim")
+        self.assertGreaterEqual(views_after - views_before, 2, "views were not being accepted meanwhile")
+        # 2 s per sync: the views accepted are paced by the disk, as they must be.
+        self.assertLessEqual(views_after - views_before, 8)
+        self.assertLess(p99, 0.050)
+
+
+class TestFromDisk(Base):
+    """With the camera away at start-up, status shows the views and the last
+    calibration the state directory holds, marked as from disk."""
+
+    def test_status_shows_the_state_directory_while_the_camera_is_away(self):
+        src = self.data_copy("left")
+        cams = [{"name": "left", "source": "replay:" + src, "pattern": PATTERN, "gate": "{ mode: none }"}]
+        d = self.daemon(cams)
+        before = self.wait_finished(d)
+        self.assertFalse(before["from_disk"])
+        d.stop()
+
+        for f in os.listdir(src):
+            os.unlink(os.path.join(src, f))
+        d2 = self.daemon(cams)
+        cam = wait_until(lambda: (lambda c: c if c["views"] == before["views"] else None)(d2.camera()), 30,
+                         what="the journaled views")
+        self.assertTrue(cam["from_disk"])
+        self.assertEqual(cam["state"], "failed")  # the camera is away: nothing to open
+        self.assertIsNotNone(cam["calibration"])
+        self.assertAlmostEqual(cam["calibration"]["rms"], before["calibration"]["rms"], delta=1e-3)
+        p = subprocess.run([ARGS.calibctl, "--socket", d2.socket, "status"], capture_output=True, text=True,
+                           timeout=30)
+        self.assertEqual(p.returncode, 0, p.stderr)
+        self.assertIn("from disk", p.stdout)
+        self.assertNotIn("calibration: none yet", p.stdout)
+
+
 def main():
     global ARGS
     ap = argparse.ArgumentParser()
     ap.add_argument("--calibd", required=True)
     ap.add_argument("--calibctl", required=True)
     ap.add_argument("--data", required=True)
+    ap.add_argument("--slow-sync-shim", default=None, help="LD_PRELOAD library that slows fdatasync")
     ARGS, rest = ap.parse_known_args()
     ARGS.data = os.path.join(ARGS.data, "opencv-left") if os.path.isdir(os.path.join(ARGS.data, "opencv-left")) \
         else ARGS.data

@@ -15,6 +15,8 @@
 
 #include <gtest/gtest.h>
 
+#include "frame_source.h"
+#include "intrinsics_io.h"
 #include "pipeline.h"
 #include "view_journal.h"
 
@@ -95,7 +97,7 @@ void readEverything(Pipeline &p)
 
 uint64_t framesDelivered(const Pipeline &p)
 {
-	return p.counters().at("frames_delivered");
+	return p.counters().framesDelivered;
 }
 
 } // namespace
@@ -285,4 +287,89 @@ TEST_F(PipelineThreads, StillFramesOfAHoldAreAveragedIntoItsView)
 		EXPECT_EQ(journaled[i].frames, views[i].frames);
 		EXPECT_EQ(journaled[i].corners, views[i].corners);
 	}
+}
+
+// The output's provenance has one key for each thing: the camera's identity
+// once (source_driver, source_card, ...), the driver's settings under the keys
+// every driver shares, nothing doubled (no source_source.driver).
+TEST_F(PipelineThreads, TheWrittenProvenanceNamesEachSettingOnce)
+{
+	PipelineConfig c = config();
+	c.saveWhenDone = false;
+	Pipeline p(c, sink());
+	std::string error;
+	ASSERT_EQ(p.start(true, &error), 0) << error;
+	p.waitFinished();
+	std::string written;
+	ASSERT_EQ(p.save("", &written, &error), 0) << error;
+	p.shutdown();
+	const auto back = readIntrinsics(written, &error);
+	ASSERT_TRUE(back) << error;
+	const auto &prov = back->provenance;
+	size_t images = 0;
+	for (const auto &e : fs::directory_iterator(dir_ / "images"))
+		images += e.path().extension() == ".jpg";
+	EXPECT_EQ(prov.at("source_driver"), "replay");
+	EXPECT_EQ(prov.at("source_device"), fs::canonical(dir_ / "images").string());
+	EXPECT_EQ(prov.at("source_files"), std::to_string(images));
+	EXPECT_EQ(prov.at("source_fps"), "unpaced");
+	EXPECT_EQ(prov.at("camera_name"), "cam");
+	const std::set<std::string> fromPipeline = { "source", "source_description", "source_identity", "source_driver",
+						    "source_card", "source_bus_info", "source_vendor_product",
+						    "source_serial" };
+	for (const auto &[k, v] : prov) {
+		EXPECT_EQ(k.find("source_source"), std::string::npos) << k;
+		if (k.rfind("source", 0) != 0 || fromPipeline.count(k))
+			continue;
+		EXPECT_TRUE(provenance_key::isKnown(k.substr(7))) << k << " is not a shared provenance key";
+	}
+}
+
+// With the camera away at start-up, status shows what the state directory
+// holds (the journaled views, the last calibration), marked as from disk, until
+// the camera is back.
+TEST_F(PipelineThreads, StatusShowsTheStateDirectoryWhileTheCameraIsAway)
+{
+	size_t views = 0;
+	double rms = 0.0;
+	{
+		Pipeline p(config(), sink());
+		std::string error;
+		ASSERT_EQ(p.start(true, &error), 0) << error;
+		p.waitFinished();
+		views = p.views().size();
+		ASSERT_GE(views, 3u);
+		ASSERT_TRUE(p.calibration());
+		rms = p.calibration()->rms;
+		EXPECT_FALSE(p.status().value("from_disk", true));
+		p.shutdown();
+	}
+	const fs::path away = dir_ / "away";
+	fs::rename(dir_ / "images", away);
+	fs::create_directories(dir_ / "images");
+
+	Pipeline p(config(), sink());
+	std::string error;
+	EXPECT_LT(p.start(true, &error), 0) << "the camera is away";
+	nlohmann::json st = p.status();
+	EXPECT_TRUE(st.value("from_disk", false)) << st.dump();
+	EXPECT_EQ(st.value("views", 0u), views);
+	ASSERT_TRUE(st["calibration"].is_object()) << "the last calibration is shown";
+	EXPECT_NEAR(st["calibration"].value("rms", 0.0), rms, 1e-3);
+	EXPECT_EQ(st.value("state", ""), "failed");
+	const Pipeline::Summary sum = p.summary();
+	EXPECT_TRUE(sum.fromDisk);
+	EXPECT_EQ(sum.views, views);
+	ASSERT_TRUE(sum.rms);
+
+	// The camera comes back: the supervisor opens it, and the views are its own again.
+	fs::remove_all(dir_ / "images");
+	fs::rename(away, dir_ / "images");
+	const auto deadline = std::chrono::steady_clock::now() + 60s;
+	while (p.status().value("from_disk", true) && std::chrono::steady_clock::now() < deadline)
+		std::this_thread::sleep_for(50ms);
+	st = p.status();
+	EXPECT_FALSE(st.value("from_disk", true)) << st.dump();
+	EXPECT_GE(st.value("views", 0u), views);
+	p.shutdown();
 }

@@ -10,3 +10,13 @@ foreach(src ${UNIT_SOURCES})
   target_compile_definitions(${name} PRIVATE CALIBD_TEST_DATA="${CALIBD_TEST_DATA}")
   gtest_discover_tests(${name} PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)
 endforeach()
+
+# Unit tests of the pipeline library's parts (pipeline/tests/test_*.cpp).
+file(GLOB PIPELINE_UNIT_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/pipeline/tests/test_*.cpp)
+foreach(src ${PIPELINE_UNIT_SOURCES})
+  get_filename_component(name ${src} NAME_WE)
+  add_executable(${name} ${src})
+  target_link_libraries(${name} PRIVATE calibd_pipeline GTest::gtest_main)
+  target_compile_definitions(${name} PRIVATE CALIBD_TEST_DATA="${CALIBD_TEST_DATA}")
+  gtest_discover_tests(${name} PROPERTIES LABELS "unit;pipeline" DISCOVERY_TIMEOUT 60)
+endforeach()

@@ -1,0 +1,9 @@
+# pipeline: one camera's calibration pipeline as a library — core and drivers
+# wired into threads (latest-frame slot, detection worker, solver, source
+# supervisor, journal writer). No sockets, no systemd: `calibd --once` and the
+# daemon both run it. It still builds its events and status as JSON
+# (nlohmann); the calibration's JSON form comes from daemon/calibration_json.cpp.
+file(GLOB CALIBD_PIPELINE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
+add_library(calibd_pipeline STATIC ${CALIBD_PIPELINE_SOURCES} ${PROJECT_SOURCE_DIR}/daemon/calibration_json.cpp)
+target_include_directories(calibd_pipeline PUBLIC ${CMAKE_CURRENT_SOURCE_DIR} PRIVATE ${PROJECT_SOURCE_DIR}/daemon)
+target_link_libraries(calibd_pipeline PUBLIC calibd_core calibd_drivers nlohmann_json::nlohmann_json)

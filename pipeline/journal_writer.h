@@ -1,0 +1,66 @@
+#pragma once
+
+#include <condition_variable>
+#include <cstdint>
+#include <deque>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <thread>
+
+#include "view.h"
+
+namespace calibd {
+
+class ViewJournal;
+
+// Writes one camera's view journal on a thread of its own, in the order the
+// records were queued. Queuing takes a short lock and never waits on the disk,
+// so the threads that change the views (the detection worker, the operator's
+// commands on the event loop) never wait for an fdatasync; a thread that must
+// know its record is on disk before it says so waits with waitWritten(),
+// holding no other lock. One lock.
+class JournalWriter {
+public:
+	// `logName` prefixes log lines (the camera's name).
+	JournalWriter(std::unique_ptr<ViewJournal> journal, std::string logName);
+	JournalWriter(const JournalWriter &) = delete;
+	JournalWriter &operator=(const JournalWriter &) = delete;
+	// Writes what is still queued, then stops the thread.
+	~JournalWriter();
+
+	// Each returns the record's ticket, for waitWritten().
+	uint64_t appendView(const View &view);
+	uint64_t appendDiscard(uint64_t viewId);
+	uint64_t appendReset();
+
+	// Blocks until record `ticket` has been written (or has failed to be).
+	void waitWritten(uint64_t ticket);
+	// The last append's error; empty when it succeeded.
+	std::string error() const;
+	const std::string &path() const { return path_; }
+
+private:
+	struct Record {
+		enum class Kind { View, Discard, Reset } kind = Kind::View;
+		View view;          // Kind::View
+		uint64_t viewId = 0; // Kind::Discard
+	};
+	uint64_t enqueue(Record r);
+	void run();
+	int write(const Record &r, std::string *error);
+
+	std::unique_ptr<ViewJournal> journal_; // used by the writer thread only
+	const std::string path_;
+	const std::string logName_;
+	mutable std::mutex mutex_;
+	std::condition_variable cv_;
+	std::deque<Record> queue_;
+	uint64_t queued_ = 0;  // tickets handed out
+	uint64_t written_ = 0; // tickets done
+	bool stop_ = false;
+	std::string error_;
+	std::thread thread_;
+};
+
+} // namespace calibd

@@ -1,0 +1,172 @@
+// Pipeline: the solver thread — takes jobs from the SolveScheduler, solves on a
+// snapshot of the views, publishes the calibration and its assessment, and
+// writes the state directory's calibration and, when done, the output.
+#include <chrono>
+
+#include <spdlog/spdlog.h>
+
+#include "calibd_version.h"
+#include "frame_source.h"
+#include "pipeline_impl.h"
+
+namespace calibd {
+
+namespace {
+
+// The views that go into a solve: not held out, all of the first view's size.
+std::vector<ViewObservation> observations(const std::vector<View> &all, const std::string &name, cv::Size *size)
+{
+	std::vector<ViewObservation> obs;
+	obs.reserve(all.size());
+	for (const View &v : all) {
+		if (v.heldOut)
+			continue;
+		if (size->empty())
+			*size = v.imageSize;
+		if (v.imageSize != *size) {
+			spdlog::warn("[{}] view {} is {}x{}, others {}x{}: left out of the solve", name, v.id,
+				     v.imageSize.width, v.imageSize.height, size->width, size->height);
+			continue;
+		}
+		obs.push_back(v.observation());
+	}
+	return obs;
+}
+
+} // namespace
+
+void Pipeline::Impl::solverLoop()
+{
+	while (auto job = scheduler.next()) {
+		const auto views = store.snapshot();
+		const auto warm = results.calibration();
+		scheduler.begin(&*job, warm != nullptr);
+		const auto outcome = solve(*views, job->full ? nullptr : warm.get());
+		scheduler.finish(*job, outcome);
+	}
+}
+
+// Solves on `all` (held-out ones excluded). Publishes the result.
+SolveScheduler::Outcome Pipeline::Impl::solve(const std::vector<View> &all, const Calibration *warm)
+{
+	cv::Size size;
+	const std::vector<ViewObservation> obs = observations(all, cfg.name, &size);
+	CalibrationError err;
+	if (static_cast<int>(obs.size()) < cfg.calibrator.minViews) {
+		err.code = CalibrationError::Code::TooFewViews;
+		err.message = std::to_string(obs.size()) + " usable view(s), at least " +
+			      std::to_string(cfg.calibrator.minViews) + " needed";
+		results.fail(err);
+		return SolveScheduler::Outcome::Failed;
+	}
+
+	const auto t0 = std::chrono::steady_clock::now();
+	auto result = calibrator.calibrate(cfg.pattern, size, obs, &err, warm, scheduler.cancelFlag());
+	const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+	if (!result) {
+		if (err.code == CalibrationError::Code::Cancelled)
+			return SolveScheduler::Outcome::Cancelled;
+		spdlog::warn("[{}] calibration failed ({}): {}", cfg.name, calibrationErrorCodeName(err.code),
+			     err.message);
+		results.fail(err);
+		stats.recordSolve(ms, false);
+		return SolveScheduler::Outcome::Failed;
+	}
+
+	fillProvenance(*result, all.size());
+	auto published = std::make_shared<const Calibration>(std::move(*result));
+	results.publish(published);
+	stats.recordSolve(ms, true);
+	onNewCalibration(*published);
+	assess(*published, all);
+	return SolveScheduler::Outcome::Solved;
+}
+
+void Pipeline::Impl::fillProvenance(Calibration &c, size_t viewCount) const
+{
+	const SourceSupervisor::Info info = supervisor.info();
+	const SourceIdentity &id = info.identity;
+	auto &p = c.provenance;
+	p["camera_name"] = cfg.name;
+	p["source"] = cfg.sourceUri;
+	p["source_description"] = info.description;
+	p["source_identity"] = id.key();
+	const std::pair<const char *, const std::string *> identityFields[] = {
+		{ "source_driver", &id.driver },
+		{ "source_card", &id.card },
+		{ "source_bus_info", &id.busInfo },
+		{ "source_vendor_product", &id.vendorProduct },
+		{ "source_serial", &id.serial },
+	};
+	for (const auto &[key, value] : identityFields)
+		if (!value->empty())
+			p[key] = *value;
+	for (const auto &[k, v] : info.provenance)
+		if (provenance_key::isKnown(k))
+			p["source_" + k] = v;
+	p["gate"] = cfg.gate.mode == GateOptions::Mode::None ? "none" : "information";
+	p["detector"] = cfg.detector.method == DetectorOptions::Method::Classic ? "classic" : "sector_based";
+	p["views_kept"] = std::to_string(viewCount);
+	p["software"] = std::string("calibd ") + CALIBD_VERSION;
+}
+
+void Pipeline::Impl::onNewCalibration(const Calibration &c)
+{
+	nlohmann::json ev = { { "event", "calibration" },
+			      { "views", c.viewNames.size() },
+			      { "rms", c.rms },
+			      { "fx", c.model.fx() },
+			      { "fy", c.model.fy() },
+			      { "cx", c.model.cx() },
+			      { "cy", c.model.cy() },
+			      { "usable", c.summary.usable },
+			      { "solve_ms", c.summary.timeMs } };
+	emit(std::move(ev));
+
+	// The last calibration survives a restart next to the journal.
+	const std::string dir = cameraDir();
+	if (dir.empty() || !c.summary.usable)
+		return;
+	std::string err;
+	if (writeIntrinsics(dir + "/calibration.yaml", c, OutputFormat::OpenCv, cfg.name, &err) < 0) {
+		spdlog::error("[{}] {}", cfg.name, err);
+		results.setWriteError(err);
+	} else {
+		results.setWriteError("");
+	}
+}
+
+// Runs the stop rule on a new calibration: uncertainty, coverage, guidance.
+void Pipeline::Impl::assess(const Calibration &c, const std::vector<View> &kept)
+{
+	auto a = std::make_shared<const Assessment>(assessCalibration(cfg.pattern, c, kept, cfg.stop));
+	bool firstWarning = false;
+	const bool newlyDone = results.assess(a, c.summary.usable, &firstWarning);
+	if (firstWarning)
+		spdlog::warn("[{}] {}", cfg.name, a->warnings.front());
+	nlohmann::json ev = { { "event", "assessment" }, { "assessment", a->toJson() } };
+	emit(std::move(ev));
+	if (!a->done && a->guidance.valid)
+		emit({ { "event", "guidance" }, { "guidance", a->guidance.toJson() } });
+	if (newlyDone)
+		onDone(*a);
+}
+
+void Pipeline::Impl::onDone(const Assessment &a)
+{
+	setState(State::Done, a.brief());
+	if (!cfg.saveWhenDone || cfg.outputPath.empty())
+		return;
+	const auto c = results.calibration();
+	if (!c)
+		return;
+	std::string err;
+	if (writeIntrinsics(cfg.outputPath, *c, cfg.outputFormat, cfg.name, &err) == 0) {
+		emit({ { "event", "saved" }, { "path", cfg.outputPath } });
+	} else {
+		spdlog::error("[{}] {}", cfg.name, err);
+		results.setWriteError(err);
+	}
+}
+
+} // namespace calibd

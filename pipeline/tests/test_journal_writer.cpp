@@ -1,0 +1,191 @@
+// JournalWriter and ViewStore: records reach the journal in the order of the
+// changes, queuing never waits for the disk, errors are reported.
+#include <cerrno>
+#include <chrono>
+#include <filesystem>
+#include <thread>
+#include <unistd.h>
+
+#include <gtest/gtest.h>
+
+#include "journal_writer.h"
+#include "view_journal.h"
+#include "view_store.h"
+
+using namespace calibd;
+using namespace std::chrono_literals;
+namespace fs = std::filesystem;
+
+namespace {
+
+class Journal : public ::testing::Test {
+protected:
+	void SetUp() override
+	{
+		char tmpl[] = "/tmp/calibd-journal-writer-XXXXXX";
+		ASSERT_NE(mkdtemp(tmpl), nullptr);
+		dir_ = tmpl;
+	}
+	void TearDown() override
+	{
+		std::error_code ec;
+		fs::remove_all(dir_, ec);
+	}
+	std::string path() const { return (dir_ / "views.journal").string(); }
+
+	std::unique_ptr<ViewJournal> open(std::vector<View> *views = nullptr, ViewJournal::LoadReport *report = nullptr)
+	{
+		std::vector<View> v;
+		ViewJournal::LoadReport r;
+		std::string err;
+		auto j = ViewJournal::open(path(), views ? views : &v, report ? report : &r, &err);
+		EXPECT_NE(j, nullptr) << err;
+		return j;
+	}
+	std::vector<uint64_t> idsOnDisk()
+	{
+		std::vector<View> views;
+		open(&views);
+		std::vector<uint64_t> ids;
+		for (const View &v : views)
+			ids.push_back(v.id);
+		return ids;
+	}
+
+	fs::path dir_;
+};
+
+View view(uint64_t id)
+{
+	View v;
+	v.id = id;
+	v.frameName = "f" + std::to_string(id);
+	v.imageSize = cv::Size(640, 480);
+	v.corners = { cv::Point2f(1.f * id, 2.f), cv::Point2f(3.f, 4.f) };
+	return v;
+}
+
+} // namespace
+
+TEST_F(Journal, RecordsAreWrittenInTheOrderTheyWereQueued)
+{
+	JournalWriter w(open(), "cam");
+	w.appendView(view(1));
+	w.appendView(view(2));
+	w.appendDiscard(1);
+	w.appendReset();
+	w.appendView(view(3));
+	w.waitWritten(w.appendView(view(4)));
+	EXPECT_EQ(w.error(), "");
+	EXPECT_EQ(idsOnDisk(), (std::vector<uint64_t>{ 3, 4 }));
+}
+
+TEST_F(Journal, QueuingDoesNotWaitForASlowSync)
+{
+	auto journal = open();
+	journal->setSyncFunction([](int fd) {
+		std::this_thread::sleep_for(1s);
+		return fdatasync(fd);
+	});
+	JournalWriter w(std::move(journal), "cam");
+	const auto t0 = std::chrono::steady_clock::now();
+	w.appendView(view(1));
+	w.appendView(view(2));
+	const uint64_t last = w.appendView(view(3));
+	(void)w.error();
+	const auto queued = std::chrono::steady_clock::now() - t0;
+	// Three syncs take 3 s; queuing them and asking for the error took none of it.
+	EXPECT_LT(queued, 900ms);
+	w.waitWritten(last);
+	EXPECT_GE(std::chrono::steady_clock::now() - t0, 2900ms) << "the sync hook was not used";
+	EXPECT_EQ(idsOnDisk(), (std::vector<uint64_t>{ 1, 2, 3 }));
+}
+
+TEST_F(Journal, AFailedSyncIsReportedAndClearedByTheNextGoodAppend)
+{
+	auto journal = open();
+	auto fail = std::make_shared<std::atomic<bool>>(true);
+	journal->setSyncFunction([fail](int fd) {
+		if (*fail) {
+			errno = EIO;
+			return -1;
+		}
+		return fdatasync(fd);
+	});
+	JournalWriter w(std::move(journal), "cam");
+	w.waitWritten(w.appendView(view(1)));
+	EXPECT_NE(w.error().find("cannot sync view journal"), std::string::npos) << w.error();
+	*fail = false;
+	w.waitWritten(w.appendView(view(2)));
+	EXPECT_EQ(w.error(), "");
+}
+
+TEST_F(Journal, TheWriterWritesWhatIsQueuedBeforeItStops)
+{
+	{
+		auto journal = open();
+		journal->setSyncFunction([](int fd) {
+			std::this_thread::sleep_for(50ms);
+			return fdatasync(fd);
+		});
+		JournalWriter w(std::move(journal), "cam");
+		for (uint64_t id = 1; id <= 4; id++)
+			w.appendView(view(id));
+	}
+	EXPECT_EQ(idsOnDisk(), (std::vector<uint64_t>{ 1, 2, 3, 4 }));
+}
+
+TEST_F(Journal, TheStoreJournalsItsChangesInOrder)
+{
+	ViewStore store;
+	store.restore(dir_.string(), std::make_shared<JournalWriter>(open(), "cam"), {}, 0, "");
+	View a = view(0), b = view(0), c = view(0);
+	store.add(&a);
+	store.add(&b);
+	ViewStore::Ticket t;
+	ASSERT_TRUE(store.replaceCorners(b.id, { cv::Point2f(9.f, 9.f) }, 3, &t));
+	EXPECT_TRUE(store.discard(a.id));
+	EXPECT_FALSE(store.discard(a.id));
+	store.add(&c).wait();
+	EXPECT_EQ(store.journalError(), "");
+	std::vector<View> views;
+	open(&views);
+	ASSERT_EQ(views.size(), 2u);
+	EXPECT_EQ(views[0].id, b.id);
+	EXPECT_EQ(views[0].frames, 3);
+	EXPECT_EQ(views[0].corners, (std::vector<cv::Point2f>{ cv::Point2f(9.f, 9.f) }));
+	EXPECT_EQ(views[1].id, c.id);
+}
+
+TEST(ViewStore, IdsIncreaseAndAreNeverReusedAfterARestore)
+{
+	ViewStore store;
+	store.restore("", nullptr, { view(2) }, 5, "no journal: disk full");
+	EXPECT_EQ(store.size(), 1u);
+	EXPECT_EQ(store.journalError(), "no journal: disk full");
+	View v;
+	store.add(&v).wait(); // no journal: returns at once
+	EXPECT_EQ(v.id, 6u);
+	store.reset();
+	View w;
+	store.add(&w);
+	EXPECT_EQ(w.id, 7u);
+	EXPECT_EQ(store.size(), 1u);
+}
+
+TEST(ViewStore, ASnapshotDoesNotChangeWhenTheStoreDoes)
+{
+	ViewStore store;
+	View a;
+	store.add(&a);
+	const ViewStore::Views before = store.snapshot();
+	View b;
+	store.add(&b);
+	store.discard(a.id);
+	ASSERT_EQ(before->size(), 1u);
+	EXPECT_EQ((*before)[0].id, a.id);
+	ASSERT_EQ(store.snapshot()->size(), 1u);
+	EXPECT_EQ((*store.snapshot())[0].id, b.id);
+	ViewStore::Ticket t;
+	EXPECT_FALSE(store.replaceCorners(a.id, {}, 2, &t)) << "a discarded view cannot be averaged into";
+}

@@ -1,0 +1,77 @@
+#pragma once
+
+#include <atomic>
+#include <cstdint>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <vector>
+
+#include <opencv2/core/types.hpp>
+
+#include "view.h"
+
+namespace calibd {
+
+class JournalWriter;
+
+// The views one camera has kept, handed out as an immutable snapshot that each
+// change replaces (copy-on-write), with the view ids and the journal that makes
+// them survive a restart. Changes queue their journal record under the store's
+// lock, so records are written in the order of the changes, but the writing is
+// the JournalWriter's: no caller waits on the disk. One lock; size() is lock-free.
+class ViewStore {
+public:
+	using Views = std::shared_ptr<const std::vector<View>>;
+
+	// A queued journal record; wait() returns once it is on disk (at once when
+	// there is no journal).
+	struct Ticket {
+		std::shared_ptr<JournalWriter> writer;
+		uint64_t record = 0;
+		void wait() const;
+	};
+
+	ViewStore();
+	ViewStore(const ViewStore &) = delete;
+	ViewStore &operator=(const ViewStore &) = delete;
+
+	Views snapshot() const;
+	size_t size() const { return size_.load(); }
+
+	// Replaces everything with views restored from the journal in `dir` (the
+	// writer may be null: the journal could not be opened). Ids of discarded
+	// views (up to `lastViewId`) are never handed out again. `openError` says why
+	// there is no writer.
+	void restore(std::string dir, std::shared_ptr<JournalWriter> writer, std::vector<View> views,
+		     uint64_t lastViewId, std::string openError);
+	// The camera's state directory ("" before restore(), or without persistence).
+	std::string directory() const;
+
+	// Adds a view, giving it the next id (written into *view). Returns the
+	// journal record to wait for.
+	Ticket add(View *view);
+	// The averaged corners of a held view replace its own (same id). False when
+	// the view is gone (discarded or reset meanwhile).
+	bool replaceCorners(uint64_t id, std::vector<cv::Point2f> corners, int frames, Ticket *ticket);
+	// False when there is no such view.
+	bool discard(uint64_t id);
+	void reset();
+
+	// The journal's last append error, "" when it is fine or there is none.
+	std::string journalError() const;
+
+private:
+	Ticket ticket(uint64_t record) const; // under mutex_
+	void publish(std::shared_ptr<const std::vector<View>> next); // under mutex_
+
+	mutable std::mutex mutex_;
+	Views views_;
+	std::string dir_;
+	std::string openError_;
+	uint64_t nextId_ = 1;
+	std::shared_ptr<JournalWriter> writer_;
+	std::atomic<size_t> size_{ 0 };
+};
+
+} // namespace calibd
