@@ -3,6 +3,8 @@
 #include <cerrno>
 #include <chrono>
 #include <filesystem>
+#include <fstream>
+#include <iterator>
 #include <thread>
 #include <unistd.h>
 
@@ -33,19 +35,26 @@ protected:
 	}
 	std::string path() const { return (dir_ / "views.journal").string(); }
 
-	std::unique_ptr<ViewJournal> open(std::vector<View> *views = nullptr, ViewJournal::LoadReport *report = nullptr)
+	std::unique_ptr<ViewJournal> open()
 	{
 		std::vector<View> v;
 		ViewJournal::LoadReport r;
 		std::string err;
-		auto j = ViewJournal::open(path(), views ? views : &v, report ? report : &r, &err);
+		auto j = ViewJournal::open(path(), &v, &r, &err);
 		EXPECT_NE(j, nullptr) << err;
 		return j;
 	}
-	std::vector<uint64_t> idsOnDisk()
+	// What the file holds (read as bytes: the writer keeps the journal locked).
+	std::vector<View> onDisk() const
 	{
-		std::vector<View> views;
-		open(&views);
+		std::ifstream in(path(), std::ios::binary);
+		const std::string data((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+		ViewJournal::LoadReport report;
+		return ViewJournal::replay(data, &report);
+	}
+	std::vector<uint64_t> idsOnDisk() const
+	{
+		const std::vector<View> views = onDisk();
 		std::vector<uint64_t> ids;
 		for (const View &v : views)
 			ids.push_back(v.id);
@@ -148,8 +157,7 @@ TEST_F(Journal, TheStoreJournalsItsChangesInOrder)
 	EXPECT_FALSE(store.discard(a.id));
 	store.add(&c).wait();
 	EXPECT_EQ(store.journalError(), "");
-	std::vector<View> views;
-	open(&views);
+	const std::vector<View> views = onDisk();
 	ASSERT_EQ(views.size(), 2u);
 	EXPECT_EQ(views[0].id, b.id);
 	EXPECT_EQ(views[0].frames, 3);
