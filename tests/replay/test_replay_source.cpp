@@ -138,7 +138,7 @@ TEST(ReplaySource, BundledSetInOrderWithIdentityAndProvenance)
 	EXPECT_EQ(id.driver, "replay");
 	EXPECT_EQ(id.busInfo, fs::canonical(kData).string());
 	const auto prov = src->provenance();
-	EXPECT_EQ(prov.at("path"), fs::canonical(kData).string());
+	EXPECT_EQ(prov.at(provenance_key::kDevice), fs::canonical(kData).string());
 	EXPECT_EQ(prov.at("frames_delivered"), "13");
 	EXPECT_EQ(prov.at("skipped_unreadable"), "0");
 	EXPECT_EQ(prov.at("skipped_size"), "0");
