@@ -4,8 +4,8 @@
 add_subdirectory(${PROJECT_SOURCE_DIR}/pipeline ${CMAKE_BINARY_DIR}/pipeline)
 
 file(GLOB CALIBD_DAEMON_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
-# The calibration's JSON form is built into the pipeline library, which reports it.
-list(FILTER CALIBD_DAEMON_SOURCES EXCLUDE REGEX "/calibration_json\\.cpp$")
+# The protocol and its payload builders are built into the pipeline library, which reports with them.
+list(FILTER CALIBD_DAEMON_SOURCES EXCLUDE REGEX "/protocol(_payloads)?\\.cpp$")
 add_library(calibd_daemon STATIC ${CALIBD_DAEMON_SOURCES})
 target_include_directories(calibd_daemon PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(calibd_daemon PUBLIC calibd_pipeline CLI11::CLI11 PkgConfig::SYSTEMD)

@@ -9,6 +9,7 @@
 
 #include "atomic_file.h"
 #include "pipeline_impl.h"
+#include "protocol_payloads.h"
 
 namespace calibd {
 
@@ -300,7 +301,7 @@ std::optional<CalibrationError> Pipeline::lastError() const
 nlohmann::json Pipeline::assessment() const
 {
 	const auto a = impl_->results.assessment();
-	return a ? a->toJson() : nlohmann::json(nullptr);
+	return a ? protocol::toJson(*a) : nlohmann::json(nullptr);
 }
 
 bool Pipeline::done() const

@@ -5,8 +5,8 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
-#include "calibration_json.h"
 #include "pipeline_impl.h"
+#include "protocol_payloads.h"
 
 namespace calibd {
 
@@ -31,44 +31,6 @@ nlohmann::json framesJson(const PipelineCounters &c)
 		 { "accepted", c.viewsKept } };
 }
 
-namespace {
-
-// The figures an operator reads off `calibctl status`, flat in the camera object:
-// ROS-style bars (fractions) and an image-grid map of where corners were seen,
-// the projection uncertainty, what is missing and what to do next.
-void addOperatorView(const Assessment &a, nlohmann::json *j)
-{
-	const Coverage &cov = a.coverage;
-	const auto p = cov.progress();
-	nlohmann::json c;
-	c["x"] = p[0];
-	c["y"] = p[1];
-	c["size"] = p[2];
-	c["skew"] = p[3];
-	const int cols = cov.options().gridCols, rows = cov.options().gridRows;
-	const auto &cells = cov.cells();
-	nlohmann::json regions = nlohmann::json::array();
-	for (int r = 0; r < rows; ++r) {
-		nlohmann::json row = nlohmann::json::array();
-		for (int col = 0; col < cols; ++col) {
-			const size_t i = static_cast<size_t>(r * cols + col);
-			// A cell counts as full from 3 views' worth of corners on.
-			row.push_back(i < cells.size() ? std::min(1.0, cells[i] / 3.0) : 0.0);
-		}
-		regions.push_back(row);
-	}
-	c["regions"] = regions;
-	Tilt lo, hi;
-	if (cov.tiltRange(&lo, &hi))
-		c["tilt_deg"] = { { "about_x", { lo.aboutX, hi.aboutX } }, { "about_y", { lo.aboutY, hi.aboutY } } };
-	(*j)["coverage"] = c;
-	(*j)["uncertainty"] = a.uncertainty.toJson();
-	(*j)["missing"] = a.missing;
-	if (!a.done && a.guidance.valid)
-		(*j)["guidance"] = a.guidance.text;
-}
-
-} // namespace
 
 nlohmann::json Pipeline::status() const
 {
@@ -96,11 +58,11 @@ nlohmann::json Pipeline::status() const
 	j["timing_ms"] = { { "detect_median", stats.detectMedianMs },
 			   { "solve_median", stats.solveMedianMs },
 			   { "solve_last", stats.lastSolveMs } };
-	j["calibration"] = r.calibration ? calibrationToJson(*r.calibration) : nlohmann::json(nullptr);
+	j["calibration"] = r.calibration ? protocol::toJson(*r.calibration) : nlohmann::json(nullptr);
 	j["done"] = r.done;
-	j["assessment"] = r.assessment ? r.assessment->toJson() : nlohmann::json(nullptr);
+	j["assessment"] = r.assessment ? protocol::toJson(*r.assessment) : nlohmann::json(nullptr);
 	if (r.assessment)
-		addOperatorView(*r.assessment, &j);
+		protocol::addOperatorView(*r.assessment, &j);
 	if (r.lastError)
 		j["calibration_error"] = { { "code", calibrationErrorCodeName(r.lastError->code) },
 					   { "message", r.lastError->message } };

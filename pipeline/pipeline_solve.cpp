@@ -8,6 +8,7 @@
 #include "calibd_version.h"
 #include "frame_source.h"
 #include "pipeline_impl.h"
+#include "protocol_payloads.h"
 
 namespace calibd {
 
@@ -144,10 +145,10 @@ void Pipeline::Impl::assess(const Calibration &c, const std::vector<View> &kept)
 	const bool newlyDone = results.assess(a, c.summary.usable, &firstWarning);
 	if (firstWarning)
 		spdlog::warn("[{}] {}", cfg.name, a->warnings.front());
-	nlohmann::json ev = { { "event", "assessment" }, { "assessment", a->toJson() } };
+	nlohmann::json ev = { { "event", "assessment" }, { "assessment", protocol::toJson(*a) } };
 	emit(std::move(ev));
 	if (!a->done && a->guidance.valid)
-		emit({ { "event", "guidance" }, { "guidance", a->guidance.toJson() } });
+		emit({ { "event", "guidance" }, { "guidance", protocol::toJson(a->guidance) } });
 	if (newlyDone)
 		onDone(*a);
 }
