@@ -89,17 +89,21 @@ enum class GateReason {
 	Blurry,    // rejected: not sharp enough
 	Duplicate, // rejected: nearly the same as a kept view
 	LowGain,   // rejected: adds too little (no novelty / too small a gain)
+	OffGrid,   // rejected: a corner stays off the grid its neighbours predict
 };
-constexpr int kGateReasonCount = 11;
+constexpr int kGateReasonCount = 12;
 const char *gateReasonName(GateReason r);
 // All names, in enum order: "all", "coverage", "gain", "forced", "no_board",
-// "timeout", "partial", "moving", "blurry", "duplicate", "low_gain".
+// "timeout", "partial", "moving", "blurry", "duplicate", "low_gain", "off_grid".
 const std::array<const char *, kGateReasonCount> &gateReasonNames();
 bool gateReasonAccepts(GateReason r);
+// Why a detection that found no board is rejected (NoBoard, Timeout, Partial or OffGrid).
+GateReason gateReasonForFailure(Detection::Failure f);
 
 // The decision for one detection. `reason` is one of a fixed vocabulary so it
 // can be counted: accepted: "all", "coverage", "gain", "forced";
-// rejected: "no_board", "timeout", "partial", "moving", "blurry", "duplicate", "low_gain".
+// rejected: "no_board", "timeout", "partial", "moving", "blurry", "duplicate", "low_gain",
+// "off_grid".
 struct GateDecision {
 	bool accept = false;
 	std::string reason;       // gateReasonName(code)

@@ -41,7 +41,7 @@ using PoseGateTest = Fixture;
 TEST(GateReasons, FixedVocabulary)
 {
 	const std::vector<std::string> expected = { "all",     "coverage", "gain",   "forced",    "no_board", "timeout",
-						    "partial", "moving",   "blurry", "duplicate", "low_gain" };
+						    "partial", "moving",   "blurry", "duplicate", "low_gain", "off_grid" };
 	const auto &names = gateReasonNames();
 	ASSERT_EQ(names.size(), expected.size());
 	std::set<std::string> unique;

@@ -1,0 +1,336 @@
+// Pipeline: the public face — life cycle, the operator's commands, the wiring of
+// the parts. The worker is in pipeline_worker.cpp, the solver in pipeline_solve.cpp,
+// the state directory in pipeline_state.cpp, the reports in pipeline_report.cpp.
+#include <cerrno>
+#include <chrono>
+#include <cstdio>
+
+#include <spdlog/spdlog.h>
+
+#include "atomic_file.h"
+#include "pipeline_impl.h"
+#include "protocol_payloads.h"
+
+namespace calibd {
+
+const char *pipelineStateName(Pipeline::State s)
+{
+	switch (s) {
+	case Pipeline::State::Idle:
+		return "idle";
+	case Pipeline::State::Opening:
+		return "opening";
+	case Pipeline::State::Capturing:
+		return "capturing";
+	case Pipeline::State::Reconnecting:
+		return "reconnecting";
+	case Pipeline::State::Finished:
+		return "finished";
+	case Pipeline::State::Done:
+		return "done";
+	case Pipeline::State::Failed:
+		return "failed";
+	}
+	return "unknown";
+}
+
+SourceSupervisor::Hooks Pipeline::Impl::supervisorHooks(Impl *d)
+{
+	SourceSupervisor::Hooks h;
+	h.setState = [d](SourceSupervisor::State s, const std::string &m) { d->onSupervisorState(s, m); };
+	h.onFirstIdentity = [d](const SourceIdentity &id) { d->onFirstIdentity(id); };
+	h.onSourceReady = [d](bool isVideo, bool isLossless) { d->slot.beginSource(isVideo, isLossless); };
+	h.onFrame = [d](const Frame &f) { d->slot.put(f); };
+	h.onEndOfStream = [d] { d->slot.endOfStream(); };
+	h.onWarning = [d](const std::string &kind, const std::string &m) {
+		d->emit({ { "event", "source" }, { "kind", kind }, { "message", m } });
+	};
+	return h;
+}
+
+Pipeline::Impl::Impl(const PipelineConfig &c, EventSink s)
+	: cfg(c), sink(std::move(s)), gate(c.pattern, c.gate), calibrator(c.calibrator), scheduler(c.fullSolveEvery),
+	  supervisor(c.sourceUri, c.name, supervisorHooks(this)),
+	  detector(std::make_unique<Detector>(c.pattern, c.detector)), average(c.gate.average)
+{
+}
+
+void Pipeline::Impl::emit(nlohmann::json event)
+{
+	if (!sink)
+		return;
+	event["camera"] = cfg.name;
+	event["v"] = 1;
+	sink(std::move(event));
+}
+
+void Pipeline::Impl::setState(State s, const std::string &message)
+{
+	if (!results.setState(s, message))
+		return;
+	if (s == State::Failed)
+		spdlog::error("[{}] {}", cfg.name, message);
+	else
+		spdlog::info("[{}] state {}{}{}", cfg.name, pipelineStateName(s), message.empty() ? "" : ": ", message);
+	emit({ { "event", "state" }, { "state", pipelineStateName(s) }, { "message", message } });
+}
+
+void Pipeline::Impl::onSupervisorState(SourceSupervisor::State s, const std::string &message)
+{
+	switch (s) {
+	case SourceSupervisor::State::Opening:
+		return setState(State::Opening, message);
+	case SourceSupervisor::State::Capturing:
+		return setState(State::Capturing, message);
+	case SourceSupervisor::State::Reconnecting:
+		return setState(State::Reconnecting, message);
+	case SourceSupervisor::State::Failed:
+		return setState(State::Failed, message);
+	}
+}
+
+int Pipeline::Impl::openSource(std::string *error)
+{
+	std::string err;
+	const int rc = supervisor.open(&err);
+	if (rc < 0) {
+		setState(State::Failed, err);
+		if (error)
+			*error = err;
+	}
+	return rc;
+}
+
+Pipeline::Pipeline(PipelineConfig config, EventSink sink)
+	: config_(std::move(config))
+{
+	impl_ = std::make_unique<Impl>(config_, std::move(sink));
+}
+
+Pipeline::~Pipeline()
+{
+	shutdown();
+}
+
+int Pipeline::start(bool capture, std::string *error)
+{
+	Impl &d = *impl_;
+	if (d.started)
+		return 0;
+	d.started = true;
+	if (!config_.outputPath.empty())
+		removeStaleTemporaries(config_.outputPath);
+	d.worker = std::thread([&d] { d.workerLoop(); });
+	d.solverThread = std::thread([&d] { d.solverLoop(); });
+	// What a previous run of this camera left is shown before the camera is back.
+	d.loadFromDisk();
+
+	int rc = 0;
+	if (capture) {
+		d.supervisor.setWanted(true);
+		rc = d.openSource(error);
+	}
+	if (!config_.oneShot)
+		d.supervisor.startThread();
+	return rc;
+}
+
+void Pipeline::stopCapture()
+{
+	impl_->supervisor.setWanted(false);
+	impl_->supervisor.close();
+	impl_->setState(State::Idle, "capture stopped");
+}
+
+int Pipeline::startCapture(std::string *error)
+{
+	impl_->supervisor.setWanted(true);
+	if (impl_->supervisor.isOpen())
+		return 0;
+	return impl_->openSource(error);
+}
+
+void Pipeline::shutdown()
+{
+	Impl &d = *impl_;
+	if (!d.started || d.shutDown)
+		return;
+	d.shutDown = true;
+	// Unblock a lossless source waiting on the slot before stopping it.
+	d.slot.stop();
+	d.supervisor.stop();
+	d.scheduler.stop();
+	if (d.worker.joinable())
+		d.worker.join();
+	if (d.solverThread.joinable())
+		d.solverThread.join();
+	d.results.markFinished();
+}
+
+void Pipeline::waitFinished()
+{
+	impl_->results.waitFinished();
+}
+
+void Pipeline::requestCapture()
+{
+	impl_->forceNext = true;
+}
+
+std::optional<Calibration> Pipeline::calibrateNow(bool wait, CalibrationError *error)
+{
+	Impl &d = *impl_;
+	const uint64_t target = d.scheduler.request(true);
+	if (!wait)
+		return std::nullopt;
+	d.scheduler.wait(target);
+	const PipelineResults::Snapshot r = d.results.snapshot();
+	if (r.lastError) {
+		if (error)
+			*error = *r.lastError;
+		return std::nullopt;
+	}
+	if (!r.calibration) {
+		if (error)
+			*error = { CalibrationError::Code::TooFewViews, "no calibration yet" };
+		return std::nullopt;
+	}
+	return *r.calibration;
+}
+
+int Pipeline::save(const std::string &path, std::string *written, std::string *error)
+{
+	Impl &d = *impl_;
+	const PipelineResults::Snapshot r = d.results.snapshot();
+	const std::string target = path.empty() ? config_.outputPath : path;
+	auto fail = [&](int rc, const std::string &why) {
+		if (error)
+			*error = why;
+		return rc;
+	};
+	if (target.empty())
+		return fail(-EINVAL, "no output path: give one or configure the camera's output");
+	if (!r.calibration)
+		return fail(-ENODATA, "no calibration to save" +
+					      (r.lastError ? ": " + r.lastError->message : std::string(" yet")));
+	if (!r.calibration->summary.usable)
+		return fail(-EINVAL, "refusing to write an unusable calibration: " + r.calibration->summary.termination);
+
+	// The file says how good it is: the stop rule's verdict and any warning.
+	Calibration out = *r.calibration;
+	if (r.assessment) {
+		const Assessment &a = *r.assessment;
+		out.provenance["assessment"] = a.brief();
+		for (size_t i = 0; i < a.warnings.size(); i++)
+			out.provenance["warning" + (i ? std::to_string(i + 1) : std::string())] = a.warnings[i];
+		if (a.uncertainty.valid) {
+			char buf[64];
+			snprintf(buf, sizeof(buf), "%.4f", a.uncertainty.worstPx);
+			out.provenance["projection_uncertainty_worst_px"] = buf;
+		}
+	}
+	std::string err;
+	int rc = writeIntrinsics(target, out, config_.outputFormat, config_.name, &err);
+	if (rc < 0)
+		return fail(rc, err);
+	if (written)
+		*written = target;
+	d.emit({ { "event", "saved" }, { "path", target } });
+	return 0;
+}
+
+void Pipeline::reset()
+{
+	Impl &d = *impl_;
+	d.store.reset();
+	d.stats.clearDecisions();
+	d.results.reset(d.supervisor.isOpen());
+}
+
+bool Pipeline::discard(uint64_t viewId)
+{
+	Impl &d = *impl_;
+	if (!d.store.discard(viewId))
+		return false;
+	if (d.store.size() == 0)
+		d.results.dropCalibration();
+	d.scheduler.request(true);
+	return true;
+}
+
+Pipeline::State Pipeline::state() const
+{
+	return impl_->results.state();
+}
+
+Pipeline::Summary Pipeline::summary() const
+{
+	Summary s;
+	const PipelineResults::Snapshot r = impl_->results.snapshot();
+	s.state = r.state;
+	s.fromDisk = r.fromDisk;
+	if (r.calibration)
+		s.rms = r.calibration->rms;
+	s.views = impl_->store.size();
+	return s;
+}
+
+std::vector<View> Pipeline::views() const
+{
+	return *impl_->store.snapshot();
+}
+
+std::shared_ptr<const std::vector<View>> Pipeline::viewsSnapshot() const
+{
+	return impl_->store.snapshot();
+}
+
+std::optional<Calibration> Pipeline::calibration() const
+{
+	const auto c = impl_->results.calibration();
+	if (!c)
+		return std::nullopt;
+	return *c;
+}
+
+std::optional<CalibrationError> Pipeline::lastError() const
+{
+	return impl_->results.lastError();
+}
+
+nlohmann::json Pipeline::assessment() const
+{
+	const auto a = impl_->results.assessment();
+	return a ? protocol::toJson(*a) : nlohmann::json(nullptr);
+}
+
+bool Pipeline::done() const
+{
+	return impl_->results.done();
+}
+
+PipelineCounters Pipeline::counters() const
+{
+	return impl_->counters();
+}
+
+double Pipeline::detectMedianMs() const
+{
+	return impl_->stats.detectMedianMs();
+}
+
+double Pipeline::lastSolveMs() const
+{
+	return impl_->stats.lastSolveMs();
+}
+
+bool Pipeline::healthy() const
+{
+	using namespace std::chrono;
+	const auto now = steady_clock::now();
+	// A solve that runs for minutes is a hung solver. The worker wakes at least
+	// every 500 ms; a frame it has not taken for 10 s means it hangs.
+	return !impl_->scheduler.hung(now, seconds(120)) && !impl_->slot.workerStuck(now, seconds(10));
+}
+
+} // namespace calibd
