@@ -20,7 +20,7 @@ set(CALIBD_SANITIZE "" CACHE STRING "Sanitizers to build with: address,undefined
 include(GNUInstallDirs)
 include(cmake/Sanitizers.cmake)
 
-find_package(OpenCV REQUIRED core imgproc imgcodecs calib3d videoio)
+find_package(OpenCV REQUIRED core imgproc imgcodecs calib3d videoio aruco)
 find_package(Ceres REQUIRED)
 find_package(Eigen3 REQUIRED)
 find_package(spdlog REQUIRED)

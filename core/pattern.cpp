@@ -2,6 +2,7 @@
 
 #include <charconv>
 #include <cmath>
+#include <cstdio>
 
 namespace calibd {
 
@@ -13,10 +14,115 @@ bool parseInt(std::string_view s, int *out)
 	return ec == std::errc() && ptr == s.data() + s.size();
 }
 
+bool parseDouble(const std::string &s, double *out)
+{
+	try {
+		size_t used = 0;
+		*out = std::stod(s, &used);
+		return used == s.size() && std::isfinite(*out);
+	} catch (const std::exception &) {
+		return false;
+	}
+}
+
+std::vector<std::string> splitFields(const std::string &s)
+{
+	std::vector<std::string> out;
+	size_t start = 0;
+	for (;;) {
+		const size_t c = s.find(':', start);
+		out.push_back(s.substr(start, c == std::string::npos ? std::string::npos : c - start));
+		if (c == std::string::npos)
+			return out;
+		start = c + 1;
+	}
+}
+
+// OpenCV's predefined dictionaries: name, cv::aruco::PREDEFINED_DICTIONARY_NAME
+// value (core/charuco.cpp checks these against OpenCV) and marker count.
+struct DictionaryInfo {
+	const char *name;
+	int id;
+	int markers;
+};
+
+constexpr DictionaryInfo kDictionaries[] = {
+	{ "DICT_4X4_50", 0, 50 },	    { "DICT_4X4_100", 1, 100 },	     { "DICT_4X4_250", 2, 250 },
+	{ "DICT_4X4_1000", 3, 1000 },	    { "DICT_5X5_50", 4, 50 },	     { "DICT_5X5_100", 5, 100 },
+	{ "DICT_5X5_250", 6, 250 },	    { "DICT_5X5_1000", 7, 1000 },    { "DICT_6X6_50", 8, 50 },
+	{ "DICT_6X6_100", 9, 100 },	    { "DICT_6X6_250", 10, 250 },     { "DICT_6X6_1000", 11, 1000 },
+	{ "DICT_7X7_50", 12, 50 },	    { "DICT_7X7_100", 13, 100 },     { "DICT_7X7_250", 14, 250 },
+	{ "DICT_7X7_1000", 15, 1000 },	    { "DICT_ARUCO_ORIGINAL", 16, 1024 }, { "DICT_APRILTAG_16h5", 17, 30 },
+	{ "DICT_APRILTAG_25h9", 18, 35 },   { "DICT_APRILTAG_36h10", 19, 2320 }, { "DICT_APRILTAG_36h11", 20, 587 },
+};
+
+const DictionaryInfo *findDictionary(const std::string &name)
+{
+	for (const DictionaryInfo &d : kDictionaries)
+		if (name == d.name)
+			return &d;
+	return nullptr;
+}
+
+std::optional<PatternSpec> parseCharuco(const std::string &spec, std::string *error)
+{
+	auto fail = [&](const std::string &why) -> std::optional<PatternSpec> {
+		if (error)
+			*error = "pattern '" + spec + "': " + why +
+				 " (expected charuco:COLSxROWS:SQUARE_METRES:MARKER_METRES:DICT[:legacy][:inverted]"
+				 " with COLSxROWS the squares, e.g. charuco:8x11:0.02:0.015:DICT_5X5_100)";
+		return std::nullopt;
+	};
+
+	const std::vector<std::string> f = splitFields(spec);
+	if (f.size() < 5)
+		return fail("needs size, square size, marker size and dictionary");
+	const auto x = f[1].find('x');
+	int squaresX = 0, squaresY = 0;
+	if (x == std::string::npos || !parseInt(std::string_view(f[1]).substr(0, x), &squaresX) ||
+	    !parseInt(std::string_view(f[1]).substr(x + 1), &squaresY))
+		return fail("size must be COLSxROWS with integers (squares)");
+	if (squaresX < 3 || squaresY < 3 || squaresX > 101 || squaresY > 101)
+		return fail("squares must be between 3 and 101 in each direction");
+
+	PatternSpec p;
+	p.kind = PatternSpec::Kind::Charuco;
+	p.cols = squaresX - 1;
+	p.rows = squaresY - 1;
+	if (!parseDouble(f[2], &p.squareSize) || !parseDouble(f[3], &p.markerSize))
+		return fail("square and marker sizes must be numbers");
+	if (p.squareSize <= 0.0 || p.squareSize > 10.0)
+		return fail("square size must be in metres, > 0 and <= 10");
+	if (p.markerSize <= 0.0 || p.markerSize >= p.squareSize)
+		return fail("marker size must be > 0 and smaller than the square size");
+
+	const DictionaryInfo *dict = findDictionary(f[4]);
+	if (!dict)
+		return fail("unknown dictionary '" + f[4] + "' (DICT_4X4_50 ... DICT_7X7_1000, DICT_ARUCO_ORIGINAL, "
+			    "DICT_APRILTAG_16h5, _25h9, _36h10, _36h11)");
+	p.dictionary = dict->name;
+	p.dictionaryId = dict->id;
+	for (size_t i = 5; i < f.size(); ++i) {
+		if (f[i] == "legacy" && !p.legacy)
+			p.legacy = true;
+		else if (f[i] == "inverted" && !p.inverted)
+			p.inverted = true;
+		else
+			return fail("unknown or repeated option '" + f[i] + "' (legacy, inverted)");
+	}
+	if (p.markerCount() > dict->markers)
+		return fail("the board has " + std::to_string(p.markerCount()) + " markers but " + p.dictionary +
+			    " only " + std::to_string(dict->markers));
+	return p;
+}
+
 } // namespace
 
 std::optional<PatternSpec> PatternSpec::parse(const std::string &spec, std::string *error)
 {
+	if (spec.rfind("charuco:", 0) == 0)
+		return parseCharuco(spec, error);
+
 	auto fail = [&](const std::string &why) -> std::optional<PatternSpec> {
 		if (error)
 			*error = "pattern '" + spec + "': " + why +
@@ -27,8 +133,13 @@ std::optional<PatternSpec> PatternSpec::parse(const std::string &spec, std::stri
 	const auto c1 = spec.find(':');
 	if (c1 == std::string::npos)
 		return fail("missing ':'");
-	if (spec.substr(0, c1) != "chessboard")
-		return fail("unknown pattern kind '" + spec.substr(0, c1) + "'");
+	if (spec.substr(0, c1) != "chessboard") {
+		if (error)
+			*error = "pattern '" + spec + "': unknown pattern kind '" + spec.substr(0, c1) +
+				 "' (expected chessboard:COLSxROWS:SQUARE_METRES or "
+				 "charuco:COLSxROWS:SQUARE_METRES:MARKER_METRES:DICT[:legacy][:inverted])";
+		return std::nullopt;
+	}
 
 	const auto c2 = spec.find(':', c1 + 1);
 	const std::string dims = spec.substr(c1 + 1, c2 == std::string::npos ? std::string::npos : c2 - c1 - 1);
@@ -64,9 +175,32 @@ std::optional<PatternSpec> PatternSpec::parse(const std::string &spec, std::stri
 
 std::string PatternSpec::toString() const
 {
-	char buf[96];
+	char buf[160];
+	if (kind == Kind::Charuco) {
+		snprintf(buf, sizeof(buf), "charuco:%dx%d:%g:%g:%s%s%s", squaresX(), squaresY(), squareSize, markerSize,
+			 dictionary.c_str(), legacy ? ":legacy" : "", inverted ? ":inverted" : "");
+		return buf;
+	}
 	snprintf(buf, sizeof(buf), "chessboard:%dx%d:%g", cols, rows, squareSize);
 	return buf;
+}
+
+bool PatternSpec::squareHasMarker(int x, int y) const
+{
+	// OpenCV 4.6: the top-left square is black, markers where x + y is odd.
+	// Older releases counted rows from the bottom, which moves the pattern
+	// by one row when the number of rows is even.
+	const bool shifted = legacy && squaresY() % 2 == 0;
+	return ((x + y) % 2 == 1) != shifted;
+}
+
+int PatternSpec::markerCount() const
+{
+	int n = 0;
+	for (int y = 0; y < squaresY(); ++y)
+		for (int x = 0; x < squaresX(); ++x)
+			n += squareHasMarker(x, y) ? 1 : 0;
+	return n;
 }
 
 std::vector<cv::Point3d> PatternSpec::boardPoints() const

@@ -5,7 +5,7 @@ set -euo pipefail
 
 PACKAGES=(
   build-essential cmake ninja-build pkg-config git
-  libopencv-dev libceres-dev libeigen3-dev libspdlog-dev libfmt-dev libyaml-cpp-dev
+  libopencv-dev libopencv-contrib-dev libceres-dev libeigen3-dev libspdlog-dev libfmt-dev libyaml-cpp-dev
   nlohmann-json3-dev libcli11-dev libgtest-dev libgmock-dev libbenchmark-dev
   libsystemd-dev libturbojpeg0-dev libjpeg-dev libcamera-dev
   clang-14 libclang-rt-14-dev systemd python3
