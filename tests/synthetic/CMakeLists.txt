@@ -14,7 +14,7 @@ endforeach()
 
 # The unit tests of the calibration math draw their poses and corners from
 # the same generator (tests/unit is added before this folder).
-foreach(t test_calibrator test_zhang)
+foreach(t test_calibrator test_zhang test_charuco test_board_print)
   if(TARGET ${t})
     target_link_libraries(${t} PRIVATE calibd_renderer)
   endif()

@@ -195,6 +195,81 @@ RenderedView Renderer::render(const PatternSpec &pattern, const BoardPose &pose,
 	return out;
 }
 
+RenderedView Renderer::renderTexture(const BoardImage &texture, const PatternSpec &pattern, const BoardPose &pose,
+				     uint64_t seed) const
+{
+	const int W = camera_.imageSize.width, H = camera_.imageSize.height;
+	const int ss = options_.supersample;
+	const cv::Matx33d Rt = rotation(pose.rvec).t();
+	const cv::Vec3d b = Rt * pose.tvec;
+	const cv::Mat &tex = texture.image;
+	const double black = options_.black, scale = (options_.white - options_.black) / 255.0;
+	const double bg = options_.background;
+
+	// Texel (u, v) covers board [origin + u m, origin + (u + 1) m); bilinear between texel centres.
+	auto sample = [&](double x, double y) {
+		const double az = Rt(2, 0) * x + Rt(2, 1) * y + Rt(2, 2);
+		const double s = std::abs(az) < 1e-12 ? -1.0 : b[2] / az;
+		if (!(s > 0.0))
+			return bg;
+		const double X = s * (Rt(0, 0) * x + Rt(0, 1) * y + Rt(0, 2)) - b[0];
+		const double Y = s * (Rt(1, 0) * x + Rt(1, 1) * y + Rt(1, 2)) - b[1];
+		const double u = (X - texture.origin.x) / texture.metresPerPixel - 0.5;
+		const double v = (Y - texture.origin.y) / texture.metresPerPixel - 0.5;
+		if (!(u >= 0.0 && v >= 0.0 && u < tex.cols - 1 && v < tex.rows - 1))
+			return bg;
+		const int iu = static_cast<int>(u), iv = static_cast<int>(v);
+		const double fu = u - iu, fv = v - iv;
+		const uint8_t *r0 = tex.ptr<uint8_t>(iv) + iu, *r1 = tex.ptr<uint8_t>(iv + 1) + iu;
+		const double t = (r0[0] * (1 - fu) + r0[1] * fu) * (1 - fv) + (r1[0] * (1 - fu) + r1[1] * fu) * fv;
+		return black + scale * t;
+	};
+
+	cv::Mat acc(H, W, CV_32FC1);
+	cv::parallel_for_(cv::Range(0, H), [&](const cv::Range &range) {
+		for (int j = range.start; j < range.end; ++j) {
+			float *row = acc.ptr<float>(j);
+			for (int i = 0; i < W; ++i) {
+				const size_t k00 = static_cast<size_t>(j) * gridW_ + i;
+				const size_t k10 = k00 + 1, k01 = k00 + gridW_, k11 = k01 + 1;
+				if (!rayOk_[k00] || !rayOk_[k10] || !rayOk_[k01] || !rayOk_[k11]) {
+					row[i] = static_cast<float>(bg);
+					continue;
+				}
+				const double *r00 = &rays_[2 * k00], *r10 = &rays_[2 * k10];
+				const double *r01 = &rays_[2 * k01], *r11 = &rays_[2 * k11];
+				double sum = 0.0;
+				for (int sy = 0; sy < ss; ++sy) {
+					const double fy = (sy + 0.5) / ss;
+					const double lx0 = r00[0] + (r01[0] - r00[0]) * fy, ly0 = r00[1] + (r01[1] - r00[1]) * fy;
+					const double lx1 = r10[0] + (r11[0] - r10[0]) * fy, ly1 = r10[1] + (r11[1] - r10[1]) * fy;
+					for (int sx = 0; sx < ss; ++sx) {
+						const double fx = (sx + 0.5) / ss;
+						sum += sample(lx0 + (lx1 - lx0) * fx, ly0 + (ly1 - ly0) * fx);
+					}
+				}
+				row[i] = static_cast<float>(sum / (ss * ss));
+			}
+		}
+	});
+	if (options_.blurSigma > 0.0)
+		cv::GaussianBlur(acc, acc, cv::Size(0, 0), options_.blurSigma, options_.blurSigma, cv::BORDER_REPLICATE);
+	if (options_.noiseSigma > 0.0) {
+		cv::Mat noise(H, W, CV_32FC1);
+		cv::RNG rng(seed ? seed : 0x9e3779b97f4a7c15ULL);
+		rng.fill(noise, cv::RNG::NORMAL, 0.0, options_.noiseSigma);
+		acc += noise;
+	}
+	RenderedView out;
+	acc.convertTo(out.image, CV_8UC1);
+	out.pose = pose;
+	out.corners = projectBoard(camera_, pattern, pose);
+	out.cornersInside = std::all_of(out.corners.begin(), out.corners.end(), [&](const cv::Point2f &p) {
+		return p.x >= 0.0f && p.y >= 0.0f && p.x <= W - 1.0f && p.y <= H - 1.0f;
+	});
+	return out;
+}
+
 std::vector<cv::Point2f> projectBoard(const CameraModel &camera, const PatternSpec &pattern, const BoardPose &pose)
 {
 	const cv::Matx33d R = rotation(pose.rvec);

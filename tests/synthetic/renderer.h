@@ -5,6 +5,7 @@
 
 #include <opencv2/core/mat.hpp>
 
+#include "board_print.h"
 #include "calibration.h"
 #include "camera_model.h"
 #include "pattern.h"
@@ -52,6 +53,12 @@ public:
 	// poseEnd during the exposure (motion blur). `seed` drives the noise.
 	RenderedView render(const PatternSpec &pattern, const BoardPose &pose, uint64_t seed = 0,
 			    const BoardPose *poseEnd = nullptr) const;
+
+	// An arbitrary board texture (e.g. drawBoard()'s raster of a ChArUco board)
+	// at `pose`, sampled bilinearly at `supersample`^2 points per pixel; texel
+	// grey 0..255 maps to black..white. `pattern` gives the true corners.
+	RenderedView renderTexture(const BoardImage &texture, const PatternSpec &pattern, const BoardPose &pose,
+				   uint64_t seed = 0) const;
 
 	const CameraModel &camera() const { return camera_; }
 	const RenderOptions &options() const { return options_; }

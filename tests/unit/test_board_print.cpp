@@ -1,0 +1,152 @@
+// Printable boards: the SVG is to scale, and a printed board rendered back
+// through a camera (perspective, blur, noise) is detected with the right ids.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <regex>
+#include <sstream>
+
+#include <opencv2/calib3d.hpp>
+#include <opencv2/imgcodecs.hpp>
+
+#include "board_print.h"
+#include "charuco.h"
+#include "renderer.h"
+
+using namespace calibd;
+
+namespace {
+
+PatternSpec parsed(const std::string &s)
+{
+	std::string err;
+	auto p = PatternSpec::parse(s, &err);
+	EXPECT_TRUE(p) << err;
+	return p.value_or(PatternSpec{});
+}
+
+std::string slurp(const std::string &path)
+{
+	std::ifstream in(path, std::ios::binary);
+	std::stringstream ss;
+	ss << in.rdbuf();
+	return ss.str();
+}
+
+std::string tempPath(const std::string &name)
+{
+	return (std::filesystem::temp_directory_path() / ("calibd_board_print_" + std::to_string(getpid()) + name)).string();
+}
+
+} // namespace
+
+TEST(BoardPrint, SvgSquaresAreToScaleAndCentred)
+{
+	for (const char *spec : { "charuco:5x7:0.03:0.022:DICT_5X5_100", "chessboard:6x4:0.025" }) {
+		const PatternSpec p = parsed(spec);
+		std::string err;
+		const std::string svg = boardSvg(p, "a4", &err);
+		ASSERT_FALSE(svg.empty()) << err;
+		EXPECT_NE(svg.find("width=\"210.000mm\" height=\"297.000mm\""), std::string::npos);
+		EXPECT_NE(svg.find(p.toString()), std::string::npos);  // the caption
+		const std::regex rect("class=\"square\" x=\"([0-9.]+)\" y=\"([0-9.]+)\" width=\"([0-9.]+)\" height=\"([0-9.]+)\"");
+		int n = 0;
+		double maxX = 0;
+		for (auto it = std::sregex_iterator(svg.begin(), svg.end(), rect); it != std::sregex_iterator(); ++it, ++n) {
+			EXPECT_NEAR(std::stod((*it)[3]), p.squareSize * 1000.0, 1e-3) << spec;
+			EXPECT_NEAR(std::stod((*it)[4]), p.squareSize * 1000.0, 1e-3) << spec;
+			maxX = std::max(maxX, std::stod((*it)[1]) + std::stod((*it)[3]));
+		}
+		const int squares = p.squaresX() * p.squaresY();
+		EXPECT_EQ(n, p.isCharuco() ? squares - p.markerCount() : (squares + 1) / 2) << spec;
+		EXPECT_NEAR(maxX, p.squaresX() * p.squareSize * 1000.0, 1e-3) << spec;
+		const std::smatch m = [&] {
+			std::smatch mm;
+			std::regex_search(svg, mm, std::regex("translate\\(([0-9.]+) "));
+			return mm;
+		}();
+		ASSERT_EQ(m.size(), 2u);
+		EXPECT_NEAR(std::stod(m[1]) * 2 + maxX, 210.0, 1e-3) << "centred";
+	}
+}
+
+TEST(BoardPrint, RejectsWhatDoesNotFit)
+{
+	std::string err;
+	EXPECT_TRUE(boardSvg(parsed("charuco:12x9:0.03:0.022:DICT_5X5_100"), "a4", &err).empty());
+	EXPECT_NE(err.find("does not fit"), std::string::npos) << err;
+	EXPECT_FALSE(boardSvg(parsed("charuco:12x8:0.03:0.022:DICT_5X5_100"), "a3", &err).empty()) << err;
+	EXPECT_TRUE(boardSvg(parsed("chessboard:9x6:0.02"), "a5", &err).empty());
+	EXPECT_NE(err.find("unknown paper"), std::string::npos);
+	EXPECT_EQ(printBoard({ "charuco:4x5:0.03:0.02:DICT_4X4_50", "/tmp/x.pdf" }, &err), -1);
+	EXPECT_NE(err.find(".svg or .png"), std::string::npos);
+	EXPECT_EQ(printBoard({ "charuco:4x5:0.03", "/tmp/x.svg" }, &err), -1);
+	EXPECT_NE(err.find("pattern 'charuco:4x5:0.03'"), std::string::npos);
+}
+
+TEST(BoardPrint, PngPageIsPaperSizedAtTheDpi)
+{
+	PrintOptions o;
+	o.pattern = "charuco:5x7:0.03:0.022:DICT_5X5_100:legacy";
+	o.output = tempPath(".png");
+	o.paper = "letter";
+	o.dpi = 150;
+	std::string err;
+	ASSERT_EQ(printBoard(o, &err), 0) << err;
+	const cv::Mat page = cv::imread(o.output, cv::IMREAD_GRAYSCALE);
+	std::filesystem::remove(o.output);
+	ASSERT_FALSE(page.empty());
+	EXPECT_EQ(page.cols, static_cast<int>(std::lround(215.9 / 25.4 * 150)));
+	EXPECT_EQ(page.rows, static_cast<int>(std::lround(279.4 / 25.4 * 150)));
+
+	o.output = tempPath(".svg");
+	ASSERT_EQ(printBoard(o, &err), 0) << err;
+	EXPECT_NE(slurp(o.output).find("<svg"), std::string::npos);
+	std::filesystem::remove(o.output);
+}
+
+// drawBoard's raster, seen by a camera with distortion, blur and noise, is
+// found with the ids the truth expects, in both layouts.
+TEST(BoardPrint, PrintedBoardRenderedBackIsDetected)
+{
+	const CameraModel cam = CameraModel::fromOpenCv(cv::Matx33d(900.0, 0.0, 642.3, 0.0, 903.5, 358.7, 0.0, 0.0, 1.0),
+							{ -0.1, 0.03, 0.0, 0.0, 0.0 }, cv::Size(1280, 720));
+	RenderOptions ro;
+	ro.supersample = 3;
+	ro.blurSigma = 0.9;
+	ro.noiseSigma = 3.0;
+	const Renderer renderer(cam, ro);
+	for (const char *spec : { "charuco:7x10:0.025:0.018:DICT_4X4_100", "charuco:7x10:0.025:0.018:DICT_4X4_100:legacy" }) {
+		const PatternSpec p = parsed(spec);
+		BoardPose pose;
+		pose.rvec = cv::Vec3d(0.45, -0.35, 1.4);  // strong perspective, rotated in the image
+		cv::Matx33d R;
+		cv::Rodrigues(pose.rvec, R);
+		pose.tvec = cv::Vec3d(0.0, 0.0, 0.6) - R * cv::Vec3d(0.5 * (p.cols - 1) * p.squareSize,
+								   0.5 * (p.rows - 1) * p.squareSize, 0.0);
+		const RenderedView view = renderer.renderTexture(drawBoard(p, 120), p, pose, 11);
+		ASSERT_TRUE(view.cornersInside) << spec;
+		const CharucoDetection det = CharucoDetector(p).detect(view.image);
+		ASSERT_TRUE(det.ok()) << spec << ": " << det.reason();
+		EXPECT_GE(static_cast<int>(det.ids.size()), p.cornerCount() - 2) << spec;
+		auto worstError = [&](const CharucoDetection &d) {
+			double w = 0;
+			for (size_t i = 0; i < d.ids.size(); ++i)
+				w = std::max(w, static_cast<double>(cv::norm(d.corners[i] - view.corners[d.ids[i]])));
+			return w;
+		};
+		const double worst = worstError(det);
+		printf("%s: %zu / %d corners, worst %.3f px from the truth\n", spec, det.ids.size(), p.cornerCount(), worst);
+		EXPECT_LT(worst, 0.3) << spec << ": an id maps to the wrong corner";
+
+		// The other layout's detector does not give this board's corners: the layout option matters.
+		PatternSpec other = p;
+		other.legacy = !p.legacy;
+		const CharucoDetection wrong = CharucoDetector(other).detect(view.image);
+		printf("  read as the other layout: %s, %zu corners, worst %.1f px\n", wrong.ok() ? "found" : "not found",
+		       wrong.ids.size(), worstError(wrong));
+		EXPECT_TRUE(!wrong.ok() || worstError(wrong) > 1.0) << spec;
+	}
+}

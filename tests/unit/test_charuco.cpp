@@ -1,0 +1,273 @@
+// ChArUco patterns and detection: the spec, the marker layouts, corners on
+// rendered views against the truth, and the real caliscope frames against
+// OpenCV 4.6's own ChArUco pipeline.
+#include <gtest/gtest.h>
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+
+#include <opencv2/aruco/charuco.hpp>
+#include <opencv2/calib3d.hpp>
+#include <opencv2/imgcodecs.hpp>
+
+#include "board_print.h"
+#include "charuco.h"
+#include "renderer.h"
+
+using namespace calibd;
+
+namespace {
+
+PatternSpec parsed(const std::string &s)
+{
+	std::string err;
+	auto p = PatternSpec::parse(s, &err);
+	EXPECT_TRUE(p) << err;
+	return p.value_or(PatternSpec{});
+}
+
+CameraModel camera()
+{
+	return CameraModel::fromOpenCv(cv::Matx33d(900.0, 0.0, 642.3, 0.0, 903.5, 358.7, 0.0, 0.0, 1.0),
+				       { -0.08, 0.02, 0.0, 0.0, 0.0 }, cv::Size(1280, 720));
+}
+
+// The board's centre at camera point (x, y, z), rotated by Euler angles in degrees.
+BoardPose poseAt(const PatternSpec &p, double rxDeg, double ryDeg, double rzDeg, double x, double y, double z)
+{
+	const double d = CV_PI / 180.0;
+	cv::Matx33d Rx, Ry, Rz;
+	cv::Rodrigues(cv::Vec3d(rxDeg * d, 0, 0), Rx);
+	cv::Rodrigues(cv::Vec3d(0, ryDeg * d, 0), Ry);
+	cv::Rodrigues(cv::Vec3d(0, 0, rzDeg * d), Rz);
+	const cv::Matx33d R = Rz * Ry * Rx;
+	const cv::Vec3d centre(0.5 * (p.cols - 1) * p.squareSize, 0.5 * (p.rows - 1) * p.squareSize, 0.0);
+	BoardPose pose;
+	cv::Rodrigues(R, pose.rvec);
+	pose.tvec = cv::Vec3d(x, y, z) - R * centre;
+	return pose;
+}
+
+struct Errors {
+	double max = 0, meanX = 0, meanY = 0;
+};
+
+Errors errorsAgainstTruth(const CharucoDetection &det, const RenderedView &view)
+{
+	Errors e;
+	for (size_t i = 0; i < det.ids.size(); ++i) {
+		const cv::Point2f d = det.corners[i] - view.corners[det.ids[i]];
+		e.max = std::max(e.max, static_cast<double>(std::hypot(d.x, d.y)));
+		e.meanX += d.x / det.ids.size();
+		e.meanY += d.y / det.ids.size();
+	}
+	return e;
+}
+
+} // namespace
+
+TEST(CharucoPattern, ParsesAndPrintsBack)
+{
+	const PatternSpec p = parsed("charuco:4x5:0.054:0.0405:DICT_4X4_1000:inverted");
+	EXPECT_TRUE(p.isCharuco());
+	EXPECT_EQ(p.cols, 3);
+	EXPECT_EQ(p.rows, 4);
+	EXPECT_EQ(p.cornerCount(), 12);
+	EXPECT_DOUBLE_EQ(p.markerSize, 0.0405);
+	EXPECT_EQ(p.dictionaryId, cv::aruco::DICT_4X4_1000);
+	EXPECT_TRUE(p.inverted);
+	EXPECT_FALSE(p.legacy);
+	EXPECT_EQ(p.markerCount(), 10);
+	EXPECT_EQ(p.toString(), "charuco:4x5:0.054:0.0405:DICT_4X4_1000:inverted");
+	EXPECT_EQ(parsed("charuco:6x6:0.02:0.015:DICT_APRILTAG_36h11:legacy").toString(),
+		  "charuco:6x6:0.02:0.015:DICT_APRILTAG_36h11:legacy");
+	// Corner id k = q * cols + p is board point k.
+	const auto pts = p.boardPoints();
+	EXPECT_DOUBLE_EQ(pts[5].x, 2 * 0.054);
+	EXPECT_DOUBLE_EQ(pts[5].y, 1 * 0.054);
+}
+
+TEST(CharucoPattern, RejectsBadSpecsClearly)
+{
+	struct Case {
+		const char *spec, *needle;
+	};
+	for (const Case &c : { Case{ "charuco:4x5:0.054:0.0405", "needs size" },
+			       Case{ "charuco:4x5:0.054:0.06:DICT_4X4_50", "smaller than the square" },
+			       Case{ "charuco:4x5:0.054:0.04:DICT_9X9_50", "unknown dictionary" },
+			       Case{ "charuco:2x5:0.054:0.04:DICT_4X4_50", "between 3 and 101" },
+			       Case{ "charuco:4x5:abc:0.04:DICT_4X4_50", "must be numbers" },
+			       Case{ "charuco:4x5:0.05:0.04:DICT_4X4_50:shiny", "unknown or repeated option" },
+			       Case{ "charuco:20x20:0.01:0.008:DICT_APRILTAG_16h5", "only 30" },
+			       Case{ "square:9x6:0.02", "unknown pattern kind" } }) {
+		std::string err;
+		EXPECT_FALSE(PatternSpec::parse(c.spec, &err)) << c.spec;
+		EXPECT_NE(err.find(c.needle), std::string::npos) << err;
+		EXPECT_NE(err.find("expected"), std::string::npos) << err;
+	}
+	// The chessboard's messages are unchanged.
+	std::string err;
+	EXPECT_FALSE(PatternSpec::parse("chessboard:6x6:0.02", &err));
+	EXPECT_EQ(err, "pattern 'chessboard:6x6:0.02': a square board (6x6) is ambiguous under rotation; use one with "
+		       "COLS != ROWS (expected chessboard:COLSxROWS:SQUARE_METRES, e.g. chessboard:9x6:0.025)");
+}
+
+// The layout calibd draws is the one OpenCV 4.6 detects; the legacy layout
+// differs exactly for an even number of rows.
+TEST(CharucoPattern, MarkerLayoutMatchesOpenCv)
+{
+	for (const char *spec : { "charuco:4x5:1:0.75:DICT_4X4_50", "charuco:5x6:1:0.75:DICT_4X4_50",
+				  "charuco:5x6:1:0.75:DICT_4X4_50:legacy", "charuco:4x5:1:0.75:DICT_4X4_50:legacy" }) {
+		const PatternSpec p = parsed(spec);
+		const auto board = makeCharucoBoard(p);
+		ASSERT_TRUE(board);
+		ASSERT_EQ(static_cast<int>(board->objPoints.size()), p.markerCount()) << spec;
+		int k = 0;
+		for (int y = 0; y < p.squaresY(); ++y)
+			for (int x = 0; x < p.squaresX(); ++x)
+				if (p.squareHasMarker(x, y)) {
+					const cv::Point3f c = board->objPoints[k][0];
+					EXPECT_EQ(static_cast<int>(c.x), x) << spec;
+					EXPECT_EQ(static_cast<int>(c.y), y) << spec;
+					EXPECT_EQ(board->ids[k], k);
+					++k;
+				}
+		for (const auto &near : board->nearestMarkerIdx)
+			EXPECT_GE(near.size(), 1u);
+	}
+	EXPECT_FALSE(parsed("charuco:5x6:1:0.75:DICT_4X4_50").squareHasMarker(0, 0));
+	EXPECT_TRUE(parsed("charuco:5x6:1:0.75:DICT_4X4_50:legacy").squareHasMarker(0, 0));
+	EXPECT_FALSE(parsed("charuco:5x5:1:0.75:DICT_4X4_50:legacy").squareHasMarker(0, 0));
+}
+
+class CharucoRendered : public ::testing::Test {
+protected:
+	CharucoRendered() : renderer_(camera(), options()) {}
+	static RenderOptions options()
+	{
+		RenderOptions o;
+		o.supersample = 4;
+		o.blurSigma = 0.5;
+		return o;
+	}
+	RenderedView render(const PatternSpec &p, const BoardPose &pose)
+	{
+		return renderer_.renderTexture(drawBoard(p, 160), p, pose, 7);
+	}
+	Renderer renderer_;
+};
+
+TEST_F(CharucoRendered, EveryCornerWithinATenthOfAPixel)
+{
+	for (const char *spec : { "charuco:8x6:0.03:0.022:DICT_5X5_100", "charuco:8x6:0.03:0.022:DICT_5X5_100:legacy" }) {
+		const PatternSpec p = parsed(spec);
+		const RenderedView view = render(p, poseAt(p, 25, -20, 10, 0.02, -0.01, 0.55));
+		ASSERT_TRUE(view.cornersInside);
+		const CharucoDetection det = CharucoDetector(p).detect(view.image);
+		ASSERT_TRUE(det.ok()) << spec << ": " << det.reason();
+		EXPECT_EQ(static_cast<int>(det.ids.size()), p.cornerCount()) << spec;
+		const Errors e = errorsAgainstTruth(det, view);
+		printf("%s: %zu corners, max error %.3f px, mean (%.3f, %.3f)\n", spec, det.ids.size(), e.max, e.meanX,
+		       e.meanY);
+		EXPECT_LT(e.max, 0.1) << spec;
+	}
+}
+
+// OpenCV 4.6 interpolates ChArUco corners half a pixel off the pixel-centre
+// convention; the detector removes that before anything refines them.
+TEST_F(CharucoRendered, InterpolatedCornersHaveNoHalfPixelOffset)
+{
+	const PatternSpec p = parsed("charuco:8x6:0.03:0.022:DICT_5X5_100");
+	const RenderedView view = render(p, poseAt(p, -15, 20, -5, 0.0, 0.0, 0.5));
+	CharucoOptions o;
+	o.refine = false;
+	const CharucoDetection det = CharucoDetector(p, o).detect(view.image);
+	ASSERT_TRUE(det.ok()) << det.reason();
+	const Errors e = errorsAgainstTruth(det, view);
+	printf("unrefined: max error %.3f px, mean (%.3f, %.3f)\n", e.max, e.meanX, e.meanY);
+	EXPECT_LT(std::abs(e.meanX), 0.15);
+	EXPECT_LT(std::abs(e.meanY), 0.15);
+}
+
+TEST_F(CharucoRendered, BoardPartlyOutOfViewStillGivesCorners)
+{
+	const PatternSpec p = parsed("charuco:8x6:0.03:0.022:DICT_5X5_100");
+	// The board centre near the image's left edge: about half the board is out of view.
+	const RenderedView view = render(p, poseAt(p, 10, 15, 5, -0.36, 0.05, 0.5));
+	ASSERT_FALSE(view.cornersInside);
+	CharucoOptions o;
+	o.minCorners = 6;
+	const CharucoDetection det = CharucoDetector(p, o).detect(view.image);
+	ASSERT_TRUE(det.ok()) << det.reason();
+	EXPECT_LT(static_cast<int>(det.ids.size()), p.cornerCount());
+	EXPECT_GE(det.ids.size(), 6u);
+	EXPECT_LT(errorsAgainstTruth(det, view).max, 0.1);
+	for (const cv::Point2f &c : det.corners)
+		EXPECT_TRUE(c.x >= 0 && c.y >= 0 && c.x < 1280 && c.y < 720);
+}
+
+TEST_F(CharucoRendered, SaysWhyItFails)
+{
+	const PatternSpec p = parsed("charuco:8x6:0.03:0.022:DICT_5X5_100");
+	const cv::Mat blank(720, 1280, CV_8UC1, cv::Scalar(128));
+	EXPECT_EQ(CharucoDetector(p).detect(blank).failure, CharucoDetection::Failure::NoMarkers);
+	EXPECT_EQ(CharucoDetector(p).detect(cv::Mat()).failure, CharucoDetection::Failure::NotCharuco);
+	// A colour-inverted board is found only when the pattern says so.
+	const RenderedView view = render(parsed("charuco:8x6:0.03:0.022:DICT_5X5_100:inverted"),
+					 poseAt(p, 10, 10, 0, 0, 0, 0.5));
+	EXPECT_EQ(CharucoDetector(p).detect(view.image).failure, CharucoDetection::Failure::NoMarkers);
+	EXPECT_TRUE(CharucoDetector(parsed("charuco:8x6:0.03:0.022:DICT_5X5_100:inverted")).detect(view.image).ok());
+	// Fewer corners than asked for.
+	CharucoOptions o;
+	o.minCorners = 36;
+	const RenderedView part = render(p, poseAt(p, 10, 15, 5, -0.36, 0.05, 0.5));
+	EXPECT_EQ(CharucoDetector(p, o).detect(part.image).failure, CharucoDetection::Failure::TooFewCorners);
+}
+
+// The real frames: at least as many boards as OpenCV 4.6's own pipeline
+// (detectMarkers on the inverted image, then interpolateCornersCharuco).
+TEST(CharucoReal, CaliscopeFramesAtLeastAsGoodAsOpenCv)
+{
+	const std::filesystem::path dir = std::filesystem::path(CALIBD_TEST_DATA) / "caliscope-charuco-720p";
+	if (!std::filesystem::exists(dir / "frame_000.png"))
+		GTEST_SKIP() << "no " << dir << " (tests/data/caliscope-charuco-720p)";
+	const PatternSpec p = parsed("charuco:4x5:0.054:0.0405:DICT_4X4_1000:inverted");
+	constexpr int kMinCorners = 6;  // of the 12 this small board has
+	CharucoOptions o;
+	o.minCorners = kMinCorners;
+	const CharucoDetector detector(p, o);
+	const auto board = makeCharucoBoard(p);
+
+	int ours = 0, theirs = 0, frames = 0;
+	double ms = 0;
+	printf("frame        calibd(corners)  opencv(corners)\n");
+	for (int i = 0; i <= 46; i += 2) {
+		char name[32];
+		snprintf(name, sizeof(name), "frame_%03d.png", i);
+		const cv::Mat grey = cv::imread((dir / name).string(), cv::IMREAD_GRAYSCALE);
+		ASSERT_FALSE(grey.empty()) << name;
+		++frames;
+		const auto t0 = std::chrono::steady_clock::now();
+		const CharucoDetection det = detector.detect(grey);
+		ms += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+
+		std::vector<std::vector<cv::Point2f>> mc, rejected;
+		std::vector<int> mi, ci;
+		std::vector<cv::Point2f> cc;
+		cv::aruco::detectMarkers(255 - grey, board->dictionary, mc, mi, cv::aruco::DetectorParameters::create(),
+					 rejected);
+		if (!mi.empty())
+			cv::aruco::interpolateCornersCharuco(mc, mi, grey, board, cc, ci);
+		const bool cvOk = static_cast<int>(ci.size()) >= kMinCorners;
+		ours += det.ok();
+		theirs += cvOk;
+		printf("%s  %-3s (%2zu)         %-3s (%2zu)%s%s\n", name, det.ok() ? "yes" : "no", det.ids.size(),
+		       cvOk ? "yes" : "no", ci.size(), det.ok() ? "" : "  ", det.reason().c_str());
+	}
+	printf("boards found: calibd %d / %d, OpenCV %d / %d; %.1f ms per frame\n", ours, frames, theirs, frames,
+	       ms / frames);
+	EXPECT_GE(ours, theirs);
+	EXPECT_GE(ours, 20);
+}
