@@ -115,6 +115,9 @@ std::string CharucoDetection::reason() const
 	case Failure::TooFewCorners:
 		return "too few ChArUco corners (" + std::to_string(ids.size()) + " from " + std::to_string(markers) +
 		       " markers)";
+	case Failure::WrongLayout:
+		return std::to_string(misplacedMarkers) + " markers are not where their neighbours put them: does the "
+		       "pattern (size, legacy layout) match the printed board?";
 	case Failure::Collinear:
 		return "the ChArUco corners found lie on one line";
 	}
@@ -148,6 +151,46 @@ void CharucoDetector::findMarkers(const cv::Mat &grey, std::vector<std::vector<c
 	for (auto &m : *corners)
 		for (auto &p : m)
 			p = p * inv + cv::Point2f(shift, shift);
+}
+
+// Every pair of markers diagonally next to each other on the board must be
+// next to each other in the image: each marker's homography (its four
+// corners) puts the other's centre within half a square of where it
+// was found. Read with the wrong layout (or size), most markers move by one
+// square together but those where a row wraps do not, and OpenCV would
+// return corners with wrong ids.
+int CharucoDetector::misplacedMarkers(const std::vector<std::vector<cv::Point2f>> &markerCorners,
+				      const std::vector<int> &markerIds) const
+{
+	const double sq = pattern_.squareSize;
+	std::vector<int> misplaced(markerIds.size(), 0);
+	auto centre3 = [&](int id) {
+		const auto &m = board_->objPoints[id];
+		return (m[0] + m[1] + m[2] + m[3]) * 0.25f;
+	};
+	auto centre2 = [](const std::vector<cv::Point2f> &m) { return (m[0] + m[1] + m[2] + m[3]) * 0.25f; };
+	for (size_t a = 0; a < markerIds.size(); ++a) {
+		if (markerIds[a] < 0 || markerIds[a] >= static_cast<int>(board_->ids.size()))
+			continue;
+		std::vector<cv::Point2f> obj;
+		for (const cv::Point3f &p : board_->objPoints[markerIds[a]])
+			obj.emplace_back(p.x, p.y);
+		const cv::Matx33d H = cv::getPerspectiveTransform(obj, markerCorners[a]);
+		const cv::Point3f ca = centre3(markerIds[a]);
+		const double tol = 0.5 * sq / pattern_.markerSize * markerSide(markerCorners[a]);
+		for (size_t b = 0; b < markerIds.size(); ++b) {
+			if (b == a || markerIds[b] < 0 || markerIds[b] >= static_cast<int>(board_->ids.size()))
+				continue;
+			const cv::Point3f cb = centre3(markerIds[b]);
+			if (cv::norm(cb - ca) > 1.5 * sq)
+				continue;
+			const cv::Vec3d q = H * cv::Vec3d(cb.x, cb.y, 1.0);
+			const cv::Point2f predicted(static_cast<float>(q[0] / q[2]), static_cast<float>(q[1] / q[2]));
+			if (cv::norm(predicted - centre2(markerCorners[b])) > tol)
+				misplaced[a] = misplaced[b] = 1;
+		}
+	}
+	return std::accumulate(misplaced.begin(), misplaced.end(), 0);
 }
 
 void CharucoDetector::refineCorners(const cv::Mat &grey, const std::vector<std::vector<cv::Point2f>> &markerCorners,
@@ -204,6 +247,11 @@ CharucoDetection CharucoDetector::detect(const cv::Mat &grey) const
 	if (markerIds.empty())
 		return out;
 
+	out.misplacedMarkers = misplacedMarkers(markerCorners, markerIds);
+	if (out.misplacedMarkers > 0) {
+		out.failure = CharucoDetection::Failure::WrongLayout;
+		return out;
+	}
 	cv::aruco::interpolateCornersCharuco(markerCorners, markerIds, grey, board_, out.corners, out.ids);
 	for (auto &p : out.corners)
 		p -= cv::Point2f(kInterpolationOffset, kInterpolationOffset);

@@ -31,10 +31,11 @@ struct CharucoOptions {
 };
 
 struct CharucoDetection {
-	enum class Failure { None, NotCharuco, NoMarkers, TooFewCorners, Collinear };
+	enum class Failure { None, NotCharuco, NoMarkers, TooFewCorners, Collinear, WrongLayout };
 
 	Failure failure = Failure::NotCharuco;
 	int markers = 0;                   // markers found
+	int misplacedMarkers = 0;          // markers not where their neighbours put them (wrong layout or size)
 	std::vector<int> ids;              // ChArUco corner ids = board point indices (q*cols + p)
 	std::vector<cv::Point2f> corners;  // pixel-centre convention, as every calibd corner
 
@@ -55,6 +56,8 @@ public:
 private:
 	void findMarkers(const cv::Mat &grey, std::vector<std::vector<cv::Point2f>> *corners,
 			 std::vector<int> *ids) const;
+	int misplacedMarkers(const std::vector<std::vector<cv::Point2f>> &markerCorners,
+			     const std::vector<int> &markerIds) const;
 	void refineCorners(const cv::Mat &grey, const std::vector<std::vector<cv::Point2f>> &markerCorners,
 			   const std::vector<int> &markerIds, CharucoDetection *out) const;
 

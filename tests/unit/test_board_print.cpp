@@ -145,8 +145,7 @@ TEST(BoardPrint, PrintedBoardRenderedBackIsDetected)
 		PatternSpec other = p;
 		other.legacy = !p.legacy;
 		const CharucoDetection wrong = CharucoDetector(other).detect(view.image);
-		printf("  read as the other layout: %s, %zu corners, worst %.1f px\n", wrong.ok() ? "found" : "not found",
-		       wrong.ids.size(), worstError(wrong));
-		EXPECT_TRUE(!wrong.ok() || worstError(wrong) > 1.0) << spec;
+		printf("  read as the other layout: %s\n", wrong.reason().c_str());
+		EXPECT_EQ(wrong.failure, CharucoDetection::Failure::WrongLayout) << spec;
 	}
 }
