@@ -146,9 +146,14 @@ cv::Mat pagePng(const PatternSpec &pattern, const cv::Size2d &pageMm, int dpi)
 	const cv::Point topLeft(static_cast<int>(std::lround(0.5 * (page.cols - bw))),
 				static_cast<int>(std::lround(0.5 * (page.rows - bh - kCaptionMm * ppmm))));
 	paintBoard(pattern, ppmm * 1000.0, topLeft, &page);
-	const double fontScale = 3.0 * ppmm / 22.0;  // about 3 mm high
-	cv::putText(page, caption(pattern), { topLeft.x, static_cast<int>(topLeft.y + bh + 0.7 * kCaptionMm * ppmm) },
-		    cv::FONT_HERSHEY_SIMPLEX, fontScale, cv::Scalar(0), std::max(1, dpi / 150), cv::LINE_AA);
+	// About 3 mm high, smaller when the caption would run off the page.
+	const std::string text = caption(pattern);
+	const int thickness = std::max(1, dpi / 150);
+	int baseline = 0;
+	const cv::Size unit = cv::getTextSize(text, cv::FONT_HERSHEY_SIMPLEX, 1.0, thickness, &baseline);
+	const double fontScale = std::min(3.0 * ppmm / unit.height, (page.cols - topLeft.x - kPageMarginMm * ppmm) / unit.width);
+	cv::putText(page, text, { topLeft.x, static_cast<int>(topLeft.y + bh + 0.7 * kCaptionMm * ppmm) },
+		    cv::FONT_HERSHEY_SIMPLEX, fontScale, cv::Scalar(0), thickness, cv::LINE_AA);
 	return page;
 }
 
