@@ -16,27 +16,6 @@
 
 namespace calibd {
 
-UniqueFd &UniqueFd::operator=(UniqueFd &&o) noexcept
-{
-	if (this != &o)
-		reset(o.release());
-	return *this;
-}
-
-int UniqueFd::release()
-{
-	const int fd = fd_;
-	fd_ = -1;
-	return fd;
-}
-
-void UniqueFd::reset(int fd)
-{
-	if (fd_ >= 0)
-		::close(fd_);
-	fd_ = fd;
-}
-
 namespace {
 
 constexpr uint64_t kListenerId = 0;

@@ -12,28 +12,9 @@
 #include <nlohmann/json.hpp>
 
 #include "protocol.h"
+#include "unique_fd.h"
 
 namespace calibd {
-
-// Owns one file descriptor; closes it on destruction.
-class UniqueFd {
-public:
-	UniqueFd() = default;
-	explicit UniqueFd(int fd) : fd_(fd) {}
-	UniqueFd(UniqueFd &&o) noexcept : fd_(o.release()) {}
-	UniqueFd &operator=(UniqueFd &&o) noexcept;
-	UniqueFd(const UniqueFd &) = delete;
-	UniqueFd &operator=(const UniqueFd &) = delete;
-	~UniqueFd() { reset(); }
-
-	int get() const { return fd_; }
-	bool isValid() const { return fd_ >= 0; }
-	int release();
-	void reset(int fd = -1);
-
-private:
-	int fd_ = -1;
-};
 
 // Who is on the other end of a control connection (SO_PEERCRED).
 struct PeerInfo {
