@@ -71,7 +71,13 @@ cameras:
       max_iterations: 100
       threads: 1
       covariance: true
-      outlier_sigma: 0         # > 0: drop corners beyond this many RMS and solve again
+      # Robust solve: corners whose residual is beyond outlier_sigma times the
+      # corner noise (1.4826 x the median absolute residual) and beyond
+      # outlier_min_px are dropped and the problem solved again; a view whose
+      # median corner is beyond that is dropped whole. The RMS is over the
+      # corners kept. 0 turns it off (plain least squares).
+      outlier_sigma: 5
+      outlier_min_px: 1.0
       min_views: 3
       full_solve_every: 8      # every Nth solve starts from the closed form
     # Device controls locked for the whole session (names as the driver reports them).

@@ -49,12 +49,23 @@ struct Calibration {
 	// Covariance of the intrinsics, row-major kIntrinsicCount^2 (0 rows/cols for fixed ones).
 	std::vector<double> covariance;
 
-	double rms = 0.0;                   // over all inlier corners, px
-	std::vector<double> perViewRms;     // one per view used, px
+	double rms = 0.0;                   // over the corners kept (cornersUsed), px
+	std::vector<double> perViewRms;     // one per view used, over its kept corners, px
 	std::vector<std::string> viewNames; // the views used, in order
 	std::vector<BoardPose> poses;       // one per view used
 	int cornersUsed = 0;
-	int outliersDropped = 0;            // corners dropped by the outlier pass
+
+	// The outlier pass (CalibratorOptions::outlierSigma). Defaults mean "none
+	// dropped" (also when the pass is off).
+	// Corners left out of the fit, those of dropped views included.
+	int outliersDropped = 0;
+	// One per view used (like viewNames): the ids k of its corners left out, ascending.
+	std::vector<std::vector<int>> perViewDroppedCorners;
+	// Views left out of the fit as a whole (their residuals far above the
+	// others'), by name, in input order; none of them is in viewNames.
+	std::vector<std::string> droppedViews;
+	// The residual norm beyond which a corner was dropped, px (0: pass off).
+	double outlierThresholdPx = 0.0;
 
 	PatternSpec pattern;
 	SolverSummary summary;

@@ -210,12 +210,19 @@ std::vector<double> viewResiduals(const ceres::CostFunction &cost, const Intrins
 	return r;
 }
 
-std::optional<Calibration> failWith(CalibrationError *error, CalibrationError::Code code, const std::string &msg)
+using Code = CalibrationError::Code;
+// A step's outcome: nothing, or why the calibration cannot be made.
+using Failure = std::optional<CalibrationError>;
+
+CalibrationError failure(Code code, std::string message)
 {
-	if (error) {
-		error->code = code;
-		error->message = msg;
-	}
+	return { code, std::move(message) };
+}
+
+std::optional<Calibration> failWith(CalibrationError *error, const CalibrationError &why)
+{
+	if (error)
+		*error = why;
 	return std::nullopt;
 }
 
@@ -223,6 +230,418 @@ bool validPattern(const PatternSpec &p)
 {
 	return p.cols >= 2 && p.rows >= 2 && p.cornerCount() >= 4 && std::isfinite(p.squareSize) &&
 	       p.squareSize > 0.0;
+}
+
+int minViewCount(const CalibratorOptions &o)
+{
+	return std::max(o.minViews, o.fixSkew ? 2 : 3);
+}
+
+// What one calibrate() call works on: the views in the fit, their parameters
+// and cost functions (one per view), and what the refinements did so far.
+struct Fit {
+	std::vector<ViewData> views;
+	Intrinsics intr{};
+	std::vector<Pose> poses;
+	std::vector<std::unique_ptr<ceres::CostFunction>> costs;
+	bool warm = false;
+	int refinements = 0;
+	int iterations = 0;
+	double initialCost = 0.0;          // of the first refinement
+	ceres::Solver::Summary last;       // of the last refinement
+};
+
+// What the outlier pass left out, by position in the caller's views.
+struct Dropped {
+	explicit Dropped(size_t views)
+		: corners(views), whole(views, false)
+	{
+	}
+	std::vector<std::vector<int>> corners; // ids k of single corners dropped
+	std::vector<bool> whole;               // the view left the fit
+	double thresholdPx = 0.0;
+};
+
+// The options, the pattern, the image size and the number of views.
+Failure checkSetup(const CalibratorOptions &o, const PatternSpec &pattern, cv::Size imageSize, size_t viewCount)
+{
+	std::string optionsError;
+	if (!o.isValid(&optionsError))
+		return failure(Code::BadInput, "calibrator options: " + optionsError);
+	if (!validPattern(pattern))
+		return failure(Code::BadInput, "pattern '" + pattern.toString() + "' is not a valid board");
+	if (imageSize.width <= 0 || imageSize.height <= 0)
+		return failure(Code::BadInput, "image size must be positive");
+	const int minViews = minViewCount(o);
+	if (static_cast<int>(viewCount) < minViews)
+		return failure(Code::TooFewViews, "need at least " + std::to_string(minViews) + " views, got " +
+							  std::to_string(viewCount));
+	return std::nullopt;
+}
+
+// Every corner, checked before anything reaches the solver.
+Failure collectCorners(const PatternSpec &pattern, cv::Size imageSize, const std::vector<ViewObservation> &views,
+		       std::vector<ViewData> *out)
+{
+	const std::vector<cv::Point3d> boardPts = pattern.boardPoints();
+	const double w = imageSize.width, h = imageSize.height;
+	out->assign(views.size(), {});
+	for (size_t i = 0; i < views.size(); ++i) {
+		const ViewObservation &v = views[i];
+		const std::string label = "view " + std::to_string(i) + (v.name.empty() ? "" : " (" + v.name + ")");
+		if (static_cast<int>(v.imagePoints.size()) != pattern.cornerCount())
+			return failure(Code::BadInput, label + " has " + std::to_string(v.imagePoints.size()) +
+							       " corners, the pattern " + std::to_string(pattern.cornerCount()));
+		ViewData &d = (*out)[i];
+		d.name = v.name;
+		d.index = static_cast<int>(i);
+		for (int k = 0; k < pattern.cornerCount(); ++k) {
+			const cv::Point2f &p = v.imagePoints[k];
+			if (!std::isfinite(p.x) || !std::isfinite(p.y))
+				return failure(Code::BadInput, label + " has a non-finite corner");
+			if (p.x < -w || p.x > 2.0 * w || p.y < -h || p.y > 2.0 * h)
+				return failure(Code::BadInput, label + " has a corner far outside the image");
+			d.corners.push_back({ boardPts[k].x, boardPts[k].y, p.x, p.y });
+			d.cornerIds.push_back(k);
+		}
+	}
+	return std::nullopt;
+}
+
+// Starts from a previous result of this camera and pattern: its intrinsics,
+// its poses of the views it had, the others' poses from their homographies
+// under its model. False (a cold start is needed) when that is not possible.
+bool startFromPrevious(const Calibration &prev, const CalibratorOptions &o, const PatternSpec &pattern,
+		       cv::Size imageSize, Fit *fit)
+{
+	CameraModel m = prev.model;
+	if (!finite(m.params.data(), m.params.size()) || !(m.fx() > 0.0) || !(m.fy() > 0.0) ||
+	    prev.pattern.cols != pattern.cols || prev.pattern.rows != pattern.rows ||
+	    prev.pattern.squareSize != pattern.squareSize || m.imageSize != imageSize)
+		return false;
+	for (int f : fixedIndices(o))
+		m.params[f] = 0.0;
+	fit->intr = m.params;
+	std::unordered_map<std::string, size_t> previous;
+	for (size_t i = 0; i < prev.viewNames.size() && i < prev.poses.size(); ++i)
+		previous.emplace(prev.viewNames[i], i);
+	fit->poses.assign(fit->views.size(), {});
+	for (size_t i = 0; i < fit->views.size(); ++i) {
+		const ViewData &v = fit->views[i];
+		auto it = v.name.empty() ? previous.end() : previous.find(v.name);
+		if (it != previous.end()) {
+			const Pose p = toPose(prev.poses[it->second]);
+			if (inFront(p, v.corners)) {
+				fit->poses[i] = p;
+				continue;
+			}
+		}
+		auto p = poseWithModel(m, v);
+		if (!p)
+			return false;
+		fit->poses[i] = *p;
+	}
+	return true;
+}
+
+// Zhang's closed form from the views' homographies, each pose from its own.
+Failure startFromClosedForm(const CalibratorOptions &o, const PatternSpec &pattern, cv::Size imageSize, Fit *fit)
+{
+	std::vector<cv::Matx33d> Hs;
+	std::vector<cv::Point2d> board;
+	for (const auto &p : pattern.boardPoints())
+		board.emplace_back(p.x, p.y);
+	for (const ViewData &v : fit->views) {
+		std::vector<cv::Point2d> img;
+		for (const Corner &c : v.corners)
+			img.emplace_back(c.u, c.v);
+		auto H = estimateHomography(board, img);
+		if (!H)
+			return failure(Code::Degenerate, "degenerate: view " + std::to_string(v.index) + " (" + v.name +
+								 "): no homography (corners collinear or coincident)");
+		Hs.push_back(*H);
+	}
+	std::string zhangError;
+	auto K = zhangIntrinsics(Hs, o.fixSkew, &zhangError);
+	if (!K)
+		return failure(Code::Degenerate, zhangError);
+	fit->intr = CameraModel::fromOpenCv(*K, { 0, 0, 0, 0, 0 }, imageSize).params;
+	for (int f : fixedIndices(o))
+		fit->intr[f] = 0.0;
+	fit->poses.assign(fit->views.size(), {});
+	for (size_t i = 0; i < fit->views.size(); ++i) {
+		fit->poses[i] = toPose(poseFromHomography(*K, Hs[i]));
+		if (!inFront(fit->poses[i], fit->views[i].corners))
+			return failure(Code::Degenerate, "degenerate: view " + std::to_string(i) + " (" +
+								 fit->views[i].name +
+								 "): closed-form pose puts the board behind the camera");
+	}
+	return std::nullopt;
+}
+
+// One refinement of the views now in the fit (their cost functions built anew).
+Failure refineFit(const CalibratorOptions &o, const std::atomic<bool> *cancel, Fit *fit)
+{
+	fit->costs.clear();
+	for (const ViewData &v : fit->views)
+		fit->costs.push_back(ReprojectionCost::create(v.corners));
+	const SolveResult sr = refine(o, fit->views, fit->costs, &fit->intr, &fit->poses, cancel);
+	if (sr.cancelled)
+		return failure(Code::Cancelled, "cancelled");
+	if (fit->refinements++ == 0)
+		fit->initialCost = sr.summary.initial_cost;
+	fit->iterations += sr.summary.num_successful_steps + sr.summary.num_unsuccessful_steps;
+	fit->last = sr.summary;
+	if (sr.summary.termination_type == ceres::FAILURE || !finite(fit->intr.data(), fit->intr.size()))
+		return failure(Code::SolveFailed, "solver failed: " + sr.summary.message);
+	return std::nullopt;
+}
+
+double median(std::vector<double> v)
+{
+	if (v.empty())
+		return 0.0;
+	const auto mid = v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2);
+	std::nth_element(v.begin(), mid, v.end());
+	return *mid;
+}
+
+// The residual norm of each corner of `views`, per view, and the corner noise
+// estimated from the median absolute residual: sigma = 1.4826 MAD of the x
+// and y residuals (their median is 0 at the optimum), which a few gross errors
+// barely move.
+struct Residuals {
+	std::vector<std::vector<double>> norms;
+	double sigma = 0.0;
+};
+
+Failure residualsOf(const std::vector<std::unique_ptr<ceres::CostFunction>> &costs, const Intrinsics &intr,
+		    const std::vector<Pose> &poses, Residuals *out)
+{
+	std::vector<double> absolute;
+	out->norms.assign(costs.size(), {});
+	for (size_t i = 0; i < costs.size(); ++i) {
+		bool ok = false;
+		const std::vector<double> r = viewResiduals(*costs[i], intr, poses[i], &ok);
+		if (!ok)
+			return failure(Code::SolveFailed, "non-finite residuals after the solve");
+		for (size_t k = 0; 2 * k + 1 < r.size(); ++k) {
+			out->norms[i].push_back(std::hypot(r[2 * k], r[2 * k + 1]));
+			absolute.push_back(std::abs(r[2 * k]));
+			absolute.push_back(std::abs(r[2 * k + 1]));
+		}
+	}
+	out->sigma = 1.4826 * median(std::move(absolute));
+	return std::nullopt;
+}
+
+// A view needs this many corners to keep its own pose well determined.
+constexpr size_t kMinCornersPerView = 6;
+
+// What to leave out of the fit: the corners of `all` beyond `threshold`, and
+// whole views whose median corner is beyond it or that keep too few corners.
+Dropped selectOutliers(const std::vector<ViewData> &all, const Residuals &res, double threshold)
+{
+	Dropped d(all.size());
+	d.thresholdPx = threshold;
+	for (size_t i = 0; i < all.size(); ++i) {
+		const std::vector<double> &norm = res.norms[i];
+		for (size_t c = 0; c < norm.size(); ++c)
+			if (!(norm[c] <= threshold))
+				d.corners[i].push_back(all[i].cornerIds[c]);
+		const size_t minKept = std::min(kMinCornersPerView, norm.size()); // boards of 4-5 corners
+		d.whole[i] = median(norm) > threshold || norm.size() - d.corners[i].size() < minKept;
+		if (d.whole[i])
+			d.corners[i].clear();
+	}
+	return d;
+}
+
+bool sameSelection(const Dropped &a, const Dropped &b)
+{
+	return a.corners == b.corners && a.whole == b.whole;
+}
+
+// Puts into the fit the views and corners of `all` that `d` keeps, with their poses.
+void applySelection(const std::vector<ViewData> &all, const std::vector<Pose> &allPoses, const Dropped &d, Fit *fit)
+{
+	fit->views.clear();
+	fit->poses.clear();
+	for (size_t i = 0; i < all.size(); ++i) {
+		if (d.whole[i])
+			continue;
+		ViewData v{ all[i].name, all[i].index, {}, {} };
+		size_t next = 0; // d.corners[i] is ascending, like cornerIds
+		for (size_t c = 0; c < all[i].corners.size(); ++c) {
+			if (next < d.corners[i].size() && d.corners[i][next] == all[i].cornerIds[c]) {
+				++next;
+				continue;
+			}
+			v.corners.push_back(all[i].corners[c]);
+			v.cornerIds.push_back(all[i].cornerIds[c]);
+		}
+		fit->views.push_back(std::move(v));
+		fit->poses.push_back(allPoses[i]);
+	}
+}
+
+// The outlier pass, on a fit of every corner of every view. Each round judges
+// every corner (those left out before included) at the current solution, so a
+// good corner that a gross error next to it had pulled off comes back once the
+// error is out; the round's selection is solved again, until it no longer
+// changes (at most four rounds). *dropped gets the last selection.
+Failure outlierPass(const CalibratorOptions &o, const std::atomic<bool> *cancel, Fit *fit, Dropped *dropped)
+{
+	// Every corner of every view, with its cost functions: the fit's own until
+	// something is dropped (clean data costs one residual evaluation).
+	std::vector<ViewData> all;
+	std::vector<std::unique_ptr<ceres::CostFunction>> allCosts;
+	std::vector<Pose> allPoses = fit->poses;
+	constexpr int kMaxRounds = 4;
+	for (int round = 0; round < kMaxRounds; ++round) {
+		const bool whole = all.empty(); // the fit still holds every corner
+		Residuals res;
+		if (auto f = residualsOf(whole ? fit->costs : allCosts, fit->intr, allPoses, &res))
+			return f;
+		Dropped next = selectOutliers(whole ? fit->views : all, res,
+					      std::max(o.outlierSigma * res.sigma, o.outlierMinPx));
+		const bool unchanged = sameSelection(next, *dropped);
+		*dropped = std::move(next);
+		if (unchanged)
+			return std::nullopt;
+		if (whole) {
+			all = std::move(fit->views);
+			allCosts = std::move(fit->costs);
+		}
+		applySelection(all, allPoses, *dropped, fit);
+		if (static_cast<int>(fit->views.size()) < minViewCount(o))
+			return failure(Code::Degenerate, "degenerate: the outlier pass left " +
+								 std::to_string(fit->views.size()) + " views");
+		if (auto f = refineFit(o, cancel, fit))
+			return f;
+		for (size_t j = 0; j < fit->views.size(); ++j)
+			allPoses[fit->views[j].index] = fit->poses[j];
+	}
+	return std::nullopt;
+}
+
+// Boards parallel to each other (in particular all parallel to the image
+// plane) leave the focal length and principal point undetermined, even when
+// distortion makes the closed form look solvable.
+Failure checkPoseSpread(const Fit &fit)
+{
+	if (maxNormalAngleDeg(fit.poses) >= kMinNormalSpreadDeg)
+		return std::nullopt;
+	return failure(Code::Degenerate, "degenerate: all boards are (nearly) parallel to each other (normals within " +
+						 std::to_string(kMinNormalSpreadDeg) +
+						 " degrees); tilt the board between views");
+}
+
+// The model, the per-view RMS and poses, and the RMS over the corners kept.
+// *sumSq gets the sum of squared residuals, *posesOk whether every board is
+// in front of the camera.
+Failure fillStatistics(const Fit &fit, Calibration *calib, double *sumSq, bool *posesOk)
+{
+	*sumSq = 0.0;
+	*posesOk = true;
+	int corners = 0;
+	calib->model.params = fit.intr;
+	for (size_t i = 0; i < fit.views.size(); ++i) {
+		bool ok = false;
+		const std::vector<double> r = viewResiduals(*fit.costs[i], fit.intr, fit.poses[i], &ok);
+		if (!ok)
+			return failure(Code::SolveFailed, "non-finite residuals after the solve");
+		double s = 0.0;
+		for (double x : r)
+			s += x * x;
+		*sumSq += s;
+		corners += static_cast<int>(fit.views[i].corners.size());
+		calib->perViewRms.push_back(std::sqrt(s / fit.views[i].corners.size()));
+		calib->viewNames.push_back(fit.views[i].name);
+		calib->poses.push_back(toBoardPose(fit.poses[i]));
+		*posesOk = *posesOk && inFront(fit.poses[i], fit.views[i].corners);
+	}
+	calib->cornersUsed = corners;
+	calib->rms = std::sqrt(*sumSq / corners);
+	return std::nullopt;
+}
+
+// What the outlier pass left out, in the result's terms.
+void reportOutliers(const Fit &fit, const Dropped &dropped, const std::vector<ViewObservation> &views,
+		    int cornerCount, Calibration *calib)
+{
+	calib->outlierThresholdPx = dropped.thresholdPx;
+	calib->outliersDropped = 0;
+	for (size_t i = 0; i < views.size(); ++i) {
+		if (dropped.whole[i]) {
+			calib->droppedViews.push_back(views[i].name);
+			calib->outliersDropped += cornerCount;
+		} else {
+			calib->outliersDropped += static_cast<int>(dropped.corners[i].size());
+		}
+	}
+	for (const ViewData &v : fit.views)
+		calib->perViewDroppedCorners.push_back(dropped.corners[v.index]);
+}
+
+// Standard deviations and covariance of the intrinsics (zeros when not asked
+// for). Returns why the covariance could not be computed, empty when it was.
+std::string fillCovariance(const CalibratorOptions &o, const Fit &fit, double sumSq, Calibration *calib)
+{
+	calib->stddev.fill(0.0);
+	calib->covariance.assign(CameraModel::kIntrinsicCount * CameraModel::kIntrinsicCount, 0.0);
+	if (!o.computeCovariance)
+		return {};
+	std::vector<bool> isFree(CameraModel::kIntrinsicCount, true);
+	for (int f : fixedIndices(o))
+		isFree[f] = false;
+	std::vector<const ceres::CostFunction *> cf;
+	for (const auto &c : fit.costs)
+		cf.push_back(c.get());
+	const CovarianceResult cov = intrinsicsCovariance(cf, fit.intr, fit.poses, isFree, sumSq);
+	calib->covariance = cov.covariance;
+	calib->stddev = cov.stddev;
+	return cov.ok ? std::string() : cov.message;
+}
+
+// Why the result must not be used, empty when it may.
+std::string unusableReason(const Calibration &calib, bool posesOk, const std::string &covarianceError)
+{
+	const CameraModel &m = calib.model;
+	const double w = m.imageSize.width, h = m.imageSize.height;
+	if (!finite(m.params.data(), m.params.size()))
+		return "non-finite parameters";
+	if (!(m.fx() > 0.0) || !(m.fy() > 0.0))
+		return "non-positive focal length";
+	if (m.cx() < 0.0 || m.cx() > w - 1.0 || m.cy() < 0.0 || m.cy() > h - 1.0)
+		return "principal point outside the image";
+	if (!std::isfinite(calib.rms))
+		return "non-finite RMS";
+	if (!posesOk)
+		return "a board pose lies behind the camera";
+	if (!covarianceError.empty())
+		return "covariance: " + covarianceError;
+	return {};
+}
+
+// The solver summary and the verdict: converged is not the same as usable.
+void fillSummary(const Fit &fit, const std::string &unusable, Calibration *calib)
+{
+	SolverSummary &sum = calib->summary;
+	sum.run = true;
+	sum.converged = fit.last.termination_type == ceres::CONVERGENCE;
+	sum.iterations = fit.iterations;
+	sum.initialCost = fit.initialCost;
+	sum.finalCost = fit.last.final_cost;
+	sum.warmStarted = fit.warm;
+	sum.termination = ceres::TerminationTypeToString(fit.last.termination_type);
+	sum.usable = sum.converged && unusable.empty();
+	if (!unusable.empty())
+		sum.termination += "; unusable: " + unusable;
+	else if (!sum.converged)
+		sum.termination += "; unusable: " + fit.last.message;
+	calib->provenance["solver"] = std::string("ceres ") + ceres::LinearSolverTypeToString(ceres::DENSE_SCHUR) +
+				      (fit.warm ? ", warm start" : ", closed-form start");
 }
 
 } // namespace
@@ -253,6 +672,8 @@ bool CalibratorOptions::isValid(std::string *error) const
 		return fail("numThreads must be between 1 and 256");
 	if (!std::isfinite(outlierSigma) || outlierSigma < 0.0 || (outlierSigma > 0.0 && outlierSigma < 1.0))
 		return fail("outlierSigma must be 0 (off) or >= 1");
+	if (!std::isfinite(outlierMinPx) || outlierMinPx < 0.0 || outlierMinPx > 1000.0)
+		return fail("outlierMinPx must be between 0 and 1000");
 	if (minViews < 2 || minViews > 100000)
 		return fail("minViews must be between 2 and 100000");
 	if (!fixSkew && minViews < 3)
@@ -270,272 +691,43 @@ std::optional<Calibration> Calibrator::calibrate(const PatternSpec &pattern, cv:
 						 CalibrationError *error, const Calibration *warmStart,
 						 const std::atomic<bool> *cancel) const
 {
-	using Code = CalibrationError::Code;
 	const auto t0 = std::chrono::steady_clock::now();
 	if (error)
 		*error = {};
 
-	std::string why;
-	if (!options_.isValid(&why))
-		return failWith(error, Code::BadInput, "calibrator options: " + why);
-	if (!validPattern(pattern))
-		return failWith(error, Code::BadInput, "pattern '" + pattern.toString() + "' is not a valid board");
-	if (imageSize.width <= 0 || imageSize.height <= 0)
-		return failWith(error, Code::BadInput, "image size must be positive");
-	const int minViews = std::max(options_.minViews, options_.fixSkew ? 2 : 3);
-	if (static_cast<int>(views.size()) < minViews)
-		return failWith(error, Code::TooFewViews,
-				"need at least " + std::to_string(minViews) + " views, got " +
-					std::to_string(views.size()));
-
-	// Validate every corner before anything reaches the solver.
-	const std::vector<cv::Point3d> boardPts = pattern.boardPoints();
-	const double w = imageSize.width, h = imageSize.height;
-	std::vector<ViewData> data(views.size());
-	for (size_t i = 0; i < views.size(); ++i) {
-		const ViewObservation &v = views[i];
-		const std::string label = "view " + std::to_string(i) + (v.name.empty() ? "" : " (" + v.name + ")");
-		if (static_cast<int>(v.imagePoints.size()) != pattern.cornerCount())
-			return failWith(error, Code::BadInput,
-					label + " has " + std::to_string(v.imagePoints.size()) + " corners, the pattern " +
-						std::to_string(pattern.cornerCount()));
-		data[i].name = v.name;
-		data[i].index = static_cast<int>(i);
-		for (int k = 0; k < pattern.cornerCount(); ++k) {
-			const cv::Point2f &p = v.imagePoints[k];
-			if (!std::isfinite(p.x) || !std::isfinite(p.y))
-				return failWith(error, Code::BadInput, label + " has a non-finite corner");
-			if (p.x < -w || p.x > 2.0 * w || p.y < -h || p.y > 2.0 * h)
-				return failWith(error, Code::BadInput, label + " has a corner far outside the image");
-			data[i].corners.push_back({ boardPts[k].x, boardPts[k].y, p.x, p.y });
-			data[i].cornerIds.push_back(k);
-		}
-	}
+	Fit fit;
+	if (auto f = checkSetup(options_, pattern, imageSize, views.size()))
+		return failWith(error, *f);
+	if (auto f = collectCorners(pattern, imageSize, views, &fit.views))
+		return failWith(error, *f);
 	if (cancel && cancel->load())
-		return failWith(error, Code::Cancelled, "cancelled before the solve");
+		return failWith(error, failure(Code::Cancelled, "cancelled before the solve"));
 
-	// Starting point: the previous result of this camera, or the closed form.
-	Intrinsics intr{};
-	std::vector<Pose> poses(data.size());
-	const std::vector<int> fixed = fixedIndices(options_);
-	bool warm = false;
-	if (warmStart) {
-		const CameraModel &m = warmStart->model;
-		warm = finite(m.params.data(), m.params.size()) && m.fx() > 0.0 && m.fy() > 0.0 &&
-		       warmStart->pattern.cols == pattern.cols && warmStart->pattern.rows == pattern.rows &&
-		       warmStart->pattern.squareSize == pattern.squareSize && m.imageSize == imageSize;
-	}
-	if (warm) {
-		CameraModel m = warmStart->model;
-		for (int f : fixed)
-			m.params[f] = 0.0;
-		intr = m.params;
-		std::unordered_map<std::string, size_t> previous;
-		for (size_t i = 0; i < warmStart->viewNames.size() && i < warmStart->poses.size(); ++i)
-			previous.emplace(warmStart->viewNames[i], i);
-		for (size_t i = 0; i < data.size() && warm; ++i) {
-			auto it = data[i].name.empty() ? previous.end() : previous.find(data[i].name);
-			if (it != previous.end()) {
-				const Pose p = toPose(warmStart->poses[it->second]);
-				if (inFront(p, data[i].corners)) {
-					poses[i] = p;
-					continue;
-				}
-			}
-			auto p = poseWithModel(m, data[i]);
-			if (!p)
-				warm = false; // fall back to a cold start
-			else
-				poses[i] = *p;
-		}
-	}
-	if (!warm) {
-		intr = {};
-		std::vector<cv::Matx33d> Hs;
-		std::vector<cv::Point2d> board;
-		for (const auto &p : boardPts)
-			board.emplace_back(p.x, p.y);
-		for (const ViewData &v : data) {
-			std::vector<cv::Point2d> img;
-			for (const Corner &c : v.corners)
-				img.emplace_back(c.u, c.v);
-			auto H = estimateHomography(board, img);
-			if (!H)
-				return failWith(error, Code::Degenerate,
-						"degenerate: view " + std::to_string(v.index) + " (" + v.name +
-							"): no homography (corners collinear or coincident)");
-			Hs.push_back(*H);
-		}
-		std::string zerr;
-		auto K = zhangIntrinsics(Hs, options_.fixSkew, &zerr);
-		if (!K)
-			return failWith(error, Code::Degenerate, zerr);
-		const CameraModel m = CameraModel::fromOpenCv(*K, { 0, 0, 0, 0, 0 }, imageSize);
-		intr = m.params;
-		for (int f : fixed)
-			intr[f] = 0.0;
-		for (size_t i = 0; i < data.size(); ++i) {
-			poses[i] = toPose(poseFromHomography(*K, Hs[i]));
-			if (!inFront(poses[i], data[i].corners))
-				return failWith(error, Code::Degenerate,
-						"degenerate: view " + std::to_string(i) + " (" + data[i].name +
-							"): closed-form pose puts the board behind the camera");
-		}
-	}
+	fit.warm = warmStart && startFromPrevious(*warmStart, options_, pattern, imageSize, &fit);
+	if (!fit.warm)
+		if (auto f = startFromClosedForm(options_, pattern, imageSize, &fit))
+			return failWith(error, *f);
+	if (auto f = refineFit(options_, cancel, &fit))
+		return failWith(error, *f);
+	Dropped dropped(views.size());
+	if (options_.outlierSigma > 0.0)
+		if (auto f = outlierPass(options_, cancel, &fit, &dropped))
+			return failWith(error, *f);
+	if (auto f = checkPoseSpread(fit))
+		return failWith(error, *f);
 
-	// Refinement, then the optional outlier pass.
-	auto buildCosts = [&]() {
-		std::vector<std::unique_ptr<ceres::CostFunction>> costs;
-		for (const ViewData &v : data)
-			costs.push_back(ReprojectionCost::create(v.corners));
-		return costs;
-	};
-	std::vector<std::unique_ptr<ceres::CostFunction>> costs = buildCosts();
-	SolveResult sr = refine(options_, data, costs, &intr, &poses, cancel);
-	if (sr.cancelled)
-		return failWith(error, Code::Cancelled, "cancelled");
-	const double initialCost = sr.summary.initial_cost;
-	int iterations = sr.summary.num_successful_steps + sr.summary.num_unsuccessful_steps;
-	if (sr.summary.termination_type == ceres::FAILURE || !finite(intr.data(), intr.size()))
-		return failWith(error, Code::SolveFailed, "solver failed: " + sr.summary.message);
-
-	int outliersDropped = 0;
-	if (options_.outlierSigma > 0.0) {
-		double sum = 0.0;
-		int n = 0;
-		std::vector<std::vector<double>> res(data.size());
-		for (size_t i = 0; i < data.size(); ++i) {
-			bool ok = false;
-			res[i] = viewResiduals(*costs[i], intr, poses[i], &ok);
-			if (!ok)
-				return failWith(error, Code::SolveFailed, "non-finite residuals after the solve");
-			for (double r : res[i])
-				sum += r * r;
-			n += static_cast<int>(data[i].corners.size());
-		}
-		const double threshold = options_.outlierSigma * std::sqrt(sum / n);
-		std::vector<ViewData> kept;
-		std::vector<Pose> keptPoses;
-		for (size_t i = 0; i < data.size(); ++i) {
-			ViewData v;
-			v.name = data[i].name;
-			v.index = data[i].index;
-			for (size_t k = 0; k < data[i].corners.size(); ++k) {
-				if (std::hypot(res[i][2 * k], res[i][2 * k + 1]) <= threshold) {
-					v.corners.push_back(data[i].corners[k]);
-					v.cornerIds.push_back(data[i].cornerIds[k]);
-				}
-			}
-			outliersDropped += static_cast<int>(data[i].corners.size() - v.corners.size());
-			// A view needs enough corners to keep its own pose well determined.
-			if (v.corners.size() >= 6) {
-				kept.push_back(std::move(v));
-				keptPoses.push_back(poses[i]);
-			} else {
-				outliersDropped += static_cast<int>(v.corners.size());
-			}
-		}
-		if (outliersDropped > 0) {
-			if (static_cast<int>(kept.size()) < minViews)
-				return failWith(error, Code::Degenerate,
-						"degenerate: the outlier pass left " + std::to_string(kept.size()) + " views");
-			data = std::move(kept);
-			poses = std::move(keptPoses);
-			costs = buildCosts();
-			sr = refine(options_, data, costs, &intr, &poses, cancel);
-			if (sr.cancelled)
-				return failWith(error, Code::Cancelled, "cancelled");
-			iterations += sr.summary.num_successful_steps + sr.summary.num_unsuccessful_steps;
-			if (sr.summary.termination_type == ceres::FAILURE || !finite(intr.data(), intr.size()))
-				return failWith(error, Code::SolveFailed, "solver failed: " + sr.summary.message);
-		}
-	}
-
-	// Boards parallel to each other (in particular all parallel to the image
-	// plane) leave the focal length and principal point undetermined, even
-	// when distortion makes the closed form look solvable.
-	if (maxNormalAngleDeg(poses) < kMinNormalSpreadDeg)
-		return failWith(error, Code::Degenerate,
-				"degenerate: all boards are (nearly) parallel to each other (normals within " +
-					std::to_string(kMinNormalSpreadDeg) + " degrees); tilt the board between views");
-
-	// Result and statistics.
 	Calibration calib;
-	calib.model.params = intr;
 	calib.model.imageSize = imageSize;
 	calib.pattern = pattern;
-	calib.outliersDropped = outliersDropped;
 	double sumSq = 0.0;
-	int corners = 0;
 	bool posesOk = true;
-	for (size_t i = 0; i < data.size(); ++i) {
-		bool ok = false;
-		const std::vector<double> r = viewResiduals(*costs[i], intr, poses[i], &ok);
-		if (!ok)
-			return failWith(error, Code::SolveFailed, "non-finite residuals after the solve");
-		double s = 0.0;
-		for (double x : r)
-			s += x * x;
-		sumSq += s;
-		corners += static_cast<int>(data[i].corners.size());
-		calib.perViewRms.push_back(std::sqrt(s / data[i].corners.size()));
-		calib.viewNames.push_back(data[i].name);
-		calib.poses.push_back(toBoardPose(poses[i]));
-		posesOk = posesOk && inFront(poses[i], data[i].corners);
-	}
-	calib.cornersUsed = corners;
-	calib.rms = std::sqrt(sumSq / corners);
-
-	calib.stddev.fill(0.0);
-	calib.covariance.assign(CameraModel::kIntrinsicCount * CameraModel::kIntrinsicCount, 0.0);
-	bool covarianceOk = true;
-	if (options_.computeCovariance) {
-		std::vector<bool> isFree(CameraModel::kIntrinsicCount, true);
-		for (int f : fixed)
-			isFree[f] = false;
-		std::vector<const ceres::CostFunction *> cf;
-		for (const auto &c : costs)
-			cf.push_back(c.get());
-		const CovarianceResult cov = intrinsicsCovariance(cf, intr, poses, isFree, sumSq);
-		covarianceOk = cov.ok;
-		calib.covariance = cov.covariance;
-		calib.stddev = cov.stddev;
-		if (!cov.ok)
-			why = cov.message;
-	}
-
-	SolverSummary &sum = calib.summary;
-	sum.run = true;
-	sum.converged = sr.summary.termination_type == ceres::CONVERGENCE;
-	sum.iterations = iterations;
-	sum.initialCost = initialCost;
-	sum.finalCost = sr.summary.final_cost;
-	sum.warmStarted = warm;
-	sum.termination = ceres::TerminationTypeToString(sr.summary.termination_type);
-
-	std::string unusable;
-	const CameraModel &m = calib.model;
-	if (!finite(intr.data(), intr.size()))
-		unusable = "non-finite parameters";
-	else if (!(m.fx() > 0.0) || !(m.fy() > 0.0))
-		unusable = "non-positive focal length";
-	else if (m.cx() < 0.0 || m.cx() > w - 1.0 || m.cy() < 0.0 || m.cy() > h - 1.0)
-		unusable = "principal point outside the image";
-	else if (!std::isfinite(calib.rms))
-		unusable = "non-finite RMS";
-	else if (!posesOk)
-		unusable = "a board pose lies behind the camera";
-	else if (!covarianceOk)
-		unusable = "covariance: " + why;
-	sum.usable = sum.converged && unusable.empty();
-	if (!unusable.empty())
-		sum.termination += "; unusable: " + unusable;
-	else if (!sum.converged)
-		sum.termination += "; unusable: " + sr.summary.message;
-
-	calib.provenance["solver"] = std::string("ceres ") + ceres::LinearSolverTypeToString(ceres::DENSE_SCHUR) +
-				     (warm ? ", warm start" : ", closed-form start");
-	sum.timeMs = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+	if (auto f = fillStatistics(fit, &calib, &sumSq, &posesOk))
+		return failWith(error, *f);
+	reportOutliers(fit, dropped, views, pattern.cornerCount(), &calib);
+	const std::string covarianceError = fillCovariance(options_, fit, sumSq, &calib);
+	fillSummary(fit, unusableReason(calib, posesOk, covarianceError), &calib);
+	calib.summary.timeMs =
+		std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
 	return calib;
 }
 

@@ -22,9 +22,18 @@ struct CalibratorOptions {
 	int numThreads = 1;
 	// Compute the covariance / standard deviations (costs a few ms).
 	bool computeCovariance = true;
-	// Outlier pass: after the first solve, drop corners whose residual norm
-	// exceeds outlierSigma * RMS and solve again. 0 disables it.
-	double outlierSigma = 0.0;
+	// Outlier pass: after a solve, corners whose residual norm exceeds
+	// max(outlierSigma * sigma, outlierMinPx) are dropped and the problem is
+	// solved again (up to three rounds), where sigma is the corner noise
+	// estimated from the median absolute residual (1.4826 MAD, which gross
+	// errors do not inflate as they do the RMS). A view whose median corner
+	// residual is beyond that threshold, or that keeps fewer than 6 corners,
+	// is dropped as a whole. With clean corners nothing is dropped and the
+	// result is the plain least-squares one. 0 disables the pass.
+	double outlierSigma = 5.0;
+	// Floor of the outlier threshold, px: residuals below it are never
+	// outliers (sub-pixel model error near the image edges is not a gross one).
+	double outlierMinPx = 1.0;
 	// Minimum number of views for a calibration.
 	int minViews = 3;
 

@@ -181,7 +181,7 @@ void parseSolver(Checker &c, const YAML::Node &n, const std::string &path, Calib
 {
 	if (!c.checkKeys(n, path,
 			 { "fix_skew", "fix_k3", "fix_tangential", "max_iterations", "threads", "covariance",
-			   "outlier_sigma", "min_views", "full_solve_every" }))
+			   "outlier_sigma", "outlier_min_px", "min_views", "full_solve_every" }))
 		return;
 	c.getBool(n, path, "fix_skew", &o->fixSkew);
 	c.getBool(n, path, "fix_k3", &o->fixK3);
@@ -190,8 +190,76 @@ void parseSolver(Checker &c, const YAML::Node &n, const std::string &path, Calib
 	c.getInt(n, path, "threads", &o->numThreads, 1, 64);
 	c.getBool(n, path, "covariance", &o->computeCovariance);
 	c.getDouble(n, path, "outlier_sigma", &o->outlierSigma, 0.0, 100.0);
+	c.getDouble(n, path, "outlier_min_px", &o->outlierMinPx, 0.0, 1000.0);
 	c.getInt(n, path, "min_views", &o->minViews, 2, 10000);
 	c.getInt(n, path, "full_solve_every", fullEvery, 1, 100000);
+}
+
+// "pattern": the board spec, required.
+void parsePatternKey(Checker &c, const YAML::Node &n, const std::string &path, PatternSpec *pattern)
+{
+	std::string spec;
+	if (!c.getString(n, path, "pattern", &spec)) {
+		c.fail(n, path, "\"pattern\" is required (e.g. chessboard:9x6:0.025)");
+	} else {
+		std::string why;
+		auto parsed = PatternSpec::parse(spec, &why);
+		if (!parsed)
+			c.fail(n["pattern"], Checker::join(path, "pattern"), why);
+		else
+			*pattern = *parsed;
+	}
+}
+
+// A camera's "gate" section.
+void parseGate(Checker &c, const YAML::Node &g, const std::string &gp, GateOptions *gate)
+{
+	if (c.checkKeys(g, gp, { "mode", "average_frames", "min_gain_of_best" })) {
+		const int m = c.getChoice(g, gp, "mode", { "information", "none" });
+		if (m >= 0)
+			gate->mode = m == 0 ? GateOptions::Mode::Information : GateOptions::Mode::None;
+		c.getInt(g, gp, "average_frames", &gate->average.maxFrames, 1, 300);
+		c.getDouble(g, gp, "min_gain_of_best", &gate->minGainOfBest, 0.0, 1.0);
+	}
+}
+
+// A camera's "stop" section.
+void parseStop(Checker &c, const YAML::Node &s, const std::string &sp, PipelineConfig *p)
+{
+	if (c.checkKeys(s, sp,
+			{ "save_when_done", "target_uncertainty_px", "require_image_corners",
+			  "max_relative_focal_sigma", "max_views", "min_views", "max_rms_px",
+			  "working_distance_m" })) {
+		StopOptions &st = p->stop;
+		c.getBool(s, sp, "save_when_done", &p->saveWhenDone);
+		c.getDouble(s, sp, "target_uncertainty_px", &st.targetUncertaintyPx, 0.0, 100.0);
+		c.getBool(s, sp, "require_image_corners", &st.requireImageCorners);
+		c.getDouble(s, sp, "max_relative_focal_sigma", &st.maxRelativeFocalSigma, 0.0, 1.0);
+		c.getInt(s, sp, "max_views", &st.maxViews, 0, 100000);
+		c.getInt(s, sp, "min_views", &st.minViews, 0, 100000);
+		c.getDouble(s, sp, "max_rms_px", &st.maxRmsPx, 0.0, 1000.0);
+		c.getDouble(s, sp, "working_distance_m", &st.uncertainty.workingDistance, 0.0, 1000.0);
+		std::string why;
+		if (!st.isValid(&why))
+			c.fail(s, sp, why);
+	}
+}
+
+// A camera's "controls": control name -> value.
+void parseControls(Checker &c, const YAML::Node &ctl, const std::string &cp,
+		   std::map<std::string, std::string> *controls)
+{
+	if (!ctl.IsMap()) {
+		c.fail(ctl, cp, "must be a mapping of control name to value");
+	} else {
+		for (const auto &kv : ctl) {
+			if (!kv.second.IsScalar()) {
+				c.fail(kv.second, Checker::join(cp, kv.first.Scalar()), "must be a scalar value");
+				continue;
+			}
+			(*controls)[kv.first.Scalar()] = kv.second.Scalar();
+		}
+	}
 }
 
 void parseCamera(Checker &c, const YAML::Node &n, const std::string &path, CameraConfig *cam)
@@ -209,72 +277,23 @@ void parseCamera(Checker &c, const YAML::Node &n, const std::string &path, Camer
 	if (!c.getString(n, path, "source", &p.sourceUri) || p.sourceUri.empty())
 		c.fail(n, path, "\"source\" is required (replay:..., v4l2:..., libcamera:...)");
 
-	std::string spec;
-	if (!c.getString(n, path, "pattern", &spec)) {
-		c.fail(n, path, "\"pattern\" is required (e.g. chessboard:9x6:0.025)");
-	} else {
-		std::string why;
-		auto pattern = PatternSpec::parse(spec, &why);
-		if (!pattern)
-			c.fail(n["pattern"], Checker::join(path, "pattern"), why);
-		else
-			p.pattern = *pattern;
-	}
+	parsePatternKey(c, n, path, &p.pattern);
 	c.getString(n, path, "output", &p.outputPath);
 	const int f = c.getChoice(n, path, "format", { "opencv", "ros" });
 	if (f >= 0)
 		p.outputFormat = f == 0 ? OutputFormat::OpenCv : OutputFormat::Ros;
 	c.getBool(n, path, "autostart", &p.autoStart);
 
-	if (const YAML::Node g = n["gate"]; g.IsDefined() && !g.IsNull()) {
-		const std::string gp = Checker::join(path, "gate");
-		if (c.checkKeys(g, gp, { "mode", "average_frames", "min_gain_of_best" })) {
-			const int m = c.getChoice(g, gp, "mode", { "information", "none" });
-			if (m >= 0)
-				p.gate.mode = m == 0 ? GateOptions::Mode::Information : GateOptions::Mode::None;
-			c.getInt(g, gp, "average_frames", &p.gate.average.maxFrames, 1, 300);
-			c.getDouble(g, gp, "min_gain_of_best", &p.gate.minGainOfBest, 0.0, 1.0);
-		}
-	}
-	if (const YAML::Node s = n["stop"]; s.IsDefined() && !s.IsNull()) {
-		const std::string sp = Checker::join(path, "stop");
-		if (c.checkKeys(s, sp,
-				{ "save_when_done", "target_uncertainty_px", "require_image_corners",
-				  "max_relative_focal_sigma", "max_views", "min_views", "max_rms_px",
-				  "working_distance_m" })) {
-			StopOptions &st = p.stop;
-			c.getBool(s, sp, "save_when_done", &p.saveWhenDone);
-			c.getDouble(s, sp, "target_uncertainty_px", &st.targetUncertaintyPx, 0.0, 100.0);
-			c.getBool(s, sp, "require_image_corners", &st.requireImageCorners);
-			c.getDouble(s, sp, "max_relative_focal_sigma", &st.maxRelativeFocalSigma, 0.0, 1.0);
-			c.getInt(s, sp, "max_views", &st.maxViews, 0, 100000);
-			c.getInt(s, sp, "min_views", &st.minViews, 0, 100000);
-			c.getDouble(s, sp, "max_rms_px", &st.maxRmsPx, 0.0, 1000.0);
-			c.getDouble(s, sp, "working_distance_m", &st.uncertainty.workingDistance, 0.0, 1000.0);
-			std::string why;
-			if (!st.isValid(&why))
-				c.fail(s, sp, why);
-		}
-	}
+	if (const YAML::Node g = n["gate"]; g.IsDefined() && !g.IsNull())
+		parseGate(c, g, Checker::join(path, "gate"), &p.gate);
+	if (const YAML::Node s = n["stop"]; s.IsDefined() && !s.IsNull())
+		parseStop(c, s, Checker::join(path, "stop"), &p);
 	if (const YAML::Node d = n["detector"]; d.IsDefined() && !d.IsNull())
 		parseDetector(c, d, Checker::join(path, "detector"), &p.detector);
 	if (const YAML::Node s = n["solver"]; s.IsDefined() && !s.IsNull())
 		parseSolver(c, s, Checker::join(path, "solver"), &p.calibrator, &p.fullSolveEvery);
-	if (const YAML::Node ctl = n["controls"]; ctl.IsDefined() && !ctl.IsNull()) {
-		const std::string cp = Checker::join(path, "controls");
-		if (!ctl.IsMap()) {
-			c.fail(ctl, cp, "must be a mapping of control name to value");
-		} else {
-			for (const auto &kv : ctl) {
-				if (!kv.second.IsScalar()) {
-					c.fail(kv.second, Checker::join(cp, kv.first.Scalar()), "must be a scalar value");
-					continue;
-				}
-				p.controls[kv.first.Scalar()] = kv.second.Scalar();
-			}
-		}
-	}
-
+	if (const YAML::Node ctl = n["controls"]; ctl.IsDefined() && !ctl.IsNull())
+		parseControls(c, ctl, Checker::join(path, "controls"), &p.controls);
 	std::string why;
 	if (!p.detector.isValid(&why))
 		c.fail(n, Checker::join(path, "detector"), why);

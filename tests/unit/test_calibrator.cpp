@@ -244,28 +244,108 @@ TEST(Calibrator, StddevMatchesTheSpreadOverNoise)
 	}
 }
 
-TEST(Calibrator, OutlierPassDropsGrossErrors)
-{
-	Scene s = makeScene(15, 0.2, 17);
-	const int bad[][2] = { { 0, 3 }, { 2, 17 }, { 5, 40 }, { 9, 0 }, { 12, 53 } };
-	for (const auto &b : bad)
-		s.views[b[0]].imagePoints[b[1]].x += 15.0f;
-	CalibratorOptions o;
-	o.outlierSigma = 4.0;
-	CalibrationError err;
-	auto calib = Calibrator(o).calibrate(s.pattern, s.camera.imageSize, s.views, &err);
-	ASSERT_TRUE(calib) << err.message;
-	EXPECT_GE(calib->outliersDropped, 5);
-	EXPECT_LE(calib->outliersDropped, 10);
-	EXPECT_EQ(calib->cornersUsed, 15 * 54 - calib->outliersDropped);
-	EXPECT_LT(calib->rms, 0.2 * std::sqrt(2.0) * 1.3);
-	EXPECT_NEAR(calib->model.fx(), s.camera.fx(), 0.005 * s.camera.fx());
+// A clean scene plus gross errors: five single corners moved by 5-15 px and
+// one view whose every corner is off by ~3 px of noise.
+struct Corrupted {
+	Scene scene;
+	std::vector<std::pair<int, int>> movedCorners; // (view, k)
+	int noisyView = 7;
+};
 
-	// Without the pass the outliers stay in and inflate the RMS.
-	auto plain = Calibrator().calibrate(s.pattern, s.camera.imageSize, s.views, &err);
-	ASSERT_TRUE(plain);
+Corrupted corruptedScene()
+{
+	Corrupted c{ makeScene(15, 0.2, 17), { { 0, 3 }, { 2, 17 }, { 5, 40 }, { 9, 0 }, { 12, 53 } } };
+	const float shift[][2] = { { 15.0f, 0.0f }, { -5.0f, 6.0f }, { 0.0f, 9.0f }, { 7.0f, -7.0f }, { -12.0f, 4.0f } };
+	for (size_t i = 0; i < c.movedCorners.size(); ++i) {
+		cv::Point2f &p = c.scene.views[c.movedCorners[i].first].imagePoints[c.movedCorners[i].second];
+		p += cv::Point2f(shift[i][0], shift[i][1]);
+	}
+	std::mt19937 rng(5);
+	std::normal_distribution<float> noise(0.0f, 3.0f);
+	for (cv::Point2f &p : c.scene.views[c.noisyView].imagePoints)
+		p += cv::Point2f(noise(rng), noise(rng));
+	return c;
+}
+
+TEST(Calibrator, RobustSolveDropsGrossErrorsByDefault)
+{
+	const Corrupted c = corruptedScene();
+	const Scene &s = c.scene;
+	CalibrationError err;
+	auto calib = Calibrator().calibrate(s.pattern, s.camera.imageSize, s.views, &err);
+	ASSERT_TRUE(calib) << err.message;
+
+	// The noisy view left the fit as a whole, by name; the others are all in.
+	ASSERT_EQ(calib->droppedViews, std::vector<std::string>{ s.views[c.noisyView].name });
+	ASSERT_EQ(calib->viewNames.size(), s.views.size() - 1);
+	ASSERT_EQ(calib->perViewDroppedCorners.size(), calib->viewNames.size());
+	// Each moved corner is reported in its own view, and nothing else is.
+	for (size_t i = 0; i < calib->viewNames.size(); ++i) {
+		std::vector<int> expected;
+		for (const auto &[view, k] : c.movedCorners)
+			if (s.views[view].name == calib->viewNames[i])
+				expected.push_back(k);
+		EXPECT_EQ(calib->perViewDroppedCorners[i], expected) << calib->viewNames[i];
+	}
+	const int total = s.pattern.cornerCount() * static_cast<int>(s.views.size());
+	EXPECT_EQ(calib->outliersDropped, 5 + s.pattern.cornerCount());
+	EXPECT_EQ(calib->cornersUsed, total - calib->outliersDropped);
+	EXPECT_GE(calib->outlierThresholdPx, CalibratorOptions().outlierMinPx);
+	EXPECT_LT(calib->outlierThresholdPx, 5.0);
+	// The RMS is over the corners kept: the clean corners' noise (0.2 px an axis).
+	EXPECT_LT(calib->rms, 0.2 * std::sqrt(2.0) * 1.2);
+	EXPECT_TRUE(calib->summary.usable) << calib->summary.termination;
+	EXPECT_NEAR(calib->model.fx(), s.camera.fx(), 0.001 * s.camera.fx());
+	EXPECT_NEAR(calib->model.fy(), s.camera.fy(), 0.001 * s.camera.fy());
+
+	// With the pass off the errors stay in: a worse fit, further from the truth.
+	CalibratorOptions off;
+	off.outlierSigma = 0.0;
+	auto plain = Calibrator(off).calibrate(s.pattern, s.camera.imageSize, s.views, &err);
+	ASSERT_TRUE(plain) << err.message;
 	EXPECT_EQ(plain->outliersDropped, 0);
-	EXPECT_GT(plain->rms, calib->rms * 1.5);
+	EXPECT_TRUE(plain->droppedViews.empty());
+	EXPECT_EQ(plain->outlierThresholdPx, 0.0);
+	EXPECT_GT(plain->rms, calib->rms * 2.0);
+	EXPECT_GT(std::abs(plain->model.fx() - s.camera.fx()), std::abs(calib->model.fx() - s.camera.fx()));
+}
+
+TEST(Calibrator, RobustSolveLeavesCleanDataAlone)
+{
+	const Scene s = makeScene(15, 0.3, 19);
+	CalibrationError err;
+	auto robust = Calibrator().calibrate(s.pattern, s.camera.imageSize, s.views, &err);
+	ASSERT_TRUE(robust) << err.message;
+	CalibratorOptions off;
+	off.outlierSigma = 0.0;
+	auto plain = Calibrator(off).calibrate(s.pattern, s.camera.imageSize, s.views, &err);
+	ASSERT_TRUE(plain) << err.message;
+
+	EXPECT_EQ(robust->outliersDropped, 0);
+	EXPECT_TRUE(robust->droppedViews.empty());
+	ASSERT_EQ(robust->perViewDroppedCorners.size(), s.views.size());
+	for (const auto &ids : robust->perViewDroppedCorners)
+		EXPECT_TRUE(ids.empty());
+	EXPECT_EQ(robust->cornersUsed, plain->cornersUsed);
+	// Nothing dropped: the very same least-squares solution.
+	EXPECT_EQ(robust->model.params, plain->model.params);
+	EXPECT_EQ(robust->rms, plain->rms);
+	EXPECT_EQ(robust->summary.iterations, plain->summary.iterations);
+}
+
+TEST(Calibrator, OutlierOptionsAreChecked)
+{
+	std::string why;
+	CalibratorOptions o;
+	EXPECT_TRUE(o.isValid(&why)) << why;
+	EXPECT_GT(o.outlierSigma, 0.0); // on by default
+	o.outlierSigma = 0.5;
+	EXPECT_FALSE(o.isValid(&why));
+	o.outlierSigma = 3.0;
+	o.outlierMinPx = -1.0;
+	EXPECT_FALSE(o.isValid(&why));
+	o.outlierMinPx = std::nan("");
+	EXPECT_FALSE(o.isValid(&why));
 }
 
 TEST(Calibrator, FixedParametersStayAtZero)
