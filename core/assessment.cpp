@@ -47,7 +47,7 @@ std::optional<BoardPose> hypotheticalPose(const CameraModel &model, const Patter
 					  double aboutYDeg)
 {
 	cv::Point2d xy;
-	if (!undistortPixel(model, pixel, &xy))
+	if (!model.undistort(pixel, &xy))
 		return std::nullopt;
 	const cv::Vec3d centre(xy.x * distance, xy.y * distance, distance);
 	const double ax = aboutXDeg * M_PI / 180.0, ay = aboutYDeg * M_PI / 180.0;
@@ -149,6 +149,26 @@ std::vector<HypotheticalView> hypotheticalViews(const PatternSpec &pattern, cons
 	return out;
 }
 
+std::vector<HypothesisOutcome> hypothesisOutcomes(const PatternSpec &pattern, const CameraModel &model,
+						  double distance, double tiltDeg, const IntrinsicMatrix &info,
+						  double noiseVariance, const IntrinsicMask &mask,
+						  const ProjectionGrid &grid)
+{
+	std::vector<HypothesisOutcome> out;
+	const std::vector<cv::Point3d> board = pattern.boardPoints();
+	IntrinsicMatrix v, cov;
+	for (const HypotheticalView &h : hypotheticalViews(pattern, model, distance, tiltDeg)) {
+		if (!viewInformation(model, h.pose, board, &v) ||
+		    !covarianceFromInformation(info + v / noiseVariance, mask, &cov))
+			continue;
+		double worst, mean;
+		grid.summary(cov, &worst, &mean);
+		if (std::isfinite(worst) && std::isfinite(mean))
+			out.push_back({ h, worst, mean });
+	}
+	return out;
+}
+
 double guidanceDistance(const PatternSpec &pattern, const Calibration &calib, double requested)
 {
 	double distance = requested > 0.0 ? requested : medianBoardDistance(calib);
@@ -176,23 +196,17 @@ Guidance guideNextView(const PatternSpec &pattern, const Calibration &calib, con
 		return best;
 
 	const double distance = guidanceDistance(pattern, calib, options.guidanceDistance);
-	const std::vector<cv::Point3d> board = pattern.boardPoints();
-	const double noise = pixelNoiseVariance(calib);
-	IntrinsicMatrix v, cov;
-	for (const HypotheticalView &h : hypotheticalViews(pattern, model, distance, options.guidanceTiltDeg)) {
-		if (!viewInformation(model, h.pose, board, &v) || !covarianceFromInformation(info + v / noise, mask, &cov))
-			continue;
-		double worst, mean;
-		grid.summary(cov, &worst, &mean);
-		const double gain = 1.0 - worst / worstNow;
+	for (const HypothesisOutcome &o : hypothesisOutcomes(pattern, model, distance, options.guidanceTiltDeg, info,
+							     pixelNoiseVariance(calib), mask, grid)) {
+		const double gain = 1.0 - o.worstPx / worstNow;
 		if (!best.valid || gain > best.gain) {
 			best.valid = true;
-			best.region = h.region;
-			best.target = h.target;
-			best.tiltAboutXDeg = h.tiltAboutXDeg;
-			best.tiltAboutYDeg = h.tiltAboutYDeg;
+			best.region = o.view.region;
+			best.target = o.view.target;
+			best.tiltAboutXDeg = o.view.tiltAboutXDeg;
+			best.tiltAboutYDeg = o.view.tiltAboutYDeg;
 			best.distance = distance;
-			best.predictedWorstPx = worst;
+			best.predictedWorstPx = o.worstPx;
 			best.gain = gain;
 		}
 	}
@@ -202,6 +216,47 @@ Guidance guideNextView(const PatternSpec &pattern, const Calibration &calib, con
 			    fmt(" (worst uncertainty %.3f -> %.3f px)", worstNow, best.predictedWorstPx);
 	return best;
 }
+
+namespace {
+
+// The kept views' corners (with their poses where the calibration has them).
+void addCoverage(const Calibration &calib, const std::vector<View> &kept, Coverage *coverage)
+{
+	std::map<std::string, const BoardPose *> poses;
+	for (size_t i = 0; i < calib.viewNames.size() && i < calib.poses.size(); i++)
+		poses[calib.viewNames[i]] = &calib.poses[i];
+	for (const auto &v : kept) {
+		if (v.imageSize != calib.model.imageSize)
+			continue;
+		const auto it = poses.find(v.frameName);
+		coverage->add(v.corners, it != poses.end() ? it->second : nullptr);
+	}
+}
+
+// The main stop criterion: the worst uncertainty below the target and, when
+// asked for, the image corners covered. Says what is missing in a->missing.
+bool uncertaintyTargetMet(const StopOptions &options, Assessment *a)
+{
+	bool met = true;
+	if (!a->uncertainty.valid) {
+		a->missing.push_back("no projection uncertainty (no covariance)");
+		met = false;
+	} else if (!(a->uncertainty.worstPx < options.targetUncertaintyPx)) {
+		a->missing.push_back(fmt("worst uncertainty %.3f px > %.3f px at (%.0f, %.0f)", a->uncertainty.worstPx,
+					 options.targetUncertaintyPx, a->uncertainty.worstAt.x,
+					 a->uncertainty.worstAt.y));
+		met = false;
+	}
+	if (options.requireImageCorners) {
+		for (const auto &c : a->coverage.missingImageCorners()) {
+			a->missing.push_back("no corners in the " + c + " of the image");
+			met = false;
+		}
+	}
+	return met;
+}
+
+} // namespace
 
 Assessment assessCalibration(const PatternSpec &pattern, const Calibration &calib, const std::vector<View> &kept,
 			     const StopOptions &options)
@@ -213,15 +268,7 @@ Assessment assessCalibration(const PatternSpec &pattern, const Calibration &cali
 		return a;
 	}
 
-	std::map<std::string, const BoardPose *> poses;
-	for (size_t i = 0; i < calib.viewNames.size() && i < calib.poses.size(); i++)
-		poses[calib.viewNames[i]] = &calib.poses[i];
-	for (const auto &v : kept) {
-		if (v.imageSize != calib.model.imageSize)
-			continue;
-		const auto it = poses.find(v.frameName);
-		a.coverage.add(v.corners, it != poses.end() ? it->second : nullptr);
-	}
+	addCoverage(calib, kept, &a.coverage);
 	a.views = static_cast<int>(kept.size());
 	a.uncertainty = projectionUncertainty(calib, options.uncertainty);
 	if (calib.model.fx() > 0.0 && calib.model.fy() > 0.0)
@@ -251,23 +298,7 @@ Assessment assessCalibration(const PatternSpec &pattern, const Calibration &cali
 		a.missing.push_back(a.warnings.front());
 
 	if (options.targetUncertaintyPx > 0.0) {
-		bool met = enough;
-		if (!a.uncertainty.valid) {
-			a.missing.push_back("no projection uncertainty (no covariance)");
-			met = false;
-		} else if (!(a.uncertainty.worstPx < options.targetUncertaintyPx)) {
-			a.missing.push_back(fmt("worst uncertainty %.3f px > %.3f px at (%.0f, %.0f)",
-						a.uncertainty.worstPx, options.targetUncertaintyPx,
-						a.uncertainty.worstAt.x, a.uncertainty.worstAt.y));
-			met = false;
-		}
-		if (options.requireImageCorners) {
-			for (const auto &c : a.coverage.missingImageCorners()) {
-				a.missing.push_back("no corners in the " + c + " of the image");
-				met = false;
-			}
-		}
-		if (met) {
+		if (uncertaintyTargetMet(options, &a) && enough) {
 			a.done = true;
 			a.stopReason = "uncertainty";
 		}

@@ -115,6 +115,24 @@ struct HypotheticalView {
 std::vector<HypotheticalView> hypotheticalViews(const PatternSpec &pattern, const CameraModel &model, double distance,
 						double tiltDeg);
 
+// What one hypothetical view would leave: the worst and mean 1-sigma
+// projection uncertainty over a grid once its information is added.
+struct HypothesisOutcome {
+	HypotheticalView view;
+	double worstPx = 0.0;
+	double meanPx = 0.0;
+};
+
+// The outcome of each of hypotheticalViews(pattern, model, distance, tiltDeg)
+// added to `info` (the information the intrinsics rest on now) with corner
+// noise variance `noiseVariance`, over `grid`. The guidance and the gate's
+// best-hypothesis gain both rank these; views whose outcome cannot be
+// computed or is not finite are left out.
+std::vector<HypothesisOutcome> hypothesisOutcomes(const PatternSpec &pattern, const CameraModel &model,
+						  double distance, double tiltDeg, const IntrinsicMatrix &info,
+						  double noiseVariance, const IntrinsicMask &mask,
+						  const ProjectionGrid &grid);
+
 // The distance the guidance's views are at: `requested` if > 0, else the
 // calibration's median board distance, else one where the board is a third
 // of the image wide.

@@ -69,7 +69,7 @@ bool projectionDifferences(const CameraModel &a, const CameraModel &b, int cols,
 		for (int c = 0; c < cols; c++) {
 			const cv::Point2d u = gridPixel(a.imageSize, cols, rows, c, r);
 			cv::Point2d xy;
-			if (undistortPixel(a, u, &xy)) {
+			if (a.undistort(u, &xy)) {
 				px.push_back(u);
 				rays.push_back(xy);
 			}

@@ -191,18 +191,10 @@ double PoseGate::bestHypothesisGain(const Calibration &current, const std::vecto
 	}
 	double best = 0.0;
 	const double distance = guidanceDistance(pattern_, current, 0.0);
-	const double noise = pixelNoiseVariance(current);
-	IntrinsicMatrix v, cov;
-	for (const HypotheticalView &h :
-	     hypotheticalViews(pattern_, current.model, distance, options_.hypothesisTiltDeg)) {
-		if (!viewInformation(current.model, h.pose, board_, &v) ||
-		    !covarianceFromInformation(infoNow + v / noise, mask, &cov))
-			continue;
-		double worst, mean;
-		grid.summary(cov, &worst, &mean);
-		if (std::isfinite(worst) && std::isfinite(mean))
-			best = std::max(best, metricGain(options_.metric, worstNow, meanNow, worst, mean));
-	}
+	for (const HypothesisOutcome &o : hypothesisOutcomes(pattern_, current.model, distance,
+							     options_.hypothesisTiltDeg, infoNow,
+							     pixelNoiseVariance(current), mask, grid))
+		best = std::max(best, metricGain(options_.metric, worstNow, meanNow, o.worstPx, o.meanPx));
 	std::lock_guard lock(cacheMutex_);
 	cache_ = { &current, current.rms, current.viewNames.size(), kept.size(), lastId, best };
 	return best;

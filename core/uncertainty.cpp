@@ -239,42 +239,6 @@ bool calibrationCovariance(const Calibration &calib, IntrinsicMatrix *cov)
 	return true;
 }
 
-bool undistortPixel(const CameraModel &model, const cv::Point2d &pixel, cv::Point2d *xy)
-{
-	using Jet2 = ceres::Jet<double, 2>;
-	const auto &p = model.params;
-	if (!(p[CameraModel::Fx] > 0.0) || !(p[CameraModel::Fy] > 0.0))
-		return false;
-	double y = (pixel.y - p[CameraModel::Cy]) / p[CameraModel::Fy];
-	double x = (pixel.x - p[CameraModel::Cx] - p[CameraModel::Skew] * y) / p[CameraModel::Fx];
-	Jet2 intr[kIntrinsics];
-	for (int i = 0; i < kIntrinsics; i++)
-		intr[i] = Jet2(p[i]);
-	for (int it = 0; it < 30; it++) {
-		Jet2 u, v;
-		CameraModel::projectNormalized(intr, Jet2(x, 0), Jet2(y, 1), &u, &v);
-		const double ru = u.a - pixel.x;
-		const double rv = v.a - pixel.y;
-		if (!finite(ru) || !finite(rv))
-			return false;
-		if (std::hypot(ru, rv) < 1e-7) {
-			*xy = { x, y };
-			return true;
-		}
-		Eigen::Matrix2d J;
-		J << u.v[0], u.v[1], v.v[0], v.v[1];
-		const double det = J.determinant();
-		if (!(std::abs(det) > 1e-12))
-			return false;
-		const Eigen::Vector2d step = J.inverse() * Eigen::Vector2d(ru, rv);
-		x -= step[0];
-		y -= step[1];
-		if (std::abs(x) > 10.0 || std::abs(y) > 10.0)
-			return false;
-	}
-	return false;
-}
-
 cv::Point2d gridPixel(cv::Size imageSize, int cols, int rows, int c, int r)
 {
 	return { (c + 0.5) * imageSize.width / std::max(cols, 1) - 0.5,
@@ -327,7 +291,7 @@ ProjectionGrid::ProjectionGrid(const CameraModel &model, int cols, int rows, boo
 		for (int c = 0; c < cols_; c++) {
 			const cv::Point2d px = gridPixel(model.imageSize, cols_, rows_, c, r);
 			cv::Point2d xy;
-			if (!undistortPixel(model, px, &xy))
+			if (!model.undistort(px, &xy))
 				continue;
 			const Jet13 X(xy.x), Y(xy.y), Z(1.0);
 			const Jet13 Xr = X + wy * Z - wz * Y;
@@ -470,8 +434,13 @@ bool currentInformation(const Calibration &calib, const PatternSpec &pattern, co
 		return false;
 
 	IntrinsicMatrix v;
+	auto listed = [](const std::vector<std::string> &names, const std::string &name) {
+		return std::find(names.begin(), names.end(), name) != names.end();
+	};
 	for (const auto &view : kept) {
-		if (std::find(calib.viewNames.begin(), calib.viewNames.end(), view.frameName) != calib.viewNames.end())
+		// Views the calibration used are in its covariance; views its outlier
+		// pass dropped bring no information.
+		if (listed(calib.viewNames, view.frameName) || listed(calib.droppedViews, view.frameName))
 			continue;
 		const auto pose = estimatePose(calib.model, board, view.corners);
 		if (pose && viewInformation(calib.model, *pose, board, &v))

@@ -69,10 +69,6 @@ bool calibrationCovariance(const Calibration &calib, IntrinsicMatrix *cov);
 // the edges, where boards can still reach).
 cv::Point2d gridPixel(cv::Size imageSize, int cols, int rows, int c, int r);
 
-// Inverts the model's distortion: pixel -> normalized (x, y) of its ray, by
-// Gauss-Newton on CameraModel::projectNormalized. False when it does not converge.
-bool undistortPixel(const CameraModel &model, const cv::Point2d &pixel, cv::Point2d *xy);
-
 struct UncertaintyOptions {
 	// Points of the image grid the uncertainty is evaluated at (see gridPixel()). 16x12 resolves the corners well; smaller grids are for
 	// the gate, which evaluates this for every candidate.
@@ -152,8 +148,8 @@ ProjectionUncertainty projectionUncertainty(const Calibration &calib, const Unce
 
 // The information (inverse covariance, noise already divided out) the intrinsics
 // of `calib` rest on, plus that of the kept views the calibration has not used
-// yet (matched by frame name; their poses from estimatePose() under calib's
-// model). From the calibration's covariance; when that is missing or not
+// yet and did not drop as outliers (matched by frame name; their poses from
+// estimatePose() under calib's model). From the calibration's covariance; when that is missing or not
 // invertible, from its views' poses. False when neither gives one.
 bool currentInformation(const Calibration &calib, const PatternSpec &pattern, const std::vector<View> &kept,
 			const IntrinsicMask &mask, IntrinsicMatrix *info);

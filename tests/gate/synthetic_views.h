@@ -45,7 +45,7 @@ inline BoardPose poseAt(const CameraModel &m, const PatternSpec &p, cv::Point2d 
 			double tiltY, double roll = 0.0)
 {
 	cv::Point2d xy;
-	if (!undistortPixel(m, pixel, &xy))
+	if (!m.undistort(pixel, &xy))
 		xy = { (pixel.x - m.cx()) / m.fx(), (pixel.y - m.cy()) / m.fy() };
 	const double ax = tiltX * M_PI / 180.0, ay = tiltY * M_PI / 180.0, az = roll * M_PI / 180.0;
 	const cv::Matx33d Rx(1, 0, 0, 0, std::cos(ax), -std::sin(ax), 0, std::sin(ax), std::cos(ax));
@@ -170,7 +170,7 @@ inline double modelErrorRms(const CameraModel &truth, const CameraModel &est, in
 			const cv::Point2d u((truth.imageSize.width - 1.0) * c / (cols - 1),
 					    (truth.imageSize.height - 1.0) * r / (rows - 1));
 			cv::Point2d xy;
-			if (!undistortPixel(truth, u, &xy))
+			if (!truth.undistort(u, &xy))
 				continue;
 			double pu, pv;
 			CameraModel::projectNormalized(est.params.data(), xy.x, xy.y, &pu, &pv);

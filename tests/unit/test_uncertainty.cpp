@@ -79,7 +79,7 @@ TEST(Uncertainty, UndistortInvertsTheModel)
 			double u, v;
 			CameraModel::projectNormalized(m.params.data(), x, y, &u, &v);
 			cv::Point2d xy;
-			ASSERT_TRUE(undistortPixel(m, { u, v }, &xy)) << x << "," << y;
+			ASSERT_TRUE(m.undistort({ u, v }, &xy)) << x << "," << y;
 			EXPECT_NEAR(xy.x, x, 1e-7);
 			EXPECT_NEAR(xy.y, y, 1e-7);
 		}
@@ -214,6 +214,26 @@ TEST(Uncertainty, MoreAndBetterViewsLowerTheUncertainty)
 	withCorner.push_back(poseReaching(m, p, sx, sy, 0.36, 0, 0));
 	EXPECT_LT(projectionUncertainty(calibrationFrom(m, p, withCorner, 0.1)).worstPx,
 		  projectionUncertainty(calibrationFrom(m, p, withCentre, 0.1)).worstPx);
+}
+
+TEST(Uncertainty, ViewsDroppedAsOutliersBringNoInformation)
+{
+	const CameraModel m = trueCamera();
+	const PatternSpec p = board9x6();
+	const auto poses = spreadPoses(m, p);
+	const std::vector<BoardPose> six(poses.begin(), poses.begin() + 6);
+	Calibration calib = calibrationFrom(m, p, six, 0.1);
+	const IntrinsicMask mask = freeIntrinsics(calib);
+	std::mt19937 rng(3);
+	const std::vector<View> extra = { viewOf(cornersAt(m, p, poses[8], 0.0, &rng), m.imageSize, 100, "extra") };
+
+	IntrinsicMatrix none, with, dropped;
+	ASSERT_TRUE(currentInformation(calib, p, {}, mask, &none));
+	ASSERT_TRUE(currentInformation(calib, p, extra, mask, &with));
+	EXPECT_GT((with - none).norm(), 1e-6 * none.norm()); // a view not solved yet counts
+	calib.droppedViews = { "extra" };
+	ASSERT_TRUE(currentInformation(calib, p, extra, mask, &dropped));
+	EXPECT_EQ(dropped, none); // one the outlier pass dropped does not
 }
 
 TEST(Uncertainty, FixedParametersAndBadCovariances)
