@@ -236,19 +236,13 @@ std::string readString(const YAML::Node &n)
 	return n.as<std::string>();
 }
 
-Calibration parseNode(const YAML::Node &root)
+// Image size, camera matrix and distortion.
+void parseModel(const YAML::Node &root, Calibration *c)
 {
-	if (!root.IsMap())
-		fail("not a YAML map");
-	Calibration c;
-	for (const char *key : { "image_width", "image_height", "camera_matrix", "distortion_coefficients" })
-		if (!root[key])
-			fail(std::string("missing ") + key);
-
 	const int w = root["image_width"].as<int>(), h = root["image_height"].as<int>();
 	if (w <= 0 || h <= 0 || w > 100000 || h > 100000)
 		fail("image size " + std::to_string(w) + "x" + std::to_string(h) + " is out of range");
-	c.model.imageSize = { w, h };
+	c->model.imageSize = { w, h };
 
 	int r = 0, k = 0;
 	const auto K = readMatrix(root["camera_matrix"], "camera_matrix", &r, &k);
@@ -256,7 +250,7 @@ Calibration parseNode(const YAML::Node &root)
 		fail("camera_matrix must be 3x3");
 	if (!(K[0] > 0.0) || !(K[4] > 0.0) || K[3] != 0.0 || K[6] != 0.0 || K[7] != 0.0 || K[8] != 1.0)
 		fail("camera_matrix is not [fx s cx; 0 fy cy; 0 0 1] with fx, fy > 0");
-	auto &p = c.model.params;
+	auto &p = c->model.params;
 	p[CameraModel::Fx] = K[0];
 	p[CameraModel::Skew] = K[1];
 	p[CameraModel::Cx] = K[2];
@@ -274,8 +268,19 @@ Calibration parseNode(const YAML::Node &root)
 	for (size_t i = 0; i < 5 && i < D.size(); ++i)
 		p[dIdx[i]] = D[i];
 
+	if (const auto n = root["skew"]) {
+		const double s = finite(n, "skew");
+		if (s != p[CameraModel::Skew])
+			fail("skew disagrees with camera_matrix");
+	}
+}
+
+// RMS, standard deviations, covariance, per-view figures, poses and views.
+void parseStatistics(const YAML::Node &root, Calibration *c)
+{
+	int r = 0, k = 0;
 	if (const auto n = root["avg_reprojection_error"])
-		c.rms = finite(n, "avg_reprojection_error");
+		c->rms = finite(n, "avg_reprojection_error");
 	if (const auto n = root["std_deviations"]) {
 		const auto s = readMatrix(n, "std_deviations", &r, &k);
 		if (s.size() != 9)
@@ -284,22 +289,17 @@ Calibration parseNode(const YAML::Node &root)
 						   CameraModel::Cy, CameraModel::K1, CameraModel::K2,
 						   CameraModel::P1, CameraModel::P2, CameraModel::K3 };
 		for (int i = 0; i < 9; ++i)
-			c.stddev[idx[i]] = s[i];
-	}
-	if (const auto n = root["skew"]) {
-		const double s = finite(n, "skew");
-		if (s != p[CameraModel::Skew])
-			fail("skew disagrees with camera_matrix");
+			c->stddev[idx[i]] = s[i];
 	}
 	if (const auto n = root["skew_std_deviation"])
-		c.stddev[CameraModel::Skew] = finite(n, "skew_std_deviation");
+		c->stddev[CameraModel::Skew] = finite(n, "skew_std_deviation");
 	if (const auto n = root["intrinsics_covariance"]) {
-		c.covariance = readMatrix(n, "intrinsics_covariance", &r, &k);
+		c->covariance = readMatrix(n, "intrinsics_covariance", &r, &k);
 		if (r != CameraModel::kIntrinsicCount || k != CameraModel::kIntrinsicCount)
 			fail("intrinsics_covariance must be 10x10");
 	}
 	if (const auto n = root["per_view_reprojection_errors"]) {
-		c.perViewRms = readMatrix(n, "per_view_reprojection_errors", &r, &k);
+		c->perViewRms = readMatrix(n, "per_view_reprojection_errors", &r, &k);
 		if (std::min(r, k) > 1)
 			fail("per_view_reprojection_errors must be a vector");
 	}
@@ -308,46 +308,56 @@ Calibration parseNode(const YAML::Node &root)
 		if (k != 6)
 			fail("extrinsic_parameters must be Nx6 (rvec, tvec)");
 		for (int v = 0; v < r; ++v)
-			c.poses.push_back({ cv::Vec3d(e[v * 6], e[v * 6 + 1], e[v * 6 + 2]),
+			c->poses.push_back({ cv::Vec3d(e[v * 6], e[v * 6 + 1], e[v * 6 + 2]),
 					    cv::Vec3d(e[v * 6 + 3], e[v * 6 + 4], e[v * 6 + 5]) });
 	}
 	if (const auto n = root["views"]) {
 		if (!n.IsSequence() || n.size() > kMaxViews)
 			fail("views must be a sequence of frame names");
 		for (const auto &v : n)
-			c.viewNames.push_back(readString(v));
+			c->viewNames.push_back(readString(v));
 	}
 
+	if (const auto n = root["corners_used"])
+		c->cornersUsed = n.as<int>();
+	if (const auto n = root["outliers_dropped"])
+		c->outliersDropped = n.as<int>();
+}
+
+// The board: our pattern spec, or OpenCV's board_width/board_height.
+void parsePattern(const YAML::Node &root, Calibration *c)
+{
 	if (const auto n = root["pattern"]) {
 		std::string err;
 		const auto spec = PatternSpec::parse(readString(n), &err);
 		if (!spec)
 			fail(err);
-		c.pattern = *spec;
+		c->pattern = *spec;
 		// The spec string rounds the square size; the number has it in full.
 		if (root["square_size"]) {
-			c.pattern.squareSize = finite(root["square_size"], "square_size");
-			if (!(c.pattern.squareSize > 0.0))
+			c->pattern.squareSize = finite(root["square_size"], "square_size");
+			if (!(c->pattern.squareSize > 0.0))
 				fail("square_size must be > 0");
 		}
 	} else if (root["board_width"] && root["board_height"]) {
-		c.pattern.cols = root["board_width"].as<int>();
-		c.pattern.rows = root["board_height"].as<int>();
-		c.pattern.squareSize = root["square_size"] ? finite(root["square_size"], "square_size") : 1.0;
-		if (c.pattern.cols < 2 || c.pattern.rows < 2 || c.pattern.cols > 100 || c.pattern.rows > 100 ||
-		    !(c.pattern.squareSize > 0.0))
+		c->pattern.cols = root["board_width"].as<int>();
+		c->pattern.rows = root["board_height"].as<int>();
+		c->pattern.squareSize = root["square_size"] ? finite(root["square_size"], "square_size") : 1.0;
+		if (c->pattern.cols < 2 || c->pattern.rows < 2 || c->pattern.cols > 100 || c->pattern.rows > 100 ||
+		    !(c->pattern.squareSize > 0.0))
 			fail("board_width/board_height/square_size out of range");
 	}
 
-	if (const auto n = root["corners_used"])
-		c.cornersUsed = n.as<int>();
-	if (const auto n = root["outliers_dropped"])
-		c.outliersDropped = n.as<int>();
+}
+
+// The solver summary and the provenance.
+void parseSolver(const YAML::Node &root, Calibration *c)
+{
 	auto flag = [&](const char *key, bool *out) {
 		if (const auto n = root[key])
 			*out = n.as<int>() != 0;
 	};
-	auto &s = c.summary;
+	auto &s = c->summary;
 	flag("solver_run", &s.run);
 	flag("solver_converged", &s.converged);
 	flag("solver_usable", &s.usable);
@@ -367,8 +377,22 @@ Calibration parseNode(const YAML::Node &root)
 		if (!n.IsMap())
 			fail("provenance must be a map");
 		for (const auto &kv : n)
-			c.provenance[kv.first.as<std::string>()] = kv.second.as<std::string>();
+			c->provenance[kv.first.as<std::string>()] = kv.second.as<std::string>();
 	}
+}
+
+Calibration parseNode(const YAML::Node &root)
+{
+	if (!root.IsMap())
+		fail("not a YAML map");
+	for (const char *key : { "image_width", "image_height", "camera_matrix", "distortion_coefficients" })
+		if (!root[key])
+			fail(std::string("missing ") + key);
+	Calibration c;
+	parseModel(root, &c);
+	parseStatistics(root, &c);
+	parsePattern(root, &c);
+	parseSolver(root, &c);
 	return c;
 }
 

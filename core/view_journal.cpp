@@ -6,6 +6,7 @@
 #include <cfloat>
 #include <cmath>
 #include <cstring>
+#include <optional>
 #include <fcntl.h>
 #include <sys/file.h>
 #include <sys/stat.h>
@@ -201,6 +202,98 @@ bool allZero(std::string_view s)
 	return std::all_of(s.begin(), s.end(), [](char c) { return c == 0; });
 }
 
+// True when `data` starts with a good header; otherwise says what it is.
+bool checkHeader(std::string_view data, ViewJournal::LoadReport *r)
+{
+	if (data.size() >= kHeaderBytes && data.substr(0, kHeaderBytes) == kMagic)
+		return true;
+	if (data.size() < kHeaderBytes && kMagic.substr(0, data.size()) == data) {
+		if (!data.empty()) {
+			r->tornTail = true;
+			appendWarning(r, "torn journal header dropped");
+		}
+	} else {
+		r->corrupt = true;
+		appendWarning(r, "not a view journal (bad header)");
+	}
+	return false;
+}
+
+// The payload of the record at *pos when its framing and checksum are good
+// (*pos then moves past it); nothing, with the reason in *r, where the replay
+// must stop.
+std::optional<std::string_view> nextRecord(std::string_view data, size_t *pos, ViewJournal::LoadReport *r)
+{
+	const size_t at = *pos;
+	const size_t remaining = data.size() - at;
+	if (remaining < 8) {
+		r->tornTail = true;
+		appendWarning(r, "torn record header at offset " + std::to_string(at) + " dropped");
+		return std::nullopt;
+	}
+	const uint32_t len = readLe32(data.data() + at);
+	const uint32_t crc = readLe32(data.data() + at + 4);
+	const size_t body = remaining - 8;
+	if (len == 0 && allZero(data.substr(at))) {
+		r->tornTail = true;
+		appendWarning(r, "zero-filled tail at offset " + std::to_string(at) + " dropped");
+		return std::nullopt;
+	}
+	if (len > body) {
+		r->tornTail = true;
+		appendWarning(r, "torn record at offset " + std::to_string(at) + " dropped (" + std::to_string(body) +
+					 " of " + std::to_string(len) + " bytes)");
+		return std::nullopt;
+	}
+	if (len == 0 || len > ViewJournal::kMaxRecordBytes || crc32(data.substr(at + 8, len)) != crc) {
+		if (len == body) {
+			r->tornTail = true;
+			appendWarning(r, "corrupt last record at offset " + std::to_string(at) + " dropped");
+		} else {
+			r->corrupt = true;
+			appendWarning(r, "corrupt record at offset " + std::to_string(at) + "; it and the " +
+						 std::to_string(body - len) + " bytes after it were dropped");
+		}
+		return std::nullopt;
+	}
+	*pos = at + 8 + len;
+	return data.substr(at + 8, len);
+}
+
+// Applies one well-framed record to *views. False when its payload cannot be
+// used (the replay skips it and carries on).
+bool applyRecord(std::string_view payload, std::vector<View> *views, ViewJournal::LoadReport *r)
+{
+	nlohmann::json j;
+	if (payload.front() == '{')
+		j = nlohmann::json::parse(payload.begin(), payload.end(), nullptr, false);
+	const nlohmann::json *type = j.is_object() && j.contains("t") ? &j["t"] : nullptr;
+	if (!type || !type->is_string())
+		return false;
+	const std::string &t = type->get_ref<const std::string &>();
+	if (t == "view") {
+		View v;
+		if (!parseView(j, &v))
+			return false;
+		r->lastViewId = std::max(r->lastViewId, v.id);
+		auto same = std::find_if(views->begin(), views->end(), [&](const View &o) { return o.id == v.id; });
+		if (same != views->end())
+			*same = std::move(v);
+		else
+			views->push_back(std::move(v));
+	} else if (t == "discard") {
+		uint64_t id = 0;
+		if (!getUnsigned(j, "id", &id, true))
+			return false;
+		std::erase_if(*views, [&](const View &o) { return o.id == id; });
+	} else if (t == "reset") {
+		views->clear();
+	} else {
+		return false;
+	}
+	return true;
+}
+
 } // namespace
 
 std::vector<View> ViewJournal::replay(std::string_view data, LoadReport *report)
@@ -209,103 +302,22 @@ std::vector<View> ViewJournal::replay(std::string_view data, LoadReport *report)
 	LoadReport &r = report ? *report : local;
 	r = LoadReport{};
 	std::vector<View> views;
-
-	if (data.size() < kHeaderBytes) {
-		if (!data.empty()) {
-			if (kMagic.substr(0, data.size()) == data) {
-				r.tornTail = true;
-				appendWarning(&r, "torn journal header dropped");
-			} else {
-				r.corrupt = true;
-				appendWarning(&r, "not a view journal (bad header)");
-			}
-		}
+	if (!checkHeader(data, &r))
 		return views;
-	}
-	if (data.substr(0, kHeaderBytes) != kMagic) {
-		r.corrupt = true;
-		appendWarning(&r, "not a view journal (bad header)");
-		return views;
-	}
 
 	size_t pos = kHeaderBytes;
 	r.goodBytes = pos;
 	size_t skipped = 0;
 	while (pos < data.size()) {
-		const size_t remaining = data.size() - pos;
-		if (remaining < 8) {
-			r.tornTail = true;
-			appendWarning(&r, "torn record header at offset " + std::to_string(pos) + " dropped");
+		const auto payload = nextRecord(data, &pos, &r);
+		if (!payload)
 			break;
-		}
-		const uint32_t len = readLe32(data.data() + pos);
-		const uint32_t crc = readLe32(data.data() + pos + 4);
-		const size_t body = remaining - 8;
-		if (len == 0 && allZero(data.substr(pos))) {
-			r.tornTail = true;
-			appendWarning(&r, "zero-filled tail at offset " + std::to_string(pos) + " dropped");
-			break;
-		}
-		if (len > body) {
-			r.tornTail = true;
-			appendWarning(&r, "torn record at offset " + std::to_string(pos) + " dropped (" +
-						  std::to_string(body) + " of " + std::to_string(len) + " bytes)");
-			break;
-		}
-		const bool last = len == body;
-		if (len == 0 || len > kMaxRecordBytes || crc32(data.substr(pos + 8, len)) != crc) {
-			if (last) {
-				r.tornTail = true;
-				appendWarning(&r, "corrupt last record at offset " + std::to_string(pos) + " dropped");
-			} else {
-				r.corrupt = true;
-				appendWarning(&r, "corrupt record at offset " + std::to_string(pos) +
-							  "; it and the " + std::to_string(body - len) +
-							  " bytes after it were dropped");
-			}
-			break;
-		}
-
 		// Framing and checksum are good from here on: a payload we cannot use is
 		// skipped and the replay carries on with the next record.
-		const std::string_view payload = data.substr(pos + 8, len);
-		pos += 8 + len;
 		r.goodBytes = pos;
 		r.records++;
-
-		nlohmann::json j;
-		if (payload.front() == '{')
-			j = nlohmann::json::parse(payload.begin(), payload.end(), nullptr, false);
-		const nlohmann::json *type = j.is_object() && j.contains("t") ? &j["t"] : nullptr;
-		if (!type || !type->is_string()) {
+		if (!applyRecord(*payload, &views, &r))
 			skipped++;
-			continue;
-		}
-		const std::string &t = type->get_ref<const std::string &>();
-		if (t == "view") {
-			View v;
-			if (!parseView(j, &v)) {
-				skipped++;
-				continue;
-			}
-			r.lastViewId = std::max(r.lastViewId, v.id);
-			auto same = std::find_if(views.begin(), views.end(), [&](const View &o) { return o.id == v.id; });
-			if (same != views.end())
-				*same = std::move(v);
-			else
-				views.push_back(std::move(v));
-		} else if (t == "discard") {
-			uint64_t id = 0;
-			if (!getUnsigned(j, "id", &id, true)) {
-				skipped++;
-				continue;
-			}
-			std::erase_if(views, [&](const View &o) { return o.id == id; });
-		} else if (t == "reset") {
-			views.clear();
-		} else {
-			skipped++;
-		}
 	}
 	if (skipped)
 		appendWarning(&r, std::to_string(skipped) + " unreadable record(s) skipped");

@@ -41,24 +41,17 @@ std::optional<cv::Matx33d> fail(std::string *error, const std::string &why)
 	return std::nullopt;
 }
 
-} // namespace
-
-std::optional<cv::Matx33d> zhangIntrinsics(const std::vector<cv::Matx33d> &homographies, bool fixSkew,
-					   std::string *error)
+// Pixel coordinates make the entries of H span many orders of magnitude.
+// The system is conditioned with N = diag(1/s, 1/s, 1), s the typical image
+// coordinate of the board origins: K' = N K is estimated from N H. Returns s,
+// or 0 when a homography is not finite.
+double conditioningScale(const std::vector<cv::Matx33d> &homographies)
 {
-	const size_t minViews = fixSkew ? 2 : 3;
-	if (homographies.size() < minViews)
-		return fail(error, "the closed form needs at least " + std::to_string(minViews) + " views, got " +
-					   std::to_string(homographies.size()));
-
-	// Pixel coordinates make the entries of H span many orders of magnitude.
-	// Condition the system with N = diag(1/s, 1/s, 1), s the typical image
-	// coordinate of the board origins: K' = N K is estimated from N H.
 	std::vector<double> mags;
 	for (const auto &Hc : homographies) {
 		const Eigen::Matrix3d H = toEigen(Hc);
 		if (!H.allFinite())
-			return fail(error, "non-finite homography");
+			return 0.0;
 		if (std::abs(H(2, 2)) > 0.0)
 			mags.push_back(std::max(std::abs(H(0, 2) / H(2, 2)), std::abs(H(1, 2) / H(2, 2))));
 	}
@@ -69,6 +62,41 @@ std::optional<cv::Matx33d> zhangIntrinsics(const std::vector<cv::Matx33d> &homog
 	}
 	if (!std::isfinite(s) || s < 1e-6)
 		s = 1.0;
+	return s;
+}
+
+// K from b = (B11, B12, B22, B13, B23, B33), B = K^-T K^-1 up to scale
+// (Zhang's appendix B).
+Eigen::Matrix3d intrinsicsFromB(const Eigen::Matrix<double, 6, 1> &b, bool fixSkew)
+{
+	const double B11 = b(0), B12 = b(1), B22 = b(2), B13 = b(3), B23 = b(4), B33 = b(5);
+	const double den = B11 * B22 - B12 * B12;
+	const double v0 = (B12 * B13 - B11 * B23) / den;
+	const double lambda = B33 - (B13 * B13 + v0 * (B12 * B13 - B11 * B23)) / B11;
+	const double alpha = std::sqrt(lambda / B11);
+	const double beta = std::sqrt(lambda * B11 / den);
+	const double gamma = fixSkew ? 0.0 : -B12 * alpha * alpha * beta / lambda;
+	const double u0 = gamma * v0 / beta - B13 * alpha * alpha / lambda;
+	Eigen::Matrix3d Kn;
+	Kn << alpha, gamma, u0,
+	      0.0, beta, v0,
+	      0.0, 0.0, 1.0;
+	return Kn;
+}
+
+} // namespace
+
+std::optional<cv::Matx33d> zhangIntrinsics(const std::vector<cv::Matx33d> &homographies, bool fixSkew,
+					   std::string *error)
+{
+	const size_t minViews = fixSkew ? 2 : 3;
+	if (homographies.size() < minViews)
+		return fail(error, "the closed form needs at least " + std::to_string(minViews) + " views, got " +
+					   std::to_string(homographies.size()));
+
+	const double s = conditioningScale(homographies);
+	if (!(s > 0.0))
+		return fail(error, "non-finite homography");
 	const Eigen::Matrix3d N = Eigen::Vector3d(1.0 / s, 1.0 / s, 1.0).asDiagonal();
 
 	const int rows = 2 * static_cast<int>(homographies.size()) + (fixSkew ? 1 : 0);
@@ -109,20 +137,7 @@ std::optional<cv::Matx33d> zhangIntrinsics(const std::vector<cv::Matx33d> &homog
 		return fail(error, "B = K^-T K^-1 is not positive definite (views too close to parallel or noise "
 				   "dominates)");
 
-	// Zhang's appendix B.
-	const double B11 = b(0), B12 = b(1), B22 = b(2), B13 = b(3), B23 = b(4), B33 = b(5);
-	const double den = B11 * B22 - B12 * B12;
-	const double v0 = (B12 * B13 - B11 * B23) / den;
-	const double lambda = B33 - (B13 * B13 + v0 * (B12 * B13 - B11 * B23)) / B11;
-	const double alpha = std::sqrt(lambda / B11);
-	const double beta = std::sqrt(lambda * B11 / den);
-	const double gamma = fixSkew ? 0.0 : -B12 * alpha * alpha * beta / lambda;
-	const double u0 = gamma * v0 / beta - B13 * alpha * alpha / lambda;
-
-	Eigen::Matrix3d Kn;
-	Kn << alpha, gamma, u0,
-	      0.0, beta, v0,
-	      0.0, 0.0, 1.0;
+	const Eigen::Matrix3d Kn = intrinsicsFromB(b, fixSkew);
 	const Eigen::Matrix3d K = N.inverse() * Kn;
 	if (!K.allFinite() || !(K(0, 0) > 0.0) || !(K(1, 1) > 0.0))
 		return fail(error, "closed-form K is not finite or has non-positive focal lengths");
