@@ -44,4 +44,12 @@ bool parseUriQuery(const std::string &query, std::vector<std::pair<std::string, 
 	return true;
 }
 
+bool splitUri(const std::string &rest, std::string *path, std::vector<std::pair<std::string, std::string>> *items,
+	      std::string *error)
+{
+	const size_t q = rest.find('?');
+	*path = rest.substr(0, q);
+	return parseUriQuery(q == std::string::npos ? "" : rest.substr(q + 1), items, error);
+}
+
 } // namespace calibd

@@ -15,4 +15,9 @@ std::string percentDecode(const std::string &s);
 bool parseUriQuery(const std::string &query, std::vector<std::pair<std::string, std::string>> *items,
 		   std::string *error);
 
+// Splits a source URI's part after the scheme ("/dev/video0?width=1280") at its
+// first '?' into the path and the parsed query items (parseUriQuery()).
+bool splitUri(const std::string &rest, std::string *path, std::vector<std::pair<std::string, std::string>> *items,
+	      std::string *error);
+
 } // namespace calibd

@@ -82,13 +82,12 @@ std::optional<LibcameraOptions> LibcameraOptions::parse(const std::string &rest,
 		return std::nullopt;
 	};
 	LibcameraOptions o;
-	const size_t q = rest.find('?');
-	o.camera = rest.substr(0, q);
-	if (o.camera.empty())
-		return fail("no camera (want an id or an index, e.g. libcamera:0)");
 	std::vector<std::pair<std::string, std::string>> items;
 	std::string why;
-	if (!parseUriQuery(q == std::string::npos ? "" : rest.substr(q + 1), &items, &why))
+	const bool parsed = splitUri(rest, &o.camera, &items, &why);
+	if (o.camera.empty())
+		return fail("no camera (want an id or an index, e.g. libcamera:0)");
+	if (!parsed)
 		return fail(why);
 	for (const auto &[key, value] : items) {
 		if (key == "width") {
@@ -156,11 +155,36 @@ int LibcameraSource::open()
 	if (camera_)
 		return 0;
 	lastError_.clear();
+	if (int r = findCamera(); r < 0)
+		return r;
+	auto bail = [&](int r) {
+		close();
+		return r;
+	};
+	if (int r = camera_->acquire(); r < 0)
+		return bail(fail(r, "libcamera: camera '" + camera_->id() + "' is busy (" + std::strerror(-r) + ")"));
+	acquired_ = true;
+	if (int r = configureStream(); r < 0)
+		return bail(r);
+	takeStreamFormat(config_->at(0));
+
+	allocator_ = std::make_unique<libcamera::FrameBufferAllocator>(camera_);
+	if (int r = allocator_->allocate(stream_); r < 0)
+		return bail(fail(r, "libcamera: allocating buffers for '" + camera_->id() + "' failed: " +
+					    std::strerror(-r)));
+	if (int r = mapBuffers(); r < 0)
+		return bail(r);
+	manager_->cameraRemoved.connect(this, &LibcameraSource::cameraRemoved);
+	spdlog::info("libcamera: opened {}", describe());
+	return 0;
+}
+
+int LibcameraSource::findCamera()
+{
 	std::string why;
 	manager_ = acquireManager(&why);
 	if (!manager_)
 		return fail(-ENODEV, why);
-
 	std::shared_ptr<libcamera::Camera> cam = manager_->get(options_.camera);
 	if (!cam) {
 		// Camera references must be gone before the manager can stop.
@@ -176,18 +200,15 @@ int LibcameraSource::open()
 		}
 	}
 	camera_ = std::move(cam);
-	auto bail = [&](int r) {
-		close();
-		return r;
-	};
-	if (int r = camera_->acquire(); r < 0)
-		return bail(fail(r, "libcamera: camera '" + camera_->id() + "' is busy (" + std::strerror(-r) + ")"));
-	acquired_ = true;
+	return 0;
+}
 
+int LibcameraSource::configureStream()
+{
 	config_ = camera_->generateConfiguration(
 		{ options_.videoRole ? libcamera::StreamRole::VideoRecording : libcamera::StreamRole::Viewfinder });
 	if (!config_ || config_->size() != 1)
-		return bail(fail(-EINVAL, "libcamera: camera '" + camera_->id() + "' gave no configuration"));
+		return fail(-EINVAL, "libcamera: camera '" + camera_->id() + "' gave no configuration");
 	libcamera::StreamConfiguration &sc = config_->at(0);
 	const auto offered = sc.formats().pixelformats();
 	auto offeredText = [&] {
@@ -200,8 +221,8 @@ int LibcameraSource::open()
 	if (!options_.format.empty()) {
 		sc.pixelFormat = libcamera::PixelFormat::fromString(options_.format);
 		if (std::find(offered.begin(), offered.end(), sc.pixelFormat) == offered.end())
-			return bail(fail(-EINVAL, "libcamera: camera '" + camera_->id() + "' does not offer " +
-							  options_.format + "; it offers: " + offeredText()));
+			return fail(-EINVAL, "libcamera: camera '" + camera_->id() + "' does not offer " +
+						     options_.format + "; it offers: " + offeredText());
 	} else if (!supported(sc.pixelFormat)) {
 		for (const auto &pf : offered)
 			if (supported(pf)) {
@@ -215,19 +236,24 @@ int LibcameraSource::open()
 	const libcamera::Size askedSize = sc.size;
 	const auto status = config_->validate();
 	if (status == libcamera::CameraConfiguration::Invalid)
-		return bail(fail(-EINVAL, "libcamera: camera '" + camera_->id() + "' rejects " + askedFormat.toString() +
-						  " " + askedSize.toString() + "; it offers: " + offeredText()));
+		return fail(-EINVAL, "libcamera: camera '" + camera_->id() + "' rejects " + askedFormat.toString() + " " +
+					     askedSize.toString() + "; it offers: " + offeredText());
 	if (status == libcamera::CameraConfiguration::Adjusted &&
 	    ((options_.width && sc.size != askedSize) || (!options_.format.empty() && sc.pixelFormat != askedFormat)))
-		return bail(fail(-EINVAL, "libcamera: camera '" + camera_->id() + "' cannot do " +
-						  askedFormat.toString() + " " + askedSize.toString() + " (would use " +
-						  sc.toString() + "); it offers: " + offeredText()));
+		return fail(-EINVAL, "libcamera: camera '" + camera_->id() + "' cannot do " + askedFormat.toString() +
+					     " " + askedSize.toString() + " (would use " + sc.toString() +
+					     "); it offers: " + offeredText());
 	if (!supported(sc.pixelFormat))
-		return bail(fail(-EINVAL, "libcamera: camera '" + camera_->id() + "' offers no format calibd converts "
-								       "to grey; it offers: " + offeredText()));
+		return fail(-EINVAL, "libcamera: camera '" + camera_->id() +
+					     "' offers no format calibd converts to grey; it offers: " + offeredText());
 	if (int r = camera_->configure(config_.get()); r < 0)
-		return bail(fail(r, "libcamera: configuring '" + camera_->id() + "' as " + sc.toString() +
-					    " failed: " + std::strerror(-r)));
+		return fail(r, "libcamera: configuring '" + camera_->id() + "' as " + sc.toString() +
+				       " failed: " + std::strerror(-r));
+	return 0;
+}
+
+void LibcameraSource::takeStreamFormat(const libcamera::StreamConfiguration &sc)
+{
 	stream_ = sc.stream();
 	width_ = sc.size.width;
 	height_ = sc.size.height;
@@ -241,16 +267,6 @@ int LibcameraSource::open()
 		       : sc.pixelFormat == formats::NV12   ? calibd::PixelFormat::NV12
 							   : calibd::PixelFormat::Grey;
 	grey_.create(static_cast<int>(height_), static_cast<int>(width_), CV_8UC1);
-
-	allocator_ = std::make_unique<FrameBufferAllocator>(camera_);
-	if (int r = allocator_->allocate(stream_); r < 0)
-		return bail(fail(r, "libcamera: allocating buffers for '" + camera_->id() + "' failed: " +
-					    std::strerror(-r)));
-	if (int r = mapBuffers(); r < 0)
-		return bail(r);
-	manager_->cameraRemoved.connect(this, &LibcameraSource::cameraRemoved);
-	spdlog::info("libcamera: opened {}", describe());
-	return 0;
 }
 
 int LibcameraSource::mapBuffers()

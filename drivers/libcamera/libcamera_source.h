@@ -21,6 +21,7 @@ class CameraManager;
 class FrameBufferAllocator;
 class Request;
 class Stream;
+struct StreamConfiguration;
 } // namespace libcamera
 
 namespace calibd {
@@ -74,6 +75,11 @@ private:
 
 	int fail(int err, const std::string &message);
 	int mapBuffers();
+	// The parts of open(): find the camera (camera_ set), choose, validate and
+	// apply its stream configuration (config_ set), take its figures.
+	int findCamera();
+	int configureStream();
+	void takeStreamFormat(const libcamera::StreamConfiguration &sc);
 	void unmapBuffers();
 	void requestComplete(libcamera::Request *request);
 	void cameraRemoved(std::shared_ptr<libcamera::Camera> camera);

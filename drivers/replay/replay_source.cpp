@@ -1,6 +1,7 @@
 #include "replay_source.h"
 
 #include "image_file.h"
+#include "uri_query.h"
 
 #include <algorithm>
 #include <cctype>
@@ -143,6 +144,18 @@ void splitQuery(const std::string &rest, std::string *path, std::string *query)
 	query->clear();
 }
 
+// The video file at `path` through FFmpeg; nullptr when it cannot be opened.
+std::unique_ptr<cv::VideoCapture> openVideo(const std::string &path)
+{
+	auto video = std::make_unique<cv::VideoCapture>();
+	try {
+		if (video->open(path, cv::CAP_FFMPEG))
+			return video;
+	} catch (const cv::Exception &) {
+	}
+	return nullptr;
+}
+
 } // namespace
 
 std::unique_ptr<FrameSource> ReplaySource::create(const std::string &rest, std::string *error)
@@ -156,94 +169,114 @@ std::unique_ptr<FrameSource> ReplaySource::create(const std::string &rest, std::
 	auto src = std::make_unique<ReplaySource>(Key{});
 	src->uri_ = "replay:" + rest;
 
-	std::string path, query;
+	std::string path, query, why;
 	splitQuery(rest, &path, &query);
 	if (path.empty())
 		return fail("no path given (expected replay:<directory | glob | video file>[?fps=N][&loop=1][&realtime=0])");
-
-	size_t start = 0;
-	while (!query.empty() && start <= query.size()) {
-		const auto amp = query.find('&', start);
-		const std::string item = query.substr(start, amp == std::string::npos ? std::string::npos : amp - start);
-		const auto eq = item.find('=');
-		const std::string key = item.substr(0, eq), value = item.substr(eq + 1);
-		if (key == "fps") {
-			char *end = nullptr;
-			errno = 0;
-			const double v = std::strtod(value.c_str(), &end);
-			if (value.empty() || errno || *end || !std::isfinite(v) || v <= 0.0 || v > 1000.0)
-				return fail("fps '" + value + "' must be a number > 0 and <= 1000");
-			src->fps_ = v;
-		} else if (key == "loop" || key == "realtime") {
-			bool *flag = key == "loop" ? &src->loop_ : &src->realtime_;
-			if (value == "1" || value == "true" || value == "yes")
-				*flag = true;
-			else if (value == "0" || value == "false" || value == "no")
-				*flag = false;
-			else
-				return fail(key + " '" + value + "' must be 0 or 1");
-		} else {
-			return fail("unknown option '" + key + "' (known: fps, loop, realtime)");
-		}
-		if (amp == std::string::npos)
-			break;
-		start = amp + 1;
-	}
-
+	if (!src->parseOptions(query, &why))
+		return fail(why);
 	struct stat st{};
 	if (::stat(path.c_str(), &st) == 0) {
-		src->canonical_ = canonicalPath(path);
-		if (S_ISDIR(st.st_mode)) {
-			std::error_code ec;
-			fs::directory_iterator it(path, ec);
-			if (ec)
-				return fail("cannot list directory: " + ec.message());
-			for (const auto &entry : it) {
-				const std::string p = entry.path().string();
-				if (hasImageExtension(p) && isRegularFile(p))
-					src->files_.push_back(p);
-			}
-			if (src->files_.empty())
-				return fail("directory has no image files (png, jpg, bmp, tif, pgm, ppm, webp, ...)");
-		} else if (S_ISREG(st.st_mode) && hasImageExtension(path)) {
-			src->files_.push_back(path);
-		} else if (S_ISREG(st.st_mode)) {
-			src->isVideoFile_ = true;
-			src->video_ = std::make_unique<cv::VideoCapture>();
-			bool opened = false;
-			try {
-				opened = src->video_->open(path, cv::CAP_FFMPEG);
-			} catch (const cv::Exception &) {
-				opened = false;
-			}
-			if (!opened)
-				return fail("not an image and cannot be opened as a video file");
-		} else {
-			return fail("not a directory, an image or a video file");
-		}
+		if (!src->openPath(path, st, &why))
+			return fail(why);
 	} else if (hasGlobChars(path)) {
-		glob_t g{};
-		const int rc = ::glob(path.c_str(), GLOB_NOSORT, nullptr, &g);
-		if (rc == 0)
-			for (size_t i = 0; i < g.gl_pathc; ++i)
-				if (isRegularFile(g.gl_pathv[i]))
-					src->files_.push_back(g.gl_pathv[i]);
-		globfree(&g);
-		if (rc != 0 && rc != GLOB_NOMATCH)
-			return fail(rc == GLOB_NOSPACE ? "glob ran out of memory" : "glob failed (read error)");
-		if (src->files_.empty())
-			return fail("the pattern matches no files");
-		const fs::path pattern(path);
-		const std::string dir = pattern.has_parent_path() ? pattern.parent_path().string() : ".";
-		src->canonical_ = hasGlobChars(dir) ? path : canonicalPath(dir) + "/" + pattern.filename().string();
+		if (!src->openGlob(path, &why))
+			return fail(why);
 	} else {
 		return fail(std::string("cannot access path: ") + std::strerror(errno));
 	}
-
 	if (!src->realtime_ && !(src->fps_ > 0.0))
 		return fail("realtime=0 needs fps=N (the frame rate the timestamps are made at)");
 	sortNatural(&src->files_);
 	return src;
+}
+
+bool ReplaySource::parseOptions(const std::string &query, std::string *why)
+{
+	std::vector<std::pair<std::string, std::string>> items;
+	if (!parseUriQuery(query, &items, why))
+		return false;
+	for (const auto &[key, value] : items) {
+		if (key == "fps") {
+			char *end = nullptr;
+			errno = 0;
+			const double v = std::strtod(value.c_str(), &end);
+			if (value.empty() || errno || *end || !std::isfinite(v) || v <= 0.0 || v > 1000.0) {
+				*why = "fps '" + value + "' must be a number > 0 and <= 1000";
+				return false;
+			}
+			fps_ = v;
+		} else if (key == "loop" || key == "realtime") {
+			bool *flag = key == "loop" ? &loop_ : &realtime_;
+			if (value == "1" || value == "true" || value == "yes") {
+				*flag = true;
+			} else if (value == "0" || value == "false" || value == "no") {
+				*flag = false;
+			} else {
+				*why = key + " '" + value + "' must be 0 or 1";
+				return false;
+			}
+		} else {
+			*why = "unknown option '" + key + "' (known: fps, loop, realtime)";
+			return false;
+		}
+	}
+	return true;
+}
+
+bool ReplaySource::openPath(const std::string &path, const struct stat &st, std::string *why)
+{
+	canonical_ = canonicalPath(path);
+	if (S_ISDIR(st.st_mode)) {
+		std::error_code ec;
+		fs::directory_iterator it(path, ec);
+		if (ec) {
+			*why = "cannot list directory: " + ec.message();
+			return false;
+		}
+		for (const auto &entry : it) {
+			const std::string p = entry.path().string();
+			if (hasImageExtension(p) && isRegularFile(p))
+				files_.push_back(p);
+		}
+		*why = "directory has no image files (png, jpg, bmp, tif, pgm, ppm, webp, ...)";
+		return !files_.empty();
+	}
+	if (S_ISREG(st.st_mode) && hasImageExtension(path)) {
+		files_.push_back(path);
+		return true;
+	}
+	if (!S_ISREG(st.st_mode)) {
+		*why = "not a directory, an image or a video file";
+		return false;
+	}
+	isVideoFile_ = true;
+	video_ = openVideo(path);
+	*why = "not an image and cannot be opened as a video file";
+	return video_ != nullptr;
+}
+
+bool ReplaySource::openGlob(const std::string &pattern, std::string *why)
+{
+	glob_t g{};
+	const int rc = ::glob(pattern.c_str(), GLOB_NOSORT, nullptr, &g);
+	if (rc == 0)
+		for (size_t i = 0; i < g.gl_pathc; ++i)
+			if (isRegularFile(g.gl_pathv[i]))
+				files_.push_back(g.gl_pathv[i]);
+	globfree(&g);
+	if (rc != 0 && rc != GLOB_NOMATCH) {
+		*why = rc == GLOB_NOSPACE ? "glob ran out of memory" : "glob failed (read error)";
+		return false;
+	}
+	if (files_.empty()) {
+		*why = "the pattern matches no files";
+		return false;
+	}
+	const fs::path p(pattern);
+	const std::string dir = p.has_parent_path() ? p.parent_path().string() : ".";
+	canonical_ = hasGlobChars(dir) ? pattern : canonicalPath(dir) + "/" + p.filename().string();
+	return true;
 }
 
 ReplaySource::ReplaySource(Key)
@@ -259,14 +292,8 @@ int ReplaySource::open()
 {
 	if (isVideoFile_ && (!video_ || !video_->isOpened())) {
 		const std::string path = canonical_;
-		video_ = std::make_unique<cv::VideoCapture>();
-		bool opened = false;
-		try {
-			opened = video_->open(path, cv::CAP_FFMPEG);
-		} catch (const cv::Exception &) {
-			opened = false;
-		}
-		if (!opened) {
+		video_ = openVideo(path);
+		if (!video_) {
 			lastError_ = "replay: cannot open video file '" + path + "'";
 			return -ENOENT;
 		}

@@ -1,5 +1,7 @@
 #pragma once
 
+#include <sys/stat.h>
+
 #include <atomic>
 #include <chrono>
 #include <condition_variable>
@@ -83,6 +85,11 @@ public:
 	double fps() const { return fps_; }
 
 private:
+	// The parts of create(): the URI's options, then what its path names
+	// (`st` its stat) or its glob matches. False with the reason in *why.
+	bool parseOptions(const std::string &query, std::string *why);
+	bool openPath(const std::string &path, const struct stat &st, std::string *why);
+	bool openGlob(const std::string &pattern, std::string *why);
 
 	void run(FrameCallback onFrame, EventCallback onEvent);
 	// Waits for the next paced slot; false when stopped meanwhile.

@@ -61,16 +61,15 @@ std::optional<V4l2Options> V4l2Options::parse(const std::string &rest, std::stri
 	};
 
 	V4l2Options o;
-	const size_t q = rest.find('?');
-	o.device = percentDecode(rest.substr(0, q));
+	std::vector<std::pair<std::string, std::string>> items;
+	std::string why;
+	const bool parsed = splitUri(rest, &o.device, &items, &why);
+	o.device = percentDecode(o.device);
 	if (o.device.rfind("//", 0) == 0) // "v4l2:///dev/video0"
 		o.device = o.device.substr(2);
 	if (!o.device.empty() && o.device[0] != '/')
 		return fail("device must be an absolute path like /dev/video0");
-
-	std::vector<std::pair<std::string, std::string>> items;
-	std::string why;
-	if (!parseUriQuery(q == std::string::npos ? "" : rest.substr(q + 1), &items, &why))
+	if (!parsed)
 		return fail(why);
 	for (const auto &[key, value] : items) {
 		if (key == "width") {

@@ -494,9 +494,7 @@ void V4l2Source::captureLoop()
 	const int64_t stallNs = std::max<int64_t>(int64_t(options_.stallMs) * 1000000, 5 * periodNs);
 	int64_t lastFrameNs = monotonicNs();
 	bool stalled = false;
-	bool first = true;
-	bool haveSeq = false;
-	uint32_t lastSeq = 0;
+	SequenceState seq;
 	pollfd fds[2] = { { device_.fd(), POLLIN | POLLPRI, 0 }, { wakeFd_.get(), POLLIN, 0 } };
 
 	while (running_) {
@@ -518,64 +516,76 @@ void V4l2Source::captureLoop()
 			}
 			continue;
 		}
-		const short revents = fds[0].revents;
-
 		v4l2_buffer buf {};
-		int r = device_.dequeueBuffer(&buf);
-		if (r == -EAGAIN) {
-			if (!(revents & (POLLERR | POLLHUP | POLLNVAL)))
-				continue;
-			V4l2Caps c;
-			if ((revents & POLLHUP) || device_.queryCaps(&c) == -ENODEV) {
-				emit(Event::Disconnected, device_.path() + ": device disconnected");
-			} else {
-				emit(Event::Error, device_.path() + ": the device reports an error");
-			}
+		const Dequeued d = dequeue(fds[0].revents, &buf);
+		if (d == Dequeued::Again)
+			continue;
+		if (d == Dequeued::Stop)
 			break;
-		}
-		if (r == -ENODEV) {
-			emit(Event::Disconnected, device_.path() + ": device disconnected");
-			break;
-		}
-		if (r < 0) {
-			emit(Event::Error, device_.path() + ": DQBUF failed: " + errnoText(r));
-			break;
-		}
-		if (buf.index >= buffers_.size()) {
-			emit(Event::Error, device_.path() + ": driver returned buffer " + std::to_string(buf.index));
-			break;
-		}
-		const int64_t dequeuedNs = monotonicNs();
-		lastFrameNs = dequeuedNs;
+		lastFrameNs = monotonicNs();
 		stalled = false;
-
-		if (first) {
-			first = false; // the first frame after STREAMON is often garbage
-		} else {
-			if (haveSeq && buf.sequence > lastSeq + 1)
-				gaps_.fetch_add(buf.sequence - lastSeq - 1);
-			if (buf.flags & V4L2_BUF_FLAG_ERROR)
-				errorFrames_.fetch_add(1);
-			else
-				deliver(buf);
-		}
-		haveSeq = true;
-		lastSeq = buf.sequence;
-
-		if (int q = device_.queueBuffer(buf.index); q < 0) {
-			if (q == -ENODEV)
-				emit(Event::Disconnected, device_.path() + ": device disconnected");
-			else
-				emit(Event::Error, device_.path() + ": QBUF failed: " + errnoText(q));
+		if (!handleBuffer(buf, lastFrameNs, &seq))
 			break;
-		}
-		const uint64_t spent = static_cast<uint64_t>(monotonicNs() - dequeuedNs);
-		handlingNsTotal_.fetch_add(spent);
-		if (spent > handlingNsMax_)
-			handlingNsMax_ = spent;
-		handled_.fetch_add(1);
 	}
 	running_ = false;
+}
+
+V4l2Source::Dequeued V4l2Source::dequeue(short revents, v4l2_buffer *buf)
+{
+	const int r = device_.dequeueBuffer(buf);
+	if (r == -EAGAIN) {
+		if (!(revents & (POLLERR | POLLHUP | POLLNVAL)))
+			return Dequeued::Again;
+		V4l2Caps c;
+		if ((revents & POLLHUP) || device_.queryCaps(&c) == -ENODEV)
+			emit(Event::Disconnected, device_.path() + ": device disconnected");
+		else
+			emit(Event::Error, device_.path() + ": the device reports an error");
+		return Dequeued::Stop;
+	}
+	if (r == -ENODEV) {
+		emit(Event::Disconnected, device_.path() + ": device disconnected");
+		return Dequeued::Stop;
+	}
+	if (r < 0) {
+		emit(Event::Error, device_.path() + ": DQBUF failed: " + errnoText(r));
+		return Dequeued::Stop;
+	}
+	if (buf->index >= buffers_.size()) {
+		emit(Event::Error, device_.path() + ": driver returned buffer " + std::to_string(buf->index));
+		return Dequeued::Stop;
+	}
+	return Dequeued::Buffer;
+}
+
+bool V4l2Source::handleBuffer(const v4l2_buffer &buf, int64_t dequeuedNs, SequenceState *seq)
+{
+	if (seq->first) {
+		seq->first = false; // the first frame after STREAMON is often garbage
+	} else {
+		if (seq->haveSeq && buf.sequence > seq->lastSeq + 1)
+			gaps_.fetch_add(buf.sequence - seq->lastSeq - 1);
+		if (buf.flags & V4L2_BUF_FLAG_ERROR)
+			errorFrames_.fetch_add(1);
+		else
+			deliver(buf);
+	}
+	seq->haveSeq = true;
+	seq->lastSeq = buf.sequence;
+
+	if (int q = device_.queueBuffer(buf.index); q < 0) {
+		if (q == -ENODEV)
+			emit(Event::Disconnected, device_.path() + ": device disconnected");
+		else
+			emit(Event::Error, device_.path() + ": QBUF failed: " + errnoText(q));
+		return false;
+	}
+	const uint64_t spent = static_cast<uint64_t>(monotonicNs() - dequeuedNs);
+	handlingNsTotal_.fetch_add(spent);
+	if (spent > handlingNsMax_)
+		handlingNsMax_ = spent;
+	handled_.fetch_add(1);
+	return true;
 }
 
 SourceIdentity V4l2Source::identity() const

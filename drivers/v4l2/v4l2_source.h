@@ -81,6 +81,17 @@ private:
 	int allocateBuffers();
 	void releaseBuffers();
 	void captureLoop();
+	// The parts of captureLoop(): dequeue the buffer poll() announced, then
+	// hand it over (the first after STREAMON is dropped, sequence gaps and
+	// error-flagged buffers are counted) and re-queue it.
+	enum class Dequeued { Buffer, Again, Stop };
+	Dequeued dequeue(short revents, v4l2_buffer *buf);
+	struct SequenceState {
+		bool first = true;
+		bool haveSeq = false;
+		uint32_t lastSeq = 0;
+	};
+	bool handleBuffer(const v4l2_buffer &buf, int64_t dequeuedNs, SequenceState *seq); // false: stop
 	// Converts buffer `index` (bytesused bytes) and calls the callback, or for MJPEG
 	// hands a copy to the decode thread; false when skipped.
 	bool deliver(const v4l2_buffer &buf);
