@@ -160,15 +160,11 @@ std::string describeOffered(const std::vector<FormatDesc> &offered)
 	return out.empty() ? "nothing" : out;
 }
 
-std::optional<FormatChoice> selectFormat(const std::vector<FormatDesc> &offered, const FormatRequest &req,
-					 std::string *error, uint32_t currentWidth, uint32_t currentHeight)
-{
-	auto fail = [&](const std::string &what) -> std::optional<FormatChoice> {
-		if (error)
-			*error = what + "; device offers: " + describeOffered(offered);
-		return std::nullopt;
-	};
+namespace {
 
+// What was asked for, for messages: "YUYV 1280x720 @30fps", "any format".
+std::string describeRequest(const FormatRequest &req)
+{
 	std::string asked;
 	if (req.fourcc)
 		asked += fourccToString(req.fourcc);
@@ -177,28 +173,72 @@ std::optional<FormatChoice> selectFormat(const std::vector<FormatDesc> &offered,
 			 (req.height ? std::to_string(req.height) : "*");
 	if (req.fps > 0)
 		asked += (asked.empty() ? "" : " ") + std::string("@") + formatFps(req.fps) + "fps";
-	if (asked.empty())
-		asked = "any format";
+	return asked.empty() ? "any format" : asked;
+}
 
+// The offered formats that may serve the request, in preference order; empty
+// with the reason in *why when none can.
+std::vector<const FormatDesc *> candidateFormats(const std::vector<FormatDesc> &offered, const FormatRequest &req,
+						 std::string *why)
+{
 	std::vector<const FormatDesc *> candidates;
 	if (req.fourcc) {
-		if (!isSupportedFourcc(req.fourcc))
-			return fail("format " + fourccToString(req.fourcc) +
-				    " cannot be converted to grey (supported: GREY, YUYV, NV12, MJPEG)");
+		if (!isSupportedFourcc(req.fourcc)) {
+			*why = "format " + fourccToString(req.fourcc) +
+			       " cannot be converted to grey (supported: GREY, YUYV, NV12, MJPEG)";
+			return {};
+		}
 		for (const FormatDesc &f : offered)
 			if (f.fourcc == req.fourcc)
 				candidates.push_back(&f);
-		if (candidates.empty())
-			return fail("asked for " + asked + ": format " + fourccToString(req.fourcc) +
-				    " not offered");
-	} else {
-		for (uint32_t pref : { kFourccGrey, kFourccYuyv, kFourccNv12, kFourccMjpeg, kFourccJpeg })
-			for (const FormatDesc &f : offered)
-				if (f.fourcc == pref)
-					candidates.push_back(&f);
-		if (candidates.empty())
-			return fail("no format this driver can convert to grey (GREY, YUYV, NV12, MJPEG)");
+		*why = "asked for " + describeRequest(req) + ": format " + fourccToString(req.fourcc) + " not offered";
+		return candidates;
 	}
+	for (uint32_t pref : { kFourccGrey, kFourccYuyv, kFourccNv12, kFourccMjpeg, kFourccJpeg })
+		for (const FormatDesc &f : offered)
+			if (f.fourcc == pref)
+				candidates.push_back(&f);
+	*why = "no format this driver can convert to grey (GREY, YUYV, NV12, MJPEG)";
+	return candidates;
+}
+
+// The size and rate that frame-size entry `s` gives the request; false when
+// it cannot serve it.
+bool choiceFromSize(const FrameSizeDesc &s, const FormatRequest &req, bool exact, FormatChoice *c)
+{
+	if (exact) {
+		if (!s.contains(req.width, req.height))
+			return false;
+		c->width = req.width;
+		c->height = req.height;
+	} else if (!largestWithin(s, req.width, req.height, &c->width, &c->height)) {
+		return false;
+	}
+	if (req.fps > 0) {
+		if (!s.fps.empty() &&
+		    std::none_of(s.fps.begin(), s.fps.end(), [&](double r) { return fpsMatches(r, req.fps); }))
+			return false;
+		c->fps = req.fps;
+	} else if (!s.fps.empty()) {
+		c->fps = *std::max_element(s.fps.begin(), s.fps.end());
+	}
+	return true;
+}
+
+} // namespace
+
+std::optional<FormatChoice> selectFormat(const std::vector<FormatDesc> &offered, const FormatRequest &req,
+					 std::string *error, uint32_t currentWidth, uint32_t currentHeight)
+{
+	auto fail = [&](const std::string &what) -> std::optional<FormatChoice> {
+		if (error)
+			*error = what + "; device offers: " + describeOffered(offered);
+		return std::nullopt;
+	};
+	std::string why;
+	const std::vector<const FormatDesc *> candidates = candidateFormats(offered, req, &why);
+	if (candidates.empty())
+		return fail(why);
 
 	const bool exact = req.width && req.height;
 	std::optional<FormatChoice> bestRaw, bestCompressed;
@@ -208,7 +248,6 @@ std::optional<FormatChoice> selectFormat(const std::vector<FormatDesc> &offered,
 		    (area == uint64_t(best->width) * best->height && c.fps > best->fps))
 			best = c;
 	};
-
 	for (const FormatDesc *f : candidates) {
 		const bool compressed = f->fourcc == kFourccMjpeg || f->fourcc == kFourccJpeg;
 		auto &best = compressed ? bestCompressed : bestRaw;
@@ -222,24 +261,8 @@ std::optional<FormatChoice> selectFormat(const std::vector<FormatDesc> &offered,
 		}
 		for (const FrameSizeDesc &s : f->sizes) {
 			FormatChoice c{ f->fourcc, 0, 0, 0.0 };
-			if (exact) {
-				if (!s.contains(req.width, req.height))
-					continue;
-				c.width = req.width;
-				c.height = req.height;
-			} else if (!largestWithin(s, req.width, req.height, &c.width, &c.height)) {
-				continue;
-			}
-			if (req.fps > 0) {
-				if (!s.fps.empty() &&
-				    std::none_of(s.fps.begin(), s.fps.end(),
-						 [&](double r) { return fpsMatches(r, req.fps); }))
-					continue;
-				c.fps = req.fps;
-			} else if (!s.fps.empty()) {
-				c.fps = *std::max_element(s.fps.begin(), s.fps.end());
-			}
-			consider(best, c);
+			if (choiceFromSize(s, req, exact, &c))
+				consider(best, c);
 		}
 		// With an exact request the first format in preference order that offers it wins.
 		if (exact && best)
@@ -249,7 +272,7 @@ std::optional<FormatChoice> selectFormat(const std::vector<FormatDesc> &offered,
 		return bestRaw;
 	if (bestCompressed)
 		return bestCompressed;
-	return fail("asked for " + asked + ": no offered format has that size/rate");
+	return fail("asked for " + describeRequest(req) + ": no offered format has that size/rate");
 }
 
 void yuyvToGrey(const uint8_t *src, size_t srcStride, uint32_t width, uint32_t height, uint8_t *dst)

@@ -307,6 +307,9 @@ TEST(Calibrator, RobustSolveDropsGrossErrorsByDefault)
 	EXPECT_TRUE(plain->droppedViews.empty());
 	EXPECT_EQ(plain->outlierThresholdPx, 0.0);
 	EXPECT_GT(plain->rms, calib->rms * 2.0);
+	std::printf("robust: rms %.3f px, fx off by %.4f %%; plain: rms %.3f px, fx off by %.4f %%\n", calib->rms,
+		    100.0 * std::abs(calib->model.fx() / s.camera.fx() - 1.0), plain->rms,
+		    100.0 * std::abs(plain->model.fx() / s.camera.fx() - 1.0));
 	EXPECT_GT(std::abs(plain->model.fx() - s.camera.fx()), std::abs(calib->model.fx() - s.camera.fx()));
 }
 
