@@ -10,6 +10,8 @@
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "calibrator.h"
+#include "cross_validation.h"
 #include "detector.h"
 #include "renderer.h"
 
@@ -181,4 +183,70 @@ TEST(CornerAccuracy, BoardsTouchingEveryImageEdgeUnderStrongDistortionAreUsed)
 	EXPECT_GE(nearEdge, 6);
 	EXPECT_EQ(used, visible);
 	EXPECT_LT(acc.rms(), 0.1);
+}
+
+namespace {
+
+// Views calibd uses from renders of `poses`, with the detector's border margin
+// at `marginSquares` (0 now; 0.5 squares was the earlier rule).
+std::vector<ViewObservation> usedViews(const Renderer &renderer, const PatternSpec &pattern,
+				       const std::vector<BoardPose> &poses, double marginSquares, const char *prefix)
+{
+	DetectorOptions o;
+	o.timeBudgetMs = 10000.0;
+	o.borderMarginSquares = marginSquares;
+	const Detector det(pattern, o);
+	std::vector<ViewObservation> views;
+	for (size_t i = 0; i < poses.size(); ++i) {
+		const RenderedView rv = renderer.render(pattern, poses[i], 100 + i);
+		const Detection d = det.detect(rv.image);
+		if (d.found)
+			views.push_back({ prefix + std::to_string(i), d.corners });
+	}
+	return views;
+}
+
+} // namespace
+
+TEST(CornerAccuracy, EdgeViewsLowerTheModelErrorAtTheImageCorners)
+{
+	// The same session (central boards and boards against the four edges at
+	// k1 = -0.35) calibrated with the views each border rule lets through; the
+	// model error against the truth (camera rotation taken out) is worst at the
+	// image corners, where only the edge views reach.
+	const CameraModel cam = camera640(-0.35, 0.15, -0.03);
+	const PatternSpec pattern = board96();
+	RenderOptions ro;
+	ro.supersample = 4;
+	ro.blurSigma = 0.5;
+	ro.noiseSigma = 1.0;
+	const Renderer renderer(cam, ro);
+	PoseSetOptions edge;
+	edge.marginSquares = -0.6;
+	edge.borderPx = 1.0;
+	edge.minCoverage = 0.10;
+	edge.maxCoverage = 0.25;
+	const auto central = generatePoses(cam, pattern, 8, 5);
+	const auto atEdges = generatePoses(cam, pattern, 18, 11, edge);
+	auto solve = [&](double margin, double *mean, double *worst, size_t *count) {
+		auto views = usedViews(renderer, pattern, central, margin, "c");
+		const auto e = usedViews(renderer, pattern, atEdges, margin, "e");
+		views.insert(views.end(), e.begin(), e.end());
+		*count = views.size();
+		CalibrationError error;
+		const auto c = Calibrator().calibrate(pattern, cam.imageSize, views, &error);
+		ASSERT_TRUE(c) << error.message;
+		cv::Point2d at;
+		ASSERT_TRUE(modelDifference(cam, c->model, 16, 12, true, mean, worst, &at));
+	};
+	double meanNow = 0, worstNow = 0, meanBefore = 0, worstBefore = 0;
+	size_t nNow = 0, nBefore = 0;
+	solve(0.0, &meanNow, &worstNow, &nNow);
+	solve(0.5, &meanBefore, &worstBefore, &nBefore);
+	std::printf("model error vs truth (rotation aligned), mean / worst over a 16x12 grid: border margin 0: %zu "
+		    "views, %.4f / %.4f px; margin 0.5 squares: %zu views, %.4f / %.4f px\n",
+		    nNow, meanNow, worstNow, nBefore, meanBefore, worstBefore);
+	EXPECT_GT(nNow, nBefore);
+	EXPECT_LT(worstNow, worstBefore);
+	EXPECT_LT(meanNow, meanBefore);
 }
