@@ -335,6 +335,106 @@ ViewJournal::~ViewJournal()
 		::close(fd_);
 }
 
+namespace {
+
+// Takes the journal's exclusive lock: one process per journal.
+bool lockJournal(int fd, const std::string &path, std::string *error)
+{
+	if (flock(fd, LOCK_EX | LOCK_NB) == 0)
+		return true;
+	if (errno == EWOULDBLOCK) {
+		if (error)
+			*error = "view journal '" + path + "' is in use by another process";
+	} else {
+		errnoFail(error, "cannot lock view journal", path);
+	}
+	return false;
+}
+
+// Reads the whole journal (at most kMaxFileBytes) into *data.
+bool readJournal(int fd, const std::string &path, std::string *data, std::string *error)
+{
+	struct stat st {};
+	if (fstat(fd, &st) < 0) {
+		errnoFail(error, "cannot stat view journal", path);
+		return false;
+	}
+	if (size_t(st.st_size) > kMaxFileBytes) {
+		if (error)
+			*error = "view journal '" + path + "' is implausibly large (" + std::to_string(st.st_size) +
+				 " bytes)";
+		return false;
+	}
+	data->assign(size_t(st.st_size), '\0');
+	size_t got = 0;
+	while (got < data->size()) {
+		const ssize_t n = pread(fd, data->data() + got, data->size() - got, off_t(got));
+		if (n < 0 && errno == EINTR)
+			continue;
+		if (n < 0) {
+			errnoFail(error, "cannot read view journal", path);
+			return false;
+		}
+		if (n == 0)
+			break;
+		got += size_t(n);
+	}
+	data->resize(got);
+	return true;
+}
+
+// Keeps a corrupt journal's bytes in PATH.corrupt for a post-mortem (best effort).
+void saveCorruptCopy(const std::string &path, const std::string &data, ViewJournal::LoadReport *r)
+{
+	const std::string aside = path + ".corrupt";
+	const int afd = ::open(aside.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0640);
+	if (afd < 0)
+		return;
+	size_t off = 0;
+	while (off < data.size()) {
+		const ssize_t n = ::write(afd, data.data() + off, data.size() - off);
+		if (n < 0 && errno == EINTR)
+			continue;
+		if (n <= 0)
+			break;
+		off += size_t(n);
+	}
+	fsync(afd);
+	::close(afd);
+	appendWarning(r, "the original was copied to '" + aside + "'");
+}
+
+// Cuts the journal back to its good records, writes the header to an empty
+// one, and syncs it.
+bool repairJournal(int fd, const std::string &path, const std::string &data, ViewJournal::LoadReport *r,
+		   std::string *error)
+{
+	if (r->goodBytes < data.size()) {
+		if (r->corrupt)
+			saveCorruptCopy(path, data, r);
+		if (ftruncate(fd, off_t(r->goodBytes)) < 0) {
+			errnoFail(error, "cannot truncate view journal", path);
+			return false;
+		}
+	}
+	if (r->goodBytes == 0) {
+		const ssize_t n = ::write(fd, kMagic.data(), kMagic.size());
+		if (n != ssize_t(kMagic.size())) {
+			if (n >= 0)
+				errno = EIO;
+			errnoFail(error, "cannot write view journal header", path);
+			return false;
+		}
+	}
+	if (fdatasync(fd) < 0) {
+		errnoFail(error, "cannot sync view journal", path);
+		return false;
+	}
+	return true;
+}
+
+} // namespace
+
 std::unique_ptr<ViewJournal> ViewJournal::open(const std::string &path, std::vector<View> *views,
 					       LoadReport *report, std::string *error)
 {
@@ -348,84 +448,12 @@ std::unique_ptr<ViewJournal> ViewJournal::open(const std::string &path, std::vec
 		return nullptr;
 	}
 	auto journal = std::make_unique<ViewJournal>(Key(), path, fd);
-	if (flock(fd, LOCK_EX | LOCK_NB) < 0) {
-		if (errno == EWOULDBLOCK) {
-			if (error)
-				*error = "view journal '" + path + "' is in use by another process";
-		} else {
-			errnoFail(error, "cannot lock view journal", path);
-		}
+	std::string data;
+	if (!lockJournal(fd, path, error) || !readJournal(fd, path, &data, error))
 		return nullptr;
-	}
-
-	struct stat st {};
-	if (fstat(fd, &st) < 0) {
-		errnoFail(error, "cannot stat view journal", path);
-		return nullptr;
-	}
-	if (size_t(st.st_size) > kMaxFileBytes) {
-		if (error)
-			*error = "view journal '" + path + "' is implausibly large (" + std::to_string(st.st_size) +
-				 " bytes)";
-		return nullptr;
-	}
-
-	std::string data(size_t(st.st_size), '\0');
-	size_t got = 0;
-	while (got < data.size()) {
-		const ssize_t n = pread(fd, data.data() + got, data.size() - got, off_t(got));
-		if (n < 0 && errno == EINTR)
-			continue;
-		if (n < 0) {
-			errnoFail(error, "cannot read view journal", path);
-			return nullptr;
-		}
-		if (n == 0)
-			break;
-		got += size_t(n);
-	}
-	data.resize(got);
-
 	std::vector<View> loaded = replay(data, &r);
-
-	if (r.goodBytes < data.size()) {
-		if (r.corrupt) {
-			// Keep what was dropped for a post-mortem before truncating.
-			const std::string aside = path + ".corrupt";
-			const int afd = ::open(aside.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0640);
-			if (afd >= 0) {
-				size_t off = 0;
-				while (off < data.size()) {
-					const ssize_t n = ::write(afd, data.data() + off, data.size() - off);
-					if (n < 0 && errno == EINTR)
-						continue;
-					if (n <= 0)
-						break;
-					off += size_t(n);
-				}
-				fsync(afd);
-				::close(afd);
-				appendWarning(&r, "the original was copied to '" + aside + "'");
-			}
-		}
-		if (ftruncate(fd, off_t(r.goodBytes)) < 0) {
-			errnoFail(error, "cannot truncate view journal", path);
-			return nullptr;
-		}
-	}
-	if (r.goodBytes == 0) {
-		const ssize_t n = ::write(fd, kMagic.data(), kMagic.size());
-		if (n != ssize_t(kMagic.size())) {
-			if (n >= 0)
-				errno = EIO;
-			errnoFail(error, "cannot write view journal header", path);
-			return nullptr;
-		}
-	}
-	if (fdatasync(fd) < 0) {
-		errnoFail(error, "cannot sync view journal", path);
+	if (!repairJournal(fd, path, data, &r, error))
 		return nullptr;
-	}
 	if (views)
 		*views = std::move(loaded);
 	return journal;
