@@ -195,6 +195,20 @@ void parseSolver(Checker &c, const YAML::Node &n, const std::string &path, Calib
 	c.getInt(n, path, "full_solve_every", fullEvery, 1, 100000);
 }
 
+} // namespace
+
+bool patternCanCalibrate(const PatternSpec &pattern, std::string *why)
+{
+	if (!pattern.isCharuco())
+		return true;
+	if (why)
+		*why = "ChArUco boards can be printed (--print-board) but not yet calibrated with; "
+		       "use a chessboard:COLSxROWS:SQUARE pattern";
+	return false;
+}
+
+namespace {
+
 // "pattern": the board spec, required.
 void parsePatternKey(Checker &c, const YAML::Node &n, const std::string &path, PatternSpec *pattern)
 {
@@ -204,7 +218,7 @@ void parsePatternKey(Checker &c, const YAML::Node &n, const std::string &path, P
 	} else {
 		std::string why;
 		auto parsed = PatternSpec::parse(spec, &why);
-		if (!parsed)
+		if (!parsed || !patternCanCalibrate(*parsed, &why))
 			c.fail(n["pattern"], Checker::join(path, "pattern"), why);
 		else
 			*pattern = *parsed;
@@ -432,7 +446,7 @@ int addCommandLineCamera(const CommandLineCamera &cl, DaemonConfig *config, std:
 	}
 	p.sourceUri = cl.source;
 	auto pattern = PatternSpec::parse(cl.pattern, error);
-	if (!pattern)
+	if (!pattern || !patternCanCalibrate(*pattern, error))
 		return -EINVAL;
 	p.pattern = *pattern;
 	p.outputPath = cl.output;

@@ -49,6 +49,10 @@ struct CommandLineCamera {
 	std::string gate = "information";
 };
 // Builds the camera from command-line values into config->cameras; returns 0 or -EINVAL.
+// Whether the pipeline can calibrate with this board: false, with the reason
+// in *why, for ChArUco boards (printable with --print-board, not yet detected).
+bool patternCanCalibrate(const PatternSpec &pattern, std::string *why);
+
 int addCommandLineCamera(const CommandLineCamera &cam, DaemonConfig *config, std::string *error);
 
 // Fills in what depends on other settings (per-camera state dir, relative outputs)

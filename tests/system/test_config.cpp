@@ -238,3 +238,29 @@ TEST(Config, ShippedExampleIsValid)
 	EXPECT_EQ(c.socketPath, "/run/calibd/control.sock");
 	EXPECT_FALSE(c.cameras.empty());
 }
+
+// ChArUco boards parse (for --print-board) but cannot be calibrated with yet:
+// the config checker refuses them with the file, line and key.
+TEST(Config, CharucoPatternIsRefusedWithItsLine)
+{
+	DaemonConfig c;
+	std::string err;
+	const std::string charuco = "pattern: \"charuco:5x7:0.03:0.022:DICT_4X4_50\"";
+	EXPECT_EQ(parse(edit("pattern: \"chessboard:7x5:0.03\"", charuco), &c, &err), -EINVAL);
+	EXPECT_NE(err.find("calibd.yaml:21:"), std::string::npos) << err;
+	EXPECT_NE(err.find("cameras[1].pattern"), std::string::npos) << err;
+	EXPECT_NE(err.find("ChArUco boards can be printed (--print-board) but not yet calibrated"), std::string::npos)
+		<< err;
+}
+
+TEST(Config, CharucoPatternOnTheCommandLineIsRefused)
+{
+	DaemonConfig c;
+	std::string err;
+	CommandLineCamera cl;
+	cl.source = "replay:/data?fps=30";
+	cl.pattern = "charuco:5x7:0.03:0.022:DICT_4X4_50";
+	EXPECT_EQ(addCommandLineCamera(cl, &c, &err), -EINVAL);
+	EXPECT_NE(err.find("not yet calibrated"), std::string::npos) << err;
+	EXPECT_TRUE(c.cameras.empty());
+}
