@@ -243,8 +243,10 @@ int printBoard(const PrintOptions &options, std::string *error)
 	} else {
 		return fail("output '" + options.output + "' must end in .svg or .png");
 	}
-	if (writeFileAtomic(options.output, data, &why) != 0)
-		return fail(why);
+	if (writeFileAtomic(options.output, data, &why) != 0) {
+		fail(why);
+		return kPrintBoardWriteFailed;
+	}
 	return 0;
 }
 

@@ -37,8 +37,13 @@ struct PrintOptions {
 	int dpi = 300;              // PNG only: pixels per inch of the page (72..1200)
 };
 
+// printBoard's return value when the page is fine but the file cannot be written.
+constexpr int kPrintBoardWriteFailed = -2;
+
 // The entry point of `calibd --print-board`: parses the pattern, draws the
-// page and writes it. Returns 0, or -1 with the reason in *error.
+// page and writes it. Returns 0; -1 with the reason in *error for a bad
+// pattern, paper, dpi or file name; kPrintBoardWriteFailed (with *error)
+// when the file cannot be written.
 int printBoard(const PrintOptions &options, std::string *error);
 
 } // namespace calibd

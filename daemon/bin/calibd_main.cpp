@@ -4,6 +4,7 @@
 
 #include <CLI/CLI.hpp>
 
+#include "board_print.h"
 #include "calibd_version.h"
 #include "config.h"
 #include "daemon.h"
@@ -18,6 +19,9 @@ struct Args {
 	bool once = false;
 	bool json = false;
 	bool checkConfig = false;
+	std::string printBoardPattern;
+	std::string paper = "a4";
+	int dpi = 300;
 	std::string config;
 	std::string socket, stateDir, socketGroup, logLevel;
 	CommandLineCamera camera;
@@ -32,7 +36,7 @@ int runOnceMode(const Args &a)
 	}
 	std::string error;
 	auto pattern = PatternSpec::parse(c.pattern, &error);
-	if (!pattern) {
+	if (!pattern || !patternCanCalibrate(*pattern, &error)) {
 		fprintf(stderr, "calibd: %s\n", error.c_str());
 		return kExitUsage;
 	}
@@ -45,6 +49,27 @@ int runOnceMode(const Args &a)
 	req.pipeline.outputFormat = *parseOutputFormat(c.format);
 	req.pipeline.gate.mode = c.gate == "none" ? GateOptions::Mode::None : GateOptions::Mode::Information;
 	return runOnce(std::move(req));
+}
+
+// --print-board: writes the board as an SVG or PNG page. A bad pattern, paper,
+// dpi or file name is a usage error; a file that cannot be written a failure.
+int printBoardMode(const Args &a)
+{
+	if (a.camera.output.empty()) {
+		fprintf(stderr, "calibd: --print-board needs --output board.svg|board.png\n");
+		return kExitUsage;
+	}
+	PrintOptions options;
+	options.pattern = a.printBoardPattern;
+	options.output = a.camera.output;
+	options.paper = a.paper;
+	options.dpi = a.dpi;
+	std::string error;
+	const int rc = printBoard(options, &error);
+	if (rc == 0)
+		return kExitOk;
+	fprintf(stderr, "calibd: %s\n", error.c_str());
+	return rc == kPrintBoardWriteFailed ? kExitFailure : kExitUsage;
 }
 
 // The daemon's configuration: the file, or one camera from the command line;
@@ -90,7 +115,12 @@ int main(int argc, char **argv)
 	app.add_flag("--once", a.once, "Run the pipeline once over a finite source, solve, write the YAML, exit");
 	app.add_option("--source", c.source, "Source URI: replay:DIR|GLOB|VIDEO[?fps=N], v4l2:/dev/videoN[?...], libcamera:ID");
 	app.add_option("--pattern", c.pattern, "Board: chessboard:COLSxROWS:SQUARE_METRES (inner corners)");
-	app.add_option("--output", c.output, "Where to write the intrinsics YAML");
+	app.add_option("--output", c.output, "Where to write the intrinsics YAML (or the --print-board page)");
+	app.add_option("--print-board", a.printBoardPattern,
+		       "Write a printable board (chessboard:... or charuco:COLSxROWS:SQUARE:MARKER:DICT[:legacy][:inverted]) "
+		       "to --output (.svg or .png) and exit");
+	app.add_option("--paper", a.paper, "--print-board page: a4 (default), a3 or letter");
+	app.add_option("--dpi", a.dpi, "--print-board PNG resolution (72..1200, default 300)");
 	app.add_option("--format", c.format, "Output layout: opencv (FileStorage) or ros (camera_info)")
 		->check(CLI::IsMember({ "opencv", "ros" }));
 	app.add_option("--gate", c.gate, "View gate: information (default) or none (every detected view)")
@@ -112,6 +142,8 @@ int main(int argc, char **argv)
 		return rc == 0 ? kExitOk : kExitUsage;
 	}
 
+	if (!a.printBoardPattern.empty())
+		return printBoardMode(a);
 	if (a.once)
 		return runOnceMode(a);
 

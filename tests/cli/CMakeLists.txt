@@ -5,3 +5,10 @@ target_compile_definitions(test_once_cli PRIVATE CALIBD_TEST_DATA="${CALIBD_TEST
                            CALIBD_BINARY="$<TARGET_FILE:calibd>")
 add_dependencies(test_once_cli calibd)
 gtest_discover_tests(test_once_cli PROPERTIES LABELS cli DISCOVERY_TIMEOUT 60)
+
+# calibd --print-board end to end.
+add_executable(test_print_board test_print_board.cpp)
+target_link_libraries(test_print_board PRIVATE ${OpenCV_LIBS} GTest::gtest_main)
+target_compile_definitions(test_print_board PRIVATE CALIBD_BINARY="$<TARGET_FILE:calibd>")
+add_dependencies(test_print_board calibd)
+gtest_discover_tests(test_print_board PROPERTIES LABELS cli DISCOVERY_TIMEOUT 60)
