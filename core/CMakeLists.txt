@@ -5,6 +5,5 @@ target_include_directories(calibd_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR} ${CMAK
 target_include_directories(calibd_core SYSTEM PUBLIC ${OpenCV_INCLUDE_DIRS})
 target_link_libraries(calibd_core PUBLIC ${OpenCV_LIBS} Ceres::ceres Eigen3::Eigen spdlog::spdlog yaml-cpp
                       Threads::Threads)
-# The view journal's record payloads are JSON; nothing else in core uses JSON, and
-# no core header exposes it (the wire formats live in the daemon's protocol module).
-target_link_libraries(calibd_core PRIVATE nlohmann_json::nlohmann_json)
+# No JSON in core: the wire formats live in the daemon's protocol module, the view
+# journal (JSON records on disk) in the pipeline library.
