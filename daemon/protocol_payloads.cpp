@@ -53,13 +53,27 @@ json solverJson(const SolverSummary &sum)
 		 { "final_cost", number(sum.finalCost) } };
 }
 
-// This view's RMS in `calib`, when the calibration used it.
-std::optional<double> viewRms(const Calibration &calib, const std::string &frameName)
+// This view's index in `calib`'s used views, when the calibration used it.
+std::optional<size_t> viewIndex(const Calibration &calib, const std::string &frameName)
 {
-	for (size_t i = 0; i < calib.viewNames.size() && i < calib.perViewRms.size(); ++i)
+	for (size_t i = 0; i < calib.viewNames.size(); ++i)
 		if (calib.viewNames[i] == frameName)
-			return calib.perViewRms[i];
+			return i;
 	return std::nullopt;
+}
+
+// rms and corners_dropped of a view `calib` used; dropped: true for one it dropped whole.
+void addViewFit(const Calibration &calib, const std::string &frameName, json *j)
+{
+	if (const auto i = viewIndex(calib, frameName)) {
+		if (*i < calib.perViewRms.size())
+			(*j)["rms"] = number(calib.perViewRms[*i]);
+		(*j)["corners_dropped"] = *i < calib.perViewDroppedCorners.size() ? calib.perViewDroppedCorners[*i].size() : 0;
+		return;
+	}
+	const auto &dropped = calib.droppedViews;
+	if (std::find(dropped.begin(), dropped.end(), frameName) != dropped.end())
+		(*j)["dropped"] = true;
 }
 
 } // namespace
@@ -86,6 +100,8 @@ json toJson(const Calibration &calib)
 	j["views"] = calib.viewNames;
 	j["corners_used"] = calib.cornersUsed;
 	j["outliers_dropped"] = calib.outliersDropped;
+	j["outlier_threshold_px"] = number(calib.outlierThresholdPx);
+	j["dropped_views"] = calib.droppedViews;
 	j["pattern"] = calib.pattern.toString();
 	j["solver"] = solverJson(calib.summary);
 	return j;
@@ -179,10 +195,8 @@ json toJson(const View &v, const Calibration *calib, bool withCorners)
 		   { "accepted_unix_ms", v.acceptedUnixMs },
 		   { "image_size", { v.imageSize.width, v.imageSize.height } },
 		   { "corners", v.corners.size() } };
-	if (calib) {
-		if (const auto rms = viewRms(*calib, v.frameName))
-			j["rms"] = number(*rms);
-	}
+	if (calib)
+		addViewFit(*calib, v.frameName, &j);
 	if (withCorners) {
 		json pts = json::array();
 		for (const auto &p : v.corners)
@@ -248,6 +262,7 @@ json toJson(const CameraStatus &s)
 	j["state"] = s.state;
 	j["state_message"] = s.stateMessage;
 	j["views"] = s.views;
+	j["from_disk"] = s.fromDisk;
 	j["identity"] = s.identity ? json(*s.identity) : json(nullptr);
 	j["decisions"] = s.decisions;
 	j["timing_ms"] = { { "detect_median", number(s.detectMedianMs) },

@@ -25,7 +25,8 @@ namespace calibd::protocol {
 
 // camera_matrix (3x3 rows), distortion [k1,k2,p1,p2,k3], rms, image_width,
 // image_height, stddev by name (fx fy cx cy skew k1 k2 p1 p2 k3), per_view_rms
-// [{view, rms}], views, corners_used, outliers_dropped, pattern, solver
+// [{view, rms}], views, corners_used, outliers_dropped, outlier_threshold_px (0:
+// no corner was judged), dropped_views (names), pattern, solver
 // {iterations, termination, converged, usable, warm_start, time_ms, initial_cost,
 // final_cost}.
 nlohmann::json toJson(const Calibration &calib);
@@ -52,8 +53,9 @@ nlohmann::json toJson(const Assessment &assessment);
 nlohmann::json toJson(const CrossValidation &cv);
 
 // One entry of the `views` reply: id, frame, sequence, reason, gain, held_out,
-// frames, accepted_unix_ms, image_size [w,h], corners (a count), rms (this view's,
-// when `calib` used it) and, with `withCorners`, points [[x,y], ...].
+// frames, accepted_unix_ms, image_size [w,h], corners (a count), rms and
+// corners_dropped (a count) when `calib` used it, dropped: true when `calib` left
+// it out whole and, with `withCorners`, points [[x,y], ...].
 nlohmann::json toJson(const View &view, const Calibration *calib, bool withCorners);
 // The `views` reply's list.
 nlohmann::json viewList(const std::vector<View> &views, const Calibration *calib, bool withCorners);
@@ -85,6 +87,7 @@ struct CameraStatus {
 	std::string state;
 	std::string stateMessage;
 	size_t views = 0;
+	bool fromDisk = false;              // views and calibration come from the state directory
 	std::optional<std::string> identity; // the camera's stable identity, once known
 	std::map<std::string, uint64_t> decisions; // gate decisions by reason
 	double detectMedianMs = 0.0;

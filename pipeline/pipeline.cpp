@@ -43,7 +43,7 @@ SourceSupervisor::Hooks Pipeline::Impl::supervisorHooks(Impl *d)
 	h.onFrame = [d](const Frame &f) { d->slot.put(f); };
 	h.onEndOfStream = [d] { d->slot.endOfStream(); };
 	h.onWarning = [d](const std::string &kind, const std::string &m) {
-		d->emit({ { "event", "source" }, { "kind", kind }, { "message", m } });
+		d->emit(protocol::sourceEvent(kind, m));
 	};
 	return h;
 }
@@ -60,7 +60,6 @@ void Pipeline::Impl::emit(nlohmann::json event)
 	if (!sink)
 		return;
 	event["camera"] = cfg.name;
-	event["v"] = 1;
 	sink(std::move(event));
 }
 
@@ -72,7 +71,7 @@ void Pipeline::Impl::setState(State s, const std::string &message)
 		spdlog::error("[{}] {}", cfg.name, message);
 	else
 		spdlog::info("[{}] state {}{}{}", cfg.name, pipelineStateName(s), message.empty() ? "" : ": ", message);
-	emit({ { "event", "state" }, { "state", pipelineStateName(s) }, { "message", message } });
+	emit(protocol::stateEvent(pipelineStateName(s), message));
 }
 
 void Pipeline::Impl::onSupervisorState(SourceSupervisor::State s, const std::string &message)
@@ -235,7 +234,7 @@ int Pipeline::save(const std::string &path, std::string *written, std::string *e
 		return fail(rc, err);
 	if (written)
 		*written = target;
-	d.emit({ { "event", "saved" }, { "path", target } });
+	d.emit(protocol::savedEvent(target));
 	return 0;
 }
 

@@ -56,10 +56,6 @@ struct PipelineCounters {
 	std::map<std::string, uint64_t> decisions; // gate decisions by reason
 };
 
-// The "frames" object of `status` and of the "frames" event: total, skipped,
-// processed, detected, accepted.
-nlohmann::json framesJson(const PipelineCounters &c);
-
 // One camera: source -> latest-frame slot -> detector -> gate -> view store ->
 // solver -> results. Owns its threads. All public methods are thread-safe.
 // Events (JSON objects with a "event" key) are delivered to the sink from the

@@ -22,11 +22,15 @@
 #include "latest_frame.h"
 #include "pipeline.h"
 #include "pipeline_results.h"
+#include "protocol_payloads.h"
 #include "solve_scheduler.h"
 #include "source_supervisor.h"
 #include "view_store.h"
 
 namespace calibd {
+
+// The "frames" object of `status` and of the "frames" event.
+protocol::FrameCounts frameCounts(const PipelineCounters &c);
 
 struct CameraState;
 

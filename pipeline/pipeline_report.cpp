@@ -24,53 +24,62 @@ PipelineCounters Pipeline::Impl::counters() const
 	return c;
 }
 
-nlohmann::json framesJson(const PipelineCounters &c)
+protocol::FrameCounts frameCounts(const PipelineCounters &c)
 {
-	return { { "total", c.framesDelivered },     { "skipped", c.framesSkipped },
-		 { "processed", c.framesProcessed }, { "detected", c.framesDetected },
-		 { "accepted", c.viewsKept } };
+	protocol::FrameCounts f;
+	f.total = c.framesDelivered;
+	f.skipped = c.framesSkipped;
+	f.processed = c.framesProcessed;
+	f.detected = c.framesDetected;
+	f.accepted = c.viewsKept;
+	return f;
 }
 
+namespace {
 
+std::string persistError(const std::string &journalError, const std::string &writeError)
+{
+	if (journalError.empty())
+		return writeError;
+	return writeError.empty() ? journalError : journalError + "; " + writeError;
+}
+
+} // namespace
+
+// Gathered under the parts' locks, turned into JSON outside them.
 nlohmann::json Pipeline::status() const
 {
 	const Impl &d = *impl_;
 	const FrameStats::Snapshot stats = d.stats.snapshot();
 	const PipelineResults::Snapshot r = d.results.snapshot();
 	const SourceSupervisor::Info info = d.supervisor.info();
-	const auto sourceCounters = d.supervisor.sourceCounters();
-	const std::string journalError = d.store.journalError();
-	PipelineCounters counters = d.counters();
+	const PipelineCounters counters = d.counters();
 
-	nlohmann::json j;
-	j["name"] = config_.name;
-	j["source"] = config_.sourceUri;
-	j["pattern"] = config_.pattern.toString();
-	j["output"] = config_.outputPath;
-	j["frames"] = framesJson(counters);
-	j["source_counters"] = sourceCounters ? nlohmann::json(*sourceCounters) : nlohmann::json(nullptr);
-	j["state"] = pipelineStateName(r.state);
-	j["state_message"] = r.stateMessage;
-	j["views"] = counters.viewsKept;
-	j["from_disk"] = r.fromDisk;
-	j["identity"] = info.haveIdentity ? nlohmann::json(info.identity.key()) : nlohmann::json(nullptr);
-	j["decisions"] = counters.decisions;
-	j["timing_ms"] = { { "detect_median", stats.detectMedianMs },
-			   { "solve_median", stats.solveMedianMs },
-			   { "solve_last", stats.lastSolveMs } };
-	j["calibration"] = r.calibration ? protocol::toJson(*r.calibration) : nlohmann::json(nullptr);
-	j["done"] = r.done;
-	j["assessment"] = r.assessment ? protocol::toJson(*r.assessment) : nlohmann::json(nullptr);
+	protocol::CameraStatus s;
+	s.name = config_.name;
+	s.source = config_.sourceUri;
+	s.pattern = config_.pattern.toString();
+	s.output = config_.outputPath;
+	s.frames = frameCounts(counters);
+	s.sourceCounters = d.supervisor.sourceCounters();
+	s.state = pipelineStateName(r.state);
+	s.stateMessage = r.stateMessage;
+	s.views = counters.viewsKept;
+	s.fromDisk = r.fromDisk;
+	if (info.haveIdentity)
+		s.identity = info.identity.key();
+	s.decisions = counters.decisions;
+	s.detectMedianMs = stats.detectMedianMs;
+	s.solveMedianMs = stats.solveMedianMs;
+	s.solveLastMs = stats.lastSolveMs;
+	if (r.calibration)
+		s.calibration = *r.calibration;
+	s.done = r.done;
 	if (r.assessment)
-		protocol::addOperatorView(*r.assessment, &j);
-	if (r.lastError)
-		j["calibration_error"] = { { "code", calibrationErrorCodeName(r.lastError->code) },
-					   { "message", r.lastError->message } };
-	if (!journalError.empty() || !r.writeError.empty())
-		j["persist_error"] = journalError.empty()    ? r.writeError
-				     : r.writeError.empty() ? journalError
-							    : journalError + "; " + r.writeError;
-	return j;
+		s.assessment = *r.assessment;
+	s.calibrationError = r.lastError;
+	s.persistError = persistError(d.store.journalError(), r.writeError);
+	return protocol::toJson(s);
 }
 
 std::optional<std::vector<uint8_t>> Pipeline::snapshotPng() const

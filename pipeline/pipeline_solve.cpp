@@ -113,16 +113,7 @@ void Pipeline::Impl::fillProvenance(Calibration &c, size_t viewCount) const
 
 void Pipeline::Impl::onNewCalibration(const Calibration &c)
 {
-	nlohmann::json ev = { { "event", "calibration" },
-			      { "views", c.viewNames.size() },
-			      { "rms", c.rms },
-			      { "fx", c.model.fx() },
-			      { "fy", c.model.fy() },
-			      { "cx", c.model.cx() },
-			      { "cy", c.model.cy() },
-			      { "usable", c.summary.usable },
-			      { "solve_ms", c.summary.timeMs } };
-	emit(std::move(ev));
+	emit(protocol::calibrationEvent(c));
 
 	// The last calibration survives a restart next to the journal.
 	const std::string dir = cameraDir();
@@ -145,10 +136,9 @@ void Pipeline::Impl::assess(const Calibration &c, const std::vector<View> &kept)
 	const bool newlyDone = results.assess(a, c.summary.usable, &firstWarning);
 	if (firstWarning)
 		spdlog::warn("[{}] {}", cfg.name, a->warnings.front());
-	nlohmann::json ev = { { "event", "assessment" }, { "assessment", protocol::toJson(*a) } };
-	emit(std::move(ev));
+	emit(protocol::assessmentEvent(*a));
 	if (!a->done && a->guidance.valid)
-		emit({ { "event", "guidance" }, { "guidance", protocol::toJson(a->guidance) } });
+		emit(protocol::guidanceEvent(a->guidance));
 	if (newlyDone)
 		onDone(*a);
 }
@@ -163,7 +153,7 @@ void Pipeline::Impl::onDone(const Assessment &a)
 		return;
 	std::string err;
 	if (writeIntrinsics(cfg.outputPath, *c, cfg.outputFormat, cfg.name, &err) == 0) {
-		emit({ { "event", "saved" }, { "path", cfg.outputPath } });
+		emit(protocol::savedEvent(cfg.outputPath));
 	} else {
 		spdlog::error("[{}] {}", cfg.name, err);
 		results.setWriteError(err);

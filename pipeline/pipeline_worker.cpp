@@ -6,6 +6,7 @@
 #include <spdlog/spdlog.h>
 
 #include "pipeline_impl.h"
+#include "protocol_payloads.h"
 
 namespace calibd {
 
@@ -158,8 +159,7 @@ uint64_t Pipeline::Impl::acceptView(const Detection &det, const GateDecision &de
 		average.begin(v.id, v.corners);
 	// A view the operator is told about is on disk first (no lock is held here).
 	journaled.wait();
-	emit({ { "event", "view_accepted" }, { "id", v.id }, { "frame", v.frameName }, { "reason", v.reason },
-	       { "gain", v.gain }, { "views", store.size() } });
+	emit(protocol::viewAcceptedEvent(v, store.size()));
 	return target;
 }
 
@@ -179,7 +179,7 @@ uint64_t Pipeline::Impl::finishAverage()
 		return 0;
 	const uint64_t target = scheduler.request(false);
 	journaled.wait();
-	emit({ { "event", "view_averaged" }, { "id", id }, { "frames", frames } });
+	emit(protocol::viewAveragedEvent(id, frames));
 	return target;
 }
 
@@ -204,7 +204,7 @@ void Pipeline::Impl::maybeEmitCounters()
 	lastCountersEvent = now;
 	if (!sink)
 		return;
-	emit({ { "event", "frames" }, { "frames", framesJson(counters()) } });
+	emit(protocol::framesEvent(frameCounts(counters())));
 }
 
 } // namespace calibd
