@@ -167,6 +167,12 @@ void extras(std::ostringstream &o, const Calibration &c, bool opencv)
 	}
 	o << "corners_used: " << c.cornersUsed << "\n";
 	o << "outliers_dropped: " << c.outliersDropped << "\n";
+	o << "outlier_threshold_px: " << num(c.outlierThresholdPx) << "\n"; // 0: no corner was judged
+	if (!c.droppedViews.empty()) {
+		o << "dropped_views:\n";
+		for (const auto &v : c.droppedViews)
+			o << "   - " << quote(v) << "\n";
+	}
 	const auto &s = c.summary;
 	o << "solver_run: " << (s.run ? 1 : 0) << "\n";
 	o << "solver_converged: " << (s.converged ? 1 : 0) << "\n";
@@ -322,6 +328,11 @@ void parseStatistics(const YAML::Node &root, Calibration *c)
 		c->cornersUsed = n.as<int>();
 	if (const auto n = root["outliers_dropped"])
 		c->outliersDropped = n.as<int>();
+	if (const auto n = root["outlier_threshold_px"])
+		c->outlierThresholdPx = finite(n, "outlier_threshold_px");
+	if (const auto n = root["dropped_views"]; n && n.IsSequence())
+		for (const auto &v : n)
+			c->droppedViews.push_back(readString(v));
 }
 
 // The board: our pattern spec, or OpenCV's board_width/board_height.

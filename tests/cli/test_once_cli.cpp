@@ -150,6 +150,35 @@ TEST_F(OnceCli, BundledImagesCalibrateAndJsonHasEveryField)
 	EXPECT_TRUE(j["assessment"]["warnings"].empty()) << j["assessment"].dump();
 }
 
+// The robust solve's figures reach --json and the YAML. The bundled set has no
+// gross outlier: every one of its 13 x 54 corners is kept, under a threshold no
+// lower than the 1 px floor.
+TEST_F(OnceCli, JsonAndYamlSayWhatTheRobustSolveDropped)
+{
+	const fs::path yaml = tmp_ / "cam.yaml";
+	RunResult r = calibd("--once --source replay:" + kData + " --pattern " + kPattern + " --output " + yaml.string() +
+			       " --json --gate none",
+		       tmp_);
+	ASSERT_EQ(r.exitCode, 0) << r.err;
+	const auto j = nlohmann::json::parse(r.out);
+	ASSERT_TRUE(j.contains("outliers_dropped")) << r.out;
+	ASSERT_TRUE(j["outlier_threshold_px"].is_number()) << r.out;
+	ASSERT_TRUE(j["dropped_views"].is_array()) << r.out;
+	const int dropped = j["outliers_dropped"];
+	EXPECT_EQ(dropped, 0);
+	EXPECT_EQ(j["corners_used"].get<int>() + dropped, 13 * 54);
+	EXPECT_TRUE(j["dropped_views"].empty());
+	const double threshold = j["outlier_threshold_px"];
+	EXPECT_GE(threshold, 1.0);
+
+	cv::FileStorage fsr(yaml.string(), cv::FileStorage::READ);
+	ASSERT_TRUE(fsr.isOpened());
+	ASSERT_FALSE(fsr["outliers_dropped"].empty());
+	ASSERT_FALSE(fsr["outlier_threshold_px"].empty());
+	EXPECT_EQ(static_cast<int>(fsr["outliers_dropped"]), dropped);
+	EXPECT_NEAR(static_cast<double>(fsr["outlier_threshold_px"]), threshold, 1e-9);
+}
+
 TEST_F(OnceCli, RosFormatIsCameraInfo)
 {
 	const fs::path yaml = tmp_ / "ros.yaml";

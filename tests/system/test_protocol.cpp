@@ -200,7 +200,10 @@ Calibration sampleCalibration()
 	c.viewNames = { "a.png", "b.png" };
 	c.perViewRms = { 0.2, 0.3 };
 	c.cornersUsed = 108;
-	c.outliersDropped = 2;
+	c.outliersDropped = 2 + 54;      // b.png's two corners and all of c.png's
+	c.perViewDroppedCorners = { {}, { 3, 17 } };
+	c.droppedViews = { "c.png" };
+	c.outlierThresholdPx = 1.5;
 	c.pattern = board();
 	c.summary.iterations = 7;
 	c.summary.termination = "CONVERGENCE";
@@ -271,7 +274,8 @@ TEST(ProtocolPayloads, Calibration)
 	const auto j = overTheWire(toJson(c));
 	EXPECT_EQ(keysOf(j), (std::set<std::string>{ "camera_matrix", "distortion", "rms", "image_width", "image_height",
 						     "stddev", "per_view_rms", "views", "corners_used",
-						     "outliers_dropped", "pattern", "solver" }));
+						     "outliers_dropped", "outlier_threshold_px", "dropped_views",
+						     "pattern", "solver" }));
 	const auto &p = c.model.params;
 	EXPECT_EQ(j["camera_matrix"], (nlohmann::json{ { p[CameraModel::Fx], p[CameraModel::Skew], p[CameraModel::Cx] },
 						       { 0.0, p[CameraModel::Fy], p[CameraModel::Cy] },
@@ -292,7 +296,9 @@ TEST(ProtocolPayloads, Calibration)
 	EXPECT_EQ(j["per_view_rms"], nlohmann::json::parse(R"([{"view":"a.png","rms":0.2},{"view":"b.png","rms":0.3}])"));
 	EXPECT_EQ(j["views"], nlohmann::json({ "a.png", "b.png" }));
 	EXPECT_EQ(j["corners_used"], 108);
-	EXPECT_EQ(j["outliers_dropped"], 2);
+	EXPECT_EQ(j["outliers_dropped"], 56);
+	EXPECT_EQ(j["outlier_threshold_px"], 1.5);
+	EXPECT_EQ(j["dropped_views"], nlohmann::json({ "c.png" }));
 	EXPECT_EQ(j["pattern"], "chessboard:9x6:0.025");
 	EXPECT_EQ(j["solver"], nlohmann::json::parse(R"({"iterations":7,"termination":"CONVERGENCE","converged":true,
 		"usable":true,"warm_start":true,"time_ms":12.5,"initial_cost":4.0,"final_cost":1.0})"));
@@ -415,8 +421,19 @@ TEST(ProtocolPayloads, Views)
 	const Calibration c = sampleCalibration();
 	const auto full = overTheWire(toJson(v, &c, true));
 	EXPECT_EQ(full["rms"], 0.3); // b.png's in the calibration
+	EXPECT_EQ(full["corners_dropped"], 2);
+	EXPECT_FALSE(full.contains("dropped"));
 	EXPECT_EQ(full["points"], nlohmann::json::parse("[[1.5,2.5],[3.0,4.0]]"));
-	EXPECT_EQ(keysOf(full).size(), keysOf(plain).size() + 2);
+	EXPECT_EQ(keysOf(full).size(), keysOf(plain).size() + 3);
+	View first = v;
+	first.frameName = "a.png";
+	EXPECT_EQ(overTheWire(toJson(first, &c, false))["corners_dropped"], 0);
+	View whole = v;
+	whole.frameName = "c.png";
+	const auto droppedWhole = overTheWire(toJson(whole, &c, false));
+	EXPECT_EQ(droppedWhole["dropped"], true);
+	EXPECT_FALSE(droppedWhole.contains("rms"));
+	EXPECT_FALSE(droppedWhole.contains("corners_dropped"));
 
 	View other = v;
 	other.frameName = "unused.png";
@@ -425,6 +442,8 @@ TEST(ProtocolPayloads, Views)
 	ASSERT_EQ(list.size(), 2u);
 	EXPECT_EQ(list[0], toJson(v, &c, false));
 	EXPECT_FALSE(list[1].contains("rms")); // not in the calibration
+	EXPECT_FALSE(list[1].contains("corners_dropped"));
+	EXPECT_FALSE(list[1].contains("dropped"));
 	EXPECT_TRUE(list[1]["gain"].is_null());
 }
 
@@ -523,7 +542,7 @@ TEST(ProtocolPayloads, CameraStatus)
 	s.solveMedianMs = 30.0;
 	s.solveLastMs = 31.0;
 	const std::set<std::string> always = { "name",	     "source",	 "pattern",   "output",	     "frames",
-					       "source_counters", "state",	 "state_message", "views",   "identity",
+					       "source_counters", "state",	 "state_message", "views",   "identity", "from_disk",
 					       "decisions",	     "timing_ms", "calibration", "done",	     "assessment" };
 	const auto bare = overTheWire(toJson(s));
 	EXPECT_EQ(keysOf(bare), always);
@@ -533,6 +552,9 @@ TEST(ProtocolPayloads, CameraStatus)
 	EXPECT_EQ(bare["frames"], toJson(s.frames));
 	EXPECT_TRUE(bare["source_counters"].is_null());
 	EXPECT_TRUE(bare["identity"].is_null());
+	EXPECT_EQ(bare["from_disk"], false);
+	s.fromDisk = true;
+	EXPECT_EQ(overTheWire(toJson(s))["from_disk"], true);
 	EXPECT_TRUE(bare["calibration"].is_null());
 	EXPECT_TRUE(bare["assessment"].is_null());
 	EXPECT_EQ(bare["decisions"], nlohmann::json::parse(R"({"gain":2,"no_board":1})"));
