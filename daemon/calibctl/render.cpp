@@ -130,6 +130,25 @@ std::string bar(double fraction, int width)
 	return s;
 }
 
+// What the robust solve left out: "outliers: 3 corners dropped (over 1.20 px),
+// views dropped: a.png". Nothing when the calibration does not say.
+void renderOutliers(const json &c, std::ostream &out, const char *indent)
+{
+	const auto dropped = num(c, "outliers_dropped");
+	if (!dropped)
+		return;
+	out << indent << "  outliers: " << static_cast<long long>(*dropped) << " corners dropped";
+	if (const auto t = num(c, "outlier_threshold_px"))
+		out << (*t > 0 ? " (over " + fixed(*t, 2) + " px)" : std::string(" (robust solve off)"));
+	const json &views = c.value("dropped_views", json::array());
+	if (views.is_array() && !views.empty()) {
+		out << ", views dropped:";
+		for (const auto &v : views)
+			out << " " << scalar(v);
+	}
+	out << "\n";
+}
+
 void renderCalibration(const json &c, std::ostream &out, const char *indent)
 {
 	if (!c.is_object()) {
@@ -169,6 +188,7 @@ void renderCalibration(const json &c, std::ostream &out, const char *indent)
 				out << " " << pm(names[i], d[i].get<double>(), 5);
 		out << "\n";
 	}
+	renderOutliers(c, out, indent);
 	if (c.contains("solver") && c["solver"].is_object())
 		out << indent << "  solver: " << counters(c["solver"]) << "\n";
 	if (c.contains("uncertainty"))
@@ -258,6 +278,10 @@ void renderViews(const json &reply, std::ostream &out)
 		out << (r ? fixed(*r, 3) : std::string("-"));
 		if (v.value("held_out", false) == true)
 			out << "  (held out)";
+		if (v.value("dropped", false) == true)
+			out << "  (dropped by the solve)";
+		else if (const auto n = num(v, "corners_dropped"); n && *n > 0)
+			out << "  (" << static_cast<long long>(*n) << " corners dropped)";
 		out << "\n";
 	}
 	out << views.size() << " view(s)\n";
