@@ -37,6 +37,7 @@ struct CameraState;
 struct Pipeline::Impl {
 	using Clock = std::chrono::steady_clock;
 	static constexpr double kStillsBudgetMs = 10000.0;
+	static constexpr double kNeverExhaustiveMs = 1e9; // a budget no frame gets
 
 	Impl(const PipelineConfig &c, EventSink s);
 
@@ -56,7 +57,7 @@ struct Pipeline::Impl {
 	// pipeline_worker.cpp: the detection worker
 	void workerLoop();
 	void onNewSource();
-	void useStillsBudget();
+	void useStillsBudget(bool video);
 	void processFrame(const cv::Mat &grey, const FrameSlot::FrameContext &ctx, const std::string &name);
 	Detection detect(const cv::Mat &grey, const FrameSlot::FrameContext &ctx, const std::string &name);
 	GateDecision decide(const Detection &det, const FrameSlot::FrameContext &ctx, bool force);

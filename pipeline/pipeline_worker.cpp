@@ -40,7 +40,7 @@ void Pipeline::Impl::workerLoop()
 		if (ctx.newSource)
 			onNewSource();
 		if (ctx.isLossless)
-			useStillsBudget();
+			useStillsBudget(ctx.isVideo);
 		if (finishedEarly)
 			continue; // a one-shot run that is done drops the rest
 		processFrame(workImage, ctx, name);
@@ -60,14 +60,20 @@ void Pipeline::Impl::onNewSource()
 
 // Recorded stills are each looked at: their search gets seconds, not the live
 // budget (a live stream must keep up; a directory of images must not lose a
-// view to a busy machine). The worker replaces its own detector, between frames.
-void Pipeline::Impl::useStillsBudget()
+// view to a busy machine). A lossless video replay gets the time but is still
+// searched as a video (the quick check ends board-less frames): its frames are
+// a live session's, and the exhaustive search of stills would spend seconds on
+// each frame with the board partly out of view. The worker replaces its own
+// detector, between frames.
+void Pipeline::Impl::useStillsBudget(bool video)
 {
 	if (stillsBudget || cfg.detector.timeBudgetMs >= kStillsBudgetMs)
 		return;
 	stillsBudget = true;
 	DetectorOptions opts = cfg.detector;
 	opts.timeBudgetMs = kStillsBudgetMs;
+	if (video)
+		opts.exhaustiveFromBudgetMs = kNeverExhaustiveMs;
 	detector = std::make_unique<Detector>(cfg.pattern, opts);
 }
 
