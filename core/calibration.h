@@ -48,6 +48,9 @@ struct Calibration {
 	std::array<double, CameraModel::kIntrinsicCount> stddev{};
 	// Covariance of the intrinsics, row-major kIntrinsicCount^2 (0 rows/cols for fixed ones).
 	std::vector<double> covariance;
+	// The per-coordinate corner noise variance that covariance is scaled by
+	// (sum of squared residuals / degrees of freedom), px^2; 0 without one.
+	double noiseVariance = 0.0;
 
 	double rms = 0.0;                   // over the corners kept (cornersUsed), px
 	std::vector<double> perViewRms;     // one per view used, over its kept corners, px

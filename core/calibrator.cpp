@@ -589,6 +589,7 @@ void reportOutliers(const Fit &fit, const Dropped &dropped, const std::vector<Vi
 std::string fillCovariance(const CalibratorOptions &o, const Fit &fit, double sumSq, Calibration *calib)
 {
 	calib->stddev.fill(0.0);
+	calib->noiseVariance = 0.0;
 	calib->covariance.assign(CameraModel::kIntrinsicCount * CameraModel::kIntrinsicCount, 0.0);
 	if (!o.computeCovariance)
 		return {};
@@ -601,6 +602,7 @@ std::string fillCovariance(const CalibratorOptions &o, const Fit &fit, double su
 	const CovarianceResult cov = intrinsicsCovariance(cf, fit.intr, fit.poses, isFree, sumSq);
 	calib->covariance = cov.covariance;
 	calib->stddev = cov.stddev;
+	calib->noiseVariance = cov.ok ? cov.noiseVariance : 0.0;
 	return cov.ok ? std::string() : cov.message;
 }
 

@@ -118,10 +118,12 @@ CovarianceResult intrinsicsCovariance(const std::vector<const ceres::CostFunctio
 	if (dof <= 0)
 		return failedCovariance(isFree, "no redundancy (residuals <= parameters)");
 	Eigen::MatrixXd C;
-	if (std::string why = scaledInverse(S, sumSquaredResiduals / dof, &C); !why.empty())
+	const double sigma2 = sumSquaredResiduals / dof;
+	if (std::string why = scaledInverse(S, sigma2, &C); !why.empty())
 		return failedCovariance(isFree, why);
 
 	CovarianceResult out;
+	out.noiseVariance = sigma2;
 	out.covariance.assign(kCount * kCount, 0.0);
 	out.ok = true;
 	out.stddev.fill(0.0);

@@ -18,6 +18,9 @@ struct CovarianceResult {
 	std::vector<double> covariance;  // kIntrinsicCount^2, row-major, 0 for fixed parameters
 	// Standard deviations; 0 for fixed parameters, NaN for all when !ok.
 	std::array<double, CameraModel::kIntrinsicCount> stddev{};
+	// The per-coordinate residual variance the covariance is scaled by
+	// (sum of squared residuals / degrees of freedom), px^2; 0 when !ok.
+	double noiseVariance = 0.0;
 };
 
 // Covariance of the intrinsics with the board poses marginalized: the Schur

@@ -123,6 +123,8 @@ IntrinsicMask freeIntrinsics(const Calibration &calib)
 double pixelNoiseVariance(const Calibration &calib)
 {
 	constexpr double kFloor = 0.02 * 0.02;
+	if (finite(calib.noiseVariance) && calib.noiseVariance > 0.0 && !calib.covariance.empty())
+		return calib.noiseVariance;
 	if (!finite(calib.rms) || calib.rms <= 0.0)
 		return kFloor;
 	return std::max(kFloor, calib.rms * calib.rms / 2.0);

@@ -32,9 +32,13 @@ using IntrinsicMask = std::array<bool, kIntrinsics>;
 // defaults (all but skew).
 IntrinsicMask freeIntrinsics(const Calibration &calib);
 
-// Per-coordinate pixel noise variance behind a calibration, px^2: the RMS is over
-// corners (the norm of the 2-D residual), so each coordinate has RMS^2 / 2. Never
-// below (0.02 px)^2 so a perfect synthetic fit does not make the information infinite.
+// Per-coordinate pixel noise variance behind a calibration, px^2: the one its
+// covariance is scaled by (Calibration::noiseVariance), so that a new view's
+// information, divided by it, is weighed as the views already in the covariance
+// (with another scale every gain is off: corners fitted to 0.012 px against a
+// floor of 0.02 px made each new view count 2.8x too little). Without one, RMS^2 / 2
+// (the RMS is over the norm of the 2-D residual), never below (0.02 px)^2 so a
+// perfect synthetic fit does not make the information infinite.
 double pixelNoiseVariance(const Calibration &calib);
 
 // Board pose from the corners under a camera model (planar PnP with the model's

@@ -140,6 +140,7 @@ inline Calibration calibrationFrom(const CameraModel &m, const PatternSpec &p, c
 	c.pattern = p;
 	c.poses = poses;
 	c.rms = noisePx * std::sqrt(2.0);
+	c.noiseVariance = noisePx * noisePx; // what the covariance below is scaled by
 	c.summary.run = c.summary.converged = c.summary.usable = true;
 	IntrinsicMask mask{};
 	mask.fill(true);

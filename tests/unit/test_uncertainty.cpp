@@ -10,6 +10,7 @@
 
 #include "../gate/synthetic_views.h"
 #include "assessment.h"
+#include "calibrator.h"
 #include "cross_validation.h"
 #include "uncertainty.h"
 
@@ -363,4 +364,46 @@ TEST(Guidance, PointsAtWhatIsMissing)
 	const double wc = projectionUncertainty(calibrationFrom(m, p, withCentre, 0.2)).worstPx;
 	EXPECT_LT(ws, wc);
 	EXPECT_NEAR(ws, g.predictedWorstPx, 0.02 * ws);
+}
+
+TEST(Information, NewViewsAreWeighedWithTheCovariancesOwnNoise)
+{
+	// Corners far more precise than the old noise floor of 0.02 px.
+	const CameraModel m = trueCamera();
+	const PatternSpec p = board9x6();
+	const auto poses = spreadPoses(m, p);
+	std::mt19937 rng(7);
+	std::vector<ViewObservation> obs;
+	for (size_t i = 0; i < poses.size(); i++)
+		obs.push_back({ "v" + std::to_string(i), cornersAt(m, p, poses[i], 0.005, &rng) });
+	CalibrationError err;
+	const auto c = Calibrator().calibrate(p, m.imageSize, obs, &err);
+	ASSERT_TRUE(c) << err.message;
+	ASSERT_TRUE(c->summary.usable);
+	// The covariance's scale: about the corner noise, per coordinate.
+	EXPECT_NEAR(std::sqrt(c->noiseVariance), 0.005, 0.001);
+	EXPECT_DOUBLE_EQ(pixelNoiseVariance(*c), c->noiseVariance);
+
+	// The information of the solved views, each weighed as a new view would
+	// be, is the information in the covariance: the two scales agree.
+	const IntrinsicMask mask = freeIntrinsics(*c);
+	IntrinsicMatrix fromViews = IntrinsicMatrix::Zero(), v, covViews, covCalib;
+	for (const auto &pose : c->poses) {
+		ASSERT_TRUE(viewInformation(c->model, pose, p.boardPoints(), &v));
+		fromViews += v / pixelNoiseVariance(*c);
+	}
+	ASSERT_TRUE(covarianceFromInformation(fromViews, mask, &covViews));
+	ASSERT_TRUE(calibrationCovariance(*c, &covCalib));
+	const ProjectionGrid grid(c->model, 16, 12);
+	double worstViews, meanViews, worstCalib, meanCalib;
+	grid.summary(covViews, &worstViews, &meanViews);
+	grid.summary(covCalib, &worstCalib, &meanCalib);
+	EXPECT_NEAR(worstViews / worstCalib, 1.0, 0.05);
+	EXPECT_NEAR(meanViews / meanCalib, 1.0, 0.05);
+
+	// Without a covariance the RMS stands in, never below the floor.
+	Calibration bare = *c;
+	bare.covariance.clear();
+	bare.noiseVariance = 0.0;
+	EXPECT_DOUBLE_EQ(pixelNoiseVariance(bare), 0.02 * 0.02);
 }
