@@ -165,6 +165,27 @@ double guidanceDistance(const PatternSpec &pattern, const Calibration &calib, do
 	return distance;
 }
 
+namespace {
+
+void addCoverage(const Calibration &calib, const std::vector<View> &kept, Coverage *coverage);
+
+// The guidance regions a view must come from: the image corners the stop rule
+// still needs ("top-right corner", ...), or any region (empty).
+std::vector<std::string> wantedRegions(const PatternSpec &pattern, const Calibration &calib, const std::vector<View> &kept,
+				       const StopOptions &options)
+{
+	std::vector<std::string> wanted;
+	if (!options.requireImageCorners)
+		return wanted;
+	Coverage coverage(pattern, calib.model.imageSize, options.coverage);
+	addCoverage(calib, kept, &coverage);
+	for (const auto &c : coverage.missingImageCorners())
+		wanted.push_back(c + " corner");
+	return wanted;
+}
+
+} // namespace
+
 Guidance guideNextView(const PatternSpec &pattern, const Calibration &calib, const std::vector<View> &kept,
 		       const StopOptions &options)
 {
@@ -183,9 +204,12 @@ Guidance guideNextView(const PatternSpec &pattern, const Calibration &calib, con
 		return best;
 
 	const double distance = guidanceDistance(pattern, calib, options.guidanceDistance);
+	const std::vector<std::string> wanted = wantedRegions(pattern, calib, kept, options);
 	for (const HypothesisOutcome &o : hypothesisOutcomes(pattern, model, distance, options.guidanceTiltDeg, info,
 							     pixelNoiseVariance(calib), mask, grid)) {
 		const double gain = 1.0 - o.worstPx / worstNow;
+		if (!wanted.empty() && std::find(wanted.begin(), wanted.end(), o.view.region) == wanted.end())
+			continue;
 		if (!best.valid || gain > best.gain) {
 			best.valid = true;
 			best.region = o.view.region;

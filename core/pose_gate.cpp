@@ -161,6 +161,11 @@ GateDecision PoseGate::evaluate(const Detection &det, const Detection *previous,
 	if (dup >= 0)
 		return decide(GateReason::Duplicate, 0.0, "view " + std::to_string(kept[dup].id));
 
+	if (options_.acceptMissingImageCorners) {
+		if (const std::string corner = missingImageCornerReached(det, kept); !corner.empty())
+			return decide(GateReason::Coverage, 0.0, "the first view of the " + corner + " corner of the image");
+	}
+
 	const bool estimate = current && current->summary.usable && current->model.fx() > 0.0 &&
 			      current->model.imageSize == det.imageSize;
 	if (estimate && static_cast<int>(kept.size()) >= options_.minViewsForGain) {
@@ -249,6 +254,24 @@ std::optional<GateDecision> PoseGate::information(const Detection &det, const st
 	GateDecision d = decide(gain >= threshold ? GateReason::Gain : GateReason::LowGain, gain, buf);
 	d.pose = pose;
 	return d;
+}
+
+std::string PoseGate::missingImageCornerReached(const Detection &det, const std::vector<View> &kept) const
+{
+	Coverage before(pattern_, det.imageSize, options_.coverage);
+	for (const auto &v : kept)
+		if (v.imageSize == det.imageSize)
+			before.add(v.corners);
+	const std::vector<std::string> missing = before.missingImageCorners();
+	if (missing.empty())
+		return {};
+	Coverage view(pattern_, det.imageSize, options_.coverage);
+	view.add(det.corners);
+	const std::vector<std::string> notReached = view.missingImageCorners();
+	for (const auto &c : missing)
+		if (std::find(notReached.begin(), notReached.end(), c) == notReached.end())
+			return c;
+	return {};
 }
 
 GateDecision PoseGate::novelty(const Detection &det, const std::vector<View> &kept) const

@@ -69,6 +69,11 @@ struct GateOptions {
 	// about each board axis) or its size in a size bin no kept view has.
 	CoverageOptions coverage;
 	int minNewCells = 3;
+	// Accept, whatever its gain, a view whose corners reach a corner cell of
+	// the coverage grid that no kept view reaches: the stop rule asks for all
+	// four (StopOptions::requireImageCorners), and a view there can add little
+	// to the worst uncertainty when that lies in another corner.
+	bool acceptMissingImageCorners = true;
 	double tiltBinDeg = 25.0;
 	// Bins of ROS's size parameter (sqrt of the board's area over the image's).
 	double sizeBin = 0.15;
@@ -79,7 +84,7 @@ struct GateOptions {
 // The fixed vocabulary of gate decisions (counted by the pipeline).
 enum class GateReason {
 	All,       // accepted: mode None
-	Coverage,  // accepted: new coverage before there is an estimate
+	Coverage,  // accepted: new coverage before there is an estimate, or an image corner no view reached
 	Gain,      // accepted: lowers the projection uncertainty enough
 	Forced,    // accepted: the operator asked (capture)
 	NoBoard,   // rejected: no board in the frame
@@ -132,6 +137,9 @@ public:
 private:
 	GateDecision decide(GateReason code, double gain, std::string detail) const;
 	GateDecision novelty(const Detection &det, const std::vector<View> &kept) const;
+	// The name ("top-right", ...) of an image corner cell the view reaches and
+	// no kept view does; empty when there is none.
+	std::string missingImageCornerReached(const Detection &det, const std::vector<View> &kept) const;
 	std::optional<GateDecision> information(const Detection &det, const std::vector<View> &kept,
 						const Calibration &current, bool stream) const;
 	// The gain of the best hypothetical view under `current`; cached, as

@@ -13,10 +13,19 @@ using namespace calibd::testing;
 
 namespace {
 
+GateOptions gainOnly()
+{
+	GateOptions o;
+	o.acceptMissingImageCorners = false;
+	return o;
+}
+
 struct Fixture : ::testing::Test {
 	CameraModel m = trueCamera();
 	PatternSpec p = board9x6();
 	PoseGate gate{ p, GateOptions{} };
+	// The information gain alone, without the image-corner rule.
+	PoseGate gainGate{ p, gainOnly() };
 
 	Detection at(const BoardPose &pose, uint64_t seq = 1) const
 	{
@@ -193,7 +202,7 @@ TEST_F(PoseGateTest, GainAfterAnEstimate)
 	const Calibration calib = calibrationFrom(m, p, poses, 0.1);
 
 	// A view reaching the missing image corner lowers the worst uncertainty a lot.
-	const GateDecision corner = gate.evaluate(at(poseReaching(m, p, 1, 1, 0.4, 0, -30)), nullptr, kept, &calib, false);
+	const GateDecision corner = gainGate.evaluate(at(poseReaching(m, p, 1, 1, 0.4, 0, -30)), nullptr, kept, &calib, false);
 	EXPECT_TRUE(corner.accept) << corner.detail;
 	EXPECT_EQ(corner.reason, "gain");
 	EXPECT_GT(corner.gain, GateOptions{}.minGainStill);
@@ -201,26 +210,26 @@ TEST_F(PoseGateTest, GainAfterAnEstimate)
 
 	// Another centred view a little apart from the first (not a duplicate) adds little.
 	const GateDecision centre =
-		gate.evaluate(at(poseReaching(m, p, 0, 0, 0.42, 3, -3)), nullptr, kept, &calib, false);
+		gainGate.evaluate(at(poseReaching(m, p, 0, 0, 0.42, 3, -3)), nullptr, kept, &calib, false);
 	EXPECT_LT(2.0 * centre.gain, corner.gain) << centre.detail;
 	// As a still it still adds something measurable; on a stream, where a
 	// better view can be waited for, it is not kept.
 	EXPECT_EQ(centre.reason, centre.gain >= GateOptions{}.minGainStill ? "gain" : "low_gain") << centre.detail;
 	Detection centreFrame = at(poseReaching(m, p, 0, 0, 0.42, 3, -3), 7), before = centreFrame;
 	before.sequence = 6;
-	EXPECT_EQ(gate.evaluate(centreFrame, &before, kept, &calib, false).reason, "low_gain");
+	EXPECT_EQ(gainGate.evaluate(centreFrame, &before, kept, &calib, false).reason, "low_gain");
 
 	// A kept view the calibration has not used yet counts: the corner view
 	// gains less once a nearly identical one (4 px apart) is waiting for the solver.
 	auto withPending = kept;
 	withPending.push_back(viewOf(shifted(at(poseReaching(m, p, 1, 1, 0.4, 0, -30)), -4, -1, 5).corners, m.imageSize,
 				     99, "pending"));
-	const GateDecision again = gate.evaluate(at(poseReaching(m, p, 1, 1, 0.4, 0, -30)), nullptr, withPending, &calib, false);
+	const GateDecision again = gainGate.evaluate(at(poseReaching(m, p, 1, 1, 0.4, 0, -30)), nullptr, withPending, &calib, false);
 	EXPECT_LT(again.gain, 0.75 * corner.gain) << again.detail;
 	EXPECT_EQ(again.reason == "gain", again.gain >= GateOptions{}.minGainStill);
 
 	// The threshold is what decides.
-	GateOptions strict;
+	GateOptions strict = gainOnly();
 	strict.minGainStill = 0.95;
 	EXPECT_EQ(PoseGate(p, strict).evaluate(at(poseReaching(m, p, 1, 1, 0.4, 0, -30)), nullptr, kept, &calib, false).reason,
 		  "low_gain");
@@ -228,7 +237,7 @@ TEST_F(PoseGateTest, GainAfterAnEstimate)
 	// An unusable calibration falls back to coverage novelty.
 	Calibration unusable = calib;
 	unusable.summary.usable = false;
-	EXPECT_EQ(gate.evaluate(at(poseReaching(m, p, 1, 1, 0.4, 0, -30)), nullptr, kept, &unusable, false).reason,
+	EXPECT_EQ(gainGate.evaluate(at(poseReaching(m, p, 1, 1, 0.4, 0, -30)), nullptr, kept, &unusable, false).reason,
 		  "coverage");
 }
 
@@ -249,11 +258,11 @@ TEST_F(PoseGateTest, OnAStreamAViewMustComeNearTheBestOneCouldAskFor)
 	const Detection middle = at(poseReaching(m, p, 0, 0, 0.45, 20, 20), 10);
 	Detection before = middle;
 	before.sequence = 9; // the frame before, the board as still
-	const GateDecision still = gate.evaluate(middle, nullptr, kept, &calib, false);
+	const GateDecision still = gainGate.evaluate(middle, nullptr, kept, &calib, false);
 	ASSERT_GT(still.gain, GateOptions{}.minGain) << still.detail;
 	EXPECT_EQ(still.reason, "gain") << still.detail;
 	// ...but on a stream it is far from what a view in a corner would give.
-	const GateDecision streamed = gate.evaluate(middle, &before, kept, &calib, false);
+	const GateDecision streamed = gainGate.evaluate(middle, &before, kept, &calib, false);
 	EXPECT_EQ(streamed.reason, "low_gain") << streamed.detail;
 	EXPECT_DOUBLE_EQ(streamed.gain, still.gain);
 
@@ -261,11 +270,52 @@ TEST_F(PoseGateTest, OnAStreamAViewMustComeNearTheBestOneCouldAskFor)
 	const Detection corner = at(poseReaching(m, p, -1, 1, 0.4, 0, 35, 0.0, 45.0), 20);
 	Detection cornerBefore = corner;
 	cornerBefore.sequence = 19;
-	const GateDecision good = gate.evaluate(corner, &cornerBefore, kept, &calib, false);
+	const GateDecision good = gainGate.evaluate(corner, &cornerBefore, kept, &calib, false);
 	EXPECT_EQ(good.reason, "gain") << good.detail;
 
 	// 0 turns the rule off.
-	GateOptions off;
+	GateOptions off = gainOnly();
 	off.minGainOfBest = 0.0;
 	EXPECT_EQ(PoseGate(p, off).evaluate(middle, &before, kept, &calib, false).reason, "gain");
+}
+
+TEST_F(PoseGateTest, AViewOfAnImageCornerNoViewReachedIsKept)
+{
+	// Nine views: centre, edges and three of the four image corners (not the bottom-right).
+	std::vector<BoardPose> poses;
+	std::vector<View> kept;
+	const int dirs[][2] = { { 0, 0 }, { -1, -1 }, { 1, -1 }, { -1, 1 }, { 0, -1 }, { 0, 1 }, { -1, 0 }, { 1, 0 }, { 0, 0 } };
+	const double tilts[][2] = { { 0, 0 }, { 30, 0 }, { -30, 0 }, { 0, 35 }, { 0, -35 }, { 20, 20 }, { -20, 25 },
+				    { 25, -20 }, { -30, -30 } };
+	for (int i = 0; i < 9; i++) {
+		poses.push_back(poseReaching(m, p, dirs[i][0], dirs[i][1], 0.4, tilts[i][0], tilts[i][1]));
+		kept.push_back(viewOf(cornersAt(m, p, poses.back()), m.imageSize, i, "v" + std::to_string(i)));
+	}
+	const Calibration calib = calibrationFrom(m, p, poses, 0.1);
+
+	// A far, flat board in the bottom-right corner: on gain alone it is not
+	// kept on a stream, which waits for better views...
+	const BoardPose far = poseReaching(m, p, 1, 1, 0.9, 0, 0);
+	Detection corner = at(far, 20), before = corner;
+	before.sequence = 19;
+	const GateDecision byGain = gainGate.evaluate(corner, &before, kept, &calib, false);
+	ASSERT_EQ(byGain.reason, "low_gain") << byGain.detail;
+	// ...but the stop rule needs the image corner: the gate keeps it.
+	const GateDecision d = gate.evaluate(corner, &before, kept, &calib, false);
+	EXPECT_TRUE(d.accept);
+	EXPECT_EQ(d.reason, "coverage");
+	EXPECT_NE(d.detail.find("bottom-right"), std::string::npos) << d.detail;
+
+	// Once a kept view reaches that corner, the next one there is judged on its gain.
+	auto withCorner = kept;
+	withCorner.push_back(viewOf(corner.corners, m.imageSize, 9, "v9"));
+	const Detection another = at(poseReaching(m, p, 1, 1, 0.85, 5, -5), 30);
+	Detection anotherBefore = another;
+	anotherBefore.sequence = 29;
+	EXPECT_EQ(gate.evaluate(another, &anotherBefore, withCorner, &calib, false).reason, "low_gain");
+	// A view in the middle reaches no image corner: the rule does not apply.
+	const Detection middle = at(poseReaching(m, p, 0, 0, 0.42, 3, -3), 40);
+	Detection middleBefore = middle;
+	middleBefore.sequence = 39;
+	EXPECT_EQ(gate.evaluate(middle, &middleBefore, kept, &calib, false).reason, "low_gain");
 }

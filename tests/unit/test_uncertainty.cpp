@@ -366,6 +366,40 @@ TEST(Guidance, PointsAtWhatIsMissing)
 	EXPECT_NEAR(ws, g.predictedWorstPx, 0.02 * ws);
 }
 
+TEST(Guidance, AsksForTheImageCornerTheStopRuleNeeds)
+{
+	const CameraModel m = trueCamera();
+	const PatternSpec p = board9x6();
+	// Views at the centre, the edges and three image corners; the top-right
+	// corner is reached by none, the bottom-left only by a far, flat board.
+	std::vector<BoardPose> poses;
+	const int dirs[][2] = { { 0, 0 }, { -1, -1 }, { 1, 1 }, { 0, -1 }, { 0, 1 }, { -1, 0 }, { 1, 0 }, { 0, 0 } };
+	const double tilts[][2] = { { 0, 0 }, { 30, 0 }, { -30, 0 }, { 0, 35 }, { 0, -35 }, { 20, 20 }, { -20, 25 },
+				    { 25, -20 } };
+	for (int i = 0; i < 8; i++)
+		poses.push_back(poseReaching(m, p, dirs[i][0], dirs[i][1], 0.4, tilts[i][0], tilts[i][1]));
+	poses.push_back(poseReaching(m, p, -1, 1, 0.9, 0, 0));
+	const Calibration c = calibrationFrom(m, p, poses, 0.2);
+	const auto kept = keptViews(m, p, poses);
+
+	StopOptions o;
+	const Assessment a = assessCalibration(p, c, kept, o);
+	ASSERT_EQ(a.coverage.missingImageCorners(), std::vector<std::string>{ "top-right" });
+	const Guidance g = guideNextView(p, c, kept, o);
+	ASSERT_TRUE(g.valid);
+	EXPECT_EQ(g.region, "top-right corner") << g.text;
+	EXPECT_GT(g.target.x, 320.0);
+	EXPECT_LT(g.target.y, 240.0);
+
+	// Without the corner rule the guidance goes where the gain is largest.
+	o.requireImageCorners = false;
+	const Guidance free = guideNextView(p, c, kept, o);
+	ASSERT_TRUE(free.valid);
+	printf("without the corner rule: %s\n", free.text.c_str());
+	EXPECT_NE(free.region, g.region);
+	EXPECT_GE(free.gain, g.gain);
+}
+
 TEST(Information, NewViewsAreWeighedWithTheCovariancesOwnNoise)
 {
 	// Corners far more precise than the old noise floor of 0.02 px.
