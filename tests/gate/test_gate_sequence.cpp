@@ -1,6 +1,6 @@
 // Acceptance tests of the pose gate on a rendered hand-held session (see
 // sequence.h): what it accepts, that it stops by itself, how accurate the
-// result is against calibrating on every still frame, and how it compares with
+// result is against the truth and beside calibrating on every still frame, and how it compares with
 // ROS camera_calibration's sample selection. Driven in-process (Detector +
 // PoseGate + Calibrator + assessment, as the pipeline does), and through the
 // calibd binary when it is built.
@@ -129,11 +129,13 @@ World makeWorld()
 	auto detector = std::make_unique<Detector>(w.seq.pattern, dopt);
 	t0 = std::chrono::steady_clock::now();
 	int found = 0, timeouts = 0;
+	std::string timedOut;
 	for (size_t i = 0; i < w.seq.frames.size(); i++) {
 		const cv::Mat img = cv::imread(w.dir + "/" + w.seq.frames[i].name, cv::IMREAD_GRAYSCALE);
 		Detection d = detector->detect(img);
 		if (d.failure == Detection::Failure::Timeout) {
 			timeouts++;
+			timedOut += " " + std::to_string(i) + "(hold " + std::to_string(w.seq.frames[i].hold) + ")";
 			busy.push_back(std::move(detector));
 			detector = std::make_unique<Detector>(w.seq.pattern, dopt);
 		}
@@ -143,7 +145,7 @@ World makeWorld()
 		found += d.found;
 		w.detections.push_back(std::move(d));
 	}
-	printf("%d detector timeouts\n", timeouts);
+	printf("%d detector timeouts:%s\n", timeouts, timedOut.c_str());
 	printf("detected the board in %d of %zu frames in %.1f s\n", found, w.seq.frames.size(), seconds(t0));
 	if (cache)
 		saveDetections(cache, w.detections);
@@ -167,14 +169,31 @@ struct Cleanup {
 } cleanupAtExit;
 
 // Projection error against the truth over the image (rotation of the camera
-// frame taken out), px: mean over a 16x12 grid.
-double modelError(const CameraModel &truth, const CameraModel &est)
+// frame taken out), px: mean and worst over a 16x12 grid.
+struct ModelError {
+	double mean = INFINITY;
+	double worst = INFINITY;
+};
+
+ModelError modelError(const CameraModel &truth, const CameraModel &est)
 {
-	double mean = 0, worst = 0;
+	ModelError e;
 	cv::Point2d at;
-	if (!modelDifference(truth, est, 16, 12, true, &mean, &worst, &at))
-		return INFINITY;
-	return mean;
+	if (!modelDifference(truth, est, 16, 12, true, &e.mean, &e.worst, &at))
+		return {};
+	return e;
+}
+
+// What "done" promises: the worst error over the image within the stop
+// rule's target, and the uncertainty it reports not over-optimistic (the
+// mean and the worst error at most twice the mean and the worst 1-sigma
+// uncertainty over the same grid).
+void expectDoneKeepsItsPromise(const ModelError &e, double meanUncertaintyPx, double worstUncertaintyPx,
+			       double targetPx)
+{
+	EXPECT_LE(e.worst, targetPx);
+	EXPECT_LE(e.mean, 2.0 * meanUncertaintyPx);
+	EXPECT_LE(e.worst, 2.0 * worstUncertaintyPx);
 }
 
 struct GateRun {
@@ -355,19 +374,25 @@ TEST(GateSequence, InformationGateOnTheVideo)
 	EXPECT_TRUE(ours.done);
 	ASSERT_TRUE(ours.calib);
 
-	// As accurate as calibrating on every still, fully visible frame.
+	// Done keeps its promise against the truth, and the uncertainty behind it is honest.
+	const ModelError eOurs = modelError(w.seq.camera, ours.calib->model);
+	const ProjectionUncertainty uOurs = projectionUncertainty(*ours.calib);
+	ASSERT_TRUE(uOurs.valid);
+	expectDoneKeepsItsPromise(eOurs, uOurs.meanPx, uOurs.worstPx, sopt.targetUncertaintyPx);
+
+	// Beside calibrating on every still, fully visible frame (a figure: with
+	// corners good to ~0.015 px the gate's few views are limited by the
+	// corners' noise, every still's hundreds are not).
 	const auto stills = stillFrames(w, gopt.quality.maxMotionPxPerFrame);
 	const auto t1 = std::chrono::steady_clock::now();
 	const Calibration all = calibrateFrames(w, stills);
-	const double eOurs = modelError(w.seq.camera, ours.calib->model);
-	const double eAll = modelError(w.seq.camera, all.model);
-	printf("model error vs truth (mean over the image): gated %.4f px with %zu views, every still %.4f px with %zu "
-	       "views (%.1f s); ratio %.2f\n",
-	       eOurs, ours.calib->viewNames.size(), eAll, stills.size(), seconds(t1), eOurs / eAll);
+	const ModelError eAll = modelError(w.seq.camera, all.model);
 	const ProjectionUncertainty uAll = projectionUncertainty(all);
-	printf("worst uncertainty: gated %.4f px, every still %.4f px\n",
-	       ours.worstByViews.empty() ? -1.0 : ours.worstByViews.back().second, uAll.valid ? uAll.worstPx : -1.0);
-	EXPECT_LE(eOurs, 1.2 * eAll);
+	printf("model error vs truth (mean / worst over the image): gated %.4f / %.4f px with %zu views (uncertainty "
+	       "mean %.4f, worst %.4f px), every still %.4f / %.4f px with %zu views (uncertainty worst %.4f px, %.1f "
+	       "s); ratio of the means %.2f\n",
+	       eOurs.mean, eOurs.worst, ours.calib->viewNames.size(), uOurs.meanPx, uOurs.worstPx, eAll.mean,
+	       eAll.worst, stills.size(), uAll.valid ? uAll.worstPx : -1.0, seconds(t1), eOurs.mean / eAll.mean);
 
 	// The held-out check on the gated views agrees with itself.
 	std::vector<ViewObservation> obs;
@@ -447,12 +472,12 @@ TEST(GateSequence, FewerViewsThanRosForTheSameUncertainty)
 	printf("ROS-style gate: %zu views (done=%d, bars %.2f %.2f %.2f %.2f), worst uncertainty %.4f px, model error "
 	       "%.4f px\n",
 	       ros.samples().size(), ros.done(), ros.progress()[0], ros.progress()[1], ros.progress()[2],
-	       ros.progress()[3], uRos.worstPx, modelError(w.seq.camera, rosCalib->model));
+	       ros.progress()[3], uRos.worstPx, modelError(w.seq.camera, rosCalib->model).mean);
 	printf("information gate: reaches %.4f px with %d views (%zu accepted in all, final worst %.4f px, model error "
 	       "%.4f px)\n",
 	       uRos.worstPx, needed, ours.accepted.size(),
 	       ours.worstByViews.empty() ? -1.0 : ours.worstByViews.back().second,
-	       ours.calib ? modelError(w.seq.camera, ours.calib->model) : -1.0);
+	       ours.calib ? modelError(w.seq.camera, ours.calib->model).mean : -1.0);
 	ASSERT_GT(needed, 0) << "the information gate never reached the ROS gate's uncertainty";
 	EXPECT_LT(needed, static_cast<int>(ros.samples().size()));
 }
@@ -547,7 +572,7 @@ TEST(GateSequence, CalibdOnTheVideoReplay)
 	ASSERT_TRUE(j.contains("assessment")) << "calibd's JSON has no assessment (stop rule)";
 	EXPECT_TRUE(j["assessment"].value("done", false)) << j["assessment"].dump();
 
-	// Accuracy against --gate none on a directory of every still, fully visible frame.
+	// Against the truth, and beside --gate none on a directory of every still, fully visible frame.
 	const std::string allDir = w.dir + "/../all-stills";
 	std::filesystem::create_directories(allDir);
 	for (size_t i : stillFrames(w, 1.0))
@@ -562,9 +587,13 @@ TEST(GateSequence, CalibdOnTheVideoReplay)
 		m.params = { K[0][0], K[1][1], K[0][2], K[1][2], K[0][1], d[0], d[1], d[2], d[3], d[4] };
 		return m;
 	};
-	const double e = modelError(w.seq.camera, modelOf(j)), eRef = modelError(w.seq.camera, modelOf(ref));
-	printf("calibd: gated model error %.4f px, every still %.4f px\n", e, eRef);
-	EXPECT_LE(e, 1.2 * eRef);
+	const ModelError e = modelError(w.seq.camera, modelOf(j)), eRef = modelError(w.seq.camera, modelOf(ref));
+	const double meanUncertainty = j["assessment"]["uncertainty"].value("mean_px", 0.0);
+	const double worstUncertainty = j["assessment"]["uncertainty"].value("worst_px", 0.0);
+	printf("calibd: gated model error mean %.4f / worst %.4f px (uncertainty mean %.4f px), every still %.4f / "
+	       "%.4f px\n",
+	       e.mean, e.worst, meanUncertainty, eRef.mean, eRef.worst);
+	expectDoneKeepsItsPromise(e, meanUncertainty, worstUncertainty, StopOptions{}.targetUncertaintyPx);
 }
 
 TEST(GateSequence, CalibdOnIndependentStills)
