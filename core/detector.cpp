@@ -421,8 +421,6 @@ bool DetectorOptions::isValid(std::string *error) const
 		return fail("fallbackMinBudgetMs must be >= 0");
 	if (minHalfWindow < 1 || maxHalfWindow < minHalfWindow || maxHalfWindow > 50)
 		return fail("need 1 <= minHalfWindow <= maxHalfWindow <= 50");
-	if (!std::isfinite(exhaustiveFromBudgetMs) || exhaustiveFromBudgetMs < 0.0)
-		return fail("exhaustiveFromBudgetMs must be >= 0");
 	if (!std::isfinite(maxGridResidual) || maxGridResidual <= 0.0 || maxGridResidual > 0.5)
 		return fail("maxGridResidual must be > 0 and <= 0.5");
 	if (!std::isfinite(maxShiftFraction) || maxShiftFraction <= 0.0 || maxShiftFraction > 1.0)
@@ -510,7 +508,7 @@ Detection Detector::detect(const cv::Mat &input) const
 	search.start = Clock::now();
 	// The search ends early enough to leave the refinement (and a late wake-up) its share.
 	search.deadline = search.start + msDuration(options_.timeBudgetMs - std::min(5.0, 0.2 * options_.timeBudgetMs));
-	search.exhaustive = options_.timeBudgetMs >= options_.exhaustiveFromBudgetMs;
+	search.exhaustive = options_.exhaustive;
 	Detection d;
 	d.imageSize = input.size();
 	Detection::Failure f = Detection::Failure::NoBoard;

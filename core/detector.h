@@ -39,14 +39,16 @@ struct DetectorOptions {
 	// search is given up (Failure::Timeout) early enough to leave the refinement
 	// its share (20% of the budget, at most 5 ms).
 	double timeBudgetMs = 40.0;
-	// A budget of at least this much (the pipeline gives recorded stills
-	// seconds) searches exhaustively: the quick check no longer ends the search
+	// Stills: every frame was chosen and is looked at (a directory of images;
+	// the pipeline sets this for a lossless source that is not a video, with a
+	// budget of seconds). The quick check no longer ends the search
 	// (checkChessboard says "no board" on 15 of the 24 GoPro fisheye views, where
-	// adaptive thresholds find 22), and a search that finds nothing on the
-	// downscaled copy is repeated at full resolution (findChessboardCorners with
-	// its default flags, then SB) before the frame counts as no board. A live
-	// budget never reaches it.
-	double exhaustiveFromBudgetMs = 1000.0;
+	// adaptive thresholds find 22), SB runs before adaptive thresholds, and a
+	// search that finds nothing on the downscaled copy is repeated at full
+	// resolution (findChessboardCorners with its default flags, then SB) before
+	// the frame counts as no board. Never for a video: frames with the board
+	// partly out of view would each cost seconds.
+	bool exhaustive = false;
 	// Corners closer to the image border than this margin (in multiples of the
 	// corner spacing) make the board partial. At 0 only the refinement window
 	// decides: it shrinks to fit inside the image, down to minHalfWindow; a
@@ -91,9 +93,9 @@ struct DetectorOptions {
 // (3-5 s at 640x480 where the global threshold gives up in 100 ms): on their
 // own worker they cost later frames their fallback, not their fast search.
 //
-// With a budget of exhaustiveFromBudgetMs or more (stills) the quick check does
-// not end the search, and a search that fails on the downscaled copy is repeated
-// at full resolution.
+// An exhaustive search (DetectorOptions::exhaustive, for stills) is not ended by
+// the quick check, and one that fails on the downscaled copy is repeated at
+// full resolution.
 //
 // Refinement: at full resolution, each corner with a half-window of
 // halfWindowFraction x the distance to its nearest neighbouring corner, shrunk

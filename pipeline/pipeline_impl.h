@@ -37,7 +37,6 @@ struct CameraState;
 struct Pipeline::Impl {
 	using Clock = std::chrono::steady_clock;
 	static constexpr double kStillsBudgetMs = 10000.0;
-	static constexpr double kNeverExhaustiveMs = 1e9; // a budget no frame gets
 
 	Impl(const PipelineConfig &c, EventSink s);
 

@@ -67,13 +67,12 @@ void Pipeline::Impl::onNewSource()
 // detector, between frames.
 void Pipeline::Impl::useStillsBudget(bool video)
 {
-	if (stillsBudget || cfg.detector.timeBudgetMs >= kStillsBudgetMs)
+	if (stillsBudget)
 		return;
 	stillsBudget = true;
 	DetectorOptions opts = cfg.detector;
-	opts.timeBudgetMs = kStillsBudgetMs;
-	if (video)
-		opts.exhaustiveFromBudgetMs = kNeverExhaustiveMs;
+	opts.timeBudgetMs = std::max(opts.timeBudgetMs, kStillsBudgetMs);
+	opts.exhaustive = !video;
 	detector = std::make_unique<Detector>(cfg.pattern, opts);
 }
 

@@ -121,7 +121,6 @@ World makeWorld()
 	// spend seconds on a motion-blurred frame and finds nothing there).
 	DetectorOptions dopt;
 	dopt.timeBudgetMs = 3000.0;
-	dopt.exhaustiveFromBudgetMs = 1e9; // video frames: the quick check ends board-less ones, as live
 	dopt.fallbackToSB = false;
 	// A search that runs out of time keeps the detector's worker busy; give
 	// the next frames a fresh detector (the busy one finishes at the end).

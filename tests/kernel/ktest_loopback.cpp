@@ -92,6 +92,7 @@ CalibOutcome calibrate(const PatternSpec &pattern, const std::vector<cv::Mat> &i
 	// The guest runs under TCG, many times slower than hardware: no time budget.
 	DetectorOptions options;
 	options.timeBudgetMs = 60000.0;
+	options.exhaustive = true;
 	Detector detector(pattern, options);
 	std::vector<ViewObservation> views;
 	for (size_t i = 0; i < images.size(); ++i) {

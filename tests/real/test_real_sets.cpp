@@ -122,6 +122,7 @@ SetResult compareOnSet(const std::string &dir, const PatternSpec &pattern)
 	SetResult r;
 	DetectorOptions options;
 	options.timeBudgetMs = 10000.0; // stills, as the pipeline runs them
+	options.exhaustive = true;
 	const Detector det(pattern, options);
 	const int cols = pattern.cols, rows = pattern.rows;
 	std::printf("%-16s %5s %5s %-16s %9s %s\n", "image", "ours", "plain", "our reason", "max dist", "note");

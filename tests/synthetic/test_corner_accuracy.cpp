@@ -83,6 +83,7 @@ Comparison compare(const RenderOptions &ro, int count)
 	const Renderer renderer(cam, ro);
 	DetectorOptions withFit, without;
 	withFit.timeBudgetMs = without.timeBudgetMs = 5000.0;
+	withFit.exhaustive = without.exhaustive = true;
 	without.saddleFit = false;
 	const Detector ours(pattern, withFit), subPixOnly(pattern, without);
 	Comparison c;
@@ -156,6 +157,7 @@ TEST(CornerAccuracy, BoardsTouchingEveryImageEdgeUnderStrongDistortionAreUsed)
 	const Renderer renderer(cam, ro);
 	DetectorOptions o;
 	o.timeBudgetMs = 10000.0;
+	o.exhaustive = true;
 	const Detector det(pattern, o);
 	int visible = 0, used = 0, nearEdge = 0;
 	Accuracy acc;
@@ -194,6 +196,7 @@ std::vector<ViewObservation> usedViews(const Renderer &renderer, const PatternSp
 {
 	DetectorOptions o;
 	o.timeBudgetMs = 10000.0;
+	o.exhaustive = true;
 	o.borderMarginSquares = marginSquares;
 	const Detector det(pattern, o);
 	std::vector<ViewObservation> views;

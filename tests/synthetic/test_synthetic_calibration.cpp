@@ -174,6 +174,7 @@ TEST(SyntheticCalibration, RenderedImagesThroughTheDetector)
 	// Accuracy, not speed, is under test here (the machine may be busy).
 	DetectorOptions dopt;
 	dopt.timeBudgetMs = 5000.0;
+	dopt.exhaustive = true;
 	const Detector detector(pattern, dopt);
 
 	std::vector<ViewObservation> views;

@@ -29,6 +29,7 @@ RealView left(const char *name)
 	std::string err;
 	DetectorOptions o;
 	o.timeBudgetMs = 5000.0;
+	o.exhaustive = true;
 	v.d = Detector(*PatternSpec::parse("chessboard:9x6:0.025", &err), o).detect(v.grey);
 	return v;
 }

@@ -37,6 +37,7 @@ DetectorOptions roomy()
 {
 	DetectorOptions o;
 	o.timeBudgetMs = 5000.0;
+	o.exhaustive = true; // searched as the pipeline searches stills
 	return o;
 }
 
@@ -261,7 +262,7 @@ TEST(Detector, BlankAndNoiseImagesHaveNoBoard)
 	// A live budget: the quick check ends the search (adaptive thresholds take
 	// seconds on uniform noise, and an exhaustive search would try them).
 	DetectorOptions live = roomy();
-	live.exhaustiveFromBudgetMs = 1e9;
+	live.exhaustive = false;
 	const Detector det(board9x6(), live);
 	const cv::Mat blank(480, 640, CV_8UC1, cv::Scalar(128));
 	Detection d = det.detect(blank);
@@ -399,6 +400,7 @@ TEST(Detector, SectorBasedMethodFindsTheBoardsInTheSameOrder)
 	DetectorOptions sbOptions;
 	sbOptions.method = DetectorOptions::Method::SectorBased;
 	sbOptions.timeBudgetMs = 5000.0;
+	sbOptions.exhaustive = true;
 	const Detector classic(pattern, roomy()), sb(pattern, sbOptions);
 	int found = 0;
 	for (const char *name : kLeft) {
@@ -565,7 +567,7 @@ TEST(Detector, StillsAreSearchedAtFullResolutionWhenTheDownscaledCopyFails)
 	const cv::Mat img = renderBoard({ 1280, 960 }, H, 9, 6, 2);
 	const auto truth = trueCorners(H, 9, 6);
 	DetectorOptions live = roomy();
-	live.exhaustiveFromBudgetMs = 1e9; // the same budget, searched as a live frame
+	live.exhaustive = false; // the same budget, searched as a live frame
 	const Detection a = Detector(board9x6(), live).detect(img);
 	const Detection b = Detector(board9x6(), roomy()).detect(img);
 	EXPECT_FALSE(a.found) << "the downscaled search found the board: the case tests nothing";
