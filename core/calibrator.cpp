@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <limits>
 #include <cmath>
 #include <memory>
 #include <numbers>
@@ -58,18 +59,29 @@ bool finite(const double *p, size_t n)
 	return true;
 }
 
+// The parameters held constant: those the options fix and those the lens kind
+// does not use (the tangential terms and k3 exist in the OpenCV kinds only).
 std::vector<int> fixedIndices(const CalibratorOptions &o)
 {
 	std::vector<int> idx;
 	if (o.fixSkew)
 		idx.push_back(CameraModel::Skew);
-	if (o.fixTangential) {
+	const bool brown = o.lens != LensKind::Fisheye;
+	if (brown && o.fixTangential) {
 		idx.push_back(CameraModel::P1);
 		idx.push_back(CameraModel::P2);
 	}
-	if (o.fixK3)
+	if (brown && o.fixK3)
 		idx.push_back(CameraModel::K3);
+	for (int i = CameraModel::kDistortion + lensDistortionCount(o.lens); i < CameraModel::kIntrinsicCount; ++i)
+		idx.push_back(i);
 	return idx;
+}
+
+// The number of intrinsics a solve with these options estimates.
+int freeCount(const CalibratorOptions &o)
+{
+	return CameraModel::kIntrinsicCount - static_cast<int>(fixedIndices(o).size());
 }
 
 Pose toPose(const BoardPose &p)
@@ -98,12 +110,14 @@ bool inFront(const Pose &pose, const std::vector<Corner> &corners)
 
 // Pose of a view from its homography to normalized coordinates, undistorting
 // the corners with a known model (warm start).
-std::optional<Pose> poseWithModel(const CameraModel &model, const ViewData &v)
+std::optional<Pose> poseWithModel(const CameraModel &model, const ViewData &v, double validRadius = -1.0)
 {
+	if (validRadius < 0.0)
+		validRadius = model.validRadius();
 	std::vector<cv::Point2d> board, norm;
 	for (const Corner &c : v.corners) {
 		cv::Point2d xy;
-		if (!model.undistort({ c.u, c.v }, &xy))
+		if (!model.undistort({ c.u, c.v }, &xy, validRadius))
 			continue;
 		board.emplace_back(c.X, c.Y);
 		norm.push_back(xy);
@@ -117,7 +131,15 @@ std::optional<Pose> poseWithModel(const CameraModel &model, const ViewData &v)
 	return pose;
 }
 
+// A pose the fit may start from or end with: a fisheye sees boards that reach
+// behind the camera plane, the OpenCV kinds only boards in front of it.
+bool poseUsable(LensKind kind, const Pose &pose, const std::vector<Corner> &corners)
+{
+	return kind == LensKind::Fisheye ? finite(pose.data(), pose.size()) : inFront(pose, corners);
+}
+
 constexpr double kMinNormalSpreadDeg = 2.0;
+constexpr double kPi = 3.14159265358979323846;
 
 // Largest angle between the board normals of any two views, degrees.
 double maxNormalAngleDeg(const std::vector<Pose> &poses)
@@ -143,7 +165,7 @@ struct SolveResult {
 // One Ceres refinement of eq. 10 over all views; intr and poses are updated in place.
 SolveResult refine(const CalibratorOptions &opt, const std::vector<ViewData> &views,
 		   const std::vector<std::unique_ptr<ceres::CostFunction>> &costs, Intrinsics *intr,
-		   std::vector<Pose> *poses, const std::atomic<bool> *cancel)
+		   std::vector<Pose> *poses, const std::atomic<bool> *cancel, const std::vector<int> &fixed)
 {
 	ceres::Problem::Options po;
 	po.cost_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
@@ -151,7 +173,6 @@ SolveResult refine(const CalibratorOptions &opt, const std::vector<ViewData> &vi
 	ceres::Problem problem(po);
 
 	problem.AddParameterBlock(intr->data(), CameraModel::kIntrinsicCount);
-	const std::vector<int> fixed = fixedIndices(opt);
 	std::unique_ptr<ceres::SubsetManifold> manifold;
 	if (!fixed.empty()) {
 		manifold = std::make_unique<ceres::SubsetManifold>(CameraModel::kIntrinsicCount, fixed);
@@ -240,6 +261,7 @@ int minViewCount(const CalibratorOptions &o)
 // What one calibrate() call works on: the views in the fit, their parameters
 // and cost functions (one per view), and what the refinements did so far.
 struct Fit {
+	LensKind kind = LensKind::OpenCv5;
 	std::vector<ViewData> views;
 	Intrinsics intr{};
 	std::vector<Pose> poses;
@@ -275,6 +297,16 @@ Failure checkSetup(const CalibratorOptions &o, const PatternSpec &pattern, cv::S
 	const int minViews = minViewCount(o);
 	if (static_cast<int>(viewCount) < minViews)
 		return failure(Code::TooFewViews, "need at least " + std::to_string(minViews) + " views, got " +
+							  std::to_string(viewCount));
+	// Each view brings 2 residuals per corner and costs its 6 pose parameters;
+	// the views together must bring more than the lens' intrinsics.
+	const int perView = 2 * pattern.cornerCount() - 6;
+	const int lensViews = freeCount(o) / perView + 1;
+	if (static_cast<int>(viewCount) < lensViews)
+		return failure(Code::TooFewViews, std::string(lensKindName(o.lens)) + " has " +
+							  std::to_string(freeCount(o)) + " free intrinsics: " +
+							  pattern.toString() + " boards need at least " +
+							  std::to_string(lensViews) + " views for them, got " +
 							  std::to_string(viewCount));
 	return std::nullopt;
 }
@@ -315,7 +347,7 @@ bool startFromPrevious(const Calibration &prev, const CalibratorOptions &o, cons
 		       cv::Size imageSize, Fit *fit)
 {
 	CameraModel m = prev.model;
-	if (!finite(m.params.data(), m.params.size()) || !(m.fx() > 0.0) || !(m.fy() > 0.0) ||
+	if (m.kind != o.lens || !finite(m.params.data(), m.params.size()) || !(m.fx() > 0.0) || !(m.fy() > 0.0) ||
 	    prev.pattern.cols != pattern.cols || prev.pattern.rows != pattern.rows ||
 	    prev.pattern.squareSize != pattern.squareSize || m.imageSize != imageSize)
 		return false;
@@ -331,7 +363,7 @@ bool startFromPrevious(const Calibration &prev, const CalibratorOptions &o, cons
 		auto it = v.name.empty() ? previous.end() : previous.find(v.name);
 		if (it != previous.end()) {
 			const Pose p = toPose(prev.poses[it->second]);
-			if (inFront(p, v.corners)) {
+			if (poseUsable(o.lens, p, v.corners)) {
 				fit->poses[i] = p;
 				continue;
 			}
@@ -342,6 +374,67 @@ bool startFromPrevious(const Calibration &prev, const CalibratorOptions &o, cons
 		fit->poses[i] = *p;
 	}
 	return true;
+}
+
+// Sum of squared residuals of the fit's views at (intr, poses); +inf when a
+// view cannot be evaluated.
+double sumOfSquares(LensKind kind, const std::vector<ViewData> &views, const Intrinsics &intr,
+		    const std::vector<Pose> &poses)
+{
+	double sum = 0.0;
+	for (size_t i = 0; i < views.size(); ++i) {
+		bool ok = false;
+		const ReprojectionCost cost(views[i].corners, kind);
+		for (double r : viewResiduals(cost, intr, poses[i], &ok))
+			sum += r * r;
+		if (!ok)
+			return std::numeric_limits<double>::infinity();
+	}
+	return sum;
+}
+
+// Zhang's closed form is a pinhole method: on a fisheye's views its K is that
+// of boards seen through r = f tan(theta), and on strongly bent boards it may
+// have no solution at all. The fisheye starts instead from the equidistant
+// lens r = f theta (LensModel::fromPinhole) whose poses, re-estimated under
+// it from the corners within 90 degrees of the axis, reproject best: Zhang's
+// K when it has one, or a focal length from a geometric sweep with the
+// principal point at the image centre. So 180-degree lenses converge.
+Failure startEquidistant(const CalibratorOptions &o, cv::Size imageSize, const std::optional<cv::Matx33d> &zhang,
+			 Fit *fit)
+{
+	std::vector<cv::Matx33d> candidates;
+	if (zhang)
+		candidates.push_back(*zhang);
+	const double diag = std::hypot(imageSize.width, imageSize.height);
+	constexpr int kSteps = 24;
+	for (int i = 0; i < kSteps; ++i) {
+		const double f = diag * 0.05 * std::pow(30.0, i / (kSteps - 1.0)); // 0.05 to 1.5 diagonals
+		candidates.push_back({ f, 0.0, (imageSize.width - 1) / 2.0, 0.0, f, (imageSize.height - 1) / 2.0, 0, 0, 1 });
+	}
+	double best = std::numeric_limits<double>::infinity();
+	std::vector<Pose> poses(fit->views.size());
+	for (const cv::Matx33d &K : candidates) {
+		const CameraModel m = CameraModel::fromLens(LensModel::fromPinhole(LensKind::Fisheye, K, imageSize));
+		bool all = true;
+		for (size_t i = 0; i < fit->views.size() && all; ++i) {
+			const auto p = poseWithModel(m, fit->views[i], kPi);
+			all = p.has_value();
+			if (all)
+				poses[i] = *p;
+		}
+		const double cost = all ? sumOfSquares(LensKind::Fisheye, fit->views, m.params, poses) : best;
+		if (cost < best) {
+			best = cost;
+			fit->intr = m.params;
+			fit->poses = poses;
+		}
+	}
+	if (!std::isfinite(best))
+		return failure(Code::Degenerate, "degenerate: no equidistant start puts every board in front of the camera");
+	for (int f : fixedIndices(o))
+		fit->intr[f] = 0.0;
+	return std::nullopt;
 }
 
 // Zhang's closed form from the views' homographies, each pose from its own.
@@ -363,9 +456,11 @@ Failure startFromClosedForm(const CalibratorOptions &o, const PatternSpec &patte
 	}
 	std::string zhangError;
 	auto K = zhangIntrinsics(Hs, o.fixSkew, &zhangError);
+	if (o.lens == LensKind::Fisheye)
+		return startEquidistant(o, imageSize, K, fit);
 	if (!K)
 		return failure(Code::Degenerate, zhangError);
-	fit->intr = CameraModel::fromOpenCv(*K, { 0, 0, 0, 0, 0 }, imageSize).params;
+	fit->intr = CameraModel::fromOpenCv(o.lens, *K, {}, imageSize).params;
 	for (int f : fixedIndices(o))
 		fit->intr[f] = 0.0;
 	fit->poses.assign(fit->views.size(), {});
@@ -379,13 +474,20 @@ Failure startFromClosedForm(const CalibratorOptions &o, const PatternSpec &patte
 	return std::nullopt;
 }
 
-// One refinement of the views now in the fit (their cost functions built anew).
-Failure refineFit(const CalibratorOptions &o, const std::atomic<bool> *cancel, Fit *fit)
+// One refinement of the views now in the fit (their cost functions built
+// anew); with distortionFixed only K and the poses move.
+Failure refineFit(const CalibratorOptions &o, const std::atomic<bool> *cancel, Fit *fit, bool distortionFixed = false)
 {
 	fit->costs.clear();
 	for (const ViewData &v : fit->views)
-		fit->costs.push_back(ReprojectionCost::create(v.corners));
-	const SolveResult sr = refine(o, fit->views, fit->costs, &fit->intr, &fit->poses, cancel);
+		fit->costs.push_back(ReprojectionCost::create(v.corners, o.lens));
+	std::vector<int> fixed = fixedIndices(o);
+	if (distortionFixed)
+		for (int i = CameraModel::kDistortion; i < CameraModel::kDistortion + lensDistortionCount(o.lens); ++i)
+			if (std::find(fixed.begin(), fixed.end(), i) == fixed.end())
+				fixed.push_back(i);
+	std::sort(fixed.begin(), fixed.end());
+	const SolveResult sr = refine(o, fit->views, fit->costs, &fit->intr, &fit->poses, cancel, fixed);
 	if (sr.cancelled)
 		return failure(Code::Cancelled, "cancelled");
 	if (fit->refinements++ == 0)
@@ -545,6 +647,7 @@ Failure fillStatistics(const Fit &fit, Calibration *calib, double *sumSq, bool *
 	*sumSq = 0.0;
 	*posesOk = true;
 	int corners = 0;
+	calib->model.kind = fit.kind;
 	calib->model.params = fit.intr;
 	for (size_t i = 0; i < fit.views.size(); ++i) {
 		bool ok = false;
@@ -559,7 +662,7 @@ Failure fillStatistics(const Fit &fit, Calibration *calib, double *sumSq, bool *
 		calib->perViewRms.push_back(std::sqrt(s / fit.views[i].corners.size()));
 		calib->viewNames.push_back(fit.views[i].name);
 		calib->poses.push_back(toBoardPose(fit.poses[i]));
-		*posesOk = *posesOk && inFront(fit.poses[i], fit.views[i].corners);
+		*posesOk = *posesOk && poseUsable(fit.kind, fit.poses[i], fit.views[i].corners);
 	}
 	calib->cornersUsed = corners;
 	calib->rms = std::sqrt(*sumSq / corners);
@@ -696,6 +799,7 @@ std::optional<Calibration> Calibrator::calibrate(const PatternSpec &pattern, cv:
 		*error = {};
 
 	Fit fit;
+	fit.kind = options_.lens;
 	if (auto f = checkSetup(options_, pattern, imageSize, views.size()))
 		return failWith(error, *f);
 	if (auto f = collectCorners(pattern, imageSize, views, &fit.views))
@@ -704,9 +808,14 @@ std::optional<Calibration> Calibrator::calibrate(const PatternSpec &pattern, cv:
 		return failWith(error, failure(Code::Cancelled, "cancelled before the solve"));
 
 	fit.warm = warmStart && startFromPrevious(*warmStart, options_, pattern, imageSize, &fit);
-	if (!fit.warm)
+	if (!fit.warm) {
 		if (auto f = startFromClosedForm(options_, pattern, imageSize, &fit))
 			return failWith(error, *f);
+		// The fisheye's equidistant start: K and the poses first.
+		if (options_.lens == LensKind::Fisheye)
+			if (auto f = refineFit(options_, cancel, &fit, true))
+				return failWith(error, *f);
+	}
 	if (auto f = refineFit(options_, cancel, &fit))
 		return failWith(error, *f);
 	Dropped dropped(views.size());

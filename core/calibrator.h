@@ -10,6 +10,10 @@
 namespace calibd {
 
 struct CalibratorOptions {
+	// The lens model fitted (lens_model.h). The fisheye starts from the
+	// equidistant lens on Zhang's K; fixK3 and fixTangential apply to the
+	// OpenCV kinds only.
+	LensKind lens = LensKind::OpenCv5;
 	// Keep the skew fixed at 0 (OpenCV and ROS do; their YAML has no skew).
 	bool fixSkew = true;
 	// Keep k3 at 0; useful with few or central views where k2/k3 trade off.

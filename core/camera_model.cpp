@@ -1,6 +1,7 @@
 #include "camera_model.h"
 
 #include <algorithm>
+#include <limits>
 
 namespace calibd {
 
@@ -30,56 +31,16 @@ void distortWithJacobian(const double *intr, double x, double y, double *xd, dou
 	J[3] = radial + y * dRadial * 2.0 * y + p1 * 6.0 * y + 2.0 * p2 * x;  // dyd/dy
 }
 
-} // namespace
-
-CameraModel CameraModel::fromOpenCv(const cv::Matx33d &K, const std::array<double, 5> &dist, cv::Size size)
+// opencv5 (with skew): the Newton inversion of Brown-Conrady.
+bool undistortBrown5(const CameraModel &m, const cv::Point2d &pixel, cv::Point2d *xy)
 {
-	CameraModel m;
-	m.params[Fx] = K(0, 0);
-	m.params[Fy] = K(1, 1);
-	m.params[Cx] = K(0, 2);
-	m.params[Cy] = K(1, 2);
-	m.params[Skew] = K(0, 1);
-	m.params[K1] = dist[0];
-	m.params[K2] = dist[1];
-	m.params[P1] = dist[2];
-	m.params[P2] = dist[3];
-	m.params[K3] = dist[4];
-	m.imageSize = size;
-	return m;
-}
-
-cv::Matx33d CameraModel::cameraMatrix() const
-{
-	return { fx(), skew(), cx(),
-		 0.0, fy(), cy(),
-		 0.0, 0.0, 1.0 };
-}
-
-cv::Point2d CameraModel::project(const cv::Point3d &pCam) const
-{
-	const double p[3] = { pCam.x, pCam.y, pCam.z };
-	cv::Point2d uv;
-	projectCamera(params.data(), p, &uv.x, &uv.y);
-	return uv;
-}
-
-cv::Point2d CameraModel::projectNormalized(const cv::Point2d &xy) const
-{
-	cv::Point2d uv;
-	projectNormalized(params.data(), xy.x, xy.y, &uv.x, &uv.y);
-	return uv;
-}
-
-bool CameraModel::undistort(const cv::Point2d &pixel, cv::Point2d *xy) const
-{
-	const double *intr = params.data();
-	if (!std::isfinite(pixel.x) || !std::isfinite(pixel.y) || !(fx() != 0.0) || !(fy() != 0.0))
+	const double *intr = m.params.data();
+	if (!std::isfinite(pixel.x) || !std::isfinite(pixel.y) || !(m.fx() != 0.0) || !(m.fy() != 0.0))
 		return false;
 
 	// Undo K: distorted normalized coordinates.
-	const double ydT = (pixel.y - cy()) / fy();
-	const double xdT = (pixel.x - cx() - skew() * ydT) / fx();
+	const double ydT = (pixel.y - m.cy()) / m.fy();
+	const double xdT = (pixel.x - m.cx() - m.skew() * ydT) / m.fx();
 	if (!std::isfinite(xdT) || !std::isfinite(ydT))
 		return false;
 
@@ -139,13 +100,124 @@ bool CameraModel::undistort(const cv::Point2d &pixel, cv::Point2d *xy) const
 	constexpr int kSamples = 16;
 	for (int i = 1; i <= kSamples; ++i) {
 		const double s = r2 * i / kSamples;
-		const double slope = 1.0 + s * (3.0 * intr[K1] + s * (5.0 * intr[K2] + s * 7.0 * intr[K3]));
+		const double slope = 1.0 + s * (3.0 * intr[CameraModel::K1] + s * (5.0 * intr[CameraModel::K2] + s * 7.0 * intr[CameraModel::K3]));
 		if (!(slope > 0.0))
 			return false;
 	}
 
 	*xy = { x, y };
 	return true;
+}
+
+} // namespace
+
+CameraModel CameraModel::fromOpenCv(const cv::Matx33d &K, const std::array<double, 5> &dist, cv::Size size)
+{
+	return fromOpenCv(LensKind::OpenCv5, K, { dist.begin(), dist.end() }, size);
+}
+
+CameraModel CameraModel::fromOpenCv(LensKind kind, const cv::Matx33d &K, const std::vector<double> &dist,
+				    cv::Size size)
+{
+	CameraModel m;
+	m.kind = kind;
+	m.params[Fx] = K(0, 0);
+	m.params[Fy] = K(1, 1);
+	m.params[Cx] = K(0, 2);
+	m.params[Cy] = K(1, 2);
+	m.params[Skew] = K(0, 1);
+	const size_t n = std::min(dist.size(), static_cast<size_t>(lensDistortionCount(kind)));
+	for (size_t i = 0; i < n; ++i)
+		m.params[kDistortion + i] = dist[i];
+	m.imageSize = size;
+	return m;
+}
+
+CameraModel CameraModel::fromLens(const LensModel &lens)
+{
+	CameraModel m;
+	m.kind = lens.kind;
+	m.imageSize = lens.imageSize;
+	const int n = std::min<int>(static_cast<int>(lens.params.size()), lens.parameterCount());
+	for (int i = 0; i < n; ++i)
+		m.params[i < LensModel::Distortion ? i : kDistortion + i - LensModel::Distortion] = lens.params[i];
+	return m;
+}
+
+LensModel CameraModel::lens() const
+{
+	LensModel l;
+	l.kind = kind;
+	l.imageSize = imageSize;
+	l.params = { fx(), fy(), cx(), cy() };
+	const std::vector<double> d = distortion();
+	l.params.insert(l.params.end(), d.begin(), d.end());
+	return l;
+}
+
+std::vector<std::string> CameraModel::parameterNames() const
+{
+	std::vector<std::string> names = lens().parameterNames();
+	names.insert(names.begin() + Skew, "skew");
+	return names;
+}
+
+cv::Matx33d CameraModel::cameraMatrix() const
+{
+	return { fx(), skew(), cx(),
+		 0.0, fy(), cy(),
+		 0.0, 0.0, 1.0 };
+}
+
+cv::Point2d CameraModel::project(const cv::Point3d &pCam) const
+{
+	const double p[3] = { pCam.x, pCam.y, pCam.z };
+	cv::Point2d uv;
+	if (!projectCamera(kind, params.data(), p, &uv.x, &uv.y))
+		return { std::nan(""), std::nan("") };
+	return uv;
+}
+
+cv::Point2d CameraModel::projectNormalized(const cv::Point2d &xy) const
+{
+	cv::Point2d uv;
+	projectNormalized(kind, params.data(), xy.x, xy.y, &uv.x, &uv.y);
+	return uv;
+}
+
+double CameraModel::validRadius() const
+{
+	return kind == LensKind::OpenCv5 ? std::numeric_limits<double>::infinity() : lens().validRadius();
+}
+
+bool CameraModel::unprojectRay(const cv::Point2d &pixel, cv::Vec3d *ray, double rValid) const
+{
+	if (kind == LensKind::OpenCv5) {
+		cv::Point2d xy;
+		if (!undistort(pixel, &xy))
+			return false;
+		const cv::Vec3d v(xy.x, xy.y, 1.0);
+		*ray = v / cv::norm(v);
+		return true;
+	}
+	if (!std::isfinite(pixel.x) || !std::isfinite(pixel.y) || !(fy() != 0.0))
+		return false;
+	// The skew moves u by s yd, yd = (v - cy) / fy: take it out, then the lens has none.
+	const cv::Point2d noSkew(pixel.x - skew() * (pixel.y - cy()) / fy(), pixel.y);
+	const LensModel l = lens();
+	return l.unproject(noSkew, ray, rValid < 0.0 ? l.validRadius() : rValid);
+}
+
+bool CameraModel::undistort(const cv::Point2d &pixel, cv::Point2d *xy, double rValid) const
+{
+	if (kind != LensKind::OpenCv5) {
+		cv::Vec3d ray;
+		if (!unprojectRay(pixel, &ray, rValid) || !(ray[2] > 1e-9))
+			return false;
+		*xy = { ray[0] / ray[2], ray[1] / ray[2] };
+		return true;
+	}
+	return undistortBrown5(*this, pixel, xy);
 }
 
 } // namespace calibd

@@ -2,25 +2,34 @@
 
 #include <array>
 #include <cmath>
+#include <vector>
 
 #include <opencv2/core/types.hpp>
 
+#include "lens_model.h"
+
 namespace calibd {
 
-// Pinhole camera with skew and OpenCV's 5-coefficient Brown-Conrady distortion.
+// A calibrated camera: K with skew and one of the lens models of lens_model.h
+// (opencv5, opencv8, fisheye), chosen by `kind`.
 //
-//   x = X/Z, y = Y/Z, r2 = x^2 + y^2
-//   radial = 1 + k1 r2 + k2 r2^2 + k3 r2^3
-//   xd = x radial + 2 p1 x y + p2 (r2 + 2 x^2)
-//   yd = y radial + p1 (r2 + 2 y^2) + 2 p2 x y
+//   opencv5 / opencv8: x = X/Z, y = Y/Z, (xd, yd) = Brown-Conrady distortion
+//   fisheye:           (xd, yd) = Kannala-Brandt distortion of the ray (any Z)
 //   u  = fx xd + s yd + cx,  v = fy yd + cy
 //
-// Parameter block layout shared with the Ceres cost functions (kIntrinsicCount doubles):
-//   [0] fx [1] fy [2] cx [3] cy [4] s [5] k1 [6] k2 [7] p1 [8] p2 [9] k3
+// Parameter block layout shared with the Ceres cost functions (kIntrinsicCount
+// doubles): [0] fx [1] fy [2] cx [3] cy [4] s, then from [5] (K1) the kind's
+// distortion coefficients in its own order (lensDistortionCount(kind) values),
+// the rest 0 and held constant by the solver:
+//   opencv5  [5] k1 [6] k2 [7] p1 [8] p2 [9] k3
+//   opencv8  [5] k1 [6] k2 [7] p1 [8] p2 [9] k3 [10] k4 [11] k5 [12] k6
+//   fisheye  [5] k1 [6] k2 [7] k3 [8] k4   (the names of the enum are opencv's)
 struct CameraModel {
-	static constexpr int kIntrinsicCount = 10;
-	enum Index { Fx = 0, Fy, Cx, Cy, Skew, K1, K2, P1, P2, K3 };
+	static constexpr int kIntrinsicCount = 13;
+	enum Index { Fx = 0, Fy, Cx, Cy, Skew, K1, K2, P1, P2, K3, K4, K5, K6 };
+	static constexpr int kDistortion = K1;
 
+	LensKind kind = LensKind::OpenCv5;
 	std::array<double, kIntrinsicCount> params{};
 	cv::Size imageSize;
 
@@ -29,45 +38,78 @@ struct CameraModel {
 	double cx() const { return params[Cx]; }
 	double cy() const { return params[Cy]; }
 	double skew() const { return params[Skew]; }
-	// k1 k2 p1 p2 k3, OpenCV's order.
-	std::array<double, 5> distortion() const
+	// The kind's distortion coefficients in its order (k1 k2 p1 p2 k3 for opencv5).
+	std::vector<double> distortion() const
 	{
-		return { params[K1], params[K2], params[P1], params[P2], params[K3] };
+		return { params.begin() + kDistortion, params.begin() + kDistortion + lensDistortionCount(kind) };
 	}
+	// Number of parameters the kind uses: 5 (K with skew) + its coefficients.
+	int parameterCount() const { return kDistortion + lensDistortionCount(kind); }
+	// Whether parameter i belongs to the kind (skew included).
+	bool usesParameter(int i) const { return i >= 0 && i < parameterCount(); }
+	// "fx" "fy" "cx" "cy" "skew" then the kind's coefficient names, by index.
+	std::vector<std::string> parameterNames() const;
 
 	static CameraModel fromOpenCv(const cv::Matx33d &K, const std::array<double, 5> &dist, cv::Size size);
+	// Any kind: dist holds lensDistortionCount(kind) values (missing ones are 0,
+	// extra ones ignored).
+	static CameraModel fromOpenCv(LensKind kind, const cv::Matx33d &K, const std::vector<double> &dist,
+				      cv::Size size);
+	// The same lens (skew 0), and back (skew dropped: LensModel has none).
+	static CameraModel fromLens(const LensModel &lens);
+	LensModel lens() const;
 	cv::Matx33d cameraMatrix() const;
 
-	// Distorts normalized coordinates (x, y) and applies K. Templated so the
-	// Ceres autodiff functors run exactly this code (ReprojectionCost repeats
-	// its arithmetic next to the closed-form Jacobian and is tested against it).
+	// Camera-frame point -> pixel through the kind's projection of
+	// lens_model.h (the same templates; T = double or ceres::Jet), then K with
+	// skew. False where the kind cannot project (Z <= 0 for the OpenCV kinds,
+	// the optical axis behind the camera for the fisheye).
 	template<typename T>
-	static void projectNormalized(const T *intr, const T &x, const T &y, T *u, T *v)
+	static bool projectCamera(LensKind kind, const T *intr, const T *pCam, T *u, T *v)
 	{
-		const T r2 = x * x + y * y;
-		const T radial = T(1) + r2 * (intr[K1] + r2 * (intr[K2] + r2 * intr[K3]));
-		const T xd = x * radial + T(2) * intr[P1] * x * y + intr[P2] * (r2 + T(2) * x * x);
-		const T yd = y * radial + intr[P1] * (r2 + T(2) * y * y) + T(2) * intr[P2] * x * y;
+		T xd, yd;
+		if (kind == LensKind::Fisheye) {
+			if (!lens_detail::distortFisheye(intr + kDistortion, pCam, &xd, &yd))
+				return false;
+		} else {
+			if (!(pCam[2] > T(0)))
+				return false;
+			const T x = pCam[0] / pCam[2];
+			const T y = pCam[1] / pCam[2];
+			lens_detail::distortBrown(kind == LensKind::OpenCv8, intr + kDistortion, x, y, &xd, &yd);
+		}
 		*u = intr[Fx] * xd + intr[Skew] * yd + intr[Cx];
 		*v = intr[Fy] * yd + intr[Cy];
+		return true;
 	}
 
-	// Point in the camera frame -> pixel. Z must be > 0.
+	// Normalized coordinates (x, y) = (X/Z, Y/Z) of a point in front of the camera -> pixel.
 	template<typename T>
-	static void projectCamera(const T *intr, const T *pCam, T *u, T *v)
+	static void projectNormalized(LensKind kind, const T *intr, const T &x, const T &y, T *u, T *v)
 	{
-		const T x = pCam[0] / pCam[2];
-		const T y = pCam[1] / pCam[2];
-		projectNormalized(intr, x, y, u, v);
+		const T p[3] = { x, y, T(1) };
+		if (!projectCamera(kind, intr, p, u, v))
+			*u = *v = T(std::nan(""));
 	}
 
+	// Point in the camera frame -> pixel; NaN where the kind cannot project.
 	cv::Point2d project(const cv::Point3d &pCam) const;
 	cv::Point2d projectNormalized(const cv::Point2d &xy) const;
 
 	// Pixel -> normalized coordinates (x, y) of the ray, inverting distortion by
 	// Gauss-Newton on the forward model. Returns false when it does not converge
-	// (far outside the region where the model is invertible).
-	bool undistort(const cv::Point2d &pixel, cv::Point2d *xy) const;
+	// (far outside the region where the model is invertible), and for the
+	// fisheye also for a ray at or beyond 90 degrees off the axis (it has no
+	// normalized coordinates; unprojectRay() gives it).
+	// validRadius: LensModel::validRadius() of lens() when the caller has it
+	// (it costs a few hundred evaluations of the model), negative to compute
+	// it here; opencv5 does not use it.
+	bool undistort(const cv::Point2d &pixel, cv::Point2d *xy, double validRadius = -1.0) const;
+	// Pixel -> unit ray in the camera frame, inside the kind's valid region
+	// (LensModel::unproject; opencv5 with skew through undistort()).
+	bool unprojectRay(const cv::Point2d &pixel, cv::Vec3d *ray, double validRadius = -1.0) const;
+	// LensModel::validRadius() of lens(); +infinity for opencv5 (its own inversion checks the fold).
+	double validRadius() const;
 };
 
 } // namespace calibd

@@ -2,37 +2,71 @@
 
 #include <cmath>
 
+#include <ceres/ceres.h>
+
 #include <ceres/jet.h>
 #include <ceres/rotation.h>
 #include <Eigen/Dense>
 #include <opencv2/calib3d.hpp>
 
+#include "reprojection_cost.h"
 #include "uncertainty.h"
 
 namespace calibd {
 
+namespace {
+
+// Least-squares pose of one view under fixed intrinsics, from `pose`:
+// OpenCV's refinement for opencv5 and opencv8, Ceres on the model's own
+// residuals for the fisheye (OpenCV has no fisheye pose refinement).
+bool refinePose(const CameraModel &model, const std::vector<cv::Point3d> &board,
+		const std::vector<cv::Point2f> &corners, BoardPose *pose)
+{
+	if (model.kind != LensKind::Fisheye) {
+		const std::vector<cv::Point3f> obj(board.begin(), board.end());
+		cv::Mat rvec(pose->rvec), tvec(pose->tvec);
+		try {
+			cv::solvePnPRefineLM(obj, corners, model.cameraMatrix(), model.distortion(), rvec, tvec);
+		} catch (const cv::Exception &) {
+			return false;
+		}
+		*pose = { cv::Vec3d(rvec), cv::Vec3d(tvec) };
+		return true;
+	}
+	std::vector<ReprojectionCorner> c;
+	for (size_t i = 0; i < board.size(); i++)
+		c.push_back({ board[i].x, board[i].y, corners[i].x, corners[i].y });
+	std::array<double, CameraModel::kIntrinsicCount> intr = model.params;
+	double p[6] = { pose->rvec[0], pose->rvec[1], pose->rvec[2], pose->tvec[0], pose->tvec[1], pose->tvec[2] };
+	ceres::Problem problem;
+	problem.AddResidualBlock(ReprojectionCost::create(std::move(c), model.kind).release(), nullptr, intr.data(), p);
+	problem.SetParameterBlockConstant(intr.data());
+	ceres::Solver::Options so;
+	so.linear_solver_type = ceres::DENSE_QR;
+	so.logging_type = ceres::SILENT;
+	so.max_num_iterations = 50;
+	ceres::Solver::Summary summary;
+	ceres::Solve(so, &problem, &summary);
+	if (summary.termination_type == ceres::FAILURE)
+		return false;
+	*pose = { { p[0], p[1], p[2] }, { p[3], p[4], p[5] } };
+	return true;
+}
+
+} // namespace
+
 double heldOutRms(const CameraModel &model, const PatternSpec &pattern, const std::vector<ViewObservation> &views)
 {
 	const std::vector<cv::Point3d> board = pattern.boardPoints();
-	std::vector<cv::Point3f> obj(board.begin(), board.end());
-	const cv::Matx33d K(model.fx(), model.skew(), model.cx(), 0.0, model.fy(), model.cy(), 0.0, 0.0, 1.0);
-	const auto dist = model.distortion();
-	const cv::Mat distMat(1, 5, CV_64F, const_cast<double *>(dist.data()));
 	double sum = 0.0;
 	long n = 0;
 	std::vector<cv::Point2d> px;
 	for (const auto &v : views) {
 		auto pose = estimatePose(model, board, v.imagePoints);
-		if (!pose)
-			continue;
 		// Least-squares pose under this model (IPPE only starts it).
-		cv::Mat rvec(pose->rvec), tvec(pose->tvec);
-		try {
-			cv::solvePnPRefineLM(obj, v.imagePoints, K, distMat, rvec, tvec);
-		} catch (const cv::Exception &) {
+		BoardPose refined;
+		if (!pose || !refinePose(model, board, v.imagePoints, &(refined = *pose)))
 			continue;
-		}
-		BoardPose refined{ cv::Vec3d(rvec), cv::Vec3d(tvec) };
 		if (!projectBoard(model, refined, board, &px))
 			continue;
 		for (size_t i = 0; i < px.size(); i++) {
@@ -49,14 +83,16 @@ bool projectionDifferences(const CameraModel &a, const CameraModel &b, int cols,
 {
 	cols = std::max(cols, 2);
 	rows = std::max(rows, 2);
-	std::vector<cv::Point2d> px, rays;
+	std::vector<cv::Point2d> px;
+	std::vector<cv::Vec3d> rays;
 	for (int r = 0; r < rows; r++) {
 		for (int c = 0; c < cols; c++) {
 			const cv::Point2d u = gridPixel(a.imageSize, cols, rows, c, r);
 			cv::Point2d xy;
-			if (a.undistort(u, &xy)) {
+			cv::Vec3d ray;
+			if (a.kind == LensKind::Fisheye ? a.unprojectRay(u, &ray) : a.undistort(u, &xy)) {
 				px.push_back(u);
-				rays.push_back(xy);
+				rays.push_back(a.kind == LensKind::Fisheye ? ray : cv::Vec3d(xy.x, xy.y, 1.0));
 			}
 		}
 	}
@@ -75,13 +111,13 @@ bool projectionDifferences(const CameraModel &a, const CameraModel &b, int cols,
 		diffs->assign(px.size(), { 0.0, 0.0 });
 		const Jet3 w[3] = { Jet3(omega[0], 0), Jet3(omega[1], 1), Jet3(omega[2], 2) };
 		for (size_t i = 0; i < px.size(); i++) {
-			const Jet3 p[3] = { Jet3(rays[i].x), Jet3(rays[i].y), Jet3(1.0) };
+			const Jet3 p[3] = { Jet3(rays[i][0]), Jet3(rays[i][1]), Jet3(rays[i][2]) };
 			Jet3 q[3];
 			ceres::AngleAxisRotatePoint(w, p, q);
-			Jet3 u, v;
-			CameraModel::projectCamera(intr, q, &u, &v);
+			Jet3 u(std::nan("")), v(std::nan(""));
+			CameraModel::projectCamera(b.kind, intr, q, &u, &v);
 			(*diffs)[i] = { u.a - px[i].x, v.a - px[i].y };
-			if (!withJacobian)
+			if (!withJacobian || !std::isfinite(u.a) || !std::isfinite(v.a))
 				continue;
 			Eigen::Matrix<double, 2, 3> J;
 			J.row(0) = u.v.transpose();

@@ -11,7 +11,7 @@ namespace calibd {
 namespace {
 
 constexpr int kCount = CameraModel::kIntrinsicCount;
-using Mat10 = Eigen::Matrix<double, kCount, kCount>;
+using MatI = Eigen::Matrix<double, kCount, kCount>;
 
 // The result for a covariance that cannot be had: NaN for the free parameters.
 CovarianceResult failedCovariance(const std::vector<bool> &isFree, const std::string &why)
@@ -35,7 +35,7 @@ CovarianceResult failedCovariance(const std::vector<bool> &isFree, const std::st
 // Returns an empty string, or why it cannot be formed.
 std::string schurComplement(const std::vector<const ceres::CostFunction *> &costs,
 			    const std::array<double, kCount> &intrinsics, const std::vector<std::array<double, 6>> &poses,
-			    Mat10 *Sfull, long *residuals)
+			    MatI *Sfull, long *residuals)
 {
 	Sfull->setZero();
 	*residuals = 0;
@@ -53,7 +53,7 @@ std::string schurComplement(const std::vector<const ceres::CostFunction *> &cost
 		if (!costs[v]->Evaluate(params, r.data(), jac) || !A.allFinite() || !P.allFinite())
 			return "Jacobian could not be evaluated";
 
-		Mat10 AtA;
+		MatI AtA;
 		AtA.noalias() = A.transpose() * A;
 		Eigen::Matrix<double, 6, 6> PtP;
 		PtP.noalias() = P.transpose() * P;
@@ -105,7 +105,7 @@ CovarianceResult intrinsicsCovariance(const std::vector<const ceres::CostFunctio
 	if (nf == 0 || costs.size() != poses.size())
 		return failedCovariance(isFree, "nothing to estimate");
 
-	Mat10 Sfull;
+	MatI Sfull;
 	long residuals = 0;
 	if (std::string why = schurComplement(costs, intrinsics, poses, &Sfull, &residuals); !why.empty())
 		return failedCovariance(isFree, why);

@@ -121,26 +121,59 @@ void matrix(std::ostringstream &o, const char *name, int rows, int cols, const s
 	o << " ]\n";
 }
 
-// Everything besides the layout's own keys; both layouts carry it (ROS ignores it).
-void extras(std::ostringstream &o, const Calibration &c, bool opencv)
+// The names of `names` from index `from` on, space-separated.
+std::string joined(const std::vector<std::string> &names, size_t from = 0)
+{
+	std::string out;
+	for (size_t i = from; i < names.size(); ++i)
+		out += (out.empty() ? "" : " ") + names[i];
+	return out;
+}
+
+// The standard deviations written: fx fy cx cy and the kind's coefficients
+// (skew has its own key), by index into CameraModel::params.
+std::vector<int> stddevIndices(const CameraModel &m)
+{
+	std::vector<int> idx = { CameraModel::Fx, CameraModel::Fy, CameraModel::Cx, CameraModel::Cy };
+	for (int i = CameraModel::kDistortion; i < m.parameterCount(); ++i)
+		idx.push_back(i);
+	return idx;
+}
+
+// Standard deviations, skew and the covariance of the kind's parameters
+// (params[0, parameterCount()): for opencv5 the 10 x 10 of fx fy cx cy s k1 k2 p1 p2 k3).
+void uncertainties(std::ostringstream &o, const Calibration &c, bool opencv)
 {
 	const auto &p = c.model.params;
-	o << "avg_reprojection_error: " << num(c.rms) << "\n";
-	o << "# standard deviations, in the order fx fy cx cy k1 k2 p1 p2 k3 (0 = fixed)\n";
-	matrix(o, "std_deviations", 9, 1,
-	       { c.stddev[CameraModel::Fx], c.stddev[CameraModel::Fy], c.stddev[CameraModel::Cx],
-		 c.stddev[CameraModel::Cy], c.stddev[CameraModel::K1], c.stddev[CameraModel::K2],
-		 c.stddev[CameraModel::P1], c.stddev[CameraModel::P2], c.stddev[CameraModel::K3] },
-	       opencv);
+	std::vector<std::string> names = c.model.parameterNames();
+	std::vector<double> sd;
+	for (int i : stddevIndices(c.model))
+		sd.push_back(c.stddev[i]);
+	o << "# standard deviations, in the order fx fy cx cy " << joined(names, CameraModel::kDistortion)
+	  << " (0 = fixed)\n";
+	matrix(o, "std_deviations", static_cast<int>(sd.size()), 1, sd, opencv);
 	if (p[CameraModel::Skew] != 0.0 || c.stddev[CameraModel::Skew] != 0.0) {
 		o << "skew: " << num(p[CameraModel::Skew]) << "\n";
 		o << "skew_std_deviation: " << num(c.stddev[CameraModel::Skew]) << "\n";
 	}
 	constexpr size_t n = CameraModel::kIntrinsicCount;
+	const int m = c.model.parameterCount();
 	if (c.covariance.size() == n * n) {
-		o << "# covariance of fx fy cx cy s k1 k2 p1 p2 k3\n";
-		matrix(o, "intrinsics_covariance", n, n, c.covariance, opencv);
+		std::vector<double> block;
+		for (int i = 0; i < m; ++i)
+			for (int j = 0; j < m; ++j)
+				block.push_back(c.covariance[i * n + j]);
+		names[CameraModel::Skew] = "s";
+		o << "# covariance of " << joined(names) << "\n";
+		matrix(o, "intrinsics_covariance", m, m, block, opencv);
 	}
+}
+
+// Everything besides the layout's own keys; both layouts carry it (ROS ignores it).
+void extras(std::ostringstream &o, const Calibration &c, bool opencv)
+{
+	o << "avg_reprojection_error: " << num(c.rms) << "\n";
+	uncertainties(o, c, opencv);
 	if (!c.perViewRms.empty())
 		matrix(o, "per_view_reprojection_errors", static_cast<int>(c.perViewRms.size()), 1, c.perViewRms, opencv);
 	if (!c.poses.empty()) {
@@ -242,6 +275,31 @@ std::string readString(const YAML::Node &n)
 	return n.as<std::string>();
 }
 
+// The lens kind: distortion_model when there is one (plumb_bob,
+// rational_polynomial, equidistant, or our opencv5/opencv8/fisheye), else
+// the OpenCV models by their number of coefficients (8 with any of k4 k5 k6
+// set is rational).
+LensKind parseKind(const YAML::Node &root, const std::vector<double> &D)
+{
+	if (const auto n = root["distortion_model"]) {
+		std::string why;
+		const auto kind = parseLensKind(readString(n), &why);
+		if (!kind)
+			fail("distortion_model: " + why);
+		if (*kind == LensKind::Fisheye && D.size() != 4)
+			fail("distortion_model equidistant needs 4 distortion_coefficients (k1 k2 k3 k4), got " +
+			     std::to_string(D.size()));
+		if (*kind == LensKind::OpenCv8 && D.size() < 8)
+			fail("distortion_model rational_polynomial needs 8 distortion_coefficients, got " +
+			     std::to_string(D.size()));
+		return *kind;
+	}
+	for (size_t i = 5; i < D.size() && i < 8; ++i)
+		if (D[i] != 0.0)
+			return LensKind::OpenCv8;
+	return LensKind::OpenCv5;
+}
+
 // Image size, camera matrix and distortion.
 void parseModel(const YAML::Node &root, Calibration *c)
 {
@@ -266,13 +324,14 @@ void parseModel(const YAML::Node &root, Calibration *c)
 	const auto D = readMatrix(root["distortion_coefficients"], "distortion_coefficients", &r, &k);
 	if (std::min(r, k) != 1 || D.size() < 4 || D.size() > 14)
 		fail("distortion_coefficients must be a vector of 4 to 14 values (k1 k2 p1 p2 [k3 ...])");
-	for (size_t i = 5; i < D.size(); ++i)
+	c->model.kind = parseKind(root, D);
+	const size_t count = lensDistortionCount(c->model.kind);
+	for (size_t i = count; i < D.size(); ++i)
 		if (D[i] != 0.0)
-			fail("distortion_coefficients beyond k3 (rational/thin-prism model) are not supported");
-	const CameraModel::Index dIdx[] = { CameraModel::K1, CameraModel::K2, CameraModel::P1, CameraModel::P2,
-					    CameraModel::K3 };
-	for (size_t i = 0; i < 5 && i < D.size(); ++i)
-		p[dIdx[i]] = D[i];
+			fail(std::string("distortion_coefficients beyond the ") + std::to_string(count) + " of " +
+			     rosDistortionModel(c->model.kind) + " (thin-prism/tilted model) are not supported");
+	for (size_t i = 0; i < count && i < D.size(); ++i)
+		p[CameraModel::kDistortion + i] = D[i];
 
 	if (const auto n = root["skew"]) {
 		const double s = finite(n, "skew");
@@ -289,20 +348,26 @@ void parseStatistics(const YAML::Node &root, Calibration *c)
 		c->rms = finite(n, "avg_reprojection_error");
 	if (const auto n = root["std_deviations"]) {
 		const auto s = readMatrix(n, "std_deviations", &r, &k);
-		if (s.size() != 9)
-			fail("std_deviations must have 9 values (fx fy cx cy k1 k2 p1 p2 k3)");
-		const CameraModel::Index idx[] = { CameraModel::Fx, CameraModel::Fy, CameraModel::Cx,
-						   CameraModel::Cy, CameraModel::K1, CameraModel::K2,
-						   CameraModel::P1, CameraModel::P2, CameraModel::K3 };
-		for (int i = 0; i < 9; ++i)
+		const std::vector<int> idx = stddevIndices(c->model);
+		if (s.size() != idx.size())
+			fail("std_deviations must have " + std::to_string(idx.size()) + " values (fx fy cx cy " +
+			     joined(c->model.parameterNames(), CameraModel::kDistortion) + ")");
+		for (size_t i = 0; i < idx.size(); ++i)
 			c->stddev[idx[i]] = s[i];
 	}
 	if (const auto n = root["skew_std_deviation"])
 		c->stddev[CameraModel::Skew] = finite(n, "skew_std_deviation");
 	if (const auto n = root["intrinsics_covariance"]) {
-		c->covariance = readMatrix(n, "intrinsics_covariance", &r, &k);
-		if (r != CameraModel::kIntrinsicCount || k != CameraModel::kIntrinsicCount)
-			fail("intrinsics_covariance must be 10x10");
+		const auto block = readMatrix(n, "intrinsics_covariance", &r, &k);
+		const int m = c->model.parameterCount();
+		if (r != m || k != m)
+			fail("intrinsics_covariance must be " + std::to_string(m) + "x" + std::to_string(m) + " for " +
+			     lensKindName(c->model.kind));
+		constexpr int all = CameraModel::kIntrinsicCount;
+		c->covariance.assign(all * all, 0.0);
+		for (int i = 0; i < m; ++i)
+			for (int j = 0; j < m; ++j)
+				c->covariance[i * all + j] = block[i * m + j];
 	}
 	if (const auto n = root["per_view_reprojection_errors"]) {
 		c->perViewRms = readMatrix(n, "per_view_reprojection_errors", &r, &k);
@@ -423,8 +488,10 @@ std::string renderIntrinsics(const Calibration &calib, OutputFormat format, cons
 	const auto &p = calib.model.params;
 	const auto K = std::vector<double>{ p[CameraModel::Fx], p[CameraModel::Skew], p[CameraModel::Cx], 0.0,
 					    p[CameraModel::Fy], p[CameraModel::Cy], 0.0, 0.0, 1.0 };
-	const auto d = calib.model.distortion();
-	const std::vector<double> D(d.begin(), d.end());
+	const std::vector<double> D = calib.model.distortion();
+	const int nD = static_cast<int>(D.size());
+	const std::vector<std::string> names = calib.model.parameterNames();
+	const char *model = rosDistortionModel(calib.model.kind);
 	std::ostringstream o;
 
 	if (format == OutputFormat::OpenCv) {
@@ -434,8 +501,10 @@ std::string renderIntrinsics(const Calibration &calib, OutputFormat format, cons
 		o << "image_height: " << calib.model.imageSize.height << "\n";
 		o << "camera_name: " << quote(cameraName) << "\n";
 		matrix(o, "camera_matrix", 3, 3, K, true);
-		o << "# k1 k2 p1 p2 k3\n";
-		matrix(o, "distortion_coefficients", 1, 5, D, true);
+		o << "# " << joined(names, CameraModel::kDistortion)
+		  << (calib.model.kind == LensKind::Fisheye ? " (cv::fisheye)" : "") << "\n";
+		o << "distortion_model: " << model << "\n";
+		matrix(o, "distortion_coefficients", 1, nD, D, true);
 		extras(o, calib, true);
 		return o.str();
 	}
@@ -445,8 +514,8 @@ std::string renderIntrinsics(const Calibration &calib, OutputFormat format, cons
 	o << "image_height: " << calib.model.imageSize.height << "\n";
 	o << "camera_name: " << quote(cameraName) << "\n";
 	matrix(o, "camera_matrix", 3, 3, K, false);
-	o << "distortion_model: plumb_bob\n";
-	matrix(o, "distortion_coefficients", 1, 5, D, false);
+	o << "distortion_model: " << model << "\n";
+	matrix(o, "distortion_coefficients", 1, nD, D, false);
 	matrix(o, "rectification_matrix", 3, 3, { 1, 0, 0, 0, 1, 0, 0, 0, 1 }, false);
 	matrix(o, "projection_matrix", 3, 4,
 	       { K[0], K[1], K[2], 0.0, 0.0, K[4], K[5], 0.0, 0.0, 0.0, 1.0, 0.0 }, false);

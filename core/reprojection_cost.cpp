@@ -1,12 +1,13 @@
 #include "reprojection_cost.h"
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 
 namespace calibd {
 
-ReprojectionCost::ReprojectionCost(std::vector<Corner> corners)
-	: corners_(std::move(corners))
+ReprojectionCost::ReprojectionCost(std::vector<Corner> corners, LensKind kind)
+	: corners_(std::move(corners)), kind_(kind)
 {
 	set_num_residuals(2 * static_cast<int>(corners_.size()));
 	mutable_parameter_block_sizes()->push_back(CameraModel::kIntrinsicCount);
@@ -134,6 +135,26 @@ inline void intrinsicsRows(const Lens &l, const CornerProjection &p, double *ju,
 	jv[M::K3] = -kv * r6;
 	jv[M::P1] = -l.fy * ry;
 	jv[M::P2] = -l.fy * xy2;
+	for (int i : { M::K4, M::K5, M::K6 })
+		ju[i] = jv[i] = 0.0; // not opencv5's
+}
+
+// The rows of d(residual)/d(pose) from g = d(residual)/d(pCam) (2 x 3) and q,
+// the point whose rotation derivative is taken (see leftJacobianColumns()).
+inline void chainPose(const double g[2][3], const double q[3], const double C[3][3], double *rows)
+{
+	for (int r = 0; r < 2; ++r) {
+		double *row = rows + r * 6;
+		// g . (c_k x q) = c_k . (q x g)
+		const double h0 = q[1] * g[r][2] - q[2] * g[r][1];
+		const double h1 = q[2] * g[r][0] - q[0] * g[r][2];
+		const double h2 = q[0] * g[r][1] - q[1] * g[r][0];
+		for (int k = 0; k < 3; ++k)
+			row[k] = C[k][0] * h0 + C[k][1] * h1 + C[k][2] * h2;
+		row[3] = g[r][0];
+		row[4] = g[r][1];
+		row[5] = g[r][2];
+	}
 }
 
 // The corner's two rows of d(residual)/d(pose), C from leftJacobianColumns().
@@ -158,21 +179,72 @@ inline void poseRows(const Lens &l, const CornerProjection &p, const Reprojectio
 	};
 	// Point whose rotation derivative is taken (see leftJacobianColumns()).
 	const double q[3] = { smallAngle ? c.X : p.q[0], smallAngle ? c.Y : p.q[1], smallAngle ? 0.0 : p.q[2] };
-	for (int r = 0; r < 2; ++r) {
-		double *row = rows + r * 6;
-		// g . (c_k x q) = c_k . (q x g)
-		const double h0 = q[1] * g[r][2] - q[2] * g[r][1];
-		const double h1 = q[2] * g[r][0] - q[0] * g[r][2];
-		const double h2 = q[0] * g[r][1] - q[1] * g[r][0];
-		for (int k = 0; k < 3; ++k)
-			row[k] = C[k][0] * h0 + C[k][1] * h1 + C[k][2] * h2;
-		row[3] = g[r][0];
-		row[4] = g[r][1];
-		row[5] = g[r][2];
+	chainPose(g, q, C, rows);
+}
+
+// The lens of the intrinsics block, without skew (LensModel has none).
+LensModel lensOf(LensKind kind, const double *intr)
+{
+	LensModel lens;
+	lens.kind = kind;
+	lens.params.assign(intr, intr + 4);
+	lens.params.insert(lens.params.end(), intr + M::kDistortion, intr + M::kDistortion + lensDistortionCount(kind));
+	return lens;
+}
+
+// One corner's intrinsics rows from the lens' parameter Jacobian (u row then
+// v row, n columns), plus the skew: u = u_lens + s yd, yd = (v - cy) / fy,
+// which depends on the distortion coefficients only. Negated (residuals).
+inline void lensIntrinsicsRows(const double *dParams, int n, double s, double fy, double yd, double *ju, double *jv)
+{
+	std::fill(ju, ju + kI, 0.0);
+	std::fill(jv, jv + kI, 0.0);
+	for (int i = 0; i < n; ++i) {
+		const int to = i < LensModel::Distortion ? i : M::kDistortion + i - LensModel::Distortion;
+		const double dv = dParams[n + i];
+		const bool lensOnly = i >= LensModel::Distortion;
+		ju[to] = -(dParams[i] + (lensOnly ? s * dv / fy : 0.0));
+		jv[to] = -dv;
 	}
+	ju[M::Skew] = -yd;
 }
 
 } // namespace
+
+bool ReprojectionCost::evaluateLens(const double *intr, const double *pose, const double *R, bool smallAngle,
+				    const double C[3][3], double *residuals, double *jIntr, double *jPose) const
+{
+	const LensModel lens = lensOf(kind_, intr);
+	const int n = lens.parameterCount();
+	const double s = intr[M::Skew], fy = intr[M::Fy], cy = intr[M::Cy];
+	std::vector<double> dParams(2 * n);
+	double dPoint[6];
+	for (size_t i = 0; i < corners_.size(); ++i) {
+		const Corner &c = corners_[i];
+		const double q[3] = { R[0] * c.X + R[3] * c.Y, R[1] * c.X + R[4] * c.Y, R[2] * c.X + R[5] * c.Y };
+		const cv::Point3d pCam(q[0] + pose[3], q[1] + pose[4], q[2] + pose[5]);
+		if (kind_ != LensKind::Fisheye && !(pCam.z > 1e-9))
+			return false;
+		cv::Point2d uv;
+		if (!lens.projectWithJacobian(pCam, &uv, jPose ? dPoint : nullptr, jIntr ? dParams.data() : nullptr))
+			return false;
+		const double yd = (uv.y - cy) / fy;
+		residuals[2 * i] = c.u - (uv.x + s * yd);
+		residuals[2 * i + 1] = c.v - uv.y;
+		if (jIntr)
+			lensIntrinsicsRows(dParams.data(), n, s, fy, yd, jIntr + 2 * i * kI, jIntr + (2 * i + 1) * kI);
+		if (jPose) {
+			const double g[2][3] = {
+				{ -(dPoint[0] + s * dPoint[3] / fy), -(dPoint[1] + s * dPoint[4] / fy),
+				  -(dPoint[2] + s * dPoint[5] / fy) },
+				{ -dPoint[3], -dPoint[4], -dPoint[5] },
+			};
+			const double qr[3] = { smallAngle ? c.X : q[0], smallAngle ? c.Y : q[1], smallAngle ? 0.0 : q[2] };
+			chainPose(g, qr, C, jPose + 2 * i * 6);
+		}
+	}
+	return true;
+}
 
 bool ReprojectionCost::Evaluate(double const *const *parameters, double *residuals, double **jacobians) const
 {
@@ -189,6 +261,8 @@ bool ReprojectionCost::Evaluate(double const *const *parameters, double *residua
 	if (jPose)
 		leftJacobianColumns(pose, theta2, smallAngle, C);
 
+	if (kind_ != LensKind::OpenCv5)
+		return evaluateLens(parameters[0], pose, R, smallAngle, C, residuals, jIntr, jPose);
 	const Lens lens(parameters[0]);
 	CornerProjection p;
 	for (size_t i = 0; i < corners_.size(); ++i) {

@@ -18,8 +18,9 @@ namespace calibd {
 // corner still contributes its own two residuals to the cost of eq. 10.
 //
 // Parameter blocks:
-//   intrinsics [CameraModel::kIntrinsicCount]: fx fy cx cy s k1 k2 p1 p2 k3
-//              (the layout of CameraModel::params)
+//   intrinsics [CameraModel::kIntrinsicCount]: fx fy cx cy s, then the lens
+//              kind's coefficients (the layout of CameraModel::params; the
+//              entries the kind does not use have zero derivatives)
 //   pose       [6]: angle-axis rotation (3), translation (3) of T_cam_board,
 //              X_cam = R C + t
 //
@@ -33,8 +34,8 @@ struct ReprojectionCorner {
 };
 
 struct ReprojectionFunctor {
-	explicit ReprojectionFunctor(std::vector<ReprojectionCorner> corners)
-		: corners_(std::move(corners))
+	explicit ReprojectionFunctor(std::vector<ReprojectionCorner> corners, LensKind kind = LensKind::OpenCv5)
+		: corners_(std::move(corners)), kind_(kind)
 	{
 	}
 
@@ -51,11 +52,13 @@ struct ReprojectionFunctor {
 			pCam[0] = R[0] * c.X + R[3] * c.Y + pose[3];
 			pCam[1] = R[1] * c.X + R[4] * c.Y + pose[4];
 			pCam[2] = R[2] * c.X + R[5] * c.Y + pose[5];
-			// A corner at or behind the camera plane: tell Ceres the step is invalid.
-			if (!(pCam[2] > T(1e-9)))
+			// A corner at or behind the camera plane (for the OpenCV kinds; a
+			// fisheye sees behind it): tell Ceres the step is invalid.
+			if (kind_ != LensKind::Fisheye && !(pCam[2] > T(1e-9)))
 				return false;
 			T u, v;
-			CameraModel::projectCamera(intr, pCam, &u, &v);
+			if (!CameraModel::projectCamera(kind_, intr, pCam, &u, &v))
+				return false;
 			residuals[2 * i] = T(c.u) - u;
 			residuals[2 * i + 1] = T(c.v) - v;
 		}
@@ -66,41 +69,51 @@ struct ReprojectionFunctor {
 		ceres::AutoDiffCostFunction<ReprojectionFunctor, ceres::DYNAMIC, CameraModel::kIntrinsicCount, 6>;
 
 	// The autodiff cost function of one view; corners must not be empty.
-	static std::unique_ptr<ceres::CostFunction> create(std::vector<ReprojectionCorner> corners)
+	static std::unique_ptr<ceres::CostFunction> create(std::vector<ReprojectionCorner> corners,
+							   LensKind kind = LensKind::OpenCv5)
 	{
 		const int residuals = 2 * static_cast<int>(corners.size());
-		auto functor = std::make_unique<ReprojectionFunctor>(std::move(corners));
+		auto functor = std::make_unique<ReprojectionFunctor>(std::move(corners), kind);
 		return std::make_unique<AutoDiff>(functor.release(), residuals);
 	}
 
 private:
 	std::vector<ReprojectionCorner> corners_;
+	LensKind kind_;
 };
 
 // The same residuals with the Jacobian in closed form: the chain rule through
 // the rotation (the derivative of the exponential map), the perspective
-// division, the distortion polynomial and K. The residuals are computed by
-// exactly the arithmetic of ReprojectionFunctor, so both agree bit for bit.
+// division, the distortion polynomial and K. For opencv5 the residuals are
+// computed by exactly the arithmetic of ReprojectionFunctor, so both agree bit
+// for bit; the other kinds take the point and lens derivatives from
+// LensModel::projectWithJacobian (tested against autodiff), plus the skew.
 class ReprojectionCost final : public ceres::CostFunction {
 public:
 	using Corner = ReprojectionCorner;
 
 	// corners must not be empty.
-	explicit ReprojectionCost(std::vector<Corner> corners);
+	explicit ReprojectionCost(std::vector<Corner> corners, LensKind kind = LensKind::OpenCv5);
 
 	bool Evaluate(double const *const *parameters, double *residuals, double **jacobians) const override;
 
 	// The caller owns the cost function (the problem is built with
 	// DO_NOT_TAKE_OWNERSHIP).
-	static std::unique_ptr<ceres::CostFunction> create(std::vector<Corner> corners)
+	static std::unique_ptr<ceres::CostFunction> create(std::vector<Corner> corners,
+							   LensKind kind = LensKind::OpenCv5)
 	{
-		return std::make_unique<ReprojectionCost>(std::move(corners));
+		return std::make_unique<ReprojectionCost>(std::move(corners), kind);
 	}
 
 	const std::vector<Corner> &corners() const { return corners_; }
+	LensKind kind() const { return kind_; }
 
 private:
+	bool evaluateLens(const double *intr, const double *pose, const double *R, bool smallAngle,
+			  const double C[3][3], double *residuals, double *jIntr, double *jPose) const;
+
 	std::vector<Corner> corners_;
+	LensKind kind_;
 };
 
 } // namespace calibd

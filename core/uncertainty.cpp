@@ -23,8 +23,8 @@ bool finite(double v)
 }
 
 // Jacobian rows of one corner: d(u,v)/d(intrinsics, rvec, tvec).
-bool cornerJacobian(const std::array<double, kIntrinsics> &params, const BoardPose &pose, const cv::Point3d &c,
-		    Eigen::Matrix<double, 2, kAll> *jac)
+bool cornerJacobian(LensKind kind, const std::array<double, kIntrinsics> &params, const BoardPose &pose,
+		    const cv::Point3d &c, Eigen::Matrix<double, 2, kAll> *jac)
 {
 	Jet intr[kIntrinsics];
 	for (int i = 0; i < kIntrinsics; i++)
@@ -39,11 +39,10 @@ bool cornerJacobian(const std::array<double, kIntrinsics> &params, const BoardPo
 	ceres::AngleAxisRotatePoint(r, pb, pc);
 	for (int i = 0; i < 3; i++)
 		pc[i] += t[i];
-	if (!(pc[2].a > 1e-9))
+	if (kind != LensKind::Fisheye && !(pc[2].a > 1e-9))
 		return false;
 	Jet u, v;
-	CameraModel::projectCamera(intr, pc, &u, &v);
-	if (!finite(u.a) || !finite(v.a))
+	if (!CameraModel::projectCamera(kind, intr, pc, &u, &v) || !finite(u.a) || !finite(v.a))
 		return false;
 	jac->row(0) = u.v.transpose();
 	jac->row(1) = v.v.transpose();
@@ -115,8 +114,14 @@ IntrinsicMask freeIntrinsics(const Calibration &calib)
 	}
 	if (any)
 		return mask;
-	mask.fill(true);
-	mask[CameraModel::Skew] = false;
+	return defaultFreeIntrinsics(calib.model);
+}
+
+IntrinsicMask defaultFreeIntrinsics(const CameraModel &model)
+{
+	IntrinsicMask mask{};
+	for (int i = 0; i < kIntrinsics; i++)
+		mask[i] = model.usesParameter(i) && i != CameraModel::Skew;
 	return mask;
 }
 
@@ -127,6 +132,36 @@ double pixelNoiseVariance(const Calibration &calib)
 		return kFloor;
 	return std::max(kFloor, calib.rms * calib.rms / 2.0);
 }
+
+namespace {
+
+// IPPE under the model: OpenCV's own distortion for opencv5 and opencv8, the
+// corners undistorted by the model for the fisheye (those within 90 degrees
+// of the axis: the others have no normalized coordinates).
+bool solvePlanarPose(const CameraModel &model, const std::vector<cv::Point3f> &obj,
+		     const std::vector<cv::Point2f> &corners, cv::Mat *rvec, cv::Mat *tvec)
+{
+	try {
+		if (model.kind != LensKind::Fisheye)
+			return cv::solvePnP(obj, corners, model.cameraMatrix(), model.distortion(), *rvec, *tvec, false,
+					    cv::SOLVEPNP_IPPE);
+		std::vector<cv::Point3f> o;
+		std::vector<cv::Point2d> xy;
+		for (size_t i = 0; i < corners.size(); i++) {
+			cv::Point2d n;
+			if (model.undistort(corners[i], &n)) {
+				o.push_back(obj[i]);
+				xy.push_back(n);
+			}
+		}
+		return o.size() >= 4 &&
+		       cv::solvePnP(o, xy, cv::Matx33d::eye(), cv::noArray(), *rvec, *tvec, false, cv::SOLVEPNP_IPPE);
+	} catch (const cv::Exception &) {
+		return false;
+	}
+}
+
+} // namespace
 
 std::optional<BoardPose> estimatePose(const CameraModel &model, const std::vector<cv::Point3d> &board,
 				      const std::vector<cv::Point2f> &corners)
@@ -146,16 +181,9 @@ std::optional<BoardPose> estimatePose(const CameraModel &model, const std::vecto
 	for (size_t i = 0; i < board.size(); i++)
 		obj[i] = cv::Point3f(static_cast<float>(board[i].x), static_cast<float>(board[i].y),
 				     static_cast<float>(board[i].z));
-	const cv::Matx33d K(model.fx(), model.skew(), model.cx(), 0.0, model.fy(), model.cy(), 0.0, 0.0, 1.0);
-	const auto dist = model.distortion();
-	const cv::Mat distMat(1, 5, CV_64F, const_cast<double *>(dist.data()));
 	cv::Mat rvec, tvec;
-	try {
-		if (!cv::solvePnP(obj, corners, K, distMat, rvec, tvec, false, cv::SOLVEPNP_IPPE))
-			return std::nullopt;
-	} catch (const cv::Exception &) {
+	if (!solvePlanarPose(model, obj, corners, &rvec, &tvec))
 		return std::nullopt;
-	}
 	BoardPose pose;
 	for (int i = 0; i < 3; i++) {
 		pose.rvec[i] = rvec.at<double>(i);
@@ -177,7 +205,7 @@ bool viewInformation(const CameraModel &model, const BoardPose &pose, const std:
 	Eigen::Matrix<double, kAll, kAll> jtj = Eigen::Matrix<double, kAll, kAll>::Zero();
 	Eigen::Matrix<double, 2, kAll> jac;
 	for (const auto &c : board) {
-		if (!cornerJacobian(model.params, pose, c, &jac))
+		if (!cornerJacobian(model.kind, model.params, pose, c, &jac))
 			return false;
 		jtj.noalias() += jac.transpose() * jac;
 	}
@@ -203,11 +231,10 @@ bool projectBoard(const CameraModel &model, const BoardPose &pose, const std::ve
 		ceres::AngleAxisRotatePoint(r, pb, pc);
 		for (int k = 0; k < 3; k++)
 			pc[k] += pose.tvec[k];
-		if (!(pc[2] > 1e-9))
+		if (model.kind != LensKind::Fisheye && !(pc[2] > 1e-9))
 			return false;
 		double u, v;
-		CameraModel::projectCamera(model.params.data(), pc, &u, &v);
-		if (!finite(u) || !finite(v))
+		if (!CameraModel::projectCamera(model.kind, model.params.data(), pc, &u, &v) || !finite(u) || !finite(v))
 			return false;
 		(*pixels)[i] = { u, v };
 	}
@@ -260,12 +287,29 @@ bool UncertaintyOptions::isValid(std::string *error) const
 	return true;
 }
 
+namespace {
+
+// The ray through a grid pixel: (x, y, 1) for the OpenCV kinds, the unit ray
+// for the fisheye (which may point behind the image plane).
+bool gridRay(const CameraModel &model, const cv::Point2d &px, cv::Vec3d *ray)
+{
+	if (model.kind == LensKind::Fisheye)
+		return model.unprojectRay(px, ray);
+	cv::Point2d xy;
+	if (!model.undistort(px, &xy))
+		return false;
+	*ray = { xy.x, xy.y, 1.0 };
+	return true;
+}
+
+} // namespace
+
 ProjectionGrid::ProjectionGrid(const CameraModel &model, int cols, int rows, bool alignRotation)
 	: cols_(std::max(cols, 2)), rows_(std::max(rows, 2))
 {
 	jacobians_.reserve(cols_ * rows_);
-	// Derivatives w.r.t. the intrinsics [0, 10) and a small rotation w of the
-	// ray, [10, 13): P' = P + w x P.
+	// Derivatives w.r.t. the intrinsics [0, kIntrinsics) and a small rotation
+	// w of the ray, the last 3: P' = P + w x P.
 	using Jet13 = ceres::Jet<double, kIntrinsics + 3>;
 	Jet13 intr[kIntrinsics];
 	for (int i = 0; i < kIntrinsics; i++)
@@ -275,15 +319,17 @@ ProjectionGrid::ProjectionGrid(const CameraModel &model, int cols, int rows, boo
 	for (int r = 0; r < rows_; r++) {
 		for (int c = 0; c < cols_; c++) {
 			const cv::Point2d px = gridPixel(model.imageSize, cols_, rows_, c, r);
-			cv::Point2d xy;
-			if (!model.undistort(px, &xy))
+			cv::Vec3d ray;
+			if (!gridRay(model, px, &ray))
 				continue;
-			const Jet13 X(xy.x), Y(xy.y), Z(1.0);
+			const Jet13 X(ray[0]), Y(ray[1]), Z(ray[2]);
 			const Jet13 Xr = X + wy * Z - wz * Y;
 			const Jet13 Yr = Y + wz * X - wx * Z;
 			const Jet13 Zr = Z + wx * Y - wy * X;
 			Jet13 u, v;
-			CameraModel::projectNormalized(intr, Xr / Zr, Yr / Zr, &u, &v);
+			const Jet13 pr[3] = { Xr, Yr, Zr };
+			if (!CameraModel::projectCamera(model.kind, intr, pr, &u, &v))
+				continue;
 			Eigen::Matrix<double, 2, kIntrinsics> J;
 			Eigen::Matrix<double, 2, 3> R;
 			J.row(0) = u.v.head<kIntrinsics>().transpose();

@@ -31,6 +31,8 @@ using IntrinsicMask = std::array<bool, kIntrinsics>;
 // diagonal, or else a non-zero standard deviation, or else the calibrator's
 // defaults (all but skew).
 IntrinsicMask freeIntrinsics(const Calibration &calib);
+// The calibrator's defaults for a model: its kind's parameters but skew.
+IntrinsicMask defaultFreeIntrinsics(const CameraModel &model);
 
 // Per-coordinate pixel noise variance behind a calibration, px^2: the RMS is over
 // corners (the norm of the 2-D residual), so each coordinate has RMS^2 / 2. Never

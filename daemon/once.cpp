@@ -24,7 +24,11 @@ void printHuman(const Calibration &c, const nlohmann::json &frames, const nlohma
 	       m.imageSize.height, c.viewNames.size(), c.cornersUsed, c.rms);
 	printf("  fx %.4f ± %.4f   fy %.4f ± %.4f\n", m.fx(), sd[CameraModel::Fx], m.fy(), sd[CameraModel::Fy]);
 	printf("  cx %.4f ± %.4f   cy %.4f ± %.4f\n", m.cx(), sd[CameraModel::Cx], m.cy(), sd[CameraModel::Cy]);
-	printf("  k1 %.6f k2 %.6f p1 %.6f p2 %.6f k3 %.6f\n", d[0], d[1], d[2], d[3], d[4]);
+	const std::vector<std::string> names = m.parameterNames();
+	printf("  model %s (%s):", lensKindName(m.kind), rosDistortionModel(m.kind));
+	for (size_t i = 0; i < d.size(); ++i)
+		printf(" %s %.6f", names[CameraModel::kDistortion + i].c_str(), d[i]);
+	printf("\n");
 	printf("  frames: %s total, %s detected, %s accepted\n", frames.value("total", nlohmann::json(0)).dump().c_str(),
 	       frames.value("detected", nlohmann::json(0)).dump().c_str(),
 	       frames.value("accepted", nlohmann::json(0)).dump().c_str());

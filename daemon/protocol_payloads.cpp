@@ -31,14 +31,15 @@ json tiltRangeJson(const Coverage &coverage)
 		 { "about_y", { number(lo.aboutY), number(hi.aboutY) } } };
 }
 
+// The standard deviation of each of the model's parameters, by name (fx fy cx
+// cy skew and the lens kind's coefficients).
 json stddevJson(const Calibration &calib)
 {
-	const auto &sd = calib.stddev;
-	return { { "fx", number(sd[CameraModel::Fx]) }, { "fy", number(sd[CameraModel::Fy]) },
-		 { "cx", number(sd[CameraModel::Cx]) }, { "cy", number(sd[CameraModel::Cy]) },
-		 { "skew", number(sd[CameraModel::Skew]) }, { "k1", number(sd[CameraModel::K1]) },
-		 { "k2", number(sd[CameraModel::K2]) },   { "p1", number(sd[CameraModel::P1]) },
-		 { "p2", number(sd[CameraModel::P2]) },   { "k3", number(sd[CameraModel::K3]) } };
+	json j = json::object();
+	const std::vector<std::string> names = calib.model.parameterNames();
+	for (size_t i = 0; i < names.size(); ++i)
+		j[names[i]] = number(calib.stddev[i]);
+	return j;
 }
 
 json solverJson(const SolverSummary &sum)
@@ -86,8 +87,11 @@ json toJson(const Calibration &calib)
 	j["camera_matrix"] = json::array({ json::array({ p[CameraModel::Fx], p[CameraModel::Skew], p[CameraModel::Cx] }),
 					   json::array({ 0.0, p[CameraModel::Fy], p[CameraModel::Cy] }),
 					   json::array({ 0.0, 0.0, 1.0 }) });
-	j["distortion"] = json::array({ p[CameraModel::K1], p[CameraModel::K2], p[CameraModel::P1],
-					p[CameraModel::P2], p[CameraModel::K3] });
+	j["model"] = lensKindName(m.kind);
+	j["distortion_model"] = rosDistortionModel(m.kind);
+	j["distortion"] = m.distortion();
+	const std::vector<std::string> names = m.parameterNames();
+	j["distortion_names"] = std::vector<std::string>(names.begin() + CameraModel::kDistortion, names.end());
 	j["rms"] = number(calib.rms);
 	j["image_width"] = m.imageSize.width;
 	j["image_height"] = m.imageSize.height;

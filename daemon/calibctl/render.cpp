@@ -180,12 +180,19 @@ void renderCalibration(const json &c, std::ostream &out, const char *indent)
 		    << "\n";
 	}
 	const json &d = c.value("distortion", json());
-	static const char *names[] = { "k1", "k2", "p1", "p2", "k3" };
+	std::vector<std::string> names = { "k1", "k2", "p1", "p2", "k3" };
+	if (const json &n = c.value("distortion_names", json()); n.is_array() && n.size() == d.size()) {
+		names.clear();
+		for (const auto &e : n)
+			names.push_back(e.is_string() ? e.get<std::string>() : "?");
+	}
+	if (c.contains("model"))
+		out << indent << "  model " << str(c, "model") << " (" << str(c, "distortion_model") << ")\n";
 	if (d.is_array()) {
 		out << indent << " ";
-		for (size_t i = 0; i < d.size() && i < 5; ++i)
+		for (size_t i = 0; i < d.size() && i < names.size(); ++i)
 			if (d[i].is_number())
-				out << " " << pm(names[i], d[i].get<double>(), 5);
+				out << " " << pm(names[i].c_str(), d[i].get<double>(), 5);
 		out << "\n";
 	}
 	renderOutliers(c, out, indent);

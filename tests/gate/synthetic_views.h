@@ -141,9 +141,7 @@ inline Calibration calibrationFrom(const CameraModel &m, const PatternSpec &p, c
 	c.poses = poses;
 	c.rms = noisePx * std::sqrt(2.0);
 	c.summary.run = c.summary.converged = c.summary.usable = true;
-	IntrinsicMask mask{};
-	mask.fill(true);
-	mask[CameraModel::Skew] = false;
+	const IntrinsicMask mask = defaultFreeIntrinsics(m);
 	IntrinsicMatrix info = IntrinsicMatrix::Zero(), v;
 	for (size_t i = 0; i < poses.size(); i++) {
 		if (viewInformation(m, poses[i], p.boardPoints(), &v))
@@ -173,7 +171,7 @@ inline double modelErrorRms(const CameraModel &truth, const CameraModel &est, in
 			if (!truth.undistort(u, &xy))
 				continue;
 			double pu, pv;
-			CameraModel::projectNormalized(est.params.data(), xy.x, xy.y, &pu, &pv);
+			CameraModel::projectNormalized(est.kind, est.params.data(), xy.x, xy.y, &pu, &pv);
 			sum += (pu - u.x) * (pu - u.x) + (pv - u.y) * (pv - u.y);
 			n++;
 		}

@@ -14,6 +14,9 @@ using namespace calibd::protocol;
 
 namespace {
 
+// The parameters of the opencv5 model (fx fy cx cy s k1 k2 p1 p2 k3) in CameraModel::params.
+constexpr int kOpenCv5Count = 10;
+
 nlohmann::json refused(const std::string &line)
 {
 	Request req;
@@ -192,7 +195,7 @@ Calibration sampleCalibration()
 {
 	Calibration c;
 	c.model.imageSize = { 640, 480 };
-	for (int i = 0; i < CameraModel::kIntrinsicCount; ++i) {
+	for (int i = 0; i < kOpenCv5Count; ++i) {
 		c.model.params[i] = 100.0 + i; // a distinct value for each parameter
 		c.stddev[i] = 0.5 + i;
 	}
@@ -272,10 +275,14 @@ TEST(ProtocolPayloads, Calibration)
 {
 	const Calibration c = sampleCalibration();
 	const auto j = overTheWire(toJson(c));
-	EXPECT_EQ(keysOf(j), (std::set<std::string>{ "camera_matrix", "distortion", "rms", "image_width", "image_height",
+	EXPECT_EQ(keysOf(j), (std::set<std::string>{ "camera_matrix", "model", "distortion_model", "distortion",
+						     "distortion_names", "rms", "image_width", "image_height",
 						     "stddev", "per_view_rms", "views", "corners_used",
 						     "outliers_dropped", "outlier_threshold_px", "dropped_views",
 						     "pattern", "solver" }));
+	EXPECT_EQ(j["model"], "opencv5");
+	EXPECT_EQ(j["distortion_model"], "plumb_bob");
+	EXPECT_EQ(j["distortion_names"], nlohmann::json({ "k1", "k2", "p1", "p2", "k3" }));
 	const auto &p = c.model.params;
 	EXPECT_EQ(j["camera_matrix"], (nlohmann::json{ { p[CameraModel::Fx], p[CameraModel::Skew], p[CameraModel::Cx] },
 						       { 0.0, p[CameraModel::Fy], p[CameraModel::Cy] },

@@ -14,6 +14,9 @@ using namespace calibd;
 
 namespace {
 
+// The parameters of the opencv5 model (fx fy cx cy s k1 k2 p1 p2 k3) in CameraModel::params.
+constexpr int kOpenCv5Count = 10;
+
 PatternSpec board96()
 {
 	PatternSpec p;
@@ -93,7 +96,7 @@ TEST(Calibrator, MatchesOpenCvOnTheSameCorners)
 
 	const OpenCvResult cv = openCvCalibrate(s);
 	EXPECT_LE(calib->rms, cv.rms * (1.0 + 1e-6)) << "ours " << calib->rms << " OpenCV " << cv.rms;
-	for (int i = 0; i < CameraModel::kIntrinsicCount; ++i) {
+	for (int i = 0; i < kOpenCv5Count; ++i) {
 		if (i == CameraModel::Skew)
 			continue;
 		EXPECT_NEAR(calib->model.params[i], cv.params[i], 1e-4 * scaleOf(i, cv.params[i])) << "param " << i;
@@ -104,7 +107,7 @@ TEST(Calibrator, MatchesOpenCvOnTheSameCorners)
 	EXPECT_EQ(calib->viewNames[3], "view3");
 	// Residual RMS close to the injected noise (2D noise of 0.3 px per axis).
 	EXPECT_NEAR(calib->rms, 0.3 * std::sqrt(2.0), 0.1);
-	for (int i = 0; i < CameraModel::kIntrinsicCount; ++i) {
+	for (int i = 0; i < kOpenCv5Count; ++i) {
 		if (i == CameraModel::Skew)
 			EXPECT_EQ(calib->stddev[i], 0.0);
 		else
@@ -121,7 +124,7 @@ TEST(Calibrator, NoiselessCornersRecoverTheTruth)
 	EXPECT_TRUE(calib->summary.usable) << calib->summary.brief();
 	// Corners are floats (rounding up to 3e-5 px at 1280 px): K to 1e-6
 	// relative, distortion to the 1e-5 that this rounding allows.
-	for (int i = 0; i < CameraModel::kIntrinsicCount; ++i) {
+	for (int i = 0; i < kOpenCv5Count; ++i) {
 		const bool isK = i <= CameraModel::Skew;
 		EXPECT_NEAR(calib->model.params[i], s.camera.params[i],
 			    isK ? 1e-6 * std::max(1.0, std::abs(s.camera.params[i])) : 1e-5)
@@ -160,7 +163,7 @@ TEST(Calibrator, WarmStartGivesTheColdAnswer)
 	EXPECT_LE(warm->summary.iterations, cold->summary.iterations);
 	// The same optimum: differences far below the parameters' own uncertainty
 	// (and below 1e-6 relative where the parameter is well above its noise).
-	for (int i = 0; i < CameraModel::kIntrinsicCount; ++i) {
+	for (int i = 0; i < kOpenCv5Count; ++i) {
 		if (i == CameraModel::Skew)
 			continue;
 		EXPECT_NEAR(warm->model.params[i], cold->model.params[i], 0.01 * cold->stddev[i]) << "param " << i;
@@ -227,10 +230,10 @@ TEST(Calibrator, StddevMatchesTheSpreadOverNoise)
 		auto c = calibrator.calibrate(pattern, cam.imageSize, views, &err);
 		ASSERT_TRUE(c) << err.message;
 		est.push_back(c->model.params);
-		for (int i = 0; i < CameraModel::kIntrinsicCount; ++i)
+		for (int i = 0; i < kOpenCv5Count; ++i)
 			meanStd[i] += c->stddev[i] / kRuns;
 	}
-	for (int i = 0; i < CameraModel::kIntrinsicCount; ++i) {
+	for (int i = 0; i < kOpenCv5Count; ++i) {
 		if (i == CameraModel::Skew)
 			continue;
 		double mean = 0.0, var = 0.0;
@@ -501,4 +504,67 @@ TEST(IntrinsicsCovariance, RankDeficiencyIsReportedNotFatal)
 	EXPECT_TRUE(rest.ok) << rest.message;
 	EXPECT_GT(rest.stddev[CameraModel::Fx], 0.0);
 	EXPECT_EQ(rest.stddev[CameraModel::K3], 0.0);
+}
+
+// Each lens kind fits noiseless corners rendered through a lens of its own
+// kind; a warm start needs a previous result of the same kind.
+TEST(Calibrator, EachLensKindRecoversItsTruth)
+{
+	struct Case {
+		LensKind kind;
+		std::vector<double> dist;
+	};
+	const std::vector<Case> cases = {
+		{ LensKind::OpenCv8, { 0.3, -0.1, 0.0008, -0.0004, 0.01, 0.55, -0.05, 0.02 } },
+		{ LensKind::Fisheye, { 0.05, -0.01, 0.002, -0.0005 } },
+	};
+	for (const Case &c : cases) {
+		SCOPED_TRACE(lensKindName(c.kind));
+		const CameraModel truth = CameraModel::fromOpenCv(
+			c.kind, cv::Matx33d(700.0, 0.0, 641.5, 0.0, 702.0, 359.0, 0.0, 0.0, 1.0), c.dist, { 1280, 720 });
+		const PatternSpec pattern = board96();
+		const auto poses = generatePoses(truth.lens(), pattern, 14, 21);
+		ASSERT_GE(poses.size(), 10u);
+		const auto views = syntheticObservations(truth, pattern, poses, 0.0, 1);
+		CalibratorOptions o;
+		o.lens = c.kind;
+		CalibrationError err;
+		const auto calib = Calibrator(o).calibrate(pattern, truth.imageSize, views, &err);
+		ASSERT_TRUE(calib) << err.message;
+		EXPECT_TRUE(calib->summary.usable) << calib->summary.brief();
+		EXPECT_EQ(calib->model.kind, c.kind);
+		EXPECT_LT(calib->rms, 1e-4); // float corners
+		for (int i = 0; i < truth.parameterCount(); ++i)
+			EXPECT_NEAR(calib->model.params[i], truth.params[i], 1e-4 * std::max(1.0, std::abs(truth.params[i])))
+				<< truth.parameterNames()[i];
+		// Warm from itself: warm. Warm from an opencv5 result: a cold start, the same answer.
+		const auto warm = Calibrator(o).calibrate(pattern, truth.imageSize, views, &err, &*calib);
+		ASSERT_TRUE(warm) << err.message;
+		EXPECT_TRUE(warm->summary.warmStarted);
+		Calibration other = *calib;
+		other.model.kind = LensKind::OpenCv5;
+		const auto cold = Calibrator(o).calibrate(pattern, truth.imageSize, views, &err, &other);
+		ASSERT_TRUE(cold) << err.message;
+		EXPECT_FALSE(cold->summary.warmStarted);
+		EXPECT_NEAR(cold->model.fx(), calib->model.fx(), 1e-6 * truth.fx());
+	}
+}
+
+// A board of 4 corners brings 2 residuals per view beyond its pose: the
+// rational model's 12 intrinsics need 7 such views, and fewer are refused
+// with the reason, before Ceres sees them.
+TEST(Calibrator, TooFewViewsForTheLensParametersIsRefused)
+{
+	PatternSpec small;
+	small.cols = 2;
+	small.rows = 2;
+	small.squareSize = 0.05;
+	std::vector<ViewObservation> views(5, { "v", { { 100, 100 }, { 200, 100 }, { 100, 200 }, { 200, 200 } } });
+	CalibratorOptions o;
+	o.lens = LensKind::OpenCv8;
+	CalibrationError err;
+	EXPECT_FALSE(Calibrator(o).calibrate(small, { 640, 480 }, views, &err));
+	EXPECT_EQ(err.code, CalibrationError::Code::TooFewViews);
+	EXPECT_NE(err.message.find("opencv8 has 12 free intrinsics"), std::string::npos) << err.message;
+	EXPECT_NE(err.message.find("at least 7 views"), std::string::npos) << err.message;
 }

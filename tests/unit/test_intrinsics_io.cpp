@@ -20,6 +20,9 @@ using namespace calibd;
 
 namespace {
 
+// The parameters of the opencv5 model (fx fy cx cy s k1 k2 p1 p2 k3) in CameraModel::params.
+constexpr int kOpenCv5Count = 10;
+
 Calibration sample()
 {
 	Calibration c;
@@ -34,10 +37,10 @@ Calibration sample()
 	p[CameraModel::P2] = -0.00017654321;
 	p[CameraModel::K3] = 1e-17;
 	c.model.imageSize = { 640, 480 };
-	for (int i = 0; i < CameraModel::kIntrinsicCount; ++i)
+	for (int i = 0; i < kOpenCv5Count; ++i)
 		c.stddev[i] = i == CameraModel::Skew ? 0.0 : 0.1 / (i + 1) + 1e-9 * i;
 	c.covariance.assign(CameraModel::kIntrinsicCount * CameraModel::kIntrinsicCount, 0.0);
-	for (int i = 0; i < CameraModel::kIntrinsicCount; ++i)
+	for (int i = 0; i < kOpenCv5Count; ++i)
 		c.covariance[i * CameraModel::kIntrinsicCount + i] = c.stddev[i] * c.stddev[i];
 	c.rms = 0.17614000000000001;
 	c.perViewRms = { 0.15, 0.2, 1.0 / 3.0 };
@@ -67,7 +70,7 @@ Calibration sample()
 
 void expectSame(const Calibration &a, const Calibration &b, bool provenanceKeysSafe)
 {
-	for (int i = 0; i < CameraModel::kIntrinsicCount; ++i) {
+	for (int i = 0; i < kOpenCv5Count; ++i) {
 		EXPECT_EQ(a.model.params[i], b.model.params[i]) << i;
 		EXPECT_EQ(a.stddev[i], b.stddev[i]) << i;
 	}

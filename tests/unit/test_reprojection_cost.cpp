@@ -203,3 +203,99 @@ TEST(ReprojectionCost, CornerBehindTheCameraIsAnInvalidStep)
 	EXPECT_FALSE(evaluate(*analytic, intr, pose, false, false).ok);
 	EXPECT_FALSE(evaluate(*autodiff, intr, pose, true, true).ok);
 }
+
+namespace {
+
+// Intrinsics of a rational or fisheye lens in CameraModel's layout (skew too:
+// the cost carries it for every kind).
+Intrinsics randomLensIntrinsics(std::mt19937 &rng, LensKind kind)
+{
+	auto u = [&](double lo, double hi) { return std::uniform_real_distribution<double>(lo, hi)(rng); };
+	Intrinsics p = randomIntrinsics(rng);
+	if (kind == LensKind::OpenCv8) {
+		p[CameraModel::K4] = u(-0.3, 0.3);
+		p[CameraModel::K5] = u(-0.1, 0.1);
+		p[CameraModel::K6] = u(-0.05, 0.05);
+	} else {
+		// fisheye k1..k4 at [K1, K1 + 4); nothing beyond.
+		p[CameraModel::K1] = u(-0.1, 0.1);
+		p[CameraModel::K1 + 1] = u(-0.05, 0.05);
+		p[CameraModel::K1 + 2] = u(-0.01, 0.01);
+		p[CameraModel::K1 + 3] = u(-0.005, 0.005);
+		p[CameraModel::K3] = 0.0;
+	}
+	return p;
+}
+
+// Central differences of the residuals by one parameter block.
+std::vector<double> numericJacobian(const ceres::CostFunction &cost, Intrinsics intr, Pose pose, bool ofIntr)
+{
+	const int m = cost.num_residuals();
+	const int n = ofIntr ? kI : 6;
+	std::vector<double> J(static_cast<size_t>(m) * n);
+	for (int c = 0; c < n; ++c) {
+		double &x = ofIntr ? intr[c] : pose[c];
+		const double x0 = x, h = 1e-6 * std::max(1.0, std::abs(x0));
+		x = x0 + h;
+		const Evaluation plus = evaluate(cost, intr, pose, false, false);
+		x = x0 - h;
+		const Evaluation minus = evaluate(cost, intr, pose, false, false);
+		x = x0;
+		for (int r = 0; r < m; ++r)
+			J[r * n + c] = (plus.residuals[r] - minus.residuals[r]) / (2.0 * h);
+	}
+	return J;
+}
+
+} // namespace
+
+// opencv8 and the fisheye: the analytic Jacobian (from LensModel's closed
+// form plus the skew) against autodiff of the templated model and against
+// central differences; the entries of parameters the kind does not use are 0.
+TEST(ReprojectionCost, OtherLensKindsMatchAutoDiffAndNumericDifferences)
+{
+	for (LensKind kind : { LensKind::OpenCv8, LensKind::Fisheye }) {
+		std::mt19937 rng(kind == LensKind::OpenCv8 ? 81 : 44);
+		for (int trial = 0; trial < 200; ++trial) {
+			const Pose pose = randomPose(rng, std::uniform_real_distribution<double>(0.0, 3.1)(rng));
+			const Intrinsics intr = randomLensIntrinsics(rng, kind);
+			const auto corners = randomCorners(rng, 1 + trial % 40);
+			const auto analytic = ReprojectionCost::create(corners, kind);
+			const auto autodiff = ReprojectionFunctor::create(corners, kind);
+			const Evaluation a = evaluate(*analytic, intr, pose, true, true);
+			const Evaluation d = evaluate(*autodiff, intr, pose, true, true);
+			ASSERT_TRUE(a.ok && d.ok) << lensKindName(kind) << " trial " << trial;
+			for (size_t i = 0; i < a.residuals.size(); ++i)
+				ASSERT_NEAR(a.residuals[i], d.residuals[i], 1e-9) << lensKindName(kind) << " trial " << trial;
+			expectJacobianNear(a.jIntr, d.jIntr, kI, "intrinsics", trial, 1e-8, 1e-12);
+			expectJacobianNear(a.jPose, d.jPose, 6, "pose", trial, 1e-8, 1e-12);
+			if (trial % 10 == 0) {
+				expectJacobianNear(a.jIntr, numericJacobian(*analytic, intr, pose, true), kI, "numeric intrinsics",
+						   trial, 1e-5, 1e-6);
+				expectJacobianNear(a.jPose, numericJacobian(*analytic, intr, pose, false), 6, "numeric pose", trial,
+						   1e-5, 1e-6);
+			}
+			const int used = CameraModel::kDistortion + lensDistortionCount(kind);
+			for (size_t r = 0; r < a.residuals.size(); ++r)
+				for (int c = used; c < kI; ++c)
+					ASSERT_EQ(a.jIntr[r * kI + c], 0.0) << lensKindName(kind) << " column " << c;
+			if (::testing::Test::HasFatalFailure())
+				return;
+		}
+	}
+}
+
+// A fisheye sees points behind the image plane: the cost projects them.
+TEST(ReprojectionCost, FisheyeProjectsBehindTheImagePlane)
+{
+	std::mt19937 rng(9);
+	Intrinsics intr = randomLensIntrinsics(rng, LensKind::Fisheye);
+	// Board turned by 100 degrees about y at z = 0.01: X = 0.1 lands behind the camera.
+	std::vector<ReprojectionCorner> corners = { { 0.1, 0.0, 600.0, 300.0 }, { 0.05, 0.02, 500.0, 300.0 } };
+	const Pose pose = { 0.0, 100.0 * M_PI / 180.0, 0.0, 0.0, 0.0, 0.01 };
+	const Evaluation fish = evaluate(*ReprojectionCost::create(corners, LensKind::Fisheye), intr, pose, true, true);
+	ASSERT_TRUE(fish.ok);
+	for (double r : fish.residuals)
+		EXPECT_TRUE(std::isfinite(r));
+	EXPECT_FALSE(evaluate(*ReprojectionCost::create(corners, LensKind::OpenCv8), intr, pose, true, true).ok);
+}

@@ -77,7 +77,7 @@ TEST(Uncertainty, UndistortInvertsTheModel)
 	for (double x = -0.6; x <= 0.6; x += 0.15)
 		for (double y = -0.45; y <= 0.45; y += 0.15) {
 			double u, v;
-			CameraModel::projectNormalized(m.params.data(), x, y, &u, &v);
+			CameraModel::projectNormalized(m.kind, m.params.data(), x, y, &u, &v);
 			cv::Point2d xy;
 			ASSERT_TRUE(m.undistort({ u, v }, &xy)) << x << "," << y;
 			EXPECT_NEAR(xy.x, x, 1e-7);
@@ -113,9 +113,7 @@ TEST(Uncertainty, ViewInformationMatchesOpenCvStandardDeviations)
 		ASSERT_TRUE(viewInformation(est, pose, p.boardPoints(), &v));
 		info += v;
 	}
-	IntrinsicMask mask{};
-	mask.fill(true);
-	mask[CameraModel::Skew] = false;
+	const IntrinsicMask mask = defaultFreeIntrinsics(est);
 	IntrinsicMatrix cov;
 	ASSERT_TRUE(covarianceFromInformation(info, mask, &cov));
 	// OpenCV scales by sigma^2 = sum r^2 / (N - free parameters) with N the

@@ -1,0 +1,242 @@
+// The solver on rendered rational and fisheye sets: the images are rendered
+// through the true lens, the corners found by calibd's detector, the lens
+// fitted with the matching model, and compared with the truth after the
+// rotation the board poses absorb; beside OpenCV's own fit of the same
+// model (cv::calibrateCamera with CALIB_RATIONAL_MODEL, cv::fisheye::calibrate)
+// on the same detections.
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+
+#include <gtest/gtest.h>
+#include <opencv2/calib3d.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "calibrator.h"
+#include "detector.h"
+#include "renderer.h"
+
+using namespace calibd;
+
+namespace {
+
+PatternSpec board(int cols, int rows, double square)
+{
+	PatternSpec p;
+	p.cols = cols;
+	p.rows = rows;
+	p.squareSize = square;
+	return p;
+}
+
+LensModel makeLens(LensKind kind, const cv::Matx33d &K, const std::vector<double> &d, cv::Size size)
+{
+	std::string error;
+	const std::optional<LensModel> m = LensModel::create(kind, K, d, size, &error);
+	EXPECT_TRUE(m) << error;
+	return m ? *m : LensModel{};
+}
+
+// A wide rational lens (the renderer's test lens).
+LensModel rationalLens()
+{
+	return makeLens(LensKind::OpenCv8, { 610, 0, 401, 0, 612, 298, 0, 0, 1 },
+			{ 2.1, 0.55, 0.0006, -0.0003, 0.012, 2.45, 1.1, 0.09 }, { 800, 600 });
+}
+
+// 800x600, about 200 degrees across the diagonal.
+LensModel fisheyeLens()
+{
+	return makeLens(LensKind::Fisheye, { 280.0, 0.0, 399.5, 0.0, 280.5, 299.5, 0.0, 0.0, 1.0 },
+			{ 0.012, -0.002, 0.0002, -0.00001 }, { 800, 600 });
+}
+
+struct RenderedSet {
+	std::vector<ViewObservation> views;
+	std::vector<std::vector<cv::Point2f>> found;
+	int rendered = 0;
+};
+
+// Renders `count` poses through the lens and keeps the views the detector finds.
+RenderedSet renderSet(const LensModel &lens, const PatternSpec &pattern, int count, uint32_t seed)
+{
+	RenderOptions ro;
+	ro.supersample = 4;
+	ro.blurSigma = 0.6;
+	ro.noiseSigma = 2.0;
+	const Renderer renderer(lens, ro);
+	DetectorOptions dopt;
+	dopt.timeBudgetMs = 5000.0;
+	// The grid check predicts a corner from its neighbours as if the grid were
+	// locally straight; a fisheye bends it beyond the default tolerance.
+	if (lens.kind == LensKind::Fisheye)
+		dopt.maxGridResidual = 0.5;
+	const Detector detector(pattern, dopt);
+	RenderedSet set;
+	const std::vector<BoardPose> poses = generatePoses(lens, pattern, count, seed);
+	for (size_t i = 0; i < poses.size(); ++i) {
+		const RenderedView rv = renderer.render(pattern, poses[i], 1 + i);
+		++set.rendered;
+		const Detection d = detector.detect(rv.image);
+		if (!d.found) {
+			std::printf("  view %zu: no board (%s)\n", i, detectionFailureName(d.failure));
+			continue;
+		}
+		set.views.push_back({ "render" + std::to_string(i), d.corners });
+		set.found.push_back(d.corners);
+	}
+	return set;
+}
+
+struct ModelError {
+	double fxRel = 1.0, fyRel = 1.0;
+	double meanPx = 1e9, maxPx = 1e9; // after the best rotation, over the covered area
+	int pixels = 0;
+};
+
+// The estimate against the truth: the pixels every 4 px of the area the boards
+// covered (convex hulls of the found corners), unprojected by the truth,
+// rotated by the rotation that best takes the true rays onto the estimate's
+// (Kabsch), projected by the estimate.
+ModelError compare(const LensModel &truth, const CameraModel &est, const std::vector<std::vector<cv::Point2f>> &seen)
+{
+	ModelError e;
+	e.fxRel = std::abs(est.fx() - truth.fx()) / truth.fx();
+	e.fyRel = std::abs(est.fy() - truth.fy()) / truth.fy();
+	cv::Mat covered = cv::Mat::zeros(truth.imageSize, CV_8UC1);
+	for (const auto &corners : seen) {
+		std::vector<cv::Point> pts, hull;
+		for (const auto &p : corners)
+			pts.emplace_back(cvRound(p.x), cvRound(p.y));
+		cv::convexHull(pts, hull);
+		cv::fillConvexPoly(covered, hull, 255);
+	}
+	std::vector<cv::Point2d> pixels;
+	std::vector<cv::Vec3d> rt, re;
+	const double rValid = truth.validRadius();
+	for (int v = 0; v < truth.imageSize.height; v += 4)
+		for (int u = 0; u < truth.imageSize.width; u += 4) {
+			cv::Vec3d a, b;
+			if (covered.at<uint8_t>(v, u) && truth.unproject({ double(u), double(v) }, &a, rValid) &&
+			    est.unprojectRay({ double(u), double(v) }, &b)) {
+				pixels.emplace_back(u, v);
+				rt.push_back(a);
+				re.push_back(b);
+			}
+		}
+	e.pixels = static_cast<int>(pixels.size());
+	if (pixels.empty())
+		return e;
+	cv::Matx33d M = cv::Matx33d::zeros();
+	for (size_t i = 0; i < pixels.size(); ++i)
+		M += re[i] * rt[i].t();
+	cv::Mat w, U, Vt;
+	cv::SVD::compute(cv::Mat(M), w, U, Vt);
+	cv::Mat D = cv::Mat::eye(3, 3, CV_64F);
+	if (cv::determinant(U * Vt) < 0.0)
+		D.at<double>(2, 2) = -1.0;
+	const cv::Matx33d R(cv::Mat(U * D * Vt));
+	double sum = 0.0;
+	e.maxPx = 0.0;
+	for (size_t i = 0; i < pixels.size(); ++i) {
+		const cv::Vec3d r = R * rt[i];
+		const double d = cv::norm(est.project({ r[0], r[1], r[2] }) - pixels[i]);
+		sum += d;
+		e.maxPx = std::max(e.maxPx, d);
+	}
+	e.meanPx = sum / pixels.size();
+	return e;
+}
+
+void print(const char *who, const ModelError &e)
+{
+	std::printf("  %-34s fx %.2e fy %.2e (relative); model error after rotation mean %.4f max %.4f px over %d px\n",
+		    who, e.fxRel, e.fyRel, e.meanPx, e.maxPx, e.pixels);
+}
+
+std::vector<std::vector<cv::Point3f>> objectPoints(const PatternSpec &pattern, size_t views)
+{
+	const std::vector<cv::Point3d> b = pattern.boardPoints();
+	return std::vector<std::vector<cv::Point3f>>(views, std::vector<cv::Point3f>(b.begin(), b.end()));
+}
+
+CameraModel opencvRational(const RenderedSet &set, const PatternSpec &pattern, cv::Size size)
+{
+	cv::Mat K, D;
+	std::vector<cv::Mat> r, t;
+	cv::calibrateCamera(objectPoints(pattern, set.found.size()), set.found, size, K, D, r, t,
+			    cv::CALIB_RATIONAL_MODEL);
+	return CameraModel::fromOpenCv(LensKind::OpenCv8, cv::Matx33d(K), std::vector<double>(D.begin<double>(), D.end<double>()),
+				       size);
+}
+
+CameraModel opencvFisheye(const RenderedSet &set, const PatternSpec &pattern, cv::Size size)
+{
+	std::vector<std::vector<cv::Point3d>> obj;
+	std::vector<std::vector<cv::Point2d>> img;
+	const std::vector<cv::Point3d> b = pattern.boardPoints();
+	for (const auto &f : set.found) {
+		obj.push_back(b);
+		img.emplace_back(f.begin(), f.end());
+	}
+	cv::Matx33d K;
+	cv::Vec4d D;
+	std::vector<cv::Vec3d> r, t;
+	const double rms = cv::fisheye::calibrate(obj, img, size, K, D, r, t,
+			       cv::fisheye::CALIB_RECOMPUTE_EXTRINSIC | cv::fisheye::CALIB_FIX_SKEW,
+			       cv::TermCriteria(cv::TermCriteria::COUNT + cv::TermCriteria::EPS, 200, 1e-12));
+	std::printf("cv::fisheye::calibrate rms %.4f px\n", rms);
+	return CameraModel::fromOpenCv(LensKind::Fisheye, K, { D[0], D[1], D[2], D[3] }, size);
+}
+
+void expectAcceptance(const LensModel &truth, const RenderedSet &set, const PatternSpec &pattern,
+		      const CameraModel &theirs, const char *theirName)
+{
+	CalibratorOptions o;
+	o.lens = truth.kind;
+	CalibrationError err;
+	const auto calib = Calibrator(o).calibrate(pattern, truth.imageSize, set.views, &err);
+	ASSERT_TRUE(calib) << err.message;
+	EXPECT_EQ(calib->model.kind, truth.kind);
+	EXPECT_TRUE(calib->summary.usable) << calib->summary.brief();
+	const ModelError ours = compare(truth, calib->model, set.found);
+	const ModelError cv = compare(truth, theirs, set.found);
+	std::printf("%s: %zu of %d rendered views found, rms %.4f px, %s\n", lensKindName(truth.kind),
+		    set.views.size(), set.rendered, calib->rms, calib->summary.brief().c_str());
+	print("calibd", ours);
+	print(theirName, cv);
+	EXPECT_GT(ours.pixels, 12000); // 40 % of the image
+	EXPECT_LT(ours.fxRel, 1e-3);
+	EXPECT_LT(ours.fyRel, 1e-3);
+	EXPECT_LE(ours.meanPx, 0.05);
+	// No worse than OpenCV on the same detections (to rounding of the figure).
+	EXPECT_LE(ours.meanPx, cv.meanPx + 1e-3);
+	for (int i = 0; i < CameraModel::kIntrinsicCount; ++i) {
+		if (i == CameraModel::Skew)
+			continue;
+		EXPECT_EQ(calib->stddev[i] > 0.0, calib->model.usesParameter(i)) << "parameter " << i;
+	}
+}
+
+} // namespace
+
+TEST(LensCalibration, RationalRenderedSet)
+{
+	const LensModel truth = rationalLens();
+	const PatternSpec pattern = board(9, 6, 0.03);
+	const RenderedSet set = renderSet(truth, pattern, 24, 11);
+	ASSERT_GE(set.views.size(), 16u);
+	expectAcceptance(truth, set, pattern, opencvRational(set, pattern, truth.imageSize),
+			 "cv::calibrateCamera(RATIONAL)");
+}
+
+TEST(LensCalibration, FisheyeRenderedSet)
+{
+	const LensModel truth = fisheyeLens();
+	const PatternSpec pattern = board(7, 5, 0.03);
+	const RenderedSet set = renderSet(truth, pattern, 30, 12);
+	std::printf("%zu of %d rendered views found\n", set.views.size(), set.rendered);
+	ASSERT_GE(set.views.size(), 14u);
+	expectAcceptance(truth, set, pattern, opencvFisheye(set, pattern, truth.imageSize), "cv::fisheye::calibrate");
+}
