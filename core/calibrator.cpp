@@ -201,7 +201,10 @@ SolveResult refine(const CalibratorOptions &opt, const std::vector<ViewData> &vi
 	// several extra iterations. 1e-6 damping takes near Gauss-Newton steps from
 	// the first iteration (3 instead of 6 iterations for a re-solve after one
 	// new view); a step that fails still shrinks the region as usual.
-	so.initial_trust_region_radius = 1e6;
+	// The rational model is the exception: k1 k2 k3 and k4 k5 k6 nearly trade
+	// off, and near Gauss-Newton steps make the reduced system fail Cholesky
+	// (369 failed steps on the GoPro set at 1e6, 3 at Ceres' default 1e4).
+	so.initial_trust_region_radius = opt.lens == LensKind::OpenCv8 ? 1e4 : 1e6;
 	// Tight enough that the result matches a fully converged solver to far
 	// below its uncertainty, loose enough to stop once steps are in the noise.
 	// Ceres stops when a candidate step would change the cost by less than
@@ -475,17 +478,17 @@ Failure startFromClosedForm(const CalibratorOptions &o, const PatternSpec &patte
 }
 
 // One refinement of the views now in the fit (their cost functions built
-// anew); with distortionFixed only K and the poses move.
-Failure refineFit(const CalibratorOptions &o, const std::atomic<bool> *cancel, Fit *fit, bool distortionFixed = false)
+// anew), with the parameters `alsoFixed` held besides the options' own.
+Failure refineFit(const CalibratorOptions &o, const std::atomic<bool> *cancel, Fit *fit,
+		  const std::vector<int> &alsoFixed = {})
 {
 	fit->costs.clear();
 	for (const ViewData &v : fit->views)
 		fit->costs.push_back(ReprojectionCost::create(v.corners, o.lens));
 	std::vector<int> fixed = fixedIndices(o);
-	if (distortionFixed)
-		for (int i = CameraModel::kDistortion; i < CameraModel::kDistortion + lensDistortionCount(o.lens); ++i)
-			if (std::find(fixed.begin(), fixed.end(), i) == fixed.end())
-				fixed.push_back(i);
+	for (int i : alsoFixed)
+		if (std::find(fixed.begin(), fixed.end(), i) == fixed.end())
+			fixed.push_back(i);
 	std::sort(fixed.begin(), fixed.end());
 	const SolveResult sr = refine(o, fit->views, fit->costs, &fit->intr, &fit->poses, cancel, fixed);
 	if (sr.cancelled)
@@ -497,6 +500,24 @@ Failure refineFit(const CalibratorOptions &o, const std::atomic<bool> *cancel, F
 	if (sr.summary.termination_type == ceres::FAILURE || !finite(fit->intr.data(), fit->intr.size()))
 		return failure(Code::SolveFailed, "solver failed: " + sr.summary.message);
 	return std::nullopt;
+}
+
+// A cold start's first refinement for the kinds that need one. The fisheye's
+// equidistant start: K and the poses alone. The rational model at k = 0: its
+// denominator's k4 k5 k6 have exactly the negated columns of k1 k2 k3 there
+// (dR/dk4 = -R s, R = 1), so the Gauss-Newton system is singular; fit the
+// numerator's terms first, then everything from where k4 k5 k6 are separable.
+Failure refineStart(const CalibratorOptions &o, const std::atomic<bool> *cancel, Fit *fit)
+{
+	std::vector<int> held;
+	if (o.lens == LensKind::Fisheye)
+		for (int i = 0; i < lensDistortionCount(o.lens); ++i)
+			held.push_back(CameraModel::kDistortion + i);
+	else if (o.lens == LensKind::OpenCv8)
+		held = { CameraModel::K4, CameraModel::K5, CameraModel::K6 };
+	if (held.empty())
+		return std::nullopt;
+	return refineFit(o, cancel, fit, held);
 }
 
 double median(std::vector<double> v)
@@ -811,10 +832,8 @@ std::optional<Calibration> Calibrator::calibrate(const PatternSpec &pattern, cv:
 	if (!fit.warm) {
 		if (auto f = startFromClosedForm(options_, pattern, imageSize, &fit))
 			return failWith(error, *f);
-		// The fisheye's equidistant start: K and the poses first.
-		if (options_.lens == LensKind::Fisheye)
-			if (auto f = refineFit(options_, cancel, &fit, true))
-				return failWith(error, *f);
+		if (auto f = refineStart(options_, cancel, &fit))
+			return failWith(error, *f);
 	}
 	if (auto f = refineFit(options_, cancel, &fit))
 		return failWith(error, *f);
