@@ -21,6 +21,11 @@ cameras:
     source: "v4l2:/dev/video0?width=1280&height=720&fps=30&format=YUYV"
     # chessboard:COLSxROWS:SQUARE_METRES, inner corners (a 10x7-square board is 9x6)
     pattern: "chessboard:9x6:0.025"
+    # Lens model: opencv5 (OpenCV's k1 k2 p1 p2 k3, "plumb_bob") | opencv8 (rational
+    # k1 k2 p1 p2 k3 k4 k5 k6, "rational_polynomial") | fisheye (Kannala-Brandt
+    # k1..k4 as cv::fisheye, "equidistant"). The output YAML names it and loads
+    # as it is into cv::undistort or cv::fisheye.
+    model: opencv5
     # Relative paths are under state_dir. format: opencv (FileStorage) | ros (camera_info)
     output: front.yaml
     format: opencv
@@ -66,6 +71,10 @@ cameras:
       # Corners closer to the border than this (in squares) make a board partial;
       # at 0 only the refinement window decides (it shrinks to fit in the image).
       border_margin_squares: 0
+      # A corner farther than this fraction of the square spacing from where its
+      # neighbours put it is refined again or refuses the view (0.15; with
+      # model: fisheye 0.5 unless set here: a fisheye bends the grid).
+      # max_grid_residual: 0.15
     solver:
       fix_skew: true
       fix_k3: false

@@ -165,8 +165,9 @@ void parseDetector(Checker &c, const YAML::Node &n, const std::string &path, Det
 {
 	if (!c.checkKeys(n, path,
 			 { "method", "adaptive_threshold", "fallback_sb", "max_search_width", "time_budget_ms",
-			   "border_margin_squares" }))
+			   "border_margin_squares", "max_grid_residual" }))
 		return;
+	c.getDouble(n, path, "max_grid_residual", &d->maxGridResidual, 0.01, 0.5);
 	const int m = c.getChoice(n, path, "method", { "classic", "sb" });
 	if (m >= 0)
 		d->method = m == 0 ? DetectorOptions::Method::Classic : DetectorOptions::Method::SectorBased;
@@ -196,6 +197,17 @@ void parseSolver(Checker &c, const YAML::Node &n, const std::string &path, Calib
 }
 
 } // namespace
+
+bool applyLensModel(const std::string &name, bool gridResidualSet, PipelineConfig *p, std::string *why)
+{
+	const auto kind = parseLensKind(name, why);
+	if (!kind)
+		return false;
+	p->calibrator.lens = *kind;
+	if (*kind == LensKind::Fisheye && !gridResidualSet)
+		p->detector.maxGridResidual = 0.5;
+	return true;
+}
 
 bool patternCanCalibrate(const PatternSpec &pattern, std::string *why)
 {
@@ -280,8 +292,8 @@ void parseCamera(Checker &c, const YAML::Node &n, const std::string &path, Camer
 {
 	PipelineConfig &p = cam->pipeline;
 	if (!c.checkKeys(n, path,
-			 { "name", "source", "pattern", "output", "format", "autostart", "gate", "stop", "detector",
-			   "solver", "controls" }))
+			 { "name", "source", "pattern", "model", "output", "format", "autostart", "gate", "stop",
+			   "detector", "solver", "controls" }))
 		return;
 	if (!c.getString(n, path, "name", &p.name))
 		c.fail(n, path, "\"name\" is required");
@@ -308,7 +320,13 @@ void parseCamera(Checker &c, const YAML::Node &n, const std::string &path, Camer
 		parseSolver(c, s, Checker::join(path, "solver"), &p.calibrator, &p.fullSolveEvery);
 	if (const YAML::Node ctl = n["controls"]; ctl.IsDefined() && !ctl.IsNull())
 		parseControls(c, ctl, Checker::join(path, "controls"), &p.controls);
-	std::string why;
+	std::string why, model;
+	if (c.getString(n, path, "model", &model)) {
+		const YAML::Node d = n["detector"];
+		const bool gridSet = d.IsDefined() && d.IsMap() && d["max_grid_residual"].IsDefined();
+		if (!applyLensModel(model, gridSet, &p, &why))
+			c.fail(n["model"], Checker::join(path, "model"), why);
+	}
 	if (!p.detector.isValid(&why))
 		c.fail(n, Checker::join(path, "detector"), why);
 	if (!p.calibrator.isValid(&why))
@@ -461,8 +479,13 @@ int addCommandLineCamera(const CommandLineCamera &cl, DaemonConfig *config, std:
 		return -EINVAL;
 	}
 	p.gate.mode = cl.gate == "none" ? GateOptions::Mode::None : GateOptions::Mode::Information;
+	if (!applyLensModel(cl.model, false, &p, error)) {
+		*error = "--model: " + *error;
+		return -EINVAL;
+	}
 	cam.fingerprint = "name: " + cl.name + "\nsource: " + cl.source + "\npattern: " + cl.pattern +
-			  "\noutput: " + cl.output + "\nformat: " + cl.format + "\ngate: " + cl.gate + "\n";
+			  "\noutput: " + cl.output + "\nformat: " + cl.format + "\ngate: " + cl.gate +
+			  "\nmodel: " + cl.model + "\n";
 	if (config->camera(p.name)) {
 		*error = "camera '" + p.name + "' is configured twice";
 		return -EINVAL;

@@ -47,11 +47,18 @@ struct CommandLineCamera {
 	std::string output;
 	std::string format = "opencv";
 	std::string gate = "information";
+	std::string model = "opencv5";
 };
 // Builds the camera from command-line values into config->cameras; returns 0 or -EINVAL.
 // Whether the pipeline can calibrate with this board: false, with the reason
 // in *why, for ChArUco boards (printable with --print-board, not yet detected).
 bool patternCanCalibrate(const PatternSpec &pattern, std::string *why);
+// The lens model a camera is fitted with ("opencv5", "opencv8", "fisheye", or
+// their ROS distortion_model names) into p->calibrator.lens. A fisheye bends
+// the board's grid beyond the detector's default grid check: unless
+// gridResidualSet, its tolerance goes to the largest (0.5 of the spacing).
+// False with the reason when the name is not a model.
+bool applyLensModel(const std::string &name, bool gridResidualSet, PipelineConfig *p, std::string *why);
 
 int addCommandLineCamera(const CommandLineCamera &cam, DaemonConfig *config, std::string *error);
 

@@ -48,6 +48,10 @@ int runOnceMode(const Args &a)
 	req.pipeline.outputPath = c.output;
 	req.pipeline.outputFormat = *parseOutputFormat(c.format);
 	req.pipeline.gate.mode = c.gate == "none" ? GateOptions::Mode::None : GateOptions::Mode::Information;
+	if (!applyLensModel(c.model, false, &req.pipeline, &error)) {
+		fprintf(stderr, "calibd: --model: %s\n", error.c_str());
+		return kExitUsage;
+	}
 	return runOnce(std::move(req));
 }
 
@@ -125,6 +129,8 @@ int main(int argc, char **argv)
 		->check(CLI::IsMember({ "opencv", "ros" }));
 	app.add_option("--gate", c.gate, "View gate: information (default) or none (every detected view)")
 		->check(CLI::IsMember({ "information", "none" }));
+	app.add_option("--model", c.model,
+		       "Lens model: opencv5 (default; plumb_bob), opencv8 (rational_polynomial) or fisheye (equidistant)");
 	app.add_option("--name", c.name, "Camera name (ROS camera_name, status)");
 	app.add_flag("--json", a.json, "Print the result as one JSON object on stdout");
 

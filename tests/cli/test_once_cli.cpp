@@ -303,3 +303,35 @@ TEST_F(OnceCli, UnwritableOutputFailsWithoutPartialFile)
 }
 
 } // namespace
+
+// --model fits the chosen lens; on the GoPro fisheye set each model's result
+// names itself in the JSON and in the YAML, with the model's coefficients.
+TEST_F(OnceCli, ModelFlagFitsThatLensModel)
+{
+	const std::string gopro = std::string(CALIBD_TEST_DATA) + "/gopro-hero3plus-fisheye";
+	struct Case {
+		const char *model, *name, *ros;
+		size_t coefficients;
+	};
+	for (const Case &c : { Case{ "opencv8", "opencv8", "rational_polynomial", 8 },
+			       Case{ "equidistant", "fisheye", "equidistant", 4 } }) {
+		SCOPED_TRACE(c.model);
+		const fs::path yaml = tmp_ / (std::string(c.name) + ".yaml");
+		RunResult r = calibd("--once --source replay:" + gopro + " --pattern chessboard:15x9:0.026 --model " +
+					     c.model + " --output " + yaml.string() + " --json",
+				     tmp_);
+		ASSERT_EQ(r.exitCode, 0) << r.err;
+		const auto j = nlohmann::json::parse(r.out);
+		EXPECT_EQ(j["model"], c.name);
+		EXPECT_EQ(j["distortion_model"], c.ros);
+		EXPECT_EQ(j["distortion"].size(), c.coefficients);
+		EXPECT_EQ(j["distortion_names"].size(), c.coefficients);
+		EXPECT_LT(j["rms"].get<double>(), 0.4);
+		EXPECT_EQ(j["stddev"].size(), 5 + c.coefficients); // fx fy cx cy skew + the coefficients
+		const YAML::Node y = YAML::LoadFile(yaml.string());
+		EXPECT_EQ(y["distortion_model"].as<std::string>(), c.ros);
+	}
+	RunResult bad = calibd("--once --source replay:" + kData + " --pattern " + kPattern + " --model pinhole", tmp_);
+	EXPECT_EQ(bad.exitCode, 2);
+	EXPECT_NE(bad.err.find("--model: unknown lens model 'pinhole'"), std::string::npos) << bad.err;
+}

@@ -264,3 +264,45 @@ TEST(Config, CharucoPatternOnTheCommandLineIsRefused)
 	EXPECT_NE(err.find("not yet calibrated"), std::string::npos) << err;
 	EXPECT_TRUE(c.cameras.empty());
 }
+
+// model: picks the lens model; a fisheye loosens the detector's grid check
+// unless the file sets it; a bad name is an error with its file and line.
+TEST(Config, LensModel)
+{
+	DaemonConfig c;
+	std::string err;
+	ASSERT_EQ(parse(kGood, &c, &err), 0) << err;
+	EXPECT_EQ(c.cameras[0].pipeline.calibrator.lens, LensKind::OpenCv5); // the default
+	ASSERT_EQ(parse(edit("    output: left.yaml", "    model: opencv8\n    output: left.yaml"), &c, &err), 0) << err;
+	EXPECT_EQ(c.cameras[0].pipeline.calibrator.lens, LensKind::OpenCv8);
+	EXPECT_DOUBLE_EQ(c.cameras[0].pipeline.detector.maxGridResidual, DetectorOptions{}.maxGridResidual);
+	ASSERT_EQ(parse(edit("    output: left.yaml", "    model: fisheye\n    output: left.yaml"), &c, &err), 0) << err;
+	EXPECT_EQ(c.cameras[0].pipeline.calibrator.lens, LensKind::Fisheye);
+	EXPECT_DOUBLE_EQ(c.cameras[0].pipeline.detector.maxGridResidual, 0.5);
+	ASSERT_EQ(parse(edit("time_budget_ms: 80 }", "time_budget_ms: 80, max_grid_residual: 0.3 }\n    model: equidistant"),
+			&c, &err),
+		  0)
+		<< err;
+	EXPECT_EQ(c.cameras[0].pipeline.calibrator.lens, LensKind::Fisheye);
+	EXPECT_DOUBLE_EQ(c.cameras[0].pipeline.detector.maxGridResidual, 0.3);
+
+	EXPECT_EQ(parse(edit("    output: left.yaml", "    model: pinhole\n    output: left.yaml"), &c, &err), -EINVAL);
+	EXPECT_NE(err.find("calibd.yaml:11: cameras[0].model: unknown lens model 'pinhole' (expected opencv5, opencv8 or "
+			   "fisheye"),
+		  std::string::npos)
+		<< err;
+	EXPECT_EQ(parse(edit("time_budget_ms: 80 }", "time_budget_ms: 80, max_grid_residual: 0.9 }"), &c, &err), -EINVAL);
+	EXPECT_NE(err.find("calibd.yaml:16: cameras[0].detector.max_grid_residual"), std::string::npos) << err;
+
+	CommandLineCamera cl;
+	cl.source = "replay:/data?fps=30";
+	cl.pattern = "chessboard:9x6:0.025";
+	cl.model = "fisheye";
+	DaemonConfig d;
+	ASSERT_EQ(addCommandLineCamera(cl, &d, &err), 0) << err;
+	EXPECT_EQ(d.cameras[0].pipeline.calibrator.lens, LensKind::Fisheye);
+	cl.model = "fish";
+	DaemonConfig e;
+	EXPECT_EQ(addCommandLineCamera(cl, &e, &err), -EINVAL);
+	EXPECT_NE(err.find("--model: unknown lens model 'fish'"), std::string::npos) << err;
+}
