@@ -2,6 +2,7 @@
 #include <map>
 #include <random>
 #include <set>
+#include <sstream>
 #include <string>
 #include <vector>
 
@@ -9,6 +10,7 @@
 
 #include "protocol.h"
 #include "protocol_payloads.h"
+#include "render.h"
 
 using namespace calibd::protocol;
 
@@ -158,6 +160,7 @@ using calibd::Assessment;
 using calibd::BoardPose;
 using calibd::Calibration;
 using calibd::CameraModel;
+using calibd::LensKind;
 using calibd::Coverage;
 using calibd::CrossValidation;
 using calibd::Guidance;
@@ -634,4 +637,37 @@ TEST(ProtocolPayloads, DaemonStatusAndCalibrateReply)
 	EXPECT_FALSE(refusedReply.contains("id"));
 	err.message.clear();
 	EXPECT_EQ(calibrateReply(std::nullopt, err)["error"]["message"], "no calibration could be made");
+}
+
+// A fisheye result on the wire: the model, its four coefficients by name with
+// their standard deviations; calibctl shows them with ± sigma.
+TEST(ProtocolPayloads, FisheyeCalibrationNamesItsModel)
+{
+	Calibration c = sampleCalibration();
+	c.model.kind = LensKind::Fisheye;
+	for (int i = CameraModel::kDistortion; i < CameraModel::kIntrinsicCount; ++i)
+		c.model.params[i] = c.stddev[i] = 0.0;
+	const double k[4] = { 0.039, 0.041, -0.033, 0.0087 };
+	for (int i = 0; i < 4; ++i) {
+		c.model.params[CameraModel::kDistortion + i] = k[i];
+		c.stddev[CameraModel::kDistortion + i] = 0.001 * (i + 1);
+	}
+	const auto j = overTheWire(toJson(c));
+	EXPECT_EQ(j["model"], "fisheye");
+	EXPECT_EQ(j["distortion_model"], "equidistant");
+	EXPECT_EQ(j["distortion"], nlohmann::json({ k[0], k[1], k[2], k[3] }));
+	EXPECT_EQ(j["distortion_names"], nlohmann::json({ "k1", "k2", "k3", "k4" }));
+	std::set<std::string> names;
+	for (const auto &[name, v] : j["stddev"].items())
+		names.insert(name);
+	EXPECT_EQ(names, (std::set<std::string>{ "fx", "fy", "cx", "cy", "skew", "k1", "k2", "k3", "k4" }));
+	EXPECT_EQ(j["stddev"]["k3"], 0.003);
+
+	std::ostringstream out;
+	calibd::renderCalibration(j, out);
+	const std::string text = out.str();
+	EXPECT_NE(text.find("model fisheye (equidistant)"), std::string::npos) << text;
+	EXPECT_NE(text.find("k3 -0.03300 ± 0.00300"), std::string::npos) << text;
+	EXPECT_NE(text.find("k4 0.00870 ± 0.00400"), std::string::npos) << text;
+	EXPECT_EQ(text.find("p1"), std::string::npos) << text;
 }

@@ -11,6 +11,7 @@
 #include <string>
 
 #include <gtest/gtest.h>
+#include <opencv2/calib3d.hpp>
 #include <opencv2/core/persistence.hpp>
 #include <yaml-cpp/yaml.h>
 
@@ -332,4 +333,131 @@ TEST(IntrinsicsIo, OutputFormatNames)
 	EXPECT_EQ(parseOutputFormat("opencv"), OutputFormat::OpenCv);
 	EXPECT_EQ(parseOutputFormat("ros"), OutputFormat::Ros);
 	EXPECT_FALSE(parseOutputFormat("json"));
+}
+
+namespace {
+
+// A calibration of the given kind: the sample's K, the kind's coefficients,
+// standard deviations and a covariance over the kind's parameters.
+Calibration sampleOfKind(LensKind kind)
+{
+	Calibration c = sample();
+	c.model.kind = kind;
+	for (int i = CameraModel::kDistortion; i < CameraModel::kIntrinsicCount; ++i)
+		c.model.params[i] = 0.0;
+	const std::vector<double> d = kind == LensKind::OpenCv8
+					      ? std::vector<double>{ 0.61, -0.08, 0.0011, -0.0004, -0.009, 0.95, 0.05, -0.02 }
+					      : std::vector<double>{ 0.041, 0.038, -0.031, 0.0081 };
+	for (size_t i = 0; i < d.size(); ++i)
+		c.model.params[CameraModel::kDistortion + i] = d[i];
+	constexpr int n = CameraModel::kIntrinsicCount;
+	c.stddev.fill(0.0);
+	c.covariance.assign(n * n, 0.0);
+	for (int i = 0; i < c.model.parameterCount(); ++i) {
+		if (i == CameraModel::Skew)
+			continue;
+		c.stddev[i] = 0.01 * (i + 1);
+		c.covariance[i * n + i] = c.stddev[i] * c.stddev[i];
+	}
+	c.covariance[CameraModel::Fx * n + CameraModel::K1] = c.covariance[CameraModel::K1 * n + CameraModel::Fx] = 1e-5;
+	return c;
+}
+
+// Pixels over the image (every 20 px).
+std::vector<cv::Point2d> imageGrid(cv::Size size)
+{
+	std::vector<cv::Point2d> px;
+	for (int v = 0; v < size.height; v += 20)
+		for (int u = 0; u < size.width; u += 20)
+			px.emplace_back(u, v);
+	return px;
+}
+
+} // namespace
+
+// The rational and fisheye results load as they are: cv::FileStorage reads 8
+// coefficients that cv::undistortPoints takes, or 4 that cv::fisheye takes, and
+// both undistort like calibd's own unprojection; the file reads back
+// (parseIntrinsics) to the same calibration.
+TEST(IntrinsicsIo, RationalAndFisheyeLoadIntoOpenCv)
+{
+	for (LensKind kind : { LensKind::OpenCv8, LensKind::Fisheye }) {
+		SCOPED_TRACE(lensKindName(kind));
+		const Calibration c = sampleOfKind(kind);
+		const std::string text = renderIntrinsics(c, OutputFormat::OpenCv, "wide");
+		cv::FileStorage fs(text, cv::FileStorage::READ | cv::FileStorage::MEMORY | cv::FileStorage::FORMAT_YAML);
+		ASSERT_TRUE(fs.isOpened());
+		cv::Mat K, D, stds;
+		fs["camera_matrix"] >> K;
+		fs["distortion_coefficients"] >> D;
+		fs["std_deviations"] >> stds;
+		EXPECT_EQ(static_cast<std::string>(fs["distortion_model"]), rosDistortionModel(kind));
+		ASSERT_EQ(D.total(), static_cast<size_t>(lensDistortionCount(kind)));
+		ASSERT_EQ(stds.total(), 4u + lensDistortionCount(kind));
+
+		const std::vector<cv::Point2d> px = imageGrid(c.model.imageSize);
+		std::vector<cv::Point2d> theirs;
+		if (kind == LensKind::Fisheye)
+			cv::fisheye::undistortPoints(px, theirs, K, D);
+		else
+			cv::undistortPoints(px, theirs, K, D, cv::noArray(), cv::noArray(),
+					    cv::TermCriteria(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 200, 1e-12));
+		double worst = 0.0;
+		int compared = 0;
+		for (size_t i = 0; i < px.size(); ++i) {
+			cv::Point2d ours;
+			if (!c.model.undistort(px[i], &ours))
+				continue;
+			// In pixels at the focal length: how far apart the two rays land.
+			worst = std::max(worst, cv::norm(ours - theirs[i]) * c.model.fx());
+			++compared;
+		}
+		std::printf("%s: %d pixels, calibd's and OpenCV's undistortion within %.2e px\n", lensKindName(kind),
+			    compared, worst);
+		EXPECT_GT(compared, static_cast<int>(px.size()) * 9 / 10);
+		EXPECT_LT(worst, 1e-6);
+
+		std::string err;
+		const auto back = parseIntrinsics(text, &err);
+		ASSERT_TRUE(back) << err;
+		EXPECT_EQ(back->model.kind, kind);
+		EXPECT_EQ(back->model.params, c.model.params);
+		EXPECT_EQ(back->stddev, c.stddev);
+		EXPECT_EQ(back->covariance, c.covariance);
+	}
+}
+
+// ROS camera_info: rational_polynomial with 8 values, equidistant with 4; it
+// reads back; a file that says one model and carries another's count is refused.
+TEST(IntrinsicsIo, RosLayoutNamesTheModel)
+{
+	for (LensKind kind : { LensKind::OpenCv8, LensKind::Fisheye }) {
+		SCOPED_TRACE(lensKindName(kind));
+		const Calibration c = sampleOfKind(kind);
+		const std::string text = renderIntrinsics(c, OutputFormat::Ros, "wide");
+		const YAML::Node n = YAML::Load(text);
+		EXPECT_EQ(n["distortion_model"].as<std::string>(), rosDistortionModel(kind));
+		const auto D = n["distortion_coefficients"]["data"].as<std::vector<double>>();
+		EXPECT_EQ(D, c.model.distortion());
+		EXPECT_EQ(n["distortion_coefficients"]["cols"].as<int>(), lensDistortionCount(kind));
+		std::string err;
+		const auto back = parseIntrinsics(text, &err);
+		ASSERT_TRUE(back) << err;
+		EXPECT_EQ(back->model.kind, kind);
+		EXPECT_EQ(back->model.params, c.model.params);
+	}
+	std::string text = renderIntrinsics(sampleOfKind(LensKind::OpenCv8), OutputFormat::Ros, "wide");
+	text.replace(text.find("rational_polynomial"), 19, "equidistant");
+	std::string err;
+	EXPECT_FALSE(parseIntrinsics(text, &err));
+	EXPECT_NE(err.find("equidistant needs 4 distortion_coefficients"), std::string::npos) << err;
+	// OpenCV's own 8-coefficient file without distortion_model is rational.
+	const std::string plain = "%YAML:1.0\n---\nimage_width: 640\nimage_height: 480\ncamera_matrix: !!opencv-matrix\n"
+				  "   rows: 3\n   cols: 3\n   dt: d\n   data: [ 500., 0., 320., 0., 500., 240., 0., 0., 1. ]\n"
+				  "distortion_coefficients: !!opencv-matrix\n   rows: 1\n   cols: 8\n   dt: d\n"
+				  "   data: [ 0.1, 0.01, 0., 0., 0.001, 0.2, 0.02, 0.002 ]\n";
+	const auto rational = parseIntrinsics(plain, &err);
+	ASSERT_TRUE(rational) << err;
+	EXPECT_EQ(rational->model.kind, LensKind::OpenCv8);
+	EXPECT_EQ(rational->model.params[CameraModel::K6], 0.002);
 }
