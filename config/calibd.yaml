@@ -24,7 +24,8 @@ cameras:
     # Lens model: opencv5 (OpenCV's k1 k2 p1 p2 k3, "plumb_bob") | opencv8 (rational
     # k1 k2 p1 p2 k3 k4 k5 k6, "rational_polynomial") | fisheye (Kannala-Brandt
     # k1..k4 as cv::fisheye, "equidistant"). The output YAML names it and loads
-    # as it is into cv::undistort or cv::fisheye.
+    # as it is into cv::undistort or cv::fisheye. auto: the three fitted on the views,
+    # the one with the fewest parameters not clearly worse in held-out error kept.
     model: opencv5
     # Relative paths are under state_dir. format: opencv (FileStorage) | ros (camera_info)
     output: front.yaml

@@ -39,6 +39,24 @@ struct SolverSummary {
 	std::string brief() const;
 };
 
+// One lens model tried by `model: auto` (model_selection.h).
+struct ModelCandidate {
+	LensKind kind = LensKind::OpenCv5;
+	int parameters = 0;     // free intrinsics it fits
+	bool ok = false;        // both halves solved and scored
+	double heldOutRms = 0.0; // cross-validated, px per corner (when ok)
+	std::string error;      // why not ok
+};
+
+// Which model `model: auto` chose and why. ran = false: the model was given.
+struct ModelSelection {
+	bool ran = false;
+	LensKind chosen = LensKind::OpenCv5;
+	std::vector<ModelCandidate> candidates; // in the order tried
+	std::string reason;
+	int views = 0; // the views the candidates were fitted on
+};
+
 // A calibration result.
 struct Calibration {
 	CameraModel model;
@@ -69,6 +87,8 @@ struct Calibration {
 
 	PatternSpec pattern;
 	SolverSummary summary;
+	// How the lens model was chosen (model: auto), or ran = false.
+	ModelSelection modelSelection;
 	// Free-form provenance written into the YAML (source, controls, software, ...).
 	std::map<std::string, std::string> provenance;
 };

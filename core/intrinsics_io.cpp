@@ -169,11 +169,28 @@ void uncertainties(std::ostringstream &o, const Calibration &c, bool opencv)
 	}
 }
 
+// How model: auto chose the lens model: the candidates and their held-out RMS.
+void modelSelection(std::ostringstream &o, const ModelSelection &s)
+{
+	if (!s.ran)
+		return;
+	o << "model_selection:\n";
+	o << "   chosen: " << quote(lensKindName(s.chosen)) << "\n";
+	o << "   reason: " << quote(s.reason) << "\n";
+	o << "   views: " << s.views << "\n";
+	o << "   candidates:\n";
+	for (const ModelCandidate &c : s.candidates)
+		o << "      - { model: " << quote(lensKindName(c.kind)) << ", parameters: " << c.parameters
+		  << ", ok: " << (c.ok ? 1 : 0) << ", held_out_rms_px: " << num(c.ok ? c.heldOutRms : 0.0)
+		  << ", error: " << quote(c.error) << " }\n";
+}
+
 // Everything besides the layout's own keys; both layouts carry it (ROS ignores it).
 void extras(std::ostringstream &o, const Calibration &c, bool opencv)
 {
 	o << "avg_reprojection_error: " << num(c.rms) << "\n";
 	uncertainties(o, c, opencv);
+	modelSelection(o, c.modelSelection);
 	if (!c.perViewRms.empty())
 		matrix(o, "per_view_reprojection_errors", static_cast<int>(c.perViewRms.size()), 1, c.perViewRms, opencv);
 	if (!c.poses.empty()) {

@@ -200,9 +200,17 @@ void parseSolver(Checker &c, const YAML::Node &n, const std::string &path, Calib
 
 bool applyLensModel(const std::string &name, bool gridResidualSet, PipelineConfig *p, std::string *why)
 {
+	p->autoModel = name == "auto";
+	if (p->autoModel)
+		return true;
 	const auto kind = parseLensKind(name, why);
-	if (!kind)
+	if (!kind) {
+		if (why)
+			*why = "unknown lens model '" + name +
+			       "' (expected auto, opencv5, opencv8 or fisheye; or the distortion_model plumb_bob, "
+			       "rational_polynomial or equidistant)";
 		return false;
+	}
 	p->calibrator.lens = *kind;
 	if (*kind == LensKind::Fisheye && !gridResidualSet)
 		p->detector.maxGridResidual = 0.5;

@@ -54,7 +54,8 @@ struct CommandLineCamera {
 // in *why, for ChArUco boards (printable with --print-board, not yet detected).
 bool patternCanCalibrate(const PatternSpec &pattern, std::string *why);
 // The lens model a camera is fitted with ("opencv5", "opencv8", "fisheye", or
-// their ROS distortion_model names) into p->calibrator.lens. A fisheye bends
+// their ROS distortion_model names) into p->calibrator.lens; "auto" sets
+// p->autoModel (the pipeline chooses by held-out error). A fisheye bends
 // the board's grid beyond the detector's default grid check: unless
 // gridResidualSet, its tolerance goes to the largest (0.5 of the spacing).
 // False with the reason when the name is not a model.

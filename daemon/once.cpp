@@ -47,13 +47,15 @@ void printHuman(const Calibration &c, const nlohmann::json &frames, const nlohma
 }
 
 // The held-out check: the even and the odd views calibrated apart and compared.
-CrossValidation heldOutCheck(const PipelineConfig &cfg, const std::vector<View> &views)
+CrossValidation heldOutCheck(const PipelineConfig &cfg, const std::vector<View> &views, LensKind kind)
 {
 	std::vector<ViewObservation> obs;
 	for (const View &v : views)
 		obs.push_back(v.observation());
 	const cv::Size size = views.empty() ? cv::Size() : views.front().imageSize;
-	return crossValidate(Calibrator(cfg.calibrator), cfg.pattern, size, obs);
+	CalibratorOptions o = cfg.calibrator;
+	o.lens = kind; // the model the result has (model: auto chose it)
+	return crossValidate(Calibrator(o), cfg.pattern, size, obs);
 }
 
 } // namespace
@@ -125,7 +127,7 @@ int runOnce(OnceRequest request)
 		out["assessment"] = assessment;
 		out["uncertainty"] = assessment.is_object() ? assessment.value("uncertainty", nlohmann::json()) : nullptr;
 		out["guidance"] = assessment.is_object() ? assessment.value("guidance", nlohmann::json()) : nullptr;
-		out["held_out"] = protocol::toJson(heldOutCheck(request.pipeline, views));
+		out["held_out"] = protocol::toJson(heldOutCheck(request.pipeline, views, calib->model.kind));
 		out["provenance"] = calib->provenance;
 		printf("%s\n", out.dump(2).c_str());
 	} else {

@@ -42,6 +42,23 @@ json stddevJson(const Calibration &calib)
 	return j;
 }
 
+// model: auto's choice: the candidates tried, their held-out RMS, and why.
+json modelSelectionJson(const ModelSelection &s)
+{
+	json candidates = json::array();
+	for (const ModelCandidate &c : s.candidates) {
+		json e = { { "model", lensKindName(c.kind) }, { "parameters", c.parameters }, { "ok", c.ok } };
+		e["held_out_rms"] = c.ok ? number(c.heldOutRms) : json(nullptr);
+		if (!c.error.empty())
+			e["error"] = c.error;
+		candidates.push_back(std::move(e));
+	}
+	return { { "chosen", lensKindName(s.chosen) },
+		 { "reason", s.reason },
+		 { "views", s.views },
+		 { "candidates", std::move(candidates) } };
+}
+
 json solverJson(const SolverSummary &sum)
 {
 	return { { "iterations", sum.iterations },
@@ -92,6 +109,8 @@ json toJson(const Calibration &calib)
 	j["distortion"] = m.distortion();
 	const std::vector<std::string> names = m.parameterNames();
 	j["distortion_names"] = std::vector<std::string>(names.begin() + CameraModel::kDistortion, names.end());
+	if (calib.modelSelection.ran)
+		j["model_selection"] = modelSelectionJson(calib.modelSelection);
 	j["rms"] = number(calib.rms);
 	j["image_width"] = m.imageSize.width;
 	j["image_height"] = m.imageSize.height;

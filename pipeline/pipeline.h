@@ -33,6 +33,10 @@ struct PipelineConfig {
 	GateOptions gate;
 	StopOptions stop;                   // when collecting views is done
 	CalibratorOptions calibrator;
+	// model: auto — fit the candidate lens models on the views (on the solver
+	// thread, at full solves) and solve with the one model_selection.h keeps;
+	// calibrator.lens is used until there are enough views to choose.
+	bool autoModel = false;
 	std::string stateDir;               // "" = no persistence (one-shot runs)
 	bool autoStart = true;              // start capturing when the daemon starts
 	bool saveWhenDone = true;           // write outputPath when the stopping rule is met

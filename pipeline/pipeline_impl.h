@@ -17,6 +17,7 @@
 #include <opencv2/core/mat.hpp>
 
 #include "frame_slot.h"
+#include "model_selection.h"
 #include "frame_stats.h"
 #include "hold_average.h"
 #include "latest_frame.h"
@@ -73,6 +74,9 @@ struct Pipeline::Impl {
 	// pipeline_solve.cpp: the solver thread
 	void solverLoop();
 	SolveScheduler::Outcome solve(const std::vector<View> &views, const Calibration *warm);
+	// model: auto — the candidates fitted anew on a full solve (or until there
+	// is a choice); the solver thread only.
+	void updateModelSelection(const std::vector<ViewObservation> &obs, cv::Size size, bool full);
 	void fillProvenance(Calibration &c, size_t viewCount) const;
 	void onNewCalibration(const Calibration &c);
 	void assess(const Calibration &c, const std::vector<View> &kept);
@@ -85,6 +89,7 @@ struct Pipeline::Impl {
 	const EventSink sink;
 	PoseGate gate;
 	Calibrator calibrator;
+	ModelSelection selection; // model: auto's last choice (solver thread)
 
 	// The parts; each guards itself.
 	FrameSlot slot;

@@ -62,7 +62,15 @@ SolveScheduler::Outcome Pipeline::Impl::solve(const std::vector<View> &all, cons
 	}
 
 	const auto t0 = std::chrono::steady_clock::now();
-	auto result = calibrator.calibrate(cfg.pattern, size, obs, &err, warm, scheduler.cancelFlag());
+	std::optional<Calibrator> chosen;
+	if (cfg.autoModel) {
+		updateModelSelection(obs, size, warm == nullptr);
+		CalibratorOptions o = cfg.calibrator;
+		if (selection.ran)
+			o.lens = selection.chosen;
+		chosen.emplace(o);
+	}
+	auto result = (chosen ? *chosen : calibrator).calibrate(cfg.pattern, size, obs, &err, warm, scheduler.cancelFlag());
 	const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
 	if (!result) {
 		if (err.code == CalibrationError::Code::Cancelled)
@@ -74,6 +82,8 @@ SolveScheduler::Outcome Pipeline::Impl::solve(const std::vector<View> &all, cons
 		return SolveScheduler::Outcome::Failed;
 	}
 
+	if (cfg.autoModel)
+		result->modelSelection = selection;
 	fillProvenance(*result, all.size());
 	auto published = std::make_shared<const Calibration>(std::move(*result));
 	results.publish(published);
@@ -81,6 +91,19 @@ SolveScheduler::Outcome Pipeline::Impl::solve(const std::vector<View> &all, cons
 	onNewCalibration(*published);
 	assess(*published, all);
 	return SolveScheduler::Outcome::Solved;
+}
+
+void Pipeline::Impl::updateModelSelection(const std::vector<ViewObservation> &obs, cv::Size size, bool full)
+{
+	if ((selection.ran && !full) || static_cast<int>(obs.size()) < modelSelectionMinViews(cfg.calibrator))
+		return;
+	ModelSelection next = selectLensModel(cfg.calibrator, cfg.pattern, size, obs, scheduler.cancelFlag());
+	if (scheduler.cancelFlag()->load())
+		return; // a newer request: keep the last choice
+	if (next.ran && (!selection.ran || next.chosen != selection.chosen))
+		spdlog::info("[{}] model auto: {} ({} views)", cfg.name, next.reason, next.views);
+	if (next.ran || !selection.ran)
+		selection = std::move(next);
 }
 
 void Pipeline::Impl::fillProvenance(Calibration &c, size_t viewCount) const

@@ -130,7 +130,8 @@ int main(int argc, char **argv)
 	app.add_option("--gate", c.gate, "View gate: information (default) or none (every detected view)")
 		->check(CLI::IsMember({ "information", "none" }));
 	app.add_option("--model", c.model,
-		       "Lens model: opencv5 (default; plumb_bob), opencv8 (rational_polynomial) or fisheye (equidistant)");
+		       "Lens model: opencv5 (default; plumb_bob), opencv8 (rational_polynomial), fisheye (equidistant) "
+		       "or auto (the one with the lowest held-out error, fewest parameters on a tie)");
 	app.add_option("--name", c.name, "Camera name (ROS camera_name, status)");
 	app.add_flag("--json", a.json, "Print the result as one JSON object on stdout");
 

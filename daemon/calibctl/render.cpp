@@ -188,6 +188,15 @@ void renderCalibration(const json &c, std::ostream &out, const char *indent)
 	}
 	if (c.contains("model"))
 		out << indent << "  model " << str(c, "model") << " (" << str(c, "distortion_model") << ")\n";
+	if (const json &s = c.value("model_selection", json()); s.is_object()) {
+		out << indent << "  model auto: " << str(s, "reason") << "\n" << indent << "   ";
+		for (const json &k : s.value("candidates", json::array()))
+			if (auto r = num(k, "held_out_rms"))
+				out << " " << str(k, "model") << " " << fixed(*r, 3) << " px";
+			else
+				out << " " << str(k, "model") << " failed";
+		out << " (held-out RMS)\n";
+	}
 	if (d.is_array()) {
 		out << indent << " ";
 		for (size_t i = 0; i < d.size() && i < names.size(); ++i)

@@ -331,6 +331,21 @@ TEST_F(OnceCli, ModelFlagFitsThatLensModel)
 		const YAML::Node y = YAML::LoadFile(yaml.string());
 		EXPECT_EQ(y["distortion_model"].as<std::string>(), c.ros);
 	}
+	// auto: the candidates, their held-out RMS and the reason travel with the result.
+	RunResult r = calibd("--once --source replay:" + gopro + " --pattern chessboard:15x9:0.026 --model auto --json",
+			     tmp_);
+	ASSERT_EQ(r.exitCode, 0) << r.err;
+	const auto j = nlohmann::json::parse(r.out);
+	ASSERT_TRUE(j.contains("model_selection")) << r.out;
+	const auto &s = j["model_selection"];
+	EXPECT_EQ(s["chosen"], j["model"]);
+	EXPECT_NE(j["model"], "opencv5");
+	EXPECT_EQ(s["candidates"].size(), 3u);
+	for (const auto &c : s["candidates"])
+		EXPECT_TRUE(c["ok"].get<bool>()) << c.dump();
+	EXPECT_FALSE(s["reason"].get<std::string>().empty());
+	std::printf("model auto on the GoPro set: %s\n", s.dump().c_str());
+
 	RunResult bad = calibd("--once --source replay:" + kData + " --pattern " + kPattern + " --model pinhole", tmp_);
 	EXPECT_EQ(bad.exitCode, 2);
 	EXPECT_NE(bad.err.find("--model: unknown lens model 'pinhole'"), std::string::npos) << bad.err;

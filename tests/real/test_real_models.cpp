@@ -9,6 +9,7 @@
 #include <dirent.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <map>
@@ -23,6 +24,7 @@
 #include "calibrator.h"
 #include "cross_validation.h"
 #include "detector.h"
+#include "model_selection.h"
 
 using namespace calibd;
 
@@ -173,6 +175,27 @@ TEST(RealModels, GoProHeldOutErrorBesidePlainOpenCv)
 		std::printf("  %-10s %14.4f %14.4f   %14.4f %14.4f\n", lensKindName(kind), ours[kind].onOurs,
 			    ours[kind].onPlain, theirs[kind].onOurs, theirs[kind].onPlain);
 	}
+	// model: auto on calibd's corners: its choice is no worse than the best of
+	// OpenCV's three on the same images and corners.
+	const auto t0 = std::chrono::steady_clock::now();
+	const ModelSelection auto_ = selectLensModel({}, *pattern, s.size, s.ours);
+	const auto t1 = std::chrono::steady_clock::now();
+	CalibratorOptions chosenOptions;
+	chosenOptions.lens = auto_.chosen;
+	CalibrationError calErr;
+	const auto one = Calibrator(chosenOptions).calibrate(*pattern, s.size, s.ours, &calErr);
+	const auto t2 = std::chrono::steady_clock::now();
+	ASSERT_TRUE(one) << calErr.message;
+	std::printf("  model auto: the candidates took %.0f ms, one solve of the chosen model on every view %.0f ms\n",
+		    std::chrono::duration<double, std::milli>(t1 - t0).count(),
+		    std::chrono::duration<double, std::milli>(t2 - t1).count());
+	ASSERT_TRUE(auto_.ran) << auto_.reason;
+	std::printf("  model auto: %s\n", auto_.reason.c_str());
+	double bestTheirsOnOurs = HUGE_VAL;
+	for (const auto &[kind, row] : theirs)
+		bestTheirsOnOurs = std::min(bestTheirsOnOurs, row.onOurs);
+	EXPECT_LE(ours[auto_.chosen].onOurs, bestTheirsOnOurs);
+	EXPECT_NE(auto_.chosen, LensKind::OpenCv5);
 	// The wide lens is no Brown-Conrady lens: both wider models beat opencv5.
 	for (LensKind kind : { LensKind::OpenCv8, LensKind::Fisheye })
 		EXPECT_LT(ours[kind].onPlain, 0.8 * ours[LensKind::OpenCv5].onPlain) << lensKindName(kind);

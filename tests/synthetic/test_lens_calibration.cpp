@@ -15,6 +15,7 @@
 
 #include "calibrator.h"
 #include "detector.h"
+#include "model_selection.h"
 #include "renderer.h"
 
 using namespace calibd;
@@ -239,4 +240,35 @@ TEST(LensCalibration, FisheyeRenderedSet)
 	std::printf("%zu of %d rendered views found\n", set.views.size(), set.rendered);
 	ASSERT_GE(set.views.size(), 14u);
 	expectAcceptance(truth, set, pattern, opencvFisheye(set, pattern, truth.imageSize), "cv::fisheye::calibrate");
+}
+
+namespace {
+
+void printSelection(const char *set, const ModelSelection &s)
+{
+	std::printf("%s: model auto chose %s: %s\n", set, lensKindName(s.chosen), s.reason.c_str());
+	for (const ModelCandidate &c : s.candidates)
+		std::printf("  %-8s %2d parameters  held-out RMS %s\n", lensKindName(c.kind), c.parameters,
+			    c.ok ? std::to_string(c.heldOutRms).c_str() : c.error.c_str());
+}
+
+} // namespace
+
+// model: auto on the rendered sets: each picks the model it was rendered with.
+TEST(LensCalibration, AutoPicksTheRenderingModel)
+{
+	struct Case {
+		LensModel lens;
+		PatternSpec pattern;
+		int count;
+		uint32_t seed;
+	};
+	for (const Case &c : { Case{ rationalLens(), board(9, 6, 0.03), 24, 11 }, Case{ fisheyeLens(), board(7, 5, 0.03), 30, 12 } }) {
+		const RenderedSet set = renderSet(c.lens, c.pattern, c.count, c.seed);
+		const ModelSelection s = selectLensModel({}, c.pattern, c.lens.imageSize, set.views);
+		printSelection(lensKindName(c.lens.kind), s);
+		ASSERT_TRUE(s.ran) << s.reason;
+		EXPECT_EQ(s.chosen, c.lens.kind);
+		EXPECT_EQ(s.candidates.size(), 3u);
+	}
 }

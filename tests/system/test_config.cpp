@@ -286,9 +286,13 @@ TEST(Config, LensModel)
 	EXPECT_EQ(c.cameras[0].pipeline.calibrator.lens, LensKind::Fisheye);
 	EXPECT_DOUBLE_EQ(c.cameras[0].pipeline.detector.maxGridResidual, 0.3);
 
+	ASSERT_EQ(parse(edit("    output: left.yaml", "    model: auto\n    output: left.yaml"), &c, &err), 0) << err;
+	EXPECT_TRUE(c.cameras[0].pipeline.autoModel);
+	EXPECT_FALSE(c.cameras[1].pipeline.autoModel);
+
 	EXPECT_EQ(parse(edit("    output: left.yaml", "    model: pinhole\n    output: left.yaml"), &c, &err), -EINVAL);
-	EXPECT_NE(err.find("calibd.yaml:11: cameras[0].model: unknown lens model 'pinhole' (expected opencv5, opencv8 or "
-			   "fisheye"),
+	EXPECT_NE(err.find("calibd.yaml:11: cameras[0].model: unknown lens model 'pinhole' (expected auto, opencv5, opencv8 "
+			   "or fisheye"),
 		  std::string::npos)
 		<< err;
 	EXPECT_EQ(parse(edit("time_budget_ms: 80 }", "time_budget_ms: 80, max_grid_residual: 0.9 }"), &c, &err), -EINVAL);

@@ -427,6 +427,31 @@ TEST(IntrinsicsIo, RationalAndFisheyeLoadIntoOpenCv)
 	}
 }
 
+// model: auto's choice is in the file; FileStorage and calibd read it.
+TEST(IntrinsicsIo, ModelSelectionIsWritten)
+{
+	Calibration c = sampleOfKind(LensKind::Fisheye);
+	c.modelSelection.ran = true;
+	c.modelSelection.chosen = LensKind::Fisheye;
+	c.modelSelection.views = 22;
+	c.modelSelection.reason = "fisheye: the lowest held-out RMS (0.310 px)";
+	c.modelSelection.candidates = { { LensKind::Fisheye, 8, true, 0.3098, "" },
+					{ LensKind::OpenCv5, 9, true, 1.3528, "" },
+					{ LensKind::OpenCv8, 12, false, 0.0, "even half: degenerate: \"quoted\"" } };
+	const std::string text = renderIntrinsics(c, OutputFormat::OpenCv, "wide");
+	cv::FileStorage fs(text, cv::FileStorage::READ | cv::FileStorage::MEMORY | cv::FileStorage::FORMAT_YAML);
+	ASSERT_TRUE(fs.isOpened());
+	const cv::FileNode s = fs["model_selection"];
+	EXPECT_EQ(static_cast<std::string>(s["chosen"]), "fisheye");
+	EXPECT_EQ(static_cast<int>(s["views"]), 22);
+	ASSERT_EQ(s["candidates"].size(), 3u);
+	EXPECT_EQ(static_cast<double>(s["candidates"][1]["held_out_rms_px"]), 1.3528);
+	EXPECT_EQ(static_cast<std::string>(s["candidates"][2]["error"]), "even half: degenerate: \"quoted\"");
+	std::string err;
+	EXPECT_TRUE(parseIntrinsics(text, &err)) << err;
+	EXPECT_TRUE(parseIntrinsics(renderIntrinsics(c, OutputFormat::Ros, "wide"), &err)) << err;
+}
+
 // ROS camera_info: rational_polynomial with 8 values, equidistant with 4; it
 // reads back; a file that says one model and carries another's count is refused.
 TEST(IntrinsicsIo, RosLayoutNamesTheModel)

@@ -1,0 +1,113 @@
+#include "model_selection.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+
+#include "cross_validation.h"
+
+namespace calibd {
+
+namespace {
+
+std::string px(double v)
+{
+	char buf[32];
+	std::snprintf(buf, sizeof(buf), "%.3f px", v);
+	return buf;
+}
+
+// Both folds of one candidate: fit on one half, score the other.
+ModelCandidate tryCandidate(const CalibratorOptions &base, LensKind kind, const PatternSpec &pattern,
+			    cv::Size imageSize, const std::vector<ViewObservation> halves[2],
+			    const std::atomic<bool> *cancel)
+{
+	ModelCandidate c;
+	c.kind = kind;
+	CalibratorOptions o = base;
+	o.lens = kind;
+	c.parameters = CameraModel::kDistortion + lensDistortionCount(kind) - (o.fixSkew ? 1 : 0);
+	double sum = 0.0;
+	for (int h = 0; h < 2; ++h) {
+		CalibrationError err;
+		const auto fit = Calibrator(o).calibrate(pattern, imageSize, halves[h], &err, nullptr, cancel);
+		if (!fit || !fit->summary.usable) {
+			c.error = std::string(h ? "odd" : "even") + " half: " +
+				  (fit ? "not usable (" + fit->summary.termination + ")" : err.message);
+			return c;
+		}
+		const double rms = heldOutRms(fit->model, pattern, halves[1 - h]);
+		if (rms < 0.0) {
+			c.error = "no pose for the held-out views";
+			return c;
+		}
+		sum += rms * rms;
+	}
+	c.ok = true;
+	c.heldOutRms = std::sqrt(sum / 2.0);
+	return c;
+}
+
+// The fewest-parameter candidate within tolerance of the best, and why;
+// `residuals` is the number of held-out residuals each RMS is over.
+void choose(const ModelSelectionOptions &options, double residuals, ModelSelection *s)
+{
+	const ModelCandidate *best = nullptr;
+	for (const ModelCandidate &c : s->candidates)
+		if (c.ok && (!best || c.heldOutRms < best->heldOutRms))
+			best = &c;
+	if (!best) {
+		s->reason = "no candidate model could be fitted and scored";
+		return;
+	}
+	const double tolerance = options.standardErrors / std::sqrt(2.0 * std::max(residuals, 1.0));
+	const double limit = best->heldOutRms * (1.0 + tolerance);
+	const ModelCandidate *pick = best;
+	for (const ModelCandidate &c : s->candidates)
+		if (c.ok && c.heldOutRms <= limit && c.parameters < pick->parameters)
+			pick = &c;
+	s->ran = true;
+	s->chosen = pick->kind;
+	const std::string name = lensKindName(pick->kind);
+	char pct[16];
+	std::snprintf(pct, sizeof(pct), "%.1f %%", 100.0 * tolerance);
+	if (pick == best)
+		s->reason = name + ": the lowest held-out RMS (" + px(best->heldOutRms) +
+			    "); no model with fewer parameters within " + pct + " of it";
+	else
+		s->reason = name + ": held-out RMS " + px(pick->heldOutRms) + ", within " + pct + " of the best (" +
+			    lensKindName(best->kind) + ", " + px(best->heldOutRms) + ") with fewer parameters (" +
+			    std::to_string(pick->parameters) + " vs " + std::to_string(best->parameters) + ")";
+}
+
+} // namespace
+
+int modelSelectionMinViews(const CalibratorOptions &base, const ModelSelectionOptions &options)
+{
+	return 2 * std::max({ options.minViewsPerHalf, base.minViews, 3 });
+}
+
+ModelSelection selectLensModel(const CalibratorOptions &base, const PatternSpec &pattern, cv::Size imageSize,
+			       const std::vector<ViewObservation> &views, const std::atomic<bool> *cancel,
+			       const ModelSelectionOptions &options)
+{
+	ModelSelection s;
+	s.views = static_cast<int>(views.size());
+	const int need = modelSelectionMinViews(base, options);
+	if (s.views < need) {
+		s.reason = "needs at least " + std::to_string(need) + " views, has " + std::to_string(s.views);
+		return s;
+	}
+	std::vector<ViewObservation> halves[2];
+	for (size_t i = 0; i < views.size(); ++i)
+		halves[i % 2].push_back(views[i]);
+	for (LensKind kind : options.candidates) {
+		if (cancel && cancel->load())
+			break;
+		s.candidates.push_back(tryCandidate(base, kind, pattern, imageSize, halves, cancel));
+	}
+	choose(options, 2.0 * static_cast<double>(views.size()) * pattern.cornerCount(), &s);
+	return s;
+}
+
+} // namespace calibd

@@ -1,0 +1,36 @@
+#pragma once
+
+#include <atomic>
+#include <vector>
+
+#include "calibrator.h"
+
+namespace calibd {
+
+struct ModelSelectionOptions {
+	// The models tried, fewest parameters first (the order a tie goes by).
+	std::vector<LensKind> candidates = { LensKind::Fisheye, LensKind::OpenCv5, LensKind::OpenCv8 };
+	// "Not clearly worse": a held-out RMS within this many standard errors of
+	// the best's. An RMS over M residuals has a relative standard error of
+	// about 1 / sqrt(2 M) (M = 2 per held-out corner): 1.4 % for 24 views of
+	// 54 corners, so two of them tell a lens error of a third of the corner
+	// noise from none.
+	double standardErrors = 2.0;
+	// Fewest views in each half.
+	int minViewsPerHalf = 4;
+};
+
+// `model: auto`: fits each candidate on the even views and scores the odd
+// ones (their poses re-solved under the fitted intrinsics, heldOutRms()) and
+// back, pooling the two folds; keeps the candidate with the fewest parameters
+// whose held-out RMS is within `tolerance` of the best. The base options'
+// lens is ignored. ran = false (and the reason) when there are too few views
+// or no candidate could be scored; cancel stops between solves.
+ModelSelection selectLensModel(const CalibratorOptions &base, const PatternSpec &pattern, cv::Size imageSize,
+			       const std::vector<ViewObservation> &views, const std::atomic<bool> *cancel = nullptr,
+			       const ModelSelectionOptions &options = {});
+
+// The fewest views selectLensModel() works with.
+int modelSelectionMinViews(const CalibratorOptions &base, const ModelSelectionOptions &options = {});
+
+} // namespace calibd
