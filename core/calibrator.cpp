@@ -139,7 +139,6 @@ bool poseUsable(LensKind kind, const Pose &pose, const std::vector<Corner> &corn
 }
 
 constexpr double kMinNormalSpreadDeg = 2.0;
-constexpr double kPi = 3.14159265358979323846;
 
 // Largest angle between the board normals of any two views, degrees.
 double maxNormalAngleDeg(const std::vector<Pose> &poses)
@@ -203,7 +202,8 @@ SolveResult refine(const CalibratorOptions &opt, const std::vector<ViewData> &vi
 	// new view); a step that fails still shrinks the region as usual.
 	// The rational model is the exception: k1 k2 k3 and k4 k5 k6 nearly trade
 	// off, and near Gauss-Newton steps make the reduced system fail Cholesky
-	// (369 failed steps on the GoPro set at 1e6, 3 at Ceres' default 1e4).
+	// (369 failed steps on the GoPro set at 1e6, 3 at Ceres' default 1e4;
+	// warm starts fail as much as cold ones).
 	so.initial_trust_region_radius = opt.lens == LensKind::OpenCv8 ? 1e4 : 1e6;
 	// Tight enough that the result matches a fully converged solver to far
 	// below its uncertainty, loose enough to stop once steps are in the noise.
@@ -396,6 +396,20 @@ double sumOfSquares(LensKind kind, const std::vector<ViewData> &views, const Int
 	return sum;
 }
 
+// Each view's pose from its homography under `m` (poseWithModel); false when one has none.
+bool posesUnder(const CameraModel &m, const std::vector<ViewData> &views, std::vector<Pose> *poses)
+{
+	const double validRadius = m.validRadius();
+	poses->assign(views.size(), {});
+	for (size_t i = 0; i < views.size(); ++i) {
+		const auto p = poseWithModel(m, views[i], validRadius);
+		if (!p)
+			return false;
+		(*poses)[i] = *p;
+	}
+	return true;
+}
+
 // Zhang's closed form is a pinhole method: on a fisheye's views its K is that
 // of boards seen through r = f tan(theta), and on strongly bent boards it may
 // have no solution at all. The fisheye starts instead from the equidistant
@@ -415,24 +429,29 @@ Failure startEquidistant(const CalibratorOptions &o, cv::Size imageSize, const s
 		const double f = diag * 0.05 * std::pow(30.0, i / (kSteps - 1.0)); // 0.05 to 1.5 diagonals
 		candidates.push_back({ f, 0.0, (imageSize.width - 1) / 2.0, 0.0, f, (imageSize.height - 1) / 2.0, 0, 0, 1 });
 	}
+	// Candidates are scored on at most 8 views spread over the set (the sweep
+	// is most of a fisheye solve's time otherwise); the chosen one poses all.
+	std::vector<ViewData> sample;
+	const size_t step = (fit->views.size() + 7) / 8;
+	for (size_t i = 0; i < fit->views.size(); i += step)
+		sample.push_back(fit->views[i]);
 	double best = std::numeric_limits<double>::infinity();
-	std::vector<Pose> poses(fit->views.size());
+	std::optional<CameraModel> chosen;
+	std::vector<Pose> poses;
 	for (const cv::Matx33d &K : candidates) {
 		const CameraModel m = CameraModel::fromLens(LensModel::fromPinhole(LensKind::Fisheye, K, imageSize));
-		bool all = true;
-		for (size_t i = 0; i < fit->views.size() && all; ++i) {
-			const auto p = poseWithModel(m, fit->views[i], kPi);
-			all = p.has_value();
-			if (all)
-				poses[i] = *p;
-		}
-		const double cost = all ? sumOfSquares(LensKind::Fisheye, fit->views, m.params, poses) : best;
+		if (!posesUnder(m, sample, &poses))
+			continue;
+		const double cost = sumOfSquares(LensKind::Fisheye, sample, m.params, poses);
 		if (cost < best) {
 			best = cost;
-			fit->intr = m.params;
-			fit->poses = poses;
+			chosen = m;
 		}
 	}
+	if (chosen && posesUnder(*chosen, fit->views, &fit->poses))
+		fit->intr = chosen->params;
+	else
+		best = std::numeric_limits<double>::infinity();
 	if (!std::isfinite(best))
 		return failure(Code::Degenerate, "degenerate: no equidistant start puts every board in front of the camera");
 	for (int f : fixedIndices(o))

@@ -85,12 +85,13 @@ bool projectionDifferences(const CameraModel &a, const CameraModel &b, int cols,
 	rows = std::max(rows, 2);
 	std::vector<cv::Point2d> px;
 	std::vector<cv::Vec3d> rays;
+	const double validRadius = a.validRadius();
 	for (int r = 0; r < rows; r++) {
 		for (int c = 0; c < cols; c++) {
 			const cv::Point2d u = gridPixel(a.imageSize, cols, rows, c, r);
 			cv::Point2d xy;
 			cv::Vec3d ray;
-			if (a.kind == LensKind::Fisheye ? a.unprojectRay(u, &ray) : a.undistort(u, &xy)) {
+			if (a.kind == LensKind::Fisheye ? a.unprojectRay(u, &ray, validRadius) : a.undistort(u, &xy, validRadius)) {
 				px.push_back(u);
 				rays.push_back(a.kind == LensKind::Fisheye ? ray : cv::Vec3d(xy.x, xy.y, 1.0));
 			}

@@ -147,9 +147,10 @@ bool solvePlanarPose(const CameraModel &model, const std::vector<cv::Point3f> &o
 					    cv::SOLVEPNP_IPPE);
 		std::vector<cv::Point3f> o;
 		std::vector<cv::Point2d> xy;
+		const double validRadius = model.validRadius();
 		for (size_t i = 0; i < corners.size(); i++) {
 			cv::Point2d n;
-			if (model.undistort(corners[i], &n)) {
+			if (model.undistort(corners[i], &n, validRadius)) {
 				o.push_back(obj[i]);
 				xy.push_back(n);
 			}
@@ -291,12 +292,12 @@ namespace {
 
 // The ray through a grid pixel: (x, y, 1) for the OpenCV kinds, the unit ray
 // for the fisheye (which may point behind the image plane).
-bool gridRay(const CameraModel &model, const cv::Point2d &px, cv::Vec3d *ray)
+bool gridRay(const CameraModel &model, const cv::Point2d &px, double validRadius, cv::Vec3d *ray)
 {
 	if (model.kind == LensKind::Fisheye)
-		return model.unprojectRay(px, ray);
+		return model.unprojectRay(px, ray, validRadius);
 	cv::Point2d xy;
-	if (!model.undistort(px, &xy))
+	if (!model.undistort(px, &xy, validRadius))
 		return false;
 	*ray = { xy.x, xy.y, 1.0 };
 	return true;
@@ -316,11 +317,12 @@ ProjectionGrid::ProjectionGrid(const CameraModel &model, int cols, int rows, boo
 		intr[i] = Jet13(model.params[i], i);
 	const Jet13 wx(0.0, kIntrinsics), wy(0.0, kIntrinsics + 1), wz(0.0, kIntrinsics + 2);
 	std::vector<Eigen::Matrix<double, 2, 3>> rot;
+	const double validRadius = model.validRadius();
 	for (int r = 0; r < rows_; r++) {
 		for (int c = 0; c < cols_; c++) {
 			const cv::Point2d px = gridPixel(model.imageSize, cols_, rows_, c, r);
 			cv::Vec3d ray;
-			if (!gridRay(model, px, &ray))
+			if (!gridRay(model, px, validRadius, &ray))
 				continue;
 			const Jet13 X(ray[0]), Y(ray[1]), Z(ray[2]);
 			const Jet13 Xr = X + wy * Z - wz * Y;

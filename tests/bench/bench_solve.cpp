@@ -47,6 +47,74 @@ double timeMs(const std::function<void()> &f, std::vector<double> *cpu)
 	return wall;
 }
 
+// The other lens models at 40 views: the full solve beside OpenCV's own fit
+// of the model (calibrateCamera with CALIB_RATIONAL_MODEL, fisheye::calibrate
+// with RECOMPUTE_EXTRINSIC), and the warm re-solve after one more view.
+void benchLens(LensKind kind, const std::vector<double> &dist, bool quick)
+{
+	const CameraModel cam =
+		CameraModel::fromOpenCv(kind, cv::Matx33d(700.0, 0.0, 641.5, 0.0, 702.0, 359.0, 0.0, 0.0, 1.0), dist,
+					{ 1280, 720 });
+	PatternSpec pattern;
+	pattern.cols = 9;
+	pattern.rows = 6;
+	pattern.squareSize = 0.025;
+	const int n = 40;
+	const auto poses = generatePoses(cam.lens(), pattern, n + 1, 77);
+	if (static_cast<int>(poses.size()) != n + 1) {
+		std::fprintf(stderr, "%s: pose generator gave %zu poses\n", lensKindName(kind), poses.size());
+		return;
+	}
+	const auto all = syntheticObservations(cam, pattern, poses, 0.3, 99);
+	const std::vector<ViewObservation> views(all.begin(), all.begin() + n);
+	CalibratorOptions o;
+	o.lens = kind;
+	const Calibrator calibrator(o);
+	CalibrationError err;
+	std::optional<Calibration> ours, next;
+	std::vector<double> tOurs, cOurs, tInc, cInc, tCv, cCv;
+	const int runs = quick ? 3 : 9;
+	for (int r = 0; r < runs; ++r)
+		tOurs.push_back(timeMs([&] { ours = calibrator.calibrate(pattern, cam.imageSize, views, &err); }, &cOurs));
+	if (!ours) {
+		std::fprintf(stderr, "%s: calibration failed: %s\n", lensKindName(kind), err.message.c_str());
+		return;
+	}
+	for (int r = 0; r < runs; ++r)
+		tInc.push_back(timeMs([&] { next = calibrator.calibrate(pattern, cam.imageSize, all, &err, &*ours); }, &cInc));
+	const std::vector<cv::Point3d> b = pattern.boardPoints();
+	for (int r = 0; r < (quick ? 1 : 3); ++r)
+		tCv.push_back(timeMs(
+			[&] {
+				if (kind == LensKind::Fisheye) {
+					std::vector<std::vector<cv::Point3d>> obj(n, b);
+					std::vector<std::vector<cv::Point2d>> img;
+					for (const auto &v : views)
+						img.emplace_back(v.imagePoints.begin(), v.imagePoints.end());
+					cv::Matx33d K;
+					cv::Vec4d D;
+					std::vector<cv::Vec3d> rv, tv;
+					cv::fisheye::calibrate(obj, img, cam.imageSize, K, D, rv, tv,
+							       cv::fisheye::CALIB_RECOMPUTE_EXTRINSIC | cv::fisheye::CALIB_FIX_SKEW);
+				} else {
+					std::vector<std::vector<cv::Point3f>> obj(n, std::vector<cv::Point3f>(b.begin(), b.end()));
+					std::vector<std::vector<cv::Point2f>> img;
+					for (const auto &v : views)
+						img.push_back(v.imagePoints);
+					cv::Mat K, D;
+					std::vector<cv::Mat> rv, tv;
+					cv::calibrateCamera(obj, img, cam.imageSize, K, D, rv, tv, cv::CALIB_RATIONAL_MODEL);
+				}
+			},
+			&cCv));
+	std::printf("%-8s 40 views: ours %.2f (%.2f) ms, OpenCV %.1f (%.1f) ms, ratio %.4f; incremental %.2f (%.2f) ms%s\n",
+		    lensKindName(kind), median(tOurs), median(cOurs), median(tCv), median(cCv),
+		    median(cOurs) / median(cCv), median(tInc), median(cInc),
+		    next && next->summary.warmStarted ? "" : " (not warm)");
+	std::printf("       full: %s\n", ours->summary.brief().c_str());
+	std::fflush(stdout);
+}
+
 } // namespace
 
 int main(int argc, char **argv)
@@ -131,5 +199,7 @@ int main(int argc, char **argv)
 			std::printf("       incremental: %s\n", next->summary.brief().c_str());
 		std::fflush(stdout);
 	}
+	benchLens(LensKind::OpenCv8, { 0.3, -0.1, 0.0008, -0.0004, 0.01, 0.55, -0.05, 0.02 }, quick);
+	benchLens(LensKind::Fisheye, { 0.05, -0.01, 0.002, -0.0005 }, quick);
 	return 0;
 }
