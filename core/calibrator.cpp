@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <limits>
 #include <cmath>
 #include <memory>
 #include <numbers>
@@ -58,18 +59,29 @@ bool finite(const double *p, size_t n)
 	return true;
 }
 
+// The parameters held constant: those the options fix and those the lens kind
+// does not use (the tangential terms and k3 exist in the OpenCV kinds only).
 std::vector<int> fixedIndices(const CalibratorOptions &o)
 {
 	std::vector<int> idx;
 	if (o.fixSkew)
 		idx.push_back(CameraModel::Skew);
-	if (o.fixTangential) {
+	const bool brown = o.lens != LensKind::Fisheye;
+	if (brown && o.fixTangential) {
 		idx.push_back(CameraModel::P1);
 		idx.push_back(CameraModel::P2);
 	}
-	if (o.fixK3)
+	if (brown && o.fixK3)
 		idx.push_back(CameraModel::K3);
+	for (int i = CameraModel::kDistortion + lensDistortionCount(o.lens); i < CameraModel::kIntrinsicCount; ++i)
+		idx.push_back(i);
 	return idx;
+}
+
+// The number of intrinsics a solve with these options estimates.
+int freeCount(const CalibratorOptions &o)
+{
+	return CameraModel::kIntrinsicCount - static_cast<int>(fixedIndices(o).size());
 }
 
 Pose toPose(const BoardPose &p)
@@ -98,12 +110,14 @@ bool inFront(const Pose &pose, const std::vector<Corner> &corners)
 
 // Pose of a view from its homography to normalized coordinates, undistorting
 // the corners with a known model (warm start).
-std::optional<Pose> poseWithModel(const CameraModel &model, const ViewData &v)
+std::optional<Pose> poseWithModel(const CameraModel &model, const ViewData &v, double validRadius = -1.0)
 {
+	if (validRadius < 0.0)
+		validRadius = model.validRadius();
 	std::vector<cv::Point2d> board, norm;
 	for (const Corner &c : v.corners) {
 		cv::Point2d xy;
-		if (!model.undistort({ c.u, c.v }, &xy))
+		if (!model.undistort({ c.u, c.v }, &xy, validRadius))
 			continue;
 		board.emplace_back(c.X, c.Y);
 		norm.push_back(xy);
@@ -115,6 +129,13 @@ std::optional<Pose> poseWithModel(const CameraModel &model, const ViewData &v)
 	if (!inFront(pose, v.corners))
 		return std::nullopt;
 	return pose;
+}
+
+// A pose the fit may start from or end with: a fisheye sees boards that reach
+// behind the camera plane, the OpenCV kinds only boards in front of it.
+bool poseUsable(LensKind kind, const Pose &pose, const std::vector<Corner> &corners)
+{
+	return kind == LensKind::Fisheye ? finite(pose.data(), pose.size()) : inFront(pose, corners);
 }
 
 constexpr double kMinNormalSpreadDeg = 2.0;
@@ -143,7 +164,7 @@ struct SolveResult {
 // One Ceres refinement of eq. 10 over all views; intr and poses are updated in place.
 SolveResult refine(const CalibratorOptions &opt, const std::vector<ViewData> &views,
 		   const std::vector<std::unique_ptr<ceres::CostFunction>> &costs, Intrinsics *intr,
-		   std::vector<Pose> *poses, const std::atomic<bool> *cancel)
+		   std::vector<Pose> *poses, const std::atomic<bool> *cancel, const std::vector<int> &fixed)
 {
 	ceres::Problem::Options po;
 	po.cost_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
@@ -151,7 +172,6 @@ SolveResult refine(const CalibratorOptions &opt, const std::vector<ViewData> &vi
 	ceres::Problem problem(po);
 
 	problem.AddParameterBlock(intr->data(), CameraModel::kIntrinsicCount);
-	const std::vector<int> fixed = fixedIndices(opt);
 	std::unique_ptr<ceres::SubsetManifold> manifold;
 	if (!fixed.empty()) {
 		manifold = std::make_unique<ceres::SubsetManifold>(CameraModel::kIntrinsicCount, fixed);
@@ -180,7 +200,11 @@ SolveResult refine(const CalibratorOptions &opt, const std::vector<ViewData> &vi
 	// several extra iterations. 1e-6 damping takes near Gauss-Newton steps from
 	// the first iteration (3 instead of 6 iterations for a re-solve after one
 	// new view); a step that fails still shrinks the region as usual.
-	so.initial_trust_region_radius = 1e6;
+	// The rational model is the exception: k1 k2 k3 and k4 k5 k6 nearly trade
+	// off, and near Gauss-Newton steps make the reduced system fail Cholesky
+	// (369 failed steps on the GoPro set at 1e6, 3 at Ceres' default 1e4;
+	// warm starts fail as much as cold ones).
+	so.initial_trust_region_radius = opt.lens == LensKind::OpenCv8 ? 1e4 : 1e6;
 	// Tight enough that the result matches a fully converged solver to far
 	// below its uncertainty, loose enough to stop once steps are in the noise.
 	// Ceres stops when a candidate step would change the cost by less than
@@ -240,6 +264,7 @@ int minViewCount(const CalibratorOptions &o)
 // What one calibrate() call works on: the views in the fit, their parameters
 // and cost functions (one per view), and what the refinements did so far.
 struct Fit {
+	LensKind kind = LensKind::OpenCv5;
 	std::vector<ViewData> views;
 	Intrinsics intr{};
 	std::vector<Pose> poses;
@@ -275,6 +300,16 @@ Failure checkSetup(const CalibratorOptions &o, const PatternSpec &pattern, cv::S
 	const int minViews = minViewCount(o);
 	if (static_cast<int>(viewCount) < minViews)
 		return failure(Code::TooFewViews, "need at least " + std::to_string(minViews) + " views, got " +
+							  std::to_string(viewCount));
+	// Each view brings 2 residuals per corner and costs its 6 pose parameters;
+	// the views together must bring more than the lens' intrinsics.
+	const int perView = 2 * pattern.cornerCount() - 6;
+	const int lensViews = freeCount(o) / perView + 1;
+	if (static_cast<int>(viewCount) < lensViews)
+		return failure(Code::TooFewViews, std::string(lensKindName(o.lens)) + " has " +
+							  std::to_string(freeCount(o)) + " free intrinsics: " +
+							  pattern.toString() + " boards need at least " +
+							  std::to_string(lensViews) + " views for them, got " +
 							  std::to_string(viewCount));
 	return std::nullopt;
 }
@@ -315,7 +350,7 @@ bool startFromPrevious(const Calibration &prev, const CalibratorOptions &o, cons
 		       cv::Size imageSize, Fit *fit)
 {
 	CameraModel m = prev.model;
-	if (!finite(m.params.data(), m.params.size()) || !(m.fx() > 0.0) || !(m.fy() > 0.0) ||
+	if (m.kind != o.lens || !finite(m.params.data(), m.params.size()) || !(m.fx() > 0.0) || !(m.fy() > 0.0) ||
 	    prev.pattern.cols != pattern.cols || prev.pattern.rows != pattern.rows ||
 	    prev.pattern.squareSize != pattern.squareSize || m.imageSize != imageSize)
 		return false;
@@ -331,7 +366,7 @@ bool startFromPrevious(const Calibration &prev, const CalibratorOptions &o, cons
 		auto it = v.name.empty() ? previous.end() : previous.find(v.name);
 		if (it != previous.end()) {
 			const Pose p = toPose(prev.poses[it->second]);
-			if (inFront(p, v.corners)) {
+			if (poseUsable(o.lens, p, v.corners)) {
 				fit->poses[i] = p;
 				continue;
 			}
@@ -342,6 +377,86 @@ bool startFromPrevious(const Calibration &prev, const CalibratorOptions &o, cons
 		fit->poses[i] = *p;
 	}
 	return true;
+}
+
+// Sum of squared residuals of the fit's views at (intr, poses); +inf when a
+// view cannot be evaluated.
+double sumOfSquares(LensKind kind, const std::vector<ViewData> &views, const Intrinsics &intr,
+		    const std::vector<Pose> &poses)
+{
+	double sum = 0.0;
+	for (size_t i = 0; i < views.size(); ++i) {
+		bool ok = false;
+		const ReprojectionCost cost(views[i].corners, kind);
+		for (double r : viewResiduals(cost, intr, poses[i], &ok))
+			sum += r * r;
+		if (!ok)
+			return std::numeric_limits<double>::infinity();
+	}
+	return sum;
+}
+
+// Each view's pose from its homography under `m` (poseWithModel); false when one has none.
+bool posesUnder(const CameraModel &m, const std::vector<ViewData> &views, std::vector<Pose> *poses)
+{
+	const double validRadius = m.validRadius();
+	poses->assign(views.size(), {});
+	for (size_t i = 0; i < views.size(); ++i) {
+		const auto p = poseWithModel(m, views[i], validRadius);
+		if (!p)
+			return false;
+		(*poses)[i] = *p;
+	}
+	return true;
+}
+
+// Zhang's closed form is a pinhole method: on a fisheye's views its K is that
+// of boards seen through r = f tan(theta), and on strongly bent boards it may
+// have no solution at all. The fisheye starts instead from the equidistant
+// lens r = f theta (LensModel::fromPinhole) whose poses, re-estimated under
+// it from the corners within 90 degrees of the axis, reproject best: Zhang's
+// K when it has one, or a focal length from a geometric sweep with the
+// principal point at the image centre. So 180-degree lenses converge.
+Failure startEquidistant(const CalibratorOptions &o, cv::Size imageSize, const std::optional<cv::Matx33d> &zhang,
+			 Fit *fit)
+{
+	std::vector<cv::Matx33d> candidates;
+	if (zhang)
+		candidates.push_back(*zhang);
+	const double diag = std::hypot(imageSize.width, imageSize.height);
+	constexpr int kSteps = 24;
+	for (int i = 0; i < kSteps; ++i) {
+		const double f = diag * 0.05 * std::pow(30.0, i / (kSteps - 1.0)); // 0.05 to 1.5 diagonals
+		candidates.push_back({ f, 0.0, (imageSize.width - 1) / 2.0, 0.0, f, (imageSize.height - 1) / 2.0, 0, 0, 1 });
+	}
+	// Candidates are scored on at most 8 views spread over the set (the sweep
+	// is most of a fisheye solve's time otherwise); the chosen one poses all.
+	std::vector<ViewData> sample;
+	const size_t step = (fit->views.size() + 7) / 8;
+	for (size_t i = 0; i < fit->views.size(); i += step)
+		sample.push_back(fit->views[i]);
+	double best = std::numeric_limits<double>::infinity();
+	std::optional<CameraModel> chosen;
+	std::vector<Pose> poses;
+	for (const cv::Matx33d &K : candidates) {
+		const CameraModel m = CameraModel::fromLens(LensModel::fromPinhole(LensKind::Fisheye, K, imageSize));
+		if (!posesUnder(m, sample, &poses))
+			continue;
+		const double cost = sumOfSquares(LensKind::Fisheye, sample, m.params, poses);
+		if (cost < best) {
+			best = cost;
+			chosen = m;
+		}
+	}
+	if (chosen && posesUnder(*chosen, fit->views, &fit->poses))
+		fit->intr = chosen->params;
+	else
+		best = std::numeric_limits<double>::infinity();
+	if (!std::isfinite(best))
+		return failure(Code::Degenerate, "degenerate: no equidistant start puts every board in front of the camera");
+	for (int f : fixedIndices(o))
+		fit->intr[f] = 0.0;
+	return std::nullopt;
 }
 
 // Zhang's closed form from the views' homographies, each pose from its own.
@@ -363,9 +478,11 @@ Failure startFromClosedForm(const CalibratorOptions &o, const PatternSpec &patte
 	}
 	std::string zhangError;
 	auto K = zhangIntrinsics(Hs, o.fixSkew, &zhangError);
+	if (o.lens == LensKind::Fisheye)
+		return startEquidistant(o, imageSize, K, fit);
 	if (!K)
 		return failure(Code::Degenerate, zhangError);
-	fit->intr = CameraModel::fromOpenCv(*K, { 0, 0, 0, 0, 0 }, imageSize).params;
+	fit->intr = CameraModel::fromOpenCv(o.lens, *K, {}, imageSize).params;
 	for (int f : fixedIndices(o))
 		fit->intr[f] = 0.0;
 	fit->poses.assign(fit->views.size(), {});
@@ -379,13 +496,20 @@ Failure startFromClosedForm(const CalibratorOptions &o, const PatternSpec &patte
 	return std::nullopt;
 }
 
-// One refinement of the views now in the fit (their cost functions built anew).
-Failure refineFit(const CalibratorOptions &o, const std::atomic<bool> *cancel, Fit *fit)
+// One refinement of the views now in the fit (their cost functions built
+// anew), with the parameters `alsoFixed` held besides the options' own.
+Failure refineFit(const CalibratorOptions &o, const std::atomic<bool> *cancel, Fit *fit,
+		  const std::vector<int> &alsoFixed = {})
 {
 	fit->costs.clear();
 	for (const ViewData &v : fit->views)
-		fit->costs.push_back(ReprojectionCost::create(v.corners));
-	const SolveResult sr = refine(o, fit->views, fit->costs, &fit->intr, &fit->poses, cancel);
+		fit->costs.push_back(ReprojectionCost::create(v.corners, o.lens));
+	std::vector<int> fixed = fixedIndices(o);
+	for (int i : alsoFixed)
+		if (std::find(fixed.begin(), fixed.end(), i) == fixed.end())
+			fixed.push_back(i);
+	std::sort(fixed.begin(), fixed.end());
+	const SolveResult sr = refine(o, fit->views, fit->costs, &fit->intr, &fit->poses, cancel, fixed);
 	if (sr.cancelled)
 		return failure(Code::Cancelled, "cancelled");
 	if (fit->refinements++ == 0)
@@ -395,6 +519,24 @@ Failure refineFit(const CalibratorOptions &o, const std::atomic<bool> *cancel, F
 	if (sr.summary.termination_type == ceres::FAILURE || !finite(fit->intr.data(), fit->intr.size()))
 		return failure(Code::SolveFailed, "solver failed: " + sr.summary.message);
 	return std::nullopt;
+}
+
+// A cold start's first refinement for the kinds that need one. The fisheye's
+// equidistant start: K and the poses alone. The rational model at k = 0: its
+// denominator's k4 k5 k6 have exactly the negated columns of k1 k2 k3 there
+// (dR/dk4 = -R s, R = 1), so the Gauss-Newton system is singular; fit the
+// numerator's terms first, then everything from where k4 k5 k6 are separable.
+Failure refineStart(const CalibratorOptions &o, const std::atomic<bool> *cancel, Fit *fit)
+{
+	std::vector<int> held;
+	if (o.lens == LensKind::Fisheye)
+		for (int i = 0; i < lensDistortionCount(o.lens); ++i)
+			held.push_back(CameraModel::kDistortion + i);
+	else if (o.lens == LensKind::OpenCv8)
+		held = { CameraModel::K4, CameraModel::K5, CameraModel::K6 };
+	if (held.empty())
+		return std::nullopt;
+	return refineFit(o, cancel, fit, held);
 }
 
 double median(std::vector<double> v)
@@ -545,6 +687,7 @@ Failure fillStatistics(const Fit &fit, Calibration *calib, double *sumSq, bool *
 	*sumSq = 0.0;
 	*posesOk = true;
 	int corners = 0;
+	calib->model.kind = fit.kind;
 	calib->model.params = fit.intr;
 	for (size_t i = 0; i < fit.views.size(); ++i) {
 		bool ok = false;
@@ -559,7 +702,7 @@ Failure fillStatistics(const Fit &fit, Calibration *calib, double *sumSq, bool *
 		calib->perViewRms.push_back(std::sqrt(s / fit.views[i].corners.size()));
 		calib->viewNames.push_back(fit.views[i].name);
 		calib->poses.push_back(toBoardPose(fit.poses[i]));
-		*posesOk = *posesOk && inFront(fit.poses[i], fit.views[i].corners);
+		*posesOk = *posesOk && poseUsable(fit.kind, fit.poses[i], fit.views[i].corners);
 	}
 	calib->cornersUsed = corners;
 	calib->rms = std::sqrt(*sumSq / corners);
@@ -698,6 +841,7 @@ std::optional<Calibration> Calibrator::calibrate(const PatternSpec &pattern, cv:
 		*error = {};
 
 	Fit fit;
+	fit.kind = options_.lens;
 	if (auto f = checkSetup(options_, pattern, imageSize, views.size()))
 		return failWith(error, *f);
 	if (auto f = collectCorners(pattern, imageSize, views, &fit.views))
@@ -706,9 +850,12 @@ std::optional<Calibration> Calibrator::calibrate(const PatternSpec &pattern, cv:
 		return failWith(error, failure(Code::Cancelled, "cancelled before the solve"));
 
 	fit.warm = warmStart && startFromPrevious(*warmStart, options_, pattern, imageSize, &fit);
-	if (!fit.warm)
+	if (!fit.warm) {
 		if (auto f = startFromClosedForm(options_, pattern, imageSize, &fit))
 			return failWith(error, *f);
+		if (auto f = refineStart(options_, cancel, &fit))
+			return failWith(error, *f);
+	}
 	if (auto f = refineFit(options_, cancel, &fit))
 		return failWith(error, *f);
 	Dropped dropped(views.size());

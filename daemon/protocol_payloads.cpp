@@ -31,14 +31,32 @@ json tiltRangeJson(const Coverage &coverage)
 		 { "about_y", { number(lo.aboutY), number(hi.aboutY) } } };
 }
 
+// The standard deviation of each of the model's parameters, by name (fx fy cx
+// cy skew and the lens kind's coefficients).
 json stddevJson(const Calibration &calib)
 {
-	const auto &sd = calib.stddev;
-	return { { "fx", number(sd[CameraModel::Fx]) }, { "fy", number(sd[CameraModel::Fy]) },
-		 { "cx", number(sd[CameraModel::Cx]) }, { "cy", number(sd[CameraModel::Cy]) },
-		 { "skew", number(sd[CameraModel::Skew]) }, { "k1", number(sd[CameraModel::K1]) },
-		 { "k2", number(sd[CameraModel::K2]) },   { "p1", number(sd[CameraModel::P1]) },
-		 { "p2", number(sd[CameraModel::P2]) },   { "k3", number(sd[CameraModel::K3]) } };
+	json j = json::object();
+	const std::vector<std::string> names = calib.model.parameterNames();
+	for (size_t i = 0; i < names.size(); ++i)
+		j[names[i]] = number(calib.stddev[i]);
+	return j;
+}
+
+// model: auto's choice: the candidates tried, their held-out RMS, and why.
+json modelSelectionJson(const ModelSelection &s)
+{
+	json candidates = json::array();
+	for (const ModelCandidate &c : s.candidates) {
+		json e = { { "model", lensKindName(c.kind) }, { "parameters", c.parameters }, { "ok", c.ok } };
+		e["held_out_rms"] = c.ok ? number(c.heldOutRms) : json(nullptr);
+		if (!c.error.empty())
+			e["error"] = c.error;
+		candidates.push_back(std::move(e));
+	}
+	return { { "chosen", lensKindName(s.chosen) },
+		 { "reason", s.reason },
+		 { "views", s.views },
+		 { "candidates", std::move(candidates) } };
 }
 
 json solverJson(const SolverSummary &sum)
@@ -86,8 +104,13 @@ json toJson(const Calibration &calib)
 	j["camera_matrix"] = json::array({ json::array({ p[CameraModel::Fx], p[CameraModel::Skew], p[CameraModel::Cx] }),
 					   json::array({ 0.0, p[CameraModel::Fy], p[CameraModel::Cy] }),
 					   json::array({ 0.0, 0.0, 1.0 }) });
-	j["distortion"] = json::array({ p[CameraModel::K1], p[CameraModel::K2], p[CameraModel::P1],
-					p[CameraModel::P2], p[CameraModel::K3] });
+	j["model"] = lensKindName(m.kind);
+	j["distortion_model"] = rosDistortionModel(m.kind);
+	j["distortion"] = m.distortion();
+	const std::vector<std::string> names = m.parameterNames();
+	j["distortion_names"] = std::vector<std::string>(names.begin() + CameraModel::kDistortion, names.end());
+	if (calib.modelSelection.ran)
+		j["model_selection"] = modelSelectionJson(calib.modelSelection);
 	j["rms"] = number(calib.rms);
 	j["image_width"] = m.imageSize.width;
 	j["image_height"] = m.imageSize.height;

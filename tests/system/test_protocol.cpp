@@ -2,6 +2,7 @@
 #include <map>
 #include <random>
 #include <set>
+#include <sstream>
 #include <string>
 #include <vector>
 
@@ -9,10 +10,14 @@
 
 #include "protocol.h"
 #include "protocol_payloads.h"
+#include "render.h"
 
 using namespace calibd::protocol;
 
 namespace {
+
+// The parameters of the opencv5 model (fx fy cx cy s k1 k2 p1 p2 k3) in CameraModel::params.
+constexpr int kOpenCv5Count = 10;
 
 nlohmann::json refused(const std::string &line)
 {
@@ -155,6 +160,7 @@ using calibd::Assessment;
 using calibd::BoardPose;
 using calibd::Calibration;
 using calibd::CameraModel;
+using calibd::LensKind;
 using calibd::Coverage;
 using calibd::CrossValidation;
 using calibd::Guidance;
@@ -192,7 +198,7 @@ Calibration sampleCalibration()
 {
 	Calibration c;
 	c.model.imageSize = { 640, 480 };
-	for (int i = 0; i < CameraModel::kIntrinsicCount; ++i) {
+	for (int i = 0; i < kOpenCv5Count; ++i) {
 		c.model.params[i] = 100.0 + i; // a distinct value for each parameter
 		c.stddev[i] = 0.5 + i;
 	}
@@ -272,10 +278,14 @@ TEST(ProtocolPayloads, Calibration)
 {
 	const Calibration c = sampleCalibration();
 	const auto j = overTheWire(toJson(c));
-	EXPECT_EQ(keysOf(j), (std::set<std::string>{ "camera_matrix", "distortion", "rms", "image_width", "image_height",
+	EXPECT_EQ(keysOf(j), (std::set<std::string>{ "camera_matrix", "model", "distortion_model", "distortion",
+						     "distortion_names", "rms", "image_width", "image_height",
 						     "stddev", "per_view_rms", "views", "corners_used",
 						     "outliers_dropped", "outlier_threshold_px", "dropped_views",
 						     "pattern", "solver" }));
+	EXPECT_EQ(j["model"], "opencv5");
+	EXPECT_EQ(j["distortion_model"], "plumb_bob");
+	EXPECT_EQ(j["distortion_names"], nlohmann::json({ "k1", "k2", "p1", "p2", "k3" }));
 	const auto &p = c.model.params;
 	EXPECT_EQ(j["camera_matrix"], (nlohmann::json{ { p[CameraModel::Fx], p[CameraModel::Skew], p[CameraModel::Cx] },
 						       { 0.0, p[CameraModel::Fy], p[CameraModel::Cy] },
@@ -627,4 +637,37 @@ TEST(ProtocolPayloads, DaemonStatusAndCalibrateReply)
 	EXPECT_FALSE(refusedReply.contains("id"));
 	err.message.clear();
 	EXPECT_EQ(calibrateReply(std::nullopt, err)["error"]["message"], "no calibration could be made");
+}
+
+// A fisheye result on the wire: the model, its four coefficients by name with
+// their standard deviations; calibctl shows them with ± sigma.
+TEST(ProtocolPayloads, FisheyeCalibrationNamesItsModel)
+{
+	Calibration c = sampleCalibration();
+	c.model.kind = LensKind::Fisheye;
+	for (int i = CameraModel::kDistortion; i < CameraModel::kIntrinsicCount; ++i)
+		c.model.params[i] = c.stddev[i] = 0.0;
+	const double k[4] = { 0.039, 0.041, -0.033, 0.0087 };
+	for (int i = 0; i < 4; ++i) {
+		c.model.params[CameraModel::kDistortion + i] = k[i];
+		c.stddev[CameraModel::kDistortion + i] = 0.001 * (i + 1);
+	}
+	const auto j = overTheWire(toJson(c));
+	EXPECT_EQ(j["model"], "fisheye");
+	EXPECT_EQ(j["distortion_model"], "equidistant");
+	EXPECT_EQ(j["distortion"], nlohmann::json({ k[0], k[1], k[2], k[3] }));
+	EXPECT_EQ(j["distortion_names"], nlohmann::json({ "k1", "k2", "k3", "k4" }));
+	std::set<std::string> names;
+	for (const auto &[name, v] : j["stddev"].items())
+		names.insert(name);
+	EXPECT_EQ(names, (std::set<std::string>{ "fx", "fy", "cx", "cy", "skew", "k1", "k2", "k3", "k4" }));
+	EXPECT_EQ(j["stddev"]["k3"], 0.003);
+
+	std::ostringstream out;
+	calibd::renderCalibration(j, out);
+	const std::string text = out.str();
+	EXPECT_NE(text.find("model fisheye (equidistant)"), std::string::npos) << text;
+	EXPECT_NE(text.find("k3 -0.03300 ± 0.00300"), std::string::npos) << text;
+	EXPECT_NE(text.find("k4 0.00870 ± 0.00400"), std::string::npos) << text;
+	EXPECT_EQ(text.find("p1"), std::string::npos) << text;
 }
