@@ -56,7 +56,8 @@ Corners detectBoth(const std::string &dir, const PatternSpec &pattern)
 {
 	Corners s;
 	DetectorOptions options;
-	options.timeBudgetMs = 10000.0;
+	options.timeBudgetMs = 10000.0; // stills, as the pipeline runs them
+	options.exhaustive = true;
 	const Detector det(pattern, options);
 	for (const std::string &name : imagesIn(dir)) {
 		const cv::Mat grey = cv::imread(dir + "/" + name, cv::IMREAD_GRAYSCALE);

@@ -69,6 +69,7 @@ RenderedSet renderSet(const LensModel &lens, const PatternSpec &pattern, int cou
 	const Renderer renderer(lens, ro);
 	DetectorOptions dopt;
 	dopt.timeBudgetMs = 5000.0;
+	dopt.exhaustive = true; // stills, as the pipeline searches them
 	// The grid check predicts a corner from its neighbours as if the grid were
 	// locally straight; a fisheye bends it beyond the default tolerance.
 	if (lens.kind == LensKind::Fisheye)
