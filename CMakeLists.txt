@@ -39,6 +39,13 @@ endif()
 
 # Our own code is warning-free; third-party headers come in as SYSTEM through their targets.
 add_compile_options(-Wall -Wextra)
+# GCC 12 at -O3 (Release) reports -Wrestrict inside libstdc++'s std::string
+# operator+ for "literal" + std::string (GCC bug 105329, a false positive gone
+# in GCC 13): without this a packager's build prints it for every such line.
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_GREATER_EQUAL 12
+   AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
+  add_compile_options(-Wno-restrict)
+endif()
 if(CALIBD_WERROR)
   add_compile_options(-Werror)
 endif()
