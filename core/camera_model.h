@@ -68,16 +68,8 @@ struct CameraModel {
 	static bool projectCamera(LensKind kind, const T *intr, const T *pCam, T *u, T *v)
 	{
 		T xd, yd;
-		if (kind == LensKind::Fisheye) {
-			if (!lens_detail::distortFisheye(intr + kDistortion, pCam, &xd, &yd))
-				return false;
-		} else {
-			if (!(pCam[2] > T(0)))
-				return false;
-			const T x = pCam[0] / pCam[2];
-			const T y = pCam[1] / pCam[2];
-			lens_detail::distortBrown(kind == LensKind::OpenCv8, intr + kDistortion, x, y, &xd, &yd);
-		}
+		if (!lens_detail::distortPoint(kind, intr + kDistortion, pCam, &xd, &yd))
+			return false;
 		*u = intr[Fx] * xd + intr[Skew] * yd + intr[Cx];
 		*v = intr[Fy] * yd + intr[Cy];
 		return true;

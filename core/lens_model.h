@@ -151,22 +151,29 @@ bool distortFisheye(const T *k, const T *p, T *xd, T *yd)
 	return true;
 }
 
+// The distorted normalized coordinates of a camera-frame point under `kind`
+// (k: its coefficients). False where the model cannot project the point.
+template<typename T>
+bool distortPoint(LensKind kind, const T *k, const T *pCam, T *xd, T *yd)
+{
+	if (kind == LensKind::Fisheye)
+		return distortFisheye(k, pCam, xd, yd);
+	if (!(pCam[2] > T(0)))
+		return false;
+	const T x = pCam[0] / pCam[2];
+	const T y = pCam[1] / pCam[2];
+	distortBrown(kind == LensKind::OpenCv8, k, x, y, xd, yd);
+	return true;
+}
+
 } // namespace lens_detail
 
 template<typename T>
 bool LensModel::projectPoint(LensKind kind, const T *intr, const T *pCam, T *uv)
 {
 	T xd, yd;
-	if (kind == LensKind::Fisheye) {
-		if (!lens_detail::distortFisheye(intr + Distortion, pCam, &xd, &yd))
-			return false;
-	} else {
-		if (!(pCam[2] > T(0)))
-			return false;
-		const T x = pCam[0] / pCam[2];
-		const T y = pCam[1] / pCam[2];
-		lens_detail::distortBrown(kind == LensKind::OpenCv8, intr + Distortion, x, y, &xd, &yd);
-	}
+	if (!lens_detail::distortPoint(kind, intr + Distortion, pCam, &xd, &yd))
+		return false;
 	uv[0] = intr[Fx] * xd + intr[Cx];
 	uv[1] = intr[Fy] * yd + intr[Cy];
 	return true;
