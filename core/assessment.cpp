@@ -167,7 +167,19 @@ double guidanceDistance(const PatternSpec &pattern, const Calibration &calib, do
 
 namespace {
 
-void addCoverage(const Calibration &calib, const std::vector<View> &kept, Coverage *coverage);
+// The kept views' corners (with their poses where the calibration has them).
+void addCoverage(const Calibration &calib, const std::vector<View> &kept, Coverage *coverage)
+{
+	std::map<std::string, const BoardPose *> poses;
+	for (size_t i = 0; i < calib.viewNames.size() && i < calib.poses.size(); i++)
+		poses[calib.viewNames[i]] = &calib.poses[i];
+	for (const auto &v : kept) {
+		if (v.imageSize != calib.model.imageSize)
+			continue;
+		const auto it = poses.find(v.frameName);
+		coverage->add(v.corners, it != poses.end() ? it->second : nullptr);
+	}
+}
 
 // The guidance regions a view must come from: the image corners the stop rule
 // still needs ("top-right corner", ...), or any region (empty).
@@ -229,20 +241,6 @@ Guidance guideNextView(const PatternSpec &pattern, const Calibration &calib, con
 }
 
 namespace {
-
-// The kept views' corners (with their poses where the calibration has them).
-void addCoverage(const Calibration &calib, const std::vector<View> &kept, Coverage *coverage)
-{
-	std::map<std::string, const BoardPose *> poses;
-	for (size_t i = 0; i < calib.viewNames.size() && i < calib.poses.size(); i++)
-		poses[calib.viewNames[i]] = &calib.poses[i];
-	for (const auto &v : kept) {
-		if (v.imageSize != calib.model.imageSize)
-			continue;
-		const auto it = poses.find(v.frameName);
-		coverage->add(v.corners, it != poses.end() ? it->second : nullptr);
-	}
-}
 
 // The main stop criterion: the worst uncertainty below the target and, when
 // asked for, the image corners covered. Says what is missing in a->missing.
