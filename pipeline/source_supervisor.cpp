@@ -67,8 +67,12 @@ int SourceSupervisor::open(std::string *error)
 		description = src->describe();
 		std::lock_guard lock(mutex_);
 		source_ = std::move(src);
-	} else if (src) {
-		src->close();
+		failedAt_.reset();
+	} else {
+		if (src)
+			src->close();
+		std::lock_guard lock(mutex_);
+		failedAt_ = std::chrono::steady_clock::now();
 	}
 	releaseOpen();
 	if (rc == 0)
@@ -222,12 +226,19 @@ void SourceSupervisor::loop()
 			lock.lock();
 			backoff = milliseconds(200);
 		}
+		if (wanted_ && !source_ && !opening_ && failedAt_) {
+			// Someone else's open failed (the start's): retry after the back-off.
+			const auto retryAt = *std::exchange(failedAt_, std::nullopt) + backoff;
+			cv_.wait_until(lock, retryAt, [this] { return stop_; });
+			continue;
+		}
 		if (wanted_ && !source_ && !opening_) {
 			lock.unlock();
 			std::string err;
 			const int rc = open(&err);
 			lock.lock();
 			if (rc < 0) {
+				failedAt_.reset();
 				const State s = info_.haveIdentity ? State::Reconnecting : State::Failed;
 				lock.unlock();
 				hooks_.setState(s, err + " (retrying in " + std::to_string(backoff.count()) + " ms)");

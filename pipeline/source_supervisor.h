@@ -1,5 +1,6 @@
 #pragma once
 
+#include <chrono>
 #include <condition_variable>
 #include <cstdint>
 #include <functional>
@@ -82,6 +83,9 @@ private:
 	bool opening_ = false;
 	bool disconnected_ = false;
 	bool stop_ = false;
+	// When an open failed, so that the loop's first retry waits its back-off
+	// from then (a failed start is not retried at once); empty once waited for.
+	std::optional<std::chrono::steady_clock::time_point> failedAt_;
 	std::unique_ptr<FrameSource> source_;
 	Info info_;
 	std::thread thread_;
