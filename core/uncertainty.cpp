@@ -9,88 +9,44 @@
 #include <Eigen/Dense>
 #include <opencv2/calib3d.hpp>
 
+#include "reprojection_cost.h"
+
 namespace calibd {
 
 namespace {
 
 constexpr int kPose = 6;
-constexpr int kAll = kIntrinsics + kPose;
-using Jet = ceres::Jet<double, kAll>;
 
 bool finite(double v)
 {
 	return std::isfinite(v);
 }
 
-// Jacobian rows of one corner: d(u,v)/d(intrinsics, rvec, tvec).
-bool cornerJacobian(LensKind kind, const std::array<double, kIntrinsics> &params, const BoardPose &pose,
-		    const cv::Point3d &c, Eigen::Matrix<double, 2, kAll> *jac)
-{
-	Jet intr[kIntrinsics];
-	for (int i = 0; i < kIntrinsics; i++)
-		intr[i] = Jet(params[i], i);
-	Jet r[3], t[3];
-	for (int i = 0; i < 3; i++) {
-		r[i] = Jet(pose.rvec[i], kIntrinsics + i);
-		t[i] = Jet(pose.tvec[i], kIntrinsics + 3 + i);
-	}
-	const Jet pb[3] = { Jet(c.x), Jet(c.y), Jet(c.z) };
-	Jet pc[3];
-	ceres::AngleAxisRotatePoint(r, pb, pc);
-	for (int i = 0; i < 3; i++)
-		pc[i] += t[i];
-	if (kind != LensKind::Fisheye && !(pc[2].a > 1e-9))
-		return false;
-	Jet u, v;
-	if (!CameraModel::projectCamera(kind, intr, pc, &u, &v) || !finite(u.a) || !finite(v.a))
-		return false;
-	jac->row(0) = u.v.transpose();
-	jac->row(1) = v.v.transpose();
-	return jac->allFinite();
-}
-
-std::vector<int> freeIndices(const IntrinsicMask &mask)
-{
-	std::vector<int> idx;
-	for (int i = 0; i < kIntrinsics; i++)
-		if (mask[i])
-			idx.push_back(i);
-	return idx;
-}
-
-// Inverts the free block of a symmetric positive definite matrix.
+// Inverts the free block of a symmetric positive definite matrix. The fixed
+// parameters get an identity block that is dropped afterwards, so that every
+// step works on a fixed-size matrix.
 bool invertFree(const IntrinsicMatrix &m, const IntrinsicMask &mask, IntrinsicMatrix *out)
 {
-	const std::vector<int> idx = freeIndices(mask);
-	const int n = static_cast<int>(idx.size());
 	out->setZero();
-	if (n == 0)
+	if (std::none_of(mask.begin(), mask.end(), [](bool b) { return b; }) || !m.allFinite())
 		return false;
-	if (!m.allFinite())
-		return false;
-	Eigen::MatrixXd sub(n, n);
-	for (int i = 0; i < n; i++)
-		for (int j = 0; j < n; j++)
-			sub(i, j) = 0.5 * (m(idx[i], idx[j]) + m(idx[j], idx[i]));
 	// Scale to unit diagonal first: fx (~1e3 px) and k3 (~1) differ by many
-	// orders of magnitude and an unscaled LDLT loses the small ones.
-	Eigen::VectorXd d(n);
-	for (int i = 0; i < n; i++) {
-		if (!(sub(i, i) > 0.0))
+	// orders of magnitude and an unscaled Cholesky loses the small ones.
+	Eigen::Matrix<double, kIntrinsics, 1> d;
+	for (int i = 0; i < kIntrinsics; i++) {
+		if (mask[i] && !(m(i, i) > 0.0))
 			return false;
-		d(i) = 1.0 / std::sqrt(sub(i, i));
+		d(i) = mask[i] ? 1.0 / std::sqrt(m(i, i)) : 0.0;
 	}
-	const Eigen::MatrixXd scaled = d.asDiagonal() * sub * d.asDiagonal();
-	Eigen::LLT<Eigen::MatrixXd> llt(scaled);
+	IntrinsicMatrix scaled = d.asDiagonal() * (0.5 * (m + m.transpose())) * d.asDiagonal();
+	for (int i = 0; i < kIntrinsics; i++)
+		if (!mask[i])
+			scaled(i, i) = 1.0;
+	const Eigen::LLT<IntrinsicMatrix> llt(scaled);
 	if (llt.info() != Eigen::Success)
 		return false;
-	const Eigen::MatrixXd inv = d.asDiagonal() * llt.solve(Eigen::MatrixXd::Identity(n, n)) * d.asDiagonal();
-	if (!inv.allFinite())
-		return false;
-	for (int i = 0; i < n; i++)
-		for (int j = 0; j < n; j++)
-			(*out)(idx[i], idx[j]) = inv(i, j);
-	return true;
+	*out = d.asDiagonal() * llt.solve(IntrinsicMatrix::Identity()) * d.asDiagonal();
+	return out->allFinite();
 }
 
 } // namespace
@@ -205,16 +161,27 @@ bool viewInformation(const CameraModel &model, const BoardPose &pose, const std:
 {
 	if (board.empty())
 		return false;
-	Eigen::Matrix<double, kAll, kAll> jtj = Eigen::Matrix<double, kAll, kAll>::Zero();
-	Eigen::Matrix<double, 2, kAll> jac;
-	for (const auto &c : board) {
-		if (!cornerJacobian(model.kind, model.params, pose, c, &jac))
+	// The solver's own closed-form Jacobian of the view's residuals.
+	std::vector<ReprojectionCorner> corners(board.size());
+	for (size_t i = 0; i < board.size(); i++) {
+		if (board[i].z != 0.0)
 			return false;
-		jtj.noalias() += jac.transpose() * jac;
+		corners[i] = { board[i].x, board[i].y, 0.0, 0.0 };
 	}
-	const auto A = jtj.topLeftCorner<kIntrinsics, kIntrinsics>();
-	const auto B = jtj.topRightCorner<kIntrinsics, kPose>();
-	const Eigen::Matrix<double, kPose, kPose> C = jtj.bottomRightCorner<kPose, kPose>();
+	const ReprojectionCost cost(std::move(corners), model.kind);
+	const Eigen::Index rows = 2 * static_cast<Eigen::Index>(board.size());
+	using RowsOf = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+	RowsOf jIntr(rows, kIntrinsics), jPose(rows, kPose);
+	Eigen::VectorXd residuals(rows);
+	const double poseParams[kPose] = { pose.rvec[0], pose.rvec[1], pose.rvec[2],
+					   pose.tvec[0], pose.tvec[1], pose.tvec[2] };
+	const double *params[2] = { model.params.data(), poseParams };
+	double *jacobians[2] = { jIntr.data(), jPose.data() };
+	if (!cost.Evaluate(params, residuals.data(), jacobians) || !jIntr.allFinite() || !jPose.allFinite())
+		return false;
+	const IntrinsicMatrix A = jIntr.transpose() * jIntr;
+	const Eigen::Matrix<double, kIntrinsics, kPose> B = jIntr.transpose() * jPose;
+	const Eigen::Matrix<double, kPose, kPose> C = jPose.transpose() * jPose;
 	Eigen::LDLT<Eigen::Matrix<double, kPose, kPose>> ldlt(C);
 	if (ldlt.info() != Eigen::Success || !(ldlt.vectorD().minCoeff() > 0.0))
 		return false;

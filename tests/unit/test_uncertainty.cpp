@@ -6,12 +6,14 @@
 
 #include <random>
 
+#include <Eigen/Dense>
 #include <opencv2/calib3d.hpp>
 
 #include "../gate/synthetic_views.h"
 #include "assessment.h"
 #include "calibrator.h"
 #include "cross_validation.h"
+#include "reprojection_cost.h"
 #include "uncertainty.h"
 
 using namespace calibd;
@@ -137,6 +139,46 @@ TEST(Uncertainty, ViewInformationMatchesOpenCvStandardDeviations)
 
 // The predicted projection uncertainty matches the spread of the projections
 // of fixed rays over repeated noisy calibrations.
+// The information of a view is the Schur complement of its pose in J^T J: the
+// closed-form Jacobian it is computed from agrees with automatic
+// differentiation of the same residuals, for every lens kind, with skew free.
+TEST(Uncertainty, ViewInformationIsTheSchurComplementOfTheAutodiffJacobian)
+{
+	const PatternSpec p = board9x6();
+	const CameraModel opencv5 = trueCamera();
+	const CameraModel opencv8 = CameraModel::fromOpenCv(
+		LensKind::OpenCv8, cv::Matx33d(520, 0.4, 322, 0, 515, 238, 0, 0, 1),
+		{ 2.1, 0.55, 0.0006, -0.0003, 0.012, 2.45, 1.1, 0.09 }, { 640, 480 });
+	const CameraModel fisheye = CameraModel::fromOpenCv(
+		LensKind::Fisheye, cv::Matx33d(280, 0, 321, 0, 281, 241, 0, 0, 1), { 0.012, -0.002, 0.0002, -0.00001 },
+		{ 640, 480 });
+	for (const CameraModel &m : { opencv5, opencv8, fisheye }) {
+		SCOPED_TRACE(lensKindName(m.kind));
+		const BoardPose pose = poseReaching(m, p, 1, -1, 0.3, 25.0, -15.0, 10.0, 20.0);
+		std::vector<ReprojectionCorner> corners;
+		for (const auto &b : p.boardPoints())
+			corners.push_back({ b.x, b.y, 0.0, 0.0 });
+		const auto autodiff = ReprojectionFunctor::create(corners, m.kind);
+		const int rows = 2 * static_cast<int>(corners.size());
+		Eigen::Matrix<double, Eigen::Dynamic, kIntrinsics, Eigen::RowMajor> jI(rows, kIntrinsics);
+		Eigen::Matrix<double, Eigen::Dynamic, 6, Eigen::RowMajor> jP(rows, 6);
+		std::vector<double> residuals(rows);
+		const double pose6[6] = { pose.rvec[0], pose.rvec[1], pose.rvec[2], pose.tvec[0], pose.tvec[1], pose.tvec[2] };
+		const double *params[2] = { m.params.data(), pose6 };
+		double *jac[2] = { jI.data(), jP.data() };
+		ASSERT_TRUE(autodiff->Evaluate(params, residuals.data(), jac));
+		const Eigen::Matrix<double, 6, 6> C = jP.transpose() * jP;
+		const Eigen::Matrix<double, kIntrinsics, 6> JtP = jI.transpose() * jP;
+		const IntrinsicMatrix expected = jI.transpose() * jI - JtP * C.ldlt().solve(JtP.transpose());
+		IntrinsicMatrix info;
+		ASSERT_TRUE(viewInformation(m, pose, p.boardPoints(), &info));
+		EXPECT_LT((info - expected).norm(), 1e-6 * expected.norm()) << info << "\n\n" << expected;
+		EXPECT_GT(info(CameraModel::Skew, CameraModel::Skew), 0.0);
+		for (int i = m.parameterCount(); i < kIntrinsics; i++)
+			EXPECT_EQ(info.row(i).norm(), 0.0) << "parameter " << i << " is not the kind's";
+	}
+}
+
 TEST(Uncertainty, ProjectionUncertaintyMatchesMonteCarloSpread)
 {
 	const CameraModel truth = trueCamera();
