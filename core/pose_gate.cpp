@@ -190,79 +190,99 @@ double metricGain(GateOptions::Metric metric, double worstNow, double meanNow, d
 
 } // namespace
 
-double PoseGate::bestHypothesisGain(const Calibration &current, const std::vector<View> &kept,
-				    const IntrinsicMatrix &infoNow, const IntrinsicMask &mask,
-				    const ProjectionGrid &grid, double worstNow, double meanNow) const
+double PoseGate::bestHypothesisGain(const Calibration &current, const Baseline &b) const
 {
-	const uint64_t lastId = kept.empty() ? 0 : kept.back().id;
-	{
-		std::lock_guard lock(cacheMutex_);
-		if (cache_.calib == &current && cache_.rms == current.rms &&
-		    cache_.calibViews == current.viewNames.size() && cache_.kept == kept.size() &&
-		    cache_.lastKeptId == lastId)
-			return cache_.gain;
-	}
 	double best = 0.0;
 	const double distance = guidanceDistance(pattern_, current, 0.0);
 	for (const HypothesisOutcome &o : hypothesisOutcomes(pattern_, current.model, distance,
-							     options_.hypothesisTiltDeg, infoNow,
-							     pixelNoiseVariance(current), mask, grid))
-		best = std::max(best, metricGain(options_.metric, worstNow, meanNow, o.worstPx, o.meanPx));
-	std::lock_guard lock(cacheMutex_);
-	cache_ = { &current, current.rms, current.viewNames.size(), kept.size(), lastId, best };
+							     options_.hypothesisTiltDeg, b.info,
+							     pixelNoiseVariance(current), b.mask, *b.grid))
+		best = std::max(best, metricGain(options_.metric, b.worstNow, b.meanNow, o.worstPx, o.meanPx));
 	return best;
+}
+
+std::shared_ptr<const PoseGate::Baseline> PoseGate::baseline(const Calibration &current,
+							    const std::vector<View> &kept) const
+{
+	const Key key{ &current,	     current.rms, current.noiseVariance, current.viewNames.size(),
+		       kept.size(), kept.empty() ? 0 : kept.back().id, current.model.imageSize };
+	{
+		std::lock_guard lock(cacheMutex_);
+		if (baseline_ && baseline_->key == key)
+			return baseline_;
+	}
+	auto b = std::make_shared<Baseline>();
+	b->key = key;
+	b->mask = freeIntrinsics(current);
+	IntrinsicMatrix covNow;
+	if (currentInformation(current, pattern_, kept, b->mask, &b->info) &&
+	    covarianceFromInformation(b->info, b->mask, &covNow)) {
+		b->grid.emplace(current.model, options_.gainGridCols, options_.gainGridRows);
+		b->grid->summary(covNow, &b->worstNow, &b->meanNow);
+		b->valid = b->grid->validPoints() > 0 && b->worstNow > 0.0 && b->meanNow > 0.0;
+	}
+	if (b->valid && options_.minGainOfBest > 0.0)
+		b->bestGain = bestHypothesisGain(current, *b);
+	std::lock_guard lock(cacheMutex_);
+	baseline_ = b;
+	return b;
 }
 
 std::optional<GateDecision> PoseGate::information(const Detection &det, const std::vector<View> &kept,
 						  const Calibration &current, bool stream) const
 {
-	const IntrinsicMask mask = freeIntrinsics(current);
-	IntrinsicMatrix infoNow;
-	if (!currentInformation(current, pattern_, kept, mask, &infoNow))
+	const std::shared_ptr<const Baseline> b = baseline(current, kept);
+	if (!b->valid)
 		return std::nullopt;
 	const auto pose = estimatePose(current.model, board_, det.corners);
 	if (!pose)
 		return std::nullopt;
-	IntrinsicMatrix infoView;
-	if (!viewInformation(current.model, *pose, board_, &infoView))
+	IntrinsicMatrix infoView, covNext;
+	if (!viewInformation(current.model, *pose, board_, &infoView) ||
+	    !covarianceFromInformation(b->info + infoView / pixelNoiseVariance(current), b->mask, &covNext))
 		return std::nullopt;
-
-	IntrinsicMatrix covNow, covNext;
-	if (!covarianceFromInformation(infoNow, mask, &covNow) ||
-	    !covarianceFromInformation(infoNow + infoView / pixelNoiseVariance(current), mask, &covNext))
+	double worstNext, meanNext;
+	b->grid->summary(covNext, &worstNext, &meanNext);
+	if (!std::isfinite(worstNext) || !std::isfinite(meanNext))
 		return std::nullopt;
-
-	const ProjectionGrid grid(current.model, options_.gainGridCols, options_.gainGridRows);
-	if (grid.validPoints() == 0)
-		return std::nullopt;
-	double worstNow, meanNow, worstNext, meanNext;
-	grid.summary(covNow, &worstNow, &meanNow);
-	grid.summary(covNext, &worstNext, &meanNext);
-	if (!(worstNow > 0.0) || !(meanNow > 0.0) || !std::isfinite(worstNext) || !std::isfinite(meanNext))
-		return std::nullopt;
-	const double gain = metricGain(options_.metric, worstNow, meanNow, worstNext, meanNext);
+	const double gain = metricGain(options_.metric, b->worstNow, b->meanNow, worstNext, meanNext);
 	double threshold = stream ? options_.minGain : options_.minGainStill;
-	double best = -1.0;
-	if (stream && options_.minGainOfBest > 0.0) {
-		best = bestHypothesisGain(current, kept, infoNow, mask, grid, worstNow, meanNow);
-		threshold = std::max(threshold, options_.minGainOfBest * best);
-	}
+	if (stream && b->bestGain >= 0.0)
+		threshold = std::max(threshold, options_.minGainOfBest * b->bestGain);
 
 	char buf[200];
-	snprintf(buf, sizeof(buf), "worst %.4f -> %.4f px, mean %.4f -> %.4f px, gain %.4f (needed %.4f)", worstNow,
-		 worstNext, meanNow, meanNext, gain, threshold);
+	snprintf(buf, sizeof(buf), "worst %.4f -> %.4f px, mean %.4f -> %.4f px, gain %.4f (needed %.4f)",
+		 b->worstNow, worstNext, b->meanNow, meanNext, gain, threshold);
 	GateDecision d = decide(gain >= threshold ? GateReason::Gain : GateReason::LowGain, gain, buf);
 	d.pose = pose;
 	return d;
 }
 
+std::vector<std::string> PoseGate::missingImageCorners(const std::vector<View> &kept, cv::Size imageSize) const
+{
+	Key key;
+	key.kept = kept.size();
+	key.lastKeptId = kept.empty() ? 0 : kept.back().id;
+	key.imageSize = imageSize;
+	{
+		std::lock_guard lock(cacheMutex_);
+		if (missingKey_ == key && key.imageSize.area() > 0)
+			return missing_;
+	}
+	Coverage before(pattern_, imageSize, options_.coverage);
+	for (const auto &v : kept)
+		if (v.imageSize == imageSize)
+			before.add(v.corners);
+	std::vector<std::string> missing = before.missingImageCorners();
+	std::lock_guard lock(cacheMutex_);
+	missingKey_ = key;
+	missing_ = missing;
+	return missing;
+}
+
 std::string PoseGate::missingImageCornerReached(const Detection &det, const std::vector<View> &kept) const
 {
-	Coverage before(pattern_, det.imageSize, options_.coverage);
-	for (const auto &v : kept)
-		if (v.imageSize == det.imageSize)
-			before.add(v.corners);
-	const std::vector<std::string> missing = before.missingImageCorners();
+	const std::vector<std::string> missing = missingImageCorners(kept, det.imageSize);
 	if (missing.empty())
 		return {};
 	Coverage view(pattern_, det.imageSize, options_.coverage);

@@ -1,6 +1,7 @@
 #pragma once
 
 #include <array>
+#include <memory>
 #include <mutex>
 #include <optional>
 #include <string>
@@ -142,26 +143,43 @@ private:
 	std::string missingImageCornerReached(const Detection &det, const std::vector<View> &kept) const;
 	std::optional<GateDecision> information(const Detection &det, const std::vector<View> &kept,
 						const Calibration &current, bool stream) const;
-	// The gain of the best hypothetical view under `current`; cached, as
-	// it changes only with the calibration and the kept views.
-	double bestHypothesisGain(const Calibration &current, const std::vector<View> &kept,
-				  const IntrinsicMatrix &infoNow, const IntrinsicMask &mask, const ProjectionGrid &grid,
-				  double worstNow, double meanNow) const;
+
+	// What a candidate is weighed against: it changes only with the
+	// calibration and the kept views, so it is computed once for them, not for
+	// every frame.
+	struct Key {
+		const Calibration *calib = nullptr;
+		double rms = 0.0;
+		double noiseVariance = 0.0;
+		size_t calibViews = 0;
+		size_t kept = 0;
+		uint64_t lastKeptId = 0;
+		cv::Size imageSize;
+		bool operator==(const Key &) const = default;
+	};
+	struct Baseline {
+		Key key;
+		bool valid = false;
+		IntrinsicMask mask{};
+		IntrinsicMatrix info;  // the information now (noise divided out)
+		std::optional<ProjectionGrid> grid;
+		double worstNow = 0.0, meanNow = 0.0;
+		double bestGain = -1.0; // of the best hypothetical view; -1 when not asked for
+	};
+	std::shared_ptr<const Baseline> baseline(const Calibration &current, const std::vector<View> &kept) const;
+	// The gain of the best hypothetical view under `current`.
+	double bestHypothesisGain(const Calibration &current, const Baseline &b) const;
+	// The image corners no kept view of this image size reaches, cached.
+	std::vector<std::string> missingImageCorners(const std::vector<View> &kept, cv::Size imageSize) const;
 
 	PatternSpec pattern_;
 	GateOptions options_;
 	std::vector<cv::Point3d> board_;
 
-	struct BestCache {
-		const Calibration *calib = nullptr;
-		double rms = 0.0;
-		size_t calibViews = 0;
-		size_t kept = 0;
-		uint64_t lastKeptId = 0;
-		double gain = 0.0;
-	};
 	mutable std::mutex cacheMutex_;
-	mutable BestCache cache_;
+	mutable std::shared_ptr<const Baseline> baseline_;
+	mutable Key missingKey_;
+	mutable std::vector<std::string> missing_;
 };
 
 // A plausible camera for an image size when there is no estimate yet (focal
