@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <iterator>
 #include <limits>
 #include <cmath>
 #include <memory>
@@ -171,10 +172,16 @@ SolveResult refine(const CalibratorOptions &opt, const std::vector<ViewData> &vi
 	po.manifold_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
 	ceres::Problem problem(po);
 
-	problem.AddParameterBlock(intr->data(), CameraModel::kIntrinsicCount);
+	// The block is the kind's parameters only (the cost's block size).
+	const int block = CameraModel::parameterCount(opt.lens);
+	std::vector<int> fixedInBlock;
+	std::copy_if(fixed.begin(), fixed.end(), std::back_inserter(fixedInBlock), [&](int i) { return i < block; });
+	problem.AddParameterBlock(intr->data(), block);
 	std::unique_ptr<ceres::SubsetManifold> manifold;
-	if (!fixed.empty()) {
-		manifold = std::make_unique<ceres::SubsetManifold>(CameraModel::kIntrinsicCount, fixed);
+	if (static_cast<int>(fixedInBlock.size()) == block) {
+		problem.SetParameterBlockConstant(intr->data());
+	} else if (!fixedInBlock.empty()) {
+		manifold = std::make_unique<ceres::SubsetManifold>(block, fixedInBlock);
 		problem.SetManifold(intr->data(), manifold.get());
 	}
 
@@ -568,7 +575,7 @@ Failure residualsOf(const std::vector<std::unique_ptr<ceres::CostFunction>> &cos
 		if (!ok)
 			return failure(Code::SolveFailed, "non-finite residuals after the solve");
 		for (size_t k = 0; 2 * k + 1 < r.size(); ++k) {
-			out->norms[i].push_back(std::hypot(r[2 * k], r[2 * k + 1]));
+			out->norms[i].push_back(std::sqrt(r[2 * k] * r[2 * k] + r[2 * k + 1] * r[2 * k + 1]));
 			absolute.push_back(std::abs(r[2 * k]));
 			absolute.push_back(std::abs(r[2 * k + 1]));
 		}

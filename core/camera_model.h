@@ -44,7 +44,9 @@ struct CameraModel {
 		return { params.begin() + kDistortion, params.begin() + kDistortion + lensDistortionCount(kind) };
 	}
 	// Number of parameters the kind uses: 5 (K with skew) + its coefficients.
-	int parameterCount() const { return kDistortion + lensDistortionCount(kind); }
+	int parameterCount() const { return parameterCount(kind); }
+	// The leading entries of params a kind uses: the size of its parameter block.
+	static int parameterCount(LensKind kind) { return kDistortion + lensDistortionCount(kind); }
 	// Whether parameter i belongs to the kind (skew included).
 	bool usesParameter(int i) const { return i >= 0 && i < parameterCount(); }
 	// "fx" "fy" "cx" "cy" "skew" then the kind's coefficient names, by index.

@@ -31,39 +31,47 @@ CovarianceResult failedCovariance(const std::vector<bool> &isFree, const std::st
 
 // The Schur complement over all intrinsics; the free ones' block of it is
 // the complement of the free columns alone (eliminating the pose does not
-// mix columns of A). Fixed-size blocks, one pass per view, buffers reused.
+// mix columns of A). A cost's intrinsics block is its lens kind's (the
+// leading parameters); the rest of Sfull stays zero. One pass per view,
+// buffers reused, no heap allocation in the products.
 // Returns an empty string, or why it cannot be formed.
 std::string schurComplement(const std::vector<const ceres::CostFunction *> &costs,
 			    const std::array<double, kCount> &intrinsics, const std::vector<std::array<double, 6>> &poses,
 			    MatI *Sfull, long *residuals)
 {
+	using Block = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kCount, kCount>;
+	using PoseBlock = Eigen::Matrix<double, 6, Eigen::Dynamic, 0, 6, kCount>;
+	using Rows = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
 	Sfull->setZero();
 	*residuals = 0;
 	std::vector<double> r, ja, jp;
 	for (size_t v = 0; v < costs.size(); ++v) {
 		const int m = costs[v]->num_residuals();
+		const int n = costs[v]->parameter_block_sizes().at(0);
+		if (n > kCount || n < 1)
+			return "unexpected intrinsics block";
 		*residuals += m;
 		r.resize(m);
-		ja.resize(static_cast<size_t>(m) * kCount);
+		ja.resize(static_cast<size_t>(m) * n);
 		jp.resize(static_cast<size_t>(m) * 6);
 		double *jac[2] = { ja.data(), jp.data() };
 		const double *params[2] = { intrinsics.data(), poses[v].data() };
-		const Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, kCount, Eigen::RowMajor>> A(ja.data(), m, kCount);
+		const Eigen::Map<const Rows> A(ja.data(), m, n);
 		const Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, 6, Eigen::RowMajor>> P(jp.data(), m, 6);
 		if (!costs[v]->Evaluate(params, r.data(), jac) || !A.allFinite() || !P.allFinite())
 			return "Jacobian could not be evaluated";
 
-		MatI AtA;
-		AtA.noalias() = A.transpose() * A;
 		Eigen::Matrix<double, 6, 6> PtP;
 		PtP.noalias() = P.transpose() * P;
-		Eigen::Matrix<double, 6, kCount> PtA;
+		PoseBlock PtA(6, n);
 		PtA.noalias() = P.transpose() * A;
 		Eigen::LDLT<Eigen::Matrix<double, 6, 6>> ldlt(PtP);
 		if (ldlt.info() != Eigen::Success || !(ldlt.vectorD().minCoeff() > 1e-12 * ldlt.vectorD().maxCoeff()))
 			return "a board pose is not determined by its corners";
-		*Sfull += AtA;
-		Sfull->noalias() -= PtA.transpose() * ldlt.solve(PtA);
+		Block S(n, n);
+		S.noalias() = A.transpose() * A;
+		S.noalias() -= PtA.transpose() * ldlt.solve(PtA);
+		Sfull->topLeftCorner(n, n) += S;
 	}
 	return {};
 }

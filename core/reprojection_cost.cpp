@@ -7,17 +7,16 @@
 namespace calibd {
 
 ReprojectionCost::ReprojectionCost(std::vector<Corner> corners, LensKind kind)
-	: corners_(std::move(corners)), kind_(kind)
+	: corners_(std::move(corners)), kind_(kind), blockSize_(CameraModel::parameterCount(kind))
 {
 	set_num_residuals(2 * static_cast<int>(corners_.size()));
-	mutable_parameter_block_sizes()->push_back(CameraModel::kIntrinsicCount);
+	mutable_parameter_block_sizes()->push_back(blockSize_);
 	mutable_parameter_block_sizes()->push_back(6);
 }
 
 namespace {
 
 using M = CameraModel;
-constexpr int kI = CameraModel::kIntrinsicCount;
 
 // The intrinsics, unpacked once per view.
 struct Lens {
@@ -135,8 +134,6 @@ inline void intrinsicsRows(const Lens &l, const CornerProjection &p, double *ju,
 	jv[M::K3] = -kv * r6;
 	jv[M::P1] = -l.fy * ry;
 	jv[M::P2] = -l.fy * xy2;
-	for (int i : { M::K4, M::K5, M::K6 })
-		ju[i] = jv[i] = 0.0; // not opencv5's
 }
 
 // The rows of d(residual)/d(pose) from g = d(residual)/d(pCam) (2 x 3) and q,
@@ -195,10 +192,12 @@ LensModel lensOf(LensKind kind, const double *intr)
 // One corner's intrinsics rows from the lens' parameter Jacobian (u row then
 // v row, n columns), plus the skew: u = u_lens + s yd, yd = (v - cy) / fy,
 // which depends on the distortion coefficients only. Negated (residuals).
-inline void lensIntrinsicsRows(const double *dParams, int n, double s, double fy, double yd, double *ju, double *jv)
+// Rows of `block` entries.
+inline void lensIntrinsicsRows(const double *dParams, int n, double s, double fy, double yd, int block, double *ju,
+			       double *jv)
 {
-	std::fill(ju, ju + kI, 0.0);
-	std::fill(jv, jv + kI, 0.0);
+	std::fill(ju, ju + block, 0.0);
+	std::fill(jv, jv + block, 0.0);
 	for (int i = 0; i < n; ++i) {
 		const int to = i < LensModel::Distortion ? i : M::kDistortion + i - LensModel::Distortion;
 		const double dv = dParams[n + i];
@@ -232,7 +231,8 @@ bool ReprojectionCost::evaluateLens(const double *intr, const double *pose, cons
 		residuals[2 * i] = c.u - (uv.x + s * yd);
 		residuals[2 * i + 1] = c.v - uv.y;
 		if (jIntr)
-			lensIntrinsicsRows(dParams.data(), n, s, fy, yd, jIntr + 2 * i * kI, jIntr + (2 * i + 1) * kI);
+			lensIntrinsicsRows(dParams.data(), n, s, fy, yd, blockSize_, jIntr + 2 * i * blockSize_,
+					   jIntr + (2 * i + 1) * blockSize_);
 		if (jPose) {
 			const double g[2][3] = {
 				{ -(dPoint[0] + s * dPoint[3] / fy), -(dPoint[1] + s * dPoint[4] / fy),
@@ -272,7 +272,7 @@ bool ReprojectionCost::Evaluate(double const *const *parameters, double *residua
 		residuals[2 * i] = c.u - p.u;
 		residuals[2 * i + 1] = c.v - p.v;
 		if (jIntr)
-			intrinsicsRows(lens, p, jIntr + 2 * i * kI, jIntr + (2 * i + 1) * kI);
+			intrinsicsRows(lens, p, jIntr + 2 * i * blockSize_, jIntr + (2 * i + 1) * blockSize_);
 		if (jPose)
 			poseRows(lens, p, c, smallAngle, C, jPose + 2 * i * 6);
 	}

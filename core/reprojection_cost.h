@@ -18,9 +18,10 @@ namespace calibd {
 // corner still contributes its own two residuals to the cost of eq. 10.
 //
 // Parameter blocks:
-//   intrinsics [CameraModel::kIntrinsicCount]: fx fy cx cy s, then the lens
-//              kind's coefficients (the layout of CameraModel::params; the
-//              entries the kind does not use have zero derivatives)
+//   intrinsics [CameraModel::parameterCount(kind)]: fx fy cx cy s, then the
+//              lens kind's coefficients (the leading entries of
+//              CameraModel::params: 10 for opencv5, 13 for opencv8, 9 for the
+//              fisheye; the entries a kind does not use are not in its block)
 //   pose       [6]: angle-axis rotation (3), translation (3) of T_cam_board,
 //              X_cam = R C + t
 //
@@ -65,16 +66,27 @@ struct ReprojectionFunctor {
 		return true;
 	}
 
-	using AutoDiff =
-		ceres::AutoDiffCostFunction<ReprojectionFunctor, ceres::DYNAMIC, CameraModel::kIntrinsicCount, 6>;
+	template<int Intrinsics>
+	using AutoDiff = ceres::AutoDiffCostFunction<ReprojectionFunctor, ceres::DYNAMIC, Intrinsics, 6>;
 
-	// The autodiff cost function of one view; corners must not be empty.
+	// The autodiff cost function of one view, its intrinsics block the kind's;
+	// corners must not be empty.
 	static std::unique_ptr<ceres::CostFunction> create(std::vector<ReprojectionCorner> corners,
 							   LensKind kind = LensKind::OpenCv5)
 	{
 		const int residuals = 2 * static_cast<int>(corners.size());
 		auto functor = std::make_unique<ReprojectionFunctor>(std::move(corners), kind);
-		return std::make_unique<AutoDiff>(functor.release(), residuals);
+		constexpr int kBrown = CameraModel::kDistortion + 5, kRational = CameraModel::kDistortion + 8,
+			      kFisheye = CameraModel::kDistortion + 4;
+		static_assert(kRational == CameraModel::kIntrinsicCount);
+		switch (CameraModel::parameterCount(kind)) {
+		case kBrown:
+			return std::make_unique<AutoDiff<kBrown>>(functor.release(), residuals);
+		case kFisheye:
+			return std::make_unique<AutoDiff<kFisheye>>(functor.release(), residuals);
+		default:
+			return std::make_unique<AutoDiff<kRational>>(functor.release(), residuals);
+		}
 	}
 
 private:
@@ -114,6 +126,7 @@ private:
 
 	std::vector<Corner> corners_;
 	LensKind kind_;
+	int blockSize_; // CameraModel::parameterCount(kind_): the intrinsics rows' stride
 };
 
 } // namespace calibd

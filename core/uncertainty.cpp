@@ -170,8 +170,9 @@ bool viewInformation(const CameraModel &model, const BoardPose &pose, const std:
 	}
 	const ReprojectionCost cost(std::move(corners), model.kind);
 	const Eigen::Index rows = 2 * static_cast<Eigen::Index>(board.size());
+	const int n = model.parameterCount(); // the cost's intrinsics block
 	using RowsOf = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
-	RowsOf jIntr(rows, kIntrinsics), jPose(rows, kPose);
+	RowsOf jIntr(rows, n), jPose(rows, kPose);
 	Eigen::VectorXd residuals(rows);
 	const double poseParams[kPose] = { pose.rvec[0], pose.rvec[1], pose.rvec[2],
 					   pose.tvec[0], pose.tvec[1], pose.tvec[2] };
@@ -179,14 +180,16 @@ bool viewInformation(const CameraModel &model, const BoardPose &pose, const std:
 	double *jacobians[2] = { jIntr.data(), jPose.data() };
 	if (!cost.Evaluate(params, residuals.data(), jacobians) || !jIntr.allFinite() || !jPose.allFinite())
 		return false;
-	const IntrinsicMatrix A = jIntr.transpose() * jIntr;
-	const Eigen::Matrix<double, kIntrinsics, kPose> B = jIntr.transpose() * jPose;
 	const Eigen::Matrix<double, kPose, kPose> C = jPose.transpose() * jPose;
 	Eigen::LDLT<Eigen::Matrix<double, kPose, kPose>> ldlt(C);
 	if (ldlt.info() != Eigen::Success || !(ldlt.vectorD().minCoeff() > 0.0))
 		return false;
-	*info = A - B * ldlt.solve(B.transpose());
-	*info = 0.5 * (*info + info->transpose());
+	using Block = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kIntrinsics, kIntrinsics>;
+	const Eigen::Matrix<double, kPose, Eigen::Dynamic, 0, kPose, kIntrinsics> PtA = jPose.transpose() * jIntr;
+	Block S = jIntr.transpose() * jIntr;
+	S.noalias() -= PtA.transpose() * ldlt.solve(PtA);
+	info->setZero();
+	info->topLeftCorner(n, n) = 0.5 * (S + S.transpose());
 	return info->allFinite();
 }
 

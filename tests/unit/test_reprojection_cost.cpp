@@ -69,7 +69,7 @@ Evaluation evaluate(const ceres::CostFunction &cost, const Intrinsics &intr, con
 	Evaluation e;
 	const int m = cost.num_residuals();
 	e.residuals.assign(m, NAN);
-	e.jIntr.assign(static_cast<size_t>(m) * kI, NAN);
+	e.jIntr.assign(static_cast<size_t>(m) * cost.parameter_block_sizes()[0], NAN);
 	e.jPose.assign(static_cast<size_t>(m) * 6, NAN);
 	const double *params[2] = { intr.data(), pose.data() };
 	double *jac[2] = { wantIntr ? e.jIntr.data() : nullptr, wantPose ? e.jPose.data() : nullptr };
@@ -114,7 +114,8 @@ void expectSame(const std::vector<ReprojectionCorner> &corners, const Intrinsics
 	const Evaluation d = evaluate(*autodiff, intr, pose, true, true);
 	ASSERT_TRUE(a.ok) << "trial " << trial;
 	ASSERT_TRUE(d.ok) << "trial " << trial;
-	expectJacobianNear(a.jIntr, d.jIntr, kI, "intrinsics", trial, 1e-9, 0.0);
+	expectJacobianNear(a.jIntr, d.jIntr, CameraModel::parameterCount(LensKind::OpenCv5), "intrinsics", trial,
+			   1e-9, 0.0);
 	expectJacobianNear(a.jPose, d.jPose, 6, "pose", trial, 1e-9, poseTol);
 
 	// Residuals: bit for bit the templated model's at T = double (what Ceres
@@ -231,7 +232,7 @@ Intrinsics randomLensIntrinsics(std::mt19937 &rng, LensKind kind)
 std::vector<double> numericJacobian(const ceres::CostFunction &cost, Intrinsics intr, Pose pose, bool ofIntr)
 {
 	const int m = cost.num_residuals();
-	const int n = ofIntr ? kI : 6;
+	const int n = ofIntr ? cost.parameter_block_sizes()[0] : 6;
 	std::vector<double> J(static_cast<size_t>(m) * n);
 	for (int c = 0; c < n; ++c) {
 		double &x = ofIntr ? intr[c] : pose[c];
@@ -251,7 +252,7 @@ std::vector<double> numericJacobian(const ceres::CostFunction &cost, Intrinsics 
 
 // opencv8 and the fisheye: the analytic Jacobian (from LensModel's closed
 // form plus the skew) against autodiff of the templated model and against
-// central differences; the entries of parameters the kind does not use are 0.
+// central differences; the intrinsics block holds the kind's parameters only.
 TEST(ReprojectionCost, OtherLensKindsMatchAutoDiffAndNumericDifferences)
 {
 	for (LensKind kind : { LensKind::OpenCv8, LensKind::Fisheye }) {
@@ -267,18 +268,17 @@ TEST(ReprojectionCost, OtherLensKindsMatchAutoDiffAndNumericDifferences)
 			ASSERT_TRUE(a.ok && d.ok) << lensKindName(kind) << " trial " << trial;
 			for (size_t i = 0; i < a.residuals.size(); ++i)
 				ASSERT_NEAR(a.residuals[i], d.residuals[i], 1e-9) << lensKindName(kind) << " trial " << trial;
-			expectJacobianNear(a.jIntr, d.jIntr, kI, "intrinsics", trial, 1e-8, 1e-12);
+			const int block = CameraModel::parameterCount(kind);
+			ASSERT_EQ(analytic->parameter_block_sizes(), autodiff->parameter_block_sizes());
+			ASSERT_EQ(analytic->parameter_block_sizes()[0], block) << "the block is the kind's parameters";
+			expectJacobianNear(a.jIntr, d.jIntr, block, "intrinsics", trial, 1e-8, 1e-12);
 			expectJacobianNear(a.jPose, d.jPose, 6, "pose", trial, 1e-8, 1e-12);
 			if (trial % 10 == 0) {
-				expectJacobianNear(a.jIntr, numericJacobian(*analytic, intr, pose, true), kI, "numeric intrinsics",
-						   trial, 1e-5, 1e-6);
+				expectJacobianNear(a.jIntr, numericJacobian(*analytic, intr, pose, true), block,
+						   "numeric intrinsics", trial, 1e-5, 1e-6);
 				expectJacobianNear(a.jPose, numericJacobian(*analytic, intr, pose, false), 6, "numeric pose", trial,
 						   1e-5, 1e-6);
 			}
-			const int used = CameraModel::kDistortion + lensDistortionCount(kind);
-			for (size_t r = 0; r < a.residuals.size(); ++r)
-				for (int c = used; c < kI; ++c)
-					ASSERT_EQ(a.jIntr[r * kI + c], 0.0) << lensKindName(kind) << " column " << c;
 			if (::testing::Test::HasFatalFailure())
 				return;
 		}

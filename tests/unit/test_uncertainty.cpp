@@ -160,7 +160,9 @@ TEST(Uncertainty, ViewInformationIsTheSchurComplementOfTheAutodiffJacobian)
 			corners.push_back({ b.x, b.y, 0.0, 0.0 });
 		const auto autodiff = ReprojectionFunctor::create(corners, m.kind);
 		const int rows = 2 * static_cast<int>(corners.size());
-		Eigen::Matrix<double, Eigen::Dynamic, kIntrinsics, Eigen::RowMajor> jI(rows, kIntrinsics);
+		const int n = m.parameterCount();
+		ASSERT_EQ(autodiff->parameter_block_sizes()[0], n);
+		Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> jI(rows, n);
 		Eigen::Matrix<double, Eigen::Dynamic, 6, Eigen::RowMajor> jP(rows, 6);
 		std::vector<double> residuals(rows);
 		const double pose6[6] = { pose.rvec[0], pose.rvec[1], pose.rvec[2], pose.tvec[0], pose.tvec[1], pose.tvec[2] };
@@ -168,8 +170,9 @@ TEST(Uncertainty, ViewInformationIsTheSchurComplementOfTheAutodiffJacobian)
 		double *jac[2] = { jI.data(), jP.data() };
 		ASSERT_TRUE(autodiff->Evaluate(params, residuals.data(), jac));
 		const Eigen::Matrix<double, 6, 6> C = jP.transpose() * jP;
-		const Eigen::Matrix<double, kIntrinsics, 6> JtP = jI.transpose() * jP;
-		const IntrinsicMatrix expected = jI.transpose() * jI - JtP * C.ldlt().solve(JtP.transpose());
+		const Eigen::MatrixXd JtP = jI.transpose() * jP;
+		IntrinsicMatrix expected = IntrinsicMatrix::Zero();
+		expected.topLeftCorner(n, n) = jI.transpose() * jI - JtP * C.ldlt().solve(JtP.transpose());
 		IntrinsicMatrix info;
 		ASSERT_TRUE(viewInformation(m, pose, p.boardPoints(), &info));
 		EXPECT_LT((info - expected).norm(), 1e-6 * expected.norm()) << info << "\n\n" << expected;
