@@ -73,8 +73,8 @@ cameras:
       # at 0 only the refinement window decides (it shrinks to fit in the image).
       border_margin_squares: 0
       # A corner farther than this fraction of the square spacing from where its
-      # neighbours put it is refined again or refuses the view (0.15; with
-      # model: fisheye 0.5 unless set here: a fisheye bends the grid).
+      # neighbours put it (a quadratic fit to the 5x5 block around it, which
+      # follows a fisheye's bend) is refined again or refuses the view.
       # max_grid_residual: 0.15
     solver:
       fix_skew: true

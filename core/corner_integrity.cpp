@@ -3,7 +3,7 @@
 #include <algorithm>
 #include <cmath>
 
-#include "homography.h"
+#include <Eigen/Dense>
 
 namespace calibd {
 
@@ -12,14 +12,33 @@ namespace {
 constexpr int kRadius = 2;       // the 5x5 block around a corner
 constexpr size_t kMinPoints = 6; // fewer neighbours predict nothing reliable
 
-cv::Point2d apply(const cv::Matx33d &H, double x, double y)
+// Terms of the fit in a grid offset (x, y): 1, x, y, xy, then x^2 and y^2
+// where the block spans three columns or rows (a board of two rows has no
+// curvature across them to fit).
+int fitTerms(double x, double y, bool curvedX, bool curvedY, double *t)
 {
-	const cv::Vec3d v = H * cv::Vec3d(x, y, 1.0);
-	return { v[0] / v[2], v[1] / v[2] };
+	int n = 0;
+	t[n++] = 1.0;
+	t[n++] = x;
+	t[n++] = y;
+	t[n++] = x * y;
+	if (curvedX)
+		t[n++] = x * x;
+	if (curvedY)
+		t[n++] = y * y;
+	return n;
 }
 
 } // namespace
 
+// The neighbours' image positions as a quadratic of their grid offsets, fitted
+// by least squares and evaluated at the corner (offset 0). A homography holds
+// exactly for a board seen without distortion; over a 5x5 block the quadratic
+// holds as well under perspective and follows the bend of strong distortion
+// too, which a homography does not: on rendered views through a 200-degree
+// fisheye the true corners lie within 0.11 of the spacing of the quadratic's
+// prediction and up to 0.35 of the homography's (0.018 and 0.047 through a
+// wide rational lens).
 GridPrediction predictCorner(const std::vector<cv::Point2f> &corners, int cols, int rows, int k,
 			     const std::vector<bool> &excluded)
 {
@@ -27,23 +46,43 @@ GridPrediction predictCorner(const std::vector<cv::Point2f> &corners, int cols, 
 	if (cols <= 0 || rows <= 0 || k < 0 || k >= cols * rows || corners.size() != static_cast<size_t>(cols * rows))
 		return out;
 	const int p0 = k % cols, q0 = k / cols;
-	std::vector<cv::Point2d> grid, image;
-	for (int q = std::max(0, q0 - kRadius); q <= std::min(rows - 1, q0 + kRadius); ++q)
-		for (int p = std::max(0, p0 - kRadius); p <= std::min(cols - 1, p0 + kRadius); ++p) {
+	const int pLo = std::max(0, p0 - kRadius), pHi = std::min(cols - 1, p0 + kRadius);
+	const int qLo = std::max(0, q0 - kRadius), qHi = std::min(rows - 1, q0 + kRadius);
+	std::vector<std::pair<cv::Point, cv::Point2f>> near; // (grid offset, image position)
+	for (int q = qLo; q <= qHi; ++q)
+		for (int p = pLo; p <= pHi; ++p) {
 			const int j = q * cols + p;
-			if (j == k || (!excluded.empty() && excluded[j]))
-				continue;
-			grid.emplace_back(p - p0, q - q0);
-			image.emplace_back(corners[j]);
+			if (j != k && (excluded.empty() || !excluded[j]))
+				near.push_back({ { p - p0, q - q0 }, corners[j] });
 		}
-	if (grid.size() < kMinPoints)
+	if (near.size() < kMinPoints)
 		return out;
-	const auto H = estimateHomography(grid, image);
-	if (!H)
+	// The curvature terms only with two equations to spare (a board corner
+	// with a neighbour left out is predicted bilinearly).
+	const bool spare = near.size() >= 8;
+	const bool curvedX = spare && pHi - pLo >= 2, curvedY = spare && qHi - qLo >= 2;
+	using Normal = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, 6, 6>;
+	using Rhs = Eigen::Matrix<double, Eigen::Dynamic, 2, 0, 6, 2>;
+	const int n = 4 + curvedX + curvedY;
+	Normal AtA = Normal::Zero(n, n);
+	Rhs Atb = Rhs::Zero(n, 2);
+	for (const auto &[offset, image] : near) {
+		double t[6];
+		fitTerms(offset.x, offset.y, curvedX, curvedY, t);
+		const Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, 1, 0, 6, 1>> v(t, n);
+		AtA += v * v.transpose();
+		Atb.col(0) += v * image.x;
+		Atb.col(1) += v * image.y;
+	}
+	// Offsets are small integers: the normal equations are well conditioned
+	// unless the neighbours left are degenerate, which the pivots show.
+	const Eigen::LDLT<Normal> ldlt(AtA);
+	if (ldlt.info() != Eigen::Success || !(ldlt.vectorD().minCoeff() > 1e-9 * AtA.trace()))
 		return out;
-	out.position = apply(*H, 0.0, 0.0);
-	const double sp = std::min(cv::norm(apply(*H, 0.5, 0.0) - apply(*H, -0.5, 0.0)),
-				   cv::norm(apply(*H, 0.0, 0.5) - apply(*H, 0.0, -0.5)));
+	const Rhs c = ldlt.solve(Atb);
+	out.position = { c(0, 0), c(0, 1) };
+	// The grid steps at the corner: the derivatives along the two grid axes.
+	const double sp = std::min(std::hypot(c(1, 0), c(1, 1)), std::hypot(c(2, 0), c(2, 1)));
 	out.spacing = sp;
 	out.ok = std::isfinite(out.position.x) && std::isfinite(out.position.y) && std::isfinite(sp) && sp > 0.0;
 	return out;

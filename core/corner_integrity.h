@@ -10,11 +10,11 @@
 namespace calibd {
 
 // Where the grid says a chessboard corner should be. Each corner is predicted
-// from its neighbours: a homography fitted to the other corners of the 5x5
-// block of the grid around it (the corner itself left out). A homography holds
-// for the whole board only without lens distortion; over a few squares it holds
-// under strong distortion too (true corners lie within 0.03 of the spacing of
-// their prediction on opencv-left, within 0.07 on the GoPro fisheye set).
+// from its neighbours: a quadratic of the grid offsets fitted to the other
+// corners of the 5x5 block of the grid around it (the corner itself left out),
+// which follows perspective and the local bend of strong distortion (true
+// corners lie within 0.03 of the spacing of their prediction on opencv-left,
+// within 0.11 on rendered views through a 200-degree fisheye).
 struct GridPrediction {
 	bool ok = false;          // enough neighbours (at least 6) in general position
 	cv::Point2d position;     // predicted corner, px

@@ -198,7 +198,7 @@ void parseSolver(Checker &c, const YAML::Node &n, const std::string &path, Calib
 
 } // namespace
 
-bool applyLensModel(const std::string &name, bool gridResidualSet, PipelineConfig *p, std::string *why)
+bool applyLensModel(const std::string &name, PipelineConfig *p, std::string *why)
 {
 	p->autoModel = name == "auto";
 	if (p->autoModel)
@@ -212,8 +212,6 @@ bool applyLensModel(const std::string &name, bool gridResidualSet, PipelineConfi
 		return false;
 	}
 	p->calibrator.lens = *kind;
-	if (*kind == LensKind::Fisheye && !gridResidualSet)
-		p->detector.maxGridResidual = 0.5;
 	return true;
 }
 
@@ -329,12 +327,8 @@ void parseCamera(Checker &c, const YAML::Node &n, const std::string &path, Camer
 	if (const YAML::Node ctl = n["controls"]; ctl.IsDefined() && !ctl.IsNull())
 		parseControls(c, ctl, Checker::join(path, "controls"), &p.controls);
 	std::string why, model;
-	if (c.getString(n, path, "model", &model)) {
-		const YAML::Node d = n["detector"];
-		const bool gridSet = d.IsDefined() && d.IsMap() && d["max_grid_residual"].IsDefined();
-		if (!applyLensModel(model, gridSet, &p, &why))
-			c.fail(n["model"], Checker::join(path, "model"), why);
-	}
+	if (c.getString(n, path, "model", &model) && !applyLensModel(model, &p, &why))
+		c.fail(n["model"], Checker::join(path, "model"), why);
 	if (!p.detector.isValid(&why))
 		c.fail(n, Checker::join(path, "detector"), why);
 	if (!p.calibrator.isValid(&why))
@@ -487,7 +481,7 @@ int addCommandLineCamera(const CommandLineCamera &cl, DaemonConfig *config, std:
 		return -EINVAL;
 	}
 	p.gate.mode = cl.gate == "none" ? GateOptions::Mode::None : GateOptions::Mode::Information;
-	if (!applyLensModel(cl.model, false, &p, error)) {
+	if (!applyLensModel(cl.model, &p, error)) {
 		*error = "--model: " + *error;
 		return -EINVAL;
 	}

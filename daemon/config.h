@@ -55,11 +55,9 @@ struct CommandLineCamera {
 bool patternCanCalibrate(const PatternSpec &pattern, std::string *why);
 // The lens model a camera is fitted with ("opencv5", "opencv8", "fisheye", or
 // their ROS distortion_model names) into p->calibrator.lens; "auto" sets
-// p->autoModel (the pipeline chooses by held-out error). A fisheye bends
-// the board's grid beyond the detector's default grid check: unless
-// gridResidualSet, its tolerance goes to the largest (0.5 of the spacing).
+// p->autoModel (the pipeline chooses by held-out error).
 // False with the reason when the name is not a model.
-bool applyLensModel(const std::string &name, bool gridResidualSet, PipelineConfig *p, std::string *why);
+bool applyLensModel(const std::string &name, PipelineConfig *p, std::string *why);
 
 int addCommandLineCamera(const CommandLineCamera &cam, DaemonConfig *config, std::string *error);
 

@@ -48,7 +48,7 @@ int runOnceMode(const Args &a)
 	req.pipeline.outputPath = c.output;
 	req.pipeline.outputFormat = *parseOutputFormat(c.format);
 	req.pipeline.gate.mode = c.gate == "none" ? GateOptions::Mode::None : GateOptions::Mode::Information;
-	if (!applyLensModel(c.model, false, &req.pipeline, &error)) {
+	if (!applyLensModel(c.model, &req.pipeline, &error)) {
 		fprintf(stderr, "calibd: --model: %s\n", error.c_str());
 		return kExitUsage;
 	}

@@ -70,10 +70,6 @@ RenderedSet renderSet(const LensModel &lens, const PatternSpec &pattern, int cou
 	DetectorOptions dopt;
 	dopt.timeBudgetMs = 5000.0;
 	dopt.exhaustive = true; // stills, as the pipeline searches them
-	// The grid check predicts a corner from its neighbours as if the grid were
-	// locally straight; a fisheye bends it beyond the default tolerance.
-	if (lens.kind == LensKind::Fisheye)
-		dopt.maxGridResidual = 0.5;
 	const Detector detector(pattern, dopt);
 	RenderedSet set;
 	const std::vector<BoardPose> poses = generatePoses(lens, pattern, count, seed);

@@ -265,8 +265,8 @@ TEST(Config, CharucoPatternOnTheCommandLineIsRefused)
 	EXPECT_TRUE(c.cameras.empty());
 }
 
-// model: picks the lens model; a fisheye loosens the detector's grid check
-// unless the file sets it; a bad name is an error with its file and line.
+// model: picks the lens model, and leaves the detector's grid check as it is
+// (it follows the bend of a fisheye); a bad name is an error with its file and line.
 TEST(Config, LensModel)
 {
 	DaemonConfig c;
@@ -278,7 +278,7 @@ TEST(Config, LensModel)
 	EXPECT_DOUBLE_EQ(c.cameras[0].pipeline.detector.maxGridResidual, DetectorOptions{}.maxGridResidual);
 	ASSERT_EQ(parse(edit("    output: left.yaml", "    model: fisheye\n    output: left.yaml"), &c, &err), 0) << err;
 	EXPECT_EQ(c.cameras[0].pipeline.calibrator.lens, LensKind::Fisheye);
-	EXPECT_DOUBLE_EQ(c.cameras[0].pipeline.detector.maxGridResidual, 0.5);
+	EXPECT_DOUBLE_EQ(c.cameras[0].pipeline.detector.maxGridResidual, DetectorOptions{}.maxGridResidual);
 	ASSERT_EQ(parse(edit("time_budget_ms: 80 }", "time_budget_ms: 80, max_grid_residual: 0.3 }\n    model: equidistant"),
 			&c, &err),
 		  0)
