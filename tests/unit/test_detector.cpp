@@ -464,10 +464,25 @@ TEST(Detector, ASlowFallbackHoldsUpNoFastSearch)
 					   cv::IMREAD_GRAYSCALE);
 	ASSERT_FALSE(partial.empty());
 	const cv::Mat board = loadLeft("left01.jpg");
+	// The budget from this machine's speed: well above what the fast search
+	// takes here (instrumented builds on a busy machine take many times the
+	// ~30 ms of an idle one), well below the adaptive search's 100x that.
+	DetectorOptions fastOnly;
+	fastOnly.adaptiveThreshold = false;
+	fastOnly.fallbackToSB = false;
+	fastOnly.timeBudgetMs = 60000.0;
+	const Detector fast(board9x6(), fastOnly);
+	double fastMs = 0.0;
+	for (int i = 0; i < 3; ++i) { // the first one starts the thread pools
+		const auto t0 = std::chrono::steady_clock::now();
+		EXPECT_EQ(fast.detect(partial).failure, Detection::Failure::NoBoard);
+		fastMs = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+	}
 	DetectorOptions options;
-	options.timeBudgetMs = 400.0;
+	options.timeBudgetMs = std::max(400.0, 8.0 * fastMs);
 	options.fallbackToSB = false;
 	const Detector det(board9x6(), options);
+	std::printf("fast search %.0f ms, budget %.0f ms\n", fastMs, options.timeBudgetMs);
 
 	const Detection first = det.detect(partial);
 	EXPECT_EQ(first.failure, Detection::Failure::Timeout) << detectionFailureName(first.failure);
