@@ -90,7 +90,7 @@ BoardPose jittered(const BoardPose &p, double z, double jitterPx, double f, std:
 Sequence renderSequence(const std::string &dir, const SequenceOptions &o)
 {
 	Sequence seq;
-	seq.camera = trueCamera();
+	seq.camera = o.camera ? *o.camera : trueCamera();
 	seq.pattern = board9x6();
 	const CameraModel &m = seq.camera;
 	const PatternSpec &p = seq.pattern;
@@ -101,24 +101,30 @@ Sequence renderSequence(const std::string &dir, const SequenceOptions &o)
 	ro.blurSigma = o.blurSigma;
 	ro.noiseSigma = o.noiseSigma;
 	ro.motionSteps = 8;
-	const Renderer renderer(m, ro);
+	// A fisheye renders through its lens' rays, which reach beyond 90 degrees.
+	auto rendererOf = [&](const RenderOptions &r) {
+		return m.kind == LensKind::Fisheye ? Renderer(m.lens(), r) : Renderer(m, r);
+	};
+	const Renderer renderer = rendererOf(ro);
 	// Moving frames are smeared anyway; they get fewer samples per pixel.
 	RenderOptions rm = ro;
 	rm.supersample = std::min(o.supersample, o.supersampleMoving);
-	const Renderer movingRenderer(m, rm);
+	const Renderer movingRenderer = rendererOf(rm);
 	std::mt19937 rng(2024);
 
 	// The board's outer squares and white margin must stay in the image for
 	// the detector: keep its corners ~1.8 squares from the edges.
 	auto holdPose = [&](const Hold &h) {
-		const double spacing = m.fx() * p.squareSize / h.z;
-		return poseReaching(m, p, h.sx, h.sy, h.z, h.tiltX, h.tiltY, h.roll, o.edgeMarginSquares * spacing);
+		const double z = h.z * o.depthScale;
+		const double spacing = m.fx() * p.squareSize / z;
+		return poseReaching(m, p, h.sx, h.sy, z, h.tiltX, h.tiltY, h.roll, o.edgeMarginSquares * spacing);
 	};
 	// Partly out of view: a hold pushed over the right and the top edge.
-	const BoardPose partialRight = poseAt(m, p, { 600, 240 }, 0.40, 0, -20);
-	const BoardPose partialTop = poseAt(m, p, { 320, 10 }, 0.40, 25, 0);
+	const double W = m.imageSize.width, H = m.imageSize.height, zPartial = 0.40 * o.depthScale;
+	const BoardPose partialRight = poseAt(m, p, { W * 0.94, H / 2 }, zPartial, 0, -20);
+	const BoardPose partialTop = poseAt(m, p, { W / 2, H * 0.02 }, zPartial, 25, 0);
 	// Out of view altogether.
-	BoardPose away = poseAt(m, p, { 320, 240 }, 0.40, 0, 0);
+	BoardPose away = poseAt(m, p, { W / 2, H / 2 }, zPartial, 0, 0);
 	away.tvec[0] += 3.0;
 
 	struct Segment {

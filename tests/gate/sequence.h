@@ -6,6 +6,7 @@
 // board at all. Rendered with the project's Renderer; the truth of every frame
 // (its corners and how far they moved since the frame before) is kept.
 
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -42,6 +43,10 @@ struct SequenceOptions {
 	// reaches them, in squares (the outer squares and a little white border
 	// must stay in view for the detector).
 	double edgeMarginSquares = 1.4;
+	// The camera (default: trueCamera(), 640x480 with barrel distortion) and
+	// a factor on every hold's depth (a wider lens wants the board nearer).
+	std::optional<CameraModel> camera;
+	double depthScale = 1.0;
 };
 
 struct Sequence {
