@@ -67,27 +67,33 @@ std::optional<cv::Matx33d> estimateHomography(const std::vector<cv::Point2d> &bo
 	if (!spansPlane(board, Tb) || !spansPlane(image, Ti))
 		return std::nullopt;
 
-	// Two rows per correspondence (seed eqs. 16-18) on normalized points.
-	// At least 9 rows so the SVD yields all 9 singular values (4 points give 8
-	// equations; the zero rows change nothing).
-	Eigen::Matrix<double, Eigen::Dynamic, 9> L = Eigen::Matrix<double, Eigen::Dynamic, 9>::Zero(std::max<size_t>(2 * n, 9), 9);
+	// Two rows per correspondence (seed eqs. 16-18) on normalized points,
+	// accumulated into L^T L: its eigenvector of the smallest eigenvalue is the
+	// right singular vector of L of the smallest singular value (as OpenCV's
+	// findHomography solves it), without the SVD of a 2n x 9 matrix, which was
+	// most of a fisheye's start.
+	Eigen::Matrix<double, 9, 9> LtL = Eigen::Matrix<double, 9, 9>::Zero();
 	for (size_t i = 0; i < n; ++i) {
 		const Eigen::Vector3d b = Tb * Eigen::Vector3d(board[i].x, board[i].y, 1.0);
 		const Eigen::Vector3d m = Ti * Eigen::Vector3d(image[i].x, image[i].y, 1.0);
 		const double X = b.x(), Y = b.y(), u = m.x(), v = m.y();
-		L.row(2 * i) << X, Y, 1.0, 0.0, 0.0, 0.0, -u * X, -u * Y, -u;
-		L.row(2 * i + 1) << 0.0, 0.0, 0.0, X, Y, 1.0, -v * X, -v * Y, -v;
+		Eigen::Matrix<double, 9, 1> r1, r2;
+		r1 << X, Y, 1.0, 0.0, 0.0, 0.0, -u * X, -u * Y, -u;
+		r2 << 0.0, 0.0, 0.0, X, Y, 1.0, -v * X, -v * Y, -v;
+		LtL.noalias() += r1 * r1.transpose();
+		LtL.noalias() += r2 * r2.transpose();
 	}
-
-	Eigen::JacobiSVD<Eigen::Matrix<double, Eigen::Dynamic, 9>> svd(L, Eigen::ComputeFullV);
-	const auto &sv = svd.singularValues();
-	if (sv.size() < 9)
+	const Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 9, 9>> eig(LtL);
+	if (eig.info() != Eigen::Success)
 		return std::nullopt;
-	// One null vector only: the second-smallest singular value must stand clear.
-	if (!(sv(7) > 1e-10 * sv(0)))
+	// Ascending eigenvalues (squared singular values of L). One null vector
+	// only: the second smallest must stand clear (a singular value ratio of
+	// 1e-7; L^T L's own rounding is 1e-16 of the largest).
+	const auto &ev = eig.eigenvalues();
+	if (!(ev(1) > 1e-14 * ev(8)))
 		return std::nullopt;
 
-	const Eigen::Matrix<double, 9, 1> h = svd.matrixV().col(8);
+	const Eigen::Matrix<double, 9, 1> h = eig.eigenvectors().col(0);
 	Eigen::Matrix3d Hn;
 	Hn << h(0), h(1), h(2), h(3), h(4), h(5), h(6), h(7), h(8);
 	Eigen::Matrix3d H = Ti.inverse() * Hn * Tb;
