@@ -21,7 +21,8 @@ struct BoardPose {
 // The corners of one view, in board order (k = q*cols + p).
 struct ViewObservation {
 	std::string name;                      // source frame name
-	std::vector<cv::Point2f> imagePoints;  // pattern.cornerCount() entries
+	std::vector<cv::Point2f> imagePoints;  // pattern.cornerCount() entries, or one per id
+	std::vector<int> ids = {};             // board point index of each corner, ascending; empty: all
 };
 
 // What the solver did. Defaults mean "not run yet".

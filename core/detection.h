@@ -18,6 +18,9 @@ struct Detection {
 	bool found = false;
 	Failure failure = Failure::NoBoard;
 	std::vector<cv::Point2f> corners; // board order, k = q*cols + p; empty unless found
+	// The board point index of each corner, ascending (a ChArUco view may hold
+	// any subset of the corners); empty: all of them in board order (a chessboard).
+	std::vector<int> ids;
 	cv::Size imageSize;
 	double sharpness = 0.0;   // mean gradient measure at the corners (see Detector)
 	double cornerSpacing = 0.0; // median distance between neighbouring corners, px

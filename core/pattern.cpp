@@ -213,4 +213,56 @@ std::vector<cv::Point3d> PatternSpec::boardPoints() const
 	return pts;
 }
 
+std::vector<cv::Point3d> PatternSpec::boardPoints(const std::vector<int> &ids) const
+{
+	if (ids.empty())
+		return boardPoints();
+	std::vector<cv::Point3d> pts;
+	pts.reserve(ids.size());
+	for (int k : ids)
+		if (k >= 0 && k < cornerCount())
+			pts.emplace_back(squareSize * (k % cols), squareSize * (k / cols), 0.0);
+	return pts;
+}
+
+bool PatternSpec::validCornerIds(const std::vector<int> &ids, size_t corners, std::string *error) const
+{
+	auto fail = [error](std::string why) {
+		if (error)
+			*error = std::move(why);
+		return false;
+	};
+	if (ids.empty()) {
+		if (corners != static_cast<size_t>(cornerCount()))
+			return fail(std::to_string(corners) + " corners without ids, the pattern has " +
+				    std::to_string(cornerCount()));
+		return true;
+	}
+	if (ids.size() != corners)
+		return fail(std::to_string(corners) + " corners but " + std::to_string(ids.size()) + " ids");
+	for (size_t i = 0; i < ids.size(); ++i) {
+		if (ids[i] < 0 || ids[i] >= cornerCount())
+			return fail("corner id " + std::to_string(ids[i]) + " is not on the board (0.." +
+				    std::to_string(cornerCount() - 1) + ")");
+		if (i > 0 && ids[i] <= ids[i - 1])
+			return fail("corner ids are not ascending and distinct");
+	}
+	return true;
+}
+
+bool PatternSpec::cornersCollinear(const std::vector<int> &ids) const
+{
+	if (ids.empty())
+		return cornerCount() < 3 || cols < 2 || rows < 2;
+	if (ids.size() < 3 || cols <= 0)
+		return true;
+	// Exact: grid coordinates are integers.
+	const long p0 = ids[0] % cols, q0 = ids[0] / cols;
+	const long dp = ids.back() % cols - p0, dq = ids.back() / cols - q0;
+	for (int k : ids)
+		if (dp * (k / cols - q0) - dq * (k % cols - p0) != 0)
+			return false;
+	return true;
+}
+
 } // namespace calibd

@@ -54,6 +54,16 @@ struct PatternSpec {
 
 	// Board coordinates of the corners, C^k = a (p, q, 0), k = q*cols + p.
 	std::vector<cv::Point3d> boardPoints() const;
+	// Board coordinates of the corners with these ids, in their order; every
+	// corner in board order when ids is empty (a whole chessboard view).
+	// Ids outside the board are skipped: check them with validCornerIds first.
+	std::vector<cv::Point3d> boardPoints(const std::vector<int> &ids) const;
+	// Whether ids name `corners` corners of this board, each once, ascending
+	// (empty: all cornerCount() corners in board order). Says why not in *error.
+	bool validCornerIds(const std::vector<int> &ids, size_t corners, std::string *error = nullptr) const;
+	// Whether the corners with these (valid) ids lie on one line of the board
+	// (also fewer than 3 of them): no homography, no pose from them.
+	bool cornersCollinear(const std::vector<int> &ids) const;
 };
 
 } // namespace calibd

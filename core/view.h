@@ -19,12 +19,13 @@ struct View {
 	int64_t acceptedUnixMs = 0;       // wall clock at acceptance
 	cv::Size imageSize;
 	std::vector<cv::Point2f> corners; // board order
+	std::vector<int> ids;             // board point index of each corner; empty: all, in board order
 	std::string reason;               // why it was accepted ("coverage", "gain", "forced", "all")
 	double gain = 0.0;                // information gain at acceptance, where computed
 	bool heldOut = false;             // kept out of the fit for the held-out check
 	int frames = 1;                   // still frames averaged into the corners (see HoldAverager)
 
-	ViewObservation observation() const { return { frameName, corners }; }
+	ViewObservation observation() const { return { frameName, corners, ids }; }
 };
 
 } // namespace calibd
