@@ -25,6 +25,10 @@ using Pose = std::array<double, 6>; // angle-axis (3), t (3)
 using Intrinsics = std::array<double, CameraModel::kIntrinsicCount>;
 using Corner = ReprojectionCost::Corner;
 
+// A view needs this many corners to keep its own pose well determined (and a
+// boards of 4-5 corners are whole views: they keep all of theirs).
+constexpr size_t kMinCornersPerView = 6;
+
 // The corners of one view that take part in the fit.
 struct ViewData {
 	std::string name;
@@ -324,14 +328,19 @@ Failure collectCorners(const PatternSpec &pattern, cv::Size imageSize, const std
 	for (size_t i = 0; i < views.size(); ++i) {
 		const ViewObservation &v = views[i];
 		const std::string label = "view " + std::to_string(i) + (v.name.empty() ? "" : " (" + v.name + ")");
-		if (static_cast<int>(v.imagePoints.size()) != pattern.cornerCount())
+		std::string idsError;
+		if (!pattern.validCornerIds(v.ids, v.imagePoints.size(), &idsError))
+			return failure(Code::BadInput, label + ": " + idsError);
+		const size_t minCorners = std::min<size_t>(kMinCornersPerView, pattern.cornerCount());
+		if (v.imagePoints.size() < minCorners)
 			return failure(Code::BadInput, label + " has " + std::to_string(v.imagePoints.size()) +
-							       " corners, the pattern " + std::to_string(pattern.cornerCount()));
+							       " corners, a view needs at least " + std::to_string(minCorners));
 		ViewData &d = (*out)[i];
 		d.name = v.name;
 		d.index = static_cast<int>(i);
-		for (int k = 0; k < pattern.cornerCount(); ++k) {
-			const cv::Point2f &p = v.imagePoints[k];
+		for (size_t c = 0; c < v.imagePoints.size(); ++c) {
+			const int k = v.ids.empty() ? static_cast<int>(c) : v.ids[c];
+			const cv::Point2f &p = v.imagePoints[c];
 			if (!std::isfinite(p.x) || !std::isfinite(p.y))
 				return failure(Code::BadInput, label + " has a non-finite corner");
 			if (p.x < -w || p.x > 2.0 * w || p.y < -h || p.y > 2.0 * h)
@@ -341,6 +350,20 @@ Failure collectCorners(const PatternSpec &pattern, cv::Size imageSize, const std
 		}
 	}
 	return std::nullopt;
+}
+
+// Partial views: the corners of all views together (2 residuals each, 6 pose
+// parameters per view) must be more than the lens' intrinsics.
+Failure checkResidualCount(const CalibratorOptions &o, const std::vector<ViewData> &views)
+{
+	long residuals = 0;
+	for (const ViewData &v : views)
+		residuals += 2 * static_cast<long>(v.corners.size()) - 6;
+	if (residuals > freeCount(o))
+		return std::nullopt;
+	return failure(Code::TooFewViews, "the views' " + std::to_string(residuals) +
+						  " residuals beyond their poses do not determine the " +
+						  std::to_string(freeCount(o)) + " free intrinsics; more views are needed");
 }
 
 // Starts from a previous result of this camera and pattern: its intrinsics,
@@ -460,16 +483,16 @@ Failure startEquidistant(const CalibratorOptions &o, cv::Size imageSize, const s
 }
 
 // Zhang's closed form from the views' homographies, each pose from its own.
-Failure startFromClosedForm(const CalibratorOptions &o, const PatternSpec &pattern, cv::Size imageSize, Fit *fit)
+Failure startFromClosedForm(const CalibratorOptions &o, cv::Size imageSize, Fit *fit)
 {
 	std::vector<cv::Matx33d> Hs;
-	std::vector<cv::Point2d> board;
-	for (const auto &p : pattern.boardPoints())
-		board.emplace_back(p.x, p.y);
 	for (const ViewData &v : fit->views) {
-		std::vector<cv::Point2d> img;
-		for (const Corner &c : v.corners)
+		// Each view's own corners: a partial view gives its homography from its subset.
+		std::vector<cv::Point2d> board, img;
+		for (const Corner &c : v.corners) {
+			board.emplace_back(c.X, c.Y);
 			img.emplace_back(c.u, c.v);
+		}
 		auto H = estimateHomography(board, img);
 		if (!H)
 			return failure(Code::Degenerate, "degenerate: view " + std::to_string(v.index) + " (" + v.name +
@@ -576,9 +599,6 @@ Failure residualsOf(const std::vector<std::unique_ptr<ceres::CostFunction>> &cos
 	out->sigma = 1.4826 * median(std::move(absolute));
 	return std::nullopt;
 }
-
-// A view needs this many corners to keep its own pose well determined.
-constexpr size_t kMinCornersPerView = 6;
 
 // What to leave out of the fit: the corners of `all` beyond `threshold`, and
 // whole views whose median corner is beyond it or that keep too few corners.
@@ -711,14 +731,14 @@ Failure fillStatistics(const Fit &fit, Calibration *calib, double *sumSq, bool *
 
 // What the outlier pass left out, in the result's terms.
 void reportOutliers(const Fit &fit, const Dropped &dropped, const std::vector<ViewObservation> &views,
-		    int cornerCount, Calibration *calib)
+		    Calibration *calib)
 {
 	calib->outlierThresholdPx = dropped.thresholdPx;
 	calib->outliersDropped = 0;
 	for (size_t i = 0; i < views.size(); ++i) {
 		if (dropped.whole[i]) {
 			calib->droppedViews.push_back(views[i].name);
-			calib->outliersDropped += cornerCount;
+			calib->outliersDropped += static_cast<int>(views[i].imagePoints.size());
 		} else {
 			calib->outliersDropped += static_cast<int>(dropped.corners[i].size());
 		}
@@ -846,12 +866,14 @@ std::optional<Calibration> Calibrator::calibrate(const PatternSpec &pattern, cv:
 		return failWith(error, *f);
 	if (auto f = collectCorners(pattern, imageSize, views, &fit.views))
 		return failWith(error, *f);
+	if (auto f = checkResidualCount(options_, fit.views))
+		return failWith(error, *f);
 	if (cancel && cancel->load())
 		return failWith(error, failure(Code::Cancelled, "cancelled before the solve"));
 
 	fit.warm = warmStart && startFromPrevious(*warmStart, options_, pattern, imageSize, &fit);
 	if (!fit.warm) {
-		if (auto f = startFromClosedForm(options_, pattern, imageSize, &fit))
+		if (auto f = startFromClosedForm(options_, imageSize, &fit))
 			return failWith(error, *f);
 		if (auto f = refineStart(options_, cancel, &fit))
 			return failWith(error, *f);
@@ -872,7 +894,7 @@ std::optional<Calibration> Calibrator::calibrate(const PatternSpec &pattern, cv:
 	bool posesOk = true;
 	if (auto f = fillStatistics(fit, &calib, &sumSq, &posesOk))
 		return failWith(error, *f);
-	reportOutliers(fit, dropped, views, pattern.cornerCount(), &calib);
+	reportOutliers(fit, dropped, views, &calib);
 	const std::string covarianceError = fillCovariance(options_, fit, sumSq, &calib);
 	fillSummary(fit, unusableReason(calib, posesOk, covarianceError), &calib);
 	calib.summary.timeMs =

@@ -57,11 +57,13 @@ bool refinePose(const CameraModel &model, const std::vector<cv::Point3d> &board,
 
 double heldOutRms(const CameraModel &model, const PatternSpec &pattern, const std::vector<ViewObservation> &views)
 {
-	const std::vector<cv::Point3d> board = pattern.boardPoints();
 	double sum = 0.0;
 	long n = 0;
 	std::vector<cv::Point2d> px;
 	for (const auto &v : views) {
+		if (!pattern.validCornerIds(v.ids, v.imagePoints.size()))
+			continue;
+		const std::vector<cv::Point3d> board = pattern.boardPoints(v.ids);
 		auto pose = estimatePose(model, board, v.imagePoints);
 		// Least-squares pose under this model (IPPE only starts it).
 		BoardPose refined;

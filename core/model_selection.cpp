@@ -99,14 +99,17 @@ ModelSelection selectLensModel(const CalibratorOptions &base, const PatternSpec 
 		return s;
 	}
 	std::vector<ViewObservation> halves[2];
-	for (size_t i = 0; i < views.size(); ++i)
+	double corners = 0.0; // partial views hold fewer than the pattern's
+	for (size_t i = 0; i < views.size(); ++i) {
 		halves[i % 2].push_back(views[i]);
+		corners += static_cast<double>(views[i].imagePoints.size());
+	}
 	for (LensKind kind : options.candidates) {
 		if (cancel && cancel->load())
 			break;
 		s.candidates.push_back(tryCandidate(base, kind, pattern, imageSize, halves, cancel));
 	}
-	choose(options, 2.0 * static_cast<double>(views.size()) * pattern.cornerCount(), &s);
+	choose(options, 2.0 * corners, &s);
 	return s;
 }
 
