@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdint>
+#include <limits>
 #include <condition_variable>
 #include <mutex>
 #include <thread>
@@ -16,6 +17,9 @@
 namespace calibd {
 
 namespace {
+
+// A ChArUco view needs this many corners for the solver (its pose and more).
+constexpr int kMinCharucoCorners = 6;
 
 using Clock = std::chrono::steady_clock;
 
@@ -434,6 +438,11 @@ Detector::Detector(const PatternSpec &pattern, DetectorOptions options)
 	: pattern_(pattern), options_(options), worker_(std::make_unique<SearchWorker>()),
 	  fallbackWorker_(std::make_unique<SearchWorker>())
 {
+	if (pattern.isCharuco()) {
+		CharucoOptions co;
+		co.minCorners = kMinCharucoCorners;
+		charuco_ = std::make_shared<const CharucoDetector>(pattern, co);
+	}
 }
 
 Detector::Detector(Detector &&) noexcept = default;
@@ -521,16 +530,44 @@ Detection Detector::detect(const cv::Mat &input) const
 	}
 	d.failure = f;
 	d.found = f == Detection::Failure::None;
-	if (!d.found)
+	if (!d.found) {
 		d.corners.clear();
+		d.ids.clear();
+	}
 	d.timeMs = msSince(search.start);
 	return d;
+}
+
+// A ChArUco view: its corners and ids (ascending), their spacing and sharpness.
+Detection::Failure Detector::detectCharuco(const cv::Mat &grey, Detection *d) const
+{
+	CharucoDetection c = charuco_->detect(grey);
+	if (!c.ok())
+		return Detection::Failure::NoBoard;
+	std::vector<double> nearest;
+	for (size_t i = 0; i < c.corners.size(); ++i) {
+		double best = std::numeric_limits<double>::infinity();
+		for (size_t j = 0; j < c.corners.size(); ++j)
+			if (j != i)
+				best = std::min(best, static_cast<double>(cv::norm(c.corners[i] - c.corners[j])));
+		nearest.push_back(best);
+	}
+	std::nth_element(nearest.begin(), nearest.begin() + nearest.size() / 2, nearest.end());
+	d->cornerSpacing = nearest[nearest.size() / 2];
+	const int half = std::clamp(static_cast<int>(options_.halfWindowFraction * d->cornerSpacing),
+				    options_.minHalfWindow, options_.maxHalfWindow);
+	d->sharpness = cornerSharpness(grey, c.corners, std::vector<int>(c.corners.size(), half));
+	d->corners = std::move(c.corners);
+	d->ids = std::move(c.ids);
+	return Detection::Failure::None;
 }
 
 Detection::Failure Detector::detectInto(const cv::Mat &input, const Search &search, Detection *d) const
 {
 	const int cols = pattern_.cols, rows = pattern_.rows;
 	cv::Mat grey;
+	if (charuco_)
+		return toGrey(input, &grey) ? detectCharuco(grey, d) : Detection::Failure::NoBoard;
 	if (cols < 3 || rows < 3 || !worker_ || !fallbackWorker_ || !options_.isValid(nullptr) || !toGrey(input, &grey))
 		return Detection::Failure::NoBoard;
 

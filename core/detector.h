@@ -5,6 +5,7 @@
 
 #include <opencv2/core/mat.hpp>
 
+#include "charuco.h"
 #include "corner_refine.h"
 #include "detection.h"
 #include "frame.h"
@@ -75,7 +76,13 @@ struct DetectorOptions {
 	bool isValid(std::string *error) const;
 };
 
-// Finds a chessboard in 8-bit grey images.
+// Finds a chessboard, or a ChArUco board, in 8-bit grey images.
+//
+// ChArUco (pattern.isCharuco()): CharucoDetector finds the markers and the
+// corners it can (any subset of the board, Detection::ids); a view with fewer
+// than 6 corners or collinear ones is NoBoard. The gate decides whether a
+// partial view holds enough (GateOptions::minCharucoCorners). The rest of this
+// comment is the chessboard's search.
 //
 // Search: the frame is downscaled to maxSearchWidth. The fast stage runs
 // checkChessboard on the image stretched to the full grey range (a frame
@@ -162,11 +169,13 @@ private:
 	Detection::Failure refine(const cv::Mat &grey, std::vector<cv::Point2f> *corners,
 				  std::vector<int> *halfWindows) const;
 	CornerRefineOptions refineOptions() const;
+	Detection::Failure detectCharuco(const cv::Mat &grey, Detection *d) const;
 
 	PatternSpec pattern_;
 	DetectorOptions options_;
 	std::unique_ptr<SearchWorker> worker_;         // the fast stage
 	std::unique_ptr<SearchWorker> fallbackWorker_; // adaptive thresholds, SB
+	std::shared_ptr<const CharucoDetector> charuco_; // ChArUco patterns only
 };
 
 } // namespace calibd
