@@ -1,15 +1,20 @@
 #include <chrono>
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
+#include <random>
 
 #include <gtest/gtest.h>
+#include <opencv2/calib3d.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include "calibrator.h"
 #include "detector.h"
+#include "homography.h"
 #include "renderer.h"
+#include "zhang.h"
 
 using namespace calibd;
 
@@ -116,18 +121,91 @@ Errors compare(const CameraModel &truth, const CameraModel &est, const std::vect
 	return e;
 }
 
-void expectAccurate(const Errors &e)
+// maxAlignedPx: partial views reach the image corners, where the lens bends
+// most, and hold the model there less tightly than whole boards.
+void expectAccurate(const Errors &e, double maxAlignedPx = 0.1, double maxRayPx = 0.6)
 {
 	EXPECT_LT(e.fxRel, 1e-3);
 	EXPECT_LT(e.fyRel, 1e-3);
 	EXPECT_LT(e.cx, 0.5);
 	EXPECT_LT(e.cy, 0.5);
 	// As compared directly the principal point error shows through (< 0.5 px above).
-	EXPECT_LT(e.maxRayPx, 0.6);
-	EXPECT_LT(e.maxAlignedPx, 0.1);
+	EXPECT_LT(e.maxRayPx, maxRayPx);
+	EXPECT_LT(e.maxAlignedPx, maxAlignedPx);
 	std::printf("fx %.2e  fy %.2e (relative)  cx %.3f px  cy %.3f px  ray error median %.3f max %.3f px; "
 		    "after rotation fit median %.3f max %.3f px\n",
 		    e.fxRel, e.fyRel, e.cx, e.cy, e.medianRayPx, e.maxRayPx, e.medianAlignedPx, e.maxAlignedPx);
+}
+
+// A ChArUco board of 11x8 corners, 0.44 x 0.32 m of squares.
+PatternSpec charucoBoard()
+{
+	std::string why;
+	auto p = PatternSpec::parse("charuco:12x9:0.04:0.03:DICT_5X5_100", &why);
+	EXPECT_TRUE(p) << why;
+	return p.value_or(PatternSpec{});
+}
+
+// The board's centre at camera point (x, y, z) (metres), tilted about the
+// camera's x then y axes and rolled, degrees.
+BoardPose boardCentredAt(const PatternSpec &p, double x, double y, double z, double rxDeg, double ryDeg, double rzDeg)
+{
+	const double d = CV_PI / 180.0;
+	cv::Matx33d Rx, Ry, Rz;
+	cv::Rodrigues(cv::Vec3d(rxDeg * d, 0, 0), Rx);
+	cv::Rodrigues(cv::Vec3d(0, ryDeg * d, 0), Ry);
+	cv::Rodrigues(cv::Vec3d(0, 0, rzDeg * d), Rz);
+	const cv::Matx33d R = Rz * Ry * Rx;
+	const cv::Vec3d centre(0.5 * (p.cols - 1) * p.squareSize, 0.5 * (p.rows - 1) * p.squareSize, 0.0);
+	BoardPose pose;
+	cv::Rodrigues(R, pose.rvec);
+	pose.tvec = cv::Vec3d(x, y, z) - R * centre;
+	return pose;
+}
+
+// Boards over the whole image, most of them across its edges and corners
+// (a third to two thirds of the board out of view), tilted different ways.
+std::vector<BoardPose> partialPoses(const PatternSpec &p)
+{
+	const double xs[] = { -0.36, 0.0, 0.36 }, ys[] = { -0.21, 0.0, 0.21 };
+	std::vector<BoardPose> poses;
+	int i = 0;
+	for (double y : ys)
+		for (double x : xs) {
+			const double tilt = 30.0 * ((i % 3) - 1), turn = 25.0 * (((i / 3) % 3) - 1);
+			poses.push_back(boardCentredAt(p, x, y, 0.55, tilt + 5.0, turn - 5.0, 8.0 * (i % 2)));
+			poses.push_back(boardCentredAt(p, 0.8 * x, 0.8 * y, 0.7, -tilt + 10.0, -turn + 15.0, -6.0));
+			poses.push_back(boardCentredAt(p, 0.6 * x, 0.6 * y, 0.42, turn - 20.0, tilt + 25.0, 12.0));
+			++i;
+		}
+	return poses;
+}
+
+// The corners of `pose` inside the image (by 4 px), with their ids, and noise
+// (none at noisePx 0). A corner far outside the image can fold back into it
+// through the distortion polynomial; only those whose pixel undistorts to
+// their own ray are seen (what a camera images).
+ViewObservation partialView(const CameraModel &cam, const PatternSpec &p, const BoardPose &pose, double noisePx,
+			    std::mt19937 *rng)
+{
+	std::normal_distribution<double> n(0.0, 1.0);
+	ViewObservation v;
+	const std::vector<cv::Point2f> all = projectBoard(cam, p, pose);
+	const std::vector<cv::Point3d> board = p.boardPoints();
+	cv::Matx33d R;
+	cv::Rodrigues(pose.rvec, R);
+	for (size_t k = 0; k < all.size(); ++k) {
+		const cv::Point2f c = all[k];
+		const cv::Vec3d X = R * cv::Vec3d(board[k].x, board[k].y, 0.0) + pose.tvec;
+		cv::Point2d xy;
+		const bool imaged = cam.undistort(c, &xy) && std::hypot(xy.x - X[0] / X[2], xy.y - X[1] / X[2]) < 1e-4;
+		if (imaged && c.x >= 4 && c.y >= 4 && c.x <= cam.imageSize.width - 5 && c.y <= cam.imageSize.height - 5) {
+			const double dx = noisePx > 0.0 ? noisePx * n(*rng) : 0.0, dy = noisePx > 0.0 ? noisePx * n(*rng) : 0.0;
+			v.imagePoints.emplace_back(static_cast<float>(c.x + dx), static_cast<float>(c.y + dy));
+			v.ids.push_back(static_cast<int>(k));
+		}
+	}
+	return v;
 }
 
 } // namespace
@@ -274,4 +352,146 @@ TEST(Renderer, MotionBlurSmearsEdges)
 	EXPECT_LT(gradientEnergy(blurred.image), 0.7 * gradientEnergy(sharp.image));
 	// The true corners of a moving board are those of the mid-exposure pose.
 	EXPECT_NEAR(cv::norm(blurred.pose.tvec - (poses[0].tvec + end.tvec) * 0.5), 0.0, 1e-12);
+}
+
+// Homographies from each partial view's own corners (board points by id) give
+// Zhang's K of the pinhole camera; the whole board's points would not.
+TEST(CharucoPartialViews, ZhangFromPartialViewsMatchesTheTruth)
+{
+	const PatternSpec p = charucoBoard();
+	const CameraModel pinhole = CameraModel::fromOpenCv(trueCamera().cameraMatrix(), { 0, 0, 0, 0, 0 }, { 1280, 720 });
+	std::mt19937 rng(3);
+	std::vector<cv::Matx33d> Hs, wrong;
+	int partial = 0;
+	for (const BoardPose &pose : partialPoses(p)) {
+		const ViewObservation v = partialView(pinhole, p, pose, 0.0, &rng);
+		if (v.ids.size() < 6 || p.cornersCollinear(v.ids))
+			continue;
+		partial += static_cast<int>(v.ids.size()) < p.cornerCount() ? 1 : 0;
+		std::vector<cv::Point2d> board, whole, img;
+		for (const cv::Point3d &b : p.boardPoints(v.ids))
+			board.emplace_back(b.x, b.y);
+		for (size_t k = 0; k < v.ids.size(); ++k)
+			whole.emplace_back(p.boardPoints()[k].x, p.boardPoints()[k].y);
+		for (const cv::Point2f &c : v.imagePoints)
+			img.emplace_back(c.x, c.y);
+		const auto H = estimateHomography(board, img);
+		ASSERT_TRUE(H);
+		Hs.push_back(*H);
+		if (const auto W = estimateHomography(whole, img))
+			wrong.push_back(*W);
+	}
+	ASSERT_GE(partial, 10);
+	std::string why;
+	const auto K = zhangIntrinsics(Hs, true, &why);
+	ASSERT_TRUE(K) << why;
+	const cv::Matx33d T = pinhole.cameraMatrix();
+	printf("Zhang from %zu views (%d partial): fx %.3f fy %.3f cx %.3f cy %.3f\n", Hs.size(), partial, (*K)(0, 0),
+	       (*K)(1, 1), (*K)(0, 2), (*K)(1, 2));
+	EXPECT_NEAR((*K)(0, 0), T(0, 0), 1e-3 * T(0, 0));
+	EXPECT_NEAR((*K)(1, 1), T(1, 1), 1e-3 * T(1, 1));
+	EXPECT_NEAR((*K)(0, 2), T(0, 2), 0.5);
+	EXPECT_NEAR((*K)(1, 2), T(1, 2), 0.5);
+	// Board points taken in board order instead of by id: no such camera.
+	const auto bad = zhangIntrinsics(wrong, true, &why);
+	EXPECT_TRUE(!bad || std::abs((*bad)(0, 0) - T(0, 0)) > 0.01 * T(0, 0));
+}
+
+// Partial views' true corners with noise: the solver recovers the camera.
+TEST(CharucoPartialViews, CalibratorRecoversTheTruthFromPartialCorners)
+{
+	const PatternSpec p = charucoBoard();
+	const CameraModel cam = trueCamera();
+	std::mt19937 rng(5);
+	std::vector<ViewObservation> views;
+	std::vector<std::vector<cv::Point2f>> seen;
+	for (const BoardPose &pose : partialPoses(p)) {
+		// 0.03 px per axis, as TrueCornersWithNoise above.
+		ViewObservation v = partialView(cam, p, pose, 0.03, &rng);
+		if (v.ids.size() < 12 || p.cornersCollinear(v.ids))
+			continue;
+		v.name = "view" + std::to_string(views.size());
+		seen.push_back(partialView(cam, p, pose, 0.0, &rng).imagePoints);
+		views.push_back(std::move(v));
+	}
+	ASSERT_GE(views.size(), 12u);
+	CalibrationError err;
+	const auto calib = Calibrator().calibrate(p, cam.imageSize, views, &err);
+	ASSERT_TRUE(calib) << err.message;
+	EXPECT_TRUE(calib->summary.usable) << calib->summary.brief();
+	printf("%zu partial views: rms %.4f px; stddev fx %.3f cx %.3f cy %.3f k1 %.2e k3 %.2e\n", views.size(), calib->rms,
+	       calib->stddev[CameraModel::Fx], calib->stddev[CameraModel::Cx], calib->stddev[CameraModel::Cy],
+	       calib->stddev[CameraModel::K1], calib->stddev[CameraModel::K3]);
+	EXPECT_LT(calib->rms, 0.06);
+	EXPECT_EQ(calib->outliersDropped, 0);
+	expectAccurate(compare(cam, calib->model, seen));
+
+	// Bad ids are a clear error, not a crash.
+	auto bad = views;
+	std::swap(bad[2].ids[0], bad[2].ids[1]);
+	EXPECT_FALSE(Calibrator().calibrate(p, cam.imageSize, bad, &err));
+	EXPECT_EQ(err.code, CalibrationError::Code::BadInput);
+	EXPECT_NE(err.message.find("ascending"), std::string::npos) << err.message;
+	bad = views;
+	bad[1].ids.back() = p.cornerCount();
+	EXPECT_FALSE(Calibrator().calibrate(p, cam.imageSize, bad, &err));
+	EXPECT_NE(err.message.find("not on the board"), std::string::npos) << err.message;
+}
+
+// Rendered boards across the image's edges and corners, found by calibd's
+// ChArUco detector: every corner within 0.1 px of the truth, and the
+// calibration from the partial views is the true camera.
+TEST(CharucoPartialViews, RenderedPartialBoardsThroughTheDetector)
+{
+	const PatternSpec p = charucoBoard();
+	const CameraModel cam = trueCamera();
+	RenderOptions ro;
+	ro.supersample = 4;
+	ro.blurSigma = 0.5;
+	ro.noiseSigma = 0.5;
+	const Renderer renderer(cam, ro);
+	const BoardImage texture = drawBoard(p, 160);
+	DetectorOptions dopt;
+	dopt.timeBudgetMs = 5000.0;
+	const Detector detector(p, dopt);
+
+	std::vector<ViewObservation> views;
+	std::vector<std::vector<cv::Point2f>> seen;
+	int partial = 0, n = 0, off = 0;
+	std::vector<double> errors;
+	const std::vector<BoardPose> poses = partialPoses(p);
+	for (size_t i = 0; i < poses.size(); ++i) {
+		const RenderedView rv = renderer.renderTexture(texture, p, poses[i], 11 + i);
+		const Detection d = detector.detect(rv.image);
+		if (!d.found)
+			continue;
+		ASSERT_EQ(d.ids.size(), d.corners.size());
+		for (size_t k = 0; k < d.ids.size(); ++k) {
+			errors.push_back(cv::norm(d.corners[k] - rv.corners[d.ids[k]]));
+			off += errors.back() > 0.1 ? 1 : 0;
+			++n;
+		}
+		partial += static_cast<int>(d.ids.size()) < p.cornerCount() ? 1 : 0;
+		views.push_back({ "render" + std::to_string(i), d.corners, d.ids });
+		seen.push_back(d.corners);
+	}
+	ASSERT_GT(n, 0);
+	std::sort(errors.begin(), errors.end());
+	printf("%zu of %zu rendered boards found (%d partial), %d corners: error median %.3f px, %d beyond 0.1 px, "
+	       "worst %.3f px\n",
+	       views.size(), poses.size(), partial, n, errors[errors.size() / 2], off, errors.back());
+	ASSERT_GE(views.size(), 20u);
+	EXPECT_GE(partial, 15);
+	EXPECT_LT(errors[errors.size() / 2], 0.05);
+	// Some corners of steep boards at the image border land off their saddle;
+	// the solver's outlier pass leaves them out.
+	EXPECT_LT(off, n / 10);
+
+	CalibrationError err;
+	const auto calib = Calibrator().calibrate(p, cam.imageSize, views, &err);
+	ASSERT_TRUE(calib) << err.message;
+	EXPECT_TRUE(calib->summary.usable) << calib->summary.brief();
+	printf("calibration: rms %.4f px, %d corners dropped as outliers\n", calib->rms, calib->outliersDropped);
+	EXPECT_LE(calib->outliersDropped, off);
+	expectAccurate(compare(cam, calib->model, seen), 0.2);
 }
