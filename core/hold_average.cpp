@@ -4,9 +4,10 @@
 
 namespace calibd {
 
-void HoldAverager::begin(uint64_t viewId, const std::vector<cv::Point2f> &corners)
+void HoldAverager::begin(uint64_t viewId, const std::vector<cv::Point2f> &corners, const std::vector<int> &ids)
 {
 	viewId_ = viewId;
+	ids_ = ids;
 	count_ = 1;
 	sum_.assign(corners.begin(), corners.end());
 	active_ = options_.maxFrames > 1 && !corners.empty();
@@ -16,7 +17,7 @@ bool HoldAverager::offer(const Detection &det)
 {
 	if (!active_)
 		return false;
-	if (complete() || !det.found || det.corners.size() != sum_.size()) {
+	if (complete() || !det.found || det.corners.size() != sum_.size() || det.ids != ids_) {
 		active_ = false;
 		return false;
 	}

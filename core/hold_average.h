@@ -27,8 +27,9 @@ class HoldAverager {
 public:
 	explicit HoldAverager(HoldAverageOptions options = {}) : options_(options) {}
 
-	// Starts averaging on the view just accepted from a video stream.
-	void begin(uint64_t viewId, const std::vector<cv::Point2f> &corners);
+	// Starts averaging on the view just accepted from a video stream; `ids` as
+	// in Detection::ids. Only frames with the same corners (ids) are merged.
+	void begin(uint64_t viewId, const std::vector<cv::Point2f> &corners, const std::vector<int> &ids = {});
 	// Offers the next frame's detection. True when it was merged into the
 	// average (mean() changed); false ends the hold.
 	bool offer(const Detection &det);
@@ -54,6 +55,7 @@ private:
 	uint64_t viewId_ = 0;
 	int count_ = 0;
 	std::vector<cv::Point2d> sum_;
+	std::vector<int> ids_;
 };
 
 } // namespace calibd

@@ -72,6 +72,8 @@ bool GateOptions::isValid(std::string *error) const
 		return fail("deviation of an averaged frame must be in (0, 10] px");
 	if (minNewCells < 1)
 		return fail("new cells for coverage novelty must be >= 1");
+	if (minCharucoCorners < 6 || minCharucoCorners > 10000)
+		return fail("minimum ChArUco corners of a view must be between 6 and 10000");
 	if (!std::isfinite(tiltBinDeg) || tiltBinDeg < 1.0 || tiltBinDeg > 90.0)
 		return fail("tilt bin must be between 1 and 90 degrees");
 	if (!std::isfinite(sizeBin) || sizeBin <= 0.0 || sizeBin > 1.0)
@@ -93,6 +95,31 @@ CameraModel nominalModel(cv::Size imageSize)
 PoseGate::PoseGate(const PatternSpec &pattern, GateOptions options)
 	: pattern_(pattern), options_(options), board_(pattern.boardPoints())
 {
+}
+
+const std::vector<cv::Point3d> &PoseGate::boardFor(const std::vector<int> &ids, std::vector<cv::Point3d> *subset) const
+{
+	if (ids.empty())
+		return board_;
+	*subset = pattern_.boardPoints(ids);
+	return *subset;
+}
+
+std::string PoseGate::partialReason(const Detection &det) const
+{
+	std::string why;
+	if (!pattern_.validCornerIds(det.ids, det.corners.size(), &why))
+		return why;
+	if (det.ids.empty() || static_cast<int>(det.ids.size()) == pattern_.cornerCount())
+		return {};
+	if (!pattern_.isCharuco())
+		return fmt("corners", det.corners.size());
+	const int needed = std::min(options_.minCharucoCorners, pattern_.cornerCount());
+	if (static_cast<int>(det.ids.size()) < needed)
+		return std::to_string(det.ids.size()) + " corners, a partial view needs " + std::to_string(needed);
+	if (pattern_.cornersCollinear(det.ids))
+		return "the corners lie on one line of the board";
+	return {};
 }
 
 GateDecision PoseGate::decide(GateReason code, double gain, std::string detail) const
@@ -127,8 +154,8 @@ GateDecision PoseGate::evaluate(const Detection &det, const Detection *previous,
 {
 	if (!det.found)
 		return decide(gateReasonForFailure(det.failure), 0.0, "");
-	if (static_cast<int>(det.corners.size()) != pattern_.cornerCount())
-		return decide(GateReason::Partial, 0.0, fmt("corners", det.corners.size()));
+	if (std::string why = partialReason(det); !why.empty())
+		return decide(GateReason::Partial, 0.0, why);
 	const QualityOptions &q = options_.quality;
 	if (!cornersInsideImage(det.corners, det.imageSize, options_.mode == GateOptions::Mode::None ? 0.0 : q.borderPx))
 		return decide(GateReason::Partial, 0.0, "corners outside the image");
@@ -157,7 +184,7 @@ GateDecision PoseGate::evaluate(const Detection &det, const Detection *previous,
 	if (force)
 		return decide(GateReason::Forced, 0.0, "");
 
-	const int dup = findDuplicate(det.corners, kept, q.duplicatePx);
+	const int dup = findDuplicate(det.corners, det.ids, kept, q.duplicatePx);
 	if (dup >= 0)
 		return decide(GateReason::Duplicate, 0.0, "view " + std::to_string(kept[dup].id));
 
@@ -234,11 +261,13 @@ std::optional<GateDecision> PoseGate::information(const Detection &det, const st
 	const std::shared_ptr<const Baseline> b = baseline(current, kept);
 	if (!b->valid)
 		return std::nullopt;
-	const auto pose = estimatePose(current.model, board_, det.corners);
+	std::vector<cv::Point3d> subset;
+	const std::vector<cv::Point3d> &board = boardFor(det.ids, &subset);
+	const auto pose = estimatePose(current.model, board, det.corners);
 	if (!pose)
 		return std::nullopt;
 	IntrinsicMatrix infoView, covNext;
-	if (!viewInformation(current.model, *pose, board_, &infoView) ||
+	if (!viewInformation(current.model, *pose, board, &infoView) ||
 	    !covarianceFromInformation(b->info + infoView / pixelNoiseVariance(current), b->mask, &covNext))
 		return std::nullopt;
 	double worstNext, meanNext;
@@ -310,17 +339,18 @@ GateDecision PoseGate::novelty(const Detection &det, const std::vector<View> &ke
 
 	std::set<std::pair<int, int>> tilts;
 	std::set<int> sizes;
+	std::vector<cv::Point3d> subset;
 	for (const auto &v : kept) {
-		if (v.imageSize != det.imageSize)
+		if (v.imageSize != det.imageSize || !pattern_.validCornerIds(v.ids, v.corners.size()))
 			continue;
 		cov.add(v.corners);
-		if (auto p = estimatePose(nominal, board_, v.corners))
+		if (auto p = estimatePose(nominal, boardFor(v.ids, &subset), v.corners))
 			tilts.insert(tiltBin(*p));
 		sizes.insert(sizeBin(v.corners));
 	}
 
 	const int cells = cov.newCells(det.corners);
-	const auto pose = estimatePose(nominal, board_, det.corners);
+	const auto pose = estimatePose(nominal, boardFor(det.ids, &subset), det.corners);
 	const bool newTilt = pose && !tilts.count(tiltBin(*pose));
 	const int size = sizeBin(det.corners);
 	const bool newSize = size >= 0 && !sizes.count(size);

@@ -28,6 +28,11 @@ struct GateOptions {
 	// Stillness, sharpness, duplicate and border checks (Information mode).
 	QualityOptions quality;
 
+	// ChArUco: the fewest corners a partial view must hold, not all on one
+	// line of the board (fewer, or collinear ones, are refused as Partial).
+	// Clipped to the board's corner count; at least 6.
+	int minCharucoCorners = 12;
+
 	// Which scalar the gain is the relative drop of: the worst or the mean
 	// 1-sigma projection uncertainty over the gate's image grid, or Either,
 	// the larger of the two drops (a view that helps the bulk of the image
@@ -175,6 +180,11 @@ private:
 	PatternSpec pattern_;
 	GateOptions options_;
 	std::vector<cv::Point3d> board_;
+	// The board points of a view's corners: board_ for a whole view, else
+	// the subset, stored in *subset.
+	const std::vector<cv::Point3d> &boardFor(const std::vector<int> &ids, std::vector<cv::Point3d> *subset) const;
+	// Why a detection's corners cannot make a view (empty: they can).
+	std::string partialReason(const Detection &det) const;
 
 	mutable std::mutex cacheMutex_;
 	mutable std::shared_ptr<const Baseline> baseline_;

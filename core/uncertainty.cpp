@@ -417,15 +417,22 @@ bool currentInformation(const Calibration &calib, const PatternSpec &pattern, co
 			const IntrinsicMask &mask, IntrinsicMatrix *info)
 {
 	const double noise = pixelNoiseVariance(calib);
-	const std::vector<cv::Point3d> board = pattern.boardPoints();
+	// A kept view's own board points (a partial view's subset); the whole board
+	// for a view not kept.
+	auto boardOf = [&](const std::string &name) {
+		for (const auto &view : kept)
+			if (view.frameName == name && pattern.validCornerIds(view.ids, view.corners.size()))
+				return pattern.boardPoints(view.ids);
+		return pattern.boardPoints();
+	};
 	IntrinsicMatrix cov;
 	bool have = calibrationCovariance(calib, &cov) && informationFromCovariance(cov, mask, info);
 	if (!have && calib.poses.size() == calib.viewNames.size() && !calib.poses.empty()) {
 		info->setZero();
 		int used = 0;
 		IntrinsicMatrix v;
-		for (const auto &pose : calib.poses) {
-			if (viewInformation(calib.model, pose, board, &v)) {
+		for (size_t i = 0; i < calib.poses.size(); ++i) {
+			if (viewInformation(calib.model, calib.poses[i], boardOf(calib.viewNames[i]), &v)) {
 				*info += v / noise;
 				used++;
 			}
@@ -444,6 +451,9 @@ bool currentInformation(const Calibration &calib, const PatternSpec &pattern, co
 		// pass dropped bring no information.
 		if (listed(calib.viewNames, view.frameName) || listed(calib.droppedViews, view.frameName))
 			continue;
+		if (!pattern.validCornerIds(view.ids, view.corners.size()))
+			continue;
+		const std::vector<cv::Point3d> board = pattern.boardPoints(view.ids);
 		const auto pose = estimatePose(calib.model, board, view.corners);
 		if (pose && viewInformation(calib.model, *pose, board, &v))
 			*info += v / noise;

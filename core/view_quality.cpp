@@ -41,9 +41,34 @@ bool cornersInsideImage(const std::vector<cv::Point2f> &corners, cv::Size imageS
 	return true;
 }
 
+namespace {
+
+// Calls f(i, j) for each corner i of a and j of b with the same id (empty ids:
+// corner i has id i); returns how many.
+template <typename F>
+size_t forCommonCorners(size_t aCount, const std::vector<int> &aIds, size_t bCount, const std::vector<int> &bIds, F f)
+{
+	auto idOf = [](const std::vector<int> &ids, size_t i) { return ids.empty() ? static_cast<int>(i) : ids[i]; };
+	size_t i = 0, j = 0, n = 0;
+	while (i < aCount && j < bCount) {
+		const int a = idOf(aIds, i), b = idOf(bIds, j);
+		if (a < b) {
+			++i;
+		} else if (b < a) {
+			++j;
+		} else {
+			f(i++, j++);
+			++n;
+		}
+	}
+	return n;
+}
+
+} // namespace
+
 double cornerMotionPxPerFrame(const Detection &det, const Detection &previous)
 {
-	if (!det.found || !previous.found || det.corners.empty() || det.corners.size() != previous.corners.size())
+	if (!det.found || !previous.found || det.corners.empty())
 		return -1.0;
 	// Frames skipped in between (a busy detector on a paced stream): the
 	// displacement over the gap is not spread over its frames — a board
@@ -53,13 +78,14 @@ double cornerMotionPxPerFrame(const Detection &det, const Detection &previous)
 	if (det.sequence > previous.sequence && det.sequence - previous.sequence > kMaxStillnessGapFrames)
 		return -1.0;
 	double worst = 0.0;
-	for (size_t i = 0; i < det.corners.size(); i++) {
-		const double d = std::hypot(det.corners[i].x - previous.corners[i].x,
-					    det.corners[i].y - previous.corners[i].y);
-		if (!std::isfinite(d))
-			return -1.0;
-		worst = std::max(worst, d);
-	}
+	const size_t common = forCommonCorners(
+		det.corners.size(), det.ids, previous.corners.size(), previous.ids, [&](size_t i, size_t j) {
+			const double d = std::hypot(det.corners[i].x - previous.corners[j].x,
+						    det.corners[i].y - previous.corners[j].y);
+			worst = std::isfinite(d) ? std::max(worst, d) : std::numeric_limits<double>::infinity();
+		});
+	if (2 * common < det.corners.size() || common == 0 || !std::isfinite(worst))
+		return -1.0;
 	return worst;
 }
 
@@ -74,10 +100,31 @@ double meanCornerDistance(const std::vector<cv::Point2f> &a, const std::vector<c
 	return std::isfinite(m) ? m : std::numeric_limits<double>::infinity();
 }
 
+double meanCornerDistance(const std::vector<cv::Point2f> &a, const std::vector<int> &aIds,
+			  const std::vector<cv::Point2f> &b, const std::vector<int> &bIds)
+{
+	if (aIds.empty() && bIds.empty())
+		return meanCornerDistance(a, b);
+	double sum = 0.0;
+	const size_t n = forCommonCorners(a.size(), aIds, b.size(), bIds, [&](size_t i, size_t j) {
+		sum += std::hypot(a[i].x - b[j].x, a[i].y - b[j].y);
+	});
+	if (n == 0 || 4 * n < 3 * std::max(a.size(), b.size()))
+		return std::numeric_limits<double>::infinity();
+	const double m = sum / n;
+	return std::isfinite(m) ? m : std::numeric_limits<double>::infinity();
+}
+
 int findDuplicate(const std::vector<cv::Point2f> &corners, const std::vector<View> &kept, double thresholdPx)
 {
+	return findDuplicate(corners, {}, kept, thresholdPx);
+}
+
+int findDuplicate(const std::vector<cv::Point2f> &corners, const std::vector<int> &ids, const std::vector<View> &kept,
+		  double thresholdPx)
+{
 	for (size_t i = 0; i < kept.size(); i++)
-		if (meanCornerDistance(corners, kept[i].corners) < thresholdPx)
+		if (meanCornerDistance(corners, ids, kept[i].corners, kept[i].ids) < thresholdPx)
 			return static_cast<int>(i);
 	return -1;
 }

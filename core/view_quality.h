@@ -46,14 +46,22 @@ constexpr uint64_t kMaxStillnessGapFrames = 8;
 // an upper bound of its motion while the board moves one way; dividing it by
 // the gap would let a board speeding up pass as still. Negative when it cannot
 // be measured: previous has no board, or other corners, or is more than
-// kMaxStillnessGapFrames frames before.
+// kMaxStillnessGapFrames frames before. Partial views are compared over the
+// corners (by id) both hold, at least half of det's.
 double cornerMotionPxPerFrame(const Detection &det, const Detection &previous);
 
 // Mean distance between corresponding corners, px; +inf when the counts differ.
 double meanCornerDistance(const std::vector<cv::Point2f> &a, const std::vector<cv::Point2f> &b);
+// The same between two views that may each hold a subset of the board's
+// corners (ids as in Detection::ids, empty = all in board order), over the
+// corners both hold; +inf when those are fewer than 3/4 of either view's.
+double meanCornerDistance(const std::vector<cv::Point2f> &a, const std::vector<int> &aIds,
+			  const std::vector<cv::Point2f> &b, const std::vector<int> &bIds);
 
-// The kept view `corners` duplicates, or -1: the first whose mean corner distance
-// is below `thresholdPx`.
+// The kept view `corners` (with `ids`) duplicates, or -1: the first whose mean
+// corner distance is below `thresholdPx`.
 int findDuplicate(const std::vector<cv::Point2f> &corners, const std::vector<View> &kept, double thresholdPx);
+int findDuplicate(const std::vector<cv::Point2f> &corners, const std::vector<int> &ids, const std::vector<View> &kept,
+		  double thresholdPx);
 
 } // namespace calibd

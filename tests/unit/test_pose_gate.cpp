@@ -319,3 +319,106 @@ TEST_F(PoseGateTest, AViewOfAnImageCornerNoViewReachedIsKept)
 	middleBefore.sequence = 39;
 	EXPECT_EQ(gate.evaluate(middle, &middleBefore, kept, &calib, false).reason, "low_gain");
 }
+
+namespace {
+
+// A ChArUco board with the 9x6 inner corners of board9x6(): 10x7 squares.
+PatternSpec charuco9x6()
+{
+	std::string why;
+	return *PatternSpec::parse("charuco:10x7:0.025:0.018:DICT_4X4_50", &why);
+}
+
+// The corners of `pose` that fall at least `marginPx` inside the image, with their ids.
+Detection partialAt(const CameraModel &m, const PatternSpec &p, const BoardPose &pose, uint64_t seq,
+		    double marginPx = 3.0)
+{
+	const std::vector<cv::Point2f> all = cornersAt(m, p, pose);
+	Detection d = detectionOf({}, m.imageSize, seq);
+	for (size_t k = 0; k < all.size(); ++k) {
+		const cv::Point2f c = all[k];
+		if (c.x >= marginPx && c.y >= marginPx && c.x <= m.imageSize.width - 1 - marginPx &&
+		    c.y <= m.imageSize.height - 1 - marginPx) {
+			d.corners.push_back(c);
+			d.ids.push_back(static_cast<int>(k));
+		}
+	}
+	return d;
+}
+
+} // namespace
+
+// A ChArUco board half out of the bottom-right corner of the image: the part
+// in view is a view (the corner the stop rule asks for), weighed by its own
+// corners' information; too few corners, or corners on one line, are not.
+TEST(PoseGateCharuco, KeepsAPartialViewOfAnImageCorner)
+{
+	const CameraModel m = trueCamera();
+	const PatternSpec p = charuco9x6();
+	std::vector<BoardPose> poses;
+	std::vector<View> kept;
+	const int dirs[][2] = { { 0, 0 }, { -1, -1 }, { 1, -1 }, { -1, 1 }, { 0, -1 }, { 0, 1 }, { -1, 0 }, { 1, 0 }, { 0, 0 } };
+	const double tilts[][2] = { { 0, 0 }, { 30, 0 }, { -30, 0 }, { 0, 35 }, { 0, -35 }, { 20, 20 }, { -20, 25 },
+				    { 25, -20 }, { -30, -30 } };
+	for (int i = 0; i < 9; i++) {
+		poses.push_back(poseReaching(m, p, dirs[i][0], dirs[i][1], 0.4, tilts[i][0], tilts[i][1]));
+		kept.push_back(viewOf(cornersAt(m, p, poses.back()), m.imageSize, i, "v" + std::to_string(i)));
+	}
+	const Calibration calib = calibrationFrom(m, p, poses, 0.1);
+
+	// The board's centre near the bottom-right image corner: about a quarter of it in view.
+	const BoardPose truth = poseAt(m, p, { 600, 440 }, 0.4, 10, -15);
+	const Detection part = partialAt(m, p, truth, 20);
+	ASSERT_GE(part.corners.size(), 12u);
+	ASSERT_LT(part.corners.size(), 40u);
+	Detection before = part;
+	before.sequence = 19;
+
+	const GateDecision d = PoseGate(p, GateOptions{}).evaluate(part, &before, kept, &calib, false);
+	EXPECT_TRUE(d.accept) << d.reason << ": " << d.detail;
+	EXPECT_EQ(d.reason, "coverage");
+	EXPECT_NE(d.detail.find("bottom-right"), std::string::npos) << d.detail;
+
+	// Its gain comes from its own board points: the pose found is the true one.
+	const GateDecision g = PoseGate(p, gainOnly()).evaluate(part, nullptr, kept, &calib, false);
+	ASSERT_TRUE(g.reason == "gain" || g.reason == "low_gain") << g.reason << ": " << g.detail;
+	EXPECT_GT(g.gain, 0.0) << g.detail;
+	ASSERT_TRUE(g.pose);
+	EXPECT_LT(cv::norm(g.pose->tvec - truth.tvec), 1e-3);
+
+	// The same corners of a chessboard are no view: a chessboard is whole or nothing.
+	Detection chess = part;
+	chess.ids.clear();
+	EXPECT_EQ(PoseGate(board9x6(), GateOptions{}).evaluate(chess, &before, {}, nullptr, false).reason, "partial");
+
+	// Fewer corners than the minimum, or all on one row of the board: partial.
+	Detection few = part;
+	few.corners.resize(11);
+	few.ids.resize(11);
+	const GateDecision f = PoseGate(p, GateOptions{}).evaluate(few, nullptr, kept, &calib, false);
+	EXPECT_EQ(f.reason, "partial");
+	EXPECT_NE(f.detail.find("needs 12"), std::string::npos) << f.detail;
+	GateOptions six;
+	six.minCharucoCorners = 6;
+	EXPECT_TRUE(PoseGate(p, six).evaluate(few, nullptr, kept, &calib, false).accept);
+	Detection row = partialAt(m, p, poseAt(m, p, { 320, 240 }, 0.4, 0, 0), 30);
+	row.corners.resize(9); // ids 0..8: the first row of the board
+	row.ids.resize(9);
+	const GateDecision r = PoseGate(p, six).evaluate(row, nullptr, {}, nullptr, false);
+	EXPECT_EQ(r.reason, "partial");
+	EXPECT_NE(r.detail.find("one line"), std::string::npos) << r.detail;
+	// Ids that do not fit the board are refused, not read out of bounds.
+	Detection bad = part;
+	bad.ids.back() = 54;
+	EXPECT_EQ(PoseGate(p, GateOptions{}).evaluate(bad, nullptr, kept, &calib, false).reason, "partial");
+
+	// Kept, the same part of the board again is a duplicate (compared by corner id).
+	auto withPart = kept;
+	View v = viewOf(part.corners, m.imageSize, 9, "v9");
+	v.ids = part.ids;
+	withPart.push_back(v);
+	Detection again = part;
+	again.corners.pop_back(); // one corner fewer found this time
+	again.ids.pop_back();
+	EXPECT_EQ(PoseGate(p, GateOptions{}).evaluate(again, nullptr, withPart, &calib, false).reason, "duplicate");
+}
