@@ -98,8 +98,8 @@ std::optional<std::vector<uint8_t>> Pipeline::snapshotPng() const
 		for (const cv::Point2f &p : v.corners)
 			cv::circle(overlay, p, 2, cv::Scalar(0, 200, 0), cv::FILLED);
 	cv::addWeighted(overlay, 0.6, bgr, 0.4, 0.0, bgr);
-	if (det.found)
-		cv::drawChessboardCorners(bgr, config_.pattern.size(), det.corners, true);
+	if (det.found) // a partial view's corners are drawn apart: they are no whole grid
+		cv::drawChessboardCorners(bgr, config_.pattern.size(), det.corners, det.ids.empty());
 
 	std::vector<uint8_t> png;
 	if (!cv::imencode(".png", bgr, png))

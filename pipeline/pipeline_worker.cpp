@@ -156,12 +156,13 @@ uint64_t Pipeline::Impl::acceptView(const Detection &det, const GateDecision &de
 	v.acceptedUnixMs = unixMs();
 	v.imageSize = det.imageSize;
 	v.corners = det.corners;
+	v.ids = det.ids;
 	v.reason = decision.reason;
 	v.gain = decision.gain;
 	const ViewStore::Ticket journaled = store.add(&v);
 	const uint64_t target = scheduler.request(false);
 	if (ctx.isVideo)
-		average.begin(v.id, v.corners);
+		average.begin(v.id, v.corners, v.ids);
 	// A view the operator is told about is on disk first (no lock is held here).
 	journaled.wait();
 	emit(protocol::viewAcceptedEvent(v, store.size()));

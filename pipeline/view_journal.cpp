@@ -115,6 +115,26 @@ bool getSigned(const nlohmann::json &j, const char *key, int64_t *out)
 	return true;
 }
 
+// "k": the corners' board point ids (a partial view); absent in a whole view
+// and in journals written before partial views: all corners in board order.
+bool parseCornerIds(const nlohmann::json &j, View *v)
+{
+	v->ids.clear();
+	auto k = j.find("k");
+	if (k == j.end())
+		return true;
+	if (!k->is_array() || k->size() != v->corners.size())
+		return false;
+	v->ids.reserve(k->size());
+	for (const auto &id : *k) {
+		if (!id.is_number_integer() || id.get<int64_t>() < 0 || id.get<int64_t>() > int64_t(kMaxCorners) ||
+		    (!v->ids.empty() && id.get<int64_t>() <= v->ids.back()))
+			return false;
+		v->ids.push_back(static_cast<int>(id.get<int64_t>()));
+	}
+	return true;
+}
+
 bool parseView(const nlohmann::json &j, View *v)
 {
 	uint64_t id = 0, seq = 0, w = 0, h = 0;
@@ -166,7 +186,7 @@ bool parseView(const nlohmann::json &j, View *v)
 			return false;
 		v->corners.emplace_back(float(dx), float(dy));
 	}
-	return true;
+	return parseCornerIds(j, v);
 }
 
 std::string viewPayload(const View &v)
@@ -183,6 +203,8 @@ std::string viewPayload(const View &v)
 	};
 	if (v.frames > 1)
 		j["n"] = v.frames;
+	if (!v.ids.empty())
+		j["k"] = v.ids;
 	if (std::isfinite(v.gain))
 		j["gain"] = v.gain;
 	else
@@ -506,6 +528,12 @@ int ViewJournal::appendView(const View &view, std::string *error)
 	    view.imageSize.height <= 0 || view.imageSize.width > 65536 || view.imageSize.height > 65536) {
 		if (error)
 			*error = "view " + std::to_string(view.id) + " has no corners or a bad image size";
+		return -EINVAL;
+	}
+	if (!view.ids.empty() && view.ids.size() != view.corners.size()) {
+		if (error)
+			*error = "view " + std::to_string(view.id) + " has " + std::to_string(view.corners.size()) +
+				 " corners but " + std::to_string(view.ids.size()) + " corner ids";
 		return -EINVAL;
 	}
 	for (const auto &p : view.corners) {

@@ -1,3 +1,4 @@
+#include <cerrno>
 #include <cstdio>
 #include <fcntl.h>
 #include <fstream>
@@ -105,6 +106,7 @@ void expectSame(const View &a, const View &b)
 	EXPECT_EQ(a.gain, b.gain);
 	EXPECT_EQ(a.heldOut, b.heldOut);
 	EXPECT_EQ(a.frames, b.frames);
+	EXPECT_EQ(a.ids, b.ids);
 }
 
 } // namespace
@@ -211,6 +213,53 @@ TEST_F(JournalTest, BadFrameCountIsARejectedRecord)
 		ViewJournal::LoadReport rep;
 		const std::vector<View> views = ViewJournal::replay(journalOf(rec), &rep);
 		EXPECT_TRUE(views.empty()) << n;
+	}
+}
+
+// A partial view (some of a ChArUco board's corners) keeps its corner ids
+// across a restart; a record without ids (a whole view, as every journal
+// before partial views holds) still loads, with none; bad ids are refused.
+TEST_F(JournalTest, PartialViewsKeepTheirCornerIds)
+{
+	std::mt19937 rng(7);
+	View partial = makeView(1, rng);
+	partial.corners.resize(20);
+	for (int i = 0; i < 20; ++i)
+		partial.ids.push_back(3 * i + 1);
+	const View whole = makeView(2, rng);
+	std::string err;
+	{
+		auto j = ViewJournal::open(path_, nullptr, nullptr, &err);
+		ASSERT_TRUE(j) << err;
+		ASSERT_EQ(j->appendView(partial, &err), 0) << err;
+		ASSERT_EQ(j->appendView(whole, &err), 0) << err;
+		View mismatched = partial;
+		mismatched.ids.pop_back();
+		EXPECT_EQ(j->appendView(mismatched, &err), -EINVAL);
+		EXPECT_NE(err.find("corner ids"), std::string::npos) << err;
+	}
+	std::vector<View> views;
+	ViewJournal::LoadReport rep;
+	auto j = ViewJournal::open(path_, &views, &rep, &err);
+	ASSERT_TRUE(j) << err;
+	ASSERT_EQ(views.size(), 2u) << rep.warning;
+	expectSame(views[0], partial);
+	expectSame(views[1], whole);
+	EXPECT_TRUE(views[1].ids.empty());
+	EXPECT_EQ(readAll().find("\"k\""), readAll().rfind("\"k\"")) << "only the partial view carries ids";
+
+	const std::string head = R"({"t":"view","id":1,"frame":"a","seq":0,"ts":0,"at":0,"w":640,"h":480,)"
+				 R"("reason":"gain","held":false,"c":[1,2,3,4,5,6])";
+	ViewJournal::LoadReport r;
+	const std::vector<View> old = ViewJournal::replay(journalOf(head + "}"), &r);
+	ASSERT_EQ(old.size(), 1u) << r.warning;
+	EXPECT_TRUE(old[0].ids.empty());
+	const std::vector<View> withIds = ViewJournal::replay(journalOf(head + R"(,"k":[0,4,9]})"), &r);
+	ASSERT_EQ(withIds.size(), 1u) << r.warning;
+	EXPECT_EQ(withIds[0].ids, (std::vector<int>{ 0, 4, 9 }));
+	for (const char *k : { "[0,4]", "[0,4,9,10]", "[4,0,9]", "[0,0,9]", "[-1,4,9]", "[0,4.5,9]", "\"0\"" }) {
+		const std::vector<View> bad = ViewJournal::replay(journalOf(head + ",\"k\":" + k + "}"), &r);
+		EXPECT_TRUE(bad.empty()) << k;
 	}
 }
 
