@@ -217,7 +217,8 @@ json toJson(const View &v, const Calibration *calib, bool withCorners)
 		   { "frames", v.frames },
 		   { "accepted_unix_ms", v.acceptedUnixMs },
 		   { "image_size", { v.imageSize.width, v.imageSize.height } },
-		   { "corners", v.corners.size() } };
+		   { "corners", v.corners.size() },
+		   { "partial", !v.ids.empty() } };
 	if (calib)
 		addViewFit(*calib, v.frameName, &j);
 	if (withCorners) {
@@ -225,6 +226,8 @@ json toJson(const View &v, const Calibration *calib, bool withCorners)
 		for (const auto &p : v.corners)
 			pts.push_back({ p.x, p.y });
 		j["points"] = std::move(pts);
+		if (!v.ids.empty())
+			j["corner_ids"] = v.ids;
 	}
 	return j;
 }

@@ -284,12 +284,14 @@ void renderViews(const json &reply, std::ostream &out)
 {
 	const json &views = reply.value("views", json::array());
 	out << std::left << std::setw(6) << "id" << std::setw(28) << "frame" << std::setw(10) << "reason"
-	    << std::setw(10) << "gain" << "rms\n";
+	    << std::setw(10) << "gain" << std::setw(9) << "corners" << "rms\n";
 	for (const auto &v : views) {
 		out << std::left << std::setw(6) << str(v, "id") << std::setw(28) << str(v, "frame") << std::setw(10)
 		    << str(v, "reason");
 		const auto g = num(v, "gain");
 		out << std::setw(10) << (g ? fixed(*g, 3) : std::string("-"));
+		// A partial view (some of a ChArUco board's corners) is marked with '*'.
+		out << std::setw(9) << (str(v, "corners") + (v.value("partial", false) == true ? "*" : ""));
 		const auto r = num(v, "rms");
 		out << (r ? fixed(*r, 3) : std::string("-"));
 		if (v.value("held_out", false) == true)

@@ -426,7 +426,14 @@ TEST(ProtocolPayloads, Views)
 	v.frames = 3;
 	const auto plain = overTheWire(toJson(v, nullptr, false));
 	EXPECT_EQ(plain, nlohmann::json::parse(R"({"id":7,"frame":"b.png","sequence":42,"reason":"gain","gain":0.5,
-		"held_out":true,"frames":3,"accepted_unix_ms":1700000000000,"image_size":[640,480],"corners":2})"));
+		"held_out":true,"frames":3,"accepted_unix_ms":1700000000000,"image_size":[640,480],"corners":2,
+		"partial":false})"));
+	// A partial view (some of a ChArUco board's corners) says so, and lists its corner ids with its points.
+	View part = v;
+	part.ids = { 4, 9 };
+	EXPECT_EQ(overTheWire(toJson(part, nullptr, false))["partial"], true);
+	EXPECT_EQ(overTheWire(toJson(part, nullptr, true))["corner_ids"], nlohmann::json::parse("[4,9]"));
+	EXPECT_FALSE(overTheWire(toJson(v, nullptr, true)).contains("corner_ids"));
 
 	const Calibration c = sampleCalibration();
 	const auto full = overTheWire(toJson(v, &c, true));
