@@ -19,7 +19,9 @@ cameras:
   - name: front
     # v4l2:/dev/videoN or v4l2:by-id path, libcamera:<id or index>, replay:<dir|glob|video>?fps=N
     source: "v4l2:/dev/video0?width=1280&height=720&fps=30&format=YUYV"
-    # chessboard:COLSxROWS:SQUARE_METRES, inner corners (a 10x7-square board is 9x6)
+    # chessboard:COLSxROWS:SQUARE_METRES, inner corners (a 10x7-square board is 9x6), or
+    # charuco:COLSxROWS:SQUARE:MARKER:DICT[:legacy][:inverted], squares (a view may hold part
+    # of a ChArUco board: the image corners can be reached)
     pattern: "chessboard:9x6:0.025"
     # Lens model: opencv5 (OpenCV's k1 k2 p1 p2 k3, "plumb_bob") | opencv8 (rational
     # k1 k2 p1 p2 k3 k4 k5 k6, "rational_polynomial") | fisheye (Kannala-Brandt
@@ -43,6 +45,9 @@ cameras:
       # fraction of what the best view the guidance could ask for would bring
       # (0.35); lower it to keep more views, 0 keeps every one that adds 1 %.
       min_gain_of_best: 0.35
+      # ChArUco: the fewest corners (not all on one line) a view of part of the
+      # board must hold (at least 6; clipped to the board's corner count).
+      min_charuco_corners: 12
     stop:
       # Done when the worst 1-sigma projection uncertainty over the image is below
       # this (px) and the four image corners have been covered; 0 turns it off.

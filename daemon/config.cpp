@@ -217,16 +217,6 @@ bool applyLensModel(const std::string &name, bool gridResidualSet, PipelineConfi
 	return true;
 }
 
-bool patternCanCalibrate(const PatternSpec &pattern, std::string *why)
-{
-	if (!pattern.isCharuco())
-		return true;
-	if (why)
-		*why = "ChArUco boards can be printed (--print-board) but not yet calibrated with; "
-		       "use a chessboard:COLSxROWS:SQUARE pattern";
-	return false;
-}
-
 namespace {
 
 // "pattern": the board spec, required.
@@ -238,7 +228,7 @@ void parsePatternKey(Checker &c, const YAML::Node &n, const std::string &path, P
 	} else {
 		std::string why;
 		auto parsed = PatternSpec::parse(spec, &why);
-		if (!parsed || !patternCanCalibrate(*parsed, &why))
+		if (!parsed)
 			c.fail(n["pattern"], Checker::join(path, "pattern"), why);
 		else
 			*pattern = *parsed;
@@ -248,12 +238,13 @@ void parsePatternKey(Checker &c, const YAML::Node &n, const std::string &path, P
 // A camera's "gate" section.
 void parseGate(Checker &c, const YAML::Node &g, const std::string &gp, GateOptions *gate)
 {
-	if (c.checkKeys(g, gp, { "mode", "average_frames", "min_gain_of_best" })) {
+	if (c.checkKeys(g, gp, { "mode", "average_frames", "min_gain_of_best", "min_charuco_corners" })) {
 		const int m = c.getChoice(g, gp, "mode", { "information", "none" });
 		if (m >= 0)
 			gate->mode = m == 0 ? GateOptions::Mode::Information : GateOptions::Mode::None;
 		c.getInt(g, gp, "average_frames", &gate->average.maxFrames, 1, 300);
 		c.getDouble(g, gp, "min_gain_of_best", &gate->minGainOfBest, 0.0, 1.0);
+		c.getInt(g, gp, "min_charuco_corners", &gate->minCharucoCorners, 6, 10000);
 	}
 }
 
@@ -472,7 +463,7 @@ int addCommandLineCamera(const CommandLineCamera &cl, DaemonConfig *config, std:
 	}
 	p.sourceUri = cl.source;
 	auto pattern = PatternSpec::parse(cl.pattern, error);
-	if (!pattern || !patternCanCalibrate(*pattern, error))
+	if (!pattern)
 		return -EINVAL;
 	p.pattern = *pattern;
 	p.outputPath = cl.output;

@@ -50,9 +50,6 @@ struct CommandLineCamera {
 	std::string model = "opencv5";
 };
 // Builds the camera from command-line values into config->cameras; returns 0 or -EINVAL.
-// Whether the pipeline can calibrate with this board: false, with the reason
-// in *why, for ChArUco boards (printable with --print-board, not yet detected).
-bool patternCanCalibrate(const PatternSpec &pattern, std::string *why);
 // The lens model a camera is fitted with ("opencv5", "opencv8", "fisheye", or
 // their ROS distortion_model names) into p->calibrator.lens; "auto" sets
 // p->autoModel (the pipeline chooses by held-out error). A fisheye bends

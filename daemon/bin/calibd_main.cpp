@@ -36,7 +36,7 @@ int runOnceMode(const Args &a)
 	}
 	std::string error;
 	auto pattern = PatternSpec::parse(c.pattern, &error);
-	if (!pattern || !patternCanCalibrate(*pattern, &error)) {
+	if (!pattern) {
 		fprintf(stderr, "calibd: %s\n", error.c_str());
 		return kExitUsage;
 	}

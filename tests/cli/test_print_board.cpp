@@ -147,17 +147,11 @@ TEST_F(PrintBoardCli, UnwritableOutputIsAFailure)
 	EXPECT_FALSE(fs::exists(out));
 }
 
-TEST_F(PrintBoardCli, CharucoIsRefusedForCalibration)
+TEST_F(PrintBoardCli, CharucoIsAcceptedForCalibration)
 {
 	const std::string charuco = "charuco:5x7:0.03:0.022:DICT_4X4_50";
 	fs::create_directories(tmp_ / "images");
-	for (const std::string &args :
-	     { "--once --source replay:" + (tmp_ / "images").string() + " --pattern " + charuco,
-	       "--check-config --source replay:" + (tmp_ / "images").string() + " --pattern " + charuco }) {
-		const RunResult r = calibd(args);
-		EXPECT_EQ(r.exitCode, 2) << args << "\n" << r.err;
-		EXPECT_NE(r.err.find("ChArUco boards can be printed (--print-board) but not yet calibrated"),
-			  std::string::npos)
-			<< args << "\n" << r.err;
-	}
+	const RunResult r =
+		calibd("--check-config --source replay:" + (tmp_ / "images").string() + " --pattern " + charuco);
+	EXPECT_EQ(r.exitCode, 0) << r.err;
 }

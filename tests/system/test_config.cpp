@@ -121,6 +121,8 @@ TEST(Config, BadValuesAreErrorsWithTheirLine)
 		{ "average_frames: 5", "average_frames: 0", "calibd.yaml:14:", "cameras[0].gate.average_frames" },
 		{ "average_frames: 5", "average_frames: many", "calibd.yaml:14:", "cameras[0].gate.average_frames" },
 		{ "min_gain_of_best: 0.2", "min_gain_of_best: 1.5", "calibd.yaml:14:", "cameras[0].gate.min_gain_of_best" },
+		{ "min_gain_of_best: 0.2", "min_gain_of_best: 0.2, min_charuco_corners: 5", "calibd.yaml:14:",
+		  "cameras[0].gate.min_charuco_corners" },
 		{ "max_clients: 8", "max_clients: lots", "calibd.yaml:5:", "max_clients" },
 		{ "max_clients: 8", "max_clients: 0", "calibd.yaml:5:", "max_clients" },
 		{ "autostart: false", "autostart: perhaps", "calibd.yaml:13:", "cameras[0].autostart" },
@@ -239,30 +241,29 @@ TEST(Config, ShippedExampleIsValid)
 	EXPECT_FALSE(c.cameras.empty());
 }
 
-// ChArUco boards parse (for --print-board) but cannot be calibrated with yet:
-// the config checker refuses them with the file, line and key.
-TEST(Config, CharucoPatternIsRefusedWithItsLine)
+// ChArUco boards calibrate (partial views): the config and the command line
+// take them, and the gate's minimum of corners per partial view is a key.
+TEST(Config, CharucoPatternIsAccepted)
 {
 	DaemonConfig c;
 	std::string err;
 	const std::string charuco = "pattern: \"charuco:5x7:0.03:0.022:DICT_4X4_50\"";
-	EXPECT_EQ(parse(edit("pattern: \"chessboard:7x5:0.03\"", charuco), &c, &err), -EINVAL);
-	EXPECT_NE(err.find("calibd.yaml:21:"), std::string::npos) << err;
-	EXPECT_NE(err.find("cameras[1].pattern"), std::string::npos) << err;
-	EXPECT_NE(err.find("ChArUco boards can be printed (--print-board) but not yet calibrated"), std::string::npos)
-		<< err;
+	ASSERT_EQ(parse(edit("pattern: \"chessboard:7x5:0.03\"", charuco), &c, &err), 0) << err;
+	ASSERT_GE(c.cameras.size(), 2u);
+	EXPECT_TRUE(c.cameras[1].pipeline.pattern.isCharuco());
+	EXPECT_EQ(c.cameras[1].pipeline.gate.minCharucoCorners, 12);
 }
 
-TEST(Config, CharucoPatternOnTheCommandLineIsRefused)
+TEST(Config, CharucoPatternOnTheCommandLineIsAccepted)
 {
 	DaemonConfig c;
 	std::string err;
 	CommandLineCamera cl;
 	cl.source = "replay:/data?fps=30";
 	cl.pattern = "charuco:5x7:0.03:0.022:DICT_4X4_50";
-	EXPECT_EQ(addCommandLineCamera(cl, &c, &err), -EINVAL);
-	EXPECT_NE(err.find("not yet calibrated"), std::string::npos) << err;
-	EXPECT_TRUE(c.cameras.empty());
+	EXPECT_EQ(addCommandLineCamera(cl, &c, &err), 0) << err;
+	ASSERT_EQ(c.cameras.size(), 1u);
+	EXPECT_TRUE(c.cameras[0].pipeline.pattern.isCharuco());
 }
 
 // model: picks the lens model; a fisheye loosens the detector's grid check
