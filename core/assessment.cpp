@@ -177,7 +177,7 @@ void addCoverage(const Calibration &calib, const std::vector<View> &kept, Covera
 		if (v.imageSize != calib.model.imageSize)
 			continue;
 		const auto it = poses.find(v.frameName);
-		coverage->add(v.corners, it != poses.end() ? it->second : nullptr);
+		coverage->add(v.corners, it != poses.end() ? it->second : nullptr, v.ids);
 	}
 }
 

@@ -5,6 +5,8 @@
 
 #include <opencv2/calib3d.hpp>
 
+#include "homography.h"
+
 namespace calibd {
 
 namespace {
@@ -18,6 +20,47 @@ double angleAt(const cv::Point2d &a, const cv::Point2d &b, const cv::Point2d &c)
 	return std::acos(std::clamp(ab.dot(cb) / n, -1.0, 1.0));
 }
 
+// calibrator.py's _get_outside_corners (up_left, up_right, down_right,
+// down_left) of the part of the board a view holds: for a whole board its
+// outer corners; for a partial view the corners of the smallest rectangle of
+// the board's grid around the corners it holds, through their homography.
+bool outsideCorners(const PatternSpec &pattern, const std::vector<cv::Point2f> &corners, const std::vector<int> &ids,
+		    cv::Point2d out[4])
+{
+	const int n = pattern.cornerCount();
+	if (ids.empty()) {
+		if (n < 4 || static_cast<int>(corners.size()) != n)
+			return false;
+		out[0] = corners[0];
+		out[1] = corners[pattern.cols - 1];
+		out[2] = corners[n - 1];
+		out[3] = corners[n - pattern.cols];
+		return true;
+	}
+	if (ids.size() < 4 || !pattern.validCornerIds(ids, corners.size()) || pattern.cornersCollinear(ids))
+		return false;
+	int p0 = pattern.cols, p1 = -1, q0 = pattern.rows, q1 = -1;
+	std::vector<cv::Point2d> grid, image;
+	for (size_t i = 0; i < ids.size(); ++i) {
+		const int p = ids[i] % pattern.cols, q = ids[i] / pattern.cols;
+		p0 = std::min(p0, p), p1 = std::max(p1, p), q0 = std::min(q0, q), q1 = std::max(q1, q);
+		grid.emplace_back(p, q);
+		image.emplace_back(corners[i].x, corners[i].y);
+	}
+	const auto H = estimateHomography(grid, image);
+	if (!H)
+		return false;
+	const cv::Point2d at[4] = { { double(p0), double(q0) }, { double(p1), double(q0) }, { double(p1), double(q1) },
+				    { double(p0), double(q1) } };
+	for (int k = 0; k < 4; ++k) {
+		const cv::Vec3d h = *H * cv::Vec3d(at[k].x, at[k].y, 1.0);
+		if (!(std::abs(h[2]) > 1e-12))
+			return false;
+		out[k] = { h[0] / h[2], h[1] / h[2] };
+	}
+	return true;
+}
+
 } // namespace
 
 double RosParams::distance(const RosParams &o) const
@@ -26,16 +69,13 @@ double RosParams::distance(const RosParams &o) const
 }
 
 std::optional<RosParams> rosParams(const PatternSpec &pattern, const std::vector<cv::Point2f> &corners,
-				   cv::Size imageSize)
+				   cv::Size imageSize, const std::vector<int> &ids)
 {
-	const int n = pattern.cornerCount();
-	if (n < 4 || static_cast<int>(corners.size()) != n || imageSize.width <= 0 || imageSize.height <= 0)
+	cv::Point2d outside[4];
+	if (imageSize.width <= 0 || imageSize.height <= 0 || !outsideCorners(pattern, corners, ids, outside))
 		return std::nullopt;
-	// calibrator.py's _get_outside_corners: up_left, up_right, down_right, down_left.
-	const cv::Point2d ul = corners[0];
-	const cv::Point2d ur = corners[pattern.cols - 1];
-	const cv::Point2d dr = corners[n - 1];
-	const cv::Point2d dl = corners[n - pattern.cols];
+	const size_t n = corners.size();
+	const cv::Point2d ul = outside[0], ur = outside[1], dr = outside[2], dl = outside[3];
 
 	// _get_area: the quadrilateral's area from its diagonals.
 	const cv::Point2d a = ur - ul, b = dr - ur, c = dl - dr;
@@ -116,7 +156,7 @@ int Coverage::cellOf(const cv::Point2f &p) const
 	return r * options_.gridCols + c;
 }
 
-void Coverage::add(const std::vector<cv::Point2f> &corners, const BoardPose *pose)
+void Coverage::add(const std::vector<cv::Point2f> &corners, const BoardPose *pose, const std::vector<int> &ids)
 {
 	views_++;
 	for (const auto &p : corners) {
@@ -124,7 +164,7 @@ void Coverage::add(const std::vector<cv::Point2f> &corners, const BoardPose *pos
 		if (c >= 0)
 			cells_[c]++;
 	}
-	if (auto r = rosParams(pattern_, corners, imageSize_))
+	if (auto r = rosParams(pattern_, corners, imageSize_, ids))
 		ros_.push_back(*r);
 	if (pose)
 		tilts_.push_back(boardTilt(*pose));

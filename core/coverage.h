@@ -26,9 +26,12 @@ struct RosParams {
 	double distance(const RosParams &o) const;
 };
 
-// nullopt when the corner count does not match the pattern or the board is degenerate.
+// nullopt when the corner count does not match the pattern or the board is
+// degenerate. A partial view (ids as in Detection::ids) is described by the
+// part of the board it holds: the smallest rectangle of the grid around its
+// corners, mapped by their homography.
 std::optional<RosParams> rosParams(const PatternSpec &pattern, const std::vector<cv::Point2f> &corners,
-				   cv::Size imageSize);
+				   cv::Size imageSize, const std::vector<int> &ids = {});
 
 // Tilt of the board relative to the image plane, degrees: the camera's optical
 // axis expressed in the board frame, as angles about the board's x axis
@@ -57,8 +60,9 @@ class Coverage {
 public:
 	Coverage(const PatternSpec &pattern, cv::Size imageSize, CoverageOptions options = {});
 
-	// Adds one view's corners; `pose` (when known) records its tilt.
-	void add(const std::vector<cv::Point2f> &corners, const BoardPose *pose = nullptr);
+	// Adds one view's corners (`ids` as in Detection::ids); `pose` (when known) records its tilt.
+	void add(const std::vector<cv::Point2f> &corners, const BoardPose *pose = nullptr,
+		 const std::vector<int> &ids = {});
 
 	int views() const { return views_; }
 	// Grid cells the corners fall in that no view has reached yet.

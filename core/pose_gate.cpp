@@ -301,7 +301,7 @@ std::vector<std::string> PoseGate::missingImageCorners(const std::vector<View> &
 	Coverage before(pattern_, imageSize, options_.coverage);
 	for (const auto &v : kept)
 		if (v.imageSize == imageSize)
-			before.add(v.corners);
+			before.add(v.corners, nullptr, v.ids);
 	std::vector<std::string> missing = before.missingImageCorners();
 	std::lock_guard lock(cacheMutex_);
 	missingKey_ = key;
@@ -315,7 +315,7 @@ std::string PoseGate::missingImageCornerReached(const Detection &det, const std:
 	if (missing.empty())
 		return {};
 	Coverage view(pattern_, det.imageSize, options_.coverage);
-	view.add(det.corners);
+	view.add(det.corners, nullptr, det.ids);
 	const std::vector<std::string> notReached = view.missingImageCorners();
 	for (const auto &c : missing)
 		if (std::find(notReached.begin(), notReached.end(), c) == notReached.end())
@@ -332,8 +332,8 @@ GateDecision PoseGate::novelty(const Detection &det, const std::vector<View> &ke
 		return std::make_pair(static_cast<int>(std::lround(t.aboutX / options_.tiltBinDeg)),
 				      static_cast<int>(std::lround(t.aboutY / options_.tiltBinDeg)));
 	};
-	auto sizeBin = [&](const std::vector<cv::Point2f> &corners) {
-		const auto r = rosParams(pattern_, corners, det.imageSize);
+	auto sizeBin = [&](const std::vector<cv::Point2f> &corners, const std::vector<int> &ids) {
+		const auto r = rosParams(pattern_, corners, det.imageSize, ids);
 		return r ? static_cast<int>(std::floor(r->size / options_.sizeBin)) : -1;
 	};
 
@@ -343,16 +343,16 @@ GateDecision PoseGate::novelty(const Detection &det, const std::vector<View> &ke
 	for (const auto &v : kept) {
 		if (v.imageSize != det.imageSize || !pattern_.validCornerIds(v.ids, v.corners.size()))
 			continue;
-		cov.add(v.corners);
+		cov.add(v.corners, nullptr, v.ids);
 		if (auto p = estimatePose(nominal, boardFor(v.ids, &subset), v.corners))
 			tilts.insert(tiltBin(*p));
-		sizes.insert(sizeBin(v.corners));
+		sizes.insert(sizeBin(v.corners, v.ids));
 	}
 
 	const int cells = cov.newCells(det.corners);
 	const auto pose = estimatePose(nominal, boardFor(det.ids, &subset), det.corners);
 	const bool newTilt = pose && !tilts.count(tiltBin(*pose));
-	const int size = sizeBin(det.corners);
+	const int size = sizeBin(det.corners, det.ids);
 	const bool newSize = size >= 0 && !sizes.count(size);
 
 	std::string detail = std::to_string(cells) + " new cells";

@@ -56,6 +56,44 @@ TEST(RosParams, FollowsCalibratorPy)
 	EXPECT_FALSE(rosParams(p, std::vector<cv::Point2f>(54, { 5, 5 }), size)); // degenerate
 }
 
+// A partial view (some corners, by id) is described by the part of the board
+// it holds: the rectangle of the grid around its corners.
+TEST(RosParams, PartialViewByItsCornerIds)
+{
+	const PatternSpec p = board9x6();
+	const cv::Size size(640, 480);
+	const auto all = gridCorners(p, 320 - 160, 240 - 100, 40);
+	// The left half of the board (columns 0..4 of every row) but the corner at (0, 0).
+	std::vector<cv::Point2f> c;
+	std::vector<int> ids;
+	for (int k = 1; k < p.cornerCount(); ++k)
+		if (k % p.cols <= 4) {
+			c.push_back(all[k]);
+			ids.push_back(k);
+		}
+	const auto r = rosParams(p, c, size, ids);
+	ASSERT_TRUE(r);
+	const double area = 160.0 * 200.0, border = std::sqrt(area);
+	double mx = 0.0, my = 0.0;
+	for (const auto &q : c) {
+		mx += q.x / c.size();
+		my += q.y / c.size();
+	}
+	EXPECT_NEAR(r->size, std::sqrt(area / (640.0 * 480.0)), 1e-6);
+	EXPECT_NEAR(r->x, (mx - border / 2) / (640 - border), 1e-6);
+	EXPECT_NEAR(r->y, (my - border / 2) / (480 - border), 1e-6);
+	EXPECT_NEAR(r->skew, 0.0, 1e-6);
+	// Without the ids the corners are no board; collinear or bad ids neither.
+	EXPECT_FALSE(rosParams(p, c, size));
+	EXPECT_FALSE(rosParams(p, { all[0], all[1], all[2], all[3] }, size, { 0, 1, 2, 3 }));
+	EXPECT_FALSE(rosParams(p, { all[0], all[1], all[9], all[10] }, size, { 0, 1, 10, 9 }));
+
+	// Coverage takes the partial view into its bars.
+	Coverage cov(p, size);
+	cov.add(c, nullptr, ids);
+	EXPECT_GT(cov.progress()[2], 0.0);
+}
+
 TEST(Coverage, GridCornersAndBars)
 {
 	const PatternSpec p = board9x6();
