@@ -62,13 +62,33 @@ std::optional<BoardPose> hypotheticalPose(const CameraModel &model, const Patter
 	return pose;
 }
 
+bool inside(const cv::Point2d &p, cv::Size size, double margin)
+{
+	return p.x >= margin && p.y >= margin && p.x <= size.width - 1 - margin && p.y <= size.height - 1 - margin;
+}
+
 bool insideImage(const std::vector<cv::Point2d> &px, cv::Size size, double margin)
 {
 	for (const auto &p : px)
-		if (!(p.x >= margin && p.y >= margin && p.x <= size.width - 1 - margin &&
-		      p.y <= size.height - 1 - margin))
+		if (!inside(p, size, margin))
 			return false;
 	return true;
+}
+
+// A ChArUco board seen in part: the ids of its corners `margin` inside the
+// image when they are at least half of the board's and not on one line; else none.
+std::vector<int> partlyInView(const PatternSpec &pattern, const std::vector<cv::Point2d> &px, cv::Size size,
+			      double margin)
+{
+	std::vector<int> ids;
+	if (!pattern.isCharuco())
+		return ids;
+	for (size_t k = 0; k < px.size(); ++k)
+		if (inside(px[k], size, margin))
+			ids.push_back(static_cast<int>(k));
+	if (2 * ids.size() < px.size() || pattern.cornersCollinear(ids))
+		ids.clear();
+	return ids;
 }
 
 } // namespace
@@ -121,13 +141,23 @@ std::vector<HypotheticalView> hypotheticalViews(const PatternSpec &pattern, cons
 	for (const Region &region : kRegions) {
 		const cv::Point2d target(region.fx * (model.imageSize.width - 1), region.fy * (model.imageSize.height - 1));
 		for (const auto &[tx, ty] : tilts) {
-			// Slide towards the centre until the whole board is in the image.
+			// Slide towards the centre until the whole board (a ChArUco
+			// board: half of it) is in the image.
 			for (int step = 0; step <= 10; step++) {
 				const double s = 1.0 - step / 10.0;
 				const cv::Point2d at = centre + (target - centre) * s;
 				auto p = hypotheticalPose(model, pattern, at, distance, tx, ty);
-				if (p && projectBoard(model, *p, board, &px) && insideImage(px, model.imageSize, margin)) {
+				if (!p || !projectBoard(model, *p, board, &px))
+					continue;
+				if (insideImage(px, model.imageSize, margin)) {
 					out.push_back({ region.name, at, tx, ty, *p });
+					break;
+				}
+				// A ChArUco board may be seen in part (and needs no quiet
+				// zone: half a square clears its corners' windows).
+				if (std::vector<int> ids = partlyInView(pattern, px, model.imageSize, margin / 3.0);
+				    !ids.empty()) {
+					out.push_back({ region.name, at, tx, ty, *p, std::move(ids) });
 					break;
 				}
 			}
@@ -143,9 +173,12 @@ std::vector<HypothesisOutcome> hypothesisOutcomes(const PatternSpec &pattern, co
 {
 	std::vector<HypothesisOutcome> out;
 	const std::vector<cv::Point3d> board = pattern.boardPoints();
+	std::vector<cv::Point3d> subset;
 	IntrinsicMatrix v, cov;
 	for (const HypotheticalView &h : hypotheticalViews(pattern, model, distance, tiltDeg)) {
-		if (!viewInformation(model, h.pose, board, &v) ||
+		if (!h.ids.empty())
+			subset = pattern.boardPoints(h.ids);
+		if (!viewInformation(model, h.pose, h.ids.empty() ? board : subset, &v) ||
 		    !covarianceFromInformation(info + v / noiseVariance, mask, &cov))
 			continue;
 		double worst, mean;

@@ -94,13 +94,16 @@ Assessment assessCalibration(const PatternSpec &pattern, const Calibration &cali
 
 // A view the guidance can ask for: the board centred on one of 9 image regions
 // (slid towards the centre until all of it is in the image), facing the camera
-// or tilted about one of its axes.
+// or tilted about one of its axes. A ChArUco board, which may be seen in part,
+// slides only until half of its corners are in view: the view holds those (ids)
+// and reaches further into the image's corners and edges.
 struct HypotheticalView {
 	const char *region;     // "top-left corner", ...
 	cv::Point2d target;     // pixel the board's centre is on
 	double tiltAboutXDeg;
 	double tiltAboutYDeg;
 	BoardPose pose;
+	std::vector<int> ids = {}; // the corners in view, as Detection::ids; empty: all
 };
 
 // The 9 regions x 5 tilts (none, +-tiltDeg about each axis) at `distance`;

@@ -481,3 +481,53 @@ TEST(Information, NewViewsAreWeighedWithTheCovariancesOwnNoise)
 	bare.noiseVariance = 0.0;
 	EXPECT_DOUBLE_EQ(pixelNoiseVariance(bare), 0.02 * 0.02);
 }
+
+// A ChArUco board can be seen in part: the guidance slides it in from an
+// image corner only until half of it is in view (a chessboard must be whole),
+// and weighs it by the corners in view.
+TEST(Guidance, ChArUcoBoardsReachFurtherIntoTheImageCorners)
+{
+	const CameraModel m = trueCamera();
+	std::string why;
+	const PatternSpec charuco = *PatternSpec::parse("charuco:10x7:0.025:0.018:DICT_4X4_50", &why);
+	const PatternSpec chess = board9x6();
+	const double distance = 0.3;
+	const std::vector<HypotheticalView> hc = hypotheticalViews(charuco, m, distance, 30.0);
+	const std::vector<HypotheticalView> hb = hypotheticalViews(chess, m, distance, 30.0);
+	ASSERT_EQ(hc.size(), hb.size());
+	int partial = 0;
+	for (size_t i = 0; i < hc.size(); ++i) {
+		ASSERT_STREQ(hc[i].region, hb[i].region);
+		if (hc[i].ids.empty()) {
+			EXPECT_EQ(hc[i].target, hb[i].target) << hc[i].region; // whole, as the chessboard
+			continue;
+		}
+		++partial;
+		EXPECT_TRUE(hb[i].ids.empty());
+		EXPECT_GE(2 * hc[i].ids.size(), static_cast<size_t>(charuco.cornerCount()));
+		EXPECT_LT(hc[i].ids.size(), static_cast<size_t>(charuco.cornerCount()));
+		// Further out than the chessboard, which had to slide in.
+		const cv::Point2d c((m.imageSize.width - 1) / 2.0, (m.imageSize.height - 1) / 2.0);
+		EXPECT_GT(cv::norm(hc[i].target - c), cv::norm(hb[i].target - c)) << hc[i].region;
+		std::vector<cv::Point2d> px;
+		ASSERT_TRUE(projectBoard(m, hc[i].pose, charuco.boardPoints(hc[i].ids), &px));
+		for (const auto &q : px)
+			EXPECT_TRUE(q.x >= 0 && q.y >= 0 && q.x < m.imageSize.width && q.y < m.imageSize.height);
+	}
+	printf("%d of %zu ChArUco hypotheses partial\n", partial, hc.size());
+	EXPECT_GE(partial, 4 * 5); // the four image corners at least, every tilt
+
+	// Weighed by the corners in view.
+	std::vector<BoardPose> poses;
+	for (int i = 0; i < 6; i++)
+		poses.push_back(poseAt(m, chess, { 200.0 + 50 * i, 240 }, 0.3, 20.0 * (i % 3 - 1), 15.0 * (i % 2)));
+	const Calibration c = calibrationFrom(m, chess, poses, 0.1);
+	const IntrinsicMask mask = freeIntrinsics(c);
+	IntrinsicMatrix info, cov;
+	ASSERT_TRUE(calibrationCovariance(c, &cov) && informationFromCovariance(cov, mask, &info));
+	const ProjectionGrid grid(m, 16, 12);
+	const auto oc = hypothesisOutcomes(charuco, m, distance, 30.0, info, c.noiseVariance, mask, grid);
+	ASSERT_EQ(oc.size(), hc.size());
+	for (const auto &o : oc)
+		EXPECT_TRUE(std::isfinite(o.worstPx) && o.worstPx > 0.0);
+}
