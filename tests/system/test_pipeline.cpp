@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <atomic>
 #include <chrono>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <mutex>
@@ -371,5 +372,53 @@ TEST_F(PipelineThreads, StatusShowsTheStateDirectoryWhileTheCameraIsAway)
 	st = p.status();
 	EXPECT_FALSE(st.value("from_disk", true)) << st.dump();
 	EXPECT_GE(st.value("views", 0u), views);
+	p.shutdown();
+}
+
+// A ChArUco board seen in part, through the whole pipeline: the real caliscope
+// frames (an inverted 4x5 board, 12 corners) are detected, gated, journaled and
+// solved as partial views, and the views come back from the state directory
+// with their corner ids.
+TEST_F(PipelineThreads, PartialChArUcoViewsCalibrateAndSurviveARestart)
+{
+	const fs::path charuco = CALIBD_TEST_DATA "/caliscope-charuco-720p";
+	if (!fs::exists(charuco))
+		GTEST_SKIP() << "no " << charuco;
+	fs::remove_all(dir_ / "images");
+	fs::create_directories(dir_ / "images");
+	for (const auto &e : fs::directory_iterator(charuco))
+		if (e.path().extension() == ".png")
+			fs::copy_file(e.path(), dir_ / "images" / e.path().filename());
+	PipelineConfig c = config();
+	std::string error;
+	c.pattern = *PatternSpec::parse("charuco:4x5:0.054:0.0405:DICT_4X4_1000:inverted", &error);
+	c.gate.minCharucoCorners = 6;
+	c.saveWhenDone = false;
+	std::vector<std::vector<int>> ids;
+	{
+		Pipeline p(c, sink());
+		ASSERT_EQ(p.start(true, &error), 0) << error;
+		p.waitFinished();
+		const auto views = p.views();
+		size_t partial = 0;
+		for (const View &v : views) {
+			ids.push_back(v.ids);
+			partial += v.ids.empty() ? 0 : 1;
+		}
+		printf("%zu views kept, %zu partial\n", views.size(), partial);
+		EXPECT_GE(partial, 3u);
+		ASSERT_TRUE(p.calibration());
+		EXPECT_TRUE(p.calibration()->summary.usable) << p.calibration()->summary.brief();
+		EXPECT_LT(p.calibration()->rms, 0.5);
+		p.shutdown();
+	}
+	fs::rename(dir_ / "images", dir_ / "away");
+	fs::create_directories(dir_ / "images");
+	Pipeline p(c, sink());
+	EXPECT_LT(p.start(true, &error), 0) << "the camera is away";
+	const auto back = p.views();
+	ASSERT_EQ(back.size(), ids.size());
+	for (size_t i = 0; i < back.size(); ++i)
+		EXPECT_EQ(back[i].ids, ids[i]) << i;
 	p.shutdown();
 }
