@@ -439,10 +439,17 @@ bool posesUnder(const CameraModel &m, const std::vector<ViewData> &views, std::v
 // lens r = f theta (LensModel::fromPinhole) whose poses, re-estimated under
 // it from the corners within 90 degrees of the axis, reproject best: Zhang's
 // K when it has one, or a focal length from a geometric sweep with the
-// principal point at the image centre. So 180-degree lenses converge.
-Failure startEquidistant(const CalibratorOptions &o, cv::Size imageSize, const std::optional<cv::Matx33d> &zhang,
-			 Fit *fit)
+// principal point at the image centre. So 180-degree lenses converge. The
+// OpenCV kinds start the same way (a pinhole of each candidate K) when
+// Zhang has no solution: few, noisy homographies (partial views of a small
+// board) can leave B not positive definite.
+Failure startFromCandidates(const CalibratorOptions &o, cv::Size imageSize, const std::optional<cv::Matx33d> &zhang,
+			    Fit *fit)
 {
+	auto startModel = [&](const cv::Matx33d &K) {
+		return o.lens == LensKind::Fisheye ? CameraModel::fromLens(LensModel::fromPinhole(o.lens, K, imageSize))
+						   : CameraModel::fromOpenCv(o.lens, K, {}, imageSize);
+	};
 	std::vector<cv::Matx33d> candidates;
 	if (zhang)
 		candidates.push_back(*zhang);
@@ -462,10 +469,10 @@ Failure startEquidistant(const CalibratorOptions &o, cv::Size imageSize, const s
 	std::optional<CameraModel> chosen;
 	std::vector<Pose> poses;
 	for (const cv::Matx33d &K : candidates) {
-		const CameraModel m = CameraModel::fromLens(LensModel::fromPinhole(LensKind::Fisheye, K, imageSize));
+		const CameraModel m = startModel(K);
 		if (!posesUnder(m, sample, &poses))
 			continue;
-		const double cost = sumOfSquares(LensKind::Fisheye, sample, m.params, poses);
+		const double cost = sumOfSquares(o.lens, sample, m.params, poses);
 		if (cost < best) {
 			best = cost;
 			chosen = m;
@@ -476,7 +483,9 @@ Failure startEquidistant(const CalibratorOptions &o, cv::Size imageSize, const s
 	else
 		best = std::numeric_limits<double>::infinity();
 	if (!std::isfinite(best))
-		return failure(Code::Degenerate, "degenerate: no equidistant start puts every board in front of the camera");
+		return failure(Code::Degenerate, std::string("degenerate: no ") +
+							 (o.lens == LensKind::Fisheye ? "equidistant" : "pinhole") +
+							 " start puts every board in front of the camera");
 	for (int f : fixedIndices(o))
 		fit->intr[f] = 0.0;
 	return std::nullopt;
@@ -502,9 +511,12 @@ Failure startFromClosedForm(const CalibratorOptions &o, cv::Size imageSize, Fit 
 	std::string zhangError;
 	auto K = zhangIntrinsics(Hs, o.fixSkew, &zhangError);
 	if (o.lens == LensKind::Fisheye)
-		return startEquidistant(o, imageSize, K, fit);
-	if (!K)
-		return failure(Code::Degenerate, zhangError);
+		return startFromCandidates(o, imageSize, K, fit);
+	if (!K) {
+		if (startFromCandidates(o, imageSize, std::nullopt, fit))
+			return failure(Code::Degenerate, zhangError);
+		return std::nullopt;
+	}
 	fit->intr = CameraModel::fromOpenCv(o.lens, *K, {}, imageSize).params;
 	for (int f : fixedIndices(o))
 		fit->intr[f] = 0.0;

@@ -19,6 +19,8 @@
 #include "calibrator.h"
 #include "charuco.h"
 #include "detector.h"
+#include "homography.h"
+#include "zhang.h"
 
 using namespace calibd;
 
@@ -188,4 +190,52 @@ TEST(RealCharuco, CalibdRmsNotAboveOpenCvsOnPartialViews)
 	const CameraModel &m = everySame.calib.model;
 	EXPECT_NEAR(m.fx(), robust.calib.model.fx(), 0.03 * m.fx());
 	EXPECT_NEAR(m.cx(), robust.calib.model.cx(), 20.0);
+}
+
+// Five partial views of this set (6-12 corners each) whose homographies leave
+// Zhang's B not positive definite: the solver starts from the pinhole that
+// reprojects them best instead of giving up, and its camera agrees with the
+// whole set's within its own standard deviations. (The pipeline's first solves
+// are on as few views: without a start none succeeds and the gate never gets
+// to weigh views by their information.)
+TEST(RealCharuco, FewPartialViewsWithoutAZhangSolutionStillCalibrate)
+{
+	const std::vector<std::string> names = { "frame_000.png", "frame_002.png", "frame_004.png", "frame_008.png",
+						 "frame_038.png" };
+	std::string why;
+	const auto pattern = PatternSpec::parse(kPattern, &why);
+	ASSERT_TRUE(pattern) << why;
+	const Detector detector(*pattern);
+	std::vector<ViewObservation> views;
+	std::vector<cv::Matx33d> Hs;
+	cv::Size size;
+	for (const std::string &name : names) {
+		const cv::Mat grey = cv::imread(kDir + "/" + name, cv::IMREAD_GRAYSCALE);
+		if (grey.empty())
+			GTEST_SKIP() << "no " << kDir << "/" << name;
+		size = grey.size();
+		const Detection d = detector.detect(grey);
+		ASSERT_TRUE(d.found) << name;
+		views.push_back({ name, d.corners, d.ids });
+		std::vector<cv::Point2d> board, image;
+		for (const cv::Point3d &b : pattern->boardPoints(d.ids))
+			board.emplace_back(b.x, b.y);
+		for (const cv::Point2f &c : d.corners)
+			image.emplace_back(c.x, c.y);
+		const auto H = estimateHomography(board, image);
+		ASSERT_TRUE(H) << name;
+		Hs.push_back(*H);
+	}
+	EXPECT_FALSE(zhangIntrinsics(Hs, true, &why)) << "the views no longer exercise the fallback";
+	CalibrationError err;
+	const auto calib = Calibrator().calibrate(*pattern, size, views, &err);
+	ASSERT_TRUE(calib) << err.message;
+	EXPECT_TRUE(calib->summary.usable) << calib->summary.brief();
+	const double sfx = calib->stddev[CameraModel::Fx], scx = calib->stddev[CameraModel::Cx];
+	printf("5 views: RMS %.4f px, fx %.1f (sd %.1f) cx %.1f (sd %.1f) cy %.1f\n", calib->rms, calib->model.fx(), sfx,
+	       calib->model.cx(), scx, calib->model.cy());
+	EXPECT_LT(calib->rms, 0.3);
+	// The whole set's camera (robust fit of 20 views: fx 880.8, cx 637.5).
+	EXPECT_LT(std::abs(calib->model.fx() - 880.8), 3.0 * sfx);
+	EXPECT_LT(std::abs(calib->model.cx() - 637.5), 3.0 * scx);
 }
