@@ -478,13 +478,18 @@ int addCommandLineCamera(const CommandLineCamera &cl, DaemonConfig *config, std:
 		return -EINVAL;
 	}
 	p.gate.mode = cl.gate == "none" ? GateOptions::Mode::None : GateOptions::Mode::Information;
+	p.gate.minCharucoCorners = cl.minCharucoCorners;
+	if (std::string why; !p.gate.isValid(&why)) {
+		*error = "--min-charuco-corners: " + why;
+		return -EINVAL;
+	}
 	if (!applyLensModel(cl.model, false, &p, error)) {
 		*error = "--model: " + *error;
 		return -EINVAL;
 	}
 	cam.fingerprint = "name: " + cl.name + "\nsource: " + cl.source + "\npattern: " + cl.pattern +
 			  "\noutput: " + cl.output + "\nformat: " + cl.format + "\ngate: " + cl.gate +
-			  "\nmodel: " + cl.model + "\n";
+			  "\nmodel: " + cl.model + "\nmin_charuco_corners: " + std::to_string(cl.minCharucoCorners) + "\n";
 	if (config->camera(p.name)) {
 		*error = "camera '" + p.name + "' is configured twice";
 		return -EINVAL;

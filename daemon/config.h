@@ -48,6 +48,7 @@ struct CommandLineCamera {
 	std::string format = "opencv";
 	std::string gate = "information";
 	std::string model = "opencv5";
+	int minCharucoCorners = GateOptions{}.minCharucoCorners; // gate.min_charuco_corners
 };
 // Builds the camera from command-line values into config->cameras; returns 0 or -EINVAL.
 // The lens model a camera is fitted with ("opencv5", "opencv8", "fisheye", or

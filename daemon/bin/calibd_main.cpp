@@ -48,6 +48,7 @@ int runOnceMode(const Args &a)
 	req.pipeline.outputPath = c.output;
 	req.pipeline.outputFormat = *parseOutputFormat(c.format);
 	req.pipeline.gate.mode = c.gate == "none" ? GateOptions::Mode::None : GateOptions::Mode::Information;
+	req.pipeline.gate.minCharucoCorners = c.minCharucoCorners;
 	if (!applyLensModel(c.model, false, &req.pipeline, &error)) {
 		fprintf(stderr, "calibd: --model: %s\n", error.c_str());
 		return kExitUsage;
@@ -118,7 +119,9 @@ int main(int argc, char **argv)
 	CommandLineCamera &c = a.camera;
 	app.add_flag("--once", a.once, "Run the pipeline once over a finite source, solve, write the YAML, exit");
 	app.add_option("--source", c.source, "Source URI: replay:DIR|GLOB|VIDEO[?fps=N], v4l2:/dev/videoN[?...], libcamera:ID");
-	app.add_option("--pattern", c.pattern, "Board: chessboard:COLSxROWS:SQUARE_METRES (inner corners)");
+	app.add_option("--pattern", c.pattern,
+		       "Board: chessboard:COLSxROWS:SQUARE_METRES (inner corners) or "
+		       "charuco:COLSxROWS:SQUARE:MARKER:DICT[:legacy][:inverted] (squares)");
 	app.add_option("--output", c.output, "Where to write the intrinsics YAML (or the --print-board page)");
 	app.add_option("--print-board", a.printBoardPattern,
 		       "Write a printable board (chessboard:... or charuco:COLSxROWS:SQUARE:MARKER:DICT[:legacy][:inverted]) "
@@ -129,6 +132,9 @@ int main(int argc, char **argv)
 		->check(CLI::IsMember({ "opencv", "ros" }));
 	app.add_option("--gate", c.gate, "View gate: information (default) or none (every detected view)")
 		->check(CLI::IsMember({ "information", "none" }));
+	app.add_option("--min-charuco-corners", c.minCharucoCorners,
+		       "ChArUco: fewest corners (not on one line) a view of part of the board must hold (default 12)")
+		->check(CLI::Range(6, 10000));
 	app.add_option("--model", c.model,
 		       "Lens model: opencv5 (default; plumb_bob), opencv8 (rational_polynomial), fisheye (equidistant) "
 		       "or auto (the one with the lowest held-out error, fewest parameters on a tie)");

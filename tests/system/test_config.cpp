@@ -261,9 +261,15 @@ TEST(Config, CharucoPatternOnTheCommandLineIsAccepted)
 	CommandLineCamera cl;
 	cl.source = "replay:/data?fps=30";
 	cl.pattern = "charuco:5x7:0.03:0.022:DICT_4X4_50";
+	cl.minCharucoCorners = 6;
 	EXPECT_EQ(addCommandLineCamera(cl, &c, &err), 0) << err;
 	ASSERT_EQ(c.cameras.size(), 1u);
 	EXPECT_TRUE(c.cameras[0].pipeline.pattern.isCharuco());
+	EXPECT_EQ(c.cameras[0].pipeline.gate.minCharucoCorners, 6);
+	DaemonConfig bad;
+	cl.minCharucoCorners = 5;
+	EXPECT_EQ(addCommandLineCamera(cl, &bad, &err), -EINVAL);
+	EXPECT_NE(err.find("--min-charuco-corners"), std::string::npos) << err;
 }
 
 // model: picks the lens model; a fisheye loosens the detector's grid check
