@@ -26,6 +26,10 @@ using Pose = std::array<double, 6>; // angle-axis (3), t (3)
 using Intrinsics = std::array<double, CameraModel::kIntrinsicCount>;
 using Corner = ReprojectionCost::Corner;
 
+// A view needs this many corners to keep its own pose well determined (and a
+// boards of 4-5 corners are whole views: they keep all of theirs).
+constexpr size_t kMinCornersPerView = 6;
+
 // The corners of one view that take part in the fit.
 struct ViewData {
 	std::string name;
@@ -331,14 +335,19 @@ Failure collectCorners(const PatternSpec &pattern, cv::Size imageSize, const std
 	for (size_t i = 0; i < views.size(); ++i) {
 		const ViewObservation &v = views[i];
 		const std::string label = "view " + std::to_string(i) + (v.name.empty() ? "" : " (" + v.name + ")");
-		if (static_cast<int>(v.imagePoints.size()) != pattern.cornerCount())
+		std::string idsError;
+		if (!pattern.validCornerIds(v.ids, v.imagePoints.size(), &idsError))
+			return failure(Code::BadInput, label + ": " + idsError);
+		const size_t minCorners = std::min<size_t>(kMinCornersPerView, pattern.cornerCount());
+		if (v.imagePoints.size() < minCorners)
 			return failure(Code::BadInput, label + " has " + std::to_string(v.imagePoints.size()) +
-							       " corners, the pattern " + std::to_string(pattern.cornerCount()));
+							       " corners, a view needs at least " + std::to_string(minCorners));
 		ViewData &d = (*out)[i];
 		d.name = v.name;
 		d.index = static_cast<int>(i);
-		for (int k = 0; k < pattern.cornerCount(); ++k) {
-			const cv::Point2f &p = v.imagePoints[k];
+		for (size_t c = 0; c < v.imagePoints.size(); ++c) {
+			const int k = v.ids.empty() ? static_cast<int>(c) : v.ids[c];
+			const cv::Point2f &p = v.imagePoints[c];
 			if (!std::isfinite(p.x) || !std::isfinite(p.y))
 				return failure(Code::BadInput, label + " has a non-finite corner");
 			if (p.x < -w || p.x > 2.0 * w || p.y < -h || p.y > 2.0 * h)
@@ -348,6 +357,20 @@ Failure collectCorners(const PatternSpec &pattern, cv::Size imageSize, const std
 		}
 	}
 	return std::nullopt;
+}
+
+// Partial views: the corners of all views together (2 residuals each, 6 pose
+// parameters per view) must be more than the lens' intrinsics.
+Failure checkResidualCount(const CalibratorOptions &o, const std::vector<ViewData> &views)
+{
+	long residuals = 0;
+	for (const ViewData &v : views)
+		residuals += 2 * static_cast<long>(v.corners.size()) - 6;
+	if (residuals > freeCount(o))
+		return std::nullopt;
+	return failure(Code::TooFewViews, "the views' " + std::to_string(residuals) +
+						  " residuals beyond their poses do not determine the " +
+						  std::to_string(freeCount(o)) + " free intrinsics; more views are needed");
 }
 
 // Starts from a previous result of this camera and pattern: its intrinsics,
@@ -423,10 +446,17 @@ bool posesUnder(const CameraModel &m, const std::vector<ViewData> &views, std::v
 // lens r = f theta (LensModel::fromPinhole) whose poses, re-estimated under
 // it from the corners within 90 degrees of the axis, reproject best: Zhang's
 // K when it has one, or a focal length from a geometric sweep with the
-// principal point at the image centre. So 180-degree lenses converge.
-Failure startEquidistant(const CalibratorOptions &o, cv::Size imageSize, const std::optional<cv::Matx33d> &zhang,
-			 Fit *fit)
+// principal point at the image centre. So 180-degree lenses converge. The
+// OpenCV kinds start the same way (a pinhole of each candidate K) when
+// Zhang has no solution: few, noisy homographies (partial views of a small
+// board) can leave B not positive definite.
+Failure startFromCandidates(const CalibratorOptions &o, cv::Size imageSize, const std::optional<cv::Matx33d> &zhang,
+			    Fit *fit)
 {
+	auto startModel = [&](const cv::Matx33d &K) {
+		return o.lens == LensKind::Fisheye ? CameraModel::fromLens(LensModel::fromPinhole(o.lens, K, imageSize))
+						   : CameraModel::fromOpenCv(o.lens, K, {}, imageSize);
+	};
 	std::vector<cv::Matx33d> candidates;
 	if (zhang)
 		candidates.push_back(*zhang);
@@ -446,10 +476,10 @@ Failure startEquidistant(const CalibratorOptions &o, cv::Size imageSize, const s
 	std::optional<CameraModel> chosen;
 	std::vector<Pose> poses;
 	for (const cv::Matx33d &K : candidates) {
-		const CameraModel m = CameraModel::fromLens(LensModel::fromPinhole(LensKind::Fisheye, K, imageSize));
+		const CameraModel m = startModel(K);
 		if (!posesUnder(m, sample, &poses))
 			continue;
-		const double cost = sumOfSquares(LensKind::Fisheye, sample, m.params, poses);
+		const double cost = sumOfSquares(o.lens, sample, m.params, poses);
 		if (cost < best) {
 			best = cost;
 			chosen = m;
@@ -460,23 +490,25 @@ Failure startEquidistant(const CalibratorOptions &o, cv::Size imageSize, const s
 	else
 		best = std::numeric_limits<double>::infinity();
 	if (!std::isfinite(best))
-		return failure(Code::Degenerate, "degenerate: no equidistant start puts every board in front of the camera");
+		return failure(Code::Degenerate, std::string("degenerate: no ") +
+							 (o.lens == LensKind::Fisheye ? "equidistant" : "pinhole") +
+							 " start puts every board in front of the camera");
 	for (int f : fixedIndices(o))
 		fit->intr[f] = 0.0;
 	return std::nullopt;
 }
 
 // Zhang's closed form from the views' homographies, each pose from its own.
-Failure startFromClosedForm(const CalibratorOptions &o, const PatternSpec &pattern, cv::Size imageSize, Fit *fit)
+Failure startFromClosedForm(const CalibratorOptions &o, cv::Size imageSize, Fit *fit)
 {
 	std::vector<cv::Matx33d> Hs;
-	std::vector<cv::Point2d> board;
-	for (const auto &p : pattern.boardPoints())
-		board.emplace_back(p.x, p.y);
 	for (const ViewData &v : fit->views) {
-		std::vector<cv::Point2d> img;
-		for (const Corner &c : v.corners)
+		// Each view's own corners: a partial view gives its homography from its subset.
+		std::vector<cv::Point2d> board, img;
+		for (const Corner &c : v.corners) {
+			board.emplace_back(c.X, c.Y);
 			img.emplace_back(c.u, c.v);
+		}
 		auto H = estimateHomography(board, img);
 		if (!H)
 			return failure(Code::Degenerate, "degenerate: view " + std::to_string(v.index) + " (" + v.name +
@@ -486,9 +518,12 @@ Failure startFromClosedForm(const CalibratorOptions &o, const PatternSpec &patte
 	std::string zhangError;
 	auto K = zhangIntrinsics(Hs, o.fixSkew, &zhangError);
 	if (o.lens == LensKind::Fisheye)
-		return startEquidistant(o, imageSize, K, fit);
-	if (!K)
-		return failure(Code::Degenerate, zhangError);
+		return startFromCandidates(o, imageSize, K, fit);
+	if (!K) {
+		if (startFromCandidates(o, imageSize, std::nullopt, fit))
+			return failure(Code::Degenerate, zhangError);
+		return std::nullopt;
+	}
 	fit->intr = CameraModel::fromOpenCv(o.lens, *K, {}, imageSize).params;
 	for (int f : fixedIndices(o))
 		fit->intr[f] = 0.0;
@@ -583,9 +618,6 @@ Failure residualsOf(const std::vector<std::unique_ptr<ceres::CostFunction>> &cos
 	out->sigma = 1.4826 * median(std::move(absolute));
 	return std::nullopt;
 }
-
-// A view needs this many corners to keep its own pose well determined.
-constexpr size_t kMinCornersPerView = 6;
 
 // What to leave out of the fit: the corners of `all` beyond `threshold`, and
 // whole views whose median corner is beyond it or that keep too few corners.
@@ -718,14 +750,14 @@ Failure fillStatistics(const Fit &fit, Calibration *calib, double *sumSq, bool *
 
 // What the outlier pass left out, in the result's terms.
 void reportOutliers(const Fit &fit, const Dropped &dropped, const std::vector<ViewObservation> &views,
-		    int cornerCount, Calibration *calib)
+		    Calibration *calib)
 {
 	calib->outlierThresholdPx = dropped.thresholdPx;
 	calib->outliersDropped = 0;
 	for (size_t i = 0; i < views.size(); ++i) {
 		if (dropped.whole[i]) {
 			calib->droppedViews.push_back(views[i].name);
-			calib->outliersDropped += cornerCount;
+			calib->outliersDropped += static_cast<int>(views[i].imagePoints.size());
 		} else {
 			calib->outliersDropped += static_cast<int>(dropped.corners[i].size());
 		}
@@ -853,12 +885,14 @@ std::optional<Calibration> Calibrator::calibrate(const PatternSpec &pattern, cv:
 		return failWith(error, *f);
 	if (auto f = collectCorners(pattern, imageSize, views, &fit.views))
 		return failWith(error, *f);
+	if (auto f = checkResidualCount(options_, fit.views))
+		return failWith(error, *f);
 	if (cancel && cancel->load())
 		return failWith(error, failure(Code::Cancelled, "cancelled before the solve"));
 
 	fit.warm = warmStart && startFromPrevious(*warmStart, options_, pattern, imageSize, &fit);
 	if (!fit.warm) {
-		if (auto f = startFromClosedForm(options_, pattern, imageSize, &fit))
+		if (auto f = startFromClosedForm(options_, imageSize, &fit))
 			return failWith(error, *f);
 		if (auto f = refineStart(options_, cancel, &fit))
 			return failWith(error, *f);
@@ -879,7 +913,7 @@ std::optional<Calibration> Calibrator::calibrate(const PatternSpec &pattern, cv:
 	bool posesOk = true;
 	if (auto f = fillStatistics(fit, &calib, &sumSq, &posesOk))
 		return failWith(error, *f);
-	reportOutliers(fit, dropped, views, pattern.cornerCount(), &calib);
+	reportOutliers(fit, dropped, views, &calib);
 	const std::string covarianceError = fillCovariance(options_, fit, sumSq, &calib);
 	fillSummary(fit, unusableReason(calib, posesOk, covarianceError), &calib);
 	calib.summary.timeMs =
