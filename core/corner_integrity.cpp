@@ -15,7 +15,7 @@ constexpr size_t kMinPoints = 6; // fewer neighbours predict nothing reliable
 // Terms of the fit in a grid offset (x, y): 1, x, y, xy, then x^2 and y^2
 // where the block spans three columns or rows (a board of two rows has no
 // curvature across them to fit).
-int fitTerms(double x, double y, bool curvedX, bool curvedY, double *t)
+void fitTerms(double x, double y, bool curvedX, bool curvedY, double *t)
 {
 	int n = 0;
 	t[n++] = 1.0;
@@ -25,8 +25,7 @@ int fitTerms(double x, double y, bool curvedX, bool curvedY, double *t)
 	if (curvedX)
 		t[n++] = x * x;
 	if (curvedY)
-		t[n++] = y * y;
-	return n;
+		t[n] = y * y;
 }
 
 } // namespace

@@ -13,6 +13,21 @@ using namespace calibd::testing;
 
 namespace {
 
+// Nine kept views: centre, edges and three of the four image corners (not
+// the bottom-right), tilted.
+void nineViewsButTheBottomRight(const CameraModel &m, const PatternSpec &p, std::vector<BoardPose> *poses,
+				std::vector<View> *kept)
+{
+	const int dirs[][2] = { { 0, 0 }, { -1, -1 }, { 1, -1 }, { -1, 1 }, { 0, -1 }, { 0, 1 }, { -1, 0 }, { 1, 0 }, { 0, 0 } };
+	const double tilts[][2] = { { 0, 0 }, { 30, 0 }, { -30, 0 }, { 0, 35 }, { 0, -35 }, { 20, 20 }, { -20, 25 },
+				    { 25, -20 }, { -30, -30 } };
+	for (int i = 0; i < 9; i++) {
+		poses->push_back(poseReaching(m, p, dirs[i][0], dirs[i][1], 0.4, tilts[i][0], tilts[i][1]));
+		kept->push_back(viewOf(cornersAt(m, p, poses->back()), m.imageSize, i, "v" + std::to_string(i)));
+	}
+}
+
+
 GateOptions gainOnly()
 {
 	GateOptions o;
@@ -192,13 +207,7 @@ TEST_F(PoseGateTest, GainAfterAnEstimate)
 	// Nine views: centre, edges and three of the four image corners.
 	std::vector<BoardPose> poses;
 	std::vector<View> kept;
-	const int dirs[][2] = { { 0, 0 }, { -1, -1 }, { 1, -1 }, { -1, 1 }, { 0, -1 }, { 0, 1 }, { -1, 0 }, { 1, 0 }, { 0, 0 } };
-	const double tilts[][2] = { { 0, 0 }, { 30, 0 }, { -30, 0 }, { 0, 35 }, { 0, -35 }, { 20, 20 }, { -20, 25 },
-				    { 25, -20 }, { -30, -30 } };
-	for (int i = 0; i < 9; i++) {
-		poses.push_back(poseReaching(m, p, dirs[i][0], dirs[i][1], 0.4, tilts[i][0], tilts[i][1]));
-		kept.push_back(viewOf(cornersAt(m, p, poses.back()), m.imageSize, i, "v" + std::to_string(i)));
-	}
+	nineViewsButTheBottomRight(m, p, &poses, &kept);
 	const Calibration calib = calibrationFrom(m, p, poses, 0.1);
 
 	// A view reaching the missing image corner lowers the worst uncertainty a lot.
@@ -284,13 +293,7 @@ TEST_F(PoseGateTest, AViewOfAnImageCornerNoViewReachedIsKept)
 	// Nine views: centre, edges and three of the four image corners (not the bottom-right).
 	std::vector<BoardPose> poses;
 	std::vector<View> kept;
-	const int dirs[][2] = { { 0, 0 }, { -1, -1 }, { 1, -1 }, { -1, 1 }, { 0, -1 }, { 0, 1 }, { -1, 0 }, { 1, 0 }, { 0, 0 } };
-	const double tilts[][2] = { { 0, 0 }, { 30, 0 }, { -30, 0 }, { 0, 35 }, { 0, -35 }, { 20, 20 }, { -20, 25 },
-				    { 25, -20 }, { -30, -30 } };
-	for (int i = 0; i < 9; i++) {
-		poses.push_back(poseReaching(m, p, dirs[i][0], dirs[i][1], 0.4, tilts[i][0], tilts[i][1]));
-		kept.push_back(viewOf(cornersAt(m, p, poses.back()), m.imageSize, i, "v" + std::to_string(i)));
-	}
+	nineViewsButTheBottomRight(m, p, &poses, &kept);
 	const Calibration calib = calibrationFrom(m, p, poses, 0.1);
 
 	// A far, flat board in the bottom-right corner: on gain alone it is not
@@ -357,13 +360,7 @@ TEST(PoseGateCharuco, KeepsAPartialViewOfAnImageCorner)
 	const PatternSpec p = charuco9x6();
 	std::vector<BoardPose> poses;
 	std::vector<View> kept;
-	const int dirs[][2] = { { 0, 0 }, { -1, -1 }, { 1, -1 }, { -1, 1 }, { 0, -1 }, { 0, 1 }, { -1, 0 }, { 1, 0 }, { 0, 0 } };
-	const double tilts[][2] = { { 0, 0 }, { 30, 0 }, { -30, 0 }, { 0, 35 }, { 0, -35 }, { 20, 20 }, { -20, 25 },
-				    { 25, -20 }, { -30, -30 } };
-	for (int i = 0; i < 9; i++) {
-		poses.push_back(poseReaching(m, p, dirs[i][0], dirs[i][1], 0.4, tilts[i][0], tilts[i][1]));
-		kept.push_back(viewOf(cornersAt(m, p, poses.back()), m.imageSize, i, "v" + std::to_string(i)));
-	}
+	nineViewsButTheBottomRight(m, p, &poses, &kept);
 	const Calibration calib = calibrationFrom(m, p, poses, 0.1);
 
 	// The board's centre near the bottom-right image corner: about a quarter of it in view.
