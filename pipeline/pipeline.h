@@ -12,6 +12,7 @@
 #include <vector>
 
 #include <nlohmann/json.hpp>
+#include <opencv2/core/mat.hpp>
 
 #include "assessment.h"
 #include "calibrator.h"
@@ -116,6 +117,11 @@ public:
 	bool done() const;                      // the stop rule was met
 	// PNG of the latest frame with the detected corners and coverage overlay.
 	std::optional<std::vector<uint8_t>> snapshotPng() const;
+	// The latest processed frame as BGR, downscaled to at most `maxWidth` pixels
+	// wide (<= 0: full size), with what snapshotPng() draws; nullopt before the
+	// first frame. `frameSeq` (if given) receives the frame's sequence number, so
+	// a client streaming the picture can tell a new frame from the last one.
+	std::optional<cv::Mat> liveImage(int maxWidth, uint64_t *frameSeq = nullptr) const;
 
 	const PipelineConfig &config() const { return config_; }
 	PipelineCounters counters() const;

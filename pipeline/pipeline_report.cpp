@@ -82,13 +82,15 @@ nlohmann::json Pipeline::status() const
 	return protocol::toJson(s);
 }
 
-std::optional<std::vector<uint8_t>> Pipeline::snapshotPng() const
+std::optional<cv::Mat> Pipeline::liveImage(int maxWidth, uint64_t *frameSeq) const
 {
 	const Impl &d = *impl_;
 	cv::Mat grey, bgr;
 	Detection det;
 	if (!d.latest.copy(&grey, &det))
 		return std::nullopt;
+	if (frameSeq)
+		*frameSeq = det.sequence;
 	cv::cvtColor(grey, bgr, cv::COLOR_GRAY2BGR);
 	const auto kept = d.store.snapshot();
 
@@ -100,9 +102,22 @@ std::optional<std::vector<uint8_t>> Pipeline::snapshotPng() const
 	cv::addWeighted(overlay, 0.6, bgr, 0.4, 0.0, bgr);
 	if (det.found) // a partial view's corners are drawn apart: they are no whole grid
 		cv::drawChessboardCorners(bgr, config_.pattern.size(), det.corners, det.ids.empty());
+	if (maxWidth > 0 && bgr.cols > maxWidth) {
+		cv::Mat small;
+		const double s = double(maxWidth) / bgr.cols;
+		cv::resize(bgr, small, cv::Size(maxWidth, std::max(1, int(bgr.rows * s + 0.5))), 0, 0, cv::INTER_AREA);
+		return small;
+	}
+	return bgr;
+}
 
+std::optional<std::vector<uint8_t>> Pipeline::snapshotPng() const
+{
+	const std::optional<cv::Mat> bgr = liveImage(0);
+	if (!bgr)
+		return std::nullopt;
 	std::vector<uint8_t> png;
-	if (!cv::imencode(".png", bgr, png))
+	if (!cv::imencode(".png", *bgr, png))
 		return std::nullopt;
 	return png;
 }

@@ -149,6 +149,28 @@ TEST_F(PipelineThreads, ReplayFinishesWhileStatusIsPolled)
 	p.shutdown();
 }
 
+TEST_F(PipelineThreads, TheLiveImageIsTheLastFrameDownscaled)
+{
+	Pipeline p(config(), sink());
+	EXPECT_FALSE(p.liveImage(0).has_value()) << "a picture before the first frame";
+	std::string error;
+	ASSERT_EQ(p.start(true, &error), 0) << error;
+	p.waitFinished();
+	uint64_t seq = ~uint64_t{ 0 };
+	const std::optional<cv::Mat> full = p.liveImage(0, &seq);
+	ASSERT_TRUE(full.has_value());
+	EXPECT_NE(seq, ~uint64_t{ 0 }) << "the frame's sequence number was not given";
+	EXPECT_EQ(full->type(), CV_8UC3);
+	const std::optional<cv::Mat> small = p.liveImage(full->cols / 4);
+	ASSERT_TRUE(small.has_value());
+	EXPECT_EQ(small->cols, full->cols / 4);
+	EXPECT_NEAR(small->rows, full->rows / 4, 1);
+	const std::optional<cv::Mat> same = p.liveImage(full->cols * 2);
+	ASSERT_TRUE(same.has_value());
+	EXPECT_EQ(same->size(), full->size()) << "a picture is never upscaled";
+	p.shutdown();
+}
+
 TEST_F(PipelineThreads, OperatorCommandsRaceTheSupervisorAndStopWins)
 {
 	// A paced, looping replay: a live-like source the supervisor keeps open.
