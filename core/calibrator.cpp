@@ -169,7 +169,7 @@ struct SolveResult {
 // One Ceres refinement of eq. 10 over all views; intr and poses are updated in place.
 SolveResult refine(const CalibratorOptions &opt, const std::vector<ViewData> &views,
 		   const std::vector<std::unique_ptr<ceres::CostFunction>> &costs, Intrinsics *intr,
-		   std::vector<Pose> *poses, const std::atomic<bool> *cancel, const std::vector<int> &fixed)
+		   std::vector<Pose> *poses, const std::atomic<bool> *cancel, const std::vector<int> &fixed, bool warm)
 {
 	ceres::Problem::Options po;
 	po.cost_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
@@ -224,7 +224,14 @@ SolveResult refine(const CalibratorOptions &opt, const std::vector<ViewData> &vi
 	// tolerance is 1e-11 rather than 1e-10. (Over noise levels of 0.1 to 1.5 px
 	// and 4 to 40 views this stays within 2e-4 standard deviations of a fully
 	// converged solve.)
-	so.function_tolerance = 1e-11;
+	// A warm start of the rational model (the previous calibration, one view
+	// more) stops earlier: its k1..k6, which nearly trade off, creep along their
+	// valley for 9 more iterations after the cost has settled to 1e-8 of itself,
+	// moving the result by 0.02 standard deviations (0.002 px) in all (40 views,
+	// bench_solve). The next re-solve starts from there, and every
+	// fullSolveEvery-th solve is a full one. The other kinds' warm starts end in
+	// 2-4 near Gauss-Newton steps either way.
+	so.function_tolerance = warm && opt.lens == LensKind::OpenCv8 ? 1e-8 : 1e-11;
 	so.gradient_tolerance = 1e-10;
 	so.parameter_tolerance = 1e-8;
 	so.callbacks.push_back(&callback);
@@ -551,7 +558,7 @@ Failure refineFit(const CalibratorOptions &o, const std::atomic<bool> *cancel, F
 		if (std::find(fixed.begin(), fixed.end(), i) == fixed.end())
 			fixed.push_back(i);
 	std::sort(fixed.begin(), fixed.end());
-	const SolveResult sr = refine(o, fit->views, fit->costs, &fit->intr, &fit->poses, cancel, fixed);
+	const SolveResult sr = refine(o, fit->views, fit->costs, &fit->intr, &fit->poses, cancel, fixed, fit->warm);
 	if (sr.cancelled)
 		return failure(Code::Cancelled, "cancelled");
 	if (fit->refinements++ == 0)

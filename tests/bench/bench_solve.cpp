@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <cstring>
 #include <ctime>
@@ -45,6 +46,35 @@ double timeMs(const std::function<void()> &f, std::vector<double> *cpu)
 	const double wall = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
 	cpu->push_back(threadCpuMs() - c0);
 	return wall;
+}
+
+// How far a warm re-solve stopped from the full solve of the same views: the
+// worst intrinsic's difference in its standard deviations, and the worst
+// difference over the image of where the two models put the same ray, px.
+void printDifference(const Calibrator &calibrator, const PatternSpec &pattern, cv::Size size,
+		     const std::vector<ViewObservation> &views, const Calibration &incremental)
+{
+	CalibrationError err;
+	const std::optional<Calibration> full = calibrator.calibrate(pattern, size, views, &err);
+	if (!full) {
+		std::fprintf(stderr, "full solve failed: %s\n", err.message.c_str());
+		return;
+	}
+	double worstSigma = 0.0;
+	for (int i = 0; i < CameraModel::parameterCount(full->model.kind); ++i)
+		if (full->stddev[i] > 0.0)
+			worstSigma = std::max(worstSigma, std::abs(incremental.model.params[i] - full->model.params[i]) /
+								  full->stddev[i]);
+	double worstPx = 0.0;
+	for (int y = 0; y <= size.height; y += size.height / 8)
+		for (int x = 0; x <= size.width; x += size.width / 8) {
+			cv::Vec3d ray;
+			if (!full->model.unprojectRay({ double(x), double(y) }, &ray))
+				continue;
+			const cv::Point2d p = incremental.model.project({ ray[0], ray[1], ray[2] });
+			worstPx = std::max(worstPx, std::hypot(p.x - x, p.y - y));
+		}
+	std::printf("       incremental vs full solve: worst %.4f sigma, worst %.5f px\n", worstSigma, worstPx);
 }
 
 // The other lens models at 40 views: the full solve beside OpenCV's own fit
@@ -112,6 +142,8 @@ void benchLens(LensKind kind, const std::vector<double> &dist, bool quick)
 		    median(cOurs) / median(cCv), median(tInc), median(cInc),
 		    next && next->summary.warmStarted ? "" : " (not warm)");
 	std::printf("       full: %s\n", ours->summary.brief().c_str());
+	if (next)
+		printDifference(calibrator, pattern, cam.imageSize, all, *next);
 	std::fflush(stdout);
 }
 
@@ -195,8 +227,10 @@ int main(int argc, char **argv)
 		std::printf("%6d %20s %22s %8.4f %10.6f %10.6f %20s\n", n, a, b, median(cOurs) / median(cCv), ours->rms,
 			    cvRms, inc);
 		std::printf("       full: %s\n", ours->summary.brief().c_str());
-		if (next)
+		if (next) {
 			std::printf("       incremental: %s\n", next->summary.brief().c_str());
+			printDifference(calibrator, pattern, cam.imageSize, all, *next);
+		}
 		std::fflush(stdout);
 	}
 	benchLens(LensKind::OpenCv8, { 0.3, -0.1, 0.0008, -0.0004, 0.01, 0.55, -0.05, 0.02 }, quick);

@@ -550,6 +550,40 @@ TEST(Calibrator, EachLensKindRecoversItsTruth)
 	}
 }
 
+// The rational model's re-solve after one more view stops once its cost has
+// settled instead of creeping along the valley where k1..k3 and k4..k6 trade
+// off, and stays far within the uncertainty of the full solve.
+TEST(Calibrator, RationalWarmStartStopsOnceTheCostSettles)
+{
+	const CameraModel truth = CameraModel::fromOpenCv(
+		LensKind::OpenCv8, cv::Matx33d(700.0, 0.0, 641.5, 0.0, 702.0, 359.0, 0.0, 0.0, 1.0),
+		{ 0.3, -0.1, 0.0008, -0.0004, 0.01, 0.55, -0.05, 0.02 }, { 1280, 720 });
+	const PatternSpec pattern = board96();
+	const auto poses = generatePoses(truth.lens(), pattern, 41, 77);
+	ASSERT_EQ(poses.size(), 41u);
+	const auto all = syntheticObservations(truth, pattern, poses, 0.3, 99);
+	const std::vector<ViewObservation> first(all.begin(), all.end() - 1);
+	CalibratorOptions o;
+	o.lens = LensKind::OpenCv8;
+	const Calibrator calibrator(o);
+	CalibrationError err;
+	const auto prev = calibrator.calibrate(pattern, truth.imageSize, first, &err);
+	ASSERT_TRUE(prev) << err.message;
+	const auto cold = calibrator.calibrate(pattern, truth.imageSize, all, &err);
+	ASSERT_TRUE(cold) << err.message;
+	const auto warm = calibrator.calibrate(pattern, truth.imageSize, all, &err, &*prev);
+	ASSERT_TRUE(warm) << err.message;
+	EXPECT_TRUE(warm->summary.warmStarted);
+	EXPECT_TRUE(warm->summary.usable) << warm->summary.brief();
+	EXPECT_LE(warm->summary.iterations, 5) << warm->summary.brief();
+	for (int i = 0; i < truth.parameterCount(); ++i) {
+		if (i == CameraModel::Skew)
+			continue;
+		EXPECT_NEAR(warm->model.params[i], cold->model.params[i], 0.05 * cold->stddev[i])
+			<< truth.parameterNames()[i];
+	}
+}
+
 // A board of 4 corners brings 2 residuals per view beyond its pose: the
 // rational model's 12 intrinsics need 7 such views, and fewer are refused
 // with the reason, before Ceres sees them.
