@@ -522,10 +522,17 @@ std::vector<BoardPose> generatePoses(const LensModel &lens, const PatternSpec &p
 			const BoardPose pose = poseOnRay(pattern, ray, distance, tilt, uniform(0.0, 2.0 * kPi),
 							 uniform(-o.maxRollDeg, o.maxRollDeg) * kPi / 180.0);
 			const cv::Matx33d R = rotation(pose.rvec);
+			// In the image, and within the radius where the model is one to one
+			// (a rational lens folds back beyond it: no real lens is described
+			// there, and its corners have two preimages).
 			const bool inside = std::all_of(edge.begin(), edge.end(), [&](const cv::Point3d &C) {
+				const cv::Point3d P = toCamera(pose, R, C);
+				const double radius = lens.kind == LensKind::Fisheye ? std::atan2(std::hypot(P.x, P.y), P.z)
+										    : std::hypot(P.x, P.y) / P.z;
 				cv::Point2d uv;
-				return lens.project(toCamera(pose, R, C), &uv) && uv.x >= o.borderPx && uv.y >= o.borderPx &&
-				       uv.x <= W - 1 - o.borderPx && uv.y <= H - 1 - o.borderPx;
+				return (lens.kind == LensKind::Fisheye || P.z > 0.0) && radius < rValid && lens.project(P, &uv) &&
+				       uv.x >= o.borderPx && uv.y >= o.borderPx && uv.x <= W - 1 - o.borderPx &&
+				       uv.y <= H - 1 - o.borderPx;
 			});
 			if (inside) {
 				poses.push_back(pose);
