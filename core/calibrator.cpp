@@ -214,8 +214,11 @@ SolveResult refine(const CalibratorOptions &opt, const std::vector<ViewData> &vi
 	// The rational model is the exception: k1 k2 k3 and k4 k5 k6 nearly trade
 	// off, and near Gauss-Newton steps make the reduced system fail Cholesky
 	// (369 failed steps on the GoPro set at 1e6, 3 at Ceres' default 1e4;
-	// warm starts fail as much as cold ones).
-	so.initial_trust_region_radius = opt.lens == LensKind::OpenCv8 ? 1e4 : 1e6;
+	// warm starts fail as much as cold ones). From a warm start, though, the
+	// damping of 1e-4 holds the rational model in the valley where k1..k3 and
+	// k4..k6 trade off, and LM creeps along it, its region growing 3x per step
+	// (16 steps for a re-solve of 40 rendered views); it starts at 1e9 there.
+	so.initial_trust_region_radius = opt.lens != LensKind::OpenCv8 ? 1e6 : warm ? 1e9 : 1e4;
 	// Tight enough that the result matches a fully converged solver to far
 	// below its uncertainty, loose enough to stop once steps are in the noise.
 	// Ceres stops when a candidate step would change the cost by less than
@@ -225,12 +228,13 @@ SolveResult refine(const CalibratorOptions &opt, const std::vector<ViewData> &vi
 	// and 4 to 40 views this stays within 2e-4 standard deviations of a fully
 	// converged solve.)
 	// A warm start of the rational model (the previous calibration, one view
-	// more) stops earlier: its k1..k6, which nearly trade off, creep along their
-	// valley for 9 more iterations after the cost has settled to 1e-8 of itself,
-	// moving the result by 0.02 standard deviations (0.002 px) in all (40 views,
-	// bench_solve). The next re-solve starts from there, and every
-	// fullSolveEvery-th solve is a full one. The other kinds' warm starts end in
-	// 2-4 near Gauss-Newton steps either way.
+	// more) stops once the cost has settled to 1e-8 of itself: the steps left
+	// go along the valley and move the result by less than 0.01 standard
+	// deviations (rendered: 5 instead of 16 iterations, 0.0005 sigma from the
+	// full solve; real GoPro set: 41-121 instead of 65-171, <= 0.0062 sigma).
+	// The next re-solve starts from there, and every fullSolveEvery-th solve is
+	// a full one. The other kinds' warm starts end in 2-4 near Gauss-Newton
+	// steps either way.
 	so.function_tolerance = warm && opt.lens == LensKind::OpenCv8 ? 1e-8 : 1e-11;
 	so.gradient_tolerance = 1e-10;
 	so.parameter_tolerance = 1e-8;
