@@ -17,23 +17,41 @@ std::string px(double v)
 	return buf;
 }
 
+// One candidate's fit on one half: from the last selection's fit of that half
+// when there is one (and it gives a usable fit), else from the closed form.
+std::optional<Calibration> fitHalf(const Calibrator &calibrator, const PatternSpec &pattern, cv::Size imageSize,
+				   const std::vector<ViewObservation> &half, const std::atomic<bool> *cancel,
+				   std::optional<Calibration> *last, CalibrationError *err)
+{
+	if (last && *last) {
+		auto warm = calibrator.calibrate(pattern, imageSize, half, err, &**last, cancel);
+		if (warm && warm->summary.usable)
+			return warm;
+	}
+	return calibrator.calibrate(pattern, imageSize, half, err, nullptr, cancel);
+}
+
 // Both folds of one candidate: fit on one half, score the other.
 ModelCandidate tryCandidate(const CalibratorOptions &base, LensKind kind, const PatternSpec &pattern,
 			    cv::Size imageSize, const std::vector<ViewObservation> halves[2],
-			    const std::atomic<bool> *cancel)
+			    const std::atomic<bool> *cancel, std::array<std::optional<Calibration>, 2> *last)
 {
 	ModelCandidate c;
 	c.kind = kind;
 	CalibratorOptions o = base;
 	o.lens = kind;
 	c.parameters = CameraModel::kDistortion + lensDistortionCount(kind) - (o.fixSkew ? 1 : 0);
+	const Calibrator calibrator(o);
 	double sum = 0.0;
 	for (int h = 0; h < 2; ++h) {
 		CalibrationError err;
-		const auto fit = Calibrator(o).calibrate(pattern, imageSize, halves[h], &err, nullptr, cancel);
+		std::optional<Calibration> *lastFit = last ? &(*last)[h] : nullptr;
+		auto fit = fitHalf(calibrator, pattern, imageSize, halves[h], cancel, lastFit, &err);
 		if (!fit || !fit->summary.usable) {
 			c.error = std::string(h ? "odd" : "even") + " half: " +
 				  (fit ? "not usable (" + fit->summary.termination + ")" : err.message);
+			if (lastFit)
+				lastFit->reset();
 			return c;
 		}
 		const double rms = heldOutRms(fit->model, pattern, halves[1 - h]);
@@ -42,6 +60,8 @@ ModelCandidate tryCandidate(const CalibratorOptions &base, LensKind kind, const 
 			return c;
 		}
 		sum += rms * rms;
+		if (lastFit)
+			*lastFit = std::move(fit);
 	}
 	c.ok = true;
 	c.heldOutRms = std::sqrt(sum / 2.0);
@@ -89,7 +109,7 @@ int modelSelectionMinViews(const CalibratorOptions &base, const ModelSelectionOp
 
 ModelSelection selectLensModel(const CalibratorOptions &base, const PatternSpec &pattern, cv::Size imageSize,
 			       const std::vector<ViewObservation> &views, const std::atomic<bool> *cancel,
-			       const ModelSelectionOptions &options)
+			       const ModelSelectionOptions &options, ModelSelectionMemory *memory)
 {
 	ModelSelection s;
 	s.views = static_cast<int>(views.size());
@@ -107,7 +127,8 @@ ModelSelection selectLensModel(const CalibratorOptions &base, const PatternSpec 
 	for (LensKind kind : options.candidates) {
 		if (cancel && cancel->load())
 			break;
-		s.candidates.push_back(tryCandidate(base, kind, pattern, imageSize, halves, cancel));
+		s.candidates.push_back(
+			tryCandidate(base, kind, pattern, imageSize, halves, cancel, memory ? &memory->fits[kind] : nullptr));
 	}
 	choose(options, 2.0 * corners, &s);
 	return s;

@@ -1,6 +1,9 @@
 #pragma once
 
+#include <array>
 #include <atomic>
+#include <map>
+#include <optional>
 #include <vector>
 
 #include "calibrator.h"
@@ -20,15 +23,25 @@ struct ModelSelectionOptions {
 	int minViewsPerHalf = 4;
 };
 
+// What one selection leaves for the next: each candidate's fit on each half,
+// which the next selection's fits start from (warm starts, as the calibrator's
+// re-solves; a start that fails falls back to the candidate's cold start). The
+// halves are the views by the parity of their place, so views added since keep
+// the halves' earlier members. Whoever runs the selections owns it; no lock.
+struct ModelSelectionMemory {
+	std::map<LensKind, std::array<std::optional<Calibration>, 2>> fits;
+};
+
 // `model: auto`: fits each candidate on the even views and scores the odd
 // ones (their poses re-solved under the fitted intrinsics, heldOutRms()) and
 // back, pooling the two folds; keeps the candidate with the fewest parameters
 // whose held-out RMS is within `tolerance` of the best. The base options'
 // lens is ignored. ran = false (and the reason) when there are too few views
-// or no candidate could be scored; cancel stops between solves.
+// or no candidate could be scored; cancel stops between solves. With `memory`
+// the fits start from the last selection's and are kept for the next.
 ModelSelection selectLensModel(const CalibratorOptions &base, const PatternSpec &pattern, cv::Size imageSize,
 			       const std::vector<ViewObservation> &views, const std::atomic<bool> *cancel = nullptr,
-			       const ModelSelectionOptions &options = {});
+			       const ModelSelectionOptions &options = {}, ModelSelectionMemory *memory = nullptr);
 
 // The fewest views selectLensModel() works with.
 int modelSelectionMinViews(const CalibratorOptions &base, const ModelSelectionOptions &options = {});

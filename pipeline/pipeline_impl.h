@@ -89,6 +89,7 @@ struct Pipeline::Impl {
 	PoseGate gate;
 	Calibrator calibrator;
 	ModelSelection selection; // model: auto's last choice (solver thread)
+	ModelSelectionMemory selectionMemory; // its fits, where the next starts (solver thread)
 
 	// The parts; each guards itself.
 	FrameSlot slot;

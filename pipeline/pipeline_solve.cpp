@@ -97,7 +97,8 @@ void Pipeline::Impl::updateModelSelection(const std::vector<ViewObservation> &ob
 {
 	if ((selection.ran && !full) || static_cast<int>(obs.size()) < modelSelectionMinViews(cfg.calibrator))
 		return;
-	ModelSelection next = selectLensModel(cfg.calibrator, cfg.pattern, size, obs, scheduler.cancelFlag());
+	ModelSelection next =
+		selectLensModel(cfg.calibrator, cfg.pattern, size, obs, scheduler.cancelFlag(), {}, &selectionMemory);
 	if (scheduler.cancelFlag()->load())
 		return; // a newer request: keep the last choice
 	if (next.ran && (!selection.ran || next.chosen != selection.chosen))

@@ -2,7 +2,7 @@
 // (9x6 board, 1280x720, 0.3 px noise), and the warm-started re-solve after one
 // more view, at several view counts. Prints medians of several runs.
 //
-//   bench_solve [--quick]
+//   bench_solve [--quick] [views] [lens] [auto]    (the parts named, or all)
 
 #include <algorithm>
 #include <chrono>
@@ -11,11 +11,13 @@
 #include <cstring>
 #include <ctime>
 #include <functional>
+#include <string>
 #include <vector>
 
 #include <opencv2/calib3d.hpp>
 
 #include "calibrator.h"
+#include "model_selection.h"
 #include "renderer.h"
 
 using namespace calibd;
@@ -143,15 +145,65 @@ void benchLens(LensKind kind, const std::vector<double> &dist, bool quick)
 		    next && next->summary.warmStarted ? "" : " (not warm)");
 	std::printf("       full: %s\n", ours->summary.brief().c_str());
 	if (next)
+		std::printf("       incremental: %s\n", next->summary.brief().c_str());
+	if (next)
 		printDifference(calibrator, pattern, cam.imageSize, all, *next);
 	std::fflush(stdout);
 }
 
-} // namespace
-
-int main(int argc, char **argv)
+// model: auto at 40 views of a lens of each kind: the selection (each
+// candidate fitted on both halves and scored on the other) from cold starts,
+// and from the fits of a selection at 32 views (as the pipeline runs it, at
+// full solves every 8 views), beside one full solve of the model it chose.
+void benchAuto(LensKind kind, const std::vector<double> &dist, bool quick)
 {
-	const bool quick = argc > 1 && std::strcmp(argv[1], "--quick") == 0;
+	const CameraModel cam =
+		CameraModel::fromOpenCv(kind, cv::Matx33d(700.0, 0.0, 641.5, 0.0, 702.0, 359.0, 0.0, 0.0, 1.0), dist,
+					{ 1280, 720 });
+	PatternSpec pattern;
+	pattern.cols = 9;
+	pattern.rows = 6;
+	pattern.squareSize = 0.025;
+	const auto poses = generatePoses(cam.lens(), pattern, 40, 77);
+	const auto views = syntheticObservations(cam, pattern, poses, 0.3, 99);
+	const std::vector<ViewObservation> earlier(views.begin(), views.begin() + 32);
+	ModelSelectionMemory before;
+	(void)selectLensModel(CalibratorOptions{}, pattern, cam.imageSize, earlier, nullptr, {}, &before);
+	ModelSelection sel, warmSel;
+	std::vector<double> tSel, cSel, tWarm, cWarm, tOne, cOne;
+	const int runs = quick ? 3 : 9;
+	for (int r = 0; r < runs; ++r) {
+		tSel.push_back(timeMs([&] { sel = selectLensModel(CalibratorOptions{}, pattern, cam.imageSize, views); },
+				      &cSel));
+		ModelSelectionMemory memory = before;
+		tWarm.push_back(timeMs(
+			[&] { warmSel = selectLensModel(CalibratorOptions{}, pattern, cam.imageSize, views, nullptr, {}, &memory); },
+			&cWarm));
+	}
+	if (!sel.ran || !warmSel.ran) {
+		std::fprintf(stderr, "%s: model selection did not run: %s\n", lensKindName(kind), sel.reason.c_str());
+		return;
+	}
+	CalibratorOptions o;
+	o.lens = sel.chosen;
+	CalibrationError err;
+	for (int r = 0; r < runs; ++r)
+		tOne.push_back(timeMs([&] { (void)Calibrator(o).calibrate(pattern, cam.imageSize, views, &err); }, &cOne));
+	std::printf("auto on %-8s 40 views: chose %s (from the 32-view fits: %s); one %s solve %.2f (%.2f) ms; "
+		    "selection %.2f (%.2f) ms, ratio %.2f; from the 32-view fits %.2f (%.2f) ms, ratio %.2f\n",
+		    lensKindName(kind), lensKindName(sel.chosen), lensKindName(warmSel.chosen), lensKindName(sel.chosen),
+		    median(tOne), median(cOne), median(tSel), median(cSel), median(cSel) / median(cOne), median(tWarm),
+		    median(cWarm), median(cWarm) / median(cOne));
+	for (size_t i = 0; i < sel.candidates.size() && i < warmSel.candidates.size(); ++i)
+		std::printf("       %-8s held-out %.4f px cold, %.4f px from the 32-view fits\n",
+			    lensKindName(sel.candidates[i].kind), sel.candidates[i].heldOutRms,
+			    warmSel.candidates[i].heldOutRms);
+	std::fflush(stdout);
+}
+
+// The 5-coefficient lens at 10, 40 and 200 views beside calibrateCamera.
+int benchViews(bool quick)
+{
 	const CameraModel cam = CameraModel::fromOpenCv(cv::Matx33d(900.0, 0.0, 642.3, 0.0, 903.5, 358.7, 0.0, 0.0, 1.0),
 							{ -0.25, 0.08, 0.0012, -0.0007, -0.01 }, { 1280, 720 });
 	PatternSpec pattern;
@@ -233,7 +285,36 @@ int main(int argc, char **argv)
 		}
 		std::fflush(stdout);
 	}
-	benchLens(LensKind::OpenCv8, { 0.3, -0.1, 0.0008, -0.0004, 0.01, 0.55, -0.05, 0.02 }, quick);
-	benchLens(LensKind::Fisheye, { 0.05, -0.01, 0.002, -0.0005 }, quick);
+	return 0;
+}
+
+} // namespace
+
+int main(int argc, char **argv)
+{
+	bool quick = false;
+	std::vector<std::string> only;
+	for (int i = 1; i < argc; ++i) {
+		if (std::strcmp(argv[i], "--quick") == 0)
+			quick = true;
+		else
+			only.emplace_back(argv[i]);
+	}
+	const auto wanted = [&](const char *part) {
+		return only.empty() || std::find(only.begin(), only.end(), part) != only.end();
+	};
+	const std::vector<double> opencv8 = { 0.3, -0.1, 0.0008, -0.0004, 0.01, 0.55, -0.05, 0.02 };
+	const std::vector<double> fisheye = { 0.05, -0.01, 0.002, -0.0005 };
+	if (wanted("views") && benchViews(quick) != 0)
+		return 1;
+	if (wanted("lens")) {
+		benchLens(LensKind::OpenCv8, opencv8, quick);
+		benchLens(LensKind::Fisheye, fisheye, quick);
+	}
+	if (wanted("auto")) {
+		benchAuto(LensKind::OpenCv5, { -0.25, 0.08, 0.0012, -0.0007, -0.01 }, quick);
+		benchAuto(LensKind::OpenCv8, opencv8, quick);
+		benchAuto(LensKind::Fisheye, fisheye, quick);
+	}
 	return 0;
 }

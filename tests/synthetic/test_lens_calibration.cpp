@@ -269,3 +269,34 @@ TEST(LensCalibration, AutoPicksTheRenderingModel)
 		EXPECT_EQ(s.candidates.size(), 3u);
 	}
 }
+
+// The pipeline's selections start from the last selection's fits: the same
+// choice and held-out errors as from cold starts, from warm starts.
+TEST(LensCalibration, AutoFromTheLastSelectionsFitsChoosesAsFromColdStarts)
+{
+	const LensModel lens = rationalLens();
+	const PatternSpec pattern = board(9, 6, 0.03);
+	const RenderedSet set = renderSet(lens, pattern, 24, 11);
+	ASSERT_GE(set.views.size(), 20u);
+	const std::vector<ViewObservation> earlier(set.views.begin(), set.views.end() - 6);
+	ModelSelectionMemory memory;
+	(void)selectLensModel({}, pattern, lens.imageSize, earlier, nullptr, {}, &memory);
+	ASSERT_EQ(memory.fits.size(), 3u);
+	const ModelSelection warm = selectLensModel({}, pattern, lens.imageSize, set.views, nullptr, {}, &memory);
+	const ModelSelection cold = selectLensModel({}, pattern, lens.imageSize, set.views);
+	ASSERT_TRUE(warm.ran) << warm.reason;
+	ASSERT_TRUE(cold.ran) << cold.reason;
+	EXPECT_EQ(warm.chosen, cold.chosen);
+	ASSERT_EQ(warm.candidates.size(), cold.candidates.size());
+	for (size_t i = 0; i < cold.candidates.size(); ++i) {
+		SCOPED_TRACE(lensKindName(cold.candidates[i].kind));
+		ASSERT_TRUE(warm.candidates[i].ok) << warm.candidates[i].error;
+		EXPECT_NEAR(warm.candidates[i].heldOutRms, cold.candidates[i].heldOutRms, 1e-3 * cold.candidates[i].heldOutRms);
+	}
+	for (const auto &[kind, fits] : memory.fits)
+		for (const auto &fit : fits) {
+			ASSERT_TRUE(fit.has_value()) << lensKindName(kind);
+			EXPECT_TRUE(fit->summary.warmStarted) << lensKindName(kind);
+			EXPECT_EQ(fit->viewNames.size() + fit->droppedViews.size(), set.views.size() / 2) << lensKindName(kind);
+		}
+}
