@@ -1,0 +1,103 @@
+#pragma once
+
+// What the calibrator's parts share (core/calibrator*.cpp; not installed, not
+// for other modules): the fit one calibrate() call works on, and the steps
+// that change it — starts (calibrator_start.cpp), refinements
+// (calibrator_refine.cpp) and the outlier pass (calibrator_outliers.cpp).
+#include <array>
+#include <atomic>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <ceres/ceres.h>
+
+#include "calibrator.h"
+#include "reprojection_cost.h"
+
+namespace calibd::calibrator_fit {
+
+using Pose = std::array<double, 6>; // angle-axis (3), t (3)
+using Intrinsics = std::array<double, CameraModel::kIntrinsicCount>;
+using Corner = ReprojectionCost::Corner;
+using Code = CalibrationError::Code;
+// A step's outcome: nothing, or why the calibration cannot be made.
+using Failure = std::optional<CalibrationError>;
+
+// A view needs this many corners to keep its own pose well determined (and a
+// boards of 4-5 corners are whole views: they keep all of theirs).
+constexpr size_t kMinCornersPerView = 6;
+
+// The corners of one view that take part in the fit.
+struct ViewData {
+	std::string name;
+	int index = 0;               // position in the caller's views
+	std::vector<Corner> corners; // inliers
+	std::vector<int> cornerIds;  // k of each inlier
+};
+
+// What one calibrate() call works on: the views in the fit, their parameters
+// and cost functions (one per view), and what the refinements did so far.
+struct Fit {
+	LensKind kind = LensKind::OpenCv5;
+	std::vector<ViewData> views;
+	Intrinsics intr{};
+	std::vector<Pose> poses;
+	std::vector<std::unique_ptr<ceres::CostFunction>> costs;
+	bool warm = false;
+	int refinements = 0;
+	int iterations = 0;
+	double initialCost = 0.0;          // of the first refinement
+	ceres::Solver::Summary last;       // of the last refinement
+};
+
+// What the outlier pass left out, by position in the caller's views.
+struct Dropped {
+	explicit Dropped(size_t views)
+		: corners(views), whole(views, false)
+	{
+	}
+	std::vector<std::vector<int>> corners; // ids k of single corners dropped
+	std::vector<bool> whole;               // the view left the fit
+	double thresholdPx = 0.0;
+};
+
+CalibrationError failure(Code code, std::string message);
+bool finite(const double *p, size_t n);
+// The parameters held constant: those the options fix and those the lens kind
+// does not use (the tangential terms and k3 exist in the OpenCV kinds only).
+std::vector<int> fixedIndices(const CalibratorOptions &o);
+// The number of intrinsics a solve with these options estimates.
+int freeCount(const CalibratorOptions &o);
+int minViewCount(const CalibratorOptions &o);
+Pose toPose(const BoardPose &p);
+BoardPose toBoardPose(const Pose &p);
+// True when every corner of the board lies in front of the camera.
+bool inFront(const Pose &pose, const std::vector<Corner> &corners);
+// A pose the fit may start from or end with: a fisheye sees boards that reach
+// behind the camera plane, the OpenCV kinds only boards in front of it.
+bool poseUsable(LensKind kind, const Pose &pose, const std::vector<Corner> &corners);
+// Residuals of one view at the given parameters (2 per corner).
+std::vector<double> viewResiduals(const ceres::CostFunction &cost, const Intrinsics &intr, const Pose &pose,
+				  bool *ok);
+
+// Starts (calibrator_start.cpp): from a previous result of this camera and
+// pattern (false: it does not fit; start from the closed form), or from the
+// closed form and the kind's candidate starts.
+bool startFromPrevious(const Calibration &prev, const CalibratorOptions &o, const PatternSpec &pattern,
+		       cv::Size imageSize, Fit *fit);
+Failure startFromClosedForm(const CalibratorOptions &o, cv::Size imageSize, Fit *fit);
+
+// Refinements (calibrator_refine.cpp): one of the views now in the fit, with
+// the parameters `alsoFixed` held besides the options' own; and a cold start's
+// first refinement for the kinds that need one.
+Failure refineFit(const CalibratorOptions &o, const std::atomic<bool> *cancel, Fit *fit,
+		  const std::vector<int> &alsoFixed = {});
+Failure refineStart(const CalibratorOptions &o, const std::atomic<bool> *cancel, Fit *fit);
+
+// The outlier pass (calibrator_outliers.cpp), on a fit of every corner of
+// every view; *dropped gets what it left out.
+Failure outlierPass(const CalibratorOptions &o, const std::atomic<bool> *cancel, Fit *fit, Dropped *dropped);
+
+} // namespace calibd::calibrator_fit

@@ -1,0 +1,209 @@
+// The calibrator's starts: from a previous calibration (warm) or from Zhang's
+// closed form and the kind's candidate starts (cold).
+#include <cmath>
+#include <limits>
+#include <unordered_map>
+
+#include "calibrator_fit.h"
+#include "homography.h"
+#include "zhang.h"
+
+namespace calibd::calibrator_fit {
+
+namespace {
+
+// Pose of a view from its homography to normalized coordinates, undistorting
+// the corners with a known model (warm start).
+std::optional<Pose> poseWithModel(const CameraModel &model, const ViewData &v, double validRadius = -1.0)
+{
+	if (validRadius < 0.0)
+		validRadius = model.validRadius();
+	std::vector<cv::Point2d> board, norm;
+	for (const Corner &c : v.corners) {
+		cv::Point2d xy;
+		if (!model.undistort({ c.u, c.v }, &xy, validRadius))
+			continue;
+		board.emplace_back(c.X, c.Y);
+		norm.push_back(xy);
+	}
+	auto H = estimateHomography(board, norm);
+	if (!H)
+		return std::nullopt;
+	const Pose pose = toPose(poseFromHomography(cv::Matx33d::eye(), *H));
+	if (!inFront(pose, v.corners))
+		return std::nullopt;
+	return pose;
+}
+
+} // namespace
+
+// Starts from a previous result of this camera and pattern: its intrinsics,
+// its poses of the views it had, the others' poses from their homographies
+// under its model. False (a cold start is needed) when that is not possible.
+bool startFromPrevious(const Calibration &prev, const CalibratorOptions &o, const PatternSpec &pattern,
+		       cv::Size imageSize, Fit *fit)
+{
+	CameraModel m = prev.model;
+	if (m.kind != o.lens || !finite(m.params.data(), m.params.size()) || !(m.fx() > 0.0) || !(m.fy() > 0.0) ||
+	    prev.pattern.cols != pattern.cols || prev.pattern.rows != pattern.rows ||
+	    prev.pattern.squareSize != pattern.squareSize || m.imageSize != imageSize)
+		return false;
+	for (int f : fixedIndices(o))
+		m.params[f] = 0.0;
+	fit->intr = m.params;
+	std::unordered_map<std::string, size_t> previous;
+	for (size_t i = 0; i < prev.viewNames.size() && i < prev.poses.size(); ++i)
+		previous.emplace(prev.viewNames[i], i);
+	fit->poses.assign(fit->views.size(), {});
+	for (size_t i = 0; i < fit->views.size(); ++i) {
+		const ViewData &v = fit->views[i];
+		auto it = v.name.empty() ? previous.end() : previous.find(v.name);
+		if (it != previous.end()) {
+			const Pose p = toPose(prev.poses[it->second]);
+			if (poseUsable(o.lens, p, v.corners)) {
+				fit->poses[i] = p;
+				continue;
+			}
+		}
+		auto p = poseWithModel(m, v);
+		if (!p)
+			return false;
+		fit->poses[i] = *p;
+	}
+	return true;
+}
+
+namespace {
+
+// Sum of squared residuals of the fit's views at (intr, poses); +inf when a
+// view cannot be evaluated.
+double sumOfSquares(LensKind kind, const std::vector<ViewData> &views, const Intrinsics &intr,
+		    const std::vector<Pose> &poses)
+{
+	double sum = 0.0;
+	for (size_t i = 0; i < views.size(); ++i) {
+		bool ok = false;
+		const ReprojectionCost cost(views[i].corners, kind);
+		for (double r : viewResiduals(cost, intr, poses[i], &ok))
+			sum += r * r;
+		if (!ok)
+			return std::numeric_limits<double>::infinity();
+	}
+	return sum;
+}
+
+// Each view's pose from its homography under `m` (poseWithModel); false when one has none.
+bool posesUnder(const CameraModel &m, const std::vector<ViewData> &views, std::vector<Pose> *poses)
+{
+	const double validRadius = m.validRadius();
+	poses->assign(views.size(), {});
+	for (size_t i = 0; i < views.size(); ++i) {
+		const auto p = poseWithModel(m, views[i], validRadius);
+		if (!p)
+			return false;
+		(*poses)[i] = *p;
+	}
+	return true;
+}
+
+// Zhang's closed form is a pinhole method: on a fisheye's views its K is that
+// of boards seen through r = f tan(theta), and on strongly bent boards it may
+// have no solution at all. The fisheye starts instead from the equidistant
+// lens r = f theta (LensModel::fromPinhole) whose poses, re-estimated under
+// it from the corners within 90 degrees of the axis, reproject best: Zhang's
+// K when it has one, or a focal length from a geometric sweep with the
+// principal point at the image centre. So 180-degree lenses converge. The
+// OpenCV kinds start the same way (a pinhole of each candidate K) when
+// Zhang has no solution: few, noisy homographies (partial views of a small
+// board) can leave B not positive definite.
+Failure startFromCandidates(const CalibratorOptions &o, cv::Size imageSize, const std::optional<cv::Matx33d> &zhang,
+			    Fit *fit)
+{
+	auto startModel = [&](const cv::Matx33d &K) {
+		return o.lens == LensKind::Fisheye ? CameraModel::fromLens(LensModel::fromPinhole(o.lens, K, imageSize))
+						   : CameraModel::fromOpenCv(o.lens, K, {}, imageSize);
+	};
+	std::vector<cv::Matx33d> candidates;
+	if (zhang)
+		candidates.push_back(*zhang);
+	const double diag = std::hypot(imageSize.width, imageSize.height);
+	constexpr int kSteps = 24;
+	for (int i = 0; i < kSteps; ++i) {
+		const double f = diag * 0.05 * std::pow(30.0, i / (kSteps - 1.0)); // 0.05 to 1.5 diagonals
+		candidates.push_back({ f, 0.0, (imageSize.width - 1) / 2.0, 0.0, f, (imageSize.height - 1) / 2.0, 0, 0, 1 });
+	}
+	// Candidates are scored on at most 8 views spread over the set (the sweep
+	// is most of a fisheye solve's time otherwise); the chosen one poses all.
+	std::vector<ViewData> sample;
+	const size_t step = (fit->views.size() + 7) / 8;
+	for (size_t i = 0; i < fit->views.size(); i += step)
+		sample.push_back(fit->views[i]);
+	double best = std::numeric_limits<double>::infinity();
+	std::optional<CameraModel> chosen;
+	std::vector<Pose> poses;
+	for (const cv::Matx33d &K : candidates) {
+		const CameraModel m = startModel(K);
+		if (!posesUnder(m, sample, &poses))
+			continue;
+		const double cost = sumOfSquares(o.lens, sample, m.params, poses);
+		if (cost < best) {
+			best = cost;
+			chosen = m;
+		}
+	}
+	if (chosen && posesUnder(*chosen, fit->views, &fit->poses))
+		fit->intr = chosen->params;
+	else
+		best = std::numeric_limits<double>::infinity();
+	if (!std::isfinite(best))
+		return failure(Code::Degenerate, std::string("degenerate: no ") +
+							 (o.lens == LensKind::Fisheye ? "equidistant" : "pinhole") +
+							 " start puts every board in front of the camera");
+	for (int f : fixedIndices(o))
+		fit->intr[f] = 0.0;
+	return std::nullopt;
+}
+
+} // namespace
+
+// Zhang's closed form from the views' homographies, each pose from its own.
+Failure startFromClosedForm(const CalibratorOptions &o, cv::Size imageSize, Fit *fit)
+{
+	std::vector<cv::Matx33d> Hs;
+	for (const ViewData &v : fit->views) {
+		// Each view's own corners: a partial view gives its homography from its subset.
+		std::vector<cv::Point2d> board, img;
+		for (const Corner &c : v.corners) {
+			board.emplace_back(c.X, c.Y);
+			img.emplace_back(c.u, c.v);
+		}
+		auto H = estimateHomography(board, img);
+		if (!H)
+			return failure(Code::Degenerate, "degenerate: view " + std::to_string(v.index) + " (" + v.name +
+								 "): no homography (corners collinear or coincident)");
+		Hs.push_back(*H);
+	}
+	std::string zhangError;
+	auto K = zhangIntrinsics(Hs, o.fixSkew, &zhangError);
+	if (o.lens == LensKind::Fisheye)
+		return startFromCandidates(o, imageSize, K, fit);
+	if (!K) {
+		if (startFromCandidates(o, imageSize, std::nullopt, fit))
+			return failure(Code::Degenerate, zhangError);
+		return std::nullopt;
+	}
+	fit->intr = CameraModel::fromOpenCv(o.lens, *K, {}, imageSize).params;
+	for (int f : fixedIndices(o))
+		fit->intr[f] = 0.0;
+	fit->poses.assign(fit->views.size(), {});
+	for (size_t i = 0; i < fit->views.size(); ++i) {
+		fit->poses[i] = toPose(poseFromHomography(*K, Hs[i]));
+		if (!inFront(fit->poses[i], fit->views[i].corners))
+			return failure(Code::Degenerate, "degenerate: view " + std::to_string(i) + " (" +
+								 fit->views[i].name +
+								 "): closed-form pose puts the board behind the camera");
+	}
+	return std::nullopt;
+}
+
+} // namespace calibd::calibrator_fit
