@@ -166,6 +166,21 @@ std::vector<HypotheticalView> hypotheticalViews(const PatternSpec &pattern, cons
 	return out;
 }
 
+std::vector<cv::Point2d> boardOutline(const PatternSpec &pattern, const CameraModel &model, const BoardPose &pose)
+{
+	const double a = pattern.squareSize;
+	const double right = pattern.cols * a, bottom = pattern.rows * a; // one square past the last corner
+	const std::vector<cv::Point3d> corners = { { -a, -a, 0.0 }, { right, -a, 0.0 }, { right, bottom, 0.0 },
+						   { -a, bottom, 0.0 } };
+	std::vector<cv::Point2d> px;
+	if (pattern.cols < 1 || !projectBoard(model, pose, corners, &px))
+		return {};
+	for (const cv::Point2d &p : px)
+		if (!std::isfinite(p.x) || !std::isfinite(p.y))
+			return {};
+	return px;
+}
+
 std::vector<HypothesisOutcome> hypothesisOutcomes(const PatternSpec &pattern, const CameraModel &model,
 						  double distance, double tiltDeg, const IntrinsicMatrix &info,
 						  double noiseVariance, const IntrinsicMask &mask,
@@ -264,8 +279,11 @@ Guidance guideNextView(const PatternSpec &pattern, const Calibration &calib, con
 			best.distance = distance;
 			best.predictedWorstPx = o.worstPx;
 			best.gain = gain;
+			best.pose = o.view.pose;
 		}
 	}
+	if (best.valid)
+		best.outline = boardOutline(pattern, model, best.pose);
 	if (best.valid)
 		best.text = "hold the board in the " + best.region + " of the image, " +
 			    tiltText(best.tiltAboutXDeg, best.tiltAboutYDeg) + fmt(", at about %.2f m", best.distance) +
