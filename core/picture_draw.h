@@ -23,7 +23,9 @@ struct Pen {
 };
 Pen penFor(int width);
 
-// Draws one line (baseline at `origin`), outlined in black so that it reads on
+// The line in the ASCII the picture fonts have ("40°" becomes "40 deg").
+std::string ascii(const std::string &line);
+// Draws one line (in ascii()) (baseline at `origin`), outlined in black so that it reads on
 // any background unless `outlined` is false, and records it in *texts.
 void text(cv::Mat &img, const std::string &line, cv::Point origin, const Pen &pen, const cv::Scalar &colour,
 	  std::vector<PictureText> *texts, bool outlined = true);

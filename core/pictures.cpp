@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <map>
 
 #include <opencv2/imgproc.hpp>
@@ -25,9 +26,27 @@ Pen penFor(int width)
 	return p;
 }
 
-void text(cv::Mat &img, const std::string &line, cv::Point origin, const Pen &pen, const cv::Scalar &colour,
+std::string ascii(const std::string &line)
+{
+	static const std::pair<const char *, const char *> kWords[] = {
+		{ "\u00b0", " deg" }, { "\u00b1", "+-" }, { "\u03c3", "sigma" }, { "\u2192", "->" }, { "\u2264", "<=" },
+		{ "\u2265", ">=" }, { "\u00d7", "x" }, { "\u2014", "-" }, { "\u2013", "-" },
+	};
+	std::string out = line;
+	for (const auto &[from, to] : kWords)
+		for (size_t at = out.find(from); at != std::string::npos; at = out.find(from, at + std::strlen(to)))
+			out.replace(at, std::strlen(from), to);
+	// Anything else outside ASCII the font cannot draw.
+	for (char &c : out)
+		if (static_cast<unsigned char>(c) >= 0x80)
+			c = '?';
+	return out;
+}
+
+void text(cv::Mat &img, const std::string &utf8, cv::Point origin, const Pen &pen, const cv::Scalar &colour,
 	  std::vector<PictureText> *texts, bool outlined)
 {
+	const std::string line = ascii(utf8);
 	int base = 0;
 	const cv::Size size = cv::getTextSize(line, kFont, pen.scale, pen.thickness, &base);
 	if (outlined)
@@ -155,7 +174,7 @@ void drawCoverage(const LiveScene &scene, cv::Size frame, LivePicture *pic)
 				continue;
 			const cv::Rect cell(c * img.width / cols, r * img.height / rows, (c + 1) * img.width / cols - c * img.width / cols,
 					    (r + 1) * img.height / rows - r * img.height / rows);
-			draw::blend(pic->image, cell, kGreen, 0.10 + 0.25 * std::min(1.0, n / 3.0));
+			draw::blend(pic->image, cell, kGreen, 0.06 + 0.14 * std::min(1.0, n / 3.0));
 			pic->coverageCells++;
 		}
 	for (const View &v : scene.kept)

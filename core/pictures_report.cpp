@@ -185,13 +185,19 @@ void drawUncertaintyPanel(const ReportScene &s, cv::Mat &img, cv::Rect rect, std
 		cv::rectangle(img, rect, kNoData, cv::FILLED);
 		return;
 	}
-	double vmax = 0.0;
+	// The scale ends at the 90th percentile (at least twice the target): a few
+	// corner cells far above the rest would leave the others one colour.
+	std::vector<double> finite;
 	for (double v : u.grid)
 		if (std::isfinite(v))
-			vmax = std::max(vmax, v);
+			finite.push_back(v);
+	if (finite.empty())
+		finite.push_back(0.0);
+	std::sort(finite.begin(), finite.end());
+	const double vmax = std::max({ finite[finite.size() * 9 / 10], 2.0 * s.stop.targetUncertaintyPx, 1e-3 });
 	panelTitle(img, rect,
-		   "projection uncertainty (1 sigma, px): worst " + fmt("%.3f", u.worstPx) + ", mean " +
-			   fmt("%.3f", u.meanPx),
+		   "uncertainty (1 sigma, px): worst " + fmt("%.3f", u.worstPx) + ", mean " + fmt("%.3f", u.meanPx) +
+			   (finite.back() > vmax ? ", scale ends at " + fmt("%.2f", vmax) : std::string()),
 		   texts);
 	heatGrid(img, rect, u.grid, u.gridCols, u.gridRows, vmax, cv::COLORMAP_TURBO, "%.2f", texts);
 	colourScale(img, { rect.x + rect.width + 10, rect.y, kScaleWidth - 10, rect.height }, vmax, cv::COLORMAP_TURBO,
@@ -365,7 +371,7 @@ ReportPicture drawReport(const ReportScene &scene)
 	title.scale = 0.8;
 	title.thickness = 2;
 	draw::text(pic.image,
-		   "calibd report: camera " + scene.camera + ", " + std::to_string(scene.imageSize.width) + "x" +
+		   "calibd report for " + scene.camera + ": " + std::to_string(scene.imageSize.width) + "x" +
 			   std::to_string(scene.imageSize.height) + ", " + scene.pattern.toString(),
 		   { kMargin, 40 }, title, kInk, &pic.texts, false);
 	drawCoveragePanel(scene, pic.image, l.coverage, &pic.texts);
