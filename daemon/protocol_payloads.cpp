@@ -22,6 +22,22 @@ json point(const cv::Point2d &p)
 	return json::array({ number(p.x), number(p.y) });
 }
 
+// The uncertainty grid as rows of numbers (px, to 0.1 mpx); null when the grid's
+// size does not match its values.
+json gridValues(const ProjectionUncertainty &u)
+{
+	if (u.gridCols <= 0 || u.gridRows <= 0 || u.grid.size() != size_t(u.gridCols) * size_t(u.gridRows))
+		return nullptr;
+	json rows = json::array();
+	for (int r = 0; r < u.gridRows; ++r) {
+		json row = json::array();
+		for (int c = 0; c < u.gridCols; ++c)
+			row.push_back(number(std::round(u.grid[size_t(r) * u.gridCols + c] * 1e4) / 1e4));
+		rows.push_back(std::move(row));
+	}
+	return rows;
+}
+
 json tiltRangeJson(const Coverage &coverage)
 {
 	Tilt lo, hi;
@@ -142,6 +158,8 @@ json toJson(const ProjectionUncertainty &u)
 	j["distance_m"] = number(u.distance);
 	j["grid"] = { u.gridCols, u.gridRows };
 	j["rotation_aligned"] = u.rotationAligned;
+	if (const json values = gridValues(u); !values.is_null())
+		j["values"] = values;
 	return j;
 }
 
@@ -164,13 +182,20 @@ json toJson(const Guidance &g)
 {
 	if (!g.valid)
 		return nullptr;
-	return { { "region", g.region },
+	json j = { { "region", g.region },
 		 { "target_px", point(g.target) },
 		 { "tilt_deg", { { "about_x", number(g.tiltAboutXDeg) }, { "about_y", number(g.tiltAboutYDeg) } } },
 		 { "distance_m", number(g.distance) },
 		 { "predicted_worst_px", number(g.predictedWorstPx) },
 		 { "gain", number(g.gain) },
 		 { "text", g.text } };
+	if (g.outline.size() == 4) {
+		json outline = json::array();
+		for (const cv::Point2d &p : g.outline)
+			outline.push_back(point(p));
+		j["outline_px"] = std::move(outline);
+	}
+	return j;
 }
 
 json toJson(const Assessment &a)
@@ -304,6 +329,10 @@ json toJson(const CameraStatus &s)
 					   { "message", s.calibrationError->message } };
 	if (!s.persistError.empty())
 		j["persist_error"] = s.persistError;
+	j["last_frame"] = s.lastFrame ? json{ { "sequence", s.lastFrame->sequence },
+					      { "found", s.lastFrame->found },
+					      { "decision", s.lastFrame->decision } }
+				      : json(nullptr);
 	return j;
 }
 

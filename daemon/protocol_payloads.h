@@ -32,7 +32,8 @@ namespace calibd::protocol {
 nlohmann::json toJson(const Calibration &calib);
 
 // {valid} and, when valid, worst_px, mean_px, worst_at [x,y], distance_m,
-// grid [cols,rows], rotation_aligned.
+// grid [cols,rows], rotation_aligned, values (rows arrays of cols numbers: the
+// 1-sigma uncertainty at each grid point, px; null where undefined).
 nlohmann::json toJson(const ProjectionUncertainty &u);
 
 // {views, grid: {cols, rows, counts}, occupied, corners_covered, missing_corners,
@@ -40,7 +41,9 @@ nlohmann::json toJson(const ProjectionUncertainty &u);
 nlohmann::json toJson(const Coverage &coverage);
 
 // null when not valid; else {region, target_px [x,y], tilt_deg {about_x, about_y},
-// distance_m, predicted_worst_px, gain, text}.
+// distance_m, predicted_worst_px, gain, text, outline_px [[x,y] x 4]: the board's
+// outer corners at the suggested pose, top-left first, clockwise; absent when
+// not computable}.
 nlohmann::json toJson(const Guidance &guidance);
 
 // {done, stop_reason (null while not done), missing, warnings, views,
@@ -75,6 +78,13 @@ nlohmann::json toJson(const FrameCounts &frames);
 // while not done, guidance (the sentence).
 void addOperatorView(const Assessment &assessment, nlohmann::json *camera);
 
+// The last frame the detector looked at: "last_frame" of a camera's status.
+struct LastFrame {
+	uint64_t sequence = 0;
+	bool found = false;       // the board was found
+	std::string decision;     // the gate's reason (a name of gateReasonNames(), or "done", "averaged")
+};
+
 // One camera of the status reply: what the pipeline reports, gathered under its
 // locks and turned into JSON outside them.
 struct CameraStatus {
@@ -98,6 +108,7 @@ struct CameraStatus {
 	std::optional<Assessment> assessment;
 	std::optional<CalibrationError> calibrationError; // the last solve's failure
 	std::string persistError;      // journal or output write errors, "" when none
+	std::optional<LastFrame> lastFrame; // none before the first frame (then null)
 };
 nlohmann::json toJson(const CameraStatus &camera);
 

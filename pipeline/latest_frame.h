@@ -1,6 +1,9 @@
 #pragma once
 
+#include <cstdint>
 #include <mutex>
+#include <optional>
+#include <string>
 
 #include <opencv2/core/mat.hpp>
 
@@ -8,18 +11,35 @@
 
 namespace calibd {
 
-// A copy of the latest processed frame and its detection, for `snapshot`
-// (buffers reused). Not kept in one-shot runs. One lock.
+// What became of the last processed frame: the status's "last_frame".
+struct FrameOutcome {
+	uint64_t sequence = 0;
+	bool found = false;
+	std::string decision; // the gate's reason ("moving", "blurry", "gain", "averaged", ...)
+};
+
+// The last processed frame: its outcome always, and (for the live picture and
+// `snapshot`) a copy of its image and detection, buffers reused. The worker
+// only copies here; drawing happens when a picture is asked for. One lock.
 class LatestFrame {
 public:
-	void update(const cv::Mat &grey, const Detection &det);
-	// False when no frame has been processed yet.
-	bool copy(cv::Mat *grey, Detection *det) const;
+	// The outcome alone (one-shot runs keep no image).
+	void note(const Detection &det, const std::string &decision);
+	// The outcome, the image and the detection.
+	void update(const cv::Mat &grey, const Detection &det, const std::string &decision);
+	// False when no image has been kept yet.
+	bool copy(cv::Mat *grey, Detection *det, std::string *decision = nullptr) const;
+	// nullopt before the first frame.
+	std::optional<FrameOutcome> outcome() const;
 
 private:
+	void noteLocked(const Detection &det, const std::string &decision);
+
 	mutable std::mutex mutex_;
 	cv::Mat image_;
 	Detection detection_;
+	FrameOutcome outcome_;
+	bool haveOutcome_ = false;
 };
 
 } // namespace calibd

@@ -115,13 +115,20 @@ public:
 	// guidance) as JSON; null before the first calibration.
 	nlohmann::json assessment() const;
 	bool done() const;                      // the stop rule was met
-	// PNG of the latest frame with the detected corners and coverage overlay.
+	// PNG of the latest frame as liveImage() draws it, full size.
 	std::optional<std::vector<uint8_t>> snapshotPng() const;
 	// The latest processed frame as BGR, downscaled to at most `maxWidth` pixels
-	// wide (<= 0: full size), with what snapshotPng() draws; nullopt before the
+	// wide (<= 0: full size), with its detection, the gate's decision, the
+	// accepted corners' coverage and the guidance (drawLivePicture() in
+	// core/pictures.h, drawn now, not by the worker); nullopt before the
 	// first frame. `frameSeq` (if given) receives the frame's sequence number, so
 	// a client streaming the picture can tell a new frame from the last one.
 	std::optional<cv::Mat> liveImage(int maxWidth, uint64_t *frameSeq = nullptr) const;
+
+	// PNG of the report (drawReport() in core/pictures.h): coverage and
+	// uncertainty heat maps, residuals, progress and the calibration's figures;
+	// nullopt while the image size is unknown (no view, no calibration).
+	std::optional<std::vector<uint8_t>> reportPng() const;
 
 	const PipelineConfig &config() const { return config_; }
 	PipelineCounters counters() const;

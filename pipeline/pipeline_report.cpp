@@ -5,6 +5,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "pictures.h"
 #include "pipeline_impl.h"
 #include "protocol_payloads.h"
 
@@ -79,36 +80,26 @@ nlohmann::json Pipeline::status() const
 		s.assessment = *r.assessment;
 	s.calibrationError = r.lastError;
 	s.persistError = persistError(d.store.journalError(), r.writeError);
+	if (const std::optional<FrameOutcome> last = d.latest.outcome())
+		s.lastFrame = protocol::LastFrame{ last->sequence, last->found, last->decision };
 	return protocol::toJson(s);
 }
 
 std::optional<cv::Mat> Pipeline::liveImage(int maxWidth, uint64_t *frameSeq) const
 {
 	const Impl &d = *impl_;
-	cv::Mat grey, bgr;
+	cv::Mat grey;
 	Detection det;
-	if (!d.latest.copy(&grey, &det))
+	std::string decision;
+	if (!d.latest.copy(&grey, &det, &decision))
 		return std::nullopt;
 	if (frameSeq)
 		*frameSeq = det.sequence;
-	cv::cvtColor(grey, bgr, cv::COLOR_GRAY2BGR);
 	const auto kept = d.store.snapshot();
-
-	// Coverage overlay: every accepted corner as a small dot, tinted cells where boards were seen.
-	cv::Mat overlay = bgr.clone();
-	for (const View &v : *kept)
-		for (const cv::Point2f &p : v.corners)
-			cv::circle(overlay, p, 2, cv::Scalar(0, 200, 0), cv::FILLED);
-	cv::addWeighted(overlay, 0.6, bgr, 0.4, 0.0, bgr);
-	if (det.found) // a partial view's corners are drawn apart: they are no whole grid
-		cv::drawChessboardCorners(bgr, config_.pattern.size(), det.corners, det.ids.empty());
-	if (maxWidth > 0 && bgr.cols > maxWidth) {
-		cv::Mat small;
-		const double s = double(maxWidth) / bgr.cols;
-		cv::resize(bgr, small, cv::Size(maxWidth, std::max(1, int(bgr.rows * s + 0.5))), 0, 0, cv::INTER_AREA);
-		return small;
-	}
-	return bgr;
+	const PipelineResults::Snapshot r = d.results.snapshot();
+	const Guidance *guidance = r.assessment && !r.done ? &r.assessment->guidance : nullptr;
+	const LiveScene scene{ config_.pattern, det, decision, *kept, guidance, r.done };
+	return drawLivePicture(grey, scene, maxWidth).image;
 }
 
 std::optional<std::vector<uint8_t>> Pipeline::snapshotPng() const
@@ -118,6 +109,27 @@ std::optional<std::vector<uint8_t>> Pipeline::snapshotPng() const
 		return std::nullopt;
 	std::vector<uint8_t> png;
 	if (!cv::imencode(".png", *bgr, png))
+		return std::nullopt;
+	return png;
+}
+
+std::optional<std::vector<uint8_t>> Pipeline::reportPng() const
+{
+	const Impl &d = *impl_;
+	const auto kept = d.store.snapshot();
+	const PipelineResults::Snapshot r = d.results.snapshot();
+	cv::Size size;
+	if (r.calibration)
+		size = r.calibration->model.imageSize;
+	else if (!kept->empty())
+		size = kept->front().imageSize;
+	if (size.width <= 0 || size.height <= 0)
+		return std::nullopt;
+	const ReportScene scene{ config_.name, config_.pattern, size, *kept, r.calibration.get(),
+				 r.assessment.get(), config_.stop };
+	const ReportPicture pic = drawReport(scene);
+	std::vector<uint8_t> png;
+	if (pic.image.empty() || !cv::imencode(".png", pic.image, png))
 		return std::nullopt;
 	return png;
 }

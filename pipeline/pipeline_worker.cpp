@@ -81,10 +81,12 @@ void Pipeline::Impl::processFrame(const cv::Mat &grey, const FrameSlot::FrameCon
 	Detection det = detect(grey, ctx, name);
 	const bool force = forceNext.load();
 	GateDecision decision = decide(det, ctx, force);
-	if (!cfg.oneShot)
-		latest.update(grey, det);
-
 	uint64_t solveTarget = followHold(det, &decision);
+	// The frame and its decision for the live picture: a copy, no drawing.
+	if (cfg.oneShot)
+		latest.note(det, decision.reason);
+	else
+		latest.update(grey, det, decision.reason);
 	stats.recordDecision(decision.reason);
 	if (decision.accept) {
 		if (force)

@@ -1,4 +1,6 @@
 #include <cmath>
+#include <cstdlib>
+#include <fstream>
 #include <map>
 #include <random>
 #include <set>
@@ -233,6 +235,10 @@ ProjectionUncertainty sampleUncertainty()
 	u.rotationAligned = true;
 	u.gridCols = 16;
 	u.gridRows = 12;
+	for (int r = 0; r < u.gridRows; ++r)
+		for (int c = 0; c < u.gridCols; ++c)
+			u.grid.push_back(0.1 + 0.01 * r + 0.001 * c);
+	u.grid[5] = std::nan(""); // a ray the lens does not have
 	return u;
 }
 
@@ -248,6 +254,7 @@ Guidance sampleGuidance()
 	g.predictedWorstPx = 0.2;
 	g.gain = 0.35;
 	g.text = "tilt the board";
+	g.outline = { { 50.0, 40.0 }, { 150.0, 42.0 }, { 148.0, 120.0 }, { 52.0, 118.0 } };
 	return g;
 }
 
@@ -324,9 +331,29 @@ TEST(ProtocolPayloads, Calibration)
 TEST(ProtocolPayloads, Uncertainty)
 {
 	EXPECT_EQ(toJson(ProjectionUncertainty{}), nlohmann::json({ { "valid", false } }));
-	const auto j = overTheWire(toJson(sampleUncertainty()));
+	const ProjectionUncertainty u = sampleUncertainty();
+	auto j = overTheWire(toJson(u));
+	const nlohmann::json values = j["values"];
+	j.erase("values");
 	EXPECT_EQ(j, nlohmann::json::parse(R"({"valid":true,"worst_px":0.3,"mean_px":0.1,"worst_at":[10.0,470.0],
 		"distance_m":0.6,"grid":[16,12],"rotation_aligned":true})"));
+	// values: `rows` arrays of `cols` numbers, row-major as the grid, px.
+	ASSERT_TRUE(values.is_array());
+	ASSERT_EQ(values.size(), size_t(j["grid"][1]));
+	for (size_t r = 0; r < values.size(); ++r) {
+		ASSERT_EQ(values[r].size(), size_t(j["grid"][0])) << "row " << r;
+		for (size_t c = 0; c < values[r].size(); ++c) {
+			const double v = u.grid[r * u.gridCols + c];
+			if (std::isfinite(v))
+				EXPECT_NEAR(values[r][c].get<double>(), v, 1e-4) << r << "," << c;
+			else
+				EXPECT_TRUE(values[r][c].is_null()) << r << "," << c;
+		}
+	}
+	// A grid whose size does not match its values is left out, not sent wrong.
+	ProjectionUncertainty bad = u;
+	bad.grid.pop_back();
+	EXPECT_FALSE(toJson(bad).contains("values"));
 }
 
 TEST(ProtocolPayloads, Coverage)
@@ -360,7 +387,40 @@ TEST(ProtocolPayloads, Guidance)
 	const auto j = overTheWire(toJson(sampleGuidance()));
 	EXPECT_EQ(j, nlohmann::json::parse(R"({"region":"top-left corner","target_px":[100.0,80.0],
 		"tilt_deg":{"about_x":40.0,"about_y":-20.0},"distance_m":0.5,"predicted_worst_px":0.2,"gain":0.35,
-		"text":"tilt the board"})"));
+		"text":"tilt the board","outline_px":[[50.0,40.0],[150.0,42.0],[148.0,120.0],[52.0,118.0]]})"));
+	// No outline could be computed: none is sent.
+	Guidance g = sampleGuidance();
+	g.outline.clear();
+	EXPECT_FALSE(toJson(g).contains("outline_px"));
+}
+
+// The outline a real guidance carries: the board's four outer corners at the
+// suggested pose, finite, around the target.
+TEST(ProtocolPayloads, GuidanceOutlineOfARealCalibration)
+{
+	const PatternSpec pattern = board();
+	Calibration c = sampleCalibration();
+	c.model = CameraModel::fromOpenCv(cv::Matx33d(500, 0, 319.5, 0, 500, 239.5, 0, 0, 1), { 0, 0, 0, 0, 0 },
+					  { 640, 480 });
+	const auto views = calibd::hypotheticalViews(pattern, c.model, 0.5, 40.0);
+	ASSERT_FALSE(views.empty());
+	Guidance g = sampleGuidance();
+	g.target = views[0].target;
+	g.pose = views[0].pose;
+	g.outline = calibd::boardOutline(pattern, c.model, g.pose);
+	const auto j = overTheWire(toJson(g));
+	ASSERT_TRUE(j.contains("outline_px"));
+	ASSERT_EQ(j["outline_px"].size(), 4u);
+	double sx = 0, sy = 0;
+	for (const auto &p : j["outline_px"]) {
+		ASSERT_EQ(p.size(), 2u);
+		ASSERT_TRUE(p[0].is_number() && p[1].is_number()) << p.dump();
+		EXPECT_TRUE(std::isfinite(p[0].get<double>()) && std::isfinite(p[1].get<double>()));
+		sx += p[0].get<double>() / 4;
+		sy += p[1].get<double>() / 4;
+	}
+	EXPECT_NEAR(sx, g.target.x, 5.0);
+	EXPECT_NEAR(sy, g.target.y, 5.0);
 }
 
 TEST(ProtocolPayloads, Assessment)
@@ -560,7 +620,8 @@ TEST(ProtocolPayloads, CameraStatus)
 	s.solveLastMs = 31.0;
 	const std::set<std::string> always = { "name",	     "source",	 "pattern",   "output",	     "frames",
 					       "source_counters", "state",	 "state_message", "views",   "identity", "from_disk",
-					       "decisions",	     "timing_ms", "calibration", "done",	     "assessment" };
+					       "decisions",	     "timing_ms", "calibration", "done",	     "assessment",
+					       "last_frame" };
 	const auto bare = overTheWire(toJson(s));
 	EXPECT_EQ(keysOf(bare), always);
 	EXPECT_EQ(bare["name"], "left");
@@ -574,6 +635,7 @@ TEST(ProtocolPayloads, CameraStatus)
 	EXPECT_EQ(overTheWire(toJson(s))["from_disk"], true);
 	EXPECT_TRUE(bare["calibration"].is_null());
 	EXPECT_TRUE(bare["assessment"].is_null());
+	EXPECT_TRUE(bare["last_frame"].is_null()); // no frame yet
 	EXPECT_EQ(bare["decisions"], nlohmann::json::parse(R"({"gain":2,"no_board":1})"));
 	EXPECT_EQ(bare["timing_ms"], nlohmann::json::parse(R"({"detect_median":4.5,"solve_median":30.0,"solve_last":31.0})"));
 
@@ -588,6 +650,7 @@ TEST(ProtocolPayloads, CameraStatus)
 	s.calibrationError = calibd::CalibrationError{};
 	s.calibrationError->message = "too few views";
 	s.persistError = "disk full";
+	s.lastFrame = calibd::protocol::LastFrame{ 41, true, "moving" };
 	const auto full = overTheWire(toJson(s));
 	std::set<std::string> more = always;
 	more.insert({ "coverage", "uncertainty", "missing", "guidance", "calibration_error", "persist_error" });
@@ -608,6 +671,10 @@ TEST(ProtocolPayloads, CameraStatus)
 	EXPECT_EQ(full["calibration_error"]["message"], "too few views");
 	EXPECT_TRUE(full["calibration_error"]["code"].is_string());
 	EXPECT_EQ(full["persist_error"], "disk full");
+	EXPECT_EQ(full["last_frame"], nlohmann::json::parse(R"({"sequence":41,"found":true,"decision":"moving"})"));
+	// The assessment carries the uncertainty's values and the guidance's outline.
+	EXPECT_EQ(full["assessment"]["uncertainty"]["values"].size(), 12u);
+	EXPECT_EQ(full["assessment"]["guidance"]["outline_px"].size(), 4u);
 
 	// Done: no guidance sentence for the operator.
 	s.assessment->done = true;
