@@ -26,6 +26,7 @@ namespace {
 enum LoopSource : uint32_t { kSignal = 1, kTimer, kMessages, kServer };
 constexpr size_t kMaxQueuedEvents = 10000;
 constexpr auto kTick = std::chrono::milliseconds(500);
+constexpr size_t kMaxWorkers = 8; // deferred commands in flight (report refuses more)
 
 using protocol::errorReply;
 using protocol::okReply;
@@ -429,6 +430,7 @@ Daemon::Outcome Daemon::handle(uint64_t client, const PeerInfo &peer, const prot
 		{ protocol::Command::Discard, &Daemon::cmdDiscard },
 		{ protocol::Command::Snapshot, &Daemon::cmdSnapshot },
 		{ protocol::Command::Watch, &Daemon::cmdWatch },
+		{ protocol::Command::Report, &Daemon::cmdReport },
 	} };
 	static_assert(std::equal(kHandlers.begin(), kHandlers.end(), protocol::kCommands.begin(),
 				 [](const Binding &b, const protocol::CommandSpec &c) { return b.command == c.command; }),
@@ -610,6 +612,26 @@ Daemon::Outcome Daemon::cmdDiscard(const Call &call)
 	return replyOk({ { "discarded", id } });
 }
 
+namespace {
+
+// A picture's reply: written by the daemon to "path" (atomically), or carried
+// base64-encoded in "png".
+ControlServer::Outcome pngReply(const std::string &path, const std::vector<uint8_t> &png)
+{
+	if (!path.empty()) {
+		std::string error;
+		if (writeFileAtomic(path, std::string_view(reinterpret_cast<const char *>(png.data()), png.size()),
+				    &error) < 0)
+			return replyError(code::kIoError, error);
+		return replyOk({ { "written", path }, { "bytes", png.size() } });
+	}
+	return replyOk({ { "format", "png" },
+			 { "bytes", png.size() },
+			 { "png", protocol::base64Encode(png.data(), png.size()) } });
+}
+
+} // namespace
+
 Daemon::Outcome Daemon::cmdSnapshot(const Call &call)
 {
 	std::string path;
@@ -619,16 +641,31 @@ Daemon::Outcome Daemon::cmdSnapshot(const Call &call)
 	const auto png = call.camera->pipeline->snapshotPng();
 	if (!png)
 		return replyError(code::kNotReady, "no frame has been seen yet");
-	if (!path.empty()) {
-		std::string error;
-		if (writeFileAtomic(path, std::string_view(reinterpret_cast<const char *>(png->data()), png->size()),
-				    &error) < 0)
-			return replyError(code::kIoError, error);
-		return replyOk({ { "written", path }, { "bytes", png->size() } });
-	}
-	return replyOk({ { "format", "png" },
-			 { "bytes", png->size() },
-			 { "png", protocol::base64Encode(png->data(), png->size()) } });
+	return pngReply(path, *png);
+}
+
+Daemon::Outcome Daemon::cmdReport(const Call &call)
+{
+	std::string path;
+	Outcome bad;
+	if (!pathArgument(call.req, &path, &bad))
+		return bad;
+	// Drawing and encoding the report takes tens of milliseconds, writing it a
+	// disk's time: on a worker, so that the loop stays free; a few at a time.
+	if (workers_.size() >= kMaxWorkers)
+		return replyError(code::kNotReady, "busy: too many reports and solves in flight, try again");
+	workers_.push_back(std::async(std::launch::async, [this, client = call.client, id = call.req.id,
+							   p = call.camera->pipeline, path] {
+		const auto png = p->reportPng();
+		nlohmann::json reply = png ? pngReply(path, *png).reply
+					   : errorReply(code::kNotReady, "nothing to report yet: no view and no calibration");
+		if (!id.is_null())
+			reply["id"] = id;
+		post(Message{ client, std::move(reply) });
+	}));
+	Outcome out;
+	out.deferred = true;
+	return out;
 }
 
 Daemon::Outcome Daemon::cmdWatch(const Call &call)

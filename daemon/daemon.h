@@ -90,6 +90,7 @@ private:
 	Outcome cmdDiscard(const Call &call);
 	Outcome cmdSnapshot(const Call &call);
 	Outcome cmdWatch(const Call &call);
+	Outcome cmdReport(const Call &call);
 
 	DaemonConfig config_;
 	Notifier notifier_;

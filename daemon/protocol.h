@@ -29,6 +29,8 @@
 //   views    ["corners": bool]  -> "views": [ {id, frame, reason, gain, ...} ] (with "points" when corners)
 //   discard  "view": id         -> "discarded": id, drop one view ("view_id" is accepted too)
 //   snapshot ["path": abs path] -> PNG written by the daemon to path, or "png": base64
+//   report   ["path": abs path] -> the report picture (heat maps, residuals, figures) as a
+//                                  PNG, returned like snapshot's; not_ready before any view
 //   watch                       -> "watching", "cameras"; then the connection carries events only
 //
 // Events (event:: below; "camera" is on every one), append-only like the commands:
@@ -101,6 +103,7 @@ enum class Command {
 	Discard,
 	Snapshot,
 	Watch,
+	Report,
 };
 
 // One command: its name on the wire, whether it acts on one camera (selected by
@@ -113,7 +116,7 @@ struct CommandSpec {
 	const char *help;
 };
 
-inline constexpr std::array<CommandSpec, 11> kCommands = { {
+inline constexpr std::array<CommandSpec, 12> kCommands = { {
 	{ Command::Status, "status", false, "State, counters, coverage and calibration of the cameras" },
 	{ Command::Start, "start", true, "Start capturing" },
 	{ Command::Stop, "stop", true, "Stop capturing (views and calibration stay)" },
@@ -123,8 +126,9 @@ inline constexpr std::array<CommandSpec, 11> kCommands = { {
 	{ Command::Reset, "reset", true, "Drop all views and the calibration" },
 	{ Command::Views, "views", true, "List the kept views" },
 	{ Command::Discard, "discard", true, "Drop one view" },
-	{ Command::Snapshot, "snapshot", true, "Save a PNG of the latest frame with corners and coverage" },
+	{ Command::Snapshot, "snapshot", true, "Save a PNG of the latest frame: detection, decision, coverage, guidance" },
 	{ Command::Watch, "watch", false, "Follow live progress: frames, accepted views, calibrations" },
+	{ Command::Report, "report", true, "Save a PNG report: coverage, uncertainty, residuals, progress" },
 } };
 
 // The entry of a command name; nullptr when there is none.

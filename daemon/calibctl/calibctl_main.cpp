@@ -5,7 +5,6 @@
 #include <climits>
 #include <cstdio>
 #include <cstdlib>
-#include <fstream>
 #include <iostream>
 #include <string>
 #include <utility>
@@ -13,6 +12,7 @@
 
 #include <CLI/CLI.hpp>
 
+#include "atomic_file.h"
 #include "calibd_version.h"
 #include "client.h"
 #include "protocol.h"
@@ -128,10 +128,13 @@ int watch(const Options &o, long count, double seconds)
 	return kOk;
 }
 
-int snapshot(const Options &o, const std::string &file, bool daemonWrites)
+// snapshot and report: a PNG the daemon sends (written here, atomically, so a
+// reader never sees half a picture) or writes itself (--daemon-writes).
+int picture(const Options &o, protocol::Command command, const std::string &file, bool daemonWrites)
 {
+	const char *what = protocol::commandSpec(command).name;
 	Client client;
-	json req = protocol::makeRequest(protocol::Command::Snapshot);
+	json req = protocol::makeRequest(command);
 	if (daemonWrites)
 		req["path"] = absolute(file);
 	json reply;
@@ -142,19 +145,18 @@ int snapshot(const Options &o, const std::string &file, bool daemonWrites)
 		const auto png = reply.value("png", std::string());
 		auto bytes = protocol::base64Decode(png);
 		if (!bytes || bytes->empty())
-			return fail("the snapshot reply carries no image", kNoDaemon);
-		std::ofstream f(file, std::ios::binary | std::ios::trunc);
-		f.write(reinterpret_cast<const char *>(bytes->data()), std::streamsize(bytes->size()));
-		f.close();
-		if (!f)
-			return fail("cannot write " + file, kErrorReply);
+			return fail(std::string("the ") + what + " reply carries no image", kNoDaemon);
+		std::string error;
+		if (writeFileAtomic(file, std::string_view(reinterpret_cast<const char *>(bytes->data()), bytes->size()),
+				    &error) < 0)
+			return fail(error, kErrorReply);
 		reply.erase("png");
 		reply["written"] = absolute(file);
 	}
 	if (o.json)
 		std::cout << reply.dump() << "\n";
 	else
-		std::cout << "snapshot written to " << reply.value("written", file) << " ("
+		std::cout << what << " written to " << reply.value("written", file) << " ("
 			  << reply.value("bytes", json(0)).dump() << " bytes)\n";
 	return kOk;
 }
@@ -187,6 +189,7 @@ struct Arguments {
 	bool corners = false;
 	uint64_t viewId = 0;
 	std::string snapFile = "snapshot.png";
+	std::string reportFile = "report.png";
 	bool daemonWrites = false;
 	long count = 0;
 	double seconds = 0;
@@ -210,6 +213,11 @@ void addArguments(protocol::Command command, CLI::App *sub, Arguments *a)
 		break;
 	case Command::Snapshot:
 		sub->add_option("file", a->snapFile, "Output PNG (default snapshot.png)");
+		sub->add_flag("--daemon-writes", a->daemonWrites,
+			      "Let the daemon write the file (path as the daemon sees it)");
+		break;
+	case Command::Report:
+		sub->add_option("file", a->reportFile, "Output PNG (default report.png)");
 		sub->add_flag("--daemon-writes", a->daemonWrites,
 			      "Let the daemon write the file (path as the daemon sees it)");
 		break;
@@ -244,7 +252,9 @@ int run(protocol::Command command, Options o, const Arguments &a)
 	case Command::Discard:
 		return simple(o, command, json{ { "view", a.viewId } }, renderOk);
 	case Command::Snapshot:
-		return snapshot(o, a.snapFile, a.daemonWrites);
+		return picture(o, command, a.snapFile, a.daemonWrites);
+	case Command::Report:
+		return picture(o, command, a.reportFile, a.daemonWrites);
 	case Command::Watch:
 		return watch(o, a.count, a.seconds);
 	case Command::Start:

@@ -20,7 +20,7 @@ find_package(Python3 COMPONENTS Interpreter)
 if(Python3_FOUND)
   set(SYSTEM_TESTS
     AllCommands KillAndRestart BadClients Unauthorized TwoCameras Notify Sigterm Reload CheckConfig
-    SlowJournal FromDisk)
+    SlowJournal FromDisk Pictures)
   foreach(t ${SYSTEM_TESTS})
     add_test(NAME system_${t}
              COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/test_daemon.py

@@ -9,6 +9,7 @@ import os
 import shutil
 import signal
 import socket
+import struct
 import subprocess
 import sys
 import tempfile
@@ -16,6 +17,7 @@ import textwrap
 import threading
 import time
 import unittest
+import zlib
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 from timescale import scaled, time_scale  # noqa: E402
@@ -790,6 +792,111 @@ class TestFromDisk(Base):
         self.assertEqual(p.returncode, 0, p.stderr)
         self.assertIn("from disk", p.stdout)
         self.assertNotIn("calibration: none yet", p.stdout)
+
+
+def read_png(path):
+    """(width, height, rows of RGB bytes) of an 8-bit RGB PNG such as OpenCV writes."""
+    with open(path, "rb") as f:
+        data = f.read()
+    assert data[:8] == b"\x89PNG\r\n\x1a\n", "not a PNG"
+    pos, idat = 8, b""
+    while pos < len(data):
+        n, kind = struct.unpack(">I4s", data[pos:pos + 8])
+        body = data[pos + 8:pos + 8 + n]
+        pos += 12 + n
+        if kind == b"IHDR":
+            width, height, depth, ctype = struct.unpack(">IIBB", body[:10])
+            assert depth == 8 and ctype == 2, f"depth {depth}, colour type {ctype}"
+        elif kind == b"IDAT":
+            idat += body
+    raw, stride, rows = zlib.decompress(idat), width * 3, []
+    prev = bytearray(stride)
+    for y in range(height):
+        start = y * (stride + 1)
+        kind, line = raw[start], bytearray(raw[start + 1:start + 1 + stride])
+        for i in range(stride):
+            a = line[i - 3] if i >= 3 else 0
+            b, c = prev[i], prev[i - 3] if i >= 3 else 0
+            if kind == 1:
+                line[i] = (line[i] + a) & 255
+            elif kind == 2:
+                line[i] = (line[i] + b) & 255
+            elif kind == 3:
+                line[i] = (line[i] + (a + b) // 2) & 255
+            elif kind == 4:
+                p = a + b - c
+                pa, pb, pc = abs(p - a), abs(p - b), abs(p - c)
+                line[i] = (line[i] + (a if pa <= pb and pa <= pc else b if pb <= pc else c)) & 255
+        rows.append(line)
+        prev = line
+    return width, height, rows
+
+
+def region_stats(rows, x0, y0, x1, y1):
+    """Mean and standard deviation of the grey level, and the count of yellow pixels, in a box."""
+    values, yellow = [], 0
+    for y in range(y0, y1, 2):
+        row = rows[y]
+        for x in range(x0, x1, 2):
+            r, g, b = row[3 * x], row[3 * x + 1], row[3 * x + 2]
+            values.append((r + g + b) / 3)
+            yellow += r > 150 and g > 150 and b < 100
+    mean = sum(values) / len(values)
+    sd = (sum((v - mean) ** 2 for v in values) / len(values)) ** 0.5
+    return mean, sd, yellow * 4
+
+
+class TestPictures(Base):
+    def test_report_and_snapshot(self):
+        src = self.data_copy("left")
+        d = self.daemon([{"name": "left", "source": "replay:" + src, "pattern": PATTERN}])
+        self.wait_finished(d)
+
+        # report: calibctl writes it (no temporary file left), the daemon too
+        png = os.path.join(self.tmp, "report.png")
+        _, [rep], _ = d.ctl("report", png)
+        self.assertEqual(rep["written"], png)
+        self.assertEqual([f for f in os.listdir(self.tmp) if ".tmp." in f], [])
+        self.assertGreater(os.path.getsize(png), 50000)
+        png2 = os.path.join(self.tmp, "report2.png")
+        _, [rep2], _ = d.ctl("report", "--daemon-writes", png2)
+        self.assertEqual(os.path.getsize(png2), rep2["bytes"])
+        width, height, rows = read_png(png)
+        self.assertGreaterEqual(width, 1000)
+        self.assertGreaterEqual(height, 700)
+        # The maps fill the quadrants: coverage top left, uncertainty top right,
+        # residuals bottom left; the background is the bottom-right corner's grey.
+        bg = sum(rows[height - 2][3 * (width - 2):3 * (width - 1)]) / 3
+        boxes = {"coverage": (0, 0), "uncertainty": (1, 0), "residuals": (0, 1)}
+        for name, (qx, qy) in boxes.items():
+            x0, y0 = qx * width // 2 + width // 8, qy * height // 2 + height // 8
+            mean, sd, yellow = region_stats(rows, x0, y0, x0 + width // 4, y0 + height // 4)
+            self.assertGreater(abs(mean - bg), 20, f"{name}: the map looks like the background")
+            self.assertGreater(sd, 8, f"{name}: the map is one flat colour")
+            if name == "residuals":
+                self.assertGreater(yellow, 200, "no residual arrows")
+
+        # snapshot: the detection and decision are drawn, not only the grey frame
+        snap = os.path.join(self.tmp, "snap.png")
+        d.ctl("snapshot", snap)
+        width, height, rows = read_png(snap)
+        coloured = sum(1 for row in rows[::2] for x in range(0, width, 2)
+                       if abs(row[3 * x] - row[3 * x + 1]) > 30 or abs(row[3 * x + 1] - row[3 * x + 2]) > 30)
+        self.assertGreater(coloured, 500, "the snapshot is a grey picture")
+
+        # status: the new fields, and the human rendering carries no raw JSON
+        cam = d.camera()
+        self.assertIsInstance(cam["last_frame"]["sequence"], int)
+        self.assertIn(cam["last_frame"]["decision"], ("done", "no_board", "low_gain", "duplicate", "gain",
+                                                      "coverage", "moving", "blurry", "partial", "timeout",
+                                                      "off_grid", "all", "forced", "averaged"))
+        u = cam["assessment"]["uncertainty"]
+        self.assertEqual(len(u["values"]), u["grid"][1])
+        self.assertTrue(all(len(r) == u["grid"][0] for r in u["values"]))
+        p = subprocess.run([ARGS.calibctl, "--socket", d.socket, "status"], capture_output=True, text=True)
+        self.assertEqual(p.returncode, 0, p.stderr)
+        for c in "{}[]":
+            self.assertNotIn(c, p.stdout, p.stdout)
 
 
 def main():

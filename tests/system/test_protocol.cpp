@@ -131,8 +131,8 @@ TEST(Protocol, EveryCommandIsKnown)
 TEST(Protocol, TheCommandTableIsComplete)
 {
 	// The wire names are the protocol: a renamed command is a new command.
-	const std::vector<std::string> names = { "status", "start", "stop",  "capture",  "calibrate", "save",
-						 "reset",  "views", "discard", "snapshot", "watch" };
+	const std::vector<std::string> names = { "status", "start",   "stop",     "capture", "calibrate", "save",
+						 "reset",  "views",   "discard",  "snapshot", "watch",   "report" };
 	ASSERT_EQ(kCommands.size(), names.size());
 	for (size_t i = 0; i < names.size(); ++i) {
 		const CommandSpec *c = findCommand(names[i]);
