@@ -883,6 +883,25 @@ class TestPictures(Base):
         coloured = sum(1 for row in rows[::2] for x in range(0, width, 2)
                        if abs(row[3 * x] - row[3 * x + 1]) > 30 or abs(row[3 * x + 1] - row[3 * x + 2]) > 30)
         self.assertGreater(coloured, 500, "the snapshot is a grey picture")
+        # ...and the guidance's outline is drawn where the status says it is (the
+        # replay ends short of done, so there is a guidance)
+        guidance = d.camera()["assessment"]["guidance"]
+        outline = guidance["outline_px"]
+        self.assertEqual(len(outline), 4)
+
+        def magenta_near(x, y):
+            for yy in range(max(0, int(y) - 3), min(height, int(y) + 4)):
+                for xx in range(max(0, int(x) - 3), min(width, int(x) + 4)):
+                    r, g, b = rows[yy][3 * xx:3 * xx + 3]
+                    if r > 180 and b > 180 and g < 150:
+                        return True
+            return False
+        drawn = 0
+        for i in range(4):
+            (x0, y0), (x1, y1) = outline[i], outline[(i + 1) % 4]
+            mx, my = (x0 + x1) / 2, (y0 + y1) / 2
+            drawn += 0 <= mx < width and 0 <= my < height and magenta_near(mx, my)
+        self.assertGreaterEqual(drawn, 3, f"the outline {outline} is not on the snapshot")
 
         # status: the new fields, and the human rendering carries no raw JSON
         cam = d.camera()
