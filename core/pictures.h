@@ -81,6 +81,7 @@ struct ReportScene {
 	const Calibration *calibration = nullptr; // the latest, or none yet
 	const Assessment *assessment = nullptr;   // of that calibration, or none
 	const StopOptions &stop;                  // what `done` needs
+	const cv::Mat *frame = nullptr; // a frame of the camera (8-bit grey), dimmed under the residuals, or none
 };
 
 struct ReportPicture {

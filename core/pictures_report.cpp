@@ -212,11 +212,18 @@ double roundDown125(double v)
 }
 
 // The residual vectors, magnified so that the 95th percentile is 3 % of the
-// image width long, drawn from each corner over a dark frame.
+// image width long, drawn from each corner over the frame, dimmed (or dark grey).
 double drawResidualPanel(const ReportScene &s, cv::Mat &img, cv::Rect rect, int *arrows,
 			 std::vector<PictureText> *texts)
 {
 	cv::rectangle(img, rect, cv::Scalar(50, 50, 50), cv::FILLED);
+	if (s.frame && s.frame->size() == s.imageSize && s.frame->type() == CV_8UC1) {
+		cv::Mat small, bgr;
+		cv::resize(*s.frame, small, rect.size(), 0, 0, cv::INTER_AREA);
+		small.convertTo(small, -1, 0.35, 10.0); // dim: the arrows must stand out
+		cv::cvtColor(small, bgr, cv::COLOR_GRAY2BGR);
+		bgr.copyTo(img(rect));
+	}
 	std::vector<CornerResidual> res;
 	if (s.calibration)
 		res = cornerResiduals(s.pattern, *s.calibration, s.kept);

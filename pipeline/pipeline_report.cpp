@@ -125,8 +125,11 @@ std::optional<std::vector<uint8_t>> Pipeline::reportPng() const
 		size = kept->front().imageSize;
 	if (size.width <= 0 || size.height <= 0)
 		return std::nullopt;
+	cv::Mat frame;
+	Detection det;
+	const bool haveFrame = d.latest.copy(&frame, &det);
 	const ReportScene scene{ config_.name, config_.pattern, size, *kept, r.calibration.get(),
-				 r.assessment.get(), config_.stop };
+				 r.assessment.get(), config_.stop, haveFrame ? &frame : nullptr };
 	const ReportPicture pic = drawReport(scene);
 	std::vector<uint8_t> png;
 	if (pic.image.empty() || !cv::imencode(".png", pic.image, png))

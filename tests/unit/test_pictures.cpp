@@ -277,7 +277,8 @@ TEST(Pictures, TheReportHasItsMapsAndArrows)
 	const StopOptions stop;
 	const std::string name = "left";
 	const PatternSpec pattern = board();
-	const ReportPicture pic = drawReport(ReportScene{ name, pattern, kImage, kept, &c, &a, stop });
+	const cv::Mat frame = greyFrame();
+	const ReportPicture pic = drawReport(ReportScene{ name, pattern, kImage, kept, &c, &a, stop, &frame });
 	ASSERT_FALSE(pic.image.empty());
 	keep("report", pic.image);
 	EXPECT_GE(pic.image.cols, 1000);
