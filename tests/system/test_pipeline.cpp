@@ -15,9 +15,11 @@
 #include <vector>
 
 #include <gtest/gtest.h>
+#include <opencv2/imgcodecs.hpp>
 
 #include "frame_source.h"
 #include "intrinsics_io.h"
+#include "pictures.h"
 #include "pipeline.h"
 #include "view_journal.h"
 
@@ -168,6 +170,42 @@ TEST_F(PipelineThreads, TheLiveImageIsTheLastFrameDownscaled)
 	const std::optional<cv::Mat> same = p.liveImage(full->cols * 2);
 	ASSERT_TRUE(same.has_value());
 	EXPECT_EQ(same->size(), full->size()) << "a picture is never upscaled";
+	p.shutdown();
+}
+
+// The replay ends on a frame without a board: its picture still tells the
+// operator something (the decision, the coverage, where to go next), the
+// report draws the session, and the status names the last frame.
+TEST_F(PipelineThreads, APictureWithoutABoardIsNotTheBareFrame)
+{
+	cv::imwrite((dir_ / "images" / "left99.png").string(), cv::Mat(480, 640, CV_8UC1, cv::Scalar(128)));
+	Pipeline p(config(), sink());
+	std::string error;
+	ASSERT_EQ(p.start(true, &error), 0) << error;
+	p.waitFinished();
+	const nlohmann::json last = p.status()["last_frame"];
+	ASSERT_TRUE(last.is_object()) << last.dump();
+	EXPECT_EQ(last["found"], false);
+	EXPECT_EQ(last["decision"], "no_board");
+	const std::optional<cv::Mat> pic = p.liveImage(0);
+	ASSERT_TRUE(pic.has_value());
+	std::vector<cv::Mat> ch;
+	cv::split(*pic, ch);
+	cv::Mat spread = cv::abs(ch[0] - ch[1]) + cv::abs(ch[1] - ch[2]);
+	EXPECT_GT(cv::countNonZero(spread > 20), 5000) << "the picture is the grey frame";
+	// The guidance's outline colour (blue and red well above green) is on it.
+	EXPECT_GT(cv::countNonZero((ch[0] > 200) & (ch[2] > 200) & (ch[1] < 150)), 200);
+
+	const auto png = p.reportPng();
+	ASSERT_TRUE(png.has_value());
+	const cv::Mat report = cv::imdecode(*png, cv::IMREAD_COLOR);
+	ASSERT_FALSE(report.empty());
+	EXPECT_GE(report.cols, 1000);
+	for (const cv::Rect &r : { reportLayout({ 640, 480 }).coverageMap, reportLayout({ 640, 480 }).uncertaintyMap }) {
+		cv::Scalar mean, sd;
+		cv::meanStdDev(report(r), mean, sd);
+		EXPECT_GT(sd[0] + sd[1] + sd[2], 30.0) << r << ": a map of one colour";
+	}
 	p.shutdown();
 }
 
