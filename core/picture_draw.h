@@ -32,6 +32,8 @@ void text(cv::Mat &img, const std::string &line, cv::Point origin, const Pen &pe
 // A sentence cut into lines of at most `width` px (a word longer than that
 // gets a line of its own).
 std::vector<std::string> wrap(const std::string &sentence, int width, const Pen &pen);
+// Cell (c, r) of a cols x rows grid over `area`: the cells tile it exactly.
+cv::Rect gridCell(cv::Rect area, int cols, int rows, int c, int r);
 // Scales the pixels of `band` by `keep` (a dark band under text).
 void darken(cv::Mat &img, cv::Rect band, double keep);
 // Mixes `colour` into `cell` with weight `alpha`.

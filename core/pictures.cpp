@@ -88,6 +88,13 @@ std::vector<std::string> wrap(const std::string &sentence, int width, const Pen 
 	return lines;
 }
 
+cv::Rect gridCell(cv::Rect area, int cols, int rows, int c, int r)
+{
+	const int x0 = area.x + c * area.width / cols, x1 = area.x + (c + 1) * area.width / cols;
+	const int y0 = area.y + r * area.height / rows, y1 = area.y + (r + 1) * area.height / rows;
+	return { x0, y0, x1 - x0, y1 - y0 };
+}
+
 void darken(cv::Mat &img, cv::Rect band, double keep)
 {
 	band &= cv::Rect(0, 0, img.cols, img.rows);
@@ -166,14 +173,13 @@ void drawCoverage(const LiveScene &scene, cv::Size frame, LivePicture *pic)
 		if (v.imageSize == frame)
 			cov.add(v.corners, nullptr, v.ids);
 	const int cols = cov.options().gridCols, rows = cov.options().gridRows;
-	const cv::Size img = pic->image.size();
+	const cv::Rect whole(0, 0, pic->image.cols, pic->image.rows);
 	for (int r = 0; r < rows; ++r)
 		for (int c = 0; c < cols; ++c) {
 			const int n = cov.cells()[size_t(r * cols + c)];
 			if (n <= 0)
 				continue;
-			const cv::Rect cell(c * img.width / cols, r * img.height / rows, (c + 1) * img.width / cols - c * img.width / cols,
-					    (r + 1) * img.height / rows - r * img.height / rows);
+			const cv::Rect cell = draw::gridCell(whole, cols, rows, c, r);
 			draw::blend(pic->image, cell, kGreen, 0.06 + 0.14 * std::min(1.0, n / 3.0));
 			pic->coverageCells++;
 		}

@@ -68,9 +68,7 @@ void heatGrid(cv::Mat &img, cv::Rect rect, const std::vector<double> &values, in
 	small.scale = std::clamp(rect.width / double(cols) / 100.0, 0.28, 0.5);
 	for (int r = 0; r < rows; ++r)
 		for (int c = 0; c < cols; ++c) {
-			const cv::Rect cell(rect.x + c * rect.width / cols, rect.y + r * rect.height / rows,
-					    (c + 1) * rect.width / cols - c * rect.width / cols,
-					    (r + 1) * rect.height / rows - r * rect.height / rows);
+			const cv::Rect cell = draw::gridCell(rect, cols, rows, c, r);
 			const double v = values[size_t(r * cols + c)];
 			const cv::Scalar colour = std::isfinite(v) ? mapColour(colormap, vmax > 0 ? v / vmax : 0.0) : kNoData;
 			cv::rectangle(img, cell, colour, cv::FILLED);
@@ -143,7 +141,8 @@ void panelTitle(cv::Mat &img, cv::Rect panel, const std::string &title, std::vec
 // Where kept corners fall in a map of `rect` for an image of `size`.
 cv::Point2f inRect(const cv::Point2f &p, cv::Size size, cv::Rect rect)
 {
-	return { float(rect.x + (p.x + 0.5) * rect.width / size.width), float(rect.y + (p.y + 0.5) * rect.height / size.height) };
+	return { float(rect.x + (p.x + 0.5) * rect.width / size.width),
+		 float(rect.y + (p.y + 0.5) * rect.height / size.height) };
 }
 
 void drawCoveragePanel(const ReportScene &s, cv::Mat &img, cv::Rect rect, std::vector<PictureText> *texts)

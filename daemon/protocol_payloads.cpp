@@ -183,12 +183,12 @@ json toJson(const Guidance &g)
 	if (!g.valid)
 		return nullptr;
 	json j = { { "region", g.region },
-		 { "target_px", point(g.target) },
-		 { "tilt_deg", { { "about_x", number(g.tiltAboutXDeg) }, { "about_y", number(g.tiltAboutYDeg) } } },
-		 { "distance_m", number(g.distance) },
-		 { "predicted_worst_px", number(g.predictedWorstPx) },
-		 { "gain", number(g.gain) },
-		 { "text", g.text } };
+		   { "target_px", point(g.target) },
+		   { "tilt_deg", { { "about_x", number(g.tiltAboutXDeg) }, { "about_y", number(g.tiltAboutYDeg) } } },
+		   { "distance_m", number(g.distance) },
+		   { "predicted_worst_px", number(g.predictedWorstPx) },
+		   { "gain", number(g.gain) },
+		   { "text", g.text } };
 	if (g.outline.size() == 4) {
 		json outline = json::array();
 		for (const cv::Point2d &p : g.outline)

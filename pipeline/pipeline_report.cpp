@@ -1,9 +1,7 @@
-// Pipeline: what it reports — counters, status object, snapshot image.
+// Pipeline: what it reports — counters, status object, the live picture and the report.
 #include <algorithm>
 
-#include <opencv2/calib3d.hpp>
 #include <opencv2/imgcodecs.hpp>
-#include <opencv2/imgproc.hpp>
 
 #include "pictures.h"
 #include "pipeline_impl.h"
