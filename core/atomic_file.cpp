@@ -21,7 +21,7 @@ int fail(std::string *error, const std::string &what, const std::string &path, i
 
 } // namespace
 
-int writeFileAtomic(const std::string &path, std::string_view data, std::string *error)
+int writeFileAtomic(const std::string &path, std::string_view data, std::string *error, mode_t mode)
 {
 	const auto slash = path.rfind('/');
 	const std::string dir = slash == std::string::npos ? "." : (slash == 0 ? "/" : path.substr(0, slash));
@@ -44,7 +44,7 @@ int writeFileAtomic(const std::string &path, std::string_view data, std::string 
 		}
 		done += static_cast<size_t>(n);
 	}
-	if (::fchmod(fd, 0644) < 0 || ::fsync(fd) < 0) {
+	if (::fchmod(fd, mode) < 0 || ::fsync(fd) < 0) {
 		int err = errno;
 		::close(fd);
 		::unlink(tmp.c_str());
