@@ -120,8 +120,10 @@ public:
 	// The latest processed frame as BGR, downscaled to at most `maxWidth` pixels
 	// wide (<= 0: full size), with what snapshotPng() draws; nullopt before the
 	// first frame. `frameSeq` (if given) receives the frame's sequence number, so
-	// a client streaming the picture can tell a new frame from the last one.
-	std::optional<cv::Mat> liveImage(int maxWidth, uint64_t *frameSeq = nullptr) const;
+	// a client streaming the picture can tell a new frame from the last one;
+	// `frameTimestampNs` (if given) its capture time (CLOCK_MONOTONIC).
+	std::optional<cv::Mat> liveImage(int maxWidth, uint64_t *frameSeq = nullptr,
+					 int64_t *frameTimestampNs = nullptr) const;
 
 	const PipelineConfig &config() const { return config_; }
 	PipelineCounters counters() const;

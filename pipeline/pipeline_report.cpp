@@ -82,7 +82,7 @@ nlohmann::json Pipeline::status() const
 	return protocol::toJson(s);
 }
 
-std::optional<cv::Mat> Pipeline::liveImage(int maxWidth, uint64_t *frameSeq) const
+std::optional<cv::Mat> Pipeline::liveImage(int maxWidth, uint64_t *frameSeq, int64_t *frameTimestampNs) const
 {
 	const Impl &d = *impl_;
 	cv::Mat grey, bgr;
@@ -91,6 +91,8 @@ std::optional<cv::Mat> Pipeline::liveImage(int maxWidth, uint64_t *frameSeq) con
 		return std::nullopt;
 	if (frameSeq)
 		*frameSeq = det.sequence;
+	if (frameTimestampNs)
+		*frameTimestampNs = det.timestampNs;
 	cv::cvtColor(grey, bgr, cv::COLOR_GRAY2BGR);
 	const auto kept = d.store.snapshot();
 
