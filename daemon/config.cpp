@@ -196,6 +196,22 @@ void parseSolver(Checker &c, const YAML::Node &n, const std::string &path, Calib
 	c.getInt(n, path, "full_solve_every", fullEvery, 1, 100000);
 }
 
+// The "http" section: the web page.
+void parseHttp(Checker &c, const YAML::Node &n, HttpConfig *http)
+{
+	if (!c.checkKeys(n, "http", { "listen", "fps", "width", "max_streams" }))
+		return;
+	std::string listen, why;
+	if (c.getString(n, "http", "listen", &listen)) {
+		http->listen = parseHttpAddress(listen, &why);
+		if (!http->listen)
+			c.fail(n["listen"], "http.listen", why);
+	}
+	c.getInt(n, "http", "fps", &http->fps, 1, 30);
+	c.getInt(n, "http", "width", &http->width, 160, 4096);
+	c.getInt(n, "http", "max_streams", &http->maxStreams, 1, 256);
+}
+
 } // namespace
 
 bool applyLensModel(const std::string &name, PipelineConfig *p, std::string *why)
@@ -377,7 +393,7 @@ int parseConfig(const std::string &text, const std::string &fileName, DaemonConf
 	try {
 		if (c.checkKeys(root, "",
 				{ "socket", "socket_group", "state_dir", "log_level", "max_clients", "idle_timeout_s",
-				  "cameras" })) {
+				  "http", "cameras" })) {
 			c.getString(root, "", "socket", &out.socketPath);
 			if (out.socketPath.empty() || out.socketPath[0] != '/' || out.socketPath.size() >= 108)
 				c.fail(root["socket"], "socket", "must be an absolute path shorter than 108 bytes");
@@ -390,6 +406,8 @@ int parseConfig(const std::string &text, const std::string &fileName, DaemonConf
 				       "unknown level '" + out.logLevel + "' (trace|debug|info|warn|error|critical|off)");
 			c.getInt(root, "", "max_clients", &out.maxClients, 1, 1024);
 			c.getInt(root, "", "idle_timeout_s", &out.idleTimeoutSec, 1, 86400);
+			if (const YAML::Node h = root["http"]; h.IsDefined() && !h.IsNull())
+				parseHttp(c, h, &out.http);
 
 			const YAML::Node cams = root["cameras"];
 			if (!cams.IsDefined() || cams.IsNull() || !cams.IsSequence() || cams.size() == 0) {

@@ -1,9 +1,11 @@
 #pragma once
 
+#include <optional>
 #include <string>
 #include <vector>
 
 #include "pipeline.h"
+#include "web_address.h"
 
 namespace calibd {
 
@@ -13,6 +15,14 @@ struct CameraConfig {
 	// Canonical text of everything that configures this camera: two cameras with
 	// the same fingerprint need no restart on reload.
 	std::string fingerprint;
+};
+
+// The web page (`http:`): off unless `listen` is set (or --http).
+struct HttpConfig {
+	std::optional<HttpAddress> listen; // where the page listens; nullopt = off
+	int fps = 5;                       // live picture frames per second
+	int width = 640;                   // live picture width, px
+	int maxStreams = 32;               // live streams at once
 };
 
 // The daemon's configuration: /etc/calibd/calibd.yaml by default. See
@@ -25,6 +35,7 @@ struct DaemonConfig {
 	std::string logLevel = "info";                     // trace|debug|info|warn|error|critical|off
 	int maxClients = 32;                               // control connections at once
 	int idleTimeoutSec = 60;                           // idle control connections are closed (watchers exempt)
+	HttpConfig http;
 	std::vector<CameraConfig> cameras;
 
 	const CameraConfig *camera(const std::string &name) const;

@@ -165,7 +165,7 @@ int Daemon::setup(std::string *error)
 		*error = std::string("epoll_ctl: ") + std::strerror(errno);
 		return -errno;
 	}
-	return 0;
+	return config_.http.listen ? setupWeb(error) : 0;
 }
 
 int Daemon::run()
@@ -179,6 +179,7 @@ int Daemon::run()
 	}
 	for (const CameraConfig &c : config_.cameras)
 		startCamera(c);
+	publishCameras();
 	notifier_.ready(summary());
 	if (watchdogInterval_.count() > 0 && std::all_of(cameras_.begin(), cameras_.end(), [](const Camera &c) {
 		    return c.pipeline->healthy();
@@ -270,8 +271,13 @@ void Daemon::onMessages()
 	if (dropped)
 		spdlog::warn("{} pipeline events dropped (the loop fell behind)", dropped);
 	for (Message &m : batch) {
+		if (m.web) {
+			onWebCall(m.web);
+			continue;
+		}
 		if (m.client) {
-			server_->reply(m.client, std::move(m.payload));
+			if (!answerWebCall(m.client, m.payload))
+				server_->reply(m.client, std::move(m.payload));
 			continue;
 		}
 		nlohmann::json &e = m.payload;
@@ -290,7 +296,7 @@ void Daemon::startCamera(const CameraConfig &config)
 	cam.config = config;
 	const std::string name = config.pipeline.name;
 	cam.pipeline = std::make_shared<Pipeline>(config.pipeline, [this](nlohmann::json e) {
-		post(Message{ 0, std::move(e) });
+		post(Message{ 0, std::move(e), nullptr });
 	});
 	std::string error;
 	if (cam.pipeline->start(config.pipeline.autoStart, &error) < 0)
@@ -306,6 +312,7 @@ void Daemon::stopCamera(Camera &cam)
 
 void Daemon::shutdownAll()
 {
+	closeWeb();
 	for (Camera &c : cameras_)
 		c.pipeline->stopCapture();
 	// Pipelines stop in parallel: each cancels its solve and joins its threads.
@@ -353,6 +360,11 @@ void Daemon::applyConfig(DaemonConfig next)
 {
 	if (next.socketPath != config_.socketPath)
 		spdlog::warn("reload: the socket path changes only on restart (keeping {})", config_.socketPath);
+	const auto listenText = [](const HttpConfig &h) { return h.listen ? h.listen->text() : std::string("off"); };
+	if (listenText(next.http) != listenText(config_.http) || next.http.fps != config_.http.fps ||
+	    next.http.width != config_.http.width || next.http.maxStreams != config_.http.maxStreams)
+		spdlog::warn("reload: the web page's settings change only on restart (keeping {})",
+			     listenText(config_.http));
 	std::string why;
 	const std::optional<gid_t> group = lookupGroup(next.socketGroup, &why);
 	if (!next.socketGroup.empty() && !group) {
@@ -389,8 +401,11 @@ void Daemon::applyConfig(DaemonConfig next)
 	}
 	cameras_ = std::move(ordered);
 	const std::string socketPath = config_.socketPath;
+	const HttpConfig http = config_.http;
 	config_ = std::move(next);
 	config_.socketPath = socketPath;
+	config_.http = http;
+	publishCameras();
 	spdlog::info("configuration reloaded: {}", summary());
 }
 
@@ -429,6 +444,7 @@ Daemon::Outcome Daemon::handle(uint64_t client, const PeerInfo &peer, const prot
 		{ protocol::Command::Discard, &Daemon::cmdDiscard },
 		{ protocol::Command::Snapshot, &Daemon::cmdSnapshot },
 		{ protocol::Command::Watch, &Daemon::cmdWatch },
+		{ protocol::Command::Web, &Daemon::cmdWeb },
 	} };
 	static_assert(std::equal(kHandlers.begin(), kHandlers.end(), protocol::kCommands.begin(),
 				 [](const Binding &b, const protocol::CommandSpec &c) { return b.command == c.command; }),
@@ -493,7 +509,10 @@ Daemon::Outcome Daemon::cmdStatus(const Call &call)
 	daemon.clients = server_->clientCount();
 	daemon.watchers = server_->watcherCount();
 	daemon.control = server_->counters();
-	return replyOk({ { "cameras", cams }, { "daemon", protocol::toJson(daemon) } });
+	nlohmann::json d = protocol::toJson(daemon);
+	if (web_)
+		d["http"] = web_->countersJson();
+	return replyOk({ { "cameras", cams }, { "daemon", std::move(d) } });
 }
 
 Daemon::Outcome Daemon::cmdStart(const Call &call)
@@ -533,7 +552,7 @@ Daemon::Outcome Daemon::cmdCalibrate(const Call &call)
 							   p = call.camera->pipeline] {
 		CalibrationError err;
 		const std::optional<Calibration> calib = p->calibrateNow(true, &err);
-		post(Message{ client, protocol::calibrateReply(calib, err, id) });
+		post(Message{ client, protocol::calibrateReply(calib, err, id), nullptr });
 	}));
 	Outcome out;
 	out.deferred = true;

@@ -4,6 +4,7 @@
 #include <deque>
 #include <future>
 #include <list>
+#include <map>
 #include <memory>
 #include <mutex>
 #include <string>
@@ -13,8 +14,10 @@
 
 #include "config.h"
 #include "control_server.h"
+#include "live_stream.h"
 #include "notify.h"
 #include "pipeline.h"
+#include "web_server.h"
 
 namespace calibd {
 
@@ -42,10 +45,18 @@ private:
 		std::shared_ptr<Pipeline> pipeline;
 		std::string lastState;
 	};
-	// Posted from any thread to the loop: an event (client == 0) or a deferred reply.
+	// A request from the web page, run on the loop like a control client's; the
+	// web server's thread waits for `reply`.
+	struct WebCall {
+		nlohmann::json request;
+		std::promise<nlohmann::json> reply;
+	};
+	// Posted from any thread to the loop: an event (client == 0), a deferred reply,
+	// or a request from the web page (`web` set).
 	struct Message {
 		uint64_t client = 0;
 		nlohmann::json payload;
+		std::shared_ptr<WebCall> web;
 	};
 
 	int setup(std::string *error);
@@ -62,6 +73,15 @@ private:
 	void shutdownAll();
 	std::string summary() const;
 	void reapWorkers(bool all);
+
+	// The web page (WebServer, LiveStream), when `http.listen` is set.
+	int setupWeb(std::string *error);
+	nlohmann::json webCall(nlohmann::json request, std::chrono::milliseconds timeout); // any thread
+	void onWebCall(const std::shared_ptr<WebCall> &call);
+	bool answerWebCall(uint64_t client, nlohmann::json reply);
+	void publishCameras();
+	void closeWeb();
+	std::string webUrl() const;
 
 	// One request being handled: who asked, and the camera it acts on (set when
 	// the command needs one, see protocol::CommandSpec::needsCamera).
@@ -90,6 +110,7 @@ private:
 	Outcome cmdDiscard(const Call &call);
 	Outcome cmdSnapshot(const Call &call);
 	Outcome cmdWatch(const Call &call);
+	Outcome cmdWeb(const Call &call);
 
 	DaemonConfig config_;
 	Notifier notifier_;
@@ -105,6 +126,14 @@ private:
 	std::unique_ptr<ControlServer> server_;
 	std::vector<Camera> cameras_;
 	std::list<std::future<void>> workers_; // deferred commands (calibrate) in flight
+
+	// The web page. live_ and web_ are stopped before the pipelines (closeWeb()).
+	std::string webToken_;
+	std::unique_ptr<LiveStream> live_;
+	std::unique_ptr<WebServer> web_;
+	bool webClosed_ = false;               // under queueMutex_: no more web calls are queued
+	uint64_t nextWebClient_ = 0;           // loop only; web calls' client ids (high bit set)
+	std::map<uint64_t, std::shared_ptr<WebCall>> webPending_; // loop only: deferred web replies
 
 	bool stopping_ = false;
 	std::chrono::steady_clock::time_point started_;

@@ -30,6 +30,7 @@
 //   discard  "view": id         -> "discarded": id, drop one view ("view_id" is accepted too)
 //   snapshot ["path": abs path] -> PNG written by the daemon to path, or "png": base64
 //   watch                       -> "watching", "cameras"; then the connection carries events only
+//   web                         -> "url" (with the token), "listen"; not_ready when the page is off
 //
 // Events (event:: below; "camera" is on every one), append-only like the commands:
 //   state          "state", "message"
@@ -101,6 +102,7 @@ enum class Command {
 	Discard,
 	Snapshot,
 	Watch,
+	Web,
 };
 
 // One command: its name on the wire, whether it acts on one camera (selected by
@@ -113,7 +115,7 @@ struct CommandSpec {
 	const char *help;
 };
 
-inline constexpr std::array<CommandSpec, 11> kCommands = { {
+inline constexpr std::array<CommandSpec, 12> kCommands = { {
 	{ Command::Status, "status", false, "State, counters, coverage and calibration of the cameras" },
 	{ Command::Start, "start", true, "Start capturing" },
 	{ Command::Stop, "stop", true, "Stop capturing (views and calibration stay)" },
@@ -125,6 +127,7 @@ inline constexpr std::array<CommandSpec, 11> kCommands = { {
 	{ Command::Discard, "discard", true, "Drop one view" },
 	{ Command::Snapshot, "snapshot", true, "Save a PNG of the latest frame with corners and coverage" },
 	{ Command::Watch, "watch", false, "Follow live progress: frames, accepted views, calibrations" },
+	{ Command::Web, "web", false, "The web page's address, with the token other machines need" },
 } };
 
 // The entry of a command name; nullptr when there is none.

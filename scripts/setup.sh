@@ -7,8 +7,9 @@ PACKAGES=(
   build-essential cmake ninja-build pkg-config git
   libopencv-dev libopencv-contrib-dev libceres-dev libeigen3-dev libspdlog-dev libfmt-dev libyaml-cpp-dev
   nlohmann-json3-dev libcli11-dev libgtest-dev libgmock-dev libbenchmark-dev
-  libsystemd-dev libturbojpeg0-dev libjpeg-dev libcamera-dev
+  libsystemd-dev libturbojpeg0-dev libjpeg-dev libcamera-dev libcivetweb-dev
   clang-14 libclang-rt-14-dev systemd python3
+  chromium fonts-dejavu-core
 )
 if [ "${CALIBD_KERNEL_TESTS:-1}" != 0 ]; then
   # Kernel tests: boot Debian's kernel under qemu with vivid/vimc (tests/kernel).

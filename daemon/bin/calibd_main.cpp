@@ -23,7 +23,8 @@ struct Args {
 	std::string paper = "a4";
 	int dpi = 300;
 	std::string config;
-	std::string socket, stateDir, socketGroup, logLevel;
+	std::string socket, stateDir, socketGroup, logLevel, http;
+	bool printHttpDropIn = false;
 	CommandLineCamera camera;
 };
 
@@ -99,6 +100,13 @@ int loadDaemonConfig(const Args &a, DaemonConfig *config)
 		config->socketGroup = a.socketGroup;
 	if (!a.logLevel.empty())
 		config->logLevel = a.logLevel;
+	if (!a.http.empty()) {
+		config->http.listen = parseHttpAddress(a.http, &error);
+		if (!config->http.listen) {
+			fprintf(stderr, "calibd: --http: %s\n", error.c_str());
+			return kExitUsage;
+		}
+	}
 	if (cameraOnCommandLine && addCommandLineCamera(a.camera, config, &error) < 0) {
 		fprintf(stderr, "calibd: %s\n", error.c_str());
 		return kExitUsage;
@@ -147,6 +155,11 @@ int main(int argc, char **argv)
 	app.add_option("--state-dir", a.stateDir, "State directory for view journals (overrides the config)");
 	app.add_option("--socket-group", a.socketGroup, "Group allowed on the control socket (overrides the config)");
 	app.add_option("--log-level", a.logLevel, "trace|debug|info|warn|error|critical|off (overrides the config)");
+	app.add_option("--http", a.http,
+		       "Serve the web page on ADDR (127.0.0.1:8080; other machines need the token) (overrides the config)");
+	app.add_flag("--print-http-dropin", a.printHttpDropIn,
+		     "Print the calibd.service drop-in that lets the configured web page through the unit's "
+		     "address restrictions, and exit");
 
 	try {
 		app.parse(argc, argv);
@@ -163,6 +176,14 @@ int main(int argc, char **argv)
 	DaemonConfig config;
 	if (const int rc = loadDaemonConfig(a, &config); rc != kExitOk)
 		return rc;
+	if (a.printHttpDropIn) {
+		if (!config.http.listen) {
+			fprintf(stderr, "calibd: the web page is off (no http.listen); the unit needs no drop-in\n");
+			return kExitUsage;
+		}
+		fputs(httpUnitDropIn(*config.http.listen, localNetworks()).c_str(), stdout);
+		return kExitOk;
+	}
 	if (a.checkConfig) {
 		printf("%s: ok (%zu camera%s)\n", config.path.empty() ? "command line" : config.path.c_str(),
 		       config.cameras.size(), config.cameras.size() == 1 ? "" : "s");

@@ -172,6 +172,12 @@ void renderOk(const json &reply, std::ostream &out)
 		out << k << ": " << (v.is_string() ? v.get<std::string>() : v.dump()) << "\n";
 }
 
+// `web`: the URL alone, so that `xdg-open "$(calibctl web)"` works.
+void renderWebUrl(const json &reply, std::ostream &out)
+{
+	out << reply.value("url", std::string()) << "\n";
+}
+
 void renderCalibrateReply(const json &reply, std::ostream &out)
 {
 	if (reply.contains("calibration"))
@@ -222,6 +228,7 @@ void addArguments(protocol::Command command, CLI::App *sub, Arguments *a)
 	case Command::Stop:
 	case Command::Capture:
 	case Command::Reset:
+	case Command::Web:
 		break;
 	}
 }
@@ -247,6 +254,8 @@ int run(protocol::Command command, Options o, const Arguments &a)
 		return snapshot(o, a.snapFile, a.daemonWrites);
 	case Command::Watch:
 		return watch(o, a.count, a.seconds);
+	case Command::Web:
+		return simple(o, command, json::object(), renderWebUrl);
 	case Command::Start:
 	case Command::Stop:
 	case Command::Capture:
