@@ -136,6 +136,9 @@ int Daemon::setup(std::string *error)
 		*error = why;
 		return -EINVAL;
 	}
+	// The page is up before the control socket, so whoever sees the socket can use the page.
+	if (config_.http.listen && setupWeb(error) < 0)
+		return -EINVAL;
 	ControlServer::Options opts;
 	opts.socketPath = config_.socketPath;
 	opts.group = group;
@@ -165,7 +168,7 @@ int Daemon::setup(std::string *error)
 		*error = std::string("epoll_ctl: ") + std::strerror(errno);
 		return -errno;
 	}
-	return config_.http.listen ? setupWeb(error) : 0;
+	return 0;
 }
 
 int Daemon::run()

@@ -47,3 +47,6 @@ if(DPKG_DEB)
            COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/check_package.sh ${PROJECT_BINARY_DIR} ${CMAKE_INSTALL_PREFIX})
   set_tests_properties(system_package PROPERTIES LABELS system TIMEOUT 600)
 endif()
+
+# The web page's tests live beside these (tests/web), built wherever the system tests are.
+add_subdirectory(${PROJECT_SOURCE_DIR}/tests/web ${CMAKE_CURRENT_BINARY_DIR}/../web)

@@ -1,0 +1,21 @@
+# The web page's tests: the page in headless Chromium (label `browser`), the
+# server under 20 streams and a stalled one, and a client from another address
+# (label `system`). They exit 77 (skipped, with the reason) where they cannot run.
+find_package(Python3 COMPONENTS Interpreter)
+if(NOT Python3_FOUND)
+  return()
+endif()
+
+add_test(NAME web_browser
+         COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/test_browser.py
+                 --calibd $<TARGET_FILE:calibd> --data ${CALIBD_TEST_DATA}
+                 --artefacts ${CMAKE_CURRENT_BINARY_DIR}/browser-artefacts)
+set_tests_properties(web_browser PROPERTIES LABELS browser TIMEOUT 300 SKIP_RETURN_CODE 77)
+
+foreach(case streams remote)
+  add_test(NAME web_${case}
+           COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/test_streams.py
+                   --calibd $<TARGET_FILE:calibd> --calibctl $<TARGET_FILE:calibctl>
+                   --data ${CALIBD_TEST_DATA} ${case})
+  set_tests_properties(web_${case} PROPERTIES LABELS system TIMEOUT 300 SKIP_RETURN_CODE 77)
+endforeach()
