@@ -1,5 +1,7 @@
 #include "live_stream.h"
 
+#include <pthread.h>
+
 
 #include <spdlog/spdlog.h>
 #include <turbojpeg.h>
@@ -97,6 +99,7 @@ std::vector<LiveStream::Work> LiveStream::due(std::chrono::steady_clock::time_po
 
 void LiveStream::run()
 {
+	pthread_setname_np(pthread_self(), "calibd-live");
 	std::unique_lock lock(mutex_);
 	while (!stopping_) {
 		changed_.wait_for(lock, options_.poll, [this] { return stopping_; });

@@ -343,9 +343,9 @@ int WebServer::serveStream(mg_connection *conn, const Request &r)
 		char head[256];
 		const int n = std::snprintf(head, sizeof(head),
 					    "--%s\r\nContent-Type: image/jpeg\r\nContent-Length: %zu\r\n"
-					    "X-Frame-Sequence: %llu\r\nX-Frame-Timestamp-Ns: %lld\r\n\r\n",
+					    "X-Frame-Sequence: %llu\r\nX-Frame-Timestamp-Ns: %lld\r\nX-Frame-Encoded-Ns: %lld\r\n\r\n",
 					    kBoundary, f->jpeg.size(), static_cast<unsigned long long>(f->sequence),
-					    static_cast<long long>(f->timestampNs));
+					    static_cast<long long>(f->timestampNs), static_cast<long long>(f->encodedNs));
 		// A client that stopped reading fails here after the send timeout.
 		if (mg_write(conn, head, size_t(n)) <= 0 || mg_write(conn, f->jpeg.data(), f->jpeg.size()) <= 0 ||
 		    mg_write(conn, "\r\n", 2) <= 0)

@@ -86,7 +86,8 @@ class Calibd:
         for k in ("NOTIFY_SOCKET", "WATCHDOG_USEC", "WATCHDOG_PID", "LISTEN_FDS", "LISTEN_PID"):
             env.pop(k, None)
         if autostart:
-            argv = [calibd, "--source", source, "--pattern", PATTERN, "--output", "camera.yaml"]
+            pattern = [] if "--pattern" in extra else ["--pattern", PATTERN]
+            argv = [calibd, "--source", source, *pattern, "--output", "camera.yaml"]
         else:  # a camera that waits for `start` needs the config file
             config = os.path.join(workdir, "calibd.yaml")
             with open(config, "w") as f:
