@@ -15,6 +15,18 @@ log_level: info
 max_clients: 32
 idle_timeout_s: 60
 
+# The web page (off unless `listen` is set; `calibd --http ADDR` does the same): the live
+# picture of each camera, the gate's decisions and the guidance, coverage and uncertainty
+# maps, the accepted views and the operator's commands. Any client on this machine may use
+# it; a client from elsewhere needs the token (`calibctl web` prints the URL with it; it is
+# kept in state_dir/web.token). The unit blocks IP traffic: install the drop-in
+# `calibd --print-http-dropin --config FILE` prints (it opens only what `listen` needs).
+#http:
+#  listen: "127.0.0.1:8080"   # IP:PORT, [IPv6]:PORT or localhost:PORT; 0.0.0.0 for every interface
+#  fps: 5                     # live picture frames per second (1..30)
+#  width: 640                 # live picture width, px
+#  max_streams: 32            # live pictures open at once; more are refused (503)
+
 cameras:
   - name: front
     # v4l2:/dev/videoN or v4l2:by-id path, libcamera:<id or index>, replay:<dir|glob|video>?fps=N
