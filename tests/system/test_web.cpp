@@ -5,7 +5,10 @@
 #include <cstdlib>
 #include <fstream>
 #include <netinet/in.h>
+#include <algorithm>
+#include <map>
 #include <random>
+#include <set>
 #include <sys/socket.h>
 #include <sys/stat.h>
 #include <thread>
@@ -317,4 +320,74 @@ TEST_F(WebServerTest, GarbageGets4xxAndNothingReachesTheDaemon)
 	}
 	EXPECT_EQ(status(exchange("GET / HTTP/1.1\r\nHost: 127.0.0.1\r\n\r\n")), 200);
 	EXPECT_GT(server_->counters().refused, 0u);
+}
+
+TEST(LiveStream, EncodesEachFrameOnceForEveryClientAndOnlyWhileWatched)
+{
+	PipelineConfig c;
+	c.name = "cam";
+	c.sourceUri = std::string("replay:") + CALIBD_TEST_DATA + "/opencv-left?fps=10&loop=1";
+	std::string error;
+	c.pattern = *PatternSpec::parse("chessboard:9x6:0.025", &error);
+	c.detector.timeBudgetMs = 5000;
+	auto pipeline = std::make_shared<Pipeline>(c, [](nlohmann::json) {});
+	ASSERT_EQ(pipeline->start(true, &error), 0) << error;
+
+	LiveStream::Options o;
+	o.fps = 5;
+	o.maxWidth = 320;
+	o.idleAfter = std::chrono::milliseconds(500);
+	LiveStream live(o);
+	live.setCameras({ { "cam", pipeline } });
+	EXPECT_FALSE(live.hasCamera("other"));
+	EXPECT_EQ(live.next("other", 0, std::chrono::milliseconds(10)), nullptr);
+
+	// Nobody watches: nothing is encoded.
+	std::this_thread::sleep_for(std::chrono::milliseconds(800));
+	EXPECT_EQ(live.encodedFrames(), 0u);
+
+	// Five clients for two seconds: every one sees the same encoded frames.
+	constexpr int kClients = 5;
+	std::vector<std::vector<LiveStream::FramePtr>> seen(kClients);
+	std::vector<std::thread> clients;
+	const auto end = std::chrono::steady_clock::now() + std::chrono::seconds(2);
+	for (int i = 0; i < kClients; ++i)
+		clients.emplace_back([&, i] {
+			uint64_t last = 0;
+			while (std::chrono::steady_clock::now() < end)
+				if (auto f = live.next("cam", last, std::chrono::milliseconds(500))) {
+					last = f->sequence;
+					seen[i].push_back(f);
+				}
+		});
+	for (auto &t : clients)
+		t.join();
+	const uint64_t encoded = live.encodedFrames();
+	EXPECT_GE(encoded, 3u);
+	EXPECT_LE(encoded, 2u * 5u + 2u) << "more than fps frames a second";
+	// One encoded frame per sequence number, shared by every client that got it.
+	std::map<uint64_t, const LiveStream::Frame *> bySequence;
+	for (int i = 0; i < kClients; ++i) {
+		ASSERT_FALSE(seen[i].empty());
+		EXPECT_EQ(seen[i].front()->width, 320);
+		EXPECT_EQ(seen[i].front()->jpeg.substr(0, 2), std::string("\xff\xd8", 2));
+		std::set<uint64_t> sequences;
+		for (const auto &f : seen[i]) {
+			EXPECT_TRUE(sequences.insert(f->sequence).second) << "a frame sent twice to one client";
+			const auto [it, fresh] = bySequence.emplace(f->sequence, f.get());
+			EXPECT_EQ(it->second, f.get()) << "frame " << f->sequence << " encoded twice";
+		}
+	}
+	// Every encoded frame reached the clients (one may have been encoded as they left).
+	EXPECT_LE(bySequence.size(), encoded);
+	EXPECT_GE(bySequence.size() + 1, encoded);
+
+	// Watching stops: encoding stops soon after.
+	std::this_thread::sleep_for(std::chrono::milliseconds(900));
+	const uint64_t idle = live.encodedFrames();
+	std::this_thread::sleep_for(std::chrono::milliseconds(800));
+	EXPECT_EQ(live.encodedFrames(), idle);
+	live.stop();
+	EXPECT_EQ(live.next("cam", 0, std::chrono::milliseconds(10)), nullptr);
+	pipeline->shutdown();
 }
