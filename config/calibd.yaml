@@ -22,7 +22,7 @@ idle_timeout_s: 60
 # kept in state_dir/web.token). The unit blocks IP traffic: install the drop-in
 # `calibd --print-http-dropin --config FILE` prints (it opens only what `listen` needs).
 #http:
-#  listen: "127.0.0.1:8080"   # IP:PORT, [IPv6]:PORT or localhost:PORT; 0.0.0.0 for every interface
+#  listen: "127.0.0.1:8080"   # IP:PORT, [IPv6]:PORT, localhost:PORT or PORT (loopback); 0.0.0.0: every interface
 #  fps: 5                     # live picture frames per second (1..30)
 #  width: 640                 # live picture width, px
 #  max_streams: 32            # live pictures open at once; more are refused (503)

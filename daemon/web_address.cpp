@@ -11,7 +11,7 @@ namespace calibd {
 namespace {
 
 constexpr const char *kAccepted = " (expected HOST:PORT with HOST an IPv4 address, [IPv6 address] or localhost, "
-				  "e.g. 127.0.0.1:8080)";
+				  "e.g. 127.0.0.1:8080, or a PORT alone for 127.0.0.1)";
 
 int prefixLength(const unsigned char *mask, size_t bytes)
 {
@@ -63,7 +63,10 @@ std::optional<HttpAddress> parseHttpAddress(std::string_view text, std::string *
 	};
 	HttpAddress a;
 	std::string_view host, port;
-	if (!text.empty() && text[0] == '[') {
+	if (!text.empty() && text.find_first_not_of("0123456789") == std::string_view::npos) {
+		host = "127.0.0.1"; // a port alone: loopback
+		port = text;
+	} else if (!text.empty() && text[0] == '[') {
 		const size_t close = text.find(']');
 		if (close == std::string_view::npos || close + 1 >= text.size() || text[close + 1] != ':')
 			return bad("'" + std::string(text) + "' has no ']:PORT' after the IPv6 address");

@@ -8,8 +8,9 @@
 namespace calibd {
 
 // Where the web page listens: `http.listen` in the config or `--http`.
-// "127.0.0.1:8080", "[::1]:8080", "0.0.0.0:8080", "localhost:8080" (= 127.0.0.1);
-// an IP literal and a port, never a host name to resolve.
+// "127.0.0.1:8080", "[::1]:8080", "0.0.0.0:8080", "localhost:8080" (= 127.0.0.1),
+// "8080" (= 127.0.0.1:8080: loopback unless an address is given); an IP literal and
+// a port, never a host name to resolve.
 struct HttpAddress {
 	std::string host; // the IP literal, without brackets
 	int port = 0;

@@ -53,6 +53,11 @@ TEST(WebAddress, ParsesWhatItShould)
 	EXPECT_TRUE(a->loopback());
 	EXPECT_EQ(a->civetListen(), "[::1]:9000");
 
+	a = parseHttpAddress("8080", &why); // a port alone listens on loopback
+	ASSERT_TRUE(a) << why;
+	EXPECT_EQ(a->text(), "127.0.0.1:8080");
+	EXPECT_TRUE(a->loopback());
+
 	a = parseHttpAddress("localhost:80", &why);
 	ASSERT_TRUE(a) << why;
 	EXPECT_EQ(a->host, "127.0.0.1");
@@ -68,7 +73,7 @@ TEST(WebAddress, ParsesWhatItShould)
 
 TEST(WebAddress, RefusesWhatItShould)
 {
-	for (const char *bad : { "", "8080", "127.0.0.1", "127.0.0.1:", "127.0.0.1:0", "127.0.0.1:65536",
+	for (const char *bad : { "", "0", "99999", "127.0.0.1", "127.0.0.1:", "127.0.0.1:0", "127.0.0.1:65536",
 				 "127.0.0.1:80x", "example.com:80", "::1:8080", "[::1]8080", "[::1:8080", "[zz]:80",
 				 "300.1.1.1:80", "127.0.0.1:-5", " 127.0.0.1:80" }) {
 		std::string why;
