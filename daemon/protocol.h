@@ -32,6 +32,7 @@
 //   report   ["path": abs path] -> the report picture (heat maps, residuals, figures) as a
 //                                  PNG, returned like snapshot's; not_ready before any view
 //   watch                       -> "watching", "cameras"; then the connection carries events only
+//   web                         -> "url" (with the token), "listen"; not_ready when the page is off
 //
 // Events (event:: below; "camera" is on every one), append-only like the commands:
 //   state          "state", "message"
@@ -104,6 +105,7 @@ enum class Command {
 	Snapshot,
 	Watch,
 	Report,
+	Web,
 };
 
 // One command: its name on the wire, whether it acts on one camera (selected by
@@ -116,7 +118,7 @@ struct CommandSpec {
 	const char *help;
 };
 
-inline constexpr std::array<CommandSpec, 12> kCommands = { {
+inline constexpr std::array<CommandSpec, 13> kCommands = { {
 	{ Command::Status, "status", false, "State, counters, coverage and calibration of the cameras" },
 	{ Command::Start, "start", true, "Start capturing" },
 	{ Command::Stop, "stop", true, "Stop capturing (views and calibration stay)" },
@@ -129,6 +131,7 @@ inline constexpr std::array<CommandSpec, 12> kCommands = { {
 	{ Command::Snapshot, "snapshot", true, "Save a PNG of the latest frame: detection, decision, coverage, guidance" },
 	{ Command::Watch, "watch", false, "Follow live progress: frames, accepted views, calibrations" },
 	{ Command::Report, "report", true, "Save a PNG report: coverage, uncertainty, residuals, progress" },
+	{ Command::Web, "web", false, "The web page's address, with the token other machines need" },
 } };
 
 // The entry of a command name; nullptr when there is none.

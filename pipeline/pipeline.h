@@ -122,8 +122,10 @@ public:
 	// accepted corners' coverage and the guidance (drawLivePicture() in
 	// core/pictures.h, drawn now, not by the worker); nullopt before the
 	// first frame. `frameSeq` (if given) receives the frame's sequence number, so
-	// a client streaming the picture can tell a new frame from the last one.
-	std::optional<cv::Mat> liveImage(int maxWidth, uint64_t *frameSeq = nullptr) const;
+	// a client streaming the picture can tell a new frame from the last one;
+	// `frameTimestampNs` (if given) its capture time (CLOCK_MONOTONIC).
+	std::optional<cv::Mat> liveImage(int maxWidth, uint64_t *frameSeq = nullptr,
+					 int64_t *frameTimestampNs = nullptr) const;
 
 	// PNG of the report (drawReport() in core/pictures.h): coverage and
 	// uncertainty heat maps, residuals, progress and the calibration's figures;

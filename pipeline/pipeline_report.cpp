@@ -83,7 +83,7 @@ nlohmann::json Pipeline::status() const
 	return protocol::toJson(s);
 }
 
-std::optional<cv::Mat> Pipeline::liveImage(int maxWidth, uint64_t *frameSeq) const
+std::optional<cv::Mat> Pipeline::liveImage(int maxWidth, uint64_t *frameSeq, int64_t *frameTimestampNs) const
 {
 	const Impl &d = *impl_;
 	cv::Mat grey;
@@ -93,6 +93,8 @@ std::optional<cv::Mat> Pipeline::liveImage(int maxWidth, uint64_t *frameSeq) con
 		return std::nullopt;
 	if (frameSeq)
 		*frameSeq = det.sequence;
+	if (frameTimestampNs)
+		*frameTimestampNs = det.timestampNs;
 	const auto kept = d.store.snapshot();
 	const PipelineResults::Snapshot r = d.results.snapshot();
 	const Guidance *guidance = r.assessment && !r.done ? &r.assessment->guidance : nullptr;

@@ -1,6 +1,6 @@
 # Daemon tests. gtest binaries for the daemon's parts (config, protocol, control
 # server, pipeline threads) and the system tests that run calibd for real (label `system`).
-set(CALIBD_DAEMON_GTESTS test_config test_protocol test_control_server test_pipeline)
+set(CALIBD_DAEMON_GTESTS test_config test_protocol test_control_server test_pipeline test_web)
 foreach(name ${CALIBD_DAEMON_GTESTS})
   add_executable(${name} ${name}.cpp)
   target_link_libraries(${name} PRIVATE calibd_daemon GTest::gtest_main)
@@ -47,3 +47,6 @@ if(DPKG_DEB)
            COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/check_package.sh ${PROJECT_BINARY_DIR} ${CMAKE_INSTALL_PREFIX})
   set_tests_properties(system_package PROPERTIES LABELS system TIMEOUT 600)
 endif()
+
+# The web page's tests live beside these (tests/web), built wherever the system tests are.
+add_subdirectory(${PROJECT_SOURCE_DIR}/tests/web ${CMAKE_CURRENT_BINARY_DIR}/../web)
