@@ -45,6 +45,7 @@ SourceSupervisor::Hooks Pipeline::Impl::supervisorHooks(Impl *d)
 	h.onWarning = [d](const std::string &kind, const std::string &m) {
 		d->emit(protocol::sourceEvent(kind, m));
 	};
+	h.createSource = d->cfg.sourceFactory;
 	return h;
 }
 

@@ -17,6 +17,7 @@
 #include "assessment.h"
 #include "calibrator.h"
 #include "detector.h"
+#include "frame_source.h"
 #include "intrinsics_io.h"
 #include "pose_gate.h"
 #include "view.h"
@@ -27,6 +28,11 @@ namespace calibd {
 struct PipelineConfig {
 	std::string name = "camera";        // operator-facing camera name
 	std::string sourceUri;              // replay:..., v4l2:..., libcamera:...
+	// When set, makes the source instead of sourceUri (which then only names
+	// it): a source that is not a driver, such as a test's virtual camera.
+	// Called on the thread that opens, at every open; nullptr fails the open
+	// with the reason in *error.
+	std::function<std::unique_ptr<FrameSource>(std::string *error)> sourceFactory;
 	PatternSpec pattern;
 	std::string outputPath;             // where the intrinsics YAML goes ("" = nowhere)
 	OutputFormat outputFormat = OutputFormat::OpenCv;

@@ -84,7 +84,7 @@ int SourceSupervisor::openDevice(std::unique_ptr<FrameSource> *out, std::string 
 {
 	hooks_.setState(State::Opening, uri_);
 	std::string err;
-	auto src = createFrameSource(uri_, &err);
+	auto src = hooks_.createSource ? hooks_.createSource(&err) : createFrameSource(uri_, &err);
 	if (!src) {
 		*error = err;
 		return -EINVAL;

@@ -36,6 +36,8 @@ public:
 		std::function<void()> onEndOfStream;
 		// A stall or an error the source reported ("stall" / "error", message).
 		std::function<void(const std::string &kind, const std::string &message)> onWarning;
+		// Makes the source (empty: createFrameSource() on the URI).
+		std::function<std::unique_ptr<FrameSource>(std::string *error)> createSource;
 	};
 
 	// What the open source said about itself.
