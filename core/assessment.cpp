@@ -6,6 +6,8 @@
 
 #include <opencv2/calib3d.hpp>
 
+#include "view_quality.h"
+
 namespace calibd {
 
 namespace {
@@ -121,6 +123,8 @@ bool StopOptions::isValid(std::string *error) const
 		return fail("guidance distance must be finite");
 	if (!std::isfinite(guidanceTiltDeg) || guidanceTiltDeg < 0.0 || guidanceTiltDeg > 70.0)
 		return fail("guidance tilt must be between 0 and 70 degrees");
+	if (!std::isfinite(guidanceDuplicatePx) || guidanceDuplicatePx < 0.0)
+		return fail("guidance duplicate distance must be >= 0 px (0: none)");
 	return true;
 }
 
@@ -164,6 +168,18 @@ std::vector<HypotheticalView> hypotheticalViews(const PatternSpec &pattern, cons
 		}
 	}
 	return out;
+}
+
+bool duplicatesKeptView(const PatternSpec &pattern, const CameraModel &model, const HypotheticalView &h,
+			const std::vector<View> &kept, double thresholdPx)
+{
+	if (!(thresholdPx > 0.0) || kept.empty())
+		return false;
+	std::vector<cv::Point2d> px;
+	if (!projectBoard(model, h.pose, h.ids.empty() ? pattern.boardPoints() : pattern.boardPoints(h.ids), &px))
+		return false;
+	const std::vector<cv::Point2f> corners(px.begin(), px.end());
+	return findDuplicate(corners, h.ids, kept, thresholdPx) >= 0;
 }
 
 std::vector<HypothesisOutcome> hypothesisOutcomes(const PatternSpec &pattern, const CameraModel &model,
@@ -254,6 +270,9 @@ Guidance guideNextView(const PatternSpec &pattern, const Calibration &calib, con
 							     pixelNoiseVariance(calib), mask, grid)) {
 		const double gain = 1.0 - o.worstPx / worstNow;
 		if (!wanted.empty() && std::find(wanted.begin(), wanted.end(), o.view.region) == wanted.end())
+			continue;
+		// Asking again for a view the gate keeps refusing would hold the operator there.
+		if (duplicatesKeptView(pattern, model, o.view, kept, options.guidanceDuplicatePx))
 			continue;
 		if (!best.valid || gain > best.gain) {
 			best.valid = true;

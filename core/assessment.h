@@ -46,6 +46,11 @@ struct StopOptions {
 	double guidanceDistance = 0.0;
 	// Guidance: the tilt of the hypothetical views, degrees.
 	double guidanceTiltDeg = 40.0;
+	// Guidance: a hypothetical view whose corners lie within this mean
+	// distance of a kept view's is not asked for: the gate refuses it as a
+	// duplicate (QualityOptions::duplicatePx; the pipeline sets it from its
+	// gate), px. 0 asks for any.
+	double guidanceDuplicatePx = 3.0;
 
 	bool isValid(std::string *error) const;
 };
@@ -118,6 +123,12 @@ struct HypothesisOutcome {
 	double worstPx = 0.0;
 	double meanPx = 0.0;
 };
+
+// True when `h`, projected through `model`, is what the gate refuses as a
+// duplicate of one of `kept` (mean corner distance below thresholdPx, see
+// findDuplicate()); false when thresholdPx <= 0.
+bool duplicatesKeptView(const PatternSpec &pattern, const CameraModel &model, const HypotheticalView &h,
+			const std::vector<View> &kept, double thresholdPx);
 
 // The outcome of each of hypotheticalViews(pattern, model, distance, tiltDeg)
 // added to `info` (the information the intrinsics rest on now) with corner

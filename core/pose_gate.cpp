@@ -217,14 +217,16 @@ double metricGain(GateOptions::Metric metric, double worstNow, double meanNow, d
 
 } // namespace
 
-double PoseGate::bestHypothesisGain(const Calibration &current, const Baseline &b) const
+double PoseGate::bestHypothesisGain(const Calibration &current, const std::vector<View> &kept,
+				    const Baseline &b) const
 {
 	double best = 0.0;
 	const double distance = guidanceDistance(pattern_, current, 0.0);
 	for (const HypothesisOutcome &o : hypothesisOutcomes(pattern_, current.model, distance,
 							     options_.hypothesisTiltDeg, b.info,
 							     pixelNoiseVariance(current), b.mask, *b.grid))
-		best = std::max(best, metricGain(options_.metric, b.worstNow, b.meanNow, o.worstPx, o.meanPx));
+		if (!duplicatesKeptView(pattern_, current.model, o.view, kept, options_.quality.duplicatePx))
+			best = std::max(best, metricGain(options_.metric, b.worstNow, b.meanNow, o.worstPx, o.meanPx));
 	return best;
 }
 
@@ -249,7 +251,7 @@ std::shared_ptr<const PoseGate::Baseline> PoseGate::baseline(const Calibration &
 		b->valid = b->grid->validPoints() > 0 && b->worstNow > 0.0 && b->meanNow > 0.0;
 	}
 	if (b->valid && options_.minGainOfBest > 0.0)
-		b->bestGain = bestHypothesisGain(current, *b);
+		b->bestGain = bestHypothesisGain(current, kept, *b);
 	std::lock_guard lock(cacheMutex_);
 	baseline_ = b;
 	return b;

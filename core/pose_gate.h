@@ -172,8 +172,9 @@ private:
 		double bestGain = -1.0; // of the best hypothetical view; -1 when not asked for
 	};
 	std::shared_ptr<const Baseline> baseline(const Calibration &current, const std::vector<View> &kept) const;
-	// The gain of the best hypothetical view under `current`.
-	double bestHypothesisGain(const Calibration &current, const Baseline &b) const;
+	// The gain of the best hypothetical view under `current` that is no
+	// duplicate of a kept view (the guidance does not ask for those).
+	double bestHypothesisGain(const Calibration &current, const std::vector<View> &kept, const Baseline &b) const;
 	// The image corners no kept view of this image size reaches, cached.
 	std::vector<std::string> missingImageCorners(const std::vector<View> &kept, cv::Size imageSize) const;
 

@@ -154,7 +154,10 @@ void Pipeline::Impl::onNewCalibration(const Calibration &c)
 // Runs the stop rule on a new calibration: uncertainty, coverage, guidance.
 void Pipeline::Impl::assess(const Calibration &c, const std::vector<View> &kept)
 {
-	auto a = std::make_shared<const Assessment>(assessCalibration(cfg.pattern, c, kept, cfg.stop));
+	// The guidance asks for no view the gate would refuse as a duplicate.
+	StopOptions stop = cfg.stop;
+	stop.guidanceDuplicatePx = cfg.gate.quality.duplicatePx;
+	auto a = std::make_shared<const Assessment>(assessCalibration(cfg.pattern, c, kept, stop));
 	bool firstWarning = false;
 	const bool newlyDone = results.assess(a, c.summary.usable, &firstWarning);
 	if (firstWarning)

@@ -15,6 +15,7 @@
 #include "cross_validation.h"
 #include "reprojection_cost.h"
 #include "uncertainty.h"
+#include "view_quality.h"
 
 using namespace calibd;
 using namespace calibd::testing;
@@ -407,6 +408,38 @@ TEST(Guidance, PointsAtWhatIsMissing)
 	const double wc = projectionUncertainty(calibrationFrom(m, p, withCentre, 0.2)).worstPx;
 	EXPECT_LT(ws, wc);
 	EXPECT_NEAR(ws, g.predictedWorstPx, 0.02 * ws);
+}
+
+// An operator who does what the guidance says, twelve times: without the
+// duplicate rule the guidance comes back to views already kept (which the
+// gate refuses), with it never.
+TEST(Guidance, NeverAsksAgainForAViewTheGateRefusesAsADuplicate)
+{
+	const CameraModel m = trueCamera();
+	const PatternSpec p = board9x6();
+	const double duplicatePx = QualityOptions{}.duplicatePx;
+	auto askedAgain = [&](double guidanceDuplicatePx) {
+		std::vector<BoardPose> poses;
+		for (int i = 0; i < 4; i++)
+			poses.push_back(poseAt(m, p, { 320, 240 }, 0.45, i % 2 ? 30 : 0, i / 2 ? 30 : 0));
+		StopOptions o;
+		o.requireImageCorners = false;
+		o.guidanceDuplicatePx = guidanceDuplicatePx;
+		int again = 0;
+		for (int i = 0; i < 12; i++) {
+			const auto kept = keptViews(m, p, poses);
+			const Guidance g = guideNextView(p, calibrationFrom(m, p, poses, 0.1), kept, o);
+			if (!g.valid)
+				break;
+			const HypotheticalView h{ "", g.target, g.tiltAboutXDeg, g.tiltAboutYDeg,
+						  poseAt(m, p, g.target, g.distance, g.tiltAboutXDeg, g.tiltAboutYDeg) };
+			again += duplicatesKeptView(p, m, h, kept, duplicatePx);
+			poses.push_back(h.pose);
+		}
+		return again;
+	};
+	EXPECT_GT(askedAgain(0.0), 0);
+	EXPECT_EQ(askedAgain(duplicatePx), 0);
 }
 
 TEST(Guidance, AsksForTheImageCornerTheStopRuleNeeds)
