@@ -205,9 +205,36 @@ std::vector<HypothesisOutcome> hypothesisOutcomes(const PatternSpec &pattern, co
 	return out;
 }
 
+namespace {
+
+// The median depth of the calibration's board centres, m (0 if none): what
+// hypotheticalPose() calls a view's distance. medianBoardDistance() is the
+// range of each board's first corner, which off the axis is the larger, the
+// wider the lens: guidance at that distance walks the board away view after
+// view, until a fisheye's corner views are too small to be found.
+double medianBoardCentreDepth(const PatternSpec &pattern, const Calibration &calib)
+{
+	const cv::Vec3d cb((pattern.cols - 1) * pattern.squareSize / 2.0, (pattern.rows - 1) * pattern.squareSize / 2.0,
+			   0.0);
+	std::vector<double> depths;
+	for (const BoardPose &p : calib.poses) {
+		cv::Matx33d R;
+		cv::Rodrigues(p.rvec, R);
+		const double z = (R * cb + p.tvec)[2];
+		if (std::isfinite(z) && z > 0.0)
+			depths.push_back(z);
+	}
+	if (depths.empty())
+		return 0.0;
+	std::nth_element(depths.begin(), depths.begin() + depths.size() / 2, depths.end());
+	return depths[depths.size() / 2];
+}
+
+} // namespace
+
 double guidanceDistance(const PatternSpec &pattern, const Calibration &calib, double requested)
 {
-	double distance = requested > 0.0 ? requested : medianBoardDistance(calib);
+	double distance = requested > 0.0 ? requested : medianBoardCentreDepth(pattern, calib);
 	if (!(distance > 0.0) && calib.model.imageSize.width > 0) // the board a third of the image wide
 		distance = calib.model.fx() * (pattern.cols + 1) * pattern.squareSize /
 			   (calib.model.imageSize.width / 3.0);

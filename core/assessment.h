@@ -140,9 +140,9 @@ std::vector<HypothesisOutcome> hypothesisOutcomes(const PatternSpec &pattern, co
 						  double noiseVariance, const IntrinsicMask &mask,
 						  const ProjectionGrid &grid);
 
-// The distance the guidance's views are at: `requested` if > 0, else the
-// calibration's median board distance, else one where the board is a third
-// of the image wide.
+// The distance the guidance's views are at (the depth of the board's centre):
+// `requested` if > 0, else the median depth of the calibration's board
+// centres, else one where the board is a third of the image wide.
 double guidanceDistance(const PatternSpec &pattern, const Calibration &calib, double requested);
 
 // The best next view for `calib` among a fixed set of hypotheses (9 image

@@ -442,6 +442,21 @@ TEST(Guidance, NeverAsksAgainForAViewTheGateRefusesAsADuplicate)
 	EXPECT_EQ(askedAgain(duplicatePx), 0);
 }
 
+// The guidance's distance is the depth of the board centres, the distance
+// its own views are placed at, so following it keeps the board where it was.
+TEST(Guidance, DistanceIsTheDepthOfTheBoardCentres)
+{
+	const CameraModel m = trueCamera();
+	const PatternSpec p = board9x6();
+	std::vector<BoardPose> poses;
+	const cv::Point2d at[] = { { 100, 80 }, { 540, 80 }, { 100, 400 }, { 540, 400 }, { 320, 240 } };
+	for (const auto &px : at)
+		poses.push_back(poseAt(m, p, px, 0.3, 30, -20));
+	const Calibration c = calibrationFrom(m, p, poses, 0.1);
+	EXPECT_NEAR(guidanceDistance(p, c, 0.0), 0.3, 1e-9);
+	EXPECT_EQ(guidanceDistance(p, c, 0.5), 0.5);
+}
+
 TEST(Guidance, AsksForTheImageCornerTheStopRuleNeeds)
 {
 	const CameraModel m = trueCamera();
