@@ -21,6 +21,15 @@ set_tests_properties(gate_sequence PROPERTIES LABELS gate TIMEOUT 1200 COST 800)
 add_test(NAME gate_fisheye_session COMMAND test_gate_sequence --gtest_filter=*Fisheye*)
 set_tests_properties(gate_fisheye_session PROPERTIES LABELS gate TIMEOUT 900 COST 700)
 
+# The simulated operator closing the loop through calibd's guidance: one
+# ctest entry per lens (each renders its own session).
+add_executable(test_operator_loop test_operator_loop.cpp virtual_camera.cpp simulated_operator.cpp)
+target_link_libraries(test_operator_loop PRIVATE calibd_renderer calibd_pipeline GTest::gtest_main)
+add_test(NAME gate_operator_loop COMMAND test_operator_loop --gtest_filter=*FiveCoefficient*)
+set_tests_properties(gate_operator_loop PROPERTIES LABELS gate TIMEOUT 900 COST 600)
+add_test(NAME gate_operator_loop_fisheye COMMAND test_operator_loop --gtest_filter=*Fisheye*)
+set_tests_properties(gate_operator_loop_fisheye PROPERTIES LABELS gate TIMEOUT 900 COST 600)
+
 add_executable(test_gate_cross_validation test_gate_cross_validation.cpp)
 target_link_libraries(test_gate_cross_validation PRIVATE calibd_daemon GTest::gtest_main)
 gtest_discover_tests(test_gate_cross_validation PROPERTIES LABELS gate DISCOVERY_TIMEOUT 60)
