@@ -6,6 +6,8 @@
 
 #include <opencv2/calib3d.hpp>
 
+#include "view_quality.h"
+
 namespace calibd {
 
 namespace {
@@ -121,6 +123,8 @@ bool StopOptions::isValid(std::string *error) const
 		return fail("guidance distance must be finite");
 	if (!std::isfinite(guidanceTiltDeg) || guidanceTiltDeg < 0.0 || guidanceTiltDeg > 70.0)
 		return fail("guidance tilt must be between 0 and 70 degrees");
+	if (!std::isfinite(guidanceDuplicatePx) || guidanceDuplicatePx < 0.0)
+		return fail("guidance duplicate distance must be >= 0 px (0: none)");
 	return true;
 }
 
@@ -181,6 +185,18 @@ std::vector<cv::Point2d> boardOutline(const PatternSpec &pattern, const CameraMo
 	return px;
 }
 
+bool duplicatesKeptView(const PatternSpec &pattern, const CameraModel &model, const HypotheticalView &h,
+			const std::vector<View> &kept, double thresholdPx)
+{
+	if (!(thresholdPx > 0.0) || kept.empty())
+		return false;
+	std::vector<cv::Point2d> px;
+	if (!projectBoard(model, h.pose, h.ids.empty() ? pattern.boardPoints() : pattern.boardPoints(h.ids), &px))
+		return false;
+	const std::vector<cv::Point2f> corners(px.begin(), px.end());
+	return findDuplicate(corners, h.ids, kept, thresholdPx) >= 0;
+}
+
 std::vector<HypothesisOutcome> hypothesisOutcomes(const PatternSpec &pattern, const CameraModel &model,
 						  double distance, double tiltDeg, const IntrinsicMatrix &info,
 						  double noiseVariance, const IntrinsicMask &mask,
@@ -204,9 +220,36 @@ std::vector<HypothesisOutcome> hypothesisOutcomes(const PatternSpec &pattern, co
 	return out;
 }
 
+namespace {
+
+// The median depth of the calibration's board centres, m (0 if none): what
+// hypotheticalPose() calls a view's distance. medianBoardDistance() is the
+// range of each board's first corner, which off the axis is the larger, the
+// wider the lens: guidance at that distance walks the board away view after
+// view, until a fisheye's corner views are too small to be found.
+double medianBoardCentreDepth(const PatternSpec &pattern, const Calibration &calib)
+{
+	const cv::Vec3d cb((pattern.cols - 1) * pattern.squareSize / 2.0, (pattern.rows - 1) * pattern.squareSize / 2.0,
+			   0.0);
+	std::vector<double> depths;
+	for (const BoardPose &p : calib.poses) {
+		cv::Matx33d R;
+		cv::Rodrigues(p.rvec, R);
+		const double z = (R * cb + p.tvec)[2];
+		if (std::isfinite(z) && z > 0.0)
+			depths.push_back(z);
+	}
+	if (depths.empty())
+		return 0.0;
+	std::nth_element(depths.begin(), depths.begin() + depths.size() / 2, depths.end());
+	return depths[depths.size() / 2];
+}
+
+} // namespace
+
 double guidanceDistance(const PatternSpec &pattern, const Calibration &calib, double requested)
 {
-	double distance = requested > 0.0 ? requested : medianBoardDistance(calib);
+	double distance = requested > 0.0 ? requested : medianBoardCentreDepth(pattern, calib);
 	if (!(distance > 0.0) && calib.model.imageSize.width > 0) // the board a third of the image wide
 		distance = calib.model.fx() * (pattern.cols + 1) * pattern.squareSize /
 			   (calib.model.imageSize.width / 3.0);
@@ -269,6 +312,9 @@ Guidance guideNextView(const PatternSpec &pattern, const Calibration &calib, con
 							     pixelNoiseVariance(calib), mask, grid)) {
 		const double gain = 1.0 - o.worstPx / worstNow;
 		if (!wanted.empty() && std::find(wanted.begin(), wanted.end(), o.view.region) == wanted.end())
+			continue;
+		// Asking again for a view the gate keeps refusing would hold the operator there.
+		if (duplicatesKeptView(pattern, model, o.view, kept, options.guidanceDuplicatePx))
 			continue;
 		if (!best.valid || gain > best.gain) {
 			best.valid = true;

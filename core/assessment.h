@@ -46,6 +46,11 @@ struct StopOptions {
 	double guidanceDistance = 0.0;
 	// Guidance: the tilt of the hypothetical views, degrees.
 	double guidanceTiltDeg = 40.0;
+	// Guidance: a hypothetical view whose corners lie within this mean
+	// distance of a kept view's is not asked for: the gate refuses it as a
+	// duplicate (QualityOptions::duplicatePx; the pipeline sets it from its
+	// gate), px. 0 asks for any.
+	double guidanceDuplicatePx = 3.0;
 
 	bool isValid(std::string *error) const;
 };
@@ -129,6 +134,12 @@ struct HypothesisOutcome {
 	double meanPx = 0.0;
 };
 
+// True when `h`, projected through `model`, is what the gate refuses as a
+// duplicate of one of `kept` (mean corner distance below thresholdPx, see
+// findDuplicate()); false when thresholdPx <= 0.
+bool duplicatesKeptView(const PatternSpec &pattern, const CameraModel &model, const HypotheticalView &h,
+			const std::vector<View> &kept, double thresholdPx);
+
 // The outcome of each of hypotheticalViews(pattern, model, distance, tiltDeg)
 // added to `info` (the information the intrinsics rest on now) with corner
 // noise variance `noiseVariance`, over `grid`. The guidance and the gate's
@@ -139,9 +150,9 @@ std::vector<HypothesisOutcome> hypothesisOutcomes(const PatternSpec &pattern, co
 						  double noiseVariance, const IntrinsicMask &mask,
 						  const ProjectionGrid &grid);
 
-// The distance the guidance's views are at: `requested` if > 0, else the
-// calibration's median board distance, else one where the board is a third
-// of the image wide.
+// The distance the guidance's views are at (the depth of the board's centre):
+// `requested` if > 0, else the median depth of the calibration's board
+// centres, else one where the board is a third of the image wide.
 double guidanceDistance(const PatternSpec &pattern, const Calibration &calib, double requested);
 
 // The best next view for `calib` among a fixed set of hypotheses (9 image

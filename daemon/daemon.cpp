@@ -683,7 +683,7 @@ Daemon::Outcome Daemon::cmdReport(const Call &call)
 					   : errorReply(code::kNotReady, "nothing to report yet: no view and no calibration");
 		if (!id.is_null())
 			reply["id"] = id;
-		post(Message{ client, std::move(reply) });
+		post(Message{ client, std::move(reply), nullptr });
 	}));
 	Outcome out;
 	out.deferred = true;
