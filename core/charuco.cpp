@@ -2,10 +2,14 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <numeric>
 
 #include <opencv2/aruco/charuco.hpp>
 #include <opencv2/imgproc.hpp>
+
+#include "corner_integrity.h"
+#include "corner_refine.h"
 
 namespace calibd {
 
@@ -16,15 +20,14 @@ static_assert(cv::aruco::DICT_4X4_50 == 0 && cv::aruco::DICT_4X4_1000 == 3 && cv
 
 namespace {
 
-// OpenCV 4.6's interpolateCornersCharuco() returns corners half a pixel to
-// the right of and below the pixel-centre convention calibd (and OpenCV's
-// chessboard detector) uses.
-constexpr float kInterpolationOffset = 0.5f;
-
 // Corners are refined only where the window fits with this many pixels to spare.
 constexpr int kEdgeSpare = 1;
-constexpr int kMinHalfWindow = 2;
-constexpr int kMaxHalfWindow = 15;
+constexpr int kMinHalfWindow = 3;
+constexpr int kMaxHalfWindow = 11;
+// cornerSubPix reads a pixel beyond its window, and the window moves with the
+// corner as it converges: the window stays this far (px) short of the nearest
+// marker.
+constexpr double kMarkerSparePx = 2.0;
 
 // Recomputes, for each chessboard corner, its nearest markers and their
 // nearest corners (what CharucoBoard::create does, private in OpenCV 4.6).
@@ -59,13 +62,41 @@ void computeNearestMarkers(cv::aruco::CharucoBoard *board, float squareLength)
 	}
 }
 
-// The single place a ChArUco corner is refined on the image.
-cv::Point2f refineCorner(const cv::Mat &grey, cv::Point2f p, int halfWindow)
+// Chebyshev (max-norm) distance from p to the segment ab: a square window
+// centred on p with a smaller half-size does not reach the segment.
+double chebyshevToSegment(cv::Point2d p, cv::Point2d a, cv::Point2d b)
 {
-	std::vector<cv::Point2f> pts{ p };
-	cv::cornerSubPix(grey, pts, cv::Size(halfWindow, halfWindow), cv::Size(-1, -1),
-			 cv::TermCriteria(cv::TermCriteria::EPS | cv::TermCriteria::COUNT, 40, 0.001));
-	return pts[0];
+	auto f = [&](double t) {
+		const cv::Point2d d = a + (b - a) * t - p;
+		return std::max(std::abs(d.x), std::abs(d.y));
+	};
+	// Convex in t: a ternary search.
+	double lo = 0.0, hi = 1.0;
+	for (int i = 0; i < 40; ++i) {
+		const double m1 = lo + (hi - lo) / 3.0, m2 = hi - (hi - lo) / 3.0;
+		if (f(m1) < f(m2))
+			hi = m2;
+		else
+			lo = m1;
+	}
+	return std::min({ f(0.0), f(1.0), f(0.5 * (lo + hi)) });
+}
+
+// The same from p to a marker (its four image corners); 0 inside it.
+double chebyshevToMarker(cv::Point2d p, const std::vector<cv::Point2f> &m)
+{
+	if (cv::pointPolygonTest(m, cv::Point2f(p), false) >= 0.0)
+		return 0.0;
+	double d = std::numeric_limits<double>::infinity();
+	for (size_t i = 0; i < m.size(); ++i)
+		d = std::min(d, chebyshevToSegment(p, m[i], m[(i + 1) % m.size()]));
+	return d;
+}
+
+cv::Point2d project(const cv::Matx33d &H, const cv::Point3f &b)
+{
+	const cv::Vec3d q = H * cv::Vec3d(b.x, b.y, 1.0);
+	return { q[0] / q[2], q[1] / q[2] };
 }
 
 double markerSide(const std::vector<cv::Point2f> &m)
@@ -130,27 +161,31 @@ CharucoDetector::CharucoDetector(const PatternSpec &pattern, CharucoOptions opti
 	options_.minCorners = std::clamp(options_.minCorners, 1, std::max(1, pattern.cornerCount()));
 }
 
-void CharucoDetector::findMarkers(const cv::Mat &grey, std::vector<std::vector<cv::Point2f>> *corners,
-				  std::vector<int> *ids) const
+CharucoMarkers CharucoDetector::findMarkers(const cv::Mat &grey) const
 {
+	CharucoMarkers out;
+	if (!board_ || grey.empty() || grey.type() != CV_8UC1)
+		return out;
 	cv::Mat search = pattern_.inverted ? cv::Mat(255 - grey) : grey;
 	double scale = 1.0;
 	if (options_.maxSearchWidth > 0 && grey.cols > options_.maxSearchWidth) {
 		scale = static_cast<double>(options_.maxSearchWidth) / grey.cols;
 		cv::resize(search, search, cv::Size(), scale, scale, cv::INTER_AREA);
+		scale = static_cast<double>(search.cols) / grey.cols;
 	}
 	std::vector<std::vector<cv::Point2f>> rejected;
 	auto params = cv::aruco::DetectorParameters::create();
-	cv::aruco::detectMarkers(search, board_->dictionary, *corners, *ids, params, rejected);
-	if (!ids->empty())
-		cv::aruco::refineDetectedMarkers(search, board_, *corners, *ids, rejected);
+	cv::aruco::detectMarkers(search, board_->dictionary, out.corners, out.ids, params, rejected);
+	if (!out.ids.empty())
+		cv::aruco::refineDetectedMarkers(search, board_, out.corners, out.ids, rejected);
 	if (scale == 1.0)
-		return;
+		return out;
 	// Pixel centres: x_full + 0.5 = (x_small + 0.5) / scale.
 	const float inv = static_cast<float>(1.0 / scale), shift = 0.5f * inv - 0.5f;
-	for (auto &m : *corners)
+	for (auto &m : out.corners)
 		for (auto &p : m)
 			p = p * inv + cv::Point2f(shift, shift);
+	return out;
 }
 
 // Every pair of markers diagonally next to each other on the board must be
@@ -159,9 +194,10 @@ void CharucoDetector::findMarkers(const cv::Mat &grey, std::vector<std::vector<c
 // was found. Read with the wrong layout (or size), most markers move by one
 // square together but those where a row wraps do not, and OpenCV would
 // return corners with wrong ids.
-int CharucoDetector::misplacedMarkers(const std::vector<std::vector<cv::Point2f>> &markerCorners,
-				      const std::vector<int> &markerIds) const
+int CharucoDetector::misplacedMarkers(const CharucoMarkers &markers) const
 {
+	const auto &markerCorners = markers.corners;
+	const auto &markerIds = markers.ids;
 	const double sq = pattern_.squareSize;
 	std::vector<int> misplaced(markerIds.size(), 0);
 	auto centre3 = [&](int id) {
@@ -184,88 +220,204 @@ int CharucoDetector::misplacedMarkers(const std::vector<std::vector<cv::Point2f>
 			const cv::Point3f cb = centre3(markerIds[b]);
 			if (cv::norm(cb - ca) > 1.5 * sq)
 				continue;
-			const cv::Vec3d q = H * cv::Vec3d(cb.x, cb.y, 1.0);
-			const cv::Point2f predicted(static_cast<float>(q[0] / q[2]), static_cast<float>(q[1] / q[2]));
-			if (cv::norm(predicted - centre2(markerCorners[b])) > tol)
+			const cv::Point2d predicted = project(H, cb);
+			if (cv::norm(predicted - cv::Point2d(centre2(markerCorners[b]))) > tol)
 				misplaced[a] = misplaced[b] = 1;
 		}
 	}
 	return std::accumulate(misplaced.begin(), misplaced.end(), 0);
 }
 
-void CharucoDetector::refineCorners(const cv::Mat &grey, const std::vector<std::vector<cv::Point2f>> &markerCorners,
-				    const std::vector<int> &markerIds, CharucoDetection *out) const
-{
-	// Square size in pixels near each corner, from the markers beside it.
-	std::vector<double> sides(static_cast<size_t>(board_->ids.size()), 0.0);
-	double meanSide = 0.0;
-	for (size_t i = 0; i < markerIds.size(); ++i) {
-		const int id = markerIds[i];
-		if (id >= 0 && id < static_cast<int>(sides.size()))
-			sides[id] = markerSide(markerCorners[i]);
-		meanSide += markerSide(markerCorners[i]) / markerIds.size();
-	}
-	const double gapRatio = 0.5 * (pattern_.squareSize - pattern_.markerSize) / pattern_.markerSize;
+// Where the refinement of a ChArUco corner starts: the board corner through
+// the homographies of its nearest markers (their four corners each), averaged
+// (what OpenCV's interpolateCornersCharuco does before its own cornerSubPix,
+// whose window may reach a marker); the grid steps there (px per square along
+// the board's axes, for the saddle fit); and the Chebyshev distance to the
+// nearest of those markers, which the refinement window must stay short of.
+struct CharucoDetector::Start {
+	int id = -1;
+	cv::Point2f at;
+	cv::Point2d dirP, dirQ;
+	double clearance = 0.0;
+};
 
-	std::vector<int> ids;
-	std::vector<cv::Point2f> corners;
+// A start for every corner whose nearest markers (two, diagonally opposite)
+// were all found, ascending by id.
+std::vector<CharucoDetector::Start> CharucoDetector::interpolate(const CharucoMarkers &markers) const
+{
+	const int nMarkers = static_cast<int>(board_->ids.size());
+	std::vector<int> found(nMarkers, -1);
+	std::vector<cv::Matx33d> H(nMarkers);
+	for (size_t i = 0; i < markers.ids.size(); ++i) {
+		const int id = markers.ids[i];
+		if (id < 0 || id >= nMarkers || board_->ids[id] != id)
+			continue;
+		std::vector<cv::Point2f> obj;
+		for (const cv::Point3f &p : board_->objPoints[id])
+			obj.emplace_back(p.x, p.y);
+		H[id] = cv::getPerspectiveTransform(obj, markers.corners[i]);
+		found[id] = static_cast<int>(i);
+	}
+	const auto half = static_cast<float>(0.5 * pattern_.squareSize);
+	std::vector<Start> out;
+	for (size_t k = 0; k < board_->chessboardCorners.size(); ++k) {
+		const std::vector<int> &near = board_->nearestMarkerIdx[k];
+		if (near.empty() || std::any_of(near.begin(), near.end(), [&](int j) { return found[j] < 0; }))
+			continue;
+		const cv::Point3f c = board_->chessboardCorners[k];
+		Start s;
+		s.id = static_cast<int>(k);
+		cv::Point2d sum(0.0, 0.0);
+		for (int j : near)
+			sum += project(H[j], c);
+		s.at = cv::Point2f(sum / static_cast<double>(near.size()));
+		const cv::Matx33d &h = H[near.front()];
+		s.dirP = project(h, c + cv::Point3f(half, 0, 0)) - project(h, c - cv::Point3f(half, 0, 0));
+		s.dirQ = project(h, c + cv::Point3f(0, half, 0)) - project(h, c - cv::Point3f(0, half, 0));
+		s.clearance = std::numeric_limits<double>::infinity();
+		for (int j : near)
+			s.clearance = std::min(s.clearance, chebyshevToMarker(s.at, markers.corners[found[j]]));
+		if (std::isfinite(s.at.x) && std::isfinite(s.at.y))
+			out.push_back(s);
+	}
+	return out;
+}
+
+namespace {
+
+// The refinement's half-window at `at`: short of the nearest marker by
+// kMarkerSparePx, of the image border by kEdgeSpare; 0 when none fits.
+int halfWindowAt(cv::Point2f at, double clearance, cv::Size image)
+{
+	int half = std::min(kMaxHalfWindow, static_cast<int>(std::floor(clearance - kMarkerSparePx)));
+	const double room = std::min({ static_cast<double>(at.x), static_cast<double>(at.y), image.width - 1.0 - at.x,
+				       image.height - 1.0 - at.y }) - kEdgeSpare;
+	half = std::min(half, static_cast<int>(std::floor(room)));
+	return half >= kMinHalfWindow ? half : 0;
+}
+
+// The single place a ChArUco corner is refined on the image: cornerSubPix,
+// then the saddle fit the chessboard's corners get; each kept only if it stays
+// within the window.
+cv::Point2f refineCorner(const cv::Mat &grey, cv::Point2f start, cv::Point2d dirP, cv::Point2d dirQ, int halfWindow,
+			 bool saddleFit)
+{
+	std::vector<cv::Point2f> pts{ start };
+	cv::cornerSubPix(grey, pts, cv::Size(halfWindow, halfWindow), cv::Size(-1, -1),
+			 cv::TermCriteria(cv::TermCriteria::EPS | cv::TermCriteria::COUNT, 40, 0.001));
+	cv::Point2f p = start;
+	if (std::isfinite(pts[0].x) && std::isfinite(pts[0].y) && cv::norm(pts[0] - start) <= halfWindow)
+		p = pts[0];
+	cv::Point2f fitted = p;
+	if (saddleFit && fitSaddle(grey, std::min(halfWindow, CornerRefineOptions{}.saddleMaxHalfWindow), dirP, dirQ,
+				   &fitted) &&
+	    cv::norm(fitted - start) <= halfWindow)
+		p = fitted;
+	return p;
+}
+
+} // namespace
+
+void CharucoDetector::refineCorners(const cv::Mat &grey, const std::vector<Start> &starts, CharucoDetection *out) const
+{
+	out->ids.clear();
+	out->corners.clear();
+	for (const Start &s : starts) {
+		const int half = halfWindowAt(s.at, s.clearance, grey.size());
+		if (half == 0)
+			continue;
+		out->ids.push_back(s.id);
+		out->corners.push_back(options_.refine ? refineCorner(grey, s.at, s.dirP, s.dirQ, half, options_.saddleFit)
+						       : s.at);
+	}
+}
+
+// The chessboard's integrity check over the corners found (the others absent
+// from the grid): a corner off the grid, or moved far from its start, is
+// refined again from where its neighbours put it, in a window that cannot
+// reach the next saddle; one still off, or that cannot be predicted, is dropped.
+void CharucoDetector::enforceGrid(const cv::Mat &grey, const std::vector<Start> &starts, CharucoDetection *out) const
+{
+	const int cols = pattern_.cols, rows = pattern_.rows;
+	std::vector<cv::Point2f> grid(static_cast<size_t>(cols * rows));
+	std::vector<bool> absent(grid.size(), true);
+	std::vector<const Start *> startOf(grid.size(), nullptr);
+	for (const Start &s : starts)
+		startOf[s.id] = &s;
 	for (size_t i = 0; i < out->ids.size(); ++i) {
-		double side = 0.0;
-		int n = 0;
-		for (int j : board_->nearestMarkerIdx[out->ids[i]])
-			if (sides[board_->ids[j]] > 0.0) {
-				side += sides[board_->ids[j]];
-				++n;
-			}
-		side = n ? side / n : meanSide;
-		// The window stays clear of the markers' edges (a gap of (square - marker) / 2).
-		const cv::Point2f p = out->corners[i];
-		int half = std::clamp(static_cast<int>(0.8 * gapRatio * side), kMinHalfWindow, kMaxHalfWindow);
-		const int room = static_cast<int>(std::floor(std::min({ p.x, p.y, grey.cols - 1 - p.x, grey.rows - 1 - p.y }))) -
-				 kEdgeSpare;
-		half = std::min(half, room);
+		grid[out->ids[i]] = out->corners[i];
+		absent[out->ids[i]] = false;
+	}
+	std::vector<GridPrediction> pred;
+	std::vector<bool> suspect(grid.size(), false);
+	for (int k : offGridCorners(grid, cols, rows, options_.maxGridResidual, &pred, &absent))
+		suspect[k] = true;
+	for (int k : out->ids) {
+		const Start &s = *startOf[k];
+		const double spacing = pred[k].ok ? pred[k].spacing : std::min(cv::norm(s.dirP), cv::norm(s.dirQ));
+		if (cv::norm(grid[k] - s.at) > options_.maxShiftFraction * spacing)
+			suspect[k] = true;
+	}
+	std::vector<bool> drop(grid.size(), false);
+	for (int k : out->ids) {
+		if (!suspect[k])
+			continue;
+		const GridPrediction &g = pred[k];
+		drop[k] = true;
+		if (!g.ok)
+			continue;
+		const Start &s = *startOf[k];
+		const cv::Point2f at(g.position);
+		// The marker is at least this far from the prediction (the triangle inequality).
+		const double clearance = s.clearance - std::max(std::abs(at.x - s.at.x), std::abs(at.y - s.at.y));
+		const int half = std::min(halfWindowAt(at, clearance, grey.size()),
+					  static_cast<int>(std::floor(options_.recheckWindowFraction * g.spacing)));
 		if (half < kMinHalfWindow)
 			continue;
-		ids.push_back(out->ids[i]);
-		corners.push_back(options_.refine ? refineCorner(grey, p, half) : p);
+		const cv::Point2f p = refineCorner(grey, at, s.dirP, s.dirQ, half, options_.saddleFit);
+		if (cv::norm(cv::Point2d(p) - g.position) <= options_.maxGridResidual * g.spacing) {
+			grid[k] = p;
+			drop[k] = false;
+		}
 	}
-	out->ids = std::move(ids);
-	out->corners = std::move(corners);
+	CharucoDetection kept = *out;
+	kept.ids.clear();
+	kept.corners.clear();
+	for (int k : out->ids) {
+		if (drop[k]) {
+			++kept.dropped;
+			continue;
+		}
+		kept.ids.push_back(k);
+		kept.corners.push_back(grid[k]);
+	}
+	*out = std::move(kept);
 }
 
 CharucoDetection CharucoDetector::detect(const cv::Mat &grey) const
 {
+	return cornersFrom(grey, findMarkers(grey));
+}
+
+CharucoDetection CharucoDetector::cornersFrom(const cv::Mat &grey, const CharucoMarkers &markers) const
+{
 	CharucoDetection out;
-	if (!board_ || grey.empty() || grey.type() != CV_8UC1)
+	if (!board_ || grey.empty() || grey.type() != CV_8UC1 || markers.corners.size() != markers.ids.size())
 		return out;
-
-	std::vector<std::vector<cv::Point2f>> markerCorners;
-	std::vector<int> markerIds;
-	findMarkers(grey, &markerCorners, &markerIds);
-	out.markers = static_cast<int>(markerIds.size());
+	out.markers = static_cast<int>(markers.ids.size());
 	out.failure = CharucoDetection::Failure::NoMarkers;
-	if (markerIds.empty())
+	if (markers.ids.empty())
 		return out;
 
-	out.misplacedMarkers = misplacedMarkers(markerCorners, markerIds);
+	out.misplacedMarkers = misplacedMarkers(markers);
 	if (out.misplacedMarkers > 0) {
 		out.failure = CharucoDetection::Failure::WrongLayout;
 		return out;
 	}
-	cv::aruco::interpolateCornersCharuco(markerCorners, markerIds, grey, board_, out.corners, out.ids);
-	for (auto &p : out.corners)
-		p -= cv::Point2f(kInterpolationOffset, kInterpolationOffset);
-	refineCorners(grey, markerCorners, markerIds, &out);
-
-	std::vector<size_t> order(out.ids.size());
-	std::iota(order.begin(), order.end(), 0);
-	std::sort(order.begin(), order.end(), [&](size_t a, size_t b) { return out.ids[a] < out.ids[b]; });
-	CharucoDetection sorted = out;
-	for (size_t i = 0; i < order.size(); ++i) {
-		sorted.ids[i] = out.ids[order[i]];
-		sorted.corners[i] = out.corners[order[i]];
-	}
-	out = std::move(sorted);
+	const std::vector<Start> starts = interpolate(markers);
+	refineCorners(grey, starts, &out);
+	if (options_.refine)
+		enforceGrid(grey, starts, &out);
 
 	if (static_cast<int>(out.ids.size()) < options_.minCorners) {
 		out.failure = CharucoDetection::Failure::TooFewCorners;

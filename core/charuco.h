@@ -25,9 +25,26 @@ struct CharucoOptions {
 	// Markers are searched on a copy downscaled to at most this width (bounded
 	// time on large frames); corners are then found at full resolution. 0 = never downscale.
 	int maxSearchWidth = 960;
-	// Refine each corner on the image (cornerSubPix); off only to see the
-	// interpolated corners themselves.
+	// Refine each corner on the image (cornerSubPix, then the saddle fit of
+	// corner_refine.h); off only to see the interpolated corners themselves.
 	bool refine = true;
+	bool saddleFit = true;
+	// The chessboard's integrity check (corner_integrity.h): a refined corner
+	// farther than maxGridResidual x the local spacing from where its
+	// neighbours put it, or farther than maxShiftFraction x the spacing from
+	// its interpolated estimate, is refined again from the prediction in a
+	// window of at most recheckWindowFraction x the spacing, and dropped if it
+	// is still off (a ChArUco view may hold any subset of the corners).
+	double maxGridResidual = 0.15;
+	double maxShiftFraction = 0.25;
+	double recheckWindowFraction = 0.25;
+};
+
+// The markers of a board found in one image: their corners (full-resolution
+// pixel centres, OpenCV's order) and their ids.
+struct CharucoMarkers {
+	std::vector<std::vector<cv::Point2f>> corners;
+	std::vector<int> ids;
 };
 
 struct CharucoDetection {
@@ -38,6 +55,7 @@ struct CharucoDetection {
 	int misplacedMarkers = 0;          // markers not where their neighbours put them (wrong layout or size)
 	std::vector<int> ids;              // ChArUco corner ids = board point indices (q*cols + p)
 	std::vector<cv::Point2f> corners;  // pixel-centre convention, as every calibd corner
+	int dropped = 0;                   // corners that stayed off the grid, left out
 
 	bool ok() const { return failure == Failure::None; }
 	std::string reason() const;        // "" when ok
@@ -49,17 +67,24 @@ class CharucoDetector {
 public:
 	explicit CharucoDetector(const PatternSpec &pattern, CharucoOptions options = {});
 
+	// findMarkers(), then cornersFrom().
 	CharucoDetection detect(const cv::Mat &grey) const;
+
+	// The marker search (downscaled to maxSearchWidth): most of the time a
+	// detection takes, and what a bounded search runs under its deadline.
+	CharucoMarkers findMarkers(const cv::Mat &grey) const;
+	// The corners between the markers found in `grey`, refined on it.
+	CharucoDetection cornersFrom(const cv::Mat &grey, const CharucoMarkers &markers) const;
 
 	const PatternSpec &pattern() const { return pattern_; }
 
 private:
-	void findMarkers(const cv::Mat &grey, std::vector<std::vector<cv::Point2f>> *corners,
-			 std::vector<int> *ids) const;
-	int misplacedMarkers(const std::vector<std::vector<cv::Point2f>> &markerCorners,
-			     const std::vector<int> &markerIds) const;
-	void refineCorners(const cv::Mat &grey, const std::vector<std::vector<cv::Point2f>> &markerCorners,
-			   const std::vector<int> &markerIds, CharucoDetection *out) const;
+	struct Start;
+
+	int misplacedMarkers(const CharucoMarkers &markers) const;
+	std::vector<Start> interpolate(const CharucoMarkers &markers) const;
+	void refineCorners(const cv::Mat &grey, const std::vector<Start> &starts, CharucoDetection *out) const;
+	void enforceGrid(const cv::Mat &grey, const std::vector<Start> &starts, CharucoDetection *out) const;
 
 	PatternSpec pattern_;
 	CharucoOptions options_;

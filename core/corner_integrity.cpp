@@ -99,16 +99,19 @@ std::vector<double> gridResiduals(const std::vector<cv::Point2f> &corners, int c
 }
 
 std::vector<int> offGridCorners(const std::vector<cv::Point2f> &corners, int cols, int rows, double maxResidual,
-				std::vector<GridPrediction> *predictions)
+				std::vector<GridPrediction> *predictions, const std::vector<bool> *absent)
 {
 	const int n = static_cast<int>(corners.size());
 	std::vector<bool> excluded(corners.size(), false);
+	if (absent && absent->size() == corners.size())
+		excluded = *absent;
+	const auto present = static_cast<int>(std::count(excluded.begin(), excluded.end(), false));
 	std::vector<GridPrediction> pred(corners.size());
 	std::vector<int> off;
 	// Each round predicts every corner from the corners still trusted; the
 	// worst one beyond the bound is set aside. A board has at most a few such
 	// corners; more than a quarter of them off the grid is no board at all.
-	for (int round = 0; round <= n / 4; ++round) {
+	for (int round = 0; round <= present / 4; ++round) {
 		int worst = -1;
 		double worstResidual = maxResidual;
 		for (int k = 0; k < n; ++k) {

@@ -35,9 +35,11 @@ std::vector<double> gridResiduals(const std::vector<cv::Point2f> &corners, int c
 // predictions of the others once found (a corner that jumped to the next saddle
 // would otherwise pull its neighbours' predictions after it). `predictions`
 // (optional) receives the prediction of every corner from the corners that are
-// not off the grid.
+// not off the grid. Corners marked in `absent` (a partial ChArUco view's
+// missing ones; optional) are neither checked nor used.
 std::vector<int> offGridCorners(const std::vector<cv::Point2f> &corners, int cols, int rows, double maxResidual,
-				std::vector<GridPrediction> *predictions = nullptr);
+				std::vector<GridPrediction> *predictions = nullptr,
+				const std::vector<bool> *absent = nullptr);
 
 struct GridCheckOptions {
 	// A corner farther than this x the local spacing from its prediction is

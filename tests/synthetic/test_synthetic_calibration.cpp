@@ -439,11 +439,16 @@ TEST(CharucoPartialViews, CalibratorRecoversTheTruthFromPartialCorners)
 }
 
 // Rendered boards across the image's edges and corners, found by calibd's
-// ChArUco detector: every corner within 0.1 px of the truth, and the
-// calibration from the partial views is the true camera.
+// ChArUco detector: every corner within 0.1 px of the truth, no less accurate
+// than the chessboard detector's corners on a chessboard of the same squares
+// rendered at the same poses, and the calibration from the partial views is
+// the true camera.
 TEST(CharucoPartialViews, RenderedPartialBoardsThroughTheDetector)
 {
 	const PatternSpec p = charucoBoard();
+	std::string why;
+	const PatternSpec chess = *PatternSpec::parse("chessboard:11x8:0.04", &why);
+	ASSERT_EQ(chess.cornerCount(), p.cornerCount());
 	const CameraModel cam = trueCamera();
 	RenderOptions ro;
 	ro.supersample = 4;
@@ -453,22 +458,35 @@ TEST(CharucoPartialViews, RenderedPartialBoardsThroughTheDetector)
 	const BoardImage texture = drawBoard(p, 160);
 	DetectorOptions dopt;
 	dopt.timeBudgetMs = 5000.0;
-	const Detector detector(p, dopt);
+	const Detector detector(p, dopt), chessDetector(chess, dopt);
 
 	std::vector<ViewObservation> views;
 	std::vector<std::vector<cv::Point2f>> seen;
 	int partial = 0, n = 0, off = 0;
 	std::vector<double> errors;
+	double sq = 0.0, sqChess = 0.0, sqSame = 0.0;
+	int nChess = 0, nSame = 0;
 	const std::vector<BoardPose> poses = partialPoses(p);
 	for (size_t i = 0; i < poses.size(); ++i) {
 		const RenderedView rv = renderer.renderTexture(texture, p, poses[i], 11 + i);
 		const Detection d = detector.detect(rv.image);
+		const RenderedView rc = renderer.render(chess, poses[i], 11 + i);
+		const Detection dc = chessDetector.detect(rc.image);
+		if (dc.found)
+			for (size_t k = 0; k < dc.corners.size(); ++k, ++nChess)
+				sqChess += std::pow(cv::norm(dc.corners[k] - rc.corners[k]), 2);
 		if (!d.found)
 			continue;
 		ASSERT_EQ(d.ids.size(), d.corners.size());
 		for (size_t k = 0; k < d.ids.size(); ++k) {
 			errors.push_back(cv::norm(d.corners[k] - rv.corners[d.ids[k]]));
+			EXPECT_LT(errors.back(), 0.1) << "view " << i << " corner " << d.ids[k] << " at " << d.corners[k];
 			off += errors.back() > 0.1 ? 1 : 0;
+			sq += errors.back() * errors.back();
+			if (dc.found) {
+				sqSame += errors.back() * errors.back();
+				++nSame;
+			}
 			++n;
 		}
 		partial += static_cast<int>(d.ids.size()) < p.cornerCount() ? 1 : 0;
@@ -476,16 +494,19 @@ TEST(CharucoPartialViews, RenderedPartialBoardsThroughTheDetector)
 		seen.push_back(d.corners);
 	}
 	ASSERT_GT(n, 0);
+	ASSERT_GT(nChess, 0);
+	ASSERT_GT(nSame, 0);
 	std::sort(errors.begin(), errors.end());
-	printf("%zu of %zu rendered boards found (%d partial), %d corners: error median %.3f px, %d beyond 0.1 px, "
-	       "worst %.3f px\n",
-	       views.size(), poses.size(), partial, n, errors[errors.size() / 2], off, errors.back());
+	const double rms = std::sqrt(sq / n), rmsSame = std::sqrt(sqSame / nSame), rmsChess = std::sqrt(sqChess / nChess);
+	printf("%zu of %zu rendered boards found (%d partial), %d corners: error median %.3f px, rms %.4f px, %d beyond "
+	       "0.1 px, worst %.3f px\n",
+	       views.size(), poses.size(), partial, n, errors[errors.size() / 2], rms, off, errors.back());
+	printf("where the chessboard is found too: ChArUco rms %.4f px over %d corners, chessboard rms %.4f px over %d\n",
+	       rmsSame, nSame, rmsChess, nChess);
 	ASSERT_GE(views.size(), 20u);
 	EXPECT_GE(partial, 15);
-	EXPECT_LT(errors[errors.size() / 2], 0.05);
-	// Some corners of steep boards at the image border land off their saddle;
-	// the solver's outlier pass leaves them out.
-	EXPECT_LT(off, n / 10);
+	EXPECT_EQ(off, 0);
+	EXPECT_LE(rmsSame, rmsChess);
 
 	CalibrationError err;
 	const auto calib = Calibrator().calibrate(p, cam.imageSize, views, &err);

@@ -176,19 +176,36 @@ TEST_F(CharucoRendered, EveryCornerWithinATenthOfAPixel)
 }
 
 // OpenCV 4.6 interpolates ChArUco corners half a pixel off the pixel-centre
-// convention; the detector removes that before anything refines them.
+// convention (pinned here: a later OpenCV that mends it shows up), and refines
+// them in windows that may reach a marker. The detector interpolates its own
+// starts from the markers' homographies: no offset.
 TEST_F(CharucoRendered, InterpolatedCornersHaveNoHalfPixelOffset)
 {
 	const PatternSpec p = parsed("charuco:8x6:0.03:0.022:DICT_5X5_100");
 	const RenderedView view = render(p, poseAt(p, -15, 20, -5, 0.0, 0.0, 0.5));
 	CharucoOptions o;
 	o.refine = false;
-	const CharucoDetection det = CharucoDetector(p, o).detect(view.image);
+	const CharucoDetector detector(p, o);
+	const CharucoDetection det = detector.detect(view.image);
 	ASSERT_TRUE(det.ok()) << det.reason();
 	const Errors e = errorsAgainstTruth(det, view);
 	printf("unrefined: max error %.3f px, mean (%.3f, %.3f)\n", e.max, e.meanX, e.meanY);
 	EXPECT_LT(std::abs(e.meanX), 0.15);
 	EXPECT_LT(std::abs(e.meanY), 0.15);
+
+	const CharucoMarkers markers = detector.findMarkers(view.image);
+	CharucoDetection theirs;
+	cv::aruco::interpolateCornersCharuco(markers.corners, markers.ids, view.image, makeCharucoBoard(p),
+					     theirs.corners, theirs.ids);
+	ASSERT_GE(theirs.ids.size(), 20u);
+	const Errors o46 = errorsAgainstTruth(theirs, view);
+	printf("interpolateCornersCharuco: max error %.3f px, mean (%.3f, %.3f)\n", o46.max, o46.meanX, o46.meanY);
+	EXPECT_GT(o46.meanX, 0.35);
+	EXPECT_GT(o46.meanY, 0.35);
+	// The same corners refined by the detector: each within a tenth of a pixel.
+	const CharucoDetection refined = CharucoDetector(p).detect(view.image);
+	ASSERT_TRUE(refined.ok()) << refined.reason();
+	EXPECT_LT(errorsAgainstTruth(refined, view).max, 0.1);
 }
 
 TEST_F(CharucoRendered, BoardPartlyOutOfViewStillGivesCorners)
