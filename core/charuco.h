@@ -23,8 +23,9 @@ struct CharucoOptions {
 	// count. Lower it for small boards seen partly.
 	int minCorners = 12;
 	// Markers are searched on a copy downscaled to at most this width (bounded
-	// time on large frames); corners are then found at full resolution. 0 = never downscale.
-	int maxSearchWidth = 960;
+	// time on large frames); corners are then found at full resolution. 0 =
+	// never downscale. The Detector passes its own (DetectorOptions::maxSearchWidth).
+	int maxSearchWidth = 640;
 	// Refine each corner on the image (cornerSubPix, then the saddle fit of
 	// corner_refine.h); off only to see the interpolated corners themselves.
 	bool refine = true;

@@ -56,6 +56,7 @@ struct SearchResult {
 	bool found = false;
 	bool likely = false; // the quick check saw chessboard-like structure (or was not asked)
 	std::vector<cv::Point2f> corners;
+	CharucoMarkers markers; // Stage::Markers: full-resolution pixels
 };
 
 struct SearchJob {
@@ -64,6 +65,7 @@ struct SearchJob {
 		Fallback,       // adaptive thresholds, then SB
 		FullResolution, // findChessboardCorners with its default flags, then SB (exhaustive searches)
 		SBOnly,         // Method::SectorBased
+		Markers,        // a ChArUco board's markers (CharucoDetector::findMarkers)
 	};
 	Stage stage = Stage::Fast;
 	cv::Mat image; // shared by the stages, never written (the caller's frame may be gone when an abandoned search ends)
@@ -73,6 +75,7 @@ struct SearchJob {
 	bool fallbackToSB = true;
 	bool sbFirst = false; // SB before adaptive thresholds (exhaustive searches)
 	Clock::time_point fallbackLatestStart; // start SB only before this
+	std::shared_ptr<const CharucoDetector> charuco; // Stage::Markers
 };
 
 // The fast stage: the quick check first, checkChessboard on the image stretched
@@ -140,6 +143,11 @@ SearchResult runSearch(const SearchJob &job)
 			// OpenCV's default flags: what users of plain OpenCV run.
 			slowSearch(job, &r);
 			break;
+		case SearchJob::Stage::Markers:
+			r.likely = true;
+			r.markers = job.charuco->findMarkers(job.image);
+			r.found = !r.markers.ids.empty();
+			return r;
 		}
 	} catch (const cv::Exception &) {
 		r.found = false;
@@ -441,6 +449,7 @@ Detector::Detector(const PatternSpec &pattern, DetectorOptions options)
 	if (pattern.isCharuco()) {
 		CharucoOptions co;
 		co.minCorners = kMinCharucoCorners;
+		co.maxSearchWidth = options_.maxSearchWidth;
 		charuco_ = std::make_shared<const CharucoDetector>(pattern, co);
 	}
 }
@@ -538,10 +547,22 @@ Detection Detector::detect(const cv::Mat &input) const
 	return d;
 }
 
-// A ChArUco view: its corners and ids (ascending), their spacing and sharpness.
-Detection::Failure Detector::detectCharuco(const cv::Mat &grey, Detection *d) const
+// A ChArUco view: its corners and ids (ascending), their spacing and
+// sharpness. The marker search runs on the fast stage's worker under the
+// frame's deadline, as a chessboard's search does; the corners are
+// interpolated and refined at full resolution after it.
+Detection::Failure Detector::detectCharuco(const cv::Mat &grey, const Search &search, Detection *d) const
 {
-	CharucoDetection c = charuco_->detect(grey);
+	SearchJob job;
+	job.stage = SearchJob::Stage::Markers;
+	job.image = grey.clone(); // an abandoned search may outlive the frame
+	job.charuco = charuco_;
+	SearchResult found;
+	if (worker_->run(std::move(job), search.deadline, &found) == SearchWorker::Outcome::Timeout)
+		return Detection::Failure::Timeout;
+	if (!found.found)
+		return Detection::Failure::NoBoard;
+	CharucoDetection c = charuco_->cornersFrom(grey, found.markers);
 	if (!c.ok())
 		return Detection::Failure::NoBoard;
 	std::vector<double> nearest;
@@ -567,7 +588,7 @@ Detection::Failure Detector::detectInto(const cv::Mat &input, const Search &sear
 	const int cols = pattern_.cols, rows = pattern_.rows;
 	cv::Mat grey;
 	if (charuco_)
-		return toGrey(input, &grey) ? detectCharuco(grey, d) : Detection::Failure::NoBoard;
+		return worker_ && toGrey(input, &grey) ? detectCharuco(grey, search, d) : Detection::Failure::NoBoard;
 	if (cols < 3 || rows < 3 || !worker_ || !fallbackWorker_ || !options_.isValid(nullptr) || !toGrey(input, &grey))
 		return Detection::Failure::NoBoard;
 

@@ -169,7 +169,7 @@ private:
 	Detection::Failure refine(const cv::Mat &grey, std::vector<cv::Point2f> *corners,
 				  std::vector<int> *halfWindows) const;
 	CornerRefineOptions refineOptions() const;
-	Detection::Failure detectCharuco(const cv::Mat &grey, Detection *d) const;
+	Detection::Failure detectCharuco(const cv::Mat &grey, const Search &search, Detection *d) const;
 
 	PatternSpec pattern_;
 	DetectorOptions options_;

@@ -13,10 +13,18 @@
 //             live options: detection, refinement and the grid check per frame.
 // Then the refinement alone (cornerSubPix, the saddle fit and the grid check)
 // of the 54 corners of each 1280x720 board frame.
+// ChArUco, 1280x720, our Detector (live options: marker search on a copy at
+// most maxSearchWidth wide under the frame's deadline, corners interpolated,
+// refined and checked at full resolution) beside OpenCV's plain ChArUco
+// pipeline (detectMarkers at full resolution + interpolateCornersCharuco):
+//   charuco   — a rendered 12x9 board (DICT_5X5_100), whole and partly out of view;
+//   caliscope — the 24 real frames of an inverted 4x5 board;
+//   c-none    — the blank and cluttered frames above, no board.
 // Targets: <= 8 ms median with a board, <= 10 ms median and <= 40 ms max without;
-// refinement of 54 corners <= 2 ms.
+// refinement of 54 corners <= 2 ms; ChArUco <= 10 ms median with a board,
+// <= 40 ms max.
 //
-//   bench_detect [--quick]
+//   bench_detect [--quick] [--charuco]   (--charuco: the ChArUco rows only)
 
 #include <algorithm>
 #include <chrono>
@@ -29,13 +37,16 @@
 #include <thread>
 #include <vector>
 
+#include <opencv2/aruco/charuco.hpp>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "charuco.h"
 #include "corner_integrity.h"
 #include "corner_refine.h"
 #include "detector.h"
+#include "renderer.h"
 
 using namespace calibd;
 
@@ -135,11 +146,116 @@ void report(const char *what, const Stats &ours, const Stats &plain)
 		    plain.median(), plain.max(), plain.found);
 }
 
+struct CharucoStats {
+	Stats rendered, renderedPlain, real, realPlain, none, nonePlain;
+};
+
+// One ChArUco class: ours from an idle detector on every frame `reps` times,
+// plain OpenCV once per frame (on the inverted image for an inverted board).
+void benchCharucoFrames(const PatternSpec &p, const std::vector<cv::Mat> &frames, int reps, Stats *ours,
+			Stats *plain)
+{
+	const Detector det(p);
+	for (int r = 0; r < reps; ++r)
+		for (const auto &f : frames) {
+			for (int i = 0; i < 20000 && det.searching(); ++i)
+				std::this_thread::sleep_for(std::chrono::milliseconds(1));
+			Detection d;
+			const double c0 = cpuMs();
+			ours->ms.push_back(runMs([&] { d = det.detect(f); }));
+			ours->cpu.push_back(cpuMs() - c0);
+			ours->found += d.found;
+			ours->timeouts += d.failure == Detection::Failure::Timeout;
+		}
+	const auto board = makeCharucoBoard(p);
+	for (const auto &f : frames) {
+		std::vector<std::vector<cv::Point2f>> mc, rejected;
+		std::vector<int> mi, ci;
+		std::vector<cv::Point2f> cc;
+		const double c0 = cpuMs();
+		plain->ms.push_back(runMs([&] {
+			cv::aruco::detectMarkers(p.inverted ? cv::Mat(255 - f) : f, board->dictionary, mc, mi,
+						 cv::aruco::DetectorParameters::create(), rejected);
+			if (!mi.empty())
+				cv::aruco::interpolateCornersCharuco(mc, mi, f, board, cc, ci);
+		}));
+		plain->cpu.push_back(cpuMs() - c0);
+		plain->found += ci.size() >= 6;
+	}
+}
+
+// Rendered 1280x720 frames of a 12x9 ChArUco board (whole, and partly out
+// of view at the image's edges), the real caliscope frames, and board-less ones.
+CharucoStats benchCharuco(const std::vector<cv::Mat> &cluttered, const std::vector<cv::Mat> &blank, int reps)
+{
+	CharucoStats s;
+	std::string err;
+	const PatternSpec p = *PatternSpec::parse("charuco:12x9:0.04:0.03:DICT_5X5_100", &err);
+	const CameraModel cam = CameraModel::fromOpenCv(cv::Matx33d(900.0, 0.0, 642.3, 0.0, 903.5, 358.7, 0.0, 0.0, 1.0),
+							{ -0.08, 0.02, 0.0, 0.0, 0.0 }, cv::Size(1280, 720));
+	RenderOptions ro;
+	ro.blurSigma = 0.6;
+	ro.noiseSigma = 2.0;
+	const Renderer renderer(cam, ro);
+	const BoardImage texture = drawBoard(p, 120);
+	std::vector<BoardPose> poses = generatePoses(cam, p, 12, 7);
+	for (size_t i = 0; i < 6 && i < poses.size(); ++i) {
+		BoardPose q = poses[i];
+		q.tvec[i % 2] += (i % 4 < 2 ? 0.25 : -0.25) * q.tvec[2];
+		poses.push_back(q);
+	}
+	std::vector<cv::Mat> rendered;
+	for (size_t i = 0; i < poses.size(); ++i)
+		rendered.push_back(renderer.renderTexture(texture, p, poses[i], 100 + i).image);
+	benchCharucoFrames(p, rendered, reps, &s.rendered, &s.renderedPlain);
+
+	std::vector<cv::Mat> real;
+	for (int i = 0; i <= 46; i += 2) {
+		char name[64];
+		std::snprintf(name, sizeof(name), "/caliscope-charuco-720p/frame_%03d.png", i);
+		const cv::Mat f = cv::imread(std::string(CALIBD_TEST_DATA) + name, cv::IMREAD_GRAYSCALE);
+		if (!f.empty())
+			real.push_back(f);
+	}
+	const PatternSpec caliscope = *PatternSpec::parse("charuco:4x5:0.054:0.0405:DICT_4X4_1000:inverted", &err);
+	benchCharucoFrames(caliscope, real, reps, &s.real, &s.realPlain);
+
+	std::vector<cv::Mat> none = blank;
+	none.insert(none.end(), cluttered.begin(), cluttered.end());
+	benchCharucoFrames(p, none, reps, &s.none, &s.nonePlain);
+	return s;
+}
+
+void reportCharuco(const CharucoStats &cs)
+{
+	std::printf("ChArUco at 1280x720 (plain: detectMarkers at full resolution + interpolateCornersCharuco, 1 run)\n");
+	report("charuco", cs.rendered, cs.renderedPlain);
+	report("calisc.", cs.real, cs.realPlain);
+	report("c-none", cs.none, cs.nonePlain);
+	Stats withBoard = cs.rendered;
+	withBoard.ms.insert(withBoard.ms.end(), cs.real.ms.begin(), cs.real.ms.end());
+	Stats plainBoard = cs.renderedPlain;
+	plainBoard.ms.insert(plainBoard.ms.end(), cs.realPlain.ms.begin(), cs.realPlain.ms.end());
+	Stats all = withBoard;
+	all.ms.insert(all.ms.end(), cs.none.ms.begin(), cs.none.ms.end());
+	plainBoard.cpu.insert(plainBoard.cpu.end(), cs.realPlain.cpu.begin(), cs.realPlain.cpu.end());
+	withBoard.cpu.insert(withBoard.cpu.end(), cs.real.cpu.begin(), cs.real.cpu.end());
+	std::printf("ChArUco targets: board median %.2f <= 10 ms %s (plain %.2f, ratio %.2f; cpu %.2f vs %.2f, "
+		    "ratio %.2f), max %.2f <= 40 ms %s\n",
+		    withBoard.median(), withBoard.median() <= 10.0 ? "ok" : "MISSED", plainBoard.median(),
+		    withBoard.median() / plainBoard.median(), withBoard.cpuMedian(), plainBoard.cpuMedian(),
+		    withBoard.cpuMedian() / plainBoard.cpuMedian(), all.max(), all.max() <= 40.0 ? "ok" : "MISSED");
+}
+
 } // namespace
 
 int main(int argc, char **argv)
 {
-	const bool quick = argc > 1 && std::strcmp(argv[1], "--quick") == 0;
+	bool quick = false, charucoOnly = false;
+	for (int i = 1; i < argc; ++i) {
+		quick = quick || std::strcmp(argv[i], "--quick") == 0;
+		charucoOnly = charucoOnly || std::strcmp(argv[i], "--charuco") == 0;
+	}
 	const int reps = quick ? 1 : 3;
 	const cv::Size size(1280, 720);
 	const char *names[] = { "left01.jpg", "left02.jpg", "left03.jpg", "left04.jpg", "left05.jpg",
@@ -177,6 +293,11 @@ int main(int argc, char **argv)
 		cv::Mat b;
 		cv::GaussianBlur(board[i], b, cv::Size(0, 0), 6.0);
 		cluttered.push_back(b);
+	}
+
+	if (charucoOnly) {
+		reportCharuco(benchCharuco(cluttered, blank, reps));
+		return 0;
 	}
 
 	std::string err;
@@ -300,6 +421,8 @@ int main(int argc, char **argv)
 		    "cornerSubPix alone %.3f ms, grid check %.3f ms (max %.3f); target <= 2 ms %s\n",
 		    refineFit.median(), refineFit.max(), refineSubPix.median(), gridCheck.median(), gridCheck.max(),
 		    refineFit.median() <= 2.0 ? "ok" : "MISSED");
+	const CharucoStats cs = benchCharuco(cluttered, blank, reps);
+
 	Stats none = on;
 	none.ms.insert(none.ms.end(), oc.ms.begin(), oc.ms.end());
 	std::printf("longest wait for an abandoned search to end before the next frame: %.0f ms\n",
@@ -307,5 +430,6 @@ int main(int argc, char **argv)
 	std::printf("targets: board median %.2f <= 8 ms %s; no board median %.2f <= 10 ms %s, max %.2f <= 40 ms %s\n",
 		    ob.median(), ob.median() <= 8.0 ? "ok" : "MISSED", none.median(),
 		    none.median() <= 10.0 ? "ok" : "MISSED", none.max(), none.max() <= 40.0 ? "ok" : "MISSED");
+	reportCharuco(cs);
 	return 0;
 }

@@ -173,8 +173,12 @@ TEST(RealCharuco, CalibdRmsNotAboveOpenCvsOnPartialViews)
 	EXPECT_LE(robust.value, cvRms);
 	EXPECT_LE(robust.dropped, 30) << "the robust pass should leave out a few frames' corners, not the set";
 
-	// Every corner, on the views calibd's robust pass keeps, beside OpenCV on the same views.
-	const std::vector<std::string> &kept = robust.calib.viewNames;
+	// Every corner, on the views calibd's robust pass keeps that OpenCV found
+	// too, beside OpenCV on the same views.
+	std::vector<std::string> kept;
+	for (const std::string &name : robust.calib.viewNames)
+		if (std::find(theirs.names.begin(), theirs.names.end(), name) != theirs.names.end())
+			kept.push_back(name);
 	std::vector<ViewObservation> same;
 	for (const ViewObservation &v : ours)
 		if (std::find(kept.begin(), kept.end(), v.name) != kept.end())
@@ -205,7 +209,10 @@ TEST(RealCharuco, FewPartialViewsWithoutAZhangSolutionStillCalibrate)
 	std::string why;
 	const auto pattern = PatternSpec::parse(kPattern, &why);
 	ASSERT_TRUE(pattern) << why;
-	const Detector detector(*pattern);
+	// Stills, each looked at (the pipeline's budget for them), on a shared machine.
+	DetectorOptions options;
+	options.timeBudgetMs = 10000.0;
+	const Detector detector(*pattern, options);
 	std::vector<ViewObservation> views;
 	std::vector<cv::Matx33d> Hs;
 	cv::Size size;

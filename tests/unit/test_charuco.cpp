@@ -7,6 +7,7 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <thread>
 
 #include <opencv2/aruco/charuco.hpp>
 #include <opencv2/calib3d.hpp>
@@ -14,6 +15,7 @@
 
 #include "board_print.h"
 #include "charuco.h"
+#include "detector.h"
 #include "renderer.h"
 
 using namespace calibd;
@@ -241,6 +243,36 @@ TEST_F(CharucoRendered, SaysWhyItFails)
 	o.minCorners = 36;
 	const RenderedView part = render(p, poseAt(p, 10, 15, 5, -0.36, 0.05, 0.5));
 	EXPECT_EQ(CharucoDetector(p, o).detect(part.image).failure, CharucoDetection::Failure::TooFewCorners);
+}
+
+// The marker search runs under the frame's deadline, as a chessboard's: a
+// search that overruns is Timeout, and while it still runs the next frame is
+// Timeout at once rather than a second search piling up; with time the same
+// frame is found.
+TEST_F(CharucoRendered, MarkerSearchKeepsToTheTimeBudget)
+{
+	const PatternSpec p = parsed("charuco:8x6:0.03:0.022:DICT_5X5_100");
+	const RenderedView view = render(p, poseAt(p, 10, -15, 0, 0.0, 0.0, 0.5));
+	DetectorOptions tight;
+	tight.timeBudgetMs = 0.01; // far less than any search takes
+	const Detector det(p, tight);
+	const auto t0 = std::chrono::steady_clock::now();
+	EXPECT_EQ(det.detect(view.image).failure, Detection::Failure::Timeout);
+	EXPECT_TRUE(det.searching());
+	const Detection second = det.detect(view.image);
+	EXPECT_EQ(second.failure, Detection::Failure::Timeout);
+	EXPECT_LT(second.timeMs, 5.0);
+	for (int i = 0; i < 1000 && det.searching(); ++i)
+		std::this_thread::sleep_for(std::chrono::milliseconds(5));
+	EXPECT_FALSE(det.searching());
+	printf("abandoned search ended after %.1f ms\n",
+	       std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+
+	DetectorOptions roomy;
+	roomy.timeBudgetMs = 5000.0;
+	const Detection found = Detector(p, roomy).detect(view.image);
+	ASSERT_TRUE(found.found) << detectionFailureName(found.failure);
+	EXPECT_EQ(static_cast<int>(found.ids.size()), p.cornerCount());
 }
 
 // The real frames: at least as many boards as OpenCV 4.6's own pipeline
