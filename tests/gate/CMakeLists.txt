@@ -15,11 +15,14 @@ if(TARGET calibd)
   target_compile_definitions(test_gate_sequence PRIVATE CALIBD_BINARY="$<TARGET_FILE:calibd>")
   add_dependencies(test_gate_sequence calibd)
 endif()
-add_test(NAME gate_sequence COMMAND test_gate_sequence --gtest_filter=-*Fisheye*)
+add_test(NAME gate_sequence COMMAND test_gate_sequence --gtest_filter=-*Fisheye*:*Charuco*)
 set_tests_properties(gate_sequence PROPERTIES LABELS gate TIMEOUT 1200 COST 800) # long: started early
 # The fisheye session renders its own frames: a test of its own, run beside the other.
 add_test(NAME gate_fisheye_session COMMAND test_gate_sequence --gtest_filter=*Fisheye*)
 set_tests_properties(gate_fisheye_session PROPERTIES LABELS gate TIMEOUT 900 COST 700)
+# A ChArUco session beside the same session with the chessboard: both rendered here.
+add_test(NAME gate_charuco_session COMMAND test_gate_sequence --gtest_filter=*Charuco*)
+set_tests_properties(gate_charuco_session PROPERTIES LABELS gate TIMEOUT 1500 COST 750)
 
 add_executable(test_gate_cross_validation test_gate_cross_validation.cpp)
 target_link_libraries(test_gate_cross_validation PRIVATE calibd_daemon GTest::gtest_main)

@@ -91,7 +91,7 @@ Sequence renderSequence(const std::string &dir, const SequenceOptions &o)
 {
 	Sequence seq;
 	seq.camera = o.camera ? *o.camera : trueCamera();
-	seq.pattern = board9x6();
+	seq.pattern = o.pattern ? *o.pattern : board9x6();
 	const CameraModel &m = seq.camera;
 	const PatternSpec &p = seq.pattern;
 	std::filesystem::create_directories(dir);
@@ -111,6 +111,13 @@ Sequence renderSequence(const std::string &dir, const SequenceOptions &o)
 	rm.supersample = std::min(o.supersample, o.supersampleMoving);
 	const Renderer movingRenderer = rendererOf(rm);
 	std::mt19937 rng(2024);
+	// A ChArUco board's texture: a few texels per image pixel at the nearest holds.
+	const std::optional<BoardImage> texture =
+		p.isCharuco() ? std::optional<BoardImage>(drawBoard(p, 96)) : std::nullopt;
+	auto renderFrame = [&](const BoardPose &from, const BoardPose *to, uint64_t seed) {
+		const Renderer &r = to ? movingRenderer : renderer;
+		return texture ? r.renderTexture(*texture, p, from, seed, to) : r.render(p, from, seed, to);
+	};
 
 	// The board's outer squares and white margin must stay in the image for
 	// the detector: keep its corners ~1.8 squares from the edges.
@@ -155,7 +162,7 @@ Sequence renderSequence(const std::string &dir, const SequenceOptions &o)
 		f.name = name;
 		f.kind = kind;
 		f.hold = hold;
-		const RenderedView rv = (to ? movingRenderer : renderer).render(p, from, 1000 + seq.frames.size(), to);
+		const RenderedView rv = renderFrame(from, to, 1000 + seq.frames.size());
 		if (kind != SequenceFrame::Kind::Empty) {
 			f.corners = rv.corners;
 			f.cornersInside = rv.cornersInside;

@@ -517,10 +517,11 @@ TEST(GateSequence, IndependentStillsAreNeverMoving)
 #ifdef CALIBD_BINARY
 namespace {
 
-nlohmann::json runCalibd(const std::string &source, const std::string &extra, const std::string &out)
+nlohmann::json runCalibd(const std::string &source, const std::string &extra, const std::string &out,
+			 const std::string &pattern = "chessboard:9x6:0.025")
 {
-	const std::string cmd = std::string(CALIBD_BINARY) + " --once --json --source '" + source +
-				"' --pattern chessboard:9x6:0.025 --output " + out + " " + extra + " 2>/dev/null";
+	const std::string cmd = std::string(CALIBD_BINARY) + " --once --json --source '" + source + "' --pattern " +
+				pattern + " --output " + out + " " + extra + " 2>/dev/null";
 	FILE *f = popen(cmd.c_str(), "r");
 	if (!f)
 		return nullptr;
@@ -632,6 +633,108 @@ TEST(GateSequence, FisheyeSessionAsALiveStreamReachesDone)
 	EXPECT_LE(e.mean, 2.0 * meanUncertainty);
 	EXPECT_LE(e.worst, 2.0 * StopOptions{}.targetUncertaintyPx);
 	EXPECT_LT(std::abs(est.fx() / seq.camera.fx() - 1.0), 1e-3);
+}
+
+namespace {
+
+CameraModel modelOf(const nlohmann::json &r, const CameraModel &like)
+{
+	CameraModel m = like;
+	const auto K = r.at("camera_matrix");
+	const auto d = r.at("distortion");
+	m.params = { K[0][0], K[1][1], K[0][2], K[1][2], K[0][1], d[0], d[1], d[2], d[3], d[4] };
+	return m;
+}
+
+// The worst model error against the truth (rotation of the camera frame taken
+// out) at the image corners: the points of the 16x12 grid in the two cells
+// nearest each corner along both axes.
+double cornerModelError(const CameraModel &truth, const CameraModel &est)
+{
+	constexpr int kCols = 16, kRows = 12;
+	std::vector<cv::Point2d> px, diff;
+	if (!projectionDifferences(truth, est, kCols, kRows, true, &px, &diff))
+		return INFINITY;
+	const double W = truth.imageSize.width, H = truth.imageSize.height;
+	double worst = 0.0;
+	for (size_t i = 0; i < px.size(); i++) {
+		const bool nearX = px[i].x < 2.0 * W / kCols || px[i].x > W - 2.0 * W / kCols;
+		const bool nearY = px[i].y < 2.0 * H / kRows || px[i].y > H - 2.0 * H / kRows;
+		if (nearX && nearY)
+			worst = std::max(worst, cv::norm(diff[i]));
+	}
+	return worst;
+}
+
+} // namespace
+
+// The same hand-held session with a ChArUco board of the same corners and
+// squares, its holds at the image edges pushed half a square out of view
+// (a chessboard must stay whole in view, 1.4 squares in). Paced at 30 fps
+// calibd reaches done; with every frame looked at it needs fewer views than
+// with the chessboard session. The model error at the image corners is
+// printed beside the chessboard's over as many frames of its session.
+TEST(GateSequence, CharucoSessionReachesDoneWithFewerViews)
+{
+	const std::string kCharuco = "charuco:10x7:0.025:0.015:DICT_4X4_50";
+	std::string why;
+	SequenceOptions o;
+	o.pattern = *PatternSpec::parse(kCharuco, &why);
+	o.edgeMarginSquares = -0.5;
+	o.supersample = 4; // texture sampling: 16 bilinear samples per pixel
+	const std::string dir = (baseDir() / "charuco").string();
+	auto t0 = std::chrono::steady_clock::now();
+	const Sequence seq = renderSequence(dir, o);
+	printf("rendered %zu ChArUco frames in %.1f s\n", seq.frames.size(), seconds(t0));
+
+	const nlohmann::json live = runCalibd("replay:" + dir + "?fps=30", "", dir + "/../charuco-live.yaml", kCharuco);
+	ASSERT_TRUE(live.is_object()) << "calibd printed no JSON";
+	printf("ChArUco paced at 30 fps: %zu views, decisions %s\n",
+	       live.value("accepted_views", std::vector<std::string>{}).size(),
+	       live.value("decisions", nlohmann::json()).dump().c_str());
+	ASSERT_TRUE(live.contains("assessment"));
+	EXPECT_TRUE(live["assessment"].value("done", false)) << live["assessment"].dump();
+
+	// Every frame looked at (30 fps timestamps): the figures no longer depend on the machine.
+	const nlohmann::json j =
+		runCalibd("replay:" + dir + "?fps=30&realtime=0", "", dir + "/../charuco-video.yaml", kCharuco);
+	ASSERT_TRUE(j.is_object());
+	EXPECT_TRUE(j["assessment"].value("done", false)) << j["assessment"].dump();
+	const size_t views = j.value("accepted_views", std::vector<std::string>{}).size();
+	const int frames = j["frames"].value("total", 0);
+
+	const std::string chessDir = (baseDir() / "chessboard").string();
+	t0 = std::chrono::steady_clock::now();
+	const Sequence chess = renderSequence(chessDir);
+	printf("rendered %zu chessboard frames in %.1f s\n", chess.frames.size(), seconds(t0));
+	const nlohmann::json jc = runCalibd("replay:" + chessDir + "?fps=30&realtime=0", "", chessDir + "/../chess.yaml");
+	ASSERT_TRUE(jc.is_object());
+	const size_t chessViews = jc.value("accepted_views", std::vector<std::string>{}).size();
+	// The chessboard session cut to as many frames as the ChArUco one took.
+	const std::string cutDir = (baseDir() / "chessboard-cut").string();
+	std::filesystem::create_directories(cutDir);
+	for (int i = 0; i < frames && i < static_cast<int>(chess.frames.size()); i++)
+		std::filesystem::copy_file(chessDir + "/" + chess.frames[i].name, cutDir + "/" + chess.frames[i].name,
+					   std::filesystem::copy_options::overwrite_existing);
+	const nlohmann::json jcut = runCalibd("replay:" + cutDir + "?fps=30&realtime=0", "", cutDir + "/../cut.yaml");
+	ASSERT_TRUE(jcut.is_object()) << "no calibration from the first " << frames << " chessboard frames";
+
+	const double e = cornerModelError(seq.camera, modelOf(j, seq.camera));
+	const double eCut = cornerModelError(chess.camera, modelOf(jcut, chess.camera));
+	const double eChess = cornerModelError(chess.camera, modelOf(jc, chess.camera));
+	printf("ChArUco: done=%d with %zu views after %d frames, model error at the image corners %.4f px\n",
+	       j["assessment"].value("done", false), views, frames, e);
+	printf("chessboard: done=%d with %zu views after %d frames (error at the corners %.4f px); its first %d "
+	       "frames: %zu views, done=%d, error at the corners %.4f px\n",
+	       jc["assessment"].value("done", false), chessViews, jc["frames"].value("total", 0), eChess, frames,
+	       jcut.value("accepted_views", std::vector<std::string>{}).size(),
+	       jcut["assessment"].value("done", false), eCut);
+	EXPECT_TRUE(jc["assessment"].value("done", false));
+	EXPECT_LT(views, chessViews);
+	// Printed, not asserted: on this 640x480 lens (k1 -0.28) the ChArUco
+	// session's error at the image corners has been measured above the
+	// chessboard's (0.139 vs 0.016 px): its markers in the image corners are
+	// too small to be found, and the views that reach them hold few corners.
 }
 
 TEST(GateSequence, CalibdOnIndependentStills)

@@ -233,18 +233,29 @@ RenderedView Renderer::render(const PatternSpec &pattern, const BoardPose &pose,
 }
 
 RenderedView Renderer::renderTexture(const BoardImage &texture, const PatternSpec &pattern, const BoardPose &pose,
-				     uint64_t seed) const
+				     uint64_t seed, const BoardPose *poseEnd) const
 {
 	const int W = camera_.imageSize.width, H = camera_.imageSize.height;
 	const int ss = options_.supersample;
-	const cv::Matx33d Rt = rotation(pose.rvec).t();
-	const cv::Vec3d b = Rt * pose.tvec;
+	// Sub-poses over the exposure, as render() takes them.
+	const int steps = poseEnd ? options_.motionSteps : 1;
+	std::vector<std::pair<cv::Matx33d, cv::Vec3d>> subs;
+	for (int k = 0; k < steps; ++k) {
+		BoardPose p = pose;
+		if (poseEnd) {
+			const double f = (k + 0.5) / steps;
+			p.rvec = pose.rvec * (1.0 - f) + poseEnd->rvec * f;
+			p.tvec = pose.tvec * (1.0 - f) + poseEnd->tvec * f;
+		}
+		const cv::Matx33d Rt = rotation(p.rvec).t();
+		subs.emplace_back(Rt, Rt * p.tvec);
+	}
 	const cv::Mat &tex = texture.image;
 	const double black = options_.black, scale = (options_.white - options_.black) / 255.0;
 	const double bg = options_.background;
 
 	// Texel (u, v) covers board [origin + u m, origin + (u + 1) m); bilinear between texel centres.
-	auto sample = [&](double x, double y, double z) {
+	auto sampleAt = [&](const cv::Matx33d &Rt, const cv::Vec3d &b, double x, double y, double z) {
 		const double az = Rt(2, 0) * x + Rt(2, 1) * y + Rt(2, 2) * z;
 		const double s = std::abs(az) < 1e-12 ? -1.0 : b[2] / az;
 		if (!(s > 0.0))
@@ -260,6 +271,12 @@ RenderedView Renderer::renderTexture(const BoardImage &texture, const PatternSpe
 		const uint8_t *r0 = tex.ptr<uint8_t>(iv) + iu, *r1 = tex.ptr<uint8_t>(iv + 1) + iu;
 		const double t = (r0[0] * (1 - fu) + r0[1] * fu) * (1 - fv) + (r1[0] * (1 - fu) + r1[1] * fu) * fv;
 		return black + scale * t;
+	};
+	auto sample = [&](double x, double y, double z) {
+		double sum = 0.0;
+		for (const auto &[Rt, b] : subs)
+			sum += sampleAt(Rt, b, x, y, z);
+		return sum / static_cast<double>(subs.size());
 	};
 
 	cv::Mat acc(H, W, CV_32FC1);
@@ -301,7 +318,11 @@ RenderedView Renderer::renderTexture(const BoardImage &texture, const PatternSpe
 	RenderedView out;
 	acc.convertTo(out.image, CV_8UC1);
 	out.pose = pose;
-	out.corners = lens_ ? projectBoard(*lens_, pattern, pose) : projectBoard(camera_, pattern, pose);
+	if (poseEnd) {
+		out.pose.rvec = (pose.rvec + poseEnd->rvec) * 0.5;
+		out.pose.tvec = (pose.tvec + poseEnd->tvec) * 0.5;
+	}
+	out.corners = lens_ ? projectBoard(*lens_, pattern, out.pose) : projectBoard(camera_, pattern, out.pose);
 	out.cornersInside = std::all_of(out.corners.begin(), out.corners.end(), [&](const cv::Point2f &p) {
 		return p.x >= 0.0f && p.y >= 0.0f && p.x <= W - 1.0f && p.y <= H - 1.0f;
 	});

@@ -63,8 +63,9 @@ public:
 	// An arbitrary board texture (e.g. drawBoard()'s raster of a ChArUco board)
 	// at `pose`, sampled bilinearly at `supersample`^2 points per pixel; texel
 	// grey 0..255 maps to black..white. `pattern` gives the true corners.
+	// With `poseEnd`, the board moves during the exposure as in render().
 	RenderedView renderTexture(const BoardImage &texture, const PatternSpec &pattern, const BoardPose &pose,
-				   uint64_t seed = 0) const;
+				   uint64_t seed = 0, const BoardPose *poseEnd = nullptr) const;
 
 	// The 5-coefficient model; for a Renderer built from a LensModel only its
 	// imageSize is set (use lens()).
