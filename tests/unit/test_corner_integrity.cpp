@@ -72,6 +72,29 @@ TEST(CornerIntegrity, CatchesACornerOnTheNextSaddleAndOneOnAnEdge)
 	EXPECT_LT(cv::norm(c[slid] - v.d.corners[slid]), 0.1);
 }
 
+// A partial (ChArUco) view: the missing corners, marked absent, are neither
+// checked nor used to predict the others; the one that jumped is still found.
+TEST(CornerIntegrity, AbsentCornersAreLeftOutOfThePredictions)
+{
+	const RealView v = left("left01.jpg");
+	ASSERT_TRUE(v.d.found);
+	std::vector<cv::Point2f> c = v.d.corners;
+	std::vector<bool> absent(c.size(), false);
+	for (int q = 0; q < 6; ++q)
+		for (int p = 0; p < 3; ++p) {
+			absent[q * 9 + p] = true; // the left third of the board out of view
+			c[q * 9 + p] = cv::Point2f(0.0f, 0.0f);
+		}
+	const int jumped = 2 * 9 + 6;
+	c[jumped] = v.d.corners[jumped + 1];
+	std::vector<GridPrediction> pred;
+	EXPECT_EQ(offGridCorners(c, 9, 6, 0.15, &pred, &absent), (std::vector<int>{ jumped }));
+	EXPECT_TRUE(pred[jumped].ok);
+	EXPECT_LT(cv::norm(cv::Point2d(v.d.corners[jumped]) - pred[jumped].position), 0.1 * pred[jumped].spacing);
+	// Without the mask the missing corners (at the origin) read as corners off the grid.
+	EXPECT_GT(offGridCorners(c, 9, 6, 0.15).size(), 1u);
+}
+
 TEST(CornerIntegrity, ACornerThatMovedFarFromItsEstimateIsCheckedAgain)
 {
 	const RealView v = left("left03.jpg");
