@@ -51,17 +51,7 @@ std::optional<BoardPose> hypotheticalPose(const CameraModel &model, const Patter
 	cv::Point2d xy;
 	if (!model.undistort(pixel, &xy))
 		return std::nullopt;
-	const cv::Vec3d centre(xy.x * distance, xy.y * distance, distance);
-	const double ax = aboutXDeg * M_PI / 180.0, ay = aboutYDeg * M_PI / 180.0;
-	const cv::Matx33d Rx(1, 0, 0, 0, std::cos(ax), -std::sin(ax), 0, std::sin(ax), std::cos(ax));
-	const cv::Matx33d Ry(std::cos(ay), 0, std::sin(ay), 0, 1, 0, -std::sin(ay), 0, std::cos(ay));
-	const cv::Matx33d R = Ry * Rx;
-	const cv::Vec3d cb((pattern.cols - 1) * pattern.squareSize / 2.0, (pattern.rows - 1) * pattern.squareSize / 2.0,
-			   0.0);
-	BoardPose pose;
-	cv::Rodrigues(R, pose.rvec);
-	pose.tvec = centre - R * cb;
-	return pose;
+	return boardPoseAt(pattern, { xy.x * distance, xy.y * distance, distance }, aboutXDeg, aboutYDeg);
 }
 
 bool inside(const cv::Point2d &p, cv::Size size, double margin)
@@ -168,6 +158,20 @@ std::vector<HypotheticalView> hypotheticalViews(const PatternSpec &pattern, cons
 		}
 	}
 	return out;
+}
+
+BoardPose boardPoseAt(const PatternSpec &pattern, const cv::Vec3d &centre, double aboutXDeg, double aboutYDeg)
+{
+	const double ax = aboutXDeg * M_PI / 180.0, ay = aboutYDeg * M_PI / 180.0;
+	const cv::Matx33d Rx(1, 0, 0, 0, std::cos(ax), -std::sin(ax), 0, std::sin(ax), std::cos(ax));
+	const cv::Matx33d Ry(std::cos(ay), 0, std::sin(ay), 0, 1, 0, -std::sin(ay), 0, std::cos(ay));
+	const cv::Matx33d R = Ry * Rx;
+	const cv::Vec3d cb((pattern.cols - 1) * pattern.squareSize / 2.0, (pattern.rows - 1) * pattern.squareSize / 2.0,
+			   0.0);
+	BoardPose pose;
+	cv::Rodrigues(R, pose.rvec);
+	pose.tvec = centre - R * cb;
+	return pose;
 }
 
 std::vector<cv::Point2d> boardOutline(const PatternSpec &pattern, const CameraModel &model, const BoardPose &pose)

@@ -115,6 +115,10 @@ struct HypotheticalView {
 	std::vector<int> ids = {}; // the corners in view, as Detection::ids; empty: all
 };
 
+// The pose of the board with its centre at `centre` (camera frame, metres),
+// tilted about its own x then y axes as the guidance asks (HypotheticalView).
+BoardPose boardPoseAt(const PatternSpec &pattern, const cv::Vec3d &centre, double aboutXDeg, double aboutYDeg);
+
 // The outer corners of the board's squares (the outermost inner corners one
 // square further out) at `pose` under `model`: top-left, top-right,
 // bottom-right, bottom-left, in pixels. Empty when a corner is behind the

@@ -79,18 +79,29 @@ void printDifference(const Calibrator &calibrator, const PatternSpec &pattern, c
 	std::printf("       incremental vs full solve: worst %.4f sigma, worst %.5f px\n", worstSigma, worstPx);
 }
 
+// The camera of the lens rows (1280x720, fx 700) with `dist`, and their board.
+CameraModel benchCamera(LensKind kind, const std::vector<double> &dist)
+{
+	return CameraModel::fromOpenCv(kind, cv::Matx33d(700.0, 0.0, 641.5, 0.0, 702.0, 359.0, 0.0, 0.0, 1.0), dist,
+				       { 1280, 720 });
+}
+
+PatternSpec board96()
+{
+	PatternSpec pattern;
+	pattern.cols = 9;
+	pattern.rows = 6;
+	pattern.squareSize = 0.025;
+	return pattern;
+}
+
 // The other lens models at 40 views: the full solve beside OpenCV's own fit
 // of the model (calibrateCamera with CALIB_RATIONAL_MODEL, fisheye::calibrate
 // with RECOMPUTE_EXTRINSIC), and the warm re-solve after one more view.
 void benchLens(LensKind kind, const std::vector<double> &dist, bool quick)
 {
-	const CameraModel cam =
-		CameraModel::fromOpenCv(kind, cv::Matx33d(700.0, 0.0, 641.5, 0.0, 702.0, 359.0, 0.0, 0.0, 1.0), dist,
-					{ 1280, 720 });
-	PatternSpec pattern;
-	pattern.cols = 9;
-	pattern.rows = 6;
-	pattern.squareSize = 0.025;
+	const CameraModel cam = benchCamera(kind, dist);
+	const PatternSpec pattern = board96();
 	const int n = 40;
 	const auto poses = generatePoses(cam.lens(), pattern, n + 1, 77);
 	if (static_cast<int>(poses.size()) != n + 1) {
@@ -157,13 +168,8 @@ void benchLens(LensKind kind, const std::vector<double> &dist, bool quick)
 // full solves every 8 views), beside one full solve of the model it chose.
 void benchAuto(LensKind kind, const std::vector<double> &dist, bool quick)
 {
-	const CameraModel cam =
-		CameraModel::fromOpenCv(kind, cv::Matx33d(700.0, 0.0, 641.5, 0.0, 702.0, 359.0, 0.0, 0.0, 1.0), dist,
-					{ 1280, 720 });
-	PatternSpec pattern;
-	pattern.cols = 9;
-	pattern.rows = 6;
-	pattern.squareSize = 0.025;
+	const CameraModel cam = benchCamera(kind, dist);
+	const PatternSpec pattern = board96();
 	const auto poses = generatePoses(cam.lens(), pattern, 40, 77);
 	const auto views = syntheticObservations(cam, pattern, poses, 0.3, 99);
 	const std::vector<ViewObservation> earlier(views.begin(), views.begin() + 32);
@@ -206,10 +212,7 @@ int benchViews(bool quick)
 {
 	const CameraModel cam = CameraModel::fromOpenCv(cv::Matx33d(900.0, 0.0, 642.3, 0.0, 903.5, 358.7, 0.0, 0.0, 1.0),
 							{ -0.25, 0.08, 0.0012, -0.0007, -0.01 }, { 1280, 720 });
-	PatternSpec pattern;
-	pattern.cols = 9;
-	pattern.rows = 6;
-	pattern.squareSize = 0.025;
+	const PatternSpec pattern = board96();
 
 	std::vector<cv::Point3f> board;
 	for (const auto &p : pattern.boardPoints())

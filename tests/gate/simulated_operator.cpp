@@ -4,6 +4,8 @@
 
 #include <opencv2/calib3d.hpp>
 
+#include "assessment.h"
+
 namespace calibd::testing {
 
 namespace {
@@ -77,17 +79,7 @@ BoardPose SimulatedOperator::poseFor(const CameraModel &camera, const PatternSpe
 		xy = camera.unprojectRay(target, &ray) && ray[2] > 1e-6 ? cv::Point2d(ray[0] / ray[2], ray[1] / ray[2])
 									: cv::Point2d(0, 0);
 	}
-	const cv::Vec3d centre(xy.x * distance, xy.y * distance, distance);
-	const double ax = tiltAboutXDeg * M_PI / 180.0, ay = tiltAboutYDeg * M_PI / 180.0;
-	const cv::Matx33d Rx(1, 0, 0, 0, std::cos(ax), -std::sin(ax), 0, std::sin(ax), std::cos(ax));
-	const cv::Matx33d Ry(std::cos(ay), 0, std::sin(ay), 0, 1, 0, -std::sin(ay), 0, std::cos(ay));
-	const cv::Matx33d R = Ry * Rx;
-	const cv::Vec3d cb((pattern.cols - 1) * pattern.squareSize / 2.0, (pattern.rows - 1) * pattern.squareSize / 2.0,
-			   0.0);
-	BoardPose pose;
-	cv::Rodrigues(R, pose.rvec);
-	pose.tvec = centre - R * cb;
-	return pose;
+	return boardPoseAt(pattern, { xy.x * distance, xy.y * distance, distance }, tiltAboutXDeg, tiltAboutYDeg);
 }
 
 void SimulatedOperator::planStep(const Step &s)
