@@ -191,7 +191,8 @@ def case_remote(a, tmp):
         assert s == 200 and json.loads(body)["ok"], s
         s, _, _ = http_get(base + "/api/status", headers={"Authorization": "Bearer " + token})
         assert s == 200, s
-        s, _, _ = http_get(base + "/api/status", headers={"Authorization": "Bearer " + token[:-1] + "0"})
+        wrong = token[:-1] + ("1" if token.endswith("0") else "0")  # one character off
+        s, _, _ = http_get(base + "/api/status", headers={"Authorization": "Bearer " + wrong})
         assert s == 401, s
         s, _, body = http_get(base + "/api/command", method="POST", body=b'{"cmd":"capture"}',
                               headers={"Content-Type": "application/json", "Cookie": cookie.split(";")[0]})
