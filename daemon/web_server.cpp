@@ -6,6 +6,8 @@
 #include <fstream>
 #include <mutex>
 #include <sstream>
+#include <system_error>
+#include <thread>
 
 #include <civetweb.h>
 #include <spdlog/spdlog.h>
@@ -182,15 +184,32 @@ bool WebServer::hostAllowed(const char *host)
 	return h == "localhost" || isIpLiteral(h);
 }
 
-int WebServer::onRequest(mg_connection *conn, void *self)
+int WebServer::handleGuarded(mg_connection *conn)
 {
 	try {
-		return static_cast<WebServer *>(self)->handle(conn);
+		return handle(conn);
 	} catch (const std::exception &e) {
 		// Nothing a browser sends may take the daemon down.
 		spdlog::warn("web: request failed: {}", e.what());
-		return static_cast<WebServer *>(self)->fail(conn, 500, "internal error");
+		return fail(conn, 500, "internal error");
 	}
+}
+
+int WebServer::onRequest(mg_connection *conn, void *self)
+{
+	// civetweb's workers run on a small stack of its own choosing (Debian's
+	// build): an instrumented build overflowed it parsing a command. The
+	// request is handled on a thread of the default size while the worker waits.
+	auto *server = static_cast<WebServer *>(self);
+	int status = 500;
+	try {
+		std::thread handler([&] { status = server->handleGuarded(conn); });
+		handler.join();
+	} catch (const std::system_error &e) {
+		spdlog::warn("web: no thread for a request: {}", e.what());
+		return server->fail(conn, 503, "busy");
+	}
+	return status;
 }
 
 int WebServer::handle(mg_connection *conn)

@@ -83,6 +83,7 @@ public:
 private:
 	struct Request;
 	static int onRequest(mg_connection *conn, void *self);
+	int handleGuarded(mg_connection *conn); // handle(), exceptions answered with 500
 	int handle(mg_connection *conn);
 	bool allowed(mg_connection *conn, const Request &r);
 	int serveAsset(mg_connection *conn, const Request &r);
