@@ -27,7 +27,11 @@ case "$preset" in
   # means nothing under ASan (its quarantine and shadow memory grow the RSS by
   # design; LeakSanitizer checks leaks at every exit instead). All three run in
   # the default build.
-  asan) ctest_args=(--preset "$preset" --output-on-failure -LE "kernel|gate|soak") ;;
+  # civetweb (Debian's build) answers a malformed request itself, on its workers' fixed
+  # 100 KiB-class stack; instrumented, its vsnprintf overflows that stack, before any calibd
+  # code runs: the garbage-over-HTTP test runs in the default build only.
+  asan) ctest_args=(--preset "$preset" --output-on-failure -LE "kernel|gate|soak"
+                    -E "WebServerTest.GarbageGets4xxAndNothingReachesTheDaemon") ;;
   tsan) ctest_args+=(-L "unit|system|cli") ;;
 esac
 ctest "${ctest_args[@]}" "$@"
