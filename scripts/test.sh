@@ -32,6 +32,9 @@ case "$preset" in
   # code runs: the garbage-over-HTTP test runs in the default build only.
   asan) ctest_args=(--preset "$preset" --output-on-failure -LE "kernel|gate|soak"
                     -E "WebServerTest.GarbageGets4xxAndNothingReachesTheDaemon") ;;
-  tsan) ctest_args+=(-L "unit|system|cli") ;;
+  # web_streams waits for a stalled client's socket buffer to fill at the stream's frame rate,
+  # several times slower instrumented (its counters matched under TSan; the wait ran out): it
+  # runs in the default and ASan builds.
+  tsan) ctest_args+=(-L "unit|system|cli" -E "^web_streams$") ;;
 esac
 ctest "${ctest_args[@]}" "$@"
