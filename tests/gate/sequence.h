@@ -6,6 +6,7 @@
 // board at all. Rendered with the project's Renderer; the truth of every frame
 // (its corners and how far they moved since the frame before) is kept.
 
+#include <cmath>
 #include <optional>
 #include <string>
 #include <vector>
@@ -14,6 +15,7 @@
 
 #include "calibration.h"
 #include "camera_model.h"
+#include "cross_validation.h"
 #include "pattern.h"
 
 namespace calibd::testing {
@@ -69,5 +71,22 @@ Sequence renderSequence(const std::string &dir, const SequenceOptions &options =
 // One still per informative hold (its middle frame), for the stills replay.
 void writeStills(const Sequence &seq, const std::string &fromDir, const std::string &toDir,
 		 std::vector<std::string> *names);
+
+// Projection error against the truth over the image (rotation of the camera
+// frame taken out), px: mean and worst over a 16x12 grid; infinite when the
+// models cannot be compared.
+struct ModelError {
+	double mean = INFINITY;
+	double worst = INFINITY;
+};
+
+inline ModelError modelError(const CameraModel &truth, const CameraModel &est)
+{
+	ModelError e;
+	cv::Point2d at;
+	if (!modelDifference(truth, est, 16, 12, true, &e.mean, &e.worst, &at))
+		return {};
+	return e;
+}
 
 } // namespace calibd::testing

@@ -167,22 +167,6 @@ struct Cleanup {
 	}
 } cleanupAtExit;
 
-// Projection error against the truth over the image (rotation of the camera
-// frame taken out), px: mean and worst over a 16x12 grid.
-struct ModelError {
-	double mean = INFINITY;
-	double worst = INFINITY;
-};
-
-ModelError modelError(const CameraModel &truth, const CameraModel &est)
-{
-	ModelError e;
-	cv::Point2d at;
-	if (!modelDifference(truth, est, 16, 12, true, &e.mean, &e.worst, &at))
-		return {};
-	return e;
-}
-
 // What "done" promises: the worst error over the image within the stop
 // rule's target, and the uncertainty it reports not over-optimistic (the
 // mean and the worst error at most twice the mean and the worst 1-sigma

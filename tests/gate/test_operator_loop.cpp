@@ -34,6 +34,7 @@
 #include "detector.h"
 #include "pipeline.h"
 #include "renderer.h"
+#include "sequence.h"
 #include "simulated_operator.h"
 #include "synthetic_views.h"
 #include "uncertainty.h"
@@ -84,22 +85,6 @@ VirtualCamera::Options renderOptions()
 double openingDistance(const CameraModel &m, const PatternSpec &p)
 {
 	return m.fx() * (p.cols + 1) * p.squareSize / (0.5 * m.imageSize.width);
-}
-
-struct ModelError {
-	double mean = INFINITY;
-	double worst = INFINITY;
-};
-
-// Projection error against the truth over a 16x12 grid, the rotation the
-// extrinsics absorb taken out.
-ModelError modelError(const CameraModel &truth, const CameraModel &est)
-{
-	ModelError e;
-	cv::Point2d at;
-	if (!modelDifference(truth, est, 16, 12, true, &e.mean, &e.worst, &at))
-		return {};
-	return e;
 }
 
 struct LoopRun {
