@@ -242,7 +242,8 @@ int Pipeline::save(const std::string &path, std::string *written, std::string *e
 void Pipeline::reset()
 {
 	Impl &d = *impl_;
-	d.store.reset();
+	// Answered once the reset is on disk: a kill -9 after the reply keeps it.
+	d.store.reset().wait();
 	d.stats.clearDecisions();
 	d.results.reset(d.supervisor.isOpen());
 }
@@ -250,8 +251,10 @@ void Pipeline::reset()
 bool Pipeline::discard(uint64_t viewId)
 {
 	Impl &d = *impl_;
-	if (!d.store.discard(viewId))
+	ViewStore::Ticket journaled;
+	if (!d.store.discard(viewId, &journaled))
 		return false;
+	journaled.wait();
 	if (d.store.size() == 0)
 		d.results.dropCalibration();
 	d.scheduler.request(true);

@@ -165,9 +165,10 @@ uint64_t Pipeline::Impl::acceptView(const Detection &det, const GateDecision &de
 	const uint64_t target = scheduler.request(false);
 	if (ctx.isVideo)
 		average.begin(v.id, v.corners, v.ids);
-	// A view the operator is told about is on disk first (no lock is held here).
+	// A view the operator is told about is on disk first (no lock is held
+	// here), and still kept: one reset while it was written is never announced.
 	journaled.wait();
-	emit(protocol::viewAcceptedEvent(v, store.size()));
+	store.whileKept(v.id, [&] { emit(protocol::viewAcceptedEvent(v, store.size())); });
 	return target;
 }
 
@@ -187,7 +188,7 @@ uint64_t Pipeline::Impl::finishAverage()
 		return 0;
 	const uint64_t target = scheduler.request(false);
 	journaled.wait();
-	emit(protocol::viewAveragedEvent(id, frames));
+	store.whileKept(id, [&] { emit(protocol::viewAveragedEvent(id, frames)); });
 	return target;
 }
 

@@ -70,7 +70,7 @@ bool ViewStore::replaceCorners(uint64_t id, std::vector<cv::Point2f> corners, in
 	return true;
 }
 
-bool ViewStore::discard(uint64_t id)
+bool ViewStore::discard(uint64_t id, Ticket *t)
 {
 	std::lock_guard lock(mutex_);
 	auto next = std::make_shared<std::vector<View>>();
@@ -80,17 +80,24 @@ bool ViewStore::discard(uint64_t id)
 	if (next->size() == views_->size())
 		return false;
 	publish(std::move(next));
-	if (writer_)
-		writer_->appendDiscard(id);
+	*t = ticket(writer_ ? writer_->appendDiscard(id) : 0);
 	return true;
 }
 
-void ViewStore::reset()
+ViewStore::Ticket ViewStore::reset()
 {
 	std::lock_guard lock(mutex_);
 	publish(std::make_shared<const std::vector<View>>());
-	if (writer_)
-		writer_->appendReset();
+	return ticket(writer_ ? writer_->appendReset() : 0);
+}
+
+bool ViewStore::whileKept(uint64_t id, const std::function<void()> &tell) const
+{
+	std::lock_guard lock(mutex_);
+	if (std::none_of(views_->begin(), views_->end(), [&](const View &v) { return v.id == id; }))
+		return false;
+	tell();
+	return true;
 }
 
 std::string ViewStore::directory() const

@@ -2,6 +2,7 @@
 
 #include <atomic>
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <mutex>
 #include <string>
@@ -54,9 +55,14 @@ public:
 	// The averaged corners of a held view replace its own (same id). False when
 	// the view is gone (discarded or reset meanwhile).
 	bool replaceCorners(uint64_t id, std::vector<cv::Point2f> corners, int frames, Ticket *ticket);
-	// False when there is no such view.
-	bool discard(uint64_t id);
-	void reset();
+	// False when there is no such view. *ticket is the discard's journal record.
+	bool discard(uint64_t id, Ticket *ticket);
+	// Returns the reset's journal record.
+	Ticket reset();
+	// Runs tell() under the store's lock when view `id` is still kept, and says
+	// whether it did: what tell() sends (the view's event) is ordered before any
+	// later discard or reset, and a view reset meanwhile is never announced.
+	bool whileKept(uint64_t id, const std::function<void()> &tell) const;
 
 	// The journal's last append error, "" when it is fine or there is none.
 	std::string journalError() const;

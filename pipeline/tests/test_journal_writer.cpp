@@ -153,8 +153,8 @@ TEST_F(Journal, TheStoreJournalsItsChangesInOrder)
 	store.add(&b);
 	ViewStore::Ticket t;
 	ASSERT_TRUE(store.replaceCorners(b.id, { cv::Point2f(9.f, 9.f) }, 3, &t));
-	EXPECT_TRUE(store.discard(a.id));
-	EXPECT_FALSE(store.discard(a.id));
+	EXPECT_TRUE(store.discard(a.id, &t));
+	EXPECT_FALSE(store.discard(a.id, &t));
 	store.add(&c).wait();
 	EXPECT_EQ(store.journalError(), "");
 	const std::vector<View> views = onDisk();
@@ -174,7 +174,7 @@ TEST(ViewStore, IdsIncreaseAndAreNeverReusedAfterARestore)
 	View v;
 	store.add(&v).wait(); // no journal: returns at once
 	EXPECT_EQ(v.id, 6u);
-	store.reset();
+	store.reset().wait();
 	View w;
 	store.add(&w);
 	EXPECT_EQ(w.id, 7u);
@@ -189,11 +189,52 @@ TEST(ViewStore, ASnapshotDoesNotChangeWhenTheStoreDoes)
 	const ViewStore::Views before = store.snapshot();
 	View b;
 	store.add(&b);
-	store.discard(a.id);
+	ViewStore::Ticket t;
+	store.discard(a.id, &t);
 	ASSERT_EQ(before->size(), 1u);
 	EXPECT_EQ((*before)[0].id, a.id);
 	ASSERT_EQ(store.snapshot()->size(), 1u);
 	EXPECT_EQ((*store.snapshot())[0].id, b.id);
-	ViewStore::Ticket t;
 	EXPECT_FALSE(store.replaceCorners(a.id, {}, 2, &t)) << "a discarded view cannot be averaged into";
+}
+
+// A discard or a reset is on disk once its ticket has been waited for, however
+// slow the disk: the operator is told "discarded" only then.
+TEST_F(Journal, ADiscardAndAResetAreOnDiskOnceWaitedFor)
+{
+	auto journal = open();
+	journal->setSyncFunction([](int fd) {
+		std::this_thread::sleep_for(30ms);
+		return fdatasync(fd);
+	});
+	ViewStore store;
+	store.restore(dir_.string(), std::make_shared<JournalWriter>(std::move(journal), "cam"), {}, 0, "");
+	View a = view(0), b = view(0);
+	store.add(&a);
+	store.add(&b);
+	ViewStore::Ticket t;
+	ASSERT_TRUE(store.discard(a.id, &t));
+	t.wait();
+	EXPECT_EQ(idsOnDisk(), (std::vector<uint64_t>{ b.id }));
+	store.reset().wait();
+	EXPECT_TRUE(onDisk().empty());
+}
+
+// A view reset (or discarded) while its record was being written is not
+// announced; a kept one is, and under the store's lock.
+TEST(ViewStore, OnlyAKeptViewIsAnnounced)
+{
+	ViewStore store;
+	View a, b;
+	store.add(&a);
+	store.add(&b);
+	ViewStore::Ticket t;
+	store.discard(a.id, &t);
+	int told = 0;
+	EXPECT_FALSE(store.whileKept(a.id, [&] { told++; }));
+	EXPECT_TRUE(store.whileKept(b.id, [&] { told++; }));
+	EXPECT_EQ(told, 1);
+	store.reset();
+	EXPECT_FALSE(store.whileKept(b.id, [&] { told++; }));
+	EXPECT_EQ(told, 1);
 }
