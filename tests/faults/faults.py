@@ -7,7 +7,8 @@
 
 kill9: the daemon runs a paced, looping replay with every view accepted; a watch
 client records each view_accepted id, a client saves (and now and then discards)
-all the time, and the daemon is killed with SIGKILL after a random delay, then
+all the time, and the daemon is killed with SIGKILL after a random delay (every
+third round while a save is outstanding), then
 restarted on the same state directory. Every round checks that the output YAML
 is absent or complete, that the journal loads, and that no reported view is lost.
 
@@ -91,6 +92,25 @@ class Saver(threading.Thread):
                 # bad_request: already gone (discarded in an earlier round), fine
 
 
+def kill_now(d, saver, rng, aim_at_save):
+    """Kills the daemon, returning the request in flight then. Aimed at a save,
+    it waits (up to 5 s) for a save to be outstanding, then kills within the next
+    few milliseconds: a save's write, fsync and rename take about that long, so
+    the kill lands inside one by construction, not by luck."""
+    end = time.monotonic() + (5.0 if aim_at_save else 0.0)
+    while True:
+        with saver.lock:
+            if not aim_at_save or saver.in_flight == "save" or time.monotonic() > end:
+                break
+        time.sleep(0.0005)
+    if aim_at_save:
+        time.sleep(rng.uniform(0.0, 0.004))
+    with saver.lock:
+        in_flight = saver.in_flight
+        d.kill9()
+    return in_flight
+
+
 def check_outputs(paths, counts):
     for p in paths:
         if os.path.islink(p) or (os.path.exists(p) and not os.path.isfile(p)):
@@ -161,9 +181,7 @@ def kill9(args):
             saver = Saver(d, w, rng)
             saver.start()
             time.sleep(rng.uniform(args.min_delay, args.max_delay))
-            with saver.lock:
-                in_flight = saver.in_flight
-                d.kill9()
+            in_flight = kill_now(d, saver, rng, aim_at_save=rnd % 3 == 2)
             saver.stop_flag.set()
             w.join(scaled(10))
             saver.join(scaled(40))
