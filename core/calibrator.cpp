@@ -311,9 +311,7 @@ std::optional<Calibration> Calibrator::calibrate(const PatternSpec &pattern, cv:
 
 	fit.warm = warmStart && startFromPrevious(*warmStart, options_, pattern, imageSize, &fit);
 	if (!fit.warm) {
-		if (auto f = startFromClosedForm(options_, imageSize, &fit))
-			return failWith(error, *f);
-		if (auto f = refineStart(options_, cancel, &fit))
+		if (auto f = coldStart(options_, imageSize, cancel, &fit))
 			return failWith(error, *f);
 	}
 	if (auto f = refineFit(options_, cancel, &fit))

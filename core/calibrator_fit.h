@@ -88,6 +88,10 @@ std::vector<double> viewResiduals(const ceres::CostFunction &cost, const Intrins
 bool startFromPrevious(const Calibration &prev, const CalibratorOptions &o, const PatternSpec &pattern,
 		       cv::Size imageSize, Fit *fit);
 Failure startFromClosedForm(const CalibratorOptions &o, cv::Size imageSize, Fit *fit);
+// A cold start: the closed form, the kind's first refinement, and (for the
+// OpenCV kinds) a second start with the principal point at the image's centre
+// when Zhang's is far from it, the better refined one kept.
+Failure coldStart(const CalibratorOptions &o, cv::Size imageSize, const std::atomic<bool> *cancel, Fit *fit);
 
 // Refinements (calibrator_refine.cpp): one of the views now in the fit, with
 // the parameters `alsoFixed` held besides the options' own; and a cold start's

@@ -206,4 +206,46 @@ Failure startFromClosedForm(const CalibratorOptions &o, cv::Size imageSize, Fit 
 	return std::nullopt;
 }
 
+namespace {
+
+// Whether the principal point lies within the middle half of the image.
+bool nearCentre(const Intrinsics &intr, cv::Size imageSize)
+{
+	return std::abs(intr[CameraModel::Cx] - (imageSize.width - 1) / 2.0) <= imageSize.width / 4.0 &&
+	       std::abs(intr[CameraModel::Cy] - (imageSize.height - 1) / 2.0) <= imageSize.height / 4.0;
+}
+
+} // namespace
+
+// Few homographies of a small board, seen partly through a strong lens, give
+// Zhang a principal point far off the centre (a real 4x5 ChArUco set at
+// 1280x720: cx 171 against 620), and the refinement from there settles in a
+// minimum of 0.76 px RMS (fx 2100, cx -540) where the true one has 0.17. So
+// then a second start is refined too, OpenCV's own initialisation: the
+// principal point at the centre with Zhang's focal length (or the sweep's);
+// the lower cost is kept. A lens's principal point near the centre is the
+// common case and costs nothing more.
+Failure coldStart(const CalibratorOptions &o, cv::Size imageSize, const std::atomic<bool> *cancel, Fit *fit)
+{
+	if (auto f = startFromClosedForm(o, imageSize, fit))
+		return f;
+	if (auto f = refineStart(o, cancel, fit))
+		return f;
+	if (o.lens == LensKind::Fisheye || nearCentre(fit->intr, imageSize))
+		return std::nullopt;
+	const double f0 = std::sqrt(std::abs(fit->intr[CameraModel::Fx] * fit->intr[CameraModel::Fy]));
+	Fit centred;
+	centred.kind = fit->kind;
+	centred.views = fit->views;
+	const cv::Matx33d K(f0, 0.0, (imageSize.width - 1) / 2.0, 0.0, f0, (imageSize.height - 1) / 2.0, 0, 0, 1);
+	if (startFromCandidates(o, imageSize, K, &centred) || refineStart(o, cancel, &centred) ||
+	    refineFit(o, cancel, &centred))
+		return std::nullopt; // the closed form's start stands
+	if (auto f = refineFit(o, cancel, fit))
+		return f;
+	if (centred.last.final_cost < fit->last.final_cost)
+		*fit = std::move(centred);
+	return std::nullopt;
+}
+
 } // namespace calibd::calibrator_fit
