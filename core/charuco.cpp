@@ -394,6 +394,39 @@ void CharucoDetector::enforceGrid(const cv::Mat &grey, const std::vector<Start> 
 	*out = std::move(kept);
 }
 
+// The saddle fitted again to each checked corner with its edges bent as the
+// grid lines through it (from the corners found around it): the lens bends the
+// edges, and the straight-edged fit put the corner on their concave side.
+void CharucoDetector::bendEdges(const cv::Mat &grey, const std::vector<Start> &starts, CharucoDetection *out) const
+{
+	const int cols = pattern_.cols, rows = pattern_.rows;
+	std::vector<cv::Point2f> grid(static_cast<size_t>(cols * rows));
+	std::vector<bool> absent(grid.size(), true);
+	std::vector<const Start *> startOf(grid.size(), nullptr);
+	for (const Start &s : starts)
+		startOf[s.id] = &s;
+	for (size_t i = 0; i < out->ids.size(); ++i) {
+		grid[out->ids[i]] = out->corners[i];
+		absent[out->ids[i]] = false;
+	}
+	for (size_t i = 0; i < out->ids.size(); ++i) {
+		const int k = out->ids[i];
+		const Start &s = *startOf[k];
+		SaddleBends bend;
+		bend.edge1 = gridLineBend(grid, cols, rows, k, true, s.dirP, &absent);
+		bend.edge2 = gridLineBend(grid, cols, rows, k, false, s.dirQ, &absent);
+		if (bend.edge1 == 0.0 && bend.edge2 == 0.0)
+			continue;
+		const cv::Point2f at = grid[k];
+		const double clearance = s.clearance - std::max(std::abs(at.x - s.at.x), std::abs(at.y - s.at.y));
+		const int half = std::min(halfWindowAt(at, clearance, grey.size()), CornerRefineOptions{}.saddleMaxHalfWindow);
+		cv::Point2f p = at;
+		// The bend moves a corner by hundredths of a pixel; more is a bad fit.
+		if (half >= kMinHalfWindow && fitSaddle(grey, half, s.dirP, s.dirQ, &p, bend) && cv::norm(p - at) <= 0.5)
+			out->corners[i] = p;
+	}
+}
+
 CharucoDetection CharucoDetector::detect(const cv::Mat &grey) const
 {
 	return cornersFrom(grey, findMarkers(grey));
@@ -418,6 +451,8 @@ CharucoDetection CharucoDetector::cornersFrom(const cv::Mat &grey, const Charuco
 	refineCorners(grey, starts, &out);
 	if (options_.refine)
 		enforceGrid(grey, starts, &out);
+	if (options_.refine && options_.saddleFit && options_.bentEdges)
+		bendEdges(grey, starts, &out);
 
 	if (static_cast<int>(out.ids.size()) < options_.minCorners) {
 		out.failure = CharucoDetection::Failure::TooFewCorners;

@@ -30,6 +30,9 @@ struct CharucoOptions {
 	// corner_refine.h); off only to see the interpolated corners themselves.
 	bool refine = true;
 	bool saddleFit = true;
+	// Once the grid is checked, each corner's saddle is fitted again with its
+	// edges bent as the grid lines through it (CornerRefineOptions::bentEdges).
+	bool bentEdges = true;
 	// The chessboard's integrity check (corner_integrity.h): a refined corner
 	// farther than maxGridResidual x the local spacing from where its
 	// neighbours put it, or farther than maxShiftFraction x the spacing from
@@ -86,6 +89,7 @@ private:
 	std::vector<Start> interpolate(const CharucoMarkers &markers) const;
 	void refineCorners(const cv::Mat &grey, const std::vector<Start> &starts, CharucoDetection *out) const;
 	void enforceGrid(const cv::Mat &grey, const std::vector<Start> &starts, CharucoDetection *out) const;
+	void bendEdges(const cv::Mat &grey, const std::vector<Start> &starts, CharucoDetection *out) const;
 
 	PatternSpec pattern_;
 	CharucoOptions options_;

@@ -86,9 +86,14 @@ bool extractPatch(const cv::Mat &grey, cv::Point2f at, int h, Patch *patch)
 constexpr int kMaxIterations = 3;
 constexpr double kConvergedPx = 1e-3;
 
-using Vec7 = Eigen::Matrix<double, 7, 1>;
-using Mat7 = Eigen::Matrix<double, 7, 7>;
+// The corner, the two edge directions, the blur and the shades. Each edge's
+// bend (SaddleBends) is given, not fitted: two more free parameters in a
+// 13x13 window double the corner's variance.
+constexpr int kSaddleParams = 7;
+using SaddleVec = Eigen::Matrix<double, kSaddleParams, 1>;
+using SaddleMat = Eigen::Matrix<double, kSaddleParams, kSaddleParams>;
 enum SaddleParam { Px = 0, Py, Theta1, Theta2, Blur, Mean, Amp };
+
 
 // tanh by its [3/2] Pade approximant, clamped where it reaches +-1 (|x| = 3):
 // odd like tanh, so the model stays point-symmetric about its corner, and
@@ -105,7 +110,7 @@ inline double fastTanh(double x)
 
 // Sum of squared residuals of the saddle model with parameters x (corner
 // relative to the patch centre), and optionally its normal equations.
-double saddleCost(const Patch &patch, const Vec7 &x, Mat7 *JtJ, Vec7 *Jtr)
+double saddleCost(const Patch &patch, const SaddleBends &bend, const SaddleVec &x, SaddleMat *JtJ, SaddleVec *Jtr)
 {
 	const double s1 = std::sin(x[Theta1]), c1 = std::cos(x[Theta1]);
 	const double s2 = std::sin(x[Theta2]), c2 = std::cos(x[Theta2]);
@@ -115,10 +120,13 @@ double saddleCost(const Patch &patch, const Vec7 &x, Mat7 *JtJ, Vec7 *Jtr)
 		JtJ->setZero();
 		Jtr->setZero();
 	}
-	Vec7 J;
+	SaddleVec J;
 	for (size_t i = 0; i < patch.value.size(); ++i) {
 		const double ex = patch.dx[i] - x[Px], ey = patch.dy[i] - x[Py];
-		const double d1 = -s1 * ex + c1 * ey, d2 = -s2 * ex + c2 * ey;
+		// Across (l) and along (u) each edge; the edge is l + bend u^2 = 0.
+		const double l1 = -s1 * ex + c1 * ey, l2 = -s2 * ex + c2 * ey;
+		const double u1 = c1 * ex + s1 * ey, u2 = c2 * ex + s2 * ey;
+		const double d1 = l1 + bend.edge1 * u1 * u1, d2 = l2 + bend.edge2 * u2 * u2;
 		const double t1 = fastTanh(d1 * inv), t2 = fastTanh(d2 * inv);
 		const double r = x[Mean] + x[Amp] * t1 * t2 - patch.value[i];
 		cost += r * r;
@@ -126,14 +134,15 @@ double saddleCost(const Patch &patch, const Vec7 &x, Mat7 *JtJ, Vec7 *Jtr)
 			continue;
 		const double g1 = x[Amp] * (1.0 - t1 * t1) * inv * t2; // df/dd1
 		const double g2 = x[Amp] * t1 * (1.0 - t2 * t2) * inv; // df/dd2
-		J[Px] = g1 * s1 + g2 * s2;
-		J[Py] = -g1 * c1 - g2 * c2;
-		J[Theta1] = g1 * (-c1 * ex - s1 * ey);
-		J[Theta2] = g2 * (-c2 * ex - s2 * ey);
+		const double b1 = 2.0 * bend.edge1 * u1, b2 = 2.0 * bend.edge2 * u2;
+		J[Px] = g1 * (s1 - b1 * c1) + g2 * (s2 - b2 * c2);
+		J[Py] = g1 * (-c1 - b1 * s1) + g2 * (-c2 - b2 * s2);
+		J[Theta1] = g1 * (-u1 + b1 * l1);
+		J[Theta2] = g2 * (-u2 + b2 * l2);
 		J[Blur] = -(g1 * d1 + g2 * d2) * inv;
 		J[Mean] = 1.0;
 		J[Amp] = t1 * t2;
-		for (int a = 0; a < 7; ++a) {
+		for (int a = 0; a < kSaddleParams; ++a) {
 			for (int b = 0; b <= a; ++b)
 				(*JtJ)(a, b) += J[a] * J[b];
 			(*Jtr)[a] += J[a] * r;
@@ -145,14 +154,17 @@ double saddleCost(const Patch &patch, const Vec7 &x, Mat7 *JtJ, Vec7 *Jtr)
 }
 
 // Mean and amplitude by linear least squares for the other parameters of x.
-bool fitShades(const Patch &patch, Vec7 *x)
+bool fitShades(const Patch &patch, const SaddleBends &bend, SaddleVec *x)
 {
 	const double s1 = std::sin((*x)[Theta1]), c1 = std::cos((*x)[Theta1]);
 	const double s2 = std::sin((*x)[Theta2]), c2 = std::cos((*x)[Theta2]);
 	double n = 0, st = 0, stt = 0, sv = 0, stv = 0;
 	for (size_t i = 0; i < patch.value.size(); ++i) {
 		const double ex = patch.dx[i] - (*x)[Px], ey = patch.dy[i] - (*x)[Py];
-		const double t = fastTanh((-s1 * ex + c1 * ey) / (*x)[Blur]) * fastTanh((-s2 * ex + c2 * ey) / (*x)[Blur]);
+		const double u1 = c1 * ex + s1 * ey, u2 = c2 * ex + s2 * ey;
+		const double d1 = -s1 * ex + c1 * ey + bend.edge1 * u1 * u1;
+		const double d2 = -s2 * ex + c2 * ey + bend.edge2 * u2 * u2;
+		const double t = fastTanh(d1 / (*x)[Blur]) * fastTanh(d2 / (*x)[Blur]);
 		n += 1;
 		st += t;
 		stt += t * t;
@@ -169,37 +181,69 @@ bool fitShades(const Patch &patch, Vec7 *x)
 
 } // namespace
 
-bool fitSaddle(const cv::Mat &grey, int halfWindow, cv::Point2d dirP, cv::Point2d dirQ, cv::Point2f *corner)
+double gridLineBend(const std::vector<cv::Point2f> &c, int cols, int rows, int k, bool alongRow, cv::Point2d dir,
+		    const std::vector<bool> *absent)
+{
+	const int n = alongRow ? cols : rows;
+	const int at = alongRow ? k % cols : k / cols;
+	auto index = [&](int i) { return alongRow ? (k / cols) * cols + i : i * cols + k % cols; };
+	auto present = [&](int i) { return i >= 0 && i < n && !(absent && (*absent)[index(i)]); };
+	// One neighbour each side, else two on one side (the board's edge, a gap).
+	int a = at - 1, b = at + 1;
+	if (!present(a) || !present(b)) {
+		if (present(at + 1) && present(at + 2))
+			a = at + 1, b = at + 2;
+		else if (present(at - 1) && present(at - 2))
+			a = at - 1, b = at - 2;
+		else
+			return 0.0;
+	}
+	if (!(cv::norm(dir) > 0.0))
+		return 0.0;
+	const cv::Point2d t = dir / cv::norm(dir), nrm(-t.y, t.x), o(c[index(at)]);
+	const cv::Point2d ea = cv::Point2d(c[index(a)]) - o, eb = cv::Point2d(c[index(b)]) - o;
+	const double ua = t.dot(ea), la = nrm.dot(ea), ub = t.dot(eb), lb = nrm.dot(eb);
+	// l = g u + q u^2 through the three corners.
+	const double det = ua * ub * ub - ub * ua * ua;
+	if (!(std::abs(det) > 1e-6))
+		return 0.0;
+	const double q = (ua * lb - ub * la) / det;
+	// A bend this strong (radius of curvature under 10 px) is noise or a jump.
+	return std::abs(q) < 0.05 ? -q : 0.0;
+}
+
+bool fitSaddle(const cv::Mat &grey, int halfWindow, cv::Point2d dirP, cv::Point2d dirQ, cv::Point2f *corner,
+	       const SaddleBends &bend)
 {
 	thread_local Patch patch; // its buffers are reused from corner to corner
 	if (halfWindow < 2 || !extractPatch(grey, *corner, halfWindow, &patch))
 		return false;
-	Vec7 x;
+	SaddleVec x;
 	x[Px] = corner->x - patch.cx;
 	x[Py] = corner->y - patch.cy;
 	x[Theta1] = std::atan2(dirP.y, dirP.x);
 	x[Theta2] = std::atan2(dirQ.y, dirQ.x);
 	x[Blur] = 1.0;
-	if (!fitShades(patch, &x))
+	if (!fitShades(patch, bend, &x))
 		return false;
 
-	Mat7 JtJ;
-	Vec7 Jtr;
-	double cost = saddleCost(patch, x, &JtJ, &Jtr);
+	SaddleMat JtJ;
+	SaddleVec Jtr;
+	double cost = saddleCost(patch, bend, x, &JtJ, &Jtr);
 	const double initialCost = cost;
 	double lambda = 1e-3;
 	bool converged = false;
 	for (int it = 0; it < kMaxIterations && !converged; ++it) {
-		Mat7 A = JtJ;
+		SaddleMat A = JtJ;
 		A.diagonal() *= 1.0 + lambda;
-		const Vec7 step = A.ldlt().solve(-Jtr);
+		const SaddleVec step = A.ldlt().solve(-Jtr);
 		if (!step.allFinite())
 			return false;
-		Vec7 trial = x + step;
+		SaddleVec trial = x + step;
 		trial[Blur] = std::clamp(trial[Blur], 0.2, static_cast<double>(halfWindow));
-		Mat7 JtJ2;
-		Vec7 Jtr2;
-		const double c2 = saddleCost(patch, trial, &JtJ2, &Jtr2);
+		SaddleMat JtJ2;
+		SaddleVec Jtr2;
+		const double c2 = saddleCost(patch, bend, trial, &JtJ2, &Jtr2);
 		if (c2 <= cost) {
 			converged = std::hypot(step[Px], step[Py]) < kConvergedPx;
 			x = trial;
@@ -277,9 +321,14 @@ void refineCorners(const cv::Mat &grey, int cols, int rows, const std::vector<in
 			continue;
 		cv::Point2d dp, dq;
 		gridDirections(afterSubPix, cols, rows, static_cast<int>(k), &dp, &dq);
+		SaddleBends bend;
+		if (options.bentEdges) {
+			bend.edge1 = gridLineBend(afterSubPix, cols, rows, static_cast<int>(k), true, dp);
+			bend.edge2 = gridLineBend(afterSubPix, cols, rows, static_cast<int>(k), false, dq);
+		}
 		cv::Point2f p = c[k];
 		const int h = std::min(halfWindows[k], options.saddleMaxHalfWindow);
-		if (fitSaddle(grey, h, dp, dq, &p) && cv::norm(p - start[k]) <= halfWindows[k])
+		if (fitSaddle(grey, h, dp, dq, &p, bend) && cv::norm(p - start[k]) <= halfWindows[k])
 			c[k] = p;
 	}
 }

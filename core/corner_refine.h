@@ -22,6 +22,19 @@ struct CornerRefineOptions {
 	// 0.0198 at 6, 0.0165 at 8, 0.0148 at 11) and slower (the cost grows with
 	// the window's area).
 	int saddleMaxHalfWindow = 6;
+	// The saddle's edges bend as the grid lines through the corner do (their
+	// neighbours tell): a lens bends straight edges, and straight ones fitted
+	// to them put the corner on their concave side. Rendered fisheye (640x480,
+	// fx 260): radial bias -0.019 px half way out with straight edges, -0.001
+	// with bent ones.
+	bool bentEdges = true;
+};
+
+// Each edge of a saddle is the curve l + bend u^2 = 0 (u along the edge, l
+// across it, in px, from the corner): 0 for straight edges.
+struct SaddleBends {
+	double edge1 = 0.0; // the edge along dirP
+	double edge2 = 0.0; // the edge along dirQ
 };
 
 // Half-window of each corner: the fraction of its nearest-neighbour distance,
@@ -40,13 +53,24 @@ void refineCorners(const cv::Mat &grey, int cols, int rows, const std::vector<in
 		   const CornerRefineOptions &options, std::vector<cv::Point2f> *corners,
 		   const std::vector<bool> &which = {});
 
+// The bend of the grid line through corner k of a cols x rows grid, along its
+// row (alongRow) or column, `dir` the line's direction there: the parabola
+// l = g u + q u^2 (u along dir, l across it) through k and its two nearest
+// neighbours on the line (one each side, else two on one side; `absent` marks
+// corners not found), bend = -q. A perspective keeps lines straight, so what
+// bends them is the lens (and the noise). 0 without three corners.
+double gridLineBend(const std::vector<cv::Point2f> &grid, int cols, int rows, int k, bool alongRow, cv::Point2d dir,
+		    const std::vector<bool> *absent = nullptr);
+
 // Least-squares fit of a blurred X junction to the (2h+1)^2 pixels around
 // *corner:  I(x, y) = m + a tanh(d1 / s) tanh(d2 / s),  d1 and d2 the signed
 // distances of (x, y) from the two edges through the corner (directions
-// theta1, theta2, started from the grid directions dirP and dirQ), s the blur.
+// theta1, theta2, started from the grid directions dirP and dirQ, bent by
+// `bend`), s the blur.
 // Levenberg-Marquardt on the 7 parameters (corner x y, theta1 theta2, s, m, a).
 // Returns false (and leaves *corner) when the fit does not converge, leaves the
 // window, or the model does not fit (no contrast, edges nearly parallel).
-bool fitSaddle(const cv::Mat &grey, int halfWindow, cv::Point2d dirP, cv::Point2d dirQ, cv::Point2f *corner);
+bool fitSaddle(const cv::Mat &grey, int halfWindow, cv::Point2d dirP, cv::Point2d dirQ, cv::Point2f *corner,
+	       const SaddleBends &bend = {});
 
 } // namespace calibd

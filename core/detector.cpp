@@ -450,6 +450,8 @@ Detector::Detector(const PatternSpec &pattern, DetectorOptions options)
 		CharucoOptions co;
 		co.minCorners = kMinCharucoCorners;
 		co.maxSearchWidth = options_.maxSearchWidth;
+		co.saddleFit = options_.saddleFit;
+		co.bentEdges = options_.bentEdges;
 		charuco_ = std::make_shared<const CharucoDetector>(pattern, co);
 	}
 }
@@ -674,6 +676,7 @@ CornerRefineOptions Detector::refineOptions() const
 	r.minHalfWindow = options_.minHalfWindow;
 	r.maxHalfWindow = options_.maxHalfWindow;
 	r.saddleFit = options_.saddleFit;
+	r.bentEdges = options_.bentEdges;
 	return r;
 }
 

@@ -61,8 +61,10 @@ struct DetectorOptions {
 	double halfWindowFraction = 0.35;
 	int minHalfWindow = 2;
 	int maxHalfWindow = 11;
-	// Fit a blurred X-junction model after cornerSubPix (fitSaddle).
+	// Fit a blurred X-junction model after cornerSubPix (fitSaddle), its edges
+	// bent as the grid lines through the corner (CornerRefineOptions::bentEdges).
 	bool saddleFit = true;
+	bool bentEdges = true;
 	// Corner integrity (corner_integrity.h): a refined corner farther than
 	// maxGridResidual x the local spacing from where its neighbours put it, or
 	// farther than maxShiftFraction x the spacing from the search's estimate,

@@ -314,8 +314,8 @@ void expectDone(const LoopRun &r, const CameraModel &truth)
 }
 
 // The loop's model error and the fixed sets' (printed); the loop's must be
-// below the fixed grid's where `asserted`.
-void expectBelowTheFixedGrid(const char *lens, const LoopRun &r, const CameraModel &truth, bool asserted = true)
+// below the fixed grid's.
+void expectBelowTheFixedGrid(const char *lens, const LoopRun &r, const CameraModel &truth)
 {
 	ASSERT_TRUE(r.calib);
 	const PatternSpec pattern = board9x6();
@@ -326,9 +326,7 @@ void expectBelowTheFixedGrid(const char *lens, const LoopRun &r, const CameraMod
 	// The asserted comparison: the same candidate views without the feedback.
 	const ModelError eGrid =
 		fixedSetError(lens, "fixed grid", truth, pattern, fixedGridPoses(truth, pattern, kMaxViews));
-	if (asserted) {
-		EXPECT_LT(eLoop.mean, eGrid.mean);
-	}
+	EXPECT_LT(eLoop.mean, eGrid.mean);
 	// A figure: the varied set the synthetic tests calibrate on, 25 views and
 	// as many as the loop kept.
 	fixedSetError(lens, "varied set", truth, pattern, variedPoses(truth, pattern, kMaxViews));
@@ -351,12 +349,9 @@ TEST(OperatorLoop, FiveCoefficientLensBeatsAFixedGrid)
 TEST(OperatorLoop, FisheyeReachesDone)
 {
 	expectDone(fisheyeLoop(), fisheyeCamera());
-	// Not asserted: beside a 25-view fixed grid the loop's model error is
-	// printed only. Measured: the loop (done at 8 views) 0.026 px mean, the
-	// grid (18 of 25 views detected) 0.014 px. Corners the detector finds on
-	// this fisheye sit radially inwards of the truth, by 0.004 px near the
-	// centre to 0.019 px at 240-300 px from it (none on a pinhole), twice
-	// their noise: a floor under the fisheye's model error that more views
-	// lower and the stop rule, which trusts the residuals, does not see.
-	expectBelowTheFixedGrid("fisheye", fisheyeLoop(), fisheyeCamera(), false);
+}
+
+TEST(OperatorLoop, FisheyeBeatsAFixedGrid)
+{
+	expectBelowTheFixedGrid("fisheye", fisheyeLoop(), fisheyeCamera());
 }

@@ -137,6 +137,74 @@ TEST(CornerAccuracy, BlurredNoisyRendersNoWorseThanPlainCornerSubPix)
 	EXPECT_LE(c.ours.rms(), c.plain.rms());
 }
 
+namespace {
+
+// Mean radial error (px, + outwards) of the detected corners farther than
+// `fromRadius` from the principal point, and their RMS error.
+struct RadialBias {
+	double mean = 0.0, rms = 0.0;
+	int n = 0;
+};
+
+RadialBias radialBias(const CameraModel &cam, const Renderer &renderer, const PatternSpec &pattern,
+		      const std::vector<BoardPose> &poses, bool bentEdges, double fromRadius)
+{
+	DetectorOptions o;
+	o.exhaustive = true;
+	o.timeBudgetMs = 5000.0;
+	o.bentEdges = bentEdges;
+	const Detector detector(pattern, o);
+	const cv::Point2d centre(cam.cx(), cam.cy());
+	double sum = 0.0, sumSq = 0.0;
+	RadialBias b;
+	for (size_t i = 0; i < poses.size(); ++i) {
+		const RenderedView rv = renderer.render(pattern, poses[i], 1 + i);
+		const Detection d = detector.detect(rv.image);
+		if (!d.found)
+			continue;
+		for (size_t k = 0; k < rv.corners.size(); ++k) {
+			const cv::Point2d out = cv::Point2d(rv.corners[k]) - centre, err = cv::Point2d(d.corners[k] - rv.corners[k]);
+			if (cv::norm(out) < fromRadius)
+				continue;
+			sum += err.dot(out / cv::norm(out));
+			sumSq += err.dot(err);
+			++b.n;
+		}
+	}
+	if (b.n) {
+		b.mean = sum / b.n;
+		b.rms = std::sqrt(sumSq / b.n);
+	}
+	return b;
+}
+
+} // namespace
+
+// A fisheye bends the board's edges within a corner's window; a saddle with
+// straight edges puts the corner on their concave side, towards the centre.
+TEST(CornerAccuracy, FisheyeCornersHaveNoRadialBias)
+{
+	const CameraModel cam = CameraModel::fromOpenCv(LensKind::Fisheye,
+							cv::Matx33d(260.0, 0.0, 319.5, 0.0, 260.5, 239.5, 0.0, 0.0, 1.0),
+							{ 0.02, -0.004, 0.0006, -0.00005 }, { 640, 480 });
+	const PatternSpec pattern = board96();
+	RenderOptions ro;
+	ro.supersample = 8;
+	ro.blurSigma = 0.5;
+	ro.noiseSigma = 2.0;
+	const Renderer renderer(cam.lens(), ro);
+	const auto poses = generatePoses(cam.lens(), pattern, 30, 5);
+	const RadialBias bent = radialBias(cam, renderer, pattern, poses, true, 180.0);
+	const RadialBias straight = radialBias(cam, renderer, pattern, poses, false, 180.0);
+	std::printf("fisheye fx 260, corners beyond 180 px: radial bias %+.4f px, RMS %.4f (%d corners); straight edges "
+		    "%+.4f px, RMS %.4f\n",
+		    bent.mean, bent.rms, bent.n, straight.mean, straight.rms);
+	ASSERT_GE(bent.n, 300);
+	EXPECT_LT(straight.mean, -0.010) << "the renders no longer bend the edges enough to test this";
+	EXPECT_LT(std::abs(bent.mean), 0.004);
+	EXPECT_LT(bent.rms, 0.6 * straight.rms);
+}
+
 TEST(CornerAccuracy, BoardsTouchingEveryImageEdgeUnderStrongDistortionAreUsed)
 {
 	// k1 = -0.35: boards pushed against the four edges and the four image
