@@ -26,7 +26,7 @@ namespace {
 enum LoopSource : uint32_t { kSignal = 1, kTimer, kMessages, kServer };
 constexpr size_t kMaxQueuedEvents = 10000;
 constexpr auto kTick = std::chrono::milliseconds(500);
-constexpr size_t kMaxWorkers = 8; // deferred commands in flight (report refuses more)
+constexpr size_t kMaxWorkers = 8; // deferred commands in flight (pictures refuse more)
 
 using protocol::errorReply;
 using protocol::okReply;
@@ -654,33 +654,22 @@ ControlServer::Outcome pngReply(const std::string &path, const std::vector<uint8
 
 } // namespace
 
-Daemon::Outcome Daemon::cmdSnapshot(const Call &call)
+// Drawing and encoding a picture takes tens of milliseconds, writing it a
+// disk's time: on a worker, so that the loop stays free; a few at a time. The
+// reply comes back through the message queue.
+Daemon::Outcome Daemon::deferPicture(const Call &call, std::function<std::optional<std::vector<uint8_t>>()> draw,
+				     const char *notReady)
 {
 	std::string path;
 	Outcome bad;
 	if (!pathArgument(call.req, &path, &bad))
 		return bad;
-	const auto png = call.camera->pipeline->snapshotPng();
-	if (!png)
-		return replyError(code::kNotReady, "no frame has been seen yet");
-	return pngReply(path, *png);
-}
-
-Daemon::Outcome Daemon::cmdReport(const Call &call)
-{
-	std::string path;
-	Outcome bad;
-	if (!pathArgument(call.req, &path, &bad))
-		return bad;
-	// Drawing and encoding the report takes tens of milliseconds, writing it a
-	// disk's time: on a worker, so that the loop stays free; a few at a time.
 	if (workers_.size() >= kMaxWorkers)
-		return replyError(code::kNotReady, "busy: too many reports and solves in flight, try again");
+		return replyError(code::kNotReady, "busy: too many pictures and solves in flight, try again");
 	workers_.push_back(std::async(std::launch::async, [this, client = call.client, id = call.req.id,
-							   p = call.camera->pipeline, path] {
-		const auto png = p->reportPng();
-		nlohmann::json reply = png ? pngReply(path, *png).reply
-					   : errorReply(code::kNotReady, "nothing to report yet: no view and no calibration");
+							   draw = std::move(draw), path, notReady] {
+		const auto png = draw();
+		nlohmann::json reply = png ? pngReply(path, *png).reply : errorReply(code::kNotReady, notReady);
 		if (!id.is_null())
 			reply["id"] = id;
 		post(Message{ client, std::move(reply), nullptr });
@@ -688,6 +677,18 @@ Daemon::Outcome Daemon::cmdReport(const Call &call)
 	Outcome out;
 	out.deferred = true;
 	return out;
+}
+
+Daemon::Outcome Daemon::cmdSnapshot(const Call &call)
+{
+	return deferPicture(call, [p = call.camera->pipeline] { return p->snapshotPng(); },
+			    "no frame has been seen yet");
+}
+
+Daemon::Outcome Daemon::cmdReport(const Call &call)
+{
+	return deferPicture(call, [p = call.camera->pipeline] { return p->reportPng(); },
+			    "nothing to report yet: no view and no calibration");
 }
 
 Daemon::Outcome Daemon::cmdWatch(const Call &call)

@@ -2,6 +2,7 @@
 
 #include <chrono>
 #include <deque>
+#include <functional>
 #include <future>
 #include <list>
 #include <map>
@@ -111,6 +112,8 @@ private:
 	Outcome cmdSnapshot(const Call &call);
 	Outcome cmdWatch(const Call &call);
 	Outcome cmdReport(const Call &call);
+	Outcome deferPicture(const Call &call, std::function<std::optional<std::vector<uint8_t>>()> draw,
+			     const char *notReady);
 	Outcome cmdWeb(const Call &call);
 
 	DaemonConfig config_;
