@@ -96,7 +96,7 @@ int WebServer::start(std::string *error)
 	const std::string timeout = std::to_string(options_.sendTimeout.count());
 	const char *opts[] = { "listening_ports", listen.c_str(), "num_threads", threads.c_str(),
 			       "request_timeout_ms", timeout.c_str(), "enable_keep_alive", "no",
-			       "linger_timeout_ms", "0", "listen_backlog", "64",
+			       "listen_backlog", "64",
 			       "additional_header", "X-Content-Type-Options: nosniff", nullptr };
 	mg_callbacks callbacks{};
 	callbacks.log_message = [](const mg_connection *, const char *message) {
@@ -305,6 +305,10 @@ int WebServer::serveApi(mg_connection *conn, const Request &r, const std::string
 		return serveFrame(conn, r);
 	if (route == "calibration.yaml")
 		return serveYaml(conn, r);
+	if (route == "report.png")
+		return servePicture(conn, r, "report");
+	if (route == "snapshot.png")
+		return servePicture(conn, r, "snapshot");
 	return fail(conn, 404, "no such API");
 }
 
@@ -389,6 +393,25 @@ int WebServer::serveFrame(mg_connection *conn, const Request &r)
 	return reply(conn, 200, "image/jpeg", f->jpeg,
 		     "Cache-Control: no-store\r\nX-Frame-Sequence: " + std::to_string(f->sequence) +
 			     "\r\nX-Frame-Timestamp-Ns: " + std::to_string(f->timestampNs) + "\r\n");
+}
+
+// The report or the snapshot, drawn by the daemon's own command (on one of its
+// workers), served as a PNG.
+int WebServer::servePicture(mg_connection *conn, const Request &r, const char *command)
+{
+	const nlohmann::json rep =
+		dispatch_(protocol::makeRequest(command, queryVar(r.query.c_str(), "camera")), kCommandTimeout);
+	if (!rep.is_object() || !rep.value("ok", false) || !rep.contains("png") || !rep["png"].is_string()) {
+		const nlohmann::json error = rep.is_object() ? rep.value("error", nlohmann::json::object())
+							     : nlohmann::json::object();
+		const std::string code = error.is_object() ? error.value("code", "") : "";
+		return fail(conn, code == protocol::code::kUnknownCamera ? 404 : 503,
+			    error.is_object() ? error.value("message", "no picture") : "no picture");
+	}
+	const auto png = protocol::base64Decode(rep["png"].get_ref<const std::string &>());
+	if (!png)
+		return fail(conn, 500, "the picture did not decode");
+	return reply(conn, 200, "image/png", std::string(png->begin(), png->end()), "Cache-Control: no-store\r\n");
 }
 
 int WebServer::serveYaml(mg_connection *conn, const Request &r)

@@ -77,6 +77,7 @@ function select(name) {
   state.yamlKnown = false;
   state.imageSize = null;
   $("live").src = "/api/live?camera=" + encodeURIComponent(name);
+  $("report-link").href = "/api/report.png?camera=" + encodeURIComponent(name);
   $("camera").hidden = false;
   $("empty").hidden = true;
 }

@@ -18,6 +18,7 @@
 
 #include "config.h"
 #include "live_stream.h"
+#include "protocol.h"
 #include "unique_fd.h"
 #include "web_address.h"
 #include "web_server.h"
@@ -195,7 +196,21 @@ TEST(WebConfig, SectionParsedAndErrorsNameFileAndLine)
 
 namespace {
 
-// A server with no cameras whose dispatch answers every request with ok.
+// Larger than a socket's buffers: a reply cut short at close shows.
+const std::vector<uint8_t> &picture()
+{
+	static const std::vector<uint8_t> bytes = [] {
+		std::vector<uint8_t> b(3u << 20);
+		std::mt19937 rng(5);
+		for (uint8_t &v : b)
+			v = uint8_t(rng());
+		return b;
+	}();
+	return bytes;
+}
+
+// A server with no cameras whose dispatch answers every request with ok (a
+// report with picture(); a snapshot is not ready).
 class WebServerTest : public ::testing::Test {
 protected:
 	void SetUp() override
@@ -208,7 +223,13 @@ protected:
 		o.sendTimeout = std::chrono::milliseconds(1000);
 		server_ = std::make_unique<WebServer>(o, live_, [this](nlohmann::json req, std::chrono::milliseconds) {
 			dispatched_++;
+			const std::string cmd = req.value("cmd", "");
+			if (cmd == "snapshot")
+				return nlohmann::json{ { "v", 1 }, { "ok", false },
+						       { "error", { { "code", "not_ready" }, { "message", "no frame yet" } } } };
 			nlohmann::json r = { { "v", 1 }, { "ok", true } };
+			if (cmd == "report")
+				r["png"] = protocol::base64Encode(picture().data(), picture().size());
 			r["echo"] = req;
 			return r;
 		});
@@ -271,6 +292,20 @@ TEST_F(WebServerTest, ServesThePageAndPassesCommandsOn)
 	EXPECT_EQ(WebServer::statusFor({ { "ok", false }, { "error", { { "code", "not_ready" } } } }), 409);
 	EXPECT_EQ(WebServer::statusFor({ { "ok", false }, { "error", { { "code", "unknown_camera" } } } }), 404);
 	EXPECT_EQ(WebServer::statusFor({ { "ok", false } }), 400);
+}
+
+// The report and the snapshot are the daemon's own commands, served as PNG.
+TEST_F(WebServerTest, PicturesComeFromTheDaemonsCommands)
+{
+	const std::string r = exchange("GET /api/report.png?camera=a HTTP/1.1\r\nHost: 127.0.0.1\r\n\r\n");
+	ASSERT_EQ(status(r), 200) << r.substr(0, 300);
+	EXPECT_NE(r.find("Content-Type: image/png"), std::string::npos);
+	EXPECT_TRUE(r.substr(r.find("\r\n\r\n") + 4) == std::string(picture().begin(), picture().end()))
+		<< "a reply of " << r.size() << " bytes";
+	const std::string s = exchange("GET /api/snapshot.png?camera=a HTTP/1.1\r\nHost: 127.0.0.1\r\n\r\n");
+	EXPECT_EQ(status(s), 503) << s.substr(0, 300);
+	EXPECT_NE(s.find("no frame yet"), std::string::npos);
+	EXPECT_EQ(dispatched_, 2);
 }
 
 TEST_F(WebServerTest, GarbageGets4xxAndNothingReachesTheDaemon)

@@ -93,6 +93,21 @@ def check_discard(page, d, shots, n):
     print(f"discard: view {victim}, {n} -> {n - 1} views")
 
 
+def check_report_link(page, shots):
+    """The page's report link gives the report the daemon draws, as a PNG."""
+    r = page.evaluate("""(async () => {
+        const a = document.getElementById('report-link');
+        const res = await fetch(a.href);
+        const blob = await res.blob();
+        const img = await createImageBitmap(blob);
+        return { status: res.status, type: res.headers.get('Content-Type'), width: img.width, height: img.height,
+                 bytes: blob.size };
+    })()""")
+    assert r["status"] == 200 and r["type"] == "image/png", f"the report link: {r}"
+    assert r["width"] >= 640 and r["height"] >= 480, f"the report is {r['width']}x{r['height']}"
+    print(f"report link: {r['width']}x{r['height']} PNG, {r['bytes']} bytes")
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--calibd", required=True)
@@ -116,6 +131,7 @@ def main():
         check_live_picture(page, shots)
         n = check_capture(page, d, shots)
         check_discard(page, d, shots, n)
+        check_report_link(page, shots)
         ok = True
     finally:
         if page:
