@@ -279,6 +279,8 @@ bool CalibratorOptions::isValid(std::string *error) const
 		return fail("outlierMinPx must be between 0 and 1000");
 	if (minViews < 2 || minViews > 100000)
 		return fail("minViews must be between 2 and 100000");
+	if (!std::isfinite(functionTolerance) || functionTolerance < 0.0 || functionTolerance >= 1e-2)
+		return fail("functionTolerance must be 0 (the solver's own) or in (0, 0.01)");
 	if (!fixSkew && minViews < 3)
 		return fail("with a free skew the closed form needs minViews >= 3");
 	return true;

@@ -26,6 +26,10 @@ struct CalibratorOptions {
 	int numThreads = 1;
 	// Compute the covariance / standard deviations (costs a few ms).
 	bool computeCovariance = true;
+	// Relative change of the cost at which a solve stops; 0 = the solver's own
+	// (calibrator_refine.cpp: 1e-11, 1e-8 for a warm rational re-solve). Model
+	// selection's fits, which only score held-out views, stop at 1e-7.
+	double functionTolerance = 0.0;
 	// Outlier pass: after a solve, corners whose residual norm exceeds
 	// max(outlierSigma * sigma, outlierMinPx) are dropped and the problem is
 	// solved again (up to three rounds), where sigma is the corner noise

@@ -104,7 +104,9 @@ SolveResult refine(const CalibratorOptions &opt, const std::vector<ViewData> &vi
 	// The next re-solve starts from there, and every fullSolveEvery-th solve is
 	// a full one. The other kinds' warm starts end in 2-4 near Gauss-Newton
 	// steps either way.
-	so.function_tolerance = warm && opt.lens == LensKind::OpenCv8 ? 1e-8 : 1e-11;
+	so.function_tolerance = opt.functionTolerance > 0.0                  ? opt.functionTolerance
+				: warm && opt.lens == LensKind::OpenCv8 ? 1e-8
+									: 1e-11;
 	so.gradient_tolerance = 1e-10;
 	so.parameter_tolerance = 1e-8;
 	so.callbacks.push_back(&callback);

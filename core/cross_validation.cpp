@@ -16,23 +16,12 @@ namespace calibd {
 
 namespace {
 
-// Least-squares pose of one view under fixed intrinsics, from `pose`:
-// OpenCV's refinement for opencv5 and opencv8, Ceres on the model's own
-// residuals for the fisheye (OpenCV has no fisheye pose refinement).
+// Least-squares pose of one view under fixed intrinsics, from `pose`, on the
+// model's own residuals (the intrinsics block held constant, so only the
+// pose's Jacobian is evaluated).
 bool refinePose(const CameraModel &model, const std::vector<cv::Point3d> &board,
 		const std::vector<cv::Point2f> &corners, BoardPose *pose)
 {
-	if (model.kind != LensKind::Fisheye) {
-		const std::vector<cv::Point3f> obj(board.begin(), board.end());
-		cv::Mat rvec(pose->rvec), tvec(pose->tvec);
-		try {
-			cv::solvePnPRefineLM(obj, corners, model.cameraMatrix(), model.distortion(), rvec, tvec);
-		} catch (const cv::Exception &) {
-			return false;
-		}
-		*pose = { cv::Vec3d(rvec), cv::Vec3d(tvec) };
-		return true;
-	}
 	std::vector<ReprojectionCorner> c;
 	for (size_t i = 0; i < board.size(); i++)
 		c.push_back({ board[i].x, board[i].y, corners[i].x, corners[i].y });
@@ -50,33 +39,54 @@ bool refinePose(const CameraModel &model, const std::vector<cv::Point3d> &board,
 	if (summary.termination_type == ceres::FAILURE)
 		return false;
 	*pose = { { p[0], p[1], p[2] }, { p[3], p[4], p[5] } };
-	return true;
+	return std::isfinite(p[0] + p[1] + p[2] + p[3] + p[4] + p[5]) && p[5] > 0.0;
+}
+
+// The pose `poses` kept for the view at `place`, if it is still that view.
+std::optional<BoardPose> keptPose(const HeldOutPoses *poses, size_t place, const ViewObservation &v)
+{
+	if (!poses || place >= poses->byPlace.size() || !poses->byPlace[place] || v.imagePoints.empty())
+		return std::nullopt;
+	const HeldOutPoses::Entry &e = *poses->byPlace[place];
+	if (e.corners != v.imagePoints.size() || e.first != v.imagePoints.front())
+		return std::nullopt;
+	return e.pose;
 }
 
 } // namespace
 
-double heldOutRms(const CameraModel &model, const PatternSpec &pattern, const std::vector<ViewObservation> &views)
+double heldOutRms(const CameraModel &model, const PatternSpec &pattern, const std::vector<ViewObservation> &views,
+		  HeldOutPoses *poses)
 {
 	double sum = 0.0;
 	long n = 0;
 	std::vector<cv::Point2d> px;
-	for (const auto &v : views) {
+	HeldOutPoses next;
+	next.byPlace.resize(views.size());
+	for (size_t place = 0; place < views.size(); ++place) {
+		const ViewObservation &v = views[place];
 		if (!pattern.validCornerIds(v.ids, v.imagePoints.size()))
 			continue;
 		const std::vector<cv::Point3d> board = pattern.boardPoints(v.ids);
-		auto pose = estimatePose(model, board, v.imagePoints);
-		// Least-squares pose under this model (IPPE only starts it).
+		std::optional<BoardPose> pose = keptPose(poses, place, v);
 		BoardPose refined;
-		if (!pose || !refinePose(model, board, v.imagePoints, &(refined = *pose)))
-			continue;
+		// A kept pose that no longer converges is started again from PnP.
+		if (!pose || !refinePose(model, board, v.imagePoints, &(refined = *pose))) {
+			pose = estimatePose(model, board, v.imagePoints);
+			if (!pose || !refinePose(model, board, v.imagePoints, &(refined = *pose)))
+				continue;
+		}
 		if (!projectBoard(model, refined, board, &px))
 			continue;
+		next.byPlace[place] = HeldOutPoses::Entry{ v.imagePoints.front(), v.imagePoints.size(), refined };
 		for (size_t i = 0; i < px.size(); i++) {
 			const double dx = px[i].x - v.imagePoints[i].x, dy = px[i].y - v.imagePoints[i].y;
 			sum += dx * dx + dy * dy;
 			n++;
 		}
 	}
+	if (poses)
+		*poses = std::move(next);
 	return n > 0 ? std::sqrt(sum / n) : -1.0;
 }
 

@@ -2,6 +2,7 @@
 
 #include <atomic>
 #include <string>
+#include <optional>
 #include <vector>
 
 #include <opencv2/core/types.hpp>
@@ -51,9 +52,23 @@ CrossValidation crossValidate(const Calibrator &calibrator, const PatternSpec &p
 			      const std::vector<ViewObservation> &views, const CrossValidationOptions &options = {},
 			      const std::atomic<bool> *cancel = nullptr);
 
-// Reprojection RMS of `views` under `model`, each view's pose fitted under it.
-// Negative when no view gives a pose.
-double heldOutRms(const CameraModel &model, const PatternSpec &pattern, const std::vector<ViewObservation> &views);
+// The held-out views' poses of one scoring, for the next to start from: by
+// the view's place, with its first corner to tell it is still the same view.
+struct HeldOutPoses {
+	struct Entry {
+		cv::Point2f first;
+		size_t corners = 0;
+		BoardPose pose;
+	};
+	std::vector<std::optional<Entry>> byPlace;
+};
+
+// Reprojection RMS of `views` under `model`, each view's pose fitted under it
+// (least squares on the model's own residuals, started from the pose in
+// `poses` when it holds one for the view, else from a planar PnP; `poses`
+// then gets the fitted ones). Negative when no view gives a pose.
+double heldOutRms(const CameraModel &model, const PatternSpec &pattern, const std::vector<ViewObservation> &views,
+		  HeldOutPoses *poses = nullptr);
 
 // project_b(rot(ray_a(u))) - u over a grid of pixels u (see gridPixel()), with
 // `rot` the rotation that minimizes the differences when alignRotation (a

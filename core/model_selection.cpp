@@ -34,18 +34,24 @@ std::optional<Calibration> fitHalf(const Calibrator &calibrator, const PatternSp
 // Both folds of one candidate: fit on one half, score the other.
 ModelCandidate tryCandidate(const CalibratorOptions &base, LensKind kind, const PatternSpec &pattern,
 			    cv::Size imageSize, const std::vector<ViewObservation> halves[2],
-			    const std::atomic<bool> *cancel, std::array<std::optional<Calibration>, 2> *last)
+			    const std::atomic<bool> *cancel, ModelSelectionMemory *memory)
 {
 	ModelCandidate c;
 	c.kind = kind;
 	CalibratorOptions o = base;
 	o.lens = kind;
+	// A held-out score needs the fit, not its covariance, and not its last
+	// 1e-7 of the cost (the choice's tolerance is a few per cent of the RMS).
+	// The rational model keeps its own: along its k1..k3 / k4..k6 valley a
+	// looser stop moves the held-out RMS by 0.1 %.
+	o.computeCovariance = false;
+	o.functionTolerance = kind == LensKind::OpenCv8 ? 0.0 : 1e-7;
 	c.parameters = CameraModel::kDistortion + lensDistortionCount(kind) - (o.fixSkew ? 1 : 0);
 	const Calibrator calibrator(o);
 	double sum = 0.0;
 	for (int h = 0; h < 2; ++h) {
 		CalibrationError err;
-		std::optional<Calibration> *lastFit = last ? &(*last)[h] : nullptr;
+		std::optional<Calibration> *lastFit = memory ? &memory->fits[kind][h] : nullptr;
 		auto fit = fitHalf(calibrator, pattern, imageSize, halves[h], cancel, lastFit, &err);
 		if (!fit || !fit->summary.usable) {
 			c.error = std::string(h ? "odd" : "even") + " half: " +
@@ -54,7 +60,8 @@ ModelCandidate tryCandidate(const CalibratorOptions &base, LensKind kind, const 
 				lastFit->reset();
 			return c;
 		}
-		const double rms = heldOutRms(fit->model, pattern, halves[1 - h]);
+		const double rms =
+			heldOutRms(fit->model, pattern, halves[1 - h], memory ? &memory->heldOut[kind][h] : nullptr);
 		if (rms < 0.0) {
 			c.error = "no pose for the held-out views";
 			return c;
@@ -128,7 +135,7 @@ ModelSelection selectLensModel(const CalibratorOptions &base, const PatternSpec 
 		if (cancel && cancel->load())
 			break;
 		s.candidates.push_back(
-			tryCandidate(base, kind, pattern, imageSize, halves, cancel, memory ? &memory->fits[kind] : nullptr));
+			tryCandidate(base, kind, pattern, imageSize, halves, cancel, memory));
 	}
 	choose(options, 2.0 * corners, &s);
 	return s;

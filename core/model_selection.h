@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "calibrator.h"
+#include "cross_validation.h"
 
 namespace calibd {
 
@@ -30,6 +31,9 @@ struct ModelSelectionOptions {
 // the halves' earlier members. Whoever runs the selections owns it; no lock.
 struct ModelSelectionMemory {
 	std::map<LensKind, std::array<std::optional<Calibration>, 2>> fits;
+	// The held-out poses of each candidate's fit on each half (the other
+	// half's views), which the next scoring's pose fits start from.
+	std::map<LensKind, std::array<HeldOutPoses, 2>> heldOut;
 };
 
 // `model: auto`: fits each candidate on the even views and scores the odd

@@ -270,6 +270,33 @@ TEST(LensCalibration, AutoPicksTheRenderingModel)
 	}
 }
 
+// Held-out poses kept from the last scoring start the next one's pose fits:
+// the same RMS; a view no longer at its place is posed from scratch.
+TEST(LensCalibration, HeldOutPosesFromTheLastScoringGiveTheSameRms)
+{
+	const LensModel lens = rationalLens();
+	const PatternSpec pattern = board(9, 6, 0.03);
+	const RenderedSet set = renderSet(lens, pattern, 16, 12);
+	std::vector<ViewObservation> fitOn, scored;
+	for (size_t i = 0; i < set.views.size(); ++i)
+		(i % 2 ? scored : fitOn).push_back(set.views[i]);
+	CalibratorOptions o;
+	o.lens = LensKind::OpenCv8;
+	CalibrationError err;
+	const auto fit = Calibrator(o).calibrate(pattern, lens.imageSize, fitOn, &err);
+	ASSERT_TRUE(fit) << err.message;
+	const double cold = heldOutRms(fit->model, pattern, scored);
+	HeldOutPoses poses;
+	EXPECT_DOUBLE_EQ(heldOutRms(fit->model, pattern, scored, &poses), cold);
+	ASSERT_EQ(poses.byPlace.size(), scored.size());
+	for (const auto &e : poses.byPlace)
+		EXPECT_TRUE(e.has_value());
+	EXPECT_NEAR(heldOutRms(fit->model, pattern, scored, &poses), cold, 1e-6 * cold);
+	std::reverse(scored.begin(), scored.end());
+	EXPECT_NEAR(heldOutRms(fit->model, pattern, scored, &poses), cold, 1e-6 * cold);
+	ASSERT_GT(cold, 0.0);
+}
+
 // The pipeline's selections start from the last selection's fits: the same
 // choice and held-out errors as from cold starts, from warm starts.
 TEST(LensCalibration, AutoFromTheLastSelectionsFitsChoosesAsFromColdStarts)
