@@ -332,6 +332,24 @@ void CharucoDetector::refineCorners(const cv::Mat &grey, const std::vector<Start
 	}
 }
 
+// The corners found laid out on the board's grid (by id), the others absent,
+// with the start each came from.
+struct CharucoDetector::FoundGrid {
+	FoundGrid(int size, const std::vector<Start> &starts, const CharucoDetection &found)
+		: grid(static_cast<size_t>(size)), absent(grid.size(), true), startOf(grid.size(), nullptr)
+	{
+		for (const Start &s : starts)
+			startOf[s.id] = &s;
+		for (size_t i = 0; i < found.ids.size(); ++i) {
+			grid[found.ids[i]] = found.corners[i];
+			absent[found.ids[i]] = false;
+		}
+	}
+	std::vector<cv::Point2f> grid;
+	std::vector<bool> absent;
+	std::vector<const Start *> startOf;
+};
+
 // The chessboard's integrity check over the corners found (the others absent
 // from the grid): a corner off the grid, or moved far from its start, is
 // refined again from where its neighbours put it, in a window that cannot
@@ -339,15 +357,10 @@ void CharucoDetector::refineCorners(const cv::Mat &grey, const std::vector<Start
 void CharucoDetector::enforceGrid(const cv::Mat &grey, const std::vector<Start> &starts, CharucoDetection *out) const
 {
 	const int cols = pattern_.cols, rows = pattern_.rows;
-	std::vector<cv::Point2f> grid(static_cast<size_t>(cols * rows));
-	std::vector<bool> absent(grid.size(), true);
-	std::vector<const Start *> startOf(grid.size(), nullptr);
-	for (const Start &s : starts)
-		startOf[s.id] = &s;
-	for (size_t i = 0; i < out->ids.size(); ++i) {
-		grid[out->ids[i]] = out->corners[i];
-		absent[out->ids[i]] = false;
-	}
+	FoundGrid found(cols * rows, starts, *out);
+	std::vector<cv::Point2f> &grid = found.grid;
+	const std::vector<bool> &absent = found.absent;
+	const std::vector<const Start *> &startOf = found.startOf;
 	std::vector<GridPrediction> pred;
 	std::vector<bool> suspect(grid.size(), false);
 	for (int k : offGridCorners(grid, cols, rows, options_.maxGridResidual, &pred, &absent))
@@ -400,15 +413,10 @@ void CharucoDetector::enforceGrid(const cv::Mat &grey, const std::vector<Start> 
 void CharucoDetector::bendEdges(const cv::Mat &grey, const std::vector<Start> &starts, CharucoDetection *out) const
 {
 	const int cols = pattern_.cols, rows = pattern_.rows;
-	std::vector<cv::Point2f> grid(static_cast<size_t>(cols * rows));
-	std::vector<bool> absent(grid.size(), true);
-	std::vector<const Start *> startOf(grid.size(), nullptr);
-	for (const Start &s : starts)
-		startOf[s.id] = &s;
-	for (size_t i = 0; i < out->ids.size(); ++i) {
-		grid[out->ids[i]] = out->corners[i];
-		absent[out->ids[i]] = false;
-	}
+	FoundGrid found(cols * rows, starts, *out);
+	std::vector<cv::Point2f> &grid = found.grid;
+	const std::vector<bool> &absent = found.absent;
+	const std::vector<const Start *> &startOf = found.startOf;
 	for (size_t i = 0; i < out->ids.size(); ++i) {
 		const int k = out->ids[i];
 		const Start &s = *startOf[k];

@@ -84,6 +84,7 @@ public:
 
 private:
 	struct Start;
+	struct FoundGrid;
 
 	int misplacedMarkers(const CharucoMarkers &markers) const;
 	std::vector<Start> interpolate(const CharucoMarkers &markers) const;
