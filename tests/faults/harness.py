@@ -14,6 +14,8 @@ import time
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 from timescale import scaled, time_scale  # noqa: E402,F401
+import calibd_process  # noqa: E402
+from calibd_process import request  # noqa: E402,F401
 
 PATTERN = "chessboard:9x6:0.025"
 SKIP = 77
@@ -25,15 +27,7 @@ class Failure(Exception):
 
 def wait_until(pred, timeout, step=0.05, what="condition"):
     """pred()'s first true value; fails after timeout seconds scaled to the machine's speed."""
-    timeout = scaled(timeout)
-    end = time.monotonic() + timeout
-    last = None
-    while time.monotonic() < end:
-        last = pred()
-        if last:
-            return last
-        time.sleep(step)
-    raise Failure(f"timed out after {timeout:.0f}s (time x{time_scale():.1f}) waiting for {what} (last: {last!r})")
+    return calibd_process.wait_until(pred, timeout, step, what, error=Failure)
 
 
 def data_copy(src, dst):
@@ -87,14 +81,7 @@ class Daemon:
         return self.proc is not None and self.proc.poll() is None
 
     def connectable(self):
-        if self.proc.poll() is not None:
-            raise Failure(f"calibd exited with {self.proc.returncode}:\n{self.tail()}")
-        with socket.socket(socket.AF_UNIX, socket.SOCK_STREAM) as s:
-            try:
-                s.connect(self.socket)
-                return True
-            except OSError:
-                return False
+        return calibd_process.connectable(self.proc, self.socket, self.tail, error=Failure)
 
     def kill9(self):
         if self.alive():
@@ -103,41 +90,16 @@ class Daemon:
         self.log.close()
 
     def stop(self, timeout=20):
-        if self.alive():
-            self.proc.send_signal(signal.SIGTERM)
-            try:
-                self.proc.wait(scaled(timeout))
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait()
+        rc = calibd_process.terminate(self.proc, timeout) if self.proc else None
         if self.log:
             self.log.close()
-        return self.proc.returncode if self.proc else None
+        return rc
 
     def tail(self, n=40):
-        try:
-            with open(self.log_path, "rb") as f:
-                return b"\n".join(f.read().splitlines()[-n:]).decode(errors="replace")
-        except OSError:
-            return ""
+        return calibd_process.log_tail(self.log_path, n)
 
     def request(self, cmd, timeout=30, **args):
         return request(self.socket, dict({"v": 1, "cmd": cmd}, **args), timeout)
-
-
-def request(path, obj, timeout=30):
-    """One request on a fresh connection; the parsed reply (None if the peer hung up)."""
-    with socket.socket(socket.AF_UNIX, socket.SOCK_STREAM) as s:
-        s.settimeout(scaled(timeout))
-        s.connect(path)
-        s.sendall(json.dumps(obj).encode() + b"\n")
-        data = b""
-        while not data.endswith(b"\n"):
-            chunk = s.recv(65536)
-            if not chunk:
-                break
-            data += chunk
-    return json.loads(data) if data.strip() else None
 
 
 class Watcher(threading.Thread):

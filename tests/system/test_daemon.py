@@ -20,24 +20,14 @@ import unittest
 import zlib
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
-from timescale import scaled, time_scale  # noqa: E402
+from timescale import scaled, time_scale  # noqa: E402,F401
+import calibd_process  # noqa: E402
 
 ARGS = None
 PATTERN = "chessboard:9x6:0.025"
 
 
-def wait_until(pred, timeout, step=0.05, what="condition"):
-    """pred()'s first true value; fails after timeout seconds scaled to the machine's speed."""
-    timeout = scaled(timeout)
-    end = time.monotonic() + timeout
-    last = None
-    while time.monotonic() < end:
-        last = pred()
-        if last:
-            return last
-        time.sleep(step)
-    raise AssertionError(f"timed out after {timeout:.0f}s (time x{time_scale():.1f}) waiting for {what} "
-                         f"(last: {last!r})")
+wait_until = calibd_process.wait_until
 
 
 class Daemon:
@@ -92,14 +82,7 @@ class Daemon:
         return self
 
     def connectable(self):
-        if self.proc.poll() is not None:
-            raise AssertionError(f"calibd exited with {self.proc.returncode}:\n{self.tail()}")
-        with socket.socket(socket.AF_UNIX, socket.SOCK_STREAM) as s:
-            try:
-                s.connect(self.socket)
-                return True
-            except OSError:
-                return False
+        return calibd_process.connectable(self.proc, self.socket, self.tail)
 
     # What a sanitizer build writes when it finds a race, a leak or undefined
     # behaviour (a TSan report alone does not stop the daemon).
@@ -119,23 +102,14 @@ class Daemon:
         return None
 
     def tail(self, n=40):
-        try:
-            with open(self.log_path, "rb") as f:
-                return b"\n".join(f.read().splitlines()[-n:]).decode(errors="replace")
-        except OSError:
-            return ""
+        return calibd_process.log_tail(self.log_path, n)
 
     def stop(self, sig=signal.SIGTERM, timeout=10):
-        if self.proc and self.proc.poll() is None:
-            self.proc.send_signal(sig)
-            try:
-                self.proc.wait(scaled(timeout))
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait()
-        if self.proc:
-            self.log.close()
-        return self.proc.returncode if self.proc else None
+        if not self.proc:
+            return None
+        rc = calibd_process.terminate(self.proc, timeout, sig)
+        self.log.close()
+        return rc
 
     def ctl(self, *args, check=True, timeout=60):
         """Runs calibctl --json; returns (rc, list of parsed lines, stderr)."""
@@ -159,21 +133,7 @@ class Daemon:
 
 
 def raw_request(path, obj_or_line, timeout=5):
-    s = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
-    s.settimeout(scaled(timeout))
-    s.connect(path)
-    line = obj_or_line if isinstance(obj_or_line, (bytes, str)) else json.dumps(obj_or_line)
-    if isinstance(line, str):
-        line = line.encode()
-    s.sendall(line + b"\n")
-    data = b""
-    while not data.endswith(b"\n"):
-        chunk = s.recv(65536)
-        if not chunk:
-            break
-        data += chunk
-    s.close()
-    return json.loads(data) if data.strip() else None
+    return calibd_process.request(path, obj_or_line, timeout)
 
 
 class Base(unittest.TestCase):

@@ -18,6 +18,7 @@ import urllib.request
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 from timescale import scaled  # noqa: E402
+import calibd_process  # noqa: E402
 
 SKIP = 77
 PATTERN = "chessboard:9x6:0.025"
@@ -28,15 +29,7 @@ def skip(reason):
     sys.exit(SKIP)
 
 
-def wait_until(pred, timeout, step=0.05, what="condition"):
-    end = time.monotonic() + scaled(timeout)
-    last = None
-    while time.monotonic() < end:
-        last = pred()
-        if last:
-            return last
-        time.sleep(step)
-    raise AssertionError(f"timed out waiting for {what} (last: {last!r})")
+wait_until = calibd_process.wait_until
 
 
 def interface_address():
@@ -102,27 +95,10 @@ class Calibd:
         wait_until(self.ready, 30, what="calibd's control socket")
 
     def ready(self):
-        if self.proc.poll() is not None:
-            raise AssertionError(f"calibd exited with {self.proc.returncode}:\n{self.tail()}")
-        with socket.socket(socket.AF_UNIX, socket.SOCK_STREAM) as s:
-            try:
-                s.connect(self.socket)
-                return True
-            except OSError:
-                return False
+        return calibd_process.connectable(self.proc, self.socket, self.tail)
 
     def control(self, obj):
-        with socket.socket(socket.AF_UNIX, socket.SOCK_STREAM) as s:
-            s.settimeout(scaled(30))
-            s.connect(self.socket)
-            s.sendall((json.dumps(dict(obj, v=1)) + "\n").encode())
-            data = b""
-            while not data.endswith(b"\n"):
-                chunk = s.recv(65536)
-                if not chunk:
-                    break
-                data += chunk
-        return json.loads(data)
+        return calibd_process.request(self.socket, dict(obj, v=1))
 
     def camera(self):
         return self.control({"cmd": "status"})["cameras"][0]
@@ -131,22 +107,12 @@ class Calibd:
         return f"http://{self.http}{path}"
 
     def tail(self, n=60):
-        try:
-            with open(self.log_path, "rb") as f:
-                return b"\n".join(f.read().splitlines()[-n:]).decode(errors="replace")
-        except OSError:
-            return ""
+        return calibd_process.log_tail(self.log_path, n)
 
     def stop(self):
-        if self.proc.poll() is None:
-            self.proc.send_signal(signal.SIGTERM)
-            try:
-                self.proc.wait(scaled(15))
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait()
+        rc = calibd_process.terminate(self.proc, 15)
         self.log.close()
-        return self.proc.returncode
+        return rc
 
 
 def http_get(url, headers=None, method="GET", body=None, timeout=10):
