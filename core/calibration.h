@@ -56,6 +56,9 @@ struct ModelSelection {
 	std::vector<ModelCandidate> candidates; // in the order tried
 	std::string reason;
 	int views = 0; // the views the candidates were fitted on
+	// How far above the best held-out RMS (relative) a candidate with fewer
+	// parameters may be and still be chosen.
+	double toleranceFraction = 0.0;
 };
 
 // A calibration result.

@@ -41,11 +41,11 @@ ModelCandidate tryCandidate(const CalibratorOptions &base, LensKind kind, const 
 	CalibratorOptions o = base;
 	o.lens = kind;
 	// A held-out score needs the fit, not its covariance, and not its last
-	// 1e-7 of the cost (the choice's tolerance is a few per cent of the RMS).
-	// The rational model keeps its own: along its k1..k3 / k4..k6 valley a
-	// looser stop moves the held-out RMS by 0.1 %.
+	// 1e-7 of the cost: that moves a held-out RMS by 0.1 % at most (the
+	// rational model, along its k1..k3 / k4..k6 valley), where the choice's
+	// tolerance is a few per cent of it.
 	o.computeCovariance = false;
-	o.functionTolerance = kind == LensKind::OpenCv8 ? 0.0 : 1e-7;
+	o.functionTolerance = 1e-7;
 	c.parameters = CameraModel::kDistortion + lensDistortionCount(kind) - (o.fixSkew ? 1 : 0);
 	const Calibrator calibrator(o);
 	double sum = 0.0;
@@ -88,6 +88,7 @@ void choose(const ModelSelectionOptions &options, double residuals, ModelSelecti
 		return;
 	}
 	const double tolerance = options.standardErrors / std::sqrt(2.0 * std::max(residuals, 1.0));
+	s->toleranceFraction = tolerance;
 	const double limit = best->heldOutRms * (1.0 + tolerance);
 	const ModelCandidate *pick = best;
 	for (const ModelCandidate &c : s->candidates)

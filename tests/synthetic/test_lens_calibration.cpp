@@ -315,10 +315,15 @@ TEST(LensCalibration, AutoFromTheLastSelectionsFitsChoosesAsFromColdStarts)
 	ASSERT_TRUE(cold.ran) << cold.reason;
 	EXPECT_EQ(warm.chosen, cold.chosen);
 	ASSERT_EQ(warm.candidates.size(), cold.candidates.size());
+	// The scores agree far within what the choice tells apart (its tolerance,
+	// a few per cent of the RMS): to a tenth of it.
+	const double tolerance = cold.toleranceFraction;
+	ASSERT_GT(tolerance, 0.0);
 	for (size_t i = 0; i < cold.candidates.size(); ++i) {
 		SCOPED_TRACE(lensKindName(cold.candidates[i].kind));
 		ASSERT_TRUE(warm.candidates[i].ok) << warm.candidates[i].error;
-		EXPECT_NEAR(warm.candidates[i].heldOutRms, cold.candidates[i].heldOutRms, 1e-3 * cold.candidates[i].heldOutRms);
+		EXPECT_NEAR(warm.candidates[i].heldOutRms, cold.candidates[i].heldOutRms,
+			    0.1 * tolerance * cold.candidates[i].heldOutRms);
 	}
 	for (const auto &[kind, fits] : memory.fits)
 		for (const auto &fit : fits) {
