@@ -369,9 +369,13 @@ int WebServer::serveStream(mg_connection *conn, const Request &r)
 					    "X-Frame-Sequence: %llu\r\nX-Frame-Timestamp-Ns: %lld\r\nX-Frame-Encoded-Ns: %lld\r\n\r\n",
 					    kBoundary, f->jpeg.size(), static_cast<unsigned long long>(f->sequence),
 					    static_cast<long long>(f->timestampNs), static_cast<long long>(f->encodedNs));
-		// A client that stopped reading fails here after the send timeout.
+		// A client that stopped reading fails here after the send timeout, or
+		// takes longer than it to be given one frame: civetweb's sends go on
+		// while the kernel takes a few bytes at a time, so a stalled reader
+		// would otherwise hold on for several timeouts.
+		const auto started = std::chrono::steady_clock::now();
 		if (mg_write(conn, head, size_t(n)) <= 0 || mg_write(conn, f->jpeg.data(), f->jpeg.size()) <= 0 ||
-		    mg_write(conn, "\r\n", 2) <= 0)
+		    mg_write(conn, "\r\n", 2) <= 0 || std::chrono::steady_clock::now() - started > options_.sendTimeout)
 			break;
 	}
 	--streams_;
