@@ -30,11 +30,11 @@ case "$preset" in
   # civetweb (Debian's build) answers a malformed request itself, on its workers' fixed
   # 100 KiB-class stack; instrumented, its vsnprintf overflows that stack, before any calibd
   # code runs: the garbage-over-HTTP test runs in the default build only.
+  # web_streams waits for a stalled client's socket buffers to fill at the stream's frame
+  # rate, several times slower instrumented (its counters matched under ASan and TSan; the
+  # 120 s wait ran out): it runs in the default build.
   asan) ctest_args=(--preset "$preset" --output-on-failure -LE "kernel|gate|soak"
-                    -E "WebServerTest.GarbageGets4xxAndNothingReachesTheDaemon") ;;
-  # web_streams waits for a stalled client's socket buffer to fill at the stream's frame rate,
-  # several times slower instrumented (its counters matched under TSan; the wait ran out): it
-  # runs in the default and ASan builds.
+                    -E "WebServerTest.GarbageGets4xxAndNothingReachesTheDaemon|^web_streams$") ;;
   tsan) ctest_args+=(-L "unit|system|cli" -E "^web_streams$") ;;
 esac
 ctest "${ctest_args[@]}" "$@"
