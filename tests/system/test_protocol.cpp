@@ -603,7 +603,10 @@ TEST(ProtocolPayloads, Events)
 	EXPECT_EQ(saved["path"], "/var/lib/calibd/left.yaml");
 }
 
-TEST(ProtocolPayloads, CameraStatus)
+namespace {
+
+// A capturing camera's status with its names, counters and decisions.
+CameraStatus capturingStatus(const std::string &message)
 {
 	CameraStatus s;
 	s.name = "left";
@@ -612,9 +615,17 @@ TEST(ProtocolPayloads, CameraStatus)
 	s.output = "/out/left.yaml";
 	s.frames = { 5, 0, 5, 4, 2 };
 	s.state = "capturing";
-	s.stateMessage = "";
+	s.stateMessage = message;
 	s.views = 2;
 	s.decisions = { { "gain", 2 }, { "no_board", 1 } };
+	return s;
+}
+
+} // namespace
+
+TEST(ProtocolPayloads, CameraStatus)
+{
+	CameraStatus s = capturingStatus("");
 	s.detectMedianMs = 4.5;
 	s.solveMedianMs = 30.0;
 	s.solveLastMs = 31.0;
@@ -751,16 +762,7 @@ namespace {
 // A status reply with every field there is filled in.
 nlohmann::json fullStatusReply()
 {
-	CameraStatus s;
-	s.name = "left";
-	s.source = "replay:/data";
-	s.pattern = "chessboard:9x6:0.025";
-	s.output = "/out/left.yaml";
-	s.frames = { 5, 0, 5, 4, 2 };
-	s.state = "capturing";
-	s.stateMessage = "looking";
-	s.views = 2;
-	s.decisions = { { "gain", 2 }, { "no_board", 1 } };
+	CameraStatus s = capturingStatus("looking");
 	s.sourceCounters = std::map<std::string, uint64_t>{ { "dropped", 3 } };
 	s.identity = "usb-1.2:046d:0825";
 	Calibration c = sampleCalibration();
