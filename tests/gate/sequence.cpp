@@ -59,14 +59,6 @@ std::vector<std::pair<Hold, bool>> sessionHolds()
 	return out;
 }
 
-BoardPose lerp(const BoardPose &a, const BoardPose &b, double s)
-{
-	BoardPose p;
-	p.rvec = a.rvec * (1.0 - s) + b.rvec * s;
-	p.tvec = a.tvec * (1.0 - s) + b.tvec * s;
-	return p;
-}
-
 double smooth(double s)
 {
 	return s * s * (3.0 - 2.0 * s);
@@ -201,7 +193,7 @@ Sequence renderSequence(const std::string &dir, const SequenceOptions &o)
 			for (int i = 0; i < o.framesPerMove; i++) {
 				const double a = smooth((i + 0.0) / o.framesPerMove);
 				const double b = smooth((i + 1.0) / o.framesPerMove);
-				const BoardPose from = lerp(current, seg.pose, a), to = lerp(current, seg.pose, b);
+				const BoardPose from = lerpPose(current, seg.pose, a), to = lerpPose(current, seg.pose, b);
 				emit(SequenceFrame::Kind::Move, -1, from, &to);
 			}
 		}

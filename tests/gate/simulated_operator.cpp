@@ -5,18 +5,11 @@
 #include <opencv2/calib3d.hpp>
 
 #include "assessment.h"
+#include "renderer.h"
 
 namespace calibd::testing {
 
 namespace {
-
-BoardPose lerp(const BoardPose &a, const BoardPose &b, double s)
-{
-	BoardPose p;
-	p.rvec = a.rvec * (1.0 - s) + b.rvec * s;
-	p.tvec = a.tvec * (1.0 - s) + b.tvec * s;
-	return p;
-}
 
 // Starts and ends at rest.
 double smooth(double s)
@@ -153,8 +146,8 @@ bool SimulatedOperator::advance(uint64_t index, Exposure *e)
 		return false;
 	if (phaseFrame_ < options_.moveFrames && !samePose(from_, to_)) {
 		const double m = options_.moveFrames;
-		e->start = lerp(from_, to_, smooth(phaseFrame_ / m));
-		e->end = lerp(from_, to_, smooth((phaseFrame_ + options_.exposureFrames) / m));
+		e->start = lerpPose(from_, to_, smooth(phaseFrame_ / m));
+		e->end = lerpPose(from_, to_, smooth((phaseFrame_ + options_.exposureFrames) / m));
 		e->moving = true;
 	} else {
 		e->start = e->end = tremor_.apply(to_);

@@ -564,4 +564,12 @@ std::vector<BoardPose> generatePoses(const LensModel &lens, const PatternSpec &p
 	return poses;
 }
 
+BoardPose lerpPose(const BoardPose &a, const BoardPose &b, double s)
+{
+	BoardPose p;
+	p.rvec = a.rvec * (1.0 - s) + b.rvec * s;
+	p.tvec = a.tvec * (1.0 - s) + b.tvec * s;
+	return p;
+}
+
 } // namespace calibd

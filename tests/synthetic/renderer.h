@@ -85,6 +85,10 @@ private:
 	void allocateRays(cv::Size imageSize);
 };
 
+// The pose a fraction s of the way from a to b (rotation vector and
+// translation each linear: small steps of a hand-held board).
+BoardPose lerpPose(const BoardPose &a, const BoardPose &b, double s);
+
 // Projects the board's inner corners through a camera (board order).
 std::vector<cv::Point2f> projectBoard(const CameraModel &camera, const PatternSpec &pattern, const BoardPose &pose);
 // The same through a lens model; a corner the model cannot project is NaN.

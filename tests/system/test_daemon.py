@@ -486,17 +486,8 @@ class TestUnauthorized(Base):
                 os.setgroups(groups)
                 os.setgid(65534)
                 os.setuid(65534)
-                s = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
-                s.settimeout(scaled(5))
-                s.connect(path)
-                s.sendall(b'{"v":1,"cmd":"status"}\n')
-                data = b""
-                while not data.endswith(b"\n"):
-                    chunk = s.recv(65536)
-                    if not chunk:
-                        break
-                    data += chunk
-                os.write(w, data or b"EOF")
+                reply = calibd_process.request(path, {"v": 1, "cmd": "status"}, 5)
+                os.write(w, json.dumps(reply).encode() if reply is not None else b"EOF")
                 os._exit(0)
             except BaseException as e:  # noqa
                 os.write(w, ("ERR " + repr(e)).encode())
