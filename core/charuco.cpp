@@ -99,6 +99,23 @@ cv::Point2d project(const cv::Matx33d &H, const cv::Point3f &b)
 	return { q[0] / q[2], q[1] / q[2] };
 }
 
+// The affine map that best takes the board points `obj` to the image points
+// `img` (least squares).
+cv::Matx23d affineFit(const std::vector<cv::Point2f> &obj, const std::vector<cv::Point2f> &img)
+{
+	cv::Mat A(static_cast<int>(obj.size()), 3, CV_64F), B(static_cast<int>(obj.size()), 2, CV_64F), X;
+	for (int i = 0; i < A.rows; ++i) {
+		A.at<double>(i, 0) = obj[i].x;
+		A.at<double>(i, 1) = obj[i].y;
+		A.at<double>(i, 2) = 1.0;
+		B.at<double>(i, 0) = img[i].x;
+		B.at<double>(i, 1) = img[i].y;
+	}
+	cv::solve(A, B, X, cv::DECOMP_SVD);
+	return { X.at<double>(0, 0), X.at<double>(1, 0), X.at<double>(2, 0),
+		 X.at<double>(0, 1), X.at<double>(1, 1), X.at<double>(2, 1) };
+}
+
 double markerSide(const std::vector<cv::Point2f> &m)
 {
 	return 0.25 * (cv::norm(m[0] - m[1]) + cv::norm(m[1] - m[2]) + cv::norm(m[2] - m[3]) + cv::norm(m[3] - m[0]));
@@ -189,11 +206,14 @@ CharucoMarkers CharucoDetector::findMarkers(const cv::Mat &grey) const
 }
 
 // Every pair of markers diagonally next to each other on the board must be
-// next to each other in the image: each marker's homography (its four
-// corners) puts the other's centre within half a square of where it
-// was found. Read with the wrong layout (or size), most markers move by one
+// next to each other in the image: each marker's affine map (its four
+// corners) puts the other's centre within half a square of where it was
+// found. Read with the wrong layout (or size), most markers move by one
 // square together but those where a row wraps do not, and OpenCV would
 // return corners with wrong ids.
+// (The affine map, not the homography: a marker a few pixels across,
+// foreshortened, fixes its perspective terms too loosely to carry them a
+// square away; whole views at the image corners were refused.)
 int CharucoDetector::misplacedMarkers(const CharucoMarkers &markers) const
 {
 	const auto &markerCorners = markers.corners;
@@ -211,7 +231,7 @@ int CharucoDetector::misplacedMarkers(const CharucoMarkers &markers) const
 		std::vector<cv::Point2f> obj;
 		for (const cv::Point3f &p : board_->objPoints[markerIds[a]])
 			obj.emplace_back(p.x, p.y);
-		const cv::Matx33d H = cv::getPerspectiveTransform(obj, markerCorners[a]);
+		const cv::Matx23d A = affineFit(obj, markerCorners[a]);
 		const cv::Point3f ca = centre3(markerIds[a]);
 		const double tol = 0.5 * sq / pattern_.markerSize * markerSide(markerCorners[a]);
 		for (size_t b = 0; b < markerIds.size(); ++b) {
@@ -220,8 +240,8 @@ int CharucoDetector::misplacedMarkers(const CharucoMarkers &markers) const
 			const cv::Point3f cb = centre3(markerIds[b]);
 			if (cv::norm(cb - ca) > 1.5 * sq)
 				continue;
-			const cv::Point2d predicted = project(H, cb);
-			if (cv::norm(predicted - cv::Point2d(centre2(markerCorners[b]))) > tol)
+			const cv::Point2d predicted(A * cv::Vec3d(cb.x, cb.y, 1.0));
+			if (!(cv::norm(predicted - cv::Point2d(centre2(markerCorners[b]))) <= tol))
 				misplaced[a] = misplaced[b] = 1;
 		}
 	}
@@ -297,23 +317,29 @@ int halfWindowAt(cv::Point2f at, double clearance, cv::Size image)
 }
 
 // The single place a ChArUco corner is refined on the image: cornerSubPix,
-// then the saddle fit the chessboard's corners get; each kept only if it stays
-// within the window.
-cv::Point2f refineCorner(const cv::Mat &grey, cv::Point2f start, cv::Point2d dirP, cv::Point2d dirQ, int halfWindow,
-			 bool saddleFit)
+// then the saddle fit the chessboard's corners get, each within the window.
+// False when either finds no corner there: the start alone (carried by a
+// marker's homography) can be pixels off, and in the narrow white of a
+// foreshortened board cornerSubPix may settle on a marker's edge.
+bool refineCorner(const cv::Mat &grey, cv::Point2f start, cv::Point2d dirP, cv::Point2d dirQ, int halfWindow,
+		  bool saddleFit, cv::Point2f *out)
 {
 	std::vector<cv::Point2f> pts{ start };
 	cv::cornerSubPix(grey, pts, cv::Size(halfWindow, halfWindow), cv::Size(-1, -1),
 			 cv::TermCriteria(cv::TermCriteria::EPS | cv::TermCriteria::COUNT, 40, 0.001));
-	cv::Point2f p = start;
-	if (std::isfinite(pts[0].x) && std::isfinite(pts[0].y) && cv::norm(pts[0] - start) <= halfWindow)
-		p = pts[0];
-	cv::Point2f fitted = p;
-	if (saddleFit && fitSaddle(grey, std::min(halfWindow, CornerRefineOptions{}.saddleMaxHalfWindow), dirP, dirQ,
-				   &fitted) &&
-	    cv::norm(fitted - start) <= halfWindow)
-		p = fitted;
-	return p;
+	// cornerSubPix leaves a point where it finds no corner (its system singular).
+	const double moved = cv::norm(pts[0] - start);
+	if (!(moved > 0.0 && moved <= halfWindow))
+		return false;
+	cv::Point2f p = pts[0];
+	if (saddleFit) {
+		// The saddle must be found where cornerSubPix put the corner.
+		if (!fitSaddle(grey, std::min(halfWindow, CornerRefineOptions{}.saddleMaxHalfWindow), dirP, dirQ, &p) ||
+		    !(cv::norm(p - start) <= halfWindow))
+			return false;
+	}
+	*out = p;
+	return true;
 }
 
 } // namespace
@@ -326,9 +352,11 @@ void CharucoDetector::refineCorners(const cv::Mat &grey, const std::vector<Start
 		const int half = halfWindowAt(s.at, s.clearance, grey.size());
 		if (half == 0)
 			continue;
+		cv::Point2f p = s.at;
+		if (options_.refine && !refineCorner(grey, s.at, s.dirP, s.dirQ, half, options_.saddleFit, &p))
+			continue;
 		out->ids.push_back(s.id);
-		out->corners.push_back(options_.refine ? refineCorner(grey, s.at, s.dirP, s.dirQ, half, options_.saddleFit)
-						       : s.at);
+		out->corners.push_back(p);
 	}
 }
 
@@ -387,8 +415,9 @@ void CharucoDetector::enforceGrid(const cv::Mat &grey, const std::vector<Start> 
 					  static_cast<int>(std::floor(options_.recheckWindowFraction * g.spacing)));
 		if (half < kMinHalfWindow)
 			continue;
-		const cv::Point2f p = refineCorner(grey, at, s.dirP, s.dirQ, half, options_.saddleFit);
-		if (cv::norm(cv::Point2d(p) - g.position) <= options_.maxGridResidual * g.spacing) {
+		cv::Point2f p;
+		if (refineCorner(grey, at, s.dirP, s.dirQ, half, options_.saddleFit, &p) &&
+		    cv::norm(cv::Point2d(p) - g.position) <= options_.maxGridResidual * g.spacing) {
 			grid[k] = p;
 			drop[k] = false;
 		}

@@ -227,6 +227,35 @@ TEST_F(CharucoRendered, BoardPartlyOutOfViewStillGivesCorners)
 		EXPECT_TRUE(c.x >= 0 && c.y >= 0 && c.x < 1280 && c.y < 720);
 }
 
+// A board half out of view at an image corner of a 640x480 camera with
+// strong barrel distortion, turned 40 degrees: its markers are 6-9 px across.
+// Their homographies (from four corners a fraction of a pixel off) throw a
+// neighbour's centre up to three times the layout check's half square; the
+// view is read, not refused as a wrong layout, and every corner is true.
+TEST(CharucoSmallMarkers, AreNotTakenForTheWrongLayout)
+{
+	const PatternSpec p = parsed("charuco:10x7:0.025:0.015:DICT_4X4_50");
+	const CameraModel cam = CameraModel::fromOpenCv(cv::Matx33d(520.0, 0.0, 322.0, 0.0, 515.0, 238.0, 0.0, 0.0, 1.0),
+							{ -0.28, 0.09, 0.0008, -0.0005, 0.0 }, cv::Size(640, 480));
+	RenderOptions o;
+	o.supersample = 4;
+	o.blurSigma = 0.5;
+	o.noiseSigma = 2.0;
+	BoardPose pose;
+	pose.rvec = cv::Vec3d(-0.0305, 0.6977, 0.0837);
+	pose.tvec = cv::Vec3d(-0.3377, -0.2067, 0.4643);
+	const RenderedView view = Renderer(cam, o).renderTexture(drawBoard(p, 96), p, pose, 7);
+	ASSERT_FALSE(view.cornersInside);
+	CharucoOptions co;
+	co.minCorners = 6;
+	const CharucoDetection det = CharucoDetector(p, co).detect(view.image);
+	printf("%d markers, %d misplaced, %zu corners: %s\n", det.markers, det.misplacedMarkers, det.ids.size(),
+	       det.reason().c_str());
+	ASSERT_TRUE(det.ok()) << det.reason();
+	EXPECT_GE(det.markers, 8);
+	EXPECT_LT(errorsAgainstTruth(det, view).max, 0.1);
+}
+
 TEST_F(CharucoRendered, SaysWhyItFails)
 {
 	const PatternSpec p = parsed("charuco:8x6:0.03:0.022:DICT_5X5_100");
