@@ -231,6 +231,17 @@ bool applyLensModel(const std::string &name, PipelineConfig *p, std::string *why
 	return true;
 }
 
+bool applyStopRule(const CommandLineCamera &cam, StopOptions *stop, std::string *why)
+{
+	stop->targetUncertaintyPx = cam.targetUncertaintyPx;
+	stop->maxViews = cam.maxViews;
+	if (stop->isValid(why))
+		return true;
+	if (why)
+		*why = "--target-uncertainty / --max-views: " + *why;
+	return false;
+}
+
 namespace {
 
 // "pattern": the board spec, required.
@@ -499,9 +510,13 @@ int addCommandLineCamera(const CommandLineCamera &cl, DaemonConfig *config, std:
 		*error = "--model: " + *error;
 		return -EINVAL;
 	}
+	if (!applyStopRule(cl, &p.stop, error))
+		return -EINVAL;
 	cam.fingerprint = "name: " + cl.name + "\nsource: " + cl.source + "\npattern: " + cl.pattern +
 			  "\noutput: " + cl.output + "\nformat: " + cl.format + "\ngate: " + cl.gate +
-			  "\nmodel: " + cl.model + "\nmin_charuco_corners: " + std::to_string(cl.minCharucoCorners) + "\n";
+			  "\nmodel: " + cl.model + "\nmin_charuco_corners: " + std::to_string(cl.minCharucoCorners) +
+			  "\ntarget_uncertainty_px: " + std::to_string(cl.targetUncertaintyPx) +
+			  "\nmax_views: " + std::to_string(cl.maxViews) + "\n";
 	if (config->camera(p.name)) {
 		*error = "camera '" + p.name + "' is configured twice";
 		return -EINVAL;

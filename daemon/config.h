@@ -60,6 +60,8 @@ struct CommandLineCamera {
 	std::string gate = "information";
 	std::string model = "opencv5";
 	int minCharucoCorners = GateOptions{}.minCharucoCorners; // gate.min_charuco_corners
+	double targetUncertaintyPx = StopOptions{}.targetUncertaintyPx; // stop.target_uncertainty_px
+	int maxViews = StopOptions{}.maxViews;                           // stop.max_views
 };
 // Builds the camera from command-line values into config->cameras; returns 0 or -EINVAL.
 // The lens model a camera is fitted with ("opencv5", "opencv8", "fisheye", or
@@ -67,6 +69,10 @@ struct CommandLineCamera {
 // p->autoModel (the pipeline chooses by held-out error).
 // False with the reason when the name is not a model.
 bool applyLensModel(const std::string &name, PipelineConfig *p, std::string *why);
+
+// The command line's stop rule (--target-uncertainty, --max-views) into
+// *stop; false with the reason when the rule it makes is not valid.
+bool applyStopRule(const CommandLineCamera &cam, StopOptions *stop, std::string *why);
 
 int addCommandLineCamera(const CommandLineCamera &cam, DaemonConfig *config, std::string *error);
 

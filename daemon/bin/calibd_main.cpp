@@ -54,6 +54,10 @@ int runOnceMode(const Args &a)
 		fprintf(stderr, "calibd: --model: %s\n", error.c_str());
 		return kExitUsage;
 	}
+	if (!applyStopRule(c, &req.pipeline.stop, &error)) {
+		fprintf(stderr, "calibd: %s\n", error.c_str());
+		return kExitUsage;
+	}
 	return runOnce(std::move(req));
 }
 
@@ -146,6 +150,14 @@ int main(int argc, char **argv)
 	app.add_option("--model", c.model,
 		       "Lens model: opencv5 (default; plumb_bob), opencv8 (rational_polynomial), fisheye (equidistant) "
 		       "or auto (the one with the lowest held-out error, fewest parameters on a tie)");
+	app.add_option("--target-uncertainty", c.targetUncertaintyPx,
+		       "Done once the worst 1-sigma projection uncertainty is below PX and the image corners are covered "
+		       "(default 0.1; 0: off)")
+		->check(CLI::Range(0.0, 100.0));
+	app.add_option("--max-views", c.maxViews,
+		       "Done at this many views whatever the uncertainty (default 0: no budget); with "
+		       "--target-uncertainty 0, a --once run keeps views to the end of the source")
+		->check(CLI::Range(0, 1000000));
 	app.add_option("--name", c.name, "Camera name (ROS camera_name, status)");
 	app.add_flag("--json", a.json, "Print the result as one JSON object on stdout");
 

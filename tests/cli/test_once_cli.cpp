@@ -350,3 +350,26 @@ TEST_F(OnceCli, ModelFlagFitsThatLensModel)
 	EXPECT_EQ(bad.exitCode, 2);
 	EXPECT_NE(bad.err.find("--model: unknown lens model 'pinhole'"), std::string::npos) << bad.err;
 }
+
+// --target-uncertainty and --max-views set the stop rule of a --once run: a
+// view budget ends it at that many views; a rule that can never end (no
+// target, no budget) or a budget below the minimum views is a usage error.
+TEST_F(OnceCli, StopRuleFlags)
+{
+	const std::string base = "--once --source replay:" + kData + " --pattern " + kPattern + " --json";
+	RunResult r = calibd(base + " --target-uncertainty 0 --max-views 8", tmp_);
+	ASSERT_EQ(r.exitCode, 0) << r.err;
+	const auto j = nlohmann::json::parse(r.out);
+	EXPECT_EQ(j["accepted_views"].size(), 8u);
+	EXPECT_TRUE(j["done"].get<bool>());
+	EXPECT_EQ(j["assessment"]["stop_reason"], "view_budget");
+
+	r = calibd(base + " --target-uncertainty 0", tmp_);
+	EXPECT_EQ(r.exitCode, 2);
+	EXPECT_NE(lastLine(r.err).find("no criterion"), std::string::npos) << r.err;
+	r = calibd(base + " --max-views 5", tmp_);
+	EXPECT_EQ(r.exitCode, 2);
+	EXPECT_NE(lastLine(r.err).find("minimum views"), std::string::npos) << r.err;
+	EXPECT_EQ(calibd(base + " --target-uncertainty -1", tmp_).exitCode, 2);
+	EXPECT_EQ(calibd(base + " --max-views many", tmp_).exitCode, 2);
+}

@@ -272,6 +272,26 @@ TEST(Config, CharucoPatternOnTheCommandLineIsAccepted)
 	EXPECT_NE(err.find("--min-charuco-corners"), std::string::npos) << err;
 }
 
+// --target-uncertainty and --max-views give a command-line camera its stop rule.
+TEST(Config, StopRuleOnTheCommandLine)
+{
+	DaemonConfig c;
+	std::string err;
+	CommandLineCamera cl;
+	cl.source = "replay:/data?fps=30";
+	cl.pattern = "chessboard:9x6:0.025";
+	cl.targetUncertaintyPx = 0.05;
+	cl.maxViews = 30;
+	ASSERT_EQ(addCommandLineCamera(cl, &c, &err), 0) << err;
+	EXPECT_EQ(c.cameras[0].pipeline.stop.targetUncertaintyPx, 0.05);
+	EXPECT_EQ(c.cameras[0].pipeline.stop.maxViews, 30);
+	DaemonConfig bad;
+	cl.targetUncertaintyPx = 0.0;
+	cl.maxViews = 0;
+	EXPECT_EQ(addCommandLineCamera(cl, &bad, &err), -EINVAL);
+	EXPECT_NE(err.find("--target-uncertainty"), std::string::npos) << err;
+}
+
 // model: picks the lens model, and leaves the detector's grid check as it is
 // (it follows the bend of a fisheye); a bad name is an error with its file and line.
 TEST(Config, LensModel)
