@@ -119,27 +119,16 @@ int loadDaemonConfig(const Args &a, DaemonConfig *config)
 	return kExitOk;
 }
 
-} // namespace
-
-int main(int argc, char **argv)
+// The options that describe the camera (--source ... --name), for --once and
+// for a daemon run without --config.
+void addCameraOptions(CLI::App &app, CommandLineCamera *cam)
 {
-	CLI::App app{ "calibd " CALIBD_VERSION " - camera calibration daemon" };
-	app.set_version_flag("--version", CALIBD_VERSION);
-	app.footer("Exit codes: 0 ok, 1 runtime failure, 2 usage or config error, 3 calibration impossible (--once).");
-
-	Args a;
-	CommandLineCamera &c = a.camera;
-	app.add_flag("--once", a.once, "Run the pipeline once over a finite source, solve, write the YAML, exit");
+	CommandLineCamera &c = *cam;
 	app.add_option("--source", c.source, "Source URI: replay:DIR|GLOB|VIDEO[?fps=N], v4l2:/dev/videoN[?...], libcamera:ID");
 	app.add_option("--pattern", c.pattern,
 		       "Board: chessboard:COLSxROWS:SQUARE_METRES (inner corners) or "
 		       "charuco:COLSxROWS:SQUARE:MARKER:DICT[:legacy][:inverted] (squares)");
 	app.add_option("--output", c.output, "Where to write the intrinsics YAML (or the --print-board page)");
-	app.add_option("--print-board", a.printBoardPattern,
-		       "Write a printable board (chessboard:... or charuco:COLSxROWS:SQUARE:MARKER:DICT[:legacy][:inverted]) "
-		       "to --output (.svg or .png) and exit");
-	app.add_option("--paper", a.paper, "--print-board page: a4 (default), a3 or letter");
-	app.add_option("--dpi", a.dpi, "--print-board PNG resolution (72..1200, default 300)");
 	app.add_option("--format", c.format, "Output layout: opencv (FileStorage) or ros (camera_info)")
 		->check(CLI::IsMember({ "opencv", "ros" }));
 	app.add_option("--gate", c.gate, "View gate: information (default) or none (every detected view)")
@@ -159,6 +148,24 @@ int main(int argc, char **argv)
 		       "--target-uncertainty 0, a --once run keeps views to the end of the source")
 		->check(CLI::Range(0, 1000000));
 	app.add_option("--name", c.name, "Camera name (ROS camera_name, status)");
+}
+
+} // namespace
+
+int main(int argc, char **argv)
+{
+	CLI::App app{ "calibd " CALIBD_VERSION " - camera calibration daemon" };
+	app.set_version_flag("--version", CALIBD_VERSION);
+	app.footer("Exit codes: 0 ok, 1 runtime failure, 2 usage or config error, 3 calibration impossible (--once).");
+
+	Args a;
+	app.add_flag("--once", a.once, "Run the pipeline once over a finite source, solve, write the YAML, exit");
+	addCameraOptions(app, &a.camera);
+	app.add_option("--print-board", a.printBoardPattern,
+		       "Write a printable board (chessboard:... or charuco:COLSxROWS:SQUARE:MARKER:DICT[:legacy][:inverted]) "
+		       "to --output (.svg or .png) and exit");
+	app.add_option("--paper", a.paper, "--print-board page: a4 (default), a3 or letter");
+	app.add_option("--dpi", a.dpi, "--print-board PNG resolution (72..1200, default 300)");
 	app.add_flag("--json", a.json, "Print the result as one JSON object on stdout");
 
 	app.add_option("--config", a.config, std::string("Daemon config file (default ") + kDefaultConfigPath + ")");
