@@ -261,8 +261,10 @@ struct CharucoDetector::Start {
 	double clearance = 0.0;
 };
 
-// A start for every corner whose nearest markers (two, diagonally opposite)
-// were all found, ascending by id.
+// A start for every corner one of whose nearest markers (two, diagonally
+// opposite) was found, ascending by id. At the image's edges the other is
+// often cut off: where it would be (carried by the found one's homography)
+// still bounds the window.
 std::vector<CharucoDetector::Start> CharucoDetector::interpolate(const CharucoMarkers &markers) const
 {
 	const int nMarkers = static_cast<int>(board_->ids.size());
@@ -282,21 +284,32 @@ std::vector<CharucoDetector::Start> CharucoDetector::interpolate(const CharucoMa
 	std::vector<Start> out;
 	for (size_t k = 0; k < board_->chessboardCorners.size(); ++k) {
 		const std::vector<int> &near = board_->nearestMarkerIdx[k];
-		if (near.empty() || std::any_of(near.begin(), near.end(), [&](int j) { return found[j] < 0; }))
+		std::vector<int> seen;
+		for (int j : near)
+			if (found[j] >= 0)
+				seen.push_back(j);
+		if (seen.empty())
 			continue;
 		const cv::Point3f c = board_->chessboardCorners[k];
 		Start s;
 		s.id = static_cast<int>(k);
 		cv::Point2d sum(0.0, 0.0);
-		for (int j : near)
+		for (int j : seen)
 			sum += project(H[j], c);
-		s.at = cv::Point2f(sum / static_cast<double>(near.size()));
-		const cv::Matx33d &h = H[near.front()];
+		s.at = cv::Point2f(sum / static_cast<double>(seen.size()));
+		const cv::Matx33d &h = H[seen.front()];
 		s.dirP = project(h, c + cv::Point3f(half, 0, 0)) - project(h, c - cv::Point3f(half, 0, 0));
 		s.dirQ = project(h, c + cv::Point3f(0, half, 0)) - project(h, c - cv::Point3f(0, half, 0));
 		s.clearance = std::numeric_limits<double>::infinity();
-		for (int j : near)
-			s.clearance = std::min(s.clearance, chebyshevToMarker(s.at, markers.corners[found[j]]));
+		for (int j : near) {
+			std::vector<cv::Point2f> m;
+			if (found[j] >= 0)
+				m = markers.corners[found[j]];
+			else
+				for (const cv::Point3f &b : board_->objPoints[j])
+					m.emplace_back(project(h, b));
+			s.clearance = std::min(s.clearance, chebyshevToMarker(s.at, m));
+		}
 		if (std::isfinite(s.at.x) && std::isfinite(s.at.y))
 			out.push_back(s);
 	}

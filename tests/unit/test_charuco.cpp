@@ -225,6 +225,14 @@ TEST_F(CharucoRendered, BoardPartlyOutOfViewStillGivesCorners)
 	EXPECT_LT(errorsAgainstTruth(det, view).max, 0.1);
 	for (const cv::Point2f &c : det.corners)
 		EXPECT_TRUE(c.x >= 0 && c.y >= 0 && c.x < 1280 && c.y < 720);
+	// The corners next to the edge, whose other marker is cut off by it,
+	// come from the marker still in view.
+	const double spacing = cv::norm(view.corners[1] - view.corners[0]);
+	int nearEdge = 0;
+	for (const cv::Point2f &c : det.corners)
+		nearEdge += c.x < 0.75 * spacing ? 1 : 0;
+	printf("%zu corners, %d within 0.75 of a square (%.0f px) of the edge\n", det.ids.size(), nearEdge, spacing);
+	EXPECT_GE(nearEdge, 3);
 }
 
 // A board half out of view at an image corner of a 640x480 camera with
