@@ -656,8 +656,9 @@ double cornerModelError(const CameraModel &truth, const CameraModel &est)
 // squares, its holds at the image edges pushed half a square out of view
 // (a chessboard must stay whole in view, 1.4 squares in). Paced at 30 fps
 // calibd reaches done; with every frame looked at it needs fewer views than
-// with the chessboard session. The model error at the image corners is
-// printed beside the chessboard's over as many frames of its session.
+// with the chessboard session. Over the whole session (no stop: each board
+// keeps what its gate takes from the same holds) the model error at the
+// image corners is lower with the ChArUco board.
 TEST(GateSequence, CharucoSessionReachesDoneWithFewerViews)
 {
 	const std::string kCharuco = "charuco:10x7:0.025:0.015:DICT_4X4_50";
@@ -694,31 +695,32 @@ TEST(GateSequence, CharucoSessionReachesDoneWithFewerViews)
 	const nlohmann::json jc = runCalibd("replay:" + chessDir + "?fps=30&realtime=0", "", chessDir + "/../chess.yaml");
 	ASSERT_TRUE(jc.is_object());
 	const size_t chessViews = jc.value("accepted_views", std::vector<std::string>{}).size();
-	// The chessboard session cut to as many frames as the ChArUco one took.
-	const std::string cutDir = (baseDir() / "chessboard-cut").string();
-	std::filesystem::create_directories(cutDir);
-	for (int i = 0; i < frames && i < static_cast<int>(chess.frames.size()); i++)
-		std::filesystem::copy_file(chessDir + "/" + chess.frames[i].name, cutDir + "/" + chess.frames[i].name,
-					   std::filesystem::copy_options::overwrite_existing);
-	const nlohmann::json jcut = runCalibd("replay:" + cutDir + "?fps=30&realtime=0", "", cutDir + "/../cut.yaml");
-	ASSERT_TRUE(jcut.is_object()) << "no calibration from the first " << frames << " chessboard frames";
-
-	const double e = cornerModelError(seq.camera, modelOf(j, seq.camera));
-	const double eCut = cornerModelError(chess.camera, modelOf(jcut, chess.camera));
-	const double eChess = cornerModelError(chess.camera, modelOf(jc, chess.camera));
-	printf("ChArUco: done=%d with %zu views after %d frames, model error at the image corners %.4f px\n",
-	       j["assessment"].value("done", false), views, frames, e);
-	printf("chessboard: done=%d with %zu views after %d frames (error at the corners %.4f px); its first %d "
-	       "frames: %zu views, done=%d, error at the corners %.4f px\n",
-	       jc["assessment"].value("done", false), chessViews, jc["frames"].value("total", 0), eChess, frames,
-	       jcut.value("accepted_views", std::vector<std::string>{}).size(),
-	       jcut["assessment"].value("done", false), eCut);
+	printf("ChArUco: done=%d with %zu views after %d frames; chessboard: done=%d with %zu views after %d frames\n",
+	       j["assessment"].value("done", false), views, frames, jc["assessment"].value("done", false), chessViews,
+	       jc["frames"].value("total", 0));
 	EXPECT_TRUE(jc["assessment"].value("done", false));
 	EXPECT_LT(views, chessViews);
-	// Printed, not asserted: on this 640x480 lens (k1 -0.28) the ChArUco
-	// session's error at the image corners has been measured above the
-	// chessboard's (0.139 vs 0.016 px): its markers in the image corners are
-	// too small to be found, and the views that reach them hold few corners.
+
+	// Each stops at its own target; the image corners are compared over the
+	// whole session, every informative view of it kept.
+	const std::string kToTheEnd = "--target-uncertainty 0 --max-views 1000";
+	const nlohmann::json jw =
+		runCalibd("replay:" + dir + "?fps=30&realtime=0", kToTheEnd, dir + "/../charuco-whole.yaml", kCharuco);
+	const nlohmann::json jcw =
+		runCalibd("replay:" + chessDir + "?fps=30&realtime=0", kToTheEnd, chessDir + "/../chess-whole.yaml");
+	ASSERT_TRUE(jw.is_object() && jcw.is_object());
+	const double e = cornerModelError(seq.camera, modelOf(jw, seq.camera));
+	const double eChess = cornerModelError(chess.camera, modelOf(jcw, chess.camera));
+	auto describe = [](const char *board, const nlohmann::json &r, double error) {
+		printf("%s, whole session: %zu views, %d corners, model error at the image corners %.4f px (reported "
+		       "uncertainty worst %.4f, mean %.4f px)\n",
+		       board, r.value("accepted_views", std::vector<std::string>{}).size(), r.value("corners_used", 0),
+		       error, r["assessment"]["uncertainty"].value("worst_px", 0.0),
+		       r["assessment"]["uncertainty"].value("mean_px", 0.0));
+	};
+	describe("ChArUco", jw, e);
+	describe("chessboard", jcw, eChess);
+	EXPECT_LT(e, eChess);
 }
 
 TEST(GateSequence, CalibdOnIndependentStills)
