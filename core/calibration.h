@@ -47,6 +47,7 @@ struct ModelCandidate {
 	bool ok = false;        // both halves solved and scored
 	double heldOutRms = 0.0; // cross-validated, px per corner (when ok)
 	std::string error;      // why not ok
+	int views = 0;          // the views it was scored on: fewer than the selection's when carried over
 };
 
 // Which model `model: auto` chose and why. ran = false: the model was given.

@@ -182,7 +182,7 @@ void modelSelection(std::ostringstream &o, const ModelSelection &s)
 	for (const ModelCandidate &c : s.candidates)
 		o << "      - { model: " << quote(lensKindName(c.kind)) << ", parameters: " << c.parameters
 		  << ", ok: " << (c.ok ? 1 : 0) << ", held_out_rms_px: " << num(c.ok ? c.heldOutRms : 0.0)
-		  << ", error: " << quote(c.error) << " }\n";
+		  << ", views: " << c.views << ", error: " << quote(c.error) << " }\n";
 }
 
 // Everything besides the layout's own keys; both layouts carry it (ROS ignores it).

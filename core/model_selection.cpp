@@ -72,6 +72,32 @@ ModelCandidate tryCandidate(const CalibratorOptions &base, LensKind kind, const 
 	}
 	c.ok = true;
 	c.heldOutRms = std::sqrt(sum / 2.0);
+	c.views = static_cast<int>(halves[0].size() + halves[1].size());
+	return c;
+}
+
+// The last selection's score of `kind`, when that selection fitted it (it
+// was not carried over itself) and it stood no chance there: clearly worse
+// than the best, or with more parameters than the model chosen and not
+// better than it by half the tolerance (to be chosen it would have to beat
+// it by the whole tolerance).
+std::optional<ModelCandidate> carriedOver(const ModelSelectionOptions &options, LensKind kind,
+					  const ModelSelectionMemory *memory, int views)
+{
+	if (!memory || !options.carryOver)
+		return std::nullopt;
+	const auto it = memory->last.find(kind), chosen = memory->last.find(memory->lastChosen);
+	if (it == memory->last.end() || chosen == memory->last.end() || !it->second.ok || it == chosen)
+		return std::nullopt;
+	const ModelCandidate &c = it->second, &pick = chosen->second;
+	if (c.views != memory->lastViews || c.views >= views)
+		return std::nullopt;
+	const double limit = memory->lastBest * (1.0 + options.clearlyWorseTolerances * memory->lastTolerance);
+	const bool clearlyWorse = c.heldOutRms > limit;
+	const bool richerAndNoBetter =
+		c.parameters > pick.parameters && c.heldOutRms >= pick.heldOutRms * (1.0 - 0.5 * memory->lastTolerance);
+	if (!clearlyWorse && !richerAndNoBetter)
+		return std::nullopt;
 	return c;
 }
 
@@ -108,6 +134,20 @@ void choose(const ModelSelectionOptions &options, double residuals, ModelSelecti
 			    std::to_string(pick->parameters) + " vs " + std::to_string(best->parameters) + ")";
 }
 
+void remember(const ModelSelection &s, ModelSelectionMemory *memory)
+{
+	memory->last.clear();
+	memory->lastBest = 0.0;
+	for (const ModelCandidate &c : s.candidates) {
+		memory->last[c.kind] = c;
+		if (c.ok && (memory->lastBest == 0.0 || c.heldOutRms < memory->lastBest))
+			memory->lastBest = c.heldOutRms;
+	}
+	memory->lastTolerance = s.toleranceFraction;
+	memory->lastViews = s.views;
+	memory->lastChosen = s.chosen;
+}
+
 } // namespace
 
 int modelSelectionMinViews(const CalibratorOptions &base, const ModelSelectionOptions &options)
@@ -135,10 +175,14 @@ ModelSelection selectLensModel(const CalibratorOptions &base, const PatternSpec 
 	for (LensKind kind : options.candidates) {
 		if (cancel && cancel->load())
 			break;
-		s.candidates.push_back(
-			tryCandidate(base, kind, pattern, imageSize, halves, cancel, memory));
+		if (auto carried = carriedOver(options, kind, memory, s.views))
+			s.candidates.push_back(*carried);
+		else
+			s.candidates.push_back(tryCandidate(base, kind, pattern, imageSize, halves, cancel, memory));
 	}
 	choose(options, 2.0 * corners, &s);
+	if (memory && s.ran && !(cancel && cancel->load()))
+		remember(s, memory);
 	return s;
 }
 

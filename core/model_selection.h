@@ -22,6 +22,14 @@ struct ModelSelectionOptions {
 	double standardErrors = 2.0;
 	// Fewest views in each half.
 	int minViewsPerHalf = 4;
+	// With a memory, a candidate that stood no chance at the last selection
+	// keeps that score (its views say so) and is fitted again only at every
+	// other selection: one clearly worse than the best (beyond this many
+	// tolerances), or one with more parameters than the model chosen and not
+	// better than it by half a tolerance. A few more views do not turn either
+	// into the choice, and their fits cost as much as the others'.
+	bool carryOver = true;
+	double clearlyWorseTolerances = 3.0;
 };
 
 // What one selection leaves for the next: each candidate's fit on each half,
@@ -34,6 +42,12 @@ struct ModelSelectionMemory {
 	// The held-out poses of each candidate's fit on each half (the other
 	// half's views), which the next scoring's pose fits start from.
 	std::map<LensKind, std::array<HeldOutPoses, 2>> heldOut;
+	// The last selection: each candidate as scored (or carried over) and the
+	// best held-out RMS and tolerance it chose by.
+	std::map<LensKind, ModelCandidate> last;
+	double lastBest = 0.0, lastTolerance = 0.0;
+	int lastViews = 0;
+	LensKind lastChosen = LensKind::OpenCv5;
 };
 
 // `model: auto`: fits each candidate on the even views and scores the odd

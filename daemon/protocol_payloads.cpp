@@ -65,6 +65,7 @@ json modelSelectionJson(const ModelSelection &s)
 	for (const ModelCandidate &c : s.candidates) {
 		json e = { { "model", lensKindName(c.kind) }, { "parameters", c.parameters }, { "ok", c.ok } };
 		e["held_out_rms"] = c.ok ? number(c.heldOutRms) : json(nullptr);
+		e["views"] = c.views; // fewer than the selection's: a score carried over
 		if (!c.error.empty())
 			e["error"] = c.error;
 		candidates.push_back(std::move(e));

@@ -279,11 +279,15 @@ void renderCalibration(const json &c, std::ostream &out, const char *indent)
 		out << indent << "  model " << str(c, "model") << " (" << str(c, "distortion_model") << ")\n";
 	if (const json &s = field(c, "model_selection"); s.is_object()) {
 		out << indent << "  model auto: " << str(s, "reason") << "\n" << indent << "   ";
-		for (const json &k : field(s, "candidates"))
+		const auto views = num(s, "views");
+		for (const json &k : field(s, "candidates")) {
 			if (auto r = num(k, "held_out_rms"))
 				out << " " << str(k, "model") << " " << fixed(*r, 3) << " px";
 			else
 				out << " " << str(k, "model") << " failed";
+			if (auto v = num(k, "views"); v && views && *v < *views)
+				out << " (at " << fixed(*v, 0) << " views)";
+		}
 		out << " (held-out RMS)\n";
 	}
 	if (d.is_array()) {

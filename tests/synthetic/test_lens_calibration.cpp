@@ -307,9 +307,11 @@ TEST(LensCalibration, AutoFromTheLastSelectionsFitsChoosesAsFromColdStarts)
 	ASSERT_GE(set.views.size(), 20u);
 	const std::vector<ViewObservation> earlier(set.views.begin(), set.views.end() - 6);
 	ModelSelectionMemory memory;
-	(void)selectLensModel({}, pattern, lens.imageSize, earlier, nullptr, {}, &memory);
+	ModelSelectionOptions everyTime;
+	everyTime.carryOver = false;
+	(void)selectLensModel({}, pattern, lens.imageSize, earlier, nullptr, everyTime, &memory);
 	ASSERT_EQ(memory.fits.size(), 3u);
-	const ModelSelection warm = selectLensModel({}, pattern, lens.imageSize, set.views, nullptr, {}, &memory);
+	const ModelSelection warm = selectLensModel({}, pattern, lens.imageSize, set.views, nullptr, everyTime, &memory);
 	const ModelSelection cold = selectLensModel({}, pattern, lens.imageSize, set.views);
 	ASSERT_TRUE(warm.ran) << warm.reason;
 	ASSERT_TRUE(cold.ran) << cold.reason;
@@ -331,4 +333,44 @@ TEST(LensCalibration, AutoFromTheLastSelectionsFitsChoosesAsFromColdStarts)
 			EXPECT_TRUE(fit->summary.warmStarted) << lensKindName(kind);
 			EXPECT_EQ(fit->viewNames.size() + fit->droppedViews.size(), set.views.size() / 2) << lensKindName(kind);
 		}
+}
+
+// A candidate that stood no chance at the last selection (here: the fisheye
+// and the rational model on a 5-coefficient lens, or whichever the
+// selection's figures say) keeps its score at the next and is fitted again
+// at the one after; the choice is the cold selection's each time.
+TEST(LensCalibration, AutoCarriesAHopelessCandidateOverEveryOtherSelection)
+{
+	const CameraModel cam = CameraModel::fromOpenCv(cv::Matx33d(900.0, 0.0, 642.3, 0.0, 903.5, 358.7, 0.0, 0.0, 1.0),
+							{ -0.25, 0.08, 0.0012, -0.0007, -0.01 }, { 1280, 720 });
+	const PatternSpec pattern = board(9, 6, 0.03);
+	const RenderedSet set = renderSet(cam.lens(), pattern, 36, 5);
+	ASSERT_GE(set.views.size(), 30u);
+	const size_t sizes[] = { set.views.size() - 12, set.views.size() - 6, set.views.size() };
+	ModelSelectionMemory memory;
+	std::vector<ModelSelection> runs;
+	for (size_t n : sizes) {
+		const std::vector<ViewObservation> views(set.views.begin(), set.views.begin() + n);
+		runs.push_back(selectLensModel({}, pattern, cam.imageSize, views, nullptr, {}, &memory));
+		const ModelSelection cold = selectLensModel({}, pattern, cam.imageSize, views);
+		ASSERT_TRUE(runs.back().ran && cold.ran) << runs.back().reason << cold.reason;
+		EXPECT_EQ(runs.back().chosen, cold.chosen) << n << " views";
+		for (const ModelCandidate &c : runs.back().candidates)
+			printf("%zu views: %-8s held-out %.4f px, scored on %d views\n", n, lensKindName(c.kind), c.heldOutRms,
+			       c.views);
+	}
+	int carried = 0;
+	for (size_t i = 0; i < runs[1].candidates.size(); ++i) {
+		const ModelCandidate &c = runs[1].candidates[i];
+		SCOPED_TRACE(lensKindName(c.kind));
+		if (c.views == runs[1].views)
+			continue;
+		++carried;
+		// The score it had, and the one after fits it again.
+		EXPECT_EQ(c.views, runs[0].views);
+		EXPECT_EQ(c.heldOutRms, runs[0].candidates[i].heldOutRms);
+		EXPECT_NE(c.kind, runs[0].chosen);
+		EXPECT_EQ(runs[2].candidates[i].views, runs[2].views);
+	}
+	EXPECT_GE(carried, 1);
 }
