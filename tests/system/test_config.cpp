@@ -254,13 +254,23 @@ TEST(Config, CharucoPatternIsAccepted)
 	EXPECT_EQ(c.cameras[1].pipeline.gate.minCharucoCorners, 12);
 }
 
+namespace {
+
+CommandLineCamera commandLineCamera(const std::string &pattern)
+{
+	CommandLineCamera cl;
+	cl.source = "replay:/data?fps=30";
+	cl.pattern = pattern;
+	return cl;
+}
+
+} // namespace
+
 TEST(Config, CharucoPatternOnTheCommandLineIsAccepted)
 {
 	DaemonConfig c;
 	std::string err;
-	CommandLineCamera cl;
-	cl.source = "replay:/data?fps=30";
-	cl.pattern = "charuco:5x7:0.03:0.022:DICT_4X4_50";
+	CommandLineCamera cl = commandLineCamera("charuco:5x7:0.03:0.022:DICT_4X4_50");
 	cl.minCharucoCorners = 6;
 	EXPECT_EQ(addCommandLineCamera(cl, &c, &err), 0) << err;
 	ASSERT_EQ(c.cameras.size(), 1u);
@@ -275,17 +285,14 @@ TEST(Config, CharucoPatternOnTheCommandLineIsAccepted)
 // --target-uncertainty and --max-views give a command-line camera its stop rule.
 TEST(Config, StopRuleOnTheCommandLine)
 {
-	DaemonConfig c;
-	std::string err;
-	CommandLineCamera cl;
-	cl.source = "replay:/data?fps=30";
-	cl.pattern = "chessboard:9x6:0.025";
+	CommandLineCamera cl = commandLineCamera("chessboard:9x6:0.025");
 	cl.targetUncertaintyPx = 0.05;
 	cl.maxViews = 30;
+	DaemonConfig c, bad;
+	std::string err;
 	ASSERT_EQ(addCommandLineCamera(cl, &c, &err), 0) << err;
 	EXPECT_EQ(c.cameras[0].pipeline.stop.targetUncertaintyPx, 0.05);
 	EXPECT_EQ(c.cameras[0].pipeline.stop.maxViews, 30);
-	DaemonConfig bad;
 	cl.targetUncertaintyPx = 0.0;
 	cl.maxViews = 0;
 	EXPECT_EQ(addCommandLineCamera(cl, &bad, &err), -EINVAL);
