@@ -165,18 +165,20 @@ void benchLens(LensKind kind, const std::vector<double> &dist, bool quick)
 // model: auto at 40 views of a lens of each kind: the selection (each
 // candidate fitted on both halves and scored on the other) from cold starts,
 // and from the fits of a selection at 32 views (as the pipeline runs it, at
-// full solves every 8 views), beside one full solve of the model it chose.
+// full solves every 8 views), beside one full solve of the model it chose;
+// then the next selection, at 48 views (a candidate carried over at 40 is
+// fitted again there), beside one solve at 48.
 void benchAuto(LensKind kind, const std::vector<double> &dist, bool quick)
 {
 	const CameraModel cam = benchCamera(kind, dist);
 	const PatternSpec pattern = board96();
-	const auto poses = generatePoses(cam.lens(), pattern, 40, 77);
-	const auto views = syntheticObservations(cam, pattern, poses, 0.3, 99);
-	const std::vector<ViewObservation> earlier(views.begin(), views.begin() + 32);
+	const auto later = syntheticObservations(cam, pattern, generatePoses(cam.lens(), pattern, 48, 77), 0.3, 99);
+	const std::vector<ViewObservation> views(later.begin(), later.begin() + 40);
+	const std::vector<ViewObservation> earlier(later.begin(), later.begin() + 32);
 	ModelSelectionMemory before;
 	(void)selectLensModel(CalibratorOptions{}, pattern, cam.imageSize, earlier, nullptr, {}, &before);
-	ModelSelection sel, warmSel;
-	std::vector<double> tSel, cSel, tWarm, cWarm, tOne, cOne;
+	ModelSelection sel, warmSel, nextSel;
+	std::vector<double> tSel, cSel, tWarm, cWarm, tOne, cOne, tNext, cNext, tOne48, cOne48;
 	const int runs = quick ? 3 : 9;
 	for (int r = 0; r < runs; ++r) {
 		tSel.push_back(timeMs([&] { sel = selectLensModel(CalibratorOptions{}, pattern, cam.imageSize, views); },
@@ -185,6 +187,9 @@ void benchAuto(LensKind kind, const std::vector<double> &dist, bool quick)
 		tWarm.push_back(timeMs(
 			[&] { warmSel = selectLensModel(CalibratorOptions{}, pattern, cam.imageSize, views, nullptr, {}, &memory); },
 			&cWarm));
+		tNext.push_back(timeMs(
+			[&] { nextSel = selectLensModel(CalibratorOptions{}, pattern, cam.imageSize, later, nullptr, {}, &memory); },
+			&cNext));
 	}
 	if (!sel.ran || !warmSel.ran) {
 		std::fprintf(stderr, "%s: model selection did not run: %s\n", lensKindName(kind), sel.reason.c_str());
@@ -193,17 +198,24 @@ void benchAuto(LensKind kind, const std::vector<double> &dist, bool quick)
 	CalibratorOptions o;
 	o.lens = sel.chosen;
 	CalibrationError err;
-	for (int r = 0; r < runs; ++r)
+	for (int r = 0; r < runs; ++r) {
 		tOne.push_back(timeMs([&] { (void)Calibrator(o).calibrate(pattern, cam.imageSize, views, &err); }, &cOne));
+		tOne48.push_back(
+			timeMs([&] { (void)Calibrator(o).calibrate(pattern, cam.imageSize, later, &err); }, &cOne48));
+	}
 	std::printf("auto on %-8s 40 views: chose %s (from the 32-view fits: %s); one %s solve %.2f (%.2f) ms; "
 		    "selection %.2f (%.2f) ms, ratio %.2f; from the 32-view fits %.2f (%.2f) ms, ratio %.2f\n",
 		    lensKindName(kind), lensKindName(sel.chosen), lensKindName(warmSel.chosen), lensKindName(sel.chosen),
 		    median(tOne), median(cOne), median(tSel), median(cSel), median(cSel) / median(cOne), median(tWarm),
 		    median(cWarm), median(cWarm) / median(cOne));
+	std::printf("       next, at 48 views: chose %s; selection %.2f (%.2f) ms beside one solve %.2f (%.2f) ms, "
+		    "ratio %.2f; the two selections' mean ratio %.2f\n",
+		    lensKindName(nextSel.chosen), median(tNext), median(cNext), median(tOne48), median(cOne48),
+		    median(cNext) / median(cOne48), 0.5 * (median(cWarm) / median(cOne) + median(cNext) / median(cOne48)));
 	for (size_t i = 0; i < sel.candidates.size() && i < warmSel.candidates.size(); ++i)
-		std::printf("       %-8s held-out %.4f px cold, %.4f px from the 32-view fits\n",
+		std::printf("       %-8s held-out %.4f px cold, %.4f px from the 32-view fits (scored on %d views)\n",
 			    lensKindName(sel.candidates[i].kind), sel.candidates[i].heldOutRms,
-			    warmSel.candidates[i].heldOutRms);
+			    warmSel.candidates[i].heldOutRms, warmSel.candidates[i].views);
 	std::fflush(stdout);
 }
 
