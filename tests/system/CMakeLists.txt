@@ -9,7 +9,7 @@ foreach(name ${CALIBD_DAEMON_GTESTS})
   gtest_discover_tests(${name} PROPERTIES LABELS "unit;daemon" DISCOVERY_TIMEOUT 60)
 endforeach()
 # calibctl's renderings of the payloads, tested beside them.
-target_sources(test_protocol PRIVATE ${PROJECT_SOURCE_DIR}/daemon/calibctl/render.cpp)
+target_sources(test_protocol PRIVATE ${PROJECT_SOURCE_DIR}/daemon/calibctl/render.cpp test_status_rendering.cpp)
 target_include_directories(test_protocol PRIVATE ${PROJECT_SOURCE_DIR}/daemon/calibctl)
 
 # A slow disk for the system tests: fdatasync sleeps first (LD_PRELOAD).

@@ -12,14 +12,13 @@
 
 #include "protocol.h"
 #include "protocol_payloads.h"
+#include "protocol_samples.h"
 #include "render.h"
 
 using namespace calibd::protocol;
+using namespace calibd::testing;
 
 namespace {
-
-// The parameters of the opencv5 model (fx fy cx cy s k1 k2 p1 p2 k3) in CameraModel::params.
-constexpr int kOpenCv5Count = 10;
 
 nlohmann::json refused(const std::string &line)
 {
@@ -178,106 +177,6 @@ std::set<std::string> keysOf(const nlohmann::json &j)
 	return k;
 }
 
-// The payload as a client reads it: sent, parsed back, unchanged.
-nlohmann::json overTheWire(const nlohmann::json &j)
-{
-	std::string line = encodeLine(j);
-	line.pop_back();
-	const nlohmann::json back = nlohmann::json::parse(line);
-	EXPECT_EQ(back, j);
-	return back;
-}
-
-PatternSpec board()
-{
-	std::string error;
-	const auto p = PatternSpec::parse("chessboard:9x6:0.025", &error);
-	EXPECT_TRUE(p) << error;
-	return p.value_or(PatternSpec{});
-}
-
-Calibration sampleCalibration()
-{
-	Calibration c;
-	c.model.imageSize = { 640, 480 };
-	for (int i = 0; i < kOpenCv5Count; ++i) {
-		c.model.params[i] = 100.0 + i; // a distinct value for each parameter
-		c.stddev[i] = 0.5 + i;
-	}
-	c.rms = 0.25;
-	c.viewNames = { "a.png", "b.png" };
-	c.perViewRms = { 0.2, 0.3 };
-	c.cornersUsed = 108;
-	c.outliersDropped = 2 + 54;      // b.png's two corners and all of c.png's
-	c.perViewDroppedCorners = { {}, { 3, 17 } };
-	c.droppedViews = { "c.png" };
-	c.outlierThresholdPx = 1.5;
-	c.pattern = board();
-	c.summary.iterations = 7;
-	c.summary.termination = "CONVERGENCE";
-	c.summary.converged = true;
-	c.summary.usable = true;
-	c.summary.warmStarted = true;
-	c.summary.timeMs = 12.5;
-	c.summary.initialCost = 4.0;
-	c.summary.finalCost = 1.0;
-	return c;
-}
-
-ProjectionUncertainty sampleUncertainty()
-{
-	ProjectionUncertainty u;
-	u.valid = true;
-	u.worstPx = 0.3;
-	u.meanPx = 0.1;
-	u.worstAt = { 10.0, 470.0 };
-	u.distance = 0.6;
-	u.rotationAligned = true;
-	u.gridCols = 16;
-	u.gridRows = 12;
-	for (int r = 0; r < u.gridRows; ++r)
-		for (int c = 0; c < u.gridCols; ++c)
-			u.grid.push_back(0.1 + 0.01 * r + 0.001 * c);
-	u.grid[5] = std::nan(""); // a ray the lens does not have
-	return u;
-}
-
-Guidance sampleGuidance()
-{
-	Guidance g;
-	g.valid = true;
-	g.region = "top-left corner";
-	g.target = { 100.0, 80.0 };
-	g.tiltAboutXDeg = 40.0;
-	g.tiltAboutYDeg = -20.0;
-	g.distance = 0.5;
-	g.predictedWorstPx = 0.2;
-	g.gain = 0.35;
-	g.text = "tilt the board";
-	g.outline = { { 50.0, 40.0 }, { 150.0, 42.0 }, { 148.0, 120.0 }, { 52.0, 118.0 } };
-	return g;
-}
-
-// A 9x6 board's corners, 20 px apart, top-left at (x0, y0).
-std::vector<cv::Point2f> cornersAt(float x0, float y0)
-{
-	std::vector<cv::Point2f> c;
-	for (int q = 0; q < 6; ++q)
-		for (int p = 0; p < 9; ++p)
-			c.emplace_back(x0 + 20.0f * p, y0 + 20.0f * q);
-	return c;
-}
-
-Coverage sampleCoverage(bool withPose)
-{
-	Coverage cov(board(), { 640, 480 });
-	BoardPose pose;
-	pose.rvec = { 0.3, 0.0, 0.0 };
-	pose.tvec = { 0.0, 0.0, 0.5 };
-	cov.add(cornersAt(5, 5), withPose ? &pose : nullptr);
-	cov.add(cornersAt(460, 370));
-	return cov;
-}
 
 } // namespace
 
@@ -603,25 +502,6 @@ TEST(ProtocolPayloads, Events)
 	EXPECT_EQ(saved["path"], "/var/lib/calibd/left.yaml");
 }
 
-namespace {
-
-// A capturing camera's status with its names, counters and decisions.
-CameraStatus capturingStatus(const std::string &message)
-{
-	CameraStatus s;
-	s.name = "left";
-	s.source = "replay:/data";
-	s.pattern = "chessboard:9x6:0.025";
-	s.output = "/out/left.yaml";
-	s.frames = { 5, 0, 5, 4, 2 };
-	s.state = "capturing";
-	s.stateMessage = message;
-	s.views = 2;
-	s.decisions = { { "gain", 2 }, { "no_board", 1 } };
-	return s;
-}
-
-} // namespace
 
 TEST(ProtocolPayloads, CameraStatus)
 {
@@ -757,94 +637,3 @@ TEST(ProtocolPayloads, FisheyeCalibrationNamesItsModel)
 	EXPECT_EQ(text.find("p1"), std::string::npos) << text;
 }
 
-namespace {
-
-// A status reply with every field there is filled in.
-nlohmann::json fullStatusReply()
-{
-	CameraStatus s = capturingStatus("looking");
-	s.sourceCounters = std::map<std::string, uint64_t>{ { "dropped", 3 } };
-	s.identity = "usb-1.2:046d:0825";
-	Calibration c = sampleCalibration();
-	c.modelSelection.ran = true;
-	c.modelSelection.reason = "fewest parameters within 2 standard errors";
-	c.modelSelection.candidates = { { LensKind::OpenCv5, 9, true, 0.21, "" },
-					{ LensKind::Fisheye, 8, false, 0.0, "did not converge" } };
-	s.calibration = c;
-	Assessment a(sampleCoverage(true));
-	a.uncertainty = sampleUncertainty();
-	a.missing = { "worst uncertainty 0.30 px > 0.10 px" };
-	a.warnings = { "reprojection RMS 1.5 px > 1.0 px" };
-	a.guidance = sampleGuidance();
-	a.maxRelativeFocalSigma = 0.004;
-	s.assessment = a;
-	s.calibrationError = calibd::CalibrationError{};
-	s.calibrationError->message = "too few views";
-	s.persistError = "disk full";
-	s.lastFrame = calibd::protocol::LastFrame{ 41, true, "moving" };
-	DaemonStatus d;
-	d.version = "1.2.3";
-	d.configPath = "/etc/calibd/calibd.yaml";
-	d.control = { { "accepted", 4 } };
-	nlohmann::json reply = okReply();
-	reply["cameras"] = nlohmann::json::array({ toJson(s) });
-	reply["daemon"] = toJson(d);
-	// A field a newer daemon may add is shown in words too.
-	reply["cameras"][0]["future_field"] = { { "a", 1 }, { "b", { 1, 2 } } };
-	return reply;
-}
-
-// Every place in `j` as a JSON pointer.
-void pointers(const nlohmann::json &j, const nlohmann::json::json_pointer &at,
-	      std::vector<nlohmann::json::json_pointer> *out)
-{
-	out->push_back(at);
-	if (j.is_object())
-		for (const auto &[k, v] : j.items())
-			pointers(v, at / k, out);
-	else if (j.is_array())
-		for (size_t i = 0; i < j.size(); ++i)
-			pointers(j[i], at / i, out);
-}
-
-} // namespace
-
-// calibctl status for people: every field of a full status object in words,
-// none of it as raw JSON.
-TEST(StatusRendering, AFullStatusPrintsNoRawJson)
-{
-	const nlohmann::json reply = fullStatusReply();
-	std::ostringstream out;
-	calibd::renderStatus(overTheWire(reply), out);
-	const std::string text = out.str();
-	if (const char *dir = std::getenv("CALIBD_TEST_ARTEFACTS")) // to be read by people
-		std::ofstream(std::string(dir) + "/status.txt") << text;
-	for (const char c : { '{', '}', '[', ']', '"' })
-		EXPECT_EQ(text.find(c), std::string::npos) << "'" << c << "' in:\n" << text;
-	for (const char *words : { "tilt seen: about x", "°", "last frame 41: board found, gate: moving",
-				   "next view: top-left corner", "board outline at (50, 40)", "uncertainty (1 sigma): worst",
-				   "0.10 0.10", "per-view RMS", "solver: 7 iterations", "model auto", "identity",
-				   "focal sigma", "warning: reprojection RMS", "missing: worst uncertainty",
-				   "control accepted 4", "config /etc/calibd/calibd.yaml", "future_field: a 1; b (1, 2)",
-				   "detection median", "persistence: disk full", "last solve:" })
-		EXPECT_NE(text.find(words), std::string::npos) << "no \"" << words << "\" in:\n" << text;
-}
-
-// Whatever a daemon sends in any field (null, another type), calibctl prints
-// what it can and never throws.
-TEST(StatusRendering, AnyFieldOfAnyTypeIsSurvived)
-{
-	const nlohmann::json reply = fullStatusReply();
-	std::vector<nlohmann::json::json_pointer> all;
-	pointers(reply, nlohmann::json::json_pointer(), &all);
-	const nlohmann::json odd[] = { nullptr, "x", -1.5, true, nlohmann::json::array(), nlohmann::json::object(),
-				       { 1, "a" } };
-	for (const auto &at : all)
-		for (const nlohmann::json &v : odd) {
-			nlohmann::json changed = reply;
-			changed[at] = v;
-			std::ostringstream out;
-			EXPECT_NO_THROW(calibd::renderStatus(changed, out)) << at.to_string() << " = " << v.dump();
-		}
-	EXPECT_GT(all.size(), 300u);
-}

@@ -1,0 +1,112 @@
+// calibctl's status in words (daemon/calibctl/render.cpp) over a status
+// reply with every field there is.
+
+#include <fstream>
+#include <map>
+#include <string>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+#include "protocol.h"
+#include "protocol_payloads.h"
+#include "protocol_samples.h"
+#include "render.h"
+
+using namespace calibd::protocol;
+using namespace calibd::testing;
+using calibd::Assessment;
+using calibd::Calibration;
+using calibd::LensKind;
+
+namespace {
+
+// A status reply with every field there is filled in.
+nlohmann::json fullStatusReply()
+{
+	CameraStatus s = capturingStatus("looking");
+	s.sourceCounters = std::map<std::string, uint64_t>{ { "dropped", 3 } };
+	s.identity = "usb-1.2:046d:0825";
+	Calibration c = sampleCalibration();
+	c.modelSelection.ran = true;
+	c.modelSelection.reason = "fewest parameters within 2 standard errors";
+	c.modelSelection.candidates = { { LensKind::OpenCv5, 9, true, 0.21, "" },
+					{ LensKind::Fisheye, 8, false, 0.0, "did not converge" } };
+	s.calibration = c;
+	Assessment a(sampleCoverage(true));
+	a.uncertainty = sampleUncertainty();
+	a.missing = { "worst uncertainty 0.30 px > 0.10 px" };
+	a.warnings = { "reprojection RMS 1.5 px > 1.0 px" };
+	a.guidance = sampleGuidance();
+	a.maxRelativeFocalSigma = 0.004;
+	s.assessment = a;
+	s.calibrationError = calibd::CalibrationError{};
+	s.calibrationError->message = "too few views";
+	s.persistError = "disk full";
+	s.lastFrame = calibd::protocol::LastFrame{ 41, true, "moving" };
+	DaemonStatus d;
+	d.version = "1.2.3";
+	d.configPath = "/etc/calibd/calibd.yaml";
+	d.control = { { "accepted", 4 } };
+	nlohmann::json reply = okReply();
+	reply["cameras"] = nlohmann::json::array({ toJson(s) });
+	reply["daemon"] = toJson(d);
+	// A field a newer daemon may add is shown in words too.
+	reply["cameras"][0]["future_field"] = { { "a", 1 }, { "b", { 1, 2 } } };
+	return reply;
+}
+
+// Every place in `j` as a JSON pointer.
+void pointers(const nlohmann::json &j, const nlohmann::json::json_pointer &at,
+	      std::vector<nlohmann::json::json_pointer> *out)
+{
+	out->push_back(at);
+	if (j.is_object())
+		for (const auto &[k, v] : j.items())
+			pointers(v, at / k, out);
+	else if (j.is_array())
+		for (size_t i = 0; i < j.size(); ++i)
+			pointers(j[i], at / i, out);
+}
+
+} // namespace
+
+// calibctl status for people: every field of a full status object in words,
+// none of it as raw JSON.
+TEST(StatusRendering, AFullStatusPrintsNoRawJson)
+{
+	const nlohmann::json reply = fullStatusReply();
+	std::ostringstream out;
+	calibd::renderStatus(overTheWire(reply), out);
+	const std::string text = out.str();
+	if (const char *dir = std::getenv("CALIBD_TEST_ARTEFACTS")) // to be read by people
+		std::ofstream(std::string(dir) + "/status.txt") << text;
+	for (const char c : { '{', '}', '[', ']', '"' })
+		EXPECT_EQ(text.find(c), std::string::npos) << "'" << c << "' in:\n" << text;
+	for (const char *words : { "tilt seen: about x", "°", "last frame 41: board found, gate: moving",
+				   "next view: top-left corner", "board outline at (50, 40)", "uncertainty (1 sigma): worst",
+				   "0.10 0.10", "per-view RMS", "solver: 7 iterations", "model auto", "identity",
+				   "focal sigma", "warning: reprojection RMS", "missing: worst uncertainty",
+				   "control accepted 4", "config /etc/calibd/calibd.yaml", "future_field: a 1; b (1, 2)",
+				   "detection median", "persistence: disk full", "last solve:" })
+		EXPECT_NE(text.find(words), std::string::npos) << "no \"" << words << "\" in:\n" << text;
+}
+
+// Whatever a daemon sends in any field (null, another type), calibctl prints
+// what it can and never throws.
+TEST(StatusRendering, AnyFieldOfAnyTypeIsSurvived)
+{
+	const nlohmann::json reply = fullStatusReply();
+	std::vector<nlohmann::json::json_pointer> all;
+	pointers(reply, nlohmann::json::json_pointer(), &all);
+	const nlohmann::json odd[] = { nullptr, "x", -1.5, true, nlohmann::json::array(), nlohmann::json::object(),
+				       { 1, "a" } };
+	for (const auto &at : all)
+		for (const nlohmann::json &v : odd) {
+			nlohmann::json changed = reply;
+			changed[at] = v;
+			std::ostringstream out;
+			EXPECT_NO_THROW(calibd::renderStatus(changed, out)) << at.to_string() << " = " << v.dump();
+		}
+	EXPECT_GT(all.size(), 300u);
+}
