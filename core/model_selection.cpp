@@ -84,21 +84,25 @@ ModelCandidate tryCandidate(const CalibratorOptions &base, LensKind kind, const 
 std::optional<ModelCandidate> carriedOver(const ModelSelectionOptions &options, LensKind kind,
 					  const ModelSelectionMemory *memory, int views)
 {
-	if (!memory || !options.carryOver)
+	if (!memory || !options.carryOver || !memory->last.ran)
 		return std::nullopt;
-	const auto it = memory->last.find(kind), chosen = memory->last.find(memory->lastChosen);
-	if (it == memory->last.end() || chosen == memory->last.end() || !it->second.ok || it == chosen)
+	const ModelSelection &last = memory->last;
+	const ModelCandidate *c = nullptr, *pick = nullptr;
+	double best = INFINITY;
+	for (const ModelCandidate &k : last.candidates) {
+		c = k.kind == kind ? &k : c;
+		pick = k.kind == last.chosen ? &k : pick;
+		best = k.ok ? std::min(best, k.heldOutRms) : best;
+	}
+	if (!c || !pick || c == pick || !c->ok || c->views != last.views || c->views >= views)
 		return std::nullopt;
-	const ModelCandidate &c = it->second, &pick = chosen->second;
-	if (c.views != memory->lastViews || c.views >= views)
-		return std::nullopt;
-	const double limit = memory->lastBest * (1.0 + options.clearlyWorseTolerances * memory->lastTolerance);
-	const bool clearlyWorse = c.heldOutRms > limit;
+	const double tolerance = last.toleranceFraction;
+	const bool clearlyWorse = c->heldOutRms > best * (1.0 + options.clearlyWorseTolerances * tolerance);
 	const bool richerAndNoBetter =
-		c.parameters > pick.parameters && c.heldOutRms >= pick.heldOutRms * (1.0 - 0.5 * memory->lastTolerance);
+		c->parameters > pick->parameters && c->heldOutRms >= pick->heldOutRms * (1.0 - 0.5 * tolerance);
 	if (!clearlyWorse && !richerAndNoBetter)
 		return std::nullopt;
-	return c;
+	return *c;
 }
 
 // The fewest-parameter candidate within tolerance of the best, and why;
@@ -132,20 +136,6 @@ void choose(const ModelSelectionOptions &options, double residuals, ModelSelecti
 		s->reason = name + ": held-out RMS " + px(pick->heldOutRms) + ", within " + pct + " of the best (" +
 			    lensKindName(best->kind) + ", " + px(best->heldOutRms) + ") with fewer parameters (" +
 			    std::to_string(pick->parameters) + " vs " + std::to_string(best->parameters) + ")";
-}
-
-void remember(const ModelSelection &s, ModelSelectionMemory *memory)
-{
-	memory->last.clear();
-	memory->lastBest = 0.0;
-	for (const ModelCandidate &c : s.candidates) {
-		memory->last[c.kind] = c;
-		if (c.ok && (memory->lastBest == 0.0 || c.heldOutRms < memory->lastBest))
-			memory->lastBest = c.heldOutRms;
-	}
-	memory->lastTolerance = s.toleranceFraction;
-	memory->lastViews = s.views;
-	memory->lastChosen = s.chosen;
 }
 
 } // namespace
@@ -182,7 +172,7 @@ ModelSelection selectLensModel(const CalibratorOptions &base, const PatternSpec 
 	}
 	choose(options, 2.0 * corners, &s);
 	if (memory && s.ran && !(cancel && cancel->load()))
-		remember(s, memory);
+		memory->last = s;
 	return s;
 }
 

@@ -42,12 +42,9 @@ struct ModelSelectionMemory {
 	// The held-out poses of each candidate's fit on each half (the other
 	// half's views), which the next scoring's pose fits start from.
 	std::map<LensKind, std::array<HeldOutPoses, 2>> heldOut;
-	// The last selection: each candidate as scored (or carried over) and the
-	// best held-out RMS and tolerance it chose by.
-	std::map<LensKind, ModelCandidate> last;
-	double lastBest = 0.0, lastTolerance = 0.0;
-	int lastViews = 0;
-	LensKind lastChosen = LensKind::OpenCv5;
+	// The last selection that ran: its candidates as scored (or carried over),
+	// its choice and tolerance.
+	ModelSelection last;
 };
 
 // `model: auto`: fits each candidate on the even views and scores the odd

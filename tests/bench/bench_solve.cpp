@@ -191,7 +191,7 @@ void benchAuto(LensKind kind, const std::vector<double> &dist, bool quick)
 			[&] { nextSel = selectLensModel(CalibratorOptions{}, pattern, cam.imageSize, later, nullptr, {}, &memory); },
 			&cNext));
 	}
-	if (!sel.ran || !warmSel.ran) {
+	if (!sel.ran || !warmSel.ran || !nextSel.ran) {
 		std::fprintf(stderr, "%s: model selection did not run: %s\n", lensKindName(kind), sel.reason.c_str());
 		return;
 	}
