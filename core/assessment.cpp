@@ -7,6 +7,7 @@
 #include <opencv2/calib3d.hpp>
 
 #include "view_quality.h"
+#include "option_error.h"
 
 namespace calibd {
 
@@ -44,7 +45,7 @@ std::string tiltText(double aboutX, double aboutY)
 
 // Board pose with its centre on the ray through `pixel` at depth `distance`,
 // tilted about its own x then y axes.
-std::optional<BoardPose> hypotheticalPose(const CameraModel &model, const PatternSpec &pattern,
+std::optional<RtCamBoard> hypotheticalPose(const CameraModel &model, const PatternSpec &pattern,
 					  const cv::Point2d &pixel, double distance, double aboutXDeg,
 					  double aboutYDeg)
 {
@@ -87,34 +88,30 @@ std::vector<int> partlyInView(const PatternSpec &pattern, const std::vector<cv::
 
 bool StopOptions::isValid(std::string *error) const
 {
-	auto fail = [&](const std::string &why) {
-		if (error)
-			*error = "stop rule: " + why;
-		return false;
-	};
+	auto fail = [&](const char *key, const char *why) { return optionError(error, key, why); };
 	std::string why;
 	if (!std::isfinite(targetUncertaintyPx) || targetUncertaintyPx < 0.0)
-		return fail("target uncertainty must be >= 0 px (0 disables it)");
+		return fail("stop.target_uncertainty_px", "must be >= 0 px (0 disables it)");
 	if (!std::isfinite(maxRelativeFocalSigma) || maxRelativeFocalSigma < 0.0 || maxRelativeFocalSigma >= 1.0)
-		return fail("relative focal sigma must be in [0, 1) (0 disables it)");
+		return fail("stop.max_relative_focal_sigma", "must be in [0, 1) (0 disables it)");
 	if (maxViews < 0)
-		return fail("view budget must be >= 0 (0: none)");
+		return fail("stop.max_views", "must be >= 0 (0: none)");
 	if (minViews < 3)
-		return fail("minimum views must be >= 3");
+		return fail("stop.min_views", "must be >= 3");
 	if (!std::isfinite(maxRmsPx) || maxRmsPx < 0.0)
-		return fail("maximum RMS must be >= 0 px (0 disables it)");
+		return fail("stop.max_rms_px", "must be >= 0 px (0 disables it)");
 	if (maxViews > 0 && maxViews < minViews)
-		return fail("view budget must not be below the minimum views");
+		return fail("stop.max_views", "must not be below stop.min_views");
 	if (targetUncertaintyPx == 0.0 && maxRelativeFocalSigma == 0.0 && maxViews == 0)
-		return fail("no criterion enabled: set a target uncertainty, a focal sigma or a view budget");
+		return fail("stop", "no criterion enabled: set stop.target_uncertainty_px, stop.max_relative_focal_sigma or stop.max_views");
 	if (!uncertainty.isValid(&why) || !coverage.isValid(&why))
-		return fail(why);
+		return inSection(error, "stop", why);
 	if (!std::isfinite(guidanceDistance))
-		return fail("guidance distance must be finite");
+		return fail("stop.guidance_distance_m", "must be finite");
 	if (!std::isfinite(guidanceTiltDeg) || guidanceTiltDeg < 0.0 || guidanceTiltDeg > 70.0)
-		return fail("guidance tilt must be between 0 and 70 degrees");
+		return fail("stop.guidance_tilt_deg", "must be between 0 and 70 degrees");
 	if (!std::isfinite(guidanceDuplicatePx) || guidanceDuplicatePx < 0.0)
-		return fail("guidance duplicate distance must be >= 0 px (0: none)");
+		return fail("stop.guidance_duplicate_px", "must be >= 0 px (0: none)");
 	return true;
 }
 
@@ -160,7 +157,7 @@ std::vector<HypotheticalView> hypotheticalViews(const PatternSpec &pattern, cons
 	return out;
 }
 
-BoardPose boardPoseAt(const PatternSpec &pattern, const cv::Vec3d &centre, double aboutXDeg, double aboutYDeg)
+RtCamBoard boardPoseAt(const PatternSpec &pattern, const cv::Vec3d &centre, double aboutXDeg, double aboutYDeg)
 {
 	const double ax = aboutXDeg * M_PI / 180.0, ay = aboutYDeg * M_PI / 180.0;
 	const cv::Matx33d Rx(1, 0, 0, 0, std::cos(ax), -std::sin(ax), 0, std::sin(ax), std::cos(ax));
@@ -168,13 +165,13 @@ BoardPose boardPoseAt(const PatternSpec &pattern, const cv::Vec3d &centre, doubl
 	const cv::Matx33d R = Ry * Rx;
 	const cv::Vec3d cb((pattern.cols - 1) * pattern.squareSize / 2.0, (pattern.rows - 1) * pattern.squareSize / 2.0,
 			   0.0);
-	BoardPose pose;
+	RtCamBoard pose;
 	cv::Rodrigues(R, pose.rvec);
 	pose.tvec = centre - R * cb;
 	return pose;
 }
 
-std::vector<cv::Point2d> boardOutline(const PatternSpec &pattern, const CameraModel &model, const BoardPose &pose)
+std::vector<cv::Point2d> boardOutline(const PatternSpec &pattern, const CameraModel &model, const RtCamBoard &pose)
 {
 	const double a = pattern.squareSize;
 	const double right = pattern.cols * a, bottom = pattern.rows * a; // one square past the last corner
@@ -236,7 +233,7 @@ double medianBoardCentreDepth(const PatternSpec &pattern, const Calibration &cal
 	const cv::Vec3d cb((pattern.cols - 1) * pattern.squareSize / 2.0, (pattern.rows - 1) * pattern.squareSize / 2.0,
 			   0.0);
 	std::vector<double> depths;
-	for (const BoardPose &p : calib.poses) {
+	for (const RtCamBoard &p : calib.poses) {
 		cv::Matx33d R;
 		cv::Rodrigues(p.rvec, R);
 		const double z = (R * cb + p.tvec)[2];
@@ -265,7 +262,7 @@ namespace {
 // The kept views' corners (with their poses where the calibration has them).
 void addCoverage(const Calibration &calib, const std::vector<View> &kept, Coverage *coverage)
 {
-	std::map<std::string, const BoardPose *> poses;
+	std::map<std::string, const RtCamBoard *> poses;
 	for (size_t i = 0; i < calib.viewNames.size() && i < calib.poses.size(); i++)
 		poses[calib.viewNames[i]] = &calib.poses[i];
 	for (const auto &v : kept) {

@@ -67,7 +67,7 @@ struct Guidance {
 	double predictedWorstPx = 0.0; // worst uncertainty with that view added
 	double gain = 0.0;      // relative drop of the worst uncertainty
 	std::string text;       // the sentence for the operator
-	BoardPose pose;         // the hypothetical view's pose (rt_cam_board)
+	RtCamBoard pose;         // the hypothetical view's pose (rt_cam_board)
 	// The board's outer corners at that pose under the calibration, image px:
 	// top-left, top-right, bottom-right, bottom-left; empty when not computable.
 	std::vector<cv::Point2d> outline;
@@ -111,19 +111,19 @@ struct HypotheticalView {
 	cv::Point2d target;     // pixel the board's centre is on
 	double tiltAboutXDeg;
 	double tiltAboutYDeg;
-	BoardPose pose;
+	RtCamBoard pose;
 	std::vector<int> ids = {}; // the corners in view, as Detection::ids; empty: all
 };
 
 // The pose of the board with its centre at `centre` (camera frame, metres),
 // tilted about its own x then y axes as the guidance asks (HypotheticalView).
-BoardPose boardPoseAt(const PatternSpec &pattern, const cv::Vec3d &centre, double aboutXDeg, double aboutYDeg);
+RtCamBoard boardPoseAt(const PatternSpec &pattern, const cv::Vec3d &centre, double aboutXDeg, double aboutYDeg);
 
 // The outer corners of the board's squares (the outermost inner corners one
 // square further out) at `pose` under `model`: top-left, top-right,
 // bottom-right, bottom-left, in pixels. Empty when a corner is behind the
 // camera or does not project to a finite pixel.
-std::vector<cv::Point2d> boardOutline(const PatternSpec &pattern, const CameraModel &model, const BoardPose &pose);
+std::vector<cv::Point2d> boardOutline(const PatternSpec &pattern, const CameraModel &model, const RtCamBoard &pose);
 
 // The 9 regions x 5 tilts (none, +-tiltDeg about each axis) at `distance`;
 // those that cannot be fitted into the image are left out.

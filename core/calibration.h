@@ -12,8 +12,9 @@
 
 namespace calibd {
 
-// Pose of the board in the camera frame: X_cam = R(rvec) C + t (rt_cam_board).
-struct BoardPose {
+// The board's pose in the camera frame, named as mrcal names it: rt_cam_board maps
+// board coordinates into the camera's, X_cam = R(rvec) X_board + tvec.
+struct RtCamBoard {
 	cv::Vec3d rvec; // angle-axis
 	cv::Vec3d tvec; // metres
 };
@@ -78,7 +79,7 @@ struct Calibration {
 	double rms = 0.0;                   // over the corners kept (cornersUsed), px
 	std::vector<double> perViewRms;     // one per view used, over its kept corners, px
 	std::vector<std::string> viewNames; // the views used, in order
-	std::vector<BoardPose> poses;       // one per view used
+	std::vector<RtCamBoard> poses;       // rt_cam_board, one per view used
 	int cornersUsed = 0;
 
 	// The outlier pass (CalibratorOptions::outlierSigma). Defaults mean "none

@@ -12,6 +12,7 @@
 
 #include "calibrator_fit.h"
 #include "intrinsics_covariance.h"
+#include "option_error.h"
 
 namespace calibd {
 
@@ -264,25 +265,20 @@ const char *calibrationErrorCodeName(CalibrationError::Code c)
 
 bool CalibratorOptions::isValid(std::string *error) const
 {
-	auto fail = [&](const std::string &why) {
-		if (error)
-			*error = why;
-		return false;
-	};
 	if (maxIterations < 1 || maxIterations > 10000)
-		return fail("maxIterations must be between 1 and 10000");
+		return optionError(error, "solver.max_iterations", "must be between 1 and 10000");
 	if (numThreads < 1 || numThreads > 256)
-		return fail("numThreads must be between 1 and 256");
+		return optionError(error, "solver.threads", "must be between 1 and 256");
 	if (!std::isfinite(outlierSigma) || outlierSigma < 0.0 || (outlierSigma > 0.0 && outlierSigma < 1.0))
-		return fail("outlierSigma must be 0 (off) or >= 1");
+		return optionError(error, "solver.outlier_sigma", "must be 0 (off) or >= 1");
 	if (!std::isfinite(outlierMinPx) || outlierMinPx < 0.0 || outlierMinPx > 1000.0)
-		return fail("outlierMinPx must be between 0 and 1000");
+		return optionError(error, "solver.outlier_min_px", "must be between 0 and 1000");
 	if (minViews < 2 || minViews > 100000)
-		return fail("minViews must be between 2 and 100000");
+		return optionError(error, "solver.min_views", "must be between 2 and 100000");
 	if (!std::isfinite(functionTolerance) || functionTolerance < 0.0 || functionTolerance >= 1e-2)
-		return fail("functionTolerance must be 0 (the solver's own) or in (0, 0.01)");
+		return optionError(error, "solver.function_tolerance", "must be 0 (the solver's own) or in (0, 0.01)");
 	if (!fixSkew && minViews < 3)
-		return fail("with a free skew the closed form needs minViews >= 3");
+		return optionError(error, "solver.min_views", "must be at least 3 with a free skew (solver.fix_skew: false)");
 	return true;
 }
 

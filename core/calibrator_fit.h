@@ -71,8 +71,8 @@ std::vector<int> fixedIndices(const CalibratorOptions &o);
 // The number of intrinsics a solve with these options estimates.
 int freeCount(const CalibratorOptions &o);
 int minViewCount(const CalibratorOptions &o);
-Pose toPose(const BoardPose &p);
-BoardPose toBoardPose(const Pose &p);
+Pose toPose(const RtCamBoard &p);
+RtCamBoard toBoardPose(const Pose &p);
 // True when every corner of the board lies in front of the camera.
 bool inFront(const Pose &pose, const std::vector<Corner> &corners);
 // A pose the fit may start from or end with: a fisheye sees boards that reach

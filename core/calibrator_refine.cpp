@@ -162,12 +162,12 @@ int minViewCount(const CalibratorOptions &o)
 	return std::max(o.minViews, o.fixSkew ? 2 : 3);
 }
 
-Pose toPose(const BoardPose &p)
+Pose toPose(const RtCamBoard &p)
 {
 	return { p.rvec[0], p.rvec[1], p.rvec[2], p.tvec[0], p.tvec[1], p.tvec[2] };
 }
 
-BoardPose toBoardPose(const Pose &p)
+RtCamBoard toBoardPose(const Pose &p)
 {
 	return { { p[0], p[1], p[2] }, { p[3], p[4], p[5] } };
 }

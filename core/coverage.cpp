@@ -6,6 +6,7 @@
 #include <opencv2/calib3d.hpp>
 
 #include "homography.h"
+#include "option_error.h"
 
 namespace calibd {
 
@@ -105,7 +106,7 @@ std::optional<RosParams> rosParams(const PatternSpec &pattern, const std::vector
 	return r;
 }
 
-Tilt boardTilt(const BoardPose &pose)
+Tilt boardTilt(const RtCamBoard &pose)
 {
 	cv::Matx33d R;
 	cv::Rodrigues(pose.rvec, R);
@@ -119,18 +120,11 @@ Tilt boardTilt(const BoardPose &pose)
 
 bool CoverageOptions::isValid(std::string *error) const
 {
-	if (gridCols < 2 || gridRows < 2 || gridCols > 64 || gridRows > 64) {
-		if (error)
-			*error = "coverage grid must be between 2x2 and 64x64 cells";
-		return false;
-	}
-	for (double r : rosRanges) {
-		if (!std::isfinite(r) || r <= 0.0 || r > 1.0) {
-			if (error)
-				*error = "ROS progress ranges must be in (0, 1]";
-			return false;
-		}
-	}
+	if (gridCols < 2 || gridRows < 2 || gridCols > 64 || gridRows > 64)
+		return optionError(error, "coverage_grid", "must be between 2x2 and 64x64 cells");
+	for (double r : rosRanges)
+		if (!std::isfinite(r) || r <= 0.0 || r > 1.0)
+			return optionError(error, "ros_progress_ranges", "must be in (0, 1]");
 	return true;
 }
 
@@ -156,7 +150,7 @@ int Coverage::cellOf(const cv::Point2f &p) const
 	return r * options_.gridCols + c;
 }
 
-void Coverage::add(const std::vector<cv::Point2f> &corners, const BoardPose *pose, const std::vector<int> &ids)
+void Coverage::add(const std::vector<cv::Point2f> &corners, const RtCamBoard *pose, const std::vector<int> &ids)
 {
 	views_++;
 	for (const auto &p : corners) {

@@ -41,7 +41,7 @@ struct Tilt {
 	double aboutX = 0.0;
 	double aboutY = 0.0;
 };
-Tilt boardTilt(const BoardPose &pose);
+Tilt boardTilt(const RtCamBoard &pose);
 
 struct CoverageOptions {
 	// Occupancy grid over the image (cells counting accepted corners).
@@ -61,7 +61,7 @@ public:
 	Coverage(const PatternSpec &pattern, cv::Size imageSize, CoverageOptions options = {});
 
 	// Adds one view's corners (`ids` as in Detection::ids); `pose` (when known) records its tilt.
-	void add(const std::vector<cv::Point2f> &corners, const BoardPose *pose = nullptr,
+	void add(const std::vector<cv::Point2f> &corners, const RtCamBoard *pose = nullptr,
 		 const std::vector<int> &ids = {});
 
 	int views() const { return views_; }

@@ -20,7 +20,7 @@ namespace {
 // model's own residuals (the intrinsics block held constant, so only the
 // pose's Jacobian is evaluated).
 bool refinePose(const CameraModel &model, const std::vector<cv::Point3d> &board,
-		const std::vector<cv::Point2f> &corners, BoardPose *pose)
+		const std::vector<cv::Point2f> &corners, RtCamBoard *pose)
 {
 	std::vector<ReprojectionCorner> c;
 	for (size_t i = 0; i < board.size(); i++)
@@ -43,7 +43,7 @@ bool refinePose(const CameraModel &model, const std::vector<cv::Point3d> &board,
 }
 
 // The pose `poses` kept for the view at `place`, if it is still that view.
-std::optional<BoardPose> keptPose(const HeldOutPoses *poses, size_t place, const ViewObservation &v)
+std::optional<RtCamBoard> keptPose(const HeldOutPoses *poses, size_t place, const ViewObservation &v)
 {
 	if (!poses || place >= poses->byPlace.size() || !poses->byPlace[place] || v.imagePoints.empty())
 		return std::nullopt;
@@ -68,8 +68,8 @@ double heldOutRms(const CameraModel &model, const PatternSpec &pattern, const st
 		if (!pattern.validCornerIds(v.ids, v.imagePoints.size()))
 			continue;
 		const std::vector<cv::Point3d> board = pattern.boardPoints(v.ids);
-		std::optional<BoardPose> pose = keptPose(poses, place, v);
-		BoardPose refined;
+		std::optional<RtCamBoard> pose = keptPose(poses, place, v);
+		RtCamBoard refined;
 		// A kept pose that no longer converges is started again from PnP.
 		if (!pose || !refinePose(model, board, v.imagePoints, &(refined = *pose))) {
 			pose = estimatePose(model, board, v.imagePoints);

@@ -58,7 +58,7 @@ struct HeldOutPoses {
 	struct Entry {
 		cv::Point2f first;
 		size_t corners = 0;
-		BoardPose pose;
+		RtCamBoard pose;
 	};
 	std::vector<std::optional<Entry>> byPlace;
 };

@@ -13,6 +13,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "corner_integrity.h"
+#include "option_error.h"
 
 namespace calibd {
 
@@ -416,29 +417,24 @@ double cornerSharpness(const cv::Mat &grey, const std::vector<cv::Point2f> &corn
 
 bool DetectorOptions::isValid(std::string *error) const
 {
-	auto fail = [&](const std::string &why) {
-		if (error)
-			*error = "detector options: " + why;
-		return false;
-	};
 	if (maxSearchWidth != 0 && (maxSearchWidth < 160 || maxSearchWidth > 8192))
-		return fail("maxSearchWidth must be 0 (no downscaling) or between 160 and 8192");
+		return optionError(error, "detector.max_search_width", "must be 0 (no downscaling) or between 160 and 8192");
 	if (!std::isfinite(timeBudgetMs) || timeBudgetMs <= 0.0 || timeBudgetMs > 60000.0)
-		return fail("timeBudgetMs must be > 0 and <= 60000");
+		return optionError(error, "detector.time_budget_ms", "must be > 0 and <= 60000");
 	if (!std::isfinite(borderMarginSquares) || borderMarginSquares < 0.0 || borderMarginSquares > 5.0)
-		return fail("borderMarginSquares must be between 0 and 5");
+		return optionError(error, "detector.border_margin_squares", "must be between 0 and 5");
 	if (!std::isfinite(halfWindowFraction) || halfWindowFraction <= 0.0 || halfWindowFraction > 1.0)
-		return fail("halfWindowFraction must be > 0 and <= 1");
+		return optionError(error, "detector.half_window_fraction", "must be > 0 and <= 1");
 	if (!std::isfinite(fallbackMinBudgetMs) || fallbackMinBudgetMs < 0.0)
-		return fail("fallbackMinBudgetMs must be >= 0");
+		return optionError(error, "detector.fallback_min_budget_ms", "must be >= 0");
 	if (minHalfWindow < 1 || maxHalfWindow < minHalfWindow || maxHalfWindow > 50)
-		return fail("need 1 <= minHalfWindow <= maxHalfWindow <= 50");
+		return optionError(error, "detector.min_half_window", "must be at least 1 and at most detector.max_half_window, itself at most 50");
 	if (!std::isfinite(maxGridResidual) || maxGridResidual <= 0.0 || maxGridResidual > 0.5)
-		return fail("maxGridResidual must be > 0 and <= 0.5");
+		return optionError(error, "detector.max_grid_residual", "must be > 0 and <= 0.5");
 	if (!std::isfinite(maxShiftFraction) || maxShiftFraction <= 0.0 || maxShiftFraction > 1.0)
-		return fail("maxShiftFraction must be > 0 and <= 1");
+		return optionError(error, "detector.max_shift_fraction", "must be > 0 and <= 1");
 	if (!std::isfinite(recheckWindowFraction) || recheckWindowFraction <= 0.0 || recheckWindowFraction > 0.5)
-		return fail("recheckWindowFraction must be > 0 and <= 0.5");
+		return optionError(error, "detector.recheck_window_fraction", "must be > 0 and <= 0.5");
 	return true;
 }
 

@@ -132,7 +132,7 @@ struct ReasonWords {
 	const char *words;
 };
 
-// The gate's vocabulary (gateReasonNames()) and the pipeline's own two.
+// The gate's vocabulary (gateReasonNames()), in its order.
 constexpr ReasonWords kReasons[] = {
 	{ "all", true, "every view is kept" },
 	{ "coverage", true, "new coverage" },

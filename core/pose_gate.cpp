@@ -6,6 +6,7 @@
 
 #include "assessment.h"
 #include "uncertainty.h"
+#include "option_error.h"
 
 namespace calibd {
 
@@ -14,6 +15,7 @@ namespace {
 constexpr std::array<const char *, kGateReasonCount> kReasonNames = {
 	"all", "coverage", "gain", "forced", "no_board", "timeout",
 	"partial", "moving", "blurry", "duplicate", "low_gain", "off_grid",
+	"done", "averaged",
 };
 
 std::string fmt(const char *what, double v)
@@ -44,40 +46,34 @@ bool gateReasonAccepts(GateReason r)
 
 bool GateOptions::isValid(std::string *error) const
 {
-	auto fail = [&](const std::string &why) {
-		if (error)
-			*error = "gate: " + why;
-		return false;
-	};
+	auto fail = [&](const char *key, const char *why) { return optionError(error, key, why); };
 	std::string why;
-	if (!quality.isValid(&why))
-		return fail(why);
-	if (!coverage.isValid(&why))
-		return fail(why);
+	if (!quality.isValid(&why) || !coverage.isValid(&why))
+		return inSection(error, "gate", why);
 	if (!std::isfinite(minGain) || minGain < 0.0 || minGain >= 1.0)
-		return fail("minimum gain must be in [0, 1)");
+		return fail("gate.min_gain", "must be in [0, 1)");
 	if (!std::isfinite(minGainStill) || minGainStill < 0.0 || minGainStill >= 1.0)
-		return fail("minimum gain of a still must be in [0, 1)");
+		return fail("gate.min_gain_still", "must be in [0, 1)");
 	if (!(minGainOfBest >= 0.0 && minGainOfBest <= 1.0))
-		return fail("minimum fraction of the best gain must be in [0, 1]");
+		return fail("gate.min_gain_of_best", "must be in [0, 1]");
 	if (!(hypothesisTiltDeg >= 0.0 && hypothesisTiltDeg <= 70.0))
-		return fail("hypothesis tilt must be between 0 and 70 degrees");
+		return fail("gate.hypothesis_tilt_deg", "must be between 0 and 70 degrees");
 	if (minViewsForGain < 3 || minViewsForGain > 1000)
-		return fail("views before gating on gain must be between 3 and 1000");
+		return fail("gate.min_views_for_gain", "must be between 3 and 1000");
 	if (gainGridCols < 2 || gainGridRows < 2 || gainGridCols > 64 || gainGridRows > 64)
-		return fail("gain grid must be between 2x2 and 64x64 points");
+		return fail("gate.gain_grid", "must be between 2x2 and 64x64 points");
 	if (average.maxFrames < 1 || average.maxFrames > 300)
-		return fail("frames averaged into a view must be between 1 and 300");
+		return fail("gate.average_frames", "must be between 1 and 300");
 	if (!(average.maxDeviationPx > 0.0 && average.maxDeviationPx <= 10.0))
-		return fail("deviation of an averaged frame must be in (0, 10] px");
+		return fail("gate.average_max_deviation_px", "must be in (0, 10] px");
 	if (minNewCells < 1)
-		return fail("new cells for coverage novelty must be >= 1");
+		return fail("gate.min_new_cells", "must be >= 1");
 	if (minCharucoCorners < 6 || minCharucoCorners > 10000)
-		return fail("minimum ChArUco corners of a view must be between 6 and 10000");
+		return fail("gate.min_charuco_corners", "must be between 6 and 10000");
 	if (!std::isfinite(tiltBinDeg) || tiltBinDeg < 1.0 || tiltBinDeg > 90.0)
-		return fail("tilt bin must be between 1 and 90 degrees");
+		return fail("gate.tilt_bin_deg", "must be between 1 and 90 degrees");
 	if (!std::isfinite(sizeBin) || sizeBin <= 0.0 || sizeBin > 1.0)
-		return fail("size bin must be in (0, 1]");
+		return fail("gate.size_bin", "must be in (0, 1]");
 	return true;
 }
 
@@ -329,7 +325,7 @@ GateDecision PoseGate::novelty(const Detection &det, const std::vector<View> &ke
 {
 	Coverage cov(pattern_, det.imageSize, options_.coverage);
 	const CameraModel nominal = nominalModel(det.imageSize);
-	auto tiltBin = [&](const BoardPose &p) {
+	auto tiltBin = [&](const RtCamBoard &p) {
 		const Tilt t = boardTilt(p);
 		return std::make_pair(static_cast<int>(std::lround(t.aboutX / options_.tiltBinDeg)),
 				      static_cast<int>(std::lround(t.aboutY / options_.tiltBinDeg)));

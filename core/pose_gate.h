@@ -101,11 +101,15 @@ enum class GateReason {
 	Duplicate, // rejected: nearly the same as a kept view
 	LowGain,   // rejected: adds too little (no novelty / too small a gain)
 	OffGrid,   // rejected: a corner stays off the grid its neighbours predict
+	// Decided by the pipeline, not by PoseGate::decide(), and counted with the rest:
+	Done,      // not gated: the stop rule is met (a one-shot run takes no more views)
+	Averaged,  // a still frame of a held board, averaged into the view just kept
 };
-constexpr int kGateReasonCount = 12;
+constexpr int kGateReasonCount = 14;
 const char *gateReasonName(GateReason r);
 // All names, in enum order: "all", "coverage", "gain", "forced", "no_board",
-// "timeout", "partial", "moving", "blurry", "duplicate", "low_gain", "off_grid".
+// "timeout", "partial", "moving", "blurry", "duplicate", "low_gain", "off_grid",
+// "done", "averaged".
 const std::array<const char *, kGateReasonCount> &gateReasonNames();
 bool gateReasonAccepts(GateReason r);
 // Why a detection that found no board is rejected (NoBoard, Timeout, Partial or OffGrid).
@@ -123,7 +127,7 @@ struct GateDecision {
 	std::string detail;       // for logs: the measured value behind the decision
 	// The pose the gate estimated for the view (under the current model, or a
 	// nominal one before there is an estimate), where it computed one.
-	std::optional<BoardPose> pose;
+	std::optional<RtCamBoard> pose;
 };
 
 // Decides which detections become views. Pure: no I/O, no threads.

@@ -10,6 +10,7 @@
 #include <opencv2/calib3d.hpp>
 
 #include "reprojection_cost.h"
+#include "option_error.h"
 
 namespace calibd {
 
@@ -122,7 +123,7 @@ bool solvePlanarPose(const CameraModel &model, const std::vector<cv::Point3f> &o
 
 } // namespace
 
-std::optional<BoardPose> estimatePose(const CameraModel &model, const std::vector<cv::Point3d> &board,
+std::optional<RtCamBoard> estimatePose(const CameraModel &model, const std::vector<cv::Point3d> &board,
 				      const std::vector<cv::Point2f> &corners)
 {
 	if (board.size() != corners.size() || board.size() < 4)
@@ -143,7 +144,7 @@ std::optional<BoardPose> estimatePose(const CameraModel &model, const std::vecto
 	cv::Mat rvec, tvec;
 	if (!solvePlanarPose(model, obj, corners, &rvec, &tvec))
 		return std::nullopt;
-	BoardPose pose;
+	RtCamBoard pose;
 	for (int i = 0; i < 3; i++) {
 		pose.rvec[i] = rvec.at<double>(i);
 		pose.tvec[i] = tvec.at<double>(i);
@@ -156,7 +157,7 @@ std::optional<BoardPose> estimatePose(const CameraModel &model, const std::vecto
 	return pose;
 }
 
-bool viewInformation(const CameraModel &model, const BoardPose &pose, const std::vector<cv::Point3d> &board,
+bool viewInformation(const CameraModel &model, const RtCamBoard &pose, const std::vector<cv::Point3d> &board,
 		     IntrinsicMatrix *info)
 {
 	if (board.empty())
@@ -193,7 +194,7 @@ bool viewInformation(const CameraModel &model, const BoardPose &pose, const std:
 	return info->allFinite();
 }
 
-bool projectBoard(const CameraModel &model, const BoardPose &pose, const std::vector<cv::Point3d> &board,
+bool projectBoard(const CameraModel &model, const RtCamBoard &pose, const std::vector<cv::Point3d> &board,
 		  std::vector<cv::Point2d> *pixels)
 {
 	pixels->resize(board.size());
@@ -247,16 +248,10 @@ cv::Point2d gridPixel(cv::Size imageSize, int cols, int rows, int c, int r)
 
 bool UncertaintyOptions::isValid(std::string *error) const
 {
-	if (gridCols < 2 || gridRows < 2 || gridCols > 200 || gridRows > 200) {
-		if (error)
-			*error = "uncertainty grid must be between 2x2 and 200x200 points";
-		return false;
-	}
-	if (!finite(workingDistance)) {
-		if (error)
-			*error = "working distance must be finite";
-		return false;
-	}
+	if (gridCols < 2 || gridRows < 2 || gridCols > 200 || gridRows > 200)
+		return optionError(error, "uncertainty_grid", "must be between 2x2 and 200x200 points");
+	if (!finite(workingDistance))
+		return optionError(error, "working_distance_m", "must be finite");
 	return true;
 }
 

@@ -45,18 +45,18 @@ double pixelNoiseVariance(const Calibration &calib);
 
 // Board pose from the corners under a camera model (planar PnP with the model's
 // distortion). nullopt when the corners do not give a pose in front of the camera.
-std::optional<BoardPose> estimatePose(const CameraModel &model, const std::vector<cv::Point3d> &board,
+std::optional<RtCamBoard> estimatePose(const CameraModel &model, const std::vector<cv::Point3d> &board,
 				      const std::vector<cv::Point2f> &corners);
 
 // The information one view of `board` at `pose` gives about the intrinsics, with
 // the view's pose marginalized (Schur complement of the 6 pose parameters in the
 // view's J^T J). Returns false when a corner is behind the camera, a value is
 // not finite or the pose block is singular.
-bool viewInformation(const CameraModel &model, const BoardPose &pose, const std::vector<cv::Point3d> &board,
+bool viewInformation(const CameraModel &model, const RtCamBoard &pose, const std::vector<cv::Point3d> &board,
 		     IntrinsicMatrix *info);
 
 // Projections of `board` at `pose` (no validation beyond Z > 0: false otherwise).
-bool projectBoard(const CameraModel &model, const BoardPose &pose, const std::vector<cv::Point3d> &board,
+bool projectBoard(const CameraModel &model, const RtCamBoard &pose, const std::vector<cv::Point3d> &board,
 		  std::vector<cv::Point2d> *pixels);
 
 // Inverts an information matrix on the free parameters; the fixed ones get zero

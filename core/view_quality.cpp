@@ -4,23 +4,20 @@
 #include <cmath>
 #include <limits>
 
+#include "option_error.h"
+
 namespace calibd {
 
 bool QualityOptions::isValid(std::string *error) const
 {
-	auto fail = [&](const char *why) {
-		if (error)
-			*error = why;
-		return false;
-	};
 	if (!std::isfinite(maxMotionPxPerFrame) || maxMotionPxPerFrame <= 0.0)
-		return fail("maximum corner motion must be > 0 px/frame");
+		return optionError(error, "max_motion_px_per_frame", "must be > 0 px/frame");
 	if (!std::isfinite(minSharpness) || minSharpness < 0.0)
-		return fail("minimum sharpness must be >= 0");
+		return optionError(error, "min_sharpness", "must be >= 0");
 	if (!std::isfinite(duplicatePx) || duplicatePx < 0.0)
-		return fail("duplicate distance must be >= 0 px");
+		return optionError(error, "duplicate_px", "must be >= 0 px");
 	if (!std::isfinite(borderPx) || borderPx < 0.0)
-		return fail("border margin must be >= 0 px");
+		return optionError(error, "border_px", "must be >= 0 px");
 	return true;
 }
 

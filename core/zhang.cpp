@@ -149,7 +149,7 @@ std::optional<cv::Matx33d> zhangIntrinsics(const std::vector<cv::Matx33d> &homog
 	return out;
 }
 
-BoardPose poseFromHomography(const cv::Matx33d &Kc, const cv::Matx33d &Hc)
+RtCamBoard poseFromHomography(const cv::Matx33d &Kc, const cv::Matx33d &Hc)
 {
 	const Eigen::Matrix3d Kinv = toEigen(Kc).inverse();
 	const Eigen::Matrix3d H = toEigen(Hc);
@@ -181,7 +181,7 @@ BoardPose poseFromHomography(const cv::Matx33d &Kc, const cv::Matx33d &Hc)
 	for (int i = 0; i < 3; ++i)
 		for (int j = 0; j < 3; ++j)
 			Rc(i, j) = R(i, j);
-	BoardPose pose;
+	RtCamBoard pose;
 	cv::Rodrigues(Rc, pose.rvec);
 	pose.tvec = { t(0), t(1), t(2) };
 	return pose;

@@ -19,6 +19,6 @@ std::optional<cv::Matx33d> zhangIntrinsics(const std::vector<cv::Matx33d> &homog
 
 // Board pose from a homography and K: [r1 r2 t] = λ K^-1 H, r3 = r1 x r2, R made
 // orthonormal (nearest rotation by SVD), board in front of the camera (t_z > 0).
-BoardPose poseFromHomography(const cv::Matx33d &K, const cv::Matx33d &H);
+RtCamBoard poseFromHomography(const cv::Matx33d &K, const cv::Matx33d &H);
 
 } // namespace calibd

@@ -198,9 +198,9 @@ CharucoStats benchCharuco(const std::vector<cv::Mat> &cluttered, const std::vect
 	ro.noiseSigma = 2.0;
 	const Renderer renderer(cam, ro);
 	const BoardImage texture = drawBoard(p, 120);
-	std::vector<BoardPose> poses = generatePoses(cam, p, 12, 7);
+	std::vector<RtCamBoard> poses = generatePoses(cam, p, 12, 7);
 	for (size_t i = 0; i < 6 && i < poses.size(); ++i) {
-		BoardPose q = poses[i];
+		RtCamBoard q = poses[i];
 		q.tvec[i % 2] += (i % 4 < 2 ? 0.25 : -0.25) * q.tvec[2];
 		poses.push_back(q);
 	}

@@ -25,7 +25,7 @@ struct State {
 
 	explicit State(int views)
 	{
-		std::vector<BoardPose> poses;
+		std::vector<RtCamBoard> poses;
 		for (int i = 0; i < views; i++) {
 			const int sx = i % 3 - 1, sy = (i / 3) % 3 - 1;
 			const double tx = ((i * 7) % 9 - 4) * 10.0, ty = ((i * 5) % 9 - 4) * 10.0;
@@ -89,7 +89,7 @@ void BM_IncrementalResolve(benchmark::State &state)
 	for (int i = 0; i <= n; i++) {
 		const int sx = i % 3 - 1, sy = (i / 3) % 3 - 1;
 		const double tx = ((i * 7) % 9 - 4) * 10.0, ty = ((i * 5) % 9 - 4) * 10.0;
-		const BoardPose pose = poseReaching(m, p, sx, sy, 0.35 + 0.02 * (i % 5), tx, ty, (i % 4) * 5.0, 20.0);
+		const RtCamBoard pose = poseReaching(m, p, sx, sy, 0.35 + 0.02 * (i % 5), tx, ty, (i % 4) * 5.0, 20.0);
 		views.push_back({ "v" + std::to_string(i), cornersAt(m, p, pose, 0.2, &rng) });
 	}
 	const std::vector<ViewObservation> previousViews(views.begin(), views.end() - 1);

@@ -64,10 +64,10 @@ double smooth(double s)
 	return s * s * (3.0 - 2.0 * s);
 }
 
-BoardPose jittered(const BoardPose &p, double z, double jitterPx, double f, std::mt19937 *rng)
+RtCamBoard jittered(const RtCamBoard &p, double z, double jitterPx, double f, std::mt19937 *rng)
 {
 	std::normal_distribution<double> n(0.0, 1.0);
-	BoardPose q = p;
+	RtCamBoard q = p;
 	const double dt = jitterPx * z / f / 2.0; // metres that move the image by ~jitterPx / 2
 	const double dr = jitterPx / f / 2.0;
 	for (int i = 0; i < 3; i++) {
@@ -106,7 +106,7 @@ Sequence renderSequence(const std::string &dir, const SequenceOptions &o)
 	// A ChArUco board's texture: a few texels per image pixel at the nearest holds.
 	const std::optional<BoardImage> texture =
 		p.isCharuco() ? std::optional<BoardImage>(drawBoard(p, 96)) : std::nullopt;
-	auto renderFrame = [&](const BoardPose &from, const BoardPose *to, uint64_t seed) {
+	auto renderFrame = [&](const RtCamBoard &from, const RtCamBoard *to, uint64_t seed) {
 		const Renderer &r = to ? movingRenderer : renderer;
 		return texture ? r.renderTexture(*texture, p, from, seed, to) : r.render(p, from, seed, to);
 	};
@@ -120,15 +120,15 @@ Sequence renderSequence(const std::string &dir, const SequenceOptions &o)
 	};
 	// Partly out of view: a hold pushed over the right and the top edge.
 	const double W = m.imageSize.width, H = m.imageSize.height, zPartial = 0.40 * o.depthScale;
-	const BoardPose partialRight = poseAt(m, p, { W * 0.94, H / 2 }, zPartial, 0, -20);
-	const BoardPose partialTop = poseAt(m, p, { W / 2, H * 0.02 }, zPartial, 25, 0);
+	const RtCamBoard partialRight = poseAt(m, p, { W * 0.94, H / 2 }, zPartial, 0, -20);
+	const RtCamBoard partialTop = poseAt(m, p, { W / 2, H * 0.02 }, zPartial, 25, 0);
 	// Out of view altogether.
-	BoardPose away = poseAt(m, p, { W / 2, H / 2 }, zPartial, 0, 0);
+	RtCamBoard away = poseAt(m, p, { W / 2, H / 2 }, zPartial, 0, 0);
 	away.tvec[0] += 3.0;
 
 	struct Segment {
 		SequenceFrame::Kind kind;
-		BoardPose pose;
+		RtCamBoard pose;
 		int hold;
 	};
 	std::vector<Segment> plan;
@@ -147,7 +147,7 @@ Sequence renderSequence(const std::string &dir, const SequenceOptions &o)
 
 	nlohmann::json truth = nlohmann::json::array();
 	std::vector<cv::Point2f> last;
-	auto emit = [&](SequenceFrame::Kind kind, int hold, const BoardPose &from, const BoardPose *to) {
+	auto emit = [&](SequenceFrame::Kind kind, int hold, const RtCamBoard &from, const RtCamBoard *to) {
 		SequenceFrame f;
 		char name[32];
 		snprintf(name, sizeof(name), "frame_%04zu.png", seq.frames.size());
@@ -184,7 +184,7 @@ Sequence renderSequence(const std::string &dir, const SequenceOptions &o)
 		seq.frames.push_back(std::move(f));
 	};
 
-	BoardPose current = plan.front().pose;
+	RtCamBoard current = plan.front().pose;
 	for (size_t s = 0; s < plan.size(); s++) {
 		const Segment &seg = plan[s];
 		if (s > 0 && seg.kind != SequenceFrame::Kind::Empty) {
@@ -193,14 +193,14 @@ Sequence renderSequence(const std::string &dir, const SequenceOptions &o)
 			for (int i = 0; i < o.framesPerMove; i++) {
 				const double a = smooth((i + 0.0) / o.framesPerMove);
 				const double b = smooth((i + 1.0) / o.framesPerMove);
-				const BoardPose from = lerpPose(current, seg.pose, a), to = lerpPose(current, seg.pose, b);
+				const RtCamBoard from = lerpPose(current, seg.pose, a), to = lerpPose(current, seg.pose, b);
 				emit(SequenceFrame::Kind::Move, -1, from, &to);
 			}
 		}
 		const int n = seg.kind == SequenceFrame::Kind::Empty ? o.emptyFrames : o.framesPerHold;
 		const double z = seg.pose.tvec[2];
 		for (int i = 0; i < n; i++) {
-			const BoardPose j = seg.kind == SequenceFrame::Kind::Empty
+			const RtCamBoard j = seg.kind == SequenceFrame::Kind::Empty
 						    ? seg.pose
 						    : jittered(seg.pose, z, o.jitterPx, m.fx(), &rng);
 			emit(seg.kind, seg.hold, j, nullptr);

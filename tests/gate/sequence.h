@@ -60,7 +60,7 @@ struct Sequence {
 	CameraModel camera;
 	PatternSpec pattern;
 	std::vector<SequenceFrame> frames;
-	std::vector<BoardPose> holdPoses; // every hold, in order
+	std::vector<RtCamBoard> holdPoses; // every hold, in order
 	std::vector<bool> holdInformative; // false: a hold that adds little (the centre again)
 };
 

@@ -18,7 +18,7 @@ double smooth(double s)
 	return s * s * (3.0 - 2.0 * s);
 }
 
-bool samePose(const BoardPose &a, const BoardPose &b)
+bool samePose(const RtCamBoard &a, const RtCamBoard &b)
 {
 	return cv::norm(a.rvec - b.rvec) < 1e-9 && cv::norm(a.tvec - b.tvec) < 1e-9;
 }
@@ -39,7 +39,7 @@ Tremor::Tremor(double translationM, double rotationDeg, uint32_t seed)
 {
 }
 
-BoardPose Tremor::apply(const BoardPose &held)
+RtCamBoard Tremor::apply(const RtCamBoard &held)
 {
 	// a = 0.8 per frame: a wobble of a few hertz at 30 fps; the innovation
 	// keeps the stationary amplitude at 1.
@@ -48,7 +48,7 @@ BoardPose Tremor::apply(const BoardPose &held)
 	std::normal_distribution<double> n(0.0, 1.0);
 	for (double &s : state_)
 		s = a * s + b * n(rng_);
-	BoardPose p = held;
+	RtCamBoard p = held;
 	for (int i = 0; i < 3; i++) {
 		p.tvec[i] += translation_ * state_[i];
 		p.rvec[i] += rotation_ * state_[3 + i];
@@ -63,7 +63,7 @@ SimulatedOperator::SimulatedOperator(const CameraModel &truth, const PatternSpec
 {
 }
 
-BoardPose SimulatedOperator::poseFor(const CameraModel &camera, const PatternSpec &pattern, const cv::Point2d &target,
+RtCamBoard SimulatedOperator::poseFor(const CameraModel &camera, const PatternSpec &pattern, const cv::Point2d &target,
 				     double distance, double tiltAboutXDeg, double tiltAboutYDeg)
 {
 	cv::Point2d xy;

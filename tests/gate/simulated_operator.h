@@ -33,7 +33,7 @@ namespace calibd::testing {
 class Tremor {
 public:
 	Tremor(double translationM, double rotationDeg, uint32_t seed);
-	BoardPose apply(const BoardPose &held); // the next frame's pose
+	RtCamBoard apply(const RtCamBoard &held); // the next frame's pose
 private:
 	double translation_, rotation_;
 	std::mt19937 rng_;
@@ -77,7 +77,7 @@ public:
 	bool ended() const { return ended_.load(); }
 
 	// The pose the guidance's numbers mean through `camera` (see above).
-	static BoardPose poseFor(const CameraModel &camera, const PatternSpec &pattern, const cv::Point2d &target,
+	static RtCamBoard poseFor(const CameraModel &camera, const PatternSpec &pattern, const cv::Point2d &target,
 				 double distance, double tiltAboutXDeg, double tiltAboutYDeg);
 
 private:
@@ -93,7 +93,7 @@ private:
 	Tremor tremor_;
 	std::vector<Step> steps_;
 	size_t opening_ = 0;  // opening poses used
-	BoardPose from_, to_; // the move under way (from_ == to_ while held)
+	RtCamBoard from_, to_; // the move under way (from_ == to_ while held)
 	int phaseFrame_ = 0;  // frames into the move + hold of the current step
 	bool sawDone_ = false;
 	bool started_ = false;

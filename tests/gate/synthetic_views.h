@@ -41,7 +41,7 @@ inline PatternSpec board9x6(double square = 0.025)
 // Board whose centre is on the ray through `pixel` at depth `z`, tilted about its
 // x then y axes (degrees; positive x: bottom edge away, positive y: left edge away)
 // and rolled about the optical axis.
-inline BoardPose poseAt(const CameraModel &m, const PatternSpec &p, cv::Point2d pixel, double z, double tiltX,
+inline RtCamBoard poseAt(const CameraModel &m, const PatternSpec &p, cv::Point2d pixel, double z, double tiltX,
 			double tiltY, double roll = 0.0)
 {
 	cv::Point2d xy;
@@ -53,13 +53,13 @@ inline BoardPose poseAt(const CameraModel &m, const PatternSpec &p, cv::Point2d 
 	const cv::Matx33d Rz(std::cos(az), -std::sin(az), 0, std::sin(az), std::cos(az), 0, 0, 0, 1);
 	const cv::Matx33d R = Rz * Ry * Rx;
 	const cv::Vec3d cb((p.cols - 1) * p.squareSize / 2.0, (p.rows - 1) * p.squareSize / 2.0, 0.0);
-	BoardPose pose;
+	RtCamBoard pose;
 	cv::Rodrigues(R, pose.rvec);
 	pose.tvec = cv::Vec3d(xy.x * z, xy.y * z, z) - R * cb;
 	return pose;
 }
 
-inline std::vector<cv::Point2f> cornersAt(const CameraModel &m, const PatternSpec &p, const BoardPose &pose,
+inline std::vector<cv::Point2f> cornersAt(const CameraModel &m, const PatternSpec &p, const RtCamBoard &pose,
 					  double noisePx = 0.0, std::mt19937 *rng = nullptr)
 {
 	std::vector<cv::Point2d> px;
@@ -80,12 +80,12 @@ inline std::vector<cv::Point2f> cornersAt(const CameraModel &m, const PatternSpe
 // Like poseAt(), but slides the board so that its corners reach `marginPx` from
 // the image's left (sx = -1) or right (sx = +1) edge and top (sy = -1) or bottom
 // (sy = +1) edge; 0 keeps it centred on that axis.
-inline BoardPose poseReaching(const CameraModel &m, const PatternSpec &p, int sx, int sy, double z, double tiltX,
+inline RtCamBoard poseReaching(const CameraModel &m, const PatternSpec &p, int sx, int sy, double z, double tiltX,
 			      double tiltY, double roll = 0.0, double marginPx = 6.0)
 {
 	const double W = m.imageSize.width - 1.0, H = m.imageSize.height - 1.0;
 	cv::Point2d at(W / 2.0, H / 2.0);
-	BoardPose pose = poseAt(m, p, at, z, tiltX, tiltY, roll);
+	RtCamBoard pose = poseAt(m, p, at, z, tiltX, tiltY, roll);
 	for (int it = 0; it < 30; it++) {
 		const auto c = cornersAt(m, p, pose);
 		double x0 = 1e9, x1 = -1e9, y0 = 1e9, y1 = -1e9;
@@ -132,7 +132,7 @@ inline View viewOf(const std::vector<cv::Point2f> &corners, cv::Size size, uint6
 // A calibration at the true model whose covariance is what views at `poses`
 // with corner noise `noisePx` (per coordinate) give: the linearized result of
 // a solve, without running one.
-inline Calibration calibrationFrom(const CameraModel &m, const PatternSpec &p, const std::vector<BoardPose> &poses,
+inline Calibration calibrationFrom(const CameraModel &m, const PatternSpec &p, const std::vector<RtCamBoard> &poses,
 				   double noisePx, const std::vector<std::string> &names = {})
 {
 	Calibration c;

@@ -15,14 +15,14 @@ using namespace calibd::testing;
 
 namespace {
 
-std::vector<BoardPose> poses(const CameraModel &m, const PatternSpec &p)
+std::vector<RtCamBoard> poses(const CameraModel &m, const PatternSpec &p)
 {
 	const int dirs[][2] = { { 0, 0 }, { -1, -1 }, { 1, -1 }, { -1, 1 }, { 1, 1 }, { 0, -1 }, { 0, 1 }, { -1, 0 },
 				{ 1, 0 }, { -1, -1 }, { 1, 1 }, { 1, -1 }, { -1, 1 }, { 0, 0 }, { 1, 0 }, { -1, 0 } };
 	const double tilts[][2] = { { 0, 0 },     { 30, 0 },   { -30, 0 },  { 0, 35 },   { 0, -35 },  { 20, 25 },
 				    { -25, 20 },  { 15, -30 }, { -20, -20 }, { 35, 10 }, { -10, 35 }, { 25, -25 },
 				    { -30, -15 }, { 40, 0 },   { 0, 40 },   { 0, -40 } };
-	std::vector<BoardPose> out;
+	std::vector<RtCamBoard> out;
 	for (int i = 0; i < 16; i++)
 		out.push_back(poseReaching(m, p, dirs[i][0], dirs[i][1], 0.38, tilts[i][0], tilts[i][1], (i % 3 - 1) * 8.0,
 					   20.0));

@@ -25,8 +25,8 @@ namespace calibd::testing {
 // Where the board is during one frame's exposure: from `start` to `end`
 // (the same pose when it is held still).
 struct Exposure {
-	BoardPose start;
-	BoardPose end;
+	RtCamBoard start;
+	RtCamBoard end;
 	bool moving = false;
 };
 

@@ -21,7 +21,7 @@ cv::Matx33d rotation(const cv::Vec3d &rvec)
 	return R;
 }
 
-cv::Point3d toCamera(const BoardPose &pose, const cv::Matx33d &R, const cv::Point3d &C)
+cv::Point3d toCamera(const RtCamBoard &pose, const cv::Matx33d &R, const cv::Point3d &C)
 {
 	const cv::Vec3d p = R * cv::Vec3d(C.x, C.y, C.z) + pose.tvec;
 	return { p[0], p[1], p[2] };
@@ -97,8 +97,8 @@ void Renderer::allocateRays(cv::Size imageSize)
 	rayOk_.assign(static_cast<size_t>(gridW_) * gridH_, 0);
 }
 
-RenderedView Renderer::render(const PatternSpec &pattern, const BoardPose &pose, uint64_t seed,
-			      const BoardPose *poseEnd) const
+RenderedView Renderer::render(const PatternSpec &pattern, const RtCamBoard &pose, uint64_t seed,
+			      const RtCamBoard *poseEnd) const
 {
 	const int W = camera_.imageSize.width, H = camera_.imageSize.height;
 	const int ss = options_.supersample;
@@ -116,7 +116,7 @@ RenderedView Renderer::render(const PatternSpec &pattern, const BoardPose &pose,
 	};
 	std::vector<SubPose> subs;
 	for (int k = 0; k < steps; ++k) {
-		BoardPose p = pose;
+		RtCamBoard p = pose;
 		if (poseEnd) {
 			const double f = (k + 0.5) / steps;
 			p.rvec = pose.rvec * (1.0 - f) + poseEnd->rvec * f;
@@ -232,8 +232,8 @@ RenderedView Renderer::render(const PatternSpec &pattern, const BoardPose &pose,
 	return out;
 }
 
-RenderedView Renderer::renderTexture(const BoardImage &texture, const PatternSpec &pattern, const BoardPose &pose,
-				     uint64_t seed, const BoardPose *poseEnd) const
+RenderedView Renderer::renderTexture(const BoardImage &texture, const PatternSpec &pattern, const RtCamBoard &pose,
+				     uint64_t seed, const RtCamBoard *poseEnd) const
 {
 	const int W = camera_.imageSize.width, H = camera_.imageSize.height;
 	const int ss = options_.supersample;
@@ -241,7 +241,7 @@ RenderedView Renderer::renderTexture(const BoardImage &texture, const PatternSpe
 	const int steps = poseEnd ? options_.motionSteps : 1;
 	std::vector<std::pair<cv::Matx33d, cv::Vec3d>> subs;
 	for (int k = 0; k < steps; ++k) {
-		BoardPose p = pose;
+		RtCamBoard p = pose;
 		if (poseEnd) {
 			const double f = (k + 0.5) / steps;
 			p.rvec = pose.rvec * (1.0 - f) + poseEnd->rvec * f;
@@ -329,7 +329,7 @@ RenderedView Renderer::renderTexture(const BoardImage &texture, const PatternSpe
 	return out;
 }
 
-std::vector<cv::Point2f> projectBoard(const CameraModel &camera, const PatternSpec &pattern, const BoardPose &pose)
+std::vector<cv::Point2f> projectBoard(const CameraModel &camera, const PatternSpec &pattern, const RtCamBoard &pose)
 {
 	const cv::Matx33d R = rotation(pose.rvec);
 	std::vector<cv::Point2f> pts;
@@ -340,7 +340,7 @@ std::vector<cv::Point2f> projectBoard(const CameraModel &camera, const PatternSp
 	return pts;
 }
 
-std::vector<cv::Point2f> projectBoard(const LensModel &lens, const PatternSpec &pattern, const BoardPose &pose)
+std::vector<cv::Point2f> projectBoard(const LensModel &lens, const PatternSpec &pattern, const RtCamBoard &pose)
 {
 	const cv::Matx33d R = rotation(pose.rvec);
 	std::vector<cv::Point2f> pts;
@@ -353,7 +353,7 @@ std::vector<cv::Point2f> projectBoard(const LensModel &lens, const PatternSpec &
 	return pts;
 }
 
-std::vector<BoardPose> generatePoses(const CameraModel &camera, const PatternSpec &pattern, int count,
+std::vector<RtCamBoard> generatePoses(const CameraModel &camera, const PatternSpec &pattern, int count,
 				     uint32_t seed, const PoseSetOptions &o)
 {
 	std::mt19937 rng(seed);
@@ -380,7 +380,7 @@ std::vector<BoardPose> generatePoses(const CameraModel &camera, const PatternSpe
 	const double regions[9][2] = { { 0.5, 0.5 }, { 0.0, 0.0 }, { 1.0, 1.0 }, { 1.0, 0.0 }, { 0.0, 1.0 },
 				       { 0.5, 0.0 }, { 1.0, 0.5 }, { 0.5, 1.0 }, { 0.0, 0.5 } };
 
-	std::vector<BoardPose> poses;
+	std::vector<RtCamBoard> poses;
 	for (int n = 0; n < count; ++n) {
 		const double *target = regions[n % 9];
 		bool found = false;
@@ -397,7 +397,7 @@ std::vector<BoardPose> generatePoses(const CameraModel &camera, const PatternSpe
 			const cv::Matx33d R = rotation(cv::Vec3d(std::cos(axis), std::sin(axis), 0.0) * tilt) *
 					      rotation(cv::Vec3d(0.0, 0.0, roll));
 			const double Z = f * std::sqrt(boardArea * std::cos(tilt) / (coverage * W * H));
-			BoardPose pose;
+			RtCamBoard pose;
 			cv::Rodrigues(R, pose.rvec);
 			pose.tvec = cv::Vec3d(0.0, 0.0, Z) - R * cv::Vec3d(centre.x, centre.y, centre.z);
 
@@ -456,7 +456,7 @@ std::vector<BoardPose> generatePoses(const CameraModel &camera, const PatternSpe
 }
 
 std::vector<ViewObservation> syntheticObservations(const CameraModel &camera, const PatternSpec &pattern,
-						   const std::vector<BoardPose> &poses, double noiseSigma,
+						   const std::vector<RtCamBoard> &poses, double noiseSigma,
 						   uint32_t seed)
 {
 	std::mt19937 rng(seed);
@@ -492,7 +492,7 @@ std::vector<cv::Point3d> sampledOutline(const PatternSpec &pattern, double margi
 
 // A board whose centre lies on `ray` (unit) at `distance`, facing the
 // camera, then tilted about an in-plane axis and rolled.
-BoardPose poseOnRay(const PatternSpec &pattern, const cv::Vec3d &ray, double distance, double tilt, double axis,
+RtCamBoard poseOnRay(const PatternSpec &pattern, const cv::Vec3d &ray, double distance, double tilt, double axis,
 		    double roll)
 {
 	const cv::Vec3d e1 = cv::normalize(cv::Vec3d(0, 1, 0).cross(ray));
@@ -501,7 +501,7 @@ BoardPose poseOnRay(const PatternSpec &pattern, const cv::Vec3d &ray, double dis
 	const cv::Matx33d R = facing * rotation(cv::Vec3d(std::cos(axis), std::sin(axis), 0.0) * tilt) *
 			      rotation(cv::Vec3d(0.0, 0.0, roll));
 	const double a = pattern.squareSize;
-	BoardPose pose;
+	RtCamBoard pose;
 	cv::Rodrigues(R, pose.rvec);
 	pose.tvec = ray * distance - R * cv::Vec3d((pattern.cols - 1) * a / 2.0, (pattern.rows - 1) * a / 2.0, 0.0);
 	return pose;
@@ -509,7 +509,7 @@ BoardPose poseOnRay(const PatternSpec &pattern, const cv::Vec3d &ray, double dis
 
 } // namespace
 
-std::vector<BoardPose> generatePoses(const LensModel &lens, const PatternSpec &pattern, int count, uint32_t seed,
+std::vector<RtCamBoard> generatePoses(const LensModel &lens, const PatternSpec &pattern, int count, uint32_t seed,
 				     const PoseSetOptions &o)
 {
 	std::mt19937 rng(seed);
@@ -525,7 +525,7 @@ std::vector<BoardPose> generatePoses(const LensModel &lens, const PatternSpec &p
 	const double regions[9][2] = { { 0.5, 0.5 }, { 0.0, 0.0 }, { 1.0, 1.0 }, { 1.0, 0.0 }, { 0.0, 1.0 },
 				       { 0.5, 0.0 }, { 1.0, 0.5 }, { 0.5, 1.0 }, { 0.0, 0.5 } };
 
-	std::vector<BoardPose> poses;
+	std::vector<RtCamBoard> poses;
 	for (int n = 0; n < count; ++n) {
 		const double *target = regions[n % 9];
 		for (int attempt = 0; attempt < 400; ++attempt) {
@@ -540,7 +540,7 @@ std::vector<BoardPose> generatePoses(const LensModel &lens, const PatternSpec &p
 			if (!lens.unproject(centre, &ray, rValid))
 				continue;
 			const double distance = f * std::sqrt(boardArea * std::cos(tilt) / (coverage * W * H));
-			const BoardPose pose = poseOnRay(pattern, ray, distance, tilt, uniform(0.0, 2.0 * kPi),
+			const RtCamBoard pose = poseOnRay(pattern, ray, distance, tilt, uniform(0.0, 2.0 * kPi),
 							 uniform(-o.maxRollDeg, o.maxRollDeg) * kPi / 180.0);
 			const cv::Matx33d R = rotation(pose.rvec);
 			// In the image, and within the radius where the model is one to one
@@ -564,9 +564,9 @@ std::vector<BoardPose> generatePoses(const LensModel &lens, const PatternSpec &p
 	return poses;
 }
 
-BoardPose lerpPose(const BoardPose &a, const BoardPose &b, double s)
+RtCamBoard lerpPose(const RtCamBoard &a, const RtCamBoard &b, double s)
 {
-	BoardPose p;
+	RtCamBoard p;
 	p.rvec = a.rvec * (1.0 - s) + b.rvec * s;
 	p.tvec = a.tvec * (1.0 - s) + b.tvec * s;
 	return p;

@@ -41,7 +41,7 @@ struct RenderOptions {
 struct RenderedView {
 	cv::Mat image;                    // CV_8UC1, the camera's image size
 	std::vector<cv::Point2f> corners; // true inner corners, board order (mid-exposure pose)
-	BoardPose pose;                   // the mid-exposure pose
+	RtCamBoard pose;                   // the mid-exposure pose
 	bool cornersInside = false;       // every true corner lies inside the image
 };
 
@@ -57,15 +57,15 @@ public:
 
 	// The board at `pose`; with `poseEnd`, the board moves linearly from pose to
 	// poseEnd during the exposure (motion blur). `seed` drives the noise.
-	RenderedView render(const PatternSpec &pattern, const BoardPose &pose, uint64_t seed = 0,
-			    const BoardPose *poseEnd = nullptr) const;
+	RenderedView render(const PatternSpec &pattern, const RtCamBoard &pose, uint64_t seed = 0,
+			    const RtCamBoard *poseEnd = nullptr) const;
 
 	// An arbitrary board texture (e.g. drawBoard()'s raster of a ChArUco board)
 	// at `pose`, sampled bilinearly at `supersample`^2 points per pixel; texel
 	// grey 0..255 maps to black..white. `pattern` gives the true corners.
 	// With `poseEnd`, the board moves during the exposure as in render().
-	RenderedView renderTexture(const BoardImage &texture, const PatternSpec &pattern, const BoardPose &pose,
-				   uint64_t seed = 0, const BoardPose *poseEnd = nullptr) const;
+	RenderedView renderTexture(const BoardImage &texture, const PatternSpec &pattern, const RtCamBoard &pose,
+				   uint64_t seed = 0, const RtCamBoard *poseEnd = nullptr) const;
 
 	// The 5-coefficient model; for a Renderer built from a LensModel only its
 	// imageSize is set (use lens()).
@@ -87,12 +87,12 @@ private:
 
 // The pose a fraction s of the way from a to b (rotation vector and
 // translation each linear: small steps of a hand-held board).
-BoardPose lerpPose(const BoardPose &a, const BoardPose &b, double s);
+RtCamBoard lerpPose(const RtCamBoard &a, const RtCamBoard &b, double s);
 
 // Projects the board's inner corners through a camera (board order).
-std::vector<cv::Point2f> projectBoard(const CameraModel &camera, const PatternSpec &pattern, const BoardPose &pose);
+std::vector<cv::Point2f> projectBoard(const CameraModel &camera, const PatternSpec &pattern, const RtCamBoard &pose);
 // The same through a lens model; a corner the model cannot project is NaN.
-std::vector<cv::Point2f> projectBoard(const LensModel &lens, const PatternSpec &pattern, const BoardPose &pose);
+std::vector<cv::Point2f> projectBoard(const LensModel &lens, const PatternSpec &pattern, const RtCamBoard &pose);
 
 struct PoseSetOptions {
 	double minTiltDeg = 15.0;    // tilt of the board normal away from the optical axis
@@ -107,7 +107,7 @@ struct PoseSetOptions {
 // A varied, well-conditioned set of poses: boards spread over the image
 // (centre, edges and corners in turn), tilted in varying directions, all of
 // the board (with its margin) inside the image. Deterministic for a seed.
-std::vector<BoardPose> generatePoses(const CameraModel &camera, const PatternSpec &pattern, int count,
+std::vector<RtCamBoard> generatePoses(const CameraModel &camera, const PatternSpec &pattern, int count,
 				     uint32_t seed, const PoseSetOptions &options = {});
 
 // The same for a lens model: each board's centre on the ray of a pixel in
@@ -115,13 +115,13 @@ std::vector<BoardPose> generatePoses(const CameraModel &camera, const PatternSpe
 // and rolled; kept when its outline (with margin) projects inside the image.
 // On a fisheye the corner boards sit far off the axis (65-74 degrees on a
 // 200-degree lens). May return fewer poses when a region cannot take one.
-std::vector<BoardPose> generatePoses(const LensModel &lens, const PatternSpec &pattern, int count, uint32_t seed,
+std::vector<RtCamBoard> generatePoses(const LensModel &lens, const PatternSpec &pattern, int count, uint32_t seed,
 				     const PoseSetOptions &options = {});
 
 // Corners of the given poses with Gaussian pixel noise (sigma px), one
 // observation per pose named "view<N>".
 std::vector<ViewObservation> syntheticObservations(const CameraModel &camera, const PatternSpec &pattern,
-						   const std::vector<BoardPose> &poses, double noiseSigma,
+						   const std::vector<RtCamBoard> &poses, double noiseSigma,
 						   uint32_t seed);
 
 } // namespace calibd

@@ -147,7 +147,7 @@ struct RadialBias {
 };
 
 RadialBias radialBias(const CameraModel &cam, const Renderer &renderer, const PatternSpec &pattern,
-		      const std::vector<BoardPose> &poses, bool bentEdges, double fromRadius)
+		      const std::vector<RtCamBoard> &poses, bool bentEdges, double fromRadius)
 {
 	DetectorOptions o;
 	o.exhaustive = true;
@@ -260,7 +260,7 @@ namespace {
 // Views calibd uses from renders of `poses`, with the detector's border margin
 // at `marginSquares` (0 now; 0.5 squares was the earlier rule).
 std::vector<ViewObservation> usedViews(const Renderer &renderer, const PatternSpec &pattern,
-				       const std::vector<BoardPose> &poses, double marginSquares, const char *prefix)
+				       const std::vector<RtCamBoard> &poses, double marginSquares, const char *prefix)
 {
 	DetectorOptions o;
 	o.timeBudgetMs = 10000.0;

@@ -72,7 +72,7 @@ RenderedSet renderSet(const LensModel &lens, const PatternSpec &pattern, int cou
 	dopt.exhaustive = true; // stills, as the pipeline searches them
 	const Detector detector(pattern, dopt);
 	RenderedSet set;
-	const std::vector<BoardPose> poses = generatePoses(lens, pattern, count, seed);
+	const std::vector<RtCamBoard> poses = generatePoses(lens, pattern, count, seed);
 	for (size_t i = 0; i < poses.size(); ++i) {
 		const RenderedView rv = renderer.render(pattern, poses[i], 1 + i);
 		++set.rendered;

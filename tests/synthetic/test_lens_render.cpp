@@ -46,7 +46,7 @@ cv::Matx33d rotation(const cv::Vec3d &rvec)
 
 // A board whose centre lies on the ray of `pixel`, `distance` metres away,
 // facing the camera, then tilted by `tilt` (angle-axis in board axes).
-BoardPose boardOnRay(const LensModel &lens, const PatternSpec &pattern, cv::Point2d pixel, double distance,
+RtCamBoard boardOnRay(const LensModel &lens, const PatternSpec &pattern, cv::Point2d pixel, double distance,
 		     const cv::Vec3d &tilt)
 {
 	cv::Vec3d d;
@@ -57,7 +57,7 @@ BoardPose boardOnRay(const LensModel &lens, const PatternSpec &pattern, cv::Poin
 	const cv::Matx33d R = R0 * rotation(tilt);
 	const cv::Vec3d centre((pattern.cols - 1) * pattern.squareSize / 2.0, (pattern.rows - 1) * pattern.squareSize / 2.0,
 			       0.0);
-	BoardPose pose;
+	RtCamBoard pose;
 	cv::Rodrigues(R, pose.rvec);
 	pose.tvec = d * distance - R * centre;
 	return pose;
@@ -103,7 +103,7 @@ TEST(LensRender, Opencv5LensRendersAsTheCameraModel)
 	ASSERT_NE(b.lens(), nullptr);
 	EXPECT_EQ(a.lens(), nullptr);
 	EXPECT_EQ(b.camera().imageSize, camera.imageSize);
-	for (const BoardPose &pose : generatePoses(camera, pattern, 3, 5)) {
+	for (const RtCamBoard &pose : generatePoses(camera, pattern, 3, 5)) {
 		const RenderedView va = a.render(pattern, pose), vb = b.render(pattern, pose);
 		cv::Mat diff;
 		cv::absdiff(va.image, vb.image, diff);
@@ -135,7 +135,7 @@ TEST(LensRender, EachModelRendersADetectableBoard)
 	for (const LensModel &lens : lenses) {
 		SCOPED_TRACE(lensKindName(lens.kind));
 		const Renderer renderer(lens, sharp());
-		const BoardPose pose = boardOnRay(lens, pattern, { 430, 280 }, 0.55, { 0.35, -0.25, 0.1 });
+		const RtCamBoard pose = boardOnRay(lens, pattern, { 430, 280 }, 0.55, { 0.35, -0.25, 0.1 });
 		const RenderedView view = renderer.render(pattern, pose);
 		ASSERT_TRUE(view.cornersInside);
 		EXPECT_EQ(view.corners, projectBoard(lens, pattern, pose));
@@ -157,7 +157,7 @@ TEST(LensRender, FisheyeBoardNearTheImageCorner)
 
 	const PatternSpec pattern = board(7, 5, 0.03);
 	const Renderer renderer(lens, sharp());
-	const BoardPose pose = boardOnRay(lens, pattern, { 150, 120 }, 0.45, { 0.0, 0.0, 0.3 });
+	const RtCamBoard pose = boardOnRay(lens, pattern, { 150, 120 }, 0.45, { 0.0, 0.0, 0.3 });
 	const RenderedView view = renderer.render(pattern, pose);
 	ASSERT_TRUE(view.cornersInside);
 	// The board reaches far off the axis: its outermost corner is beyond 70 degrees.
@@ -182,7 +182,7 @@ TEST(LensRender, FisheyeRendersBeyondNinetyDegrees)
 	RenderOptions options;
 	options.marginSquares = 0.0;
 	const Renderer renderer(lens, options);
-	const BoardPose pose = boardOnRay(lens, pattern, { 8, 6 }, 0.4, { 0.0, 0.0, 0.0 });
+	const RtCamBoard pose = boardOnRay(lens, pattern, { 8, 6 }, 0.4, { 0.0, 0.0, 0.0 });
 	const RenderedView view = renderer.render(pattern, pose);
 	const cv::Mat patch = view.image(cv::Rect(0, 0, 24, 24));
 	int dark = 0, light = 0;
@@ -207,7 +207,7 @@ TEST(LensRender, PosesForALensReachTheImageCorners)
 {
 	const LensModel lens = fisheye200();
 	const PatternSpec pattern = board(7, 5, 0.03);
-	const std::vector<BoardPose> poses = generatePoses(lens, pattern, 9, 3);
+	const std::vector<RtCamBoard> poses = generatePoses(lens, pattern, 9, 3);
 	ASSERT_EQ(poses.size(), 9u);
 	const double W = lens.imageSize.width, H = lens.imageSize.height;
 	for (size_t n = 0; n < poses.size(); ++n) {

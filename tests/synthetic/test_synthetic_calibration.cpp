@@ -148,7 +148,7 @@ PatternSpec charucoBoard()
 
 // The board's centre at camera point (x, y, z) (metres), tilted about the
 // camera's x then y axes and rolled, degrees.
-BoardPose boardCentredAt(const PatternSpec &p, double x, double y, double z, double rxDeg, double ryDeg, double rzDeg)
+RtCamBoard boardCentredAt(const PatternSpec &p, double x, double y, double z, double rxDeg, double ryDeg, double rzDeg)
 {
 	const double d = CV_PI / 180.0;
 	cv::Matx33d Rx, Ry, Rz;
@@ -157,7 +157,7 @@ BoardPose boardCentredAt(const PatternSpec &p, double x, double y, double z, dou
 	cv::Rodrigues(cv::Vec3d(0, 0, rzDeg * d), Rz);
 	const cv::Matx33d R = Rz * Ry * Rx;
 	const cv::Vec3d centre(0.5 * (p.cols - 1) * p.squareSize, 0.5 * (p.rows - 1) * p.squareSize, 0.0);
-	BoardPose pose;
+	RtCamBoard pose;
 	cv::Rodrigues(R, pose.rvec);
 	pose.tvec = cv::Vec3d(x, y, z) - R * centre;
 	return pose;
@@ -165,10 +165,10 @@ BoardPose boardCentredAt(const PatternSpec &p, double x, double y, double z, dou
 
 // Boards over the whole image, most of them across its edges and corners
 // (a third to two thirds of the board out of view), tilted different ways.
-std::vector<BoardPose> partialPoses(const PatternSpec &p)
+std::vector<RtCamBoard> partialPoses(const PatternSpec &p)
 {
 	const double xs[] = { -0.36, 0.0, 0.36 }, ys[] = { -0.21, 0.0, 0.21 };
-	std::vector<BoardPose> poses;
+	std::vector<RtCamBoard> poses;
 	int i = 0;
 	for (double y : ys)
 		for (double x : xs) {
@@ -185,7 +185,7 @@ std::vector<BoardPose> partialPoses(const PatternSpec &p)
 // (none at noisePx 0). A corner far outside the image can fold back into it
 // through the distortion polynomial; only those whose pixel undistorts to
 // their own ray are seen (what a camera images).
-ViewObservation partialView(const CameraModel &cam, const PatternSpec &p, const BoardPose &pose, double noisePx,
+ViewObservation partialView(const CameraModel &cam, const PatternSpec &p, const RtCamBoard &pose, double noisePx,
 			    std::mt19937 *rng)
 {
 	std::normal_distribution<double> n(0.0, 1.0);
@@ -340,7 +340,7 @@ TEST(Renderer, MotionBlurSmearsEdges)
 	RenderOptions ro;
 	ro.supersample = 2;
 	const Renderer renderer(cam, ro);
-	BoardPose end = poses[0];
+	RtCamBoard end = poses[0];
 	end.tvec[0] += 0.01; // ~15 px at this distance
 	const RenderedView sharp = renderer.render(pattern, poses[0]);
 	const RenderedView blurred = renderer.render(pattern, poses[0], 0, &end);
@@ -363,7 +363,7 @@ TEST(CharucoPartialViews, ZhangFromPartialViewsMatchesTheTruth)
 	std::mt19937 rng(3);
 	std::vector<cv::Matx33d> Hs, wrong;
 	int partial = 0;
-	for (const BoardPose &pose : partialPoses(p)) {
+	for (const RtCamBoard &pose : partialPoses(p)) {
 		const ViewObservation v = partialView(pinhole, p, pose, 0.0, &rng);
 		if (v.ids.size() < 6 || p.cornersCollinear(v.ids))
 			continue;
@@ -405,7 +405,7 @@ TEST(CharucoPartialViews, CalibratorRecoversTheTruthFromPartialCorners)
 	std::mt19937 rng(5);
 	std::vector<ViewObservation> views;
 	std::vector<std::vector<cv::Point2f>> seen;
-	for (const BoardPose &pose : partialPoses(p)) {
+	for (const RtCamBoard &pose : partialPoses(p)) {
 		// 0.03 px per axis, as TrueCornersWithNoise above.
 		ViewObservation v = partialView(cam, p, pose, 0.03, &rng);
 		if (v.ids.size() < 12 || p.cornersCollinear(v.ids))
@@ -466,7 +466,7 @@ TEST(CharucoPartialViews, RenderedPartialBoardsThroughTheDetector)
 	std::vector<double> errors;
 	double sq = 0.0, sqChess = 0.0, sqSame = 0.0;
 	int nChess = 0, nSame = 0;
-	const std::vector<BoardPose> poses = partialPoses(p);
+	const std::vector<RtCamBoard> poses = partialPoses(p);
 	for (size_t i = 0; i < poses.size(); ++i) {
 		const RenderedView rv = renderer.renderTexture(texture, p, poses[i], 11 + i);
 		const Detection d = detector.detect(rv.image);

@@ -38,7 +38,7 @@ CameraModel trueCamera()
 
 // A pose that puts the centre of the board at (x, y, z) in the camera frame,
 // rotated by the angle-axis `r` about the board centre.
-BoardPose centredPose(const PatternSpec &pattern, cv::Vec3d r, cv::Vec3d centre)
+RtCamBoard centredPose(const PatternSpec &pattern, cv::Vec3d r, cv::Vec3d centre)
 {
 	cv::Matx33d R;
 	cv::Rodrigues(r, R);
@@ -120,7 +120,7 @@ TEST(BadNumericalInput, AllBoardsParallelToTheImagePlane)
 	const PatternSpec pattern = board96();
 	Calibrator calibrator;
 	for (double noise : { 0.0, 0.2, 1.0 }) {
-		std::vector<BoardPose> flat;
+		std::vector<RtCamBoard> flat;
 		// Spread over the image, at different distances and in-plane rolls:
 		// still no information on the focal length.
 		for (int i = 0; i < 12; ++i)
@@ -140,11 +140,11 @@ TEST(BadNumericalInput, SinglePoseRepeated)
 	const CameraModel cam = trueCamera();
 	const PatternSpec pattern = board96();
 	Calibrator calibrator;
-	const BoardPose pose = centredPose(pattern, { 0.3, -0.2, 0.1 }, { 0.02, -0.01, 0.55 });
+	const RtCamBoard pose = centredPose(pattern, { 0.3, -0.2, 0.1 }, { 0.02, -0.01, 0.55 });
 	for (double noise : { 0.0, 0.1, 0.5 }) {
 		// The same pose over and over, each time with fresh noise: the homographies
 		// differ only by noise.
-		const std::vector<BoardPose> poses(15, pose);
+		const std::vector<RtCamBoard> poses(15, pose);
 		const auto views = syntheticObservations(cam, pattern, poses, noise, 11);
 		const Outcome o = run(calibrator, pattern, cam.imageSize, views);
 		EXPECT_TRUE(refusedOrFlagged(o)) << "noise " << noise << ": " << describe(o);
@@ -166,7 +166,7 @@ TEST(BadNumericalInput, BoardSeenFromOneSideOnly)
 		std::uniform_real_distribution<double> tilt(lo * M_PI / 180.0, hi * M_PI / 180.0);
 		std::uniform_real_distribution<double> axis(0.0, spread * M_PI / 180.0);
 		std::uniform_real_distribution<double> off(-0.06, 0.06);
-		std::vector<BoardPose> poses;
+		std::vector<RtCamBoard> poses;
 		for (int i = 0; i < 15; ++i) {
 			const double t = tilt(rng), a = axis(rng);
 			poses.push_back(centredPose(pattern, { t * std::cos(a), t * std::sin(a), 0.0 },
@@ -359,7 +359,7 @@ TEST(BadNumericalInput, OtherSquareSizeMixedInLeavesIntrinsicsRight)
 	const PatternSpec pattern = board96();
 	const PatternSpec other = board96(0.030);
 	auto poses = generatePoses(cam, pattern, 16, 31);
-	std::vector<BoardPose> a(poses.begin(), poses.begin() + 8), b(poses.begin() + 8, poses.end());
+	std::vector<RtCamBoard> a(poses.begin(), poses.begin() + 8), b(poses.begin() + 8, poses.end());
 	// The other board's views, rendered from the other board at poses that keep
 	// it in the image (the same poses, farther away by the size ratio).
 	for (auto &p : b)

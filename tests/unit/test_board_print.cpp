@@ -120,7 +120,7 @@ TEST(BoardPrint, PrintedBoardRenderedBackIsDetected)
 	const Renderer renderer(cam, ro);
 	for (const char *spec : { "charuco:7x10:0.025:0.018:DICT_4X4_100", "charuco:7x10:0.025:0.018:DICT_4X4_100:legacy" }) {
 		const PatternSpec p = parsed(spec);
-		BoardPose pose;
+		RtCamBoard pose;
 		pose.rvec = cv::Vec3d(0.45, -0.35, 1.4);  // strong perspective, rotated in the image
 		cv::Matx33d R;
 		cv::Rodrigues(pose.rvec, R);

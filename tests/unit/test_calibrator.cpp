@@ -35,7 +35,7 @@ CameraModel trueCamera()
 struct Scene {
 	CameraModel camera = trueCamera();
 	PatternSpec pattern = board96();
-	std::vector<BoardPose> poses;
+	std::vector<RtCamBoard> poses;
 	std::vector<ViewObservation> views;
 };
 
@@ -430,7 +430,7 @@ TEST(Calibrator, RefusesDegenerateViews)
 	EXPECT_NE(err.message.find("degenerate"), std::string::npos) << err.message;
 
 	// Boards parallel to the image plane.
-	std::vector<BoardPose> flat;
+	std::vector<RtCamBoard> flat;
 	for (int i = 0; i < 6; ++i)
 		flat.push_back({ { 0.0, 0.0, 0.2 * i }, { -0.12 + 0.02 * i, -0.06 + 0.01 * i, 0.5 + 0.03 * i } });
 	const auto flatViews = syntheticObservations(s.camera, s.pattern, flat, 0.0, 1);

@@ -37,7 +37,7 @@ CameraModel camera()
 }
 
 // The board's centre at camera point (x, y, z), rotated by Euler angles in degrees.
-BoardPose poseAt(const PatternSpec &p, double rxDeg, double ryDeg, double rzDeg, double x, double y, double z)
+RtCamBoard poseAt(const PatternSpec &p, double rxDeg, double ryDeg, double rzDeg, double x, double y, double z)
 {
 	const double d = CV_PI / 180.0;
 	cv::Matx33d Rx, Ry, Rz;
@@ -46,7 +46,7 @@ BoardPose poseAt(const PatternSpec &p, double rxDeg, double ryDeg, double rzDeg,
 	cv::Rodrigues(cv::Vec3d(0, 0, rzDeg * d), Rz);
 	const cv::Matx33d R = Rz * Ry * Rx;
 	const cv::Vec3d centre(0.5 * (p.cols - 1) * p.squareSize, 0.5 * (p.rows - 1) * p.squareSize, 0.0);
-	BoardPose pose;
+	RtCamBoard pose;
 	cv::Rodrigues(R, pose.rvec);
 	pose.tvec = cv::Vec3d(x, y, z) - R * centre;
 	return pose;
@@ -154,7 +154,7 @@ protected:
 		o.blurSigma = 0.5;
 		return o;
 	}
-	RenderedView render(const PatternSpec &p, const BoardPose &pose)
+	RenderedView render(const PatternSpec &p, const RtCamBoard &pose)
 	{
 		return renderer_.renderTexture(drawBoard(p, 160), p, pose, 7);
 	}
@@ -249,7 +249,7 @@ TEST(CharucoSmallMarkers, AreNotTakenForTheWrongLayout)
 	o.supersample = 4;
 	o.blurSigma = 0.5;
 	o.noiseSigma = 2.0;
-	BoardPose pose;
+	RtCamBoard pose;
 	pose.rvec = cv::Vec3d(-0.0305, 0.6977, 0.0837);
 	pose.tvec = cv::Vec3d(-0.3377, -0.2067, 0.4643);
 	const RenderedView view = Renderer(cam, o).renderTexture(drawBoard(p, 96), p, pose, 7);

@@ -141,7 +141,7 @@ TEST(Coverage, TiltsFromPoses)
 	const CameraModel m = trueCamera();
 	const PatternSpec p = board9x6();
 	// Bottom edge away: about the board's x axis, positive.
-	const BoardPose bx = poseAt(m, p, { 320, 240 }, 0.4, 30, 0);
+	const RtCamBoard bx = poseAt(m, p, { 320, 240 }, 0.4, 30, 0);
 	const Tilt tx = boardTilt(bx);
 	EXPECT_NEAR(tx.aboutX, 30.0, 1e-6);
 	EXPECT_NEAR(tx.aboutY, 0.0, 1e-6);
@@ -157,7 +157,7 @@ TEST(Coverage, TiltsFromPoses)
 
 	Coverage cov(p, m.imageSize);
 	cov.add(cornersAt(m, p, bx), &bx);
-	const BoardPose by = poseAt(m, p, { 320, 240 }, 0.4, 0, -25);
+	const RtCamBoard by = poseAt(m, p, { 320, 240 }, 0.4, 0, -25);
 	cov.add(cornersAt(m, p, by), &by);
 	Tilt lo, hi;
 	ASSERT_TRUE(cov.tiltRange(&lo, &hi));

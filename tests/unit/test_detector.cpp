@@ -554,7 +554,7 @@ TEST(Detector, OptionsValidation)
 	DetectorOptions o;
 	o.timeBudgetMs = 0.0;
 	EXPECT_FALSE(o.isValid(&err));
-	EXPECT_NE(err.find("timeBudgetMs"), std::string::npos);
+	EXPECT_EQ(err.rfind("detector.time_budget_ms: ", 0), 0u) << err; // the config's key
 	o = {};
 	o.maxSearchWidth = 10;
 	EXPECT_FALSE(o.isValid(&err));

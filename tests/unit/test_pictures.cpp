@@ -59,7 +59,7 @@ cv::Point2d diagonalsCross(const std::vector<cv::Point2d> &q)
 }
 
 // A view of the board at `pose`, its corners moved by `offset` (a known residual).
-View viewAt(const std::string &name, const BoardPose &pose, cv::Point2f offset)
+View viewAt(const std::string &name, const RtCamBoard &pose, cv::Point2f offset)
 {
 	std::vector<cv::Point2d> px;
 	EXPECT_TRUE(projectBoard(pinhole(), pose, board().boardPoints(), &px));

@@ -15,7 +15,7 @@ namespace {
 
 // Nine kept views: centre, edges and three of the four image corners (not
 // the bottom-right), tilted.
-void nineViewsButTheBottomRight(const CameraModel &m, const PatternSpec &p, std::vector<BoardPose> *poses,
+void nineViewsButTheBottomRight(const CameraModel &m, const PatternSpec &p, std::vector<RtCamBoard> *poses,
 				std::vector<View> *kept)
 {
 	const int dirs[][2] = { { 0, 0 }, { -1, -1 }, { 1, -1 }, { -1, 1 }, { 0, -1 }, { 0, 1 }, { -1, 0 }, { 1, 0 }, { 0, 0 } };
@@ -42,7 +42,7 @@ struct Fixture : ::testing::Test {
 	// The information gain alone, without the image-corner rule.
 	PoseGate gainGate{ p, gainOnly() };
 
-	Detection at(const BoardPose &pose, uint64_t seq = 1) const
+	Detection at(const RtCamBoard &pose, uint64_t seq = 1) const
 	{
 		return detectionOf(cornersAt(m, p, pose), m.imageSize, seq);
 	}
@@ -64,8 +64,9 @@ using PoseGateTest = Fixture;
 
 TEST(GateReasons, FixedVocabulary)
 {
-	const std::vector<std::string> expected = { "all",     "coverage", "gain",   "forced",    "no_board", "timeout",
-						    "partial", "moving",   "blurry", "duplicate", "low_gain", "off_grid" };
+	const std::vector<std::string> expected = { "all",	"coverage", "gain",	 "forced",   "no_board",
+						    "timeout",	"partial",  "moving",	 "blurry",   "duplicate",
+						    "low_gain", "off_grid", "done",	 "averaged" };
 	const auto &names = gateReasonNames();
 	ASSERT_EQ(names.size(), expected.size());
 	std::set<std::string> unique;
@@ -77,6 +78,9 @@ TEST(GateReasons, FixedVocabulary)
 	EXPECT_EQ(unique.size(), expected.size());
 	EXPECT_TRUE(gateReasonAccepts(GateReason::Gain));
 	EXPECT_FALSE(gateReasonAccepts(GateReason::Duplicate));
+	// The pipeline's own two keep no new view.
+	EXPECT_FALSE(gateReasonAccepts(GateReason::Done));
+	EXPECT_FALSE(gateReasonAccepts(GateReason::Averaged));
 }
 
 TEST(GateOptionsTest, Validation)
@@ -205,7 +209,7 @@ TEST_F(PoseGateTest, CoverageNoveltyBeforeAnEstimate)
 TEST_F(PoseGateTest, GainAfterAnEstimate)
 {
 	// Nine views: centre, edges and three of the four image corners.
-	std::vector<BoardPose> poses;
+	std::vector<RtCamBoard> poses;
 	std::vector<View> kept;
 	nineViewsButTheBottomRight(m, p, &poses, &kept);
 	const Calibration calib = calibrationFrom(m, p, poses, 0.1);
@@ -254,7 +258,7 @@ TEST_F(PoseGateTest, OnAStreamAViewMustComeNearTheBestOneCouldAskFor)
 {
 	// Five views, all in the middle of the image: the image corners are
 	// what is missing, and the best hypothetical view takes a lot off.
-	std::vector<BoardPose> poses;
+	std::vector<RtCamBoard> poses;
 	std::vector<View> kept;
 	const double tilts[][2] = { { 0, 0 }, { 30, 0 }, { -30, 0 }, { 0, 35 }, { 0, -35 } };
 	for (int i = 0; i < 5; i++) {
@@ -291,14 +295,14 @@ TEST_F(PoseGateTest, OnAStreamAViewMustComeNearTheBestOneCouldAskFor)
 TEST_F(PoseGateTest, AViewOfAnImageCornerNoViewReachedIsKept)
 {
 	// Nine views: centre, edges and three of the four image corners (not the bottom-right).
-	std::vector<BoardPose> poses;
+	std::vector<RtCamBoard> poses;
 	std::vector<View> kept;
 	nineViewsButTheBottomRight(m, p, &poses, &kept);
 	const Calibration calib = calibrationFrom(m, p, poses, 0.1);
 
 	// A far, flat board in the bottom-right corner: on gain alone it is not
 	// kept on a stream, which waits for better views...
-	const BoardPose far = poseReaching(m, p, 1, 1, 0.9, 0, 0);
+	const RtCamBoard far = poseReaching(m, p, 1, 1, 0.9, 0, 0);
 	Detection corner = at(far, 20), before = corner;
 	before.sequence = 19;
 	const GateDecision byGain = gainGate.evaluate(corner, &before, kept, &calib, false);
@@ -333,7 +337,7 @@ PatternSpec charuco9x6()
 }
 
 // The corners of `pose` that fall at least `marginPx` inside the image, with their ids.
-Detection partialAt(const CameraModel &m, const PatternSpec &p, const BoardPose &pose, uint64_t seq,
+Detection partialAt(const CameraModel &m, const PatternSpec &p, const RtCamBoard &pose, uint64_t seq,
 		    double marginPx = 3.0)
 {
 	const std::vector<cv::Point2f> all = cornersAt(m, p, pose);
@@ -358,13 +362,13 @@ TEST(PoseGateCharuco, KeepsAPartialViewOfAnImageCorner)
 {
 	const CameraModel m = trueCamera();
 	const PatternSpec p = charuco9x6();
-	std::vector<BoardPose> poses;
+	std::vector<RtCamBoard> poses;
 	std::vector<View> kept;
 	nineViewsButTheBottomRight(m, p, &poses, &kept);
 	const Calibration calib = calibrationFrom(m, p, poses, 0.1);
 
 	// The board's centre near the bottom-right image corner: about a quarter of it in view.
-	const BoardPose truth = poseAt(m, p, { 600, 440 }, 0.4, 10, -15);
+	const RtCamBoard truth = poseAt(m, p, { 600, 440 }, 0.4, 10, -15);
 	const Detection part = partialAt(m, p, truth, 20);
 	ASSERT_GE(part.corners.size(), 12u);
 	ASSERT_LT(part.corners.size(), 40u);

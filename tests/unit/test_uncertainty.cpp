@@ -23,13 +23,13 @@ using namespace calibd::testing;
 namespace {
 
 // 13 views, fully inside the image, reaching its corners and edges, tilted.
-std::vector<BoardPose> spreadPoses(const CameraModel &m, const PatternSpec &p)
+std::vector<RtCamBoard> spreadPoses(const CameraModel &m, const PatternSpec &p)
 {
 	const int dirs[][2] = { { 0, 0 }, { -1, -1 }, { 1, -1 }, { -1, 1 }, { 1, 1 }, { 0, -1 }, { 0, 1 },
 				{ -1, 0 }, { 1, 0 }, { -1, -1 }, { 1, 1 }, { 1, -1 }, { -1, 1 } };
 	const double tilts[][2] = { { 0, 0 }, { 30, 0 }, { -30, 0 }, { 0, 35 }, { 0, -35 }, { 20, 25 }, { -25, 20 },
 				    { 15, -30 }, { -20, -20 }, { 35, 10 }, { -10, 35 }, { 25, -25 }, { -30, -15 } };
-	std::vector<BoardPose> poses;
+	std::vector<RtCamBoard> poses;
 	for (int i = 0; i < 13; i++)
 		poses.push_back(poseReaching(m, p, dirs[i][0], dirs[i][1], 0.36, tilts[i][0], tilts[i][1],
 					     (i % 3 - 1) * 10.0));
@@ -44,7 +44,7 @@ struct OpenCvCalib {
 	double rms;
 };
 
-OpenCvCalib opencvCalibrate(const CameraModel &m, const PatternSpec &p, const std::vector<BoardPose> &poses,
+OpenCvCalib opencvCalibrate(const CameraModel &m, const PatternSpec &p, const std::vector<RtCamBoard> &poses,
 			    double noise, std::mt19937 *rng)
 {
 	std::vector<std::vector<cv::Point3f>> obj;
@@ -93,7 +93,7 @@ TEST(Uncertainty, EstimatePoseRecoversTheTruePose)
 {
 	const CameraModel m = trueCamera();
 	const PatternSpec p = board9x6();
-	const BoardPose truth = poseAt(m, p, { 200, 150 }, 0.35, 25, -30, 10);
+	const RtCamBoard truth = poseAt(m, p, { 200, 150 }, 0.35, 25, -30, 10);
 	const auto pose = estimatePose(m, p.boardPoints(), cornersAt(m, p, truth));
 	ASSERT_TRUE(pose);
 	EXPECT_LT(cv::norm(pose->tvec - truth.tvec), 1e-4);
@@ -113,7 +113,7 @@ TEST(Uncertainty, ViewInformationMatchesOpenCvStandardDeviations)
 
 	IntrinsicMatrix info = IntrinsicMatrix::Zero(), v;
 	for (size_t i = 0; i < poses.size(); i++) {
-		BoardPose pose{ cv::Vec3d(cv.rvecs[i]), cv::Vec3d(cv.tvecs[i]) };
+		RtCamBoard pose{ cv::Vec3d(cv.rvecs[i]), cv::Vec3d(cv.tvecs[i]) };
 		ASSERT_TRUE(viewInformation(est, pose, p.boardPoints(), &v));
 		info += v;
 	}
@@ -155,7 +155,7 @@ TEST(Uncertainty, ViewInformationIsTheSchurComplementOfTheAutodiffJacobian)
 		{ 640, 480 });
 	for (const CameraModel &m : { opencv5, opencv8, fisheye }) {
 		SCOPED_TRACE(lensKindName(m.kind));
-		const BoardPose pose = poseReaching(m, p, 1, -1, 0.3, 25.0, -15.0, 10.0, 20.0);
+		const RtCamBoard pose = poseReaching(m, p, 1, -1, 0.3, 25.0, -15.0, 10.0, 20.0);
 		std::vector<ReprojectionCorner> corners;
 		for (const auto &b : p.boardPoints())
 			corners.push_back({ b.x, b.y, 0.0, 0.0 });
@@ -243,7 +243,7 @@ TEST(Uncertainty, MoreAndBetterViewsLowerTheUncertainty)
 	const CameraModel m = trueCamera();
 	const PatternSpec p = board9x6();
 	auto poses = spreadPoses(m, p);
-	const std::vector<BoardPose> six(poses.begin(), poses.begin() + 6);
+	const std::vector<RtCamBoard> six(poses.begin(), poses.begin() + 6);
 	ASSERT_EQ(poses.size(), 13u);
 	const double w6 = projectionUncertainty(calibrationFrom(m, p, six, 0.1)).worstPx;
 	const double w13 = projectionUncertainty(calibrationFrom(m, p, poses, 0.1)).worstPx;
@@ -266,7 +266,7 @@ TEST(Uncertainty, ViewsDroppedAsOutliersBringNoInformation)
 	const CameraModel m = trueCamera();
 	const PatternSpec p = board9x6();
 	const auto poses = spreadPoses(m, p);
-	const std::vector<BoardPose> six(poses.begin(), poses.begin() + 6);
+	const std::vector<RtCamBoard> six(poses.begin(), poses.begin() + 6);
 	Calibration calib = calibrationFrom(m, p, six, 0.1);
 	const IntrinsicMask mask = freeIntrinsics(calib);
 	std::mt19937 rng(3);
@@ -325,7 +325,7 @@ TEST(StopRule, OptionsAreValidated)
 	EXPECT_FALSE(o.isValid(&why));
 }
 
-std::vector<View> keptViews(const CameraModel &m, const PatternSpec &p, const std::vector<BoardPose> &poses)
+std::vector<View> keptViews(const CameraModel &m, const PatternSpec &p, const std::vector<RtCamBoard> &poses)
 {
 	std::vector<View> kept;
 	for (size_t i = 0; i < poses.size(); i++)
@@ -367,7 +367,7 @@ TEST(StopRule, DoneOnlyWhenUncertainAndCornersAreMet)
 	EXPECT_EQ(a.stopReason, "view_budget");
 
 	// Precise but only in the centre: the image corners are missing.
-	std::vector<BoardPose> central;
+	std::vector<RtCamBoard> central;
 	for (int i = 0; i < 10; i++)
 		central.push_back(poseAt(m, p, { 320, 240 }, 0.45, (i % 2 ? 30 : -30), (i % 3 - 1) * 30.0));
 	o = {};
@@ -386,7 +386,7 @@ TEST(Guidance, PointsAtWhatIsMissing)
 	const CameraModel m = trueCamera();
 	const PatternSpec p = board9x6();
 	// Every view on the left half of the image.
-	std::vector<BoardPose> left;
+	std::vector<RtCamBoard> left;
 	const double tilts[][2] = { { 0, 0 }, { 30, 0 }, { -30, 0 }, { 0, 35 }, { 0, -35 }, { 20, 20 }, { -20, -20 } };
 	for (int i = 0; i < 7; i++)
 		left.push_back(poseAt(m, p, { 170, 100.0 + 45 * i }, 0.3, tilts[i][0], tilts[i][1]));
@@ -400,7 +400,7 @@ TEST(Guidance, PointsAtWhatIsMissing)
 	EXPECT_FALSE(g.region.empty());
 
 	// The suggested view, actually added, does better than a view in the centre.
-	const BoardPose suggested = poseAt(m, p, g.target, g.distance, g.tiltAboutXDeg, g.tiltAboutYDeg);
+	const RtCamBoard suggested = poseAt(m, p, g.target, g.distance, g.tiltAboutXDeg, g.tiltAboutYDeg);
 	auto withSuggested = left, withCentre = left;
 	withSuggested.push_back(suggested);
 	withCentre.push_back(poseAt(m, p, { 320, 240 }, g.distance, 0, 0));
@@ -419,7 +419,7 @@ TEST(Guidance, NeverAsksAgainForAViewTheGateRefusesAsADuplicate)
 	const PatternSpec p = board9x6();
 	const double duplicatePx = QualityOptions{}.duplicatePx;
 	auto askedAgain = [&](double guidanceDuplicatePx) {
-		std::vector<BoardPose> poses;
+		std::vector<RtCamBoard> poses;
 		for (int i = 0; i < 4; i++)
 			poses.push_back(poseAt(m, p, { 320, 240 }, 0.45, i % 2 ? 30 : 0, i / 2 ? 30 : 0));
 		StopOptions o;
@@ -448,7 +448,7 @@ TEST(Guidance, DistanceIsTheDepthOfTheBoardCentres)
 {
 	const CameraModel m = trueCamera();
 	const PatternSpec p = board9x6();
-	std::vector<BoardPose> poses;
+	std::vector<RtCamBoard> poses;
 	const cv::Point2d at[] = { { 100, 80 }, { 540, 80 }, { 100, 400 }, { 540, 400 }, { 320, 240 } };
 	for (const auto &px : at)
 		poses.push_back(poseAt(m, p, px, 0.3, 30, -20));
@@ -463,7 +463,7 @@ TEST(Guidance, AsksForTheImageCornerTheStopRuleNeeds)
 	const PatternSpec p = board9x6();
 	// Views at the centre, the edges and three image corners; the top-right
 	// corner is reached by none, the bottom-left only by a far, flat board.
-	std::vector<BoardPose> poses;
+	std::vector<RtCamBoard> poses;
 	const int dirs[][2] = { { 0, 0 }, { -1, -1 }, { 1, 1 }, { 0, -1 }, { 0, 1 }, { -1, 0 }, { 1, 0 }, { 0, 0 } };
 	const double tilts[][2] = { { 0, 0 }, { 30, 0 }, { -30, 0 }, { 0, 35 }, { 0, -35 }, { 20, 20 }, { -20, 25 },
 				    { 25, -20 } };
@@ -569,7 +569,7 @@ TEST(Guidance, ChArUcoBoardsReachFurtherIntoTheImageCorners)
 	EXPECT_GE(partial, 4 * 5); // the four image corners at least, every tilt
 
 	// Weighed by the corners in view.
-	std::vector<BoardPose> poses;
+	std::vector<RtCamBoard> poses;
 	for (int i = 0; i < 6; i++)
 		poses.push_back(poseAt(m, chess, { 200.0 + 50 * i, 240 }, 0.3, 20.0 * (i % 3 - 1), 15.0 * (i % 2)));
 	const Calibration c = calibrationFrom(m, chess, poses, 0.1);

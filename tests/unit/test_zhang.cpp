@@ -13,7 +13,7 @@ namespace {
 
 const cv::Matx33d kTrueK(900.0, 0.0, 645.5, 0.0, 905.0, 352.25, 0.0, 0.0, 1.0);
 
-cv::Matx33d homographyOf(const cv::Matx33d &K, const BoardPose &pose)
+cv::Matx33d homographyOf(const cv::Matx33d &K, const RtCamBoard &pose)
 {
 	cv::Matx33d R;
 	cv::Rodrigues(pose.rvec, R);
@@ -22,7 +22,7 @@ cv::Matx33d homographyOf(const cv::Matx33d &K, const BoardPose &pose)
 	return K * M;
 }
 
-std::vector<BoardPose> variedPoses(int n, uint32_t seed)
+std::vector<RtCamBoard> variedPoses(int n, uint32_t seed)
 {
 	const CameraModel cam = CameraModel::fromOpenCv(kTrueK, { 0, 0, 0, 0, 0 }, { 1280, 720 });
 	PatternSpec pattern;
@@ -124,7 +124,7 @@ TEST(Zhang, PoseFromHomography)
 	for (const auto &pose : variedPoses(10, 5)) {
 		const cv::Matx33d H = homographyOf(kTrueK, pose);
 		for (double scale : { 1.0, -2.5, 1e-3 }) {
-			const BoardPose p = poseFromHomography(kTrueK, H * scale);
+			const RtCamBoard p = poseFromHomography(kTrueK, H * scale);
 			EXPECT_GT(p.tvec[2], 0.0);
 			EXPECT_LT(cv::norm(p.rvec - pose.rvec), 1e-9);
 			EXPECT_LT(cv::norm(p.tvec - pose.tvec), 1e-9);
@@ -137,7 +137,7 @@ TEST(Zhang, RefusesBoardsParallelToTheImagePlane)
 	// Rotations about the optical axis only, at different places and distances.
 	std::vector<cv::Matx33d> Hs;
 	for (int i = 0; i < 8; ++i) {
-		BoardPose p{ { 0.0, 0.0, 0.3 * i - 1.0 }, { -0.1 + 0.03 * i, -0.05 + 0.01 * i, 0.5 + 0.05 * i } };
+		RtCamBoard p{ { 0.0, 0.0, 0.3 * i - 1.0 }, { -0.1 + 0.03 * i, -0.05 + 0.01 * i, 0.5 + 0.05 * i } };
 		Hs.push_back(homographyOf(kTrueK, p));
 	}
 	for (bool fixSkew : { true, false }) {
