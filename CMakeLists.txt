@@ -65,6 +65,8 @@ if(CALIBD_SANITIZE MATCHES "thread")
   target_sources(calibd_core INTERFACE ${PROJECT_SOURCE_DIR}/cmake/tsan_setup.cpp)
 endif()
 add_subdirectory(drivers)
+add_subdirectory(pipeline)
+add_subdirectory(protocol)
 add_subdirectory(daemon)
 include(cmake/Install.cmake)
 

@@ -113,8 +113,4 @@ protected:
 	std::string lastError_;
 };
 
-// Creates the driver for a source URI ("replay:...", "v4l2:...", "libcamera:...").
-// Defined in drivers/ (source_factory.cpp); returns nullptr and says why in *error.
-std::unique_ptr<FrameSource> createFrameSource(const std::string &uri, std::string *error);
-
 } // namespace calibd

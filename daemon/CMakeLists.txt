@@ -1,11 +1,8 @@
-# daemon: everything calibd runs besides the pipeline library: config, the event
-# loop, control server and protocol, systemd integration, `--once`. calibctl is
-# its own small target.
-add_subdirectory(${PROJECT_SOURCE_DIR}/pipeline ${CMAKE_BINARY_DIR}/pipeline)
+# daemon: everything calibd runs besides the pipeline and protocol libraries: config,
+# the event loop, the control server, the web page's server, systemd integration,
+# `--once`. calibctl is its own small target.
 
 file(GLOB CALIBD_DAEMON_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
-# The protocol and its payload builders are built into the pipeline library, which reports with them.
-list(FILTER CALIBD_DAEMON_SOURCES EXCLUDE REGEX "/protocol(_payloads)?\\.cpp$")
 # The web page (web/) is compiled in: one byte array per file.
 file(GLOB CALIBD_WEB_FILES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/web/*)
 set(CALIBD_WEB_ASSETS ${CMAKE_CURRENT_BINARY_DIR}/web_assets.cpp)
@@ -24,7 +21,7 @@ target_include_directories(calibd_civetweb SYSTEM INTERFACE ${CIVETWEB_INCLUDE_D
 
 add_library(calibd_daemon STATIC ${CALIBD_DAEMON_SOURCES} ${CALIBD_WEB_ASSETS})
 target_include_directories(calibd_daemon PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(calibd_daemon PUBLIC calibd_pipeline CLI11::CLI11 PkgConfig::SYSTEMD
+target_link_libraries(calibd_daemon PUBLIC calibd_pipeline calibd_payloads CLI11::CLI11 PkgConfig::SYSTEMD
                       PRIVATE calibd_civetweb PkgConfig::TURBOJPEG)
 
 add_executable(calibd bin/calibd_main.cpp)

@@ -1,6 +1,7 @@
 # drivers: FrameSource implementations, one folder and one target each, and the
 # factory that maps a source URI to a driver (explicit registration, no static
 # initialisers).
+add_subdirectory(common)
 add_subdirectory(replay)
 set(CALIBD_DRIVER_TARGETS calibd_replay)
 set(CALIBD_DRIVER_DEFS)
@@ -18,4 +19,4 @@ endif()
 add_library(calibd_drivers STATIC source_factory.cpp)
 target_include_directories(calibd_drivers PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_compile_definitions(calibd_drivers PRIVATE ${CALIBD_DRIVER_DEFS})
-target_link_libraries(calibd_drivers PUBLIC calibd_core ${CALIBD_DRIVER_TARGETS})
+target_link_libraries(calibd_drivers PUBLIC calibd_core calibd_driver_common ${CALIBD_DRIVER_TARGETS})

@@ -1,4 +1,4 @@
-#include "frame_source.h"
+#include "source_factory.h"
 
 #include "replay_source.h"
 #ifdef CALIBD_HAVE_V4L2

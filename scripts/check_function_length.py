@@ -5,7 +5,7 @@ the allow-list does not excuse.
     check_function_length.py [--root DIR] [--max N] [--allow FILE] [--list] [FOLDER...]
 
 FOLDERs are relative to --root (default: the checkout this script is in); without
-any, core/ drivers/ daemon/ and pipeline/ (where present) are checked. A function's
+any, core/ drivers/ pipeline/ protocol/ and daemon/ (where present) are checked. A function's
 length is counted from the line of its body's opening brace to the line of its
 closing brace. The scanner is a small tokenizer, not a compiler: it drops comments,
 string and character literals (raw strings too) and preprocessor lines, then follows
@@ -23,7 +23,7 @@ import re
 import sys
 
 SOURCE_EXTS = (".cpp", ".cc", ".cxx", ".h", ".hpp", ".hh")
-DEFAULT_FOLDERS = ("core", "drivers", "daemon", "pipeline")
+DEFAULT_FOLDERS = ("core", "drivers", "pipeline", "protocol", "daemon")
 # Words that may stand between a function's ')' and its body.
 QUALIFIERS = {"const", "volatile", "noexcept", "override", "final", "mutable", "try", "&", "&&",
               "constexpr", "consteval"}

@@ -9,4 +9,4 @@ add_library(calibd_v4l2 STATIC
   mjpeg_decoder.cpp
   mjpeg_decode_thread.cpp)
 target_include_directories(calibd_v4l2 PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(calibd_v4l2 PUBLIC calibd_core PRIVATE PkgConfig::TURBOJPEG)
+target_link_libraries(calibd_v4l2 PUBLIC calibd_core calibd_driver_common PRIVATE PkgConfig::TURBOJPEG)

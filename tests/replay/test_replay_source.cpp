@@ -1,4 +1,5 @@
 #include "replay_source.h"
+#include "source_factory.h"
 #include "image_file.h"
 
 #include <unistd.h>

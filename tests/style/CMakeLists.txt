@@ -10,3 +10,6 @@ add_test(NAME style_function_length
 add_test(NAME style_function_length_scanner
          COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/test_function_length.py)
 set_tests_properties(style_function_length style_function_length_scanner PROPERTIES LABELS style TIMEOUT 60)
+# Each layer includes only the layers below it (core < drivers < pipeline < protocol < daemon).
+add_test(NAME style_layers COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/test_layers.py)
+set_tests_properties(style_layers PROPERTIES LABELS style TIMEOUT 60)

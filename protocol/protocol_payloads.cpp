@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <variant>
 
 #include "protocol.h"
 
@@ -268,11 +269,11 @@ json viewList(const std::vector<View> &views, const Calibration *calib, bool wit
 
 json toJson(const FrameCounts &f)
 {
-	return { { "total", f.total },
+	return { { "delivered", f.delivered },
 		 { "skipped", f.skipped },
 		 { "processed", f.processed },
 		 { "detected", f.detected },
-		 { "accepted", f.accepted } };
+		 { "kept", f.kept } };
 }
 
 void addOperatorView(const Assessment &a, json *j)
@@ -311,7 +312,7 @@ json toJson(const CameraStatus &s)
 	j["output"] = s.output;
 	j["frames"] = toJson(s.frames);
 	j["source_counters"] = s.sourceCounters ? json(*s.sourceCounters) : json(nullptr);
-	j["state"] = s.state;
+	j["state"] = pipelineStateName(s.state);
 	j["state_message"] = s.stateMessage;
 	j["views"] = s.views;
 	j["from_disk"] = s.fromDisk;
@@ -358,69 +359,114 @@ json calibrateReply(const std::optional<Calibration> &calib, const CalibrationEr
 
 namespace {
 
-json eventWith(const char *name, const json &fields)
+json eventWith(const char *name, const std::string &camera, const json &fields)
 {
 	json e = makeEvent(name);
+	e["camera"] = camera;
 	e.update(fields);
 	return e;
 }
 
+// One builder per event, picked by its type.
+struct EventJson {
+	const std::string &camera;
+
+	json operator()(const events::StateChanged &e) const
+	{
+		return eventWith(event::kState, camera,
+				 { { "state", pipelineStateName(e.state) }, { "message", e.message } });
+	}
+	json operator()(const events::SourceTrouble &e) const
+	{
+		return eventWith(event::kSource, camera,
+				 { { "kind", sourceTroubleKindName(e.kind) }, { "message", e.message } });
+	}
+	json operator()(const events::ViewAccepted &e) const
+	{
+		return eventWith(event::kViewAccepted, camera,
+				 { { "id", e.id },
+				   { "frame", e.frame },
+				   { "reason", e.reason },
+				   { "gain", number(e.gain) },
+				   { "views", e.viewsKept } });
+	}
+	json operator()(const events::ViewAveraged &e) const
+	{
+		return eventWith(event::kViewAveraged, camera, { { "id", e.id }, { "frames", e.frames } });
+	}
+	json operator()(const events::FramesCounted &e) const
+	{
+		return eventWith(event::kFrames, camera, { { "frames", toJson(e.frames) } });
+	}
+	json operator()(const events::Calibrated &e) const
+	{
+		const Calibration &c = *e.calibration;
+		return eventWith(event::kCalibration, camera,
+				 { { "views", c.viewNames.size() },
+				   { "rms", number(c.rms) },
+				   { "fx", number(c.model.fx()) },
+				   { "fy", number(c.model.fy()) },
+				   { "cx", number(c.model.cx()) },
+				   { "cy", number(c.model.cy()) },
+				   { "usable", c.summary.usable },
+				   { "solve_ms", number(c.summary.timeMs) } });
+	}
+	json operator()(const events::Assessed &e) const
+	{
+		return eventWith(event::kAssessment, camera, { { "assessment", toJson(*e.assessment) } });
+	}
+	json operator()(const events::GuidanceChanged &e) const
+	{
+		return eventWith(event::kGuidance, camera, { { "guidance", toJson(e.guidance) } });
+	}
+	json operator()(const events::Saved &e) const
+	{
+		return eventWith(event::kSaved, camera, { { "path", e.path } });
+	}
+	json operator()(const events::Warning &e) const
+	{
+		return eventWith(event::kWarning, camera, { { "message", e.message } });
+	}
+};
+
 } // namespace
 
-json stateEvent(const std::string &state, const std::string &message)
+json toJson(const PipelineEvent &e, const std::string &camera)
 {
-	return eventWith(event::kState, { { "state", state }, { "message", message } });
+	return std::visit(EventJson{ camera }, e);
 }
 
-json sourceEvent(const std::string &kind, const std::string &message)
+json toJson(const HttpCounters &h)
 {
-	return eventWith(event::kSource, { { "kind", kind }, { "message", message } });
+	return { { "listen", h.listen }, { "requests", h.requests },   { "refused", h.refused },
+		 { "bad", h.bad },	 { "streams", h.streams }, { "streams_ended", h.streamsEnded } };
 }
 
-json viewAcceptedEvent(const View &v, size_t viewsKept)
+json webReply(const std::string &url, const std::string &listen)
 {
-	return eventWith(event::kViewAccepted, { { "id", v.id },
-						 { "frame", v.frameName },
-						 { "reason", v.reason },
-						 { "gain", number(v.gain) },
-						 { "views", viewsKept } });
+	json r = okReply();
+	r["url"] = url;
+	r["listen"] = listen;
+	return r;
 }
 
-json viewAveragedEvent(uint64_t viewId, int frames)
+json toJson(const OnceResult &r)
 {
-	return eventWith(event::kViewAveraged, { { "id", viewId }, { "frames", frames } });
-}
-
-json framesEvent(const FrameCounts &frames)
-{
-	return eventWith(event::kFrames, { { "frames", toJson(frames) } });
-}
-
-json calibrationEvent(const Calibration &c)
-{
-	return eventWith(event::kCalibration, { { "views", c.viewNames.size() },
-						{ "rms", number(c.rms) },
-						{ "fx", number(c.model.fx()) },
-						{ "fy", number(c.model.fy()) },
-						{ "cx", number(c.model.cx()) },
-						{ "cy", number(c.model.cy()) },
-						{ "usable", c.summary.usable },
-						{ "solve_ms", number(c.summary.timeMs) } });
-}
-
-json assessmentEvent(const Assessment &a)
-{
-	return eventWith(event::kAssessment, { { "assessment", toJson(a) } });
-}
-
-json guidanceEvent(const Guidance &g)
-{
-	return eventWith(event::kGuidance, { { "guidance", toJson(g) } });
-}
-
-json savedEvent(const std::string &path)
-{
-	return eventWith(event::kSaved, { { "path", path } });
+	const Calibration &c = *r.calibration;
+	const CameraStatus &s = *r.status;
+	json out = toJson(c);
+	out["frames"] = toJson(s.frames);
+	out["accepted_views"] = c.viewNames;
+	out["decisions"] = s.decisions;
+	out["timing_ms"] = { { "detect_median", number(s.detectMedianMs) }, { "solve", number(c.summary.timeMs) } };
+	out["output"] = r.written.empty() ? json(nullptr) : json(r.written);
+	out["done"] = s.done;
+	out["assessment"] = s.assessment ? toJson(*s.assessment) : json(nullptr);
+	out["uncertainty"] = s.assessment ? toJson(s.assessment->uncertainty) : json(nullptr);
+	out["guidance"] = s.assessment ? toJson(s.assessment->guidance) : json(nullptr);
+	out["held_out"] = r.heldOut ? toJson(*r.heldOut) : json(nullptr);
+	out["provenance"] = c.provenance;
+	return out;
 }
 
 } // namespace calibd::protocol

@@ -4,7 +4,7 @@
 // control socket — transport, requests, replies, error codes, commands and events.
 // The payloads' builders (status, views, calibration, events) are in
 // protocol_payloads.h, next to this. Used by the daemon and by calibctl (which links
-// this file's .cpp and nothing else of calibd).
+// this part, calibd_protocol, and nothing else of calibd but the atomic file writer).
 //
 // Transport: a Unix stream socket; one JSON object per line ('\n'-terminated,
 // UTF-8), at most kMaxLineBytes per line. Every message carries "v": 1.
@@ -39,13 +39,17 @@
 //   source         "kind" ("stall", "error"), "message"
 //   view_accepted  "id", "frame", "reason", "gain", "views" (how many are kept now)
 //   view_averaged  "id", "frames" (still frames averaged into the view)
-//   frames         "frames": {total, skipped, processed, detected, accepted}, at most 1/s
+//   frames         "frames": {delivered, skipped, processed, detected, kept}, at most 1/s
 //   calibration    "views", "rms", "fx", "fy", "cx", "cy", "usable", "solve_ms"
 //   assessment     "assessment": {done, stop_reason, missing, warnings, views, ...}
 //   guidance       "guidance": {region, target_px, tilt_deg, distance_m, ..., text}
 //   saved          "path"
+//   warning        "message": something the operator should know (a view that could not be
+//                  written to the journal, ...)
 //
-// History: v1 is the only version.
+// History: v1 is the only version. Calibd 0.2 renamed the counters of "frames"
+// (total -> delivered, accepted -> kept) and added the warning event; calibctl and the
+// web page of the same release read the new names.
 
 #include <array>
 #include <cstddef>
@@ -90,6 +94,7 @@ inline constexpr const char *kCalibration = "calibration";
 inline constexpr const char *kAssessment = "assessment";
 inline constexpr const char *kGuidance = "guidance";
 inline constexpr const char *kSaved = "saved";
+inline constexpr const char *kWarning = "warning";
 } // namespace event
 
 enum class Command {
@@ -151,6 +156,11 @@ struct Request {
 // Parses and validates one request line (without the '\n'). On failure returns
 // false and fills *reply with the reply to send.
 bool parseRequest(std::string_view line, Request *request, nlohmann::json *reply);
+
+// Stamps a message with the protocol's version ("v") and, when not null, the
+// request's "id": the one place "v" is written. Every builder below calls it; the
+// daemon calls it on a reply or event built elsewhere before it goes out.
+void stamp(nlohmann::json *message, const nlohmann::json &id = nullptr);
 
 nlohmann::json makeRequest(const std::string &cmd, const std::string &camera = {});
 nlohmann::json makeRequest(Command command, const std::string &camera = {});

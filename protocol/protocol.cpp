@@ -87,9 +87,17 @@ bool parseRequest(std::string_view line, Request *request, nlohmann::json *reply
 	return true;
 }
 
+void stamp(nlohmann::json *message, const nlohmann::json &id)
+{
+	(*message)["v"] = kVersion;
+	if (!id.is_null())
+		(*message)["id"] = id;
+}
+
 nlohmann::json makeRequest(const std::string &cmd, const std::string &camera)
 {
-	nlohmann::json j = { { "v", kVersion }, { "cmd", cmd } };
+	nlohmann::json j = { { "cmd", cmd } };
+	stamp(&j);
 	if (!camera.empty())
 		j["camera"] = camera;
 	return j;
@@ -102,25 +110,23 @@ nlohmann::json makeRequest(Command command, const std::string &camera)
 
 nlohmann::json okReply(const nlohmann::json &id)
 {
-	nlohmann::json j = { { "v", kVersion }, { "ok", true } };
-	if (!id.is_null())
-		j["id"] = id;
+	nlohmann::json j = { { "ok", true } };
+	stamp(&j, id);
 	return j;
 }
 
 nlohmann::json errorReply(const char *errorCode, const std::string &message, const nlohmann::json &id)
 {
-	nlohmann::json j = { { "v", kVersion },
-			     { "ok", false },
-			     { "error", { { "code", errorCode }, { "message", message } } } };
-	if (!id.is_null())
-		j["id"] = id;
+	nlohmann::json j = { { "ok", false }, { "error", { { "code", errorCode }, { "message", message } } } };
+	stamp(&j, id);
 	return j;
 }
 
 nlohmann::json makeEvent(const std::string &event)
 {
-	return { { "v", kVersion }, { "event", event } };
+	nlohmann::json j = { { "event", event } };
+	stamp(&j);
+	return j;
 }
 
 std::string encodeLine(const nlohmann::json &message)

@@ -1,9 +1,10 @@
 #pragma once
 
 // The payloads of the control protocol (see protocol.h): every JSON object the
-// daemon sends about cameras, views, calibrations and assessments is built here, so
-// that a field is named in one place. `calibd --once --json` prints the same
-// objects. A figure that is not finite is sent as null (JSON has no NaN).
+// daemon sends about cameras, views, calibrations, assessments and events is built
+// here, from the pipeline's and core's typed values, so that a field is named in one
+// place. `calibd --once --json` prints the same objects. A figure that is not finite
+// is sent as null (JSON has no NaN).
 
 #include <cstdint>
 #include <map>
@@ -18,6 +19,8 @@
 #include "calibration.h"
 #include "coverage.h"
 #include "cross_validation.h"
+#include "pipeline_events.h"
+#include "pipeline_status.h"
 #include "uncertainty.h"
 #include "view.h"
 
@@ -63,14 +66,8 @@ nlohmann::json toJson(const View &view, const Calibration *calib, bool withCorne
 // The `views` reply's list.
 nlohmann::json viewList(const std::vector<View> &views, const Calibration *calib, bool withCorners);
 
-// A camera's frame counters: the "frames" of status and of the frames event.
-struct FrameCounts {
-	uint64_t total = 0;     // delivered by the source
-	uint64_t skipped = 0;   // not looked at (a newer frame replaced it)
-	uint64_t processed = 0; // looked at by the detector
-	uint64_t detected = 0;  // with a board found
-	uint64_t accepted = 0;  // views kept
-};
+// A camera's frame counters: the "frames" of status, of the frames event and of
+// `--once --json`: {delivered, skipped, processed, detected, kept}.
 nlohmann::json toJson(const FrameCounts &frames);
 
 // The figures an operator reads off `calibctl status`, flat in the camera object:
@@ -78,38 +75,7 @@ nlohmann::json toJson(const FrameCounts &frames);
 // while not done, guidance (the sentence).
 void addOperatorView(const Assessment &assessment, nlohmann::json *camera);
 
-// The last frame the detector looked at: "last_frame" of a camera's status.
-struct LastFrame {
-	uint64_t sequence = 0;
-	bool found = false;       // the board was found
-	std::string decision;     // the gate's reason (a name of gateReasonNames(), or "done", "averaged")
-};
-
-// One camera of the status reply: what the pipeline reports, gathered under its
-// locks and turned into JSON outside them.
-struct CameraStatus {
-	std::string name;
-	std::string source;            // the source URI
-	std::string pattern;
-	std::string output;
-	FrameCounts frames;
-	std::optional<std::map<std::string, uint64_t>> sourceCounters; // none while no source is open
-	std::string state;
-	std::string stateMessage;
-	size_t views = 0;
-	bool fromDisk = false;              // views and calibration come from the state directory
-	std::optional<std::string> identity; // the camera's stable identity, once known
-	std::map<std::string, uint64_t> decisions; // gate decisions by reason
-	double detectMedianMs = 0.0;
-	double solveMedianMs = 0.0;
-	double solveLastMs = 0.0;
-	std::optional<Calibration> calibration;
-	bool done = false;
-	std::optional<Assessment> assessment;
-	std::optional<CalibrationError> calibrationError; // the last solve's failure
-	std::string persistError;      // journal or output write errors, "" when none
-	std::optional<LastFrame> lastFrame; // none before the first frame (then null)
-};
+// One camera of the status reply.
 nlohmann::json toJson(const CameraStatus &camera);
 
 // The daemon's own part of the status reply.
@@ -129,16 +95,31 @@ nlohmann::json toJson(const DaemonStatus &daemon);
 nlohmann::json calibrateReply(const std::optional<Calibration> &calib, const CalibrationError &error,
 			      const nlohmann::json &id = nullptr);
 
-// Events, one builder each (names in protocol::event). The pipeline's sink adds
-// "camera".
-nlohmann::json stateEvent(const std::string &state, const std::string &message);
-nlohmann::json sourceEvent(const std::string &kind, const std::string &message); // kind "stall" or "error"
-nlohmann::json viewAcceptedEvent(const View &view, size_t viewsKept);
-nlohmann::json viewAveragedEvent(uint64_t viewId, int frames);
-nlohmann::json framesEvent(const FrameCounts &frames);
-nlohmann::json calibrationEvent(const Calibration &calib);
-nlohmann::json assessmentEvent(const Assessment &assessment);
-nlohmann::json guidanceEvent(const Guidance &guidance);
-nlohmann::json savedEvent(const std::string &path);
+// The event message of one pipeline event (names in protocol::event), with "camera".
+nlohmann::json toJson(const PipelineEvent &event, const std::string &camera);
+
+// The web page's server counters: "http" of the daemon's status.
+struct HttpCounters {
+	std::string listen;
+	uint64_t requests = 0;
+	uint64_t refused = 0;
+	uint64_t bad = 0;
+	uint64_t streams = 0;
+	uint64_t streamsEnded = 0;
+};
+nlohmann::json toJson(const HttpCounters &http);
+
+// The reply to `web`: the page's address (with the token) and where it listens.
+nlohmann::json webReply(const std::string &url, const std::string &listen);
+
+// The result `calibd --once --json` prints: the calibration's object with the run's
+// frames, decisions, timings, output, assessment and the held-out check.
+struct OnceResult {
+	const Calibration *calibration = nullptr;
+	const CameraStatus *status = nullptr;
+	const CrossValidation *heldOut = nullptr;
+	std::string written; // "" when nothing was written
+};
+nlohmann::json toJson(const OnceResult &result);
 
 } // namespace calibd::protocol
