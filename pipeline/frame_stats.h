@@ -32,6 +32,7 @@ public:
 	double detectMedianMs() const;
 	double lastSolveMs() const;
 
+	// The middle value (the upper middle of an even count); 0 when empty.
 	static double median(std::vector<float> v);
 
 private:

@@ -15,7 +15,7 @@ namespace calibd {
 struct FrameOutcome {
 	uint64_t sequence = 0;
 	bool found = false;
-	std::string decision; // the gate's reason ("moving", "blurry", "gain", "averaged", ...)
+	std::string decision; // the gate's reason, a name of gateReasonNames()
 };
 
 // The last processed frame: its outcome always, and (for the live picture and

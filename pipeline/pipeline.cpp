@@ -1,5 +1,5 @@
 // Pipeline: the public face — life cycle, the operator's commands, the wiring of
-// the parts. The worker is in pipeline_worker.cpp, the solver in pipeline_solve.cpp,
+// the parts. The worker is DetectionWorker (detection_worker.cpp), the solver Solver (solver.cpp),
 // the state directory in pipeline_state.cpp, the reports in pipeline_report.cpp.
 #include <cerrno>
 #include <chrono>
@@ -9,29 +9,33 @@
 
 #include "atomic_file.h"
 #include "pipeline_impl.h"
-#include "protocol_payloads.h"
 
 namespace calibd {
 
-const char *pipelineStateName(Pipeline::State s)
+const char *pipelineStateName(PipelineState s)
 {
 	switch (s) {
-	case Pipeline::State::Idle:
+	case PipelineState::Idle:
 		return "idle";
-	case Pipeline::State::Opening:
+	case PipelineState::Opening:
 		return "opening";
-	case Pipeline::State::Capturing:
+	case PipelineState::Capturing:
 		return "capturing";
-	case Pipeline::State::Reconnecting:
+	case PipelineState::Reconnecting:
 		return "reconnecting";
-	case Pipeline::State::Finished:
+	case PipelineState::Finished:
 		return "finished";
-	case Pipeline::State::Done:
+	case PipelineState::Done:
 		return "done";
-	case Pipeline::State::Failed:
+	case PipelineState::Failed:
 		return "failed";
 	}
 	return "unknown";
+}
+
+const char *sourceTroubleKindName(events::SourceTrouble::Kind kind)
+{
+	return kind == events::SourceTrouble::Kind::Stall ? "stall" : "error";
 }
 
 SourceSupervisor::Hooks Pipeline::Impl::supervisorHooks(Impl *d)
@@ -43,25 +47,37 @@ SourceSupervisor::Hooks Pipeline::Impl::supervisorHooks(Impl *d)
 	h.onFrame = [d](const Frame &f) { d->slot.put(f); };
 	h.onEndOfStream = [d] { d->slot.endOfStream(); };
 	h.onWarning = [d](const std::string &kind, const std::string &m) {
-		d->emit(protocol::sourceEvent(kind, m));
+		using Kind = events::SourceTrouble::Kind;
+		d->emit(events::SourceTrouble{ kind == "stall" ? Kind::Stall : Kind::Error, m });
 	};
 	h.createSource = d->cfg.sourceFactory;
 	return h;
 }
 
 Pipeline::Impl::Impl(const PipelineConfig &c, EventSink s)
-	: cfg(c), sink(std::move(s)), gate(c.pattern, c.gate), calibrator(c.calibrator), scheduler(c.fullSolveEvery),
-	  supervisor(c.sourceUri, c.name, supervisorHooks(this)),
-	  detector(std::make_unique<Detector>(c.pattern, c.detector)), average(c.gate.average)
+	: cfg(c), sink(std::move(s)), scheduler(c.fullSolveEvery), supervisor(c.sourceUri, c.name, supervisorHooks(this)),
+	  worker(parts()), solver(parts())
 {
 }
 
-void Pipeline::Impl::emit(nlohmann::json event)
+PipelineParts Pipeline::Impl::parts()
 {
-	if (!sink)
-		return;
-	event["camera"] = cfg.name;
-	sink(std::move(event));
+	return PipelineParts{ cfg,
+			      slot,
+			      store,
+			      scheduler,
+			      results,
+			      stats,
+			      latest,
+			      supervisor,
+			      [this](const PipelineEvent &e) { emit(e); },
+			      [this](State s, const std::string &m) { setState(s, m); } };
+}
+
+void Pipeline::Impl::emit(const PipelineEvent &event) const
+{
+	if (sink)
+		sink(event);
 }
 
 void Pipeline::Impl::setState(State s, const std::string &message)
@@ -72,7 +88,7 @@ void Pipeline::Impl::setState(State s, const std::string &message)
 		spdlog::error("[{}] {}", cfg.name, message);
 	else
 		spdlog::info("[{}] state {}{}{}", cfg.name, pipelineStateName(s), message.empty() ? "" : ": ", message);
-	emit(protocol::stateEvent(pipelineStateName(s), message));
+	emit(events::StateChanged{ s, message });
 }
 
 void Pipeline::Impl::onSupervisorState(SourceSupervisor::State s, const std::string &message)
@@ -102,9 +118,8 @@ int Pipeline::Impl::openSource(std::string *error)
 }
 
 Pipeline::Pipeline(PipelineConfig config, EventSink sink)
-	: config_(std::move(config))
+	: config_(std::move(config)), impl_(std::make_unique<Impl>(config_, std::move(sink)))
 {
-	impl_ = std::make_unique<Impl>(config_, std::move(sink));
 }
 
 Pipeline::~Pipeline()
@@ -120,8 +135,8 @@ int Pipeline::start(bool capture, std::string *error)
 	d.started = true;
 	if (!config_.outputPath.empty())
 		removeStaleTemporaries(config_.outputPath);
-	d.worker = std::thread([&d] { d.workerLoop(); });
-	d.solverThread = std::thread([&d] { d.solverLoop(); });
+	d.workerThread = std::thread([&d] { d.worker.run(); });
+	d.solverThread = std::thread([&d] { d.solver.run(); });
 	// What a previous run of this camera left is shown before the camera is back.
 	d.loadFromDisk();
 
@@ -160,8 +175,8 @@ void Pipeline::shutdown()
 	d.slot.stop();
 	d.supervisor.stop();
 	d.scheduler.stop();
-	if (d.worker.joinable())
-		d.worker.join();
+	if (d.workerThread.joinable())
+		d.workerThread.join();
 	if (d.solverThread.joinable())
 		d.solverThread.join();
 	d.results.markFinished();
@@ -174,7 +189,7 @@ void Pipeline::waitFinished()
 
 void Pipeline::requestCapture()
 {
-	impl_->forceNext = true;
+	impl_->worker.requestCapture();
 }
 
 std::optional<Calibration> Pipeline::calibrateNow(bool wait, CalibrationError *error)
@@ -235,7 +250,7 @@ int Pipeline::save(const std::string &path, std::string *written, std::string *e
 		return fail(rc, err);
 	if (written)
 		*written = target;
-	d.emit(protocol::savedEvent(target));
+	d.emit(events::Saved{ target });
 	return 0;
 }
 
@@ -301,10 +316,9 @@ std::optional<CalibrationError> Pipeline::lastError() const
 	return impl_->results.lastError();
 }
 
-nlohmann::json Pipeline::assessment() const
+std::shared_ptr<const Assessment> Pipeline::assessment() const
 {
-	const auto a = impl_->results.assessment();
-	return a ? protocol::toJson(*a) : nlohmann::json(nullptr);
+	return impl_->results.assessment();
 }
 
 bool Pipeline::done() const
@@ -314,7 +328,7 @@ bool Pipeline::done() const
 
 PipelineCounters Pipeline::counters() const
 {
-	return impl_->counters();
+	return pipelineCounters(impl_->slot, impl_->stats, impl_->store);
 }
 
 double Pipeline::detectMedianMs() const

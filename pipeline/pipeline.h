@@ -11,7 +11,6 @@
 #include <string>
 #include <vector>
 
-#include <nlohmann/json.hpp>
 #include <opencv2/core/mat.hpp>
 
 #include "assessment.h"
@@ -19,6 +18,8 @@
 #include "detector.h"
 #include "frame_source.h"
 #include "intrinsics_io.h"
+#include "pipeline_events.h"
+#include "pipeline_status.h"
 #include "pose_gate.h"
 #include "view.h"
 
@@ -56,25 +57,14 @@ struct PipelineConfig {
 	int fullSolveEvery = 8;
 };
 
-// Counters of one pipeline's frames and gate decisions (`status` shows them as
-// "frames" and "decisions").
-struct PipelineCounters {
-	uint64_t framesDelivered = 0; // handed over by the source
-	uint64_t framesSkipped = 0;   // replaced in the latest-frame slot before the worker took them
-	uint64_t framesProcessed = 0; // looked at by the detector
-	uint64_t framesDetected = 0;  // with the board found
-	uint64_t viewsKept = 0;       // views in the store now
-	std::map<std::string, uint64_t> decisions; // gate decisions by reason
-};
-
 // One camera: source -> latest-frame slot -> detector -> gate -> view store ->
 // solver -> results. Owns its threads. All public methods are thread-safe.
-// Events (JSON objects with a "event" key) are delivered to the sink from the
-// pipeline's threads; the sink must not block (the daemon queues them for its loop).
+// Events (pipeline_events.h) are delivered to the sink from the pipeline's threads;
+// the sink must not block (the daemon queues them for its loop).
 class Pipeline {
 public:
-	enum class State { Idle, Opening, Capturing, Reconnecting, Finished, Done, Failed };
-	using EventSink = std::function<void(nlohmann::json event)>;
+	using State = PipelineState;
+	using EventSink = calibd::EventSink;
 
 	Pipeline(PipelineConfig config, EventSink sink);
 	Pipeline(const Pipeline &) = delete;
@@ -116,10 +106,10 @@ public:
 	std::shared_ptr<const std::vector<View>> viewsSnapshot() const;
 	std::optional<Calibration> calibration() const;
 	std::optional<CalibrationError> lastError() const;
-	nlohmann::json status() const;          // the object under "cameras" in `status`
+	CameraStatus status() const;            // a camera of `status`
 	// The assessment of the latest calibration (stop rule, uncertainty, coverage,
-	// guidance) as JSON; null before the first calibration.
-	nlohmann::json assessment() const;
+	// guidance); null before the first calibration.
+	std::shared_ptr<const Assessment> assessment() const;
 	bool done() const;                      // the stop rule was met
 	// PNG of the latest frame as liveImage() draws it, full size.
 	std::optional<std::vector<uint8_t>> snapshotPng() const;
@@ -149,10 +139,8 @@ public:
 
 private:
 	struct Impl;
+	PipelineConfig config_; // before impl_, which refers to it
 	std::unique_ptr<Impl> impl_;
-	PipelineConfig config_;
 };
-
-const char *pipelineStateName(Pipeline::State s);
 
 } // namespace calibd

@@ -5,33 +5,26 @@
 
 #include "pictures.h"
 #include "pipeline_impl.h"
-#include "protocol_payloads.h"
 
 namespace calibd {
 
-PipelineCounters Pipeline::Impl::counters() const
+PipelineCounters pipelineCounters(const FrameSlot &slot, const FrameStats &stats, const ViewStore &store)
 {
 	PipelineCounters c;
 	const FrameSlot::Counts slotCounts = slot.counts();
-	c.framesDelivered = slotCounts.delivered;
-	c.framesSkipped = slotCounts.skipped;
+	c.frames.delivered = slotCounts.delivered;
+	c.frames.skipped = slotCounts.skipped;
 	FrameStats::Snapshot s = stats.snapshot();
-	c.framesProcessed = s.processed;
-	c.framesDetected = s.detected;
+	c.frames.processed = s.processed;
+	c.frames.detected = s.detected;
+	c.frames.kept = store.size();
 	c.decisions = std::move(s.decisions);
-	c.viewsKept = store.size();
 	return c;
 }
 
-protocol::FrameCounts frameCounts(const PipelineCounters &c)
+PipelineCounters PipelineParts::counters() const
 {
-	protocol::FrameCounts f;
-	f.total = c.framesDelivered;
-	f.skipped = c.framesSkipped;
-	f.processed = c.framesProcessed;
-	f.detected = c.framesDetected;
-	f.accepted = c.viewsKept;
-	return f;
+	return pipelineCounters(slot, stats, store);
 }
 
 namespace {
@@ -45,25 +38,25 @@ std::string persistError(const std::string &journalError, const std::string &wri
 
 } // namespace
 
-// Gathered under the parts' locks, turned into JSON outside them.
-nlohmann::json Pipeline::status() const
+// Gathered under the parts' locks, one part at a time.
+CameraStatus Pipeline::status() const
 {
 	const Impl &d = *impl_;
 	const FrameStats::Snapshot stats = d.stats.snapshot();
 	const PipelineResults::Snapshot r = d.results.snapshot();
 	const SourceSupervisor::Info info = d.supervisor.info();
-	const PipelineCounters counters = d.counters();
+	const PipelineCounters counters = pipelineCounters(d.slot, d.stats, d.store);
 
-	protocol::CameraStatus s;
+	CameraStatus s;
 	s.name = config_.name;
 	s.source = config_.sourceUri;
 	s.pattern = config_.pattern.toString();
 	s.output = config_.outputPath;
-	s.frames = frameCounts(counters);
+	s.frames = counters.frames;
 	s.sourceCounters = d.supervisor.sourceCounters();
-	s.state = pipelineStateName(r.state);
+	s.state = r.state;
 	s.stateMessage = r.stateMessage;
-	s.views = counters.viewsKept;
+	s.views = counters.frames.kept;
 	s.fromDisk = r.fromDisk;
 	if (info.haveIdentity)
 		s.identity = info.identity.key();
@@ -79,8 +72,8 @@ nlohmann::json Pipeline::status() const
 	s.calibrationError = r.lastError;
 	s.persistError = persistError(d.store.journalError(), r.writeError);
 	if (const std::optional<FrameOutcome> last = d.latest.outcome())
-		s.lastFrame = protocol::LastFrame{ last->sequence, last->found, last->decision };
-	return protocol::toJson(s);
+		s.lastFrame = LastFrame{ last->sequence, last->found, last->decision };
+	return s;
 }
 
 std::optional<cv::Mat> Pipeline::liveImage(int maxWidth, uint64_t *frameSeq, int64_t *frameTimestampNs) const

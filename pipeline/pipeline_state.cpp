@@ -65,9 +65,4 @@ void Pipeline::Impl::adoptCameraState(CameraState state, bool fromDisk)
 	scheduler.request(true);
 }
 
-std::string Pipeline::Impl::cameraDir() const
-{
-	return store.directory();
-}
-
 } // namespace calibd

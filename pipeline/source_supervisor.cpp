@@ -8,6 +8,8 @@
 
 #include <spdlog/spdlog.h>
 
+#include "source_factory.h"
+
 namespace calibd {
 
 SourceSupervisor::SourceSupervisor(std::string uri, std::string logName, Hooks hooks)

@@ -1,12 +1,11 @@
-// Pipeline: the detection worker — takes the latest frame, detects, asks the
-// gate, keeps views, and averages the frames of a held board into its view.
+// The detection worker (detection_worker.h): takes the latest frame, detects, asks
+// the gate, keeps views, and averages the frames of a held board into its view.
+#include "detection_worker.h"
+
 #include <chrono>
 #include <utility>
 
 #include <spdlog/spdlog.h>
-
-#include "pipeline_impl.h"
-#include "protocol_payloads.h"
 
 namespace calibd {
 
@@ -20,13 +19,19 @@ int64_t unixMs()
 
 } // namespace
 
-void Pipeline::Impl::workerLoop()
+DetectionWorker::DetectionWorker(PipelineParts parts)
+	: p_(std::move(parts)), gate_(p_.cfg.pattern, p_.cfg.gate),
+	  detector_(std::make_unique<Detector>(p_.cfg.pattern, p_.cfg.detector)), average_(p_.cfg.gate.average)
+{
+}
+
+void DetectionWorker::run()
 {
 	std::string name;
 	name.reserve(256);
 	for (;;) {
 		FrameSlot::FrameContext ctx;
-		switch (slot.take(std::chrono::milliseconds(500), &workImage, &name, &ctx)) {
+		switch (p_.slot.take(std::chrono::milliseconds(500), &workImage_, &name, &ctx)) {
 		case FrameSlot::Take::Stopped:
 			return;
 		case FrameSlot::Take::Idle:
@@ -41,20 +46,20 @@ void Pipeline::Impl::workerLoop()
 			onNewSource();
 		if (ctx.isLossless)
 			useStillsBudget(ctx.isVideo);
-		if (finishedEarly)
+		if (finishedEarly_)
 			continue; // a one-shot run that is done drops the rest
-		processFrame(workImage, ctx, name);
-		if (cfg.oneShot && results.done()) {
-			finishedEarly = true;
+		processFrame(workImage_, ctx, name);
+		if (p_.cfg.oneShot && p_.results.done()) {
+			finishedEarly_ = true;
 			onSourceDrained();
 		}
 	}
 }
 
 // A new source: the previous frame and a hold in progress belong to the old one.
-void Pipeline::Impl::onNewSource()
+void DetectionWorker::onNewSource()
 {
-	previousDetection.reset();
+	previousDetection_.reset();
 	finishAverage();
 }
 
@@ -65,90 +70,90 @@ void Pipeline::Impl::onNewSource()
 // a live session's, and the exhaustive search of stills would spend seconds on
 // each frame with the board partly out of view. The worker replaces its own
 // detector, between frames.
-void Pipeline::Impl::useStillsBudget(bool video)
+void DetectionWorker::useStillsBudget(bool video)
 {
-	if (stillsBudget)
+	if (stillsBudget_)
 		return;
-	stillsBudget = true;
-	DetectorOptions opts = cfg.detector;
+	stillsBudget_ = true;
+	DetectorOptions opts = p_.cfg.detector;
 	opts.timeBudgetMs = std::max(opts.timeBudgetMs, kStillsBudgetMs);
 	opts.exhaustive = !video;
-	detector = std::make_unique<Detector>(cfg.pattern, opts);
+	detector_ = std::make_unique<Detector>(p_.cfg.pattern, opts);
 }
 
-void Pipeline::Impl::processFrame(const cv::Mat &grey, const FrameSlot::FrameContext &ctx, const std::string &name)
+void DetectionWorker::processFrame(const cv::Mat &grey, const FrameSlot::FrameContext &ctx, const std::string &name)
 {
 	Detection det = detect(grey, ctx, name);
-	const bool force = forceNext.load();
+	const bool force = forceNext_.load();
 	GateDecision decision = decide(det, ctx, force);
 	uint64_t solveTarget = followHold(det, &decision);
 	// The frame and its decision for the live picture: a copy, no drawing.
-	if (cfg.oneShot)
-		latest.note(det, decision.reason);
+	if (p_.cfg.oneShot)
+		p_.latest.note(det, decision.reason);
 	else
-		latest.update(grey, det, decision.reason);
-	stats.recordDecision(decision.reason);
+		p_.latest.update(grey, det, decision.reason);
+	p_.stats.recordDecision(decision.reason);
 	if (decision.accept) {
 		if (force)
-			forceNext = false;
+			forceNext_ = false;
 		solveTarget = acceptView(det, decision, ctx);
 	}
 	// An offline replay waits for each solve, so the gate always sees the
 	// calibration of every view before it: the run is reproducible.
 	if (solveTarget && ctx.isLossless)
-		scheduler.wait(solveTarget);
+		p_.scheduler.wait(solveTarget);
 	// The previous frame, found or not: a board right after a frame where it
 	// could not be found (motion blur) has not been shown to be still.
 	if (ctx.isVideo)
-		previousDetection = std::move(det);
+		previousDetection_ = std::move(det);
 	maybeEmitCounters();
 }
 
-Detection Pipeline::Impl::detect(const cv::Mat &grey, const FrameSlot::FrameContext &ctx, const std::string &name)
+Detection DetectionWorker::detect(const cv::Mat &grey, const FrameSlot::FrameContext &ctx, const std::string &name)
 {
-	Detection det = detector->detect(grey);
+	Detection det = detector_->detect(grey);
 	det.sequence = ctx.sequence;
 	det.timestampNs = ctx.timestampNs;
 	det.frameName = name;
-	stats.recordDetection(det.found, det.timeMs);
+	p_.stats.recordDetection(det.found, det.timeMs);
 	return det;
 }
 
-GateDecision Pipeline::Impl::decide(const Detection &det, const FrameSlot::FrameContext &ctx, bool force)
+GateDecision DetectionWorker::decide(const Detection &det, const FrameSlot::FrameContext &ctx, bool force)
 {
 	GateDecision decision;
 	if (!det.found) {
 		decision.reason = gateReasonName(gateReasonForFailure(det.failure));
 		return decision;
 	}
-	if (results.done() && !force) {
+	if (p_.results.done() && !force) {
 		// Collecting is over; the operator's `capture` still adds a view.
-		decision.reason = "done";
+		decision.reason = gateReasonName(GateReason::Done);
 		return decision;
 	}
 	// A video's first frame has no frame before it to show the board still:
 	// it counts as one after a frame without the board.
 	static const Detection kNoFrameBefore;
-	const Detection *prev = !ctx.isVideo ? nullptr : previousDetection ? &*previousDetection : &kNoFrameBefore;
-	const auto kept = store.snapshot();
-	const auto current = results.calibration();
-	return gate.evaluate(det, prev, *kept, current.get(), force);
+	const Detection *prev = !ctx.isVideo ? nullptr : previousDetection_ ? &*previousDetection_ : &kNoFrameBefore;
+	const auto kept = p_.store.snapshot();
+	const auto current = p_.results.calibration();
+	return gate_.evaluate(det, prev, *kept, current.get(), force);
 }
 
 // The frames after an accepted one in a video, while the board is held still,
 // are averaged into it (see HoldAverager). Returns the solve to wait for, or 0.
-uint64_t Pipeline::Impl::followHold(const Detection &det, GateDecision *decision)
+uint64_t DetectionWorker::followHold(const Detection &det, GateDecision *decision)
 {
-	if (average.active() && !decision->accept) {
-		if (!average.offer(det))
+	if (average_.active() && !decision->accept) {
+		if (!average_.offer(det))
 			return finishAverage();
-		decision->reason = "averaged";
-		return average.complete() ? finishAverage() : 0;
+		decision->reason = gateReasonName(GateReason::Averaged);
+		return average_.complete() ? finishAverage() : 0;
 	}
 	return decision->accept ? finishAverage() : 0;
 }
 
-uint64_t Pipeline::Impl::acceptView(const Detection &det, const GateDecision &decision,
+uint64_t DetectionWorker::acceptView(const Detection &det, const GateDecision &decision,
 				    const FrameSlot::FrameContext &ctx)
 {
 	View v;
@@ -161,59 +166,59 @@ uint64_t Pipeline::Impl::acceptView(const Detection &det, const GateDecision &de
 	v.ids = det.ids;
 	v.reason = decision.reason;
 	v.gain = decision.gain;
-	const ViewStore::Ticket journaled = store.add(&v);
-	const uint64_t target = scheduler.request(false);
+	const ViewStore::Ticket journaled = p_.store.add(&v);
+	const uint64_t target = p_.scheduler.request(false);
 	if (ctx.isVideo)
-		average.begin(v.id, v.corners, v.ids);
+		average_.begin(v.id, v.corners, v.ids);
 	// A view the operator is told about is on disk first (no lock is held
 	// here), and still kept: one reset while it was written is never announced.
 	journaled.wait();
-	store.whileKept(v.id, [&] { emit(protocol::viewAcceptedEvent(v, store.size())); });
+	p_.store.whileKept(v.id, [&] {
+		p_.emit(events::ViewAccepted{ v.id, v.frameName, v.reason, v.gain, p_.store.size() });
+	});
 	return target;
 }
 
-uint64_t Pipeline::Impl::finishAverage()
+uint64_t DetectionWorker::finishAverage()
 {
-	if (average.frames() < 2) {
-		average.end();
+	if (average_.frames() < 2) {
+		average_.end();
 		return 0;
 	}
-	const uint64_t id = average.viewId();
-	const int frames = average.frames();
-	std::vector<cv::Point2f> mean = average.mean();
-	average.end();
+	const uint64_t id = average_.viewId();
+	const int frames = average_.frames();
+	std::vector<cv::Point2f> mean = average_.mean();
+	average_.end();
 	ViewStore::Ticket journaled;
 	// The operator may have discarded the view, or reset them all, meanwhile.
-	if (!store.replaceCorners(id, std::move(mean), frames, &journaled))
+	if (!p_.store.replaceCorners(id, std::move(mean), frames, &journaled))
 		return 0;
-	const uint64_t target = scheduler.request(false);
+	const uint64_t target = p_.scheduler.request(false);
 	journaled.wait();
-	store.whileKept(id, [&] { emit(protocol::viewAveragedEvent(id, frames)); });
+	p_.store.whileKept(id, [&] { p_.emit(events::ViewAveraged{ id, frames }); });
 	return target;
 }
 
-void Pipeline::Impl::onSourceDrained()
+void DetectionWorker::onSourceDrained()
 {
 	const uint64_t target = finishAverage();
 	if (target)
-		scheduler.wait(target);
-	spdlog::info("[{}] source ended after {} frames", cfg.name, slot.counts().delivered);
-	const bool wasDone = results.state() == State::Done;
-	scheduler.waitIdle();
-	if (!wasDone && results.state() != State::Done)
-		setState(State::Finished, "source ended");
-	results.markFinished();
+		p_.scheduler.wait(target);
+	spdlog::info("[{}] source ended after {} frames", p_.cfg.name, p_.slot.counts().delivered);
+	const bool wasDone = p_.results.state() == PipelineState::Done;
+	p_.scheduler.waitIdle();
+	if (!wasDone && p_.results.state() != PipelineState::Done)
+		p_.setState(PipelineState::Finished, "source ended");
+	p_.results.markFinished();
 }
 
-void Pipeline::Impl::maybeEmitCounters()
+void DetectionWorker::maybeEmitCounters()
 {
 	const auto now = Clock::now();
-	if (now - lastCountersEvent < std::chrono::seconds(1))
+	if (now - lastCountersEvent_ < std::chrono::seconds(1))
 		return;
-	lastCountersEvent = now;
-	if (!sink)
-		return;
-	emit(protocol::framesEvent(frameCounts(counters())));
+	lastCountersEvent_ = now;
+	p_.emit(events::FramesCounted{ p_.counters().frames });
 }
 
 } // namespace calibd
