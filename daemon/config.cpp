@@ -9,6 +9,8 @@
 
 #include <yaml-cpp/yaml.h>
 
+#include "option_error.h"
+
 namespace calibd {
 
 namespace {
@@ -231,14 +233,33 @@ bool applyLensModel(const std::string &name, PipelineConfig *p, std::string *why
 	return true;
 }
 
+// An options check's error with the command-line flag in place of the config key
+// the flag sets: "--max-views: must not be below stop.min_views".
+static std::string asFlagError(const std::string &error)
+{
+	static const std::pair<const char *, const char *> kFlags[] = {
+		{ "stop.max_views", "--max-views" },
+		{ "stop.target_uncertainty_px", "--target-uncertainty" },
+		{ "gate.min_charuco_corners", "--min-charuco-corners" },
+		{ "stop", "--target-uncertainty / --max-views" },
+	};
+	std::string key, message;
+	splitOptionError(error, &key, &message);
+	for (const auto &[k, flag] : kFlags)
+		if (key == k)
+			return std::string(flag) + ": " + message;
+	return error;
+}
+
 bool applyStopRule(const CommandLineCamera &cam, StopOptions *stop, std::string *why)
 {
 	stop->targetUncertaintyPx = cam.targetUncertaintyPx;
 	stop->maxViews = cam.maxViews;
-	if (stop->isValid(why))
+	std::string error;
+	if (stop->isValid(&error))
 		return true;
 	if (why)
-		*why = "--target-uncertainty / --max-views: " + *why;
+		*why = asFlagError(error);
 	return false;
 }
 
@@ -289,9 +310,6 @@ void parseStop(Checker &c, const YAML::Node &s, const std::string &sp, PipelineC
 		c.getInt(s, sp, "min_views", &st.minViews, 0, 100000);
 		c.getDouble(s, sp, "max_rms_px", &st.maxRmsPx, 0.0, 1000.0);
 		c.getDouble(s, sp, "working_distance_m", &st.uncertainty.workingDistance, 0.0, 1000.0);
-		std::string why;
-		if (!st.isValid(&why))
-			c.fail(s, sp, why);
 	}
 }
 
@@ -310,6 +328,27 @@ void parseControls(Checker &c, const YAML::Node &ctl, const std::string &cp,
 			(*controls)[kv.first.Scalar()] = kv.second.Scalar();
 		}
 	}
+}
+
+// An options check's error ("solver.max_iterations: ...", option_error.h) as the
+// camera's: "file:line: cameras[0].solver.max_iterations: ...", on the key's line when
+// the file has the key, else on the deepest section of it that it has.
+void failOption(Checker &c, const YAML::Node &camera, const std::string &path, const std::string &why)
+{
+	std::string key, message;
+	splitOptionError(why, &key, &message);
+	YAML::Node at(camera); // a handle on the camera's node; reset() moves it, changes nothing
+	std::stringstream parts(key);
+	for (std::string part; std::getline(parts, part, '.');) {
+		const YAML::Node &here = at; // const: looking a key up must not add it
+		if (!here.IsMap())
+			break;
+		const YAML::Node next = here[part];
+		if (!next.IsDefined())
+			break;
+		at.reset(next);
+	}
+	c.fail(at, key.empty() ? path : Checker::join(path, key), message);
 }
 
 void parseCamera(Checker &c, const YAML::Node &n, const std::string &path, CameraConfig *cam)
@@ -348,11 +387,13 @@ void parseCamera(Checker &c, const YAML::Node &n, const std::string &path, Camer
 	if (c.getString(n, path, "model", &model) && !applyLensModel(model, &p, &why))
 		c.fail(n["model"], Checker::join(path, "model"), why);
 	if (!p.detector.isValid(&why))
-		c.fail(n, Checker::join(path, "detector"), why);
+		failOption(c, n, path, why);
 	if (!p.calibrator.isValid(&why))
-		c.fail(n, Checker::join(path, "solver"), why);
+		failOption(c, n, path, why);
 	if (!p.gate.isValid(&why))
-		c.fail(n, Checker::join(path, "gate"), why);
+		failOption(c, n, path, why);
+	if (!p.stop.isValid(&why))
+		failOption(c, n, path, why);
 	cam->fingerprint = YAML::Dump(n);
 }
 
@@ -503,7 +544,7 @@ int addCommandLineCamera(const CommandLineCamera &cl, DaemonConfig *config, std:
 	p.gate.mode = cl.gate == "none" ? GateOptions::Mode::None : GateOptions::Mode::Information;
 	p.gate.minCharucoCorners = cl.minCharucoCorners;
 	if (std::string why; !p.gate.isValid(&why)) {
-		*error = "--min-charuco-corners: " + why;
+		*error = asFlagError(why);
 		return -EINVAL;
 	}
 	if (!applyLensModel(cl.model, &p, error)) {

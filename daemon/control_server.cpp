@@ -376,9 +376,7 @@ void ControlServer::handleLine(Client &c, const std::string &line)
 		c.deferred = true;
 		return;
 	}
-	if (!req.id.is_null())
-		out.reply["id"] = req.id;
-	out.reply["v"] = protocol::kVersion;
+	protocol::stamp(&out.reply, req.id);
 	send(c, out.reply);
 	if (out.watch) {
 		c.watch = true;
@@ -394,7 +392,7 @@ bool ControlServer::reply(uint64_t client, nlohmann::json message)
 	Client &c = *it->second;
 	c.deferred = false;
 	c.lastActive = std::chrono::steady_clock::now();
-	message["v"] = protocol::kVersion;
+	protocol::stamp(&message);
 	send(c, message);
 	if (!clients_.count(client) || std::find(doomed_.begin(), doomed_.end(), client) != doomed_.end())
 		return true;

@@ -285,7 +285,6 @@ void Daemon::onMessages()
 			continue;
 		}
 		nlohmann::json &e = m.payload;
-		e["v"] = protocol::kVersion;
 		const std::string event = e.value("event", "");
 		if (event == protocol::event::kState || event == protocol::event::kViewAccepted ||
 		    event == protocol::event::kCalibration)
@@ -299,8 +298,8 @@ void Daemon::startCamera(const CameraConfig &config)
 	Camera cam;
 	cam.config = config;
 	const std::string name = config.pipeline.name;
-	cam.pipeline = std::make_shared<Pipeline>(config.pipeline, [this](nlohmann::json e) {
-		post(Message{ 0, std::move(e), nullptr });
+	cam.pipeline = std::make_shared<Pipeline>(config.pipeline, [this, name](const PipelineEvent &e) {
+		post(Message{ 0, protocol::toJson(e, name), nullptr });
 	});
 	std::string error;
 	if (cam.pipeline->start(config.pipeline.autoStart, &error) < 0)
@@ -501,7 +500,7 @@ Daemon::Outcome Daemon::cmdStatus(const Call &call)
 	for (const Camera &c : cameras_) {
 		if (!req.camera.empty() && c.config.pipeline.name != req.camera)
 			continue;
-		cams.push_back(c.pipeline->status());
+		cams.push_back(protocol::toJson(c.pipeline->status()));
 	}
 	if (!req.camera.empty() && cams.empty())
 		return replyError(code::kUnknownCamera, "no camera named '" + req.camera.substr(0, 64) + "'");
@@ -516,7 +515,7 @@ Daemon::Outcome Daemon::cmdStatus(const Call &call)
 	daemon.control = server_->counters();
 	nlohmann::json d = protocol::toJson(daemon);
 	if (web_)
-		d["http"] = web_->countersJson();
+		d["http"] = protocol::toJson(web_->counters());
 	return replyOk({ { "cameras", cams }, { "daemon", std::move(d) } });
 }
 
@@ -670,8 +669,7 @@ Daemon::Outcome Daemon::deferPicture(const Call &call, std::function<std::option
 							   draw = std::move(draw), path, notReady] {
 		const auto png = draw();
 		nlohmann::json reply = png ? pngReply(path, *png).reply : errorReply(code::kNotReady, notReady);
-		if (!id.is_null())
-			reply["id"] = id;
+		protocol::stamp(&reply, id);
 		post(Message{ client, std::move(reply), nullptr });
 	}));
 	Outcome out;

@@ -98,9 +98,7 @@ void Daemon::onWebCall(const std::shared_ptr<WebCall> &call)
 		webPending_[client] = call;
 		return;
 	}
-	out.reply["v"] = protocol::kVersion;
-	if (!req.id.is_null())
-		out.reply["id"] = req.id;
+	protocol::stamp(&out.reply, req.id);
 	call->reply.set_value(std::move(out.reply));
 }
 
@@ -109,7 +107,7 @@ bool Daemon::answerWebCall(uint64_t client, nlohmann::json reply)
 	auto it = webPending_.find(client);
 	if (it == webPending_.end())
 		return false;
-	reply["v"] = protocol::kVersion;
+	protocol::stamp(&reply);
 	it->second->reply.set_value(std::move(reply));
 	webPending_.erase(it);
 	return true;
@@ -169,9 +167,7 @@ Daemon::Outcome Daemon::cmdWeb(const Call &)
 		return out;
 	}
 	ControlServer::Outcome out;
-	out.reply = protocol::okReply();
-	out.reply["url"] = webUrl();
-	out.reply["listen"] = config_.http.listen->text();
+	out.reply = protocol::webReply(webUrl(), config_.http.listen->text());
 	return out;
 }
 

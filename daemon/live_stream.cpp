@@ -110,7 +110,7 @@ void LiveStream::run()
 			auto hint = slots_[w.name].processedHint;
 			lock.unlock();
 			// A cheap look first: the picture is drawn and encoded only for a new frame.
-			const uint64_t processed = w.pipeline->counters().framesProcessed;
+			const uint64_t processed = w.pipeline->counters().frames.processed;
 			FramePtr frame = processed != hint ? encode(*w.pipeline, w.sequence) : nullptr;
 			lock.lock();
 			auto it = slots_.find(w.name);

@@ -68,7 +68,7 @@ private:
 		FramePtr frame;
 		std::chrono::steady_clock::time_point wanted;   // last time a client asked
 		std::chrono::steady_clock::time_point encoded;  // last encode
-		uint64_t processedHint = UINT64_MAX;            // framesProcessed at the last look
+		uint64_t processedHint = UINT64_MAX;            // frames.processed at the last look
 	};
 	struct Work {
 		std::string name;

@@ -3,19 +3,21 @@
 #include <cstdio>
 #include <cstdlib>
 
+#include <unistd.h>
+
 #include <nlohmann/json.hpp>
 #include <spdlog/spdlog.h>
 
 #include "cross_validation.h"
 #include "logging.h"
+#include "once_progress.h"
 #include "protocol_payloads.h"
 
 namespace calibd {
 
 namespace {
 
-void printHuman(const Calibration &c, const nlohmann::json &frames, const nlohmann::json &assessment,
-		const std::string &written)
+void printHuman(const Calibration &c, const CameraStatus &status, const std::string &written)
 {
 	const CameraModel &m = c.model;
 	const auto d = m.distortion();
@@ -29,17 +31,16 @@ void printHuman(const Calibration &c, const nlohmann::json &frames, const nlohma
 	for (size_t i = 0; i < d.size(); ++i)
 		printf(" %s %.6f", names[CameraModel::kDistortion + i].c_str(), d[i]);
 	printf("\n");
-	printf("  frames: %s total, %s detected, %s accepted\n", frames.value("total", nlohmann::json(0)).dump().c_str(),
-	       frames.value("detected", nlohmann::json(0)).dump().c_str(),
-	       frames.value("accepted", nlohmann::json(0)).dump().c_str());
+	const FrameCounts &f = status.frames;
+	printf("  frames: %llu delivered, %llu detected, %llu views kept\n", static_cast<unsigned long long>(f.delivered),
+	       static_cast<unsigned long long>(f.detected), static_cast<unsigned long long>(f.kept));
 	printf("  solver: %s\n", c.summary.brief().c_str());
-	if (assessment.is_object()) {
-		const nlohmann::json u = assessment.value("uncertainty", nlohmann::json());
-		if (u.is_object() && u.value("valid", false))
-			printf("  projection uncertainty (1 sigma): worst %.3f px, mean %.3f px\n", u.value("worst_px", 0.0),
-			       u.value("mean_px", 0.0));
-		printf("  %s\n", assessment.value("done", false) ? "done: the stop rule is met" : "not done");
-		for (const auto &w : assessment.value("warnings", std::vector<std::string>{}))
+	if (const std::optional<Assessment> &a = status.assessment) {
+		if (a->uncertainty.valid)
+			printf("  projection uncertainty (1 sigma): worst %.3f px, mean %.3f px\n", a->uncertainty.worstPx,
+			       a->uncertainty.meanPx);
+		printf("  %s\n", a->done ? "done: the stop rule is met" : "not done");
+		for (const std::string &w : a->warnings)
 			printf("  warning: %s\n", w.c_str());
 	}
 	if (!written.empty())
@@ -79,7 +80,9 @@ int runOnce(OnceRequest request)
 	}
 
 	Pipeline pipeline(request.pipeline, nullptr);
+	ProgressLine progress(pipeline, stderr, isatty(STDERR_FILENO) == 1);
 	if (pipeline.start(true, &error) < 0) {
+		progress.stop();
 		fprintf(stderr, "calibd: %s\n", error.c_str());
 		return kExitUsage;
 	}
@@ -88,7 +91,8 @@ int runOnce(OnceRequest request)
 	CalibrationError calErr;
 	// The result is always a solve from the closed form over every kept view.
 	auto calib = pipeline.calibrateNow(true, &calErr);
-	const nlohmann::json status = pipeline.status();
+	progress.stop();
+	const CameraStatus status = pipeline.status();
 	const std::vector<View> views = pipeline.views();
 	pipeline.shutdown();
 
@@ -111,27 +115,12 @@ int runOnce(OnceRequest request)
 		}
 	}
 
-	const nlohmann::json frames = status.value("frames", nlohmann::json::object());
 	if (request.json) {
-		nlohmann::json out = protocol::toJson(*calib);
-		out["frames"] = { { "total", frames.value("total", 0) },
-				  { "detected", frames.value("detected", 0) },
-				  { "accepted", calib->viewNames.size() },
-				  { "skipped", frames.value("skipped", 0) } };
-		out["accepted_views"] = calib->viewNames;
-		out["decisions"] = status.value("decisions", nlohmann::json::object());
-		out["timing_ms"] = { { "detect_median", pipeline.detectMedianMs() }, { "solve", calib->summary.timeMs } };
-		out["output"] = written.empty() ? nlohmann::json(nullptr) : nlohmann::json(written);
-		const nlohmann::json assessment = status.value("assessment", nlohmann::json());
-		out["done"] = status.value("done", false);
-		out["assessment"] = assessment;
-		out["uncertainty"] = assessment.is_object() ? assessment.value("uncertainty", nlohmann::json()) : nullptr;
-		out["guidance"] = assessment.is_object() ? assessment.value("guidance", nlohmann::json()) : nullptr;
-		out["held_out"] = protocol::toJson(heldOutCheck(request.pipeline, views, calib->model.kind));
-		out["provenance"] = calib->provenance;
+		const CrossValidation heldOut = heldOutCheck(request.pipeline, views, calib->model.kind);
+		const nlohmann::json out = protocol::toJson(protocol::OnceResult{ &*calib, &status, &heldOut, written });
 		printf("%s\n", out.dump(2).c_str());
 	} else {
-		printHuman(*calib, frames, status.value("assessment", nlohmann::json()), written);
+		printHuman(*calib, status, written);
 	}
 	return kExitOk;
 }

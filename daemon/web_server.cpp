@@ -138,15 +138,9 @@ WebServer::Counters WebServer::counters() const
 {
 	std::lock_guard lock(mutex_);
 	Counters c = counters_;
+	c.listen = options_.address.text();
 	c.streams = uint64_t(streams_.load());
 	return c;
-}
-
-nlohmann::json WebServer::countersJson() const
-{
-	const Counters c = counters();
-	return { { "listen", options_.address.text() }, { "requests", c.requests }, { "refused", c.refused },
-		 { "bad", c.bad }, { "streams", c.streams }, { "streams_ended", c.streamsEnded } };
 }
 
 int WebServer::statusFor(const nlohmann::json &reply)
@@ -336,7 +330,7 @@ int WebServer::serveCommand(mg_connection *conn, const Request &r)
 		return fail(conn, 400, "'" + cmd.substr(0, 32) + "' is not a command of the page");
 	if (cmd == "save" && req.contains("path"))
 		return fail(conn, 400, "the page saves to the configured output only");
-	req["v"] = protocol::kVersion;
+	protocol::stamp(&req);
 	const bool waits = cmd == "calibrate" && req.value("wait", true) == true;
 	return replyJson(conn, dispatch_(std::move(req), waits ? kCalibrateTimeout : kCommandTimeout));
 }

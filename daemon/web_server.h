@@ -12,6 +12,7 @@
 #include <nlohmann/json.hpp>
 
 #include "live_stream.h"
+#include "protocol_payloads.h"
 #include "web_address.h"
 
 struct mg_context;
@@ -55,13 +56,9 @@ public:
 		std::string name;
 		std::string outputPath; // the saved YAML ("" = none configured)
 	};
-	struct Counters {
-		uint64_t requests = 0;
-		uint64_t refused = 0;   // no or wrong token, foreign Host, wrong method
-		uint64_t bad = 0;       // other 4xx answers
-		uint64_t streams = 0;   // open now
-		uint64_t streamsEnded = 0;
-	};
+	// requests; refused: no or wrong token, foreign Host, wrong method; bad: other
+	// 4xx answers; streams open now; streams ended.
+	using Counters = protocol::HttpCounters;
 
 	WebServer(Options options, LiveStream &live, Dispatch dispatch);
 	WebServer(const WebServer &) = delete;
@@ -73,7 +70,6 @@ public:
 	void setCameras(std::vector<CameraFiles> cameras);
 	int port() const { return port_; } // the port bound (for port 0 in tests)
 	Counters counters() const;
-	nlohmann::json countersJson() const;
 
 	// The HTTP status for a protocol reply: 200 when ok, 4xx/5xx by its error code.
 	static int statusFor(const nlohmann::json &reply);

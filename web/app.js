@@ -236,7 +236,7 @@ async function poll() {
   $("state").textContent = cam.state + (cam.done ? " · done" : "");
   $("views-count").textContent = cam.views;
   const f = cam.frames || {};
-  $("frames").textContent = (f.processed || 0) + " looked at, " + (f.detected || 0) + " with the board, " + (f.accepted || 0) + " accepted";
+  $("frames").textContent = (f.processed || 0) + " looked at, " + (f.detected || 0) + " with the board, " + (f.kept || 0) + " views kept";
   renderDecision(cam);
   renderGuidance(cam);
   renderMaps(cam);

@@ -104,9 +104,13 @@ TEST_F(OnceCli, BundledImagesCalibrateAndJsonHasEveryField)
 		ASSERT_TRUE(j["stddev"][k].is_number()) << k;
 		EXPECT_GT(j["stddev"][k].get<double>(), 0.0) << k;
 	}
-	EXPECT_EQ(j["frames"]["total"], 13);
+	EXPECT_EQ(j["frames"]["delivered"], 13);
 	EXPECT_EQ(j["frames"]["detected"], 13);
-	EXPECT_EQ(j["frames"]["accepted"], 13);
+	EXPECT_EQ(j["frames"]["kept"], 13);
+	EXPECT_EQ(j["frames"]["processed"], 13);
+	EXPECT_EQ(j["frames"]["skipped"], 0);
+	// The provenance counts the frames the replay delivered, not those at its start.
+	EXPECT_EQ(j["provenance"]["source_frames_delivered"], "13");
 	std::vector<std::string> names = j["accepted_views"];
 	EXPECT_EQ(names, kAll);
 	EXPECT_TRUE(j["timing_ms"]["detect_median"].is_number());
@@ -366,10 +370,34 @@ TEST_F(OnceCli, StopRuleFlags)
 
 	r = calibd(base + " --target-uncertainty 0", tmp_);
 	EXPECT_EQ(r.exitCode, 2);
-	EXPECT_NE(lastLine(r.err).find("no criterion"), std::string::npos) << r.err;
+	EXPECT_NE(lastLine(r.err).find("--target-uncertainty / --max-views: no criterion"), std::string::npos) << r.err;
 	r = calibd(base + " --max-views 5", tmp_);
 	EXPECT_EQ(r.exitCode, 2);
-	EXPECT_NE(lastLine(r.err).find("minimum views"), std::string::npos) << r.err;
+	// The flag the user gave is named, once, as the config's key would be.
+	EXPECT_NE(lastLine(r.err).find("calibd: --max-views: must not be below stop.min_views"), std::string::npos)
+		<< r.err;
 	EXPECT_EQ(calibd(base + " --target-uncertainty -1", tmp_).exitCode, 2);
 	EXPECT_EQ(calibd(base + " --max-views many", tmp_).exitCode, 2);
+}
+
+// On a terminal a run shows its progress on one updating line of stderr; with stderr
+// a file (a log, a pipe) it prints the result alone.
+TEST_F(OnceCli, ProgressOnATerminalOnly)
+{
+	const std::string args = "--once --source replay:" + kData + " --pattern " + kPattern + " --gate none";
+	RunResult plain = calibd(args, tmp_);
+	ASSERT_EQ(plain.exitCode, 0) << plain.err;
+	EXPECT_EQ(plain.err.find("frames looked at"), std::string::npos) << plain.err;
+	EXPECT_EQ(plain.err.find('\r'), std::string::npos) << "no line updates in a file";
+
+	// script(1) (util-linux, in every Debian) runs calibd on a pseudo-terminal and
+	// copies what it writes there.
+	const fs::path typescript = tmp_ / "typescript";
+	const std::string cmd = "script -qec \"" + std::string(CALIBD_BINARY) + " " + args + "\" " +
+				typescript.string() + " >/dev/null 2>&1";
+	const int status = std::system(cmd.c_str());
+	ASSERT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0) << cmd;
+	const std::string seen = readFile(typescript);
+	EXPECT_NE(seen.find("\r13 frames looked at, 13 boards, 13 views kept"), std::string::npos) << seen;
+	EXPECT_NE(seen.find("calibration of 640x480"), std::string::npos) << "the result follows" << seen;
 }

@@ -27,7 +27,7 @@ set_tests_properties(gate_charuco_session PROPERTIES LABELS gate TIMEOUT 1500 CO
 # The simulated operator closing the loop through calibd's guidance: one
 # ctest entry per lens (each renders its own session).
 add_executable(test_operator_loop test_operator_loop.cpp virtual_camera.cpp simulated_operator.cpp)
-target_link_libraries(test_operator_loop PRIVATE calibd_renderer calibd_pipeline GTest::gtest_main)
+target_link_libraries(test_operator_loop PRIVATE calibd_renderer calibd_payloads GTest::gtest_main)
 add_test(NAME gate_operator_loop COMMAND test_operator_loop --gtest_filter=*FiveCoefficient*)
 set_tests_properties(gate_operator_loop PROPERTIES LABELS gate TIMEOUT 900 COST 600)
 add_test(NAME gate_operator_loop_fisheye COMMAND test_operator_loop --gtest_filter=*Fisheye*)

@@ -686,7 +686,7 @@ TEST(GateSequence, CharucoSessionReachesDoneWithFewerViews)
 	ASSERT_TRUE(j.is_object());
 	EXPECT_TRUE(j["assessment"].value("done", false)) << j["assessment"].dump();
 	const size_t views = j.value("accepted_views", std::vector<std::string>{}).size();
-	const int frames = j["frames"].value("total", 0);
+	const int frames = j["frames"].value("delivered", 0);
 
 	const std::string chessDir = (baseDir() / "chessboard").string();
 	t0 = std::chrono::steady_clock::now();
@@ -697,7 +697,7 @@ TEST(GateSequence, CharucoSessionReachesDoneWithFewerViews)
 	const size_t chessViews = jc.value("accepted_views", std::vector<std::string>{}).size();
 	printf("ChArUco: done=%d with %zu views after %d frames; chessboard: done=%d with %zu views after %d frames\n",
 	       j["assessment"].value("done", false), views, frames, jc["assessment"].value("done", false), chessViews,
-	       jc["frames"].value("total", 0));
+	       jc["frames"].value("delivered", 0));
 	EXPECT_TRUE(jc["assessment"].value("done", false));
 	EXPECT_LT(views, chessViews);
 

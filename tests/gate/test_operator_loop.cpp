@@ -27,12 +27,14 @@
 #include <cstdio>
 #include <memory>
 #include <thread>
+#include <variant>
 
 #include "assessment.h"
 #include "calibrator.h"
 #include "cross_validation.h"
 #include "detector.h"
 #include "pipeline.h"
+#include "protocol_payloads.h"
 #include "renderer.h"
 #include "sequence.h"
 #include "simulated_operator.h"
@@ -113,7 +115,7 @@ nlohmann::json readWhenSettled(const Pipeline &pipeline, const VirtualCamera &ca
 			break;
 		std::this_thread::sleep_for(std::chrono::milliseconds(2));
 	}
-	nlohmann::json status = pipeline.status();
+	nlohmann::json status = protocol::toJson(pipeline.status());
 	// CALIBD_OPERATOR_TRACE=1: what the operator reads at each hold's end, as it goes.
 	if (getenv("CALIBD_OPERATOR_TRACE")) {
 		const nlohmann::json &a = status["assessment"];
@@ -148,8 +150,9 @@ LoopRun runOperatorLoop(const CameraModel &truth, const PatternSpec &pattern)
 		camera = c.get();
 		return c;
 	};
-	auto sink = [&](nlohmann::json event) {
-		if (event.value("event", "") == "state" && event.value("state", "") == "done" && !doneSeen.exchange(true))
+	auto sink = [&](const PipelineEvent &event) {
+		const auto *state = std::get_if<events::StateChanged>(&event);
+		if (state && state->state == PipelineState::Done && !doneSeen.exchange(true))
 			doneFrame = camera.load() ? camera.load()->delivered() : 0;
 	};
 	Pipeline pipeline(cfg, sink);
@@ -163,7 +166,7 @@ LoopRun runOperatorLoop(const CameraModel &truth, const PatternSpec &pattern)
 	r.done = pipeline.done();
 	r.views = pipeline.views().size();
 	r.calib = pipeline.calibration();
-	r.decisions = pipeline.status().value("decisions", nlohmann::json::object());
+	r.decisions = pipeline.status().decisions;
 	if (doneSeen)
 		r.doneSeconds = doneFrame / VirtualCamera::kFps;
 	// The camera delivers until the operator has seen done (a one-shot
@@ -184,18 +187,18 @@ LoopRun runOperatorLoop(const CameraModel &truth, const PatternSpec &pattern)
 
 // The fixed grid (see the top of this file): the guidance's candidate views
 // through the true camera, `count` of them picked evenly in its order.
-std::vector<BoardPose> fixedGridPoses(const CameraModel &truth, const PatternSpec &pattern, int count)
+std::vector<RtCamBoard> fixedGridPoses(const CameraModel &truth, const PatternSpec &pattern, int count)
 {
 	const std::vector<HypotheticalView> all =
 		hypotheticalViews(pattern, truth, openingDistance(truth, pattern), StopOptions{}.guidanceTiltDeg);
-	std::vector<BoardPose> poses;
+	std::vector<RtCamBoard> poses;
 	for (int i = 0; i < count && !all.empty(); i++)
 		poses.push_back(all[static_cast<size_t>(i) * all.size() / count].pose);
 	return poses;
 }
 
 // The varied set generatePoses() makes for the synthetic tests.
-std::vector<BoardPose> variedPoses(const CameraModel &truth, const PatternSpec &pattern, int count)
+std::vector<RtCamBoard> variedPoses(const CameraModel &truth, const PatternSpec &pattern, int count)
 {
 	return truth.kind == LensKind::Fisheye ? generatePoses(truth.lens(), pattern, count, 25)
 					       : generatePoses(truth, pattern, count, 25);
@@ -203,7 +206,7 @@ std::vector<BoardPose> variedPoses(const CameraModel &truth, const PatternSpec &
 
 // Each pose held as the operator holds one, all calibrated at once.
 std::optional<Calibration> calibrateHeld(const CameraModel &truth, const PatternSpec &pattern,
-					 const std::vector<BoardPose> &poses, int *views)
+					 const std::vector<RtCamBoard> &poses, int *views)
 {
 	const VirtualCamera::Options ro = renderOptions();
 	const Renderer renderer =
@@ -266,7 +269,7 @@ std::string brief(const Calibration &c)
 
 // A fixed set of poses calibrated as calibrateHeld() does; its model error.
 ModelError fixedSetError(const char *lens, const char *what, const CameraModel &truth, const PatternSpec &pattern,
-			 const std::vector<BoardPose> &poses)
+			 const std::vector<RtCamBoard> &poses)
 {
 	int views = 0;
 	const auto c = calibrateHeld(truth, pattern, poses, &views);

@@ -13,7 +13,6 @@
 
 namespace calibd::testing {
 
-using protocol::CameraStatus;
 
 // The parameters of the opencv5 model (fx fy cx cy s k1 k2 p1 p2 k3) in CameraModel::params.
 inline constexpr int kOpenCv5Count = 10;
@@ -111,7 +110,7 @@ inline std::vector<cv::Point2f> cornersAt(float x0, float y0)
 inline Coverage sampleCoverage(bool withPose)
 {
 	Coverage cov(board(), { 640, 480 });
-	BoardPose pose;
+	RtCamBoard pose;
 	pose.rvec = { 0.3, 0.0, 0.0 };
 	pose.tvec = { 0.0, 0.0, 0.5 };
 	cov.add(cornersAt(5, 5), withPose ? &pose : nullptr);
@@ -129,7 +128,7 @@ inline CameraStatus capturingStatus(const std::string &message)
 	s.pattern = "chessboard:9x6:0.025";
 	s.output = "/out/left.yaml";
 	s.frames = { 5, 0, 5, 4, 2 };
-	s.state = "capturing";
+	s.state = PipelineState::Capturing;
 	s.stateMessage = message;
 	s.views = 2;
 	s.decisions = { { "gain", 2 }, { "no_board", 1 } };

@@ -128,6 +128,9 @@ TEST(Config, BadValuesAreErrorsWithTheirLine)
 		{ "autostart: false", "autostart: perhaps", "calibd.yaml:13:", "cameras[0].autostart" },
 		{ "\"chessboard:7x5:0.03\"", "\"chessboard:7y5:0.03\"", "calibd.yaml:21:", "cameras[1].pattern" },
 		{ "time_budget_ms: 80", "time_budget_ms: -3", "calibd.yaml:16:", "cameras[0].detector.time_budget_ms" },
+		// A check across keys (StopOptions::isValid) names the key, once, on its line.
+		{ "max_rms_px: 0.8", "max_rms_px: 0.8, max_views: 2", "calibd.yaml:15:",
+		  "cameras[0].stop.max_views: must not be below stop.min_views" },
 		{ "adaptive_threshold: false", "adaptive_threshold: sometimes", "calibd.yaml:16:",
 		  "cameras[0].detector.adaptive_threshold" },
 		{ "log_level: debug", "log_level: chatty", "calibd.yaml:4:", "log_level" },

@@ -556,7 +556,7 @@ class TestTwoCameras(Base):
         d = self.daemon(cams)
         t0 = time.monotonic()
         def both_running():
-            frames = {c["name"]: c["frames"].get("total", 0) for c in d.status()["cameras"]}
+            frames = {c["name"]: c["frames"].get("delivered", 0) for c in d.status()["cameras"]}
             return frames if frames["a"] > 30 and frames["b"] > 30 else None
         frames = wait_until(both_running, 10, step=0.2, what="30 frames on each camera")
         print(f"both cameras past 30 frames after {time.monotonic() - t0:.1f} s: {frames}")
@@ -640,14 +640,14 @@ class TestReload(Base):
         cam_a = {"name": "a", "source": "replay:" + a + "?fps=30&loop=1", "pattern": PATTERN}
         cam_b = {"name": "b", "source": "replay:" + b + "?fps=30&loop=1", "pattern": PATTERN}
         d = self.daemon([cam_a])
-        wait_until(lambda: d.camera("a")["frames"].get("total", 0) > 10, 30)
-        before = d.camera("a")["frames"]["total"]
+        wait_until(lambda: d.camera("a")["frames"].get("delivered", 0) > 10, 30)
+        before = d.camera("a")["frames"]["delivered"]
 
         d.write_config([cam_a, cam_b])
         d.proc.send_signal(signal.SIGHUP)
         wait_until(lambda: len(d.status()["cameras"]) == 2, 20, what="camera b to be added")
         # a kept running: its counters did not start over
-        self.assertGreaterEqual(d.camera("a")["frames"]["total"], before)
+        self.assertGreaterEqual(d.camera("a")["frames"]["delivered"], before)
 
         # a broken file is refused and the running configuration stays
         with open(d.config_path, "a") as f:

@@ -65,27 +65,28 @@ protected:
 	// Pipeline events arrive on the pipeline's threads.
 	Pipeline::EventSink sink()
 	{
-		return [this](nlohmann::json e) {
+		return [this](const PipelineEvent &e) {
 			std::lock_guard lock(eventsMutex_);
-			events_.insert(e.value("event", ""));
+			events_.insert(e.index());
 		};
 	}
-	bool sawEvent(const std::string &name)
+	template<typename Event>
+	bool sawEvent()
 	{
 		std::lock_guard lock(eventsMutex_);
-		return events_.count(name) > 0;
+		return events_.count(PipelineEvent(Event{}).index()) > 0;
 	}
 
 	fs::path dir_;
 	std::mutex eventsMutex_;
-	std::set<std::string> events_;
+	std::set<size_t> events_; // the kinds seen (their index in PipelineEvent)
 };
 
 // Everything the control server asks of a pipeline, in a loop.
 void readEverything(Pipeline &p)
 {
 	(void)p.state();
-	(void)p.status().dump();
+	(void)p.status();
 	(void)p.views();
 	(void)p.calibration();
 	(void)p.lastError();
@@ -100,7 +101,7 @@ void readEverything(Pipeline &p)
 
 uint64_t framesDelivered(const Pipeline &p)
 {
-	return p.counters().framesDelivered;
+	return p.counters().frames.delivered;
 }
 
 } // namespace
@@ -116,11 +117,10 @@ TEST_F(PipelineThreads, ReplayFinishesWhileStatusIsPolled)
 	std::thread reader([&] {
 		while (!stop) {
 			readEverything(p);
-			const nlohmann::json c = p.status().value("source_counters", nlohmann::json());
-			if (c.is_object()) {
-				if (!c.contains("frames") || !c.contains("skipped_files") || !c.contains("skipped_size"))
+			if (const auto c = p.status().sourceCounters) {
+				if (!c->count("frames") || !c->count("skipped_files") || !c->count("skipped_size"))
 					driverCountersComplete = false;
-				driverFrames = std::max<uint64_t>(driverFrames, c.value("frames", uint64_t{ 0 }));
+				driverFrames = std::max<uint64_t>(driverFrames, c->count("frames") ? c->at("frames") : 0);
 			}
 			polls++;
 			std::this_thread::sleep_for(5ms);
@@ -134,10 +134,10 @@ TEST_F(PipelineThreads, ReplayFinishesWhileStatusIsPolled)
 	EXPECT_GT(driverFrames.load(), 0u) << "status never showed the replay driver's frame counter";
 	EXPECT_TRUE(driverCountersComplete.load());
 	// The finished source keeps its final figures: every frame it read reached the pipeline.
-	const nlohmann::json final = p.status()["source_counters"];
-	ASSERT_TRUE(final.is_object()) << final.dump();
-	EXPECT_EQ(final.value("frames", uint64_t{ 0 }), framesDelivered(p));
-	EXPECT_EQ(final.value("skipped_files", uint64_t{ 1 }), 0u);
+	const auto final = p.status().sourceCounters;
+	ASSERT_TRUE(final.has_value());
+	EXPECT_EQ(final->at("frames"), framesDelivered(p));
+	EXPECT_EQ(final->at("skipped_files"), 0u);
 
 	const Pipeline::State s = p.state();
 	EXPECT_TRUE(s == Pipeline::State::Finished || s == Pipeline::State::Done) << pipelineStateName(s);
@@ -146,8 +146,10 @@ TEST_F(PipelineThreads, ReplayFinishesWhileStatusIsPolled)
 	ASSERT_TRUE(calib.has_value());
 	EXPECT_LT(calib->rms, 1.0);
 	EXPECT_GT(polls.load(), 0);
-	for (const char *e : { "state", "view_accepted", "calibration", "assessment" })
-		EXPECT_TRUE(sawEvent(e)) << e;
+	EXPECT_TRUE(sawEvent<events::StateChanged>());
+	EXPECT_TRUE(sawEvent<events::ViewAccepted>());
+	EXPECT_TRUE(sawEvent<events::Calibrated>());
+	EXPECT_TRUE(sawEvent<events::Assessed>());
 	p.shutdown();
 }
 
@@ -183,10 +185,10 @@ TEST_F(PipelineThreads, APictureWithoutABoardIsNotTheBareFrame)
 	std::string error;
 	ASSERT_EQ(p.start(true, &error), 0) << error;
 	p.waitFinished();
-	const nlohmann::json last = p.status()["last_frame"];
-	ASSERT_TRUE(last.is_object()) << last.dump();
-	EXPECT_EQ(last["found"], false);
-	EXPECT_EQ(last["decision"], "no_board");
+	const std::optional<LastFrame> last = p.status().lastFrame;
+	ASSERT_TRUE(last.has_value());
+	EXPECT_FALSE(last->found);
+	EXPECT_EQ(last->decision, "no_board");
 	const std::optional<cv::Mat> pic = p.liveImage(0);
 	ASSERT_TRUE(pic.has_value());
 	std::vector<cv::Mat> ch;
@@ -329,9 +331,9 @@ TEST_F(PipelineThreads, StillFramesOfAHoldAreAveragedIntoItsView)
 		EXPECT_NE(v.frameName, "f000.jpg") << "a video's first frame has not been shown to be still";
 		merged += v.frames - 1;
 	}
-	const nlohmann::json decisions = p.status()["decisions"];
-	EXPECT_EQ(decisions.value("averaged", 0), merged) << decisions.dump();
-	EXPECT_TRUE(sawEvent("view_averaged"));
+	const std::map<std::string, uint64_t> decisions = p.status().decisions;
+	EXPECT_EQ(decisions.count("averaged") ? decisions.at("averaged") : 0, uint64_t(merged));
+	EXPECT_TRUE(sawEvent<events::ViewAveraged>());
 	p.shutdown();
 
 	// The journal holds the averaged views.
@@ -402,7 +404,7 @@ TEST_F(PipelineThreads, StatusShowsTheStateDirectoryWhileTheCameraIsAway)
 		ASSERT_GE(views, 3u);
 		ASSERT_TRUE(p.calibration());
 		rms = p.calibration()->rms;
-		EXPECT_FALSE(p.status().value("from_disk", true));
+		EXPECT_FALSE(p.status().fromDisk);
 		p.shutdown();
 	}
 	const fs::path away = dir_ / "away";
@@ -412,12 +414,12 @@ TEST_F(PipelineThreads, StatusShowsTheStateDirectoryWhileTheCameraIsAway)
 	Pipeline p(config(), sink());
 	std::string error;
 	EXPECT_LT(p.start(true, &error), 0) << "the camera is away";
-	nlohmann::json st = p.status();
-	EXPECT_TRUE(st.value("from_disk", false)) << st.dump();
-	EXPECT_EQ(st.value("views", 0u), views);
-	ASSERT_TRUE(st["calibration"].is_object()) << "the last calibration is shown";
-	EXPECT_NEAR(st["calibration"].value("rms", 0.0), rms, 1e-3);
-	EXPECT_EQ(st.value("state", ""), "failed");
+	CameraStatus st = p.status();
+	EXPECT_TRUE(st.fromDisk);
+	EXPECT_EQ(st.views, views);
+	ASSERT_TRUE(st.calibration.has_value()) << "the last calibration is shown";
+	EXPECT_NEAR(st.calibration->rms, rms, 1e-3);
+	EXPECT_EQ(st.state, PipelineState::Failed);
 	const Pipeline::Summary sum = p.summary();
 	EXPECT_TRUE(sum.fromDisk);
 	EXPECT_EQ(sum.views, views);
@@ -427,11 +429,11 @@ TEST_F(PipelineThreads, StatusShowsTheStateDirectoryWhileTheCameraIsAway)
 	fs::remove_all(dir_ / "images");
 	fs::rename(away, dir_ / "images");
 	const auto deadline = std::chrono::steady_clock::now() + 60s;
-	while (p.status().value("from_disk", true) && std::chrono::steady_clock::now() < deadline)
+	while (p.status().fromDisk && std::chrono::steady_clock::now() < deadline)
 		std::this_thread::sleep_for(50ms);
 	st = p.status();
-	EXPECT_FALSE(st.value("from_disk", true)) << st.dump();
-	EXPECT_GE(st.value("views", 0u), views);
+	EXPECT_FALSE(st.fromDisk);
+	EXPECT_GE(st.views, views);
 	p.shutdown();
 }
 

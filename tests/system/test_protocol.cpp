@@ -15,6 +15,7 @@
 #include "protocol_samples.h"
 #include "render.h"
 
+using namespace calibd;
 using namespace calibd::protocol;
 using namespace calibd::testing;
 
@@ -158,7 +159,7 @@ TEST(Protocol, TheCommandTableIsComplete)
 namespace {
 
 using calibd::Assessment;
-using calibd::BoardPose;
+using calibd::RtCamBoard;
 using calibd::Calibration;
 using calibd::CameraModel;
 using calibd::LensKind;
@@ -434,6 +435,7 @@ TEST(ProtocolPayloads, EventNamesAreTheWireNames)
 	EXPECT_STREQ(event::kAssessment, "assessment");
 	EXPECT_STREQ(event::kGuidance, "guidance");
 	EXPECT_STREQ(event::kSaved, "saved");
+	EXPECT_STREQ(event::kWarning, "warning");
 }
 
 TEST(ProtocolPayloads, Events)
@@ -442,66 +444,67 @@ TEST(ProtocolPayloads, Events)
 		std::string error;
 		EXPECT_TRUE(validMessage(e, &error)) << error;
 		EXPECT_EQ(e.value("event", ""), name);
+		EXPECT_EQ(e.value("camera", ""), "left");
 		std::set<std::string> expected = fields;
-		expected.insert({ "v", "event" });
+		expected.insert({ "v", "event", "camera" });
 		EXPECT_EQ(keysOf(overTheWire(e)), expected) << name;
 	};
-	const auto state = stateEvent("capturing", "opened");
+	auto wire = [](const PipelineEvent &e) { return toJson(e, "left"); };
+	const auto state = wire(events::StateChanged{ PipelineState::Capturing, "opened" });
 	check(state, event::kState, { "state", "message" });
 	EXPECT_EQ(state["state"], "capturing");
 	EXPECT_EQ(state["message"], "opened");
 
-	const auto source = sourceEvent("stall", "no frame for 2 s");
+	const auto source = wire(events::SourceTrouble{ events::SourceTrouble::Kind::Stall, "no frame for 2 s" });
 	check(source, event::kSource, { "kind", "message" });
 	EXPECT_EQ(source["kind"], "stall");
+	EXPECT_EQ(wire(events::SourceTrouble{ events::SourceTrouble::Kind::Error, "gone" })["kind"], "error");
 
-	View v;
-	v.id = 9;
-	v.frameName = "c.png";
-	v.reason = "coverage";
-	v.gain = 0.75;
-	const auto accepted = viewAcceptedEvent(v, 4);
+	const auto accepted = wire(events::ViewAccepted{ 9, "c.png", "coverage", 0.75, 4 });
 	check(accepted, event::kViewAccepted, { "id", "frame", "reason", "gain", "views" });
-	EXPECT_EQ(accepted, nlohmann::json::parse(R"({"v":1,"event":"view_accepted","id":9,"frame":"c.png",
-		"reason":"coverage","gain":0.75,"views":4})"));
+	EXPECT_EQ(accepted, nlohmann::json::parse(R"({"v":1,"event":"view_accepted","camera":"left","id":9,
+		"frame":"c.png","reason":"coverage","gain":0.75,"views":4})"));
 
-	const auto averaged = viewAveragedEvent(9, 6);
+	const auto averaged = wire(events::ViewAveraged{ 9, 6 });
 	check(averaged, event::kViewAveraged, { "id", "frames" });
 	EXPECT_EQ(averaged["id"], 9);
 	EXPECT_EQ(averaged["frames"], 6);
 
-	const auto frames = framesEvent({ 10, 1, 9, 8, 3 });
+	const auto frames = wire(events::FramesCounted{ { 10, 1, 9, 8, 3 } });
 	check(frames, event::kFrames, { "frames" });
-	EXPECT_EQ(frames["frames"], nlohmann::json::parse(R"({"total":10,"skipped":1,"processed":9,"detected":8,
-		"accepted":3})"));
+	EXPECT_EQ(frames["frames"], nlohmann::json::parse(R"({"delivered":10,"skipped":1,"processed":9,"detected":8,
+		"kept":3})"));
 
-	const Calibration c = sampleCalibration();
-	const auto calib = calibrationEvent(c);
+	const auto c = std::make_shared<const Calibration>(sampleCalibration());
+	const auto calib = wire(events::Calibrated{ c });
 	check(calib, event::kCalibration, { "views", "rms", "fx", "fy", "cx", "cy", "usable", "solve_ms" });
 	EXPECT_EQ(calib["views"], 2);
 	EXPECT_EQ(calib["rms"], 0.25);
-	EXPECT_EQ(calib["fx"], c.model.fx());
-	EXPECT_EQ(calib["fy"], c.model.fy());
-	EXPECT_EQ(calib["cx"], c.model.cx());
-	EXPECT_EQ(calib["cy"], c.model.cy());
+	EXPECT_EQ(calib["fx"], c->model.fx());
+	EXPECT_EQ(calib["fy"], c->model.fy());
+	EXPECT_EQ(calib["cx"], c->model.cx());
+	EXPECT_EQ(calib["cy"], c->model.cy());
 	EXPECT_EQ(calib["usable"], true);
 	EXPECT_EQ(calib["solve_ms"], 12.5);
 
-	Assessment a(sampleCoverage(false));
-	a.guidance = sampleGuidance();
-	const auto assessed = assessmentEvent(a);
+	auto a = std::make_shared<Assessment>(sampleCoverage(false));
+	a->guidance = sampleGuidance();
+	const auto assessed = wire(events::Assessed{ a });
 	check(assessed, event::kAssessment, { "assessment" });
-	EXPECT_EQ(assessed["assessment"], toJson(a));
+	EXPECT_EQ(assessed["assessment"], toJson(*a));
 
-	const auto guided = guidanceEvent(a.guidance);
+	const auto guided = wire(events::GuidanceChanged{ a->guidance });
 	check(guided, event::kGuidance, { "guidance" });
 	EXPECT_EQ(guided["guidance"]["text"], "tilt the board");
 
-	const auto saved = savedEvent("/var/lib/calibd/left.yaml");
+	const auto saved = wire(events::Saved{ "/var/lib/calibd/left.yaml" });
 	check(saved, event::kSaved, { "path" });
 	EXPECT_EQ(saved["path"], "/var/lib/calibd/left.yaml");
-}
 
+	const auto warned = wire(events::Warning{ "view 3 not written: disk full" });
+	check(warned, event::kWarning, { "message" });
+	EXPECT_EQ(warned["message"], "view 3 not written: disk full");
+}
 
 TEST(ProtocolPayloads, CameraStatus)
 {
@@ -541,7 +544,7 @@ TEST(ProtocolPayloads, CameraStatus)
 	s.calibrationError = calibd::CalibrationError{};
 	s.calibrationError->message = "too few views";
 	s.persistError = "disk full";
-	s.lastFrame = calibd::protocol::LastFrame{ 41, true, "moving" };
+	s.lastFrame = LastFrame{ 41, true, "moving" };
 	const auto full = overTheWire(toJson(s));
 	std::set<std::string> more = always;
 	more.insert({ "coverage", "uncertainty", "missing", "guidance", "calibration_error", "persist_error" });

@@ -16,6 +16,8 @@
 using namespace calibd::protocol;
 using namespace calibd::testing;
 using calibd::Assessment;
+using calibd::CameraStatus;
+using calibd::LastFrame;
 using calibd::Calibration;
 using calibd::LensKind;
 
@@ -43,7 +45,7 @@ nlohmann::json fullStatusReply()
 	s.calibrationError = calibd::CalibrationError{};
 	s.calibrationError->message = "too few views";
 	s.persistError = "disk full";
-	s.lastFrame = calibd::protocol::LastFrame{ 41, true, "moving" };
+	s.lastFrame = LastFrame{ 41, true, "moving" };
 	DaemonStatus d;
 	d.version = "1.2.3";
 	d.configPath = "/etc/calibd/calibd.yaml";

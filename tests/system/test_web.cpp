@@ -370,7 +370,7 @@ TEST(LiveStream, EncodesEachFrameOnceForEveryClientAndOnlyWhileWatched)
 	std::string error;
 	c.pattern = *PatternSpec::parse("chessboard:9x6:0.025", &error);
 	c.detector.timeBudgetMs = 5000;
-	auto pipeline = std::make_shared<Pipeline>(c, [](nlohmann::json) {});
+	auto pipeline = std::make_shared<Pipeline>(c, [](const PipelineEvent &) {});
 	ASSERT_EQ(pipeline->start(true, &error), 0) << error;
 
 	LiveStream::Options o;
