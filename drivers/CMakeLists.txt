@@ -15,7 +15,13 @@ if(LIBCAMERA_FOUND AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/libcamera/CMakeLists.t
   list(APPEND CALIBD_DRIVER_DEFS CALIBD_HAVE_LIBCAMERA=1)
 endif()
 
-add_library(calibd_drivers STATIC source_factory.cpp)
+# component_log: the components' named loggers, used by the drivers, the pipeline
+# and the daemon (core never logs). Each driver links it back: a cycle between
+# static libraries, which CMake resolves by repeating them on the link line.
+add_library(calibd_drivers STATIC source_factory.cpp component_log.cpp)
 target_include_directories(calibd_drivers PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_compile_definitions(calibd_drivers PRIVATE ${CALIBD_DRIVER_DEFS})
-target_link_libraries(calibd_drivers PUBLIC calibd_core ${CALIBD_DRIVER_TARGETS})
+target_link_libraries(calibd_drivers PUBLIC calibd_core spdlog::spdlog ${CALIBD_DRIVER_TARGETS})
+foreach(driver ${CALIBD_DRIVER_TARGETS})
+  target_link_libraries(${driver} PUBLIC calibd_drivers)
+endforeach()
