@@ -9,8 +9,14 @@ socket: /run/calibd/control.sock
 socket_group: calibd
 # View journals and last calibrations, one directory per camera identity.
 state_dir: /var/lib/calibd
-# trace | debug | info | warn | error | critical | off
-log_level: info
+# Logging: `level` for every component, and a component's own level where it needs
+# another (v4l2, libcamera, replay, pipeline, daemon, web, socket: the name each
+# line shows). Levels: trace | debug | info | warn | error | critical | off.
+# `calibd --log-level LEVEL` overrides `level`; `log_level: LEVEL` is the older
+# spelling of `log: { level: LEVEL }`.
+log:
+  level: info
+  #v4l2: debug      # e.g. what a camera's driver does, step by step
 # Control connections at once; idle ones (not watching) are closed after idle_timeout_s.
 max_clients: 32
 idle_timeout_s: 60

@@ -9,6 +9,8 @@
 
 #include <yaml-cpp/yaml.h>
 
+#include "component_log.h"
+
 namespace calibd {
 
 namespace {
@@ -160,6 +162,44 @@ bool validName(const std::string &s)
 }
 
 const std::set<std::string> kLogLevels = { "trace", "debug", "info", "warn", "error", "critical", "off" };
+constexpr const char *kLogLevelList = "trace|debug|info|warn|error|critical|off";
+
+// The "log" section: `level`, every component's, and a component's own level
+// (log: { level: info, v4l2: debug }). `log_level` is the older spelling of
+// log.level; a file gives the level in one of the two places.
+void parseLog(Checker &c, const YAML::Node &n, bool levelGiven, DaemonConfig *out)
+{
+	if (!n.IsMap()) {
+		c.fail(n, "log", "must be a mapping (level: info, v4l2: debug, ...)");
+		return;
+	}
+	for (const auto &kv : n) {
+		const std::string key = kv.first.Scalar();
+		const std::string path = Checker::join("log", key);
+		if (key != "level" && !logs::find(key)) {
+			std::string known = "level";
+			for (std::string_view name : logs::kComponents)
+				known.append(", ").append(name);
+			c.fail(kv.first, path, "unknown component (known here: " + known + ")");
+			continue;
+		}
+		if (!kv.second.IsScalar()) {
+			c.fail(kv.second, path, std::string("must be a level (") + kLogLevelList + ")");
+			continue;
+		}
+		const std::string level = kv.second.Scalar();
+		if (!kLogLevels.count(level)) {
+			c.fail(kv.second, path, "unknown level '" + level + "' (" + kLogLevelList + ")");
+			continue;
+		}
+		if (key != "level")
+			out->componentLogLevels[key] = level;
+		else if (levelGiven)
+			c.fail(kv.first, path, "log_level gives the level already; give it in one place");
+		else
+			out->logLevel = level;
+	}
+}
 
 void parseDetector(Checker &c, const YAML::Node &n, const std::string &path, DetectorOptions *d)
 {
@@ -403,8 +443,8 @@ int parseConfig(const std::string &text, const std::string &fileName, DaemonConf
 	}
 	try {
 		if (c.checkKeys(root, "",
-				{ "socket", "socket_group", "state_dir", "log_level", "max_clients", "idle_timeout_s",
-				  "http", "cameras" })) {
+				{ "socket", "socket_group", "state_dir", "log_level", "log", "max_clients",
+				  "idle_timeout_s", "http", "cameras" })) {
 			c.getString(root, "", "socket", &out.socketPath);
 			if (out.socketPath.empty() || out.socketPath[0] != '/' || out.socketPath.size() >= 108)
 				c.fail(root["socket"], "socket", "must be an absolute path shorter than 108 bytes");
@@ -412,9 +452,12 @@ int parseConfig(const std::string &text, const std::string &fileName, DaemonConf
 			c.getString(root, "", "state_dir", &out.stateDir);
 			if (!out.stateDir.empty() && out.stateDir[0] != '/')
 				c.fail(root["state_dir"], "state_dir", "must be an absolute path");
-			if (c.getString(root, "", "log_level", &out.logLevel) && !kLogLevels.count(out.logLevel))
+			const bool levelGiven = c.getString(root, "", "log_level", &out.logLevel);
+			if (levelGiven && !kLogLevels.count(out.logLevel))
 				c.fail(root["log_level"], "log_level",
-				       "unknown level '" + out.logLevel + "' (trace|debug|info|warn|error|critical|off)");
+				       "unknown level '" + out.logLevel + "' (" + kLogLevelList + ")");
+			if (const YAML::Node l = root["log"]; l.IsDefined() && !l.IsNull())
+				parseLog(c, l, levelGiven, &out);
 			c.getInt(root, "", "max_clients", &out.maxClients, 1, 1024);
 			c.getInt(root, "", "idle_timeout_s", &out.idleTimeoutSec, 1, 86400);
 			if (const YAML::Node h = root["http"]; h.IsDefined() && !h.IsNull())

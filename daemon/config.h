@@ -1,5 +1,6 @@
 #pragma once
 
+#include <map>
 #include <optional>
 #include <string>
 #include <vector>
@@ -32,7 +33,8 @@ struct DaemonConfig {
 	std::string socketPath = "/run/calibd/control.sock";
 	std::string socketGroup;                           // may use the socket besides root and our uid
 	std::string stateDir = "/var/lib/calibd";
-	std::string logLevel = "info";                     // trace|debug|info|warn|error|critical|off
+	std::string logLevel = "info";                     // trace|debug|info|warn|error|critical|off (log.level)
+	std::map<std::string, std::string> componentLogLevels; // log.<component>: its own level
 	int maxClients = 32;                               // control connections at once
 	int idleTimeoutSec = 60;                           // idle control connections are closed (watchers exempt)
 	HttpConfig http;

@@ -377,7 +377,7 @@ void Daemon::applyConfig(DaemonConfig next)
 	}
 	server_->setGroup(group);
 	server_->setLimits(size_t(next.maxClients), std::chrono::seconds(next.idleTimeoutSec));
-	setLogLevel(next.logLevel);
+	setLogLevels(next.logLevel, next.componentLogLevels);
 
 	std::vector<Camera> kept;
 	for (Camera &c : cameras_) {

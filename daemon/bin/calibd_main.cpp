@@ -208,7 +208,7 @@ int main(int argc, char **argv)
 		       config.cameras.size(), config.cameras.size() == 1 ? "" : "s");
 		return kExitOk;
 	}
-	if (!setupLogging(config.logLevel)) {
+	if (!setupLogging(config.logLevel, config.componentLogLevels)) {
 		fprintf(stderr, "calibd: unknown log level '%s'\n", config.logLevel.c_str());
 		return kExitUsage;
 	}

@@ -32,10 +32,10 @@
 
 #include <nlohmann/json.hpp>
 #include <spdlog/sinks/null_sink.h>
-#include <spdlog/spdlog.h>
 
 #include "config.h"
 #include "daemon.h"
+#include "logging.h"
 #include "protocol.h"
 
 #ifndef CALIBD_TEST_DATA
@@ -176,9 +176,7 @@ void Harness::start()
 		unsetenv(v);
 
 	// Everything is logged (formatting runs on the fuzzed values) into nowhere.
-	auto logger = std::make_shared<spdlog::logger>("fuzz", std::make_shared<spdlog::sinks::null_sink_mt>());
-	logger->set_level(spdlog::level::trace);
-	spdlog::set_default_logger(logger);
+	setupLogging("trace", {}, std::make_shared<spdlog::sinks::null_sink_mt>());
 
 	const std::string yaml = "socket: " + socketPath + "\n" +
 				 "state_dir: " + (work / "state").string() + "\n" +

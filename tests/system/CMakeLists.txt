@@ -1,6 +1,6 @@
 # Daemon tests. gtest binaries for the daemon's parts (config, protocol, control
 # server, pipeline threads) and the system tests that run calibd for real (label `system`).
-set(CALIBD_DAEMON_GTESTS test_config test_protocol test_control_server test_pipeline test_web)
+set(CALIBD_DAEMON_GTESTS test_config test_logging test_protocol test_control_server test_pipeline test_web)
 foreach(name ${CALIBD_DAEMON_GTESTS})
   add_executable(${name} ${name}.cpp)
   target_link_libraries(${name} PRIVATE calibd_daemon GTest::gtest_main)

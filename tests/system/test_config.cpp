@@ -1,4 +1,5 @@
 #include <fstream>
+#include <map>
 #include <unistd.h>
 
 #include <gtest/gtest.h>
@@ -146,6 +147,57 @@ TEST(Config, BadValuesAreErrorsWithTheirLine)
 		EXPECT_NE(err.find(std::string(k.line) + " " + k.key), std::string::npos) << k.to << " -> " << err;
 		EXPECT_EQ(c.socketPath, "/untouched") << "a failed parse must leave the config alone";
 	}
+}
+
+// `log:` gives the default level and a level per component; `log_level` is the
+// older spelling of log.level.
+TEST(Config, LogLevelsPerComponent)
+{
+	DaemonConfig c;
+	std::string err;
+	ASSERT_EQ(parse(edit("log_level: debug", "log:\n  level: warn\n  v4l2: debug\n  pipeline: error"), &c, &err), 0)
+		<< err;
+	EXPECT_EQ(c.logLevel, "warn");
+	const std::map<std::string, std::string> want = { { "v4l2", "debug" }, { "pipeline", "error" } };
+	EXPECT_EQ(c.componentLogLevels, want);
+
+	ASSERT_EQ(parse(edit("log_level: debug", "log: { socket: trace, web: off }"), &c, &err), 0) << err;
+	EXPECT_EQ(c.logLevel, "info");
+	EXPECT_EQ(c.componentLogLevels.size(), 2u);
+
+	ASSERT_EQ(parse(edit("log_level: debug", "log_level: warn\nlog: { replay: debug }"), &c, &err), 0) << err;
+	EXPECT_EQ(c.logLevel, "warn");
+	EXPECT_EQ(c.componentLogLevels.at("replay"), "debug");
+
+	ASSERT_EQ(parse(kGood, &c, &err), 0) << err;
+	EXPECT_TRUE(c.componentLogLevels.empty());
+}
+
+TEST(Config, BadLogSectionsNameFileAndLine)
+{
+	struct Case {
+		const char *to, *where, *what;
+	};
+	const Case cases[] = {
+		{ "log:\n  level: info\n  usb: debug", "calibd.yaml:6: log.usb", "unknown component" },
+		{ "log:\n  v4l2: chatty", "calibd.yaml:5: log.v4l2", "unknown level 'chatty'" },
+		{ "log:\n  level: loud", "calibd.yaml:5: log.level", "unknown level 'loud'" },
+		{ "log:\n  v4l2: [debug]", "calibd.yaml:5: log.v4l2", "must be a level" },
+		{ "log: debug", "calibd.yaml:4: log", "must be a mapping" },
+		{ "log_level: info\nlog: { level: debug }", "calibd.yaml:5: log.level", "log_level gives the level already" },
+	};
+	for (const Case &k : cases) {
+		DaemonConfig c;
+		std::string err;
+		EXPECT_EQ(parse(edit("log_level: debug", k.to), &c, &err), -EINVAL) << k.to;
+		EXPECT_NE(err.find(std::string(k.where) + ": " + k.what), std::string::npos) << k.to << " -> " << err;
+	}
+	DaemonConfig c;
+	std::string err;
+	EXPECT_EQ(parse(edit("log_level: debug", "log:\n  usb: debug"), &c, &err), -EINVAL);
+	EXPECT_NE(err.find("known here: level, v4l2, libcamera, replay, pipeline, daemon, web, socket"),
+		  std::string::npos)
+		<< err;
 }
 
 TEST(Config, MissingRequiredKeysAndSyntaxErrors)
