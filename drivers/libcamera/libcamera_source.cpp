@@ -1,5 +1,6 @@
 #include "libcamera_source.h"
 
+#include "component_log.h"
 #include "uri_query.h"
 
 #include <sys/mman.h>
@@ -13,7 +14,6 @@
 
 #include <libcamera/libcamera.h>
 #include <opencv2/imgproc.hpp>
-#include <spdlog/spdlog.h>
 
 namespace calibd {
 
@@ -145,8 +145,8 @@ LibcameraSource::~LibcameraSource()
 
 int LibcameraSource::fail(int err, const std::string &message)
 {
+	// The caller (the source supervisor) logs it, once, where it handles it.
 	lastError_ = message;
-	spdlog::error("{}", message);
 	return err < 0 ? err : -err;
 }
 
@@ -175,7 +175,7 @@ int LibcameraSource::open()
 	if (int r = mapBuffers(); r < 0)
 		return bail(r);
 	manager_->cameraRemoved.connect(this, &LibcameraSource::cameraRemoved);
-	spdlog::info("libcamera: opened {}", describe());
+	logs::libcamera().info("opened {}", describe());
 	return 0;
 }
 
@@ -389,7 +389,6 @@ void LibcameraSource::workLoop()
 		}
 		work_.clear();
 		if (removed) {
-			spdlog::warn("libcamera: camera '{}' was removed", options_.camera);
 			if (onEvent_)
 				onEvent_(Event::Disconnected, "libcamera: camera '" + options_.camera + "' was removed");
 			return;
@@ -450,7 +449,7 @@ void LibcameraSource::process(libcamera::Request *request)
 		return;
 	request->reuse(libcamera::Request::ReuseBuffers);
 	if (int r = camera_->queueRequest(request); r < 0 && streaming_)
-		spdlog::warn("libcamera: re-queueing a request failed: {}", std::strerror(-r));
+		logs::libcamera().warn("re-queueing a request failed: {}", std::strerror(-r));
 }
 
 void LibcameraSource::stop()

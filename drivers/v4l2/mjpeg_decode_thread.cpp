@@ -5,7 +5,7 @@
 #include <charconv>
 #include <cstring>
 
-#include <spdlog/spdlog.h>
+#include "component_log.h"
 
 namespace calibd {
 
@@ -61,8 +61,8 @@ void MjpegDecodeThread::push(const uint8_t *data, size_t size, uint64_t sequence
 		// Cannot happen with slots sized from the V4L2 buffers; refuse rather than truncate.
 		const uint64_t n = corrupt_.fetch_add(1, std::memory_order_relaxed);
 		if (n < 3 || n % 100 == 0)
-			spdlog::warn("v4l2: {}: frame {} skipped: {} bytes do not fit the {}-byte slot", label_,
-				     sequence, size, slot->bytes.size());
+			logs::v4l2().warn("{}: frame {} skipped: {} bytes do not fit the {}-byte slot", label_,
+				          sequence, size, slot->bytes.size());
 		return;
 	}
 	if (size)
@@ -101,8 +101,8 @@ void MjpegDecodeThread::decode(const Slot &slot)
 	if (decoder_.decodeToGrey(slot.bytes.data(), slot.size, width_, height_, grey_.data(), width_) < 0) {
 		const uint64_t n = corrupt_.fetch_add(1, std::memory_order_relaxed);
 		if (n < 3 || n % 100 == 0)
-			spdlog::warn("v4l2: {}: frame {} skipped: {} ({} so far)", label_, slot.sequence,
-				     decoder_.lastError(), n + 1);
+			logs::v4l2().warn("{}: frame {} skipped: {} ({} so far)", label_, slot.sequence,
+				          decoder_.lastError(), n + 1);
 	} else {
 		frame_.grey = cv::Mat(static_cast<int>(height_), static_cast<int>(width_), CV_8UC1, grey_.data(),
 				      width_);

@@ -5,7 +5,7 @@
 #include <charconv>
 #include <cstring>
 
-#include <spdlog/spdlog.h>
+#include "component_log.h"
 
 namespace calibd {
 
@@ -107,28 +107,28 @@ std::map<std::string, std::string> applyV4l2Controls(const V4l2Device &device,
 		if (!c) {
 			// Autofocus off is implicit; only a lock the user asked for deserves a warning.
 			if (!s.key.empty())
-				spdlog::warn("v4l2: {} has no control '{}'; '{}={}' not applied", who, s.name, s.key,
-					     s.value);
+				logs::v4l2().warn("{} has no control '{}'; '{}={}' not applied", who, s.name, s.key,
+					          s.value);
 			continue;
 		}
 		std::optional<int32_t> v = parseControlValue(s.value);
 		if (!v) {
-			spdlog::warn("v4l2: {}: '{}={}' is not an integer; not applied", who, s.key, s.value);
+			logs::v4l2().warn("{}: '{}={}' is not an integer; not applied", who, s.key, s.value);
 			continue;
 		}
 		if (c->flags & V4L2_CTRL_FLAG_READ_ONLY) {
-			spdlog::warn("v4l2: {}: control '{}' is read-only; '{}={}' not applied", who, c->name, s.key,
-				     s.value);
+			logs::v4l2().warn("{}: control '{}' is read-only; '{}={}' not applied", who, c->name, s.key,
+				          s.value);
 			continue;
 		}
 		if (c->type != V4L2_CTRL_TYPE_BUTTON && (*v < c->minimum || *v > c->maximum)) {
 			const int32_t clamped = std::clamp(*v, c->minimum, c->maximum);
-			spdlog::warn("v4l2: {}: {}={} is outside [{}, {}]; using {}", who, c->name, *v, c->minimum,
-				     c->maximum, clamped);
+			logs::v4l2().warn("{}: {}={} is outside [{}, {}]; using {}", who, c->name, *v, c->minimum,
+				          c->maximum, clamped);
 			v = clamped;
 		}
 		if (int r = device.setControl(c->id, *v); r < 0) {
-			spdlog::warn("v4l2: {}: setting {}={} failed: {}", who, c->name, *v, std::strerror(-r));
+			logs::v4l2().warn("{}: setting {}={} failed: {}", who, c->name, *v, std::strerror(-r));
 			continue;
 		}
 		if (c->type != V4L2_CTRL_TYPE_BUTTON)

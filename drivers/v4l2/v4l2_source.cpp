@@ -11,8 +11,8 @@
 #include <charconv>
 #include <cstring>
 
-#include <spdlog/spdlog.h>
 
+#include "component_log.h"
 #include "v4l2_controls.h"
 
 namespace calibd {
@@ -94,8 +94,8 @@ V4l2Source::~V4l2Source()
 
 int V4l2Source::fail(int err, const std::string &message)
 {
+	// The caller (the source supervisor) logs it, once, where it handles it.
 	lastError_ = message;
-	spdlog::error("{}", message);
 	return err < 0 ? err : -err;
 }
 
@@ -166,8 +166,8 @@ int V4l2Source::resolveAndOpen()
 			continue;
 		if (matches(c)) {
 			if (!options_.device.empty())
-				spdlog::info("v4l2: camera '{}' ({}) found at {} instead of {}", c.card, c.busInfo,
-					     node, options_.device);
+				logs::v4l2().info("camera '{}' ({}) found at {} instead of {}", c.card, c.busInfo,
+					          node, options_.device);
 			caps_ = c;
 			return 0;
 		}
@@ -217,7 +217,7 @@ int V4l2Source::open()
 		device_.close();
 		return r;
 	}
-	spdlog::info("v4l2: opened {}", describe());
+	logs::v4l2().info("opened {}", describe());
 	return 0;
 }
 
@@ -268,9 +268,9 @@ int V4l2Source::configureFormat()
 		double actual = 0.0;
 		int r = device_.setFrameRate(choice->fps, &actual);
 		if (r == -ENOTSUP || r == -ENOTTY)
-			spdlog::warn("v4l2: {} cannot set the frame rate; keeping its own", who);
+			logs::v4l2().warn("{} cannot set the frame rate; keeping its own", who);
 		else if (r < 0)
-			spdlog::warn("v4l2: {}: setting {} fps failed: {}", who, choice->fps, errnoText(r));
+			logs::v4l2().warn("{}: setting {} fps failed: {}", who, choice->fps, errnoText(r));
 	}
 	device_.getFrameRate(&fps_);
 
@@ -321,7 +321,7 @@ int V4l2Source::allocateBuffers()
 		return fail(-ENOMEM, who + ": device granted only " + std::to_string(count) + " buffer(s)");
 	}
 	if (count < 4)
-		spdlog::warn("v4l2: {} granted {} buffers (asked for 4)", who, count);
+		logs::v4l2().warn("{} granted {} buffers (asked for 4)", who, count);
 	buffers_.assign(count, {});
 	for (uint32_t i = 0; i < count; ++i) {
 		v4l2_buffer buf {};
@@ -411,7 +411,7 @@ void V4l2Source::stop()
 		running_ = false;
 		const uint64_t one = 1;
 		if (::write(wakeFd_.get(), &one, sizeof(one)) < 0)
-			spdlog::debug("v4l2: waking the capture thread failed: {}", errnoText(errno));
+			logs::v4l2().debug("waking the capture thread failed: {}", errnoText(errno));
 		thread_.join();
 		// After the capture thread: nothing pushes any more. The decode thread owns
 		// its copies, so it may finish a callback while the buffers go.
@@ -420,9 +420,9 @@ void V4l2Source::stop()
 		releaseBuffers();
 		wakeFd_.reset();
 		const V4l2Counters c = v4l2Counters();
-		spdlog::info("v4l2: {} stopped: {} frames delivered, {} sequence gaps, {} error, {} corrupt, "
-			     "{} replaced before decoding",
-			     device_.path(), c.frames, c.sequenceGaps, c.errorFrames, c.corruptFrames, c.replacedFrames);
+		logs::v4l2().info("{} stopped: {} frames delivered, {} sequence gaps, {} error, {} corrupt, "
+			          "{} replaced before decoding",
+			          device_.path(), c.frames, c.sequenceGaps, c.errorFrames, c.corruptFrames, c.replacedFrames);
 	}
 	running_ = false;
 }
@@ -435,8 +435,7 @@ void V4l2Source::close()
 
 void V4l2Source::emit(Event e, const std::string &message)
 {
-	if (e != Event::Stall)
-		spdlog::warn("v4l2: {}", message);
+	// Reported, not logged: whoever handles the event logs it.
 	if (onEvent_)
 		onEvent_(e, message);
 }
@@ -455,7 +454,7 @@ bool V4l2Source::deliver(const v4l2_buffer &buf)
 
 	if (const size_t need = minimumFrameBytes(fourcc_, bytesPerLine_, height_); used < need) {
 		if (errorFrames_.fetch_add(1) == 0)
-			spdlog::warn("v4l2: {}: short frame ({} of {} bytes) skipped", device_.path(), used, need);
+			logs::v4l2().warn("{}: short frame ({} of {} bytes) skipped", device_.path(), used, need);
 		return false;
 	}
 	switch (fourcc_) {
