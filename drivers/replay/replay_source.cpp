@@ -1,5 +1,6 @@
 #include "replay_source.h"
 
+#include "component_log.h"
 #include "image_file.h"
 #include "uri_query.h"
 
@@ -19,7 +20,6 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <opencv2/videoio.hpp>
-#include <spdlog/spdlog.h>
 
 namespace calibd {
 
@@ -299,6 +299,7 @@ int ReplaySource::open()
 		}
 		videoIndex_ = 0;
 	}
+	logs::replay().info("opened {}{}", describe(), paced() ? "" : ": as fast as the pipeline takes them");
 	return 0;
 }
 
@@ -393,8 +394,8 @@ bool ReplaySource::deliver(const cv::Mat &grey, const std::string &name, const F
 	} else if (grey.size() != firstSize_) {
 		const uint64_t n = ++skippedSize_;
 		if (n <= 20)
-			spdlog::warn("replay: skipping '{}': {}x{} differs from the first frame's {}x{}", name, grey.cols,
-				     grey.rows, firstSize_.width, firstSize_.height);
+			logs::replay().warn("skipping '{}': {}x{} differs from the first frame's {}x{}", name, grey.cols,
+				            grey.rows, firstSize_.width, firstSize_.height);
 		return false;
 	}
 	Frame f;
@@ -431,7 +432,7 @@ bool ReplaySource::runFiles(const FrameCallback &onFrame, bool firstPass)
 		if (grey.empty()) {
 			++skippedFiles_;
 			if (firstPass)
-				spdlog::warn("replay: skipping '{}': {}", path, why);
+				logs::replay().warn("skipping '{}': {}", path, why);
 			continue;
 		}
 		int64_t dueNs = 0;
@@ -475,7 +476,7 @@ bool ReplaySource::runVideo(const FrameCallback &onFrame, bool firstPass)
 		if (grey.empty()) {
 			++skippedFiles_;
 			if (firstPass)
-				spdlog::warn("replay: skipping '{}': cannot convert the frame to grey", name);
+				logs::replay().warn("skipping '{}': cannot convert the frame to grey", name);
 			continue;
 		}
 		int64_t dueNs = 0;
