@@ -4,9 +4,8 @@
 #include <fstream>
 #include <sstream>
 
-#include <spdlog/spdlog.h>
-
 #include "atomic_file.h"
+#include "component_log.h"
 #include "intrinsics_io.h"
 #include "view_journal.h"
 
@@ -34,13 +33,14 @@ std::string cameraStateDir(const std::string &stateDir, const std::string &ident
 
 CameraState loadCameraState(const std::string &dir, const std::string &logName)
 {
+	const logs::CameraLog log(logs::pipeline(), logName);
 	CameraState s;
 	s.dir = dir;
 	std::error_code ec;
 	fs::create_directories(dir, ec);
 	if (ec) {
 		s.error = "cannot create state directory " + dir + ": " + ec.message();
-		spdlog::error("[{}] {}", logName, s.error);
+		log.error("{}", s.error);
 		return s;
 	}
 	// Temporaries of writes a crash interrupted (the files themselves are intact).
@@ -49,9 +49,9 @@ CameraState loadCameraState(const std::string &dir, const std::string &logName)
 	ViewJournal::LoadReport report;
 	s.journal = ViewJournal::open(dir + "/views.journal", &s.views, &report, &s.error);
 	if (!s.journal)
-		spdlog::error("[{}] view journal: {}; views will not survive a restart", logName, s.error);
+		log.error("view journal: {}; views will not survive a restart", s.error);
 	if (!report.warning.empty())
-		spdlog::warn("[{}] view journal: {}", logName, report.warning);
+		log.warn("view journal: {}", report.warning);
 	s.lastViewId = report.lastViewId;
 
 	const std::string calibPath = dir + "/calibration.yaml";
@@ -59,7 +59,7 @@ CameraState loadCameraState(const std::string &dir, const std::string &logName)
 		std::string err;
 		s.calibration = readIntrinsics(calibPath, &err);
 		if (!s.calibration)
-			spdlog::warn("[{}] last calibration not read: {}", logName, err);
+			log.warn("last calibration not read: {}", err);
 	}
 	return s;
 }

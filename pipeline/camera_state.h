@@ -30,7 +30,7 @@ struct CameraState {
 std::string cameraStateDir(const std::string &stateDir, const std::string &identityKey);
 
 // Creates the directory, removes temporaries a crash left, opens and replays the
-// journal and reads the last calibration. Logs what it drops, prefixed `[logName]`.
+// journal and reads the last calibration. Logs what it drops, naming camera `logName`.
 CameraState loadCameraState(const std::string &dir, const std::string &logName);
 
 // Records, in `dir`, that camera `name` on `sourceUri` owns it. Returns 0 or -errno.

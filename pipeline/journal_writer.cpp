@@ -2,14 +2,13 @@
 
 #include <utility>
 
-#include <spdlog/spdlog.h>
-
 #include "view_journal.h"
 
 namespace calibd {
 
 JournalWriter::JournalWriter(std::unique_ptr<ViewJournal> journal, std::string logName)
-	: journal_(std::move(journal)), path_(journal_ ? journal_->path() : std::string()), logName_(std::move(logName))
+	: journal_(std::move(journal)), path_(journal_ ? journal_->path() : std::string()),
+	  log_(logs::pipeline(), std::move(logName))
 {
 	thread_ = std::thread([this] { run(); });
 }
@@ -81,7 +80,7 @@ void JournalWriter::run()
 		std::string err;
 		const int rc = write(r, &err);
 		if (rc < 0)
-			spdlog::error("[{}] view journal: {}", logName_, err);
+			log_.error("view journal: {}", err);
 		lock.lock();
 		error_ = rc < 0 ? err : std::string();
 		written_++;

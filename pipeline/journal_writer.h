@@ -8,6 +8,7 @@
 #include <string>
 #include <thread>
 
+#include "component_log.h"
 #include "view.h"
 
 namespace calibd {
@@ -22,7 +23,7 @@ class ViewJournal;
 // holding no other lock. One lock.
 class JournalWriter {
 public:
-	// `logName` prefixes log lines (the camera's name).
+	// `logName` is the camera its log lines name.
 	JournalWriter(std::unique_ptr<ViewJournal> journal, std::string logName);
 	JournalWriter(const JournalWriter &) = delete;
 	JournalWriter &operator=(const JournalWriter &) = delete;
@@ -52,7 +53,7 @@ private:
 
 	std::unique_ptr<ViewJournal> journal_; // used by the writer thread only
 	const std::string path_;
-	const std::string logName_;
+	const logs::CameraLog log_;
 	mutable std::mutex mutex_;
 	std::condition_variable cv_;
 	std::deque<Record> queue_;

@@ -5,8 +5,6 @@
 #include <chrono>
 #include <cstdio>
 
-#include <spdlog/spdlog.h>
-
 #include "atomic_file.h"
 #include "pipeline_impl.h"
 #include "protocol_payloads.h"
@@ -50,7 +48,8 @@ SourceSupervisor::Hooks Pipeline::Impl::supervisorHooks(Impl *d)
 }
 
 Pipeline::Impl::Impl(const PipelineConfig &c, EventSink s)
-	: cfg(c), sink(std::move(s)), gate(c.pattern, c.gate), calibrator(c.calibrator), scheduler(c.fullSolveEvery),
+	: cfg(c), sink(std::move(s)), logger(logs::pipeline(), c.name), gate(c.pattern, c.gate),
+	  calibrator(c.calibrator), scheduler(c.fullSolveEvery),
 	  supervisor(c.sourceUri, c.name, supervisorHooks(this)),
 	  detector(std::make_unique<Detector>(c.pattern, c.detector)), average(c.gate.average)
 {
@@ -68,10 +67,17 @@ void Pipeline::Impl::setState(State s, const std::string &message)
 {
 	if (!results.setState(s, message))
 		return;
-	if (s == State::Failed)
-		spdlog::error("[{}] {}", cfg.name, message);
-	else
-		spdlog::info("[{}] state {}{}{}", cfg.name, pipelineStateName(s), message.empty() ? "" : ": ", message);
+	// The one place a source's failure is logged: the driver reports it, the
+	// supervisor hands it here. A one-shot run stops on it, and its caller
+	// (calibd --once) reports it instead.
+	if (s == State::Failed) {
+		if (!cfg.oneShot)
+			logger.error("{}", message);
+	} else if (s == State::Reconnecting) {
+		logger.warn("state reconnecting: {}", message);
+	} else {
+		logger.info("state {}{}{}", pipelineStateName(s), message.empty() ? "" : ": ", message);
+	}
 	emit(protocol::stateEvent(pipelineStateName(s), message));
 }
 

@@ -16,6 +16,7 @@
 #include <nlohmann/json.hpp>
 #include <opencv2/core/mat.hpp>
 
+#include "component_log.h"
 #include "frame_slot.h"
 #include "model_selection.h"
 #include "frame_stats.h"
@@ -86,6 +87,7 @@ struct Pipeline::Impl {
 
 	const PipelineConfig &cfg;
 	const EventSink sink;
+	const logs::CameraLog logger; // the pipeline's log, for this camera
 	PoseGate gate;
 	Calibrator calibrator;
 	ModelSelection selection; // model: auto's last choice (solver thread)

@@ -3,8 +3,6 @@
 // writes the state directory's calibration and, when done, the output.
 #include <chrono>
 
-#include <spdlog/spdlog.h>
-
 #include "calibd_version.h"
 #include "frame_source.h"
 #include "pipeline_impl.h"
@@ -15,7 +13,7 @@ namespace calibd {
 namespace {
 
 // The views that go into a solve: not held out, all of the first view's size.
-std::vector<ViewObservation> observations(const std::vector<View> &all, const std::string &name, cv::Size *size)
+std::vector<ViewObservation> observations(const std::vector<View> &all, const logs::CameraLog &log, cv::Size *size)
 {
 	std::vector<ViewObservation> obs;
 	obs.reserve(all.size());
@@ -25,8 +23,8 @@ std::vector<ViewObservation> observations(const std::vector<View> &all, const st
 		if (size->empty())
 			*size = v.imageSize;
 		if (v.imageSize != *size) {
-			spdlog::warn("[{}] view {} is {}x{}, others {}x{}: left out of the solve", name, v.id,
-				     v.imageSize.width, v.imageSize.height, size->width, size->height);
+			log.warn("view {} is {}x{}, others {}x{}: left out of the solve", v.id, v.imageSize.width,
+				 v.imageSize.height, size->width, size->height);
 			continue;
 		}
 		obs.push_back(v.observation());
@@ -51,7 +49,7 @@ void Pipeline::Impl::solverLoop()
 SolveScheduler::Outcome Pipeline::Impl::solve(const std::vector<View> &all, const Calibration *warm)
 {
 	cv::Size size;
-	const std::vector<ViewObservation> obs = observations(all, cfg.name, &size);
+	const std::vector<ViewObservation> obs = observations(all, logger, &size);
 	CalibrationError err;
 	if (static_cast<int>(obs.size()) < cfg.calibrator.minViews) {
 		err.code = CalibrationError::Code::TooFewViews;
@@ -75,8 +73,7 @@ SolveScheduler::Outcome Pipeline::Impl::solve(const std::vector<View> &all, cons
 	if (!result) {
 		if (err.code == CalibrationError::Code::Cancelled)
 			return SolveScheduler::Outcome::Cancelled;
-		spdlog::warn("[{}] calibration failed ({}): {}", cfg.name, calibrationErrorCodeName(err.code),
-			     err.message);
+		logger.warn("calibration failed ({}): {}", calibrationErrorCodeName(err.code), err.message);
 		results.fail(err);
 		stats.recordSolve(ms, false);
 		return SolveScheduler::Outcome::Failed;
@@ -102,7 +99,7 @@ void Pipeline::Impl::updateModelSelection(const std::vector<ViewObservation> &ob
 	if (scheduler.cancelFlag()->load())
 		return; // a newer request: keep the last choice
 	if (next.ran && (!selection.ran || next.chosen != selection.chosen))
-		spdlog::info("[{}] model auto: {} ({} views)", cfg.name, next.reason, next.views);
+		logger.info("model auto: {} ({} views)", next.reason, next.views);
 	if (next.ran || !selection.ran)
 		selection = std::move(next);
 }
@@ -145,7 +142,7 @@ void Pipeline::Impl::onNewCalibration(const Calibration &c)
 		return;
 	std::string err;
 	if (writeIntrinsics(dir + "/calibration.yaml", c, OutputFormat::OpenCv, cfg.name, &err) < 0) {
-		spdlog::error("[{}] {}", cfg.name, err);
+		logger.error("{}", err);
 		results.setWriteError(err);
 	} else {
 		results.setWriteError("");
@@ -162,7 +159,7 @@ void Pipeline::Impl::assess(const Calibration &c, const std::vector<View> &kept)
 	bool firstWarning = false;
 	const bool newlyDone = results.assess(a, c.summary.usable, &firstWarning);
 	if (firstWarning)
-		spdlog::warn("[{}] {}", cfg.name, a->warnings.front());
+		logger.warn("{}", a->warnings.front());
 	emit(protocol::assessmentEvent(*a));
 	if (!a->done && a->guidance.valid)
 		emit(protocol::guidanceEvent(a->guidance));
@@ -182,7 +179,7 @@ void Pipeline::Impl::onDone(const Assessment &a)
 	if (writeIntrinsics(cfg.outputPath, *c, cfg.outputFormat, cfg.name, &err) == 0) {
 		emit(protocol::savedEvent(cfg.outputPath));
 	} else {
-		spdlog::error("[{}] {}", cfg.name, err);
+		logger.error("{}", err);
 		results.setWriteError(err);
 	}
 }

@@ -1,8 +1,6 @@
 // Pipeline: what the state directory holds for this camera — the views and
 // the last calibration of a previous run, shown before the camera is back, and
 // the journal the views go to once its identity is known.
-#include <spdlog/spdlog.h>
-
 #include "camera_state.h"
 #include "journal_writer.h"
 #include "pipeline_impl.h"
@@ -18,8 +16,8 @@ void Pipeline::Impl::loadFromDisk()
 	if (key.empty())
 		return;
 	CameraState state = loadCameraState(cameraStateDir(cfg.stateDir, key), cfg.name);
-	spdlog::info("[{}] from {}: {} views{}, shown until the camera opens", cfg.name, state.dir, state.views.size(),
-		     state.calibration ? " and the last calibration" : "");
+	logger.info("from {}: {} views{}, shown until the camera opens", state.dir, state.views.size(),
+		    state.calibration ? " and the last calibration" : "");
 	results.restoreFromDisk(std::move(state.calibration));
 	adoptCameraState(std::move(state), true);
 	diskIdentityKey = key;
@@ -39,8 +37,8 @@ void Pipeline::Impl::onFirstIdentity(const SourceIdentity &id)
 			scheduler.request(true);
 	} else {
 		if (!diskIdentityKey.empty()) {
-			spdlog::info("[{}] the source is now {}, not {}: leaving {}'s views", cfg.name, key,
-				     diskIdentityKey, diskIdentityKey);
+			logger.info("the source is now {}, not {}: leaving {}'s views", key, diskIdentityKey,
+				    diskIdentityKey);
 			results.reset(false);
 			results.setFromDisk(false);
 		}
@@ -49,7 +47,7 @@ void Pipeline::Impl::onFirstIdentity(const SourceIdentity &id)
 	}
 	std::string err;
 	if (recordCameraOwner(dir, cfg.name, cfg.sourceUri, &err) < 0)
-		spdlog::warn("[{}] {}", cfg.name, err);
+		logger.warn("{}", err);
 }
 
 void Pipeline::Impl::adoptCameraState(CameraState state, bool fromDisk)
@@ -61,7 +59,7 @@ void Pipeline::Impl::adoptCameraState(CameraState state, bool fromDisk)
 	store.restore(state.dir, std::move(writer), std::move(state.views), state.lastViewId, state.error);
 	if (restored == 0 || fromDisk)
 		return;
-	spdlog::info("[{}] restored {} views from {}", cfg.name, restored, state.dir);
+	logger.info("restored {} views from {}", restored, state.dir);
 	scheduler.request(true);
 }
 

@@ -3,8 +3,6 @@
 #include <chrono>
 #include <utility>
 
-#include <spdlog/spdlog.h>
-
 #include "pipeline_impl.h"
 #include "protocol_payloads.h"
 
@@ -197,7 +195,7 @@ void Pipeline::Impl::onSourceDrained()
 	const uint64_t target = finishAverage();
 	if (target)
 		scheduler.wait(target);
-	spdlog::info("[{}] source ended after {} frames", cfg.name, slot.counts().delivered);
+	logger.info("source ended after {} frames", slot.counts().delivered);
 	const bool wasDone = results.state() == State::Done;
 	scheduler.waitIdle();
 	if (!wasDone && results.state() != State::Done)

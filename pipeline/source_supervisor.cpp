@@ -6,12 +6,10 @@
 #include <cstring>
 #include <utility>
 
-#include <spdlog/spdlog.h>
-
 namespace calibd {
 
 SourceSupervisor::SourceSupervisor(std::string uri, std::string logName, Hooks hooks)
-	: uri_(std::move(uri)), logName_(std::move(logName)), hooks_(std::move(hooks))
+	: uri_(std::move(uri)), log_(logs::pipeline(), std::move(logName)), hooks_(std::move(hooks))
 {
 }
 
@@ -160,19 +158,20 @@ void SourceSupervisor::onSourceEvent(FrameSource::Event e, const std::string &me
 			hooks_.onEndOfStream();
 		break;
 	case FrameSource::Event::Disconnected: {
-		spdlog::warn("[{}] source disconnected: {}", logName_, message);
+		// Logged with the state it leads to (reconnecting), by the loop.
 		std::lock_guard lock(mutex_);
 		disconnected_ = true;
+		disconnectedBecause_ = message;
 		cv_.notify_all();
 		break;
 	}
 	case FrameSource::Event::Stall:
-		spdlog::warn("[{}] source stalled: {}", logName_, message);
+		log_.warn("source stalled: {}", message);
 		if (hooks_.onWarning)
 			hooks_.onWarning("stall", message);
 		break;
 	case FrameSource::Event::Error:
-		spdlog::warn("[{}] source error: {}", logName_, message);
+		log_.warn("source error: {}", message);
 		if (hooks_.onWarning)
 			hooks_.onWarning("error", message);
 		break;
@@ -220,9 +219,10 @@ void SourceSupervisor::loop()
 	std::unique_lock lock(mutex_);
 	while (!stop_) {
 		if (std::exchange(disconnected_, false)) {
+			const std::string why = std::exchange(disconnectedBecause_, std::string());
 			lock.unlock();
 			close();
-			hooks_.setState(State::Reconnecting, "device went away; waiting for it to come back");
+			hooks_.setState(State::Reconnecting, "device went away (" + why + "); waiting for it to come back");
 			lock.lock();
 			backoff = milliseconds(200);
 		}

@@ -11,6 +11,7 @@
 #include <string>
 #include <thread>
 
+#include "component_log.h"
 #include "frame_source.h"
 
 namespace calibd {
@@ -76,7 +77,7 @@ private:
 	int startDevice(FrameSource &src, std::string *error);
 
 	const std::string uri_;
-	const std::string logName_;
+	const logs::CameraLog log_;
 	const Hooks hooks_;
 
 	mutable std::mutex mutex_;
@@ -84,6 +85,7 @@ private:
 	bool wanted_ = false;
 	bool opening_ = false;
 	bool disconnected_ = false;
+	std::string disconnectedBecause_; // the source's message, for the reconnecting state
 	bool stop_ = false;
 	// When an open failed, so that the loop's first retry waits its back-off
 	// from then (a failed start is not retried at once); empty once waited for.
