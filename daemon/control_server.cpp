@@ -12,7 +12,7 @@
 #include <sys/un.h>
 #include <unistd.h>
 
-#include <spdlog/spdlog.h>
+#include "component_log.h"
 
 namespace calibd {
 
@@ -254,25 +254,25 @@ void ControlServer::acceptClients()
 			if (errno == EINTR || errno == ECONNABORTED)
 				continue;
 			if (errno != EAGAIN && errno != EWOULDBLOCK)
-				spdlog::warn("control socket: accept: {}", std::strerror(errno));
+				logs::socket().warn("accept: {}", std::strerror(errno));
 			return;
 		}
 		ucred cred{};
 		socklen_t len = sizeof(cred);
 		if (getsockopt(fd.get(), SOL_SOCKET, SO_PEERCRED, &cred, &len) < 0) {
-			spdlog::warn("control socket: SO_PEERCRED: {}", std::strerror(errno));
+			logs::socket().warn("SO_PEERCRED: {}", std::strerror(errno));
 			continue;
 		}
 		PeerInfo peer{ cred.uid, cred.gid, cred.pid };
 		if (!authorized(fd.get(), peer)) {
-			spdlog::warn("control socket: refused uid {} gid {} pid {}: not root, not our user, not in the socket group",
-				     peer.uid, peer.gid, peer.pid);
+			logs::socket().warn("refused uid {} gid {} pid {}: not root, not our user, not in the socket group",
+				            peer.uid, peer.gid, peer.pid);
 			refuse(std::move(fd), peer, protocol::code::kUnauthorized,
 			       "uid " + std::to_string(peer.uid) + " may not use this socket");
 			continue;
 		}
 		if (clients_.size() - lingering_ >= options_.maxClients) {
-			spdlog::warn("control socket: refused pid {}: {} clients already", peer.pid, clients_.size() - lingering_);
+			logs::socket().warn("refused pid {}: {} clients already", peer.pid, clients_.size() - lingering_);
 			refuse(std::move(fd), peer, protocol::code::kTooManyClients,
 			       "too many clients (" + std::to_string(options_.maxClients) + ")");
 			continue;
@@ -285,7 +285,7 @@ void ControlServer::acceptClients()
 		ev.events = EPOLLIN | EPOLLRDHUP;
 		ev.data.u64 = c->id;
 		if (epoll_ctl(epoll_.get(), EPOLL_CTL_ADD, fd.get(), &ev) < 0) {
-			spdlog::warn("control socket: epoll_ctl: {}", std::strerror(errno));
+			logs::socket().warn("epoll_ctl: {}", std::strerror(errno));
 			continue;
 		}
 		c->fd = std::move(fd);
@@ -367,7 +367,7 @@ void ControlServer::handleLine(Client &c, const std::string &line)
 	try {
 		out = handler_(c.id, c.peer, req);
 	} catch (const std::exception &e) {
-		spdlog::error("control: '{}' failed: {}", req.cmd, e.what());
+		logs::socket().error("'{}' failed: {}", req.cmd, e.what());
 		out = Outcome{};
 		out.reply = protocol::errorReply(protocol::code::kInternal, e.what());
 	}
@@ -473,7 +473,7 @@ void ControlServer::drop(uint64_t id, const char *why)
 	if (it == clients_.end() || !it->second->fd.isValid())
 		return;
 	if (why) {
-		spdlog::info("control: dropping client {} (pid {}): {}", id, it->second->peer.pid, why);
+		logs::socket().info("dropping client {} (pid {}): {}", id, it->second->peer.pid, why);
 		counters_["dropped"]++;
 	}
 	epoll_ctl(epoll_.get(), EPOLL_CTL_DEL, it->second->fd.get(), nullptr);

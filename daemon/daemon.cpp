@@ -12,10 +12,9 @@
 #include <sys/timerfd.h>
 #include <unistd.h>
 
-#include <spdlog/spdlog.h>
-
 #include "atomic_file.h"
 #include "calibd_version.h"
+#include "component_log.h"
 #include "logging.h"
 #include "protocol_payloads.h"
 
@@ -158,9 +157,9 @@ int Daemon::setup(std::string *error)
 	if (ret < 0)
 		return ret;
 	if (inherited >= 0)
-		spdlog::info("control socket from socket activation (fd {})", inherited);
+		logs::socket().info("listening on the socket systemd passed (fd {})", inherited);
 	else
-		spdlog::info("control socket {}", config_.socketPath);
+		logs::socket().info("listening on {}", config_.socketPath);
 
 	if (addToEpoll(epoll_.get(), signalFd_.get(), kSignal) < 0 ||
 	    addToEpoll(epoll_.get(), timerFd_.get(), kTimer) < 0 ||
@@ -178,7 +177,7 @@ int Daemon::run()
 	lastWatchdog_ = started_;
 	std::string error;
 	if (setup(&error) < 0) {
-		spdlog::critical("{}", error);
+		logs::daemon().critical("{}", error);
 		return 1;
 	}
 	for (const CameraConfig &c : config_.cameras)
@@ -189,15 +188,15 @@ int Daemon::run()
 		    return c.pipeline->healthy();
 	    }))
 		notifier_.watchdog();
-	spdlog::info("calibd {} running with {} camera(s)", CALIBD_VERSION, cameras_.size());
+	logs::daemon().info("calibd {} running with {} camera(s)", CALIBD_VERSION, cameras_.size());
 
 	loop();
 
 	const auto t0 = std::chrono::steady_clock::now();
 	notifier_.stopping();
 	shutdownAll();
-	spdlog::info("stopped in {} ms",
-		     std::chrono::duration_cast<std::chrono::milliseconds>(std::chrono::steady_clock::now() - t0).count());
+	const auto spent = std::chrono::steady_clock::now() - t0;
+	logs::daemon().info("stopped in {} ms", std::chrono::duration_cast<std::chrono::milliseconds>(spent).count());
 	return 0;
 }
 
@@ -209,7 +208,7 @@ void Daemon::loop()
 		if (n < 0) {
 			if (errno == EINTR)
 				continue;
-			spdlog::critical("epoll_wait: {}", std::strerror(errno));
+			logs::daemon().critical("epoll_wait: {}", std::strerror(errno));
 			return;
 		}
 		for (int i = 0; i < n && !stopping_; ++i) {
@@ -230,7 +229,7 @@ void Daemon::onSignal()
 		if (si.ssi_signo == SIGHUP) {
 			reload();
 		} else {
-			spdlog::info("{}: stopping", strsignal(int(si.ssi_signo)));
+			logs::daemon().info("{}: stopping", strsignal(int(si.ssi_signo)));
 			stopping_ = true;
 		}
 	}
@@ -254,7 +253,7 @@ void Daemon::onTimer()
 			lastWatchdog_ = now;
 			watchdogWarned_ = false;
 		} else if (!watchdogWarned_) {
-			spdlog::error("not feeding the watchdog: pipeline(s) {} are stuck", sick);
+			logs::daemon().error("not feeding the watchdog: pipeline(s) {} are stuck", sick);
 			watchdogWarned_ = true;
 		}
 	}
@@ -273,7 +272,7 @@ void Daemon::onMessages()
 		std::swap(dropped, droppedEvents_);
 	}
 	if (dropped)
-		spdlog::warn("{} pipeline events dropped (the loop fell behind)", dropped);
+		logs::daemon().warn("{} pipeline events dropped (the loop fell behind)", dropped);
 	for (Message &m : batch) {
 		if (m.web) {
 			onWebCall(m.web);
@@ -289,7 +288,7 @@ void Daemon::onMessages()
 		const std::string event = e.value("event", "");
 		if (event == protocol::event::kState || event == protocol::event::kViewAccepted ||
 		    event == protocol::event::kCalibration)
-			spdlog::debug("event {}", e.dump());
+			logs::daemon().debug("event {}", e.dump());
 		server_->broadcast(e);
 	}
 }
@@ -298,19 +297,18 @@ void Daemon::startCamera(const CameraConfig &config)
 {
 	Camera cam;
 	cam.config = config;
-	const std::string name = config.pipeline.name;
 	cam.pipeline = std::make_shared<Pipeline>(config.pipeline, [this](nlohmann::json e) {
 		post(Message{ 0, std::move(e), nullptr });
 	});
 	std::string error;
-	if (cam.pipeline->start(config.pipeline.autoStart, &error) < 0)
-		spdlog::error("[{}] {} (the pipeline keeps retrying)", name, error);
+	// A source that does not open is the pipeline's to log (it keeps retrying).
+	cam.pipeline->start(config.pipeline.autoStart, &error);
 	cameras_.push_back(std::move(cam));
 }
 
 void Daemon::stopCamera(Camera &cam)
 {
-	spdlog::info("[{}] stopping", cam.config.pipeline.name);
+	logs::CameraLog(logs::daemon(), cam.config.pipeline.name).info("stopping");
 	cam.pipeline->shutdown();
 }
 
@@ -345,14 +343,14 @@ void Daemon::reapWorkers(bool all)
 void Daemon::reload()
 {
 	if (config_.path.empty()) {
-		spdlog::warn("SIGHUP: cameras come from the command line; nothing to reload");
+		logs::daemon().warn("SIGHUP: cameras come from the command line; nothing to reload");
 		return;
 	}
 	notifier_.reloading();
 	DaemonConfig next;
 	std::string error;
 	if (loadConfigFile(config_.path, &next, &error) < 0) {
-		spdlog::error("reload failed, keeping the running configuration:\n{}", error);
+		logs::daemon().error("reload failed, keeping the running configuration:\n{}", error);
 		notifier_.reloaded(summary());
 		return;
 	}
@@ -363,16 +361,16 @@ void Daemon::reload()
 void Daemon::applyConfig(DaemonConfig next)
 {
 	if (next.socketPath != config_.socketPath)
-		spdlog::warn("reload: the socket path changes only on restart (keeping {})", config_.socketPath);
+		logs::daemon().warn("reload: the socket path changes only on restart (keeping {})", config_.socketPath);
 	const auto listenText = [](const HttpConfig &h) { return h.listen ? h.listen->text() : std::string("off"); };
 	if (listenText(next.http) != listenText(config_.http) || next.http.fps != config_.http.fps ||
 	    next.http.width != config_.http.width || next.http.maxStreams != config_.http.maxStreams)
-		spdlog::warn("reload: the web page's settings change only on restart (keeping {})",
-			     listenText(config_.http));
+		logs::daemon().warn("reload: the web page's settings change only on restart (keeping {})",
+			            listenText(config_.http));
 	std::string why;
 	const std::optional<gid_t> group = lookupGroup(next.socketGroup, &why);
 	if (!next.socketGroup.empty() && !group) {
-		spdlog::error("reload failed, keeping the running configuration: {}", why);
+		logs::daemon().error("reload failed, keeping the running configuration: {}", why);
 		return;
 	}
 	server_->setGroup(group);
@@ -385,7 +383,7 @@ void Daemon::applyConfig(DaemonConfig next)
 		if (n && n->fingerprint == c.config.fingerprint) {
 			kept.push_back(std::move(c));
 		} else {
-			spdlog::info("reload: camera '{}' {}", c.config.pipeline.name, n ? "changed" : "removed");
+			logs::daemon().info("reload: camera '{}' {}", c.config.pipeline.name, n ? "changed" : "removed");
 			stopCamera(c);
 		}
 	}
@@ -398,7 +396,7 @@ void Daemon::applyConfig(DaemonConfig next)
 			ordered.push_back(std::move(*it));
 			continue;
 		}
-		spdlog::info("reload: starting camera '{}'", n.pipeline.name);
+		logs::daemon().info("reload: starting camera '{}'", n.pipeline.name);
 		startCamera(n);
 		ordered.push_back(std::move(cameras_.back()));
 		cameras_.pop_back();
@@ -410,7 +408,7 @@ void Daemon::applyConfig(DaemonConfig next)
 	config_.socketPath = socketPath;
 	config_.http = http;
 	publishCameras();
-	spdlog::info("configuration reloaded: {}", summary());
+	logs::daemon().info("configuration reloaded: {}", summary());
 }
 
 std::string Daemon::summary() const
@@ -455,7 +453,7 @@ Daemon::Outcome Daemon::handle(uint64_t client, const PeerInfo &peer, const prot
 				 [](const Binding &b, const protocol::CommandSpec &c) { return b.command == c.command; }),
 		      "every command of protocol::kCommands needs its handler, in the same order");
 
-	spdlog::debug("control: pid {} uid {}: {}", peer.pid, peer.uid, req.cmd);
+	logs::socket().debug("pid {} uid {}: {}", peer.pid, peer.uid, req.cmd);
 	if (stopping_)
 		return replyError(code::kShuttingDown, "calibd is stopping");
 	const size_t index = size_t(req.command);

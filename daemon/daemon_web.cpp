@@ -4,8 +4,7 @@
 
 #include <unistd.h>
 
-#include <spdlog/spdlog.h>
-
+#include "component_log.h"
 #include "web_token.h"
 
 namespace calibd {
@@ -40,8 +39,8 @@ int Daemon::setupWeb(std::string *error)
 	if (const int ret = web_->start(error); ret < 0)
 		return ret;
 	nextWebClient_ = kWebClientBase;
-	spdlog::info("web page on http://{}/{}", h.listen->text(),
-		     h.listen->loopback() ? "" : " (other machines need the token: calibctl web)");
+	logs::web().info("web page on http://{}/{}", h.listen->text(),
+		         h.listen->loopback() ? "" : " (other machines need the token: calibctl web)");
 	return 0;
 }
 

@@ -3,8 +3,9 @@
 #include <pthread.h>
 
 
-#include <spdlog/spdlog.h>
 #include <turbojpeg.h>
+
+#include "component_log.h"
 
 namespace calibd {
 
@@ -13,7 +14,7 @@ LiveStream::LiveStream(Options options)
 {
 	jpeg_ = tjInitCompress();
 	if (!jpeg_)
-		spdlog::error("web: cannot set up the JPEG encoder: {}", tjGetErrorStr2(nullptr));
+		logs::web().error("cannot set up the JPEG encoder: {}", tjGetErrorStr2(nullptr));
 	thread_ = std::thread([this] { run(); });
 }
 
@@ -143,7 +144,7 @@ LiveStream::FramePtr LiveStream::encode(const Pipeline &pipeline, uint64_t lastS
 		f->jpeg.assign(reinterpret_cast<const char *>(out), size);
 	tjFree(out);
 	if (rc != 0) {
-		spdlog::warn("web: JPEG encoding failed: {}", tjGetErrorStr2(static_cast<tjhandle>(jpeg_)));
+		logs::web().warn("JPEG encoding failed: {}", tjGetErrorStr2(static_cast<tjhandle>(jpeg_)));
 		return nullptr;
 	}
 	f->width = bgr->cols;

@@ -4,8 +4,9 @@
 #include <cstring>
 #include <sys/socket.h>
 
-#include <spdlog/spdlog.h>
 #include <systemd/sd-daemon.h>
+
+#include "component_log.h"
 
 namespace calibd {
 
@@ -20,7 +21,7 @@ void Notifier::send(const std::string &state)
 {
 	const int ret = sd_notify(0, state.c_str());
 	if (ret < 0)
-		spdlog::debug("sd_notify: {}", std::strerror(-ret));
+		logs::daemon().debug("sd_notify: {}", std::strerror(-ret));
 }
 
 void Notifier::ready(const std::string &status)

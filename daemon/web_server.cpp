@@ -10,8 +10,8 @@
 #include <thread>
 
 #include <civetweb.h>
-#include <spdlog/spdlog.h>
 
+#include "component_log.h"
 #include "protocol.h"
 #include "web_assets.h"
 #include "web_token.h"
@@ -100,7 +100,7 @@ int WebServer::start(std::string *error)
 			       "additional_header", "X-Content-Type-Options: nosniff", nullptr };
 	mg_callbacks callbacks{};
 	callbacks.log_message = [](const mg_connection *, const char *message) {
-		spdlog::debug("web: {}", message);
+		logs::web().debug("{}", message);
 		return 1;
 	};
 	char text[256] = {};
@@ -190,7 +190,7 @@ int WebServer::handleGuarded(mg_connection *conn)
 		return handle(conn);
 	} catch (const std::exception &e) {
 		// Nothing a browser sends may take the daemon down.
-		spdlog::warn("web: request failed: {}", e.what());
+		logs::web().warn("request failed: {}", e.what());
 		return fail(conn, 500, "internal error");
 	}
 }
@@ -206,7 +206,7 @@ int WebServer::onRequest(mg_connection *conn, void *self)
 		std::thread handler([&] { status = server->handleGuarded(conn); });
 		handler.join();
 	} catch (const std::system_error &e) {
-		spdlog::warn("web: no thread for a request: {}", e.what());
+		logs::web().warn("no thread for a request: {}", e.what());
 		return server->fail(conn, 503, "busy");
 	}
 	return status;
