@@ -20,7 +20,8 @@ struct Loggers {
 			all[i] = spdlog::get(name);
 			if (all[i])
 				continue;
-			all[i] = std::make_shared<spdlog::logger>(name, fallback->sinks().begin(), fallback->sinks().end());
+			const auto &sinks = fallback->sinks();
+			all[i] = std::make_shared<spdlog::logger>(name, sinks.begin(), sinks.end());
 			all[i]->set_level(fallback->level());
 			spdlog::register_logger(all[i]);
 		}

@@ -81,7 +81,8 @@ TEST_F(Logging, TheLineShowsTimeLevelAndComponent)
 	setUpFrom("");
 	logs::replay().warn("skipping '{}': {}", "a.png", "unreadable");
 	ASSERT_EQ(lines().size(), 1u);
-	const std::regex line(R"(^\d{4}-\d\d-\d\d \d\d:\d\d:\d\d\.\d{3} warning \[replay\] skipping 'a\.png': unreadable\n?$)");
+	const std::regex line(
+		R"(^\d{4}-\d\d-\d\d \d\d:\d\d:\d\d\.\d{3} warning \[replay\] skipping 'a\.png': unreadable\n?$)");
 	EXPECT_TRUE(std::regex_search(lines()[0], line)) << lines()[0];
 }
 
