@@ -5,7 +5,6 @@
 #include <chrono>
 #include <utility>
 
-#include <spdlog/spdlog.h>
 
 namespace calibd {
 
@@ -20,7 +19,7 @@ int64_t unixMs()
 } // namespace
 
 DetectionWorker::DetectionWorker(PipelineParts parts)
-	: p_(std::move(parts)), gate_(p_.cfg.pattern, p_.cfg.gate),
+	: p_(std::move(parts)), logger_(logs::pipeline(), p_.cfg.name), gate_(p_.cfg.pattern, p_.cfg.gate),
 	  detector_(std::make_unique<Detector>(p_.cfg.pattern, p_.cfg.detector)), average_(p_.cfg.gate.average)
 {
 }
@@ -204,7 +203,7 @@ void DetectionWorker::onSourceDrained()
 	const uint64_t target = finishAverage();
 	if (target)
 		p_.scheduler.wait(target);
-	spdlog::info("[{}] source ended after {} frames", p_.cfg.name, p_.slot.counts().delivered);
+	logger_.info("source ended after {} frames", p_.slot.counts().delivered);
 	const bool wasDone = p_.results.state() == PipelineState::Done;
 	p_.scheduler.waitIdle();
 	if (!wasDone && p_.results.state() != PipelineState::Done)

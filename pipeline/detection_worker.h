@@ -13,6 +13,7 @@
 
 #include <opencv2/core/mat.hpp>
 
+#include "component_log.h"
 #include "detector.h"
 #include "hold_average.h"
 #include "pipeline_parts.h"
@@ -52,6 +53,7 @@ private:
 	void maybeEmitCounters();
 
 	PipelineParts p_;
+	const logs::CameraLog logger_; // the pipeline's log, for this camera
 	PoseGate gate_;
 	// Replaced (never copied) by the worker itself, between two frames.
 	std::unique_ptr<Detector> detector_;

@@ -9,6 +9,7 @@
 #include <string>
 #include <thread>
 
+#include "component_log.h"
 #include "detection_worker.h"
 #include "frame_slot.h"
 #include "frame_stats.h"
@@ -43,6 +44,7 @@ struct Pipeline::Impl {
 
 	const PipelineConfig &cfg;
 	const EventSink sink;
+	const logs::CameraLog logger; // the pipeline's log, for this camera
 
 	// The parts; each guards itself.
 	FrameSlot slot;

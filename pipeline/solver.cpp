@@ -5,8 +5,6 @@
 
 #include <chrono>
 
-#include <spdlog/spdlog.h>
-
 #include "calibd_version.h"
 #include "frame_source.h"
 
@@ -15,7 +13,7 @@ namespace calibd {
 namespace {
 
 // The views that go into a solve: not held out, all of the first view's size.
-std::vector<ViewObservation> observations(const std::vector<View> &all, const std::string &name, cv::Size *size)
+std::vector<ViewObservation> observations(const std::vector<View> &all, const logs::CameraLog &log, cv::Size *size)
 {
 	std::vector<ViewObservation> obs;
 	obs.reserve(all.size());
@@ -25,8 +23,8 @@ std::vector<ViewObservation> observations(const std::vector<View> &all, const st
 		if (size->empty())
 			*size = v.imageSize;
 		if (v.imageSize != *size) {
-			spdlog::warn("[{}] view {} is {}x{}, others {}x{}: left out of the solve", name, v.id,
-				     v.imageSize.width, v.imageSize.height, size->width, size->height);
+			log.warn("view {} is {}x{}, others {}x{}: left out of the solve", v.id, v.imageSize.width,
+				 v.imageSize.height, size->width, size->height);
 			continue;
 		}
 		obs.push_back(v.observation());
@@ -37,7 +35,7 @@ std::vector<ViewObservation> observations(const std::vector<View> &all, const st
 } // namespace
 
 Solver::Solver(PipelineParts parts)
-	: p_(std::move(parts)), calibrator_(p_.cfg.calibrator)
+	: p_(std::move(parts)), logger_(logs::pipeline(), p_.cfg.name), calibrator_(p_.cfg.calibrator)
 {
 }
 
@@ -56,7 +54,7 @@ void Solver::run()
 SolveScheduler::Outcome Solver::solve(const std::vector<View> &all, const Calibration *warm)
 {
 	cv::Size size;
-	const std::vector<ViewObservation> obs = observations(all, p_.cfg.name, &size);
+	const std::vector<ViewObservation> obs = observations(all, logger_, &size);
 	CalibrationError err;
 	if (static_cast<int>(obs.size()) < p_.cfg.calibrator.minViews) {
 		err.code = CalibrationError::Code::TooFewViews;
@@ -80,8 +78,7 @@ SolveScheduler::Outcome Solver::solve(const std::vector<View> &all, const Calibr
 	if (!result) {
 		if (err.code == CalibrationError::Code::Cancelled)
 			return SolveScheduler::Outcome::Cancelled;
-		spdlog::warn("[{}] calibration failed ({}): {}", p_.cfg.name, calibrationErrorCodeName(err.code),
-			     err.message);
+		logger_.warn("calibration failed ({}): {}", calibrationErrorCodeName(err.code), err.message);
 		p_.results.fail(err);
 		p_.stats.recordSolve(ms, false);
 		return SolveScheduler::Outcome::Failed;
@@ -107,7 +104,7 @@ void Solver::updateModelSelection(const std::vector<ViewObservation> &obs, cv::S
 	if (p_.scheduler.cancelFlag()->load())
 		return; // a newer request: keep the last choice
 	if (next.ran && (!selection_.ran || next.chosen != selection_.chosen))
-		spdlog::info("[{}] model auto: {} ({} views)", p_.cfg.name, next.reason, next.views);
+		logger_.info("model auto: {} ({} views)", next.reason, next.views);
 	if (next.ran || !selection_.ran)
 		selection_ = std::move(next);
 }
@@ -154,7 +151,7 @@ void Solver::onNewCalibration(const std::shared_ptr<const Calibration> &publishe
 		return;
 	std::string err;
 	if (writeIntrinsics(dir + "/calibration.yaml", c, OutputFormat::OpenCv, p_.cfg.name, &err) < 0) {
-		spdlog::error("[{}] {}", p_.cfg.name, err);
+		logger_.error("{}", err);
 		p_.results.setWriteError(err);
 	} else {
 		p_.results.setWriteError("");
@@ -171,7 +168,7 @@ void Solver::assess(const Calibration &c, const std::vector<View> &kept)
 	bool firstWarning = false;
 	const bool newlyDone = p_.results.assess(a, c.summary.usable, &firstWarning);
 	if (firstWarning)
-		spdlog::warn("[{}] {}", p_.cfg.name, a->warnings.front());
+		logger_.warn("{}", a->warnings.front());
 	p_.emit(events::Assessed{ a });
 	if (!a->done && a->guidance.valid)
 		p_.emit(events::GuidanceChanged{ a->guidance });
@@ -191,7 +188,7 @@ void Solver::onDone(const Assessment &a)
 	if (writeIntrinsics(p_.cfg.outputPath, *c, p_.cfg.outputFormat, p_.cfg.name, &err) == 0) {
 		p_.emit(events::Saved{ p_.cfg.outputPath });
 	} else {
-		spdlog::error("[{}] {}", p_.cfg.name, err);
+		logger_.error("{}", err);
 		p_.results.setWriteError(err);
 	}
 }

@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "calibrator.h"
+#include "component_log.h"
 #include "model_selection.h"
 #include "pipeline_parts.h"
 
@@ -34,6 +35,7 @@ private:
 	void onDone(const Assessment &a);
 
 	PipelineParts p_;
+	const logs::CameraLog logger_; // the pipeline's log, for this camera
 	Calibrator calibrator_;
 	ModelSelection selection_;             // model: auto's last choice
 	ModelSelectionMemory selectionMemory_; // its fits, where the next starts
