@@ -1,0 +1,378 @@
+#include "rig_calibration.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <limits>
+#include <memory>
+
+#include <ceres/ceres.h>
+#include <ceres/rotation.h>
+#include <opencv2/calib3d.hpp>
+#include <opencv2/core.hpp>
+
+#include "uncertainty.h"
+
+namespace calibd {
+
+namespace {
+
+cv::Matx33d rotation(const cv::Vec3d &rvec)
+{
+	cv::Matx33d R;
+	cv::Rodrigues(rvec, R);
+	return R;
+}
+
+cv::Vec3d rotationVector(const cv::Matx33d &R)
+{
+	cv::Vec3d r;
+	cv::Rodrigues(R, r);
+	return r;
+}
+
+double median(std::vector<double> v)
+{
+	std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+	const double hi = v[v.size() / 2];
+	if (v.size() % 2)
+		return hi;
+	return 0.5 * (hi + *std::max_element(v.begin(), v.begin() + v.size() / 2));
+}
+
+// One camera's corners at one instant: X_cam = R_cr (R_rb C + t_rb) + t_cr, then
+// the camera's lens. Parameter blocks: intrinsics (the kind's), rt_cam_ref [6],
+// rt_ref_board [6].
+struct RigFunctor {
+	std::vector<cv::Point3d> board;
+	std::vector<cv::Point2f> pixels;
+	LensKind kind;
+
+	template<typename T>
+	bool operator()(const T *intr, const T *camRef, const T *refBoard, T *residuals) const
+	{
+		for (size_t i = 0; i < board.size(); ++i) {
+			const T C[3] = { T(board[i].x), T(board[i].y), T(board[i].z) };
+			T ref[3], cam[3];
+			ceres::AngleAxisRotatePoint(refBoard, C, ref);
+			for (int k = 0; k < 3; ++k)
+				ref[k] += refBoard[3 + k];
+			ceres::AngleAxisRotatePoint(camRef, ref, cam);
+			for (int k = 0; k < 3; ++k)
+				cam[k] += camRef[3 + k];
+			if (kind != LensKind::Fisheye && !(cam[2] > T(1e-9)))
+				return false;
+			T u, v;
+			if (!CameraModel::projectCamera(kind, intr, cam, &u, &v))
+				return false;
+			residuals[2 * i] = T(double(pixels[i].x)) - u;
+			residuals[2 * i + 1] = T(double(pixels[i].y)) - v;
+		}
+		return true;
+	}
+};
+
+ceres::CostFunction *rigCost(RigFunctor functor)
+{
+	const int residuals = 2 * static_cast<int>(functor.board.size());
+	constexpr int kBrown = CameraModel::kDistortion + 5, kRational = CameraModel::kDistortion + 8,
+		      kFisheye = CameraModel::kDistortion + 4;
+	auto *f = new RigFunctor(std::move(functor));
+	switch (CameraModel::parameterCount(f->kind)) {
+	case kBrown:
+		return new ceres::AutoDiffCostFunction<RigFunctor, ceres::DYNAMIC, kBrown, 6, 6>(f, residuals);
+	case kFisheye:
+		return new ceres::AutoDiffCostFunction<RigFunctor, ceres::DYNAMIC, kFisheye, 6, 6>(f, residuals);
+	default:
+		return new ceres::AutoDiffCostFunction<RigFunctor, ceres::DYNAMIC, kRational, 6, 6>(f, residuals);
+	}
+}
+
+std::array<double, 6> toBlock(const RtCamBoard &p)
+{
+	return { p.rvec[0], p.rvec[1], p.rvec[2], p.tvec[0], p.tvec[1], p.tvec[2] };
+}
+
+RtCamBoard fromBlock(const std::array<double, 6> &b)
+{
+	return { cv::Vec3d(b[0], b[1], b[2]), cv::Vec3d(b[3], b[4], b[5]) };
+}
+
+// What the start and the solve work on.
+struct RigProblem {
+	int cameras = 0, instants = 0;
+	std::vector<std::vector<std::optional<RtCamBoard>>> rtCamBoard; // [camera][instant], under the start
+	std::vector<std::optional<RtCamBoard>> rtCamRef;                // placed cameras
+};
+
+bool fail(CalibrationError *error, CalibrationError::Code code, const std::string &message)
+{
+	if (error)
+		*error = { code, message };
+	return false;
+}
+
+// Each view's board pose under its camera's starting model.
+bool viewPoses(const PatternSpec &pattern, const std::vector<CameraModel> &start, const std::vector<RigView> &views,
+	       RigProblem *p, CalibrationError *error)
+{
+	p->cameras = static_cast<int>(start.size());
+	for (const RigView &v : views)
+		p->instants = std::max(p->instants, v.instant + 1);
+	p->rtCamBoard.assign(p->cameras, std::vector<std::optional<RtCamBoard>>(p->instants));
+	for (const RigView &v : views) {
+		if (v.camera < 0 || v.camera >= p->cameras || v.instant < 0)
+			return fail(error, CalibrationError::Code::BadInput, "a view names no camera of the rig");
+		const auto pose = estimatePose(start[v.camera], pattern.boardPoints(v.view.ids), v.view.imagePoints);
+		if (!pose)
+			return fail(error, CalibrationError::Code::Degenerate,
+				    "view '" + v.view.name + "' of camera " + std::to_string(v.camera) + " gives no pose");
+		p->rtCamBoard[v.camera][v.instant] = *pose;
+	}
+	return true;
+}
+
+// Places one more camera relative to a placed one, through the instants both saw.
+bool placeOne(RigProblem *p)
+{
+	for (int c = 0; c < p->cameras; ++c) {
+		if (p->rtCamRef[c])
+			continue;
+		for (int placed = 0; placed < p->cameras; ++placed) {
+			if (!p->rtCamRef[placed])
+				continue;
+			std::vector<RtCamBoard> a, b;
+			for (int i = 0; i < p->instants; ++i)
+				if (p->rtCamBoard[placed][i] && p->rtCamBoard[c][i]) {
+					a.push_back(*p->rtCamBoard[placed][i]);
+					b.push_back(*p->rtCamBoard[c][i]);
+				}
+			if (const auto rel = averageRelativePose(a, b)) {
+				p->rtCamRef[c] = composePoses(*rel, *p->rtCamRef[placed]);
+				return true;
+			}
+		}
+	}
+	return false;
+}
+
+// The start: cameras walked out from the reference, boards from the cameras that saw them.
+bool startPoses(RigProblem *p, std::vector<std::array<double, 6>> *camRef, std::vector<std::array<double, 6>> *refBoard,
+		CalibrationError *error)
+{
+	p->rtCamRef.assign(p->cameras, std::nullopt);
+	p->rtCamRef[0] = RtCamBoard{};
+	while (placeOne(p)) {
+	}
+	for (int c = 0; c < p->cameras; ++c)
+		if (!p->rtCamRef[c])
+			return fail(error, CalibrationError::Code::Degenerate,
+				    "camera " + std::to_string(c) + " never sees the board at an instant another camera sees it");
+	camRef->clear();
+	for (int c = 0; c < p->cameras; ++c)
+		camRef->push_back(toBlock(*p->rtCamRef[c]));
+	refBoard->assign(p->instants, std::array<double, 6>{});
+	for (int i = 0; i < p->instants; ++i)
+		for (int c = 0; c < p->cameras; ++c)
+			if (p->rtCamBoard[c][i]) {
+				(*refBoard)[i] = toBlock(composePoses(invertPose(*p->rtCamRef[c]), *p->rtCamBoard[c][i]));
+				break;
+			}
+	return true;
+}
+
+// The residuals' RMS per camera and over all, px.
+void residualFigures(const PatternSpec &pattern, const std::vector<RigView> &views, RigCalibration *r)
+{
+	std::vector<double> sum(r->cameras.size(), 0.0);
+	std::vector<int> count(r->cameras.size(), 0);
+	double total = 0.0;
+	for (const RigView &v : views) {
+		const RtCamBoard pose = composePoses(r->rtCamRef[v.camera], r->rtRefBoard[v.instant]);
+		std::vector<cv::Point2d> px;
+		if (!projectBoard(r->cameras[v.camera], pose, pattern.boardPoints(v.view.ids), &px))
+			continue;
+		for (size_t i = 0; i < px.size(); ++i) {
+			const double dx = px[i].x - v.view.imagePoints[i].x, dy = px[i].y - v.view.imagePoints[i].y;
+			sum[v.camera] += dx * dx + dy * dy;
+			count[v.camera]++;
+		}
+	}
+	int n = 0;
+	for (size_t c = 0; c < sum.size(); ++c) {
+		r->cameraRms.push_back(count[c] ? std::sqrt(sum[c] / count[c]) : 0.0);
+		total += sum[c];
+		n += count[c];
+	}
+	r->cornersUsed = n;
+	r->rms = n ? std::sqrt(total / n) : 0.0;
+}
+
+// The standard deviations of each camera's rt_cam_ref, the covariance scaled by
+// the residuals' variance per coordinate (cost = sum r^2 / 2 over 2n residuals).
+void poseSigmas(ceres::Problem &problem, std::vector<std::array<double, 6>> &camRef, double cost, int residuals,
+		int parameters, RigCalibration *r)
+{
+	const double nan = std::numeric_limits<double>::quiet_NaN();
+	r->rtCamRefSigma.assign(camRef.size(), std::array<double, 6>{});
+	ceres::Covariance::Options o;
+	o.algorithm_type = ceres::DENSE_SVD;
+	o.null_space_rank = -1;
+	ceres::Covariance covariance(o);
+	std::vector<std::pair<const double *, const double *>> blocks;
+	for (size_t c = 1; c < camRef.size(); ++c)
+		blocks.emplace_back(camRef[c].data(), camRef[c].data());
+	const double variance = residuals > parameters ? 2.0 * cost / (residuals - parameters) : nan;
+	const bool ok = blocks.empty() || covariance.Compute(blocks, &problem);
+	for (size_t c = 1; c < camRef.size(); ++c) {
+		double cov[36];
+		const bool got = ok && covariance.GetCovarianceBlock(camRef[c].data(), camRef[c].data(), cov);
+		for (int k = 0; k < 6; ++k)
+			r->rtCamRefSigma[c][k] = got ? std::sqrt(std::max(0.0, cov[7 * k] * variance)) : nan;
+	}
+}
+
+// The solve's parameters as the rig's calibration.
+RigCalibration collectResult(const ceres::Solver::Summary &summary, const std::vector<CameraModel> &start,
+			     const std::vector<std::array<double, CameraModel::kIntrinsicCount>> &intr,
+			     const std::vector<std::array<double, 6>> &camRef,
+			     const std::vector<std::array<double, 6>> &refBoard, const RigProblem &p)
+{
+	RigCalibration r;
+	r.summary.run = true;
+	r.summary.converged = summary.termination_type == ceres::CONVERGENCE;
+	r.summary.iterations = static_cast<int>(summary.iterations.size());
+	r.summary.initialCost = summary.initial_cost;
+	r.summary.finalCost = summary.final_cost;
+	r.summary.termination = ceres::TerminationTypeToString(summary.termination_type);
+	for (size_t c = 0; c < start.size(); ++c) {
+		CameraModel m = start[c];
+		m.params = intr[c];
+		r.cameras.push_back(m);
+		r.rtCamRef.push_back(fromBlock(camRef[c]));
+	}
+	for (int i = 0; i < p.instants; ++i) {
+		r.rtRefBoard.push_back(fromBlock(refBoard[i]));
+		bool seen = false;
+		for (int c = 0; c < p.cameras; ++c)
+			seen = seen || p.rtCamBoard[c][i].has_value();
+		r.instantSeen.push_back(seen);
+	}
+	return r;
+}
+
+} // namespace
+
+RtCamBoard composePoses(const RtCamBoard &a, const RtCamBoard &b)
+{
+	const cv::Matx33d Ra = rotation(a.rvec);
+	return { rotationVector(Ra * rotation(b.rvec)), Ra * b.tvec + a.tvec };
+}
+
+RtCamBoard invertPose(const RtCamBoard &p)
+{
+	const cv::Matx33d Rt = rotation(p.rvec).t();
+	return { rotationVector(Rt), -(Rt * p.tvec) };
+}
+
+std::optional<RtCamBoard> averageRelativePose(const std::vector<RtCamBoard> &rtABoard,
+					      const std::vector<RtCamBoard> &rtBBoard)
+{
+	const size_t n = std::min(rtABoard.size(), rtBBoard.size());
+	if (n == 0)
+		return std::nullopt;
+	// rt_b_a = rt_b_board ∘ rt_a_board^-1 at each instant.
+	cv::Matx33d sum = cv::Matx33d::zeros();
+	std::vector<RtCamBoard> rel;
+	for (size_t i = 0; i < n; ++i) {
+		rel.push_back(composePoses(rtBBoard[i], invertPose(rtABoard[i])));
+		sum += rotation(rel.back().rvec);
+	}
+	// The chordal mean: the rotation nearest the sum of the matrices.
+	cv::Mat w, u, vt;
+	cv::SVD::compute(cv::Mat(sum), w, u, vt);
+	cv::Mat R = u * vt;
+	if (cv::determinant(R) < 0) {
+		cv::Mat d = cv::Mat::eye(3, 3, CV_64F);
+		d.at<double>(2, 2) = -1.0;
+		R = u * d * vt;
+	}
+	RtCamBoard out;
+	out.rvec = rotationVector(cv::Matx33d(R));
+	for (int k = 0; k < 3; ++k) {
+		std::vector<double> t;
+		for (const RtCamBoard &p : rel)
+			t.push_back(p.tvec[k]);
+		out.tvec[k] = median(std::move(t));
+	}
+	return out;
+}
+
+std::optional<RigCalibration> calibrateRig(const PatternSpec &pattern, const std::vector<CameraModel> &start,
+					   const std::vector<RigView> &views, const RigCalibratorOptions &options,
+					   CalibrationError *error)
+{
+	const auto t0 = std::chrono::steady_clock::now();
+	if (error)
+		*error = {};
+	RigProblem p;
+	if (start.empty() || views.empty()) {
+		fail(error, CalibrationError::Code::TooFewViews, "a rig needs cameras and views");
+		return std::nullopt;
+	}
+	std::vector<std::array<double, 6>> camRef, refBoard;
+	if (!viewPoses(pattern, start, views, &p, error) || !startPoses(&p, &camRef, &refBoard, error))
+		return std::nullopt;
+
+	std::vector<std::array<double, CameraModel::kIntrinsicCount>> intr;
+	for (const CameraModel &m : start)
+		intr.push_back(m.params);
+	ceres::Problem::Options po;
+	ceres::Problem problem(po);
+	int residuals = 0;
+	for (const RigView &v : views) {
+		RigFunctor f{ pattern.boardPoints(v.view.ids), v.view.imagePoints, start[v.camera].kind };
+		residuals += 2 * static_cast<int>(f.board.size());
+		problem.AddResidualBlock(rigCost(std::move(f)), new ceres::HuberLoss(options.huberPx),
+					 intr[v.camera].data(), camRef[v.camera].data(), refBoard[v.instant].data());
+	}
+	int parameters = 0;
+	std::vector<std::unique_ptr<ceres::Manifold>> manifolds;
+	for (size_t c = 0; c < start.size(); ++c) {
+		const int block = CameraModel::parameterCount(start[c].kind);
+		if (options.fixIntrinsics) {
+			problem.SetParameterBlockConstant(intr[c].data());
+		} else {
+			parameters += block - (options.fixSkew ? 1 : 0);
+			if (options.fixSkew)
+				problem.SetManifold(intr[c].data(),
+						    new ceres::SubsetManifold(block, { CameraModel::Skew }));
+		}
+		if (c == 0)
+			problem.SetParameterBlockConstant(camRef[0].data());
+		else
+			parameters += 6;
+	}
+	parameters += 6 * p.instants;
+
+	ceres::Solver::Options so;
+	so.linear_solver_type = ceres::DENSE_SCHUR;
+	so.max_num_iterations = options.maxIterations;
+	so.num_threads = 1;
+	ceres::Solver::Summary summary;
+	ceres::Solve(so, &problem, &summary);
+
+	RigCalibration r = collectResult(summary, start, intr, camRef, refBoard, p);
+	residualFigures(pattern, views, &r);
+	r.summary.usable = r.summary.converged && std::isfinite(r.rms);
+	if (options.computeCovariance)
+		poseSigmas(problem, camRef, summary.final_cost, residuals, parameters, &r);
+	r.summary.timeMs = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+	if (!r.summary.usable) {
+		fail(error, CalibrationError::Code::SolveFailed, "the rig's solve did not converge: " + r.summary.termination);
+		return std::nullopt;
+	}
+	return r;
+}
+
+} // namespace calibd

@@ -1,0 +1,80 @@
+#pragma once
+
+// A rig's joint calibration: every camera's intrinsics, each camera's pose in the
+// rig and the board's pose in the rig at each instant, from every corner every
+// camera saw at once (Ceres). Poses are named as mrcal names them: rt_cam_ref maps
+// the reference camera's coordinates into a camera's (X_cam = R X_ref + t; the
+// reference camera's own is the identity and is held), rt_ref_board the board's
+// into the reference's. An instant seen by one camera only still serves that
+// camera's intrinsics; partial (ChArUco) views take part by their corner ids.
+//
+// The start comes from each camera's own calibration: the board's pose in each
+// view (PnP under that camera's model), each camera's pose relative to a camera
+// already placed from the instants both saw (the chordal mean of the rotations,
+// the median of the translations: one bad instant does not set it), walking out
+// from the reference; then the board's pose at each instant from the cameras that
+// saw it.
+#include <array>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "calibration.h"
+#include "calibrator.h"
+#include "camera_model.h"
+#include "pattern.h"
+
+namespace calibd {
+
+// One camera's corners at one instant.
+struct RigView {
+	int camera = 0;  // index into the rig's cameras; 0 is the reference
+	int instant = 0; // index of the instant (frames taken together)
+	ViewObservation view;
+};
+
+struct RigCalibratorOptions {
+	bool fixIntrinsics = false; // hold every camera's intrinsics at its start
+	bool fixSkew = true;
+	int maxIterations = 200;
+	// Residuals beyond this many px weigh linearly (Huber): a corner that landed on
+	// the wrong saddle cannot pull the rig's poses.
+	double huberPx = 1.0;
+	bool computeCovariance = true;
+};
+
+struct RigCalibration {
+	std::vector<CameraModel> cameras;       // refined intrinsics, one per camera
+	std::vector<RtCamBoard> rtCamRef;       // one per camera; [0] is the identity
+	std::vector<RtCamBoard> rtRefBoard;     // one per instant (instants no camera saw: zero)
+	std::vector<bool> instantSeen;          // per instant: some camera saw it
+	// Per camera: the standard deviations of rt_cam_ref's rotation vector (rad)
+	// and translation (m), from the covariance scaled by the residuals' variance;
+	// zero for the reference; NaN where the covariance could not be computed.
+	std::vector<std::array<double, 6>> rtCamRefSigma;
+	double rms = 0.0;                       // over every corner of every camera, px
+	std::vector<double> cameraRms;          // per camera, px
+	int cornersUsed = 0;
+	SolverSummary summary;
+};
+
+// The pose of camera b relative to camera a (rt_b_a) from the instants both saw,
+// given each camera's pose of the board at those instants (rt_a_board[i] and
+// rt_b_board[i] of the same instant): rotations averaged by their chordal mean,
+// translations by their per-axis median. nullopt without an instant.
+std::optional<RtCamBoard> averageRelativePose(const std::vector<RtCamBoard> &rtABoard,
+					      const std::vector<RtCamBoard> &rtBBoard);
+
+// X_out = a ∘ b: the transform that applies b, then a.
+RtCamBoard composePoses(const RtCamBoard &a, const RtCamBoard &b);
+RtCamBoard invertPose(const RtCamBoard &p);
+
+// Calibrates the rig from each camera's own calibration (`start`: one model per
+// camera, with the image size) and the views. Fails (nullopt, *error says why)
+// when a camera shares no instant with the others, a view gives no pose, or the
+// solve does not converge to a usable result.
+std::optional<RigCalibration> calibrateRig(const PatternSpec &pattern, const std::vector<CameraModel> &start,
+					   const std::vector<RigView> &views, const RigCalibratorOptions &options,
+					   CalibrationError *error);
+
+} // namespace calibd

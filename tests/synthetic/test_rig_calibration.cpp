@@ -1,0 +1,212 @@
+// The rig's joint solve on a rendered stereo pair with known truth, beside
+// cv::stereoCalibrate on the same corners (intrinsics from calibrateCamera held
+// fixed, and all free): the pose of the right camera in the rig, its reported
+// standard deviations, and the start from the instants both cameras saw.
+#include <cmath>
+#include <cstdio>
+#include <random>
+
+#include <gtest/gtest.h>
+#include <opencv2/calib3d.hpp>
+
+#include "calibrator.h"
+#include "detector.h"
+#include "renderer.h"
+#include "rig_calibration.h"
+
+using namespace calibd;
+
+namespace {
+
+PatternSpec board()
+{
+	std::string error;
+	return *PatternSpec::parse("chessboard:9x6:0.03", &error);
+}
+
+// The truth: two 640x480 cameras of different lenses 12 cm apart, turned by a few degrees.
+struct StereoTruth {
+	CameraModel left = CameraModel::fromOpenCv(cv::Matx33d(610.0, 0, 322.0, 0, 608.0, 241.0, 0, 0, 1),
+						   { -0.21, 0.05, 0.0004, -0.0003, 0.0 }, { 640, 480 });
+	CameraModel right = CameraModel::fromOpenCv(cv::Matx33d(596.0, 0, 316.5, 0, 597.5, 244.0, 0, 0, 1),
+						    { -0.18, 0.03, -0.0002, 0.0005, 0.0 }, { 640, 480 });
+	RtCamBoard rightFromLeft{ cv::Vec3d(0.010, -0.035, 0.006), cv::Vec3d(-0.12, 0.002, 0.003) };
+};
+
+struct Corners {
+	std::vector<std::optional<std::vector<cv::Point2f>>> left, right; // per instant
+};
+
+// Renders and detects each instant in both cameras; a board one camera cannot see whole is left out there.
+Corners renderInstants(const StereoTruth &t, int count, uint32_t seed)
+{
+	RenderOptions ro;
+	ro.noiseSigma = 2.0;
+	ro.blurSigma = 0.6;
+	const Renderer left(t.left, ro), right(t.right, ro);
+	const PatternSpec pattern = board();
+	DetectorOptions dopt;
+	dopt.timeBudgetMs = 5000;
+	Detector detector(pattern, dopt);
+	PoseSetOptions po;
+	po.maxCoverage = 0.35;
+	Corners out;
+	uint64_t frame = seed;
+	for (const RtCamBoard &pose : generatePoses(t.left, pattern, count, seed, po)) {
+		auto detect = [&](const Renderer &r, const RtCamBoard &p) -> std::optional<std::vector<cv::Point2f>> {
+			const RenderedView v = r.render(pattern, p, ++frame);
+			if (!v.cornersInside)
+				return std::nullopt;
+			const Detection det = detector.detect(v.image);
+			return det.found ? std::optional(det.corners) : std::nullopt;
+		};
+		out.left.push_back(detect(left, pose));
+		out.right.push_back(detect(right, composePoses(t.rightFromLeft, pose)));
+	}
+	return out;
+}
+
+double rotationErrorDeg(const cv::Vec3d &a, const cv::Vec3d &b)
+{
+	cv::Matx33d Ra, Rb;
+	cv::Rodrigues(a, Ra);
+	cv::Rodrigues(b, Rb);
+	cv::Vec3d d;
+	cv::Rodrigues(Ra * Rb.t(), d);
+	return cv::norm(d) * 180.0 / CV_PI;
+}
+
+struct PoseError {
+	double rotDeg = 0.0, transMm = 0.0;
+};
+
+PoseError poseError(const RtCamBoard &est, const RtCamBoard &truth)
+{
+	return { rotationErrorDeg(est.rvec, truth.rvec), 1000.0 * cv::norm(est.tvec - truth.tvec) };
+}
+
+// calibd's own single-camera calibration of one camera's views: the rig's start.
+CameraModel calibrateAlone(const std::vector<std::optional<std::vector<cv::Point2f>>> &views)
+{
+	std::vector<ViewObservation> obs;
+	for (size_t i = 0; i < views.size(); ++i)
+		if (views[i])
+			obs.push_back({ "v" + std::to_string(i), *views[i], {} });
+	CalibrationError err;
+	const auto c = Calibrator().calibrate(board(), { 640, 480 }, obs, &err);
+	EXPECT_TRUE(c.has_value()) << err.message;
+	return c ? c->model : CameraModel{};
+}
+
+std::vector<RigView> rigViews(const Corners &c)
+{
+	std::vector<RigView> views;
+	for (size_t i = 0; i < c.left.size(); ++i) {
+		if (c.left[i])
+			views.push_back({ 0, int(i), { "l" + std::to_string(i), *c.left[i], {} } });
+		if (c.right[i])
+			views.push_back({ 1, int(i), { "r" + std::to_string(i), *c.right[i], {} } });
+	}
+	return views;
+}
+
+// cv::stereoCalibrate on the instants both cameras saw, from calibrateCamera's intrinsics.
+PoseError openCvStereo(const Corners &c, const StereoTruth &t, int flags)
+{
+	std::vector<std::vector<cv::Point3f>> obj, objL, objR;
+	std::vector<std::vector<cv::Point2f>> l, r, onlyL, onlyR;
+	std::vector<cv::Point3f> pts;
+	for (const cv::Point3d &p : board().boardPoints())
+		pts.emplace_back(float(p.x), float(p.y), float(p.z));
+	for (size_t i = 0; i < c.left.size(); ++i) {
+		if (c.left[i])
+			objL.push_back(pts), onlyL.push_back(*c.left[i]);
+		if (c.right[i])
+			objR.push_back(pts), onlyR.push_back(*c.right[i]);
+		if (c.left[i] && c.right[i])
+			obj.push_back(pts), l.push_back(*c.left[i]), r.push_back(*c.right[i]);
+	}
+	cv::Mat K1, D1, K2, D2, R, T, E, F, rv, tv;
+	cv::calibrateCamera(objL, onlyL, { 640, 480 }, K1, D1, rv, tv);
+	cv::calibrateCamera(objR, onlyR, { 640, 480 }, K2, D2, rv, tv);
+	cv::stereoCalibrate(obj, l, r, K1, D1, K2, D2, { 640, 480 }, R, T, E, F, flags,
+			    cv::TermCriteria(cv::TermCriteria::COUNT + cv::TermCriteria::EPS, 200, 1e-12));
+	cv::Vec3d rvec;
+	cv::Rodrigues(R, rvec);
+	return poseError({ rvec, cv::Vec3d(T.at<double>(0), T.at<double>(1), T.at<double>(2)) }, t.rightFromLeft);
+}
+
+} // namespace
+
+TEST(RigPoses, ComposeInvertAndAverage)
+{
+	const RtCamBoard a{ cv::Vec3d(0.1, -0.2, 0.3), cv::Vec3d(0.5, -0.1, 2.0) };
+	const RtCamBoard id = composePoses(a, invertPose(a));
+	EXPECT_LT(cv::norm(id.rvec), 1e-12);
+	EXPECT_LT(cv::norm(id.tvec), 1e-12);
+	// Boards seen by two cameras rt_b_a apart: the average gives rt_b_a back, and
+	// one instant far off does not move it much (the median, the chordal mean of 9).
+	const RtCamBoard rel{ cv::Vec3d(0.02, -0.03, 0.01), cv::Vec3d(-0.12, 0.0, 0.002) };
+	std::vector<RtCamBoard> inA, inB;
+	std::mt19937 rng(3);
+	std::normal_distribution<double> n(0.0, 1.0);
+	for (int i = 0; i < 9; ++i) {
+		const RtCamBoard board{ cv::Vec3d(0.3 * n(rng), 0.3 * n(rng), 0.1 * n(rng)),
+					cv::Vec3d(0.1 * n(rng), 0.1 * n(rng), 0.8 + 0.1 * n(rng)) };
+		inA.push_back(board);
+		inB.push_back(composePoses(rel, board));
+	}
+	inB[4].tvec += cv::Vec3d(0.05, 0.0, 0.0); // a bad instant: 5 cm off
+	const auto avg = averageRelativePose(inA, inB);
+	ASSERT_TRUE(avg.has_value());
+	EXPECT_LT(rotationErrorDeg(avg->rvec, rel.rvec), 0.5);
+	EXPECT_LT(cv::norm(avg->tvec - rel.tvec), 0.006);
+	EXPECT_FALSE(averageRelativePose({}, {}).has_value());
+}
+
+TEST(RigCalibration, RenderedStereoPairBesideStereoCalibrate)
+{
+	const StereoTruth truth;
+	const Corners c = renderInstants(truth, 28, 11);
+	int both = 0;
+	for (size_t i = 0; i < c.left.size(); ++i)
+		both += c.left[i] && c.right[i];
+	ASSERT_GE(both, 12) << "the pair must see enough boards together";
+
+	const std::vector<CameraModel> start = { calibrateAlone(c.left), calibrateAlone(c.right) };
+	CalibrationError err;
+	const auto rig = calibrateRig(board(), start, rigViews(c), {}, &err);
+	ASSERT_TRUE(rig.has_value()) << err.message;
+	const PoseError ours = poseError(rig->rtCamRef[1], truth.rightFromLeft);
+	const PoseError fixed = openCvStereo(c, truth, cv::CALIB_FIX_INTRINSIC);
+	const PoseError free = openCvStereo(c, truth, cv::CALIB_USE_INTRINSIC_GUESS);
+	const auto &s = rig->rtCamRefSigma[1];
+	const double sigmaRotDeg = std::sqrt(s[0] * s[0] + s[1] * s[1] + s[2] * s[2]) * 180.0 / CV_PI;
+	const double sigmaTransMm = 1000.0 * std::sqrt(s[3] * s[3] + s[4] * s[4] + s[5] * s[5]);
+	printf("rig: %d instants both see, RMS %.4f px (left %.4f, right %.4f)\n", both, rig->rms, rig->cameraRms[0],
+	       rig->cameraRms[1]);
+	printf("rotation error deg: calibd %.5f (sigma %.5f)  stereoCalibrate fixed %.5f  free %.5f\n", ours.rotDeg,
+	       sigmaRotDeg, fixed.rotDeg, free.rotDeg);
+	printf("translation error mm: calibd %.4f (sigma %.4f)  stereoCalibrate fixed %.4f  free %.4f\n", ours.transMm,
+	       sigmaTransMm, fixed.transMm, free.transMm);
+	// Better than the better of OpenCV's two runs, and honest: within 3 sigma.
+	EXPECT_LE(ours.rotDeg, std::min(fixed.rotDeg, free.rotDeg));
+	EXPECT_LE(ours.transMm, std::min(fixed.transMm, free.transMm));
+	EXPECT_LE(ours.rotDeg, 3.0 * sigmaRotDeg);
+	EXPECT_LE(ours.transMm, 3.0 * sigmaTransMm);
+	EXPECT_LT(rig->rms, 0.2);
+}
+
+TEST(RigCalibration, ACameraThatNeverSeesTheBoardWithAnotherIsAnError)
+{
+	const StereoTruth truth;
+	Corners c = renderInstants(truth, 10, 5);
+	// Keep the left camera's boards at even instants only, the right's at odd ones.
+	for (size_t i = 0; i < c.left.size(); ++i)
+		(i % 2 ? c.left : c.right)[i].reset();
+	const std::vector<CameraModel> start = { truth.left, truth.right };
+	CalibrationError err;
+	EXPECT_FALSE(calibrateRig(board(), start, rigViews(c), {}, &err).has_value());
+	EXPECT_EQ(err.code, CalibrationError::Code::Degenerate);
+	EXPECT_NE(err.message.find("camera 1 never sees the board"), std::string::npos) << err.message;
+}
