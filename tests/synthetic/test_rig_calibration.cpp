@@ -8,11 +8,13 @@
 
 #include <gtest/gtest.h>
 #include <opencv2/calib3d.hpp>
+#include <yaml-cpp/yaml.h>
 
 #include "calibrator.h"
 #include "detector.h"
 #include "renderer.h"
 #include "rig_calibration.h"
+#include "rig_io.h"
 
 using namespace calibd;
 
@@ -209,4 +211,111 @@ TEST(RigCalibration, ACameraThatNeverSeesTheBoardWithAnotherIsAnError)
 	EXPECT_FALSE(calibrateRig(board(), start, rigViews(c), {}, &err).has_value());
 	EXPECT_EQ(err.code, CalibrationError::Code::Degenerate);
 	EXPECT_NE(err.message.find("camera 1 never sees the board"), std::string::npos) << err.message;
+}
+
+namespace {
+
+// The rendered pair's rig and corners, solved once for the file tests.
+struct SolvedPair {
+	Corners corners;
+	RigCalibration rig;
+};
+
+const SolvedPair &solvedPair()
+{
+	static const SolvedPair p = [] {
+		const StereoTruth truth;
+		SolvedPair s;
+		s.corners = renderInstants(truth, 28, 11);
+		const std::vector<CameraModel> start = { calibrateAlone(s.corners.left), calibrateAlone(s.corners.right) };
+		CalibrationError err;
+		s.rig = *calibrateRig(board(), start, rigViews(s.corners), {}, &err);
+		return s;
+	}();
+	return p;
+}
+
+cv::Mat read(const cv::FileStorage &fs, const char *key)
+{
+	cv::Mat m;
+	fs[key] >> m;
+	return m;
+}
+
+} // namespace
+
+// The OpenCV file holds what cv::stereoRectify makes of its own inputs, and the
+// pair it rectifies puts matched corners on one row.
+TEST(RigFiles, OpenCvFileRectifiesAsStereoRectifyDoes)
+{
+	const SolvedPair &p = solvedPair();
+	cv::FileStorage fs(renderRigOpenCv(p.rig, { "left", "right" }), cv::FileStorage::READ | cv::FileStorage::MEMORY);
+	ASSERT_TRUE(fs.isOpened());
+	const cv::Mat M1 = read(fs, "M1"), D1 = read(fs, "D1"), M2 = read(fs, "M2"), D2 = read(fs, "D2"),
+		      R = read(fs, "R"), T = read(fs, "T");
+	cv::Mat R1, R2, P1, P2, Q;
+	cv::stereoRectify(M1, D1, M2, D2, { 640, 480 }, R, T, R1, R2, P1, P2, Q, cv::CALIB_ZERO_DISPARITY, 0.0);
+	EXPECT_LT(cv::norm(R1, read(fs, "R1")), 1e-9);
+	EXPECT_LT(cv::norm(P2, read(fs, "P2")), 1e-6);
+	EXPECT_LT(cv::norm(Q, read(fs, "Q")), 1e-6);
+	EXPECT_NEAR(cv::norm(T), 0.12, 0.001) << "the baseline";
+	cv::Mat map1, map2;
+	cv::initUndistortRectifyMap(M2, D2, R2, P2, { 640, 480 }, CV_32FC1, map1, map2);
+	EXPECT_EQ(map1.size(), cv::Size(640, 480));
+
+	// Matched corners after rectification: the same row in both images.
+	double sum = 0.0;
+	int n = 0;
+	for (size_t i = 0; i < p.corners.left.size(); ++i) {
+		if (!p.corners.left[i] || !p.corners.right[i])
+			continue;
+		std::vector<cv::Point2f> l, r;
+		cv::undistortPoints(*p.corners.left[i], l, M1, D1, R1, P1);
+		cv::undistortPoints(*p.corners.right[i], r, M2, D2, R2, P2);
+		for (size_t k = 0; k < l.size(); ++k, ++n)
+			sum += (l[k].y - r[k].y) * (l[k].y - r[k].y);
+	}
+	const double rowRms = std::sqrt(sum / n);
+	printf("rectified row disparity of matched corners: RMS %.4f px over %d corners\n", rowRms, n);
+	EXPECT_LT(rowRms, 0.05);
+	EXPECT_GT(fs["camera_1_sigma_translation_mm"].real(), 0.0);
+}
+
+// camchain.yaml as Kalibr writes it: camN keys, T_cn_cnm1 4x4 rows (the previous
+// camera's coordinates into this one's), radtan with four coefficients.
+TEST(RigFiles, KalibrCamchainAndRosStereo)
+{
+	const SolvedPair &p = solvedPair();
+	std::string why;
+	const auto chain = renderKalibrCamchain(p.rig, { "left", "right" }, &why);
+	ASSERT_TRUE(chain.has_value()) << why;
+	const YAML::Node y = YAML::Load(*chain);
+	ASSERT_TRUE(y["cam0"] && y["cam1"]) << *chain;
+	EXPECT_FALSE(y["cam0"]["T_cn_cnm1"]);
+	EXPECT_EQ(y["cam1"]["camera_model"].as<std::string>(), "pinhole");
+	EXPECT_EQ(y["cam1"]["distortion_model"].as<std::string>(), "radtan");
+	EXPECT_EQ(y["cam1"]["distortion_coeffs"].size(), 4u);
+	EXPECT_EQ(y["cam1"]["intrinsics"].size(), 4u);
+	EXPECT_EQ(y["cam1"]["resolution"][0].as<int>(), 640);
+	const YAML::Node T = y["cam1"]["T_cn_cnm1"];
+	ASSERT_EQ(T.size(), 4u);
+	cv::Matx33d R;
+	cv::Rodrigues(p.rig.rtCamRef[1].rvec, R);
+	for (int r = 0; r < 3; ++r) {
+		for (int c = 0; c < 3; ++c)
+			EXPECT_NEAR(T[r][c].as<double>(), R(r, c), 1e-12);
+		EXPECT_NEAR(T[r][3].as<double>(), p.rig.rtCamRef[1].tvec[r], 1e-12);
+	}
+	EXPECT_EQ(T[3][3].as<double>(), 1.0);
+
+	// ROS: the right camera's projection carries Tx = -fx' * baseline.
+	const auto ros = renderRosStereoCamera(p.rig, { "left", "right" }, 1);
+	ASSERT_TRUE(ros.has_value());
+	const YAML::Node r = YAML::Load(*ros);
+	const YAML::Node P = r["projection_matrix"]["data"];
+	ASSERT_EQ(P.size(), 12u);
+	EXPECT_NEAR(P[3].as<double>() / P[0].as<double>(), -0.12, 0.001);
+	EXPECT_EQ(r["rectification_matrix"]["data"].size(), 9u);
+	const YAML::Node left = YAML::Load(*renderRosStereoCamera(p.rig, { "left", "right" }, 0));
+	EXPECT_EQ(left["projection_matrix"]["data"][3].as<double>(), 0.0);
 }

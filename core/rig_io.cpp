@@ -1,0 +1,197 @@
+#include "rig_io.h"
+
+#include <cmath>
+#include <sstream>
+
+#include <opencv2/calib3d.hpp>
+#include <opencv2/core/persistence.hpp>
+
+namespace calibd {
+
+namespace {
+
+cv::Mat cameraMatrix(const CameraModel &m)
+{
+	return (cv::Mat_<double>(3, 3) << m.fx(), m.skew(), m.cx(), 0.0, m.fy(), m.cy(), 0.0, 0.0, 1.0);
+}
+
+cv::Mat distortion(const CameraModel &m)
+{
+	const std::vector<double> d = m.distortion();
+	return cv::Mat(d, true).reshape(1, 1);
+}
+
+cv::Mat rotationMatrix(const RtCamBoard &p)
+{
+	cv::Mat R;
+	cv::Rodrigues(cv::Mat(p.rvec), R);
+	return R;
+}
+
+cv::Mat skewOf(const cv::Mat &t)
+{
+	const double x = t.at<double>(0), y = t.at<double>(1), z = t.at<double>(2);
+	return (cv::Mat_<double>(3, 3) << 0, -z, y, z, 0, -x, -y, x, 0);
+}
+
+std::string name(const std::vector<std::string> &names, size_t i)
+{
+	return i < names.size() ? names[i] : "cam" + std::to_string(i);
+}
+
+// Rotation sigma (deg) and translation sigma (mm): the norms of the per-axis sigmas.
+std::pair<double, double> sigmas(const RigCalibration &rig, size_t c)
+{
+	if (c >= rig.rtCamRefSigma.size())
+		return { 0.0, 0.0 };
+	const auto &s = rig.rtCamRefSigma[c];
+	return { std::sqrt(s[0] * s[0] + s[1] * s[1] + s[2] * s[2]) * 180.0 / CV_PI,
+		 1000.0 * std::sqrt(s[3] * s[3] + s[4] * s[4] + s[5] * s[5]) };
+}
+
+void writePair(cv::FileStorage &fs, const std::string &prefix, const StereoRectification &s)
+{
+	const std::pair<const char *, const cv::Mat *> fields[] = {
+		{ "R", &s.R },	 { "T", &s.T },	  { "E", &s.E },   { "F", &s.F },  { "R1", &s.R1 },
+		{ "R2", &s.R2 }, { "P1", &s.P1 }, { "P2", &s.P2 }, { "Q", &s.Q },
+	};
+	for (const auto &[key, m] : fields)
+		fs << prefix + key << *m;
+}
+
+// A YAML flow list of numbers, 17 significant digits.
+std::string list(const std::vector<double> &v)
+{
+	std::ostringstream o;
+	o.precision(17);
+	o << "[";
+	for (size_t i = 0; i < v.size(); ++i)
+		o << (i ? ", " : "") << v[i];
+	o << "]";
+	return o.str();
+}
+
+// rt_b_a (camera a's coordinates into b's) as Kalibr's 4x4 rows.
+std::string transformRows(const RtCamBoard &p, const char *indent)
+{
+	const cv::Mat R = rotationMatrix(p);
+	std::ostringstream o;
+	for (int r = 0; r < 3; ++r)
+		o << indent << "- " << list({ R.at<double>(r, 0), R.at<double>(r, 1), R.at<double>(r, 2), p.tvec[r] })
+		  << "\n";
+	o << indent << "- [0.0, 0.0, 0.0, 1.0]\n";
+	return o.str();
+}
+
+} // namespace
+
+std::optional<StereoRectification> rectifyWithReference(const RigCalibration &rig, int camera)
+{
+	if (camera <= 0 || camera >= int(rig.cameras.size()) || rig.cameras[0].kind != rig.cameras[camera].kind)
+		return std::nullopt;
+	const CameraModel &a = rig.cameras[0], &b = rig.cameras[camera];
+	StereoRectification s;
+	s.R = rotationMatrix(rig.rtCamRef[camera]);
+	s.T = cv::Mat(rig.rtCamRef[camera].tvec, true);
+	s.E = skewOf(s.T) * s.R;
+	s.F = cameraMatrix(b).inv().t() * s.E * cameraMatrix(a).inv();
+	s.F /= s.F.at<double>(2, 2);
+	const cv::Mat K1 = cameraMatrix(a), K2 = cameraMatrix(b), D1 = distortion(a), D2 = distortion(b);
+	if (a.kind == LensKind::Fisheye)
+		cv::fisheye::stereoRectify(K1, D1, K2, D2, a.imageSize, s.R, s.T, s.R1, s.R2, s.P1, s.P2, s.Q,
+					   cv::CALIB_ZERO_DISPARITY, a.imageSize, 0.0, 1.0);
+	else
+		cv::stereoRectify(K1, D1, K2, D2, a.imageSize, s.R, s.T, s.R1, s.R2, s.P1, s.P2, s.Q,
+				  cv::CALIB_ZERO_DISPARITY, 0.0);
+	return s;
+}
+
+std::string renderRigOpenCv(const RigCalibration &rig, const std::vector<std::string> &names)
+{
+	cv::FileStorage fs(".yaml", cv::FileStorage::WRITE | cv::FileStorage::MEMORY);
+	fs << "cameras" << "[";
+	for (size_t c = 0; c < rig.cameras.size(); ++c)
+		fs << name(names, c);
+	fs << "]";
+	fs << "reference" << name(names, 0) << "rms" << rig.rms;
+	for (size_t c = 0; c < rig.cameras.size(); ++c) {
+		const std::string p = "camera_" + std::to_string(c) + "_";
+		const CameraModel &m = rig.cameras[c];
+		const auto [sr, st] = sigmas(rig, c);
+		fs << p + "image_width" << m.imageSize.width << p + "image_height" << m.imageSize.height;
+		fs << p + "matrix" << cameraMatrix(m) << p + "distortion" << distortion(m);
+		fs << p + "model" << lensKindName(m.kind) << p + "distortion_model" << rosDistortionModel(m.kind);
+		fs << p + "R" << rotationMatrix(rig.rtCamRef[c]) << p + "T" << cv::Mat(rig.rtCamRef[c].tvec, true);
+		fs << p + "sigma_rotation_deg" << sr << p + "sigma_translation_mm" << st;
+		fs << p + "rms" << (c < rig.cameraRms.size() ? rig.cameraRms[c] : 0.0);
+	}
+	for (size_t c = 1; c < rig.cameras.size(); ++c)
+		if (const auto s = rectifyWithReference(rig, int(c))) {
+			writePair(fs, "pair_" + std::to_string(c) + "_", *s);
+			if (c == 1) {
+				fs << "M1" << cameraMatrix(rig.cameras[0]) << "D1" << distortion(rig.cameras[0]);
+				fs << "M2" << cameraMatrix(rig.cameras[1]) << "D2" << distortion(rig.cameras[1]);
+				writePair(fs, "", *s);
+			}
+		}
+	return fs.releaseAndGetString();
+}
+
+std::optional<std::string> renderRosStereoCamera(const RigCalibration &rig, const std::vector<std::string> &names,
+						  int camera)
+{
+	const auto s = rectifyWithReference(rig, camera == 0 ? 1 : camera);
+	if (!s || camera < 0)
+		return std::nullopt;
+	const CameraModel &m = rig.cameras[camera];
+	const cv::Mat R = camera == 0 ? s->R1 : s->R2, P = camera == 0 ? s->P1 : s->P2, K = cameraMatrix(m);
+	auto rows = [](const cv::Mat &M) {
+		std::vector<double> v;
+		for (int r = 0; r < M.rows; ++r)
+			for (int c = 0; c < M.cols; ++c)
+				v.push_back(M.at<double>(r, c));
+		return v;
+	};
+	std::ostringstream o;
+	o << "image_width: " << m.imageSize.width << "\nimage_height: " << m.imageSize.height << "\n";
+	o << "camera_name: " << name(names, camera) << "\n";
+	o << "camera_matrix:\n  rows: 3\n  cols: 3\n  data: " << list(rows(K)) << "\n";
+	o << "distortion_model: " << rosDistortionModel(m.kind) << "\n";
+	o << "distortion_coefficients:\n  rows: 1\n  cols: " << m.distortion().size()
+	  << "\n  data: " << list(m.distortion()) << "\n";
+	o << "rectification_matrix:\n  rows: 3\n  cols: 3\n  data: " << list(rows(R)) << "\n";
+	o << "projection_matrix:\n  rows: 3\n  cols: 4\n  data: " << list(rows(P)) << "\n";
+	return o.str();
+}
+
+std::optional<std::string> renderKalibrCamchain(const RigCalibration &rig, const std::vector<std::string> &names,
+						 std::string *why)
+{
+	std::ostringstream o;
+	for (size_t c = 0; c < rig.cameras.size(); ++c) {
+		const CameraModel &m = rig.cameras[c];
+		if (m.kind == LensKind::OpenCv8) {
+			if (why)
+				*why = "camera " + name(names, c) + ": Kalibr has no rational (opencv8) model";
+			return std::nullopt;
+		}
+		std::vector<double> d = m.distortion();
+		o << "cam" << c << ":\n";
+		if (c > 0)
+			o << "  T_cn_cnm1:\n"
+			  << transformRows(composePoses(rig.rtCamRef[c], invertPose(rig.rtCamRef[c - 1])), "  ");
+		o << "  camera_model: pinhole\n";
+		o << "  intrinsics: " << list({ m.fx(), m.fy(), m.cx(), m.cy() }) << "\n";
+		if (m.kind == LensKind::OpenCv5) {
+			o << "  # k3 = " << d[4] << " dropped: Kalibr's radtan has k1 k2 p1 p2\n";
+			d.resize(4);
+		}
+		o << "  distortion_model: " << (m.kind == LensKind::Fisheye ? "equidistant" : "radtan") << "\n";
+		o << "  distortion_coeffs: " << list(d) << "\n";
+		o << "  resolution: [" << m.imageSize.width << ", " << m.imageSize.height << "]\n";
+		o << "  rostopic: /" << name(names, c) << "/image_raw\n";
+	}
+	return o.str();
+}
+
+} // namespace calibd
