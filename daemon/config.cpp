@@ -152,7 +152,9 @@ private:
 	std::vector<std::string> errors_;
 };
 
-bool validName(const std::string &s)
+} // namespace
+
+bool validCameraName(const std::string &s)
 {
 	if (s.empty() || s.size() > 64)
 		return false;
@@ -161,6 +163,8 @@ bool validName(const std::string &s)
 			return false;
 	return s[0] != '.';
 }
+
+namespace {
 
 const std::set<std::string> kLogLevels = { "trace", "debug", "info", "warn", "error", "critical", "off" };
 constexpr const char *kLogLevelList = "trace|debug|info|warn|error|critical|off";
@@ -399,7 +403,7 @@ void parseCamera(Checker &c, const YAML::Node &n, const std::string &path, Camer
 		return;
 	if (!c.getString(n, path, "name", &p.name))
 		c.fail(n, path, "\"name\" is required");
-	else if (!validName(p.name))
+	else if (!validCameraName(p.name))
 		c.fail(n["name"], Checker::join(path, "name"),
 		       "'" + p.name + "' is not a valid camera name (letters, digits, '-', '_', '.'; at most 64)");
 	if (!c.getString(n, path, "source", &p.sourceUri) || p.sourceUri.empty())
@@ -559,7 +563,7 @@ int addCommandLineCamera(const CommandLineCamera &cl, DaemonConfig *config, std:
 	CameraConfig cam;
 	PipelineConfig &p = cam.pipeline;
 	p.name = cl.name;
-	if (!validName(p.name)) {
+	if (!validCameraName(p.name)) {
 		*error = "--name '" + p.name + "' is not a valid camera name";
 		return -EINVAL;
 	}

@@ -53,6 +53,9 @@ int parseConfig(const std::string &text, const std::string &fileName, DaemonConf
 int loadConfigFile(const std::string &path, DaemonConfig *config, std::string *error);
 
 // One camera given on the command line (calibd --source ... --pattern ...).
+// A camera's name: letters, digits, '-', '_', '.', not starting with '.'; at most 64.
+bool validCameraName(const std::string &name);
+
 struct CommandLineCamera {
 	std::string name = "camera";
 	std::string source;

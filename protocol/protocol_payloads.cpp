@@ -4,6 +4,8 @@
 #include <cmath>
 #include <variant>
 
+#include <opencv2/calib3d.hpp>
+
 #include "protocol.h"
 
 namespace calibd::protocol {
@@ -448,6 +450,46 @@ json webReply(const std::string &url, const std::string &listen)
 	r["url"] = url;
 	r["listen"] = listen;
 	return r;
+}
+
+json toJson(const RigResult &r)
+{
+	const RigCalibration &rig = *r.rig;
+	json cams = json::array(), unpaired = json::object();
+	for (size_t c = 0; c < rig.cameras.size(); ++c) {
+		const CameraModel &m = rig.cameras[c];
+		const std::string name = c < r.names.size() ? r.names[c] : "cam" + std::to_string(c);
+		cv::Matx33d R;
+		cv::Rodrigues(rig.rtCamRef[c].rvec, R);
+		json rows = json::array();
+		for (int i = 0; i < 3; ++i)
+			rows.push_back({ number(R(i, 0)), number(R(i, 1)), number(R(i, 2)) });
+		const auto &t = rig.rtCamRef[c].tvec;
+		const auto &sg = c < rig.rtCamRefSigma.size() ? rig.rtCamRefSigma[c] : std::array<double, 6>{};
+		const double sr = std::sqrt(sg[0] * sg[0] + sg[1] * sg[1] + sg[2] * sg[2]) * 180.0 / CV_PI;
+		const double st = 1000.0 * std::sqrt(sg[3] * sg[3] + sg[4] * sg[4] + sg[5] * sg[5]);
+		cams.push_back({ { "name", name },
+				 { "model", lensKindName(m.kind) },
+				 { "fx", number(m.fx()) },
+				 { "fy", number(m.fy()) },
+				 { "cx", number(m.cx()) },
+				 { "cy", number(m.cy()) },
+				 { "distortion", m.distortion() },
+				 { "rms", number(c < rig.cameraRms.size() ? rig.cameraRms[c] : NAN) },
+				 { "rt_cam_ref", { { "R", rows }, { "t", { number(t[0]), number(t[1]), number(t[2]) } } } },
+				 { "baseline_m", number(cv::norm(t)) },
+				 { "sigma_rotation_deg", number(sr) },
+				 { "sigma_translation_mm", number(st) } });
+		unpaired[name] = c < r.unpaired.size() ? r.unpaired[c] : 0;
+	}
+	return { { "reference", r.names.empty() ? json(nullptr) : json(r.names[0]) },
+		 { "rms", number(rig.rms) },
+		 { "corners_used", rig.cornersUsed },
+		 { "instants", { { "count", r.instants }, { "seen_by_all", r.instantsSeenByAll }, { "unpaired", unpaired } } },
+		 { "cameras", cams },
+		 { "solver", { { "termination", rig.summary.termination }, { "iterations", rig.summary.iterations },
+			       { "time_ms", number(rig.summary.timeMs) } } },
+		 { "output", r.written.empty() ? json(nullptr) : json(r.written) } };
 }
 
 json toJson(const OnceResult &r)

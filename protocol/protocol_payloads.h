@@ -21,6 +21,7 @@
 #include "cross_validation.h"
 #include "pipeline_events.h"
 #include "pipeline_status.h"
+#include "rig_calibration.h"
 #include "uncertainty.h"
 #include "view.h"
 
@@ -111,6 +112,19 @@ nlohmann::json toJson(const HttpCounters &http);
 
 // The reply to `web`: the page's address (with the token) and where it listens.
 nlohmann::json webReply(const std::string &url, const std::string &listen);
+
+// A rig's calibration: {reference, rms, instants {count, seen_by_all, unpaired {name: n}},
+// cameras [{name, model, fx, fy, cx, cy, distortion, rms, rt_cam_ref {R, t},
+// sigma_rotation_deg, sigma_translation_mm}], baseline_m (per camera: |t| of rt_cam_ref)}.
+struct RigResult {
+	const RigCalibration *rig = nullptr;
+	std::vector<std::string> names;
+	size_t instants = 0;       // instants with at least one view
+	size_t instantsSeenByAll = 0;
+	std::vector<uint64_t> unpaired; // per camera: views no other camera's view paired with
+	std::string written;       // "" when nothing was written
+};
+nlohmann::json toJson(const RigResult &result);
 
 // The result `calibd --once --json` prints: the calibration's object with the run's
 // frames, decisions, timings, output, assessment and the held-out check.

@@ -10,6 +10,7 @@
 #include "daemon.h"
 #include "logging.h"
 #include "once.h"
+#include "once_rig.h"
 
 using namespace calibd;
 
@@ -25,11 +26,45 @@ struct Args {
 	std::string config;
 	std::string socket, stateDir, socketGroup, logLevel, http;
 	bool printHttpDropIn = false;
+	std::string rig;
 	CommandLineCamera camera;
 };
 
+// --once --rig NAME=URI,...: one camera per name, the other options as for one camera.
+int runOnceRigMode(const Args &a)
+{
+	std::vector<std::pair<std::string, std::string>> cams;
+	std::string error;
+	if (!parseRigCameras(a.rig, &cams, &error)) {
+		fprintf(stderr, "calibd: %s\n", error.c_str());
+		return kExitUsage;
+	}
+	if (!a.camera.source.empty()) {
+		fprintf(stderr, "calibd: give either --rig or --source, not both\n");
+		return kExitUsage;
+	}
+	OnceRigRequest req;
+	req.json = a.json;
+	req.output = a.camera.output;
+	for (const auto &[name, uri] : cams) {
+		DaemonConfig config;
+		CommandLineCamera c = a.camera;
+		c.name = name;
+		c.source = uri;
+		c.output.clear();
+		if (addCommandLineCamera(c, &config, &error) < 0) {
+			fprintf(stderr, "calibd: %s: %s\n", name.c_str(), error.c_str());
+			return kExitUsage;
+		}
+		req.cameras.push_back(config.cameras[0].pipeline);
+	}
+	return runOnceRig(std::move(req));
+}
+
 int runOnceMode(const Args &a)
 {
+	if (!a.rig.empty())
+		return runOnceRigMode(a);
 	const CommandLineCamera &c = a.camera;
 	if (c.source.empty() || c.pattern.empty()) {
 		fprintf(stderr, "calibd: --once needs --source and --pattern\n");
@@ -160,6 +195,10 @@ int main(int argc, char **argv)
 
 	Args a;
 	app.add_flag("--once", a.once, "Run the pipeline once over a finite source, solve, write the YAML, exit");
+	app.add_option("--rig", a.rig,
+		       "With --once: cameras calibrated together, NAME=SOURCE,NAME=SOURCE... (the first is the reference; "
+		       "recorded stills pair by file name); --output gets the rig's file, its camchain and camera_info "
+		       "files beside it");
 	addCameraOptions(app, &a.camera);
 	app.add_option("--print-board", a.printBoardPattern,
 		       "Write a printable board (chessboard:... or charuco:COLSxROWS:SQUARE:MARKER:DICT[:legacy][:inverted]) "

@@ -1,0 +1,180 @@
+// calibd --once --rig end to end: a rendered stereo pair written as stills in two
+// folders (the same instant, the same name), calibrated together; the files it
+// writes load as OpenCV's, Kalibr's and ROS's readers load them; bad rigs are
+// refused with a reason.
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+#include <opencv2/calib3d.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <yaml-cpp/yaml.h>
+
+#include "renderer.h"
+#include "rig_calibration.h"
+
+namespace fs = std::filesystem;
+using namespace calibd;
+
+namespace {
+
+struct RunResult {
+	int exitCode = -1;
+	std::string out, err;
+};
+
+std::string readFile(const fs::path &p)
+{
+	std::ifstream in(p, std::ios::binary);
+	return { std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>() };
+}
+
+RunResult runCalibd(const std::string &args, const fs::path &tmp)
+{
+	const fs::path out = tmp / "stdout", err = tmp / "stderr";
+	const std::string cmd = std::string(CALIBD_BINARY) + " " + args + " >" + out.string() + " 2>" + err.string();
+	const int status = std::system(cmd.c_str());
+	return { WIFEXITED(status) ? WEXITSTATUS(status) : -1, readFile(out), readFile(err) };
+}
+
+const char *kPattern = "chessboard:9x6:0.03";
+
+// The pair: two lenses, the right camera 12 cm along x and turned by about 2 degrees.
+const RtCamBoard kRightFromLeft{ cv::Vec3d(0.010, -0.035, 0.006), cv::Vec3d(-0.12, 0.002, 0.003) };
+
+// Writes `count` instants into dir/left and dir/right (both views of a pose whole in both cameras).
+int writeStereoStills(const fs::path &dir, int count)
+{
+	const CameraModel left = CameraModel::fromOpenCv(cv::Matx33d(610.0, 0, 322.0, 0, 608.0, 241.0, 0, 0, 1),
+							 { -0.21, 0.05, 0.0004, -0.0003, 0.0 }, { 640, 480 });
+	const CameraModel right = CameraModel::fromOpenCv(cv::Matx33d(596.0, 0, 316.5, 0, 597.5, 244.0, 0, 0, 1),
+							  { -0.18, 0.03, -0.0002, 0.0005, 0.0 }, { 640, 480 });
+	std::string error;
+	const PatternSpec pattern = *PatternSpec::parse(kPattern, &error);
+	RenderOptions ro;
+	ro.noiseSigma = 2.0;
+	ro.blurSigma = 0.6;
+	const Renderer rl(left, ro), rr(right, ro);
+	fs::create_directories(dir / "left");
+	fs::create_directories(dir / "right");
+	PoseSetOptions po;
+	po.maxCoverage = 0.35;
+	int written = 0;
+	uint64_t seed = 1;
+	for (const RtCamBoard &pose : generatePoses(left, pattern, count + 10, 7, po)) {
+		const RenderedView l = rl.render(pattern, pose, ++seed);
+		const RenderedView r = rr.render(pattern, composePoses(kRightFromLeft, pose), ++seed);
+		if (!l.cornersInside || !r.cornersInside)
+			continue;
+		char name[32];
+		snprintf(name, sizeof(name), "cal%02d.png", written);
+		cv::imwrite((dir / "left" / name).string(), l.image);
+		cv::imwrite((dir / "right" / name).string(), r.image);
+		if (++written == count)
+			break;
+	}
+	return written;
+}
+
+class OnceRig : public ::testing::Test {
+protected:
+	void SetUp() override
+	{
+		tmp_ = fs::temp_directory_path() / ("calibd-rig-" + std::to_string(::getpid()) + "-" +
+						    ::testing::UnitTest::GetInstance()->current_test_info()->name());
+		fs::remove_all(tmp_);
+		fs::create_directories(tmp_);
+	}
+	void TearDown() override { fs::remove_all(tmp_); }
+	fs::path tmp_;
+};
+
+} // namespace
+
+TEST_F(OnceRig, StereoStillsCalibratedTogether)
+{
+	ASSERT_EQ(writeStereoStills(tmp_, 12), 12);
+	const std::string rig = "--rig left=replay:" + (tmp_ / "left").string() + ",right=replay:" +
+				(tmp_ / "right").string();
+	const fs::path out = tmp_ / "front.yaml";
+	const RunResult r = runCalibd("--once " + rig + " --pattern " + kPattern + " --output " + out.string() + " --json", tmp_);
+	ASSERT_EQ(r.exitCode, 0) << r.err;
+	ASSERT_TRUE(nlohmann::json::accept(r.out)) << r.out;
+	const nlohmann::json j = nlohmann::json::parse(r.out);
+	EXPECT_EQ(j["reference"], "left");
+	EXPECT_EQ(j["instants"]["count"], 12);
+	EXPECT_EQ(j["instants"]["seen_by_all"], 12);
+	EXPECT_LT(j["rms"].get<double>(), 0.1);
+	const auto &right = j["cameras"][1];
+	EXPECT_EQ(right["name"], "right");
+	const auto &t = right["rt_cam_ref"]["t"];
+	for (int k = 0; k < 3; ++k)
+		EXPECT_NEAR(t[k].get<double>(), kRightFromLeft.tvec[k], 0.0005) << k; // within half a millimetre
+	EXPECT_NEAR(right["baseline_m"].get<double>(), cv::norm(kRightFromLeft.tvec), 0.0005);
+	EXPECT_GT(right["sigma_translation_mm"].get<double>(), 0.0);
+	EXPECT_EQ(j["output"], out.string());
+
+	// The files beside it: OpenCV's stereo layout, Kalibr's camchain, ROS's camera_info pair.
+	cv::FileStorage fs(out.string(), cv::FileStorage::READ);
+	ASSERT_TRUE(fs.isOpened());
+	cv::Mat M1, D1, M2, D2, R, T, P2;
+	fs["M1"] >> M1, fs["D1"] >> D1, fs["M2"] >> M2, fs["D2"] >> D2, fs["R"] >> R, fs["T"] >> T, fs["P2"] >> P2;
+	ASSERT_FALSE(M1.empty() || D2.empty() || R.empty() || T.empty() || P2.empty());
+	EXPECT_NEAR(T.at<double>(0), -0.12, 0.0005);
+	const YAML::Node chain = YAML::LoadFile((tmp_ / "front.camchain.yaml").string());
+	EXPECT_EQ(chain["cam1"]["T_cn_cnm1"].size(), 4u);
+	EXPECT_EQ(chain["cam1"]["rostopic"].as<std::string>(), "/right/image_raw");
+	const YAML::Node ros = YAML::LoadFile((tmp_ / "front.right.ros.yaml").string());
+	EXPECT_EQ(ros["camera_name"].as<std::string>(), "right");
+	EXPECT_LT(ros["projection_matrix"]["data"][3].as<double>(), 0.0) << "Tx = -fx' * baseline";
+	EXPECT_TRUE(fs::exists(tmp_ / "front.left.ros.yaml"));
+}
+
+TEST_F(OnceRig, BadRigsAreRefusedWithAReason)
+{
+	const std::string base = "--once --pattern " + std::string(kPattern) + " ";
+	struct Case {
+		std::string args, says;
+	};
+	ASSERT_EQ(writeStereoStills(tmp_, 4), 4);
+	const std::string left = "replay:" + (tmp_ / "left").string();
+	const Case cases[] = {
+		{ "--rig left=" + left, "at least two cameras" },
+		{ "--rig left=" + left + ",left=" + left, "camera 'left' is named twice" },
+		{ "--rig left=" + left + ",right", "'right' is not NAME=SOURCE" },
+		{ "--rig 'bad name=" + left + ",right=" + left + "'", "not a valid camera name" },
+		{ "--rig left=" + left + ",right=replay:/no/such/dir", "right:" },
+	};
+	for (const Case &c : cases) {
+		const RunResult r = runCalibd(base + c.args, tmp_);
+		EXPECT_EQ(r.exitCode, 2) << c.args << "\n" << r.err;
+		EXPECT_NE(r.err.find(c.says), std::string::npos) << c.args << "\n" << r.err;
+	}
+}
+
+// Cameras that never see the board at the same instant: each calibrates alone, the
+// rig cannot place the second, and says so (exit 3), writing nothing.
+TEST_F(OnceRig, CamerasThatNeverSeeTheBoardTogether)
+{
+	ASSERT_EQ(writeStereoStills(tmp_, 12), 12);
+	int i = 0;
+	for (const auto &e : fs::directory_iterator(tmp_ / "right")) {
+		(void)e;
+		++i;
+	}
+	ASSERT_EQ(i, 12);
+	// Rename the right camera's stills so no name is in both folders.
+	for (const auto &e : std::vector<fs::directory_entry>(fs::directory_iterator(tmp_ / "right"), {}))
+		fs::rename(e.path(), e.path().parent_path() / ("r_" + e.path().filename().string()));
+	const fs::path out = tmp_ / "rig.yaml";
+	const RunResult r = runCalibd("--once --rig left=replay:" + (tmp_ / "left").string() + ",right=replay:" +
+					   (tmp_ / "right").string() + " --pattern " + kPattern + " --output " + out.string(),
+				   tmp_);
+	EXPECT_EQ(r.exitCode, 3) << r.err;
+	EXPECT_NE(r.err.find("never sees the board at an instant another camera sees it"), std::string::npos) << r.err;
+	EXPECT_FALSE(fs::exists(out));
+}
