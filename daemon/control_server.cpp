@@ -21,7 +21,6 @@ namespace {
 constexpr uint64_t kListenerId = 0;
 constexpr size_t kReadChunk = 16 * 1024;
 constexpr size_t kMaxReadPerDispatch = 256 * 1024;
-constexpr auto kClosingGrace = std::chrono::seconds(5);
 // A refused client is kept this long (or until it hangs up) so that it can send its
 // request and read why it was refused; at most kMaxLingering of them at once.
 constexpr auto kLingerTime = std::chrono::seconds(1);
@@ -494,7 +493,7 @@ void ControlServer::tick(std::chrono::steady_clock::time_point now)
 		}
 		// The grace counts from the last reply; one still being worked on
 		// (a deferred calibrate) is not the client's fault.
-		if ((c->closing || c->eof) && !c->deferred && now - c->lastActive > kClosingGrace) {
+		if ((c->closing || c->eof) && !c->deferred && now - c->lastActive > options_.closingGrace) {
 			drop(id, "did not read its last reply");
 			continue;
 		}

@@ -38,6 +38,9 @@ public:
 		size_t maxLineBytes = protocol::kMaxLineBytes;
 		std::chrono::milliseconds idleTimeout{ 60000 }; // watchers and clients awaiting a reply are exempt
 		size_t maxOutputBytes = 8u << 20; // unsent bytes per client before it is dropped as a slow reader
+		// How long a client that has hung up or is being closed may take to read
+		// its last reply (counted from that reply; not while one is deferred).
+		std::chrono::milliseconds closingGrace{ 5000 };
 	};
 
 	// What the handler decided for one request.

@@ -16,9 +16,11 @@
 #include <gtest/gtest.h>
 
 #include "control_server.h"
+#include "wait_for.h"
 
 using namespace calibd;
 using namespace std::chrono_literals;
+using calibd::test::waitFor;
 
 namespace {
 
@@ -318,12 +320,17 @@ TEST(ControlServer, IdleClientsAreClosedButWatchersStay)
 	int idle = connectTo(h.path());
 	int watcher = connectTo(h.path());
 	EXPECT_EQ(request(watcher, { { "v", 1 }, { "cmd", "watch" } })["ok"], true);
+	// One more client, idle from after the watcher's last request: once it is
+	// closed, the watcher has been idle for longer than the timeout too.
+	int later = connectTo(h.path());
 	EXPECT_TRUE(closedByPeer(idle, 2000ms));
-	std::this_thread::sleep_for(400ms);
+	EXPECT_TRUE(closedByPeer(later, 2000ms));
+	ASSERT_TRUE(waitFor([&] { return h.sync([&] { return h.server().clientCount(); }) == 1u; }, 2000ms));
 	h.run([&] { h.server().broadcast({ { "v", 1 }, { "event", "frames" }, { "camera", "a" } }); });
 	auto e = nlohmann::json::parse(readLine(watcher), nullptr, false);
 	EXPECT_EQ(e["event"], "frames");
 	close(idle);
+	close(later);
 	close(watcher);
 }
 
@@ -418,18 +425,32 @@ TEST(ControlServer, HalfClosedClientGetsEveryReplyAfterADeferredOne)
 
 TEST(ControlServer, HalfClosedClientWaitingForADeferredReplyIsNotDropped)
 {
-	ServerHarness h({});
+	ControlServer::Options o;
+	o.closingGrace = 200ms;
+	ServerHarness h(o);
 	int fd = connectTo(h.path());
 	sendAll(fd, protocol::encodeLine({ { "v", 1 }, { "cmd", "calibrate" }, { "id", "slow" } }));
 	shutdown(fd, SHUT_WR);
-	// Longer than the grace a half-closed client gets to read its last reply.
-	std::this_thread::sleep_for(6s);
+	ASSERT_TRUE(waitFor([&] { return h.lastDeferred.load() != 0; }, 3000ms));
 	const uint64_t client = h.lastDeferred;
-	ASSERT_NE(client, 0u);
+	// A half-closed client that came later and does not read its large reply is
+	// dropped once its grace is over: by then the deferred one's is over too.
+	int unread = connectTo(h.path());
+	int rcv = 4096;
+	setsockopt(unread, SOL_SOCKET, SO_RCVBUF, &rcv, sizeof(rcv));
+	sendAll(unread, protocol::encodeLine({ { "v", 1 }, { "cmd", "snapshot" }, { "bytes", 3 << 20 } }));
+	shutdown(unread, SHUT_WR);
+	auto dropped = [&] {
+		return h.sync([&] { return h.server().counters().count("dropped") ? h.server().counters().at("dropped") : 0; });
+	};
+	ASSERT_TRUE(waitFor([&] { return dropped() >= 1u; }, 5000ms));
+	EXPECT_EQ(dropped(), 1u);
+	EXPECT_EQ(h.sync([&] { return h.server().clientCount(); }), 1u);
 	EXPECT_TRUE(h.sync([&] { return h.server().reply(client, protocol::okReply("slow")); }));
 	EXPECT_EQ(idOf(readLine(fd)), "slow");
 	EXPECT_TRUE(closedByPeer(fd));
 	close(fd);
+	close(unread);
 }
 
 TEST(ControlServer, LargeReplyIsDeliveredWhole)
