@@ -10,8 +10,9 @@
 
 namespace calibd {
 
-SourceSupervisor::SourceSupervisor(std::string uri, std::string logName, Hooks hooks)
-	: uri_(std::move(uri)), logName_(std::move(logName)), hooks_(std::move(hooks))
+SourceSupervisor::SourceSupervisor(std::string uri, std::string logName, Hooks hooks,
+				   std::chrono::milliseconds recheck)
+	: uri_(std::move(uri)), logName_(std::move(logName)), hooks_(std::move(hooks)), recheck_(recheck)
 {
 }
 
@@ -203,6 +204,12 @@ SourceSupervisor::Info SourceSupervisor::info() const
 	return info_;
 }
 
+uint64_t SourceSupervisor::rounds() const
+{
+	std::lock_guard lock(mutex_);
+	return rounds_;
+}
+
 std::optional<std::map<std::string, uint64_t>> SourceSupervisor::sourceCounters() const
 {
 	std::lock_guard lock(mutex_);
@@ -219,6 +226,7 @@ void SourceSupervisor::loop()
 	auto backoff = milliseconds(500);
 	std::unique_lock lock(mutex_);
 	while (!stop_) {
+		rounds_++;
 		if (std::exchange(disconnected_, false)) {
 			lock.unlock();
 			close();
@@ -249,7 +257,7 @@ void SourceSupervisor::loop()
 			}
 			backoff = milliseconds(500);
 		}
-		cv_.wait_for(lock, seconds(1), [this] { return stop_ || disconnected_; });
+		cv_.wait_for(lock, recheck_, [this] { return stop_ || disconnected_; });
 	}
 }
 

@@ -48,7 +48,9 @@ public:
 		std::map<std::string, std::string> provenance; // FrameSource::provenance()
 	};
 
-	SourceSupervisor(std::string uri, std::string logName, Hooks hooks);
+	// `recheck`: how often the loop looks at what is wanted when nothing wakes it.
+	SourceSupervisor(std::string uri, std::string logName, Hooks hooks,
+			 std::chrono::milliseconds recheck = std::chrono::seconds(1));
 	SourceSupervisor(const SourceSupervisor &) = delete;
 	SourceSupervisor &operator=(const SourceSupervisor &) = delete;
 	~SourceSupervisor(); // stop()
@@ -64,6 +66,8 @@ public:
 	void stop();        // ends the loop and closes the source; idempotent
 
 	Info info() const;
+	// How many times the loop has looked at what is wanted (for tests to wait on).
+	uint64_t rounds() const;
 	std::optional<std::map<std::string, uint64_t>> sourceCounters() const; // none when closed
 
 private:
@@ -78,6 +82,7 @@ private:
 	const std::string uri_;
 	const std::string logName_;
 	const Hooks hooks_;
+	const std::chrono::milliseconds recheck_;
 
 	mutable std::mutex mutex_;
 	std::condition_variable cv_;
@@ -85,6 +90,7 @@ private:
 	bool opening_ = false;
 	bool disconnected_ = false;
 	bool stop_ = false;
+	uint64_t rounds_ = 0;
 	// When an open failed, so that the loop's first retry waits its back-off
 	// from then (a failed start is not retried at once); empty once waited for.
 	std::optional<std::chrono::steady_clock::time_point> failedAt_;

@@ -7,6 +7,7 @@
 #include <gtest/gtest.h>
 
 #include "source_supervisor.h"
+#include "wait_for.h"
 
 using namespace calibd;
 namespace fs = std::filesystem;
@@ -128,4 +129,23 @@ TEST_F(Supervisor, StopWinsOverAnOpen)
 	std::string err;
 	EXPECT_EQ(s.open(&err), 0);
 	EXPECT_FALSE(s.isOpen());
+}
+
+// The operator's stop is not undone by the loop's next rounds (the source it
+// keeps open while capture is wanted).
+TEST_F(Supervisor, TheLoopDoesNotReopenAfterAStop)
+{
+	SourceSupervisor s(uri(), "cam", hooks(), std::chrono::milliseconds(10));
+	s.setWanted(true);
+	s.startThread();
+	ASSERT_TRUE(calibd::test::waitFor([&] { return s.isOpen(); }, std::chrono::milliseconds(10000)));
+	s.setWanted(false);
+	s.close();
+	const uint64_t before = s.rounds();
+	ASSERT_TRUE(calibd::test::waitFor([&] { return s.rounds() >= before + 3; }, std::chrono::milliseconds(5000)));
+	EXPECT_FALSE(s.isOpen());
+	// And a start still reopens it.
+	s.setWanted(true);
+	EXPECT_TRUE(calibd::test::waitFor([&] { return s.isOpen(); }, std::chrono::milliseconds(10000)));
+	s.stop();
 }

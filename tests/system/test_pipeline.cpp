@@ -22,6 +22,7 @@
 #include "pictures.h"
 #include "pipeline.h"
 #include "view_journal.h"
+#include "wait_for.h"
 
 using namespace calibd;
 using namespace std::chrono_literals;
@@ -251,11 +252,12 @@ TEST_F(PipelineThreads, OperatorCommandsRaceTheSupervisorAndStopWins)
 	reader.join();
 	commands.join();
 
-	// The last word was stop: nothing reopens the source, no frame arrives.
+	// The last word was stop: the source is closed, no frame arrives. (That the
+	// supervisor's loop does not reopen it later is test_source_supervisor's.)
 	p.stopCapture();
 	EXPECT_EQ(p.state(), Pipeline::State::Idle);
 	const uint64_t before = framesDelivered(p);
-	std::this_thread::sleep_for(1500ms); // longer than the supervisor's wait
+	EXPECT_TRUE(p.status()["source_counters"].is_null()) << p.status()["source_counters"].dump();
 	EXPECT_EQ(framesDelivered(p), before);
 	EXPECT_EQ(p.state(), Pipeline::State::Idle);
 
@@ -275,15 +277,17 @@ TEST_F(PipelineThreads, ShutdownReleasesAWaitingCalibrate)
 	std::string error;
 	ASSERT_EQ(p.start(true, &error), 0) << error;
 	// Calibrate workers wait on the solver, as the daemon's do, while it shuts down.
+	std::atomic<int> entered{ 0 };
 	std::atomic<int> returned{ 0 };
 	std::vector<std::thread> waiters;
 	for (int i = 0; i < 3; ++i)
 		waiters.emplace_back([&] {
 			CalibrationError err;
+			entered++;
 			p.calibrateNow(true, &err);
 			returned++;
 		});
-	std::this_thread::sleep_for(300ms);
+	ASSERT_TRUE(calibd::test::waitFor([&] { return entered == 3; }, 10000ms));
 	p.shutdown();
 	const auto deadline = std::chrono::steady_clock::now() + 30s;
 	while (returned < 3 && std::chrono::steady_clock::now() < deadline)
