@@ -2,9 +2,12 @@
 // changes, queuing never waits for the disk, errors are reported.
 #include <cerrno>
 #include <chrono>
+#include <condition_variable>
 #include <filesystem>
 #include <fstream>
 #include <iterator>
+#include <memory>
+#include <mutex>
 #include <thread>
 #include <unistd.h>
 
@@ -91,22 +94,53 @@ TEST_F(Journal, RecordsAreWrittenInTheOrderTheyWereQueued)
 
 TEST_F(Journal, QueuingDoesNotWaitForASlowSync)
 {
+	// A sync that lasts until the test lets it go; a watchdog lets it go after
+	// a while, so that a writer that makes queuing wait fails instead of hanging.
+	struct Gate {
+		std::mutex m;
+		std::condition_variable cv;
+		bool open = false;
+		int syncs = 0;
+	};
+	auto gate = std::make_shared<Gate>();
 	auto journal = open();
-	journal->setSyncFunction([](int fd) {
-		std::this_thread::sleep_for(1s);
+	journal->setSyncFunction([gate](int fd) {
+		std::unique_lock lock(gate->m);
+		gate->syncs++;
+		gate->cv.notify_all();
+		gate->cv.wait(lock, [&] { return gate->open; });
 		return fdatasync(fd);
 	});
+	auto letGo = [gate] {
+		std::lock_guard lock(gate->m);
+		gate->open = true;
+		gate->cv.notify_all();
+	};
+	std::thread watchdog([gate, letGo] {
+		std::unique_lock lock(gate->m);
+		gate->cv.wait_for(lock, 10s, [&] { return gate->open; });
+		lock.unlock();
+		letGo();
+	});
 	JournalWriter w(std::move(journal), "cam");
-	const auto t0 = std::chrono::steady_clock::now();
 	w.appendView(view(1));
+	{
+		// The writer is in the first sync: what follows is queued behind it.
+		std::unique_lock lock(gate->m);
+		EXPECT_TRUE(gate->cv.wait_for(lock, 10s, [&] { return gate->syncs > 0; })) << "the sync hook was not used";
+	}
 	w.appendView(view(2));
 	const uint64_t last = w.appendView(view(3));
 	(void)w.error();
-	const auto queued = std::chrono::steady_clock::now() - t0;
-	// Three syncs take 3 s; queuing them and asking for the error took none of it.
-	EXPECT_LT(queued, 900ms);
+	bool queuedWhileSyncing = false;
+	{
+		std::lock_guard lock(gate->m);
+		queuedWhileSyncing = !gate->open;
+	}
+	EXPECT_TRUE(queuedWhileSyncing) << "queuing or error() waited for the sync";
+	letGo();
+	watchdog.join();
 	w.waitWritten(last);
-	EXPECT_GE(std::chrono::steady_clock::now() - t0, 2900ms) << "the sync hook was not used";
 	EXPECT_EQ(idsOnDisk(), (std::vector<uint64_t>{ 1, 2, 3 }));
 }
 

@@ -20,6 +20,7 @@
 #include "live_stream.h"
 #include "protocol.h"
 #include "unique_fd.h"
+#include "wait_for.h"
 #include "web_address.h"
 #include "web_server.h"
 #include "web_token.h"
@@ -382,8 +383,10 @@ TEST(LiveStream, EncodesEachFrameOnceForEveryClientAndOnlyWhileWatched)
 	EXPECT_FALSE(live.hasCamera("other"));
 	EXPECT_EQ(live.next("other", 0, std::chrono::milliseconds(10)), nullptr);
 
-	// Nobody watches: nothing is encoded.
-	std::this_thread::sleep_for(std::chrono::milliseconds(800));
+	// Nobody watches: nothing is encoded, while the pipeline has new frames to show.
+	auto processed = [&] { return pipeline->counters().framesProcessed; };
+	const uint64_t unwatched = processed();
+	ASSERT_TRUE(calibd::test::waitFor([&] { return processed() >= unwatched + 3; }, std::chrono::milliseconds(10000)));
 	EXPECT_EQ(live.encodedFrames(), 0u);
 
 	// Five clients for two seconds: every one sees the same encoded frames.
@@ -422,11 +425,21 @@ TEST(LiveStream, EncodesEachFrameOnceForEveryClientAndOnlyWhileWatched)
 	EXPECT_LE(bySequence.size(), encoded);
 	EXPECT_GE(bySequence.size() + 1, encoded);
 
-	// Watching stops: encoding stops soon after.
-	std::this_thread::sleep_for(std::chrono::milliseconds(900));
-	const uint64_t idle = live.encodedFrames();
-	std::this_thread::sleep_for(std::chrono::milliseconds(800));
-	EXPECT_EQ(live.encodedFrames(), idle);
+	// Watching stops: encoding stops soon after (idleAfter), while the pipeline
+	// goes on processing: no frame encoded over its next six (three encoding
+	// intervals at this fps).
+	uint64_t idle = live.encodedFrames();
+	uint64_t mark = processed();
+	EXPECT_TRUE(calibd::test::waitFor(
+		[&] {
+			if (const uint64_t e = live.encodedFrames(); e != idle) {
+				idle = e;
+				mark = processed();
+			}
+			return processed() >= mark + 6;
+		},
+		std::chrono::milliseconds(5000)))
+		<< "still encoding after the clients left";
 	live.stop();
 	EXPECT_EQ(live.next("cam", 0, std::chrono::milliseconds(10)), nullptr);
 	pipeline->shutdown();
