@@ -1,5 +1,8 @@
 # Style checks on the source tree (label `style`): no function over 80 lines in
-# core/, drivers/, daemon/ and pipeline/ beyond those in function_length.allow.
+# core/, drivers/, daemon/ and pipeline/ beyond those in function_length.allow;
+# no fixed sleep over 100 ms in the sources of the tests labelled `unit` (which
+# include those labelled `pipeline`), as their folders list them in
+# CALIBD_UNIT_TEST_TARGETS.
 find_package(Python3 COMPONENTS Interpreter)
 if(NOT Python3_FOUND)
   return()
@@ -9,4 +12,21 @@ add_test(NAME style_function_length
                  --root ${PROJECT_SOURCE_DIR} --allow ${CMAKE_CURRENT_SOURCE_DIR}/function_length.allow)
 add_test(NAME style_function_length_scanner
          COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/test_function_length.py)
-set_tests_properties(style_function_length style_function_length_scanner PROPERTIES LABELS style TIMEOUT 60)
+get_property(unit_targets GLOBAL PROPERTY CALIBD_UNIT_TEST_TARGETS)
+set(unit_sources)
+foreach(target ${unit_targets})
+  get_target_property(sources ${target} SOURCES)
+  get_target_property(source_dir ${target} SOURCE_DIR)
+  foreach(src ${sources})
+    cmake_path(ABSOLUTE_PATH src BASE_DIRECTORY ${source_dir} NORMALIZE)
+    list(APPEND unit_sources ${src})
+  endforeach()
+endforeach()
+list(REMOVE_DUPLICATES unit_sources)
+add_test(NAME style_test_sleeps
+         COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/scripts/check_test_sleeps.py
+                 --root ${PROJECT_SOURCE_DIR} ${unit_sources})
+add_test(NAME style_test_sleeps_scanner
+         COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/test_test_sleeps.py)
+set_tests_properties(style_function_length style_function_length_scanner style_test_sleeps
+                     style_test_sleeps_scanner PROPERTIES LABELS style TIMEOUT 60)

@@ -7,6 +7,7 @@ foreach(name ${CALIBD_DAEMON_GTESTS})
   target_compile_definitions(${name} PRIVATE CALIBD_TEST_DATA="${CALIBD_TEST_DATA}"
                              CALIBD_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   gtest_discover_tests(${name} PROPERTIES LABELS "unit;daemon" DISCOVERY_TIMEOUT 60)
+  set_property(GLOBAL APPEND PROPERTY CALIBD_UNIT_TEST_TARGETS ${name}) # checked by tests/style
 endforeach()
 # calibctl's renderings of the payloads, tested beside them.
 target_sources(test_protocol PRIVATE ${PROJECT_SOURCE_DIR}/daemon/calibctl/render.cpp test_status_rendering.cpp)

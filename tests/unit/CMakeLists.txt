@@ -9,6 +9,7 @@ foreach(src ${UNIT_SOURCES})
   endif()
   target_compile_definitions(${name} PRIVATE CALIBD_TEST_DATA="${CALIBD_TEST_DATA}")
   gtest_discover_tests(${name} PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)
+  set_property(GLOBAL APPEND PROPERTY CALIBD_UNIT_TEST_TARGETS ${name}) # checked by tests/style
 endforeach()
 
 # Unit tests of the pipeline library's parts (pipeline/tests/test_*.cpp).
@@ -19,4 +20,5 @@ foreach(src ${PIPELINE_UNIT_SOURCES})
   target_link_libraries(${name} PRIVATE calibd_pipeline GTest::gtest_main)
   target_compile_definitions(${name} PRIVATE CALIBD_TEST_DATA="${CALIBD_TEST_DATA}")
   gtest_discover_tests(${name} PROPERTIES LABELS "unit;pipeline" DISCOVERY_TIMEOUT 60)
+  set_property(GLOBAL APPEND PROPERTY CALIBD_UNIT_TEST_TARGETS ${name})
 endforeach()
