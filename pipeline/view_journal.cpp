@@ -351,11 +351,7 @@ ViewJournal::ViewJournal(Key, std::string path, int fd)
 {
 }
 
-ViewJournal::~ViewJournal()
-{
-	if (fd_ >= 0)
-		::close(fd_);
-}
+ViewJournal::~ViewJournal() = default;
 
 namespace {
 
@@ -493,16 +489,15 @@ int ViewJournal::appendRecord(const std::string &payload, std::string *error)
 	writeLe32(rec.data() + 4, crc32(payload));
 	rec += payload;
 
-	std::lock_guard<std::mutex> lock(mutex_);
-	if (fd_ < 0) {
+	if (!fd_) {
 		if (error)
 			*error = "view journal '" + path_ + "' is not open";
 		return -EBADF;
 	}
-	const off_t before = lseek(fd_, 0, SEEK_END);
+	const off_t before = lseek(fd_.get(), 0, SEEK_END);
 	size_t off = 0;
 	while (off < rec.size()) {
-		const ssize_t n = ::write(fd_, rec.data() + off, rec.size() - off);
+		const ssize_t n = ::write(fd_.get(), rec.data() + off, rec.size() - off);
 		if (n < 0 && errno == EINTR)
 			continue;
 		if (n <= 0) {
@@ -510,14 +505,14 @@ int ViewJournal::appendRecord(const std::string &payload, std::string *error)
 				errno = EIO;
 			const int ret = errnoFail(error, "cannot append to view journal", path_);
 			// Take the partial record back out so later appends stay readable.
-			if (before >= 0 && ftruncate(fd_, before) < 0) {
+			if (before >= 0 && ftruncate(fd_.get(), before) < 0) {
 				// Nothing more to do: replay drops the torn record.
 			}
 			return ret;
 		}
 		off += size_t(n);
 	}
-	if ((sync_ ? sync_(fd_) : fdatasync(fd_)) < 0)
+	if ((sync_ ? sync_(fd_.get()) : fdatasync(fd_.get())) < 0)
 		return errnoFail(error, "cannot sync view journal", path_);
 	return 0;
 }

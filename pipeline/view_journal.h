@@ -3,13 +3,13 @@
 #include <cstdint>
 #include <functional>
 #include <memory>
-#include <mutex>
 #include <optional>
 #include <string>
 #include <string_view>
 #include <utility>
 #include <vector>
 
+#include "unique_fd.h"
 #include "view.h"
 
 namespace calibd {
@@ -20,6 +20,9 @@ namespace calibd {
 // order. A torn or corrupt last record (a crash mid-append) is detected, dropped
 // and truncated away; corruption before the last record is reported and the
 // records up to it are kept.
+//
+// No lock: one thread at a time uses a journal (the one that opens it, then
+// the camera's JournalWriter, whose thread makes every append).
 class ViewJournal {
 public:
 	ViewJournal(const ViewJournal &) = delete;
@@ -69,9 +72,8 @@ private:
 	int appendRecord(const std::string &payload, std::string *error);
 
 	std::string path_;
-	int fd_ = -1;
+	UniqueFd fd_;
 	SyncFunction sync_;
-	std::mutex mutex_; // appends may come from several pipeline threads
 };
 
 } // namespace calibd
