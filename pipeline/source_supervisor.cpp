@@ -140,7 +140,7 @@ int SourceSupervisor::startDevice(FrameSource &src, std::string *error)
 
 void SourceSupervisor::close()
 {
-	std::unique_ptr<FrameSource> src;
+	std::shared_ptr<FrameSource> src;
 	{
 		// Waits for an open in progress, so that a `stop` cannot miss the source it makes.
 		std::unique_lock lock(mutex_);
@@ -212,10 +212,14 @@ uint64_t SourceSupervisor::rounds() const
 
 std::optional<std::map<std::string, uint64_t>> SourceSupervisor::sourceCounters() const
 {
-	std::lock_guard lock(mutex_);
-	if (!source_)
+	std::shared_ptr<FrameSource> src;
+	{
+		std::lock_guard lock(mutex_);
+		src = source_;
+	}
+	if (!src)
 		return std::nullopt;
-	return source_->counters();
+	return src->counters();
 }
 
 // Keeps the source open while capture is wanted: retries a source that cannot

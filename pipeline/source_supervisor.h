@@ -19,7 +19,9 @@ namespace calibd {
 // thread that retries a source that cannot be opened and reconnects one that
 // went away, with back-off, only onto the same camera), and knows what was
 // opened: identity, description, provenance. One lock, never held over a call
-// into the driver: an open in progress is a flag that close() waits for.
+// into the driver: an open in progress is a flag that close() waits for, and
+// sourceCounters() takes a share of the open source under the lock and asks it
+// for its counters after letting go.
 class SourceSupervisor {
 public:
 	enum class State { Opening, Capturing, Reconnecting, Failed };
@@ -68,7 +70,10 @@ public:
 	Info info() const;
 	// How many times the loop has looked at what is wanted (for tests to wait on).
 	uint64_t rounds() const;
-	std::optional<std::map<std::string, uint64_t>> sourceCounters() const; // none when closed
+	// The open source's counters (none when closed). The call may overlap a
+	// close() on another thread, which the drivers' counters allow (atomics that
+	// stay valid after stop); the source lives until the call is done.
+	std::optional<std::map<std::string, uint64_t>> sourceCounters() const;
 
 private:
 	void onSourceEvent(FrameSource::Event e, const std::string &message);
@@ -94,7 +99,7 @@ private:
 	// When an open failed, so that the loop's first retry waits its back-off
 	// from then (a failed start is not retried at once); empty once waited for.
 	std::optional<std::chrono::steady_clock::time_point> failedAt_;
-	std::unique_ptr<FrameSource> source_;
+	std::shared_ptr<FrameSource> source_; // shared out only to sourceCounters()
 	Info info_;
 	std::thread thread_;
 };
