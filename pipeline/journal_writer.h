@@ -15,11 +15,13 @@ namespace calibd {
 class ViewJournal;
 
 // Writes one camera's view journal on a thread of its own, in the order the
-// records were queued. Queuing takes a short lock and never waits on the disk,
-// so the threads that change the views (the detection worker, the operator's
-// commands on the event loop) never wait for an fdatasync; a thread that must
-// know its record is on disk before it says so waits with waitWritten(),
-// holding no other lock. One lock.
+// records were queued. Queuing takes a short lock and never waits on the disk:
+// a change to the views, made under the ViewStore's lock, never waits for an
+// fdatasync. What is then told waits for its record with waitWritten(), holding
+// no other lock: the detection worker before it announces a view it kept or
+// averaged, and the operator's reset and discard before they are answered, so
+// each of these waits for an fdatasync (its own and those queued before it).
+// One lock.
 class JournalWriter {
 public:
 	// `logName` prefixes log lines (the camera's name).
