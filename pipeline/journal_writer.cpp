@@ -55,10 +55,11 @@ uint64_t JournalWriter::enqueue(Record r)
 	return ++queued_;
 }
 
-void JournalWriter::waitWritten(uint64_t ticket)
+bool JournalWriter::waitWritten(uint64_t ticket)
 {
 	std::unique_lock lock(mutex_);
 	cv_.wait(lock, [&] { return written_ >= ticket; });
+	return failed_.erase(ticket) == 0;
 }
 
 std::string JournalWriter::error() const
@@ -84,6 +85,8 @@ void JournalWriter::run()
 			spdlog::error("[{}] view journal: {}", logName_, err);
 		lock.lock();
 		error_ = rc < 0 ? err : std::string();
+		if (rc < 0)
+			failed_.insert(written_ + 1);
 		written_++;
 		cv_.notify_all();
 	}

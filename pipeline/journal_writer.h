@@ -5,6 +5,7 @@
 #include <deque>
 #include <memory>
 #include <mutex>
+#include <set>
 #include <string>
 #include <thread>
 
@@ -36,8 +37,10 @@ public:
 	uint64_t appendDiscard(uint64_t viewId);
 	uint64_t appendReset();
 
-	// Blocks until record `ticket` has been written (or has failed to be).
-	void waitWritten(uint64_t ticket);
+	// Blocks until record `ticket` has been written or has failed to be; true
+	// when it is on disk. A failure is told to the first wait for its ticket
+	// (each record has one waiter, or none).
+	bool waitWritten(uint64_t ticket);
 	// The last append's error; empty when it succeeded.
 	std::string error() const;
 	const std::string &path() const { return path_; }
@@ -59,7 +62,8 @@ private:
 	std::condition_variable cv_;
 	std::deque<Record> queue_;
 	uint64_t queued_ = 0;  // tickets handed out
-	uint64_t written_ = 0; // tickets done
+	uint64_t written_ = 0; // tickets done, written or not
+	std::set<uint64_t> failed_; // tickets done but not written, until waited for
 	bool stop_ = false;
 	std::string error_;
 	std::thread thread_;

@@ -167,7 +167,12 @@ uint64_t Pipeline::Impl::acceptView(const Detection &det, const GateDecision &de
 		average.begin(v.id, v.corners, v.ids);
 	// A view the operator is told about is on disk first (no lock is held
 	// here), and still kept: one reset while it was written is never announced.
-	journaled.wait();
+	// One the journal could not take is kept in memory only and not announced;
+	// status has the journal's error (persist_error).
+	if (!journaled.wait()) {
+		spdlog::warn("[{}] view {} is not on disk, so not announced: {}", cfg.name, v.id, store.journalError());
+		return target;
+	}
 	store.whileKept(v.id, [&] { emit(protocol::viewAcceptedEvent(v, store.size())); });
 	return target;
 }
@@ -187,7 +192,11 @@ uint64_t Pipeline::Impl::finishAverage()
 	if (!store.replaceCorners(id, std::move(mean), frames, &journaled))
 		return 0;
 	const uint64_t target = scheduler.request(false);
-	journaled.wait();
+	if (!journaled.wait()) {
+		spdlog::warn("[{}] view {}'s averaged corners are not on disk, so not announced: {}", cfg.name, id,
+			     store.journalError());
+		return target;
+	}
 	store.whileKept(id, [&] { emit(protocol::viewAveragedEvent(id, frames)); });
 	return target;
 }

@@ -7,10 +7,9 @@
 
 namespace calibd {
 
-void ViewStore::Ticket::wait() const
+bool ViewStore::Ticket::wait() const
 {
-	if (writer)
-		writer->waitWritten(record);
+	return !writer || writer->waitWritten(record);
 }
 
 ViewStore::ViewStore() : views_(std::make_shared<const std::vector<View>>()) {}

@@ -25,12 +25,13 @@ class ViewStore {
 public:
 	using Views = std::shared_ptr<const std::vector<View>>;
 
-	// A queued journal record; wait() returns once it is on disk (at once when
-	// there is no journal).
+	// A queued journal record; wait() returns once it is on disk, true, or once
+	// its append has failed, false (at once and true when there is no journal:
+	// status says so, and views are kept in memory only).
 	struct Ticket {
 		std::shared_ptr<JournalWriter> writer;
 		uint64_t record = 0;
-		void wait() const;
+		bool wait() const;
 	};
 
 	ViewStore();

@@ -156,10 +156,10 @@ TEST_F(Journal, AFailedSyncIsReportedAndClearedByTheNextGoodAppend)
 		return fdatasync(fd);
 	});
 	JournalWriter w(std::move(journal), "cam");
-	w.waitWritten(w.appendView(view(1)));
+	EXPECT_FALSE(w.waitWritten(w.appendView(view(1)))) << "a failed append counted as written";
 	EXPECT_NE(w.error().find("cannot sync view journal"), std::string::npos) << w.error();
 	*fail = false;
-	w.waitWritten(w.appendView(view(2)));
+	EXPECT_TRUE(w.waitWritten(w.appendView(view(2))));
 	EXPECT_EQ(w.error(), "");
 }
 

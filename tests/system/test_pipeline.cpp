@@ -5,11 +5,13 @@
 #include <algorithm>
 #include <atomic>
 #include <chrono>
+#include <csignal>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <mutex>
 #include <set>
+#include <sys/resource.h>
 #include <thread>
 #include <unistd.h>
 #include <vector>
@@ -150,6 +152,39 @@ TEST_F(PipelineThreads, ReplayFinishesWhileStatusIsPolled)
 	for (const char *e : { "state", "view_accepted", "calibration", "assessment" })
 		EXPECT_TRUE(sawEvent(e)) << e;
 	p.shutdown();
+}
+
+// A journal that takes no record (its file may not grow past the header:
+// RLIMIT_FSIZE, which binds root too): the views are kept in memory, but none
+// is announced as kept, and status says why.
+TEST_F(PipelineThreads, AViewTheJournalCouldNotTakeIsNotAnnounced)
+{
+	rlimit before{};
+	ASSERT_EQ(getrlimit(RLIMIT_FSIZE, &before), 0);
+	const auto handler = std::signal(SIGXFSZ, SIG_IGN); // a write past the limit then fails with EFBIG
+	rlimit small = before;
+	small.rlim_cur = 8; // the journal's header, written when it is made
+	ASSERT_EQ(setrlimit(RLIMIT_FSIZE, &small), 0);
+	nlohmann::json status;
+	size_t views = 0;
+	{
+		Pipeline p(config(), sink());
+		std::string error;
+		const int rc = p.start(true, &error);
+		if (rc == 0) {
+			p.waitFinished();
+			status = p.status();
+			views = p.views().size();
+		}
+		p.shutdown();
+		EXPECT_EQ(rc, 0) << error;
+	}
+	setrlimit(RLIMIT_FSIZE, &before);
+	std::signal(SIGXFSZ, handler);
+	EXPECT_GE(views, 3u) << "the views are no longer kept in memory";
+	EXPECT_FALSE(sawEvent("view_accepted")) << "a view that is not on disk was announced as kept";
+	const std::string persist = status.value("persist_error", "");
+	EXPECT_NE(persist.find("cannot append to view journal"), std::string::npos) << status.dump();
 }
 
 TEST_F(PipelineThreads, TheLiveImageIsTheLastFrameDownscaled)
