@@ -61,8 +61,12 @@ public:
 	// Returns the reset's journal record.
 	Ticket reset();
 	// Runs tell() under the store's lock when view `id` is still kept, and says
-	// whether it did: what tell() sends (the view's event) is ordered before any
-	// later discard or reset, and a view reset meanwhile is never announced.
+	// whether it did. The lock is held on purpose: a discard or a reset takes it
+	// too, so what tell() sends (the view's event) is ordered before any later
+	// discard or reset, and a view reset meanwhile is never announced. So tell()
+	// must not block nor call into the store: the pipeline's only hands the event
+	// to its EventSink, and the daemon's sink only queues it for its loop (a
+	// bounded queue that drops what does not fit, and a non-blocking eventfd).
 	bool whileKept(uint64_t id, const std::function<void()> &tell) const;
 
 	// The journal's last append error, "" when it is fine or there is none.
