@@ -204,6 +204,28 @@ GateDecision PoseGate::evaluate(const Detection &det, const Detection *previous,
 
 namespace {
 
+// Whether two calibrations give the same baseline: every value it is computed
+// from (the model, the covariance, stddev and noise behind the information,
+// the views and poses it is summed over when there is no covariance).
+bool sameForBaseline(const Calibration &a, const Calibration &b)
+{
+	const auto samePose = [](const BoardPose &p, const BoardPose &q) { return p.rvec == q.rvec && p.tvec == q.tvec; };
+	return a.model.kind == b.model.kind && a.model.params == b.model.params &&
+	       a.model.imageSize == b.model.imageSize && a.stddev == b.stddev && a.covariance == b.covariance &&
+	       a.noiseVariance == b.noiseVariance && a.rms == b.rms && a.viewNames == b.viewNames &&
+	       std::equal(a.poses.begin(), a.poses.end(), b.poses.begin(), b.poses.end(), samePose);
+}
+
+// Whether two lists of kept views are the same for the gate: what it reads of them.
+bool sameViews(const std::vector<View> &a, const std::vector<View> &b)
+{
+	const auto same = [](const View &x, const View &y) {
+		return x.id == y.id && x.frameName == y.frameName && x.imageSize == y.imageSize && x.corners == y.corners &&
+		       x.ids == y.ids && x.frames == y.frames && x.heldOut == y.heldOut;
+	};
+	return std::equal(a.begin(), a.end(), b.begin(), b.end(), same);
+}
+
 double metricGain(GateOptions::Metric metric, double worstNow, double meanNow, double worstNext, double meanNext)
 {
 	const double gainWorst = 1.0 - worstNext / worstNow;
@@ -233,15 +255,14 @@ double PoseGate::bestHypothesisGain(const Calibration &current, const std::vecto
 std::shared_ptr<const PoseGate::Baseline> PoseGate::baseline(const Calibration &current,
 							    const std::vector<View> &kept) const
 {
-	const Key key{ &current,	     current.rms, current.noiseVariance, current.viewNames.size(),
-		       kept.size(), kept.empty() ? 0 : kept.back().id, current.model.imageSize };
 	{
 		std::lock_guard lock(cacheMutex_);
-		if (baseline_ && baseline_->key == key)
+		if (baseline_ && sameForBaseline(baseline_->calib, current) && sameViews(baseline_->kept, kept))
 			return baseline_;
 	}
 	auto b = std::make_shared<Baseline>();
-	b->key = key;
+	b->calib = current;
+	b->kept = kept;
 	b->mask = freeIntrinsics(current);
 	IntrinsicMatrix covNow;
 	if (currentInformation(current, pattern_, kept, b->mask, &b->info) &&
@@ -291,13 +312,9 @@ std::optional<GateDecision> PoseGate::information(const Detection &det, const st
 
 std::vector<std::string> PoseGate::missingImageCorners(const std::vector<View> &kept, cv::Size imageSize) const
 {
-	Key key;
-	key.kept = kept.size();
-	key.lastKeptId = kept.empty() ? 0 : kept.back().id;
-	key.imageSize = imageSize;
 	{
 		std::lock_guard lock(cacheMutex_);
-		if (missingKey_ == key && key.imageSize.area() > 0)
+		if (haveMissing_ && missingSize_ == imageSize && sameViews(missingKept_, kept))
 			return missing_;
 	}
 	Coverage before(pattern_, imageSize, options_.coverage);
@@ -306,7 +323,9 @@ std::vector<std::string> PoseGate::missingImageCorners(const std::vector<View> &
 			before.add(v.corners, nullptr, v.ids);
 	std::vector<std::string> missing = before.missingImageCorners();
 	std::lock_guard lock(cacheMutex_);
-	missingKey_ = key;
+	haveMissing_ = true;
+	missingKept_ = kept;
+	missingSize_ = imageSize;
 	missing_ = missing;
 	return missing;
 }

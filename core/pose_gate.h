@@ -126,7 +126,12 @@ struct GateDecision {
 	std::optional<BoardPose> pose;
 };
 
-// Decides which detections become views. Pure: no I/O, no threads.
+// Decides which detections become views: a decision depends only on the
+// arguments and the options, and evaluate() has no I/O and no threads of its
+// own. What a candidate is weighed against is cached (under a mutex, so that
+// several threads may evaluate at once), keyed by copies of the values it was
+// computed from, compared by value: never by an address, which a later
+// calibration or view list could reuse.
 class PoseGate {
 public:
 	PoseGate(const PatternSpec &pattern, GateOptions options);
@@ -151,19 +156,10 @@ private:
 
 	// What a candidate is weighed against: it changes only with the
 	// calibration and the kept views, so it is computed once for them, not for
-	// every frame.
-	struct Key {
-		const Calibration *calib = nullptr;
-		double rms = 0.0;
-		double noiseVariance = 0.0;
-		size_t calibViews = 0;
-		size_t kept = 0;
-		uint64_t lastKeptId = 0;
-		cv::Size imageSize;
-		bool operator==(const Key &) const = default;
-	};
+	// every frame. It keeps the calibration and the views it was computed from.
 	struct Baseline {
-		Key key;
+		Calibration calib;
+		std::vector<View> kept;
 		bool valid = false;
 		IntrinsicMask mask{};
 		IntrinsicMatrix info;  // the information now (noise divided out)
@@ -189,7 +185,10 @@ private:
 
 	mutable std::mutex cacheMutex_;
 	mutable std::shared_ptr<const Baseline> baseline_;
-	mutable Key missingKey_;
+	// missingImageCorners()'s last answer, and the views and image size it was for.
+	mutable bool haveMissing_ = false;
+	mutable std::vector<View> missingKept_;
+	mutable cv::Size missingSize_;
 	mutable std::vector<std::string> missing_;
 };
 

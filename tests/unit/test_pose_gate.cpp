@@ -202,6 +202,44 @@ TEST_F(PoseGateTest, CoverageNoveltyBeforeAnEstimate)
 	EXPECT_TRUE(g.accept) << g.detail;
 }
 
+// What a candidate is weighed against is cached by the values it was computed
+// from, not by where they are: a calibration put in the place of the one
+// before, alike in all but its covariance, and kept views alike in number and
+// last id but not in one view's corners, are each weighed as a fresh gate
+// weighs them.
+TEST_F(PoseGateTest, TheGatesCacheIsKeyedByValueNotByAddress)
+{
+	std::vector<BoardPose> poses;
+	std::vector<View> kept;
+	nineViewsButTheBottomRight(m, p, &poses, &kept);
+	const Calibration first = calibrationFrom(m, p, poses, 0.1);
+	Calibration second = first; // twice as uncertain in every direction
+	for (double &c : second.covariance)
+		c *= 4.0;
+	for (double &sd : second.stddev)
+		sd *= 2.0;
+	const Detection det = at(poseReaching(m, p, 0, 0, 0.42, 3, -3));
+	Calibration current = first;
+	const GateDecision before = gainGate.evaluate(det, nullptr, kept, &current, false);
+	current = second;
+	const GateDecision after = gainGate.evaluate(det, nullptr, kept, &current, false);
+	const GateDecision fresh = PoseGate(p, gainOnly()).evaluate(det, nullptr, kept, &second, false);
+	ASSERT_NE(before.detail, fresh.detail) << "the two calibrations weigh the candidate alike";
+	EXPECT_EQ(after.detail, fresh.detail);
+
+	// One kept view's corners replaced (as a hold's average replaces them):
+	// the bottom-right image corner is reached now.
+	const Detection corner = at(poseReaching(m, p, 1, 1, 0.4, 0, -30));
+	std::vector<View> moved = kept;
+	moved[4].corners = cornersAt(m, p, poseReaching(m, p, 1, 1, 0.45, 20, 0));
+	const GateDecision missing = gate.evaluate(corner, nullptr, kept, &current, false);
+	const GateDecision reached = gate.evaluate(corner, nullptr, moved, &current, false);
+	const GateDecision freshReached = PoseGate(p, GateOptions{}).evaluate(corner, nullptr, moved, &current, false);
+	ASSERT_NE(missing.detail, freshReached.detail) << missing.detail;
+	EXPECT_EQ(reached.detail, freshReached.detail);
+	EXPECT_EQ(reached.reason, freshReached.reason);
+}
+
 TEST_F(PoseGateTest, GainAfterAnEstimate)
 {
 	// Nine views: centre, edges and three of the four image corners.
