@@ -78,32 +78,27 @@ SolveResult refine(const CalibratorOptions &opt, const std::vector<ViewData> &vi
 	// from the optimum; from a warm start or the closed form it holds back the
 	// weakly determined directions (k2, k3), which then converge linearly over
 	// several extra iterations. 1e-6 damping takes near Gauss-Newton steps from
-	// the first iteration (3 instead of 6 iterations for a re-solve after one
-	// new view); a step that fails still shrinks the region as usual.
+	// the first iteration; a step that fails still shrinks the region as usual.
 	// The rational model is the exception: k1 k2 k3 and k4 k5 k6 nearly trade
-	// off, and near Gauss-Newton steps make the reduced system fail Cholesky
-	// (369 failed steps on the GoPro set at 1e6, 3 at Ceres' default 1e4;
-	// warm starts fail as much as cold ones). From a warm start, though, the
-	// damping of 1e-4 holds the rational model in the valley where k1..k3 and
-	// k4..k6 trade off, and LM creeps along it, its region growing 3x per step
-	// (16 steps for a re-solve of 40 rendered views); it starts at 1e9 there.
+	// off, and near Gauss-Newton steps make the reduced system fail Cholesky,
+	// from warm starts as from cold ones, so its cold starts keep Ceres'
+	// default. From a warm start, though, the damping of 1e-4 holds the
+	// rational model in the valley where k1..k3 and k4..k6 trade off, and LM
+	// creeps along it, its region growing 3x per step; it starts at 1e9 there.
+	// (DESIGN.md, "Lens models", has the figures behind these choices.)
 	so.initial_trust_region_radius = opt.lens != LensKind::OpenCv8 ? 1e6 : warm ? 1e9 : 1e4;
 	// Tight enough that the result matches a fully converged solver to far
 	// below its uncertainty, loose enough to stop once steps are in the noise.
 	// Ceres stops when a candidate step would change the cost by less than
 	// function_tolerance and does not take that step; with near Gauss-Newton
 	// steps the discarded one is the largest part of what is left, so the
-	// tolerance is 1e-11 rather than 1e-10. (Over noise levels of 0.1 to 1.5 px
-	// and 4 to 40 views this stays within 2e-4 standard deviations of a fully
-	// converged solve.)
+	// tolerance is 1e-11 rather than 1e-10.
 	// A warm start of the rational model (the previous calibration, one view
 	// more) stops once the cost has settled to 1e-8 of itself: the steps left
-	// go along the valley and move the result by less than 0.01 standard
-	// deviations (rendered: 5 instead of 16 iterations, 0.0005 sigma from the
-	// full solve; real GoPro set: 41-121 instead of 65-171, <= 0.0062 sigma).
-	// The next re-solve starts from there, and every fullSolveEvery-th solve is
-	// a full one. The other kinds' warm starts end in 2-4 near Gauss-Newton
-	// steps either way.
+	// go along the valley and move the result by a small fraction of a
+	// standard deviation. The next re-solve starts from there, and every
+	// fullSolveEvery-th solve is a full one. The other kinds' warm starts end
+	// in a few near Gauss-Newton steps either way.
 	so.function_tolerance = opt.functionTolerance > 0.0                  ? opt.functionTolerance
 				: warm && opt.lens == LensKind::OpenCv8 ? 1e-8
 									: 1e-11;

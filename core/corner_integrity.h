@@ -12,9 +12,9 @@ namespace calibd {
 // Where the grid says a chessboard corner should be. Each corner is predicted
 // from its neighbours: a quadratic of the grid offsets fitted to the other
 // corners of the 5x5 block of the grid around it (the corner itself left out),
-// which follows perspective and the local bend of strong distortion (true
-// corners lie within 0.03 of the spacing of their prediction on opencv-left,
-// within 0.11 on rendered views through a 200-degree fisheye).
+// which follows perspective and the local bend of strong distortion, so true
+// corners lie close to their prediction under every lens (DESIGN.md, "Threads",
+// has how close).
 struct GridPrediction {
 	bool ok = false;          // enough neighbours (at least 6) in general position
 	cv::Point2d position;     // predicted corner, px
@@ -43,9 +43,8 @@ std::vector<int> offGridCorners(const std::vector<cv::Point2f> &corners, int col
 
 struct GridCheckOptions {
 	// A corner farther than this x the local spacing from its prediction is
-	// off the grid. True corners on the real sets stay below 0.07 (GoPro
-	// fisheye, 14-52 px spacing); a corner on the next saddle is 1 off, one
-	// slid along an edge 0.3-0.5.
+	// off the grid: above what true corners show, below a corner on the next
+	// saddle (1 off) or one slid along an edge.
 	double maxResidual = 0.15;
 	// A corner that moved farther than this x the local spacing from the
 	// search's estimate is checked again too, wherever it landed.

@@ -21,17 +21,15 @@ struct DetectorOptions {
 	Method method = Method::Classic;
 	// When the fast search (a global threshold) finds nothing but the quick
 	// check says a board is likely there, try findChessboardCorners with
-	// adaptive thresholds (boards under uneven light: lit 5x brighter on one
-	// side than on the other, the global threshold finds 8 of the 13
-	// opencv-left views, this finds all 13). It can take seconds on a board partly out of
-	// view, so it runs on a second worker (see Detector).
+	// adaptive thresholds (boards under uneven light, which a global threshold
+	// misses). It can take seconds on a board partly out of view, so it runs on
+	// a second worker (see Detector).
 	bool adaptiveThreshold = true;
 	// Then try findChessboardCornersSB (board-less frames never pay for it).
 	bool fallbackToSB = true;
-	// The SB fallback takes 100-300 ms on a 640-wide frame; it is only started when
-	// at least this much of the time budget is left (so with the default 40 ms
-	// budget a live stream never pays for it; an offline run with a budget of a
-	// second or more gets it).
+	// The SB fallback is slow; it is only started when at least this much of
+	// the time budget is left (so with the default 40 ms budget a live stream
+	// never pays for it; an offline run with a budget of a second or more gets it).
 	double fallbackMinBudgetMs = 150.0;
 	// Frames wider than this are searched on a downscaled copy (the corners are
 	// then refined at full resolution). 0 disables downscaling.
@@ -43,8 +41,8 @@ struct DetectorOptions {
 	// Stills: every frame was chosen and is looked at (a directory of images;
 	// the pipeline sets this for a lossless source that is not a video, with a
 	// budget of seconds). The quick check no longer ends the search
-	// (checkChessboard says "no board" on 15 of the 24 GoPro fisheye views, where
-	// adaptive thresholds find 22), SB runs before adaptive thresholds, and a
+	// (checkChessboard says "no board" on strongly distorted boards that
+	// adaptive thresholds find), SB runs before adaptive thresholds, and a
 	// search that finds nothing on the downscaled copy is repeated at full
 	// resolution (findChessboardCorners with its default flags, then SB) before
 	// the frame counts as no board. Never for a video: frames with the board
@@ -55,9 +53,9 @@ struct DetectorOptions {
 	// decides: it shrinks to fit inside the image, down to minHalfWindow; a
 	// corner whose window cannot fit refuses the view as partial.
 	double borderMarginSquares = 0.0;
-	// Refinement window: see CornerRefineOptions (corner_refine.h). 0.35 of the
-	// nearest-neighbour distance: opencv-left with cv::calibrateCamera gives RMS
-	// 0.176 px at 0.35, 0.201 at 0.40, 0.257 at 0.45, 0.41 with a fixed 11x11.
+	// Refinement window: see CornerRefineOptions (corner_refine.h), as a
+	// fraction of the distance to the nearest corner: a wider window lets the
+	// neighbouring edges in (DESIGN.md, "Threads", has the RMS per fraction).
 	double halfWindowFraction = 0.35;
 	int minHalfWindow = 2;
 	int maxHalfWindow = 11;
@@ -88,7 +86,7 @@ struct DetectorOptions {
 //
 // Search: the frame is downscaled to maxSearchWidth. The fast stage runs
 // checkChessboard on the image stretched to the full grey range (a frame
-// without a board ends there, in a few ms), then findChessboardCorners with a
+// without a board ends there, cheaply), then findChessboardCorners with a
 // global threshold (NORMALIZE_IMAGE), on a copy blurred by sigma 0.8 px when the
 // image noise reads 1.5 grey levels or more (noise makes the search slow). When
 // that finds nothing, the fallback stage tries adaptive thresholds on the
@@ -98,9 +96,9 @@ struct DetectorOptions {
 // is discarded) and reported as Failure::Timeout; while an abandoned search is
 // still running, a later frame that needs its worker is reported as Timeout at
 // once, so at most one search per stage is ever outstanding. Adaptive
-// thresholds take seconds on some frames with a board partly out of view
-// (3-5 s at 640x480 where the global threshold gives up in 100 ms): on their
-// own worker they cost later frames their fallback, not their fast search.
+// thresholds take seconds on some frames with a board partly out of view,
+// where the global threshold gives up quickly: on their own worker they cost
+// later frames their fallback, not their fast search.
 //
 // An exhaustive search (DetectorOptions::exhaustive, for stills) is not ended by
 // the quick check, and one that fails on the downscaled copy is repeated at
