@@ -171,11 +171,23 @@ uint64_t DetectionWorker::acceptView(const Detection &det, const GateDecision &d
 		average_.begin(v.id, v.corners, v.ids);
 	// A view the operator is told about is on disk first (no lock is held
 	// here), and still kept: one reset while it was written is never announced.
-	journaled.wait();
+	// One the journal could not take is kept in memory only and not announced;
+	// status has the journal's error (persist_error), the operator a warning.
+	if (!journaled.wait()) {
+		notOnDisk("view " + std::to_string(v.id));
+		return target;
+	}
 	p_.store.whileKept(v.id, [&] {
 		p_.emit(events::ViewAccepted{ v.id, v.frameName, v.reason, v.gain, p_.store.size() });
 	});
 	return target;
+}
+
+void DetectionWorker::notOnDisk(const std::string &what)
+{
+	const std::string message = what + " is not on disk, so not announced: " + p_.store.journalError();
+	logger_.warn("{}", message);
+	p_.emit(events::Warning{ message });
 }
 
 uint64_t DetectionWorker::finishAverage()
@@ -193,7 +205,10 @@ uint64_t DetectionWorker::finishAverage()
 	if (!p_.store.replaceCorners(id, std::move(mean), frames, &journaled))
 		return 0;
 	const uint64_t target = p_.scheduler.request(false);
-	journaled.wait();
+	if (!journaled.wait()) {
+		notOnDisk("view " + std::to_string(id) + "'s averaged corners");
+		return target;
+	}
 	p_.store.whileKept(id, [&] { p_.emit(events::ViewAveraged{ id, frames }); });
 	return target;
 }

@@ -49,6 +49,8 @@ private:
 	// more than one frame replaces the accepted one (store, journal) and is solved
 	// again. Returns the solve to wait for, or 0.
 	uint64_t finishAverage();
+	// A record the journal could not take: logged and sent as a warning event.
+	void notOnDisk(const std::string &what);
 	void onSourceDrained();
 	void maybeEmitCounters();
 

@@ -5,6 +5,7 @@
 #include <deque>
 #include <memory>
 #include <mutex>
+#include <set>
 #include <string>
 #include <thread>
 
@@ -16,11 +17,13 @@ namespace calibd {
 class ViewJournal;
 
 // Writes one camera's view journal on a thread of its own, in the order the
-// records were queued. Queuing takes a short lock and never waits on the disk,
-// so the threads that change the views (the detection worker, the operator's
-// commands on the event loop) never wait for an fdatasync; a thread that must
-// know its record is on disk before it says so waits with waitWritten(),
-// holding no other lock. One lock.
+// records were queued. Queuing takes a short lock and never waits on the disk:
+// a change to the views, made under the ViewStore's lock, never waits for an
+// fdatasync. What is then told waits for its record with waitWritten(), holding
+// no other lock: the detection worker before it announces a view it kept or
+// averaged, and the operator's reset and discard before they are answered, so
+// each of these waits for an fdatasync (its own and those queued before it).
+// One lock.
 class JournalWriter {
 public:
 	// `logName` is the camera its log lines name.
@@ -35,8 +38,10 @@ public:
 	uint64_t appendDiscard(uint64_t viewId);
 	uint64_t appendReset();
 
-	// Blocks until record `ticket` has been written (or has failed to be).
-	void waitWritten(uint64_t ticket);
+	// Blocks until record `ticket` has been written or has failed to be; true
+	// when it is on disk. A failure is told to the first wait for its ticket
+	// (each record has one waiter, or none).
+	bool waitWritten(uint64_t ticket);
 	// The last append's error; empty when it succeeded.
 	std::string error() const;
 	const std::string &path() const { return path_; }
@@ -58,7 +63,8 @@ private:
 	std::condition_variable cv_;
 	std::deque<Record> queue_;
 	uint64_t queued_ = 0;  // tickets handed out
-	uint64_t written_ = 0; // tickets done
+	uint64_t written_ = 0; // tickets done, written or not
+	std::set<uint64_t> failed_; // tickets done but not written, until waited for
 	bool stop_ = false;
 	std::string error_;
 	std::thread thread_;

@@ -10,8 +10,9 @@
 
 namespace calibd {
 
-SourceSupervisor::SourceSupervisor(std::string uri, std::string logName, Hooks hooks)
-	: uri_(std::move(uri)), log_(logs::pipeline(), std::move(logName)), hooks_(std::move(hooks))
+SourceSupervisor::SourceSupervisor(std::string uri, std::string logName, Hooks hooks,
+				   std::chrono::milliseconds recheck)
+	: uri_(std::move(uri)), log_(logs::pipeline(), std::move(logName)), hooks_(std::move(hooks)), recheck_(recheck)
 {
 }
 
@@ -139,7 +140,7 @@ int SourceSupervisor::startDevice(FrameSource &src, std::string *error)
 
 void SourceSupervisor::close()
 {
-	std::unique_ptr<FrameSource> src;
+	std::shared_ptr<FrameSource> src;
 	{
 		// Waits for an open in progress, so that a `stop` cannot miss the source it makes.
 		std::unique_lock lock(mutex_);
@@ -204,12 +205,22 @@ SourceSupervisor::Info SourceSupervisor::info() const
 	return info_;
 }
 
-std::optional<std::map<std::string, uint64_t>> SourceSupervisor::sourceCounters() const
+uint64_t SourceSupervisor::rounds() const
 {
 	std::lock_guard lock(mutex_);
-	if (!source_)
+	return rounds_;
+}
+
+std::optional<std::map<std::string, uint64_t>> SourceSupervisor::sourceCounters() const
+{
+	std::shared_ptr<FrameSource> src;
+	{
+		std::lock_guard lock(mutex_);
+		src = source_;
+	}
+	if (!src)
 		return std::nullopt;
-	return source_->counters();
+	return src->counters();
 }
 
 // Keeps the source open while capture is wanted: retries a source that cannot
@@ -220,6 +231,7 @@ void SourceSupervisor::loop()
 	auto backoff = milliseconds(500);
 	std::unique_lock lock(mutex_);
 	while (!stop_) {
+		rounds_++;
 		if (std::exchange(disconnected_, false)) {
 			const std::string why = std::exchange(disconnectedBecause_, std::string());
 			lock.unlock();
@@ -251,7 +263,7 @@ void SourceSupervisor::loop()
 			}
 			backoff = milliseconds(500);
 		}
-		cv_.wait_for(lock, seconds(1), [this] { return stop_ || disconnected_; });
+		cv_.wait_for(lock, recheck_, [this] { return stop_ || disconnected_; });
 	}
 }
 

@@ -20,7 +20,9 @@ namespace calibd {
 // thread that retries a source that cannot be opened and reconnects one that
 // went away, with back-off, only onto the same camera), and knows what was
 // opened: identity, description, provenance. One lock, never held over a call
-// into the driver: an open in progress is a flag that close() waits for.
+// into the driver: an open in progress is a flag that close() waits for, and
+// sourceCounters() takes a share of the open source under the lock and asks it
+// for its counters after letting go.
 class SourceSupervisor {
 public:
 	enum class State { Opening, Capturing, Reconnecting, Failed };
@@ -49,7 +51,9 @@ public:
 		std::map<std::string, std::string> provenance; // FrameSource::provenance()
 	};
 
-	SourceSupervisor(std::string uri, std::string logName, Hooks hooks);
+	// `recheck`: how often the loop looks at what is wanted when nothing wakes it.
+	SourceSupervisor(std::string uri, std::string logName, Hooks hooks,
+			 std::chrono::milliseconds recheck = std::chrono::seconds(1));
 	SourceSupervisor(const SourceSupervisor &) = delete;
 	SourceSupervisor &operator=(const SourceSupervisor &) = delete;
 	~SourceSupervisor(); // stop()
@@ -65,7 +69,12 @@ public:
 	void stop();        // ends the loop and closes the source; idempotent
 
 	Info info() const;
-	std::optional<std::map<std::string, uint64_t>> sourceCounters() const; // none when closed
+	// How many times the loop has looked at what is wanted (for tests to wait on).
+	uint64_t rounds() const;
+	// The open source's counters (none when closed). The call may overlap a
+	// close() on another thread, which the drivers' counters allow (atomics that
+	// stay valid after stop); the source lives until the call is done.
+	std::optional<std::map<std::string, uint64_t>> sourceCounters() const;
 
 private:
 	void onSourceEvent(FrameSource::Event e, const std::string &message);
@@ -79,6 +88,7 @@ private:
 	const std::string uri_;
 	const logs::CameraLog log_;
 	const Hooks hooks_;
+	const std::chrono::milliseconds recheck_;
 
 	mutable std::mutex mutex_;
 	std::condition_variable cv_;
@@ -87,10 +97,11 @@ private:
 	bool disconnected_ = false;
 	std::string disconnectedBecause_; // the source's message, for the reconnecting state
 	bool stop_ = false;
+	uint64_t rounds_ = 0;
 	// When an open failed, so that the loop's first retry waits its back-off
 	// from then (a failed start is not retried at once); empty once waited for.
 	std::optional<std::chrono::steady_clock::time_point> failedAt_;
-	std::unique_ptr<FrameSource> source_;
+	std::shared_ptr<FrameSource> source_; // shared out only to sourceCounters()
 	Info info_;
 	std::thread thread_;
 };

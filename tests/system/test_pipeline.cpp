@@ -5,11 +5,13 @@
 #include <algorithm>
 #include <atomic>
 #include <chrono>
+#include <csignal>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <mutex>
 #include <set>
+#include <sys/resource.h>
 #include <thread>
 #include <unistd.h>
 #include <vector>
@@ -22,6 +24,7 @@
 #include "pictures.h"
 #include "pipeline.h"
 #include "view_journal.h"
+#include "wait_for.h"
 
 using namespace calibd;
 using namespace std::chrono_literals;
@@ -153,6 +156,39 @@ TEST_F(PipelineThreads, ReplayFinishesWhileStatusIsPolled)
 	p.shutdown();
 }
 
+// A journal that takes no record (its file may not grow past the header:
+// RLIMIT_FSIZE, which binds root too): the views are kept in memory, but none
+// is announced as kept, and status says why.
+TEST_F(PipelineThreads, AViewTheJournalCouldNotTakeIsNotAnnounced)
+{
+	rlimit before{};
+	ASSERT_EQ(getrlimit(RLIMIT_FSIZE, &before), 0);
+	const auto handler = std::signal(SIGXFSZ, SIG_IGN); // a write past the limit then fails with EFBIG
+	rlimit small = before;
+	small.rlim_cur = 8; // the journal's header, written when it is made
+	ASSERT_EQ(setrlimit(RLIMIT_FSIZE, &small), 0);
+	CameraStatus status;
+	size_t views = 0;
+	{
+		Pipeline p(config(), sink());
+		std::string error;
+		const int rc = p.start(true, &error);
+		if (rc == 0) {
+			p.waitFinished();
+			status = p.status();
+			views = p.views().size();
+		}
+		p.shutdown();
+		EXPECT_EQ(rc, 0) << error;
+	}
+	setrlimit(RLIMIT_FSIZE, &before);
+	std::signal(SIGXFSZ, handler);
+	EXPECT_GE(views, 3u) << "the views are no longer kept in memory";
+	EXPECT_FALSE(sawEvent<events::ViewAccepted>()) << "a view that is not on disk was announced as kept";
+	EXPECT_TRUE(sawEvent<events::Warning>()) << "the operator is told";
+	EXPECT_NE(status.persistError.find("cannot append to view journal"), std::string::npos) << status.persistError;
+}
+
 TEST_F(PipelineThreads, TheLiveImageIsTheLastFrameDownscaled)
 {
 	Pipeline p(config(), sink());
@@ -253,11 +289,12 @@ TEST_F(PipelineThreads, OperatorCommandsRaceTheSupervisorAndStopWins)
 	reader.join();
 	commands.join();
 
-	// The last word was stop: nothing reopens the source, no frame arrives.
+	// The last word was stop: the source is closed, no frame arrives. (That the
+	// supervisor's loop does not reopen it later is test_source_supervisor's.)
 	p.stopCapture();
 	EXPECT_EQ(p.state(), Pipeline::State::Idle);
 	const uint64_t before = framesDelivered(p);
-	std::this_thread::sleep_for(1500ms); // longer than the supervisor's wait
+	EXPECT_FALSE(p.status().sourceCounters.has_value()) << "no source is open";
 	EXPECT_EQ(framesDelivered(p), before);
 	EXPECT_EQ(p.state(), Pipeline::State::Idle);
 
@@ -277,15 +314,17 @@ TEST_F(PipelineThreads, ShutdownReleasesAWaitingCalibrate)
 	std::string error;
 	ASSERT_EQ(p.start(true, &error), 0) << error;
 	// Calibrate workers wait on the solver, as the daemon's do, while it shuts down.
+	std::atomic<int> entered{ 0 };
 	std::atomic<int> returned{ 0 };
 	std::vector<std::thread> waiters;
 	for (int i = 0; i < 3; ++i)
 		waiters.emplace_back([&] {
 			CalibrationError err;
+			entered++;
 			p.calibrateNow(true, &err);
 			returned++;
 		});
-	std::this_thread::sleep_for(300ms);
+	ASSERT_TRUE(calibd::test::waitFor([&] { return entered == 3; }, 10000ms));
 	p.shutdown();
 	const auto deadline = std::chrono::steady_clock::now() + 30s;
 	while (returned < 3 && std::chrono::steady_clock::now() < deadline)
