@@ -2,7 +2,7 @@
 # Set-up, configure, build and run every test.
 #   scripts/test.sh            the default build (RelWithDebInfo, -Werror) and the whole suite
 #   scripts/test.sh --asan     the ASan+UBSan build and the suite but the kernel, gate-sequence and soak tests
-#   scripts/test.sh --tsan     the TSan build and the threaded tests (unit, system, cli: the pipeline's
+#   scripts/test.sh --tsan     the TSan build and the threaded tests (unit, pipeline, system, cli: the pipeline's
 #                              threads in-process and in calibd, the control server, the daemon);
 #                              reports that are not calibd's are suppressed in tests/tsan.supp
 # Extra arguments after -- go to ctest (e.g. -- -L unit).
@@ -35,6 +35,6 @@ case "$preset" in
   # 120 s wait ran out): it runs in the default build.
   asan) ctest_args=(--preset "$preset" --output-on-failure -LE "kernel|gate|soak"
                     -E "WebServerTest.GarbageGets4xxAndNothingReachesTheDaemon|^web_streams$") ;;
-  tsan) ctest_args+=(-L "unit|system|cli" -E "^web_streams$") ;;
+  tsan) ctest_args+=(-L "unit|pipeline|system|cli" -E "^web_streams$") ;;
 esac
 ctest "${ctest_args[@]}" "$@"

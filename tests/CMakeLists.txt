@@ -8,7 +8,7 @@ include_directories(${CMAKE_CURRENT_SOURCE_DIR})
 
 # A sanitizer build lists only the folders whose tests it runs (CMakePresets.json),
 # so it does not compile what it never tests.
-set(CALIBD_TEST_FOLDERS "unit;synthetic;gate;replay;cli;system;faults;kernel;fuzz;style;real" CACHE STRING
+set(CALIBD_TEST_FOLDERS "unit;pipeline;synthetic;gate;replay;cli;system;faults;kernel;fuzz;style;real" CACHE STRING
     "Test folders to build (in this order: later folders use targets of earlier ones)")
 foreach(dir ${CALIBD_TEST_FOLDERS})
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/CMakeLists.txt)

@@ -1,12 +1,13 @@
-# Daemon tests. gtest binaries for the daemon's parts (config, protocol, control
-# server, pipeline threads) and the system tests that run calibd for real (label `system`).
-set(CALIBD_DAEMON_GTESTS test_config test_logging test_protocol test_control_server test_pipeline test_web)
+# Daemon tests. gtest binaries for the daemon's and the protocol's parts (config,
+# logging, protocol, control server, web) and the system tests that run calibd for
+# real (label `system`).
+set(CALIBD_DAEMON_GTESTS test_config test_logging test_protocol test_control_server test_web)
 foreach(name ${CALIBD_DAEMON_GTESTS})
   add_executable(${name} ${name}.cpp)
   target_link_libraries(${name} PRIVATE calibd_daemon GTest::gtest_main)
   target_compile_definitions(${name} PRIVATE CALIBD_TEST_DATA="${CALIBD_TEST_DATA}"
                              CALIBD_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-  gtest_discover_tests(${name} PROPERTIES LABELS "unit;daemon" DISCOVERY_TIMEOUT 60)
+  gtest_discover_tests(${name} PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)
   set_property(GLOBAL APPEND PROPERTY CALIBD_UNIT_TEST_TARGETS ${name}) # checked by tests/style
 endforeach()
 # calibctl's renderings of the payloads, tested beside them.

@@ -1,4 +1,5 @@
-# Unit tests of core/: one binary per file test_*.cpp, each test a ctest entry.
+# Unit tests of core/ and of the drivers' parts: one binary per file test_*.cpp, each
+# test a ctest entry.
 file(GLOB UNIT_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/test_*.cpp)
 foreach(src ${UNIT_SOURCES})
   get_filename_component(name ${src} NAME_WE)
@@ -13,15 +14,4 @@ foreach(src ${UNIT_SOURCES})
   target_compile_definitions(${name} PRIVATE CALIBD_TEST_DATA="${CALIBD_TEST_DATA}")
   gtest_discover_tests(${name} PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)
   set_property(GLOBAL APPEND PROPERTY CALIBD_UNIT_TEST_TARGETS ${name}) # checked by tests/style
-endforeach()
-
-# Unit tests of the pipeline library's parts (pipeline/tests/test_*.cpp).
-file(GLOB PIPELINE_UNIT_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/pipeline/tests/test_*.cpp)
-foreach(src ${PIPELINE_UNIT_SOURCES})
-  get_filename_component(name ${src} NAME_WE)
-  add_executable(${name} ${src})
-  target_link_libraries(${name} PRIVATE calibd_pipeline GTest::gtest_main)
-  target_compile_definitions(${name} PRIVATE CALIBD_TEST_DATA="${CALIBD_TEST_DATA}")
-  gtest_discover_tests(${name} PROPERTIES LABELS "unit;pipeline" DISCOVERY_TIMEOUT 60)
-  set_property(GLOBAL APPEND PROPERTY CALIBD_UNIT_TEST_TARGETS ${name})
 endforeach()
