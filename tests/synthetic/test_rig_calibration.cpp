@@ -88,14 +88,17 @@ PoseError poseError(const RtCamBoard &est, const RtCamBoard &truth)
 }
 
 // calibd's own single-camera calibration of one camera's views: the rig's start.
-CameraModel calibrateAlone(const std::vector<std::optional<std::vector<cv::Point2f>>> &views)
+CameraModel calibrateAlone(const std::vector<std::optional<std::vector<cv::Point2f>>> &views,
+			   cv::Size size = { 640, 480 }, LensKind kind = LensKind::OpenCv5)
 {
 	std::vector<ViewObservation> obs;
 	for (size_t i = 0; i < views.size(); ++i)
 		if (views[i])
 			obs.push_back({ "v" + std::to_string(i), *views[i], {} });
 	CalibrationError err;
-	const auto c = Calibrator().calibrate(board(), { 640, 480 }, obs, &err);
+	CalibratorOptions o;
+	o.lens = kind;
+	const auto c = Calibrator(o).calibrate(board(), size, obs, &err);
 	EXPECT_TRUE(c.has_value()) << err.message;
 	return c ? c->model : CameraModel{};
 }
@@ -318,4 +321,67 @@ TEST(RigFiles, KalibrCamchainAndRosStereo)
 	EXPECT_EQ(r["rectification_matrix"]["data"].size(), 9u);
 	const YAML::Node left = YAML::Load(*renderRosStereoCamera(p.rig, { "left", "right" }, 0));
 	EXPECT_EQ(left["projection_matrix"]["data"][3].as<double>(), 0.0);
+}
+
+// Three cameras, one of them a fisheye (800x600, about 200 degrees across), boards
+// sometimes seen by one or two of them only: every camera's pose against the truth,
+// the fisheye's as good as the pinholes'.
+TEST(RigCalibration, ThreeCamerasOneOfThemFisheye)
+{
+	const StereoTruth truth;
+	std::string error;
+	const LensModel fisheye = *LensModel::create(LensKind::Fisheye, cv::Matx33d(280.0, 0, 399.5, 0, 280.5, 299.5, 0, 0, 1),
+						     { 0.012, -0.002, 0.0002, -0.00001 }, { 800, 600 }, &error);
+	const RtCamBoard fishFromLeft{ cv::Vec3d(0.02, 0.17, -0.01), cv::Vec3d(-0.06, -0.03, 0.004) };
+	RenderOptions ro;
+	ro.noiseSigma = 2.0;
+	ro.blurSigma = 0.6;
+	const Renderer rl(truth.left, ro), rr(truth.right, ro), rf(fisheye, ro);
+	const PatternSpec pattern = board();
+	DetectorOptions dopt;
+	dopt.timeBudgetMs = 5000;
+	dopt.exhaustive = true;
+	Detector detector(pattern, dopt);
+	PoseSetOptions po;
+	po.maxCoverage = 0.35;
+	std::vector<std::vector<std::optional<std::vector<cv::Point2f>>>> seen(3);
+	uint64_t frame = 0;
+	auto detect = [&](const Renderer &r, const RtCamBoard &p) -> std::optional<std::vector<cv::Point2f>> {
+		const RenderedView v = r.render(pattern, p, ++frame);
+		if (!v.cornersInside)
+			return std::nullopt;
+		const Detection det = detector.detect(v.image);
+		return det.found ? std::optional(det.corners) : std::nullopt;
+	};
+	for (const RtCamBoard &pose : generatePoses(truth.left, pattern, 20, 17, po)) {
+		seen[0].push_back(detect(rl, pose));
+		seen[1].push_back(detect(rr, composePoses(truth.rightFromLeft, pose)));
+		seen[2].push_back(detect(rf, composePoses(fishFromLeft, pose)));
+	}
+	std::vector<RigView> views;
+	int all = 0;
+	for (size_t i = 0; i < seen[0].size(); ++i) {
+		all += seen[0][i] && seen[1][i] && seen[2][i];
+		for (int c = 0; c < 3; ++c)
+			if (seen[c][i])
+				views.push_back({ c, int(i), { "c" + std::to_string(c) + "_" + std::to_string(i), *seen[c][i], {} } });
+	}
+	ASSERT_GE(all, 8) << "boards all three cameras see";
+	const std::vector<CameraModel> start = { calibrateAlone(seen[0]), calibrateAlone(seen[1]),
+						 calibrateAlone(seen[2], { 800, 600 }, LensKind::Fisheye) };
+	CalibrationError err;
+	const auto rig = calibrateRig(pattern, start, views, {}, &err);
+	ASSERT_TRUE(rig.has_value()) << err.message;
+	const PoseError right = poseError(rig->rtCamRef[1], truth.rightFromLeft);
+	const PoseError fish = poseError(rig->rtCamRef[2], fishFromLeft);
+	printf("three cameras, %d instants all see, RMS %.4f px (%.4f %.4f %.4f)\n", all, rig->rms, rig->cameraRms[0],
+	       rig->cameraRms[1], rig->cameraRms[2]);
+	printf("pose errors: right %.5f deg %.4f mm, fisheye %.5f deg %.4f mm\n", right.rotDeg, right.transMm,
+	       fish.rotDeg, fish.transMm);
+	for (const PoseError &e : { right, fish }) {
+		EXPECT_LT(e.rotDeg, 0.03);
+		EXPECT_LT(e.transMm, 0.2);
+	}
+	EXPECT_EQ(rig->cameras[2].kind, LensKind::Fisheye);
+	EXPECT_LT(rig->rms, 0.2);
 }
