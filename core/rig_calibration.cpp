@@ -10,7 +10,9 @@
 #include <ceres/rotation.h>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core.hpp>
+#include <Eigen/Core>
 
+#include "reprojection_cost.h"
 #include "uncertainty.h"
 
 namespace calibd {
@@ -72,7 +74,7 @@ struct RigFunctor {
 	}
 };
 
-ceres::CostFunction *rigCost(RigFunctor functor)
+ceres::CostFunction *autoDiffCost(RigFunctor functor)
 {
 	const int residuals = 2 * static_cast<int>(functor.board.size());
 	constexpr int kBrown = CameraModel::kDistortion + 5, kRational = CameraModel::kDistortion + 8,
@@ -87,6 +89,110 @@ ceres::CostFunction *rigCost(RigFunctor functor)
 		return new ceres::AutoDiffCostFunction<RigFunctor, ceres::DYNAMIC, kRational, 6, 6>(f, residuals);
 	}
 }
+
+// d(R(w) p)/dw = -[R p]x J(w), J the left Jacobian of SO(3) (series near 0).
+Eigen::Matrix3d rotatedPointJacobian(const Eigen::Vector3d &w, const Eigen::Vector3d &q)
+{
+	const double t2 = w.squaredNorm();
+	double a, b, g; // J = a I + b [w]x + g w w^T
+	if (t2 < 1e-8) {
+		a = 1.0 - t2 / 6.0;
+		b = 0.5 - t2 / 24.0;
+		g = 1.0 / 6.0 - t2 / 120.0;
+	} else {
+		const double t = std::sqrt(t2);
+		a = std::sin(t) / t;
+		b = (1.0 - std::cos(t)) / t2;
+		g = (t - std::sin(t)) / (t2 * t);
+	}
+	auto hat = [](const Eigen::Vector3d &v) {
+		Eigen::Matrix3d m;
+		m << 0, -v.z(), v.y(), v.z(), 0, -v.x(), -v.y(), v.x(), 0;
+		return m;
+	};
+	const Eigen::Matrix3d J = a * Eigen::Matrix3d::Identity() + b * hat(w) + g * w * w.transpose();
+	return -hat(q) * J;
+}
+
+// The closed-form rig residual: the single-camera cost on the composed pose gives
+// the lens's and the point's derivatives (d r / d t_cam_board is d r / d X_cam),
+// the chain rule through both rotations gives the two poses'.
+class RigCost final : public ceres::CostFunction {
+public:
+	RigCost(std::vector<cv::Point3d> board, std::vector<cv::Point2f> pixels, LensKind kind)
+		: board_(std::move(board)), single_(corners(board_, pixels), kind), block_(CameraModel::parameterCount(kind))
+	{
+		set_num_residuals(2 * static_cast<int>(board_.size()));
+		mutable_parameter_block_sizes()->push_back(block_);
+		mutable_parameter_block_sizes()->push_back(6);
+		mutable_parameter_block_sizes()->push_back(6);
+	}
+
+	bool Evaluate(double const *const *parameters, double *residuals, double **jacobians) const override
+	{
+		const double *cr = parameters[1], *rb = parameters[2];
+		double Rcr[9], Rrb[9]; // column-major
+		ceres::AngleAxisToRotationMatrix(cr, Rcr);
+		ceres::AngleAxisToRotationMatrix(rb, Rrb);
+		const Eigen::Map<const Eigen::Matrix3d> Mcr(Rcr), Mrb(Rrb);
+		const Eigen::Matrix3d Rcb = Mcr * Mrb;
+		double cb[6];
+		ceres::RotationMatrixToAngleAxis(Rcb.data(), cb);
+		const Eigen::Vector3d tcb = Mcr * Eigen::Vector3d(rb[3], rb[4], rb[5]) + Eigen::Vector3d(cr[3], cr[4], cr[5]);
+		cb[3] = tcb.x(), cb[4] = tcb.y(), cb[5] = tcb.z();
+		const int n = 2 * static_cast<int>(board_.size());
+		std::vector<double> jPose(jacobians ? size_t(n) * 6 : 0);
+		const double *inner[2] = { parameters[0], cb };
+		double *innerJ[2] = { jacobians ? jacobians[0] : nullptr, jacobians ? jPose.data() : nullptr };
+		if (!single_.Evaluate(inner, residuals, jacobians ? innerJ : nullptr))
+			return false;
+		if (jacobians)
+			chain(Mcr, Mrb, cr, rb, jPose, jacobians);
+		return true;
+	}
+
+private:
+	static std::vector<ReprojectionCorner> corners(const std::vector<cv::Point3d> &board,
+						       const std::vector<cv::Point2f> &pixels)
+	{
+		std::vector<ReprojectionCorner> c;
+		for (size_t i = 0; i < board.size(); ++i)
+			c.push_back({ board[i].x, board[i].y, pixels[i].x, pixels[i].y });
+		return c;
+	}
+
+	// From d r / d X_cam (the composed pose's translation columns) to both poses' blocks.
+	void chain(const Eigen::Matrix3d &Rcr, const Eigen::Matrix3d &Rrb, const double *cr, const double *rb,
+		   const std::vector<double> &jPose, double **jacobians) const
+	{
+		const Eigen::Vector3d wcr(cr[0], cr[1], cr[2]), wrb(rb[0], rb[1], rb[2]), trb(rb[3], rb[4], rb[5]);
+		for (size_t i = 0; i < board_.size(); ++i) {
+			const Eigen::Vector3d C(board_[i].x, board_[i].y, board_[i].z);
+			const Eigen::Vector3d qrb = Rrb * C, ref = qrb + trb;
+			const Eigen::Matrix3d dRef = rotatedPointJacobian(wrb, qrb);    // d X_ref / d w_rb
+			const Eigen::Matrix3d dCam = rotatedPointJacobian(wcr, Rcr * ref); // d X_cam / d w_cr
+			for (int r = 0; r < 2; ++r) {
+				const size_t row = 2 * i + size_t(r);
+				const Eigen::RowVector3d dX(jPose[row * 6 + 3], jPose[row * 6 + 4], jPose[row * 6 + 5]);
+				const Eigen::RowVector3d camRot = dX * dCam, refRot = dX * Rcr * dRef, refT = dX * Rcr;
+				for (int k = 0; k < 3; ++k) {
+					if (jacobians[1]) {
+						jacobians[1][row * 6 + k] = camRot[k];
+						jacobians[1][row * 6 + 3 + k] = dX[k];
+					}
+					if (jacobians[2]) {
+						jacobians[2][row * 6 + k] = refRot[k];
+						jacobians[2][row * 6 + 3 + k] = refT[k];
+					}
+				}
+			}
+		}
+	}
+
+	std::vector<cv::Point3d> board_;
+	ReprojectionCost single_;
+	int block_;
+};
 
 std::array<double, 6> toBlock(const RtCamBoard &p)
 {
@@ -263,6 +369,17 @@ RigCalibration collectResult(const ceres::Solver::Summary &summary, const std::v
 
 } // namespace
 
+ceres::CostFunction *rigReprojectionCost(std::vector<cv::Point3d> board, std::vector<cv::Point2f> pixels, LensKind kind)
+{
+	return new RigCost(std::move(board), std::move(pixels), kind);
+}
+
+ceres::CostFunction *rigReprojectionCostAutoDiff(std::vector<cv::Point3d> board, std::vector<cv::Point2f> pixels,
+						 LensKind kind)
+{
+	return autoDiffCost(RigFunctor{ std::move(board), std::move(pixels), kind });
+}
+
 RtCamBoard composePoses(const RtCamBoard &a, const RtCamBoard &b)
 {
 	const cv::Matx33d Ra = rotation(a.rvec);
@@ -333,7 +450,8 @@ std::optional<RigCalibration> calibrateRig(const PatternSpec &pattern, const std
 	for (const RigView &v : views) {
 		RigFunctor f{ pattern.boardPoints(v.view.ids), v.view.imagePoints, start[v.camera].kind };
 		residuals += 2 * static_cast<int>(f.board.size());
-		problem.AddResidualBlock(rigCost(std::move(f)), new ceres::HuberLoss(options.huberPx),
+		problem.AddResidualBlock(rigReprojectionCost(std::move(f.board), std::move(f.pixels), f.kind),
+					 new ceres::HuberLoss(options.huberPx),
 					 intr[v.camera].data(), camRef[v.camera].data(), refBoard[v.instant].data());
 	}
 	int parameters = 0;
