@@ -322,8 +322,10 @@ void poseSigmas(ceres::Problem &problem, std::vector<std::array<double, 6>> &cam
 	const double nan = std::numeric_limits<double>::quiet_NaN();
 	r->rtCamRefSigma.assign(camRef.size(), std::array<double, 6>{});
 	ceres::Covariance::Options o;
-	o.algorithm_type = ceres::DENSE_SVD;
-	o.null_space_rank = -1;
+	// The gauge is fixed (the reference's pose held, the skew a manifold's), so the
+	// Jacobian has full rank and its sparse QR serves: a dense SVD of every
+	// residual's row costs 50 times the solve on 40 instants.
+	o.algorithm_type = ceres::SPARSE_QR;
 	ceres::Covariance covariance(o);
 	std::vector<std::pair<const double *, const double *>> blocks;
 	for (size_t c = 1; c < camRef.size(); ++c)

@@ -1,0 +1,148 @@
+// The rig's joint solve (2 cameras, 40 instants, 9x6 board, 640x480, 0.2 px noise)
+// beside cv::stereoCalibrate on the same corners (intrinsics free, from
+// calibrateCamera's), and a re-solve after one more instant from the last result.
+// Thread CPU time, medians of several runs, in one run.
+//
+//   bench_rig [--quick]
+
+#include <algorithm>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <ctime>
+#include <random>
+#include <vector>
+
+#include <opencv2/calib3d.hpp>
+
+#include "calibrator.h"
+#include "renderer.h"
+#include "rig_calibration.h"
+
+using namespace calibd;
+
+namespace {
+
+double threadCpuMs()
+{
+	timespec ts{};
+	clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+	return ts.tv_sec * 1e3 + ts.tv_nsec * 1e-6;
+}
+
+double median(std::vector<double> v)
+{
+	std::sort(v.begin(), v.end());
+	return v[v.size() / 2];
+}
+
+struct Scene {
+	PatternSpec pattern;
+	std::vector<CameraModel> truth;
+	std::vector<std::vector<cv::Point2f>> left, right; // per instant, both see the board
+};
+
+Scene scene(int instants)
+{
+	Scene s;
+	std::string error;
+	s.pattern = *PatternSpec::parse("chessboard:9x6:0.03", &error);
+	s.truth = { CameraModel::fromOpenCv(cv::Matx33d(610.0, 0, 322.0, 0, 608.0, 241.0, 0, 0, 1),
+					    { -0.21, 0.05, 0.0004, -0.0003, 0.0 }, { 640, 480 }),
+		    CameraModel::fromOpenCv(cv::Matx33d(596.0, 0, 316.5, 0, 597.5, 244.0, 0, 0, 1),
+					    { -0.18, 0.03, -0.0002, 0.0005, 0.0 }, { 640, 480 }) };
+	const RtCamBoard rightFromLeft{ cv::Vec3d(0.010, -0.035, 0.006), cv::Vec3d(-0.12, 0.002, 0.003) };
+	std::mt19937 rng(5);
+	std::normal_distribution<float> noise(0.0f, 0.2f);
+	PoseSetOptions po;
+	po.maxCoverage = 0.3;
+	for (const RtCamBoard &pose : generatePoses(s.truth[0], s.pattern, 3 * instants, 3, po)) {
+		auto l = projectBoard(s.truth[0], s.pattern, pose);
+		auto r = projectBoard(s.truth[1], s.pattern, composePoses(rightFromLeft, pose));
+		const auto inside = [](const std::vector<cv::Point2f> &v) {
+			return std::all_of(v.begin(), v.end(), [](const cv::Point2f &p) {
+				return p.x > 5 && p.y > 5 && p.x < 634 && p.y < 474;
+			});
+		};
+		if (!inside(l) || !inside(r))
+			continue;
+		for (auto *v : { &l, &r })
+			for (cv::Point2f &p : *v)
+				p += cv::Point2f(noise(rng), noise(rng));
+		s.left.push_back(l);
+		s.right.push_back(r);
+		if (int(s.left.size()) == instants)
+			break;
+	}
+	return s;
+}
+
+std::vector<RigView> views(const Scene &s, size_t count)
+{
+	std::vector<RigView> v;
+	for (size_t i = 0; i < count; ++i) {
+		v.push_back({ 0, int(i), { "l", s.left[i], {} } });
+		v.push_back({ 1, int(i), { "r", s.right[i], {} } });
+	}
+	return v;
+}
+
+CameraModel alone(const Scene &s, const std::vector<std::vector<cv::Point2f>> &corners)
+{
+	std::vector<ViewObservation> obs;
+	for (const auto &c : corners)
+		obs.push_back({ "v", c, {} });
+	CalibrationError err;
+	return Calibrator().calibrate(s.pattern, { 640, 480 }, obs, &err)->model;
+}
+
+double stereoCalibrateMs(const Scene &s)
+{
+	std::vector<cv::Point3f> pts;
+	for (const cv::Point3d &p : s.pattern.boardPoints())
+		pts.emplace_back(float(p.x), float(p.y), 0.0f);
+	const std::vector<std::vector<cv::Point3f>> obj(s.left.size(), pts);
+	cv::Mat K1, D1, K2, D2, R, T, E, F, rv, tv;
+	cv::calibrateCamera(obj, s.left, { 640, 480 }, K1, D1, rv, tv);
+	cv::calibrateCamera(obj, s.right, { 640, 480 }, K2, D2, rv, tv);
+	const double t0 = threadCpuMs();
+	cv::stereoCalibrate(obj, s.left, s.right, K1, D1, K2, D2, { 640, 480 }, R, T, E, F, cv::CALIB_USE_INTRINSIC_GUESS);
+	return threadCpuMs() - t0;
+}
+
+} // namespace
+
+int main(int argc, char **argv)
+{
+	const bool quick = argc > 1 && std::strcmp(argv[1], "--quick") == 0;
+	const int runs = quick ? 3 : 9;
+	const Scene s = scene(41);
+	if (s.left.size() < 41) {
+		fprintf(stderr, "bench_rig: only %zu instants\n", s.left.size());
+		return 1;
+	}
+	std::vector<std::vector<cv::Point2f>> left40(s.left.begin(), s.left.begin() + 40),
+		right40(s.right.begin(), s.right.begin() + 40);
+	const std::vector<CameraModel> start = { alone(s, left40), alone(s, right40) };
+	std::vector<double> ours, incremental, opencv;
+	for (int r = 0; r < runs; ++r) {
+		CalibrationError err;
+		double t0 = threadCpuMs();
+		RigCalibratorOptions o;
+		o.computeCovariance = getenv("NOCOV") == nullptr;
+		const auto rig = calibrateRig(s.pattern, start, views(s, 40), o, &err);
+		ours.push_back(threadCpuMs() - t0);
+		// One more instant, from the last result's intrinsics.
+		t0 = threadCpuMs();
+		const auto next = calibrateRig(s.pattern, rig->cameras, views(s, 41), o, &err);
+		incremental.push_back(threadCpuMs() - t0);
+		if (!next)
+			return 1;
+		opencv.push_back(stereoCalibrateMs(s));
+	}
+	const double a = median(ours), b = median(opencv), c = median(incremental);
+	printf("rig solve, 2 cameras x 40 instants: calibd %.2f ms, cv::stereoCalibrate %.2f ms (ratio %.3f); "
+	       "re-solve at 41: %.2f ms (CPU, medians of %d)\n",
+	       a, b, a / b, c, runs);
+	return 0;
+}
