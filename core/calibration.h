@@ -51,12 +51,17 @@ struct ModelCandidate {
 	int views = 0;          // the views it was scored on: fewer than the selection's when carried over
 };
 
-// Which model `model: auto` chose and why. ran = false: the model was given.
+// Which model `model: auto` chose and why. ran = false: the model was given
+// (reason empty), or no rule could choose (reason says why).
 struct ModelSelection {
 	bool ran = false;
 	LensKind chosen = LensKind::OpenCv5;
 	std::vector<ModelCandidate> candidates; // in the order tried
 	std::string reason;
+	// The rule that scored the candidates: "even_odd" (each half scored under
+	// the other's fit), "leave_one_out" (each view under a fit of the others,
+	// on sessions too small to halve); empty when none ran.
+	std::string rule;
 	int views = 0; // the views the candidates were fitted on
 	// How far above the best held-out RMS (relative) a candidate with fewer
 	// parameters may be and still be chosen.

@@ -169,16 +169,19 @@ void uncertainties(std::ostringstream &o, const Calibration &c, bool opencv)
 	}
 }
 
-// How model: auto chose the lens model: the candidates and their held-out RMS.
+// How model: auto chose the lens model (the rule, the candidates and their
+// held-out RMS), or why no rule could.
 void modelSelection(std::ostringstream &o, const ModelSelection &s)
 {
-	if (!s.ran)
-		return;
+	if (!s.ran && s.reason.empty())
+		return; // the model was given
 	o << "model_selection:\n";
+	o << "   ran: " << (s.ran ? 1 : 0) << "\n";
+	o << "   rule: " << quote(s.rule) << "\n";
 	o << "   chosen: " << quote(lensKindName(s.chosen)) << "\n";
 	o << "   reason: " << quote(s.reason) << "\n";
 	o << "   views: " << s.views << "\n";
-	o << "   candidates:\n";
+	o << "   candidates:" << (s.candidates.empty() ? " []" : "") << "\n";
 	for (const ModelCandidate &c : s.candidates)
 		o << "      - { model: " << quote(lensKindName(c.kind)) << ", parameters: " << c.parameters
 		  << ", ok: " << (c.ok ? 1 : 0) << ", held_out_rms_px: " << num(c.ok ? c.heldOutRms : 0.0)

@@ -10,6 +10,9 @@ namespace calibd {
 
 namespace {
 
+const char *const kEvenOdd = "even_odd";
+const char *const kLeaveOneOut = "leave_one_out";
+
 std::string px(double v)
 {
 	char buf[32];
@@ -31,13 +34,9 @@ std::optional<Calibration> fitHalf(const Calibrator &calibrator, const PatternSp
 	return calibrator.calibrate(pattern, imageSize, half, err, nullptr, cancel);
 }
 
-// Both folds of one candidate: fit on one half, score the other.
-ModelCandidate tryCandidate(const CalibratorOptions &base, LensKind kind, const PatternSpec &pattern,
-			    cv::Size imageSize, const std::vector<ViewObservation> halves[2],
-			    const std::atomic<bool> *cancel, ModelSelectionMemory *memory)
+// A candidate's options for the selection's fits.
+CalibratorOptions candidateOptions(const CalibratorOptions &base, LensKind kind)
 {
-	ModelCandidate c;
-	c.kind = kind;
 	CalibratorOptions o = base;
 	o.lens = kind;
 	// A held-out score needs the fit, not its covariance, and not its last
@@ -46,7 +45,24 @@ ModelCandidate tryCandidate(const CalibratorOptions &base, LensKind kind, const 
 	// tolerance is a few per cent of it.
 	o.computeCovariance = false;
 	o.functionTolerance = 1e-7;
+	return o;
+}
+
+ModelCandidate newCandidate(const CalibratorOptions &o, LensKind kind)
+{
+	ModelCandidate c;
+	c.kind = kind;
 	c.parameters = CameraModel::kDistortion + lensDistortionCount(kind) - (o.fixSkew ? 1 : 0);
+	return c;
+}
+
+// Both folds of one candidate: fit on one half, score the other.
+ModelCandidate tryCandidate(const CalibratorOptions &base, LensKind kind, const PatternSpec &pattern,
+			    cv::Size imageSize, const std::vector<ViewObservation> halves[2],
+			    const std::atomic<bool> *cancel, ModelSelectionMemory *memory)
+{
+	const CalibratorOptions o = candidateOptions(base, kind);
+	ModelCandidate c = newCandidate(o, kind);
 	const Calibrator calibrator(o);
 	double sum = 0.0;
 	for (int h = 0; h < 2; ++h) {
@@ -76,6 +92,66 @@ ModelCandidate tryCandidate(const CalibratorOptions &base, LensKind kind, const 
 	return c;
 }
 
+// The pose `all` gave the view, where its held-out pose fit starts.
+HeldOutPoses poseFrom(const Calibration &all, const ViewObservation &v)
+{
+	HeldOutPoses p;
+	p.byPlace.resize(1);
+	for (size_t i = 0; i < all.viewNames.size() && i < all.poses.size() && !v.imagePoints.empty(); ++i)
+		if (all.viewNames[i] == v.name)
+			p.byPlace[0] = HeldOutPoses::Entry{ v.imagePoints.front(), v.imagePoints.size(), all.poses[i] };
+	return p;
+}
+
+// Leave-one-out for one candidate: its fit on all the views (from the last
+// one's), then for each view a fit on the others started from it, and the
+// view scored under that fit (its pose re-solved, from the one the fit on all
+// the views gave it); the squared errors pooled over the views' corners.
+ModelCandidate tryLeaveOneOut(const CalibratorOptions &base, LensKind kind, const PatternSpec &pattern,
+			      cv::Size imageSize, const std::vector<ViewObservation> &views,
+			      const std::atomic<bool> *cancel, ModelSelectionMemory *memory)
+{
+	const CalibratorOptions o = candidateOptions(base, kind);
+	ModelCandidate c = newCandidate(o, kind);
+	const Calibrator calibrator(o);
+	CalibrationError err;
+	std::optional<Calibration> *lastAll = memory ? &memory->allViews[kind] : nullptr;
+	const std::optional<Calibration> all = fitHalf(calibrator, pattern, imageSize, views, cancel, lastAll, &err);
+	if (!all || !all->summary.usable) {
+		c.error = "all views: " + (all ? "not usable (" + all->summary.termination + ")" : err.message);
+		if (lastAll)
+			lastAll->reset();
+		return c;
+	}
+	double sum = 0.0, corners = 0.0;
+	for (size_t i = 0; i < views.size(); ++i) {
+		std::vector<ViewObservation> others(views);
+		others.erase(others.begin() + static_cast<std::ptrdiff_t>(i));
+		std::optional<Calibration> start = all;
+		const auto fit = fitHalf(calibrator, pattern, imageSize, others, cancel, &start, &err);
+		if (!fit || !fit->summary.usable) {
+			c.error = "without view " + views[i].name + ": " +
+				  (fit ? "not usable (" + fit->summary.termination + ")" : err.message);
+			return c;
+		}
+		HeldOutPoses pose = poseFrom(*all, views[i]);
+		const double rms = heldOutRms(fit->model, pattern, { views[i] }, &pose);
+		if (rms < 0.0) {
+			c.error = "no pose for view " + views[i].name;
+			return c;
+		}
+		const double n = static_cast<double>(views[i].imagePoints.size());
+		sum += rms * rms * n;
+		corners += n;
+	}
+	if (lastAll)
+		*lastAll = all;
+	c.ok = corners > 0.0;
+	c.heldOutRms = c.ok ? std::sqrt(sum / corners) : 0.0;
+	c.views = static_cast<int>(views.size());
+	return c;
+}
+
 // The last selection's score of `kind`, when that selection fitted it (it
 // was not carried over itself) and it stood no chance there: clearly worse
 // than the best, or with more parameters than the model chosen and not
@@ -84,7 +160,7 @@ ModelCandidate tryCandidate(const CalibratorOptions &base, LensKind kind, const 
 std::optional<ModelCandidate> carriedOver(const ModelSelectionOptions &options, LensKind kind,
 					  const ModelSelectionMemory *memory, int views)
 {
-	if (!memory || !options.carryOver || !memory->last.ran)
+	if (!memory || !options.carryOver || !memory->last.ran || memory->last.rule != kEvenOdd)
 		return std::nullopt;
 	const ModelSelection &last = memory->last;
 	const ModelCandidate *c = nullptr, *pick = nullptr;
@@ -114,7 +190,9 @@ void choose(const ModelSelectionOptions &options, double residuals, ModelSelecti
 		if (c.ok && (!best || c.heldOutRms < best->heldOutRms))
 			best = &c;
 	if (!best) {
-		s->reason = "no candidate model could be fitted and scored";
+		s->reason = "no rule chose: no candidate model could be fitted and scored by " + s->rule;
+		for (const ModelCandidate &c : s->candidates)
+			s->reason += std::string("; ") + lensKindName(c.kind) + ": " + c.error;
 		return;
 	}
 	const double tolerance = options.standardErrors / std::sqrt(2.0 * std::max(residuals, 1.0));
@@ -142,6 +220,11 @@ void choose(const ModelSelectionOptions &options, double residuals, ModelSelecti
 
 int modelSelectionMinViews(const CalibratorOptions &base, const ModelSelectionOptions &options)
 {
+	return std::max({ options.minViewsLeaveOneOut, base.minViews + 1, 4 });
+}
+
+int evenOddMinViews(const CalibratorOptions &base, const ModelSelectionOptions &options)
+{
 	return 2 * std::max({ options.minViewsPerHalf, base.minViews, 3 });
 }
 
@@ -153,9 +236,12 @@ ModelSelection selectLensModel(const CalibratorOptions &base, const PatternSpec 
 	s.views = static_cast<int>(views.size());
 	const int need = modelSelectionMinViews(base, options);
 	if (s.views < need) {
-		s.reason = "needs at least " + std::to_string(need) + " views, has " + std::to_string(s.views);
+		s.reason = "no rule chose: leave-one-out needs at least " + std::to_string(need) + " views, has " +
+			   std::to_string(s.views);
 		return s;
 	}
+	const bool halve = s.views >= evenOddMinViews(base, options);
+	s.rule = halve ? kEvenOdd : kLeaveOneOut;
 	std::vector<ViewObservation> halves[2];
 	double corners = 0.0; // partial views hold fewer than the pattern's
 	for (size_t i = 0; i < views.size(); ++i) {
@@ -165,12 +251,16 @@ ModelSelection selectLensModel(const CalibratorOptions &base, const PatternSpec 
 	for (LensKind kind : options.candidates) {
 		if (cancel && cancel->load())
 			break;
-		if (auto carried = carriedOver(options, kind, memory, s.views))
+		if (!halve)
+			s.candidates.push_back(tryLeaveOneOut(base, kind, pattern, imageSize, views, cancel, memory));
+		else if (auto carried = carriedOver(options, kind, memory, s.views))
 			s.candidates.push_back(*carried);
 		else
 			s.candidates.push_back(tryCandidate(base, kind, pattern, imageSize, halves, cancel, memory));
 	}
 	choose(options, 2.0 * corners, &s);
+	if (!s.ran)
+		s.rule.clear();
 	if (memory && s.ran && !(cancel && cancel->load()))
 		memory->last = s;
 	return s;

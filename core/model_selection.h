@@ -20,8 +20,11 @@ struct ModelSelectionOptions {
 	// 54 corners, so two of them tell a lens error of a third of the corner
 	// noise from none.
 	double standardErrors = 2.0;
-	// Fewest views in each half.
+	// Fewest views in each half of the even/odd rule; below twice that, the
+	// leave-one-out rule scores each view under a fit of the others, from
+	// this many views on (and one more than the calibrator's minimum).
 	int minViewsPerHalf = 4;
+	int minViewsLeaveOneOut = 4;
 	// With a memory, a candidate that stood no chance at the last selection
 	// keeps that score (its views say so) and is fitted again only at every
 	// other selection: one clearly worse than the best (beyond this many
@@ -42,6 +45,9 @@ struct ModelSelectionMemory {
 	// The held-out poses of each candidate's fit on each half (the other
 	// half's views), which the next scoring's pose fits start from.
 	std::map<LensKind, std::array<HeldOutPoses, 2>> heldOut;
+	// Leave-one-out: each candidate's fit on all the views, which the next
+	// one's fit on all the views starts from.
+	std::map<LensKind, std::optional<Calibration>> allViews;
 	// The last selection that ran: its candidates as scored (or carried over),
 	// its choice and tolerance.
 	ModelSelection last;
@@ -50,15 +56,20 @@ struct ModelSelectionMemory {
 // `model: auto`: fits each candidate on the even views and scores the odd
 // ones (their poses re-solved under the fitted intrinsics, heldOutRms()) and
 // back, pooling the two folds; keeps the candidate with the fewest parameters
-// whose held-out RMS is within `tolerance` of the best. The base options'
-// lens is ignored. ran = false (and the reason) when there are too few views
-// or no candidate could be scored; cancel stops between solves. With `memory`
-// the fits start from the last selection's and are kept for the next.
+// whose held-out RMS is within `tolerance` of the best. With fewer views than
+// two halves need, leave-one-out: each view scored under the candidate's fit
+// on the others (each fit started from its fit on all the views), pooled over
+// the views. `rule` says which. The base options' lens is ignored. ran =
+// false (and the reason) when there are too few views or no candidate could
+// be scored; cancel stops between solves. With `memory` the fits start from
+// the last selection's and are kept for the next.
 ModelSelection selectLensModel(const CalibratorOptions &base, const PatternSpec &pattern, cv::Size imageSize,
 			       const std::vector<ViewObservation> &views, const std::atomic<bool> *cancel = nullptr,
 			       const ModelSelectionOptions &options = {}, ModelSelectionMemory *memory = nullptr);
 
-// The fewest views selectLensModel() works with.
+// The fewest views selectLensModel() works with (by leave-one-out), and the
+// fewest it halves (the even/odd rule).
 int modelSelectionMinViews(const CalibratorOptions &base, const ModelSelectionOptions &options = {});
+int evenOddMinViews(const CalibratorOptions &base, const ModelSelectionOptions &options = {});
 
 } // namespace calibd

@@ -265,6 +265,7 @@ TEST(LensCalibration, AutoPicksTheRenderingModel)
 		const ModelSelection s = selectLensModel({}, c.pattern, c.lens.imageSize, set.views);
 		printSelection(lensKindName(c.lens.kind), s);
 		ASSERT_TRUE(s.ran) << s.reason;
+		EXPECT_EQ(s.rule, "even_odd");
 		EXPECT_EQ(s.chosen, c.lens.kind);
 		EXPECT_EQ(s.candidates.size(), 3u);
 	}
@@ -373,4 +374,75 @@ TEST(LensCalibration, AutoCarriesAHopelessCandidateOverEveryOtherSelection)
 		EXPECT_EQ(runs[2].candidates[i].views, runs[2].views);
 	}
 	EXPECT_GE(carried, 1);
+}
+
+namespace {
+
+// 640x480, about 190 degrees across the diagonal.
+LensModel smallFisheyeLens()
+{
+	return makeLens(LensKind::Fisheye, { 224.0, 0.0, 319.5, 0.0, 224.4, 239.5, 0.0, 0.0, 1.0 },
+			{ 0.012, -0.002, 0.0002, -0.00001 }, { 640, 480 });
+}
+
+// 640x480, a mild barrel distortion that the 5-coefficient model describes.
+LensModel mildLens()
+{
+	return makeLens(LensKind::OpenCv5, { 520.0, 0.0, 321.0, 0.0, 521.0, 241.0, 0.0, 0.0, 1.0 },
+			{ -0.12, 0.05, 0.0005, -0.0003, 0.0 }, { 640, 480 });
+}
+
+std::vector<ViewObservation> firstViews(const RenderedSet &set, size_t n)
+{
+	return { set.views.begin(), set.views.begin() + static_cast<std::ptrdiff_t>(std::min(n, set.views.size())) };
+}
+
+} // namespace
+
+// model: auto on 4-7 views, too few to halve: leave-one-out picks the fisheye
+// model for a fisheye lens and keeps the 5-coefficient model for a mild one,
+// and says which rule chose.
+TEST(LensCalibration, AutoOnSmallSessionsLeavesOneOut)
+{
+	const PatternSpec pattern = board(7, 5, 0.03);
+	struct Case {
+		LensModel lens;
+		LensKind expected;
+		uint32_t seed;
+	};
+	for (const Case &c : { Case{ smallFisheyeLens(), LensKind::Fisheye, 21 }, Case{ mildLens(), LensKind::OpenCv5, 22 } }) {
+		SCOPED_TRACE(lensKindName(c.lens.kind));
+		const RenderedSet set = renderSet(c.lens, pattern, 8, c.seed);
+		ASSERT_GE(set.views.size(), 7u);
+		for (size_t n : { size_t(4), size_t(7) }) {
+			SCOPED_TRACE(n);
+			const ModelSelection s = selectLensModel({}, pattern, c.lens.imageSize, firstViews(set, n));
+			printSelection(lensKindName(c.lens.kind), s);
+			ASSERT_TRUE(s.ran) << s.reason;
+			EXPECT_EQ(s.rule, "leave_one_out");
+			EXPECT_EQ(s.chosen, c.expected);
+			EXPECT_EQ(s.views, static_cast<int>(n));
+			ASSERT_EQ(s.candidates.size(), 3u);
+			for (const ModelCandidate &k : s.candidates) {
+				if (k.kind == c.expected) {
+					EXPECT_TRUE(k.ok) << k.error;
+				}
+			}
+		}
+	}
+}
+
+// Fewer than 4 views: no rule chooses, and the selection says why.
+TEST(LensCalibration, AutoOnThreeViewsSaysWhyNoRuleChose)
+{
+	const PatternSpec pattern = board(7, 5, 0.03);
+	const RenderedSet set = renderSet(mildLens(), pattern, 3, 23);
+	ASSERT_EQ(set.views.size(), 3u);
+	const ModelSelection s = selectLensModel({}, pattern, mildLens().imageSize, set.views);
+	EXPECT_FALSE(s.ran);
+	EXPECT_TRUE(s.rule.empty());
+	EXPECT_TRUE(s.candidates.empty());
+	EXPECT_NE(s.reason.find("needs at least 4 views, has 3"), std::string::npos) << s.reason;
+	EXPECT_EQ(modelSelectionMinViews({}), 4);
+	EXPECT_EQ(evenOddMinViews({}), 8);
 }

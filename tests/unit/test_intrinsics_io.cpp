@@ -434,6 +434,7 @@ TEST(IntrinsicsIo, ModelSelectionIsWritten)
 	c.modelSelection.ran = true;
 	c.modelSelection.chosen = LensKind::Fisheye;
 	c.modelSelection.views = 22;
+	c.modelSelection.rule = "even_odd";
 	c.modelSelection.reason = "fisheye: the lowest held-out RMS (0.310 px)";
 	c.modelSelection.candidates = { { LensKind::Fisheye, 8, true, 0.3098, "" },
 					{ LensKind::OpenCv5, 9, true, 1.3528, "" },
@@ -443,6 +444,8 @@ TEST(IntrinsicsIo, ModelSelectionIsWritten)
 	ASSERT_TRUE(fs.isOpened());
 	const cv::FileNode s = fs["model_selection"];
 	EXPECT_EQ(static_cast<std::string>(s["chosen"]), "fisheye");
+	EXPECT_EQ(static_cast<std::string>(s["rule"]), "even_odd");
+	EXPECT_EQ(static_cast<int>(s["ran"]), 1);
 	EXPECT_EQ(static_cast<int>(s["views"]), 22);
 	ASSERT_EQ(s["candidates"].size(), 3u);
 	EXPECT_EQ(static_cast<double>(s["candidates"][1]["held_out_rms_px"]), 1.3528);
@@ -450,6 +453,19 @@ TEST(IntrinsicsIo, ModelSelectionIsWritten)
 	std::string err;
 	EXPECT_TRUE(parseIntrinsics(text, &err)) << err;
 	EXPECT_TRUE(parseIntrinsics(renderIntrinsics(c, OutputFormat::Ros, "wide"), &err)) << err;
+
+	// No rule chose: the file says why; a model given says nothing.
+	c.modelSelection = {};
+	c.modelSelection.views = 3;
+	c.modelSelection.reason = "no rule chose: leave-one-out needs at least 4 views, has 3";
+	const std::string none = renderIntrinsics(c, OutputFormat::OpenCv, "wide");
+	cv::FileStorage fs2(none, cv::FileStorage::READ | cv::FileStorage::MEMORY | cv::FileStorage::FORMAT_YAML);
+	ASSERT_TRUE(fs2.isOpened());
+	EXPECT_EQ(static_cast<int>(fs2["model_selection"]["ran"]), 0);
+	EXPECT_EQ(static_cast<std::string>(fs2["model_selection"]["rule"]), "");
+	EXPECT_EQ(static_cast<std::string>(fs2["model_selection"]["reason"]), c.modelSelection.reason);
+	c.modelSelection = {};
+	EXPECT_EQ(renderIntrinsics(c, OutputFormat::OpenCv, "wide").find("model_selection"), std::string::npos);
 }
 
 // ROS camera_info: rational_polynomial with 8 values, equidistant with 4; it
