@@ -366,7 +366,7 @@ bool uncertaintyTargetMet(const StopOptions &options, Assessment *a)
 } // namespace
 
 Assessment assessCalibration(const PatternSpec &pattern, const Calibration &calib, const std::vector<View> &kept,
-			     const StopOptions &options)
+			     const StopOptions &options, const ModelSuggestion *suggestion)
 {
 	Assessment a(Coverage(pattern, calib.model.imageSize, options.coverage));
 	std::string why;
@@ -387,11 +387,16 @@ Assessment assessCalibration(const PatternSpec &pattern, const Calibration &cali
 		a.missing.push_back("no usable calibration yet");
 	// A fit this poor is wrong in a way its covariance cannot show.
 	const bool rmsOk = !(options.maxRmsPx > 0.0) || calib.rms <= options.maxRmsPx;
+	const std::string better = suggestion ? ": " + suggestion->text() : std::string();
 	if (usable && !rmsOk)
 		a.warnings.push_back(fmt("reprojection RMS %.2f px > %.2f px: the board may be bent or not flat, the "
 					 "pattern or square size may be wrong, corners may be blurred, or the lens "
 					 "needs another model",
-					 calib.rms, options.maxRmsPx));
+					 calib.rms, options.maxRmsPx) +
+				     better);
+	if (!usable && suggestion)
+		a.warnings.push_back(std::string("the ") + lensKindName(calib.model.kind) + " solve is not usable (" +
+				     calib.summary.termination + ")" + better);
 	if (options.maxViews > 0 && a.views >= options.maxViews) {
 		a.done = true;
 		a.stopReason = "view_budget";

@@ -98,8 +98,10 @@ struct Assessment {
 
 // Assesses `calib` (the latest solve) with the views kept so far. `kept` may
 // hold views the calibration has not used yet; they count for coverage.
+// `suggestion` (suggestLensModel()), when the lens model is the likely cause
+// of an RMS above maxRmsPx or of an unusable solve, is named in the warning.
 Assessment assessCalibration(const PatternSpec &pattern, const Calibration &calib, const std::vector<View> &kept,
-			     const StopOptions &options);
+			     const StopOptions &options, const ModelSuggestion *suggestion = nullptr);
 
 // A view the guidance can ask for: the board centred on one of 9 image regions
 // (slid towards the centre until all of it is in the image), facing the camera

@@ -18,4 +18,13 @@ std::string SolverSummary::brief() const
 	return s;
 }
 
+std::string ModelSuggestion::text() const
+{
+	const std::string name = lensKindName(kind);
+	char buf[48];
+	snprintf(buf, sizeof(buf), "%.2f px", rms);
+	return "the " + name + " model fits these views at " + buf + ": --model " + name + " (model: " + name +
+	       " in a config)";
+}
+
 } // namespace calibd

@@ -68,6 +68,17 @@ struct ModelSelection {
 	double toleranceFraction = 0.0;
 };
 
+// A lens model that fits views the model asked for does not (a failed solve,
+// or one above the stop rule's RMS): what to ask for instead.
+struct ModelSuggestion {
+	LensKind kind = LensKind::OpenCv5;
+	double rms = 0.0; // its fit of the same views, px
+	int views = 0;
+
+	// "the fisheye model fits these views at 0.52 px: --model fisheye (model: fisheye in a config)"
+	std::string text() const;
+};
+
 // A calibration result.
 struct Calibration {
 	CameraModel model;

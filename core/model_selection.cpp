@@ -266,4 +266,21 @@ ModelSelection selectLensModel(const CalibratorOptions &base, const PatternSpec 
 	return s;
 }
 
+std::optional<ModelSuggestion> suggestLensModel(const CalibratorOptions &base, const PatternSpec &pattern,
+						cv::Size imageSize, const std::vector<ViewObservation> &views,
+						double rms, double maxRms, const std::atomic<bool> *cancel)
+{
+	const ModelSelection s = selectLensModel(base, pattern, imageSize, views, cancel);
+	if (!s.ran || s.chosen == base.lens || (cancel && cancel->load()))
+		return std::nullopt;
+	CalibratorOptions o = base;
+	o.lens = s.chosen;
+	o.computeCovariance = false;
+	CalibrationError err;
+	const auto fit = Calibrator(o).calibrate(pattern, imageSize, views, &err, nullptr, cancel);
+	if (!fit || !fit->summary.usable || (maxRms > 0.0 && fit->rms > maxRms) || (rms >= 0.0 && fit->rms >= rms))
+		return std::nullopt;
+	return ModelSuggestion{ s.chosen, fit->rms, static_cast<int>(fit->viewNames.size()) };
+}
+
 } // namespace calibd

@@ -72,4 +72,13 @@ ModelSelection selectLensModel(const CalibratorOptions &base, const PatternSpec 
 int modelSelectionMinViews(const CalibratorOptions &base, const ModelSelectionOptions &options = {});
 int evenOddMinViews(const CalibratorOptions &base, const ModelSelectionOptions &options = {});
 
+// For views the model `base.lens` fits badly (`rms` above `maxRms`, or its
+// solve failed: rms < 0): the model selectLensModel() chooses among the
+// others and `base.lens`, when it is another one and its fit of all the
+// views is under `maxRms` (0: any) and better than `rms`. Costs a selection
+// and one fit; for a result that is bad, not for every solve.
+std::optional<ModelSuggestion> suggestLensModel(const CalibratorOptions &base, const PatternSpec &pattern,
+						cv::Size imageSize, const std::vector<ViewObservation> &views,
+						double rms, double maxRms, const std::atomic<bool> *cancel = nullptr);
+
 } // namespace calibd

@@ -13,6 +13,7 @@
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "assessment.h"
 #include "calibrator.h"
 #include "detector.h"
 #include "model_selection.h"
@@ -445,4 +446,54 @@ TEST(LensCalibration, AutoOnThreeViewsSaysWhyNoRuleChose)
 	EXPECT_NE(s.reason.find("needs at least 4 views, has 3"), std::string::npos) << s.reason;
 	EXPECT_EQ(modelSelectionMinViews({}), 4);
 	EXPECT_EQ(evenOddMinViews({}), 8);
+}
+
+// A fisheye set solved with the 5-coefficient model ends above the stop
+// rule's RMS; the warning names the model that fits, with its RMS.
+TEST(LensCalibration, WarningNamesTheModelThatFits)
+{
+	const LensModel lens = smallFisheyeLens();
+	const PatternSpec pattern = board(7, 5, 0.03);
+	const RenderedSet set = renderSet(lens, pattern, 8, 21);
+	const std::vector<ViewObservation> views = firstViews(set, 7);
+	ASSERT_EQ(views.size(), 7u);
+	CalibratorOptions o; // opencv5
+	CalibrationError err;
+	const auto calib = Calibrator(o).calibrate(pattern, lens.imageSize, views, &err);
+	ASSERT_TRUE(calib) << err.message;
+	// The in-sample RMS of the wrong model looks fine (under 1 px) on these
+	// clean corners; a stop rule of 0.5 px flags it.
+	const double maxRms = 0.5;
+	std::printf("opencv5 on 7 fisheye views: rms %.3f px, %s\n", calib->rms, calib->summary.brief().c_str());
+	const double rms = calib->summary.usable ? calib->rms : -1.0;
+	ASSERT_TRUE(rms < 0.0 || rms > maxRms);
+	const auto better = suggestLensModel(o, pattern, lens.imageSize, views, rms, maxRms);
+	ASSERT_TRUE(better);
+	EXPECT_EQ(better->kind, LensKind::Fisheye);
+	EXPECT_LT(better->rms, maxRms);
+	EXPECT_EQ(better->views, 7);
+
+	std::vector<View> kept;
+	for (size_t i = 0; i < views.size(); ++i) {
+		View v;
+		v.id = i + 1;
+		v.frameName = views[i].name;
+		v.imageSize = lens.imageSize;
+		v.corners = views[i].imagePoints;
+		kept.push_back(v);
+	}
+	StopOptions stop;
+	stop.maxRmsPx = maxRms;
+	const Assessment a = assessCalibration(pattern, *calib, kept, stop, &*better);
+	ASSERT_FALSE(a.warnings.empty());
+	std::printf("warning: %s\n", a.warnings.front().c_str());
+	EXPECT_NE(a.warnings.front().find("the fisheye model fits these views at"), std::string::npos);
+	EXPECT_NE(a.warnings.front().find("--model fisheye"), std::string::npos);
+	EXPECT_FALSE(a.done);
+
+	// Where the model asked for fits, there is nothing to suggest.
+	o.lens = LensKind::Fisheye;
+	const auto fisheye = Calibrator(o).calibrate(pattern, lens.imageSize, views, &err);
+	ASSERT_TRUE(fisheye && fisheye->summary.usable);
+	EXPECT_FALSE(suggestLensModel(o, pattern, lens.imageSize, views, fisheye->rms, maxRms));
 }
