@@ -59,7 +59,8 @@ json stddevJson(const Calibration &calib)
 	return j;
 }
 
-// model: auto's choice: the candidates tried, their held-out RMS, and why.
+// model: auto's choice: the rule, the candidates tried, their held-out RMS,
+// and why (or why no rule chose: ran false, rule null).
 json modelSelectionJson(const ModelSelection &s)
 {
 	json candidates = json::array();
@@ -71,7 +72,9 @@ json modelSelectionJson(const ModelSelection &s)
 			e["error"] = c.error;
 		candidates.push_back(std::move(e));
 	}
-	return { { "chosen", lensKindName(s.chosen) },
+	return { { "ran", s.ran },
+		 { "rule", s.rule.empty() ? json(nullptr) : json(s.rule) },
+		 { "chosen", lensKindName(s.chosen) },
 		 { "reason", s.reason },
 		 { "views", s.views },
 		 { "candidates", std::move(candidates) } };
@@ -127,7 +130,7 @@ json toJson(const Calibration &calib)
 	j["distortion"] = m.distortion();
 	const std::vector<std::string> names = m.parameterNames();
 	j["distortion_names"] = std::vector<std::string>(names.begin() + CameraModel::kDistortion, names.end());
-	if (calib.modelSelection.ran)
+	if (calib.modelSelection.ran || !calib.modelSelection.reason.empty())
 		j["model_selection"] = modelSelectionJson(calib.modelSelection);
 	j["rms"] = number(calib.rms);
 	j["image_width"] = m.imageSize.width;

@@ -236,6 +236,31 @@ void renderSolver(const json &sv, std::ostream &out, const char *indent)
 	out << "\n";
 }
 
+// model: auto's choice: the rule and reason, and each candidate's held-out
+// RMS; or why no rule chose (no candidates).
+void renderModelSelection(const json &s, std::ostream &out, const char *indent)
+{
+	if (!s.is_object())
+		return;
+	const json &rule = field(s, "rule");
+	out << indent << "  model auto" << (rule.is_string() ? " (" + rule.get<std::string>() + ")" : std::string())
+	    << ": " << str(s, "reason") << "\n";
+	const json &candidates = field(s, "candidates");
+	if (!candidates.is_array() || candidates.empty())
+		return;
+	out << indent << "   ";
+	const auto views = num(s, "views");
+	for (const json &k : candidates) {
+		if (auto r = num(k, "held_out_rms"))
+			out << " " << str(k, "model") << " " << fixed(*r, 3) << " px";
+		else
+			out << " " << str(k, "model") << " failed";
+		if (auto v = num(k, "views"); v && views && *v < *views)
+			out << " (at " << fixed(*v, 0) << " views)";
+	}
+	out << " (held-out RMS)\n";
+}
+
 } // namespace
 
 void renderCalibration(const json &c, std::ostream &out, const char *indent)
@@ -277,19 +302,7 @@ void renderCalibration(const json &c, std::ostream &out, const char *indent)
 	}
 	if (c.contains("model"))
 		out << indent << "  model " << str(c, "model") << " (" << str(c, "distortion_model") << ")\n";
-	if (const json &s = field(c, "model_selection"); s.is_object()) {
-		out << indent << "  model auto: " << str(s, "reason") << "\n" << indent << "   ";
-		const auto views = num(s, "views");
-		for (const json &k : field(s, "candidates")) {
-			if (auto r = num(k, "held_out_rms"))
-				out << " " << str(k, "model") << " " << fixed(*r, 3) << " px";
-			else
-				out << " " << str(k, "model") << " failed";
-			if (auto v = num(k, "views"); v && views && *v < *views)
-				out << " (at " << fixed(*v, 0) << " views)";
-		}
-		out << " (held-out RMS)\n";
-	}
+	renderModelSelection(field(c, "model_selection"), out, indent);
 	if (d.is_array()) {
 		out << indent << " ";
 		for (size_t i = 0; i < d.size() && i < names.size(); ++i)

@@ -3,6 +3,7 @@
 
 #include <fstream>
 #include <map>
+#include <sstream>
 #include <string>
 #include <vector>
 
@@ -31,6 +32,7 @@ nlohmann::json fullStatusReply()
 	s.identity = "usb-1.2:046d:0825";
 	Calibration c = sampleCalibration();
 	c.modelSelection.ran = true;
+	c.modelSelection.rule = "leave_one_out";
 	c.modelSelection.reason = "fewest parameters within 2 standard errors";
 	c.modelSelection.candidates = { { LensKind::OpenCv5, 9, true, 0.21, "" },
 					{ LensKind::Fisheye, 8, false, 0.0, "did not converge" } };
@@ -87,11 +89,46 @@ TEST(StatusRendering, AFullStatusPrintsNoRawJson)
 		EXPECT_EQ(text.find(c), std::string::npos) << "'" << c << "' in:\n" << text;
 	for (const char *words : { "tilt seen: about x", "°", "last frame 41: board found, gate: moving",
 				   "next view: top-left corner", "board outline at (50, 40)", "uncertainty (1 sigma): worst",
-				   "0.10 0.10", "per-view RMS", "solver: 7 iterations", "model auto", "identity",
+				   "0.10 0.10", "per-view RMS", "solver: 7 iterations", "model auto (leave_one_out)", "identity",
 				   "focal sigma", "warning: reprojection RMS", "missing: worst uncertainty",
 				   "control accepted 4", "config /etc/calibd/calibd.yaml", "future_field: a 1; b (1, 2)",
 				   "detection median", "persistence: disk full", "last solve:" })
 		EXPECT_NE(text.find(words), std::string::npos) << "no \"" << words << "\" in:\n" << text;
+}
+
+// model: auto's rule travels in the JSON and calibctl names it; where no rule
+// chose, the JSON and calibctl say why; a model given has no model_selection.
+TEST(StatusRendering, ModelSelectionSaysWhichRuleChoseOrWhyNone)
+{
+	Calibration c = sampleCalibration();
+	c.modelSelection.ran = true;
+	c.modelSelection.rule = "leave_one_out";
+	c.modelSelection.chosen = LensKind::Fisheye;
+	c.modelSelection.views = 6;
+	c.modelSelection.reason = "fisheye: the lowest held-out RMS (0.520 px)";
+	c.modelSelection.candidates = { { LensKind::Fisheye, 8, true, 0.52, "", 6 } };
+	nlohmann::json j = toJson(c)["model_selection"];
+	EXPECT_EQ(j["rule"], "leave_one_out");
+	EXPECT_EQ(j["ran"], true);
+	std::ostringstream out;
+	calibd::renderCalibration(toJson(c), out);
+	EXPECT_NE(out.str().find("model auto (leave_one_out): fisheye: the lowest"), std::string::npos) << out.str();
+
+	c.modelSelection = {};
+	c.modelSelection.views = 3;
+	c.modelSelection.reason = "no rule chose: leave-one-out needs at least 4 views, has 3";
+	j = toJson(c)["model_selection"];
+	EXPECT_EQ(j["ran"], false);
+	EXPECT_TRUE(j["rule"].is_null());
+	EXPECT_EQ(j["reason"], c.modelSelection.reason);
+	std::ostringstream none;
+	calibd::renderCalibration(toJson(c), none);
+	EXPECT_NE(none.str().find("model auto: no rule chose: leave-one-out needs at least 4 views"), std::string::npos)
+		<< none.str();
+	EXPECT_EQ(none.str().find("held-out RMS"), std::string::npos) << none.str();
+
+	c.modelSelection = {};
+	EXPECT_FALSE(toJson(c).contains("model_selection"));
 }
 
 // Whatever a daemon sends in any field (null, another type), calibctl prints
