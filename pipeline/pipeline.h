@@ -42,8 +42,11 @@ struct PipelineConfig {
 	StopOptions stop;                   // when collecting views is done
 	CalibratorOptions calibrator;
 	// model: auto — fit the candidate lens models on the views (on the solver
-	// thread, at full solves) and solve with the one model_selection.h keeps;
-	// calibrator.lens is used until there are enough views to choose.
+	// thread: at every solve until a rule has chosen, from 4 views on by
+	// leave-one-out, from 8 by the even/odd halves; then at full solves) and
+	// solve with the one model_selection.h keeps; calibrator.lens is used until
+	// there are enough views to choose. Without it, a bad full solve (failed,
+	// or above stop.max_rms_px) names a model that fits the views, if one does.
 	bool autoModel = false;
 	std::string stateDir;               // "" = no persistence (one-shot runs)
 	bool autoStart = true;              // start capturing when the daemon starts

@@ -78,6 +78,8 @@ SolveScheduler::Outcome Solver::solve(const std::vector<View> &all, const Calibr
 	if (!result) {
 		if (err.code == CalibrationError::Code::Cancelled)
 			return SolveScheduler::Outcome::Cancelled;
+		if (const auto better = modelSuggestion(obs, size, -1.0, warm == nullptr))
+			err.message += "; " + better->text();
 		logger_.warn("calibration failed ({}): {}", calibrationErrorCodeName(err.code), err.message);
 		p_.results.fail(err);
 		p_.stats.recordSolve(ms, false);
@@ -86,18 +88,26 @@ SolveScheduler::Outcome Solver::solve(const std::vector<View> &all, const Calibr
 
 	if (p_.cfg.autoModel)
 		result->modelSelection = selection_;
+	const double maxRms = p_.cfg.stop.maxRmsPx;
+	std::optional<ModelSuggestion> better;
+	if (!result->summary.usable || (maxRms > 0.0 && result->rms > maxRms))
+		better = modelSuggestion(obs, size, result->summary.usable ? result->rms : -1.0, warm == nullptr);
+	else
+		suggestion_.reset();
 	fillProvenance(*result, all.size());
 	auto published = std::make_shared<const Calibration>(std::move(*result));
 	p_.results.publish(published);
 	p_.stats.recordSolve(ms, true);
 	onNewCalibration(published);
-	assess(*published, all);
+	assess(*published, all, better ? &*better : nullptr);
 	return SolveScheduler::Outcome::Solved;
 }
 
 void Solver::updateModelSelection(const std::vector<ViewObservation> &obs, cv::Size size, bool full)
 {
-	if ((selection_.ran && !full) || static_cast<int>(obs.size()) < modelSelectionMinViews(p_.cfg.calibrator))
+	// Until a rule has chosen, at every solve (below the fewest views it
+	// takes, that is only its reason why not); then at full solves.
+	if (selection_.ran && !full)
 		return;
 	ModelSelection next =
 		selectLensModel(p_.cfg.calibrator, p_.cfg.pattern, size, obs, p_.scheduler.cancelFlag(), {}, &selectionMemory_);
@@ -107,6 +117,21 @@ void Solver::updateModelSelection(const std::vector<ViewObservation> &obs, cv::S
 		logger_.info("model auto: {} ({} views)", next.reason, next.views);
 	if (next.ran || !selection_.ran)
 		selection_ = std::move(next);
+}
+
+// A model that fits views the one asked for fits badly (a failed or unusable
+// solve, or one above stop.max_rms_px: `rms`, negative for none), looked for
+// at full solves only (it costs a selection); the solves in between keep the
+// last one found while their results stay bad. None under model: auto.
+std::optional<ModelSuggestion> Solver::modelSuggestion(const std::vector<ViewObservation> &obs, cv::Size size,
+						       double rms, bool full)
+{
+	if (p_.cfg.autoModel)
+		return std::nullopt;
+	if (full)
+		suggestion_ = suggestLensModel(p_.cfg.calibrator, p_.cfg.pattern, size, obs, rms, p_.cfg.stop.maxRmsPx,
+					       p_.scheduler.cancelFlag());
+	return suggestion_;
 }
 
 void Solver::fillProvenance(Calibration &c, size_t viewCount) const
@@ -159,15 +184,17 @@ void Solver::onNewCalibration(const std::shared_ptr<const Calibration> &publishe
 }
 
 // Runs the stop rule on a new calibration: uncertainty, coverage, guidance.
-void Solver::assess(const Calibration &c, const std::vector<View> &kept)
+void Solver::assess(const Calibration &c, const std::vector<View> &kept, const ModelSuggestion *better)
 {
 	// The guidance asks for no view the gate would refuse as a duplicate.
 	StopOptions stop = p_.cfg.stop;
 	stop.guidanceDuplicatePx = p_.cfg.gate.quality.duplicatePx;
-	auto a = std::make_shared<const Assessment>(assessCalibration(p_.cfg.pattern, c, kept, stop));
+	auto a = std::make_shared<const Assessment>(assessCalibration(p_.cfg.pattern, c, kept, stop, better));
 	bool firstWarning = false;
 	const bool newlyDone = p_.results.assess(a, c.summary.usable, &firstWarning);
-	if (firstWarning)
+	// calibd --once prints the warnings of the calibration it prints, not
+	// those of a solve on fewer views.
+	if (firstWarning && !p_.cfg.oneShot)
 		logger_.warn("{}", a->warnings.front());
 	p_.emit(events::Assessed{ a });
 	if (!a->done && a->guidance.valid)

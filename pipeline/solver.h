@@ -6,6 +6,7 @@
 // calibration and, when done, the output. What only this thread touches lives
 // here; the parts it shares are in PipelineParts.
 #include <memory>
+#include <optional>
 #include <vector>
 
 #include "calibrator.h"
@@ -29,9 +30,11 @@ private:
 	// model: auto — the candidates fitted anew on a full solve (or until there
 	// is a choice).
 	void updateModelSelection(const std::vector<ViewObservation> &obs, cv::Size size, bool full);
+	std::optional<ModelSuggestion> modelSuggestion(const std::vector<ViewObservation> &obs, cv::Size size, double rms,
+						       bool full);
 	void fillProvenance(Calibration &c, size_t viewCount) const;
 	void onNewCalibration(const std::shared_ptr<const Calibration> &published);
-	void assess(const Calibration &c, const std::vector<View> &kept);
+	void assess(const Calibration &c, const std::vector<View> &kept, const ModelSuggestion *better);
 	void onDone(const Assessment &a);
 
 	PipelineParts p_;
@@ -39,6 +42,7 @@ private:
 	Calibrator calibrator_;
 	ModelSelection selection_;             // model: auto's last choice
 	ModelSelectionMemory selectionMemory_; // its fits, where the next starts
+	std::optional<ModelSuggestion> suggestion_; // a model that fits, from the last bad full solve
 };
 
 } // namespace calibd
