@@ -279,6 +279,7 @@ static std::string asFlagError(const std::string &error)
 	static const std::pair<const char *, const char *> kFlags[] = {
 		{ "stop.max_views", "--max-views" },
 		{ "stop.target_uncertainty_px", "--target-uncertainty" },
+		{ "stop.max_rms_px", "--max-rms" },
 		{ "gate.min_charuco_corners", "--min-charuco-corners" },
 		{ "stop", "--target-uncertainty / --max-views" },
 	};
@@ -294,6 +295,7 @@ bool applyStopRule(const CommandLineCamera &cam, StopOptions *stop, std::string 
 {
 	stop->targetUncertaintyPx = cam.targetUncertaintyPx;
 	stop->maxViews = cam.maxViews;
+	stop->maxRmsPx = cam.maxRmsPx;
 	std::string error;
 	if (stop->isValid(&error))
 		return true;
@@ -599,7 +601,8 @@ int addCommandLineCamera(const CommandLineCamera &cl, DaemonConfig *config, std:
 			  "\noutput: " + cl.output + "\nformat: " + cl.format + "\ngate: " + cl.gate +
 			  "\nmodel: " + cl.model + "\nmin_charuco_corners: " + std::to_string(cl.minCharucoCorners) +
 			  "\ntarget_uncertainty_px: " + std::to_string(cl.targetUncertaintyPx) +
-			  "\nmax_views: " + std::to_string(cl.maxViews) + "\n";
+			  "\nmax_views: " + std::to_string(cl.maxViews) +
+			  "\nmax_rms_px: " + std::to_string(cl.maxRmsPx) + "\n";
 	if (config->camera(p.name)) {
 		*error = "camera '" + p.name + "' is configured twice";
 		return -EINVAL;

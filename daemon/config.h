@@ -64,6 +64,7 @@ struct CommandLineCamera {
 	int minCharucoCorners = GateOptions{}.minCharucoCorners; // gate.min_charuco_corners
 	double targetUncertaintyPx = StopOptions{}.targetUncertaintyPx; // stop.target_uncertainty_px
 	int maxViews = StopOptions{}.maxViews;                           // stop.max_views
+	double maxRmsPx = StopOptions{}.maxRmsPx;                        // stop.max_rms_px
 };
 // Builds the camera from command-line values into config->cameras; returns 0 or -EINVAL.
 // The lens model a camera is fitted with ("opencv5", "opencv8", "fisheye", or

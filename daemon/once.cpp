@@ -8,6 +8,7 @@
 #include <nlohmann/json.hpp>
 #include <spdlog/spdlog.h>
 
+#include "assessment.h"
 #include "cross_validation.h"
 #include "logging.h"
 #include "once_progress.h"
@@ -59,6 +60,23 @@ CrossValidation heldOutCheck(const PipelineConfig &cfg, const std::vector<View> 
 	return crossValidate(Calibrator(o), cfg.pattern, size, obs);
 }
 
+// The verdict printed is that of the calibration printed: the pipeline's
+// final solve (calibrateNow's, over every kept view) publishes its assessment
+// before the wait returns; one of another solve (not expected) is made again.
+// `done` is that assessment's, not whether an earlier solve was done.
+void assessFinal(const PipelineConfig &cfg, const Calibration &calib, const std::vector<View> &views,
+		 CameraStatus *status)
+{
+	const bool same = status->assessment && status->calibration && status->calibration->rms == calib.rms &&
+			  status->calibration->viewNames == calib.viewNames;
+	if (!same) {
+		StopOptions stop = cfg.stop;
+		stop.guidanceDuplicatePx = cfg.gate.quality.duplicatePx;
+		status->assessment = assessCalibration(cfg.pattern, calib, views, stop);
+	}
+	status->done = status->assessment->done;
+}
+
 } // namespace
 
 int runOnce(OnceRequest request)
@@ -92,7 +110,7 @@ int runOnce(OnceRequest request)
 	// The result is always a solve from the closed form over every kept view.
 	auto calib = pipeline.calibrateNow(true, &calErr);
 	progress.stop();
-	const CameraStatus status = pipeline.status();
+	CameraStatus status = pipeline.status();
 	const std::vector<View> views = pipeline.views();
 	pipeline.shutdown();
 
@@ -101,9 +119,12 @@ int runOnce(OnceRequest request)
 			calErr.message.c_str());
 		return kExitCalibration;
 	}
+	assessFinal(request.pipeline, *calib, views, &status);
 	if (!calib->summary.usable) {
 		fprintf(stderr, "calibd: calibration impossible: the solve is not usable (%s); nothing written\n",
 			calib->summary.termination.c_str());
+		for (const std::string &w : status.assessment->warnings)
+			fprintf(stderr, "calibd: %s\n", w.c_str());
 		return kExitCalibration;
 	}
 

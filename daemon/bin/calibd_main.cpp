@@ -147,6 +147,10 @@ void addCameraOptions(CLI::App &app, CommandLineCamera *cam)
 		       "Done at this many views whatever the uncertainty (default 0: no budget); with "
 		       "--target-uncertainty 0, a --once run keeps views to the end of the source")
 		->check(CLI::Range(0, 1000000));
+	app.add_option("--max-rms", c.maxRmsPx,
+		       "Never done, and a warning, while the reprojection RMS is above PX (default 1; 0: off); the "
+		       "warning names a lens model that fits")
+		->check(CLI::Range(0.0, 1000.0));
 	app.add_option("--name", c.name, "Camera name (ROS camera_name, status)");
 }
 

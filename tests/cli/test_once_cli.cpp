@@ -4,6 +4,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <regex>
 #include <string>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -353,6 +354,98 @@ TEST_F(OnceCli, ModelFlagFitsThatLensModel)
 	RunResult bad = calibd("--once --source replay:" + kData + " --pattern " + kPattern + " --model pinhole", tmp_);
 	EXPECT_EQ(bad.exitCode, 2);
 	EXPECT_NE(bad.err.find("--model: unknown lens model 'pinhole'"), std::string::npos) << bad.err;
+}
+
+// model: auto on small sessions: 7 views of the GoPro lens are chosen for by
+// leave-one-out (the rule named in the JSON); 3 views by no rule, and the
+// result says why.
+TEST_F(OnceCli, AutoOnFewViewsNamesItsRule)
+{
+	const fs::path gopro = fs::path(CALIBD_TEST_DATA) / "gopro-hero3plus-fisheye";
+	const fs::path seven = tmp_ / "seven";
+	fs::create_directories(seven);
+	for (const char *f : { "3D_L0478", "3D_L0480", "3D_L0485", "3D_L0488", "3D_L0491", "3D_L0494", "3D_L0498" })
+		fs::copy_file(gopro / (std::string(f) + ".JPG"), seven / (std::string(f) + ".JPG"));
+	RunResult r = calibd("--once --source replay:" + seven.string() +
+				     " --pattern chessboard:15x9:0.026 --model auto --gate none --json",
+			     tmp_);
+	ASSERT_EQ(r.exitCode, 0) << r.err;
+	auto j = nlohmann::json::parse(r.out);
+	ASSERT_TRUE(j.contains("model_selection")) << r.out;
+	std::printf("model auto on 7 GoPro views: %s\n", j["model_selection"].dump().c_str());
+	EXPECT_EQ(j["model_selection"]["rule"], "leave_one_out");
+	EXPECT_TRUE(j["model_selection"]["ran"].get<bool>());
+	EXPECT_EQ(j["model_selection"]["views"], 7);
+	EXPECT_EQ(j["model_selection"]["chosen"], j["model"]);
+	EXPECT_EQ(j["model"], "fisheye");
+
+	const fs::path three = imageDir("three", { "left01.jpg", "left02.jpg", "left03.jpg" });
+	r = calibd("--once --source replay:" + three.string() + " --pattern " + kPattern + " --model auto --gate none --json",
+		   tmp_);
+	ASSERT_EQ(r.exitCode, 0) << r.err;
+	j = nlohmann::json::parse(r.out);
+	ASSERT_TRUE(j.contains("model_selection")) << r.out;
+	EXPECT_FALSE(j["model_selection"]["ran"].get<bool>());
+	EXPECT_TRUE(j["model_selection"]["rule"].is_null());
+	EXPECT_NE(j["model_selection"]["reason"].get<std::string>().find("needs at least 4 views, has 3"),
+		  std::string::npos)
+		<< r.out;
+	EXPECT_EQ(j["model"], "opencv5");
+}
+
+// Every "reprojection RMS X px" a run prints, on stdout or stderr.
+std::vector<std::string> printedRms(const std::string &text)
+{
+	static const std::regex re("reprojection RMS ([0-9.]+) px");
+	std::vector<std::string> found;
+	for (std::sregex_iterator it(text.begin(), text.end(), re), end; it != end; ++it)
+		found.push_back((*it)[1]);
+	return found;
+}
+
+std::string twoDecimals(double v)
+{
+	char buf[32];
+	std::snprintf(buf, sizeof(buf), "%.2f", v);
+	return buf;
+}
+
+// The GoPro set fitted with the 5-coefficient model under a stop rule of
+// 0.30 px: the warnings (and done) printed are those of the calibration
+// printed, not of a solve on fewer views, and they name the model that fits.
+TEST_F(OnceCli, WarningsAreAboutTheCalibrationPrinted)
+{
+	const std::string gopro = std::string(CALIBD_TEST_DATA) + "/gopro-hero3plus-fisheye";
+	const std::string args =
+		"--once --source replay:" + gopro + " --pattern chessboard:15x9:0.026 --model opencv5 --max-rms 0.3";
+	RunResult r = calibd(args + " --json", tmp_);
+	ASSERT_EQ(r.exitCode, 0) << r.err;
+	const auto j = nlohmann::json::parse(r.out);
+	const std::string rms = twoDecimals(j["rms"].get<double>());
+	ASSERT_GT(j["rms"].get<double>(), 0.3);
+	const auto &warnings = j["assessment"]["warnings"];
+	ASSERT_FALSE(warnings.empty()) << r.out;
+	const std::string first = warnings[0].get<std::string>();
+	EXPECT_NE(first.find("reprojection RMS " + rms + " px > 0.30 px"), std::string::npos) << first;
+	EXPECT_NE(first.find("the fisheye model fits these views at 0.2"), std::string::npos) << first;
+	EXPECT_NE(first.find("--model fisheye"), std::string::npos) << first;
+	EXPECT_EQ(j["done"], j["assessment"]["done"]);
+	EXPECT_FALSE(j["done"].get<bool>());
+	for (const std::string &seen : printedRms(r.out + r.err))
+		EXPECT_EQ(seen, rms) << r.err;
+
+	RunResult human = calibd(args, tmp_);
+	ASSERT_EQ(human.exitCode, 0) << human.err;
+	std::smatch m;
+	ASSERT_TRUE(std::regex_search(human.out, m, std::regex("RMS ([0-9.]+) px\n"))) << human.out;
+	const std::string printed = twoDecimals(std::stod(m[1]));
+	EXPECT_EQ(printed, rms);
+	const std::vector<std::string> seen = printedRms(human.out + human.err);
+	ASSERT_FALSE(seen.empty()) << human.out;
+	for (const std::string &s : seen)
+		EXPECT_EQ(s, printed) << human.out << human.err;
+	EXPECT_NE(human.out.find("  warning: reprojection RMS " + printed), std::string::npos) << human.out;
+	EXPECT_NE(human.out.find("not done"), std::string::npos) << human.out;
 }
 
 // --target-uncertainty and --max-views set the stop rule of a --once run: a
