@@ -6,6 +6,7 @@
 // on the same detections.
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 
@@ -417,7 +418,17 @@ TEST(LensCalibration, AutoOnSmallSessionsLeavesOneOut)
 		ASSERT_GE(set.views.size(), 7u);
 		for (size_t n : { size_t(4), size_t(7) }) {
 			SCOPED_TRACE(n);
+			const auto t0 = std::chrono::steady_clock::now();
 			const ModelSelection s = selectLensModel({}, pattern, c.lens.imageSize, firstViews(set, n));
+			const auto t1 = std::chrono::steady_clock::now();
+			CalibratorOptions one;
+			one.lens = s.chosen;
+			CalibrationError err;
+			(void)Calibrator(one).calibrate(pattern, c.lens.imageSize, firstViews(set, n), &err);
+			const auto t2 = std::chrono::steady_clock::now();
+			using Ms = std::chrono::duration<double, std::milli>;
+			std::printf("%zu views: the selection %.0f ms, one solve of the choice %.1f ms\n", n, Ms(t1 - t0).count(),
+				    Ms(t2 - t1).count());
 			printSelection(lensKindName(c.lens.kind), s);
 			ASSERT_TRUE(s.ran) << s.reason;
 			EXPECT_EQ(s.rule, "leave_one_out");
