@@ -3,6 +3,7 @@
 #include <cstdlib>
 #include <optional>
 
+#include <glog/logging.h>
 #include <spdlog/pattern_formatter.h>
 #include <spdlog/sinks/stdout_color_sinks.h>
 #include <spdlog/sinks/systemd_sink.h>
@@ -69,6 +70,11 @@ bool setupLogging(const std::string &level, const ComponentLogLevels &components
 		sink->set_pattern(kStderrPattern);
 	else
 		sink = defaultSink();
+	// Ceres writes through glog, to stderr: its warnings are of steps it
+	// retries itself (a rational fit of a few views: "Linear solver failure
+	// ... Cholesky", then more damping), and a solve that fails is returned
+	// and logged where it is handled. Its errors still show.
+	FLAGS_minloglevel = google::GLOG_ERROR;
 	auto fallback = std::make_shared<spdlog::logger>("calibd", sink);
 	fallback->flush_on(spdlog::level::info);
 	spdlog::set_default_logger(fallback);

@@ -378,6 +378,9 @@ TEST_F(OnceCli, AutoOnFewViewsNamesItsRule)
 	EXPECT_EQ(j["model_selection"]["views"], 7);
 	EXPECT_EQ(j["model_selection"]["chosen"], j["model"]);
 	EXPECT_EQ(j["model"], "fisheye");
+	// The rational model's fits of a few views make Ceres retry steps; it
+	// does not say so on stderr.
+	EXPECT_EQ(r.err.find("Linear solver failure"), std::string::npos) << r.err;
 
 	const fs::path three = imageDir("three", { "left01.jpg", "left02.jpg", "left03.jpg" });
 	r = calibd("--once --source replay:" + three.string() + " --pattern " + kPattern + " --model auto --gate none --json",
