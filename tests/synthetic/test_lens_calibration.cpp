@@ -502,6 +502,17 @@ TEST(LensCalibration, WarningNamesTheModelThatFits)
 	EXPECT_NE(a.warnings.front().find("--model fisheye"), std::string::npos);
 	EXPECT_FALSE(a.done);
 
+	// A solve that is not usable says so, and names the model too.
+	Calibration unusable = *calib;
+	unusable.summary.usable = false;
+	unusable.summary.termination = "NO_CONVERGENCE";
+	const Assessment u = assessCalibration(pattern, unusable, kept, stop, &*better);
+	ASSERT_FALSE(u.warnings.empty());
+	EXPECT_EQ(u.warnings.front().rfind("the opencv5 solve is not usable (NO_CONVERGENCE): the fisheye model fits", 0),
+		  0u)
+		<< u.warnings.front();
+	EXPECT_TRUE(assessCalibration(pattern, unusable, kept, stop).warnings.empty());
+
 	// Where the model asked for fits, there is nothing to suggest.
 	o.lens = LensKind::Fisheye;
 	const auto fisheye = Calibrator(o).calibrate(pattern, lens.imageSize, views, &err);
