@@ -382,6 +382,23 @@ TEST_F(OnceCli, AutoOnFewViewsNamesItsRule)
 	// does not say so on stderr.
 	EXPECT_EQ(r.err.find("Linear solver failure"), std::string::npos) << r.err;
 
+	// From 4 views on (the pipeline's solver runs it at every solve until a
+	// rule chose).
+	const fs::path four = tmp_ / "four";
+	fs::create_directories(four);
+	for (const char *f : { "3D_L0478", "3D_L0485", "3D_L0491", "3D_L0498" })
+		fs::copy_file(gopro / (std::string(f) + ".JPG"), four / (std::string(f) + ".JPG"));
+	r = calibd("--once --source replay:" + four.string() +
+			   " --pattern chessboard:15x9:0.026 --model auto --gate none --json",
+		   tmp_);
+	ASSERT_EQ(r.exitCode, 0) << r.err;
+	j = nlohmann::json::parse(r.out);
+	ASSERT_TRUE(j.contains("model_selection")) << r.out;
+	std::printf("model auto on 4 GoPro views: %s\n", j["model_selection"].dump().c_str());
+	EXPECT_EQ(j["model_selection"]["rule"], "leave_one_out");
+	EXPECT_EQ(j["model_selection"]["views"], 4);
+	EXPECT_EQ(j["model_selection"]["chosen"], j["model"]);
+
 	const fs::path three = imageDir("three", { "left01.jpg", "left02.jpg", "left03.jpg" });
 	r = calibd("--once --source replay:" + three.string() + " --pattern " + kPattern + " --model auto --gate none --json",
 		   tmp_);
