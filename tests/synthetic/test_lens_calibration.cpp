@@ -6,6 +6,7 @@
 // on the same detections.
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 
@@ -13,6 +14,7 @@
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "assessment.h"
 #include "calibrator.h"
 #include "detector.h"
 #include "model_selection.h"
@@ -265,6 +267,7 @@ TEST(LensCalibration, AutoPicksTheRenderingModel)
 		const ModelSelection s = selectLensModel({}, c.pattern, c.lens.imageSize, set.views);
 		printSelection(lensKindName(c.lens.kind), s);
 		ASSERT_TRUE(s.ran) << s.reason;
+		EXPECT_EQ(s.rule, "even_odd");
 		EXPECT_EQ(s.chosen, c.lens.kind);
 		EXPECT_EQ(s.candidates.size(), 3u);
 	}
@@ -373,4 +376,146 @@ TEST(LensCalibration, AutoCarriesAHopelessCandidateOverEveryOtherSelection)
 		EXPECT_EQ(runs[2].candidates[i].views, runs[2].views);
 	}
 	EXPECT_GE(carried, 1);
+}
+
+namespace {
+
+// 640x480, about 190 degrees across the diagonal.
+LensModel smallFisheyeLens()
+{
+	return makeLens(LensKind::Fisheye, { 224.0, 0.0, 319.5, 0.0, 224.4, 239.5, 0.0, 0.0, 1.0 },
+			{ 0.012, -0.002, 0.0002, -0.00001 }, { 640, 480 });
+}
+
+// 640x480, a mild barrel distortion that the 5-coefficient model describes.
+LensModel mildLens()
+{
+	return makeLens(LensKind::OpenCv5, { 520.0, 0.0, 321.0, 0.0, 521.0, 241.0, 0.0, 0.0, 1.0 },
+			{ -0.12, 0.05, 0.0005, -0.0003, 0.0 }, { 640, 480 });
+}
+
+std::vector<ViewObservation> firstViews(const RenderedSet &set, size_t n)
+{
+	return { set.views.begin(), set.views.begin() + static_cast<std::ptrdiff_t>(std::min(n, set.views.size())) };
+}
+
+} // namespace
+
+// model: auto on 4-7 views, too few to halve: leave-one-out picks the fisheye
+// model for a fisheye lens and keeps the 5-coefficient model for a mild one,
+// and says which rule chose.
+TEST(LensCalibration, AutoOnSmallSessionsLeavesOneOut)
+{
+	const PatternSpec pattern = board(7, 5, 0.03);
+	struct Case {
+		LensModel lens;
+		LensKind expected;
+		uint32_t seed;
+	};
+	for (const Case &c : { Case{ smallFisheyeLens(), LensKind::Fisheye, 21 }, Case{ mildLens(), LensKind::OpenCv5, 22 } }) {
+		SCOPED_TRACE(lensKindName(c.lens.kind));
+		const RenderedSet set = renderSet(c.lens, pattern, 8, c.seed);
+		ASSERT_GE(set.views.size(), 7u);
+		for (size_t n : { size_t(4), size_t(7) }) {
+			SCOPED_TRACE(n);
+			const auto t0 = std::chrono::steady_clock::now();
+			const ModelSelection s = selectLensModel({}, pattern, c.lens.imageSize, firstViews(set, n));
+			const auto t1 = std::chrono::steady_clock::now();
+			CalibratorOptions one;
+			one.lens = s.chosen;
+			CalibrationError err;
+			(void)Calibrator(one).calibrate(pattern, c.lens.imageSize, firstViews(set, n), &err);
+			const auto t2 = std::chrono::steady_clock::now();
+			using Ms = std::chrono::duration<double, std::milli>;
+			std::printf("%zu views: the selection %.0f ms, one solve of the choice %.1f ms\n", n, Ms(t1 - t0).count(),
+				    Ms(t2 - t1).count());
+			printSelection(lensKindName(c.lens.kind), s);
+			ASSERT_TRUE(s.ran) << s.reason;
+			EXPECT_EQ(s.rule, "leave_one_out");
+			EXPECT_EQ(s.chosen, c.expected);
+			EXPECT_EQ(s.views, static_cast<int>(n));
+			ASSERT_EQ(s.candidates.size(), 3u);
+			for (const ModelCandidate &k : s.candidates) {
+				if (k.kind == c.expected) {
+					EXPECT_TRUE(k.ok) << k.error;
+				}
+			}
+		}
+	}
+}
+
+// Fewer than 4 views: no rule chooses, and the selection says why.
+TEST(LensCalibration, AutoOnThreeViewsSaysWhyNoRuleChose)
+{
+	const PatternSpec pattern = board(7, 5, 0.03);
+	const RenderedSet set = renderSet(mildLens(), pattern, 3, 23);
+	ASSERT_EQ(set.views.size(), 3u);
+	const ModelSelection s = selectLensModel({}, pattern, mildLens().imageSize, set.views);
+	EXPECT_FALSE(s.ran);
+	EXPECT_TRUE(s.rule.empty());
+	EXPECT_TRUE(s.candidates.empty());
+	EXPECT_NE(s.reason.find("needs at least 4 views, has 3"), std::string::npos) << s.reason;
+	EXPECT_EQ(modelSelectionMinViews({}), 4);
+	EXPECT_EQ(evenOddMinViews({}), 8);
+}
+
+// A fisheye set solved with the 5-coefficient model ends above the stop
+// rule's RMS; the warning names the model that fits, with its RMS.
+TEST(LensCalibration, WarningNamesTheModelThatFits)
+{
+	const LensModel lens = smallFisheyeLens();
+	const PatternSpec pattern = board(7, 5, 0.03);
+	const RenderedSet set = renderSet(lens, pattern, 8, 21);
+	const std::vector<ViewObservation> views = firstViews(set, 7);
+	ASSERT_EQ(views.size(), 7u);
+	CalibratorOptions o; // opencv5
+	CalibrationError err;
+	const auto calib = Calibrator(o).calibrate(pattern, lens.imageSize, views, &err);
+	ASSERT_TRUE(calib) << err.message;
+	// The in-sample RMS of the wrong model looks fine (under 1 px) on these
+	// clean corners; a stop rule of 0.5 px flags it.
+	const double maxRms = 0.5;
+	std::printf("opencv5 on 7 fisheye views: rms %.3f px, %s\n", calib->rms, calib->summary.brief().c_str());
+	const double rms = calib->summary.usable ? calib->rms : -1.0;
+	ASSERT_TRUE(rms < 0.0 || rms > maxRms);
+	const auto better = suggestLensModel(o, pattern, lens.imageSize, views, rms, maxRms);
+	ASSERT_TRUE(better);
+	EXPECT_EQ(better->kind, LensKind::Fisheye);
+	EXPECT_LT(better->rms, maxRms);
+	EXPECT_EQ(better->views, 7);
+
+	std::vector<View> kept;
+	for (size_t i = 0; i < views.size(); ++i) {
+		View v;
+		v.id = i + 1;
+		v.frameName = views[i].name;
+		v.imageSize = lens.imageSize;
+		v.corners = views[i].imagePoints;
+		kept.push_back(v);
+	}
+	StopOptions stop;
+	stop.maxRmsPx = maxRms;
+	const Assessment a = assessCalibration(pattern, *calib, kept, stop, &*better);
+	ASSERT_FALSE(a.warnings.empty());
+	std::printf("warning: %s\n", a.warnings.front().c_str());
+	EXPECT_NE(a.warnings.front().find("the fisheye model fits these views at"), std::string::npos);
+	EXPECT_NE(a.warnings.front().find("--model fisheye"), std::string::npos);
+	EXPECT_FALSE(a.done);
+
+	// A solve that is not usable says so, and names the model too.
+	Calibration unusable = *calib;
+	unusable.summary.usable = false;
+	unusable.summary.termination = "NO_CONVERGENCE";
+	const Assessment u = assessCalibration(pattern, unusable, kept, stop, &*better);
+	ASSERT_FALSE(u.warnings.empty());
+	EXPECT_EQ(u.warnings.front().rfind("the opencv5 solve is not usable (NO_CONVERGENCE): the fisheye model fits", 0),
+		  0u)
+		<< u.warnings.front();
+	EXPECT_TRUE(assessCalibration(pattern, unusable, kept, stop).warnings.empty());
+
+	// Where the model asked for fits, there is nothing to suggest.
+	o.lens = LensKind::Fisheye;
+	const auto fisheye = Calibrator(o).calibrate(pattern, lens.imageSize, views, &err);
+	ASSERT_TRUE(fisheye && fisheye->summary.usable);
+	EXPECT_FALSE(suggestLensModel(o, pattern, lens.imageSize, views, fisheye->rms, maxRms));
 }
