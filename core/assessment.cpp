@@ -301,7 +301,8 @@ Guidance guideNextView(const PatternSpec &pattern, const Calibration &calib, con
 	IntrinsicMatrix info, covNow;
 	if (!currentInformation(calib, pattern, kept, mask, &info) || !covarianceFromInformation(info, mask, &covNow))
 		return best;
-	const ProjectionGrid grid(model, options.uncertainty.gridCols, options.uncertainty.gridRows);
+	const ProjectionGrid grid(model, options.uncertainty.gridCols, options.uncertainty.gridRows,
+				  options.uncertainty.alignRotation, alignmentPixels(calib));
 	double worstNow, meanNow;
 	grid.summary(covNow, &worstNow, &meanNow);
 	if (!(worstNow > 0.0))

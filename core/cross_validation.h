@@ -73,12 +73,15 @@ double heldOutRms(const CameraModel &model, const PatternSpec &pattern, const st
 // project_b(rot(ray_a(u))) - u over a grid of pixels u (see gridPixel()), with
 // `rot` the rotation that minimizes the differences when alignRotation (a
 // rotation of the camera frame is no error of the projection), identity
-// otherwise. False when no grid point maps.
+// otherwise: over the pixels `alignAt` when given (where the boards were, as
+// ProjectionGrid fits its rotation: alignmentPixels()), else over the grid.
+// False when no grid point maps.
 bool projectionDifferences(const CameraModel &a, const CameraModel &b, int cols, int rows, bool alignRotation,
-			   std::vector<cv::Point2d> *pixels, std::vector<cv::Point2d> *diffs);
+			   std::vector<cv::Point2d> *pixels, std::vector<cv::Point2d> *diffs,
+			   const std::vector<cv::Point2d> &alignAt = {});
 
 // Mean and worst norm of projectionDifferences(), px.
 bool modelDifference(const CameraModel &a, const CameraModel &b, int cols, int rows, bool alignRotation,
-		     double *mean, double *worst, cv::Point2d *worstAt);
+		     double *mean, double *worst, cv::Point2d *worstAt, const std::vector<cv::Point2d> &alignAt = {});
 
 } // namespace calibd
