@@ -224,6 +224,21 @@ std::vector<cv::Point2d> seenPixels(const std::vector<ViewObservation> &views)
 	return seen;
 }
 
+// The difference's 1-sigma from the halves' covariances (CrossValidation::predicted).
+void predictDifference(const Calibration &a, const Calibration &b, const CameraModel &ma,
+		       const std::vector<cv::Point2d> &seen, const CrossValidationOptions &options, CrossValidation *out)
+{
+	IntrinsicMatrix ca, cb;
+	if (!calibrationCovariance(a, &ca) || !calibrationCovariance(b, &cb) || !(ca.trace() > 0.0) ||
+	    !(cb.trace() > 0.0))
+		return;
+	const ProjectionGrid grid(ma, options.gridCols, options.gridRows, options.alignRotation, seen);
+	const ProjectionUncertainty u = grid.evaluate(ca + cb);
+	out->predicted = u.valid;
+	out->predictedMeanDiffPx = u.meanPx;
+	out->predictedWorstDiffPx = u.worstPx;
+}
+
 } // namespace
 
 CrossValidation crossValidate(const Calibrator &calibrator, const PatternSpec &pattern, cv::Size imageSize,
@@ -258,6 +273,7 @@ CrossValidation crossValidate(const Calibrator &calibrator, const PatternSpec &p
 	CameraModel ma = a->model, mb = b->model;
 	ma.imageSize = mb.imageSize = imageSize;
 	const std::vector<cv::Point2d> seen = seenPixels(views);
+	predictDifference(*a, *b, ma, seen, options, &out);
 	if (!modelDifference(ma, mb, options.gridCols, options.gridRows, options.alignRotation, &out.meanDiffPx,
 			     &out.worstDiffPx, &out.worstAt, seen)) {
 		out.error = "the two models do not map the image grid";

@@ -38,6 +38,14 @@ struct CrossValidation {
 	double meanDiffPx = 0.0;
 	double worstDiffPx = 0.0;
 	cv::Point2d worstAt;
+	// The 1-sigma of that difference the two halves' own covariances predict
+	// (two independent calibrations: the sum of their covariances, through
+	// the same aligned grid as the projection uncertainty), mean and worst
+	// over the grid, px; false when a half has no covariance. A difference
+	// well above it is one the uncertainty does not explain.
+	bool predicted = false;
+	double predictedMeanDiffPx = 0.0;
+	double predictedWorstDiffPx = 0.0;
 	// Reprojection RMS of each half's views under the other half's intrinsics
 	// (each view's pose re-fitted under those intrinsics), px per corner.
 	double rmsEvenUnderOdd = 0.0;
