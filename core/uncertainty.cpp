@@ -329,17 +329,22 @@ ProjectionGrid::ProjectionGrid(const CameraModel &model, int cols, int rows, boo
 	// at each grid point is (J - R M) d.
 	Eigen::Matrix3d RtR = Eigen::Matrix3d::Zero();
 	Eigen::Matrix<double, 3, kIntrinsics> RtJ = Eigen::Matrix<double, 3, kIntrinsics>::Zero();
+	int fitted = 0;
 	for (const cv::Point2d &px : alignAt) {
 		if (!pixelJacobians(model, px, validRadius, &J, &R))
 			continue;
 		RtR += R.transpose() * R;
 		RtJ += R.transpose() * J;
+		fitted++;
 	}
-	if (alignAt.empty())
+	if (fitted < 3) { // no pixels given (or too few the model maps): the grid
+		RtR.setZero();
+		RtJ.setZero();
 		for (size_t i = 0; i < jacobians_.size(); i++) {
 			RtR += rot[i].transpose() * rot[i];
 			RtJ += rot[i].transpose() * jacobians_[i];
 		}
+	}
 	Eigen::LDLT<Eigen::Matrix3d> ldlt(RtR);
 	if (ldlt.info() != Eigen::Success || !(ldlt.vectorD().minCoeff() > 0.0))
 		return;
