@@ -138,8 +138,40 @@ std::vector<double> linearPrediction(const Calibration &calib)
 struct Ratios {
 	double realizedMean = 0.0, reportedMean = 0.0; // px: mean |error| over the grid, mean reported 1-sigma
 	double realized2 = 0.0, predicted2 = 0.0;      // px^2: mean |error|^2, mean trace of the aligned covariance
+	// The same over the grid points within 30 px of a corner seen (no extrapolation).
+	double coveredRealizedMean = 0.0, coveredReportedMean = 0.0;
 	int sets = 0, usable = 0;
 };
+
+// Mean |error| and mean reported sigma over the grid points near a corner seen.
+void coveredMeans(const CameraModel &truth, const Calibration &calib, const ProjectionUncertainty &u,
+		  const std::vector<ViewObservation> &views, const std::vector<cv::Point2d> &at, double *realized,
+		  double *reported)
+{
+	std::vector<cv::Point2d> px, d;
+	*realized = *reported = 0.0;
+	if (!projectionDifferences(truth, calib.model, u.gridCols, u.gridRows, true, &px, &d, at))
+		return;
+	int n = 0;
+	for (size_t i = 0; i < px.size(); ++i) {
+		bool near = false;
+		for (const auto &v : views)
+			for (const auto &p : v.imagePoints)
+				near = near || std::hypot(p.x - px[i].x, p.y - px[i].y) < 30.0;
+		const int col = static_cast<int>(std::lround((px[i].x + 0.5) * u.gridCols / truth.imageSize.width - 0.5));
+		const int row = static_cast<int>(std::lround((px[i].y + 0.5) * u.gridRows / truth.imageSize.height - 0.5));
+		const double sigma = u.grid[row * u.gridCols + col];
+		if (!near || !std::isfinite(sigma))
+			continue;
+		*realized += std::hypot(d[i].x, d[i].y);
+		*reported += sigma;
+		++n;
+	}
+	if (n) {
+		*realized /= n;
+		*reported /= n;
+	}
+}
 
 Ratios measure(const Case &c, int sets)
 {
@@ -171,6 +203,12 @@ Ratios measure(const Case &c, int sets)
 			    "rms %.4f px (predicted rms %.4f)\n",
 			    c.name, s, views.size(), calib->rms, u.meanPx, u.worstPx, realizedMean, std::sqrt(realized2),
 			    std::sqrt(predicted2));
+		double coveredRealized, coveredReported;
+		coveredMeans(c.truth, *calib, u, views, at, &coveredRealized, &coveredReported);
+		std::printf("%-8s set %d: where the boards were, model error mean %.4f px, reported mean %.4f px\n", c.name,
+			    s, coveredRealized, coveredReported);
+		r.coveredRealizedMean += coveredRealized;
+		r.coveredReportedMean += coveredReported;
 		r.realizedMean += realizedMean;
 		r.reportedMean += u.meanPx;
 		r.realized2 += realized2;
@@ -194,7 +232,8 @@ TEST(UncertaintyCalibration, ReportedUncertaintyPredictsTheModelError)
 		EXPECT_EQ(r.usable, 6);
 		const double meanRatio = r.realizedMean / r.reportedMean;
 		const double rmsRatio = std::sqrt(r.realized2 / r.predicted2);
-		std::printf("%-8s: model error / reported uncertainty, mean %.2f, rms %.2f\n", c.name, meanRatio, rmsRatio);
+		std::printf("%-8s: model error / reported uncertainty, mean %.2f, rms %.2f; where the boards were, mean %.2f\n",
+			    c.name, meanRatio, rmsRatio, r.coveredRealizedMean / r.coveredReportedMean);
 		if (c.truth.kind == LensKind::OpenCv8)
 			continue; // see the README: its extrapolated image corners are not predicted
 		EXPECT_GE(meanRatio, 0.5);
