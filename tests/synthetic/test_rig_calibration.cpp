@@ -35,6 +35,18 @@ struct StereoTruth {
 	RtCamBoard rightFromLeft{ cv::Vec3d(0.010, -0.035, 0.006), cv::Vec3d(-0.12, 0.002, 0.003) };
 };
 
+// The board at `pose` rendered through `r` and detected; none when it is not wholly in
+// the image or not found.
+std::optional<std::vector<cv::Point2f>> renderAndDetect(const Renderer &r, const Detector &detector,
+							 const RtCamBoard &pose, uint64_t seed)
+{
+	const RenderedView v = r.render(board(), pose, seed);
+	if (!v.cornersInside)
+		return std::nullopt;
+	const Detection det = detector.detect(v.image);
+	return det.found ? std::optional(det.corners) : std::nullopt;
+}
+
 struct Corners {
 	std::vector<std::optional<std::vector<cv::Point2f>>> left, right; // per instant
 };
@@ -55,13 +67,7 @@ Corners renderInstants(const StereoTruth &t, int count, uint32_t seed)
 	Corners out;
 	uint64_t frame = seed;
 	for (const RtCamBoard &pose : generatePoses(t.left, pattern, count, seed, po)) {
-		auto detect = [&](const Renderer &r, const RtCamBoard &p) -> std::optional<std::vector<cv::Point2f>> {
-			const RenderedView v = r.render(pattern, p, ++frame);
-			if (!v.cornersInside)
-				return std::nullopt;
-			const Detection det = detector.detect(v.image);
-			return det.found ? std::optional(det.corners) : std::nullopt;
-		};
+		auto detect = [&](const Renderer &r, const RtCamBoard &p) { return renderAndDetect(r, detector, p, ++frame); };
 		out.left.push_back(detect(left, pose));
 		out.right.push_back(detect(right, composePoses(t.rightFromLeft, pose)));
 	}
@@ -346,13 +352,7 @@ TEST(RigCalibration, ThreeCamerasOneOfThemFisheye)
 	po.maxCoverage = 0.35;
 	std::vector<std::vector<std::optional<std::vector<cv::Point2f>>>> seen(3);
 	uint64_t frame = 0;
-	auto detect = [&](const Renderer &r, const RtCamBoard &p) -> std::optional<std::vector<cv::Point2f>> {
-		const RenderedView v = r.render(pattern, p, ++frame);
-		if (!v.cornersInside)
-			return std::nullopt;
-		const Detection det = detector.detect(v.image);
-		return det.found ? std::optional(det.corners) : std::nullopt;
-	};
+	auto detect = [&](const Renderer &r, const RtCamBoard &p) { return renderAndDetect(r, detector, p, ++frame); };
 	for (const RtCamBoard &pose : generatePoses(truth.left, pattern, 20, 17, po)) {
 		seen[0].push_back(detect(rl, pose));
 		seen[1].push_back(detect(rr, composePoses(truth.rightFromLeft, pose)));
