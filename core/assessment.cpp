@@ -301,8 +301,7 @@ Guidance guideNextView(const PatternSpec &pattern, const Calibration &calib, con
 	IntrinsicMatrix info, covNow;
 	if (!currentInformation(calib, pattern, kept, mask, &info) || !covarianceFromInformation(info, mask, &covNow))
 		return best;
-	const ProjectionGrid grid(model, options.uncertainty.gridCols, options.uncertainty.gridRows,
-				  options.uncertainty.alignRotation, alignmentPixels(calib));
+	const ProjectionGrid grid(model, options.uncertainty.gridCols, options.uncertainty.gridRows);
 	double worstNow, meanNow;
 	grid.summary(covNow, &worstNow, &meanNow);
 	if (!(worstNow > 0.0))

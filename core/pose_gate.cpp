@@ -263,8 +263,7 @@ std::shared_ptr<const PoseGate::Baseline> PoseGate::baseline(const Calibration &
 	IntrinsicMatrix covNow;
 	if (currentInformation(current, pattern_, kept, b->mask, &b->info) &&
 	    covarianceFromInformation(b->info, b->mask, &covNow)) {
-		b->grid.emplace(current.model, options_.gainGridCols, options_.gainGridRows, true,
-				 alignmentPixels(current));
+		b->grid.emplace(current.model, options_.gainGridCols, options_.gainGridRows);
 		b->grid->summary(covNow, &b->worstNow, &b->meanNow);
 		b->valid = b->grid->validPoints() > 0 && b->worstNow > 0.0 && b->meanNow > 0.0;
 	}
