@@ -382,6 +382,15 @@ ceres::CostFunction *rigReprojectionCostAutoDiff(std::vector<cv::Point3d> board,
 	return autoDiffCost(RigFunctor{ std::move(board), std::move(pixels), kind });
 }
 
+PoseSigma poseSigmaOf(const RigCalibration &rig, size_t camera)
+{
+	if (camera >= rig.rtCamRefSigma.size())
+		return {};
+	const auto &s = rig.rtCamRefSigma[camera];
+	return { std::sqrt(s[0] * s[0] + s[1] * s[1] + s[2] * s[2]) * 180.0 / CV_PI,
+		 1000.0 * std::sqrt(s[3] * s[3] + s[4] * s[4] + s[5] * s[5]) };
+}
+
 RtCamBoard composePoses(const RtCamBoard &a, const RtCamBoard &b)
 {
 	const cv::Matx33d Ra = rotation(a.rvec);

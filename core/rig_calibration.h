@@ -62,6 +62,14 @@ struct RigCalibration {
 	SolverSummary summary;
 };
 
+// Camera c's pose sigmas as a user reads them: the rotation's (deg) and the
+// translation's (mm), each the norm of its three per-axis sigmas; zero out of range.
+struct PoseSigma {
+	double rotationDeg = 0.0;
+	double translationMm = 0.0;
+};
+PoseSigma poseSigmaOf(const RigCalibration &rig, size_t camera);
+
 // The pose of camera b relative to camera a (rt_b_a) from the instants both saw,
 // given each camera's pose of the board at those instants (rt_a_board[i] and
 // rt_b_board[i] of the same instant): rotations averaged by their chordal mean,

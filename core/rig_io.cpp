@@ -39,16 +39,6 @@ std::string name(const std::vector<std::string> &names, size_t i)
 	return i < names.size() ? names[i] : "cam" + std::to_string(i);
 }
 
-// Rotation sigma (deg) and translation sigma (mm): the norms of the per-axis sigmas.
-std::pair<double, double> sigmas(const RigCalibration &rig, size_t c)
-{
-	if (c >= rig.rtCamRefSigma.size())
-		return { 0.0, 0.0 };
-	const auto &s = rig.rtCamRefSigma[c];
-	return { std::sqrt(s[0] * s[0] + s[1] * s[1] + s[2] * s[2]) * 180.0 / CV_PI,
-		 1000.0 * std::sqrt(s[3] * s[3] + s[4] * s[4] + s[5] * s[5]) };
-}
-
 void writePair(cv::FileStorage &fs, const std::string &prefix, const StereoRectification &s)
 {
 	const std::pair<const char *, const cv::Mat *> fields[] = {
@@ -117,12 +107,12 @@ std::string renderRigOpenCv(const RigCalibration &rig, const std::vector<std::st
 	for (size_t c = 0; c < rig.cameras.size(); ++c) {
 		const std::string p = "camera_" + std::to_string(c) + "_";
 		const CameraModel &m = rig.cameras[c];
-		const auto [sr, st] = sigmas(rig, c);
+		const PoseSigma sigma = poseSigmaOf(rig, c);
 		fs << p + "image_width" << m.imageSize.width << p + "image_height" << m.imageSize.height;
 		fs << p + "matrix" << cameraMatrix(m) << p + "distortion" << distortion(m);
 		fs << p + "model" << lensKindName(m.kind) << p + "distortion_model" << rosDistortionModel(m.kind);
 		fs << p + "R" << rotationMatrix(rig.rtCamRef[c]) << p + "T" << cv::Mat(rig.rtCamRef[c].tvec, true);
-		fs << p + "sigma_rotation_deg" << sr << p + "sigma_translation_mm" << st;
+		fs << p + "sigma_rotation_deg" << sigma.rotationDeg << p + "sigma_translation_mm" << sigma.translationMm;
 		fs << p + "rms" << (c < rig.cameraRms.size() ? rig.cameraRms[c] : 0.0);
 	}
 	for (size_t c = 1; c < rig.cameras.size(); ++c)

@@ -44,8 +44,12 @@ void ProgressLine::stop()
 void ProgressLine::run()
 {
 	std::unique_lock lock(mutex_);
-	while (!wake_.wait_for(lock, period_, [this] { return stop_; }))
+	while (!wake_.wait_for(lock, period_, [this] { return stop_; })) {
+		lock.unlock(); // stop() does not wait for a terminal write
 		show(false);
+		lock.lock();
+	}
+	lock.unlock();
 	show(false); // the figures at the end, then the line is cleared for the result
 	show(true);
 }

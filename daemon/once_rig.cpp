@@ -10,7 +10,6 @@
 #include "atomic_file.h"
 #include "config.h"
 #include "instant_pairing.h"
-#include "intrinsics_io.h"
 #include "logging.h"
 #include "once.h"
 #include "protocol_payloads.h"

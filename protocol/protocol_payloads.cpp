@@ -468,9 +468,7 @@ json toJson(const RigResult &r)
 		for (int i = 0; i < 3; ++i)
 			rows.push_back({ number(R(i, 0)), number(R(i, 1)), number(R(i, 2)) });
 		const auto &t = rig.rtCamRef[c].tvec;
-		const auto &sg = c < rig.rtCamRefSigma.size() ? rig.rtCamRefSigma[c] : std::array<double, 6>{};
-		const double sr = std::sqrt(sg[0] * sg[0] + sg[1] * sg[1] + sg[2] * sg[2]) * 180.0 / CV_PI;
-		const double st = 1000.0 * std::sqrt(sg[3] * sg[3] + sg[4] * sg[4] + sg[5] * sg[5]);
+		const PoseSigma sigma = poseSigmaOf(rig, c);
 		cams.push_back({ { "name", name },
 				 { "model", lensKindName(m.kind) },
 				 { "fx", number(m.fx()) },
@@ -481,8 +479,8 @@ json toJson(const RigResult &r)
 				 { "rms", number(c < rig.cameraRms.size() ? rig.cameraRms[c] : NAN) },
 				 { "rt_cam_ref", { { "R", rows }, { "t", { number(t[0]), number(t[1]), number(t[2]) } } } },
 				 { "baseline_m", number(cv::norm(t)) },
-				 { "sigma_rotation_deg", number(sr) },
-				 { "sigma_translation_mm", number(st) } });
+				 { "sigma_rotation_deg", number(sigma.rotationDeg) },
+				 { "sigma_translation_mm", number(sigma.translationMm) } });
 		unpaired[name] = c < r.unpaired.size() ? r.unpaired[c] : 0;
 	}
 	return { { "reference", r.names.empty() ? json(nullptr) : json(r.names[0]) },
