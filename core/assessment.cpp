@@ -290,10 +290,48 @@ std::vector<std::string> wantedRegions(const PatternSpec &pattern, const Calibra
 
 } // namespace
 
+namespace {
+
+// The worst uncertainty now and with the guidance's view added, as the
+// assessment reports them: the rotation the board poses absorb fitted at the
+// kept boards' pixels and, with the view, at its corners too (they move the
+// fitted rotation: a prediction without them was 4.6 % off the calibration
+// with the view on a rendered set). The ranking itself uses the grid-fitted
+// rotation, as the gate's gain does, so both weigh views alike.
+void reportedWorst(const PatternSpec &pattern, const Calibration &calib, const IntrinsicMatrix &info,
+		   const IntrinsicMatrix &covNow, const IntrinsicMask &mask, const UncertaintyOptions &options,
+		   const std::vector<int> &ids, Guidance *g, double *worstNow)
+{
+	const CameraModel &model = calib.model;
+	std::vector<cv::Point2d> at = alignmentPixels(calib);
+	double mean;
+	ProjectionGrid(model, options.gridCols, options.gridRows, options.alignRotation, at).summary(covNow, worstNow,
+												       &mean);
+	const std::vector<cv::Point3d> board = ids.empty() ? pattern.boardPoints() : pattern.boardPoints(ids);
+	std::vector<cv::Point2d> px;
+	IntrinsicMatrix v, cov;
+	if (!projectBoard(model, g->pose, board, &px) || !viewInformation(model, g->pose, board, &v) ||
+	    !covarianceFromInformation(info + v / pixelNoiseVariance(calib), mask, &cov))
+		return;
+	const cv::Rect2d image(0.0, 0.0, model.imageSize.width, model.imageSize.height);
+	const size_t step = std::max<size_t>(1, px.size() * (calib.poses.size() + 1) / 400);
+	for (size_t i = 0; i < px.size(); i += step)
+		if (image.contains(px[i]))
+			at.push_back(px[i]);
+	double worst;
+	ProjectionGrid(model, options.gridCols, options.gridRows, options.alignRotation, at).summary(cov, &worst,
+												     &mean);
+	if (std::isfinite(worst))
+		g->predictedWorstPx = worst;
+}
+
+} // namespace
+
 Guidance guideNextView(const PatternSpec &pattern, const Calibration &calib, const std::vector<View> &kept,
 		       const StopOptions &options)
 {
 	Guidance best;
+	std::vector<int> bestIds;
 	const CameraModel &model = calib.model;
 	if (!(model.fx() > 0.0) || model.imageSize.width <= 0 || pattern.cornerCount() < 4)
 		return best;
@@ -301,7 +339,8 @@ Guidance guideNextView(const PatternSpec &pattern, const Calibration &calib, con
 	IntrinsicMatrix info, covNow;
 	if (!currentInformation(calib, pattern, kept, mask, &info) || !covarianceFromInformation(info, mask, &covNow))
 		return best;
-	const ProjectionGrid grid(model, options.uncertainty.gridCols, options.uncertainty.gridRows);
+	const ProjectionGrid grid(model, options.uncertainty.gridCols, options.uncertainty.gridRows,
+				  options.uncertainty.alignRotation);
 	double worstNow, meanNow;
 	grid.summary(covNow, &worstNow, &meanNow);
 	if (!(worstNow > 0.0))
@@ -327,14 +366,16 @@ Guidance guideNextView(const PatternSpec &pattern, const Calibration &calib, con
 			best.predictedWorstPx = o.worstPx;
 			best.gain = gain;
 			best.pose = o.view.pose;
+			bestIds = o.view.ids;
 		}
 	}
-	if (best.valid)
-		best.outline = boardOutline(pattern, model, best.pose);
-	if (best.valid)
-		best.text = "hold the board in the " + best.region + " of the image, " +
-			    tiltText(best.tiltAboutXDeg, best.tiltAboutYDeg) + fmt(", at about %.2f m", best.distance) +
-			    fmt(" (worst uncertainty %.3f -> %.3f px)", worstNow, best.predictedWorstPx);
+	if (!best.valid)
+		return best;
+	reportedWorst(pattern, calib, info, covNow, mask, options.uncertainty, bestIds, &best, &worstNow);
+	best.outline = boardOutline(pattern, model, best.pose);
+	best.text = "hold the board in the " + best.region + " of the image, " +
+		    tiltText(best.tiltAboutXDeg, best.tiltAboutYDeg) + fmt(", at about %.2f m", best.distance) +
+		    fmt(" (worst uncertainty %.3f -> %.3f px)", worstNow, best.predictedWorstPx);
 	return best;
 }
 

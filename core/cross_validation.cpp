@@ -90,59 +90,82 @@ double heldOutRms(const CameraModel &model, const PatternSpec &pattern, const st
 	return n > 0 ? std::sqrt(sum / n) : -1.0;
 }
 
-bool projectionDifferences(const CameraModel &a, const CameraModel &b, int cols, int rows, bool alignRotation,
-			   std::vector<cv::Point2d> *pixels, std::vector<cv::Point2d> *diffs)
+namespace {
+
+// The pixels of `at` whose rays `a` defines, and those rays.
+void raysOf(const CameraModel &a, const std::vector<cv::Point2d> &at, std::vector<cv::Point2d> *px,
+	    std::vector<cv::Vec3d> *rays)
 {
-	cols = std::max(cols, 2);
-	rows = std::max(rows, 2);
-	std::vector<cv::Point2d> px;
-	std::vector<cv::Vec3d> rays;
 	const double validRadius = a.validRadius();
-	for (int r = 0; r < rows; r++) {
-		for (int c = 0; c < cols; c++) {
-			const cv::Point2d u = gridPixel(a.imageSize, cols, rows, c, r);
-			cv::Point2d xy;
-			cv::Vec3d ray;
-			if (a.kind == LensKind::Fisheye ? a.unprojectRay(u, &ray, validRadius) : a.undistort(u, &xy, validRadius)) {
-				px.push_back(u);
-				rays.push_back(a.kind == LensKind::Fisheye ? ray : cv::Vec3d(xy.x, xy.y, 1.0));
-			}
+	for (const cv::Point2d &u : at) {
+		cv::Point2d xy;
+		cv::Vec3d ray;
+		if (a.kind == LensKind::Fisheye ? a.unprojectRay(u, &ray, validRadius) : a.undistort(u, &xy, validRadius)) {
+			px->push_back(u);
+			rays->push_back(a.kind == LensKind::Fisheye ? ray : cv::Vec3d(xy.x, xy.y, 1.0));
 		}
 	}
-	if (px.empty())
-		return false;
+}
 
-	// Gauss-Newton on the rotation (angle-axis) of the rays.
+// project_b(rot(omega) ray_i) - px_i; with JtJ and Jtr of omega when asked.
+void rotatedDifferences(const CameraModel &b, const double omega[3], const std::vector<cv::Point2d> &px,
+			const std::vector<cv::Vec3d> &rays, std::vector<cv::Point2d> *diffs, Eigen::Matrix3d *JtJ = nullptr,
+			Eigen::Vector3d *Jtr = nullptr)
+{
 	using Jet3 = ceres::Jet<double, 3>;
 	Jet3 intr[CameraModel::kIntrinsicCount];
 	for (int i = 0; i < CameraModel::kIntrinsicCount; i++)
 		intr[i] = Jet3(b.params[i]);
-	double omega[3] = { 0.0, 0.0, 0.0 };
-	auto residuals = [&](bool withJacobian, Eigen::Matrix3d *JtJ, Eigen::Vector3d *Jtr) {
+	if (JtJ) {
 		JtJ->setZero();
 		Jtr->setZero();
-		diffs->assign(px.size(), { 0.0, 0.0 });
-		const Jet3 w[3] = { Jet3(omega[0], 0), Jet3(omega[1], 1), Jet3(omega[2], 2) };
-		for (size_t i = 0; i < px.size(); i++) {
-			const Jet3 p[3] = { Jet3(rays[i][0]), Jet3(rays[i][1]), Jet3(rays[i][2]) };
-			Jet3 q[3];
-			ceres::AngleAxisRotatePoint(w, p, q);
-			Jet3 u(std::nan("")), v(std::nan(""));
-			CameraModel::projectCamera(b.kind, intr, q, &u, &v);
-			(*diffs)[i] = { u.a - px[i].x, v.a - px[i].y };
-			if (!withJacobian || !std::isfinite(u.a) || !std::isfinite(v.a))
-				continue;
-			Eigen::Matrix<double, 2, 3> J;
-			J.row(0) = u.v.transpose();
-			J.row(1) = v.v.transpose();
-			*JtJ += J.transpose() * J;
-			*Jtr += J.transpose() * Eigen::Vector2d((*diffs)[i].x, (*diffs)[i].y);
-		}
-	};
+	}
+	diffs->assign(px.size(), { 0.0, 0.0 });
+	const Jet3 w[3] = { Jet3(omega[0], 0), Jet3(omega[1], 1), Jet3(omega[2], 2) };
+	for (size_t i = 0; i < px.size(); i++) {
+		const Jet3 p[3] = { Jet3(rays[i][0]), Jet3(rays[i][1]), Jet3(rays[i][2]) };
+		Jet3 q[3];
+		ceres::AngleAxisRotatePoint(w, p, q);
+		Jet3 u(std::nan("")), v(std::nan(""));
+		CameraModel::projectCamera(b.kind, intr, q, &u, &v);
+		(*diffs)[i] = { u.a - px[i].x, v.a - px[i].y };
+		if (!JtJ || !std::isfinite(u.a) || !std::isfinite(v.a))
+			continue;
+		Eigen::Matrix<double, 2, 3> J;
+		J.row(0) = u.v.transpose();
+		J.row(1) = v.v.transpose();
+		*JtJ += J.transpose() * J;
+		*Jtr += J.transpose() * Eigen::Vector2d((*diffs)[i].x, (*diffs)[i].y);
+	}
+}
+
+} // namespace
+
+bool projectionDifferences(const CameraModel &a, const CameraModel &b, int cols, int rows, bool alignRotation,
+			   std::vector<cv::Point2d> *pixels, std::vector<cv::Point2d> *diffs,
+			   const std::vector<cv::Point2d> &alignAt)
+{
+	cols = std::max(cols, 2);
+	rows = std::max(rows, 2);
+	std::vector<cv::Point2d> grid, px, fitPx;
+	for (int r = 0; r < rows; r++)
+		for (int c = 0; c < cols; c++)
+			grid.push_back(gridPixel(a.imageSize, cols, rows, c, r));
+	std::vector<cv::Vec3d> rays, fitRays;
+	raysOf(a, grid, &px, &rays);
+	if (px.empty())
+		return false;
+	if (!alignAt.empty())
+		raysOf(a, alignAt, &fitPx, &fitRays);
+	const bool onGrid = fitPx.size() < 3;
+
+	// Gauss-Newton on the rotation (angle-axis) of the rays.
+	double omega[3] = { 0.0, 0.0, 0.0 };
 	Eigen::Matrix3d JtJ;
 	Eigen::Vector3d Jtr;
+	std::vector<cv::Point2d> fitDiffs;
 	for (int it = 0; alignRotation && it < 8; it++) {
-		residuals(true, &JtJ, &Jtr);
+		rotatedDifferences(b, omega, onGrid ? px : fitPx, onGrid ? rays : fitRays, &fitDiffs, &JtJ, &Jtr);
 		Eigen::LDLT<Eigen::Matrix3d> ldlt(JtJ);
 		if (ldlt.info() != Eigen::Success || !(ldlt.vectorD().minCoeff() > 0.0))
 			break;
@@ -154,7 +177,7 @@ bool projectionDifferences(const CameraModel &a, const CameraModel &b, int cols,
 		if (step.norm() < 1e-12)
 			break;
 	}
-	residuals(false, &JtJ, &Jtr);
+	rotatedDifferences(b, omega, px, rays, diffs);
 	*pixels = std::move(px);
 	for (const auto &d : *diffs)
 		if (!std::isfinite(d.x) || !std::isfinite(d.y))
@@ -163,10 +186,10 @@ bool projectionDifferences(const CameraModel &a, const CameraModel &b, int cols,
 }
 
 bool modelDifference(const CameraModel &a, const CameraModel &b, int cols, int rows, bool alignRotation,
-		     double *mean, double *worst, cv::Point2d *worstAt)
+		     double *mean, double *worst, cv::Point2d *worstAt, const std::vector<cv::Point2d> &alignAt)
 {
 	std::vector<cv::Point2d> px, d;
-	if (!projectionDifferences(a, b, cols, rows, alignRotation, &px, &d))
+	if (!projectionDifferences(a, b, cols, rows, alignRotation, &px, &d, alignAt))
 		return false;
 	double sum = 0.0;
 	*worst = 0.0;
@@ -181,6 +204,42 @@ bool modelDifference(const CameraModel &a, const CameraModel &b, int cols, int r
 	*mean = sum / d.size();
 	return true;
 }
+
+namespace {
+
+// Every n-th corner of the views, about 400 of them: where the boards were,
+// for the rotation fit (as the uncertainty's, alignmentPixels()).
+std::vector<cv::Point2d> seenPixels(const std::vector<ViewObservation> &views)
+{
+	std::vector<cv::Point2d> seen;
+	size_t corners = 0;
+	for (const ViewObservation &v : views)
+		corners += v.imagePoints.size();
+	const size_t step = std::max<size_t>(1, corners / 400);
+	size_t k = 0;
+	for (const ViewObservation &v : views)
+		for (const cv::Point2f &p : v.imagePoints)
+			if (k++ % step == 0)
+				seen.emplace_back(p.x, p.y);
+	return seen;
+}
+
+// The difference's 1-sigma from the halves' covariances (CrossValidation::predicted).
+void predictDifference(const Calibration &a, const Calibration &b, const CameraModel &ma,
+		       const std::vector<cv::Point2d> &seen, const CrossValidationOptions &options, CrossValidation *out)
+{
+	IntrinsicMatrix ca, cb;
+	if (!calibrationCovariance(a, &ca) || !calibrationCovariance(b, &cb) || !(ca.trace() > 0.0) ||
+	    !(cb.trace() > 0.0))
+		return;
+	const ProjectionGrid grid(ma, options.gridCols, options.gridRows, options.alignRotation, seen);
+	const ProjectionUncertainty u = grid.evaluate(ca + cb);
+	out->predicted = u.valid;
+	out->predictedMeanDiffPx = u.meanPx;
+	out->predictedWorstDiffPx = u.worstPx;
+}
+
+} // namespace
 
 CrossValidation crossValidate(const Calibrator &calibrator, const PatternSpec &pattern, cv::Size imageSize,
 			      const std::vector<ViewObservation> &views, const CrossValidationOptions &options,
@@ -213,8 +272,10 @@ CrossValidation crossValidate(const Calibrator &calibrator, const PatternSpec &p
 	out.rmsOdd = b->rms;
 	CameraModel ma = a->model, mb = b->model;
 	ma.imageSize = mb.imageSize = imageSize;
+	const std::vector<cv::Point2d> seen = seenPixels(views);
+	predictDifference(*a, *b, ma, seen, options, &out);
 	if (!modelDifference(ma, mb, options.gridCols, options.gridRows, options.alignRotation, &out.meanDiffPx,
-			     &out.worstDiffPx, &out.worstAt)) {
+			     &out.worstDiffPx, &out.worstAt, seen)) {
 		out.error = "the two models do not map the image grid";
 		return out;
 	}

@@ -38,6 +38,14 @@ struct CrossValidation {
 	double meanDiffPx = 0.0;
 	double worstDiffPx = 0.0;
 	cv::Point2d worstAt;
+	// The 1-sigma of that difference the two halves' own covariances predict
+	// (two independent calibrations: the sum of their covariances, through
+	// the same aligned grid as the projection uncertainty), mean and worst
+	// over the grid, px; false when a half has no covariance. A difference
+	// well above it is one the uncertainty does not explain.
+	bool predicted = false;
+	double predictedMeanDiffPx = 0.0;
+	double predictedWorstDiffPx = 0.0;
 	// Reprojection RMS of each half's views under the other half's intrinsics
 	// (each view's pose re-fitted under those intrinsics), px per corner.
 	double rmsEvenUnderOdd = 0.0;
@@ -73,12 +81,15 @@ double heldOutRms(const CameraModel &model, const PatternSpec &pattern, const st
 // project_b(rot(ray_a(u))) - u over a grid of pixels u (see gridPixel()), with
 // `rot` the rotation that minimizes the differences when alignRotation (a
 // rotation of the camera frame is no error of the projection), identity
-// otherwise. False when no grid point maps.
+// otherwise: over the pixels `alignAt` when given (where the boards were, as
+// ProjectionGrid fits its rotation: alignmentPixels()), else over the grid.
+// False when no grid point maps.
 bool projectionDifferences(const CameraModel &a, const CameraModel &b, int cols, int rows, bool alignRotation,
-			   std::vector<cv::Point2d> *pixels, std::vector<cv::Point2d> *diffs);
+			   std::vector<cv::Point2d> *pixels, std::vector<cv::Point2d> *diffs,
+			   const std::vector<cv::Point2d> &alignAt = {});
 
 // Mean and worst norm of projectionDifferences(), px.
 bool modelDifference(const CameraModel &a, const CameraModel &b, int cols, int rows, bool alignRotation,
-		     double *mean, double *worst, cv::Point2d *worstAt);
+		     double *mean, double *worst, cv::Point2d *worstAt, const std::vector<cv::Point2d> &alignAt = {});
 
 } // namespace calibd

@@ -11,7 +11,6 @@ namespace calibd {
 namespace {
 
 constexpr int kCount = CameraModel::kIntrinsicCount;
-using MatI = Eigen::Matrix<double, kCount, kCount>;
 
 // The result for a covariance that cannot be had: NaN for the free parameters.
 CovarianceResult failedCovariance(const std::vector<bool> &isFree, const std::string &why)
@@ -29,27 +28,32 @@ CovarianceResult failedCovariance(const std::vector<bool> &isFree, const std::st
 	return out;
 }
 
-// The Schur complement over all intrinsics; the free ones' block of it is
-// the complement of the free columns alone (eliminating the pose does not
-// mix columns of A). A cost's intrinsics block is its lens kind's (the
-// leading parameters); the rest of Sfull stays zero. One pass per view,
-// buffers reused, no heap allocation in the products.
+// The Schur complement of the poses, as the triangular factor R of the
+// stacked pose-free Jacobian (S = R^T R): each view's intrinsics columns A_v
+// with their component along its pose columns P_v taken out (the QR of P_v),
+// folded into R one view at a time. Forming S = sum A^T A - A^T P (P^T P)^-1
+// P^T A instead squares the condition number: the rational model's k1..k3
+// and k4..k6 nearly trade off (normalized S conditioned 1e11-1e13), and the
+// normal equations lost its smallest eigenvalue to rounding (negative on some
+// rendered sets) where R keeps it. A cost's intrinsics block is its lens
+// kind's (the leading parameters); the others' columns are zero.
 // Returns an empty string, or why it cannot be formed.
-std::string schurComplement(const std::vector<const ceres::CostFunction *> &costs,
-			    const std::array<double, kCount> &intrinsics, const std::vector<std::array<double, 6>> &poses,
-			    MatI *Sfull, long *residuals)
+std::string schurFactor(const std::vector<const ceres::CostFunction *> &costs,
+			const std::array<double, kCount> &intrinsics, const std::vector<std::array<double, 6>> &poses,
+			Eigen::MatrixXd *R, long *residuals)
 {
-	using Block = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kCount, kCount>;
-	using PoseBlock = Eigen::Matrix<double, 6, Eigen::Dynamic, 0, 6, kCount>;
 	using Rows = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
-	Sfull->setZero();
 	*residuals = 0;
+	int n = 0;
 	std::vector<double> r, ja, jp;
+	Eigen::MatrixXd stack;
 	for (size_t v = 0; v < costs.size(); ++v) {
 		const int m = costs[v]->num_residuals();
-		const int n = costs[v]->parameter_block_sizes().at(0);
-		if (n > kCount || n < 1)
+		const int nv = costs[v]->parameter_block_sizes().at(0);
+		if (nv > kCount || nv < 1 || (n && nv != n))
 			return "unexpected intrinsics block";
+		if (!n)
+			*R = Eigen::MatrixXd::Zero(n = nv, nv);
 		*residuals += m;
 		r.resize(m);
 		ja.resize(static_cast<size_t>(m) * n);
@@ -60,38 +64,41 @@ std::string schurComplement(const std::vector<const ceres::CostFunction *> &cost
 		const Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, 6, Eigen::RowMajor>> P(jp.data(), m, 6);
 		if (!costs[v]->Evaluate(params, r.data(), jac) || !A.allFinite() || !P.allFinite())
 			return "Jacobian could not be evaluated";
-
-		Eigen::Matrix<double, 6, 6> PtP;
-		PtP.noalias() = P.transpose() * P;
-		PoseBlock PtA(6, n);
-		PtA.noalias() = P.transpose() * A;
-		Eigen::LDLT<Eigen::Matrix<double, 6, 6>> ldlt(PtP);
-		if (ldlt.info() != Eigen::Success || !(ldlt.vectorD().minCoeff() > 1e-12 * ldlt.vectorD().maxCoeff()))
+		const Eigen::HouseholderQR<Eigen::MatrixXd> qp(P);
+		const Eigen::VectorXd rd = qp.matrixQR().diagonal().head(std::min(m, 6)).cwiseAbs();
+		if (m < 6 || !(rd.minCoeff() > 1e-6 * rd.maxCoeff()))
 			return "a board pose is not determined by its corners";
-		Block S(n, n);
-		S.noalias() = A.transpose() * A;
-		S.noalias() -= PtA.transpose() * ldlt.solve(PtA);
-		Sfull->topLeftCorner(n, n) += S;
+		// Q^T A with its first six rows (the pose's span) zeroed is the
+		// pose-free part of A in Q's basis: the same R^T R.
+		Eigen::MatrixXd QtA = qp.householderQ().transpose() * A;
+		stack.resize(n + m - 6, n);
+		stack.topRows(n) = *R;
+		stack.bottomRows(m - 6) = QtA.bottomRows(m - 6);
+		const Eigen::HouseholderQR<Eigen::MatrixXd> qs(stack);
+		*R = qs.matrixQR().topRows(n).triangularView<Eigen::Upper>();
 	}
 	return {};
 }
 
-// sigma2 * S^-1, with the rank test on the scaled matrix so units (pixels vs.
-// unitless distortion) do not decide it. Returns an empty string, or why not.
-std::string scaledInverse(const Eigen::MatrixXd &S, double sigma2, Eigen::MatrixXd *C)
+// sigma2 * (R^T R)^-1 from the singular values of R with its columns scaled to
+// unit norm, so units (pixels vs. unitless distortion) do not decide the rank.
+// Returns an empty string, or why not.
+std::string scaledInverse(const Eigen::MatrixXd &R, double sigma2, Eigen::MatrixXd *C)
 {
-	const long nf = S.rows();
-	const Eigen::VectorXd d = S.diagonal();
+	const Eigen::VectorXd d = R.colwise().norm().transpose();
 	if (!(d.minCoeff() > 0.0))
 		return "rank-deficient: a free intrinsic does not change the residuals";
-	const Eigen::VectorXd dInv = d.cwiseSqrt().cwiseInverse();
-	const Eigen::MatrixXd Sn = dInv.asDiagonal() * S * dInv.asDiagonal();
-	Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(Sn);
-	if (es.info() != Eigen::Success || !(es.eigenvalues()(0) > 1e-12 * es.eigenvalues()(nf - 1)))
+	const Eigen::VectorXd dInv = d.cwiseInverse();
+	const Eigen::MatrixXd Rn = R * dInv.asDiagonal();
+	const Eigen::JacobiSVD<Eigen::MatrixXd> svd(Rn, Eigen::ComputeFullV);
+	const Eigen::VectorXd sv = svd.singularValues();
+	// 1e-9 of the largest: the singular values of R are accurate to rounding
+	// of the largest (1e-16), and a truly undetermined intrinsic leaves one at
+	// that level.
+	if (!(sv(sv.size() - 1) > 1e-9 * sv(0)))
 		return "rank-deficient: the views do not determine all free intrinsics";
-
-	const Eigen::MatrixXd Cn = es.eigenvectors() * es.eigenvalues().cwiseInverse().asDiagonal() *
-				   es.eigenvectors().transpose();
+	const Eigen::MatrixXd Cn = svd.matrixV() * sv.array().square().inverse().matrix().asDiagonal() *
+				   svd.matrixV().transpose();
 	*C = sigma2 * (dInv.asDiagonal() * Cn * dInv.asDiagonal());
 	if (!C->allFinite())
 		return "covariance is not finite";
@@ -113,14 +120,15 @@ CovarianceResult intrinsicsCovariance(const std::vector<const ceres::CostFunctio
 	if (nf == 0 || costs.size() != poses.size())
 		return failedCovariance(isFree, "nothing to estimate");
 
-	MatI Sfull;
+	Eigen::MatrixXd Rall;
 	long residuals = 0;
-	if (std::string why = schurComplement(costs, intrinsics, poses, &Sfull, &residuals); !why.empty())
+	if (std::string why = schurFactor(costs, intrinsics, poses, &Rall, &residuals); !why.empty())
 		return failedCovariance(isFree, why);
-	Eigen::MatrixXd S(nf, nf);
-	for (int i = 0; i < nf; ++i)
-		for (int j = 0; j < nf; ++j)
-			S(i, j) = Sfull(freeIdx[i], freeIdx[j]);
+	// The free parameters' columns: eliminating the poses does not mix the
+	// intrinsics' columns, so the free block of S is R_free^T R_free.
+	Eigen::MatrixXd S(Rall.rows(), nf);
+	for (int j = 0; j < nf; ++j)
+		S.col(j) = freeIdx[j] < Rall.cols() ? Eigen::VectorXd(Rall.col(freeIdx[j])) : Eigen::VectorXd::Zero(Rall.rows());
 
 	const long dof = residuals - nf - 6 * static_cast<long>(costs.size());
 	if (dof <= 0)

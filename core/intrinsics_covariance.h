@@ -27,7 +27,9 @@ struct CovarianceResult {
 // complement S = sum_v (A_v^T A_v - A_v^T P_v (P_v^T P_v)^-1 P_v^T A_v) of the
 // Gauss-Newton normal equations (A_v, P_v the Jacobians of view v's residuals
 // w.r.t. the free intrinsics and its pose), inverted and scaled by the residual
-// variance sigma^2 = sum r^2 / (residuals - free parameters).
+// variance sigma^2 = sum r^2 / (residuals - free parameters). S is formed as
+// R^T R from a QR of the pose-free Jacobian (the normal equations would square
+// its condition number) and inverted by the singular values of R.
 // costs[v] takes (intrinsics[kIntrinsicCount], pose[6]).
 CovarianceResult intrinsicsCovariance(const std::vector<const ceres::CostFunction *> &costs,
 				      const std::array<double, CameraModel::kIntrinsicCount> &intrinsics,

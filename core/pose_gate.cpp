@@ -263,7 +263,10 @@ std::shared_ptr<const PoseGate::Baseline> PoseGate::baseline(const Calibration &
 	IntrinsicMatrix covNow;
 	if (currentInformation(current, pattern_, kept, b->mask, &b->info) &&
 	    covarianceFromInformation(b->info, b->mask, &covNow)) {
-		b->grid.emplace(current.model, options_.gainGridCols, options_.gainGridRows);
+		// The gain weighs the whole grid with the rotation fitted over it (not
+		// at the boards' pixels, as the reported uncertainty): a view that
+		// pins down the image's far corners counts as information here.
+		b->grid.emplace(current.model, options_.gainGridCols, options_.gainGridRows, true);
 		b->grid->summary(covNow, &b->worstNow, &b->meanNow);
 		b->valid = b->grid->validPoints() > 0 && b->worstNow > 0.0 && b->meanNow > 0.0;
 	}

@@ -272,40 +272,49 @@ bool gridRay(const CameraModel &model, const cv::Point2d &px, double validRadius
 
 } // namespace
 
-ProjectionGrid::ProjectionGrid(const CameraModel &model, int cols, int rows, bool alignRotation)
-	: cols_(std::max(cols, 2)), rows_(std::max(rows, 2))
+namespace {
+
+// d(u,v)/d(intrinsics) (J) and d(u,v)/d(a small rotation w of the ray,
+// P' = P + w x P) (R) at the ray through pixel px. False where the ray is
+// undefined or a derivative is not finite.
+bool pixelJacobians(const CameraModel &model, const cv::Point2d &px, double validRadius,
+		    Eigen::Matrix<double, 2, kIntrinsics> *J, Eigen::Matrix<double, 2, 3> *R)
 {
-	jacobians_.reserve(cols_ * rows_);
-	// Derivatives w.r.t. the intrinsics [0, kIntrinsics) and a small rotation
-	// w of the ray, the last 3: P' = P + w x P.
 	using Jet13 = ceres::Jet<double, kIntrinsics + 3>;
 	Jet13 intr[kIntrinsics];
 	for (int i = 0; i < kIntrinsics; i++)
 		intr[i] = Jet13(model.params[i], i);
 	const Jet13 wx(0.0, kIntrinsics), wy(0.0, kIntrinsics + 1), wz(0.0, kIntrinsics + 2);
+	cv::Vec3d ray;
+	if (!gridRay(model, px, validRadius, &ray))
+		return false;
+	const Jet13 X(ray[0]), Y(ray[1]), Z(ray[2]);
+	const Jet13 pr[3] = { X + wy * Z - wz * Y, Y + wz * X - wx * Z, Z + wx * Y - wy * X };
+	Jet13 u, v;
+	if (!CameraModel::projectCamera(model.kind, intr, pr, &u, &v))
+		return false;
+	J->row(0) = u.v.head<kIntrinsics>().transpose();
+	J->row(1) = v.v.head<kIntrinsics>().transpose();
+	R->row(0) = u.v.tail<3>().transpose();
+	R->row(1) = v.v.tail<3>().transpose();
+	return J->allFinite() && R->allFinite();
+}
+
+} // namespace
+
+ProjectionGrid::ProjectionGrid(const CameraModel &model, int cols, int rows, bool alignRotation,
+			       const std::vector<cv::Point2d> &alignAt)
+	: cols_(std::max(cols, 2)), rows_(std::max(rows, 2))
+{
+	jacobians_.reserve(cols_ * rows_);
 	std::vector<Eigen::Matrix<double, 2, 3>> rot;
 	const double validRadius = model.validRadius();
+	Eigen::Matrix<double, 2, kIntrinsics> J;
+	Eigen::Matrix<double, 2, 3> R;
 	for (int r = 0; r < rows_; r++) {
 		for (int c = 0; c < cols_; c++) {
 			const cv::Point2d px = gridPixel(model.imageSize, cols_, rows_, c, r);
-			cv::Vec3d ray;
-			if (!gridRay(model, px, validRadius, &ray))
-				continue;
-			const Jet13 X(ray[0]), Y(ray[1]), Z(ray[2]);
-			const Jet13 Xr = X + wy * Z - wz * Y;
-			const Jet13 Yr = Y + wz * X - wx * Z;
-			const Jet13 Zr = Z + wx * Y - wy * X;
-			Jet13 u, v;
-			const Jet13 pr[3] = { Xr, Yr, Zr };
-			if (!CameraModel::projectCamera(model.kind, intr, pr, &u, &v))
-				continue;
-			Eigen::Matrix<double, 2, kIntrinsics> J;
-			Eigen::Matrix<double, 2, 3> R;
-			J.row(0) = u.v.head<kIntrinsics>().transpose();
-			J.row(1) = v.v.head<kIntrinsics>().transpose();
-			R.row(0) = u.v.tail<3>().transpose();
-			R.row(1) = v.v.tail<3>().transpose();
-			if (!J.allFinite() || !R.allFinite())
+			if (!pixelJacobians(model, px, validRadius, &J, &R))
 				continue;
 			index_.push_back(r * cols_ + c);
 			pixels_.push_back(px);
@@ -315,14 +324,26 @@ ProjectionGrid::ProjectionGrid(const CameraModel &model, int cols, int rows, boo
 	}
 	if (!alignRotation || jacobians_.size() < 3)
 		return;
-	// The rotation that best absorbs a perturbation d of the intrinsics over
-	// the grid is w = -M d, M = (sum R^T R)^-1 sum R^T J; what is left at each
-	// point is (J - R M) d.
+	// The rotation that best absorbs a perturbation d of the intrinsics at the
+	// alignment pixels is w = -M d, M = (sum R^T R)^-1 sum R^T J; what is left
+	// at each grid point is (J - R M) d.
 	Eigen::Matrix3d RtR = Eigen::Matrix3d::Zero();
 	Eigen::Matrix<double, 3, kIntrinsics> RtJ = Eigen::Matrix<double, 3, kIntrinsics>::Zero();
-	for (size_t i = 0; i < jacobians_.size(); i++) {
-		RtR += rot[i].transpose() * rot[i];
-		RtJ += rot[i].transpose() * jacobians_[i];
+	int fitted = 0;
+	for (const cv::Point2d &px : alignAt) {
+		if (!pixelJacobians(model, px, validRadius, &J, &R))
+			continue;
+		RtR += R.transpose() * R;
+		RtJ += R.transpose() * J;
+		fitted++;
+	}
+	if (fitted < 3) { // no pixels given (or too few the model maps): the grid
+		RtR.setZero();
+		RtJ.setZero();
+		for (size_t i = 0; i < jacobians_.size(); i++) {
+			RtR += rot[i].transpose() * rot[i];
+			RtJ += rot[i].transpose() * jacobians_[i];
+		}
 	}
 	Eigen::LDLT<Eigen::Matrix3d> ldlt(RtR);
 	if (ldlt.info() != Eigen::Success || !(ldlt.vectorD().minCoeff() > 0.0))
@@ -383,6 +404,27 @@ ProjectionUncertainty ProjectionGrid::evaluate(const IntrinsicMatrix &cov) const
 	return out;
 }
 
+std::vector<cv::Point2d> alignmentPixels(const Calibration &calib, size_t maxPoints)
+{
+	std::vector<cv::Point2d> out;
+	const std::vector<cv::Point3d> board = calib.pattern.boardPoints();
+	if (calib.poses.empty() || board.empty())
+		return out;
+	const size_t total = calib.poses.size() * board.size();
+	const size_t step = std::max<size_t>(1, (total + std::max<size_t>(maxPoints, 1) - 1) / std::max<size_t>(maxPoints, 1));
+	const cv::Rect2d image(0.0, 0.0, calib.model.imageSize.width, calib.model.imageSize.height);
+	std::vector<cv::Point2d> px;
+	size_t k = 0;
+	for (const RtCamBoard &pose : calib.poses) {
+		if (!projectBoard(calib.model, pose, board, &px))
+			continue;
+		for (const cv::Point2d &p : px)
+			if (k++ % step == 0 && image.contains(p))
+				out.push_back(p);
+	}
+	return out;
+}
+
 double medianBoardDistance(const Calibration &calib)
 {
 	std::vector<double> d;
@@ -405,7 +447,7 @@ ProjectionUncertainty projectionUncertainty(const Calibration &calib, const Unce
 	if (!options.isValid(&why) || !calibrationCovariance(calib, &cov))
 		return out;
 	CameraModel model = calib.model;
-	ProjectionGrid grid(model, options.gridCols, options.gridRows, options.alignRotation);
+	ProjectionGrid grid(model, options.gridCols, options.gridRows, options.alignRotation, alignmentPixels(calib));
 	out = grid.evaluate(cov);
 	out.distance = options.workingDistance > 0.0 ? options.workingDistance : medianBoardDistance(calib);
 	return out;

@@ -122,9 +122,18 @@ struct ProjectionUncertainty {
 // the frames also absorbs part (a focal-length error looks like a board-distance
 // error there), so near the boards mrcal's figure is smaller; this one is the
 // conservative, far-range one.
+//
+// Where the rotation is fitted. The rotation the board poses absorb is the one
+// that fits the corners they hold, so it is fitted at the pixels the
+// calibration's corners project to (alignmentPixels()), not over the grid: a
+// grid point far beyond every board (a rational lens' image corners, near its
+// pole) has an uncertainty hundreds of times the rest, and a rotation fitted to
+// it moves the whole image (0.13 px over the centre of a rendered rational set,
+// where the model error was 0.01). Without pixels it is fitted over the grid.
 class ProjectionGrid {
 public:
-	ProjectionGrid(const CameraModel &model, int cols, int rows, bool alignRotation = true);
+	ProjectionGrid(const CameraModel &model, int cols, int rows, bool alignRotation = true,
+		       const std::vector<cv::Point2d> &alignAt = {});
 
 	// sigma at each grid point: the worst-direction standard deviation,
 	// sqrt(largest eigenvalue of J cov J^T).
@@ -142,6 +151,11 @@ private:
 	std::vector<cv::Point2d> pixels_;
 	std::vector<Eigen::Matrix<double, 2, kIntrinsics>> jacobians_;
 };
+
+// The pixels the rotation of ProjectionGrid is fitted at: the calibration's board
+// corners (the whole board of each view) projected at its poses, those inside
+// the image, at most about `maxPoints` of them (every n-th). Empty without poses.
+std::vector<cv::Point2d> alignmentPixels(const Calibration &calib, size_t maxPoints = 400);
 
 // Median distance of the calibration's boards from the camera, metres (0 if none).
 double medianBoardDistance(const Calibration &calib);

@@ -232,6 +232,9 @@ json toJson(const CrossValidation &cv)
 	j["model_diff_px"] = { { "mean", number(cv.meanDiffPx) },
 			       { "worst", number(cv.worstDiffPx) },
 			       { "worst_at", point(cv.worstAt) } };
+	j["predicted_diff_px"] = cv.predicted ? json{ { "mean", number(cv.predictedMeanDiffPx) },
+						      { "worst", number(cv.predictedWorstDiffPx) } }
+					      : json(nullptr);
 	j["held_out_rms_px"] = { { "even_under_odd", number(cv.rmsEvenUnderOdd) },
 				 { "odd_under_even", number(cv.rmsOddUnderEven) } };
 	j["fit_rms_px"] = { { "even", number(cv.rmsEven) }, { "odd", number(cv.rmsOdd) } };

@@ -55,7 +55,8 @@ nlohmann::json toJson(const Guidance &guidance);
 nlohmann::json toJson(const Assessment &assessment);
 
 // {valid} and error when not valid; else views {even, odd}, model_diff_px {mean,
-// worst, worst_at}, held_out_rms_px {even_under_odd, odd_under_even}, fit_rms_px
+// worst, worst_at}, predicted_diff_px {mean, worst} (null without the halves'
+// covariances), held_out_rms_px {even_under_odd, odd_under_even}, fit_rms_px
 // {even, odd}.
 nlohmann::json toJson(const CrossValidation &cv);
 

@@ -45,6 +45,11 @@ TEST(CrossValidation, ConsistentHalvesAgree)
 	EXPECT_EQ(cv.oddViews, 8);
 	printf("consistent: %s\n", calibd::protocol::toJson(cv).dump().c_str());
 	EXPECT_LT(cv.meanDiffPx, 0.3);
+	// The halves' own covariances predict their difference (iid corner noise:
+	// the 1-sigma of a difference, so within a factor of two of it).
+	ASSERT_TRUE(cv.predicted);
+	EXPECT_GT(cv.meanDiffPx, 0.5 * cv.predictedMeanDiffPx);
+	EXPECT_LT(cv.meanDiffPx, 2.0 * cv.predictedMeanDiffPx);
 	// Held out, each half's views fit the other half's model about as well as their own.
 	EXPECT_LT(cv.rmsEvenUnderOdd, 1.5 * cv.rmsEven + 0.02);
 	EXPECT_LT(cv.rmsOddUnderEven, 1.5 * cv.rmsOdd + 0.02);

@@ -367,8 +367,12 @@ TEST(ProtocolPayloads, CrossValidation)
 	cv.rmsEven = 0.21;
 	cv.rmsOdd = 0.22;
 	EXPECT_EQ(overTheWire(toJson(cv)), nlohmann::json::parse(R"({"valid":true,"views":{"even":5,"odd":4},
-		"model_diff_px":{"mean":0.1,"worst":0.4,"worst_at":[1.0,2.0]},
+		"model_diff_px":{"mean":0.1,"worst":0.4,"worst_at":[1.0,2.0]},"predicted_diff_px":null,
 		"held_out_rms_px":{"even_under_odd":0.31,"odd_under_even":0.32},"fit_rms_px":{"even":0.21,"odd":0.22}})"));
+	cv.predicted = true;
+	cv.predictedMeanDiffPx = 0.12;
+	cv.predictedWorstDiffPx = 0.5;
+	EXPECT_EQ(overTheWire(toJson(cv))["predicted_diff_px"], nlohmann::json::parse(R"({"mean":0.12,"worst":0.5})"));
 }
 
 TEST(ProtocolPayloads, Views)

@@ -407,6 +407,9 @@ TEST(Guidance, PointsAtWhatIsMissing)
 	const double ws = projectionUncertainty(calibrationFrom(m, p, withSuggested, 0.2)).worstPx;
 	const double wc = projectionUncertainty(calibrationFrom(m, p, withCentre, 0.2)).worstPx;
 	EXPECT_LT(ws, wc);
+	// The prediction fits the rotation the board poses absorb where the kept views'
+	// corners and the suggested view's are, as the calibration with the view does
+	// (without the view's own corners it was 4.6 % off).
 	EXPECT_NEAR(ws, g.predictedWorstPx, 0.02 * ws);
 }
 
@@ -581,4 +584,33 @@ TEST(Guidance, ChArUcoBoardsReachFurtherIntoTheImageCorners)
 	ASSERT_EQ(oc.size(), hc.size());
 	for (const auto &o : oc)
 		EXPECT_TRUE(std::isfinite(o.worstPx) && o.worstPx > 0.0);
+}
+
+// The absorbed rotation is fitted at the pixels given (where the boards were):
+// a perturbation that grows towards the image's edges (here p1 alone) leaves
+// the middle where the rotation was fitted, where a rotation fitted over the
+// whole grid moves it to follow the edges.
+TEST(Uncertainty, RotationIsFittedWhereTheBoardsWere)
+{
+	const CameraModel m = CameraModel::fromOpenCv(cv::Matx33d(520.0, 0.0, 319.5, 0.0, 520.0, 239.5, 0.0, 0.0, 1.0),
+						      { -0.2, 0.05, 0.0, 0.0, 0.0 }, { 640, 480 });
+	IntrinsicMatrix cov = IntrinsicMatrix::Zero();
+	cov(CameraModel::P1, CameraModel::P1) = 1e-6;
+	std::vector<cv::Point2d> middle;
+	for (int y = 180; y <= 300; y += 20)
+		for (int x = 240; x <= 400; x += 20)
+			middle.emplace_back(x, y);
+	const ProjectionGrid overGrid(m, 16, 12);
+	const ProjectionGrid atMiddle(m, 16, 12, true, middle);
+	const ProjectionUncertainty g = overGrid.evaluate(cov), a = atMiddle.evaluate(cov);
+	ASSERT_TRUE(g.valid && a.valid);
+	ASSERT_TRUE(g.rotationAligned && a.rotationAligned);
+	// Grid points (7..8, 5..6) are the middle four.
+	const double gMid = g.grid[5 * 16 + 7], aMid = a.grid[5 * 16 + 7];
+	std::printf("p1 sigma 1e-3: middle %.4f px (rotation over the grid) %.4f px (at the middle); worst %.4f %.4f\n",
+		    gMid, aMid, g.worstPx, a.worstPx);
+	EXPECT_LT(aMid, 0.5 * gMid);
+	// With too few pixels it falls back to the grid.
+	const ProjectionGrid fewPixels(m, 16, 12, true, { { 320.0, 240.0 } });
+	EXPECT_NEAR(fewPixels.evaluate(cov).meanPx, g.meanPx, 1e-12);
 }
