@@ -2,12 +2,6 @@
 # read-only state directory (label `faults`), and a short soak (label `soak`).
 # They run calibd for real; the mount tests skip (77) where mounting is not permitted.
 
-# The bad-numerical-input unit test draws its views from the synthetic renderer
-# (tests/unit and tests/synthetic are added before this folder).
-if(TARGET test_bad_numerical_input AND TARGET calibd_renderer)
-  target_link_libraries(test_bad_numerical_input PRIVATE calibd_renderer)
-endif()
-
 find_package(Python3 COMPONENTS Interpreter)
 if(Python3_FOUND AND TARGET calibd)
   set(FAULTS_PY ${CMAKE_CURRENT_SOURCE_DIR}/faults.py)

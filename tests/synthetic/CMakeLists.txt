@@ -4,6 +4,21 @@ add_library(calibd_renderer STATIC renderer.cpp)
 target_include_directories(calibd_renderer PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(calibd_renderer PUBLIC calibd_core)
 
+# The unit tests of the calibration math draw their poses and corners from
+# the same generator (tests/unit is added before this folder).
+foreach(t test_calibrator test_zhang test_charuco test_board_print test_bad_numerical_input)
+  if(TARGET ${t})
+    target_link_libraries(${t} PRIVATE calibd_renderer)
+  endif()
+endforeach()
+
+# A build that runs other folders' tests only (TSan's) needs the renderer, not
+# the acceptance tests on it.
+option(CALIBD_SYNTHETIC_TESTS "Build the synthetic acceptance tests (the renderer is always built)" ON)
+if(NOT CALIBD_SYNTHETIC_TESTS)
+  return()
+endif()
+
 file(GLOB SYNTHETIC_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/test_*.cpp)
 foreach(src ${SYNTHETIC_SOURCES})
   get_filename_component(name ${src} NAME_WE)
@@ -12,10 +27,3 @@ foreach(src ${SYNTHETIC_SOURCES})
   gtest_discover_tests(${name} PROPERTIES LABELS synthetic DISCOVERY_TIMEOUT 60)
 endforeach()
 
-# The unit tests of the calibration math draw their poses and corners from
-# the same generator (tests/unit is added before this folder).
-foreach(t test_calibrator test_zhang test_charuco test_board_print)
-  if(TARGET ${t})
-    target_link_libraries(${t} PRIVATE calibd_renderer)
-  endif()
-endforeach()
