@@ -1,5 +1,6 @@
 #include "instant_pairing.h"
 
+#include <algorithm>
 #include <cstdlib>
 #include <map>
 
@@ -76,6 +77,68 @@ Pairing pairByName(const std::vector<std::vector<std::string>> &names)
 	for (size_t c = 1; c < names.size(); ++c)
 		p.unpaired[c] = byName[c].size();
 	return p;
+}
+
+StreamPairer::StreamPairer(size_t cameras, int64_t toleranceNs, int64_t horizonNs)
+	: unpaired_(cameras, 0), tolerance_(std::max<int64_t>(toleranceNs, 0)),
+	  horizon_(std::max(horizonNs, tolerance_))
+{
+}
+
+std::vector<StreamPairer::Group> StreamPairer::offer(int camera, int64_t timestampNs, uint64_t token)
+{
+	if (camera < 0 || size_t(camera) >= unpaired_.size())
+		return {};
+	const Offered f{ camera, timestampNs, token };
+	auto at = std::upper_bound(pending_.begin(), pending_.end(), timestampNs,
+				   [](int64_t t, const Offered &o) { return t < o.timestampNs; });
+	pending_.insert(at, f);
+	newest_ = std::max(newest_, timestampNs);
+	return finish(newest_ - horizon_);
+}
+
+std::vector<StreamPairer::Group> StreamPairer::flush()
+{
+	return finish(INT64_MAX);
+}
+
+// The oldest pending frame starts an instant: with it, each other camera's
+// pending frame nearest to it within the tolerance. Repeated while the oldest
+// is final (before `before`).
+std::vector<StreamPairer::Group> StreamPairer::finish(int64_t before)
+{
+	std::vector<Group> out;
+	while (!pending_.empty() && pending_.front().timestampNs < before) {
+		const Offered first = pending_.front();
+		pending_.pop_front();
+		std::vector<std::optional<size_t>> best(unpaired_.size());
+		for (size_t k = 0; k < pending_.size() && pending_[k].timestampNs <= first.timestampNs + tolerance_; ++k) {
+			const Offered &o = pending_[k];
+			if (o.camera == first.camera)
+				continue;
+			auto &b = best[size_t(o.camera)];
+			if (!b || std::llabs(o.timestampNs - first.timestampNs) <
+					  std::llabs(pending_[*b].timestampNs - first.timestampNs))
+				b = k;
+		}
+		Group g{ first };
+		std::vector<size_t> taken;
+		for (const auto &b : best)
+			if (b) {
+				g.push_back(pending_[*b]);
+				taken.push_back(*b);
+			}
+		std::sort(taken.rbegin(), taken.rend());
+		for (size_t k : taken)
+			pending_.erase(pending_.begin() + long(k));
+		if (g.size() < 2) {
+			unpaired_[size_t(first.camera)]++;
+			continue;
+		}
+		std::sort(g.begin(), g.end(), [](const Offered &a, const Offered &b) { return a.camera < b.camera; });
+		out.push_back(std::move(g));
+	}
+	return out;
 }
 
 } // namespace calibd

@@ -8,6 +8,7 @@
 // the rig's poses only when the board is still in every camera that sees it, which
 // the gate's stillness test says per camera.
 #include <cstdint>
+#include <deque>
 #include <optional>
 #include <string>
 #include <vector>
@@ -44,5 +45,41 @@ Pairing pairByTime(const std::vector<std::vector<FrameStamp>> &streams, int64_t 
 // still's place in that camera's list. Names a camera has and the reference has
 // not are unpaired.
 Pairing pairByName(const std::vector<std::vector<std::string>> &names);
+
+// Live pairing: frames arrive one at a time, from several cameras' threads in
+// any order (each camera's in capture order), and an instant is made once no
+// later frame can join it. Only frames that show the board are offered (a
+// camera that does not see the board offers nothing), so an instant holds the
+// cameras that saw the board at once: two or more. A frame no other camera's
+// frame was within the tolerance of is unpaired. A frame is final, paired or
+// not, once the newest frame offered is `horizonNs` later: cameras whose
+// detections run behind the others' by less than that still pair.
+class StreamPairer {
+public:
+	StreamPairer(size_t cameras, int64_t toleranceNs, int64_t horizonNs);
+
+	struct Offered {
+		int camera = 0;
+		int64_t timestampNs = 0;
+		uint64_t token = 0; // the caller's handle of the frame
+	};
+	// A finished instant: one frame per camera that took part, by camera.
+	using Group = std::vector<Offered>;
+
+	// Adds a frame; returns the instants it finished (older frames now final).
+	std::vector<Group> offer(int camera, int64_t timestampNs, uint64_t token);
+	// Finishes every pending frame (the sources ended).
+	std::vector<Group> flush();
+
+	const std::vector<uint64_t> &unpaired() const { return unpaired_; }
+
+private:
+	std::vector<Group> finish(int64_t before);
+	std::deque<Offered> pending_; // by timestamp
+	std::vector<uint64_t> unpaired_;
+	int64_t tolerance_;
+	int64_t horizon_;
+	int64_t newest_ = INT64_MIN;
+};
 
 } // namespace calibd

@@ -1,10 +1,13 @@
 #include "rig_io.h"
 
 #include <cmath>
+#include <filesystem>
 #include <sstream>
 
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core/persistence.hpp>
+
+#include "atomic_file.h"
 
 namespace calibd {
 
@@ -182,6 +185,30 @@ std::optional<std::string> renderKalibrCamchain(const RigCalibration &rig, const
 		o << "  rostopic: /" << name(names, c) << "/image_raw\n";
 	}
 	return o.str();
+}
+
+bool writeRigFiles(const std::string &path, const RigCalibration &rig, const std::vector<std::string> &names,
+		   std::vector<std::string> *notes, std::string *why)
+{
+	const std::filesystem::path base = std::filesystem::path(path).replace_extension();
+	if (writeFileAtomic(path, renderRigOpenCv(rig, names), why) < 0)
+		return false;
+	std::string noKalibr;
+	if (const auto chain = renderKalibrCamchain(rig, names, &noKalibr)) {
+		if (writeFileAtomic(base.string() + ".camchain.yaml", *chain, why) < 0)
+			return false;
+	} else {
+		notes->push_back("no camchain written: " + noKalibr);
+	}
+	for (size_t c = 0; c < rig.cameras.size() && c < names.size(); ++c) {
+		if (const auto ros = renderRosStereoCamera(rig, names, int(c))) {
+			if (writeFileAtomic(base.string() + "." + names[c] + ".ros.yaml", *ros, why) < 0)
+				return false;
+		} else {
+			notes->push_back("no ROS stereo file for " + names[c] + ": no rectification with the reference");
+		}
+	}
+	return true;
 }
 
 } // namespace calibd

@@ -47,4 +47,12 @@ std::optional<std::string> renderRosStereoCamera(const RigCalibration &rig, cons
 std::optional<std::string> renderKalibrCamchain(const RigCalibration &rig, const std::vector<std::string> &names,
 						 std::string *why);
 
+// Writes the rig's files, each atomically: the OpenCV file at `path`, and beside
+// it (the same name without its extension) `.camchain.yaml` and each camera's
+// `.NAME.ros.yaml`. A file the rig has no form for (no camchain for the rational
+// model, no ROS pair across lens kinds) is not written and is said in *notes.
+// False with the reason in *why when a file cannot be written.
+bool writeRigFiles(const std::string &path, const RigCalibration &rig, const std::vector<std::string> &names,
+		   std::vector<std::string> *notes, std::string *why);
+
 } // namespace calibd

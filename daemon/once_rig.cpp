@@ -92,27 +92,6 @@ std::vector<RigView> pairViews(const std::vector<CameraRun> &runs, protocol::Rig
 	return views;
 }
 
-// The rig's OpenCV file at `path`, its camchain and each camera's ROS camera_info beside it.
-bool writeRigFiles(const std::string &path, const RigCalibration &rig, const std::vector<std::string> &names,
-		   std::string *why)
-{
-	const std::filesystem::path base = std::filesystem::path(path).replace_extension();
-	if (writeFileAtomic(path, renderRigOpenCv(rig, names), why) < 0)
-		return false;
-	std::string noKalibr;
-	if (const auto chain = renderKalibrCamchain(rig, names, &noKalibr)) {
-		if (writeFileAtomic(base.string() + ".camchain.yaml", *chain, why) < 0)
-			return false;
-	} else {
-		fprintf(stderr, "calibd: no camchain written: %s\n", noKalibr.c_str());
-	}
-	for (size_t c = 0; c < rig.cameras.size(); ++c)
-		if (const auto ros = renderRosStereoCamera(rig, names, int(c)))
-			if (writeFileAtomic(base.string() + "." + names[c] + ".ros.yaml", *ros, why) < 0)
-				return false;
-	return true;
-}
-
 void printRig(const nlohmann::json &r)
 {
 	printf("rig of %zu cameras from %d instants (%d seen by all), RMS %.4f px\n", r["cameras"].size(),
@@ -192,7 +171,11 @@ int runOnceRig(OnceRigRequest request)
 		return kExitCalibration;
 	}
 	if (!request.output.empty()) {
-		if (!writeRigFiles(request.output, *rig, result.names, &why)) {
+		std::vector<std::string> notes;
+		const bool written = writeRigFiles(request.output, *rig, result.names, &notes, &why);
+		for (const std::string &n : notes)
+			fprintf(stderr, "calibd: %s\n", n.c_str());
+		if (!written) {
 			fprintf(stderr, "calibd: cannot write the rig: %s\n", why.c_str());
 			return kExitFailure;
 		}

@@ -81,3 +81,56 @@ TEST(InstantPairing, StillsPairByName)
 	EXPECT_EQ(p.unpaired[1], 1u); // cal9.jpg
 	EXPECT_EQ(p.unpaired[2], 0u);
 }
+
+// Live: two cameras 5 ms apart at 30 fps, the second's detections arriving a
+// few frames late; every frame pairs with its partner, none twice.
+TEST(StreamPairer, CamerasDeliveringOutOfStepStillPair)
+{
+	const int64_t ms = 1000000;
+	StreamPairer p(2, 8 * ms, 200 * ms);
+	std::vector<StreamPairer::Group> got;
+	auto take = [&](std::vector<StreamPairer::Group> g) { got.insert(got.end(), g.begin(), g.end()); };
+	for (int i = 0; i < 30; ++i) {
+		take(p.offer(0, i * 33 * ms, uint64_t(i)));
+		if (i >= 3) // camera 1 three frames behind
+			take(p.offer(1, (i - 3) * 33 * ms + 5 * ms, uint64_t(100 + i - 3)));
+	}
+	for (int i = 27; i < 30; ++i)
+		take(p.offer(1, i * 33 * ms + 5 * ms, uint64_t(100 + i)));
+	take(p.flush());
+	ASSERT_EQ(got.size(), 30u);
+	for (size_t i = 0; i < got.size(); ++i) {
+		ASSERT_EQ(got[i].size(), 2u);
+		EXPECT_EQ(got[i][0].camera, 0);
+		EXPECT_EQ(got[i][1].camera, 1);
+		EXPECT_EQ(got[i][1].token, got[i][0].token + 100) << "instant " << i;
+	}
+	EXPECT_EQ(p.unpaired()[0], 0u);
+	EXPECT_EQ(p.unpaired()[1], 0u);
+}
+
+// A camera that sees the board alone, and clocks 20 ms apart with an 8 ms
+// tolerance: nothing pairs, every frame is counted unpaired once it is final.
+TEST(StreamPairer, FramesWithoutAPartnerAreUnpairedOnceFinal)
+{
+	const int64_t ms = 1000000;
+	StreamPairer p(3, 8 * ms, 100 * ms);
+	size_t instants = 0;
+	for (int i = 0; i < 10; ++i) {
+		instants += p.offer(0, i * 50 * ms, i).size();
+		instants += p.offer(2, i * 50 * ms + 20 * ms, i).size();
+	}
+	EXPECT_EQ(instants, 0u);
+	EXPECT_GT(p.unpaired()[0], 0u); // the older ones are final already
+	EXPECT_EQ(p.flush().size(), 0u);
+	EXPECT_EQ(p.unpaired()[0], 10u);
+	EXPECT_EQ(p.unpaired()[1], 0u);
+	EXPECT_EQ(p.unpaired()[2], 10u);
+	// Two of three cameras at once make an instant; out-of-range cameras are ignored.
+	EXPECT_TRUE(p.offer(7, 0, 0).empty());
+	p.offer(0, 1000 * ms, 1);
+	p.offer(1, 1003 * ms, 2);
+	const auto g = p.flush();
+	ASSERT_EQ(g.size(), 1u);
+	EXPECT_EQ(g[0].size(), 2u);
+}
