@@ -5,6 +5,7 @@
 #include <chrono>
 #include <utility>
 
+#include "view_quality.h"
 
 namespace calibd {
 
@@ -85,6 +86,8 @@ void DetectionWorker::processFrame(const cv::Mat &grey, const FrameSlot::FrameCo
 	Detection det = detect(grey, ctx, name);
 	const bool force = forceNext_.load();
 	GateDecision decision = decide(det, ctx, force);
+	if (p_.cfg.onStillDetection && stillAndSharp(det, ctx))
+		p_.cfg.onStillDetection(det);
 	uint64_t solveTarget = followHold(det, &decision);
 	// The frame and its decision for the live picture: a copy, no drawing.
 	if (p_.cfg.oneShot)
@@ -116,6 +119,21 @@ Detection DetectionWorker::detect(const cv::Mat &grey, const FrameSlot::FrameCon
 	det.frameName = name;
 	p_.stats.recordDetection(det.found, det.timeMs);
 	return det;
+}
+
+bool DetectionWorker::stillAndSharp(const Detection &det, const FrameSlot::FrameContext &ctx) const
+{
+	const QualityOptions &q = p_.cfg.gate.quality;
+	if (!det.found || !cornersInsideImage(det.corners, det.imageSize, q.borderPx))
+		return false;
+	if (q.minSharpness > 0.0 && det.sharpness < q.minSharpness)
+		return false;
+	if (!ctx.isVideo)
+		return true;
+	if (!previousDetection_)
+		return false;
+	const double motion = cornerMotionPxPerFrame(det, *previousDetection_);
+	return motion >= 0.0 && motion <= q.maxMotionPxPerFrame;
 }
 
 GateDecision DetectionWorker::decide(const Detection &det, const FrameSlot::FrameContext &ctx, bool force)

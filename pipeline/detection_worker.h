@@ -62,6 +62,8 @@ private:
 	bool stillsBudget_ = false;
 	cv::Mat workImage_;
 	std::optional<Detection> previousDetection_;
+	// The gate's quality checks alone (PipelineConfig::onStillDetection).
+	bool stillAndSharp(const Detection &det, const FrameSlot::FrameContext &ctx) const;
 	HoldAverager average_;
 	bool finishedEarly_ = false; // one-shot: the stop rule was met
 	Clock::time_point lastCountersEvent_{};

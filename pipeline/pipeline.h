@@ -58,6 +58,11 @@ struct PipelineConfig {
 	// Every this many solves, solve from the closed form instead of warm-starting,
 	// so the incremental estimate cannot drift.
 	int fullSolveEvery = 8;
+	// Called (on the detection thread) with every detection of the board that is
+	// inside the image, sharp and, on a video, still (the gate's quality
+	// checks, whatever the gate then decides and whether collecting is done): a
+	// rig pairs them with its other cameras'. Must not block.
+	std::function<void(const Detection &)> onStillDetection;
 };
 
 // One camera: source -> latest-frame slot -> detector -> gate -> view store ->

@@ -1,0 +1,248 @@
+// RigSession: the joint solve after each kept instant, the stop rule, and what
+// the operator sees and asks for (status, instants, discard, reset, save).
+#include <algorithm>
+#include <cerrno>
+#include <cmath>
+#include <cstdio>
+
+#include "rig_io.h"
+#include "rig_session.h"
+
+namespace calibd {
+
+namespace {
+
+std::string fmt(const char *f, double a, double b = 0.0)
+{
+	char buf[160];
+	snprintf(buf, sizeof buf, f, a, b);
+	return buf;
+}
+
+std::string joined(const std::vector<std::string> &names)
+{
+	std::string s;
+	for (size_t i = 0; i < names.size(); ++i)
+		s += (i ? i + 1 == names.size() ? " and " : ", " : "") + names[i];
+	return s;
+}
+
+double medianBoardDepth(const RigCalibration &rig)
+{
+	std::vector<double> z;
+	for (size_t i = 0; i < rig.rtRefBoard.size(); ++i)
+		if (i < rig.instantSeen.size() && rig.instantSeen[i] && rig.rtRefBoard[i].tvec[2] > 0.0)
+			z.push_back(rig.rtRefBoard[i].tvec[2]);
+	if (z.empty())
+		return 1.0;
+	std::nth_element(z.begin(), z.begin() + long(z.size() / 2), z.end());
+	return z[z.size() / 2];
+}
+
+// Each camera's pose, sigmas and their pixels (RigStopOptions) from the solve.
+void describeRig(const RigCalibration &rig, const RigStopOptions &stop, RigStatus *s)
+{
+	s->rms = rig.rms;
+	s->distanceM = stop.distanceM > 0.0 ? stop.distanceM : medianBoardDepth(rig);
+	s->worstSigmaPx = 0.0;
+	constexpr double kDeg = M_PI / 180.0;
+	for (size_t c = 0; c < s->cameras.size() && c < rig.cameras.size(); ++c) {
+		RigCameraStatus &cs = s->cameras[c];
+		cs.posed = true;
+		cs.rtCamRef = rig.rtCamRef[c];
+		cs.sigma = poseSigmaOf(rig, c);
+		cs.rms = c < rig.cameraRms.size() ? rig.cameraRms[c] : 0.0;
+		cs.baselineM = cv::norm(rig.rtCamRef[c].tvec);
+		const double rot = cs.sigma.rotationDeg * kDeg, t = cs.sigma.translationMm / 1000.0 / s->distanceM;
+		cs.projectionSigmaPx = rig.cameras[c].fx() * std::sqrt(rot * rot + t * t);
+		if (c > 0)
+			s->worstSigmaPx = std::isfinite(cs.projectionSigmaPx)
+						  ? std::max(s->worstSigmaPx, cs.projectionSigmaPx)
+						  : INFINITY;
+	}
+}
+
+// Done, and what is missing while not: the stop rule of RigStopOptions.
+void applyStopRule(const RigConfig &config, RigStatus *s)
+{
+	const RigStopOptions &stop = config.stop;
+	const std::string where = "hold the board still where " + joined(config.cameras) + " all see it";
+	if (s->instants >= size_t(stop.maxInstants)) {
+		s->state = RigStatus::State::Done;
+		s->message = "the instant budget is reached";
+	} else if (s->instants < size_t(stop.minInstants)) {
+		s->state = RigStatus::State::Collecting;
+		s->message = fmt("%.0f of at least %.0f instants", double(s->instants), double(stop.minInstants));
+		s->guidance = where + ", at places and tilts not used yet (" + s->message + ")";
+	} else if (!std::isfinite(s->worstSigmaPx)) {
+		s->state = RigStatus::State::Collecting;
+		s->message = "no covariance of the cameras' poses yet";
+		s->guidance = where + ", tilted the other way";
+	} else if (stop.targetPx > 0.0 && s->worstSigmaPx > stop.targetPx) {
+		s->state = RigStatus::State::Collecting;
+		s->message = fmt("the cameras' poses project %.3f px > %.3f px", s->worstSigmaPx, stop.targetPx);
+		s->guidance = where + ", nearer, farther and tilted: " + s->message;
+	} else {
+		s->state = RigStatus::State::Done;
+		s->message = fmt("the cameras' poses project within %.3f px at %.2f m", s->worstSigmaPx, s->distanceM);
+	}
+	if (s->state == RigStatus::State::Done)
+		s->guidance.clear();
+}
+
+} // namespace
+
+void RigSession::solve()
+{
+	std::vector<RigInstant> kept;
+	uint64_t gen;
+	RigStatus s;
+	{
+		std::lock_guard lock(mutex_);
+		kept = kept_;
+		gen = generation_;
+		s = status_;
+	}
+	s.instants = kept.size();
+	for (size_t c = 0; c < s.cameras.size(); ++c)
+		s.cameras[c].unpaired = pairer_.unpaired()[c];
+	std::vector<CameraModel> start;
+	std::vector<std::string> missing;
+	for (size_t c = 0; c < config_.cameras.size(); ++c) {
+		const auto cal = calibrationOf_(c);
+		if (cal && cal->summary.usable)
+			start.push_back(cal->model);
+		else
+			missing.push_back(config_.cameras[c]);
+	}
+	std::shared_ptr<const RigCalibration> rig;
+	if (!missing.empty()) {
+		s.state = RigStatus::State::Waiting;
+		s.message = "waiting for the own calibration of " + joined(missing);
+		s.guidance = "calibrate " + joined(missing) + " first (the rig starts from each camera's own calibration)";
+	} else {
+		std::vector<RigView> views;
+		for (size_t i = 0; i < kept.size(); ++i)
+			for (size_t c = 0; c < kept[i].views.size(); ++c)
+				if (kept[i].views[c])
+					views.push_back({ int(c), int(i), kept[i].views[c]->observation() });
+		CalibrationError err;
+		std::optional<RigCalibration> solved;
+		if (!views.empty())
+			solved = calibrateRig(config_.pattern, start, views, {}, &err);
+		if (solved) {
+			rig = std::make_shared<const RigCalibration>(std::move(*solved));
+			describeRig(*rig, config_.stop, &s);
+			applyStopRule(config_, &s);
+		} else {
+			s.state = kept.size() < size_t(config_.stop.minInstants) ? RigStatus::State::Collecting
+										 : RigStatus::State::Failed;
+			s.message = views.empty() ? "no instant yet" : "the joint solve failed: " + err.message;
+			s.guidance = "hold the board still where " + joined(config_.cameras) + " all see it";
+		}
+	}
+	{
+		std::lock_guard lock(mutex_);
+		if (gen != generation_)
+			return; // discarded or reset meanwhile: solved again after the journal is rewritten
+		status_ = s;
+		if (rig)
+			rig_ = rig;
+	}
+	if (s.state == RigStatus::State::Done && config_.saveWhenDone && !config_.outputPath.empty() && s.saved.empty()) {
+		std::string written, error;
+		save("", &written, &error);
+	}
+	publish();
+}
+
+void RigSession::publish()
+{
+	if (sink_)
+		sink_(status());
+}
+
+RigStatus RigSession::status() const
+{
+	std::lock_guard lock(mutex_);
+	return status_;
+}
+
+std::vector<RigInstant> RigSession::instants() const
+{
+	std::lock_guard lock(mutex_);
+	return kept_;
+}
+
+std::optional<RigCalibration> RigSession::calibration() const
+{
+	std::lock_guard lock(mutex_);
+	if (!rig_)
+		return std::nullopt;
+	return *rig_;
+}
+
+bool RigSession::discard(uint64_t id)
+{
+	{
+		std::lock_guard lock(mutex_);
+		const auto it = std::find_if(kept_.begin(), kept_.end(), [&](const RigInstant &in) { return in.id == id; });
+		if (it == kept_.end())
+			return false;
+		kept_.erase(it);
+		status_.instants = kept_.size();
+		generation_++;
+		rewrite_ = true;
+	}
+	wake_.notify_one();
+	return true;
+}
+
+void RigSession::reset()
+{
+	{
+		std::lock_guard lock(mutex_);
+		kept_.clear();
+		rig_.reset();
+		generation_++;
+		status_.instants = 0;
+		status_.rms.reset();
+		status_.saved.clear();
+		for (RigCameraStatus &c : status_.cameras) {
+			RigCameraStatus fresh;
+			fresh.name = c.name;
+			fresh.offered = c.offered;
+			fresh.unpaired = c.unpaired;
+			c = fresh;
+		}
+		rewrite_ = true;
+	}
+	wake_.notify_one();
+}
+
+int RigSession::save(const std::string &path, std::string *written, std::string *error)
+{
+	std::shared_ptr<const RigCalibration> rig;
+	{
+		std::lock_guard lock(mutex_);
+		rig = rig_;
+	}
+	const std::string to = path.empty() ? config_.outputPath : path;
+	if (!rig) {
+		*error = "rig '" + config_.name + "' has no calibration yet";
+		return -ENODATA;
+	}
+	if (to.empty()) {
+		*error = "rig '" + config_.name + "' has no output configured";
+		return -EINVAL;
+	}
+	std::vector<std::string> notes;
+	if (!writeRigFiles(to, *rig, config_.cameras, &notes, error))
+		return -EIO;
+	*written = to;
+	std::lock_guard lock(mutex_);
+	status_.saved = to;
+	return 0;
+}
+
+} // namespace calibd

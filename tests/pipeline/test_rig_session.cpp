@@ -1,0 +1,196 @@
+// The live rig session: still detections of two cameras offered with their
+// capture times, paired within the sync tolerance, kept when they are no
+// duplicates, solved jointly, journaled and reloaded after a restart.
+#include <atomic>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <random>
+
+#include <gtest/gtest.h>
+
+#include "rig_session.h"
+#include "uncertainty.h"
+
+using namespace calibd;
+
+namespace {
+
+constexpr int64_t kMs = 1000000;
+
+PatternSpec board()
+{
+	PatternSpec p;
+	p.cols = 9;
+	p.rows = 6;
+	p.squareSize = 0.03;
+	return p;
+}
+
+CameraModel camera(double fx, double cx)
+{
+	return CameraModel::fromOpenCv(LensKind::OpenCv5, { fx, 0, cx, 0, fx + 1.0, 240.0, 0, 0, 1 },
+				       { -0.1, 0.02, 0.0, 0.0, 0.0 }, { 640, 480 });
+}
+
+// Two cameras 10 cm apart, the right one turned 2 degrees about y.
+struct Rig {
+	CameraModel left = camera(520.0, 321.0), right = camera(530.0, 318.0);
+	RtCamBoard rightFromLeft{ { 0.0, 0.035, 0.0 }, { -0.10, 0.002, 0.001 } };
+};
+
+// The board at instant i, in the left camera's frame: in front of both, turned.
+RtCamBoard boardPose(int i)
+{
+	const double a = 0.35 * std::sin(1.3 * i), b = 0.35 * std::cos(0.9 * i);
+	return { { a, b, 0.1 * std::sin(0.5 * i) }, { -0.17 + 0.05 * std::sin(0.7 * i), -0.08 + 0.03 * std::cos(1.1 * i),
+						       0.55 + 0.1 * std::sin(0.3 * i) } };
+}
+
+Detection detectionOf(const CameraModel &m, const RtCamBoard &pose, int64_t t, uint32_t seed)
+{
+	Detection d;
+	std::vector<cv::Point2d> px;
+	EXPECT_TRUE(projectBoard(m, pose, board().boardPoints(), &px));
+	std::mt19937 rng(seed);
+	std::normal_distribution<double> noise(0.0, 0.1);
+	for (const auto &p : px)
+		d.corners.emplace_back(float(p.x + noise(rng)), float(p.y + noise(rng)));
+	d.found = true;
+	d.failure = Detection::Failure::None;
+	d.imageSize = m.imageSize;
+	d.timestampNs = t;
+	d.frameName = "f" + std::to_string(t / kMs);
+	return d;
+}
+
+Calibration calibrationOf(const CameraModel &m)
+{
+	Calibration c;
+	c.model = m;
+	c.summary.usable = true;
+	return c;
+}
+
+RigConfig config(const std::string &stateDir)
+{
+	RigConfig c;
+	c.name = "front";
+	c.cameras = { "left", "right" };
+	c.pattern = board();
+	c.stateDir = stateDir;
+	c.saveWhenDone = false;
+	return c;
+}
+
+// Offers `n` instants, the right camera 3 ms after the left, each board twice
+// (a duplicate), and a frame of the left camera alone in between.
+void offerInstants(RigSession *s, const Rig &rig, int n)
+{
+	for (int i = 0; i < n; ++i) {
+		const RtCamBoard b = boardPose(i);
+		const RtCamBoard inRight = composePoses(rig.rightFromLeft, b);
+		for (int copy = 0; copy < 2; ++copy) {
+			const int64_t t = (i * 1000 + copy * 33) * kMs;
+			s->offer(0, detectionOf(rig.left, b, t, 2 * i + copy));
+			s->offer(1, detectionOf(rig.right, inRight, t + 3 * kMs, 1000 + 2 * i + copy));
+		}
+		s->offer(0, detectionOf(rig.left, b, (i * 1000 + 500) * kMs, 7));
+	}
+	s->finish();
+}
+
+std::string tempDir()
+{
+	char tmpl[] = "/tmp/calibd-rig-XXXXXX";
+	return mkdtemp(tmpl);
+}
+
+} // namespace
+
+TEST(RigSession, PairsKeepsAndSolvesTheRig)
+{
+	const Rig rig;
+	const std::string dir = tempDir();
+	RigSession s(config(dir), [&](size_t c) { return calibrationOf(c ? rig.right : rig.left); }, nullptr);
+	std::string error;
+	ASSERT_EQ(s.start(&error), 0) << error;
+	offerInstants(&s, rig, 10);
+	const RigStatus st = s.status();
+	EXPECT_EQ(st.instants, 10u);
+	EXPECT_EQ(st.duplicates, 10u); // each board's second frame
+	EXPECT_EQ(st.cameras[0].offered, 30u);
+	EXPECT_EQ(st.cameras[0].unpaired, 10u); // the left camera's lone frames
+	EXPECT_EQ(st.cameras[1].unpaired, 0u);
+	ASSERT_TRUE(st.rms.has_value()) << st.message;
+	EXPECT_LT(*st.rms, 0.2);
+	const auto cal = s.calibration();
+	ASSERT_TRUE(cal.has_value());
+	EXPECT_LT(cv::norm(cal->rtCamRef[1].tvec - rig.rightFromLeft.tvec), 0.002);
+	EXPECT_LT(cv::norm(cal->rtCamRef[1].rvec - rig.rightFromLeft.rvec), 0.002);
+	EXPECT_TRUE(st.cameras[1].posed);
+	EXPECT_GT(st.cameras[1].projectionSigmaPx, 0.0);
+	EXPECT_NEAR(st.cameras[1].baselineM, cv::norm(rig.rightFromLeft.tvec), 0.002);
+	EXPECT_TRUE(st.persistError.empty()) << st.persistError;
+
+	// A restart loads every kept instant from the journal; discard and reset reach it too.
+	s.shutdown();
+	RigSession again(config(dir), [&](size_t c) { return calibrationOf(c ? rig.right : rig.left); }, nullptr);
+	ASSERT_EQ(again.start(&error), 0);
+	again.finish();
+	ASSERT_EQ(again.instants().size(), 10u);
+	EXPECT_TRUE(again.calibration().has_value());
+	EXPECT_TRUE(again.discard(again.instants()[3].id));
+	EXPECT_FALSE(again.discard(9999));
+	again.finish();
+	again.shutdown();
+	RigSession third(config(dir), [&](size_t c) { return calibrationOf(c ? rig.right : rig.left); }, nullptr);
+	ASSERT_EQ(third.start(&error), 0);
+	EXPECT_EQ(third.instants().size(), 9u);
+	third.reset();
+	third.finish();
+	third.shutdown();
+	std::ifstream journal(dir + "/rig-front.jsonl");
+	std::string line;
+	EXPECT_FALSE(std::getline(journal, line) && !line.empty()) << "the journal still holds " << line;
+	std::filesystem::remove_all(dir);
+}
+
+// Until every camera has its own calibration the rig waits and says for whom;
+// a torn last journal line (kill -9 during an append) is dropped, the rest kept.
+TEST(RigSession, WaitsForTheCamerasAndSurvivesATornJournal)
+{
+	const Rig rig;
+	const std::string dir = tempDir();
+	std::atomic<bool> rightCalibrated = false;
+	RigSession s(config(dir),
+		     [&](size_t c) -> std::optional<Calibration> {
+			     if (c == 1 && !rightCalibrated)
+				     return std::nullopt;
+			     return calibrationOf(c ? rig.right : rig.left);
+		     },
+		     nullptr);
+	std::string error;
+	ASSERT_EQ(s.start(&error), 0);
+	offerInstants(&s, rig, 4);
+	RigStatus st = s.status();
+	EXPECT_EQ(st.state, RigStatus::State::Waiting);
+	EXPECT_NE(st.message.find("right"), std::string::npos) << st.message;
+	EXPECT_EQ(st.instants, 4u);
+	rightCalibrated = true;
+	s.finish();
+	st = s.status();
+	EXPECT_EQ(st.state, RigStatus::State::Collecting) << st.message; // 4 of at least 6
+	EXPECT_NE(st.guidance.find("left and right"), std::string::npos) << st.guidance;
+	s.shutdown();
+	{
+		std::ofstream torn(dir + "/rig-front.jsonl", std::ios::app);
+		torn << "{\"id\":77,\"t\":5,\"views\":[{\"camera\":\"left\",\"fra";
+	}
+	RigSession again(config(dir), [&](size_t c) { return calibrationOf(c ? rig.right : rig.left); }, nullptr);
+	ASSERT_EQ(again.start(&error), 0);
+	again.finish();
+	EXPECT_EQ(again.instants().size(), 4u);
+	again.shutdown();
+	std::filesystem::remove_all(dir);
+}
