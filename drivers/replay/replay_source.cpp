@@ -172,7 +172,7 @@ std::unique_ptr<FrameSource> ReplaySource::create(const std::string &rest, std::
 	std::string path, query, why;
 	splitQuery(rest, &path, &query);
 	if (path.empty())
-		return fail("no path given (expected replay:<directory | glob | video file>[?fps=N][&loop=1][&realtime=0])");
+		return fail("no path given (expected replay:<directory | glob | video file>[?fps=N][&loop=1][&realtime=0][&clock=recording])");
 	if (!src->parseOptions(query, &why))
 		return fail(why);
 	struct stat st{};
@@ -187,6 +187,8 @@ std::unique_ptr<FrameSource> ReplaySource::create(const std::string &rest, std::
 	}
 	if (!src->realtime_ && !(src->fps_ > 0.0))
 		return fail("realtime=0 needs fps=N (the frame rate the timestamps are made at)");
+	if (src->recordingClock_ && !(src->fps_ > 0.0))
+		return fail("clock=recording needs fps=N (the frame rate the timestamps are made at)");
 	sortNatural(&src->files_);
 	return src;
 }
@@ -216,8 +218,14 @@ bool ReplaySource::parseOptions(const std::string &query, std::string *why)
 				*why = key + " '" + value + "' must be 0 or 1";
 				return false;
 			}
+		} else if (key == "clock") {
+			if (value != "recording" && value != "delivery") {
+				*why = "clock '" + value + "' must be recording or delivery";
+				return false;
+			}
+			recordingClock_ = value == "recording";
 		} else {
-			*why = "unknown option '" + key + "' (known: fps, loop, realtime)";
+			*why = "unknown option '" + key + "' (known: fps, loop, realtime, clock)";
 			return false;
 		}
 	}
@@ -400,7 +408,10 @@ bool ReplaySource::deliver(const cv::Mat &grey, const std::string &name, const F
 	}
 	Frame f;
 	f.sequence = sequence_++;
-	if (realtime_) {
+	if (recordingClock_) {
+		constexpr int64_t kEpochNs = 1000000000;
+		f.timestampNs = kEpochNs + static_cast<int64_t>(std::llround(f.sequence * 1e9 / fps_));
+	} else if (realtime_) {
 		f.timestampNs = dueNs > 0 ? dueNs : monotonicNs();
 	} else {
 		// The recording's own clock: frame N is N periods after the first.

@@ -107,6 +107,10 @@ private:
 	bool isVideoFile_ = false;
 	bool realtime_ = true;         // with fps_: pace on the steady clock
 	int64_t firstTimestampNs_ = 0; // realtime=0: the first frame's timestamp
+	// clock=recording: frame N is stamped N periods after a fixed epoch, whenever it
+	// is delivered, so that the replays of a rig's cameras (same rate, same frame
+	// order) stamp the same instant alike however far apart they started.
+	bool recordingClock_ = false;
 
 	bool paced() const { return fps_ > 0.0 && realtime_; }
 	double fps_ = 0.0;

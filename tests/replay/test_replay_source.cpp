@@ -326,6 +326,27 @@ TEST(ReplaySource, UnpacedVideoSessionIsLosslessWithVideoTimestamps)
 		EXPECT_NEAR((sink.timestamps[i] - sink.timestamps[i - 1]) * 1e-9, 0.5, 1e-6) << i;
 }
 
+// clock=recording: frame N is stamped N periods after a fixed epoch, so two
+// replays started apart (a rig's cameras) stamp the same frame alike.
+TEST(ReplaySource, RecordingClockStampsTheSameFrameAlikeInEveryReplay)
+{
+	std::vector<std::vector<int64_t>> stamps;
+	for (int run = 0; run < 2; ++run) {
+		auto src = make(kData + "?fps=20&realtime=0&clock=recording");
+		ASSERT_TRUE(src);
+		ASSERT_EQ(src->open(), 0);
+		Sink sink;
+		ASSERT_EQ(src->start(sink.frames(), sink.events()), 0);
+		ASSERT_TRUE(sink.waitEnd());
+		src->stop();
+		stamps.push_back(sink.timestamps);
+	}
+	ASSERT_EQ(stamps[0].size(), 13u);
+	EXPECT_EQ(stamps[0], stamps[1]);
+	for (size_t i = 1; i < stamps[0].size(); ++i)
+		EXPECT_EQ(stamps[0][i] - stamps[0][i - 1], 50000000) << i;
+}
+
 TEST(ReplaySource, BadUrisFailWithAMessage)
 {
 	TempDir t;
@@ -342,6 +363,8 @@ TEST(ReplaySource, BadUrisFailWithAMessage)
 		{ kData + "?loop=maybe", "loop" },
 		{ kData + "?fps=30&realtime=sometimes", "realtime" },
 		{ kData + "?realtime=0", "needs fps" },
+		{ kData + "?clock=recording", "clock=recording needs fps" },
+		{ kData + "?fps=5&clock=wall", "clock 'wall' must be recording or delivery" },
 		{ kData + "/nothing*.png", "matches no files" },
 		{ "", "no path" },
 		{ t.path + "/readme.txt", "video" },
