@@ -120,3 +120,28 @@ cameras:
       auto_exposure: "1"
       exposure_time_absolute: "200"
       focus_automatic_continuous: "0"
+
+# Rigs: cameras of cameras: above that see one board at once, calibrated together
+# (each is still calibrated alone too; the rig starts from their calibrations).
+# Every still, sharp detection of a rig's cameras is offered to it; frames of
+# different cameras within sync_tolerance_ms of each other are one instant
+# (V4L2 and libcamera capture timestamps; a replay's with ?clock=recording).
+# Cameras that are not triggered together are up to half a frame period apart:
+# only frames where the board is still in every camera that sees it count (the
+# gate's stillness test, per camera), so hold the board still. Instants are
+# journaled in state_dir (rig-NAME.jsonl) and survive restarts and kill -9.
+# `calibctl --rig NAME status|views|discard ID|save [PATH]|reset`.
+# rigs:
+#   - name: stereo
+#     cameras: [left, right]        # the first is the reference
+#     sync_tolerance_ms: 8
+#     output: stereo.yaml           # + stereo.camchain.yaml, stereo.NAME.ros.yaml beside it
+#     stop:
+#       # Done when each camera's pose, moved into the projection of a point the
+#       # reference sees at distance_m (0: the boards' median depth), is below
+#       # this 1-sigma (twice one camera's target: the rig's error adds to each
+#       # camera's own), with at least min_instants; or at max_instants.
+#       target_uncertainty_px: 0.2
+#       distance_m: 0
+#       min_instants: 6
+#       max_instants: 200

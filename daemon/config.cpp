@@ -1,5 +1,6 @@
 #include "config.h"
 
+#include <algorithm>
 #include <cerrno>
 #include <cmath>
 #include <cstring>
@@ -442,6 +443,86 @@ void parseCamera(Checker &c, const YAML::Node &n, const std::string &path, Camer
 	cam->fingerprint = YAML::Dump(n);
 }
 
+void parseRigStop(Checker &c, const YAML::Node &n, const std::string &path, RigStopOptions *stop)
+{
+	if (!c.checkKeys(n, path, { "target_uncertainty_px", "distance_m", "min_instants", "max_instants" }))
+		return;
+	c.getDouble(n, path, "target_uncertainty_px", &stop->targetPx, 0.0, 100.0);
+	c.getDouble(n, path, "distance_m", &stop->distanceM, 0.0, 1000.0);
+	c.getInt(n, path, "min_instants", &stop->minInstants, 2, 100000);
+	c.getInt(n, path, "max_instants", &stop->maxInstants, 2, 100000);
+	std::string why;
+	if (!stop->isValid(&why))
+		c.fail(n, path, why);
+}
+
+// The rig's cameras: names from cameras:, each once, at least two; the pattern
+// is the reference camera's, and every camera must use the same.
+void parseRigCameras(Checker &c, const YAML::Node &n, const std::string &path, const DaemonConfig &config,
+		     RigConfig *rig)
+{
+	const YAML::Node cams = n["cameras"];
+	if (!cams.IsDefined() || !cams.IsSequence() || cams.size() < 2) {
+		c.fail(cams.IsDefined() ? cams : n, Checker::join(path, "cameras"),
+		       "a list of at least two camera names from cameras: is required");
+		return;
+	}
+	std::set<std::string> seen;
+	for (size_t i = 0; i < cams.size(); ++i) {
+		const std::string where = Checker::join(path, "cameras[" + std::to_string(i) + "]");
+		const std::string name = cams[i].IsScalar() ? cams[i].Scalar() : std::string();
+		const CameraConfig *cam = config.camera(name);
+		if (!cam)
+			c.fail(cams[i], where, "no camera named '" + name + "' in cameras:");
+		else if (!seen.insert(name).second)
+			c.fail(cams[i], where, "camera '" + name + "' is in this rig twice");
+		else if (!rig->cameras.empty() &&
+			 cam->pipeline.pattern.toString() != config.camera(rig->cameras[0])->pipeline.pattern.toString())
+			c.fail(cams[i], where, "camera '" + name + "' looks for another board than '" + rig->cameras[0] + "'");
+		if (cam && seen.count(name) && std::find(rig->cameras.begin(), rig->cameras.end(), name) == rig->cameras.end())
+			rig->cameras.push_back(name);
+	}
+	if (!rig->cameras.empty())
+		rig->pattern = config.camera(rig->cameras[0])->pipeline.pattern;
+}
+
+void parseRig(Checker &c, const YAML::Node &n, const std::string &path, const DaemonConfig &config,
+	      RigConfigEntry *entry)
+{
+	RigConfig &rig = entry->rig;
+	if (!c.checkKeys(n, path, { "name", "cameras", "sync_tolerance_ms", "output", "stop" }))
+		return;
+	if (!c.getString(n, path, "name", &rig.name))
+		c.fail(n, path, "\"name\" is required");
+	else if (!validCameraName(rig.name))
+		c.fail(n["name"], Checker::join(path, "name"), "'" + rig.name + "' is not a valid rig name");
+	parseRigCameras(c, n, path, config, &rig);
+	double toleranceMs = double(rig.syncToleranceNs) / 1e6;
+	c.getDouble(n, path, "sync_tolerance_ms", &toleranceMs, 0.0, 1000.0);
+	rig.syncToleranceNs = int64_t(toleranceMs * 1e6);
+	c.getString(n, path, "output", &rig.outputPath);
+	if (const YAML::Node s = n["stop"]; s.IsDefined() && !s.IsNull())
+		parseRigStop(c, s, Checker::join(path, "stop"), &rig.stop);
+	entry->fingerprint = YAML::Dump(n);
+}
+
+void parseRigs(Checker &c, const YAML::Node &rigs, DaemonConfig *out)
+{
+	if (!rigs.IsSequence()) {
+		c.fail(rigs, "rigs", "must be a list of rigs");
+		return;
+	}
+	std::set<std::string> names;
+	for (size_t i = 0; i < rigs.size(); ++i) {
+		const std::string path = "rigs[" + std::to_string(i) + "]";
+		RigConfigEntry entry;
+		parseRig(c, rigs[i], path, *out, &entry);
+		if (!entry.rig.name.empty() && !names.insert(entry.rig.name).second)
+			c.fail(rigs[i]["name"], path + ".name", "duplicate rig name '" + entry.rig.name + "'");
+		out->rigs.push_back(std::move(entry));
+	}
+}
+
 } // namespace
 
 const CameraConfig *DaemonConfig::camera(const std::string &name) const
@@ -454,6 +535,12 @@ const CameraConfig *DaemonConfig::camera(const std::string &name) const
 
 void finalizeConfig(DaemonConfig *config)
 {
+	for (auto &entry : config->rigs) {
+		RigConfig &r = entry.rig;
+		r.stateDir = config->stateDir;
+		if (!r.outputPath.empty() && r.outputPath[0] != '/' && !config->stateDir.empty())
+			r.outputPath = config->stateDir + "/" + r.outputPath;
+	}
 	for (auto &cam : config->cameras) {
 		PipelineConfig &p = cam.pipeline;
 		p.stateDir = config->stateDir;
@@ -490,7 +577,7 @@ int parseConfig(const std::string &text, const std::string &fileName, DaemonConf
 	try {
 		if (c.checkKeys(root, "",
 				{ "socket", "socket_group", "state_dir", "log_level", "log", "max_clients",
-				  "idle_timeout_s", "http", "cameras" })) {
+				  "idle_timeout_s", "http", "cameras", "rigs" })) {
 			c.getString(root, "", "socket", &out.socketPath);
 			if (out.socketPath.empty() || out.socketPath[0] != '/' || out.socketPath.size() >= 108)
 				c.fail(root["socket"], "socket", "must be an absolute path shorter than 108 bytes");
@@ -530,6 +617,10 @@ int parseConfig(const std::string &text, const std::string &fileName, DaemonConf
 						c.fail(cams[i]["output"], "cameras[" + std::to_string(i) + "].output",
 						       "another camera writes '" + o + "' already");
 				}
+			}
+			if (const YAML::Node r = root["rigs"]; r.IsDefined() && !r.IsNull()) {
+				parseRigs(c, r, &out);
+				finalizeConfig(&out);
 			}
 		}
 	} catch (const YAML::Exception &e) {

@@ -6,6 +6,7 @@
 #include <vector>
 
 #include "pipeline.h"
+#include "rig_session.h"
 #include "web_address.h"
 
 namespace calibd {
@@ -26,6 +27,13 @@ struct HttpConfig {
 	int maxStreams = 32;               // live streams at once
 };
 
+// One rig (`rigs:`): cameras of `cameras:` that see one board at once, calibrated
+// together (RigSession). Each camera is still calibrated alone too.
+struct RigConfigEntry {
+	RigConfig rig;
+	std::string fingerprint;
+};
+
 // The daemon's configuration: /etc/calibd/calibd.yaml by default. See
 // config/calibd.yaml for every key with its meaning.
 struct DaemonConfig {
@@ -39,6 +47,7 @@ struct DaemonConfig {
 	int idleTimeoutSec = 60;                           // idle control connections are closed (watchers exempt)
 	HttpConfig http;
 	std::vector<CameraConfig> cameras;
+	std::vector<RigConfigEntry> rigs;
 
 	const CameraConfig *camera(const std::string &name) const;
 };

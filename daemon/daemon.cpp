@@ -22,6 +22,14 @@ namespace calibd {
 
 namespace {
 
+std::string joinNames(const std::vector<std::string> &names)
+{
+	std::string s;
+	for (const std::string &n : names)
+		s += (s.empty() ? "" : ", ") + n;
+	return s;
+}
+
 enum LoopSource : uint32_t { kSignal = 1, kTimer, kMessages, kServer };
 constexpr size_t kMaxQueuedEvents = 10000;
 constexpr auto kTick = std::chrono::milliseconds(500);
@@ -180,6 +188,7 @@ int Daemon::run()
 		logs::daemon().critical("{}", error);
 		return 1;
 	}
+	startRigs();
 	for (const CameraConfig &c : config_.cameras)
 		startCamera(c);
 	publishCameras();
@@ -292,14 +301,49 @@ void Daemon::onMessages()
 	}
 }
 
+// The rigs of the config, before the cameras that feed them. Their journals are
+// read here; a rig's set of cameras changes only at a restart.
+void Daemon::startRigs()
+{
+	for (const RigConfigEntry &entry : config_.rigs) {
+		const std::vector<std::string> names = entry.rig.cameras;
+		auto session = std::make_shared<RigSession>(
+			entry.rig, [hub = rigHub_, names](size_t c) { return hub->calibrationOf(names.at(c)); },
+			[this, ref = names.front()](const RigStatus &st) {
+				post(Message{ 0, protocol::rigEvent(st, ref), nullptr });
+			});
+		std::string error;
+		if (session->start(&error) < 0)
+			logs::daemon().error("rig '{}': {}", entry.rig.name, error);
+		logs::daemon().info("rig '{}': {} with {} instant(s) from the journal", entry.rig.name,
+				    joinNames(names), session->instants().size());
+		rigHub_->addRig(session);
+		rigs_.push_back({ entry, std::move(session) });
+	}
+}
+
+void Daemon::shutdownRigs()
+{
+	for (Rig &r : rigs_)
+		r.session->shutdown();
+	rigHub_->clearRigs();
+	rigs_.clear();
+}
+
 void Daemon::startCamera(const CameraConfig &config)
 {
 	Camera cam;
 	cam.config = config;
 	const std::string name = config.pipeline.name;
-	cam.pipeline = std::make_shared<Pipeline>(config.pipeline, [this, name](const PipelineEvent &e) {
+	std::vector<std::string> rigCameras;
+	for (const Rig &r : rigs_)
+		rigCameras.insert(rigCameras.end(), r.config.rig.cameras.begin(), r.config.rig.cameras.end());
+	PipelineConfig pc = config.pipeline;
+	pc.onStillDetection = rigHub_->feedFor(name, rigCameras);
+	cam.pipeline = std::make_shared<Pipeline>(pc, [this, name](const PipelineEvent &e) {
 		post(Message{ 0, protocol::toJson(e, name), nullptr });
 	});
+	rigHub_->setCamera(name, cam.pipeline);
 	std::string error;
 	// A source that does not open is the pipeline's to log (it keeps retrying).
 	cam.pipeline->start(config.pipeline.autoStart, &error);
@@ -310,6 +354,7 @@ void Daemon::stopCamera(Camera &cam)
 {
 	logs::CameraLog(logs::daemon(), cam.config.pipeline.name).info("stopping");
 	cam.pipeline->shutdown();
+	rigHub_->setCamera(cam.config.pipeline.name, nullptr);
 }
 
 void Daemon::shutdownAll()
@@ -324,6 +369,9 @@ void Daemon::shutdownAll()
 	for (auto &f : stops)
 		f.wait();
 	reapWorkers(true);
+	shutdownRigs();
+	for (const Camera &c : cameras_)
+		rigHub_->setCamera(c.config.pipeline.name, nullptr);
 	cameras_.clear();
 	server_.reset();
 }
@@ -376,6 +424,13 @@ void Daemon::applyConfig(DaemonConfig next)
 	server_->setGroup(group);
 	server_->setLimits(size_t(next.maxClients), std::chrono::seconds(next.idleTimeoutSec));
 	setLogLevels(next.logLevel, next.componentLogLevels);
+	std::string rigsNow, rigsNext;
+	for (const Rig &r : rigs_)
+		rigsNow += r.config.fingerprint;
+	for (const RigConfigEntry &r : next.rigs)
+		rigsNext += r.fingerprint;
+	if (rigsNow != rigsNext)
+		logs::daemon().warn("reload: rigs change only on restart (keeping the running ones)");
 
 	std::vector<Camera> kept;
 	for (Camera &c : cameras_) {
@@ -448,6 +503,7 @@ Daemon::Outcome Daemon::handle(uint64_t client, const PeerInfo &peer, const prot
 		{ protocol::Command::Watch, &Daemon::cmdWatch },
 		{ protocol::Command::Report, &Daemon::cmdReport },
 		{ protocol::Command::Web, &Daemon::cmdWeb },
+		{ protocol::Command::Rig, &Daemon::cmdRig },
 	} };
 	static_assert(std::equal(kHandlers.begin(), kHandlers.end(), protocol::kCommands.begin(),
 				 [](const Binding &b, const protocol::CommandSpec &c) { return b.command == c.command; }),
@@ -515,7 +571,10 @@ Daemon::Outcome Daemon::cmdStatus(const Call &call)
 	nlohmann::json d = protocol::toJson(daemon);
 	if (web_)
 		d["http"] = protocol::toJson(web_->counters());
-	return replyOk({ { "cameras", cams }, { "daemon", std::move(d) } });
+	nlohmann::json out = { { "cameras", cams }, { "daemon", std::move(d) } };
+	if (!rigs_.empty())
+		out["rigs"] = rigsStatus();
+	return replyOk(std::move(out));
 }
 
 Daemon::Outcome Daemon::cmdStart(const Call &call)

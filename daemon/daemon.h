@@ -18,6 +18,8 @@
 #include "live_stream.h"
 #include "notify.h"
 #include "pipeline.h"
+#include "rig_hub.h"
+#include "rig_session.h"
 #include "web_server.h"
 
 namespace calibd {
@@ -46,6 +48,10 @@ private:
 		std::shared_ptr<Pipeline> pipeline;
 		std::string lastState;
 	};
+	struct Rig {
+		RigConfigEntry config;
+		std::shared_ptr<RigSession> session;
+	};
 	// A request from the web page, run on the loop like a control client's; the
 	// web server's thread waits for `reply`.
 	struct WebCall {
@@ -67,6 +73,8 @@ private:
 	void onMessages();
 	void post(Message m);
 
+	void startRigs();
+	void shutdownRigs();
 	void startCamera(const CameraConfig &config);
 	void stopCamera(Camera &cam);
 	void reload();
@@ -115,6 +123,9 @@ private:
 	Outcome deferPicture(const Call &call, std::function<std::optional<std::vector<uint8_t>>()> draw,
 			     const char *notReady);
 	Outcome cmdWeb(const Call &call);
+	Outcome cmdRig(const Call &call);
+	Outcome rigAction(Rig &rig, const std::string &action, const protocol::Request &req);
+	nlohmann::json rigsStatus() const;
 
 	DaemonConfig config_;
 	Notifier notifier_;
@@ -128,6 +139,10 @@ private:
 	UniqueFd epoll_;
 
 	std::unique_ptr<ControlServer> server_;
+	// Routes the cameras' still detections to the rigs; outlives both (the
+	// pipelines and the rigs are shut down before it is cleared).
+	std::shared_ptr<RigHub> rigHub_ = std::make_shared<RigHub>();
+	std::vector<Rig> rigs_;
 	std::vector<Camera> cameras_;
 	std::list<std::future<void>> workers_; // deferred commands (calibrate) in flight
 

@@ -33,6 +33,11 @@
 //                                  PNG, returned like snapshot's; not_ready before any view
 //   watch                       -> "watching", "cameras"; then the connection carries events only
 //   web                         -> "url" (with the token), "listen"; not_ready when the page is off
+//   rig "rig": name, "action": status|views|discard|save|reset ("instant": id for discard,
+//                                  "path" for save) -> "rig": {name, state, instants, cameras:
+//                                  [{name, rt_cam_ref, sigma_rotation_deg, ...}], ...}, with
+//                                  "instants" for views, "discarded", "written"; unknown_rig
+//                                  for a rig not configured (status lists every rig in "rigs")
 //
 // Events (event:: below; "camera" is on every one), append-only like the commands:
 //   state          "state", "message"
@@ -46,6 +51,7 @@
 //   saved          "path"
 //   warning        "message": something the operator should know (a view that could not be
 //                  written to the journal, ...)
+//   rig            "rig": the rig's status as `rig` returns it ("camera" is its reference)
 //
 // History: v1 is the only version. Calibd 0.2 renamed the counters of "frames"
 // (total -> delivered, accepted -> kept) and added the warning event; calibctl and the
@@ -81,6 +87,7 @@ inline constexpr const char *kNotReady = "not_ready";         // e.g. no calibra
 inline constexpr const char *kIoError = "io_error";           // a file could not be written
 inline constexpr const char *kInternal = "internal";          // a bug; the daemon carries on
 inline constexpr const char *kShuttingDown = "shutting_down";
+inline constexpr const char *kUnknownRig = "unknown_rig";
 } // namespace code
 
 // Event names (the "event" of an event message).
@@ -95,6 +102,7 @@ inline constexpr const char *kAssessment = "assessment";
 inline constexpr const char *kGuidance = "guidance";
 inline constexpr const char *kSaved = "saved";
 inline constexpr const char *kWarning = "warning";
+inline constexpr const char *kRig = "rig";
 } // namespace event
 
 enum class Command {
@@ -111,6 +119,7 @@ enum class Command {
 	Watch,
 	Report,
 	Web,
+	Rig,
 };
 
 // One command: its name on the wire, whether it acts on one camera (selected by
@@ -123,7 +132,7 @@ struct CommandSpec {
 	const char *help;
 };
 
-inline constexpr std::array<CommandSpec, 13> kCommands = { {
+inline constexpr std::array<CommandSpec, 14> kCommands = { {
 	{ Command::Status, "status", false, "State, counters, coverage and calibration of the cameras" },
 	{ Command::Start, "start", true, "Start capturing" },
 	{ Command::Stop, "stop", true, "Stop capturing (views and calibration stay)" },
@@ -137,6 +146,7 @@ inline constexpr std::array<CommandSpec, 13> kCommands = { {
 	{ Command::Watch, "watch", false, "Follow live progress: frames, accepted views, calibrations" },
 	{ Command::Report, "report", true, "Save a PNG report: coverage, uncertainty, residuals, progress" },
 	{ Command::Web, "web", false, "The web page's address, with the token other machines need" },
+	{ Command::Rig, "rig", false, "A rig's cameras calibrated together: status, views, discard, save, reset" },
 } };
 
 // The entry of a command name; nullptr when there is none.

@@ -496,6 +496,84 @@ json toJson(const RigResult &r)
 		 { "output", r.written.empty() ? json(nullptr) : json(r.written) } };
 }
 
+namespace {
+
+json rotationRows(const cv::Vec3d &rvec)
+{
+	cv::Matx33d R;
+	cv::Rodrigues(rvec, R);
+	json rows = json::array();
+	for (int i = 0; i < 3; ++i)
+		rows.push_back({ number(R(i, 0)), number(R(i, 1)), number(R(i, 2)) });
+	return rows;
+}
+
+json toJson(const RigCameraStatus &c)
+{
+	const auto &t = c.rtCamRef.tvec;
+	json j = { { "name", c.name }, { "offered", c.offered }, { "unpaired", c.unpaired }, { "posed", c.posed } };
+	if (!c.posed)
+		return j;
+	j["rt_cam_ref"] = { { "R", rotationRows(c.rtCamRef.rvec) },
+			    { "t", { number(t[0]), number(t[1]), number(t[2]) } } };
+	j["baseline_m"] = number(c.baselineM);
+	j["sigma_rotation_deg"] = number(c.sigma.rotationDeg);
+	j["sigma_translation_mm"] = number(c.sigma.translationMm);
+	j["projection_sigma_px"] = number(c.projectionSigmaPx);
+	j["rms"] = number(c.rms);
+	return j;
+}
+
+} // namespace
+
+json toJson(const RigStatus &s)
+{
+	json cams = json::array();
+	for (const RigCameraStatus &c : s.cameras)
+		cams.push_back(toJson(c));
+	return { { "name", s.name },
+		 { "state", rigStateName(s.state) },
+		 { "message", s.message },
+		 { "instants", s.instants },
+		 { "duplicates", s.duplicates },
+		 { "rms", s.rms ? number(*s.rms) : json(nullptr) },
+		 { "distance_m", number(s.distanceM) },
+		 { "worst_sigma_px", s.rms ? number(s.worstSigmaPx) : json(nullptr) },
+		 { "target_px", number(s.targetPx) },
+		 { "guidance", s.guidance },
+		 { "saved", s.saved.empty() ? json(nullptr) : json(s.saved) },
+		 { "persist_error", s.persistError.empty() ? json(nullptr) : json(s.persistError) },
+		 { "cameras", cams } };
+}
+
+json toJson(const std::vector<RigInstant> &instants, const std::vector<std::string> &names, bool corners)
+{
+	json out = json::array();
+	for (const RigInstant &in : instants) {
+		json views = json::array();
+		for (size_t c = 0; c < in.views.size() && c < names.size(); ++c) {
+			if (!in.views[c])
+				continue;
+			json v = { { "camera", names[c] }, { "frame", in.views[c]->frameName },
+				   { "corners", in.views[c]->corners.size() } };
+			if (corners) {
+				json pts = json::array();
+				for (const cv::Point2f &p : in.views[c]->corners)
+					pts.push_back({ number(p.x), number(p.y) });
+				v["points"] = pts;
+			}
+			views.push_back(std::move(v));
+		}
+		out.push_back({ { "id", in.id }, { "t_ns", in.timestampNs }, { "views", views } });
+	}
+	return out;
+}
+
+json rigEvent(const RigStatus &status, const std::string &referenceCamera)
+{
+	return eventWith(event::kRig, referenceCamera, { { "rig", toJson(status) } });
+}
+
 json toJson(const OnceResult &r)
 {
 	const Calibration &c = *r.calibration;

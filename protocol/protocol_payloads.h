@@ -22,6 +22,7 @@
 #include "pipeline_events.h"
 #include "pipeline_status.h"
 #include "rig_calibration.h"
+#include "rig_session.h"
 #include "uncertainty.h"
 #include "view.h"
 
@@ -126,6 +127,18 @@ struct RigResult {
 	std::string written;       // "" when nothing was written
 };
 nlohmann::json toJson(const RigResult &result);
+
+// A live rig (RigSession): `rig` status's "rig", the status reply's "rigs" and the
+// rig event's: {name, state, message, instants, duplicates, rms, distance_m,
+// worst_sigma_px, target_px, guidance, saved, persist_error, cameras: [{name,
+// offered, unpaired, posed, rt_cam_ref {R, t}, baseline_m, sigma_rotation_deg,
+// sigma_translation_mm, projection_sigma_px, rms}]}.
+nlohmann::json toJson(const RigStatus &status);
+// The kept instants (`rig` views): [{id, t_ns, views: [{camera, frame, corners}]}],
+// each view with its "points" when `corners`.
+nlohmann::json toJson(const std::vector<RigInstant> &instants, const std::vector<std::string> &names, bool corners);
+// The rig event ("camera": the rig's reference camera).
+nlohmann::json rigEvent(const RigStatus &status, const std::string &referenceCamera);
 
 // The result `calibd --once --json` prints: the calibration's object with the run's
 // frames, decisions, timings, output, assessment and the held-out check.

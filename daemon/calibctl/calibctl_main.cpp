@@ -28,6 +28,7 @@ enum Exit { kOk = 0, kErrorReply = 1, kUsage = 2, kNoDaemon = 3 };
 struct Options {
 	std::string socket = protocol::kDefaultSocketPath;
 	std::string camera;
+	std::string rig; // --rig: the command acts on this rig
 	bool json = false;
 	double timeoutSec = 30.0;
 };
@@ -199,6 +200,8 @@ struct Arguments {
 	bool daemonWrites = false;
 	long count = 0;
 	double seconds = 0;
+	std::string rigName;            // `rig NAME [ACTION]`
+	std::string rigAction = "status";
 };
 
 void addArguments(protocol::Command command, CLI::App *sub, Arguments *a)
@@ -231,6 +234,11 @@ void addArguments(protocol::Command command, CLI::App *sub, Arguments *a)
 		sub->add_option("--count,-n", a->count, "Stop after this many events");
 		sub->add_option("--seconds", a->seconds, "Stop after this many seconds");
 		break;
+	case Command::Rig:
+		sub->add_option("name", a->rigName, "Rig name (see `calibctl status`)")->required();
+		sub->add_option("action", a->rigAction, "status (default), views, reset")
+			->check(CLI::IsMember({ "status", "views", "reset" }));
+		break;
 	case Command::Status:
 	case Command::Start:
 	case Command::Stop:
@@ -241,9 +249,46 @@ void addArguments(protocol::Command command, CLI::App *sub, Arguments *a)
 	}
 }
 
+// `calibctl --rig NAME status|views|discard ID|save [PATH]|reset`, and `calibctl rig NAME [ACTION]`.
+int runRig(protocol::Command command, const Options &o, const Arguments &a)
+{
+	using protocol::Command;
+	json args = { { "rig", o.rig } };
+	switch (command) {
+	case Command::Status:
+	case Command::Views:
+	case Command::Reset:
+		args["action"] = protocol::commandSpec(command).name;
+		if (command == Command::Views && a.corners)
+			args["corners"] = true;
+		break;
+	case Command::Discard:
+		args["action"] = "discard";
+		args["instant"] = a.viewId;
+		break;
+	case Command::Save:
+		args["action"] = "save";
+		if (!a.savePath.empty())
+			args["path"] = absolute(a.savePath);
+		break;
+	case Command::Rig:
+		args = { { "rig", a.rigName }, { "action", a.rigAction } };
+		break;
+	default:
+		return fail(std::string("--rig takes status, views, discard, save or reset, not ") +
+				    protocol::commandSpec(command).name,
+			    kUsage);
+	}
+	Options plain = o;
+	plain.camera.clear();
+	return simple(plain, Command::Rig, args, renderRigReply);
+}
+
 int run(protocol::Command command, Options o, const Arguments &a)
 {
 	using protocol::Command;
+	if (!o.rig.empty() || command == Command::Rig)
+		return runRig(command, o, a);
 	switch (command) {
 	case Command::Status:
 		return simple(o, command, json::object(), renderStatus);
@@ -266,6 +311,8 @@ int run(protocol::Command command, Options o, const Arguments &a)
 		return watch(o, a.count, a.seconds);
 	case Command::Web:
 		return simple(o, command, json::object(), renderWebUrl);
+	case Command::Rig:
+		return runRig(command, o, a);
 	case Command::Start:
 	case Command::Stop:
 	case Command::Capture:
@@ -290,6 +337,7 @@ int main(int argc, char **argv)
 		o.socket = env;
 	app.add_option("--socket,-s", o.socket, "Control socket (default /run/calibd/control.sock, or $CALIBD_SOCKET)");
 	app.add_option("--camera,-c", o.camera, "Camera name (needed when calibd runs several)");
+	app.add_option("--rig,-r", o.rig, "Act on this rig: status, views, discard ID (an instant), save [PATH], reset");
 	app.add_flag("--json,-j", o.json, "Print the daemon's replies as JSON, one per line");
 	app.add_option("--timeout", o.timeoutSec, "Seconds to wait for a reply")->check(CLI::PositiveNumber);
 

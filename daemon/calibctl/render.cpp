@@ -491,6 +491,8 @@ void renderStatus(const json &reply, std::ostream &out)
 	}
 	if (cams.empty())
 		out << "no cameras\n";
+	for (const auto &r : field(reply, "rigs"))
+		renderRig(r, out << "\n");
 	if (reply.contains("daemon") && reply["daemon"].is_object()) {
 		const json &d = reply["daemon"];
 		out << "\ncalibd " << str(d, "version") << ", pid " << str(d, "pid") << ", up " << str(d, "uptime_s")
@@ -581,6 +583,14 @@ void renderEvent(const json &e, std::ostream &out)
 			out << ": " << str(e, "message");
 	} else if (ev == event::kGuidance) {
 		out << "guidance: " << str(e.value("guidance", json::object()), "text");
+	} else if (ev == event::kRig) {
+		const json &r = field(e, "rig");
+		out << "rig " << str(r, "name") << " " << str(r, "state") << ", " << str(r, "instants", "0")
+		    << " instant(s)";
+		if (auto rms = num(r, "rms"))
+			out << ", RMS " << fixed(*rms, 3) << " px";
+		if (!str(r, "message").empty())
+			out << ": " << str(r, "message");
 	} else {
 		out << ev;
 		for (const auto &[k, v] : e.items())

@@ -21,3 +21,13 @@ target_link_libraries(test_once_rig PRIVATE calibd_core nlohmann_json::nlohmann_
 target_compile_definitions(test_once_rig PRIVATE CALIBD_BINARY="$<TARGET_FILE:calibd>")
 add_dependencies(test_once_rig calibd)
 gtest_discover_tests(test_once_rig PROPERTIES LABELS cli DISCOVERY_TIMEOUT 60)
+
+# A rig in the daemon: paced replays of a rendered stereo pair, `rigs:` in the config,
+# calibctl --rig, kill -9.
+add_executable(test_daemon_rig test_daemon_rig.cpp ${PROJECT_SOURCE_DIR}/tests/synthetic/renderer.cpp)
+target_include_directories(test_daemon_rig PRIVATE ${PROJECT_SOURCE_DIR}/tests/synthetic)
+target_link_libraries(test_daemon_rig PRIVATE calibd_core nlohmann_json::nlohmann_json GTest::gtest_main)
+target_compile_definitions(test_daemon_rig PRIVATE CALIBD_BINARY="$<TARGET_FILE:calibd>"
+                           CALIBCTL_BINARY="$<TARGET_FILE:calibctl>")
+add_dependencies(test_daemon_rig calibd calibctl)
+gtest_discover_tests(test_daemon_rig PROPERTIES LABELS cli DISCOVERY_TIMEOUT 60)

@@ -11,7 +11,8 @@ foreach(name ${CALIBD_DAEMON_GTESTS})
   set_property(GLOBAL APPEND PROPERTY CALIBD_UNIT_TEST_TARGETS ${name}) # checked by tests/style
 endforeach()
 # calibctl's renderings of the payloads, tested beside them.
-target_sources(test_protocol PRIVATE ${PROJECT_SOURCE_DIR}/daemon/calibctl/render.cpp test_status_rendering.cpp)
+target_sources(test_protocol PRIVATE ${PROJECT_SOURCE_DIR}/daemon/calibctl/render.cpp
+               ${PROJECT_SOURCE_DIR}/daemon/calibctl/render_rig.cpp test_status_rendering.cpp)
 target_include_directories(test_protocol PRIVATE ${PROJECT_SOURCE_DIR}/daemon/calibctl)
 
 # A slow disk for the system tests: fdatasync sleeps first (LD_PRELOAD).

@@ -132,7 +132,7 @@ TEST(Protocol, TheCommandTableIsComplete)
 {
 	// The wire names are the protocol: a renamed command is a new command.
 	const std::vector<std::string> names = { "status", "start",   "stop",     "capture", "calibrate", "save", "reset",
-						 "views",  "discard", "snapshot", "watch",   "report",    "web" };
+						 "views",  "discard", "snapshot", "watch",   "report",    "web",  "rig" };
 	ASSERT_EQ(kCommands.size(), names.size());
 	for (size_t i = 0; i < names.size(); ++i) {
 		const CommandSpec *c = findCommand(names[i]);
@@ -140,8 +140,10 @@ TEST(Protocol, TheCommandTableIsComplete)
 		EXPECT_EQ(&commandSpec(c->command), c);
 		EXPECT_EQ(c->name, names[i]);
 		EXPECT_GT(std::string(c->help).size(), 5u) << names[i];
-		// Only status, watch and web serve every camera at once.
-		EXPECT_EQ(c->needsCamera, names[i] != "status" && names[i] != "watch" && names[i] != "web") << names[i];
+		// Only status, watch and web serve every camera at once; rig names a rig, not a camera.
+		EXPECT_EQ(c->needsCamera,
+			  names[i] != "status" && names[i] != "watch" && names[i] != "web" && names[i] != "rig")
+			<< names[i];
 	}
 	EXPECT_EQ(findCommand("Status"), nullptr);
 	EXPECT_EQ(findCommand(""), nullptr);

@@ -1,0 +1,224 @@
+// A rig in the daemon, end to end: two paced replays of a rendered stereo pair
+// (each board held for a few frames, as an operator holds it) stamped on the
+// recording's clock, a `rigs:` entry in the config, `calibctl --rig` to follow
+// it; kill -9 loses no kept instant; a bad rig in the config is refused with
+// its file and line.
+#include <csignal>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <sys/wait.h>
+#include <thread>
+#include <unistd.h>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
+
+#include "renderer.h"
+#include "rig_calibration.h"
+#include "wait_for.h"
+
+namespace fs = std::filesystem;
+using namespace calibd;
+
+namespace {
+
+const char *kPattern = "chessboard:9x6:0.03";
+const RtCamBoard kRightFromLeft{ cv::Vec3d(0.010, -0.035, 0.006), cv::Vec3d(-0.12, 0.002, 0.003) };
+
+std::string readFile(const fs::path &p)
+{
+	std::ifstream in(p, std::ios::binary);
+	return { std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>() };
+}
+
+// `count` poses of the pair, each written `hold` times (the same image: a still board).
+int writeHeldPair(const fs::path &dir, int count, int hold)
+{
+	const CameraModel left = CameraModel::fromOpenCv(cv::Matx33d(610.0, 0, 322.0, 0, 608.0, 241.0, 0, 0, 1),
+							 { -0.21, 0.05, 0.0004, -0.0003, 0.0 }, { 640, 480 });
+	const CameraModel right = CameraModel::fromOpenCv(cv::Matx33d(596.0, 0, 316.5, 0, 597.5, 244.0, 0, 0, 1),
+							  { -0.18, 0.03, -0.0002, 0.0005, 0.0 }, { 640, 480 });
+	std::string error;
+	const PatternSpec pattern = *PatternSpec::parse(kPattern, &error);
+	RenderOptions ro;
+	ro.noiseSigma = 2.0;
+	ro.blurSigma = 0.6;
+	const Renderer rl(left, ro), rr(right, ro);
+	fs::create_directories(dir / "left");
+	fs::create_directories(dir / "right");
+	PoseSetOptions po;
+	po.maxCoverage = 0.35;
+	int written = 0, frame = 0;
+	uint64_t seed = 1;
+	for (const RtCamBoard &pose : generatePoses(left, pattern, count + 10, 7, po)) {
+		const RenderedView l = rl.render(pattern, pose, ++seed);
+		const RenderedView r = rr.render(pattern, composePoses(kRightFromLeft, pose), ++seed);
+		if (!l.cornersInside || !r.cornersInside)
+			continue;
+		for (int h = 0; h < hold; ++h, ++frame) {
+			char name[32];
+			snprintf(name, sizeof(name), "f%03d.png", frame);
+			cv::imwrite((dir / "left" / name).string(), l.image);
+			cv::imwrite((dir / "right" / name).string(), r.image);
+		}
+		if (++written == count)
+			break;
+	}
+	return written;
+}
+
+class DaemonRig : public ::testing::Test {
+protected:
+	void SetUp() override
+	{
+		tmp_ = fs::temp_directory_path() / ("calibd-drig-" + std::to_string(::getpid()) + "-" +
+						    ::testing::UnitTest::GetInstance()->current_test_info()->name());
+		fs::remove_all(tmp_);
+		fs::create_directories(tmp_ / "state");
+	}
+	void TearDown() override
+	{
+		stop(SIGTERM);
+		fs::remove_all(tmp_);
+	}
+
+	fs::path writeConfig(const std::string &rigs)
+	{
+		const fs::path cfg = tmp_ / "calibd.yaml";
+		std::ofstream out(cfg);
+		out << "socket: " << (tmp_ / "control.sock").string() << "\nstate_dir: " << (tmp_ / "state").string()
+		    << "\ncameras:\n";
+		for (const char *name : { "left", "right" })
+			out << "  - name: " << name << "\n    source: replay:" << (tmp_ / name).string()
+			    << "?fps=10&clock=recording\n    pattern: " << kPattern
+			    << "\n    detector: { time_budget_ms: 5000 }\n";
+		out << rigs;
+		return cfg;
+	}
+	void start(const fs::path &cfg)
+	{
+		pid_ = ::fork();
+		if (pid_ == 0) {
+			const std::string log = (tmp_ / "calibd.log").string();
+			FILE *f = std::freopen(log.c_str(), "a", stderr);
+			(void)f;
+			::execl(CALIBD_BINARY, CALIBD_BINARY, "--config", cfg.c_str(), "--log-level", "debug", nullptr);
+			::_exit(127);
+		}
+	}
+	void stop(int sig)
+	{
+		if (pid_ <= 0)
+			return;
+		::kill(pid_, sig);
+		int status;
+		::waitpid(pid_, &status, 0);
+		pid_ = -1;
+	}
+	// calibctl --json ARGS: the reply, or null.
+	nlohmann::json ctl(const std::string &args)
+	{
+		const fs::path out = tmp_ / "ctl.out";
+		const std::string cmd = std::string(CALIBCTL_BINARY) + " --socket " + (tmp_ / "control.sock").string() +
+					" --json " + args + " >" + out.string() + " 2>/dev/null";
+		if (std::system(cmd.c_str()) != 0)
+			return nullptr;
+		return nlohmann::json::parse(readFile(out), nullptr, false);
+	}
+	nlohmann::json rigStatus()
+	{
+		const nlohmann::json r = ctl("--rig front status");
+		return r.is_object() && r.contains("rig") ? r["rig"] : nlohmann::json();
+	}
+
+	fs::path tmp_;
+	pid_t pid_ = -1;
+};
+
+const char *kRig = "rigs:\n  - name: front\n    cameras: [left, right]\n    sync_tolerance_ms: 8\n"
+		   "    output: front.yaml\n    stop: { min_instants: 6, target_uncertainty_px: 0 }\n";
+
+} // namespace
+
+TEST_F(DaemonRig, PairedInstantsCalibrateTheRigAndSurviveKill9)
+{
+	ASSERT_EQ(writeHeldPair(tmp_, 12, 3), 12);
+	const fs::path cfg = writeConfig(kRig);
+	start(cfg);
+	nlohmann::json st;
+	const bool placed = test::waitFor(
+		[&] {
+			st = rigStatus();
+			return st.is_object() && st.value("instants", 0) >= 10 && st["cameras"][1].value("posed", false);
+		},
+		std::chrono::seconds(120), std::chrono::milliseconds(200));
+	ASSERT_TRUE(placed) << st.dump(1) << "\n" << readFile(tmp_ / "calibd.log").substr(0, 4000);
+	const auto &right = st["cameras"][1];
+	const auto &t = right["rt_cam_ref"]["t"];
+	printf("rig: %d instants (%d duplicates), RMS %.3f px, right t [%.5f %.5f %.5f] m, sigma %.4f deg / %.3f mm "
+	       "(%.3f px at %.2f m)\n",
+	       st["instants"].get<int>(), st["duplicates"].get<int>(), st["rms"].get<double>(), t[0].get<double>(),
+	       t[1].get<double>(), t[2].get<double>(), right["sigma_rotation_deg"].get<double>(),
+	       right["sigma_translation_mm"].get<double>(), right["projection_sigma_px"].get<double>(),
+	       st["distance_m"].get<double>());
+	for (int k = 0; k < 3; ++k)
+		EXPECT_NEAR(t[k].get<double>(), kRightFromLeft.tvec[k], 0.001) << k;
+	EXPECT_GT(right["sigma_translation_mm"].get<double>(), 0.0);
+	EXPECT_GT(st["duplicates"].get<int>(), 0) << "each held board's later frames";
+	EXPECT_EQ(st["cameras"][0]["unpaired"].get<int>(), 0) << st.dump(1);
+
+	// The status lists the rig; views lists its instants; save writes its files.
+	const nlohmann::json all = ctl("status");
+	ASSERT_TRUE(all.is_object());
+	ASSERT_EQ(all["rigs"].size(), 1u);
+	const nlohmann::json views = ctl("--rig front views");
+	ASSERT_TRUE(views.is_object());
+	const size_t kept = views["instants"].size();
+	EXPECT_GE(kept, 10u);
+	const nlohmann::json saved = ctl("--rig front save");
+	ASSERT_TRUE(saved.is_object());
+	EXPECT_TRUE(fs::exists(tmp_ / "state" / "front.yaml"));
+	EXPECT_TRUE(fs::exists(tmp_ / "state" / "front.camchain.yaml"));
+	EXPECT_FALSE(ctl("--rig back status").is_object()) << "an unknown rig is an error";
+
+	// kill -9, restart: every kept instant is back, and the rig is solved again.
+	stop(SIGKILL);
+	start(cfg);
+	nlohmann::json again;
+	ASSERT_TRUE(test::waitFor(
+		[&] {
+			again = rigStatus();
+			return again.is_object() && again.value("instants", 0) >= int(kept);
+		},
+		std::chrono::seconds(60), std::chrono::milliseconds(200)))
+		<< again.dump(1);
+	const nlohmann::json discarded = ctl("--rig front discard " + views["instants"][0]["id"].dump());
+	EXPECT_TRUE(discarded.is_object());
+}
+
+TEST_F(DaemonRig, BadRigsAreRefusedWithTheirLine)
+{
+	struct Case {
+		std::string rigs, says;
+	};
+	const Case cases[] = {
+		{ "rigs:\n  - name: front\n    cameras: [left, middle]\n", "calibd.yaml:14: rigs[0].cameras[1]: no camera named 'middle'" },
+		{ "rigs:\n  - name: front\n    cameras: [left, left]\n", "rigs[0].cameras[1]: camera 'left' is in this rig twice" },
+		{ "rigs:\n  - name: front\n    cameras: [left]\n", "rigs[0].cameras: a list of at least two camera names" },
+		{ "rigs:\n  - name: front\n    cameras: [left, right]\n    sync_tolerance_ms: -1\n", "rigs[0].sync_tolerance_ms" },
+		{ "rigs:\n  - name: front\n    cameras: [left, right]\n    stop: { min_instants: 1 }\n", "rigs[0].stop.min_instants" },
+	};
+	fs::create_directories(tmp_ / "left");
+	fs::create_directories(tmp_ / "right");
+	for (const Case &c : cases) {
+		const fs::path cfg = writeConfig(c.rigs);
+		const std::string cmd = std::string(CALIBD_BINARY) + " --config " + cfg.string() + " --check-config 2>" +
+					(tmp_ / "err").string();
+		const int status = std::system(cmd.c_str());
+		EXPECT_EQ(WEXITSTATUS(status), 2) << c.rigs;
+		const std::string err = readFile(tmp_ / "err");
+		EXPECT_NE(err.find(c.says), std::string::npos) << c.rigs << "\n" << err;
+	}
+}
