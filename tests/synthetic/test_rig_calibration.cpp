@@ -15,6 +15,7 @@
 #include "renderer.h"
 #include "rig_calibration.h"
 #include "rig_io.h"
+#include "uncertainty.h"
 
 using namespace calibd;
 
@@ -384,4 +385,58 @@ TEST(RigCalibration, ThreeCamerasOneOfThemFisheye)
 	}
 	EXPECT_EQ(rig->cameras[2].kind, LensKind::Fisheye);
 	EXPECT_LT(rig->rms, 0.2);
+}
+
+// Is the reported sigma of rt_cam_ref honest? Thirty draws of the same kind of
+// session (14 instants both cameras see, poses and corner noise drawn anew,
+// 0.2 px Gaussian on projected corners): the pose error is within 3 sigma on
+// every run, and on average not below a third of it (for a Gaussian error the
+// norm over the three axes averages ~0.9 of the sigmas' norm).
+TEST(RigCalibration, ReportedPoseSigmaMatchesTheErrorOverManyRuns)
+{
+	const StereoTruth t;
+	const PatternSpec pattern = board();
+	PoseSetOptions po;
+	po.maxCoverage = 0.35;
+	double sumRot = 0.0, sumTrans = 0.0;
+	int runs = 0;
+	for (uint32_t seed = 1; seed <= 30; ++seed) {
+		std::mt19937 rng(seed);
+		std::normal_distribution<double> noise(0.0, 0.2);
+		Corners c;
+		auto observe = [&](const CameraModel &m, const RtCamBoard &p) -> std::optional<std::vector<cv::Point2f>> {
+			std::vector<cv::Point2d> px;
+			if (!projectBoard(m, p, pattern.boardPoints(), &px))
+				return std::nullopt;
+			std::vector<cv::Point2f> out;
+			for (const auto &q : px) {
+				if (q.x < 0 || q.y < 0 || q.x >= m.imageSize.width || q.y >= m.imageSize.height)
+					return std::nullopt;
+				out.emplace_back(float(q.x + noise(rng)), float(q.y + noise(rng)));
+			}
+			return out;
+		};
+		for (const RtCamBoard &pose : generatePoses(t.left, pattern, 14, 100 + seed, po)) {
+			c.left.push_back(observe(t.left, pose));
+			c.right.push_back(observe(t.right, composePoses(t.rightFromLeft, pose)));
+		}
+		CalibrationError err;
+		const auto rig = calibrateRig(pattern, { calibrateAlone(c.left), calibrateAlone(c.right) }, rigViews(c), {},
+					      &err);
+		ASSERT_TRUE(rig) << err.message;
+		const PoseError e = poseError(rig->rtCamRef[1], t.rightFromLeft);
+		const PoseSigma s = poseSigmaOf(*rig, 1);
+		ASSERT_GT(s.rotationDeg, 0.0);
+		EXPECT_LT(e.rotDeg, 3.0 * s.rotationDeg) << "run " << seed;
+		EXPECT_LT(e.transMm, 3.0 * s.translationMm) << "run " << seed;
+		sumRot += e.rotDeg / s.rotationDeg;
+		sumTrans += e.transMm / s.translationMm;
+		runs++;
+	}
+	printf("over %d runs, pose error / reported sigma: rotation %.2f, translation %.2f (mean)\n", runs,
+	       sumRot / runs, sumTrans / runs);
+	EXPECT_GT(sumRot / runs, 1.0 / 3.0);
+	EXPECT_GT(sumTrans / runs, 1.0 / 3.0);
+	EXPECT_LT(sumRot / runs, 2.0);
+	EXPECT_LT(sumTrans / runs, 2.0);
 }
