@@ -109,6 +109,10 @@ struct Calibration {
 	std::vector<std::string> droppedViews;
 	// The residual norm beyond which a corner was dropped, px (0: pass off).
 	double outlierThresholdPx = 0.0;
+	// Views the start could not pose (the board behind the camera under the
+	// closed form and under the intrinsics the other views gave), by name, in
+	// input order: left out of this solve, not judged; none is in viewNames.
+	std::vector<std::string> unposedViews;
 
 	PatternSpec pattern;
 	SolverSummary summary;

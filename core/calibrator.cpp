@@ -168,7 +168,7 @@ Failure fillStatistics(const Fit &fit, Calibration *calib, double *sumSq, bool *
 	return std::nullopt;
 }
 
-// What the outlier pass left out, in the result's terms.
+// What the outlier pass left out and the start could not pose, in the result's terms.
 void reportOutliers(const Fit &fit, const Dropped &dropped, const std::vector<ViewObservation> &views,
 		    Calibration *calib)
 {
@@ -184,6 +184,8 @@ void reportOutliers(const Fit &fit, const Dropped &dropped, const std::vector<Vi
 	}
 	for (const ViewData &v : fit.views)
 		calib->perViewDroppedCorners.push_back(dropped.corners[v.index]);
+	for (const ViewData &v : fit.aside)
+		calib->unposedViews.push_back(v.name);
 }
 
 // Standard deviations and covariance of the intrinsics (zeros when not asked
@@ -298,6 +300,7 @@ std::optional<Calibration> Calibrator::calibrate(const PatternSpec &pattern, cv:
 
 	Fit fit;
 	fit.kind = options_.lens;
+	fit.imageSize = imageSize;
 	if (auto f = checkSetup(options_, pattern, imageSize, views.size()))
 		return failWith(error, *f);
 	if (auto f = collectCorners(pattern, imageSize, views, &fit.views))

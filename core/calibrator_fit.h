@@ -41,7 +41,11 @@ struct ViewData {
 // and cost functions (one per view), and what the refinements did so far.
 struct Fit {
 	LensKind kind = LensKind::OpenCv5;
-	std::vector<ViewData> views;
+	std::vector<ViewData> views; // in the caller's order
+	// Views the start could not pose (the board behind the camera under its
+	// intrinsics), out of the fit; in the caller's order.
+	std::vector<ViewData> aside;
+	cv::Size imageSize;
 	Intrinsics intr{};
 	std::vector<Pose> poses;
 	std::vector<std::unique_ptr<ceres::CostFunction>> costs;
@@ -78,6 +82,9 @@ bool inFront(const Pose &pose, const std::vector<Corner> &corners);
 // A pose the fit may start from or end with: a fisheye sees boards that reach
 // behind the camera plane, the OpenCV kinds only boards in front of it.
 bool poseUsable(LensKind kind, const Pose &pose, const std::vector<Corner> &corners);
+// A view's pose under a known model by estimatePoseRobust() (corners with the
+// wrong id do not bend it); nullopt when it puts the board behind the camera.
+std::optional<Pose> robustPose(const CameraModel &model, const ViewData &v);
 // Residuals of one view at the given parameters (2 per corner).
 std::vector<double> viewResiduals(const ceres::CostFunction &cost, const Intrinsics &intr, const Pose &pose,
 				  bool *ok);
@@ -88,9 +95,17 @@ std::vector<double> viewResiduals(const ceres::CostFunction &cost, const Intrins
 bool startFromPrevious(const Calibration &prev, const CalibratorOptions &o, const PatternSpec &pattern,
 		       cv::Size imageSize, Fit *fit);
 Failure startFromClosedForm(const CalibratorOptions &o, cv::Size imageSize, Fit *fit);
-// A cold start: the closed form, the kind's first refinement, and (for the
-// OpenCV kinds) a second start with the principal point at the image's centre
-// when Zhang's is far from it, the better refined one kept.
+// Moves the views not `posed` (one flag per view of the fit) aside, with their
+// poses; fails, naming the first of them, when fewer than the fit needs stay.
+Failure setAside(const CalibratorOptions &o, const std::vector<bool> &posed, const std::string &why, Fit *fit);
+// Poses the views set aside under the intrinsics the posed views give (the fit
+// refined on them first) and puts those now in front of the camera back into
+// the fit; the others stay aside.
+Failure poseSetAside(const CalibratorOptions &o, cv::Size imageSize, const std::atomic<bool> *cancel, Fit *fit);
+// A cold start: the closed form, the kind's first refinement, the views the
+// closed form could not pose posed under it, and (for the OpenCV kinds) a
+// second start with the principal point at the image's centre when Zhang's is
+// far from it, the better refined one kept.
 Failure coldStart(const CalibratorOptions &o, cv::Size imageSize, const std::atomic<bool> *cancel, Fit *fit);
 
 // Refinements (calibrator_refine.cpp): one of the views now in the fit, with

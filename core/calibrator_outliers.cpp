@@ -47,6 +47,37 @@ Failure residualsOf(const std::vector<std::unique_ptr<ceres::CostFunction>> &cos
 	return std::nullopt;
 }
 
+// A view whose median corner is beyond the threshold may be a good view whose
+// pose a few gross corners pulled off (a misread marker's corners where other
+// ids belong). Its pose is estimated again from its corners (robustPose, under
+// the current intrinsics), and it is judged at that pose when its median
+// corner is within the threshold there.
+void reposePulledViews(const Fit &fit, const std::vector<ViewData> &views,
+		       const std::vector<std::unique_ptr<ceres::CostFunction>> &costs, double threshold,
+		       std::vector<Pose> *poses, Residuals *res)
+{
+	CameraModel model;
+	model.kind = fit.kind;
+	model.params = fit.intr;
+	model.imageSize = fit.imageSize;
+	for (size_t i = 0; i < views.size(); ++i) {
+		if (!(median(res->norms[i]) > threshold))
+			continue;
+		const auto pose = robustPose(model, views[i]);
+		if (!pose)
+			continue;
+		bool ok = false;
+		const std::vector<double> r = viewResiduals(*costs[i], fit.intr, *pose, &ok);
+		std::vector<double> norms;
+		for (size_t k = 0; 2 * k + 1 < r.size(); ++k)
+			norms.push_back(std::hypot(r[2 * k], r[2 * k + 1]));
+		if (ok && median(norms) <= threshold) {
+			(*poses)[i] = *pose;
+			res->norms[i] = std::move(norms);
+		}
+	}
+}
+
 // What to leave out of the fit: the corners of `all` beyond `threshold`, and
 // whole views whose median corner is beyond it or that keep too few corners.
 Dropped selectOutliers(const std::vector<ViewData> &all, const Residuals &res, double threshold)
@@ -71,9 +102,12 @@ bool sameSelection(const Dropped &a, const Dropped &b)
 	return a.corners == b.corners && a.whole == b.whole;
 }
 
-// Puts into the fit the views and corners of `all` that `d` keeps, with their poses.
-void applySelection(const std::vector<ViewData> &all, const std::vector<Pose> &allPoses, const Dropped &d, Fit *fit)
+// Puts into the fit the views and corners of `all` that `d` keeps, with their
+// poses; returns the position in `all` of each view put in.
+std::vector<size_t> applySelection(const std::vector<ViewData> &all, const std::vector<Pose> &allPoses,
+				   const Dropped &d, Fit *fit)
 {
+	std::vector<size_t> positions;
 	fit->views.clear();
 	fit->poses.clear();
 	for (size_t i = 0; i < all.size(); ++i) {
@@ -91,7 +125,19 @@ void applySelection(const std::vector<ViewData> &all, const std::vector<Pose> &a
 		}
 		fit->views.push_back(std::move(v));
 		fit->poses.push_back(allPoses[i]);
+		positions.push_back(i);
 	}
+	return positions;
+}
+
+// A selection over the views of `all` as the caller's views number them.
+void toCallerIndices(const std::vector<ViewData> &all, const Dropped &d, Dropped *out)
+{
+	for (size_t i = 0; i < all.size(); ++i) {
+		out->corners[all[i].index] = d.corners[i];
+		out->whole[all[i].index] = d.whole[i];
+	}
+	out->thresholdPx = d.thresholdPx;
 }
 
 } // namespace
@@ -103,35 +149,40 @@ void applySelection(const std::vector<ViewData> &all, const std::vector<Pose> &a
 // changes (at most four rounds). *dropped gets the last selection.
 Failure outlierPass(const CalibratorOptions &o, const std::atomic<bool> *cancel, Fit *fit, Dropped *dropped)
 {
-	// Every corner of every view, with its cost functions: the fit's own until
-	// something is dropped (clean data costs one residual evaluation).
+	// Every corner of every view of the fit, with its cost functions: the
+	// fit's own until something is dropped (clean data costs one residual
+	// evaluation). Selections are by position in it.
 	std::vector<ViewData> all;
 	std::vector<std::unique_ptr<ceres::CostFunction>> allCosts;
 	std::vector<Pose> allPoses = fit->poses;
+	Dropped current(fit->views.size());
 	constexpr int kMaxRounds = 4;
 	for (int round = 0; round < kMaxRounds; ++round) {
 		const bool whole = all.empty(); // the fit still holds every corner
 		Residuals res;
 		if (auto f = residualsOf(whole ? fit->costs : allCosts, fit->intr, allPoses, &res))
 			return f;
-		Dropped next = selectOutliers(whole ? fit->views : all, res,
-					      std::max(o.outlierSigma * res.sigma, o.outlierMinPx));
-		const bool unchanged = sameSelection(next, *dropped);
-		*dropped = std::move(next);
+		const std::vector<ViewData> &views = whole ? fit->views : all;
+		const double threshold = std::max(o.outlierSigma * res.sigma, o.outlierMinPx);
+		reposePulledViews(*fit, views, whole ? fit->costs : allCosts, threshold, &allPoses, &res);
+		Dropped next = selectOutliers(views, res, threshold);
+		const bool unchanged = sameSelection(next, current);
+		current = std::move(next);
+		toCallerIndices(views, current, dropped);
 		if (unchanged)
 			return std::nullopt;
 		if (whole) {
 			all = std::move(fit->views);
 			allCosts = std::move(fit->costs);
 		}
-		applySelection(all, allPoses, *dropped, fit);
+		const std::vector<size_t> positions = applySelection(all, allPoses, current, fit);
 		if (static_cast<int>(fit->views.size()) < minViewCount(o))
 			return failure(Code::Degenerate, "degenerate: the outlier pass left " +
 								 std::to_string(fit->views.size()) + " views");
 		if (auto f = refineFit(o, cancel, fit))
 			return f;
 		for (size_t j = 0; j < fit->views.size(); ++j)
-			allPoses[fit->views[j].index] = fit->poses[j];
+			allPoses[positions[j]] = fit->poses[j];
 	}
 	return std::nullopt;
 }

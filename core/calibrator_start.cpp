@@ -1,11 +1,13 @@
 // The calibrator's starts: from a previous calibration (warm) or from Zhang's
 // closed form and the kind's candidate starts (cold).
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <unordered_map>
 
 #include "calibrator_fit.h"
 #include "homography.h"
+#include "uncertainty.h"
 #include "zhang.h"
 
 namespace calibd::calibrator_fit {
@@ -67,43 +69,71 @@ bool startFromPrevious(const Calibration &prev, const CalibratorOptions &o, cons
 		}
 		auto p = poseWithModel(m, v);
 		if (!p)
+			p = robustPose(m, v);
+		if (!p)
 			return false;
 		fit->poses[i] = *p;
 	}
 	return true;
 }
 
+// The pose by estimatePoseRobust(), when it puts the whole board in front of the camera.
+std::optional<Pose> robustPose(const CameraModel &model, const ViewData &v)
+{
+	std::vector<cv::Point3d> board;
+	std::vector<cv::Point2f> corners;
+	for (const Corner &c : v.corners) {
+		board.emplace_back(c.X, c.Y, 0.0);
+		corners.emplace_back(static_cast<float>(c.u), static_cast<float>(c.v));
+	}
+	const auto p = estimatePoseRobust(model, board, corners);
+	if (!p || !inFront(toPose(*p), v.corners))
+		return std::nullopt;
+	return toPose(*p);
+}
+
 namespace {
 
-// Sum of squared residuals of the fit's views at (intr, poses); +inf when a
-// view cannot be evaluated.
+// Sum of squared residuals of the views at (intr, poses). A view not posed, or
+// one whose residuals cannot be evaluated, counts as though each of its corners
+// were `penalty` px^2 off: no start is refused for one view it cannot pose.
 double sumOfSquares(LensKind kind, const std::vector<ViewData> &views, const Intrinsics &intr,
-		    const std::vector<Pose> &poses)
+		    const std::vector<Pose> &poses, const std::vector<bool> &posed, double penalty)
 {
 	double sum = 0.0;
 	for (size_t i = 0; i < views.size(); ++i) {
+		const double unposed = penalty * static_cast<double>(views[i].corners.size());
+		if (!posed[i]) {
+			sum += unposed;
+			continue;
+		}
 		bool ok = false;
+		double s = 0.0;
 		const ReprojectionCost cost(views[i].corners, kind);
 		for (double r : viewResiduals(cost, intr, poses[i], &ok))
-			sum += r * r;
-		if (!ok)
-			return std::numeric_limits<double>::infinity();
+			s += r * r;
+		sum += ok ? s : unposed;
 	}
 	return sum;
 }
 
-// Each view's pose from its homography under `m` (poseWithModel); false when one has none.
-bool posesUnder(const CameraModel &m, const std::vector<ViewData> &views, std::vector<Pose> *poses)
+// Each view's pose from its homography under `m` (poseWithModel); posed[i] is
+// false where it has none. Returns how many it posed.
+size_t posesUnder(const CameraModel &m, const std::vector<ViewData> &views, std::vector<Pose> *poses,
+		  std::vector<bool> *posed)
 {
 	const double validRadius = m.validRadius();
 	poses->assign(views.size(), {});
+	posed->assign(views.size(), false);
+	size_t count = 0;
 	for (size_t i = 0; i < views.size(); ++i) {
-		const auto p = poseWithModel(m, views[i], validRadius);
-		if (!p)
-			return false;
-		(*poses)[i] = *p;
+		if (const auto p = poseWithModel(m, views[i], validRadius)) {
+			(*poses)[i] = *p;
+			(*posed)[i] = true;
+			++count;
+		}
 	}
-	return true;
+	return count;
 }
 
 // Zhang's closed form is a pinhole method: on a fisheye's views its K is that
@@ -115,7 +145,9 @@ bool posesUnder(const CameraModel &m, const std::vector<ViewData> &views, std::v
 // principal point at the image centre. So 180-degree lenses converge. The
 // OpenCV kinds start the same way (a pinhole of each candidate K) when
 // Zhang has no solution: few, noisy homographies (partial views of a small
-// board) can leave B not positive definite.
+// board) can leave B not positive definite. A view a candidate cannot pose
+// counts as though its corners were half the image's diagonal off, and the
+// views the chosen one cannot pose are set aside.
 Failure startFromCandidates(const CalibratorOptions &o, cv::Size imageSize, const std::optional<cv::Matx33d> &zhang,
 			    Fit *fit)
 {
@@ -138,35 +170,103 @@ Failure startFromCandidates(const CalibratorOptions &o, cv::Size imageSize, cons
 	const size_t step = (fit->views.size() + 7) / 8;
 	for (size_t i = 0; i < fit->views.size(); i += step)
 		sample.push_back(fit->views[i]);
+	const double penalty = diag * diag / 4.0;
 	double best = std::numeric_limits<double>::infinity();
 	std::optional<CameraModel> chosen;
 	std::vector<Pose> poses;
+	std::vector<bool> posed;
 	for (const cv::Matx33d &K : candidates) {
 		const CameraModel m = startModel(K);
-		if (!posesUnder(m, sample, &poses))
+		if (posesUnder(m, sample, &poses, &posed) == 0)
 			continue;
-		const double cost = sumOfSquares(o.lens, sample, m.params, poses);
+		const double cost = sumOfSquares(o.lens, sample, m.params, poses, posed, penalty);
 		if (cost < best) {
 			best = cost;
 			chosen = m;
 		}
 	}
-	if (chosen && posesUnder(*chosen, fit->views, &fit->poses))
-		fit->intr = chosen->params;
-	else
-		best = std::numeric_limits<double>::infinity();
-	if (!std::isfinite(best))
-		return failure(Code::Degenerate, std::string("degenerate: no ") +
-							 (o.lens == LensKind::Fisheye ? "equidistant" : "pinhole") +
-							 " start puts every board in front of the camera");
+	const char *lens = o.lens == LensKind::Fisheye ? "equidistant" : "pinhole";
+	if (!chosen || posesUnder(*chosen, fit->views, &fit->poses, &posed) == 0)
+		return failure(Code::Degenerate,
+			       std::string("degenerate: no ") + lens + " start puts a board in front of the camera");
+	fit->intr = chosen->params;
 	for (int f : fixedIndices(o))
 		fit->intr[f] = 0.0;
-	return std::nullopt;
+	return setAside(o, posed, std::string("the ") + lens + " start puts the board behind the camera", fit);
 }
 
 } // namespace
 
+Failure setAside(const CalibratorOptions &o, const std::vector<bool> &posed, const std::string &why, Fit *fit)
+{
+	std::vector<ViewData> kept;
+	std::vector<Pose> poses;
+	std::string first;
+	for (size_t i = 0; i < fit->views.size(); ++i) {
+		if (posed[i]) {
+			kept.push_back(std::move(fit->views[i]));
+			poses.push_back(fit->poses[i]);
+			continue;
+		}
+		if (first.empty())
+			first = "view " + std::to_string(fit->views[i].index) + " (" + fit->views[i].name + ")";
+		fit->aside.push_back(std::move(fit->views[i]));
+	}
+	std::sort(fit->aside.begin(), fit->aside.end(),
+		  [](const ViewData &a, const ViewData &b) { return a.index < b.index; });
+	fit->views = std::move(kept);
+	fit->poses = std::move(poses);
+	fit->costs.clear();
+	if (static_cast<int>(fit->views.size()) >= minViewCount(o))
+		return std::nullopt;
+	return failure(Code::Degenerate, "degenerate: " + first + ": " + why + ", and the " +
+						 std::to_string(fit->views.size()) + " views posed are too few to start from");
+}
+
+// The views set aside are posed by their homographies under the model the
+// posed views give (the undistorted corners' homography, robust to corners
+// with the wrong id: the closed form's homographies were bent by the
+// distortion they ignore and by such corners), after one refinement on those;
+// the fit's views stay in the caller's order.
+Failure poseSetAside(const CalibratorOptions &o, cv::Size imageSize, const std::atomic<bool> *cancel, Fit *fit)
+{
+	if (fit->aside.empty())
+		return std::nullopt;
+	if (auto f = refineFit(o, cancel, fit))
+		return f;
+	CameraModel m;
+	m.kind = o.lens;
+	m.params = fit->intr;
+	m.imageSize = imageSize;
+	std::vector<std::pair<ViewData, Pose>> all;
+	for (size_t i = 0; i < fit->views.size(); ++i)
+		all.emplace_back(std::move(fit->views[i]), fit->poses[i]);
+	std::vector<ViewData> still;
+	for (ViewData &v : fit->aside) {
+		const auto p = robustPose(m, v);
+		if (p && poseUsable(o.lens, *p, v.corners))
+			all.emplace_back(std::move(v), *p);
+		else
+			still.push_back(std::move(v));
+	}
+	std::sort(all.begin(), all.end(), [](const auto &a, const auto &b) { return a.first.index < b.first.index; });
+	fit->aside = std::move(still);
+	fit->views.clear();
+	fit->poses.clear();
+	for (auto &[v, p] : all) {
+		fit->views.push_back(std::move(v));
+		fit->poses.push_back(p);
+	}
+	fit->costs.clear();
+	return std::nullopt;
+}
+
 // Zhang's closed form from the views' homographies, each pose from its own.
+// On a wide lens's boards that fill the frame the homographies bend with the
+// distortion they do not model, and the pose from one may put part of its
+// board behind the camera: such views are set aside (poseSetAside poses them
+// once the others gave the distortion). When most are, the closed form is not
+// to be trusted, and the candidate starts decide.
 Failure startFromClosedForm(const CalibratorOptions &o, cv::Size imageSize, Fit *fit)
 {
 	std::vector<cv::Matx33d> Hs;
@@ -192,18 +292,20 @@ Failure startFromClosedForm(const CalibratorOptions &o, cv::Size imageSize, Fit 
 			return failure(Code::Degenerate, zhangError);
 		return std::nullopt;
 	}
+	fit->poses.assign(fit->views.size(), {});
+	std::vector<bool> posed(fit->views.size());
+	size_t count = 0;
+	for (size_t i = 0; i < fit->views.size(); ++i) {
+		fit->poses[i] = toPose(poseFromHomography(*K, Hs[i]));
+		posed[i] = inFront(fit->poses[i], fit->views[i].corners);
+		count += posed[i] ? 1 : 0;
+	}
+	if (2 * count < fit->views.size())
+		return startFromCandidates(o, imageSize, K, fit);
 	fit->intr = CameraModel::fromOpenCv(o.lens, *K, {}, imageSize).params;
 	for (int f : fixedIndices(o))
 		fit->intr[f] = 0.0;
-	fit->poses.assign(fit->views.size(), {});
-	for (size_t i = 0; i < fit->views.size(); ++i) {
-		fit->poses[i] = toPose(poseFromHomography(*K, Hs[i]));
-		if (!inFront(fit->poses[i], fit->views[i].corners))
-			return failure(Code::Degenerate, "degenerate: view " + std::to_string(i) + " (" +
-								 fit->views[i].name +
-								 "): closed-form pose puts the board behind the camera");
-	}
-	return std::nullopt;
+	return setAside(o, posed, "closed-form pose puts the board behind the camera", fit);
 }
 
 namespace {
@@ -231,19 +333,24 @@ Failure coldStart(const CalibratorOptions &o, cv::Size imageSize, const std::ato
 		return f;
 	if (auto f = refineStart(o, cancel, fit))
 		return f;
+	if (auto f = poseSetAside(o, imageSize, cancel, fit))
+		return f;
 	if (o.lens == LensKind::Fisheye || nearCentre(fit->intr, imageSize))
 		return std::nullopt;
 	const double f0 = std::sqrt(std::abs(fit->intr[CameraModel::Fx] * fit->intr[CameraModel::Fy]));
 	Fit centred;
 	centred.kind = fit->kind;
 	centred.views = fit->views;
+	centred.aside = fit->aside;
 	const cv::Matx33d K(f0, 0.0, (imageSize.width - 1) / 2.0, 0.0, f0, (imageSize.height - 1) / 2.0, 0, 0, 1);
 	if (startFromCandidates(o, imageSize, K, &centred) || refineStart(o, cancel, &centred) ||
-	    refineFit(o, cancel, &centred))
+	    poseSetAside(o, imageSize, cancel, &centred) || refineFit(o, cancel, &centred))
 		return std::nullopt; // the closed form's start stands
 	if (auto f = refineFit(o, cancel, fit))
 		return f;
-	if (centred.last.final_cost < fit->last.final_cost)
+	// More views posed first, then the lower cost.
+	if (centred.views.size() > fit->views.size() ||
+	    (centred.views.size() == fit->views.size() && centred.last.final_cost < fit->last.final_cost))
 		*fit = std::move(centred);
 	return std::nullopt;
 }

@@ -226,6 +226,11 @@ void extras(std::ostringstream &o, const Calibration &c, bool opencv)
 		for (const auto &v : c.droppedViews)
 			o << "   - " << quote(v) << "\n";
 	}
+	if (!c.unposedViews.empty()) {
+		o << "unposed_views:\n";
+		for (const auto &v : c.unposedViews)
+			o << "   - " << quote(v) << "\n";
+	}
 	const auto &s = c.summary;
 	o << "solver_run: " << (s.run ? 1 : 0) << "\n";
 	o << "solver_converged: " << (s.converged ? 1 : 0) << "\n";
@@ -418,6 +423,9 @@ void parseStatistics(const YAML::Node &root, Calibration *c)
 	if (const auto n = root["dropped_views"]; n && n.IsSequence())
 		for (const auto &v : n)
 			c->droppedViews.push_back(readString(v));
+	if (const auto n = root["unposed_views"]; n && n.IsSequence())
+		for (const auto &v : n)
+			c->unposedViews.push_back(readString(v));
 }
 
 // The board: our pattern spec, or OpenCV's board_width/board_height.

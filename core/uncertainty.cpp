@@ -157,6 +157,54 @@ std::optional<RtCamBoard> estimatePose(const CameraModel &model, const std::vect
 	return pose;
 }
 
+std::optional<RtCamBoard> estimatePoseRobust(const CameraModel &model, const std::vector<cv::Point3d> &board,
+					    const std::vector<cv::Point2f> &corners, double inlierPx)
+{
+	const double f = std::sqrt(model.fx() * model.fy());
+	if (board.size() != corners.size() || !(f > 0.0) || !finite(f))
+		return std::nullopt;
+	const double validRadius = model.validRadius();
+	std::vector<cv::Point2d> plane, xy;
+	for (size_t i = 0; i < corners.size(); i++) {
+		cv::Point2d n;
+		if (model.undistort(corners[i], &n, validRadius)) {
+			plane.emplace_back(board[i].x, board[i].y);
+			xy.push_back(n);
+		}
+	}
+	if (plane.size() < 4)
+		return std::nullopt;
+	cv::Mat rvec, tvec;
+	try {
+		std::vector<uchar> inlier;
+		if (cv::findHomography(plane, xy, cv::RANSAC, inlierPx / f, inlier, 2000, 0.999).empty())
+			return std::nullopt;
+		std::vector<cv::Point3d> obj;
+		std::vector<cv::Point2d> img;
+		for (size_t i = 0; i < inlier.size(); i++)
+			if (inlier[i]) {
+				obj.emplace_back(plane[i].x, plane[i].y, 0.0);
+				img.push_back(xy[i]);
+			}
+		if (obj.size() < 4 ||
+		    !cv::solvePnP(obj, img, cv::Matx33d::eye(), cv::noArray(), rvec, tvec, false, cv::SOLVEPNP_IPPE))
+			return std::nullopt;
+	} catch (const cv::Exception &) {
+		return std::nullopt;
+	}
+	RtCamBoard pose;
+	for (int i = 0; i < 3; i++) {
+		pose.rvec[i] = rvec.at<double>(i);
+		pose.tvec[i] = tvec.at<double>(i);
+	}
+	for (int i = 0; i < 3; i++)
+		if (!finite(pose.rvec[i]) || !finite(pose.tvec[i]))
+			return std::nullopt;
+	if (!(pose.tvec[2] > 0.0))
+		return std::nullopt;
+	return pose;
+}
+
 bool viewInformation(const CameraModel &model, const RtCamBoard &pose, const std::vector<cv::Point3d> &board,
 		     IntrinsicMatrix *info)
 {

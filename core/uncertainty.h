@@ -47,6 +47,13 @@ double pixelNoiseVariance(const Calibration &calib);
 // distortion). nullopt when the corners do not give a pose in front of the camera.
 std::optional<RtCamBoard> estimatePose(const CameraModel &model, const std::vector<cv::Point3d> &board,
 				      const std::vector<cv::Point2f> &corners);
+// The same pose, robust to a few corners with the wrong id (a misread marker
+// puts its corners where other ids belong, and they bend a least-squares pose
+// until the board lies behind the camera): the homography of the corners
+// undistorted under `model` is fitted by RANSAC (inliers within inlierPx at
+// the model's focal length), and the pose is the planar PnP of its inliers.
+std::optional<RtCamBoard> estimatePoseRobust(const CameraModel &model, const std::vector<cv::Point3d> &board,
+					    const std::vector<cv::Point2f> &corners, double inlierPx = 8.0);
 
 // The information one view of `board` at `pose` gives about the intrinsics, with
 // the view's pose marginalized (Schur complement of the 6 pose parameters in the
