@@ -218,6 +218,34 @@ bool fail(CalibrationError *error, CalibrationError::Code code, const std::strin
 	return false;
 }
 
+// The median reprojection error of a view at `pose`, px; +inf where it does not project.
+double medianResidual(const CameraModel &model, const RtCamBoard &pose, const std::vector<cv::Point3d> &board,
+		      const std::vector<cv::Point2f> &corners)
+{
+	std::vector<cv::Point2d> px;
+	if (corners.empty() || !projectBoard(model, pose, board, &px))
+		return std::numeric_limits<double>::infinity();
+	std::vector<double> d;
+	for (size_t i = 0; i < px.size(); ++i)
+		d.push_back(std::hypot(px[i].x - corners[i].x, px[i].y - corners[i].y));
+	const double m = median(d);
+	return std::isfinite(m) ? m : std::numeric_limits<double>::infinity();
+}
+
+// A view's board pose under its camera's starting model: the plain PnP, or the
+// robust one (estimatePoseRobust) where a few corners with the wrong id pulled
+// the plain one off (its median corner reprojects worse) or behind the camera.
+std::optional<RtCamBoard> viewPose(const CameraModel &model, const std::vector<cv::Point3d> &board,
+				   const std::vector<cv::Point2f> &corners)
+{
+	const auto plain = estimatePose(model, board, corners);
+	const auto robust = estimatePoseRobust(model, board, corners);
+	if (!plain || !robust)
+		return plain ? plain : robust;
+	return medianResidual(model, *robust, board, corners) < medianResidual(model, *plain, board, corners) ? robust
+														 : plain;
+}
+
 // Each view's board pose under its camera's starting model.
 bool viewPoses(const PatternSpec &pattern, const std::vector<CameraModel> &start, const std::vector<RigView> &views,
 	       RigProblem *p, CalibrationError *error)
@@ -229,11 +257,9 @@ bool viewPoses(const PatternSpec &pattern, const std::vector<CameraModel> &start
 	for (const RigView &v : views) {
 		if (v.camera < 0 || v.camera >= p->cameras || v.instant < 0)
 			return fail(error, CalibrationError::Code::BadInput, "a view names no camera of the rig");
-		const auto pose = estimatePose(start[v.camera], pattern.boardPoints(v.view.ids), v.view.imagePoints);
-		if (!pose)
-			return fail(error, CalibrationError::Code::Degenerate,
-				    "view '" + v.view.name + "' of camera " + std::to_string(v.camera) + " gives no pose");
-		p->rtCamBoard[v.camera][v.instant] = *pose;
+		const auto pose = viewPose(start[v.camera], pattern.boardPoints(v.view.ids), v.view.imagePoints);
+		if (pose)
+			p->rtCamBoard[v.camera][v.instant] = *pose;
 	}
 	return true;
 }
@@ -369,6 +395,126 @@ RigCalibration collectResult(const ceres::Solver::Summary &summary, const std::v
 	return r;
 }
 
+
+// The parameters the solve refines: per camera its intrinsics and rt_cam_ref,
+// per instant rt_ref_board.
+struct RigParameters {
+	std::vector<std::array<double, CameraModel::kIntrinsicCount>> intr;
+	std::vector<std::array<double, 6>> camRef, refBoard;
+};
+
+// One solve and what the covariance needs of it.
+struct RigSolve {
+	std::unique_ptr<ceres::Problem> problem;
+	ceres::Solver::Summary summary;
+	int residuals = 0;
+	int parameters = 0;
+};
+
+// One Ceres solve of the rig over `views`, from *x and into it.
+RigSolve solveRig(const PatternSpec &pattern, const std::vector<CameraModel> &start, const std::vector<RigView> &views,
+		  const RigCalibratorOptions &options, int instants, RigParameters *x)
+{
+	RigSolve s;
+	s.problem = std::make_unique<ceres::Problem>();
+	ceres::Problem &problem = *s.problem;
+	for (const RigView &v : views) {
+		RigFunctor f{ pattern.boardPoints(v.view.ids), v.view.imagePoints, start[v.camera].kind };
+		s.residuals += 2 * static_cast<int>(f.board.size());
+		problem.AddResidualBlock(rigReprojectionCost(std::move(f.board), std::move(f.pixels), f.kind),
+					 new ceres::HuberLoss(options.huberPx), x->intr[v.camera].data(),
+					 x->camRef[v.camera].data(), x->refBoard[v.instant].data());
+	}
+	for (size_t c = 0; c < start.size(); ++c) {
+		const int block = CameraModel::parameterCount(start[c].kind);
+		if (!problem.HasParameterBlock(x->intr[c].data()))
+			continue;
+		if (options.fixIntrinsics) {
+			problem.SetParameterBlockConstant(x->intr[c].data());
+		} else {
+			s.parameters += block - (options.fixSkew ? 1 : 0);
+			if (options.fixSkew)
+				problem.SetManifold(x->intr[c].data(),
+						    new ceres::SubsetManifold(block, { CameraModel::Skew }));
+		}
+		if (c == 0)
+			problem.SetParameterBlockConstant(x->camRef[0].data());
+		else
+			s.parameters += 6;
+	}
+	s.parameters += 6 * instants;
+	ceres::Solver::Options so;
+	so.linear_solver_type = ceres::DENSE_SCHUR;
+	so.max_num_iterations = options.maxIterations;
+	so.num_threads = 1;
+	ceres::Solve(so, &problem, &s.summary);
+	return s;
+}
+
+constexpr int kMaxOutlierRounds = 3;
+
+// The views with only the corners within the outlier threshold at the rig's
+// solution `r`: max(outlierSigma x sigma, outlierMinPx) of the residual norm,
+// sigma the corner noise from the median absolute residual, as the single
+// camera's outlier pass judges them (a corner of a misread marker lies tens of
+// px off). A view left with fewer than 4 corners is dropped.
+std::vector<RigView> withoutOutliers(const PatternSpec &pattern, const std::vector<RigView> &views,
+				     const RigCalibration &r, const RigCalibratorOptions &options, int *dropped,
+				     double *threshold)
+{
+	std::vector<std::vector<double>> norms(views.size());
+	std::vector<double> absolute;
+	for (size_t i = 0; i < views.size(); ++i) {
+		const RigView &v = views[i];
+		const RtCamBoard pose = composePoses(r.rtCamRef[v.camera], r.rtRefBoard[v.instant]);
+		std::vector<cv::Point2d> px;
+		const bool ok = projectBoard(r.cameras[v.camera], pose, pattern.boardPoints(v.view.ids), &px);
+		for (size_t k = 0; k < v.view.imagePoints.size(); ++k) {
+			const double dx = ok ? px[k].x - v.view.imagePoints[k].x : NAN;
+			const double dy = ok ? px[k].y - v.view.imagePoints[k].y : NAN;
+			norms[i].push_back(std::hypot(dx, dy));
+			if (ok) {
+				absolute.push_back(std::abs(dx));
+				absolute.push_back(std::abs(dy));
+			}
+		}
+	}
+	*threshold = absolute.empty() ? options.outlierMinPx
+				      : std::max(options.outlierSigma * 1.4826 * median(absolute), options.outlierMinPx);
+	*dropped = 0;
+	std::vector<RigView> out;
+	for (size_t i = 0; i < views.size(); ++i) {
+		RigView v{ views[i].camera, views[i].instant, { views[i].view.name, {}, {} } };
+		const bool whole = views[i].view.ids.empty();
+		for (size_t k = 0; k < norms[i].size(); ++k) {
+			if (!(norms[i][k] <= *threshold))
+				continue;
+			v.view.imagePoints.push_back(views[i].view.imagePoints[k]);
+			v.view.ids.push_back(whole ? static_cast<int>(k) : views[i].view.ids[k]);
+		}
+		if (v.view.imagePoints.size() == norms[i].size()) {
+			out.push_back(views[i]);
+			continue;
+		}
+		const bool keep = v.view.imagePoints.size() >= 4;
+		*dropped += static_cast<int>(norms[i].size() - (keep ? v.view.imagePoints.size() : 0));
+		if (keep)
+			out.push_back(std::move(v));
+	}
+	return out;
+}
+
+bool sameCorners(const std::vector<RigView> &a, const std::vector<RigView> &b)
+{
+	if (a.size() != b.size())
+		return false;
+	for (size_t i = 0; i < a.size(); ++i)
+		if (a[i].camera != b[i].camera || a[i].instant != b[i].instant || a[i].view.ids != b[i].view.ids ||
+		    a[i].view.imagePoints.size() != b[i].view.imagePoints.size())
+			return false;
+	return true;
+}
+
 } // namespace
 
 ceres::CostFunction *rigReprojectionCost(std::vector<cv::Point3d> board, std::vector<cv::Point2f> pixels, LensKind kind)
@@ -451,51 +597,52 @@ std::optional<RigCalibration> calibrateRig(const PatternSpec &pattern, const std
 	std::vector<std::array<double, 6>> camRef, refBoard;
 	if (!viewPoses(pattern, start, views, &p, error) || !startPoses(&p, &camRef, &refBoard, error))
 		return std::nullopt;
-
-	std::vector<std::array<double, CameraModel::kIntrinsicCount>> intr;
-	for (const CameraModel &m : start)
-		intr.push_back(m.params);
-	ceres::Problem::Options po;
-	ceres::Problem problem(po);
-	int residuals = 0;
+	// A view that gave no pose takes part through its instant's other views;
+	// one whose instant no camera posed is left out.
+	std::vector<RigView> used;
+	std::vector<std::pair<int, std::string>> unposed;
 	for (const RigView &v : views) {
-		RigFunctor f{ pattern.boardPoints(v.view.ids), v.view.imagePoints, start[v.camera].kind };
-		residuals += 2 * static_cast<int>(f.board.size());
-		problem.AddResidualBlock(rigReprojectionCost(std::move(f.board), std::move(f.pixels), f.kind),
-					 new ceres::HuberLoss(options.huberPx),
-					 intr[v.camera].data(), camRef[v.camera].data(), refBoard[v.instant].data());
-	}
-	int parameters = 0;
-	std::vector<std::unique_ptr<ceres::Manifold>> manifolds;
-	for (size_t c = 0; c < start.size(); ++c) {
-		const int block = CameraModel::parameterCount(start[c].kind);
-		if (options.fixIntrinsics) {
-			problem.SetParameterBlockConstant(intr[c].data());
-		} else {
-			parameters += block - (options.fixSkew ? 1 : 0);
-			if (options.fixSkew)
-				problem.SetManifold(intr[c].data(),
-						    new ceres::SubsetManifold(block, { CameraModel::Skew }));
-		}
-		if (c == 0)
-			problem.SetParameterBlockConstant(camRef[0].data());
+		bool posed = false;
+		for (int c = 0; c < p.cameras; ++c)
+			posed = posed || p.rtCamBoard[c][v.instant].has_value();
+		if (posed)
+			used.push_back(v);
 		else
-			parameters += 6;
+			unposed.emplace_back(v.camera, v.view.name);
 	}
-	parameters += 6 * p.instants;
 
-	ceres::Solver::Options so;
-	so.linear_solver_type = ceres::DENSE_SCHUR;
-	so.max_num_iterations = options.maxIterations;
-	so.num_threads = 1;
-	ceres::Solver::Summary summary;
-	ceres::Solve(so, &problem, &summary);
-
-	RigCalibration r = collectResult(summary, start, intr, camRef, refBoard, p);
-	residualFigures(pattern, views, &r);
+	RigParameters x;
+	x.camRef = std::move(camRef);
+	x.refBoard = std::move(refBoard);
+	for (const CameraModel &m : start)
+		x.intr.push_back(m.params);
+	// The outlier pass: every corner judged at the start (each view's pose
+	// under its camera's own calibration puts a misread marker's corners tens
+	// of px off, before they pull the instant's board), then again at each
+	// solution, until the selection holds.
+	std::vector<RigView> kept = used;
+	int dropped = 0;
+	double threshold = 0.0;
+	if (options.outlierSigma > 0.0)
+		kept = withoutOutliers(pattern, used, collectResult({}, start, x.intr, x.camRef, x.refBoard, p), options,
+				       &dropped, &threshold);
+	RigSolve solve = solveRig(pattern, start, kept, options, p.instants, &x);
+	RigCalibration r = collectResult(solve.summary, start, x.intr, x.camRef, x.refBoard, p);
+	for (int round = 0; options.outlierSigma > 0.0 && round < kMaxOutlierRounds; ++round) {
+		std::vector<RigView> next = withoutOutliers(pattern, used, r, options, &dropped, &threshold);
+		if (sameCorners(next, kept))
+			break;
+		kept = std::move(next);
+		solve = solveRig(pattern, start, kept, options, p.instants, &x);
+		r = collectResult(solve.summary, start, x.intr, x.camRef, x.refBoard, p);
+	}
+	residualFigures(pattern, kept, &r);
+	r.outliersDropped = dropped;
+	r.outlierThresholdPx = threshold;
+	r.unposedViews = std::move(unposed);
 	r.summary.usable = r.summary.converged && std::isfinite(r.rms);
 	if (options.computeCovariance)
-		poseSigmas(problem, camRef, summary.final_cost, residuals, parameters, &r);
+		poseSigmas(*solve.problem, x.camRef, solve.summary.final_cost, solve.residuals, solve.parameters, &r);
 	r.summary.timeMs = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
 	if (!r.summary.usable) {
 		fail(error, CalibrationError::Code::SolveFailed, "the rig's solve did not converge: " + r.summary.termination);

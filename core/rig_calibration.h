@@ -17,6 +17,7 @@
 #include <array>
 #include <optional>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "calibration.h"
@@ -44,6 +45,12 @@ struct RigCalibratorOptions {
 	// Residuals beyond this many px weigh linearly (Huber): a corner that landed on
 	// the wrong saddle cannot pull the rig's poses.
 	double huberPx = 1.0;
+	// The outlier pass, as CalibratorOptions' (0: off): after the solve,
+	// corners whose residual norm exceeds max(outlierSigma * sigma,
+	// outlierMinPx), sigma from the median absolute residual, are left out and
+	// the rig solved again (at most three rounds, each judging every corner).
+	double outlierSigma = 5.0;
+	double outlierMinPx = 1.0;
 	bool computeCovariance = true;
 };
 
@@ -56,7 +63,12 @@ struct RigCalibration {
 	// and translation (m), from the covariance scaled by the residuals' variance;
 	// zero for the reference; NaN where the covariance could not be computed.
 	std::vector<std::array<double, 6>> rtCamRefSigma;
-	double rms = 0.0;                       // over every corner of every camera, px
+	// Views left out of the solve, (camera, view name): neither the view nor
+	// another camera's view of its instant gave a pose under the start.
+	std::vector<std::pair<int, std::string>> unposedViews;
+	int outliersDropped = 0;                // corners the outlier pass left out
+	double outlierThresholdPx = 0.0;        // its threshold, px (0: pass off)
+	double rms = 0.0;                       // over every corner kept of every camera, px
 	std::vector<double> cameraRms;          // per camera, px
 	int cornersUsed = 0;
 	SolverSummary summary;
@@ -95,8 +107,9 @@ ceres::CostFunction *rigReprojectionCostAutoDiff(std::vector<cv::Point3d> board,
 
 // Calibrates the rig from each camera's own calibration (`start`: one model per
 // camera, with the image size) and the views. Fails (nullopt, *error says why)
-// when a camera shares no instant with the others, a view gives no pose, or the
-// solve does not converge to a usable result.
+// when a camera shares no instant with the others or the solve does not
+// converge to a usable result; a view that gives no pose is left out
+// (unposedViews).
 std::optional<RigCalibration> calibrateRig(const PatternSpec &pattern, const std::vector<CameraModel> &start,
 					   const std::vector<RigView> &views, const RigCalibratorOptions &options,
 					   CalibrationError *error);

@@ -14,6 +14,7 @@
 #include <cmath>
 #include <cstdio>
 #include <map>
+#include <set>
 #include <string>
 #include <vector>
 
@@ -27,6 +28,7 @@
 #include "detector.h"
 #include "homography.h"
 #include "model_selection.h"
+#include "rig_calibration.h"
 #include "zhang.h"
 
 using namespace calibd;
@@ -356,5 +358,197 @@ TEST_F(RealStereo, MonoRmsNotAboveOpenCvs)
 		printCalibd("auto", *picked);
 		EXPECT_LE(picked->rms, cam->openCv.rms) << cam->name;
 		EXPECT_NE(chosen.chosen, LensKind::OpenCv5) << "the wide lens is no 5-coefficient lens";
+	}
+}
+
+namespace {
+
+// A calibrated pair as cv::stereoRectify takes it.
+struct Pair {
+	cv::Mat K1, D1, K2, D2, R, T;
+	double rms = 0.0;
+};
+
+// cv::stereoCalibrate with free intrinsics, started from OpenCV's own
+// single-camera solves, on the pairs both kept, over the ids both images have.
+Pair stereoWithOpenCv(const Camera &l, const Camera &r, const cv::Ptr<cv::aruco::CharucoBoard> &board,
+		      std::vector<std::string> *pairs)
+{
+	std::vector<std::vector<cv::Point3f>> obj;
+	std::vector<std::vector<cv::Point2f>> img1, img2;
+	for (const std::string &name : l.openCv.used) {
+		if (std::find(r.openCv.used.begin(), r.openCv.used.end(), name) == r.openCv.used.end())
+			continue;
+		const ViewObservation &a = l.theirs.at(name), &b = r.theirs.at(name);
+		std::vector<int> ids;
+		std::vector<cv::Point2f> pa, pb;
+		for (size_t i = 0; i < a.ids.size(); ++i)
+			for (size_t j = 0; j < b.ids.size(); ++j)
+				if (a.ids[i] == b.ids[j]) {
+					ids.push_back(a.ids[i]);
+					pa.push_back(a.imagePoints[i]);
+					pb.push_back(b.imagePoints[j]);
+				}
+		if (static_cast<int>(ids.size()) < kMinCorners)
+			continue;
+		obj.push_back(objectPoints(board, ids));
+		pairs->push_back(name);
+		img1.push_back(pa);
+		img2.push_back(pb);
+	}
+	Pair p;
+	p.K1 = l.openCv.K.clone();
+	p.D1 = l.openCv.D.clone();
+	p.K2 = r.openCv.K.clone();
+	p.D2 = r.openCv.D.clone();
+	cv::Mat E, F;
+	p.rms = cv::stereoCalibrate(obj, img1, img2, p.K1, p.D1, p.K2, p.D2, l.size, p.R, p.T, E, F,
+				    cv::CALIB_USE_INTRINSIC_GUESS | cv::CALIB_RATIONAL_MODEL,
+				    cv::TermCriteria(cv::TermCriteria::COUNT + cv::TermCriteria::EPS, 100, 1e-6));
+	return p;
+}
+
+// calibd's rig from its single-camera solves, every view each camera found,
+// paired by frame name.
+std::optional<RigCalibration> rigWithCalibd(const PatternSpec &pattern, const Camera &l, const Camera &r)
+{
+	const auto ml = calibdMono(pattern, l, LensKind::OpenCv8), mr = calibdMono(pattern, r, LensKind::OpenCv8);
+	if (!ml || !mr)
+		return std::nullopt;
+	std::set<std::string> names;
+	for (const Camera *cam : { &l, &r })
+		for (const auto &[name, v] : cam->ours)
+			names.insert(name);
+	const std::vector<std::string> instants(names.begin(), names.end());
+	std::vector<RigView> views;
+	for (int c = 0; c < 2; ++c)
+		for (const auto &[name, v] : (c ? r : l).ours) {
+			const auto at = std::find(instants.begin(), instants.end(), name) - instants.begin();
+			views.push_back({ c, static_cast<int>(at), v });
+		}
+	CalibrationError err;
+	auto rig = calibrateRig(pattern, { ml->model, mr->model }, views, {}, &err);
+	EXPECT_TRUE(rig) << err.message;
+	return rig;
+}
+
+Pair fromRig(const RigCalibration &rig)
+{
+	Pair p;
+	p.K1 = cv::Mat(rig.cameras[0].cameraMatrix()).clone();
+	p.D1 = cv::Mat(rig.cameras[0].distortion(), true);
+	p.K2 = cv::Mat(rig.cameras[1].cameraMatrix()).clone();
+	p.D2 = cv::Mat(rig.cameras[1].distortion(), true);
+	cv::Matx33d R;
+	cv::Rodrigues(rig.rtCamRef[1].rvec, R);
+	p.R = cv::Mat(R).clone();
+	p.T = cv::Mat(rig.rtCamRef[1].tvec).clone();
+	p.rms = rig.rms;
+	return p;
+}
+
+// Matched corners of the pairs: the ids both images of a pair have.
+using Matches = std::vector<std::pair<std::vector<cv::Point2f>, std::vector<cv::Point2f>>>;
+
+Matches matched(const Views &l, const Views &r, const std::vector<std::string> &only = {})
+{
+	Matches out;
+	for (const auto &[name, a] : l) {
+		const auto it = r.find(name);
+		if (it == r.end() || (!only.empty() && std::find(only.begin(), only.end(), name) == only.end()))
+			continue;
+		const ViewObservation &b = it->second;
+		out.emplace_back();
+		for (size_t i = 0; i < a.ids.size(); ++i)
+			for (size_t j = 0; j < b.ids.size(); ++j)
+				if (a.ids[i] == b.ids[j]) {
+					out.back().first.push_back(a.imagePoints[i]);
+					out.back().second.push_back(b.imagePoints[j]);
+				}
+	}
+	return out;
+}
+
+// The RMS of the rows' difference of matched corners in the rectified pair,
+// px (cv::stereoRectify, then cv::undistortPoints with R1 P1 and R2 P2,
+// iterated to convergence: near the image's edges this lens needs more than
+// its default 5 iterations, and the comparison is of the calibrations).
+double rowDisparityRms(const Pair &p, cv::Size size, const Matches &m)
+{
+	cv::Mat R1, R2, P1, P2, Q;
+	cv::stereoRectify(p.K1, p.D1, p.K2, p.D2, size, p.R, p.T, R1, R2, P1, P2, Q, cv::CALIB_ZERO_DISPARITY);
+	const cv::TermCriteria converged(cv::TermCriteria::COUNT + cv::TermCriteria::EPS, 200, 1e-10);
+	double sum = 0.0;
+	size_t n = 0;
+	for (const auto &[a, b] : m) {
+		if (a.empty())
+			continue;
+		std::vector<cv::Point2f> ra, rb;
+		cv::undistortPoints(a, ra, p.K1, p.D1, R1, P1, converged);
+		cv::undistortPoints(b, rb, p.K2, p.D2, R2, P2, converged);
+		for (size_t i = 0; i < ra.size(); ++i) {
+			const double dy = ra[i].y - rb[i].y;
+			sum += dy * dy;
+			n++;
+		}
+	}
+	return n ? std::sqrt(sum / n) : -1.0;
+}
+
+double rotationDeg(const cv::Mat &R)
+{
+	cv::Vec3d r;
+	cv::Rodrigues(R, r);
+	return cv::norm(r) * 180.0 / CV_PI;
+}
+
+} // namespace
+
+// The pair: calibd's rig (calibrateRig from its single-camera solves) beside
+// cv::stereoCalibrate with free intrinsics from OpenCV's own single-camera
+// solves: RMS, the baseline, and the rows of matched corners after each one's
+// rectification.
+TEST_F(RealStereo, RigBesideStereoCalibrate)
+{
+	std::vector<std::string> pairs;
+	const Pair theirs = stereoWithOpenCv(left_, right_, board_, &pairs);
+	const auto rig = rigWithCalibd(pattern_, left_, right_);
+	ASSERT_TRUE(rig);
+	const Pair ours = fromRig(*rig);
+	const double baseOurs = cv::norm(ours.T), baseTheirs = cv::norm(theirs.T);
+	const double between = rotationDeg(ours.R.t() * theirs.R);
+	printf("OpenCV stereoCalibrate (%zu pairs): RMS %.4f px, T (%.2f %.2f %.2f) mm, |T| %.3f mm, rotation %.3f deg\n",
+	       pairs.size(), theirs.rms, 1e3 * theirs.T.at<double>(0), 1e3 * theirs.T.at<double>(1), 1e3 * theirs.T.at<double>(2),
+	       1e3 * baseTheirs, rotationDeg(theirs.R));
+	printf("calibd rig (%zu views): RMS %.4f px over %d corners (%d dropped over %.2f px, %zu views unposed), "
+	       "T (%.2f %.2f %.2f) mm, |T| %.3f mm, rotation %.3f deg (%.4f deg from OpenCV's), %.0f ms\n",
+	       rig->rtRefBoard.size(), rig->rms, rig->cornersUsed, rig->outliersDropped, rig->outlierThresholdPx,
+	       rig->unposedViews.size(), 1e3 * ours.T.at<double>(0), 1e3 * ours.T.at<double>(1),
+	       1e3 * ours.T.at<double>(2), 1e3 * baseOurs, rotationDeg(ours.R), between, rig->summary.timeMs);
+	EXPECT_LE(rig->rms, theirs.rms);
+	EXPECT_NEAR(baseOurs, baseTheirs, 0.005 * baseTheirs);
+	EXPECT_LT(between, 0.1);
+
+	// On every pair (asserted), and on the pairs OpenCV's solve kept, printed:
+	// its rational model bends back beyond the part of the image those cover
+	// (its rows miss by hundreds of px at the far edge of p10_30, a view it
+	// dropped), while on its own corners of the pairs it kept it is fitted to
+	// exactly those.
+	for (bool onTheirs : { true, false }) {
+		for (bool kept : { false, true }) {
+			const std::vector<std::string> only = kept ? pairs : std::vector<std::string>{};
+			const Matches m = onTheirs ? matched(left_.theirs, right_.theirs, only)
+						   : matched(left_.ours, right_.ours, only);
+			const double dyOurs = rowDisparityRms(ours, left_.size, m);
+			const double dyTheirs = rowDisparityRms(theirs, left_.size, m);
+			printf("rectified row disparity (RMS) of %s matched corners, %s: calibd's rig %.4f px, OpenCV's "
+			       "%.4f px\n",
+			       onTheirs ? "OpenCV's" : "calibd's", kept ? "the pairs OpenCV kept" : "every pair", dyOurs,
+			       dyTheirs);
+			ASSERT_GE(dyOurs, 0.0);
+			if (!kept) {
+				EXPECT_LE(dyOurs, dyTheirs) << (onTheirs ? "on OpenCV's corners" : "on calibd's corners");
+			}
+		}
 	}
 }
