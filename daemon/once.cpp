@@ -36,6 +36,11 @@ void printHuman(const Calibration &c, const CameraStatus &status, const std::str
 	printf("  frames: %llu delivered, %llu detected, %llu views kept\n", static_cast<unsigned long long>(f.delivered),
 	       static_cast<unsigned long long>(f.detected), static_cast<unsigned long long>(f.kept));
 	printf("  solver: %s\n", c.summary.brief().c_str());
+	if (c.outliersDropped > 0)
+		printf("  outliers: %d corners dropped (over %.2f px), %zu views dropped\n", c.outliersDropped,
+		       c.outlierThresholdPx, c.droppedViews.size());
+	for (const std::string &v : c.unposedViews)
+		printf("  left out: %s (no pose puts its board in front of the camera)\n", v.c_str());
 	if (const std::optional<Assessment> &a = status.assessment) {
 		if (a->uncertainty.valid)
 			printf("  projection uncertainty (1 sigma): worst %.3f px, mean %.3f px\n", a->uncertainty.worstPx,

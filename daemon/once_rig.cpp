@@ -125,6 +125,12 @@ void printRig(const nlohmann::json &r)
 		       c["baseline_m"].get<double>(), c["sigma_rotation_deg"].get<double>(),
 		       c["sigma_translation_mm"].get<double>());
 	}
+	if (r["outliers_dropped"].get<int>() > 0)
+		printf("  outliers: %d corners dropped (over %.2f px)\n", r["outliers_dropped"].get<int>(),
+		       r["outlier_threshold_px"].get<double>());
+	for (const auto &u : r["unposed_views"])
+		printf("  left out: %s of %s (no pose at that instant)\n", u["view"].get<std::string>().c_str(),
+		       u["camera"].get<std::string>().c_str());
 	if (!r["output"].is_null())
 		printf("  written to %s\n", r["output"].get<std::string>().c_str());
 }

@@ -148,6 +148,7 @@ json toJson(const Calibration &calib)
 	j["outliers_dropped"] = calib.outliersDropped;
 	j["outlier_threshold_px"] = number(calib.outlierThresholdPx);
 	j["dropped_views"] = calib.droppedViews;
+	j["unposed_views"] = calib.unposedViews;
 	j["pattern"] = calib.pattern.toString();
 	j["solver"] = solverJson(calib.summary);
 	return j;
@@ -483,9 +484,17 @@ json toJson(const RigResult &r)
 				 { "sigma_translation_mm", number(sigma.translationMm) } });
 		unpaired[name] = c < r.unpaired.size() ? r.unpaired[c] : 0;
 	}
+	json unposed = json::array();
+	for (const auto &[camera, view] : rig.unposedViews)
+		unposed.push_back({ { "camera", camera < static_cast<int>(r.names.size()) ? r.names[camera]
+										       : "cam" + std::to_string(camera) },
+				    { "view", view } });
 	return { { "reference", r.names.empty() ? json(nullptr) : json(r.names[0]) },
 		 { "rms", number(rig.rms) },
 		 { "corners_used", rig.cornersUsed },
+		 { "outliers_dropped", rig.outliersDropped },
+		 { "outlier_threshold_px", number(rig.outlierThresholdPx) },
+		 { "unposed_views", unposed },
 		 { "instants", { { "count", r.instants }, { "seen_by_all", r.instantsSeenByAll }, { "unpaired", unpaired } } },
 		 { "cameras", cams },
 		 { "solver", { { "termination", rig.summary.termination }, { "iterations", rig.summary.iterations },

@@ -30,7 +30,8 @@ namespace calibd::protocol {
 // camera_matrix (3x3 rows), distortion [k1,k2,p1,p2,k3], rms, image_width,
 // image_height, stddev by name (fx fy cx cy skew k1 k2 p1 p2 k3), per_view_rms
 // [{view, rms}], views, corners_used, outliers_dropped, outlier_threshold_px (0:
-// no corner was judged), dropped_views (names), pattern, solver
+// no corner was judged), dropped_views (names), unposed_views (names: views the
+// start could not pose, left out of the solve), pattern, solver
 // {iterations, termination, converged, usable, warm_start, time_ms, initial_cost,
 // final_cost}.
 nlohmann::json toJson(const Calibration &calib);
@@ -115,7 +116,8 @@ nlohmann::json webReply(const std::string &url, const std::string &listen);
 
 // A rig's calibration: {reference, rms, instants {count, seen_by_all, unpaired {name: n}},
 // cameras [{name, model, fx, fy, cx, cy, distortion, rms, rt_cam_ref {R, t},
-// sigma_rotation_deg, sigma_translation_mm}], baseline_m (per camera: |t| of rt_cam_ref)}.
+// sigma_rotation_deg, sigma_translation_mm}], baseline_m (per camera: |t| of rt_cam_ref)},
+// outliers_dropped, outlier_threshold_px, unposed_views [{camera, view}].
 struct RigResult {
 	const RigCalibration *rig = nullptr;
 	std::vector<std::string> names;

@@ -176,9 +176,17 @@ std::string bar(double fraction, int width)
 }
 
 // What the robust solve left out: "outliers: 3 corners dropped (over 1.20 px),
-// views dropped: a.png". Nothing when the calibration does not say.
+// views dropped: a.png", and the views the start could not pose. Nothing when
+// the calibration does not say.
 void renderOutliers(const json &c, std::ostream &out, const char *indent)
 {
+	const json &unposed = field(c, "unposed_views");
+	if (unposed.is_array() && !unposed.empty()) {
+		out << indent << "  views the start could not pose (left out):";
+		for (const auto &v : unposed)
+			out << " " << scalar(v);
+		out << "\n";
+	}
 	const auto dropped = num(c, "outliers_dropped");
 	if (!dropped)
 		return;

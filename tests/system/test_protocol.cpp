@@ -189,7 +189,7 @@ TEST(ProtocolPayloads, Calibration)
 						     "distortion_names", "rms", "image_width", "image_height",
 						     "stddev", "per_view_rms", "views", "corners_used",
 						     "outliers_dropped", "outlier_threshold_px", "dropped_views",
-						     "pattern", "solver" }));
+						     "unposed_views", "pattern", "solver" }));
 	EXPECT_EQ(j["model"], "opencv5");
 	EXPECT_EQ(j["distortion_model"], "plumb_bob");
 	EXPECT_EQ(j["distortion_names"], nlohmann::json({ "k1", "k2", "p1", "p2", "k3" }));
