@@ -18,6 +18,7 @@ gtest_discover_tests(test_print_board PROPERTIES LABELS cli DISCOVERY_TIMEOUT 60
 add_executable(test_once_rig test_once_rig.cpp ${PROJECT_SOURCE_DIR}/tests/synthetic/renderer.cpp)
 target_include_directories(test_once_rig PRIVATE ${PROJECT_SOURCE_DIR}/tests/synthetic)
 target_link_libraries(test_once_rig PRIVATE calibd_core nlohmann_json::nlohmann_json GTest::gtest_main)
-target_compile_definitions(test_once_rig PRIVATE CALIBD_BINARY="$<TARGET_FILE:calibd>")
+target_compile_definitions(test_once_rig PRIVATE CALIBD_BINARY="$<TARGET_FILE:calibd>"
+                           CALIBD_TEST_DATA="${CALIBD_TEST_DATA}")
 add_dependencies(test_once_rig calibd)
 gtest_discover_tests(test_once_rig PROPERTIES LABELS cli DISCOVERY_TIMEOUT 60)

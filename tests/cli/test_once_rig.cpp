@@ -178,3 +178,33 @@ TEST_F(OnceRig, CamerasThatNeverSeeTheBoardTogether)
 	EXPECT_NE(r.err.find("never sees the board at an instant another camera sees it"), std::string::npos) << r.err;
 	EXPECT_FALSE(fs::exists(out));
 }
+
+// The real wide-angle pair of tests/data (26 pairs, a 31x16 ChArUco board that
+// often fills the frame, the rational model): calibrated together, beside the
+// figures OpenCV 4.6's cv::stereoCalibrate gave on the same images (the data's
+// opencv_reference.json: all free, after its bad-minimum views were dropped).
+// Its closed-form start puts some boards behind the camera, and a few corners
+// of misread markers are in the views.
+TEST_F(OnceRig, RealWideAnglePairBesideOpenCvsReference)
+{
+	const fs::path data = fs::path(CALIBD_TEST_DATA) / "stereo-wagh-charuco-800p";
+	if (!fs::exists(data / "opencv_reference.json") || !fs::exists(data / "left"))
+		GTEST_SKIP() << "no " << data;
+	const nlohmann::json ref = nlohmann::json::parse(readFile(data / "opencv_reference.json"));
+	const auto &stereo = ref["rational_k8"]["stereo_all_free_after_rejection"];
+	const std::string rig = "--rig left=replay:" + (data / "left").string() + ",right=replay:" + (data / "right").string();
+	const RunResult r = runCalibd("--once " + rig + " --pattern charuco:31x16:0.04933:0.03846:DICT_4X4_250 "
+				      "--model opencv8 --output " + (tmp_ / "wagh.yaml").string() + " --json", tmp_);
+	ASSERT_EQ(r.exitCode, 0) << r.err;
+	const nlohmann::json j = nlohmann::json::parse(r.out);
+	const auto &right = j["cameras"][1];
+	printf("calibd --once --rig: RMS %.4f px (%d corners dropped, %zu views left out), baseline %.3f mm; "
+	       "OpenCV stereoCalibrate: RMS %.4f px, baseline %.3f mm\n",
+	       j["rms"].get<double>(), j["outliers_dropped"].get<int>(), j["unposed_views"].size(),
+	       1e3 * right["baseline_m"].get<double>(), stereo["rms"].get<double>(), 1e3 * stereo["baseline"].get<double>());
+	EXPECT_EQ(j["instants"]["count"], 26);
+	EXPECT_LE(j["rms"].get<double>(), stereo["rms"].get<double>());
+	EXPECT_NEAR(right["baseline_m"].get<double>(), stereo["baseline"].get<double>(),
+		    0.005 * stereo["baseline"].get<double>());
+	EXPECT_TRUE(j["unposed_views"].empty());
+}
