@@ -133,6 +133,12 @@ std::vector<StreamPairer::Group> StreamPairer::finish(int64_t before)
 			pending_.erase(pending_.begin() + long(k));
 		if (g.size() < 2) {
 			unpaired_[size_t(first.camera)]++;
+			int64_t miss = -1;
+			for (const Offered &o : pending_)
+				if (o.camera != first.camera && (miss < 0 || o.timestampNs - first.timestampNs < miss))
+					miss = o.timestampNs - first.timestampNs; // pending is in time order: later frames
+			if (miss >= 0)
+				lastMissNs_ = miss;
 			continue;
 		}
 		std::sort(g.begin(), g.end(), [](const Offered &a, const Offered &b) { return a.camera < b.camera; });

@@ -72,6 +72,10 @@ public:
 	std::vector<Group> flush();
 
 	const std::vector<uint64_t> &unpaired() const { return unpaired_; }
+	// How far the last unpaired frame was from the nearest pending frame of
+	// another camera (beyond the tolerance), ns; -1 when no other camera had one.
+	// Clocks that never pair show here: a constant offset between two cameras.
+	int64_t lastMissNs() const { return lastMissNs_; }
 
 private:
 	std::vector<Group> finish(int64_t before);
@@ -80,6 +84,7 @@ private:
 	int64_t tolerance_;
 	int64_t horizon_;
 	int64_t newest_ = INT64_MIN;
+	int64_t lastMissNs_ = -1;
 };
 
 } // namespace calibd

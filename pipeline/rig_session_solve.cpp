@@ -138,6 +138,10 @@ void RigSession::solve()
 			s.state = kept.size() < size_t(config_.stop.minInstants) ? RigStatus::State::Collecting
 										 : RigStatus::State::Failed;
 			s.message = views.empty() ? "no instant yet" : "the joint solve failed: " + err.message;
+			if (views.empty() && pairer_.lastMissNs() >= 0)
+				s.message += fmt(": the cameras' frames that show the board are %.1f ms apart or more, beyond "
+						 "sync_tolerance_ms %.1f (clocks apart, or not triggered together?)",
+						 double(pairer_.lastMissNs()) / 1e6, double(config_.syncToleranceNs) / 1e6);
 			s.guidance = "hold the board still where " + joined(config_.cameras) + " all see it";
 		}
 	}

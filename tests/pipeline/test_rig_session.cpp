@@ -194,3 +194,25 @@ TEST(RigSession, WaitsForTheCamerasAndSurvivesATornJournal)
 	again.shutdown();
 	std::filesystem::remove_all(dir);
 }
+
+// Clocks that never pair: the right camera's frames 20 ms after the left's,
+// the tolerance 8 ms. No instant, every frame unpaired, and the status says
+// how far apart the frames were.
+TEST(RigSession, ClocksThatNeverPairAreNamedInTheStatus)
+{
+	const Rig rig;
+	RigSession s(config(""), [&](size_t c) { return calibrationOf(c ? rig.right : rig.left); }, nullptr);
+	std::string error;
+	ASSERT_EQ(s.start(&error), 0);
+	for (int i = 0; i < 8; ++i) {
+		const RtCamBoard b = boardPose(i);
+		s.offer(0, detectionOf(rig.left, b, i * 100 * kMs, i));
+		s.offer(1, detectionOf(rig.right, composePoses(rig.rightFromLeft, b), i * 100 * kMs + 20 * kMs, 50 + i));
+	}
+	s.finish();
+	const RigStatus st = s.status();
+	EXPECT_EQ(st.instants, 0u);
+	EXPECT_EQ(st.cameras[0].unpaired, 8u);
+	EXPECT_EQ(st.cameras[1].unpaired, 8u);
+	EXPECT_NE(st.message.find("20.0 ms apart"), std::string::npos) << st.message;
+}

@@ -122,6 +122,7 @@ TEST(StreamPairer, FramesWithoutAPartnerAreUnpairedOnceFinal)
 	}
 	EXPECT_EQ(instants, 0u);
 	EXPECT_GT(p.unpaired()[0], 0u); // the older ones are final already
+	EXPECT_EQ(p.lastMissNs(), 20 * ms) << "camera 2 is 20 ms after camera 0";
 	EXPECT_EQ(p.flush().size(), 0u);
 	EXPECT_EQ(p.unpaired()[0], 10u);
 	EXPECT_EQ(p.unpaired()[1], 0u);
