@@ -15,6 +15,7 @@
 #include "atomic_file.h"
 #include "calibd_version.h"
 #include "component_log.h"
+#include "control_replies.h"
 #include "logging.h"
 #include "protocol_payloads.h"
 
@@ -38,22 +39,6 @@ constexpr size_t kMaxWorkers = 8; // deferred commands in flight (pictures refus
 using protocol::errorReply;
 using protocol::okReply;
 namespace code = protocol::code;
-
-ControlServer::Outcome replyOk(nlohmann::json extra = nlohmann::json::object())
-{
-	nlohmann::json r = okReply();
-	r.update(extra);
-	ControlServer::Outcome out;
-	out.reply = std::move(r);
-	return out;
-}
-
-ControlServer::Outcome replyError(const char *c, const std::string &message)
-{
-	ControlServer::Outcome out;
-	out.reply = errorReply(c, message);
-	return out;
-}
 
 int addToEpoll(int epfd, int fd, uint32_t tag)
 {

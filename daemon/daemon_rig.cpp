@@ -3,6 +3,7 @@
 #include <cerrno>
 
 #include "component_log.h"
+#include "control_replies.h"
 #include "daemon.h"
 #include "protocol_payloads.h"
 
@@ -12,22 +13,6 @@ namespace {
 
 namespace code = protocol::code;
 
-ControlServer::Outcome rigReply(nlohmann::json fields)
-{
-	nlohmann::json r = protocol::okReply();
-	r.update(fields);
-	ControlServer::Outcome out;
-	out.reply = std::move(r);
-	return out;
-}
-
-ControlServer::Outcome rigError(const char *c, const std::string &message)
-{
-	ControlServer::Outcome out;
-	out.reply = protocol::errorReply(c, message);
-	return out;
-}
-
 } // namespace
 
 Daemon::Outcome Daemon::cmdRig(const Call &call)
@@ -35,17 +20,17 @@ Daemon::Outcome Daemon::cmdRig(const Call &call)
 	const protocol::Request &req = call.req;
 	const auto name = req.body.find("rig");
 	if (name == req.body.end() || !name->is_string())
-		return rigError(code::kBadRequest, "rig needs \"rig\": the name of a rig (see `status`)");
+		return replyError(code::kBadRequest, "rig needs \"rig\": the name of a rig (see `status`)");
 	const auto action = req.body.find("action");
 	if (action != req.body.end() && !action->is_string())
-		return rigError(code::kBadRequest, "\"action\" must be one of status, views, discard, save, reset");
+		return replyError(code::kBadRequest, "\"action\" must be one of status, views, discard, save, reset");
 	for (Rig &r : rigs_)
 		if (r.config.rig.name == name->get_ref<const std::string &>())
 			return rigAction(r, action == req.body.end() ? "status" : action->get<std::string>(), req);
 	std::string names;
 	for (const Rig &r : rigs_)
 		names += (names.empty() ? "" : ", ") + r.config.rig.name;
-	return rigError(code::kUnknownRig, "no rig named '" + name->get<std::string>().substr(0, 64) + "'" +
+	return replyError(code::kUnknownRig, "no rig named '" + name->get<std::string>().substr(0, 64) + "'" +
 						   (names.empty() ? " (no rigs are configured)" : " (" + names + ")"));
 }
 
@@ -53,43 +38,43 @@ Daemon::Outcome Daemon::rigAction(Rig &rig, const std::string &action, const pro
 {
 	RigSession &s = *rig.session;
 	if (action == "status")
-		return rigReply({ { "rig", protocol::toJson(s.status()) } });
+		return replyOk({ { "rig", protocol::toJson(s.status()) } });
 	if (action == "views") {
 		const auto corners = req.body.find("corners");
 		const bool with = corners != req.body.end() && corners->is_boolean() && corners->get<bool>();
-		return rigReply({ { "instants", protocol::toJson(s.instants(), s.config().cameras, with) } });
+		return replyOk({ { "instants", protocol::toJson(s.instants(), s.config().cameras, with) } });
 	}
 	if (action == "reset") {
 		s.reset();
-		return rigReply({});
+		return replyOk({});
 	}
 	if (action == "discard") {
 		const auto id = req.body.find("instant");
 		if (id == req.body.end() || !id->is_number_unsigned())
-			return rigError(code::kBadRequest, "discard needs \"instant\": the id of an instant (see views)");
+			return replyError(code::kBadRequest, "discard needs \"instant\": the id of an instant (see views)");
 		if (!s.discard(id->get<uint64_t>()))
-			return rigError(code::kBadRequest, "rig '" + s.config().name + "' has no instant " +
+			return replyError(code::kBadRequest, "rig '" + s.config().name + "' has no instant " +
 								   std::to_string(id->get<uint64_t>()));
-		return rigReply({ { "discarded", id->get<uint64_t>() } });
+		return replyOk({ { "discarded", id->get<uint64_t>() } });
 	}
 	if (action == "save") {
 		const auto p = req.body.find("path");
 		std::string path;
 		if (p != req.body.end() && !p->is_null()) {
 			if (!p->is_string() || p->get<std::string>().empty() || p->get<std::string>()[0] != '/')
-				return rigError(code::kBadRequest, "\"path\" must be an absolute path");
+				return replyError(code::kBadRequest, "\"path\" must be an absolute path");
 			path = p->get<std::string>();
 		}
 		std::string written, error;
 		const int ret = s.save(path, &written, &error);
 		if (ret == -ENODATA || ret == -EINVAL)
-			return rigError(code::kNotReady, error);
+			return replyError(code::kNotReady, error);
 		if (ret < 0)
-			return rigError(code::kIoError, error);
+			return replyError(code::kIoError, error);
 		logs::daemon().info("rig '{}': written to {}", s.config().name, written);
-		return rigReply({ { "written", written } });
+		return replyOk({ { "written", written } });
 	}
-	return rigError(code::kBadRequest,
+	return replyError(code::kBadRequest,
 			"unknown rig action '" + action.substr(0, 32) + "' (status, views, discard, save, reset)");
 }
 

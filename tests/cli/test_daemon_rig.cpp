@@ -15,8 +15,7 @@
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 
-#include "renderer.h"
-#include "rig_calibration.h"
+#include "rendered_pair.h"
 #include "wait_for.h"
 
 namespace fs = std::filesystem;
@@ -24,8 +23,8 @@ using namespace calibd;
 
 namespace {
 
-const char *kPattern = "chessboard:9x6:0.03";
-const RtCamBoard kRightFromLeft{ cv::Vec3d(0.010, -0.035, 0.006), cv::Vec3d(-0.12, 0.002, 0.003) };
+const char *kPattern = test::kPairPattern;
+using test::kRightFromLeft;
 
 std::string readFile(const fs::path &p)
 {
@@ -33,40 +32,9 @@ std::string readFile(const fs::path &p)
 	return { std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>() };
 }
 
-// `count` poses of the pair, each written `hold` times (the same image: a still board).
 int writeHeldPair(const fs::path &dir, int count, int hold)
 {
-	const CameraModel left = CameraModel::fromOpenCv(cv::Matx33d(610.0, 0, 322.0, 0, 608.0, 241.0, 0, 0, 1),
-							 { -0.21, 0.05, 0.0004, -0.0003, 0.0 }, { 640, 480 });
-	const CameraModel right = CameraModel::fromOpenCv(cv::Matx33d(596.0, 0, 316.5, 0, 597.5, 244.0, 0, 0, 1),
-							  { -0.18, 0.03, -0.0002, 0.0005, 0.0 }, { 640, 480 });
-	std::string error;
-	const PatternSpec pattern = *PatternSpec::parse(kPattern, &error);
-	RenderOptions ro;
-	ro.noiseSigma = 2.0;
-	ro.blurSigma = 0.6;
-	const Renderer rl(left, ro), rr(right, ro);
-	fs::create_directories(dir / "left");
-	fs::create_directories(dir / "right");
-	PoseSetOptions po;
-	po.maxCoverage = 0.35;
-	int written = 0, frame = 0;
-	uint64_t seed = 1;
-	for (const RtCamBoard &pose : generatePoses(left, pattern, count + 10, 7, po)) {
-		const RenderedView l = rl.render(pattern, pose, ++seed);
-		const RenderedView r = rr.render(pattern, composePoses(kRightFromLeft, pose), ++seed);
-		if (!l.cornersInside || !r.cornersInside)
-			continue;
-		for (int h = 0; h < hold; ++h, ++frame) {
-			char name[32];
-			snprintf(name, sizeof(name), "f%03d.png", frame);
-			cv::imwrite((dir / "left" / name).string(), l.image);
-			cv::imwrite((dir / "right" / name).string(), r.image);
-		}
-		if (++written == count)
-			break;
-	}
-	return written;
+	return test::writeStereoPair(dir, count, hold);
 }
 
 class DaemonRig : public ::testing::Test {

@@ -14,8 +14,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <yaml-cpp/yaml.h>
 
-#include "renderer.h"
-#include "rig_calibration.h"
+#include "rendered_pair.h"
 
 namespace fs = std::filesystem;
 using namespace calibd;
@@ -41,43 +40,12 @@ RunResult runCalibd(const std::string &args, const fs::path &tmp)
 	return { WIFEXITED(status) ? WEXITSTATUS(status) : -1, readFile(out), readFile(err) };
 }
 
-const char *kPattern = "chessboard:9x6:0.03";
+const char *kPattern = test::kPairPattern;
+using test::kRightFromLeft;
 
-// The pair: two lenses, the right camera 12 cm along x and turned by about 2 degrees.
-const RtCamBoard kRightFromLeft{ cv::Vec3d(0.010, -0.035, 0.006), cv::Vec3d(-0.12, 0.002, 0.003) };
-
-// Writes `count` instants into dir/left and dir/right (both views of a pose whole in both cameras).
 int writeStereoStills(const fs::path &dir, int count)
 {
-	const CameraModel left = CameraModel::fromOpenCv(cv::Matx33d(610.0, 0, 322.0, 0, 608.0, 241.0, 0, 0, 1),
-							 { -0.21, 0.05, 0.0004, -0.0003, 0.0 }, { 640, 480 });
-	const CameraModel right = CameraModel::fromOpenCv(cv::Matx33d(596.0, 0, 316.5, 0, 597.5, 244.0, 0, 0, 1),
-							  { -0.18, 0.03, -0.0002, 0.0005, 0.0 }, { 640, 480 });
-	std::string error;
-	const PatternSpec pattern = *PatternSpec::parse(kPattern, &error);
-	RenderOptions ro;
-	ro.noiseSigma = 2.0;
-	ro.blurSigma = 0.6;
-	const Renderer rl(left, ro), rr(right, ro);
-	fs::create_directories(dir / "left");
-	fs::create_directories(dir / "right");
-	PoseSetOptions po;
-	po.maxCoverage = 0.35;
-	int written = 0;
-	uint64_t seed = 1;
-	for (const RtCamBoard &pose : generatePoses(left, pattern, count + 10, 7, po)) {
-		const RenderedView l = rl.render(pattern, pose, ++seed);
-		const RenderedView r = rr.render(pattern, composePoses(kRightFromLeft, pose), ++seed);
-		if (!l.cornersInside || !r.cornersInside)
-			continue;
-		char name[32];
-		snprintf(name, sizeof(name), "cal%02d.png", written);
-		cv::imwrite((dir / "left" / name).string(), l.image);
-		cv::imwrite((dir / "right" / name).string(), r.image);
-		if (++written == count)
-			break;
-	}
-	return written;
+	return test::writeStereoPair(dir, count);
 }
 
 class OnceRig : public ::testing::Test {
