@@ -345,7 +345,8 @@ TEST_F(OnceCli, ModelFlagFitsThatLensModel)
 	const auto &s = j["model_selection"];
 	EXPECT_EQ(s["chosen"], j["model"]);
 	EXPECT_NE(j["model"], "opencv5");
-	EXPECT_EQ(s["candidates"].size(), 3u);
+	// A wide lens: ds and eucm are scored too.
+	EXPECT_EQ(s["candidates"].size(), 5u);
 	for (const auto &c : s["candidates"])
 		EXPECT_TRUE(c["ok"].get<bool>()) << c.dump();
 	EXPECT_FALSE(s["reason"].get<std::string>().empty());
