@@ -319,7 +319,8 @@ TEST_F(OnceCli, ModelFlagFitsThatLensModel)
 		size_t coefficients;
 	};
 	for (const Case &c : { Case{ "opencv8", "opencv8", "rational_polynomial", 8 },
-			       Case{ "equidistant", "fisheye", "equidistant", 4 } }) {
+			       Case{ "equidistant", "fisheye", "equidistant", 4 }, Case{ "ds", "ds", "ds", 2 },
+			       Case{ "extended_unified", "eucm", "eucm", 2 } }) {
 		SCOPED_TRACE(c.model);
 		const fs::path yaml = tmp_ / (std::string(c.name) + ".yaml");
 		RunResult r = calibd("--once --source replay:" + gopro + " --pattern chessboard:15x9:0.026 --model " +
