@@ -82,8 +82,6 @@ std::optional<StereoRectification> rectifyWithReference(const RigCalibration &ri
 {
 	if (camera <= 0 || camera >= int(rig.cameras.size()) || rig.cameras[0].kind != rig.cameras[camera].kind)
 		return std::nullopt;
-	if (rig.cameras[0].kind == LensKind::DoubleSphere || rig.cameras[0].kind == LensKind::Eucm)
-		return std::nullopt;
 	const CameraModel &a = rig.cameras[0], &b = rig.cameras[camera];
 	StereoRectification s;
 	s.R = rotationMatrix(rig.rtCamRef[camera]);
@@ -175,22 +173,13 @@ std::optional<std::string> renderKalibrCamchain(const RigCalibration &rig, const
 		if (c > 0)
 			o << "  T_cn_cnm1:\n"
 			  << transformRows(composePoses(rig.rtCamRef[c], invertPose(rig.rtCamRef[c - 1])), "  ");
-		// Kalibr's ds and eucm are camera models of their own, their two
-		// coefficients leading the intrinsics ([xi alpha fu fv pu pv], [alpha beta ...]).
-		const bool unified = m.kind == LensKind::DoubleSphere || m.kind == LensKind::Eucm;
-		o << "  camera_model: " << (unified ? lensKindName(m.kind) : "pinhole") << "\n";
-		std::vector<double> intrinsics = unified ? d : std::vector<double>{};
-		for (double v : { m.fx(), m.fy(), m.cx(), m.cy() })
-			intrinsics.push_back(v);
-		o << "  intrinsics: " << list(intrinsics) << "\n";
+		o << "  camera_model: pinhole\n";
+		o << "  intrinsics: " << list({ m.fx(), m.fy(), m.cx(), m.cy() }) << "\n";
 		if (m.kind == LensKind::OpenCv5) {
 			o << "  # k3 = " << d[4] << " dropped: Kalibr's radtan has k1 k2 p1 p2\n";
 			d.resize(4);
 		}
-		if (unified)
-			d.clear();
-		o << "  distortion_model: "
-		  << (unified ? "none" : m.kind == LensKind::Fisheye ? "equidistant" : "radtan") << "\n";
+		o << "  distortion_model: " << (m.kind == LensKind::Fisheye ? "equidistant" : "radtan") << "\n";
 		o << "  distortion_coeffs: " << list(d) << "\n";
 		o << "  resolution: [" << m.imageSize.width << ", " << m.imageSize.height << "]\n";
 		o << "  rostopic: /" << name(names, c) << "/image_raw\n";
