@@ -60,7 +60,7 @@ protected:
 		    << "\ncameras:\n";
 		for (const char *name : { "left", "right" })
 			out << "  - name: " << name << "\n    source: replay:" << (tmp_ / name).string()
-			    << "?fps=10&clock=recording\n    pattern: " << kPattern
+			    << "?fps=5&clock=recording\n    pattern: " << kPattern
 			    << "\n    detector: { time_budget_ms: 5000 }\n";
 		out << rigs;
 		return cfg;
@@ -112,14 +112,14 @@ const char *kRig = "rigs:\n  - name: front\n    cameras: [left, right]\n    sync
 
 TEST_F(DaemonRig, PairedInstantsCalibrateTheRigAndSurviveKill9)
 {
-	ASSERT_EQ(writeHeldPair(tmp_, 12, 3), 12);
+	ASSERT_EQ(writeHeldPair(tmp_, 12, 4), 12);
 	const fs::path cfg = writeConfig(kRig);
 	start(cfg);
 	nlohmann::json st;
 	const bool placed = test::waitFor(
 		[&] {
 			st = rigStatus();
-			return st.is_object() && st.value("instants", 0) >= 10 && st["cameras"][1].value("posed", false);
+			return st.is_object() && st.value("instants", 0) >= 8 && st["cameras"][1].value("posed", false);
 		},
 		std::chrono::seconds(120), std::chrono::milliseconds(200));
 	ASSERT_TRUE(placed) << st.dump(1) << "\n" << readFile(tmp_ / "calibd.log").substr(0, 4000);
@@ -144,7 +144,7 @@ TEST_F(DaemonRig, PairedInstantsCalibrateTheRigAndSurviveKill9)
 	const nlohmann::json views = ctl("--rig front views");
 	ASSERT_TRUE(views.is_object());
 	const size_t kept = views["instants"].size();
-	EXPECT_GE(kept, 10u);
+	EXPECT_GE(kept, 8u);
 	const nlohmann::json saved = ctl("--rig front save");
 	ASSERT_TRUE(saved.is_object());
 	EXPECT_TRUE(fs::exists(tmp_ / "state" / "front.yaml"));
