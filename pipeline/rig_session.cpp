@@ -261,16 +261,15 @@ void RigSession::takeOffers(std::deque<Offer> *offers)
 			std::lock_guard lock(mutex_);
 			status_.cameras[o.camera].offered++;
 		}
-		if (buffered_.size() <= token)
-			buffered_.resize(token + 1);
-		buffered_[token] = std::move(o.det);
+		buffered_.push_back(std::move(o.det));
 		for (const auto &g : pairer_.offer(int(o.camera), t, token))
 			consider(g);
 	}
 	// Frames the pairer has let go (paired or not) are older than its horizon.
-	const size_t keepFrom = buffered_.size() > 512 ? buffered_.size() - 512 : 0;
-	for (size_t k = 0; k < keepFrom; ++k)
-		buffered_[k] = Detection{};
+	while (buffered_.size() > kBuffered) {
+		buffered_.pop_front();
+		bufferedBase_++;
+	}
 }
 
 void RigSession::consider(const StreamPairer::Group &group)
@@ -279,9 +278,9 @@ void RigSession::consider(const StreamPairer::Group &group)
 	in.views.assign(config_.cameras.size(), std::nullopt);
 	in.timestampNs = group.front().timestampNs;
 	for (const auto &o : group) {
-		if (o.token >= buffered_.size())
+		if (o.token < bufferedBase_ || o.token - bufferedBase_ >= buffered_.size())
 			continue;
-		const Detection &d = buffered_[o.token];
+		const Detection &d = buffered_[o.token - bufferedBase_];
 		View v;
 		v.frameName = d.frameName;
 		v.sequence = d.sequence;

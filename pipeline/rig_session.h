@@ -144,7 +144,10 @@ private:
 
 	// Session thread only.
 	StreamPairer pairer_;
-	std::vector<Detection> buffered_; // by token
+	// The detections the pairer may still take: token bufferedBase_ + i at [i].
+	std::deque<Detection> buffered_;
+	uint64_t bufferedBase_ = 0;
+	static constexpr size_t kBuffered = 512; // frames the pairer's horizon can hold, with room
 	uint64_t nextToken_ = 0;
 
 	mutable std::mutex mutex_; // the state below; never held during I/O or a solve
