@@ -166,9 +166,6 @@ private:
 
 	Detection::Failure detectInto(const cv::Mat &input, const Search &search, Detection *d) const;
 	Detection::Failure search(const cv::Mat &grey, const Search &search, std::vector<cv::Point2f> *corners) const;
-	Detection::Failure refine(const cv::Mat &grey, std::vector<cv::Point2f> *corners,
-				  std::vector<int> *halfWindows) const;
-	CornerRefineOptions refineOptions() const;
 	Detection::Failure detectCharuco(const cv::Mat &grey, const Search &search, Detection *d) const;
 
 	PatternSpec pattern_;

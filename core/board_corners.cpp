@@ -1,0 +1,257 @@
+// What a chessboard's corner estimates go through (board_corners.h).
+#include "board_corners.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <limits>
+
+#include <opencv2/imgproc.hpp>
+
+#include "corner_integrity.h"
+
+namespace calibd {
+
+double medianSpacing(const std::vector<cv::Point2f> &c, int cols, int rows)
+{
+	std::vector<double> d;
+	d.reserve(2 * c.size());
+	for (int q = 0; q < rows; ++q) {
+		for (int p = 0; p < cols; ++p) {
+			const int k = q * cols + p;
+			if (p + 1 < cols)
+				d.push_back(cv::norm(c[k] - c[k + 1]));
+			if (q + 1 < rows)
+				d.push_back(cv::norm(c[k] - c[k + cols]));
+		}
+	}
+	if (d.empty())
+		return 0.0;
+	std::nth_element(d.begin(), d.begin() + d.size() / 2, d.end());
+	return d[d.size() / 2];
+}
+
+// Brings the corners into the canonical order described in detector.h.
+void canonicalize(std::vector<cv::Point2f> *corners, int cols, int rows)
+{
+	auto &c = *corners;
+	auto directions = [&](cv::Point2d *pdir, cv::Point2d *qdir) {
+		*pdir = {};
+		*qdir = {};
+		for (int q = 0; q < rows; ++q)
+			*pdir += cv::Point2d(c[q * cols + cols - 1] - c[q * cols]);
+		for (int p = 0; p < cols; ++p)
+			*qdir += cv::Point2d(c[(rows - 1) * cols + p] - c[p]);
+	};
+
+	cv::Point2d pdir, qdir;
+	directions(&pdir, &qdir);
+	if (pdir.x * qdir.y - pdir.y * qdir.x < 0.0) {
+		// Mirrored order (board seen from behind): reverse each row.
+		for (int q = 0; q < rows; ++q)
+			std::reverse(c.begin() + q * cols, c.begin() + (q + 1) * cols);
+		pdir = -pdir;
+	}
+	// Of the two orderings left (180° apart), keep the one whose row direction
+	// has its angle (y down) in (-135°, 45°]: rows run rightwards or upwards.
+	const double angle = std::atan2(pdir.y, pdir.x);
+	if (angle > CV_PI / 4.0 || angle <= -3.0 * CV_PI / 4.0)
+		std::reverse(c.begin(), c.end()); // 180°: keeps the handedness
+}
+
+namespace {
+
+// Mean grey level of a small patch (3x3 bilinear samples `step` apart); false
+// when it reaches outside the image.
+bool patchMean(const cv::Mat &grey, cv::Point2d at, double step, double *mean)
+{
+	if (at.x - step < 0.0 || at.y - step < 0.0 || at.x + step > grey.cols - 1.0 || at.y + step > grey.rows - 1.0)
+		return false;
+	double sum = 0.0;
+	for (int j = -1; j <= 1; ++j)
+		for (int i = -1; i <= 1; ++i) {
+			const double x = at.x + i * step, y = at.y + j * step;
+			const int x0 = static_cast<int>(x), y0 = static_cast<int>(y);
+			const int x1 = std::min(x0 + 1, grey.cols - 1), y1 = std::min(y0 + 1, grey.rows - 1);
+			const double fx = x - x0, fy = y - y0;
+			sum += (1 - fx) * (1 - fy) * grey.at<uint8_t>(y0, x0) + fx * (1 - fy) * grey.at<uint8_t>(y0, x1) +
+			       (1 - fx) * fy * grey.at<uint8_t>(y1, x0) + fx * fy * grey.at<uint8_t>(y1, x1);
+		}
+	*mean = sum / 9.0;
+	return true;
+}
+
+} // namespace
+
+double xJunctionScore(const cv::Mat &grey, cv::Point2d at, cv::Point2d dp, cv::Point2d dq)
+{
+	const double step = 0.06 * std::min(cv::norm(dp), cv::norm(dq));
+	double a, b, c, d;
+	if (!patchMean(grey, at + 0.25 * (-dp + dq), step, &a) || !patchMean(grey, at + 0.25 * (dp + dq), step, &b) ||
+	    !patchMean(grey, at + 0.25 * (dp - dq), step, &c) || !patchMean(grey, at + 0.25 * (-dp - dq), step, &d))
+		return std::numeric_limits<double>::quiet_NaN();
+	const double range = std::max({ a, b, c, d }) - std::min({ a, b, c, d });
+	if (range < 10.0)
+		return std::numeric_limits<double>::quiet_NaN();
+	return ((a + c) - (b + d)) / (2.0 * range);
+}
+
+namespace {
+
+// True when the grid seems to go on beyond one of its sides: the pattern found
+// is part of a larger board (findChessboardCorners returns an 8x6 part of a 9x6
+// board when asked for 8x6), or the corners were followed onto the board shifted
+// by whole squares.
+bool gridContinues(const cv::Mat &grey, const std::vector<cv::Point2f> &c, int cols, int rows)
+{
+	auto at = [&](int p, int q) { return cv::Point2d(c[q * cols + p]); };
+	// side: 0 p = -1, 1 p = cols, 2 q = -1, 3 q = rows.
+	for (int side = 0; side < 4; ++side) {
+		const bool alongP = side < 2; // stepping off the grid in p
+		const int n = alongP ? rows : cols;
+		std::vector<double> scores;
+		for (int i = 0; i < n; ++i) {
+			cv::Point2d edge, inner, other;
+			if (alongP) {
+				const int p = side == 0 ? 0 : cols - 1, pin = side == 0 ? 1 : cols - 2;
+				edge = at(p, i);
+				inner = at(pin, i);
+				other = i + 1 < rows ? at(p, i + 1) - edge : edge - at(p, i - 1);
+			} else {
+				const int q = side == 2 ? 0 : rows - 1, qin = side == 2 ? 1 : rows - 2;
+				edge = at(i, q);
+				inner = at(i, qin);
+				other = i + 1 < cols ? at(i + 1, q) - edge : edge - at(i - 1, q);
+			}
+			const cv::Point2d out = edge - inner;
+			const double s = xJunctionScore(grey, edge + out, out, other);
+			if (std::isfinite(s))
+				scores.push_back(std::abs(s));
+		}
+		if (scores.size() * 2 < static_cast<size_t>(n))
+			continue;
+		std::nth_element(scores.begin(), scores.begin() + scores.size() / 2, scores.end());
+		if (scores[scores.size() / 2] > 0.75)
+			return true;
+	}
+	return false;
+}
+
+
+// Sub-pixel refinement at full resolution, windows fitted to the local corner
+// spacing and to the image; then the windows are fitted again to the refined
+// corners and the refinement repeated where one changed (the search's estimate,
+// from a blurred, downscaled copy, can be a pixel off, and a window one pixel
+// larger converges to a point up to 0.1 px away); then the grid check.
+Detection::Failure refineAndCheck(const cv::Mat &grey, int cols, int rows, const DetectorOptions &options,
+				  std::vector<cv::Point2f> *corners, std::vector<int> *halfWindows)
+{
+	const CornerRefineOptions ro = cornerRefineOptions(options);
+	const std::vector<cv::Point2f> estimates = *corners;
+	*halfWindows = fitHalfWindows(*corners, cols, rows, grey.size(), ro);
+	auto cannotFit = [](const std::vector<int> &w) { return std::find(w.begin(), w.end(), 0) != w.end(); };
+	if (cannotFit(*halfWindows))
+		return Detection::Failure::Partial; // a corner too close to the border to refine
+	refineCorners(grey, cols, rows, *halfWindows, ro, corners);
+
+	const std::vector<int> refitted = fitHalfWindows(*corners, cols, rows, grey.size(), ro);
+	if (cannotFit(refitted))
+		return Detection::Failure::Partial;
+	std::vector<bool> changed(corners->size());
+	bool any = false;
+	for (size_t k = 0; k < corners->size(); ++k)
+		any |= changed[k] = refitted[k] != (*halfWindows)[k];
+	if (any) {
+		refineCorners(grey, cols, rows, refitted, ro, corners, changed);
+		*halfWindows = refitted;
+	}
+
+	const GridCheck g = enforceGrid(grey, cols, rows, estimates, ro, gridCheckOptions(options), halfWindows, corners);
+	return g.ok ? Detection::Failure::None : Detection::Failure::OffGrid;
+}
+
+} // namespace
+
+// Mean over the corners of (strongest 10% gradient magnitudes / contrast) in a
+// window around each corner.
+double cornerSharpness(const cv::Mat &grey, const std::vector<cv::Point2f> &corners,
+		       const std::vector<int> &halfWindows)
+{
+	double sum = 0.0;
+	int n = 0;
+	std::vector<float> mags;
+	for (size_t k = 0; k < corners.size(); ++k) {
+		const int hw = std::max(halfWindows[k], 2);
+		const int x0 = static_cast<int>(std::lround(corners[k].x)) - hw;
+		const int y0 = static_cast<int>(std::lround(corners[k].y)) - hw;
+		const cv::Rect roi = cv::Rect(x0 - 1, y0 - 1, 2 * hw + 3, 2 * hw + 3) &
+				     cv::Rect(0, 0, grey.cols, grey.rows);
+		if (roi.width < 5 || roi.height < 5)
+			continue;
+		const cv::Mat patch = grey(roi);
+		double lo = 0.0, hi = 0.0;
+		cv::minMaxLoc(patch, &lo, &hi);
+		const double contrast = hi - lo;
+		if (contrast < 8.0)
+			continue;
+		cv::Mat gx, gy;
+		cv::Sobel(patch, gx, CV_32F, 1, 0, 3, 1.0 / 8.0);
+		cv::Sobel(patch, gy, CV_32F, 0, 1, 3, 1.0 / 8.0);
+		mags.clear();
+		for (int y = 1; y < patch.rows - 1; ++y)
+			for (int x = 1; x < patch.cols - 1; ++x) {
+				const float a = gx.at<float>(y, x), b = gy.at<float>(y, x);
+				mags.push_back(std::sqrt(a * a + b * b));
+			}
+		const size_t top = std::max<size_t>(1, mags.size() / 10);
+		std::nth_element(mags.begin(), mags.begin() + (mags.size() - top), mags.end());
+		double s = 0.0;
+		for (size_t i = mags.size() - top; i < mags.size(); ++i)
+			s += mags[i];
+		sum += s / static_cast<double>(top) / contrast;
+		++n;
+	}
+	return n ? sum / n : 0.0;
+}
+
+CornerRefineOptions cornerRefineOptions(const DetectorOptions &options)
+{
+	CornerRefineOptions r;
+	r.halfWindowFraction = options.halfWindowFraction;
+	r.minHalfWindow = options.minHalfWindow;
+	r.maxHalfWindow = options.maxHalfWindow;
+	r.saddleFit = options.saddleFit;
+	r.bentEdges = options.bentEdges;
+	return r;
+}
+
+GridCheckOptions gridCheckOptions(const DetectorOptions &options)
+{
+	GridCheckOptions check;
+	check.maxResidual = options.maxGridResidual;
+	check.maxShiftFraction = options.maxShiftFraction;
+	check.recheckWindowFraction = options.recheckWindowFraction;
+	return check;
+}
+
+Detection::Failure refineBoard(const cv::Mat &grey, int cols, int rows, const DetectorOptions &options,
+			       std::vector<cv::Point2f> corners, Detection *d)
+{
+	std::vector<int> halfWindows;
+	if (const auto f = refineAndCheck(grey, cols, rows, options, &corners, &halfWindows);
+	    f != Detection::Failure::None)
+		return f;
+	if (gridContinues(grey, corners, cols, rows))
+		return Detection::Failure::NoBoard; // part of a larger board: wrong pattern size
+
+	d->cornerSpacing = medianSpacing(corners, cols, rows);
+	d->sharpness = cornerSharpness(grey, corners, halfWindows);
+	const double margin = options.borderMarginSquares * d->cornerSpacing;
+	for (const auto &c : corners)
+		if (c.x < margin || c.y < margin || c.x > grey.cols - 1 - margin || c.y > grey.rows - 1 - margin)
+			return Detection::Failure::Partial;
+	d->corners = std::move(corners);
+	return Detection::Failure::None;
+}
+
+} // namespace calibd
