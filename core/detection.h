@@ -25,6 +25,9 @@ struct Detection {
 	double sharpness = 0.0;   // mean gradient measure at the corners (see Detector)
 	double cornerSpacing = 0.0; // median distance between neighbouring corners, px
 	double timeMs = 0.0;
+	// Found by following the board from the frames before (BoardTracker), not
+	// by a search: refined and checked as a search's corners are.
+	bool tracked = false;
 
 	uint64_t sequence = 0;
 	int64_t timestampNs = 0;
