@@ -99,6 +99,10 @@ cameras:
       # neighbours put it (a quadratic fit to the 5x5 block around it, which
       # follows a fisheye's bend) is refined again or refuses the view.
       # max_grid_residual: 0.15
+      # On a video, follow the board from the frame before (its corners
+      # predicted, refined and checked as a search's; the search runs where
+      # it is lost); false searches every frame.
+      tracking: true
     solver:
       fix_skew: true
       fix_k3: false

@@ -207,12 +207,14 @@ void parseLog(Checker &c, const YAML::Node &n, bool levelGiven, DaemonConfig *ou
 	}
 }
 
-void parseDetector(Checker &c, const YAML::Node &n, const std::string &path, DetectorOptions *d)
+void parseDetector(Checker &c, const YAML::Node &n, const std::string &path, DetectorOptions *d,
+		   TrackerOptions *tracking)
 {
 	if (!c.checkKeys(n, path,
 			 { "method", "adaptive_threshold", "fallback_sb", "max_search_width", "time_budget_ms",
-			   "border_margin_squares", "max_grid_residual" }))
+			   "border_margin_squares", "max_grid_residual", "tracking" }))
 		return;
+	c.getBool(n, path, "tracking", &tracking->enabled);
 	c.getDouble(n, path, "max_grid_residual", &d->maxGridResidual, 0.01, 0.5);
 	const int m = c.getChoice(n, path, "method", { "classic", "sb" });
 	if (m >= 0)
@@ -424,7 +426,7 @@ void parseCamera(Checker &c, const YAML::Node &n, const std::string &path, Camer
 	if (const YAML::Node s = n["stop"]; s.IsDefined() && !s.IsNull())
 		parseStop(c, s, Checker::join(path, "stop"), &p);
 	if (const YAML::Node d = n["detector"]; d.IsDefined() && !d.IsNull())
-		parseDetector(c, d, Checker::join(path, "detector"), &p.detector);
+		parseDetector(c, d, Checker::join(path, "detector"), &p.detector, &p.tracking);
 	if (const YAML::Node s = n["solver"]; s.IsDefined() && !s.IsNull())
 		parseSolver(c, s, Checker::join(path, "solver"), &p.calibrator, &p.fullSolveEvery);
 	if (const YAML::Node ctl = n["controls"]; ctl.IsDefined() && !ctl.IsNull())

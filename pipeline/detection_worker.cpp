@@ -21,7 +21,8 @@ int64_t unixMs()
 
 DetectionWorker::DetectionWorker(PipelineParts parts)
 	: p_(std::move(parts)), logger_(logs::pipeline(), p_.cfg.name), gate_(p_.cfg.pattern, p_.cfg.gate),
-	  detector_(std::make_unique<Detector>(p_.cfg.pattern, p_.cfg.detector)), average_(p_.cfg.gate.average)
+	  detector_(std::make_unique<Detector>(p_.cfg.pattern, p_.cfg.detector)),
+	  tracker_(p_.cfg.pattern, p_.cfg.detector, p_.cfg.tracking), average_(p_.cfg.gate.average)
 {
 }
 
@@ -60,6 +61,7 @@ void DetectionWorker::run()
 void DetectionWorker::onNewSource()
 {
 	previousDetection_.reset();
+	tracker_.reset();
 	finishAverage();
 }
 
@@ -111,12 +113,24 @@ void DetectionWorker::processFrame(const cv::Mat &grey, const FrameSlot::FrameCo
 	maybeEmitCounters();
 }
 
+// On a video, the board followed from the frames before; where it cannot be
+// (nothing to follow, lost), the search, in the same frame. Stills are each
+// searched: they are no sequence.
 Detection DetectionWorker::detect(const cv::Mat &grey, const FrameSlot::FrameContext &ctx, const std::string &name)
 {
-	Detection det = detector_->detect(grey);
+	Detection det;
+	if (ctx.isVideo && tracker_.following())
+		det = tracker_.track(grey, ctx.sequence);
+	if (!det.found) {
+		const double followMs = det.timeMs;
+		det = detector_->detect(grey);
+		det.timeMs += followMs;
+	}
 	det.sequence = ctx.sequence;
 	det.timestampNs = ctx.timestampNs;
 	det.frameName = name;
+	if (ctx.isVideo)
+		tracker_.update(grey, det);
 	p_.stats.recordDetection(det.found, det.timeMs);
 	return det;
 }

@@ -13,6 +13,7 @@
 
 #include <opencv2/core/mat.hpp>
 
+#include "board_tracker.h"
 #include "component_log.h"
 #include "detector.h"
 #include "hold_average.h"
@@ -59,6 +60,8 @@ private:
 	PoseGate gate_;
 	// Replaced (never copied) by the worker itself, between two frames.
 	std::unique_ptr<Detector> detector_;
+	// Follows the board between a video's frames; the search runs where it cannot.
+	BoardTracker tracker_;
 	bool stillsBudget_ = false;
 	cv::Mat workImage_;
 	std::optional<Detection> previousDetection_;

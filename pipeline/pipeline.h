@@ -15,6 +15,7 @@
 
 #include "assessment.h"
 #include "calibrator.h"
+#include "board_tracker.h"
 #include "detector.h"
 #include "frame_source.h"
 #include "intrinsics_io.h"
@@ -38,6 +39,10 @@ struct PipelineConfig {
 	std::string outputPath;             // where the intrinsics YAML goes ("" = nowhere)
 	OutputFormat outputFormat = OutputFormat::OpenCv;
 	DetectorOptions detector;
+	// Following the board from frame to frame on a video (BoardTracker): the
+	// detection worker tries it before the search, on the frames after one
+	// where the board was found.
+	TrackerOptions tracking;
 	GateOptions gate;
 	StopOptions stop;                   // when collecting views is done
 	CalibratorOptions calibrator;

@@ -1,7 +1,10 @@
 // DetectionWorker on recorded stills: every frame looked at and its decision counted,
 // kept views announced once each, in order, after they are in the store; the
-// operator's capture; the end of a finite source.
+// operator's capture; the end of a finite source; on a video, the board followed
+// from frame to frame.
+#include <mutex>
 #include <thread>
+#include <vector>
 
 #include <gtest/gtest.h>
 
@@ -115,4 +118,35 @@ TEST(DetectionWorker, CaptureKeepsAViewTheGateRefuses)
 	f.deliver("after.jpg", images[0].second);
 	ASSERT_TRUE(PartsFixture::waitFor([&] { return decided(f.stats) == 4; }));
 	EXPECT_EQ(f.store.size(), 2u);
+}
+
+// On a video the worker follows the board on the frames after one where it was
+// found (BoardTracker), and searches every frame when tracking is off.
+TEST(DetectionWorker, FollowsTheBoardOnAVideo)
+{
+	const auto images = PartsFixture::images(1);
+	ASSERT_EQ(images.size(), 1u);
+	for (const bool enabled : { true, false }) {
+		PartsFixture f;
+		f.cfg.tracking.enabled = enabled;
+		std::mutex m;
+		std::vector<bool> tracked;
+		f.cfg.onStillDetection = [&](const Detection &d) {
+			std::lock_guard<std::mutex> lock(m);
+			tracked.push_back(d.tracked);
+		};
+		{
+			Threads t(f);
+			f.slot.beginSource(true, true);
+			for (int i = 0; i < 5; ++i)
+				f.deliver("held.png", images[0].second);
+			f.slot.endOfStream();
+			f.results.waitFinished();
+		}
+		std::lock_guard<std::mutex> lock(m);
+		// The first frame has no frame before it to be still against.
+		ASSERT_EQ(tracked.size(), 4u) << "tracking " << enabled;
+		for (const bool b : tracked)
+			EXPECT_EQ(b, enabled);
+	}
 }

@@ -112,8 +112,9 @@ TrackedRun runTracked(const PatternSpec &pattern, const std::vector<SeqFrame> &f
 	return run;
 }
 
-// A hand-held board: between a few informative poses, small steps (about 1-3
-// px a frame) with a little jitter and the motion blur of each step.
+// A hand-held board: between a few informative poses, steps of 3-14 px a frame
+// (median 9, a brisk hand at 640x480) with a little jitter and the motion blur
+// of each step; where a leg ends the board turns to the next pose.
 std::vector<SeqFrame> handHeldSequence(const CameraModel &cam, const PatternSpec &pattern, int framesPerLeg)
 {
 	const Renderer renderer(cam, handHeldLook());

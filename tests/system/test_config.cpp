@@ -374,6 +374,9 @@ TEST(Config, LensModel)
 		<< err;
 	EXPECT_EQ(c.cameras[0].pipeline.calibrator.lens, LensKind::Fisheye);
 	EXPECT_DOUBLE_EQ(c.cameras[0].pipeline.detector.maxGridResidual, 0.3);
+	EXPECT_TRUE(c.cameras[0].pipeline.tracking.enabled); // the default
+	ASSERT_EQ(parse(edit("time_budget_ms: 80 }", "time_budget_ms: 80, tracking: false }"), &c, &err), 0) << err;
+	EXPECT_FALSE(c.cameras[0].pipeline.tracking.enabled);
 
 	ASSERT_EQ(parse(edit("    output: left.yaml", "    model: auto\n    output: left.yaml"), &c, &err), 0) << err;
 	EXPECT_TRUE(c.cameras[0].pipeline.autoModel);
