@@ -194,15 +194,18 @@ double cornerSharpness(const cv::Mat &grey, const std::vector<cv::Point2f> &corn
 		const double contrast = hi - lo;
 		if (contrast < 8.0)
 			continue;
-		cv::Mat gx, gy;
-		cv::Sobel(patch, gx, CV_32F, 1, 0, 3, 1.0 / 8.0);
-		cv::Sobel(patch, gy, CV_32F, 0, 1, 3, 1.0 / 8.0);
+		// 3x3 Sobel scaled by 1/8 inside the patch (exact in float, as
+		// cv::Sobel's), without its buffers: a frame's corners are many small patches.
 		mags.clear();
-		for (int y = 1; y < patch.rows - 1; ++y)
+		for (int y = 1; y < patch.rows - 1; ++y) {
+			const uint8_t *u = patch.ptr<uint8_t>(y - 1), *m = patch.ptr<uint8_t>(y), *l = patch.ptr<uint8_t>(y + 1);
 			for (int x = 1; x < patch.cols - 1; ++x) {
-				const float a = gx.at<float>(y, x), b = gy.at<float>(y, x);
+				const int gx = (u[x + 1] - u[x - 1]) + 2 * (m[x + 1] - m[x - 1]) + (l[x + 1] - l[x - 1]);
+				const int gy = (l[x - 1] - u[x - 1]) + 2 * (l[x] - u[x]) + (l[x + 1] - u[x + 1]);
+				const float a = gx / 8.0f, b = gy / 8.0f;
 				mags.push_back(std::sqrt(a * a + b * b));
 			}
+		}
 		const size_t top = std::max<size_t>(1, mags.size() / 10);
 		std::nth_element(mags.begin(), mags.begin() + (mags.size() - top), mags.end());
 		double s = 0.0;
