@@ -24,7 +24,17 @@
 // refinement of 54 corners <= 2 ms; ChArUco <= 10 ms median with a board,
 // <= 40 ms max.
 //
-//   bench_detect [--quick] [--charuco]   (--charuco: the ChArUco rows only)
+// --tracking: Google Benchmark rows instead, on a rendered hand-held sequence
+// (a 9x6 board moving 1-4 px a frame, blur and noise, played back and forth)
+// at 1280x720 and 1920x1080, each iteration one frame: calibd's detection path
+// with tracking (BoardTracker, the search when it loses the board), calibd's
+// search alone, and plain findChessboardCorners + cornerSubPix 11x11. Counters:
+// the median and p95 of the frames' times in ms, the fraction of frames found
+// and followed. Targets: tracking <= 2 ms median at 1280x720, <= 3 ms at
+// 1920x1080. Take the median over repetitions:
+//   bench_detect --tracking --benchmark_repetitions=5 --benchmark_report_aggregates_only=true
+//
+//   bench_detect [--quick] [--charuco] | --tracking [benchmark flags]
 
 #include <algorithm>
 #include <chrono>
@@ -37,11 +47,13 @@
 #include <thread>
 #include <vector>
 
+#include <benchmark/benchmark.h>
 #include <opencv2/aruco/charuco.hpp>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "board_tracker.h"
 #include "charuco.h"
 #include "corner_integrity.h"
 #include "corner_refine.h"
@@ -249,9 +261,144 @@ void reportCharuco(const CharucoStats &cs)
 
 } // namespace
 
+namespace {
+
+// A hand-held board at `size` (1280x720 or 1920x1080, the lens scaled with
+// it): between three poses, 24 frames a leg, played forwards then backwards so
+// that consecutive frames are always neighbours when the iterations wrap.
+const std::vector<cv::Mat> &handHeldFrames(int height)
+{
+	static std::vector<cv::Mat> frames720, frames1080;
+	std::vector<cv::Mat> &frames = height == 720 ? frames720 : frames1080;
+	if (!frames.empty())
+		return frames;
+	const double s = height / 720.0;
+	const cv::Size size(static_cast<int>(std::lround(1280 * s)), height);
+	const CameraModel cam = CameraModel::fromOpenCv(
+		cv::Matx33d(900.0 * s, 0.0, 0.5 * size.width + 2.3, 0.0, 903.5 * s, 0.5 * size.height - 1.3, 0.0, 0.0, 1.0),
+		{ -0.08, 0.02, 0.0, 0.0, 0.0 }, size);
+	std::string err;
+	const PatternSpec pattern = *PatternSpec::parse("chessboard:9x6:0.025", &err);
+	RenderOptions ro;
+	ro.supersample = 2;
+	ro.blurSigma = 0.6;
+	ro.noiseSigma = 2.0;
+	ro.motionSteps = 3;
+	const Renderer renderer(cam, ro);
+	const std::vector<RtCamBoard> anchors = generatePoses(cam, pattern, 3, 17);
+	std::vector<cv::Mat> forwards;
+	for (size_t leg = 0; leg + 1 < anchors.size(); ++leg)
+		for (int i = 0; i < 24; ++i) {
+			const RtCamBoard a = lerpPose(anchors[leg], anchors[leg + 1], i / 24.0);
+			const RtCamBoard b = lerpPose(anchors[leg], anchors[leg + 1], (i + 0.5) / 24.0);
+			forwards.push_back(renderer.render(pattern, a, 7 + forwards.size(), &b).image);
+		}
+	frames = forwards;
+	for (size_t i = forwards.size() - 1; i-- > 1;)
+		frames.push_back(forwards[i]);
+	return frames;
+}
+
+const PatternSpec &board96()
+{
+	static const PatternSpec p = [] {
+		std::string err;
+		return *PatternSpec::parse("chessboard:9x6:0.025", &err);
+	}();
+	return p;
+}
+
+// Runs `detectFrame` (frame, sequence number; returns found, tracked) on the
+// sequence, one frame an iteration, with the frames' time as counters.
+void runSequence(benchmark::State &state, const std::function<std::pair<bool, bool>(const cv::Mat &, uint64_t)> &detectFrame)
+{
+	const std::vector<cv::Mat> &frames = handHeldFrames(static_cast<int>(state.range(0)));
+	std::vector<double> ms;
+	uint64_t sequence = 0;
+	int found = 0, tracked = 0;
+	for (auto _ : state) {
+		const cv::Mat &f = frames[sequence % frames.size()];
+		std::pair<bool, bool> r;
+		ms.push_back(runMs([&] { r = detectFrame(f, sequence); }));
+		found += r.first;
+		tracked += r.second;
+		++sequence;
+	}
+	std::sort(ms.begin(), ms.end());
+	const double n = static_cast<double>(ms.size());
+	state.counters["median_ms"] = ms[ms.size() / 2];
+	state.counters["p95_ms"] = ms[std::min(ms.size() - 1, static_cast<size_t>(0.95 * n))];
+	state.counters["found"] = found / n;
+	state.counters["followed"] = tracked / n;
+}
+
+void BM_CalibdTracking(benchmark::State &state)
+{
+	const Detector detector(board96());
+	BoardTracker tracker(board96(), DetectorOptions{});
+	runSequence(state, [&](const cv::Mat &f, uint64_t sequence) {
+		Detection d = tracker.track(f, sequence);
+		if (!d.found)
+			d = detector.detect(f);
+		d.sequence = sequence;
+		tracker.update(f, d);
+		return std::make_pair(d.found, d.tracked);
+	});
+}
+BENCHMARK(BM_CalibdTracking)->Arg(720)->Arg(1080)->Unit(benchmark::kMillisecond)->UseRealTime()->MeasureProcessCPUTime()->Iterations(400);
+
+// Following one still frame: what a held board costs a frame (thread CPU).
+void BM_CalibdTrackingStill(benchmark::State &state)
+{
+	const cv::Mat &f = handHeldFrames(static_cast<int>(state.range(0)))[0];
+	const Detector detector(board96());
+	BoardTracker tracker(board96(), DetectorOptions{});
+	Detection d = detector.detect(f);
+	uint64_t sequence = 0;
+	for (auto _ : state) {
+		d.sequence = sequence++;
+		tracker.update(f, d);
+		d = tracker.track(f, sequence);
+		if (!d.found)
+			state.SkipWithError("lost the still board");
+	}
+}
+BENCHMARK(BM_CalibdTrackingStill)->Arg(720)->Arg(1080)->Unit(benchmark::kMillisecond)->MeasureProcessCPUTime();
+
+void BM_CalibdSearch(benchmark::State &state)
+{
+	const Detector detector(board96());
+	runSequence(state, [&](const cv::Mat &f, uint64_t) { return std::make_pair(detector.detect(f).found, false); });
+}
+BENCHMARK(BM_CalibdSearch)->Arg(720)->Arg(1080)->Unit(benchmark::kMillisecond)->UseRealTime()->MeasureProcessCPUTime()->Iterations(200);
+
+void BM_OpenCvFindCornerSubPix(benchmark::State &state)
+{
+	runSequence(state, [&](const cv::Mat &f, uint64_t) {
+		std::vector<cv::Point2f> corners;
+		const bool found = cv::findChessboardCorners(f, board96().size(), corners);
+		if (found)
+			cv::cornerSubPix(f, corners, cv::Size(11, 11), cv::Size(-1, -1),
+					 cv::TermCriteria(cv::TermCriteria::EPS | cv::TermCriteria::COUNT, 30, 0.001));
+		return std::make_pair(found, false);
+	});
+}
+BENCHMARK(BM_OpenCvFindCornerSubPix)->Arg(720)->Arg(1080)->Unit(benchmark::kMillisecond)->UseRealTime()->MeasureProcessCPUTime()->Iterations(48);
+
+} // namespace
+
 int main(int argc, char **argv)
 {
 	bool quick = false, charucoOnly = false;
+	for (int i = 1; i < argc; ++i)
+		if (std::strcmp(argv[i], "--tracking") == 0) {
+			std::swap(argv[i], argv[argc - 1]);
+			--argc;
+			benchmark::Initialize(&argc, argv);
+			benchmark::RunSpecifiedBenchmarks();
+			benchmark::Shutdown();
+			return 0;
+		}
 	for (int i = 1; i < argc; ++i) {
 		quick = quick || std::strcmp(argv[i], "--quick") == 0;
 		charucoOnly = charucoOnly || std::strcmp(argv[i], "--charuco") == 0;
