@@ -25,8 +25,9 @@
 // <= 40 ms max.
 //
 // --tracking: Google Benchmark rows instead, on a rendered hand-held sequence
-// (a 9x6 board moving 1-4 px a frame, blur and noise, played back and forth)
-// at 1280x720 and 1920x1080, each iteration one frame: calibd's detection path
+// (a 9x6 board moved between three poses, 24 frames a leg, blur and noise,
+// played back and forth) at 1280x720 and 1920x1080, each iteration one frame:
+// calibd's detection path
 // with tracking (BoardTracker, the search when it loses the board), calibd's
 // search alone, and plain findChessboardCorners + cornerSubPix 11x11. Counters:
 // the median and p95 of the frames' times in ms, the fraction of frames found
