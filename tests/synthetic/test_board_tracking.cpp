@@ -7,6 +7,7 @@
 #include <cmath>
 #include <cstdio>
 #include <functional>
+#include <string>
 
 #include <gtest/gtest.h>
 #include <opencv2/calib3d.hpp>
@@ -22,11 +23,8 @@ namespace {
 
 PatternSpec board96()
 {
-	PatternSpec p;
-	p.cols = 9;
-	p.rows = 6;
-	p.squareSize = 0.025;
-	return p;
+	std::string error;
+	return *PatternSpec::parse("chessboard:9x6:0.025", &error);
 }
 
 CameraModel camera640()
