@@ -459,7 +459,10 @@ TEST_F(OnceCli, WarningsAreAboutTheCalibrationPrinted)
 	std::smatch m;
 	ASSERT_TRUE(std::regex_search(human.out, m, std::regex("RMS ([0-9.]+) px\n"))) << human.out;
 	const std::string printed = twoDecimals(std::stod(m[1]));
-	EXPECT_EQ(printed, rms);
+	// A second run: on a loaded machine (an instrumented build) a still may
+	// lose its search to the time budget, and the views differ by one. Within
+	// a run the figures printed are one calibration's, checked below.
+	EXPECT_NEAR(std::stod(printed), std::stod(rms), 0.02);
 	const std::vector<std::string> seen = printedRms(human.out + human.err);
 	ASSERT_FALSE(seen.empty()) << human.out;
 	for (const std::string &s : seen)

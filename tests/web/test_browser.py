@@ -67,9 +67,12 @@ def check_capture(page, d, shots):
     assert stable is not None, "the views count never settled"
     forced = d.camera()["decisions"].get("forced", 0)
     page.evaluate("document.querySelector('button[data-cmd=capture]').click()")
+    # The gate may take a view of its own meanwhile (a slow machine settles late): the
+    # capture is the forced decision, and the count shown after it.
+    wait_until(lambda: d.camera()["decisions"].get("forced", 0) > forced, 30, step=0.2,
+               what="the capture to reach the gate (a forced decision)")
     n = wait_until(lambda: (lambda v: v if v and v > stable else None)(views_shown(page)), 30, step=0.2,
                    what=f"the views count to go up from {stable} after capture")
-    assert d.camera()["decisions"].get("forced", 0) > forced, "capture did not reach the gate"
     wait_until(lambda: page.evaluate("document.querySelectorAll('#thumbs .thumb').length") == n, 10,
                what=f"{n} thumbnails")
     page.screenshot(os.path.join(shots, "2-captured.png"))
