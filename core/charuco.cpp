@@ -6,6 +6,7 @@
 #include <numeric>
 
 #include <opencv2/aruco/charuco.hpp>
+#include <opencv2/calib3d.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include "corner_integrity.h"
@@ -383,13 +384,42 @@ void CharucoDetector::refineCorners(const cv::Mat &grey, const std::vector<Start
 		bool ok = half > 0;
 		if (options_.refine) {
 			ok = ok && refineCorner(grey, s.at, s.dirP, s.dirQ, half, options_.saddleFit, &p);
-			ok = ok || symmetricCorner(grey, s.at, s, options_.maxShiftFraction, &p);
+			ok = ok || symmetricCorner(grey, s.at, s, starts, options_.maxShiftFraction, &p);
 		}
 		if (!ok)
 			continue;
 		out->ids.push_back(s.id);
 		out->corners.push_back(p);
 	}
+}
+
+// The perspective gradient (fitPointSymmetry) at s's corner, of the homography
+// fitted to the starts of the corners within two squares of it (their error,
+// a fraction of a pixel, hardly moves the curvature over that span). False
+// when fewer than 6 of them, or collinear: a centre of symmetry taken without
+// the perspective is off by a few hundredths of a pixel on a slanted board,
+// the same way on every view.
+bool CharucoDetector::localPerspective(const std::vector<Start> &starts, const Start &s, cv::Vec2d *g) const
+{
+	constexpr int kReach = 2;
+	const int cols = pattern_.cols;
+	const int p0 = s.id % cols, q0 = s.id / cols;
+	std::vector<cv::Point2f> board, image;
+	for (const Start &n : starts) {
+		if (std::abs(n.id % cols - p0) > kReach || std::abs(n.id / cols - q0) > kReach)
+			continue;
+		const cv::Point3f b = board_->chessboardCorners[n.id];
+		board.emplace_back(b.x, b.y);
+		image.push_back(n.at);
+	}
+	if (board.size() < 6)
+		return false;
+	const cv::Mat H = cv::findHomography(board, image, 0);
+	if (H.empty())
+		return false;
+	const cv::Point3f b = board_->chessboardCorners[s.id];
+	*g = perspectiveGradient(cv::Matx33d(H), cv::Point2d(b.x, b.y));
+	return true;
 }
 
 // Where the saddle cannot be fitted (a white corner of a square narrower than
@@ -400,20 +430,23 @@ void CharucoDetector::refineCorners(const cv::Mat &grey, const std::vector<Start
 // image is not symmetric about it (a marker's edge, an edge of the board), has
 // no contrast, or is symmetric along a line (a bar of white between a marker
 // and a square).
-bool CharucoDetector::symmetricCorner(const cv::Mat &grey, cv::Point2f from, const Start &s, double maxMoveFraction,
-				      cv::Point2f *out) const
+bool CharucoDetector::symmetricCorner(const cv::Mat &grey, cv::Point2f from, const Start &s,
+				      const std::vector<Start> &starts, double maxMoveFraction, cv::Point2f *out) const
 {
 	const double step = std::min(cv::norm(s.dirP), cv::norm(s.dirQ));
 	const double reach = std::max(std::hypot(s.dirP.x, s.dirQ.x), std::hypot(s.dirP.y, s.dirQ.y));
 	const double maxMove = maxMoveFraction * step;
 	const double room = std::min({ static_cast<double>(from.x), static_cast<double>(from.y),
-				       grey.cols - 1.0 - from.x, grey.rows - 1.0 - from.y }) - maxMove - 4.0;
+				       grey.cols - 1.0 - from.x, grey.rows - 1.0 - from.y }) - maxMove - 7.0;
 	const double radius = std::min(symmetricRadius_ - kBitSparePx / step, room / reach);
 	if (!(radius * step >= kMinSymmetricRadiusPx))
 		return false;
+	cv::Vec2d perspective;
+	if (!localPerspective(starts, s, &perspective))
+		return false;
 	cv::Point2f p = from;
 	PointSymmetry fit;
-	const bool ok = fitPointSymmetry(grey, s.dirP, s.dirQ, radius, maxMove, &p, &fit);
+	const bool ok = fitPointSymmetry(grey, s.dirP, s.dirQ, perspective, radius, maxMove, &p, &fit);
 	if (!ok || !(fit.asymmetry <= kMaxAsymmetry) || !(fit.conditioning >= kMinConditioning) ||
 	    !(fit.contrast >= kMinContrast))
 		return false;
@@ -442,8 +475,8 @@ struct CharucoDetector::FoundGrid {
 // A corner refined again from where its neighbours put it (g), in a window
 // that cannot reach the next saddle; kept when it lands within the grid's
 // tolerance of the prediction.
-bool CharucoDetector::refineFromGrid(const cv::Mat &grey, const Start &s, const GridPrediction &g,
-				     cv::Point2f *out) const
+bool CharucoDetector::refineFromGrid(const cv::Mat &grey, const Start &s, const std::vector<Start> &starts,
+				     const GridPrediction &g, cv::Point2f *out) const
 {
 	if (!g.ok)
 		return false;
@@ -455,7 +488,7 @@ bool CharucoDetector::refineFromGrid(const cv::Mat &grey, const Start &s, const 
 	cv::Point2f p;
 	const bool refined =
 		(half >= kMinHalfWindow && refineCorner(grey, at, s.dirP, s.dirQ, half, options_.saddleFit, &p)) ||
-		symmetricCorner(grey, at, s, options_.recheckWindowFraction, &p);
+		symmetricCorner(grey, at, s, starts, options_.recheckWindowFraction, &p);
 	if (!refined || !(cv::norm(cv::Point2d(p) - g.position) <= options_.maxGridResidual * g.spacing))
 		return false;
 	*out = p;
@@ -492,7 +525,7 @@ void CharucoDetector::enforceGrid(const cv::Mat &grey, const std::vector<Start> 
 		keep[k] = !absent[k] && !suspect[k];
 		if (!keep[k]) {
 			cv::Point2f p;
-			keep[k] = refineFromGrid(grey, s, pred[k], &p);
+			keep[k] = refineFromGrid(grey, s, starts, pred[k], &p);
 			if (keep[k])
 				grid[k] = p;
 		}

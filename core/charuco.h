@@ -90,9 +90,11 @@ private:
 
 	int misplacedMarkers(const CharucoMarkers &markers) const;
 	std::vector<Start> interpolate(const CharucoMarkers &markers) const;
-	bool symmetricCorner(const cv::Mat &grey, cv::Point2f from, const Start &s, double maxMoveFraction,
-			     cv::Point2f *out) const;
-	bool refineFromGrid(const cv::Mat &grey, const Start &s, const GridPrediction &g, cv::Point2f *out) const;
+	bool localPerspective(const std::vector<Start> &starts, const Start &s, cv::Vec2d *g) const;
+	bool symmetricCorner(const cv::Mat &grey, cv::Point2f from, const Start &s, const std::vector<Start> &starts,
+			     double maxMoveFraction, cv::Point2f *out) const;
+	bool refineFromGrid(const cv::Mat &grey, const Start &s, const std::vector<Start> &starts,
+			    const GridPrediction &g, cv::Point2f *out) const;
 	void refineCorners(const cv::Mat &grey, const std::vector<Start> &starts, CharucoDetection *out) const;
 	void enforceGrid(const cv::Mat &grey, const std::vector<Start> &starts, CharucoDetection *out) const;
 	void bendEdges(const cv::Mat &grey, const std::vector<Start> &starts, CharucoDetection *out) const;

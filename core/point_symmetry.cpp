@@ -13,6 +13,7 @@ namespace {
 constexpr int kMaxIterations = 20;
 constexpr double kConvergedPx = 0.005;
 constexpr int kMaxHalvings = 6;
+constexpr double kPrefilterSigma = 1.0; // px
 
 // One of each pair of offsets (d and -d) on the pixel grid inside the region,
 // and how far the region reaches from its centre (px, along x and y).
@@ -34,6 +35,29 @@ std::vector<cv::Point2d> halfOffsets(cv::Point2d dirP, cv::Point2d dirQ, double 
 				out.emplace_back(dx, dy);
 		}
 	return out;
+}
+
+// The image offsets of each pair: H(b + x) - H(b) and H(b - x) - H(b) for the
+// board offset x with J x = d (see fitPointSymmetry), and how much farther
+// than d they reach at most.
+struct Pairs {
+	std::vector<cv::Point2d> plus, minus;
+	double stretch = 1.0;
+};
+
+Pairs pairOffsets(const std::vector<cv::Point2d> &half, cv::Vec2d g)
+{
+	Pairs p;
+	for (const cv::Point2d &d : half) {
+		const double gd = g[0] * d.x + g[1] * d.y;
+		// Beyond a third of the way to the horizon the pair is not sampled.
+		if (!(std::abs(gd) < 0.33))
+			continue;
+		p.plus.push_back(d * (1.0 / (1.0 + gd)));
+		p.minus.push_back(-d * (1.0 / (1.0 - gd)));
+		p.stretch = std::max(p.stretch, 1.0 / (1.0 - std::abs(gd)));
+	}
+	return p;
 }
 
 // Bilinear samples of a float patch and its gradient.
@@ -65,14 +89,14 @@ struct Evaluation {
 	cv::Vec2d Jtr = cv::Vec2d::all(0.0);
 };
 
-// The residuals I(c+d) - I(c-d), their cost and normal equations at c.
-Evaluation evaluate(const Patch &patch, cv::Point2d c, const std::vector<cv::Point2d> &offsets)
+// The residuals I(c + plus) - I(c + minus), their cost and normal equations at c.
+Evaluation evaluate(const Patch &patch, cv::Point2d c, const Pairs &pairs)
 {
 	Evaluation e;
-	for (const cv::Point2d &d : offsets) {
+	for (size_t i = 0; i < pairs.plus.size(); ++i) {
 		double a, b;
 		cv::Vec2d ga, gb;
-		if (!patch.sample(c + d, &a, &ga) || !patch.sample(c - d, &b, &gb))
+		if (!patch.sample(c + pairs.plus[i], &a, &ga) || !patch.sample(c + pairs.minus[i], &b, &gb))
 			return e;
 		const double r = a - b;
 		const cv::Vec2d J = ga - gb;
@@ -82,7 +106,7 @@ Evaluation evaluate(const Patch &patch, cv::Point2d c, const std::vector<cv::Poi
 		e.JtJ += J * J.t();
 		e.Jtr += J * r;
 	}
-	e.ok = !offsets.empty();
+	e.ok = !pairs.plus.empty();
 	return e;
 }
 
@@ -100,17 +124,17 @@ void describe(const Evaluation &e, size_t pairs, PointSymmetry *fit)
 
 } // namespace
 
-bool fitPointSymmetry(const cv::Mat &grey, cv::Point2d dirP, cv::Point2d dirQ, double radius, double maxMovePx,
-		      cv::Point2f *at, PointSymmetry *fit)
+bool fitPointSymmetry(const cv::Mat &grey, cv::Point2d dirP, cv::Point2d dirQ, cv::Vec2d perspective,
+		      double radius, double maxMovePx, cv::Point2f *at, PointSymmetry *fit)
 {
 	*fit = {};
 	cv::Point2d extent;
-	const std::vector<cv::Point2d> offsets = halfOffsets(dirP, dirQ, radius, &extent);
-	if (offsets.empty() || grey.type() != CV_8UC1 || !(maxMovePx >= 0.0))
+	const Pairs offsets = pairOffsets(halfOffsets(dirP, dirQ, radius, &extent), perspective);
+	if (offsets.plus.empty() || grey.type() != CV_8UC1 || !(maxMovePx >= 0.0))
 		return false;
-	// The patch holds every sample the fit may take, and the gradient's ring.
-	const int mx = static_cast<int>(std::ceil(extent.x + maxMovePx)) + 3;
-	const int my = static_cast<int>(std::ceil(extent.y + maxMovePx)) + 3;
+	// The patch holds every sample the fit may take, and the prefilter's ring.
+	const int mx = static_cast<int>(std::ceil(offsets.stretch * extent.x + maxMovePx)) + 6;
+	const int my = static_cast<int>(std::ceil(offsets.stretch * extent.y + maxMovePx)) + 6;
 	const cv::Point2d start(*at);
 	const cv::Rect rect(static_cast<int>(std::floor(start.x)) - mx, static_cast<int>(std::floor(start.y)) - my,
 			    2 * mx + 2, 2 * my + 2);
@@ -118,6 +142,12 @@ bool fitPointSymmetry(const cv::Mat &grey, cv::Point2d dirP, cv::Point2d dirQ, d
 		return false;
 	Patch patch;
 	grey(rect).convertTo(patch.value, CV_32F);
+	// Point reflection commutes with an isotropic blur: the centre stays, and
+	// the bilinear samples of a smooth image no longer pull it towards the
+	// pixel grid (on the rendered ChArUco session the corners only symmetry
+	// finds went from 0.026 to 0.019 px RMS against the truth; the saddle's
+	// on the same frames, 0.018).
+	cv::GaussianBlur(patch.value, patch.value, cv::Size(0, 0), kPrefilterSigma);
 	cv::Sobel(patch.value, patch.gx, CV_32F, 1, 0, 3, 0.125);
 	cv::Sobel(patch.value, patch.gy, CV_32F, 0, 1, 3, 0.125);
 	patch.origin = { static_cast<double>(rect.x), static_cast<double>(rect.y) };
@@ -151,11 +181,29 @@ bool fitPointSymmetry(const cv::Mat &grey, cv::Point2d dirP, cv::Point2d dirQ, d
 	}
 	if (!e.ok)
 		return false;
-	describe(e, offsets.size(), fit);
+	describe(e, offsets.plus.size(), fit);
 	if (!converged || !(cv::norm(c - start) <= maxMovePx))
 		return false;
 	*at = cv::Point2f(c);
 	return true;
+}
+
+cv::Vec2d perspectiveGradient(const cv::Matx33d &H, cv::Point2d b)
+{
+	// H(b + x) = (M (b + x) + t) / (w.(b + x) + h22): with s0 = w.b + h22 and
+	// c = H(b), H(b + x) - c = (M - c w^T) x / (s0 + w.x), so J = (M - c w^T) / s0
+	// and g = J^-T w / s0.
+	const cv::Vec2d w(H(2, 0), H(2, 1));
+	const double s0 = w[0] * b.x + w[1] * b.y + H(2, 2);
+	if (!(std::abs(s0) > 1e-12))
+		return {};
+	const cv::Vec2d c((H(0, 0) * b.x + H(0, 1) * b.y + H(0, 2)) / s0, (H(1, 0) * b.x + H(1, 1) * b.y + H(1, 2)) / s0);
+	const cv::Matx22d J((H(0, 0) - c[0] * w[0]) / s0, (H(0, 1) - c[0] * w[1]) / s0, (H(1, 0) - c[1] * w[0]) / s0,
+			    (H(1, 1) - c[1] * w[1]) / s0);
+	const double det = cv::determinant(J);
+	if (!(std::abs(det) > 1e-12))
+		return {};
+	return J.inv().t() * (w * (1.0 / s0));
 }
 
 } // namespace calibd

@@ -46,8 +46,10 @@ struct Drawn {
 
 // A 160x160 image of the corner at (80.3, 79.6), squares `square` px,
 // turned by `angle`, blurred by a Gaussian of `blur` px, noise of 2 grey
-// levels; 4x4 samples a pixel.
-Drawn draw(double square, double angle, double blur)
+// levels; 4x4 samples a pixel. With a slant h (1/px) the board is seen in
+// perspective: the image offset p from the corner shows board point
+// M p / (1 + h.p), M the turn and scale.
+Drawn draw(double square, double angle, double blur, cv::Vec2d slant = {})
 {
 	Drawn d;
 	d.corner = { 80.3, 79.6 };
@@ -61,7 +63,8 @@ Drawn draw(double square, double angle, double blur)
 			for (int k = 0; k < 16; ++k) {
 				const double px = x + (k % 4 + 0.5) / 4.0 - 0.5 - d.corner.x;
 				const double py = y + (k / 4 + 0.5) / 4.0 - 0.5 - d.corner.y;
-				sum += boardAt((c * px + s * py) / square, (-s * px + c * py) / square);
+				const double w = square * (1.0 + slant[0] * px + slant[1] * py);
+				sum += boardAt((c * px + s * py) / w, (-s * px + c * py) / w);
 			}
 			f.at<float>(y, x) = static_cast<float>(sum / 16.0);
 		}
@@ -87,7 +90,7 @@ TEST(PointSymmetry, FindsADefocusedDenseChArUcoCorner)
 		const Drawn d = draw(60.0, 0.5, blur);
 		cv::Point2f at(static_cast<float>(d.corner.x + 3.0), static_cast<float>(d.corner.y - 2.0));
 		PointSymmetry fit;
-		ASSERT_TRUE(fitPointSymmetry(d.image, d.dirP, d.dirQ, zoneFor(60.0), 15.0, &at, &fit)) << blur;
+		ASSERT_TRUE(fitPointSymmetry(d.image, d.dirP, d.dirQ, {}, zoneFor(60.0), 15.0, &at, &fit)) << blur;
 		printf("blur %.1f px: error %.3f px, asymmetry %.3f, conditioning %.2f, contrast %.1f\n", blur,
 		       cv::norm(cv::Point2d(at) - d.corner), fit.asymmetry, fit.conditioning, fit.contrast);
 		EXPECT_LT(cv::norm(cv::Point2d(at) - d.corner), 0.05) << blur;
@@ -103,7 +106,7 @@ TEST(PointSymmetry, SaysAnEdgeIsNoCentre)
 	cv::GaussianBlur(edge, edge, cv::Size(0, 0), 1.0);
 	cv::Point2f at(49.5f, 50.0f);
 	PointSymmetry fit;
-	fitPointSymmetry(edge, { 40.0, 0.0 }, { 0.0, 40.0 }, 0.2, 10.0, &at, &fit);
+	fitPointSymmetry(edge, { 40.0, 0.0 }, { 0.0, 40.0 }, {}, 0.2, 10.0, &at, &fit);
 	EXPECT_GT(fit.asymmetry, 1.5);
 }
 
@@ -114,7 +117,7 @@ TEST(PointSymmetry, SaysABarOfWhiteIsIllPosed)
 	const Drawn d = draw(60.0, 0.0, 1.0);
 	cv::Point2f at(static_cast<float>(d.corner.x - 25.0), static_cast<float>(d.corner.y - 0.5 * kMargin * 60.0));
 	PointSymmetry fit;
-	fitPointSymmetry(d.image, d.dirP, d.dirQ, 0.12, 1.0, &at, &fit);
+	fitPointSymmetry(d.image, d.dirP, d.dirQ, {}, 0.12, 1.0, &at, &fit);
 	EXPECT_LT(fit.conditioning, 0.05);
 }
 
@@ -123,6 +126,52 @@ TEST(PointSymmetry, RefusesARegionOutsideTheImage)
 	const Drawn d = draw(60.0, 0.3, 1.0);
 	cv::Point2f at(5.0f, 80.0f);
 	PointSymmetry fit;
-	EXPECT_FALSE(fitPointSymmetry(d.image, d.dirP, d.dirQ, zoneFor(60.0), 5.0, &at, &fit));
+	EXPECT_FALSE(fitPointSymmetry(d.image, d.dirP, d.dirQ, {}, zoneFor(60.0), 5.0, &at, &fit));
 	EXPECT_EQ(at, cv::Point2f(5.0f, 80.0f));
+}
+
+// The board-to-image homography of draw()'s slanted board, corner at board (0, 0).
+cv::Matx33d slantedHomography(const Drawn &d, double square, double angle, cv::Vec2d slant)
+{
+	const double c = std::cos(angle) / square, s = std::sin(angle) / square;
+	const cv::Matx33d toBoard(c, s, 0.0, -s, c, 0.0, slant[0], slant[1], 1.0);
+	const cv::Matx33d shift(1.0, 0.0, -d.corner.x, 0.0, 1.0, -d.corner.y, 0.0, 0.0, 1.0);
+	return (toBoard * shift).inv();
+}
+
+TEST(PointSymmetry, PerspectiveGradientPairsTheOffsets)
+{
+	const cv::Matx33d H(1.2, 0.1, 30.0, -0.2, 0.9, 40.0, 0.004, -0.003, 1.0);
+	const cv::Point2d b(5.0, -3.0);
+	const cv::Vec2d g = perspectiveGradient(H, b);
+	auto map = [&](cv::Point2d p) {
+		const cv::Vec3d q = H * cv::Vec3d(p.x, p.y, 1.0);
+		return cv::Point2d(q[0] / q[2], q[1] / q[2]);
+	};
+	const cv::Point2d c = map(b);
+	for (const cv::Point2d x : { cv::Point2d(0.7, 0.2), cv::Point2d(-0.4, 0.9), cv::Point2d(2.0, -1.5) }) {
+		const cv::Point2d dPlus = map(b + x) - c, dMinus = map(b - x) - c;
+		// The pair of fitPointSymmetry: one offset from the other.
+		// dPlus = d / (1 + g.d): d = dPlus / (1 - g.dPlus).
+		const cv::Point2d d = dPlus * (1.0 / (1.0 - (g[0] * dPlus.x + g[1] * dPlus.y)));
+		EXPECT_LT(cv::norm(dMinus - (-d * (1.0 / (1.0 - (g[0] * d.x + g[1] * d.y))))), 1e-9);
+	}
+}
+
+TEST(PointSymmetry, SlantedCornerFoundWithItsPerspective)
+{
+	constexpr double kSquare = 30.0, kAngle = 0.3;
+	const cv::Vec2d slant(0.008, 0.004); // the square's scale changes by a quarter across it
+	const Drawn d = draw(kSquare, kAngle, 1.0, slant);
+	const cv::Vec2d g = perspectiveGradient(slantedHomography(d, kSquare, kAngle, slant), { 0.0, 0.0 });
+	auto errorWith = [&](cv::Vec2d perspective) {
+		cv::Point2f at(static_cast<float>(d.corner.x + 1.0), static_cast<float>(d.corner.y - 0.5));
+		PointSymmetry fit;
+		EXPECT_TRUE(fitPointSymmetry(d.image, d.dirP, d.dirQ, perspective, zoneFor(kSquare), 5.0, &at, &fit));
+		return cv::norm(cv::Point2d(at) - d.corner);
+	};
+	const double with = errorWith(g), without = errorWith({});
+	printf("slanted corner: error %.4f px with the perspective, %.4f px without\n", with, without);
+	EXPECT_LT(with, 0.03);
+	EXPECT_LT(with, 0.75 * without);
 }
