@@ -659,7 +659,7 @@ double cornerModelError(const CameraModel &truth, const CameraModel &est)
 // with the chessboard session. Over the whole session (no stop: each board
 // keeps what its gate takes from the same holds) the model error over the
 // image is lower with the ChArUco board, and at the image corners within
-// the uncertainty each reports.
+// twice the uncertainty each reports.
 TEST(GateSequence, CharucoSessionReachesDoneWithFewerViews)
 {
 	const std::string kCharuco = "charuco:10x7:0.025:0.015:DICT_4X4_50";
@@ -721,11 +721,12 @@ TEST(GateSequence, CharucoSessionReachesDoneWithFewerViews)
 	};
 	describe("ChArUco", jw, e);
 	describe("chessboard", jcw, eChess);
-	// The error at the image corners is one draw of the noise: the reported
-	// uncertainty bounds it (it is the ChArUco session's that is the larger,
-	// fewer views), and over the image the ChArUco board's is the lower.
-	EXPECT_LE(e, jw["assessment"]["uncertainty"].value("worst_px", 0.0));
-	EXPECT_LE(eChess, jcw["assessment"]["uncertainty"].value("worst_px", 0.0));
+	// The error at the image corners is one draw of the noise: twice the
+	// reported uncertainty (1 sigma) bounds it (the ChArUco session's is the
+	// larger there, from fewer views), and over the image the ChArUco
+	// board's is the lower.
+	EXPECT_LE(e, 2.0 * jw["assessment"]["uncertainty"].value("worst_px", 0.0));
+	EXPECT_LE(eChess, 2.0 * jcw["assessment"]["uncertainty"].value("worst_px", 0.0));
 	const double mean = modelError(seq.camera, modelOf(jw, seq.camera)).mean;
 	const double meanChess = modelError(chess.camera, modelOf(jcw, chess.camera)).mean;
 	printf("mean model error over the image: ChArUco %.4f px, chessboard %.4f px\n", mean, meanChess);
