@@ -10,6 +10,7 @@
 
 #include "corner_integrity.h"
 #include "corner_refine.h"
+#include "marker_board.h"
 
 namespace calibd {
 
@@ -19,15 +20,6 @@ static_assert(cv::aruco::DICT_4X4_50 == 0 && cv::aruco::DICT_4X4_1000 == 3 && cv
 	      cv::aruco::DICT_APRILTAG_36h11 == 20);
 
 namespace {
-
-// Corners are refined only where the window fits with this many pixels to spare.
-constexpr int kEdgeSpare = 1;
-constexpr int kMinHalfWindow = 3;
-constexpr int kMaxHalfWindow = 11;
-// cornerSubPix reads a pixel beyond its window, and the window moves with the
-// corner as it converges: the window stays this far (px) short of the nearest
-// marker.
-constexpr double kMarkerSparePx = 2.0;
 
 // Recomputes, for each chessboard corner, its nearest markers and their
 // nearest corners (what CharucoBoard::create does, private in OpenCV 4.6).
@@ -60,65 +52,6 @@ void computeNearestMarkers(cv::aruco::CharucoBoard *board, float squareLength)
 			board->nearestMarkerCorners[i].push_back(bestK);
 		}
 	}
-}
-
-// Chebyshev (max-norm) distance from p to the segment ab: a square window
-// centred on p with a smaller half-size does not reach the segment.
-double chebyshevToSegment(cv::Point2d p, cv::Point2d a, cv::Point2d b)
-{
-	auto f = [&](double t) {
-		const cv::Point2d d = a + (b - a) * t - p;
-		return std::max(std::abs(d.x), std::abs(d.y));
-	};
-	// Convex in t: a ternary search.
-	double lo = 0.0, hi = 1.0;
-	for (int i = 0; i < 40; ++i) {
-		const double m1 = lo + (hi - lo) / 3.0, m2 = hi - (hi - lo) / 3.0;
-		if (f(m1) < f(m2))
-			hi = m2;
-		else
-			lo = m1;
-	}
-	return std::min({ f(0.0), f(1.0), f(0.5 * (lo + hi)) });
-}
-
-// The same from p to a marker (its four image corners); 0 inside it.
-double chebyshevToMarker(cv::Point2d p, const std::vector<cv::Point2f> &m)
-{
-	if (cv::pointPolygonTest(m, cv::Point2f(p), false) >= 0.0)
-		return 0.0;
-	double d = std::numeric_limits<double>::infinity();
-	for (size_t i = 0; i < m.size(); ++i)
-		d = std::min(d, chebyshevToSegment(p, m[i], m[(i + 1) % m.size()]));
-	return d;
-}
-
-cv::Point2d project(const cv::Matx33d &H, const cv::Point3f &b)
-{
-	const cv::Vec3d q = H * cv::Vec3d(b.x, b.y, 1.0);
-	return { q[0] / q[2], q[1] / q[2] };
-}
-
-// The affine map that best takes the board points `obj` to the image points
-// `img` (least squares).
-cv::Matx23d affineFit(const std::vector<cv::Point2f> &obj, const std::vector<cv::Point2f> &img)
-{
-	cv::Mat A(static_cast<int>(obj.size()), 3, CV_64F), B(static_cast<int>(obj.size()), 2, CV_64F), X;
-	for (int i = 0; i < A.rows; ++i) {
-		A.at<double>(i, 0) = obj[i].x;
-		A.at<double>(i, 1) = obj[i].y;
-		A.at<double>(i, 2) = 1.0;
-		B.at<double>(i, 0) = img[i].x;
-		B.at<double>(i, 1) = img[i].y;
-	}
-	cv::solve(A, B, X, cv::DECOMP_SVD);
-	return { X.at<double>(0, 0), X.at<double>(1, 0), X.at<double>(2, 0),
-		 X.at<double>(0, 1), X.at<double>(1, 1), X.at<double>(2, 1) };
-}
-
-double markerSide(const std::vector<cv::Point2f> &m)
-{
-	return 0.25 * (cv::norm(m[0] - m[1]) + cv::norm(m[1] - m[2]) + cv::norm(m[2] - m[3]) + cv::norm(m[3] - m[0]));
 }
 
 } // namespace
@@ -206,46 +139,24 @@ CharucoMarkers CharucoDetector::findMarkers(const cv::Mat &grey) const
 }
 
 // Every pair of markers diagonally next to each other on the board must be
-// next to each other in the image: each marker's affine map (its four
-// corners) puts the other's centre within half a square of where it was
-// found. Read with the wrong layout (or size), most markers move by one
-// square together but those where a row wraps do not, and OpenCV would
-// return corners with wrong ids.
-// (The affine map, not the homography: a marker a few pixels across,
-// foreshortened, fixes its perspective terms too loosely to carry them a
-// square away; whole views at the image corners were refused.)
+// next to each other in the image (misplacedMarkers() in marker_board.h). Read
+// with the wrong layout (or size), most markers move by one square together
+// but those where a row wraps do not, and OpenCV would return corners with
+// wrong ids.
 int CharucoDetector::misplacedMarkers(const CharucoMarkers &markers) const
 {
-	const auto &markerCorners = markers.corners;
-	const auto &markerIds = markers.ids;
-	const double sq = pattern_.squareSize;
-	std::vector<int> misplaced(markerIds.size(), 0);
-	auto centre3 = [&](int id) {
-		const auto &m = board_->objPoints[id];
-		return (m[0] + m[1] + m[2] + m[3]) * 0.25f;
-	};
-	auto centre2 = [](const std::vector<cv::Point2f> &m) { return (m[0] + m[1] + m[2] + m[3]) * 0.25f; };
-	for (size_t a = 0; a < markerIds.size(); ++a) {
-		if (markerIds[a] < 0 || markerIds[a] >= static_cast<int>(board_->ids.size()))
+	std::vector<std::vector<cv::Point2f>> board, image;
+	for (size_t a = 0; a < markers.ids.size(); ++a) {
+		const int id = markers.ids[a];
+		if (id < 0 || id >= static_cast<int>(board_->ids.size()))
 			continue;
 		std::vector<cv::Point2f> obj;
-		for (const cv::Point3f &p : board_->objPoints[markerIds[a]])
+		for (const cv::Point3f &p : board_->objPoints[id])
 			obj.emplace_back(p.x, p.y);
-		const cv::Matx23d A = affineFit(obj, markerCorners[a]);
-		const cv::Point3f ca = centre3(markerIds[a]);
-		const double tol = 0.5 * sq / pattern_.markerSize * markerSide(markerCorners[a]);
-		for (size_t b = 0; b < markerIds.size(); ++b) {
-			if (b == a || markerIds[b] < 0 || markerIds[b] >= static_cast<int>(board_->ids.size()))
-				continue;
-			const cv::Point3f cb = centre3(markerIds[b]);
-			if (cv::norm(cb - ca) > 1.5 * sq)
-				continue;
-			const cv::Point2d predicted(A * cv::Vec3d(cb.x, cb.y, 1.0));
-			if (!(cv::norm(predicted - cv::Point2d(centre2(markerCorners[b]))) <= tol))
-				misplaced[a] = misplaced[b] = 1;
-		}
+		board.push_back(std::move(obj));
+		image.push_back(markers.corners[a]);
 	}
-	return std::accumulate(misplaced.begin(), misplaced.end(), 0);
+	return calibd::misplacedMarkers(board, image, pattern_.squareSize, pattern_.markerSize);
 }
 
 // Where the refinement of a ChArUco corner starts: the board corner through
@@ -295,11 +206,11 @@ std::vector<CharucoDetector::Start> CharucoDetector::interpolate(const CharucoMa
 		s.id = static_cast<int>(k);
 		cv::Point2d sum(0.0, 0.0);
 		for (int j : seen)
-			sum += project(H[j], c);
+			sum += projectThrough(H[j], c);
 		s.at = cv::Point2f(sum / static_cast<double>(seen.size()));
 		const cv::Matx33d &h = H[seen.front()];
-		s.dirP = project(h, c + cv::Point3f(half, 0, 0)) - project(h, c - cv::Point3f(half, 0, 0));
-		s.dirQ = project(h, c + cv::Point3f(0, half, 0)) - project(h, c - cv::Point3f(0, half, 0));
+		s.dirP = projectThrough(h, c + cv::Point3f(half, 0, 0)) - projectThrough(h, c - cv::Point3f(half, 0, 0));
+		s.dirQ = projectThrough(h, c + cv::Point3f(0, half, 0)) - projectThrough(h, c - cv::Point3f(0, half, 0));
 		s.clearance = std::numeric_limits<double>::infinity();
 		for (int j : near) {
 			std::vector<cv::Point2f> m;
@@ -307,7 +218,7 @@ std::vector<CharucoDetector::Start> CharucoDetector::interpolate(const CharucoMa
 				m = markers.corners[found[j]];
 			else
 				for (const cv::Point3f &b : board_->objPoints[j])
-					m.emplace_back(project(h, b));
+					m.emplace_back(projectThrough(h, b));
 			s.clearance = std::min(s.clearance, chebyshevToMarker(s.at, m));
 		}
 		if (std::isfinite(s.at.x) && std::isfinite(s.at.y))
@@ -316,57 +227,16 @@ std::vector<CharucoDetector::Start> CharucoDetector::interpolate(const CharucoMa
 	return out;
 }
 
-namespace {
-
-// The refinement's half-window at `at`: short of the nearest marker by
-// kMarkerSparePx, of the image border by kEdgeSpare; 0 when none fits.
-int halfWindowAt(cv::Point2f at, double clearance, cv::Size image)
-{
-	int half = std::min(kMaxHalfWindow, static_cast<int>(std::floor(clearance - kMarkerSparePx)));
-	const double room = std::min({ static_cast<double>(at.x), static_cast<double>(at.y), image.width - 1.0 - at.x,
-				       image.height - 1.0 - at.y }) - kEdgeSpare;
-	half = std::min(half, static_cast<int>(std::floor(room)));
-	return half >= kMinHalfWindow ? half : 0;
-}
-
-// The single place a ChArUco corner is refined on the image: cornerSubPix,
-// then the saddle fit the chessboard's corners get, each within the window.
-// False when either finds no corner there: the start alone (carried by a
-// marker's homography) can be pixels off, and in the narrow white of a
-// foreshortened board cornerSubPix may settle on a marker's edge.
-bool refineCorner(const cv::Mat &grey, cv::Point2f start, cv::Point2d dirP, cv::Point2d dirQ, int halfWindow,
-		  bool saddleFit, cv::Point2f *out)
-{
-	std::vector<cv::Point2f> pts{ start };
-	cv::cornerSubPix(grey, pts, cv::Size(halfWindow, halfWindow), cv::Size(-1, -1),
-			 cv::TermCriteria(cv::TermCriteria::EPS | cv::TermCriteria::COUNT, 40, 0.001));
-	// cornerSubPix leaves a point where it finds no corner (its system singular).
-	const double moved = cv::norm(pts[0] - start);
-	if (!(moved > 0.0 && moved <= halfWindow))
-		return false;
-	cv::Point2f p = pts[0];
-	if (saddleFit) {
-		// The saddle must be found where cornerSubPix put the corner.
-		if (!fitSaddle(grey, std::min(halfWindow, CornerRefineOptions{}.saddleMaxHalfWindow), dirP, dirQ, &p) ||
-		    !(cv::norm(p - start) <= halfWindow))
-			return false;
-	}
-	*out = p;
-	return true;
-}
-
-} // namespace
-
 void CharucoDetector::refineCorners(const cv::Mat &grey, const std::vector<Start> &starts, CharucoDetection *out) const
 {
 	out->ids.clear();
 	out->corners.clear();
 	for (const Start &s : starts) {
-		const int half = halfWindowAt(s.at, s.clearance, grey.size());
+		const int half = markerHalfWindowAt(s.at, s.clearance, grey.size());
 		if (half == 0)
 			continue;
 		cv::Point2f p = s.at;
-		if (options_.refine && !refineCorner(grey, s.at, s.dirP, s.dirQ, half, options_.saddleFit, &p))
+		if (options_.refine && !refineMarkerCorner(grey, s.at, s.dirP, s.dirQ, half, options_.saddleFit, &p))
 			continue;
 		out->ids.push_back(s.id);
 		out->corners.push_back(p);
@@ -424,12 +294,12 @@ void CharucoDetector::enforceGrid(const cv::Mat &grey, const std::vector<Start> 
 		const cv::Point2f at(g.position);
 		// The marker is at least this far from the prediction (the triangle inequality).
 		const double clearance = s.clearance - std::max(std::abs(at.x - s.at.x), std::abs(at.y - s.at.y));
-		const int half = std::min(halfWindowAt(at, clearance, grey.size()),
+		const int half = std::min(markerHalfWindowAt(at, clearance, grey.size()),
 					  static_cast<int>(std::floor(options_.recheckWindowFraction * g.spacing)));
-		if (half < kMinHalfWindow)
+		if (half < kMarkerMinHalfWindow)
 			continue;
 		cv::Point2f p;
-		if (refineCorner(grey, at, s.dirP, s.dirQ, half, options_.saddleFit, &p) &&
+		if (refineMarkerCorner(grey, at, s.dirP, s.dirQ, half, options_.saddleFit, &p) &&
 		    cv::norm(cv::Point2d(p) - g.position) <= options_.maxGridResidual * g.spacing) {
 			grid[k] = p;
 			drop[k] = false;
@@ -469,10 +339,10 @@ void CharucoDetector::bendEdges(const cv::Mat &grey, const std::vector<Start> &s
 			continue;
 		const cv::Point2f at = grid[k];
 		const double clearance = s.clearance - std::max(std::abs(at.x - s.at.x), std::abs(at.y - s.at.y));
-		const int half = std::min(halfWindowAt(at, clearance, grey.size()), CornerRefineOptions{}.saddleMaxHalfWindow);
+		const int half = std::min(markerHalfWindowAt(at, clearance, grey.size()), CornerRefineOptions{}.saddleMaxHalfWindow);
 		cv::Point2f p = at;
 		// The bend moves a corner by hundredths of a pixel; more is a bad fit.
-		if (half >= kMinHalfWindow && fitSaddle(grey, half, s.dirP, s.dirQ, &p, bend) && cv::norm(p - at) <= 0.5)
+		if (half >= kMarkerMinHalfWindow && fitSaddle(grey, half, s.dirP, s.dirQ, &p, bend) && cv::norm(p - at) <= 0.5)
 			out->corners[i] = p;
 	}
 }

@@ -1,0 +1,143 @@
+#include "marker_board.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <numeric>
+
+#include <opencv2/core.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "corner_refine.h"
+
+namespace calibd {
+
+namespace {
+
+// Corners are refined only where the window fits with this many pixels to spare.
+constexpr int kEdgeSpare = 1;
+constexpr int kMaxHalfWindow = 11;
+// cornerSubPix reads a pixel beyond its window, and the window moves with the
+// corner as it converges: the window stays this far (px) short of the nearest
+// marker.
+constexpr double kMarkerSparePx = 2.0;
+
+// The affine map that best takes the board points `obj` to the image points
+// `img` (least squares).
+cv::Matx23d affineFit(const std::vector<cv::Point2f> &obj, const std::vector<cv::Point2f> &img)
+{
+	cv::Mat A(static_cast<int>(obj.size()), 3, CV_64F), B(static_cast<int>(obj.size()), 2, CV_64F), X;
+	for (int i = 0; i < A.rows; ++i) {
+		A.at<double>(i, 0) = obj[i].x;
+		A.at<double>(i, 1) = obj[i].y;
+		A.at<double>(i, 2) = 1.0;
+		B.at<double>(i, 0) = img[i].x;
+		B.at<double>(i, 1) = img[i].y;
+	}
+	cv::solve(A, B, X, cv::DECOMP_SVD);
+	return { X.at<double>(0, 0), X.at<double>(1, 0), X.at<double>(2, 0),
+		 X.at<double>(0, 1), X.at<double>(1, 1), X.at<double>(2, 1) };
+}
+
+double markerSide(const std::vector<cv::Point2f> &m)
+{
+	return 0.25 * (cv::norm(m[0] - m[1]) + cv::norm(m[1] - m[2]) + cv::norm(m[2] - m[3]) + cv::norm(m[3] - m[0]));
+}
+
+cv::Point2f centre(const std::vector<cv::Point2f> &m)
+{
+	return (m[0] + m[1] + m[2] + m[3]) * 0.25f;
+}
+
+} // namespace
+
+cv::Point2d projectThrough(const cv::Matx33d &H, const cv::Point3f &b)
+{
+	const cv::Vec3d q = H * cv::Vec3d(b.x, b.y, 1.0);
+	return { q[0] / q[2], q[1] / q[2] };
+}
+
+double chebyshevToSegment(cv::Point2d p, cv::Point2d a, cv::Point2d b)
+{
+	auto f = [&](double t) {
+		const cv::Point2d d = a + (b - a) * t - p;
+		return std::max(std::abs(d.x), std::abs(d.y));
+	};
+	// Convex in t: a ternary search.
+	double lo = 0.0, hi = 1.0;
+	for (int i = 0; i < 40; ++i) {
+		const double m1 = lo + (hi - lo) / 3.0, m2 = hi - (hi - lo) / 3.0;
+		if (f(m1) < f(m2))
+			hi = m2;
+		else
+			lo = m1;
+	}
+	return std::min({ f(0.0), f(1.0), f(0.5 * (lo + hi)) });
+}
+
+double chebyshevToOutline(cv::Point2d p, const std::vector<cv::Point2f> &q)
+{
+	double d = std::numeric_limits<double>::infinity();
+	for (size_t i = 0; i < q.size(); ++i)
+		d = std::min(d, chebyshevToSegment(p, q[i], q[(i + 1) % q.size()]));
+	return d;
+}
+
+double chebyshevToMarker(cv::Point2d p, const std::vector<cv::Point2f> &m)
+{
+	if (cv::pointPolygonTest(m, cv::Point2f(p), false) >= 0.0)
+		return 0.0;
+	return chebyshevToOutline(p, m);
+}
+
+int misplacedMarkers(const std::vector<std::vector<cv::Point2f>> &board,
+		     const std::vector<std::vector<cv::Point2f>> &image, double pitch, double markerSize)
+{
+	std::vector<int> misplaced(board.size(), 0);
+	for (size_t a = 0; a < board.size(); ++a) {
+		const cv::Matx23d A = affineFit(board[a], image[a]);
+		const cv::Point2f ca = centre(board[a]);
+		const double tol = 0.5 * pitch / markerSize * markerSide(image[a]);
+		for (size_t b = 0; b < board.size(); ++b) {
+			const cv::Point2f cb = centre(board[b]);
+			if (b == a || cv::norm(cb - ca) > 1.5 * pitch)
+				continue;
+			const cv::Point2d predicted(A * cv::Vec3d(cb.x, cb.y, 1.0));
+			if (!(cv::norm(predicted - cv::Point2d(centre(image[b]))) <= tol))
+				misplaced[a] = misplaced[b] = 1;
+		}
+	}
+	return std::accumulate(misplaced.begin(), misplaced.end(), 0);
+}
+
+int markerHalfWindowAt(cv::Point2f at, double clearance, cv::Size image)
+{
+	int half = std::min(kMaxHalfWindow, static_cast<int>(std::floor(clearance - kMarkerSparePx)));
+	const double room = std::min({ static_cast<double>(at.x), static_cast<double>(at.y), image.width - 1.0 - at.x,
+				       image.height - 1.0 - at.y }) - kEdgeSpare;
+	half = std::min(half, static_cast<int>(std::floor(room)));
+	return half >= kMarkerMinHalfWindow ? half : 0;
+}
+
+bool refineMarkerCorner(const cv::Mat &grey, cv::Point2f start, cv::Point2d dirP, cv::Point2d dirQ, int halfWindow,
+			bool saddleFit, cv::Point2f *out)
+{
+	std::vector<cv::Point2f> pts{ start };
+	cv::cornerSubPix(grey, pts, cv::Size(halfWindow, halfWindow), cv::Size(-1, -1),
+			 cv::TermCriteria(cv::TermCriteria::EPS | cv::TermCriteria::COUNT, 40, 0.001));
+	// cornerSubPix leaves a point where it finds no corner (its system singular).
+	const double moved = cv::norm(pts[0] - start);
+	if (!(moved > 0.0 && moved <= halfWindow))
+		return false;
+	cv::Point2f p = pts[0];
+	if (saddleFit) {
+		// The saddle must be found where cornerSubPix put the corner.
+		if (!fitSaddle(grey, std::min(halfWindow, CornerRefineOptions{}.saddleMaxHalfWindow), dirP, dirQ, &p) ||
+		    !(cv::norm(p - start) <= halfWindow))
+			return false;
+	}
+	*out = p;
+	return true;
+}
+
+} // namespace calibd
