@@ -68,13 +68,13 @@ bool insideImage(const std::vector<cv::Point2d> &px, cv::Size size, double margi
 	return true;
 }
 
-// A ChArUco board seen in part: the ids of its corners `margin` inside the
+// A ChArUco board or an AprilGrid seen in part: the ids of its corners `margin` inside the
 // image when they are at least half of the board's and not on one line; else none.
 std::vector<int> partlyInView(const PatternSpec &pattern, const std::vector<cv::Point2d> &px, cv::Size size,
 			      double margin)
 {
 	std::vector<int> ids;
-	if (!pattern.isCharuco())
+	if (!pattern.hasMarkers())
 		return ids;
 	for (size_t k = 0; k < px.size(); ++k)
 		if (inside(px[k], size, margin))

@@ -5,6 +5,7 @@
 #include <vector>
 
 #include <opencv2/aruco/dictionary.hpp>
+#include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
@@ -24,15 +25,20 @@ struct Cell {
 	bool square;  // a chessboard square (else a marker cell)
 };
 
-void addMarker(const PatternSpec &pattern, const cv::aruco::Dictionary &dict, int id, double x0, double y0,
-	       std::vector<Cell> *cells)
+// A marker of side `side` with its top-left at (x0, y0), `border` cells of
+// black border, turned by 180° from OpenCV's drawing when `turned` (Kalibr's tags).
+void addMarker(const cv::aruco::Dictionary &dict, int id, double x0, double y0, double side, int border,
+	       bool turned, std::vector<Cell> *cells)
 {
-	const int n = dict.markerSize + 2;  // one-cell black border
-	const double c = pattern.markerSize / n;
-	const cv::Mat bits = cv::aruco::Dictionary::getBitsFromByteList(dict.bytesList.rowRange(id, id + 1), dict.markerSize);
+	const int n = dict.markerSize + 2 * border;
+	const double c = side / n;
+	cv::Mat bits = cv::aruco::Dictionary::getBitsFromByteList(dict.bytesList.rowRange(id, id + 1), dict.markerSize);
+	if (turned)
+		cv::rotate(bits, bits, cv::ROTATE_180);
 	for (int r = 0; r < n; ++r) {
 		auto dark = [&](int k) {
-			return r == 0 || k == 0 || r == n - 1 || k == n - 1 || bits.at<uint8_t>(r - 1, k - 1) == 0;
+			return r < border || k < border || r >= n - border || k >= n - border ||
+			       bits.at<uint8_t>(r - border, k - border) == 0;
 		};
 		for (int k = 0; k < n;) {
 			if (!dark(k)) {
@@ -48,9 +54,29 @@ void addMarker(const PatternSpec &pattern, const cv::aruco::Dictionary &dict, in
 	}
 }
 
+// An AprilGrid's dark parts, relative to its top-left outer corner (the
+// top-left black square's), y down the print: the squares at the tag corners,
+// then the tags, tag 0 at the bottom-left.
+std::vector<Cell> aprilgridCells(const PatternSpec &pattern)
+{
+	std::vector<Cell> cells;
+	const double t = pattern.tagSize, st = pattern.tagSpacing * t, pitch = t + st;
+	for (int y = 0; y <= pattern.tagRows; ++y)
+		for (int x = 0; x <= pattern.tagCols; ++x)
+			cells.push_back({ x * pitch, y * pitch, st, st, true });
+	const auto dict = cv::aruco::getPredefinedDictionary(pattern.dictionaryId);
+	for (int id = 0; id < pattern.markerCount(); ++id) {
+		const int row = pattern.tagRows - 1 - id / pattern.tagCols, col = id % pattern.tagCols;
+		addMarker(*dict, id, st + col * pitch, st + row * pitch, t, PatternSpec::kAprilgridBorderBits, true, &cells);
+	}
+	return cells;
+}
+
 // Every dark part of the board, squares first.
 std::vector<Cell> darkCells(const PatternSpec &pattern)
 {
+	if (pattern.isAprilgrid())
+		return aprilgridCells(pattern);
 	std::vector<Cell> cells;
 	const double a = pattern.squareSize;
 	for (int y = 0; y < pattern.squaresY(); ++y)
@@ -67,8 +93,27 @@ std::vector<Cell> darkCells(const PatternSpec &pattern)
 	for (int y = 0; y < pattern.squaresY(); ++y)
 		for (int x = 0; x < pattern.squaresX(); ++x)
 			if (pattern.squareHasMarker(x, y))
-				addMarker(pattern, *dict, id++, x * a + inset, y * a + inset, &cells);
+				addMarker(*dict, id++, x * a + inset, y * a + inset, pattern.markerSize, 1, false, &cells);
 	return cells;
+}
+
+// The board's printed size (metres): its squares, or an AprilGrid's tags and squares.
+cv::Size2d boardExtent(const PatternSpec &pattern)
+{
+	if (pattern.isAprilgrid()) {
+		const double t = pattern.tagSize, st = pattern.tagSpacing * t;
+		return { pattern.tagCols * (t + st) + st, pattern.tagRows * (t + st) + st };
+	}
+	return { pattern.squaresX() * pattern.squareSize, pattern.squaresY() * pattern.squareSize };
+}
+
+// What drawBoard's pixelsPerSquare counts: a square, or an AprilGrid's tag bit (metres).
+double drawingUnit(const PatternSpec &pattern)
+{
+	if (!pattern.isAprilgrid())
+		return pattern.squareSize;
+	const int bits = cv::aruco::getPredefinedDictionary(pattern.dictionaryId)->markerSize;
+	return pattern.tagSize / (bits + 2 * PatternSpec::kAprilgridBorderBits);
 }
 
 // Paper size in mm, portrait.
@@ -93,8 +138,8 @@ bool pageFor(const PatternSpec &pattern, const std::string &paper, cv::Size2d *p
 		*error = "unknown paper '" + paper + "' (a4, a3 or letter)";
 		return false;
 	}
-	const double bw = pattern.squaresX() * pattern.squareSize * 1000.0;
-	const double bh = pattern.squaresY() * pattern.squareSize * 1000.0;
+	const double bw = boardExtent(pattern).width * 1000.0;
+	const double bh = boardExtent(pattern).height * 1000.0;
 	auto fits = [&](double pw, double ph) {
 		return bw + 2 * kPageMarginMm <= pw && bh + 2 * kPageMarginMm + kCaptionMm <= ph;
 	};
@@ -115,8 +160,12 @@ bool pageFor(const PatternSpec &pattern, const std::string &paper, cv::Size2d *p
 std::string caption(const PatternSpec &pattern)
 {
 	char buf[240];
-	snprintf(buf, sizeof(buf), "%s  (square %.2f mm; print at 100%%, no scaling)", pattern.toString().c_str(),
-		 pattern.squareSize * 1000.0);
+	if (pattern.isAprilgrid())
+		snprintf(buf, sizeof(buf), "%s  (tag %.2f mm, spacing %.2f mm; print at 100%%, no scaling)",
+			 pattern.toString().c_str(), pattern.tagSize * 1000.0, pattern.tagSpacing * pattern.tagSize * 1000.0);
+	else
+		snprintf(buf, sizeof(buf), "%s  (square %.2f mm; print at 100%%, no scaling)", pattern.toString().c_str(),
+			 pattern.squareSize * 1000.0);
 	return buf;
 }
 
@@ -124,8 +173,8 @@ std::string caption(const PatternSpec &pattern)
 void paintBoard(const PatternSpec &pattern, double ppm, cv::Point topLeft, cv::Mat *img)
 {
 	const uint8_t dark = pattern.inverted ? 255 : 0, light = pattern.inverted ? 0 : 255;
-	const cv::Size squares(static_cast<int>(std::lround(pattern.squaresX() * pattern.squareSize * ppm)),
-			       static_cast<int>(std::lround(pattern.squaresY() * pattern.squareSize * ppm)));
+	const cv::Size squares(static_cast<int>(std::lround(boardExtent(pattern).width * ppm)),
+			       static_cast<int>(std::lround(boardExtent(pattern).height * ppm)));
 	(*img)(cv::Rect(topLeft, squares)).setTo(light);
 	for (const Cell &c : darkCells(pattern)) {
 		const cv::Point p0(topLeft.x + static_cast<int>(std::lround(c.x * ppm)),
@@ -141,8 +190,8 @@ cv::Mat pagePng(const PatternSpec &pattern, const cv::Size2d &pageMm, int dpi)
 	const double ppmm = dpi / 25.4;
 	cv::Mat page(static_cast<int>(std::lround(pageMm.height * ppmm)), static_cast<int>(std::lround(pageMm.width * ppmm)),
 		     CV_8UC1, cv::Scalar(255));
-	const double bw = pattern.squaresX() * pattern.squareSize * 1000.0 * ppmm;
-	const double bh = pattern.squaresY() * pattern.squareSize * 1000.0 * ppmm;
+	const double bw = boardExtent(pattern).width * 1000.0 * ppmm;
+	const double bh = boardExtent(pattern).height * 1000.0 * ppmm;
 	const cv::Point topLeft(static_cast<int>(std::lround(0.5 * (page.cols - bw))),
 				static_cast<int>(std::lround(0.5 * (page.rows - bh - kCaptionMm * ppmm))));
 	paintBoard(pattern, ppmm * 1000.0, topLeft, &page);
@@ -168,11 +217,21 @@ BoardImage drawBoard(const PatternSpec &pattern, int pixelsPerSquare, double mar
 {
 	BoardImage out;
 	const int margin = static_cast<int>(std::lround(std::max(0.0, marginSquares) * pixelsPerSquare));
-	out.image = cv::Mat(pattern.squaresY() * pixelsPerSquare + 2 * margin, pattern.squaresX() * pixelsPerSquare + 2 * margin,
-			    CV_8UC1, cv::Scalar(255));
-	out.metresPerPixel = pattern.squareSize / pixelsPerSquare;
-	out.origin = { -pattern.squareSize - margin * out.metresPerPixel, -pattern.squareSize - margin * out.metresPerPixel };
-	paintBoard(pattern, pixelsPerSquare / pattern.squareSize, { margin, margin }, &out.image);
+	out.metresPerPixel = drawingUnit(pattern) / pixelsPerSquare;
+	const cv::Size2d extent = boardExtent(pattern);
+	out.image = cv::Mat(static_cast<int>(std::lround(extent.height / out.metresPerPixel)) + 2 * margin,
+			    static_cast<int>(std::lround(extent.width / out.metresPerPixel)) + 2 * margin, CV_8UC1,
+			    cv::Scalar(255));
+	const double m = margin * out.metresPerPixel;
+	if (pattern.isAprilgrid()) {
+		// The top-left black square starts a spacing left of tag 0 and above the top row.
+		const double st = pattern.tagSpacing * pattern.tagSize;
+		out.origin = { -st - m, extent.height - st + m };
+		out.yUp = true;
+	} else {
+		out.origin = { -pattern.squareSize - m, -pattern.squareSize - m };
+	}
+	paintBoard(pattern, 1.0 / out.metresPerPixel, { margin, margin }, &out.image);
 	return out;
 }
 
@@ -181,8 +240,8 @@ std::string boardSvg(const PatternSpec &pattern, const std::string &paper, std::
 	cv::Size2d page;
 	if (!pageFor(pattern, paper, &page, error))
 		return {};
-	const double bw = pattern.squaresX() * pattern.squareSize * 1000.0;
-	const double bh = pattern.squaresY() * pattern.squareSize * 1000.0;
+	const double bw = boardExtent(pattern).width * 1000.0;
+	const double bh = boardExtent(pattern).height * 1000.0;
 	const double ox = 0.5 * (page.width - bw), oy = 0.5 * (page.height - bh - kCaptionMm);
 	const char *dark = pattern.inverted ? "#fff" : "#000";
 	const char *light = pattern.inverted ? "#000" : "#fff";

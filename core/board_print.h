@@ -9,20 +9,26 @@
 
 namespace calibd {
 
-// Printable calibration boards: chessboards and ChArUco boards (either layout).
+// Printable calibration boards: chessboards, ChArUco boards (either layout) and
+// AprilGrids (Kalibr's layout: tags with a two-bit border, black squares of the
+// spacing's size at every tag corner, the outer ones included).
 
 // A raster of a board: squares (and markers) with a white quiet zone around.
 struct BoardImage {
 	cv::Mat image;              // CV_8UC1, 0 black, 255 white
 	double metresPerPixel = 0;  // board metres per image pixel
-	// Board coordinates (metres, the first inner corner at the origin, x right,
-	// y down) of the image's top-left pixel *edge*.
+	// Board coordinates (metres, the first inner corner at the origin) of the
+	// image's top-left pixel *edge*.
 	cv::Point2d origin;
+	// Image rows run along the board's -y (an AprilGrid: its y axis points up
+	// the print); else along +y.
+	bool yUp = false;
 };
 
-// Draws the board at `pixelsPerSquare` (squares land on whole pixels) with a
-// quiet zone of `marginSquares` squares. Markers are drawn to the nearest
-// pixel; a ratio marker/square that lands on whole marker cells is exact.
+// Draws the board at `pixelsPerSquare` (squares land on whole pixels; an
+// AprilGrid's tag bits do) with a quiet zone of `marginSquares` squares (tag
+// bits). Markers are drawn to the nearest pixel; a ratio marker/square that
+// lands on whole marker cells is exact.
 BoardImage drawBoard(const PatternSpec &pattern, int pixelsPerSquare, double marginSquares = 1.0);
 
 // The board as an SVG page: squares to scale in millimetres, centred on the

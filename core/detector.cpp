@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdint>
+#include <functional>
 #include <limits>
 #include <condition_variable>
 #include <mutex>
@@ -19,7 +20,7 @@ namespace calibd {
 
 namespace {
 
-// A ChArUco view needs this many corners for the solver (its pose and more).
+// A ChArUco or AprilGrid view needs this many corners for the solver (its pose and more).
 constexpr int kMinCharucoCorners = 6;
 
 using Clock = std::chrono::steady_clock;
@@ -57,7 +58,7 @@ struct SearchResult {
 	bool found = false;
 	bool likely = false; // the quick check saw chessboard-like structure (or was not asked)
 	std::vector<cv::Point2f> corners;
-	CharucoMarkers markers; // Stage::Markers: full-resolution pixels
+	CharucoMarkers markers; // Stage::Markers: full-resolution pixels (ChArUco markers or AprilGrid tags)
 };
 
 struct SearchJob {
@@ -66,7 +67,7 @@ struct SearchJob {
 		Fallback,       // adaptive thresholds, then SB
 		FullResolution, // findChessboardCorners with its default flags, then SB (exhaustive searches)
 		SBOnly,         // Method::SectorBased
-		Markers,        // a ChArUco board's markers (CharucoDetector::findMarkers)
+		Markers,        // a ChArUco board's markers or an AprilGrid's tags (findMarkers)
 	};
 	Stage stage = Stage::Fast;
 	cv::Mat image; // shared by the stages, never written (the caller's frame may be gone when an abandoned search ends)
@@ -76,7 +77,9 @@ struct SearchJob {
 	bool fallbackToSB = true;
 	bool sbFirst = false; // SB before adaptive thresholds (exhaustive searches)
 	Clock::time_point fallbackLatestStart; // start SB only before this
-	std::shared_ptr<const CharucoDetector> charuco; // Stage::Markers
+	// Stage::Markers: the board's marker search (it holds its detector, which
+	// an abandoned search may outlive).
+	std::function<CharucoMarkers(const cv::Mat &)> findMarkers;
 };
 
 // The fast stage: the quick check first, checkChessboard on the image stretched
@@ -146,7 +149,7 @@ SearchResult runSearch(const SearchJob &job)
 			break;
 		case SearchJob::Stage::Markers:
 			r.likely = true;
-			r.markers = job.charuco->findMarkers(job.image);
+			r.markers = job.findMarkers(job.image);
 			r.found = !r.markers.ids.empty();
 			return r;
 		}
@@ -450,6 +453,13 @@ Detector::Detector(const PatternSpec &pattern, DetectorOptions options)
 		co.bentEdges = options_.bentEdges;
 		charuco_ = std::make_shared<const CharucoDetector>(pattern, co);
 	}
+	if (pattern.isAprilgrid()) {
+		AprilgridOptions ao;
+		ao.minCorners = kMinCharucoCorners;
+		ao.maxSearchWidth = 2 * options_.maxSearchWidth; // 10 bits a tag: see AprilgridOptions
+		ao.saddleFit = options_.saddleFit;
+		aprilgrid_ = std::make_shared<const AprilgridDetector>(pattern, ao);
+	}
 }
 
 Detector::Detector(Detector &&) noexcept = default;
@@ -545,24 +555,39 @@ Detection Detector::detect(const cv::Mat &input) const
 	return d;
 }
 
-// A ChArUco view: its corners and ids (ascending), their spacing and
-// sharpness. The marker search runs on the fast stage's worker under the
+// A ChArUco or AprilGrid view: its corners and ids (ascending), their spacing
+// and sharpness. The marker search runs on the fast stage's worker under the
 // frame's deadline, as a chessboard's search does; the corners are
 // interpolated and refined at full resolution after it.
-Detection::Failure Detector::detectCharuco(const cv::Mat &grey, const Search &search, Detection *d) const
+Detection::Failure Detector::detectMarkerBoard(const cv::Mat &grey, const Search &search, Detection *d) const
 {
 	SearchJob job;
 	job.stage = SearchJob::Stage::Markers;
 	job.image = grey.clone(); // an abandoned search may outlive the frame
-	job.charuco = charuco_;
+	if (charuco_)
+		job.findMarkers = [board = charuco_](const cv::Mat &m) { return board->findMarkers(m); };
+	else
+		job.findMarkers = [grid = aprilgrid_](const cv::Mat &m) { return grid->findMarkers(m); };
 	SearchResult found;
 	if (worker_->run(std::move(job), search.deadline, &found) == SearchWorker::Outcome::Timeout)
 		return Detection::Failure::Timeout;
 	if (!found.found)
 		return Detection::Failure::NoBoard;
-	CharucoDetection c = charuco_->cornersFrom(grey, found.markers);
-	if (!c.ok())
-		return Detection::Failure::NoBoard;
+	struct {
+		std::vector<int> ids;
+		std::vector<cv::Point2f> corners;
+	} c;
+	if (charuco_) {
+		CharucoDetection r = charuco_->cornersFrom(grey, found.markers);
+		if (!r.ok())
+			return Detection::Failure::NoBoard;
+		c = { std::move(r.ids), std::move(r.corners) };
+	} else {
+		AprilgridDetection r = aprilgrid_->cornersFrom(grey, found.markers);
+		if (!r.ok())
+			return Detection::Failure::NoBoard;
+		c = { std::move(r.ids), std::move(r.corners) };
+	}
 	std::vector<double> nearest;
 	for (size_t i = 0; i < c.corners.size(); ++i) {
 		double best = std::numeric_limits<double>::infinity();
@@ -585,8 +610,8 @@ Detection::Failure Detector::detectInto(const cv::Mat &input, const Search &sear
 {
 	const int cols = pattern_.cols, rows = pattern_.rows;
 	cv::Mat grey;
-	if (charuco_)
-		return worker_ && toGrey(input, &grey) ? detectCharuco(grey, search, d) : Detection::Failure::NoBoard;
+	if (charuco_ || aprilgrid_)
+		return worker_ && toGrey(input, &grey) ? detectMarkerBoard(grey, search, d) : Detection::Failure::NoBoard;
 	if (cols < 3 || rows < 3 || !worker_ || !fallbackWorker_ || !options_.isValid(nullptr) || !toGrey(input, &grey))
 		return Detection::Failure::NoBoard;
 

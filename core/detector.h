@@ -5,6 +5,7 @@
 
 #include <opencv2/core/mat.hpp>
 
+#include "aprilgrid.h"
 #include "charuco.h"
 #include "corner_refine.h"
 #include "detection.h"
@@ -81,8 +82,10 @@ struct DetectorOptions {
 // ChArUco (pattern.isCharuco()): CharucoDetector finds the markers and the
 // corners it can (any subset of the board, Detection::ids); a view with fewer
 // than 6 corners or collinear ones is NoBoard. The gate decides whether a
-// partial view holds enough (GateOptions::minCharucoCorners). The rest of this
-// comment is the chessboard's search.
+// partial view holds enough (GateOptions::minCharucoCorners). An AprilGrid
+// (pattern.isAprilgrid()) is found the same way by AprilgridDetector, its tags
+// searched on the fast stage's worker under the frame's deadline. The rest of
+// this comment is the chessboard's search.
 //
 // Search: the frame is downscaled to maxSearchWidth. The fast stage runs
 // checkChessboard on the image stretched to the full grey range (a frame
@@ -169,13 +172,14 @@ private:
 	Detection::Failure refine(const cv::Mat &grey, std::vector<cv::Point2f> *corners,
 				  std::vector<int> *halfWindows) const;
 	CornerRefineOptions refineOptions() const;
-	Detection::Failure detectCharuco(const cv::Mat &grey, const Search &search, Detection *d) const;
+	Detection::Failure detectMarkerBoard(const cv::Mat &grey, const Search &search, Detection *d) const;
 
 	PatternSpec pattern_;
 	DetectorOptions options_;
 	std::unique_ptr<SearchWorker> worker_;         // the fast stage
 	std::unique_ptr<SearchWorker> fallbackWorker_; // adaptive thresholds, SB
 	std::shared_ptr<const CharucoDetector> charuco_; // ChArUco patterns only
+	std::shared_ptr<const AprilgridDetector> aprilgrid_; // AprilGrid patterns only
 };
 
 } // namespace calibd

@@ -3,6 +3,10 @@
 #include <charconv>
 #include <cmath>
 #include <cstdio>
+#include <fstream>
+#include <sstream>
+
+#include <yaml-cpp/yaml.h>
 
 namespace calibd {
 
@@ -116,12 +120,147 @@ std::optional<PatternSpec> parseCharuco(const std::string &spec, std::string *er
 	return p;
 }
 
+std::optional<PatternSpec> parseAprilgrid(const std::string &spec, std::string *error)
+{
+	auto fail = [&](const std::string &why) -> std::optional<PatternSpec> {
+		if (error)
+			*error = "pattern '" + spec + "': " + why +
+				 " (expected aprilgrid:COLSxROWS:TAG_METRES:SPACING[:DICT] with COLSxROWS the tags and "
+				 "SPACING the gap over the tag size, e.g. aprilgrid:6x6:0.088:0.3)";
+		return std::nullopt;
+	};
+	const std::vector<std::string> f = splitFields(spec);
+	if (f.size() < 4 || f.size() > 5)
+		return fail("needs size, tag size, spacing and optionally a dictionary");
+	const auto x = f[1].find('x');
+	PatternSpec p;
+	p.kind = PatternSpec::Kind::Aprilgrid;
+	if (x == std::string::npos || !parseInt(std::string_view(f[1]).substr(0, x), &p.tagCols) ||
+	    !parseInt(std::string_view(f[1]).substr(x + 1), &p.tagRows))
+		return fail("size must be COLSxROWS with integers (tags)");
+	if (p.tagCols < 2 || p.tagRows < 2 || p.tagCols > 50 || p.tagRows > 50)
+		return fail("tags must be between 2 and 50 in each direction");
+	if (!parseDouble(f[2], &p.tagSize) || !parseDouble(f[3], &p.tagSpacing))
+		return fail("tag size and spacing must be numbers");
+	if (p.tagSize <= 0.0 || p.tagSize > 10.0)
+		return fail("tag size must be in metres, > 0 and <= 10");
+	if (p.tagSpacing <= 0.0 || p.tagSpacing > 1.0)
+		return fail("spacing must be > 0 and <= 1 (a fraction of the tag size)");
+	const DictionaryInfo *dict = findDictionary(f.size() == 5 ? f[4] : "DICT_APRILTAG_36h11");
+	if (!dict || std::string_view(dict->name).substr(0, 13) != "DICT_APRILTAG")
+		return fail("unknown dictionary '" + f[4] + "' (DICT_APRILTAG_16h5, _25h9, _36h10, _36h11)");
+	p.dictionary = dict->name;
+	p.dictionaryId = dict->id;
+	p.cols = 2 * p.tagCols;
+	p.rows = 2 * p.tagRows;
+	p.squareSize = 0.5 * p.tagSize * (1.0 + p.tagSpacing);
+	if (p.markerCount() > dict->markers)
+		return fail("the grid has " + std::to_string(p.markerCount()) + " tags but " + p.dictionary + " only " +
+			    std::to_string(dict->markers));
+	return p;
+}
+
+// A number as the spec string carries it: every digit, so the file and the
+// string give the same pattern.
+std::string exact(double v)
+{
+	char buf[40];
+	snprintf(buf, sizeof(buf), "%.17g", v);
+	return buf;
+}
+
+// Kalibr's target file as a spec string; empty with *why ("key 'K': what") when malformed.
+std::string kalibrTargetSpec(const YAML::Node &root, std::string *why)
+{
+	auto number = [&](const char *key, double *out) {
+		const YAML::Node n = root[key];
+		if (!n) {
+			*why = std::string("key '") + key + "': missing";
+			return false;
+		}
+		if (!n.IsScalar() || !parseDouble(n.Scalar(), out)) {
+			*why = std::string("key '") + key + "': not a number";
+			return false;
+		}
+		return true;
+	};
+	auto integer = [&](const char *key, int *out) {
+		double v = 0.0;
+		if (!number(key, &v))
+			return false;
+		if (v != std::floor(v) || v < 1.0 || v > 1000.0) {
+			*why = std::string("key '") + key + "': must be a whole number of at least 1";
+			return false;
+		}
+		*out = static_cast<int>(v);
+		return true;
+	};
+	if (!root.IsMap() || !root["target_type"] || !root["target_type"].IsScalar()) {
+		*why = "key 'target_type': missing (aprilgrid or checkerboard)";
+		return {};
+	}
+	const std::string type = root["target_type"].Scalar();
+	int cols = 0, rows = 0;
+	double a = 0.0, b = 0.0;
+	if (type == "aprilgrid") {
+		if (!integer("tagCols", &cols) || !integer("tagRows", &rows) || !number("tagSize", &a) ||
+		    !number("tagSpacing", &b))
+			return {};
+		return "aprilgrid:" + std::to_string(cols) + "x" + std::to_string(rows) + ":" + exact(a) + ":" + exact(b);
+	}
+	if (type == "checkerboard") {
+		if (!integer("targetCols", &cols) || !integer("targetRows", &rows) || !number("rowSpacingMeters", &a) ||
+		    !number("colSpacingMeters", &b))
+			return {};
+		if (a != b) {
+			*why = "key 'colSpacingMeters': " + exact(b) + " differs from rowSpacingMeters " + exact(a) +
+			       " (calibd's chessboard squares are square)";
+			return {};
+		}
+		return "chessboard:" + std::to_string(cols) + "x" + std::to_string(rows) + ":" + exact(a);
+	}
+	*why = "key 'target_type': unknown target type '" + type + "' (aprilgrid or checkerboard)";
+	return {};
+}
+
+std::optional<PatternSpec> parseKalibrTarget(const std::string &path, std::string *error)
+{
+	auto fail = [&](const std::string &why) -> std::optional<PatternSpec> {
+		if (error)
+			*error = "target file '" + path + "': " + why;
+		return std::nullopt;
+	};
+	std::ifstream in(path);
+	if (!in)
+		return fail("cannot be read");
+	std::ostringstream text;
+	text << in.rdbuf();
+	YAML::Node root;
+	try {
+		root = YAML::Load(text.str());
+	} catch (const YAML::Exception &e) {
+		return fail("not YAML: " + std::string(e.what()));
+	}
+	std::string why;
+	const std::string spec = kalibrTargetSpec(root, &why);
+	if (spec.empty())
+		return fail(why);
+	auto p = PatternSpec::parse(spec, &why);
+	if (!p)
+		return fail(why);
+	return p;
+}
+
 } // namespace
 
 std::optional<PatternSpec> PatternSpec::parse(const std::string &spec, std::string *error)
 {
 	if (spec.rfind("charuco:", 0) == 0)
 		return parseCharuco(spec, error);
+	if (spec.rfind("aprilgrid:", 0) == 0)
+		return parseAprilgrid(spec, error);
+	if (spec.rfind("kalibr:", 0) == 0)
+		return parseKalibrTarget(spec.substr(7), error);
 
 	auto fail = [&](const std::string &why) -> std::optional<PatternSpec> {
 		if (error)
@@ -136,8 +275,9 @@ std::optional<PatternSpec> PatternSpec::parse(const std::string &spec, std::stri
 	if (spec.substr(0, c1) != "chessboard") {
 		if (error)
 			*error = "pattern '" + spec + "': unknown pattern kind '" + spec.substr(0, c1) +
-				 "' (expected chessboard:COLSxROWS:SQUARE_METRES or "
-				 "charuco:COLSxROWS:SQUARE_METRES:MARKER_METRES:DICT[:legacy][:inverted])";
+				 "' (expected chessboard:COLSxROWS:SQUARE_METRES, "
+				 "charuco:COLSxROWS:SQUARE_METRES:MARKER_METRES:DICT[:legacy][:inverted], "
+				 "aprilgrid:COLSxROWS:TAG_METRES:SPACING[:DICT] or kalibr:TARGET.yaml)";
 		return std::nullopt;
 	}
 
@@ -181,6 +321,11 @@ std::string PatternSpec::toString() const
 			 dictionary.c_str(), legacy ? ":legacy" : "", inverted ? ":inverted" : "");
 		return buf;
 	}
+	if (kind == Kind::Aprilgrid) {
+		snprintf(buf, sizeof(buf), "aprilgrid:%dx%d:%g:%g%s%s", tagCols, tagRows, tagSize, tagSpacing,
+			 dictionary == "DICT_APRILTAG_36h11" ? "" : ":", dictionary == "DICT_APRILTAG_36h11" ? "" : dictionary.c_str());
+		return buf;
+	}
 	snprintf(buf, sizeof(buf), "chessboard:%dx%d:%g", cols, rows, squareSize);
 	return buf;
 }
@@ -196,6 +341,8 @@ bool PatternSpec::squareHasMarker(int x, int y) const
 
 int PatternSpec::markerCount() const
 {
+	if (kind == Kind::Aprilgrid)
+		return tagCols * tagRows;
 	int n = 0;
 	for (int y = 0; y < squaresY(); ++y)
 		for (int x = 0; x < squaresX(); ++x)
@@ -203,13 +350,21 @@ int PatternSpec::markerCount() const
 	return n;
 }
 
+cv::Point3d PatternSpec::boardPoint(int k) const
+{
+	const int p = k % cols, q = k / cols;
+	if (kind != Kind::Aprilgrid)
+		return { squareSize * p, squareSize * q, 0.0 };
+	const double pitch = (1.0 + tagSpacing) * tagSize;
+	return { (p / 2) * pitch + (p % 2) * tagSize, (q / 2) * pitch + (q % 2) * tagSize, 0.0 };
+}
+
 std::vector<cv::Point3d> PatternSpec::boardPoints() const
 {
 	std::vector<cv::Point3d> pts;
 	pts.reserve(cornerCount());
-	for (int q = 0; q < rows; ++q)
-		for (int p = 0; p < cols; ++p)
-			pts.emplace_back(squareSize * p, squareSize * q, 0.0);
+	for (int k = 0; k < cornerCount(); ++k)
+		pts.push_back(boardPoint(k));
 	return pts;
 }
 
@@ -221,7 +376,7 @@ std::vector<cv::Point3d> PatternSpec::boardPoints(const std::vector<int> &ids) c
 	pts.reserve(ids.size());
 	for (int k : ids)
 		if (k >= 0 && k < cornerCount())
-			pts.emplace_back(squareSize * (k % cols), squareSize * (k / cols), 0.0);
+			pts.push_back(boardPoint(k));
 	return pts;
 }
 
@@ -256,6 +411,17 @@ bool PatternSpec::cornersCollinear(const std::vector<int> &ids) const
 		return cornerCount() < 3 || cols < 2 || rows < 2;
 	if (ids.size() < 3 || cols <= 0)
 		return true;
+	if (kind == Kind::Aprilgrid) {
+		// Grid indices are not proportional to positions: test the positions.
+		const cv::Point3d a = boardPoint(ids[0]), b = boardPoint(ids.back());
+		const double tol = 1e-9 * tagSize * tagSize * cols * rows;
+		for (int k : ids) {
+			const cv::Point3d c = boardPoint(k);
+			if (std::abs((b.x - a.x) * (c.y - a.y) - (b.y - a.y) * (c.x - a.x)) > tol)
+				return false;
+		}
+		return true;
+	}
 	// Exact: grid coordinates are integers.
 	const long p0 = ids[0] % cols, q0 = ids[0] / cols;
 	const long dp = ids.back() % cols - p0, dq = ids.back() / cols - q0;

@@ -108,7 +108,7 @@ std::string PoseGate::partialReason(const Detection &det) const
 		return why;
 	if (det.ids.empty() || static_cast<int>(det.ids.size()) == pattern_.cornerCount())
 		return {};
-	if (!pattern_.isCharuco())
+	if (!pattern_.hasMarkers())
 		return fmt("corners", det.corners.size());
 	const int needed = std::min(options_.minCharucoCorners, pattern_.cornerCount());
 	if (static_cast<int>(det.ids.size()) < needed)

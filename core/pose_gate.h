@@ -28,7 +28,7 @@ struct GateOptions {
 	// Stillness, sharpness, duplicate and border checks (Information mode).
 	QualityOptions quality;
 
-	// ChArUco: the fewest corners a partial view must hold, not all on one
+	// ChArUco and AprilGrid: the fewest corners a partial view must hold, not all on one
 	// line of the board (fewer, or collinear ones, are refused as Partial).
 	// Clipped to the board's corner count; at least 6.
 	int minCharucoCorners = 12;

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <random>
 
+#include <opencv2/aruco/dictionary.hpp>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
@@ -35,6 +36,21 @@ std::vector<cv::Point3d> outline(const PatternSpec &pattern, double marginSquare
 	const double x0 = -m, y0 = -m;
 	const double x1 = (pattern.cols - 1) * a + m, y1 = (pattern.rows - 1) * a + m;
 	return { { x0, y0, 0 }, { x1, y0, 0 }, { x1, y1, 0 }, { x0, y1, 0 } };
+}
+
+// A pose generated for a chessboard (its z axis away from the camera) turned
+// for an AprilGrid, whose z axis points out of the print: the same board area
+// seen from its front, the grid's y axis up where the chessboard's points down.
+RtCamBoard facingFront(const PatternSpec &pattern, const RtCamBoard &pose)
+{
+	if (!pattern.isAprilgrid())
+		return pose;
+	const cv::Matx33d R = rotation(pose.rvec);
+	const cv::Matx33d flip(1, 0, 0, 0, -1, 0, 0, 0, -1);
+	RtCamBoard out;
+	cv::Rodrigues(R * flip, out.rvec);
+	out.tvec = pose.tvec + R * cv::Vec3d(0.0, (pattern.rows - 1) * pattern.squareSize, 0.0);
+	return out;
 }
 
 } // namespace
@@ -100,6 +116,14 @@ void Renderer::allocateRays(cv::Size imageSize)
 RenderedView Renderer::render(const PatternSpec &pattern, const RtCamBoard &pose, uint64_t seed,
 			      const RtCamBoard *poseEnd) const
 {
+	if (pattern.isAprilgrid()) {
+		// Drawn as printed, with the quiet zone asked for; 24 px a tag bit.
+		const int bitPx = 24;
+		const double bit = pattern.tagSize / (cv::aruco::getPredefinedDictionary(pattern.dictionaryId)->markerSize +
+						      2 * PatternSpec::kAprilgridBorderBits);
+		return renderTexture(drawBoard(pattern, bitPx, options_.marginSquares * pattern.squareSize / bit), pattern,
+				     pose, seed, poseEnd);
+	}
 	const int W = camera_.imageSize.width, H = camera_.imageSize.height;
 	const int ss = options_.supersample;
 	const int steps = poseEnd ? options_.motionSteps : 1;
@@ -263,7 +287,7 @@ RenderedView Renderer::renderTexture(const BoardImage &texture, const PatternSpe
 		const double X = s * (Rt(0, 0) * x + Rt(0, 1) * y + Rt(0, 2) * z) - b[0];
 		const double Y = s * (Rt(1, 0) * x + Rt(1, 1) * y + Rt(1, 2) * z) - b[1];
 		const double u = (X - texture.origin.x) / texture.metresPerPixel - 0.5;
-		const double v = (Y - texture.origin.y) / texture.metresPerPixel - 0.5;
+		const double v = (texture.yUp ? texture.origin.y - Y : Y - texture.origin.y) / texture.metresPerPixel - 0.5;
 		if (!(u >= 0.0 && v >= 0.0 && u < tex.cols - 1 && v < tex.rows - 1))
 			return bg;
 		const int iu = static_cast<int>(u), iv = static_cast<int>(v);
@@ -447,7 +471,7 @@ std::vector<RtCamBoard> generatePoses(const CameraModel &camera, const PatternSp
 				}
 			}
 			if (inside) {
-				poses.push_back(pose);
+				poses.push_back(facingFront(pattern, pose));
 				found = true;
 			}
 		}
@@ -556,7 +580,7 @@ std::vector<RtCamBoard> generatePoses(const LensModel &lens, const PatternSpec &
 				       uv.y <= H - 1 - o.borderPx;
 			});
 			if (inside) {
-				poses.push_back(pose);
+				poses.push_back(facingFront(pattern, pose));
 				break;
 			}
 		}

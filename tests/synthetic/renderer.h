@@ -14,7 +14,8 @@
 
 namespace calibd {
 
-// Synthetic chessboard images and poses with known truth, for tests and benchmarks.
+// Synthetic chessboard (and AprilGrid) images and poses with known truth, for
+// tests and benchmarks.
 
 struct RenderOptions {
 	// Samples per pixel along each axis (anti-aliasing). Area coverage of an
@@ -56,7 +57,8 @@ public:
 	explicit Renderer(const LensModel &lens, RenderOptions options = {});
 
 	// The board at `pose`; with `poseEnd`, the board moves linearly from pose to
-	// poseEnd during the exposure (motion blur). `seed` drives the noise.
+	// poseEnd during the exposure (motion blur). `seed` drives the noise. An
+	// AprilGrid is drawn by drawBoard() (24 px a tag bit) and rendered as a texture.
 	RenderedView render(const PatternSpec &pattern, const RtCamBoard &pose, uint64_t seed = 0,
 			    const RtCamBoard *poseEnd = nullptr) const;
 
@@ -110,6 +112,7 @@ struct PoseSetOptions {
 std::vector<RtCamBoard> generatePoses(const CameraModel &camera, const PatternSpec &pattern, int count,
 				     uint32_t seed, const PoseSetOptions &options = {});
 
+// (An AprilGrid's poses face its front, its z axis towards the camera.)
 // The same for a lens model: each board's centre on the ray of a pixel in
 // the region's part of the image, the board facing the camera, then tilted
 // and rolled; kept when its outline (with margin) projects inside the image.
