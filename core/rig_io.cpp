@@ -64,18 +64,6 @@ std::string list(const std::vector<double> &v)
 	return o.str();
 }
 
-// rt_b_a (camera a's coordinates into b's) as Kalibr's 4x4 rows.
-std::string transformRows(const RtCamBoard &p, const char *indent)
-{
-	const cv::Mat R = rotationMatrix(p);
-	std::ostringstream o;
-	for (int r = 0; r < 3; ++r)
-		o << indent << "- " << list({ R.at<double>(r, 0), R.at<double>(r, 1), R.at<double>(r, 2), p.tvec[r] })
-		  << "\n";
-	o << indent << "- [0.0, 0.0, 0.0, 1.0]\n";
-	return o.str();
-}
-
 } // namespace
 
 std::optional<StereoRectification> rectifyWithReference(const RigCalibration &rig, int camera)
@@ -157,36 +145,6 @@ std::optional<std::string> renderRosStereoCamera(const RigCalibration &rig, cons
 	return o.str();
 }
 
-std::optional<std::string> renderKalibrCamchain(const RigCalibration &rig, const std::vector<std::string> &names,
-						 std::string *why)
-{
-	std::ostringstream o;
-	for (size_t c = 0; c < rig.cameras.size(); ++c) {
-		const CameraModel &m = rig.cameras[c];
-		if (m.kind == LensKind::OpenCv8) {
-			if (why)
-				*why = "camera " + name(names, c) + ": Kalibr has no rational (opencv8) model";
-			return std::nullopt;
-		}
-		std::vector<double> d = m.distortion();
-		o << "cam" << c << ":\n";
-		if (c > 0)
-			o << "  T_cn_cnm1:\n"
-			  << transformRows(composePoses(rig.rtCamRef[c], invertPose(rig.rtCamRef[c - 1])), "  ");
-		o << "  camera_model: pinhole\n";
-		o << "  intrinsics: " << list({ m.fx(), m.fy(), m.cx(), m.cy() }) << "\n";
-		if (m.kind == LensKind::OpenCv5) {
-			o << "  # k3 = " << d[4] << " dropped: Kalibr's radtan has k1 k2 p1 p2\n";
-			d.resize(4);
-		}
-		o << "  distortion_model: " << (m.kind == LensKind::Fisheye ? "equidistant" : "radtan") << "\n";
-		o << "  distortion_coeffs: " << list(d) << "\n";
-		o << "  resolution: [" << m.imageSize.width << ", " << m.imageSize.height << "]\n";
-		o << "  rostopic: /" << name(names, c) << "/image_raw\n";
-	}
-	return o.str();
-}
-
 bool writeRigFiles(const std::string &path, const RigCalibration &rig, const std::vector<std::string> &names,
 		   std::vector<std::string> *notes, std::string *why)
 {
@@ -194,7 +152,7 @@ bool writeRigFiles(const std::string &path, const RigCalibration &rig, const std
 	if (writeFileAtomic(path, renderRigOpenCv(rig, names), why) < 0)
 		return false;
 	std::string noKalibr;
-	if (const auto chain = renderKalibrCamchain(rig, names, &noKalibr)) {
+	if (const auto chain = renderKalibrCamchain(rig, names, &noKalibr, notes)) {
 		if (writeFileAtomic(base.string() + ".camchain.yaml", *chain, why) < 0)
 			return false;
 	} else {

@@ -12,6 +12,7 @@
 
 #include <opencv2/core/mat.hpp>
 
+#include "camchain_io.h"
 #include "rig_calibration.h"
 
 namespace calibd {
@@ -39,18 +40,11 @@ std::string renderRigOpenCv(const RigCalibration &rig, const std::vector<std::st
 std::optional<std::string> renderRosStereoCamera(const RigCalibration &rig, const std::vector<std::string> &names,
 						  int camera);
 
-// Kalibr's camchain.yaml: cam0, cam1, ... with camera_model pinhole, intrinsics
-// [fu fv pu pv], distortion_model radtan (k1 k2 p1 p2: Kalibr has no k3, which is
-// written as a comment and dropped) or equidistant (the fisheye's k1..k4),
-// resolution, rostopic, and for camN (N >= 1) T_cn_cnm1, camera N-1's coordinates
-// into camera N's (a chain). The rational model has no Kalibr name: nullopt, *why says so.
-std::optional<std::string> renderKalibrCamchain(const RigCalibration &rig, const std::vector<std::string> &names,
-						 std::string *why);
-
 // Writes the rig's files, each atomically: the OpenCV file at `path`, and beside
 // it (the same name without its extension) `.camchain.yaml` and each camera's
 // `.NAME.ros.yaml`. A file the rig has no form for (no camchain for the rational
-// model, no ROS pair across lens kinds) is not written and is said in *notes.
+// model, no ROS pair across lens kinds) is not written and is said in *notes,
+// and so is each k3 the camchain drops, with its cost (camchain_io.h).
 // False with the reason in *why when a file cannot be written.
 bool writeRigFiles(const std::string &path, const RigCalibration &rig, const std::vector<std::string> &names,
 		   std::vector<std::string> *notes, std::string *why);
