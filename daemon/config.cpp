@@ -401,7 +401,7 @@ void parseCamera(Checker &c, const YAML::Node &n, const std::string &path, Camer
 {
 	PipelineConfig &p = cam->pipeline;
 	if (!c.checkKeys(n, path,
-			 { "name", "source", "pattern", "model", "output", "format", "autostart", "gate", "stop",
+			 { "name", "source", "pattern", "model", "output", "format", "kalibr", "autostart", "gate", "stop",
 			   "detector", "solver", "controls" }))
 		return;
 	if (!c.getString(n, path, "name", &p.name))
@@ -414,6 +414,9 @@ void parseCamera(Checker &c, const YAML::Node &n, const std::string &path, Camer
 
 	parsePatternKey(c, n, path, &p.pattern);
 	c.getString(n, path, "output", &p.outputPath);
+	c.getString(n, path, "kalibr", &p.kalibrPath);
+	if (!p.kalibrPath.empty() && p.outputPath.empty())
+		c.fail(n["kalibr"], Checker::join(path, "kalibr"), "is written with the intrinsics: set \"output\" too");
 	const int f = c.getChoice(n, path, "format", { "opencv", "ros" });
 	if (f >= 0)
 		p.outputFormat = f == 0 ? OutputFormat::OpenCv : OutputFormat::Ros;
@@ -546,8 +549,11 @@ void finalizeConfig(DaemonConfig *config)
 		p.stateDir = config->stateDir;
 		if (!p.outputPath.empty() && p.outputPath[0] != '/' && !config->stateDir.empty())
 			p.outputPath = config->stateDir + "/" + p.outputPath;
+		if (!p.kalibrPath.empty() && p.kalibrPath[0] != '/' && !config->stateDir.empty())
+			p.kalibrPath = config->stateDir + "/" + p.kalibrPath;
 		// What a camera's behaviour depends on besides its own section.
-		const std::string extra = "\nstate_dir: " + config->stateDir + "\noutput: " + p.outputPath + "\n";
+		const std::string extra = "\nstate_dir: " + config->stateDir + "\noutput: " + p.outputPath +
+					  "\nkalibr: " + p.kalibrPath + "\n";
 		if (cam.fingerprint.find("\n#resolved\n") == std::string::npos)
 			cam.fingerprint += "\n#resolved\n" + extra;
 		else
@@ -670,6 +676,11 @@ int addCommandLineCamera(const CommandLineCamera &cl, DaemonConfig *config, std:
 		return -EINVAL;
 	p.pattern = *pattern;
 	p.outputPath = cl.output;
+	p.kalibrPath = cl.kalibr;
+	if (!p.kalibrPath.empty() && p.outputPath.empty()) {
+		*error = "--kalibr is written with the intrinsics: give --output too";
+		return -EINVAL;
+	}
 	auto format = parseOutputFormat(cl.format);
 	if (!format) {
 		*error = "--format must be opencv or ros";

@@ -70,6 +70,7 @@ struct CommandLineCamera {
 	std::string source;
 	std::string pattern;
 	std::string output;
+	std::string kalibr; // Kalibr's camchain.yaml, written with --output
 	std::string format = "opencv";
 	std::string gate = "information";
 	std::string model = "opencv5";

@@ -250,7 +250,10 @@ int Pipeline::save(const std::string &path, std::string *written, std::string *e
 		}
 	}
 	std::string err;
-	int rc = writeIntrinsics(target, out, config_.outputFormat, config_.name, &err);
+	std::vector<std::string> notes;
+	int rc = writeCalibrationFiles(config_, target, out, &notes, &err);
+	for (const std::string &n : notes)
+		d.logger.warn("{}: {}", config_.kalibrPath, n);
 	if (rc < 0)
 		return fail(rc, err);
 	if (written)

@@ -37,6 +37,9 @@ struct PipelineConfig {
 	PatternSpec pattern;
 	std::string outputPath;             // where the intrinsics YAML goes ("" = nowhere)
 	OutputFormat outputFormat = OutputFormat::OpenCv;
+	// Kalibr's camchain.yaml of this camera, written with the intrinsics ("" = none;
+	// camchain_io.h: an opencv5 camera's k3 is dropped and its cost logged).
+	std::string kalibrPath;
 	DetectorOptions detector;
 	GateOptions gate;
 	StopOptions stop;                   // when collecting views is done

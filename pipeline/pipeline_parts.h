@@ -5,6 +5,7 @@
 // for other users.
 #include <functional>
 #include <string>
+#include <vector>
 
 #include "frame_slot.h"
 #include "frame_stats.h"
@@ -33,6 +34,13 @@ struct PipelineParts {
 
 	PipelineCounters counters() const;
 };
+
+// The camera's output files: the intrinsics at `path` (writeIntrinsics) and,
+// when configured, Kalibr's camchain at cfg.kalibrPath, each atomically. 0, or
+// the intrinsics' -errno / -EIO for the camchain with the reason in *error;
+// what the camchain leaves out (a dropped k3 and its cost) in *notes.
+int writeCalibrationFiles(const PipelineConfig &cfg, const std::string &path, const Calibration &calib,
+			  std::vector<std::string> *notes, std::string *error);
 
 // The frame counters and gate decisions, from the slot, the stats and the store.
 PipelineCounters pipelineCounters(const FrameSlot &slot, const FrameStats &stats, const ViewStore &store);

@@ -1,8 +1,11 @@
-// Pipeline: what it reports — counters, status object, the live picture and the report.
+// Pipeline: what it reports — counters, status object, the live picture and the
+// report — and the files it writes its calibration to.
 #include <algorithm>
+#include <cerrno>
 
 #include <opencv2/imgcodecs.hpp>
 
+#include "camchain_io.h"
 #include "pictures.h"
 #include "pipeline_impl.h"
 
@@ -128,6 +131,18 @@ std::optional<std::vector<uint8_t>> Pipeline::reportPng() const
 	if (pic.image.empty() || !cv::imencode(".png", pic.image, png))
 		return std::nullopt;
 	return png;
+}
+
+int writeCalibrationFiles(const PipelineConfig &cfg, const std::string &path, const Calibration &calib,
+			  std::vector<std::string> *notes, std::string *error)
+{
+	const int rc = writeIntrinsics(path, calib, cfg.outputFormat, cfg.name, error);
+	if (rc < 0 || cfg.kalibrPath.empty())
+		return rc;
+	CamchainCamera cam;
+	cam.model = calib.model;
+	cam.rostopic = "/" + cfg.name + "/image_raw";
+	return writeCamchain(cfg.kalibrPath, { cam }, notes, error) ? 0 : -EIO;
 }
 
 } // namespace calibd

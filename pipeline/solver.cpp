@@ -212,7 +212,11 @@ void Solver::onDone(const Assessment &a)
 	if (!c)
 		return;
 	std::string err;
-	if (writeIntrinsics(p_.cfg.outputPath, *c, p_.cfg.outputFormat, p_.cfg.name, &err) == 0) {
+	std::vector<std::string> notes;
+	const int rc = writeCalibrationFiles(p_.cfg, p_.cfg.outputPath, *c, &notes, &err);
+	for (const std::string &n : notes)
+		logger_.warn("{}: {}", p_.cfg.kalibrPath, n);
+	if (rc == 0) {
 		p_.emit(events::Saved{ p_.cfg.outputPath });
 	} else {
 		logger_.error("{}", err);

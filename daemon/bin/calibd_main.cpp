@@ -82,6 +82,11 @@ int runOnceMode(const Args &a)
 	req.pipeline.sourceUri = c.source;
 	req.pipeline.pattern = *pattern;
 	req.pipeline.outputPath = c.output;
+	req.pipeline.kalibrPath = c.kalibr;
+	if (!c.kalibr.empty() && c.output.empty()) {
+		fprintf(stderr, "calibd: --kalibr is written with the intrinsics: give --output too\n");
+		return kExitUsage;
+	}
 	req.pipeline.outputFormat = *parseOutputFormat(c.format);
 	req.pipeline.gate.mode = c.gate == "none" ? GateOptions::Mode::None : GateOptions::Mode::Information;
 	req.pipeline.gate.minCharucoCorners = c.minCharucoCorners;
@@ -164,6 +169,7 @@ void addCameraOptions(CLI::App &app, CommandLineCamera *cam)
 		       "Board: chessboard:COLSxROWS:SQUARE_METRES (inner corners) or "
 		       "charuco:COLSxROWS:SQUARE:MARKER:DICT[:legacy][:inverted] (squares)");
 	app.add_option("--output", c.output, "Where to write the intrinsics YAML (or the --print-board page)");
+	app.add_option("--kalibr", c.kalibr, "Also write the camera as Kalibr's camchain.yaml here (with --output)");
 	app.add_option("--format", c.format, "Output layout: opencv (FileStorage) or ros (camera_info)")
 		->check(CLI::IsMember({ "opencv", "ros" }));
 	app.add_option("--gate", c.gate, "View gate: information (default) or none (every detected view)")
