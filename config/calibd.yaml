@@ -39,7 +39,9 @@ cameras:
     source: "v4l2:/dev/video0?width=1280&height=720&fps=30&format=YUYV"
     # chessboard:COLSxROWS:SQUARE_METRES, inner corners (a 10x7-square board is 9x6), or
     # charuco:COLSxROWS:SQUARE:MARKER:DICT[:legacy][:inverted], squares (a view may hold part
-    # of a ChArUco board: the image corners can be reached)
+    # of a ChArUco board: the image corners can be reached), or Kalibr's AprilGrid,
+    # aprilgrid:COLSxROWS:TAG_METRES:SPACING[:DICT] (tags; "kalibr:april_6x6.yaml" reads
+    # Kalibr's target file)
     pattern: "chessboard:9x6:0.025"
     # Lens model: opencv5 (OpenCV's k1 k2 p1 p2 k3, "plumb_bob") | opencv8 (rational
     # k1 k2 p1 p2 k3 k4 k5 k6, "rational_polynomial") | fisheye (Kannala-Brandt
@@ -50,6 +52,9 @@ cameras:
     # Relative paths are under state_dir. format: opencv (FileStorage) | ros (camera_info)
     output: front.yaml
     format: opencv
+    # Kalibr's camchain.yaml of this camera, written with the output (k3 dropped: its
+    # cost in pixels is logged and noted in the file). Relative paths under state_dir.
+    # kalibr: front.camchain.yaml
     # Start capturing when calibd starts (else wait for `calibctl start`).
     autostart: true
     gate:
