@@ -24,7 +24,7 @@
 // refinement of 54 corners <= 2 ms; ChArUco <= 10 ms median with a board,
 // <= 40 ms max.
 //
-//   bench_detect [--quick] [--charuco]   (--charuco: the ChArUco rows only)
+//   bench_detect [--quick] [--charuco] [--aprilgrid]   (the ChArUco or AprilGrid rows only)
 
 #include <algorithm>
 #include <chrono>
@@ -247,16 +247,64 @@ void reportCharuco(const CharucoStats &cs)
 		    withBoard.cpuMedian() / plainBoard.cpuMedian(), all.max(), all.max() <= 40.0 ? "ok" : "MISSED");
 }
 
+// Kalibr's 6x6 AprilGrid rendered at 1280x720 (whole and partly out of view):
+// ours from an idle detector, beside plain detectMarkers with the AprilTag
+// dictionary at full resolution. Target: median <= 10 ms.
+void benchAprilgrid(int reps)
+{
+	std::string err;
+	const PatternSpec p = *PatternSpec::parse("aprilgrid:6x6:0.04:0.3", &err);
+	const CameraModel cam = CameraModel::fromOpenCv(cv::Matx33d(900.0, 0.0, 642.3, 0.0, 903.5, 358.7, 0.0, 0.0, 1.0),
+							{ -0.08, 0.02, 0.0, 0.0, 0.0 }, cv::Size(1280, 720));
+	RenderOptions ro;
+	ro.blurSigma = 0.6;
+	ro.noiseSigma = 2.0;
+	const Renderer renderer(cam, ro);
+	std::vector<cv::Mat> frames;
+	const std::vector<RtCamBoard> poses = generatePoses(cam, p, 12, 7);
+	for (size_t i = 0; i < poses.size(); ++i)
+		frames.push_back(renderer.render(p, poses[i], 100 + i).image);
+	Stats ours, plain;
+	const Detector det(p);
+	for (int r = 0; r < reps; ++r)
+		for (const auto &f : frames) {
+			for (int i = 0; i < 20000 && det.searching(); ++i)
+				std::this_thread::sleep_for(std::chrono::milliseconds(1));
+			Detection d;
+			ours.ms.push_back(runMs([&] { d = det.detect(f); }));
+			ours.found += d.found;
+			ours.timeouts += d.failure == Detection::Failure::Timeout;
+		}
+	const auto dict = cv::aruco::getPredefinedDictionary(cv::aruco::DICT_APRILTAG_36h11);
+	auto params = cv::aruco::DetectorParameters::create();
+	params->markerBorderBits = PatternSpec::kAprilgridBorderBits;
+	for (const auto &f : frames) {
+		std::vector<std::vector<cv::Point2f>> mc;
+		std::vector<int> mi;
+		plain.ms.push_back(runMs([&] { cv::aruco::detectMarkers(f, dict, mc, mi, params); }));
+		plain.found += mi.size() >= 2;
+	}
+	std::printf("AprilGrid 6x6 at 1280x720 (plain: detectMarkers, DICT_APRILTAG_36h11, full resolution, 1 run)\n");
+	report("aprilgr", ours, plain);
+	std::printf("AprilGrid target: median %.2f <= 10 ms %s (plain %.2f)\n", ours.median(),
+		    ours.median() <= 10.0 ? "ok" : "MISSED", plain.median());
+}
+
 } // namespace
 
 int main(int argc, char **argv)
 {
-	bool quick = false, charucoOnly = false;
+	bool quick = false, charucoOnly = false, aprilgridOnly = false;
 	for (int i = 1; i < argc; ++i) {
 		quick = quick || std::strcmp(argv[i], "--quick") == 0;
 		charucoOnly = charucoOnly || std::strcmp(argv[i], "--charuco") == 0;
+		aprilgridOnly = aprilgridOnly || std::strcmp(argv[i], "--aprilgrid") == 0;
 	}
 	const int reps = quick ? 1 : 3;
+	if (aprilgridOnly) {
+		benchAprilgrid(reps);
+		return 0;
+	}
 	const cv::Size size(1280, 720);
 	const char *names[] = { "left01.jpg", "left02.jpg", "left03.jpg", "left04.jpg", "left05.jpg",
 				"left06.jpg", "left07.jpg", "left08.jpg", "left09.jpg", "left11.jpg",
