@@ -11,10 +11,7 @@
 
 namespace calibd {
 
-namespace {
-
-// A YAML flow list of numbers, 17 significant digits.
-std::string list(const std::vector<double> &v)
+std::string yamlNumberList(const std::vector<double> &v)
 {
 	std::ostringstream o;
 	o.precision(17);
@@ -25,6 +22,8 @@ std::string list(const std::vector<double> &v)
 	return o.str();
 }
 
+namespace {
+
 // rt_b_a (camera a's coordinates into b's) as Kalibr's 4x4 rows.
 std::string transformRows(const RtCamBoard &p, const char *indent)
 {
@@ -32,7 +31,7 @@ std::string transformRows(const RtCamBoard &p, const char *indent)
 	cv::Rodrigues(p.rvec, R);
 	std::ostringstream o;
 	for (int r = 0; r < 3; ++r)
-		o << indent << "- " << list({ R(r, 0), R(r, 1), R(r, 2), p.tvec[r] }) << "\n";
+		o << indent << "- " << yamlNumberList({ R(r, 0), R(r, 1), R(r, 2), p.tvec[r] }) << "\n";
 	o << indent << "- [0.0, 0.0, 0.0, 1.0]\n";
 	return o.str();
 }
@@ -108,7 +107,7 @@ std::optional<std::string> renderCamchain(const std::vector<CamchainCamera> &cam
 		if (c > 0 && cameras[c].tCnCnm1)
 			o << "  T_cn_cnm1:\n" << transformRows(*cameras[c].tCnCnm1, "  ");
 		o << "  camera_model: " << cameraModel << "\n";
-		o << "  intrinsics: " << list({ m.fx(), m.fy(), m.cx(), m.cy() }) << "\n";
+		o << "  intrinsics: " << yamlNumberList({ m.fx(), m.fy(), m.cx(), m.cy() }) << "\n";
 		if (m.kind == LensKind::OpenCv5) {
 			if (d[4] != 0.0) {
 				const std::string cost = numberText(droppedK3CostPx(m));
@@ -122,7 +121,7 @@ std::optional<std::string> renderCamchain(const std::vector<CamchainCamera> &cam
 			d.resize(4);
 		}
 		o << "  distortion_model: " << distortionModel << "\n";
-		o << "  distortion_coeffs: " << list(d) << "\n";
+		o << "  distortion_coeffs: " << yamlNumberList(d) << "\n";
 		o << "  resolution: [" << m.imageSize.width << ", " << m.imageSize.height << "]\n";
 		if (!cameras[c].rostopic.empty())
 			o << "  rostopic: " << cameras[c].rostopic << "\n";

@@ -25,6 +25,10 @@ struct CamchainCamera {
 	std::optional<RtCamBoard> tCnCnm1;  // cam1..: camera n-1's coordinates into camera n's
 };
 
+// A YAML flow list of numbers with 17 significant digits ("[1, 2.5]"): every
+// bit of each double, as the camchain and the rig's ROS files write them.
+std::string yamlNumberList(const std::vector<double> &v);
+
 // Kalibr's camera_model and distortion_model of a lens kind; false (and
 // nothing set) for a kind Kalibr has no name for (opencv8, the rational model).
 bool kalibrModelNames(LensKind kind, std::string *cameraModel, std::string *distortionModel);

@@ -52,18 +52,6 @@ void writePair(cv::FileStorage &fs, const std::string &prefix, const StereoRecti
 		fs << prefix + key << *m;
 }
 
-// A YAML flow list of numbers, 17 significant digits.
-std::string list(const std::vector<double> &v)
-{
-	std::ostringstream o;
-	o.precision(17);
-	o << "[";
-	for (size_t i = 0; i < v.size(); ++i)
-		o << (i ? ", " : "") << v[i];
-	o << "]";
-	return o.str();
-}
-
 } // namespace
 
 std::optional<StereoRectification> rectifyWithReference(const RigCalibration &rig, int camera)
@@ -136,12 +124,12 @@ std::optional<std::string> renderRosStereoCamera(const RigCalibration &rig, cons
 	std::ostringstream o;
 	o << "image_width: " << m.imageSize.width << "\nimage_height: " << m.imageSize.height << "\n";
 	o << "camera_name: " << name(names, camera) << "\n";
-	o << "camera_matrix:\n  rows: 3\n  cols: 3\n  data: " << list(rows(K)) << "\n";
+	o << "camera_matrix:\n  rows: 3\n  cols: 3\n  data: " << yamlNumberList(rows(K)) << "\n";
 	o << "distortion_model: " << rosDistortionModel(m.kind) << "\n";
 	o << "distortion_coefficients:\n  rows: 1\n  cols: " << m.distortion().size()
-	  << "\n  data: " << list(m.distortion()) << "\n";
-	o << "rectification_matrix:\n  rows: 3\n  cols: 3\n  data: " << list(rows(R)) << "\n";
-	o << "projection_matrix:\n  rows: 3\n  cols: 4\n  data: " << list(rows(P)) << "\n";
+	  << "\n  data: " << yamlNumberList(m.distortion()) << "\n";
+	o << "rectification_matrix:\n  rows: 3\n  cols: 3\n  data: " << yamlNumberList(rows(R)) << "\n";
+	o << "projection_matrix:\n  rows: 3\n  cols: 4\n  data: " << yamlNumberList(rows(P)) << "\n";
 	return o.str();
 }
 
