@@ -37,7 +37,8 @@ struct PipelineParts {
 
 // The camera's output files: the intrinsics at `path` (writeIntrinsics) and,
 // when configured, Kalibr's camchain at cfg.kalibrPath, each atomically. 0, or
-// the intrinsics' -errno / -EIO for the camchain with the reason in *error;
+// the intrinsics' -errno / -EIO for the camchain with the reason in *error
+// (-EINVAL, nothing written, for a lens Kalibr has no model for);
 // what the camchain leaves out (a dropped k3 and its cost) in *notes.
 int writeCalibrationFiles(const PipelineConfig &cfg, const std::string &path, const Calibration &calib,
 			  std::vector<std::string> *notes, std::string *error);

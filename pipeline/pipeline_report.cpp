@@ -136,6 +136,14 @@ std::optional<std::vector<uint8_t>> Pipeline::reportPng() const
 int writeCalibrationFiles(const PipelineConfig &cfg, const std::string &path, const Calibration &calib,
 			  std::vector<std::string> *notes, std::string *error)
 {
+	// A camera Kalibr has no model for is refused before either file is written.
+	std::string cameraModel, distortionModel;
+	if (!cfg.kalibrPath.empty() && !kalibrModelNames(calib.model.kind, &cameraModel, &distortionModel)) {
+		if (error)
+			*error = "camchain '" + cfg.kalibrPath + "': Kalibr has no " + lensKindName(calib.model.kind) +
+				 " model; nothing written";
+		return -EINVAL;
+	}
 	const int rc = writeIntrinsics(path, calib, cfg.outputFormat, cfg.name, error);
 	if (rc < 0 || cfg.kalibrPath.empty())
 		return rc;
