@@ -15,6 +15,8 @@
 #include <opencv2/imgcodecs.hpp>
 #include <yaml-cpp/yaml.h>
 
+#include "camchain_io.h"
+
 namespace fs = std::filesystem;
 
 namespace {
@@ -35,7 +37,7 @@ std::string readFile(const fs::path &p)
 }
 
 // Runs calibd with the given arguments (shell-quoted by the caller where needed).
-RunResult calibd(const std::string &args, const fs::path &tmp)
+RunResult runCalibd(const std::string &args, const fs::path &tmp)
 {
 	const fs::path out = tmp / "stdout", err = tmp / "stderr";
 	const std::string cmd = std::string(CALIBD_BINARY) + " " + args + " >" + out.string() + " 2>" + err.string();
@@ -88,7 +90,7 @@ const std::vector<std::string> kAll = { "left01.jpg", "left02.jpg", "left03.jpg"
 TEST_F(OnceCli, BundledImagesCalibrateAndJsonHasEveryField)
 {
 	const fs::path yaml = tmp_ / "cam.yaml";
-	RunResult r = calibd("--once --source replay:" + kData + " --pattern " + kPattern + " --output " + yaml.string() +
+	RunResult r = runCalibd("--once --source replay:" + kData + " --pattern " + kPattern + " --output " + yaml.string() +
 			       " --json --gate none",
 		       tmp_);
 	ASSERT_EQ(r.exitCode, 0) << r.err;
@@ -161,7 +163,7 @@ TEST_F(OnceCli, BundledImagesCalibrateAndJsonHasEveryField)
 TEST_F(OnceCli, JsonAndYamlSayWhatTheRobustSolveDropped)
 {
 	const fs::path yaml = tmp_ / "cam.yaml";
-	RunResult r = calibd("--once --source replay:" + kData + " --pattern " + kPattern + " --output " + yaml.string() +
+	RunResult r = runCalibd("--once --source replay:" + kData + " --pattern " + kPattern + " --output " + yaml.string() +
 			       " --json --gate none",
 		       tmp_);
 	ASSERT_EQ(r.exitCode, 0) << r.err;
@@ -187,7 +189,7 @@ TEST_F(OnceCli, JsonAndYamlSayWhatTheRobustSolveDropped)
 TEST_F(OnceCli, RosFormatIsCameraInfo)
 {
 	const fs::path yaml = tmp_ / "ros.yaml";
-	RunResult r = calibd("--once --source replay:" + kData + " --pattern " + kPattern + " --output " + yaml.string() +
+	RunResult r = runCalibd("--once --source replay:" + kData + " --pattern " + kPattern + " --output " + yaml.string() +
 			       " --format ros --name left --gate none",
 		       tmp_);
 	ASSERT_EQ(r.exitCode, 0) << r.err;
@@ -206,7 +208,7 @@ TEST_F(OnceCli, RosFormatIsCameraInfo)
 
 TEST_F(OnceCli, HumanOutputWithoutJson)
 {
-	RunResult r = calibd("--once --source replay:" + kData + " --pattern " + kPattern + " --gate none", tmp_);
+	RunResult r = runCalibd("--once --source replay:" + kData + " --pattern " + kPattern + " --gate none", tmp_);
 	ASSERT_EQ(r.exitCode, 0) << r.err;
 	EXPECT_NE(r.out.find("RMS"), std::string::npos) << r.out;
 	EXPECT_NE(r.out.find("fx"), std::string::npos) << r.out;
@@ -235,7 +237,7 @@ TEST_F(OnceCli, DirectoryWithoutBoardIsRefused)
 	}
 	const fs::path out = tmp_ / "keep.yaml";
 	std::ofstream(out) << "previous result\n";
-	RunResult r = calibd("--once --source replay:" + d.string() + " --pattern " + kPattern + " --output " + out.string() +
+	RunResult r = runCalibd("--once --source replay:" + d.string() + " --pattern " + kPattern + " --output " + out.string() +
 			       " --gate none",
 		       tmp_);
 	expectRefused(r, out, "previous result\n", "view");
@@ -246,7 +248,7 @@ TEST_F(OnceCli, FewerThanThreeViewsIsRefused)
 	fs::path d = imageDir("two", { "left01.jpg", "left03.jpg" });
 	const fs::path out = tmp_ / "keep.yaml";
 	std::ofstream(out) << "old\n";
-	RunResult r = calibd("--once --source replay:" + d.string() + " --pattern " + kPattern + " --output " + out.string() +
+	RunResult r = runCalibd("--once --source replay:" + d.string() + " --pattern " + kPattern + " --output " + out.string() +
 			       " --gate none",
 		       tmp_);
 	expectRefused(r, out, "old\n", "3");
@@ -259,7 +261,7 @@ TEST_F(OnceCli, CorruptImageIsSkippedAndTheRunGoesOn)
 		std::ofstream bad(d / "left05.jpg", std::ios::binary | std::ios::trunc);
 		bad << "\xff\xd8\xff\xe0 this is not a jpeg at all";
 	}
-	RunResult r = calibd("--once --source replay:" + d.string() + " --pattern " + kPattern + " --json --gate none", tmp_);
+	RunResult r = runCalibd("--once --source replay:" + d.string() + " --pattern " + kPattern + " --json --gate none", tmp_);
 	ASSERT_EQ(r.exitCode, 0) << r.err;
 	const auto j = nlohmann::json::parse(r.out);
 	EXPECT_EQ(j["frames"]["detected"], 12);
@@ -272,7 +274,7 @@ TEST_F(OnceCli, WrongPatternSizeIsRefused)
 {
 	const fs::path out = tmp_ / "keep.yaml";
 	std::ofstream(out) << "x\n";
-	RunResult r = calibd("--once --source replay:" + kData + " --pattern chessboard:7x5:0.025 --output " + out.string() +
+	RunResult r = runCalibd("--once --source replay:" + kData + " --pattern chessboard:7x5:0.025 --output " + out.string() +
 			       " --gate none",
 		       tmp_);
 	expectRefused(r, out, "x\n", "view");
@@ -280,7 +282,7 @@ TEST_F(OnceCli, WrongPatternSizeIsRefused)
 
 TEST_F(OnceCli, NonexistentPathIsAUsageError)
 {
-	RunResult r = calibd("--once --source replay:" + (tmp_ / "nope").string() + " --pattern " + kPattern, tmp_);
+	RunResult r = runCalibd("--once --source replay:" + (tmp_ / "nope").string() + " --pattern " + kPattern, tmp_);
 	EXPECT_EQ(r.exitCode, 2);
 	const std::string line = lastLine(r.err);
 	EXPECT_EQ(line.rfind("calibd: ", 0), 0u) << line;
@@ -289,22 +291,87 @@ TEST_F(OnceCli, NonexistentPathIsAUsageError)
 
 TEST_F(OnceCli, BadPatternAndFlagsAreUsageErrors)
 {
-	EXPECT_EQ(calibd("--once --source replay:" + kData + " --pattern chessboard:9by6", tmp_).exitCode, 2);
-	EXPECT_EQ(calibd("--once --source replay:" + kData + " --pattern circles:9x6:0.02", tmp_).exitCode, 2);
-	EXPECT_EQ(calibd("--once --pattern " + kPattern, tmp_).exitCode, 2);
-	EXPECT_EQ(calibd("--once --source replay:" + kData + " --pattern " + kPattern + " --format xml", tmp_).exitCode, 2);
-	EXPECT_EQ(calibd("--frobnicate", tmp_).exitCode, 2);
-	EXPECT_EQ(calibd("--once --source nosuchscheme:/x --pattern " + kPattern, tmp_).exitCode, 2);
+	EXPECT_EQ(runCalibd("--once --source replay:" + kData + " --pattern chessboard:9by6", tmp_).exitCode, 2);
+	EXPECT_EQ(runCalibd("--once --source replay:" + kData + " --pattern circles:9x6:0.02", tmp_).exitCode, 2);
+	EXPECT_EQ(runCalibd("--once --pattern " + kPattern, tmp_).exitCode, 2);
+	EXPECT_EQ(runCalibd("--once --source replay:" + kData + " --pattern " + kPattern + " --format xml", tmp_).exitCode, 2);
+	EXPECT_EQ(runCalibd("--frobnicate", tmp_).exitCode, 2);
+	EXPECT_EQ(runCalibd("--once --source nosuchscheme:/x --pattern " + kPattern, tmp_).exitCode, 2);
 }
 
 TEST_F(OnceCli, UnwritableOutputFailsWithoutPartialFile)
 {
 	const fs::path out = tmp_ / "missing-dir" / "cam.yaml";
-	RunResult r = calibd("--once --source replay:" + kData + " --pattern " + kPattern + " --output " + out.string() +
+	RunResult r = runCalibd("--once --source replay:" + kData + " --pattern " + kPattern + " --output " + out.string() +
 			       " --gate none",
 		       tmp_);
 	EXPECT_EQ(r.exitCode, 1) << r.err;
 	EXPECT_FALSE(fs::exists(out.parent_path()));
+}
+
+// --kalibr: Kalibr's camchain of the camera, written atomically beside the
+// intrinsics (nothing else is left in the directory: no temporary, and a file
+// that was there is replaced whole) with the intrinsics the YAML holds; k3,
+// which Kalibr's radtan has not, is dropped and its cost said in a warning.
+// Without --output, or where it cannot be written, nothing is written.
+TEST_F(OnceCli, KalibrCamchainIsWrittenBesideTheIntrinsics)
+{
+	const fs::path dir = tmp_ / "out";
+	fs::create_directories(dir);
+	const fs::path yaml = dir / "cam.yaml", chain = dir / "camchain.yaml";
+	std::ofstream(chain) << "previous camchain\n";
+	RunResult r = runCalibd("--once --source replay:" + kData + " --pattern " + kPattern + " --output " + yaml.string() +
+			       " --kalibr " + chain.string() + " --name left --gate none",
+		       tmp_);
+	ASSERT_EQ(r.exitCode, 0) << r.err;
+	std::vector<std::string> files;
+	for (const auto &e : fs::directory_iterator(dir))
+		files.push_back(e.path().filename().string());
+	std::sort(files.begin(), files.end());
+	EXPECT_EQ(files, (std::vector<std::string>{ "cam.yaml", "camchain.yaml" }));
+
+	std::string error;
+	const auto cams = calibd::readCamchain(chain.string(), &error);
+	ASSERT_TRUE(cams) << error << "\n" << readFile(chain);
+	ASSERT_EQ(cams->size(), 1u);
+	const calibd::CamchainCamera &cam = (*cams)[0];
+	EXPECT_EQ(cam.rostopic, "/left/image_raw");
+	EXPECT_FALSE(cam.tCnCnm1);
+	EXPECT_EQ(cam.model.imageSize, cv::Size(640, 480));
+	cv::FileStorage fsr(yaml.string(), cv::FileStorage::READ);
+	ASSERT_TRUE(fsr.isOpened());
+	cv::Mat K, D;
+	fsr["camera_matrix"] >> K;
+	fsr["distortion_coefficients"] >> D;
+	ASSERT_EQ(D.total(), 5u);
+	EXPECT_NEAR(cam.model.fx(), K.at<double>(0, 0), 1e-9 * K.at<double>(0, 0));
+	EXPECT_NEAR(cam.model.fy(), K.at<double>(1, 1), 1e-9 * K.at<double>(1, 1));
+	EXPECT_NEAR(cam.model.cx(), K.at<double>(0, 2), 1e-9 * K.at<double>(0, 2));
+	EXPECT_NEAR(cam.model.cy(), K.at<double>(1, 2), 1e-9 * K.at<double>(1, 2));
+	const std::vector<double> d = cam.model.distortion();
+	for (int i = 0; i < 4; ++i)
+		EXPECT_NEAR(d[i], D.at<double>(i), 1e-12 + 1e-9 * std::abs(D.at<double>(i))) << "coefficient " << i;
+	EXPECT_EQ(d[4], 0.0);
+	ASSERT_NE(D.at<double>(4), 0.0);
+	EXPECT_NE(r.err.find("k3"), std::string::npos) << r.err;
+	const YAML::Node n = YAML::LoadFile(chain.string());
+	EXPECT_EQ(n["cam0"]["camera_model"].as<std::string>(), "pinhole");
+	EXPECT_EQ(n["cam0"]["distortion_model"].as<std::string>(), "radtan");
+	EXPECT_EQ(n["cam0"]["distortion_coeffs"].size(), 4u);
+
+	const fs::path alone = tmp_ / "alone.yaml";
+	r = runCalibd("--once --source replay:" + kData + " --pattern " + kPattern + " --kalibr " + alone.string(), tmp_);
+	EXPECT_EQ(r.exitCode, 2) << r.err;
+	EXPECT_NE(lastLine(r.err).find("--output"), std::string::npos) << r.err;
+	EXPECT_FALSE(fs::exists(alone));
+
+	const fs::path missing = tmp_ / "missing-dir" / "camchain.yaml";
+	r = runCalibd("--once --source replay:" + kData + " --pattern " + kPattern + " --output " + yaml.string() +
+			   " --kalibr " + missing.string() + " --gate none",
+		   tmp_);
+	EXPECT_EQ(r.exitCode, 1) << r.err;
+	EXPECT_NE(r.err.find(missing.string()), std::string::npos) << r.err;
+	EXPECT_FALSE(fs::exists(missing.parent_path()));
 }
 
 } // namespace
@@ -322,7 +389,7 @@ TEST_F(OnceCli, ModelFlagFitsThatLensModel)
 			       Case{ "equidistant", "fisheye", "equidistant", 4 } }) {
 		SCOPED_TRACE(c.model);
 		const fs::path yaml = tmp_ / (std::string(c.name) + ".yaml");
-		RunResult r = calibd("--once --source replay:" + gopro + " --pattern chessboard:15x9:0.026 --model " +
+		RunResult r = runCalibd("--once --source replay:" + gopro + " --pattern chessboard:15x9:0.026 --model " +
 					     c.model + " --output " + yaml.string() + " --json",
 				     tmp_);
 		ASSERT_EQ(r.exitCode, 0) << r.err;
@@ -337,7 +404,7 @@ TEST_F(OnceCli, ModelFlagFitsThatLensModel)
 		EXPECT_EQ(y["distortion_model"].as<std::string>(), c.ros);
 	}
 	// auto: the candidates, their held-out RMS and the reason travel with the result.
-	RunResult r = calibd("--once --source replay:" + gopro + " --pattern chessboard:15x9:0.026 --model auto --json",
+	RunResult r = runCalibd("--once --source replay:" + gopro + " --pattern chessboard:15x9:0.026 --model auto --json",
 			     tmp_);
 	ASSERT_EQ(r.exitCode, 0) << r.err;
 	const auto j = nlohmann::json::parse(r.out);
@@ -351,7 +418,7 @@ TEST_F(OnceCli, ModelFlagFitsThatLensModel)
 	EXPECT_FALSE(s["reason"].get<std::string>().empty());
 	std::printf("model auto on the GoPro set: %s\n", s.dump().c_str());
 
-	RunResult bad = calibd("--once --source replay:" + kData + " --pattern " + kPattern + " --model pinhole", tmp_);
+	RunResult bad = runCalibd("--once --source replay:" + kData + " --pattern " + kPattern + " --model pinhole", tmp_);
 	EXPECT_EQ(bad.exitCode, 2);
 	EXPECT_NE(bad.err.find("--model: unknown lens model 'pinhole'"), std::string::npos) << bad.err;
 }
@@ -366,7 +433,7 @@ TEST_F(OnceCli, AutoOnFewViewsNamesItsRule)
 	fs::create_directories(seven);
 	for (const char *f : { "3D_L0478", "3D_L0480", "3D_L0485", "3D_L0488", "3D_L0491", "3D_L0494", "3D_L0498" })
 		fs::copy_file(gopro / (std::string(f) + ".JPG"), seven / (std::string(f) + ".JPG"));
-	RunResult r = calibd("--once --source replay:" + seven.string() +
+	RunResult r = runCalibd("--once --source replay:" + seven.string() +
 				     " --pattern chessboard:15x9:0.026 --model auto --gate none --json",
 			     tmp_);
 	ASSERT_EQ(r.exitCode, 0) << r.err;
@@ -388,7 +455,7 @@ TEST_F(OnceCli, AutoOnFewViewsNamesItsRule)
 	fs::create_directories(four);
 	for (const char *f : { "3D_L0478", "3D_L0485", "3D_L0491", "3D_L0498" })
 		fs::copy_file(gopro / (std::string(f) + ".JPG"), four / (std::string(f) + ".JPG"));
-	r = calibd("--once --source replay:" + four.string() +
+	r = runCalibd("--once --source replay:" + four.string() +
 			   " --pattern chessboard:15x9:0.026 --model auto --gate none --json",
 		   tmp_);
 	ASSERT_EQ(r.exitCode, 0) << r.err;
@@ -400,7 +467,7 @@ TEST_F(OnceCli, AutoOnFewViewsNamesItsRule)
 	EXPECT_EQ(j["model_selection"]["chosen"], j["model"]);
 
 	const fs::path three = imageDir("three", { "left01.jpg", "left02.jpg", "left03.jpg" });
-	r = calibd("--once --source replay:" + three.string() + " --pattern " + kPattern + " --model auto --gate none --json",
+	r = runCalibd("--once --source replay:" + three.string() + " --pattern " + kPattern + " --model auto --gate none --json",
 		   tmp_);
 	ASSERT_EQ(r.exitCode, 0) << r.err;
 	j = nlohmann::json::parse(r.out);
@@ -438,7 +505,7 @@ TEST_F(OnceCli, WarningsAreAboutTheCalibrationPrinted)
 	const std::string gopro = std::string(CALIBD_TEST_DATA) + "/gopro-hero3plus-fisheye";
 	const std::string args =
 		"--once --source replay:" + gopro + " --pattern chessboard:15x9:0.026 --model opencv5 --max-rms 0.3";
-	RunResult r = calibd(args + " --json", tmp_);
+	RunResult r = runCalibd(args + " --json", tmp_);
 	ASSERT_EQ(r.exitCode, 0) << r.err;
 	const auto j = nlohmann::json::parse(r.out);
 	const std::string rms = twoDecimals(j["rms"].get<double>());
@@ -454,7 +521,7 @@ TEST_F(OnceCli, WarningsAreAboutTheCalibrationPrinted)
 	for (const std::string &seen : printedRms(r.out + r.err))
 		EXPECT_EQ(seen, rms) << r.err;
 
-	RunResult human = calibd(args, tmp_);
+	RunResult human = runCalibd(args, tmp_);
 	ASSERT_EQ(human.exitCode, 0) << human.err;
 	std::smatch m;
 	ASSERT_TRUE(std::regex_search(human.out, m, std::regex("RMS ([0-9.]+) px\n"))) << human.out;
@@ -474,23 +541,23 @@ TEST_F(OnceCli, WarningsAreAboutTheCalibrationPrinted)
 TEST_F(OnceCli, StopRuleFlags)
 {
 	const std::string base = "--once --source replay:" + kData + " --pattern " + kPattern + " --json";
-	RunResult r = calibd(base + " --target-uncertainty 0 --max-views 8", tmp_);
+	RunResult r = runCalibd(base + " --target-uncertainty 0 --max-views 8", tmp_);
 	ASSERT_EQ(r.exitCode, 0) << r.err;
 	const auto j = nlohmann::json::parse(r.out);
 	EXPECT_EQ(j["accepted_views"].size(), 8u);
 	EXPECT_TRUE(j["done"].get<bool>());
 	EXPECT_EQ(j["assessment"]["stop_reason"], "view_budget");
 
-	r = calibd(base + " --target-uncertainty 0", tmp_);
+	r = runCalibd(base + " --target-uncertainty 0", tmp_);
 	EXPECT_EQ(r.exitCode, 2);
 	EXPECT_NE(lastLine(r.err).find("--target-uncertainty / --max-views: no criterion"), std::string::npos) << r.err;
-	r = calibd(base + " --max-views 5", tmp_);
+	r = runCalibd(base + " --max-views 5", tmp_);
 	EXPECT_EQ(r.exitCode, 2);
 	// The flag the user gave is named, once, as the config's key would be.
 	EXPECT_NE(lastLine(r.err).find("calibd: --max-views: must not be below stop.min_views"), std::string::npos)
 		<< r.err;
-	EXPECT_EQ(calibd(base + " --target-uncertainty -1", tmp_).exitCode, 2);
-	EXPECT_EQ(calibd(base + " --max-views many", tmp_).exitCode, 2);
+	EXPECT_EQ(runCalibd(base + " --target-uncertainty -1", tmp_).exitCode, 2);
+	EXPECT_EQ(runCalibd(base + " --max-views many", tmp_).exitCode, 2);
 }
 
 // On a terminal a run shows its progress on one updating line of stderr; with stderr
@@ -498,7 +565,7 @@ TEST_F(OnceCli, StopRuleFlags)
 TEST_F(OnceCli, ProgressOnATerminalOnly)
 {
 	const std::string args = "--once --source replay:" + kData + " --pattern " + kPattern + " --gate none";
-	RunResult plain = calibd(args, tmp_);
+	RunResult plain = runCalibd(args, tmp_);
 	ASSERT_EQ(plain.exitCode, 0) << plain.err;
 	EXPECT_EQ(plain.err.find("frames looked at"), std::string::npos) << plain.err;
 	EXPECT_EQ(plain.err.find('\r'), std::string::npos) << "no line updates in a file";

@@ -287,6 +287,39 @@ TEST(Config, CommandLineCamera)
 	EXPECT_EQ(addCommandLineCamera(cl, &d, &err), -EINVAL);
 }
 
+// kalibr: Kalibr's camchain of the camera, resolved under state_dir as output
+// is; it is written with the intrinsics, so it needs an output (config and
+// command line alike).
+TEST(Config, KalibrCamchainPath)
+{
+	DaemonConfig c;
+	std::string err;
+	ASSERT_EQ(parse(kGood, &c, &err), 0) << err;
+	EXPECT_EQ(c.cameras[0].pipeline.kalibrPath, "");
+	ASSERT_EQ(parse(edit("    output: left.yaml", "    output: left.yaml\n    kalibr: left-camchain.yaml"), &c, &err), 0)
+		<< err;
+	EXPECT_EQ(c.cameras[0].pipeline.kalibrPath, "/var/lib/calibd-test/left-camchain.yaml");
+	ASSERT_EQ(parse(edit("    output: /srv/right.yaml", "    output: /srv/right.yaml\n    kalibr: /srv/chain.yaml"), &c, &err), 0)
+		<< err;
+	EXPECT_EQ(c.cameras[1].pipeline.kalibrPath, "/srv/chain.yaml");
+	EXPECT_EQ(parse(edit("    output: left.yaml", "    kalibr: left-camchain.yaml"), &c, &err), -EINVAL);
+	EXPECT_NE(err.find("cameras[0].kalibr"), std::string::npos) << err;
+	EXPECT_NE(err.find("\"output\""), std::string::npos) << err;
+
+	CommandLineCamera cl;
+	cl.source = "replay:/data?fps=30";
+	cl.pattern = "chessboard:9x6:0.025";
+	cl.kalibr = "chain.yaml";
+	DaemonConfig d;
+	EXPECT_EQ(addCommandLineCamera(cl, &d, &err), -EINVAL);
+	EXPECT_NE(err.find("--output"), std::string::npos) << err;
+	cl.output = "out.yaml";
+	DaemonConfig e;
+	e.stateDir = "/tmp/state";
+	ASSERT_EQ(addCommandLineCamera(cl, &e, &err), 0) << err;
+	EXPECT_EQ(e.cameras[0].pipeline.kalibrPath, "/tmp/state/chain.yaml");
+}
+
 TEST(Config, ShippedExampleIsValid)
 {
 	DaemonConfig c;
