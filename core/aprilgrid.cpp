@@ -18,7 +18,7 @@ std::vector<int> aprilgridTagCornerIds(const PatternSpec &pattern, int tag)
 	const int bottomLeft = (tag / pattern.tagCols) * 2 * cols + (tag % pattern.tagCols) * 2;
 	// Kalibr prints each tag turned by 180° from OpenCV's drawing of it:
 	// OpenCV's first corner (its top-left) is the printed tag's bottom-right.
-	// The board's y axis points up the print: the tag's top edge has the larger row.
+	// Kalibr's rows run up the print: the tag's top edge has the larger row.
 	return { bottomLeft + 1, bottomLeft, bottomLeft + cols, bottomLeft + cols + 1 };
 }
 

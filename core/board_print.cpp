@@ -223,14 +223,9 @@ BoardImage drawBoard(const PatternSpec &pattern, int pixelsPerSquare, double mar
 			    static_cast<int>(std::lround(extent.width / out.metresPerPixel)) + 2 * margin, CV_8UC1,
 			    cv::Scalar(255));
 	const double m = margin * out.metresPerPixel;
-	if (pattern.isAprilgrid()) {
-		// The top-left black square starts a spacing left of tag 0 and above the top row.
-		const double st = pattern.tagSpacing * pattern.tagSize;
-		out.origin = { -st - m, extent.height - st + m };
-		out.yUp = true;
-	} else {
-		out.origin = { -pattern.squareSize - m, -pattern.squareSize - m };
-	}
+	// The outer squares start a square (an AprilGrid's: a spacing) before the first corner.
+	const double outer = pattern.isAprilgrid() ? pattern.tagSpacing * pattern.tagSize : pattern.squareSize;
+	out.origin = { -outer - m, -outer - m };
 	paintBoard(pattern, 1.0 / out.metresPerPixel, { margin, margin }, &out.image);
 	return out;
 }

@@ -17,12 +17,9 @@ namespace calibd {
 struct BoardImage {
 	cv::Mat image;              // CV_8UC1, 0 black, 255 white
 	double metresPerPixel = 0;  // board metres per image pixel
-	// Board coordinates (metres, the first inner corner at the origin) of the
-	// image's top-left pixel *edge*.
+	// Board coordinates (metres, PatternSpec::boardPoint: the top-left inner
+	// corner at the origin, image rows along +y) of the image's top-left pixel *edge*.
 	cv::Point2d origin;
-	// Image rows run along the board's -y (an AprilGrid: its y axis points up
-	// the print); else along +y.
-	bool yUp = false;
 };
 
 // Draws the board at `pixelsPerSquare` (squares land on whole pixels; an

@@ -355,8 +355,10 @@ cv::Point3d PatternSpec::boardPoint(int k) const
 	const int p = k % cols, q = k / cols;
 	if (kind != Kind::Aprilgrid)
 		return { squareSize * p, squareSize * q, 0.0 };
+	// Kalibr's rows run up the print; the board's y runs down it from the top row.
 	const double pitch = (1.0 + tagSpacing) * tagSize;
-	return { (p / 2) * pitch + (p % 2) * tagSize, (q / 2) * pitch + (q % 2) * tagSize, 0.0 };
+	const int top = rows - 1;
+	return { (p / 2) * pitch + (p % 2) * tagSize, (top / 2 - q / 2) * pitch + (top % 2 - q % 2) * tagSize, 0.0 };
 }
 
 std::vector<cv::Point3d> PatternSpec::boardPoints() const

@@ -27,12 +27,12 @@ namespace calibd {
 // of TAG metres (the black edge, two bits of border as Kalibr prints them),
 // SPACING the gap between tags as a fraction of TAG (Kalibr's tagSpacing), DICT
 // an AprilTag dictionary (DICT_APRILTAG_36h11, Kalibr's, by default). Each tag
-// gives four corners, where its corners touch the black squares between the
-// tags. Corners and board frame are Kalibr's: cols = 2*COLS, rows = 2*ROWS, corner
-// k = r*cols + c at x = (c/2)(1+SPACING)TAG + (c%2)TAG, y likewise with r, tag 0's
-// bottom-left corner at the origin, x to the right and y *up* the printed board
-// (so the board's z axis points out of the print, towards the camera), tag id
-// i in tag row i / COLS from the bottom, column i % COLS.
+// gives four corners, where they touch the black squares between the tags. Ids
+// are Kalibr's: cols = 2*COLS, rows = 2*ROWS, corner k = r*cols + c at Kalibr's
+// (x, y) = ((c/2)(1+SPACING)TAG + (c%2)TAG, the same of r), y up the print, tag i
+// in tag row i / COLS from the bottom. The board frame is a chessboard's (x to
+// the right, y down the print, z away from the camera that sees it): corner k at
+// (x, Y - y, 0), Y the top row's y. Kalibr's frame is this one turned about x.
 //
 // "kalibr:FILE.yaml" reads Kalibr's target file (target_type aprilgrid with
 // tagCols, tagRows, tagSize, tagSpacing; or checkerboard with targetCols,
@@ -82,7 +82,7 @@ struct PatternSpec {
 	cv::Size size() const { return { cols, rows }; }
 
 	// Board coordinates of the corners, C^k = a (p, q, 0), k = q*cols + p (an
-	// AprilGrid's as Kalibr places them, see above).
+	// AprilGrid's in the same frame from Kalibr's ids, see above).
 	std::vector<cv::Point3d> boardPoints() const;
 	cv::Point3d boardPoint(int k) const;
 	// Board coordinates of the corners with these ids, in their order; every

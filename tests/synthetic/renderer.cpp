@@ -38,21 +38,6 @@ std::vector<cv::Point3d> outline(const PatternSpec &pattern, double marginSquare
 	return { { x0, y0, 0 }, { x1, y0, 0 }, { x1, y1, 0 }, { x0, y1, 0 } };
 }
 
-// A pose generated for a chessboard (its z axis away from the camera) turned
-// for an AprilGrid, whose z axis points out of the print: the same board area
-// seen from its front, the grid's y axis up where the chessboard's points down.
-RtCamBoard facingFront(const PatternSpec &pattern, const RtCamBoard &pose)
-{
-	if (!pattern.isAprilgrid())
-		return pose;
-	const cv::Matx33d R = rotation(pose.rvec);
-	const cv::Matx33d flip(1, 0, 0, 0, -1, 0, 0, 0, -1);
-	RtCamBoard out;
-	cv::Rodrigues(R * flip, out.rvec);
-	out.tvec = pose.tvec + R * cv::Vec3d(0.0, (pattern.rows - 1) * pattern.squareSize, 0.0);
-	return out;
-}
-
 } // namespace
 
 Renderer::Renderer(const CameraModel &camera, RenderOptions options)
@@ -287,7 +272,7 @@ RenderedView Renderer::renderTexture(const BoardImage &texture, const PatternSpe
 		const double X = s * (Rt(0, 0) * x + Rt(0, 1) * y + Rt(0, 2) * z) - b[0];
 		const double Y = s * (Rt(1, 0) * x + Rt(1, 1) * y + Rt(1, 2) * z) - b[1];
 		const double u = (X - texture.origin.x) / texture.metresPerPixel - 0.5;
-		const double v = (texture.yUp ? texture.origin.y - Y : Y - texture.origin.y) / texture.metresPerPixel - 0.5;
+		const double v = (Y - texture.origin.y) / texture.metresPerPixel - 0.5;
 		if (!(u >= 0.0 && v >= 0.0 && u < tex.cols - 1 && v < tex.rows - 1))
 			return bg;
 		const int iu = static_cast<int>(u), iv = static_cast<int>(v);
@@ -471,7 +456,7 @@ std::vector<RtCamBoard> generatePoses(const CameraModel &camera, const PatternSp
 				}
 			}
 			if (inside) {
-				poses.push_back(facingFront(pattern, pose));
+				poses.push_back(pose);
 				found = true;
 			}
 		}
@@ -580,7 +565,7 @@ std::vector<RtCamBoard> generatePoses(const LensModel &lens, const PatternSpec &
 				       uv.y <= H - 1 - o.borderPx;
 			});
 			if (inside) {
-				poses.push_back(facingFront(pattern, pose));
+				poses.push_back(pose);
 				break;
 			}
 		}

@@ -112,7 +112,6 @@ struct PoseSetOptions {
 std::vector<RtCamBoard> generatePoses(const CameraModel &camera, const PatternSpec &pattern, int count,
 				     uint32_t seed, const PoseSetOptions &options = {});
 
-// (An AprilGrid's poses face its front, its z axis towards the camera.)
 // The same for a lens model: each board's centre on the ray of a pixel in
 // the region's part of the image, the board facing the camera, then tilted
 // and rolled; kept when its outline (with margin) projects inside the image.

@@ -11,6 +11,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "calibrator.h"
+#include "coverage.h"
 #include "detector.h"
 #include "homography.h"
 #include "renderer.h"
@@ -137,6 +138,25 @@ void expectAccurate(const Errors &e, double maxAlignedPx = 0.1, double maxRayPx 
 		    e.fxRel, e.fyRel, e.cx, e.cy, e.medianRayPx, e.maxRayPx, e.medianAlignedPx, e.maxAlignedPx);
 }
 
+// The rendered sessions' images: 4x4 samples a pixel, a little blur and noise.
+RenderOptions sensorOptions()
+{
+	RenderOptions ro;
+	ro.supersample = 4;
+	ro.blurSigma = 0.6;
+	ro.noiseSigma = 2.0;
+	return ro;
+}
+
+// Accuracy, not speed, is under test on rendered views (the machine may be busy).
+DetectorOptions accuracyOptions()
+{
+	DetectorOptions o;
+	o.timeBudgetMs = 5000.0;
+	o.exhaustive = true;
+	return o;
+}
+
 // A ChArUco board of 11x8 corners, 0.44 x 0.32 m of squares.
 PatternSpec charucoBoard()
 {
@@ -244,16 +264,8 @@ TEST(SyntheticCalibration, RenderedImagesThroughTheDetector)
 	const auto poses = generatePoses(cam, pattern, 20, 42);
 	ASSERT_EQ(poses.size(), 20u);
 
-	RenderOptions ro;
-	ro.supersample = 4;
-	ro.blurSigma = 0.6;
-	ro.noiseSigma = 2.0;
-	const Renderer renderer(cam, ro);
-	// Accuracy, not speed, is under test here (the machine may be busy).
-	DetectorOptions dopt;
-	dopt.timeBudgetMs = 5000.0;
-	dopt.exhaustive = true;
-	const Detector detector(pattern, dopt);
+	const Renderer renderer(cam, sensorOptions());
+	const Detector detector(pattern, accuracyOptions());
 
 	std::vector<ViewObservation> views;
 	std::vector<std::vector<cv::Point2f>> seen;
@@ -515,4 +527,54 @@ TEST(CharucoPartialViews, RenderedPartialBoardsThroughTheDetector)
 	printf("calibration: rms %.4f px, %d corners dropped as outliers\n", calib->rms, calib->outliersDropped);
 	EXPECT_LE(calib->outliersDropped, off);
 	expectAccurate(compare(cam, calib->model, seen), 0.2);
+}
+
+// Kalibr's 6x6 AprilGrid rendered in ten poses, found by the detector and
+// calibrated from the closed form: the camera is the true one, each view's pose
+// is the rendered one, and the gate's tilt of each pose is the generator's
+// (within its 15-50° plus roll), not that of a board seen from behind.
+TEST(AprilgridSession, RenderedGridCalibratesToTheTruth)
+{
+	std::string why;
+	const PatternSpec p = *PatternSpec::parse("aprilgrid:6x6:0.04:0.3", &why);
+	const CameraModel cam = trueCamera();
+	const auto poses = generatePoses(cam, p, 10, 23);
+	ASSERT_EQ(poses.size(), 10u);
+	const Renderer renderer(cam, sensorOptions());
+	const Detector detector(p, accuracyOptions());
+
+	std::vector<ViewObservation> views;
+	std::vector<std::vector<cv::Point2f>> seen;
+	std::vector<RtCamBoard> truePoses;
+	for (size_t i = 0; i < poses.size(); ++i) {
+		const RenderedView rv = renderer.render(p, poses[i], 31 + i);
+		const Detection d = detector.detect(rv.image);
+		if (!d.found)
+			continue;
+		views.push_back({ "grid" + std::to_string(i), d.corners, d.ids });
+		seen.push_back(rv.corners);
+		truePoses.push_back(rv.pose);
+	}
+	ASSERT_GE(views.size(), 9u) << "the detector found the grid in too few rendered views";
+
+	CalibrationError err;
+	const auto calib = Calibrator().calibrate(p, cam.imageSize, views, &err);
+	ASSERT_TRUE(calib) << err.message;
+	EXPECT_TRUE(calib->summary.usable) << calib->summary.brief();
+	std::printf("%zu AprilGrid views: rms %.4f px, %d outliers\n", views.size(), calib->rms, calib->outliersDropped);
+	EXPECT_LT(calib->rms, 0.1);
+	expectAccurate(compare(cam, calib->model, seen));
+
+	ASSERT_EQ(calib->poses.size(), views.size());
+	for (size_t i = 0; i < views.size(); ++i) {
+		cv::Matx33d Re, Rt;
+		cv::Rodrigues(calib->poses[i].rvec, Re);
+		cv::Rodrigues(truePoses[i].rvec, Rt);
+		cv::Vec3d dr;
+		cv::Rodrigues(Re * Rt.t(), dr);
+		EXPECT_LT(cv::norm(dr) * 180.0 / CV_PI, 0.1) << views[i].name;
+		EXPECT_LT(cv::norm(calib->poses[i].tvec - truePoses[i].tvec), 1e-3) << views[i].name;
+		const Tilt t = boardTilt(calib->poses[i]);
+		EXPECT_LT(std::hypot(t.aboutX, t.aboutY), 80.0) << views[i].name << ": tilt " << t.aboutX << ", " << t.aboutY;
+	}
 }

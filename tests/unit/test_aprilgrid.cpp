@@ -41,12 +41,12 @@ CameraModel camera()
 				       { -0.08, 0.02, 0.0, 0.0, 0.0 }, cv::Size(1280, 720));
 }
 
-// A grid facing the camera (its z axis towards it), centred at (x, y, z), tilted about x and y.
+// A grid facing the camera (its z axis away from it), centred at (x, y, z), tilted about x and y.
 RtCamBoard gridPose(const PatternSpec &p, double rxDeg, double ryDeg, double x, double y, double z)
 {
 	const double d = CV_PI / 180.0;
 	cv::Matx33d Rx, Ry;
-	cv::Rodrigues(cv::Vec3d(CV_PI + rxDeg * d, 0, 0), Rx); // y up the print: turned about x to face the camera
+	cv::Rodrigues(cv::Vec3d(rxDeg * d, 0, 0), Rx);
 	cv::Rodrigues(cv::Vec3d(0, ryDeg * d, 0), Ry);
 	const cv::Matx33d R = Ry * Rx;
 	const cv::Point3d c = 0.5 * (p.boardPoint(0) + p.boardPoint(p.cornerCount() - 1));
@@ -101,18 +101,25 @@ TEST(Aprilgrid, BadSpecsAreRefused)
 }
 
 // Kalibr's GridCalibrationTargetAprilgrid: point r*cols + c at
-// ((c/2)(1+s)t + (c%2)t, (r/2)(1+s)t + (r%2)t), tag i's corners from
-// baseId = (i / tagCols) * 2 cols + (i % tagCols) * 2.
+// ((c/2)(1+s)t + (c%2)t, (r/2)(1+s)t + (r%2)t), y up the print, tag i's
+// corners from baseId = (i / tagCols) * 2 cols + (i % tagCols) * 2. The board
+// frame is a chessboard's: Kalibr's y is Y - y, Y the top row's, z is -z.
 TEST(Aprilgrid, CornersArePlacedAndNumberedAsKalibrDoes)
 {
 	const PatternSpec p = parsed("aprilgrid:6x6:0.088:0.3");
-	const double t = 0.088, pitch = 1.3 * 0.088;
-	EXPECT_EQ(p.boardPoint(0), cv::Point3d(0, 0, 0));
-	EXPECT_EQ(p.boardPoint(1), cv::Point3d(t, 0, 0));
-	EXPECT_NEAR(p.boardPoint(2).x, pitch, 1e-15);
-	EXPECT_NEAR(p.boardPoint(12).y, t, 1e-15);
-	EXPECT_NEAR(p.boardPoint(24).y, pitch, 1e-15);
-	const cv::Point3d last = p.boardPoint(143);
+	const double t = 0.088, pitch = 1.3 * 0.088, top = 5 * pitch + t;
+	auto kalibr = [&](int k) {
+		const cv::Point3d b = p.boardPoint(k);
+		EXPECT_EQ(b.z, 0.0);
+		return cv::Point2d(b.x, top - b.y);
+	};
+	EXPECT_EQ(p.boardPoint(132), cv::Point3d(0, 0, 0)); // the top-left corner: the chessboard's origin
+	EXPECT_NEAR(cv::norm(kalibr(0) - cv::Point2d(0, 0)), 0.0, 1e-15);
+	EXPECT_NEAR(cv::norm(kalibr(1) - cv::Point2d(t, 0)), 0.0, 1e-15);
+	EXPECT_NEAR(kalibr(2).x, pitch, 1e-15);
+	EXPECT_NEAR(kalibr(12).y, t, 1e-15);
+	EXPECT_NEAR(kalibr(24).y, pitch, 1e-15);
+	const cv::Point2d last = kalibr(143);
 	EXPECT_NEAR(last.x, 5 * pitch + t, 1e-12);
 	EXPECT_NEAR(last.y, 5 * pitch + t, 1e-12);
 	for (int tag : { 0, 7, 35 }) {
@@ -137,20 +144,19 @@ TEST(Aprilgrid, TagsArePrintedAsKalibrPrintsThem)
 	const PatternSpec p = parsed("aprilgrid:6x6:0.03:0.3");
 	const auto dict = cv::aruco::getPredefinedDictionary(cv::aruco::DICT_APRILTAG_36h11);
 	const BoardImage board = drawBoard(p, 10, 2.0);
-	ASSERT_TRUE(board.yUp);
 	const double bit = 0.003, mpp = board.metresPerPixel;
 	const std::pair<int, uint64_t> kalibr[] = { { 0, 0xd5d628584ULL }, { 1, 0xd97f18b49ULL }, { 35, 0x686d7002aULL } };
 	for (const auto &[id, code] : kalibr) {
 		cv::Mat opencv = cv::aruco::Dictionary::getBitsFromByteList(dict->bytesList.rowRange(id, id + 1), 6);
 		cv::rotate(opencv, opencv, cv::ROTATE_180);
-		// The tag's top-left corner on the board (y up), then each data cell's centre in the raster.
+		// The tag's top-left corner on the board (y down), then each data cell's centre in the raster.
 		const cv::Point3d bottomLeft = p.boardPoint(aprilgridTagCornerIds(p, id)[1]);
 		for (int r = 0; r < 6; ++r)
 			for (int c = 0; c < 6; ++c) {
 				const unsigned white = (code >> (35 - (6 * r + c))) & 1u;
 				EXPECT_EQ(opencv.at<uint8_t>(r, c), white) << "tag " << id << " bit " << r << "," << c;
-				const double x = bottomLeft.x + (2 + c + 0.5) * bit, y = bottomLeft.y + 0.03 - (2 + r + 0.5) * bit;
-				const int u = static_cast<int>((x - board.origin.x) / mpp), v = static_cast<int>((board.origin.y - y) / mpp);
+				const double x = bottomLeft.x + (2 + c + 0.5) * bit, y = bottomLeft.y - 0.03 + (2 + r + 0.5) * bit;
+				const int u = static_cast<int>((x - board.origin.x) / mpp), v = static_cast<int>((y - board.origin.y) / mpp);
 				EXPECT_EQ(board.image.at<uint8_t>(v, u) > 128, white == 1u) << "drawn tag " << id << " bit " << r << "," << c;
 			}
 	}
