@@ -10,7 +10,9 @@
 
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 
+#include "aprilgrid.h"
 #include "board_print.h"
 #include "charuco.h"
 #include "renderer.h"
@@ -148,4 +150,80 @@ TEST(BoardPrint, PrintedBoardRenderedBackIsDetected)
 		printf("  read as the other layout: %s\n", wrong.reason().c_str());
 		EXPECT_EQ(wrong.failure, CharucoDetection::Failure::WrongLayout) << spec;
 	}
+}
+
+namespace {
+
+// The rows and columns of a page's board: the first band of rows from the top
+// that holds black (the caption is below it, past a white gap), and the
+// columns of black within it. Pixel edges: [x0, x1) x [y0, y1).
+cv::Rect boardOnPage(const cv::Mat &page)
+{
+	cv::Mat dark = page < 128;
+	int y0 = 0;
+	while (y0 < page.rows && cv::countNonZero(dark.row(y0)) == 0)
+		++y0;
+	int y1 = y0;
+	while (y1 < page.rows && cv::countNonZero(dark.row(y1)) > 0)
+		++y1;
+	cv::Rect box = cv::boundingRect(dark.rowRange(y0, y1));
+	box.y += y0;
+	return box;
+}
+
+} // namespace
+
+// --print-board's PNG of Kalibr's 6x6 grid, seen by a camera (perspective,
+// distortion, blur, noise): every one of its 36 tags is read by OpenCV's
+// AprilTag dictionary and all 144 corners are found, each where the board's
+// geometry (PatternSpec::boardPoint) puts it: the page is drawn to scale.
+TEST(BoardPrint, PrintedAprilgridRenderedBackIsDetectedWhole)
+{
+	PrintOptions o;
+	o.pattern = "aprilgrid:6x6:0.02:0.3";
+	o.output = tempPath("_aprilgrid.png");
+	o.dpi = 300;
+	std::string err;
+	ASSERT_EQ(printBoard(o, &err), 0) << err;
+	const cv::Mat page = cv::imread(o.output, cv::IMREAD_GRAYSCALE);
+	std::filesystem::remove(o.output);
+	ASSERT_FALSE(page.empty());
+
+	const PatternSpec p = parsed(o.pattern);
+	const double mpp = 0.0254 / o.dpi, spacing = p.tagSpacing * p.tagSize;
+	const cv::Rect box = boardOnPage(page);
+	const double extent = p.tagCols * (1.0 + p.tagSpacing) * p.tagSize + spacing;
+	EXPECT_NEAR(box.width * mpp, extent, 2 * mpp);
+	EXPECT_NEAR(box.height * mpp, extent, 2 * mpp);
+	BoardImage texture;
+	texture.image = page;
+	texture.metresPerPixel = mpp;
+	// The top-left black square starts a spacing before the top-left corner.
+	texture.origin = { -spacing - box.x * mpp, -spacing - box.y * mpp };
+
+	const CameraModel cam = CameraModel::fromOpenCv(cv::Matx33d(900.0, 0.0, 642.3, 0.0, 903.5, 358.7, 0.0, 0.0, 1.0),
+							{ -0.1, 0.03, 0.0, 0.0, 0.0 }, cv::Size(1280, 720));
+	RenderOptions ro;
+	ro.supersample = 3;
+	ro.blurSigma = 0.7;
+	ro.noiseSigma = 2.0;
+	RtCamBoard pose;
+	pose.rvec = cv::Vec3d(0.3, -0.25, 0.2);
+	cv::Matx33d R;
+	cv::Rodrigues(pose.rvec, R);
+	const cv::Point3d c = 0.5 * (p.boardPoint(0) + p.boardPoint(p.cornerCount() - 1));
+	pose.tvec = cv::Vec3d(0.0, 0.0, 0.33) - R * cv::Vec3d(c.x, c.y, 0.0);
+	const RenderedView view = Renderer(cam, ro).renderTexture(texture, p, pose, 5);
+	ASSERT_TRUE(view.cornersInside);
+
+	const AprilgridDetector detector(p);
+	EXPECT_EQ(detector.findMarkers(view.image).ids.size(), 36u);
+	const AprilgridDetection det = detector.detect(view.image);
+	ASSERT_TRUE(det.ok()) << det.reason();
+	EXPECT_EQ(det.ids.size(), 144u);
+	double worst = 0.0;
+	for (size_t i = 0; i < det.ids.size(); ++i)
+		worst = std::max(worst, static_cast<double>(cv::norm(det.corners[i] - view.corners[det.ids[i]])));
+	printf("printed AprilGrid: %zu / 144 corners, worst %.3f px from the truth\n", det.ids.size(), worst);
+	EXPECT_LT(worst, 0.3) << "an id maps to the wrong corner, or the page is not to scale";
 }
