@@ -65,6 +65,13 @@ CharucoMarkers AprilgridDetector::findMarkers(const cv::Mat &grey) const
 	}
 	auto params = cv::aruco::DetectorParameters::create();
 	params->markerBorderBits = PatternSpec::kAprilgridBorderBits;
+	// Adaptive thresholds of 3 and 13 px windows, not OpenCV's 3, 13 and 23: the
+	// narrow window leaves a tag apart from the black squares it touches at its
+	// corners, the 13 px one reads blurred, noisy tags; the 23 px window adds a
+	// threshold and a contour pass that reads almost no tag the two miss.
+	params->adaptiveThreshWinSizeMin = 3;
+	params->adaptiveThreshWinSizeMax = 13;
+	params->adaptiveThreshWinSizeStep = 10;
 	std::vector<std::vector<cv::Point2f>> corners;
 	std::vector<int> ids;
 	cv::aruco::detectMarkers(search, dictionary_, corners, ids, params);

@@ -184,6 +184,22 @@ void benchCharucoFrames(const PatternSpec &p, const std::vector<cv::Mat> &frames
 	}
 }
 
+// The rendered rows' camera (1280x720, mild barrel distortion) and sensor
+// (a little blur and noise).
+CameraModel benchCamera()
+{
+	return CameraModel::fromOpenCv(cv::Matx33d(900.0, 0.0, 642.3, 0.0, 903.5, 358.7, 0.0, 0.0, 1.0),
+				       { -0.08, 0.02, 0.0, 0.0, 0.0 }, cv::Size(1280, 720));
+}
+
+RenderOptions benchSensor()
+{
+	RenderOptions ro;
+	ro.blurSigma = 0.6;
+	ro.noiseSigma = 2.0;
+	return ro;
+}
+
 // Rendered 1280x720 frames of a 12x9 ChArUco board (whole, and partly out
 // of view at the image's edges), the real caliscope frames, and board-less ones.
 CharucoStats benchCharuco(const std::vector<cv::Mat> &cluttered, const std::vector<cv::Mat> &blank, int reps)
@@ -191,12 +207,8 @@ CharucoStats benchCharuco(const std::vector<cv::Mat> &cluttered, const std::vect
 	CharucoStats s;
 	std::string err;
 	const PatternSpec p = *PatternSpec::parse("charuco:12x9:0.04:0.03:DICT_5X5_100", &err);
-	const CameraModel cam = CameraModel::fromOpenCv(cv::Matx33d(900.0, 0.0, 642.3, 0.0, 903.5, 358.7, 0.0, 0.0, 1.0),
-							{ -0.08, 0.02, 0.0, 0.0, 0.0 }, cv::Size(1280, 720));
-	RenderOptions ro;
-	ro.blurSigma = 0.6;
-	ro.noiseSigma = 2.0;
-	const Renderer renderer(cam, ro);
+	const CameraModel cam = benchCamera();
+	const Renderer renderer(cam, benchSensor());
 	const BoardImage texture = drawBoard(p, 120);
 	std::vector<RtCamBoard> poses = generatePoses(cam, p, 12, 7);
 	for (size_t i = 0; i < 6 && i < poses.size(); ++i) {
@@ -247,24 +259,40 @@ void reportCharuco(const CharucoStats &cs)
 		    withBoard.cpuMedian() / plainBoard.cpuMedian(), all.max(), all.max() <= 40.0 ? "ok" : "MISSED");
 }
 
-// Kalibr's 6x6 AprilGrid rendered at 1280x720 (whole and partly out of view):
-// ours from an idle detector, beside plain detectMarkers with the AprilTag
+// Plain detectMarkers with the AprilTag dictionary at full resolution, once
+// a frame, with adaptive thresholds of 3 px windows up to `maxWindow` in steps
+// of 10: its times, and in *tags the grid's tags it read.
+Stats plainAprilTags(const std::vector<cv::Mat> &frames, int maxWindow, int gridTags, int *tags)
+{
+	const auto dict = cv::aruco::getPredefinedDictionary(cv::aruco::DICT_APRILTAG_36h11);
+	auto params = cv::aruco::DetectorParameters::create();
+	params->markerBorderBits = PatternSpec::kAprilgridBorderBits;
+	params->adaptiveThreshWinSizeMax = maxWindow;
+	Stats st;
+	for (const auto &f : frames) {
+		std::vector<std::vector<cv::Point2f>> mc;
+		std::vector<int> mi;
+		st.ms.push_back(runMs([&] { cv::aruco::detectMarkers(f, dict, mc, mi, params); }));
+		st.found += mi.size() >= 2;
+		*tags += static_cast<int>(std::count_if(mi.begin(), mi.end(), [&](int id) { return id < gridTags; }));
+	}
+	return st;
+}
+
+// Kalibr's 6x6 AprilGrid rendered at 1280x720 in 12 poses (4 cm tags, 45-80 px
+// across): ours from an idle detector, beside plain detectMarkers with the AprilTag
 // dictionary at full resolution. Target: median <= 10 ms.
 void benchAprilgrid(int reps)
 {
 	std::string err;
 	const PatternSpec p = *PatternSpec::parse("aprilgrid:6x6:0.04:0.3", &err);
-	const CameraModel cam = CameraModel::fromOpenCv(cv::Matx33d(900.0, 0.0, 642.3, 0.0, 903.5, 358.7, 0.0, 0.0, 1.0),
-							{ -0.08, 0.02, 0.0, 0.0, 0.0 }, cv::Size(1280, 720));
-	RenderOptions ro;
-	ro.blurSigma = 0.6;
-	ro.noiseSigma = 2.0;
-	const Renderer renderer(cam, ro);
+	const CameraModel cam = benchCamera();
+	const Renderer renderer(cam, benchSensor());
 	std::vector<cv::Mat> frames;
 	const std::vector<RtCamBoard> poses = generatePoses(cam, p, 12, 7);
 	for (size_t i = 0; i < poses.size(); ++i)
 		frames.push_back(renderer.render(p, poses[i], 100 + i).image);
-	Stats ours, plain;
+	Stats ours;
 	const Detector det(p);
 	for (int r = 0; r < reps; ++r)
 		for (const auto &f : frames) {
@@ -275,17 +303,14 @@ void benchAprilgrid(int reps)
 			ours.found += d.found;
 			ours.timeouts += d.failure == Detection::Failure::Timeout;
 		}
-	const auto dict = cv::aruco::getPredefinedDictionary(cv::aruco::DICT_APRILTAG_36h11);
-	auto params = cv::aruco::DetectorParameters::create();
-	params->markerBorderBits = PatternSpec::kAprilgridBorderBits;
-	for (const auto &f : frames) {
-		std::vector<std::vector<cv::Point2f>> mc;
-		std::vector<int> mi;
-		plain.ms.push_back(runMs([&] { cv::aruco::detectMarkers(f, dict, mc, mi, params); }));
-		plain.found += mi.size() >= 2;
-	}
+	int tagsDefault = 0, tagsNarrow = 0;
+	const Stats plain = plainAprilTags(frames, 23, p.markerCount(), &tagsDefault);
+	const Stats narrow = plainAprilTags(frames, 13, p.markerCount(), &tagsNarrow);
 	std::printf("AprilGrid 6x6 at 1280x720 (plain: detectMarkers, DICT_APRILTAG_36h11, full resolution, 1 run)\n");
 	report("aprilgr", ours, plain);
+	std::printf("plain detectMarkers: median %.2f ms, %d of %zu tags read (OpenCV's 3, 13, 23 px thresholds); "
+		    "%.2f ms, %d tags (3, 13 px, the grid detector's)\n",
+		    plain.median(), tagsDefault, frames.size() * p.markerCount(), narrow.median(), tagsNarrow);
 	std::printf("AprilGrid target: median %.2f <= 10 ms %s (plain %.2f)\n", ours.median(),
 		    ours.median() <= 10.0 ? "ok" : "MISSED", plain.median());
 }
