@@ -150,10 +150,9 @@ struct CharucoStats {
 	Stats rendered, renderedPlain, real, realPlain, none, nonePlain;
 };
 
-// One ChArUco class: ours from an idle detector on every frame `reps` times,
-// plain OpenCV once per frame (on the inverted image for an inverted board).
-void benchCharucoFrames(const PatternSpec &p, const std::vector<cv::Mat> &frames, int reps, Stats *ours,
-			Stats *plain)
+// Our detector on every frame `reps` times, each from idle (its searches of
+// the previous frame ended): wall and CPU time, boards found, timeouts.
+void timeIdleDetector(const PatternSpec &p, const std::vector<cv::Mat> &frames, int reps, Stats *ours)
 {
 	const Detector det(p);
 	for (int r = 0; r < reps; ++r)
@@ -167,6 +166,14 @@ void benchCharucoFrames(const PatternSpec &p, const std::vector<cv::Mat> &frames
 			ours->found += d.found;
 			ours->timeouts += d.failure == Detection::Failure::Timeout;
 		}
+}
+
+// One ChArUco class: ours from an idle detector on every frame `reps` times,
+// plain OpenCV once per frame (on the inverted image for an inverted board).
+void benchCharucoFrames(const PatternSpec &p, const std::vector<cv::Mat> &frames, int reps, Stats *ours,
+			Stats *plain)
+{
+	timeIdleDetector(p, frames, reps, ours);
 	const auto board = makeCharucoBoard(p);
 	for (const auto &f : frames) {
 		std::vector<std::vector<cv::Point2f>> mc, rejected;
@@ -293,16 +300,7 @@ void benchAprilgrid(int reps)
 	for (size_t i = 0; i < poses.size(); ++i)
 		frames.push_back(renderer.render(p, poses[i], 100 + i).image);
 	Stats ours;
-	const Detector det(p);
-	for (int r = 0; r < reps; ++r)
-		for (const auto &f : frames) {
-			for (int i = 0; i < 20000 && det.searching(); ++i)
-				std::this_thread::sleep_for(std::chrono::milliseconds(1));
-			Detection d;
-			ours.ms.push_back(runMs([&] { d = det.detect(f); }));
-			ours.found += d.found;
-			ours.timeouts += d.failure == Detection::Failure::Timeout;
-		}
+	timeIdleDetector(p, frames, reps, &ours);
 	int tagsDefault = 0, tagsNarrow = 0;
 	const Stats plain = plainAprilTags(frames, 23, p.markerCount(), &tagsDefault);
 	const Stats narrow = plainAprilTags(frames, 13, p.markerCount(), &tagsNarrow);

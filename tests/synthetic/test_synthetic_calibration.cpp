@@ -15,6 +15,7 @@
 #include "detector.h"
 #include "homography.h"
 #include "renderer.h"
+#include "test_support.h"
 #include "zhang.h"
 
 using namespace calibd;
@@ -148,15 +149,6 @@ RenderOptions sensorOptions()
 	return ro;
 }
 
-// Accuracy, not speed, is under test on rendered views (the machine may be busy).
-DetectorOptions accuracyOptions()
-{
-	DetectorOptions o;
-	o.timeBudgetMs = 5000.0;
-	o.exhaustive = true;
-	return o;
-}
-
 // A ChArUco board of 11x8 corners, 0.44 x 0.32 m of squares.
 PatternSpec charucoBoard()
 {
@@ -265,7 +257,7 @@ TEST(SyntheticCalibration, RenderedImagesThroughTheDetector)
 	ASSERT_EQ(poses.size(), 20u);
 
 	const Renderer renderer(cam, sensorOptions());
-	const Detector detector(pattern, accuracyOptions());
+	const Detector detector(pattern, stillOptions());
 
 	std::vector<ViewObservation> views;
 	std::vector<std::vector<cv::Point2f>> seen;
@@ -541,7 +533,7 @@ TEST(AprilgridSession, RenderedGridCalibratesToTheTruth)
 	const auto poses = generatePoses(cam, p, 10, 23);
 	ASSERT_EQ(poses.size(), 10u);
 	const Renderer renderer(cam, sensorOptions());
-	const Detector detector(p, accuracyOptions());
+	const Detector detector(p, stillOptions());
 
 	std::vector<ViewObservation> views;
 	std::vector<std::vector<cv::Point2f>> seen;

@@ -15,18 +15,11 @@
 #include "board_print.h"
 #include "detector.h"
 #include "renderer.h"
+#include "test_support.h"
 
 using namespace calibd;
 
 namespace {
-
-PatternSpec parsed(const std::string &s)
-{
-	std::string err;
-	auto p = PatternSpec::parse(s, &err);
-	EXPECT_TRUE(p) << err;
-	return p.value_or(PatternSpec{});
-}
 
 std::string writeTemp(const std::string &name, const std::string &text)
 {
@@ -54,14 +47,6 @@ RtCamBoard gridPose(const PatternSpec &p, double rxDeg, double ryDeg, double x, 
 	cv::Rodrigues(R, pose.rvec);
 	pose.tvec = cv::Vec3d(x, y, z) - R * cv::Vec3d(c.x, c.y, c.z);
 	return pose;
-}
-
-DetectorOptions stillOptions()
-{
-	DetectorOptions o;
-	o.timeBudgetMs = 5000.0;
-	o.exhaustive = true;
-	return o;
 }
 
 } // namespace

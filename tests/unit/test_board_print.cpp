@@ -16,18 +16,11 @@
 #include "board_print.h"
 #include "charuco.h"
 #include "renderer.h"
+#include "test_support.h"
 
 using namespace calibd;
 
 namespace {
-
-PatternSpec parsed(const std::string &s)
-{
-	std::string err;
-	auto p = PatternSpec::parse(s, &err);
-	EXPECT_TRUE(p) << err;
-	return p.value_or(PatternSpec{});
-}
 
 std::string slurp(const std::string &path)
 {
@@ -40,6 +33,30 @@ std::string slurp(const std::string &path)
 std::string tempPath(const std::string &name)
 {
 	return (std::filesystem::temp_directory_path() / ("calibd_board_print_" + std::to_string(getpid()) + name)).string();
+}
+
+// The PNG page printBoard() writes for `o`, read back (the file removed); empty,
+// with a test failure, when it was not written.
+cv::Mat printedPage(const PrintOptions &o)
+{
+	std::string err;
+	EXPECT_EQ(printBoard(o, &err), 0) << err;
+	const cv::Mat page = cv::imread(o.output, cv::IMREAD_GRAYSCALE);
+	std::filesystem::remove(o.output);
+	return page;
+}
+
+// The camera that sees the printed boards: 1280x720 with barrel distortion,
+// blur (sigma px) and noise (sigma grey levels).
+Renderer printViewer(double blur, double noise)
+{
+	RenderOptions ro;
+	ro.supersample = 3;
+	ro.blurSigma = blur;
+	ro.noiseSigma = noise;
+	return Renderer(CameraModel::fromOpenCv(cv::Matx33d(900.0, 0.0, 642.3, 0.0, 903.5, 358.7, 0.0, 0.0, 1.0),
+						{ -0.1, 0.03, 0.0, 0.0, 0.0 }, cv::Size(1280, 720)),
+			ro);
 }
 
 } // namespace
@@ -95,11 +112,9 @@ TEST(BoardPrint, PngPageIsPaperSizedAtTheDpi)
 	o.output = tempPath(".png");
 	o.paper = "letter";
 	o.dpi = 150;
-	std::string err;
-	ASSERT_EQ(printBoard(o, &err), 0) << err;
-	const cv::Mat page = cv::imread(o.output, cv::IMREAD_GRAYSCALE);
-	std::filesystem::remove(o.output);
+	const cv::Mat page = printedPage(o);
 	ASSERT_FALSE(page.empty());
+	std::string err;
 	EXPECT_EQ(page.cols, static_cast<int>(std::lround(215.9 / 25.4 * 150)));
 	EXPECT_EQ(page.rows, static_cast<int>(std::lround(279.4 / 25.4 * 150)));
 
@@ -113,13 +128,7 @@ TEST(BoardPrint, PngPageIsPaperSizedAtTheDpi)
 // found with the ids the truth expects, in both layouts.
 TEST(BoardPrint, PrintedBoardRenderedBackIsDetected)
 {
-	const CameraModel cam = CameraModel::fromOpenCv(cv::Matx33d(900.0, 0.0, 642.3, 0.0, 903.5, 358.7, 0.0, 0.0, 1.0),
-							{ -0.1, 0.03, 0.0, 0.0, 0.0 }, cv::Size(1280, 720));
-	RenderOptions ro;
-	ro.supersample = 3;
-	ro.blurSigma = 0.9;
-	ro.noiseSigma = 3.0;
-	const Renderer renderer(cam, ro);
+	const Renderer renderer = printViewer(0.9, 3.0);
 	for (const char *spec : { "charuco:7x10:0.025:0.018:DICT_4X4_100", "charuco:7x10:0.025:0.018:DICT_4X4_100:legacy" }) {
 		const PatternSpec p = parsed(spec);
 		RtCamBoard pose;
@@ -183,10 +192,7 @@ TEST(BoardPrint, PrintedAprilgridRenderedBackIsDetectedWhole)
 	o.pattern = "aprilgrid:6x6:0.02:0.3";
 	o.output = tempPath("_aprilgrid.png");
 	o.dpi = 300;
-	std::string err;
-	ASSERT_EQ(printBoard(o, &err), 0) << err;
-	const cv::Mat page = cv::imread(o.output, cv::IMREAD_GRAYSCALE);
-	std::filesystem::remove(o.output);
+	const cv::Mat page = printedPage(o);
 	ASSERT_FALSE(page.empty());
 
 	const PatternSpec p = parsed(o.pattern);
@@ -201,19 +207,13 @@ TEST(BoardPrint, PrintedAprilgridRenderedBackIsDetectedWhole)
 	// The top-left black square starts a spacing before the top-left corner.
 	texture.origin = { -spacing - box.x * mpp, -spacing - box.y * mpp };
 
-	const CameraModel cam = CameraModel::fromOpenCv(cv::Matx33d(900.0, 0.0, 642.3, 0.0, 903.5, 358.7, 0.0, 0.0, 1.0),
-							{ -0.1, 0.03, 0.0, 0.0, 0.0 }, cv::Size(1280, 720));
-	RenderOptions ro;
-	ro.supersample = 3;
-	ro.blurSigma = 0.7;
-	ro.noiseSigma = 2.0;
 	RtCamBoard pose;
 	pose.rvec = cv::Vec3d(0.3, -0.25, 0.2);
 	cv::Matx33d R;
 	cv::Rodrigues(pose.rvec, R);
 	const cv::Point3d c = 0.5 * (p.boardPoint(0) + p.boardPoint(p.cornerCount() - 1));
 	pose.tvec = cv::Vec3d(0.0, 0.0, 0.33) - R * cv::Vec3d(c.x, c.y, 0.0);
-	const RenderedView view = Renderer(cam, ro).renderTexture(texture, p, pose, 5);
+	const RenderedView view = printViewer(0.7, 2.0).renderTexture(texture, p, pose, 5);
 	ASSERT_TRUE(view.cornersInside);
 
 	const AprilgridDetector detector(p);

@@ -17,18 +17,11 @@
 #include "charuco.h"
 #include "detector.h"
 #include "renderer.h"
+#include "test_support.h"
 
 using namespace calibd;
 
 namespace {
-
-PatternSpec parsed(const std::string &s)
-{
-	std::string err;
-	auto p = PatternSpec::parse(s, &err);
-	EXPECT_TRUE(p) << err;
-	return p.value_or(PatternSpec{});
-}
 
 CameraModel camera()
 {
