@@ -72,6 +72,11 @@ CharucoMarkers AprilgridDetector::findMarkers(const cv::Mat &grey) const
 	params->adaptiveThreshWinSizeMin = 3;
 	params->adaptiveThreshWinSizeMax = 13;
 	params->adaptiveThreshWinSizeStep = 10;
+	// No candidate under 16 px a side on a 1280 px search (OpenCV's default
+	// stops at 10): 1.6 px a bit is too few to read a tag, and the black
+	// squares between the tags, a third of a tag across, are no longer
+	// warped and decoded in vain when the tags are small.
+	params->minMarkerPerimeterRate = 0.05;
 	std::vector<std::vector<cv::Point2f>> corners;
 	std::vector<int> ids;
 	cv::aruco::detectMarkers(search, dictionary_, corners, ids, params);

@@ -267,14 +267,18 @@ void reportCharuco(const CharucoStats &cs)
 }
 
 // Plain detectMarkers with the AprilTag dictionary at full resolution, once
-// a frame, with adaptive thresholds of 3 px windows up to `maxWindow` in steps
-// of 10: its times, and in *tags the grid's tags it read.
-Stats plainAprilTags(const std::vector<cv::Mat> &frames, int maxWindow, int gridTags, int *tags)
+// a frame, with OpenCV's parameters or (`gridDetectors`) those AprilgridDetector
+// sets (thresholds of 3 and 13 px windows, candidates of 16 px a side and more):
+// its times, and in *tags the grid's tags it read.
+Stats plainAprilTags(const std::vector<cv::Mat> &frames, bool gridDetectors, int gridTags, int *tags)
 {
 	const auto dict = cv::aruco::getPredefinedDictionary(cv::aruco::DICT_APRILTAG_36h11);
 	auto params = cv::aruco::DetectorParameters::create();
 	params->markerBorderBits = PatternSpec::kAprilgridBorderBits;
-	params->adaptiveThreshWinSizeMax = maxWindow;
+	if (gridDetectors) {
+		params->adaptiveThreshWinSizeMax = 13;
+		params->minMarkerPerimeterRate = 0.05;
+	}
 	Stats st;
 	for (const auto &f : frames) {
 		std::vector<std::vector<cv::Point2f>> mc;
@@ -302,12 +306,12 @@ void benchAprilgrid(int reps)
 	Stats ours;
 	timeIdleDetector(p, frames, reps, &ours);
 	int tagsDefault = 0, tagsNarrow = 0;
-	const Stats plain = plainAprilTags(frames, 23, p.markerCount(), &tagsDefault);
-	const Stats narrow = plainAprilTags(frames, 13, p.markerCount(), &tagsNarrow);
+	const Stats plain = plainAprilTags(frames, false, p.markerCount(), &tagsDefault);
+	const Stats narrow = plainAprilTags(frames, true, p.markerCount(), &tagsNarrow);
 	std::printf("AprilGrid 6x6 at 1280x720 (plain: detectMarkers, DICT_APRILTAG_36h11, full resolution, 1 run)\n");
 	report("aprilgr", ours, plain);
 	std::printf("plain detectMarkers: median %.2f ms, %d of %zu tags read (OpenCV's 3, 13, 23 px thresholds); "
-		    "%.2f ms, %d tags (3, 13 px, the grid detector's)\n",
+		    "%.2f ms, %d tags (the grid detector's parameters)\n",
 		    plain.median(), tagsDefault, frames.size() * p.markerCount(), narrow.median(), tagsNarrow);
 	std::printf("AprilGrid target: median %.2f <= 10 ms %s (plain %.2f)\n", ours.median(),
 		    ours.median() <= 10.0 ? "ok" : "MISSED", plain.median());
