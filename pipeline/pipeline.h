@@ -38,6 +38,9 @@ struct PipelineConfig {
 	PatternSpec pattern;
 	std::string outputPath;             // where the intrinsics YAML goes ("" = nowhere)
 	OutputFormat outputFormat = OutputFormat::OpenCv;
+	// Kalibr's camchain.yaml of this camera, written with the intrinsics ("" = none;
+	// camchain_io.h: an opencv5 camera's k3 is dropped and its cost logged).
+	std::string kalibrPath;
 	DetectorOptions detector;
 	// Following the board from frame to frame on a video (BoardTracker): the
 	// detection worker tries it before the search, on the frames after one

@@ -35,7 +35,8 @@
 // 1920x1080. Take the median over repetitions:
 //   bench_detect --tracking --benchmark_repetitions=5 --benchmark_report_aggregates_only=true
 //
-//   bench_detect [--quick] [--charuco] | --tracking [benchmark flags]
+//   bench_detect [--quick] [--charuco] [--aprilgrid] | --tracking [benchmark flags]
+//   (--charuco, --aprilgrid: the ChArUco or AprilGrid rows only)
 
 #include <algorithm>
 #include <chrono>
@@ -163,10 +164,9 @@ struct CharucoStats {
 	Stats rendered, renderedPlain, real, realPlain, none, nonePlain;
 };
 
-// One ChArUco class: ours from an idle detector on every frame `reps` times,
-// plain OpenCV once per frame (on the inverted image for an inverted board).
-void benchCharucoFrames(const PatternSpec &p, const std::vector<cv::Mat> &frames, int reps, Stats *ours,
-			Stats *plain)
+// Our detector on every frame `reps` times, each from idle (its searches of
+// the previous frame ended): wall and CPU time, boards found, timeouts.
+void timeIdleDetector(const PatternSpec &p, const std::vector<cv::Mat> &frames, int reps, Stats *ours)
 {
 	const Detector det(p);
 	for (int r = 0; r < reps; ++r)
@@ -180,6 +180,14 @@ void benchCharucoFrames(const PatternSpec &p, const std::vector<cv::Mat> &frames
 			ours->found += d.found;
 			ours->timeouts += d.failure == Detection::Failure::Timeout;
 		}
+}
+
+// One ChArUco class: ours from an idle detector on every frame `reps` times,
+// plain OpenCV once per frame (on the inverted image for an inverted board).
+void benchCharucoFrames(const PatternSpec &p, const std::vector<cv::Mat> &frames, int reps, Stats *ours,
+			Stats *plain)
+{
+	timeIdleDetector(p, frames, reps, ours);
 	const auto board = makeCharucoBoard(p);
 	for (const auto &f : frames) {
 		std::vector<std::vector<cv::Point2f>> mc, rejected;
@@ -197,6 +205,22 @@ void benchCharucoFrames(const PatternSpec &p, const std::vector<cv::Mat> &frames
 	}
 }
 
+// The rendered rows' camera (1280x720, mild barrel distortion) and sensor
+// (a little blur and noise).
+CameraModel benchCamera()
+{
+	return CameraModel::fromOpenCv(cv::Matx33d(900.0, 0.0, 642.3, 0.0, 903.5, 358.7, 0.0, 0.0, 1.0),
+				       { -0.08, 0.02, 0.0, 0.0, 0.0 }, cv::Size(1280, 720));
+}
+
+RenderOptions benchSensor()
+{
+	RenderOptions ro;
+	ro.blurSigma = 0.6;
+	ro.noiseSigma = 2.0;
+	return ro;
+}
+
 // Rendered 1280x720 frames of a 12x9 ChArUco board (whole, and partly out
 // of view at the image's edges), the real caliscope frames, and board-less ones.
 CharucoStats benchCharuco(const std::vector<cv::Mat> &cluttered, const std::vector<cv::Mat> &blank, int reps)
@@ -204,12 +228,8 @@ CharucoStats benchCharuco(const std::vector<cv::Mat> &cluttered, const std::vect
 	CharucoStats s;
 	std::string err;
 	const PatternSpec p = *PatternSpec::parse("charuco:12x9:0.04:0.03:DICT_5X5_100", &err);
-	const CameraModel cam = CameraModel::fromOpenCv(cv::Matx33d(900.0, 0.0, 642.3, 0.0, 903.5, 358.7, 0.0, 0.0, 1.0),
-							{ -0.08, 0.02, 0.0, 0.0, 0.0 }, cv::Size(1280, 720));
-	RenderOptions ro;
-	ro.blurSigma = 0.6;
-	ro.noiseSigma = 2.0;
-	const Renderer renderer(cam, ro);
+	const CameraModel cam = benchCamera();
+	const Renderer renderer(cam, benchSensor());
 	const BoardImage texture = drawBoard(p, 120);
 	std::vector<RtCamBoard> poses = generatePoses(cam, p, 12, 7);
 	for (size_t i = 0; i < 6 && i < poses.size(); ++i) {
@@ -258,6 +278,57 @@ void reportCharuco(const CharucoStats &cs)
 		    withBoard.median(), withBoard.median() <= 10.0 ? "ok" : "MISSED", plainBoard.median(),
 		    withBoard.median() / plainBoard.median(), withBoard.cpuMedian(), plainBoard.cpuMedian(),
 		    withBoard.cpuMedian() / plainBoard.cpuMedian(), all.max(), all.max() <= 40.0 ? "ok" : "MISSED");
+}
+
+// Plain detectMarkers with the AprilTag dictionary at full resolution, once
+// a frame, with OpenCV's parameters or (`gridDetectors`) those AprilgridDetector
+// sets (thresholds of 3 and 13 px windows, candidates of 16 px a side and more):
+// its times, and in *tags the grid's tags it read.
+Stats plainAprilTags(const std::vector<cv::Mat> &frames, bool gridDetectors, int gridTags, int *tags)
+{
+	const auto dict = cv::aruco::getPredefinedDictionary(cv::aruco::DICT_APRILTAG_36h11);
+	auto params = cv::aruco::DetectorParameters::create();
+	params->markerBorderBits = PatternSpec::kAprilgridBorderBits;
+	if (gridDetectors) {
+		params->adaptiveThreshWinSizeMax = 13;
+		params->minMarkerPerimeterRate = 0.05;
+	}
+	Stats st;
+	for (const auto &f : frames) {
+		std::vector<std::vector<cv::Point2f>> mc;
+		std::vector<int> mi;
+		st.ms.push_back(runMs([&] { cv::aruco::detectMarkers(f, dict, mc, mi, params); }));
+		st.found += mi.size() >= 2;
+		*tags += static_cast<int>(std::count_if(mi.begin(), mi.end(), [&](int id) { return id < gridTags; }));
+	}
+	return st;
+}
+
+// Kalibr's 6x6 AprilGrid rendered at 1280x720 in 12 poses (4 cm tags, 45-80 px
+// across): ours from an idle detector, beside plain detectMarkers with the AprilTag
+// dictionary at full resolution. Target: median <= 10 ms.
+void benchAprilgrid(int reps)
+{
+	std::string err;
+	const PatternSpec p = *PatternSpec::parse("aprilgrid:6x6:0.04:0.3", &err);
+	const CameraModel cam = benchCamera();
+	const Renderer renderer(cam, benchSensor());
+	std::vector<cv::Mat> frames;
+	const std::vector<RtCamBoard> poses = generatePoses(cam, p, 12, 7);
+	for (size_t i = 0; i < poses.size(); ++i)
+		frames.push_back(renderer.render(p, poses[i], 100 + i).image);
+	Stats ours;
+	timeIdleDetector(p, frames, reps, &ours);
+	int tagsDefault = 0, tagsNarrow = 0;
+	const Stats plain = plainAprilTags(frames, false, p.markerCount(), &tagsDefault);
+	const Stats narrow = plainAprilTags(frames, true, p.markerCount(), &tagsNarrow);
+	std::printf("AprilGrid 6x6 at 1280x720 (plain: detectMarkers, DICT_APRILTAG_36h11, full resolution, 1 run)\n");
+	report("aprilgr", ours, plain);
+	std::printf("plain detectMarkers: median %.2f ms, %d of %zu tags read (OpenCV's 3, 13, 23 px thresholds); "
+		    "%.2f ms, %d tags (the grid detector's parameters)\n",
+		    plain.median(), tagsDefault, frames.size() * p.markerCount(), narrow.median(), tagsNarrow);
+	std::printf("AprilGrid target: median %.2f <= 10 ms %s (plain %.2f)\n", ours.median(),
+		    ours.median() <= 10.0 ? "ok" : "MISSED", plain.median());
 }
 
 } // namespace
@@ -390,7 +461,7 @@ BENCHMARK(BM_OpenCvFindCornerSubPix)->Arg(720)->Arg(1080)->Unit(benchmark::kMill
 
 int main(int argc, char **argv)
 {
-	bool quick = false, charucoOnly = false;
+	bool quick = false, charucoOnly = false, aprilgridOnly = false;
 	for (int i = 1; i < argc; ++i)
 		if (std::strcmp(argv[i], "--tracking") == 0) {
 			std::swap(argv[i], argv[argc - 1]);
@@ -403,8 +474,13 @@ int main(int argc, char **argv)
 	for (int i = 1; i < argc; ++i) {
 		quick = quick || std::strcmp(argv[i], "--quick") == 0;
 		charucoOnly = charucoOnly || std::strcmp(argv[i], "--charuco") == 0;
+		aprilgridOnly = aprilgridOnly || std::strcmp(argv[i], "--aprilgrid") == 0;
 	}
 	const int reps = quick ? 1 : 3;
+	if (aprilgridOnly) {
+		benchAprilgrid(reps);
+		return 0;
+	}
 	const cv::Size size(1280, 720);
 	const char *names[] = { "left01.jpg", "left02.jpg", "left03.jpg", "left04.jpg", "left05.jpg",
 				"left06.jpg", "left07.jpg", "left08.jpg", "left09.jpg", "left11.jpg",

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <random>
 
+#include <opencv2/aruco/dictionary.hpp>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
@@ -100,6 +101,14 @@ void Renderer::allocateRays(cv::Size imageSize)
 RenderedView Renderer::render(const PatternSpec &pattern, const RtCamBoard &pose, uint64_t seed,
 			      const RtCamBoard *poseEnd) const
 {
+	if (pattern.isAprilgrid()) {
+		// Drawn as printed, with the quiet zone asked for; 24 px a tag bit.
+		const int bitPx = 24;
+		const double bit = pattern.tagSize / (cv::aruco::getPredefinedDictionary(pattern.dictionaryId)->markerSize +
+						      2 * PatternSpec::kAprilgridBorderBits);
+		return renderTexture(drawBoard(pattern, bitPx, options_.marginSquares * pattern.squareSize / bit), pattern,
+				     pose, seed, poseEnd);
+	}
 	const int W = camera_.imageSize.width, H = camera_.imageSize.height;
 	const int ss = options_.supersample;
 	const int steps = poseEnd ? options_.motionSteps : 1;

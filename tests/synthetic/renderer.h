@@ -14,7 +14,8 @@
 
 namespace calibd {
 
-// Synthetic chessboard images and poses with known truth, for tests and benchmarks.
+// Synthetic chessboard (and AprilGrid) images and poses with known truth, for
+// tests and benchmarks.
 
 struct RenderOptions {
 	// Samples per pixel along each axis (anti-aliasing). Area coverage of an
@@ -56,7 +57,8 @@ public:
 	explicit Renderer(const LensModel &lens, RenderOptions options = {});
 
 	// The board at `pose`; with `poseEnd`, the board moves linearly from pose to
-	// poseEnd during the exposure (motion blur). `seed` drives the noise.
+	// poseEnd during the exposure (motion blur). `seed` drives the noise. An
+	// AprilGrid is drawn by drawBoard() (24 px a tag bit) and rendered as a texture.
 	RenderedView render(const PatternSpec &pattern, const RtCamBoard &pose, uint64_t seed = 0,
 			    const RtCamBoard *poseEnd = nullptr) const;
 
