@@ -134,7 +134,7 @@ std::vector<int> fixedIndices(const CalibratorOptions &o)
 	std::vector<int> idx;
 	if (o.fixSkew)
 		idx.push_back(CameraModel::Skew);
-	const bool brown = o.lens != LensKind::Fisheye;
+	const bool brown = !lensSeesBehind(o.lens);
 	if (brown && o.fixTangential) {
 		idx.push_back(CameraModel::P1);
 		idx.push_back(CameraModel::P2);
@@ -181,11 +181,11 @@ bool inFront(const Pose &pose, const std::vector<Corner> &corners)
 	return true;
 }
 
-// A pose the fit may start from or end with: a fisheye sees boards that reach
-// behind the camera plane, the OpenCV kinds only boards in front of it.
+// A pose the fit may start from or end with: a fisheye, ds or eucm sees boards
+// that reach behind the camera plane, the OpenCV kinds only boards in front of it.
 bool poseUsable(LensKind kind, const Pose &pose, const std::vector<Corner> &corners)
 {
-	return kind == LensKind::Fisheye ? finite(pose.data(), pose.size()) : inFront(pose, corners);
+	return lensSeesBehind(kind) ? finite(pose.data(), pose.size()) : inFront(pose, corners);
 }
 
 // Residuals of one view at the current parameters (2 per corner).
@@ -224,14 +224,14 @@ Failure refineFit(const CalibratorOptions &o, const std::atomic<bool> *cancel, F
 }
 
 // A cold start's first refinement for the kinds that need one. The fisheye's
-// equidistant start: K and the poses alone. The rational model at k = 0: its
+// equidistant start (and that of ds and eucm): K and the poses alone. The rational model at k = 0: its
 // denominator's k4 k5 k6 have exactly the negated columns of k1 k2 k3 there
 // (dR/dk4 = -R s, R = 1), so the Gauss-Newton system is singular; fit the
 // numerator's terms first, then everything from where k4 k5 k6 are separable.
 Failure refineStart(const CalibratorOptions &o, const std::atomic<bool> *cancel, Fit *fit)
 {
 	std::vector<int> held;
-	if (o.lens == LensKind::Fisheye)
+	if (lensSeesBehind(o.lens))
 		for (int i = 0; i < lensDistortionCount(o.lens); ++i)
 			held.push_back(CameraModel::kDistortion + i);
 	else if (o.lens == LensKind::OpenCv8)

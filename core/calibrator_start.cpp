@@ -136,13 +136,29 @@ size_t posesUnder(const CameraModel &m, const std::vector<ViewData> &views, std:
 	return count;
 }
 
+// The start of ds or eucm on the K of the fisheye's start `equidistant` and
+// its poses: their nearest lens to it (LensModel::fromPinhole), or where
+// that leaves a corner outside its valid region (126 degrees off the axis),
+// alpha 0.5, valid to 180 degrees.
+Intrinsics unifiedStart(LensKind kind, const CameraModel &equidistant, const std::vector<ViewData> &views,
+			const std::vector<Pose> &poses, const std::vector<bool> &posed)
+{
+	Intrinsics intr = CameraModel::fromLens(LensModel::fromPinhole(kind, equidistant.cameraMatrix(),
+								       equidistant.imageSize))
+				  .params;
+	if (!std::isfinite(sumOfSquares(kind, views, intr, poses, posed, INFINITY)))
+		intr[kind == LensKind::DoubleSphere ? CameraModel::K2 : CameraModel::K1] = 0.5;
+	return intr;
+}
+
 // Zhang's closed form is a pinhole method: on a fisheye's views its K is that
 // of boards seen through r = f tan(theta), and on strongly bent boards it may
 // have no solution at all. The fisheye starts instead from the equidistant
 // lens r = f theta (LensModel::fromPinhole) whose poses, re-estimated under
 // it from the corners within 90 degrees of the axis, reproject best: Zhang's
 // K when it has one, or a focal length from a geometric sweep with the
-// principal point at the image centre. So 180-degree lenses converge. The
+// principal point at the image centre. So 180-degree lenses converge. ds and
+// eucm start the same way, from their nearest lens to the equidistant one. The
 // OpenCV kinds start the same way (a pinhole of each candidate K) when
 // Zhang has no solution: few, noisy homographies (partial views of a small
 // board) can leave B not positive definite. A view a candidate cannot pose
@@ -151,9 +167,13 @@ size_t posesUnder(const CameraModel &m, const std::vector<ViewData> &views, std:
 Failure startFromCandidates(const CalibratorOptions &o, cv::Size imageSize, const std::optional<cv::Matx33d> &zhang,
 			    Fit *fit)
 {
+	// ds and eucm choose their K and poses as the fisheye does (its
+	// equidistant lens is valid to 180 degrees), then start from their own lens on that K.
+	const bool unified = o.lens == LensKind::DoubleSphere || o.lens == LensKind::Eucm;
+	const LensKind scoredAs = unified ? LensKind::Fisheye : o.lens;
 	auto startModel = [&](const cv::Matx33d &K) {
-		return o.lens == LensKind::Fisheye ? CameraModel::fromLens(LensModel::fromPinhole(o.lens, K, imageSize))
-						   : CameraModel::fromOpenCv(o.lens, K, {}, imageSize);
+		return lensSeesBehind(o.lens) ? CameraModel::fromLens(LensModel::fromPinhole(scoredAs, K, imageSize))
+					      : CameraModel::fromOpenCv(o.lens, K, {}, imageSize);
 	};
 	std::vector<cv::Matx33d> candidates;
 	if (zhang)
@@ -179,17 +199,17 @@ Failure startFromCandidates(const CalibratorOptions &o, cv::Size imageSize, cons
 		const CameraModel m = startModel(K);
 		if (posesUnder(m, sample, &poses, &posed) == 0)
 			continue;
-		const double cost = sumOfSquares(o.lens, sample, m.params, poses, posed, penalty);
+		const double cost = sumOfSquares(scoredAs, sample, m.params, poses, posed, penalty);
 		if (cost < best) {
 			best = cost;
 			chosen = m;
 		}
 	}
-	const char *lens = o.lens == LensKind::Fisheye ? "equidistant" : "pinhole";
+	const char *lens = lensSeesBehind(o.lens) ? "equidistant" : "pinhole";
 	if (!chosen || posesUnder(*chosen, fit->views, &fit->poses, &posed) == 0)
 		return failure(Code::Degenerate,
 			       std::string("degenerate: no ") + lens + " start puts a board in front of the camera");
-	fit->intr = chosen->params;
+	fit->intr = unified ? unifiedStart(o.lens, *chosen, fit->views, fit->poses, posed) : chosen->params;
 	for (int f : fixedIndices(o))
 		fit->intr[f] = 0.0;
 	return setAside(o, posed, std::string("the ") + lens + " start puts the board behind the camera", fit);
@@ -285,7 +305,7 @@ Failure startFromClosedForm(const CalibratorOptions &o, cv::Size imageSize, Fit 
 	}
 	std::string zhangError;
 	auto K = zhangIntrinsics(Hs, o.fixSkew, &zhangError);
-	if (o.lens == LensKind::Fisheye)
+	if (lensSeesBehind(o.lens))
 		return startFromCandidates(o, imageSize, K, fit);
 	if (!K) {
 		if (startFromCandidates(o, imageSize, std::nullopt, fit))
@@ -335,7 +355,7 @@ Failure coldStart(const CalibratorOptions &o, cv::Size imageSize, const std::ato
 		return f;
 	if (auto f = poseSetAside(o, imageSize, cancel, fit))
 		return f;
-	if (o.lens == LensKind::Fisheye || nearCentre(fit->intr, imageSize))
+	if (lensSeesBehind(o.lens) || nearCentre(fit->intr, imageSize))
 		return std::nullopt;
 	const double f0 = std::sqrt(std::abs(fit->intr[CameraModel::Fx] * fit->intr[CameraModel::Fy]));
 	Fit centred;

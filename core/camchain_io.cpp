@@ -53,6 +53,12 @@ bool kalibrModelNames(LensKind kind, std::string *cameraModel, std::string *dist
 	// ([alpha beta fu fv pu pv]), each with distortion_model none for the last
 	// two. A double-sphere or EUCM lens kind maps to ds or eucm with none here.
 	switch (kind) {
+	case LensKind::DoubleSphere:
+		*cameraModel = "ds", *distortionModel = "none";
+		return true;
+	case LensKind::Eucm:
+		*cameraModel = "eucm", *distortionModel = "none";
+		return true;
 	case LensKind::OpenCv5:
 		*cameraModel = "pinhole", *distortionModel = "radtan";
 		return true;
@@ -107,7 +113,15 @@ std::optional<std::string> renderCamchain(const std::vector<CamchainCamera> &cam
 		if (c > 0 && cameras[c].tCnCnm1)
 			o << "  T_cn_cnm1:\n" << transformRows(*cameras[c].tCnCnm1, "  ");
 		o << "  camera_model: " << cameraModel << "\n";
-		o << "  intrinsics: " << yamlNumberList({ m.fx(), m.fy(), m.cx(), m.cy() }) << "\n";
+		// ds and eucm: their two coefficients lead the intrinsics
+		// ([xi alpha fu fv pu pv], [alpha beta fu fv pu pv]); no distortion follows.
+		const bool unified = distortionModel == "none";
+		std::vector<double> intrinsics = unified ? d : std::vector<double>{};
+		for (double v : { m.fx(), m.fy(), m.cx(), m.cy() })
+			intrinsics.push_back(v);
+		if (unified)
+			d.clear();
+		o << "  intrinsics: " << yamlNumberList(intrinsics) << "\n";
 		if (m.kind == LensKind::OpenCv5) {
 			if (d[4] != 0.0) {
 				const std::string cost = numberText(droppedK3CostPx(m));
@@ -224,15 +238,33 @@ RtCamBoard transform(const YAML::Node &n, const std::string &key)
 	return p;
 }
 
-CamchainCamera camera(const YAML::Node &cam, const std::string &name, bool first)
+// Kalibr's ds and eucm ([xi alpha fu fv pu pv], [alpha beta fu fv pu pv],
+// distortion_model none): the lens kind, K's four numbers and the two coefficients.
+LensKind unifiedCamera(const YAML::Node &cam, const std::string &name, const std::string &cameraModel,
+		       std::vector<double> *k, std::vector<double> *d)
 {
-	const std::string cameraModel = scalar(cam["camera_model"], name + ".camera_model");
-	if (cameraModel == "omni" || cameraModel == "ds" || cameraModel == "eucm")
-		throw ParseError{ name + ".camera_model", "'" + cameraModel + "' is Kalibr's, but calibd has no such lens model" };
-	if (cameraModel != "pinhole")
-		throw ParseError{ name + ".camera_model", "unknown camera model '" + cameraModel +
-								  "' (pinhole, omni, ds, eucm)" };
-	const std::vector<double> k = numbers(cam["intrinsics"], name + ".intrinsics", 4, "pinhole [fu fv pu pv]");
+	const bool ds = cameraModel == "ds";
+	const std::vector<double> v = numbers(cam["intrinsics"], name + ".intrinsics", 6,
+					      ds ? "ds [xi alpha fu fv pu pv]" : "eucm [alpha beta fu fv pu pv]");
+	const std::string distortionModel = scalar(cam["distortion_model"], name + ".distortion_model");
+	if (distortionModel != "none")
+		throw ParseError{ name + ".distortion_model", "'" + distortionModel + "' on top of " + cameraModel +
+								      ": calibd's " + cameraModel + " takes none" };
+	const double alpha = ds ? v[1] : v[0];
+	if (!(alpha >= 0.0 && alpha <= 1.0))
+		throw ParseError{ name + ".intrinsics", "alpha must lie in [0, 1]" };
+	if (!ds && !(v[1] > 0.0))
+		throw ParseError{ name + ".intrinsics", "beta must be > 0" };
+	d->assign(v.begin(), v.begin() + 2);
+	k->assign(v.begin() + 2, v.end());
+	return ds ? LensKind::DoubleSphere : LensKind::Eucm;
+}
+
+// A pinhole camera's K and distortion (radtan, equidistant or none).
+LensKind pinholeCamera(const YAML::Node &cam, const std::string &name, std::vector<double> *k,
+		       std::vector<double> *d)
+{
+	*k = numbers(cam["intrinsics"], name + ".intrinsics", 4, "pinhole [fu fv pu pv]");
 	const std::string distortionModel = scalar(cam["distortion_model"], name + ".distortion_model");
 	LensKind kind = LensKind::OpenCv5;
 	size_t coeffs = 0;
@@ -245,10 +277,24 @@ CamchainCamera camera(const YAML::Node &cam, const std::string &name, bool first
 	else if (distortionModel != "none")
 		throw ParseError{ name + ".distortion_model", "unknown distortion model '" + distortionModel +
 								      "' (radtan, equidistant, fov, none)" };
-	const std::vector<double> d = cam["distortion_coeffs"] || coeffs > 0
-					      ? numbers(cam["distortion_coeffs"], name + ".distortion_coeffs", coeffs,
-							distortionModel)
-					      : std::vector<double>{};
+	*d = cam["distortion_coeffs"] || coeffs > 0
+		     ? numbers(cam["distortion_coeffs"], name + ".distortion_coeffs", coeffs, distortionModel)
+		     : std::vector<double>{};
+	return kind;
+}
+
+CamchainCamera camera(const YAML::Node &cam, const std::string &name, bool first)
+{
+	const std::string cameraModel = scalar(cam["camera_model"], name + ".camera_model");
+	if (cameraModel == "omni")
+		throw ParseError{ name + ".camera_model", "'omni' is Kalibr's, but calibd has no such lens model "
+							  "(ds or eucm cover the same lenses)" };
+	if (cameraModel != "pinhole" && cameraModel != "ds" && cameraModel != "eucm")
+		throw ParseError{ name + ".camera_model", "unknown camera model '" + cameraModel +
+								  "' (pinhole, omni, ds, eucm)" };
+	std::vector<double> k, d;
+	const LensKind kind = cameraModel == "pinhole" ? pinholeCamera(cam, name, &k, &d)
+						       : unifiedCamera(cam, name, cameraModel, &k, &d);
 	const std::vector<double> res = numbers(cam["resolution"], name + ".resolution", 2, "[width height]");
 	if (!(res[0] >= 1.0 && res[1] >= 1.0 && res[0] <= 65536.0 && res[1] <= 65536.0) || res[0] != std::floor(res[0]) ||
 	    res[1] != std::floor(res[1]))

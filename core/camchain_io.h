@@ -58,7 +58,7 @@ bool writeCamchain(const std::string &path, const std::vector<CamchainCamera> &c
 // Parses a camchain as Kalibr writes it (cam0, cam1, ... in order; other keys,
 // such as cam_overlaps or T_cam_imu, ignored). Refuses, with the file, the key
 // and what is wrong in *error: a camera_model or distortion_model calibd cannot
-// take (omni, ds, eucm; fov), the wrong number of intrinsics or coefficients,
+// take (omni; fov; ds or eucm with a distortion on top), the wrong number of intrinsics or coefficients,
 // sizes that are not positive, a T_cn_cnm1 that is no 4x4 rigid transform.
 std::optional<std::vector<CamchainCamera>> parseCamchain(const std::string &text, const std::string &file,
 							  std::string *error);

@@ -11,10 +11,11 @@
 namespace calibd {
 
 // A calibrated camera: K with skew and one of the lens models of lens_model.h
-// (opencv5, opencv8, fisheye), chosen by `kind`.
+// (opencv5, opencv8, fisheye, ds, eucm), chosen by `kind`.
 //
 //   opencv5 / opencv8: x = X/Z, y = Y/Z, (xd, yd) = Brown-Conrady distortion
 //   fisheye:           (xd, yd) = Kannala-Brandt distortion of the ray (any Z)
+//   ds / eucm:         (xd, yd) = (X, Y) / D, the double sphere's or eucm's D
 //   u  = fx xd + s yd + cx,  v = fy yd + cy
 //
 // Parameter block layout shared with the Ceres cost functions (kIntrinsicCount
@@ -24,6 +25,8 @@ namespace calibd {
 //   opencv5  [5] k1 [6] k2 [7] p1 [8] p2 [9] k3
 //   opencv8  [5] k1 [6] k2 [7] p1 [8] p2 [9] k3 [10] k4 [11] k5 [12] k6
 //   fisheye  [5] k1 [6] k2 [7] k3 [8] k4   (the names of the enum are opencv's)
+//   ds       [5] xi [6] alpha
+//   eucm     [5] alpha [6] beta
 struct CameraModel {
 	static constexpr int kIntrinsicCount = 13;
 	enum Index { Fx = 0, Fy, Cx, Cy, Skew, K1, K2, P1, P2, K3, K4, K5, K6 };

@@ -100,9 +100,9 @@ void raysOf(const CameraModel &a, const std::vector<cv::Point2d> &at, std::vecto
 	for (const cv::Point2d &u : at) {
 		cv::Point2d xy;
 		cv::Vec3d ray;
-		if (a.kind == LensKind::Fisheye ? a.unprojectRay(u, &ray, validRadius) : a.undistort(u, &xy, validRadius)) {
+		if (lensSeesBehind(a.kind) ? a.unprojectRay(u, &ray, validRadius) : a.undistort(u, &xy, validRadius)) {
 			px->push_back(u);
-			rays->push_back(a.kind == LensKind::Fisheye ? ray : cv::Vec3d(xy.x, xy.y, 1.0));
+			rays->push_back(lensSeesBehind(a.kind) ? ray : cv::Vec3d(xy.x, xy.y, 1.0));
 		}
 	}
 }

@@ -300,6 +300,28 @@ std::string readString(const YAML::Node &n)
 	return n.as<std::string>();
 }
 
+bool unifiedKind(LensKind kind)
+{
+	return kind == LensKind::DoubleSphere || kind == LensKind::Eucm;
+}
+
+// What the OpenCV YAML's comment on the coefficients adds: which library's model they are.
+const char *modelNote(LensKind kind)
+{
+	switch (kind) {
+	case LensKind::Fisheye:
+		return " (cv::fisheye)";
+	case LensKind::DoubleSphere:
+		return " (double sphere, Usenko et al. 2018, as Basalt and Kalibr: not an OpenCV model)";
+	case LensKind::Eucm:
+		return " (extended unified model, Khomutenko et al. 2016, as Kalibr: not an OpenCV model)";
+	case LensKind::OpenCv5:
+	case LensKind::OpenCv8:
+		break;
+	}
+	return "";
+}
+
 // The lens kind: distortion_model when there is one (plumb_bob,
 // rational_polynomial, equidistant, or our opencv5/opencv8/fisheye), else
 // the OpenCV models by their number of coefficients (8 with any of k4 k5 k6
@@ -317,6 +339,16 @@ LensKind parseKind(const YAML::Node &root, const std::vector<double> &D)
 		if (*kind == LensKind::OpenCv8 && D.size() < 8)
 			fail("distortion_model rational_polynomial needs 8 distortion_coefficients, got " +
 			     std::to_string(D.size()));
+		if (unifiedKind(*kind)) {
+			const bool ds = *kind == LensKind::DoubleSphere;
+			if (D.size() != 2)
+				fail(std::string("distortion_model ") + lensKindName(*kind) + " needs 2 distortion_coefficients (" +
+				     (ds ? "xi alpha" : "alpha beta") + "), got " + std::to_string(D.size()));
+			if (!(D[ds ? 1 : 0] >= 0.0 && D[ds ? 1 : 0] <= 1.0))
+				fail(std::string(lensKindName(*kind)) + ": alpha must lie in [0, 1]");
+			if (!ds && !(D[1] > 0.0))
+				fail("eucm: beta must be positive");
+		}
 		return *kind;
 	}
 	for (size_t i = 5; i < D.size() && i < 8; ++i)
@@ -347,9 +379,12 @@ void parseModel(const YAML::Node &root, Calibration *c)
 	p[CameraModel::Cy] = K[5];
 
 	const auto D = readMatrix(root["distortion_coefficients"], "distortion_coefficients", &r, &k);
-	if (std::min(r, k) != 1 || D.size() < 4 || D.size() > 14)
-		fail("distortion_coefficients must be a vector of 4 to 14 values (k1 k2 p1 p2 [k3 ...])");
+	if (std::min(r, k) != 1 || D.size() < 2 || D.size() > 14)
+		fail("distortion_coefficients must be a vector of 4 to 14 values (k1 k2 p1 p2 [k3 ...]), or 2 for ds and "
+		     "eucm");
 	c->model.kind = parseKind(root, D);
+	if (!unifiedKind(c->model.kind) && D.size() < 4)
+		fail("distortion_coefficients must be a vector of 4 to 14 values (k1 k2 p1 p2 [k3 ...])");
 	const size_t count = lensDistortionCount(c->model.kind);
 	for (size_t i = count; i < D.size(); ++i)
 		if (D[i] != 0.0)
@@ -529,8 +564,7 @@ std::string renderIntrinsics(const Calibration &calib, OutputFormat format, cons
 		o << "image_height: " << calib.model.imageSize.height << "\n";
 		o << "camera_name: " << quote(cameraName) << "\n";
 		matrix(o, "camera_matrix", 3, 3, K, true);
-		o << "# " << joined(names, CameraModel::kDistortion)
-		  << (calib.model.kind == LensKind::Fisheye ? " (cv::fisheye)" : "") << "\n";
+		o << "# " << joined(names, CameraModel::kDistortion) << modelNote(calib.model.kind) << "\n";
 		o << "distortion_model: " << model << "\n";
 		matrix(o, "distortion_coefficients", 1, nD, D, true);
 		extras(o, calib, true);
@@ -542,6 +576,8 @@ std::string renderIntrinsics(const Calibration &calib, OutputFormat format, cons
 	o << "image_height: " << calib.model.imageSize.height << "\n";
 	o << "camera_name: " << quote(cameraName) << "\n";
 	matrix(o, "camera_matrix", 3, 3, K, false);
+	if (unifiedKind(calib.model.kind))
+		o << "# " << model << " is no ROS distortion_model: image_geometry cannot undistort with this file\n";
 	o << "distortion_model: " << model << "\n";
 	matrix(o, "distortion_coefficients", 1, nD, D, false);
 	matrix(o, "rectification_matrix", 3, 3, { 1, 0, 0, 0, 1, 0, 0, 0, 1 }, false);

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <array>
 #include <limits>
+#include <utility>
 
 #include <ceres/jet.h>
 
@@ -25,6 +26,14 @@ constexpr KindInfo kKinds[] = {
 	{ LensKind::OpenCv5, "opencv5", "plumb_bob", { "k1", "k2", "p1", "p2", "k3" }, 5 },
 	{ LensKind::OpenCv8, "opencv8", "rational_polynomial", { "k1", "k2", "p1", "p2", "k3", "k4", "k5", "k6" }, 8 },
 	{ LensKind::Fisheye, "fisheye", "equidistant", { "k1", "k2", "k3", "k4" }, 4 },
+	{ LensKind::DoubleSphere, "ds", "ds", { "xi", "alpha" }, 2 },
+	{ LensKind::Eucm, "eucm", "eucm", { "alpha", "beta" }, 2 },
+};
+
+// Long names parseLensKind accepts besides the names above.
+constexpr std::pair<const char *, LensKind> kAliases[] = {
+	{ "double_sphere", LensKind::DoubleSphere },
+	{ "extended_unified", LensKind::Eucm },
 };
 
 const KindInfo &info(LensKind kind)
@@ -345,6 +354,132 @@ bool projectFisheyeJacobian(const LensModel &m, const cv::Point3d &p, cv::Point2
 	return true;
 }
 
+// ds and eucm: (xd, yd) = (X, Y) / D. The pixel and its Jacobians from D and
+// its gradients by the point (dDdP) and by the two coefficients (dDdK).
+void unifiedJacobian(const LensModel &m, const cv::Point3d &p, double D, const double dDdP[3], const double dDdK[2],
+		     cv::Point2d *uv, double *dPoint, double *dParams)
+{
+	const double fx = m.fx(), fy = m.fy();
+	const double mx = p.x / D, my = p.y / D;
+	*uv = { fx * mx + m.cx(), fy * my + m.cy() };
+	if (dPoint) {
+		// d(X / D)/dP = e_x / D - (X / D) dD/dP / D
+		const double gx = fx / D, gy = fy / D;
+		for (int j = 0; j < 3; ++j) {
+			dPoint[j] = -gx * mx * dDdP[j];
+			dPoint[3 + j] = -gy * my * dDdP[j];
+		}
+		dPoint[0] += gx;
+		dPoint[4] += gy;
+	}
+	if (dParams) {
+		constexpr int n = LensModel::Distortion + 2;
+		double *du = dParams, *dv = dParams + n;
+		std::fill(dParams, dParams + 2 * n, 0.0);
+		du[LensModel::Fx] = mx;
+		du[LensModel::Cx] = 1.0;
+		dv[LensModel::Fy] = my;
+		dv[LensModel::Cy] = 1.0;
+		for (int j = 0; j < 2; ++j) {
+			du[LensModel::Distortion + j] = -fx * mx * dDdK[j] / D;
+			dv[LensModel::Distortion + j] = -fy * my * dDdK[j] / D;
+		}
+	}
+}
+
+// The double sphere in closed form: d1 = |P|, zs = xi d1 + Z, d2 = |(X, Y, zs)|,
+// D = alpha d2 + (1 - alpha) zs;
+//   dd1/dP = P / d1, dzs/dP = xi P / d1 + e_z, dd2/dP = ((X, Y, 0) + zs dzs/dP) / d2,
+//   dD/dxi = alpha zs d1 / d2 + (1 - alpha) d1, dD/dalpha = d2 - zs.
+bool projectDoubleSphereJacobian(const LensModel &m, const cv::Point3d &p, cv::Point2d *uv, double *dPoint,
+				 double *dParams)
+{
+	const double *k = m.params.data() + LensModel::Distortion;
+	const double pc[3] = { p.x, p.y, p.z };
+	double xd, yd;
+	if (!lens_detail::distortDoubleSphere(k, pc, &xd, &yd))
+		return false;
+	const double xi = k[0], alpha = k[1];
+	const double d1 = std::sqrt(p.x * p.x + p.y * p.y + p.z * p.z);
+	const double zs = xi * d1 + p.z;
+	const double d2 = std::sqrt(p.x * p.x + p.y * p.y + zs * zs);
+	const double D = alpha * d2 + (1.0 - alpha) * zs;
+	double dDdP[3];
+	for (int j = 0; j < 3; ++j) {
+		const double dzs = xi * pc[j] / d1 + (j == 2 ? 1.0 : 0.0);
+		const double dd2 = ((j < 2 ? pc[j] : 0.0) + zs * dzs) / d2;
+		dDdP[j] = alpha * dd2 + (1.0 - alpha) * dzs;
+	}
+	const double dDdK[2] = { alpha * zs * d1 / d2 + (1.0 - alpha) * d1, d2 - zs };
+	unifiedJacobian(m, p, D, dDdP, dDdK, uv, dPoint, dParams);
+	return true;
+}
+
+// eucm in closed form: d = sqrt(beta rho^2 + Z^2), D = alpha d + (1 - alpha) Z;
+//   dd/dP = (beta X, beta Y, Z) / d, dD/dalpha = d - Z, dD/dbeta = alpha rho^2 / (2 d).
+bool projectEucmJacobian(const LensModel &m, const cv::Point3d &p, cv::Point2d *uv, double *dPoint, double *dParams)
+{
+	const double *k = m.params.data() + LensModel::Distortion;
+	const double pc[3] = { p.x, p.y, p.z };
+	double xd, yd;
+	if (!lens_detail::distortEucm(k, pc, &xd, &yd))
+		return false;
+	const double alpha = k[0], beta = k[1];
+	const double rho2 = p.x * p.x + p.y * p.y;
+	const double d = std::sqrt(beta * rho2 + p.z * p.z);
+	const double D = alpha * d + (1.0 - alpha) * p.z;
+	const double dDdP[3] = { alpha * beta * p.x / d, alpha * beta * p.y / d, alpha * p.z / d + 1.0 - alpha };
+	const double dDdK[2] = { d - p.z, alpha * rho2 / (2.0 * d) };
+	unifiedJacobian(m, p, D, dDdP, dDdK, uv, dPoint, dParams);
+	return true;
+}
+
+// The edge of the valid region of ds and eucm as an angle off the axis: where
+// Z = -w2 d1 (ds), Z = -w d (eucm) on the unit sphere.
+double unifiedValidAngle(LensKind kind, const double *k)
+{
+	if (kind == LensKind::DoubleSphere) {
+		const double w1 = lens_detail::unifiedW(k[1]);
+		const double w2 = (w1 + k[0]) / std::sqrt(2.0 * w1 * k[0] + k[0] * k[0] + 1.0);
+		return std::isfinite(w2) ? std::acos(std::clamp(-w2, -1.0, 1.0)) : 0.0;
+	}
+	// cos(theta) = -w sqrt(beta sin^2(theta) + cos^2(theta)), theta beyond 90 degrees
+	const double w = std::clamp(lens_detail::unifiedW(k[0]), 0.0, 1.0);
+	const double angle = std::atan2(std::sqrt(1.0 - w * w), -w * std::sqrt(k[1]));
+	return std::isfinite(angle) ? angle : 0.0;
+}
+
+// The closed-form unprojections of ds (Usenko et al., eq. 47-50) and eucm
+// (Khomutenko et al.) of distorted normalized (mx, my), to a unit ray. False
+// for a point outside the image of the valid region (alpha > 0.5: r^2 beyond
+// 1 / ((2 alpha - 1) beta), beta 1 for ds) or a degenerate model.
+bool unprojectUnified(LensKind kind, const double *k, double mx, double my, cv::Vec3d *ray)
+{
+	const bool ds = kind == LensKind::DoubleSphere;
+	const double alpha = ds ? k[1] : k[0], beta = ds ? 1.0 : k[1];
+	if (!(alpha >= 0.0 && alpha <= 1.0) || !(beta > 0.0))
+		return false;
+	const double r2 = mx * mx + my * my;
+	const double under = 1.0 - (2.0 * alpha - 1.0) * beta * r2;
+	if (!(under >= 0.0))
+		return false;
+	const double mz = (1.0 - alpha * alpha * beta * r2) / (alpha * std::sqrt(under) + 1.0 - alpha);
+	cv::Vec3d v(mx, my, mz);
+	if (ds) {
+		const double xi = k[0];
+		const double root = mz * mz + (1.0 - xi * xi) * r2;
+		if (!(root >= 0.0))
+			return false;
+		const double s = (mz * xi + std::sqrt(root)) / (mz * mz + r2);
+		v = s * v - cv::Vec3d(0.0, 0.0, xi);
+	}
+	const double n = cv::norm(v);
+	if (!(n > 0.0) || !std::isfinite(n))
+		return false;
+	*ray = v / n;
+	return true;
+}
+
 } // namespace
 
 const char *lensKindName(LensKind kind)
@@ -367,10 +502,13 @@ std::optional<LensKind> parseLensKind(std::string_view text, std::string *error)
 	for (const KindInfo &k : kKinds)
 		if (text == k.name || text == k.ros)
 			return k.kind;
+	for (const auto &[name, kind] : kAliases)
+		if (text == name)
+			return kind;
 	if (error)
 		*error = "unknown lens model '" + std::string(text) +
-			 "' (expected opencv5, opencv8 or fisheye; or the distortion_model plumb_bob, "
-			 "rational_polynomial or equidistant)";
+			 "' (expected opencv5, opencv8, fisheye, ds (double_sphere) or eucm (extended_unified); or "
+			 "the distortion_model plumb_bob, rational_polynomial or equidistant)";
 	return std::nullopt;
 }
 
@@ -400,6 +538,11 @@ std::optional<LensModel> LensModel::create(LensKind kind, const cv::Matx33d &K, 
 		return fail("the camera matrix must be [fx 0 cx; 0 fy cy; 0 0 1]");
 	if (imageSize.width <= 0 || imageSize.height <= 0)
 		return fail("the image size must be positive");
+	const bool ds = kind == LensKind::DoubleSphere;
+	if ((ds || kind == LensKind::Eucm) && !(distortion[ds ? 1 : 0] >= 0.0 && distortion[ds ? 1 : 0] <= 1.0))
+		return fail("alpha must lie in [0, 1]");
+	if (kind == LensKind::Eucm && !(distortion[1] > 0.0))
+		return fail("beta must be positive");
 	LensModel m;
 	m.kind = kind;
 	m.params = { K(0, 0), K(1, 1), K(0, 2), K(1, 2) };
@@ -417,6 +560,12 @@ LensModel LensModel::fromPinhole(LensKind kind, const cv::Matx33d &K, cv::Size i
 	m.params[Fy] = K(1, 1);
 	m.params[Cx] = K(0, 2);
 	m.params[Cy] = K(1, 2);
+	if (kind == LensKind::DoubleSphere)
+		m.params[Distortion + 1] = kEquidistantAlpha; // xi 0
+	if (kind == LensKind::Eucm) {
+		m.params[Distortion] = kEquidistantAlpha;
+		m.params[Distortion + 1] = 1.0;
+	}
 	m.imageSize = imageSize;
 	return m;
 }
@@ -459,6 +608,10 @@ bool LensModel::projectWithJacobian(const cv::Point3d &pCam, cv::Point2d *uv, do
 		return false;
 	if (kind == LensKind::Fisheye)
 		return projectFisheyeJacobian(*this, pCam, uv, dPixelDPoint, dPixelDParams);
+	if (kind == LensKind::DoubleSphere)
+		return projectDoubleSphereJacobian(*this, pCam, uv, dPixelDPoint, dPixelDParams);
+	if (kind == LensKind::Eucm)
+		return projectEucmJacobian(*this, pCam, uv, dPixelDPoint, dPixelDParams);
 	return projectBrownJacobian(*this, pCam, uv, dPixelDPoint, dPixelDParams);
 }
 
@@ -466,6 +619,8 @@ double LensModel::validRadius() const
 {
 	if (!wellFormed(*this))
 		return 0.0;
+	if (kind == LensKind::DoubleSphere || kind == LensKind::Eucm)
+		return unifiedValidAngle(kind, params.data() + Distortion);
 	return foldRadius({ kind, params.data() + Distortion });
 }
 
@@ -483,6 +638,11 @@ bool LensModel::unproject(const cv::Point2d &pixel, cv::Vec3d *ray, double rVali
 	const double rd = std::hypot(xd, yd);
 	if (!std::isfinite(rd))
 		return false;
+	if (kind == LensKind::DoubleSphere || kind == LensKind::Eucm) {
+		// A pixel on the valid region's edge may round to just past it.
+		return unprojectUnified(kind, params.data() + Distortion, xd, yd, ray) &&
+		       std::atan2(std::hypot((*ray)[0], (*ray)[1]), (*ray)[2]) <= rValid * (1.0 + 1e-12);
+	}
 	const RadialMap map{ kind, params.data() + Distortion };
 	double r;
 	const bool radialSolved = solveRadius(map, rd, rValid, &r);

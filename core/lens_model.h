@@ -25,6 +25,17 @@ namespace calibd {
 //              theta_d = theta (1 + k1 theta^2 + k2 theta^4 + k3 theta^6 + k4 theta^8)
 //              xd = theta_d X / sqrt(X^2 + Y^2), yd = theta_d Y / sqrt(X^2 + Y^2)
 //            It sees beyond 90 degrees: points with Z <= 0 project too.
+//   ds       the double sphere (Usenko, Demmel, Cremers 2018; Basalt's and
+//            Kalibr's ds), xi alpha: d1 = |P|, d2 = |(X, Y, xi d1 + Z)|,
+//              (xd, yd) = (X, Y) / (alpha d2 + (1 - alpha) (xi d1 + Z))
+//            valid where Z > -w2 d1, w1 = alpha / (1 - alpha) if alpha <= 0.5
+//            else (1 - alpha) / alpha, w2 = (w1 + xi) / sqrt(2 w1 xi + xi^2 + 1)
+//   eucm     the extended unified model (Khomutenko et al. 2016; Kalibr's eucm),
+//            alpha beta: d = sqrt(beta (X^2 + Y^2) + Z^2),
+//              (xd, yd) = (X, Y) / (alpha d + (1 - alpha) Z)
+//            valid where Z > -w d, w as w1 above
+//            Both see beyond 90 degrees, as the fisheye; alpha must lie in
+//            [0, 1] (beta > 0), and both unproject in closed form.
 //   then     u = fx xd + cx, v = fy yd + cy
 //
 // A model is valid out to the radius where its radial map stops increasing
@@ -33,15 +44,23 @@ namespace calibd {
 // angle theta for the fisheye (never beyond pi). With tangential terms the
 // OpenCV models end earlier, where the radial map no longer rises faster than
 // p1 p2 can bend it (6 (|p1| + |p2|) r): there the map could fold sideways.
-enum class LensKind { OpenCv5, OpenCv8, Fisheye };
+enum class LensKind { OpenCv5, OpenCv8, Fisheye, DoubleSphere, Eucm };
 
-// "opencv5", "opencv8", "fisheye".
+// "opencv5", "opencv8", "fisheye", "ds", "eucm".
 const char *lensKindName(LensKind kind);
-// The distortion_model string of OpenCV/ROS YAML: "plumb_bob", "rational_polynomial", "equidistant".
+// The distortion_model string of OpenCV/ROS YAML: "plumb_bob", "rational_polynomial", "equidistant";
+// ROS has none for ds and eucm, whose own names are written.
 const char *rosDistortionModel(LensKind kind);
-// Number of distortion coefficients: 5, 8, 4.
+// Number of distortion coefficients: 5, 8, 4, 2, 2.
 int lensDistortionCount(LensKind kind);
-// Parses a model name or a ROS distortion_model string. On failure returns
+// Whether the kind sees rays at and beyond 90 degrees off the axis (fisheye,
+// ds, eucm): it has no normalized coordinates for them, its valid radius is
+// the angle theta, and a board may reach behind the image plane.
+inline bool lensSeesBehind(LensKind kind)
+{
+	return kind == LensKind::Fisheye || kind == LensKind::DoubleSphere || kind == LensKind::Eucm;
+}
+// Parses a model name, a long name ("double_sphere") or a ROS distortion_model string. On failure returns
 // nullopt and says why (with the accepted names) in *error.
 std::optional<LensKind> parseLensKind(std::string_view text, std::string *error);
 
@@ -64,8 +83,11 @@ struct LensModel {
 	// form on the corners near the image centre): the same fx fy cx cy and no
 	// distortion. For the fisheye this is the equidistant lens r = f theta,
 	// which agrees with the pinhole r = f tan(theta) to first order at the centre,
-	// so a 180-degree lens starts from a model that covers its whole image.
+	// so a 180-degree lens starts from a model that covers its whole image;
+	// ds (xi 0) and eucm (beta 1) start from the same lens' nearest of their
+	// own, alpha kEquidistantAlpha (within 0.023 f of r = f theta out to 100 degrees).
 	static LensModel fromPinhole(LensKind kind, const cv::Matx33d &K, cv::Size imageSize);
+	static constexpr double kEquidistantAlpha = 0.63;
 
 	int parameterCount() const { return 4 + lensDistortionCount(kind); }
 	// "fx" "fy" "cx" "cy" then "k1" "k2" "p1" ... in the layout of params.
@@ -80,7 +102,8 @@ struct LensModel {
 	// Camera-frame point -> pixel, for the Ceres functors (T = double or
 	// ceres::Jet). intr is a parameter block in the layout above. Returns
 	// false for a point the model cannot project: Z <= 0 for the OpenCV models,
-	// a point on the optical axis behind the camera (or at the origin) for the fisheye.
+	// a point on the optical axis behind the camera (or at the origin) for the fisheye,
+	// one outside the valid region (or alpha outside [0, 1], beta <= 0) for ds and eucm.
 	template<typename T>
 	static bool projectPoint(LensKind kind, const T *intr, const T *pCam, T *uv);
 
@@ -151,6 +174,56 @@ bool distortFisheye(const T *k, const T *p, T *xd, T *yd)
 	return true;
 }
 
+// w1 of the double sphere, w of eucm: where the valid region of alpha ends.
+template<typename T>
+T unifiedW(const T &alpha)
+{
+	return alpha <= T(0.5) ? alpha / (T(1) - alpha) : (T(1) - alpha) / alpha;
+}
+
+// The double sphere of a camera-frame point, k: xi alpha.
+template<typename T>
+bool distortDoubleSphere(const T *k, const T *p, T *xd, T *yd)
+{
+	using std::sqrt;
+	const T &xi = k[0], &alpha = k[1];
+	const T rho2 = p[0] * p[0] + p[1] * p[1];
+	const T n2 = rho2 + p[2] * p[2];
+	if (!(alpha >= T(0) && alpha <= T(1)) || !(n2 > T(0)))
+		return false;
+	const T d1 = sqrt(n2);
+	const T zs = xi * d1 + p[2];
+	const T s2 = rho2 + zs * zs;
+	if (!(s2 > T(0)))
+		return false;
+	const T w1 = unifiedW(alpha);
+	const T w2 = (w1 + xi) / sqrt(T(2) * w1 * xi + xi * xi + T(1));
+	const T denom = alpha * sqrt(s2) + (T(1) - alpha) * zs;
+	if (!(p[2] > -w2 * d1) || !(denom > T(0)))
+		return false;
+	*xd = p[0] / denom;
+	*yd = p[1] / denom;
+	return true;
+}
+
+// The extended unified model of a camera-frame point, k: alpha beta.
+template<typename T>
+bool distortEucm(const T *k, const T *p, T *xd, T *yd)
+{
+	using std::sqrt;
+	const T &alpha = k[0], &beta = k[1];
+	const T n2 = beta * (p[0] * p[0] + p[1] * p[1]) + p[2] * p[2];
+	if (!(alpha >= T(0) && alpha <= T(1)) || !(beta > T(0)) || !(n2 > T(0)))
+		return false;
+	const T d = sqrt(n2);
+	const T denom = alpha * d + (T(1) - alpha) * p[2];
+	if (!(p[2] > -unifiedW(alpha) * d) || !(denom > T(0)))
+		return false;
+	*xd = p[0] / denom;
+	*yd = p[1] / denom;
+	return true;
+}
+
 // The distorted normalized coordinates of a camera-frame point under `kind`
 // (k: its coefficients). False where the model cannot project the point.
 template<typename T>
@@ -158,6 +231,10 @@ bool distortPoint(LensKind kind, const T *k, const T *pCam, T *xd, T *yd)
 {
 	if (kind == LensKind::Fisheye)
 		return distortFisheye(k, pCam, xd, yd);
+	if (kind == LensKind::DoubleSphere)
+		return distortDoubleSphere(k, pCam, xd, yd);
+	if (kind == LensKind::Eucm)
+		return distortEucm(k, pCam, xd, yd);
 	if (!(pCam[2] > T(0)))
 		return false;
 	const T x = pCam[0] / pCam[2];

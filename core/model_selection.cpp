@@ -152,11 +152,18 @@ ModelCandidate tryLeaveOneOut(const CalibratorOptions &base, LensKind kind, cons
 	return c;
 }
 
+bool isWideCandidate(const ModelSelectionOptions &options, LensKind kind)
+{
+	return std::find(options.wideCandidates.begin(), options.wideCandidates.end(), kind) !=
+	       options.wideCandidates.end();
+}
+
 // The last selection's score of `kind`, when that selection fitted it (it
 // was not carried over itself) and it stood no chance there: clearly worse
 // than the best, or with more parameters than the model chosen and not
 // better than it by half the tolerance (to be chosen it would have to beat
-// it by the whole tolerance).
+// it by the whole tolerance), or a wide candidate no better than it by half
+// the tolerance.
 std::optional<ModelCandidate> carriedOver(const ModelSelectionOptions &options, LensKind kind,
 					  const ModelSelectionMemory *memory, int views)
 {
@@ -174,15 +181,40 @@ std::optional<ModelCandidate> carriedOver(const ModelSelectionOptions &options, 
 		return std::nullopt;
 	const double tolerance = last.toleranceFraction;
 	const bool clearlyWorse = c->heldOutRms > best * (1.0 + options.clearlyWorseTolerances * tolerance);
-	const bool richerAndNoBetter =
-		c->parameters > pick->parameters && c->heldOutRms >= pick->heldOutRms * (1.0 - 0.5 * tolerance);
-	if (!clearlyWorse && !richerAndNoBetter)
+	const bool noBetter = c->heldOutRms >= pick->heldOutRms * (1.0 - 0.5 * tolerance);
+	const bool richerAndNoBetter = c->parameters > pick->parameters && noBetter;
+	// A wide candidate is chosen over the others only by beating them by the tolerance.
+	const bool wideAndNoBetter =
+		isWideCandidate(options, c->kind) && !isWideCandidate(options, pick->kind) && noBetter;
+	if (!clearlyWorse && !richerAndNoBetter && !wideAndNoBetter)
 		return std::nullopt;
 	return *c;
 }
 
-// The fewest-parameter candidate within tolerance of the best, and why;
-// `residuals` is the number of held-out residuals each RMS is over.
+// A relative standard error's multiple: the choice's tolerance on an RMS
+// over `residuals` residuals.
+double toleranceOf(const ModelSelectionOptions &options, double residuals)
+{
+	return options.standardErrors / std::sqrt(2.0 * std::max(residuals, 1.0));
+}
+
+// Whether the wide candidates are worth their fits: the fisheye was scored
+// and came within clearlyWorseTolerances of the best.
+bool lensIsWide(const ModelSelectionOptions &options, double residuals, const std::vector<ModelCandidate> &scored)
+{
+	const ModelCandidate *fisheye = nullptr;
+	double best = INFINITY;
+	for (const ModelCandidate &c : scored) {
+		fisheye = c.kind == LensKind::Fisheye && c.ok ? &c : fisheye;
+		best = c.ok ? std::min(best, c.heldOutRms) : best;
+	}
+	return fisheye &&
+	       fisheye->heldOutRms <= best * (1.0 + options.clearlyWorseTolerances * toleranceOf(options, residuals));
+}
+
+// The fewest-parameter candidate within tolerance of the best, and why (a
+// wide candidate only when no other is within it); `residuals` is the
+// number of held-out residuals each RMS is over.
 void choose(const ModelSelectionOptions &options, double residuals, ModelSelection *s)
 {
 	const ModelCandidate *best = nullptr;
@@ -195,13 +227,17 @@ void choose(const ModelSelectionOptions &options, double residuals, ModelSelecti
 			s->reason += std::string("; ") + lensKindName(c.kind) + ": " + c.error;
 		return;
 	}
-	const double tolerance = options.standardErrors / std::sqrt(2.0 * std::max(residuals, 1.0));
+	const double tolerance = toleranceOf(options, residuals);
 	s->toleranceFraction = tolerance;
 	const double limit = best->heldOutRms * (1.0 + tolerance);
 	const ModelCandidate *pick = best;
-	for (const ModelCandidate &c : s->candidates)
-		if (c.ok && c.heldOutRms <= limit && c.parameters < pick->parameters)
+	for (const ModelCandidate &c : s->candidates) {
+		if (!c.ok || c.heldOutRms > limit)
+			continue;
+		const bool wide = isWideCandidate(options, c.kind), pickWide = isWideCandidate(options, pick->kind);
+		if ((pickWide && !wide) || (wide == pickWide && c.parameters < pick->parameters))
 			pick = &c;
+	}
 	s->ran = true;
 	s->chosen = pick->kind;
 	const std::string name = lensKindName(pick->kind);
@@ -210,6 +246,10 @@ void choose(const ModelSelectionOptions &options, double residuals, ModelSelecti
 	if (pick == best)
 		s->reason = name + ": the lowest held-out RMS (" + px(best->heldOutRms) +
 			    "); no model with fewer parameters within " + pct + " of it";
+	else if (pick->parameters >= best->parameters)
+		s->reason = name + ": held-out RMS " + px(pick->heldOutRms) + ", within " + pct + " of the best (" +
+			    lensKindName(best->kind) + ", " + px(best->heldOutRms) +
+			    ", a model OpenCV and ROS do not load)";
 	else
 		s->reason = name + ": held-out RMS " + px(pick->heldOutRms) + ", within " + pct + " of the best (" +
 			    lensKindName(best->kind) + ", " + px(best->heldOutRms) + ") with fewer parameters (" +
@@ -248,16 +288,21 @@ ModelSelection selectLensModel(const CalibratorOptions &base, const PatternSpec 
 		halves[i % 2].push_back(views[i]);
 		corners += static_cast<double>(views[i].imagePoints.size());
 	}
-	for (LensKind kind : options.candidates) {
-		if (cancel && cancel->load())
-			break;
+	auto score = [&](LensKind kind) {
 		if (!halve)
 			s.candidates.push_back(tryLeaveOneOut(base, kind, pattern, imageSize, views, cancel, memory));
 		else if (auto carried = carriedOver(options, kind, memory, s.views))
 			s.candidates.push_back(*carried);
 		else
 			s.candidates.push_back(tryCandidate(base, kind, pattern, imageSize, halves, cancel, memory));
-	}
+	};
+	for (LensKind kind : options.candidates)
+		if (!(cancel && cancel->load()))
+			score(kind);
+	if (lensIsWide(options, 2.0 * corners, s.candidates))
+		for (LensKind kind : options.wideCandidates)
+			if (!(cancel && cancel->load()))
+				score(kind);
 	choose(options, 2.0 * corners, &s);
 	if (!s.ran)
 		s.rule.clear();

@@ -14,6 +14,12 @@ namespace calibd {
 struct ModelSelectionOptions {
 	// The models tried, fewest parameters first (the order a tie goes by).
 	std::vector<LensKind> candidates = { LensKind::Fisheye, LensKind::OpenCv5, LensKind::OpenCv8 };
+	// Models OpenCV and ROS cannot load (ds, eucm), tried after the
+	// candidates when the lens is wide: the fisheye among them scored within
+	// clearlyWorseTolerances of the best. One is chosen only when no
+	// candidate comes within the tolerance of the best: where a model the
+	// consumers load fits as well, it is kept, whatever its parameter count.
+	std::vector<LensKind> wideCandidates = { LensKind::DoubleSphere, LensKind::Eucm };
 	// "Not clearly worse": a held-out RMS within this many standard errors of
 	// the best's. An RMS over M residuals has a relative standard error of
 	// about 1 / sqrt(2 M) (M = 2 per held-out corner): 1.4 % for 24 views of

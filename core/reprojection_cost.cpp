@@ -222,7 +222,7 @@ bool ReprojectionCost::evaluateLens(const double *intr, const double *pose, cons
 		const Corner &c = corners_[i];
 		const double q[3] = { R[0] * c.X + R[3] * c.Y, R[1] * c.X + R[4] * c.Y, R[2] * c.X + R[5] * c.Y };
 		const cv::Point3d pCam(q[0] + pose[3], q[1] + pose[4], q[2] + pose[5]);
-		if (kind_ != LensKind::Fisheye && !(pCam.z > 1e-9))
+		if (!lensSeesBehind(kind_) && !(pCam.z > 1e-9))
 			return false;
 		cv::Point2d uv;
 		if (!lens.projectWithJacobian(pCam, &uv, jPose ? dPoint : nullptr, jIntr ? dParams.data() : nullptr))

@@ -21,7 +21,7 @@ namespace calibd {
 //   intrinsics [CameraModel::parameterCount(kind)]: fx fy cx cy s, then the
 //              lens kind's coefficients (the leading entries of
 //              CameraModel::params: 10 for opencv5, 13 for opencv8, 9 for the
-//              fisheye; the entries a kind does not use are not in its block)
+//              fisheye, 7 for ds and eucm; the entries a kind does not use are not in its block)
 //   pose       [6]: angle-axis rotation (3), translation (3) of T_cam_board,
 //              X_cam = R C + t
 //
@@ -54,8 +54,8 @@ struct ReprojectionFunctor {
 			pCam[1] = R[1] * c.X + R[4] * c.Y + pose[4];
 			pCam[2] = R[2] * c.X + R[5] * c.Y + pose[5];
 			// A corner at or behind the camera plane (for the OpenCV kinds; a
-			// fisheye sees behind it): tell Ceres the step is invalid.
-			if (kind_ != LensKind::Fisheye && !(pCam[2] > T(1e-9)))
+			// fisheye, ds or eucm sees behind it): tell Ceres the step is invalid.
+			if (!lensSeesBehind(kind_) && !(pCam[2] > T(1e-9)))
 				return false;
 			T u, v;
 			if (!CameraModel::projectCamera(kind_, intr, pCam, &u, &v))
@@ -77,13 +77,15 @@ struct ReprojectionFunctor {
 		const int residuals = 2 * static_cast<int>(corners.size());
 		auto functor = std::make_unique<ReprojectionFunctor>(std::move(corners), kind);
 		constexpr int kBrown = CameraModel::kDistortion + 5, kRational = CameraModel::kDistortion + 8,
-			      kFisheye = CameraModel::kDistortion + 4;
+			      kFisheye = CameraModel::kDistortion + 4, kUnified = CameraModel::kDistortion + 2;
 		static_assert(kRational == CameraModel::kIntrinsicCount);
 		switch (CameraModel::parameterCount(kind)) {
 		case kBrown:
 			return std::make_unique<AutoDiff<kBrown>>(functor.release(), residuals);
 		case kFisheye:
 			return std::make_unique<AutoDiff<kFisheye>>(functor.release(), residuals);
+		case kUnified:
+			return std::make_unique<AutoDiff<kUnified>>(functor.release(), residuals);
 		default:
 			return std::make_unique<AutoDiff<kRational>>(functor.release(), residuals);
 		}

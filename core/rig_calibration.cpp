@@ -62,7 +62,7 @@ struct RigFunctor {
 			ceres::AngleAxisRotatePoint(camRef, ref, cam);
 			for (int k = 0; k < 3; ++k)
 				cam[k] += camRef[3 + k];
-			if (kind != LensKind::Fisheye && !(cam[2] > T(1e-9)))
+			if (!lensSeesBehind(kind) && !(cam[2] > T(1e-9)))
 				return false;
 			T u, v;
 			if (!CameraModel::projectCamera(kind, intr, cam, &u, &v))
@@ -78,13 +78,15 @@ ceres::CostFunction *autoDiffCost(RigFunctor functor)
 {
 	const int residuals = 2 * static_cast<int>(functor.board.size());
 	constexpr int kBrown = CameraModel::kDistortion + 5, kRational = CameraModel::kDistortion + 8,
-		      kFisheye = CameraModel::kDistortion + 4;
+		      kFisheye = CameraModel::kDistortion + 4, kUnified = CameraModel::kDistortion + 2;
 	auto *f = new RigFunctor(std::move(functor));
 	switch (CameraModel::parameterCount(f->kind)) {
 	case kBrown:
 		return new ceres::AutoDiffCostFunction<RigFunctor, ceres::DYNAMIC, kBrown, 6, 6>(f, residuals);
 	case kFisheye:
 		return new ceres::AutoDiffCostFunction<RigFunctor, ceres::DYNAMIC, kFisheye, 6, 6>(f, residuals);
+	case kUnified:
+		return new ceres::AutoDiffCostFunction<RigFunctor, ceres::DYNAMIC, kUnified, 6, 6>(f, residuals);
 	default:
 		return new ceres::AutoDiffCostFunction<RigFunctor, ceres::DYNAMIC, kRational, 6, 6>(f, residuals);
 	}

@@ -58,6 +58,8 @@ std::optional<StereoRectification> rectifyWithReference(const RigCalibration &ri
 {
 	if (camera <= 0 || camera >= int(rig.cameras.size()) || rig.cameras[0].kind != rig.cameras[camera].kind)
 		return std::nullopt;
+	if (rig.cameras[0].kind == LensKind::DoubleSphere || rig.cameras[0].kind == LensKind::Eucm)
+		return std::nullopt;
 	const CameraModel &a = rig.cameras[0], &b = rig.cameras[camera];
 	StereoRectification s;
 	s.R = rotationMatrix(rig.rtCamRef[camera]);

@@ -19,7 +19,8 @@ namespace calibd {
 
 // The rectification of camera `camera` with the reference (camera 0): cv::stereoRectify's
 // outputs; R1/P1 the reference's, R2/P2 the camera's. nullopt when the two cameras'
-// lens kinds differ (one rectification model cannot serve both) or for camera 0.
+// lens kinds differ (one rectification model cannot serve both), for ds and eucm
+// (OpenCV rectifies neither) or for camera 0.
 struct StereoRectification {
 	cv::Mat R, T, E, F;         // X_cam = R X_ref + T (stereoCalibrate's), E = [T]x R, F on pixels
 	cv::Mat R1, R2, P1, P2, Q;  // stereoRectify's (zero alpha: valid pixels only)

@@ -95,13 +95,13 @@ double pixelNoiseVariance(const Calibration &calib)
 namespace {
 
 // IPPE under the model: OpenCV's own distortion for opencv5 and opencv8, the
-// corners undistorted by the model for the fisheye (those within 90 degrees
+// corners undistorted by the model for the fisheye, ds and eucm (those within 90 degrees
 // of the axis: the others have no normalized coordinates).
 bool solvePlanarPose(const CameraModel &model, const std::vector<cv::Point3f> &obj,
 		     const std::vector<cv::Point2f> &corners, cv::Mat *rvec, cv::Mat *tvec)
 {
 	try {
-		if (model.kind != LensKind::Fisheye)
+		if (!lensSeesBehind(model.kind))
 			return cv::solvePnP(obj, corners, model.cameraMatrix(), model.distortion(), *rvec, *tvec, false,
 					    cv::SOLVEPNP_IPPE);
 		std::vector<cv::Point3f> o;
@@ -253,7 +253,7 @@ bool projectBoard(const CameraModel &model, const RtCamBoard &pose, const std::v
 		ceres::AngleAxisRotatePoint(r, pb, pc);
 		for (int k = 0; k < 3; k++)
 			pc[k] += pose.tvec[k];
-		if (model.kind != LensKind::Fisheye && !(pc[2] > 1e-9))
+		if (!lensSeesBehind(model.kind) && !(pc[2] > 1e-9))
 			return false;
 		double u, v;
 		if (!CameraModel::projectCamera(model.kind, model.params.data(), pc, &u, &v) || !finite(u) || !finite(v))
@@ -306,10 +306,10 @@ bool UncertaintyOptions::isValid(std::string *error) const
 namespace {
 
 // The ray through a grid pixel: (x, y, 1) for the OpenCV kinds, the unit ray
-// for the fisheye (which may point behind the image plane).
+// for the fisheye, ds and eucm (which may point behind the image plane).
 bool gridRay(const CameraModel &model, const cv::Point2d &px, double validRadius, cv::Vec3d *ray)
 {
-	if (model.kind == LensKind::Fisheye)
+	if (lensSeesBehind(model.kind))
 		return model.unprojectRay(px, ray, validRadius);
 	cv::Point2d xy;
 	if (!model.undistort(px, &xy, validRadius))

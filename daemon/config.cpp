@@ -271,8 +271,8 @@ bool applyLensModel(const std::string &name, PipelineConfig *p, std::string *why
 	if (!kind) {
 		if (why)
 			*why = "unknown lens model '" + name +
-			       "' (expected auto, opencv5, opencv8 or fisheye; or the distortion_model plumb_bob, "
-			       "rational_polynomial or equidistant)";
+			       "' (expected auto, opencv5, opencv8, fisheye, ds (double_sphere) or eucm "
+			       "(extended_unified); or the distortion_model plumb_bob, rational_polynomial or equidistant)";
 		return false;
 	}
 	p->calibrator.lens = *kind;

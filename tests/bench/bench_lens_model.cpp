@@ -1,6 +1,6 @@
 // Per-corner cost of the lens models: projection, projection with the
 // Jacobians (point and intrinsics, through ceres::Jet), and unprojection,
-// for opencv5, opencv8 and fisheye; the 5-coefficient CameraModel and
+// for opencv5, opencv8, fisheye, ds and eucm; the 5-coefficient CameraModel and
 // the analytic ReprojectionCost (residuals + Jacobians of a 54-corner view)
 // as the reference the solver uses today.
 //
@@ -31,6 +31,12 @@ LensModel model(int kind)
 	case LensKind::OpenCv8:
 		return *LensModel::create(LensKind::OpenCv8, { 610, 0, 643, 0, 612, 358, 0, 0, 1 },
 					  { 2.1, 0.55, 0.0006, -0.0003, 0.012, 2.45, 1.1, 0.09 }, { 1280, 720 }, &error);
+	case LensKind::DoubleSphere:
+		return *LensModel::create(LensKind::DoubleSphere, { 245, 0, 401, 0, 245.5, 298, 0, 0, 1 }, { -0.2, 0.6 },
+					  { 800, 600 }, &error);
+	case LensKind::Eucm:
+		return *LensModel::create(LensKind::Eucm, { 285, 0, 398, 0, 285.5, 301, 0, 0, 1 }, { 0.6, 1.1 }, { 800, 600 },
+					  &error);
 	case LensKind::Fisheye:
 		break;
 	}
@@ -65,7 +71,7 @@ void BM_Project(benchmark::State &state)
 	state.SetItemsProcessed(state.iterations() * kCorners);
 	state.SetLabel(lensKindName(m.kind));
 }
-BENCHMARK(BM_Project)->DenseRange(0, 2);
+BENCHMARK(BM_Project)->DenseRange(0, 4);
 
 void BM_ProjectJacobian(benchmark::State &state)
 {
@@ -82,7 +88,7 @@ void BM_ProjectJacobian(benchmark::State &state)
 	state.SetItemsProcessed(state.iterations() * kCorners);
 	state.SetLabel(lensKindName(m.kind));
 }
-BENCHMARK(BM_ProjectJacobian)->DenseRange(0, 2);
+BENCHMARK(BM_ProjectJacobian)->DenseRange(0, 4);
 
 void BM_Unproject(benchmark::State &state)
 {
@@ -104,7 +110,7 @@ void BM_Unproject(benchmark::State &state)
 	state.SetItemsProcessed(state.iterations() * kCorners);
 	state.SetLabel(lensKindName(m.kind));
 }
-BENCHMARK(BM_Unproject)->DenseRange(0, 2);
+BENCHMARK(BM_Unproject)->DenseRange(0, 4);
 
 void BM_ValidRadius(benchmark::State &state)
 {
@@ -113,7 +119,7 @@ void BM_ValidRadius(benchmark::State &state)
 		benchmark::DoNotOptimize(m.validRadius());
 	state.SetLabel(lensKindName(m.kind));
 }
-BENCHMARK(BM_ValidRadius)->DenseRange(0, 2);
+BENCHMARK(BM_ValidRadius)->DenseRange(0, 4);
 
 void BM_CameraModelProject(benchmark::State &state)
 {

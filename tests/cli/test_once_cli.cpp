@@ -386,7 +386,8 @@ TEST_F(OnceCli, ModelFlagFitsThatLensModel)
 		size_t coefficients;
 	};
 	for (const Case &c : { Case{ "opencv8", "opencv8", "rational_polynomial", 8 },
-			       Case{ "equidistant", "fisheye", "equidistant", 4 } }) {
+			       Case{ "equidistant", "fisheye", "equidistant", 4 }, Case{ "ds", "ds", "ds", 2 },
+			       Case{ "extended_unified", "eucm", "eucm", 2 } }) {
 		SCOPED_TRACE(c.model);
 		const fs::path yaml = tmp_ / (std::string(c.name) + ".yaml");
 		RunResult r = runCalibd("--once --source replay:" + gopro + " --pattern chessboard:15x9:0.026 --model " +
@@ -412,7 +413,8 @@ TEST_F(OnceCli, ModelFlagFitsThatLensModel)
 	const auto &s = j["model_selection"];
 	EXPECT_EQ(s["chosen"], j["model"]);
 	EXPECT_NE(j["model"], "opencv5");
-	EXPECT_EQ(s["candidates"].size(), 3u);
+	// A wide lens: ds and eucm are scored too.
+	EXPECT_EQ(s["candidates"].size(), 5u);
 	for (const auto &c : s["candidates"])
 		EXPECT_TRUE(c["ok"].get<bool>()) << c.dump();
 	EXPECT_FALSE(s["reason"].get<std::string>().empty());

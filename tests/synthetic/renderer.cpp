@@ -77,7 +77,7 @@ Renderer::Renderer(const LensModel &lens, RenderOptions options)
 				if (lens.unproject({ gi - 0.5, gj - 0.5 }, &ray, rValid)) {
 					// The OpenCV models see only z > 0: their rays as (x, y, 1),
 					// interpolated as the 5-coefficient path does.
-					if (lens.kind != LensKind::Fisheye)
+					if (!lensSeesBehind(lens.kind))
 						ray /= ray[2];
 					for (int c = 0; c < 3; ++c)
 						rays_[3 * k + c] = ray[c];
@@ -557,10 +557,10 @@ std::vector<RtCamBoard> generatePoses(const LensModel &lens, const PatternSpec &
 			// there, and its corners have two preimages).
 			const bool inside = std::all_of(edge.begin(), edge.end(), [&](const cv::Point3d &C) {
 				const cv::Point3d P = toCamera(pose, R, C);
-				const double radius = lens.kind == LensKind::Fisheye ? std::atan2(std::hypot(P.x, P.y), P.z)
-										    : std::hypot(P.x, P.y) / P.z;
+				const bool behind = lensSeesBehind(lens.kind);
+				const double radius = behind ? std::atan2(std::hypot(P.x, P.y), P.z) : std::hypot(P.x, P.y) / P.z;
 				cv::Point2d uv;
-				return (lens.kind == LensKind::Fisheye || P.z > 0.0) && radius < rValid && lens.project(P, &uv) &&
+				return (behind || P.z > 0.0) && radius < rValid && lens.project(P, &uv) &&
 				       uv.x >= o.borderPx && uv.y >= o.borderPx && uv.x <= W - 1 - o.borderPx &&
 				       uv.y <= H - 1 - o.borderPx;
 			});

@@ -51,8 +51,8 @@ struct RenderedView {
 class Renderer {
 public:
 	explicit Renderer(const CameraModel &camera, RenderOptions options = {});
-	// The same through any lens model. A fisheye's rays beyond 90 degrees off
-	// the axis (z <= 0) render too, so boards can reach the corners of a
+	// The same through any lens model. A fisheye's (ds's, eucm's) rays beyond
+	// 90 degrees off the axis (z <= 0) render too, so boards can reach the corners of a
 	// 180-degree image; pixels outside the model's valid region show the background.
 	explicit Renderer(const LensModel &lens, RenderOptions options = {});
 

@@ -62,7 +62,8 @@ struct RenderedSet {
 };
 
 // Renders `count` poses through the lens and keeps the views the detector finds.
-RenderedSet renderSet(const LensModel &lens, const PatternSpec &pattern, int count, uint32_t seed)
+RenderedSet renderSet(const LensModel &lens, const PatternSpec &pattern, int count, uint32_t seed,
+		      const PoseSetOptions &poseOptions = {}, double detectionBudgetMs = 5000.0)
 {
 	RenderOptions ro;
 	ro.supersample = 4;
@@ -70,11 +71,11 @@ RenderedSet renderSet(const LensModel &lens, const PatternSpec &pattern, int cou
 	ro.noiseSigma = 2.0;
 	const Renderer renderer(lens, ro);
 	DetectorOptions dopt;
-	dopt.timeBudgetMs = 5000.0;
+	dopt.timeBudgetMs = detectionBudgetMs;
 	dopt.exhaustive = true; // stills, as the pipeline searches them
 	const Detector detector(pattern, dopt);
 	RenderedSet set;
-	const std::vector<RtCamBoard> poses = generatePoses(lens, pattern, count, seed);
+	const std::vector<RtCamBoard> poses = generatePoses(lens, pattern, count, seed, poseOptions);
 	for (size_t i = 0; i < poses.size(); ++i) {
 		const RenderedView rv = renderer.render(pattern, poses[i], 1 + i);
 		++set.rendered;
@@ -253,6 +254,103 @@ void printSelection(const char *set, const ModelSelection &s)
 
 } // namespace
 
+namespace {
+
+// Beyond 180 degrees on 800x600, the image circle of the field inside the
+// image's height: the double sphere with 220 degrees across 606 px (its valid
+// region ends 122 degrees off the axis), eucm with 190 degrees across 587 px.
+LensModel doubleSphereLens()
+{
+	return makeLens(LensKind::DoubleSphere, { 140.0, 0.0, 401.0, 0.0, 140.3, 298.5, 0.0, 0.0, 1.0 }, { -0.2, 0.6 },
+			{ 800, 600 });
+}
+
+LensModel eucmLens()
+{
+	return makeLens(LensKind::Eucm, { 175.0, 0.0, 398.5, 0.0, 175.3, 300.5, 0.0, 0.0, 1.0 }, { 0.6, 1.1 },
+			{ 800, 600 });
+}
+
+// The widest ray the found corners reach, degrees off the axis of the truth.
+double widestCorner(const LensModel &truth, const RenderedSet &set)
+{
+	double widest = 0.0;
+	for (const auto &corners : set.found)
+		for (const cv::Point2f &c : corners) {
+			cv::Vec3d ray;
+			if (truth.unproject({ c.x, c.y }, &ray))
+				widest = std::max(widest, std::acos(ray[2]) * 180.0 / CV_PI);
+		}
+	return widest;
+}
+
+ModelError fitAndCompare(const LensModel &truth, const RenderedSet &set, const PatternSpec &pattern, LensKind kind)
+{
+	CalibratorOptions o;
+	o.lens = kind;
+	CalibrationError err;
+	const auto calib = Calibrator(o).calibrate(pattern, truth.imageSize, set.views, &err);
+	EXPECT_TRUE(calib) << lensKindName(kind) << ": " << err.message;
+	if (!calib)
+		return {};
+	EXPECT_TRUE(calib->summary.usable) << calib->summary.brief();
+	const ModelError e = compare(truth, calib->model, set.found);
+	std::printf("  %-8s rms %.4f px, %s\n", lensKindName(kind), calib->rms, calib->summary.brief().c_str());
+	print(lensKindName(kind), e);
+	return e;
+}
+
+} // namespace
+
+// ds and eucm on rendered sets beyond 180 degrees: boards reaching behind the
+// image plane, the lens fitted with its own model (and, beside it, with the
+// fisheye model) and compared with the truth over the area the boards covered.
+TEST(LensCalibration, UnifiedModelsBeyond180Degrees)
+{
+	const PatternSpec pattern = board(7, 5, 0.03);
+	// Boards of a few per cent of the image: on these short focal lengths a
+	// board of the usual size spans most of the field and bends beyond what a
+	// detector (or a real session) takes.
+	// Tilted less than usual: past 90 degrees the lens already foreshortens
+	// a board's far squares to a few pixels.
+	PoseSetOptions small;
+	small.minCoverage = 0.04;
+	small.maxCoverage = 0.10;
+	small.minTiltDeg = 5.0;
+	small.maxTiltDeg = 35.0;
+	for (const LensModel &truth : { doubleSphereLens(), eucmLens() }) {
+		SCOPED_TRACE(lensKindName(truth.kind));
+		// The rim's boards take the detector seconds: a budget that a loaded
+		// machine does not run out of.
+		const RenderedSet set = renderSet(truth, pattern, 36, 12, small, 30000.0);
+		const double widest = widestCorner(truth, set);
+		std::printf("%s: %zu of %d rendered views found, corners out to %.1f degrees off the axis\n",
+			    lensKindName(truth.kind), set.views.size(), set.rendered, widest);
+		ASSERT_GE(set.views.size(), 14u);
+		EXPECT_GT(widest, 100.0);
+		const ModelError own = fitAndCompare(truth, set, pattern, truth.kind);
+		const ModelError fisheye = fitAndCompare(truth, set, pattern, LensKind::Fisheye);
+		EXPECT_GT(own.pixels, 9000); // 30 % of the image
+		EXPECT_LT(own.fxRel, 1e-3);
+		EXPECT_LT(own.fyRel, 1e-3);
+		EXPECT_LE(own.meanPx, 0.05);
+		// The fisheye model fits these lenses as well; the error both have is
+		// the corners' (boards foreshortened past 90 degrees).
+		EXPECT_LE(own.meanPx, fisheye.meanPx + 2e-3);
+		// model: auto tries ds and eucm on these lenses, and keeps the
+		// fisheye, which OpenCV loads and fits them as well.
+		const ModelSelection s = selectLensModel({}, pattern, truth.imageSize, set.views);
+		printSelection(lensKindName(truth.kind), s);
+		ASSERT_TRUE(s.ran) << s.reason;
+		EXPECT_EQ(s.candidates.size(), 5u);
+		for (const ModelCandidate &k : s.candidates)
+			if (k.kind == truth.kind) {
+				EXPECT_TRUE(k.ok) << k.error;
+			}
+		EXPECT_EQ(s.chosen, LensKind::Fisheye);
+	}
+}
+
 // model: auto on the rendered sets: each picks the model it was rendered with.
 TEST(LensCalibration, AutoPicksTheRenderingModel)
 {
@@ -269,7 +367,8 @@ TEST(LensCalibration, AutoPicksTheRenderingModel)
 		ASSERT_TRUE(s.ran) << s.reason;
 		EXPECT_EQ(s.rule, "even_odd");
 		EXPECT_EQ(s.chosen, c.lens.kind);
-		EXPECT_EQ(s.candidates.size(), 3u);
+		// ds and eucm are tried on the wide lens only.
+		EXPECT_EQ(s.candidates.size(), c.lens.kind == LensKind::Fisheye ? 5u : 3u);
 	}
 }
 
@@ -434,9 +533,12 @@ TEST(LensCalibration, AutoOnSmallSessionsLeavesOneOut)
 			EXPECT_EQ(s.rule, "leave_one_out");
 			EXPECT_EQ(s.chosen, c.expected);
 			EXPECT_EQ(s.views, static_cast<int>(n));
-			ASSERT_EQ(s.candidates.size(), 3u);
+			ASSERT_GE(s.candidates.size(), 3u);
+			if (c.expected == LensKind::Fisheye) {
+				EXPECT_EQ(s.candidates.size(), 5u); // ds and eucm too, scored and not chosen
+			}
 			for (const ModelCandidate &k : s.candidates) {
-				if (k.kind == c.expected) {
+				if (k.kind == c.expected || k.kind == LensKind::DoubleSphere || k.kind == LensKind::Eucm) {
 					EXPECT_TRUE(k.ok) << k.error;
 				}
 			}

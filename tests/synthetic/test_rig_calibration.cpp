@@ -330,6 +330,43 @@ TEST(RigFiles, KalibrCamchainAndRosStereo)
 	EXPECT_EQ(left["projection_matrix"]["data"][3].as<double>(), 0.0);
 }
 
+// Kalibr's own ds and eucm camera models: the two coefficients lead the
+// intrinsics, no distortion; OpenCV has no rectification for them, so there
+// is no ROS stereo pair, and the OpenCV rig file names the model.
+TEST(RigFiles, KalibrCamchainWritesDoubleSphereAndEucm)
+{
+	RigCalibration rig = solvedPair().rig;
+	const double coefficients[2][2] = { { -0.18, 0.59 }, { 0.61, 1.09 } };
+	const LensKind kinds[2] = { LensKind::DoubleSphere, LensKind::Eucm };
+	for (int c = 0; c < 2; ++c) {
+		rig.cameras[c].kind = kinds[c];
+		for (int i = CameraModel::kDistortion; i < CameraModel::kIntrinsicCount; ++i)
+			rig.cameras[c].params[i] = 0.0;
+		rig.cameras[c].params[CameraModel::K1] = coefficients[c][0];
+		rig.cameras[c].params[CameraModel::K2] = coefficients[c][1];
+	}
+	std::string why;
+	const auto chain = renderKalibrCamchain(rig, { "left", "right" }, &why);
+	ASSERT_TRUE(chain.has_value()) << why;
+	const YAML::Node y = YAML::Load(*chain);
+	for (int c = 0; c < 2; ++c) {
+		const YAML::Node cam = y["cam" + std::to_string(c)];
+		const CameraModel &m = rig.cameras[c];
+		EXPECT_EQ(cam["camera_model"].as<std::string>(), c == 0 ? "ds" : "eucm");
+		EXPECT_EQ(cam["distortion_model"].as<std::string>(), "none");
+		EXPECT_EQ(cam["distortion_coeffs"].size(), 0u);
+		EXPECT_EQ(cam["intrinsics"].as<std::vector<double>>(),
+			  (std::vector<double>{ coefficients[c][0], coefficients[c][1], m.fx(), m.fy(), m.cx(), m.cy() }));
+	}
+	EXPECT_FALSE(rectifyWithReference(rig, 1));
+	rig.cameras[1].kind = LensKind::DoubleSphere;
+	EXPECT_FALSE(rectifyWithReference(rig, 1));
+	EXPECT_FALSE(renderRosStereoCamera(rig, { "left", "right" }, 1));
+	const std::string opencv = renderRigOpenCv(rig, { "left", "right" });
+	EXPECT_NE(opencv.find("camera_0_model: ds"), std::string::npos) << opencv;
+	EXPECT_EQ(opencv.find("pair_1_"), std::string::npos) << opencv;
+}
+
 // Three cameras, one of them a fisheye (800x600, about 200 degrees across), boards
 // sometimes seen by one or two of them only: every camera's pose against the truth,
 // the fisheye's as good as the pinholes'.

@@ -416,10 +416,17 @@ TEST(Config, LensModel)
 	EXPECT_FALSE(c.cameras[1].pipeline.autoModel);
 
 	EXPECT_EQ(parse(edit("    output: left.yaml", "    model: pinhole\n    output: left.yaml"), &c, &err), -EINVAL);
-	EXPECT_NE(err.find("calibd.yaml:11: cameras[0].model: unknown lens model 'pinhole' (expected auto, opencv5, opencv8 "
-			   "or fisheye"),
+	EXPECT_NE(err.find("calibd.yaml:11: cameras[0].model: unknown lens model 'pinhole' (expected auto, opencv5, opencv8, "
+			   "fisheye, ds (double_sphere) or eucm"),
 		  std::string::npos)
 		<< err;
+	ASSERT_EQ(parse(edit("    output: left.yaml", "    model: ds\n    output: left.yaml"), &c, &err), 0) << err;
+	EXPECT_EQ(c.cameras[0].pipeline.calibrator.lens, LensKind::DoubleSphere);
+	ASSERT_EQ(parse(edit("    output: left.yaml", "    model: eucm\n    output: left.yaml"), &c, &err), 0) << err;
+	EXPECT_EQ(c.cameras[0].pipeline.calibrator.lens, LensKind::Eucm);
+	ASSERT_EQ(parse(edit("    output: left.yaml", "    model: double_sphere\n    output: left.yaml"), &c, &err), 0)
+		<< err;
+	EXPECT_EQ(c.cameras[0].pipeline.calibrator.lens, LensKind::DoubleSphere);
 	EXPECT_EQ(parse(edit("time_budget_ms: 80 }", "time_budget_ms: 80, max_grid_residual: 0.9 }"), &c, &err), -EINVAL);
 	EXPECT_NE(err.find("calibd.yaml:16: cameras[0].detector.max_grid_residual"), std::string::npos) << err;
 

@@ -200,3 +200,72 @@ TEST(Camchain, MalformedFilesAreRefusedWithFileAndKey)
 	EXPECT_FALSE(readCamchain("/nonexistent/camchain.yaml", &err));
 	EXPECT_NE(err.find("/nonexistent/camchain.yaml"), std::string::npos);
 }
+
+// Kalibr's ds and eucm: their two coefficients lead the intrinsics
+// ([xi alpha fu fv pu pv], [alpha beta fu fv pu pv]), distortion_model none,
+// as Kalibr's camchain of a double-sphere lens is written.
+TEST(Camchain, DoubleSphereAndEucmAsKalibrWritesThem)
+{
+	const char *kDs = R"(cam0:
+  camera_model: ds
+  intrinsics: [-0.2, 0.59, 348.5, 348.1, 640.2, 512.3]
+  distortion_model: none
+  distortion_coeffs: []
+  resolution: [1280, 1024]
+  rostopic: /cam0/image_raw
+cam1:
+  camera_model: eucm
+  intrinsics: [0.64, 1.08, 351.0, 350.7, 639.1, 511.0]
+  distortion_model: none
+  distortion_coeffs: []
+  T_cn_cnm1:
+  - [1.0, 0.0, 0.0, -0.1]
+  - [0.0, 1.0, 0.0, 0.0]
+  - [0.0, 0.0, 1.0, 0.0]
+  - [0.0, 0.0, 0.0, 1.0]
+  resolution: [1280, 1024]
+)";
+	std::string err;
+	const auto chain = parseCamchain(kDs, "ds.yaml", &err);
+	ASSERT_TRUE(chain) << err;
+	const CameraModel &ds = (*chain)[0].model, &eucm = (*chain)[1].model;
+	EXPECT_EQ(ds.kind, LensKind::DoubleSphere);
+	EXPECT_EQ(ds.distortion(), (std::vector<double>{ -0.2, 0.59 }));
+	EXPECT_DOUBLE_EQ(ds.fx(), 348.5);
+	EXPECT_DOUBLE_EQ(ds.cy(), 512.3);
+	EXPECT_EQ(eucm.kind, LensKind::Eucm);
+	EXPECT_EQ(eucm.distortion(), (std::vector<double>{ 0.64, 1.08 }));
+	EXPECT_DOUBLE_EQ(eucm.cx(), 639.1);
+
+	std::string why;
+	const auto text = renderCamchain(*chain, nullptr, &why);
+	ASSERT_TRUE(text) << why;
+	const YAML::Node y = YAML::Load(*text);
+	EXPECT_EQ(y["cam0"]["camera_model"].as<std::string>(), "ds");
+	EXPECT_EQ(y["cam1"]["camera_model"].as<std::string>(), "eucm");
+	EXPECT_EQ(y["cam0"]["distortion_model"].as<std::string>(), "none");
+	EXPECT_EQ(y["cam0"]["distortion_coeffs"].size(), 0u);
+	EXPECT_EQ(y["cam0"]["intrinsics"].as<std::vector<double>>(),
+		  (std::vector<double>{ -0.2, 0.59, 348.5, 348.1, 640.2, 512.3 }));
+	const auto back = parseCamchain(*text, "x", &why);
+	ASSERT_TRUE(back) << why;
+	for (size_t c = 0; c < 2; ++c)
+		for (int i = 0; i < CameraModel::kIntrinsicCount; ++i)
+			EXPECT_DOUBLE_EQ((*back)[c].model.params[i], (*chain)[c].model.params[i]) << c << " " << i;
+
+	const std::pair<std::string, std::string> bad[] = {
+		{ "[-0.2, 0.59, 348.5", "[-0.2, 1.59, 348.5" },              // alpha beyond 1
+		{ "[0.64, 1.08, 351.0", "[0.64, -1.08, 351.0" },             // beta <= 0
+		{ "[-0.2, 0.59, 348.5, 348.1, 640.2, 512.3]", "[348.5, 348.1, 640.2, 512.3]" },
+		{ "distortion_model: none\n  distortion_coeffs: []\n  resolution: [1280, 1024]\n  rostopic",
+		  "distortion_model: radtan\n  distortion_coeffs: [0, 0, 0, 0]\n  resolution: [1280, 1024]\n  rostopic" },
+	};
+	for (const auto &[from, to] : bad) {
+		std::string s = kDs;
+		ASSERT_NE(s.find(from), std::string::npos) << from;
+		s.replace(s.find(from), from.size(), to);
+		EXPECT_FALSE(parseCamchain(s, "ds.yaml", &err)) << to;
+		EXPECT_NE(err.find("ds.yaml"), std::string::npos) << err;
+		EXPECT_NE(err.find(s.find(to) < s.find("cam1") ? "cam0." : "cam1."), std::string::npos) << err;
+	}
+}

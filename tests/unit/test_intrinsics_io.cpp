@@ -345,9 +345,11 @@ Calibration sampleOfKind(LensKind kind)
 	c.model.kind = kind;
 	for (int i = CameraModel::kDistortion; i < CameraModel::kIntrinsicCount; ++i)
 		c.model.params[i] = 0.0;
-	const std::vector<double> d = kind == LensKind::OpenCv8
-					      ? std::vector<double>{ 0.61, -0.08, 0.0011, -0.0004, -0.009, 0.95, 0.05, -0.02 }
-					      : std::vector<double>{ 0.041, 0.038, -0.031, 0.0081 };
+	const std::vector<double> d =
+		kind == LensKind::OpenCv8	? std::vector<double>{ 0.61, -0.08, 0.0011, -0.0004, -0.009, 0.95, 0.05, -0.02 }
+		: kind == LensKind::DoubleSphere ? std::vector<double>{ -0.183, 0.5911 }
+		: kind == LensKind::Eucm	? std::vector<double>{ 0.6123, 1.0871 }
+						: std::vector<double>{ 0.041, 0.038, -0.031, 0.0081 };
 	for (size_t i = 0; i < d.size(); ++i)
 		c.model.params[CameraModel::kDistortion + i] = d[i];
 	constexpr int n = CameraModel::kIntrinsicCount;
@@ -424,6 +426,54 @@ TEST(IntrinsicsIo, RationalAndFisheyeLoadIntoOpenCv)
 		EXPECT_EQ(back->model.params, c.model.params);
 		EXPECT_EQ(back->stddev, c.stddev);
 		EXPECT_EQ(back->covariance, c.covariance);
+	}
+}
+
+// ds and eucm: both formats name the model and carry its 2 coefficients by
+// name, say that ROS and OpenCV do not know it, and read back to the same
+// calibration; a wrong count or an alpha outside [0, 1] is refused.
+TEST(IntrinsicsIo, UnifiedModelsWriteAndReadBack)
+{
+	for (LensKind kind : { LensKind::DoubleSphere, LensKind::Eucm }) {
+		SCOPED_TRACE(lensKindName(kind));
+		const Calibration c = sampleOfKind(kind);
+		for (OutputFormat format : { OutputFormat::OpenCv, OutputFormat::Ros }) {
+			const std::string text = renderIntrinsics(c, format, "wide");
+			const std::string name = lensKindName(kind);
+			EXPECT_NE(text.find("distortion_model: " + name + "\n"), std::string::npos) << text;
+			if (format == OutputFormat::Ros)
+				EXPECT_NE(text.find("# " + name + " is no ROS distortion_model"), std::string::npos) << text;
+			else
+				EXPECT_NE(text.find(kind == LensKind::DoubleSphere ? "# xi alpha (double sphere"
+										   : "# alpha beta (extended unified"),
+					  std::string::npos)
+					<< text;
+			std::string err;
+			const auto back = parseIntrinsics(text, &err);
+			ASSERT_TRUE(back) << err;
+			EXPECT_EQ(back->model.kind, kind);
+			EXPECT_EQ(back->model.params, c.model.params);
+			EXPECT_EQ(back->stddev, c.stddev);
+			EXPECT_EQ(back->covariance, c.covariance);
+		}
+		const std::string text = renderIntrinsics(c, OutputFormat::Ros, "wide");
+		// The coefficients' list, replaced.
+		auto withCoefficients = [&](const std::string &values, int cols) {
+			std::string t = text;
+			const size_t at = t.find("distortion_coefficients:");
+			const size_t open = t.find("data: [", at) + 7, close = t.find(']', open);
+			t.replace(open, close - open, " " + values + " ");
+			const size_t colsAt = t.find("cols: 2", at);
+			t.replace(colsAt, 7, "cols: " + std::to_string(cols));
+			return t;
+		};
+		std::string err;
+		ASSERT_TRUE(parseIntrinsics(withCoefficients(kind == LensKind::DoubleSphere ? "-0.183, 0.5911" : "0.6123, 1.0871", 2), &err))
+			<< err;
+		EXPECT_FALSE(parseIntrinsics(withCoefficients("0.5, 0.5, 0.1", 3), &err));
+		EXPECT_NE(err.find("needs 2 distortion_coefficients"), std::string::npos) << err;
+		EXPECT_FALSE(parseIntrinsics(withCoefficients(kind == LensKind::DoubleSphere ? "-0.183, 1.5" : "1.5, 1.0871", 2), &err));
+		EXPECT_NE(err.find("alpha must lie in [0, 1]"), std::string::npos) << err;
 	}
 }
 

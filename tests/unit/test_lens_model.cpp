@@ -44,9 +44,29 @@ LensModel fisheye()
 			 { 0.012, -0.002, 0.0002, -0.00001 }, { 800, 600 });
 }
 
+// The double sphere on 800x600, about 200 degrees across the diagonal (its
+// valid region ends 122 degrees off the axis).
+LensModel doubleSphere()
+{
+	return makeModel(LensKind::DoubleSphere, { 245.0, 0.0, 401.0, 0.0, 245.5, 298.0, 0.0, 0.0, 1.0 }, { -0.2, 0.6 },
+			 { 800, 600 });
+}
+
+// EUCM on 800x600, about 200 degrees across the diagonal (valid to 133 degrees).
+LensModel eucm()
+{
+	return makeModel(LensKind::Eucm, { 285.0, 0.0, 398.0, 0.0, 285.5, 301.0, 0.0, 0.0, 1.0 }, { 0.6, 1.1 },
+			 { 800, 600 });
+}
+
 std::vector<LensModel> allModels()
 {
-	return { opencv5(), opencv8(), fisheye() };
+	return { opencv5(), opencv8(), fisheye(), doubleSphere(), eucm() };
+}
+
+bool unified(LensKind kind)
+{
+	return kind == LensKind::DoubleSphere || kind == LensKind::Eucm;
 }
 
 // A camera-frame point at angle theta off the axis, azimuth phi, distance d.
@@ -61,7 +81,7 @@ std::vector<cv::Point3d> randomPoints(const LensModel &m, double maxTheta, int c
 	std::mt19937 rng(seed);
 	auto u = [&](double lo, double hi) { return std::uniform_real_distribution<double>(lo, hi)(rng); };
 	const double rValid = m.validRadius();
-	const double limit = m.kind == LensKind::Fisheye ? std::min(maxTheta, 0.98 * rValid)
+	const double limit = lensSeesBehind(m.kind) ? std::min(maxTheta, 0.98 * rValid)
 							  : std::min(maxTheta, std::atan(0.98 * rValid));
 	std::vector<cv::Point3d> pts;
 	for (int i = 0; i < count; ++i)
@@ -78,18 +98,19 @@ cv::Vec3d unit(const cv::Point3d &p)
 // Half the diagonal field of view of a model's image size, as a bound for sampling.
 double fieldAngle(const LensModel &m)
 {
-	return m.kind == LensKind::Fisheye ? 85.0 * kPi / 180.0 : 60.0 * kPi / 180.0;
+	return lensSeesBehind(m.kind) ? 85.0 * kPi / 180.0 : 60.0 * kPi / 180.0;
 }
 
 } // namespace
 
 TEST(LensModel, NamesAndParsing)
 {
-	const LensKind kinds[] = { LensKind::OpenCv5, LensKind::OpenCv8, LensKind::Fisheye };
-	const char *names[] = { "opencv5", "opencv8", "fisheye" };
-	const char *ros[] = { "plumb_bob", "rational_polynomial", "equidistant" };
-	const int counts[] = { 5, 8, 4 };
-	for (int i = 0; i < 3; ++i) {
+	const LensKind kinds[] = { LensKind::OpenCv5, LensKind::OpenCv8, LensKind::Fisheye, LensKind::DoubleSphere,
+				   LensKind::Eucm };
+	const char *names[] = { "opencv5", "opencv8", "fisheye", "ds", "eucm" };
+	const char *ros[] = { "plumb_bob", "rational_polynomial", "equidistant", "ds", "eucm" };
+	const int counts[] = { 5, 8, 4, 2, 2 };
+	for (int i = 0; i < 5; ++i) {
 		EXPECT_STREQ(lensKindName(kinds[i]), names[i]);
 		EXPECT_STREQ(rosDistortionModel(kinds[i]), ros[i]);
 		EXPECT_EQ(lensDistortionCount(kinds[i]), counts[i]);
@@ -101,6 +122,13 @@ TEST(LensModel, NamesAndParsing)
 		  (std::vector<std::string>{ "fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3", "k4", "k5", "k6" }));
 	EXPECT_EQ(fisheye().parameterNames(), (std::vector<std::string>{ "fx", "fy", "cx", "cy", "k1", "k2", "k3", "k4" }));
 	EXPECT_EQ(opencv5().parameterNames().size(), 9u);
+	EXPECT_EQ(doubleSphere().parameterNames(), (std::vector<std::string>{ "fx", "fy", "cx", "cy", "xi", "alpha" }));
+	EXPECT_EQ(eucm().parameterNames(), (std::vector<std::string>{ "fx", "fy", "cx", "cy", "alpha", "beta" }));
+	EXPECT_EQ(parseLensKind("double_sphere", nullptr), LensKind::DoubleSphere);
+	EXPECT_EQ(parseLensKind("extended_unified", nullptr), LensKind::Eucm);
+	EXPECT_TRUE(lensSeesBehind(LensKind::DoubleSphere) && lensSeesBehind(LensKind::Eucm) &&
+		    lensSeesBehind(LensKind::Fisheye));
+	EXPECT_FALSE(lensSeesBehind(LensKind::OpenCv5) || lensSeesBehind(LensKind::OpenCv8));
 }
 
 TEST(LensModel, BadNamesAndParametersRefused)
@@ -109,13 +137,18 @@ TEST(LensModel, BadNamesAndParametersRefused)
 		std::string error;
 		EXPECT_FALSE(parseLensKind(bad, &error)) << bad;
 		EXPECT_NE(error.find("'" + std::string(bad) + "'"), std::string::npos) << error;
-		EXPECT_NE(error.find("opencv5, opencv8 or fisheye"), std::string::npos) << error;
+		EXPECT_NE(error.find("opencv5, opencv8, fisheye, ds (double_sphere) or eucm"), std::string::npos) << error;
 	}
 	const cv::Matx33d K(500, 0, 320, 0, 500, 240, 0, 0, 1);
 	std::string error;
 	EXPECT_FALSE(LensModel::create(LensKind::Fisheye, K, { 0, 0, 0, 0, 0 }, { 640, 480 }, &error));
 	EXPECT_NE(error.find("expected 4 distortion coefficients, got 5"), std::string::npos) << error;
 	EXPECT_FALSE(LensModel::create(LensKind::OpenCv8, K, { 0, 0, 0, 0, 0 }, { 640, 480 }, &error));
+	EXPECT_FALSE(LensModel::create(LensKind::DoubleSphere, K, { 0.1, 1.2 }, { 640, 480 }, &error));
+	EXPECT_NE(error.find("alpha must lie in [0, 1]"), std::string::npos) << error;
+	EXPECT_FALSE(LensModel::create(LensKind::Eucm, K, { -0.1, 1.0 }, { 640, 480 }, &error));
+	EXPECT_FALSE(LensModel::create(LensKind::Eucm, K, { 0.5, 0.0 }, { 640, 480 }, &error));
+	EXPECT_NE(error.find("beta must be positive"), std::string::npos) << error;
 	EXPECT_FALSE(LensModel::create(LensKind::OpenCv5, K, { NAN, 0, 0, 0, 0 }, { 640, 480 }, &error));
 	EXPECT_FALSE(LensModel::create(LensKind::OpenCv5, { -5, 0, 320, 0, 500, 240, 0, 0, 1 }, { 0, 0, 0, 0, 0 },
 				       { 640, 480 }, &error));
@@ -139,6 +172,8 @@ TEST(LensModel, ProjectionEqualsOpenCv)
 	for (const LensModel &m : allModels()) {
 		SCOPED_TRACE(lensKindName(m.kind));
 		const std::vector<cv::Point3d> pts = randomPoints(m, fieldAngle(m), 2000, 7);
+		if (unified(m.kind))
+			continue; // OpenCV has no ds or eucm (UnifiedModelsFollowTheirGeometry)
 		const cv::Mat K(m.cameraMatrix());
 		const cv::Mat D(m.distortion(), true);
 		std::vector<cv::Point2d> ref;
@@ -153,6 +188,76 @@ TEST(LensModel, ProjectionEqualsOpenCv)
 			EXPECT_LE(cv::norm(uv - ref[i]), 1e-9 * cv::norm(ref[i])) << pts[i];
 			ASSERT_TRUE(m.projectNormalized({ pts[i].x / pts[i].z, pts[i].y / pts[i].z }, &uvN));
 			EXPECT_LE(cv::norm(uvN - ref[i]), 1e-9 * cv::norm(ref[i])) << pts[i];
+		}
+	}
+}
+
+// The papers' constructions: the double sphere puts the point on the unit
+// sphere, shifts it by xi along the axis onto a second unit sphere and
+// projects that from alpha / (1 - alpha) behind its centre; eucm puts it on
+// the ellipsoid beta (x^2 + y^2) + z^2 = 1 and projects from the same place.
+cv::Point2d unifiedByConstruction(const LensModel &m, const cv::Point3d &p)
+{
+	const double *k = m.params.data() + LensModel::Distortion;
+	const bool ds = m.kind == LensKind::DoubleSphere;
+	const double alpha = ds ? k[1] : k[0];
+	cv::Vec3d s(p.x, p.y, p.z);
+	if (ds) {
+		s = s / cv::norm(s) + cv::Vec3d(0, 0, k[0]);
+		s /= cv::norm(s);
+	} else {
+		s /= std::sqrt(k[1] * (p.x * p.x + p.y * p.y) + p.z * p.z);
+	}
+	const double z = s[2] + alpha / (1.0 - alpha);
+	return { m.cx() + m.fx() * s[0] / ((1.0 - alpha) * z), m.cy() + m.fy() * s[1] / ((1.0 - alpha) * z) };
+}
+
+TEST(LensModel, UnifiedModelsFollowTheirGeometry)
+{
+	for (const LensModel &m : { doubleSphere(), eucm() }) {
+		SCOPED_TRACE(lensKindName(m.kind));
+		const double rValid = m.validRadius();
+		EXPECT_GT(rValid, 120.0 * kPi / 180.0);
+		for (const cv::Point3d &p : randomPoints(m, kPi, 2000, 23)) {
+			cv::Point2d uv;
+			ASSERT_TRUE(m.project(p, &uv)) << p;
+			EXPECT_LE(cv::norm(uv - unifiedByConstruction(m, p)), 1e-10 * cv::norm(uv)) << p;
+		}
+		// The valid region ends at rValid in every direction; the radial map
+		// rises all the way there, and at the edge (alpha > 0.5) it folds: its
+		// slope in theta vanishes (the double sphere's edge of w2 is the fold
+		// for xi = 0, a degree inside it otherwise).
+		auto radius = [](const LensModel &l, double theta, double phi) {
+			cv::Point2d uv;
+			EXPECT_TRUE(l.project(pointAt(theta, phi, 1.0), &uv)) << theta;
+			return std::hypot((uv.x - l.cx()) / l.fx(), (uv.y - l.cy()) / l.fy());
+		};
+		LensModel onFold = m;
+		if (m.kind == LensKind::DoubleSphere)
+			onFold.params[LensModel::Distortion] = 0.0;
+		const double edge = onFold.validRadius();
+		for (double phi = -kPi; phi < kPi; phi += 0.7) {
+			cv::Point2d uv;
+			EXPECT_TRUE(m.project(pointAt(rValid * (1.0 - 1e-9), phi, 2.0), &uv));
+			EXPECT_FALSE(m.project(pointAt(rValid * (1.0 + 1e-9), phi, 2.0), &uv));
+			for (double t = 0.01; t < rValid; t += 0.01)
+				ASSERT_GT(radius(m, t, phi), radius(m, t - 0.01, phi)) << t;
+			const double h = 1e-5, t = edge - 2.0 * h;
+			const double slopeEdge = (radius(onFold, t + h, phi) - radius(onFold, t - h, phi)) / (2.0 * h);
+			const double slopeCentre = radius(onFold, h, phi) / h;
+			EXPECT_LT(std::abs(slopeEdge), 1e-3 * slopeCentre) << phi;
+		}
+		// Beyond the fold's image no pixel unprojects; inside it every pixel
+		// does, the image corners looking backwards.
+		const double peak = radius(m, rValid * (1.0 - 1e-12), 0.0);
+		cv::Vec3d ray;
+		EXPECT_FALSE(m.unproject({ m.cx() + 1.001 * peak * m.fx(), m.cy() }, &ray));
+		ASSERT_TRUE(m.unproject({ m.cx() + 0.999 * peak * m.fx(), m.cy() }, &ray));
+		EXPECT_LT(ray[2], 0.0);
+		const double W = m.imageSize.width, H = m.imageSize.height;
+		for (const cv::Point2d corner : { cv::Point2d(-0.5, -0.5), cv::Point2d(W - 0.5, H - 0.5) }) {
+			ASSERT_TRUE(m.unproject(corner, &ray, rValid)) << corner;
+			EXPECT_LT(ray[2], -0.1) << corner;
 		}
 	}
 }
@@ -181,9 +286,9 @@ TEST(LensModel, UnprojectionInvertsProjection)
 		SCOPED_TRACE(lensKindName(m.kind));
 		const double rValid = m.validRadius();
 		// Up to 110 degrees off the axis for the fisheye, the whole valid region otherwise.
-		const double maxTheta = m.kind == LensKind::Fisheye ? 110.0 * kPi / 180.0 : 0.5 * kPi;
+		const double maxTheta = lensSeesBehind(m.kind) ? 110.0 * kPi / 180.0 : 0.5 * kPi;
 		std::vector<cv::Point3d> pts = randomPoints(m, maxTheta, 3000, 11);
-		if (m.kind == LensKind::Fisheye) {
+		if (lensSeesBehind(m.kind)) {
 			for (double phi = -kPi; phi < kPi; phi += 0.1)
 				pts.push_back(pointAt(100.0 * kPi / 180.0, phi, 2.0));
 		}
@@ -201,7 +306,7 @@ TEST(LensModel, UnprojectionInvertsProjection)
 			ASSERT_TRUE(m.project({ ray[0], ray[1], ray[2] }, &back));
 			EXPECT_LE(cv::norm(back - uv), 1e-9 * cv::norm(uv));
 		}
-		if (m.kind == LensKind::Fisheye) {
+		if (lensSeesBehind(m.kind)) {
 			EXPECT_GT(behind, 100); // rays at 100 degrees have z < 0
 		}
 	}
@@ -227,6 +332,8 @@ TEST(LensModel, UnprojectionEqualsOpenCv)
 {
 	for (const LensModel &m : allModels()) {
 		SCOPED_TRACE(lensKindName(m.kind));
+		if (unified(m.kind))
+			continue; // OpenCV has no ds or eucm (UnifiedUnprojectionIsTheClosedForm)
 		// Where OpenCV's iterations are defined and converge: in front of
 		// the camera, moderate angles.
 		const double maxTheta = m.kind == LensKind::Fisheye ? 80.0 * kPi / 180.0 : 45.0 * kPi / 180.0;
@@ -260,7 +367,7 @@ TEST(LensModel, JacobiansMatchCentralDifferences)
 	for (const LensModel &m : allModels()) {
 		SCOPED_TRACE(lensKindName(m.kind));
 		const int n = m.parameterCount();
-		const double maxTheta = m.kind == LensKind::Fisheye ? 110.0 * kPi / 180.0 : 50.0 * kPi / 180.0;
+		const double maxTheta = lensSeesBehind(m.kind) ? 110.0 * kPi / 180.0 : 50.0 * kPi / 180.0;
 		std::vector<cv::Point3d> pts = randomPoints(m, maxTheta, 200, 13);
 		pts.push_back({ 0.0, 0.0, 2.0 });   // on the axis
 		pts.push_back({ 3e-6, -2e-6, 1.5 }); // near it (the fisheye's series)
@@ -325,7 +432,7 @@ TEST(LensModel, JacobiansMatchAutodiff)
 	for (const LensModel &m : allModels()) {
 		SCOPED_TRACE(lensKindName(m.kind));
 		const int n = m.parameterCount();
-		const double maxTheta = m.kind == LensKind::Fisheye ? 150.0 * kPi / 180.0 : 60.0 * kPi / 180.0;
+		const double maxTheta = lensSeesBehind(m.kind) ? 150.0 * kPi / 180.0 : 60.0 * kPi / 180.0;
 		std::vector<cv::Point3d> pts = randomPoints(m, maxTheta, 500, 17);
 		pts.push_back({ 0.0, 0.0, 2.0 });
 		pts.push_back({ 3e-6, -2e-6, 1.5 });

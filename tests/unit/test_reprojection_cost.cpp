@@ -217,6 +217,12 @@ Intrinsics randomLensIntrinsics(std::mt19937 &rng, LensKind kind)
 		p[CameraModel::K4] = u(-0.3, 0.3);
 		p[CameraModel::K5] = u(-0.1, 0.1);
 		p[CameraModel::K6] = u(-0.05, 0.05);
+	} else if (kind == LensKind::DoubleSphere) {
+		p[CameraModel::K1] = u(-0.3, 0.3); // xi
+		p[CameraModel::K2] = u(0.4, 0.7);  // alpha
+	} else if (kind == LensKind::Eucm) {
+		p[CameraModel::K1] = u(0.4, 0.7); // alpha
+		p[CameraModel::K2] = u(0.8, 1.5); // beta
 	} else {
 		// fisheye k1..k4 at [K1, K1 + 4); nothing beyond.
 		p[CameraModel::K1] = u(-0.1, 0.1);
@@ -250,13 +256,13 @@ std::vector<double> numericJacobian(const ceres::CostFunction &cost, Intrinsics 
 
 } // namespace
 
-// opencv8 and the fisheye: the analytic Jacobian (from LensModel's closed
-// form plus the skew) against autodiff of the templated model and against
-// central differences; the intrinsics block holds the kind's parameters only.
+// opencv8, the fisheye, ds and eucm: the analytic Jacobian (from LensModel's
+// closed form plus the skew) against autodiff of the templated model and
+// against central differences; the intrinsics block holds the kind's parameters only.
 TEST(ReprojectionCost, OtherLensKindsMatchAutoDiffAndNumericDifferences)
 {
-	for (LensKind kind : { LensKind::OpenCv8, LensKind::Fisheye }) {
-		std::mt19937 rng(kind == LensKind::OpenCv8 ? 81 : 44);
+	for (LensKind kind : { LensKind::OpenCv8, LensKind::Fisheye, LensKind::DoubleSphere, LensKind::Eucm }) {
+		std::mt19937 rng(kind == LensKind::OpenCv8 ? 81 : 44 + static_cast<int>(kind));
 		for (int trial = 0; trial < 200; ++trial) {
 			const Pose pose = randomPose(rng, std::uniform_real_distribution<double>(0.0, 3.1)(rng));
 			const Intrinsics intr = randomLensIntrinsics(rng, kind);
@@ -298,4 +304,19 @@ TEST(ReprojectionCost, FisheyeProjectsBehindTheImagePlane)
 	for (double r : fish.residuals)
 		EXPECT_TRUE(std::isfinite(r));
 	EXPECT_FALSE(evaluate(*ReprojectionCost::create(corners, LensKind::OpenCv8), intr, pose, true, true).ok);
+	// So do ds and eucm, analytic and autodiff alike, within their valid
+	// region: the board through the camera's centre, turned by 5 degrees
+	// about y, puts both corners 95 degrees off the axis.
+	const Pose within = { 0.0, 5.0 * M_PI / 180.0, 0.0, 0.0, 0.0, 0.0 };
+	for (LensKind kind : { LensKind::DoubleSphere, LensKind::Eucm }) {
+		const Intrinsics wide = randomLensIntrinsics(rng, kind);
+		const Evaluation a = evaluate(*ReprojectionCost::create(corners, kind), wide, within, true, true);
+		const Evaluation d = evaluate(*ReprojectionFunctor::create(corners, kind), wide, within, true, true);
+		ASSERT_TRUE(a.ok && d.ok) << lensKindName(kind);
+		// At 169 degrees (the pose above) they are outside it: an invalid step.
+		EXPECT_FALSE(evaluate(*ReprojectionCost::create(corners, kind), wide, pose, true, true).ok);
+		EXPECT_FALSE(evaluate(*ReprojectionFunctor::create(corners, kind), wide, pose, true, true).ok);
+		for (size_t i = 0; i < a.residuals.size(); ++i)
+			EXPECT_NEAR(a.residuals[i], d.residuals[i], 1e-9);
+	}
 }
