@@ -205,10 +205,6 @@ bool modelDifference(const CameraModel &a, const CameraModel &b, int cols, int r
 	return true;
 }
 
-namespace {
-
-// Every n-th corner of the views, about 400 of them: where the boards were,
-// for the rotation fit (as the uncertainty's, alignmentPixels()).
 std::vector<cv::Point2d> seenPixels(const std::vector<ViewObservation> &views)
 {
 	std::vector<cv::Point2d> seen;
@@ -223,6 +219,8 @@ std::vector<cv::Point2d> seenPixels(const std::vector<ViewObservation> &views)
 				seen.emplace_back(p.x, p.y);
 	return seen;
 }
+
+namespace {
 
 // The difference's 1-sigma from the halves' covariances (CrossValidation::predicted).
 void predictDifference(const Calibration &a, const Calibration &b, const CameraModel &ma,

@@ -88,6 +88,10 @@ bool projectionDifferences(const CameraModel &a, const CameraModel &b, int cols,
 			   std::vector<cv::Point2d> *pixels, std::vector<cv::Point2d> *diffs,
 			   const std::vector<cv::Point2d> &alignAt = {});
 
+// Every n-th corner of the views, about 400 of them: where the boards were,
+// for the rotation fit of a model difference (as the uncertainty's, alignmentPixels()).
+std::vector<cv::Point2d> seenPixels(const std::vector<ViewObservation> &views);
+
 // Mean and worst norm of projectionDifferences(), px.
 bool modelDifference(const CameraModel &a, const CameraModel &b, int cols, int rows, bool alignRotation,
 		     double *mean, double *worst, cv::Point2d *worstAt, const std::vector<cv::Point2d> &alignAt = {});

@@ -110,6 +110,12 @@ int runOnce(OnceRequest request)
 		return kExitUsage;
 	}
 	pipeline.waitFinished();
+	if (request.check) {
+		progress.stop();
+		const std::vector<View> views = pipeline.views();
+		pipeline.shutdown();
+		return reportCheck(request, views);
+	}
 
 	CalibrationError calErr;
 	// The result is always a solve from the closed form over every kept view.

@@ -5,6 +5,7 @@
 #include <CLI/CLI.hpp>
 
 #include "board_print.h"
+#include "calibration_check.h"
 #include "calibd_version.h"
 #include "config.h"
 #include "daemon.h"
@@ -27,6 +28,8 @@ struct Args {
 	std::string socket, stateDir, socketGroup, logLevel, http;
 	bool printHttpDropIn = false;
 	std::string rig;
+	std::string check;     // --check FILE: the calibration to check
+	int checkCamera = 0;   // --check-camera N: camN of a camchain
 	CommandLineCamera camera;
 };
 
@@ -61,6 +64,23 @@ int runOnceRigMode(const Args &a)
 	return runOnceRig(std::move(req));
 }
 
+// --check FILE: the saved calibration, of which nothing else is to be written.
+bool loadCheck(const Args &a, OnceRequest *req)
+{
+	if (!a.camera.output.empty() || !a.camera.kalibr.empty() || !a.rig.empty()) {
+		fprintf(stderr, "calibd: --check writes nothing and checks one camera: no --output, --kalibr or --rig\n");
+		return false;
+	}
+	std::string error;
+	req->check = readCalibrationToCheck(a.check, a.checkCamera, &error);
+	if (!req->check) {
+		fprintf(stderr, "calibd: --check: %s\n", error.c_str());
+		return false;
+	}
+	req->checkPath = a.check;
+	return true;
+}
+
 int runOnceMode(const Args &a)
 {
 	if (!a.rig.empty())
@@ -78,6 +98,8 @@ int runOnceMode(const Args &a)
 	}
 	OnceRequest req;
 	req.json = a.json;
+	if (!a.check.empty() && !loadCheck(a, &req))
+		return kExitUsage;
 	req.pipeline.name = c.name;
 	req.pipeline.sourceUri = c.source;
 	req.pipeline.pattern = *pattern;
@@ -90,7 +112,7 @@ int runOnceMode(const Args &a)
 	req.pipeline.outputFormat = *parseOutputFormat(c.format);
 	req.pipeline.gate.mode = c.gate == "none" ? GateOptions::Mode::None : GateOptions::Mode::Information;
 	req.pipeline.gate.minCharucoCorners = c.minCharucoCorners;
-	if (!applyLensModel(c.model, &req.pipeline, &error)) {
+	if (!applyLensModel(req.check ? lensKindName(req.check->model.kind) : c.model, &req.pipeline, &error)) {
 		fprintf(stderr, "calibd: --model: %s\n", error.c_str());
 		return kExitUsage;
 	}
@@ -201,7 +223,8 @@ int main(int argc, char **argv)
 {
 	CLI::App app{ "calibd " CALIBD_VERSION " - camera calibration daemon" };
 	app.set_version_flag("--version", CALIBD_VERSION);
-	app.footer("Exit codes: 0 ok, 1 runtime failure, 2 usage or config error, 3 calibration impossible (--once).");
+	app.footer("Exit codes: 0 ok, 1 runtime failure, 2 usage or config error, 3 calibration impossible (--once), "
+		   "4 the checked calibration has moved (--check).");
 
 	Args a;
 	app.add_flag("--once", a.once, "Run the pipeline once over a finite source, solve, write the YAML, exit");
@@ -209,6 +232,10 @@ int main(int argc, char **argv)
 		       "With --once: cameras calibrated together, NAME=SOURCE,NAME=SOURCE... (the first is the reference; "
 		       "recorded stills pair by file name); --output gets the rig's file, its camchain and camera_info "
 		       "files beside it");
+	app.add_option("--check", a.check,
+		       "With --once: check a saved calibration (calibd's YAML or a Kalibr camchain) against the source's "
+		       "views instead of calibrating; exit 0 holds, 4 moved, 3 undecided");
+	app.add_option("--check-camera", a.checkCamera, "--check of a camchain: its camera N (cam<N>, default 0)");
 	addCameraOptions(app, &a.camera);
 	app.add_option("--print-board", a.printBoardPattern,
 		       "Write a printable board (chessboard:... or charuco:COLSxROWS:SQUARE:MARKER:DICT[:legacy][:inverted]) "
@@ -238,6 +265,10 @@ int main(int argc, char **argv)
 
 	if (!a.printBoardPattern.empty())
 		return printBoardMode(a);
+	if (!a.check.empty() && !a.once) {
+		fprintf(stderr, "calibd: --check goes with --once\n");
+		return kExitUsage;
+	}
 	if (a.once)
 		return runOnceMode(a);
 

@@ -13,6 +13,7 @@
 #include <nlohmann/json.hpp>
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 #include <yaml-cpp/yaml.h>
 
 #include "camchain_io.h"
@@ -585,4 +586,69 @@ TEST_F(OnceCli, ProgressOnATerminalOnly)
 	const std::string seen = readFile(typescript);
 	EXPECT_NE(seen.find("\r13 frames looked at, 13 boards, 13 views kept"), std::string::npos) << seen;
 	EXPECT_NE(seen.find("calibration of 640x480"), std::string::npos) << "the result follows" << seen;
+}
+
+// --check: a calibration of the even images checked against the odd ones
+// holds (exit 0); against the odd ones zoomed by 1.5 % (a refocused lens,
+// the focal length moved) it has moved (exit 4); the verdict as JSON; a
+// camchain is read without a covariance; what cannot be checked is refused.
+TEST_F(OnceCli, CheckSaysWhetherASavedCalibrationHolds)
+{
+	std::vector<std::string> even, odd;
+	for (size_t i = 0; i < kAll.size(); ++i)
+		(i % 2 ? odd : even).push_back(kAll[i]);
+	const fs::path evenDir = imageDir("even", even), oddDir = imageDir("odd", odd);
+	const fs::path zoomed = tmp_ / "zoomed", small = tmp_ / "small";
+	fs::create_directories(zoomed);
+	fs::create_directories(small);
+	for (const std::string &f : odd) {
+		const cv::Mat img = cv::imread((oddDir / f).string(), cv::IMREAD_GRAYSCALE);
+		cv::Mat big, half;
+		cv::resize(img, big, cv::Size(), 1.015, 1.015, cv::INTER_CUBIC);
+		const cv::Rect crop((big.cols - img.cols) / 2, (big.rows - img.rows) / 2, img.cols, img.rows);
+		cv::imwrite((zoomed / f).string(), big(crop));
+		cv::resize(img, half, cv::Size(), 0.5, 0.5, cv::INTER_AREA);
+		cv::imwrite((small / f).string(), half);
+	}
+	const fs::path cal = tmp_ / "cal.yaml", chain = tmp_ / "camchain.yaml";
+	const std::string run = "--once --pattern " + kPattern + " --gate none --source replay:";
+	ASSERT_EQ(runCalibd(run + evenDir.string() + " --output " + cal.string() + " --kalibr " + chain.string(), tmp_)
+			  .exitCode,
+		  0);
+
+	RunResult r = runCalibd(run + oddDir.string() + " --check " + cal.string() + " --json", tmp_);
+	ASSERT_EQ(r.exitCode, 0) << r.out << r.err;
+	nlohmann::json j = nlohmann::json::parse(r.out);
+	EXPECT_EQ(j["verdict"], "holds") << j["reason"];
+	EXPECT_EQ(j["views"].size(), odd.size());
+	EXPECT_TRUE(j["predicted_sigma"]["saved_covariance"].get<bool>());
+	EXPECT_LT(j["rms_under_saved_px"].get<double>(), 1.2 * j["fresh"]["rms_px"].get<double>());
+	EXPECT_FALSE(fs::exists(tmp_ / "odd" / "cal.yaml"));
+
+	r = runCalibd(run + zoomed.string() + " --check " + cal.string(), tmp_);
+	EXPECT_EQ(r.exitCode, 4) << r.out << r.err;
+	EXPECT_NE(r.out.find("moved"), std::string::npos) << r.out;
+
+	r = runCalibd(run + oddDir.string() + " --check " + chain.string() + " --json", tmp_);
+	ASSERT_TRUE(r.exitCode == 0 || r.exitCode == 4) << r.out << r.err;
+	j = nlohmann::json::parse(r.out);
+	EXPECT_FALSE(j["predicted_sigma"]["saved_covariance"].get<bool>());
+	EXPECT_NE(j["reason"].get<std::string>().find("the new views' alone"), std::string::npos) << j["reason"];
+
+	struct Bad {
+		std::string args, says;
+	};
+	const Bad bad[] = {
+		{ run + small.string() + " --check " + cal.string(), "640x480" },
+		{ run + oddDir.string() + " --check " + (tmp_ / "none.yaml").string(), "none.yaml" },
+		{ run + oddDir.string() + " --check " + chain.string() + " --check-camera 3", "cam3" },
+		{ run + oddDir.string() + " --check " + cal.string() + " --output " + (tmp_ / "x.yaml").string(), "--output" },
+		{ "--source replay:" + oddDir.string() + " --pattern " + kPattern + " --check " + cal.string(), "--once" },
+	};
+	for (const Bad &b : bad) {
+		r = runCalibd(b.args, tmp_);
+		EXPECT_EQ(r.exitCode, 2) << b.args << "\n" << r.err;
+		EXPECT_NE(r.err.find(b.says), std::string::npos) << r.err;
+	}
+	EXPECT_FALSE(fs::exists(tmp_ / "x.yaml"));
 }

@@ -1,0 +1,101 @@
+// `calibd --once --check FILE`: the verdict on a saved calibration, printed
+// for a person or as one JSON object, and its exit code.
+#include <cstdio>
+
+#include <nlohmann/json.hpp>
+
+#include "calibration_check.h"
+#include "once.h"
+
+namespace calibd {
+
+namespace {
+
+nlohmann::json checkJson(const OnceRequest &request, const CalibrationCheck &c)
+{
+	const CameraModel &m = request.check->model;
+	nlohmann::json views = nlohmann::json::array();
+	for (size_t i = 0; i < c.viewNames.size(); ++i)
+		views.push_back({ { "name", c.viewNames[i] },
+				  { "rms_px", c.perViewRms[i] >= 0.0 ? nlohmann::json(c.perViewRms[i]) : nullptr } });
+	nlohmann::json j = {
+		{ "check", request.checkPath },
+		{ "verdict", checkVerdictName(c.verdict) },
+		{ "reason", c.reason },
+		{ "model", lensKindName(m.kind) },
+		{ "image_size", { m.imageSize.width, m.imageSize.height } },
+		{ "saved_rms_px", c.savedRms },
+		{ "views", views },
+		{ "rms_under_saved_px", c.rmsUnderSaved },
+	};
+	if (c.freeFit)
+		j["fresh"] = { { "rms_px", c.rmsFree },
+			       { "fx", c.fresh.model.fx() },
+			       { "fy", c.fresh.model.fy() },
+			       { "cx", c.fresh.model.cx() },
+			       { "cy", c.fresh.model.cy() },
+			       { "distortion", c.fresh.model.distortion() },
+			       { "difference_mean_px", c.meanDiffPx },
+			       { "difference_worst_px", c.worstDiffPx },
+			       { "difference_worst_at", { c.worstAt.x, c.worstAt.y } } };
+	if (c.predicted)
+		j["predicted_sigma"] = { { "mean_px", c.predictedMeanDiffPx },
+					 { "worst_px", c.predictedWorstDiffPx },
+					 { "saved_covariance", c.savedCovariance } };
+	return j;
+}
+
+void printHuman(const OnceRequest &request, const CalibrationCheck &c)
+{
+	printf("check of %s against %d new views: %s\n", request.checkPath.c_str(), c.views,
+	       checkVerdictName(c.verdict));
+	printf("  %s\n", c.reason.c_str());
+	if (c.rmsUnderSaved >= 0.0)
+		printf("  reprojection RMS under the saved calibration %.4f px%s", c.rmsUnderSaved,
+		       c.freeFit ? "" : "\n");
+	if (c.freeFit)
+		printf(", under the views' own %.4f px\n", c.rmsFree);
+	if (c.savedRms > 0.0)
+		printf("  (the saved calibration's own RMS: %.4f px)\n", c.savedRms);
+	for (size_t i = 0; i < c.viewNames.size(); ++i)
+		if (c.perViewRms[i] < 0.0)
+			printf("  %s: no pose under the saved calibration\n", c.viewNames[i].c_str());
+}
+
+} // namespace
+
+int reportCheck(const OnceRequest &request, const std::vector<View> &views)
+{
+	const Calibration &saved = *request.check;
+	std::vector<ViewObservation> obs;
+	for (const View &v : views) {
+		if (v.imageSize != saved.model.imageSize) {
+			fprintf(stderr, "calibd: %s is a calibration of %dx%d images; %s delivers %dx%d\n",
+				request.checkPath.c_str(), saved.model.imageSize.width, saved.model.imageSize.height,
+				request.pipeline.sourceUri.c_str(), v.imageSize.width, v.imageSize.height);
+			return kExitUsage;
+		}
+		obs.push_back(v.observation());
+	}
+	if (obs.empty()) {
+		fprintf(stderr, "calibd: --check: no view of the board in %s\n", request.pipeline.sourceUri.c_str());
+		return kExitCalibration;
+	}
+	const CalibrationCheck c = checkCalibration(saved, Calibrator(request.pipeline.calibrator),
+						    request.pipeline.pattern, obs);
+	if (request.json)
+		printf("%s\n", checkJson(request, c).dump(2).c_str());
+	else
+		printHuman(request, c);
+	switch (c.verdict) {
+	case CheckVerdict::Holds:
+		return kExitOk;
+	case CheckVerdict::Moved:
+		return kExitMoved;
+	case CheckVerdict::Undecided:
+		break;
+	}
+	return kExitCalibration;
+}
+
+} // namespace calibd
