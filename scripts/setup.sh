@@ -8,7 +8,7 @@ PACKAGES=(
   libopencv-dev libopencv-contrib-dev libceres-dev libeigen3-dev libspdlog-dev libfmt-dev libyaml-cpp-dev
   nlohmann-json3-dev libcli11-dev libgtest-dev libgmock-dev libbenchmark-dev
   libsystemd-dev libturbojpeg0-dev libjpeg-dev libcamera-dev libcivetweb-dev
-  clang-14 libclang-rt-14-dev systemd python3
+  clang-14 libclang-rt-14-dev systemd python3 python3-yaml
   chromium fonts-dejavu-core
 )
 if [ "${CALIBD_KERNEL_TESTS:-1}" != 0 ]; then

@@ -19,6 +19,8 @@ import time
 import unittest
 import zlib
 
+import yaml  # python3-yaml (scripts/setup.sh)
+
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 from timescale import scaled, time_scale  # noqa: E402,F401
 import calibd_process  # noqa: E402
@@ -192,8 +194,9 @@ class TestAllCommands(Base):
     def test_every_command(self):
         src = self.data_copy("left")
         out = os.path.join(self.tmp, "left.yaml")
+        chain = os.path.join(self.tmp, "left.camchain.yaml")
         d = self.daemon([{"name": "left", "source": "replay:" + src, "pattern": PATTERN, "output": out,
-                          "gate": "{ mode: none }"}])
+                          "kalibr": chain, "gate": "{ mode: none }"}])
         st = d.status()
         self.assertEqual(st["v"], 1)
         self.assertTrue(st["ok"])
@@ -227,6 +230,16 @@ class TestAllCommands(Base):
         with open(out) as f:
             text = f.read()
         self.assertIn("camera_matrix", text)
+        # ... and Kalibr's camchain beside it (kalibr:), the same camera
+        with open(chain) as f:
+            cam0 = yaml.safe_load(f)["cam0"]
+        self.assertEqual(cam0["camera_model"], "pinhole")
+        self.assertEqual(cam0["distortion_model"], "radtan")
+        self.assertEqual(len(cam0["distortion_coeffs"]), 4)
+        self.assertEqual(cam0["resolution"], [640, 480])
+        self.assertEqual(cam0["rostopic"], "/left/image_raw")
+        self.assertAlmostEqual(cam0["intrinsics"][0], K[0][0], delta=1.0)
+        self.assertAlmostEqual(cam0["intrinsics"][2], K[0][2], delta=1.0)
         other = os.path.join(self.tmp, "other.yaml")
         _, [rep], _ = d.ctl("save", other)
         self.assertTrue(os.path.getsize(other) > 100)
