@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Set-up, configure, build and run every test.
 #   scripts/test.sh            the default build (RelWithDebInfo, -Werror) and the whole suite
-#   scripts/test.sh --asan     the ASan+UBSan build and the suite but the kernel, gate-sequence and soak tests
+#   scripts/test.sh --asan     the ASan+UBSan build and the suite but the kernel, gate, soak and synthetic tests
 #   scripts/test.sh --tsan     the TSan build and the threaded tests (unit, pipeline, system, cli: the pipeline's
 #                              threads in-process and in calibd, the control server, the daemon);
 #                              reports that are not calibd's are suppressed in tests/tsan.supp
@@ -33,6 +33,10 @@ case "$preset" in
   # web_streams waits for a stalled client's socket buffers to fill at the stream's frame
   # rate, several times slower instrumented (its counters matched under ASan and TSan; the
   # 120 s wait ran out): it runs in the default build.
+  # The rendered sessions of the synthetic label (seconds each, minutes
+  # instrumented: 670 s of the ASan run's 2160 s of tests) exercise the code the unit tests
+  # run instrumented: the ASan preset builds none (CALIBD_SYNTHETIC_TESTS),
+  # the default build runs them.
   asan) ctest_args=(--preset "$preset" --output-on-failure -LE "kernel|gate|soak"
                     -E "WebServerTest.GarbageGets4xxAndNothingReachesTheDaemon|^web_streams$") ;;
   tsan) ctest_args+=(-L "unit|pipeline|system|cli" -E "^web_streams$") ;;
