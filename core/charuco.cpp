@@ -6,11 +6,13 @@
 #include <numeric>
 
 #include <opencv2/aruco/charuco.hpp>
+#include <opencv2/calib3d.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include "corner_integrity.h"
 #include "corner_refine.h"
 #include "marker_board.h"
+#include "point_symmetry.h"
 
 namespace calibd {
 
@@ -20,6 +22,19 @@ static_assert(cv::aruco::DICT_4X4_50 == 0 && cv::aruco::DICT_4X4_1000 == 3 && cv
 	      cv::aruco::DICT_APRILTAG_36h11 == 20);
 
 namespace {
+
+// The point-symmetry fit stops this far (px) short of the markers' bits, and
+// needs a region at least this wide (radius, px).
+constexpr double kBitSparePx = 1.5;
+constexpr double kMinSymmetricRadiusPx = 3.0;
+// A centre of symmetry: the halves' mismatch under this fraction of their
+// spread (0 symmetric, 1 unrelated, 2 an edge), a well-posed fit, contrast.
+// On the real wide-angle pair 2847 of 3083 fits end under 0.02; those from
+// 0.22 to 0.41 sat 4-6 px off the corner (a point the markers' first bits
+// happen to mirror about).
+constexpr double kMaxAsymmetry = 0.1;
+constexpr double kMinConditioning = 0.05;
+constexpr double kMinContrast = 4.0;
 
 // Recomputes, for each chessboard corner, its nearest markers and their
 // nearest corners (what CharucoBoard::create does, private in OpenCV 4.6).
@@ -109,6 +124,12 @@ CharucoDetector::CharucoDetector(const PatternSpec &pattern, CharucoOptions opti
 	: pattern_(pattern), options_(options), board_(makeCharucoBoard(pattern))
 {
 	options_.minCorners = std::clamp(options_.minCorners, 1, std::max(1, pattern.cornerCount()));
+	if (board_) {
+		// Around a corner the image is point symmetric out to the markers'
+		// bits: the white margin, then the marker's border of one bit.
+		const double f = pattern.markerSize / pattern.squareSize;
+		symmetricRadius_ = 0.5 * (1.0 - f) + f / (board_->dictionary->markerSize + 2);
+	}
 }
 
 CharucoMarkers CharucoDetector::findMarkers(const cv::Mat &grey) const
@@ -233,14 +254,78 @@ void CharucoDetector::refineCorners(const cv::Mat &grey, const std::vector<Start
 	out->corners.clear();
 	for (const Start &s : starts) {
 		const int half = markerHalfWindowAt(s.at, s.clearance, grey.size());
-		if (half == 0)
-			continue;
 		cv::Point2f p = s.at;
-		if (options_.refine && !refineMarkerCorner(grey, s.at, s.dirP, s.dirQ, half, options_.saddleFit, &p))
+		bool ok = half > 0;
+		if (options_.refine) {
+			ok = ok && refineMarkerCorner(grey, s.at, s.dirP, s.dirQ, half, options_.saddleFit, &p);
+			ok = ok || symmetricCorner(grey, s.at, s, starts, options_.maxShiftFraction, &p);
+		}
+		if (!ok)
 			continue;
 		out->ids.push_back(s.id);
 		out->corners.push_back(p);
 	}
+}
+
+// The perspective gradient (fitPointSymmetry) at s's corner, of the homography
+// fitted to the starts of the corners within two squares of it (their error,
+// a fraction of a pixel, hardly moves the curvature over that span). False
+// when fewer than 6 of them, or collinear: a centre of symmetry taken without
+// the perspective is off by a few hundredths of a pixel on a slanted board,
+// the same way on every view.
+bool CharucoDetector::localPerspective(const std::vector<Start> &starts, const Start &s, cv::Vec2d *g) const
+{
+	constexpr int kReach = 2;
+	const int cols = pattern_.cols;
+	const int p0 = s.id % cols, q0 = s.id / cols;
+	std::vector<cv::Point2f> board, image;
+	for (const Start &n : starts) {
+		if (std::abs(n.id % cols - p0) > kReach || std::abs(n.id / cols - q0) > kReach)
+			continue;
+		const cv::Point3f b = board_->chessboardCorners[n.id];
+		board.emplace_back(b.x, b.y);
+		image.push_back(n.at);
+	}
+	if (board.size() < 6)
+		return false;
+	const cv::Mat H = cv::findHomography(board, image, 0);
+	if (H.empty())
+		return false;
+	const cv::Point3f b = board_->chessboardCorners[s.id];
+	*g = perspectiveGradient(cv::Matx33d(H), cv::Point2d(b.x, b.y));
+	return true;
+}
+
+// Where the saddle cannot be fitted (a white corner of a square narrower than
+// the blur: defocus, or markers nearly as large as their squares) or its
+// window does not fit short of the markers (small markers): the centre of
+// point symmetry of the image out to the markers' first row of bits, started
+// at `from`, within maxMoveFraction x the grid step of it. Refused where the
+// image is not symmetric about it (a marker's edge, an edge of the board), has
+// no contrast, or is symmetric along a line (a bar of white between a marker
+// and a square).
+bool CharucoDetector::symmetricCorner(const cv::Mat &grey, cv::Point2f from, const Start &s,
+				      const std::vector<Start> &starts, double maxMoveFraction, cv::Point2f *out) const
+{
+	const double step = std::min(cv::norm(s.dirP), cv::norm(s.dirQ));
+	const double reach = std::max(std::hypot(s.dirP.x, s.dirQ.x), std::hypot(s.dirP.y, s.dirQ.y));
+	const double maxMove = maxMoveFraction * step;
+	const double room = std::min({ static_cast<double>(from.x), static_cast<double>(from.y),
+				       grey.cols - 1.0 - from.x, grey.rows - 1.0 - from.y }) - maxMove - 7.0;
+	const double radius = std::min(symmetricRadius_ - kBitSparePx / step, room / reach);
+	if (!(radius * step >= kMinSymmetricRadiusPx))
+		return false;
+	cv::Vec2d perspective;
+	if (!localPerspective(starts, s, &perspective))
+		return false;
+	cv::Point2f p = from;
+	PointSymmetry fit;
+	const bool ok = fitPointSymmetry(grey, s.dirP, s.dirQ, perspective, radius, maxMove, &p, &fit);
+	if (!ok || !(fit.asymmetry <= kMaxAsymmetry) || !(fit.conditioning >= kMinConditioning) ||
+	    !(fit.contrast >= kMinContrast))
+		return false;
+	*out = p;
+	return true;
 }
 
 // The corners found laid out on the board's grid (by id), the others absent,
@@ -261,10 +346,35 @@ struct CharucoDetector::FoundGrid {
 	std::vector<const Start *> startOf;
 };
 
+// A corner refined again from where its neighbours put it (g), in a window
+// that cannot reach the next saddle; kept when it lands within the grid's
+// tolerance of the prediction.
+bool CharucoDetector::refineFromGrid(const cv::Mat &grey, const Start &s, const std::vector<Start> &starts,
+				     const GridPrediction &g, cv::Point2f *out) const
+{
+	if (!g.ok)
+		return false;
+	const cv::Point2f at(g.position);
+	// The marker is at least this far from the prediction (the triangle inequality).
+	const double clearance = s.clearance - std::max(std::abs(at.x - s.at.x), std::abs(at.y - s.at.y));
+	const int half = std::min(markerHalfWindowAt(at, clearance, grey.size()),
+				  static_cast<int>(std::floor(options_.recheckWindowFraction * g.spacing)));
+	cv::Point2f p;
+	const bool refined =
+		(half >= kMarkerMinHalfWindow && refineMarkerCorner(grey, at, s.dirP, s.dirQ, half, options_.saddleFit, &p)) ||
+		symmetricCorner(grey, at, s, starts, options_.recheckWindowFraction, &p);
+	if (!refined || !(cv::norm(cv::Point2d(p) - g.position) <= options_.maxGridResidual * g.spacing))
+		return false;
+	*out = p;
+	return true;
+}
+
 // The chessboard's integrity check over the corners found (the others absent
 // from the grid): a corner off the grid, or moved far from its start, is
-// refined again from where its neighbours put it, in a window that cannot
-// reach the next saddle; one still off, or that cannot be predicted, is dropped.
+// refined again from where its neighbours put it; one still off, or that
+// cannot be predicted, is dropped. A corner whose refinement failed from its
+// start is tried again from the prediction too (a start carried by one
+// marker's homography can be pixels off).
 void CharucoDetector::enforceGrid(const cv::Mat &grey, const std::vector<Start> &starts, CharucoDetection *out) const
 {
 	const int cols = pattern_.cols, rows = pattern_.rows;
@@ -282,41 +392,27 @@ void CharucoDetector::enforceGrid(const cv::Mat &grey, const std::vector<Start> 
 		if (cv::norm(grid[k] - s.at) > options_.maxShiftFraction * spacing)
 			suspect[k] = true;
 	}
-	std::vector<bool> drop(grid.size(), false);
-	for (int k : out->ids) {
-		if (!suspect[k])
-			continue;
-		const GridPrediction &g = pred[k];
-		drop[k] = true;
-		if (!g.ok)
-			continue;
-		const Start &s = *startOf[k];
-		const cv::Point2f at(g.position);
-		// The marker is at least this far from the prediction (the triangle inequality).
-		const double clearance = s.clearance - std::max(std::abs(at.x - s.at.x), std::abs(at.y - s.at.y));
-		const int half = std::min(markerHalfWindowAt(at, clearance, grey.size()),
-					  static_cast<int>(std::floor(options_.recheckWindowFraction * g.spacing)));
-		if (half < kMarkerMinHalfWindow)
-			continue;
-		cv::Point2f p;
-		if (refineMarkerCorner(grey, at, s.dirP, s.dirQ, half, options_.saddleFit, &p) &&
-		    cv::norm(cv::Point2d(p) - g.position) <= options_.maxGridResidual * g.spacing) {
-			grid[k] = p;
-			drop[k] = false;
+	std::vector<bool> keep(grid.size(), false);
+	int dropped = 0;
+	for (const Start &s : starts) {
+		const int k = s.id;
+		keep[k] = !absent[k] && !suspect[k];
+		if (!keep[k]) {
+			cv::Point2f p;
+			keep[k] = refineFromGrid(grey, s, starts, pred[k], &p);
+			if (keep[k])
+				grid[k] = p;
 		}
+		dropped += !absent[k] && !keep[k];
 	}
-	CharucoDetection kept = *out;
-	kept.ids.clear();
-	kept.corners.clear();
-	for (int k : out->ids) {
-		if (drop[k]) {
-			++kept.dropped;
-			continue;
+	out->ids.clear();
+	out->corners.clear();
+	out->dropped += dropped;
+	for (size_t k = 0; k < grid.size(); ++k)
+		if (keep[k]) {
+			out->ids.push_back(static_cast<int>(k));
+			out->corners.push_back(grid[k]);
 		}
-		kept.ids.push_back(k);
-		kept.corners.push_back(grid[k]);
-	}
-	*out = std::move(kept);
 }
 
 // The saddle fitted again to each checked corner with its edges bent as the

@@ -14,6 +14,8 @@ class CharucoBoard;
 
 namespace calibd {
 
+struct GridPrediction;
+
 // OpenCV's board for a ChArUco pattern, with the legacy marker layout when the
 // pattern asks for it (OpenCV 4.6 cannot make one itself). Null for a chessboard.
 cv::Ptr<cv::aruco::CharucoBoard> makeCharucoBoard(const PatternSpec &pattern);
@@ -88,6 +90,11 @@ private:
 
 	int misplacedMarkers(const CharucoMarkers &markers) const;
 	std::vector<Start> interpolate(const CharucoMarkers &markers) const;
+	bool localPerspective(const std::vector<Start> &starts, const Start &s, cv::Vec2d *g) const;
+	bool symmetricCorner(const cv::Mat &grey, cv::Point2f from, const Start &s, const std::vector<Start> &starts,
+			     double maxMoveFraction, cv::Point2f *out) const;
+	bool refineFromGrid(const cv::Mat &grey, const Start &s, const std::vector<Start> &starts,
+			    const GridPrediction &g, cv::Point2f *out) const;
 	void refineCorners(const cv::Mat &grey, const std::vector<Start> &starts, CharucoDetection *out) const;
 	void enforceGrid(const cv::Mat &grey, const std::vector<Start> &starts, CharucoDetection *out) const;
 	void bendEdges(const cv::Mat &grey, const std::vector<Start> &starts, CharucoDetection *out) const;
@@ -95,6 +102,7 @@ private:
 	PatternSpec pattern_;
 	CharucoOptions options_;
 	cv::Ptr<cv::aruco::CharucoBoard> board_;
+	double symmetricRadius_ = 0.0; // board units (squares) around a corner the image is point symmetric over
 };
 
 } // namespace calibd

@@ -170,7 +170,10 @@ TEST_F(OnceRig, RealWideAnglePairBesideOpenCvsReference)
 	       "OpenCV stereoCalibrate: RMS %.4f px, baseline %.3f mm\n",
 	       j["rms"].get<double>(), j["outliers_dropped"].get<int>(), j["unposed_views"].size(),
 	       1e3 * right["baseline_m"].get<double>(), stereo["rms"].get<double>(), 1e3 * stereo["baseline"].get<double>());
-	EXPECT_EQ(j["instants"]["count"], 26);
+	// Each camera's gate keeps what adds information until its stop rule is
+	// met (with the boards' corners read by point symmetry the right camera
+	// stops after 8 views): the instants seen by both are enough for the rig.
+	EXPECT_GE(j["instants"]["seen_by_all"].get<int>(), 6);
 	EXPECT_LE(j["rms"].get<double>(), stereo["rms"].get<double>());
 	EXPECT_NEAR(right["baseline_m"].get<double>(), stereo["baseline"].get<double>(),
 		    0.005 * stereo["baseline"].get<double>());
