@@ -105,7 +105,9 @@ Failure poseSetAside(const CalibratorOptions &o, cv::Size imageSize, const std::
 // A cold start: the closed form, the kind's first refinement, the views the
 // closed form could not pose posed under it, and (for the OpenCV kinds) a
 // second start with the principal point at the image's centre when Zhang's is
-// far from it, the better refined one kept.
+// far from it, the better refined one kept. The rational model starts from the
+// 5-coefficient model's whole fit of the views (outlier pass included) when
+// that can be made, from its own closed form otherwise.
 Failure coldStart(const CalibratorOptions &o, cv::Size imageSize, const std::atomic<bool> *cancel, Fit *fit);
 
 // Refinements (calibrator_refine.cpp): one of the views now in the fit, with

@@ -317,8 +317,6 @@ bool nearCentre(const Intrinsics &intr, cv::Size imageSize)
 	       std::abs(intr[CameraModel::Cy] - (imageSize.height - 1) / 2.0) <= imageSize.height / 4.0;
 }
 
-} // namespace
-
 // Few homographies of a small board, seen partly through a strong lens, give
 // Zhang a principal point far off the centre (a real 4x5 ChArUco set at
 // 1280x720: cx 171 against 620), and the refinement from there settles in a
@@ -327,7 +325,7 @@ bool nearCentre(const Intrinsics &intr, cv::Size imageSize)
 // principal point at the centre with Zhang's focal length (or the sweep's);
 // the lower cost is kept. A lens's principal point near the centre is the
 // common case and costs nothing more.
-Failure coldStart(const CalibratorOptions &o, cv::Size imageSize, const std::atomic<bool> *cancel, Fit *fit)
+Failure closedFormStart(const CalibratorOptions &o, cv::Size imageSize, const std::atomic<bool> *cancel, Fit *fit)
 {
 	if (auto f = startFromClosedForm(o, imageSize, fit))
 		return f;
@@ -353,6 +351,79 @@ Failure coldStart(const CalibratorOptions &o, cv::Size imageSize, const std::ato
 	    (centred.views.size() == fit->views.size() && centred.last.final_cost < fit->last.final_cost))
 		*fit = std::move(centred);
 	return std::nullopt;
+}
+
+// The rational model's start: the 5-coefficient model's whole fit of the same
+// views (its cold start, refinement and outlier pass) — the rational lens with
+// k4 k5 k6 = 0 — and each view's pose from it (those it left out posed under
+// it as poseSetAside poses them). The rational model contains that lens, so
+// from there it can only reproject better. Started on its own from the closed
+// form it may not: on the real wide-angle pair's right camera
+// (stereo-wagh-charuco-800p), its views a few corners apart once point
+// symmetry reads them, it settled at 3.40 px RMS, a board pose not
+// determined, where from the 5-coefficient fit (1.09 px) it reaches 0.21 px
+// (OpenCV 0.335 px on the 24 views its own solve keeps).
+Failure startFromNested(const CalibratorOptions &o, cv::Size imageSize, const std::atomic<bool> *cancel, Fit *fit)
+{
+	CalibratorOptions nestedOptions = o;
+	nestedOptions.lens = LensKind::OpenCv5;
+	Fit nested;
+	nested.kind = nestedOptions.lens;
+	nested.imageSize = imageSize;
+	nested.views = fit->views;
+	Dropped dropped(fit->views.size());
+	Failure f = closedFormStart(nestedOptions, imageSize, cancel, &nested);
+	if (!f)
+		f = refineFit(nestedOptions, cancel, &nested);
+	if (!f && o.outlierSigma > 0.0)
+		f = outlierPass(nestedOptions, cancel, &nested, &dropped);
+	if (f)
+		return f;
+	CameraModel m;
+	m.kind = o.lens;
+	m.params = nested.intr;
+	m.imageSize = imageSize;
+	std::unordered_map<int, Pose> byIndex;
+	for (size_t i = 0; i < nested.views.size(); ++i)
+		byIndex.emplace(nested.views[i].index, nested.poses[i]);
+	fit->intr = nested.intr;
+	fit->poses.assign(fit->views.size(), {});
+	std::vector<bool> posed(fit->views.size(), false);
+	for (size_t i = 0; i < fit->views.size(); ++i) {
+		const auto it = byIndex.find(fit->views[i].index);
+		const auto p = it != byIndex.end() ? std::optional<Pose>(it->second) : robustPose(m, fit->views[i]);
+		posed[i] = p && poseUsable(o.lens, *p, fit->views[i].corners);
+		if (posed[i])
+			fit->poses[i] = *p;
+	}
+	fit->refinements = nested.refinements;
+	fit->iterations = nested.iterations;
+	fit->initialCost = nested.initialCost;
+	if (auto aside = setAside(o, posed, "the 5-coefficient start puts the board behind the camera", fit))
+		return aside;
+	return poseSetAside(o, imageSize, cancel, fit);
+}
+
+} // namespace
+
+// A cold start: the rational model's from the 5-coefficient fit when that one
+// can be made (else, and for the other kinds, from the closed form).
+Failure coldStart(const CalibratorOptions &o, cv::Size imageSize, const std::atomic<bool> *cancel, Fit *fit)
+{
+	if (o.lens != LensKind::OpenCv8)
+		return closedFormStart(o, imageSize, cancel, fit);
+	Fit rational;
+	rational.kind = fit->kind;
+	rational.imageSize = fit->imageSize;
+	rational.views = fit->views;
+	const Failure f = startFromNested(o, imageSize, cancel, &rational);
+	if (f && f->code == Code::Cancelled)
+		return f;
+	if (!f) {
+		*fit = std::move(rational);
+		return std::nullopt;
+	}
+	return closedFormStart(o, imageSize, cancel, fit);
 }
 
 } // namespace calibd::calibrator_fit

@@ -1,5 +1,7 @@
 #include <cmath>
+#include <fstream>
 #include <random>
+#include <sstream>
 #include <thread>
 
 #include <ceres/autodiff_cost_function.h>
@@ -590,6 +592,72 @@ TEST(Calibrator, RationalWarmStartStopsOnceTheCostSettles)
 		EXPECT_NEAR(warm->model.params[i], cold->model.params[i], 0.05 * cold->stddev[i])
 			<< truth.parameterNames()[i];
 	}
+}
+
+namespace {
+
+// Views from a file of frozen corners (tests/data/.../right_corners.txt).
+std::vector<ViewObservation> frozenViews(const std::string &path, cv::Size *size)
+{
+	std::ifstream in(path);
+	std::vector<ViewObservation> views;
+	std::string line;
+	while (std::getline(in, line)) {
+		if (line.empty() || line[0] == '#')
+			continue;
+		std::istringstream fields(line);
+		ViewObservation v;
+		size_t n = 0;
+		fields >> v.name >> size->width >> size->height >> n;
+		for (size_t i = 0; i < n; ++i) {
+			int id = 0;
+			float x = 0.0f, y = 0.0f;
+			fields >> id >> x >> y;
+			v.ids.push_back(id);
+			v.imagePoints.emplace_back(x, y);
+		}
+		if (fields)
+			views.push_back(std::move(v));
+	}
+	return views;
+}
+
+} // namespace
+
+// The real wide-angle pair's right camera (stereo-wagh-charuco-800p, its
+// corners as the detector found them, frozen): the rational model started on
+// its own from the closed form settled in a bad minimum there (3.40 px RMS,
+// fx 548, cy 364, a board pose not determined by its corners). It starts from
+// the 5-coefficient model's fit of the same views, which it contains, and ends
+// below that fit and near OpenCV's (fx 571.12, cx 645.15, cy 383.23, 0.335 px
+// on the 24 views its solve keeps, SOURCE.md).
+TEST(Calibrator, RationalModelStartsFromTheFiveCoefficientFit)
+{
+	cv::Size size;
+	const std::vector<ViewObservation> views =
+		frozenViews(std::string(CALIBD_TEST_DATA) + "/stereo-wagh-charuco-800p/right_corners.txt", &size);
+	ASSERT_EQ(views.size(), 23u);
+	std::string why;
+	const auto pattern = PatternSpec::parse("charuco:31x16:0.04933:0.03846:DICT_4X4_250", &why);
+	ASSERT_TRUE(pattern) << why;
+	CalibratorOptions o;
+	CalibrationError err;
+	const auto five = Calibrator(o).calibrate(*pattern, size, views, &err);
+	ASSERT_TRUE(five) << err.message;
+	o.lens = LensKind::OpenCv8;
+	const auto rational = Calibrator(o).calibrate(*pattern, size, views, &err);
+	ASSERT_TRUE(rational) << err.message;
+	std::printf("opencv5 %.4f px, opencv8 %.4f px (fx %.2f cx %.2f cy %.2f), %s\n", five->rms, rational->rms,
+		    rational->model.fx(), rational->model.cx(), rational->model.cy(), rational->summary.brief().c_str());
+	EXPECT_TRUE(rational->summary.usable) << rational->summary.brief();
+	EXPECT_FALSE(rational->summary.warmStarted);
+	EXPECT_TRUE(rational->unposedViews.empty());
+	EXPECT_TRUE(rational->droppedViews.empty());
+	EXPECT_LT(rational->rms, five->rms);
+	EXPECT_LT(rational->rms, 0.335);
+	EXPECT_NEAR(rational->model.fx(), 571.12, 0.005 * 571.12);
+	EXPECT_NEAR(rational->model.cx(), 645.15, 3.0);
+	EXPECT_NEAR(rational->model.cy(), 383.23, 3.0);
 }
 
 // A board of 4 corners brings 2 residuals per view beyond its pose: the
