@@ -8,12 +8,14 @@
 #include <nlohmann/json.hpp>
 
 #include "atomic_file.h"
+#include "camchain_io.h"
 #include "config.h"
 #include "instant_pairing.h"
 #include "logging.h"
 #include "once.h"
 #include "protocol_payloads.h"
 #include "rig_calibration.h"
+#include "rig_check.h"
 #include "rig_io.h"
 
 namespace calibd {
@@ -114,6 +116,85 @@ void printRig(const nlohmann::json &r)
 		printf("  written to %s\n", r["output"].get<std::string>().c_str());
 }
 
+// The saved rig of a camchain: each camera's model and its pose in the
+// rig (the chain T_cn_cnm1 composed from cam0). False with the reason.
+bool readSavedRig(const std::string &path, size_t cameras, std::vector<Calibration> *saved,
+		  std::vector<RtCamBoard> *rtCamRef, std::string *why)
+{
+	const auto chain = readCamchain(path, why);
+	if (!chain)
+		return false;
+	if (chain->size() != cameras) {
+		*why = "camchain '" + path + "' has " + std::to_string(chain->size()) + " cameras, the rig " +
+		       std::to_string(cameras);
+		return false;
+	}
+	for (size_t c = 0; c < chain->size(); ++c) {
+		Calibration k;
+		k.model = (*chain)[c].model;
+		saved->push_back(k);
+		rtCamRef->push_back(c == 0 ? RtCamBoard{} : composePoses(*(*chain)[c].tCnCnm1, rtCamRef->back()));
+	}
+	return true;
+}
+
+void printRigCheck(const std::string &path, const std::vector<std::string> &names, const RigCheck &r)
+{
+	printf("check of the rig %s: %s\n", path.c_str(), checkVerdictName(r.verdict));
+	for (size_t c = 0; c < names.size(); ++c) {
+		printf("  %s: %s; %s\n", names[c].c_str(), checkVerdictName(r.cameras[c].verdict),
+		       r.cameras[c].reason.c_str());
+		if (c > 0)
+			printf("  %s in the rig: %s; %s\n", names[c].c_str(), checkVerdictName(r.poses[c].verdict),
+			       r.poses[c].reason.c_str());
+	}
+}
+
+nlohmann::json rigCheckJson(const std::string &path, const std::vector<std::string> &names, const RigCheck &r)
+{
+	nlohmann::json cams = nlohmann::json::array();
+	for (size_t c = 0; c < names.size(); ++c) {
+		const CalibrationCheck &k = r.cameras[c];
+		const RigPoseCheck &p = r.poses[c];
+		cams.push_back({ { "name", names[c] },
+				 { "verdict", checkVerdictName(k.verdict) },
+				 { "reason", k.reason },
+				 { "rms_under_saved_px", k.rmsUnderSaved },
+				 { "rms_own_px", k.rmsFree },
+				 { "difference_mean_px", k.meanDiffPx },
+				 { "difference_sigmas", k.sigmas },
+				 { "pose",
+				   { { "verdict", checkVerdictName(p.verdict) },
+				     { "reason", p.reason },
+				     { "instants", p.instants },
+				     { "rotation_deg", p.rotationDeg },
+				     { "rotation_se_deg", p.rotationSeDeg },
+				     { "translation_mm", p.translationMm },
+				     { "translation_se_mm", p.translationSeMm } } } });
+	}
+	return { { "check", path }, { "verdict", checkVerdictName(r.verdict) }, { "cameras", cams } };
+}
+
+// --rig ... --check CAMCHAIN: an ExitCode (0 holds, 4 moved, 3 undecided).
+int checkSavedRig(const OnceRigRequest &request, const std::vector<std::string> &names,
+		  const std::vector<RigView> &views)
+{
+	std::vector<Calibration> saved;
+	std::vector<RtCamBoard> rtCamRef;
+	std::string why;
+	if (!readSavedRig(request.checkPath, names.size(), &saved, &rtCamRef, &why)) {
+		fprintf(stderr, "calibd: --check: %s\n", why.c_str());
+		return kExitUsage;
+	}
+	const RigCheck r = checkRig(saved, rtCamRef, Calibrator(request.cameras[0].calibrator),
+				    request.cameras[0].pattern, views);
+	if (request.json)
+		printf("%s\n", rigCheckJson(request.checkPath, names, r).dump(2).c_str());
+	else
+		printRigCheck(request.checkPath, names, r);
+	return r.verdict == CheckVerdict::Holds ? kExitOk : r.verdict == CheckVerdict::Moved ? kExitMoved : kExitCalibration;
+}
+
 } // namespace
 
 bool parseRigCameras(const std::string &spec, std::vector<std::pair<std::string, std::string>> *cameras,
@@ -167,6 +248,8 @@ int runOnceRig(OnceRigRequest request)
 	for (const CameraRun &r : runs)
 		result.names.push_back(r.name);
 	const std::vector<RigView> views = pairViews(runs, &result);
+	if (!request.checkPath.empty())
+		return checkSavedRig(request, result.names, views);
 	std::vector<CameraModel> start;
 	for (const CameraRun &r : runs)
 		start.push_back(r.calibration.model);

@@ -19,6 +19,9 @@ struct OnceRigRequest {
 	std::vector<PipelineConfig> cameras; // the first is the reference
 	std::string output;                  // the rig's OpenCV YAML ("" = none)
 	bool json = false;
+	// --check CAMCHAIN: the saved rig (Kalibr's camchain, one camera per
+	// camera in order) checked against the recordings instead; nothing written.
+	std::string checkPath;
 };
 
 // Parses "left=replay:DIR/left,right=replay:DIR/right" into (name, URI) pairs, in

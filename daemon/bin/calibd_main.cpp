@@ -49,6 +49,11 @@ int runOnceRigMode(const Args &a)
 	OnceRigRequest req;
 	req.json = a.json;
 	req.output = a.camera.output;
+	req.checkPath = a.check;
+	if (!a.check.empty() && !a.camera.output.empty()) {
+		fprintf(stderr, "calibd: --check writes nothing: no --output\n");
+		return kExitUsage;
+	}
 	for (const auto &[name, uri] : cams) {
 		DaemonConfig config;
 		CommandLineCamera c = a.camera;
@@ -67,8 +72,8 @@ int runOnceRigMode(const Args &a)
 // --check FILE: the saved calibration, of which nothing else is to be written.
 bool loadCheck(const Args &a, OnceRequest *req)
 {
-	if (!a.camera.output.empty() || !a.camera.kalibr.empty() || !a.rig.empty()) {
-		fprintf(stderr, "calibd: --check writes nothing and checks one camera: no --output, --kalibr or --rig\n");
+	if (!a.camera.output.empty() || !a.camera.kalibr.empty()) {
+		fprintf(stderr, "calibd: --check writes nothing: no --output or --kalibr\n");
 		return false;
 	}
 	std::string error;
@@ -233,8 +238,8 @@ int main(int argc, char **argv)
 		       "recorded stills pair by file name); --output gets the rig's file, its camchain and camera_info "
 		       "files beside it");
 	app.add_option("--check", a.check,
-		       "With --once: check a saved calibration (calibd's YAML or a Kalibr camchain) against the source's "
-		       "views instead of calibrating; exit 0 holds, 4 moved, 3 undecided");
+		       "With --once: check a saved calibration (calibd's YAML or a Kalibr camchain; with --rig the rig's "
+		       "camchain) against the source's views instead of calibrating; exit 0 holds, 4 moved, 3 undecided");
 	app.add_option("--check-camera", a.checkCamera, "--check of a camchain: its camera N (cam<N>, default 0)");
 	addCameraOptions(app, &a.camera);
 	app.add_option("--print-board", a.printBoardPattern,

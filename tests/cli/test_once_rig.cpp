@@ -179,3 +179,54 @@ TEST_F(OnceRig, RealWideAnglePairBesideOpenCvsReference)
 		    0.005 * stereo["baseline"].get<double>());
 	EXPECT_TRUE(j["unposed_views"].empty());
 }
+
+// --rig ... --check CAMCHAIN: the rig's camchain checked against the pair
+// holds (exit 0); the same camchain with the right camera turned by 0.5
+// degrees in T_cn_cnm1 (a camera knocked on the rig) has moved (exit 4),
+// each camera alone still holding; a camchain of another number of cameras
+// is refused.
+TEST_F(OnceRig, CheckOfASavedRig)
+{
+	ASSERT_EQ(writeStereoStills(tmp_, 12), 12);
+	const std::string rig = "--rig left=replay:" + (tmp_ / "left").string() + ",right=replay:" +
+				(tmp_ / "right").string() + " --pattern " + kPattern;
+	const fs::path out = tmp_ / "front.yaml", chain = tmp_ / "front.camchain.yaml";
+	ASSERT_EQ(runCalibd("--once " + rig + " --output " + out.string(), tmp_).exitCode, 0);
+
+	RunResult r = runCalibd("--once " + rig + " --check " + chain.string() + " --json", tmp_);
+	ASSERT_EQ(r.exitCode, 0) << r.out << r.err;
+	nlohmann::json j = nlohmann::json::parse(r.out);
+	EXPECT_EQ(j["verdict"], "holds");
+	ASSERT_EQ(j["cameras"].size(), 2u);
+	EXPECT_EQ(j["cameras"][1]["pose"]["instants"], 12);
+	EXPECT_LT(j["cameras"][1]["pose"]["rotation_deg"].get<double>(), 0.05);
+
+	YAML::Node c = YAML::LoadFile(chain.string());
+	cv::Matx33d R;
+	for (int i = 0; i < 3; ++i)
+		for (int k = 0; k < 3; ++k)
+			R(i, k) = c["cam1"]["T_cn_cnm1"][i][k].as<double>();
+	cv::Matx33d turn;
+	cv::Rodrigues(cv::Vec3d(0.0, 0.5 * CV_PI / 180.0, 0.0), turn);
+	R = turn * R;
+	for (int i = 0; i < 3; ++i)
+		for (int k = 0; k < 3; ++k)
+			c["cam1"]["T_cn_cnm1"][i][k] = R(i, k);
+	const fs::path knocked = tmp_ / "knocked.camchain.yaml";
+	std::ofstream(knocked) << YAML::Dump(c) << "\n";
+	r = runCalibd("--once " + rig + " --check " + knocked.string() + " --json", tmp_);
+	EXPECT_EQ(r.exitCode, 4) << r.out << r.err;
+	j = nlohmann::json::parse(r.out);
+	EXPECT_EQ(j["verdict"], "moved");
+	EXPECT_EQ(j["cameras"][1]["verdict"], "holds") << "the lens is as it was";
+	EXPECT_EQ(j["cameras"][1]["pose"]["verdict"], "moved");
+	EXPECT_NEAR(j["cameras"][1]["pose"]["rotation_deg"].get<double>(), 0.5, 0.05);
+
+	c.remove("cam1");
+	const fs::path one = tmp_ / "one.camchain.yaml";
+	std::ofstream(one) << YAML::Dump(c) << "\n";
+	r = runCalibd("--once " + rig + " --check " + one.string(), tmp_);
+	EXPECT_EQ(r.exitCode, 2);
+	EXPECT_NE(r.err.find("has 1 cameras, the rig 2"), std::string::npos) << r.err;
+	EXPECT_FALSE(fs::exists(tmp_ / "knocked.yaml"));
+}
