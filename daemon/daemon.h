@@ -124,6 +124,7 @@ private:
 			     const char *notReady);
 	Outcome cmdWeb(const Call &call);
 	Outcome cmdRig(const Call &call);
+	Outcome cmdCheck(const Call &call);
 	Outcome rigAction(Rig &rig, const std::string &action, const protocol::Request &req);
 	nlohmann::json rigsStatus() const;
 

@@ -6,44 +6,11 @@
 
 #include "calibration_check.h"
 #include "once.h"
+#include "protocol_payloads.h"
 
 namespace calibd {
 
 namespace {
-
-nlohmann::json checkJson(const OnceRequest &request, const CalibrationCheck &c)
-{
-	const CameraModel &m = request.check->model;
-	nlohmann::json views = nlohmann::json::array();
-	for (size_t i = 0; i < c.viewNames.size(); ++i)
-		views.push_back({ { "name", c.viewNames[i] },
-				  { "rms_px", c.perViewRms[i] >= 0.0 ? nlohmann::json(c.perViewRms[i]) : nullptr } });
-	nlohmann::json j = {
-		{ "check", request.checkPath },
-		{ "verdict", checkVerdictName(c.verdict) },
-		{ "reason", c.reason },
-		{ "model", lensKindName(m.kind) },
-		{ "image_size", { m.imageSize.width, m.imageSize.height } },
-		{ "saved_rms_px", c.savedRms },
-		{ "views", views },
-		{ "rms_under_saved_px", c.rmsUnderSaved },
-	};
-	if (c.freeFit)
-		j["fresh"] = { { "rms_px", c.rmsFree },
-			       { "fx", c.fresh.model.fx() },
-			       { "fy", c.fresh.model.fy() },
-			       { "cx", c.fresh.model.cx() },
-			       { "cy", c.fresh.model.cy() },
-			       { "distortion", c.fresh.model.distortion() },
-			       { "difference_mean_px", c.meanDiffPx },
-			       { "difference_worst_px", c.worstDiffPx },
-			       { "difference_worst_at", { c.worstAt.x, c.worstAt.y } } };
-	if (c.predicted)
-		j["predicted_sigma"] = { { "mean_px", c.predictedMeanDiffPx },
-					 { "worst_px", c.predictedWorstDiffPx },
-					 { "saved_covariance", c.savedCovariance } };
-	return j;
-}
 
 void printHuman(const OnceRequest &request, const CalibrationCheck &c)
 {
@@ -84,7 +51,7 @@ int reportCheck(const OnceRequest &request, const std::vector<View> &views)
 	const CalibrationCheck c = checkCalibration(saved, Calibrator(request.pipeline.calibrator),
 						    request.pipeline.pattern, obs);
 	if (request.json)
-		printf("%s\n", checkJson(request, c).dump(2).c_str());
+		printf("%s\n", protocol::toJson(c, saved.model, request.checkPath).dump(2).c_str());
 	else
 		printHuman(request, c);
 	switch (c.verdict) {

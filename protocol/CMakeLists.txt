@@ -7,5 +7,5 @@ add_library(calibd_protocol STATIC protocol.cpp)
 target_include_directories(calibd_protocol PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(calibd_protocol PUBLIC nlohmann_json::nlohmann_json)
 
-add_library(calibd_payloads STATIC protocol_payloads.cpp)
+add_library(calibd_payloads STATIC protocol_payloads.cpp check_payloads.cpp)
 target_link_libraries(calibd_payloads PUBLIC calibd_protocol calibd_pipeline)

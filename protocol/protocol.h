@@ -120,6 +120,7 @@ enum class Command {
 	Report,
 	Web,
 	Rig,
+	Check,
 };
 
 // One command: its name on the wire, whether it acts on one camera (selected by
@@ -132,7 +133,7 @@ struct CommandSpec {
 	const char *help;
 };
 
-inline constexpr std::array<CommandSpec, 14> kCommands = { {
+inline constexpr std::array<CommandSpec, 15> kCommands = { {
 	{ Command::Status, "status", false, "State, counters, coverage and calibration of the cameras" },
 	{ Command::Start, "start", true, "Start capturing" },
 	{ Command::Stop, "stop", true, "Stop capturing (views and calibration stay)" },
@@ -147,6 +148,8 @@ inline constexpr std::array<CommandSpec, 14> kCommands = { {
 	{ Command::Report, "report", true, "Save a PNG report: coverage, uncertainty, residuals, progress" },
 	{ Command::Web, "web", false, "The web page's address, with the token other machines need" },
 	{ Command::Rig, "rig", false, "A rig's cameras calibrated together: status, views, discard, save, reset" },
+	{ Command::Check, "check", true,
+	  "Check a saved calibration (PATH, or the camera's output) against the kept views: holds or moved" },
 } };
 
 // The entry of a command name; nullptr when there is none.

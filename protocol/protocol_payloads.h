@@ -15,6 +15,7 @@
 #include <nlohmann/json.hpp>
 
 #include "assessment.h"
+#include "calibration_check.h"
 #include "calibrator.h"
 #include "calibration.h"
 #include "coverage.h"
@@ -151,5 +152,10 @@ struct OnceResult {
 	std::string written; // "" when nothing was written
 };
 nlohmann::json toJson(const OnceResult &result);
+
+// The check of a saved calibration (`saved`, read from `path`) against new
+// views: verdict, reason, each view's RMS, the views' own model and the
+// difference in its predicted sigmas (check_payloads.cpp).
+nlohmann::json toJson(const CalibrationCheck &check, const CameraModel &saved, const std::string &path);
 
 } // namespace calibd::protocol

@@ -23,7 +23,7 @@ using json = nlohmann::json;
 
 namespace {
 
-enum Exit { kOk = 0, kErrorReply = 1, kUsage = 2, kNoDaemon = 3 };
+enum Exit { kOk = 0, kErrorReply = 1, kUsage = 2, kNoDaemon = 3, kMoved = 4, kUndecided = 5 };
 
 struct Options {
 	std::string socket = protocol::kDefaultSocketPath;
@@ -92,6 +92,28 @@ int simple(const Options &o, protocol::Command cmd, json args, void (*render)(co
 	else if (render)
 		render(reply, std::cout);
 	return kOk;
+}
+
+// `check [PATH]`: the verdict, and an exit code a fleet's script can test
+// (0 holds, 4 moved, 5 undecided).
+int check(Options o, const std::string &path)
+{
+	o.timeoutSec = std::max(o.timeoutSec, 120.0); // two solves over the kept views
+	Client client;
+	json req = protocol::makeRequest(protocol::Command::Check);
+	if (!path.empty())
+		req["path"] = absolute(path);
+	json reply;
+	const int rc = roundTrip(o, client, req, &reply);
+	if (rc != kOk)
+		return rc;
+	if (o.json)
+		std::cout << reply.dump() << "\n";
+	else
+		std::cout << reply.value("check", "") << ": " << reply.value("verdict", "") << "\n  "
+			  << reply.value("reason", "") << "\n";
+	const std::string verdict = reply.value("verdict", "");
+	return verdict == "holds" ? kOk : verdict == "moved" ? kMoved : kUndecided;
 }
 
 int watch(const Options &o, long count, double seconds)
@@ -214,6 +236,10 @@ void addArguments(protocol::Command command, CLI::App *sub, Arguments *a)
 	case Command::Save:
 		sub->add_option("path", a->savePath, "Where the daemon writes the YAML (absolute, or relative to here)");
 		break;
+	case Command::Check:
+		sub->add_option("path", a->savePath,
+				"The calibration to check: calibd's YAML or a Kalibr camchain (default: the camera's output)");
+		break;
 	case Command::Views:
 		sub->add_flag("--corners", a->corners, "Include the corner coordinates (with --json)");
 		break;
@@ -311,6 +337,8 @@ int run(protocol::Command command, Options o, const Arguments &a)
 		return watch(o, a.count, a.seconds);
 	case Command::Web:
 		return simple(o, command, json::object(), renderWebUrl);
+	case Command::Check:
+		return check(o, a.savePath);
 	case Command::Rig:
 		return runRig(command, o, a);
 	case Command::Start:
@@ -328,7 +356,8 @@ int main(int argc, char **argv)
 {
 	CLI::App app{ "calibctl " CALIBD_VERSION " - control a running calibd" };
 	app.set_version_flag("--version", CALIBD_VERSION);
-	app.footer("Exit codes: 0 ok, 1 the daemon refused (error reply), 2 usage, 3 no daemon or no reply.");
+	app.footer("Exit codes: 0 ok, 1 the daemon refused (error reply), 2 usage, 3 no daemon or no reply; "
+		   "check: 4 moved, 5 undecided.");
 	app.require_subcommand(1);
 	app.fallthrough();
 

@@ -240,6 +240,26 @@ class TestAllCommands(Base):
         self.assertEqual(cam0["rostopic"], "/left/image_raw")
         self.assertAlmostEqual(cam0["intrinsics"][0], K[0][0], delta=1.0)
         self.assertAlmostEqual(cam0["intrinsics"][2], K[0][2], delta=1.0)
+
+        # check: the saved calibration against the kept views holds (exit 0);
+        # the camchain with a focal length 2 % longer has moved (exit 4);
+        # a file that is no calibration is refused (exit 1)
+        _, [rep], _ = d.ctl("check")
+        self.assertEqual(rep["verdict"], "holds", rep["reason"])
+        self.assertEqual(rep["check"], out)
+        self.assertEqual(len(rep["views"]), cam["views"])
+        moved = dict(cam0)
+        moved["intrinsics"] = [cam0["intrinsics"][0] * 1.02, cam0["intrinsics"][1] * 1.02] + cam0["intrinsics"][2:]
+        knocked = os.path.join(self.tmp, "knocked.camchain.yaml")
+        with open(knocked, "w") as f:
+            yaml.safe_dump({"cam0": moved}, f)
+        rc, [rep], _ = d.ctl("check", knocked, check=False)
+        self.assertEqual(rc, 4, rep)
+        self.assertEqual(rep["verdict"], "moved")
+        self.assertFalse(rep["predicted_sigma"]["saved_covariance"])
+        rc, [rep], _ = d.ctl("check", os.path.join(self.tmp, "nothing.yaml"), check=False)
+        self.assertEqual(rc, 1)
+        self.assertIn("nothing.yaml", rep["error"]["message"])
         other = os.path.join(self.tmp, "other.yaml")
         _, [rep], _ = d.ctl("save", other)
         self.assertTrue(os.path.getsize(other) > 100)

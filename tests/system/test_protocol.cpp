@@ -132,7 +132,8 @@ TEST(Protocol, TheCommandTableIsComplete)
 {
 	// The wire names are the protocol: a renamed command is a new command.
 	const std::vector<std::string> names = { "status", "start",   "stop",     "capture", "calibrate", "save", "reset",
-						 "views",  "discard", "snapshot", "watch",   "report",    "web",  "rig" };
+						 "views",  "discard", "snapshot", "watch",   "report",    "web",  "rig",
+						 "check" };
 	ASSERT_EQ(kCommands.size(), names.size());
 	for (size_t i = 0; i < names.size(); ++i) {
 		const CommandSpec *c = findCommand(names[i]);
