@@ -288,6 +288,50 @@ RenderedView Renderer::renderTexture(const BoardImage &texture, const PatternSpe
 		return sum / static_cast<double>(subs.size());
 	};
 
+	// A pixel's samples lie on the board inside the quadrilateral of its four
+	// corner rays (a ray bundle's convex cone maps into the convex hull of its
+	// points on the plane): when that hull's bounding box, under every
+	// sub-pose, misses the texture or holds only black or only white texels,
+	// every sample has one value, which is the pixel's (as render()'s adaptive
+	// pixels; the same image, at a fraction of the samples).
+	cv::Mat integral;
+	cv::integral(tex, integral, CV_64F);
+	auto uniformValue = [&](const double *const corners[4], double *value) {
+		double u0 = 1e300, v0 = 1e300, u1 = -1e300, v1 = -1e300;
+		for (const auto &[Rt, b] : subs)
+			for (int c = 0; c < 4; ++c) {
+				const double *r = corners[c];
+				const double az = Rt(2, 0) * r[0] + Rt(2, 1) * r[1] + Rt(2, 2) * r[2];
+				const double s = std::abs(az) < 1e-12 ? -1.0 : b[2] / az;
+				if (!(s > 0.0))
+					return false;
+				const double X = s * (Rt(0, 0) * r[0] + Rt(0, 1) * r[1] + Rt(0, 2) * r[2]) - b[0];
+				const double Y = s * (Rt(1, 0) * r[0] + Rt(1, 1) * r[1] + Rt(1, 2) * r[2]) - b[1];
+				const double u = (X - texture.origin.x) / texture.metresPerPixel - 0.5;
+				const double v = (Y - texture.origin.y) / texture.metresPerPixel - 0.5;
+				u0 = std::min(u0, u), u1 = std::max(u1, u), v0 = std::min(v0, v), v1 = std::max(v1, v);
+			}
+		if (u1 < 0.0 || v1 < 0.0 || u0 >= tex.cols - 1 || v0 >= tex.rows - 1) {
+			*value = bg; // the whole hull off the texture
+			return true;
+		}
+		if (!(u0 >= 0.0 && v0 >= 0.0 && u1 < tex.cols - 1 && v1 < tex.rows - 1))
+			return false;
+		// The texels bilinear sampling reads there: [iu0, iu1 + 1] x [iv0, iv1 + 1].
+		const int iu0 = static_cast<int>(u0), iv0 = static_cast<int>(v0);
+		const int iu1 = static_cast<int>(u1) + 1, iv1 = static_cast<int>(v1) + 1;
+		const double sum = integral.at<double>(iv1 + 1, iu1 + 1) - integral.at<double>(iv0, iu1 + 1) -
+				   integral.at<double>(iv1 + 1, iu0) + integral.at<double>(iv0, iu0);
+		const double area = static_cast<double>(iu1 - iu0 + 1) * (iv1 - iv0 + 1);
+		if (sum == 0.0)
+			*value = black;
+		else if (sum == 255.0 * area)
+			*value = black + scale * 255.0;
+		else
+			return false;
+		return true;
+	};
+
 	cv::Mat acc(H, W, CV_32FC1);
 	cv::parallel_for_(cv::Range(0, H), [&](const cv::Range &range) {
 		for (int j = range.start; j < range.end; ++j) {
@@ -301,6 +345,12 @@ RenderedView Renderer::renderTexture(const BoardImage &texture, const PatternSpe
 				}
 				const double *r00 = &rays_[3 * k00], *r10 = &rays_[3 * k10];
 				const double *r01 = &rays_[3 * k01], *r11 = &rays_[3 * k11];
+				const double *const corners[4] = { r00, r10, r01, r11 };
+				double uniform = 0.0;
+				if (options_.adaptive && uniformValue(corners, &uniform)) {
+					row[i] = static_cast<float>(uniform);
+					continue;
+				}
 				double sum = 0.0;
 				for (int sy = 0; sy < ss; ++sy) {
 					const double fy = (sy + 0.5) / ss;

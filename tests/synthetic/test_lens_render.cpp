@@ -231,3 +231,43 @@ TEST(LensRender, PosesForALensReachTheImageCorners)
 		}
 	}
 }
+
+// A textured board (ChArUco, AprilGrid) renders to the same image with the
+// shortcut for pixels whose samples all fall on one shade (or off the board)
+// as with every sample taken: still and moving, pinhole and fisheye.
+TEST(LensRender, TexturedBoardsRenderAsWithEverySample)
+{
+	const CameraModel pinhole = CameraModel::fromOpenCv(
+		LensKind::OpenCv5, cv::Matx33d(520, 0, 320, 0, 519, 240, 0, 0, 1), { -0.28, 0.09, 0.0, 0.0, 0.0 }, { 640, 480 });
+	RenderOptions ro;
+	ro.supersample = 4;
+	ro.motionSteps = 4;
+	ro.blurSigma = 0.5;
+	ro.noiseSigma = 2.0;
+	RenderOptions every = ro;
+	every.adaptive = false;
+	std::string error;
+	for (const char *spec : { "charuco:10x7:0.025:0.018:DICT_4X4_50", "aprilgrid:4x3:0.04:0.3" }) {
+		const auto p = PatternSpec::parse(spec, &error);
+		ASSERT_TRUE(p) << error;
+		const BoardImage texture = drawBoard(*p, 96);
+		RtCamBoard pose, end;
+		pose.rvec = cv::Vec3d(0.3, -0.2, 0.05);
+		pose.tvec = cv::Vec3d(-0.1, -0.08, 0.45);
+		end = pose;
+		end.tvec += cv::Vec3d(0.004, 0.002, 0.0);
+		for (const bool fish : { false, true }) {
+			const Renderer fast = fish ? Renderer(fisheye200(), ro) : Renderer(pinhole, ro);
+			const Renderer slow = fish ? Renderer(fisheye200(), every) : Renderer(pinhole, every);
+			for (const RtCamBoard *to : { static_cast<const RtCamBoard *>(nullptr), static_cast<const RtCamBoard *>(&end) }) {
+				const auto draw = [&](const Renderer &r) {
+					return p->isAprilgrid() ? r.render(*p, pose, 7, to) : r.renderTexture(texture, *p, pose, 7, to);
+				};
+				const cv::Mat a = draw(fast).image, b = draw(slow).image;
+				ASSERT_EQ(a.size(), b.size());
+				EXPECT_EQ(cv::countNonZero(a != b), 0) << spec << (fish ? " fisheye" : " pinhole") << (to ? " moving" : "");
+				EXPECT_GT(cv::countNonZero(a < 100), 1000) << "the board is in view";
+			}
+		}
+	}
+}
