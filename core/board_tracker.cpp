@@ -59,7 +59,7 @@ void BoardTracker::reset()
 void BoardTracker::update(const cv::Mat &grey, const Detection &detection)
 {
 	const size_t n = static_cast<size_t>(pattern_.cols) * static_cast<size_t>(pattern_.rows);
-	if (!options_.enabled || pattern_.isCharuco() || !detection.found || detection.corners.size() != n ||
+	if (!options_.enabled || pattern_.hasMarkers() || !detection.found || detection.corners.size() != n ||
 	    grey.type() != CV_8UC1) {
 		reset();
 		return;
@@ -131,7 +131,7 @@ Detection BoardTracker::track(const cv::Mat &grey, uint64_t sequence) const
 Detection::Failure BoardTracker::follow(const cv::Mat &grey, uint64_t sequence, Detection *d) const
 {
 	const int cols = pattern_.cols, rows = pattern_.rows;
-	if (!options_.enabled || pattern_.isCharuco() || grey.type() != CV_8UC1 || cols < 3 || rows < 3)
+	if (!options_.enabled || pattern_.hasMarkers() || grey.type() != CV_8UC1 || cols < 3 || rows < 3)
 		return Detection::Failure::NoBoard;
 	const std::vector<cv::Point2f> predicted = predict(sequence);
 	if (predicted.empty())

@@ -47,7 +47,8 @@ struct TrackerOptions {
 // What it cannot follow it returns as not found, and the caller searches the
 // same frame.
 //
-// Chessboards only (a ChArUco pattern is never followed: track() returns not
+// Chessboards only (a ChArUco board or an AprilGrid is never followed: its
+// corners are no grid of X junctions to refine as one; track() returns not
 // found). One tracker follows one camera's frames; not thread-safe.
 class BoardTracker {
 public:

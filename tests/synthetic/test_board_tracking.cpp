@@ -309,3 +309,35 @@ TEST(BoardTracking, StillBoardIsFollowed)
 		    frames.size(), worstFromSearch);
 	EXPECT_LE(worstFromSearch, 0.02);
 }
+
+// Marker boards are searched in every frame: their corners are no grid of X
+// junctions to refine as one (an AprilGrid's outer tag corners have no black
+// square beyond them), so the tracker takes none of their views to follow.
+TEST(BoardTracking, MarkerBoardsAreNeverFollowed)
+{
+	const CameraModel cam = camera640();
+	std::string error;
+	for (const char *spec : { "aprilgrid:4x3:0.04:0.3", "charuco:8x6:0.03:0.022:DICT_4X4_50" }) {
+		const auto pattern = PatternSpec::parse(spec, &error);
+		ASSERT_TRUE(pattern) << error;
+		const Renderer renderer(cam, handHeldLook());
+		RtCamBoard pose;
+		pose.rvec = cv::Vec3d(0.1, -0.05, 0.02);
+		pose.tvec = cv::Vec3d(-0.1, -0.07, 0.35);
+		const std::optional<BoardImage> texture =
+			pattern->isCharuco() ? std::optional<BoardImage>(drawBoard(*pattern, 96)) : std::nullopt;
+		const Detector detector(*pattern, searchOptions());
+		BoardTracker tracker(*pattern, searchOptions());
+		for (uint64_t i = 0; i < 3; ++i) {
+			const RenderedView rv = texture ? renderer.renderTexture(*texture, *pattern, pose, 900 + i)
+							: renderer.render(*pattern, pose, 900 + i);
+			Detection d = detector.detect(rv.image);
+			d.sequence = i;
+			ASSERT_TRUE(d.found) << spec << " frame " << i;
+			EXPECT_EQ(static_cast<int>(d.corners.size()), pattern->cornerCount()) << spec << ": the whole board";
+			tracker.update(rv.image, d);
+			EXPECT_FALSE(tracker.following()) << spec;
+			EXPECT_FALSE(tracker.track(rv.image, i + 1).found) << spec;
+		}
+	}
+}
