@@ -18,7 +18,8 @@ Renderer rendererFor(const CameraModel &camera, const RenderOptions &options)
 VirtualCamera::VirtualCamera(const CameraModel &camera, const PatternSpec &pattern, const Options &options,
 			     Script script)
 	: camera_(camera), pattern_(pattern), still_(rendererFor(camera, options.still)),
-	  moving_(rendererFor(camera, options.moving)), smearPx_(options.smearPx), script_(std::move(script))
+	  moving_(rendererFor(camera, options.moving)), texture_(still_.texture(pattern)), smearPx_(options.smearPx),
+	  script_(std::move(script))
 {
 }
 
@@ -84,8 +85,12 @@ void VirtualCamera::run(FrameCallback onFrame, EventCallback onEvent)
 
 RenderedView VirtualCamera::render(const Exposure &e, uint64_t seed) const
 {
+	const auto draw = [&](const Renderer &r, const RtCamBoard *end) {
+		return texture_ ? r.renderTexture(*texture_, pattern_, e.start, seed, end)
+				: r.render(pattern_, e.start, seed, end);
+	};
 	if (!e.moving)
-		return still_.render(pattern_, e.start, seed);
+		return draw(still_, nullptr);
 	const std::vector<cv::Point2f> a = projectBoard(camera_, pattern_, e.start);
 	const std::vector<cv::Point2f> b = projectBoard(camera_, pattern_, e.end);
 	double travel = 0.0;
@@ -93,7 +98,7 @@ RenderedView VirtualCamera::render(const Exposure &e, uint64_t seed) const
 		travel = std::max<double>(travel, cv::norm(a[k] - b[k]));
 	// NaN (a corner the camera cannot project) counts as smeared.
 	const bool smeared = !(travel <= smearPx_);
-	return (smeared ? moving_ : still_).render(pattern_, e.start, seed, &e.end);
+	return draw(smeared ? moving_ : still_, &e.end);
 }
 
 SourceIdentity VirtualCamera::identity() const

@@ -11,6 +11,7 @@
 #include <cstdint>
 #include <functional>
 #include <memory>
+#include <optional>
 #include <string>
 #include <thread>
 
@@ -76,6 +77,7 @@ private:
 	const PatternSpec pattern_;
 	const Renderer still_;
 	const Renderer moving_;
+	const std::optional<BoardImage> texture_; // an AprilGrid's, drawn once
 	const double smearPx_;
 	const Script script_;
 	std::thread thread_;

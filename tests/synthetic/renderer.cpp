@@ -98,17 +98,22 @@ void Renderer::allocateRays(cv::Size imageSize)
 	rayOk_.assign(static_cast<size_t>(gridW_) * gridH_, 0);
 }
 
+std::optional<BoardImage> Renderer::texture(const PatternSpec &pattern) const
+{
+	if (!pattern.isAprilgrid())
+		return std::nullopt;
+	// Drawn as printed, with the quiet zone asked for; 24 px a tag bit.
+	const int bitPx = 24;
+	const double bit = pattern.tagSize / (cv::aruco::getPredefinedDictionary(pattern.dictionaryId)->markerSize +
+					      2 * PatternSpec::kAprilgridBorderBits);
+	return drawBoard(pattern, bitPx, options_.marginSquares * pattern.squareSize / bit);
+}
+
 RenderedView Renderer::render(const PatternSpec &pattern, const RtCamBoard &pose, uint64_t seed,
 			      const RtCamBoard *poseEnd) const
 {
-	if (pattern.isAprilgrid()) {
-		// Drawn as printed, with the quiet zone asked for; 24 px a tag bit.
-		const int bitPx = 24;
-		const double bit = pattern.tagSize / (cv::aruco::getPredefinedDictionary(pattern.dictionaryId)->markerSize +
-						      2 * PatternSpec::kAprilgridBorderBits);
-		return renderTexture(drawBoard(pattern, bitPx, options_.marginSquares * pattern.squareSize / bit), pattern,
-				     pose, seed, poseEnd);
-	}
+	if (const std::optional<BoardImage> t = texture(pattern))
+		return renderTexture(*t, pattern, pose, seed, poseEnd);
 	const int W = camera_.imageSize.width, H = camera_.imageSize.height;
 	const int ss = options_.supersample;
 	const int steps = poseEnd ? options_.motionSteps : 1;

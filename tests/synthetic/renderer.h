@@ -62,6 +62,10 @@ public:
 	RenderedView render(const PatternSpec &pattern, const RtCamBoard &pose, uint64_t seed = 0,
 			    const RtCamBoard *poseEnd = nullptr) const;
 
+	// The texture render() draws an AprilGrid from (nullopt for a chessboard):
+	// a caller rendering many frames draws it once and calls renderTexture().
+	std::optional<BoardImage> texture(const PatternSpec &pattern) const;
+
 	// An arbitrary board texture (e.g. drawBoard()'s raster of a ChArUco board)
 	// at `pose`, sampled bilinearly at `supersample`^2 points per pixel; texel
 	// grey 0..255 maps to black..white. `pattern` gives the true corners.
