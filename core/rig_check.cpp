@@ -7,6 +7,7 @@
 
 #include <opencv2/calib3d.hpp>
 
+#include "camchain_io.h"
 #include "cross_validation.h"
 
 namespace calibd {
@@ -114,6 +115,26 @@ RigCheck checkRig(const std::vector<Calibration> &saved, const std::vector<RtCam
 				out.verdict = CheckVerdict::Undecided;
 	}
 	return out;
+}
+
+bool readSavedRig(const std::string &path, size_t cameras, std::vector<Calibration> *saved,
+		  std::vector<RtCamBoard> *rtCamRef, std::string *why)
+{
+	const auto chain = readCamchain(path, why);
+	if (!chain)
+		return false;
+	if (chain->size() != cameras) {
+		*why = "camchain '" + path + "' has " + std::to_string(chain->size()) + " cameras, the rig " +
+		       std::to_string(cameras);
+		return false;
+	}
+	for (size_t c = 0; c < chain->size(); ++c) {
+		Calibration k;
+		k.model = (*chain)[c].model;
+		saved->push_back(k);
+		rtCamRef->push_back(c == 0 ? RtCamBoard{} : composePoses(*(*chain)[c].tCnCnm1, rtCamRef->back()));
+	}
+	return true;
 }
 
 } // namespace calibd

@@ -47,4 +47,10 @@ RigCheck checkRig(const std::vector<Calibration> &saved, const std::vector<RtCam
 		  const Calibrator &calibrator, const PatternSpec &pattern, const std::vector<RigView> &views,
 		  const RigCheckOptions &options = {});
 
+// The saved rig of a camchain with `cameras` cameras: each camera's model and
+// its pose in the rig (the chain T_cn_cnm1 composed from cam0). False with the
+// file and what is wrong in *why.
+bool readSavedRig(const std::string &path, size_t cameras, std::vector<Calibration> *saved,
+		  std::vector<RtCamBoard> *rtCamRef, std::string *why);
+
 } // namespace calibd

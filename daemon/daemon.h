@@ -126,6 +126,7 @@ private:
 	Outcome cmdRig(const Call &call);
 	Outcome cmdCheck(const Call &call);
 	Outcome rigAction(Rig &rig, const std::string &action, const protocol::Request &req);
+	Outcome rigCheck(const Call &call, Rig &rig);
 	nlohmann::json rigsStatus() const;
 
 	DaemonConfig config_;

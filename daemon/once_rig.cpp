@@ -8,7 +8,6 @@
 #include <nlohmann/json.hpp>
 
 #include "atomic_file.h"
-#include "camchain_io.h"
 #include "config.h"
 #include "instant_pairing.h"
 #include "logging.h"
@@ -116,28 +115,6 @@ void printRig(const nlohmann::json &r)
 		printf("  written to %s\n", r["output"].get<std::string>().c_str());
 }
 
-// The saved rig of a camchain: each camera's model and its pose in the
-// rig (the chain T_cn_cnm1 composed from cam0). False with the reason.
-bool readSavedRig(const std::string &path, size_t cameras, std::vector<Calibration> *saved,
-		  std::vector<RtCamBoard> *rtCamRef, std::string *why)
-{
-	const auto chain = readCamchain(path, why);
-	if (!chain)
-		return false;
-	if (chain->size() != cameras) {
-		*why = "camchain '" + path + "' has " + std::to_string(chain->size()) + " cameras, the rig " +
-		       std::to_string(cameras);
-		return false;
-	}
-	for (size_t c = 0; c < chain->size(); ++c) {
-		Calibration k;
-		k.model = (*chain)[c].model;
-		saved->push_back(k);
-		rtCamRef->push_back(c == 0 ? RtCamBoard{} : composePoses(*(*chain)[c].tCnCnm1, rtCamRef->back()));
-	}
-	return true;
-}
-
 void printRigCheck(const std::string &path, const std::vector<std::string> &names, const RigCheck &r)
 {
 	printf("check of the rig %s: %s\n", path.c_str(), checkVerdictName(r.verdict));
@@ -148,31 +125,6 @@ void printRigCheck(const std::string &path, const std::vector<std::string> &name
 			printf("  %s in the rig: %s; %s\n", names[c].c_str(), checkVerdictName(r.poses[c].verdict),
 			       r.poses[c].reason.c_str());
 	}
-}
-
-nlohmann::json rigCheckJson(const std::string &path, const std::vector<std::string> &names, const RigCheck &r)
-{
-	nlohmann::json cams = nlohmann::json::array();
-	for (size_t c = 0; c < names.size(); ++c) {
-		const CalibrationCheck &k = r.cameras[c];
-		const RigPoseCheck &p = r.poses[c];
-		cams.push_back({ { "name", names[c] },
-				 { "verdict", checkVerdictName(k.verdict) },
-				 { "reason", k.reason },
-				 { "rms_under_saved_px", k.rmsUnderSaved },
-				 { "rms_own_px", k.rmsFree },
-				 { "difference_mean_px", k.meanDiffPx },
-				 { "difference_sigmas", k.sigmas },
-				 { "pose",
-				   { { "verdict", checkVerdictName(p.verdict) },
-				     { "reason", p.reason },
-				     { "instants", p.instants },
-				     { "rotation_deg", p.rotationDeg },
-				     { "rotation_se_deg", p.rotationSeDeg },
-				     { "translation_mm", p.translationMm },
-				     { "translation_se_mm", p.translationSeMm } } } });
-	}
-	return { { "check", path }, { "verdict", checkVerdictName(r.verdict) }, { "cameras", cams } };
 }
 
 // --rig ... --check CAMCHAIN: an ExitCode (0 holds, 4 moved, 3 undecided).
@@ -189,7 +141,7 @@ int checkSavedRig(const OnceRigRequest &request, const std::vector<std::string> 
 	const RigCheck r = checkRig(saved, rtCamRef, Calibrator(request.cameras[0].calibrator),
 				    request.cameras[0].pattern, views);
 	if (request.json)
-		printf("%s\n", rigCheckJson(request.checkPath, names, r).dump(2).c_str());
+		printf("%s\n", protocol::toJson(r, names, request.checkPath).dump(2).c_str());
 	else
 		printRigCheck(request.checkPath, names, r);
 	return r.verdict == CheckVerdict::Holds ? kExitOk : r.verdict == CheckVerdict::Moved ? kExitMoved : kExitCalibration;

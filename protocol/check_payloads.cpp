@@ -3,6 +3,7 @@
 #include "protocol_payloads.h"
 
 #include "calibration_check.h"
+#include "rig_check.h"
 
 namespace calibd::protocol {
 
@@ -39,6 +40,31 @@ nlohmann::json toJson(const CalibrationCheck &c, const CameraModel &saved, const
 					 { "saved_covariance", c.savedCovariance },
 					 { "difference_sigmas", c.sigmas } };
 	return j;
+}
+
+nlohmann::json toJson(const RigCheck &r, const std::vector<std::string> &names, const std::string &path)
+{
+	nlohmann::json cams = nlohmann::json::array();
+	for (size_t c = 0; c < names.size(); ++c) {
+		const CalibrationCheck &k = r.cameras[c];
+		const RigPoseCheck &p = r.poses[c];
+		cams.push_back({ { "name", names[c] },
+				 { "verdict", checkVerdictName(k.verdict) },
+				 { "reason", k.reason },
+				 { "rms_under_saved_px", k.rmsUnderSaved },
+				 { "rms_own_px", k.rmsFree },
+				 { "difference_mean_px", k.meanDiffPx },
+				 { "difference_sigmas", k.sigmas },
+				 { "pose",
+				   { { "verdict", checkVerdictName(p.verdict) },
+				     { "reason", p.reason },
+				     { "instants", p.instants },
+				     { "rotation_deg", p.rotationDeg },
+				     { "rotation_se_deg", p.rotationSeDeg },
+				     { "translation_mm", p.translationMm },
+				     { "translation_se_mm", p.translationSeMm } } } });
+	}
+	return { { "check", path }, { "verdict", checkVerdictName(r.verdict) }, { "cameras", cams } };
 }
 
 } // namespace calibd::protocol

@@ -23,6 +23,7 @@
 #include "pipeline_events.h"
 #include "pipeline_status.h"
 #include "rig_calibration.h"
+#include "rig_check.h"
 #include "rig_session.h"
 #include "uncertainty.h"
 #include "view.h"
@@ -157,5 +158,7 @@ nlohmann::json toJson(const OnceResult &result);
 // views: verdict, reason, each view's RMS, the views' own model and the
 // difference in its predicted sigmas (check_payloads.cpp).
 nlohmann::json toJson(const CalibrationCheck &check, const CameraModel &saved, const std::string &path);
+// A rig's check: its verdict, and per camera its own and its pose's in the rig.
+nlohmann::json toJson(const RigCheck &check, const std::vector<std::string> &names, const std::string &path);
 
 } // namespace calibd::protocol

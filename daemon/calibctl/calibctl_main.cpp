@@ -96,22 +96,36 @@ int simple(const Options &o, protocol::Command cmd, json args, void (*render)(co
 
 // `check [PATH]`: the verdict, and an exit code a fleet's script can test
 // (0 holds, 4 moved, 5 undecided).
-int check(Options o, const std::string &path)
+// (`--rig NAME check [PATH]`: the rig's, each camera's and its pose's verdicts.)
+int check(Options o, const std::string &path, const std::string &rig = {})
 {
 	o.timeoutSec = std::max(o.timeoutSec, 120.0); // two solves over the kept views
 	Client client;
-	json req = protocol::makeRequest(protocol::Command::Check);
+	json req = protocol::makeRequest(rig.empty() ? protocol::Command::Check : protocol::Command::Rig);
+	if (!rig.empty()) {
+		req.update({ { "rig", rig }, { "action", "check" } });
+		o.camera.clear(); // a rig's command names no camera
+	}
 	if (!path.empty())
 		req["path"] = absolute(path);
 	json reply;
 	const int rc = roundTrip(o, client, req, &reply);
 	if (rc != kOk)
 		return rc;
-	if (o.json)
+	if (o.json) {
 		std::cout << reply.dump() << "\n";
-	else
-		std::cout << reply.value("check", "") << ": " << reply.value("verdict", "") << "\n  "
-			  << reply.value("reason", "") << "\n";
+	} else {
+		std::cout << reply.value("check", "") << ": " << reply.value("verdict", "") << "\n";
+		if (reply.contains("reason"))
+			std::cout << "  " << reply.value("reason", "") << "\n";
+		for (const json &c : reply.value("cameras", json::array())) {
+			std::cout << "  " << c.value("name", "") << ": " << c.value("verdict", "") << "; "
+				  << c.value("reason", "") << "\n";
+			if (c.contains("pose"))
+				std::cout << "  " << c.value("name", "") << " in the rig: " << c["pose"].value("verdict", "")
+					  << "; " << c["pose"].value("reason", "") << "\n";
+		}
+	}
 	const std::string verdict = reply.value("verdict", "");
 	return verdict == "holds" ? kOk : verdict == "moved" ? kMoved : kUndecided;
 }
@@ -262,8 +276,8 @@ void addArguments(protocol::Command command, CLI::App *sub, Arguments *a)
 		break;
 	case Command::Rig:
 		sub->add_option("name", a->rigName, "Rig name (see `calibctl status`)")->required();
-		sub->add_option("action", a->rigAction, "status (default), views, reset")
-			->check(CLI::IsMember({ "status", "views", "reset" }));
+		sub->add_option("action", a->rigAction, "status (default), views, reset, check")
+			->check(CLI::IsMember({ "status", "views", "reset", "check" }));
 		break;
 	case Command::Status:
 	case Command::Start:
@@ -298,10 +312,14 @@ int runRig(protocol::Command command, const Options &o, const Arguments &a)
 			args["path"] = absolute(a.savePath);
 		break;
 	case Command::Rig:
+		if (a.rigAction == "check")
+			return check(o, {}, a.rigName);
 		args = { { "rig", a.rigName }, { "action", a.rigAction } };
 		break;
+	case Command::Check:
+		return check(o, a.savePath, o.rig);
 	default:
-		return fail(std::string("--rig takes status, views, discard, save or reset, not ") +
+		return fail(std::string("--rig takes status, views, discard, save, reset or check, not ") +
 				    protocol::commandSpec(command).name,
 			    kUsage);
 	}
@@ -366,7 +384,8 @@ int main(int argc, char **argv)
 		o.socket = env;
 	app.add_option("--socket,-s", o.socket, "Control socket (default /run/calibd/control.sock, or $CALIBD_SOCKET)");
 	app.add_option("--camera,-c", o.camera, "Camera name (needed when calibd runs several)");
-	app.add_option("--rig,-r", o.rig, "Act on this rig: status, views, discard ID (an instant), save [PATH], reset");
+	app.add_option("--rig,-r", o.rig,
+		       "Act on this rig: status, views, discard ID (an instant), save [PATH], reset, check [CAMCHAIN]");
 	app.add_flag("--json,-j", o.json, "Print the daemon's replies as JSON, one per line");
 	app.add_option("--timeout", o.timeoutSec, "Seconds to wait for a reply")->check(CLI::PositiveNumber);
 

@@ -85,15 +85,21 @@ protected:
 		::waitpid(pid_, &status, 0);
 		pid_ = -1;
 	}
-	// calibctl --json ARGS: the reply, or null.
-	nlohmann::json ctl(const std::string &args)
+	// calibctl --json ARGS: its exit code, the reply in *reply.
+	int ctlExit(const std::string &args, nlohmann::json *reply)
 	{
 		const fs::path out = tmp_ / "ctl.out";
 		const std::string cmd = std::string(CALIBCTL_BINARY) + " --socket " + (tmp_ / "control.sock").string() +
 					" --json " + args + " >" + out.string() + " 2>/dev/null";
-		if (std::system(cmd.c_str()) != 0)
-			return nullptr;
-		return nlohmann::json::parse(readFile(out), nullptr, false);
+		const int status = std::system(cmd.c_str());
+		*reply = nlohmann::json::parse(readFile(out), nullptr, false);
+		return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+	}
+	// calibctl --json ARGS: the reply, or null.
+	nlohmann::json ctl(const std::string &args)
+	{
+		nlohmann::json reply;
+		return ctlExit(args, &reply) == 0 ? reply : nullptr;
 	}
 	nlohmann::json rigStatus()
 	{
@@ -150,6 +156,28 @@ TEST_F(DaemonRig, PairedInstantsCalibrateTheRigAndSurviveKill9)
 	EXPECT_TRUE(fs::exists(tmp_ / "state" / "front.yaml"));
 	EXPECT_TRUE(fs::exists(tmp_ / "state" / "front.camchain.yaml"));
 	EXPECT_FALSE(ctl("--rig back status").is_object()) << "an unknown rig is an error";
+
+	// check: the camchain just saved holds against the kept instants (exit 0);
+	// with the right camera 8 mm further along the baseline it has moved (exit 4).
+	nlohmann::json check;
+	ASSERT_EQ(ctlExit("--rig front check", &check), 0) << check.dump(1);
+	EXPECT_EQ(check["verdict"], "holds") << check.dump(1);
+	ASSERT_EQ(check["cameras"].size(), 2u);
+	EXPECT_GE(check["cameras"][1]["pose"]["instants"].get<int>(), 6);
+	std::string chain = readFile(tmp_ / "state" / "front.camchain.yaml");
+	const size_t row = chain.find("T_cn_cnm1:\n  - [");
+	ASSERT_NE(row, std::string::npos) << chain;
+	const size_t last = chain.find(']', row);
+	const size_t comma = chain.rfind(", ", last);
+	const double tx = std::stod(chain.substr(comma + 2, last - comma - 2));
+	chain.replace(comma + 2, last - comma - 2, std::to_string(tx - 0.008));
+	const fs::path knocked = tmp_ / "knocked.camchain.yaml";
+	std::ofstream(knocked) << chain;
+	EXPECT_EQ(ctlExit("--rig front check " + knocked.string(), &check), 4) << check.dump(1);
+	EXPECT_EQ(check["verdict"], "moved") << check.dump(1);
+	EXPECT_EQ(check["cameras"][1]["pose"]["verdict"], "moved");
+	EXPECT_NEAR(check["cameras"][1]["pose"]["translation_mm"].get<double>(), 8.0, 1.0);
+	EXPECT_EQ(ctlExit("--rig front check " + (tmp_ / "none.yaml").string(), &check), 1);
 
 	// kill -9, restart: every kept instant is back, and the rig is solved again.
 	stop(SIGKILL);
