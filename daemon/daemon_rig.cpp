@@ -15,6 +15,18 @@ namespace {
 
 namespace code = protocol::code;
 
+// The request's optional "path": false when given but not absolute.
+bool optionalPath(const protocol::Request &req, std::string *path)
+{
+	const auto p = req.body.find("path");
+	if (p == req.body.end() || p->is_null())
+		return true;
+	if (!p->is_string() || p->get<std::string>().empty() || p->get<std::string>()[0] != '/')
+		return false;
+	*path = p->get<std::string>();
+	return true;
+}
+
 } // namespace
 
 Daemon::Outcome Daemon::cmdRig(const Call &call)
@@ -63,13 +75,9 @@ Daemon::Outcome Daemon::rigAction(Rig &rig, const std::string &action, const pro
 		return replyOk({ { "discarded", id->get<uint64_t>() } });
 	}
 	if (action == "save") {
-		const auto p = req.body.find("path");
 		std::string path;
-		if (p != req.body.end() && !p->is_null()) {
-			if (!p->is_string() || p->get<std::string>().empty() || p->get<std::string>()[0] != '/')
-				return replyError(code::kBadRequest, "\"path\" must be an absolute path");
-			path = p->get<std::string>();
-		}
+		if (!optionalPath(req, &path))
+			return replyError(code::kBadRequest, "\"path\" must be an absolute path");
 		std::string written, error;
 		const int ret = s.save(path, &written, &error);
 		if (ret == -ENODATA || ret == -EINVAL)
@@ -117,19 +125,15 @@ nlohmann::json rigCheckReply(const RigSession &session, const std::string &path,
 Daemon::Outcome Daemon::rigCheck(const Call &call, Rig &rig)
 {
 	const protocol::Request &req = call.req;
-	const auto p = req.body.find("path");
 	std::string path;
-	if (p != req.body.end() && !p->is_null()) {
-		if (!p->is_string() || p->get<std::string>().empty() || p->get<std::string>()[0] != '/')
-			return replyError(code::kBadRequest, "\"path\" must be an absolute path");
-		path = p->get<std::string>();
-	} else if (!rig.session->config().outputPath.empty()) {
-		path = std::filesystem::path(rig.session->config().outputPath).replace_extension().string() +
-		       ".camchain.yaml";
-	} else {
+	if (!optionalPath(req, &path))
+		return replyError(code::kBadRequest, "\"path\" must be an absolute path");
+	const std::string &output = rig.session->config().outputPath;
+	if (path.empty() && output.empty())
 		return replyError(code::kBadRequest, "rig '" + rig.config.rig.name +
 							     "' has no output configured; give the \"path\" of its camchain");
-	}
+	if (path.empty())
+		path = std::filesystem::path(output).replace_extension().string() + ".camchain.yaml";
 	workers_.push_back(std::async(std::launch::async, [this, client = call.client, id = req.id, path,
 							   s = rig.session] { post(Message{ client, rigCheckReply(*s, path, id), nullptr }); }));
 	Outcome out;
