@@ -52,19 +52,6 @@ void underSaved(const CameraModel &model, const PatternSpec &pattern, const std:
 	out->rmsUnderSaved = posed.empty() ? -1.0 : heldOutRms(model, pattern, posed);
 }
 
-// The saved-minus-new difference over the image grid: mean, worst.
-void summarize(const std::vector<cv::Point2d> &px, const std::vector<cv::Point2d> &d, CalibrationCheck *out)
-{
-	double sum = 0.0;
-	for (size_t i = 0; i < d.size(); ++i) {
-		const double n = std::hypot(d[i].x, d[i].y);
-		sum += n;
-		if (n >= out->worstDiffPx)
-			out->worstDiffPx = n, out->worstAt = px[i];
-	}
-	out->meanDiffPx = d.empty() ? 0.0 : sum / d.size();
-}
-
 // The difference's 1-sigma from the two covariances summed (independent
 // calibrations), or the new one's alone; and the difference in those sigmas,
 // point by point of the grid (the RMS of |d| / sigma: about 1 to 1.4 where
@@ -150,7 +137,7 @@ CalibrationCheck checkCalibration(const Calibration &saved, const Calibrator &ca
 		out.reason = "the saved and the new calibration do not map the same image";
 		return out;
 	}
-	summarize(px, d, &out);
+	summarizeDifferences(px, d, &out.meanDiffPx, &out.worstDiffPx, &out.worstAt);
 	predict(saved, *fresh, seen, px, d, options, &out);
 	decide(options, &out);
 	return out;

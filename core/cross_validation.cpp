@@ -185,23 +185,29 @@ bool projectionDifferences(const CameraModel &a, const CameraModel &b, int cols,
 	return true;
 }
 
+void summarizeDifferences(const std::vector<cv::Point2d> &pixels, const std::vector<cv::Point2d> &diffs, double *mean,
+			  double *worst, cv::Point2d *worstAt)
+{
+	double sum = 0.0;
+	*worst = 0.0;
+	for (size_t i = 0; i < diffs.size(); i++) {
+		const double n = std::hypot(diffs[i].x, diffs[i].y);
+		sum += n;
+		if (n >= *worst) {
+			*worst = n;
+			*worstAt = pixels[i];
+		}
+	}
+	*mean = diffs.empty() ? 0.0 : sum / diffs.size();
+}
+
 bool modelDifference(const CameraModel &a, const CameraModel &b, int cols, int rows, bool alignRotation,
 		     double *mean, double *worst, cv::Point2d *worstAt, const std::vector<cv::Point2d> &alignAt)
 {
 	std::vector<cv::Point2d> px, d;
 	if (!projectionDifferences(a, b, cols, rows, alignRotation, &px, &d, alignAt))
 		return false;
-	double sum = 0.0;
-	*worst = 0.0;
-	for (size_t i = 0; i < d.size(); i++) {
-		const double n = std::hypot(d[i].x, d[i].y);
-		sum += n;
-		if (n >= *worst) {
-			*worst = n;
-			*worstAt = px[i];
-		}
-	}
-	*mean = sum / d.size();
+	summarizeDifferences(px, d, mean, worst, worstAt);
 	return true;
 }
 

@@ -92,6 +92,10 @@ bool projectionDifferences(const CameraModel &a, const CameraModel &b, int cols,
 // for the rotation fit of a model difference (as the uncertainty's, alignmentPixels()).
 std::vector<cv::Point2d> seenPixels(const std::vector<ViewObservation> &views);
 
+// Mean and worst norm (and where) of projectionDifferences()' output, px.
+void summarizeDifferences(const std::vector<cv::Point2d> &pixels, const std::vector<cv::Point2d> &diffs, double *mean,
+			  double *worst, cv::Point2d *worstAt);
+
 // Mean and worst norm of projectionDifferences(), px.
 bool modelDifference(const CameraModel &a, const CameraModel &b, int cols, int rows, bool alignRotation,
 		     double *mean, double *worst, cv::Point2d *worstAt, const std::vector<cv::Point2d> &alignAt = {});

@@ -3,9 +3,6 @@
 #include <cmath>
 #include <cstdio>
 #include <map>
-#include <optional>
-
-#include <opencv2/calib3d.hpp>
 
 #include "camchain_io.h"
 #include "cross_validation.h"

@@ -26,4 +26,20 @@ inline ControlServer::Outcome replyError(const char *code, const std::string &me
 	return out;
 }
 
+// An optional absolute "path" argument (at most 4096 bytes). Returns false,
+// with the reply in *bad, when it is given but malformed.
+inline bool pathArgument(const nlohmann::json &body, std::string *path, ControlServer::Outcome *bad)
+{
+	const auto p = body.find("path");
+	if (p == body.end() || p->is_null())
+		return true;
+	if (!p->is_string() || p->get_ref<const std::string &>().empty() || p->get_ref<const std::string &>()[0] != '/' ||
+	    p->get_ref<const std::string &>().size() > 4096) {
+		*bad = replyError(protocol::code::kBadRequest, "\"path\" must be an absolute path");
+		return false;
+	}
+	*path = p->get<std::string>();
+	return true;
+}
+
 } // namespace calibd

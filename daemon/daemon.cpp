@@ -14,7 +14,6 @@
 
 #include "atomic_file.h"
 #include "calibd_version.h"
-#include "calibration_check.h"
 #include "component_log.h"
 #include "control_replies.h"
 #include "logging.h"
@@ -608,57 +607,12 @@ Daemon::Outcome Daemon::cmdCalibrate(const Call &call)
 	return out;
 }
 
-namespace {
-
-nlohmann::json checkReply(const Pipeline &pipeline, const PipelineConfig &cfg, const std::string &path,
-			  const nlohmann::json &id)
-{
-	std::string error;
-	const std::optional<Calibration> saved = readCalibrationToCheck(path, 0, &error);
-	if (!saved)
-		return errorReply(code::kBadRequest, error, id);
-	std::vector<ViewObservation> views;
-	for (const View &v : pipeline.views()) {
-		if (v.imageSize != saved->model.imageSize)
-			return errorReply(code::kBadRequest,
-					  path + " is a calibration of " + std::to_string(saved->model.imageSize.width) + "x" +
-						  std::to_string(saved->model.imageSize.height) + " images; the camera's are " +
-						  std::to_string(v.imageSize.width) + "x" + std::to_string(v.imageSize.height),
-					  id);
-		views.push_back(v.observation());
-	}
-	if (views.empty())
-		return errorReply(code::kNotReady, "no view kept yet to check against", id);
-	CalibratorOptions o = cfg.calibrator;
-	const CalibrationCheck c = checkCalibration(*saved, Calibrator(o), cfg.pattern, views);
-	nlohmann::json reply = okReply(id);
-	reply.update(protocol::toJson(c, saved->model, path));
-	return reply;
-}
-
-// An optional absolute "path" argument. Returns false (with the reply) when malformed.
-bool pathArgument(const protocol::Request &req, std::string *path, ControlServer::Outcome *bad)
-{
-	const auto p = req.body.find("path");
-	if (p == req.body.end() || p->is_null())
-		return true;
-	if (!p->is_string() || p->get_ref<const std::string &>().empty() || p->get_ref<const std::string &>()[0] != '/' ||
-	    p->get_ref<const std::string &>().size() > 4096) {
-		*bad = replyError(code::kBadRequest, "\"path\" must be an absolute path");
-		return false;
-	}
-	*path = p->get<std::string>();
-	return true;
-}
-
-} // namespace
-
 Daemon::Outcome Daemon::cmdSave(const Call &call)
 {
 	Camera &cam = *call.camera;
 	std::string path, written, error;
 	Outcome bad;
-	if (!pathArgument(call.req, &path, &bad))
+	if (!pathArgument(call.req.body, &path, &bad))
 		return bad;
 	if (path.empty() && cam.config.pipeline.outputPath.empty())
 		return replyError(code::kBadRequest, "camera '" + cam.config.pipeline.name +
@@ -669,30 +623,6 @@ Daemon::Outcome Daemon::cmdSave(const Call &call)
 	if (ret < 0)
 		return replyError(code::kIoError, error);
 	return replyOk({ { "written", written } });
-}
-
-// The saved calibration (the "path" given, or the camera's output) checked
-// against the kept views, on a worker: reading the file and the two solves
-// keep the loop free. The reply is the check's JSON (protocol::toJson).
-Daemon::Outcome Daemon::cmdCheck(const Call &call)
-{
-	Camera &cam = *call.camera;
-	std::string path;
-	Outcome bad;
-	if (!pathArgument(call.req, &path, &bad))
-		return bad;
-	if (path.empty())
-		path = cam.config.pipeline.outputPath;
-	if (path.empty())
-		return replyError(code::kBadRequest, "camera '" + cam.config.pipeline.name +
-							     "' has no output configured; give the \"path\" of the calibration to check");
-	workers_.push_back(std::async(std::launch::async, [this, client = call.client, id = call.req.id, path,
-							   p = cam.pipeline, cfg = cam.config.pipeline] {
-		post(Message{ client, checkReply(*p, cfg, path, id), nullptr });
-	}));
-	Outcome out;
-	out.deferred = true;
-	return out;
 }
 
 Daemon::Outcome Daemon::cmdReset(const Call &call)
@@ -756,7 +686,7 @@ Daemon::Outcome Daemon::deferPicture(const Call &call, std::function<std::option
 {
 	std::string path;
 	Outcome bad;
-	if (!pathArgument(call.req, &path, &bad))
+	if (!pathArgument(call.req.body, &path, &bad))
 		return bad;
 	if (workers_.size() >= kMaxWorkers)
 		return replyError(code::kNotReady, "busy: too many pictures and solves in flight, try again");
