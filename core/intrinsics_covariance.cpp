@@ -46,7 +46,6 @@ std::string schurFactor(const std::vector<const ceres::CostFunction *> &costs,
 	*residuals = 0;
 	int n = 0;
 	std::vector<double> r, ja, jp;
-	Eigen::MatrixXd stack;
 	for (size_t v = 0; v < costs.size(); ++v) {
 		const int m = costs[v]->num_residuals();
 		const int nv = costs[v]->parameter_block_sizes().at(0);
@@ -64,19 +63,35 @@ std::string schurFactor(const std::vector<const ceres::CostFunction *> &costs,
 		const Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, 6, Eigen::RowMajor>> P(jp.data(), m, 6);
 		if (!costs[v]->Evaluate(params, r.data(), jac) || !A.allFinite() || !P.allFinite())
 			return "Jacobian could not be evaluated";
-		const Eigen::HouseholderQR<Eigen::MatrixXd> qp(P);
-		const Eigen::VectorXd rd = qp.matrixQR().diagonal().head(std::min(m, 6)).cwiseAbs();
-		if (m < 6 || !(rd.minCoeff() > 1e-6 * rd.maxCoeff()))
-			return "a board pose is not determined by its corners";
-		// Q^T A with its first six rows (the pose's span) zeroed is the
-		// pose-free part of A in Q's basis: the same R^T R.
-		Eigen::MatrixXd QtA = qp.householderQ().transpose() * A;
-		stack.resize(n + m - 6, n);
-		stack.topRows(n) = *R;
-		stack.bottomRows(m - 6) = QtA.bottomRows(m - 6);
-		const Eigen::HouseholderQR<Eigen::MatrixXd> qs(stack);
-		*R = qs.matrixQR().topRows(n).triangularView<Eigen::Upper>();
+		if (std::string why = foldPoseFreeRows(A, P, R); !why.empty())
+			return why;
 	}
+	return {};
+}
+
+} // namespace
+
+// Folds one pose's rows into R: A (its free parameters' columns) with its
+// component along P (its pose's columns) taken out by the QR of P, the rest
+// folded into R by a QR of [R; rest]. The first call takes R of A's width.
+std::string foldPoseFreeRows(const Eigen::Ref<const Eigen::MatrixXd> &A, const Eigen::Ref<const Eigen::MatrixXd> &P,
+			     Eigen::MatrixXd *R)
+{
+	const long m = A.rows(), n = A.cols();
+	if (R->rows() != n || R->cols() != n)
+		*R = Eigen::MatrixXd::Zero(n, n);
+	const Eigen::HouseholderQR<Eigen::MatrixXd> qp(P);
+	const Eigen::VectorXd rd = qp.matrixQR().diagonal().head(std::min<long>(m, 6)).cwiseAbs();
+	if (m < 6 || !(rd.minCoeff() > 1e-6 * rd.maxCoeff()))
+		return "a board pose is not determined by its corners";
+	// Q^T A with its first six rows (the pose's span) zeroed is the
+	// pose-free part of A in Q's basis: the same R^T R.
+	const Eigen::MatrixXd QtA = qp.householderQ().transpose() * A;
+	Eigen::MatrixXd stack(n + m - 6, n);
+	stack.topRows(n) = *R;
+	stack.bottomRows(m - 6) = QtA.bottomRows(m - 6);
+	const Eigen::HouseholderQR<Eigen::MatrixXd> qs(stack);
+	*R = qs.matrixQR().topRows(n).triangularView<Eigen::Upper>();
 	return {};
 }
 
@@ -104,8 +119,6 @@ std::string scaledInverse(const Eigen::MatrixXd &R, double sigma2, Eigen::Matrix
 		return "covariance is not finite";
 	return {};
 }
-
-} // namespace
 
 CovarianceResult intrinsicsCovariance(const std::vector<const ceres::CostFunction *> &costs,
 				      const std::array<double, CameraModel::kIntrinsicCount> &intrinsics,

@@ -4,6 +4,8 @@
 #include <string>
 #include <vector>
 
+#include <Eigen/Core>
+
 #include "camera_model.h"
 
 namespace ceres {
@@ -35,5 +37,16 @@ CovarianceResult intrinsicsCovariance(const std::vector<const ceres::CostFunctio
 				      const std::array<double, CameraModel::kIntrinsicCount> &intrinsics,
 				      const std::vector<std::array<double, 6>> &poses,
 				      const std::vector<bool> &isFree, double sumSquaredResiduals);
+
+// The pieces the rig's covariance shares (core/rig_covariance.h):
+// Folds one pose's residual rows into the triangular factor R of the pose-free
+// Jacobian: A (the free parameters' columns) with its component along P (the
+// pose's six columns) taken out. R is made n x n zero first when it is not
+// A's width. Returns an empty string, or why not (the pose not determined).
+std::string foldPoseFreeRows(const Eigen::Ref<const Eigen::MatrixXd> &A, const Eigen::Ref<const Eigen::MatrixXd> &P,
+			     Eigen::MatrixXd *R);
+// sigma2 * (R^T R)^-1 by the singular values of R with its columns scaled to
+// unit norm. Returns an empty string, or why not (rank-deficient).
+std::string scaledInverse(const Eigen::MatrixXd &R, double sigma2, Eigen::MatrixXd *C);
 
 } // namespace calibd

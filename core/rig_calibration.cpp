@@ -13,6 +13,7 @@
 #include <Eigen/Core>
 
 #include "reprojection_cost.h"
+#include "rig_covariance.h"
 #include "uncertainty.h"
 
 namespace calibd {
@@ -92,8 +93,8 @@ ceres::CostFunction *autoDiffCost(RigFunctor functor)
 	}
 }
 
-// d(R(w) p)/dw = -[R p]x J(w), J the left Jacobian of SO(3) (series near 0).
-Eigen::Matrix3d rotatedPointJacobian(const Eigen::Vector3d &w, const Eigen::Vector3d &q)
+// J(w), the left Jacobian of SO(3) (its series near 0): d(R(w) p)/dw = -[R p]x J(w).
+Eigen::Matrix3d leftJacobian(const Eigen::Vector3d &w)
 {
 	const double t2 = w.squaredNorm();
 	double a, b, g; // J = a I + b [w]x + g w w^T
@@ -107,13 +108,17 @@ Eigen::Matrix3d rotatedPointJacobian(const Eigen::Vector3d &w, const Eigen::Vect
 		b = (1.0 - std::cos(t)) / t2;
 		g = (t - std::sin(t)) / (t2 * t);
 	}
-	auto hat = [](const Eigen::Vector3d &v) {
-		Eigen::Matrix3d m;
-		m << 0, -v.z(), v.y(), v.z(), 0, -v.x(), -v.y(), v.x(), 0;
-		return m;
-	};
-	const Eigen::Matrix3d J = a * Eigen::Matrix3d::Identity() + b * hat(w) + g * w * w.transpose();
-	return -hat(q) * J;
+	Eigen::Matrix3d wx;
+	wx << 0, -w.z(), w.y(), w.z(), 0, -w.x(), -w.y(), w.x(), 0;
+	return a * Eigen::Matrix3d::Identity() + b * wx + g * w * w.transpose();
+}
+
+// d(R(w) p)/dw for the rotated point q = R(w) p, given J(w): -[q]x J.
+Eigen::Matrix3d rotatedPointJacobian(const Eigen::Matrix3d &J, const Eigen::Vector3d &q)
+{
+	Eigen::Matrix3d qx;
+	qx << 0, -q.z(), q.y(), q.z(), 0, -q.x(), -q.y(), q.x(), 0;
+	return -qx * J;
 }
 
 // The closed-form rig residual: the single-camera cost on the composed pose gives
@@ -167,12 +172,14 @@ private:
 	void chain(const Eigen::Matrix3d &Rcr, const Eigen::Matrix3d &Rrb, const double *cr, const double *rb,
 		   const std::vector<double> &jPose, double **jacobians) const
 	{
-		const Eigen::Vector3d wcr(cr[0], cr[1], cr[2]), wrb(rb[0], rb[1], rb[2]), trb(rb[3], rb[4], rb[5]);
+		const Eigen::Vector3d trb(rb[3], rb[4], rb[5]);
+		const Eigen::Matrix3d Jcr = leftJacobian(Eigen::Vector3d(cr[0], cr[1], cr[2]));
+		const Eigen::Matrix3d Jrb = leftJacobian(Eigen::Vector3d(rb[0], rb[1], rb[2]));
 		for (size_t i = 0; i < board_.size(); ++i) {
 			const Eigen::Vector3d C(board_[i].x, board_[i].y, board_[i].z);
 			const Eigen::Vector3d qrb = Rrb * C, ref = qrb + trb;
-			const Eigen::Matrix3d dRef = rotatedPointJacobian(wrb, qrb);    // d X_ref / d w_rb
-			const Eigen::Matrix3d dCam = rotatedPointJacobian(wcr, Rcr * ref); // d X_cam / d w_cr
+			const Eigen::Matrix3d dRef = rotatedPointJacobian(Jrb, qrb);    // d X_ref / d w_rb
+			const Eigen::Matrix3d dCam = rotatedPointJacobian(Jcr, Rcr * ref); // d X_cam / d w_cr
 			for (int r = 0; r < 2; ++r) {
 				const size_t row = 2 * i + size_t(r);
 				const Eigen::RowVector3d dX(jPose[row * 6 + 3], jPose[row * 6 + 4], jPose[row * 6 + 5]);
@@ -234,6 +241,24 @@ double medianResidual(const CameraModel &model, const RtCamBoard &pose, const st
 	return std::isfinite(m) ? m : std::numeric_limits<double>::infinity();
 }
 
+// The largest reprojection error of a view at `pose`, px; +inf where it does not project.
+double worstResidual(const CameraModel &model, const RtCamBoard &pose, const std::vector<cv::Point3d> &board,
+		     const std::vector<cv::Point2f> &corners)
+{
+	std::vector<cv::Point2d> px;
+	if (corners.empty() || !projectBoard(model, pose, board, &px))
+		return std::numeric_limits<double>::infinity();
+	double worst = 0.0;
+	for (size_t i = 0; i < px.size(); ++i)
+		worst = std::max(worst, std::hypot(px[i].x - corners[i].x, px[i].y - corners[i].y));
+	return std::isfinite(worst) ? worst : std::numeric_limits<double>::infinity();
+}
+
+// A plain pose whose every corner reprojects within this, px, was pulled by no
+// corner with the wrong id (those sit tens of px off): the robust pose, a
+// RANSAC over every view, is not needed.
+constexpr double kPlainPoseWorstPx = 3.0;
+
 // A view's board pose under its camera's starting model: the plain PnP, or the
 // robust one (estimatePoseRobust) where a few corners with the wrong id pulled
 // the plain one off (its median corner reprojects worse) or behind the camera.
@@ -241,6 +266,8 @@ std::optional<RtCamBoard> viewPose(const CameraModel &model, const std::vector<c
 				   const std::vector<cv::Point2f> &corners)
 {
 	const auto plain = estimatePose(model, board, corners);
+	if (plain && worstResidual(model, *plain, board, corners) <= kPlainPoseWorstPx)
+		return plain;
 	const auto robust = estimatePoseRobust(model, board, corners);
 	if (!plain || !robust)
 		return plain ? plain : robust;
@@ -248,9 +275,18 @@ std::optional<RtCamBoard> viewPose(const CameraModel &model, const std::vector<c
 														 : plain;
 }
 
-// Each view's board pose under its camera's starting model.
+// The warm start's board pose of an instant, none for an instant it did not solve.
+std::optional<RtCamBoard> warmBoard(const RigWarmStart *warm, int instant)
+{
+	if (!warm || instant >= static_cast<int>(warm->rtRefBoard.size()))
+		return std::nullopt;
+	return warm->rtRefBoard[instant];
+}
+
+// Each view's board pose under its camera's starting model: from the warm
+// start where it solved the view's instant, by PnP otherwise.
 bool viewPoses(const PatternSpec &pattern, const std::vector<CameraModel> &start, const std::vector<RigView> &views,
-	       RigProblem *p, CalibrationError *error)
+	       const RigWarmStart *warm, RigProblem *p, CalibrationError *error)
 {
 	p->cameras = static_cast<int>(start.size());
 	for (const RigView &v : views)
@@ -259,6 +295,10 @@ bool viewPoses(const PatternSpec &pattern, const std::vector<CameraModel> &start
 	for (const RigView &v : views) {
 		if (v.camera < 0 || v.camera >= p->cameras || v.instant < 0)
 			return fail(error, CalibrationError::Code::BadInput, "a view names no camera of the rig");
+		if (const auto board = warmBoard(warm, v.instant)) {
+			p->rtCamBoard[v.camera][v.instant] = composePoses(warm->rtCamRef[v.camera], *board);
+			continue;
+		}
 		const auto pose = viewPose(start[v.camera], pattern.boardPoints(v.view.ids), v.view.imagePoints);
 		if (pose)
 			p->rtCamBoard[v.camera][v.instant] = *pose;
@@ -290,12 +330,15 @@ bool placeOne(RigProblem *p)
 	return false;
 }
 
-// The start: cameras walked out from the reference, boards from the cameras that saw them.
-bool startPoses(RigProblem *p, std::vector<std::array<double, 6>> *camRef, std::vector<std::array<double, 6>> *refBoard,
-		CalibrationError *error)
+// The start: cameras walked out from the reference (or the warm start's), boards
+// from the warm start or the cameras that saw them.
+bool startPoses(RigProblem *p, const RigWarmStart *warm, std::vector<std::array<double, 6>> *camRef,
+		std::vector<std::array<double, 6>> *refBoard, CalibrationError *error)
 {
 	p->rtCamRef.assign(p->cameras, std::nullopt);
 	p->rtCamRef[0] = RtCamBoard{};
+	if (warm)
+		p->rtCamRef.assign(warm->rtCamRef.begin(), warm->rtCamRef.end());
 	while (placeOne(p)) {
 	}
 	for (int c = 0; c < p->cameras; ++c)
@@ -306,12 +349,17 @@ bool startPoses(RigProblem *p, std::vector<std::array<double, 6>> *camRef, std::
 	for (int c = 0; c < p->cameras; ++c)
 		camRef->push_back(toBlock(*p->rtCamRef[c]));
 	refBoard->assign(p->instants, std::array<double, 6>{});
-	for (int i = 0; i < p->instants; ++i)
+	for (int i = 0; i < p->instants; ++i) {
+		if (const auto board = warmBoard(warm, i)) {
+			(*refBoard)[i] = toBlock(*board);
+			continue;
+		}
 		for (int c = 0; c < p->cameras; ++c)
 			if (p->rtCamBoard[c][i]) {
 				(*refBoard)[i] = toBlock(composePoses(invertPose(*p->rtCamRef[c]), *p->rtCamBoard[c][i]));
 				break;
 			}
+	}
 	return true;
 }
 
@@ -340,32 +388,6 @@ void residualFigures(const PatternSpec &pattern, const std::vector<RigView> &vie
 	}
 	r->cornersUsed = n;
 	r->rms = n ? std::sqrt(total / n) : 0.0;
-}
-
-// The standard deviations of each camera's rt_cam_ref, the covariance scaled by
-// the residuals' variance per coordinate (cost = sum r^2 / 2 over 2n residuals).
-void poseSigmas(ceres::Problem &problem, std::vector<std::array<double, 6>> &camRef, double cost, int residuals,
-		int parameters, RigCalibration *r)
-{
-	const double nan = std::numeric_limits<double>::quiet_NaN();
-	r->rtCamRefSigma.assign(camRef.size(), std::array<double, 6>{});
-	ceres::Covariance::Options o;
-	// The gauge is fixed (the reference's pose held, the skew a manifold's), so the
-	// Jacobian has full rank and its sparse QR serves: a dense SVD of every
-	// residual's row costs 50 times the solve on 40 instants.
-	o.algorithm_type = ceres::SPARSE_QR;
-	ceres::Covariance covariance(o);
-	std::vector<std::pair<const double *, const double *>> blocks;
-	for (size_t c = 1; c < camRef.size(); ++c)
-		blocks.emplace_back(camRef[c].data(), camRef[c].data());
-	const double variance = residuals > parameters ? 2.0 * cost / (residuals - parameters) : nan;
-	const bool ok = blocks.empty() || covariance.Compute(blocks, &problem);
-	for (size_t c = 1; c < camRef.size(); ++c) {
-		double cov[36];
-		const bool got = ok && covariance.GetCovarianceBlock(camRef[c].data(), camRef[c].data(), cov);
-		for (int k = 0; k < 6; ++k)
-			r->rtCamRefSigma[c][k] = got ? std::sqrt(std::max(0.0, cov[7 * k] * variance)) : nan;
-	}
 }
 
 // The solve's parameters as the rig's calibration.
@@ -408,6 +430,7 @@ struct RigParameters {
 // One solve and what the covariance needs of it.
 struct RigSolve {
 	std::unique_ptr<ceres::Problem> problem;
+	std::vector<RigCostBlock> blocks; // the problem's residual blocks
 	ceres::Solver::Summary summary;
 	int residuals = 0;
 	int parameters = 0;
@@ -423,8 +446,9 @@ RigSolve solveRig(const PatternSpec &pattern, const std::vector<CameraModel> &st
 	for (const RigView &v : views) {
 		RigFunctor f{ pattern.boardPoints(v.view.ids), v.view.imagePoints, start[v.camera].kind };
 		s.residuals += 2 * static_cast<int>(f.board.size());
-		problem.AddResidualBlock(rigReprojectionCost(std::move(f.board), std::move(f.pixels), f.kind),
-					 new ceres::HuberLoss(options.huberPx), x->intr[v.camera].data(),
+		ceres::CostFunction *cost = rigReprojectionCost(std::move(f.board), std::move(f.pixels), f.kind);
+		s.blocks.push_back({ cost, v.camera, v.instant });
+		problem.AddResidualBlock(cost, nullptr, x->intr[v.camera].data(),
 					 x->camRef[v.camera].data(), x->refBoard[v.instant].data());
 	}
 	for (size_t c = 0; c < start.size(); ++c) {
@@ -445,12 +469,76 @@ RigSolve solveRig(const PatternSpec &pattern, const std::vector<CameraModel> &st
 			s.parameters += 6;
 	}
 	s.parameters += 6 * instants;
+	// The boards' poses are eliminated (Schur), the cameras' blocks kept: given,
+	// not searched for (the automatic ordering was a third of a re-solve's time).
+	auto ordering = std::make_shared<ceres::ParameterBlockOrdering>();
+	for (size_t c = 0; c < start.size(); ++c)
+		for (double *block : { x->intr[c].data(), x->camRef[c].data() })
+			if (problem.HasParameterBlock(block))
+				ordering->AddElementToGroup(block, 1);
+	for (auto &board : x->refBoard)
+		if (problem.HasParameterBlock(board.data()))
+			ordering->AddElementToGroup(board.data(), 0);
 	ceres::Solver::Options so;
 	so.linear_solver_type = ceres::DENSE_SCHUR;
+	so.linear_solver_ordering = ordering;
+	so.logging_type = ceres::SILENT;
 	so.max_num_iterations = options.maxIterations;
 	so.num_threads = 1;
 	ceres::Solve(so, &problem, &s.summary);
 	return s;
+}
+
+// Each camera's rt_cam_ref covariance by ceres::Covariance (sparse QR of the
+// whole Jacobian): the reference rigPoseCovariance() is tested against.
+bool ceresPoseCovariance(ceres::Problem &problem, std::vector<std::array<double, 6>> &camRef,
+			 std::vector<std::array<double, 36>> *cov)
+{
+	ceres::Covariance::Options o;
+	o.algorithm_type = ceres::SPARSE_QR;
+	ceres::Covariance covariance(o);
+	std::vector<std::pair<const double *, const double *>> blocks;
+	for (size_t c = 1; c < camRef.size(); ++c)
+		blocks.emplace_back(camRef[c].data(), camRef[c].data());
+	cov->assign(camRef.size(), std::array<double, 36>{});
+	if (!blocks.empty() && !covariance.Compute(blocks, &problem))
+		return false;
+	for (size_t c = 1; c < camRef.size(); ++c)
+		if (!covariance.GetCovarianceBlock(camRef[c].data(), camRef[c].data(), (*cov)[c].data()))
+			return false;
+	return true;
+}
+
+// The standard deviations of each camera's rt_cam_ref, the covariance scaled by
+// the residuals' variance per coordinate (cost = sum r^2 / 2 over 2n residuals).
+void poseSigmas(RigSolve &solve, const std::vector<CameraModel> &start, RigParameters &x,
+		const RigCalibratorOptions &options, RigCalibration *r)
+{
+	const double nan = std::numeric_limits<double>::quiet_NaN();
+	r->rtCamRefSigma.assign(x.camRef.size(), std::array<double, 6>{});
+	const double variance = solve.residuals > solve.parameters
+					? 2.0 * solve.summary.final_cost / (solve.residuals - solve.parameters)
+					: nan;
+	std::vector<std::array<double, 36>> cov;
+	bool ok;
+	if (options.ceresCovariance) {
+		ok = ceresPoseCovariance(*solve.problem, x.camRef, &cov);
+		for (auto &c : cov)
+			for (double &e : c)
+				e *= variance;
+	} else {
+		RigCovarianceInput in{ solve.blocks, x.intr, x.camRef, x.refBoard, {}, variance };
+		for (const CameraModel &m : start) {
+			in.freeIntrinsics.emplace_back();
+			for (int k = 0; !options.fixIntrinsics && k < m.parameterCount(); ++k)
+				if (k != CameraModel::Skew || !options.fixSkew)
+					in.freeIntrinsics.back().push_back(k);
+		}
+		ok = rigPoseCovariance(in, &cov).empty();
+	}
+	for (size_t c = 1; c < x.camRef.size(); ++c)
+		for (int k = 0; k < 6; ++k)
+			r->rtCamRefSigma[c][k] = ok ? std::sqrt(std::max(0.0, cov[c][7 * k])) : nan;
 }
 
 constexpr int kMaxOutlierRounds = 3;
@@ -462,13 +550,14 @@ constexpr int kMaxOutlierRounds = 3;
 // px off). A view left with fewer than 4 corners is dropped.
 std::vector<RigView> withoutOutliers(const PatternSpec &pattern, const std::vector<RigView> &views,
 				     const RigCalibration &r, const RigCalibratorOptions &options, int *dropped,
-				     double *threshold)
+				     double *threshold, const RigProblem *ownPoses = nullptr)
 {
 	std::vector<std::vector<double>> norms(views.size());
 	std::vector<double> absolute;
 	for (size_t i = 0; i < views.size(); ++i) {
 		const RigView &v = views[i];
-		const RtCamBoard pose = composePoses(r.rtCamRef[v.camera], r.rtRefBoard[v.instant]);
+		const auto &own = ownPoses ? ownPoses->rtCamBoard[v.camera][v.instant] : std::nullopt;
+		const RtCamBoard pose = own ? *own : composePoses(r.rtCamRef[v.camera], r.rtRefBoard[v.instant]);
 		std::vector<cv::Point2d> px;
 		const bool ok = projectBoard(r.cameras[v.camera], pose, pattern.boardPoints(v.view.ids), &px);
 		for (size_t k = 0; k < v.view.imagePoints.size(); ++k) {
@@ -584,20 +673,34 @@ std::optional<RtCamBoard> averageRelativePose(const std::vector<RtCamBoard> &rtA
 	return out;
 }
 
-std::optional<RigCalibration> calibrateRig(const PatternSpec &pattern, const std::vector<CameraModel> &start,
+// The warm start when it is one of this rig: a model of each camera's kind
+// and size, and a pose for each camera; nullptr otherwise.
+const RigWarmStart *usableWarmStart(const RigWarmStart *warm, const std::vector<CameraModel> &start)
+{
+	if (!warm || warm->cameras.size() != start.size() || warm->rtCamRef.size() != start.size())
+		return nullptr;
+	for (size_t c = 0; c < start.size(); ++c)
+		if (warm->cameras[c].kind != start[c].kind || warm->cameras[c].imageSize != start[c].imageSize)
+			return nullptr;
+	return warm;
+}
+
+std::optional<RigCalibration> calibrateRig(const PatternSpec &pattern, const std::vector<CameraModel> &cold,
 					   const std::vector<RigView> &views, const RigCalibratorOptions &options,
-					   CalibrationError *error)
+					   CalibrationError *error, const RigWarmStart *warmStart)
 {
 	const auto t0 = std::chrono::steady_clock::now();
 	if (error)
 		*error = {};
 	RigProblem p;
-	if (start.empty() || views.empty()) {
+	if (cold.empty() || views.empty()) {
 		fail(error, CalibrationError::Code::TooFewViews, "a rig needs cameras and views");
 		return std::nullopt;
 	}
+	const RigWarmStart *warm = usableWarmStart(warmStart, cold);
+	const std::vector<CameraModel> &start = warm ? warm->cameras : cold;
 	std::vector<std::array<double, 6>> camRef, refBoard;
-	if (!viewPoses(pattern, start, views, &p, error) || !startPoses(&p, &camRef, &refBoard, error))
+	if (!viewPoses(pattern, start, views, warm, &p, error) || !startPoses(&p, warm, &camRef, &refBoard, error))
 		return std::nullopt;
 	// A view that gave no pose takes part through its instant's other views;
 	// one whose instant no camera posed is left out.
@@ -618,16 +721,19 @@ std::optional<RigCalibration> calibrateRig(const PatternSpec &pattern, const std
 	x.refBoard = std::move(refBoard);
 	for (const CameraModel &m : start)
 		x.intr.push_back(m.params);
-	// The outlier pass: every corner judged at the start (each view's pose
-	// under its camera's own calibration puts a misread marker's corners tens
-	// of px off, before they pull the instant's board), then again at each
+	// The outlier pass: every corner judged at the start, under its view's own
+	// pose (its camera's own calibration puts a misread marker's corners tens
+	// of px off, before they pull the instant's board; the instant's board
+	// posed by another camera and carried through the rig's start would put
+	// whole good views there where one view's pose is uncertain: a narrow lens,
+	// a small board, a print off its nominal size), then again at each
 	// solution, until the selection holds.
 	std::vector<RigView> kept = used;
 	int dropped = 0;
 	double threshold = 0.0;
 	if (options.outlierSigma > 0.0)
 		kept = withoutOutliers(pattern, used, collectResult({}, start, x.intr, x.camRef, x.refBoard, p), options,
-				       &dropped, &threshold);
+				       &dropped, &threshold, &p);
 	RigSolve solve = solveRig(pattern, start, kept, options, p.instants, &x);
 	RigCalibration r = collectResult(solve.summary, start, x.intr, x.camRef, x.refBoard, p);
 	for (int round = 0; options.outlierSigma > 0.0 && round < kMaxOutlierRounds; ++round) {
@@ -644,7 +750,7 @@ std::optional<RigCalibration> calibrateRig(const PatternSpec &pattern, const std
 	r.unposedViews = std::move(unposed);
 	r.summary.usable = r.summary.converged && std::isfinite(r.rms);
 	if (options.computeCovariance)
-		poseSigmas(*solve.problem, x.camRef, solve.summary.final_cost, solve.residuals, solve.parameters, &r);
+		poseSigmas(solve, start, x, options, &r);
 	r.summary.timeMs = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
 	if (!r.summary.usable) {
 		fail(error, CalibrationError::Code::SolveFailed, "the rig's solve did not converge: " + r.summary.termination);

@@ -42,9 +42,6 @@ struct RigCalibratorOptions {
 	bool fixIntrinsics = false; // hold every camera's intrinsics at its start
 	bool fixSkew = true;
 	int maxIterations = 200;
-	// Residuals beyond this many px weigh linearly (Huber): a corner that landed on
-	// the wrong saddle cannot pull the rig's poses.
-	double huberPx = 1.0;
 	// The outlier pass, as CalibratorOptions' (0: off): after the solve,
 	// corners whose residual norm exceeds max(outlierSigma * sigma,
 	// outlierMinPx), sigma from the median absolute residual, are left out and
@@ -52,6 +49,10 @@ struct RigCalibratorOptions {
 	double outlierSigma = 5.0;
 	double outlierMinPx = 1.0;
 	bool computeCovariance = true;
+	// The covariance by ceres::Covariance (a sparse QR of the whole Jacobian,
+	// several times slower) instead of rigPoseCovariance(): the reference the
+	// latter is tested against.
+	bool ceresCovariance = false;
 };
 
 struct RigCalibration {
@@ -105,13 +106,25 @@ ceres::CostFunction *rigReprojectionCost(std::vector<cv::Point3d> board, std::ve
 ceres::CostFunction *rigReprojectionCostAutoDiff(std::vector<cv::Point3d> board, std::vector<cv::Point2f> pixels,
 						 LensKind kind);
 
+// A start from an earlier solve of the same rig, for the re-solve after one more
+// instant: its intrinsics and camera poses, and the board's pose at each instant
+// it solved, by the new views' instant index. Those instants are not posed again
+// (PnP of every view was most of a 40-instant solve's start), and the solve
+// begins next to its minimum.
+struct RigWarmStart {
+	std::vector<CameraModel> cameras;                  // one per camera
+	std::vector<RtCamBoard> rtCamRef;                  // one per camera
+	std::vector<std::optional<RtCamBoard>> rtRefBoard; // per instant; none for one it did not solve
+};
+
 // Calibrates the rig from each camera's own calibration (`start`: one model per
 // camera, with the image size) and the views. Fails (nullopt, *error says why)
 // when a camera shares no instant with the others or the solve does not
 // converge to a usable result; a view that gives no pose is left out
-// (unposedViews).
+// (unposedViews). A warm start is used when its cameras are of start's kinds
+// and sizes (a camera whose own model changed kind starts cold).
 std::optional<RigCalibration> calibrateRig(const PatternSpec &pattern, const std::vector<CameraModel> &start,
 					   const std::vector<RigView> &views, const RigCalibratorOptions &options,
-					   CalibrationError *error);
+					   CalibrationError *error, const RigWarmStart *warm = nullptr);
 
 } // namespace calibd

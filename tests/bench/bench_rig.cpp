@@ -1,6 +1,7 @@
 // The rig's joint solve (2 cameras, 40 instants, 9x6 board, 640x480, 0.2 px noise)
 // beside cv::stereoCalibrate on the same corners (intrinsics free, from
-// calibrateCamera's), and a re-solve after one more instant from the last result.
+// calibrateCamera's), and a re-solve after one more instant warm-started from
+// the last result.
 // Thread CPU time, medians of several runs, in one run.
 //
 //   bench_rig [--quick]
@@ -132,9 +133,13 @@ int main(int argc, char **argv)
 		o.computeCovariance = getenv("NOCOV") == nullptr;
 		const auto rig = calibrateRig(s.pattern, start, views(s, 40), o, &err);
 		ours.push_back(threadCpuMs() - t0);
-		// One more instant, from the last result's intrinsics.
+		// One more instant, warm-started from the last result (as the daemon's
+		// rig session re-solves).
+		RigWarmStart warm{ rig->cameras, rig->rtCamRef, {} };
+		for (const RtCamBoard &b : rig->rtRefBoard)
+			warm.rtRefBoard.push_back(b);
 		t0 = threadCpuMs();
-		const auto next = calibrateRig(s.pattern, rig->cameras, views(s, 41), o, &err);
+		const auto next = calibrateRig(s.pattern, start, views(s, 41), o, &err, &warm);
 		incremental.push_back(threadCpuMs() - t0);
 		if (!next)
 			return 1;
