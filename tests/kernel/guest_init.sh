@@ -13,10 +13,15 @@ mount -t tmpfs tmpfs /run
 mount -t tmpfs tmpfs /tmp
 echo "CALIBD-KTEST-BOOT $(uname -r)"
 
+# vivid: two instances, as two cameras of a rig: 0 with every node type (capture,
+# output for the loopback, vbi, radio, sdr, meta), 1 with a video capture node only.
+VIVID_PARAMS="n_devs=2 node_types=0xe1d3d,0x1"
 load() { # $1: order file
 	[ -f "$1" ] || return 1
 	for m in $(cat "$1"); do
-		insmod "/lib/modules/$m" >/tmp/insmod.log 2>&1 ||
+		params=""
+		[ "$m" = vivid.ko ] && params="$VIVID_PARAMS"
+		insmod "/lib/modules/$m" $params >/tmp/insmod.log 2>&1 ||
 			grep -q "File exists" /tmp/insmod.log || { echo "CALIBD-KTEST-NOTE insmod $m: $(cat /tmp/insmod.log)"; return 1; }
 	done
 }

@@ -35,21 +35,29 @@ void note(const std::string &line)
 	std::fflush(stdout);
 }
 
-bool findVivid(VividNodes *nodes)
+bool findVivid(VividNodes *nodes, int instance)
 {
 	*nodes = {};
+	char bus[32];
+	std::snprintf(bus, sizeof(bus), "platform:vivid-%03d", instance);
 	for (int i = 0; i < 64; ++i) {
 		const std::string node = "/dev/video" + std::to_string(i);
 		V4l2Device dev;
 		V4l2Caps caps;
-		if (dev.open(node) < 0 || dev.queryCaps(&caps) < 0 || caps.driver != "vivid")
+		if (dev.open(node) < 0 || dev.queryCaps(&caps) < 0 || caps.driver != "vivid" || caps.busInfo != bus)
 			continue;
 		if ((caps.deviceCaps & V4L2_CAP_VIDEO_CAPTURE) && nodes->capture.empty())
 			nodes->capture = node;
 		if ((caps.deviceCaps & V4L2_CAP_VIDEO_OUTPUT) && nodes->output.empty())
 			nodes->output = node;
 	}
-	return !nodes->capture.empty() && !nodes->output.empty();
+	return !nodes->capture.empty() && (instance > 0 || !nodes->output.empty());
+}
+
+std::string vividCapture(int instance)
+{
+	VividNodes nodes;
+	return findVivid(&nodes, instance) ? nodes.capture : std::string();
 }
 
 namespace {
@@ -87,6 +95,33 @@ int setDvTimings640x480(const std::string &node, bool output)
 	return rawIoctl(node, VIDIOC_S_DV_TIMINGS, &t);
 }
 
+int selectHdmiInput(const std::string &node, const v4l2_dv_timings &timings)
+{
+	UniqueFd fd(::open(node.c_str(), O_RDWR | O_NONBLOCK | O_CLOEXEC));
+	if (!fd)
+		return -errno;
+	auto xioctl = [&](unsigned long req, void *arg) {
+		int r;
+		do {
+			r = ::ioctl(fd.get(), req, arg);
+		} while (r < 0 && errno == EINTR);
+		return r < 0 ? -errno : 0;
+	};
+	for (int i = 0; i < 16; ++i) {
+		v4l2_input in {};
+		in.index = static_cast<unsigned>(i);
+		if (int r = xioctl(VIDIOC_ENUMINPUT, &in); r < 0)
+			return r == -EINVAL ? -ENOENT : r;
+		if (in.capabilities & V4L2_IN_CAP_DV_TIMINGS) {
+			v4l2_dv_timings t = timings;
+			if (int r = xioctl(VIDIOC_S_INPUT, &i); r < 0)
+				return r;
+			return xioctl(VIDIOC_S_DV_TIMINGS, &t);
+		}
+	}
+	return -ENOENT;
+}
+
 int setControlByName(const std::string &node, const std::string &name, int32_t value)
 {
 	V4l2Device dev;
@@ -104,6 +139,39 @@ void resetVivid(const VividNodes &nodes)
 {
 	setControlByName(nodes.capture, "loop_video", 0);
 	setInput(nodes.capture, 0);
+}
+
+int64_t monotonicNowNs()
+{
+	timespec ts {};
+	clock_gettime(CLOCK_MONOTONIC, &ts);
+	return int64_t(ts.tv_sec) * 1000000000 + ts.tv_nsec;
+}
+
+CpuTimes cpuTimes()
+{
+	CpuTimes t;
+	t.seconds = monotonicSeconds();
+	FILE *f = std::fopen("/proc/stat", "r");
+	if (!f)
+		return t;
+	unsigned long long v[5] = {};
+	if (std::fscanf(f, "cpu %llu %llu %llu %llu %llu", &v[0], &v[1], &v[2], &v[3], &v[4]) == 5)
+		t.idleTicks = v[3] + v[4];
+	std::fclose(f);
+	return t;
+}
+
+std::string cpuBusy(const CpuTimes &from, const CpuTimes &to)
+{
+	const double ticks = (to.seconds - from.seconds) * double(::sysconf(_SC_CLK_TCK)) *
+			     double(std::max(1L, ::sysconf(_SC_NPROCESSORS_ONLN)));
+	if (ticks <= 0 || to.idleTicks < from.idleTicks)
+		return "CPU load unknown";
+	const double busy = 1.0 - double(to.idleTicks - from.idleTicks) / ticks;
+	char out[48];
+	std::snprintf(out, sizeof(out), "CPU busy %.0f %%", 100.0 * std::clamp(busy, 0.0, 1.0));
+	return out;
 }
 
 double monotonicSeconds()
