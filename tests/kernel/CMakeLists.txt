@@ -1,7 +1,8 @@
 # Kernel tests: the V4L2 and libcamera drivers against vivid and vimc in a qemu guest.
 # One fixture (kernel_suite) boots qemu once and writes a result file; each guest test
 # is its own ctest reading its line (exit 77 = skipped, with the reason).
-set(KTEST_SOURCES ktest_main.cpp ktest_util.cpp ktest_v4l2.cpp ktest_loopback.cpp ktest_bench.cpp)
+set(KTEST_SOURCES ktest_main.cpp ktest_util.cpp ktest_v4l2.cpp ktest_loopback.cpp ktest_bench.cpp
+  ktest_rig.cpp)
 set(KTEST_NAMES
   v4l2_capture_yuyv_640x480
   v4l2_capture_yuyv_1280x720
@@ -10,7 +11,9 @@ set(KTEST_NAMES
   v4l2_loopback_calibration
   v4l2_disconnect_reconnect
   v4l2_bad_input
-  bench_live_capture)
+  v4l2_rig_pairing
+  bench_live_capture
+  bench_rig_720p30)
 if(TARGET calibd_libcamera)
   list(APPEND KTEST_SOURCES ktest_libcamera.cpp)
   list(APPEND KTEST_NAMES libcamera_vimc_capture)

@@ -21,7 +21,9 @@ int testBadInput();
 #ifdef CALIBD_KTEST_LIBCAMERA
 int testLibcamera();
 #endif
+int testRigPairing();
 int benchLiveCapture();
+int benchRigCapture();
 } // namespace calibd::ktest
 
 int main(int argc, char **argv)
@@ -39,7 +41,9 @@ int main(int argc, char **argv)
 #ifdef CALIBD_KTEST_LIBCAMERA
 		{ "libcamera_vimc_capture", [] { return testLibcamera(); } },
 #endif
+		{ "v4l2_rig_pairing", [] { return testRigPairing(); } },
 		{ "bench_live_capture", [] { return benchLiveCapture(); } },
+		{ "bench_rig_720p30", [] { return benchRigCapture(); } },
 	};
 	if (argc >= 2 && std::strcmp(argv[1], "speed") == 0) {
 		// "<workload ms> <time scale>": the guest init scales each test's timeout by it.
