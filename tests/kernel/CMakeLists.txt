@@ -2,7 +2,7 @@
 # One fixture (kernel_suite) boots qemu once and writes a result file; each guest test
 # is its own ctest reading its line (exit 77 = skipped, with the reason).
 set(KTEST_SOURCES ktest_main.cpp ktest_util.cpp ktest_v4l2.cpp ktest_loopback.cpp ktest_bench.cpp
-  ktest_rig.cpp)
+  ktest_rig.cpp ktest_rig_daemon.cpp)
 set(KTEST_NAMES
   v4l2_capture_yuyv_640x480
   v4l2_capture_yuyv_1280x720
@@ -13,14 +13,15 @@ set(KTEST_NAMES
   v4l2_bad_input
   v4l2_rig_pairing
   bench_live_capture
-  bench_rig_720p30)
+  bench_rig_720p30
+  bench_rig_daemon)
 if(TARGET calibd_libcamera)
   list(APPEND KTEST_SOURCES ktest_libcamera.cpp)
   list(APPEND KTEST_NAMES libcamera_vimc_capture)
 endif()
 
 add_executable(calibd_ktest ${KTEST_SOURCES})
-target_link_libraries(calibd_ktest PRIVATE calibd_v4l2 calibd_core)
+target_link_libraries(calibd_ktest PRIVATE calibd_v4l2 calibd_core nlohmann_json::nlohmann_json)
 if(TARGET calibd_libcamera)
   target_link_libraries(calibd_ktest PRIVATE calibd_libcamera)
   target_compile_definitions(calibd_ktest PRIVATE CALIBD_KTEST_LIBCAMERA=1)
@@ -33,13 +34,19 @@ if(CALIBD_BUILD_BENCH AND EXISTS ${PROJECT_SOURCE_DIR}/tests/bench/bench_capture
   list(APPEND KTEST_NAMES bench_capture_replay)
 endif()
 
+# The daemon itself, for bench_rig_daemon (it runs calibd in the guest).
+set(KTEST_CALIBD_ARG)
+if(TARGET calibd)
+  set(KTEST_CALIBD_ARG --calibd $<TARGET_FILE:calibd>)
+endif()
+
 string(JOIN " " KTEST_LIST ${KTEST_NAMES})
 set(KTEST_RESULTS ${CMAKE_CURRENT_BINARY_DIR}/kernel-results.txt)
 add_test(NAME kernel_suite
   COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/run_kernel_tests.sh
           --build-dir ${CMAKE_CURRENT_BINARY_DIR}
           --results ${KTEST_RESULTS}
-          --ktest $<TARGET_FILE:calibd_ktest> ${KTEST_BENCH_ARG}
+          --ktest $<TARGET_FILE:calibd_ktest> ${KTEST_BENCH_ARG} ${KTEST_CALIBD_ARG}
           --data ${CALIBD_TEST_DATA}/opencv-left
           --source-dir ${PROJECT_SOURCE_DIR}
           --tests "${KTEST_LIST}")

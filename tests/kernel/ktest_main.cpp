@@ -24,6 +24,7 @@ int testLibcamera();
 int testRigPairing();
 int benchLiveCapture();
 int benchRigCapture();
+int benchRigDaemon();
 } // namespace calibd::ktest
 
 int main(int argc, char **argv)
@@ -44,6 +45,7 @@ int main(int argc, char **argv)
 		{ "v4l2_rig_pairing", [] { return testRigPairing(); } },
 		{ "bench_live_capture", [] { return benchLiveCapture(); } },
 		{ "bench_rig_720p30", [] { return benchRigCapture(); } },
+		{ "bench_rig_daemon", [] { return benchRigDaemon(); } },
 	};
 	if (argc >= 2 && std::strcmp(argv[1], "speed") == 0) {
 		// "<workload ms> <time scale>": the guest init scales each test's timeout by it.

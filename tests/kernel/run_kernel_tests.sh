@@ -10,17 +10,18 @@
 # <build dir>/kernel-cache, so a second run only repacks and boots.
 #
 #   run_kernel_tests.sh --build-dir DIR --results FILE --ktest BIN --data DIR
-#                       --tests "t1 t2 ..." [--bench BIN] [--source-dir DIR]
+#                       --tests "t1 t2 ..." [--bench BIN] [--calibd BIN] [--source-dir DIR]
 set -uo pipefail
 export PATH="$PATH:/usr/sbin:/sbin"
 
-BUILD="" RESULTS="" KTEST="" DATA="" TESTS="" BENCH="" SRC_ROOT=""
+BUILD="" RESULTS="" KTEST="" DATA="" TESTS="" BENCH="" CALIBD="" SRC_ROOT=""
 while [ $# -gt 0 ]; do
 	case "$1" in
 	--build-dir) BUILD="$2"; shift 2 ;;
 	--results) RESULTS="$2"; shift 2 ;;
 	--ktest) KTEST="$2"; shift 2 ;;
 	--bench) BENCH="$2"; shift 2 ;;
+	--calibd) CALIBD="$2"; shift 2 ;;
 	--data) DATA="$2"; shift 2 ;;
 	--tests) TESTS="$2"; shift 2 ;;
 	--source-dir) SRC_ROOT="$2"; shift 2 ;;
@@ -165,6 +166,7 @@ fi
 LIBDIR=/usr/lib/x86_64-linux-gnu
 bins=("$KTEST")
 [ -n "$BENCH" ] && [ -x "$BENCH" ] && bins+=("$BENCH")
+[ -n "$CALIBD" ] && [ -x "$CALIBD" ] && bins+=("$CALIBD")
 # Without their debug info: the initramfs is packed, loaded and unpacked on every run.
 for b in "${bins[@]}"; do strip --strip-debug -o "$STAGE/bin/$(basename "$b")" "$b" 2>/dev/null || cp "$b" "$STAGE/bin/"; done
 closure=("${bins[@]}")

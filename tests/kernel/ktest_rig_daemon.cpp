@@ -1,0 +1,207 @@
+// Guest benchmark: the calibd daemon itself running a rig of two 1280x720 30 fps
+// cameras (vivid instances 0 and 1 on their HDMI inputs at CEA 720p30 timings),
+// frames lost at the driver per camera read from the daemon's own status (each
+// camera's source counter `sequence_gaps`) over a few seconds of streaming. The
+// daemon detects on every frame it can (no board: vivid shows a test pattern), as
+// it would on a rig waiting for its board; that work shares the guest's one CPU.
+
+#include <signal.h>
+#include <sys/socket.h>
+#include <sys/un.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <chrono>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <linux/v4l2-dv-timings.h>
+#include <thread>
+
+#include <nlohmann/json.hpp>
+
+#include "ktest_util.h"
+#include "unique_fd.h"
+
+namespace calibd::ktest {
+
+namespace {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+constexpr const char *kCalibd = "/bin/calibd";
+constexpr const char *kDir = "/tmp/rig-daemon";
+
+// One request over the control socket; null when the daemon does not answer.
+json request(const std::string &socketPath, const json &req)
+{
+	UniqueFd fd(::socket(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC, 0));
+	sockaddr_un addr {};
+	addr.sun_family = AF_UNIX;
+	std::strncpy(addr.sun_path, socketPath.c_str(), sizeof(addr.sun_path) - 1);
+	if (!fd || ::connect(fd.get(), reinterpret_cast<sockaddr *>(&addr), sizeof(addr)) < 0)
+		return nullptr;
+	timeval tv { 10, 0 };
+	::setsockopt(fd.get(), SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof(tv));
+	const std::string line = req.dump() + "\n";
+	if (::send(fd.get(), line.data(), line.size(), MSG_NOSIGNAL) != ssize_t(line.size()))
+		return nullptr;
+	std::string in;
+	char buf[4096];
+	while (in.find('\n') == std::string::npos) {
+		const ssize_t n = ::recv(fd.get(), buf, sizeof(buf), 0);
+		if (n < 0 && errno == EINTR)
+			continue;
+		if (n <= 0)
+			return nullptr;
+		in.append(buf, size_t(n));
+	}
+	return json::parse(in.substr(0, in.find('\n')), nullptr, false);
+}
+
+// Per camera: delivered frames and sequence gaps from the daemon's status.
+struct CameraCounts {
+	uint64_t frames = 0, gaps = 0, skipped = 0, processed = 0;
+	bool open = false;
+};
+
+bool readCounts(const json &status, CameraCounts out[2])
+{
+	if (!status.is_object() || !status.value("ok", false) || !status["cameras"].is_array() ||
+	    status["cameras"].size() != 2)
+		return false;
+	for (int c = 0; c < 2; ++c) {
+		const json &cam = status["cameras"][c];
+		const json &k = cam["source_counters"];
+		out[c].open = k.is_object();
+		out[c].frames = out[c].open ? k.value("frames", uint64_t(0)) : 0;
+		out[c].gaps = out[c].open ? k.value("sequence_gaps", uint64_t(0)) : 0;
+		out[c].skipped = cam["frames"].value("skipped", uint64_t(0));
+		out[c].processed = cam["frames"].value("processed", uint64_t(0));
+	}
+	return true;
+}
+
+std::string writeConfig(const std::string nodes[2])
+{
+	fs::create_directories(fs::path(kDir) / "state");
+	const std::string cfg = std::string(kDir) + "/calibd.yaml";
+	std::ofstream out(cfg);
+	out << "socket: " << kDir << "/control.sock\nstate_dir: " << kDir << "/state\nlog: { level: warn }\ncameras:\n";
+	const char *names[2] = { "left", "right" };
+	for (int c = 0; c < 2; ++c)
+		out << "  - name: " << names[c] << "\n    source: \"v4l2:" << nodes[c]
+		    << "?width=1280&height=720&fps=30&format=YUYV\"\n    pattern: \"chessboard:9x6:0.025\"\n";
+	out << "rigs:\n  - name: pair\n    cameras: [left, right]\n    sync_tolerance_ms: 16\n";
+	return cfg;
+}
+
+pid_t startDaemon(const std::string &cfg)
+{
+	const pid_t pid = ::fork();
+	if (pid == 0) {
+		const std::string log = std::string(kDir) + "/calibd.log";
+		if (!std::freopen(log.c_str(), "w", stderr))
+			::_exit(126);
+		::execl(kCalibd, kCalibd, "--config", cfg.c_str(), nullptr);
+		::_exit(127);
+	}
+	return pid;
+}
+
+// SIGTERM, then SIGKILL if it has not exited within `seconds`. Its exit status.
+int stopDaemon(pid_t pid, double seconds)
+{
+	::kill(pid, SIGTERM);
+	int status = 0;
+	const double t0 = monotonicSeconds();
+	while (::waitpid(pid, &status, WNOHANG) == 0) {
+		if (monotonicSeconds() - t0 > seconds) {
+			::kill(pid, SIGKILL);
+			::waitpid(pid, &status, 0);
+			return -1;
+		}
+		std::this_thread::sleep_for(std::chrono::milliseconds(50));
+	}
+	return status;
+}
+
+std::string logTail()
+{
+	std::ifstream in(std::string(kDir) + "/calibd.log");
+	std::string all((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+	return all.size() > 300 ? all.substr(all.size() - 300) : all;
+}
+
+} // namespace
+
+int benchRigDaemon()
+{
+	if (::access(kCalibd, X_OK) != 0)
+		return result(kSkip, std::string(kCalibd) + " is not in the guest (run_kernel_tests.sh --calibd BIN)");
+	const std::string nodes[2] = { vividCapture(0), vividCapture(1) };
+	if (nodes[0].empty() || nodes[1].empty())
+		return result(kFail, "two vivid instances expected (n_devs=2)");
+	const v4l2_dv_timings hd30 = V4L2_DV_BT_CEA_1280X720P30;
+	for (const std::string &node : nodes)
+		if (int r = selectHdmiInput(node, hd30); r < 0)
+			return result(kFail, node + ": HDMI input at 1280x720p30: " + std::strerror(-r));
+	const std::string socketPath = std::string(kDir) + "/control.sock";
+	const pid_t pid = startDaemon(writeConfig(nodes));
+	const json statusReq = { { "v", 1 }, { "cmd", "status" } };
+	CameraCounts before[2], after[2];
+	// Streaming on both, past their first second (start-up, first detections).
+	bool streaming = false;
+	const double t0 = monotonicSeconds();
+	int early = 0;
+	while (!streaming && monotonicSeconds() - t0 < scaled(60.0)) {
+		std::this_thread::sleep_for(std::chrono::milliseconds(200));
+		if (pid < 0 || ::waitpid(pid, &early, WNOHANG) != 0)
+			return result(kFail, "the daemon exited at start (status " + std::to_string(early) + "): " + logTail());
+		streaming = readCounts(request(socketPath, statusReq), before) && before[0].frames >= 30 &&
+			    before[1].frames >= 30;
+	}
+	if (!streaming) {
+		stopDaemon(pid, scaled(10.0));
+		return result(kFail, "the daemon did not stream both cameras within " + std::to_string(scaled(60.0)) +
+					     " s: " + logTail());
+	}
+	const double seconds = 4.0;
+	const double m0 = monotonicSeconds();
+	const CpuTimes cpu0 = cpuTimes();
+	std::this_thread::sleep_for(std::chrono::duration<double>(seconds));
+	const CpuTimes cpu1 = cpuTimes();
+	const json status = request(socketPath, statusReq);
+	const double window = monotonicSeconds() - m0;
+	const bool read = readCounts(status, after);
+	const int exitStatus = stopDaemon(pid, scaled(10.0));
+	for (int c = 0; c < 2; ++c)
+		setInput(nodes[c], 0);
+	if (!read)
+		return result(kFail, "no status from the daemon after " + std::to_string(seconds) + " s: " + logTail());
+	std::string detail = "calibd daemon, rig of two YUYV 1280x720 @30 fps cameras, " +
+			     std::to_string(int(seconds)) + " s (guest " + cpuBusy(cpu0, cpu1) + "):";
+	for (int c = 0; c < 2; ++c) {
+		const uint64_t frames = after[c].frames - before[c].frames, gaps = after[c].gaps - before[c].gaps;
+		char line[256];
+		std::snprintf(line, sizeof(line),
+			      " %s: %llu delivered (%.1f fps), %llu lost at the driver (%.1f %%), detector looked at %llu, "
+			      "skipped %llu;",
+			      nodes[c].c_str(), static_cast<unsigned long long>(frames), frames / window,
+			      static_cast<unsigned long long>(gaps), frames + gaps ? 100.0 * gaps / (frames + gaps) : 0.0,
+			      static_cast<unsigned long long>(after[c].processed - before[c].processed),
+			      static_cast<unsigned long long>(after[c].skipped - before[c].skipped));
+		note(line);
+		detail += line;
+		if (after[c].frames < before[c].frames || frames < 10)
+			return result(kFail, "the source restarted or stalled: " + detail);
+	}
+	detail += " daemon exit " + std::to_string(WIFEXITED(exitStatus) ? WEXITSTATUS(exitStatus) : -1);
+	if (exitStatus < 0 || !WIFEXITED(exitStatus) || WEXITSTATUS(exitStatus) != 0)
+		return result(kFail, "the daemon did not stop cleanly on SIGTERM: " + detail + " " + logTail());
+	return result(kPass, detail);
+}
+
+} // namespace calibd::ktest
