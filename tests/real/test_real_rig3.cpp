@@ -385,10 +385,13 @@ double rotationDeg(const cv::Mat &R)
 
 void printPair(const char *label, const Pair &p)
 {
+	cv::Vec3d r;
+	cv::Rodrigues(p.R, r);
+	const cv::Vec3d axis = r / cv::norm(r);
 	printf("  %-34s RMS %.4f px (%zu instants, %d corners each), T (%.3f %.3f %.3f) mm, |T| %.3f mm, rotation "
-	       "%.4f deg\n",
+	       "%.4f deg about (%.3f %.3f %.3f)\n",
 	       label, p.rms, p.instants, p.corners, 1e3 * p.T.at<double>(0), 1e3 * p.T.at<double>(1),
-	       1e3 * p.T.at<double>(2), 1e3 * cv::norm(p.T), rotationDeg(p.R));
+	       1e3 * p.T.at<double>(2), 1e3 * cv::norm(p.T), rotationDeg(p.R), axis[0], axis[1], axis[2]);
 }
 
 // The rig's residuals on cameras a and b at the instants both saw (calibd's
