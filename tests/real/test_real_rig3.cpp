@@ -22,7 +22,7 @@
 // other, and its own loop 1-2, 1-3, 2-3 fails to close by 3.2° (0.54° with the
 // intrinsics held) and 2.3 %: with a narrow lens (25°) and a 80 mm board
 // these poses are weakly determined, and the print is stretched (below).
-// The rig's 0.30° / 0.15 mm sigmas are 4-35 times smaller than its
+// The rig's 0.30° / 0.15 mm sigmas are 1.5-35 times smaller than its
 // difference to stereoCalibrate, per axis.
 // The cause of the rig's RMS (1.57 px against 0.76-1.00 for each camera alone)
 // is the board: its print is about 0.6 % wider than tall
