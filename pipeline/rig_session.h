@@ -71,6 +71,28 @@ struct RigCameraStatus {
 	double projectionSigmaPx = 0.0; // see RigStopOptions
 	double rms = 0.0;
 	double baselineM = 0.0;
+	cv::Size imageSize; // the camera's image, the frame of the pixels below
+	// RigTarget's board outline in this camera's pixels (the board's outer corners:
+	// top-left, top-right, bottom-right, bottom-left); empty where it is not all in view.
+	std::vector<cv::Point2d> targetOutline;
+	// The overlap coverage: each kept instant's board in this camera (the convex
+	// outline of the corners it saw), one polygon per instant it saw.
+	std::vector<std::vector<cv::Point2d>> keptOutlines;
+};
+
+// Where the rig's next instant helps most (rig_guidance.h): a board pose in the
+// reference camera that the reference and the camera whose pose is least
+// certain both see whole, at a place and tilt of HypotheticalView's kind.
+struct RigTarget {
+	bool valid = false;
+	std::string region;         // of the reference's picture: "top-left corner", "centre", ...
+	double tiltAboutXDeg = 0.0; // as Guidance's: positive, bottom edge away
+	double tiltAboutYDeg = 0.0; // positive: left edge away
+	double distanceM = 0.0;     // depth of the board's centre in the reference
+	size_t camera = 0;          // the camera it is chosen for (its pose the least certain)
+	RtCamBoard rtRefBoard;      // the board in the reference's coordinates
+	double sigmaPx = 0.0;       // that camera's projection sigma now (RigCameraStatus's)
+	double predictedSigmaPx = 0.0; // and with the instant added; 0 when not predicted
 };
 
 struct RigStatus {
@@ -86,6 +108,7 @@ struct RigStatus {
 	double worstSigmaPx = 0.0;
 	double targetPx = 0.0;
 	std::string guidance;     // for the operator
+	RigTarget target;         // the instant the guidance asks for (valid while collecting)
 	std::string saved;        // last file written
 	std::string persistError; // the journal's last error ("" = none)
 };

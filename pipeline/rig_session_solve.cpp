@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstdio>
 
+#include "rig_guidance.h"
 #include "rig_io.h"
 #include "rig_session.h"
 
@@ -53,6 +54,7 @@ void describeRig(const RigCalibration &rig, const RigStopOptions &stop, RigStatu
 		cs.sigma = poseSigmaOf(rig, c);
 		cs.rms = c < rig.cameraRms.size() ? rig.cameraRms[c] : 0.0;
 		cs.baselineM = cv::norm(rig.rtCamRef[c].tvec);
+		cs.imageSize = rig.cameras[c].imageSize;
 		const double rot = cs.sigma.rotationDeg * kDeg, t = cs.sigma.translationMm / 1000.0 / s->distanceM;
 		cs.projectionSigmaPx = rig.cameras[c].fx() * std::sqrt(rot * rot + t * t);
 		if (c > 0)
@@ -90,6 +92,20 @@ void applyStopRule(const RigConfig &config, RigStatus *s)
 		s->guidance.clear();
 }
 
+// While collecting: the instant to ask for, its outline in each camera, and its sentence.
+void guideTo(const RigConfig &config, const RigCalibration &rig, const std::vector<RigInstant> &kept, RigStatus *s)
+{
+	if (s->state != RigStatus::State::Collecting)
+		return;
+	s->target = guideRig(config.pattern, rig, kept, s->cameras, s->distanceM, config.duplicatePx);
+	if (!s->target.valid)
+		return;
+	const auto outlines = rigTargetOutlines(config.pattern, rig, s->target);
+	for (size_t c = 0; c < s->cameras.size() && c < outlines.size(); ++c)
+		s->cameras[c].targetOutline = outlines[c];
+	s->guidance = rigTargetText(s->target, config.cameras) + " (" + s->message + ")";
+}
+
 } // namespace
 
 void RigSession::solve()
@@ -104,8 +120,12 @@ void RigSession::solve()
 		s = status_;
 	}
 	s.instants = kept.size();
-	for (size_t c = 0; c < s.cameras.size(); ++c)
+	s.target = {};
+	for (size_t c = 0; c < s.cameras.size(); ++c) {
 		s.cameras[c].unpaired = pairer_.unpaired()[c];
+		s.cameras[c].targetOutline.clear();
+		s.cameras[c].keptOutlines = keptBoardOutlines(kept, c);
+	}
 	std::vector<CameraModel> start;
 	std::vector<std::string> missing;
 	for (size_t c = 0; c < config_.cameras.size(); ++c) {
@@ -134,6 +154,7 @@ void RigSession::solve()
 			rig = std::make_shared<const RigCalibration>(std::move(*solved));
 			describeRig(*rig, config_.stop, &s);
 			applyStopRule(config_, &s);
+			guideTo(config_, *rig, kept, &s);
 		} else {
 			s.state = kept.size() < size_t(config_.stop.minInstants) ? RigStatus::State::Collecting
 										 : RigStatus::State::Failed;
@@ -212,6 +233,7 @@ void RigSession::reset()
 		status_.instants = 0;
 		status_.rms.reset();
 		status_.saved.clear();
+		status_.target = {};
 		for (RigCameraStatus &c : status_.cameras) {
 			RigCameraStatus fresh;
 			fresh.name = c.name;

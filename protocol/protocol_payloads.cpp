@@ -517,10 +517,32 @@ json rotationRows(const cv::Vec3d &rvec)
 	return rows;
 }
 
+json polygon(const std::vector<cv::Point2d> &px)
+{
+	json out = json::array();
+	for (const cv::Point2d &p : px)
+		out.push_back(point(p));
+	return out;
+}
+
+json toJson(const RtCamBoard &rt)
+{
+	const auto &t = rt.tvec;
+	return { { "R", rotationRows(rt.rvec) }, { "t", { number(t[0]), number(t[1]), number(t[2]) } } };
+}
+
 json toJson(const RigCameraStatus &c)
 {
 	const auto &t = c.rtCamRef.tvec;
 	json j = { { "name", c.name }, { "offered", c.offered }, { "unpaired", c.unpaired }, { "posed", c.posed } };
+	json kept = json::array();
+	for (const auto &o : c.keptOutlines)
+		kept.push_back(polygon(o));
+	j["kept_outlines_px"] = std::move(kept);
+	if (c.targetOutline.size() == 4)
+		j["target_outline_px"] = polygon(c.targetOutline);
+	if (c.imageSize.width > 0)
+		j["image_size"] = { c.imageSize.width, c.imageSize.height };
 	if (!c.posed)
 		return j;
 	j["rt_cam_ref"] = { { "R", rotationRows(c.rtCamRef.rvec) },
@@ -531,6 +553,19 @@ json toJson(const RigCameraStatus &c)
 	j["projection_sigma_px"] = number(c.projectionSigmaPx);
 	j["rms"] = number(c.rms);
 	return j;
+}
+
+json toJson(const RigTarget &t, const std::vector<RigCameraStatus> &cameras)
+{
+	if (!t.valid || t.camera >= cameras.size())
+		return nullptr;
+	return { { "camera", cameras[t.camera].name },
+		 { "region", t.region },
+		 { "tilt_deg", { { "about_x", number(t.tiltAboutXDeg) }, { "about_y", number(t.tiltAboutYDeg) } } },
+		 { "distance_m", number(t.distanceM) },
+		 { "rt_ref_board", toJson(t.rtRefBoard) },
+		 { "sigma_px", number(t.sigmaPx) },
+		 { "predicted_sigma_px", t.predictedSigmaPx > 0.0 ? number(t.predictedSigmaPx) : json(nullptr) } };
 }
 
 } // namespace
@@ -552,7 +587,8 @@ json toJson(const RigStatus &s)
 		 { "guidance", s.guidance },
 		 { "saved", s.saved.empty() ? json(nullptr) : json(s.saved) },
 		 { "persist_error", s.persistError.empty() ? json(nullptr) : json(s.persistError) },
-		 { "cameras", cams } };
+		 { "cameras", cams },
+		 { "target", toJson(s.target, s.cameras) } };
 }
 
 json toJson(const std::vector<RigInstant> &instants, const std::vector<std::string> &names, bool corners)

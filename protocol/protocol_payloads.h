@@ -136,7 +136,10 @@ nlohmann::json toJson(const RigResult &result);
 // rig event's: {name, state, message, instants, duplicates, rms, distance_m,
 // worst_sigma_px, target_px, guidance, saved, persist_error, cameras: [{name,
 // offered, unpaired, posed, rt_cam_ref {R, t}, baseline_m, sigma_rotation_deg,
-// sigma_translation_mm, projection_sigma_px, rms}]}.
+// sigma_translation_mm, projection_sigma_px, rms, image_size [w, h], kept_outlines_px
+// [[[x, y], ...] per kept instant the camera saw], target_outline_px [4 x [x, y]]
+// (where the target is all in view)}], target (null, or {camera, region, tilt_deg
+// {about_x, about_y}, distance_m, rt_ref_board {R, t}, sigma_px, predicted_sigma_px})}.
 nlohmann::json toJson(const RigStatus &status);
 // The kept instants (`rig` views): [{id, t_ns, views: [{camera, frame, corners}]}],
 // each view with its "points" when `corners`.

@@ -8,7 +8,9 @@
 #include <random>
 
 #include <gtest/gtest.h>
+#include <opencv2/imgproc.hpp>
 
+#include "assessment.h"
 #include "rig_session.h"
 #include "uncertainty.h"
 
@@ -215,4 +217,98 @@ TEST(RigSession, ClocksThatNeverPairAreNamedInTheStatus)
 	EXPECT_EQ(st.cameras[0].unpaired, 8u);
 	EXPECT_EQ(st.cameras[1].unpaired, 8u);
 	EXPECT_NE(st.message.find("20.0 ms apart"), std::string::npos) << st.message;
+}
+
+namespace {
+
+// A board whose centre is at (x, y, z) in the left camera's frame, turned by
+// small angles: every instant on the left half of the left camera's picture.
+RtCamBoard boardCentredAt(double x, double y, double z, double ax, double ay)
+{
+	const PatternSpec p = board();
+	return boardPoseAt(p, { x, y, z }, ax, ay);
+}
+
+bool insidePicture(const std::vector<cv::Point2d> &px, cv::Size size)
+{
+	for (const auto &p : px)
+		if (!(p.x >= 0 && p.y >= 0 && p.x <= size.width - 1 && p.y <= size.height - 1))
+			return false;
+	return !px.empty();
+}
+
+bool onABoard(const cv::Point2d &p, const std::vector<std::vector<cv::Point2f>> &boards)
+{
+	for (const auto &b : boards) {
+		std::vector<cv::Point2f> hull;
+		cv::convexHull(b, hull);
+		if (cv::pointPolygonTest(hull, cv::Point2f(p), false) >= 0)
+			return true;
+	}
+	return false;
+}
+
+} // namespace
+
+// Every kept instant on the left of the left camera's picture: the target the
+// guidance asks for is seen whole by both cameras (its outline in each is the
+// board at that pose projected through the true rig), its centre lies on no
+// kept board in either picture, and it is predicted to lower the right
+// camera's pose sigma.
+TEST(RigSession, GuidanceAsksForABoardBothSeeWhereNoInstantWasKept)
+{
+	const Rig rig;
+	RigConfig cfg = config("");
+	cfg.stop.minInstants = 20; // still collecting after the 8 below
+	RigSession s(cfg, [&](size_t c) { return calibrationOf(c ? rig.right : rig.left); }, nullptr);
+	std::string error;
+	ASSERT_EQ(s.start(&error), 0) << error;
+	std::vector<std::vector<cv::Point2f>> leftBoards, rightBoards;
+	for (int i = 0; i < 8; ++i) {
+		const RtCamBoard b = boardCentredAt(-0.07 - 0.01 * (i % 3), 0.03 * std::sin(1.7 * i),
+						    0.6 + 0.02 * std::cos(1.1 * i), 12.0 * std::sin(0.9 * i),
+						    12.0 * std::cos(1.3 * i));
+		const int64_t t = i * 1000 * kMs;
+		const Detection l = detectionOf(rig.left, b, t, 3 * i), r = detectionOf(rig.right, composePoses(rig.rightFromLeft, b),
+											  t + 2 * kMs, 3 * i + 1);
+		leftBoards.push_back(l.corners);
+		rightBoards.push_back(r.corners);
+		s.offer(0, l);
+		s.offer(1, r);
+	}
+	s.finish();
+	const RigStatus st = s.status();
+	ASSERT_EQ(st.instants, 8u);
+	ASSERT_EQ(st.state, RigStatus::State::Collecting) << st.message;
+	ASSERT_TRUE(st.target.valid) << st.guidance;
+	EXPECT_EQ(st.target.camera, 1u);
+	for (size_t c = 0; c < 2; ++c)
+		EXPECT_EQ(st.cameras[c].keptOutlines.size(), 8u);
+
+	const std::vector<cv::Point2d> &inLeft = st.cameras[0].targetOutline, &inRight = st.cameras[1].targetOutline;
+	ASSERT_EQ(inLeft.size(), 4u);
+	ASSERT_EQ(inRight.size(), 4u);
+	EXPECT_TRUE(insidePicture(inLeft, rig.left.imageSize));
+	EXPECT_TRUE(insidePicture(inRight, rig.right.imageSize));
+	const auto trueLeft = boardOutline(board(), rig.left, st.target.rtRefBoard);
+	const auto trueRight = boardOutline(board(), rig.right, composePoses(rig.rightFromLeft, st.target.rtRefBoard));
+	ASSERT_EQ(trueRight.size(), 4u);
+	// Within what the solve's intrinsics, fitted on boards away from there, allow:
+	// the two cameras' outlines are ~70 px apart, an outline through the wrong camera's pose further.
+	for (size_t k = 0; k < 4; ++k) {
+		EXPECT_LT(cv::norm(inLeft[k] - trueLeft[k]), 5.0) << k;
+		EXPECT_LT(cv::norm(inRight[k] - trueRight[k]), 5.0) << k;
+	}
+	const cv::Point2d centreLeft = (inLeft[0] + inLeft[1] + inLeft[2] + inLeft[3]) / 4.0;
+	const cv::Point2d centreRight = (inRight[0] + inRight[1] + inRight[2] + inRight[3]) / 4.0;
+	EXPECT_FALSE(onABoard(centreLeft, leftBoards)) << centreLeft;
+	EXPECT_FALSE(onABoard(centreRight, rightBoards)) << centreRight;
+	EXPECT_GT(st.target.sigmaPx, 0.0);
+	EXPECT_GT(st.target.predictedSigmaPx, 0.0);
+	EXPECT_LT(st.target.predictedSigmaPx, st.target.sigmaPx);
+	EXPECT_NE(st.guidance.find("where left and right both see it, in the " + st.target.region), std::string::npos)
+		<< st.guidance;
+	std::printf("target: %s (left centre %.0f,%.0f; right %.0f,%.0f); right's pose %.4f -> %.4f px\n",
+		    st.guidance.c_str(), centreLeft.x, centreLeft.y, centreRight.x, centreRight.y, st.target.sigmaPx,
+		    st.target.predictedSigmaPx);
 }

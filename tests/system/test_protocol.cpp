@@ -647,3 +647,71 @@ TEST(ProtocolPayloads, FisheyeCalibrationNamesItsModel)
 	EXPECT_EQ(text.find("p1"), std::string::npos) << text;
 }
 
+
+// A live rig's status over the wire: the target (which camera it is for, the
+// place, the tilt, the board's pose, the sigmas) and, per camera, its image
+// size, the target's outline and the kept boards come back as they were typed;
+// without a target it is null and no camera carries an outline.
+TEST(ProtocolPayloads, RigStatusCarriesTheTargetAndTheOverlap)
+{
+	RigStatus s;
+	s.name = "front";
+	s.state = RigStatus::State::Collecting;
+	s.instants = 2;
+	s.rms = 0.1;
+	s.guidance = "hold the board where left and right both see it";
+	s.cameras.resize(2);
+	s.cameras[0].name = "left";
+	s.cameras[1].name = "right";
+	for (RigCameraStatus &c : s.cameras) {
+		c.posed = true;
+		c.imageSize = { 640, 480 };
+		c.keptOutlines = { { { 10, 20 }, { 200, 22 }, { 198, 150 } }, { { 300, 300 }, { 400, 300 }, { 400, 400 }, { 300, 400 } } };
+	}
+	s.cameras[0].targetOutline = { { 400, 50 }, { 600, 52 }, { 598, 180 }, { 402, 178 } };
+	s.cameras[1].targetOutline = { { 330, 50 }, { 530, 52 }, { 528, 180 }, { 332, 178 } };
+	s.target.valid = true;
+	s.target.camera = 1;
+	s.target.region = "top-right corner";
+	s.target.tiltAboutYDeg = -40.0;
+	s.target.distanceM = 0.6;
+	s.target.rtRefBoard = { { 0, 0, 0 }, { 0.1, -0.12, 0.6 } };
+	s.target.sigmaPx = 0.4;
+	s.target.predictedSigmaPx = 0.25;
+
+	const nlohmann::json j = overTheWire(protocol::toJson(s));
+	const nlohmann::json &t = j["target"];
+	EXPECT_EQ(t["camera"], "right");
+	EXPECT_EQ(t["region"], "top-right corner");
+	EXPECT_EQ(t["tilt_deg"]["about_x"].get<double>(), 0.0);
+	EXPECT_EQ(t["tilt_deg"]["about_y"].get<double>(), -40.0);
+	EXPECT_EQ(t["distance_m"].get<double>(), 0.6);
+	EXPECT_EQ(t["sigma_px"].get<double>(), 0.4);
+	EXPECT_EQ(t["predicted_sigma_px"].get<double>(), 0.25);
+	EXPECT_EQ(t["rt_ref_board"]["t"], nlohmann::json::parse("[0.1,-0.12,0.6]"));
+	EXPECT_EQ(t["rt_ref_board"]["R"], nlohmann::json::parse("[[1.0,0.0,0.0],[0.0,1.0,0.0],[0.0,0.0,1.0]]"));
+	EXPECT_EQ(j["guidance"], s.guidance);
+	for (size_t c = 0; c < 2; ++c) {
+		const nlohmann::json &cam = j["cameras"][c];
+		EXPECT_EQ(cam["image_size"], nlohmann::json::parse("[640,480]"));
+		ASSERT_EQ(cam["target_outline_px"].size(), 4u);
+		for (size_t k = 0; k < 4; ++k) {
+			EXPECT_EQ(cam["target_outline_px"][k][0].get<double>(), s.cameras[c].targetOutline[k].x);
+			EXPECT_EQ(cam["target_outline_px"][k][1].get<double>(), s.cameras[c].targetOutline[k].y);
+		}
+		ASSERT_EQ(cam["kept_outlines_px"].size(), 2u);
+		EXPECT_EQ(cam["kept_outlines_px"][0].size(), 3u);
+		EXPECT_EQ(cam["kept_outlines_px"][1][2], nlohmann::json::parse("[400.0,400.0]"));
+	}
+
+	s.target = {};
+	for (RigCameraStatus &c : s.cameras)
+		c.targetOutline.clear();
+	const nlohmann::json none = overTheWire(protocol::toJson(s));
+	EXPECT_TRUE(none["target"].is_null());
+	EXPECT_FALSE(none["cameras"][0].contains("target_outline_px"));
+	// The fields that were there before are still there, under the same names.
+	for (const char *k : { "name", "state", "message", "instants", "duplicates", "rms", "distance_m",
+			       "worst_sigma_px", "target_px", "guidance", "saved", "persist_error", "cameras" })
+		EXPECT_TRUE(none.contains(k)) << k;
+}
