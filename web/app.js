@@ -1,11 +1,14 @@
 // calibd's web page: one tab per camera; the live picture (MJPEG from
 // /api/live), the gate's last decision and the guidance, the heat maps, the
-// accepted views and the operator's commands. Plain JS, no libraries: everything
-// it needs comes from calibd itself.
+// accepted views and the operator's commands. One tab per rig (hash
+// "#rig:NAME"): its cameras' live pictures side by side, each with the kept
+// instants' boards and the board's outline where to hold it next, and the rig's
+// progress. Plain JS, no libraries: everything it needs comes from calibd itself.
 "use strict";
 
 const state = {
   camera: null,        // the selected camera's name
+  rig: null,           // or the selected rig's
   status: null,        // its entry of the last /api/status
   decisions: null,     // its decision counters at the previous poll
   lastDecision: "",
@@ -55,22 +58,55 @@ function imageSize(cam) {
   return img.naturalWidth ? [img.naturalWidth, img.naturalHeight] : [640, 480];
 }
 
-function renderTabs(cameras) {
+function renderTabs(cameras, rigs) {
   const nav = $("tabs");
-  const names = cameras.map((c) => c.name);
-  if (nav.dataset.names !== names.join(",")) {
-    nav.dataset.names = names.join(",");
+  const names = cameras.map((c) => c.name), rigNames = rigs.map((r) => r.name);
+  const key = names.join(",") + "|" + rigNames.join(",");
+  if (nav.dataset.names !== key) {
+    nav.dataset.names = key;
     nav.replaceChildren(...names.map((n) => {
       const b = el("button", { "data-camera": n }, n);
       b.onclick = () => { location.hash = encodeURIComponent(n); select(n); };
       return b;
+    }), ...rigNames.map((n) => {
+      const b = el("button", { "data-rig": n, class: "rig-tab" }, "rig " + n);
+      b.onclick = () => { location.hash = "rig:" + encodeURIComponent(n); selectRig(n); };
+      return b;
     }));
   }
-  for (const b of nav.children) b.classList.toggle("active", b.dataset.camera === state.camera);
+  for (const b of nav.children)
+    b.classList.toggle("active", b.dataset.rig !== undefined ? b.dataset.rig === state.rig : b.dataset.camera === state.camera);
+}
+
+// The hash names a camera, or a rig as "rig:NAME".
+function route(hash, cameras, rigs) {
+  if (hash.startsWith("rig:") && rigs.some((r) => r.name === hash.slice(4))) {
+    selectRig(hash.slice(4));
+  } else if (state.rig && !rigs.some((r) => r.name === state.rig)) {
+    select((cameras[0] || {}).name);
+  } else if (!state.rig && (!state.camera || !cameras.some((c) => c.name === state.camera))) {
+    select((cameras.find((c) => c.name === hash) || cameras[0] || {}).name);
+  }
+}
+
+function selectRig(name) {
+  if (state.rig === name) return;
+  state.rig = name;
+  state.camera = null;
+  $("live").removeAttribute("src"); // its stream ends; the rig's pictures stream instead
+  $("camera").hidden = true;
+  $("rig").hidden = false;
+  $("empty").hidden = true;
 }
 
 function select(name) {
-  if (state.camera === name) return;
+  if (state.camera === name && !state.rig) return;
+  if (state.rig) {
+    state.rig = null;
+    $("rig").hidden = true;
+    $("rig-cameras").replaceChildren(); // their streams end
+    $("rig-cameras").dataset.rig = "";
+  }
   state.camera = name;
   state.decisions = null;
   state.viewsKey = "";
@@ -220,16 +256,92 @@ async function renderViews(cam) {
   $("thumbs").replaceChildren(...views.map((v) => thumbnail(v, imageSize(cam), typeof v.rms === "number" ? v.rms : perView[v.frame])));
 }
 
+// The rotation of R (rows of a rotation matrix) in degrees.
+function rotationDeg(R) {
+  if (!Array.isArray(R) || R.length !== 3) return NaN;
+  const c = (R[0][0] + R[1][1] + R[2][2] - 1) / 2;
+  return (Math.acos(Math.max(-1, Math.min(1, c))) * 180) / Math.PI;
+}
+
+function polygon(points, cls) {
+  return el("svg:polygon", { points: points.map((p) => p.join(",")).join(" "), class: cls });
+}
+
+// The cameras side by side, built once per rig (their live streams go on across
+// polls); each poll redraws the overlays: the kept instants' boards and the target.
+function renderRigCameras(rig) {
+  const box = $("rig-cameras"), cams = rig.cameras || [];
+  const key = rig.name + "|" + cams.map((c) => c.name).join(",");
+  if (box.dataset.rig !== key) {
+    box.dataset.rig = key;
+    box.replaceChildren(...cams.map((c) => {
+      const fig = el("figure", { class: "rig-camera", "data-camera": c.name });
+      const frame = el("div", { class: "frame" });
+      frame.append(el("img", { src: "/api/live?camera=" + encodeURIComponent(c.name), alt: c.name + " live picture" }),
+        el("svg:svg", { preserveAspectRatio: "none", class: "rig-overlay" }));
+      fig.append(frame, el("figcaption", {}, c.name));
+      return fig;
+    }));
+  }
+  cams.forEach((c, i) => {
+    const fig = box.children[i];
+    const img = fig.querySelector("img"), svg = fig.querySelector("svg");
+    const [w, h] = c.image_size || (img.naturalWidth ? [img.naturalWidth, img.naturalHeight] : [640, 480]);
+    svg.setAttribute("viewBox", "0 0 " + w + " " + h);
+    const shapes = (c.kept_outlines_px || []).filter((o) => o.length >= 3).map((o) => polygon(o, "kept"));
+    if (Array.isArray(c.target_outline_px) && c.target_outline_px.length === 4) shapes.push(polygon(c.target_outline_px, "outline"));
+    svg.replaceChildren(...shapes);
+    const pose = !c.posed ? "not placed yet" : i === 0 ? "the reference" :
+      fmt(c.baseline_m * 1000, 1) + " mm, " + fmt(rotationDeg((c.rt_cam_ref || {}).R), 2) + "° ± " +
+      fmt(c.sigma_translation_mm, 3) + " mm, " + fmt(c.sigma_rotation_deg, 4) + "° (" + fmt(c.projection_sigma_px, 3) + " px)";
+    fig.querySelector("figcaption").textContent = c.name + " · " + pose;
+  });
+}
+
+function renderRigPoses(rig) {
+  const head = el("tr");
+  for (const h of ["camera", "baseline", "rotation", "σ translation", "σ rotation", "σ as px", "RMS", "offered", "unpaired"])
+    head.append(el("th", {}, h));
+  const rows = (rig.cameras || []).map((c) => {
+    const tr = el("tr", { "data-camera": c.name });
+    const cells = c.posed ? [fmt(c.baseline_m * 1000, 1) + " mm", fmt(rotationDeg((c.rt_cam_ref || {}).R), 3) + "°",
+      fmt(c.sigma_translation_mm, 3) + " mm", fmt(c.sigma_rotation_deg, 4) + "°", fmt(c.projection_sigma_px, 3) + " px",
+      fmt(c.rms, 3) + " px"] : ["–", "–", "–", "–", "–", "–"];
+    tr.append(el("th", {}, c.name), ...cells.concat([String(c.offered), String(c.unpaired)]).map((v) => el("td", {}, v)));
+    return tr;
+  });
+  $("rig-poses").replaceChildren(head, ...rows);
+}
+
+function renderRig(rig) {
+  $("rig-name").textContent = rig.name;
+  $("rig-state").textContent = rig.state;
+  $("rig-instants").textContent = rig.instants;
+  const worst = rig.worst_sigma_px, target = rig.target_px;
+  $("rig-figures").textContent = typeof rig.rms === "number"
+    ? "RMS " + fmt(rig.rms, 3) + " px · worst pose σ " + fmt(worst, 3) + " px, target " + fmt(target, 2) + " px, at " + fmt(rig.distance_m, 2) + " m"
+    : "not solved yet";
+  const pct = rig.state === "done" ? 100 : typeof worst === "number" && worst > 0 && target > 0 ? Math.min(100, Math.round((100 * target) / worst)) : 0;
+  $("rig-progress-bar").style.width = pct + "%";
+  $("rig-message").textContent = rig.message || "";
+  $("rig-guidance").textContent = rig.guidance || (rig.state === "done" ? "done" : "");
+  renderRigCameras(rig);
+  renderRigPoses(rig);
+}
+
 async function poll() {
   let r;
   try { r = await api("/api/status"); } catch (e) { $("conn").textContent = "calibd does not answer"; return; }
   if (!r.body || !r.body.ok) { $("conn").textContent = "HTTP " + r.status; return; }
   $("conn").textContent = "";
-  const cameras = r.body.cameras || [];
-  const wanted = decodeURIComponent(location.hash.slice(1));
-  if (!state.camera || !cameras.some((c) => c.name === state.camera))
-    select((cameras.find((c) => c.name === wanted) || cameras[0] || {}).name);
-  renderTabs(cameras);
+  const cameras = r.body.cameras || [], rigs = r.body.rigs || [];
+  route(decodeURIComponent(location.hash.slice(1)), cameras, rigs);
+  renderTabs(cameras, rigs);
+  if (state.rig) {
+    const rig = rigs.find((g) => g.name === state.rig);
+    if (rig) renderRig(rig);
+    return;
+  }
   const cam = cameras.find((c) => c.name === state.camera);
   if (!cam) return;
   state.status = cam;
@@ -250,6 +362,9 @@ for (const b of document.querySelectorAll("button[data-cmd]"))
     if (cmd === "reset" && !confirm("Drop every view and the calibration?")) return;
     command(cmd, cmd === "calibrate" ? { wait: false } : {});
   };
-window.addEventListener("hashchange", () => select(decodeURIComponent(location.hash.slice(1))));
+window.addEventListener("hashchange", () => {
+  const hash = decodeURIComponent(location.hash.slice(1));
+  if (hash.startsWith("rig:")) selectRig(hash.slice(4)); else select(hash);
+});
 poll();
 setInterval(poll, 1000);

@@ -67,9 +67,9 @@ def replay_dir(data, workdir, images, repeat, name="frames"):
 
 
 class Calibd:
-    """calibd on one replay camera with the web page on `http`."""
+    """calibd on one replay camera (or the cameras of `config`) with the web page on `http`."""
 
-    def __init__(self, calibd, workdir, source, http, extra=(), autostart=True):
+    def __init__(self, calibd, workdir, source, http, extra=(), autostart=True, config=None):
         self.workdir = workdir
         self.socket = os.path.join(workdir, "control.sock")
         self.state = os.path.join(workdir, "state")
@@ -78,7 +78,12 @@ class Calibd:
         env = dict(os.environ, LIBCAMERA_LOG_LEVELS="*:ERROR")
         for k in ("NOTIFY_SOCKET", "WATCHDOG_USEC", "WATCHDOG_PID", "LISTEN_FDS", "LISTEN_PID"):
             env.pop(k, None)
-        if autostart:
+        if config is not None:  # cameras (and rigs) of a config file's text
+            path = os.path.join(workdir, "calibd.yaml")
+            with open(path, "w") as f:
+                f.write(config)
+            argv = [calibd, "--config", path]
+        elif autostart:
             pattern = [] if "--pattern" in extra else ["--pattern", PATTERN]
             argv = [calibd, "--source", source, *pattern, "--output", "camera.yaml"]
         else:  # a camera that waits for `start` needs the config file
