@@ -18,6 +18,7 @@
 #include "calibration.h"
 #include "detection.h"
 #include "pattern.h"
+#include "rig_calibration.h"
 #include "view.h"
 
 namespace calibd {
@@ -101,5 +102,33 @@ struct ReportPicture {
 ReportPicture drawReport(const ReportScene &scene);
 // Where drawReport() puts its maps for an image of `imageSize` (no image drawn).
 ReportPicture reportLayout(cv::Size imageSize);
+
+// What a rig's report shows (pictures_rig.cpp).
+struct RigReportScene {
+	const std::string &rig;                  // the rig's name
+	const std::vector<std::string> &cameras; // its cameras' names, the reference first
+	const PatternSpec &pattern;
+	const RigCalibration &calibration;       // the latest joint solve
+	const std::vector<std::string> &status;  // the rig's state in words, one line each
+};
+
+struct RigReportPicture {
+	cv::Mat image;                    // BGR, kRigReportSize
+	cv::Rect plot;                    // the rig seen from above
+	double pxPerMetre = 0.0;          // of the plot
+	std::vector<cv::Point> cameraAt;  // each camera's centre as drawn (picture px)
+	double sigmaMagnification = 0.0;  // of the sigma ellipses (0: none drawn)
+	int boards = 0;                   // kept boards drawn
+	std::vector<PictureText> texts;
+};
+inline const cv::Size kRigReportSize(1200, 760);
+
+// The rig from above: each camera's centre and viewing direction in the
+// reference's x-z plane (x right, z forward, up the picture), the 1-sigma
+// ellipse of its position from the translation's covariance (magnified, the
+// factor stated), labelled with its baseline, rotation and sigmas; each kept
+// instant's board as a segment (its x axis at its centre's height); beside it
+// the figures and `status`.
+RigReportPicture drawRigReport(const RigReportScene &scene);
 
 } // namespace calibd

@@ -1,5 +1,5 @@
-// The daemon's rigs: the `rig` command (status, views, discard, save, reset of
-// one rig) and the rigs in `status`. The rigs themselves are RigSession's.
+// The daemon's rigs: the `rig` command (status, views, discard, save, reset,
+// report of one rig) and the rigs in `status`. The rigs themselves are RigSession's.
 #include <cerrno>
 
 #include "component_log.h"
@@ -23,11 +23,14 @@ Daemon::Outcome Daemon::cmdRig(const Call &call)
 		return replyError(code::kBadRequest, "rig needs \"rig\": the name of a rig (see `status`)");
 	const auto action = req.body.find("action");
 	if (action != req.body.end() && !action->is_string())
-		return replyError(code::kBadRequest, "\"action\" must be one of status, views, discard, save, reset, check");
+		return replyError(code::kBadRequest, "\"action\" must be one of status, views, discard, save, reset, check, report");
 	for (Rig &r : rigs_)
 		if (r.config.rig.name == name->get_ref<const std::string &>()) {
 			if (action != req.body.end() && action->get<std::string>() == "check")
 				return rigCheck(call, r);
+			if (action != req.body.end() && action->get<std::string>() == "report")
+				return deferPicture(call, [s = r.session] { return s->reportPng(); },
+						    "nothing to report yet: the rig has no joint solve");
 			return rigAction(r, action == req.body.end() ? "status" : action->get<std::string>(), req);
 		}
 	std::string names;
@@ -74,7 +77,7 @@ Daemon::Outcome Daemon::rigAction(Rig &rig, const std::string &action, const pro
 		return replyOk({ { "written", written } });
 	}
 	return replyError(code::kBadRequest,
-			"unknown rig action '" + action.substr(0, 32) + "' (status, views, discard, save, reset, check)");
+			"unknown rig action '" + action.substr(0, 32) + "' (status, views, discard, save, reset, check, report)");
 }
 
 nlohmann::json Daemon::rigsStatus() const

@@ -143,6 +143,9 @@ public:
 	// Writes the rig's files (to `path`, or the configured output); -ENODATA
 	// without a calibration, -errno when a file cannot be written.
 	int save(const std::string &path, std::string *written, std::string *error);
+	// The rig from above with its figures as a PNG (drawRigReport); nullopt
+	// before the first joint solve.
+	std::optional<std::vector<uint8_t>> reportPng() const;
 
 	const RigConfig &config() const { return config_; }
 

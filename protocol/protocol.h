@@ -33,11 +33,15 @@
 //                                  PNG, returned like snapshot's; not_ready before any view
 //   watch                       -> "watching", "cameras"; then the connection carries events only
 //   web                         -> "url" (with the token), "listen"; not_ready when the page is off
-//   rig "rig": name, "action": status|views|discard|save|reset ("instant": id for discard,
-//                                  "path" for save) -> "rig": {name, state, instants, cameras:
-//                                  [{name, rt_cam_ref, sigma_rotation_deg, ...}], ...}, with
-//                                  "instants" for views, "discarded", "written"; unknown_rig
-//                                  for a rig not configured (status lists every rig in "rigs")
+//   rig "rig": name, "action": status|views|discard|save|reset|check|report ("instant": id
+//                                  for discard, "path" for save, check and report) -> "rig":
+//                                  {name, state, instants, cameras: [{name, rt_cam_ref,
+//                                  sigma_rotation_deg, ..., kept_outlines_px, target_outline_px}],
+//                                  target, ...}, with "instants" for views, "discarded",
+//                                  "written"; report: the rig from above as a PNG, returned
+//                                  like snapshot's (not_ready before the first joint solve);
+//                                  unknown_rig for a rig not configured (status lists every
+//                                  rig in "rigs")
 //
 // Events (event:: below; "camera" is on every one), append-only like the commands:
 //   state          "state", "message"

@@ -167,11 +167,15 @@ int watch(const Options &o, long count, double seconds)
 
 // snapshot and report: a PNG the daemon sends (written here, atomically, so a
 // reader never sees half a picture) or writes itself (--daemon-writes).
-int picture(const Options &o, protocol::Command command, const std::string &file, bool daemonWrites)
+// (`--rig NAME report`: `rigArgs` name the rig and the action.)
+int picture(const Options &o, protocol::Command command, const std::string &file, bool daemonWrites,
+	    const json &rigArgs = nullptr)
 {
 	const char *what = protocol::commandSpec(command).name;
 	Client client;
-	json req = protocol::makeRequest(command);
+	json req = protocol::makeRequest(rigArgs.is_null() ? command : protocol::Command::Rig);
+	if (!rigArgs.is_null())
+		req.update(rigArgs);
 	if (daemonWrites)
 		req["path"] = absolute(file);
 	json reply;
@@ -289,7 +293,8 @@ void addArguments(protocol::Command command, CLI::App *sub, Arguments *a)
 	}
 }
 
-// `calibctl --rig NAME status|views|discard ID|save [PATH]|reset`, and `calibctl rig NAME [ACTION]`.
+// `calibctl --rig NAME status|views|discard ID|save [PATH]|reset|check|report [FILE]`, and
+// `calibctl rig NAME [ACTION]`.
 int runRig(protocol::Command command, const Options &o, const Arguments &a)
 {
 	using protocol::Command;
@@ -318,8 +323,13 @@ int runRig(protocol::Command command, const Options &o, const Arguments &a)
 		break;
 	case Command::Check:
 		return check(o, a.savePath, o.rig);
+	case Command::Report: {
+		Options plain = o;
+		plain.camera.clear(); // a rig's command names no camera
+		return picture(plain, command, a.reportFile, a.daemonWrites, { { "rig", o.rig }, { "action", "report" } });
+	}
 	default:
-		return fail(std::string("--rig takes status, views, discard, save, reset or check, not ") +
+		return fail(std::string("--rig takes status, views, discard, save, reset, check or report, not ") +
 				    protocol::commandSpec(command).name,
 			    kUsage);
 	}
@@ -385,7 +395,8 @@ int main(int argc, char **argv)
 	app.add_option("--socket,-s", o.socket, "Control socket (default /run/calibd/control.sock, or $CALIBD_SOCKET)");
 	app.add_option("--camera,-c", o.camera, "Camera name (needed when calibd runs several)");
 	app.add_option("--rig,-r", o.rig,
-		       "Act on this rig: status, views, discard ID (an instant), save [PATH], reset, check [CAMCHAIN]");
+		       "Act on this rig: status, views, discard ID (an instant), save [PATH], reset, check [CAMCHAIN], "
+		       "report [FILE] (the rig from above as a PNG)");
 	app.add_flag("--json,-j", o.json, "Print the daemon's replies as JSON, one per line");
 	app.add_option("--timeout", o.timeoutSec, "Seconds to wait for a reply")->check(CLI::PositiveNumber);
 

@@ -13,6 +13,7 @@
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
+#include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 
 #include "rendered_pair.h"
@@ -156,6 +157,17 @@ TEST_F(DaemonRig, PairedInstantsCalibrateTheRigAndSurviveKill9)
 	EXPECT_TRUE(fs::exists(tmp_ / "state" / "front.yaml"));
 	EXPECT_TRUE(fs::exists(tmp_ / "state" / "front.camchain.yaml"));
 	EXPECT_FALSE(ctl("--rig back status").is_object()) << "an unknown rig is an error";
+
+	// report: the rig from above, written by calibctl as a PNG of the report's size, not blank.
+	const fs::path png = tmp_ / "rig-report.png";
+	const nlohmann::json reported = ctl("--rig front report " + png.string());
+	ASSERT_TRUE(reported.is_object());
+	const cv::Mat picture = cv::imread(png.string(), cv::IMREAD_COLOR);
+	ASSERT_EQ(picture.cols, 1200);
+	ASSERT_EQ(picture.rows, 760);
+	cv::Scalar mean, spread;
+	cv::meanStdDev(picture, mean, spread);
+	EXPECT_GT(spread[0], 10.0) << "a blank picture";
 
 	// check: the camchain just saved holds against the kept instants (exit 0);
 	// with the right camera 8 mm further along the baseline it has moved (exit 4).
