@@ -483,6 +483,14 @@ RigSolve solveRig(const PatternSpec &pattern, const std::vector<CameraModel> &st
 	so.linear_solver_type = ceres::DENSE_SCHUR;
 	so.linear_solver_ordering = ordering;
 	so.logging_type = ceres::SILENT;
+	// As the single camera's solve (core/calibrator_refine.cpp): near
+	// Gauss-Newton steps from a start next to the minimum, and stopped where the
+	// result matches a fully converged one far below its uncertainty (Ceres'
+	// default 1e-6 left a pose 0.2 sigma short of the minimum).
+	so.initial_trust_region_radius = 1e6;
+	so.function_tolerance = 1e-11;
+	so.gradient_tolerance = 1e-10;
+	so.parameter_tolerance = 1e-8;
 	so.max_num_iterations = options.maxIterations;
 	so.num_threads = 1;
 	ceres::Solve(so, &problem, &s.summary);

@@ -186,6 +186,7 @@ private:
 	uint64_t nextId_ = 1;
 	uint64_t generation_ = 0; // bumped by discard/reset: a solve of older instants is dropped
 	std::shared_ptr<const RigCalibration> rig_;
+	std::vector<uint64_t> rigInstants_; // the ids of the instants rig_ was solved on, in its order
 	RigStatus status_;
 	std::condition_variable finished_;
 	std::thread thread_;

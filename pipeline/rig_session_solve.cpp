@@ -28,6 +28,33 @@ std::string joined(const std::vector<std::string> &names)
 	return s;
 }
 
+// The kept instants' views as the joint solve takes them, instant i at index i.
+std::vector<RigView> rigViewsOf(const std::vector<RigInstant> &kept)
+{
+	std::vector<RigView> views;
+	for (size_t i = 0; i < kept.size(); ++i)
+		for (size_t c = 0; c < kept[i].views.size(); ++c)
+			if (kept[i].views[c])
+				views.push_back({ int(c), int(i), kept[i].views[c]->observation() });
+	return views;
+}
+
+// The last solve as the next one's start: its intrinsics and camera poses,
+// and its board pose for each kept instant it solved (by id: a discard moves
+// the others' indices).
+RigWarmStart warmStartFrom(const RigCalibration &rig, const std::vector<uint64_t> &solvedIds,
+			   const std::vector<RigInstant> &kept)
+{
+	RigWarmStart warm{ rig.cameras, rig.rtCamRef, {} };
+	for (const RigInstant &in : kept) {
+		const auto at = std::find(solvedIds.begin(), solvedIds.end(), in.id) - solvedIds.begin();
+		const bool solved = at < static_cast<long>(solvedIds.size()) && at < static_cast<long>(rig.rtRefBoard.size()) &&
+				    rig.instantSeen[at];
+		warm.rtRefBoard.push_back(solved ? std::optional(rig.rtRefBoard[at]) : std::nullopt);
+	}
+	return warm;
+}
+
 double medianBoardDepth(const RigCalibration &rig)
 {
 	std::vector<double> z;
@@ -113,11 +140,15 @@ void RigSession::solve()
 	std::vector<RigInstant> kept;
 	uint64_t gen;
 	RigStatus s;
+	std::shared_ptr<const RigCalibration> previous;
+	std::vector<uint64_t> previousIds;
 	{
 		std::lock_guard lock(mutex_);
 		kept = kept_;
 		gen = generation_;
 		s = status_;
+		previous = rig_;
+		previousIds = rigInstants_;
 	}
 	s.instants = kept.size();
 	s.target = {};
@@ -141,15 +172,13 @@ void RigSession::solve()
 		s.message = "waiting for the own calibration of " + joined(missing);
 		s.guidance = "calibrate " + joined(missing) + " first (the rig starts from each camera's own calibration)";
 	} else {
-		std::vector<RigView> views;
-		for (size_t i = 0; i < kept.size(); ++i)
-			for (size_t c = 0; c < kept[i].views.size(); ++c)
-				if (kept[i].views[c])
-					views.push_back({ int(c), int(i), kept[i].views[c]->observation() });
+		const std::vector<RigView> views = rigViewsOf(kept);
 		CalibrationError err;
 		std::optional<RigCalibration> solved;
+		const std::optional<RigWarmStart> warm =
+			previous ? std::optional(warmStartFrom(*previous, previousIds, kept)) : std::nullopt;
 		if (!views.empty())
-			solved = calibrateRig(config_.pattern, start, views, {}, &err);
+			solved = calibrateRig(config_.pattern, start, views, {}, &err, warm ? &*warm : nullptr);
 		if (solved) {
 			rig = std::make_shared<const RigCalibration>(std::move(*solved));
 			describeRig(*rig, config_.stop, &s);
@@ -171,8 +200,12 @@ void RigSession::solve()
 		if (gen != generation_)
 			return; // discarded or reset meanwhile: solved again after the journal is rewritten
 		status_ = s;
-		if (rig)
+		if (rig) {
 			rig_ = rig;
+			rigInstants_.clear();
+			for (const RigInstant &in : kept)
+				rigInstants_.push_back(in.id);
+		}
 	}
 	if (s.state == RigStatus::State::Done && config_.saveWhenDone && !config_.outputPath.empty() && s.saved.empty()) {
 		std::string written, error;

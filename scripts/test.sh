@@ -37,8 +37,11 @@ case "$preset" in
   # instrumented: 670 s of the ASan run's 2160 s of tests) exercise the code the unit tests
   # run instrumented: the ASan preset builds none (CALIBD_SYNTHETIC_TESTS),
   # the default build runs them.
+  # The four slowest command-line runs (whole calibrations of every model, of a real pair; 250 s
+  # of the ASan run's tests) run in the default build: the same calibd paths run instrumented in
+  # the other command-line tests.
   asan) ctest_args=(--preset "$preset" --output-on-failure -LE "kernel|gate|soak"
-                    -E "WebServerTest.GarbageGets4xxAndNothingReachesTheDaemon|^web_streams$") ;;
+                    -E "WebServerTest.GarbageGets4xxAndNothingReachesTheDaemon|^web_streams$|OnceCli.ModelFlagFitsThatLensModel|OnceCli.AutoOnFewViewsNamesItsRule|OnceCli.WrongPatternSizeIsRefused|OnceRig.RealWideAnglePairBesideOpenCvsReference") ;;
   tsan) ctest_args+=(-L "unit|pipeline|system|cli" -E "^web_streams$") ;;
 esac
 ctest "${ctest_args[@]}" "$@"
