@@ -20,29 +20,6 @@ std::string fmt(const char *f, double a, double b = 0.0, double c = 0.0, double 
 	return buf;
 }
 
-struct Region {
-	const char *name;
-	double fx; // target, fraction of the image width
-	double fy;
-};
-
-constexpr Region kRegions[] = {
-	{ "top-left corner", 0.15, 0.15 },    { "top edge", 0.5, 0.15 },       { "top-right corner", 0.85, 0.15 },
-	{ "left edge", 0.15, 0.5 },           { "centre", 0.5, 0.5 },          { "right edge", 0.85, 0.5 },
-	{ "bottom-left corner", 0.15, 0.85 }, { "bottom edge", 0.5, 0.85 },    { "bottom-right corner", 0.85, 0.85 },
-};
-
-std::string tiltText(double aboutX, double aboutY)
-{
-	if (std::abs(aboutY) > 0.5)
-		return fmt("tilted ~%.0f\xC2\xB0 about its vertical axis, ", std::abs(aboutY)) +
-		       (aboutY > 0 ? "left edge away" : "right edge away");
-	if (std::abs(aboutX) > 0.5)
-		return fmt("tilted ~%.0f\xC2\xB0 about its horizontal axis, ", std::abs(aboutX)) +
-		       (aboutX > 0 ? "bottom edge away" : "top edge away");
-	return "facing the camera";
-}
-
 // Board pose with its centre on the ray through `pixel` at depth `distance`,
 // tilted about its own x then y axes.
 std::optional<RtCamBoard> hypotheticalPose(const CameraModel &model, const PatternSpec &pattern,
@@ -85,6 +62,23 @@ std::vector<int> partlyInView(const PatternSpec &pattern, const std::vector<cv::
 }
 
 } // namespace
+
+const GuidanceRegion kGuidanceRegions[9] = {
+	{ "top-left corner", 0.15, 0.15 },    { "top edge", 0.5, 0.15 },       { "top-right corner", 0.85, 0.15 },
+	{ "left edge", 0.15, 0.5 },           { "centre", 0.5, 0.5 },          { "right edge", 0.85, 0.5 },
+	{ "bottom-left corner", 0.15, 0.85 }, { "bottom edge", 0.5, 0.85 },    { "bottom-right corner", 0.85, 0.85 },
+};
+
+std::string tiltDescription(double aboutX, double aboutY, const char *facing)
+{
+	if (std::abs(aboutY) > 0.5)
+		return fmt("tilted ~%.0f\xC2\xB0 about its vertical axis, ", std::abs(aboutY)) +
+		       (aboutY > 0 ? "left edge away" : "right edge away");
+	if (std::abs(aboutX) > 0.5)
+		return fmt("tilted ~%.0f\xC2\xB0 about its horizontal axis, ", std::abs(aboutX)) +
+		       (aboutX > 0 ? "bottom edge away" : "top edge away");
+	return facing;
+}
 
 bool StopOptions::isValid(std::string *error) const
 {
@@ -129,7 +123,7 @@ std::vector<HypotheticalView> hypotheticalViews(const PatternSpec &pattern, cons
 	const std::pair<double, double> tilts[] = { { 0, 0 }, { 0, T }, { 0, -T }, { T, 0 }, { -T, 0 } };
 	const cv::Point2d centre((model.imageSize.width - 1) / 2.0, (model.imageSize.height - 1) / 2.0);
 	std::vector<cv::Point2d> px;
-	for (const Region &region : kRegions) {
+	for (const GuidanceRegion &region : kGuidanceRegions) {
 		const cv::Point2d target(region.fx * (model.imageSize.width - 1), region.fy * (model.imageSize.height - 1));
 		for (const auto &[tx, ty] : tilts) {
 			// Slide towards the centre until the whole board (a ChArUco
@@ -374,7 +368,7 @@ Guidance guideNextView(const PatternSpec &pattern, const Calibration &calib, con
 	reportedWorst(pattern, calib, info, covNow, mask, options.uncertainty, bestIds, &best, &worstNow);
 	best.outline = boardOutline(pattern, model, best.pose);
 	best.text = "hold the board in the " + best.region + " of the image, " +
-		    tiltText(best.tiltAboutXDeg, best.tiltAboutYDeg) + fmt(", at about %.2f m", best.distance) +
+		    tiltDescription(best.tiltAboutXDeg, best.tiltAboutYDeg, "facing the camera") + fmt(", at about %.2f m", best.distance) +
 		    fmt(" (worst uncertainty %.3f -> %.3f px)", worstNow, best.predictedWorstPx);
 	return best;
 }

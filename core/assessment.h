@@ -103,6 +103,19 @@ struct Assessment {
 Assessment assessCalibration(const PatternSpec &pattern, const Calibration &calib, const std::vector<View> &kept,
 			     const StopOptions &options, const ModelSuggestion *suggestion = nullptr);
 
+// The 9 image regions the guidance names: where the board's centre is asked
+// for, as fractions of the image's width and height.
+struct GuidanceRegion {
+	const char *name; // "top-left corner", ...
+	double fx;
+	double fy;
+};
+extern const GuidanceRegion kGuidanceRegions[9];
+
+// How the guidance says a tilt about the board's own axes, degrees ("tilted
+// ~40° about its vertical axis, left edge away"); `facing` when untilted.
+std::string tiltDescription(double aboutXDeg, double aboutYDeg, const char *facing);
+
 // A view the guidance can ask for: the board centred on one of 9 image regions
 // (slid towards the centre until all of it is in the image), facing the camera
 // or tilted about one of its axes. A ChArUco board, which may be seen in part,

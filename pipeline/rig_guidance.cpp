@@ -24,28 +24,6 @@ std::string fmt(const char *f, double a, double b = 0.0)
 	return buf;
 }
 
-struct Region {
-	const char *name;
-	double fx; // where the board's centre is asked for, fraction of the image width
-	double fy;
-};
-
-constexpr Region kRegions[] = {
-	{ "top-left corner", 0.15, 0.15 },    { "top edge", 0.5, 0.15 },    { "top-right corner", 0.85, 0.15 },
-	{ "left edge", 0.15, 0.5 },           { "centre", 0.5, 0.5 },       { "right edge", 0.85, 0.5 },
-	{ "bottom-left corner", 0.15, 0.85 }, { "bottom edge", 0.5, 0.85 }, { "bottom-right corner", 0.85, 0.85 },
-};
-
-std::string tiltText(double aboutX, double aboutY)
-{
-	if (std::abs(aboutY) > 0.5)
-		return fmt("tilted ~%.0f\xC2\xB0 about its vertical axis, ", std::abs(aboutY)) +
-		       (aboutY > 0 ? "left edge away" : "right edge away");
-	if (std::abs(aboutX) > 0.5)
-		return fmt("tilted ~%.0f\xC2\xB0 about its horizontal axis, ", std::abs(aboutX)) +
-		       (aboutX > 0 ? "bottom edge away" : "top edge away");
-	return "facing the cameras";
-}
 
 bool insideImage(const std::vector<cv::Point2d> &px, cv::Size size, double margin)
 {
@@ -130,7 +108,7 @@ std::vector<Candidate> candidates(const PatternSpec &pattern, const RigCalibrati
 	const double T = kRigGuidanceTiltDeg;
 	const std::pair<double, double> tilts[] = { { 0, 0 }, { 0, T }, { 0, -T }, { T, 0 }, { -T, 0 } };
 	const cv::Point2d centre((ref.imageSize.width - 1) / 2.0, (ref.imageSize.height - 1) / 2.0);
-	for (const Region &region : kRegions) {
+	for (const GuidanceRegion &region : kGuidanceRegions) {
 		const cv::Point2d target(region.fx * (ref.imageSize.width - 1), region.fy * (ref.imageSize.height - 1));
 		for (const auto &[tx, ty] : tilts) {
 			for (int step = 0; step <= 10; step++) {
@@ -286,7 +264,7 @@ std::string rigTargetText(const RigTarget &t, const std::vector<std::string> &na
 	if (!t.valid || t.camera >= names.size() || names.empty())
 		return "";
 	std::string s = "hold the board where " + names[0] + " and " + names[t.camera] + " both see it, in the " +
-			t.region + " of " + names[0] + "'s picture, " + tiltText(t.tiltAboutXDeg, t.tiltAboutYDeg) +
+			t.region + " of " + names[0] + "'s picture, " + tiltDescription(t.tiltAboutXDeg, t.tiltAboutYDeg, "facing the cameras") +
 			fmt(", at about %.2f m", t.distanceM);
 	if (t.predictedSigmaPx > 0.0)
 		s += " (" + names[t.camera] + fmt("'s pose %.3f -> %.3f px)", t.sigmaPx, t.predictedSigmaPx);
