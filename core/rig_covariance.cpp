@@ -32,10 +32,18 @@ Columns columnsOf(const RigCovarianceInput &in)
 	return c;
 }
 
-// One view's rows of the board-free columns (into A) and of its instant's board
-// pose (into P), from row `row` on. Returns false when the cost cannot be evaluated.
-bool viewRows(const RigCovarianceInput &in, const Columns &cols, const RigCostBlock &b, long row, Eigen::MatrixXd *A,
-	      Eigen::MatrixXd *P)
+// The width of camera c's free columns (contiguous: its intrinsics, then its pose).
+int cameraWidth(const RigCovarianceInput &in, int c)
+{
+	return static_cast<int>(in.freeIntrinsics[c].size()) + (c == 0 ? 0 : 6);
+}
+
+// One view's rows as [its board pose's 6 columns | its camera's free columns],
+// compressed to their triangular factor by a QR when taller than wide: the
+// orthogonal row operations leave the normal equations, and so the Schur
+// complement, as they are, and the instant's fold gets a few rows per view
+// instead of two per corner. Empty when the cost cannot be evaluated.
+Eigen::MatrixXd viewBlock(const RigCovarianceInput &in, const RigCostBlock &b)
 {
 	const int m = b.cost->num_residuals();
 	const int ni = b.cost->parameter_block_sizes().at(0);
@@ -44,17 +52,22 @@ bool viewRows(const RigCovarianceInput &in, const Columns &cols, const RigCostBl
 	const double *params[3] = { in.intrinsics[b.camera].data(), in.camRef[b.camera].data(),
 				    in.refBoard[b.instant].data() };
 	if (!b.cost->Evaluate(params, r.data(), jac))
-		return false;
+		return {};
 	const Eigen::Map<const Rows> Ji(ji.data(), m, ni), Jc(jc.data(), m, 6), Jb(jb.data(), m, 6);
-	for (int k = 0; k < m; ++k) {
-		const std::vector<int> &free = in.freeIntrinsics[b.camera];
-		for (size_t j = 0; j < free.size(); ++j)
-			(*A)(row + k, cols.intrinsics[b.camera] + j) = Ji(k, free[j]);
-		if (cols.camRef[b.camera] >= 0)
-			A->block<1, 6>(row + k, cols.camRef[b.camera]) = Jc.row(k);
-		P->row(row + k) = Jb.row(k);
-	}
-	return A->allFinite() && P->allFinite();
+	const std::vector<int> &free = in.freeIntrinsics[b.camera];
+	const int width = 6 + cameraWidth(in, b.camera);
+	Eigen::MatrixXd L(m, width);
+	L.leftCols(6) = Jb;
+	for (size_t j = 0; j < free.size(); ++j)
+		L.col(6 + j) = Ji.col(free[j]);
+	if (b.camera > 0)
+		L.rightCols(6) = Jc;
+	if (!L.allFinite())
+		return {};
+	if (m <= width)
+		return L;
+	const Eigen::HouseholderQR<Eigen::MatrixXd> qr(L);
+	return qr.matrixQR().topRows(width).triangularView<Eigen::Upper>();
 }
 
 } // namespace
@@ -74,17 +87,23 @@ std::string rigPoseCovariance(const RigCovarianceInput &in, std::vector<std::arr
 	}
 	Eigen::MatrixXd R = Eigen::MatrixXd::Zero(cols.count, cols.count);
 	for (const auto &views : byInstant) {
+		std::vector<Eigen::MatrixXd> blocks;
 		long rows = 0;
-		for (const RigCostBlock *b : views)
-			rows += b->cost->num_residuals();
+		for (const RigCostBlock *b : views) {
+			blocks.push_back(viewBlock(in, *b));
+			if (!blocks.back().size())
+				return "Jacobian could not be evaluated";
+			rows += blocks.back().rows();
+		}
 		if (!rows)
 			continue;
 		Eigen::MatrixXd A = Eigen::MatrixXd::Zero(rows, cols.count), P(rows, 6);
 		long row = 0;
-		for (const RigCostBlock *b : views) {
-			if (!viewRows(in, cols, *b, row, &A, &P))
-				return "Jacobian could not be evaluated";
-			row += b->cost->num_residuals();
+		for (size_t v = 0; v < views.size(); ++v) {
+			const Eigen::MatrixXd &blk = blocks[v];
+			P.middleRows(row, blk.rows()) = blk.leftCols(6);
+			A.block(row, cols.intrinsics[views[v]->camera], blk.rows(), blk.cols() - 6) = blk.rightCols(blk.cols() - 6);
+			row += blk.rows();
 		}
 		if (std::string why = foldPoseFreeRows(A, P, &R); !why.empty())
 			return why;
