@@ -149,7 +149,7 @@ int WebServer::statusFor(const nlohmann::json &reply)
 		return 200;
 	const auto e = reply.find("error");
 	const std::string code = e != reply.end() && e->is_object() ? e->value("code", "") : "";
-	if (code == protocol::code::kUnknownCamera)
+	if (code == protocol::code::kUnknownCamera || code == protocol::code::kUnknownRig)
 		return 404;
 	if (code == protocol::code::kNotReady)
 		return 409;
@@ -299,10 +299,17 @@ int WebServer::serveApi(mg_connection *conn, const Request &r, const std::string
 		return serveFrame(conn, r);
 	if (route == "calibration.yaml")
 		return serveYaml(conn, r);
-	if (route == "report.png")
-		return servePicture(conn, r, "report");
+	if (route == "report.png") {
+		const std::string rig = queryVar(r.query.c_str(), "rig");
+		if (rig.empty())
+			return servePicture(conn, protocol::makeRequest("report", camera));
+		nlohmann::json req = protocol::makeRequest(protocol::Command::Rig);
+		req["rig"] = rig;
+		req["action"] = "report";
+		return servePicture(conn, std::move(req));
+	}
 	if (route == "snapshot.png")
-		return servePicture(conn, r, "snapshot");
+		return servePicture(conn, protocol::makeRequest("snapshot", camera));
 	return fail(conn, 404, "no such API");
 }
 
@@ -393,17 +400,17 @@ int WebServer::serveFrame(mg_connection *conn, const Request &r)
 			     "\r\nX-Frame-Timestamp-Ns: " + std::to_string(f->timestampNs) + "\r\n");
 }
 
-// The report or the snapshot, drawn by the daemon's own command (on one of its
-// workers), served as a PNG.
-int WebServer::servePicture(mg_connection *conn, const Request &r, const char *command)
+// The report (a camera's or a rig's) or the snapshot, drawn by the daemon's own
+// command `req` (on one of its workers), served as a PNG.
+int WebServer::servePicture(mg_connection *conn, nlohmann::json req)
 {
-	const nlohmann::json rep =
-		dispatch_(protocol::makeRequest(command, queryVar(r.query.c_str(), "camera")), kCommandTimeout);
+	const nlohmann::json rep = dispatch_(std::move(req), kCommandTimeout);
 	if (!rep.is_object() || !rep.value("ok", false) || !rep.contains("png") || !rep["png"].is_string()) {
 		const nlohmann::json error = rep.is_object() ? rep.value("error", nlohmann::json::object())
 							     : nlohmann::json::object();
 		const std::string code = error.is_object() ? error.value("code", "") : "";
-		return fail(conn, code == protocol::code::kUnknownCamera ? 404 : 503,
+		const bool unknown = code == protocol::code::kUnknownCamera || code == protocol::code::kUnknownRig;
+		return fail(conn, unknown ? 404 : 503,
 			    error.is_object() ? error.value("message", "no picture") : "no picture");
 	}
 	const auto png = protocol::base64Decode(rep["png"].get_ref<const std::string &>());

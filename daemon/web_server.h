@@ -87,7 +87,7 @@ private:
 	int serveCommand(mg_connection *conn, const Request &r);
 	int serveStream(mg_connection *conn, const Request &r);
 	int serveFrame(mg_connection *conn, const Request &r);
-	int servePicture(mg_connection *conn, const Request &r, const char *command);
+	int servePicture(mg_connection *conn, nlohmann::json req);
 	int serveYaml(mg_connection *conn, const Request &r);
 	int reply(mg_connection *conn, int status, const std::string &type, const std::string &body,
 		  const std::string &extraHeaders = {});

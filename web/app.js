@@ -315,6 +315,7 @@ function renderRigPoses(rig) {
 
 function renderRig(rig) {
   $("rig-name").textContent = rig.name;
+  $("rig-report-link").href = "/api/report.png?rig=" + encodeURIComponent(rig.name);
   $("rig-state").textContent = rig.state;
   $("rig-instants").textContent = rig.instants;
   const worst = rig.worst_sigma_px, target = rig.target_px;

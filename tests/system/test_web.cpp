@@ -229,7 +229,10 @@ protected:
 				return nlohmann::json{ { "v", 1 }, { "ok", false },
 						       { "error", { { "code", "not_ready" }, { "message", "no frame yet" } } } };
 			nlohmann::json r = { { "v", 1 }, { "ok", true } };
-			if (cmd == "report")
+			if (cmd == "rig" && req.value("rig", "") != "front")
+				return nlohmann::json{ { "v", 1 }, { "ok", false },
+						       { "error", { { "code", "unknown_rig" }, { "message", "no rig named" } } } };
+			if (cmd == "report" || (cmd == "rig" && req.value("action", "") == "report"))
 				r["png"] = protocol::base64Encode(picture().data(), picture().size());
 			r["echo"] = req;
 			return r;
@@ -307,6 +310,13 @@ TEST_F(WebServerTest, PicturesComeFromTheDaemonsCommands)
 	EXPECT_EQ(status(s), 503) << s.substr(0, 300);
 	EXPECT_NE(s.find("no frame yet"), std::string::npos);
 	EXPECT_EQ(dispatched_, 2);
+	// A rig's report: the `rig` command's report action.
+	const std::string g = exchange("GET /api/report.png?rig=front HTTP/1.1\r\nHost: 127.0.0.1\r\n\r\n");
+	ASSERT_EQ(status(g), 200) << g.substr(0, 300);
+	EXPECT_TRUE(g.substr(g.find("\r\n\r\n") + 4) == std::string(picture().begin(), picture().end()));
+	const std::string u = exchange("GET /api/report.png?rig=back HTTP/1.1\r\nHost: 127.0.0.1\r\n\r\n");
+	EXPECT_EQ(status(u), 404) << u.substr(0, 300);
+	EXPECT_EQ(dispatched_, 4);
 }
 
 TEST_F(WebServerTest, GarbageGets4xxAndNothingReachesTheDaemon)

@@ -102,6 +102,18 @@ def check_rig_tab(page, d, shots):
     assert abs(baseline - 120.1) < 2.0, f"the rendered pair is 120 mm apart, the page says {right[0]}"
     assert right[2].endswith(" mm") and right[3].endswith("°"), right
     print(f"right in the rig: {right}")
+    # The rig's report link gives the picture calibd draws of the rig from above.
+    r = page.evaluate("""(async () => {
+        const a = document.getElementById('rig-report-link');
+        const res = await fetch(a.href);
+        const blob = await res.blob();
+        const img = await createImageBitmap(blob);
+        return { href: a.getAttribute('href'), status: res.status, type: res.headers.get('Content-Type'),
+                 width: img.width, height: img.height };
+    })()""")
+    assert r["href"] == "/api/report.png?rig=" + now["name"], r
+    assert r["status"] == 200 and r["type"] == "image/png", f"the rig's report link: {r}"
+    assert (r["width"], r["height"]) == (1200, 760), f"the rig's report is {r['width']}x{r['height']}"
 
 
 def check_camera_tab(page, shots):
