@@ -2,8 +2,9 @@
 # Set-up, configure, build and run every test.
 #   scripts/test.sh            the default build (RelWithDebInfo, -Werror) and the whole suite
 #   scripts/test.sh --asan     the ASan+UBSan build and the suite but the kernel, gate, soak and synthetic tests
-#   scripts/test.sh --tsan     the TSan build and the threaded tests (unit, pipeline, system, cli: the pipeline's
-#                              threads in-process and in calibd, the control server, the daemon);
+#   scripts/test.sh --tsan     the TSan build and the threaded tests (pipeline, system, cli, and the unit
+#                              tests of the detector, the calibrator and the MJPEG decode thread: the
+#                              pipeline's threads in-process and in calibd, the control server, the daemon);
 #                              reports that are not calibd's are suppressed in tests/tsan.supp
 # Extra arguments after -- go to ctest (e.g. -- -L unit).
 set -euo pipefail
@@ -42,6 +43,12 @@ case "$preset" in
   # the other command-line tests.
   asan) ctest_args=(--preset "$preset" --output-on-failure -LE "kernel|gate|soak"
                     -E "WebServerTest.GarbageGets4xxAndNothingReachesTheDaemon|^web_streams$|OnceCli.ModelFlagFitsThatLensModel|OnceCli.AutoOnFewViewsNamesItsRule|OnceCli.WrongPatternSizeIsRefused|OnceRig.RealWideAnglePairBesideOpenCvsReference") ;;
-  tsan) ctest_args+=(-L "unit|pipeline|system|cli" -E "^web_streams$") ;;
+  # TSan: the threaded tests. Of the unit tests, those whose code runs threads of its own
+  # (the detector's searches, the solver's threads, the MJPEG decode thread), run after
+  # these; the rest are single-threaded calibration math, which TSan only slows.
+  tsan) ctest_args+=(-L "pipeline|system|cli" -E "^web_streams$") ;;
 esac
 ctest "${ctest_args[@]}" "$@"
+if [ "$preset" = tsan ]; then
+  ctest --preset tsan --output-on-failure -L unit -R '^(Detector|Calibrator|MjpegDecodeThread)\.' "$@"
+fi
