@@ -17,16 +17,40 @@ CC=clang-14 CXX=clang++-14 cmake -S . -B build-fuzz -G Ninja -DCMAKE_BUILD_TYPE=
 cmake --build build-fuzz -j2 --target "${targets[@]/#/fuzz_}"
 
 mkdir -p build-fuzz/artifacts
-status=0
-for t in "${targets[@]}"; do
-  work=build-fuzz/corpus/$t
+# One target's run; its verdict goes to build-fuzz/fuzz_TARGET.status.
+fuzz_one() {
+  local t=$1 work=build-fuzz/corpus/$1 log=build-fuzz/fuzz_$1.log
   mkdir -p "$work"
   cp -n tests/fuzz/corpus/$t/* "$work/" 2>/dev/null || true
-  log=build-fuzz/fuzz_$t.log
-  echo "fuzz_$t: ${secs}s"
   if ASAN_OPTIONS=detect_leaks=1 ./build-fuzz/tests/fuzz/fuzz_$t -max_total_time="$secs" -timeout=10 \
        -rss_limit_mb=2048 -max_len=65536 -print_final_stats=1 \
        -artifact_prefix="build-fuzz/artifacts/$t-" "$work" >"$log" 2>&1; then
+    echo ok >"build-fuzz/fuzz_$t.status"
+  else
+    echo failed >"build-fuzz/fuzz_$t.status"
+  fi
+}
+
+# Each libFuzzer run takes one core: as many run at once as there are cores, each
+# for SECONDS, so the step takes SECONDS per round instead of per target.
+jobs_at_once=$(nproc 2>/dev/null || echo 1)
+running=0
+for t in "${targets[@]}"; do
+  echo "fuzz_$t: ${secs}s"
+  rm -f "build-fuzz/fuzz_$t.status"
+  fuzz_one "$t" &
+  running=$((running + 1))
+  if [ "$running" -ge "$jobs_at_once" ]; then
+    wait -n || true
+    running=$((running - 1))
+  fi
+done
+wait || true
+
+status=0
+for t in "${targets[@]}"; do
+  log=build-fuzz/fuzz_$t.log
+  if [ "$(cat "build-fuzz/fuzz_$t.status" 2>/dev/null)" = ok ]; then
     execs=$(grep -m1 'stat::number_of_executed_units' "$log" | awk '{print $2}')
     echo "fuzz_$t: ok, ${execs:-?} executions, 0 crashes"
   else
