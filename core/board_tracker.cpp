@@ -67,7 +67,10 @@ void BoardTracker::update(const cv::Mat &grey, const Detection &detection)
 	before_ = std::move(last_);
 	last_.sequence = detection.sequence;
 	last_.corners = detection.corners;
-	last_.signs = junctionSigns(grey, last_.corners);
+	const bool followed = detection.tracked && followed_.sequence == detection.sequence &&
+			      followed_.corners == detection.corners && followed_.signs.size() == n;
+	last_.signs = followed ? std::move(followed_.signs) : junctionSigns(grey, last_.corners);
+	followed_ = {};
 }
 
 std::vector<int8_t> BoardTracker::junctionSigns(const cv::Mat &grey, const std::vector<cv::Point2f> &corners) const
@@ -144,11 +147,15 @@ Detection::Failure BoardTracker::follow(const cv::Mat &grey, uint64_t sequence, 
 		shift.push_back(cv::norm(d->corners[k] - predicted[k]));
 	if (median(shift) > options_.maxJumpFraction * d->cornerSpacing)
 		return Detection::Failure::NoBoard;
-	const std::vector<int8_t> signs = junctionSigns(grey, d->corners);
+	std::vector<int8_t> signs = junctionSigns(grey, d->corners);
 	for (size_t k = 0; k < signs.size(); ++k)
 		if (signs[k] == 0 || signs[k] != last_.signs[k])
 			return Detection::Failure::NoBoard;
+	const std::vector<cv::Point2f> before = d->corners;
 	canonicalize(&d->corners, cols, rows);
+	followed_ = {};
+	if (d->corners == before)
+		followed_ = { sequence, d->corners, std::move(signs) };
 	return Detection::Failure::None;
 }
 

@@ -84,6 +84,11 @@ private:
 	DetectorOptions detector_;
 	TrackerOptions options_;
 	Seen last_, before_;
+	// The junction signs follow() took of the corners it returned, kept for
+	// update() of the same frame (they were computed twice for every frame
+	// followed); only when canonicalize() kept their order, since a sign
+	// depends on the grid's directions.
+	mutable Seen followed_;
 };
 
 } // namespace calibd
