@@ -227,31 +227,35 @@ bool fail(CalibrationError *error, CalibrationError::Code code, const std::strin
 	return false;
 }
 
-// The median reprojection error of a view at `pose`, px; +inf where it does not project.
+// Each corner's reprojection error of a view at `pose`, px; empty where it does not project.
+std::vector<double> residualNorms(const CameraModel &model, const RtCamBoard &pose, const std::vector<cv::Point3d> &board,
+				  const std::vector<cv::Point2f> &corners)
+{
+	std::vector<cv::Point2d> px;
+	std::vector<double> d;
+	if (corners.empty() || !projectBoard(model, pose, board, &px))
+		return d;
+	for (size_t i = 0; i < px.size(); ++i)
+		d.push_back(std::hypot(px[i].x - corners[i].x, px[i].y - corners[i].y));
+	return d;
+}
+
+// Their median, px; +inf where the view does not project.
 double medianResidual(const CameraModel &model, const RtCamBoard &pose, const std::vector<cv::Point3d> &board,
 		      const std::vector<cv::Point2f> &corners)
 {
-	std::vector<cv::Point2d> px;
-	if (corners.empty() || !projectBoard(model, pose, board, &px))
-		return std::numeric_limits<double>::infinity();
-	std::vector<double> d;
-	for (size_t i = 0; i < px.size(); ++i)
-		d.push_back(std::hypot(px[i].x - corners[i].x, px[i].y - corners[i].y));
-	const double m = median(d);
+	const std::vector<double> d = residualNorms(model, pose, board, corners);
+	const double m = d.empty() ? NAN : median(d);
 	return std::isfinite(m) ? m : std::numeric_limits<double>::infinity();
 }
 
-// The largest reprojection error of a view at `pose`, px; +inf where it does not project.
+// Their largest, px; +inf where the view does not project.
 double worstResidual(const CameraModel &model, const RtCamBoard &pose, const std::vector<cv::Point3d> &board,
 		     const std::vector<cv::Point2f> &corners)
 {
-	std::vector<cv::Point2d> px;
-	if (corners.empty() || !projectBoard(model, pose, board, &px))
-		return std::numeric_limits<double>::infinity();
-	double worst = 0.0;
-	for (size_t i = 0; i < px.size(); ++i)
-		worst = std::max(worst, std::hypot(px[i].x - corners[i].x, px[i].y - corners[i].y));
-	return std::isfinite(worst) ? worst : std::numeric_limits<double>::infinity();
+	const std::vector<double> d = residualNorms(model, pose, board, corners);
+	const double w = d.empty() ? NAN : *std::max_element(d.begin(), d.end());
+	return std::isfinite(w) ? w : std::numeric_limits<double>::infinity();
 }
 
 // A plain pose whose every corner reprojects within this, px, was pulled by no

@@ -82,7 +82,7 @@ TEST(RigWarmStart, ReSolveLandsWhereTheColdSolveDoes)
 	}
 	EXPECT_NEAR(hot->rms, cold->rms, 1e-6);
 	EXPECT_NEAR(hot->rtCamRefSigma[1][0], cold->rtCamRefSigma[1][0], 1e-4 * cold->rtCamRefSigma[1][0]);
-	// The new instant was posed, not taken from the warm start (it has none).
+	// The new instant, which the warm start has no pose for, was posed and solved.
 	EXPECT_TRUE(hot->instantSeen.back());
 }
 

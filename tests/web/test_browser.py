@@ -13,7 +13,7 @@ import sys
 import tempfile
 import time
 
-from webtest import Calibd, DevTools, free_port, replay_dir, wait_until
+from webtest import Calibd, DevTools, end_session, free_port, replay_dir, wait_until
 
 # The picture as the page shows it: a checksum of its pixels, and how many are
 # strongly coloured (the source is grey: colour is what calibd drew).
@@ -137,18 +137,7 @@ def main():
         check_report_link(page, shots)
         ok = True
     finally:
-        if page:
-            if not ok:
-                try:
-                    page.screenshot(os.path.join(shots, "failed.png"))
-                except Exception as e:  # the failure itself is what matters
-                    print(f"no screenshot of the failure: {e}")
-            page.close()
-        rc = d.stop()
-        if not ok:
-            print(d.tail())
-        shutil.copy(d.log_path, os.path.join(shots, "calibd.log"))
-        shutil.rmtree(tmp, ignore_errors=True)
+        rc = end_session(page, d, ok, shots, tmp)
     assert rc == 0, f"calibd exited with {rc}"
     print(f"screenshots in {shots}")
     return 0

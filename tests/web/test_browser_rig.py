@@ -18,7 +18,7 @@ import subprocess
 import sys
 import tempfile
 
-from webtest import Calibd, DevTools, free_port, wait_until
+from webtest import Calibd, DevTools, end_session, free_port, wait_until
 
 PATTERN = "chessboard:9x6:0.03"
 
@@ -149,18 +149,7 @@ def main():
         check_camera_tab(page, shots)
         ok = True
     finally:
-        if page:
-            if not ok:
-                try:
-                    page.screenshot(os.path.join(shots, "failed.png"))
-                except Exception as e:  # the failure itself is what matters
-                    print(f"no screenshot of the failure: {e}")
-            page.close()
-        rc = d.stop()
-        if not ok:
-            print(d.tail())
-        shutil.copy(d.log_path, os.path.join(shots, "calibd.log"))
-        shutil.rmtree(tmp, ignore_errors=True)
+        rc = end_session(page, d, ok, shots, tmp)
     assert rc == 0, f"calibd exited with {rc}"
     print(f"screenshots in {shots}")
     return 0

@@ -267,3 +267,22 @@ class DevTools:
                 self.proc.wait()
         self.log.close()
         shutil.rmtree(self.profile, ignore_errors=True)
+
+
+def end_session(page, d, ok, shots, tmp):
+    """Closes the page (a screenshot of it when the checks failed), stops calibd (its log's
+    tail printed when they failed), keeps its log beside the screenshots and removes the
+    work folder. Returns calibd's exit status."""
+    if page:
+        if not ok:
+            try:
+                page.screenshot(os.path.join(shots, "failed.png"))
+            except Exception as e:  # the failure itself is what matters
+                print(f"no screenshot of the failure: {e}")
+        page.close()
+    rc = d.stop()
+    if not ok:
+        print(d.tail())
+    shutil.copy(d.log_path, os.path.join(shots, "calibd.log"))
+    shutil.rmtree(tmp, ignore_errors=True)
+    return rc
