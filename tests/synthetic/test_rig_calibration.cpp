@@ -1,13 +1,16 @@
 // The rig's joint solve on a rendered stereo pair with known truth, beside
-// cv::stereoCalibrate on the same corners (intrinsics from calibrateCamera held
-// fixed, and all free): the pose of the right camera in the rig, its reported
-// standard deviations, and the start from the instants both cameras saw.
+// cv::stereoCalibrate (intrinsics from calibrateCamera held fixed, and all free) on
+// the same corners and on OpenCV's own corners of the same images: the pose of the
+// right camera in the rig, its reported standard deviations, and the start from the
+// instants both cameras saw.
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <random>
 
 #include <gtest/gtest.h>
 #include <opencv2/calib3d.hpp>
+#include <opencv2/imgproc.hpp>
 #include <yaml-cpp/yaml.h>
 
 #include "calibrator.h"
@@ -36,24 +39,89 @@ struct StereoTruth {
 	RtCamBoard rightFromLeft{ cv::Vec3d(0.010, -0.035, 0.006), cv::Vec3d(-0.12, 0.002, 0.003) };
 };
 
+using MaybeCorners = std::optional<std::vector<cv::Point2f>>;
+
+struct Corners {
+	std::vector<MaybeCorners> left, right; // per instant
+};
+
+// OpenCV's corners in the board's order: its grid may start at the opposite corner
+// (the board's two 180-degree orders); the one nearer the truth is taken.
+std::vector<cv::Point2f> inBoardOrder(std::vector<cv::Point2f> found, const std::vector<cv::Point2f> &truth)
+{
+	const double forward = cv::norm(found.front() - truth.front());
+	const double reversed = cv::norm(found.back() - truth.front());
+	if (reversed < forward)
+		std::reverse(found.begin(), found.end());
+	return found;
+}
+
+// The refinement radius ROS's camera_calibration uses: half the least distance
+// between neighbouring corners, large enough to snap to the corner and too small
+// to reach the next one.
+int rosRadius(const std::vector<cv::Point2f> &c, cv::Size size)
+{
+	double least = INFINITY;
+	for (int r = 0; r < size.height; ++r)
+		for (int k = 0; k < size.width; ++k) {
+			const cv::Point2f p = c[size_t(r * size.width + k)];
+			if (k + 1 < size.width)
+				least = std::min(least, double(cv::norm(p - c[size_t(r * size.width + k + 1)])));
+			if (r + 1 < size.height)
+				least = std::min(least, double(cv::norm(p - c[size_t((r + 1) * size.width + k)])));
+		}
+	return std::max(1, int(std::ceil(0.5 * least)));
+}
+
+// What a plain OpenCV user gets from the same image: findChessboardCorners, then
+// cornerSubPix as OpenCV's stereo_calib sample does (11x11) and as ROS's
+// camera_calibration does (rosRadius). findChessboardCornersSB (CALIB_CB_ACCURACY)
+// was measured worse on these images (0.20 deg, 1.4 mm on a three-camera session
+// against 0.044 deg, 0.055 mm) and 0.6 s an image: not run.
+void openCvDetect(const RenderedView &v, MaybeCorners *sample, MaybeCorners *ros)
+{
+	if (!v.cornersInside)
+		return;
+	const cv::Size size = board().size();
+	std::vector<cv::Point2f> found;
+	if (!cv::findChessboardCorners(v.image, size, found, cv::CALIB_CB_ADAPTIVE_THRESH | cv::CALIB_CB_NORMALIZE_IMAGE))
+		return;
+	using Tc = cv::TermCriteria;
+	std::vector<cv::Point2f> refined = found;
+	cv::cornerSubPix(v.image, refined, { 11, 11 }, { -1, -1 }, Tc(Tc::COUNT + Tc::EPS, 30, 0.01));
+	*sample = inBoardOrder(refined, v.corners);
+	const int radius = rosRadius(found, size);
+	cv::cornerSubPix(v.image, found, { radius, radius }, { -1, -1 }, Tc(Tc::COUNT + Tc::EPS, 30, 0.1));
+	*ros = inBoardOrder(found, v.corners);
+}
+
+// OpenCV's corners of the same images, refined both ways.
+struct OpenCvCorners {
+	Corners sample, ros;
+};
+
 // The board at `pose` rendered through `r` and detected; none when it is not wholly in
-// the image or not found.
-std::optional<std::vector<cv::Point2f>> renderAndDetect(const Renderer &r, const Detector &detector,
-							 const RtCamBoard &pose, uint64_t seed)
+// the image or not found. With `opencv`, OpenCV's detections of the same image are
+// appended to its corners of the camera (`left` or right).
+MaybeCorners renderAndDetect(const Renderer &r, const Detector &detector, const RtCamBoard &pose, uint64_t seed,
+			     OpenCvCorners *opencv = nullptr, bool left = true)
 {
 	const RenderedView v = r.render(board(), pose, seed);
+	if (opencv) {
+		MaybeCorners sample, ros;
+		openCvDetect(v, &sample, &ros);
+		(left ? opencv->sample.left : opencv->sample.right).push_back(sample);
+		(left ? opencv->ros.left : opencv->ros.right).push_back(ros);
+	}
 	if (!v.cornersInside)
 		return std::nullopt;
 	const Detection det = detector.detect(v.image);
-	return det.found ? std::optional(det.corners) : std::nullopt;
+	return det.found ? MaybeCorners(det.corners) : std::nullopt;
 }
 
-struct Corners {
-	std::vector<std::optional<std::vector<cv::Point2f>>> left, right; // per instant
-};
-
 // Renders and detects each instant in both cameras; a board one camera cannot see whole is left out there.
-Corners renderInstants(const StereoTruth &t, int count, uint32_t seed)
+// With `opencv`, OpenCV's own detections of the same images too.
+Corners renderInstants(const StereoTruth &t, int count, uint32_t seed, OpenCvCorners *opencv = nullptr)
 {
 	RenderOptions ro;
 	ro.noiseSigma = 2.0;
@@ -68,9 +136,8 @@ Corners renderInstants(const StereoTruth &t, int count, uint32_t seed)
 	Corners out;
 	uint64_t frame = seed;
 	for (const RtCamBoard &pose : generatePoses(t.left, pattern, count, seed, po)) {
-		auto detect = [&](const Renderer &r, const RtCamBoard &p) { return renderAndDetect(r, detector, p, ++frame); };
-		out.left.push_back(detect(left, pose));
-		out.right.push_back(detect(right, composePoses(t.rightFromLeft, pose)));
+		out.left.push_back(renderAndDetect(left, detector, pose, ++frame, opencv, true));
+		out.right.push_back(renderAndDetect(right, detector, composePoses(t.rightFromLeft, pose), ++frame, opencv, false));
 	}
 	return out;
 }
@@ -148,6 +215,25 @@ PoseError openCvStereo(const Corners &c, const StereoTruth &t, int flags)
 	return poseError({ rvec, cv::Vec3d(T.at<double>(0), T.at<double>(1), T.at<double>(2)) }, t.rightFromLeft);
 }
 
+// The best of OpenCV's runs on its own corners (both refinements, intrinsics held
+// and free), rotation and translation each at its best: what a careful OpenCV user
+// gets at most.
+PoseError openCvBest(const OpenCvCorners &opencv, const StereoTruth &t)
+{
+	PoseError best{ INFINITY, INFINITY };
+	for (const Corners *c : { &opencv.sample, &opencv.ros })
+		for (int flags : { cv::CALIB_FIX_INTRINSIC, cv::CALIB_USE_INTRINSIC_GUESS }) {
+			const PoseError e = openCvStereo(*c, t, flags);
+			best = { std::min(best.rotDeg, e.rotDeg), std::min(best.transMm, e.transMm) };
+		}
+	return best;
+}
+
+int boardsFound(const std::vector<MaybeCorners> &views)
+{
+	return int(std::count_if(views.begin(), views.end(), [](const MaybeCorners &v) { return v.has_value(); }));
+}
+
 } // namespace
 
 TEST(RigPoses, ComposeInvertAndAverage)
@@ -179,7 +265,8 @@ TEST(RigPoses, ComposeInvertAndAverage)
 TEST(RigCalibration, RenderedStereoPairBesideStereoCalibrate)
 {
 	const StereoTruth truth;
-	const Corners c = renderInstants(truth, 28, 11);
+	OpenCvCorners oc;
+	const Corners c = renderInstants(truth, 28, 11, &oc);
 	int both = 0;
 	for (size_t i = 0; i < c.left.size(); ++i)
 		both += c.left[i] && c.right[i];
@@ -201,9 +288,20 @@ TEST(RigCalibration, RenderedStereoPairBesideStereoCalibrate)
 	       sigmaRotDeg, fixed.rotDeg, free.rotDeg);
 	printf("translation error mm: calibd %.4f (sigma %.4f)  stereoCalibrate fixed %.4f  free %.4f\n", ours.transMm,
 	       sigmaTransMm, fixed.transMm, free.transMm);
-	// Better than the better of OpenCV's two runs, and honest: within 3 sigma.
+	const PoseError cv = openCvBest(oc, truth);
+	printf("OpenCV on its own corners (boards left/right %d/%d, calibd %d/%d), the best of its four runs: "
+	       "rotation %.5f deg, translation %.4f mm; calibd's / OpenCV's: %.2f, %.2f\n",
+	       boardsFound(oc.ros.left), boardsFound(oc.ros.right), boardsFound(c.left), boardsFound(c.right), cv.rotDeg,
+	       cv.transMm, ours.rotDeg / cv.rotDeg, ours.transMm / cv.transMm);
+	// On the same corners, better than the better of OpenCV's two solves; from the
+	// same images (each tool its own corners) better than OpenCV's best, the
+	// translation at most half its error (measured 0.06x; the rotation 0.79x: with
+	// ROS's refinement OpenCV's corners of these sharp renderings are nearly as
+	// good as calibd's); and honest: within 3 sigma.
 	EXPECT_LE(ours.rotDeg, std::min(fixed.rotDeg, free.rotDeg));
 	EXPECT_LE(ours.transMm, std::min(fixed.transMm, free.transMm));
+	EXPECT_LE(ours.rotDeg, cv.rotDeg);
+	EXPECT_LE(ours.transMm, 0.5 * cv.transMm);
 	EXPECT_LE(ours.rotDeg, 3.0 * sigmaRotDeg);
 	EXPECT_LE(ours.transMm, 3.0 * sigmaTransMm);
 	EXPECT_LT(rig->rms, 0.2);
@@ -370,17 +468,30 @@ TEST(RigFiles, KalibrCamchainWritesDoubleSphereAndEucm)
 // Three cameras, one of them a fisheye (800x600, about 200 degrees across), boards
 // sometimes seen by one or two of them only: every camera's pose against the truth,
 // the fisheye's as good as the pinholes'.
-TEST(RigCalibration, ThreeCamerasOneOfThemFisheye)
+namespace {
+
+// Three cameras, one of them a fisheye: the left and right of the pair and an
+// 800x600 fisheye above them.
+struct ThreeCameraTruth {
+	StereoTruth pair;
+	LensModel fisheye = *LensModel::create(LensKind::Fisheye, cv::Matx33d(280.0, 0, 399.5, 0, 280.5, 299.5, 0, 0, 1),
+					       { 0.012, -0.002, 0.0002, -0.00001 }, { 800, 600 }, nullptr);
+	RtCamBoard fishFromLeft{ cv::Vec3d(0.02, 0.17, -0.01), cv::Vec3d(-0.06, -0.03, 0.004) };
+};
+
+struct ThreeCameraRun {
+	PoseError right, fish, opencv; // opencv: its best on its own corners of the pinhole pair
+	PoseSigma rightSigma, fishSigma;
+	double rms = 0.0;
+	int all = 0; // instants all three cameras saw
+};
+
+ThreeCameraRun runThreeCameras(const ThreeCameraTruth &t, uint32_t seed)
 {
-	const StereoTruth truth;
-	std::string error;
-	const LensModel fisheye = *LensModel::create(LensKind::Fisheye, cv::Matx33d(280.0, 0, 399.5, 0, 280.5, 299.5, 0, 0, 1),
-						     { 0.012, -0.002, 0.0002, -0.00001 }, { 800, 600 }, &error);
-	const RtCamBoard fishFromLeft{ cv::Vec3d(0.02, 0.17, -0.01), cv::Vec3d(-0.06, -0.03, 0.004) };
 	RenderOptions ro;
 	ro.noiseSigma = 2.0;
 	ro.blurSigma = 0.6;
-	const Renderer rl(truth.left, ro), rr(truth.right, ro), rf(fisheye, ro);
+	const Renderer rl(t.pair.left, ro), rr(t.pair.right, ro), rf(t.fisheye, ro);
 	const PatternSpec pattern = board();
 	DetectorOptions dopt;
 	dopt.timeBudgetMs = 5000;
@@ -388,40 +499,81 @@ TEST(RigCalibration, ThreeCamerasOneOfThemFisheye)
 	Detector detector(pattern, dopt);
 	PoseSetOptions po;
 	po.maxCoverage = 0.35;
-	std::vector<std::vector<std::optional<std::vector<cv::Point2f>>>> seen(3);
+	std::vector<std::vector<MaybeCorners>> seen(3);
 	uint64_t frame = 0;
-	auto detect = [&](const Renderer &r, const RtCamBoard &p) { return renderAndDetect(r, detector, p, ++frame); };
-	for (const RtCamBoard &pose : generatePoses(truth.left, pattern, 20, 17, po)) {
-		seen[0].push_back(detect(rl, pose));
-		seen[1].push_back(detect(rr, composePoses(truth.rightFromLeft, pose)));
-		seen[2].push_back(detect(rf, composePoses(fishFromLeft, pose)));
+	OpenCvCorners oc; // OpenCV's own corners of the pinhole pair's images
+	for (const RtCamBoard &pose : generatePoses(t.pair.left, pattern, 20, seed, po)) {
+		seen[0].push_back(renderAndDetect(rl, detector, pose, ++frame, &oc, true));
+		seen[1].push_back(renderAndDetect(rr, detector, composePoses(t.pair.rightFromLeft, pose), ++frame, &oc, false));
+		seen[2].push_back(renderAndDetect(rf, detector, composePoses(t.fishFromLeft, pose), ++frame));
 	}
+	ThreeCameraRun run;
 	std::vector<RigView> views;
-	int all = 0;
 	for (size_t i = 0; i < seen[0].size(); ++i) {
-		all += seen[0][i] && seen[1][i] && seen[2][i];
+		run.all += seen[0][i] && seen[1][i] && seen[2][i];
 		for (int c = 0; c < 3; ++c)
 			if (seen[c][i])
 				views.push_back({ c, int(i), { "c" + std::to_string(c) + "_" + std::to_string(i), *seen[c][i], {} } });
 	}
-	ASSERT_GE(all, 8) << "boards all three cameras see";
+	EXPECT_GE(run.all, 8) << "boards all three cameras see";
 	const std::vector<CameraModel> start = { calibrateAlone(seen[0]), calibrateAlone(seen[1]),
 						 calibrateAlone(seen[2], { 800, 600 }, LensKind::Fisheye) };
 	CalibrationError err;
 	const auto rig = calibrateRig(pattern, start, views, {}, &err);
-	ASSERT_TRUE(rig.has_value()) << err.message;
-	const PoseError right = poseError(rig->rtCamRef[1], truth.rightFromLeft);
-	const PoseError fish = poseError(rig->rtCamRef[2], fishFromLeft);
-	printf("three cameras, %d instants all see, RMS %.4f px (%.4f %.4f %.4f)\n", all, rig->rms, rig->cameraRms[0],
-	       rig->cameraRms[1], rig->cameraRms[2]);
-	printf("pose errors: right %.5f deg %.4f mm, fisheye %.5f deg %.4f mm\n", right.rotDeg, right.transMm,
-	       fish.rotDeg, fish.transMm);
-	for (const PoseError &e : { right, fish }) {
-		EXPECT_LT(e.rotDeg, 0.03);
-		EXPECT_LT(e.transMm, 0.2);
-	}
+	EXPECT_TRUE(rig.has_value()) << err.message;
+	if (!rig)
+		return run;
 	EXPECT_EQ(rig->cameras[2].kind, LensKind::Fisheye);
-	EXPECT_LT(rig->rms, 0.2);
+	run.right = poseError(rig->rtCamRef[1], t.pair.rightFromLeft);
+	run.fish = poseError(rig->rtCamRef[2], t.fishFromLeft);
+	run.rightSigma = poseSigmaOf(*rig, 1);
+	run.fishSigma = poseSigmaOf(*rig, 2);
+	run.rms = rig->rms;
+	run.opencv = openCvBest(oc, t.pair);
+	return run;
+}
+
+} // namespace
+
+// Over three rendered sessions (one session's errors are single draws): the
+// right camera's pose better than OpenCV's best on the pinhole pair of the same
+// images, its rotation at most half OpenCV's error; every pose within 3 sigma; and
+// the fisheye's (OpenCV cannot pair a pinhole with a fisheye) as good as the
+// pinhole's in its own pixels.
+TEST(RigCalibration, ThreeCamerasOneOfThemFisheye)
+{
+	const ThreeCameraTruth t;
+	PoseError sum[3];
+	double rightPx = 0.0, fishPx = 0.0;
+	for (uint32_t seed : { 17u, 18u, 19u }) {
+		SCOPED_TRACE(seed);
+		const ThreeCameraRun r = runThreeCameras(t, seed);
+		printf("seed %u: %d instants all see, RMS %.4f px; errors right %.5f deg %.4f mm (sigma %.5f, %.4f), "
+		       "fisheye %.5f deg %.4f mm (sigma %.5f, %.4f); OpenCV's best %.5f deg %.4f mm\n",
+		       seed, r.all, r.rms, r.right.rotDeg, r.right.transMm, r.rightSigma.rotationDeg,
+		       r.rightSigma.translationMm, r.fish.rotDeg, r.fish.transMm, r.fishSigma.rotationDeg,
+		       r.fishSigma.translationMm, r.opencv.rotDeg, r.opencv.transMm);
+		EXPECT_LT(r.rms, 0.2);
+		EXPECT_LE(r.right.rotDeg, 3.0 * r.rightSigma.rotationDeg);
+		EXPECT_LE(r.right.transMm, 3.0 * r.rightSigma.translationMm);
+		EXPECT_LE(r.fish.rotDeg, 3.0 * r.fishSigma.rotationDeg);
+		EXPECT_LE(r.fish.transMm, 3.0 * r.fishSigma.translationMm);
+		const PoseError *each[3] = { &r.right, &r.fish, &r.opencv };
+		for (int k = 0; k < 3; ++k)
+			sum[k].rotDeg += each[k]->rotDeg, sum[k].transMm += each[k]->transMm;
+		// The rotation error in each camera's pixels (the fisheye's pixel
+		// subtends 2.2 times the right camera's angle).
+		rightPx += r.right.rotDeg * CV_PI / 180.0 * t.pair.right.fx();
+		fishPx += r.fish.rotDeg * CV_PI / 180.0 * t.fisheye.fx();
+	}
+	printf("mean over 3 sessions: right %.5f deg %.4f mm, fisheye %.5f deg %.4f mm, OpenCV's best %.5f deg %.4f mm; "
+	       "rotation error in each camera's pixels: right %.4f, fisheye %.4f px\n",
+	       sum[0].rotDeg / 3, sum[0].transMm / 3, sum[1].rotDeg / 3, sum[1].transMm / 3, sum[2].rotDeg / 3,
+	       sum[2].transMm / 3, rightPx / 3, fishPx / 3);
+	// Measured: right 0.37x OpenCV's rotation error, 0.50x its translation error.
+	EXPECT_LE(sum[0].rotDeg, 0.5 * sum[2].rotDeg);
+	EXPECT_LE(sum[0].transMm, sum[2].transMm);
+	EXPECT_LE(fishPx, 1.5 * rightPx);
 }
 
 // Is the reported sigma of rt_cam_ref honest? Thirty draws of the same kind of
