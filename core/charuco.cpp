@@ -160,13 +160,17 @@ CharucoMarkers CharucoDetector::findMarkers(const cv::Mat &grey) const
 }
 
 // Every pair of markers diagonally next to each other on the board must be
-// next to each other in the image (misplacedMarkers() in marker_board.h). Read
-// with the wrong layout (or size), most markers move by one square together
-// but those where a row wraps do not, and OpenCV would return corners with
-// wrong ids.
-int CharucoDetector::misplacedMarkers(const CharucoMarkers &markers) const
+// next to each other in the image (marker_board.h). Read with the wrong layout
+// (or size), most markers move by one square together but those where a row
+// wraps do not, and OpenCV would return corners with wrong ids. A marker misread
+// as one of elsewhere on the board disagrees with all its neighbours: a few such
+// (at most kMaxMisreadShare of the markers, one always) are left out of *kept and
+// counted in *misread; more, or disagreements no vote settles, are a wrong
+// layout: the markers out of place are returned (0: none, or only misread ones).
+int CharucoDetector::misplacedMarkers(const CharucoMarkers &markers, CharucoMarkers *kept, int *misread) const
 {
 	std::vector<std::vector<cv::Point2f>> board, image;
+	std::vector<size_t> index; // into markers
 	for (size_t a = 0; a < markers.ids.size(); ++a) {
 		const int id = markers.ids[a];
 		if (id < 0 || id >= static_cast<int>(board_->ids.size()))
@@ -176,8 +180,29 @@ int CharucoDetector::misplacedMarkers(const CharucoMarkers &markers) const
 			obj.emplace_back(p.x, p.y);
 		board.push_back(std::move(obj));
 		image.push_back(markers.corners[a]);
+		index.push_back(a);
 	}
-	return calibd::misplacedMarkers(board, image, pattern_.squareSize, pattern_.markerSize);
+	*kept = markers;
+	*misread = 0;
+	bool resolved = false;
+	const std::vector<int> out = misreadMarkers(board, image, pattern_.squareSize, pattern_.markerSize, &resolved);
+	if (out.empty())
+		return 0;
+	const auto allowed = std::max<size_t>(1, static_cast<size_t>(kMaxMisreadShare * static_cast<double>(board.size())));
+	if (!resolved || out.size() > allowed)
+		return calibd::misplacedMarkers(board, image, pattern_.squareSize, pattern_.markerSize);
+	std::vector<char> drop(markers.ids.size(), 0);
+	for (int i : out)
+		drop[index[size_t(i)]] = 1;
+	kept->ids.clear();
+	kept->corners.clear();
+	for (size_t a = 0; a < markers.ids.size(); ++a)
+		if (!drop[a]) {
+			kept->ids.push_back(markers.ids[a]);
+			kept->corners.push_back(markers.corners[a]);
+		}
+	*misread = static_cast<int>(out.size());
+	return 0;
 }
 
 // Where the refinement of a ChArUco corner starts: the board corner through
@@ -458,12 +483,13 @@ CharucoDetection CharucoDetector::cornersFrom(const cv::Mat &grey, const Charuco
 	if (markers.ids.empty())
 		return out;
 
-	out.misplacedMarkers = misplacedMarkers(markers);
+	CharucoMarkers kept;
+	out.misplacedMarkers = misplacedMarkers(markers, &kept, &out.misreadMarkers);
 	if (out.misplacedMarkers > 0) {
 		out.failure = CharucoDetection::Failure::WrongLayout;
 		return out;
 	}
-	const std::vector<Start> starts = interpolate(markers);
+	const std::vector<Start> starts = interpolate(kept);
 	refineCorners(grey, starts, &out);
 	if (options_.refine)
 		enforceGrid(grey, starts, &out);

@@ -59,6 +59,7 @@ struct CharucoDetection {
 	Failure failure = Failure::NotCharuco;
 	int markers = 0;                   // markers found
 	int misplacedMarkers = 0;          // markers not where their neighbours put them (wrong layout or size)
+	int misreadMarkers = 0;            // markers misread as others of the board, left out (a few at most)
 	std::vector<int> ids;              // ChArUco corner ids = board point indices (q*cols + p)
 	std::vector<cv::Point2f> corners;  // pixel-centre convention, as every calibd corner
 	int dropped = 0;                   // corners that stayed off the grid, left out
@@ -88,7 +89,7 @@ private:
 	struct Start;
 	struct FoundGrid;
 
-	int misplacedMarkers(const CharucoMarkers &markers) const;
+	int misplacedMarkers(const CharucoMarkers &markers, CharucoMarkers *kept, int *misread) const;
 	std::vector<Start> interpolate(const CharucoMarkers &markers) const;
 	bool localPerspective(const std::vector<Start> &starts, const Start &s, cv::Vec2d *g) const;
 	bool symmetricCorner(const cv::Mat &grey, cv::Point2f from, const Start &s, const std::vector<Start> &starts,

@@ -90,6 +90,80 @@ double chebyshevToMarker(cv::Point2d p, const std::vector<cv::Point2f> &m)
 	return chebyshevToOutline(p, m);
 }
 
+namespace {
+
+// Each pair of neighbours on the board (a < b), and whether they agree in the image
+// (each one's affine map puts the other's centre within half the pitch).
+struct NeighbourPair {
+	size_t a, b;
+	bool agree;
+};
+
+std::vector<NeighbourPair> neighbourPairs(const std::vector<std::vector<cv::Point2f>> &board,
+					  const std::vector<std::vector<cv::Point2f>> &image, double pitch,
+					  double markerSize)
+{
+	std::vector<cv::Matx23d> A;
+	for (size_t a = 0; a < board.size(); ++a)
+		A.push_back(affineFit(board[a], image[a]));
+	auto predicts = [&](size_t a, size_t b) {
+		const double tol = 0.5 * pitch / markerSize * markerSide(image[a]);
+		const cv::Point2f cb = centre(board[b]);
+		const cv::Point2d predicted(A[a] * cv::Vec3d(cb.x, cb.y, 1.0));
+		return cv::norm(predicted - cv::Point2d(centre(image[b]))) <= tol;
+	};
+	std::vector<NeighbourPair> pairs;
+	for (size_t a = 0; a < board.size(); ++a)
+		for (size_t b = a + 1; b < board.size(); ++b)
+			if (cv::norm(centre(board[b]) - centre(board[a])) <= 1.5 * pitch)
+				pairs.push_back({ a, b, predicts(a, b) && predicts(b, a) });
+	return pairs;
+}
+
+} // namespace
+
+std::vector<int> misreadMarkers(const std::vector<std::vector<cv::Point2f>> &board,
+				const std::vector<std::vector<cv::Point2f>> &image, double pitch, double markerSize,
+				bool *resolved)
+{
+	const std::vector<NeighbourPair> pairs = neighbourPairs(board, image, pitch, markerSize);
+	std::vector<char> out(board.size(), 0);
+	std::vector<int> agree(board.size(), 0), disagree(board.size(), 0);
+	for (const NeighbourPair &p : pairs)
+		for (size_t m : { p.a, p.b })
+			(p.agree ? agree : disagree)[m]++;
+	const std::vector<int> disagreedAtFirst = disagree;
+	for (;;) {
+		// The most disagreeing, and of those the least supported.
+		int worst = -1;
+		for (size_t m = 0; m < board.size(); ++m) {
+			if (out[m] || disagree[m] <= agree[m])
+				continue;
+			const auto w = size_t(worst);
+			if (worst < 0 || disagree[m] > disagree[w] || (disagree[m] == disagree[w] && agree[m] < agree[w]))
+				worst = static_cast<int>(m);
+		}
+		if (worst < 0)
+			break;
+		out[size_t(worst)] = 1;
+		for (const NeighbourPair &p : pairs)
+			if (p.a == size_t(worst) || p.b == size_t(worst))
+				(p.agree ? agree : disagree)[p.a == size_t(worst) ? p.b : p.a]--;
+	}
+	// A marker that disagreed with one left out and agrees with none is as
+	// likely the misread one: it is left out too.
+	for (size_t m = 0; m < board.size(); ++m)
+		if (disagreedAtFirst[m] > 0 && agree[m] == 0)
+			out[m] = 1;
+	*resolved = std::all_of(pairs.begin(), pairs.end(),
+				[&](const NeighbourPair &p) { return p.agree || out[p.a] || out[p.b]; });
+	std::vector<int> indices;
+	for (size_t m = 0; m < out.size(); ++m)
+		if (out[m])
+			indices.push_back(static_cast<int>(m));
+	return indices;
+}
+
 int misplacedMarkers(const std::vector<std::vector<cv::Point2f>> &board,
 		     const std::vector<std::vector<cv::Point2f>> &image, double pitch, double markerSize)
 {

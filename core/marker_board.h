@@ -31,6 +31,22 @@ double chebyshevToOutline(cv::Point2d p, const std::vector<cv::Point2f> &q);
 int misplacedMarkers(const std::vector<std::vector<cv::Point2f>> &board,
 		     const std::vector<std::vector<cv::Point2f>> &image, double pitch, double markerSize);
 
+// The markers to leave out when a few were misread (a decode that names a marker
+// of elsewhere on the board): by the same neighbour test, repeatedly the marker
+// that disagrees with more of its found neighbours than agree with it, the most
+// disagreeing first, until every pair left agrees. A misread marker disagrees with
+// each of its neighbours (those of the id it was read as); they each agree with
+// their other neighbours; a marker that disagreed and is left with no neighbour
+// that agrees is left out too. Indices into `board`/`image`, ascending; *resolved is
+// false when disagreements are left that no such vote settles (a wrong layout or
+// size: whole rows of markers out of place together).
+std::vector<int> misreadMarkers(const std::vector<std::vector<cv::Point2f>> &board,
+				const std::vector<std::vector<cv::Point2f>> &image, double pitch, double markerSize,
+				bool *resolved);
+// At most this share of a view's markers may be misread and left out; more is
+// taken for a wrong layout, size or dictionary.
+constexpr double kMaxMisreadShare = 0.05;
+
 // The refinement's half-window at `at` with the nearest marker `clearance` px
 // away (Chebyshev): short of it by 2 px (cornerSubPix reads a pixel beyond its
 // window, which moves with the corner) and of the image border by 1 px, at

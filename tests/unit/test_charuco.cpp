@@ -350,3 +350,46 @@ TEST(CharucoReal, CaliscopeFramesAtLeastAsGoodAsOpenCv)
 	EXPECT_GE(ours, theirs);
 	EXPECT_GE(ours, 20);
 }
+
+// A marker misread as one of elsewhere on the board (a decode error: a bit of
+// glare, a small marker) disagrees with every neighbour of the id it was read as.
+// The view is kept with that marker left out, not refused as a wrong layout, and
+// no corner takes a wrong id; beyond a few such markers the view is refused.
+TEST(CharucoMisreadMarkers, AFewAreLeftOutAndTheViewKept)
+{
+	const PatternSpec p = parsed("charuco:10x7:0.025:0.018:DICT_4X4_50");
+	RenderOptions o;
+	o.supersample = 4;
+	const RenderedView view = Renderer(camera(), o).renderTexture(drawBoard(p, 96), p, poseAt(p, 15, -20, 5, 0, 0, 0.5), 3);
+	ASSERT_TRUE(view.cornersInside);
+	const CharucoDetector detector(p);
+	const CharucoMarkers markers = detector.findMarkers(view.image);
+	ASSERT_GE(markers.ids.size(), 30u);
+	const CharucoDetection clean = detector.cornersFrom(view.image, markers);
+	ASSERT_TRUE(clean.ok()) << clean.reason();
+	EXPECT_EQ(clean.misreadMarkers, 0);
+
+	// Marker 12 read as marker 30 (rows apart), marker 30 itself not found.
+	CharucoMarkers misread = markers;
+	for (size_t i = 0; i < misread.ids.size(); ++i)
+		if (misread.ids[i] == 30) {
+			misread.ids.erase(misread.ids.begin() + long(i));
+			misread.corners.erase(misread.corners.begin() + long(i));
+			break;
+		}
+	for (int &id : misread.ids)
+		if (id == 12)
+			id = 30;
+	const CharucoDetection det = detector.cornersFrom(view.image, misread);
+	ASSERT_TRUE(det.ok()) << det.reason();
+	EXPECT_EQ(det.misreadMarkers, 1);
+	EXPECT_GE(det.ids.size() + 4, clean.ids.size()); // at most the corners next to the two markers lost
+	EXPECT_LT(errorsAgainstTruth(det, view).max, 0.2) << "a corner with a wrong id";
+
+	// A quarter of the markers read as others: no vote is to be trusted then.
+	CharucoMarkers many = markers;
+	for (size_t i = 0; i < many.ids.size(); i += 4)
+		many.ids[i] = (many.ids[i] + 17) % p.markerCount();
+	const CharucoDetection refused = detector.cornersFrom(view.image, many);
+	EXPECT_EQ(refused.failure, CharucoDetection::Failure::WrongLayout) << refused.reason();
+}
