@@ -34,6 +34,20 @@ std::optional<Calibration> fitHalf(const Calibrator &calibrator, const PatternSp
 	return calibrator.calibrate(pattern, imageSize, half, err, nullptr, cancel);
 }
 
+// The widest ray off the axis among the views' corners under `model`, degrees.
+double widestRayDeg(const CameraModel &model, const std::vector<ViewObservation> &views)
+{
+	const double rValid = model.validRadius();
+	double widest = 0.0;
+	for (const ViewObservation &v : views)
+		for (const cv::Point2f &c : v.imagePoints) {
+			cv::Vec3d ray;
+			if (model.unprojectRay({ c.x, c.y }, &ray, rValid))
+				widest = std::max(widest, std::acos(std::clamp(ray[2] / cv::norm(ray), -1.0, 1.0)));
+		}
+	return widest * 180.0 / CV_PI;
+}
+
 // A candidate's options for the selection's fits.
 CalibratorOptions candidateOptions(const CalibratorOptions &base, LensKind kind)
 {
@@ -56,10 +70,11 @@ ModelCandidate newCandidate(const CalibratorOptions &o, LensKind kind)
 	return c;
 }
 
-// Both folds of one candidate: fit on one half, score the other.
+// Both folds of one candidate: fit on one half, score the other; *widestDeg
+// the widest ray its fits give the corners they were fitted on.
 ModelCandidate tryCandidate(const CalibratorOptions &base, LensKind kind, const PatternSpec &pattern,
 			    cv::Size imageSize, const std::vector<ViewObservation> halves[2],
-			    const std::atomic<bool> *cancel, ModelSelectionMemory *memory)
+			    const std::atomic<bool> *cancel, ModelSelectionMemory *memory, double *widestDeg)
 {
 	const CalibratorOptions o = candidateOptions(base, kind);
 	ModelCandidate c = newCandidate(o, kind);
@@ -83,6 +98,7 @@ ModelCandidate tryCandidate(const CalibratorOptions &base, LensKind kind, const 
 			return c;
 		}
 		sum += rms * rms;
+		*widestDeg = std::max(*widestDeg, widestRayDeg(fit->model, halves[h]));
 		if (lastFit)
 			*lastFit = std::move(fit);
 	}
@@ -107,9 +123,10 @@ HeldOutPoses poseFrom(const Calibration &all, const ViewObservation &v)
 // one's), then for each view a fit on the others started from it, and the
 // view scored under that fit (its pose re-solved, from the one the fit on all
 // the views gave it); the squared errors pooled over the views' corners.
+// *widestDeg: the widest ray the fit on all the views gives their corners.
 ModelCandidate tryLeaveOneOut(const CalibratorOptions &base, LensKind kind, const PatternSpec &pattern,
 			      cv::Size imageSize, const std::vector<ViewObservation> &views,
-			      const std::atomic<bool> *cancel, ModelSelectionMemory *memory)
+			      const std::atomic<bool> *cancel, ModelSelectionMemory *memory, double *widestDeg)
 {
 	const CalibratorOptions o = candidateOptions(base, kind);
 	ModelCandidate c = newCandidate(o, kind);
@@ -123,6 +140,7 @@ ModelCandidate tryLeaveOneOut(const CalibratorOptions &base, LensKind kind, cons
 			lastAll->reset();
 		return c;
 	}
+	*widestDeg = widestRayDeg(all->model, views);
 	double sum = 0.0, corners = 0.0;
 	for (size_t i = 0; i < views.size(); ++i) {
 		std::vector<ViewObservation> others(views);
@@ -183,9 +201,11 @@ std::optional<ModelCandidate> carriedOver(const ModelSelectionOptions &options, 
 	const bool clearlyWorse = c->heldOutRms > best * (1.0 + options.clearlyWorseTolerances * tolerance);
 	const bool noBetter = c->heldOutRms >= pick->heldOutRms * (1.0 - 0.5 * tolerance);
 	const bool richerAndNoBetter = c->parameters > pick->parameters && noBetter;
-	// A wide candidate is chosen over the others only by beating them by the tolerance.
-	const bool wideAndNoBetter =
-		isWideCandidate(options, c->kind) && !isWideCandidate(options, pick->kind) && noBetter;
+	// A wide candidate is chosen over the others only by beating them by the
+	// tolerance (within the pinhole's field).
+	const bool wideAndNoBetter = memory->lastFieldDeg <= options.pinholeFieldDeg &&
+				     isWideCandidate(options, c->kind) && !isWideCandidate(options, pick->kind) &&
+				     noBetter;
 	if (!clearlyWorse && !richerAndNoBetter && !wideAndNoBetter)
 		return std::nullopt;
 	return *c;
@@ -212,10 +232,32 @@ bool lensIsWide(const ModelSelectionOptions &options, double residuals, const st
 	       fisheye->heldOutRms <= best * (1.0 + options.clearlyWorseTolerances * toleranceOf(options, residuals));
 }
 
+// Past the pinhole's field the lowest held-out RMS wins, and why.
+void chooseBeyondThePinhole(const ModelCandidate &best, double tolerance, double fieldDeg, ModelSelection *s)
+{
+	s->chosen = best.kind;
+	char num[64];
+	std::snprintf(num, sizeof(num), "%.0f degrees", fieldDeg);
+	s->reason = std::string(lensKindName(best.kind)) + ": the lowest held-out RMS (" + px(best.heldOutRms) +
+		    "); the views reach " + num +
+		    " off the axis, past the 90 a pinhole undistortion represents (OpenCV's cv::fisheye, ROS), so "
+		    "no model is preferred for being loaded there and the lowest held-out error wins";
+	std::string near;
+	for (const ModelCandidate &c : s->candidates)
+		if (c.ok && &c != &best && c.heldOutRms <= best.heldOutRms * (1.0 + tolerance))
+			near += std::string(near.empty() ? "" : ", ") + lensKindName(c.kind) + " " + px(c.heldOutRms);
+	if (near.empty())
+		return;
+	std::snprintf(num, sizeof(num), "%.1f %%", 100.0 * tolerance);
+	s->reason += std::string(" (within ") + num + " of it, as close as the noise tells apart: " + near +
+		     "; a held-out error already charges a model for its parameters)";
+}
+
 // The fewest-parameter candidate within tolerance of the best, and why (a
-// wide candidate only when no other is within it); `residuals` is the
+// wide candidate only when no other is within it); past the pinhole's field
+// (`fieldDeg` beyond options.pinholeFieldDeg) the best. `residuals` is the
 // number of held-out residuals each RMS is over.
-void choose(const ModelSelectionOptions &options, double residuals, ModelSelection *s)
+void choose(const ModelSelectionOptions &options, double residuals, double fieldDeg, ModelSelection *s)
 {
 	const ModelCandidate *best = nullptr;
 	for (const ModelCandidate &c : s->candidates)
@@ -229,6 +271,11 @@ void choose(const ModelSelectionOptions &options, double residuals, ModelSelecti
 	}
 	const double tolerance = toleranceOf(options, residuals);
 	s->toleranceFraction = tolerance;
+	s->ran = true;
+	if (fieldDeg > options.pinholeFieldDeg) {
+		chooseBeyondThePinhole(*best, tolerance, fieldDeg, s);
+		return;
+	}
 	const double limit = best->heldOutRms * (1.0 + tolerance);
 	const ModelCandidate *pick = best;
 	for (const ModelCandidate &c : s->candidates) {
@@ -238,7 +285,6 @@ void choose(const ModelSelectionOptions &options, double residuals, ModelSelecti
 		if ((pickWide && !wide) || (wide == pickWide && c.parameters < pick->parameters))
 			pick = &c;
 	}
-	s->ran = true;
 	s->chosen = pick->kind;
 	const std::string name = lensKindName(pick->kind);
 	char pct[16];
@@ -254,6 +300,24 @@ void choose(const ModelSelectionOptions &options, double residuals, ModelSelecti
 		s->reason = name + ": held-out RMS " + px(pick->heldOutRms) + ", within " + pct + " of the best (" +
 			    lensKindName(best->kind) + ", " + px(best->heldOutRms) + ") with fewer parameters (" +
 			    std::to_string(pick->parameters) + " vs " + std::to_string(best->parameters) + ")";
+}
+
+// The field the views reach, degrees off the axis: under the fisheye
+// candidate's fits (the model a consumer would undistort them with), or the
+// last selection's when it was carried over; without one, the widest any
+// candidate's fits give.
+double fieldOf(const ModelSelection &s, const std::map<LensKind, double> &widest, const ModelSelectionMemory *memory)
+{
+	double any = 0.0;
+	for (const ModelCandidate &c : s.candidates) {
+		const auto w = widest.find(c.kind);
+		if (!c.ok)
+			continue;
+		if (c.kind == LensKind::Fisheye)
+			return w != widest.end() ? w->second : memory ? memory->lastFieldDeg : 0.0;
+		any = std::max(any, w != widest.end() ? w->second : 0.0);
+	}
+	return any;
 }
 
 } // namespace
@@ -288,26 +352,33 @@ ModelSelection selectLensModel(const CalibratorOptions &base, const PatternSpec 
 		halves[i % 2].push_back(views[i]);
 		corners += static_cast<double>(views[i].imagePoints.size());
 	}
+	std::map<LensKind, double> widest; // of the candidates fitted here
 	auto score = [&](LensKind kind) {
 		if (!halve)
-			s.candidates.push_back(tryLeaveOneOut(base, kind, pattern, imageSize, views, cancel, memory));
+			s.candidates.push_back(
+				tryLeaveOneOut(base, kind, pattern, imageSize, views, cancel, memory, &widest[kind]));
 		else if (auto carried = carriedOver(options, kind, memory, s.views))
 			s.candidates.push_back(*carried);
 		else
-			s.candidates.push_back(tryCandidate(base, kind, pattern, imageSize, halves, cancel, memory));
+			s.candidates.push_back(
+				tryCandidate(base, kind, pattern, imageSize, halves, cancel, memory, &widest[kind]));
 	};
 	for (LensKind kind : options.candidates)
 		if (!(cancel && cancel->load()))
 			score(kind);
-	if (lensIsWide(options, 2.0 * corners, s.candidates))
+	const bool pastThePinhole = fieldOf(s, widest, memory) > options.pinholeFieldDeg;
+	if (pastThePinhole || lensIsWide(options, 2.0 * corners, s.candidates))
 		for (LensKind kind : options.wideCandidates)
 			if (!(cancel && cancel->load()))
 				score(kind);
-	choose(options, 2.0 * corners, &s);
+	const double fieldDeg = fieldOf(s, widest, memory);
+	choose(options, 2.0 * corners, fieldDeg, &s);
 	if (!s.ran)
 		s.rule.clear();
-	if (memory && s.ran && !(cancel && cancel->load()))
+	if (memory && s.ran && !(cancel && cancel->load())) {
 		memory->last = s;
+		memory->lastFieldDeg = fieldDeg;
+	}
 	return s;
 }
 

@@ -39,6 +39,13 @@ struct ModelSelectionOptions {
 	// into the choice, and their fits cost as much as the others'.
 	bool carryOver = true;
 	double clearlyWorseTolerances = 3.0;
+	// The field past which a model OpenCV and ROS load is no longer
+	// preferred, degrees off the axis: cv::fisheye undistorts to a pinhole
+	// (x/z, y/z), which has no point for a ray at 90 degrees or beyond (it
+	// folds back onto the rays in front). When the views' corners reach past
+	// it (under the fisheye candidate's fits), ds and eucm are tried and the
+	// lowest held-out RMS wins.
+	double pinholeFieldDeg = 90.0;
 };
 
 // What one selection leaves for the next: each candidate's fit on each half,
@@ -55,8 +62,10 @@ struct ModelSelectionMemory {
 	// one's fit on all the views starts from.
 	std::map<LensKind, std::optional<Calibration>> allViews;
 	// The last selection that ran: its candidates as scored (or carried over),
-	// its choice and tolerance.
+	// its choice and tolerance, and the field its views reached (degrees off
+	// the axis, see ModelSelectionOptions::pinholeFieldDeg).
 	ModelSelection last;
+	double lastFieldDeg = 0.0;
 };
 
 // `model: auto`: fits each candidate on the even views and scores the odd

@@ -337,8 +337,11 @@ TEST(LensCalibration, UnifiedModelsBeyond180Degrees)
 		// The fisheye model fits these lenses as well; the error both have is
 		// the corners' (boards foreshortened past 90 degrees).
 		EXPECT_LE(own.meanPx, fisheye.meanPx + 2e-3);
-		// model: auto tries ds and eucm on these lenses, and keeps the
-		// fisheye, which OpenCV loads and fits them as well.
+		// model: auto on views past 90 degrees off the axis: OpenCV's
+		// cv::fisheye undistorts to a pinhole, which has no point for those
+		// rays (it projects a ray at 95 degrees to the other side of the
+		// image), so that it loads the fisheye is worth nothing there, ds and
+		// eucm are tried and the lowest held-out RMS wins: the lens' own model.
 		const ModelSelection s = selectLensModel({}, pattern, truth.imageSize, set.views);
 		printSelection(lensKindName(truth.kind), s);
 		ASSERT_TRUE(s.ran) << s.reason;
@@ -347,7 +350,8 @@ TEST(LensCalibration, UnifiedModelsBeyond180Degrees)
 			if (k.kind == truth.kind) {
 				EXPECT_TRUE(k.ok) << k.error;
 			}
-		EXPECT_EQ(s.chosen, LensKind::Fisheye);
+		EXPECT_EQ(s.chosen, truth.kind);
+		EXPECT_NE(s.reason.find("lowest held-out error wins"), std::string::npos) << s.reason;
 	}
 }
 
