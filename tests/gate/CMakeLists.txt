@@ -15,7 +15,7 @@ if(TARGET calibd)
   target_compile_definitions(test_gate_sequence PRIVATE CALIBD_BINARY="$<TARGET_FILE:calibd>")
   add_dependencies(test_gate_sequence calibd)
 endif()
-add_test(NAME gate_sequence COMMAND test_gate_sequence --gtest_filter=-*Fisheye*:*Charuco*)
+add_test(NAME gate_sequence COMMAND test_gate_sequence --gtest_filter=-*Fisheye*:*Charuco*:*Aprilgrid*)
 set_tests_properties(gate_sequence PROPERTIES LABELS gate TIMEOUT 1200 COST 800) # long: started early
 # The fisheye session renders its own frames: a test of its own, run beside the other.
 add_test(NAME gate_fisheye_session COMMAND test_gate_sequence --gtest_filter=*Fisheye*)
@@ -23,6 +23,9 @@ set_tests_properties(gate_fisheye_session PROPERTIES LABELS gate TIMEOUT 900 COS
 # A ChArUco session beside the same session with the chessboard: both rendered here.
 add_test(NAME gate_charuco_session COMMAND test_gate_sequence --gtest_filter=*Charuco*)
 set_tests_properties(gate_charuco_session PROPERTIES LABELS gate TIMEOUT 1500 COST 750)
+# An AprilGrid session, one calibd run at 30 fps.
+add_test(NAME gate_aprilgrid_session COMMAND test_gate_sequence --gtest_filter=*Aprilgrid*)
+set_tests_properties(gate_aprilgrid_session PROPERTIES LABELS gate TIMEOUT 600 COST 300)
 
 # The simulated operator closing the loop through calibd's guidance: one
 # ctest entry per lens (each renders its own session).

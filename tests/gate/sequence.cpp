@@ -103,9 +103,10 @@ Sequence renderSequence(const std::string &dir, const SequenceOptions &o)
 	rm.supersample = std::min(o.supersample, o.supersampleMoving);
 	const Renderer movingRenderer = rendererOf(rm);
 	std::mt19937 rng(2024);
-	// A ChArUco board's texture: a few texels per image pixel at the nearest holds.
+	// A ChArUco board's texture: a few texels per image pixel at the nearest
+	// holds; an AprilGrid's the renderer's own (drawn once here, not per frame).
 	const std::optional<BoardImage> texture =
-		p.isCharuco() ? std::optional<BoardImage>(drawBoard(p, 96)) : std::nullopt;
+		p.isCharuco() ? std::optional<BoardImage>(drawBoard(p, 96)) : renderer.texture(p);
 	auto renderFrame = [&](const RtCamBoard &from, const RtCamBoard *to, uint64_t seed) {
 		const Renderer &r = to ? movingRenderer : renderer;
 		return texture ? r.renderTexture(*texture, p, from, seed, to) : r.render(p, from, seed, to);

@@ -49,10 +49,11 @@ struct SequenceOptions {
 	// a factor on every hold's depth (a wider lens wants the board nearer).
 	std::optional<CameraModel> camera;
 	double depthScale = 1.0;
-	// The board (default: board9x6(), a chessboard). A ChArUco board is drawn
-	// (drawBoard) and rendered as a texture, moving frames included; its holds
-	// at the image edges may take a negative edgeMarginSquares (part of the
-	// board out of view), which a chessboard cannot.
+	// The board (default: board9x6(), a chessboard). A ChArUco board or an
+	// AprilGrid is drawn (drawBoard, Renderer::texture) and rendered as a
+	// texture, moving frames included; its holds at the image edges may take
+	// a negative edgeMarginSquares (part of the board out of view), which a
+	// chessboard cannot.
 	std::optional<PatternSpec> pattern;
 };
 

@@ -733,6 +733,39 @@ TEST(GateSequence, CharucoSessionReachesDoneWithFewerViews)
 	EXPECT_LT(mean, meanChess);
 }
 
+// The same hand-held session with Kalibr's AprilGrid of about the
+// chessboard's extent (5x4 tags of 4 cm, 10x8 corners), rendered as the
+// ChArUco one (a texture, 16 samples a pixel) and paced at 30 fps as a live
+// camera: calibd reaches done with the default model and gate, and keeps the
+// promise done makes (the error over the image within the stop rule's target
+// and twice the uncertainty it reports). One run: the session is short.
+TEST(GateSequence, AprilgridSessionReachesDone)
+{
+	const std::string kAprilgrid = "aprilgrid:5x4:0.04:0.25";
+	std::string why;
+	SequenceOptions o;
+	o.pattern = *PatternSpec::parse(kAprilgrid, &why);
+	o.supersample = 4;
+	const std::string dir = (baseDir() / "aprilgrid").string();
+	const auto t0 = std::chrono::steady_clock::now();
+	const Sequence seq = renderSequence(dir, o);
+	printf("rendered %zu AprilGrid frames in %.1f s\n", seq.frames.size(), seconds(t0));
+	const auto t1 = std::chrono::steady_clock::now();
+	const nlohmann::json j = runCalibd("replay:" + dir + "?fps=30", "", dir + "/../aprilgrid.yaml", kAprilgrid);
+	ASSERT_TRUE(j.is_object()) << "calibd printed no JSON";
+	printf("AprilGrid paced at 30 fps: %zu views in %.1f s, rms %.4f px, decisions %s\n",
+	       j.value("accepted_views", std::vector<std::string>{}).size(), seconds(t1), j.value("rms", -1.0),
+	       j.value("decisions", nlohmann::json()).dump().c_str());
+	ASSERT_TRUE(j.contains("assessment"));
+	EXPECT_TRUE(j["assessment"].value("done", false)) << j["assessment"].dump();
+	const ModelError e = modelError(seq.camera, modelOf(j, seq.camera));
+	const double meanUncertainty = j["assessment"]["uncertainty"].value("mean_px", 0.0);
+	const double worstUncertainty = j["assessment"]["uncertainty"].value("worst_px", 0.0);
+	printf("AprilGrid: model error mean %.4f / worst %.4f px (uncertainty mean %.4f / worst %.4f px)\n", e.mean,
+	       e.worst, meanUncertainty, worstUncertainty);
+	expectDoneKeepsItsPromise(e, meanUncertainty, worstUncertainty, StopOptions{}.targetUncertaintyPx);
+}
+
 TEST(GateSequence, CalibdOnIndependentStills)
 {
 	const World &w = world();
