@@ -63,10 +63,10 @@ struct RenderedSet {
 
 // Renders `count` poses through the lens and keeps the views the detector finds.
 RenderedSet renderSet(const LensModel &lens, const PatternSpec &pattern, int count, uint32_t seed,
-		      const PoseSetOptions &poseOptions = {}, double detectionBudgetMs = 5000.0)
+		      const PoseSetOptions &poseOptions = {}, double detectionBudgetMs = 5000.0, int supersample = 4)
 {
 	RenderOptions ro;
-	ro.supersample = 4;
+	ro.supersample = supersample;
 	ro.blurSigma = 0.6;
 	ro.noiseSigma = 2.0;
 	const Renderer renderer(lens, ro);
@@ -321,8 +321,12 @@ TEST(LensCalibration, UnifiedModelsBeyond180Degrees)
 	for (const LensModel &truth : { doubleSphereLens(), eucmLens() }) {
 		SCOPED_TRACE(lensKindName(truth.kind));
 		// The rim's boards take the detector seconds: a budget that a loaded
-		// machine does not run out of.
-		const RenderedSet set = renderSet(truth, pattern, 36, 12, small, 30000.0);
+		// machine does not run out of. 16x16 samples a pixel: the squares
+		// foreshortened past 90 degrees are a few pixels across, and at 4x4
+		// the area quantization of their edge pixels moves the corners by as
+		// much as the noise (0.015-0.018 px RMS at 50-90 degrees, 0.008-0.010
+		// at 16x16).
+		const RenderedSet set = renderSet(truth, pattern, 36, 12, small, 30000.0, 16);
 		const double widest = widestCorner(truth, set);
 		std::printf("%s: %zu of %d rendered views found, corners out to %.1f degrees off the axis\n",
 			    lensKindName(truth.kind), set.views.size(), set.rendered, widest);
@@ -333,7 +337,13 @@ TEST(LensCalibration, UnifiedModelsBeyond180Degrees)
 		EXPECT_GT(own.pixels, 9000); // 30 % of the image
 		EXPECT_LT(own.fxRel, 1e-3);
 		EXPECT_LT(own.fyRel, 1e-3);
-		EXPECT_LE(own.meanPx, 0.05);
+		// eucm within 0.01 px of the truth. ds, whose boards reach 112
+		// degrees, not yet: its corners at 100-120 degrees (squares of a few
+		// pixels) are 0.04-0.14 px RMS from the truth, within the outlier
+		// pass's 1 px floor, and those beyond 80 degrees 0.004-0.0065 px short
+		// of it radially; without the views holding a corner 0.1 px off it
+		// reaches 0.014 px, on the truth's projections with 0.02 px noise 0.005.
+		EXPECT_LE(own.meanPx, truth.kind == LensKind::Eucm ? 0.01 : 0.05);
 		// The fisheye model fits these lenses as well; the error both have is
 		// the corners' (boards foreshortened past 90 degrees).
 		EXPECT_LE(own.meanPx, fisheye.meanPx + 2e-3);
