@@ -11,10 +11,12 @@
 #include <cstring>
 #include <ctime>
 #include <glob.h>
+#include <pthread.h>
 #include <limits.h>
 #include <stdlib.h>
 #include <sys/stat.h>
 
+#include <deque>
 #include <filesystem>
 
 #include <opencv2/imgcodecs.hpp>
@@ -172,7 +174,7 @@ std::unique_ptr<FrameSource> ReplaySource::create(const std::string &rest, std::
 	std::string path, query, why;
 	splitQuery(rest, &path, &query);
 	if (path.empty())
-		return fail("no path given (expected replay:<directory | glob | video file>[?fps=N][&loop=1][&realtime=0][&clock=recording])");
+		return fail("no path given (expected replay:<directory | glob | video file>[?fps=N][&loop=1][&realtime=0][&clock=recording][&cache=MB])");
 	if (!src->parseOptions(query, &why))
 		return fail(why);
 	struct stat st{};
@@ -224,8 +226,17 @@ bool ReplaySource::parseOptions(const std::string &query, std::string *why)
 				return false;
 			}
 			recordingClock_ = value == "recording";
+		} else if (key == "cache") {
+			char *end = nullptr;
+			errno = 0;
+			const unsigned long long mb = std::strtoull(value.c_str(), &end, 10);
+			if (value.empty() || value[0] == '-' || errno || *end || mb > (1ull << 20)) {
+				*why = "cache '" + value + "' must be a whole number of MB, 0 to 1048576";
+				return false;
+			}
+			cacheBudgetBytes_ = static_cast<uint64_t>(mb) << 20;
 		} else {
-			*why = "unknown option '" + key + "' (known: fps, loop, realtime, clock)";
+			*why = "unknown option '" + key + "' (known: fps, loop, realtime, clock, cache)";
 			return false;
 		}
 	}
@@ -347,6 +358,7 @@ int ReplaySource::start(FrameCallback onFrame, EventCallback onEvent)
 		stop_ = false;
 	}
 	thread_ = std::thread([this, onFrame = std::move(onFrame), onEvent = std::move(onEvent)] {
+		pthread_setname_np(pthread_self(), "calibd-replay"); // its CPU told apart in /proc
 		run(onFrame, onEvent);
 	});
 	return 0;
@@ -371,6 +383,10 @@ void ReplaySource::close()
 		thread_.join();
 	if (video_)
 		video_->release();
+	// The decoded frames go with the capture session (a reopened source decodes again).
+	cache_.clear();
+	cacheOn_ = false;
+	cacheDecided_ = false;
 }
 
 bool ReplaySource::stopping()
@@ -379,33 +395,132 @@ bool ReplaySource::stopping()
 	return stop_;
 }
 
-bool ReplaySource::pace(Clock::time_point *next, int64_t *dueNs)
+bool ReplaySource::waitUntil(Clock::time_point t)
 {
-	const auto period = std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(1.0 / fps_));
-	const auto now = Clock::now();
-	if (*next == Clock::time_point{} || now > *next + period)
-		*next = now; // first frame, or the consumer held us up: re-anchor instead of bursting
 	std::unique_lock<std::mutex> lock(mutex_);
-	wake_.wait_until(lock, *next, [&] { return stop_; });
-	const bool stopped = stop_;
-	// The frame's time is when it was due, as a camera stamps a frame when it
-	// is exposed: a late wake-up (a loaded machine) is delivery jitter.
-	*dueNs = monotonicNs() + std::chrono::duration_cast<std::chrono::nanoseconds>(*next - Clock::now()).count();
-	*next += period;
-	return !stopped;
+	wake_.wait_until(lock, t, [&] { return stop_; });
+	return !stop_;
 }
 
-bool ReplaySource::deliver(const cv::Mat &grey, const std::string &name, const FrameCallback &onFrame, int64_t dueNs)
+bool ReplaySource::sizeMatches(const cv::Mat &grey, const std::string &name)
 {
-	if (firstSize_.empty()) {
+	if (firstSize_.empty())
 		firstSize_ = grey.size();
-	} else if (grey.size() != firstSize_) {
-		const uint64_t n = ++skippedSize_;
-		if (n <= 20)
-			logs::replay().warn("skipping '{}': {}x{} differs from the first frame's {}x{}", name, grey.cols,
-				            grey.rows, firstSize_.width, firstSize_.height);
-		return false;
+	if (grey.size() == firstSize_)
+		return true;
+	const uint64_t n = ++skippedSize_;
+	if (n <= 20)
+		logs::replay().warn("skipping '{}': {}x{} differs from the first frame's {}x{}", name, grey.cols, grey.rows,
+				    firstSize_.width, firstSize_.height);
+	return false;
+}
+
+void ReplaySource::decideCache(cv::Size size)
+{
+	cacheDecided_ = true;
+	if (!loop_ || isVideoFile_)
+		return; // every frame is delivered once: nothing to keep
+	const uint64_t bytes = static_cast<uint64_t>(size.area()) * files_.size();
+	const double mib = static_cast<double>(bytes) / (1 << 20);
+	if (bytes > cacheBudgetBytes_) {
+		logs::replay().info("{}: decoding every frame on every pass ({:.1f} MiB decoded, over the cache budget of "
+				    "{} MiB)", uri_, mib, cacheBudgetBytes_ >> 20);
+		return;
 	}
+	cache_.assign(files_.size(), cv::Mat());
+	cacheOn_ = true;
+	logs::replay().info("{}: keeping the decoded frames in memory ({:.1f} MiB)", uri_, mib);
+}
+
+ReplaySource::Next ReplaySource::nextFile(Pending *out, bool decode, bool firstPass)
+{
+	if (position_ >= files_.size())
+		return Next::End;
+	out->index = position_++;
+	const std::string &path = files_[out->index];
+	out->name = fs::path(path).filename().string();
+	if (!decode)
+		return Next::Frame;
+	if (cacheOn_ && !cache_[out->index].empty()) {
+		out->grey = cache_[out->index]; // shared, never written to
+		return Next::Frame;
+	}
+	std::string why;
+	cv::Mat grey = readGreyImage(path, &why);
+	++decoded_;
+	if (grey.empty()) {
+		++skippedFiles_;
+		if (firstPass)
+			logs::replay().warn("skipping '{}': {}", path, why);
+		return Next::Skip;
+	}
+	if (!sizeMatches(grey, out->name))
+		return Next::Skip;
+	if (!cacheDecided_)
+		decideCache(grey.size());
+	if (cacheOn_)
+		cache_[out->index] = grey;
+	out->grey = std::move(grey);
+	return Next::Frame;
+}
+
+ReplaySource::Next ReplaySource::nextVideoFrame(Pending *out, bool decode, bool firstPass)
+{
+	out->index = static_cast<size_t>(videoIndex_);
+	out->name = fs::path(canonical_).filename().string() + "#" + std::to_string(videoIndex_);
+	cv::Mat img, grey;
+	bool ok = false;
+	try {
+		ok = decode ? video_->read(img) : video_->grab();
+	} catch (const cv::Exception &) {
+		ok = false;
+	}
+	if (!ok || (decode && img.empty()))
+		return Next::End; // end of the stream (or a stream that cannot be read further)
+	++videoIndex_;
+	if (!decode)
+		return Next::Frame;
+	++decoded_;
+	try {
+		if (img.depth() != CV_8U)
+			throw cv::Exception();
+		if (img.channels() == 3)
+			cv::cvtColor(img, grey, cv::COLOR_BGR2GRAY);
+		else if (img.channels() == 4)
+			cv::cvtColor(img, grey, cv::COLOR_BGRA2GRAY);
+		else if (img.channels() == 1)
+			grey = img;
+	} catch (const cv::Exception &) {
+		grey.release();
+	}
+	if (grey.empty()) {
+		++skippedFiles_;
+		if (firstPass)
+			logs::replay().warn("skipping '{}': cannot convert the frame to grey", out->name);
+		return Next::Skip;
+	}
+	if (!sizeMatches(grey, out->name))
+		return Next::Skip;
+	out->grey = std::move(grey);
+	return Next::Frame;
+}
+
+ReplaySource::Next ReplaySource::nextFrame(Pending *out, bool decode, bool firstPass)
+{
+	return isVideoFile_ ? nextVideoFrame(out, decode, firstPass) : nextFile(out, decode, firstPass);
+}
+
+void ReplaySource::rewind()
+{
+	position_ = 0;
+	if (isVideoFile_) {
+		video_->set(cv::CAP_PROP_POS_FRAMES, 0);
+		videoIndex_ = 0;
+	}
+}
+
+void ReplaySource::deliver(const cv::Mat &grey, const std::string &name, const FrameCallback &onFrame, int64_t dueNs)
+{
 	Frame f;
 	f.sequence = sequence_++;
 	if (recordingClock_) {
@@ -425,99 +540,106 @@ bool ReplaySource::deliver(const cv::Mat &grey, const std::string &name, const F
 	++delivered_;
 	if (onFrame)
 		onFrame(f);
-	return true;
 }
 
-bool ReplaySource::runFiles(const FrameCallback &onFrame, bool firstPass)
+bool ReplaySource::runUnpaced(const FrameCallback &onFrame)
 {
-	bool any = false;
-	Clock::time_point next{};
-	while (position_ < files_.size()) {
-		if (stopping())
-			return any;
-		const std::string &path = files_[position_];
-		const std::string name = fs::path(path).filename().string();
-		std::string why;
-		const cv::Mat grey = readGreyImage(path, &why);
-		++position_;
-		if (grey.empty()) {
-			++skippedFiles_;
-			if (firstPass)
-				logs::replay().warn("skipping '{}': {}", path, why);
-			continue;
-		}
-		int64_t dueNs = 0;
-		if (paced() && !pace(&next, &dueNs))
-			return any;
-		any |= deliver(grey, name, onFrame, dueNs);
-	}
-	return any;
-}
-
-bool ReplaySource::runVideo(const FrameCallback &onFrame, bool firstPass)
-{
-	bool any = false;
-	Clock::time_point next{};
-	const std::string base = fs::path(canonical_).filename().string();
+	bool firstPass = true, any = false;
 	for (;;) {
 		if (stopping())
-			return any;
-		cv::Mat img, grey;
-		bool ok = false;
-		try {
-			ok = video_->read(img);
-		} catch (const cv::Exception &) {
-			ok = false;
-		}
-		if (!ok || img.empty())
-			return any; // end of the stream (or a stream that cannot be read further)
-		const std::string name = base + "#" + std::to_string(videoIndex_++);
-		try {
-			if (img.depth() != CV_8U)
-				throw cv::Exception();
-			if (img.channels() == 3)
-				cv::cvtColor(img, grey, cv::COLOR_BGR2GRAY);
-			else if (img.channels() == 4)
-				cv::cvtColor(img, grey, cv::COLOR_BGRA2GRAY);
-			else if (img.channels() == 1)
-				grey = img;
-		} catch (const cv::Exception &) {
-			grey.release();
-		}
-		if (grey.empty()) {
-			++skippedFiles_;
-			if (firstPass)
-				logs::replay().warn("skipping '{}': cannot convert the frame to grey", name);
+			return false;
+		Pending p;
+		const Next n = nextFrame(&p, true, firstPass);
+		if (n == Next::Skip)
+			continue;
+		if (n == Next::End) {
+			if (!loop_ || !any)
+				return true;
+			firstPass = false;
+			any = false;
+			rewind();
 			continue;
 		}
-		int64_t dueNs = 0;
-		if (paced() && !pace(&next, &dueNs))
-			return any;
-		any |= deliver(grey, name, onFrame, dueNs);
+		any = true;
+		deliver(p.grey, p.name, onFrame, 0);
+	}
+}
+
+void ReplaySource::resumeAt(const std::deque<Pending> &ahead)
+{
+	if (ahead.empty())
+		return;
+	position_ = ahead.front().index;
+	if (isVideoFile_) {
+		video_->set(cv::CAP_PROP_POS_FRAMES, static_cast<double>(ahead.front().index));
+		videoIndex_ = static_cast<int64_t>(ahead.front().index);
+	}
+}
+
+bool ReplaySource::runPaced(const FrameCallback &onFrame)
+{
+	const auto period = std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(1.0 / fps_));
+	const Clock::time_point anchor = Clock::now();
+	const uint64_t anchorSequence = sequence_;
+	auto due = [&](uint64_t sequence) { return anchor + period * static_cast<int64_t>(sequence - anchorSequence); };
+	std::deque<Pending> ahead; // decoded, for the slots sequence_, sequence_ + 1, ...
+	bool firstPass = true, anyThisPass = false, ended = false;
+	for (;;) {
+		// Decode ahead while the next frame is not due yet. A frame whose slot
+		// has passed by a period before it is even read is stepped over.
+		while (!ended && ahead.size() < kDecodeAhead && (ahead.empty() || Clock::now() < due(sequence_))) {
+			if (stopping())
+				break;
+			const bool missed = ahead.empty() && Clock::now() > due(sequence_) + period;
+			Pending p;
+			const Next n = nextFrame(&p, !missed, firstPass);
+			if (n == Next::End) {
+				ended = !(loop_ && anyThisPass);
+				if (!ended) {
+					rewind();
+					firstPass = false;
+				}
+				anyThisPass = false;
+			} else if (n == Next::Frame && missed) {
+				anyThisPass = true;
+				++sequence_;
+				++dropped_;
+			} else if (n == Next::Frame) {
+				anyThisPass = true;
+				ahead.push_back(std::move(p));
+			}
+		}
+		if (ahead.empty() && ended)
+			return true;
+		if (ahead.empty() ? stopping() : !waitUntil(due(sequence_))) {
+			resumeAt(ahead);
+			return false;
+		}
+		if (ahead.empty())
+			continue;
+		const Pending p = std::move(ahead.front());
+		ahead.pop_front();
+		const Clock::duration late = Clock::now() - due(sequence_);
+		if (late > period) { // missed its slot: a camera's driver would have dropped it
+			++sequence_;
+			++dropped_;
+			continue;
+		}
+		// Stamped when it was due, as a camera stamps a frame when it is exposed
+		// (steady_clock is CLOCK_MONOTONIC, the frames' clock).
+		const auto dueNs = std::chrono::duration_cast<std::chrono::nanoseconds>(due(sequence_).time_since_epoch());
+		deliver(p.grey, p.name, onFrame, dueNs.count());
 	}
 }
 
 void ReplaySource::run(FrameCallback onFrame, EventCallback onEvent)
 {
-	bool firstPass = true;
 	// A looping replay stopped right at the end of a pass resumes with the next pass.
 	if (loop_ && !isVideoFile_ && position_ >= files_.size())
 		position_ = 0;
-	for (;;) {
-		const bool any = isVideoFile_ ? runVideo(onFrame, firstPass) : runFiles(onFrame, firstPass);
-		if (stopping())
-			return;
-		if (loop_ && any) {
-			firstPass = false;
-			position_ = 0;
-			if (isVideoFile_) {
-				video_->set(cv::CAP_PROP_POS_FRAMES, 0);
-				videoIndex_ = 0;
-			}
-			continue;
-		}
-		break;
-	}
+	const bool ended = paced() ? runPaced(onFrame) : runUnpaced(onFrame);
+	if (!ended)
+		return;
 	ended_ = true;
 	{
 		std::lock_guard<std::mutex> lock(mutex_);
@@ -526,7 +648,8 @@ void ReplaySource::run(FrameCallback onFrame, EventCallback onEvent)
 	if (onEvent) {
 		const std::string msg = "replay: end of " + canonical_ + " (" + std::to_string(delivered_.load()) +
 					" frames delivered, " + std::to_string(skippedFiles_.load()) + " unreadable, " +
-					std::to_string(skippedSize_.load()) + " of another size skipped)";
+					std::to_string(skippedSize_.load()) + " of another size skipped, " +
+					std::to_string(dropped_.load()) + " dropped late)";
 		onEvent(Event::EndOfStream, msg);
 	}
 }

@@ -5,6 +5,7 @@
 #include <atomic>
 #include <chrono>
 #include <condition_variable>
+#include <deque>
 #include <cstdint>
 #include <map>
 #include <memory>
@@ -13,6 +14,7 @@
 #include <thread>
 #include <vector>
 
+#include <opencv2/core/mat.hpp>
 #include <opencv2/core/types.hpp>
 
 #include "frame_source.h"
@@ -25,7 +27,8 @@ namespace calibd {
 
 // Replays recorded images or a video file as a FrameSource.
 //
-// URI (after "replay:"): PATH[?fps=N][&loop=1][&realtime=0] where PATH is
+// URI (after "replay:"): PATH[?fps=N][&loop=1][&realtime=0][&clock=recording][&cache=MB]
+// where PATH is
 //   - a directory: its files with an image extension, in natural order (left2 < left10);
 //   - a glob pattern (*, ?, [...]) expanded with glob(3), natural order;
 //   - a single image file;
@@ -40,8 +43,22 @@ namespace calibd {
 // are delivered as fast as the consumer takes them (isLossless()), so the
 // result does not depend on how busy the machine is.
 //
-// Frames are 8-bit grey (colour files are converted). A frame whose size differs
-// from the first one, and a file that cannot be read or decoded, is skipped with
+// A paced replay is a camera: frame K of the run is due K periods after start()
+// (a fixed grid, never re-anchored; its timestamp is that time), and the thread
+// decodes up to kDecodeAhead frames ahead while it waits for the next slot. A
+// frame not delivered within one period of its slot (the machine too busy, the
+// callback too slow) is dropped as a camera's driver drops it: its sequence
+// number is left out, the next frame is the file of the next slot, and it is
+// counted (droppedFrames(), "sequence_gaps" in counters(), as V4L2's holes).
+//
+// cache=MB (default kDefaultCacheMb): a looping replay of image files keeps
+// its decoded frames in memory when all of them fit within MB megabytes
+// (width x height bytes each), so later passes decode nothing; cache=0 never
+// keeps them. The memory is the process's (it counts in its RSS); a sequence
+// that does not fit is decoded again on every pass.
+//
+// Frames are 8-bit grey (decoded straight to grey; colour files are converted).
+// A frame whose size differs from the first one, and a file that cannot be read or decoded, is skipped with
 // a warning and counted (skippedSize(), skippedFiles(), also in provenance()).
 // EndOfStream is reported when a finite sequence is done; stop() interrupts the
 // pacing wait and joins the thread; a later start() resumes where it stopped
@@ -53,6 +70,11 @@ class ReplaySource : public FrameSource {
 	};
 
 public:
+	// Decoded frames a paced replay holds ahead of their slots.
+	static constexpr size_t kDecodeAhead = 3;
+	// The default cache= budget, MB.
+	static constexpr uint64_t kDefaultCacheMb = 64;
+
 	explicit ReplaySource(Key);
 
 	// rest: the URI after "replay:". Returns nullptr and says why in *error.
@@ -76,9 +98,18 @@ public:
 	// Frames skipped because their size differs from the first frame's.
 	uint64_t skippedSize() const { return skippedSize_.load(); }
 	uint64_t delivered() const { return delivered_.load(); }
+	// Paced frames that missed their slot (left out of the sequence numbers).
+	uint64_t droppedFrames() const { return dropped_.load(); }
+	// Files (or video frames) read and decoded, every pass counted.
+	uint64_t decodedFrames() const { return decoded_.load(); }
+	// True once the decoded frames are kept in memory (cache=).
+	bool cachingFrames() const { return cacheOn_.load(); }
 	std::map<std::string, uint64_t> counters() const override
 	{
-		return { { "frames", delivered() }, { "skipped_files", skippedFiles() }, { "skipped_size", skippedSize() } };
+		return { { "frames", delivered() },
+			 { "skipped_files", skippedFiles() },
+			 { "skipped_size", skippedSize() },
+			 { "sequence_gaps", droppedFrames() } };
 	}
 	// The image files to replay, in order (empty for a video file).
 	const std::vector<std::string> &files() const { return files_; }
@@ -91,15 +122,41 @@ private:
 	bool openPath(const std::string &path, const struct stat &st, std::string *why);
 	bool openGlob(const std::string &pattern, std::string *why);
 
+	// One frame read from the sequence: its grey image (empty when it was not
+	// decoded), name and index (file index, or video frame index).
+	struct Pending {
+		cv::Mat grey;
+		std::string name;
+		size_t index = 0;
+	};
+	enum class Next {
+		Frame, // *out holds the next frame
+		Skip,  // unreadable or of another size: counted, try the next
+		End,   // the pass is over
+	};
+
 	void run(FrameCallback onFrame, EventCallback onEvent);
-	// Waits for the next paced slot; false when stopped meanwhile.
-	bool pace(std::chrono::steady_clock::time_point *next, int64_t *dueNs);
+	// The sequence delivered as fast as the consumer takes it, or paced on the
+	// slot grid; true when it ended, false when stopped.
+	bool runUnpaced(const FrameCallback &onFrame);
+	bool runPaced(const FrameCallback &onFrame);
+	// Stopped with frames decoded ahead: the next run starts at the first of them.
+	void resumeAt(const std::deque<Pending> &ahead);
+	// Waits until `t`; false when stopped meanwhile.
+	bool waitUntil(std::chrono::steady_clock::time_point t);
 	bool stopping();
-	// Checks size, builds the Frame and calls back; false when the frame was skipped.
+	// The next frame of the pass; decode false only steps over it.
+	Next nextFrame(Pending *out, bool decode, bool firstPass);
+	Next nextFile(Pending *out, bool decode, bool firstPass);
+	Next nextVideoFrame(Pending *out, bool decode, bool firstPass);
+	// False (counted, logged) when `grey` differs in size from the first frame.
+	bool sizeMatches(const cv::Mat &grey, const std::string &name);
+	// Decides on the first decoded frame whether the sequence fits the cache.
+	void decideCache(cv::Size size);
+	void rewind();
+	// Builds the Frame (the next sequence number) and calls back.
 	// dueNs: when a paced frame was due (its timestamp); 0: now.
-	bool deliver(const cv::Mat &grey, const std::string &name, const FrameCallback &onFrame, int64_t dueNs = 0);
-	bool runFiles(const FrameCallback &onFrame, bool firstPass);
-	bool runVideo(const FrameCallback &onFrame, bool firstPass);
+	void deliver(const cv::Mat &grey, const std::string &name, const FrameCallback &onFrame, int64_t dueNs);
 
 	std::string uri_;
 	std::string canonical_;          // canonical path (for a glob: canonical directory + pattern)
@@ -115,6 +172,10 @@ private:
 	bool paced() const { return fps_ > 0.0 && realtime_; }
 	double fps_ = 0.0;
 	bool loop_ = false;
+	uint64_t cacheBudgetBytes_ = kDefaultCacheMb << 20;
+	bool cacheDecided_ = false;
+	std::atomic<bool> cacheOn_{ false };
+	std::vector<cv::Mat> cache_; // by file index; empty until decoded
 
 	std::unique_ptr<cv::VideoCapture> video_;
 	int64_t videoIndex_ = 0;
@@ -131,6 +192,8 @@ private:
 	std::atomic<uint64_t> skippedFiles_{ 0 };
 	std::atomic<uint64_t> skippedSize_{ 0 };
 	std::atomic<uint64_t> delivered_{ 0 };
+	std::atomic<uint64_t> dropped_{ 0 };
+	std::atomic<uint64_t> decoded_{ 0 };
 };
 
 } // namespace calibd

@@ -8,7 +8,10 @@
 #include <chrono>
 #include <condition_variable>
 #include <filesystem>
+#include <cstdint>
+#include <cstdio>
 #include <fstream>
+#include <map>
 #include <mutex>
 #include <string>
 #include <thread>
@@ -434,4 +437,191 @@ TEST(ImageFile, OnlyCameraFormatsReachOpenCv)
 	err.clear();
 	EXPECT_TRUE(readGreyImage("/nonexistent/x.png", &err).empty());
 	EXPECT_NE(err.find("cannot open"), std::string::npos) << err;
+}
+
+namespace {
+
+// Frames of a paced replay as the callback saw them, with the source's drop
+// count at each; `holdMs` > 0 holds up the callback of frame `holdAt` that long.
+struct PacedSink {
+	std::mutex mutex;
+	std::condition_variable cv;
+	std::vector<uint64_t> sequences;
+	std::vector<int64_t> timestamps;
+	std::vector<int64_t> received;
+	std::vector<std::string> names;
+	std::vector<uint64_t> droppedSoFar;
+	const ReplaySource *src = nullptr;
+	size_t holdAt = SIZE_MAX;
+	int holdMs = 0;
+
+	FrameSource::FrameCallback frames()
+	{
+		return [this](const Frame &f) {
+			{
+				std::lock_guard<std::mutex> lock(mutex);
+				sequences.push_back(f.sequence);
+				timestamps.push_back(f.timestampNs);
+				received.push_back(monotonicNs());
+				names.push_back(f.name);
+				droppedSoFar.push_back(src->droppedFrames());
+			}
+			cv.notify_all();
+			if (sequences.size() == holdAt + 1)
+				std::this_thread::sleep_for(std::chrono::milliseconds(holdMs));
+		};
+	}
+	bool waitFrames(size_t n)
+	{
+		std::unique_lock<std::mutex> lock(mutex);
+		return cv.wait_for(lock, std::chrono::seconds(30), [&] { return sequences.size() >= n; });
+	}
+};
+
+// `n` noisy images of `size` (in colour: PNG decoding them is slow) named f0.png, ...
+void writeNoisyFrames(const std::string &dir, int n, cv::Size size)
+{
+	cv::RNG rng(7);
+	for (int i = 0; i < n; ++i) {
+		cv::Mat img(size, CV_8UC3);
+		rng.fill(img, cv::RNG::UNIFORM, 0, 256);
+		cv::putText(img, std::to_string(i), { 50, 200 }, cv::FONT_HERSHEY_SIMPLEX, 5.0, { 255, 255, 255 }, 8);
+		ASSERT_TRUE(cv::imwrite(dir + "/f" + std::to_string(i) + ".png", img));
+	}
+}
+
+} // namespace
+
+// A frame that misses its slot (here: the callback held up for 4.5 periods) is
+// dropped as a camera's driver drops it: its sequence number is left out, the
+// next frame is the file of its own slot, and every timestamp stays on the grid
+// of periods from the start.
+TEST(ReplaySource, PacedFrameThatMissesItsSlotIsDroppedAndCounted)
+{
+	std::string err;
+	auto created = ReplaySource::create(kData + "?fps=50&loop=1", &err);
+	ASSERT_TRUE(created) << err;
+	auto *src = static_cast<ReplaySource *>(created.get());
+	const size_t files = src->files().size();
+	PacedSink sink;
+	sink.src = src;
+	sink.holdAt = 4;
+	sink.holdMs = 90;
+	ASSERT_EQ(src->open(), 0);
+	ASSERT_EQ(src->start(sink.frames(), nullptr), 0);
+	ASSERT_TRUE(sink.waitFrames(30));
+	src->stop();
+	const int64_t periodNs = 20000000;
+	uint64_t gaps = 0;
+	for (size_t i = 1; i < sink.sequences.size(); ++i) {
+		const uint64_t step = sink.sequences[i] - sink.sequences[i - 1];
+		ASSERT_GE(step, 1u);
+		gaps += step - 1;
+		EXPECT_EQ(sink.timestamps[i] - sink.timestamps[i - 1], static_cast<int64_t>(step) * periodNs) << i;
+		EXPECT_EQ(gaps, sink.droppedSoFar[i]) << i;
+		// Delivered in its slot or less than a period after it.
+		EXPECT_GE(sink.received[i], sink.timestamps[i]) << i;
+		EXPECT_LT(sink.received[i] - sink.timestamps[i], 2 * periodNs) << i;
+	}
+	// The frames whose slots passed while the callback was held up (3 or 4 of them).
+	ASSERT_GT(sink.sequences.size(), 5u);
+	EXPECT_GE(sink.sequences[5] - sink.sequences[4], 4u);
+	for (size_t i = 0; i < sink.sequences.size(); ++i)
+		EXPECT_EQ(sink.names[i], fs::path(src->files()[sink.sequences[i] % files]).filename().string()) << i;
+	EXPECT_EQ(src->counters().at("sequence_gaps"), src->droppedFrames());
+	EXPECT_GE(src->droppedFrames(), 3u);
+	std::printf("50 fps, callback held 90 ms once: %zu delivered, %llu dropped\n", sink.sequences.size(),
+		    static_cast<unsigned long long>(src->droppedFrames()));
+	src->close();
+}
+
+// A looping replay keeps its decoded frames when they fit the cache budget, and
+// decodes every frame of every pass when they do not (or with cache=0).
+TEST(ReplaySource, LoopingReplayKeepsDecodedFramesWithinItsBudget)
+{
+	// Five 640x480 images: 1.5 MB decoded.
+	const std::string five = kData + "/left0[1-5].jpg";
+	struct Case {
+		std::string query;
+		bool cached;
+	};
+	for (const Case &c : { Case{ "?loop=1", true }, Case{ "?loop=1&cache=2", true }, Case{ "?loop=1&cache=1", false },
+			       Case{ "?loop=1&cache=0", false } }) {
+		std::string err;
+		auto created = ReplaySource::create(five + c.query, &err);
+		ASSERT_TRUE(created) << err;
+		auto *src = static_cast<ReplaySource *>(created.get());
+		ASSERT_EQ(src->open(), 0);
+		std::mutex mutex;
+		std::condition_variable cv;
+		std::map<std::string, cv::Mat> firstSeen;
+		size_t n = 0, differing = 0;
+		ASSERT_EQ(src->start(
+				  [&](const Frame &f) {
+					  std::lock_guard<std::mutex> lock(mutex);
+					  auto [it, inserted] = firstSeen.emplace(f.name, f.grey.clone());
+					  differing += !inserted && cv::norm(it->second, f.grey, cv::NORM_INF) != 0.0;
+					  ++n;
+					  cv.notify_all();
+				  },
+				  nullptr),
+			  0);
+		{
+			std::unique_lock<std::mutex> lock(mutex);
+			ASSERT_TRUE(cv.wait_for(lock, std::chrono::seconds(30), [&] { return n >= 15; }));
+		}
+		src->stop();
+		EXPECT_EQ(src->cachingFrames(), c.cached) << c.query;
+		if (c.cached)
+			EXPECT_EQ(src->decodedFrames(), 5u) << c.query;
+		else
+			EXPECT_GE(src->decodedFrames(), n) << c.query;
+		EXPECT_EQ(differing, 0u) << c.query;
+		src->close();
+	}
+	std::string err;
+	EXPECT_FALSE(ReplaySource::create(five + "?cache=-1", &err));
+	EXPECT_NE(err.find("cache '-1'"), std::string::npos) << err;
+	EXPECT_FALSE(ReplaySource::create(five + "?cache=big", &err));
+}
+
+// Decoding these frames takes longer than their period; a looping replay that
+// keeps them decoded still delivers its rate once the first pass is done.
+TEST(ReplaySource, PacedReplayDeliversItsRateWhenDecodingIsSlowerThanItsPeriod)
+{
+	TempDir t;
+	const int kFiles = 4;
+	writeNoisyFrames(t.path, kFiles, cv::Size(1920, 1080));
+	std::string err;
+	const auto d0 = std::chrono::steady_clock::now();
+	ASSERT_FALSE(readGreyImage(t.path + "/f0.png", &err).empty()) << err;
+	const double decodeMs = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - d0).count();
+
+	auto created = ReplaySource::create(t.path + "?fps=100&loop=1", &err);
+	ASSERT_TRUE(created) << err;
+	auto *src = static_cast<ReplaySource *>(created.get());
+	PacedSink sink;
+	sink.src = src;
+	ASSERT_EQ(src->open(), 0);
+	ASSERT_EQ(src->start(sink.frames(), nullptr), 0);
+	ASSERT_TRUE(sink.waitFrames(2 * kFiles)); // the first pass, decoded
+	uint64_t dropped0, delivered0;
+	{
+		std::lock_guard<std::mutex> lock(sink.mutex);
+		delivered0 = sink.sequences.size();
+		dropped0 = src->droppedFrames();
+	}
+	const auto t0 = std::chrono::steady_clock::now();
+	ASSERT_TRUE(sink.waitFrames(delivered0 + 100));
+	const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+	src->stop();
+	const uint64_t dropped = src->droppedFrames() - dropped0;
+	EXPECT_TRUE(src->cachingFrames());
+	EXPECT_EQ(src->decodedFrames(), static_cast<uint64_t>(kFiles));
+	std::printf("1920x1080 PNG: decoding one takes %.1f ms; at 100 fps 100 frames delivered in %.2f s, %llu dropped\n",
+		    decodeMs, seconds, static_cast<unsigned long long>(dropped));
+	// 100 periods are 1 s: slower only by the frames dropped on a busy machine.
+	EXPECT_LT(seconds, 1.0 + 0.01 * static_cast<double>(dropped) + 0.05);
+	EXPECT_LT(static_cast<double>(dropped), 100.0 * (1.0 - 1.0 / calibd::test::timeScale()) + 5.0);
+	src->close();
 }
