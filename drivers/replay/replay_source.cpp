@@ -582,15 +582,16 @@ bool ReplaySource::runPaced(const FrameCallback &onFrame)
 	const Clock::time_point anchor = Clock::now();
 	const uint64_t anchorSequence = sequence_;
 	auto due = [&](uint64_t sequence) { return anchor + period * static_cast<int64_t>(sequence - anchorSequence); };
+	const Clock::duration lostAfter = period * static_cast<int64_t>(kDecodeAhead);
 	std::deque<Pending> ahead; // decoded, for the slots sequence_, sequence_ + 1, ...
 	bool firstPass = true, anyThisPass = false, ended = false;
 	for (;;) {
-		// Decode ahead while the next frame is not due yet. A frame whose slot
-		// has passed by a period before it is even read is stepped over.
+		// Decode ahead while the next frame is not due yet. A frame already
+		// lost before it is even read is stepped over.
 		while (!ended && ahead.size() < kDecodeAhead && (ahead.empty() || Clock::now() < due(sequence_))) {
 			if (stopping())
 				break;
-			const bool missed = ahead.empty() && Clock::now() > due(sequence_) + period;
+			const bool missed = ahead.empty() && Clock::now() > due(sequence_) + lostAfter;
 			Pending p;
 			const Next n = nextFrame(&p, !missed, firstPass);
 			if (n == Next::End) {
@@ -619,8 +620,7 @@ bool ReplaySource::runPaced(const FrameCallback &onFrame)
 			continue;
 		const Pending p = std::move(ahead.front());
 		ahead.pop_front();
-		const Clock::duration late = Clock::now() - due(sequence_);
-		if (late > period) { // missed its slot: a camera's driver would have dropped it
+		if (Clock::now() > due(sequence_) + lostAfter) { // a camera's driver would have dropped it
 			++sequence_;
 			++dropped_;
 			continue;

@@ -45,11 +45,12 @@ namespace calibd {
 //
 // A paced replay is a camera: frame K of the run is due K periods after start()
 // (a fixed grid, never re-anchored; its timestamp is that time), and the thread
-// decodes up to kDecodeAhead frames ahead while it waits for the next slot. A
-// frame not delivered within one period of its slot (the machine too busy, the
-// callback too slow) is dropped as a camera's driver drops it: its sequence
-// number is left out, the next frame is the file of the next slot, and it is
-// counted (droppedFrames(), "sequence_gaps" in counters(), as V4L2's holes).
+// decodes up to kDecodeAhead frames ahead while it waits for the next slot. The
+// decoded frames are its buffers, as a V4L2 driver's queue of kDecodeAhead: a
+// frame not delivered within kDecodeAhead periods of its slot (the machine too
+// busy, the callback too slow) is dropped as that driver would drop it: its
+// sequence number is left out, the next frame is the file of the next slot, and
+// it is counted (droppedFrames(), "sequence_gaps" in counters(), as V4L2's holes).
 //
 // cache=MB (default kDefaultCacheMb): a looping replay of image files keeps
 // its decoded frames in memory when all of them fit within MB megabytes
@@ -70,7 +71,8 @@ class ReplaySource : public FrameSource {
 	};
 
 public:
-	// Decoded frames a paced replay holds ahead of their slots.
+	// Decoded frames a paced replay holds ahead of their slots; it drops a
+	// frame this many periods late.
 	static constexpr size_t kDecodeAhead = 3;
 	// The default cache= budget, MB.
 	static constexpr uint64_t kDefaultCacheMb = 64;

@@ -492,26 +492,27 @@ void writeNoisyFrames(const std::string &dir, int n, cv::Size size)
 
 } // namespace
 
-// A frame that misses its slot (here: the callback held up for 4.5 periods) is
-// dropped as a camera's driver drops it: its sequence number is left out, the
-// next frame is the file of its own slot, and every timestamp stays on the grid
-// of periods from the start.
+// A frame that misses its slot by more than the replay's buffers (here: the
+// callback held up for 9.5 periods) is dropped as a camera's driver drops it:
+// its sequence number is left out, the next frame is the file of its own slot,
+// and every timestamp stays on the grid of periods from the start.
 TEST(ReplaySource, PacedFrameThatMissesItsSlotIsDroppedAndCounted)
 {
 	std::string err;
-	auto created = ReplaySource::create(kData + "?fps=50&loop=1", &err);
+	auto created = ReplaySource::create(kData + "?fps=100&loop=1", &err);
 	ASSERT_TRUE(created) << err;
 	auto *src = static_cast<ReplaySource *>(created.get());
 	const size_t files = src->files().size();
 	PacedSink sink;
 	sink.src = src;
 	sink.holdAt = 4;
-	sink.holdMs = 90;
+	sink.holdMs = 95;
 	ASSERT_EQ(src->open(), 0);
 	ASSERT_EQ(src->start(sink.frames(), nullptr), 0);
 	ASSERT_TRUE(sink.waitFrames(30));
 	src->stop();
-	const int64_t periodNs = 20000000;
+	const int64_t periodNs = 10000000;
+	const auto buffers = static_cast<int64_t>(ReplaySource::kDecodeAhead);
 	uint64_t gaps = 0;
 	for (size_t i = 1; i < sink.sequences.size(); ++i) {
 		const uint64_t step = sink.sequences[i] - sink.sequences[i - 1];
@@ -519,18 +520,19 @@ TEST(ReplaySource, PacedFrameThatMissesItsSlotIsDroppedAndCounted)
 		gaps += step - 1;
 		EXPECT_EQ(sink.timestamps[i] - sink.timestamps[i - 1], static_cast<int64_t>(step) * periodNs) << i;
 		EXPECT_EQ(gaps, sink.droppedSoFar[i]) << i;
-		// Delivered in its slot or less than a period after it.
+		// Delivered in its slot or less than `buffers` periods (and a decode) after it.
 		EXPECT_GE(sink.received[i], sink.timestamps[i]) << i;
-		EXPECT_LT(sink.received[i] - sink.timestamps[i], 2 * periodNs) << i;
+		EXPECT_LT(sink.received[i] - sink.timestamps[i], (buffers + 1) * periodNs) << i;
 	}
-	// The frames whose slots passed while the callback was held up (3 or 4 of them).
+	// The frames more than `buffers` periods late when the callback returned: the
+	// 9 slots it held up, less the last `buffers` of them.
 	ASSERT_GT(sink.sequences.size(), 5u);
-	EXPECT_GE(sink.sequences[5] - sink.sequences[4], 4u);
+	EXPECT_GE(sink.sequences[5] - sink.sequences[4], static_cast<uint64_t>(9 - buffers + 1));
 	for (size_t i = 0; i < sink.sequences.size(); ++i)
 		EXPECT_EQ(sink.names[i], fs::path(src->files()[sink.sequences[i] % files]).filename().string()) << i;
 	EXPECT_EQ(src->counters().at("sequence_gaps"), src->droppedFrames());
-	EXPECT_GE(src->droppedFrames(), 3u);
-	std::printf("50 fps, callback held 90 ms once: %zu delivered, %llu dropped\n", sink.sequences.size(),
+	EXPECT_GE(src->droppedFrames(), static_cast<uint64_t>(9 - buffers));
+	std::printf("100 fps, callback held 95 ms once: %zu delivered, %llu dropped\n", sink.sequences.size(),
 		    static_cast<unsigned long long>(src->droppedFrames()));
 	src->close();
 }
