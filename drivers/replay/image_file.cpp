@@ -59,7 +59,7 @@ cv::Mat decodeGreyImage(const uint8_t *data, size_t size, std::string *error)
 	return grey;
 }
 
-cv::Mat readGreyImage(const std::string &path, std::string *error, size_t maxBytes)
+cv::Mat readGreyImage(const std::string &path, std::string *error, size_t maxBytes, std::vector<uint8_t> *scratch)
 {
 	std::ifstream in(path, std::ios::binary | std::ios::ate);
 	if (!in) {
@@ -75,13 +75,17 @@ cv::Mat readGreyImage(const std::string &path, std::string *error, size_t maxByt
 		*error = "larger than " + std::to_string(maxBytes >> 20) + " MiB";
 		return {};
 	}
-	std::vector<uint8_t> bytes(static_cast<size_t>(end));
+	std::vector<uint8_t> own;
+	std::vector<uint8_t> &bytes = scratch ? *scratch : own;
+	const auto size = static_cast<size_t>(end);
+	if (bytes.size() < size)
+		bytes.resize(size);
 	in.seekg(0);
-	if (!bytes.empty() && !in.read(reinterpret_cast<char *>(bytes.data()), end)) {
+	if (size > 0 && !in.read(reinterpret_cast<char *>(bytes.data()), end)) {
 		*error = "cannot read it";
 		return {};
 	}
-	return decodeGreyImage(bytes.data(), bytes.size(), error);
+	return decodeGreyImage(bytes.data(), size, error);
 }
 
 } // namespace calibd

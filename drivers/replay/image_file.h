@@ -3,6 +3,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <string>
+#include <vector>
 
 #include <opencv2/core/mat.hpp>
 
@@ -21,7 +22,10 @@ const char *imageFormatOf(const uint8_t *data, size_t size);
 // the list above or bytes that do not decode. Never throws.
 cv::Mat decodeGreyImage(const uint8_t *data, size_t size, std::string *error);
 
-// Reads and decodes a file (at most maxBytes of it). Never throws.
-cv::Mat readGreyImage(const std::string &path, std::string *error, size_t maxBytes = size_t(512) << 20);
+// Reads and decodes a file (at most maxBytes of it). Never throws. `scratch`,
+// when given, holds the file's bytes and is reused from call to call (no
+// allocation, no page faults per frame once it has grown to the largest file).
+cv::Mat readGreyImage(const std::string &path, std::string *error, size_t maxBytes = size_t(512) << 20,
+		      std::vector<uint8_t> *scratch = nullptr);
 
 } // namespace calibd

@@ -446,7 +446,7 @@ ReplaySource::Next ReplaySource::nextFile(Pending *out, bool decode, bool firstP
 		return Next::Frame;
 	}
 	std::string why;
-	cv::Mat grey = readGreyImage(path, &why);
+	cv::Mat grey = readGreyImage(path, &why, size_t(512) << 20, &readBuffer_);
 	++decoded_;
 	if (grey.empty()) {
 		++skippedFiles_;
@@ -586,12 +586,14 @@ bool ReplaySource::runPaced(const FrameCallback &onFrame)
 	std::deque<Pending> ahead; // decoded, for the slots sequence_, sequence_ + 1, ...
 	bool firstPass = true, anyThisPass = false, ended = false;
 	for (;;) {
-		// Decode ahead while the next frame is not due yet. A frame already
-		// lost before it is even read is stepped over.
+		// Decode ahead while the next frame is not due yet. With nothing decoded,
+		// a frame whose slot passed more than a period ago is stepped over: the
+		// one decoded instead must not be lost by the time it is ready (decoding
+		// frame after frame only to drop each would never catch up).
 		while (!ended && ahead.size() < kDecodeAhead && (ahead.empty() || Clock::now() < due(sequence_))) {
 			if (stopping())
 				break;
-			const bool missed = ahead.empty() && Clock::now() > due(sequence_) + lostAfter;
+			const bool missed = ahead.empty() && Clock::now() > due(sequence_) + period;
 			Pending p;
 			const Next n = nextFrame(&p, !missed, firstPass);
 			if (n == Next::End) {

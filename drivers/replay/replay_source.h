@@ -51,6 +51,9 @@ namespace calibd {
 // busy, the callback too slow) is dropped as that driver would drop it: its
 // sequence number is left out, the next frame is the file of the next slot, and
 // it is counted (droppedFrames(), "sequence_gaps" in counters(), as V4L2's holes).
+// A replay that has fallen behind with nothing decoded steps over the frames
+// whose slots passed more than a period ago (dropped alike) rather than decode
+// them only to find them too late.
 //
 // cache=MB (default kDefaultCacheMb): a looping replay of image files keeps
 // its decoded frames in memory when all of them fit within MB megabytes
@@ -178,6 +181,7 @@ private:
 	bool cacheDecided_ = false;
 	std::atomic<bool> cacheOn_{ false };
 	std::vector<cv::Mat> cache_; // by file index; empty until decoded
+	std::vector<uint8_t> readBuffer_; // the file being decoded, reused
 
 	std::unique_ptr<cv::VideoCapture> video_;
 	int64_t videoIndex_ = 0;
