@@ -1,6 +1,8 @@
 // Pipeline: the public face — life cycle, the operator's commands, the wiring of
 // the parts. The worker is DetectionWorker (detection_worker.cpp), the solver Solver (solver.cpp),
 // the state directory in pipeline_state.cpp, the reports in pipeline_report.cpp.
+#include <pthread.h>
+
 #include <cerrno>
 #include <chrono>
 #include <cstdio>
@@ -140,8 +142,16 @@ int Pipeline::start(bool capture, std::string *error)
 	d.started = true;
 	if (!config_.outputPath.empty())
 		removeStaleTemporaries(config_.outputPath);
-	d.workerThread = std::thread([&d] { d.worker.run(); });
-	d.solverThread = std::thread([&d] { d.solver.run(); });
+	// Named so that their CPU is told apart in /proc (the detector's search
+	// threads, started from the worker, take its name).
+	d.workerThread = std::thread([&d] {
+		pthread_setname_np(pthread_self(), "calibd-detect");
+		d.worker.run();
+	});
+	d.solverThread = std::thread([&d] {
+		pthread_setname_np(pthread_self(), "calibd-solve");
+		d.solver.run();
+	});
 	// What a previous run of this camera left is shown before the camera is back.
 	d.loadFromDisk();
 

@@ -15,3 +15,19 @@ foreach(src ${BENCH_SOURCES})
   endif()
   target_compile_definitions(${name} PRIVATE CALIBD_TEST_DATA="${CALIBD_TEST_DATA}")
 endforeach()
+
+# The daemon with several paced replay cameras (bench_daemon_cameras.py): the
+# frames are rendered once into the build directory by render_hand_held. About
+# a minute and a half, so it is not in the default run: `ctest -C bench -L bench`.
+if(TARGET calibd_renderer)
+  add_executable(render_hand_held render_hand_held.cpp)
+  target_link_libraries(render_hand_held PRIVATE calibd_core calibd_renderer)
+  find_package(Python3 COMPONENTS Interpreter)
+  if(Python3_Interpreter_FOUND)
+    add_test(NAME bench_daemon_cameras CONFIGURATIONS bench
+             COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/bench_daemon_cameras.py
+                     --calibd $<TARGET_FILE:calibd> --render $<TARGET_FILE:render_hand_held>
+                     --frames ${CMAKE_CURRENT_BINARY_DIR}/hand-held)
+    set_tests_properties(bench_daemon_cameras PROPERTIES LABELS bench TIMEOUT 900 SKIP_RETURN_CODE 77)
+  endif()
+endif()
