@@ -514,12 +514,14 @@ TEST(ReplaySource, PacedFrameThatMissesItsSlotIsDroppedAndCounted)
 	const int64_t periodNs = 10000000;
 	const auto buffers = static_cast<int64_t>(ReplaySource::kDecodeAhead);
 	uint64_t gaps = 0;
+	ASSERT_FALSE(sink.sequences.empty());
+	EXPECT_EQ(sink.sequences[0], sink.droppedSoFar[0]); // frames lost before the first one (a busy start)
 	for (size_t i = 1; i < sink.sequences.size(); ++i) {
 		const uint64_t step = sink.sequences[i] - sink.sequences[i - 1];
 		ASSERT_GE(step, 1u);
 		gaps += step - 1;
 		EXPECT_EQ(sink.timestamps[i] - sink.timestamps[i - 1], static_cast<int64_t>(step) * periodNs) << i;
-		EXPECT_EQ(gaps, sink.droppedSoFar[i]) << i;
+		EXPECT_EQ(gaps, sink.droppedSoFar[i] - sink.droppedSoFar[0]) << i;
 		// Delivered in its slot or less than `buffers` periods (and a decode) after it.
 		EXPECT_GE(sink.received[i], sink.timestamps[i]) << i;
 		EXPECT_LT(sink.received[i] - sink.timestamps[i], (buffers + 1) * periodNs) << i;
