@@ -280,7 +280,9 @@ Detector::Detector(const PatternSpec &pattern, DetectorOptions options)
 	if (pattern.isCharuco()) {
 		CharucoOptions co;
 		co.minCorners = kMinCharucoCorners;
-		co.maxSearchWidth = options_.maxSearchWidth;
+		// Stills are searched at full resolution: OpenCV's own pipeline does, and
+		// markers a few pixels across, lost on the downscaled copy, carry corners.
+		co.maxSearchWidth = options_.exhaustive ? 0 : options_.maxSearchWidth;
 		co.saddleFit = options_.saddleFit;
 		co.bentEdges = options_.bentEdges;
 		charuco_ = std::make_shared<const CharucoDetector>(pattern, co);

@@ -33,7 +33,8 @@ struct DetectorOptions {
 	// never pays for it; an offline run with a budget of a second or more gets it).
 	double fallbackMinBudgetMs = 150.0;
 	// Frames wider than this are searched on a downscaled copy (the corners are
-	// then refined at full resolution). 0 disables downscaling.
+	// then refined at full resolution). 0 disables downscaling. An exhaustive
+	// search (stills) looks for a ChArUco board's markers at full resolution.
 	int maxSearchWidth = 640;
 	// Time budget per frame in ms, from the call to detect() to its return; the
 	// search is given up (Failure::Timeout) early enough to leave the refinement
