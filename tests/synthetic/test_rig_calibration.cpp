@@ -262,49 +262,82 @@ TEST(RigPoses, ComposeInvertAndAverage)
 	EXPECT_FALSE(averageRelativePose({}, {}).has_value());
 }
 
-TEST(RigCalibration, RenderedStereoPairBesideStereoCalibrate)
-{
-	const StereoTruth truth;
-	OpenCvCorners oc;
-	const Corners c = renderInstants(truth, 28, 11, &oc);
-	int both = 0;
-	for (size_t i = 0; i < c.left.size(); ++i)
-		both += c.left[i] && c.right[i];
-	ASSERT_GE(both, 12) << "the pair must see enough boards together";
+namespace {
 
+// One rendered session of the pair: calibd's error, OpenCV's on the same corners
+// (intrinsics held, free) and on its own corners of the same images (its best).
+struct StereoRun {
+	PoseError ours, fixed, free, opencv;
+	double sigmaRotDeg = 0.0, sigmaTransMm = 0.0, rms = 0.0;
+	int both = 0;
+};
+
+StereoRun runStereo(const StereoTruth &truth, uint32_t seed)
+{
+	StereoRun r;
+	OpenCvCorners oc;
+	const Corners c = renderInstants(truth, 28, seed, &oc);
+	for (size_t i = 0; i < c.left.size(); ++i)
+		r.both += c.left[i] && c.right[i];
+	EXPECT_GE(r.both, 12) << "the pair must see enough boards together";
 	const std::vector<CameraModel> start = { calibrateAlone(c.left), calibrateAlone(c.right) };
 	CalibrationError err;
 	const auto rig = calibrateRig(board(), start, rigViews(c), {}, &err);
-	ASSERT_TRUE(rig.has_value()) << err.message;
-	const PoseError ours = poseError(rig->rtCamRef[1], truth.rightFromLeft);
-	const PoseError fixed = openCvStereo(c, truth, cv::CALIB_FIX_INTRINSIC);
-	const PoseError free = openCvStereo(c, truth, cv::CALIB_USE_INTRINSIC_GUESS);
-	const auto &s = rig->rtCamRefSigma[1];
-	const double sigmaRotDeg = std::sqrt(s[0] * s[0] + s[1] * s[1] + s[2] * s[2]) * 180.0 / CV_PI;
-	const double sigmaTransMm = 1000.0 * std::sqrt(s[3] * s[3] + s[4] * s[4] + s[5] * s[5]);
-	printf("rig: %d instants both see, RMS %.4f px (left %.4f, right %.4f)\n", both, rig->rms, rig->cameraRms[0],
-	       rig->cameraRms[1]);
-	printf("rotation error deg: calibd %.5f (sigma %.5f)  stereoCalibrate fixed %.5f  free %.5f\n", ours.rotDeg,
-	       sigmaRotDeg, fixed.rotDeg, free.rotDeg);
-	printf("translation error mm: calibd %.4f (sigma %.4f)  stereoCalibrate fixed %.4f  free %.4f\n", ours.transMm,
-	       sigmaTransMm, fixed.transMm, free.transMm);
-	const PoseError cv = openCvBest(oc, truth);
-	printf("OpenCV on its own corners (boards left/right %d/%d, calibd %d/%d), the best of its four runs: "
-	       "rotation %.5f deg, translation %.4f mm; calibd's / OpenCV's: %.2f, %.2f\n",
-	       boardsFound(oc.ros.left), boardsFound(oc.ros.right), boardsFound(c.left), boardsFound(c.right), cv.rotDeg,
-	       cv.transMm, ours.rotDeg / cv.rotDeg, ours.transMm / cv.transMm);
-	// On the same corners, better than the better of OpenCV's two solves; from the
-	// same images (each tool its own corners) better than OpenCV's best, the
-	// translation at most half its error (measured 0.06x; the rotation 0.79x: with
-	// ROS's refinement OpenCV's corners of these sharp renderings are nearly as
-	// good as calibd's); and honest: within 3 sigma.
-	EXPECT_LE(ours.rotDeg, std::min(fixed.rotDeg, free.rotDeg));
-	EXPECT_LE(ours.transMm, std::min(fixed.transMm, free.transMm));
-	EXPECT_LE(ours.rotDeg, cv.rotDeg);
-	EXPECT_LE(ours.transMm, 0.5 * cv.transMm);
-	EXPECT_LE(ours.rotDeg, 3.0 * sigmaRotDeg);
-	EXPECT_LE(ours.transMm, 3.0 * sigmaTransMm);
-	EXPECT_LT(rig->rms, 0.2);
+	EXPECT_TRUE(rig.has_value()) << err.message;
+	if (!rig)
+		return r;
+	r.ours = poseError(rig->rtCamRef[1], truth.rightFromLeft);
+	r.fixed = openCvStereo(c, truth, cv::CALIB_FIX_INTRINSIC);
+	r.free = openCvStereo(c, truth, cv::CALIB_USE_INTRINSIC_GUESS);
+	r.opencv = openCvBest(oc, truth);
+	const PoseSigma sigma = poseSigmaOf(*rig, 1);
+	r.sigmaRotDeg = sigma.rotationDeg;
+	r.sigmaTransMm = sigma.translationMm;
+	r.rms = rig->rms;
+	printf("seed %u: %d instants both see, RMS %.4f px; boards left/right OpenCV %d/%d, calibd %d/%d\n", seed, r.both,
+	       r.rms, boardsFound(oc.ros.left), boardsFound(oc.ros.right), boardsFound(c.left), boardsFound(c.right));
+	printf("  rotation error deg: calibd %.5f (sigma %.5f); stereoCalibrate on calibd's corners fixed %.5f free "
+	       "%.5f; OpenCV on its own corners %.5f\n",
+	       r.ours.rotDeg, r.sigmaRotDeg, r.fixed.rotDeg, r.free.rotDeg, r.opencv.rotDeg);
+	printf("  translation error mm: calibd %.4f (sigma %.4f); stereoCalibrate on calibd's corners fixed %.4f free "
+	       "%.4f; OpenCV on its own corners %.4f\n",
+	       r.ours.transMm, r.sigmaTransMm, r.fixed.transMm, r.free.transMm, r.opencv.transMm);
+	return r;
+}
+
+} // namespace
+
+// Over three rendered sessions of the pair (one session's errors are single
+// draws), every run within 3 sigma. On the same corners the two solvers have the
+// same information and tie (calibd / stereoCalibrate all free, measured: rotation
+// 0.97, translation 0.82). From the same images, each tool its own corners,
+// calibd's corners make the difference: 0.54 of OpenCV's best rotation error and
+// 0.29 of its translation error.
+TEST(RigCalibration, RenderedStereoPairBesideStereoCalibrate)
+{
+	const StereoTruth truth;
+	StereoRun mean;
+	auto add = [](PoseError *sum, const PoseError &e) { sum->rotDeg += e.rotDeg / 3, sum->transMm += e.transMm / 3; };
+	for (uint32_t seed : { 11u, 12u, 13u }) {
+		SCOPED_TRACE(seed);
+		const StereoRun r = runStereo(truth, seed);
+		EXPECT_LE(r.ours.rotDeg, 3.0 * r.sigmaRotDeg);
+		EXPECT_LE(r.ours.transMm, 3.0 * r.sigmaTransMm);
+		EXPECT_LT(r.rms, 0.2);
+		add(&mean.ours, r.ours);
+		add(&mean.fixed, r.fixed);
+		add(&mean.free, r.free);
+		add(&mean.opencv, r.opencv);
+	}
+	printf("mean over 3 sessions: calibd %.5f deg %.4f mm; stereoCalibrate on calibd's corners fixed %.5f deg %.4f "
+	       "mm, free %.5f deg %.4f mm; OpenCV on its own corners %.5f deg %.4f mm (calibd / OpenCV %.2f, %.2f)\n",
+	       mean.ours.rotDeg, mean.ours.transMm, mean.fixed.rotDeg, mean.fixed.transMm, mean.free.rotDeg,
+	       mean.free.transMm, mean.opencv.rotDeg, mean.opencv.transMm, mean.ours.rotDeg / mean.opencv.rotDeg,
+	       mean.ours.transMm / mean.opencv.transMm);
+	EXPECT_LE(mean.ours.rotDeg, 1.25 * mean.free.rotDeg);
+	EXPECT_LE(mean.ours.transMm, 1.25 * mean.free.transMm);
+	EXPECT_LE(mean.ours.rotDeg, 0.75 * mean.opencv.rotDeg);
+	EXPECT_LE(mean.ours.transMm, 0.5 * mean.opencv.transMm);
 }
 
 TEST(RigCalibration, ACameraThatNeverSeesTheBoardWithAnotherIsAnError)
