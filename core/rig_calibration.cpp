@@ -288,7 +288,7 @@ std::optional<RtCamBoard> warmBoard(const RigWarmStart *warm, int instant)
 }
 
 // Each view's board pose under its camera's starting model: from the warm
-// start where it solved the view's instant, by PnP otherwise.
+// start where it solved the view's instant, else the caller's, else by PnP.
 bool viewPoses(const PatternSpec &pattern, const std::vector<CameraModel> &start, const std::vector<RigView> &views,
 	       const RigWarmStart *warm, RigProblem *p, CalibrationError *error)
 {
@@ -301,6 +301,10 @@ bool viewPoses(const PatternSpec &pattern, const std::vector<CameraModel> &start
 			return fail(error, CalibrationError::Code::BadInput, "a view names no camera of the rig");
 		if (const auto board = warmBoard(warm, v.instant)) {
 			p->rtCamBoard[v.camera][v.instant] = composePoses(warm->rtCamRef[v.camera], *board);
+			continue;
+		}
+		if (v.rtCamBoard && !warm) {
+			p->rtCamBoard[v.camera][v.instant] = *v.rtCamBoard;
 			continue;
 		}
 		const auto pose = viewPose(start[v.camera], pattern.boardPoints(v.view.ids), v.view.imagePoints);
@@ -587,7 +591,7 @@ std::vector<RigView> withoutOutliers(const PatternSpec &pattern, const std::vect
 	*dropped = 0;
 	std::vector<RigView> out;
 	for (size_t i = 0; i < views.size(); ++i) {
-		RigView v{ views[i].camera, views[i].instant, { views[i].view.name, {}, {} } };
+		RigView v{ views[i].camera, views[i].instant, { views[i].view.name, {}, {} }, views[i].rtCamBoard };
 		const bool whole = views[i].view.ids.empty();
 		for (size_t k = 0; k < norms[i].size(); ++k) {
 			if (!(norms[i][k] <= *threshold))

@@ -9,7 +9,7 @@
 // camera's intrinsics; partial (ChArUco) views take part by their corner ids.
 //
 // The start comes from each camera's own calibration: the board's pose in each
-// view (PnP under that camera's model), each camera's pose relative to a camera
+// view (the caller's, RigView::rtCamBoard, or PnP under that camera's model), each camera's pose relative to a camera
 // already placed from the instants both saw (the chordal mean of the rotations,
 // the median of the translations: one bad instant does not set it), walking out
 // from the reference; then the board's pose at each instant from the cameras that
@@ -36,6 +36,11 @@ struct RigView {
 	int camera = 0;  // index into the rig's cameras; 0 is the reference
 	int instant = 0; // index of the instant (frames taken together)
 	ViewObservation view;
+	// The board's pose in this view under its camera's start model, when the
+	// caller has it (the camera's own calibration of the same corners,
+	// Calibration::poses): the start takes it instead of solving PnP again.
+	// Ignored under a warm start (its models are not the start's).
+	std::optional<RtCamBoard> rtCamBoard = std::nullopt;
 };
 
 struct RigCalibratorOptions {

@@ -1,8 +1,10 @@
 #include "once_rig.h"
 
+#include <algorithm>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
+#include <optional>
 #include <set>
 
 #include <nlohmann/json.hpp>
@@ -57,6 +59,19 @@ int runCamera(PipelineConfig cfg, CameraRun *out, std::string *why)
 	return kExitOk;
 }
 
+// The board's pose in the view named `name` as the camera's own calibration
+// fitted it (the rig's start takes it instead of solving PnP again); none when
+// the calibration did not use that view, or used two of that name.
+std::optional<RtCamBoard> ownPose(const Calibration &calibration, const std::string &name)
+{
+	const auto &names = calibration.viewNames;
+	const auto at = std::find(names.begin(), names.end(), name);
+	if (at == names.end() || std::find(at + 1, names.end(), name) != names.end() ||
+	    calibration.poses.size() != names.size())
+		return std::nullopt;
+	return calibration.poses[size_t(at - names.begin())];
+}
+
 // The rig's views, paired by frame name; counts what paired.
 std::vector<RigView> pairViews(const std::vector<CameraRun> &runs, protocol::RigResult *result)
 {
@@ -81,7 +96,7 @@ std::vector<RigView> pairViews(const std::vector<CameraRun> &runs, protocol::Rig
 		for (size_t c = 0; c < runs.size(); ++c)
 			if (const auto k = p.instants[i].frames[c + 1]) {
 				const View &v = runs[c].views[*k];
-				views.push_back({ int(c), int(i), v.observation() });
+				views.push_back({ int(c), int(i), v.observation(), ownPose(runs[c].calibration, v.frameName) });
 				cams++;
 			}
 		result->instants += cams > 0;

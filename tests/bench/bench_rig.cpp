@@ -1,7 +1,8 @@
 // The rig's joint solve (2 cameras, 40 instants, 9x6 board, 640x480, 0.2 px noise)
 // beside cv::stereoCalibrate on the same corners (intrinsics free, from
 // calibrateCamera's), and a re-solve after one more instant warm-started from
-// the last result.
+// the last result. The joint solve starts from each camera's own calibration
+// and its board poses, as the CLI's --once --rig gives them.
 // Thread CPU time, medians of several runs, in one run.
 //
 //   bench_rig [--quick]
@@ -12,6 +13,7 @@
 #include <cstring>
 #include <ctime>
 #include <random>
+#include <string>
 #include <vector>
 
 #include <opencv2/calib3d.hpp>
@@ -78,23 +80,31 @@ Scene scene(int instants)
 	return s;
 }
 
-std::vector<RigView> views(const Scene &s, size_t count)
+// The first `count` instants' views; each with its board pose from its camera's
+// own calibration where that calibration used it (as the CLI's --once --rig
+// passes them), so the start solves PnP only for the others.
+std::vector<RigView> views(const Scene &s, size_t count, const std::vector<Calibration> &own)
 {
 	std::vector<RigView> v;
-	for (size_t i = 0; i < count; ++i) {
-		v.push_back({ 0, int(i), { "l", s.left[i], {} } });
-		v.push_back({ 1, int(i), { "r", s.right[i], {} } });
-	}
+	for (size_t i = 0; i < count; ++i)
+		for (int c = 0; c < 2; ++c) {
+			RigView rv{ c, int(i), { std::to_string(i), c ? s.right[i] : s.left[i], {} } };
+			const auto &names = own[c].viewNames;
+			const auto at = std::find(names.begin(), names.end(), rv.view.name) - names.begin();
+			if (at < long(names.size()))
+				rv.rtCamBoard = own[c].poses[at];
+			v.push_back(std::move(rv));
+		}
 	return v;
 }
 
-CameraModel alone(const Scene &s, const std::vector<std::vector<cv::Point2f>> &corners)
+Calibration alone(const Scene &s, const std::vector<std::vector<cv::Point2f>> &corners)
 {
 	std::vector<ViewObservation> obs;
-	for (const auto &c : corners)
-		obs.push_back({ "v", c, {} });
+	for (size_t i = 0; i < corners.size(); ++i)
+		obs.push_back({ std::to_string(i), corners[i], {} });
 	CalibrationError err;
-	return Calibrator().calibrate(s.pattern, { 640, 480 }, obs, &err)->model;
+	return *Calibrator().calibrate(s.pattern, { 640, 480 }, obs, &err);
 }
 
 double stereoCalibrateMs(const Scene &s)
@@ -124,14 +134,15 @@ int main(int argc, char **argv)
 	}
 	std::vector<std::vector<cv::Point2f>> left40(s.left.begin(), s.left.begin() + 40),
 		right40(s.right.begin(), s.right.begin() + 40);
-	const std::vector<CameraModel> start = { alone(s, left40), alone(s, right40) };
+	const std::vector<Calibration> own = { alone(s, left40), alone(s, right40) };
+	const std::vector<CameraModel> start = { own[0].model, own[1].model };
 	std::vector<double> ours, incremental, opencv;
 	for (int r = 0; r < runs; ++r) {
 		CalibrationError err;
 		double t0 = threadCpuMs();
 		RigCalibratorOptions o;
 		o.computeCovariance = getenv("NOCOV") == nullptr;
-		const auto rig = calibrateRig(s.pattern, start, views(s, 40), o, &err);
+		const auto rig = calibrateRig(s.pattern, start, views(s, 40, own), o, &err);
 		ours.push_back(threadCpuMs() - t0);
 		// One more instant, warm-started from the last result (as the daemon's
 		// rig session re-solves).
@@ -139,7 +150,7 @@ int main(int argc, char **argv)
 		for (const RtCamBoard &b : rig->rtRefBoard)
 			warm.rtRefBoard.push_back(b);
 		t0 = threadCpuMs();
-		const auto next = calibrateRig(s.pattern, start, views(s, 41), o, &err, &warm);
+		const auto next = calibrateRig(s.pattern, start, views(s, 41, own), o, &err, &warm);
 		incremental.push_back(threadCpuMs() - t0);
 		if (!next)
 			return 1;
