@@ -113,14 +113,6 @@ Eigen::Matrix3d leftJacobian(const Eigen::Vector3d &w)
 	return a * Eigen::Matrix3d::Identity() + b * wx + g * w * w.transpose();
 }
 
-// d(R(w) p)/dw for the rotated point q = R(w) p, given J(w): -[q]x J.
-Eigen::Matrix3d rotatedPointJacobian(const Eigen::Matrix3d &J, const Eigen::Vector3d &q)
-{
-	Eigen::Matrix3d qx;
-	qx << 0, -q.z(), q.y(), q.z(), 0, -q.x(), -q.y(), q.x(), 0;
-	return -qx * J;
-}
-
 // The closed-form rig residual: the single-camera cost on the composed pose gives
 // the lens's and the point's derivatives (d r / d t_cam_board is d r / d X_cam),
 // the chain rule through both rotations gives the two poses'.
@@ -169,6 +161,8 @@ private:
 	}
 
 	// From d r / d X_cam (the composed pose's translation columns) to both poses' blocks.
+	// With g = d r / d X_cam (a row) and d(R(w) p)/dw = -[R p]x J(w):
+	// g (-[q]x J) = (q x g)^T J, so each rotation's row is a cross product times J.
 	void chain(const Eigen::Matrix3d &Rcr, const Eigen::Matrix3d &Rrb, const double *cr, const double *rb,
 		   const std::vector<double> &jPose, double **jacobians) const
 	{
@@ -177,22 +171,23 @@ private:
 		const Eigen::Matrix3d Jrb = leftJacobian(Eigen::Vector3d(rb[0], rb[1], rb[2]));
 		for (size_t i = 0; i < board_.size(); ++i) {
 			const Eigen::Vector3d C(board_[i].x, board_[i].y, board_[i].z);
-			const Eigen::Vector3d qrb = Rrb * C, ref = qrb + trb;
-			const Eigen::Matrix3d dRef = rotatedPointJacobian(Jrb, qrb);    // d X_ref / d w_rb
-			const Eigen::Matrix3d dCam = rotatedPointJacobian(Jcr, Rcr * ref); // d X_cam / d w_cr
+			const Eigen::Vector3d qrb = Rrb * C;          // the board point turned into the reference
+			const Eigen::Vector3d qcr = Rcr * (qrb + trb); // and the reference point into the camera
 			for (int r = 0; r < 2; ++r) {
 				const size_t row = 2 * i + size_t(r);
-				const Eigen::RowVector3d dX(jPose[row * 6 + 3], jPose[row * 6 + 4], jPose[row * 6 + 5]);
-				const Eigen::RowVector3d camRot = dX * dCam, refRot = dX * Rcr * dRef, refT = dX * Rcr;
-				for (int k = 0; k < 3; ++k) {
-					if (jacobians[1]) {
-						jacobians[1][row * 6 + k] = camRot[k];
-						jacobians[1][row * 6 + 3 + k] = dX[k];
-					}
-					if (jacobians[2]) {
-						jacobians[2][row * 6 + k] = refRot[k];
-						jacobians[2][row * 6 + 3 + k] = refT[k];
-					}
+				const Eigen::Vector3d g(jPose[row * 6 + 3], jPose[row * 6 + 4], jPose[row * 6 + 5]);
+				const Eigen::Vector3d a = Rcr.transpose() * g; // d r / d X_ref
+				if (jacobians[1]) {
+					const Eigen::Vector3d camRot = Jcr.transpose() * qcr.cross(g);
+					double *out = jacobians[1] + row * 6;
+					out[0] = camRot[0], out[1] = camRot[1], out[2] = camRot[2];
+					out[3] = g[0], out[4] = g[1], out[5] = g[2];
+				}
+				if (jacobians[2]) {
+					const Eigen::Vector3d refRot = Jrb.transpose() * qrb.cross(a);
+					double *out = jacobians[2] + row * 6;
+					out[0] = refRot[0], out[1] = refRot[1], out[2] = refRot[2];
+					out[3] = a[0], out[4] = a[1], out[5] = a[2];
 				}
 			}
 		}
@@ -200,6 +195,61 @@ private:
 
 	std::vector<cv::Point3d> board_;
 	ReprojectionCost single_;
+	int block_;
+};
+
+// A RigCost as the solve takes it: the intrinsics in three parameter blocks,
+// [fx fy cx cy], [skew] and the lens's coefficients, each a slice of the
+// camera's CameraModel::params, so that a held skew is a constant block (for
+// which Ceres asks no Jacobian) rather than a manifold on the whole block
+// (whose Jacobian product Ceres forms for every view at every evaluation).
+// Blocks: 4, 1, the kind's coefficients, rt_cam_ref [6], rt_ref_board [6].
+class SplitIntrinsicsCost final : public ceres::CostFunction {
+public:
+	explicit SplitIntrinsicsCost(std::unique_ptr<ceres::CostFunction> inner)
+		: inner_(std::move(inner)), block_(inner_->parameter_block_sizes().at(0))
+	{
+		set_num_residuals(inner_->num_residuals());
+		for (int size : { kSkewAt, 1, block_ - kLensAt, 6, 6 })
+			mutable_parameter_block_sizes()->push_back(size);
+	}
+
+	// The three-block cost (intrinsics, rt_cam_ref, rt_ref_board) it evaluates.
+	const ceres::CostFunction *inner() const { return inner_.get(); }
+
+	// The first entry of the skew's and the lens coefficients' slices.
+	static constexpr int kSkewAt = CameraModel::Skew, kLensAt = CameraModel::kDistortion;
+	static_assert(kSkewAt == 4 && kLensAt == kSkewAt + 1, "the slices follow CameraModel::Index");
+
+	bool Evaluate(double const *const *parameters, double *residuals, double **jacobians) const override
+	{
+		std::array<double, CameraModel::kIntrinsicCount> intr{};
+		std::copy(parameters[0], parameters[0] + kSkewAt, intr.begin());
+		intr[kSkewAt] = parameters[1][0];
+		std::copy(parameters[2], parameters[2] + block_ - kLensAt, intr.begin() + kLensAt);
+		const double *inner[3] = { intr.data(), parameters[3], parameters[4] };
+		if (!jacobians)
+			return inner_->Evaluate(inner, residuals, nullptr);
+		const bool lens = jacobians[0] || jacobians[1] || jacobians[2];
+		const int rows = num_residuals();
+		std::vector<double> jIntr(lens ? size_t(rows) * block_ : 0);
+		double *innerJ[3] = { lens ? jIntr.data() : nullptr, jacobians[3], jacobians[4] };
+		if (!inner_->Evaluate(inner, residuals, innerJ))
+			return false;
+		for (int r = 0; lens && r < rows; ++r) {
+			const double *row = jIntr.data() + size_t(r) * block_;
+			if (jacobians[0])
+				std::copy(row, row + kSkewAt, jacobians[0] + r * kSkewAt);
+			if (jacobians[1])
+				jacobians[1][r] = row[kSkewAt];
+			if (jacobians[2])
+				std::copy(row + kLensAt, row + block_, jacobians[2] + r * (block_ - kLensAt));
+		}
+		return true;
+	}
+
+private:
+	std::unique_ptr<ceres::CostFunction> inner_;
 	int block_;
 };
 
@@ -454,22 +504,26 @@ RigSolve solveRig(const PatternSpec &pattern, const std::vector<CameraModel> &st
 	for (const RigView &v : views) {
 		RigFunctor f{ pattern.boardPoints(v.view.ids), v.view.imagePoints, start[v.camera].kind };
 		s.residuals += 2 * static_cast<int>(f.board.size());
-		ceres::CostFunction *cost = rigReprojectionCost(std::move(f.board), std::move(f.pixels), f.kind);
-		s.blocks.push_back({ cost, v.camera, v.instant });
-		problem.AddResidualBlock(cost, nullptr, x->intr[v.camera].data(),
-					 x->camRef[v.camera].data(), x->refBoard[v.instant].data());
+		auto *cost = new SplitIntrinsicsCost(std::unique_ptr<ceres::CostFunction>(
+			rigReprojectionCost(std::move(f.board), std::move(f.pixels), f.kind)));
+		s.blocks.push_back({ cost->inner(), v.camera, v.instant });
+		double *intr = x->intr[v.camera].data();
+		problem.AddResidualBlock(cost, nullptr, { intr, intr + SplitIntrinsicsCost::kSkewAt,
+							 intr + SplitIntrinsicsCost::kLensAt, x->camRef[v.camera].data(),
+							 x->refBoard[v.instant].data() });
 	}
 	for (size_t c = 0; c < start.size(); ++c) {
 		const int block = CameraModel::parameterCount(start[c].kind);
-		if (!problem.HasParameterBlock(x->intr[c].data()))
+		double *intr = x->intr[c].data();
+		if (!problem.HasParameterBlock(intr))
 			continue;
 		if (options.fixIntrinsics) {
-			problem.SetParameterBlockConstant(x->intr[c].data());
+			for (double *slice : { intr, intr + SplitIntrinsicsCost::kSkewAt, intr + SplitIntrinsicsCost::kLensAt })
+				problem.SetParameterBlockConstant(slice);
 		} else {
 			s.parameters += block - (options.fixSkew ? 1 : 0);
 			if (options.fixSkew)
-				problem.SetManifold(x->intr[c].data(),
-						    new ceres::SubsetManifold(block, { CameraModel::Skew }));
+				problem.SetParameterBlockConstant(intr + SplitIntrinsicsCost::kSkewAt);
 		}
 		if (c == 0)
 			problem.SetParameterBlockConstant(x->camRef[0].data());
@@ -480,10 +534,13 @@ RigSolve solveRig(const PatternSpec &pattern, const std::vector<CameraModel> &st
 	// The boards' poses are eliminated (Schur), the cameras' blocks kept: given,
 	// not searched for (the automatic ordering was a third of a re-solve's time).
 	auto ordering = std::make_shared<ceres::ParameterBlockOrdering>();
-	for (size_t c = 0; c < start.size(); ++c)
-		for (double *block : { x->intr[c].data(), x->camRef[c].data() })
+	for (size_t c = 0; c < start.size(); ++c) {
+		double *intr = x->intr[c].data();
+		for (double *block : { intr, intr + SplitIntrinsicsCost::kSkewAt, intr + SplitIntrinsicsCost::kLensAt,
+				       x->camRef[c].data() })
 			if (problem.HasParameterBlock(block))
 				ordering->AddElementToGroup(block, 1);
+	}
 	for (auto &board : x->refBoard)
 		if (problem.HasParameterBlock(board.data()))
 			ordering->AddElementToGroup(board.data(), 0);
