@@ -421,6 +421,20 @@ bool startPoses(RigProblem *p, const RigWarmStart *warm, std::vector<std::array<
 	return true;
 }
 
+// A view's residuals (measured - predicted, two per corner) at the camera pose
+// `camRef` and the board pose `refBoard`, by the solve's own model; empty
+// where a corner does not project.
+std::vector<double> viewResiduals(const PatternSpec &pattern, const CameraModel &model, const RtCamBoard &camRef,
+				  const RtCamBoard &refBoard, const RigView &v)
+{
+	const RigFunctor f{ pattern.boardPoints(v.view.ids), v.view.imagePoints, model.kind };
+	const std::array<double, 6> cr = toBlock(camRef), rb = toBlock(refBoard);
+	std::vector<double> r(2 * f.board.size());
+	if (f.board.size() != f.pixels.size() || !f(model.params.data(), cr.data(), rb.data(), r.data()))
+		r.clear();
+	return r;
+}
+
 // The residuals' RMS per camera and over all, px.
 void residualFigures(const PatternSpec &pattern, const std::vector<RigView> &views, RigCalibration *r)
 {
@@ -428,15 +442,11 @@ void residualFigures(const PatternSpec &pattern, const std::vector<RigView> &vie
 	std::vector<int> count(r->cameras.size(), 0);
 	double total = 0.0;
 	for (const RigView &v : views) {
-		const RtCamBoard pose = composePoses(r->rtCamRef[v.camera], r->rtRefBoard[v.instant]);
-		std::vector<cv::Point2d> px;
-		if (!projectBoard(r->cameras[v.camera], pose, pattern.boardPoints(v.view.ids), &px))
-			continue;
-		for (size_t i = 0; i < px.size(); ++i) {
-			const double dx = px[i].x - v.view.imagePoints[i].x, dy = px[i].y - v.view.imagePoints[i].y;
-			sum[v.camera] += dx * dx + dy * dy;
-			count[v.camera]++;
-		}
+		const std::vector<double> res =
+			viewResiduals(pattern, r->cameras[v.camera], r->rtCamRef[v.camera], r->rtRefBoard[v.instant], v);
+		for (double e : res)
+			sum[v.camera] += e * e;
+		count[v.camera] += static_cast<int>(res.size() / 2);
 	}
 	int n = 0;
 	for (size_t c = 0; c < sum.size(); ++c) {
@@ -630,12 +640,13 @@ std::vector<RigView> withoutOutliers(const PatternSpec &pattern, const std::vect
 	for (size_t i = 0; i < views.size(); ++i) {
 		const RigView &v = views[i];
 		const auto &own = ownPoses ? ownPoses->rtCamBoard[v.camera][v.instant] : std::nullopt;
-		const RtCamBoard pose = own ? *own : composePoses(r.rtCamRef[v.camera], r.rtRefBoard[v.instant]);
-		std::vector<cv::Point2d> px;
-		const bool ok = projectBoard(r.cameras[v.camera], pose, pattern.boardPoints(v.view.ids), &px);
+		const std::vector<double> res =
+			own ? viewResiduals(pattern, r.cameras[v.camera], RtCamBoard{}, *own, v)
+			    : viewResiduals(pattern, r.cameras[v.camera], r.rtCamRef[v.camera], r.rtRefBoard[v.instant], v);
+		const bool ok = !res.empty();
 		for (size_t k = 0; k < v.view.imagePoints.size(); ++k) {
-			const double dx = ok ? px[k].x - v.view.imagePoints[k].x : NAN;
-			const double dy = ok ? px[k].y - v.view.imagePoints[k].y : NAN;
+			const double dx = ok ? res[2 * k] : NAN;
+			const double dy = ok ? res[2 * k + 1] : NAN;
 			norms[i].push_back(std::hypot(dx, dy));
 			if (ok) {
 				absolute.push_back(std::abs(dx));
