@@ -558,12 +558,20 @@ RigSolve solveRig(const PatternSpec &pattern, const std::vector<CameraModel> &st
 	so.linear_solver_type = ceres::DENSE_SCHUR;
 	so.linear_solver_ordering = ordering;
 	so.logging_type = ceres::SILENT;
-	// As the single camera's solve (core/calibrator_refine.cpp): near
-	// Gauss-Newton steps from a start next to the minimum, and stopped where the
-	// result matches a fully converged one far below its uncertainty (Ceres'
-	// default 1e-6 left a pose 0.2 sigma short of the minimum).
+	// Cholesky on the reduced system does not need the columns scaled (its
+	// error does not depend on a diagonal scaling), and LM's damping is
+	// diag(J^T J) either way.
+	so.jacobi_scaling = false;
+	// Near Gauss-Newton steps from a start next to the minimum, as the single
+	// camera's solve (core/calibrator_refine.cpp), stopped where the result is
+	// within 0.01 sigma of the minimum: a last decrease of at most
+	// tol * cost, cost = N sigma_r^2 / 2 over N residuals, leaves a gap no
+	// larger (the steps converge faster than by halves), that is a distance
+	// d sigma with sigma_r^2 d^2 / 2 <= tol * cost, d <= sqrt(tol N); so
+	// tol = 1e-4 / N, at most 1e-9 and at least the single camera's 1e-11
+	// (Ceres' default 1e-6 left a pose 0.2 sigma short).
 	so.initial_trust_region_radius = 1e6;
-	so.function_tolerance = 1e-11;
+	so.function_tolerance = std::clamp(1e-4 / std::max(s.residuals, 1), 1e-11, 1e-9);
 	so.gradient_tolerance = 1e-10;
 	so.parameter_tolerance = 1e-8;
 	so.max_num_iterations = options.maxIterations;
