@@ -3,7 +3,9 @@
 // calibrateCamera's), and a re-solve after one more instant warm-started from
 // the last result. The joint solve starts from each camera's own calibration
 // and its board poses, as the CLI's --once --rig gives them.
-// Thread CPU time, medians of several runs, in one run.
+// Thread CPU time, medians of several runs, in one run; and the joint solve's
+// minor page faults (memory the allocator gave back to the kernel after
+// stereoCalibrate's run, mapped in again: part of its CPU time).
 //
 //   bench_rig [--quick]
 
@@ -12,6 +14,7 @@
 #include <cstdlib>
 #include <cstring>
 #include <ctime>
+#include <sys/resource.h>
 #include <random>
 #include <string>
 #include <vector>
@@ -31,6 +34,14 @@ double threadCpuMs()
 	timespec ts{};
 	clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
 	return ts.tv_sec * 1e3 + ts.tv_nsec * 1e-6;
+}
+
+// Minor page faults of this thread so far: fresh memory the kernel maps in.
+double minorFaults()
+{
+	rusage ru{};
+	getrusage(RUSAGE_THREAD, &ru);
+	return double(ru.ru_minflt);
 }
 
 double median(std::vector<double> v)
@@ -136,14 +147,16 @@ int main(int argc, char **argv)
 		right40(s.right.begin(), s.right.begin() + 40);
 	const std::vector<Calibration> own = { alone(s, left40), alone(s, right40) };
 	const std::vector<CameraModel> start = { own[0].model, own[1].model };
-	std::vector<double> ours, incremental, opencv;
+	std::vector<double> ours, incremental, opencv, faults;
 	for (int r = 0; r < runs; ++r) {
 		CalibrationError err;
-		double t0 = threadCpuMs();
 		RigCalibratorOptions o;
 		o.computeCovariance = getenv("NOCOV") == nullptr;
+		const double f0 = minorFaults();
+		double t0 = threadCpuMs();
 		const auto rig = calibrateRig(s.pattern, start, views(s, 40, own), o, &err);
 		ours.push_back(threadCpuMs() - t0);
+		faults.push_back(minorFaults() - f0);
 		// One more instant, warm-started from the last result (as the daemon's
 		// rig session re-solves).
 		RigWarmStart warm{ rig->cameras, rig->rtCamRef, {} };
@@ -158,7 +171,7 @@ int main(int argc, char **argv)
 	}
 	const double a = median(ours), b = median(opencv), c = median(incremental);
 	printf("rig solve, 2 cameras x 40 instants: calibd %.2f ms, cv::stereoCalibrate %.2f ms (ratio %.3f); "
-	       "re-solve at 41: %.2f ms (CPU, medians of %d)\n",
-	       a, b, a / b, c, runs);
+	       "re-solve at 41: %.2f ms (CPU, medians of %d); the solve's minor page faults: %.0f\n",
+	       a, b, a / b, c, runs, median(faults));
 	return 0;
 }
