@@ -1,8 +1,11 @@
 // The rig's joint solve (2 cameras, 40 instants, 9x6 board, 640x480, 0.2 px noise)
 // beside cv::stereoCalibrate on the same corners (intrinsics free, from
 // calibrateCamera's), and a re-solve after one more instant warm-started from
-// the last result.
-// Thread CPU time, medians of several runs, in one run.
+// the last result. The joint solve starts from each camera's own calibration
+// and its board poses, as the CLI's --once --rig gives them.
+// Thread CPU time, medians of several runs, in one run; and the joint solve's
+// minor page faults (memory the allocator gave back to the kernel after
+// stereoCalibrate's run, mapped in again: part of its CPU time).
 //
 //   bench_rig [--quick]
 
@@ -11,7 +14,9 @@
 #include <cstdlib>
 #include <cstring>
 #include <ctime>
+#include <sys/resource.h>
 #include <random>
+#include <string>
 #include <vector>
 
 #include <opencv2/calib3d.hpp>
@@ -29,6 +34,14 @@ double threadCpuMs()
 	timespec ts{};
 	clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
 	return ts.tv_sec * 1e3 + ts.tv_nsec * 1e-6;
+}
+
+// Minor page faults of this thread so far: fresh memory the kernel maps in.
+double minorFaults()
+{
+	rusage ru{};
+	getrusage(RUSAGE_THREAD, &ru);
+	return double(ru.ru_minflt);
 }
 
 double median(std::vector<double> v)
@@ -78,23 +91,31 @@ Scene scene(int instants)
 	return s;
 }
 
-std::vector<RigView> views(const Scene &s, size_t count)
+// The first `count` instants' views; each with its board pose from its camera's
+// own calibration where that calibration used it (as the CLI's --once --rig
+// passes them), so the start solves PnP only for the others.
+std::vector<RigView> views(const Scene &s, size_t count, const std::vector<Calibration> &own)
 {
 	std::vector<RigView> v;
-	for (size_t i = 0; i < count; ++i) {
-		v.push_back({ 0, int(i), { "l", s.left[i], {} } });
-		v.push_back({ 1, int(i), { "r", s.right[i], {} } });
-	}
+	for (size_t i = 0; i < count; ++i)
+		for (int c = 0; c < 2; ++c) {
+			RigView rv{ c, int(i), { std::to_string(i), c ? s.right[i] : s.left[i], {} } };
+			const auto &names = own[c].viewNames;
+			const auto at = std::find(names.begin(), names.end(), rv.view.name) - names.begin();
+			if (at < long(names.size()))
+				rv.rtCamBoard = own[c].poses[at];
+			v.push_back(std::move(rv));
+		}
 	return v;
 }
 
-CameraModel alone(const Scene &s, const std::vector<std::vector<cv::Point2f>> &corners)
+Calibration alone(const Scene &s, const std::vector<std::vector<cv::Point2f>> &corners)
 {
 	std::vector<ViewObservation> obs;
-	for (const auto &c : corners)
-		obs.push_back({ "v", c, {} });
+	for (size_t i = 0; i < corners.size(); ++i)
+		obs.push_back({ std::to_string(i), corners[i], {} });
 	CalibrationError err;
-	return Calibrator().calibrate(s.pattern, { 640, 480 }, obs, &err)->model;
+	return *Calibrator().calibrate(s.pattern, { 640, 480 }, obs, &err);
 }
 
 double stereoCalibrateMs(const Scene &s)
@@ -124,22 +145,25 @@ int main(int argc, char **argv)
 	}
 	std::vector<std::vector<cv::Point2f>> left40(s.left.begin(), s.left.begin() + 40),
 		right40(s.right.begin(), s.right.begin() + 40);
-	const std::vector<CameraModel> start = { alone(s, left40), alone(s, right40) };
-	std::vector<double> ours, incremental, opencv;
+	const std::vector<Calibration> own = { alone(s, left40), alone(s, right40) };
+	const std::vector<CameraModel> start = { own[0].model, own[1].model };
+	std::vector<double> ours, incremental, opencv, faults;
 	for (int r = 0; r < runs; ++r) {
 		CalibrationError err;
-		double t0 = threadCpuMs();
 		RigCalibratorOptions o;
 		o.computeCovariance = getenv("NOCOV") == nullptr;
-		const auto rig = calibrateRig(s.pattern, start, views(s, 40), o, &err);
+		const double f0 = minorFaults();
+		double t0 = threadCpuMs();
+		const auto rig = calibrateRig(s.pattern, start, views(s, 40, own), o, &err);
 		ours.push_back(threadCpuMs() - t0);
+		faults.push_back(minorFaults() - f0);
 		// One more instant, warm-started from the last result (as the daemon's
 		// rig session re-solves).
 		RigWarmStart warm{ rig->cameras, rig->rtCamRef, {} };
 		for (const RtCamBoard &b : rig->rtRefBoard)
 			warm.rtRefBoard.push_back(b);
 		t0 = threadCpuMs();
-		const auto next = calibrateRig(s.pattern, start, views(s, 41), o, &err, &warm);
+		const auto next = calibrateRig(s.pattern, start, views(s, 41, own), o, &err, &warm);
 		incremental.push_back(threadCpuMs() - t0);
 		if (!next)
 			return 1;
@@ -147,7 +171,7 @@ int main(int argc, char **argv)
 	}
 	const double a = median(ours), b = median(opencv), c = median(incremental);
 	printf("rig solve, 2 cameras x 40 instants: calibd %.2f ms, cv::stereoCalibrate %.2f ms (ratio %.3f); "
-	       "re-solve at 41: %.2f ms (CPU, medians of %d)\n",
-	       a, b, a / b, c, runs);
+	       "re-solve at 41: %.2f ms (CPU, medians of %d); the solve's minor page faults: %.0f\n",
+	       a, b, a / b, c, runs, median(faults));
 	return 0;
 }
