@@ -111,14 +111,18 @@ void fastSearch(const SearchJob &job, SearchResult *r)
 // Adaptive thresholds, then SB while there is time for it. With sbFirst (an
 // exhaustive search, which has the time for both) SB goes first: adaptive
 // thresholds can take many seconds on a board whose outer squares the border
-// cuts, where SB takes 0.1-0.3 s.
+// cuts, where SB takes 0.1-0.3 s. OpenCV's random generator is seeded alike for
+// every SB search: the same image gives the same corners on any thread. (SB's
+// CALIB_CB_EXHAUSTIVE would find more boards of a wide lens at the image edge,
+// but also a 7x5 part of a 9x6 board that the grid check lets through.)
 void slowSearch(const SearchJob &job, SearchResult *r)
 {
 	r->likely = true;
 	auto sb = [&] {
-		if (!r->found && job.fallbackToSB && Clock::now() < job.fallbackLatestStart)
-			r->found = cv::findChessboardCornersSB(job.image, job.pattern, r->corners,
-							       cv::CALIB_CB_NORMALIZE_IMAGE);
+		if (r->found || !job.fallbackToSB || Clock::now() >= job.fallbackLatestStart)
+			return;
+		cv::theRNG().state = 0x9e3779b97f4a7c15ULL;
+		r->found = cv::findChessboardCornersSB(job.image, job.pattern, r->corners, cv::CALIB_CB_NORMALIZE_IMAGE);
 	};
 	if (job.sbFirst)
 		sb();
