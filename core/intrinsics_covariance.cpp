@@ -11,6 +11,7 @@ namespace calibd {
 namespace {
 
 constexpr int kCount = CameraModel::kIntrinsicCount;
+constexpr double kInfinity = std::numeric_limits<double>::infinity();
 
 // The result for a covariance that cannot be had: NaN for the free parameters.
 CovarianceResult failedCovariance(const std::vector<bool> &isFree, const std::string &why)
@@ -67,6 +68,116 @@ std::string schurFactor(const std::vector<const ceres::CostFunction *> &costs,
 			return why;
 	}
 	return {};
+}
+
+// The sum of squared residuals of one view at the intrinsics `intr`, its pose
+// re-fitted from `pose` by Gauss-Newton (each step halved until it lowers the
+// sum): the cost with the pose marginalized, as the covariance has it.
+// Infinity where the residuals cannot be evaluated.
+double refittedViewCost(const ceres::CostFunction &cost, const double *intr, std::array<double, 6> pose)
+{
+	using PoseRows = Eigen::Matrix<double, Eigen::Dynamic, 6, Eigen::RowMajor>;
+	const int m = cost.num_residuals();
+	Eigen::VectorXd r(m), rn(m);
+	PoseRows J(m, 6);
+	auto evaluate = [&](const std::array<double, 6> &p, Eigen::VectorXd *res, double *jPose) {
+		const double *params[2] = { intr, p.data() };
+		double *jac[2] = { nullptr, jPose };
+		return cost.Evaluate(params, res->data(), jPose ? jac : nullptr) && res->allFinite() ? res->squaredNorm()
+												     : kInfinity;
+	};
+	double sum = evaluate(pose, &r, J.data());
+	for (int it = 0; it < 10 && std::isfinite(sum) && J.allFinite(); ++it) {
+		const Eigen::Matrix<double, 6, 1> step = (J.transpose() * J).ldlt().solve(-J.transpose() * r);
+		double next = kInfinity;
+		std::array<double, 6> trial{};
+		for (double scale = 1.0; scale > 1e-3 && !(next < sum); scale *= 0.5) {
+			for (int k = 0; k < 6; ++k)
+				trial[k] = pose[k] + scale * step(k);
+			next = evaluate(trial, &rn, nullptr);
+		}
+		if (!(next < sum))
+			break;
+		const bool settled = sum - next <= 1e-12 * sum;
+		pose = trial;
+		sum = evaluate(pose, &r, J.data());
+		if (settled)
+			break;
+	}
+	return sum;
+}
+
+// The cost of all views at the intrinsics moved by `delta` (free parameters'
+// order), each pose re-fitted.
+double refittedCost(const std::vector<const ceres::CostFunction *> &costs, const std::array<double, kCount> &intrinsics,
+		    const std::vector<std::array<double, 6>> &poses, const std::vector<int> &freeIdx,
+		    const Eigen::VectorXd &delta)
+{
+	std::array<double, kCount> moved = intrinsics;
+	for (size_t j = 0; j < freeIdx.size(); ++j)
+		moved[freeIdx[j]] += delta(static_cast<Eigen::Index>(j));
+	double sum = 0.0;
+	for (size_t v = 0; v < costs.size() && std::isfinite(sum); ++v)
+		sum += refittedViewCost(*costs[v], moved.data(), poses[v]);
+	return sum;
+}
+
+// How much faster than the quadratic the cost may rise at one standard
+// deviation before the direction is limited (2x in the standard deviation).
+constexpr double kNonQuadratic = 4.0;
+
+// Limits the covariance along the directions where the cost is far from the
+// quadratic it is the inverse of. Along each principal direction of the
+// covariance (that of its correlations, so that units do not decide), a step
+// of one standard deviation raises the sum of squared residuals by sigma2 on
+// the quadratic. Where the cost (the poses re-fitted) rises by more than
+// kNonQuadratic times that, the direction's standard deviation becomes the
+// step that raises it by sigma2: the same definition of one sigma, on the
+// cost itself. The rational model's numerator and denominator share a nearly
+// free common root, a curved valley the quadratic takes for a straight one
+// hundreds of standard deviations long: one such step moves the projection
+// where the boards were by several times the corner noise, not by the
+// hundredth of it the quadratic says. Returns how many directions were limited.
+int limitToCost(const std::vector<const ceres::CostFunction *> &costs, const std::array<double, kCount> &intrinsics,
+		const std::vector<std::array<double, 6>> &poses, const std::vector<int> &freeIdx, double sigma2,
+		Eigen::MatrixXd *C)
+{
+	const Eigen::VectorXd d = C->diagonal().cwiseMax(0.0).cwiseSqrt();
+	if (!(d.minCoeff() > 0.0) || !(sigma2 > 0.0))
+		return 0;
+	const Eigen::MatrixXd Cn = d.cwiseInverse().asDiagonal() * *C * d.cwiseInverse().asDiagonal();
+	const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(0.5 * (Cn + Cn.transpose()));
+	if (es.info() != Eigen::Success)
+		return 0;
+	const double base = refittedCost(costs, intrinsics, poses, freeIdx, Eigen::VectorXd::Zero(d.size()));
+	if (!std::isfinite(base))
+		return 0;
+	// The rise at t standard deviations along direction e, in units of sigma2
+	// (t^2 on the quadratic), the mean of both senses.
+	auto rise = [&](const Eigen::VectorXd &sd, double t) {
+		const double up = refittedCost(costs, intrinsics, poses, freeIdx, t * sd);
+		const double down = refittedCost(costs, intrinsics, poses, freeIdx, -t * sd);
+		return 0.5 * (up + down - 2.0 * base) / sigma2;
+	};
+	Eigen::VectorXd lambda = es.eigenvalues().cwiseMax(0.0);
+	int limited = 0;
+	for (Eigen::Index e = 0; e < lambda.size(); ++e) {
+		const Eigen::VectorXd sd = d.asDiagonal() * es.eigenvectors().col(e) * std::sqrt(lambda(e));
+		if (!(lambda(e) > 0.0) || rise(sd, 1.0) <= kNonQuadratic)
+			continue;
+		double lo = 0.5, hi = 1.0; // rise(lo) <= 1 < rise(hi) once lo is found
+		while (lo > 1e-6 && rise(sd, lo) > 1.0)
+			hi = lo, lo *= 0.5;
+		for (int it = 0; it < 12; ++it) {
+			const double mid = std::sqrt(lo * hi);
+			(rise(sd, mid) > 1.0 ? hi : lo) = mid;
+		}
+		lambda(e) *= lo * lo;
+		++limited;
+	}
+	if (limited)
+		*C = d.asDiagonal() * es.eigenvectors() * lambda.asDiagonal() * es.eigenvectors().transpose() * d.asDiagonal();
+	return limited;
 }
 
 } // namespace
@@ -150,9 +261,11 @@ CovarianceResult intrinsicsCovariance(const std::vector<const ceres::CostFunctio
 	const double sigma2 = sumSquaredResiduals / dof;
 	if (std::string why = scaledInverse(S, sigma2, &C); !why.empty())
 		return failedCovariance(isFree, why);
+	const int limited = limitToCost(costs, intrinsics, poses, freeIdx, sigma2, &C);
 
 	CovarianceResult out;
 	out.noiseVariance = sigma2;
+	out.limitedDirections = limited;
 	out.covariance.assign(kCount * kCount, 0.0);
 	out.ok = true;
 	out.stddev.fill(0.0);

@@ -23,6 +23,9 @@ struct CovarianceResult {
 	// The per-coordinate residual variance the covariance is scaled by
 	// (sum of squared residuals / degrees of freedom), px^2; 0 when !ok.
 	double noiseVariance = 0.0;
+	// Principal directions whose standard deviation was limited to where the
+	// cost itself rises by one sigma (see intrinsicsCovariance).
+	int limitedDirections = 0;
 };
 
 // Covariance of the intrinsics with the board poses marginalized: the Schur
@@ -31,7 +34,10 @@ struct CovarianceResult {
 // w.r.t. the free intrinsics and its pose), inverted and scaled by the residual
 // variance sigma^2 = sum r^2 / (residuals - free parameters). S is formed as
 // R^T R from a QR of the pose-free Jacobian (the normal equations would square
-// its condition number) and inverted by the singular values of R.
+// its condition number) and inverted by the singular values of R. Along a
+// principal direction where the cost (the poses re-fitted) rises more than
+// four times faster than that quadratic at one standard deviation, the
+// standard deviation is the step that raises the sum of squares by sigma^2.
 // costs[v] takes (intrinsics[kIntrinsicCount], pose[6]).
 CovarianceResult intrinsicsCovariance(const std::vector<const ceres::CostFunction *> &costs,
 				      const std::array<double, CameraModel::kIntrinsicCount> &intrinsics,

@@ -508,6 +508,80 @@ TEST(IntrinsicsCovariance, RankDeficiencyIsReportedNotFatal)
 	EXPECT_EQ(rest.stddev[CameraModel::K3], 0.0);
 }
 
+namespace {
+
+// Residuals whose k2 lies in a curved valley: k1 + c k2^2 (c = curvature) and
+// eps k2, besides each other intrinsic and the pose at zero. At zero the
+// quadratic gives k2 a standard deviation of 1 / (eps sqrt(views)) whatever c;
+// the cost itself rises by c^2 k2^4 per view beyond that.
+struct ValleyCost {
+	static constexpr int kResiduals = 6 + CameraModel::kIntrinsicCount;
+	ValleyCost(double curvature, double eps)
+		: c(curvature), e(eps)
+	{
+	}
+	template<typename T>
+	bool operator()(const T *intr, const T *pose, T *r) const
+	{
+		for (int i = 0; i < 6; ++i)
+			r[i] = pose[i];
+		for (int j = 0; j < CameraModel::kIntrinsicCount; ++j)
+			r[6 + j] = intr[j];
+		r[6 + CameraModel::K1] = intr[CameraModel::K1] + T(c) * intr[CameraModel::K2] * intr[CameraModel::K2];
+		r[6 + CameraModel::K2] = T(e) * intr[CameraModel::K2];
+		return true;
+	}
+	double c, e;
+};
+
+CovarianceResult valleyCovariance(double curvature, double eps, int views)
+{
+	using Cost = ceres::AutoDiffCostFunction<ValleyCost, ValleyCost::kResiduals, CameraModel::kIntrinsicCount, 6>;
+	std::vector<std::unique_ptr<ceres::CostFunction>> owned;
+	std::vector<const ceres::CostFunction *> costs;
+	for (int v = 0; v < views; ++v) {
+		owned.push_back(std::make_unique<Cost>(new ValleyCost(curvature, eps)));
+		costs.push_back(owned.back().get());
+	}
+	const std::array<double, CameraModel::kIntrinsicCount> intr{};
+	const std::vector<std::array<double, 6>> poses(views, std::array<double, 6>{});
+	std::vector<bool> isFree(CameraModel::kIntrinsicCount, true);
+	isFree[CameraModel::Skew] = false;
+	// sigma^2 = 1: the sum of squares equal to the degrees of freedom.
+	const double dof = views * (ValleyCost::kResiduals - 6) - (CameraModel::kIntrinsicCount - 1);
+	return intrinsicsCovariance(costs, intr, poses, isFree, dof);
+}
+
+} // namespace
+
+// Along a direction where the cost rises far faster than the quadratic the
+// covariance inverts (a curved valley, as the rational model's common root of
+// numerator and denominator), the standard deviation is the step that raises
+// the cost by sigma^2; the quadratic directions keep theirs.
+TEST(IntrinsicsCovariance, ACurvedValleyIsLimitedToWhereTheCostRises)
+{
+	const int views = 5;
+	const double eps = 0.01, c = 1e-3;
+	const CovarianceResult straight = valleyCovariance(0.0, eps, views);
+	ASSERT_TRUE(straight.ok) << straight.message;
+	EXPECT_EQ(straight.limitedDirections, 0);
+	const double quadratic = 1.0 / (eps * std::sqrt(views));
+	EXPECT_NEAR(straight.stddev[CameraModel::K2], quadratic, 1e-9 * quadratic);
+
+	const CovarianceResult curved = valleyCovariance(c, eps, views);
+	ASSERT_TRUE(curved.ok) << curved.message;
+	EXPECT_EQ(curved.limitedDirections, 1);
+	// The rise at k2 = t sigma, in sigma^2: t^2 + views c^2 (t sigma)^4, = 1.
+	const double q = views * c * c * std::pow(quadratic, 4.0);
+	const double t = std::sqrt((std::sqrt(1.0 + 4.0 * q) - 1.0) / (2.0 * q));
+	EXPECT_NEAR(curved.stddev[CameraModel::K2], t * quadratic, 0.01 * t * quadratic);
+	for (int i = 0; i < CameraModel::kIntrinsicCount; ++i) {
+		if (i == CameraModel::K2)
+			continue;
+		EXPECT_NEAR(curved.stddev[i], straight.stddev[i], 1e-9) << i;
+	}
+}
+
 // Each lens kind fits noiseless corners rendered through a lens of its own
 // kind; a warm start needs a previous result of the same kind.
 TEST(Calibrator, EachLensKindRecoversItsTruth)
