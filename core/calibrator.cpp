@@ -200,6 +200,8 @@ std::string fillCovariance(const CalibratorOptions &o, const Fit &fit, double su
 	std::vector<bool> isFree(CameraModel::kIntrinsicCount, true);
 	for (int f : fixedIndices(o))
 		isFree[f] = false;
+	for (int f : fit.held)
+		isFree[f] = false;
 	std::vector<const ceres::CostFunction *> cf;
 	for (const auto &c : fit.costs)
 		cf.push_back(c.get());
@@ -321,6 +323,8 @@ std::optional<Calibration> Calibrator::calibrate(const PatternSpec &pattern, cv:
 	if (options_.outlierSigma > 0.0)
 		if (auto f = outlierPass(options_, cancel, &fit, &dropped))
 			return failWith(error, *f);
+	if (auto f = keepFoldOutsideImage(options_, cancel, &fit))
+		return failWith(error, *f);
 	if (auto f = checkPoseSpread(fit))
 		return failWith(error, *f);
 

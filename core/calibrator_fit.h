@@ -50,6 +50,9 @@ struct Fit {
 	std::vector<Pose> poses;
 	std::vector<std::unique_ptr<ceres::CostFunction>> costs;
 	bool warm = false;
+	// Intrinsics the fit holds at their values beyond the options' fixed ones
+	// (the rational model's cubic terms once its fold was kept out of the image).
+	std::vector<int> held;
 	int refinements = 0;
 	int iterations = 0;
 	double initialCost = 0.0;          // of the first refinement
@@ -116,6 +119,12 @@ Failure coldStart(const CalibratorOptions &o, cv::Size imageSize, const std::ato
 Failure refineFit(const CalibratorOptions &o, const std::atomic<bool> *cancel, Fit *fit,
 		  const std::vector<int> &alsoFixed = {});
 Failure refineStart(const CalibratorOptions &o, const std::atomic<bool> *cancel, Fit *fit);
+// The rational model's numerator and denominator can share a nearly common
+// root that the views hardly see: where it lies inside the image the model
+// folds there, and the image's corners have no ray. Such a fit is replaced
+// by the same fraction with the common root divided out (the cubic terms
+// held at zero, in `held`) and refined, when that one covers the image.
+Failure keepFoldOutsideImage(const CalibratorOptions &o, const std::atomic<bool> *cancel, Fit *fit);
 
 // The outlier pass (calibrator_outliers.cpp), on a fit of every corner of
 // every view; *dropped gets what it left out.

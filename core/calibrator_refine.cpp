@@ -1,6 +1,7 @@
 // The calibrator's refinements: one Ceres solve of eq. 10 over the fit's
 // views, and the small helpers every part of the fit uses.
 #include <algorithm>
+#include <cmath>
 #include <iterator>
 #include <memory>
 
@@ -239,6 +240,104 @@ Failure refineStart(const CalibratorOptions &o, const std::atomic<bool> *cancel,
 	if (held.empty())
 		return std::nullopt;
 	return refineFit(o, cancel, fit, held);
+}
+
+namespace {
+
+// False when one of the image's corners has no ray under the fit's model
+// (beyond the model's fold).
+bool coversImage(const Fit &fit)
+{
+	CameraModel model;
+	model.kind = fit.kind;
+	model.imageSize = fit.imageSize;
+	model.params = fit.intr;
+	const double validRadius = model.validRadius();
+	const double w = fit.imageSize.width - 1.0, h = fit.imageSize.height - 1.0;
+	cv::Point2d xy;
+	for (const cv::Point2d corner : { cv::Point2d(0.0, 0.0), cv::Point2d(w, 0.0), cv::Point2d(0.0, h), cv::Point2d(w, h) })
+		if (!model.undistort(corner, &xy, validRadius))
+			return false;
+	return true;
+}
+
+// The smallest positive root below sMax of 1 + p[0] s + p[1] s^2 + p[2] s^3, or 0.
+double firstPositiveRoot(const double p[3], double sMax)
+{
+	auto poly = [&](double s) { return 1.0 + s * (p[0] + s * (p[1] + s * p[2])); };
+	constexpr int kSteps = 4000;
+	double lo = 0.0;
+	for (int i = 1; i <= kSteps; ++i) {
+		double hi = sMax * i / kSteps;
+		if (poly(hi) > 0.0) {
+			lo = hi;
+			continue;
+		}
+		for (int it = 0; it < 60; ++it) {
+			const double mid = 0.5 * (lo + hi);
+			(poly(mid) > 0.0 ? lo : hi) = mid;
+		}
+		return 0.5 * (lo + hi);
+	}
+	return 0.0;
+}
+
+// Divides (1 - s / s0) out of 1 + p[0] s + p[1] s^2 + p[2] s^3 (its terms up
+// to s^2 kept, so the middle of the image keeps its projection): the quotient
+// 1 + q1 s + q2 s^2 goes to p, p[2] = 0.
+void divideRoot(double s0, double *p)
+{
+	const double c = -1.0 / s0;
+	const double q1 = p[0] - c;
+	const double q2 = p[1] - c * q1;
+	p[0] = q1;
+	p[1] = q2;
+	p[2] = 0.0;
+}
+
+} // namespace
+
+Failure keepFoldOutsideImage(const CalibratorOptions &o, const std::atomic<bool> *cancel, Fit *fit)
+{
+	if (fit->kind != LensKind::OpenCv8 || coversImage(*fit))
+		return std::nullopt;
+	// The common root: the first one of the numerator or the denominator,
+	// searched out to 4x the squared radius of the image's farthest corner
+	// under K alone.
+	using C = CameraModel;
+	double num[3] = { fit->intr[C::K1], fit->intr[C::K2], fit->intr[C::K3] };
+	double den[3] = { fit->intr[C::K4], fit->intr[C::K5], fit->intr[C::K6] };
+	const double rx = std::max(fit->intr[C::Cx], fit->imageSize.width - fit->intr[C::Cx]) / fit->intr[C::Fx];
+	const double ry = std::max(fit->intr[C::Cy], fit->imageSize.height - fit->intr[C::Cy]) / fit->intr[C::Fy];
+	const double sMax = 4.0 * (rx * rx + ry * ry);
+	const double a = firstPositiveRoot(num, sMax), b = firstPositiveRoot(den, sMax);
+	const double s0 = a > 0.0 && (b <= 0.0 || a < b) ? a : b;
+	if (!(s0 > 0.0))
+		return std::nullopt;
+	Fit trial;
+	trial.kind = fit->kind;
+	trial.views = fit->views;
+	trial.imageSize = fit->imageSize;
+	trial.intr = fit->intr;
+	trial.poses = fit->poses;
+	trial.warm = fit->warm;
+	divideRoot(s0, num);
+	divideRoot(s0, den);
+	for (int i = 0; i < 3; ++i) {
+		trial.intr[C::K1 + (i < 2 ? i : C::K3 - C::K1)] = num[i];
+		trial.intr[C::K4 + i] = den[i];
+	}
+	trial.held = { C::K3, C::K6 };
+	if (auto f = refineFit(o, cancel, &trial, trial.held))
+		return f->code == Code::Cancelled ? f : std::nullopt;
+	if (!coversImage(trial))
+		return std::nullopt;
+	trial.refinements += fit->refinements;
+	trial.iterations += fit->iterations;
+	trial.initialCost = fit->initialCost;
+	trial.aside = std::move(fit->aside);
+	*fit = std::move(trial);
+	return std::nullopt;
 }
 
 } // namespace calibd::calibrator_fit

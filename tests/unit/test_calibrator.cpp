@@ -582,6 +582,41 @@ TEST(IntrinsicsCovariance, ACurvedValleyIsLimitedToWhereTheCostRises)
 	}
 }
 
+// The rational model's numerator and denominator can share a root the views
+// hardly see; where the fit puts it inside the image the model folds there
+// and the image's corners have no ray. The calibrator divides it out: every
+// fit of these noisy corners reaches the corners, and at least one of them
+// needed that (its cubic terms held at zero).
+TEST(Calibrator, RationalFitKeepsItsFoldOutsideTheImage)
+{
+	const CameraModel truth =
+		CameraModel::fromOpenCv(LensKind::OpenCv8, cv::Matx33d(610, 0, 401, 0, 612, 298, 0, 0, 1),
+					{ 2.1, 0.55, 0.0006, -0.0003, 0.012, 2.45, 1.1, 0.09 }, { 800, 600 });
+	PatternSpec pattern = board96();
+	pattern.squareSize = 0.03;
+	const auto poses = generatePoses(truth.lens(), pattern, 18, 12);
+	CalibratorOptions o;
+	o.lens = LensKind::OpenCv8;
+	int divided = 0;
+	for (uint32_t seed = 100; seed < 104; ++seed) {
+		SCOPED_TRACE(seed);
+		CalibrationError err;
+		const auto calib =
+			Calibrator(o).calibrate(pattern, truth.imageSize, syntheticObservations(truth, pattern, poses, 0.012, seed), &err);
+		ASSERT_TRUE(calib) << err.message;
+		EXPECT_TRUE(calib->summary.usable) << calib->summary.brief();
+		const double w = truth.imageSize.width - 1.0, h = truth.imageSize.height - 1.0;
+		for (const cv::Point2d corner : { cv::Point2d(0, 0), cv::Point2d(w, 0), cv::Point2d(0, h), cv::Point2d(w, h) }) {
+			cv::Point2d xy;
+			EXPECT_TRUE(calib->model.undistort(corner, &xy, calib->model.validRadius())) << corner.x << ", " << corner.y;
+		}
+		const bool held = calib->model.params[CameraModel::K3] == 0.0 && calib->model.params[CameraModel::K6] == 0.0;
+		EXPECT_EQ(held, calib->stddev[CameraModel::K3] == 0.0);
+		divided += held;
+	}
+	EXPECT_GE(divided, 1);
+}
+
 // Each lens kind fits noiseless corners rendered through a lens of its own
 // kind; a warm start needs a previous result of the same kind.
 TEST(Calibrator, EachLensKindRecoversItsTruth)
