@@ -191,6 +191,15 @@ Ratios measure(const Case &c, int sets)
 			continue;
 		++r.sets;
 		r.usable += calib->summary.usable;
+		// The model reaches the image's corners: a fold inside the image (the
+		// rational model's numerator and denominator sharing a root there)
+		// leaves the corners without a ray and their uncertainty unreported.
+		const double w = c.truth.imageSize.width - 1.0, h = c.truth.imageSize.height - 1.0;
+		for (const cv::Point2d corner : { cv::Point2d(0, 0), cv::Point2d(w, 0), cv::Point2d(0, h), cv::Point2d(w, h) }) {
+			cv::Vec3d ray;
+			EXPECT_TRUE(calib->model.unprojectRay(corner, &ray, calib->model.validRadius()))
+				<< c.name << " set " << s << ": no ray at " << corner.x << ", " << corner.y;
+		}
 		const ProjectionUncertainty u = projectionUncertainty(*calib);
 		const std::vector<cv::Point2d> at = alignmentPixels(*calib);
 		double realizedMean = 0.0;
@@ -234,8 +243,6 @@ TEST(UncertaintyCalibration, ReportedUncertaintyPredictsTheModelError)
 		const double rmsRatio = std::sqrt(r.realized2 / r.predicted2);
 		std::printf("%-8s: model error / reported uncertainty, mean %.2f, rms %.2f; where the boards were, mean %.2f\n",
 			    c.name, meanRatio, rmsRatio, r.coveredRealizedMean / r.coveredReportedMean);
-		if (c.truth.kind == LensKind::OpenCv8)
-			continue; // see the README: its extrapolated image corners are not predicted
 		EXPECT_GE(meanRatio, 0.5);
 		EXPECT_LE(meanRatio, 2.0);
 		EXPECT_GE(rmsRatio, 0.5);
