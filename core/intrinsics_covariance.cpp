@@ -72,9 +72,10 @@ std::string schurFactor(const std::vector<const ceres::CostFunction *> &costs,
 
 // The sum of squared residuals of one view at the intrinsics `intr`, its pose
 // re-fitted from `pose` by Gauss-Newton (each step halved until it lowers the
-// sum): the cost with the pose marginalized, as the covariance has it.
-// Infinity where the residuals cannot be evaluated.
-double refittedViewCost(const ceres::CostFunction &cost, const double *intr, std::array<double, 6> pose)
+// sum, until a step gains less than `settle`): the cost with the pose
+// marginalized, as the covariance has it. Infinity where the residuals cannot
+// be evaluated.
+double refittedViewCost(const ceres::CostFunction &cost, const double *intr, std::array<double, 6> pose, double settle)
 {
 	using PoseRows = Eigen::Matrix<double, Eigen::Dynamic, 6, Eigen::RowMajor>;
 	const int m = cost.num_residuals();
@@ -98,19 +99,18 @@ double refittedViewCost(const ceres::CostFunction &cost, const double *intr, std
 		}
 		if (!(next < sum))
 			break;
-		const bool settled = sum - next <= 1e-12 * sum;
 		pose = trial;
+		if (sum - next <= settle)
+			return next;
 		sum = evaluate(pose, &r, J.data());
-		if (settled)
-			break;
 	}
 	return sum;
 }
 
 // The cost of all views at the intrinsics moved by `delta` (free parameters'
-// order), each pose re-fitted.
+// order), each pose re-fitted to within 1e-4 sigma2 in all.
 double refittedCost(const std::vector<const ceres::CostFunction *> &costs, const std::array<double, kCount> &intrinsics,
-		    const std::vector<std::array<double, 6>> &poses, const std::vector<int> &freeIdx,
+		    const std::vector<std::array<double, 6>> &poses, const std::vector<int> &freeIdx, double sigma2,
 		    const Eigen::VectorXd &delta)
 {
 	std::array<double, kCount> moved = intrinsics;
@@ -118,7 +118,7 @@ double refittedCost(const std::vector<const ceres::CostFunction *> &costs, const
 		moved[freeIdx[j]] += delta(static_cast<Eigen::Index>(j));
 	double sum = 0.0;
 	for (size_t v = 0; v < costs.size() && std::isfinite(sum); ++v)
-		sum += refittedViewCost(*costs[v], moved.data(), poses[v]);
+		sum += refittedViewCost(*costs[v], moved.data(), poses[v], 1e-4 * sigma2 / costs.size());
 	return sum;
 }
 
@@ -149,14 +149,14 @@ int limitToCost(const std::vector<const ceres::CostFunction *> &costs, const std
 	const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(0.5 * (Cn + Cn.transpose()));
 	if (es.info() != Eigen::Success)
 		return 0;
-	const double base = refittedCost(costs, intrinsics, poses, freeIdx, Eigen::VectorXd::Zero(d.size()));
+	const double base = refittedCost(costs, intrinsics, poses, freeIdx, sigma2, Eigen::VectorXd::Zero(d.size()));
 	if (!std::isfinite(base))
 		return 0;
 	// The rise at t standard deviations along direction e, in units of sigma2
 	// (t^2 on the quadratic), the mean of both senses.
 	auto rise = [&](const Eigen::VectorXd &sd, double t) {
-		const double up = refittedCost(costs, intrinsics, poses, freeIdx, t * sd);
-		const double down = refittedCost(costs, intrinsics, poses, freeIdx, -t * sd);
+		const double up = refittedCost(costs, intrinsics, poses, freeIdx, sigma2, t * sd);
+		const double down = refittedCost(costs, intrinsics, poses, freeIdx, sigma2, -t * sd);
 		return 0.5 * (up + down - 2.0 * base) / sigma2;
 	};
 	Eigen::VectorXd lambda = es.eigenvalues().cwiseMax(0.0);
