@@ -123,7 +123,8 @@ Failure refineStart(const CalibratorOptions &o, const std::atomic<bool> *cancel,
 // root that the views hardly see: where it lies inside the image the model
 // folds there, and the image's corners have no ray. Such a fit is replaced
 // by the same fraction with the common root divided out (the cubic terms
-// held at zero, in `held`) and refined, when that one covers the image.
+// held at zero, in `held`) and refined, when that one covers the image and
+// fits the views nearly as well (at most 16 sigma^2 more in the sum of squares).
 Failure keepFoldOutsideImage(const CalibratorOptions &o, const std::atomic<bool> *cancel, Fit *fit);
 
 // The outlier pass (calibrator_outliers.cpp), on a fit of every corner of

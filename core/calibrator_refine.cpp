@@ -295,6 +295,24 @@ void divideRoot(double s0, double *p)
 	p[2] = 0.0;
 }
 
+// True when `held`'s sum of squares is at most kHeldRise sigma^2 above the
+// fit's (sigma^2 from the fit's residuals): the two cubic terms it holds cost
+// 2 sigma^2 on average where the views do not need them.
+constexpr double kHeldRise = 16.0;
+
+bool fitsAlike(const CalibratorOptions &o, const Fit &fit, const Fit &held)
+{
+	long residuals = 0;
+	for (const ViewData &v : fit.views)
+		residuals += 2 * static_cast<long>(v.corners.size());
+	const long dof = residuals - freeCount(o) - 6 * static_cast<long>(fit.views.size());
+	if (dof <= 0)
+		return false;
+	// Ceres' cost is half the sum of squares.
+	const double sigma2 = 2.0 * fit.last.final_cost / dof;
+	return 2.0 * (held.last.final_cost - fit.last.final_cost) <= kHeldRise * sigma2;
+}
+
 } // namespace
 
 Failure keepFoldOutsideImage(const CalibratorOptions &o, const std::atomic<bool> *cancel, Fit *fit)
@@ -330,7 +348,7 @@ Failure keepFoldOutsideImage(const CalibratorOptions &o, const std::atomic<bool>
 	trial.held = { C::K3, C::K6 };
 	if (auto f = refineFit(o, cancel, &trial, trial.held))
 		return f->code == Code::Cancelled ? f : std::nullopt;
-	if (!coversImage(trial))
+	if (!coversImage(trial) || !fitsAlike(o, *fit, trial))
 		return std::nullopt;
 	trial.refinements += fit->refinements;
 	trial.iterations += fit->iterations;
