@@ -341,9 +341,10 @@ Failure keepFoldOutsideImage(const CalibratorOptions &o, const std::atomic<bool>
 	trial.warm = fit->warm;
 	divideRoot(s0, num);
 	divideRoot(s0, den);
+	const int numerator[3] = { C::K1, C::K2, C::K3 }, denominator[3] = { C::K4, C::K5, C::K6 };
 	for (int i = 0; i < 3; ++i) {
-		trial.intr[C::K1 + (i < 2 ? i : C::K3 - C::K1)] = num[i];
-		trial.intr[C::K4 + i] = den[i];
+		trial.intr[numerator[i]] = num[i];
+		trial.intr[denominator[i]] = den[i];
 	}
 	trial.held = { C::K3, C::K6 };
 	if (auto f = refineFit(o, cancel, &trial, trial.held))
