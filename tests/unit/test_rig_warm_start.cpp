@@ -8,6 +8,7 @@
 
 #include "renderer.h"
 #include "rig_calibration.h"
+#include "rig_test_pair.h"
 
 using namespace calibd;
 
@@ -15,22 +16,15 @@ namespace {
 
 PatternSpec board()
 {
-	PatternSpec p;
-	p.cols = 9;
-	p.rows = 6;
-	p.squareSize = 0.025;
-	return p;
+	return calibd::testing::rigTestBoard();
 }
 
 std::vector<CameraModel> truth()
 {
-	return { CameraModel::fromOpenCv(LensKind::OpenCv5, cv::Matx33d(610.0, 0, 322.0, 0, 608.0, 241.0, 0, 0, 1),
-					 { -0.21, 0.05, 0.0004, -0.0003, 0.0 }, { 640, 480 }),
-		 CameraModel::fromOpenCv(LensKind::OpenCv5, cv::Matx33d(596.0, 0, 316.5, 0, 597.5, 244.0, 0, 0, 1),
-					 { -0.18, 0.03, -0.0002, 0.0005, 0.0 }, { 640, 480 }) };
+	return calibd::testing::rigTestTruth();
 }
 
-const RtCamBoard kRightFromLeft{ cv::Vec3d(0.010, -0.035, 0.006), cv::Vec3d(-0.12, 0.002, 0.003) };
+const RtCamBoard kRightFromLeft = calibd::testing::kRigTestRightFromLeft;
 
 std::vector<RigView> views(int count)
 {
