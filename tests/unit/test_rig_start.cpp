@@ -15,17 +15,9 @@ using namespace calibd;
 
 namespace {
 
-PatternSpec board()
-{
-	return calibd::testing::rigTestBoard();
-}
-
-std::vector<CameraModel> truth()
-{
-	return calibd::testing::rigTestTruth();
-}
-
-const RtCamBoard kRightFromLeft = calibd::testing::kRigTestRightFromLeft;
+using calibd::testing::kRigTestRightFromLeft;
+using calibd::testing::rigTestBoard;
+using calibd::testing::rigTestTruth;
 
 // Each camera's views of `count` instants (named by instant) and its own calibration of them.
 struct Scene {
@@ -35,19 +27,19 @@ struct Scene {
 
 Scene scene(int count)
 {
-	const auto cams = truth();
-	const auto poses = generatePoses(cams[0], board(), count, 5);
+	const auto cams = rigTestTruth();
+	const auto poses = generatePoses(cams[0], rigTestBoard(), count, 5);
 	std::vector<RtCamBoard> right;
 	for (const RtCamBoard &p : poses)
-		right.push_back(composePoses(kRightFromLeft, p));
+		right.push_back(composePoses(kRigTestRightFromLeft, p));
 	Scene s;
-	s.views = { syntheticObservations(cams[0], board(), poses, 0.2, 1),
-		    syntheticObservations(cams[1], board(), right, 0.2, 2) };
+	s.views = { syntheticObservations(cams[0], rigTestBoard(), poses, 0.2, 1),
+		    syntheticObservations(cams[1], rigTestBoard(), right, 0.2, 2) };
 	for (auto &camera : s.views) {
 		for (size_t i = 0; i < camera.size(); ++i)
 			camera[i].name = std::to_string(i);
 		CalibrationError err;
-		const auto cal = Calibrator().calibrate(board(), { 640, 480 }, camera, &err);
+		const auto cal = Calibrator().calibrate(rigTestBoard(), { 640, 480 }, camera, &err);
 		EXPECT_TRUE(cal) << err.message;
 		s.own.push_back(cal ? *cal : Calibration{});
 	}
@@ -78,9 +70,9 @@ TEST(RigStart, OwnPosesLandWherePnPDoes)
 	ASSERT_EQ(s.own[0].poses.size(), 15u);
 	const std::vector<CameraModel> start = { s.own[0].model, s.own[1].model };
 	CalibrationError err;
-	const auto pnp = calibrateRig(board(), start, rigViews(s, false), {}, &err);
+	const auto pnp = calibrateRig(rigTestBoard(), start, rigViews(s, false), {}, &err);
 	ASSERT_TRUE(pnp) << err.message;
-	const auto own = calibrateRig(board(), start, rigViews(s, true), {}, &err);
+	const auto own = calibrateRig(rigTestBoard(), start, rigViews(s, true), {}, &err);
 	ASSERT_TRUE(own) << err.message;
 	// The same minimum: within a hundredth of the reported sigma.
 	for (int k = 0; k < 3; ++k) {
@@ -104,8 +96,8 @@ TEST(RigStart, TheGivenPoseIsTheOneTaken)
 		if (withPoses)
 			views[6].rtCamBoard->rvec[0] += 0.3;
 		CalibrationError err;
-		const auto rig = calibrateRig(board(), start, views, {}, &err);
+		const auto rig = calibrateRig(rigTestBoard(), start, views, {}, &err);
 		ASSERT_TRUE(rig) << err.message;
-		EXPECT_EQ(rig->outliersDropped, withPoses ? int(board().cornerCount()) : 0) << withPoses;
+		EXPECT_EQ(rig->outliersDropped, withPoses ? int(rigTestBoard().cornerCount()) : 0) << withPoses;
 	}
 }

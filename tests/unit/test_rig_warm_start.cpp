@@ -14,27 +14,19 @@ using namespace calibd;
 
 namespace {
 
-PatternSpec board()
-{
-	return calibd::testing::rigTestBoard();
-}
-
-std::vector<CameraModel> truth()
-{
-	return calibd::testing::rigTestTruth();
-}
-
-const RtCamBoard kRightFromLeft = calibd::testing::kRigTestRightFromLeft;
+using calibd::testing::kRigTestRightFromLeft;
+using calibd::testing::rigTestBoard;
+using calibd::testing::rigTestTruth;
 
 std::vector<RigView> views(int count)
 {
-	const auto cams = truth();
-	const auto poses = generatePoses(cams[0], board(), count, 5);
+	const auto cams = rigTestTruth();
+	const auto poses = generatePoses(cams[0], rigTestBoard(), count, 5);
 	std::vector<RtCamBoard> right;
 	for (const RtCamBoard &p : poses)
-		right.push_back(composePoses(kRightFromLeft, p));
-	const auto l = syntheticObservations(cams[0], board(), poses, 0.2, 1);
-	const auto r = syntheticObservations(cams[1], board(), right, 0.2, 2);
+		right.push_back(composePoses(kRigTestRightFromLeft, p));
+	const auto l = syntheticObservations(cams[0], rigTestBoard(), poses, 0.2, 1);
+	const auto r = syntheticObservations(cams[1], rigTestBoard(), right, 0.2, 2);
 	std::vector<RigView> out;
 	for (size_t i = 0; i < poses.size(); ++i) {
 		out.push_back({ 0, int(i), l[i] });
@@ -58,16 +50,16 @@ TEST(RigWarmStart, ReSolveLandsWhereTheColdSolveDoes)
 	const std::vector<RigView> all = views(15);
 	ASSERT_EQ(all.size(), 30u);
 	const std::vector<RigView> first(all.begin(), all.end() - 2);
-	std::vector<CameraModel> start = truth();
+	std::vector<CameraModel> start = rigTestTruth();
 	for (CameraModel &m : start)
 		m.params[CameraModel::Fx] *= 1.01; // each camera's own calibration, a little off
 	CalibrationError err;
-	const auto before = calibrateRig(board(), start, first, {}, &err);
+	const auto before = calibrateRig(rigTestBoard(), start, first, {}, &err);
 	ASSERT_TRUE(before) << err.message;
-	const auto cold = calibrateRig(board(), start, all, {}, &err);
+	const auto cold = calibrateRig(rigTestBoard(), start, all, {}, &err);
 	ASSERT_TRUE(cold) << err.message;
 	const RigWarmStart warm = warmFrom(*before);
-	const auto hot = calibrateRig(board(), start, all, {}, &err, &warm);
+	const auto hot = calibrateRig(rigTestBoard(), start, all, {}, &err, &warm);
 	ASSERT_TRUE(hot) << err.message;
 	printf("cold %d iterations cost %.9f -> %.9f (%s); warm %d iterations cost %.9f -> %.9f\n", cold->summary.iterations, cold->summary.initialCost, cold->summary.finalCost, cold->summary.termination.c_str(), hot->summary.iterations, hot->summary.initialCost, hot->summary.finalCost);
 	for (int k = 0; k < 3; ++k) {
@@ -86,13 +78,13 @@ TEST(RigWarmStart, AnotherLensKindStartsCold)
 {
 	const std::vector<RigView> all = views(12);
 	CalibrationError err;
-	const auto cold = calibrateRig(board(), truth(), all, {}, &err);
+	const auto cold = calibrateRig(rigTestBoard(), rigTestTruth(), all, {}, &err);
 	ASSERT_TRUE(cold) << err.message;
 	RigWarmStart warm = warmFrom(*cold);
-	warm.cameras[1] = CameraModel::fromOpenCv(LensKind::Fisheye, truth()[1].cameraMatrix(), { 0.0, 0.0, 0.0, 0.0 },
+	warm.cameras[1] = CameraModel::fromOpenCv(LensKind::Fisheye, rigTestTruth()[1].cameraMatrix(), { 0.0, 0.0, 0.0, 0.0 },
 						  { 640, 480 });
 	warm.rtCamRef[1].tvec[0] += 0.5; // far off: taken, it would show
-	const auto again = calibrateRig(board(), truth(), all, {}, &err, &warm);
+	const auto again = calibrateRig(rigTestBoard(), rigTestTruth(), all, {}, &err, &warm);
 	ASSERT_TRUE(again) << err.message;
 	EXPECT_EQ(again->cameras[1].kind, LensKind::OpenCv5);
 	EXPECT_NEAR(again->rtCamRef[1].tvec[0], cold->rtCamRef[1].tvec[0], 1e-9);
