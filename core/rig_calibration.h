@@ -24,6 +24,7 @@
 #include "calibrator.h"
 #include "camera_model.h"
 #include "pattern.h"
+#include "rig_cost.h"
 
 namespace ceres {
 class CostFunction;
@@ -98,18 +99,6 @@ std::optional<RtCamBoard> averageRelativePose(const std::vector<RtCamBoard> &rtA
 // X_out = a ∘ b: the transform that applies b, then a.
 RtCamBoard composePoses(const RtCamBoard &a, const RtCamBoard &b);
 RtCamBoard invertPose(const RtCamBoard &p);
-
-// The residuals (measured - predicted, two per corner) of one camera's corners at
-// one instant, X_cam = R_cr (R_rb C + t_rb) + t_cr through the camera's lens.
-// Parameter blocks: intrinsics (CameraModel::parameterCount(kind)), rt_cam_ref [6],
-// rt_ref_board [6]. rigReprojectionCost() has the Jacobian in closed form (the
-// single-camera ReprojectionCost on the composed pose for the lens and the point,
-// then the chain rule through both rotations); rigReprojectionCostAutoDiff() runs
-// the same model through Ceres' automatic differentiation, the reference it is
-// tested against. The caller owns the result. Board points have Z = 0.
-ceres::CostFunction *rigReprojectionCost(std::vector<cv::Point3d> board, std::vector<cv::Point2f> pixels, LensKind kind);
-ceres::CostFunction *rigReprojectionCostAutoDiff(std::vector<cv::Point3d> board, std::vector<cv::Point2f> pixels,
-						 LensKind kind);
 
 // A start from an earlier solve of the same rig, for the re-solve after one more
 // instant: its intrinsics and camera poses, and the board's pose at each instant
