@@ -142,11 +142,21 @@ TEST_F(DaemonRig, PairedInstantsCalibrateTheRigAndSurviveKill9)
 		EXPECT_NEAR(t[k].get<double>(), kRightFromLeft.tvec[k], 0.001) << k;
 	EXPECT_GT(right["sigma_translation_mm"].get<double>(), 0.0);
 	EXPECT_GT(st["duplicates"].get<int>(), 0) << "each held board's later frames";
-	EXPECT_EQ(st["cameras"][0]["unpaired"].get<int>(), 0) << st.dump(1);
 
 	// The status lists the rig; views lists its instants; save writes its files.
 	const nlohmann::json all = ctl("status");
 	ASSERT_TRUE(all.is_object());
+	// Every frame pairs, except where the other camera lost one to load (a frame
+	// skipped while detection was behind, or dropped late by the paced replay): each
+	// such loss can leave the view beside it, and the next one (its stillness then
+	// judged against an older frame), unpaired. Without load that is none.
+	for (int c = 0; c < 2; ++c) {
+		const nlohmann::json &other = all["cameras"][1 - c];
+		const nlohmann::json &k = other["source_counters"];
+		const uint64_t lost = other["frames"].value("skipped", uint64_t(0)) +
+				      (k.is_object() ? k.value("sequence_gaps", uint64_t(0)) : 0);
+		EXPECT_LE(st["cameras"][c]["unpaired"].get<uint64_t>(), 2 * lost) << c << " " << all.dump(1);
+	}
 	ASSERT_EQ(all["rigs"].size(), 1u);
 	const nlohmann::json views = ctl("--rig front views");
 	ASSERT_TRUE(views.is_object());
