@@ -4,6 +4,7 @@
 // right camera in the rig, its reported standard deviations, and the start from the
 // instants both cameras saw.
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdio>
 #include <random>
@@ -215,17 +216,29 @@ PoseError openCvStereo(const Corners &c, const StereoTruth &t, int flags)
 	return poseError({ rvec, cv::Vec3d(T.at<double>(0), T.at<double>(1), T.at<double>(2)) }, t.rightFromLeft);
 }
 
-// The best of OpenCV's runs on its own corners (both refinements, intrinsics held
-// and free), rotation and translation each at its best: what a careful OpenCV user
-// gets at most.
-PoseError openCvBest(const OpenCvCorners &opencv, const StereoTruth &t)
+// OpenCV's four runs on its own corners: the sample's and ROS's refinement, each
+// with the intrinsics held (CALIB_FIX_INTRINSIC) and free.
+constexpr int kOpenCvRuns = 4;
+const char *const kOpenCvRunNames[kOpenCvRuns] = { "11x11 held", "11x11 free", "ROS held", "ROS free" };
+using OpenCvRuns = std::array<PoseError, kOpenCvRuns>;
+
+OpenCvRuns openCvRuns(const OpenCvCorners &opencv, const StereoTruth &t)
+{
+	OpenCvRuns runs;
+	int k = 0;
+	for (const Corners *c : { &opencv.sample, &opencv.ros })
+		for (int flags : { cv::CALIB_FIX_INTRINSIC, cv::CALIB_USE_INTRINSIC_GUESS })
+			runs[size_t(k++)] = openCvStereo(*c, t, flags);
+	return runs;
+}
+
+// The best of the runs, rotation and translation each at its best (with the
+// truth in hand, run by run: more than a careful OpenCV user gets).
+PoseError bestOf(const OpenCvRuns &runs)
 {
 	PoseError best{ INFINITY, INFINITY };
-	for (const Corners *c : { &opencv.sample, &opencv.ros })
-		for (int flags : { cv::CALIB_FIX_INTRINSIC, cv::CALIB_USE_INTRINSIC_GUESS }) {
-			const PoseError e = openCvStereo(*c, t, flags);
-			best = { std::min(best.rotDeg, e.rotDeg), std::min(best.transMm, e.transMm) };
-		}
+	for (const PoseError &e : runs)
+		best = { std::min(best.rotDeg, e.rotDeg), std::min(best.transMm, e.transMm) };
 	return best;
 }
 
@@ -267,7 +280,8 @@ namespace {
 // One rendered session of the pair: calibd's error, OpenCV's on the same corners
 // (intrinsics held, free) and on its own corners of the same images (its best).
 struct StereoRun {
-	PoseError ours, fixed, free, opencv;
+	PoseError ours, fixed, free, opencv; // opencv: bestOf(runs)
+	OpenCvRuns runs{};
 	double sigmaRotDeg = 0.0, sigmaTransMm = 0.0, rms = 0.0;
 	int both = 0;
 };
@@ -289,7 +303,8 @@ StereoRun runStereo(const StereoTruth &truth, uint32_t seed)
 	r.ours = poseError(rig->rtCamRef[1], truth.rightFromLeft);
 	r.fixed = openCvStereo(c, truth, cv::CALIB_FIX_INTRINSIC);
 	r.free = openCvStereo(c, truth, cv::CALIB_USE_INTRINSIC_GUESS);
-	r.opencv = openCvBest(oc, truth);
+	r.runs = openCvRuns(oc, truth);
+	r.opencv = bestOf(r.runs);
 	const PoseSigma sigma = poseSigmaOf(*rig, 1);
 	r.sigmaRotDeg = sigma.rotationDeg;
 	r.sigmaTransMm = sigma.translationMm;
@@ -311,12 +326,16 @@ StereoRun runStereo(const StereoTruth &truth, uint32_t seed)
 // draws), every run within 3 sigma. On the same corners the two solvers have the
 // same information and tie (calibd / stereoCalibrate all free, measured: rotation
 // 0.97, translation 0.82). From the same images, each tool its own corners,
-// calibd's corners make the difference: 0.54 of OpenCV's best rotation error and
-// 0.29 of its translation error.
+// calibd's corners make the difference. OpenCV is taken at the better of its
+// runs over the sessions (ROS's refinement, intrinsics free: the sample's 11x11
+// window errs by a degree on seed 11, its squares being small), measured 0.47 of
+// its rotation error and 0.29 of its translation error; and against the best of
+// its runs picked session by session with the truth (no user can), 0.54 and 0.29.
 TEST(RigCalibration, RenderedStereoPairBesideStereoCalibrate)
 {
 	const StereoTruth truth;
 	StereoRun mean;
+	OpenCvRuns runs{};
 	auto add = [](PoseError *sum, const PoseError &e) { sum->rotDeg += e.rotDeg / 3, sum->transMm += e.transMm / 3; };
 	for (uint32_t seed : { 11u, 12u, 13u }) {
 		SCOPED_TRACE(seed);
@@ -328,14 +347,24 @@ TEST(RigCalibration, RenderedStereoPairBesideStereoCalibrate)
 		add(&mean.fixed, r.fixed);
 		add(&mean.free, r.free);
 		add(&mean.opencv, r.opencv);
+		for (int k = 0; k < kOpenCvRuns; ++k)
+			add(&runs[size_t(k)], r.runs[size_t(k)]);
 	}
+	for (int k = 0; k < kOpenCvRuns; ++k)
+		printf("OpenCV on its own corners, %s, mean: %.5f deg %.4f mm\n", kOpenCvRunNames[k], runs[size_t(k)].rotDeg,
+		       runs[size_t(k)].transMm);
+	const PoseError better = bestOf(runs); // the better run over the sessions
 	printf("mean over 3 sessions: calibd %.5f deg %.4f mm; stereoCalibrate on calibd's corners fixed %.5f deg %.4f "
-	       "mm, free %.5f deg %.4f mm; OpenCV on its own corners %.5f deg %.4f mm (calibd / OpenCV %.2f, %.2f)\n",
+	       "mm, free %.5f deg %.4f mm; OpenCV on its own corners, its better run %.5f deg %.4f mm (calibd / OpenCV "
+	       "%.2f, %.2f), its best run by session %.5f deg %.4f mm (%.2f, %.2f)\n",
 	       mean.ours.rotDeg, mean.ours.transMm, mean.fixed.rotDeg, mean.fixed.transMm, mean.free.rotDeg,
-	       mean.free.transMm, mean.opencv.rotDeg, mean.opencv.transMm, mean.ours.rotDeg / mean.opencv.rotDeg,
-	       mean.ours.transMm / mean.opencv.transMm);
+	       mean.free.transMm, better.rotDeg, better.transMm, mean.ours.rotDeg / better.rotDeg,
+	       mean.ours.transMm / better.transMm, mean.opencv.rotDeg, mean.opencv.transMm,
+	       mean.ours.rotDeg / mean.opencv.rotDeg, mean.ours.transMm / mean.opencv.transMm);
 	EXPECT_LE(mean.ours.rotDeg, 1.25 * mean.free.rotDeg);
 	EXPECT_LE(mean.ours.transMm, 1.25 * mean.free.transMm);
+	EXPECT_LE(mean.ours.rotDeg, 0.5 * better.rotDeg);
+	EXPECT_LE(mean.ours.transMm, 0.5 * better.transMm);
 	EXPECT_LE(mean.ours.rotDeg, 0.75 * mean.opencv.rotDeg);
 	EXPECT_LE(mean.ours.transMm, 0.5 * mean.opencv.transMm);
 }
@@ -562,7 +591,7 @@ ThreeCameraRun runThreeCameras(const ThreeCameraTruth &t, uint32_t seed)
 	run.rightSigma = poseSigmaOf(*rig, 1);
 	run.fishSigma = poseSigmaOf(*rig, 2);
 	run.rms = rig->rms;
-	run.opencv = openCvBest(oc, t.pair);
+	run.opencv = bestOf(openCvRuns(oc, t.pair));
 	return run;
 }
 
