@@ -10,6 +10,7 @@
 #include "config.h"
 #include "daemon.h"
 #include "logging.h"
+#include "memory_policy.h"
 #include "once.h"
 #include "once_rig.h"
 
@@ -226,6 +227,7 @@ void addCameraOptions(CLI::App &app, CommandLineCamera *cam)
 
 int main(int argc, char **argv)
 {
+	keepFreedMemory();
 	CLI::App app{ "calibd " CALIBD_VERSION " - camera calibration daemon" };
 	app.set_version_flag("--version", CALIBD_VERSION);
 	app.footer("Exit codes: 0 ok, 1 runtime failure, 2 usage or config error, 3 calibration impossible (--once), "

@@ -4,12 +4,21 @@
 // the last result. The joint solve starts from each camera's own calibration
 // and its board poses, as the CLI's --once --rig gives them.
 // Thread CPU time, medians of several runs, in one run; and the joint solve's
-// minor page faults (memory the allocator gave back to the kernel after
-// stereoCalibrate's run, mapped in again: part of its CPU time).
+// minor page faults (fresh memory mapped in: part of its CPU time). calibd's
+// solves run on a thread of their own, as the daemon's rig session does (and so
+// from the allocator's arena of that thread); `--same-thread` runs them on the
+// main thread beside stereoCalibrate, whose freed memory the allocator gives back
+// to the kernel and the next solve maps in again (about 290 pages, 3 ms).
+// The process keeps freed memory as calibd does (keepFreedMemory()); with
+// `--allocator-defaults` it does not, and each solve maps its Jacobian in again.
 //
-//   bench_rig [--quick]
+//   bench_rig [--quick] [--same-thread] [--allocator-defaults]
 
 #include <algorithm>
+#include <condition_variable>
+#include <functional>
+#include <mutex>
+#include <thread>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -22,6 +31,7 @@
 #include <opencv2/calib3d.hpp>
 
 #include "calibrator.h"
+#include "memory_policy.h"
 #include "renderer.h"
 #include "rig_calibration.h"
 
@@ -49,6 +59,48 @@ double median(std::vector<double> v)
 	std::sort(v.begin(), v.end());
 	return v[v.size() / 2];
 }
+
+// One thread that runs what it is given, one job at a time, as the daemon's
+// rig session thread runs its solves; run() returns once the job has.
+class SolveThread {
+public:
+	SolveThread() : thread_([this] { loop(); }) {}
+	~SolveThread()
+	{
+		{
+			std::lock_guard lock(mutex_);
+			stop_ = true;
+		}
+		cv_.notify_all();
+		thread_.join();
+	}
+	void run(const std::function<void()> &job)
+	{
+		std::unique_lock lock(mutex_);
+		job_ = &job;
+		cv_.notify_all();
+		cv_.wait(lock, [this] { return job_ == nullptr; });
+	}
+
+private:
+	void loop()
+	{
+		std::unique_lock lock(mutex_);
+		for (;;) {
+			cv_.wait(lock, [this] { return stop_ || job_ != nullptr; });
+			if (stop_)
+				return;
+			(*job_)();
+			job_ = nullptr;
+			cv_.notify_all();
+		}
+	}
+	std::mutex mutex_;
+	std::condition_variable cv_;
+	const std::function<void()> *job_ = nullptr;
+	bool stop_ = false;
+	std::thread thread_;
+};
 
 struct Scene {
 	PatternSpec pattern;
@@ -136,7 +188,14 @@ double stereoCalibrateMs(const Scene &s)
 
 int main(int argc, char **argv)
 {
-	const bool quick = argc > 1 && std::strcmp(argv[1], "--quick") == 0;
+	bool quick = false, sameThread = false, defaults = false;
+	for (int i = 1; i < argc; ++i) {
+		quick |= std::strcmp(argv[i], "--quick") == 0;
+		sameThread |= std::strcmp(argv[i], "--same-thread") == 0;
+		defaults |= std::strcmp(argv[i], "--allocator-defaults") == 0;
+	}
+	if (!defaults)
+		keepFreedMemory();
 	const int runs = quick ? 3 : 9;
 	const Scene s = scene(41);
 	if (s.left.size() < 41) {
@@ -148,30 +207,40 @@ int main(int argc, char **argv)
 	const std::vector<Calibration> own = { alone(s, left40), alone(s, right40) };
 	const std::vector<CameraModel> start = { own[0].model, own[1].model };
 	std::vector<double> ours, incremental, opencv, faults;
+	SolveThread solver;
+	auto onSolver = [&](const std::function<void()> &job) { sameThread ? job() : solver.run(job); };
 	for (int r = 0; r < runs; ++r) {
-		CalibrationError err;
-		RigCalibratorOptions o;
-		o.computeCovariance = getenv("NOCOV") == nullptr;
-		const double f0 = minorFaults();
-		double t0 = threadCpuMs();
-		const auto rig = calibrateRig(s.pattern, start, views(s, 40, own), o, &err);
-		ours.push_back(threadCpuMs() - t0);
-		faults.push_back(minorFaults() - f0);
-		// One more instant, warm-started from the last result (as the daemon's
-		// rig session re-solves).
-		RigWarmStart warm{ rig->cameras, rig->rtCamRef, {} };
-		for (const RtCamBoard &b : rig->rtRefBoard)
-			warm.rtRefBoard.push_back(b);
-		t0 = threadCpuMs();
-		const auto next = calibrateRig(s.pattern, start, views(s, 41, own), o, &err, &warm);
-		incremental.push_back(threadCpuMs() - t0);
-		if (!next)
+		bool ok = true;
+		onSolver([&] {
+			CalibrationError err;
+			RigCalibratorOptions o;
+			o.computeCovariance = getenv("NOCOV") == nullptr;
+			const double f0 = minorFaults();
+			double t0 = threadCpuMs();
+			const auto rig = calibrateRig(s.pattern, start, views(s, 40, own), o, &err);
+			ours.push_back(threadCpuMs() - t0);
+			faults.push_back(minorFaults() - f0);
+			if (!rig) {
+				ok = false;
+				return;
+			}
+			// One more instant, warm-started from the last result (as the
+			// daemon's rig session re-solves).
+			RigWarmStart warm{ rig->cameras, rig->rtCamRef, {} };
+			for (const RtCamBoard &b : rig->rtRefBoard)
+				warm.rtRefBoard.push_back(b);
+			t0 = threadCpuMs();
+			ok = calibrateRig(s.pattern, start, views(s, 41, own), o, &err, &warm).has_value();
+			incremental.push_back(threadCpuMs() - t0);
+		});
+		if (!ok)
 			return 1;
 		opencv.push_back(stereoCalibrateMs(s));
 	}
 	const double a = median(ours), b = median(opencv), c = median(incremental);
 	printf("rig solve, 2 cameras x 40 instants: calibd %.2f ms, cv::stereoCalibrate %.2f ms (ratio %.3f); "
-	       "re-solve at 41: %.2f ms (CPU, medians of %d); the solve's minor page faults: %.0f\n",
-	       a, b, a / b, c, runs, median(faults));
+	       "re-solve at 41: %.2f ms (CPU, medians of %d); the solve's minor page faults: %.0f (%s, %s)\n",
+	       a, b, a / b, c, runs, median(faults), sameThread ? "the main thread" : "a solver thread",
+	       defaults ? "the allocator's defaults" : "freed memory kept");
 	return 0;
 }
