@@ -166,8 +166,22 @@ Detection::Failure refineAndCheck(const cv::Mat &grey, int cols, int rows, const
 		*halfWindows = refitted;
 	}
 
-	const GridCheck g = enforceGrid(grey, cols, rows, estimates, ro, gridCheckOptions(options), halfWindows, corners);
-	return g.ok ? Detection::Failure::None : Detection::Failure::OffGrid;
+	const GridCheckOptions check = gridCheckOptions(options);
+	const GridCheck g = enforceGrid(grey, cols, rows, estimates, ro, check, halfWindows, corners);
+	if (!g.ok)
+		return Detection::Failure::OffGrid;
+	// The saddles again, their bends from the checked corners (not from the
+	// cornerSubPix results, nor from a neighbour the check moved); kept
+	// unless that takes a corner off the grid.
+	const std::vector<cv::Point2f> checked = *corners;
+	std::vector<cv::Point2f> predicted = checked;
+	for (int k = 0; k < cols * rows; ++k)
+		if (const GridPrediction gp = predictCorner(checked, cols, rows, k, {}); gp.ok)
+			predicted[k] = cv::Point2f(gp.position);
+	refitSaddles(grey, cols, rows, *halfWindows, ro, corners, &predicted);
+	if (!offGridCorners(*corners, cols, rows, check.maxResidual).empty())
+		*corners = checked;
+	return Detection::Failure::None;
 }
 
 } // namespace

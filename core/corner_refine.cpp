@@ -188,26 +188,54 @@ double gridLineBend(const std::vector<cv::Point2f> &c, int cols, int rows, int k
 	const int at = alongRow ? k % cols : k / cols;
 	auto index = [&](int i) { return alongRow ? (k / cols) * cols + i : i * cols + k % cols; };
 	auto present = [&](int i) { return i >= 0 && i < n && !(absent && (*absent)[index(i)]); };
-	// One neighbour each side, else two on one side (the board's edge, a gap).
-	int a = at - 1, b = at + 1;
-	if (!present(a) || !present(b)) {
-		if (present(at + 1) && present(at + 2))
-			a = at + 1, b = at + 2;
-		else if (present(at - 1) && present(at - 2))
-			a = at - 1, b = at - 2;
-		else
-			return 0.0;
-	}
 	if (!(cv::norm(dir) > 0.0))
 		return 0.0;
-	const cv::Point2d t = dir / cv::norm(dir), nrm(-t.y, t.x), o(c[index(at)]);
-	const cv::Point2d ea = cv::Point2d(c[index(a)]) - o, eb = cv::Point2d(c[index(b)]) - o;
-	const double ua = t.dot(ea), la = nrm.dot(ea), ub = t.dot(eb), lb = nrm.dot(eb);
-	// l = g u + q u^2 through the three corners.
-	const double det = ua * ub * ub - ub * ua * ua;
-	if (!(std::abs(det) > 1e-6))
+	// One neighbour each side, else the neighbours on one side (the board's
+	// edge, a gap), up to four, the curve then of as many degrees: the bend
+	// changes along the line (near a wide lens' rim it doubles over the first
+	// squares in from the board's edge), and a parabola through the edge
+	// corner and the next two gives their mean.
+	std::vector<int> on;
+	if (present(at - 1) && present(at + 1))
+		on = { at - 1, at + 1 };
+	else
+		for (const int side : { 1, -1 }) {
+			if (!present(at + side) || !present(at + 2 * side))
+				continue;
+			on = { at + side, at + 2 * side };
+			for (int j = 3; j <= 4 && present(at + j * side); ++j)
+				on.push_back(at + j * side);
+			break;
+		}
+	if (on.empty())
 		return 0.0;
-	const double q = (ua * lb - ub * la) / det;
+	const cv::Point2d t = dir / cv::norm(dir), nrm(-t.y, t.x), o(c[index(at)]);
+	// l = g u + q u^2 (+ r u^3 + s u^4) through the corner and its neighbours.
+	const int m = static_cast<int>(on.size());
+	Eigen::Matrix4d A = Eigen::Matrix4d::Identity();
+	Eigen::Vector4d b = Eigen::Vector4d::Zero();
+	double scale = 0.0;
+	for (int i = 0; i < m; ++i) {
+		const cv::Point2d e = cv::Point2d(c[index(on[i])]) - o;
+		scale = std::max(scale, std::abs(t.dot(e)));
+	}
+	if (!(scale > 1e-3))
+		return 0.0;
+	// In units of the farthest neighbour's distance, so the system is well scaled.
+	for (int i = 0; i < m; ++i) {
+		const cv::Point2d e = (cv::Point2d(c[index(on[i])]) - o) / scale;
+		const double u = t.dot(e);
+		A(i, 0) = u;
+		A(i, 1) = u * u;
+		A(i, 2) = m >= 3 ? u * u * u : 0.0;
+		A(i, 3) = m >= 4 ? u * u * u * u : 0.0;
+		b[i] = nrm.dot(e);
+	}
+	const Eigen::FullPivLU<Eigen::MatrixXd> lu(A.topLeftCorner(m, m));
+	if (!lu.isInvertible() || std::abs(lu.determinant()) < 1e-6)
+		return 0.0;
+	const Eigen::VectorXd coef = lu.solve(b.head(m));
+	const double q = coef[1] / scale;
 	// A bend this strong (radius of curvature under 10 px) is noise or a jump.
 	return std::abs(q) < 0.05 ? -q : 0.0;
 }
@@ -287,6 +315,36 @@ std::vector<int> fitHalfWindows(const std::vector<cv::Point2f> &corners, int col
 	return w;
 }
 
+namespace {
+
+// The saddle fit of the corners marked in `which` (all when empty), from
+// *corners, their grid directions and edge bends from `grid`; a result farther
+// than its half-window from `start` is not taken.
+void fitSaddles(const cv::Mat &grey, int cols, int rows, const std::vector<int> &halfWindows,
+		const CornerRefineOptions &options, const std::vector<cv::Point2f> &grid,
+		const std::vector<cv::Point2f> &start, const std::vector<bool> &which, std::vector<cv::Point2f> *corners)
+{
+	auto &c = *corners;
+	for (size_t k = 0; k < c.size(); ++k) {
+		if ((!which.empty() && !which[k]) || halfWindows[k] < 2)
+			continue;
+		cv::Point2d dp, dq;
+		gridDirections(grid, cols, rows, static_cast<int>(k), &dp, &dq);
+		SaddleBends bend;
+		if (options.bentEdges) {
+			bend.edge1 = gridLineBend(grid, cols, rows, static_cast<int>(k), true, dp);
+			bend.edge2 = gridLineBend(grid, cols, rows, static_cast<int>(k), false, dq);
+		}
+		cv::Point2f p = c[k];
+		const int h = std::min(halfWindows[k], options.saddleMaxHalfWindow);
+		const bool ok = fitSaddle(grey, h, dp, dq, &p, bend);
+		if (ok && cv::norm(p - start[k]) <= halfWindows[k])
+			c[k] = p;
+	}
+}
+
+} // namespace
+
 void refineCorners(const cv::Mat &grey, int cols, int rows, const std::vector<int> &halfWindows,
 		   const CornerRefineOptions &options, std::vector<cv::Point2f> *corners, const std::vector<bool> &which)
 {
@@ -316,21 +374,39 @@ void refineCorners(const cv::Mat &grey, int cols, int rows, const std::vector<in
 	// The grid directions from the estimates (cornerSubPix results), taken
 	// before any corner moves again.
 	const std::vector<cv::Point2f> afterSubPix = c;
-	for (size_t k = 0; k < c.size(); ++k) {
-		if ((!which.empty() && !which[k]) || halfWindows[k] < 2)
-			continue;
-		cv::Point2d dp, dq;
-		gridDirections(afterSubPix, cols, rows, static_cast<int>(k), &dp, &dq);
-		SaddleBends bend;
-		if (options.bentEdges) {
-			bend.edge1 = gridLineBend(afterSubPix, cols, rows, static_cast<int>(k), true, dp);
-			bend.edge2 = gridLineBend(afterSubPix, cols, rows, static_cast<int>(k), false, dq);
-		}
-		cv::Point2f p = c[k];
-		const int h = std::min(halfWindows[k], options.saddleMaxHalfWindow);
-		if (fitSaddle(grey, h, dp, dq, &p, bend) && cv::norm(p - start[k]) <= halfWindows[k])
-			c[k] = p;
+	fitSaddles(grey, cols, rows, halfWindows, options, afterSubPix, start, which, corners);
+}
+
+std::vector<bool> refitSaddles(const cv::Mat &grey, int cols, int rows, const std::vector<int> &halfWindows,
+				const CornerRefineOptions &options, std::vector<cv::Point2f> *corners,
+				const std::vector<cv::Point2f> *fallback)
+{
+	std::vector<bool> fitted(corners->size(), false);
+	if (!options.saddleFit || !options.bentEdges)
+		return fitted;
+	const std::vector<cv::Point2f> checked = *corners;
+	fitSaddles(grey, cols, rows, halfWindows, options, checked, checked, {}, corners);
+	std::vector<bool> failed(corners->size(), false);
+	bool any = false;
+	for (size_t k = 0; k < corners->size(); ++k) {
+		fitted[k] = (*corners)[k] != checked[k];
+		any |= failed[k] = !fitted[k] && halfWindows[k] >= 2 && fallback;
 	}
+	if (!any)
+		return fitted;
+	// A corner whose fit fails where it is starts again from the fallback,
+	// the rest of the grid as checked.
+	std::vector<cv::Point2f> retry = *corners;
+	for (size_t k = 0; k < retry.size(); ++k)
+		if (failed[k])
+			retry[k] = (*fallback)[k];
+	fitSaddles(grey, cols, rows, halfWindows, options, checked, *fallback, failed, &retry);
+	for (size_t k = 0; k < retry.size(); ++k)
+		if (failed[k] && retry[k] != (*fallback)[k]) {
+			(*corners)[k] = retry[k];
+			fitted[k] = true;
+		}
+	return fitted;
 }
 
 } // namespace calibd

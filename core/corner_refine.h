@@ -53,12 +53,28 @@ void refineCorners(const cv::Mat &grey, int cols, int rows, const std::vector<in
 		   const CornerRefineOptions &options, std::vector<cv::Point2f> *corners,
 		   const std::vector<bool> &which = {});
 
+// The saddle fit (with bent edges) once more on every corner with a
+// half-window >= 2, from the corners as they are, their grid directions and
+// edge bends from those corners: once the grid is checked they are better
+// than the cornerSubPix results the first fit took them from, which at a
+// fisheye's rim can be a pixel off (and a corner's bend comes from its
+// neighbours). A corner whose fit fails is fitted from `fallback` (optional:
+// its grid prediction, say), and keeps its position when that fails too; a
+// result farther than its half-window from where its fit started is not
+// taken. Returns the corners the fit moved.
+std::vector<bool> refitSaddles(const cv::Mat &grey, int cols, int rows, const std::vector<int> &halfWindows,
+				const CornerRefineOptions &options, std::vector<cv::Point2f> *corners,
+				const std::vector<cv::Point2f> *fallback = nullptr);
+
 // The bend of the grid line through corner k of a cols x rows grid, along its
-// row (alongRow) or column, `dir` the line's direction there: the parabola
-// l = g u + q u^2 (u along dir, l across it) through k and its two nearest
-// neighbours on the line (one each side, else two on one side; `absent` marks
-// corners not found), bend = -q. A perspective keeps lines straight, so what
-// bends them is the lens (and the noise). 0 without three corners.
+// row (alongRow) or column, `dir` the line's direction there: the curve
+// l = g u + q u^2 (u along dir, l across it) through k and its nearest
+// neighbours on the line, bend = -q: one each side, else those on one side
+// (the board's edge, a gap; `absent` marks corners not found), up to four,
+// with a term in u^3 and u^4 for the third and fourth, so that q is the bend
+// at k, not the mean over the squares beside it. A perspective keeps lines
+// straight, so what bends them is the lens (and the noise). 0 without three
+// corners.
 double gridLineBend(const std::vector<cv::Point2f> &grid, int cols, int rows, int k, bool alongRow, cv::Point2d dir,
 		    const std::vector<bool> *absent = nullptr);
 

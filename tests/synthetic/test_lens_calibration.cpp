@@ -339,10 +339,9 @@ TEST(LensCalibration, UnifiedModelsBeyond180Degrees)
 		EXPECT_LT(own.fyRel, 1e-3);
 		// eucm within 0.01 px of the truth. ds, whose boards reach 112
 		// degrees, not yet: its corners at 100-120 degrees (squares of a few
-		// pixels) are 0.04-0.14 px RMS from the truth, within the outlier
-		// pass's 1 px floor, and those beyond 80 degrees 0.004-0.0065 px short
-		// of it radially; without the views holding a corner 0.1 px off it
-		// reaches 0.014 px, on the truth's projections with 0.02 px noise 0.005.
+		// pixels, their edges bent more strongly than anywhere else) are
+		// 0.02-0.05 px RMS from the truth, 0.006-0.009 within 80 degrees; it
+		// reaches 0.015 px, on the truth's projections with 0.02 px noise 0.005.
 		EXPECT_LE(own.meanPx, truth.kind == LensKind::Eucm ? 0.01 : 0.05);
 		// The fisheye model fits these lenses as well; the error both have is
 		// the corners' (boards foreshortened past 90 degrees).
