@@ -170,6 +170,8 @@ Detection::Failure refineAndCheck(const cv::Mat &grey, int cols, int rows, const
 	const GridCheck g = enforceGrid(grey, cols, rows, estimates, ro, check, halfWindows, corners);
 	if (!g.ok)
 		return Detection::Failure::OffGrid;
+	if (!options.refitSaddles)
+		return Detection::Failure::None;
 	// The saddles again, their bends from the checked corners (not from the
 	// cornerSubPix results, nor from a neighbour the check moved); kept
 	// unless that takes a corner off the grid.

@@ -29,7 +29,9 @@ GridCheckOptions gridCheckOptions(const DetectorOptions &options);
 // the board, as detector.h describes under "Refinement": windows fitted to the
 // local spacing and to the image (Partial when one cannot fit), cornerSubPix and
 // the saddle fit, again where a window changed with the refined corners, the
-// grid check (OffGrid), then the board as a whole: NoBoard when the grid goes on
+// grid check (OffGrid), with DetectorOptions::refitSaddles the saddles fitted
+// again on the checked grid (not taken when a corner leaves the grid), then
+// the board as a whole: NoBoard when the grid goes on
 // beyond one of its sides (part of a larger board, or a board followed by whole
 // squares off), Partial within DetectorOptions::borderMarginSquares of the
 // border. On success fills d's corners, cornerSpacing and sharpness.

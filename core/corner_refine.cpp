@@ -182,7 +182,7 @@ bool fitShades(const Patch &patch, const SaddleBends &bend, SaddleVec *x)
 } // namespace
 
 double gridLineBend(const std::vector<cv::Point2f> &c, int cols, int rows, int k, bool alongRow, cv::Point2d dir,
-		    const std::vector<bool> *absent)
+		    const std::vector<bool> *absent, int oneSided)
 {
 	const int n = alongRow ? cols : rows;
 	const int at = alongRow ? k % cols : k / cols;
@@ -190,11 +190,8 @@ double gridLineBend(const std::vector<cv::Point2f> &c, int cols, int rows, int k
 	auto present = [&](int i) { return i >= 0 && i < n && !(absent && (*absent)[index(i)]); };
 	if (!(cv::norm(dir) > 0.0))
 		return 0.0;
-	// One neighbour each side, else the neighbours on one side (the board's
-	// edge, a gap), up to four, the curve then of as many degrees: the bend
-	// changes along the line (near a wide lens' rim it doubles over the first
-	// squares in from the board's edge), and a parabola through the edge
-	// corner and the next two gives their mean.
+	// One neighbour each side, else `oneSided` on one side (the board's edge,
+	// a gap), the curve then of as many degrees.
 	std::vector<int> on;
 	if (present(at - 1) && present(at + 1))
 		on = { at - 1, at + 1 };
@@ -203,7 +200,7 @@ double gridLineBend(const std::vector<cv::Point2f> &c, int cols, int rows, int k
 			if (!present(at + side) || !present(at + 2 * side))
 				continue;
 			on = { at + side, at + 2 * side };
-			for (int j = 3; j <= 4 && present(at + j * side); ++j)
+			for (int j = 3; j <= std::min(oneSided, 4) && present(at + j * side); ++j)
 				on.push_back(at + j * side);
 			break;
 		}
@@ -322,7 +319,8 @@ namespace {
 // than its half-window from `start` is not taken.
 void fitSaddles(const cv::Mat &grey, int cols, int rows, const std::vector<int> &halfWindows,
 		const CornerRefineOptions &options, const std::vector<cv::Point2f> &grid,
-		const std::vector<cv::Point2f> &start, const std::vector<bool> &which, std::vector<cv::Point2f> *corners)
+		const std::vector<cv::Point2f> &start, const std::vector<bool> &which, int oneSided,
+		std::vector<cv::Point2f> *corners)
 {
 	auto &c = *corners;
 	for (size_t k = 0; k < c.size(); ++k) {
@@ -332,8 +330,8 @@ void fitSaddles(const cv::Mat &grey, int cols, int rows, const std::vector<int> 
 		gridDirections(grid, cols, rows, static_cast<int>(k), &dp, &dq);
 		SaddleBends bend;
 		if (options.bentEdges) {
-			bend.edge1 = gridLineBend(grid, cols, rows, static_cast<int>(k), true, dp);
-			bend.edge2 = gridLineBend(grid, cols, rows, static_cast<int>(k), false, dq);
+			bend.edge1 = gridLineBend(grid, cols, rows, static_cast<int>(k), true, dp, nullptr, oneSided);
+			bend.edge2 = gridLineBend(grid, cols, rows, static_cast<int>(k), false, dq, nullptr, oneSided);
 		}
 		cv::Point2f p = c[k];
 		const int h = std::min(halfWindows[k], options.saddleMaxHalfWindow);
@@ -374,7 +372,7 @@ void refineCorners(const cv::Mat &grey, int cols, int rows, const std::vector<in
 	// The grid directions from the estimates (cornerSubPix results), taken
 	// before any corner moves again.
 	const std::vector<cv::Point2f> afterSubPix = c;
-	fitSaddles(grey, cols, rows, halfWindows, options, afterSubPix, start, which, corners);
+	fitSaddles(grey, cols, rows, halfWindows, options, afterSubPix, start, which, 2, corners);
 }
 
 std::vector<bool> refitSaddles(const cv::Mat &grey, int cols, int rows, const std::vector<int> &halfWindows,
@@ -385,7 +383,7 @@ std::vector<bool> refitSaddles(const cv::Mat &grey, int cols, int rows, const st
 	if (!options.saddleFit || !options.bentEdges)
 		return fitted;
 	const std::vector<cv::Point2f> checked = *corners;
-	fitSaddles(grey, cols, rows, halfWindows, options, checked, checked, {}, corners);
+	fitSaddles(grey, cols, rows, halfWindows, options, checked, checked, {}, 4, corners);
 	std::vector<bool> failed(corners->size(), false);
 	bool any = false;
 	for (size_t k = 0; k < corners->size(); ++k) {
@@ -400,7 +398,7 @@ std::vector<bool> refitSaddles(const cv::Mat &grey, int cols, int rows, const st
 	for (size_t k = 0; k < retry.size(); ++k)
 		if (failed[k])
 			retry[k] = (*fallback)[k];
-	fitSaddles(grey, cols, rows, halfWindows, options, checked, *fallback, failed, &retry);
+	fitSaddles(grey, cols, rows, halfWindows, options, checked, *fallback, failed, 4, &retry);
 	for (size_t k = 0; k < retry.size(); ++k)
 		if (failed[k] && retry[k] != (*fallback)[k]) {
 			(*corners)[k] = retry[k];

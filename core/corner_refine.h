@@ -58,7 +58,8 @@ void refineCorners(const cv::Mat &grey, int cols, int rows, const std::vector<in
 // edge bends from those corners: once the grid is checked they are better
 // than the cornerSubPix results the first fit took them from, which at a
 // fisheye's rim can be a pixel off (and a corner's bend comes from its
-// neighbours). A corner whose fit fails is fitted from `fallback` (optional:
+// neighbours; here from up to four on one side, see gridLineBend). A corner
+// whose fit fails is fitted from `fallback` (optional:
 // its grid prediction, say), and keeps its position when that fails too; a
 // result farther than its half-window from where its fit started is not
 // taken. Returns the corners the fit moved.
@@ -70,13 +71,14 @@ std::vector<bool> refitSaddles(const cv::Mat &grey, int cols, int rows, const st
 // row (alongRow) or column, `dir` the line's direction there: the curve
 // l = g u + q u^2 (u along dir, l across it) through k and its nearest
 // neighbours on the line, bend = -q: one each side, else those on one side
-// (the board's edge, a gap; `absent` marks corners not found), up to four,
-// with a term in u^3 and u^4 for the third and fourth, so that q is the bend
-// at k, not the mean over the squares beside it. A perspective keeps lines
-// straight, so what bends them is the lens (and the noise). 0 without three
-// corners.
+// (the board's edge, a gap; `absent` marks corners not found), `oneSided` of
+// them (2 to 4), with a term in u^3 and u^4 for the third and fourth, so that
+// q is the bend at k, not the mean over the squares beside it (near a wide
+// lens' rim the bend doubles over the first squares in from a board's edge).
+// A perspective keeps lines straight, so what bends them is the lens (and the
+// noise). 0 without three corners.
 double gridLineBend(const std::vector<cv::Point2f> &grid, int cols, int rows, int k, bool alongRow, cv::Point2d dir,
-		    const std::vector<bool> *absent = nullptr);
+		    const std::vector<bool> *absent = nullptr, int oneSided = 2);
 
 // Least-squares fit of a blurred X junction to the (2h+1)^2 pixels around
 // *corner:  I(x, y) = m + a tanh(d1 / s) tanh(d2 / s),  d1 and d2 the signed

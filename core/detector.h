@@ -65,6 +65,14 @@ struct DetectorOptions {
 	// bent as the grid lines through the corner (CornerRefineOptions::bentEdges).
 	bool saddleFit = true;
 	bool bentEdges = true;
+	// Once the grid is checked, fit every corner's saddle again with its edge
+	// bends from the checked corners (refitSaddles): near a wide lens' rim,
+	// where cornerSubPix's corners (which the first fit's bends come from) can
+	// be a pixel off. Off by default for now: it moves every corner by a few
+	// thousandths of a pixel, and the model selection's warm starts do not yet
+	// reach the cold starts' held-out errors on such a change of the data
+	// (rendered rational set: opencv8 0.45 % apart, against 0.28 % allowed).
+	bool refitSaddles = false;
 	// Corner integrity (corner_integrity.h): a refined corner farther than
 	// maxGridResidual x the local spacing from where its neighbours put it, or
 	// farther than maxShiftFraction x the spacing from the search's estimate,
@@ -115,7 +123,9 @@ struct DetectorOptions {
 // (saddleFit); corners whose window changes when fitted to the refined corners
 // are refined again. Then every corner is checked against the grid (see
 // DetectorOptions::maxGridResidual): a corner that jumped is refined again from
-// where its neighbours put it, or the view is refused as OffGrid.
+// where its neighbours put it, or the view is refused as OffGrid. Last, with
+// refitSaddles, every corner's saddle is fitted again, its edge bends taken
+// from the checked corners, unless that takes a corner off the grid.
 //
 // Corner order (canonical): row-major k = q*cols + p, rows of `cols` corners.
 // Of the four orderings of the grid OpenCV may return, the detector keeps the

@@ -63,7 +63,8 @@ struct RenderedSet {
 
 // Renders `count` poses through the lens and keeps the views the detector finds.
 RenderedSet renderSet(const LensModel &lens, const PatternSpec &pattern, int count, uint32_t seed,
-		      const PoseSetOptions &poseOptions = {}, double detectionBudgetMs = 5000.0, int supersample = 4)
+		      const PoseSetOptions &poseOptions = {}, double detectionBudgetMs = 5000.0, int supersample = 4,
+		      bool refitSaddles = false)
 {
 	RenderOptions ro;
 	ro.supersample = supersample;
@@ -73,6 +74,7 @@ RenderedSet renderSet(const LensModel &lens, const PatternSpec &pattern, int cou
 	DetectorOptions dopt;
 	dopt.timeBudgetMs = detectionBudgetMs;
 	dopt.exhaustive = true; // stills, as the pipeline searches them
+	dopt.refitSaddles = refitSaddles;
 	const Detector detector(pattern, dopt);
 	RenderedSet set;
 	const std::vector<RtCamBoard> poses = generatePoses(lens, pattern, count, seed, poseOptions);
@@ -326,7 +328,8 @@ TEST(LensCalibration, UnifiedModelsBeyond180Degrees)
 		// the area quantization of their edge pixels moves the corners by as
 		// much as the noise (0.015-0.018 px RMS at 50-90 degrees, 0.008-0.010
 		// at 16x16).
-		const RenderedSet set = renderSet(truth, pattern, 36, 12, small, 30000.0, 16);
+		// The saddles refitted on the checked grid (DetectorOptions::refitSaddles).
+		const RenderedSet set = renderSet(truth, pattern, 36, 12, small, 30000.0, 16, true);
 		const double widest = widestCorner(truth, set);
 		std::printf("%s: %zu of %d rendered views found, corners out to %.1f degrees off the axis\n",
 			    lensKindName(truth.kind), set.views.size(), set.rendered, widest);
@@ -341,7 +344,7 @@ TEST(LensCalibration, UnifiedModelsBeyond180Degrees)
 		// degrees, not yet: its corners at 100-120 degrees (squares of a few
 		// pixels, their edges bent more strongly than anywhere else) are
 		// 0.02-0.05 px RMS from the truth, 0.006-0.009 within 80 degrees; it
-		// reaches 0.015 px, on the truth's projections with 0.02 px noise 0.005.
+		// reaches 0.014-0.015 px, on the truth's projections with 0.02 px noise 0.005.
 		EXPECT_LE(own.meanPx, truth.kind == LensKind::Eucm ? 0.01 : 0.05);
 		// The fisheye model fits these lenses as well; the error both have is
 		// the corners' (boards foreshortened past 90 degrees).
