@@ -68,11 +68,8 @@ struct DetectorOptions {
 	// Once the grid is checked, fit every corner's saddle again with its edge
 	// bends from the checked corners (refitSaddles): near a wide lens' rim,
 	// where cornerSubPix's corners (which the first fit's bends come from) can
-	// be a pixel off. Off by default for now: it moves every corner by a few
-	// thousandths of a pixel, and the model selection's warm starts do not yet
-	// reach the cold starts' held-out errors on such a change of the data
-	// (rendered rational set: opencv8 0.45 % apart, against 0.28 % allowed).
-	bool refitSaddles = false;
+	// be a pixel off. Elsewhere it moves corners by thousandths of a pixel.
+	bool refitSaddles = true;
 	// Corner integrity (corner_integrity.h): a refined corner farther than
 	// maxGridResidual x the local spacing from where its neighbours put it, or
 	// farther than maxShiftFraction x the spacing from the search's estimate,

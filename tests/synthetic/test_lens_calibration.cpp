@@ -63,8 +63,7 @@ struct RenderedSet {
 
 // Renders `count` poses through the lens and keeps the views the detector finds.
 RenderedSet renderSet(const LensModel &lens, const PatternSpec &pattern, int count, uint32_t seed,
-		      const PoseSetOptions &poseOptions = {}, double detectionBudgetMs = 5000.0, int supersample = 4,
-		      bool refitSaddles = false)
+		      const PoseSetOptions &poseOptions = {}, double detectionBudgetMs = 5000.0, int supersample = 4)
 {
 	RenderOptions ro;
 	ro.supersample = supersample;
@@ -74,7 +73,6 @@ RenderedSet renderSet(const LensModel &lens, const PatternSpec &pattern, int cou
 	DetectorOptions dopt;
 	dopt.timeBudgetMs = detectionBudgetMs;
 	dopt.exhaustive = true; // stills, as the pipeline searches them
-	dopt.refitSaddles = refitSaddles;
 	const Detector detector(pattern, dopt);
 	RenderedSet set;
 	const std::vector<RtCamBoard> poses = generatePoses(lens, pattern, count, seed, poseOptions);
@@ -328,8 +326,7 @@ TEST(LensCalibration, UnifiedModelsBeyond180Degrees)
 		// the area quantization of their edge pixels moves the corners by as
 		// much as the noise (0.015-0.018 px RMS at 50-90 degrees, 0.008-0.010
 		// at 16x16).
-		// The saddles refitted on the checked grid (DetectorOptions::refitSaddles).
-		const RenderedSet set = renderSet(truth, pattern, 36, 12, small, 30000.0, 16, true);
+		const RenderedSet set = renderSet(truth, pattern, 36, 12, small, 30000.0, 16);
 		const double widest = widestCorner(truth, set);
 		std::printf("%s: %zu of %d rendered views found, corners out to %.1f degrees off the axis\n",
 			    lensKindName(truth.kind), set.views.size(), set.rendered, widest);
@@ -474,8 +471,8 @@ TEST(LensCalibration, AutoCarriesAHopelessCandidateOverEveryOtherSelection)
 		ASSERT_TRUE(runs.back().ran && cold.ran) << runs.back().reason << cold.reason;
 		EXPECT_EQ(runs.back().chosen, cold.chosen) << n << " views";
 		for (const ModelCandidate &c : runs.back().candidates)
-			printf("%zu views: %-8s held-out %.4f px, scored on %d views\n", n, lensKindName(c.kind), c.heldOutRms,
-			       c.views);
+			printf("%zu views: %-8s held-out %.4f px, scored on %d views %s\n", n, lensKindName(c.kind), c.heldOutRms,
+			       c.views, c.error.c_str());
 	}
 	int carried = 0;
 	for (size_t i = 0; i < runs[1].candidates.size(); ++i) {
