@@ -328,9 +328,9 @@ StereoRun runStereo(const StereoTruth &truth, uint32_t seed)
 // 0.97, translation 0.82). From the same images, each tool its own corners,
 // calibd's corners make the difference. OpenCV is taken at the better of its
 // runs over the sessions (ROS's refinement, intrinsics free: the sample's 11x11
-// window errs by a degree on seed 11, its squares being small), measured 0.47 of
-// its rotation error and 0.29 of its translation error; and against the best of
-// its runs picked session by session with the truth (no user can), 0.54 and 0.29.
+// window errs by a degree on seed 11, its squares being small), measured 0.46 of
+// its rotation error and 0.30 of its translation error; and against the best of
+// its runs picked session by session with the truth (no user can), 0.53 and 0.30.
 TEST(RigCalibration, RenderedStereoPairBesideStereoCalibrate)
 {
 	const StereoTruth truth;
@@ -542,7 +542,8 @@ struct ThreeCameraTruth {
 };
 
 struct ThreeCameraRun {
-	PoseError right, fish, opencv; // opencv: its best on its own corners of the pinhole pair
+	PoseError right, fish, opencv; // opencv: bestOf(runs), on its own corners of the pinhole pair
+	OpenCvRuns runs{};
 	PoseSigma rightSigma, fishSigma;
 	double rms = 0.0;
 	int all = 0; // instants all three cameras saw
@@ -591,21 +592,24 @@ ThreeCameraRun runThreeCameras(const ThreeCameraTruth &t, uint32_t seed)
 	run.rightSigma = poseSigmaOf(*rig, 1);
 	run.fishSigma = poseSigmaOf(*rig, 2);
 	run.rms = rig->rms;
-	run.opencv = bestOf(openCvRuns(oc, t.pair));
+	run.runs = openCvRuns(oc, t.pair);
+	run.opencv = bestOf(run.runs);
 	return run;
 }
 
 } // namespace
 
 // Over three rendered sessions (one session's errors are single draws): the
-// right camera's pose better than OpenCV's best on the pinhole pair of the same
-// images, its rotation at most half OpenCV's error; every pose within 3 sigma; and
-// the fisheye's (OpenCV cannot pair a pinhole with a fisheye) as good as the
-// pinhole's in its own pixels.
+// right camera's pose at most half OpenCV's error on the pinhole pair of the same
+// images, against the better of its runs over the sessions (rotation and
+// translation), and better than the best of its runs picked session by session;
+// every pose within 3 sigma; and the fisheye's (OpenCV cannot pair a pinhole with
+// a fisheye) as good as the pinhole's in its own pixels.
 TEST(RigCalibration, ThreeCamerasOneOfThemFisheye)
 {
 	const ThreeCameraTruth t;
 	PoseError sum[3];
+	OpenCvRuns runs{};
 	double rightPx = 0.0, fishPx = 0.0;
 	for (uint32_t seed : { 17u, 18u, 19u }) {
 		SCOPED_TRACE(seed);
@@ -622,17 +626,24 @@ TEST(RigCalibration, ThreeCamerasOneOfThemFisheye)
 		EXPECT_LE(r.fish.transMm, 3.0 * r.fishSigma.translationMm);
 		const PoseError *each[3] = { &r.right, &r.fish, &r.opencv };
 		for (int k = 0; k < 3; ++k)
-			sum[k].rotDeg += each[k]->rotDeg, sum[k].transMm += each[k]->transMm;
+			sum[k].rotDeg += each[k]->rotDeg / 3, sum[k].transMm += each[k]->transMm / 3;
+		for (int k = 0; k < kOpenCvRuns; ++k)
+			runs[size_t(k)].rotDeg += r.runs[size_t(k)].rotDeg / 3,
+				runs[size_t(k)].transMm += r.runs[size_t(k)].transMm / 3;
 		// The rotation error in each camera's pixels (the fisheye's pixel
 		// subtends 2.2 times the right camera's angle).
-		rightPx += r.right.rotDeg * CV_PI / 180.0 * t.pair.right.fx();
-		fishPx += r.fish.rotDeg * CV_PI / 180.0 * t.fisheye.fx();
+		rightPx += r.right.rotDeg * CV_PI / 180.0 * t.pair.right.fx() / 3;
+		fishPx += r.fish.rotDeg * CV_PI / 180.0 * t.fisheye.fx() / 3;
 	}
-	printf("mean over 3 sessions: right %.5f deg %.4f mm, fisheye %.5f deg %.4f mm, OpenCV's best %.5f deg %.4f mm; "
-	       "rotation error in each camera's pixels: right %.4f, fisheye %.4f px\n",
-	       sum[0].rotDeg / 3, sum[0].transMm / 3, sum[1].rotDeg / 3, sum[1].transMm / 3, sum[2].rotDeg / 3,
-	       sum[2].transMm / 3, rightPx / 3, fishPx / 3);
-	// Measured: right 0.37x OpenCV's rotation error, 0.50x its translation error.
+	const PoseError better = bestOf(runs);
+	printf("mean over 3 sessions: right %.5f deg %.4f mm, fisheye %.5f deg %.4f mm; OpenCV on the pinhole pair, "
+	       "its better run %.5f deg %.4f mm (right / OpenCV %.2f, %.2f), its best run by session %.5f deg %.4f mm "
+	       "(%.2f, %.2f); rotation error in each camera's pixels: right %.4f, fisheye %.4f px\n",
+	       sum[0].rotDeg, sum[0].transMm, sum[1].rotDeg, sum[1].transMm, better.rotDeg, better.transMm,
+	       sum[0].rotDeg / better.rotDeg, sum[0].transMm / better.transMm, sum[2].rotDeg, sum[2].transMm,
+	       sum[0].rotDeg / sum[2].rotDeg, sum[0].transMm / sum[2].transMm, rightPx, fishPx);
+	EXPECT_LE(sum[0].rotDeg, 0.5 * better.rotDeg);
+	EXPECT_LE(sum[0].transMm, 0.5 * better.transMm);
 	EXPECT_LE(sum[0].rotDeg, 0.5 * sum[2].rotDeg);
 	EXPECT_LE(sum[0].transMm, sum[2].transMm);
 	EXPECT_LE(fishPx, 1.5 * rightPx);
