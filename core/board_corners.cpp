@@ -2,6 +2,7 @@
 #include "board_corners.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdint>
 #include <limits>
@@ -186,6 +187,39 @@ Detection::Failure refineAndCheck(const cv::Mat &grey, int cols, int rows, const
 	return Detection::Failure::None;
 }
 
+// The sum of the `top` (at most mags.size()) largest of `mags`, gradient
+// magnitudes of 8-bit grey (3x3 Sobel / 8: under 181): the same values
+// nth_element would leave at the end, found by a histogram of their integer
+// parts, only those of the bin where the top ends ordered (nth_element over
+// every pixel was most of the sharpness, a tenth of a followed frame).
+double sumOfLargest(const std::vector<float> &mags, size_t top)
+{
+	constexpr int kBins = 192;
+	auto bin = [](float m) { return std::min(kBins - 1, static_cast<int>(m)); };
+	std::array<size_t, kBins> count{};
+	for (const float m : mags)
+		++count[bin(m)];
+	size_t above = 0; // values in bins above `edge`
+	int edge = kBins - 1;
+	while (edge > 0 && above + count[edge] < top)
+		above += count[edge--];
+	thread_local std::vector<float> inEdge;
+	inEdge.clear();
+	double sum = 0.0;
+	for (const float m : mags) {
+		const int b = bin(m);
+		if (b > edge)
+			sum += m;
+		else if (b == edge)
+			inEdge.push_back(m);
+	}
+	const size_t rest = std::min(top - above, inEdge.size());
+	std::nth_element(inEdge.begin(), inEdge.begin() + (inEdge.size() - rest), inEdge.end());
+	for (size_t i = inEdge.size() - rest; i < inEdge.size(); ++i)
+		sum += inEdge[i];
+	return sum;
+}
+
 } // namespace
 
 // Mean over the corners of (strongest 10% gradient magnitudes / contrast) in a
@@ -223,11 +257,7 @@ double cornerSharpness(const cv::Mat &grey, const std::vector<cv::Point2f> &corn
 			}
 		}
 		const size_t top = std::max<size_t>(1, mags.size() / 10);
-		std::nth_element(mags.begin(), mags.begin() + (mags.size() - top), mags.end());
-		double s = 0.0;
-		for (size_t i = mags.size() - top; i < mags.size(); ++i)
-			s += mags[i];
-		sum += s / static_cast<double>(top) / contrast;
+		sum += sumOfLargest(mags, top) / static_cast<double>(top) / contrast;
 		++n;
 	}
 	return n ? sum / n : 0.0;
