@@ -2,6 +2,7 @@
 # on a decode thread of its own.
 add_library(calibd_v4l2 STATIC
   v4l2_source.cpp
+  buffer_accounting.cpp
   v4l2_device.cpp
   v4l2_controls.cpp
   v4l2_format.cpp

@@ -382,6 +382,9 @@ int V4l2Source::start(FrameCallback onFrame, EventCallback onEvent)
 		return fail(r, "v4l2 device " + device_.path() + ": STREAMON failed: " + errnoText(r));
 	}
 	frames_ = errorFrames_ = gaps_ = stalls_ = 0;
+	deviceGaps_ = starvedGaps_ = 0;
+	accounting_.reset(uint32_t(buffers_.size()));
+	emptyMin_ = accounting_.emptyMin();
 	handlingNsTotal_ = handlingNsMax_ = handled_ = 0;
 	onEvent_ = std::move(onEvent);
 	if (isMjpeg()) {
@@ -420,9 +423,10 @@ void V4l2Source::stop()
 		releaseBuffers();
 		wakeFd_.reset();
 		const V4l2Counters c = v4l2Counters();
-		logs::v4l2().info("{} stopped: {} frames delivered, {} sequence gaps, {} error, {} corrupt, "
-			          "{} replaced before decoding",
-			          device_.path(), c.frames, c.sequenceGaps, c.errorFrames, c.corruptFrames, c.replacedFrames);
+		logs::v4l2().info("{} stopped: {} frames delivered, {} sequence gaps ({} the device's, {} starved "
+			          "of buffers), {} error, {} corrupt, {} replaced before decoding",
+			          device_.path(), c.frames, c.sequenceGaps, c.deviceGaps, c.starvedGaps, c.errorFrames,
+			          c.corruptFrames, c.replacedFrames);
 	}
 	running_ = false;
 }
@@ -493,7 +497,7 @@ void V4l2Source::captureLoop()
 	const int64_t stallNs = std::max<int64_t>(int64_t(options_.stallMs) * 1000000, 5 * periodNs);
 	int64_t lastFrameNs = monotonicNs();
 	bool stalled = false;
-	SequenceState seq;
+	bool first = true;
 	pollfd fds[2] = { { device_.fd(), POLLIN | POLLPRI, 0 }, { wakeFd_.get(), POLLIN, 0 } };
 
 	while (running_) {
@@ -523,7 +527,7 @@ void V4l2Source::captureLoop()
 			break;
 		lastFrameNs = monotonicNs();
 		stalled = false;
-		if (!handleBuffer(buf, lastFrameNs, &seq))
+		if (!handleBuffer(buf, lastFrameNs, &first))
 			break;
 	}
 	running_ = false;
@@ -557,34 +561,57 @@ V4l2Source::Dequeued V4l2Source::dequeue(short revents, v4l2_buffer *buf)
 	return Dequeued::Buffer;
 }
 
-bool V4l2Source::handleBuffer(const v4l2_buffer &buf, int64_t dequeuedNs, SequenceState *seq)
+bool V4l2Source::handleBuffer(const v4l2_buffer &buf, int64_t dequeuedNs, bool *first)
 {
-	if (seq->first) {
-		seq->first = false; // the first frame after STREAMON is often garbage
+	const uint32_t gap = accounting_.dequeued(buf.index, buf.sequence);
+	if (*first) {
+		*first = false; // the first frame after STREAMON is often garbage
 	} else {
-		if (seq->haveSeq && buf.sequence > seq->lastSeq + 1)
-			gaps_.fetch_add(buf.sequence - seq->lastSeq - 1);
+		gaps_.fetch_add(gap);
 		if (buf.flags & V4L2_BUF_FLAG_ERROR)
 			errorFrames_.fetch_add(1);
 		else
 			deliver(buf);
 	}
-	seq->haveSeq = true;
-	seq->lastSeq = buf.sequence;
-
-	if (int q = device_.queueBuffer(buf.index); q < 0) {
-		if (q == -ENODEV)
-			emit(Event::Disconnected, device_.path() + ": device disconnected");
-		else
-			emit(Event::Error, device_.path() + ": QBUF failed: " + errnoText(q));
+	if (!requeue(buf.index))
 		return false;
-	}
 	const uint64_t spent = static_cast<uint64_t>(monotonicNs() - dequeuedNs);
 	handlingNsTotal_.fetch_add(spent);
 	if (spent > handlingNsMax_)
 		handlingNsMax_ = spent;
 	handled_.fetch_add(1);
 	return true;
+}
+
+bool V4l2Source::requeue(uint32_t index)
+{
+	const BufferAccounting::Settled s = accounting_.beforeQueue(index, emptyBuffers(index));
+	deviceGaps_.fetch_add(s.deviceGaps);
+	starvedGaps_.fetch_add(s.starvedGaps);
+	emptyMin_ = accounting_.emptyMin();
+	if (int q = device_.queueBuffer(index); q < 0) {
+		if (q == -ENODEV)
+			emit(Event::Disconnected, device_.path() + ": device disconnected");
+		else
+			emit(Event::Error, device_.path() + ": QBUF failed: " + errnoText(q));
+		return false;
+	}
+	return true;
+}
+
+uint32_t V4l2Source::emptyBuffers(uint32_t held) const
+{
+	uint32_t empty = 0;
+	for (uint32_t i = 0; i < buffers_.size(); ++i) {
+		if (i == held)
+			continue;
+		v4l2_buffer b {};
+		if (device_.queryBuffer(i, &b) < 0)
+			return accounting_.inDriver(); // no flags: every queued buffer counts (buffer_accounting.h)
+		if ((b.flags & V4L2_BUF_FLAG_QUEUED) && !(b.flags & V4L2_BUF_FLAG_DONE))
+			++empty;
+	}
+	return empty;
 }
 
 SourceIdentity V4l2Source::identity() const
@@ -640,6 +667,9 @@ V4l2Counters V4l2Source::v4l2Counters() const
 	c.corruptFrames = m.corrupt;
 	c.replacedFrames = m.replaced;
 	c.sequenceGaps = gaps_;
+	c.deviceGaps = deviceGaps_;
+	c.starvedGaps = starvedGaps_;
+	c.emptyBuffersMin = emptyMin_;
 	c.stalls = stalls_;
 	c.handlingNsTotal = handlingNsTotal_;
 	c.handlingNsMax = handlingNsMax_;
@@ -657,6 +687,9 @@ std::map<std::string, uint64_t> V4l2Source::counters() const
 		{ "frames", c.frames },
 		{ "error_frames", c.errorFrames },
 		{ "sequence_gaps", c.sequenceGaps },
+		{ "device_gaps", c.deviceGaps },
+		{ "starved", c.starvedGaps },
+		{ "empty_buffers_min", c.emptyBuffersMin },
 		{ "stalls", c.stalls },
 		{ "handling_us_max", c.handlingNsMax / 1000 },
 		{ "handling_us_mean", c.handled ? c.handlingNsTotal / c.handled / 1000 : 0 },

@@ -9,6 +9,7 @@
 #include <thread>
 #include <vector>
 
+#include "buffer_accounting.h"
 #include "frame_source.h"
 #include "mjpeg_decode_thread.h"
 #include "unique_fd.h"
@@ -24,6 +25,10 @@ struct V4l2Counters {
 	uint64_t corruptFrames = 0;  // MJPEG that did not decode; skipped
 	uint64_t replacedFrames = 0; // MJPEG replaced by a newer frame before it was decoded (not a driver drop)
 	uint64_t sequenceGaps = 0;   // frames the driver dropped (holes in the sequence)
+	// The same holes by whose loss they are (BufferAccounting, buffer_accounting.h):
+	uint64_t deviceGaps = 0;     // the driver had an empty buffer all along: the device's loss
+	uint64_t starvedGaps = 0;    // at some moment it had none: calibd's (late to re-queue or dequeue)
+	uint64_t emptyBuffersMin = 0; // the fewest empty buffers the driver had at a re-queue
 	uint64_t stalls = 0;         // Event::Stall reported
 	// Time from a dequeued buffer to it being queued again, ns: wrap, convert and
 	// callback; for MJPEG the copy into the decode slot only.
@@ -86,12 +91,12 @@ private:
 	// error-flagged buffers are counted) and re-queue it.
 	enum class Dequeued { Buffer, Again, Stop };
 	Dequeued dequeue(short revents, v4l2_buffer *buf);
-	struct SequenceState {
-		bool first = true;
-		bool haveSeq = false;
-		uint32_t lastSeq = 0;
-	};
-	bool handleBuffer(const v4l2_buffer &buf, int64_t dequeuedNs, SequenceState *seq); // false: stop
+	bool handleBuffer(const v4l2_buffer &buf, int64_t dequeuedNs, bool *first); // false: stop
+	// Re-queues buffer `index`, first counting the driver's empty buffers for the
+	// sequence gaps' accounting; false (after an event) when QBUF fails.
+	bool requeue(uint32_t index);
+	// The driver's buffers that hold no frame yet (QUERYBUF), `held` aside.
+	uint32_t emptyBuffers(uint32_t held) const;
 	// Converts buffer `index` (bytesused bytes) and calls the callback, or for MJPEG
 	// hands a copy to the decode thread; false when skipped.
 	bool deliver(const v4l2_buffer &buf);
@@ -129,6 +134,10 @@ private:
 
 	std::atomic<uint64_t> frames_{ 0 }, errorFrames_{ 0 }, gaps_{ 0 }, stalls_{ 0 };
 	std::atomic<uint64_t> handlingNsTotal_{ 0 }, handlingNsMax_{ 0 }, handled_{ 0 };
+	// Whose loss each sequence gap is; the capture thread's alone (reset by start()),
+	// its figures published through the three atomics.
+	BufferAccounting accounting_;
+	std::atomic<uint64_t> deviceGaps_{ 0 }, starvedGaps_{ 0 }, emptyMin_{ 0 };
 };
 
 } // namespace calibd
