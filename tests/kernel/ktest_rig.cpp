@@ -315,12 +315,14 @@ std::string lossLine(const std::string &node, const std::string &fps, const Stre
 		inStream += s.sequences[i] - s.sequences[i - 1] - 1;
 	const uint64_t lost = k.sequenceGaps, all = s.sequences.size() + lost + k.errorFrames;
 	auto u = [](uint64_t v) { return static_cast<unsigned long long>(v); };
-	char line[320];
+	char line[400];
 	std::snprintf(line, sizeof(line),
 		      " %s @%s fps: %zu delivered (%.1f fps), %llu lost at the driver of %llu (%.1f %%; %llu after the "
-		      "first delivered frame), errors %llu, handling mean %.0f us max %.0f us;",
+		      "first delivered frame; the device's %llu, starved of buffers %llu, fewest empty buffers %llu), "
+		      "errors %llu, handling mean %.0f us max %.0f us;",
 		      node.c_str(), fps.c_str(), s.sequences.size(), s.sequences.size() / seconds, u(lost), u(all),
-		      all ? 100.0 * double(lost) / double(all) : 0.0, u(std::min(inStream, lost)), u(k.errorFrames),
+		      all ? 100.0 * double(lost) / double(all) : 0.0, u(std::min(inStream, lost)), u(k.deviceGaps),
+		      u(k.starvedGaps), u(k.emptyBuffersMin), u(k.errorFrames),
 		      k.handled ? k.handlingNsTotal / 1e3 / k.handled : 0.0, k.handlingNsMax / 1e3);
 	return line;
 }
@@ -388,8 +390,9 @@ int testRigPairing()
 // webcam input goes no higher than 12.5 fps at 720p) streamed together for a few
 // seconds: the frames each lost at the driver (holes in the buffers' sequence
 // numbers: vivid skips a number for each frame it had no queued buffer for, or
-// fell behind producing) and the instants they pair into. Reported, not
-// asserted: in a TCG guest the emulator, not calibd, sets what is sustained.
+// fell behind producing) and the instants they pair into. The device's own
+// losses are reported, not asserted: in a TCG guest the emulator, not calibd, sets
+// what is sustained; none may be calibd's (the driver starved of buffers).
 int benchRigCapture()
 {
 	std::string nodes[2];
@@ -409,12 +412,16 @@ int benchRigCapture()
 		return result(kFail, run.error);
 	std::string detail = "two YUYV 1280x720 streams for " + std::to_string(int(seconds)) + " s (guest " +
 			     cpuBusy(run.cpu[0], run.cpu[1]) + "):";
-	bool enough = true;
+	bool enough = true, accounted = true;
+	uint64_t starved = 0;
 	for (int c = 0; c < 2; ++c) {
 		const std::string line = lossLine(nodes[c], run.fps[c], rec.stream(c), run.counters[c], run.seconds);
 		note(line);
 		detail += line;
 		enough = enough && rec.stream(c).sequences.size() >= 10;
+		starved += run.counters[c].starvedGaps;
+		accounted = accounted && run.counters[c].deviceGaps + run.counters[c].starvedGaps ==
+						 run.counters[c].sequenceGaps;
 	}
 	const std::vector<double> offsets = offsetsMs(rec.groups());
 	char line[160];
@@ -425,6 +432,10 @@ int benchRigCapture()
 	detail += line;
 	if (!enough)
 		return result(kFail, detail);
+	if (!accounted)
+		return result(kFail, "sequence gaps not all charged to the device or to calibd: " + detail);
+	if (starved > 0)
+		return result(kFail, std::to_string(starved) + " frames lost with no empty buffer in the driver: " + detail);
 	if (std::string bad = checkRun(run, nodes, rec, periodNs); !bad.empty())
 		return result(kFail, bad + "; " + detail);
 	return result(kPass, detail);
