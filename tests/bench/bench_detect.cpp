@@ -1,4 +1,4 @@
-// Detection time per 1280x720 frame: our Detector (default options: search on a
+// Detection time per 1280x720 frame: our Detector (a live stream's options: search on a
 // 640-wide copy, a quick check first, 40 ms deadline) beside plain
 // cv::findChessboardCorners (default flags, full resolution) on the same frames:
 //   board   — the 13 opencv-left images upscaled to 1280x720;
@@ -67,6 +67,15 @@ using namespace calibd;
 namespace {
 
 using Clock = std::chrono::steady_clock;
+
+// The options of a live stream's detector and tracker in calibd
+// (DetectionWorker): the defaults without the saddle refit, which stills get.
+DetectorOptions live()
+{
+	DetectorOptions o;
+	o.refitSaddles = false;
+	return o;
+}
 
 double cpuMs()
 {
@@ -168,7 +177,7 @@ struct CharucoStats {
 // the previous frame ended): wall and CPU time, boards found, timeouts.
 void timeIdleDetector(const PatternSpec &p, const std::vector<cv::Mat> &frames, int reps, Stats *ours)
 {
-	const Detector det(p);
+	const Detector det(p, live());
 	for (int r = 0; r < reps; ++r)
 		for (const auto &f : frames) {
 			for (int i = 0; i < 20000 && det.searching(); ++i)
@@ -406,8 +415,8 @@ void runSequence(benchmark::State &state, const std::function<std::pair<bool, bo
 
 void BM_CalibdTracking(benchmark::State &state)
 {
-	const Detector detector(board96());
-	BoardTracker tracker(board96(), DetectorOptions{});
+	const Detector detector(board96(), live());
+	BoardTracker tracker(board96(), live());
 	runSequence(state, [&](const cv::Mat &f, uint64_t sequence) {
 		Detection d = tracker.track(f, sequence);
 		if (!d.found)
@@ -423,8 +432,8 @@ BENCHMARK(BM_CalibdTracking)->Arg(720)->Arg(1080)->Unit(benchmark::kMillisecond)
 void BM_CalibdTrackingStill(benchmark::State &state)
 {
 	const cv::Mat &f = handHeldFrames(static_cast<int>(state.range(0)))[0];
-	const Detector detector(board96());
-	BoardTracker tracker(board96(), DetectorOptions{});
+	const Detector detector(board96(), live());
+	BoardTracker tracker(board96(), live());
 	Detection d = detector.detect(f);
 	uint64_t sequence = 0;
 	for (auto _ : state) {
@@ -439,7 +448,7 @@ BENCHMARK(BM_CalibdTrackingStill)->Arg(720)->Arg(1080)->Unit(benchmark::kMillise
 
 void BM_CalibdSearch(benchmark::State &state)
 {
-	const Detector detector(board96());
+	const Detector detector(board96(), live());
 	runSequence(state, [&](const cv::Mat &f, uint64_t) { return std::make_pair(detector.detect(f).found, false); });
 }
 BENCHMARK(BM_CalibdSearch)->Arg(720)->Arg(1080)->Unit(benchmark::kMillisecond)->UseRealTime()->MeasureProcessCPUTime()->Iterations(200);
@@ -526,7 +535,7 @@ int main(int argc, char **argv)
 
 	std::string err;
 	const PatternSpec pattern = *PatternSpec::parse("chessboard:9x6:0.025", &err);
-	const Detector det(pattern);
+	const Detector det(pattern, live());
 
 	std::vector<double> idleWaitMs;
 	auto bench = [&](const std::vector<cv::Mat> &frames, Stats *ours, Stats *plain, size_t plainLimit) {
@@ -579,7 +588,7 @@ int main(int argc, char **argv)
 	Stats og, pg;
 	{
 		const PatternSpec p15 = *PatternSpec::parse("chessboard:15x9:0.026", &err);
-		const Detector det15(p15);
+		const Detector det15(p15, live());
 		for (int r = 0; r < reps; ++r)
 			for (const auto &f : gopro) {
 				for (int i = 0; i < 20000 && (det15.searching() || det15.fallbackSearching()); ++i)
