@@ -2,7 +2,9 @@
 
 #include "uri_query.h"
 
+#include <algorithm>
 #include <cctype>
+#include <cmath>
 #include <charconv>
 #include <cstdlib>
 
@@ -33,6 +35,14 @@ bool parsePositiveDouble(const std::string &s, double max, double *out)
 }
 
 } // namespace
+
+unsigned defaultBufferCount(double fps)
+{
+	if (!(fps > 0.0))
+		return 8;
+	const double frames = std::ceil(fps * kBufferedSeconds - 1e-9);
+	return unsigned(std::clamp(frames, 4.0, 8.0));
+}
 
 std::string normalizeControlName(const std::string &name)
 {
@@ -87,8 +97,8 @@ std::optional<V4l2Options> V4l2Options::parse(const std::string &rest, std::stri
 				return fail("format '" + value + "' is unknown (GREY, YUYV, NV12, MJPEG)");
 		} else if (key == "buffers") {
 			uint32_t n = 0;
-			if (!parseUnsigned(value, 32, &n) || n < 2)
-				return fail("buffers '" + value + "' is not a count in 2..32");
+			if (!parseUnsigned(value, 32, &n) || n < 4)
+				return fail("buffers '" + value + "' is not a count in 4..32");
 			o.buffers = n;
 		} else if (key == "stall_ms") {
 			uint32_t n = 0;

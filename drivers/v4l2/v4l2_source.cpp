@@ -310,7 +310,8 @@ void V4l2Source::applyControls()
 int V4l2Source::allocateBuffers()
 {
 	const std::string who = "v4l2 device " + device_.path() + " ('" + caps_.card + "')";
-	uint32_t count = std::max(4u, options_.buffers);
+	const uint32_t asked = options_.buffers ? options_.buffers : defaultBufferCount(fps_);
+	uint32_t count = asked;
 	if (int r = device_.requestBuffers(&count); r < 0) {
 		if (r == -EBUSY)
 			return fail(r, who + " is busy: another process is streaming from it");
@@ -320,8 +321,8 @@ int V4l2Source::allocateBuffers()
 		releaseBuffers();
 		return fail(-ENOMEM, who + ": device granted only " + std::to_string(count) + " buffer(s)");
 	}
-	if (count < 4)
-		logs::v4l2().warn("{} granted {} buffers (asked for 4)", who, count);
+	if (count < asked)
+		logs::v4l2().warn("{} granted {} buffers (asked for {})", who, count, asked);
 	buffers_.assign(count, {});
 	for (uint32_t i = 0; i < count; ++i) {
 		v4l2_buffer buf {};

@@ -1,6 +1,6 @@
 // Guest benchmark: the calibd daemon itself running a rig of two 1280x720 30 fps
 // cameras (vivid instances 0 and 1 on their HDMI inputs at CEA 720p30 timings,
-// eight buffers each),
+// the default buffers: eight each at 30 fps),
 // frames lost at the driver per camera read from the daemon's own status (each
 // camera's source counter `sequence_gaps`) over a few seconds of streaming, and
 // whose loss they were (`device_gaps`: the driver had an empty buffer all along;
@@ -251,11 +251,12 @@ int benchRigDaemon()
 	const std::string nodes[2] = { vividCapture(0), vividCapture(1) };
 	if (nodes[0].empty() || nodes[1].empty())
 		return result(kFail, "two vivid instances expected (n_devs=2)");
-	// Eight buffers a camera: with the four calibd asks for by default the daemon's
-	// capture threads, sharing the guest's one busy CPU with detection, were at times
-	// late to dequeue until the driver had no empty buffer left, and lost frames.
+	// The buffers calibd asks for by default (defaultBufferCount: 8 at 30 fps). With
+	// four, the daemon's capture threads, sharing the guest's one busy CPU with
+	// detection, were at times late to dequeue until the driver had no empty buffer
+	// left, and lost frames.
 	static const Mode modes[] = {
-		{ "YUYV 1280x720 @30 fps (8 buffers)", "?width=1280&height=720&fps=30&format=YUYV&buffers=8", true, 4.0 },
+		{ "YUYV 1280x720 @30 fps (default buffers)", "?width=1280&height=720&fps=30&format=YUYV", true, 4.0 },
 	};
 	std::string all;
 	uint64_t starved = 0;

@@ -37,6 +37,25 @@ TEST(V4l2Options, DefaultsAndControls)
 	EXPECT_EQ(o->controls.at("loop_video"), "1");
 }
 
+// Without buffers= in the URI, a quarter of a second of frames at the rate the
+// device runs at, 4 to 8: 8 at 30 fps (the kernel guest's busy daemon starved
+// the driver with 4), 4 at 15 fps or slower, never more than 8.
+TEST(V4l2Options, DefaultBuffersFollowTheFrameRate)
+{
+	std::string error;
+	EXPECT_EQ(V4l2Options::parse("/dev/video0", &error)->buffers, 0u) << error;
+	EXPECT_EQ(defaultBufferCount(30.0), 8u);
+	EXPECT_EQ(defaultBufferCount(29.97), 8u);
+	EXPECT_EQ(defaultBufferCount(25.0), 7u);
+	EXPECT_EQ(defaultBufferCount(20.0), 5u);
+	EXPECT_EQ(defaultBufferCount(16.0), 4u);
+	EXPECT_EQ(defaultBufferCount(15.0), 4u);
+	EXPECT_EQ(defaultBufferCount(5.0), 4u);
+	EXPECT_EQ(defaultBufferCount(60.0), 8u);
+	EXPECT_EQ(defaultBufferCount(120.0), 8u);
+	EXPECT_EQ(defaultBufferCount(0.0), 8u); // the device did not say
+}
+
 TEST(V4l2Options, BusInfoWithoutPath)
 {
 	std::string error;
@@ -59,6 +78,8 @@ TEST(V4l2Options, RefusesBadInputWithAReason)
 		"/dev/video0?fps=nan",           // not a rate
 		"/dev/video0?format=H264",       // not convertible
 		"/dev/video0?buffers=1",         // too few buffers
+		"/dev/video0?buffers=3",         // fewer than a capture thread late by a frame or two needs
+		"/dev/video0?buffers=33",        // too many
 		"/dev/video0?match=serial",      // unknown match mode
 		"/dev/video0?novalue",           // not key=value
 		"/dev/video0?=3",                // empty key
