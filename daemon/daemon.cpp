@@ -294,8 +294,10 @@ void Daemon::startRigs()
 		const std::vector<std::string> names = entry.rig.cameras;
 		auto session = std::make_shared<RigSession>(
 			entry.rig, [hub = rigHub_, names](size_t c) { return hub->calibrationOf(names.at(c)); },
-			[this, ref = names.front()](const RigStatus &st) {
-				post(Message{ 0, protocol::rigEvent(st, ref), nullptr });
+			[this, hub = rigHub_, ref = names.front()](const RigStatus &st) {
+				RigStatus withCameras = st;
+				hub->addCameraStates(&withCameras);
+				post(Message{ 0, protocol::rigEvent(withCameras, ref), nullptr });
 			});
 		std::string error;
 		if (session->start(&error) < 0)
@@ -325,9 +327,7 @@ void Daemon::startCamera(const CameraConfig &config)
 		rigCameras.insert(rigCameras.end(), r.config.rig.cameras.begin(), r.config.rig.cameras.end());
 	PipelineConfig pc = config.pipeline;
 	pc.onStillDetection = rigHub_->feedFor(name, rigCameras);
-	cam.pipeline = std::make_shared<Pipeline>(pc, [this, name](const PipelineEvent &e) {
-		post(Message{ 0, protocol::toJson(e, name), nullptr });
-	});
+	cam.pipeline = std::make_shared<Pipeline>(pc, cameraSink(name));
 	rigHub_->setCamera(name, cam.pipeline);
 	std::string error;
 	// A source that does not open is the pipeline's to log (it keeps retrying).

@@ -128,6 +128,11 @@ private:
 	Outcome rigAction(Rig &rig, const std::string &action, const protocol::Request &req);
 	Outcome rigCheck(const Call &call, Rig &rig);
 	nlohmann::json rigsStatus() const;
+	// Rig r's status with its cameras' pipeline states (RigHub::addCameraStates).
+	RigStatus rigStatusOf(const RigSession &r) const;
+	// Camera `name`'s pipeline event sink: each event, and after a change of its
+	// state the status of each rig it is in (which names the cameras it waits for).
+	Pipeline::EventSink cameraSink(const std::string &name);
 
 	DaemonConfig config_;
 	Notifier notifier_;

@@ -1,5 +1,6 @@
 // The daemon's rigs: the `rig` command (status, views, discard, save, reset,
 // report of one rig) and the rigs in `status`. The rigs themselves are RigSession's.
+#include <algorithm>
 #include <cerrno>
 
 #include "component_log.h"
@@ -44,7 +45,7 @@ Daemon::Outcome Daemon::rigAction(Rig &rig, const std::string &action, const pro
 {
 	RigSession &s = *rig.session;
 	if (action == "status")
-		return replyOk({ { "rig", protocol::toJson(s.status()) } });
+		return replyOk({ { "rig", protocol::toJson(rigStatusOf(s)) } });
 	if (action == "views") {
 		const auto corners = req.body.find("corners");
 		const bool with = corners != req.body.end() && corners->is_boolean() && corners->get<bool>();
@@ -84,8 +85,37 @@ nlohmann::json Daemon::rigsStatus() const
 {
 	nlohmann::json out = nlohmann::json::array();
 	for (const Rig &r : rigs_)
-		out.push_back(protocol::toJson(r.session->status()));
+		out.push_back(protocol::toJson(rigStatusOf(*r.session)));
 	return out;
+}
+
+RigStatus Daemon::rigStatusOf(const RigSession &r) const
+{
+	RigStatus s = r.status();
+	rigHub_->addCameraStates(&s);
+	return s;
+}
+
+Pipeline::EventSink Daemon::cameraSink(const std::string &name)
+{
+	std::vector<std::shared_ptr<RigSession>> rigsOfCamera;
+	for (const Rig &r : rigs_) {
+		const auto &names = r.config.rig.cameras;
+		if (std::find(names.begin(), names.end(), name) != names.end())
+			rigsOfCamera.push_back(r.session);
+	}
+	// On the pipeline's thread, after its state changed (the supervisor's
+	// thread, before it goes on: the rig's status has this state, not a later one).
+	return [this, name, rigsOfCamera, hub = rigHub_](const PipelineEvent &e) {
+		post(Message{ 0, protocol::toJson(e, name), nullptr });
+		if (!std::holds_alternative<events::StateChanged>(e))
+			return;
+		for (const auto &rig : rigsOfCamera) {
+			RigStatus s = rig->status();
+			hub->addCameraStates(&s);
+			post(Message{ 0, protocol::rigEvent(s, rig->config().cameras.front()), nullptr });
+		}
+	};
 }
 
 } // namespace calibd

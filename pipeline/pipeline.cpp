@@ -304,6 +304,7 @@ Pipeline::Summary Pipeline::summary() const
 	Summary s;
 	const PipelineResults::Snapshot r = impl_->results.snapshot();
 	s.state = r.state;
+	s.stateMessage = r.stateMessage;
 	s.fromDisk = r.fromDisk;
 	if (r.calibration)
 		s.rms = r.calibration->rms;

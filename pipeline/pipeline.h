@@ -110,6 +110,7 @@ public:
 	// What a one-line summary needs, without copying views or calibration.
 	struct Summary {
 		State state = State::Idle;
+		std::string stateMessage; // why reconnecting or failed, as in status()
 		size_t views = 0;
 		std::optional<double> rms; // of the latest calibration
 		bool fromDisk = false;     // shown from the state directory; the source has not opened

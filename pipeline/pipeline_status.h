@@ -10,6 +10,7 @@
 
 #include "assessment.h"
 #include "calibration.h"
+#include "calibrator.h"
 
 namespace calibd {
 

@@ -43,6 +43,52 @@ void RigHub::offer(const std::string &camera, const Detection &det) const
 		rig->offer(index, det);
 }
 
+namespace {
+
+// A camera the rig can take no instant from while its pipeline is in `s`.
+bool keepsRigWaiting(PipelineState s)
+{
+	return s == PipelineState::Idle || s == PipelineState::Opening || s == PipelineState::Reconnecting ||
+	       s == PipelineState::Failed;
+}
+
+} // namespace
+
+void RigHub::addCameraStates(RigStatus *s) const
+{
+	std::vector<std::shared_ptr<Pipeline>> pipelines;
+	{
+		std::lock_guard lock(mutex_);
+		for (const RigCameraStatus &c : s->cameras) {
+			const auto it = cameras_.find(c.name);
+			pipelines.push_back(it == cameras_.end() ? nullptr : it->second);
+		}
+	}
+	std::string attention;
+	int waiting = 0;
+	for (size_t i = 0; i < s->cameras.size(); ++i) {
+		RigCameraStatus &c = s->cameras[i];
+		c.pipelineState.reset();
+		c.pipelineMessage.clear();
+		std::string why;
+		if (!pipelines[i]) {
+			why = c.name + " is not running";
+		} else {
+			const Pipeline::Summary sum = pipelines[i]->summary();
+			c.pipelineState = sum.state;
+			c.pipelineMessage = sum.stateMessage;
+			if (keepsRigWaiting(sum.state))
+				why = c.name + " is " + pipelineStateName(sum.state) +
+				      (sum.stateMessage.empty() ? "" : ": " + sum.stateMessage);
+		}
+		if (!why.empty())
+			attention += (waiting++ ? "; " : "") + why;
+	}
+	// Instants already kept stay; the other cameras' pairs go on.
+	s->attention = !waiting ? "" : attention + " (the rig's instants are kept; it goes on when " +
+						 (waiting > 1 ? "they capture" : "it captures") + " again)";
+}
+
 std::optional<Calibration> RigHub::calibrationOf(const std::string &name) const
 {
 	std::shared_ptr<Pipeline> p;

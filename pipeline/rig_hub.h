@@ -20,6 +20,7 @@
 namespace calibd {
 
 class Pipeline;
+struct RigStatus;
 class RigSession;
 
 class RigHub {
@@ -32,6 +33,10 @@ public:
 
 	// What a camera's pipeline calls with a still detection (any thread).
 	void offer(const std::string &camera, const Detection &det) const;
+	// Each camera's pipeline state in s->cameras and, for those a rig cannot take
+	// instants from now (stopped, opening, reconnecting, failed, or not running),
+	// s->attention naming them and why.
+	void addCameraStates(RigStatus *s) const;
 	// Camera `name`'s own latest calibration.
 	std::optional<Calibration> calibrationOf(const std::string &name) const;
 	// The detection callback for camera `name`'s PipelineConfig: null when it is in no rig.

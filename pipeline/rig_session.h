@@ -24,6 +24,7 @@
 #include "detection.h"
 #include "instant_pairing.h"
 #include "pattern.h"
+#include "pipeline_status.h"
 #include "rig_calibration.h"
 #include "view.h"
 
@@ -78,6 +79,10 @@ struct RigCameraStatus {
 	// The overlap coverage: each kept instant's board in this camera (the convex
 	// outline of the corners it saw), one polygon per instant it saw.
 	std::vector<std::vector<cv::Point2d>> keptOutlines;
+	// The camera's own pipeline (RigHub::addCameraStates fills them; the session
+	// knows no pipeline): nullopt where none runs the camera.
+	std::optional<PipelineState> pipelineState;
+	std::string pipelineMessage;
 };
 
 // Where the rig's next instant helps most (rig_guidance.h): a board pose in the
@@ -111,6 +116,9 @@ struct RigStatus {
 	RigTarget target;         // the instant the guidance asks for (valid while collecting)
 	std::string saved;        // last file written
 	std::string persistError; // the journal's last error ("" = none)
+	// The cameras the rig cannot take instants from now, and why ("right is
+	// reconnecting: ..."); "" when every camera captures. RigHub::addCameraStates.
+	std::string attention;
 };
 const char *rigStateName(RigStatus::State s); // "waiting", "collecting", "done", "failed"
 

@@ -543,6 +543,10 @@ json toJson(const RigCameraStatus &c)
 		j["target_outline_px"] = polygon(c.targetOutline);
 	if (c.imageSize.width > 0)
 		j["image_size"] = { c.imageSize.width, c.imageSize.height };
+	if (c.pipelineState) {
+		j["camera_state"] = pipelineStateName(*c.pipelineState);
+		j["camera_message"] = c.pipelineMessage;
+	}
 	if (!c.posed)
 		return j;
 	j["rt_cam_ref"] = { { "R", rotationRows(c.rtCamRef.rvec) },
@@ -587,6 +591,7 @@ json toJson(const RigStatus &s)
 		 { "guidance", s.guidance },
 		 { "saved", s.saved.empty() ? json(nullptr) : json(s.saved) },
 		 { "persist_error", s.persistError.empty() ? json(nullptr) : json(s.persistError) },
+		 { "attention", s.attention.empty() ? json(nullptr) : json(s.attention) },
 		 { "cameras", cams },
 		 { "target", toJson(s.target, s.cameras) } };
 }

@@ -294,7 +294,9 @@ function renderRigCameras(rig) {
     const pose = !c.posed ? "not placed yet" : i === 0 ? "the reference" :
       fmt(c.baseline_m * 1000, 1) + " mm, " + fmt(rotationDeg((c.rt_cam_ref || {}).R), 2) + "° ± " +
       fmt(c.sigma_translation_mm, 3) + " mm, " + fmt(c.sigma_rotation_deg, 4) + "° (" + fmt(c.projection_sigma_px, 3) + " px)";
-    fig.querySelector("figcaption").textContent = c.name + " · " + pose;
+    const away = c.camera_state && c.camera_state !== "capturing" ? " · " + c.camera_state : "";
+    fig.querySelector("figcaption").textContent = c.name + away + " · " + pose;
+    fig.classList.toggle("away", !!away);
   });
 }
 
@@ -324,7 +326,7 @@ function renderRig(rig) {
     : "not solved yet";
   const pct = rig.state === "done" ? 100 : typeof worst === "number" && worst > 0 && target > 0 ? Math.min(100, Math.round((100 * target) / worst)) : 0;
   $("rig-progress-bar").style.width = pct + "%";
-  $("rig-message").textContent = rig.message || "";
+  $("rig-message").textContent = [rig.attention, rig.message].filter((m) => m).join(" · ");
   $("rig-guidance").textContent = rig.guidance || (rig.state === "done" ? "done" : "");
   renderRigCameras(rig);
   renderRigPoses(rig);

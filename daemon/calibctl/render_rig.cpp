@@ -39,10 +39,14 @@ void renderRig(const json &rig, std::ostream &out)
 	out << "\n";
 	if (!text(rig, "message", "").empty())
 		out << "  " << text(rig, "message") << "\n";
+	if (!text(rig, "attention", "").empty())
+		out << "  waiting for a camera: " << text(rig, "attention") << "\n";
 	const json cams = rig.value("cameras", json::array());
 	for (const auto &c : cams) {
-		out << "  " << std::left << std::setw(12) << text(c, "name") << " offered " << text(c, "offered", "0")
-		    << ", unpaired " << text(c, "unpaired", "0");
+		out << "  " << std::left << std::setw(12) << text(c, "name");
+		if (const std::string state = text(c, "camera_state", ""); !state.empty() && state != "capturing")
+			out << " [" << state << "]";
+		out << " offered " << text(c, "offered", "0") << ", unpaired " << text(c, "unpaired", "0");
 		if (c.value("posed", false) == true && c.contains("rt_cam_ref")) {
 			const json t = c["rt_cam_ref"].value("t", json::array());
 			out << ", t [";

@@ -14,7 +14,8 @@ set(KTEST_NAMES
   v4l2_rig_pairing
   bench_live_capture
   bench_rig_720p30
-  bench_rig_daemon)
+  bench_rig_daemon
+  v4l2_rig_daemon_disconnect)
 if(TARGET calibd_libcamera)
   list(APPEND KTEST_SOURCES ktest_libcamera.cpp)
   list(APPEND KTEST_NAMES libcamera_vimc_capture)

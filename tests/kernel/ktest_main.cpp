@@ -25,6 +25,7 @@ int testRigPairing();
 int benchLiveCapture();
 int benchRigCapture();
 int benchRigDaemon();
+int testRigDaemonDisconnect();
 } // namespace calibd::ktest
 
 int main(int argc, char **argv)
@@ -46,6 +47,7 @@ int main(int argc, char **argv)
 		{ "bench_live_capture", [] { return benchLiveCapture(); } },
 		{ "bench_rig_720p30", [] { return benchRigCapture(); } },
 		{ "bench_rig_daemon", [] { return benchRigDaemon(); } },
+		{ "v4l2_rig_daemon_disconnect", [] { return testRigDaemonDisconnect(); } },
 	};
 	if (argc >= 2 && std::strcmp(argv[1], "speed") == 0) {
 		// "<workload ms> <time scale>": the guest init scales each test's timeout by it.

@@ -1,4 +1,7 @@
-// Guest benchmark: the calibd daemon itself running a rig of two 1280x720 30 fps
+// Guest tests of the calibd daemon itself running a rig of two vivid cameras:
+// a camera that vanishes mid-session (testRigDaemonDisconnect), and a benchmark.
+//
+// The benchmark: the calibd daemon itself running a rig of two 1280x720 30 fps
 // cameras (vivid instances 0 and 1 on their HDMI inputs at CEA 720p30 timings,
 // the default buffers: eight each at 30 fps),
 // frames lost at the driver per camera read from the daemon's own status (each
@@ -242,7 +245,174 @@ bool runDaemon(const std::string nodes[2], const Mode &mode, std::string *detail
 	return describeRun(nodes, before, after, window, detail, starved) && checkExit(exitStatus, detail);
 }
 
+// The events of a `watch` connection, a line at a time.
+class Watch {
+public:
+	explicit Watch(const std::string &socketPath) : fd_(::socket(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC, 0))
+	{
+		sockaddr_un addr {};
+		addr.sun_family = AF_UNIX;
+		std::strncpy(addr.sun_path, socketPath.c_str(), sizeof(addr.sun_path) - 1);
+		timeval tv { 1, 0 };
+		::setsockopt(fd_.get(), SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof(tv));
+		const std::string line = json({ { "v", 1 }, { "cmd", "watch" } }).dump() + "\n";
+		ok_ = fd_ && ::connect(fd_.get(), reinterpret_cast<sockaddr *>(&addr), sizeof(addr)) == 0 &&
+		      ::send(fd_.get(), line.data(), line.size(), MSG_NOSIGNAL) == ssize_t(line.size());
+	}
+	bool ok() const { return ok_; }
+	// The first event for which `match` holds within `seconds`; null when none came.
+	template <typename Match> json waitFor(double seconds, Match match)
+	{
+		const double t0 = monotonicSeconds();
+		while (monotonicSeconds() - t0 < seconds) {
+			const size_t nl = in_.find('\n');
+			if (nl != std::string::npos) {
+				const json e = json::parse(in_.substr(0, nl), nullptr, false);
+				in_.erase(0, nl + 1);
+				if (e.is_object() && e.contains("event") && match(e))
+					return e;
+				continue;
+			}
+			char buf[8192];
+			const ssize_t n = ::recv(fd_.get(), buf, sizeof(buf), 0);
+			if (n == 0)
+				return nullptr;
+			if (n > 0)
+				in_.append(buf, size_t(n));
+		}
+		return nullptr;
+	}
+
+private:
+	UniqueFd fd_;
+	bool ok_ = false;
+	std::string in_;
+};
+
+// One instant both cameras saw, as the rig's journal holds it: a 9x6 board.
+std::string seedInstant()
+{
+	json views = json::array();
+	for (const char *camera : { "left", "right" }) {
+		std::vector<float> xy;
+		for (int y = 0; y < 6; ++y)
+			for (int x = 0; x < 9; ++x) {
+				xy.push_back(100.f + 40.f * x + (camera[0] == 'r' ? -30.f : 0.f));
+				xy.push_back(120.f + 40.f * y);
+			}
+		views.push_back({ { "camera", camera }, { "frame", "seed" }, { "t", 1000 }, { "size", { 640, 480 } },
+				  { "corners", xy }, { "ids", json::array() } });
+	}
+	return json({ { "id", 0 }, { "t", 1000 }, { "views", views } }).dump() + "\n";
+}
+
+std::string readAll(const std::string &path)
+{
+	std::ifstream in(path);
+	return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+}
+
+json rigCamera(const json &rig, const char *name)
+{
+	if (rig.is_object() && rig["cameras"].is_array())
+		for (const json &c : rig["cameras"])
+			if (c.value("name", "") == name)
+				return c;
+	return nullptr;
+}
+
+json rigStatus(const std::string &socketPath)
+{
+	const json r = request(socketPath, { { "v", 1 }, { "cmd", "rig" }, { "rig", "pair" }, { "action", "status" } });
+	return r.is_object() && r.value("ok", false) ? r["rig"] : json();
+}
+
+// After the unplug: the rig's event naming right as reconnecting, then right
+// capturing again with its frames going on. "" or what failed.
+std::string followReconnect(const std::string nodes[2], const std::string &socketPath, Watch *watch,
+			    std::string *seen)
+{
+	CameraCounts before[2];
+	if (!readCounts(request(socketPath, { { "v", 1 }, { "cmd", "status" } }), before))
+		return "no status before the unplug";
+	if (int r = setControlByName(nodes[1], "disconnect", 1); r < 0)
+		return "setting vivid's disconnect control on " + nodes[1] + " failed: " + std::strerror(-r);
+	const json away = watch->waitFor(scaled(20.0), [](const json &e) {
+		return e["event"] == "rig" && rigCamera(e["rig"], "right").value("camera_state", "") == "reconnecting";
+	});
+	if (away.is_null())
+		return "no rig event with right reconnecting within " + std::to_string(scaled(20.0)) + " s of the unplug";
+	const std::string attention = away["rig"].value("attention", std::string());
+	*seen = "the rig's event: '" + attention + "'";
+	if (attention.rfind("right is reconnecting", 0) != 0 || attention.find("left") != std::string::npos)
+		return "the rig's attention does not name right alone: " + *seen;
+	const double t0 = monotonicSeconds();
+	for (;;) {
+		std::this_thread::sleep_for(std::chrono::milliseconds(200));
+		const json rig = rigStatus(socketPath);
+		CameraCounts now[2];
+		if (rig.is_object() && rig["attention"].is_null() &&
+		    rigCamera(rig, "right").value("camera_state", "") == "capturing" &&
+		    readCounts(request(socketPath, { { "v", 1 }, { "cmd", "status" } }), now) && now[1].frames >= 10)
+			return "";
+		if (monotonicSeconds() - t0 > scaled(30.0))
+			return "right did not come back capturing within " + std::to_string(scaled(30.0)) + " s: " +
+			       rig.dump().substr(0, 300) + " " + logTail();
+	}
+}
+
 } // namespace
+
+// A rig's camera that vanishes mid-session (vivid's `disconnect` control on
+// the right camera, as a USB camera unplugged): the rig's event and status name
+// it while it reconnects, the rig's journaled instant stays (in `views` and on
+// disk), and once it is back both cameras capture and the rig says nothing more.
+int testRigDaemonDisconnect()
+{
+	if (::access(kCalibd, X_OK) != 0)
+		return result(kSkip, std::string(kCalibd) + " is not in the guest (run_kernel_tests.sh --calibd BIN)");
+	const std::string nodes[2] = { vividCapture(0), vividCapture(1) };
+	if (nodes[0].empty() || nodes[1].empty())
+		return result(kFail, "two vivid instances expected (n_devs=2)");
+	for (const std::string &node : nodes)
+		if (int r = setInput(node, 0); r < 0)
+			return result(kFail, node + ": webcam input: " + std::strerror(-r));
+	const std::string cfg = writeConfig(nodes, "?width=640&height=480&fps=15&format=YUYV");
+	const std::string journal = std::string(kDir) + "/state/rig-pair.jsonl";
+	std::ofstream(journal) << seedInstant();
+	const std::string journalBefore = readAll(journal);
+	const std::string socketPath = std::string(kDir) + "/control.sock";
+	const pid_t pid = startDaemon(cfg);
+	std::string failure, seen;
+	CameraCounts counts[2];
+	const double t0 = monotonicSeconds();
+	while (!(readCounts(request(socketPath, { { "v", 1 }, { "cmd", "status" } }), counts) && counts[0].frames >= 5 &&
+		 counts[1].frames >= 5)) {
+		if (monotonicSeconds() - t0 > scaled(60.0)) {
+			failure = "the daemon did not stream both cameras: " + logTail();
+			break;
+		}
+		std::this_thread::sleep_for(std::chrono::milliseconds(200));
+	}
+	Watch watch(socketPath);
+	if (failure.empty() && !watch.ok())
+		failure = "cannot watch the daemon's events";
+	if (failure.empty())
+		failure = followReconnect(nodes, socketPath, &watch, &seen);
+	const json views = request(socketPath, { { "v", 1 }, { "cmd", "rig" }, { "rig", "pair" }, { "action", "views" } });
+	const int exitStatus = stopDaemon(pid, scaled(10.0));
+	if (!failure.empty())
+		return result(kFail, failure);
+	if (!views.is_object() || !views["instants"].is_array() || views["instants"].size() != 1 ||
+	    views["instants"][0].value("id", -1) != 0)
+		return result(kFail, "the journaled instant is not in the rig's views after the reconnect: " + views.dump());
+	if (readAll(journal) != journalBefore)
+		return result(kFail, "the rig's journal changed: " + readAll(journal));
+	std::string detail = "right unplugged and back; " + seen + "; the instant kept;";
+	if (!checkExit(exitStatus, &detail))
+		return result(kFail, detail);
+	return result(kPass, detail);
+}
 
 int benchRigDaemon()
 {

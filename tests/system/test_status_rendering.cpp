@@ -149,3 +149,40 @@ TEST(StatusRendering, AnyFieldOfAnyTypeIsSurvived)
 		}
 	EXPECT_GT(all.size(), 300u);
 }
+
+// A rig whose camera went away: its status names the camera and why, in JSON
+// and in calibctl's words; a rig whose cameras all capture says nothing of it.
+TEST(StatusRendering, ARigNamesTheCameraItWaitsFor)
+{
+	calibd::RigStatus s;
+	s.name = "front";
+	s.state = calibd::RigStatus::State::Collecting;
+	s.instants = 3;
+	s.cameras.resize(2);
+	s.cameras[0].name = "left";
+	s.cameras[0].pipelineState = calibd::PipelineState::Capturing;
+	s.cameras[1].name = "right";
+	s.cameras[1].pipelineState = calibd::PipelineState::Reconnecting;
+	s.cameras[1].pipelineMessage = "device went away (ENODEV); waiting for it to come back";
+	s.attention = "right is reconnecting: device went away (ENODEV); waiting for it to come back";
+	const nlohmann::json j = toJson(s);
+	EXPECT_EQ(j["attention"], s.attention);
+	EXPECT_EQ(j["cameras"][0]["camera_state"], "capturing");
+	EXPECT_EQ(j["cameras"][1]["camera_state"], "reconnecting");
+	EXPECT_EQ(j["cameras"][1]["camera_message"], s.cameras[1].pipelineMessage);
+	std::ostringstream out;
+	calibd::renderRig(j, out);
+	EXPECT_NE(out.str().find("waiting for a camera: right is reconnecting: device went away"), std::string::npos)
+		<< out.str();
+	EXPECT_NE(out.str().find("right        [reconnecting] offered"), std::string::npos) << out.str();
+	EXPECT_EQ(out.str().find("[capturing]"), std::string::npos) << out.str();
+
+	s.attention.clear();
+	s.cameras[1].pipelineState = calibd::PipelineState::Capturing;
+	const nlohmann::json back = toJson(s);
+	EXPECT_TRUE(back["attention"].is_null());
+	std::ostringstream again;
+	calibd::renderRig(back, again);
+	EXPECT_EQ(again.str().find("waiting for a camera"), std::string::npos) << again.str();
+	EXPECT_EQ(again.str().find("[reconnecting]"), std::string::npos) << again.str();
+}
