@@ -6,6 +6,7 @@
 #include <turbojpeg.h>
 
 #include "component_log.h"
+#include "thread_priority.h"
 
 namespace calibd {
 
@@ -101,6 +102,7 @@ std::vector<LiveStream::Work> LiveStream::due(std::chrono::steady_clock::time_po
 void LiveStream::run()
 {
 	pthread_setname_np(pthread_self(), "calibd-live");
+	lowerThisThreadPriority(); // JPEG encoding waits behind the capture threads
 	std::unique_lock lock(mutex_);
 	while (!stopping_) {
 		changed_.wait_for(lock, options_.poll, [this] { return stopping_; });

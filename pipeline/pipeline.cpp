@@ -9,6 +9,7 @@
 
 #include "atomic_file.h"
 #include "pipeline_impl.h"
+#include "thread_priority.h"
 
 namespace calibd {
 
@@ -143,13 +144,16 @@ int Pipeline::start(bool capture, std::string *error)
 	if (!config_.outputPath.empty())
 		removeStaleTemporaries(config_.outputPath);
 	// Named so that their CPU is told apart in /proc (the detector's search
-	// threads, started from the worker, take its name).
+	// threads, started from the worker, take its name and its priority: below
+	// the capture threads', thread_priority.h).
 	d.workerThread = std::thread([&d] {
 		pthread_setname_np(pthread_self(), "calibd-detect");
+		lowerThisThreadPriority();
 		d.worker.run();
 	});
 	d.solverThread = std::thread([&d] {
 		pthread_setname_np(pthread_self(), "calibd-solve");
+		lowerThisThreadPriority();
 		d.solver.run();
 	});
 	// What a previous run of this camera left is shown before the camera is back.

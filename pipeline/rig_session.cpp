@@ -13,6 +13,7 @@
 #include <nlohmann/json.hpp>
 
 #include "atomic_file.h"
+#include "thread_priority.h"
 #include "view_quality.h"
 
 namespace calibd {
@@ -177,7 +178,10 @@ int RigSession::start(std::string *error)
 		(void)error;
 	}
 	status_.instants = kept_.size();
-	thread_ = std::thread([this] { run(); });
+	thread_ = std::thread([this] {
+		lowerThisThreadPriority(); // its solves wait behind the capture threads
+		run();
+	});
 	return 0;
 }
 

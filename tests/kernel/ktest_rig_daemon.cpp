@@ -21,6 +21,7 @@
 #include <chrono>
 #include <cstring>
 #include <filesystem>
+#include <optional>
 #include <fstream>
 #include <linux/v4l2-dv-timings.h>
 #include <thread>
@@ -361,6 +362,19 @@ std::string followReconnect(const std::string nodes[2], const std::string &socke
 	}
 }
 
+// The guest's calibd and the rig's two vivid cameras; nullopt, or the result
+// to return (skipped without calibd, failed without the cameras).
+std::optional<int> findRigCameras(std::string nodes[2])
+{
+	if (::access(kCalibd, X_OK) != 0)
+		return result(kSkip, std::string(kCalibd) + " is not in the guest (run_kernel_tests.sh --calibd BIN)");
+	nodes[0] = vividCapture(0);
+	nodes[1] = vividCapture(1);
+	if (nodes[0].empty() || nodes[1].empty())
+		return result(kFail, "two vivid instances expected (n_devs=2)");
+	return std::nullopt;
+}
+
 } // namespace
 
 // A rig's camera that vanishes mid-session (vivid's `disconnect` control on
@@ -369,11 +383,9 @@ std::string followReconnect(const std::string nodes[2], const std::string &socke
 // disk), and once it is back both cameras capture and the rig says nothing more.
 int testRigDaemonDisconnect()
 {
-	if (::access(kCalibd, X_OK) != 0)
-		return result(kSkip, std::string(kCalibd) + " is not in the guest (run_kernel_tests.sh --calibd BIN)");
-	const std::string nodes[2] = { vividCapture(0), vividCapture(1) };
-	if (nodes[0].empty() || nodes[1].empty())
-		return result(kFail, "two vivid instances expected (n_devs=2)");
+	std::string nodes[2];
+	if (const std::optional<int> r = findRigCameras(nodes))
+		return *r;
 	for (const std::string &node : nodes)
 		if (int r = setInput(node, 0); r < 0)
 			return result(kFail, node + ": webcam input: " + std::strerror(-r));
@@ -416,11 +428,9 @@ int testRigDaemonDisconnect()
 
 int benchRigDaemon()
 {
-	if (::access(kCalibd, X_OK) != 0)
-		return result(kSkip, std::string(kCalibd) + " is not in the guest (run_kernel_tests.sh --calibd BIN)");
-	const std::string nodes[2] = { vividCapture(0), vividCapture(1) };
-	if (nodes[0].empty() || nodes[1].empty())
-		return result(kFail, "two vivid instances expected (n_devs=2)");
+	std::string nodes[2];
+	if (const std::optional<int> r = findRigCameras(nodes))
+		return *r;
 	// The buffers calibd asks for by default (defaultBufferCount: 8 at 30 fps). With
 	// four, the daemon's capture threads, sharing the guest's one busy CPU with
 	// detection, were at times late to dequeue until the driver had no empty buffer
