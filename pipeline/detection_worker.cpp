@@ -34,37 +34,41 @@ DetectionWorker::DetectionWorker(PipelineParts parts)
 	  detector_(std::make_unique<Detector>(p_.cfg.pattern, liveOptions(p_.cfg.detector))),
 	  tracker_(p_.cfg.pattern, liveOptions(p_.cfg.detector), p_.cfg.tracking), average_(p_.cfg.gate.average)
 {
+	frameName_.reserve(256);
 }
 
 void DetectionWorker::run()
 {
-	std::string name;
-	name.reserve(256);
-	for (;;) {
-		FrameSlot::FrameContext ctx;
-		switch (p_.slot.take(std::chrono::milliseconds(500), &workImage_, &name, &ctx)) {
-		case FrameSlot::Take::Stopped:
-			return;
-		case FrameSlot::Take::Idle:
-			continue;
-		case FrameSlot::Take::Drained:
-			onSourceDrained();
-			continue;
-		case FrameSlot::Take::Frame:
-			break;
-		}
-		if (ctx.newSource)
-			onNewSource();
-		if (ctx.isLossless)
-			useStillsBudget(ctx.isVideo);
-		if (finishedEarly_)
-			continue; // a one-shot run that is done drops the rest
-		processFrame(workImage_, ctx, name);
-		if (p_.cfg.oneShot && p_.results.done()) {
-			finishedEarly_ = true;
-			onSourceDrained();
-		}
+	while (step(std::chrono::milliseconds(500))) {
 	}
+}
+
+bool DetectionWorker::step(std::chrono::milliseconds wait)
+{
+	FrameSlot::FrameContext ctx;
+	switch (p_.slot.take(wait, &workImage_, &frameName_, &ctx)) {
+	case FrameSlot::Take::Stopped:
+		return false;
+	case FrameSlot::Take::Idle:
+		return true;
+	case FrameSlot::Take::Drained:
+		onSourceDrained();
+		return true;
+	case FrameSlot::Take::Frame:
+		break;
+	}
+	if (ctx.newSource)
+		onNewSource();
+	if (ctx.isLossless)
+		useStillsBudget(ctx.isVideo);
+	if (finishedEarly_)
+		return true; // a one-shot run that is done drops the rest
+	processFrame(workImage_, ctx, frameName_);
+	if (p_.cfg.oneShot && p_.results.done()) {
+		finishedEarly_ = true;
+		onSourceDrained();
+	}
+	return true;
 }
 
 // A new source: the previous frame and a hold in progress belong to the old one.

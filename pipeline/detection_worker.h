@@ -1,9 +1,10 @@
 #pragma once
 
-// The detection worker: the thread that takes the latest frame from the slot,
-// detects the board, asks the gate, keeps views (on disk before they are announced),
-// averages the frames of a held board into its view, and ends a finite source's run.
-// What only this thread touches lives here; the parts it shares are in PipelineParts.
+// The detection worker: takes the latest frame from the slot, detects the board,
+// asks the gate, keeps views (on disk before they are announced), averages the
+// frames of a held board into its view, and ends a finite source's run. Its steps
+// run on a detection pool's threads (DetectionPool), one at a time; what only they
+// touch lives here; the parts it shares are in PipelineParts.
 #include <atomic>
 #include <chrono>
 #include <cstdint>
@@ -32,8 +33,12 @@ public:
 	DetectionWorker(const DetectionWorker &) = delete;
 	DetectionWorker &operator=(const DetectionWorker &) = delete;
 
-	// The thread's loop, until the slot is stopped.
+	// A thread of its own: steps until the slot is stopped.
 	void run();
+	// One step: the slot's frame (waiting up to `wait` for one), or the end of its
+	// source. False once the slot is stopped. One thread at a time (a pool's steps
+	// of one camera are serial).
+	bool step(std::chrono::milliseconds wait);
 	// Accept the next good detection regardless of gain (the operator's `capture`);
 	// any thread.
 	void requestCapture() { forceNext_ = true; }
@@ -64,6 +69,7 @@ private:
 	BoardTracker tracker_;
 	bool stillsBudget_ = false;
 	cv::Mat workImage_;
+	std::string frameName_;
 	std::optional<Detection> previousDetection_;
 	// The gate's quality checks alone (PipelineConfig::onStillDetection).
 	bool stillAndSharp(const Detection &det, const FrameSlot::FrameContext &ctx) const;

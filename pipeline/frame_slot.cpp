@@ -4,6 +4,12 @@
 
 namespace calibd {
 
+void FrameSlot::setReadyHook(ReadyHook hook)
+{
+	std::lock_guard lock(mutex_);
+	ready_ = std::move(hook);
+}
+
 void FrameSlot::beginSource(bool isVideo, bool isLossless)
 {
 	std::lock_guard lock(mutex_);
@@ -22,20 +28,29 @@ void FrameSlot::put(const Frame &f)
 		cv_.wait(lock, [this] { return !full_ || stopping_; });
 	if (stopping_)
 		return;
-	if (full_)
-		counts_.skipped++;
+	const bool replacing = full_;
+	if (replacing)
+		counts_.skipped++; // the frame it replaces keeps its time: its place in a pool
+	else
+		waitingSince_ = Clock::now();
 	f.grey.copyTo(image_);
 	sequence_ = f.sequence;
 	timestampNs_ = f.timestampNs;
 	name_.assign(f.name);
 	full_ = true;
+	if (!replacing && ready_)
+		ready_(waitingSince_);
 	cv_.notify_all();
 }
 
 void FrameSlot::endOfStream()
 {
 	std::lock_guard lock(mutex_);
+	if (stopping_)
+		return;
 	ended_ = true;
+	if (ready_)
+		ready_(full_ ? waitingSince_ : Clock::now());
 	cv_.notify_all();
 }
 
@@ -50,9 +65,7 @@ FrameSlot::Take FrameSlot::take(std::chrono::milliseconds timeout, cv::Mat *imag
 				FrameContext *ctx)
 {
 	std::unique_lock lock(mutex_);
-	workerSeen_ = Clock::now();
 	cv_.wait_for(lock, timeout, [this] { return full_ || stopping_ || (ended_ && !drained_); });
-	workerSeen_ = Clock::now();
 	if (stopping_)
 		return Take::Stopped;
 	if (!full_) {
@@ -70,6 +83,8 @@ FrameSlot::Take FrameSlot::take(std::chrono::milliseconds timeout, cv::Mat *imag
 	ctx->isLossless = isLossless_;
 	ctx->newSource = std::exchange(newSource_, false);
 	full_ = false;
+	if (ended_ && !drained_ && ready_)
+		ready_(Clock::now()); // the end, still to be taken
 	cv_.notify_all();
 	return Take::Frame;
 }
@@ -83,7 +98,7 @@ FrameSlot::Counts FrameSlot::counts() const
 bool FrameSlot::workerStuck(Clock::time_point now, Clock::duration limit) const
 {
 	std::lock_guard lock(mutex_);
-	return full_ && now - workerSeen_ > limit;
+	return full_ && now - waitingSince_ > limit;
 }
 
 } // namespace calibd

@@ -43,7 +43,13 @@ SourceSupervisor::Hooks Pipeline::Impl::supervisorHooks(Impl *d)
 	SourceSupervisor::Hooks h;
 	h.setState = [d](SourceSupervisor::State s, const std::string &m) { d->onSupervisorState(s, m); };
 	h.onFirstIdentity = [d](const SourceIdentity &id) { d->onFirstIdentity(id); };
-	h.onSourceReady = [d](bool isVideo, bool isLossless) { d->slot.beginSource(isVideo, isLossless); };
+	h.onSourceReady = [d](bool isVideo, bool isLossless) {
+		d->slot.beginSource(isVideo, isLossless);
+		// A lossless source's steps take seconds (stills' searches, a wait for each
+		// solve): on a shared pool they get a thread of their own.
+		if (!d->ownPool)
+			d->detection->setDedicated(isLossless);
+	};
 	h.onFrame = [d](const Frame &f) { d->slot.put(f); };
 	h.onEndOfStream = [d] { d->slot.endOfStream(); };
 	h.onWarning = [d](const std::string &kind, const std::string &m) {
@@ -142,12 +148,12 @@ int Pipeline::start(bool capture, std::string *error)
 	d.started = true;
 	if (!config_.outputPath.empty())
 		removeStaleTemporaries(config_.outputPath);
-	// Named so that their CPU is told apart in /proc (the detector's search
-	// threads, started from the worker, take its name).
-	d.workerThread = std::thread([&d] {
-		pthread_setname_np(pthread_self(), "calibd-detect");
-		d.worker.run();
-	});
+	// The pool's threads are named calibd-detect, so that their CPU is told apart
+	// in /proc (the detector's search threads, started from them, take the name).
+	d.ownPool = !config_.detectionPool;
+	d.pool = d.ownPool ? std::make_shared<DetectionPool>(1) : config_.detectionPool;
+	d.detection = d.pool->join([&d] { d.worker.step(std::chrono::milliseconds(0)); });
+	d.slot.setReadyHook([m = d.detection.get()](FrameSlot::Clock::time_point since) { m->ready(since); });
 	d.solverThread = std::thread([&d] {
 		pthread_setname_np(pthread_self(), "calibd-solve");
 		d.solver.run();
@@ -190,8 +196,10 @@ void Pipeline::shutdown()
 	d.slot.stop();
 	d.supervisor.stop();
 	d.scheduler.stop();
-	if (d.workerThread.joinable())
-		d.workerThread.join();
+	// After the slot's stop no frame calls the pool; the running step ends.
+	d.detection->leave();
+	d.detection.reset();
+	d.pool.reset();
 	if (d.solverThread.joinable())
 		d.solverThread.join();
 	d.results.markFinished();
@@ -363,8 +371,8 @@ bool Pipeline::healthy() const
 {
 	using namespace std::chrono;
 	const auto now = steady_clock::now();
-	// A solve that runs for minutes is a hung solver. The worker wakes at least
-	// every 500 ms; a frame it has not taken for 10 s means it hangs.
+	// A solve that runs for minutes is a hung solver; a frame that has waited 10 s
+	// for detection, a hung worker (or a pool whose threads never come to it).
 	return !impl_->scheduler.hung(now, seconds(120)) && !impl_->slot.workerStuck(now, seconds(10));
 }
 

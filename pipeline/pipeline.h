@@ -26,6 +26,8 @@
 
 namespace calibd {
 
+class DetectionPool;
+
 // Everything one camera's pipeline needs. Filled from the config file or the command line.
 struct PipelineConfig {
 	std::string name = "camera";        // operator-facing camera name
@@ -71,6 +73,10 @@ struct PipelineConfig {
 	// checks, whatever the gate then decides and whether collecting is done): a
 	// rig pairs them with its other cameras'. Must not block.
 	std::function<void(const Detection &)> onStillDetection;
+	// The detection threads this camera shares with others (detection_pool.h);
+	// null: the pipeline makes a pool of one thread of its own. A lossless source
+	// (stills, an unpaced replay) is given a thread of its own in a shared pool.
+	std::shared_ptr<DetectionPool> detectionPool;
 };
 
 // One camera: source -> latest-frame slot -> detector -> gate -> view store ->

@@ -2,7 +2,8 @@
 
 // Private wiring of a Pipeline: its parts, each with one lock and one job, the
 // detection worker and the solver. Threads: the driver's (FrameSlot::put), the
-// detection worker (DetectionWorker, detection_worker.h), the solver (Solver,
+// detection worker's steps (DetectionWorker, detection_worker.h, on a
+// DetectionPool's threads: the daemon's, or one of its own), the solver (Solver,
 // solver.h), the supervisor (SourceSupervisor), the journal writer (JournalWriter).
 // Not for other users.
 
@@ -10,6 +11,7 @@
 #include <thread>
 
 #include "component_log.h"
+#include "detection_pool.h"
 #include "detection_worker.h"
 #include "frame_slot.h"
 #include "frame_stats.h"
@@ -67,8 +69,11 @@ struct Pipeline::Impl {
 	// Life cycle (the owner's thread).
 	bool started = false;
 	bool shutDown = false;
-	std::thread workerThread;
 	std::thread solverThread;
+	// The worker's steps run here (after the worker, which they call: left first).
+	std::shared_ptr<DetectionPool> pool;
+	std::shared_ptr<DetectionPool::Member> detection;
+	bool ownPool = false;
 };
 
 } // namespace calibd

@@ -2,6 +2,7 @@
 #include <atomic>
 #include <chrono>
 #include <thread>
+#include <vector>
 
 #include <gtest/gtest.h>
 
@@ -126,4 +127,63 @@ TEST(FrameSlot, AFrameLeftWaitingMeansTheWorkerIsStuck)
 	EXPECT_FALSE(slot.workerStuck(FrameSlot::Clock::now(), 10s));
 	take(slot);
 	EXPECT_FALSE(slot.workerStuck(FrameSlot::Clock::now() + 20s, 10s));
+}
+
+namespace {
+
+// What the ready hook was told, in order.
+struct HookCalls {
+	std::vector<FrameSlot::Clock::time_point> times;
+	FrameSlot::ReadyHook hook()
+	{
+		return [this](FrameSlot::Clock::time_point since) { times.push_back(since); };
+	}
+};
+
+} // namespace
+
+// A pool's thread comes when the hook says a frame waits; a frame that replaces
+// a waiting one keeps that one's time, so the camera keeps its place.
+TEST(FrameSlot, TheReadyHookIsToldWhenAFrameStartsToWait)
+{
+	FrameSlot slot;
+	HookCalls calls;
+	slot.setReadyHook(calls.hook());
+	slot.beginSource(true, false);
+	const auto before = FrameSlot::Clock::now();
+	slot.put(frame(1));
+	ASSERT_EQ(calls.times.size(), 1u);
+	EXPECT_GE(calls.times[0], before);
+	slot.put(frame(2)); // replaces frame 1: no new call, frame 1's time stands
+	EXPECT_EQ(calls.times.size(), 1u);
+	EXPECT_TRUE(slot.workerStuck(calls.times[0] + 10s + 1ms, 10s));
+	EXPECT_FALSE(slot.workerStuck(calls.times[0] + 10s - 1ms, 10s));
+	EXPECT_EQ(take(slot, 0ms).ctx.sequence, 2u);
+	EXPECT_EQ(take(slot, 0ms).what, FrameSlot::Take::Idle); // a pool's step does not wait
+	slot.put(frame(3));
+	ASSERT_EQ(calls.times.size(), 2u);
+	EXPECT_GE(calls.times[1], calls.times[0]);
+}
+
+// The end of a source must be taken too: the hook is told when it comes and,
+// when a frame was still waiting then, again once that frame is taken.
+TEST(FrameSlot, TheReadyHookIsToldOfTheEndUntilItIsTaken)
+{
+	FrameSlot slot;
+	HookCalls calls;
+	slot.setReadyHook(calls.hook());
+	slot.beginSource(true, false);
+	slot.put(frame(1));
+	slot.endOfStream();
+	ASSERT_EQ(calls.times.size(), 2u);
+	EXPECT_EQ(calls.times[1], calls.times[0]); // the waiting frame's time
+	EXPECT_EQ(take(slot, 0ms).what, FrameSlot::Take::Frame);
+	ASSERT_EQ(calls.times.size(), 3u); // the end still waits
+	EXPECT_EQ(take(slot, 0ms).what, FrameSlot::Take::Drained);
+	EXPECT_EQ(take(slot, 0ms).what, FrameSlot::Take::Idle);
+	EXPECT_EQ(calls.times.size(), 3u);
+	slot.stop();
+	slot.endOfStream(); // after stop(): nobody is told
+	slot.put(frame(2));
+	EXPECT_EQ(calls.times.size(), 3u);
 }

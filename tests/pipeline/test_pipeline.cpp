@@ -19,6 +19,7 @@
 #include <gtest/gtest.h>
 #include <opencv2/imgcodecs.hpp>
 
+#include "detection_pool.h"
 #include "frame_source.h"
 #include "intrinsics_io.h"
 #include "pictures.h"
@@ -154,6 +155,73 @@ TEST_F(PipelineThreads, ReplayFinishesWhileStatusIsPolled)
 	EXPECT_TRUE(sawEvent<events::Calibrated>());
 	EXPECT_TRUE(sawEvent<events::Assessed>());
 	p.shutdown();
+}
+
+// Two paced cameras on one shared detection thread: both are looked at, and
+// neither much more than the other (the thread takes the oldest frame first).
+TEST_F(PipelineThreads, TwoCamerasShareOneDetectionThreadFairly)
+{
+	auto pool = std::make_shared<DetectionPool>(1);
+	std::vector<std::unique_ptr<Pipeline>> cams;
+	for (const char *name : { "a", "b" }) {
+		PipelineConfig c = config("?fps=30&loop=1");
+		c.name = name;
+		c.outputPath = (dir_ / (std::string(name) + ".yaml")).string();
+		c.stateDir = (dir_ / ("state-" + std::string(name))).string();
+		c.detectionPool = pool;
+		cams.push_back(std::make_unique<Pipeline>(c, sink()));
+	}
+	std::string error;
+	for (auto &p : cams)
+		ASSERT_EQ(p->start(true, &error), 0) << error;
+	const auto processed = [&](size_t i) { return cams[i]->counters().frames.processed; };
+	EXPECT_TRUE(calibd::test::waitFor([&] { return processed(0) >= 30 && processed(1) >= 30; }, 30s))
+		<< processed(0) << " and " << processed(1) << " frames looked at";
+	const DetectionPoolStats s = pool->stats();
+	EXPECT_EQ(s.cameras, 2u);
+	EXPECT_EQ(s.dedicated, 0u) << "a paced replay is no lossless source";
+	EXPECT_GE(s.steps, processed(0) + processed(1));
+	const double a = double(processed(0)), b = double(processed(1));
+	EXPECT_GE(std::min(a, b) / std::max(a, b), 0.5) << a << " against " << b;
+	for (auto &p : cams) {
+		EXPECT_TRUE(p->healthy());
+		p->shutdown();
+	}
+	EXPECT_EQ(pool->stats().cameras, 0u) << "a pipeline shut down leaves the pool";
+}
+
+// A stills camera's searches take seconds: in a shared pool it gets a thread of
+// its own, so that the paced camera beside it on the pool's one thread goes on
+// being looked at meanwhile, and the stills run is as it is alone.
+TEST_F(PipelineThreads, AStillsCameraInASharedPoolHasAThreadOfItsOwn)
+{
+	auto pool = std::make_shared<DetectionPool>(1);
+	PipelineConfig sc = config();
+	sc.detectionPool = pool;
+	PipelineConfig vc = config("?fps=30&loop=1");
+	vc.name = "video";
+	vc.outputPath = (dir_ / "video.yaml").string();
+	vc.stateDir = (dir_ / "state-video").string();
+	vc.detectionPool = pool;
+	Pipeline video(vc, sink());
+	Pipeline stills(sc, sink());
+	std::string error;
+	ASSERT_EQ(video.start(true, &error), 0) << error;
+	ASSERT_EQ(stills.start(true, &error), 0) << error;
+	EXPECT_EQ(pool->stats().dedicated, 1u);
+	// While the stills are searched, the video's frames go on being looked at.
+	const uint64_t before = video.counters().frames.processed;
+	stills.waitFinished();
+	EXPECT_GT(video.counters().frames.processed, before + 10);
+	EXPECT_TRUE(video.healthy());
+	const PipelineCounters c = stills.counters();
+	EXPECT_EQ(c.frames.processed, c.frames.delivered) << "a lossless source loses no frame";
+	EXPECT_EQ(c.frames.skipped, 0u);
+	EXPECT_GE(stills.views().size(), 3u);
+	ASSERT_TRUE(stills.calibration().has_value());
+	EXPECT_LT(stills.calibration()->rms, 1.0);
+	stills.shutdown();
+	video.shutdown();
 }
 
 // A journal that takes no record (its file may not grow past the header:
