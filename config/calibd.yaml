@@ -20,6 +20,11 @@ log:
 # Control connections at once; idle ones (not watching) are closed after idle_timeout_s.
 max_clients: 32
 idle_timeout_s: 60
+# Detection threads the cameras share (default: the machine's cores). A free thread
+# takes the camera whose frame has waited longest; a camera replaying stills (or any
+# lossless replay) gets a thread of its own beside them. 0: a thread per camera.
+# Changes at a restart, not at a reload.
+#detection_threads: 2
 
 # The web page (off unless `listen` is set; `calibd --http ADDR` does the same): the live
 # picture of each camera, the gate's decisions and the guidance, coverage and uncertainty

@@ -585,7 +585,7 @@ int parseConfig(const std::string &text, const std::string &fileName, DaemonConf
 	try {
 		if (c.checkKeys(root, "",
 				{ "socket", "socket_group", "state_dir", "log_level", "log", "max_clients",
-				  "idle_timeout_s", "http", "cameras", "rigs" })) {
+				  "idle_timeout_s", "detection_threads", "http", "cameras", "rigs" })) {
 			c.getString(root, "", "socket", &out.socketPath);
 			if (out.socketPath.empty() || out.socketPath[0] != '/' || out.socketPath.size() >= 108)
 				c.fail(root["socket"], "socket", "must be an absolute path shorter than 108 bytes");
@@ -601,6 +601,7 @@ int parseConfig(const std::string &text, const std::string &fileName, DaemonConf
 				parseLog(c, l, levelGiven, &out);
 			c.getInt(root, "", "max_clients", &out.maxClients, 1, 1024);
 			c.getInt(root, "", "idle_timeout_s", &out.idleTimeoutSec, 1, 86400);
+			c.getInt(root, "", "detection_threads", &out.detectionThreads, 0, 64);
 			if (const YAML::Node h = root["http"]; h.IsDefined() && !h.IsNull())
 				parseHttp(c, h, &out.http);
 

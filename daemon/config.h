@@ -5,6 +5,7 @@
 #include <string>
 #include <vector>
 
+#include "detection_pool.h"
 #include "pipeline.h"
 #include "rig_session.h"
 #include "web_address.h"
@@ -45,6 +46,8 @@ struct DaemonConfig {
 	std::map<std::string, std::string> componentLogLevels; // log.<component>: its own level
 	int maxClients = 32;                               // control connections at once
 	int idleTimeoutSec = 60;                           // idle control connections are closed (watchers exempt)
+	// The cameras' shared detection threads (DetectionPool); 0: a thread per camera.
+	int detectionThreads = DetectionPool::defaultThreads();
 	HttpConfig http;
 	std::vector<CameraConfig> cameras;
 	std::vector<RigConfigEntry> rigs;

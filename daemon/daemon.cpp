@@ -173,6 +173,10 @@ int Daemon::run()
 		logs::daemon().critical("{}", error);
 		return 1;
 	}
+	// Its threads inherit the signal mask setup() set: made before it, they would
+	// take a SIGTERM the signalfd never sees, and it would kill calibd.
+	if (config_.detectionThreads > 0)
+		detectionPool_ = std::make_shared<DetectionPool>(config_.detectionThreads);
 	startRigs();
 	for (const CameraConfig &c : config_.cameras)
 		startCamera(c);
@@ -325,6 +329,7 @@ void Daemon::startCamera(const CameraConfig &config)
 		rigCameras.insert(rigCameras.end(), r.config.rig.cameras.begin(), r.config.rig.cameras.end());
 	PipelineConfig pc = config.pipeline;
 	pc.onStillDetection = rigHub_->feedFor(name, rigCameras);
+	pc.detectionPool = detectionPool_;
 	cam.pipeline = std::make_shared<Pipeline>(pc, [this, name](const PipelineEvent &e) {
 		post(Message{ 0, protocol::toJson(e, name), nullptr });
 	});
@@ -358,6 +363,7 @@ void Daemon::shutdownAll()
 	for (const Camera &c : cameras_)
 		rigHub_->setCamera(c.config.pipeline.name, nullptr);
 	cameras_.clear();
+	detectionPool_.reset();
 	server_.reset();
 }
 
@@ -416,6 +422,9 @@ void Daemon::applyConfig(DaemonConfig next)
 		rigsNext += r.fingerprint;
 	if (rigsNow != rigsNext)
 		logs::daemon().warn("reload: rigs change only on restart (keeping the running ones)");
+	if (next.detectionThreads != config_.detectionThreads)
+		logs::daemon().warn("reload: detection_threads changes only on restart (keeping {})",
+			            config_.detectionThreads);
 
 	std::vector<Camera> kept;
 	for (Camera &c : cameras_) {
@@ -444,9 +453,11 @@ void Daemon::applyConfig(DaemonConfig next)
 	cameras_ = std::move(ordered);
 	const std::string socketPath = config_.socketPath;
 	const HttpConfig http = config_.http;
+	const int detectionThreads = config_.detectionThreads;
 	config_ = std::move(next);
 	config_.socketPath = socketPath;
 	config_.http = http;
+	config_.detectionThreads = detectionThreads;
 	publishCameras();
 	logs::daemon().info("configuration reloaded: {}", summary());
 }
@@ -554,6 +565,10 @@ Daemon::Outcome Daemon::cmdStatus(const Call &call)
 	daemon.clients = server_->clientCount();
 	daemon.watchers = server_->watcherCount();
 	daemon.control = server_->counters();
+	if (detectionPool_)
+		daemon.detection = detectionPool_->stats();
+	else
+		daemon.detection.cameras = cameras_.size(); // threads 0: a thread each
 	nlohmann::json d = protocol::toJson(daemon);
 	if (web_)
 		d["http"] = protocol::toJson(web_->counters());

@@ -14,6 +14,7 @@
 #include <nlohmann/json.hpp>
 
 #include "config.h"
+#include "detection_pool.h"
 #include "control_server.h"
 #include "live_stream.h"
 #include "notify.h"
@@ -144,6 +145,9 @@ private:
 	// Routes the cameras' still detections to the rigs; outlives both (the
 	// pipelines and the rigs are shut down before it is cleared).
 	std::shared_ptr<RigHub> rigHub_ = std::make_shared<RigHub>();
+	// The cameras' shared detection threads (null: a thread per camera), made once
+	// the signals are blocked (setup()); outlives the pipelines that use it.
+	std::shared_ptr<DetectionPool> detectionPool_;
 	std::vector<Rig> rigs_;
 	std::vector<Camera> cameras_;
 	std::list<std::future<void>> workers_; // deferred commands (calibrate) in flight

@@ -351,7 +351,13 @@ json toJson(const DaemonStatus &d)
 {
 	return { { "version", d.version },   { "pid", d.pid },		 { "uptime_s", d.uptimeSec },
 		 { "config", d.configPath }, { "clients", d.clients },	 { "watchers", d.watchers },
-		 { "control", d.control } };
+		 { "control", d.control }, { "detection", toJson(d.detection) } };
+}
+
+json toJson(const DetectionPoolStats &p)
+{
+	return { { "threads", p.threads }, { "cameras", p.cameras }, { "dedicated", p.dedicated },
+		 { "busy", p.busy },	   { "steps", p.steps },     { "wait_ms_total", number(p.waitTotalMs) } };
 }
 
 json calibrateReply(const std::optional<Calibration> &calib, const CalibrationError &error, const json &id)

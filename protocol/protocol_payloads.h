@@ -20,6 +20,7 @@
 #include "calibration.h"
 #include "coverage.h"
 #include "cross_validation.h"
+#include "detection_pool.h"
 #include "pipeline_events.h"
 #include "pipeline_status.h"
 #include "rig_calibration.h"
@@ -93,8 +94,13 @@ struct DaemonStatus {
 	size_t clients = 0;
 	size_t watchers = 0;
 	std::map<std::string, uint64_t> control; // the control server's counters
+	// The detection threads: the shared pool's figures, or threads 0 and the
+	// cameras alone when each camera has a thread of its own.
+	DetectionPoolStats detection;
 };
 nlohmann::json toJson(const DaemonStatus &daemon);
+// "detection" of the daemon's status: {threads, cameras, dedicated, busy, steps, wait_ms_total}.
+nlohmann::json toJson(const DetectionPoolStats &pool);
 
 // The reply to a waited-for `calibrate`: ok with "calibration", or not_ready with
 // the message and "error": {"reason": the CalibrationError code}.

@@ -487,6 +487,29 @@ void renderCamera(const json &cam, std::ostream &out)
 			out << "  " << k << ": " << words(v) << "\n";
 }
 
+namespace {
+
+// The daemon's detection threads, in words.
+void renderDetection(const json &p, std::ostream &out)
+{
+	const long long threads = static_cast<long long>(num(p, "threads").value_or(0));
+	const std::string cameras = str(p, "cameras", "0") + " camera(s)";
+	if (threads == 0) {
+		out << "detection: a thread per camera, " << cameras << "\n";
+		return;
+	}
+	out << "detection: " << threads << " thread(s) shared by " << cameras;
+	if (const auto d = num(p, "dedicated"); d && *d > 0)
+		out << " (" << static_cast<long long>(*d) << " on a thread of its own)";
+	out << ", " << str(p, "busy", "0") << " busy";
+	const auto steps = num(p, "steps"), wait = num(p, "wait_ms_total");
+	if (steps && *steps > 0 && wait)
+		out << "; a frame waited " << fixed(*wait / *steps, 1) << " ms for a thread on average";
+	out << "\n";
+}
+
+} // namespace
+
 void renderStatus(const json &reply, std::ostream &out)
 {
 	const json &cams = field(reply, "cameras");
@@ -509,6 +532,8 @@ void renderStatus(const json &reply, std::ostream &out)
 			out << "config " << str(d, "config") << "\n";
 		if (const json &c = field(d, "control"); c.is_object() && !c.empty())
 			out << "control " << counters(c) << "\n";
+		if (const json &p = field(d, "detection"); p.is_object())
+			renderDetection(p, out);
 	}
 }
 

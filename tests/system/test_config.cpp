@@ -111,6 +111,25 @@ TEST(Config, UnknownKeyNamesFileLineAndKey)
 	EXPECT_NE(err.find("calibd.yaml:5: sokcet: unknown key"), std::string::npos) << err;
 }
 
+TEST(Config, DetectionThreadsDefaultToTheCoresAndAreChecked)
+{
+	DaemonConfig c;
+	std::string err;
+	ASSERT_EQ(parse(kGood, &c, &err), 0) << err;
+	EXPECT_EQ(c.detectionThreads, DetectionPool::defaultThreads());
+	ASSERT_EQ(parse(edit("idle_timeout_s: 5", "idle_timeout_s: 5\ndetection_threads: 0"), &c, &err), 0) << err;
+	EXPECT_EQ(c.detectionThreads, 0); // a thread per camera
+	ASSERT_EQ(parse(edit("idle_timeout_s: 5", "idle_timeout_s: 5\ndetection_threads: 3"), &c, &err), 0) << err;
+	EXPECT_EQ(c.detectionThreads, 3);
+	for (const char *bad : { "-1", "65", "two", "[2]" }) {
+		EXPECT_EQ(parse(edit("idle_timeout_s: 5", std::string("idle_timeout_s: 5\ndetection_threads: ") + bad), &c,
+				&err),
+			  -EINVAL)
+			<< bad;
+		EXPECT_NE(err.find("calibd.yaml:7: detection_threads: must be"), std::string::npos) << err;
+	}
+}
+
 TEST(Config, BadValuesAreErrorsWithTheirLine)
 {
 	struct Case {

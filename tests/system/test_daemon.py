@@ -593,6 +593,38 @@ class TestTwoCameras(Base):
             return frames if frames["a"] > 30 and frames["b"] > 30 else None
         frames = wait_until(both_running, 10, step=0.2, what="30 frames on each camera")
         print(f"both cameras past 30 frames after {time.monotonic() - t0:.1f} s: {frames}")
+        # By default the cameras share one pool of detection threads, one a core.
+        pool = d.status()["daemon"]["detection"]
+        self.assertEqual(pool["threads"], os.cpu_count(), pool)
+        self.assertEqual(pool["cameras"], 2, pool)
+        self.assertEqual(pool["dedicated"], 0, pool)
+        self.assertGreater(pool["steps"], 0, pool)
+        self.assertEqual(d.stop(), 0)
+
+    def test_a_stills_camera_has_a_detection_thread_of_its_own(self):
+        # One shared thread: the paced camera is looked at while the stills are
+        # searched (seconds each), on the stills camera's own thread.
+        a, b = self.data_copy("a"), self.data_copy("b")
+        cams = [{"name": "stills", "source": "replay:" + a, "pattern": PATTERN},
+                {"name": "video", "source": "replay:" + b + "?fps=30&loop=1", "pattern": PATTERN}]
+        d = self.daemon(cams, extra="detection_threads: 1")
+        pool = wait_until(lambda: (lambda p: p if p["dedicated"] == 1 else None)(d.status()["daemon"]["detection"]),
+                          10, step=0.2, what="the stills camera on a thread of its own")
+        self.assertEqual((pool["threads"], pool["cameras"]), (1, 2), pool)
+        before = d.camera("video")["frames"].get("processed", 0)
+        self.wait_finished(d, "stills")
+        self.assertGreater(d.camera("video")["frames"].get("processed", 0), before + 10)
+        text = subprocess.run([ARGS.calibctl, "--socket", d.socket, "status"], capture_output=True, text=True).stdout
+        self.assertIn("detection: 1 thread(s) shared by 2 camera(s) (1 on a thread of its own)", text)
+        self.assertEqual(d.stop(), 0)
+
+    def test_a_thread_per_camera(self):
+        a = self.data_copy("a")
+        d = self.daemon([{"name": "a", "source": "replay:" + a + "?fps=30&loop=1", "pattern": PATTERN}],
+                        extra="detection_threads: 0")
+        wait_until(lambda: d.camera("a")["frames"].get("processed", 0) > 10, 30, what="frames looked at")
+        self.assertEqual(d.status()["daemon"]["detection"]["threads"], 0)
+        self.assertEqual(d.status()["daemon"]["detection"]["cameras"], 1)
         self.assertEqual(d.stop(), 0)
 
 
@@ -679,6 +711,7 @@ class TestReload(Base):
         d.write_config([cam_a, cam_b])
         d.proc.send_signal(signal.SIGHUP)
         wait_until(lambda: len(d.status()["cameras"]) == 2, 20, what="camera b to be added")
+        self.assertEqual(d.status()["daemon"]["detection"]["cameras"], 2)
         # a kept running: its counters did not start over
         self.assertGreaterEqual(d.camera("a")["frames"]["delivered"], before)
 
@@ -692,6 +725,7 @@ class TestReload(Base):
         d.write_config([cam_b])
         d.proc.send_signal(signal.SIGHUP)
         wait_until(lambda: [c["name"] for c in d.status()["cameras"]] == ["b"], 20, what="camera a removed")
+        self.assertEqual(d.status()["daemon"]["detection"]["cameras"], 1)  # a left the pool
         self.assertEqual(d.stop(), 0)
 
 

@@ -592,8 +592,10 @@ TEST(ProtocolPayloads, DaemonStatusAndCalibrateReply)
 	d.clients = 2;
 	d.watchers = 1;
 	d.control = { { "accepted", 4 } };
+	d.detection = { 2, 4, 1, 2, 10, 12.5 };
 	EXPECT_EQ(overTheWire(toJson(d)), nlohmann::json::parse(R"({"version":"1.2.3","pid":99,"uptime_s":5,
-		"config":"/etc/calibd/calibd.yaml","clients":2,"watchers":1,"control":{"accepted":4}})"));
+		"config":"/etc/calibd/calibd.yaml","clients":2,"watchers":1,"control":{"accepted":4},
+		"detection":{"threads":2,"cameras":4,"dedicated":1,"busy":2,"steps":10,"wait_ms_total":12.5}})"));
 
 	const Calibration c = sampleCalibration();
 	calibd::CalibrationError none;

@@ -52,6 +52,7 @@ nlohmann::json fullStatusReply()
 	d.version = "1.2.3";
 	d.configPath = "/etc/calibd/calibd.yaml";
 	d.control = { { "accepted", 4 } };
+	d.detection = { 2, 4, 1, 1, 100, 310.0 };
 	nlohmann::json reply = okReply();
 	reply["cameras"] = nlohmann::json::array({ toJson(s) });
 	reply["daemon"] = toJson(d);
@@ -92,8 +93,33 @@ TEST(StatusRendering, AFullStatusPrintsNoRawJson)
 				   "0.10 0.10", "per-view RMS", "solver: 7 iterations", "model auto (leave_one_out)", "identity",
 				   "focal sigma", "warning: reprojection RMS", "missing: worst uncertainty",
 				   "control accepted 4", "config /etc/calibd/calibd.yaml", "future_field: a 1; b (1, 2)",
-				   "detection median", "persistence: disk full", "last solve:" })
+				   "detection median", "persistence: disk full", "last solve:",
+				   "detection: 2 thread(s) shared by 4 camera(s) (1 on a thread of its own), 1 busy; "
+				   "a frame waited 3.1 ms for a thread on average" })
 		EXPECT_NE(text.find(words), std::string::npos) << "no \"" << words << "\" in:\n" << text;
+}
+
+// The daemon's detection threads: a shared pool's figures, or a thread per camera.
+TEST(StatusRendering, TheDetectionThreadsInWords)
+{
+	DaemonStatus d;
+	d.detection.cameras = 3;
+	const nlohmann::json j = toJson(d);
+	EXPECT_EQ(j["detection"]["threads"], 0);
+	EXPECT_EQ(j["detection"]["cameras"], 3);
+	nlohmann::json reply = okReply();
+	reply["cameras"] = nlohmann::json::array();
+	reply["daemon"] = j;
+	std::ostringstream out;
+	calibd::renderStatus(overTheWire(reply), out);
+	EXPECT_NE(out.str().find("detection: a thread per camera, 3 camera(s)"), std::string::npos) << out.str();
+
+	d.detection = { 2, 3, 0, 0, 0, 0.0 };
+	reply["daemon"] = toJson(d);
+	std::ostringstream pool;
+	calibd::renderStatus(overTheWire(reply), pool);
+	EXPECT_NE(pool.str().find("detection: 2 thread(s) shared by 3 camera(s), 0 busy\n"), std::string::npos)
+		<< pool.str();
 }
 
 // model: auto's rule travels in the JSON and calibctl names it; where no rule
