@@ -17,6 +17,14 @@ threads —, solver, the rest) and its peak RSS (VmHWM).
 
     bench_daemon_cameras.py --calibd BIN --render BIN --frames DIR [--seconds 20]
                             [--warmup 2] [--runs 2x1280x720,4x1920x1080] [--format pgm]
+                            [--detection-threads N[,M...]] [--repeat K]
+
+--detection-threads writes `detection_threads: N` into the daemon's config (0: a
+thread per camera; absent: the daemon's default, the machine's cores); with
+several values each run is repeated with each of them in turn, and --repeat K
+makes K such rounds, so that settings compared on a busy machine alternate
+rather than meet different loads. The machine's load average is printed beside
+each run, and a summary per setting at the end (medians over the rounds).
 
 The frames are rendered once into --frames (one directory per size and format).
 PGM by default: raw grey, as a camera's Y plane arrives, so that the figures are
@@ -27,6 +35,7 @@ import argparse
 import json
 import os
 import shutil
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -78,17 +87,19 @@ def vm(pid, key):
 
 
 def snapshot(sock):
-    cams = calibd_process.request(sock, {"v": 1, "cmd": "status"})["cameras"]
-    return {c["name"]: c for c in cams}
+    """The cameras' status by name, and the daemon's detection threads."""
+    reply = calibd_process.request(sock, {"v": 1, "cmd": "status"})
+    return {c["name"]: c for c in reply["cameras"]}, reply.get("daemon", {}).get("detection", {})
 
 
-def start_calibd(a, tmp, cameras, directory):
+def start_calibd(a, tmp, cameras, directory, threads=None):
     sock = os.path.join(tmp, "control.sock")
     cams = "".join(f"  - name: cam{i}\n    source: \"replay:{directory}?fps={a.fps}&loop=1\"\n"
                    f"    pattern: \"{PATTERN}\"\n" for i in range(cameras))
     cfg = os.path.join(tmp, "calibd.yaml")
     with open(cfg, "w") as f:
-        f.write(f"socket: {sock}\nstate_dir: {tmp}/state\nlog_level: warn\ncameras:\n{cams}")
+        pool = "" if threads is None else f"detection_threads: {threads}\n"
+        f.write(f"socket: {sock}\nstate_dir: {tmp}/state\nlog_level: warn\n{pool}cameras:\n{cams}")
     env = dict(os.environ)
     for k in ("NOTIFY_SOCKET", "WATCHDOG_USEC", "WATCHDOG_PID", "LISTEN_FDS", "LISTEN_PID"):
         env.pop(k, None)
@@ -107,24 +118,41 @@ def delta(after, before, *keys):
     return (a or 0) - (b or 0)
 
 
-def run(a, cameras, width, height):
+def describe_pool(threads, p0, p1):
+    if threads is None:
+        setting = "detection_threads default"
+    else:
+        setting = f"detection_threads {threads}"
+    if not p1 or not p1.get("threads"):
+        return f"{setting}: a thread per camera"
+    steps = p1.get("steps", 0) - p0.get("steps", 0)
+    wait = (p1.get("wait_ms_total") or 0) - (p0.get("wait_ms_total") or 0)
+    mean = f"{wait / steps:.1f} ms" if steps else "-"
+    return (f"{setting}: {p1['threads']} shared thread(s), {p1.get('dedicated', 0)} dedicated, "
+            f"{steps} steps, a frame waited {mean} for a thread on average")
+
+
+def run(a, cameras, width, height, threads=None):
     directory = frames_dir(a, width, height)
     n_files = len([f for f in os.listdir(directory) if f.endswith("." + a.format)])
     tmp = tempfile.mkdtemp(prefix="calibd-bench-cams-")
+    load = os.getloadavg()
     started = time.monotonic()
-    proc, sock, log = start_calibd(a, tmp, cameras, directory)
+    proc, sock, log = start_calibd(a, tmp, cameras, directory, threads)
     try:
         time.sleep(a.warmup)
-        s0, (c0, g0), t0 = snapshot(sock), thread_cpu(proc.pid), time.monotonic()
+        (s0, p0), (c0, g0), t0 = snapshot(sock), thread_cpu(proc.pid), time.monotonic()
         time.sleep(a.seconds)
-        s1, (c1, g1), t1 = snapshot(sock), thread_cpu(proc.pid), time.monotonic()
+        (s1, p1), (c1, g1), t1 = snapshot(sock), thread_cpu(proc.pid), time.monotonic()
         hwm, rss = vm(proc.pid, "VmHWM"), vm(proc.pid, "VmRSS")
     finally:
         rc = calibd_process.terminate(proc, 15)
         log.close()
     wall = t1 - t0
     print(f"{cameras} x {width}x{height} at {a.fps} fps ({n_files} {a.format} frames, looping), "
-          f"{wall:.1f} s after {a.warmup:.0f} s of warm-up:")
+          f"{wall:.1f} s after {a.warmup:.0f} s of warm-up; load average {load[0]:.2f} {load[1]:.2f} "
+          f"at the start, {os.getloadavg()[0]:.2f} at the end:")
+    print(f"  {describe_pool(threads, p0, p1)}")
     print(f"  {'camera':8} {'delivered':>9} {'fps':>6} {'dropped':>7} {'skipped':>8} {'processed':>9} "
           f"{'detected':>8} {'kept':>4} {'detect ms':>9}")
     worst_skip, drops = 0.0, 0
@@ -160,10 +188,24 @@ def main():
     ap.add_argument("--fps", type=int, default=30)
     ap.add_argument("--format", choices=("jpg", "png", "pgm"), default="pgm")
     ap.add_argument("--runs", default="2x1280x720,4x1920x1080", help="CAMERASxWIDTHxHEIGHT, comma-separated")
+    ap.add_argument("--detection-threads", default="",
+                    help="detection_threads values, comma-separated (0: a thread per camera); run in turn")
+    ap.add_argument("--repeat", type=int, default=1, help="rounds of the settings, alternating")
     a = ap.parse_args()
+    settings = [int(x) for x in a.detection_threads.split(",")] if a.detection_threads else [None]
+    results = {}
     for spec in a.runs.split(","):
         cameras, width, height = (int(x) for x in spec.split("x"))
-        run(a, cameras, width, height)
+        for _ in range(a.repeat):
+            for threads in settings:
+                results.setdefault((spec, threads), []).append(run(a, cameras, width, height, threads))
+    if a.repeat > 1 or len(settings) > 1:
+        print("summary (median over the rounds; worst camera's skipped frames, cores, peak RSS, drops):")
+        for (spec, threads), rs in results.items():
+            med = lambda i: statistics.median(r[i] for r in rs)  # noqa: E731
+            print(f"  {spec} detection_threads {'default' if threads is None else threads}: "
+                  f"skipped {med(1):.1f} % (runs: {', '.join(f'{r[1]:.1f}' for r in rs)}), "
+                  f"{med(2):.2f} cores, {med(3):.0f} MiB, {sum(r[0] for r in rs)} dropped")
     return 0
 
 
