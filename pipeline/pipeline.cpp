@@ -51,7 +51,13 @@ SourceSupervisor::Hooks Pipeline::Impl::supervisorHooks(Impl *d)
 			d->detection->setDedicated(isLossless);
 	};
 	h.onFrame = [d](const Frame &f) { d->slot.put(f); };
-	h.onEndOfStream = [d] { d->slot.endOfStream(); };
+	// The end's step waits for the last solves (seconds with many views): on a
+	// thread of its own, not a shared one, so no other camera's frames wait on it.
+	h.onEndOfStream = [d] {
+		if (!d->ownPool)
+			d->detection->setDedicated(true);
+		d->slot.endOfStream();
+	};
 	h.onWarning = [d](const std::string &kind, const std::string &m) {
 		using Kind = events::SourceTrouble::Kind;
 		d->emit(events::SourceTrouble{ kind == "stall" ? Kind::Stall : Kind::Error, m });

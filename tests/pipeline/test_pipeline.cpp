@@ -224,6 +224,25 @@ TEST_F(PipelineThreads, AStillsCameraInASharedPoolHasAThreadOfItsOwn)
 	video.shutdown();
 }
 
+// The end of a paced source waits for the last solves: on a thread of its own,
+// so that the shared one goes on with the other cameras.
+TEST_F(PipelineThreads, AFiniteLiveSourceEndsOnAThreadOfItsOwn)
+{
+	auto pool = std::make_shared<DetectionPool>(1);
+	PipelineConfig c = config("?fps=30");
+	c.detectionPool = pool;
+	Pipeline p(c, sink());
+	std::string error;
+	ASSERT_EQ(p.start(true, &error), 0) << error;
+	p.waitFinished();
+	EXPECT_EQ(pool->stats().dedicated, 1u);
+	const Pipeline::State s = p.state();
+	EXPECT_TRUE(s == Pipeline::State::Finished || s == Pipeline::State::Done) << pipelineStateName(s);
+	EXPECT_GT(p.counters().frames.processed, 0u);
+	p.shutdown();
+	EXPECT_EQ(pool->stats().cameras, 0u);
+}
+
 // A journal that takes no record (its file may not grow past the header:
 // RLIMIT_FSIZE, which binds root too): the views are kept in memory, but none
 // is announced as kept, and status says why.
