@@ -6,8 +6,8 @@
 // whose waiting frame has waited longest; a frame replaced in its camera's slot keeps
 // the place of the one it replaced, so a camera behind is never overtaken for good.
 // A camera whose steps take seconds (a lossless source: stills' searches, waits for
-// each solve) is dedicated: it gets a thread of its own, beside the shared ones, so
-// that it holds up no other camera.
+// each solve; a source's end, which waits for the last solves) is dedicated: it gets
+// a thread of its own, beside the shared ones, so that it holds up no other camera.
 //
 // The threads start in the constructor and inherit the signal mask of the thread
 // that makes the pool: make it after the daemon has blocked its signals.
