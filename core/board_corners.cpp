@@ -84,6 +84,26 @@ bool patchMean(const cv::Mat &grey, cv::Point2d at, double step, double *mean)
 
 } // namespace
 
+void markerBoardFigures(const cv::Mat &grey, const DetectorOptions &options, const std::vector<cv::Point2f> &corners,
+			Detection *d)
+{
+	std::vector<double> nearest;
+	for (size_t i = 0; i < corners.size(); ++i) {
+		double best = std::numeric_limits<double>::infinity();
+		for (size_t j = 0; j < corners.size(); ++j)
+			if (j != i)
+				best = std::min(best, static_cast<double>(cv::norm(corners[i] - corners[j])));
+		nearest.push_back(best);
+	}
+	if (nearest.empty())
+		return;
+	std::nth_element(nearest.begin(), nearest.begin() + nearest.size() / 2, nearest.end());
+	d->cornerSpacing = nearest[nearest.size() / 2];
+	const int half = std::clamp(static_cast<int>(options.halfWindowFraction * d->cornerSpacing), options.minHalfWindow,
+				    options.maxHalfWindow);
+	d->sharpness = cornerSharpness(grey, corners, std::vector<int>(corners.size(), half));
+}
+
 double xJunctionScore(const cv::Mat &grey, cv::Point2d at, cv::Point2d dp, cv::Point2d dq)
 {
 	const double step = 0.06 * std::min(cv::norm(dp), cv::norm(dq));

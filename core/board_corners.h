@@ -47,6 +47,12 @@ double medianSpacing(const std::vector<cv::Point2f> &corners, int cols, int rows
 double cornerSharpness(const cv::Mat &grey, const std::vector<cv::Point2f> &corners,
 		       const std::vector<int> &halfWindows);
 
+// A marker board's view (any subset of its corners, at least two): its corner
+// spacing (the median distance from a corner to its nearest) and sharpness,
+// each corner's window as the refinement's at that spacing, into d.
+void markerBoardFigures(const cv::Mat &grey, const DetectorOptions &options, const std::vector<cv::Point2f> &corners,
+			Detection *d);
+
 // How much the point `at` looks like an inner chessboard corner (X junction),
 // from the mean grey of the four squares around it (small patches at
 // +- dp/4 +- dq/4, dp and dq the steps to the next corners along the row and the

@@ -48,6 +48,8 @@ bool TrackerOptions::isValid(std::string *error) const
 BoardTracker::BoardTracker(const PatternSpec &pattern, DetectorOptions detector, TrackerOptions options)
 	: pattern_(pattern), detector_(detector), options_(options)
 {
+	if (pattern.isCharuco())
+		charuco_ = std::make_shared<const CharucoDetector>(pattern, charucoOptions(detector));
 }
 
 void BoardTracker::reset()
@@ -59,6 +61,12 @@ void BoardTracker::reset()
 void BoardTracker::update(const cv::Mat &grey, const Detection &detection)
 {
 	const size_t n = static_cast<size_t>(pattern_.cols) * static_cast<size_t>(pattern_.rows);
+	if (charuco_ && options_.enabled && detection.found && !detection.ids.empty() &&
+	    detection.ids.size() == detection.corners.size()) {
+		before_ = std::move(last_);
+		last_ = { detection.sequence, detection.corners, {}, detection.ids, detection.cornerSpacing };
+		return;
+	}
 	if (!options_.enabled || pattern_.hasMarkers() || !detection.found || detection.corners.size() != n ||
 	    grey.type() != CV_8UC1) {
 		reset();
@@ -123,8 +131,10 @@ Detection BoardTracker::track(const cv::Mat &grey, uint64_t sequence) const
 	}
 	d.failure = f;
 	d.found = d.tracked = f == Detection::Failure::None;
-	if (!d.found)
+	if (!d.found) {
 		d.corners.clear();
+		d.ids.clear();
+	}
 	d.timeMs = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
 	return d;
 }
@@ -134,6 +144,8 @@ Detection BoardTracker::track(const cv::Mat &grey, uint64_t sequence) const
 Detection::Failure BoardTracker::follow(const cv::Mat &grey, uint64_t sequence, Detection *d) const
 {
 	const int cols = pattern_.cols, rows = pattern_.rows;
+	if (charuco_ && options_.enabled && grey.type() == CV_8UC1)
+		return followCharuco(grey, sequence, d);
 	if (!options_.enabled || pattern_.hasMarkers() || grey.type() != CV_8UC1 || cols < 3 || rows < 3)
 		return Detection::Failure::NoBoard;
 	const std::vector<cv::Point2f> predicted = predict(sequence);
@@ -155,7 +167,97 @@ Detection::Failure BoardTracker::follow(const cv::Mat &grey, uint64_t sequence, 
 	canonicalize(&d->corners, cols, rows);
 	followed_ = {};
 	if (d->corners == before)
-		followed_ = { sequence, d->corners, std::move(signs) };
+		followed_ = { sequence, d->corners, std::move(signs), {}, d->cornerSpacing };
+	return Detection::Failure::None;
+}
+
+// The last corners (ids ascending), moved at the velocity of the last two
+// detections when they are at most maxFrameGap frames apart and moved less
+// than a square a frame: each corner seen in both at its own, the others at
+// the median of those.
+bool BoardTracker::predictCharuco(uint64_t sequence, std::vector<int> *ids, std::vector<cv::Point2f> *predicted) const
+{
+	if (last_.corners.empty() || sequence <= last_.sequence ||
+	    sequence - last_.sequence > static_cast<uint64_t>(options_.maxFrameGap))
+		return false;
+	*ids = last_.ids;
+	*predicted = last_.corners;
+	const uint64_t dt = last_.sequence - before_.sequence;
+	if (before_.corners.empty() || before_.sequence >= last_.sequence || dt > static_cast<uint64_t>(options_.maxFrameGap))
+		return true;
+	std::vector<cv::Point2f> v(last_.corners.size());
+	std::vector<bool> has(v.size(), false);
+	std::vector<double> speed, vx, vy;
+	for (size_t i = 0, j = 0; i < last_.ids.size(); ++i) {
+		while (j < before_.ids.size() && before_.ids[j] < last_.ids[i])
+			++j;
+		if (j == before_.ids.size() || before_.ids[j] != last_.ids[i])
+			continue;
+		v[i] = (last_.corners[i] - before_.corners[j]) / static_cast<float>(dt);
+		has[i] = true;
+		speed.push_back(cv::norm(v[i]));
+		vx.push_back(v[i].x);
+		vy.push_back(v[i].y);
+	}
+	if (speed.empty() || median(speed) > last_.spacing)
+		return true;
+	const cv::Point2f typical(static_cast<float>(median(vx)), static_cast<float>(median(vy)));
+	const auto ahead = static_cast<float>(sequence - last_.sequence);
+	for (size_t i = 0; i < v.size(); ++i)
+		(*predicted)[i] += ahead * (has[i] ? v[i] : typical);
+	return true;
+}
+
+// The corners followed by id (CharucoDetector::followCorners: those predicted
+// and those the grid adds, refined and checked as a search's), then: no jump
+// (the corners predicted against where they settled), the X junctions of
+// their ids' sign (a corner that is none is dropped), the markers between
+// them theirs (else lost; a corner beside a marker that reads as another is
+// dropped), and enough corners left.
+Detection::Failure BoardTracker::followCharuco(const cv::Mat &grey, uint64_t sequence, Detection *d) const
+{
+	std::vector<int> ids;
+	std::vector<cv::Point2f> predicted;
+	if (!predictCharuco(sequence, &ids, &predicted))
+		return Detection::Failure::NoBoard;
+	const CharucoDetection r = charuco_->followCorners(grey, ids, predicted);
+	if (!r.ok())
+		return Detection::Failure::NoBoard;
+	std::vector<double> shift;
+	for (size_t i = 0, j = 0; i < r.ids.size(); ++i) {
+		while (j < ids.size() && ids[j] < r.ids[i])
+			++j;
+		if (j < ids.size() && ids[j] == r.ids[i])
+			shift.push_back(cv::norm(r.corners[i] - predicted[j]));
+	}
+	markerBoardFigures(grey, detector_, r.corners, d);
+	if (shift.empty() || median(shift) > options_.maxJumpFraction * d->cornerSpacing)
+		return Detection::Failure::NoBoard;
+
+	const std::vector<bool> junction = charuco_->junctionsHold(grey, r.ids, r.corners, options_.minJunctionScore);
+	std::vector<int> keptIds;
+	std::vector<cv::Point2f> kept;
+	for (size_t i = 0; i < r.ids.size(); ++i)
+		if (junction[i]) {
+			keptIds.push_back(r.ids[i]);
+			kept.push_back(r.corners[i]);
+		}
+	if (2 * kept.size() < r.ids.size())
+		return Detection::Failure::NoBoard; // most corners are no junction of their sign: a jump by a square
+	const CharucoDetector::MarkerCheck markers = charuco_->checkMarkers(grey, keptIds, kept);
+	if (markers.matched == 0 || 3 * markers.mismatched > markers.matched)
+		return Detection::Failure::NoBoard;
+	d->ids.clear();
+	d->corners.clear();
+	for (size_t i = 0; i < keptIds.size(); ++i)
+		if (!std::binary_search(markers.doubtful.begin(), markers.doubtful.end(), keptIds[i])) {
+			d->ids.push_back(keptIds[i]);
+			d->corners.push_back(kept[i]);
+		}
+	if (!charuco_->enoughCorners(d->ids))
+		return Detection::Failure::NoBoard;
+	if (d->ids.size() != r.ids.size())
+		markerBoardFigures(grey, detector_, d->corners, d);
 	return Detection::Failure::None;
 }
 

@@ -205,19 +205,6 @@ int CharucoDetector::misplacedMarkers(const CharucoMarkers &markers, CharucoMark
 	return 0;
 }
 
-// Where the refinement of a ChArUco corner starts: the board corner through
-// the homographies of its nearest markers (their four corners each), averaged
-// (what OpenCV's interpolateCornersCharuco does before its own cornerSubPix,
-// whose window may reach a marker); the grid steps there (px per square along
-// the board's axes, for the saddle fit); and the Chebyshev distance to the
-// nearest of those markers, which the refinement window must stay short of.
-struct CharucoDetector::Start {
-	int id = -1;
-	cv::Point2f at;
-	cv::Point2d dirP, dirQ;
-	double clearance = 0.0;
-};
-
 // A start for every corner one of whose nearest markers (two, diagonally
 // opposite) was found, ascending by id. At the image's edges the other is
 // often cut off: where it would be (carried by the found one's homography)
@@ -496,16 +483,25 @@ CharucoDetection CharucoDetector::cornersFrom(const cv::Mat &grey, const Charuco
 	if (options_.refine && options_.saddleFit && options_.bentEdges)
 		bendEdges(grey, starts, &out);
 
-	if (static_cast<int>(out.ids.size()) < options_.minCorners) {
-		out.failure = CharucoDetection::Failure::TooFewCorners;
-		return out;
-	}
-	if (cv::aruco::testCharucoCornersCollinear(board_, out.ids)) {
-		out.failure = CharucoDetection::Failure::Collinear;
-		return out;
-	}
-	out.failure = CharucoDetection::Failure::None;
+	finish(&out);
 	return out;
+}
+
+bool CharucoDetector::enoughCorners(const std::vector<int> &ids) const
+{
+	return board_ && static_cast<int>(ids.size()) >= options_.minCorners &&
+	       !cv::aruco::testCharucoCornersCollinear(board_, ids);
+}
+
+// The view judged as a whole: enough corners, not on one line.
+void CharucoDetector::finish(CharucoDetection *out) const
+{
+	if (static_cast<int>(out->ids.size()) < options_.minCorners)
+		out->failure = CharucoDetection::Failure::TooFewCorners;
+	else if (cv::aruco::testCharucoCornersCollinear(board_, out->ids))
+		out->failure = CharucoDetection::Failure::Collinear;
+	else
+		out->failure = CharucoDetection::Failure::None;
 }
 
 } // namespace calibd

@@ -83,11 +83,60 @@ public:
 	// The corners between the markers found in `grey`, refined on it.
 	CharucoDetection cornersFrom(const cv::Mat &grey, const CharucoMarkers &markers) const;
 
+	// Following the board from frame to frame (BoardTracker). The corners
+	// near where `predicted` puts them (ids ascending, full-resolution pixels:
+	// the corners of the frames before, moved), and every other corner of the
+	// board the grid of those predicts (corner_integrity's predictCorner, grown
+	// a ring of corners at a time from the predicted ones) in view as a search
+	// would see it: its window fits in the image and one of its two nearest
+	// markers lies wholly inside it. Each is refined and checked as a search's
+	// corners (refineCorners, enforceGrid, bendEdges), from its prediction, and
+	// the result judged as a search's (minCorners, collinear).
+	CharucoDetection followCorners(const cv::Mat &grey, const std::vector<int> &ids,
+				       const std::vector<cv::Point2f> &predicted) const;
+	// For each corner (ids ascending): whether it is still an X junction of
+	// the sign the board's layout gives its id, |xJunctionScore| >= minScore
+	// sampled inside the white margin around the markers.
+	std::vector<bool> junctionsHold(const cv::Mat &grey, const std::vector<int> &ids,
+					const std::vector<cv::Point2f> &corners, double minScore) const;
+	// The markers between the corners found, read where those corners put them
+	// and compared with the dictionary's bits of the marker the ids name (the
+	// board followed onto its neighbour by whole squares reads other markers).
+	struct MarkerCheck {
+		int matched = 0;              // the samples correlate with the marker's bits
+		int mismatched = 0;           // readable, and not that marker
+		std::vector<int> doubtful;    // corner ids around a mismatched marker, ascending
+	};
+	MarkerCheck checkMarkers(const cv::Mat &grey, const std::vector<int> &ids,
+				 const std::vector<cv::Point2f> &corners) const;
+	// At least minCorners, not collinear: what a search's view needs.
+	bool enoughCorners(const std::vector<int> &ids) const;
+
 	const PatternSpec &pattern() const { return pattern_; }
 
 private:
-	struct Start;
+	// Where the refinement of a ChArUco corner starts: the board corner
+	// through the homographies of its nearest markers (their four corners
+	// each), averaged (what OpenCV's interpolateCornersCharuco does before its
+	// own cornerSubPix, whose window may reach a marker), or where the frames
+	// before predict it; the grid steps there (px per square along the
+	// board's axes, for the saddle fit); and the Chebyshev distance to the
+	// nearest of those markers, which the refinement window must stay short of.
+	struct Start {
+		int id = -1;
+		cv::Point2f at;
+		cv::Point2d dirP, dirQ;
+		double clearance = 0.0;
+	};
 	struct FoundGrid;
+
+	std::vector<Start> startsFrom(const cv::Mat &grey, const std::vector<cv::Point2f> &grid,
+				      const std::vector<bool> &absent) const;
+	void finish(CharucoDetection *out) const;
+	std::vector<cv::Point2d> markerOutline(int marker, cv::Point2f at, int cornerId, cv::Point2d dirP,
+					       cv::Point2d dirQ) const;
+	int readMarker(const cv::Mat &grey, int marker, const std::vector<cv::Point2f> &grid,
+		       const std::vector<bool> &absent, std::vector<int> *cornerIds) const;
 
 	int misplacedMarkers(const CharucoMarkers &markers, CharucoMarkers *kept, int *misread) const;
 	std::vector<Start> interpolate(const CharucoMarkers &markers) const;

@@ -277,20 +277,24 @@ bool DetectorOptions::isValid(std::string *error) const
 	return true;
 }
 
+CharucoOptions charucoOptions(const DetectorOptions &options)
+{
+	CharucoOptions co;
+	co.minCorners = kMinCharucoCorners;
+	// Stills are searched at full resolution: OpenCV's own pipeline does, and
+	// markers a few pixels across, lost on the downscaled copy, carry corners.
+	co.maxSearchWidth = options.exhaustive ? 0 : options.maxSearchWidth;
+	co.saddleFit = options.saddleFit;
+	co.bentEdges = options.bentEdges;
+	return co;
+}
+
 Detector::Detector(const PatternSpec &pattern, DetectorOptions options)
 	: pattern_(pattern), options_(options), worker_(std::make_unique<SearchWorker>()),
 	  fallbackWorker_(std::make_unique<SearchWorker>())
 {
-	if (pattern.isCharuco()) {
-		CharucoOptions co;
-		co.minCorners = kMinCharucoCorners;
-		// Stills are searched at full resolution: OpenCV's own pipeline does, and
-		// markers a few pixels across, lost on the downscaled copy, carry corners.
-		co.maxSearchWidth = options_.exhaustive ? 0 : options_.maxSearchWidth;
-		co.saddleFit = options_.saddleFit;
-		co.bentEdges = options_.bentEdges;
-		charuco_ = std::make_shared<const CharucoDetector>(pattern, co);
-	}
+	if (pattern.isCharuco())
+		charuco_ = std::make_shared<const CharucoDetector>(pattern, charucoOptions(options_));
 	if (pattern.isAprilgrid()) {
 		AprilgridOptions ao;
 		ao.minCorners = kMinCharucoCorners;
@@ -426,19 +430,7 @@ Detection::Failure Detector::detectMarkerBoard(const cv::Mat &grey, const Search
 			return Detection::Failure::NoBoard;
 		c = { std::move(r.ids), std::move(r.corners) };
 	}
-	std::vector<double> nearest;
-	for (size_t i = 0; i < c.corners.size(); ++i) {
-		double best = std::numeric_limits<double>::infinity();
-		for (size_t j = 0; j < c.corners.size(); ++j)
-			if (j != i)
-				best = std::min(best, static_cast<double>(cv::norm(c.corners[i] - c.corners[j])));
-		nearest.push_back(best);
-	}
-	std::nth_element(nearest.begin(), nearest.begin() + nearest.size() / 2, nearest.end());
-	d->cornerSpacing = nearest[nearest.size() / 2];
-	const int half = std::clamp(static_cast<int>(options_.halfWindowFraction * d->cornerSpacing),
-				    options_.minHalfWindow, options_.maxHalfWindow);
-	d->sharpness = cornerSharpness(grey, c.corners, std::vector<int>(c.corners.size(), half));
+	markerBoardFigures(grey, options_, c.corners, d);
 	d->corners = std::move(c.corners);
 	d->ids = std::move(c.ids);
 	return Detection::Failure::None;

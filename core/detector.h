@@ -83,6 +83,10 @@ struct DetectorOptions {
 	bool isValid(std::string *error) const;
 };
 
+// The ChArUco detector's options a Detector with these options uses (and the
+// tracker that follows its boards).
+CharucoOptions charucoOptions(const DetectorOptions &options);
+
 // Finds a chessboard, or a ChArUco board, in 8-bit grey images.
 //
 // ChArUco (pattern.isCharuco()): CharucoDetector finds the markers and the
