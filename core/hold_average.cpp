@@ -13,18 +13,40 @@ void HoldAverager::begin(uint64_t viewId, const std::vector<cv::Point2f> &corner
 	active_ = options_.maxFrames > 1 && !corners.empty();
 }
 
+// The detection's corners of the view's ids, in the view's order; false when
+// it lacks one of them.
+bool HoldAverager::viewCorners(const Detection &det, std::vector<cv::Point2f> *out) const
+{
+	if (det.ids == ids_) {
+		*out = det.corners;
+		return det.corners.size() == sum_.size();
+	}
+	if (ids_.empty() || det.ids.size() != det.corners.size())
+		return false;
+	out->clear();
+	for (size_t i = 0, j = 0; i < ids_.size(); ++i) {
+		while (j < det.ids.size() && det.ids[j] < ids_[i])
+			++j;
+		if (j == det.ids.size() || det.ids[j] != ids_[i])
+			return false;
+		out->push_back(det.corners[j]);
+	}
+	return out->size() == sum_.size();
+}
+
 bool HoldAverager::offer(const Detection &det)
 {
 	if (!active_)
 		return false;
-	if (complete() || !det.found || det.corners.size() != sum_.size() || det.ids != ids_) {
+	std::vector<cv::Point2f> corners;
+	if (complete() || !det.found || !viewCorners(det, &corners)) {
 		active_ = false;
 		return false;
 	}
 	const double limit2 = options_.maxDeviationPx * options_.maxDeviationPx;
 	for (size_t i = 0; i < sum_.size(); i++) {
 		const cv::Point2d m = sum_[i] / count_;
-		const double dx = det.corners[i].x - m.x, dy = det.corners[i].y - m.y;
+		const double dx = corners[i].x - m.x, dy = corners[i].y - m.y;
 		// Also false for a NaN corner.
 		if (!(dx * dx + dy * dy <= limit2)) {
 			active_ = false;
@@ -32,7 +54,7 @@ bool HoldAverager::offer(const Detection &det)
 		}
 	}
 	for (size_t i = 0; i < sum_.size(); i++)
-		sum_[i] += cv::Point2d(det.corners[i].x, det.corners[i].y);
+		sum_[i] += cv::Point2d(corners[i].x, corners[i].y);
 	count_++;
 	return true;
 }

@@ -28,7 +28,10 @@ public:
 	explicit HoldAverager(HoldAverageOptions options = {}) : options_(options) {}
 
 	// Starts averaging on the view just accepted from a video stream; `ids` as
-	// in Detection::ids. Only frames with the same corners (ids) are merged.
+	// in Detection::ids. Only frames with every corner of the view are merged,
+	// on the view's corners: a ChArUco board followed from frame to frame
+	// (BoardTracker) gets back the corners the search of the accepted frame
+	// missed, and its frames may hold more ids than the view.
 	void begin(uint64_t viewId, const std::vector<cv::Point2f> &corners, const std::vector<int> &ids = {});
 	// Offers the next frame's detection. True when it was merged into the
 	// average (mean() changed); false ends the hold.
@@ -54,6 +57,8 @@ private:
 	bool active_ = false;
 	uint64_t viewId_ = 0;
 	int count_ = 0;
+	bool viewCorners(const Detection &det, std::vector<cv::Point2f> *out) const;
+
 	std::vector<cv::Point2d> sum_;
 	std::vector<int> ids_;
 };

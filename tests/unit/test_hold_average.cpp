@@ -111,3 +111,44 @@ TEST(HoldAverage, OneFrameMeansOff)
 	EXPECT_FALSE(avg.offer(d));
 	EXPECT_EQ(avg.frames(), 1);
 }
+
+// A partial view (ids): a frame with every corner of the view and more (a
+// followed ChArUco board gets back corners the accepted frame's search
+// missed) is merged on the view's corners; one that lacks a corner of the
+// view ends the hold.
+TEST(HoldAverage, PartialViewsMergeFramesHoldingTheirCorners)
+{
+	std::mt19937 rng(8);
+	const auto all = grid();
+	std::vector<int> viewIds;
+	std::vector<cv::Point2f> viewTruth;
+	for (int k = 0; k < static_cast<int>(all.size()); k += 2) {
+		viewIds.push_back(k);
+		viewTruth.push_back(all[static_cast<size_t>(k)]);
+	}
+	auto frame = [&](const std::vector<int> &ids) {
+		std::vector<cv::Point2f> truth;
+		for (int k : ids)
+			truth.push_back(all[static_cast<size_t>(k)]);
+		Detection d = noisy(truth, 0.05, &rng);
+		d.ids = ids;
+		return d;
+	};
+	std::vector<int> more(all.size());
+	for (size_t k = 0; k < more.size(); ++k)
+		more[k] = static_cast<int>(k);
+	HoldAverager avg;
+	const Detection first = frame(viewIds);
+	avg.begin(1, first.corners, viewIds);
+	for (int i = 0; i < 5; ++i)
+		ASSERT_TRUE(avg.offer(frame(more))) << "a frame with more corners than the view, " << i;
+	EXPECT_EQ(avg.frames(), 6);
+	ASSERT_EQ(avg.mean().size(), viewTruth.size());
+	EXPECT_LT(rmsError(avg.mean(), viewTruth), rmsError(first.corners, viewTruth));
+
+	std::vector<int> fewer = viewIds;
+	fewer.erase(fewer.begin() + 3);
+	EXPECT_FALSE(avg.offer(frame(fewer)));
+	EXPECT_FALSE(avg.active());
+	EXPECT_EQ(avg.frames(), 6);
+}
