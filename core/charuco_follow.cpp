@@ -96,6 +96,20 @@ double bilinear(const cv::Mat &grey, cv::Point2d p)
 	return (1 - fy) * ((1 - fx) * r0[x] + fx * r0[x1]) + fy * ((1 - fx) * r1[x] + fx * r1[x1]);
 }
 
+// The map of a square's corners on the board to the image: the perspective
+// one from four, the affine one from three.
+cv::Matx33d squareMap(const std::vector<cv::Point2f> &board, const std::vector<cv::Point2f> &image)
+{
+	if (board.size() == 4)
+		return cv::Matx33d(cv::getPerspectiveTransform(board, image));
+	const cv::Matx23d A(cv::getAffineTransform(board.data(), image.data()));
+	cv::Matx33d T = cv::Matx33d::eye();
+	for (int r = 0; r < 2; ++r)
+		for (int c = 0; c < 3; ++c)
+			T(r, c) = A(r, c);
+	return T;
+}
+
 double correlation(const std::vector<double> &a, const std::vector<double> &b)
 {
 	double ma = 0.0, mb = 0.0;
@@ -247,15 +261,7 @@ int CharucoDetector::readMarker(const cv::Mat &grey, int marker, const std::vect
 		}
 	if (board.size() < 3)
 		return 0;
-	cv::Matx33d T = cv::Matx33d::eye();
-	if (board.size() == 4) {
-		T = cv::Matx33d(cv::getPerspectiveTransform(board, image));
-	} else {
-		const cv::Matx23d A(cv::getAffineTransform(board.data(), image.data()));
-		for (int r = 0; r < 2; ++r)
-			for (int c = 0; c < 3; ++c)
-				T(r, c) = A(r, c);
-	}
+	const cv::Matx33d T = squareMap(board, image);
 	const int bits = board_->dictionary->markerSize, cells = bits + 2;
 	const cv::Point3f du = m[1] - m[0], dv = m[3] - m[0];
 	auto at = [&](double u, double v) { return projectThrough(T, m[0] + du * float(u) + dv * float(v)); };
