@@ -32,7 +32,11 @@
 // search alone, and plain findChessboardCorners + cornerSubPix 11x11. Counters:
 // the median and p95 of the frames' times in ms, the fraction of frames found
 // and followed. Targets: tracking <= 2 ms median at 1280x720, <= 3 ms at
-// 1920x1080. Take the median over repetitions:
+// 1920x1080. The ChArUco rows do the same on a hand-held 12x9 ChArUco board
+// at 1280x720 (the ChArUco rows' board and camera): calibd with tracking (by
+// ids), its search alone, and plain detectMarkers + interpolateCornersCharuco;
+// counters also the corners a frame found. Target: tracking <= 3 ms median.
+// Take the median over repetitions:
 //   bench_detect --tracking --benchmark_repetitions=5 --benchmark_report_aggregates_only=true
 //
 //   bench_detect [--quick] [--charuco] [--aprilgrid] | --tracking [benchmark flags]
@@ -445,6 +449,113 @@ void BM_CalibdTrackingStill(benchmark::State &state)
 	}
 }
 BENCHMARK(BM_CalibdTrackingStill)->Arg(720)->Arg(1080)->Unit(benchmark::kMillisecond)->MeasureProcessCPUTime();
+
+// The ChArUco rows' board (bench --charuco's): 12x9 squares, DICT_5X5_100.
+const PatternSpec &charuco129()
+{
+	static const PatternSpec p = [] {
+		std::string err;
+		return *PatternSpec::parse("charuco:12x9:0.04:0.03:DICT_5X5_100", &err);
+	}();
+	return p;
+}
+
+// A hand-held ChArUco board at 1280x720 (the ChArUco rows' camera and board,
+// rendered as a texture): between three poses, 24 frames a leg, each frame
+// motion-blurred over half its step, played forwards then backwards.
+const std::vector<cv::Mat> &charucoHandHeldFrames()
+{
+	static std::vector<cv::Mat> frames;
+	if (!frames.empty())
+		return frames;
+	const CameraModel cam = benchCamera();
+	RenderOptions ro = benchSensor();
+	ro.supersample = 2;
+	const Renderer renderer(cam, ro);
+	const BoardImage texture = drawBoard(charuco129(), 120);
+	const std::vector<RtCamBoard> anchors = generatePoses(cam, charuco129(), 3, 17);
+	std::vector<cv::Mat> forwards;
+	for (size_t leg = 0; leg + 1 < anchors.size(); ++leg)
+		for (int i = 0; i < 24; ++i) {
+			const RtCamBoard a = lerpPose(anchors[leg], anchors[leg + 1], i / 24.0);
+			const RtCamBoard b = lerpPose(anchors[leg], anchors[leg + 1], (i + 0.5) / 24.0);
+			forwards.push_back(renderer.renderTexture(texture, charuco129(), a, 7 + forwards.size(), &b).image);
+		}
+	frames = forwards;
+	for (size_t i = forwards.size() - 1; i-- > 1;)
+		frames.push_back(forwards[i]);
+	return frames;
+}
+
+// As runSequence, on the ChArUco hand-held frames; counters also the corners a
+// frame found.
+void runCharucoSequence(benchmark::State &state,
+			const std::function<std::pair<size_t, bool>(const cv::Mat &, uint64_t)> &detectFrame)
+{
+	const std::vector<cv::Mat> &frames = charucoHandHeldFrames();
+	std::vector<double> ms;
+	uint64_t sequence = 0;
+	int found = 0, tracked = 0;
+	size_t corners = 0;
+	for (auto _ : state) {
+		const cv::Mat &f = frames[sequence % frames.size()];
+		std::pair<size_t, bool> r;
+		ms.push_back(runMs([&] { r = detectFrame(f, sequence); }));
+		found += r.first > 0;
+		corners += r.first;
+		tracked += r.second;
+		++sequence;
+	}
+	std::sort(ms.begin(), ms.end());
+	const double n = static_cast<double>(ms.size());
+	state.counters["median_ms"] = ms[ms.size() / 2];
+	state.counters["p95_ms"] = ms[std::min(ms.size() - 1, static_cast<size_t>(0.95 * n))];
+	state.counters["found"] = found / n;
+	state.counters["followed"] = tracked / n;
+	state.counters["corners"] = found ? static_cast<double>(corners) / found : 0.0;
+}
+
+void BM_CalibdCharucoTracking(benchmark::State &state)
+{
+	const Detector detector(charuco129(), live());
+	BoardTracker tracker(charuco129(), live());
+	runCharucoSequence(state, [&](const cv::Mat &f, uint64_t sequence) {
+		Detection d = tracker.track(f, sequence);
+		if (!d.found)
+			d = detector.detect(f);
+		d.sequence = sequence;
+		tracker.update(f, d);
+		return std::make_pair(d.found ? d.corners.size() : 0, d.tracked);
+	});
+}
+BENCHMARK(BM_CalibdCharucoTracking)->Unit(benchmark::kMillisecond)->UseRealTime()->MeasureProcessCPUTime()->Iterations(400);
+
+void BM_CalibdCharucoSearch(benchmark::State &state)
+{
+	const Detector detector(charuco129(), live());
+	runCharucoSequence(state, [&](const cv::Mat &f, uint64_t) {
+		const Detection d = detector.detect(f);
+		return std::make_pair(d.found ? d.corners.size() : 0, false);
+	});
+}
+BENCHMARK(BM_CalibdCharucoSearch)->Unit(benchmark::kMillisecond)->UseRealTime()->MeasureProcessCPUTime()->Iterations(200);
+
+// OpenCV's plain ChArUco pipeline: detectMarkers at full resolution, then
+// interpolateCornersCharuco (its own cornerSubPix).
+void BM_OpenCvCharuco(benchmark::State &state)
+{
+	const auto board = makeCharucoBoard(charuco129());
+	runCharucoSequence(state, [&](const cv::Mat &f, uint64_t) {
+		std::vector<std::vector<cv::Point2f>> mc, rejected;
+		std::vector<int> mi, ci;
+		std::vector<cv::Point2f> cc;
+		cv::aruco::detectMarkers(f, board->dictionary, mc, mi, cv::aruco::DetectorParameters::create(), rejected);
+		if (!mi.empty())
+			cv::aruco::interpolateCornersCharuco(mc, mi, f, board, cc, ci);
+		return std::make_pair(ci.size() >= 6 ? ci.size() : 0, false);
+	});
+}
+BENCHMARK(BM_OpenCvCharuco)->Unit(benchmark::kMillisecond)->UseRealTime()->MeasureProcessCPUTime()->Iterations(200);
 
 void BM_CalibdSearch(benchmark::State &state)
 {
