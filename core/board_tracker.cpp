@@ -212,8 +212,8 @@ bool BoardTracker::predictCharuco(uint64_t sequence, std::vector<int> *ids, std:
 // and those the grid adds, refined and checked as a search's), then: no jump
 // (the corners predicted against where they settled), the X junctions of
 // their ids' sign (a corner that is none is dropped), the markers between
-// them theirs (else lost; a corner beside a marker that reads as another is
-// dropped), and enough corners left.
+// them theirs (else lost: a marker misread now and then on a board followed
+// right drops none of its corners), and enough corners left.
 Detection::Failure BoardTracker::followCharuco(const cv::Mat &grey, uint64_t sequence, Detection *d) const
 {
 	std::vector<int> ids;
@@ -247,13 +247,8 @@ Detection::Failure BoardTracker::followCharuco(const cv::Mat &grey, uint64_t seq
 	const CharucoDetector::MarkerCheck markers = charuco_->checkMarkers(grey, keptIds, kept);
 	if (markers.matched == 0 || 3 * markers.mismatched > markers.matched)
 		return Detection::Failure::NoBoard;
-	d->ids.clear();
-	d->corners.clear();
-	for (size_t i = 0; i < keptIds.size(); ++i)
-		if (!std::binary_search(markers.doubtful.begin(), markers.doubtful.end(), keptIds[i])) {
-			d->ids.push_back(keptIds[i]);
-			d->corners.push_back(kept[i]);
-		}
+	d->ids = std::move(keptIds);
+	d->corners = std::move(kept);
 	if (!charuco_->enoughCorners(d->ids))
 		return Detection::Failure::NoBoard;
 	if (d->ids.size() != r.ids.size())

@@ -105,7 +105,6 @@ public:
 	struct MarkerCheck {
 		int matched = 0;              // the samples correlate with the marker's bits
 		int mismatched = 0;           // readable, and not that marker
-		std::vector<int> doubtful;    // corner ids around a mismatched marker, ascending
 	};
 	MarkerCheck checkMarkers(const cv::Mat &grey, const std::vector<int> &ids,
 				 const std::vector<cv::Point2f> &corners) const;

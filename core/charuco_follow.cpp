@@ -320,19 +320,12 @@ CharucoDetector::MarkerCheck CharucoDetector::checkMarkers(const cv::Mat &grey, 
 		grid[static_cast<size_t>(ids[i])] = corners[i];
 		absent[static_cast<size_t>(ids[i])] = false;
 	}
-	std::vector<bool> doubtful(grid.size(), false);
 	std::vector<int> used;
 	for (size_t j = 0; j < board_->objPoints.size(); ++j) {
 		const int r = readMarker(grey, static_cast<int>(j), grid, absent, &used);
 		out.matched += r > 0;
 		out.mismatched += r < 0;
-		if (r < 0)
-			for (int id : used)
-				doubtful[static_cast<size_t>(id)] = true;
 	}
-	for (size_t k = 0; k < doubtful.size(); ++k)
-		if (doubtful[k])
-			out.doubtful.push_back(static_cast<int>(k));
 	return out;
 }
 
