@@ -212,9 +212,10 @@ void parseDetector(Checker &c, const YAML::Node &n, const std::string &path, Det
 {
 	if (!c.checkKeys(n, path,
 			 { "method", "adaptive_threshold", "fallback_sb", "max_search_width", "time_budget_ms",
-			   "border_margin_squares", "max_grid_residual", "tracking" }))
+			   "border_margin_squares", "max_grid_residual", "tracking", "tracking_charuco" }))
 		return;
 	c.getBool(n, path, "tracking", &tracking->enabled);
+	c.getBool(n, path, "tracking_charuco", &tracking->charuco);
 	c.getDouble(n, path, "max_grid_residual", &d->maxGridResidual, 0.01, 0.5);
 	const int m = c.getChoice(n, path, "method", { "classic", "sb" });
 	if (m >= 0)
