@@ -277,6 +277,12 @@ bool DetectorOptions::isValid(std::string *error) const
 	return true;
 }
 
+DetectorOptions liveStreamOptions(DetectorOptions options)
+{
+	options.refitSaddles = false;
+	return options;
+}
+
 CharucoOptions charucoOptions(const DetectorOptions &options)
 {
 	CharucoOptions co;

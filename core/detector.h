@@ -87,6 +87,12 @@ struct DetectorOptions {
 // tracker that follows its boards).
 CharucoOptions charucoOptions(const DetectorOptions &options);
 
+// The options of a live stream's (or a video replay's) detector and tracker:
+// `options` without the saddle refit, about 1.8 ms of a 1280x720 board frame,
+// a frame's budget (a held board's view is averaged over its frames anyway).
+// Stills keep it.
+DetectorOptions liveStreamOptions(DetectorOptions options);
+
 // Finds a chessboard, or a ChArUco board, in 8-bit grey images.
 //
 // ChArUco (pattern.isCharuco()): CharucoDetector finds the markers and the

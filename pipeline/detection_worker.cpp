@@ -17,22 +17,12 @@ int64_t unixMs()
 	return duration_cast<milliseconds>(system_clock::now().time_since_epoch()).count();
 }
 
-// A live stream's detector: the saddles are not fitted a second time on the
-// checked grid (DetectorOptions::refitSaddles, about 1.8 ms of a 1280x720 frame:
-// a frame's budget; a held board's view is averaged over its frames anyway).
-// Stills have the time (useStillsBudget()).
-DetectorOptions liveOptions(DetectorOptions o)
-{
-	o.refitSaddles = false;
-	return o;
-}
-
 } // namespace
 
 DetectionWorker::DetectionWorker(PipelineParts parts)
 	: p_(std::move(parts)), logger_(logs::pipeline(), p_.cfg.name), gate_(p_.cfg.pattern, p_.cfg.gate),
-	  detector_(std::make_unique<Detector>(p_.cfg.pattern, liveOptions(p_.cfg.detector))),
-	  tracker_(p_.cfg.pattern, liveOptions(p_.cfg.detector), p_.cfg.tracking), average_(p_.cfg.gate.average)
+	  detector_(std::make_unique<Detector>(p_.cfg.pattern, liveStreamOptions(p_.cfg.detector))),
+	  tracker_(p_.cfg.pattern, liveStreamOptions(p_.cfg.detector), p_.cfg.tracking), average_(p_.cfg.gate.average)
 {
 	frameName_.reserve(256);
 }
@@ -94,7 +84,8 @@ void DetectionWorker::useStillsBudget(bool video)
 	DetectorOptions opts = p_.cfg.detector;
 	opts.timeBudgetMs = std::max(opts.timeBudgetMs, kStillsBudgetMs);
 	opts.exhaustive = !video;
-	opts.refitSaddles = !video; // a video's frames are searched as a live stream's
+	if (video) // a video's frames are searched as a live stream's
+		opts = liveStreamOptions(opts);
 	detector_ = std::make_unique<Detector>(p_.cfg.pattern, opts);
 }
 

@@ -72,13 +72,10 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
-// The options of a live stream's detector and tracker in calibd
-// (DetectionWorker): the defaults without the saddle refit, which stills get.
+// The options of a live stream's detector and tracker in calibd (DetectionWorker).
 DetectorOptions live()
 {
-	DetectorOptions o;
-	o.refitSaddles = false;
-	return o;
+	return liveStreamOptions({});
 }
 
 double cpuMs()

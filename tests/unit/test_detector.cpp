@@ -592,3 +592,17 @@ TEST(Detector, StillsAreSearchedAtFullResolutionWhenTheDownscaledCopyFails)
 		maxErr = std::max(maxErr, cv::norm(b.corners[k] - truth[k]));
 	EXPECT_LT(maxErr, 0.15);
 }
+
+// A live stream's detector leaves out the saddle refit and nothing else.
+TEST(Detector, LiveStreamOptionsLeaveOutTheRefitAlone)
+{
+	DetectorOptions o;
+	o.timeBudgetMs = 123.0;
+	o.saddleFit = false;
+	ASSERT_TRUE(o.refitSaddles);
+	const DetectorOptions live = liveStreamOptions(o);
+	EXPECT_FALSE(live.refitSaddles);
+	EXPECT_EQ(live.timeBudgetMs, 123.0);
+	EXPECT_FALSE(live.saddleFit);
+	EXPECT_EQ(live.bentEdges, o.bentEdges);
+}
