@@ -12,7 +12,10 @@ targets=("$@")
 [ ${#targets[@]} -gt 0 ] || targets=(journal intrinsics config protocol dispatch image)
 
 scripts/setup.sh
+# Line tables only (-g1): a crash's stack still names file and line, and the build is
+# about a tenth faster than with full debug info.
 CC=clang-14 CXX=clang++-14 cmake -S . -B build-fuzz -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+  -DCMAKE_C_FLAGS_RELWITHDEBINFO="-O2 -g1 -DNDEBUG" -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O2 -g1 -DNDEBUG" \
   -DCALIBD_FUZZ=ON -DCALIBD_SANITIZE=address,undefined -DCALIBD_WERROR=OFF -DCALIBD_BUILD_BENCH=OFF >/dev/null
 cmake --build build-fuzz -j2 --target "${targets[@]/#/fuzz_}"
 

@@ -4,7 +4,8 @@
 #   scripts/test.sh --asan     the ASan+UBSan build and the suite but the kernel, gate, soak and synthetic tests
 #   scripts/test.sh --tsan     the TSan build and the threaded tests (pipeline, system, cli, and the unit
 #                              tests of the detector, the calibrator and the MJPEG decode thread: the
-#                              pipeline's threads in-process and in calibd, the control server, the daemon);
+#                              pipeline's threads in-process and in calibd, the control server, the daemon;
+#                              the preset compiles no other test);
 #                              reports that are not calibd's are suppressed in tests/tsan.supp
 # Extra arguments after -- go to ctest (e.g. -- -L unit).
 set -euo pipefail

@@ -1,8 +1,14 @@
 # Unit tests of core/ and of the drivers' parts: one binary per file test_*.cpp, each
 # test a ctest entry.
+# A build that runs a few of them (TSan's: the unit tests whose code runs threads of its
+# own) lists them in CALIBD_UNIT_TESTS and compiles only those.
+set(CALIBD_UNIT_TESTS "" CACHE STRING "Unit test binaries to build (e.g. test_detector;test_calibrator); empty: every one")
 file(GLOB UNIT_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/test_*.cpp)
 foreach(src ${UNIT_SOURCES})
   get_filename_component(name ${src} NAME_WE)
+  if(CALIBD_UNIT_TESTS AND NOT name IN_LIST CALIBD_UNIT_TESTS)
+    continue()
+  endif()
   add_executable(${name} ${src})
   target_link_libraries(${name} PRIVATE calibd_core GTest::gtest_main GTest::gmock)
   if(name STREQUAL "test_uri_query")
