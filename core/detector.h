@@ -23,8 +23,10 @@ struct DetectorOptions {
 	// When the fast search (a global threshold) finds nothing but the quick
 	// check says a board is likely there, try findChessboardCorners with
 	// adaptive thresholds (boards under uneven light, which a global threshold
-	// misses). It can take seconds on a board partly out of view, so it runs on
-	// a second worker (see Detector).
+	// misses): on a video frame six local thresholds, each searched once (tens of
+	// ms); on stills OpenCV's own adaptive search, which can take seconds on a
+	// board partly out of view. The slower stages run on a second worker (see
+	// Detector).
 	bool adaptiveThreshold = true;
 	// Then try findChessboardCornersSB (board-less frames never pay for it).
 	bool fallbackToSB = true;

@@ -456,17 +456,13 @@ TEST(Detector, TimeoutDoesNotPileUpSearches)
 	EXPECT_LE(threadCount(), before + 1);
 }
 
-TEST(Detector, ASlowFallbackHoldsUpNoFastSearch)
+namespace {
+
+// The budget of the two tests below from this machine's speed: well above what the
+// fast search takes here on FRAME (instrumented builds on a busy machine take many
+// times the ~30 ms of an idle one), well below OpenCV's adaptive search's 100x that.
+double budgetAboveTheFastSearch(const cv::Mat &frame)
 {
-	// A board partly out of view: the fast search gives up on it in a few
-	// tens of ms, adaptive thresholds take seconds (3-4 s measured here).
-	const cv::Mat partial = cv::imread(std::string(CALIBD_TEST_DATA) + "/rendered/board_partly_out_of_view.png",
-					   cv::IMREAD_GRAYSCALE);
-	ASSERT_FALSE(partial.empty());
-	const cv::Mat board = loadLeft("left01.jpg");
-	// The budget from this machine's speed: well above what the fast search
-	// takes here (instrumented builds on a busy machine take many times the
-	// ~30 ms of an idle one), well below the adaptive search's 100x that.
 	DetectorOptions fastOnly;
 	fastOnly.adaptiveThreshold = false;
 	fastOnly.fallbackToSB = false;
@@ -475,14 +471,33 @@ TEST(Detector, ASlowFallbackHoldsUpNoFastSearch)
 	double fastMs = 0.0;
 	for (int i = 0; i < 3; ++i) { // the first one starts the thread pools
 		const auto t0 = std::chrono::steady_clock::now();
-		EXPECT_EQ(fast.detect(partial).failure, Detection::Failure::NoBoard);
+		EXPECT_EQ(fast.detect(frame).failure, Detection::Failure::NoBoard);
 		fastMs = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
 	}
+	std::printf("fast search %.0f ms\n", fastMs);
+	return std::max(400.0, 8.0 * fastMs);
+}
+
+cv::Mat boardPartlyOutOfView()
+{
+	return cv::imread(std::string(CALIBD_TEST_DATA) + "/rendered/board_partly_out_of_view.png", cv::IMREAD_GRAYSCALE);
+}
+
+} // namespace
+
+TEST(Detector, ASlowFallbackHoldsUpNoFastSearch)
+{
+	// A board partly out of view: the fast search gives up on it in a few
+	// tens of ms; searched as a still, OpenCV's adaptive thresholds take
+	// seconds (3-4 s measured here).
+	const cv::Mat partial = boardPartlyOutOfView();
+	ASSERT_FALSE(partial.empty());
+	const cv::Mat board = loadLeft("left01.jpg");
 	DetectorOptions options;
-	options.timeBudgetMs = std::max(400.0, 8.0 * fastMs);
+	options.timeBudgetMs = budgetAboveTheFastSearch(partial);
 	options.fallbackToSB = false;
+	options.exhaustive = true;
 	const Detector det(board9x6(), options);
-	std::printf("fast search %.0f ms, budget %.0f ms\n", fastMs, options.timeBudgetMs);
 
 	const Detection first = det.detect(partial);
 	EXPECT_EQ(first.failure, Detection::Failure::Timeout) << detectionFailureName(first.failure);
@@ -502,6 +517,24 @@ TEST(Detector, ASlowFallbackHoldsUpNoFastSearch)
 	EXPECT_FALSE(det.fallbackSearching());
 }
 
+// The same board searched as a video frame: its local thresholds end within the
+// budget (OpenCV's adaptive search would still be running), and leave no search
+// running behind the frame.
+TEST(Detector, AVideoFrameLeavesNoSlowSearchBehind)
+{
+	const cv::Mat partial = boardPartlyOutOfView();
+	ASSERT_FALSE(partial.empty());
+	DetectorOptions options;
+	options.timeBudgetMs = budgetAboveTheFastSearch(partial);
+	options.fallbackToSB = false;
+	const Detector det(board9x6(), options);
+	for (int i = 0; i < 3; ++i) {
+		const Detection d = det.detect(partial);
+		EXPECT_EQ(d.failure, Detection::Failure::NoBoard) << detectionFailureName(d.failure);
+		EXPECT_FALSE(det.fallbackSearching());
+	}
+}
+
 TEST(Detector, AdaptiveThresholdsFindBoardsUnderUnevenLight)
 {
 	// Light falling to a fifth from the left edge to the right one.
@@ -515,20 +548,27 @@ TEST(Detector, AdaptiveThresholdsFindBoardsUnderUnevenLight)
 		f.convertTo(out, CV_8U);
 		return out;
 	};
+	// Searched as stills (OpenCV's adaptive search) and as video frames (the
+	// local thresholds of their own).
 	DetectorOptions fastOnly = roomy(), adaptive = roomy();
 	fastOnly.adaptiveThreshold = false;
 	fastOnly.fallbackToSB = false;
 	adaptive.fallbackToSB = false;
-	const Detector a(board9x6(), fastOnly), b(board9x6(), adaptive);
-	int foundFast = 0, foundAdaptive = 0;
+	DetectorOptions video = adaptive;
+	video.exhaustive = false;
+	const Detector a(board9x6(), fastOnly), b(board9x6(), adaptive), c(board9x6(), video);
+	int foundFast = 0, foundAdaptive = 0, foundVideo = 0;
 	for (const char *name : kLeft) {
 		const cv::Mat img = darken(loadLeft(name));
 		foundFast += a.detect(img).found;
 		foundAdaptive += b.detect(img).found;
+		foundVideo += c.detect(img).found;
 	}
-	printf("light falling to a fifth: %d of 13 found by the fast stages, %d with adaptive thresholds\n", foundFast,
-	       foundAdaptive);
+	printf("light falling to a fifth: %d of 13 found by the fast stages, %d with adaptive thresholds, %d as video "
+	       "frames\n",
+	       foundFast, foundAdaptive, foundVideo);
 	EXPECT_EQ(foundAdaptive, 13);
+	EXPECT_EQ(foundVideo, 13);
 	EXPECT_LT(foundFast, foundAdaptive);
 }
 
