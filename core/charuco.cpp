@@ -5,6 +5,7 @@
 #include <limits>
 #include <numeric>
 
+#include <Eigen/Eigenvalues>
 #include <opencv2/aruco/charuco.hpp>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgproc.hpp>
@@ -35,6 +36,50 @@ constexpr double kMinSymmetricRadiusPx = 3.0;
 constexpr double kMaxAsymmetry = 0.1;
 constexpr double kMinConditioning = 0.05;
 constexpr double kMinContrast = 4.0;
+
+// The similarity that moves points' centroid to the origin and their mean
+// distance from it to sqrt(2) (Hartley's normalization).
+cv::Matx33d normalization(const std::vector<cv::Point2f> &p)
+{
+	cv::Point2d c(0.0, 0.0);
+	for (const cv::Point2f &q : p)
+		c += cv::Point2d(q);
+	c *= 1.0 / static_cast<double>(p.size());
+	double d = 0.0;
+	for (const cv::Point2f &q : p)
+		d += cv::norm(cv::Point2d(q) - c);
+	d /= static_cast<double>(p.size());
+	const double s = d > 0.0 ? std::sqrt(2.0) / d : 1.0;
+	return { s, 0.0, -s * c.x, 0.0, s, -s * c.y, 0.0, 0.0, 1.0 };
+}
+
+// The homography from `from` to `to` (at least 4 points each) by the
+// normalized direct linear transform, without findHomography's iterative
+// refinement (most of a followed frame's time went to it, in the corners only
+// symmetry finds): the perspective gradient a centre of symmetry needs is a
+// correction of hundredths of a pixel, which a fraction of a pixel of error in
+// the points hardly moves. False when the points are degenerate.
+bool directHomography(const std::vector<cv::Point2f> &from, const std::vector<cv::Point2f> &to, cv::Matx33d *H)
+{
+	const cv::Matx33d A = normalization(from), B = normalization(to);
+	Eigen::Matrix<double, 9, 9> M = Eigen::Matrix<double, 9, 9>::Zero();
+	for (size_t i = 0; i < from.size(); ++i) {
+		const cv::Vec3d a = A * cv::Vec3d(from[i].x, from[i].y, 1.0), b = B * cv::Vec3d(to[i].x, to[i].y, 1.0);
+		Eigen::Matrix<double, 9, 1> r1, r2;
+		r1 << a[0], a[1], 1.0, 0.0, 0.0, 0.0, -b[0] * a[0], -b[0] * a[1], -b[0];
+		r2 << 0.0, 0.0, 0.0, a[0], a[1], 1.0, -b[1] * a[0], -b[1] * a[1], -b[1];
+		M.selfadjointView<Eigen::Lower>().rankUpdate(r1);
+		M.selfadjointView<Eigen::Lower>().rankUpdate(r2);
+	}
+	const Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 9, 9>> eig(M.selfadjointView<Eigen::Lower>());
+	// Degenerate (collinear points): a second solution as good as the first.
+	if (eig.info() != Eigen::Success || !(eig.eigenvalues()[1] > 1e-9 * eig.eigenvalues()[8]))
+		return false;
+	const Eigen::Matrix<double, 9, 1> h = eig.eigenvectors().col(0);
+	const cv::Matx33d Hn(h[0], h[1], h[2], h[3], h[4], h[5], h[6], h[7], h[8]);
+	*H = B.inv() * Hn * A;
+	return std::abs((*H)(2, 2)) > 0.0 && cv::norm(*H) > 0.0;
+}
 
 // Recomputes, for each chessboard corner, its nearest markers and their
 // nearest corners (what CharucoBoard::create does, private in OpenCV 4.6).
@@ -280,7 +325,8 @@ void CharucoDetector::refineCorners(const cv::Mat &grey, const std::vector<Start
 }
 
 // The perspective gradient (fitPointSymmetry) at s's corner, of the homography
-// fitted to the starts of the corners within two squares of it (their error,
+// fitted (directHomography) to the starts of the corners within two squares
+// of it (their error,
 // a fraction of a pixel, hardly moves the curvature over that span). False
 // when fewer than 6 of them, or collinear: a centre of symmetry taken without
 // the perspective is off by a few hundredths of a pixel on a slanted board,
@@ -298,13 +344,11 @@ bool CharucoDetector::localPerspective(const std::vector<Start> &starts, const S
 		board.emplace_back(b.x, b.y);
 		image.push_back(n.at);
 	}
-	if (board.size() < 6)
-		return false;
-	const cv::Mat H = cv::findHomography(board, image, 0);
-	if (H.empty())
+	cv::Matx33d H;
+	if (board.size() < 6 || !directHomography(board, image, &H))
 		return false;
 	const cv::Point3f b = board_->chessboardCorners[s.id];
-	*g = perspectiveGradient(cv::Matx33d(H), cv::Point2d(b.x, b.y));
+	*g = perspectiveGradient(H, cv::Point2d(b.x, b.y));
 	return true;
 }
 
