@@ -34,6 +34,13 @@ constexpr double kMinSymmetricRadiusPx = 3.0;
 // 0.22 to 0.41 sat 4-6 px off the corner (a point the markers' first bits
 // happen to mirror about).
 constexpr double kMaxAsymmetry = 0.1;
+// By the image's border, how far (x the grid step) the centre of symmetry may
+// still move from a followed corner's prediction: the fit needs room for its
+// region and the move, and a search's quarter of a square (for a start carried
+// by a marker's homography, pixels off) left none for corners 10-15 px from
+// the border that the search of the same frame finds (from starts of shorter
+// steps). Elsewhere a followed corner may move as a search's.
+constexpr double kFollowedMoveFraction = 0.1;
 constexpr double kMinConditioning = 0.05;
 constexpr double kMinContrast = 4.0;
 
@@ -305,7 +312,8 @@ std::vector<CharucoDetector::Start> CharucoDetector::interpolate(const CharucoMa
 	return out;
 }
 
-void CharucoDetector::refineCorners(const cv::Mat &grey, const std::vector<Start> &starts, CharucoDetection *out) const
+void CharucoDetector::refineCorners(const cv::Mat &grey, const std::vector<Start> &starts, double minMoveFraction,
+				    CharucoDetection *out) const
 {
 	out->ids.clear();
 	out->corners.clear();
@@ -314,8 +322,8 @@ void CharucoDetector::refineCorners(const cv::Mat &grey, const std::vector<Start
 		cv::Point2f p = s.at;
 		bool ok = half > 0;
 		if (options_.refine) {
-			ok = ok && refineMarkerCorner(grey, s.at, s.dirP, s.dirQ, half, options_.saddleFit, &p);
-			ok = ok || symmetricCorner(grey, s.at, s, starts, options_.maxShiftFraction, &p);
+			ok = ok && refineMarkerCorner(grey, s.at, s.dirP, s.dirQ, half, options_.saddleFit, &p, s.bendP, s.bendQ);
+			ok = ok || symmetricCorner(grey, s.at, s, starts, options_.maxShiftFraction, minMoveFraction, &p);
 		}
 		if (!ok)
 			continue;
@@ -356,19 +364,23 @@ bool CharucoDetector::localPerspective(const std::vector<Start> &starts, const S
 // the blur: defocus, or markers nearly as large as their squares) or its
 // window does not fit short of the markers (small markers): the centre of
 // point symmetry of the image out to the markers' first row of bits, started
-// at `from`, within maxMoveFraction x the grid step of it. Refused where the
+// at `from`, within maxMoveFraction x the grid step of it (by the image's
+// border, less, down to minMoveFraction, before its region). Refused where the
 // image is not symmetric about it (a marker's edge, an edge of the board), has
 // no contrast, or is symmetric along a line (a bar of white between a marker
 // and a square).
 bool CharucoDetector::symmetricCorner(const cv::Mat &grey, cv::Point2f from, const Start &s,
-				      const std::vector<Start> &starts, double maxMoveFraction, cv::Point2f *out) const
+				      const std::vector<Start> &starts, double maxMoveFraction, double minMoveFraction,
+				      cv::Point2f *out) const
 {
 	const double step = std::min(cv::norm(s.dirP), cv::norm(s.dirQ));
 	const double reach = std::max(std::hypot(s.dirP.x, s.dirQ.x), std::hypot(s.dirP.y, s.dirQ.y));
-	const double maxMove = maxMoveFraction * step;
-	const double room = std::min({ static_cast<double>(from.x), static_cast<double>(from.y),
-				       grey.cols - 1.0 - from.x, grey.rows - 1.0 - from.y }) - maxMove - 7.0;
-	const double radius = std::min(symmetricRadius_ - kBitSparePx / step, room / reach);
+	const double fullRadius = symmetricRadius_ - kBitSparePx / step;
+	const double border = std::min({ static_cast<double>(from.x), static_cast<double>(from.y),
+					 grey.cols - 1.0 - from.x, grey.rows - 1.0 - from.y }) - 7.0;
+	const double maxMove = std::clamp(border - fullRadius * reach, std::min(minMoveFraction, maxMoveFraction) * step,
+					  maxMoveFraction * step);
+	const double radius = std::min(fullRadius, (border - maxMove) / reach);
 	if (!(radius * step >= kMinSymmetricRadiusPx))
 		return false;
 	cv::Vec2d perspective;
@@ -417,8 +429,9 @@ bool CharucoDetector::refineFromGrid(const cv::Mat &grey, const Start &s, const 
 				  static_cast<int>(std::floor(options_.recheckWindowFraction * g.spacing)));
 	cv::Point2f p;
 	const bool refined =
-		(half >= kMarkerMinHalfWindow && refineMarkerCorner(grey, at, s.dirP, s.dirQ, half, options_.saddleFit, &p)) ||
-		symmetricCorner(grey, at, s, starts, options_.recheckWindowFraction, &p);
+		(half >= kMarkerMinHalfWindow &&
+		 refineMarkerCorner(grey, at, s.dirP, s.dirQ, half, options_.saddleFit, &p, s.bendP, s.bendQ)) ||
+		symmetricCorner(grey, at, s, starts, options_.recheckWindowFraction, options_.recheckWindowFraction, &p);
 	if (!refined || !(cv::norm(cv::Point2d(p) - g.position) <= options_.maxGridResidual * g.spacing))
 		return false;
 	*out = p;
@@ -520,15 +533,19 @@ CharucoDetection CharucoDetector::cornersFrom(const cv::Mat &grey, const Charuco
 		out.failure = CharucoDetection::Failure::WrongLayout;
 		return out;
 	}
-	const std::vector<Start> starts = interpolate(kept);
-	refineCorners(grey, starts, &out);
-	if (options_.refine)
-		enforceGrid(grey, starts, &out);
-	if (options_.refine && options_.saddleFit && options_.bentEdges)
-		bendEdges(grey, starts, &out);
-
-	finish(&out);
+	refineFrom(grey, interpolate(kept), false, &out);
 	return out;
+}
+
+void CharucoDetector::refineFrom(const cv::Mat &grey, const std::vector<Start> &starts, bool followed,
+				 CharucoDetection *out) const
+{
+	refineCorners(grey, starts, followed ? kFollowedMoveFraction : options_.maxShiftFraction, out);
+	if (options_.refine)
+		enforceGrid(grey, starts, out);
+	if (!followed && options_.refine && options_.saddleFit && options_.bentEdges)
+		bendEdges(grey, starts, out);
+	finish(out);
 }
 
 bool CharucoDetector::enoughCorners(const std::vector<int> &ids) const

@@ -90,8 +90,9 @@ public:
 	// a ring of corners at a time from the predicted ones) in view as a search
 	// would see it: its window fits in the image and one of its two nearest
 	// markers lies wholly inside it. Each is refined and checked as a search's
-	// corners (refineCorners, enforceGrid, bendEdges), from its prediction, and
-	// the result judged as a search's (minCorners, collinear).
+	// corners (refineFrom), from its prediction, its saddle fitted bent at once
+	// by the grid lines through the predicted corners, and the result judged
+	// as a search's (minCorners, collinear).
 	CharucoDetection followCorners(const cv::Mat &grey, const std::vector<int> &ids,
 				       const std::vector<cv::Point2f> &predicted) const;
 	// For each corner (ids ascending): whether it is still an X junction of
@@ -121,11 +122,15 @@ private:
 	// before predict it; the grid steps there (px per square along the
 	// board's axes, for the saddle fit); and the Chebyshev distance to the
 	// nearest of those markers, which the refinement window must stay short of.
+	// A followed corner's start also has the bends of the grid lines through
+	// it (gridLineBend, from the corners predicted around it): its saddle is
+	// fitted bent at once, as bendEdges fits a search's again.
 	struct Start {
 		int id = -1;
 		cv::Point2f at;
 		cv::Point2d dirP, dirQ;
 		double clearance = 0.0;
+		double bendP = 0.0, bendQ = 0.0;
 	};
 	struct FoundGrid;
 
@@ -135,16 +140,23 @@ private:
 	std::vector<cv::Point2d> markerOutline(int marker, cv::Point2f at, int cornerId, cv::Point2d dirP,
 					       cv::Point2d dirQ) const;
 	int readMarker(const cv::Mat &grey, int marker, const std::vector<cv::Point2f> &grid,
-		       const std::vector<bool> &absent, std::vector<int> *cornerIds) const;
+		       const std::vector<bool> &absent) const;
 
 	int misplacedMarkers(const CharucoMarkers &markers, CharucoMarkers *kept, int *misread) const;
 	std::vector<Start> interpolate(const CharucoMarkers &markers) const;
 	bool localPerspective(const std::vector<Start> &starts, const Start &s, cv::Vec2d *g) const;
 	bool symmetricCorner(const cv::Mat &grey, cv::Point2f from, const Start &s, const std::vector<Start> &starts,
-			     double maxMoveFraction, cv::Point2f *out) const;
+			     double maxMoveFraction, double minMoveFraction, cv::Point2f *out) const;
 	bool refineFromGrid(const cv::Mat &grey, const Start &s, const std::vector<Start> &starts,
 			    const GridPrediction &g, cv::Point2f *out) const;
-	void refineCorners(const cv::Mat &grey, const std::vector<Start> &starts, CharucoDetection *out) const;
+	// The corners from their starts: refineCorners, enforceGrid, then (for a
+	// search's starts) bendEdges, and the view judged (finish). `followed`:
+	// the starts are a followed board's prediction (bent already, and within
+	// a fraction of a pixel in a hold: by the image's border the centre of
+	// symmetry is let move less from them, which leaves its region room).
+	void refineFrom(const cv::Mat &grey, const std::vector<Start> &starts, bool followed, CharucoDetection *out) const;
+	void refineCorners(const cv::Mat &grey, const std::vector<Start> &starts, double minMoveFraction,
+			   CharucoDetection *out) const;
 	void enforceGrid(const cv::Mat &grey, const std::vector<Start> &starts, CharucoDetection *out) const;
 	void bendEdges(const cv::Mat &grey, const std::vector<Start> &starts, CharucoDetection *out) const;
 

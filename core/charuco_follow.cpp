@@ -13,6 +13,7 @@
 
 #include "board_corners.h"
 #include "corner_integrity.h"
+#include "corner_refine.h"
 #include "marker_board.h"
 
 namespace calibd {
@@ -146,7 +147,8 @@ std::vector<cv::Point2d> CharucoDetector::markerOutline(int marker, cv::Point2f 
 
 // A start for every corner of the grid in view as a search sees it: inside
 // the image, its grid steps known, one of its nearest markers wholly inside
-// the image (the search needs one found). Ascending by id.
+// the image (the search needs one found), with the bends of the grid lines
+// through it. Ascending by id.
 std::vector<CharucoDetector::Start> CharucoDetector::startsFrom(const cv::Mat &grey,
 							       const std::vector<cv::Point2f> &grid,
 							       const std::vector<bool> &absent) const
@@ -170,8 +172,13 @@ std::vector<CharucoDetector::Start> CharucoDetector::startsFrom(const cv::Mat &g
 				       });
 			s.clearance = std::min(s.clearance, chebyshevToMarker(s.at, std::vector<cv::Point2f>(m.begin(), m.end())));
 		}
-		if (markerInView)
-			out.push_back(s);
+		if (!markerInView)
+			continue;
+		if (options_.refine && options_.saddleFit && options_.bentEdges) {
+			s.bendP = gridLineBend(grid, cols, rows, k, true, s.dirP, &absent);
+			s.bendQ = gridLineBend(grid, cols, rows, k, false, s.dirQ, &absent);
+		}
+		out.push_back(s);
 	}
 	return out;
 }
@@ -191,13 +198,7 @@ CharucoDetection CharucoDetector::followCorners(const cv::Mat &grey, const std::
 			absent[static_cast<size_t>(ids[i])] = false;
 		}
 	growGrid(&grid, &absent, pattern_.cols, pattern_.rows, grey.size());
-	const std::vector<Start> starts = startsFrom(grey, grid, absent);
-	refineCorners(grey, starts, &out);
-	if (options_.refine)
-		enforceGrid(grey, starts, &out);
-	if (options_.refine && options_.saddleFit && options_.bentEdges)
-		bendEdges(grey, starts, &out);
-	finish(&out);
+	refineFrom(grey, startsFrom(grey, grid, absent), true, &out);
 	return out;
 }
 
@@ -238,10 +239,9 @@ std::vector<bool> CharucoDetector::junctionsHold(const cv::Mat &grey, const std:
 
 // Marker `marker` read through the square around it (the perspective map of
 // its four corners, or the affine one of three found): +1 its bits, -1 another
-// marker's (the corners used in *cornerIds), 0 unreadable (out of view, too
-// small, no contrast, or undecided).
+// marker's, 0 unreadable (out of view, too small, no contrast, or undecided).
 int CharucoDetector::readMarker(const cv::Mat &grey, int marker, const std::vector<cv::Point2f> &grid,
-				const std::vector<bool> &absent, std::vector<int> *cornerIds) const
+				const std::vector<bool> &absent) const
 {
 	const int cols = pattern_.cols, rows = pattern_.rows;
 	const double sq = pattern_.squareSize;
@@ -249,7 +249,6 @@ int CharucoDetector::readMarker(const cv::Mat &grey, int marker, const std::vect
 	const cv::Point3f centre = (m[0] + m[2]) * 0.5f;
 	const int sx = static_cast<int>(std::floor(centre.x / sq)), sy = static_cast<int>(std::floor(centre.y / sq));
 	std::vector<cv::Point2f> board, image;
-	cornerIds->clear();
 	for (int Y = sy; Y <= sy + 1; ++Y)
 		for (int X = sx; X <= sx + 1; ++X) {
 			const int id = (Y - 1) * cols + (X - 1);
@@ -257,7 +256,6 @@ int CharucoDetector::readMarker(const cv::Mat &grey, int marker, const std::vect
 				continue;
 			board.emplace_back(static_cast<float>(X * sq), static_cast<float>(Y * sq));
 			image.push_back(grid[static_cast<size_t>(id)]);
-			cornerIds->push_back(id);
 		}
 	if (board.size() < 3)
 		return 0;
@@ -320,9 +318,8 @@ CharucoDetector::MarkerCheck CharucoDetector::checkMarkers(const cv::Mat &grey, 
 		grid[static_cast<size_t>(ids[i])] = corners[i];
 		absent[static_cast<size_t>(ids[i])] = false;
 	}
-	std::vector<int> used;
 	for (size_t j = 0; j < board_->objPoints.size(); ++j) {
-		const int r = readMarker(grey, static_cast<int>(j), grid, absent, &used);
+		const int r = readMarker(grey, static_cast<int>(j), grid, absent);
 		out.matched += r > 0;
 		out.mismatched += r < 0;
 	}

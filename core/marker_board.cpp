@@ -194,7 +194,7 @@ int markerHalfWindowAt(cv::Point2f at, double clearance, cv::Size image)
 }
 
 bool refineMarkerCorner(const cv::Mat &grey, cv::Point2f start, cv::Point2d dirP, cv::Point2d dirQ, int halfWindow,
-			bool saddleFit, cv::Point2f *out)
+			bool saddleFit, cv::Point2f *out, double bendP, double bendQ)
 {
 	std::vector<cv::Point2f> pts{ start };
 	cv::cornerSubPix(grey, pts, cv::Size(halfWindow, halfWindow), cv::Size(-1, -1),
@@ -206,7 +206,10 @@ bool refineMarkerCorner(const cv::Mat &grey, cv::Point2f start, cv::Point2d dirP
 	cv::Point2f p = pts[0];
 	if (saddleFit) {
 		// The saddle must be found where cornerSubPix put the corner.
-		if (!fitSaddle(grey, std::min(halfWindow, CornerRefineOptions{}.saddleMaxHalfWindow), dirP, dirQ, &p) ||
+		SaddleBends bend;
+		bend.edge1 = bendP;
+		bend.edge2 = bendQ;
+		if (!fitSaddle(grey, std::min(halfWindow, CornerRefineOptions{}.saddleMaxHalfWindow), dirP, dirQ, &p, bend) ||
 		    !(cv::norm(p - start) <= halfWindow))
 			return false;
 	}

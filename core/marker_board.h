@@ -60,7 +60,9 @@ constexpr int kMarkerMinHalfWindow = 3;
 // either finds no corner there: the start alone (carried by a marker's
 // homography) can be pixels off, and where the white is narrow cornerSubPix
 // may settle on a marker's edge.
+// The saddle's edges are bent by `bend` (SaddleBends: edge1 along dirP,
+// edge2 along dirQ), straight by default.
 bool refineMarkerCorner(const cv::Mat &grey, cv::Point2f start, cv::Point2d dirP, cv::Point2d dirQ, int halfWindow,
-			bool saddleFit, cv::Point2f *out);
+			bool saddleFit, cv::Point2f *out, double bendP = 0.0, double bendQ = 0.0);
 
 } // namespace calibd
