@@ -113,9 +113,9 @@ cameras:
       # predicted, refined and checked as a search's; the search runs where
       # it is lost); false searches every frame.
       tracking: true
-      # A ChArUco board followed too, by its corners' ids (off: searched in
-      # every frame; the rendered gate session keeps worse views with it on).
-      # tracking_charuco: false
+      # A ChArUco board followed too, by its corners' ids (false: searched in
+      # every frame).
+      # tracking_charuco: true
     solver:
       fix_skew: true
       fix_k3: false

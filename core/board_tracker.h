@@ -20,14 +20,10 @@ struct TrackerOptions {
 	// tries it before a search on each frame after one where the board was
 	// found). Off: every frame is searched.
 	bool enabled = true;
-	// Follow a ChArUco board too (by its corners' ids). Off by default: its
-	// followed corners are as many and as accurate as a search's, but on the
-	// rendered gate session (tests/gate, gate_charuco_session) the views the
-	// gate keeps from a followed board give a whole-session model error of
-	// 0.0125 px against 0.0065 px with every frame searched. Until the gate's
-	// choice is understood, a ChArUco board is searched in every frame unless
-	// this is set (config: detector.tracking_charuco).
-	bool charuco = false;
+	// Follow a ChArUco board too (by its corners' ids; config:
+	// detector.tracking_charuco). Off: a ChArUco board is searched in every
+	// frame.
+	bool charuco = true;
 	// The board is followed only from a detection at most this many frames
 	// (sequence numbers) back; from further back the frame is searched.
 	int maxFrameGap = 2;

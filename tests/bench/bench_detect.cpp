@@ -515,9 +515,7 @@ void runCharucoSequence(benchmark::State &state,
 void BM_CalibdCharucoTracking(benchmark::State &state)
 {
 	const Detector detector(charuco129(), live());
-	TrackerOptions followCharuco;
-	followCharuco.charuco = true; // off in calibd by default (board_tracker.h)
-	BoardTracker tracker(charuco129(), live(), followCharuco);
+	BoardTracker tracker(charuco129(), live()); // a ChArUco board is followed by default
 	runCharucoSequence(state, [&](const cv::Mat &f, uint64_t sequence) {
 		Detection d = tracker.track(f, sequence);
 		if (!d.found)

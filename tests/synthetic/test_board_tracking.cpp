@@ -92,7 +92,7 @@ double worstError(const std::vector<cv::Point2f> &c, const std::vector<cv::Point
 	return w;
 }
 
-// Tracking with a ChArUco board followed too (TrackerOptions::charuco).
+// Tracking with a ChArUco board followed too (TrackerOptions::charuco, the default).
 TrackerOptions followEveryBoard()
 {
 	TrackerOptions o;
@@ -541,12 +541,19 @@ TEST(BoardTracking, CharucoStillBoardIsFollowed)
 		    run.tracked, frames.size(), run.detections.back().ids.size(), worstFromSearch);
 	EXPECT_LE(worstFromSearch, 0.04);
 
-	// By default (TrackerOptions::charuco off) the same board is searched in every frame.
-	BoardTracker byDefault(pattern, searchOptions());
+	// By default (TrackerOptions::charuco) the board is followed; with it off
+	// the same board is searched in every frame.
 	Detection first = detector.detect(frames[0].image);
 	ASSERT_TRUE(first.found);
 	first.sequence = 0;
+	BoardTracker byDefault(pattern, searchOptions());
 	byDefault.update(frames[0].image, first);
-	EXPECT_FALSE(byDefault.following());
-	EXPECT_FALSE(byDefault.track(frames[1].image, 1).found);
+	EXPECT_TRUE(byDefault.following());
+	EXPECT_TRUE(byDefault.track(frames[1].image, 1).found);
+	TrackerOptions searchOnly;
+	searchOnly.charuco = false;
+	BoardTracker searched(pattern, searchOptions(), searchOnly);
+	searched.update(frames[0].image, first);
+	EXPECT_FALSE(searched.following());
+	EXPECT_FALSE(searched.track(frames[1].image, 1).found);
 }
