@@ -5,6 +5,7 @@
 #include <limits>
 #include <numeric>
 
+#include <Eigen/Eigenvalues>
 #include <opencv2/aruco/charuco.hpp>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgproc.hpp>
@@ -33,8 +34,59 @@ constexpr double kMinSymmetricRadiusPx = 3.0;
 // 0.22 to 0.41 sat 4-6 px off the corner (a point the markers' first bits
 // happen to mirror about).
 constexpr double kMaxAsymmetry = 0.1;
+// By the image's border, how far (x the grid step) the centre of symmetry may
+// still move from a followed corner's prediction: the fit needs room for its
+// region and the move, and a search's quarter of a square (for a start carried
+// by a marker's homography, pixels off) left none for corners 10-15 px from
+// the border that the search of the same frame finds (from starts of shorter
+// steps). Elsewhere a followed corner may move as a search's.
+constexpr double kFollowedMoveFraction = 0.1;
 constexpr double kMinConditioning = 0.05;
 constexpr double kMinContrast = 4.0;
+
+// The similarity that moves points' centroid to the origin and their mean
+// distance from it to sqrt(2) (Hartley's normalization).
+cv::Matx33d normalization(const std::vector<cv::Point2f> &p)
+{
+	cv::Point2d c(0.0, 0.0);
+	for (const cv::Point2f &q : p)
+		c += cv::Point2d(q);
+	c *= 1.0 / static_cast<double>(p.size());
+	double d = 0.0;
+	for (const cv::Point2f &q : p)
+		d += cv::norm(cv::Point2d(q) - c);
+	d /= static_cast<double>(p.size());
+	const double s = d > 0.0 ? std::sqrt(2.0) / d : 1.0;
+	return { s, 0.0, -s * c.x, 0.0, s, -s * c.y, 0.0, 0.0, 1.0 };
+}
+
+// The homography from `from` to `to` (at least 4 points each) by the
+// normalized direct linear transform, without findHomography's iterative
+// refinement (most of a followed frame's time went to it, in the corners only
+// symmetry finds): the perspective gradient a centre of symmetry needs is a
+// correction of hundredths of a pixel, which a fraction of a pixel of error in
+// the points hardly moves. False when the points are degenerate.
+bool directHomography(const std::vector<cv::Point2f> &from, const std::vector<cv::Point2f> &to, cv::Matx33d *H)
+{
+	const cv::Matx33d A = normalization(from), B = normalization(to);
+	Eigen::Matrix<double, 9, 9> M = Eigen::Matrix<double, 9, 9>::Zero();
+	for (size_t i = 0; i < from.size(); ++i) {
+		const cv::Vec3d a = A * cv::Vec3d(from[i].x, from[i].y, 1.0), b = B * cv::Vec3d(to[i].x, to[i].y, 1.0);
+		Eigen::Matrix<double, 9, 1> r1, r2;
+		r1 << a[0], a[1], 1.0, 0.0, 0.0, 0.0, -b[0] * a[0], -b[0] * a[1], -b[0];
+		r2 << 0.0, 0.0, 0.0, a[0], a[1], 1.0, -b[1] * a[0], -b[1] * a[1], -b[1];
+		M.selfadjointView<Eigen::Lower>().rankUpdate(r1);
+		M.selfadjointView<Eigen::Lower>().rankUpdate(r2);
+	}
+	const Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 9, 9>> eig(M.selfadjointView<Eigen::Lower>());
+	// Degenerate (collinear points): a second solution as good as the first.
+	if (eig.info() != Eigen::Success || !(eig.eigenvalues()[1] > 1e-9 * eig.eigenvalues()[8]))
+		return false;
+	const Eigen::Matrix<double, 9, 1> h = eig.eigenvectors().col(0);
+	const cv::Matx33d Hn(h[0], h[1], h[2], h[3], h[4], h[5], h[6], h[7], h[8]);
+	*H = B.inv() * Hn * A;
+	return std::abs((*H)(2, 2)) > 0.0 && cv::norm(*H) > 0.0;
+}
 
 // Recomputes, for each chessboard corner, its nearest markers and their
 // nearest corners (what CharucoBoard::create does, private in OpenCV 4.6).
@@ -260,7 +312,8 @@ std::vector<CharucoDetector::Start> CharucoDetector::interpolate(const CharucoMa
 	return out;
 }
 
-void CharucoDetector::refineCorners(const cv::Mat &grey, const std::vector<Start> &starts, CharucoDetection *out) const
+void CharucoDetector::refineCorners(const cv::Mat &grey, const std::vector<Start> &starts, double minMoveFraction,
+				    CharucoDetection *out) const
 {
 	out->ids.clear();
 	out->corners.clear();
@@ -269,8 +322,8 @@ void CharucoDetector::refineCorners(const cv::Mat &grey, const std::vector<Start
 		cv::Point2f p = s.at;
 		bool ok = half > 0;
 		if (options_.refine) {
-			ok = ok && refineMarkerCorner(grey, s.at, s.dirP, s.dirQ, half, options_.saddleFit, &p);
-			ok = ok || symmetricCorner(grey, s.at, s, starts, options_.maxShiftFraction, &p);
+			ok = ok && refineMarkerCorner(grey, s.at, s.dirP, s.dirQ, half, options_.saddleFit, &p, s.bendP, s.bendQ);
+			ok = ok || symmetricCorner(grey, s.at, s, starts, options_.maxShiftFraction, minMoveFraction, &p);
 		}
 		if (!ok)
 			continue;
@@ -280,7 +333,8 @@ void CharucoDetector::refineCorners(const cv::Mat &grey, const std::vector<Start
 }
 
 // The perspective gradient (fitPointSymmetry) at s's corner, of the homography
-// fitted to the starts of the corners within two squares of it (their error,
+// fitted (directHomography) to the starts of the corners within two squares
+// of it (their error,
 // a fraction of a pixel, hardly moves the curvature over that span). False
 // when fewer than 6 of them, or collinear: a centre of symmetry taken without
 // the perspective is off by a few hundredths of a pixel on a slanted board,
@@ -298,13 +352,11 @@ bool CharucoDetector::localPerspective(const std::vector<Start> &starts, const S
 		board.emplace_back(b.x, b.y);
 		image.push_back(n.at);
 	}
-	if (board.size() < 6)
-		return false;
-	const cv::Mat H = cv::findHomography(board, image, 0);
-	if (H.empty())
+	cv::Matx33d H;
+	if (board.size() < 6 || !directHomography(board, image, &H))
 		return false;
 	const cv::Point3f b = board_->chessboardCorners[s.id];
-	*g = perspectiveGradient(cv::Matx33d(H), cv::Point2d(b.x, b.y));
+	*g = perspectiveGradient(H, cv::Point2d(b.x, b.y));
 	return true;
 }
 
@@ -312,19 +364,23 @@ bool CharucoDetector::localPerspective(const std::vector<Start> &starts, const S
 // the blur: defocus, or markers nearly as large as their squares) or its
 // window does not fit short of the markers (small markers): the centre of
 // point symmetry of the image out to the markers' first row of bits, started
-// at `from`, within maxMoveFraction x the grid step of it. Refused where the
+// at `from`, within maxMoveFraction x the grid step of it (by the image's
+// border, less, down to minMoveFraction, before its region). Refused where the
 // image is not symmetric about it (a marker's edge, an edge of the board), has
 // no contrast, or is symmetric along a line (a bar of white between a marker
 // and a square).
 bool CharucoDetector::symmetricCorner(const cv::Mat &grey, cv::Point2f from, const Start &s,
-				      const std::vector<Start> &starts, double maxMoveFraction, cv::Point2f *out) const
+				      const std::vector<Start> &starts, double maxMoveFraction, double minMoveFraction,
+				      cv::Point2f *out) const
 {
 	const double step = std::min(cv::norm(s.dirP), cv::norm(s.dirQ));
 	const double reach = std::max(std::hypot(s.dirP.x, s.dirQ.x), std::hypot(s.dirP.y, s.dirQ.y));
-	const double maxMove = maxMoveFraction * step;
-	const double room = std::min({ static_cast<double>(from.x), static_cast<double>(from.y),
-				       grey.cols - 1.0 - from.x, grey.rows - 1.0 - from.y }) - maxMove - 7.0;
-	const double radius = std::min(symmetricRadius_ - kBitSparePx / step, room / reach);
+	const double fullRadius = symmetricRadius_ - kBitSparePx / step;
+	const double border = std::min({ static_cast<double>(from.x), static_cast<double>(from.y),
+					 grey.cols - 1.0 - from.x, grey.rows - 1.0 - from.y }) - 7.0;
+	const double maxMove = std::clamp(border - fullRadius * reach, std::min(minMoveFraction, maxMoveFraction) * step,
+					  maxMoveFraction * step);
+	const double radius = std::min(fullRadius, (border - maxMove) / reach);
 	if (!(radius * step >= kMinSymmetricRadiusPx))
 		return false;
 	cv::Vec2d perspective;
@@ -373,8 +429,9 @@ bool CharucoDetector::refineFromGrid(const cv::Mat &grey, const Start &s, const 
 				  static_cast<int>(std::floor(options_.recheckWindowFraction * g.spacing)));
 	cv::Point2f p;
 	const bool refined =
-		(half >= kMarkerMinHalfWindow && refineMarkerCorner(grey, at, s.dirP, s.dirQ, half, options_.saddleFit, &p)) ||
-		symmetricCorner(grey, at, s, starts, options_.recheckWindowFraction, &p);
+		(half >= kMarkerMinHalfWindow &&
+		 refineMarkerCorner(grey, at, s.dirP, s.dirQ, half, options_.saddleFit, &p, s.bendP, s.bendQ)) ||
+		symmetricCorner(grey, at, s, starts, options_.recheckWindowFraction, options_.recheckWindowFraction, &p);
 	if (!refined || !(cv::norm(cv::Point2d(p) - g.position) <= options_.maxGridResidual * g.spacing))
 		return false;
 	*out = p;
@@ -476,15 +533,19 @@ CharucoDetection CharucoDetector::cornersFrom(const cv::Mat &grey, const Charuco
 		out.failure = CharucoDetection::Failure::WrongLayout;
 		return out;
 	}
-	const std::vector<Start> starts = interpolate(kept);
-	refineCorners(grey, starts, &out);
-	if (options_.refine)
-		enforceGrid(grey, starts, &out);
-	if (options_.refine && options_.saddleFit && options_.bentEdges)
-		bendEdges(grey, starts, &out);
-
-	finish(&out);
+	refineFrom(grey, interpolate(kept), false, &out);
 	return out;
+}
+
+void CharucoDetector::refineFrom(const cv::Mat &grey, const std::vector<Start> &starts, bool followed,
+				 CharucoDetection *out) const
+{
+	refineCorners(grey, starts, followed ? kFollowedMoveFraction : options_.maxShiftFraction, out);
+	if (options_.refine)
+		enforceGrid(grey, starts, out);
+	if (!followed && options_.refine && options_.saddleFit && options_.bentEdges)
+		bendEdges(grey, starts, out);
+	finish(out);
 }
 
 bool CharucoDetector::enoughCorners(const std::vector<int> &ids) const
