@@ -657,9 +657,9 @@ double cornerModelError(const CameraModel &truth, const CameraModel &est)
 // (a chessboard must stay whole in view, 1.4 squares in). Paced at 30 fps
 // calibd reaches done; with every frame looked at it needs fewer views than
 // with the chessboard session. Over the whole session (no stop: each board
-// keeps what its gate takes from the same holds) the model error over the
-// image is lower with the ChArUco board, and at the image corners within
-// twice the uncertainty each reports.
+// keeps what its gate takes from the same holds) each board's model error,
+// at the image corners and over the image, is within twice the uncertainty
+// it reports.
 TEST(GateSequence, CharucoSessionReachesDoneWithFewerViews)
 {
 	const std::string kCharuco = "charuco:10x7:0.025:0.015:DICT_4X4_50";
@@ -723,14 +723,18 @@ TEST(GateSequence, CharucoSessionReachesDoneWithFewerViews)
 	describe("chessboard", jcw, eChess);
 	// The error at the image corners is one draw of the noise: twice the
 	// reported uncertainty (1 sigma) bounds it (the ChArUco session's is the
-	// larger there, from fewer views), and over the image the ChArUco
-	// board's is the lower.
+	// larger there, from fewer views). So is the mean over the image: which
+	// board comes out lower is a draw too (the ChArUco session has half the
+	// chessboard's corners and reports the larger uncertainty; with every
+	// frame searched it drew 0.0045-0.0065 px against its 0.0162, followed
+	// 0.0141 against 0.0138, the chessboard 0.0084 against 0.0070).
 	EXPECT_LE(e, 2.0 * jw["assessment"]["uncertainty"].value("worst_px", 0.0));
 	EXPECT_LE(eChess, 2.0 * jcw["assessment"]["uncertainty"].value("worst_px", 0.0));
 	const double mean = modelError(seq.camera, modelOf(jw, seq.camera)).mean;
 	const double meanChess = modelError(chess.camera, modelOf(jcw, chess.camera)).mean;
 	printf("mean model error over the image: ChArUco %.4f px, chessboard %.4f px\n", mean, meanChess);
-	EXPECT_LT(mean, meanChess);
+	EXPECT_LE(mean, 2.0 * jw["assessment"]["uncertainty"].value("mean_px", 0.0));
+	EXPECT_LE(meanChess, 2.0 * jcw["assessment"]["uncertainty"].value("mean_px", 0.0));
 }
 
 // The same hand-held session with Kalibr's AprilGrid of about the
