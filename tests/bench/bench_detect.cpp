@@ -390,19 +390,24 @@ const PatternSpec &board96()
 	return p;
 }
 
-// Runs `detectFrame` (frame, sequence number; returns found, tracked) on the
-// sequence, one frame an iteration, with the frames' time as counters.
-void runSequence(benchmark::State &state, const std::function<std::pair<bool, bool>(const cv::Mat &, uint64_t)> &detectFrame)
+// A frame's detection in a benchmark: (frame, sequence number) -> the corners
+// found (0: none) and whether the board was followed.
+using DetectFrame = std::function<std::pair<size_t, bool>(const cv::Mat &, uint64_t)>;
+
+// Runs DETECT_FRAME on FRAMES, one frame an iteration, with the frames' time,
+// the share found and followed and the corners a found frame as counters.
+void runFrames(benchmark::State &state, const std::vector<cv::Mat> &frames, const DetectFrame &detectFrame)
 {
-	const std::vector<cv::Mat> &frames = handHeldFrames(static_cast<int>(state.range(0)));
 	std::vector<double> ms;
 	uint64_t sequence = 0;
 	int found = 0, tracked = 0;
+	size_t corners = 0;
 	for (auto _ : state) {
 		const cv::Mat &f = frames[sequence % frames.size()];
-		std::pair<bool, bool> r;
+		std::pair<size_t, bool> r;
 		ms.push_back(runMs([&] { r = detectFrame(f, sequence); }));
-		found += r.first;
+		found += r.first > 0;
+		corners += r.first;
 		tracked += r.second;
 		++sequence;
 	}
@@ -412,6 +417,13 @@ void runSequence(benchmark::State &state, const std::function<std::pair<bool, bo
 	state.counters["p95_ms"] = ms[std::min(ms.size() - 1, static_cast<size_t>(0.95 * n))];
 	state.counters["found"] = found / n;
 	state.counters["followed"] = tracked / n;
+	state.counters["corners"] = found ? static_cast<double>(corners) / found : 0.0;
+}
+
+// The chessboard's hand-held frames at the height of the benchmark's argument.
+void runSequence(benchmark::State &state, const DetectFrame &detectFrame)
+{
+	runFrames(state, handHeldFrames(static_cast<int>(state.range(0))), detectFrame);
 }
 
 void BM_CalibdTracking(benchmark::State &state)
@@ -424,7 +436,7 @@ void BM_CalibdTracking(benchmark::State &state)
 			d = detector.detect(f);
 		d.sequence = sequence;
 		tracker.update(f, d);
-		return std::make_pair(d.found, d.tracked);
+		return std::make_pair(d.found ? d.corners.size() : 0, d.tracked);
 	});
 }
 BENCHMARK(BM_CalibdTracking)->Arg(720)->Arg(1080)->Unit(benchmark::kMillisecond)->UseRealTime()->MeasureProcessCPUTime()->Iterations(400);
@@ -484,32 +496,10 @@ const std::vector<cv::Mat> &charucoHandHeldFrames()
 	return frames;
 }
 
-// As runSequence, on the ChArUco hand-held frames; counters also the corners a
-// frame found.
-void runCharucoSequence(benchmark::State &state,
-			const std::function<std::pair<size_t, bool>(const cv::Mat &, uint64_t)> &detectFrame)
+// The ChArUco board's hand-held frames.
+void runCharucoSequence(benchmark::State &state, const DetectFrame &detectFrame)
 {
-	const std::vector<cv::Mat> &frames = charucoHandHeldFrames();
-	std::vector<double> ms;
-	uint64_t sequence = 0;
-	int found = 0, tracked = 0;
-	size_t corners = 0;
-	for (auto _ : state) {
-		const cv::Mat &f = frames[sequence % frames.size()];
-		std::pair<size_t, bool> r;
-		ms.push_back(runMs([&] { r = detectFrame(f, sequence); }));
-		found += r.first > 0;
-		corners += r.first;
-		tracked += r.second;
-		++sequence;
-	}
-	std::sort(ms.begin(), ms.end());
-	const double n = static_cast<double>(ms.size());
-	state.counters["median_ms"] = ms[ms.size() / 2];
-	state.counters["p95_ms"] = ms[std::min(ms.size() - 1, static_cast<size_t>(0.95 * n))];
-	state.counters["found"] = found / n;
-	state.counters["followed"] = tracked / n;
-	state.counters["corners"] = found ? static_cast<double>(corners) / found : 0.0;
+	runFrames(state, charucoHandHeldFrames(), detectFrame);
 }
 
 void BM_CalibdCharucoTracking(benchmark::State &state)
@@ -557,7 +547,10 @@ BENCHMARK(BM_OpenCvCharuco)->Unit(benchmark::kMillisecond)->UseRealTime()->Measu
 void BM_CalibdSearch(benchmark::State &state)
 {
 	const Detector detector(board96(), live());
-	runSequence(state, [&](const cv::Mat &f, uint64_t) { return std::make_pair(detector.detect(f).found, false); });
+	runSequence(state, [&](const cv::Mat &f, uint64_t) {
+		const Detection d = detector.detect(f);
+		return std::make_pair(d.found ? d.corners.size() : 0, false);
+	});
 }
 BENCHMARK(BM_CalibdSearch)->Arg(720)->Arg(1080)->Unit(benchmark::kMillisecond)->UseRealTime()->MeasureProcessCPUTime()->Iterations(200);
 
@@ -569,7 +562,7 @@ void BM_OpenCvFindCornerSubPix(benchmark::State &state)
 		if (found)
 			cv::cornerSubPix(f, corners, cv::Size(11, 11), cv::Size(-1, -1),
 					 cv::TermCriteria(cv::TermCriteria::EPS | cv::TermCriteria::COUNT, 30, 0.001));
-		return std::make_pair(found, false);
+		return std::make_pair(found ? corners.size() : 0, false);
 	});
 }
 BENCHMARK(BM_OpenCvFindCornerSubPix)->Arg(720)->Arg(1080)->Unit(benchmark::kMillisecond)->UseRealTime()->MeasureProcessCPUTime()->Iterations(48);

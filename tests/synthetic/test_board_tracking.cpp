@@ -124,16 +124,14 @@ TrackedRun runTracked(const PatternSpec &pattern, const std::vector<SeqFrame> &f
 	return run;
 }
 
-// A hand-held board: between a few informative poses, steps of 3-14 px a frame
-// (median 9, a brisk hand at 640x480) with a little jitter and the motion blur
-// of each step; where a leg ends the board turns to the next pose.
-std::vector<SeqFrame> handHeldSequence(const CameraModel &cam, const PatternSpec &pattern, int framesPerLeg)
+// Frames along the legs between ANCHORS, FRAMES_PER_LEG each: a little jitter
+// on each frame's pose and the motion blur of its step (the pose half a step
+// on), rendered by RENDER (pose, seed, pose at the blur's end).
+using RenderStep = std::function<RenderedView(const RtCamBoard &, uint64_t, const RtCamBoard *)>;
+std::vector<SeqFrame> alongLegs(const std::vector<RtCamBoard> &anchors, int framesPerLeg, uint64_t jitterSeed,
+				const RenderStep &render)
 {
-	const Renderer renderer(cam, handHeldLook());
-	PoseSetOptions po;
-	po.maxTiltDeg = 35.0;
-	const std::vector<RtCamBoard> anchors = generatePoses(cam, pattern, 4, 11, po);
-	cv::RNG rng(3);
+	cv::RNG rng(jitterSeed);
 	std::vector<SeqFrame> frames;
 	for (size_t leg = 0; leg + 1 < anchors.size(); ++leg)
 		for (int i = 0; i < framesPerLeg; ++i) {
@@ -144,10 +142,24 @@ std::vector<SeqFrame> handHeldSequence(const CameraModel &cam, const PatternSpec
 				a.tvec[j] += rng.gaussian(0.0003);
 				b.tvec[j] += rng.gaussian(0.0003);
 			}
-			const RenderedView rv = renderer.render(pattern, a, 100 + frames.size(), &b);
+			const RenderedView rv = render(a, 100 + frames.size(), &b);
 			frames.push_back({ rv.image, rv.corners, rv.cornersInside, false, false, {} });
 		}
 	return frames;
+}
+
+// A hand-held board: between a few informative poses, steps of 3-14 px a frame
+// (median 9, a brisk hand at 640x480) with a little jitter and the motion blur
+// of each step; where a leg ends the board turns to the next pose.
+std::vector<SeqFrame> handHeldSequence(const CameraModel &cam, const PatternSpec &pattern, int framesPerLeg)
+{
+	const Renderer renderer(cam, handHeldLook());
+	PoseSetOptions po;
+	po.maxTiltDeg = 35.0;
+	const std::vector<RtCamBoard> anchors = generatePoses(cam, pattern, 4, 11, po);
+	return alongLegs(anchors, framesPerLeg, 3, [&](const RtCamBoard &a, uint64_t seed, const RtCamBoard *b) {
+		return renderer.render(pattern, a, seed, b);
+	});
 }
 
 } // namespace
@@ -389,21 +401,9 @@ std::vector<SeqFrame> charucoHandHeld(const CameraModel &cam, const PatternSpec 
 	// Two of them pushed towards the image's sides: a part of the board out of view.
 	anchors[1].tvec[0] += 0.3 * anchors[1].tvec[2];
 	anchors[3].tvec[1] -= 0.28 * anchors[3].tvec[2];
-	cv::RNG rng(5);
-	std::vector<SeqFrame> frames;
-	for (size_t leg = 0; leg + 1 < anchors.size(); ++leg)
-		for (int i = 0; i < framesPerLeg; ++i) {
-			const double s0 = static_cast<double>(i) / framesPerLeg, s1 = (i + 1.0) / framesPerLeg;
-			RtCamBoard a = lerpPose(anchors[leg], anchors[leg + 1], s0);
-			RtCamBoard b = lerpPose(anchors[leg], anchors[leg + 1], 0.5 * (s0 + s1));
-			for (int j = 0; j < 3; ++j) {
-				a.tvec[j] += rng.gaussian(0.0003);
-				b.tvec[j] += rng.gaussian(0.0003);
-			}
-			const RenderedView rv = renderer.renderTexture(texture, pattern, a, 100 + frames.size(), &b);
-			frames.push_back({ rv.image, rv.corners, rv.cornersInside, false, false, {} });
-		}
-	return frames;
+	return alongLegs(anchors, framesPerLeg, 5, [&](const RtCamBoard &a, uint64_t seed, const RtCamBoard *b) {
+		return renderer.renderTexture(texture, pattern, a, seed, b);
+	});
 }
 
 } // namespace
