@@ -145,7 +145,8 @@ bool gridContinues(const cv::Mat &grey, const std::vector<cv::Point2f> &c, int c
 // from a blurred, downscaled copy, can be a pixel off, and a window one pixel
 // larger converges to a point up to 0.1 px away); then the grid check.
 Detection::Failure refineAndCheck(const cv::Mat &grey, int cols, int rows, const DetectorOptions &options,
-				  std::vector<cv::Point2f> *corners, std::vector<int> *halfWindows)
+				  std::vector<cv::Point2f> *corners, std::vector<int> *halfWindows,
+				  std::vector<cv::Vec3f> *covariance)
 {
 	const CornerRefineOptions ro = cornerRefineOptions(options);
 	const std::vector<cv::Point2f> estimates = *corners;
@@ -181,9 +182,11 @@ Detection::Failure refineAndCheck(const cv::Mat &grey, int cols, int rows, const
 	for (int k = 0; k < cols * rows; ++k)
 		if (const GridPrediction gp = predictCorner(checked, cols, rows, k, {}); gp.ok)
 			predicted[k] = cv::Point2f(gp.position);
-	refitSaddles(grey, cols, rows, *halfWindows, ro, corners, &predicted);
-	if (!offGridCorners(*corners, cols, rows, check.maxResidual).empty())
+	refitSaddles(grey, cols, rows, *halfWindows, ro, corners, &predicted, covariance);
+	if (!offGridCorners(*corners, cols, rows, check.maxResidual).empty()) {
 		*corners = checked;
+		covariance->clear();
+	}
 	return Detection::Failure::None;
 }
 
@@ -287,7 +290,8 @@ Detection::Failure refineBoard(const cv::Mat &grey, int cols, int rows, const De
 			       std::vector<cv::Point2f> corners, Detection *d)
 {
 	std::vector<int> halfWindows;
-	if (const auto f = refineAndCheck(grey, cols, rows, options, &corners, &halfWindows);
+	std::vector<cv::Vec3f> covariance;
+	if (const auto f = refineAndCheck(grey, cols, rows, options, &corners, &halfWindows, &covariance);
 	    f != Detection::Failure::None)
 		return f;
 	if (gridContinues(grey, corners, cols, rows))
@@ -300,6 +304,7 @@ Detection::Failure refineBoard(const cv::Mat &grey, int cols, int rows, const De
 		if (c.x < margin || c.y < margin || c.x > grey.cols - 1 - margin || c.y > grey.rows - 1 - margin)
 			return Detection::Failure::Partial;
 	d->corners = std::move(corners);
+	d->cornerCovariance = std::move(covariance);
 	return Detection::Failure::None;
 }
 

@@ -179,6 +179,19 @@ bool fitShades(const Patch &patch, const SaddleBends &bend, SaddleVec *x)
 	return true;
 }
 
+// The corner's covariance (xx, xy, yy) from the normal equations at the
+// optimum and the residuals' variance; zeros when they are singular.
+cv::Vec3f positionCovariance(const SaddleMat &JtJ, double cost, int pixels)
+{
+	const Eigen::LDLT<SaddleMat> ldlt(JtJ);
+	const SaddleMat inv = ldlt.solve(SaddleMat::Identity());
+	const double s2 = cost / std::max(1, pixels - kSaddleParams);
+	if (ldlt.info() != Eigen::Success || !inv.allFinite() || !(inv(Px, Px) > 0.0) || !(inv(Py, Py) > 0.0))
+		return {};
+	return cv::Vec3f(static_cast<float>(s2 * inv(Px, Px)), static_cast<float>(s2 * inv(Px, Py)),
+			 static_cast<float>(s2 * inv(Py, Py)));
+}
+
 } // namespace
 
 double gridLineBend(const std::vector<cv::Point2f> &c, int cols, int rows, int k, bool alongRow, cv::Point2d dir,
@@ -238,7 +251,7 @@ double gridLineBend(const std::vector<cv::Point2f> &c, int cols, int rows, int k
 }
 
 bool fitSaddle(const cv::Mat &grey, int halfWindow, cv::Point2d dirP, cv::Point2d dirQ, cv::Point2f *corner,
-	       const SaddleBends &bend)
+	       const SaddleBends &bend, SaddleFit *fit)
 {
 	thread_local Patch patch; // its buffers are reused from corner to corner
 	if (halfWindow < 2 || !extractPatch(grey, *corner, halfWindow, &patch))
@@ -288,6 +301,8 @@ bool fitSaddle(const cv::Mat &grey, int halfWindow, cv::Point2d dirP, cv::Point2
 	    std::hypot(x[Px] - (corner->x - patch.cx), x[Py] - (corner->y - patch.cy)) > 0.5 * halfWindow)
 		return false;
 	*corner = cv::Point2f(static_cast<float>(patch.cx + x[Px]), static_cast<float>(patch.cy + x[Py]));
+	if (fit)
+		fit->covariance = positionCovariance(JtJ, cost, static_cast<int>(patch.value.size()));
 	return true;
 }
 
@@ -320,7 +335,7 @@ namespace {
 void fitSaddles(const cv::Mat &grey, int cols, int rows, const std::vector<int> &halfWindows,
 		const CornerRefineOptions &options, const std::vector<cv::Point2f> &grid,
 		const std::vector<cv::Point2f> &start, const std::vector<bool> &which, int oneSided,
-		std::vector<cv::Point2f> *corners)
+		std::vector<cv::Point2f> *corners, std::vector<cv::Vec3f> *covariance = nullptr)
 {
 	auto &c = *corners;
 	for (size_t k = 0; k < c.size(); ++k) {
@@ -335,9 +350,13 @@ void fitSaddles(const cv::Mat &grey, int cols, int rows, const std::vector<int> 
 		}
 		cv::Point2f p = c[k];
 		const int h = std::min(halfWindows[k], options.saddleMaxHalfWindow);
-		const bool ok = fitSaddle(grey, h, dp, dq, &p, bend);
-		if (ok && cv::norm(p - start[k]) <= halfWindows[k])
+		SaddleFit fit;
+		const bool ok = fitSaddle(grey, h, dp, dq, &p, bend, &fit);
+		if (ok && cv::norm(p - start[k]) <= halfWindows[k]) {
 			c[k] = p;
+			if (covariance)
+				(*covariance)[k] = fit.covariance;
+		}
 	}
 }
 
@@ -377,13 +396,15 @@ void refineCorners(const cv::Mat &grey, int cols, int rows, const std::vector<in
 
 std::vector<bool> refitSaddles(const cv::Mat &grey, int cols, int rows, const std::vector<int> &halfWindows,
 				const CornerRefineOptions &options, std::vector<cv::Point2f> *corners,
-				const std::vector<cv::Point2f> *fallback)
+				const std::vector<cv::Point2f> *fallback, std::vector<cv::Vec3f> *covariance)
 {
 	std::vector<bool> fitted(corners->size(), false);
+	if (covariance)
+		covariance->assign(corners->size(), cv::Vec3f());
 	if (!options.saddleFit || !options.bentEdges)
 		return fitted;
 	const std::vector<cv::Point2f> checked = *corners;
-	fitSaddles(grey, cols, rows, halfWindows, options, checked, checked, {}, 4, corners);
+	fitSaddles(grey, cols, rows, halfWindows, options, checked, checked, {}, 4, corners, covariance);
 	std::vector<bool> failed(corners->size(), false);
 	bool any = false;
 	for (size_t k = 0; k < corners->size(); ++k) {
@@ -398,7 +419,7 @@ std::vector<bool> refitSaddles(const cv::Mat &grey, int cols, int rows, const st
 	for (size_t k = 0; k < retry.size(); ++k)
 		if (failed[k])
 			retry[k] = (*fallback)[k];
-	fitSaddles(grey, cols, rows, halfWindows, options, checked, *fallback, failed, 4, &retry);
+	fitSaddles(grey, cols, rows, halfWindows, options, checked, *fallback, failed, 4, &retry, covariance);
 	for (size_t k = 0; k < retry.size(); ++k)
 		if (failed[k] && retry[k] != (*fallback)[k]) {
 			(*corners)[k] = retry[k];

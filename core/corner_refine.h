@@ -3,6 +3,7 @@
 #include <vector>
 
 #include <opencv2/core/mat.hpp>
+#include <opencv2/core/matx.hpp>
 
 namespace calibd {
 
@@ -63,9 +64,12 @@ void refineCorners(const cv::Mat &grey, int cols, int rows, const std::vector<in
 // its grid prediction, say), and keeps its position when that fails too; a
 // result farther than its half-window from where its fit started is not
 // taken. Returns the corners the fit moved.
+// With `covariance`, each corner's covariance from the fit that placed it
+// (SaddleFit::covariance; zeros where no fit did).
 std::vector<bool> refitSaddles(const cv::Mat &grey, int cols, int rows, const std::vector<int> &halfWindows,
 				const CornerRefineOptions &options, std::vector<cv::Point2f> *corners,
-				const std::vector<cv::Point2f> *fallback = nullptr);
+				const std::vector<cv::Point2f> *fallback = nullptr,
+				std::vector<cv::Vec3f> *covariance = nullptr);
 
 // The bend of the grid line through corner k of a cols x rows grid, along its
 // row (alongRow) or column, `dir` the line's direction there: the curve
@@ -88,7 +92,16 @@ double gridLineBend(const std::vector<cv::Point2f> &grid, int cols, int rows, in
 // Levenberg-Marquardt on the 7 parameters (corner x y, theta1 theta2, s, m, a).
 // Returns false (and leaves *corner) when the fit does not converge, leaves the
 // window, or the model does not fit (no contrast, edges nearly parallel).
+// What a saddle fit tells of its corner: the covariance of its position, px^2
+// (xx, xy, yy): the residuals' variance (the image noise, and what the model
+// does not describe: edges bent otherwise, squares of a few pixels) times the
+// position's block of the inverse normal equations. It grows where the window
+// holds fewer pixels, the edges have less contrast or cross at a shallow angle.
+struct SaddleFit {
+	cv::Vec3f covariance;
+};
+
 bool fitSaddle(const cv::Mat &grey, int halfWindow, cv::Point2d dirP, cv::Point2d dirQ, cv::Point2f *corner,
-	       const SaddleBends &bend = {});
+	       const SaddleBends &bend = {}, SaddleFit *fit = nullptr);
 
 } // namespace calibd

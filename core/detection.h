@@ -21,6 +21,11 @@ struct Detection {
 	// The board point index of each corner, ascending (a ChArUco view may hold
 	// any subset of the corners); empty: all of them in board order (a chessboard).
 	std::vector<int> ids;
+	// Each corner's covariance, px^2 (xx, xy, yy), from the saddle fit that
+	// placed it (DetectorOptions::refitSaddles; SaddleFit in corner_refine.h);
+	// zeros for a corner no fit placed; empty without the refit. The solver
+	// weighs each corner by it (ViewObservation::cornerCovariance).
+	std::vector<cv::Vec3f> cornerCovariance;
 	cv::Size imageSize;
 	double sharpness = 0.0;   // mean gradient measure at the corners (see Detector)
 	double cornerSpacing = 0.0; // median distance between neighbouring corners, px
