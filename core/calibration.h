@@ -24,6 +24,10 @@ struct ViewObservation {
 	std::string name;                      // source frame name
 	std::vector<cv::Point2f> imagePoints;  // pattern.cornerCount() entries, or one per id
 	std::vector<int> ids = {};             // board point index of each corner, ascending; empty: all
+	// Each corner's covariance, px^2 (xx, xy, yy), as the detection measured
+	// it (Detection::cornerCovariance); empty, or zeros for a corner: unknown.
+	// The solver weighs the corners by it (corner_weights.h).
+	std::vector<cv::Vec3f> cornerCovariance = {};
 };
 
 // What the solver did. Defaults mean "not run yet".

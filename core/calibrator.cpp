@@ -11,6 +11,7 @@
 #include <opencv2/calib3d.hpp>
 
 #include "calibrator_fit.h"
+#include "corner_weights.h"
 #include "intrinsics_covariance.h"
 #include "option_error.h"
 
@@ -66,6 +67,7 @@ Failure collectCorners(const PatternSpec &pattern, cv::Size imageSize, const std
 {
 	const std::vector<cv::Point3d> boardPts = pattern.boardPoints();
 	const double w = imageSize.width, h = imageSize.height;
+	const std::vector<std::vector<CornerWhitening>> weights = cornerWhitening(views);
 	out->assign(views.size(), {});
 	for (size_t i = 0; i < views.size(); ++i) {
 		const ViewObservation &v = views[i];
@@ -87,7 +89,8 @@ Failure collectCorners(const PatternSpec &pattern, cv::Size imageSize, const std
 				return failure(Code::BadInput, label + " has a non-finite corner");
 			if (p.x < -w || p.x > 2.0 * w || p.y < -h || p.y > 2.0 * h)
 				return failure(Code::BadInput, label + " has a corner far outside the image");
-			d.corners.push_back({ boardPts[k].x, boardPts[k].y, p.x, p.y });
+			const CornerWhitening &wc = weights[i][c];
+			d.corners.push_back({ boardPts[k].x, boardPts[k].y, p.x, p.y, wc.uu, wc.uv, wc.vv });
 			d.cornerIds.push_back(k);
 		}
 	}

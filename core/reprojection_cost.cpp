@@ -12,6 +12,27 @@ ReprojectionCost::ReprojectionCost(std::vector<Corner> corners, LensKind kind)
 	set_num_residuals(2 * static_cast<int>(corners_.size()));
 	mutable_parameter_block_sizes()->push_back(blockSize_);
 	mutable_parameter_block_sizes()->push_back(6);
+	weighted_ = std::any_of(corners_.begin(), corners_.end(), [](const Corner &c) { return c.weighted(); });
+}
+
+void ReprojectionCost::whiten(double *residuals, double *jIntr, double *jPose) const
+{
+	auto rows = [](const Corner &c, double *u, double *v, int n) {
+		for (int j = 0; j < n; ++j) {
+			u[j] = c.wuu * u[j] + c.wuv * v[j];
+			v[j] *= c.wvv;
+		}
+	};
+	for (size_t i = 0; i < corners_.size(); ++i) {
+		const Corner &c = corners_[i];
+		if (!c.weighted())
+			continue;
+		rows(c, residuals + 2 * i, residuals + 2 * i + 1, 1);
+		if (jIntr)
+			rows(c, jIntr + 2 * i * blockSize_, jIntr + (2 * i + 1) * blockSize_, blockSize_);
+		if (jPose)
+			rows(c, jPose + 2 * i * 6, jPose + (2 * i + 1) * 6, 6);
+	}
 }
 
 namespace {
@@ -261,8 +282,13 @@ bool ReprojectionCost::Evaluate(double const *const *parameters, double *residua
 	if (jPose)
 		leftJacobianColumns(pose, theta2, smallAngle, C);
 
-	if (kind_ != LensKind::OpenCv5)
-		return evaluateLens(parameters[0], pose, R, smallAngle, C, residuals, jIntr, jPose);
+	if (kind_ != LensKind::OpenCv5) {
+		if (!evaluateLens(parameters[0], pose, R, smallAngle, C, residuals, jIntr, jPose))
+			return false;
+		if (weighted_)
+			whiten(residuals, jIntr, jPose);
+		return true;
+	}
 	const Lens lens(parameters[0]);
 	CornerProjection p;
 	for (size_t i = 0; i < corners_.size(); ++i) {
@@ -276,6 +302,8 @@ bool ReprojectionCost::Evaluate(double const *const *parameters, double *residua
 		if (jPose)
 			poseRows(lens, p, c, smallAngle, C, jPose + 2 * i * 6);
 	}
+	if (weighted_)
+		whiten(residuals, jIntr, jPose);
 	return true;
 }
 

@@ -32,6 +32,10 @@ namespace calibd {
 struct ReprojectionCorner {
 	double X, Y;  // board coordinates (Z = 0), metres
 	double u, v;  // measured pixel
+	// The residual's whitening (corner_weights.h): (wuu r_u + wuv r_v, wvv r_v).
+	double wuu = 1.0, wuv = 0.0, wvv = 1.0;
+
+	bool weighted() const { return wuu != 1.0 || wuv != 0.0 || wvv != 1.0; }
 };
 
 struct ReprojectionFunctor {
@@ -60,8 +64,9 @@ struct ReprojectionFunctor {
 			T u, v;
 			if (!CameraModel::projectCamera(kind_, intr, pCam, &u, &v))
 				return false;
-			residuals[2 * i] = T(c.u) - u;
-			residuals[2 * i + 1] = T(c.v) - v;
+			const T ru = T(c.u) - u, rv = T(c.v) - v;
+			residuals[2 * i] = c.wuu * ru + c.wuv * rv;
+			residuals[2 * i + 1] = c.wvv * rv;
 		}
 		return true;
 	}
@@ -123,12 +128,15 @@ public:
 	LensKind kind() const { return kind_; }
 
 private:
+	// The weighted corners' residuals and Jacobian rows whitened.
+	void whiten(double *residuals, double *jIntr, double *jPose) const;
 	bool evaluateLens(const double *intr, const double *pose, const double *R, bool smallAngle,
 			  const double C[3][3], double *residuals, double *jIntr, double *jPose) const;
 
 	std::vector<Corner> corners_;
 	LensKind kind_;
 	int blockSize_; // CameraModel::parameterCount(kind_): the intrinsics rows' stride
+	bool weighted_ = false; // some corner is weighted
 };
 
 } // namespace calibd

@@ -61,9 +61,12 @@ struct RenderedSet {
 	int rendered = 0;
 };
 
-// Renders `count` poses through the lens and keeps the views the detector finds.
+// Renders `count` poses through the lens and keeps the views the detector
+// finds; with weighCorners, with each corner's covariance from the detection
+// (the solver weighs the corners by it, corner_weights.h).
 RenderedSet renderSet(const LensModel &lens, const PatternSpec &pattern, int count, uint32_t seed,
-		      const PoseSetOptions &poseOptions = {}, double detectionBudgetMs = 5000.0, int supersample = 4)
+		      const PoseSetOptions &poseOptions = {}, double detectionBudgetMs = 5000.0, int supersample = 4,
+		      bool weighCorners = false)
 {
 	RenderOptions ro;
 	ro.supersample = supersample;
@@ -84,7 +87,8 @@ RenderedSet renderSet(const LensModel &lens, const PatternSpec &pattern, int cou
 			std::printf("  view %zu: no board (%s)\n", i, detectionFailureName(d.failure));
 			continue;
 		}
-		set.views.push_back({ "render" + std::to_string(i), d.corners });
+		set.views.push_back({ "render" + std::to_string(i), d.corners, {},
+				      weighCorners ? d.cornerCovariance : std::vector<cv::Vec3f>{} });
 		set.found.push_back(d.corners);
 	}
 	return set;
@@ -326,7 +330,11 @@ TEST(LensCalibration, UnifiedModelsBeyond180Degrees)
 		// the area quantization of their edge pixels moves the corners by as
 		// much as the noise (0.015-0.018 px RMS at 50-90 degrees, 0.008-0.010
 		// at 16x16).
-		const RenderedSet set = renderSet(truth, pattern, 36, 12, small, 30000.0, 16);
+		// Each corner weighed by its covariance: the corners at 100-120
+		// degrees are placed several times worse than the rest, and their
+		// saddle fits tell (their errors against the truth are 0.7-1.4
+		// times the fits' standard deviations at every angle).
+		const RenderedSet set = renderSet(truth, pattern, 36, 12, small, 30000.0, 16, true);
 		const double widest = widestCorner(truth, set);
 		std::printf("%s: %zu of %d rendered views found, corners out to %.1f degrees off the axis\n",
 			    lensKindName(truth.kind), set.views.size(), set.rendered, widest);
@@ -337,12 +345,13 @@ TEST(LensCalibration, UnifiedModelsBeyond180Degrees)
 		EXPECT_GT(own.pixels, 9000); // 30 % of the image
 		EXPECT_LT(own.fxRel, 1e-3);
 		EXPECT_LT(own.fyRel, 1e-3);
-		// eucm within 0.01 px of the truth. ds, whose boards reach 112
-		// degrees, not yet: its corners at 100-120 degrees (squares of a few
-		// pixels, their edges bent more strongly than anywhere else) are
-		// 0.02-0.05 px RMS from the truth, 0.006-0.009 within 80 degrees; it
-		// reaches 0.014-0.015 px, on the truth's projections with 0.02 px noise 0.005.
-		EXPECT_LE(own.meanPx, truth.kind == LensKind::Eucm ? 0.01 : 0.05);
+		// Both within 0.01 px of the truth. ds's boards reach 112 degrees:
+		// its corners at 100-120 degrees (squares of a few pixels, their
+		// edges bent more strongly than anywhere else) are 0.02-0.05 px RMS
+		// from the truth, 0.006-0.009 within 80 degrees; weighed by their
+		// covariances ds went from 0.0138 px to 0.0095 (0.005 on the truth's
+		// projections with 0.02 px noise), eucm from 0.0024 to 0.0014.
+		EXPECT_LE(own.meanPx, 0.01);
 		// The fisheye model fits these lenses as well; the error both have is
 		// the corners' (boards foreshortened past 90 degrees).
 		EXPECT_LE(own.meanPx, fisheye.meanPx + 2e-3);

@@ -320,3 +320,36 @@ TEST(ReprojectionCost, FisheyeProjectsBehindTheImagePlane)
 			EXPECT_NEAR(a.residuals[i], d.residuals[i], 1e-9);
 	}
 }
+
+// Weighted corners (corner_weights.h): the residuals and both Jacobians are
+// whitened alike in the analytic cost and the autodiff reference, for every kind.
+TEST(ReprojectionCost, WhitenedCornersMatchAutoDiff)
+{
+	std::mt19937 rng(5);
+	auto u = [&](double lo, double hi) { return std::uniform_real_distribution<double>(lo, hi)(rng); };
+	for (int trial = 0; trial < 100; ++trial) {
+		const Pose pose = randomPose(rng, u(0.0, 3.1));
+		const Intrinsics intr = randomIntrinsics(rng);
+		std::vector<ReprojectionCorner> corners = randomCorners(rng, 1 + trial % 30);
+		for (size_t i = 0; i < corners.size(); i += 2) {
+			corners[i].wuu = u(0.1, 1.0);
+			corners[i].wuv = u(-0.5, 0.5);
+			corners[i].wvv = u(0.1, 1.0);
+		}
+		expectSame(corners, intr, pose, trial);
+		if (::testing::Test::HasFatalFailure())
+			return;
+		// The whitened residual of a corner is its weight times the plain one.
+		std::vector<ReprojectionCorner> plain = corners;
+		for (auto &c : plain)
+			c = { c.X, c.Y, c.u, c.v };
+		const Evaluation w = evaluate(*ReprojectionCost::create(corners), intr, pose, false, false);
+		const Evaluation p = evaluate(*ReprojectionCost::create(plain), intr, pose, false, false);
+		ASSERT_TRUE(w.ok && p.ok);
+		for (size_t i = 0; i < corners.size(); ++i) {
+			const ReprojectionCorner &c = corners[i];
+			EXPECT_DOUBLE_EQ(w.residuals[2 * i], c.wuu * p.residuals[2 * i] + c.wuv * p.residuals[2 * i + 1]);
+			EXPECT_DOUBLE_EQ(w.residuals[2 * i + 1], c.wvv * p.residuals[2 * i + 1]);
+		}
+	}
+}
