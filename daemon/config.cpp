@@ -212,9 +212,10 @@ void parseDetector(Checker &c, const YAML::Node &n, const std::string &path, Det
 {
 	if (!c.checkKeys(n, path,
 			 { "method", "adaptive_threshold", "fallback_sb", "max_search_width", "time_budget_ms",
-			   "border_margin_squares", "max_grid_residual", "tracking" }))
+			   "border_margin_squares", "max_grid_residual", "tracking", "tracking_charuco" }))
 		return;
 	c.getBool(n, path, "tracking", &tracking->enabled);
+	c.getBool(n, path, "tracking_charuco", &tracking->charuco);
 	c.getDouble(n, path, "max_grid_residual", &d->maxGridResidual, 0.01, 0.5);
 	const int m = c.getChoice(n, path, "method", { "classic", "sb" });
 	if (m >= 0)
@@ -585,7 +586,7 @@ int parseConfig(const std::string &text, const std::string &fileName, DaemonConf
 	try {
 		if (c.checkKeys(root, "",
 				{ "socket", "socket_group", "state_dir", "log_level", "log", "max_clients",
-				  "idle_timeout_s", "http", "cameras", "rigs" })) {
+				  "idle_timeout_s", "detection_threads", "http", "cameras", "rigs" })) {
 			c.getString(root, "", "socket", &out.socketPath);
 			if (out.socketPath.empty() || out.socketPath[0] != '/' || out.socketPath.size() >= 108)
 				c.fail(root["socket"], "socket", "must be an absolute path shorter than 108 bytes");
@@ -601,6 +602,7 @@ int parseConfig(const std::string &text, const std::string &fileName, DaemonConf
 				parseLog(c, l, levelGiven, &out);
 			c.getInt(root, "", "max_clients", &out.maxClients, 1, 1024);
 			c.getInt(root, "", "idle_timeout_s", &out.idleTimeoutSec, 1, 86400);
+			c.getInt(root, "", "detection_threads", &out.detectionThreads, 0, 64);
 			if (const YAML::Node h = root["http"]; h.IsDefined() && !h.IsNull())
 				parseHttp(c, h, &out.http);
 

@@ -14,6 +14,7 @@
 #include <nlohmann/json.hpp>
 
 #include "config.h"
+#include "detection_pool.h"
 #include "control_server.h"
 #include "live_stream.h"
 #include "notify.h"
@@ -128,6 +129,11 @@ private:
 	Outcome rigAction(Rig &rig, const std::string &action, const protocol::Request &req);
 	Outcome rigCheck(const Call &call, Rig &rig);
 	nlohmann::json rigsStatus() const;
+	// Rig r's status with its cameras' pipeline states (RigHub::addCameraStates).
+	RigStatus rigStatusOf(const RigSession &r) const;
+	// Camera `name`'s pipeline event sink: each event, and after a change of its
+	// state the status of each rig it is in (which names the cameras it waits for).
+	Pipeline::EventSink cameraSink(const std::string &name);
 
 	DaemonConfig config_;
 	Notifier notifier_;
@@ -144,6 +150,9 @@ private:
 	// Routes the cameras' still detections to the rigs; outlives both (the
 	// pipelines and the rigs are shut down before it is cleared).
 	std::shared_ptr<RigHub> rigHub_ = std::make_shared<RigHub>();
+	// The cameras' shared detection threads (null: a thread per camera), made once
+	// the signals are blocked (setup()); outlives the pipelines that use it.
+	std::shared_ptr<DetectionPool> detectionPool_;
 	std::vector<Rig> rigs_;
 	std::vector<Camera> cameras_;
 	std::list<std::future<void>> workers_; // deferred commands (calibrate) in flight

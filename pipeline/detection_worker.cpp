@@ -17,54 +17,48 @@ int64_t unixMs()
 	return duration_cast<milliseconds>(system_clock::now().time_since_epoch()).count();
 }
 
-// A live stream's detector: the saddles are not fitted a second time on the
-// checked grid (DetectorOptions::refitSaddles, about 1.8 ms of a 1280x720 frame:
-// a frame's budget; a held board's view is averaged over its frames anyway).
-// Stills have the time (useStillsBudget()).
-DetectorOptions liveOptions(DetectorOptions o)
-{
-	o.refitSaddles = false;
-	return o;
-}
-
 } // namespace
 
 DetectionWorker::DetectionWorker(PipelineParts parts)
 	: p_(std::move(parts)), logger_(logs::pipeline(), p_.cfg.name), gate_(p_.cfg.pattern, p_.cfg.gate),
-	  detector_(std::make_unique<Detector>(p_.cfg.pattern, liveOptions(p_.cfg.detector))),
-	  tracker_(p_.cfg.pattern, liveOptions(p_.cfg.detector), p_.cfg.tracking), average_(p_.cfg.gate.average)
+	  detector_(std::make_unique<Detector>(p_.cfg.pattern, liveStreamOptions(p_.cfg.detector))),
+	  tracker_(p_.cfg.pattern, liveStreamOptions(p_.cfg.detector), p_.cfg.tracking), average_(p_.cfg.gate.average)
 {
+	frameName_.reserve(256);
 }
 
 void DetectionWorker::run()
 {
-	std::string name;
-	name.reserve(256);
-	for (;;) {
-		FrameSlot::FrameContext ctx;
-		switch (p_.slot.take(std::chrono::milliseconds(500), &workImage_, &name, &ctx)) {
-		case FrameSlot::Take::Stopped:
-			return;
-		case FrameSlot::Take::Idle:
-			continue;
-		case FrameSlot::Take::Drained:
-			onSourceDrained();
-			continue;
-		case FrameSlot::Take::Frame:
-			break;
-		}
-		if (ctx.newSource)
-			onNewSource();
-		if (ctx.isLossless)
-			useStillsBudget(ctx.isVideo);
-		if (finishedEarly_)
-			continue; // a one-shot run that is done drops the rest
-		processFrame(workImage_, ctx, name);
-		if (p_.cfg.oneShot && p_.results.done()) {
-			finishedEarly_ = true;
-			onSourceDrained();
-		}
+	while (step(std::chrono::milliseconds(500))) {
 	}
+}
+
+bool DetectionWorker::step(std::chrono::milliseconds wait)
+{
+	FrameSlot::FrameContext ctx;
+	switch (p_.slot.take(wait, &workImage_, &frameName_, &ctx)) {
+	case FrameSlot::Take::Stopped:
+		return false;
+	case FrameSlot::Take::Idle:
+		return true;
+	case FrameSlot::Take::Drained:
+		onSourceDrained();
+		return true;
+	case FrameSlot::Take::Frame:
+		break;
+	}
+	if (ctx.newSource)
+		onNewSource();
+	if (ctx.isLossless)
+		useStillsBudget(ctx.isVideo);
+	if (finishedEarly_)
+		return true; // a one-shot run that is done drops the rest
+	processFrame(workImage_, ctx, frameName_);
+	if (p_.cfg.oneShot && p_.results.done()) {
+		finishedEarly_ = true;
+		onSourceDrained();
+	}
+	return true;
 }
 
 // A new source: the previous frame and a hold in progress belong to the old one.
@@ -90,7 +84,8 @@ void DetectionWorker::useStillsBudget(bool video)
 	DetectorOptions opts = p_.cfg.detector;
 	opts.timeBudgetMs = std::max(opts.timeBudgetMs, kStillsBudgetMs);
 	opts.exhaustive = !video;
-	opts.refitSaddles = !video; // a video's frames are searched as a live stream's
+	if (video) // a video's frames are searched as a live stream's
+		opts = liveStreamOptions(opts);
 	detector_ = std::make_unique<Detector>(p_.cfg.pattern, opts);
 }
 

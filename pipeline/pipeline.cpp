@@ -9,6 +9,7 @@
 
 #include "atomic_file.h"
 #include "pipeline_impl.h"
+#include "thread_priority.h"
 
 namespace calibd {
 
@@ -43,9 +44,21 @@ SourceSupervisor::Hooks Pipeline::Impl::supervisorHooks(Impl *d)
 	SourceSupervisor::Hooks h;
 	h.setState = [d](SourceSupervisor::State s, const std::string &m) { d->onSupervisorState(s, m); };
 	h.onFirstIdentity = [d](const SourceIdentity &id) { d->onFirstIdentity(id); };
-	h.onSourceReady = [d](bool isVideo, bool isLossless) { d->slot.beginSource(isVideo, isLossless); };
+	h.onSourceReady = [d](bool isVideo, bool isLossless) {
+		d->slot.beginSource(isVideo, isLossless);
+		// A lossless source's steps take seconds (stills' searches, a wait for each
+		// solve): on a shared pool they get a thread of their own.
+		if (!d->ownPool)
+			d->detection->setDedicated(isLossless);
+	};
 	h.onFrame = [d](const Frame &f) { d->slot.put(f); };
-	h.onEndOfStream = [d] { d->slot.endOfStream(); };
+	// The end's step waits for the last solves (seconds with many views): on a
+	// thread of its own, not a shared one, so no other camera's frames wait on it.
+	h.onEndOfStream = [d] {
+		if (!d->ownPool)
+			d->detection->setDedicated(true);
+		d->slot.endOfStream();
+	};
 	h.onWarning = [d](const std::string &kind, const std::string &m) {
 		using Kind = events::SourceTrouble::Kind;
 		d->emit(events::SourceTrouble{ kind == "stall" ? Kind::Stall : Kind::Error, m });
@@ -142,14 +155,16 @@ int Pipeline::start(bool capture, std::string *error)
 	d.started = true;
 	if (!config_.outputPath.empty())
 		removeStaleTemporaries(config_.outputPath);
-	// Named so that their CPU is told apart in /proc (the detector's search
-	// threads, started from the worker, take its name).
-	d.workerThread = std::thread([&d] {
-		pthread_setname_np(pthread_self(), "calibd-detect");
-		d.worker.run();
-	});
+	// The pool's threads are named calibd-detect, so that their CPU is told apart
+	// in /proc (the detector's search threads, started from them, take the name
+	// and the priority: below the capture threads', thread_priority.h).
+	d.ownPool = !config_.detectionPool;
+	d.pool = d.ownPool ? std::make_shared<DetectionPool>(1) : config_.detectionPool;
+	d.detection = d.pool->join([&d] { d.worker.step(std::chrono::milliseconds(0)); });
+	d.slot.setReadyHook([m = d.detection.get()](FrameSlot::Clock::time_point since) { m->ready(since); });
 	d.solverThread = std::thread([&d] {
 		pthread_setname_np(pthread_self(), "calibd-solve");
+		lowerThisThreadPriority();
 		d.solver.run();
 	});
 	// What a previous run of this camera left is shown before the camera is back.
@@ -190,8 +205,10 @@ void Pipeline::shutdown()
 	d.slot.stop();
 	d.supervisor.stop();
 	d.scheduler.stop();
-	if (d.workerThread.joinable())
-		d.workerThread.join();
+	// After the slot's stop no frame calls the pool; the running step ends.
+	d.detection->leave();
+	d.detection.reset();
+	d.pool.reset();
 	if (d.solverThread.joinable())
 		d.solverThread.join();
 	d.results.markFinished();
@@ -304,6 +321,7 @@ Pipeline::Summary Pipeline::summary() const
 	Summary s;
 	const PipelineResults::Snapshot r = impl_->results.snapshot();
 	s.state = r.state;
+	s.stateMessage = r.stateMessage;
 	s.fromDisk = r.fromDisk;
 	if (r.calibration)
 		s.rms = r.calibration->rms;
@@ -363,8 +381,8 @@ bool Pipeline::healthy() const
 {
 	using namespace std::chrono;
 	const auto now = steady_clock::now();
-	// A solve that runs for minutes is a hung solver. The worker wakes at least
-	// every 500 ms; a frame it has not taken for 10 s means it hangs.
+	// A solve that runs for minutes is a hung solver; a frame that has waited 10 s
+	// for detection, a hung worker (or a pool whose threads never come to it).
 	return !impl_->scheduler.hung(now, seconds(120)) && !impl_->slot.workerStuck(now, seconds(10));
 }
 

@@ -26,6 +26,8 @@
 
 namespace calibd {
 
+class DetectionPool;
+
 // Everything one camera's pipeline needs. Filled from the config file or the command line.
 struct PipelineConfig {
 	std::string name = "camera";        // operator-facing camera name
@@ -71,6 +73,10 @@ struct PipelineConfig {
 	// checks, whatever the gate then decides and whether collecting is done): a
 	// rig pairs them with its other cameras'. Must not block.
 	std::function<void(const Detection &)> onStillDetection;
+	// The detection threads this camera shares with others (detection_pool.h);
+	// null: the pipeline makes a pool of one thread of its own. A lossless source
+	// (stills, an unpaced replay) is given a thread of its own in a shared pool.
+	std::shared_ptr<DetectionPool> detectionPool;
 };
 
 // One camera: source -> latest-frame slot -> detector -> gate -> view store ->
@@ -110,6 +116,7 @@ public:
 	// What a one-line summary needs, without copying views or calibration.
 	struct Summary {
 		State state = State::Idle;
+		std::string stateMessage; // why reconnecting or failed, as in status()
 		size_t views = 0;
 		std::optional<double> rms; // of the latest calibration
 		bool fromDisk = false;     // shown from the state directory; the source has not opened

@@ -351,7 +351,13 @@ json toJson(const DaemonStatus &d)
 {
 	return { { "version", d.version },   { "pid", d.pid },		 { "uptime_s", d.uptimeSec },
 		 { "config", d.configPath }, { "clients", d.clients },	 { "watchers", d.watchers },
-		 { "control", d.control } };
+		 { "control", d.control }, { "detection", toJson(d.detection) } };
+}
+
+json toJson(const DetectionPoolStats &p)
+{
+	return { { "threads", p.threads }, { "cameras", p.cameras }, { "dedicated", p.dedicated },
+		 { "busy", p.busy },	   { "steps", p.steps },     { "wait_ms_total", number(p.waitTotalMs) } };
 }
 
 json calibrateReply(const std::optional<Calibration> &calib, const CalibrationError &error, const json &id)
@@ -543,6 +549,10 @@ json toJson(const RigCameraStatus &c)
 		j["target_outline_px"] = polygon(c.targetOutline);
 	if (c.imageSize.width > 0)
 		j["image_size"] = { c.imageSize.width, c.imageSize.height };
+	if (c.pipelineState) {
+		j["camera_state"] = pipelineStateName(*c.pipelineState);
+		j["camera_message"] = c.pipelineMessage;
+	}
 	if (!c.posed)
 		return j;
 	j["rt_cam_ref"] = { { "R", rotationRows(c.rtCamRef.rvec) },
@@ -587,6 +597,7 @@ json toJson(const RigStatus &s)
 		 { "guidance", s.guidance },
 		 { "saved", s.saved.empty() ? json(nullptr) : json(s.saved) },
 		 { "persist_error", s.persistError.empty() ? json(nullptr) : json(s.persistError) },
+		 { "attention", s.attention.empty() ? json(nullptr) : json(s.attention) },
 		 { "cameras", cams },
 		 { "target", toJson(s.target, s.cameras) } };
 }

@@ -52,6 +52,7 @@ nlohmann::json fullStatusReply()
 	d.version = "1.2.3";
 	d.configPath = "/etc/calibd/calibd.yaml";
 	d.control = { { "accepted", 4 } };
+	d.detection = { 2, 4, 1, 1, 100, 310.0 };
 	nlohmann::json reply = okReply();
 	reply["cameras"] = nlohmann::json::array({ toJson(s) });
 	reply["daemon"] = toJson(d);
@@ -92,8 +93,33 @@ TEST(StatusRendering, AFullStatusPrintsNoRawJson)
 				   "0.10 0.10", "per-view RMS", "solver: 7 iterations", "model auto (leave_one_out)", "identity",
 				   "focal sigma", "warning: reprojection RMS", "missing: worst uncertainty",
 				   "control accepted 4", "config /etc/calibd/calibd.yaml", "future_field: a 1; b (1, 2)",
-				   "detection median", "persistence: disk full", "last solve:" })
+				   "detection median", "persistence: disk full", "last solve:",
+				   "detection: 2 thread(s) shared by 4 camera(s) (1 on a thread of its own), 1 busy; "
+				   "a frame waited 3.1 ms for a thread on average" })
 		EXPECT_NE(text.find(words), std::string::npos) << "no \"" << words << "\" in:\n" << text;
+}
+
+// The daemon's detection threads: a shared pool's figures, or a thread per camera.
+TEST(StatusRendering, TheDetectionThreadsInWords)
+{
+	DaemonStatus d;
+	d.detection.cameras = 3;
+	const nlohmann::json j = toJson(d);
+	EXPECT_EQ(j["detection"]["threads"], 0);
+	EXPECT_EQ(j["detection"]["cameras"], 3);
+	nlohmann::json reply = okReply();
+	reply["cameras"] = nlohmann::json::array();
+	reply["daemon"] = j;
+	std::ostringstream out;
+	calibd::renderStatus(overTheWire(reply), out);
+	EXPECT_NE(out.str().find("detection: a thread per camera, 3 camera(s)"), std::string::npos) << out.str();
+
+	d.detection = { 2, 3, 0, 0, 0, 0.0 };
+	reply["daemon"] = toJson(d);
+	std::ostringstream pool;
+	calibd::renderStatus(overTheWire(reply), pool);
+	EXPECT_NE(pool.str().find("detection: 2 thread(s) shared by 3 camera(s), 0 busy\n"), std::string::npos)
+		<< pool.str();
 }
 
 // model: auto's rule travels in the JSON and calibctl names it; where no rule
@@ -148,4 +174,41 @@ TEST(StatusRendering, AnyFieldOfAnyTypeIsSurvived)
 			EXPECT_NO_THROW(calibd::renderStatus(changed, out)) << at.to_string() << " = " << v.dump();
 		}
 	EXPECT_GT(all.size(), 300u);
+}
+
+// A rig whose camera went away: its status names the camera and why, in JSON
+// and in calibctl's words; a rig whose cameras all capture says nothing of it.
+TEST(StatusRendering, ARigNamesTheCameraItWaitsFor)
+{
+	calibd::RigStatus s;
+	s.name = "front";
+	s.state = calibd::RigStatus::State::Collecting;
+	s.instants = 3;
+	s.cameras.resize(2);
+	s.cameras[0].name = "left";
+	s.cameras[0].pipelineState = calibd::PipelineState::Capturing;
+	s.cameras[1].name = "right";
+	s.cameras[1].pipelineState = calibd::PipelineState::Reconnecting;
+	s.cameras[1].pipelineMessage = "device went away (ENODEV); waiting for it to come back";
+	s.attention = "right is reconnecting: device went away (ENODEV); waiting for it to come back";
+	const nlohmann::json j = toJson(s);
+	EXPECT_EQ(j["attention"], s.attention);
+	EXPECT_EQ(j["cameras"][0]["camera_state"], "capturing");
+	EXPECT_EQ(j["cameras"][1]["camera_state"], "reconnecting");
+	EXPECT_EQ(j["cameras"][1]["camera_message"], s.cameras[1].pipelineMessage);
+	std::ostringstream out;
+	calibd::renderRig(j, out);
+	EXPECT_NE(out.str().find("waiting for a camera: right is reconnecting: device went away"), std::string::npos)
+		<< out.str();
+	EXPECT_NE(out.str().find("right        [reconnecting] offered"), std::string::npos) << out.str();
+	EXPECT_EQ(out.str().find("[capturing]"), std::string::npos) << out.str();
+
+	s.attention.clear();
+	s.cameras[1].pipelineState = calibd::PipelineState::Capturing;
+	const nlohmann::json back = toJson(s);
+	EXPECT_TRUE(back["attention"].is_null());
+	std::ostringstream again;
+	calibd::renderRig(back, again);
+	EXPECT_EQ(again.str().find("waiting for a camera"), std::string::npos) << again.str();
+	EXPECT_EQ(again.str().find("[reconnecting]"), std::string::npos) << again.str();
 }
