@@ -11,7 +11,6 @@
 #include <opencv2/calib3d.hpp>
 
 #include "calibrator_fit.h"
-#include "corner_weights.h"
 #include "intrinsics_covariance.h"
 #include "option_error.h"
 
@@ -67,7 +66,6 @@ Failure collectCorners(const PatternSpec &pattern, cv::Size imageSize, const std
 {
 	const std::vector<cv::Point3d> boardPts = pattern.boardPoints();
 	const double w = imageSize.width, h = imageSize.height;
-	const std::vector<std::vector<CornerWhitening>> weights = cornerWhitening(views);
 	out->assign(views.size(), {});
 	for (size_t i = 0; i < views.size(); ++i) {
 		const ViewObservation &v = views[i];
@@ -89,10 +87,11 @@ Failure collectCorners(const PatternSpec &pattern, cv::Size imageSize, const std
 				return failure(Code::BadInput, label + " has a non-finite corner");
 			if (p.x < -w || p.x > 2.0 * w || p.y < -h || p.y > 2.0 * h)
 				return failure(Code::BadInput, label + " has a corner far outside the image");
-			const CornerWhitening &wc = weights[i][c];
-			d.corners.push_back({ boardPts[k].x, boardPts[k].y, p.x, p.y, wc.uu, wc.uv, wc.vv });
+			d.corners.push_back({ boardPts[k].x, boardPts[k].y, p.x, p.y });
 			d.cornerIds.push_back(k);
 		}
+		if (v.cornerCovariance.size() == v.imagePoints.size())
+			d.covariance = v.cornerCovariance;
 	}
 	return std::nullopt;
 }
@@ -253,6 +252,10 @@ void fillSummary(const Fit &fit, const std::string &unusable, Calibration *calib
 		sum.termination += "; unusable: " + fit.last.message;
 	calib->provenance["solver"] = std::string("ceres ") + ceres::LinearSolverTypeToString(ceres::DENSE_SCHUR) +
 				      (fit.warm ? ", warm start" : ", closed-form start");
+	if (fit.cornerFloor > 0.0)
+		calib->provenance["corner_weights"] = "corners placed worse than " +
+						      std::to_string(std::sqrt(fit.cornerFloor)).substr(0, 6) +
+						      " px per axis weighed by their measured covariances";
 }
 
 } // namespace
@@ -321,6 +324,8 @@ std::optional<Calibration> Calibrator::calibrate(const PatternSpec &pattern, cv:
 			return failWith(error, *f);
 	}
 	if (auto f = refineFit(options_, cancel, &fit))
+		return failWith(error, *f);
+	if (auto f = weighCorners(options_, cancel, &fit))
 		return failWith(error, *f);
 	Dropped dropped(views.size());
 	if (options_.outlierSigma > 0.0)

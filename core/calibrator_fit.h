@@ -35,6 +35,9 @@ struct ViewData {
 	int index = 0;               // position in the caller's views
 	std::vector<Corner> corners; // inliers
 	std::vector<int> cornerIds;  // k of each inlier
+	// Each corner's measured covariance (ViewObservation::cornerCovariance),
+	// one per corner; zeros: unknown; empty: none.
+	std::vector<cv::Vec3f> covariance;
 };
 
 // What one calibrate() call works on: the views in the fit, their parameters
@@ -53,6 +56,9 @@ struct Fit {
 	// Intrinsics the fit holds at their values beyond the options' fixed ones
 	// (the rational model's cubic terms once its fold was kept out of the image).
 	std::vector<int> held;
+	// The typical corner's variance per axis the corners were weighed against
+	// (weighCorners), px^2; 0: unweighted.
+	double cornerFloor = 0.0;
 	int refinements = 0;
 	int iterations = 0;
 	double initialCost = 0.0;          // of the first refinement
@@ -91,6 +97,13 @@ std::optional<Pose> robustPose(const CameraModel &model, const ViewData &v);
 // Residuals of one view at the given parameters (2 per corner).
 std::vector<double> viewResiduals(const ceres::CostFunction &cost, const Intrinsics &intr, const Pose &pose,
 				  bool *ok);
+
+// Weighs the corners by their measured covariances (calibrator_weights.cpp,
+// corner_weights.h) against the residuals' variance of the fit so far
+// (unweighted), and refines the fit again; nothing changes when no corner has
+// a covariance or none is placed worse than the residuals show, and the fit
+// stays unweighted when the weighted refinement does not converge.
+Failure weighCorners(const CalibratorOptions &o, const std::atomic<bool> *cancel, Fit *fit);
 
 // Starts (calibrator_start.cpp): from a previous result of this camera and
 // pattern (false: it does not fit; start from the closed form), or from the

@@ -113,7 +113,8 @@ std::vector<size_t> applySelection(const std::vector<ViewData> &all, const std::
 	for (size_t i = 0; i < all.size(); ++i) {
 		if (d.whole[i])
 			continue;
-		ViewData v{ all[i].name, all[i].index, {}, {} };
+		ViewData v{ all[i].name, all[i].index, {}, {}, {} };
+		const bool covariance = all[i].covariance.size() == all[i].corners.size();
 		size_t next = 0; // d.corners[i] is ascending, like cornerIds
 		for (size_t c = 0; c < all[i].corners.size(); ++c) {
 			if (next < d.corners[i].size() && d.corners[i][next] == all[i].cornerIds[c]) {
@@ -122,6 +123,8 @@ std::vector<size_t> applySelection(const std::vector<ViewData> &all, const std::
 			}
 			v.corners.push_back(all[i].corners[c]);
 			v.cornerIds.push_back(all[i].cornerIds[c]);
+			if (covariance)
+				v.covariance.push_back(all[i].covariance[c]);
 		}
 		fit->views.push_back(std::move(v));
 		fit->poses.push_back(allPoses[i]);

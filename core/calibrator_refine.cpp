@@ -339,6 +339,7 @@ Failure keepFoldOutsideImage(const CalibratorOptions &o, const std::atomic<bool>
 	trial.intr = fit->intr;
 	trial.poses = fit->poses;
 	trial.warm = fit->warm;
+	trial.cornerFloor = fit->cornerFloor;
 	divideRoot(s0, num);
 	divideRoot(s0, den);
 	const int numerator[3] = { C::K1, C::K2, C::K3 }, denominator[3] = { C::K4, C::K5, C::K6 };

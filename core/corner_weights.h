@@ -1,15 +1,18 @@
 #pragma once
 
 // Each corner's weight in the solve, from the covariance its detection
-// measured (ViewObservation::cornerCovariance): the residual is whitened by
-// the corner's information relative to a typical corner of the same views,
-// so a corner the image places poorly (a few pixels of a strongly bent
-// square near a wide lens' rim) counts for less, in the direction it is
-// placed poorly, and the residuals stay in pixels of a typical corner.
+// measured (ViewObservation::cornerCovariance). A corner's error has, per
+// axis, the variance its saddle fit measures, but never less than what the
+// corners' residuals show of a typical corner (the variance of the residuals
+// of an unweighted solve): what no corner's fit can see (the image's
+// sampling, a lens the model does not quite follow) is left to the floor.
+// Each residual is whitened by the corner's information relative to that
+// floor, so a corner the image places clearly worse than a typical one (a
+// few pixels of a strongly bent square near a wide lens' rim) counts for
+// less, in the direction it is placed poorly, the others count alike, and
+// the residuals stay in pixels of a typical corner.
 
-#include <vector>
-
-#include "calibration.h"
+#include <opencv2/core/matx.hpp>
 
 namespace calibd {
 
@@ -20,19 +23,16 @@ struct CornerWhitening {
 	double uu = 1.0, uv = 0.0, vv = 1.0;
 };
 
-// Relative information of a corner: sigma^2 C^-1, sigma^2 the
-// kTypicalQuantile over every corner with a covariance of the mean of its two
-// variances, its eigenvalues held within [kMinRelativeInformation, 1]: most
-// corners count alike, as without weights (their covariances differ by less
-// than what they leave out: the renderer's area quantization, a lens' model
-// error; weighed by the median, a rendered rational lens' model error doubled),
-// and only those the image places clearly worse count less; none less than a
-// hundredth.
-constexpr double kTypicalQuantile = 0.9;
+// No corner counts for less than this part of a typical one.
 constexpr double kMinRelativeInformation = 0.01;
 
-// One entry per view and corner of `views` (identity where a view has no
-// covariances, or a corner has none: zeros, or not positive definite).
-std::vector<std::vector<CornerWhitening>> cornerWhitening(const std::vector<ViewObservation> &views);
+// A covariance (xx, xy, yy) that is finite and positive definite.
+bool positiveDefinite(const cv::Vec3f &c);
+
+// One corner's whitening: floor C^-1 with its eigenvalues held within
+// [kMinRelativeInformation, 1], `floor` the typical corner's variance per
+// axis (px^2); the identity when the floor is not positive or the covariance
+// is not positive definite.
+CornerWhitening cornerWhitening(const cv::Vec3f &covariance, double floor);
 
 } // namespace calibd

@@ -10,15 +10,6 @@ using namespace calibd;
 
 namespace {
 
-ViewObservation view(const std::vector<cv::Vec3f> &covariance)
-{
-	ViewObservation v;
-	v.name = "v";
-	v.imagePoints.assign(covariance.size(), cv::Point2f(10.0f, 10.0f));
-	v.cornerCovariance = covariance;
-	return v;
-}
-
 // The relative information L^T L of a whitening.
 cv::Matx22d information(const CornerWhitening &w)
 {
@@ -30,61 +21,42 @@ bool identity(const CornerWhitening &w)
 	return w.uu == 1.0 && w.uv == 0.0 && w.vv == 1.0;
 }
 
+constexpr double kFloor = 1e-4; // a typical corner's variance per axis, px^2
+
 } // namespace
 
-TEST(CornerWeights, WithoutCovariancesEveryCornerCountsAlike)
+// A corner placed no worse than the residuals show of a typical one counts
+// as one, however small its own covariance; so does one without a covariance.
+TEST(CornerWeights, CornersWithinTheFloorCountAlike)
 {
-	ViewObservation plain;
-	plain.imagePoints.assign(5, cv::Point2f(1.0f, 2.0f));
-	const auto w = cornerWhitening({ plain, view({ {}, {}, {} }) });
-	ASSERT_EQ(w.size(), 2u);
-	ASSERT_EQ(w[0].size(), 5u);
-	ASSERT_EQ(w[1].size(), 3u);
-	for (const auto &v : w)
-		for (const CornerWhitening &c : v)
-			EXPECT_TRUE(identity(c));
+	EXPECT_TRUE(identity(cornerWhitening({ float(kFloor), 0.0f, float(kFloor) }, kFloor)));
+	EXPECT_TRUE(identity(cornerWhitening({ float(0.01 * kFloor), 0.0f, float(0.01 * kFloor) }, kFloor)));
+	EXPECT_TRUE(identity(cornerWhitening({}, kFloor)));                            // unknown
+	EXPECT_TRUE(identity(cornerWhitening({ 1e-4f, 2e-4f, 1e-4f }, kFloor)));       // not positive definite
+	EXPECT_TRUE(identity(cornerWhitening({ NAN, 0.0f, 1e-4f }, kFloor)));          // not finite
+	EXPECT_TRUE(identity(cornerWhitening({ 1e-2f, 0.0f, 1e-2f }, 0.0)));           // no floor
+	EXPECT_TRUE(identity(cornerWhitening({ 1e-2f, 0.0f, 1e-2f }, NAN)));
 }
 
-// Ten typical corners (variance s2) beside a few others: one four times the
-// typical variance along x counts a quarter along x and as a typical one
-// along y; none counts more than a typical corner, and one a thousand times
-// worse a hundredth.
-TEST(CornerWeights, TheTypicalCornerSetsTheScale)
+// Four times the floor's variance along x: a quarter of a corner along x, a
+// whole one along y; a thousand times: held at a hundredth.
+TEST(CornerWeights, ACornerPlacedWorseCountsLessAlongItsWorseAxis)
 {
-	const float s2 = 1e-4f;
-	std::vector<cv::Vec3f> typicalOnes(10, cv::Vec3f(s2, 0, s2));
-	typicalOnes.push_back({ 4 * s2, 0, s2 });
-	const auto w = cornerWhitening({ view(typicalOnes),
-					 view({ { 0.25f * s2, 0, 0.25f * s2 }, { 1000 * s2, 0, 1000 * s2 }, {},
-						{ s2, 2 * s2, s2 } }) });
-	const cv::Matx22d typical = information(w[0][0]);
-	EXPECT_NEAR(typical(0, 0), 1.0, 1e-9);
-	EXPECT_NEAR(typical(1, 1), 1.0, 1e-9);
-	EXPECT_NEAR(typical(0, 1), 0.0, 1e-9);
-	const cv::Matx22d wide = information(w[0][10]);
+	const cv::Matx22d wide = information(cornerWhitening({ float(4 * kFloor), 0.0f, float(kFloor) }, kFloor));
 	EXPECT_NEAR(wide(0, 0), 0.25, 1e-6);
 	EXPECT_NEAR(wide(1, 1), 1.0, 1e-6);
 	EXPECT_NEAR(wide(0, 1), 0.0, 1e-6);
-	const cv::Matx22d precise = information(w[1][0]);
-	EXPECT_NEAR(precise(0, 0), 1.0, 1e-6); // held at a typical corner's
-	EXPECT_NEAR(precise(1, 1), 1.0, 1e-6);
-	const cv::Matx22d poor = information(w[1][1]);
+	const cv::Matx22d poor = information(cornerWhitening({ float(1000 * kFloor), 0.0f, float(1000 * kFloor) }, kFloor));
 	EXPECT_NEAR(poor(0, 0), kMinRelativeInformation, 1e-6);
 	EXPECT_NEAR(poor(1, 1), kMinRelativeInformation, 1e-6);
-	EXPECT_TRUE(identity(w[1][2])); // unknown
-	EXPECT_TRUE(identity(w[1][3])); // not positive definite
 }
 
-// A corner placed poorly along one diagonal counts less along that diagonal only.
-TEST(CornerWeights, AnElongatedCovarianceWeighsItsDirection)
+// An anisotropic covariance: 9 times the floor along (1, 1) / sqrt(2), the
+// floor across it: a ninth along, a whole corner across.
+TEST(CornerWeights, TheWhiteningFollowsTheCovariancesAxes)
 {
-	const float s2 = 1e-4f;
-	// Variance 9 s2 along (1, 1) / sqrt(2), s2 across it.
-	const float a = 5 * s2, b = 4 * s2;
-	std::vector<cv::Vec3f> corners(10, cv::Vec3f(s2, 0, s2));
-	corners.push_back({ a, b, a });
-	const auto w = cornerWhitening({ view(corners) });
-	const cv::Matx22d info = information(w[0][10]);
+	const float a = float(5 * kFloor), b = float(4 * kFloor);
+	const cv::Matx22d info = information(cornerWhitening({ a, b, a }, kFloor));
 	const cv::Vec2d along(M_SQRT1_2, M_SQRT1_2), across(M_SQRT1_2, -M_SQRT1_2);
 	EXPECT_NEAR((along.t() * info * along)(0), 1.0 / 9.0, 1e-6);
 	EXPECT_NEAR((across.t() * info * across)(0), 1.0, 1e-6);
