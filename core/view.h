@@ -4,6 +4,7 @@
 #include <string>
 #include <vector>
 
+#include <opencv2/core/matx.hpp>
 #include <opencv2/core/types.hpp>
 
 #include "calibration.h"
@@ -20,12 +21,16 @@ struct View {
 	cv::Size imageSize;
 	std::vector<cv::Point2f> corners; // board order
 	std::vector<int> ids;             // board point index of each corner; empty: all, in board order
+	// Each corner's covariance from its detection (Detection::cornerCovariance),
+	// px^2 (xx, xy, yy); empty when the detection measured none or the corners
+	// are an average of frames (HoldAverager). The solver weighs corners by it.
+	std::vector<cv::Vec3f> cornerCovariance;
 	std::string reason;               // why it was accepted ("coverage", "gain", "forced", "all")
 	double gain = 0.0;                // information gain at acceptance, where computed
 	bool heldOut = false;             // kept out of the fit for the held-out check
 	int frames = 1;                   // still frames averaged into the corners (see HoldAverager)
 
-	ViewObservation observation() const { return { frameName, corners, ids }; }
+	ViewObservation observation() const { return { frameName, corners, ids, cornerCovariance }; }
 };
 
 } // namespace calibd

@@ -201,6 +201,7 @@ uint64_t DetectionWorker::acceptView(const Detection &det, const GateDecision &d
 	v.imageSize = det.imageSize;
 	v.corners = det.corners;
 	v.ids = det.ids;
+	v.cornerCovariance = det.cornerCovariance;
 	v.reason = decision.reason;
 	v.gain = decision.gain;
 	const ViewStore::Ticket journaled = p_.store.add(&v);

@@ -292,6 +292,7 @@ void RigSession::consider(const StreamPairer::Group &group)
 		v.imageSize = d.imageSize;
 		v.corners = d.corners;
 		v.ids = d.ids;
+		v.cornerCovariance = d.cornerCovariance;
 		v.reason = "rig";
 		in.views[size_t(o.camera)] = std::move(v);
 	}

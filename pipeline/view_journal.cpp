@@ -135,6 +135,30 @@ bool parseCornerIds(const nlohmann::json &j, View *v)
 	return true;
 }
 
+// "s": each corner's covariance (xx, xy, yy), px^2; absent when the detection
+// measured none, and in journals written before it was kept.
+bool parseCornerCovariance(const nlohmann::json &j, View *v)
+{
+	v->cornerCovariance.clear();
+	auto s = j.find("s");
+	if (s == j.end())
+		return true;
+	if (!s->is_array() || s->size() != 3 * v->corners.size())
+		return false;
+	v->cornerCovariance.reserve(v->corners.size());
+	for (size_t i = 0; i < s->size(); i += 3) {
+		cv::Vec3f c;
+		for (int k = 0; k < 3; ++k) {
+			const auto &x = (*s)[i + size_t(k)];
+			if (!x.is_number() || !std::isfinite(x.get<double>()) || std::fabs(x.get<double>()) > FLT_MAX)
+				return false;
+			c[k] = float(x.get<double>());
+		}
+		v->cornerCovariance.push_back(c);
+	}
+	return true;
+}
+
 bool parseView(const nlohmann::json &j, View *v)
 {
 	uint64_t id = 0, seq = 0, w = 0, h = 0;
@@ -186,7 +210,7 @@ bool parseView(const nlohmann::json &j, View *v)
 			return false;
 		v->corners.emplace_back(float(dx), float(dy));
 	}
-	return parseCornerIds(j, v);
+	return parseCornerIds(j, v) && parseCornerCovariance(j, v);
 }
 
 std::string viewPayload(const View &v)
@@ -205,6 +229,13 @@ std::string viewPayload(const View &v)
 		j["n"] = v.frames;
 	if (!v.ids.empty())
 		j["k"] = v.ids;
+	if (!v.cornerCovariance.empty() && v.cornerCovariance.size() == v.corners.size()) {
+		nlohmann::json s = nlohmann::json::array();
+		for (const cv::Vec3f &c : v.cornerCovariance)
+			for (int k = 0; k < 3; ++k)
+				s.push_back(std::isfinite(c[k]) ? double(c[k]) : 0.0);
+		j["s"] = std::move(s);
+	}
 	if (std::isfinite(v.gain))
 		j["gain"] = v.gain;
 	else

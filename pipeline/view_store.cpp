@@ -63,6 +63,7 @@ bool ViewStore::replaceCorners(uint64_t id, std::vector<cv::Point2f> corners, in
 	auto next = std::make_shared<std::vector<View>>(*views_);
 	View &v = (*next)[it - views_->begin()];
 	v.corners = std::move(corners);
+	v.cornerCovariance.clear(); // an average of frames: its own covariance is not measured
 	v.frames = frames;
 	*t = ticket(writer_ ? writer_->appendView(v) : 0);
 	publish(std::move(next));

@@ -107,6 +107,9 @@ void expectSame(const View &a, const View &b)
 	EXPECT_EQ(a.heldOut, b.heldOut);
 	EXPECT_EQ(a.frames, b.frames);
 	EXPECT_EQ(a.ids, b.ids);
+	ASSERT_EQ(a.cornerCovariance.size(), b.cornerCovariance.size());
+	for (size_t i = 0; i < a.cornerCovariance.size(); ++i)
+		EXPECT_EQ(a.cornerCovariance[i], b.cornerCovariance[i]) << i; // bit-exact
 }
 
 } // namespace
@@ -260,6 +263,46 @@ TEST_F(JournalTest, PartialViewsKeepTheirCornerIds)
 	for (const char *k : { "[0,4]", "[0,4,9,10]", "[4,0,9]", "[0,0,9]", "[-1,4,9]", "[0,4.5,9]", "\"0\"" }) {
 		const std::vector<View> bad = ViewJournal::replay(journalOf(head + ",\"k\":" + k + "}"), &r);
 		EXPECT_TRUE(bad.empty()) << k;
+	}
+}
+
+// Each corner's covariance (the solver weighs the corners by it) survives
+// the journal bit for bit; journals without it replay as views without one,
+// and a malformed one refuses the record.
+TEST_F(JournalTest, CornerCovariancesSurviveTheJournal)
+{
+	std::mt19937 rng(9);
+	View measured = makeView(1, rng);
+	for (size_t k = 0; k < measured.corners.size(); ++k)
+		measured.cornerCovariance.push_back(cv::Vec3f(1.0f / (3.0f + k), -1e-7f * k, 2.5e-5f + 1e-9f * k));
+	const View plain = makeView(2, rng);
+	std::string err;
+	{
+		auto j = ViewJournal::open(path_, nullptr, nullptr, &err);
+		ASSERT_TRUE(j) << err;
+		ASSERT_EQ(j->appendView(measured, &err), 0) << err;
+		ASSERT_EQ(j->appendView(plain, &err), 0) << err;
+	}
+	std::vector<View> views;
+	ViewJournal::LoadReport rep;
+	auto j = ViewJournal::open(path_, &views, &rep, &err);
+	ASSERT_TRUE(j) << err;
+	ASSERT_EQ(views.size(), 2u) << rep.warning;
+	expectSame(views[0], measured);
+	expectSame(views[1], plain);
+	EXPECT_TRUE(views[1].cornerCovariance.empty());
+	EXPECT_EQ(views[0].observation().cornerCovariance.size(), measured.corners.size());
+
+	const std::string head = R"({"t":"view","id":1,"frame":"a","seq":0,"ts":0,"at":0,"w":640,"h":480,)"
+				 R"("reason":"gain","held":false,"c":[1,2,3,4])";
+	ViewJournal::LoadReport r;
+	const std::vector<View> ok = ViewJournal::replay(journalOf(head + R"(,"s":[1e-4,0,2e-4,3e-4,-1e-5,4e-4]})"), &r);
+	ASSERT_EQ(ok.size(), 1u) << r.warning;
+	ASSERT_EQ(ok[0].cornerCovariance.size(), 2u);
+	EXPECT_EQ(ok[0].cornerCovariance[1], cv::Vec3f(3e-4f, -1e-5f, 4e-4f));
+	for (const char *s : { "[1,0,2]", "[1,0,2,3,0,4,5]", "[1,0,\"2\",3,0,4]", "[1,0,2,3,0,1e999]", "{}" }) {
+		const std::vector<View> bad = ViewJournal::replay(journalOf(head + ",\"s\":" + s + "}"), &r);
+		EXPECT_TRUE(bad.empty()) << s;
 	}
 }
 
