@@ -73,7 +73,7 @@ Corners detectBoth(const std::string &dir, const PatternSpec &pattern)
 		// OpenCV may start from the other end of the board.
 		if (cv::norm(c.front() - d.corners.front()) > cv::norm(c.back() - d.corners.front()))
 			std::reverse(c.begin(), c.end());
-		s.ours.push_back({ name, d.corners });
+		s.ours.push_back({ name, d.corners, {}, d.cornerCovariance }); // as the pipeline keeps them
 		s.plain.push_back({ name, c });
 	}
 	return s;

@@ -60,7 +60,7 @@ Sets detectBoth(const std::string &dir, const PatternSpec &pattern)
 		s.size = grey.size();
 		const Detection d = det.detect(grey);
 		if (d.found)
-			s.ours.push_back({ name, d.corners });
+			s.ours.push_back({ name, d.corners, {}, d.cornerCovariance });
 		std::vector<cv::Point2f> c;
 		if (cv::findChessboardCorners(grey, pattern.size(), c)) {
 			cv::cornerSubPix(grey, c, cv::Size(11, 11), cv::Size(-1, -1),

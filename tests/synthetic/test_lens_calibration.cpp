@@ -62,11 +62,12 @@ struct RenderedSet {
 };
 
 // Renders `count` poses through the lens and keeps the views the detector
-// finds; with weighCorners, with each corner's covariance from the detection
-// (the solver weighs the corners by it, corner_weights.h).
+// finds, each corner with the covariance its detection measured (as the
+// pipeline's views carry it: the solver weighs the corners by it,
+// corner_weights.h). A detector per view: a search that overruns its budget
+// (the rim's boards under load) costs its own view only.
 RenderedSet renderSet(const LensModel &lens, const PatternSpec &pattern, int count, uint32_t seed,
-		      const PoseSetOptions &poseOptions = {}, double detectionBudgetMs = 5000.0, int supersample = 4,
-		      bool weighCorners = false)
+		      const PoseSetOptions &poseOptions = {}, double detectionBudgetMs = 5000.0, int supersample = 4)
 {
 	RenderOptions ro;
 	ro.supersample = supersample;
@@ -76,19 +77,17 @@ RenderedSet renderSet(const LensModel &lens, const PatternSpec &pattern, int cou
 	DetectorOptions dopt;
 	dopt.timeBudgetMs = detectionBudgetMs;
 	dopt.exhaustive = true; // stills, as the pipeline searches them
-	const Detector detector(pattern, dopt);
 	RenderedSet set;
 	const std::vector<RtCamBoard> poses = generatePoses(lens, pattern, count, seed, poseOptions);
 	for (size_t i = 0; i < poses.size(); ++i) {
 		const RenderedView rv = renderer.render(pattern, poses[i], 1 + i);
 		++set.rendered;
-		const Detection d = detector.detect(rv.image);
+		const Detection d = Detector(pattern, dopt).detect(rv.image);
 		if (!d.found) {
 			std::printf("  view %zu: no board (%s)\n", i, detectionFailureName(d.failure));
 			continue;
 		}
-		set.views.push_back({ "render" + std::to_string(i), d.corners, {},
-				      weighCorners ? d.cornerCovariance : std::vector<cv::Vec3f>{} });
+		set.views.push_back({ "render" + std::to_string(i), d.corners, {}, d.cornerCovariance });
 		set.found.push_back(d.corners);
 	}
 	return set;
@@ -217,8 +216,12 @@ void expectAcceptance(const LensModel &truth, const RenderedSet &set, const Patt
 	EXPECT_LE(ours.meanPx, 0.05);
 	// No worse than OpenCV on the same detections (to rounding of the figure).
 	EXPECT_LE(ours.meanPx, cv.meanPx + 1e-3);
+	// The rational model's cubic terms k3 k6 are held (their standard
+	// deviation 0) when the fit keeps its fold out of the image.
+	const bool cubicHeld = calib->model.kind == LensKind::OpenCv8 && calib->stddev[CameraModel::K3] == 0.0 &&
+			       calib->stddev[CameraModel::K6] == 0.0;
 	for (int i = 0; i < CameraModel::kIntrinsicCount; ++i) {
-		if (i == CameraModel::Skew)
+		if (i == CameraModel::Skew || (cubicHeld && (i == CameraModel::K3 || i == CameraModel::K6)))
 			continue;
 		EXPECT_EQ(calib->stddev[i] > 0.0, calib->model.usesParameter(i)) << "parameter " << i;
 	}
@@ -226,11 +229,15 @@ void expectAcceptance(const LensModel &truth, const RenderedSet &set, const Patt
 
 } // namespace
 
+// 16x16 samples a pixel: at 4x4 the area quantization of the edge pixels
+// moves the corners by 0.015 px RMS, two to three times what their saddle
+// fits measure and alike for every corner, whatever its covariance (0.0065
+// px at 16x16).
 TEST(LensCalibration, RationalRenderedSet)
 {
 	const LensModel truth = rationalLens();
 	const PatternSpec pattern = board(9, 6, 0.03);
-	const RenderedSet set = renderSet(truth, pattern, 24, 11);
+	const RenderedSet set = renderSet(truth, pattern, 24, 11, {}, 5000.0, 16);
 	ASSERT_GE(set.views.size(), 16u);
 	expectAcceptance(truth, set, pattern, opencvRational(set, pattern, truth.imageSize),
 			 "cv::calibrateCamera(RATIONAL)");
@@ -240,7 +247,7 @@ TEST(LensCalibration, FisheyeRenderedSet)
 {
 	const LensModel truth = fisheyeLens();
 	const PatternSpec pattern = board(7, 5, 0.03);
-	const RenderedSet set = renderSet(truth, pattern, 30, 12);
+	const RenderedSet set = renderSet(truth, pattern, 30, 12, {}, 5000.0, 16);
 	std::printf("%zu of %d rendered views found\n", set.views.size(), set.rendered);
 	ASSERT_GE(set.views.size(), 14u);
 	expectAcceptance(truth, set, pattern, opencvFisheye(set, pattern, truth.imageSize), "cv::fisheye::calibrate");
@@ -330,11 +337,11 @@ TEST(LensCalibration, UnifiedModelsBeyond180Degrees)
 		// the area quantization of their edge pixels moves the corners by as
 		// much as the noise (0.015-0.018 px RMS at 50-90 degrees, 0.008-0.010
 		// at 16x16).
-		// Each corner weighed by its covariance: the corners at 100-120
-		// degrees are placed several times worse than the rest, and their
-		// saddle fits tell (their errors against the truth are 0.7-1.4
-		// times the fits' standard deviations at every angle).
-		const RenderedSet set = renderSet(truth, pattern, 36, 12, small, 30000.0, 16, true);
+		// The corners at 100-120 degrees are placed several times worse
+		// than the rest, and their saddle fits tell (their errors against
+		// the truth are 0.7-1.4 times the fits' standard deviations at
+		// every angle): the solver weighs them by it.
+		const RenderedSet set = renderSet(truth, pattern, 36, 12, small, 30000.0, 16);
 		const double widest = widestCorner(truth, set);
 		std::printf("%s: %zu of %d rendered views found, corners out to %.1f degrees off the axis\n",
 			    lensKindName(truth.kind), set.views.size(), set.rendered, widest);
@@ -347,10 +354,10 @@ TEST(LensCalibration, UnifiedModelsBeyond180Degrees)
 		EXPECT_LT(own.fyRel, 1e-3);
 		// Both within 0.01 px of the truth. ds's boards reach 112 degrees:
 		// its corners at 100-120 degrees (squares of a few pixels, their
-		// edges bent more strongly than anywhere else) are 0.02-0.05 px RMS
-		// from the truth, 0.006-0.009 within 80 degrees; weighed by their
-		// covariances ds went from 0.0138 px to 0.0095 (0.005 on the truth's
-		// projections with 0.02 px noise), eucm from 0.0024 to 0.0014.
+		// edges bent more strongly than anywhere else) are 0.015-0.035 px
+		// RMS from the truth, 0.006 within 90 degrees; weighed by their
+		// covariances ds is 0.0086 px from the truth (0.0141 unweighted),
+		// eucm 0.0019 (0.0024).
 		EXPECT_LE(own.meanPx, 0.01);
 		// The fisheye model fits these lenses as well; the error both have is
 		// the corners' (boards foreshortened past 90 degrees).

@@ -62,7 +62,9 @@ std::vector<Case> cases()
 	};
 }
 
-// The views the detector finds in renders of the poses, noise from `seed`.
+// The views the detector finds in renders of the poses, noise from `seed`,
+// each corner with its measured covariance (the solver weighs by it, as the
+// pipeline's views have it weigh).
 std::vector<ViewObservation> renderedViews(const Case &c, const std::vector<RtCamBoard> &poses, uint64_t seed)
 {
 	RenderOptions ro;
@@ -78,7 +80,7 @@ std::vector<ViewObservation> renderedViews(const Case &c, const std::vector<RtCa
 	for (size_t i = 0; i < poses.size(); ++i) {
 		const Detection d = detector.detect(renderer.render(c.pattern, poses[i], seed * 1000 + i).image);
 		if (d.found)
-			views.push_back({ "render" + std::to_string(i), d.corners });
+			views.push_back({ "render" + std::to_string(i), d.corners, {}, d.cornerCovariance });
 	}
 	return views;
 }
