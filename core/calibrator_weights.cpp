@@ -56,7 +56,7 @@ Failure weighCorners(const CalibratorOptions &o, const std::atomic<bool> *cancel
 	const double floor = residualVariance(o, *fit);
 	if (!(floor > 0.0) || !std::isfinite(floor))
 		return std::nullopt;
-	const Unweighted plain{ fit->intr, fit->poses, fit->views, fit->last };
+	Unweighted plain{ fit->intr, fit->poses, fit->views, fit->last };
 	bool any = false;
 	for (ViewData &v : fit->views) {
 		if (v.covariance.size() != v.corners.size())
