@@ -90,6 +90,8 @@ Failure collectCorners(const PatternSpec &pattern, cv::Size imageSize, const std
 			d.corners.push_back({ boardPts[k].x, boardPts[k].y, p.x, p.y });
 			d.cornerIds.push_back(k);
 		}
+		if (v.cornerCovariance.size() == v.imagePoints.size())
+			d.covariance = v.cornerCovariance;
 	}
 	return std::nullopt;
 }
@@ -250,6 +252,10 @@ void fillSummary(const Fit &fit, const std::string &unusable, Calibration *calib
 		sum.termination += "; unusable: " + fit.last.message;
 	calib->provenance["solver"] = std::string("ceres ") + ceres::LinearSolverTypeToString(ceres::DENSE_SCHUR) +
 				      (fit.warm ? ", warm start" : ", closed-form start");
+	if (fit.cornerFloor > 0.0)
+		calib->provenance["corner_weights"] = "corners placed worse than " +
+						      std::to_string(std::sqrt(fit.cornerFloor)).substr(0, 6) +
+						      " px per axis weighed by their measured covariances";
 }
 
 } // namespace
@@ -318,6 +324,8 @@ std::optional<Calibration> Calibrator::calibrate(const PatternSpec &pattern, cv:
 			return failWith(error, *f);
 	}
 	if (auto f = refineFit(options_, cancel, &fit))
+		return failWith(error, *f);
+	if (auto f = weighCorners(options_, cancel, &fit))
 		return failWith(error, *f);
 	Dropped dropped(views.size());
 	if (options_.outlierSigma > 0.0)
