@@ -458,7 +458,7 @@ TEST(Detector, TimeoutDoesNotPileUpSearches)
 
 namespace {
 
-// The budget of the two tests below from this machine's speed: well above what the
+// The budget of the test below from this machine's speed: well above what the
 // fast search takes here on FRAME (instrumented builds on a busy machine take many
 // times the ~30 ms of an idle one), well below OpenCV's adaptive search's 100x that.
 double budgetAboveTheFastSearch(const cv::Mat &frame)
@@ -517,16 +517,24 @@ TEST(Detector, ASlowFallbackHoldsUpNoFastSearch)
 	EXPECT_FALSE(det.fallbackSearching());
 }
 
-// The same board searched as a video frame: its local thresholds end within the
-// budget (OpenCV's adaptive search would still be running), and leave no search
-// running behind the frame.
+// The same board searched as a video frame: its local thresholds end within
+// half the time OpenCV's adaptive search takes on it here (measured first, as
+// a still: on an idle machine they take a hundredth of it, under TSan a
+// seventh, allocating more), and leave no search running behind the frame.
 TEST(Detector, AVideoFrameLeavesNoSlowSearchBehind)
 {
 	const cv::Mat partial = boardPartlyOutOfView();
 	ASSERT_FALSE(partial.empty());
 	DetectorOptions options;
-	options.timeBudgetMs = budgetAboveTheFastSearch(partial);
 	options.fallbackToSB = false;
+	DetectorOptions still = options;
+	still.exhaustive = true;
+	still.timeBudgetMs = 60000.0;
+	const auto t0 = std::chrono::steady_clock::now();
+	EXPECT_EQ(Detector(board9x6(), still).detect(partial).failure, Detection::Failure::NoBoard);
+	const double stillMs = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+	options.timeBudgetMs = stillMs / 2.0;
+	std::printf("as a still %.0f ms; as a video frame, a budget of %.0f ms\n", stillMs, options.timeBudgetMs);
 	const Detector det(board9x6(), options);
 	for (int i = 0; i < 3; ++i) {
 		const Detection d = det.detect(partial);
