@@ -197,6 +197,14 @@ TEST_F(PipelineThreads, AStillsCameraInASharedPoolHasAThreadOfItsOwn)
 {
 	auto pool = std::make_shared<DetectionPool>(1);
 	PipelineConfig sc = config();
+	// Stills enough to outlast a third of a second on an idle machine (the 13
+	// views alone take a quarter): each copy is searched as the views are.
+	const fs::path stillsDir = dir_ / "stills";
+	fs::create_directories(stillsDir);
+	for (int copy = 0; copy < 6; ++copy)
+		for (const auto &e : fs::directory_iterator(dir_ / "images"))
+			fs::copy_file(e.path(), stillsDir / (std::to_string(copy) + "-" + e.path().filename().string()));
+	sc.sourceUri = "replay:" + stillsDir.string();
 	sc.detectionPool = pool;
 	PipelineConfig vc = config("?fps=30&loop=1");
 	vc.name = "video";
