@@ -23,6 +23,7 @@ cmake --preset "$preset" >/dev/null
 cmake --build --preset "$preset"
 
 ctest_args=(--preset "$preset" --output-on-failure)
+slow_cli="OnceCli.ModelFlagFitsThatLensModel|OnceCli.AutoOnFewViewsNamesItsRule|OnceCli.WrongPatternSizeIsRefused|OnceRig.RealWideAnglePairBesideOpenCvsReference"
 case "$preset" in
   # The kernel tests boot qemu with the default build's binaries; the rendered
   # 600-frame gate sequences are too slow instrumented; the soak's flat-RSS check
@@ -40,14 +41,14 @@ case "$preset" in
   # run instrumented: the ASan preset builds none (CALIBD_SYNTHETIC_TESTS),
   # the default build runs them.
   # The four slowest command-line runs (whole calibrations of every model, of a real pair; 250 s
-  # of the ASan run's tests) run in the default build: the same calibd paths run instrumented in
-  # the other command-line tests.
+  # of the ASan run's tests, 250 s of TSan's) run in the default build: the same calibd paths
+  # and threads run instrumented in the other command-line tests.
   asan) ctest_args=(--preset "$preset" --output-on-failure -LE "kernel|gate|soak"
-                    -E "WebServerTest.GarbageGets4xxAndNothingReachesTheDaemon|^web_streams$|OnceCli.ModelFlagFitsThatLensModel|OnceCli.AutoOnFewViewsNamesItsRule|OnceCli.WrongPatternSizeIsRefused|OnceRig.RealWideAnglePairBesideOpenCvsReference") ;;
+                    -E "WebServerTest.GarbageGets4xxAndNothingReachesTheDaemon|^web_streams$|$slow_cli") ;;
   # TSan: the threaded tests. Of the unit tests, those whose code runs threads of its own
   # (the detector's searches, the solver's threads, the MJPEG decode thread), run after
   # these; the rest are single-threaded calibration math, which TSan only slows.
-  tsan) ctest_args+=(-L "pipeline|system|cli" -E "^web_streams$") ;;
+  tsan) ctest_args+=(-L "pipeline|system|cli" -E "^web_streams$|$slow_cli") ;;
 esac
 ctest "${ctest_args[@]}" "$@"
 if [ "$preset" = tsan ]; then
