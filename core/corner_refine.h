@@ -84,14 +84,6 @@ std::vector<bool> refitSaddles(const cv::Mat &grey, int cols, int rows, const st
 double gridLineBend(const std::vector<cv::Point2f> &grid, int cols, int rows, int k, bool alongRow, cv::Point2d dir,
 		    const std::vector<bool> *absent = nullptr, int oneSided = 2);
 
-// Least-squares fit of a blurred X junction to the (2h+1)^2 pixels around
-// *corner:  I(x, y) = m + a tanh(d1 / s) tanh(d2 / s),  d1 and d2 the signed
-// distances of (x, y) from the two edges through the corner (directions
-// theta1, theta2, started from the grid directions dirP and dirQ, bent by
-// `bend`), s the blur.
-// Levenberg-Marquardt on the 7 parameters (corner x y, theta1 theta2, s, m, a).
-// Returns false (and leaves *corner) when the fit does not converge, leaves the
-// window, or the model does not fit (no contrast, edges nearly parallel).
 // What a saddle fit tells of its corner: the covariance of its position, px^2
 // (xx, xy, yy): the residuals' variance (the image noise, and what the model
 // does not describe: edges bent otherwise, squares of a few pixels) times the
@@ -101,6 +93,15 @@ struct SaddleFit {
 	cv::Vec3f covariance;
 };
 
+// Least-squares fit of a blurred X junction to the (2h+1)^2 pixels around
+// *corner:  I(x, y) = m + a tanh(d1 / s) tanh(d2 / s),  d1 and d2 the signed
+// distances of (x, y) from the two edges through the corner (directions
+// theta1, theta2, started from the grid directions dirP and dirQ, bent by
+// `bend`), s the blur.
+// Levenberg-Marquardt on the 7 parameters (corner x y, theta1 theta2, s, m, a).
+// Returns false (and leaves *corner) when the fit does not converge, leaves the
+// window, or the model does not fit (no contrast, edges nearly parallel); with
+// `fit`, what the fit tells of the corner it placed.
 bool fitSaddle(const cv::Mat &grey, int halfWindow, cv::Point2d dirP, cv::Point2d dirQ, cv::Point2f *corner,
 	       const SaddleBends &bend = {}, SaddleFit *fit = nullptr);
 
