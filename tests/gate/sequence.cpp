@@ -102,7 +102,7 @@ Sequence renderSequence(const std::string &dir, const SequenceOptions &o)
 	RenderOptions rm = ro;
 	rm.supersample = std::min(o.supersample, o.supersampleMoving);
 	const Renderer movingRenderer = rendererOf(rm);
-	std::mt19937 rng(2024);
+	std::mt19937 rng(o.jitterSeed);
 	// A ChArUco board's texture: a few texels per image pixel at the nearest
 	// holds; an AprilGrid's the renderer's own (drawn once here, not per frame).
 	const std::optional<BoardImage> texture =
@@ -155,7 +155,7 @@ Sequence renderSequence(const std::string &dir, const SequenceOptions &o)
 		f.name = name;
 		f.kind = kind;
 		f.hold = hold;
-		const RenderedView rv = renderFrame(from, to, 1000 + seq.frames.size());
+		const RenderedView rv = renderFrame(from, to, o.noiseSeed + seq.frames.size());
 		if (kind != SequenceFrame::Kind::Empty) {
 			f.corners = rv.corners;
 			f.cornersInside = rv.cornersInside;
@@ -239,6 +239,32 @@ void writeStills(const Sequence &seq, const std::string &fromDir, const std::str
 					   std::filesystem::copy_options::overwrite_existing);
 		names->push_back(f.name);
 	}
+}
+
+double cornerModelError(const CameraModel &truth, const CameraModel &est)
+{
+	constexpr int kCols = 16, kRows = 12;
+	std::vector<cv::Point2d> px, diff;
+	if (!projectionDifferences(truth, est, kCols, kRows, true, &px, &diff))
+		return INFINITY;
+	const double W = truth.imageSize.width, H = truth.imageSize.height;
+	double worst = 0.0;
+	for (size_t i = 0; i < px.size(); i++) {
+		const bool nearX = px[i].x < 2.0 * W / kCols || px[i].x > W - 2.0 * W / kCols;
+		const bool nearY = px[i].y < 2.0 * H / kRows || px[i].y > H - 2.0 * H / kRows;
+		if (nearX && nearY)
+			worst = std::max(worst, cv::norm(diff[i]));
+	}
+	return worst;
+}
+
+CameraModel modelOf(const nlohmann::json &r, const CameraModel &like)
+{
+	CameraModel m = like;
+	const auto K = r.at("camera_matrix");
+	const auto d = r.at("distortion");
+	m.params = { K[0][0], K[1][1], K[0][2], K[1][2], K[0][1], d[0], d[1], d[2], d[3], d[4] };
+	return m;
 }
 
 } // namespace calibd::testing

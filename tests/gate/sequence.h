@@ -7,10 +7,12 @@
 // (its corners and how far they moved since the frame before) is kept.
 
 #include <cmath>
+#include <cstdint>
 #include <optional>
 #include <string>
 #include <vector>
 
+#include <nlohmann/json.hpp>
 #include <opencv2/core/mat.hpp>
 
 #include "calibration.h"
@@ -35,6 +37,11 @@ struct SequenceOptions {
 	int emptyFrames = 30;
 	double jitterPx = 0.15;           // hand jitter during holds, ~px per frame
 	double noiseSigma = 2.0;          // grey levels
+	// The draws: frame i's noise is seeded noiseSeed + i, the hand jitter of
+	// every hold comes from one generator seeded jitterSeed (the defaults are
+	// the session the gate tests' figures come from).
+	uint64_t noiseSeed = 1000;
+	uint32_t jitterSeed = 2024;
 	double blurSigma = 0.5;           // optics, px
 	// Samples per pixel along each axis: 8 for still frames (at 2 the area
 	// quantization of edge pixels moves the detected corners by ~0.1 px, more
@@ -89,5 +96,14 @@ inline ModelError modelError(const CameraModel &truth, const CameraModel &est)
 		return {};
 	return e;
 }
+
+// The worst model error against the truth (rotation of the camera frame taken
+// out) at the image corners: the points of the 16x12 grid in the two cells
+// nearest each corner along both axes.
+double cornerModelError(const CameraModel &truth, const CameraModel &est);
+
+// A five-coefficient model from calibd's JSON result (camera_matrix,
+// distortion), of `like`'s kind and image size.
+CameraModel modelOf(const nlohmann::json &result, const CameraModel &like);
 
 } // namespace calibd::testing

@@ -619,39 +619,6 @@ TEST(GateSequence, FisheyeSessionAsALiveStreamReachesDone)
 	EXPECT_LT(std::abs(est.fx() / seq.camera.fx() - 1.0), 1e-3);
 }
 
-namespace {
-
-CameraModel modelOf(const nlohmann::json &r, const CameraModel &like)
-{
-	CameraModel m = like;
-	const auto K = r.at("camera_matrix");
-	const auto d = r.at("distortion");
-	m.params = { K[0][0], K[1][1], K[0][2], K[1][2], K[0][1], d[0], d[1], d[2], d[3], d[4] };
-	return m;
-}
-
-// The worst model error against the truth (rotation of the camera frame taken
-// out) at the image corners: the points of the 16x12 grid in the two cells
-// nearest each corner along both axes.
-double cornerModelError(const CameraModel &truth, const CameraModel &est)
-{
-	constexpr int kCols = 16, kRows = 12;
-	std::vector<cv::Point2d> px, diff;
-	if (!projectionDifferences(truth, est, kCols, kRows, true, &px, &diff))
-		return INFINITY;
-	const double W = truth.imageSize.width, H = truth.imageSize.height;
-	double worst = 0.0;
-	for (size_t i = 0; i < px.size(); i++) {
-		const bool nearX = px[i].x < 2.0 * W / kCols || px[i].x > W - 2.0 * W / kCols;
-		const bool nearY = px[i].y < 2.0 * H / kRows || px[i].y > H - 2.0 * H / kRows;
-		if (nearX && nearY)
-			worst = std::max(worst, cv::norm(diff[i]));
-	}
-	return worst;
-}
-
-} // namespace
-
 // The same hand-held session with a ChArUco board of the same corners and
 // squares, its holds at the image edges pushed half a square out of view
 // (a chessboard must stay whole in view, 1.4 squares in). Paced at 30 fps
