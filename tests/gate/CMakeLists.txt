@@ -27,6 +27,11 @@ set_tests_properties(gate_charuco_session PROPERTIES LABELS gate TIMEOUT 1500 CO
 add_test(NAME gate_aprilgrid_session COMMAND test_gate_sequence --gtest_filter=*Aprilgrid*)
 set_tests_properties(gate_aprilgrid_session PROPERTIES LABELS gate TIMEOUT 600 COST 300)
 
+# The ChArUco session over several draws, followed and searched: a program
+# run by hand (minutes per draw), not a ctest entry.
+add_executable(charuco_seeds charuco_seeds.cpp)
+target_link_libraries(charuco_seeds PRIVATE calibd_gate_sequence calibd_daemon)
+
 # The simulated operator closing the loop through calibd's guidance: one
 # ctest entry per lens (each renders its own session).
 add_executable(test_operator_loop test_operator_loop.cpp virtual_camera.cpp simulated_operator.cpp)
