@@ -655,6 +655,18 @@ TEST(GateSequence, CharucoSessionReachesDoneWithFewerViews)
 	EXPECT_TRUE(j["assessment"].value("done", false)) << j["assessment"].dump();
 	const size_t views = j.value("accepted_views", std::vector<std::string>{}).size();
 	const int frames = j["frames"].value("delivered", 0);
+	// Done's model against the truth: the mean and the worst error over the
+	// image within twice what it reports (over ten draws of the session's
+	// noise and jitter, tests/gate/charuco_seeds: at most 1.35 and 1.71 times
+	// followed, 1.40 and 1.94 searched). The stop's 0.1 px target itself is
+	// not asserted: the worst error was beyond it in two draws of ten
+	// followed, one searched (0.14, 0.12; 0.16 px).
+	const ModelError eDone = modelError(seq.camera, modelOf(j, seq.camera));
+	printf("ChArUco at done: model error mean %.4f / worst %.4f px (reported uncertainty mean %.4f / worst %.4f)\n",
+	       eDone.mean, eDone.worst, j["assessment"]["uncertainty"].value("mean_px", 0.0),
+	       j["assessment"]["uncertainty"].value("worst_px", 0.0));
+	EXPECT_LE(eDone.mean, 2.0 * j["assessment"]["uncertainty"].value("mean_px", 0.0));
+	EXPECT_LE(eDone.worst, 2.0 * j["assessment"]["uncertainty"].value("worst_px", 0.0));
 
 	const std::string chessDir = (baseDir() / "chessboard").string();
 	t0 = std::chrono::steady_clock::now();
@@ -692,9 +704,11 @@ TEST(GateSequence, CharucoSessionReachesDoneWithFewerViews)
 	// reported uncertainty (1 sigma) bounds it (the ChArUco session's is the
 	// larger there, from fewer views). So is the mean over the image: which
 	// board comes out lower is a draw too (the ChArUco session has half the
-	// chessboard's corners and reports the larger uncertainty; with every
-	// frame searched it drew 0.0045-0.0065 px against its 0.0162, followed
-	// 0.0141 against 0.0138, the chessboard 0.0084 against 0.0070).
+	// chessboard's corners and reports the larger uncertainty; this draw
+	// followed 0.0141 px against its 0.0138, searched 0.0044 against 0.0162,
+	// the chessboard 0.0084 against 0.0070; over ten draws, charuco_seeds,
+	// followed 0.0137 +- 0.0086 px, searched 0.0153 +- 0.0082, at most 1.41
+	// and 1.55 times the mean uncertainty and 1.79 and 1.93 times the worst).
 	EXPECT_LE(e, 2.0 * jw["assessment"]["uncertainty"].value("worst_px", 0.0));
 	EXPECT_LE(eChess, 2.0 * jcw["assessment"]["uncertainty"].value("worst_px", 0.0));
 	const double mean = modelError(seq.camera, modelOf(jw, seq.camera)).mean;
