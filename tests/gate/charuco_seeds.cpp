@@ -187,6 +187,7 @@ void printViewAccuracy(const std::string &dir, bool followCharuco)
 	for (const View &v : views) {
 		const size_t first = index.at(v.frameName);
 		double sum2 = 0.0, worst = 0.0;
+		size_t worstId = 0;
 		for (size_t k = 0; k < v.corners.size(); k++) {
 			const size_t id = v.ids.empty() ? k : static_cast<size_t>(v.ids[k]);
 			cv::Point2d t(0, 0);
@@ -196,12 +197,15 @@ void printViewAccuracy(const std::string &dir, bool followCharuco)
 			}
 			const double d = cv::norm(cv::Point2d(v.corners[k]) - t / v.frames);
 			sum2 += d * d;
-			worst = std::max(worst, d);
+			if (d > worst) {
+				worst = d;
+				worstId = id;
+			}
 		}
-		printf("  %s %s hold %2d frames %d corners %2zu vs truth rms %.4f worst %.4f px\n",
+		printf("  %s %s hold %2d frames %d corners %2zu vs truth rms %.4f worst %.4f px (id %zu)\n",
 		       followCharuco ? "followed" : "searched", v.frameName.c_str(),
 		       frames[first].at("hold").get<int>(), v.frames, v.corners.size(),
-		       std::sqrt(sum2 / std::max<size_t>(1, v.corners.size())), worst);
+		       std::sqrt(sum2 / std::max<size_t>(1, v.corners.size())), worst, worstId);
 	}
 }
 
