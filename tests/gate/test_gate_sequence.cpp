@@ -619,39 +619,6 @@ TEST(GateSequence, FisheyeSessionAsALiveStreamReachesDone)
 	EXPECT_LT(std::abs(est.fx() / seq.camera.fx() - 1.0), 1e-3);
 }
 
-namespace {
-
-CameraModel modelOf(const nlohmann::json &r, const CameraModel &like)
-{
-	CameraModel m = like;
-	const auto K = r.at("camera_matrix");
-	const auto d = r.at("distortion");
-	m.params = { K[0][0], K[1][1], K[0][2], K[1][2], K[0][1], d[0], d[1], d[2], d[3], d[4] };
-	return m;
-}
-
-// The worst model error against the truth (rotation of the camera frame taken
-// out) at the image corners: the points of the 16x12 grid in the two cells
-// nearest each corner along both axes.
-double cornerModelError(const CameraModel &truth, const CameraModel &est)
-{
-	constexpr int kCols = 16, kRows = 12;
-	std::vector<cv::Point2d> px, diff;
-	if (!projectionDifferences(truth, est, kCols, kRows, true, &px, &diff))
-		return INFINITY;
-	const double W = truth.imageSize.width, H = truth.imageSize.height;
-	double worst = 0.0;
-	for (size_t i = 0; i < px.size(); i++) {
-		const bool nearX = px[i].x < 2.0 * W / kCols || px[i].x > W - 2.0 * W / kCols;
-		const bool nearY = px[i].y < 2.0 * H / kRows || px[i].y > H - 2.0 * H / kRows;
-		if (nearX && nearY)
-			worst = std::max(worst, cv::norm(diff[i]));
-	}
-	return worst;
-}
-
-} // namespace
-
 // The same hand-held session with a ChArUco board of the same corners and
 // squares, its holds at the image edges pushed half a square out of view
 // (a chessboard must stay whole in view, 1.4 squares in). Paced at 30 fps
@@ -688,6 +655,18 @@ TEST(GateSequence, CharucoSessionReachesDoneWithFewerViews)
 	EXPECT_TRUE(j["assessment"].value("done", false)) << j["assessment"].dump();
 	const size_t views = j.value("accepted_views", std::vector<std::string>{}).size();
 	const int frames = j["frames"].value("delivered", 0);
+	// Done's model against the truth: the mean and the worst error over the
+	// image within twice what it reports (over ten draws of the session's
+	// noise and jitter, tests/gate/charuco_seeds: at most 1.35 and 1.71 times
+	// followed, 1.40 and 1.94 searched). The stop's 0.1 px target itself is
+	// not asserted: the worst error was beyond it in two draws of ten
+	// followed, one searched (0.14, 0.12; 0.16 px).
+	const ModelError eDone = modelError(seq.camera, modelOf(j, seq.camera));
+	printf("ChArUco at done: model error mean %.4f / worst %.4f px (reported uncertainty mean %.4f / worst %.4f)\n",
+	       eDone.mean, eDone.worst, j["assessment"]["uncertainty"].value("mean_px", 0.0),
+	       j["assessment"]["uncertainty"].value("worst_px", 0.0));
+	EXPECT_LE(eDone.mean, 2.0 * j["assessment"]["uncertainty"].value("mean_px", 0.0));
+	EXPECT_LE(eDone.worst, 2.0 * j["assessment"]["uncertainty"].value("worst_px", 0.0));
 
 	const std::string chessDir = (baseDir() / "chessboard").string();
 	t0 = std::chrono::steady_clock::now();
@@ -725,9 +704,11 @@ TEST(GateSequence, CharucoSessionReachesDoneWithFewerViews)
 	// reported uncertainty (1 sigma) bounds it (the ChArUco session's is the
 	// larger there, from fewer views). So is the mean over the image: which
 	// board comes out lower is a draw too (the ChArUco session has half the
-	// chessboard's corners and reports the larger uncertainty; with every
-	// frame searched it drew 0.0045-0.0065 px against its 0.0162, followed
-	// 0.0141 against 0.0138, the chessboard 0.0084 against 0.0070).
+	// chessboard's corners and reports the larger uncertainty; this draw
+	// followed 0.0141 px against its 0.0138, searched 0.0044 against 0.0162,
+	// the chessboard 0.0084 against 0.0070; over ten draws, charuco_seeds,
+	// followed 0.0137 +- 0.0086 px, searched 0.0153 +- 0.0082, at most 1.41
+	// and 1.55 times the mean uncertainty and 1.79 and 1.93 times the worst).
 	EXPECT_LE(e, 2.0 * jw["assessment"]["uncertainty"].value("worst_px", 0.0));
 	EXPECT_LE(eChess, 2.0 * jcw["assessment"]["uncertainty"].value("worst_px", 0.0));
 	const double mean = modelError(seq.camera, modelOf(jw, seq.camera)).mean;
