@@ -59,20 +59,21 @@ cv::Point2d projectThrough(const cv::Matx33d &H, const cv::Point3f &b)
 
 double chebyshevToSegment(cv::Point2d p, cv::Point2d a, cv::Point2d b)
 {
-	auto f = [&](double t) {
-		const cv::Point2d d = a + (b - a) * t - p;
-		return std::max(std::abs(d.x), std::abs(d.y));
+	// The offset e + v t (t in [0, 1]) from p: max(|x|, |y|) of it is convex
+	// and piecewise linear in t, so its least value is at an end or a kink,
+	// where x or y is 0 or |x| = |y|.
+	const cv::Point2d e = a - p, v = b - a;
+	auto f = [&](double t) { return std::max(std::abs(e.x + v.x * t), std::abs(e.y + v.y * t)); };
+	double best = std::min(f(0.0), f(1.0));
+	auto consider = [&](double num, double den) {
+		if (den != 0.0 && std::isfinite(num / den))
+			best = std::min(best, f(std::clamp(num / den, 0.0, 1.0)));
 	};
-	// Convex in t: a ternary search.
-	double lo = 0.0, hi = 1.0;
-	for (int i = 0; i < 40; ++i) {
-		const double m1 = lo + (hi - lo) / 3.0, m2 = hi - (hi - lo) / 3.0;
-		if (f(m1) < f(m2))
-			hi = m2;
-		else
-			lo = m1;
-	}
-	return std::min({ f(0.0), f(1.0), f(0.5 * (lo + hi)) });
+	consider(-e.x, v.x);
+	consider(-e.y, v.y);
+	consider(e.y - e.x, v.x - v.y);
+	consider(-(e.x + e.y), v.x + v.y);
+	return best;
 }
 
 double chebyshevToOutline(cv::Point2d p, const std::vector<cv::Point2f> &q)

@@ -7,6 +7,7 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <random>
 #include <thread>
 
 #include <opencv2/aruco/charuco.hpp>
@@ -16,6 +17,7 @@
 #include "board_print.h"
 #include "charuco.h"
 #include "detector.h"
+#include "marker_board.h"
 #include "renderer.h"
 #include "test_support.h"
 
@@ -62,6 +64,33 @@ Errors errorsAgainstTruth(const CharucoDetection &det, const RenderedView &view)
 }
 
 } // namespace
+
+// A corner's window must stay clear of the markers: its half-size is the
+// Chebyshev distance to their outlines, the least max(|dx|, |dy|) over the
+// segment's points (here against 20001 points along each segment).
+TEST(MarkerGeometry, ChebyshevDistanceToASegmentIsTheLeastOverItsPoints)
+{
+	EXPECT_DOUBLE_EQ(chebyshevToSegment({ 0, 5 }, { -10, 0 }, { 10, 0 }), 5.0);
+	EXPECT_DOUBLE_EQ(chebyshevToSegment({ 0, 0 }, { 1, 3 }, { 3, 1 }), 2.0); // in the middle, not at an end
+	EXPECT_DOUBLE_EQ(chebyshevToSegment({ 2, 1 }, { 0, 0 }, { 4, 2 }), 0.0); // on it
+	EXPECT_DOUBLE_EQ(chebyshevToSegment({ -3, 1 }, { 0, 0 }, { 0, 0 }), 3.0); // a point
+	std::mt19937 rng(7);
+	std::uniform_real_distribution<double> u(-20.0, 20.0);
+	for (int i = 0; i < 300; ++i) {
+		const cv::Point2d p(u(rng), u(rng)), a(u(rng), u(rng));
+		const cv::Point2d b = i % 10 == 0 ? a + cv::Point2d(0, u(rng)) : cv::Point2d(u(rng), u(rng)); // some upright
+		double brute = HUGE_VAL;
+		constexpr int kSteps = 20000;
+		for (int k = 0; k <= kSteps; ++k) {
+			const cv::Point2d d = a + (b - a) * (double(k) / kSteps) - p;
+			brute = std::min(brute, std::max(std::abs(d.x), std::abs(d.y)));
+		}
+		const double d = chebyshevToSegment(p, a, b);
+		const double spacing = std::max(std::abs(b.x - a.x), std::abs(b.y - a.y)) / kSteps;
+		EXPECT_LE(d, brute + 1e-12) << p << " " << a << " " << b;
+		EXPECT_GE(d, brute - spacing - 1e-12) << p << " " << a << " " << b;
+	}
+}
 
 TEST(CharucoPattern, ParsesAndPrintsBack)
 {
