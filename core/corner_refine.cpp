@@ -1,6 +1,7 @@
 #include "corner_refine.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 
 #include <Eigen/Dense>
@@ -47,37 +48,68 @@ void gridDirections(const std::vector<cv::Point2f> &c, int cols, int rows, int k
 // Blur of the fit window (px): noise-free renders at 640x480 gave corner errors
 // of 0.032 px RMS unblurred, 0.009 at 0.6-1.0.
 constexpr double kPreBlurSigma = 0.8;
+constexpr int kPreBlurReach = 2; // taps each side: 2.5 sigma
 
 // The pixels of a fit window: offsets from its centre pixel and grey levels.
 struct Patch {
 	int cx = 0, cy = 0;
 	std::vector<double> dx, dy, value;
+	std::vector<double> rows; // the horizontal pass of the blur
+	std::vector<int> xs;      // image columns of the window and its ring
 };
+
+// The prefilter's taps, normalized: exp(-t^2 / 2 sigma^2) for t = 0..reach.
+std::array<double, kPreBlurReach + 1> preBlurTaps()
+{
+	std::array<double, kPreBlurReach + 1> k{};
+	double sum = 0.0;
+	for (int t = 0; t <= kPreBlurReach; ++t) {
+		k[t] = std::exp(-0.5 * t * t / (kPreBlurSigma * kPreBlurSigma));
+		sum += t ? 2.0 * k[t] : k[t];
+	}
+	for (double &v : k)
+		v /= sum;
+	return k;
+}
 
 bool extractPatch(const cv::Mat &grey, cv::Point2f at, int h, Patch *patch)
 {
+	static const std::array<double, kPreBlurReach + 1> kTaps = preBlurTaps();
 	patch->cx = static_cast<int>(std::lround(at.x));
 	patch->cy = static_cast<int>(std::lround(at.y));
 	if (patch->cx - h < 0 || patch->cy - h < 0 || patch->cx + h >= grey.cols || patch->cy + h >= grey.rows)
 		return false;
+	// A light symmetric blur first (it moves no corner): the pixel-area step
+	// of a sharp edge is a ramp the tanh profile fits poorly. Separable, in
+	// double (no rounding to grey levels), the image's edge replicated.
+	const int b = kPreBlurReach, n = 2 * h + 1;
+	patch->xs.resize(static_cast<size_t>(n + 2 * b));
+	for (int i = 0; i < n + 2 * b; ++i)
+		patch->xs[i] = std::clamp(patch->cx - h - b + i, 0, grey.cols - 1);
+	patch->rows.resize(static_cast<size_t>((n + 2 * b) * n));
+	for (int j = 0; j < n + 2 * b; ++j) {
+		const uint8_t *row = grey.ptr<uint8_t>(std::clamp(patch->cy - h - b + j, 0, grey.rows - 1));
+		for (int i = 0; i < n; ++i) {
+			const int *x = &patch->xs[static_cast<size_t>(i + b)];
+			double v = kTaps[0] * row[x[0]];
+			for (int t = 1; t <= b; ++t)
+				v += kTaps[t] * (row[x[-t]] + row[x[t]]);
+			patch->rows[static_cast<size_t>(j * n + i)] = v;
+		}
+	}
 	patch->dx.clear();
 	patch->dy.clear();
 	patch->value.clear();
-	// A light symmetric blur first (it moves no corner): the pixel-area step
-	// of a sharp edge is a ramp the tanh profile fits poorly.
-	const int b = 2;
-	const cv::Rect outer = cv::Rect(patch->cx - h - b, patch->cy - h - b, 2 * (h + b) + 1, 2 * (h + b) + 1) &
-			       cv::Rect(0, 0, grey.cols, grey.rows);
-	cv::Mat smooth;
-	cv::GaussianBlur(grey(outer), smooth, cv::Size(5, 5), kPreBlurSigma, kPreBlurSigma, cv::BORDER_REPLICATE);
-	for (int y = -h; y <= h; ++y) {
-		const uint8_t *row = smooth.ptr<uint8_t>(patch->cy + y - outer.y);
+	for (int y = -h; y <= h; ++y)
 		for (int x = -h; x <= h; ++x) {
+			const double *col = &patch->rows[static_cast<size_t>((y + h + b) * n + x + h)];
+			double v = kTaps[0] * col[0];
+			for (int t = 1; t <= b; ++t)
+				v += kTaps[t] * (col[-t * n] + col[t * n]);
 			patch->dx.push_back(x);
 			patch->dy.push_back(y);
-			patch->value.push_back(row[patch->cx + x - outer.x]);
+			patch->value.push_back(v);
 		}
-	}
 	return true;
 }
 
@@ -279,15 +311,20 @@ bool fitSaddle(const cv::Mat &grey, int halfWindow, cv::Point2d dirP, cv::Point2
 			return false;
 		SaddleVec trial = x + step;
 		trial[Blur] = std::clamp(trial[Blur], 0.2, static_cast<double>(halfWindow));
+		// The last step's normal equations serve only the covariance: without
+		// `fit` its cost alone.
+		const bool normal = fit || it + 1 < kMaxIterations;
 		SaddleMat JtJ2;
 		SaddleVec Jtr2;
-		const double c2 = saddleCost(patch, bend, trial, &JtJ2, &Jtr2);
+		const double c2 = saddleCost(patch, bend, trial, normal ? &JtJ2 : nullptr, normal ? &Jtr2 : nullptr);
 		if (c2 <= cost) {
 			converged = std::hypot(step[Px], step[Py]) < kConvergedPx;
 			x = trial;
 			cost = c2;
-			JtJ = JtJ2;
-			Jtr = Jtr2;
+			if (normal) {
+				JtJ = JtJ2;
+				Jtr = Jtr2;
+			}
 			lambda = std::max(lambda * 0.1, 1e-9);
 		} else {
 			lambda *= 10.0;
@@ -351,7 +388,7 @@ void fitSaddles(const cv::Mat &grey, int cols, int rows, const std::vector<int> 
 		cv::Point2f p = c[k];
 		const int h = std::min(halfWindows[k], options.saddleMaxHalfWindow);
 		SaddleFit fit;
-		const bool ok = fitSaddle(grey, h, dp, dq, &p, bend, &fit);
+		const bool ok = fitSaddle(grey, h, dp, dq, &p, bend, covariance ? &fit : nullptr);
 		if (ok && cv::norm(p - start[k]) <= halfWindows[k]) {
 			c[k] = p;
 			if (covariance)
