@@ -60,24 +60,25 @@ Pairs pairOffsets(const std::vector<cv::Point2d> &half, cv::Vec2d g)
 	return p;
 }
 
-// Bilinear samples of a float patch and its gradient.
+// Bilinear samples of a float patch and its gradient, interleaved (value, gx,
+// gy of a pixel side by side: one address for the three).
 struct Patch {
-	cv::Mat value, gx, gy;
+	cv::Mat vg; // CV_32FC3
 	cv::Point2d origin; // image position of the patch's pixel (0, 0)
 
 	bool sample(cv::Point2d p, double *v, cv::Vec2d *g) const
 	{
 		const double x = p.x - origin.x, y = p.y - origin.y;
 		const int x0 = static_cast<int>(std::floor(x)), y0 = static_cast<int>(std::floor(y));
-		if (x0 < 1 || y0 < 1 || x0 >= value.cols - 2 || y0 >= value.rows - 2)
+		if (x0 < 1 || y0 < 1 || x0 >= vg.cols - 2 || y0 >= vg.rows - 2)
 			return false;
 		const double fx = x - x0, fy = y - y0;
-		auto bilinear = [&](const cv::Mat &m) {
-			const float *r0 = m.ptr<float>(y0) + x0, *r1 = m.ptr<float>(y0 + 1) + x0;
-			return (1.0 - fy) * ((1.0 - fx) * r0[0] + fx * r0[1]) + fy * ((1.0 - fx) * r1[0] + fx * r1[1]);
+		const float *r0 = vg.ptr<float>(y0) + 3 * x0, *r1 = vg.ptr<float>(y0 + 1) + 3 * x0;
+		auto bilinear = [&](int c) {
+			return (1.0 - fy) * ((1.0 - fx) * r0[c] + fx * r0[c + 3]) + fy * ((1.0 - fx) * r1[c] + fx * r1[c + 3]);
 		};
-		*v = bilinear(value);
-		*g = { bilinear(gx), bilinear(gy) };
+		*v = bilinear(0);
+		*g = { bilinear(1), bilinear(2) };
 		return true;
 	}
 };
@@ -140,16 +141,18 @@ bool fitPointSymmetry(const cv::Mat &grey, cv::Point2d dirP, cv::Point2d dirQ, c
 			    2 * mx + 2, 2 * my + 2);
 	if (!std::isfinite(start.x) || !std::isfinite(start.y) || (rect & cv::Rect(0, 0, grey.cols, grey.rows)) != rect)
 		return false;
-	Patch patch;
-	grey(rect).convertTo(patch.value, CV_32F);
 	// Point reflection commutes with an isotropic blur: the centre stays, and
 	// the bilinear samples of a smooth image no longer pull it towards the
 	// pixel grid (on the rendered ChArUco session the corners only symmetry
 	// finds went from 0.026 to 0.019 px RMS against the truth; the saddle's
 	// on the same frames, 0.018).
-	cv::GaussianBlur(patch.value, patch.value, cv::Size(0, 0), kPrefilterSigma);
-	cv::Sobel(patch.value, patch.gx, CV_32F, 1, 0, 3, 0.125);
-	cv::Sobel(patch.value, patch.gy, CV_32F, 0, 1, 3, 0.125);
+	cv::Mat value, gx, gy;
+	grey(rect).convertTo(value, CV_32F);
+	cv::GaussianBlur(value, value, cv::Size(0, 0), kPrefilterSigma);
+	cv::Sobel(value, gx, CV_32F, 1, 0, 3, 0.125);
+	cv::Sobel(value, gy, CV_32F, 0, 1, 3, 0.125);
+	Patch patch;
+	cv::merge(std::vector<cv::Mat>{ value, gx, gy }, patch.vg);
 	patch.origin = { static_cast<double>(rect.x), static_cast<double>(rect.y) };
 
 	cv::Point2d c = start;
