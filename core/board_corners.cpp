@@ -262,21 +262,28 @@ double cornerSharpness(const cv::Mat &grey, const std::vector<cv::Point2f> &corn
 		if (roi.width < 5 || roi.height < 5)
 			continue;
 		const cv::Mat patch = grey(roi);
-		double lo = 0.0, hi = 0.0;
-		cv::minMaxLoc(patch, &lo, &hi);
+		int lo = 255, hi = 0;
+		for (int y = 0; y < patch.rows; ++y) {
+			const uint8_t *r = patch.ptr<uint8_t>(y);
+			for (int x = 0; x < patch.cols; ++x) {
+				lo = std::min<int>(lo, r[x]);
+				hi = std::max<int>(hi, r[x]);
+			}
+		}
 		const double contrast = hi - lo;
 		if (contrast < 8.0)
 			continue;
 		// 3x3 Sobel scaled by 1/8 inside the patch (exact in float, as
 		// cv::Sobel's), without its buffers: a frame's corners are many small patches.
-		mags.clear();
+		mags.resize(static_cast<size_t>((patch.rows - 2) * (patch.cols - 2)));
+		float *mag = mags.data();
 		for (int y = 1; y < patch.rows - 1; ++y) {
 			const uint8_t *u = patch.ptr<uint8_t>(y - 1), *m = patch.ptr<uint8_t>(y), *l = patch.ptr<uint8_t>(y + 1);
 			for (int x = 1; x < patch.cols - 1; ++x) {
 				const int gx = (u[x + 1] - u[x - 1]) + 2 * (m[x + 1] - m[x - 1]) + (l[x + 1] - l[x - 1]);
 				const int gy = (l[x - 1] - u[x - 1]) + 2 * (l[x] - u[x]) + (l[x + 1] - u[x + 1]);
 				const float a = gx / 8.0f, b = gy / 8.0f;
-				mags.push_back(std::sqrt(a * a + b * b));
+				*mag++ = std::sqrt(a * a + b * b);
 			}
 		}
 		const size_t top = std::max<size_t>(1, mags.size() / 10);
