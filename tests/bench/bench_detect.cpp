@@ -41,10 +41,16 @@
 //
 //   bench_detect [--quick] [--charuco] [--aprilgrid] | --tracking [benchmark flags]
 //   (--charuco, --aprilgrid: the ChArUco or AprilGrid rows only)
+// --budget-ms=N sets the detector's time budget (default 40 ms, a live
+// stream's): under a profiler that slows everything, e.g.
+//   valgrind --tool=callgrind --toggle-collect='calibd::BoardTracker::track*'
+//     bench_detect --budget-ms=100000 --tracking --benchmark_filter=CharucoTracking
+// counts the instructions of the frames followed, the same on every run.
 
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <dirent.h>
 #include <ctime>
@@ -72,10 +78,15 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
+double budgetMs = 0.0; // --budget-ms: 0 keeps a live stream's
+
 // The options of a live stream's detector and tracker in calibd (DetectionWorker).
 DetectorOptions live()
 {
-	return liveStreamOptions({});
+	DetectorOptions o = liveStreamOptions({});
+	if (budgetMs > 0.0)
+		o.timeBudgetMs = budgetMs;
+	return o;
 }
 
 double cpuMs()
@@ -572,6 +583,13 @@ BENCHMARK(BM_OpenCvFindCornerSubPix)->Arg(720)->Arg(1080)->Unit(benchmark::kMill
 int main(int argc, char **argv)
 {
 	bool quick = false, charucoOnly = false, aprilgridOnly = false;
+	for (int i = 1; i < argc; ++i)
+		if (std::strncmp(argv[i], "--budget-ms=", 12) == 0) {
+			budgetMs = std::atof(argv[i] + 12);
+			std::rotate(argv + i, argv + i + 1, argv + argc);
+			--argc;
+			--i;
+		}
 	for (int i = 1; i < argc; ++i)
 		if (std::strcmp(argv[i], "--tracking") == 0) {
 			std::swap(argv[i], argv[argc - 1]);
