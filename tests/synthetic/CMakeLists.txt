@@ -6,7 +6,7 @@ target_link_libraries(calibd_renderer PUBLIC calibd_core)
 
 # The unit tests of the calibration math draw their poses and corners from
 # the same generator (tests/unit is added before this folder).
-foreach(t test_calibrator test_zhang test_charuco test_aprilgrid test_board_print test_bad_numerical_input
+foreach(t test_calibrator test_calibrator_weights test_zhang test_charuco test_aprilgrid test_board_print test_bad_numerical_input
         test_calibration_check test_rig_check test_rig_covariance test_rig_outliers test_rig_warm_start
         test_rig_start)
   if(TARGET ${t})
