@@ -1,7 +1,14 @@
 # Daemon tests. gtest binaries for the daemon's and the protocol's parts (config,
 # logging, protocol, control server, web) and the system tests that run calibd for
 # real (label `system`).
+# A build that runs this folder's system tests alone (TSan's: calibd's threads run under
+# the system tests; these binaries are labelled `unit`, which it does not run) builds
+# none of them (CALIBD_DAEMON_UNIT_TESTS).
+option(CALIBD_DAEMON_UNIT_TESTS "Build the daemon's and the protocol's gtest binaries" ON)
 set(CALIBD_DAEMON_GTESTS test_config test_logging test_protocol test_control_server test_web)
+if(NOT CALIBD_DAEMON_UNIT_TESTS)
+  set(CALIBD_DAEMON_GTESTS)
+endif()
 foreach(name ${CALIBD_DAEMON_GTESTS})
   add_executable(${name} ${name}.cpp)
   target_link_libraries(${name} PRIVATE calibd_daemon GTest::gtest_main)
@@ -11,9 +18,11 @@ foreach(name ${CALIBD_DAEMON_GTESTS})
   set_property(GLOBAL APPEND PROPERTY CALIBD_UNIT_TEST_TARGETS ${name}) # checked by tests/style
 endforeach()
 # calibctl's renderings of the payloads, tested beside them.
-target_sources(test_protocol PRIVATE ${PROJECT_SOURCE_DIR}/daemon/calibctl/render.cpp
-               ${PROJECT_SOURCE_DIR}/daemon/calibctl/render_rig.cpp test_status_rendering.cpp)
-target_include_directories(test_protocol PRIVATE ${PROJECT_SOURCE_DIR}/daemon/calibctl)
+if(TARGET test_protocol)
+  target_sources(test_protocol PRIVATE ${PROJECT_SOURCE_DIR}/daemon/calibctl/render.cpp
+                 ${PROJECT_SOURCE_DIR}/daemon/calibctl/render_rig.cpp test_status_rendering.cpp)
+  target_include_directories(test_protocol PRIVATE ${PROJECT_SOURCE_DIR}/daemon/calibctl)
+endif()
 
 # A slow disk for the system tests: fdatasync sleeps first (LD_PRELOAD).
 add_library(calibd_slow_fdatasync MODULE slow_fdatasync.c)
