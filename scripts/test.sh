@@ -48,7 +48,12 @@ case "$preset" in
   # TSan: the threaded tests. Of the unit tests, those whose code runs threads of its own
   # (the detector's searches, the solver's threads, the MJPEG decode thread), run after
   # these; the rest are single-threaded calibration math, which TSan only slows.
-  tsan) ctest_args+=(-L "pipeline|system|cli" -E "^web_streams$|$slow_cli") ;;
+  # The run whose warning names the better lens model (50 s of TSan's tests) fits its views
+  # with the other models too (suggestLensModel): the calibrator's solves, whose threads TSan
+  # checks in the Calibrator tests, on the solver thread the other command-line runs use;
+  # it runs in the default and ASan builds.
+  tsan) ctest_args+=(-L "pipeline|system|cli"
+                     -E "^web_streams$|$slow_cli|OnceCli.WarningsAreAboutTheCalibrationPrinted") ;;
 esac
 ctest "${ctest_args[@]}" "$@"
 if [ "$preset" = tsan ]; then
