@@ -4,6 +4,7 @@
 // by a 1280x720 camera of the 5-coefficient model, its poses and corners
 // drawn by the renderer's generator.
 #include <cstdint>
+#include <string>
 #include <vector>
 
 #include "camera_model.h"
@@ -14,11 +15,8 @@ namespace calibd::testing {
 
 inline PatternSpec board96()
 {
-	PatternSpec p;
-	p.cols = 9;
-	p.rows = 6;
-	p.squareSize = 0.025;
-	return p;
+	std::string why;
+	return *PatternSpec::parse("chessboard:9x6:0.025", &why);
 }
 
 inline CameraModel trueCamera()
