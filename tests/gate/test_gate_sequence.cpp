@@ -706,7 +706,7 @@ TEST(GateSequence, CharucoSessionReachesDoneWithFewerViews)
 	// board comes out lower is a draw too (the ChArUco session has half the
 	// chessboard's corners and reports the larger uncertainty; this draw
 	// followed 0.0141 px against its 0.0138, searched 0.0044 against 0.0162,
-	// the chessboard 0.0084 against 0.0070; over ten draws, charuco_seeds,
+	// the chessboard 0.0086 against 0.0069; over ten draws, charuco_seeds,
 	// followed 0.0137 +- 0.0086 px, searched 0.0153 +- 0.0082, at most 1.41
 	// and 1.55 times the mean uncertainty and 1.79 and 1.93 times the worst).
 	EXPECT_LE(e, 2.0 * jw["assessment"]["uncertainty"].value("worst_px", 0.0));
