@@ -152,7 +152,8 @@ bool fitPointSymmetry(const cv::Mat &grey, cv::Point2d dirP, cv::Point2d dirQ, c
 	cv::Sobel(value, gx, CV_32F, 1, 0, 3, 0.125);
 	cv::Sobel(value, gy, CV_32F, 0, 1, 3, 0.125);
 	Patch patch;
-	cv::merge(std::vector<cv::Mat>{ value, gx, gy }, patch.vg);
+	const cv::Mat planes[] = { value, gx, gy };
+	cv::merge(planes, 3, patch.vg);
 	patch.origin = { static_cast<double>(rect.x), static_cast<double>(rect.y) };
 
 	cv::Point2d c = start;
